@@ -1,0 +1,6 @@
+"""redyn: reduced closed-form dynamics of hydraulic manipulators with closed loops."""
+
+from .errors import (ExpressionError, InputError, MeasurementError, ModelFileError,
+                     RedynError, SimulationError, SingularConfigurationError)
+
+__version__ = "0.1.0"

@@ -1,0 +1,55 @@
+"""The exception hierarchy of redyn, rooted in built-ins.
+
+Every error a user can cause names where it went wrong: the file and the key path
+(``actuators.lift.stroke``), the time of a simulation, the row of a measurement. The
+command line prints the message and exits with a non-zero code, without a traceback.
+"""
+
+from __future__ import annotations
+
+
+class RedynError(Exception):
+    """Base class of every error redyn raises on purpose."""
+
+
+class ModelFileError(RedynError, ValueError):
+    """A model file is unreadable or describes an impossible machine.
+
+    ``path`` is the file, ``field`` the dotted key path inside it (or ``None``).
+    """
+
+    def __init__(self, message: str, path: str | None = None, field: str | None = None):
+        self.path, self.field, self.reason = path, field, message
+        where = ", ".join(p for p in (path, f"field '{field}'" if field else None) if p)
+        super().__init__(f"{where}: {message}" if where else message)
+
+
+class ExpressionError(RedynError, ValueError):
+    """A user-supplied expression cannot be parsed or uses something not allowed."""
+
+
+class InputError(RedynError, ValueError):
+    """A simulation input (valve signal, duration, initial state, table) is invalid."""
+
+
+class SingularConfigurationError(RedynError, ArithmeticError):
+    """The mechanism is at (or numerically near) a singular configuration.
+
+    ``q`` holds the joint coordinates at which it happened, when known.
+    """
+
+    def __init__(self, message: str, q=None):
+        self.q = q
+        super().__init__(message)
+
+
+class MeasurementError(RedynError, ValueError):
+    """A measurement file is unreadable or has a defect (columns, time, units, gaps)."""
+
+
+class SimulationError(RedynError, RuntimeError):
+    """The integrator failed; ``t`` is the time reached, ``result`` holds what was computed."""
+
+    def __init__(self, message: str, t: float | None = None, state=None, result=None):
+        self.t, self.state, self.result = t, state, result
+        super().__init__(message)
