@@ -4,3 +4,4 @@ from .errors import (ExpressionError, InputError, MeasurementError, ModelFileErr
                      RedynError, SimulationError, SingularConfigurationError)
 
 __version__ = "0.1.0"
+from .model import Model, builtin_models, load_model

@@ -1,0 +1,61 @@
+"""Units at the boundary: what a model file may write, converted once to SI.
+
+A field has a dimension. Its value is a plain number in the field's default unit (SI, but
+degrees for angles), an expression of the file's parameters in that same unit, or a string
+"<number> <unit>" such as "125 mm", "60 deg" or "16 MPa".
+"""
+
+from __future__ import annotations
+
+import math
+import re
+
+UNITS: dict[str, dict[str, float]] = {
+    "length": {"m": 1.0, "cm": 1e-2, "mm": 1e-3},
+    "angle": {"deg": math.pi / 180, "rad": 1.0},
+    "mass": {"kg": 1.0, "t": 1e3},
+    "inertia": {"kg m^2": 1.0, "kg*m^2": 1.0, "kg m2": 1.0},
+    "pressure": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5},
+    "area": {"m^2": 1.0, "m2": 1.0, "cm^2": 1e-4, "mm^2": 1e-6},
+    "volume": {"m^3": 1.0, "m3": 1.0, "L": 1e-3, "l": 1e-3, "cm^3": 1e-6},
+    "leakage": {"m^3/(s Pa)": 1.0, "m^3/(s*Pa)": 1.0, "L/(min bar)": 1e-3 / 60 / 1e5},
+    "force": {"N": 1.0, "kN": 1e3},
+    "damping": {"N s/m": 1.0, "N*s/m": 1.0, "kN s/m": 1e3},
+    "time": {"s": 1.0, "ms": 1e-3},
+    "density": {"kg/m^3": 1.0},
+    "acceleration": {"m/s^2": 1.0},
+    "gain": {"1/V": 1.0},
+    "ratio": {"": 1.0},
+}
+
+# The unit a bare number is read in.
+DEFAULT = {dim: ("deg" if dim == "angle" else "") for dim in UNITS}
+
+_QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([^\d\s].*?)\s*$")
+
+
+def default_scale(dimension: str) -> float:
+    """Factor from a bare number of this dimension to SI (π/180 for angles, else 1)."""
+    return UNITS[dimension]["deg"] if dimension == "angle" else 1.0
+
+
+def split_quantity(text: str):
+    """("125", "mm") for "125 mm" when the unit is one redyn knows, else None."""
+    m = _QUANTITY.match(text)
+    if not m:
+        return None
+    unit = m.group(2)
+    if any(unit in table for table in UNITS.values() if unit):
+        return float(m.group(1)), unit
+    return None
+
+
+def to_si(value: float, unit: str, dimension: str) -> float:
+    """Convert value in unit to SI; ValueError naming both dimensions on a mismatch."""
+    table = UNITS[dimension]
+    if unit in table:
+        return value * table[unit]
+    found = next((d for d, t in UNITS.items() if unit in t), None)
+    allowed = ", ".join(u for u in table if u) or "no unit"
+    raise ValueError(f"unit '{unit}' is a{'n' if found and found[0] in 'aeiou' else ''} "
+                     f"{found or 'unknown unit'}, expected a {dimension} ({allowed})")

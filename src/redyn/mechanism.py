@@ -1,0 +1,168 @@
+"""What a machine is: the frozen, validated description loaded from a model file.
+
+Everything here is in SI units and radians (the file may use degrees and other units;
+conversion happens once, in ``io.modelfile``). Nothing here depends on a configuration:
+state lives in arrays passed to the model, results in result objects.
+
+Planar machines live in the base plane O-YZ (Y horizontal, Z up, gravity −Z, angles
+counter-clockwise from +Y). Points are 2-vectors [Y, Z]; inside the engine they are embedded
+in 3-D as (0, Y, Z) with every revolute axis along +X.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Mapping
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Coordinate:
+    """An independent generalized coordinate (an angle, rad)."""
+
+    name: str
+    reference: float          # rad, the configuration where closures are checked
+    lower: float              # rad, lower bound of the working range
+    upper: float              # rad
+    description: str = ""
+
+
+@dataclass(frozen=True)
+class Body:
+    """Mass properties of a rigid body: mass (kg), com (2,) in its own frame (m),
+    inertia about the com, about the plane normal (kg m²)."""
+
+    mass: float
+    com: np.ndarray
+    inertia: float
+
+
+@dataclass(frozen=True)
+class Link:
+    """A rigid link of the explicit module, carried by a point of its parent.
+
+    parent: the parent link's name, or None when the link turns about a fixed point.
+    origin: (2,) the joint point, in the parent's frame (or the base frame for None), m.
+    angle: (coefficients (n,), offset rad): the absolute angle of the link's x axis is
+        coefficients · q + offset, linear in the coordinates (parallelogram links have
+        constant angle and only translate).
+    points: named points (2,) in the link's frame, m.
+    """
+
+    name: str
+    parent: str | None
+    origin: np.ndarray
+    angle: tuple[np.ndarray, float]
+    points: Mapping[str, np.ndarray]
+    body: Body
+
+
+@dataclass(frozen=True)
+class CylinderBody:
+    """Barrel or rod of a cylinder: mass (kg), com distance (m) along the cylinder axis
+    from its own pin (barrel: from the barrel pivot; rod: back from the rod eye), inertia
+    about its com (kg m²)."""
+
+    mass: float
+    com: float
+    inertia: float
+
+
+@dataclass(frozen=True)
+class Hydraulics:
+    """Hydraulic parameters of one cylinder and its valve (paper eq. 27-32), SI."""
+
+    area_cap: float          # A1, m²
+    area_rod: float          # A2, m²
+    dead_volume_cap: float   # V01, m³
+    dead_volume_rod: float   # V02 without the stroke volume, m³
+    leakage: float           # C_t, m³/(s Pa)
+    coulomb_friction: float  # F_c, N
+    viscous_friction: float  # β, N s/m
+    valve_gain: float        # k_v, 1/V
+    deadband: float          # x0 of the flow-gain functions, -
+    gmax_cap: float          # m², metering chamber 1
+    gmax_rod: float          # m², metering chamber 2
+
+
+@dataclass(frozen=True)
+class Actuator:
+    """A hydraulic cylinder between a fixed barrel pivot and a rod eye on a link.
+
+    d (pin-to-pin length, m) runs from s_min (fully retracted) to s_min + stroke.
+    """
+
+    name: str
+    barrel_pivot: np.ndarray      # (2,) base frame, m
+    rod_eye: tuple[str, str]      # (link name, point name)
+    barrel: CylinderBody
+    rod: CylinderBody
+    stroke: float                 # m
+    s_min: float                  # m
+    hydraulics: Hydraulics | None
+
+
+@dataclass(frozen=True)
+class Module:
+    """A module of the reduced system: "links" (explicit in q, J_i = I, H_i = 0) or
+    "cylinder" (an R-P chain closed on the links at the rod eye, q_i = [θ, d])."""
+
+    name: str
+    kind: str
+    links: tuple[str, ...] = ()
+    actuator: str | None = None
+
+
+@dataclass(frozen=True)
+class SupplyParameters:
+    """Circuit-wide hydraulic parameters (SI)."""
+
+    supply_pressure: float   # P_s, Pa
+    tank_pressure: float     # P_T, Pa
+    compensator_dp: float    # ΔP, Pa
+    density: float           # ρ, kg/m³
+    bulk_modulus: float      # β_e, Pa
+    flow_gain_polynomial: tuple[float, ...] = (0.3, 0.5, 0.2)
+
+
+@dataclass(frozen=True)
+class Experiment:
+    """A default experiment: valve inputs as expressions of t, duration, initial state."""
+
+    inputs: Mapping[str, str]        # actuator name -> expression of t (V)
+    duration: float                  # s
+    sample_period: float             # s, position sensor sampling
+    initial_q: np.ndarray            # (n,) rad, at rest
+    initial_rod_pressure: float      # Pa
+
+
+@dataclass(frozen=True)
+class Mechanism:
+    """A whole machine: coordinates, fixed points, links, actuators, modules, loops."""
+
+    name: str
+    title: str
+    source: str                                # the model file it came from
+    gravity: float                             # m/s², along −Z
+    coordinates: tuple[Coordinate, ...]
+    points: Mapping[str, np.ndarray]           # fixed points (2,), m
+    links: Mapping[str, Link]
+    actuators: Mapping[str, Actuator]
+    modules: tuple[Module, ...]
+    loops: tuple[tuple[str, str], ...] = ()     # pairs of "link.point" that must coincide
+    supply: SupplyParameters | None = None
+    experiment: Experiment | None = None
+    parameters: Mapping[str, float] = field(default_factory=dict)
+
+    @property
+    def n(self) -> int:
+        return len(self.coordinates)
+
+    @property
+    def n_act(self) -> int:
+        return len(self.actuators)
+
+    @property
+    def q_reference(self) -> np.ndarray:
+        return np.array([c.reference for c in self.coordinates])
