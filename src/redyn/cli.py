@@ -7,12 +7,14 @@ nothing is overwritten without asking.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
+import time
+from pathlib import Path
 
 import numpy as np
 
 from .errors import RedynError
+from .inputs import parse_input
 
 
 def _floats(text: str) -> list[float]:
@@ -43,6 +45,70 @@ def cmd_model_list(args) -> int:
     return 0
 
 
+class Progress:
+    """A one-line progress bar on stderr, shown only once work has taken over a second."""
+
+    def __init__(self, label: str):
+        self.label, self.start, self.shown = label, time.perf_counter(), False
+
+    def __call__(self, fraction: float) -> None:
+        if not self.shown and time.perf_counter() - self.start < 1.0:
+            return
+        self.shown = True
+        bar = "#" * int(30 * fraction)
+        print(f"\r{self.label} [{bar:30s}] {100 * fraction:5.1f}%", end="", file=sys.stderr,
+              flush=True)
+        if fraction >= 1:
+            print(file=sys.stderr)
+
+
+def _output_dir(path: str) -> Path:
+    out = Path(path)
+    out.mkdir(parents=True, exist_ok=True)
+    return out
+
+
+def _new_file(path: Path, force: bool) -> Path:
+    if path.exists() and not force:
+        raise RedynError(f"{path} exists; choose another --out folder or pass --force")
+    return path
+
+
+def cmd_simulate(args) -> int:
+    from .model import load_model
+    from .plots import save, simulation_figure
+    from .simulate import simulate
+
+    model = load_model(args.model)
+    inputs = {}
+    for spec in args.input or []:
+        name, sep, expr = spec.partition("=")
+        if not sep or not name.strip():
+            raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
+        inputs[name.strip()] = parse_input(expr, where=f"input '{name.strip()}'")
+    out = _output_dir(args.out)
+    csv_path = _new_file(out / "simulation.csv", args.force)
+    for ext in (".png", ".svg"):
+        _new_file(out / f"simulation{ext}", args.force)
+    print(f"simulating {model.name} (compiling its equations on first use; cached)...",
+          file=sys.stderr)
+    result = simulate(model, inputs, args.duration, rtol=args.rtol,
+                      output_period=args.output_period, coordinates=args.coordinates,
+                      progress=Progress("simulating"))
+    result.to_csv(csv_path, overwrite=args.force)
+    figs = save(simulation_figure(result, model.mechanism.title), out / "simulation",
+                overwrite=args.force)
+    st = result.stats
+    print(f"simulated {result.t[-1]:g} s in {st['wall_seconds'] * 1e3:.1f} ms "
+          f"(compile {st['compile_seconds']:.2f} s); wrote {csv_path}, "
+          + ", ".join(str(f) for f in figs))
+    for i, a in enumerate(result.actuators):
+        print(f"  {a:12s} d {result.d[0, i]:.4f} -> {result.d[-1, i]:.4f} m, "
+              f"p_cap {result.p_cap[:, i].min() / 1e6:.2f}..{result.p_cap[:, i].max() / 1e6:.2f} MPa, "
+              f"p_rod {result.p_rod[:, i].min() / 1e6:.2f}..{result.p_rod[:, i].max() / 1e6:.2f} MPa")
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="redyn", description="Reduced closed-form dynamics of "
                                 "hydraulic manipulators with multi-closed-loop mechanisms.")
@@ -59,6 +125,21 @@ def build_parser() -> argparse.ArgumentParser:
     show.set_defaults(func=cmd_model_show)
     lst = msub.add_parser("list", help="list the built-in machines")
     lst.set_defaults(func=cmd_model_list)
+
+    sim = sub.add_parser("simulate", help="simulate the machine with its hydraulic drives "
+                         "(default: the paper's validation experiment)")
+    sim.add_argument("model", nargs="?", default="forging_manipulator")
+    sim.add_argument("--input", action="append", metavar="NAME=EXPR",
+                     help="valve input of a cylinder in V: an expression of t, "
+                     "step(t0,a,b), ramp(t0,t1,a,b) or table:file.csv[:column]")
+    sim.add_argument("--duration", type=float, help="s (default: the model's experiment)")
+    sim.add_argument("--rtol", type=float, default=1e-6)
+    sim.add_argument("--output-period", type=float, default=0.01, help="s (default 0.01)")
+    sim.add_argument("--coordinates", choices=("actuator", "joint"),
+                     help="state coordinates (default: actuator when fully actuated)")
+    sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
+    sim.add_argument("--force", action="store_true", help="replace existing output files")
+    sim.set_defaults(func=cmd_simulate)
     return p
 
 
@@ -70,7 +151,7 @@ def main(argv=None) -> int:
     except RedynError as exc:
         print(f"redyn: error: {exc}", file=sys.stderr)
         return 2
-    except (ValueError, OSError) as exc:
+    except (ValueError, OSError, RuntimeError) as exc:
         print(f"redyn: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

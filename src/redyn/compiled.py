@@ -1,0 +1,66 @@
+"""Compiling CasADi functions to native code, cached on disk per function.
+
+``compiled(f)`` generates C for f together with its Jacobian and forward derivative
+(named as CasADi's ``external`` expects: ``jac_<name>``, ``fwd1_<name>``), compiles it with
+the system C compiler and loads it. The library is cached under ``$REDYN_CACHE`` (default
+``~/.cache/redyn``) by a hash of the generated source, so a second run of the same model
+loads in milliseconds. Without a working compiler the CasADi virtual machine is used.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import subprocess
+import tempfile
+import time
+from pathlib import Path
+
+import casadi as ca
+
+COMPILE_FLAGS = ["-O2", "-shared", "-fPIC", "-fno-math-errno"]
+LAST_COMPILE_SECONDS = {"value": 0.0}   # wall time of the most recent compilation
+
+
+def cache_dir() -> Path:
+    return Path(os.environ.get("REDYN_CACHE", Path.home() / ".cache" / "redyn"))
+
+
+def compiler() -> str | None:
+    return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+
+
+def c_source(functions: list[ca.Function], name: str) -> str:
+    """Self-contained C source of the functions (depends on libm only)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double"})
+        for f in functions:
+            cg.add(f)
+        cg.generate(tmp + os.sep)
+        return Path(tmp, f"{name}.c").read_text()
+
+
+def compiled(f: ca.Function, derivatives: bool = True) -> ca.Function:
+    """A natively compiled equivalent of f (with jac_ and fwd1_ derivatives), cached."""
+    cc = compiler()
+    if cc is None:
+        return f
+    funcs = [f, f.jacobian(), f.forward(1)] if derivatives else [f]
+    name = f"redyn_{f.name()}"
+    src = c_source(funcs, name)
+    key = hashlib.sha256((src + " ".join(COMPILE_FLAGS) + ca.__version__).encode()).hexdigest()[:16]
+    lib = cache_dir() / f"{name}_{key}.so"
+    if not lib.exists():
+        lib.parent.mkdir(parents=True, exist_ok=True)
+        start = time.perf_counter()
+        with tempfile.TemporaryDirectory() as tmp:
+            c_file, tmp_lib = Path(tmp, f"{name}.c"), lib.with_suffix(f".{os.getpid()}.tmp")
+            c_file.write_text(src)
+            proc = subprocess.run([cc, *COMPILE_FLAGS, str(c_file), "-o", str(tmp_lib), "-lm"],
+                                  capture_output=True, text=True)
+            if proc.returncode != 0:
+                return f   # fall back to the virtual machine, still exact
+            os.replace(tmp_lib, lib)   # atomic: concurrent runs never see half a library
+        LAST_COMPILE_SECONDS["value"] = time.perf_counter() - start
+    return ca.external(f.name(), str(lib))

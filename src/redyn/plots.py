@@ -1,0 +1,49 @@
+"""Figures of results (Matplotlib, no display needed): PNG and SVG beside the CSV tables."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+
+
+def save(fig, path: Path, overwrite: bool = False) -> list[Path]:
+    """Write fig as path.png and path.svg; refuse to replace existing files."""
+    out = [path.with_suffix(".png"), path.with_suffix(".svg")]
+    for p in out:
+        if p.exists() and not overwrite:
+            raise FileExistsError(f"{p} exists; choose another output folder or --force")
+    for p in out:
+        fig.savefig(p, dpi=130)
+    plt.close(fig)
+    return out
+
+
+def simulation_figure(result, title: str = ""):
+    """Cylinder positions and velocities (as the paper's Fig. 8), chamber pressures, inputs."""
+    names = result.actuators
+    fig, axes = plt.subplots(4, len(names), figsize=(5.5 * len(names), 10), sharex=True,
+                             squeeze=False)
+    for i, name in enumerate(names):
+        ax = axes[:, i]
+        ax[0].plot(result.t, result.d[:, i], color="C0")
+        ax[0].set_ylabel(f"d_{name} [m]")
+        ax[0].set_title(f"cylinder '{name}'")
+        ax[1].plot(result.t, result.ddot[:, i] * 1e3, color="C1")
+        ax[1].set_ylabel(f"velocity [mm/s]")
+        ax[2].plot(result.t, result.p_cap[:, i] / 1e6, label="cap side P1")
+        ax[2].plot(result.t, result.p_rod[:, i] / 1e6, label="rod side P2")
+        ax[2].set_ylabel("pressure [MPa]")
+        ax[2].legend(loc="best", fontsize=8)
+        ax[3].plot(result.t, result.u[:, i], color="C2")
+        ax[3].set_ylabel("valve input u [V]")
+        ax[3].set_xlabel("t [s]")
+        for a in ax:
+            a.grid(True, alpha=0.3)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    return fig

@@ -1,0 +1,276 @@
+"""Simulating the electro-hydraulic machine: integration, inputs and the result object.
+
+The state-space model of ``system.HydraulicSystem`` is stiff (β_e/V is large), so it is
+integrated by CVODES (variable-order BDF) with the exact Jacobian. The right-hand side,
+with the valve inputs built in and the state scaled to order one (m, 0.1 m/s, MPa), is
+compiled to native code and cached on disk (``compiled.py``); a second run of the same
+model and inputs starts at once.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Mapping
+
+import casadi as ca
+import numpy as np
+
+from .compiled import LAST_COMPILE_SECONDS, compiled
+from .errors import InputError, SimulationError
+from .inputs import ExpressionInput, Input
+from .model import Model
+from .system import HydraulicSystem, SystemOptions
+
+CHUNK_SECONDS = 15.0   # simulated seconds per integrator call (progress granularity)
+
+UNITS = {"t": "s", "d": "m", "ddot": "m/s", "dddot": "m/s^2", "p_cap": "Pa", "p_rod": "Pa",
+         "q_a": "m^3/s", "q_b": "m^3/s", "force": "N", "pressure_force": "N", "friction": "N",
+         "end_stop": "N", "u": "V", "x_v": "-", "q": "rad", "qdot": "rad/s", "qddot": "rad/s^2"}
+ACTUATOR_SERIES = ("u", "d", "ddot", "dddot", "p_cap", "p_rod", "q_a", "q_b", "force",
+                   "pressure_force", "friction", "end_stop", "x_v")
+JOINT_SERIES = ("q", "qdot", "qddot")
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time series of one run, one row per sample; units in ``UNITS``.
+
+    t (N,) s; per cylinder (N, m): u (V), d (m), ddot (m/s), dddot (m/s²), p_cap, p_rod (Pa),
+    q_a, q_b (m³/s into cap and rod chamber), force (N, net on the mechanism),
+    pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot.
+    z (N, n_z) is the raw state. status is "ok" or "failed" (then t ends where it failed).
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    d: np.ndarray
+    ddot: np.ndarray
+    dddot: np.ndarray
+    p_cap: np.ndarray
+    p_rod: np.ndarray
+    q_a: np.ndarray
+    q_b: np.ndarray
+    force: np.ndarray
+    pressure_force: np.ndarray
+    friction: np.ndarray
+    end_stop: np.ndarray
+    x_v: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
+    z: np.ndarray
+    actuators: tuple[str, ...]
+    coordinates: tuple[str, ...]
+    state_names: tuple[str, ...]
+    status: str = "ok"
+    message: str = ""
+    stats: Mapping[str, float] = field(default_factory=dict)
+
+    def columns(self) -> list[tuple[str, str, np.ndarray]]:
+        """(column name, unit, values (N,)) of every series, e.g. ("d_lift", "m", ...)."""
+        cols = [("t", "s", self.t)]
+        for key in ACTUATOR_SERIES:
+            arr = getattr(self, key)
+            cols += [(f"{key}_{a}", UNITS[key], arr[:, i]) for i, a in enumerate(self.actuators)]
+        for key in JOINT_SERIES:
+            arr = getattr(self, key)
+            cols += [(f"{key}_{c}", UNITS[key], arr[:, i]) for i, c in enumerate(self.coordinates)]
+        return cols
+
+    def to_csv(self, path, overwrite: bool = False) -> Path:
+        """Write every series with units in the header ("d_lift [m]"); never overwrites
+        an existing file unless asked."""
+        path = Path(path)
+        cols = self.columns()
+        header = ", ".join(f"{name} [{unit}]" for name, unit, _ in cols)
+        data = np.column_stack([c[2] for c in cols])
+        with open(path, "w" if overwrite else "x") as fh:
+            fh.write(f"# redyn simulation, status: {self.status}\n")
+            fh.write(header + "\n")
+            np.savetxt(fh, data, delimiter=", ", fmt="%.10g")
+        return path
+
+
+def _inputs(model: Model, inputs) -> list[Input]:
+    """One Input per cylinder: given ones, else the model's experiment, else 0 V."""
+    exp = model.mechanism.experiment
+    given = dict(inputs or {})
+    for name in given:
+        if name not in model.actuator_names:
+            raise InputError(f"unknown input '{name}': the cylinders of '{model.name}' are "
+                             f"{', '.join(model.actuator_names)}")
+    out = []
+    for name in model.actuator_names:
+        v = given.get(name)
+        if v is None:
+            v = exp.inputs.get(name, "0") if exp else "0"
+        if isinstance(v, (int, float)):
+            v = repr(float(v))
+        if isinstance(v, str):
+            v = ExpressionInput.parse(v, where=f"input '{name}'")
+        if not isinstance(v, Input):
+            raise InputError(f"input '{name}' must be an expression, a number or an Input")
+        out.append(v)
+    return out
+
+
+class Simulator:
+    """A compiled, reusable integrator of one system with fixed inputs.
+
+    ``run(z0, p, grid)`` integrates on the output grid (s) and returns states (N, n_z).
+    """
+
+    def __init__(self, system: HydraulicSystem, inputs: list[Input], rtol: float,
+                 atol: float | None, compile: bool = True, max_steps: int = 200000):
+        self.system, self.inputs = system, inputs
+        self.rtol, self.atol = rtol, rtol if atol is None else atol
+        s = system
+        self.scale = np.array([_scale(name) for name in s.state_names()])
+        t0 = ca.SX.sym("t0")             # time offset of the current chunk
+        x = ca.SX.sym("x", s.n_z)
+        u = ca.vertcat(*[inp.to_casadi(s.t + t0) for inp in inputs])
+        ode = ca.substitute(ca.substitute(s.zdot, s.u, u), s.z, x * self.scale) / self.scale
+        self.ode = ca.Function("ode", [s.t, x, ca.vertcat(s.p, t0)], [ode], ["t", "x", "p"], ["ode"])
+        LAST_COMPILE_SECONDS["value"] = 0.0
+        start = time.perf_counter()
+        self.ode_native = compiled(self.ode) if compile else self.ode
+        self.compile_seconds = time.perf_counter() - start
+        self.max_steps = max_steps
+        self._integrators: dict = {}
+
+    def integrator(self, grid: np.ndarray) -> ca.Function:
+        key = (len(grid), float(grid[-1]))
+        if key not in self._integrators:
+            t = ca.MX.sym("t")
+            x = ca.MX.sym("x", self.system.n_z)
+            p = ca.MX.sym("p", self.system.p.shape[0] + 1)
+            dae = {"x": x, "p": p, "t": t, "ode": self.ode_native(t, x, p)}
+            opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": self.max_steps}
+            self._integrators[key] = ca.integrator("sim", "cvodes", dae, 0.0, grid, opts)
+        return self._integrators[key]
+
+    def step(self, x0s: np.ndarray, p: np.ndarray, t0: float, grid: np.ndarray) -> np.ndarray:
+        """Scaled states on t0 + grid (grid[0] = 0 excluded), from scaled x0s at t0."""
+        F = self.integrator(grid[1:] if grid[0] == 0 and len(grid) > 1 else grid)
+        out = F(x0=x0s, p=np.append(p, t0))
+        return np.array(out["xf"]).T
+
+
+def _scale(state_name: str) -> float:
+    """Order-one scaling of a state: m, rad, 0.1 m/s, MPa."""
+    if state_name.startswith(("p_cap", "p_rod")):
+        return 1e6
+    if state_name.startswith("ddot") or state_name.endswith("_dot"):
+        return 0.1
+    return 1.0
+
+
+def simulate(model: Model, inputs: Mapping[str, object] | None = None,
+             duration: float | None = None, rtol: float = 1e-6, atol: float | None = None,
+             *, output_period: float = 0.01, initial_q=None, initial_rod_pressure=None,
+             z0=None, parameters: Mapping[str, float] | None = None,
+             coordinates: str | None = None, options: SystemOptions | None = None,
+             compile: bool = True, progress: Callable[[float], None] | None = None,
+             simulator: Simulator | None = None) -> SimulationResult:
+    """Simulate the machine with its hydraulic drives; defaults are the model's experiment
+    (for the forging manipulator: the paper's section V.C validation run).
+
+    inputs: cylinder name -> expression of t (str), number (V) or ``Input``.
+    duration (s), rtol, atol (on the scaled state: m, 0.1 m/s, MPa; default rtol),
+    output_period (s). The initial state is rest at initial_q (rad; default the
+    experiment's) with rod pressures initial_rod_pressure (Pa) and cap pressures from the
+    static force balance, or the full state z0. parameters: overrides by name (see
+    ``HydraulicSystem.parameter_names``). progress(fraction) is called for long runs.
+    On an integrator failure raises SimulationError carrying the partial result.
+    """
+    exp = model.mechanism.experiment
+    duration = duration if duration is not None else (exp.duration if exp else None)
+    if duration is None or not (isinstance(duration, (int, float)) and math.isfinite(duration)
+                                and duration > 0):
+        raise InputError(f"the duration must be a positive number of seconds, got {duration!r}")
+    if not (output_period > 0 and math.isfinite(output_period)):
+        raise InputError(f"the output period must be positive, got {output_period!r}")
+    if not 0 < rtol < 1:
+        raise InputError(f"rtol must lie in (0, 1), got {rtol!r}")
+
+    if simulator is None:
+        system = HydraulicSystem(model, coordinates, options)
+        simulator = Simulator(system, _inputs(model, inputs), rtol, atol, compile)
+    system = simulator.system
+    p = system.parameter_vector(parameters)
+    if z0 is None:
+        q0 = exp.initial_q if initial_q is None and exp else initial_q
+        pr = exp.initial_rod_pressure if initial_rod_pressure is None and exp else initial_rod_pressure
+        if q0 is None or pr is None:
+            raise InputError("give initial_q and initial_rod_pressure (the model has no experiment)")
+        z0 = system.equilibrium(q0, pr, p)
+    z0 = np.asarray(z0, float)
+    if z0.shape != (system.n_z,) or not np.all(np.isfinite(z0)):
+        raise InputError(f"z0 must be {system.n_z} finite numbers ({', '.join(system.state_names())})")
+
+    n_out = int(round(duration / output_period))
+    t = np.linspace(0.0, n_out * output_period, n_out + 1)
+    if t[-1] < duration - 1e-12:
+        t = np.append(t, duration)
+    per_chunk = max(1, int(CHUNK_SECONDS / output_period))
+    rows, xs = [z0 / simulator.scale], z0 / simulator.scale
+    start = time.perf_counter()
+    status, message = "ok", ""
+    for k in range(0, len(t) - 1, per_chunk):
+        seg = t[k:k + per_chunk + 1]
+        try:
+            X = simulator.step(xs, p, seg[0], seg - seg[0])
+            if not np.all(np.isfinite(X)):
+                raise RuntimeError("non-finite state")
+        except RuntimeError:
+            # Go again sample by sample to keep everything up to the failure.
+            X, failed_at, why = _until_failure(simulator, xs, p, seg)
+            rows.extend(X)
+            status = "failed"
+            message = (f"the integrator failed at t = {failed_at:.6g} s ({why}); state "
+                       + ", ".join(f"{n} = {v:.6g}" for n, v in zip(
+                           system.state_names(), (rows[-1] * simulator.scale))))
+            break
+        rows.extend(X)
+        xs = X[-1]
+        if progress is not None:
+            progress(min(1.0, seg[-1] / t[-1]))
+    Z = np.array(rows) * simulator.scale
+    result = _result(system, simulator, t[:len(Z)], Z, p, status, message, {
+        "wall_seconds": time.perf_counter() - start,
+        "compile_seconds": LAST_COMPILE_SECONDS["value"],
+        "prepare_seconds": simulator.compile_seconds})
+    if status != "ok":
+        raise SimulationError(message, t=float(result.t[-1]), state=Z[-1], result=result)
+    return result
+
+
+def _until_failure(sim: Simulator, xs, p, seg):
+    out = []
+    for a, b in zip(seg[:-1], seg[1:]):
+        try:
+            X = sim.step(xs, p, a, np.array([0.0, b - a]))
+            if not np.all(np.isfinite(X)):
+                return out, a, "non-finite state"
+        except RuntimeError as exc:
+            return out, a, str(exc).splitlines()[-1][:200]
+        out.append(X[-1])
+        xs = X[-1]
+    return out, seg[-1], "non-finite state"
+
+
+def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> SimulationResult:
+    U = np.column_stack([inp.evaluate(t) for inp in sim.inputs])
+    N = len(t)
+    f = system.output_function.map(N)
+    outs = f(t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
+    series = {k: np.array(v).T for k, v in zip(system.outputs, outs)}
+    return SimulationResult(t=t, u=U, z=Z, actuators=tuple(system.actuator_names),
+                            coordinates=tuple(system.model.coordinate_names),
+                            state_names=tuple(system.state_names()), status=status,
+                            message=message, stats=stats,
+                            **{k: series[k] for k in ACTUATOR_SERIES if k != "u"},
+                            **{k: series[k] for k in JOINT_SERIES})

@@ -1,0 +1,246 @@
+"""The electro-hydraulic machine as a state-space model (paper eq. 33), for any number of
+cylinders.
+
+In actuator coordinates (fully actuated machines; the paper's form) the state is, per
+cylinder i, [d_i, ḋ_i, P1_i, P2_i] — for the forging manipulator
+z = [d1, ḋ1, P11, P21, d2, ḋ2, P12, P22] — and the mechanics is D_d d̈ + C_d ḋ + G_d = f
+(eq. 15). In joint coordinates (any machine, also underactuated ones) the state is
+[q, q̇, P11, P21, P12, P22, ...] and the mechanics M q̈ + C q̇ + G = Jᵀ f (eq. 12). Either
+way, for each cylinder:
+
+    q_a, q_b   = valve.flows(u, P1, P2, P_s, P_T)                  (eq. 27-29, 32)
+    Ṗ1, Ṗ2     = cylinder.pressure_rates(d, ḋ, P1, P2, q_a, q_b)    (eq. 30)
+    f          = A1 P1 − A2 P2 − F_friction(ḋ) + F_endstop(d, ḋ)     (eq. 31)
+
+The output is y = d. Hydraulic parameters enter as a symbolic vector p (named in
+``parameter_names``) so that identification can differentiate with respect to them;
+inputs u (V) enter as a vector. Optional second-order spool dynamics add [x_v, v_v] per
+cylinder at the end of the state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import casadi as ca
+import numpy as np
+
+from .errors import InputError
+from .hydraulics import (ConstantPressureSupply, Cylinder, FlowGain, Friction,
+                         PressureCompensatedValve, SpoolDynamics)
+from .model import Model
+
+ACTUATOR_PARAMETERS = ("dead_volume_cap", "dead_volume_rod", "leakage", "coulomb_friction",
+                       "viscous_friction", "gmax_cap", "gmax_rod", "valve_gain", "deadband")
+CIRCUIT_PARAMETERS = ("bulk_modulus", "supply_pressure", "tank_pressure", "compensator_dp",
+                      "density")
+UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
+         "coulomb_friction": "N", "viscous_friction": "N s/m", "gmax_cap": "m^2",
+         "gmax_rod": "m^2", "valve_gain": "1/V", "deadband": "-", "bulk_modulus": "Pa",
+         "supply_pressure": "Pa", "tank_pressure": "Pa", "compensator_dp": "Pa",
+         "density": "kg/m^3"}
+
+
+def nominal_parameters(model: Model) -> dict[str, float]:
+    """The hydraulic parameters of the model file, by name ("lift.leakage", "bulk_modulus")."""
+    mech = model.mechanism
+    if mech.supply is None or any(a.hydraulics is None for a in mech.actuators.values()):
+        raise InputError(f"model '{mech.name}' has no [hydraulics] section: it can be "
+                         "analysed but not simulated with its drives")
+    out = {k: float(getattr(mech.supply, k)) for k in CIRCUIT_PARAMETERS}
+    for name, act in mech.actuators.items():
+        for k in ACTUATOR_PARAMETERS:
+            out[f"{name}.{k}"] = float(getattr(act.hydraulics, k))
+    return out
+
+
+@dataclass(frozen=True)
+class SystemOptions:
+    """Choices beyond the paper, with their scales (see the hydraulics modules)."""
+
+    coulomb_smoothing: float = 1e-3       # m/s, tanh scale of the Coulomb term
+    dp_laminar: float = 1e5               # Pa, laminar core of the orifice roots
+    cavitation_pressure: float = 0.0      # Pa (absolute), floor of the chamber pressures
+    spool: SpoolDynamics | None = None    # second-order spool dynamics, or none (paper)
+    valve_overrides: dict = field(default_factory=dict)   # name -> Valve, replacing the file's
+
+
+class HydraulicSystem:
+    """ż = F(t, z, u, p) of the whole machine, with its exact Jacobian ∂F/∂z.
+
+    coordinates: "actuator" (the paper's eq. 33; needs a fully actuated machine) or "joint".
+    Shapes: z (n_z,), u (m,) volts, p (n_p,) in the order of ``parameter_names``.
+    """
+
+    def __init__(self, model: Model, coordinates: str | None = None,
+                 options: SystemOptions | None = None):
+        self.model, self.options = model, options or SystemOptions()
+        mech, s = model.mechanism, model.symbolic
+        if coordinates is None:
+            coordinates = "actuator" if model.fully_actuated else "joint"
+        if coordinates not in ("actuator", "joint"):
+            raise InputError(f"coordinates must be 'actuator' or 'joint', not '{coordinates}'")
+        if coordinates == "actuator" and not model.fully_actuated:
+            raise InputError(f"model '{mech.name}' has no actuator-space form "
+                             f"({s.inverse_reason}); use coordinates='joint'")
+        self.coordinates = coordinates
+        self.nominal = nominal_parameters(model)
+        self.parameter_names = list(self.nominal)
+        self.actuator_names = list(mech.actuators)
+        n, m = model.n, model.n_act
+        self.n_act = m
+
+        self.p = ca.SX.sym("p", len(self.parameter_names))
+        P = {k: self.p[i] for i, k in enumerate(self.parameter_names)}
+        self.u = ca.SX.sym("u", m)
+        self.t = ca.SX.sym("t")
+        spool = self.options.spool
+        n_mech = 2 * m if coordinates == "actuator" else 2 * n
+        self.n_z = n_mech + 2 * m + (2 * m if spool else 0)
+        self.z = ca.SX.sym("z", self.n_z)
+        z = self.z
+
+        # Unpack the state; the mechanics gives d, ḋ and a map from forces to accelerations.
+        if coordinates == "actuator":
+            d = ca.vertcat(*[z[4 * i] for i in range(m)])
+            ddot = ca.vertcat(*[z[4 * i + 1] for i in range(m)])
+            p1 = ca.vertcat(*[z[4 * i + 2] for i in range(m)])
+            p2 = ca.vertcat(*[z[4 * i + 3] for i in range(m)])
+            q = ca.substitute(s.q_of_d, s.d_sym, d)
+            J = ca.substitute(s.J, s.q, q)
+            qdot = ca.solve(J, ddot)
+        else:
+            q, qdot = z[:n], z[n:2 * n]
+            p1 = ca.vertcat(*[z[2 * n + 2 * i] for i in range(m)])
+            p2 = ca.vertcat(*[z[2 * n + 2 * i + 1] for i in range(m)])
+            d = ca.substitute(s.d, s.q, q)
+            ddot = ca.mtimes(ca.substitute(s.J, s.q, q), qdot)
+        spool_x = z[n_mech + 2 * m::2] if spool else None
+        spool_v = z[n_mech + 2 * m + 1::2] if spool else None
+
+        supply = ConstantPressureSupply(P["supply_pressure"], P["tank_pressure"])
+        f, pdots, spool_rates, series = [], [], [], {k: [] for k in (
+            "q_a", "q_b", "pressure_force", "friction", "end_stop", "x_v")}
+        for i, (name, act) in enumerate(mech.actuators.items()):
+            cyl = Cylinder(act.hydraulics.area_cap, act.hydraulics.area_rod, act.stroke,
+                           act.s_min, P[f"{name}.dead_volume_cap"], P[f"{name}.dead_volume_rod"],
+                           P[f"{name}.leakage"], P["bulk_modulus"],
+                           cavitation_pressure=self.options.cavitation_pressure)
+            valve = self.options.valve_overrides.get(name) or PressureCompensatedValve(
+                FlowGain(P[f"{name}.gmax_cap"], P[f"{name}.deadband"],
+                         mech.supply.flow_gain_polynomial),
+                FlowGain(P[f"{name}.gmax_rod"], P[f"{name}.deadband"],
+                         mech.supply.flow_gain_polynomial),
+                P[f"{name}.valve_gain"], P["compensator_dp"], P["density"],
+                dp_laminar=self.options.dp_laminar)
+            friction = Friction(P[f"{name}.coulomb_friction"], P[f"{name}.viscous_friction"],
+                                smoothing_velocity=self.options.coulomb_smoothing)
+            if spool:
+                x_v = spool_x[i]
+                spool_rates += list(spool.rates(spool_x[i], spool_v[i],
+                                                valve.valve_gain * self.u[i]))
+                qa, qb = valve.spool_flows(x_v, p1[i], p2[i], supply.p_supply, supply.p_tank)
+            else:
+                x_v = valve.valve_gain * self.u[i]
+                qa, qb = valve.flows(self.u[i], p1[i], p2[i], supply.p_supply, supply.p_tank)
+            pdots.append(cyl.pressure_rates(d[i], ddot[i], p1[i], p2[i], qa, qb))
+            fp, ff = cyl.pressure_force(p1[i], p2[i]), friction.force(ddot[i])
+            fe = cyl.end_stop_force(d[i], ddot[i])
+            f.append(fp - ff + fe)
+            for k, v in zip(series, (qa, qb, fp, ff, fe, x_v)):
+                series[k].append(v)
+        f = ca.vertcat(*f)
+
+        if coordinates == "actuator":
+            D_d, Cd_dd, G_d = (ca.substitute(ca.substitute(x, s.d_sym, d), s.ddot_sym, ddot)
+                               for x in (s.D_d, s.Cd_dd, s.G_d))
+            dddot = ca.solve(D_d, f - Cd_dd - G_d)
+            rates = []
+            for i in range(m):
+                rates += [ddot[i], dddot[i], pdots[i][0], pdots[i][1]]
+            qddot = ca.solve(J, dddot - ca.vertcat(*[ca.mtimes([qdot.T, ca.substitute(h, s.q, q),
+                                                               qdot]) for h in s.H]))
+        else:
+            qddot = ca.substitute(ca.substitute(ca.substitute(s.qddot, s.q, q), s.qdot, qdot),
+                                  s.f, f)
+            Hq = [ca.substitute(h, s.q, q) for h in s.H]
+            dddot = ca.mtimes(ca.substitute(s.J, s.q, q), qddot) + ca.vertcat(
+                *[ca.mtimes([qdot.T, h, qdot]) for h in Hq])
+            rates = [qdot, qddot] + [ca.vertcat(*pd) for pd in pdots]
+        self.zdot = ca.vertcat(*rates, *spool_rates)
+
+        self.outputs = {"d": d, "ddot": ddot, "dddot": dddot, "p_cap": p1, "p_rod": p2,
+                        "force": f, "q": q, "qdot": qdot, "qddot": qddot,
+                        **{k: ca.vertcat(*v) for k, v in series.items()}}
+        args = [self.t, self.z, self.u, self.p]
+        self.rhs = ca.Function("rhs", args, [self.zdot], ["t", "z", "u", "p"], ["zdot"])
+        self.jacobian = ca.Function("jac_rhs", args, [ca.jacobian(self.zdot, self.z)],
+                                    ["t", "z", "u", "p"], ["dzdot_dz"])
+        self.output_function = ca.Function("outputs", args, list(self.outputs.values()),
+                                           ["t", "z", "u", "p"], list(self.outputs))
+
+    # -- parameters and states -----------------------------------------------------------
+    def parameter_vector(self, overrides: dict[str, float] | None = None) -> np.ndarray:
+        """p (n_p,) from the model's nominal values with named overrides."""
+        values = dict(self.nominal)
+        for k, v in (overrides or {}).items():
+            if k not in values:
+                raise InputError(f"unknown parameter '{k}' (known: {', '.join(values)})")
+            values[k] = float(v)
+        return np.array([values[k] for k in self.parameter_names])
+
+    def state_names(self) -> list[str]:
+        """Names of z's entries, e.g. ['d_lift', 'ddot_lift', 'p_cap_lift', ...]."""
+        if self.coordinates == "actuator":
+            names = [f"{k}_{a}" for a in self.actuator_names for k in ("d", "ddot", "p_cap", "p_rod")]
+        else:
+            c = self.model.coordinate_names
+            names = c + [f"{x}_dot" for x in c] + [
+                f"{k}_{a}" for a in self.actuator_names for k in ("p_cap", "p_rod")]
+        if self.options.spool:
+            names += [f"{k}_{a}" for a in self.actuator_names for k in ("x_v", "v_v")]
+        return names
+
+    def state(self, q, qdot, p_cap, p_rod, spool=None) -> np.ndarray:
+        """Pack z from joint positions/rates and chamber pressures (Pa) per cylinder."""
+        m = self.n_act
+        p_cap, p_rod = np.broadcast_to(p_cap, (m,)), np.broadcast_to(p_rod, (m,))
+        if self.coordinates == "actuator":
+            d, ddot = self.model.to_actuator(q, qdot)
+            z = np.ravel(np.column_stack([d, ddot, p_cap, p_rod]))
+        else:
+            z = np.concatenate([q, qdot, np.ravel(np.column_stack([p_cap, p_rod]))])
+        if self.options.spool:
+            sp = np.zeros(2 * m) if spool is None else np.ravel(spool)
+            z = np.concatenate([z, sp])
+        return z
+
+    def equilibrium(self, q, p_rod, parameters: np.ndarray | None = None) -> np.ndarray:
+        """z at rest at q with rod pressures p_rod (Pa) and cap pressures from the static
+        force balance A1 P1 − A2 P2 = f, Jᵀ f = G. Raises InputError if impossible."""
+        model, mech = self.model, self.model.mechanism
+        q = np.asarray(q, float)
+        d, J, _ = model.kinematics(q)
+        _, _, G = model.joint_space(q, np.zeros(model.n))
+        f, *_ = np.linalg.lstsq(J.T, G, rcond=None)
+        residual = np.linalg.norm(J.T @ f - G)
+        if residual > 1e-6 * max(1.0, np.linalg.norm(G)):
+            raise InputError(f"the initial configuration q = {np.round(np.degrees(q), 4)} deg is "
+                             f"not a static equilibrium: the cylinders cannot hold the "
+                             f"unactuated coordinates (residual {residual:.3g} N m)")
+        p_rod = np.broadcast_to(np.asarray(p_rod, float), (model.n_act,))
+        p_cap = np.empty(model.n_act)
+        pv = self.parameter_vector() if parameters is None else parameters
+        pars = dict(zip(self.parameter_names, pv))
+        for i, (name, act) in enumerate(mech.actuators.items()):
+            h = act.hydraulics
+            p_cap[i] = (f[i] + h.area_rod * p_rod[i]) / h.area_cap
+            lo, hi = pars["tank_pressure"], pars["supply_pressure"]
+            if not lo <= p_cap[i] <= hi:
+                raise InputError(f"inconsistent initial state: holding cylinder '{name}' at rest "
+                                 f"needs a cap pressure of {p_cap[i] / 1e6:.4g} MPa, outside "
+                                 f"[P_T, P_s] = [{lo / 1e6:.4g}, {hi / 1e6:.4g}] MPa")
+            if not (act.s_min <= d[i] <= act.s_min + act.stroke):
+                raise InputError(f"inconsistent initial state: cylinder '{name}' length "
+                                 f"{d[i]:.6g} m lies outside its stroke")
+        return self.state(q, np.zeros(model.n), p_cap, p_rod)
