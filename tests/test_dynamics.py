@@ -126,27 +126,34 @@ MACHINES = ["forging_manipulator", "luffing_boom"]
 
 
 # ------------------------------------------------------------------- against the oracle
-def test_forging_states_span_both_strokes(forging, states):
-    """The forging sample covers most of each stroke (and never lands outside it)."""
+def test_forging_states_span_both_strokes(forging, forging_oracle, states):
+    """The forging sample covers most of each stroke (and never lands outside it); the
+    draws from_actuator rejected are really out of reach (no q on the reference branch of
+    the lift dyad, any theta2, gives them: least squares on the oracle's d(q))."""
+    from scipy.optimize import least_squares
+
     ds, rejected = states["_forging_d"]
     ds = np.array(ds)
     for k, a in enumerate(forging.mechanism.actuators.values()):
         assert np.all(ds[:, k] >= a.s_min) and np.all(ds[:, k] <= a.s_min + a.stroke)
         assert np.ptp(ds[:, k]) > 0.5 * a.stroke
-    for d in rejected:   # rejected draws really are out of reach of the mechanism
-        assert d[0] < 1.1271 or d[1] < 1.2
+    t1s = _singular_q(forging)[0]          # the lift's branch: theta1 in (t1s, t1s + pi)
+    rng = np.random.default_rng(12)
+    for d in rejected:
+        best = min(np.linalg.norm(least_squares(
+            lambda q: forging_oracle.d(q) - d,
+            [rng.uniform(t1s, t1s + math.pi), rng.uniform(-math.pi, math.pi)],
+            bounds=([t1s, -2 * math.pi], [t1s + math.pi, 2 * math.pi])).fun) for _ in range(4))
+        assert best > 1e-6, f"d = {d} is reachable (residual {best:.2g}) but was rejected"
 
 
 @pytest.mark.parametrize("name", MACHINES)
 def test_forward_dynamics_matches_oracle(name, machines, states):
     model, o = machines[name]
-    worst = 0.0
     for q, qd, f in states[name]:
         qdd = model.forward_dynamics(q, qd, f)
         ref = o.qddot(q, qd, f)
-        worst = max(worst, rel(qdd, ref))
         assert rel(qdd, ref) <= 1e-9, f"{name} q={np.degrees(q)} qd={qd} f={f}: {qdd} vs {ref}"
-    assert worst > 0 or True
 
 
 @pytest.mark.parametrize("name", MACHINES)
@@ -547,3 +554,45 @@ def test_module_pieces(name, machines, states):
         assert rel(Ms, M) <= 1e-12, "sum J_i^T D_i J_i = M"
         assert rel(Gs, G) <= 1e-12, "sum J_i^T g_i = G"
         assert rel(Cs, Cqd) <= 1e-12, "sum J_i^T [D_i qd H_i qd + w H_Ci w] = C qdot"
+
+
+@pytest.mark.parametrize("seed", [0, 3, 5, 8])
+def test_module_dynamics_of_a_spatial_chain(seed):
+    """modules.module_dynamics on a random SPATIAL chain (where the gyroscopic term
+    omega x I omega and the rotational second order do not vanish) against the AD
+    Lagrangian T = sum 1/2 m |v|^2 + 1/2 w^T I w, V = -sum m g.p of the same bodies."""
+    from redyn.modules import BodyMotion, module_dynamics
+    from redyn.screw import influence
+    from test_screw import RandomChain
+
+    ch = RandomChain(seed)
+    phi, phid = ch.phi, ch.phidot
+    joints = ch.joints()
+    rng = np.random.default_rng(100 + seed)
+    grav = ca.DM([0.3, -0.2, -9.81])
+    bodies, T, V = [], 0, 0
+    for link in range(1, ch.j + 1):
+        R = ch.rotation(link)
+        A = rng.normal(size=(3, 3))
+        Ib = A @ A.T + 0.5 * np.eye(3)                   # random SPD body-frame inertia
+        I = ca.mtimes([R, ca.DM(Ib), R.T])               # about the com, base frame
+        p = ch.point(link)
+        m = float(rng.uniform(1, 10))
+        bodies.append(BodyMotion(f"b{link}", m, I, influence(joints, p, link=link)))
+        v = ca.jtimes(p, phi, phid)
+        Rd = ca.reshape(ca.jtimes(ca.vec(R), phi, phid), 3, 3)
+        W = ca.mtimes(Rd, R.T)
+        w = ca.vertcat(W[2, 1], W[0, 2], W[1, 0])
+        T += 0.5 * m * ca.dot(v, v) + 0.5 * ca.mtimes([w.T, I, w])
+        V -= m * ca.dot(grav, p)
+    dyn = module_dynamics(bodies, grav)
+    M_ad, dTdqd = ca.hessian(T, phid)
+    bias_ad = ca.mtimes(ca.jacobian(dTdqd, phi), phid) - ca.gradient(T, phi)
+    f = ca.Function("f", [phi, phid], [dyn.D, M_ad, dyn.bias(phid), bias_ad, dyn.g,
+                                       ca.gradient(V, phi)])
+    for _ in range(3):
+        x, xd = ch.random_state()
+        D, Mad, b, bad, g, gad = (np.array(y) for y in f(x, xd))
+        assert rel(D, Mad) <= 1e-10, f"D seed {seed}"
+        assert rel(b, bad) <= 1e-10, f"q^T H_C q seed {seed}"
+        assert rel(g, gad) <= 1e-10, f"g seed {seed}"

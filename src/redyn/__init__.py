@@ -1,7 +1,8 @@
 """redyn: reduced closed-form dynamics of hydraulic manipulators with closed loops."""
 
 from .errors import (ExpressionError, InputError, MeasurementError, ModelFileError,
-                     RedynError, SimulationError, SingularConfigurationError)
+                     RedynError, SimulationError, SingularConfigurationError,
+                     UnreachableError)
 
 __version__ = "0.1.0"
 from .model import Model, builtin_models, load_model

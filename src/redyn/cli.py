@@ -1,6 +1,7 @@
 """The ``redyn`` command line: a thin layer that parses, calls the library, writes files.
 
-Every error redyn raises on purpose is printed as one line on stderr with exit code 2;
+Every error redyn raises on purpose is printed as one message on stderr (an expression
+error adds its text and a caret under the bad column) with exit code 2, never a traceback;
 nothing is overwritten without asking.
 """
 
@@ -143,9 +144,23 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """'--q -10,-80' reads as an option to argparse; make it '--q=-10,-80'."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a in ("--q", "--qdot") and i + 1 < len(argv) and argv[i + 1][:2].lstrip("-")[:1].isdigit():
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
 def main(argv=None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.func(args)
     except RedynError as exc:

@@ -20,7 +20,7 @@ from pathlib import Path
 import casadi as ca
 
 COMPILE_FLAGS = ["-O2", "-shared", "-fPIC", "-fno-math-errno"]
-LAST_COMPILE_SECONDS = {"value": 0.0}   # wall time of the most recent compilation
+COMPILE_SECONDS = {"total": 0.0}   # wall time spent in the C compiler by this process
 
 
 def cache_dir() -> Path:
@@ -46,14 +46,15 @@ def compiled(f: ca.Function, derivatives: bool = True) -> ca.Function:
     cc = compiler()
     if cc is None:
         return f
-    funcs = [f, f.jacobian(), f.forward(1)] if derivatives else [f]
     name = f"redyn_{f.name()}"
-    src = c_source(funcs, name)
-    key = hashlib.sha256((src + " ".join(COMPILE_FLAGS) + ca.__version__).encode()).hexdigest()[:16]
+    # The key is the function's full serialization: cheaper than generating the C.
+    key = hashlib.sha256(f"{f.serialize()} {derivatives} {COMPILE_FLAGS} {ca.__version__}"
+                         .encode()).hexdigest()[:16]
     lib = cache_dir() / f"{name}_{key}.so"
     if not lib.exists():
         lib.parent.mkdir(parents=True, exist_ok=True)
         start = time.perf_counter()
+        src = c_source([f, f.jacobian(), f.forward(1)] if derivatives else [f], name)
         with tempfile.TemporaryDirectory() as tmp:
             c_file, tmp_lib = Path(tmp, f"{name}.c"), lib.with_suffix(f".{os.getpid()}.tmp")
             c_file.write_text(src)
@@ -62,5 +63,5 @@ def compiled(f: ca.Function, derivatives: bool = True) -> ca.Function:
             if proc.returncode != 0:
                 return f   # fall back to the virtual machine, still exact
             os.replace(tmp_lib, lib)   # atomic: concurrent runs never see half a library
-        LAST_COMPILE_SECONDS["value"] = time.perf_counter() - start
+        COMPILE_SECONDS["total"] += time.perf_counter() - start
     return ca.external(f.name(), str(lib))

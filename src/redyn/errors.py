@@ -43,6 +43,11 @@ class SingularConfigurationError(RedynError, ArithmeticError):
         super().__init__(message)
 
 
+class UnreachableError(SingularConfigurationError):
+    """Cylinder lengths outside the workspace: a loop cannot close there (the workspace
+    boundary is where J becomes singular)."""
+
+
 class MeasurementError(RedynError, ValueError):
     """A measurement file is unreadable or has a defect (columns, time, units, gaps)."""
 

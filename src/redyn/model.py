@@ -16,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .errors import ModelFileError, SingularConfigurationError
+from .errors import ModelFileError, SingularConfigurationError, UnreachableError
 from .io.modelfile import read_model
 from .mechanism import Mechanism
 from .symbolic import SymbolicModel, build
@@ -142,8 +142,8 @@ class Model:
         d = _as_vector(d, self.n_act, "d")
         q = np.array(self._inv(d)).ravel()
         if not np.all(np.isfinite(q)):
-            raise SingularConfigurationError(
-                f"cylinder lengths d = {d} cannot be reached by the mechanism", None)
+            raise UnreachableError(
+                f"cylinder lengths d = {d} m cannot be reached by the mechanism", None)
         _, J, _ = self.kinematics(q)
         self._check_regular(J, q)
         return q, np.linalg.solve(J, _as_vector(ddot, self.n_act, "ddot"))
@@ -210,13 +210,19 @@ def _validate(model: Model) -> None:
     """Check at the reference configuration that every loop closes and nothing is singular."""
     mech = model.mechanism
     q = mech.q_reference
-    pts = model.points(q)
-    for name, a, b in mech.loops:
-        gap = float(np.linalg.norm(pts[a] - pts[b]))
-        if gap > 1e-5:
-            raise ModelFileError(f"the loop does not close at the reference configuration: "
-                                 f"{a} and {b} are {gap:.4g} m apart", mech.source,
-                                 f"loops.{name}")
+    # A loop must close at the reference and stay closed in motion (a parallelogram whose
+    # sides differ closes at one configuration only): check across the working range.
+    rng = np.random.default_rng(0)
+    lo, hi = (np.array([getattr(c, k) for c in mech.coordinates]) for k in ("lower", "upper"))
+    for k, qk in enumerate([q] + [rng.uniform(lo, hi) for _ in range(8)]):
+        pts = model.points(qk)
+        for name, a, b in mech.loops:
+            gap = float(np.linalg.norm(pts[a] - pts[b]))
+            if gap > 1e-5:
+                where = ("at the reference configuration" if k == 0 else
+                         f"in motion (at q = {np.round(np.degrees(qk), 3)} deg)")
+                raise ModelFileError(f"the loop does not close {where}: {a} and {b} are "
+                                     f"{gap:.4g} m apart", mech.source, f"loops.{name}")
     d, J, _ = model.kinematics(q)
     for k, (name, act) in enumerate(mech.actuators.items()):
         lo, hi = act.s_min, act.s_min + act.stroke

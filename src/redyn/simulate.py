@@ -18,7 +18,7 @@ from typing import Callable, Mapping
 import casadi as ca
 import numpy as np
 
-from .compiled import LAST_COMPILE_SECONDS, compiled
+from .compiled import COMPILE_SECONDS, compiled
 from .errors import InputError, SimulationError
 from .inputs import ExpressionInput, Input
 from .model import Model
@@ -134,12 +134,23 @@ class Simulator:
         u = ca.vertcat(*[inp.to_casadi(s.t + t0) for inp in inputs])
         ode = ca.substitute(ca.substitute(s.zdot, s.u, u), s.z, x * self.scale) / self.scale
         self.ode = ca.Function("ode", [s.t, x, ca.vertcat(s.p, t0)], [ode], ["t", "x", "p"], ["ode"])
-        LAST_COMPILE_SECONDS["value"] = 0.0
-        start = time.perf_counter()
+        compiled_before, start = COMPILE_SECONDS["total"], time.perf_counter()
         self.ode_native = compiled(self.ode) if compile else self.ode
-        self.compile_seconds = time.perf_counter() - start
+        self.outputs_native = (compiled(system.output_function, derivatives=False) if compile
+                               else system.output_function)
+        self.prepare_seconds = time.perf_counter() - start
+        self.compile_seconds = COMPILE_SECONDS["total"] - compiled_before
         self.max_steps = max_steps
         self._integrators: dict = {}
+        self._output_maps: dict = {}
+
+    def outputs(self, t, Z, U, p) -> dict[str, np.ndarray]:
+        """Every output series (N, ·) of the system at the samples t (N,), states Z (N, n_z)."""
+        N = len(t)
+        if N not in self._output_maps:
+            self._output_maps[N] = self.outputs_native.map(N)
+        outs = self._output_maps[N](t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
+        return {k: np.array(v).T for k, v in zip(self.system.outputs, outs)}
 
     def integrator(self, grid: np.ndarray) -> ca.Function:
         key = (len(grid), float(grid[-1]))
@@ -241,8 +252,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     Z = np.array(rows) * simulator.scale
     result = _result(system, simulator, t[:len(Z)], Z, p, status, message, {
         "wall_seconds": time.perf_counter() - start,
-        "compile_seconds": LAST_COMPILE_SECONDS["value"],
-        "prepare_seconds": simulator.compile_seconds})
+        "compile_seconds": simulator.compile_seconds,
+        "prepare_seconds": simulator.prepare_seconds})
     if status != "ok":
         raise SimulationError(message, t=float(result.t[-1]), state=Z[-1], result=result)
     return result
@@ -264,10 +275,7 @@ def _until_failure(sim: Simulator, xs, p, seg):
 
 def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> SimulationResult:
     U = np.column_stack([inp.evaluate(t) for inp in sim.inputs])
-    N = len(t)
-    f = system.output_function.map(N)
-    outs = f(t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
-    series = {k: np.array(v).T for k, v in zip(system.outputs, outs)}
+    series = sim.outputs(t, Z, U, p)
     return SimulationResult(t=t, u=U, z=Z, actuators=tuple(system.actuator_names),
                             coordinates=tuple(system.model.coordinate_names),
                             state_names=tuple(system.state_names()), status=status,

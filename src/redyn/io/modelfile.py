@@ -7,6 +7,7 @@ the dotted field (``actuators.lift.stroke``). Units are converted here and nowhe
 
 from __future__ import annotations
 
+import difflib
 import math
 import tomllib
 from pathlib import Path
@@ -47,7 +48,9 @@ class Table:
     def raw(self, k: str, default=...):
         if k not in self.data:
             if default is ...:
-                raise self.reader.error("missing required field", self.key(k))
+                near = difflib.get_close_matches(k, [x for x in self.data if x not in self.used], 1)
+                hint = f" (found '{near[0]}': a typo?)" if near else ""
+                raise self.reader.error(f"missing required field{hint}", self.key(k))
             return default
         self.used.add(k)
         return self.data[k]
@@ -93,7 +96,7 @@ class Reader:
 
     def expression(self, text: str, field: str, names=()):
         try:
-            return parse(text, names=tuple(self.parameters) + tuple(names), where=field)
+            return parse(text, names=tuple(self.parameters) + tuple(names))
         except ExpressionError as exc:
             raise self.error(str(exc), field) from None
 

@@ -1,0 +1,168 @@
+"""`redyn model show` as a user runs it: `python -m redyn` in a subprocess.
+
+Output of the built-ins contains M and the canonical check values (to the digits printed);
+bad or missing model files exit non-zero with one line on stderr naming the file and the
+field, and never a traceback.
+"""
+
+from __future__ import annotations
+
+import re
+import subprocess
+import sys
+from importlib import resources
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+import oracle  # noqa: E402
+from test_dynamics import check_table  # noqa: E402
+
+REFERENCE = HERE / "data" / "reference_forging_manipulator.toml"
+FORGING_TEXT = (resources.files("redyn.models") / "forging_manipulator.toml").read_text()
+_NUM = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
+
+
+def run(*args, timeout=60):
+    return subprocess.run([sys.executable, "-m", "redyn", *args], capture_output=True,
+                          text=True, timeout=timeout)
+
+
+def blocks(stdout: str) -> dict[str, list[tuple[float, float]]]:
+    """{label: [(value, half a unit in its last printed digit)]} of the "label:" blocks
+    (a label line ends with ':' and is followed by the numpy print of an array)."""
+    out, label = {}, None
+    for line in stdout.splitlines():
+        if line.endswith(":") and not line[:1].isspace():
+            label = None if line.startswith("at q") else line[:-1]
+            if label is not None:
+                out[label] = []
+        elif label is not None and line.lstrip().startswith("["):
+            for tok in _NUM.findall(line):
+                mant, _, e = tok.lower().partition("e")
+                dec = len(mant.split(".")[1]) if "." in mant else 0
+                out[label].append((float(tok), 0.5 * 10.0 ** ((int(e) if e else 0) - dec)))
+        elif line.strip():
+            label = None
+    return out
+
+
+def assert_printed(printed, expected, what, rel=0.0):
+    """Each printed value equals the expected one to the printed digits (plus the digits
+    of the expected value when it is itself a rounded (value, half) pair)."""
+    assert len(printed) == len(expected), f"{what}: {len(printed)} values, expected {len(expected)}"
+    for (v, half), e in zip(printed, expected):
+        want, ehalf = e if isinstance(e, tuple) else (e, 0.0)
+        assert abs(v - want) <= half + ehalf + rel * abs(want), f"{what}: printed {v}, want {want}"
+
+
+@pytest.fixture(scope="module")
+def forging_out():
+    r = run("model", "show")
+    assert r.returncode == 0, r.stderr
+    return r
+
+
+@pytest.fixture(scope="module")
+def boom_out():
+    r = run("model", "show", "luffing_boom")
+    assert r.returncode == 0, r.stderr
+    return r
+
+
+def test_show_forging_contains_M_and_check_values(forging_out):
+    out = forging_out.stdout
+    assert "Traceback" not in out + forging_out.stderr
+    assert "forging_manipulator" in out and "M (kg m^2):" in out
+    b = blocks(out)
+    chk = check_table(REFERENCE)
+    for label, key in (("d (m)", "d"), ("J = dd/dq (m/rad)", "J"), ("M (kg m^2)", "M"),
+                       ("G (N m)", "G"), ("D_d (kg)", "D_actuator"), ("G_d (N)", "G_actuator")):
+        assert label in b, f"missing block {label!r} in\n{out}"
+        assert_printed(b[label], chk[key], label)
+    assert_printed(b["C qdot (N m)"], [0.0, 0.0], "C qdot at rest")
+    assert len(b["H (m/rad^2), per cylinder"]) == 8
+
+
+def test_show_forging_explicit_state():
+    """--q (deg) and --qdot (rad/s): M, C qdot, G at that state against the oracle."""
+    r = run("model", "show", "forging_manipulator", "--q=-20,-70", "--qdot=0.1,-0.2")
+    assert r.returncode == 0, r.stderr
+    o = oracle.build_forging(REFERENCE)
+    q, qd = np.radians([-20.0, -70.0]), np.array([0.1, -0.2])
+    b = blocks(r.stdout)
+    assert_printed(b["M (kg m^2)"], o.M(q).ravel(), "M", rel=1e-12)
+    assert_printed(b["C qdot (N m)"], o.Cqdot(q, qd), "C qdot", rel=1e-12)
+    assert_printed(b["G (N m)"], o.G(q), "G", rel=1e-12)
+    assert_printed(b["d (m)"], o.d(q), "d", rel=1e-12)
+
+
+def test_show_q_with_space_separated_negative_value():
+    """`--q -10,-80`, the form the help text shows, must work like `--q=-10,-80`."""
+    r = run("model", "show", "--q", "-10,-80")
+    assert r.returncode == 0, r.stderr
+    assert "M (kg m^2):" in r.stdout
+
+
+def test_show_luffing_boom(boom_out):
+    out = boom_out.stdout
+    assert "Traceback" not in out + boom_out.stderr
+    assert "luffing_boom" in out and "M (kg m^2):" in out
+    o = oracle.luffing_boom()
+    q = np.radians([20.0, -90.0])
+    b = blocks(out)
+    assert_printed(b["M (kg m^2)"], o.M(q).ravel(), "M", rel=1e-12)
+    assert_printed(b["d (m)"], o.d(q), "d", rel=1e-12)
+    assert_printed(b["G (N m)"], o.G(q), "G", rel=1e-12)
+    assert "actuator space: not available" in out
+
+
+def test_model_list():
+    r = run("model", "list")
+    assert r.returncode == 0
+    assert r.stdout.split() == ["forging_manipulator", "luffing_boom"]
+
+
+def _assert_one_line_error(r, *words):
+    assert r.returncode != 0
+    assert "Traceback" not in r.stderr + r.stdout
+    lines = r.stderr.strip().splitlines()
+    # One line; an expression error adds its text and a caret under the bad column.
+    assert len(lines) == 1 or (len(lines) == 3 and lines[2].strip() == "^"), \
+        f"stderr is not one message:\n{r.stderr}"
+    for w in words:
+        assert w in lines[0], f"{w!r} not in {lines[0]!r}"
+    assert r.stdout == ""
+
+
+@pytest.mark.parametrize("old,new,field", [
+    ("mass = 2500.0", "mass = -2500.0", "links.gripper.mass"),
+    ('rod_eye = "rocker_GF.K"', 'rod_eye = "rocker_GF.X"', "actuators.lift.rod_eye"),
+    ("A = [-0.424264, 0.424264]", "A = [-0.424264, 0.524264]", "loops.ABFG"),
+    ("mass = 2500.0", 'mass = "heavy"', "links.gripper.mass"),
+], ids=["negative-mass", "unknown-point", "open-loop", "expression-error"])
+def test_bad_model_file_exits_with_one_line(tmp_path, old, new, field):
+    assert FORGING_TEXT.count(old) == 1
+    path = tmp_path / "bad_machine.toml"
+    path.write_text(FORGING_TEXT.replace(old, new))
+    r = run("model", "show", str(path))
+    _assert_one_line_error(r, str(path), field)
+
+
+def test_invalid_toml_exits_with_one_line(tmp_path):
+    path = tmp_path / "broken.toml"
+    path.write_text(FORGING_TEXT.replace("mass = 2500.0", "mass = = 2500.0"))
+    _assert_one_line_error(run("model", "show", str(path)), str(path), "TOML")
+
+
+@pytest.mark.parametrize("name", ["no_such_machine", "missing_file.toml"])
+def test_nonexistent_model(tmp_path, name):
+    target = str(tmp_path / name) if name.endswith(".toml") else name
+    _assert_one_line_error(run("model", "show", target), target)
+
+
+def test_wrong_number_of_coordinates():
+    _assert_one_line_error(run("model", "show", "--q=1"), "--q", "2")
