@@ -38,6 +38,9 @@ JOINT_SERIES = ("q", "qdot", "qddot")
 class SimulationResult:
     """Time series of one run, one row per sample; units in ``UNITS``.
 
+    The states (t, u, z) are stored; every other series is computed from them by the
+    compiled output function the first time one is read.
+
     t (N,) s; per cylinder (N, m): u (V), d (m), ddot (m/s), dddot (m/s²), p_cap, p_rod (Pa),
     q_a, q_b (m³/s into cap and rod chamber), force (N, net on the mechanism),
     pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot.
@@ -46,21 +49,6 @@ class SimulationResult:
 
     t: np.ndarray
     u: np.ndarray
-    d: np.ndarray
-    ddot: np.ndarray
-    dddot: np.ndarray
-    p_cap: np.ndarray
-    p_rod: np.ndarray
-    q_a: np.ndarray
-    q_b: np.ndarray
-    force: np.ndarray
-    pressure_force: np.ndarray
-    friction: np.ndarray
-    end_stop: np.ndarray
-    x_v: np.ndarray
-    q: np.ndarray
-    qdot: np.ndarray
-    qddot: np.ndarray
     z: np.ndarray
     actuators: tuple[str, ...]
     coordinates: tuple[str, ...]
@@ -68,6 +56,14 @@ class SimulationResult:
     status: str = "ok"
     message: str = ""
     stats: Mapping[str, float] = field(default_factory=dict)
+    evaluate_series: Callable[[], dict] | None = field(default=None, repr=False, compare=False)
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def series(self) -> dict[str, np.ndarray]:
+        """All derived series by name, computed from the states on first use."""
+        if not self._cache:
+            self._cache.update(self.evaluate_series())
+        return self._cache
 
     def columns(self) -> list[tuple[str, str, np.ndarray]]:
         """(column name, unit, values (N,)) of every series, e.g. ("d_lift", "m", ...)."""
@@ -92,6 +88,15 @@ class SimulationResult:
             fh.write(header + "\n")
             np.savetxt(fh, data, delimiter=", ", fmt="%.10g")
         return path
+
+
+def _series_property(key: str) -> property:
+    return property(lambda self: self.series()[key], doc=f"{key} [{UNITS[key]}]")
+
+
+# d, ddot, p_cap, ..., q, qdot, qddot: read-only views of the lazily computed series.
+for _key in ACTUATOR_SERIES[1:] + JOINT_SERIES:
+    setattr(SimulationResult, _key, _series_property(_key))
 
 
 def _inputs(model: Model, inputs) -> list[Input]:
@@ -275,10 +280,8 @@ def _until_failure(sim: Simulator, xs, p, seg):
 
 def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> SimulationResult:
     U = np.column_stack([inp.evaluate(t) for inp in sim.inputs])
-    series = sim.outputs(t, Z, U, p)
     return SimulationResult(t=t, u=U, z=Z, actuators=tuple(system.actuator_names),
                             coordinates=tuple(system.model.coordinate_names),
                             state_names=tuple(system.state_names()), status=status,
                             message=message, stats=stats,
-                            **{k: series[k] for k in ACTUATOR_SERIES if k != "u"},
-                            **{k: series[k] for k in JOINT_SERIES})
+                            evaluate_series=lambda: sim.outputs(t, Z, U, p))

@@ -1,0 +1,49 @@
+"""The benchmark scripts run (``main(["--quick"])``) and print their tables, so they cannot
+rot. No timing assertions here: the targets live in the benchmarks' printed ratios."""
+
+from __future__ import annotations
+
+import importlib.util
+import re
+from pathlib import Path
+
+import pytest
+
+BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
+NUMBER = re.compile(r"\d+(\.\d+)?(e[+-]?\d+)?")
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(f"_bench_{name}", BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _run(name: str, capsys) -> str:
+    assert _load(name).main(["--quick"]) == 0
+    out = capsys.readouterr().out
+    assert out.strip(), f"{name} printed nothing"
+    return out
+
+
+def test_bench_dynamics_quick(capsys):
+    out = _run("bench_dynamics", capsys)
+    for label in ("model.forward_dynamics", "model.actuator_space", "model.joint_space",
+                  "model._fd (raw CasADi)", "model._fd.map(10000)", "redyn.load_model",
+                  "ratio redyn / baseline", "n_instructions"):
+        assert label in out
+    ratios = [line for line in out.splitlines() if line.startswith(("raw per call",
+                                                                   "batch per state"))]
+    assert len(ratios) == 2 and all(NUMBER.search(r) for r in ratios)
+
+
+def test_bench_simulate_quick(capsys):
+    pytest.importorskip("sympy")
+    out = _run("bench_simulate", capsys)
+    for label in ("redyn simulate(model, simulator=sim)", "fresh REDYN_CACHE",
+                  "second call, cached", "baseline solve_ivp", "baseline / redyn",
+                  "max |Δd| [m]"):
+        assert label in out
+    line = next(x for x in out.splitlines() if x.startswith("max |Δd| [m]"))
+    assert NUMBER.search(line.split("]", 1)[1])
