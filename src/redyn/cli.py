@@ -87,7 +87,7 @@ def cmd_simulate(args) -> int:
         if not sep or not name.strip():
             raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
         inputs[name.strip()] = parse_input(expr, where=f"input '{name.strip()}'")
-    out = _output_dir(args.out)
+    out = Path(args.out)
     csv_path = _new_file(out / "simulation.csv", args.force)
     for ext in (".png", ".svg"):
         _new_file(out / f"simulation{ext}", args.force)
@@ -96,6 +96,7 @@ def cmd_simulate(args) -> int:
     result = simulate(model, inputs, args.duration, rtol=args.rtol,
                       output_period=args.output_period, coordinates=args.coordinates,
                       progress=Progress("simulating"))
+    _output_dir(args.out)
     result.to_csv(csv_path, overwrite=args.force)
     figs = save(simulation_figure(result, model.mechanism.title), out / "simulation",
                 overwrite=args.force)

@@ -10,6 +10,7 @@ model and inputs starts at once.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +21,7 @@ import numpy as np
 
 from .compiled import COMPILE_SECONDS, compiled
 from .errors import InputError, SimulationError
-from .inputs import ExpressionInput, Input
+from .inputs import Input, parse_input
 from .model import Model
 from .system import HydraulicSystem, SystemOptions
 
@@ -115,7 +116,7 @@ def _inputs(model: Model, inputs) -> list[Input]:
         if isinstance(v, (int, float)):
             v = repr(float(v))
         if isinstance(v, str):
-            v = ExpressionInput.parse(v, where=f"input '{name}'")
+            v = parse_input(v, where=f"input '{name}'")
         if not isinstance(v, Input):
             raise InputError(f"input '{name}' must be an expression, a number or an Input")
         out.append(v)
@@ -204,17 +205,19 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     """
     exp = model.mechanism.experiment
     duration = duration if duration is not None else (exp.duration if exp else None)
-    if duration is None or not (isinstance(duration, (int, float)) and math.isfinite(duration)
-                                and duration > 0):
-        raise InputError(f"the duration must be a positive number of seconds, got {duration!r}")
-    if not (output_period > 0 and math.isfinite(output_period)):
-        raise InputError(f"the output period must be positive, got {output_period!r}")
+    _positive("the duration", duration, "s")
+    _positive("the output period", output_period, "s")
     if not 0 < rtol < 1:
         raise InputError(f"rtol must lie in (0, 1), got {rtol!r}")
+    if atol is not None:
+        _positive("atol", atol)
 
     if simulator is None:
         system = HydraulicSystem(model, coordinates, options)
         simulator = Simulator(system, _inputs(model, inputs), rtol, atol, compile)
+    elif inputs is not None or coordinates is not None or options is not None:
+        raise InputError("inputs, coordinates and options belong to the Simulator when one "
+                         "is given (and so do its tolerances)")
     system = simulator.system
     p = system.parameter_vector(parameters)
     if z0 is None:
@@ -222,15 +225,21 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         pr = exp.initial_rod_pressure if initial_rod_pressure is None and exp else initial_rod_pressure
         if q0 is None or pr is None:
             raise InputError("give initial_q and initial_rod_pressure (the model has no experiment)")
+        q0 = np.asarray(q0, float)
+        if q0.shape != (model.n,) or not np.all(np.isfinite(q0)):
+            raise InputError(f"initial_q must be {model.n} finite angles in rad "
+                             f"({', '.join(model.coordinate_names)}), got {q0}")
         z0 = system.equilibrium(q0, pr, p)
     z0 = np.asarray(z0, float)
     if z0.shape != (system.n_z,) or not np.all(np.isfinite(z0)):
         raise InputError(f"z0 must be {system.n_z} finite numbers ({', '.join(system.state_names())})")
 
-    n_out = int(round(duration / output_period))
-    t = np.linspace(0.0, n_out * output_period, n_out + 1)
-    if t[-1] < duration - 1e-12:
+    # Samples every output_period, and the end of the run exactly.
+    n_out = int(math.floor(duration / output_period * (1 + 1e-12)))
+    t = np.arange(n_out + 1) * output_period
+    if t[-1] < duration * (1 - 1e-12):
         t = np.append(t, duration)
+    t[-1] = duration
     per_chunk = max(1, int(CHUNK_SECONDS / output_period))
     rows, xs = [z0 / simulator.scale], z0 / simulator.scale
     start = time.perf_counter()
@@ -262,6 +271,12 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     if status != "ok":
         raise SimulationError(message, t=float(result.t[-1]), state=Z[-1], result=result)
     return result
+
+
+def _positive(what: str, x, unit: str = "") -> None:
+    if isinstance(x, bool) or not isinstance(x, numbers.Real) or not (math.isfinite(x) and x > 0):
+        unit = " of seconds" if unit == "s" else ""
+        raise InputError(f"{what} must be a positive number{unit}, got {x!r}")
 
 
 def _until_failure(sim: Simulator, xs, p, seg):

@@ -34,6 +34,7 @@ ACTUATOR_PARAMETERS = ("dead_volume_cap", "dead_volume_rod", "leakage", "coulomb
                        "viscous_friction", "gmax_cap", "gmax_rod", "valve_gain", "deadband")
 CIRCUIT_PARAMETERS = ("bulk_modulus", "supply_pressure", "tank_pressure", "compensator_dp",
                       "density")
+NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure")
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
          "coulomb_friction": "N", "viscous_friction": "N s/m", "gmax_cap": "m^2",
          "gmax_rod": "m^2", "valve_gain": "1/V", "deadband": "-", "bulk_modulus": "Pa",
@@ -181,12 +182,20 @@ class HydraulicSystem:
 
     # -- parameters and states -----------------------------------------------------------
     def parameter_vector(self, overrides: dict[str, float] | None = None) -> np.ndarray:
-        """p (n_p,) from the model's nominal values with named overrides."""
+        """p (n_p,) from the model's nominal values with named overrides (checked)."""
         values = dict(self.nominal)
         for k, v in (overrides or {}).items():
             if k not in values:
                 raise InputError(f"unknown parameter '{k}' (known: {', '.join(values)})")
             values[k] = float(v)
+            kind = k.rsplit(".", 1)[-1]
+            ok = (v >= 0 if kind in NON_NEGATIVE else 0 <= v < 1 if kind == "deadband" else v > 0)
+            if not (np.isfinite(v) and ok):
+                need = ("≥ 0" if kind in NON_NEGATIVE else "in [0, 1)" if kind == "deadband"
+                        else "> 0")
+                raise InputError(f"parameter '{k}' must be finite and {need}, got {v!r}")
+        if values["supply_pressure"] <= values["tank_pressure"] + values["compensator_dp"]:
+            raise InputError("supply_pressure must exceed tank_pressure + compensator_dp")
         return np.array([values[k] for k in self.parameter_names])
 
     def state_names(self) -> list[str]:
@@ -232,14 +241,17 @@ class HydraulicSystem:
         p_cap = np.empty(model.n_act)
         pv = self.parameter_vector() if parameters is None else parameters
         pars = dict(zip(self.parameter_names, pv))
+        hi = pars["supply_pressure"]
         for i, (name, act) in enumerate(mech.actuators.items()):
             h = act.hydraulics
+            if not (np.isfinite(p_rod[i]) and 0 < p_rod[i] <= hi):
+                raise InputError(f"inconsistent initial state: the rod pressure of '{name}', "
+                                 f"{p_rod[i] / 1e6:.4g} MPa, must lie in (0, P_s = {hi / 1e6:.4g} MPa]")
             p_cap[i] = (f[i] + h.area_rod * p_rod[i]) / h.area_cap
-            lo, hi = pars["tank_pressure"], pars["supply_pressure"]
-            if not lo <= p_cap[i] <= hi:
+            if not 0 < p_cap[i] <= hi:
                 raise InputError(f"inconsistent initial state: holding cylinder '{name}' at rest "
                                  f"needs a cap pressure of {p_cap[i] / 1e6:.4g} MPa, outside "
-                                 f"[P_T, P_s] = [{lo / 1e6:.4g}, {hi / 1e6:.4g}] MPa")
+                                 f"(0, P_s = {hi / 1e6:.4g} MPa]")
             if not (act.s_min <= d[i] <= act.s_min + act.stroke):
                 raise InputError(f"inconsistent initial state: cylinder '{name}' length "
                                  f"{d[i]:.6g} m lies outside its stroke")
