@@ -15,6 +15,7 @@ import shutil
 import subprocess
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import casadi as ca
@@ -41,27 +42,39 @@ def c_source(functions: list[ca.Function], name: str) -> str:
         return Path(tmp, f"{name}.c").read_text()
 
 
-def compiled(f: ca.Function, derivatives: bool = True) -> ca.Function:
-    """A natively compiled equivalent of f (with jac_ and fwd1_ derivatives), cached."""
+def shared_library(name: str, key_text: str, source) -> Path | None:
+    """Path of the cached library ``name`` for ``key_text``, building it from
+    ``source()`` (C text) on a miss; None when no C compiler works."""
     cc = compiler()
     if cc is None:
-        return f
+        return None
+    key = hashlib.sha256(f"{key_text} {COMPILE_FLAGS} {ca.__version__}".encode()).hexdigest()[:16]
+    lib = cache_dir() / f"{name}_{key}.so"
+    if lib.exists():
+        return lib
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    with tempfile.TemporaryDirectory() as tmp:
+        c_file, tmp_lib = Path(tmp, f"{name}.c"), lib.with_suffix(f".{os.getpid()}.tmp")
+        c_file.write_text(source())
+        proc = subprocess.run([cc, *COMPILE_FLAGS, str(c_file), "-o", str(tmp_lib), "-lm"],
+                              capture_output=True, text=True)
+        if proc.returncode != 0:
+            warnings.warn(f"compiling {name} failed, using the slower CasADi virtual machine:\n"
+                          + proc.stderr[-2000:], RuntimeWarning, stacklevel=3)
+            return None
+        os.replace(tmp_lib, lib)   # atomic: concurrent runs never see half a library
+    COMPILE_SECONDS["total"] += time.perf_counter() - start
+    return lib
+
+
+def compiled(f: ca.Function, derivatives: bool = True) -> ca.Function:
+    """A natively compiled equivalent of f (with jac_ and fwd1_ derivatives), cached.
+
+    Without a working compiler f itself is returned (the virtual machine, still exact).
+    """
     name = f"redyn_{f.name()}"
     # The key is the function's full serialization: cheaper than generating the C.
-    key = hashlib.sha256(f"{f.serialize()} {derivatives} {COMPILE_FLAGS} {ca.__version__}"
-                         .encode()).hexdigest()[:16]
-    lib = cache_dir() / f"{name}_{key}.so"
-    if not lib.exists():
-        lib.parent.mkdir(parents=True, exist_ok=True)
-        start = time.perf_counter()
-        src = c_source([f, f.jacobian(), f.forward(1)] if derivatives else [f], name)
-        with tempfile.TemporaryDirectory() as tmp:
-            c_file, tmp_lib = Path(tmp, f"{name}.c"), lib.with_suffix(f".{os.getpid()}.tmp")
-            c_file.write_text(src)
-            proc = subprocess.run([cc, *COMPILE_FLAGS, str(c_file), "-o", str(tmp_lib), "-lm"],
-                                  capture_output=True, text=True)
-            if proc.returncode != 0:
-                return f   # fall back to the virtual machine, still exact
-            os.replace(tmp_lib, lib)   # atomic: concurrent runs never see half a library
-        COMPILE_SECONDS["total"] += time.perf_counter() - start
-    return ca.external(f.name(), str(lib))
+    lib = shared_library(name, f"{f.serialize()} {derivatives}", lambda: c_source(
+        [f, f.jacobian(), f.forward(1)] if derivatives else [f], name))
+    return f if lib is None else ca.external(f.name(), str(lib))

@@ -162,6 +162,13 @@ class Model:
                                 _as_vector(f, self.n_act, "f"))).ravel()
         return _finite((qdd,), "forward dynamics", q)[0]
 
+    @cached_property
+    def native_forward_dynamics(self):
+        """q̈ = fd(q, q̇, f) compiled to C and called through ctypes: a few µs per call,
+        ``.batch(Q, QD, F)`` for (N, ·) arrays. No input checks: the fast path."""
+        from .native import NativeFunction
+        return NativeFunction(self._fd)
+
     def actuator_space(self, d, ddot):
         """(D_d (m, m), C_d ḋ (m,), G_d (m,)) of D_d d̈ + C_d ḋ + G_d = f (eq. 15)."""
         q, _ = self.from_actuator(d, ddot)
