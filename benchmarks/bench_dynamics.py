@@ -92,6 +92,12 @@ def main(argv=None) -> int:
     t["joint_space"] = per_call_ns(lambda: model.joint_space(q, qd), number, repeat)
     t["actuator_space"] = per_call_ns(lambda: model.actuator_space(d, dd), number, repeat)
     t["_fd raw"] = per_call_ns(lambda: model._fd(q, qd, f), number, repeat)
+    native = model.native_forward_dynamics
+    Qr, QDr, Fr = (np.ascontiguousarray(x.T) for x in (Q, QD, F))
+    assert np.allclose(native.batch(Qr, QDr, Fr), a.T, rtol=1e-12, atol=1e-12)
+    t["native"] = per_call_ns(lambda: native(q, qd, f), number, repeat)
+    t["native batch"] = [x / BATCH for x in
+                         per_call_ns(lambda: native.batch(Qr, QDr, Fr), 1, batch_repeat)]
     t["oracle qddot (API)"] = per_call_ns(lambda: orc.qddot(q, qd, f), number, repeat)
     t["oracle _f_qdd raw"] = per_call_ns(lambda: orc._f_qdd(q, qd, f), number, repeat)
     t["_fd.map batch"] = [x / BATCH for x in
@@ -107,6 +113,10 @@ def main(argv=None) -> int:
         ("model.joint_space", fmt_time(med["joint_space"]), "per call", ""),
         ("model.actuator_space", fmt_time(med["actuator_space"]), "per call", ""),
         ("model._fd (raw CasADi)", fmt_time(med["_fd raw"]), "per call", ""),
+        ("model.native_forward_dynamics", fmt_time(med["native"]), "per call",
+         "target <= 5 us"),
+        (f"native .batch({BATCH})", fmt_time(med["native batch"]), "per state",
+         f"batch {fmt_time(med['native batch'] * BATCH).strip()} (target <= 5 ms)"),
         (f"model._fd.map({BATCH})", fmt_time(med["_fd.map batch"]), "per state",
          f"batch {fmt_time(med['_fd.map batch'] * BATCH).strip()}"),
         ("baseline oracle.qddot (API)", fmt_time(med["oracle qddot (API)"]), "per call", ""),
@@ -121,6 +131,8 @@ def main(argv=None) -> int:
 
     ratios = [
         ("raw per call: _fd / oracle _f_qdd", med["_fd raw"] / med["oracle _f_qdd raw"]),
+        ("native per call / oracle _f_qdd (raw)", med["native"] / med["oracle _f_qdd raw"]),
+        (f"native batch / oracle map ({BATCH})", med["native batch"] / med["oracle map batch"]),
         ("API per call: forward_dynamics / oracle.qddot",
          med["forward_dynamics"] / med["oracle qddot (API)"]),
         (f"batch per state: _fd.map / oracle map ({BATCH})",
