@@ -1,6 +1,7 @@
 """redyn: reduced closed-form dynamics of hydraulic manipulators with closed loops."""
 
 from .errors import (ExpressionError, InputError, MeasurementError, ModelFileError,
+                     OutputExistsError,
                      RedynError, SimulationError, SingularConfigurationError,
                      UnreachableError)
 

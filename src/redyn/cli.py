@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .cli_export import register as register_export
 from .errors import RedynError
 from .inputs import parse_input
 
@@ -142,6 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     sim.add_argument("--force", action="store_true", help="replace existing output files")
     sim.set_defaults(func=cmd_simulate)
+
+    register_export(sub)
     return p
 
 

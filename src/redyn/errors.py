@@ -58,3 +58,14 @@ class SimulationError(RedynError, RuntimeError):
     def __init__(self, message: str, t: float | None = None, state=None, result=None):
         self.t, self.state, self.result = t, state, result
         super().__init__(message)
+
+
+class OutputExistsError(RedynError, FileExistsError):
+    """Output files exist and overwriting was not asked for; ``paths`` lists them."""
+
+    def __init__(self, paths):
+        from pathlib import Path
+
+        self.paths = [Path(p) for p in paths]
+        super().__init__(f"{', '.join(str(p) for p in self.paths)} exist(s); "
+                         "pass overwrite=True (--force) to replace")
