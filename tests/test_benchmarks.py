@@ -47,3 +47,8 @@ def test_bench_simulate_quick(capsys):
         assert label in out
     line = next(x for x in out.splitlines() if x.startswith("max |Δd| [m]"))
     assert NUMBER.search(line.split("]", 1)[1])
+
+
+def test_bench_peers_quick(capsys):
+    out = _run("bench_peers", capsys)
+    assert "redyn" in out and NUMBER.search(out)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from .cli_export import register as register_export
+from .cli_mjcf import register as register_mjcf
 from .errors import RedynError
 from .inputs import parse_input
 
@@ -145,6 +146,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.set_defaults(func=cmd_simulate)
 
     register_export(sub)
+    register_mjcf(sub)
     return p
 
 
