@@ -16,6 +16,7 @@ import numpy as np
 
 from .cli_export import register as register_export
 from .cli_mjcf import register as register_mjcf
+from .cli_workflow import register as register_workflow
 from .errors import RedynError
 from .inputs import parse_input
 
@@ -147,6 +148,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_export(sub)
     register_mjcf(sub)
+    register_workflow(sub)
     return p
 
 

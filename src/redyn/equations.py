@@ -729,7 +729,6 @@ class ExplicitEquations:
     # -- building ------------------------------------------------------------------------
     def _build(self) -> None:
         model, mech, s = self.model, self.model.mechanism, self.model.symbolic
-        n = model.n
         coords = model.coordinate_names
         for i, c in enumerate(coords):
             self._sym(_ident(c), latex_name(c), s.q[i], angle=True)

@@ -61,6 +61,11 @@ def load_model(name_or_path: str | Path = "forging_manipulator") -> "Model":
     return Model(read_model(model_path(name_or_path)))
 
 
+def as_model(model: "Model | str | Path") -> "Model":
+    """The model itself, or the one loaded from a built-in name or a file."""
+    return model if isinstance(model, Model) else load_model(model)
+
+
 def _as_vector(x, size: int, what: str) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (size,):

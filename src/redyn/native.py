@@ -10,7 +10,6 @@ loop at the speed of C.
 from __future__ import annotations
 
 import ctypes
-from functools import cached_property
 
 import casadi as ca
 import numpy as np

@@ -33,7 +33,7 @@ def simulation_figure(result, title: str = ""):
         ax[0].set_ylabel(f"d_{name} [m]")
         ax[0].set_title(f"cylinder '{name}'")
         ax[1].plot(result.t, result.ddot[:, i] * 1e3, color="C1")
-        ax[1].set_ylabel(f"velocity [mm/s]")
+        ax[1].set_ylabel("velocity [mm/s]")
         ax[2].plot(result.t, result.p_cap[:, i] / 1e6, label="cap side P1")
         ax[2].plot(result.t, result.p_rod[:, i] / 1e6, label="rod side P2")
         ax[2].set_ylabel("pressure [MPa]")

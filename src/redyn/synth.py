@@ -28,8 +28,9 @@ import numpy as np
 from .errors import InputError
 from .hydraulics import SpoolDynamics
 from .io.measurement import Measurement
-from .model import Model, load_model
-from .simulate import _inputs, simulate
+from .model import Model, as_model
+from .inputs import ExpressionInput, Input
+from .simulate import simulate
 from .system import SystemOptions, nominal_parameters
 
 #: Per cylinder, the parameters the paper identifies (V01, V02, C_t, F_c, β).
@@ -45,8 +46,26 @@ DEFAULT_QUANTIZATION = 0.1e-3
 DEFAULT_PRESSURE_NOISE = 0.05e6
 
 
-def _as_model(model) -> Model:
-    return model if isinstance(model, Model) else load_model(model)
+def _signals(model: Model, inputs: Mapping[str, object] | None) -> list[Input]:
+    """One Input per cylinder: given ones (expression text, number or Input), else the
+    model's experiment, else 0 V."""
+    exp = model.mechanism.experiment
+    given = dict(inputs or {})
+    unknown = [k for k in given if k not in model.actuator_names]
+    if unknown:
+        raise InputError(f"unknown input '{unknown[0]}': the cylinders of '{model.name}' "
+                         f"are {', '.join(model.actuator_names)}")
+    out = []
+    for name in model.actuator_names:
+        v = given.get(name, exp.inputs.get(name, "0") if exp else "0")
+        if isinstance(v, (int, float)):
+            v = repr(float(v))
+        if isinstance(v, str):
+            v = ExpressionInput.parse(v, where=f"input '{name}'")
+        if not isinstance(v, Input):
+            raise InputError(f"input '{name}' must be an expression, a number or an Input")
+        out.append(v)
+    return out
 
 
 def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
@@ -95,7 +114,7 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
     Returns (measurement, true values {name: value} of every parameter that differs
     from the model file).
     """
-    model = _as_model(model)
+    model = as_model(model)
     exp = model.mechanism.experiment
     if exp is None and (sample_period is None or duration is None or inputs is None):
         raise InputError(f"model '{model.name}' has no [experiment]: give inputs, "
@@ -116,7 +135,7 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
 
     true = (perturbed_parameters(model, seed, perturbation) if parameters is None
             else dict(parameters))
-    signals = _inputs(model, inputs)
+    signals = _signals(model, inputs)
     result = simulate(model, dict(zip(model.actuator_names, signals)), n * sample_period,
                       rtol=rtol, atol=rtol, output_period=sample_period, parameters=true,
                       options=SystemOptions(spool=spool))

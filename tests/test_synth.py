@@ -1,0 +1,106 @@
+"""The synthetic rig: seeded perturbation, sensor model, metadata, file round trip."""
+
+import math
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import redyn
+from redyn.errors import InputError, MeasurementError
+from redyn.io.measurement import read_measurement, write_measurement
+from redyn.synth import PERTURBED, perturbed_parameters, synthesize, true_parameters
+from redyn.system import nominal_parameters
+
+# One compile cache for the workflow tests and their subprocesses.
+CACHE = Path(tempfile.gettempdir()) / f"redyn-test-cache-{os.getuid()}"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shared_cache():
+    old = os.environ.get("REDYN_CACHE")
+    os.environ["REDYN_CACHE"] = str(CACHE)
+    yield
+    if old is None:
+        os.environ.pop("REDYN_CACHE", None)
+    else:
+        os.environ["REDYN_CACHE"] = old
+
+
+@pytest.fixture(scope="module")
+def model():
+    return redyn.load_model("forging_manipulator")
+
+
+@pytest.fixture(scope="module")
+def run(model, shared_cache):
+    return synthesize(model, seed=1)
+
+
+def test_perturbation_is_seeded_and_within_bounds(model):
+    nominal = nominal_parameters(model)
+    a = perturbed_parameters(model, seed=1, perturbation=0.3)
+    assert a == perturbed_parameters(model, seed=1, perturbation=0.3)
+    assert a != perturbed_parameters(model, seed=2, perturbation=0.3)
+    assert set(a) == {f"{c}.{k}" for c in model.actuator_names for k in PERTURBED}
+    for name, value in a.items():
+        assert 0.7 <= value / nominal[name] <= 1.3, name
+
+
+def test_measurement_layout_and_sensor_model(run, model):
+    m, true = run
+    exp = model.mechanism.experiment
+    assert m.actuators == tuple(model.actuator_names)
+    assert np.allclose(np.diff(m.t), exp.sample_period)
+    assert m.t[-1] <= exp.duration < m.t[-1] + exp.sample_period
+    # positions quantized to 0.1 mm, pressures present, no velocities by default
+    steps = m.d / 1e-4
+    assert np.max(np.abs(steps - np.round(steps))) < 1e-6
+    assert m.p_cap is not None and m.p_rod is not None and m.v is None
+    # the measured inputs are the experiment's
+    assert np.allclose(m.u[:, 0], -(0.5 * np.sin(np.pi * m.t / 3) + 3.8))
+
+
+def test_metadata_marks_it_synthetic_with_the_truth(run):
+    m, true = run
+    meta = m.metadata
+    assert meta["source"] == "synthetic"
+    assert meta["seed"] == "1"
+    assert math.isclose(float(meta["spool_natural_frequency"]), 2 * math.pi * 8)
+    assert float(meta["position_noise"]) == 0.5e-3
+    assert float(meta["quantization"]) == 0.1e-3
+    assert float(meta["pressure_noise"]) == 0.05e6
+    assert true_parameters(m) == true
+
+
+def test_noise_level_matches_the_sensor_model(run):
+    """Second differences of the samples: white noise of 0.5 mm (+ quantization) and
+    0.05 MPa dominate the smooth motion."""
+    m, _ = run
+    e = np.diff(m.d, 2, axis=0)[40:]            # after the start-up transient
+    sd = np.std(e, axis=0) / math.sqrt(6)
+    assert np.all((0.4e-3 < sd) & (sd < 0.65e-3))
+    ep = np.diff(m.p_rod, 2, axis=0)[60:]
+    sp = np.std(ep, axis=0) / math.sqrt(6)
+    assert np.all((0.04e6 < sp) & (sp < 0.07e6))
+
+
+def test_file_round_trip_and_no_overwrite(run, tmp_path):
+    m, _ = run
+    path = write_measurement(tmp_path / "run.csv", m)
+    back = read_measurement(path)
+    assert np.array_equal(back.d, m.d) and np.array_equal(back.u, m.u)
+    assert back.metadata == m.metadata
+    with pytest.raises(MeasurementError, match="exists"):
+        write_measurement(path, m)
+
+
+def test_bad_arguments(model):
+    with pytest.raises(InputError, match="perturbation"):
+        synthesize(model, perturbation=1.5)
+    with pytest.raises(InputError, match="samples"):
+        synthesize(model, duration=0.2)
+    with pytest.raises(InputError, match="noise"):
+        synthesize(model, position_noise=-1.0)

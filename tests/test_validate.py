@@ -1,0 +1,148 @@
+"""Validation against a measured run (paper section V.C, Fig. 8) and the command-line
+round trip synth -> identify -> validate."""
+
+import os
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import redyn
+from redyn.errors import InputError
+from redyn.identify import identify
+from redyn.synth import synthesize
+from redyn.validate import PAPER_MAX_ERROR_PERCENT, tune_jerk_psd, validate, write_outputs
+
+CACHE = Path(tempfile.gettempdir()) / f"redyn-test-cache-{os.getuid()}"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def shared_cache():
+    old = os.environ.get("REDYN_CACHE")
+    os.environ["REDYN_CACHE"] = str(CACHE)
+    yield
+    if old is None:
+        os.environ.pop("REDYN_CACHE", None)
+    else:
+        os.environ["REDYN_CACHE"] = old
+
+
+@pytest.fixture(scope="module")
+def model():
+    return redyn.load_model("forging_manipulator")
+
+
+@pytest.fixture(scope="module")
+def data(model, shared_cache):
+    """The rig's run with its true velocities recorded (v_ columns) for reference."""
+    return synthesize(model, seed=1, include_velocity=True)
+
+
+@pytest.fixture(scope="module")
+def validated(model, data):
+    """The identified model (paper's structure) against the measurement."""
+    fit = identify(model, data[0], starts=1)
+    return validate(model, data[0], fit.parameters)
+
+
+def window(result):
+    t = result.t - result.t[0]
+    return (t >= result.window[0]) & (t <= result.window[1])
+
+
+def rms(e):
+    return float(np.sqrt(np.mean(e**2)))
+
+
+def test_identified_model_is_within_the_papers_12_percent(validated):
+    r = validated
+    assert r.max_position_error_percent < PAPER_MAX_ERROR_PERCENT
+    assert r.max_velocity_error_percent < PAPER_MAX_ERROR_PERCENT
+    assert r.max_error_percent == max(r.max_position_error_percent,
+                                      r.max_velocity_error_percent)
+    for m in r.metrics:
+        assert np.isfinite([m.max_error, m.max_error_percent, m.rms, m.nrms_percent,
+                            m.range, m.lag, m.correlation]).all()
+        assert 0 <= m.rms <= m.max_error
+    # positions: errors at the sensor's noise level
+    for a in r.actuators:
+        assert r.metric(a, "position").rms < 1e-3
+
+
+def test_smoother_beats_filter_beats_differences(validated, data):
+    """Against the rig's true velocities."""
+    r, m = validated, data[0]
+    w = window(r)
+    for j in range(len(r.actuators)):
+        e_rts = rms(r.rts.velocity[w, j] - m.v[w, j])
+        e_kf = rms(r.kalman.velocity[w, j] - m.v[w, j])
+        e_fd = rms(r.finite_difference[w, j] - m.v[w, j])
+        assert e_rts < e_kf < e_fd
+
+
+def test_lags(validated):
+    """The Kalman estimate lags the model (the paper's observation) far more than the
+    smoother; the horizontal cylinder shows the rig's spool lag (2ζ/ω = 28 ms)."""
+    r = validated
+    for a in r.actuators:
+        assert r.metric(a, "velocity", "kalman_filter").lag > r.metric(a, "velocity").lag + 0.04
+    assert 0.01 < r.metric("horizontal", "velocity").lag < 0.06
+
+
+def test_jerk_density_is_tuned_to_the_motion(data):
+    m = data[0]
+    q = tune_jerk_psd(m.t, m.d, 0.5e-3, 1e-4)
+    assert q.shape == (2,) and np.all((1e-7 <= q) & (q <= 1e-4))
+
+
+def test_outputs_and_no_overwrite(validated, tmp_path):
+    files = write_outputs(validated, tmp_path)
+    assert all(f.exists() for f in files)
+    lines = files[0].read_text().splitlines()
+    assert lines[1].startswith("actuator,signal,reference,unit,max_error,max_error_percent")
+    assert len(lines) == 2 + len(validated.metrics)
+    with pytest.raises(InputError, match="exists"):
+        write_outputs(validated, tmp_path)
+
+
+def _cli() -> list[str]:
+    """`python -m redyn` once cli.py registers the workflow, else its own entry point."""
+    from redyn import cli
+
+    try:
+        cli.build_parser().parse_args(["synth", "--out", "x.csv"])
+    except SystemExit:
+        return [sys.executable, "-m", "redyn.cli_workflow"]
+    return [sys.executable, "-m", "redyn"]
+
+
+def test_cli_round_trip(tmp_path):
+    env = dict(os.environ, REDYN_CACHE=str(CACHE))
+
+    def run(*args):
+        return subprocess.run([*_cli(), *args], cwd=tmp_path, env=env, capture_output=True,
+                              text=True, timeout=300)
+
+    p = run("synth", "--out", "data.csv", "--seed", "1")
+    assert p.returncode == 0, p.stderr
+    assert "true parameters" in p.stdout and (tmp_path / "data.csv").exists()
+    p = run("synth", "--out", "data.csv")
+    assert p.returncode == 2 and "exists" in p.stderr
+
+    p = run("identify", "data.csv", "--out", "id")
+    assert p.returncode == 0, p.stderr
+    identified = tmp_path / "id" / "forging_manipulator_identified.toml"
+    for f in ("identification.csv", "identification.md"):
+        assert (tmp_path / "id" / f).exists()
+    assert identified.exists() and "lift.dead_volume_rod" in p.stdout
+    p = run("identify", "data.csv", "--out", "id")
+    assert p.returncode == 2 and "exists" in p.stderr
+
+    p = run("validate", str(identified), "data.csv", "--out", "val")
+    assert p.returncode == 0, p.stderr
+    for f in ("validation.csv", "validation_series.csv", "validation.png", "validation.svg"):
+        assert (tmp_path / "val" / f).exists()
+    assert "positions" in p.stdout
