@@ -43,7 +43,9 @@ import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
+sys.path.insert(1, str(HERE.parent / "tests"))      # oracle.py, sampling.py
 from _timing import fmt_time, median, per_call_ns, table  # noqa: E402
+from sampling import in_stroke  # noqa: E402
 
 MODEL = "forging_manipulator"
 TARGET = 15.0   # redyn compiled forward dynamics ≥ 15x faster than both peers in C
@@ -100,20 +102,13 @@ def _run_harness(exe: Path, args: list[str], count: int, width: int):
 
 
 def _states(model, count: int, seed: int = 0):
-    mech = model.mechanism
+    """(Q, QD, F), (count, ·) each: cylinders inside their strokes, q̇ ±0.5 rad/s, f ±300 kN."""
     rng = np.random.default_rng(seed)
-    lo = np.array([c.lower for c in mech.coordinates])
-    hi = np.array([c.upper for c in mech.coordinates])
-    smin = np.array([a.s_min for a in mech.actuators.values()])
-    smax = smin + np.array([a.stroke for a in mech.actuators.values()])
     Q, QD, F = [], [], []
-    while len(Q) < count:
-        q = rng.uniform(lo, hi)
-        d, _, _ = model.kinematics(q)
-        if np.all((d >= smin) & (d <= smax)):
-            Q.append(q)
-            QD.append(rng.uniform(-0.5, 0.5, model.n))
-            F.append(rng.uniform(-3e5, 3e5, model.n_act))
+    for _, q in zip(range(count), in_stroke(model, rng)):
+        Q.append(q)
+        QD.append(rng.uniform(-0.5, 0.5, model.n))
+        F.append(rng.uniform(-3e5, 3e5, model.n_act))
     return np.array(Q), np.array(QD), np.array(F)
 
 
@@ -325,8 +320,6 @@ def main(argv=None) -> int:
     cc, _ = _gcc([])
     orc = None
     try:
-        tests = HERE.parent / "tests"
-        sys.path.insert(0, str(tests))
         import oracle  # noqa: PLC0415
         orc = oracle.forging()
     except Exception as exc:  # noqa: BLE001  (reference file missing, ...)

@@ -40,7 +40,6 @@ than the rest of the run.
 from __future__ import annotations
 
 import argparse
-import math
 import os
 import sys
 import tempfile
@@ -298,7 +297,7 @@ def main(argv=None) -> int:
     base_runs = args.baseline_runs or (1 if args.quick else 3)
 
     import redyn  # noqa: PLC0415
-    from redyn.simulate import Simulator, _inputs, simulate  # noqa: PLC0415
+    from redyn.simulate import Simulator, simulate, valve_inputs  # noqa: PLC0415
     from redyn.system import HydraulicSystem  # noqa: PLC0415
 
     model = redyn.load_model(MODEL)
@@ -310,7 +309,7 @@ def main(argv=None) -> int:
     t_first, st_first, t_second, st_second, n_libs = _compile_first_second(model, simulate)
 
     # -- redyn: steady state ---------------------------------------------------------------
-    sim = Simulator(HydraulicSystem(model), _inputs(model, None), rtol, None)
+    sim = Simulator(HydraulicSystem(model), valve_inputs(model, None), rtol, None)
     ref = simulate(model, rtol=rtol, simulator=sim)          # warm-up (builds the integrator)
     loop = []
 

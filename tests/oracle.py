@@ -38,7 +38,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-FORGING_TOML = Path("/work/shared/reference/forging_manipulator.toml")
+# The canonical numbers of the forging manipulator (a copy of the project's reference file).
+FORGING_TOML = Path(__file__).resolve().parent / "data" / "reference_forging_manipulator.toml"
 
 
 # ----------------------------------------------------------------------------- helpers

@@ -21,7 +21,7 @@ sys.path.insert(0, str(HERE))
 import oracle  # noqa: E402
 from test_dynamics import check_table  # noqa: E402
 
-REFERENCE = HERE / "data" / "reference_forging_manipulator.toml"
+REFERENCE = oracle.FORGING_TOML
 FORGING_TEXT = (resources.files("redyn.models") / "forging_manipulator.toml").read_text()
 _NUM = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
 

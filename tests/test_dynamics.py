@@ -17,14 +17,13 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-import redyn
 from redyn import RedynError, SingularConfigurationError
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import oracle  # noqa: E402
 
-REFERENCE = HERE / "data" / "reference_forging_manipulator.toml"
+REFERENCE = oracle.FORGING_TOML
 REF = tomllib.loads(REFERENCE.read_text())
 DEG = math.pi / 180
 N_STATES = 50
@@ -38,16 +37,6 @@ def rel(a, b):
 
 
 # ------------------------------------------------------------------------------ fixtures
-@pytest.fixture(scope="module")
-def forging():
-    return redyn.load_model("forging_manipulator")
-
-
-@pytest.fixture(scope="module")
-def boom():
-    return redyn.load_model("luffing_boom")
-
-
 @pytest.fixture(scope="module")
 def forging_oracle():
     return oracle.build_forging(REFERENCE)

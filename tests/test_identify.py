@@ -8,9 +8,6 @@ the data beyond the noise, which is detected and nothing is certified.
 """
 
 import math
-import os
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -22,18 +19,8 @@ from redyn.identify import (DEFAULT_KINDS, Problem, default_parameters, identify
 from redyn.synth import DEFAULT_SPOOL, synthesize
 from redyn.system import SystemOptions
 
-CACHE = Path(tempfile.gettempdir()) / f"redyn-test-cache-{os.getuid()}"
 
-
-@pytest.fixture(scope="module", autouse=True)
-def shared_cache():
-    old = os.environ.get("REDYN_CACHE")
-    os.environ["REDYN_CACHE"] = str(CACHE)
-    yield
-    if old is None:
-        os.environ.pop("REDYN_CACHE", None)
-    else:
-        os.environ["REDYN_CACHE"] = old
+pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 
 
 @pytest.fixture(scope="module")

@@ -34,6 +34,7 @@ mujoco = pytest.importorskip("mujoco")
 import redyn  # noqa: E402
 from redyn import mjcf  # noqa: E402
 from redyn.cli_mjcf import register  # noqa: E402
+from sampling import in_stroke  # noqa: E402  (tests/sampling.py)
 
 MODELS = ("forging_manipulator", "luffing_boom")
 N_STATES = 40
@@ -51,19 +52,10 @@ def model(request):
 
 def states(model, count: int, seed: int = 0):
     """(q, q̇, f) with every cylinder length inside its stroke; every other state at rest."""
-    mech = model.mechanism
     rng = np.random.default_rng(seed)
-    lo = np.array([c.lower for c in mech.coordinates])
-    hi = np.array([c.upper for c in mech.coordinates])
-    smin = np.array([a.s_min for a in mech.actuators.values()])
-    smax = smin + np.array([a.stroke for a in mech.actuators.values()])
     out = []
-    while len(out) < count:
-        q = rng.uniform(lo, hi)
-        d, _, _ = model.kinematics(q)
-        if not np.all((d >= smin) & (d <= smax)):
-            continue
-        qd = rng.uniform(-0.5, 0.5, model.n) if len(out) % 2 else np.zeros(model.n)
+    for k, q in zip(range(count), in_stroke(model, rng)):
+        qd = rng.uniform(-0.5, 0.5, model.n) if k % 2 else np.zeros(model.n)
         out.append((q, qd, rng.uniform(-3e5, 3e5, model.n_act)))
     return out
 
@@ -217,12 +209,8 @@ def test_cli_export_mjcf(tmp_path, capsys):
 
 
 def test_cli_export_registered_in_redyn_cli(tmp_path):
-    """Runs once redyn.cli registers the command (register(sub) in build_parser)."""
+    """``redyn export mjcf`` through the main parser and its error handling."""
     from redyn import cli
-    parser = cli.build_parser()
-    actions = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-    if not any("export" in a.choices for a in actions):
-        pytest.skip("redyn.cli does not register cli_mjcf yet")
     out = tmp_path / "x.xml"
     assert cli.main(["export", "mjcf", "--out", str(out)]) == 0
     assert out.exists()

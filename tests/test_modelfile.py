@@ -27,11 +27,6 @@ import oracle  # noqa: E402
 FORGING_TEXT = (resources.files("redyn.models") / "forging_manipulator.toml").read_text()
 
 
-@pytest.fixture(scope="module")
-def forging():
-    return redyn.load_model("forging_manipulator")
-
-
 def mutate(text: str, old: str, new: str, count: int = 1) -> str:
     assert text.count(old) == count, f"{old!r} occurs {text.count(old)} times, not {count}"
     return text.replace(old, new)

@@ -3,13 +3,6 @@
 import numpy as np
 import pytest
 
-import redyn
-
-
-@pytest.fixture(scope="module")
-def forging():
-    return redyn.load_model("forging_manipulator")
-
 
 def test_native_call_and_batch_agree_with_forward_dynamics(forging):
     fd = forging.native_forward_dynamics

@@ -20,6 +20,7 @@ import pytest
 pin = pytest.importorskip("pinocchio")
 
 import redyn  # noqa: E402
+from sampling import in_stroke  # noqa: E402  (tests/sampling.py)
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 TOL = 1e-9
@@ -47,20 +48,9 @@ def machine(request, peers):
 
 def states(model, count, seed=0):
     """Random states: every cylinder inside its stroke, q̇ of both signs, forces ±300 kN."""
-    mech = model.mechanism
     rng = np.random.default_rng(seed)
-    lo = np.array([c.lower for c in mech.coordinates])
-    hi = np.array([c.upper for c in mech.coordinates])
-    smin = np.array([a.s_min for a in mech.actuators.values()])
-    smax = smin + np.array([a.stroke for a in mech.actuators.values()])
-    out = []
-    while len(out) < count:
-        q = rng.uniform(lo, hi)
-        d, _, _ = model.kinematics(q)
-        if np.all((d >= smin) & (d <= smax)):
-            out.append((q, rng.uniform(-0.8, 0.8, model.n),
-                        rng.uniform(-3e5, 3e5, model.n_act)))
-    return out
+    return [(q, rng.uniform(-0.8, 0.8, model.n), rng.uniform(-3e5, 3e5, model.n_act))
+            for _, q in zip(range(count), in_stroke(model, rng))]
 
 
 def rel(a, b):

@@ -22,14 +22,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import redyn
 from redyn.screw import PRISMATIC, REVOLUTE, ScrewJoint, congruence, influence, quadratic, star
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import oracle  # noqa: E402
 
-REFERENCE = HERE / "data" / "reference_forging_manipulator.toml"
+REFERENCE = oracle.FORGING_TOML
 TOL = 1e-8
 
 
@@ -265,16 +264,6 @@ def test_quadratic_star_congruence_helpers():
 
 
 # ----------------------------------------------------------------------- cylinder closures
-@pytest.fixture(scope="module")
-def forging():
-    return redyn.load_model("forging_manipulator")
-
-
-@pytest.fixture(scope="module")
-def boom():
-    return redyn.load_model("luffing_boom")
-
-
 def _independent_cylinders(machine: str, q):
     """{actuator: (L, E)} as explicit SX functions of q, written without redyn."""
     if machine == "forging_manipulator":

@@ -15,14 +15,12 @@ and joint coordinates), u = 0, and one end-stop drive.
 
 from __future__ import annotations
 
-import math
 import tomllib
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-import redyn
 from redyn import ExpressionError, InputError, SimulationError
 from redyn.inputs import ExpressionInput, TableInput, parse_input
 from redyn.simulate import UNITS, Simulator, simulate
@@ -56,11 +54,6 @@ def volumes(name, d):
 
 
 # ------------------------------------------------------------------------------ fixtures
-@pytest.fixture(scope="module")
-def forging():
-    return redyn.load_model("forging_manipulator")
-
-
 @pytest.fixture(scope="module")
 def experiment(forging):
     """The paper's 12 s validation run, all defaults."""

@@ -1,9 +1,6 @@
 """The synthetic rig: seeded perturbation, sensor model, metadata, file round trip."""
 
 import math
-import os
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -14,19 +11,8 @@ from redyn.io.measurement import read_measurement, write_measurement
 from redyn.synth import PERTURBED, perturbed_parameters, synthesize, true_parameters
 from redyn.system import nominal_parameters
 
-# One compile cache for the workflow tests and their subprocesses.
-CACHE = Path(tempfile.gettempdir()) / f"redyn-test-cache-{os.getuid()}"
 
-
-@pytest.fixture(scope="module", autouse=True)
-def shared_cache():
-    old = os.environ.get("REDYN_CACHE")
-    os.environ["REDYN_CACHE"] = str(CACHE)
-    yield
-    if old is None:
-        os.environ.pop("REDYN_CACHE", None)
-    else:
-        os.environ["REDYN_CACHE"] = old
+pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 
 
 @pytest.fixture(scope="module")

@@ -17,7 +17,6 @@ import casadi as ca
 import numpy as np
 import pytest
 
-import redyn
 from redyn import InputError
 from redyn.system import HydraulicSystem, SystemOptions
 
@@ -42,16 +41,6 @@ def gain(x_v, gmax, x0):
 
 
 # ------------------------------------------------------------------------------ fixtures
-@pytest.fixture(scope="module")
-def forging():
-    return redyn.load_model("forging_manipulator")
-
-
-@pytest.fixture(scope="module")
-def boom():
-    return redyn.load_model("luffing_boom")
-
-
 @pytest.fixture(scope="module")
 def act_sys(forging):
     return HydraulicSystem(forging, "actuator")

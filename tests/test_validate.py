@@ -4,8 +4,6 @@ round trip synth -> identify -> validate."""
 import os
 import subprocess
 import sys
-import tempfile
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,18 +14,8 @@ from redyn.identify import identify
 from redyn.synth import synthesize
 from redyn.validate import PAPER_MAX_ERROR_PERCENT, tune_jerk_psd, validate, write_outputs
 
-CACHE = Path(tempfile.gettempdir()) / f"redyn-test-cache-{os.getuid()}"
 
-
-@pytest.fixture(scope="module", autouse=True)
-def shared_cache():
-    old = os.environ.get("REDYN_CACHE")
-    os.environ["REDYN_CACHE"] = str(CACHE)
-    yield
-    if old is None:
-        os.environ.pop("REDYN_CACHE", None)
-    else:
-        os.environ["REDYN_CACHE"] = old
+pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 
 
 @pytest.fixture(scope="module")
@@ -108,23 +96,12 @@ def test_outputs_and_no_overwrite(validated, tmp_path):
         write_outputs(validated, tmp_path)
 
 
-def _cli() -> list[str]:
-    """`python -m redyn` once cli.py registers the workflow, else its own entry point."""
-    from redyn import cli
-
-    try:
-        cli.build_parser().parse_args(["synth", "--out", "x.csv"])
-    except SystemExit:
-        return [sys.executable, "-m", "redyn.cli_workflow"]
-    return [sys.executable, "-m", "redyn"]
-
-
-def test_cli_round_trip(tmp_path):
-    env = dict(os.environ, REDYN_CACHE=str(CACHE))
+def test_cli_round_trip(tmp_path, shared_cache):
+    env = dict(os.environ, REDYN_CACHE=str(shared_cache))
 
     def run(*args):
-        return subprocess.run([*_cli(), *args], cwd=tmp_path, env=env, capture_output=True,
-                              text=True, timeout=300)
+        return subprocess.run([sys.executable, "-m", "redyn", *args], cwd=tmp_path, env=env,
+                              capture_output=True, text=True, timeout=300)
 
     p = run("synth", "--out", "data.csv", "--seed", "1")
     assert p.returncode == 0, p.stderr

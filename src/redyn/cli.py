@@ -14,9 +14,6 @@ from pathlib import Path
 
 import numpy as np
 
-from .cli_export import register as register_export
-from .cli_mjcf import register as register_mjcf
-from .cli_workflow import register as register_workflow
 from .errors import RedynError
 from .inputs import parse_input
 
@@ -66,16 +63,11 @@ class Progress:
             print(file=sys.stderr)
 
 
-def _output_dir(path: str) -> Path:
-    out = Path(path)
-    out.mkdir(parents=True, exist_ok=True)
-    return out
-
-
-def _new_file(path: Path, force: bool) -> Path:
-    if path.exists() and not force:
-        raise RedynError(f"{path} exists; choose another --out folder or pass --force")
-    return path
+def check_free(paths, force: bool) -> None:
+    """Refuse to replace an existing output file unless --force was given."""
+    for p in paths:
+        if Path(p).exists() and not force:
+            raise RedynError(f"{p} exists; choose another --out or pass --force")
 
 
 def cmd_simulate(args) -> int:
@@ -91,15 +83,14 @@ def cmd_simulate(args) -> int:
             raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
         inputs[name.strip()] = parse_input(expr, where=f"input '{name.strip()}'")
     out = Path(args.out)
-    csv_path = _new_file(out / "simulation.csv", args.force)
-    for ext in (".png", ".svg"):
-        _new_file(out / f"simulation{ext}", args.force)
+    csv_path = out / "simulation.csv"
+    check_free([csv_path, out / "simulation.png", out / "simulation.svg"], args.force)
     print(f"simulating {model.name} (compiling its equations on first use; cached)...",
           file=sys.stderr)
     result = simulate(model, inputs, args.duration, rtol=args.rtol,
                       output_period=args.output_period, coordinates=args.coordinates,
                       progress=Progress("simulating"))
-    _output_dir(args.out)
+    out.mkdir(parents=True, exist_ok=True)
     result.to_csv(csv_path, overwrite=args.force)
     figs = save(simulation_figure(result, model.mechanism.title), out / "simulation",
                 overwrite=args.force)
@@ -115,6 +106,11 @@ def cmd_simulate(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    # The other commands' modules import the helpers above, so they are imported here.
+    from .cli_export import register as register_export
+    from .cli_mjcf import register as register_mjcf
+    from .cli_workflow import register as register_workflow
+
     p = argparse.ArgumentParser(prog="redyn", description="Reduced closed-form dynamics of "
                                 "hydraulic manipulators with multi-closed-loop mechanisms.")
     sub = p.add_subparsers(dest="command", required=True)
@@ -171,10 +167,7 @@ def main(argv=None) -> int:
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.func(args)
-    except RedynError as exc:
-        print(f"redyn: error: {exc}", file=sys.stderr)
-        return 2
-    except (ValueError, OSError, RuntimeError) as exc:
+    except (RedynError, ValueError, OSError, RuntimeError) as exc:
         print(f"redyn: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .errors import RedynError
+from .cli import check_free
 
 
 def cmd_export_mjcf(args) -> int:
@@ -23,10 +23,8 @@ def cmd_export_mjcf(args) -> int:
         sys.stdout.write(text)
         return 0
     path = Path(args.out) if args.out else Path(f"{model.name}.xml")
-    if path.exists() and not args.force:
-        raise RedynError(f"{path} exists; choose another --out file or pass --force")
-    if path.parent and not path.parent.exists():
-        path.parent.mkdir(parents=True, exist_ok=True)
+    check_free([path], args.force)
+    path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(text)
     mech = model.mechanism
     print(f"wrote {path}: MuJoCo MJCF of {mech.name} ({len(mech.links)} links, "

@@ -7,26 +7,17 @@ overwritten unless ``--force`` is given, and the model file read is never writte
     redyn synth [MODEL] --out FILE [--seed N]          a synthetic measured run
     redyn identify DATA [--model MODEL] [--param NAME ...] [--out DIR]
     redyn validate [MODEL] DATA [--out DIR]
-
-``python -m redyn.cli_workflow ...`` runs the three subcommands on their own.
 """
 
 from __future__ import annotations
 
-import argparse
 import math
 import sys
 from pathlib import Path
 
-from .errors import RedynError
+from .cli import Progress, check_free
 
 DEFAULT_OUT = "redyn-out"
-
-
-def _progress(label: str):
-    from .cli import Progress   # lazily: cli imports this module
-
-    return Progress(label)
 
 
 def _model_for(data_path: str, model_arg: str | None):
@@ -45,44 +36,43 @@ def _model_for(data_path: str, model_arg: str | None):
     return load_model("forging_manipulator")
 
 
-def _spool(args):
+def _spool_dynamics(args, default=None):
+    """The valve spool of --spool-frequency (Hz) and --spool-damping, else ``default``."""
     if args.spool_frequency is None:
-        return None
+        return default
     from .hydraulics import SpoolDynamics
+
+    return SpoolDynamics(2 * math.pi * args.spool_frequency, args.spool_damping)
+
+
+def _spool(args):
+    """SystemOptions with the spool of the command line, or None (the paper's valve)."""
+    spool = _spool_dynamics(args)
+    if spool is None:
+        return None
     from .system import SystemOptions
 
-    return SystemOptions(spool=SpoolDynamics(2 * math.pi * args.spool_frequency,
-                                             args.spool_damping))
-
-
-def _check_free(paths, force: bool) -> None:
-    for p in paths:
-        if Path(p).exists() and not force:
-            raise RedynError(f"{p} exists; choose another --out or pass --force")
+    return SystemOptions(spool=spool)
 
 
 # -- synth ---------------------------------------------------------------------------------
 def cmd_synth(args) -> int:
-    from .hydraulics import SpoolDynamics
     from .io.measurement import write_measurement
     from .model import load_model
     from .synth import DEFAULT_SPOOL, synthesize
     from .system import nominal_parameters
 
     out = Path(args.out)
-    _check_free([out], args.force)
+    check_free([out], args.force)
     model = load_model(args.model)
-    spool = (None if args.no_spool else
-             SpoolDynamics(2 * math.pi * args.spool_frequency, args.spool_damping)
-             if args.spool_frequency is not None else DEFAULT_SPOOL)
+    spool = None if args.no_spool else _spool_dynamics(args, DEFAULT_SPOOL)
     print(f"synthesizing a run of {model.name} (seed {args.seed}; compiling on first use)...",
           file=sys.stderr)
     m, true = synthesize(model, seed=args.seed, perturbation=args.perturbation, spool=spool,
                          position_noise=args.position_noise, quantization=args.quantization,
                          pressure_noise=None if args.no_pressures else args.pressure_noise,
                          sample_period=args.sample_period, duration=args.duration)
-    if out.parent != Path("."):
-        out.parent.mkdir(parents=True, exist_ok=True)
+    out.parent.mkdir(parents=True, exist_ok=True)
     write_measurement(out, m, overwrite=args.force)
     print(f"wrote {out}: {len(m.t)} samples every {m.t[1] - m.t[0]:.4g} s over "
           f"{m.t[-1] - m.t[0]:.4g} s, cylinders {', '.join(m.actuators)}"
@@ -103,13 +93,13 @@ def cmd_identify(args) -> int:
     out = Path(args.out)
     stem = f"{model.name}_identified"
     paths = [out / "identification.csv", out / "identification.md", out / f"{stem}.toml"]
-    _check_free(paths, args.force)
+    check_free(paths, args.force)
     measurement = read_measurement(args.data, model.actuator_names)
     print(f"identifying {', '.join(args.param) if args.param else 'V01, V02, C_t, F_c, beta of every cylinder'}"
           f" of {model.name} from {args.data} (compiling on first use)...", file=sys.stderr)
     result = identify(model, measurement, args.param or None, starts=args.starts,
                       seed=args.seed, tolerance=args.tolerance, options=_spool(args),
-                      progress=_progress("identifying"))
+                      progress=Progress("identifying"))
     out.mkdir(parents=True, exist_ok=True)
     files = write_report(result, out, overwrite=args.force)
     files.append(write_model(result, paths[2], model, overwrite=args.force))
@@ -137,7 +127,7 @@ def cmd_validate(args) -> int:
 
     model = _model_for(args.data, args.model)
     out = Path(args.out)
-    _check_free([out / f"validation{e}" for e in (".csv", "_series.csv", ".png", ".svg")],
+    check_free([out / f"validation{e}" for e in (".csv", "_series.csv", ".png", ".svg")],
                 args.force)
     measurement = read_measurement(args.data, model.actuator_names)
     print(f"validating {model.name} against {args.data} (compiling on first use)...",
@@ -211,27 +201,3 @@ def register(subparsers) -> None:
     v.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     v.add_argument("--force", action="store_true", help="replace existing output files")
     v.set_defaults(func=cmd_validate)
-
-
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="redyn", description="redyn section V workflow: "
-                                "synthetic rig, identification, validation.")
-    register(p.add_subparsers(dest="command", required=True))
-    return p
-
-
-def main(argv=None) -> int:
-    """Run one of the workflow subcommands, with the error handling of ``redyn``."""
-    args = build_parser().parse_args(argv)
-    try:
-        return args.func(args)
-    except (RedynError, ValueError, OSError, RuntimeError) as exc:
-        print(f"redyn: error: {exc}", file=sys.stderr)
-        return 2
-    except KeyboardInterrupt:
-        print("redyn: interrupted", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())

@@ -1043,9 +1043,10 @@ def _unit_tex(unit: str) -> str:
     return re.sub(r"\^(-?\d+)", r"$^{\1}$", unit.replace(" ", "\\,"))
 
 
-def equations_latex(model: Model) -> str:
-    """A LaTeX document (amsmath) of the explicit equations of ``model``."""
-    eq = explicit_equations(model)
+def equations_latex(model: Model, eq: ExplicitEquations | None = None) -> str:
+    """A LaTeX document (amsmath) of the explicit equations of ``model`` (``eq``: those
+    equations, if already built)."""
+    eq = eq or explicit_equations(model)
     mech = model.mechanism
     out = [r"\documentclass[10pt]{article}",
            r"\usepackage[a4paper,margin=1.6cm]{geometry}",
@@ -1128,7 +1129,7 @@ def write_equations(model: Model, out_dir, overwrite: bool = False) -> list[Path
     refuse_existing([tex, png] + ([pdf] if latex else []), overwrite)
     out.mkdir(parents=True, exist_ok=True)
     eq = explicit_equations(model)
-    text = equations_latex(model)
+    text = equations_latex(model, eq)
     tex.write_text(text)
     paths = [tex, key_equations_png(model, png, eq)]
     if latex:

@@ -48,11 +48,12 @@ from .inputs import TableInput
 from .io.measurement import Measurement, read_measurement
 from .model import Model, as_model
 from .simulate import Simulator
+from .synth import PERTURBED, true_parameters
 from .system import UNITS, HydraulicSystem, SystemOptions
 
-#: The per-cylinder parameters identified by default (paper section V.B).
-DEFAULT_KINDS = ("dead_volume_cap", "dead_volume_rod", "leakage", "coulomb_friction",
-                 "viscous_friction")
+#: The per-cylinder parameters identified by default (paper section V.B): V01, V02, C_t,
+#: F_c, β, the ones the synthetic rig perturbs.
+DEFAULT_KINDS = PERTURBED
 
 #: Typical magnitudes, used to normalize a parameter whose nominal value is 0.
 TYPICAL = {"dead_volume_cap": 1e-3, "dead_volume_rod": 1e-3, "leakage": 1e-13,
@@ -175,7 +176,8 @@ class IdentificationResult:
         return tuple(n for n, ok in zip(self.names, self.identifiable) if not ok)
 
     def rows(self) -> list[dict[str, object]]:
-        """One dict per parameter, the columns of the CSV report."""
+        """One dict per parameter, the columns of the CSV report; NaN marks what does not
+        apply (change_percent of a nominal 0, error_vs_true_percent without a true value)."""
         out = []
         for i, n in enumerate(self.names):
             row = {"parameter": n, "unit": self.units[i], "nominal": float(self.nominal[i]),
@@ -216,6 +218,15 @@ def _columns(measurement: Measurement, model: Model, name: str) -> np.ndarray | 
     return np.asarray(a)[:, idx]
 
 
+def _metadata_float(metadata: Mapping[str, str], key: str) -> float | None:
+    """A finite, non-negative number of the metadata, or None (absent or unreadable)."""
+    try:
+        v = float(metadata[key])
+    except (KeyError, ValueError):
+        return None
+    return v if math.isfinite(v) and v >= 0 else None
+
+
 def robust_noise(y: np.ndarray) -> np.ndarray:
     """Noise standard deviation of each column of y (N, k) from its second differences
     (median absolute deviation; a smooth signal contributes little)."""
@@ -233,21 +244,14 @@ def noise_levels(measurement: Measurement, model: Model,
     meta = measurement.metadata
     d = _columns(measurement, model, "d")
     p_cap, p_rod = _columns(measurement, model, "p_cap"), _columns(measurement, model, "p_rod")
-
-    def meta_float(key):
-        try:
-            v = float(meta[key])
-        except (KeyError, ValueError):
-            return None
-        return v if math.isfinite(v) and v >= 0 else None
-
     if noise is not None:
         source = "given"
         pos, quant, pres = noise.get("position"), noise.get("quantization", 0.0), noise.get("pressure")
-    elif meta_float("position_noise") is not None:
+    elif _metadata_float(meta, "position_noise") is not None:
         source = "metadata"
-        pos, quant, pres = (meta_float("position_noise"), meta_float("quantization") or 0.0,
-                            meta_float("pressure_noise"))
+        pos, quant, pres = (_metadata_float(meta, "position_noise"),
+                            _metadata_float(meta, "quantization") or 0.0,
+                            _metadata_float(meta, "pressure_noise"))
     else:
         source, pos, quant, pres = "estimated", None, 0.0, None
     out = {}
@@ -406,6 +410,7 @@ class Problem:
         self._measured = np.array(measured)                  # (channels, N), SI
         self.n_residuals = self._measured.size
         self.n_evaluations = 0
+        self.failure = ""        # why the last failed integration failed
         self._last: tuple[bytes, np.ndarray, np.ndarray] | None = None
 
     @property
@@ -426,7 +431,8 @@ class Problem:
 
     def evaluate(self, x) -> tuple[np.ndarray, np.ndarray]:
         """Normalized residuals (n_residuals,) and their Jacobian (n_residuals, n) at x;
-        NaN where the integration fails. Residuals are ordered channel by channel."""
+        NaN where the integration fails (``failure`` says why). Residuals are ordered
+        channel by channel."""
         x = np.asarray(x, float)
         key = x.tobytes()
         if self._last is not None and self._last[0] == key:
@@ -441,7 +447,9 @@ class Problem:
             xf = np.array(self._F(x0=xa0, p=np.append(self.parameter_vector(x), 0.0))["xf"])
             if not np.all(np.isfinite(xf)):
                 raise RuntimeError("non-finite state")
-        except RuntimeError:
+        except RuntimeError as exc:
+            lines = str(exc).strip().splitlines()
+            self.failure = lines[-1][:200] if lines else type(exc).__name__
             r = np.full(self.n_residuals, np.nan)
             J = np.full((self.n_residuals, self.n), np.nan)
             self._last = (key, r, J)
@@ -592,7 +600,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     best = min(runs, key=lambda run: run["cost"])
     if not math.isfinite(best["cost"]):
         raise InputError("the simulation failed at every start: the model cannot follow "
-                         "this measurement (check the inputs and the model)")
+                         "this measurement (check the inputs and the model); last failure: "
+                         f"{prob.failure or 'unknown'}")
 
     # Statistics at the optimum, from the exact Jacobian there.
     r, J = prob.residuals_jacobian(best["x"])
@@ -660,7 +669,6 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     if prob.use_pressures:
         for j, a in enumerate(model.actuator_names):
             nuisance[f"{a}.initial_rod_pressure"] += float(prob.pr0_measured[j])
-    from .synth import true_parameters
     return IdentificationResult(
         names=tuple(names), values=values, nominal=prob.nominal, std_errors=std,
         relative_std_errors=rel, correlation=corr, determined=determined,
@@ -685,8 +693,7 @@ _TABLE = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
 
 
 def _format(value: float) -> str:
-    text = repr(float(f"{value:.7g}"))
-    return text
+    return repr(float(f"{value:.7g}"))
 
 
 def updated_model_text(text: str, values: Mapping[str, float], source: str = "",

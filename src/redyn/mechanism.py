@@ -150,7 +150,8 @@ class Mechanism:
     links: Mapping[str, Link]
     actuators: Mapping[str, Actuator]
     modules: tuple[Module, ...]
-    loops: tuple[tuple[str, str], ...] = ()     # pairs of "link.point" that must coincide
+    # (loop name, "link.point", "link.point"): two points that must coincide
+    loops: tuple[tuple[str, str, str], ...] = ()
     supply: SupplyParameters | None = None
     experiment: Experiment | None = None
     parameters: Mapping[str, float] = field(default_factory=dict)

@@ -73,6 +73,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .model import as_model
+
 TIMESTEP = 1e-4
 SOLREF = (2 * TIMESTEP, 1.0)
 SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
@@ -133,13 +135,6 @@ def _e3(p2) -> np.ndarray:
 
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
-
-
-def _model(model_or_name):
-    if isinstance(model_or_name, (str, Path)):
-        from .model import load_model
-        return load_model(model_or_name)
-    return model_or_name
 
 
 def _link_angle(link, q) -> float:
@@ -427,7 +422,7 @@ def to_mjcf(model, *, merge_rigid: bool = True) -> str:
 
     ``merge_rigid=False`` keeps a joint for every link and ties the links that redyn moves
     rigidly together by fixed-tendon equalities instead (a check of that general path)."""
-    model = _model(model)
+    model = as_model(model)
     mech = model.mechanism
     lay = _cached_layout(model, merge_rigid)
     root = ET.Element("mujoco", {"model": mech.name})
@@ -495,7 +490,7 @@ def load_mujoco(model, tight: bool = True, merge_rigid: bool = True):
     is shrunk by scaling ``body_invweight0`` (and the tendons' and dofs' invweight0) by
     ``INVWEIGHT_SCALE`` — the one setting MJCF cannot express (see the module notes)."""
     import mujoco
-    mj = mujoco.MjModel.from_xml_string(to_mjcf(_model(model), merge_rigid=merge_rigid))
+    mj = mujoco.MjModel.from_xml_string(to_mjcf(as_model(model), merge_rigid=merge_rigid))
     if tight:
         mj.body_invweight0[:] *= INVWEIGHT_SCALE
         mj.dof_invweight0[:] *= INVWEIGHT_SCALE
@@ -523,7 +518,7 @@ def mujoco_state(model, mj, q, qdot):
     Link hinges: relative angle row · q + offset; barrel hinges and slides: the cylinder's
     angle and length (and rates) from redyn's own loop closure, so the state satisfies every
     constraint at position and velocity level."""
-    model = _model(model)
+    model = as_model(model)
     lay = _layout_for(model, mj)
     q = np.asarray(q, float).ravel()
     qdot = np.asarray(qdot, float).ravel()
@@ -544,7 +539,7 @@ def mujoco_state(model, mj, q, qdot):
 
 def coordinate_map(model, mj) -> np.ndarray:
     """(n, nv) P with q̈ = P qacc (and q̇ = P qvel): redyn's coordinates from the hinges."""
-    model = _model(model)
+    model = as_model(model)
     lay = _layout_for(model, mj)
     P = np.zeros((model.n, mj.nv))
     adr = dict(zip([j.name for j in lay.joints], _addresses(mj, lay)))

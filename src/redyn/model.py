@@ -16,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .errors import ModelFileError, SingularConfigurationError, UnreachableError
+from .errors import InputError, ModelFileError, SingularConfigurationError, UnreachableError
 from .io.modelfile import read_model
 from .mechanism import Mechanism
 from .symbolic import SymbolicModel, build
@@ -69,9 +69,9 @@ def as_model(model: "Model | str | Path") -> "Model":
 def _as_vector(x, size: int, what: str) -> np.ndarray:
     a = np.asarray(x, dtype=float)
     if a.shape != (size,):
-        raise ValueError(f"{what} must have shape ({size},), got {a.shape}")
+        raise InputError(f"{what} must have shape ({size},), got {a.shape}")
     if not np.all(np.isfinite(a)):
-        raise ValueError(f"{what} contains NaN or inf: {a}")
+        raise InputError(f"{what} contains NaN or inf: {a}")
     return a
 
 
@@ -124,7 +124,8 @@ class Model:
 
     # -- kinematics ----------------------------------------------------------------------
     def kinematics(self, q):
-        """(d (m,), J (m, n), H (m, n, n)) at q: d̈ = J q̈ + q̇ᵀ H q̇."""
+        """(d, J, H) at q (n,) rad: cylinder lengths d (m,) in m, J = ∂d/∂q (m, n) in m/rad
+        and H (m, n, n) in m/rad², so that d̈ = J q̈ + q̇ᵀ H q̇."""
         q = _as_vector(q, self.n, "q")
         d, J, Hf = (np.array(x) for x in self._kin(q))
         H = Hf.reshape(self.n_act, self.n, self.n, order="C")
@@ -132,17 +133,20 @@ class Model:
         return _finite((d.ravel(), J.reshape(self.n_act, self.n), H), "kinematics", q)
 
     def points(self, q) -> dict[str, np.ndarray]:
-        """Base-frame positions (2,) of every named point at q."""
+        """Base-frame positions [Y, Z] (2,) in m of every named point (fixed points and
+        "link.point") at q (n,) rad."""
         q = _as_vector(q, self.n, "q")
         return {k: np.array(v).ravel() for k, v in zip(self.symbolic.points, self._points(q))}
 
     def to_actuator(self, q, qdot):
-        """(d, ḋ) of the cylinders for joint position q and velocity q̇."""
+        """(d (m,) in m, ḋ (m,) in m/s) of the cylinders at q (n,) rad, q̇ (n,) rad/s."""
         d, J, _ = self.kinematics(q)
         return d, J @ _as_vector(qdot, self.n, "qdot")
 
     def from_actuator(self, d, ddot):
-        """(q, q̇) for cylinder lengths d and velocities ḋ (fully actuated machines)."""
+        """(q (n,) rad, q̇ (n,) rad/s) for cylinder lengths d (m,) in m and velocities
+        ḋ (m,) in m/s; fully actuated machines only, on the branch of the reference
+        configuration. Raises UnreachableError or SingularConfigurationError."""
         self._require_actuator_space()
         d = _as_vector(d, self.n_act, "d")
         q = np.array(self._inv(d)).ravel()
@@ -155,13 +159,15 @@ class Model:
 
     # -- dynamics ------------------------------------------------------------------------
     def joint_space(self, q, qdot):
-        """(M (n, n), C q̇ (n,), G (n,)) of M q̈ + C q̇ + G = Jᵀ f (eq. 12)."""
+        """(M (n, n) kg m², C q̇ (n,) N m, G (n,) N m) of M q̈ + C q̇ + G = Jᵀ f (eq. 12)
+        at q (n,) rad, q̇ (n,) rad/s."""
         q = _as_vector(q, self.n, "q")
         out = [np.array(x) for x in self._joint(q, _as_vector(qdot, self.n, "qdot"))]
         return _finite((out[0], out[1].ravel(), out[2].ravel()), "joint-space dynamics", q)
 
     def forward_dynamics(self, q, qdot, f):
-        """q̈ (n,) for cylinder forces f (m,), N, positive extending."""
+        """q̈ (n,) in rad/s² at q (n,) rad, q̇ (n,) rad/s for cylinder forces f (m,) in N,
+        positive extending."""
         q = _as_vector(q, self.n, "q")
         qdd = np.array(self._fd(q, _as_vector(qdot, self.n, "qdot"),
                                 _as_vector(f, self.n_act, "f"))).ravel()
@@ -175,7 +181,8 @@ class Model:
         return NativeFunction(self._fd)
 
     def actuator_space(self, d, ddot):
-        """(D_d (m, m), C_d ḋ (m,), G_d (m,)) of D_d d̈ + C_d ḋ + G_d = f (eq. 15)."""
+        """(D_d (m, m) kg, C_d ḋ (m,) N, G_d (m,) N) of D_d d̈ + C_d ḋ + G_d = f (eq. 15)
+        at d (m,) in m, ḋ (m,) in m/s (fully actuated machines)."""
         q, _ = self.from_actuator(d, ddot)
         out = [np.array(x) for x in self._act(_as_vector(d, self.n_act, "d"),
                                               _as_vector(ddot, self.n_act, "ddot"))]
@@ -201,7 +208,7 @@ class Model:
     # -- checks --------------------------------------------------------------------------
     def _require_actuator_space(self):
         if not self.fully_actuated:
-            raise ValueError(f"model '{self.name}' has no actuator-space form: "
+            raise InputError(f"model '{self.name}' has no actuator-space form: "
                              f"{self.symbolic.inverse_reason}")
 
     def _check_regular(self, J, q):

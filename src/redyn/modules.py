@@ -21,7 +21,7 @@ from typing import Sequence
 
 import casadi as ca
 
-from .screw import Influence
+from .screw import Influence, quadratic
 
 
 @dataclass(frozen=True)
@@ -45,7 +45,7 @@ class ModuleDynamics:
 
     def bias(self, qdot_i) -> ca.SX:
         """q̇_iᵀ H_Ci q̇_i (n_i,)."""
-        return ca.vertcat(*[ca.mtimes([qdot_i.T, Hk, qdot_i]) for Hk in self.H_C])
+        return quadratic(self.H_C, qdot_i)
 
 
 def _cross_matrix(w) -> ca.SX:

@@ -100,8 +100,9 @@ for _key in ACTUATOR_SERIES[1:] + JOINT_SERIES:
     setattr(SimulationResult, _key, _series_property(_key))
 
 
-def _inputs(model: Model, inputs) -> list[Input]:
-    """One Input per cylinder: given ones, else the model's experiment, else 0 V."""
+def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Input]:
+    """One Input per cylinder, in the model's order: the given ones (cylinder name ->
+    expression of t, number in V, or Input), else the model's experiment, else 0 V."""
     exp = model.mechanism.experiment
     given = dict(inputs or {})
     for name in given:
@@ -126,7 +127,12 @@ def _inputs(model: Model, inputs) -> list[Input]:
 class Simulator:
     """A compiled, reusable integrator of one system with fixed inputs.
 
-    ``run(z0, p, grid)`` integrates on the output grid (s) and returns states (N, n_z).
+    system: the HydraulicSystem; inputs: one Input (V) per cylinder; rtol, atol: CVODES
+    tolerances on the scaled state (``scale``: m, rad, 0.1 m/s, MPa; atol None: rtol);
+    compile: native code (cached on disk), else CasADi's virtual machine; max_steps:
+    CVODES's max_num_steps. ``step(x0s, p, t0, grid)`` integrates a scaled state (n_z,)
+    from t0 over t0 + grid (s) and returns the scaled states (N, n_z); ``outputs`` gives
+    every output series. ``simulate(..., simulator=sim)`` reuses one for many runs.
     """
 
     def __init__(self, system: HydraulicSystem, inputs: list[Input], rtol: float,
@@ -214,7 +220,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
 
     if simulator is None:
         system = HydraulicSystem(model, coordinates, options)
-        simulator = Simulator(system, _inputs(model, inputs), rtol, atol, compile)
+        simulator = Simulator(system, valve_inputs(model, inputs), rtol, atol, compile)
     elif inputs is not None or coordinates is not None or options is not None:
         raise InputError("inputs, coordinates and options belong to the Simulator when one "
                          "is given (and so do its tolerances)")

@@ -29,8 +29,7 @@ from .errors import InputError
 from .hydraulics import SpoolDynamics
 from .io.measurement import Measurement
 from .model import Model, as_model
-from .inputs import ExpressionInput, Input
-from .simulate import simulate
+from .simulate import simulate, valve_inputs
 from .system import SystemOptions, nominal_parameters
 
 #: Per cylinder, the parameters the paper identifies (V01, V02, C_t, F_c, β).
@@ -44,28 +43,6 @@ DEFAULT_SPOOL = SpoolDynamics(natural_frequency=2 * math.pi * 8.0, damping=0.7)
 DEFAULT_POSITION_NOISE = 0.5e-3
 DEFAULT_QUANTIZATION = 0.1e-3
 DEFAULT_PRESSURE_NOISE = 0.05e6
-
-
-def _signals(model: Model, inputs: Mapping[str, object] | None) -> list[Input]:
-    """One Input per cylinder: given ones (expression text, number or Input), else the
-    model's experiment, else 0 V."""
-    exp = model.mechanism.experiment
-    given = dict(inputs or {})
-    unknown = [k for k in given if k not in model.actuator_names]
-    if unknown:
-        raise InputError(f"unknown input '{unknown[0]}': the cylinders of '{model.name}' "
-                         f"are {', '.join(model.actuator_names)}")
-    out = []
-    for name in model.actuator_names:
-        v = given.get(name, exp.inputs.get(name, "0") if exp else "0")
-        if isinstance(v, (int, float)):
-            v = repr(float(v))
-        if isinstance(v, str):
-            v = ExpressionInput.parse(v, where=f"input '{name}'")
-        if not isinstance(v, Input):
-            raise InputError(f"input '{name}' must be an expression, a number or an Input")
-        out.append(v)
-    return out
 
 
 def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
@@ -135,7 +112,7 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
 
     true = (perturbed_parameters(model, seed, perturbation) if parameters is None
             else dict(parameters))
-    signals = _signals(model, inputs)
+    signals = valve_inputs(model, inputs)
     result = simulate(model, dict(zip(model.actuator_names, signals)), n * sample_period,
                       rtol=rtol, atol=rtol, output_period=sample_period, parameters=true,
                       options=SystemOptions(spool=spool))
@@ -169,7 +146,7 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
     }
     if pressure_noise is not None:
         metadata["pressure_noise"] = repr(float(pressure_noise))
-    for i, (a, s) in enumerate(zip(model.actuator_names, signals)):
+    for a, s in zip(model.actuator_names, signals):
         metadata[f"input.{a}"] = s.describe().replace("\n", " ")
     for k, v in true.items():
         metadata[f"true.{k}"] = repr(float(v))

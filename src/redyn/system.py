@@ -29,6 +29,7 @@ from .errors import InputError
 from .hydraulics import (ConstantPressureSupply, Cylinder, FlowGain, Friction,
                          PressureCompensatedValve, SpoolDynamics)
 from .model import Model
+from .screw import quadratic
 
 ACTUATOR_PARAMETERS = ("dead_volume_cap", "dead_volume_rod", "leakage", "coulomb_friction",
                        "viscous_friction", "gmax_cap", "gmax_rod", "valve_gain", "deadband")
@@ -92,7 +93,7 @@ class HydraulicSystem:
         self.n_act = m
 
         self.p = ca.SX.sym("p", len(self.parameter_names))
-        P = {k: self.p[i] for i, k in enumerate(self.parameter_names)}
+        par = {k: self.p[i] for i, k in enumerate(self.parameter_names)}   # symbols by name
         self.u = ca.SX.sym("u", m)
         self.t = ca.SX.sym("t")
         spool = self.options.spool
@@ -115,26 +116,29 @@ class HydraulicSystem:
             p1 = ca.vertcat(*[z[2 * n + 2 * i] for i in range(m)])
             p2 = ca.vertcat(*[z[2 * n + 2 * i + 1] for i in range(m)])
             d = ca.substitute(s.d, s.q, q)
-            ddot = ca.mtimes(ca.substitute(s.J, s.q, q), qdot)
+            J = ca.substitute(s.J, s.q, q)
+            ddot = ca.mtimes(J, qdot)
+        qHq = quadratic([ca.substitute(h, s.q, q) for h in s.H], qdot)   # q̇ᵀ H q̇ (m,)
         spool_x = z[n_mech + 2 * m::2] if spool else None
         spool_v = z[n_mech + 2 * m + 1::2] if spool else None
 
-        supply = ConstantPressureSupply(P["supply_pressure"], P["tank_pressure"])
+        supply = ConstantPressureSupply(par["supply_pressure"], par["tank_pressure"])
         f, pdots, spool_rates, series = [], [], [], {k: [] for k in (
             "q_a", "q_b", "pressure_force", "friction", "end_stop", "x_v")}
         for i, (name, act) in enumerate(mech.actuators.items()):
             cyl = Cylinder(act.hydraulics.area_cap, act.hydraulics.area_rod, act.stroke,
-                           act.s_min, P[f"{name}.dead_volume_cap"], P[f"{name}.dead_volume_rod"],
-                           P[f"{name}.leakage"], P["bulk_modulus"],
+                           act.s_min, par[f"{name}.dead_volume_cap"],
+                           par[f"{name}.dead_volume_rod"], par[f"{name}.leakage"],
+                           par["bulk_modulus"],
                            cavitation_pressure=self.options.cavitation_pressure)
             valve = self.options.valve_overrides.get(name) or PressureCompensatedValve(
-                FlowGain(P[f"{name}.gmax_cap"], P[f"{name}.deadband"],
+                FlowGain(par[f"{name}.gmax_cap"], par[f"{name}.deadband"],
                          mech.supply.flow_gain_polynomial),
-                FlowGain(P[f"{name}.gmax_rod"], P[f"{name}.deadband"],
+                FlowGain(par[f"{name}.gmax_rod"], par[f"{name}.deadband"],
                          mech.supply.flow_gain_polynomial),
-                P[f"{name}.valve_gain"], P["compensator_dp"], P["density"],
+                par[f"{name}.valve_gain"], par["compensator_dp"], par["density"],
                 dp_laminar=self.options.dp_laminar)
-            friction = Friction(P[f"{name}.coulomb_friction"], P[f"{name}.viscous_friction"],
+            friction = Friction(par[f"{name}.coulomb_friction"], par[f"{name}.viscous_friction"],
                                 smoothing_velocity=self.options.coulomb_smoothing)
             if spool:
                 x_v = spool_x[i]
@@ -159,14 +163,11 @@ class HydraulicSystem:
             rates = []
             for i in range(m):
                 rates += [ddot[i], dddot[i], pdots[i][0], pdots[i][1]]
-            qddot = ca.solve(J, dddot - ca.vertcat(*[ca.mtimes([qdot.T, ca.substitute(h, s.q, q),
-                                                               qdot]) for h in s.H]))
+            qddot = ca.solve(J, dddot - qHq)
         else:
             qddot = ca.substitute(ca.substitute(ca.substitute(s.qddot, s.q, q), s.qdot, qdot),
                                   s.f, f)
-            Hq = [ca.substitute(h, s.q, q) for h in s.H]
-            dddot = ca.mtimes(ca.substitute(s.J, s.q, q), qddot) + ca.vertcat(
-                *[ca.mtimes([qdot.T, h, qdot]) for h in Hq])
+            dddot = ca.mtimes(J, qddot) + qHq
             rates = [qdot, qddot] + [ca.vertcat(*pd) for pd in pdots]
         self.zdot = ca.vertcat(*rates, *spool_rates)
 
@@ -195,7 +196,9 @@ class HydraulicSystem:
                         else "> 0")
                 raise InputError(f"parameter '{k}' must be finite and {need}, got {v!r}")
         if values["supply_pressure"] <= values["tank_pressure"] + values["compensator_dp"]:
-            raise InputError("supply_pressure must exceed tank_pressure + compensator_dp")
+            raise InputError("supply_pressure must exceed tank_pressure + compensator_dp, got "
+                             f"{values['supply_pressure']:.6g} Pa <= {values['tank_pressure']:.6g}"
+                             f" + {values['compensator_dp']:.6g} Pa")
         return np.array([values[k] for k in self.parameter_names])
 
     def state_names(self) -> list[str]:
@@ -211,7 +214,9 @@ class HydraulicSystem:
         return names
 
     def state(self, q, qdot, p_cap, p_rod, spool=None) -> np.ndarray:
-        """Pack z from joint positions/rates and chamber pressures (Pa) per cylinder."""
+        """z (n_z,) from q (n,) rad, q̇ (n,) rad/s, chamber pressures p_cap, p_rod (Pa,
+        scalar or (m,)) and, with spool dynamics, spool states [x_v, v_v] per cylinder
+        (2m,), default closed and at rest."""
         m = self.n_act
         p_cap, p_rod = np.broadcast_to(p_cap, (m,)), np.broadcast_to(p_rod, (m,))
         if self.coordinates == "actuator":

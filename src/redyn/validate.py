@@ -33,8 +33,9 @@ from .errors import InputError, MeasurementError
 from .estimate import (VelocityEstimate, discretize_constant_acceleration,
                        finite_difference_velocity, kalman_filter, measurement_variance,
                        rts_smoother)
+from .identify import _as_measurement, _columns, _metadata_float, robust_noise
 from .inputs import TableInput
-from .io.measurement import Measurement, read_measurement
+from .io.measurement import Measurement
 from .model import Model, as_model
 from .simulate import SimulationResult, Simulator, simulate
 from .system import HydraulicSystem, SystemOptions
@@ -50,7 +51,8 @@ class SignalMetrics:
     signal "position" (m), "velocity" (m/s, the model's) or "velocity_smoothed" (the
     model's sampled positions through the same RTS smoother as the measurement's);
     reference "measured", "rts_smoother", "kalman_filter" or "measured_velocity". max_error, rms in the signal's unit;
-    max_error_percent, nrms_percent: % of the reference's range (max - min); lag (s):
+    max_error_percent, nrms_percent: % of the reference's range (max - min), NaN when the
+    reference does not move in the window (range 0); lag (s):
     the shift of the model that best matches the reference (positive: the reference
     lags); correlation: their normalized cross-correlation at that lag.
     """
@@ -80,7 +82,8 @@ class ValidationResult:
     max_position_error_percent (the model output y = d of eq. 33 against the measured
     positions), max_velocity_error_percent (model and measurement through the same
     sampling and RTS smoother: like against like) and max_error_percent, the larger:
-    the figures to hold against the paper's 12 %. max_raw_velocity_error_percent: the
+    the figures to hold against the paper's 12 % (signals whose reference does not move
+    are left out of these maxima). max_raw_velocity_error_percent: the
     model's own velocity against the RTS estimate (includes ringing above the sensor's
     Nyquist frequency, which no estimate from 57 ms samples can show).
     noise: the sensor model used by the estimators (and their tuned jerk densities).
@@ -174,24 +177,16 @@ class ValidationResult:
 
 def _sensor(measurement: Measurement, d: np.ndarray,
             noise: Mapping[str, float] | None) -> dict[str, float | np.ndarray]:
-    """Position noise (per channel, m) and quantization (m) for the estimators."""
-    from .identify import robust_noise
-
+    """Position noise (per channel, m) and quantization (m) for the estimators; a noise of
+    0 in the metadata counts as unknown (the estimators need a positive one)."""
     meta = measurement.metadata
-
-    def get(key):
-        try:
-            v = float(meta[key])
-        except (KeyError, ValueError):
-            return None
-        return v if math.isfinite(v) and v >= 0 else None
-
     if noise is not None and noise.get("position") is not None:
         return {"position_noise": float(noise["position"]),
                 "quantization": float(noise.get("quantization", 0.0)), "source": "given"}
-    if get("position_noise"):
-        return {"position_noise": get("position_noise"),
-                "quantization": get("quantization") or 0.0, "source": "metadata"}
+    if _metadata_float(meta, "position_noise"):
+        return {"position_noise": _metadata_float(meta, "position_noise"),
+                "quantization": _metadata_float(meta, "quantization") or 0.0,
+                "source": "metadata"}
     est = np.maximum(robust_noise(d), 1e-6)
     return {"position_noise": est, "quantization": 0.0, "source": "estimated"}
 
@@ -273,6 +268,13 @@ def _metrics(actuator, signal, reference, unit, t, ref, model_at_t, t_fine, mode
                          100 * max_err / rng_safe, rms, 100 * rms / rng_safe, rng, lag, corr)
 
 
+def _worst(metrics) -> float:
+    """The largest max_error_percent; NaN ones (a reference that does not move) are left
+    out, and the result is NaN only when every one is."""
+    defined = [m.max_error_percent for m in metrics if not math.isnan(m.max_error_percent)]
+    return max(defined) if defined else math.nan
+
+
 def validate(model: Model | str, measurement: Measurement | str | Path,
              parameters: Mapping[str, float] | None = None, *,
              noise: Mapping[str, float] | None = None, rtol: float = 1e-7,
@@ -294,20 +296,16 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
     has no later samples and lags like the filter). max_lag (s): the largest lag searched.
     """
     model = as_model(model)
-    if not isinstance(measurement, Measurement):
-        measurement = read_measurement(measurement, model.actuator_names)
-    missing = [a for a in model.actuator_names if a not in measurement.actuators]
-    if missing:
-        raise MeasurementError(f"{measurement.source or 'the measurement'}: no columns for "
-                               f"cylinder(s) {', '.join(missing)} of model '{model.name}'")
-    idx = [measurement.actuators.index(a) for a in model.actuator_names]
-    col = (lambda a: None if a is None else np.asarray(a)[:, idx])
+    measurement = _as_measurement(measurement, model)
     t_abs = np.asarray(measurement.t, float)
     t = t_abs - t_abs[0]
-    d, u = col(measurement.d), col(measurement.u)
-    p_cap, p_rod, v_meas = col(measurement.p_cap), col(measurement.p_rod), col(measurement.v)
+    d, u, p_cap, p_rod, v_meas = (_columns(measurement, model, k)
+                                  for k in ("d", "u", "p_cap", "p_rod", "v"))
     if len(t) < 10:
         raise MeasurementError(f"only {len(t)} samples; at least 10 are needed")
+    if not (0 <= settle and 0 <= tail and settle + tail < t[-1] / 2):
+        raise InputError(f"settle and tail must be non-negative with settle + tail below "
+                         f"{t[-1] / 2:g} s (half the record), got {settle!r} and {tail!r}")
 
     sensor = _sensor(measurement, d, noise)
     if jerk_psd is None:
@@ -350,9 +348,6 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
                                       for j in range(arr.shape[1])])
     d_model, v_model = at(run.d), at(run.ddot)
 
-    if not (0 <= settle and 0 <= tail and settle + tail < t[-1] / 2):
-        raise InputError(f"settle and tail must be non-negative with settle + tail below "
-                         f"{t[-1] / 2:g} s (half the record), got {settle!r} and {tail!r}")
     t_end = t[-1] - tail
     w = (t >= settle - 1e-12) & (t <= t_end + 1e-12)
     fine = (run.t >= settle - 1e-12) & (run.t <= t_end + 1e-12)
@@ -372,10 +367,10 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
         metrics.append(_metrics(a, "velocity_smoothed", "rts_smoother", "m/s", t[w],
                                 rts.velocity[w, j], rts_model.velocity[w, j], t[w],
                                 rts_model.velocity[w, j], max_lag))
-    worst_d = max(m.max_error_percent for m in metrics if m.signal == "position")
-    worst_v = max(m.max_error_percent for m in metrics if m.signal == "velocity_smoothed")
-    worst_raw = max(m.max_error_percent for m in metrics
-                    if m.signal == "velocity" and m.reference == "rts_smoother")
+    worst_d = _worst(m for m in metrics if m.signal == "position")
+    worst_v = _worst(m for m in metrics if m.signal == "velocity_smoothed")
+    worst_raw = _worst(m for m in metrics
+                       if m.signal == "velocity" and m.reference == "rts_smoother")
     pn = sensor["position_noise"]
     noise_out = {f"d_{a}": float(np.broadcast_to(pn, (model.n_act,))[j])
                  for j, a in enumerate(model.actuator_names)}

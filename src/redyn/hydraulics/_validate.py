@@ -1,7 +1,9 @@
 """Checks of component parameters: each raises ModelFileError with ``field`` = the parameter.
 
 A parameter may also be a CasADi symbol (a parameter to identify); symbols pass unchecked.
-The model-file loader re-raises with the file and the full key path.
+``HydraulicSystem`` builds its parts on such symbols (the values of the model file are
+checked when it is read, and by ``parameter_vector``), so these checks guard the parts a
+user builds, e.g. for ``SystemOptions.valve_overrides``.
 """
 
 from __future__ import annotations

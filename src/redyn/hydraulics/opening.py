@@ -18,8 +18,7 @@ from .flow_gain import FlowGain
 
 def _check_direction(direction) -> None:
     if direction not in (1, -1):
-        raise ModelFileError(f"must be +1 or -1, got {direction!r}",
-                                       field="direction")
+        raise ModelFileError(f"must be +1 or -1, got {direction!r}", field="direction")
 
 
 @dataclass(frozen=True)
@@ -53,8 +52,7 @@ class PolynomialOpening:
 
     def __post_init__(self):
         if not isinstance(self.gain, FlowGain):
-            raise ModelFileError(f"must be a FlowGain, got {self.gain!r}",
-                                           field="gain")
+            raise ModelFileError(f"must be a FlowGain, got {self.gain!r}", field="gain")
         _check_direction(self.direction)
 
     def __call__(self, x_v: Expr) -> Expr:

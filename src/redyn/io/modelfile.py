@@ -28,6 +28,8 @@ HYDRAULIC_FIELDS = {
     "viscous_friction": "damping", "valve_gain": "gain", "deadband": "ratio",
     "gmax_cap": "area", "gmax_rod": "area",
 }
+# The hydraulic fields that may be zero; every other one must be positive.
+MAY_BE_ZERO = ("leakage", "coulomb_friction", "viscous_friction", "deadband")
 
 
 class Table:
@@ -264,10 +266,7 @@ def read_model(path: str | Path) -> Mechanism:
             b.done()
         hyd = None
         if supply is not None:
-            v = {k: t.number(k, dim, nonneg=(k in ("leakage", "coulomb_friction",
-                                                   "viscous_friction", "deadband")),
-                             positive=k not in ("leakage", "coulomb_friction",
-                                                "viscous_friction", "deadband"))
+            v = {k: t.number(k, dim, nonneg=k in MAY_BE_ZERO, positive=k not in MAY_BE_ZERO)
                  for k, dim in HYDRAULIC_FIELDS.items()}
             hyd = Hydraulics(**v)
             if hyd.area_rod >= hyd.area_cap:
@@ -291,7 +290,7 @@ def read_model(path: str | Path) -> Mechanism:
             raise r.error("expected two point names [\"link.point\", \"link.point\"]",
                           looptab.key(lname))
         for p in pair:
-            parent, _ = _resolve_point(r, p, looptab.key(lname), points, raw_links)
+            _resolve_point(r, p, looptab.key(lname), points, raw_links)   # must exist
         loops.append((lname, pair[0], pair[1]))
     looptab.done()
 

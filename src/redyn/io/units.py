@@ -28,9 +28,6 @@ UNITS: dict[str, dict[str, float]] = {
     "ratio": {"": 1.0},
 }
 
-# The unit a bare number is read in.
-DEFAULT = {dim: ("deg" if dim == "angle" else "") for dim in UNITS}
-
 _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([^\d\s].*?)\s*$")
 
 
