@@ -73,6 +73,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
+from .errors import OutputExistsError
 from .model import as_model
 
 TIMESTEP = 1e-4
@@ -479,7 +480,7 @@ def write_mjcf(model, path, overwrite: bool = False) -> Path:
     """Write ``to_mjcf(model)`` to ``path``; never replaces a file unless ``overwrite``."""
     path = Path(path)
     if path.exists() and not overwrite:
-        raise FileExistsError(f"{path} exists (pass overwrite=True to replace it)")
+        raise OutputExistsError([path])
     text = to_mjcf(model)
     path.write_text(text)
     return path

@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import COMPILE_SECONDS, compiled
-from .errors import InputError, SimulationError
+from .errors import InputError, OutputExistsError, SimulationError
 from .inputs import Input, parse_input
 from .model import Model
 from .system import HydraulicSystem, SystemOptions
@@ -84,7 +84,9 @@ class SimulationResult:
         cols = self.columns()
         header = ", ".join(f"{name} [{unit}]" for name, unit, _ in cols)
         data = np.column_stack([c[2] for c in cols])
-        with open(path, "w" if overwrite else "x") as fh:
+        if path.exists() and not overwrite:
+            raise OutputExistsError([path])
+        with open(path, "w") as fh:
             fh.write(f"# redyn simulation, status: {self.status}\n")
             fh.write(header + "\n")
             np.savetxt(fh, data, delimiter=", ", fmt="%.10g")
@@ -293,7 +295,7 @@ def _until_failure(sim: Simulator, xs, p, seg):
             if not np.all(np.isfinite(X)):
                 return out, a, "non-finite state"
         except RuntimeError as exc:
-            return out, a, str(exc).splitlines()[-1][:200]
+            return out, a, (str(exc).strip().splitlines() or ["no message"])[-1][:200]
         out.append(X[-1])
         xs = X[-1]
     return out, seg[-1], "non-finite state"
