@@ -316,6 +316,11 @@ def main(argv=None) -> int:
     row("redyn model._fd (casadi.DM arguments)", "Python", t, 0.0, "no NumPy conversion")
     t = median(per_call_ns(lambda: model.forward_dynamics(q0, qd0, f0), number, repeat))
     row("redyn model.forward_dynamics", "Python", t, 0.0, "public API with checks")
+    native = model.native_forward_dynamics
+    err = float(np.max(np.abs(native(q0, qd0, f0) - model.forward_dynamics(q0, qd0, f0))))
+    t = median(per_call_ns(lambda: native(q0, qd0, f0), number, repeat))
+    py_native = t
+    row("redyn model.native_forward_dynamics", "Python", t, err, "compiled C through ctypes")
 
     cc, _ = _gcc([])
     orc = None
@@ -458,6 +463,8 @@ def main(argv=None) -> int:
         if ok:
             ratios.append((f"{label} Python / redyn _fd Python (NumPy | DM arguments)",
                            f"{t_peer / py_redyn:.2f}x | {t_peer / py_redyn_dm:.2f}x"))
+            ratios.append((f"{label} Python / redyn native_forward_dynamics Python",
+                           f"{t_peer / py_native:.1f}x"))
     print(table(ratios, ("speed-up of redyn (peer time / redyn time)", "ratio")))
     print()
     peers_c = [k for k in ("mujoco", "pinocchio") if k in c_time]

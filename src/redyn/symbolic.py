@@ -105,7 +105,7 @@ def build(mech: Mechanism) -> SymbolicModel:
     d = ca.vertcat(*[closures[a].d for a in names])
     J = ca.vertcat(*[closures[a].J[1, :] for a in names])
     H = [closures[a].H[1] for a in names]
-    qddot = ca.solve(M, ca.mtimes(J.T, f) - Cqd - G)
+    qddot = ca.cse(ca.solve(M, ca.mtimes(J.T, f) - Cqd - G))
 
     points = {k: ca.SX(ca.DM(v)) for k, v in mech.points.items()}
     for lname, link in mech.links.items():

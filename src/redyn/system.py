@@ -169,16 +169,18 @@ class HydraulicSystem:
                                   s.f, f)
             dddot = ca.mtimes(J, qddot) + qHq
             rates = [qdot, qddot] + [ca.vertcat(*pd) for pd in pdots]
-        self.zdot = ca.vertcat(*rates, *spool_rates)
+        # Common subexpressions left by the substitutions above (q = q(d), q̇ = J⁻¹ḋ) are
+        # merged once here: about half the operations of the actuator-space form.
+        self.zdot = ca.cse(ca.vertcat(*rates, *spool_rates))
 
         self.outputs = {"d": d, "ddot": ddot, "dddot": dddot, "p_cap": p1, "p_rod": p2,
                         "force": f, "q": q, "qdot": qdot, "qddot": qddot,
                         **{k: ca.vertcat(*v) for k, v in series.items()}}
         args = [self.t, self.z, self.u, self.p]
         self.rhs = ca.Function("rhs", args, [self.zdot], ["t", "z", "u", "p"], ["zdot"])
-        self.jacobian = ca.Function("jac_rhs", args, [ca.jacobian(self.zdot, self.z)],
+        self.jacobian = ca.Function("jac_rhs", args, [ca.cse(ca.jacobian(self.zdot, self.z))],
                                     ["t", "z", "u", "p"], ["dzdot_dz"])
-        self.output_function = ca.Function("outputs", args, list(self.outputs.values()),
+        self.output_function = ca.Function("outputs", args, ca.cse(list(self.outputs.values())),
                                            ["t", "z", "u", "p"], list(self.outputs))
 
     # -- parameters and states -----------------------------------------------------------
