@@ -249,7 +249,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         t = np.append(t, duration)
     t[-1] = duration
     per_chunk = max(1, int(CHUNK_SECONDS / output_period))
-    rows, xs = [z0 / simulator.scale], z0 / simulator.scale
+    xs = z0 / simulator.scale
+    chunks = [xs[None, :]]       # scaled states, one (k, n_z) block per integrator call
     start = time.perf_counter()
     status, message = "ok", ""
     for k in range(0, len(t) - 1, per_chunk):
@@ -261,17 +262,18 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         except RuntimeError:
             # Go again sample by sample to keep everything up to the failure.
             X, failed_at, why = _until_failure(simulator, xs, p, seg)
-            rows.extend(X)
+            chunks += [np.reshape(X, (-1, system.n_z))]
             status = "failed"
+            last = chunks[-1][-1] if len(X) else xs
             message = (f"the integrator failed at t = {failed_at:.6g} s ({why}); state "
                        + ", ".join(f"{n} = {v:.6g}" for n, v in zip(
-                           system.state_names(), (rows[-1] * simulator.scale))))
+                           system.state_names(), last * simulator.scale)))
             break
-        rows.extend(X)
+        chunks.append(X)
         xs = X[-1]
         if progress is not None:
             progress(min(1.0, seg[-1] / t[-1]))
-    Z = np.array(rows) * simulator.scale
+    Z = np.vstack(chunks) * simulator.scale
     result = _result(system, simulator, t[:len(Z)], Z, p, status, message, {
         "wall_seconds": time.perf_counter() - start,
         "compile_seconds": simulator.compile_seconds,
