@@ -123,7 +123,7 @@ def test_show_luffing_boom(boom_out):
 def test_model_list():
     r = run("model", "list")
     assert r.returncode == 0
-    assert r.stdout.split() == ["forging_manipulator", "luffing_boom"]
+    assert r.stdout.split() == ["excavator_arm", "forging_manipulator", "luffing_boom"]
 
 
 def _assert_one_line_error(r, *words):

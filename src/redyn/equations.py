@@ -35,7 +35,7 @@ import casadi as ca
 import numpy as np
 
 from .codegen import refuse_existing
-from .errors import RedynError
+from .errors import InputError, RedynError
 from .kinematics import X_AXIS, TreeKinematics, embed
 from .model import Model
 from .modules import BodyMotion, module_dynamics
@@ -697,6 +697,11 @@ class ExplicitEquations:
     """The explicit equations of a machine: sections of definitions over named atoms."""
 
     def __init__(self, model: Model):
+        on_links = [a for a, act in model.mechanism.actuators.items() if act.barrel_link]
+        if on_links:
+            raise InputError(f"the equations of cylinders whose barrel sits on a moving link "
+                             f"({', '.join(on_links)}) are not printed yet; redyn codegen "
+                             "exports their closed form as C")
         self.model = model
         self.alg = Algebra()
         self.norm = Normalizer(self.alg)

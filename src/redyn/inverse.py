@@ -1,9 +1,10 @@
 """The position map d → q in closed form, one cylinder dyad at a time.
 
 Cylinders are taken in an order in which each one adds exactly one new coordinate q_c,
-entering its rod eye's chain through a single revolute joint at R (coefficient a). With the
-coordinates found so far fixed, the rod eye E then moves on a circle about R, and the
-cylinder length d = |E − L| fixes the angle at R by the law of cosines:
+entering its rod eye's chain through a single revolute joint at R (coefficient a), while
+its barrel pivot L (fixed, or on a link) is placed by the coordinates found so far. With
+those fixed, the rod eye E then moves on a circle about R, and the cylinder length
+d = |E − L| fixes the angle at R by the law of cosines:
 
     cos γ = (ρ² + |L − R|² − d²) / (2 ρ |L − R|),    ρ = |E − R|
 
@@ -37,9 +38,14 @@ def solve_order(mech: Mechanism, tree: TreeKinematics):
     pending, known, order = list(mech.actuators), set(), []
     while pending:
         for name in pending:
-            A = tree.chain(mech.actuators[name].rod_eye[0]).A
-            new = [c for c in range(mech.n) if np.any(A[:, c] != 0) and c not in known]
-            if len(new) == 1 and np.count_nonzero(A[:, new[0]]) == 1:
+            act = mech.actuators[name]
+            A = tree.chain(act.rod_eye[0]).A
+            # A barrel on a moving link must be placed by coordinates already found.
+            base = (np.any(tree.chain(act.barrel_link).A != 0, axis=0) if act.barrel_link
+                    else np.zeros(mech.n, bool))
+            new = [c for c in range(mech.n)
+                   if (np.any(A[:, c] != 0) or base[c]) and c not in known]
+            if len(new) == 1 and not base[new[0]] and np.count_nonzero(A[:, new[0]]) == 1:
                 order.append((name, new[0], int(np.flatnonzero(A[:, new[0]])[0])))
                 known.add(new[0])
                 pending.remove(name)
@@ -64,8 +70,7 @@ def inverse_position(mech: Mechanism, tree: TreeKinematics, d: ca.SX):
         a = tree.chain(link).A[j, c]
         R = tree.origin[tree.path(link)[j]]
         E = tree.named_point(link, point)
-        L = ca.DM(act.barrel_pivot)
-        w = L - R
+        w = tree.barrel_pivot(act) - R
         # Branch of the reference configuration: which side of R→L the rod eye lies on.
         side = ca.Function("side", [q], [_cross2(w, E - R)])
         s = float(np.sign(float(side(q_ref))))

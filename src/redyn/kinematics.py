@@ -33,14 +33,16 @@ def rot(alpha, v2) -> ca.SX:
 
 @dataclass(frozen=True)
 class LinkChain:
-    """The serial chain from the ground to a link: joints and their map A (j, n) to q."""
+    """A serial chain: joints and the constant map A (j, n) from the coordinates to the
+    joint coordinates (φ = A q + const)."""
 
     joints: tuple[ScrewJoint, ...]
     A: np.ndarray
 
-    def influence(self, P) -> Influence:
-        """Influence coefficients of point P (3,) on the last link w.r.t. q."""
-        inf = influence(self.joints, P)
+    def influence(self, P, link: int | None = None) -> Influence:
+        """Influence coefficients of point P (3,) on link ``link`` (default the last)
+        w.r.t. the chain's coordinates (the columns of A)."""
+        inf = influence(self.joints, P, link)
         A = ca.SX(ca.DM(self.A))
         return Influence(ca.mtimes(inf.G, A), congruence(inf.H, A),
                          ca.mtimes(inf.Gw, A), congruence(inf.Hw, A))
@@ -72,6 +74,12 @@ class TreeKinematics:
     def point(self, link: str, local) -> ca.SX:
         """Base-frame position (2,) of a point given in the link's frame (2,)."""
         return self.origin[link] + rot(self.angle[link], ca.DM(local))
+
+    def barrel_pivot(self, act) -> ca.SX:
+        """Base-frame position (2,) of a cylinder's barrel pivot (fixed, or on its link)."""
+        if act.barrel_link is None:
+            return ca.SX(ca.DM(act.barrel_pivot))
+        return self.point(act.barrel_link, act.barrel_pivot)
 
     def named_point(self, link: str, point: str) -> ca.SX:
         return self.point(link, self.mech.links[link].points[point])

@@ -88,19 +88,21 @@ class Hydraulics:
 
 @dataclass(frozen=True)
 class Actuator:
-    """A hydraulic cylinder between a fixed barrel pivot and a rod eye on a link.
+    """A hydraulic cylinder between its barrel pivot and a rod eye on a link.
 
-    d (pin-to-pin length, m) runs from s_min (fully retracted) to s_min + stroke.
+    d (pin-to-pin length, m) runs from s_min (fully retracted) to s_min + stroke. The barrel
+    pivot is fixed on the frame (barrel_link None) or a point of the link barrel_link.
     """
 
     name: str
-    barrel_pivot: np.ndarray      # (2,) base frame, m
+    barrel_pivot: np.ndarray      # (2,) m, base frame, or barrel_link's frame
     rod_eye: tuple[str, str]      # (link name, point name)
     barrel: CylinderBody
     rod: CylinderBody
     stroke: float                 # m
     s_min: float                  # m
     hydraulics: Hydraulics | None
+    barrel_link: str | None = None
 
 
 @dataclass(frozen=True)

@@ -73,7 +73,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .errors import OutputExistsError
+from .errors import InputError, OutputExistsError
 from .model import as_model
 
 TIMESTEP = 1e-4
@@ -160,6 +160,10 @@ def _cylinder_function(model) -> ca.Function:
 
 
 def _layout(model, merge_rigid: bool = True) -> _Layout:
+    on_links = [a for a, act in model.mechanism.actuators.items() if act.barrel_link]
+    if on_links:
+        raise InputError(f"MJCF export of cylinders whose barrel sits on a moving link "
+                         f"({', '.join(on_links)}) is not supported yet")
     mech = model.mechanism
     q0 = mech.q_reference
     pts = model.points(q0)

@@ -34,11 +34,15 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                    f"inertia {link.body.inertia:7.2f}  points {', '.join(link.points) or '-'}")
     out.append("actuators (m):")
     for name, a in mech.actuators.items():
-        out.append(f"  {name:12s} barrel at {_fmt(a.barrel_pivot, 6)}"
+        where = (_fmt(a.barrel_pivot, 6) if a.barrel_link is None else
+                 f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
+        out.append(f"  {name:12s} barrel at {where}"
                    f"  rod eye {'.'.join(a.rod_eye)}  d in [{a.s_min:.4g}, {a.s_min + a.stroke:.4g}]")
     out.append("modules:")
     for mod in mech.modules:
-        what = ", ".join(mod.links) if mod.kind == "links" else f"cylinder {mod.actuator}, q_i = [theta, d]"
+        on_link = mod.kind == "cylinder" and mech.actuators[mod.actuator].barrel_link
+        what = (", ".join(mod.links) if mod.kind == "links" else
+                f"cylinder {mod.actuator}, q_i = [{'q, theta_rel' if on_link else 'theta'}, d]")
         out.append(f"  {mod.name:6s} {mod.kind:9s} {what}")
     out.append("")
     out.append(f"at q = {_fmt(np.degrees(q), 6)} deg, qdot = {_fmt(qdot, 6)} rad/s:")

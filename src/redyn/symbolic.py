@@ -18,7 +18,6 @@ from .kinematics import X_AXIS, TreeKinematics, embed
 from .mechanism import Mechanism
 from .modules import BodyMotion, module_dynamics
 from .reduced import ModuleTerms, merge, to_actuator_space
-from .screw import influence
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)   # inertia about the plane normal, as a tensor
 
@@ -64,16 +63,17 @@ def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity):
 
 
 def _cylinder_module(act, cl: CylinderClosure, gravity):
-    L = embed(ca.DM(act.barrel_pivot))
-    barrel_com = L + act.barrel.com * cl.u
-    rod_com = L + (cl.d - act.rod.com) * cl.u
+    """Barrel (rotating with the axis) and rod (also sliding) on the chain (k)."""
+    barrel_com = cl.L + act.barrel.com * cl.u
+    rod_com = cl.L + (cl.d - act.rod.com) * cl.u
     bodies = [
         BodyMotion(f"{act.name}.barrel", act.barrel.mass, act.barrel.inertia * PLANAR_INERTIA,
-                   influence(cl.joints, barrel_com, link=1)),
+                   cl.chain.influence(barrel_com, link=cl.n_base + 1)),
         BodyMotion(f"{act.name}.rod", act.rod.mass, act.rod.inertia * PLANAR_INERTIA,
-                   influence(cl.joints, rod_com, link=2)),
+                   cl.chain.influence(rod_com, link=cl.n_base + 2)),
     ]
     return module_dynamics(bodies, gravity)
+
 
 
 def build(mech: Mechanism) -> SymbolicModel:
@@ -86,8 +86,9 @@ def build(mech: Mechanism) -> SymbolicModel:
     closures = {}
     for name, act in mech.actuators.items():
         link, point = act.rod_eye
-        closures[name] = close_cylinder(ca.DM(act.barrel_pivot), tree.named_point(link, point),
-                                        tree.chain(link))
+        base = tree.chain(act.barrel_link) if act.barrel_link is not None else None
+        closures[name] = close_cylinder(tree.barrel_pivot(act), tree.named_point(link, point),
+                                        tree.chain(link), base)
 
     terms = []
     for mod in mech.modules:
@@ -103,8 +104,8 @@ def build(mech: Mechanism) -> SymbolicModel:
     # The cylinder lengths are the second module coordinate of each closure.
     names = list(mech.actuators)
     d = ca.vertcat(*[closures[a].d for a in names])
-    J = ca.vertcat(*[closures[a].J[1, :] for a in names])
-    H = [closures[a].H[1] for a in names]
+    J = ca.vertcat(*[closures[a].J[-1, :] for a in names])
+    H = [closures[a].H[-1] for a in names]
     qddot = ca.cse(ca.solve(M, ca.mtimes(J.T, f) - Cqd - G))
 
     points = {k: ca.SX(ca.DM(v)) for k, v in mech.points.items()}

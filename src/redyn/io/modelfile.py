@@ -249,11 +249,8 @@ def read_model(path: str | Path) -> Mechanism:
     actuators = {}
     for aname in atab.data:
         t = atab.table(aname)
-        pivot = t.string("barrel_pivot")
-        if pivot not in points:
-            raise r.error(f"'{pivot}' is not a fixed point (cylinders must be pinned to the "
-                          "frame at the barrel; known: " + ", ".join(points) + ")",
-                          t.key("barrel_pivot"))
+        barrel_link, pivot = _resolve_point(r, t.string("barrel_pivot"), t.key("barrel_pivot"),
+                                            points, raw_links)
         eye_parent, _ = _resolve_point(r, t.string("rod_eye"), t.key("rod_eye"), points, raw_links)
         if eye_parent is None:
             raise r.error("the rod eye must be a point of a link", t.key("rod_eye"))
@@ -274,9 +271,13 @@ def read_model(path: str | Path) -> Mechanism:
                               t.key("area_rod"))
             if hyd.deadband >= 1:
                 raise r.error("the deadband must lie in [0, 1)", t.key("deadband"))
-        actuators[aname] = Actuator(aname, points[pivot], eye, parts[0], parts[1],
+        if barrel_link is not None and barrel_link == eye_parent:
+            raise r.error("barrel pivot and rod eye are on the same link: the cylinder "
+                          "could never move", t.key("barrel_pivot"))
+        actuators[aname] = Actuator(aname, pivot, eye, parts[0], parts[1],
                                     t.number("stroke", "length", positive=True),
-                                    t.number("s_min", "length", positive=True), hyd)
+                                    t.number("s_min", "length", positive=True), hyd,
+                                    barrel_link)
         t.done()
     atab.done()
 
