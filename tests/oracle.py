@@ -1,4 +1,4 @@
-"""Independent dynamics oracle for two planar machines.
+"""Independent dynamics oracle for three planar machines.
 
 This module deliberately does NOT use anything from ``redyn``.  For each machine the
 position of every body's centre of mass and its orientation angle are written directly
@@ -19,13 +19,16 @@ CasADi automatic differentiation of the whole-system Lagrangian:
 so that C(q,qdot) qdot equals ``Cqdot`` and Mdot - 2C is skew-symmetric.
 
 Frame: planar O-YZ, Y horizontal, Z up, gravity -Z; angles CCW from +Y, radians in the
-API (degrees only inside the TOML file of the forging manipulator).
+API (degrees only inside the TOML files).
 
 API
 ---
-``forging()`` / ``luffing_boom()`` return a cached :class:`PlanarMachine` with methods
-``d, J, M, Cqdot, C, G, qddot, energy, Mdot`` (plus ``kinetic, potential``) and
-attributes ``n, n_act, name``.  All inputs/outputs are numpy arrays.
+``forging()`` / ``luffing_boom()`` / ``excavator_arm()`` return a cached
+:class:`PlanarMachine` with methods ``d, J, M, Cqdot, C, G, qddot, energy, Mdot`` (plus
+``kinetic, potential``) and attributes ``n, n_act, name``. The excavator (boom and arm,
+arm cylinder pinned on the moving boom; numbers read from src/redyn/models/
+excavator_arm.toml) is an :class:`ExcavatorMachine`, which adds the cylinder angles and
+the AD Hessians of d and of the angles.  All inputs/outputs are numpy arrays.
 """
 
 from __future__ import annotations
@@ -300,3 +303,141 @@ def initial_cap_pressure(machine, q, cfg=None):
         a = cfg["actuators"][key]
         out.append((Ga[i] + a["area_rod"] * P2) / a["area_cap"])
     return np.array(out)
+
+
+# ------------------------------------------------------------------ excavator boom + arm
+EXCAVATOR_TOML = (Path(__file__).resolve().parent.parent / "src" / "redyn" / "models"
+                  / "excavator_arm.toml")
+
+
+def load_excavator_toml(path=EXCAVATOR_TOML):
+    with open(path, "rb") as fh:
+        return tomllib.load(fh)
+
+
+def _excavator_number(x, par):
+    """A TOML number, or a bare name of [parameters] (the only expressions the file uses
+    for the mechanics); anything else is refused rather than guessed."""
+    if isinstance(x, (int, float)):
+        return float(x)
+    if isinstance(x, str) and x.strip() in par:
+        return float(par[x.strip()])
+    raise ValueError(f"oracle: cannot read {x!r} (number or parameter name expected)")
+
+
+def _excavator_local(spec, par):
+    """A link-frame point [x, y] or { r, angle (deg) } as a 2x1 DM."""
+    if isinstance(spec, dict):
+        r = _excavator_number(spec["r"], par)
+        a = _excavator_number(spec["angle"], par) * math.pi / 180.0
+        return ca.DM([r * math.cos(a), r * math.sin(a)])
+    return ca.DM([_excavator_number(v, par) for v in spec])
+
+
+def _rot2(a):
+    c, s = ca.cos(a), ca.sin(a)
+    return ca.vertcat(ca.horzcat(c, -s), ca.horzcat(s, c))
+
+
+class ExcavatorMachine(PlanarMachine):
+    """PlanarMachine plus the cylinder angles and the second derivatives of the cylinder
+    closures (for the checks of the moving-base closure)."""
+
+    def __init__(self, name, q, bodies, d, g, theta, points):
+        super().__init__(name, q, bodies, d, g)
+        self._f_theta = ca.Function("theta", [q], [theta])
+        self._f_thJ = ca.Function("theta_J", [q], [ca.jacobian(theta, q)])
+        self._f_dH = ca.Function("d_H", [q], [ca.hessian(d[k], q)[0] for k in range(d.shape[0])])
+        self._f_thH = ca.Function("theta_H", [q],
+                                  [ca.hessian(theta[k], q)[0] for k in range(theta.shape[0])])
+        self.point_names = list(points)
+        self._f_points = ca.Function("points", [q], [ca.horzcat(*points.values())])
+
+    def d_hessian(self, q):
+        """(n_act, n, n): d^2 d_k / dq^2."""
+        return np.array([np.array(h) for h in self._f_dH(self._q(q))])
+
+    def cyl_angle(self, q):
+        """Absolute angle (rad, CCW from +Y) of each cylinder axis, barrel pivot -> rod eye."""
+        return np.array(self._f_theta(self._q(q))).reshape(-1)
+
+    def cyl_angle_J(self, q):
+        return np.array(self._f_thJ(self._q(q))).reshape(self.n_act, self.n)
+
+    def cyl_angle_hessian(self, q):
+        return np.array([np.array(h) for h in self._f_thH(self._q(q))])
+
+    def points(self, q):
+        return dict(zip(self.point_names, np.array(self._f_points(self._q(q))).T))
+
+
+def build_excavator_arm(path=EXCAVATOR_TOML):
+    """The excavator boom + arm of src/redyn/models/excavator_arm.toml.
+
+    q = [theta1, theta2] (rad): boom absolute angle about O, arm angle relative to the
+    boom (arm absolute angle theta1 + theta2); the bucket is rigid with the arm about T.
+    Boom cylinder C0 (fixed) -> boom.K1; arm cylinder boom.A1 (on the moving boom) ->
+    arm.K2. Every position is written out explicitly below; the file supplies numbers.
+    """
+    cfg = load_excavator_toml(path)
+    par = cfg.get("parameters", {})
+    links, acts = cfg["links"], cfg["actuators"]
+    # The topology written out below must be the file's (fail loudly if the file changes).
+    assert list(cfg["coordinates"]) == ["theta1", "theta2"], cfg["coordinates"]
+    assert (links["boom"]["joint"], links["boom"]["angle"].replace(" ", "")) == ("O", "theta1")
+    assert (links["arm"]["joint"], links["arm"]["angle"].replace(" ", "")) == (
+        "boom.B", "theta1+theta2")
+    assert (links["bucket"]["joint"], links["bucket"]["angle"].replace(" ", "")) == (
+        "arm.T", "theta1+theta2")
+    assert set(links) == {"boom", "arm", "bucket"} and not links["bucket"]["points"]
+    assert (acts["boom"]["barrel_pivot"], acts["boom"]["rod_eye"]) == ("C0", "boom.K1")
+    assert (acts["arm"]["barrel_pivot"], acts["arm"]["rod_eye"]) == ("boom.A1", "arm.K2")
+    assert list(acts) == ["boom", "arm"]
+    assert "loops" not in cfg
+
+    q = ca.SX.sym("q", 2)
+    th1, th2 = q[0], q[1]
+    a_boom, a_arm = th1, th1 + th2
+    R1, R2 = _rot2(a_boom), _rot2(a_arm)
+    O = ca.DM(cfg["points"]["O"])
+    C0 = ca.DM(cfg["points"]["C0"])
+    bp, ap = links["boom"]["points"], links["arm"]["points"]
+    B = O + ca.mtimes(R1, _excavator_local(bp["B"], par))
+    K1 = O + ca.mtimes(R1, _excavator_local(bp["K1"], par))
+    A1 = O + ca.mtimes(R1, _excavator_local(bp["A1"], par))
+    T = B + ca.mtimes(R2, _excavator_local(ap["T"], par))
+    K2 = B + ca.mtimes(R2, _excavator_local(ap["K2"], par))
+    origin = {"boom": (O, R1, a_boom), "arm": (B, R2, a_arm), "bucket": (T, R2, a_arm)}
+
+    bodies = []
+    for name, (org, R, ang) in origin.items():
+        L = links[name]
+        p = org + ca.mtimes(R, ca.DM([float(c) for c in L["com"]]))
+        bodies.append(_Body(name, L["mass"], L["inertia"], p, ang))
+
+    pins = {"boom": (C0, K1), "arm": (A1, K2)}
+    ds, thetas = [], []
+    for name, (Lp, E) in pins.items():
+        a = acts[name]
+        r = E - Lp
+        u = _unit(r)
+        th = _angle(r)
+        bodies.append(_Body(f"{name}_barrel", a["barrel"]["mass"], a["barrel"]["inertia"],
+                            Lp + a["barrel"]["com"] * u, th))
+        bodies.append(_Body(f"{name}_rod", a["rod"]["mass"], a["rod"]["inertia"],
+                            E - a["rod"]["com"] * u, th))
+        ds.append(ca.norm_2(r))
+        thetas.append(th)
+
+    g = float(cfg["model"].get("gravity", 9.81))
+    points = {"O": O, "C0": C0, "boom.B": B, "boom.K1": K1, "boom.A1": A1,
+              "arm.T": T, "arm.K2": K2}
+    m = ExcavatorMachine("excavator_arm", q, bodies, ca.vertcat(*ds), g,
+                         ca.vertcat(*thetas), points)
+    m.config = cfg
+    return m
+
+
+@functools.lru_cache(maxsize=None)
+def excavator_arm():
+    return build_excavator_arm()
