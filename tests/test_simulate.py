@@ -445,3 +445,15 @@ def test_to_csv_writes_units_and_refuses_overwrite(experiment, tmp_path):
     assert path.read_bytes() == before and path.stat().st_mtime_ns == mtime
     experiment.to_csv(path, overwrite=True)
     assert path.read_bytes() == before
+
+
+def test_series_never_return_nan(forging, exp_sim):
+    """A state outside the workspace (the lift cylinder shorter than |GQ| - l6) has no q:
+    the derived series raise, naming the time, instead of returning NaN."""
+    r = simulate(forging, duration=0.1, simulator=exp_sim)
+    Z = r.z.copy()
+    Z[5:, 0] = 1.0                      # d_lift = 1.0 m < 1.127 m: unreachable
+    U = r.u
+    p = exp_sim.system.parameter_vector()
+    with pytest.raises(SimulationError, match=r"not finite from t = 0.05 s"):
+        exp_sim.outputs(r.t, Z, U, p)

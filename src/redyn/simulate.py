@@ -164,7 +164,15 @@ class Simulator:
         if N not in self._output_maps:
             self._output_maps[N] = self.outputs_native.map(N)
         outs = self._output_maps[N](t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
-        return {k: np.array(v).T for k, v in zip(self.system.outputs, outs)}
+        series = {k: np.array(v).T for k, v in zip(self.system.outputs, outs)}
+        for k, v in series.items():
+            bad = ~np.all(np.isfinite(v), axis=1)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise SimulationError(f"the series '{k}' is not finite from t = {t[i]:.6g} s on "
+                                      "(a singular or unreachable configuration)", t=float(t[i]),
+                                      state=Z[i])
+        return series
 
     def integrator(self, grid: np.ndarray) -> ca.Function:
         key = (len(grid), float(grid[-1]))
