@@ -306,3 +306,20 @@ def test_options_change_the_model(forging):
     assert q0 == pytest.approx(-ACT["lift"]["gmax_rod"] * math.sqrt(2 / RHO) * math.sqrt(1e6),
                                rel=1e-12)
     assert q1 != pytest.approx(q0, rel=1e-3)
+
+
+def test_valves_are_interchangeable(forging):
+    """A 4/3 valve replaces the compensated one for one cylinder through SystemOptions; the
+    system's flows are the valve's own, at a state with the spool open."""
+    from redyn.hydraulics import ProportionalValve43
+
+    valve = ProportionalValve43.linear(0.1, 0.7, 870.0, 1.0e-5, 1.0e-5, overlap=0.05)
+    system = HydraulicSystem(forging, options=SystemOptions(valve_overrides={"lift": valve}))
+    z = system.equilibrium(np.radians([-10.0, -80.0]), 2.0e6)
+    p = system.parameter_vector()
+    u = np.array([-4.0, -2.3])
+    out = dict(zip(system.outputs, system.output_function(0.0, z, u, p)))
+    q_a, q_b = (float(ca.DM(v)) for v in valve.flows(u[0], z[2], z[3], 16.0e6, 0.3e6))
+    assert float(out["q_a"][0]) == pytest.approx(q_a, rel=1e-12)
+    assert float(out["q_b"][0]) == pytest.approx(q_b, rel=1e-12)
+    assert q_a < 0 < q_b      # retracting: cap side drains, rod side fed
