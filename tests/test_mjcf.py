@@ -9,9 +9,12 @@ notes in redyn/mjcf.py):
     model                 MJCF as loaded      load_mujoco(tight)    exact KKT from MuJoCo
     forging_manipulator   1.85e-2             5.6e-9                1.3e-13
     luffing_boom          7.3e-5              5.8e-10               3.0e-15
+    excavator_arm         1.85e-4             7.7e-10               4.6e-15
     luffing_boom, links not merged (10 states, tendon coupling):   2.1e-9   4.5e-14
 
-(over 300 states of the same kind: forging 3.6e-2 / 1.6e-8, luffing 3.5e-4 / 8.3e-9.)
+(over 300 states of the same kind: forging 3.6e-2 / 1.6e-8, luffing 3.5e-4 / 8.3e-9,
+excavator 4.8e-4 / 8.0e-10.) The excavator's arm cylinder has its barrel on the boom: its
+barrel body is a child of the boom body, hinged at the pivot.
 
 As loaded, the error is MuJoCo's constraint softness (impedance clamped at 0.9999,
 regulariser from the tree's body_invweight0); shrinking body_invweight0 (load_mujoco) brings
@@ -36,11 +39,13 @@ from redyn import mjcf  # noqa: E402
 from redyn.cli_mjcf import register  # noqa: E402
 from sampling import in_stroke  # noqa: E402  (tests/sampling.py)
 
-MODELS = ("forging_manipulator", "luffing_boom")
+MODELS = ("forging_manipulator", "luffing_boom", "excavator_arm")
 N_STATES = 40
 # Tolerances, a little above the figures measured with these states (table above).
-TOL_AS_LOADED = {"forging_manipulator": 2.5e-2, "luffing_boom": 1e-4}   # measured 1.85e-2, 7.3e-5
-TOL_TIGHT = {"forging_manipulator": 1e-8, "luffing_boom": 1e-9}         # measured 5.6e-9, 5.8e-10
+TOL_AS_LOADED = {"forging_manipulator": 2.5e-2, "luffing_boom": 1e-4,   # measured 1.85e-2, 7.3e-5,
+                 "excavator_arm": 2.5e-4}                               #          1.85e-4
+TOL_TIGHT = {"forging_manipulator": 1e-8, "luffing_boom": 1e-9,         # measured 5.6e-9, 5.8e-10,
+             "excavator_arm": 1e-9}                                     #          7.7e-10
 TOL_UNMERGED = 3e-9                                                     # measured 2.1e-9
 TOL_EXACT = 1e-12                                                       # measured 1.3e-13
 
@@ -95,6 +100,10 @@ def test_xml_loads_and_describes_the_machine(model):
         else:
             assert mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE
             np.testing.assert_allclose(axis, [0, 1, 0])
+    # a barrel on the frame is a root body; one on a link hangs from that link's body
+    for name, act in mech.actuators.items():
+        parent = mj.body(mj.body(f"{name}_barrel").parentid[0]).name
+        assert parent == (act.barrel_link or "world")
     # the slide joints carry the motors
     for k, name in enumerate(mech.actuators):
         assert mj.joint(mj.actuator_trnid[k, 0]).name == f"{name}_stroke"

@@ -10,10 +10,12 @@ The MJCF model is built generically from ``model.mechanism`` (any planar redyn m
   the luffing boom's hook load on its pendulum) is welded to that sibling;
 * every ``[loops]`` pair (the redundant connections: parallelograms) is closed by an
   ``<equality><connect site1 site2>`` between the two named points (sites);
-* every cylinder is a barrel body hinged at its fixed pivot plus a rod body on a slide
-  joint along the cylinder axis (slide qpos = pin-to-pin length d); the rod eye is closed
-  onto its link's point by a connect constraint; a ``<motor gear="1">`` on the slide joint
-  applies the cylinder force f (N, positive extending);
+* every cylinder is a barrel body hinged at its pivot plus a rod body on a slide joint
+  along the cylinder axis (slide qpos = pin-to-pin length d); the barrel is a root body
+  for a pivot on the frame, or a child of the link body that carries the pivot (the
+  excavator's arm cylinder on the boom); the rod eye is closed onto its link's point by a
+  connect constraint; a ``<motor gear="1">`` on the slide joint applies the cylinder force
+  f (N, positive extending);
 * masses, centres of mass, planar inertias about X from the model file. MuJoCo needs a full
   inertia tensor obeying the triangle inequality (A + B >= C), so "small" out-of-plane
   moments are rejected by its compiler; the two other principal moments are set to the
@@ -24,7 +26,8 @@ The MJCF model is built generically from ``model.mechanism`` (any planar redyn m
 The tree is written in the reference configuration with each joint's ``ref`` equal to its
 value there, so ``qpos0`` is the reference configuration and every joint value is the
 physical quantity itself: hinge qpos = the link's angle relative to its parent (rad), barrel
-hinge qpos = the cylinder's absolute angle, slide qpos = d (m).
+hinge qpos = the cylinder's angle relative to the body it is hinged on (the absolute angle
+for a pivot on the frame), slide qpos = d (m).
 
 Constraint settings (experimented with; see tests/test_mjcf.py for the measured errors):
 
@@ -149,21 +152,25 @@ def _row(link) -> np.ndarray:
 
 @lru_cache(maxsize=32)
 def _cylinder_function(model) -> ca.Function:
-    """[θ, d] and [θ̇, ḋ] of every cylinder from redyn's closures, (2m,) each."""
+    """[θ, d] and [θ̇, ḋ] of every cylinder from redyn's closures, (2m,) each; θ is the
+    barrel's angle relative to the link that carries its pivot (absolute for a pivot on
+    the frame), the coordinate of its MJCF hinge. redyn's closure gives the absolute θ and
+    J_k = ∂q_k/∂q with q_k = [θ, d], or [q, θ_rel, d] on a moving link: the last two rows."""
     s = model.symbolic
+    links = model.mechanism.links
     pos, vel = [], []
-    for name in model.mechanism.actuators:
+    for name, act in model.mechanism.actuators.items():
         cl = s.closures[name]
-        pos += [cl.theta, cl.d]
-        vel.append(ca.mtimes(cl.J, s.qdot))
+        theta = cl.theta
+        if act.barrel_link is not None:
+            a, b = links[act.barrel_link].angle
+            theta = theta - (ca.mtimes(ca.DM(np.asarray(a, float)).T, s.q) + float(b))
+        pos += [theta, cl.d]
+        vel.append(ca.mtimes(cl.J[-2:, :], s.qdot))
     return ca.Function("mjcf_cylinders", [s.q, s.qdot], [ca.vertcat(*pos), ca.vertcat(*vel)])
 
 
 def _layout(model, merge_rigid: bool = True) -> _Layout:
-    on_links = [a for a, act in model.mechanism.actuators.items() if act.barrel_link]
-    if on_links:
-        raise InputError(f"MJCF export of cylinders whose barrel sits on a moving link "
-                         f"({', '.join(on_links)}) is not supported yet")
     mech = model.mechanism
     q0 = mech.q_reference
     pts = model.points(q0)
@@ -217,20 +224,31 @@ def _layout(model, merge_rigid: bool = True) -> _Layout:
     for name in links:
         place(name)
 
-    # -- cylinders: barrel hinged at the fixed pivot, rod on a slide along the axis
+    # -- cylinders: barrel hinged at its pivot (on the frame, or on the link body that
+    #    carries it), rod on a slide along the axis
     cyl_pos, _ = (np.array(x).ravel() for x in _cylinder_function(model)(q0, np.zeros(mech.n)))
     connects = []
     for k, (aname, act) in enumerate(mech.actuators.items()):
-        L = np.asarray(act.barrel_pivot, float)
+        local = np.asarray(act.barrel_pivot, float)
+        if act.barrel_link is None:
+            host, L, host_angle = None, local, 0.0
+        else:
+            if act.barrel_link not in bodies:
+                raise InputError(f"cylinder '{aname}': barrel link '{act.barrel_link}' is "
+                                 "not a link")
+            host = bodies[act.barrel_link]
+            L = host.world_pos + _rot2(host.world_angle) @ local
+            host_angle = host.world_angle
         E = pts[f"{act.rod_eye[0]}.{act.rod_eye[1]}"]
         r = E - L
         theta, d = math.atan2(r[1], r[0]), float(np.linalg.norm(r))
-        if abs(d - cyl_pos[2 * k + 1]) > 1e-9 or abs(_wrap(theta - cyl_pos[2 * k])) > 1e-9:
+        rel = theta - host_angle
+        if abs(d - cyl_pos[2 * k + 1]) > 1e-9 or abs(_wrap(rel - cyl_pos[2 * k])) > 1e-9:
             raise ValueError(f"cylinder '{aname}': positions disagree with redyn's closure")
-        barrel = _Body(f"{aname}_barrel", _e3(L), theta,
-                       _Joint(f"{aname}_swing", "hinge", theta, actuator=aname, role="swing"),
+        barrel = _Body(f"{aname}_barrel", _e3(local), rel,
+                       _Joint(f"{aname}_swing", "hinge", rel, actuator=aname, role="swing"),
                        act.barrel.mass, _e3([act.barrel.com, 0.0]), act.barrel.inertia,
-                       world_pos=L, world_angle=theta)
+                       world_pos=L, world_angle=theta, parent=host)
         barrel.sites.append((f"{aname}.barrel_pivot", np.zeros(3)))
         barrel.geoms.append((np.concatenate([np.zeros(3), _e3([0.6 * act.s_min, 0.0])]), 0.05))
         rod = _Body(f"{aname}_rod", _e3([d, 0.0]), 0.0,
@@ -240,7 +258,7 @@ def _layout(model, merge_rigid: bool = True) -> _Layout:
         rod.sites.append((f"{aname}.rod_eye", np.zeros(3)))
         rod.geoms.append((np.concatenate([_e3([-0.6 * act.s_min, 0.0]), np.zeros(3)]), 0.03))
         barrel.children.append(rod)
-        roots.append(barrel)
+        (host.children if host is not None else roots).append(barrel)
         bodies[barrel.name], bodies[rod.name] = barrel, rod
         connects.append((f"{aname}_eye", f"{aname}.rod_eye", f"{act.rod_eye[0]}.{act.rod_eye[1]}"))
     for lname, a, b in mech.loops:
@@ -521,8 +539,9 @@ def mujoco_state(model, mj, q, qdot):
     """(qpos (nq,), qvel (nv,)) of the exported MuJoCo model ``mj`` for redyn's (q, q̇).
 
     Link hinges: relative angle row · q + offset; barrel hinges and slides: the cylinder's
-    angle and length (and rates) from redyn's own loop closure, so the state satisfies every
-    constraint at position and velocity level."""
+    angle (relative to the link carrying the barrel, if any) and length (and rates) from
+    redyn's own loop closure, so the state satisfies every constraint at position and
+    velocity level."""
     model = as_model(model)
     lay = _layout_for(model, mj)
     q = np.asarray(q, float).ravel()
