@@ -1,4 +1,5 @@
-"""The printed explicit equations (redyn.equations) for both built-in machines.
+"""The printed explicit equations (redyn.equations) for the built-in machines, among them a
+cylinder whose barrel sits on a moving link (excavator_arm).
 
 The document is produced with one section per module; every printed formula is checked
 numerically against the library at random states, twice: (1) the printer's own terms,
@@ -25,7 +26,7 @@ from redyn.equations import (Algebra, Evaluator, Normalizer, Printer, Style, _li
                              equations_latex, explicit_equations, write_equations)
 from redyn.expr import parse
 
-MODELS = ["forging_manipulator", "luffing_boom"]
+MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm"]
 TOL = 1e-9
 N_STATES = 12
 

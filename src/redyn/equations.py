@@ -8,8 +8,10 @@ of the key equations (matplotlib mathtext) and, if ``pdflatex`` is installed, th
 The masses m_j, inertias I_j of the bodies and gravity g are named symbols; the geometry of
 the machine enters as numbers. The module dynamics are rebuilt here on those symbols with
 the engine's own pieces (influence coefficients, ``module_dynamics``), the cylinder modules
-in their own coordinates q_i = [ϑ_k, d_k] as in the paper. The closures' J_i, H_i are the
-engine's, with the cylinder lengths d_k recognised as named quantities.
+in their own coordinates q_i = [ϑ_k, d_k] as in the paper — or, for a cylinder whose barrel
+is pinned to a moving link, q_i = [q, ϑ̄_k, d_k] (ϑ̄_k: the axis angle relative to that link)
+on the closure's chain (k), the link's joints followed by the R-P pair. The closures' J_i,
+H_i are the engine's, with the cylinder lengths d_k recognised as named quantities.
 
 CasADi prints expressions as a graph of shared subexpressions; here a small normaliser walks
 that graph into a canonical sum of terms ``c · Π atomᵉ · trig`` where the trigonometric part
@@ -35,8 +37,8 @@ import casadi as ca
 import numpy as np
 
 from .codegen import refuse_existing
-from .errors import InputError, RedynError
-from .kinematics import X_AXIS, TreeKinematics, embed
+from .errors import RedynError
+from .kinematics import X_AXIS, LinkChain, TreeKinematics, embed
 from .model import Model
 from .modules import BodyMotion, module_dynamics
 from .screw import PRISMATIC, REVOLUTE, ScrewJoint, influence
@@ -697,11 +699,6 @@ class ExplicitEquations:
     """The explicit equations of a machine: sections of definitions over named atoms."""
 
     def __init__(self, model: Model):
-        on_links = [a for a, act in model.mechanism.actuators.items() if act.barrel_link]
-        if on_links:
-            raise InputError(f"the equations of cylinders whose barrel sits on a moving link "
-                             f"({', '.join(on_links)}) are not printed yet; redyn codegen "
-                             "exports their closed form as C")
         self.model = model
         self.alg = Algebra()
         self.norm = Normalizer(self.alg)
@@ -777,6 +774,8 @@ class ExplicitEquations:
             self.cylinders[name] = (k, d_sym, th_sym)
 
         tree = TreeKinematics(mech, s.q)
+        self._pivots = ca.Function("pivots", [s.q], [ca.horzcat(
+            *[tree.barrel_pivot(act) for act in mech.actuators.values()])])
         merged_terms = []
         for i, (term, mod) in enumerate(zip(s.modules, mech.modules), start=1):
             if mod.kind == "links":
@@ -797,26 +796,62 @@ class ExplicitEquations:
             else:
                 act = mech.actuators[mod.actuator]
                 k, d_sym, th_sym = self.cylinders[mod.actuator]
-                L = embed(ca.DM(act.barrel_pivot))
-                u = ca.vertcat(0, ca.cos(th_sym), ca.sin(th_sym))
-                joints = (ScrewJoint(REVOLUTE, X_AXIS, L), ScrewJoint(PRISMATIC, u, L))
                 mb, Ib = masses[f"{mod.actuator}.barrel"]
                 mr, Ir = masses[f"{mod.actuator}.rod"]
-                dyn = module_dynamics([
-                    BodyMotion("barrel", mb, Ib * PLANAR_INERTIA,
-                               influence(joints, L + act.barrel.com * u, link=1)),
-                    BodyMotion("rod", mr, Ir * PLANAR_INERTIA,
-                               influence(joints, L + (d_sym - act.rod.com) * u, link=2))],
-                    gravity)
-                coords_i = [f"\\vartheta_{{{k}}}", f"d_{{{k}}}"]
-                sec = Section(f"Module {mod.name}: cylinder {mod.actuator}",
-                              f"The R-P chain of cylinder {_tex_escape(mod.actuator)} from its "
-                              f"barrel pivot, in its own coordinates "
-                              f"$q_{{{i}}} = [\\vartheta_{{{k}}}, d_{{{k}}}]^T$ (angle of the "
-                              f"cylinder axis and pin-to-pin length); the closure at the rod "
-                              f"eye gives $\\dot q_{{{i}}} = J_{{{i}}} \\dot q$ and "
-                              f"$\\ddot q_{{{i}}} = J_{{{i}}} \\ddot q + \\dot q^T H_{{{i}}} "
-                              f"\\dot q$ (eq. 9-10, 22-26).", kind="module")
+                closure = (f"the closure at the rod eye gives $\\dot q_{{{i}}} = J_{{{i}}} "
+                           f"\\dot q$ and $\\ddot q_{{{i}}} = J_{{{i}}} \\ddot q + \\dot q^T "
+                           f"H_{{{i}}} \\dot q$ (eq. 9-10, 22-26).")
+                if act.barrel_link is None:
+                    L = embed(ca.DM(act.barrel_pivot))
+                    u = ca.vertcat(0, ca.cos(th_sym), ca.sin(th_sym))
+                    joints = (ScrewJoint(REVOLUTE, X_AXIS, L), ScrewJoint(PRISMATIC, u, L))
+                    dyn = module_dynamics([
+                        BodyMotion("barrel", mb, Ib * PLANAR_INERTIA,
+                                   influence(joints, L + act.barrel.com * u, link=1)),
+                        BodyMotion("rod", mr, Ir * PLANAR_INERTIA,
+                                   influence(joints, L + (d_sym - act.rod.com) * u, link=2))],
+                        gravity)
+                    coords_i = [f"\\vartheta_{{{k}}}", f"d_{{{k}}}"]
+                    intro = (f"The R-P chain of cylinder {_tex_escape(mod.actuator)} from its "
+                             f"barrel pivot, in its own coordinates "
+                             f"$q_{{{i}}} = [\\vartheta_{{{k}}}, d_{{{k}}}]^T$ (angle of the "
+                             f"cylinder axis and pin-to-pin length); " + closure)
+                else:
+                    # The closure's chain (k) — the joints of the barrel's link, then R at the
+                    # barrel pivot L and P along the axis u — over q_k = [q, ϑ̄_k, d_k], as the
+                    # engine's cylinder module, with u = (0, cos ϑ_k, sin ϑ_k) and d = d_k.
+                    cl = s.closures[mod.actuator]
+                    u = ca.vertcat(0, ca.cos(th_sym), ca.sin(th_sym))
+                    chain = LinkChain((*cl.chain.joints[:cl.n_base],
+                                       ScrewJoint(REVOLUTE, X_AXIS, cl.L),
+                                       ScrewJoint(PRISMATIC, u, cl.L)), cl.chain.A)
+                    dyn = module_dynamics([
+                        BodyMotion("barrel", mb, Ib * PLANAR_INERTIA,
+                                   chain.influence(cl.L + act.barrel.com * u,
+                                                   link=cl.n_base + 1)),
+                        BodyMotion("rod", mr, Ir * PLANAR_INERTIA,
+                                   chain.influence(cl.L + (d_sym - act.rod.com) * u,
+                                                   link=cl.n_base + 2))],
+                        gravity)
+                    rel = f"\\bar{{\\vartheta}}_{{{k}}}"
+                    coords_i = [None] * model.n + [rel, f"d_{{{k}}}"]
+                    host = _tex_escape(act.barrel_link)
+                    a, b = mech.links[act.barrel_link].angle
+                    q_i = ", ".join([latex_name(c) for c in coords] + [rel, f"d_{{{k}}}"])
+                    intro = (f"The barrel of cylinder {_tex_escape(mod.actuator)} is pinned to "
+                             f"the moving link {host}, so its chain is the joints of link "
+                             f"{host} followed by the R-P pair at the barrel pivot; the module "
+                             f"coordinates are $q_{{{i}}} = [{q_i}]^T$, with "
+                             f"${rel} = \\vartheta_{{{k}}} - \\alpha_{{\\mathrm{{{host}}}}}$ "
+                             f"the axis angle relative to {host} (absolute angle "
+                             f"$\\alpha_{{\\mathrm{{{host}}}}} = {_angle_latex(a, b, coords)}$) "
+                             f"and $d_{{{k}}}$ the pin-to-pin length. The entries are written "
+                             f"in $q$ and the absolute $\\vartheta_{{{k}}}$, $d_{{{k}}}$. The "
+                             f"first {model.n} module coordinates are $q$ itself: $J_{{{i}}} = "
+                             f"[I; J_{{\\vartheta d}}]$, $H_{{{i},c}} = 0$ for $c \\le "
+                             f"{model.n}$; " + closure)
+                sec = Section(f"Module {mod.name}: cylinder {mod.actuator}", intro,
+                              kind="module")
                 J, H = term.J, term.H
             self.sections.append(sec)
             merged_terms.append(self._module_equations(sec, i, dyn, J, H, coords_i))
@@ -883,6 +918,9 @@ class ExplicitEquations:
                 Jm = Js
                 qd_i = ca.SX(ni, 1)
                 for a in range(ni):
+                    if coords_i[a] is None:      # a module coordinate that is q_a itself
+                        qd_i[a] = qdot[a]
+                        continue
                     head, _, sub = coords_i[a].partition("_")
                     lx = f"\\dot{{{head}}}_{sub}" if sub else f"\\dot{{{head}}}"
                     qd_i[a] = self._entry(sec, f"qd{i}_{a + 1}", lx, ca.mtimes(Js[a, :], qdot),
@@ -923,9 +961,10 @@ class ExplicitEquations:
             vals[_ident(c)] = float(q[i])
             vals[f"{_ident(c)}_dot"] = float(qdot[i])
         pts = model.points(q)
+        pivots = np.asarray(self._pivots(q), float)   # (2, m): fixed, or on their links
         for name, (k, _, _) in self.cylinders.items():
             act = mech.actuators[name]
-            r = pts[".".join(act.rod_eye)] - np.asarray(act.barrel_pivot, float)
+            r = pts[".".join(act.rod_eye)] - pivots[:, k - 1]
             vals[f"d_{k}"] = float(np.hypot(r[0], r[1]))
             vals[f"vartheta_{k}"] = float(math.atan2(r[1], r[0]))
         return vals
@@ -971,6 +1010,19 @@ def _ident(name: str) -> str:
     out = re.sub(r"\W", "_", name)
     if not out or out[0].isdigit() or _RESERVED.match(out) or out.endswith("_dot"):
         out = f"q_{out}"
+    return out
+
+
+def _angle_latex(a, b: float, coords) -> str:
+    """A link's absolute angle a·q + b (b in rad) as LaTeX."""
+    terms = [(float(x), latex_name(c)) for c, x in zip(coords, a) if x != 0]
+    if b or not terms:
+        terms.append((float(b), ""))
+    out = ""
+    for j, (x, name) in enumerate(terms):
+        mag = f"{abs(x):.{LATEX_DIGITS}g}" if (abs(x) != 1 or not name) else ""
+        body = f"{mag}\\,{name}" if (mag and name) else mag + name
+        out += ("-" if x < 0 else "") + body if j == 0 else f" {'-' if x < 0 else '+'} {body}"
     return out
 
 
@@ -1084,7 +1136,8 @@ def equations_latex(model: Model, eq: ExplicitEquations | None = None) -> str:
             r"\begin{tabular}{llrl}", r"symbol & body & value & unit \\ \hline", *rows,
             r"\end{tabular}", ""]
     out.append("Cylinder $k$ has pin-to-pin length $d_k$ and axis angle $\\vartheta_k$ "
-               "(from $+Y$), functions of $q$ through the position of its rod eye:")
+               "(from $+Y$), functions of $q$ through the position of its rod eye (and of "
+               "its barrel pivot, if that sits on a link):")
     out += _aligns(eq, eq.sections[0].definitions)
     for sec in eq.sections[1:]:
         out.append(f"\\section{{{_tex_escape(sec.title)}}}")
