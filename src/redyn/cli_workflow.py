@@ -71,7 +71,8 @@ def cmd_synth(args) -> int:
     m, true = synthesize(model, seed=args.seed, perturbation=args.perturbation, spool=spool,
                          position_noise=args.position_noise, quantization=args.quantization,
                          pressure_noise=None if args.no_pressures else args.pressure_noise,
-                         sample_period=args.sample_period, duration=args.duration)
+                         sample_period=args.sample_period, duration=args.duration,
+                         include_velocity=args.true_velocity)
     out.parent.mkdir(parents=True, exist_ok=True)
     write_measurement(out, m, overwrite=args.force)
     print(f"wrote {out}: {len(m.t)} samples every {m.t[1] - m.t[0]:.4g} s over "
@@ -165,6 +166,8 @@ def register(subparsers) -> None:
     s.add_argument("--quantization", type=float, default=0.1e-3, help="m (default 0.1e-3)")
     s.add_argument("--pressure-noise", type=float, default=0.05e6, help="Pa (default 0.05e6)")
     s.add_argument("--no-pressures", action="store_true", help="record positions only")
+    s.add_argument("--true-velocity", action="store_true", help="also record the rig's true "
+                   "cylinder velocities (v_ columns), to judge the velocity estimators")
     _spool_options(s, "default 8")
     s.add_argument("--no-spool", action="store_true", help="an ideal valve, as the model's")
     s.add_argument("--force", action="store_true", help="replace an existing file")

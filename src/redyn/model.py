@@ -22,7 +22,7 @@ from .mechanism import Mechanism
 from .symbolic import SymbolicModel, build
 
 # Beyond this condition number of J (m/rad, rows are cylinders) we call it singular.
-SINGULAR_CONDITION = 1e8
+SINGULAR_CONDITION = 1e6
 
 
 @dataclass(frozen=True)

@@ -367,6 +367,13 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
         metrics.append(_metrics(a, "velocity_smoothed", "rts_smoother", "m/s", t[w],
                                 rts.velocity[w, j], rts_model.velocity[w, j], t[w],
                                 rts_model.velocity[w, j], max_lag))
+        # With measured (or the rig's true) velocities: how good are the estimators?
+        if v_meas is not None:
+            for name, est in (("rts_smoother", rts.velocity), ("kalman_filter", kf.velocity),
+                              ("central_differences", fd)):
+                metrics.append(_metrics(a, f"estimate_{name}", "measured_velocity", "m/s",
+                                        t[w], v_meas[w, j], est[w, j], t[w], est[w, j],
+                                        max_lag))
     worst_d = _worst(m for m in metrics if m.signal == "position")
     worst_v = _worst(m for m in metrics if m.signal == "velocity_smoothed")
     worst_raw = _worst(m for m in metrics
