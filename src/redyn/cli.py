@@ -14,8 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RedynError
-from .inputs import parse_input
+from .errors import OutputExistsError, RedynError
 
 
 def _floats(text: str) -> list[float]:
@@ -65,9 +64,9 @@ class Progress:
 
 def check_free(paths, force: bool) -> None:
     """Refuse to replace an existing output file unless --force was given."""
-    for p in paths:
-        if Path(p).exists() and not force:
-            raise RedynError(f"{p} exists; choose another --out or pass --force")
+    existing = [p for p in paths if Path(p).exists()]
+    if existing and not force:
+        raise OutputExistsError(existing)
 
 
 def cmd_simulate(args) -> int:
@@ -81,7 +80,7 @@ def cmd_simulate(args) -> int:
         name, sep, expr = spec.partition("=")
         if not sep or not name.strip():
             raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
-        inputs[name.strip()] = parse_input(expr, where=f"input '{name.strip()}'")
+        inputs[name.strip()] = expr      # parsed by simulate, like every input
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     check_free([csv_path, out / "simulation.png", out / "simulation.svg"], args.force)

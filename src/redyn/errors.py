@@ -67,5 +67,5 @@ class OutputExistsError(RedynError, FileExistsError):
         from pathlib import Path
 
         self.paths = [Path(p) for p in paths]
-        super().__init__(f"{', '.join(str(p) for p in self.paths)} exist(s); "
-                         "pass overwrite=True (--force) to replace")
+        super().__init__(f"output exists: {', '.join(str(p) for p in self.paths)}; choose "
+                         "another output folder or pass --force (overwrite=True)")

@@ -212,7 +212,7 @@ class Model:
                              f"{self.symbolic.inverse_reason}")
 
     def _check_regular(self, J, q):
-        if self.n_act == self.n and np.linalg.cond(J) > SINGULAR_CONDITION:
+        if _singular(J):
             raise SingularConfigurationError(
                 f"singular configuration at q = {np.round(q, 6)} rad: a cylinder is aligned "
                 "with the radius it drives (J = dd/dq is not invertible)", q)
@@ -225,8 +225,14 @@ def _evaluate_module(model: Model, entry, q) -> ModulePieces:
                         H.reshape(ni, model.n, model.n))
 
 
+def _singular(J) -> bool:
+    """J = ∂d/∂q (m, n) of a fully actuated machine is (numerically) not invertible."""
+    return J.shape[0] == J.shape[1] and np.linalg.cond(J) > SINGULAR_CONDITION
+
+
 def _validate(model: Model) -> None:
-    """Check at the reference configuration that every loop closes and nothing is singular."""
+    """Check that every loop closes (at the reference and across the working range), that
+    the cylinders close at the reference, and that the reference is not singular."""
     mech = model.mechanism
     q = mech.q_reference
     # A loop must close at the reference and stay closed in motion (a parallelogram whose
@@ -249,6 +255,6 @@ def _validate(model: Model) -> None:
             raise ModelFileError(f"the cylinder cannot close at the reference configuration: "
                                  f"d = {d[k]:.6g} m lies outside its stroke [{lo:.6g}, {hi:.6g}] m",
                                  mech.source, f"actuators.{name}")
-    if mech.n_act == mech.n and np.linalg.cond(J) > SINGULAR_CONDITION:
+    if _singular(J):
         raise ModelFileError("singular configuration at the reference: J = dd/dq is not "
                              f"invertible (q = {np.round(q, 6)} rad)", mech.source, "coordinates")

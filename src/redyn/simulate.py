@@ -175,7 +175,7 @@ class Simulator:
         return series
 
     def integrator(self, grid: np.ndarray) -> ca.Function:
-        key = (len(grid), float(grid[-1]))
+        key = np.asarray(grid, float).tobytes()
         if key not in self._integrators:
             t = ca.MX.sym("t")
             x = ca.MX.sym("x", self.system.n_z)

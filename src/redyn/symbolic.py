@@ -101,7 +101,7 @@ def build(mech: Mechanism) -> SymbolicModel:
             terms.append(ModuleTerms(mod.name, dyn, cl.J, cl.H))
     M, Cqd, G = merge(terms, qdot)
 
-    # The cylinder lengths are the second module coordinate of each closure.
+    # The cylinder lengths are the last module coordinate of each closure.
     names = list(mech.actuators)
     d = ca.vertcat(*[closures[a].d for a in names])
     J = ca.vertcat(*[closures[a].J[-1, :] for a in names])

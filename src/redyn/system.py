@@ -56,6 +56,15 @@ def nominal_parameters(model: Model) -> dict[str, float]:
     return out
 
 
+def _admissible(kind: str):
+    """(test, description) of the values a parameter of this kind may take."""
+    if kind in NON_NEGATIVE:
+        return (lambda v: v >= 0), "≥ 0"
+    if kind == "deadband":
+        return (lambda v: 0 <= v < 1), "in [0, 1)"
+    return (lambda v: v > 0), "> 0"
+
+
 @dataclass(frozen=True)
 class SystemOptions:
     """Choices beyond the paper, with their scales (see the hydraulics modules)."""
@@ -104,17 +113,13 @@ class HydraulicSystem:
 
         # Unpack the state; the mechanics gives d, ḋ and a map from forces to accelerations.
         if coordinates == "actuator":
-            d = ca.vertcat(*[z[4 * i] for i in range(m)])
-            ddot = ca.vertcat(*[z[4 * i + 1] for i in range(m)])
-            p1 = ca.vertcat(*[z[4 * i + 2] for i in range(m)])
-            p2 = ca.vertcat(*[z[4 * i + 3] for i in range(m)])
+            d, ddot, p1, p2 = (z[k:4 * m:4] for k in range(4))   # [d, ḋ, P1, P2] per cylinder
             q = ca.substitute(s.q_of_d, s.d_sym, d)
             J = ca.substitute(s.J, s.q, q)
             qdot = ca.solve(J, ddot)
         else:
             q, qdot = z[:n], z[n:2 * n]
-            p1 = ca.vertcat(*[z[2 * n + 2 * i] for i in range(m)])
-            p2 = ca.vertcat(*[z[2 * n + 2 * i + 1] for i in range(m)])
+            p1, p2 = z[2 * n:2 * n + 2 * m:2], z[2 * n + 1:2 * n + 2 * m:2]
             d = ca.substitute(s.d, s.q, q)
             J = ca.substitute(s.J, s.q, q)
             ddot = ca.mtimes(J, qdot)
@@ -191,11 +196,8 @@ class HydraulicSystem:
             if k not in values:
                 raise InputError(f"unknown parameter '{k}' (known: {', '.join(values)})")
             values[k] = float(v)
-            kind = k.rsplit(".", 1)[-1]
-            ok = (v >= 0 if kind in NON_NEGATIVE else 0 <= v < 1 if kind == "deadband" else v > 0)
-            if not (np.isfinite(v) and ok):
-                need = ("≥ 0" if kind in NON_NEGATIVE else "in [0, 1)" if kind == "deadband"
-                        else "> 0")
+            ok, need = _admissible(k.rsplit(".", 1)[-1])
+            if not (np.isfinite(v) and ok(v)):
                 raise InputError(f"parameter '{k}' must be finite and {need}, got {v!r}")
         if values["supply_pressure"] <= values["tank_pressure"] + values["compensator_dp"]:
             raise InputError("supply_pressure must exceed tank_pressure + compensator_dp, got "
