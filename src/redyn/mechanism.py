@@ -86,6 +86,19 @@ class Hydraulics:
     gmax_rod: float          # m², metering chamber 2
 
 
+# Hydraulic parameters that may be zero; the deadband lies in [0, 1); all others are > 0.
+NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure")
+
+
+def admissible(kind: str):
+    """(test, description) of the values a hydraulic parameter of this kind may take."""
+    if kind in NON_NEGATIVE:
+        return (lambda v: v >= 0), "≥ 0"
+    if kind == "deadband":
+        return (lambda v: 0 <= v < 1), "in [0, 1)"
+    return (lambda v: v > 0), "> 0"
+
+
 @dataclass(frozen=True)
 class Actuator:
     """A hydraulic cylinder between its barrel pivot and a rod eye on a link.

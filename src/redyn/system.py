@@ -28,6 +28,7 @@ import numpy as np
 from .errors import InputError
 from .hydraulics import (ConstantPressureSupply, Cylinder, FlowGain, Friction,
                          PressureCompensatedValve, SpoolDynamics)
+from .mechanism import admissible
 from .model import Model
 from .screw import quadratic
 
@@ -35,7 +36,6 @@ ACTUATOR_PARAMETERS = ("dead_volume_cap", "dead_volume_rod", "leakage", "coulomb
                        "viscous_friction", "gmax_cap", "gmax_rod", "valve_gain", "deadband")
 CIRCUIT_PARAMETERS = ("bulk_modulus", "supply_pressure", "tank_pressure", "compensator_dp",
                       "density")
-NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure")
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
          "coulomb_friction": "N", "viscous_friction": "N s/m", "gmax_cap": "m^2",
          "gmax_rod": "m^2", "valve_gain": "1/V", "deadband": "-", "bulk_modulus": "Pa",
@@ -54,15 +54,6 @@ def nominal_parameters(model: Model) -> dict[str, float]:
         for k in ACTUATOR_PARAMETERS:
             out[f"{name}.{k}"] = float(getattr(act.hydraulics, k))
     return out
-
-
-def _admissible(kind: str):
-    """(test, description) of the values a parameter of this kind may take."""
-    if kind in NON_NEGATIVE:
-        return (lambda v: v >= 0), "≥ 0"
-    if kind == "deadband":
-        return (lambda v: 0 <= v < 1), "in [0, 1)"
-    return (lambda v: v > 0), "> 0"
 
 
 @dataclass(frozen=True)
@@ -196,7 +187,7 @@ class HydraulicSystem:
             if k not in values:
                 raise InputError(f"unknown parameter '{k}' (known: {', '.join(values)})")
             values[k] = float(v)
-            ok, need = _admissible(k.rsplit(".", 1)[-1])
+            ok, need = admissible(k.rsplit(".", 1)[-1])
             if not (np.isfinite(v) and ok(v)):
                 raise InputError(f"parameter '{k}' must be finite and {need}, got {v!r}")
         if values["supply_pressure"] <= values["tank_pressure"] + values["compensator_dp"]:

@@ -19,7 +19,7 @@ import numpy as np
 from ..errors import ExpressionError, ModelFileError
 from ..expr import parse
 from ..mechanism import (Actuator, Body, Coordinate, CylinderBody, Experiment, Hydraulics,
-                         Link, Mechanism, Module, SupplyParameters)
+                         Link, Mechanism, Module, SupplyParameters, admissible)
 from .units import default_scale, split_quantity, to_si
 
 HYDRAULIC_FIELDS = {
@@ -29,9 +29,6 @@ HYDRAULIC_FIELDS = {
     "gmax_cap": "area", "gmax_rod": "area",
 }
 # The hydraulic fields that may be zero; every other one must be positive.
-MAY_BE_ZERO = ("leakage", "coulomb_friction", "viscous_friction", "deadband")
-
-
 class Table:
     """One TOML table being read: remembers its dotted path and which keys were used."""
 
@@ -263,14 +260,16 @@ def read_model(path: str | Path) -> Mechanism:
             b.done()
         hyd = None
         if supply is not None:
-            v = {k: t.number(k, dim, nonneg=k in MAY_BE_ZERO, positive=k not in MAY_BE_ZERO)
-                 for k, dim in HYDRAULIC_FIELDS.items()}
+            v = {}
+            for k, dim in HYDRAULIC_FIELDS.items():
+                v[k] = t.number(k, dim)
+                ok, need = admissible(k)
+                if not ok(v[k]):
+                    raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
             hyd = Hydraulics(**v)
             if hyd.area_rod >= hyd.area_cap:
                 raise r.error("the rod-side area must be smaller than the cap-side area",
                               t.key("area_rod"))
-            if hyd.deadband >= 1:
-                raise r.error("the deadband must lie in [0, 1)", t.key("deadband"))
         if barrel_link is not None and barrel_link == eye_parent:
             raise r.error("barrel pivot and rod eye are on the same link: the cylinder "
                           "could never move", t.key("barrel_pivot"))
