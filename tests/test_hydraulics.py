@@ -71,8 +71,8 @@ def test_signed_sqrt_is_c1_at_transition_and_finite_at_zero():
     dp_lam = 1e5
     f = scalar_function(lambda dp: signed_sqrt(dp, dp_lam), 1)
     for edge in [dp_lam, -dp_lam]:
-        (inside, _), (outside, _) = f(edge * (1 - 1e-10)), f(edge * (1 + 1e-10))
-        inside_slope, outside_slope = f(edge * (1 - 1e-10))[1], f(edge * (1 + 1e-10))[1]
+        (inside, inside_slope), (outside, outside_slope) = (f(edge * (1 - 1e-10)),
+                                                            f(edge * (1 + 1e-10)))
         assert inside[0] == pytest.approx(outside[0], rel=1e-9)
         assert inside_slope[0, 0] == pytest.approx(outside_slope[0, 0], rel=1e-8)
         assert outside_slope[0, 0] == pytest.approx(0.5 / math.sqrt(dp_lam), rel=1e-8)

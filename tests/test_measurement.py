@@ -1,6 +1,7 @@
 """Measurement CSV files: layout, units, round trip and one test per defect."""
 
 import re
+from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -29,12 +30,16 @@ def write(tmp_path, lines, name="run.csv"):
     return path
 
 
+def column_names(header):
+    """The column names of a header line, units left out."""
+    return [c.split("[")[0].strip() for c in header.split(",")]
+
+
 def replace_cell(lines, line_no, column, text):
     """Lines with the cell of header column ``column`` on line ``line_no`` replaced."""
     lines = list(lines)
-    names = [c.split("[")[0].strip() for c in HEADER.split(",")]
     cells = lines[line_no - 1].split(",")
-    cells[names.index(column)] = f" {text}"
+    cells[column_names(HEADER).index(column)] = f" {text}"
     lines[line_no - 1] = ",".join(cells)
     return lines
 
@@ -46,36 +51,28 @@ def replace_header(lines, old, new):
     return lines
 
 
-def drop_column(lines, column):
-    """Lines without header column ``column`` and its cells."""
-    names = [c.split("[")[0].strip() for c in lines[3].split(",")]
-    j = names.index(column)
+def drop_columns(lines, *columns):
+    """Lines without the header columns ``columns`` and their cells."""
+    names = column_names(lines[3])
+    drop = {names.index(column) for column in columns}
     out = lines[:3]
     for line in lines[3:]:
-        cells = line.split(",")
-        del cells[j]
+        cells = [c for j, c in enumerate(line.split(",")) if j not in drop]
         out.append(",".join(cells).lstrip())
     return out
 
 
+@contextmanager
 def raises(path, *where, match=None):
     """Expect a MeasurementError naming the file and every location in ``where``."""
-    class Check:
-        def __enter__(self):
-            self.ctx = pytest.raises(MeasurementError)
-            self.info = self.ctx.__enter__()
-            return self.info
-
-        def __exit__(self, *exc):
-            suppressed = self.ctx.__exit__(*exc)
-            message = str(self.info.value)
-            assert message.startswith(f"{path}"), message
-            for w in where:
-                assert w in message, f"{w!r} not in {message!r}"
-            if match:
-                assert re.search(match, message), f"{match!r} not in {message!r}"
-            return suppressed
-    return Check()
+    with pytest.raises(MeasurementError) as info:
+        yield info
+    message = str(info.value)
+    assert message.startswith(f"{path}"), message
+    for w in where:
+        assert w in message, f"{w!r} not in {message!r}"
+    if match:
+        assert re.search(match, message), f"{match!r} not in {message!r}"
 
 
 # --- reading good files ---------------------------------------------------------------
@@ -158,9 +155,8 @@ def test_round_trip_is_exact(tmp_path):
 
 
 def test_round_trip_without_optional_columns(tmp_path):
-    m = read_measurement(write(tmp_path, drop_column(drop_column(
-        drop_column(drop_column(good_lines(), "p_cap_lift"), "p_rod_lift"),
-        "p_cap_horizontal"), "p_rod_horizontal")))
+    m = read_measurement(write(tmp_path, drop_columns(
+        good_lines(), "p_cap_lift", "p_rod_lift", "p_cap_horizontal", "p_rod_horizontal")))
     assert m.p_cap is None and m.p_rod is None
     back = read_measurement(write_measurement(tmp_path / "out.csv", m))
     assert back.p_cap is None and back.v is None
@@ -227,14 +223,14 @@ def test_data_without_header(tmp_path):
 
 
 def test_missing_time_column(tmp_path):
-    path = write(tmp_path, drop_column(good_lines(), "t"))
+    path = write(tmp_path, drop_columns(good_lines(), "t"))
     with raises(path, "line 4", "no time column 't [s]'"):
         read_measurement(path)
 
 
 @pytest.mark.parametrize("column", ["u_lift", "d_horizontal"])
 def test_missing_required_column(tmp_path, column):
-    path = write(tmp_path, drop_column(good_lines(), column))
+    path = write(tmp_path, drop_columns(good_lines(), column))
     actuator = column[2:]
     with raises(path, "line 4", f"no column '{column}' for actuator '{actuator}'"):
         read_measurement(path)
@@ -365,15 +361,14 @@ def test_inconsistent_number_of_cells(tmp_path, extra, count):
 
 
 def test_pressure_of_one_chamber_only(tmp_path):
-    path = write(tmp_path, drop_column(good_lines(), "p_rod_horizontal"))
+    path = write(tmp_path, drop_columns(good_lines(), "p_rod_horizontal"))
     with raises(path, "line 4", "column 'p_cap_horizontal'", "no 'p_rod_horizontal'",
                 "both chambers"):
         read_measurement(path)
 
 
 def test_pressures_of_some_actuators_only(tmp_path):
-    path = write(tmp_path, drop_column(drop_column(good_lines(), "p_cap_horizontal"),
-                                       "p_rod_horizontal"))
+    path = write(tmp_path, drop_columns(good_lines(), "p_cap_horizontal", "p_rod_horizontal"))
     with raises(path, "line 4", "pressures are given for lift but not for horizontal"):
         read_measurement(path)
 

@@ -21,6 +21,7 @@ import numpy as np
 
 from .errors import InputError
 from .expr import Expression, evaluate_constant, parse
+from .io.measurement import UNITS
 
 
 class Input(ABC):
@@ -132,8 +133,9 @@ class RampInput(Input):
 # A header cell: a name, optionally followed by a unit in brackets: "t [s]", "u (V)".
 _HEADER = re.compile(r"^(?P<name>.*?)\s*(?:[\[(]\s*(?P<unit>[^\])]*?)\s*[\])])?$")
 _TIME_NAMES = ("t", "time")
-_TIME_UNITS = {None: 1.0, "s": 1.0, "ms": 1e-3}
-_VALUE_UNITS = {None: 1.0, "V": 1.0, "mV": 1e-3}
+# The units of measurement files, or none (then s and V).
+_TIME_UNITS = {None: 1.0, **UNITS["time"]}
+_VALUE_UNITS = {None: 1.0, **UNITS["voltage"]}
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,10 +16,9 @@ class ConstantPressureSupply:
     p_tank: float  # P_T [Pa]
 
     def __post_init__(self):
-        _validate.finite("p_tank", self.p_tank)
+        p_t = _validate.number("p_tank", self.p_tank)
         _validate.positive("p_supply", self.p_supply)
         p_s = _validate.number("p_supply", self.p_supply)
-        p_t = _validate.number("p_tank", self.p_tank)
         if p_s is not None and p_t is not None and not p_s > p_t:
             raise ModelFileError(
                 f"must exceed p_tank = {p_t!r}, got {p_s!r}", field="p_supply")

@@ -267,11 +267,12 @@ def _columns(path, header_no, header, actuators):
         if bad or not actuators or len(set(actuators)) != len(actuators):
             raise _error(path, f"expected actuators must be distinct names (a letter, "
                                f"then letters, digits or '_'), got {actuators}")
-    if _is_number(header.split(",")[0]):
+    cells = header.split(",")
+    if _is_number(cells[0]):
         raise _error(path, "no header line: this line is data, but the first line that "
                            "is not a comment must name the columns", line=header_no)
     columns, first = [], {}
-    for k, cell in enumerate(header.split(","), 1):
+    for k, cell in enumerate(cells, 1):
         cell = cell.strip()
         if not cell:
             raise _error(path, f"header cell {k} is empty", line=header_no)

@@ -37,12 +37,12 @@ def default_scale(dimension: str) -> float:
 
 
 def split_quantity(text: str):
-    """("125", "mm") for "125 mm" when the unit is one redyn knows, else None."""
+    """(125.0, "mm") for "125 mm" when the unit is one redyn knows, else None."""
     m = _QUANTITY.match(text)
     if not m:
         return None
-    unit = m.group(2)
-    if any(unit in table for table in UNITS.values() if unit):
+    unit = m.group(2)  # never empty: the pattern needs a character after the number
+    if any(unit in table for table in UNITS.values()):
         return float(m.group(1)), unit
     return None
 
