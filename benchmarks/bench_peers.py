@@ -59,8 +59,8 @@ REFERENCE = (   # the issue's figures, measured on this machine in C loops
 
 # ----------------------------------------------------------------------------- helpers
 def _cache_dir() -> Path:
-    base = Path(os.environ.get("REDYN_CACHE", Path.home() / ".cache" / "redyn"))
-    return base / "bench_peers"
+    from redyn.compiled import cache_dir  # noqa: PLC0415
+    return cache_dir() / "bench_peers"
 
 
 def _build(name: str, sources: dict[str, str], command, quick_skip: bool = False):
@@ -190,7 +190,8 @@ int main(int argc, char** argv) {{
 
 
 def _gcc(srcs, extra=()):
-    cc = os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
+    from redyn.compiled import compiler  # noqa: PLC0415
+    cc = compiler()
 
     def command(d: Path, exe: Path):
         return [cc, "-O2", *[str(d / s) for s in srcs], "-o", str(exe), *extra, "-lm"]
@@ -298,6 +299,7 @@ def main(argv=None) -> int:
     q0, qd0, f0 = Q[0], QD[0], F[0]
     rows, notes = [], []
     c_time = {}
+    py_mujoco = py_pin = None                        # Python per-call times of the peers
     tmp = tempfile.TemporaryDirectory()
     work = Path(tmp.name)                            # state tables and the exported XML
 
@@ -361,8 +363,7 @@ def main(argv=None) -> int:
         row("MuJoCo mj_forward", "C loop", None, None, "not installed")
     if mujoco is not None:
         from redyn import mjcf  # noqa: PLC0415
-        mj_loose = mujoco.MjModel.from_xml_string(mjcf.to_mjcf(model))
-        d_loose = mujoco.MjData(mj_loose)
+        mj_loose, d_loose = mjcf.load_mujoco(model, tight=False)
         err_loose = _err([mjcf.forward_dynamics(model, mj_loose, d_loose, *s)
                           for s in zip(Q[:n_agree], QD[:n_agree], F[:n_agree])], ref[:n_agree])
         mj, dat = mjcf.load_mujoco(model, tight=True)
@@ -458,9 +459,8 @@ def main(argv=None) -> int:
                 ratios.append((f"{label} / redyn C", f"{c_time[key] / c_time['redyn']:.1f}x"))
             else:
                 ratios.append((f"{label} / redyn C", "-"))
-    for ok, label, t_peer in ((mujoco is not None, "MuJoCo", locals().get("py_mujoco")),
-                              (pin is not None, "Pinocchio", locals().get("py_pin"))):
-        if ok:
+    for label, t_peer in (("MuJoCo", py_mujoco), ("Pinocchio", py_pin)):
+        if t_peer is not None:
             ratios.append((f"{label} Python / redyn _fd Python (NumPy | DM arguments)",
                            f"{t_peer / py_redyn:.2f}x | {t_peer / py_redyn_dm:.2f}x"))
             ratios.append((f"{label} Python / redyn native_forward_dynamics Python",

@@ -86,25 +86,25 @@ class PinocchioMachine:
             qp[j.idx_q], v[j.idx_v] = row @ q + off, row @ qdot
         pts = self.model.points(q)
         mech = self.model.mechanism
+        rates = self._cylinder_rates(q, qdot)             # redyn's closures J_k q̇
         for k, (name, swing, stroke) in enumerate(self.cylinders):
             act = mech.actuators[name]
             link, point = act.rod_eye
             r = pts[f"{link}.{point}"] - np.asarray(act.barrel_pivot, float)
-            th_dot, d_dot = self._cylinder_rates(q, qdot, k)    # redyn's closure J_k q̇
             qp[self.pm.joints[swing].idx_q] = math.atan2(r[1], r[0])
-            v[self.pm.joints[swing].idx_v] = th_dot
+            v[self.pm.joints[swing].idx_v] = rates[2 * k]
             qp[self.pm.joints[stroke].idx_q] = float(np.linalg.norm(r))
-            v[self.pm.joints[stroke].idx_v] = d_dot
+            v[self.pm.joints[stroke].idx_v] = rates[2 * k + 1]
         return qp, v
 
-    def _cylinder_rates(self, q, qdot, k):
+    def _cylinder_rates(self, q, qdot) -> np.ndarray:
+        """[θ̇_1, ḋ_1, θ̇_2, ḋ_2, ...] of the cylinders at (q, q̇)."""
         import casadi as ca
         if not hasattr(self, "_rates"):
             s = self.model.symbolic
             outs = [ca.mtimes(s.closures[n].J, s.qdot) for n, _, _ in self.cylinders]
             self._rates = ca.Function("rates", [s.q, s.qdot], [ca.vertcat(*outs)])
-        r = np.array(self._rates(q, qdot)).ravel()
-        return r[2 * k], r[2 * k + 1]
+        return np.array(self._rates(q, qdot)).ravel()
 
     def tau(self, f) -> np.ndarray:
         tau = np.zeros(self.pm.nv)

@@ -25,8 +25,10 @@ def cmd_codegen(args) -> int:
     from .model import load_model
 
     model = load_model(args.model)
-    paths = export_c(model, args.out, prefix=args.prefix, overwrite=args.force)
-    functions, omitted, _ = exported_functions(model, args.prefix)
+    exported = exported_functions(model, args.prefix)
+    paths = export_c(model, args.out, prefix=args.prefix, overwrite=args.force,
+                     exported=exported)
+    functions, omitted, _ = exported
     print(f"exported {model.name}: " + ", ".join(f"{p} ({_size(p)})" for p in paths))
     print("  functions: " + ", ".join(e.short for e in functions))
     for what, why in omitted.items():

@@ -10,22 +10,18 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from .cli import check_free
-
 
 def cmd_export_mjcf(args) -> int:
-    from .mjcf import to_mjcf
+    from .mjcf import to_mjcf, write_mjcf
     from .model import load_model
 
     model = load_model(args.model)
-    text = to_mjcf(model)
     if args.out == "-":
-        sys.stdout.write(text)
+        sys.stdout.write(to_mjcf(model))
         return 0
     path = Path(args.out) if args.out else Path(f"{model.name}.xml")
-    check_free([path], args.force)
     path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(text)
+    write_mjcf(model, path, overwrite=args.force)
     mech = model.mechanism
     print(f"wrote {path}: MuJoCo MJCF of {mech.name} ({len(mech.links)} links, "
           f"{mech.n_act} cylinder(s), {len(mech.loops)} loop(s); qpos0 = the reference "

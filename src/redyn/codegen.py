@@ -51,6 +51,11 @@ def c_identifier(text: str) -> str:
     return out if out and not out[0].isdigit() else f"_{out}"
 
 
+def _base(model: Model, prefix: str) -> str:
+    """``<prefix>_<model>``: the stem of the file names and of every exported C name."""
+    return f"{c_identifier(prefix)}_{c_identifier(model.name)}"
+
+
 # ------------------------------------------------------------------------- the function table
 
 @dataclass(frozen=True)
@@ -102,7 +107,7 @@ def exported_functions(model: Model, prefix: str = "redyn"):
     """(functions, omitted, system): the exported functions, {group: reason} left out, and
     the HydraulicSystem whose rhs is exported (or None)."""
     s, n, m = model.symbolic, model.n, model.n_act
-    base = f"{c_identifier(prefix)}_{c_identifier(model.name)}"
+    base = _base(model, prefix)
     q = (Arg("q", (n, 1), "rad", "joint coordinates " + ", ".join(model.coordinate_names)), s.q)
     qd = (Arg("qdot", (n, 1), "rad/s", "joint rates"), s.qdot)
     f = (Arg("f", (m, 1), "N", "cylinder forces, positive extending"), s.f)
@@ -331,16 +336,19 @@ def _source_tail(base: str, functions, system, header_name: str) -> str:
     return "\n".join(parts)
 
 
-def export_c(model: Model, out_dir, prefix: str = "redyn", overwrite: bool = False) -> list[Path]:
+def export_c(model: Model, out_dir, prefix: str = "redyn", overwrite: bool = False,
+             exported=None) -> list[Path]:
     """Write ``<prefix>_<model>.c`` and ``.h`` into ``out_dir``; returns [c_path, h_path].
 
+    ``exported``: ``exported_functions(model, prefix)``, if the caller has it already.
     Raises OutputExistsError if a file exists and ``overwrite`` is false.
     """
-    base = f"{c_identifier(prefix)}_{c_identifier(model.name)}"
+    base = _base(model, prefix)
     out = Path(out_dir)
     c_path, h_path = out / f"{base}.c", out / f"{base}.h"
     refuse_existing([c_path, h_path], overwrite)
-    functions, omitted, system = exported_functions(model, prefix)
+    functions, omitted, system = (exported_functions(model, prefix) if exported is None
+                                  else exported)
     with tempfile.TemporaryDirectory() as tmp:
         cg = ca.CodeGenerator(f"{base}.c", {"with_header": True, "casadi_real": "double"})
         for e in functions:

@@ -41,7 +41,7 @@ from .errors import RedynError
 from .kinematics import X_AXIS, LinkChain, TreeKinematics, embed
 from .model import Model
 from .modules import BodyMotion, module_dynamics
-from .screw import PRISMATIC, REVOLUTE, ScrewJoint, influence
+from .screw import PRISMATIC, REVOLUTE, ScrewJoint
 from .symbolic import PLANAR_INERTIA
 
 _OPS = {getattr(ca, k): k[3:] for k in dir(ca) if k.startswith("OP_")}
@@ -773,9 +773,10 @@ class ExplicitEquations:
                 self.alg.relations.append((f"d_{k}", N))
             self.cylinders[name] = (k, d_sym, th_sym)
 
+        closures = [s.closures[name] for name in mech.actuators]
+        self._cylinder_values = ca.Function("cylinders", [s.q], [
+            ca.vertcat(*[cl.d for cl in closures]), ca.vertcat(*[cl.theta for cl in closures])])
         tree = TreeKinematics(mech, s.q)
-        self._pivots = ca.Function("pivots", [s.q], [ca.horzcat(
-            *[tree.barrel_pivot(act) for act in mech.actuators.values()])])
         merged_terms = []
         for i, (term, mod) in enumerate(zip(s.modules, mech.modules), start=1):
             if mod.kind == "links":
@@ -801,38 +802,27 @@ class ExplicitEquations:
                 closure = (f"the closure at the rod eye gives $\\dot q_{{{i}}} = J_{{{i}}} "
                            f"\\dot q$ and $\\ddot q_{{{i}}} = J_{{{i}}} \\ddot q + \\dot q^T "
                            f"H_{{{i}}} \\dot q$ (eq. 9-10, 22-26).")
+                # The closure's chain (k) — the joints of the barrel's link, if any, then R at
+                # the barrel pivot L and P along the axis u — over its module coordinates, as
+                # the engine's cylinder module, with u = (0, cos ϑ_k, sin ϑ_k) and d = d_k.
+                cl = s.closures[mod.actuator]
+                u = ca.vertcat(0, ca.cos(th_sym), ca.sin(th_sym))
+                chain = LinkChain((*cl.chain.joints[:cl.n_base], ScrewJoint(REVOLUTE, X_AXIS, cl.L),
+                                   ScrewJoint(PRISMATIC, u, cl.L)), cl.chain.A)
+                dyn = module_dynamics([
+                    BodyMotion("barrel", mb, Ib * PLANAR_INERTIA,
+                               chain.influence(cl.L + act.barrel.com * u, link=cl.n_base + 1)),
+                    BodyMotion("rod", mr, Ir * PLANAR_INERTIA,
+                               chain.influence(cl.L + (d_sym - act.rod.com) * u,
+                                               link=cl.n_base + 2))],
+                    gravity)
                 if act.barrel_link is None:
-                    L = embed(ca.DM(act.barrel_pivot))
-                    u = ca.vertcat(0, ca.cos(th_sym), ca.sin(th_sym))
-                    joints = (ScrewJoint(REVOLUTE, X_AXIS, L), ScrewJoint(PRISMATIC, u, L))
-                    dyn = module_dynamics([
-                        BodyMotion("barrel", mb, Ib * PLANAR_INERTIA,
-                                   influence(joints, L + act.barrel.com * u, link=1)),
-                        BodyMotion("rod", mr, Ir * PLANAR_INERTIA,
-                                   influence(joints, L + (d_sym - act.rod.com) * u, link=2))],
-                        gravity)
                     coords_i = [f"\\vartheta_{{{k}}}", f"d_{{{k}}}"]
                     intro = (f"The R-P chain of cylinder {_tex_escape(mod.actuator)} from its "
                              f"barrel pivot, in its own coordinates "
                              f"$q_{{{i}}} = [\\vartheta_{{{k}}}, d_{{{k}}}]^T$ (angle of the "
                              f"cylinder axis and pin-to-pin length); " + closure)
                 else:
-                    # The closure's chain (k) — the joints of the barrel's link, then R at the
-                    # barrel pivot L and P along the axis u — over q_k = [q, ϑ̄_k, d_k], as the
-                    # engine's cylinder module, with u = (0, cos ϑ_k, sin ϑ_k) and d = d_k.
-                    cl = s.closures[mod.actuator]
-                    u = ca.vertcat(0, ca.cos(th_sym), ca.sin(th_sym))
-                    chain = LinkChain((*cl.chain.joints[:cl.n_base],
-                                       ScrewJoint(REVOLUTE, X_AXIS, cl.L),
-                                       ScrewJoint(PRISMATIC, u, cl.L)), cl.chain.A)
-                    dyn = module_dynamics([
-                        BodyMotion("barrel", mb, Ib * PLANAR_INERTIA,
-                                   chain.influence(cl.L + act.barrel.com * u,
-                                                   link=cl.n_base + 1)),
-                        BodyMotion("rod", mr, Ir * PLANAR_INERTIA,
-                                   chain.influence(cl.L + (d_sym - act.rod.com) * u,
-                                                   link=cl.n_base + 2))],
-                        gravity)
                     rel = f"\\bar{{\\vartheta}}_{{{k}}}"
                     coords_i = [None] * model.n + [rel, f"d_{{{k}}}"]
                     host = _tex_escape(act.barrel_link)
@@ -867,19 +857,9 @@ class ExplicitEquations:
         """Print D_i, H_Ci, g_i (and J_i, H_i); returns the entry symbols for the merge."""
         ni = dyn.D.shape[0]
         n = self.model.n
-        Ds = ca.SX(ni, ni)
-        for a in range(ni):
-            for b in range(a, ni):
-                id, lx = f"D{i}_{a + 1}{b + 1}", f"D_{{{i},{a + 1}{b + 1}}}"
-                Ds[a, b] = Ds[b, a] = self._entry(sec, id, lx, dyn.D[a, b], "parameters")
-        HCs = []
-        for c in range(ni):
-            Hc = ca.SX(ni, ni)
-            for a in range(ni):
-                for b in range(a, ni):
-                    id, lx = f"HC{i}_{c + 1}{a + 1}{b + 1}", f"H_{{C{i},{c + 1}{a + 1}{b + 1}}}"
-                    Hc[a, b] = Hc[b, a] = self._entry(sec, id, lx, dyn.H_C[c][a, b], "parameters")
-            HCs.append(Hc)
+        Ds = self._symmetric(sec, f"D{i}_", f"D_{{{i},", dyn.D, "parameters")
+        HCs = [self._symmetric(sec, f"HC{i}_{c + 1}", f"H_{{C{i},{c + 1}", dyn.H_C[c],
+                               "parameters") for c in range(ni)]
         gs = ca.SX(ni, 1)
         for a in range(ni):
             gs[a] = self._entry(sec, f"g{i}_{a + 1}", f"g_{{{i},{a + 1}}}", dyn.g[a], "parameters")
@@ -890,15 +870,20 @@ class ExplicitEquations:
             for j in range(n):
                 id, lx = f"J{i}_{a + 1}{j + 1}", f"J_{{{i},{a + 1}{j + 1}}}"
                 Js[a, j] = self._entry(sec, id, lx, J[a, j], "denominator")
-        Hs = []
-        for c in range(ni):
-            Hc = ca.SX(n, n)
-            for a in range(n):
-                for b in range(a, n):
-                    id, lx = f"H{i}_{c + 1}{a + 1}{b + 1}", f"H_{{{i},{c + 1}{a + 1}{b + 1}}}"
-                    Hc[a, b] = Hc[b, a] = self._entry(sec, id, lx, H[c][a, b], "denominator")
-            Hs.append(Hc)
+        Hs = [self._symmetric(sec, f"H{i}_{c + 1}", f"H_{{{i},{c + 1}", H[c], "denominator")
+              for c in range(ni)]
         return (i, Ds, HCs, gs, Js, Hs, coords_i)
+
+    def _symmetric(self, sec: Section, id_head: str, latex_head: str, X, grouping: str):
+        """Print the upper triangle of the symmetric matrix X, entry (a, b) as
+        ``<id_head>ab`` (LaTeX ``<latex_head>ab}``); returns the matrix of entry symbols."""
+        size = X.shape[0]
+        S = ca.SX(size, size)
+        for a in range(size):
+            for b in range(a, size):
+                S[a, b] = S[b, a] = self._entry(sec, f"{id_head}{a + 1}{b + 1}",
+                                                f"{latex_head}{a + 1}{b + 1}}}", X[a, b], grouping)
+        return S
 
     def _merged(self, terms) -> None:
         s, n = self.model.symbolic, self.model.n
@@ -952,21 +937,17 @@ class ExplicitEquations:
     # -- numbers -------------------------------------------------------------------------
     def base_values(self, q, qdot=None) -> dict[str, float]:
         """Values of the named base quantities at (q, q̇): coordinates, rates, parameters and
-        the cylinder lengths and angles from the positions of the pins."""
-        model, mech = self.model, self.model.mechanism
+        the cylinder lengths and angles (the closures' d and θ)."""
+        model = self.model
         q = np.asarray(q, float)
         qdot = np.zeros(model.n) if qdot is None else np.asarray(qdot, float)
         vals = {k: v for k, (v, _, _) in self.parameters.items()}
         for i, c in enumerate(model.coordinate_names):
             vals[_ident(c)] = float(q[i])
             vals[f"{_ident(c)}_dot"] = float(qdot[i])
-        pts = model.points(q)
-        pivots = np.asarray(self._pivots(q), float)   # (2, m): fixed, or on their links
-        for name, (k, _, _) in self.cylinders.items():
-            act = mech.actuators[name]
-            r = pts[".".join(act.rod_eye)] - pivots[:, k - 1]
-            vals[f"d_{k}"] = float(np.hypot(r[0], r[1]))
-            vals[f"vartheta_{k}"] = float(math.atan2(r[1], r[0]))
+        d, theta = (np.array(x).ravel() for x in self._cylinder_values(q))
+        for k, _, _ in self.cylinders.values():
+            vals[f"d_{k}"], vals[f"vartheta_{k}"] = float(d[k - 1]), float(theta[k - 1])
         return vals
 
     def evaluate(self, q, qdot=None, values: dict | None = None) -> dict[str, float]:

@@ -76,7 +76,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .errors import InputError, OutputExistsError
+from .codegen import refuse_existing
+from .errors import InputError
 from .model import as_model
 
 TIMESTEP = 1e-4
@@ -501,10 +502,8 @@ def to_mjcf(model, *, merge_rigid: bool = True) -> str:
 def write_mjcf(model, path, overwrite: bool = False) -> Path:
     """Write ``to_mjcf(model)`` to ``path``; never replaces a file unless ``overwrite``."""
     path = Path(path)
-    if path.exists() and not overwrite:
-        raise OutputExistsError([path])
-    text = to_mjcf(model)
-    path.write_text(text)
+    refuse_existing([path], overwrite)
+    path.write_text(to_mjcf(model))
     return path
 
 
