@@ -24,43 +24,38 @@ pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 
 
 @pytest.fixture(scope="module")
-def model():
-    return redyn.load_model("forging_manipulator")
-
-
-@pytest.fixture(scope="module")
-def data(model, shared_cache):
+def data(forging, shared_cache):
     """The paper's 12 s experiment on the rig, seed 1, default noise."""
-    return synthesize(model, seed=1)
+    return synthesize(forging, seed=1)
 
 
 @pytest.fixture(scope="module")
-def paper_fit(model, data):
+def paper_fit(forging, data):
     """The default: the paper's model (ideal valve), five parameters per cylinder,
     three seeded starts."""
-    return identify(model, data[0])
+    return identify(forging, data[0])
 
 
 @pytest.fixture(scope="module")
-def spool_fit(model, data):
+def spool_fit(forging, data):
     """The fitted model with the rig's valve spool dynamics."""
-    return identify(model, data[0], starts=1, options=SystemOptions(spool=DEFAULT_SPOOL))
+    return identify(forging, data[0], starts=1, options=SystemOptions(spool=DEFAULT_SPOOL))
 
 
 def error(result, truth, name):
     return result.parameters[name] / truth[name] - 1
 
 
-def test_report_fields_and_speed(paper_fit, model):
+def test_report_fields_and_speed(paper_fit, forging):
     r = paper_fit
-    n = 5 * model.n_act
-    assert r.names == tuple(default_parameters(model)) and len(r.names) == n
+    n = 5 * forging.n_act
+    assert r.names == tuple(default_parameters(forging)) and len(r.names) == n
     for arr in (r.values, r.nominal, r.std_errors, r.relative_std_errors, r.lower, r.upper,
                 r.determined, r.identifiable):
         assert np.shape(arr) == (n,)
     assert r.correlation.shape == (n, n) and np.allclose(np.diag(r.correlation), 1)
     assert np.allclose(r.correlation, r.correlation.T)
-    assert set(r.residual_rms) == {f"{q}_{a}" for a in model.actuator_names
+    assert set(r.residual_rms) == {f"{q}_{a}" for a in forging.actuator_names
                                    for q in ("d", "p_cap", "p_rod")}
     assert r.status == "ok" and r.message
     assert r.cost > 0 and r.n_residuals == 6 * 211
@@ -109,10 +104,10 @@ def test_paper_model_misses_the_rig_and_says_so(paper_fit, data):
     assert r.chi2_per_dof < 2 and r.residual_rms["d_lift"] < 0.6e-3
 
 
-def test_jacobian_is_the_exact_sensitivity(model, data):
+def test_jacobian_is_the_exact_sensitivity(forging, data):
     """The CVODES forward sensitivities agree with central differences of the residuals
     (tight integration so that the differences are accurate)."""
-    prob = Problem(model, data[0], default_parameters(model), rtol=1e-10)
+    prob = Problem(forging, data[0], default_parameters(forging), rtol=1e-10)
     x = np.concatenate([np.linspace(0.8, 1.2, len(prob.names)), np.zeros(prob.n_nuisance)])
     r, J = prob.evaluate(x)
     names = list(prob.names) + list(prob.nuisance_names)
@@ -127,8 +122,8 @@ def test_jacobian_is_the_exact_sensitivity(model, data):
         assert np.linalg.norm(fd - J[:, k]) < 2e-3 * np.linalg.norm(J[:, k]), k
 
 
-def test_updated_model_file(paper_fit, model, tmp_path):
-    path = write_model(paper_fit, tmp_path / "identified.toml", model)
+def test_updated_model_file(paper_fit, forging, tmp_path):
+    path = write_model(paper_fit, tmp_path / "identified.toml", forging)
     text = path.read_text()
     assert "# V011" in text and "Identified by redyn" in text   # comments kept
     loaded = redyn.load_model(path)
@@ -137,13 +132,13 @@ def test_updated_model_file(paper_fit, model, tmp_path):
         assert math.isclose(getattr(loaded.mechanism.actuators[act].hydraulics, key), value,
                             rel_tol=1e-6), name
     # everything else is unchanged
-    orig = model.mechanism.actuators["lift"].hydraulics
+    orig = forging.mechanism.actuators["lift"].hydraulics
     new = loaded.mechanism.actuators["lift"].hydraulics
     assert new.area_cap == orig.area_cap and new.gmax_rod == orig.gmax_rod
     with pytest.raises(InputError, match="exists"):
-        write_model(paper_fit, path, model)
+        write_model(paper_fit, path, forging)
     with pytest.raises(InputError, match="model file itself"):
-        write_model(paper_fit, model.mechanism.source, model)
+        write_model(paper_fit, forging.mechanism.source, forging)
 
 
 def test_report_files(paper_fit, tmp_path):
@@ -170,10 +165,10 @@ def test_model_text_substitution_keeps_layout():
         updated_model_text(text, {"c.leakage": 1e-13})
 
 
-def test_bad_arguments(model, data):
+def test_bad_arguments(forging, data):
     with pytest.raises(InputError, match="unknown parameter"):
-        identify(model, data[0], ["lift.nonsense"])
+        identify(forging, data[0], ["lift.nonsense"])
     with pytest.raises(InputError, match="starts"):
-        identify(model, data[0], starts=0)
+        identify(forging, data[0], starts=0)
     assert DEFAULT_KINDS == ("dead_volume_cap", "dead_volume_rod", "leakage",
                              "coulomb_friction", "viscous_friction")

@@ -5,7 +5,6 @@ import math
 import numpy as np
 import pytest
 
-import redyn
 from redyn.errors import InputError, MeasurementError
 from redyn.io.measurement import read_measurement, write_measurement
 from redyn.synth import PERTURBED, perturbed_parameters, synthesize, true_parameters
@@ -16,29 +15,24 @@ pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 
 
 @pytest.fixture(scope="module")
-def model():
-    return redyn.load_model("forging_manipulator")
+def run(forging, shared_cache):
+    return synthesize(forging, seed=1)
 
 
-@pytest.fixture(scope="module")
-def run(model, shared_cache):
-    return synthesize(model, seed=1)
-
-
-def test_perturbation_is_seeded_and_within_bounds(model):
-    nominal = nominal_parameters(model)
-    a = perturbed_parameters(model, seed=1, perturbation=0.3)
-    assert a == perturbed_parameters(model, seed=1, perturbation=0.3)
-    assert a != perturbed_parameters(model, seed=2, perturbation=0.3)
-    assert set(a) == {f"{c}.{k}" for c in model.actuator_names for k in PERTURBED}
+def test_perturbation_is_seeded_and_within_bounds(forging):
+    nominal = nominal_parameters(forging)
+    a = perturbed_parameters(forging, seed=1, perturbation=0.3)
+    assert a == perturbed_parameters(forging, seed=1, perturbation=0.3)
+    assert a != perturbed_parameters(forging, seed=2, perturbation=0.3)
+    assert set(a) == {f"{c}.{k}" for c in forging.actuator_names for k in PERTURBED}
     for name, value in a.items():
         assert 0.7 <= value / nominal[name] <= 1.3, name
 
 
-def test_measurement_layout_and_sensor_model(run, model):
+def test_measurement_layout_and_sensor_model(run, forging):
     m, true = run
-    exp = model.mechanism.experiment
-    assert m.actuators == tuple(model.actuator_names)
+    exp = forging.mechanism.experiment
+    assert m.actuators == tuple(forging.actuator_names)
     assert np.allclose(np.diff(m.t), exp.sample_period)
     assert m.t[-1] <= exp.duration < m.t[-1] + exp.sample_period
     # positions quantized to 0.1 mm, pressures present, no velocities by default
@@ -83,10 +77,10 @@ def test_file_round_trip_and_no_overwrite(run, tmp_path):
         write_measurement(path, m)
 
 
-def test_bad_arguments(model):
+def test_bad_arguments(forging):
     with pytest.raises(InputError, match="perturbation"):
-        synthesize(model, perturbation=1.5)
+        synthesize(forging, perturbation=1.5)
     with pytest.raises(InputError, match="samples"):
-        synthesize(model, duration=0.2)
+        synthesize(forging, duration=0.2)
     with pytest.raises(InputError, match="noise"):
-        synthesize(model, position_noise=-1.0)
+        synthesize(forging, position_noise=-1.0)

@@ -8,7 +8,6 @@ import sys
 import numpy as np
 import pytest
 
-import redyn
 from redyn.errors import InputError
 from redyn.identify import identify
 from redyn.synth import synthesize
@@ -19,21 +18,16 @@ pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 
 
 @pytest.fixture(scope="module")
-def model():
-    return redyn.load_model("forging_manipulator")
-
-
-@pytest.fixture(scope="module")
-def data(model, shared_cache):
+def data(forging, shared_cache):
     """The rig's run with its true velocities recorded (v_ columns) for reference."""
-    return synthesize(model, seed=1, include_velocity=True)
+    return synthesize(forging, seed=1, include_velocity=True)
 
 
 @pytest.fixture(scope="module")
-def validated(model, data):
+def validated(forging, data):
     """The identified model (paper's structure) against the measurement."""
-    fit = identify(model, data[0], starts=1)
-    return validate(model, data[0], fit.parameters)
+    fit = identify(forging, data[0], starts=1)
+    return validate(forging, data[0], fit.parameters)
 
 
 def window(result):

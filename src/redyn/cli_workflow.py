@@ -20,20 +20,29 @@ from .cli import Progress, check_free
 DEFAULT_OUT = "redyn-out"
 
 
-def _model_for(data_path: str, model_arg: str | None):
-    """The model named on the command line, else the one recorded in the data file's
-    metadata (model_file if it exists, else model), else the forging manipulator."""
+def _model_and_measurement(data_path: str, model_arg: str | None):
+    """(model, measurement): the model named on the command line, else the one recorded
+    in the data file's metadata (model_file if it exists, else model), else the forging
+    manipulator; and the data file, read once, with a column set for every cylinder of
+    the model and no other."""
     from .io.measurement import read_measurement
     from .model import builtin_models, load_model
 
     if model_arg:
-        return load_model(model_arg)
-    meta = read_measurement(data_path).metadata
+        model = load_model(model_arg)
+        return model, read_measurement(data_path, model.actuator_names)
+    measurement = read_measurement(data_path)
+    meta = measurement.metadata
     if meta.get("model_file") and Path(meta["model_file"]).is_file():
-        return load_model(meta["model_file"])
-    if meta.get("model") in builtin_models():
-        return load_model(meta["model"])
-    return load_model("forging_manipulator")
+        model = load_model(meta["model_file"])
+    elif meta.get("model") in builtin_models():
+        model = load_model(meta["model"])
+    else:
+        model = load_model("forging_manipulator")
+    if set(measurement.actuators) != set(model.actuator_names):
+        # read again against the model's cylinders: raises, naming the column at fault
+        measurement = read_measurement(data_path, model.actuator_names)
+    return model, measurement
 
 
 def _spool_dynamics(args, default=None):
@@ -87,23 +96,19 @@ def cmd_synth(args) -> int:
 
 # -- identify ------------------------------------------------------------------------------
 def cmd_identify(args) -> int:
-    from .identify import identify, write_model, write_report
-    from .io.measurement import read_measurement
+    from .identify import identify, report_paths, write_model, write_report
 
-    model = _model_for(args.data, args.model)
+    model, measurement = _model_and_measurement(args.data, args.model)
     out = Path(args.out)
-    stem = f"{model.name}_identified"
-    paths = [out / "identification.csv", out / "identification.md", out / f"{stem}.toml"]
-    check_free(paths, args.force)
-    measurement = read_measurement(args.data, model.actuator_names)
+    model_path = out / f"{model.name}_identified.toml"
+    check_free([*report_paths(out), model_path], args.force)
     print(f"identifying {', '.join(args.param) if args.param else 'V01, V02, C_t, F_c, beta of every cylinder'}"
           f" of {model.name} from {args.data} (compiling on first use)...", file=sys.stderr)
     result = identify(model, measurement, args.param or None, starts=args.starts,
                       seed=args.seed, tolerance=args.tolerance, options=_spool(args),
                       progress=Progress("identifying"))
-    out.mkdir(parents=True, exist_ok=True)
     files = write_report(result, out, overwrite=args.force)
-    files.append(write_model(result, paths[2], model, overwrite=args.force))
+    files.append(write_model(result, model_path, model, overwrite=args.force))
     print(f"{result.status}: cost {result.cost:.6g} (chi2/dof {result.chi2_per_dof:.3f}), "
           f"{result.n_evaluations} simulations with sensitivities, "
           f"{result.wall_seconds:.1f} s")
@@ -123,14 +128,11 @@ def cmd_identify(args) -> int:
 
 # -- validate ------------------------------------------------------------------------------
 def cmd_validate(args) -> int:
-    from .io.measurement import read_measurement
-    from .validate import validate, write_outputs
+    from .validate import output_paths, validate, write_outputs
 
-    model = _model_for(args.data, args.model)
+    model, measurement = _model_and_measurement(args.data, args.model)
     out = Path(args.out)
-    check_free([out / f"validation{e}" for e in (".csv", "_series.csv", ".png", ".svg")],
-                args.force)
-    measurement = read_measurement(args.data, model.actuator_names)
+    check_free(output_paths(out), args.force)
     print(f"validating {model.name} against {args.data} (compiling on first use)...",
           file=sys.stderr)
     result = validate(model, measurement, settle=args.settle, tail=args.tail,

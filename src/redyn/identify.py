@@ -199,6 +199,8 @@ class IdentificationResult:
 
 # -- the measurement side ----------------------------------------------------------------
 def _as_measurement(measurement, model: Model) -> Measurement:
+    """The Measurement (read from its file if a path), checked to have a column of every
+    cylinder of ``model`` and at least 10 samples."""
     if not isinstance(measurement, Measurement):
         measurement = read_measurement(measurement, model.actuator_names)
     missing = [a for a in model.actuator_names if a not in measurement.actuators]
@@ -206,6 +208,8 @@ def _as_measurement(measurement, model: Model) -> Measurement:
         raise MeasurementError(f"{measurement.source or 'the measurement'}: no columns for "
                                f"cylinder(s) {', '.join(missing)} of model '{model.name}' "
                                f"(the file has {', '.join(measurement.actuators)})")
+    if len(measurement.t) < 10:
+        raise MeasurementError(f"only {len(measurement.t)} samples; at least 10 are needed")
     return measurement
 
 
@@ -216,6 +220,13 @@ def _columns(measurement: Measurement, model: Model, name: str) -> np.ndarray | 
         return None
     idx = [measurement.actuators.index(x) for x in model.actuator_names]
     return np.asarray(a)[:, idx]
+
+
+def _measured_inputs(measurement: Measurement, model: Model, t: np.ndarray) -> list[TableInput]:
+    """The measured valve input of every cylinder, linear between the samples at t (s)."""
+    u = _columns(measurement, model, "u")
+    src = str(measurement.source or "measurement")
+    return [TableInput(t, u[:, j], f"{src} (u_{a})") for j, a in enumerate(model.actuator_names)]
 
 
 def _metadata_float(metadata: Mapping[str, str], key: str) -> float | None:
@@ -297,6 +308,7 @@ class Problem:
         if not model.fully_actuated:
             raise InputError(f"model '{model.name}' has no actuator-space form "
                              f"({model.symbolic.inverse_reason}); identification needs it")
+        measurement = _as_measurement(measurement, model)
         self.model, self.measurement = model, measurement
         self.system = system = HydraulicSystem(model, "actuator", options)
         unknown = [n for n in names if n not in system.nominal]
@@ -315,16 +327,10 @@ class Problem:
 
         m, nz = model.n_act, system.n_z
         t = np.asarray(measurement.t, float)
-        if len(t) < 10:
-            raise MeasurementError(f"only {len(t)} samples; at least 10 are needed")
         self.t = t - t[0]
-        U = _columns(measurement, model, "u")
         D = _columns(measurement, model, "d")
         Pc, Pr = _columns(measurement, model, "p_cap"), _columns(measurement, model, "p_rod")
         self.use_pressures = use_pressures and Pc is not None
-        src = str(measurement.source or "measurement")
-        inputs = [TableInput(self.t, U[:, j], f"{src} (u_{a})")
-                  for j, a in enumerate(model.actuator_names)]
         self.noise, self.noise_source = noise_levels(measurement, model, noise)
 
         # Unknowns w: the parameters, then per cylinder the initial position offset and,
@@ -342,7 +348,8 @@ class Problem:
         nw = self.n
 
         start = time.perf_counter()
-        self.simulator = sim = Simulator(system, inputs, rtol, rtol, compile=False)
+        sim = Simulator(system, _measured_inputs(measurement, model, self.t), rtol, rtol,
+                        compile=False)
         self.scale = sim.scale
 
         # Initial state at rest: d0 (measured + offset), rod pressure, cap pressure from
@@ -390,7 +397,7 @@ class Problem:
             dae = {"t": tt, "x": xa, "p": pp, "ode": aug(tt, xa, pp)}
         self._F = ca.integrator("sensitivities", "cvodes", dae, 0.0, self.t[1:], opts)
         self.compile_seconds = time.perf_counter() - start
-        self.nz, self.nw = nz, nw
+        self.nz = nz
 
         # Channels: positions, then pressures, each weighted by 1 / its noise.
         names_z = system.state_names()
@@ -438,7 +445,7 @@ class Problem:
         if self._last is not None and self._last[0] == key:
             return self._last[1], self._last[2]
         self.n_evaluations += 1
-        k, nz, nw = len(self.names), self.nz, self.nw
+        k, nz, nw = len(self.names), self.nz, self.n
         z0, dz0 = (np.array(v) for v in self._z0(x[k:]))
         S0 = np.zeros((nz, nw))
         S0[:, k:] = dz0
@@ -467,9 +474,6 @@ class Problem:
 
     def residuals(self, x) -> np.ndarray:
         return self.evaluate(x)[0]
-
-    def residuals_jacobian(self, x) -> tuple[np.ndarray, np.ndarray]:
-        return self.evaluate(x)
 
     def channel_rms(self, r: np.ndarray) -> dict[str, float]:
         """RMS of simulated minus measured per channel (SI) from normalized residuals."""
@@ -544,13 +548,13 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     from scipy.optimize import least_squares  # late: a slow import
     wall = time.perf_counter()
     model = as_model(model)
-    measurement = _as_measurement(measurement, model)
     names = list(parameters) if parameters else default_parameters(model)
     if not isinstance(starts, int) or starts < 1:
         raise InputError(f"starts must be a positive integer, got {starts!r}")
     if not 0 < tolerance < 1 or not 0 < max_relative_error:
         raise InputError("tolerance must lie in (0, 1) and max_relative_error be positive")
     prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, fixed)
+    measurement = prob.measurement
     k = len(names)
     lo, hi = np.empty(k), np.empty(k)
     for i, n in enumerate(names):
@@ -578,7 +582,7 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         return r
 
     def jac(x):
-        return prob.residuals_jacobian(x)[1]
+        return prob.evaluate(x)[1]
 
     runs, n_jac = [], 0
     for s_i, x0 in enumerate(start_points):
@@ -604,7 +608,7 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
                          f"{prob.failure or 'unknown'}")
 
     # Statistics at the optimum, from the exact Jacobian there.
-    r, J = prob.residuals_jacobian(best["x"])
+    r, J = prob.evaluate(best["x"])
     values, nuis = prob.split(best["x"])
     cov, std_n, s2 = _covariance(r, J)
     std_all = std_n * np.concatenate([prob.scales, prob.nuisance_scales])
@@ -863,13 +867,18 @@ def report_markdown(result: IdentificationResult) -> str:
     return "\n".join(out) + "\n"
 
 
+def report_paths(directory, stem: str = "identification") -> list[Path]:
+    """The files :func:`write_report` writes: <stem>.csv and <stem>.md in ``directory``."""
+    directory = Path(directory)
+    return [directory / f"{stem}.csv", directory / f"{stem}.md"]
+
+
 def write_report(result: IdentificationResult, directory, overwrite: bool = False,
                  stem: str = "identification") -> list[Path]:
     """Write <stem>.csv (one row per parameter) and <stem>.md into ``directory``;
     refuse to replace existing files unless ``overwrite``."""
-    directory = Path(directory)
-    directory.mkdir(parents=True, exist_ok=True)
-    csv_path, md_path = directory / f"{stem}.csv", directory / f"{stem}.md"
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    csv_path, md_path = report_paths(directory, stem)
     for p in (csv_path, md_path):
         if p.exists() and not overwrite:
             raise InputError(f"{p} exists; choose another folder")

@@ -29,12 +29,11 @@ from typing import Mapping
 
 import numpy as np
 
-from .errors import InputError, MeasurementError
+from .errors import InputError
 from .estimate import (VelocityEstimate, discretize_constant_acceleration,
                        finite_difference_velocity, kalman_filter, measurement_variance,
                        rts_smoother)
-from .identify import _as_measurement, _columns, _metadata_float, robust_noise
-from .inputs import TableInput
+from .identify import _as_measurement, _columns, _measured_inputs, _metadata_float, robust_noise
 from .io.measurement import Measurement
 from .model import Model, as_model
 from .simulate import SimulationResult, Simulator, simulate
@@ -182,13 +181,11 @@ def _sensor(measurement: Measurement, d: np.ndarray,
     meta = measurement.metadata
     if noise is not None and noise.get("position") is not None:
         return {"position_noise": float(noise["position"]),
-                "quantization": float(noise.get("quantization", 0.0)), "source": "given"}
+                "quantization": float(noise.get("quantization", 0.0))}
     if _metadata_float(meta, "position_noise"):
         return {"position_noise": _metadata_float(meta, "position_noise"),
-                "quantization": _metadata_float(meta, "quantization") or 0.0,
-                "source": "metadata"}
-    est = np.maximum(robust_noise(d), 1e-6)
-    return {"position_noise": est, "quantization": 0.0, "source": "estimated"}
+                "quantization": _metadata_float(meta, "quantization") or 0.0}
+    return {"position_noise": np.maximum(robust_noise(d), 1e-6), "quantization": 0.0}
 
 
 def tune_jerk_psd(t, y, position_noise, quantization: float = 0.0,
@@ -299,10 +296,8 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
     measurement = _as_measurement(measurement, model)
     t_abs = np.asarray(measurement.t, float)
     t = t_abs - t_abs[0]
-    d, u, p_cap, p_rod, v_meas = (_columns(measurement, model, k)
-                                  for k in ("d", "u", "p_cap", "p_rod", "v"))
-    if len(t) < 10:
-        raise MeasurementError(f"only {len(t)} samples; at least 10 are needed")
+    d, p_cap, p_rod, v_meas = (_columns(measurement, model, k)
+                               for k in ("d", "p_cap", "p_rod", "v"))
     if not (0 <= settle and 0 <= tail and settle + tail < t[-1] / 2):
         raise InputError(f"settle and tail must be non-negative with settle + tail below "
                          f"{t[-1] / 2:g} s (half the record), got {settle!r} and {tail!r}")
@@ -318,9 +313,7 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
 
     # The model run.
     system = HydraulicSystem(model, options=options)
-    src = str(measurement.source or "measurement")
-    inputs = [TableInput(t, u[:, j], f"{src} (u_{a})") for j, a in enumerate(model.actuator_names)]
-    sim = Simulator(system, inputs, rtol, rtol)
+    sim = Simulator(system, _measured_inputs(measurement, model, t), rtol, rtol)
     pvec = system.parameter_vector(parameters)
     exp = model.mechanism.experiment
     if p_rod is not None:
@@ -462,6 +455,13 @@ def validation_figure(result: ValidationResult, title: str = ""):
     return fig
 
 
+def output_paths(directory, stem: str = "validation") -> list[Path]:
+    """The files :func:`write_outputs` writes: <stem>.csv, <stem>_series.csv, <stem>.png
+    and <stem>.svg in ``directory``."""
+    directory = Path(directory)
+    return [directory / f"{stem}{end}" for end in (".csv", "_series.csv", ".png", ".svg")]
+
+
 def write_outputs(result: ValidationResult, directory, overwrite: bool = False,
                   stem: str = "validation") -> list[Path]:
     """<stem>.csv (metrics), <stem>_series.csv, <stem>.png and .svg in ``directory``;
@@ -470,8 +470,7 @@ def write_outputs(result: ValidationResult, directory, overwrite: bool = False,
 
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
-    paths = [directory / f"{stem}.csv", directory / f"{stem}_series.csv",
-             directory / f"{stem}.png", directory / f"{stem}.svg"]
+    paths = output_paths(directory, stem)
     for p in paths:
         if p.exists() and not overwrite:
             raise InputError(f"{p} exists; choose another folder")
