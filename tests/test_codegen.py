@@ -17,7 +17,8 @@ import numpy as np
 import pytest
 
 import redyn
-from redyn.codegen import OutputExistsError, export_c
+from redyn import OutputExistsError
+from redyn.codegen import export_c
 from redyn.compiled import compiler
 from redyn.system import HydraulicSystem
 

@@ -21,7 +21,7 @@ import pytest
 
 import redyn
 from redyn.cli_export import register
-from redyn.codegen import OutputExistsError
+from redyn import OutputExistsError
 from redyn.equations import (Algebra, Evaluator, Normalizer, Printer, Style, _lines,
                              equations_latex, explicit_equations, write_equations)
 from redyn.expr import parse

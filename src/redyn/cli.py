@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import OutputExistsError, RedynError
+from .errors import RedynError, refuse_existing
 
 
 def _floats(text: str) -> list[float]:
@@ -64,9 +64,7 @@ class Progress:
 
 def check_free(paths, force: bool) -> None:
     """Refuse to replace an existing output file unless --force was given."""
-    existing = [p for p in paths if Path(p).exists()]
-    if existing and not force:
-        raise OutputExistsError(existing)
+    refuse_existing(paths, force)
 
 
 def cmd_simulate(args) -> int:

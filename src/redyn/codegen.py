@@ -34,15 +34,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .errors import OutputExistsError, RedynError
+from .errors import RedynError, refuse_existing
 from .model import Model
-
-
-def refuse_existing(paths, overwrite: bool) -> None:
-    """Raise OutputExistsError if any of ``paths`` exists and ``overwrite`` is false."""
-    existing = [p for p in paths if Path(p).exists()]
-    if existing and not overwrite:
-        raise OutputExistsError(existing)
 
 
 def c_identifier(text: str) -> str:

@@ -36,8 +36,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .codegen import refuse_existing
-from .errors import RedynError
+from .errors import RedynError, refuse_existing
 from .kinematics import X_AXIS, LinkChain, TreeKinematics, embed
 from .model import Model
 from .modules import BodyMotion, module_dynamics

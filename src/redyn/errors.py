@@ -69,3 +69,12 @@ class OutputExistsError(RedynError, FileExistsError):
         self.paths = [Path(p) for p in paths]
         super().__init__(f"output exists: {', '.join(str(p) for p in self.paths)}; choose "
                          "another output folder or pass --force (overwrite=True)")
+
+
+def refuse_existing(paths, overwrite: bool) -> None:
+    """Raise OutputExistsError if any of ``paths`` exists and ``overwrite`` is false."""
+    from pathlib import Path
+
+    existing = [p for p in paths if Path(p).exists()]
+    if existing and not overwrite:
+        raise OutputExistsError(existing)

@@ -76,8 +76,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from .codegen import refuse_existing
-from .errors import InputError
+from .errors import InputError, refuse_existing
 from .model import as_model
 
 TIMESTEP = 1e-4

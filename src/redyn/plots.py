@@ -9,15 +9,13 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .errors import OutputExistsError  # noqa: E402
+from .errors import refuse_existing  # noqa: E402
 
 
 def save(fig, path: Path, overwrite: bool = False) -> list[Path]:
     """Write fig as path.png and path.svg; refuse to replace existing files."""
     out = [path.with_suffix(".png"), path.with_suffix(".svg")]
-    existing = [p for p in out if p.exists()]
-    if existing and not overwrite:
-        raise OutputExistsError(existing)
+    refuse_existing(out, overwrite)
     for p in out:
         fig.savefig(p, dpi=130)
     plt.close(fig)

@@ -20,7 +20,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import COMPILE_SECONDS, compiled
-from .errors import InputError, OutputExistsError, SimulationError
+from .errors import InputError, SimulationError, refuse_existing
 from .inputs import Input, parse_input
 from .model import Model
 from .system import HydraulicSystem, SystemOptions
@@ -84,8 +84,7 @@ class SimulationResult:
         cols = self.columns()
         header = ", ".join(f"{name} [{unit}]" for name, unit, _ in cols)
         data = np.column_stack([c[2] for c in cols])
-        if path.exists() and not overwrite:
-            raise OutputExistsError([path])
+        refuse_existing([path], overwrite)
         with open(path, "w") as fh:
             fh.write(f"# redyn simulation, status: {self.status}\n")
             fh.write(header + "\n")
