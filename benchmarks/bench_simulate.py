@@ -1,13 +1,17 @@
 """Wall time of the 12 s electro-hydraulic experiment of the forging manipulator.
 
-redyn: ``redyn.simulate.simulate(model)`` (CVODES, rtol 1e-6, compiled right-hand side),
-median of N runs after a warm-up, reported three ways:
+redyn: ``redyn.simulate.simulate(model)`` (rtol 1e-6; redyn's BDF integrator compiled in C
+with the right-hand side and its Jacobian), median of N runs after a warm-up, reported
+three ways:
 
 * ``simulate(model, simulator=sim)`` — the whole call with a reused Simulator (the
   compiled right-hand side and the integrator already built): the steady-state cost;
 * the integration loop alone (``result.stats["wall_seconds"]``);
 * ``simulate(model)`` from scratch — also builds the state-space model, generates the C
   source and loads the cached native library.
+
+The same run with ``method="cvodes"`` (CVODES through CasADi, the same compiled
+right-hand side) is timed interleaved with the default, and both runs are compared.
 
 The one-time compilation is measured separately: a first ``simulate(model)`` in a fresh
 cache directory (``REDYN_CACHE`` set to a temporary directory) against a second one that
@@ -139,15 +143,9 @@ class NaiveForging:
         self.ps, self.pt = h["supply_pressure"], h["tank_pressure"]
         self.dp, self.rho, self.beta = h["compensator_dp"], h["density"], h["bulk_modulus"]
         self.acts = [cfg["actuators"][k] for k in ("lift", "horizontal")]
-        exp = cfg["experiment"]
-        self.u_text = [exp["u_lift"], exp["u_horizontal"]]
-        self.inputs = [self._expression(s) for s in self.u_text]
-
-    @staticmethod
-    def _expression(text: str):
-        code = compile(text, "<input>", "eval")
-        return lambda t: eval(code, {"__builtins__": {}}, {"sin": np.sin, "cos": np.cos,
-                                                          "pi": np.pi, "t": t})
+        # The paper's section V.C inputs, written out (checked against redyn's below).
+        self.inputs = [lambda t: -(0.5 * np.sin(np.pi * t / 3) + 3.8),
+                       lambda t: -(0.35 * np.sin(np.pi * t / 3) + 2.3)]
 
     # -- redyn's smooth primitives, in NumPy ------------------------------------------
     @staticmethod
@@ -308,16 +306,25 @@ def main(argv=None) -> int:
     # -- redyn: one-time compilation, fresh cache vs cached -------------------------------
     t_first, st_first, t_second, st_second, n_libs = _compile_first_second(model, simulate)
 
-    # -- redyn: steady state ---------------------------------------------------------------
-    sim = Simulator(HydraulicSystem(model), valve_inputs(model, None), rtol, None)
-    ref = simulate(model, rtol=rtol, simulator=sim)          # warm-up (builds the integrator)
-    loop = []
+    # -- redyn: steady state, the native BDF (default) and CVODES, interleaved ---------------
+    system = HydraulicSystem(model)
+    sims = {m: Simulator(system, valve_inputs(model, None), rtol, None, method=m)
+            for m in ("bdf", "cvodes")}
+    ref = simulate(model, rtol=rtol, simulator=sims["bdf"])     # warm-up
+    ref_cvodes = simulate(model, rtol=rtol, simulator=sims["cvodes"])
+    walls = {m: [] for m in sims}
+    loops = {m: [] for m in sims}
 
     def reused():
-        r = simulate(model, rtol=rtol, simulator=sim)
-        loop.append(r.stats["wall_seconds"])
-    t_reused = wall_s(reused, runs)
+        for m, sim in sims.items():
+            start = time.perf_counter()
+            r = simulate(model, rtol=rtol, simulator=sim)
+            walls[m].append(time.perf_counter() - start)
+            loops[m].append(r.stats["wall_seconds"])
+    wall_s(reused, runs)
+    t_reused, loop = walls["bdf"], loops["bdf"]
     rest = [a - b for a, b in zip(t_reused, loop)]
+    bdf_vs_cvodes = float(np.abs(ref.d - ref_cvodes.d).max())
     t_scratch = wall_s(lambda: simulate(model, rtol=rtol), max(1, min(runs, 5)))
 
     # -- baseline ---------------------------------------------------------------------------
@@ -350,12 +357,12 @@ def main(argv=None) -> int:
                       np.abs(ref.p_rod[:n] - sol.y[[5, 7]].T).max()))
     max_q = float(np.abs(ref.q[:n] - sol.y[:2].T).max())
     p0_err = float(np.abs(ref.p_cap[0] - z0[[4, 6]]).max())
-    inputs_same = [str(exp.inputs[k]) for k in model.actuator_names] == naive.u_text
+    u_err = float(max(np.abs(ref.u[:, i] - naive.inputs[i](ref.t)).max() for i in range(2)))
 
     # -- report -----------------------------------------------------------------------------
     med_reused, med_loop, med_scratch = median(t_reused), median(loop), median(t_scratch)
     print(f"bench_simulate: {MODEL}, {duration:g} s experiment, redyn rtol {rtol:g} "
-          f"(CVODES), baseline SymPy+lambdify(cse)+NumPy, solve_ivp Radau rtol 1e-8 "
+          f"(native BDF; CVODES for comparison), baseline SymPy+lambdify(cse)+NumPy, solve_ivp Radau rtol 1e-8 "
           f"(atol default 1e-6, finite-difference Jacobian)"
           f"{'  [--quick]' if args.quick else ''}")
     rows = [
@@ -365,6 +372,9 @@ def main(argv=None) -> int:
          "stats['wall_seconds']"),
         ("redyn  of which the rest", fmt_time(median(rest)), f"median of {runs}",
          "initial state, output series"),
+        ("redyn with method='cvodes'", fmt_time(median(walls["cvodes"])), f"median of {runs}",
+         f"integration {fmt_time(median(loops['cvodes'])).strip()}; "
+         f"max |Δd| to the BDF {bdf_vs_cvodes:.1e} m"),
         ("redyn simulate(model) from scratch", fmt_time(med_scratch),
          f"median of {len(t_scratch)}", "system + codegen + cached .so"),
         ("redyn first call, fresh REDYN_CACHE", fmt_time(t_first), "1 call",
@@ -385,6 +395,8 @@ def main(argv=None) -> int:
         ("baseline / redyn simulate(simulator=sim)", t_base_12 / med_reused),
         ("baseline / redyn integration loop", t_base_12 / med_loop),
         ("baseline / redyn simulate(model) from scratch", t_base_12 / med_scratch),
+        ("baseline / redyn simulate(simulator=sim), CVODES", t_base_12 / median(walls["cvodes"])),
+        ("redyn CVODES / redyn BDF (simulate)", median(walls["cvodes"]) / med_reused),
     ]
     print(table([(k, f"{v:.0f}x") for k, v in ratios], ("speed ratio", "value")))
     target = "met" if med_reused <= 0.010 else "NOT met"
@@ -402,7 +414,7 @@ def main(argv=None) -> int:
         ("|ΔP_cap(0)| [Pa]", f"{p0_err:.3e}", "initial static balance"),
     ]
     print(f"agreement redyn vs baseline over {sol.t[-1]:g} s ({n} samples), "
-          f"inputs identical: {inputs_same}")
+          f"max |Δu| of the inputs {u_err:.1e} V")
     print(table(agree, ("quantity", "max", "note")))
     print(f"agreement max |Δd| <= 1e-4 m: {'yes' if max_dd <= 1e-4 else 'NO'}")
     return 0

@@ -69,7 +69,17 @@ def test_simulate_writes_csv_and_figures(first_run):
     assert 0.902 < d.min() and d.max() < 1.502
     assert (out / "simulation.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert b"<svg" in (out / "simulation.svg").read_bytes()[:2000]
-    assert "simulation.csv" in proc.stdout
+    assert "simulation.csv" in proc.stdout and "(bdf," in proc.stdout
+
+
+def test_method_cvodes_gives_the_same_run(first_run, work):
+    proc = run("simulate", "--out", "cvodes", "--method", "cvodes", cwd=work)
+    assert proc.returncode == 0, proc.stderr
+    assert "(cvodes," in proc.stdout
+    bdf = np.loadtxt(first_run[1] / "simulation.csv", delimiter=",", skiprows=2)
+    cvodes = np.loadtxt(work / "cvodes" / "simulation.csv", delimiter=",", skiprows=2)
+    assert bdf.shape == cvodes.shape
+    assert np.abs(bdf[:, 3:5] - cvodes[:, 3:5]).max() < 1e-6     # d_lift, d_horizontal
 
 
 def test_second_run_refuses_to_overwrite(first_run, work):

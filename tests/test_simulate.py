@@ -40,10 +40,11 @@ BLOCKED = {f"{a}.{k}": 0.0 for a in NAMES
            for k in ("leakage", "coulomb_friction", "viscous_friction")}
 
 
-def make_simulator(model, inputs, coordinates=None, rtol=1e-6, atol=None, max_steps=200000):
+def make_simulator(model, inputs, coordinates=None, rtol=1e-6, atol=None, max_steps=200000,
+                   method=None):
     system = HydraulicSystem(model, coordinates)
     return Simulator(system, [ExpressionInput.parse(inputs[a]) for a in model.actuator_names],
-                     rtol, atol, True, max_steps)
+                     rtol, atol, True, max_steps, method)
 
 
 def volumes(name, d):
@@ -137,6 +138,34 @@ def test_joint_and_actuator_coordinates_agree(experiment, forging):
     assert np.abs(joint.ddot - experiment.ddot).max() < 1e-4
     for key in ("p_cap", "p_rod"):
         assert np.abs(getattr(joint, key) - getattr(experiment, key)).max() < 1e-4 * P_S
+
+
+def test_native_bdf_and_cvodes_agree(experiment, forging):
+    """The default integrator (redyn's BDF in C) and CVODES, both at rtol 1e-6, and both
+    against CVODES at rtol 1e-9: errors of the same size, well below a micrometre."""
+    assert experiment.stats["method"] == "bdf"
+    runs = {}
+    for method, rtol in (("cvodes", 1e-6), ("cvodes", 1e-9)):
+        sim = make_simulator(forging, forging.mechanism.experiment.inputs, rtol=rtol,
+                             method=method)
+        runs[method, rtol] = simulate(forging, simulator=sim)
+        assert runs[method, rtol].stats["method"] == method
+    ref = runs["cvodes", 1e-9]
+    err_bdf = np.abs(experiment.d - ref.d).max()
+    err_cvodes = np.abs(runs["cvodes", 1e-6].d - ref.d).max()
+    assert err_bdf < 1e-6 and err_cvodes < 1e-6
+    assert err_bdf < 5 * err_cvodes
+    assert np.abs(experiment.p_cap - ref.p_cap).max() < 1e-4 * P_S
+
+
+def test_simulator_methods_are_checked(forging):
+    system = HydraulicSystem(forging)
+    inputs = [ExpressionInput.parse("0")] * 2
+    with pytest.raises(InputError, match="method must be one of bdf, cvodes"):
+        Simulator(system, inputs, 1e-6, None, method="rk4")
+    with pytest.raises(InputError, match="needs compile=True"):
+        Simulator(system, inputs, 1e-6, None, compile=False, method="bdf")
+    assert Simulator(system, inputs, 1e-6, None, compile=False).method == "cvodes"
 
 
 # ------------------------------------------------------------------ 2. oil volume balance
@@ -342,9 +371,11 @@ def test_table_inputs_bad_and_good(forging, tmp_path):
     assert r.d[-1, 0] < r.d[0, 0]                    # -4 V opens the lift valve: it retracts
 
 
-def test_integrator_failure_keeps_partial_result(forging):
-    """max_steps tiny: at rest (u = 0 until 0.2 s) CVODES copes, the valve step kills it."""
-    sim = make_simulator(forging, END_STOP, max_steps=10)
+@pytest.mark.parametrize("method", ["bdf", "cvodes"])
+def test_integrator_failure_keeps_partial_result(forging, method):
+    """max_steps tiny: at rest (u = 0 until 0.2 s) the integrator copes, the valve step
+    kills it."""
+    sim = make_simulator(forging, END_STOP, max_steps=10, method=method)
     with pytest.raises(SimulationError) as info:
         simulate(forging, duration=2.0, simulator=sim)
     e = info.value

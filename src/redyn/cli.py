@@ -86,14 +86,14 @@ def cmd_simulate(args) -> int:
           file=sys.stderr)
     result = simulate(model, inputs, args.duration, rtol=args.rtol,
                       output_period=args.output_period, coordinates=args.coordinates,
-                      progress=Progress("simulating"))
+                      method=args.method, progress=Progress("simulating"))
     out.mkdir(parents=True, exist_ok=True)
     result.to_csv(csv_path, overwrite=args.force)
     figs = save(simulation_figure(result, model.mechanism.title), out / "simulation",
                 overwrite=args.force)
     st = result.stats
     print(f"simulated {result.t[-1]:g} s in {st['wall_seconds'] * 1e3:.1f} ms "
-          f"(compile {st['compile_seconds']:.2f} s); wrote {csv_path}, "
+          f"({st['method']}, compile {st['compile_seconds']:.2f} s); wrote {csv_path}, "
           + ", ".join(str(f) for f in figs))
     for i, a in enumerate(result.actuators):
         print(f"  {a:12s} d {result.d[0, i]:.4f} -> {result.d[-1, i]:.4f} m, "
@@ -135,6 +135,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--output-period", type=float, default=0.01, help="s (default 0.01)")
     sim.add_argument("--coordinates", choices=("actuator", "joint"),
                      help="state coordinates (default: actuator when fully actuated)")
+    sim.add_argument("--method", choices=("bdf", "cvodes"),
+                     help="integrator: redyn's native BDF (default) or CVODES")
     sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     sim.add_argument("--force", action="store_true", help="replace existing output files")
     sim.set_defaults(func=cmd_simulate)

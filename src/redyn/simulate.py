@@ -1,10 +1,12 @@
 """Simulating the electro-hydraulic machine: integration, inputs and the result object.
 
 The state-space model of ``system.HydraulicSystem`` is stiff (β_e/V is large), so it is
-integrated by CVODES (variable-order BDF) with the exact Jacobian. The right-hand side,
-with the valve inputs built in and the state scaled to order one (m, 0.1 m/s, MPa), is
-compiled to native code and cached on disk (``compiled.py``); a second run of the same
-model and inputs starts at once.
+integrated by a variable-order BDF with the exact Jacobian: redyn's own, in C
+(``integrator.py``, ``bdf.c``), compiled together with the right-hand side so that the
+whole run stays in native code; or CVODES through CasADi (``method="cvodes"``, and the
+fallback without a C compiler). The right-hand side has the valve inputs built in and the
+state scaled to order one (m, 0.1 m/s, MPa); compiled libraries are cached on disk
+(``compiled.py``), so a second run of the same model and inputs starts at once.
 """
 
 from __future__ import annotations
@@ -19,9 +21,10 @@ from typing import Callable, Mapping
 import casadi as ca
 import numpy as np
 
-from .compiled import COMPILE_SECONDS, compiled
+from .compiled import COMPILE_SECONDS, compiled, compiler
 from .errors import InputError, SimulationError, refuse_existing
 from .inputs import Input, parse_input
+from .integrator import NativeBDF
 from .model import Model
 from .system import HydraulicSystem, SystemOptions
 
@@ -46,6 +49,8 @@ class SimulationResult:
     q_a, q_b (m³/s into cap and rod chamber), force (N, net on the mechanism),
     pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot.
     z (N, n_z) is the raw state. status is "ok" or "failed" (then t ends where it failed).
+    stats: the integrator ("method") and wall times in s (wall_seconds: integration,
+    compile_seconds, prepare_seconds: building the Simulator).
     """
 
     t: np.ndarray
@@ -56,7 +61,7 @@ class SimulationResult:
     state_names: tuple[str, ...]
     status: str = "ok"
     message: str = ""
-    stats: Mapping[str, float] = field(default_factory=dict)
+    stats: Mapping[str, object] = field(default_factory=dict)
     evaluate_series: Callable[[], dict] | None = field(default=None, repr=False, compare=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
@@ -125,20 +130,41 @@ def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Inpu
     return out
 
 
+METHODS = ("bdf", "cvodes")
+
+
+class StepFailure(RuntimeError):
+    """The integrator stopped at t (s) for the reason why; x: the scaled states (k, n_z)
+    at the output times it reached."""
+
+    def __init__(self, x: np.ndarray, t: float, why: str):
+        super().__init__(why)
+        self.x, self.t, self.why = x, t, why
+
+
 class Simulator:
     """A compiled, reusable integrator of one system with fixed inputs.
 
-    system: the HydraulicSystem; inputs: one Input (V) per cylinder; rtol, atol: CVODES
+    system: the HydraulicSystem; inputs: one Input (V) per cylinder; rtol, atol:
     tolerances on the scaled state (``scale``: m, rad, 0.1 m/s, MPa; atol None: rtol);
-    compile: native code (cached on disk), else CasADi's virtual machine; max_steps:
-    CVODES's max_num_steps. ``step(x0s, p, t0, grid)`` integrates a scaled state (n_z,)
-    from t0 over t0 + grid (s) and returns the scaled states (N, n_z); ``outputs`` gives
-    every output series. ``simulate(..., simulator=sim)`` reuses one for many runs.
+    compile: native code (cached on disk), else CasADi's virtual machine; max_steps: most
+    steps between two output times; method: "bdf" (redyn's native BDF, the default with a
+    C compiler) or "cvodes". ``step(x0s, p, t0, grid)`` integrates a scaled state (n_z,)
+    from t0 over t0 + grid (s) and returns the scaled states (N, n_z), or raises
+    StepFailure; ``outputs`` gives every output series. ``simulate(..., simulator=sim)``
+    reuses one for many runs.
     """
 
     def __init__(self, system: HydraulicSystem, inputs: list[Input], rtol: float,
-                 atol: float | None, compile: bool = True, max_steps: int = 200000):
-        self.system, self.inputs = system, inputs
+                 atol: float | None, compile: bool = True, max_steps: int = 200000,
+                 method: str | None = None):
+        if method is None:
+            method = "bdf" if compile and compiler() else "cvodes"
+        if method not in METHODS:
+            raise InputError(f"method must be one of {', '.join(METHODS)}, not '{method}'")
+        if method == "bdf" and not compile:
+            raise InputError("method 'bdf' runs compiled code: it needs compile=True")
+        self.system, self.inputs, self.method = system, inputs, method
         self.rtol, self.atol = rtol, rtol if atol is None else atol
         s = system
         self.scale = np.array([_scale(name) for name in s.state_names()])
@@ -148,7 +174,10 @@ class Simulator:
         ode = ca.substitute(ca.substitute(s.zdot, s.u, u), s.z, x * self.scale) / self.scale
         self.ode = ca.Function("ode", [s.t, x, ca.vertcat(s.p, t0)], [ode], ["t", "x", "p"], ["ode"])
         compiled_before, start = COMPILE_SECONDS["total"], time.perf_counter()
-        self.ode_native = compiled(self.ode) if compile else self.ode
+        if method == "bdf":
+            self.bdf = NativeBDF(self.ode)
+        else:
+            self.ode_native = compiled(self.ode) if compile else self.ode
         self.outputs_native = (compiled(system.output_function, derivatives=False) if compile
                                else system.output_function)
         self.prepare_seconds = time.perf_counter() - start
@@ -186,9 +215,38 @@ class Simulator:
 
     def step(self, x0s: np.ndarray, p: np.ndarray, t0: float, grid: np.ndarray) -> np.ndarray:
         """Scaled states on t0 + grid (grid[0] = 0 excluded), from scaled x0s at t0."""
-        F = self.integrator(grid[1:] if grid[0] == 0 and len(grid) > 1 else grid)
-        out = F(x0=x0s, p=np.append(p, t0))
-        return np.array(out["xf"]).T
+        grid = grid[1:] if grid[0] == 0 and len(grid) > 1 else grid
+        p_t0 = np.append(p, t0)
+        if self.method == "bdf":
+            sol = self.bdf.solve(x0s, p_t0, grid, rtol=self.rtol, atol=self.atol,
+                                 max_steps=self.max_steps)
+            if not sol.success:
+                raise StepFailure(sol.x, t0 + sol.stats["t"], sol.status)
+            return sol.x
+        try:
+            X = np.array(self.integrator(grid)(x0=x0s, p=p_t0)["xf"]).T
+            if np.all(np.isfinite(X)):
+                return X
+        except RuntimeError:
+            pass
+        raise self._cvodes_failure(x0s, p, t0, grid)
+
+    def _cvodes_failure(self, xs, p, t0, grid) -> StepFailure:
+        """CVODES failed somewhere on the grid: go again sample by sample to keep
+        everything up to the failure."""
+        out = []
+        for a, b in zip(np.append(0.0, grid[:-1]), grid):
+            try:
+                X = np.array(self.integrator(np.array([b - a]))(
+                    x0=xs, p=np.append(p, t0 + a))["xf"]).T
+                if not np.all(np.isfinite(X)):
+                    return StepFailure(np.array(out), t0 + a, "non-finite state")
+            except RuntimeError as exc:
+                why = (str(exc).strip().splitlines() or ["no message"])[-1][:200]
+                return StepFailure(np.array(out), t0 + a, why)
+            out.append(X[-1])
+            xs = X[-1]
+        return StepFailure(np.array(out), t0 + grid[-1], "non-finite state")
 
 
 def _scale(state_name: str) -> float:
@@ -205,7 +263,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
              *, output_period: float = 0.01, initial_q=None, initial_rod_pressure=None,
              z0=None, parameters: Mapping[str, float] | None = None,
              coordinates: str | None = None, options: SystemOptions | None = None,
-             compile: bool = True, progress: Callable[[float], None] | None = None,
+             compile: bool = True, method: str | None = None,
+             progress: Callable[[float], None] | None = None,
              simulator: Simulator | None = None) -> SimulationResult:
     """Simulate the machine with its hydraulic drives; defaults are the model's experiment
     (for the forging manipulator: the paper's section V.C validation run).
@@ -215,7 +274,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     output_period (s). The initial state is rest at initial_q (rad; default the
     experiment's) with rod pressures initial_rod_pressure (Pa) and cap pressures from the
     static force balance, or the full state z0. parameters: overrides by name (see
-    ``HydraulicSystem.parameter_names``). progress(fraction) is called for long runs.
+    ``HydraulicSystem.parameter_names``). method: "bdf" (redyn's native BDF, the default
+    with a C compiler) or "cvodes". progress(fraction) is called for long runs.
     On an integrator failure raises SimulationError carrying the partial result.
     """
     exp = model.mechanism.experiment
@@ -229,10 +289,12 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
 
     if simulator is None:
         system = HydraulicSystem(model, coordinates, options)
-        simulator = Simulator(system, valve_inputs(model, inputs), rtol, atol, compile)
-    elif inputs is not None or coordinates is not None or options is not None:
-        raise InputError("inputs, coordinates and options belong to the Simulator when one "
-                         "is given (and so do its tolerances)")
+        simulator = Simulator(system, valve_inputs(model, inputs), rtol, atol, compile,
+                              method=method)
+    elif (inputs is not None or coordinates is not None or options is not None
+          or method is not None):
+        raise InputError("inputs, coordinates, options and method belong to the Simulator "
+                         "when one is given (and so do its tolerances)")
     system = simulator.system
     p = system.parameter_vector(parameters)
     if z0 is None:
@@ -264,16 +326,13 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         seg = t[k:k + per_chunk + 1]
         try:
             X = simulator.step(xs, p, seg[0], seg - seg[0])
-            if not np.all(np.isfinite(X)):
-                raise RuntimeError("non-finite state")
-        except RuntimeError:
-            # Go again sample by sample to keep everything up to the failure.
-            X, failed_at, why = _until_failure(simulator, xs, p, seg)
-            chunks += [np.reshape(X, (-1, system.n_z))]
+        except StepFailure as fail:
+            chunks += [np.reshape(fail.x, (-1, system.n_z))]
             status = "failed"
-            last = chunks[-1][-1] if len(X) else xs
-            message = (f"the integrator failed at t = {failed_at:.6g} s ({why}); state "
-                       + ", ".join(f"{n} = {v:.6g}" for n, v in zip(
+            last = chunks[-1][-1] if len(fail.x) else xs
+            t_last = seg[len(fail.x)]
+            message = (f"the integrator failed at t = {fail.t:.6g} s ({fail.why}); state at "
+                       f"t = {t_last:.6g} s: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(
                            system.state_names(), last * simulator.scale)))
             break
         chunks.append(X)
@@ -282,6 +341,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
             progress(min(1.0, seg[-1] / t[-1]))
     Z = np.vstack(chunks) * simulator.scale
     result = _result(system, simulator, t[:len(Z)], Z, p, status, message, {
+        "method": simulator.method,
         "wall_seconds": time.perf_counter() - start,
         "compile_seconds": simulator.compile_seconds,
         "prepare_seconds": simulator.prepare_seconds})
@@ -294,20 +354,6 @@ def _positive(what: str, x, unit: str = "") -> None:
     if isinstance(x, bool) or not isinstance(x, numbers.Real) or not (math.isfinite(x) and x > 0):
         unit = " of seconds" if unit == "s" else ""
         raise InputError(f"{what} must be a positive number{unit}, got {x!r}")
-
-
-def _until_failure(sim: Simulator, xs, p, seg):
-    out = []
-    for a, b in zip(seg[:-1], seg[1:]):
-        try:
-            X = sim.step(xs, p, a, np.array([0.0, b - a]))
-            if not np.all(np.isfinite(X)):
-                return out, a, "non-finite state"
-        except RuntimeError as exc:
-            return out, a, (str(exc).strip().splitlines() or ["no message"])[-1][:200]
-        out.append(X[-1])
-        xs = X[-1]
-    return out, seg[-1], "non-finite state"
 
 
 def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> SimulationResult:

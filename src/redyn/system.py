@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import casadi as ca
 import numpy as np
 
-from .errors import InputError
+from .errors import InputError, SingularConfigurationError
 from .hydraulics import (ConstantPressureSupply, Cylinder, FlowGain, Friction,
                          PressureCompensatedValve, SpoolDynamics)
 from .mechanism import admissible
@@ -178,6 +178,7 @@ class HydraulicSystem:
                                     ["t", "z", "u", "p"], ["dzdot_dz"])
         self.output_function = ca.Function("outputs", args, ca.cse(list(self.outputs.values())),
                                            ["t", "z", "u", "p"], list(self.outputs))
+        self._statics = ca.Function("statics", [s.q], [s.d, s.J, s.G])   # for equilibrium
 
     # -- parameters and states -----------------------------------------------------------
     def parameter_vector(self, overrides: dict[str, float] | None = None) -> np.ndarray:
@@ -212,13 +213,18 @@ class HydraulicSystem:
         """z (n_z,) from q (n,) rad, q̇ (n,) rad/s, chamber pressures p_cap, p_rod (Pa,
         scalar or (m,)) and, with spool dynamics, spool states [x_v, v_v] per cylinder
         (2m,), default closed and at rest."""
+        if self.coordinates == "actuator":
+            return self._pack(self.model.to_actuator(q, qdot), p_cap, p_rod, spool)
+        return self._pack((q, qdot), p_cap, p_rod, spool)
+
+    def _pack(self, mechanics, p_cap, p_rod, spool=None) -> np.ndarray:
+        """z from its mechanical part ((d, ḋ) or (q, q̇)), the pressures and the spools."""
         m = self.n_act
         p_cap, p_rod = np.broadcast_to(p_cap, (m,)), np.broadcast_to(p_rod, (m,))
         if self.coordinates == "actuator":
-            d, ddot = self.model.to_actuator(q, qdot)
-            z = np.ravel(np.column_stack([d, ddot, p_cap, p_rod]))
+            z = np.ravel(np.column_stack([*mechanics, p_cap, p_rod]))
         else:
-            z = np.concatenate([q, qdot, np.ravel(np.column_stack([p_cap, p_rod]))])
+            z = np.concatenate([*mechanics, np.ravel(np.column_stack([p_cap, p_rod]))])
         if self.options.spool:
             sp = np.zeros(2 * m) if spool is None else np.ravel(spool)
             z = np.concatenate([z, sp])
@@ -229,8 +235,12 @@ class HydraulicSystem:
         force balance A1 P1 − A2 P2 = f, Jᵀ f = G. Raises InputError if impossible."""
         model, mech = self.model, self.model.mechanism
         q = np.asarray(q, float)
-        d, J, _ = model.kinematics(q)
-        _, _, G = model.joint_space(q, np.zeros(model.n))
+        d, J, G = (np.array(x) for x in self._statics(q))
+        if not all(np.all(np.isfinite(x)) for x in (d, J, G)):
+            raise SingularConfigurationError(
+                f"the initial configuration q = {np.round(np.degrees(q), 4)} deg is "
+                "singular or unreachable: its kinematics is not finite")
+        d, G = d.ravel(), G.ravel()
         f, *_ = np.linalg.lstsq(J.T, G, rcond=None)
         residual = np.linalg.norm(J.T @ f - G)
         if residual > 1e-6 * max(1.0, np.linalg.norm(G)):
@@ -255,4 +265,6 @@ class HydraulicSystem:
             if not (act.s_min <= d[i] <= act.s_min + act.stroke):
                 raise InputError(f"inconsistent initial state: cylinder '{name}' length "
                                  f"{d[i]:.6g} m lies outside its stroke")
-        return self.state(q, np.zeros(model.n), p_cap, p_rod)
+        rest = np.zeros(model.n_act if self.coordinates == "actuator" else model.n)
+        return self._pack((d, rest) if self.coordinates == "actuator" else (q, rest),
+                          p_cap, p_rod)
