@@ -31,7 +31,8 @@ Jacobian. Its state is [θ1, θ2, θ̇1, θ̇2, P11, P21, P12, P22] (joint coord
 integrates the same system in actuator coordinates [d, ḋ, P1, P2] per cylinder).
 Parameters come from the project's reference file (/work/shared/reference, read by
 tests/oracle.py). The two runs must agree: max |Δd| over the run is printed (and d̈ of
-the baseline, from J q̈ + q̇ᵀ H q̇, against redyn's).
+the baseline, from J q̈ + q̇ᵀ H q̇, against redyn's). redyn's timed runs are spread
+between the baseline's runs, so that a drift of the machine's speed affects both alike.
 
 With --quick the baseline covers only the first second and is scaled to 12 s: a rough,
 high estimate, since the start transient costs the stiff integrator more steps per second
@@ -321,9 +322,6 @@ def main(argv=None) -> int:
             r = simulate(model, rtol=rtol, simulator=sim)
             walls[m].append(time.perf_counter() - start)
             loops[m].append(r.stats["wall_seconds"])
-    wall_s(reused, runs)
-    t_reused, loop = walls["bdf"], loops["bdf"]
-    rest = [a - b for a, b in zip(t_reused, loop)]
     bdf_vs_cvodes = float(np.abs(ref.d - ref_cvodes.d).max())
     t_scratch = wall_s(lambda: simulate(model, rtol=rtol), max(1, min(runs, 5)))
 
@@ -336,9 +334,15 @@ def main(argv=None) -> int:
     q0 = np.asarray(exp.initial_q, float)
     z0 = naive.initial_state(q0, float(cfg["experiment"]["initial_rod_pressure"]))
     base_duration = min(duration, args.baseline_duration or (1.0 if args.quick else duration))
-    sols = []
-    t_base = wall_s(lambda: sols.append(run_baseline(naive, z0, base_duration)), base_runs)
+    # The machine's speed drifts: redyn's runs are spread between the baseline's, so that
+    # both see the same conditions.
+    sols, t_base = [], []
+    for k in range(base_runs):
+        wall_s(reused, runs // base_runs + (k < runs % base_runs))
+        t_base += wall_s(lambda: sols.append(run_baseline(naive, z0, base_duration)), 1)
     sol = sols[-1]
+    t_reused, loop = walls["bdf"], loops["bdf"]
+    rest = [a - b for a, b in zip(t_reused, loop)]
     scale = duration / base_duration
     t_base_12 = median(t_base) * scale
 

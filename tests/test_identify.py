@@ -7,15 +7,16 @@ identifiable are within 5 % of the truth; with the paper's ideal valve the fit m
 the data beyond the noise, which is detected and nothing is certified.
 """
 
+import dataclasses
 import math
 
 import numpy as np
 import pytest
 
 import redyn
-from redyn.errors import InputError
+from redyn.errors import InputError, OutputExistsError
 from redyn.identify import (DEFAULT_KINDS, Problem, default_parameters, identify,
-                            updated_model_text, write_model, write_report)
+                            report_markdown, updated_model_text, write_model, write_report)
 from redyn.synth import DEFAULT_SPOOL, synthesize
 from redyn.system import SystemOptions
 
@@ -135,7 +136,7 @@ def test_updated_model_file(paper_fit, forging, tmp_path):
     orig = forging.mechanism.actuators["lift"].hydraulics
     new = loaded.mechanism.actuators["lift"].hydraulics
     assert new.area_cap == orig.area_cap and new.gmax_rod == orig.gmax_rod
-    with pytest.raises(InputError, match="exists"):
+    with pytest.raises(OutputExistsError, match="exists"):
         write_model(paper_fit, path, forging)
     with pytest.raises(InputError, match="model file itself"):
         write_model(paper_fit, forging.mechanism.source, forging)
@@ -151,7 +152,10 @@ def test_report_files(paper_fit, tmp_path):
     assert len(lines) == 1 + len(paper_fit.names)
     text = md.read_text()
     assert "## Warnings" in text and "χ²/dof" in text and "lift.leakage" in text
-    with pytest.raises(InputError, match="exists"):
+    assert "relative standard error ≤ 50 %" in text
+    stricter = dataclasses.replace(paper_fit, max_relative_error=0.2)
+    assert "relative standard error ≤ 20 %" in report_markdown(stricter)
+    with pytest.raises(OutputExistsError, match="exists"):
         write_report(paper_fit, tmp_path)
 
 

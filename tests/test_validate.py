@@ -8,7 +8,7 @@ import sys
 import numpy as np
 import pytest
 
-from redyn.errors import InputError
+from redyn.errors import InputError, OutputExistsError
 from redyn.identify import identify
 from redyn.synth import synthesize
 from redyn.validate import PAPER_MAX_ERROR_PERCENT, tune_jerk_psd, validate, write_outputs
@@ -86,7 +86,7 @@ def test_outputs_and_no_overwrite(validated, tmp_path):
     lines = files[0].read_text().splitlines()
     assert lines[1].startswith("actuator,signal,reference,unit,max_error,max_error_percent")
     assert len(lines) == 2 + len(validated.metrics)
-    with pytest.raises(InputError, match="exists"):
+    with pytest.raises(OutputExistsError, match="exists"):
         write_outputs(validated, tmp_path)
 
 

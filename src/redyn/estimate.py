@@ -108,6 +108,19 @@ def kalman_filter(t, y, position_noise: float | Sequence[float] = DEFAULT_POSITI
     return _estimate(t, x, P, squeeze, "kalman_filter")
 
 
+def innovation_log_likelihood(t, y, position_noise=DEFAULT_POSITION_NOISE,
+                              jerk_psd=DEFAULT_JERK_PSD, quantization=DEFAULT_QUANTIZATION,
+                              *, initial_std: Sequence[float] = DEFAULT_INITIAL_STD) -> np.ndarray:
+    """Log-likelihood (k,) of each channel of y under the filter's model: the sum of
+    log N(innovation; 0, S) over the samples from the third on (the first two set the
+    prior). Same arguments and units as :func:`kalman_filter`."""
+    t, Y, _, R, q, P0 = _prepare(t, y, position_noise, jerk_psd, quantization, initial_std)
+    _, _, x_pred, P_pred, _ = _forward(t, Y, R, q, P0)
+    S = P_pred[2:, :, 0, 0] + R
+    e = Y[2:] - x_pred[2:, :, 0]
+    return -0.5 * np.sum(np.log(2 * np.pi * S) + e * e / S, axis=0)
+
+
 def rts_smoother(t, y, position_noise: float | Sequence[float] = DEFAULT_POSITION_NOISE,
                  jerk_psd: float | Sequence[float] = DEFAULT_JERK_PSD,
                  quantization: float | Sequence[float] = DEFAULT_QUANTIZATION, *,

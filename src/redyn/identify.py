@@ -43,7 +43,7 @@ import casadi as ca
 import numpy as np
 
 from .compiled import c_source, shared_library
-from .errors import InputError, MeasurementError
+from .errors import InputError, MeasurementError, refuse_existing
 from .inputs import TableInput
 from .io.measurement import Measurement, read_measurement
 from .model import Model, as_model
@@ -129,6 +129,7 @@ class IdentificationResult:
     determined: np.ndarray
     identifiable: np.ndarray
     tolerance: float
+    max_relative_error: float
     lower: np.ndarray
     upper: np.ndarray
     units: tuple[str, ...]
@@ -676,7 +677,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     return IdentificationResult(
         names=tuple(names), values=values, nominal=prob.nominal, std_errors=std,
         relative_std_errors=rel, correlation=corr, determined=determined,
-        identifiable=identifiable, tolerance=float(tolerance), lower=lo, upper=hi,
+        identifiable=identifiable, tolerance=float(tolerance),
+        max_relative_error=float(max_relative_error), lower=lo, upper=hi,
         units=tuple(UNITS.get(_kind(n), "") for n in names),
         residual_rms=prob.channel_rms(r), noise=dict(prob.noise),
         noise_source=prob.noise_source, cost=0.5 * float(r @ r), chi2_per_dof=chi2,
@@ -767,8 +769,7 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
     if path.resolve() == source.resolve():
         raise InputError(f"{path} is the model file itself; write the identified model "
                          "to another file")
-    if path.exists() and not overwrite:
-        raise InputError(f"{path} exists; choose another file or folder")
+    refuse_existing([path], overwrite)
     choices = {"determined": result.determined_parameters,
                "identifiable": result.identified_parameters, "all": result.parameters}
     if which not in choices:
@@ -842,7 +843,8 @@ def report_markdown(result: IdentificationResult) -> str:
                f"{c} {v * 1e3:.3g} mm" if c.startswith("d_") else f"{c} {v / 1e6:.3g} MPa"
                for c, v in result.residual_rms.items()),
            "- nuisance: " + ", ".join(f"{n} {_fmt(v)}" for n, v in result.nuisance.items()),
-           f"- determined: relative standard error ≤ 50 %, not at a bound; identifiable: "
+           f"- determined: relative standard error ≤ {100 * result.max_relative_error:g} %, "
+           "not at a bound; identifiable: "
            f"determined to {tol} (2σ) by a model that fits to the noise level",
            "", "| parameter | unit | nominal | identified | std error | rel. std error | "
            f"determined | identifiable ({tol}) |"
@@ -879,9 +881,7 @@ def write_report(result: IdentificationResult, directory, overwrite: bool = Fals
     refuse to replace existing files unless ``overwrite``."""
     Path(directory).mkdir(parents=True, exist_ok=True)
     csv_path, md_path = report_paths(directory, stem)
-    for p in (csv_path, md_path):
-        if p.exists() and not overwrite:
-            raise InputError(f"{p} exists; choose another folder")
+    refuse_existing([csv_path, md_path], overwrite)
     rows = result.rows()
     cols = list(rows[0])
     lines = [",".join(cols)]

@@ -29,10 +29,9 @@ from typing import Mapping
 
 import numpy as np
 
-from .errors import InputError
-from .estimate import (VelocityEstimate, discretize_constant_acceleration,
-                       finite_difference_velocity, kalman_filter, measurement_variance,
-                       rts_smoother)
+from .errors import InputError, refuse_existing
+from .estimate import (VelocityEstimate, finite_difference_velocity,
+                       innovation_log_likelihood, kalman_filter, rts_smoother)
 from .identify import _as_measurement, _columns, _measured_inputs, _metadata_float, robust_noise
 from .io.measurement import Measurement
 from .model import Model, as_model
@@ -192,32 +191,13 @@ def tune_jerk_psd(t, y, position_noise, quantization: float = 0.0,
                   grid=np.logspace(-10, -1, 37)) -> np.ndarray:
     """Maximum-likelihood white-jerk density (m²/s⁵) of each column of y (N, k): the
     value on ``grid`` that maximizes the likelihood of the Kalman filter's innovations
-    (the first two samples, which set the prior, left out)."""
-    t = np.asarray(t, float)
+    (``estimate.innovation_log_likelihood``), all grid values filtered at once."""
     Y = np.asarray(y, float).reshape(len(t), -1)
-    k = Y.shape[1]
-    R = measurement_variance(np.broadcast_to(position_noise, (k,)), quantization)
-    F, Qu = discretize_constant_acceleration(np.diff(t), 1.0)
-    q = np.asarray(grid, float)[:, None] * np.ones(k)               # (G, k)
-    G = q.shape[0]
-    x = np.zeros((G, k, 3))
-    x[..., 0] = Y[0]
-    x[..., 1] = (Y[1] - Y[0]) / (t[1] - t[0])
-    P = np.broadcast_to(np.diag([1.0, 1.0, 100.0]), (G, k, 3, 3)).copy()
-    ll = np.zeros((G, k))
-    for i in range(len(t)):
-        if i:
-            x = x @ F[i - 1].T
-            P = F[i - 1] @ P @ F[i - 1].T + q[..., None, None] * Qu[i - 1]
-        S = P[..., 0, 0] + R
-        e = Y[i] - x[..., 0]
-        if i >= 2:
-            ll -= 0.5 * (np.log(2 * np.pi * S) + e * e / S)
-        K = P[..., :, 0] / S[..., None]
-        x = x + K * e[..., None]
-        P = P - K[..., :, None] * P[..., 0, None, :]
-        P = (P + np.swapaxes(P, -1, -2)) / 2
-    return np.asarray(grid, float)[np.argmax(ll, axis=0)]
+    k, grid = Y.shape[1], np.asarray(grid, float)
+    ll = innovation_log_likelihood(
+        t, np.tile(Y, (1, len(grid))), np.tile(np.broadcast_to(position_noise, (k,)), len(grid)),
+        np.repeat(grid, k), np.tile(np.broadcast_to(quantization, (k,)), len(grid)))
+    return grid[np.argmax(ll.reshape(len(grid), k), axis=0)]
 
 
 def _lag(t: np.ndarray, ref: np.ndarray, t_model: np.ndarray, model: np.ndarray,
@@ -471,9 +451,7 @@ def write_outputs(result: ValidationResult, directory, overwrite: bool = False,
     directory = Path(directory)
     directory.mkdir(parents=True, exist_ok=True)
     paths = output_paths(directory, stem)
-    for p in paths:
-        if p.exists() and not overwrite:
-            raise InputError(f"{p} exists; choose another folder")
+    refuse_existing(paths, overwrite)
     result.to_csv(paths[0], overwrite)
     result.series_to_csv(paths[1], overwrite)
     save(validation_figure(result), directory / stem, overwrite=overwrite)
