@@ -165,3 +165,40 @@ def test_unparseable_duration_is_rejected_by_the_parser(work):
     proc = run("simulate", "--duration", "abc", "--out", "bad_out", cwd=work)
     assert proc.returncode != 0 and "Traceback" not in proc.stderr
     assert "invalid float value: 'abc'" in proc.stderr.strip().splitlines()[-1]
+
+
+def test_warnings_are_printed(work):
+    proc = run("simulate", "--out", "violent", "--input", "lift=10*step(t-4)",
+               "--input", "horizontal=-10*step(t-0.2)", cwd=work)
+    assert proc.returncode == 0, proc.stderr
+    warnings = [line for line in proc.stderr.splitlines() if line.startswith("warning: ")]
+    assert any("'horizontal' runs into an end stop at t = " in w for w in warnings)
+    assert any("theta2 leaves its working range" in w for w in warnings)
+
+
+def test_a_failed_run_keeps_its_partial_result(work, monkeypatch, capsys, forging):
+    """The integrator gives up (max_steps tiny at the valve step): the command exits with 2
+    and one message, and writes the run up to the failure (status: failed)."""
+    import importlib
+
+    from redyn import SimulationError
+    from redyn.cli import main
+    from redyn.system import HydraulicSystem
+
+    sim_module = importlib.import_module("redyn.simulate")   # redyn.simulate is the function
+    sim = sim_module.Simulator(HydraulicSystem(forging),
+                               sim_module.valve_inputs(forging, {"lift": "10*step(t-0.2)", "horizontal": "0"}),
+                               1e-6, None, max_steps=10)
+    with pytest.raises(SimulationError) as info:
+        sim_module.simulate(forging, duration=1.0, simulator=sim)
+    failure = info.value
+    monkeypatch.setattr(sim_module, "simulate", lambda *a, **k: (_ for _ in ()).throw(failure))
+    out = work / "failed"
+    assert main(["simulate", "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    lines = [line for line in err.splitlines() if line.startswith("redyn: error:")]
+    assert len(lines) == 1 and "the integrator failed" in lines[0]
+    assert f"is in {out / 'simulation.csv'}" in lines[0] and "Traceback" not in err
+    text = (out / "simulation.csv").read_text().splitlines()
+    assert "status: failed" in text[0]
+    assert len(text) - 2 == len(failure.result.t)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import RedynError, refuse_existing
+from .errors import RedynError, SimulationError, refuse_existing
 
 
 def _floats(text: str) -> list[float]:
@@ -69,7 +69,6 @@ def check_free(paths, force: bool) -> None:
 
 def cmd_simulate(args) -> int:
     from .model import load_model
-    from .plots import save, simulation_figure
     from .simulate import simulate
 
     model = load_model(args.model)
@@ -84,13 +83,18 @@ def cmd_simulate(args) -> int:
     check_free([csv_path, out / "simulation.png", out / "simulation.svg"], args.force)
     print(f"simulating {model.name} (compiling its equations on first use; cached)...",
           file=sys.stderr)
-    result = simulate(model, inputs, args.duration, rtol=args.rtol,
-                      output_period=args.output_period, coordinates=args.coordinates,
-                      method=args.method, progress=Progress("simulating"))
-    out.mkdir(parents=True, exist_ok=True)
-    result.to_csv(csv_path, overwrite=args.force)
-    figs = save(simulation_figure(result, model.mechanism.title), out / "simulation",
-                overwrite=args.force)
+    try:
+        result = simulate(model, inputs, args.duration, rtol=args.rtol,
+                          output_period=args.output_period, coordinates=args.coordinates,
+                          method=args.method, progress=Progress("simulating"))
+    except SimulationError as exc:
+        if exc.result is None or len(exc.result.t) < 2:
+            raise
+        # Keep what was computed (the CSV header says "status: failed") and say why.
+        _write_simulation(exc.result, model, out, csv_path, args.force)
+        raise SimulationError(f"{exc} (the run up to t = {exc.result.t[-1]:.6g} s is in "
+                              f"{csv_path})") from None
+    figs = _write_simulation(result, model, out, csv_path, args.force)
     st = result.stats
     print(f"simulated {result.t[-1]:g} s in {st['wall_seconds'] * 1e3:.1f} ms "
           f"({st['method']}, compile {st['compile_seconds']:.2f} s); wrote {csv_path}, "
@@ -100,6 +104,19 @@ def cmd_simulate(args) -> int:
               f"p_cap {result.p_cap[:, i].min() / 1e6:.2f}..{result.p_cap[:, i].max() / 1e6:.2f} MPa, "
               f"p_rod {result.p_rod[:, i].min() / 1e6:.2f}..{result.p_rod[:, i].max() / 1e6:.2f} MPa")
     return 0
+
+
+def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> list[Path]:
+    """The CSV and figures of a run, then its warnings on stderr; the figure paths."""
+    from .plots import save, simulation_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    result.to_csv(csv_path, overwrite=force)
+    figs = save(simulation_figure(result, model.mechanism.title), out / "simulation",
+                overwrite=force)
+    for w in result.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    return figs
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -23,6 +23,7 @@ import numpy as np
 
 from .compiled import COMPILE_SECONDS, compiled, compiler
 from .errors import InputError, SimulationError, refuse_existing
+from .events import simulation_warnings
 from .inputs import Input, parse_input
 from .integrator import NativeBDF
 from .model import Model
@@ -63,13 +64,24 @@ class SimulationResult:
     message: str = ""
     stats: Mapping[str, object] = field(default_factory=dict)
     evaluate_series: Callable[[], dict] | None = field(default=None, repr=False, compare=False)
+    evaluate_warnings: Callable[["SimulationResult"], tuple] | None = field(
+        default=None, repr=False, compare=False)
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def series(self) -> dict[str, np.ndarray]:
         """All derived series by name, computed from the states on first use."""
-        if not self._cache:
-            self._cache.update(self.evaluate_series())
-        return self._cache
+        if "series" not in self._cache:
+            self._cache["series"] = self.evaluate_series()
+        return self._cache["series"]
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What in this run deserves a warning (``events.py``): coordinates outside their
+        working range, near toggles, cavitation, end stops, each with its first time."""
+        if "warnings" not in self._cache:
+            self._cache["warnings"] = (self.evaluate_warnings(self) if self.evaluate_warnings
+                                       else ())
+        return self._cache["warnings"]
 
     def columns(self) -> list[tuple[str, str, np.ndarray]]:
         """(column name, unit, values (N,)) of every series, e.g. ("d_lift", "m", ...)."""
@@ -362,4 +374,5 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> Simulati
                             coordinates=tuple(system.model.coordinate_names),
                             state_names=tuple(system.state_names()), status=status,
                             message=message, stats=stats,
-                            evaluate_series=lambda: sim.outputs(t, Z, U, p))
+                            evaluate_series=lambda: sim.outputs(t, Z, U, p),
+                            evaluate_warnings=lambda r: simulation_warnings(r, system))
