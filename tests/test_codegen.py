@@ -20,6 +20,8 @@ import redyn
 from redyn import OutputExistsError
 from redyn.codegen import export_c
 from redyn.compiled import compiler
+from redyn.inputs import parse_input
+from redyn.simulate import simulate
 from redyn.system import HydraulicSystem
 
 CC = compiler()
@@ -204,6 +206,40 @@ def test_state_space_functions(exported):
             assert code == 0
             ref = np.array(system.jacobian(t, z, u, pv))
             assert_close(jac, ref.ravel(order="F"), f"{short} at z = {z}")
+
+
+def test_step_integrates_like_simulate(exported):
+    """``step`` (the exported BDF, 10 ms periods with u held) reproduces redyn.simulate
+    with the same constant inputs to integration accuracy; a bad state or a step limit
+    fails with the integrator's code and leaves z as it was."""
+    model, _, lib = exported
+    system = HydraulicSystem(model)
+    fn = getattr(lib.lib, f"{lib.base}_step")
+    fn.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double, ctypes.c_double, ctypes.c_long]
+    exp = model.mechanism.experiment
+    held = {a: float(parse_input(str(exp.inputs[a]), "u").evaluate(np.zeros(1))[0])
+            for a in model.actuator_names}
+    ref = simulate(model, inputs=held, duration=2.0)
+    u = np.array([held[a] for a in model.actuator_names])
+    p = system.parameter_vector()
+    z = ref.z[0].copy()
+    states = [z.copy()]
+    for _ in range(len(ref.t) - 1):
+        assert fn(z.ctypes.data, u.ctypes.data, p.ctypes.data, 0.01, 1e-6, 0) == 0
+        states.append(z.copy())
+    states = np.array(states)
+    position = [i for i, name in enumerate(system.state_names())
+                if name.startswith("d_") or name in model.coordinate_names]
+    assert np.abs(states[:, position] - ref.z[:, position]).max() < 1e-6
+    assert np.ptp(ref.z[:, position[0]]) > 1e-3                         # it moved
+    bad = z.copy()
+    bad[0] = np.nan
+    assert fn(bad.ctypes.data, u.ctypes.data, p.ctypes.data, 0.01, 1e-6, 0) == 4
+    assert np.isnan(bad[0]) and np.array_equal(bad[1:], z[1:])
+    before = z.copy()
+    assert fn(z.ctypes.data, u.ctypes.data, p.ctypes.data, 1.0, 1e-6, 2) == 1
+    assert fn(z.ctypes.data, u.ctypes.data, p.ctypes.data, 0.0, 1e-6, 0) == 4
+    np.testing.assert_array_equal(z, before)
 
 
 def test_c_harness_uses_the_header_alone(exported, tmp_path):

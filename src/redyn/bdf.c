@@ -15,7 +15,8 @@
  * newton_tol <= 0 the integrator takes the same steps as SciPy's.
  *
  * No allocation: the caller passes a workspace of BDF_WORK_SIZE(n) doubles and n ints.
- * Matrices are dense, column-major (as CasADi writes them).
+ * Matrices are dense, column-major (as CasADi writes them). Everything is static: the file
+ * is included in the C that uses it (redyn's compiled simulator, the exported model).
  */
 #include <float.h>
 #include <math.h>
@@ -58,24 +59,24 @@ typedef struct {
   double* stats;
 } bdf_problem;
 
-static int finite_all(int n, const double* x) {
+static int bdf_finite(int n, const double* x) {
   for (int i = 0; i < n; ++i)
     if (!(x[i] - x[i] == 0)) return 0;
   return 1;
 }
 
-static int eval_f(const bdf_problem* P, double t, const double* y, double* out) {
+static int bdf_eval_f(const bdf_problem* P, double t, const double* y, double* out) {
   P->stats[BDF_STAT_NFEV] += 1;
-  return P->f(P->data, t, y, out) == 0 && finite_all(P->n, out);
+  return P->f(P->data, t, y, out) == 0 && bdf_finite(P->n, out);
 }
 
-static int eval_jac(const bdf_problem* P, double t, const double* y, double* J) {
+static int bdf_eval_jac(const bdf_problem* P, double t, const double* y, double* J) {
   P->stats[BDF_STAT_NJEV] += 1;
-  return P->jac(P->data, t, y, J) == 0 && finite_all(P->n * P->n, J);
+  return P->jac(P->data, t, y, J) == 0 && bdf_finite(P->n * P->n, J);
 }
 
 /* RMS norm of x / scale. */
-static double rms(int n, const double* x, const double* scale) {
+static double bdf_rms(int n, const double* x, const double* scale) {
   double s = 0;
   for (int i = 0; i < n; ++i) {
     double r = x[i] / scale[i];
@@ -85,7 +86,7 @@ static double rms(int n, const double* x, const double* scale) {
 }
 
 /* LU with partial pivoting of the column-major n x n matrix A, in place; 0 if singular. */
-static int lu_factor(int n, double* A, int* piv) {
+static int bdf_lu_factor(int n, double* A, int* piv) {
   for (int k = 0; k < n; ++k) {
     int p = k;
     double best = fabs(A[k + k * n]);
@@ -112,7 +113,7 @@ static int lu_factor(int n, double* A, int* piv) {
 
 /* Solves (LU) x = b in place: the row interchanges first (as LAPACK's getrs), then the
  * unit lower and the upper triangle. */
-static void lu_solve(int n, const double* LU, const int* piv, double* b) {
+static void bdf_lu_solve(int n, const double* LU, const int* piv, double* b) {
   for (int k = 0; k < n; ++k)
     if (piv[k] != k) {
       double tmp = b[k];
@@ -128,7 +129,7 @@ static void lu_solve(int n, const double* LU, const int* piv, double* b) {
 }
 
 /* R(order, factor): (order+1)^2, row-major; cumulative products of the rows of M. */
-static void compute_R(int order, double factor, double R[][BDF_MAX_ORDER + 1]) {
+static void bdf_compute_R(int order, double factor, double R[][BDF_MAX_ORDER + 1]) {
   for (int j = 0; j <= order; ++j) R[0][j] = 1;
   for (int i = 1; i <= order; ++i)
     for (int j = 0; j <= order; ++j)
@@ -136,11 +137,11 @@ static void compute_R(int order, double factor, double R[][BDF_MAX_ORDER + 1]) {
 }
 
 /* D[:order+1] <- (R U)^T D[:order+1] for a step size changed by factor. */
-static void change_D(int n, double* D, int order, double factor, double* tmp) {
+static void bdf_change_D(int n, double* D, int order, double factor, double* tmp) {
   double R[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], U[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
   double RU[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
-  compute_R(order, factor, R);
-  compute_R(order, 1.0, U);
+  bdf_compute_R(order, factor, R);
+  bdf_compute_R(order, 1.0, U);
   for (int i = 0; i <= order; ++i)
     for (int j = 0; j <= order; ++j) {
       double s = 0;
@@ -157,8 +158,9 @@ static void change_D(int n, double* D, int order, double factor, double* tmp) {
   }
 }
 
-/* Newton iterations on the BDF system; returns 1 when converged. y, d (n) are outputs. */
-static int solve_bdf_system(const bdf_problem* P, double t_new, const double* y_predict,
+/* Newton iterations on the BDF system (SciPy's solve_bdf_system); 1 when converged.
+ * y, d (n) are outputs. */
+static int bdf_newton(const bdf_problem* P, double t_new, const double* y_predict,
                             double c, const double* psi, const double* LU, const int* piv,
                             const double* scale, double tol, double* y, double* d,
                             double* f, double* dy, int* n_iter, double* rate_known,
@@ -168,10 +170,10 @@ static int solve_bdf_system(const bdf_problem* P, double t_new, const double* y_
   memcpy(y, y_predict, n * sizeof(double));
   memset(d, 0, n * sizeof(double));
   for (k = 0; k < BDF_NEWTON_MAXITER; ++k) {
-    if (!eval_f(P, t_new, y, f)) break;
+    if (!bdf_eval_f(P, t_new, y, f)) break;
     for (int i = 0; i < n; ++i) dy[i] = c * f[i] - psi[i] - d[i];
-    lu_solve(n, LU, piv, dy);
-    double dy_norm = rms(n, dy, scale);
+    bdf_lu_solve(n, LU, piv, dy);
+    double dy_norm = bdf_rms(n, dy, scale);
     double rate = dy_norm_old < 0 ? -1 : dy_norm / dy_norm_old;
     if (rate >= 0 && (rate >= 1 ||
                       pow(rate, BDF_NEWTON_MAXITER - k) / (1 - rate) * dy_norm > tol))
@@ -197,21 +199,21 @@ static int solve_bdf_system(const bdf_problem* P, double t_new, const double* y_
 }
 
 /* Hairer, Norsett, Wanner, Solving ODEs I, sec. II.4 (SciPy's select_initial_step). */
-static double initial_step(const bdf_problem* P, double t0, const double* y0, double t_bound,
+static double bdf_initial_step(const bdf_problem* P, double t0, const double* y0, double t_bound,
                            double max_step, const double* f0, double rtol, const double* atol,
                            double* scale, double* y1, double* f1, int* ok) {
   int n = P->n;
   double interval = fabs(t_bound - t0);
   if (interval == 0) return 0;
   for (int i = 0; i < n; ++i) scale[i] = atol[i] + fabs(y0[i]) * rtol;
-  double d0 = rms(n, y0, scale), d1 = rms(n, f0, scale);
+  double d0 = bdf_rms(n, y0, scale), d1 = bdf_rms(n, f0, scale);
   double h0 = (d0 < 1e-5 || d1 < 1e-5) ? 1e-6 : 0.01 * d0 / d1;
   if (h0 > interval) h0 = interval;
   for (int i = 0; i < n; ++i) y1[i] = y0[i] + h0 * f0[i];
-  *ok = eval_f(P, t0 + h0, y1, f1);
+  *ok = bdf_eval_f(P, t0 + h0, y1, f1);
   if (!*ok) return 0;
   for (int i = 0; i < n; ++i) f1[i] -= f0[i];
-  double d2 = rms(n, f1, scale) / h0;
+  double d2 = bdf_rms(n, f1, scale) / h0;
   double h1 = (d1 <= 1e-15 && d2 <= 1e-15) ? fmax(1e-6, h0 * 1e-3)
                                             : pow(0.01 / fmax(d1, d2), 1.0 / 2);
   double h = fmin(fmin(100 * h0, h1), interval);
@@ -219,7 +221,7 @@ static double initial_step(const bdf_problem* P, double t0, const double* y0, do
 }
 
 /* y(t) of the step's interpolating polynomial (SciPy's BdfDenseOutput). */
-static void dense_output(int n, const double* D, int order, double t_step, double h, double t,
+static void bdf_dense_output(int n, const double* D, int order, double t_step, double h, double t,
                          double* y) {
   double p = 1;
   memcpy(y, D, n * sizeof(double));
@@ -232,9 +234,10 @@ static void dense_output(int n, const double* D, int order, double t_step, doubl
 /* Integrates y' = f(t, y) from (t0, y0) and writes y at the increasing times t_out (n_out)
  * into y_out (n_out x n, row-major). Returns BDF_OK or a failure code; *n_done is the
  * number of rows written (all of them on success); stats (BDF_N_STATS) gets counters. */
-int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
-              const double* y0, long n_out, const double* t_out, double* y_out,
-              const bdf_options* opt, double* stats, double* work, int* piv, long* n_done) {
+static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
+                     const double* y0, long n_out, const double* t_out, double* y_out,
+                     const bdf_options* opt, double* stats, double* work, int* piv,
+                     long* n_done) {
   bdf_problem P = {n, f, jac, data, stats};
   const double rtol = opt->rtol, *atol = opt->atol;
   const double max_step = opt->max_step > 0 ? opt->max_step : INFINITY;
@@ -249,7 +252,7 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
 
   memset(stats, 0, BDF_N_STATS * sizeof(double));
   *n_done = 0;
-  if (n <= 0 || n_out <= 0 || !(rtol > 0) || !finite_all(n, y0)) return BDF_BAD_INPUT;
+  if (n <= 0 || n_out <= 0 || !(rtol > 0) || !bdf_finite(n, y0)) return BDF_BAD_INPUT;
   for (int i = 0; i < n; ++i)
     if (!(atol[i] >= 0)) return BDF_BAD_INPUT;
   for (long k = 0; k < n_out; ++k)
@@ -270,13 +273,13 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
   const double newton_tol = opt->newton_tol > 0 ? opt->newton_tol
                             : fmax(10 * DBL_EPSILON / rtol, fmin(0.03, sqrt(rtol)));
 
-  if (!eval_f(&P, t0, y0, fv)) return BDF_NOT_FINITE;
+  if (!bdf_eval_f(&P, t0, y0, fv)) return BDF_NOT_FINITE;
   int ok = 1;
   double h_abs = opt->first_step > 0 ? fmin(opt->first_step, t_bound - t0)
-                                     : initial_step(&P, t0, y0, t_bound, opt->max_step, fv,
+                                     : bdf_initial_step(&P, t0, y0, t_bound, opt->max_step, fv,
                                                     rtol, atol, scale, tmp, dy, &ok);
   if (!ok) return BDF_NOT_FINITE;
-  if (!eval_jac(&P, t0, y0, J)) return BDF_NOT_FINITE;
+  if (!bdf_eval_jac(&P, t0, y0, J)) return BDF_NOT_FINITE;
   memcpy(D, y0, n * sizeof(double));
   for (int i = 0; i < n; ++i) D[n + i] = fv[i] * h_abs;
   int order = 1, n_equal_steps = 0, lu_valid = 0;
@@ -288,10 +291,10 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
     /* ---- one step (SciPy's BDF._step_impl) ---- */
     double min_step = 10 * fabs(nextafter(t, INFINITY) - t);
     if (h_abs > max_step) {
-      change_D(n, D, order, max_step / h_abs, tmp);
+      bdf_change_D(n, D, order, max_step / h_abs, tmp);
       h_abs = max_step, n_equal_steps = 0;
     } else if (h_abs < min_step) {
-      change_D(n, D, order, min_step / h_abs, tmp);
+      bdf_change_D(n, D, order, min_step / h_abs, tmp);
       h_abs = min_step, n_equal_steps = 0;
     }
     int current_jac = 0, accepted = 0, n_iter = 0;
@@ -301,7 +304,7 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
       t_new = t + h_abs;
       if (t_new - t_bound > 0) {
         t_new = t_bound;
-        change_D(n, D, order, fabs(t_new - t) / h_abs, tmp);
+        bdf_change_D(n, D, order, fabs(t_new - t) / h_abs, tmp);
         n_equal_steps = 0, lu_valid = 0;
       }
       double h = t_new - t;
@@ -320,22 +323,22 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
           for (int k = 0; k < n * n; ++k) LU[k] = -c * J[k];
           for (int i = 0; i < n; ++i) LU[i + i * n] += 1;
           stats[BDF_STAT_NLU] += 1;
-          lu_valid = lu_factor(n, LU, piv), lu_c = c;
+          lu_valid = bdf_lu_factor(n, LU, piv), lu_c = c;
         }
         if (lu_valid)
-          converged = solve_bdf_system(&P, t_new, y_predict, c, psi, LU, piv, scale,
+          converged = bdf_newton(&P, t_new, y_predict, c, psi, LU, piv, scale,
                                        newton_tol, y_new, d, fv, dy, &n_iter, &rate_known,
                                        &rate_c, lu_c, opt->reuse_rate);
         if (!converged) {
           if (current_jac) break;
-          if (!eval_jac(&P, t_new, y_predict, J)) break;
+          if (!bdf_eval_jac(&P, t_new, y_predict, J)) break;
           lu_valid = 0, current_jac = 1, rate_known = -1;
         }
       }
       if (!converged) {
         stats[BDF_STAT_NEWTON_FAILS] += 1;
         h_abs *= 0.5;
-        change_D(n, D, order, 0.5, tmp);
+        bdf_change_D(n, D, order, 0.5, tmp);
         n_equal_steps = 0, lu_valid = 0;
         continue;
       }
@@ -344,12 +347,12 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
         scale[i] = atol[i] + rtol * fabs(y_new[i]);
         tmp[i] = error_const[order] * d[i];
       }
-      error_norm = rms(n, tmp, scale);
+      error_norm = bdf_rms(n, tmp, scale);
       if (error_norm > 1) {
         stats[BDF_STAT_ERROR_FAILS] += 1;
         double factor = fmax(BDF_MIN_FACTOR, safety * pow(error_norm, -1.0 / (order + 1)));
         h_abs *= factor;
-        change_D(n, D, order, factor, tmp);
+        bdf_change_D(n, D, order, factor, tmp);
         n_equal_steps = 0;
       } else {
         accepted = 1;
@@ -369,14 +372,14 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
       double norms[3], factors[3];
       if (order > 1) {
         for (int i = 0; i < n; ++i) tmp[i] = error_const[order - 1] * D[order * n + i];
-        norms[0] = rms(n, tmp, scale);
+        norms[0] = bdf_rms(n, tmp, scale);
       } else {
         norms[0] = INFINITY;
       }
       norms[1] = error_norm;
       if (order < BDF_MAX_ORDER) {
         for (int i = 0; i < n; ++i) tmp[i] = error_const[order + 1] * D[(order + 2) * n + i];
-        norms[2] = rms(n, tmp, scale);
+        norms[2] = bdf_rms(n, tmp, scale);
       } else {
         norms[2] = INFINITY;
       }
@@ -388,7 +391,7 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
       order += best - 1;
       double factor = fmin(BDF_MAX_FACTOR, safety * factors[best]);
       h_abs *= factor;
-      change_D(n, D, order, factor, tmp);
+      bdf_change_D(n, D, order, factor, tmp);
       n_equal_steps = 0, lu_valid = 0;
     }
     /* ---- outputs in (previous t, t] from this step's polynomial ---- */
@@ -396,7 +399,7 @@ int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
       if (t_out[out] == t)
         memcpy(y_out + n * out, D, n * sizeof(double));
       else
-        dense_output(n, D, order, t, h_abs, t_out[out], y_out + n * out);
+        bdf_dense_output(n, D, order, t, h_abs, t_out[out], y_out + n * out);
       ++out, steps_since_output = 0;
     }
     *n_done = out;

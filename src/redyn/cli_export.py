@@ -28,9 +28,10 @@ def cmd_codegen(args) -> int:
     exported = exported_functions(model, args.prefix)
     paths = export_c(model, args.out, prefix=args.prefix, overwrite=args.force,
                      exported=exported)
-    functions, omitted, _ = exported
+    functions, omitted, system = exported
     print(f"exported {model.name}: " + ", ".join(f"{p} ({_size(p)})" for p in paths))
-    print("  functions: " + ", ".join(e.short for e in functions))
+    print("  functions: " + ", ".join([e.short for e in functions]
+                                      + (["step (BDF integrator)"] if system else [])))
     for what, why in omitted.items():
         print(f"  not exported: {what}: {why}")
     return 0

@@ -17,6 +17,7 @@ Every array is dense and column-major, as in CasADi: entry (i, j) of an r x c ma
     Cd_dd(d, ddot) -> C_d ddot (m)               G_d(d) -> G_d (m)
     rhs(t, z, u, p) -> zdot (n_z)     jac_rhs(t, z, u, p) -> dzdot/dz (n_z, n_z)
     rhs_nominal(t, z, u), jac_rhs_nominal(t, z, u): the same with the model's parameters
+    step(z, u, p, dt, rtol, max_steps): z advanced by dt with u held, by redyn's BDF
 
 The actuator-space functions exist for fully actuated machines only; the state-space
 functions for machines with a [hydraulics] section only. The header says which are left
@@ -36,6 +37,7 @@ import numpy as np
 
 from .errors import RedynError, refuse_existing
 from .model import Model
+from .simulate import simulation_scale
 
 
 def c_identifier(text: str) -> str:
@@ -306,6 +308,10 @@ def _header(model: Model, base: str, functions, omitted, system, cg_header: str,
     parts.append("")
     for e in functions:
         parts += [_doc_block(e), _prototype(base, e) + ";", ""]
+    if system is not None:
+        parts += [f"/* Scale of each state in {base}_step's error control. */",
+                  f"extern const double {base}_state_scale[{system.n_z}];",
+                  _step_doc(base, system), ""]
     parts += ["#ifdef __cplusplus", '} /* extern "C" */', "#endif", "", f"#endif /* {guard} */",
               ""]
     return "\n".join(parts)
@@ -326,7 +332,80 @@ def _source_tail(base: str, functions, system, header_name: str) -> str:
                   f"{_c_strings(system.state_names())};", ""]
     for e in functions:
         parts += [_wrapper(base, e), ""]
+    if system is not None:
+        parts.append(_step_source(base, system))
     return "\n".join(parts)
+
+
+def _step_doc(base: str, system) -> str:
+    nz, m, npar = system.n_z, system.n_act, len(system.parameter_names)
+    return "\n".join([
+        "/* Advances the state z by dt seconds with the valve inputs u held constant (a",
+        " * zero-order hold over one control period), integrating eq. 33 with redyn's BDF",
+        " * (the integrator of redyn.simulate, included in the .c file) and the exact",
+        " * Jacobian; the error is controlled on the state scaled by",
+        f" * {base}_state_scale (m, rad, 0.1 m/s, MPa) with rtol = atol. z is replaced only",
+        " * on success. Returns 0 on success, else the integrator's failure: 1 more than",
+        " * max_steps steps (max_steps <= 0: no limit), 2 the step size fell below its",
+        " * minimum, 3 the right-hand side or its Jacobian is not finite, 4 invalid input.",
+        " * Work arrays are on the stack: reentrant and thread-safe.",
+        f" *   in/out z [{nz}] (SI): the state, see the state table",
+        f" *   in  u [{m}] (V): valve input voltages",
+        f" *   in  p [{npar}] (SI): hydraulic parameters ({base}_nominal_p: the model's)",
+        " *   in  dt (s) > 0, rtol (-) in (0, 1), max_steps (-) */",
+        f"int {base}_step(double z[{nz}], const double u[{m}], const double p[{npar}], "
+        "double dt, double rtol, long max_steps);"])
+
+
+def _step_source(base: str, system) -> str:
+    """redyn's BDF (bdf.c) and ``<base>_step`` over the exported rhs and its Jacobian."""
+    from .integrator import BDF_SOURCE, NEWTON_TOL
+
+    nz, m, npar = system.n_z, system.n_act, len(system.parameter_names)
+    return "\n".join([
+        "/* ---- redyn's BDF integrator (bdf.c) and the zero-order-hold step ---- */",
+        BDF_SOURCE.read_text(),
+        f"const double {base}_state_scale[{nz}] = {_c_array(simulation_scale(system))};",
+        f"typedef struct {{ const double* u; const double* p; }} {base}_hold;",
+        f"static int {base}_step_rhs(void* data, double t, const double* x, double* f) {{",
+        f"  const {base}_hold* h = (const {base}_hold*)data;",
+        f"  double z[{nz}];",
+        "  int i, status;",
+        f"  for (i = 0; i < {nz}; ++i) z[i] = x[i] * {base}_state_scale[i];",
+        f"  status = {base}_rhs(t, z, h->u, h->p, f);",
+        f"  for (i = 0; i < {nz}; ++i) f[i] /= {base}_state_scale[i];",
+        "  return status;",
+        "}",
+        f"static int {base}_step_jac(void* data, double t, const double* x, double* J) {{",
+        f"  const {base}_hold* h = (const {base}_hold*)data;",
+        f"  double z[{nz}];",
+        "  int i, j, status;",
+        f"  for (i = 0; i < {nz}; ++i) z[i] = x[i] * {base}_state_scale[i];",
+        f"  status = {base}_jac_rhs(t, z, h->u, h->p, J);",
+        f"  for (j = 0; j < {nz}; ++j)",
+        f"    for (i = 0; i < {nz}; ++i)",
+        f"      J[i + {nz} * j] *= {base}_state_scale[j] / {base}_state_scale[i];",
+        "  return status;",
+        "}",
+        f"int {base}_step(double z[{nz}], const double u[{m}], const double p[{npar}], "
+        "double dt, double rtol, long max_steps) {",
+        f"  double x0[{nz}], x1[{nz}], atol[{nz}], stats[BDF_N_STATS];",
+        f"  double work[BDF_WORK_SIZE({nz})];",
+        f"  int piv[{nz}], i, status;",
+        "  long done;",
+        f"  {base}_hold hold;",
+        "  bdf_options opt;",
+        "  hold.u = u, hold.p = p;",
+        f"  opt.rtol = rtol, opt.atol = atol, opt.first_step = 0, opt.max_step = 0;",
+        f"  opt.max_steps = max_steps, opt.reuse_rate = 1, opt.newton_tol = {NEWTON_TOL!r};",
+        "  if (!(dt > 0) || !(rtol > 0 && rtol < 1)) return BDF_BAD_INPUT;",
+        f"  for (i = 0; i < {nz}; ++i) x0[i] = z[i] / {base}_state_scale[i], atol[i] = rtol;",
+        f"  status = bdf_solve({nz}, {base}_step_rhs, {base}_step_jac, &hold, 0.0, x0, 1, &dt,",
+        "                     x1, &opt, stats, work, piv, &done);",
+        "  if (status != BDF_OK) return status;",
+        f"  for (i = 0; i < {nz}; ++i) z[i] = x1[i] * {base}_state_scale[i];",
+        "  return 0;",
+        "}", ""])
 
 
 def export_c(model: Model, out_dir, prefix: str = "redyn", overwrite: bool = False,

@@ -179,7 +179,7 @@ class Simulator:
         self.system, self.inputs, self.method = system, inputs, method
         self.rtol, self.atol = rtol, rtol if atol is None else atol
         s = system
-        self.scale = np.array([_scale(name) for name in s.state_names()])
+        self.scale = simulation_scale(s)
         t0 = ca.SX.sym("t0")             # time offset of the current chunk
         x = ca.SX.sym("x", s.n_z)
         u = ca.vertcat(*[inp.to_casadi(s.t + t0) for inp in inputs])
@@ -261,13 +261,16 @@ class Simulator:
         return StepFailure(np.array(out), t0 + grid[-1], "non-finite state")
 
 
-def _scale(state_name: str) -> float:
-    """Order-one scaling of a state: m, rad, 0.1 m/s, MPa."""
-    if state_name.startswith(("p_cap", "p_rod")):
-        return 1e6
-    if state_name.startswith("ddot") or state_name.endswith("_dot"):
-        return 0.1
-    return 1.0
+def simulation_scale(system: HydraulicSystem) -> np.ndarray:
+    """Order-one scale (n_z,) of each state, the unit of the integrators' error control:
+    m, rad, 0.1 m/s (0.1 rad/s), MPa."""
+    def scale(name: str) -> float:
+        if name.startswith(("p_cap", "p_rod")):
+            return 1e6
+        if name.startswith("ddot") or name.endswith("_dot"):
+            return 0.1
+        return 1.0
+    return np.array([scale(name) for name in system.state_names()])
 
 
 def simulate(model: Model, inputs: Mapping[str, object] | None = None,
