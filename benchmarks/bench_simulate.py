@@ -13,6 +13,9 @@ three ways:
 The same run with ``method="cvodes"`` (CVODES through CasADi, the same compiled
 right-hand side) is timed interleaved with the default, and both runs are compared.
 
+Also timed: the experiment through the exported C model (``redyn codegen``): ``step`` once
+per 10 ms control period with the inputs held, as a controller-side plant model runs.
+
 The one-time compilation is measured separately: a first ``simulate(model)`` in a fresh
 cache directory (``REDYN_CACHE`` set to a temporary directory) against a second one that
 finds the library in the cache.
@@ -282,6 +285,43 @@ def _compile_first_second(model, simulate):
     return t_first, first.stats, t_second, second.stats, n_libs
 
 
+def exported_step(model, period: float, repeats: int):
+    """The experiment through ``redyn codegen``'s ``step`` (gcc -O2, ctypes): one call per
+    control period with the inputs held at their value at its start. Returns the wall
+    times (s) of the whole run per repeat and the cylinder lengths (N, m)."""
+    import ctypes  # noqa: PLC0415
+    import subprocess  # noqa: PLC0415
+
+    from redyn.codegen import export_c  # noqa: PLC0415
+    from redyn.compiled import compiler  # noqa: PLC0415
+    from redyn.simulate import simulate, valve_inputs  # noqa: PLC0415
+    from redyn.system import HydraulicSystem  # noqa: PLC0415
+
+    with tempfile.TemporaryDirectory(prefix="redyn-bench-step-") as tmp:
+        c_path, _ = export_c(model, tmp)
+        lib = Path(tmp, "libstep.so")
+        subprocess.run([compiler(), "-O2", "-shared", "-fPIC", str(c_path), "-o", str(lib),
+                        "-lm"], check=True, capture_output=True)
+        fn = getattr(ctypes.CDLL(str(lib)), f"redyn_{model.name}_step")
+    fn.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double, ctypes.c_double, ctypes.c_long]
+    system = HydraulicSystem(model)
+    p = system.parameter_vector()
+    z0 = simulate(model, duration=period).z[0]
+    t = np.arange(int(round(model.mechanism.experiment.duration / period))) * period
+    U = np.ascontiguousarray(np.column_stack([u.evaluate(t) for u in valve_inputs(model, None)]))
+    walls, D = [], None
+    for _ in range(repeats):
+        z, rows = z0.copy(), [z0[0::4].copy()]
+        start = time.perf_counter()
+        for u in U:
+            if fn(z.ctypes.data, u.ctypes.data, p.ctypes.data, period, 1e-6, 0) != 0:
+                raise RuntimeError("the exported step failed")
+            rows.append(z[0::4].copy())
+        walls.append(time.perf_counter() - start)
+        D = np.array(rows)
+    return walls, D
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true",
@@ -421,6 +461,18 @@ def main(argv=None) -> int:
           f"max |Δu| of the inputs {u_err:.1e} V")
     print(table(agree, ("quantity", "max", "note")))
     print(f"agreement max |Δd| <= 1e-4 m: {'yes' if max_dd <= 1e-4 else 'NO'}")
+    print()
+
+    # -- the exported C model's step, one call per 10 ms control period ----------------------
+    step_walls, D_step = exported_step(model, 0.01, 1 if args.quick else 5)
+    n_steps = len(D_step) - 1
+    print(table([
+        ("exported step(), 12 s in 10 ms periods", fmt_time(median(step_walls)),
+         f"median of {len(step_walls)}", f"{fmt_time(median(step_walls) / n_steps).strip()} "
+         f"per period, ctypes call included"),
+        ("  max |Δd| to simulate(model)", f"{np.abs(D_step - ref.d).max():.1e} m", "",
+         "inputs held over each period vs continuous"),
+    ], ("what", "value", "stat", "note")))
     return 0
 
 

@@ -43,7 +43,8 @@ def test_bench_simulate_quick(capsys):
     out = _run("bench_simulate", capsys)
     for label in ("redyn simulate(model, simulator=sim)", "fresh REDYN_CACHE",
                   "second call, cached", "baseline solve_ivp", "baseline / redyn",
-                  "redyn with method='cvodes'", "redyn CVODES / redyn BDF", "max |Δd| [m]"):
+                  "redyn with method='cvodes'", "redyn CVODES / redyn BDF", "max |Δd| [m]",
+                  "exported step(), 12 s in 10 ms periods"):
         assert label in out
     line = next(x for x in out.splitlines() if x.startswith("max |Δd| [m]"))
     assert NUMBER.search(line.split("]", 1)[1])
