@@ -41,15 +41,14 @@ def linear():
 
 
 def test_same_steps_as_scipy_bdf(van_der_pol):
-    """With SciPy's Newton tolerance and no rate reuse, the C port takes SciPy's steps:
-    the same counts of evaluations and factorizations, the same solution."""
+    """With SciPy's Newton tolerance the C port takes SciPy's steps: the same counts of
+    evaluations and factorizations, the same solution."""
     mu = np.array([100.0])
     t_eval = np.linspace(0, 200, 401)
     fun, jac = numpy_pair(van_der_pol.function, mu)
     ref = solve_ivp(fun, (0, 200), [2.0, 0.0], method="BDF", rtol=1e-6, atol=1e-8, jac=jac,
                     t_eval=t_eval)
-    sol = van_der_pol.solve([2.0, 0.0], mu, t_eval, rtol=1e-6, atol=1e-8, newton_tol=None,
-                            reuse_rate=False)
+    sol = van_der_pol.solve([2.0, 0.0], mu, t_eval, rtol=1e-6, atol=1e-8, newton_tol=None)
     assert sol.success and ref.success
     assert (sol.stats["nfev"], sol.stats["njev"], sol.stats["nlu"]) == (ref.nfev, ref.njev, ref.nlu)
     np.testing.assert_allclose(sol.x, ref.y.T, rtol=0, atol=1e-7)
@@ -61,8 +60,7 @@ def test_same_steps_as_scipy_bdf_with_pivoting(linear):
     fun, jac = numpy_pair(linear.function, np.array([1.0]))
     ref = solve_ivp(fun, (0, 5), Y0_LIN, method="BDF", rtol=1e-6, atol=1e-6, jac=jac,
                     t_eval=t_eval)
-    sol = linear.solve(Y0_LIN, [1.0], t_eval, rtol=1e-6, atol=1e-6, newton_tol=None,
-                       reuse_rate=False)
+    sol = linear.solve(Y0_LIN, [1.0], t_eval, rtol=1e-6, atol=1e-6, newton_tol=None)
     assert (sol.stats["nfev"], sol.stats["njev"], sol.stats["nlu"]) == (ref.nfev, ref.njev, ref.nlu)
     np.testing.assert_allclose(sol.x, ref.y.T, rtol=0, atol=1e-12)
 
@@ -74,13 +72,12 @@ def test_linear_system_converges_to_the_exact_solution(linear, rtol):
     t_eval = np.linspace(0.1, 5, 50)
     exact = np.array([expm(A_LIN * t) @ Y0_LIN for t in t_eval])
     sol = linear.solve(Y0_LIN, [1.0], t_eval, rtol=rtol, atol=rtol)
-    scipy_like = linear.solve(Y0_LIN, [1.0], t_eval, rtol=rtol, atol=rtol, newton_tol=None,
-                              reuse_rate=False)
+    scipy_like = linear.solve(Y0_LIN, [1.0], t_eval, rtol=rtol, atol=rtol, newton_tol=None)
     err, err_ref = np.abs(sol.x - exact).max(), np.abs(scipy_like.x - exact).max()
     assert err <= 200 * rtol
     assert err <= 2.0 * err_ref
-    # the default needs fewer evaluations than SciPy's rules
-    assert sol.stats["nfev"] < scipy_like.stats["nfev"]
+    # the default's looser Newton tolerance never costs evaluations
+    assert sol.stats["nfev"] <= scipy_like.stats["nfev"]
 
 
 def test_van_der_pol_against_a_tight_reference(van_der_pol):
@@ -93,7 +90,7 @@ def test_van_der_pol_against_a_tight_reference(van_der_pol):
     for rtol in (1e-5, 1e-7, 1e-9):
         sol = van_der_pol.solve([2.0, 0.0], mu, t_eval, rtol=rtol, atol=rtol)
         scipy_like = van_der_pol.solve([2.0, 0.0], mu, t_eval, rtol=rtol, atol=rtol,
-                                       newton_tol=None, reuse_rate=False)
+                                       newton_tol=None)
         assert sol.success
         errors.append(np.abs(sol.x - ref.y.T).max())
         assert errors[-1] <= 3 * np.abs(scipy_like.x - ref.y.T).max()
@@ -151,3 +148,30 @@ def test_non_finite_region_is_not_entered():
     assert sol.status == "the step size fell below its minimum"
     assert np.isfinite(sol.x).all() and len(sol.x) == 1
     assert 0.99 < sol.stats["t"] <= 1.0
+
+
+def test_a_stale_jacobian_is_found_out():
+    """The stiffness drops by 1e6 at t = 1 (f = -lambda(t) (x - cos t)): the Jacobian
+    kept from the stiff phase must be caught by the Newton rate test and refreshed, not
+    trusted; the solution after the drop follows the exact one."""
+    x1 = ca.SX.sym("x", 1)
+    lam = ca.if_else(T < 1, 1e6, 1.0)
+    bdf = NativeBDF(ca.Function("drop", [T, x1, P1], [-lam * (x1 - ca.cos(T))]))
+    t_eval = np.linspace(0.05, 5, 100)
+    fun = lambda t, y: -(1e6 if t < 1 else 1.0) * (y - np.cos(t))  # noqa: E731
+    ref = solve_ivp(fun, (0, 5), [1.0], method="Radau", rtol=1e-12, atol=1e-12, t_eval=t_eval,
+                    max_step=0.01)
+    sol = bdf.solve([1.0], [0.0], t_eval, rtol=1e-5, atol=1e-5)
+    assert sol.success and sol.stats["njev"] > 1
+    assert np.abs(sol.x[:, 0] - ref.y[0]).max() < 1e-3
+
+
+def test_one_state_at_high_order():
+    """n = 1 < order + 1: the step-change arithmetic needs no more room than n (the
+    workspace of one state, which the address sanitizer once caught overrun)."""
+    x1 = ca.SX.sym("x", 1)
+    bdf = NativeBDF(ca.Function("decay", [T, x1, P1], [-P1[0] * x1]))
+    t_eval = np.linspace(0.1, 10, 50)
+    sol = bdf.solve([1.0], [1.0], t_eval, rtol=1e-10, atol=1e-12)
+    assert sol.success and sol.stats["order"] == 5
+    np.testing.assert_allclose(sol.x[:, 0], np.exp(-t_eval), rtol=1e-6, atol=1e-10)

@@ -7,12 +7,10 @@
  * iteration fails, error control in the RMS norm of e / (atol + rtol |y|), dense output
  * at the requested times from the interpolating polynomial of each step.
  *
- * Two changes are optional. reuse_rate != 0: a Newton iteration may stop after its
- * first correction when the convergence rate measured in an earlier step with the same
- * Jacobian (scaled up by the growth of c = h / alpha since, never down) says the
- * remaining error is below the Newton tolerance; CVODE keeps such a rate estimate for the
- * same purpose. newton_tol > 0 replaces SciPy's Newton tolerance. With reuse_rate = 0 and
- * newton_tol <= 0 the integrator takes the same steps as SciPy's.
+ * One change is optional: newton_tol > 0 replaces SciPy's Newton tolerance (the Newton
+ * iteration still runs until its measured rate of convergence says it has converged, so a
+ * stale Jacobian is always found out). With newton_tol <= 0 the integrator takes the same
+ * steps as SciPy's.
  *
  * No allocation: the caller passes a workspace of BDF_WORK_SIZE(n) doubles and n ints.
  * Matrices are dense, column-major (as CasADi writes them). Everything is static: the file
@@ -39,7 +37,6 @@ typedef struct {
   double first_step;    /* <= 0: chosen automatically */
   double max_step;      /* <= 0: unbounded */
   long max_steps;       /* most steps between two output times (<= 0: unbounded) */
-  int reuse_rate;       /* 1: Newton may stop after one correction (see above) */
   double newton_tol;    /* <= 0: SciPy's max(10 eps / rtol, min(0.03, sqrt(rtol))) */
 } bdf_options;
 
@@ -59,8 +56,8 @@ typedef struct {
   double* stats;
 } bdf_problem;
 
-static int bdf_finite(int n, const double* x) {
-  for (int i = 0; i < n; ++i)
+static int bdf_finite(long n, const double* x) {
+  for (long i = 0; i < n; ++i)
     if (!(x[i] - x[i] == 0)) return 0;
   return 1;
 }
@@ -137,9 +134,9 @@ static void bdf_compute_R(int order, double factor, double R[][BDF_MAX_ORDER + 1
 }
 
 /* D[:order+1] <- (R U)^T D[:order+1] for a step size changed by factor. */
-static void bdf_change_D(int n, double* D, int order, double factor, double* tmp) {
+static void bdf_change_D(int n, double* D, int order, double factor) {
   double R[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], U[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
-  double RU[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
+  double RU[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], tmp[BDF_MAX_ORDER + 1];
   bdf_compute_R(order, factor, R);
   bdf_compute_R(order, 1.0, U);
   for (int i = 0; i <= order; ++i)
@@ -160,11 +157,9 @@ static void bdf_change_D(int n, double* D, int order, double factor, double* tmp
 
 /* Newton iterations on the BDF system (SciPy's solve_bdf_system); 1 when converged.
  * y, d (n) are outputs. */
-static int bdf_newton(const bdf_problem* P, double t_new, const double* y_predict,
-                            double c, const double* psi, const double* LU, const int* piv,
-                            const double* scale, double tol, double* y, double* d,
-                            double* f, double* dy, int* n_iter, double* rate_known,
-                            double* rate_c, double lu_c, int reuse_rate) {
+static int bdf_newton(const bdf_problem* P, double t_new, const double* y_predict, double c,
+                      const double* psi, const double* LU, const int* piv, const double* scale,
+                      double tol, double* y, double* d, double* f, double* dy, int* n_iter) {
   int n = P->n, k, converged = 0;
   double dy_norm_old = -1;
   memcpy(y, y_predict, n * sizeof(double));
@@ -179,18 +174,9 @@ static int bdf_newton(const bdf_problem* P, double t_new, const double* y_predic
                       pow(rate, BDF_NEWTON_MAXITER - k) / (1 - rate) * dy_norm > tol))
       break;
     for (int i = 0; i < n; ++i) y[i] += dy[i], d[i] += dy[i];
-    if (rate >= 0) *rate_known = rate, *rate_c = c;
     if (dy_norm == 0 || (rate >= 0 && rate / (1 - rate) * dy_norm < tol)) {
       converged = 1;
       break;
-    }
-    if (reuse_rate && k == 0 && *rate_known >= 0 && c == lu_c) {
-      /* the first correction, judged by a rate measured earlier with this Jacobian */
-      double guess = *rate_known * fmax(1.0, c / *rate_c);
-      if (guess < 1 && guess / (1 - guess) * dy_norm < tol) {
-        converged = 1;
-        break;
-      }
     }
     dy_norm_old = dy_norm;
   }
@@ -199,9 +185,10 @@ static int bdf_newton(const bdf_problem* P, double t_new, const double* y_predic
 }
 
 /* Hairer, Norsett, Wanner, Solving ODEs I, sec. II.4 (SciPy's select_initial_step). */
-static double bdf_initial_step(const bdf_problem* P, double t0, const double* y0, double t_bound,
-                           double max_step, const double* f0, double rtol, const double* atol,
-                           double* scale, double* y1, double* f1, int* ok) {
+static double bdf_initial_step(const bdf_problem* P, double t0, const double* y0,
+                               double t_bound, double max_step, const double* f0, double rtol,
+                               const double* atol, double* scale, double* y1, double* f1,
+                               int* ok) {
   int n = P->n;
   double interval = fabs(t_bound - t0);
   if (interval == 0) return 0;
@@ -221,8 +208,8 @@ static double bdf_initial_step(const bdf_problem* P, double t0, const double* y0
 }
 
 /* y(t) of the step's interpolating polynomial (SciPy's BdfDenseOutput). */
-static void bdf_dense_output(int n, const double* D, int order, double t_step, double h, double t,
-                         double* y) {
+static void bdf_dense_output(int n, const double* D, int order, double t_step, double h,
+                             double t, double* y) {
   double p = 1;
   memcpy(y, D, n * sizeof(double));
   for (int j = 0; j < order; ++j) {
@@ -239,7 +226,7 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
                      const bdf_options* opt, double* stats, double* work, int* piv,
                      long* n_done) {
   bdf_problem P = {n, f, jac, data, stats};
-  const double rtol = opt->rtol, *atol = opt->atol;
+  const double rtol = fmax(opt->rtol, 100 * DBL_EPSILON), *atol = opt->atol;   /* as SciPy */
   const double max_step = opt->max_step > 0 ? opt->max_step : INFINITY;
   double* D = work;                              /* (MAX_ORDER + 3) x n */
   double* J = D + (BDF_MAX_ORDER + 3) * n;       /* n x n */
@@ -252,7 +239,9 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
 
   memset(stats, 0, BDF_N_STATS * sizeof(double));
   *n_done = 0;
-  if (n <= 0 || n_out <= 0 || !(rtol > 0) || !bdf_finite(n, y0)) return BDF_BAD_INPUT;
+  if (n <= 0 || n_out <= 0 || !(opt->rtol > 0) || !bdf_finite(n, y0) ||
+      !bdf_finite(n_out, t_out) || !(t0 - t0 == 0))
+    return BDF_BAD_INPUT;
   for (int i = 0; i < n; ++i)
     if (!(atol[i] >= 0)) return BDF_BAD_INPUT;
   for (long k = 0; k < n_out; ++k)
@@ -277,24 +266,22 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
   int ok = 1;
   double h_abs = opt->first_step > 0 ? fmin(opt->first_step, t_bound - t0)
                                      : bdf_initial_step(&P, t0, y0, t_bound, opt->max_step, fv,
-                                                    rtol, atol, scale, tmp, dy, &ok);
+                                                        rtol, atol, scale, tmp, dy, &ok);
   if (!ok) return BDF_NOT_FINITE;
   if (!bdf_eval_jac(&P, t0, y0, J)) return BDF_NOT_FINITE;
   memcpy(D, y0, n * sizeof(double));
   for (int i = 0; i < n; ++i) D[n + i] = fv[i] * h_abs;
   int order = 1, n_equal_steps = 0, lu_valid = 0;
-  double rate_known = -1, rate_c = 0;   /* last Newton rate with this J, at this c */
-  double lu_c = 0;                       /* the c of the current LU */
 
   while (t < t_bound) {
     if (opt->max_steps > 0 && steps_since_output >= opt->max_steps) return BDF_TOO_MANY_STEPS;
     /* ---- one step (SciPy's BDF._step_impl) ---- */
     double min_step = 10 * fabs(nextafter(t, INFINITY) - t);
     if (h_abs > max_step) {
-      bdf_change_D(n, D, order, max_step / h_abs, tmp);
+      bdf_change_D(n, D, order, max_step / h_abs);
       h_abs = max_step, n_equal_steps = 0;
     } else if (h_abs < min_step) {
-      bdf_change_D(n, D, order, min_step / h_abs, tmp);
+      bdf_change_D(n, D, order, min_step / h_abs);
       h_abs = min_step, n_equal_steps = 0;
     }
     int current_jac = 0, accepted = 0, n_iter = 0;
@@ -304,7 +291,7 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
       t_new = t + h_abs;
       if (t_new - t_bound > 0) {
         t_new = t_bound;
-        bdf_change_D(n, D, order, fabs(t_new - t) / h_abs, tmp);
+        bdf_change_D(n, D, order, fabs(t_new - t) / h_abs);
         n_equal_steps = 0, lu_valid = 0;
       }
       double h = t_new - t;
@@ -323,22 +310,21 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
           for (int k = 0; k < n * n; ++k) LU[k] = -c * J[k];
           for (int i = 0; i < n; ++i) LU[i + i * n] += 1;
           stats[BDF_STAT_NLU] += 1;
-          lu_valid = bdf_lu_factor(n, LU, piv), lu_c = c;
+          lu_valid = bdf_lu_factor(n, LU, piv);
         }
         if (lu_valid)
-          converged = bdf_newton(&P, t_new, y_predict, c, psi, LU, piv, scale,
-                                       newton_tol, y_new, d, fv, dy, &n_iter, &rate_known,
-                                       &rate_c, lu_c, opt->reuse_rate);
+          converged = bdf_newton(&P, t_new, y_predict, c, psi, LU, piv, scale, newton_tol,
+                                 y_new, d, fv, dy, &n_iter);
         if (!converged) {
           if (current_jac) break;
           if (!bdf_eval_jac(&P, t_new, y_predict, J)) break;
-          lu_valid = 0, current_jac = 1, rate_known = -1;
+          lu_valid = 0, current_jac = 1;
         }
       }
       if (!converged) {
         stats[BDF_STAT_NEWTON_FAILS] += 1;
         h_abs *= 0.5;
-        bdf_change_D(n, D, order, 0.5, tmp);
+        bdf_change_D(n, D, order, 0.5);
         n_equal_steps = 0, lu_valid = 0;
         continue;
       }
@@ -352,7 +338,7 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
         stats[BDF_STAT_ERROR_FAILS] += 1;
         double factor = fmax(BDF_MIN_FACTOR, safety * pow(error_norm, -1.0 / (order + 1)));
         h_abs *= factor;
-        bdf_change_D(n, D, order, factor, tmp);
+        bdf_change_D(n, D, order, factor);
         n_equal_steps = 0;
       } else {
         accepted = 1;
@@ -391,7 +377,7 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
       order += best - 1;
       double factor = fmin(BDF_MAX_FACTOR, safety * factors[best]);
       h_abs *= factor;
-      bdf_change_D(n, D, order, factor, tmp);
+      bdf_change_D(n, D, order, factor);
       n_equal_steps = 0, lu_valid = 0;
     }
     /* ---- outputs in (previous t, t] from this step's polynomial ---- */

@@ -397,7 +397,7 @@ def _step_source(base: str, system) -> str:
         "  bdf_options opt;",
         "  hold.u = u, hold.p = p;",
         f"  opt.rtol = rtol, opt.atol = atol, opt.first_step = 0, opt.max_step = 0;",
-        f"  opt.max_steps = max_steps, opt.reuse_rate = 1, opt.newton_tol = {NEWTON_TOL!r};",
+        f"  opt.max_steps = max_steps, opt.newton_tol = {NEWTON_TOL!r};",
         "  if (!(dt > 0) || !(rtol > 0 && rtol < 1)) return BDF_BAD_INPUT;",
         f"  for (i = 0; i < {nz}; ++i) x0[i] = z[i] / {base}_state_scale[i], atol[i] = rtol;",
         f"  status = bdf_solve({nz}, {base}_step_rhs, {base}_step_jac, &hold, 0.0, x0, 1, &dt,",

@@ -22,8 +22,9 @@ BDF_SOURCE = Path(__file__).with_name("bdf.c")
 STATUS = {0: "ok", 1: "too many steps", 2: "the step size fell below its minimum",
           3: "the right-hand side or its Jacobian is not finite", 4: "invalid input"}
 #: Newton tolerance in the error norm, as SciPy's for rtol >= 1e-3. SciPy tightens it to
-#: sqrt(rtol) below; on the forging manipulator at rtol 1e-6 that costs 50 % more
-#: evaluations for errors of the same size (benchmarks/bench_simulate.py).
+#: sqrt(rtol) below; on the forging manipulator's experiment at rtol 1e-6 that costs 22 %
+#: more evaluations (4954 against 4074) for the same error (2.2e-7 against 2.5e-7 m
+#: from a CVODES run at rtol 1e-9).
 NEWTON_TOL = 0.03
 STAT_NAMES = ("steps", "nfev", "njev", "nlu", "error_test_failures", "newton_failures",
               "t", "h", "order")
@@ -46,9 +47,8 @@ static double redyn_work[BDF_WORK_SIZE({n})];
 static int redyn_piv[{n} + 1];
 int redyn_bdf(double t0, const double* x0, const double* p, long n_out, const double* t_out,
               double* x_out, double rtol, const double* atol, double first_step,
-              double max_step, long max_steps, int reuse_rate, double newton_tol, double* stats,
-              long* n_done) {{
-  bdf_options opt = {{rtol, atol, first_step, max_step, max_steps, reuse_rate, newton_tol}};
+              double max_step, long max_steps, double newton_tol, double* stats, long* n_done) {{
+  bdf_options opt = {{rtol, atol, first_step, max_step, max_steps, newton_tol}};
   return bdf_solve({n}, redyn_rhs, redyn_jac, (void*)p, t0, x0, n_out, t_out, x_out, &opt,
                    stats, redyn_work, redyn_piv, n_done);
 }}
@@ -95,18 +95,17 @@ class NativeBDF:
         self._lib = ctypes.CDLL(str(lib))
         self._solve = self._lib.redyn_bdf
         d, lng, vp = ctypes.c_double, ctypes.c_long, ctypes.c_void_p
-        self._solve.argtypes = [d, vp, vp, lng, vp, vp, d, vp, d, d, lng, ctypes.c_int, d, vp, vp]
+        self._solve.argtypes = [d, vp, vp, lng, vp, vp, d, vp, d, d, lng, d, vp, vp]
         self._solve.restype = ctypes.c_int
 
     def solve(self, x0, p, t_out, t0: float = 0.0, rtol: float = 1e-6, atol=1e-6, *,
               first_step: float | None = None, max_step: float | None = None,
-              max_steps: int = 0, newton_tol: float | None = NEWTON_TOL,
-              reuse_rate: bool = True) -> BDFSolution:
+              max_steps: int = 0, newton_tol: float | None = NEWTON_TOL) -> BDFSolution:
         """x at the increasing times t_out (s, all >= t0) from x0 (n,) at t0; p (n_p,).
 
         atol: scalar or (n,); max_steps: most steps between two output times (0: no
-        limit); newton_tol: Newton tolerance in the error norm (None: SciPy's); with
-        newton_tol=None and reuse_rate=False the steps are SciPy's BDF's."""
+        limit); newton_tol: Newton tolerance in the error norm (None: SciPy's, and then
+        the steps are those of SciPy's BDF)."""
         x0 = np.ascontiguousarray(x0, float)
         p = np.ascontiguousarray(p, float)
         t_out = np.ascontiguousarray(t_out, float)
@@ -119,7 +118,7 @@ class NativeBDF:
         code = self._solve(float(t0), x0.ctypes.data, p.ctypes.data, len(t_out),
                            t_out.ctypes.data, x_out.ctypes.data, float(rtol), atol.ctypes.data,
                            float(first_step or 0.0), float(max_step or 0.0), int(max_steps),
-                           int(reuse_rate), float(newton_tol or 0.0), stats.ctypes.data, ctypes.byref(n_done))
+                           float(newton_tol or 0.0), stats.ctypes.data, ctypes.byref(n_done))
         info = dict(zip(STAT_NAMES, stats.tolist()))
         for k in STAT_NAMES[:6]:
             info[k] = int(info[k])
