@@ -111,6 +111,7 @@ def test_show_luffing_boom(boom_out):
     out = boom_out.stdout
     assert "Traceback" not in out + boom_out.stderr
     assert "luffing_boom" in out and "M (kg m^2):" in out
+    assert "counterbalance valve on the cap side: setting 10 MPa, pilot ratio 2" in out
     o = oracle.luffing_boom()
     q = np.radians([20.0, -90.0])
     b = blocks(out)

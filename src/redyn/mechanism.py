@@ -70,6 +70,17 @@ class CylinderBody:
 
 
 @dataclass(frozen=True)
+class Counterbalance:
+    """A counterbalance valve in the line of one chamber (hydraulics/counterbalance.py)."""
+
+    side: str                # "cap" or "rod": the chamber that holds the load
+    setting: float           # P_set, Pa
+    pilot_ratio: float       # ψ, -
+    area: float              # A_max, m², C_d included
+    opening_band: float      # Pa, from closed to fully open
+
+
+@dataclass(frozen=True)
 class Hydraulics:
     """Hydraulic parameters of one cylinder and its valve (paper eq. 27-32), SI."""
 
@@ -84,6 +95,7 @@ class Hydraulics:
     deadband: float          # x0 of the flow-gain functions, -
     gmax_cap: float          # m², metering chamber 1
     gmax_rod: float          # m², metering chamber 2
+    counterbalance: Counterbalance | None = None
 
 
 # Hydraulic parameters that may be zero; the deadband lies in [0, 1); all others are > 0.

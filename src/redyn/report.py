@@ -38,6 +38,11 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                  f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
         out.append(f"  {name:12s} barrel at {where}"
                    f"  rod eye {'.'.join(a.rod_eye)}  d in [{a.s_min:.4g}, {a.s_min + a.stroke:.4g}]")
+        cb = a.hydraulics.counterbalance if a.hydraulics else None
+        if cb is not None:
+            out.append(f"  {'':12s} counterbalance valve on the {cb.side} side: setting "
+                       f"{cb.setting / 1e6:.4g} MPa, pilot ratio {cb.pilot_ratio:g}, area "
+                       f"{cb.area:.4g} m^2, open over {cb.opening_band / 1e6:.4g} MPa")
     out.append("modules:")
     for mod in mech.modules:
         on_link = mod.kind == "cylinder" and mech.actuators[mod.actuator].barrel_link

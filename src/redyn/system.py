@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from .errors import InputError, SingularConfigurationError
+from .hydraulics.counterbalance import CounterbalancedValve, CounterbalanceValve
 from .hydraulics import (ConstantPressureSupply, Cylinder, FlowGain, Friction,
                          PressureCompensatedValve, SpoolDynamics)
 from .mechanism import admissible
@@ -134,6 +135,11 @@ class HydraulicSystem:
                          mech.supply.flow_gain_polynomial),
                 par[f"{name}.valve_gain"], par["compensator_dp"], par["density"],
                 dp_laminar=self.options.dp_laminar)
+            cb = act.hydraulics.counterbalance
+            if cb is not None:      # in the circuit of the file, whichever valve drives it
+                valve = CounterbalancedValve(valve, CounterbalanceValve(
+                    cb.side, cb.setting, cb.pilot_ratio, cb.area, par["density"],
+                    cb.opening_band, dp_laminar=self.options.dp_laminar))
             friction = Friction(par[f"{name}.coulomb_friction"], par[f"{name}.viscous_friction"],
                                 smoothing_velocity=self.options.coulomb_smoothing)
             if spool:

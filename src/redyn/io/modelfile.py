@@ -18,8 +18,9 @@ import numpy as np
 
 from ..errors import ExpressionError, ModelFileError
 from ..expr import parse
-from ..mechanism import (Actuator, Body, Coordinate, CylinderBody, Experiment, Hydraulics,
-                         Link, Mechanism, Module, SupplyParameters, admissible)
+from ..hydraulics.counterbalance import SIDES
+from ..mechanism import (Actuator, Body, Coordinate, Counterbalance, CylinderBody, Experiment,
+                         Hydraulics, Link, Mechanism, Module, SupplyParameters, admissible)
 from .units import default_scale, split_quantity, to_si
 
 HYDRAULIC_FIELDS = {
@@ -28,7 +29,6 @@ HYDRAULIC_FIELDS = {
     "viscous_friction": "damping", "valve_gain": "gain", "deadband": "ratio",
     "gmax_cap": "area", "gmax_rod": "area",
 }
-# The hydraulic fields that may be zero; every other one must be positive.
 class Table:
     """One TOML table being read: remembers its dotted path and which keys were used."""
 
@@ -266,7 +266,8 @@ def read_model(path: str | Path) -> Mechanism:
                 ok, need = admissible(k)
                 if not ok(v[k]):
                     raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
-            hyd = Hydraulics(**v)
+            hyd = Hydraulics(**v, counterbalance=_counterbalance(t) if t.has("counterbalance")
+                             else None)
             if hyd.area_rod >= hyd.area_cap:
                 raise r.error("the rod-side area must be smaller than the cap-side area",
                               t.key("area_rod"))
@@ -298,6 +299,21 @@ def read_model(path: str | Path) -> Mechanism:
     top.done()
     return Mechanism(name, title, path, gravity, tuple(coords), points, links, actuators,
                      tuple(modules), tuple(loops), supply, experiment, dict(r.parameters))
+
+
+def _counterbalance(t: Table) -> Counterbalance:
+    """[actuators.<name>.counterbalance]: side, setting, pilot_ratio, area, opening_band."""
+    cb = t.table("counterbalance")
+    side = cb.string("side")
+    if side not in SIDES:
+        raise cb.reader.error(f"must be \"cap\" or \"rod\" (the chamber that holds the load), "
+                              f"found {side!r}", cb.key("side"))
+    out = Counterbalance(side, cb.number("setting", "pressure", positive=True),
+                         cb.number("pilot_ratio", "ratio", positive=True),
+                         cb.number("area", "area", positive=True),
+                         cb.number("opening_band", "pressure", default=2.0e6, positive=True))
+    cb.done()
+    return out
 
 
 def _resolve_point(r: Reader, ref: str, field: str, points, raw_links):
