@@ -442,7 +442,8 @@ def main(argv=None) -> int:
         ("baseline / redyn simulate(simulator=sim), CVODES", t_base_12 / median(walls["cvodes"])),
         ("redyn CVODES / redyn BDF (simulate)", median(walls["cvodes"]) / med_reused),
     ]
-    print(table([(k, f"{v:.0f}x") for k, v in ratios], ("speed ratio", "value")))
+    print(table([(k, f"{v:.0f}x" if v >= 10 else f"{v:.2f}x") for k, v in ratios],
+                ("speed ratio", "value")))
     target = "met" if med_reused <= 0.010 else "NOT met"
     verdict = ("not judged (baseline scaled from a shorter run)" if scale != 1
                else "met" if ratios[0][1] >= 500 else "NOT met")
@@ -461,6 +462,23 @@ def main(argv=None) -> int:
           f"max |Δu| of the inputs {u_err:.1e} V")
     print(table(agree, ("quantity", "max", "note")))
     print(f"agreement max |Δd| <= 1e-4 m: {'yes' if max_dd <= 1e-4 else 'NO'}")
+    print()
+
+    # -- the BDF's Newton tolerance: redyn's 0.03 against SciPy's min(0.03, sqrt(rtol)) -------
+    from redyn.integrator import NEWTON_TOL  # noqa: PLC0415
+    fine = simulate(model, simulator=Simulator(system, valve_inputs(model, None), 1e-9, None,
+                                               method="cvodes"))
+    bdf, scale_z = sims["bdf"].bdf, sims["bdf"].scale
+    p_t0 = np.append(system.parameter_vector(), 0.0)
+    d_cols = [i for i, name in enumerate(system.state_names()) if name.startswith("d_")]
+    rows = []
+    for label, tol in ((f"redyn's {NEWTON_TOL:g}", NEWTON_TOL), ("SciPy's", None)):
+        sol = bdf.solve(ref.z[0] / scale_z, p_t0, ref.t[1:], rtol=rtol, atol=rtol, newton_tol=tol)
+        err = np.abs(sol.x * scale_z - fine.z[1:])[:, d_cols].max()
+        rows.append((f"BDF, Newton tolerance {label}", str(sol.stats["nfev"]),
+                     str(sol.stats["steps"]), f"{err:.2e} m"))
+    print(table(rows, ("integration", "evaluations", "steps",
+                       "max |Δd| to CVODES at rtol 1e-9")))
     print()
 
     # -- the exported C model's step, one call per 10 ms control period ----------------------

@@ -175,3 +175,26 @@ def test_one_state_at_high_order():
     sol = bdf.solve([1.0], [1.0], t_eval, rtol=1e-10, atol=1e-12)
     assert sol.success and sol.stats["order"] == 5
     np.testing.assert_allclose(sol.x[:, 0], np.exp(-t_eval), rtol=1e-6, atol=1e-10)
+
+
+def test_concurrent_calls_do_not_share_memory(linear):
+    """ctypes releases the GIL during a solve: threads really run at once, each on its
+    own stack, and give the results of sequential calls."""
+    import threading
+
+    t_eval = np.linspace(0.1, 5, 50)
+    gains = [0.5, 1.0, 1.5, 2.0]
+    alone = [linear.solve(Y0_LIN, [g], t_eval, rtol=1e-8, atol=1e-8).x for g in gains]
+    together = [None] * len(gains)
+
+    def work(i):
+        for _ in range(20):
+            together[i] = linear.solve(Y0_LIN, [gains[i]], t_eval, rtol=1e-8, atol=1e-8).x
+
+    threads = [threading.Thread(target=work, args=(i,)) for i in range(len(gains))]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    for a, b in zip(alone, together):
+        np.testing.assert_array_equal(a, b)

@@ -64,7 +64,7 @@ def fake_run(forging, Q):
     quiet = np.full((N, 2), 5e6)
     return SimpleNamespace(t=np.linspace(0, 1, N), q=Q, actuators=tuple(forging.actuator_names),
                            p_cap=quiet, p_rod=quiet, end_stop=np.zeros((N, 2)),
-                           d=np.ones((N, 2)))
+                           d=np.ones((N, 2)), stats={})
 
 
 def test_toggles_are_found_by_the_lever_arm(forging):

@@ -158,6 +158,44 @@ def test_native_bdf_and_cvodes_agree(experiment, forging):
     assert np.abs(experiment.p_cap - ref.p_cap).max() < 1e-4 * P_S
 
 
+def test_cvodes_takes_over_where_the_bdf_fails(forging, experiment, monkeypatch):
+    """A BDF that gives up at t = 5.005 s (stood in for by cutting its real solution
+    there): CVODES continues from its last output, the run completes like a CVODES run,
+    and the result says so in its stats and warnings."""
+    sim = make_simulator(forging, forging.mechanism.experiment.inputs)
+    real = sim.bdf.solve
+
+    def gives_up(x0, p, t_out, **kw):
+        sol = real(x0, p, t_out, **kw)
+        k = int(np.searchsorted(t_out, 5.0, side="right"))
+        stats = dict(sol.stats, t=5.005)
+        return type(sol)(sol.x[:k], "too many steps", stats)
+    monkeypatch.setattr(sim.bdf, "solve", gives_up)
+    r = simulate(forging, simulator=sim)
+    assert r.status == "ok" and len(r.t) == len(experiment.t)
+    assert r.stats["fallbacks"] == ((5.005, "too many steps", pytest.approx(5.0)),)
+    assert np.array_equal(r.z[:501], experiment.z[:501])            # the BDF's part
+    assert np.abs(r.d - experiment.d).max() < 1e-6
+    assert any("redyn's BDF integrator failed after t = 5.005 s (too many steps); CVODES "
+               "continued from t = 5 s" in w for w in r.warnings)
+    assert experiment.stats["fallbacks"] == ()
+
+
+def test_a_failing_compiler_falls_back_to_cvodes(forging, monkeypatch, tmp_path):
+    """A compiler that exists but fails: the default becomes CVODES on CasADi's virtual
+    machine (with a warning); asking for the BDF explicitly is a clear error."""
+    monkeypatch.setenv("CC", "/bin/false")
+    monkeypatch.setenv("REDYN_CACHE", str(tmp_path))        # nothing cached to fall back on
+    system = HydraulicSystem(forging)
+    inputs = [ExpressionInput.parse("0")] * 2
+    with pytest.warns(RuntimeWarning, match="compiling"):
+        sim = Simulator(system, inputs, 1e-6, None)
+    assert sim.method == "cvodes" and sim.bdf is None
+    assert simulate(forging, duration=0.05, simulator=sim).status == "ok"
+    with pytest.warns(RuntimeWarning), pytest.raises(InputError, match="working C compiler"):
+        Simulator(system, inputs, 1e-6, None, method="bdf")
+
+
 def test_simulator_methods_are_checked(forging):
     system = HydraulicSystem(forging)
     inputs = [ExpressionInput.parse("0")] * 2

@@ -344,15 +344,16 @@ def _step_doc(base: str, system) -> str:
         " * zero-order hold over one control period), integrating eq. 33 with redyn's BDF",
         " * (the integrator of redyn.simulate, included in the .c file) and the exact",
         " * Jacobian; the error is controlled on the state scaled by",
-        f" * {base}_state_scale (m, rad, 0.1 m/s, MPa) with rtol = atol. z is replaced only",
-        " * on success. Returns 0 on success, else the integrator's failure: 1 more than",
+        f" * {base}_state_scale (m, rad, 0.1 m/s or rad/s, MPa) with rtol = atol.",
+        " * z is replaced only on success. Returns 0 on success, else the integrator's",
+        " * failure: 1 more than",
         " * max_steps steps (max_steps <= 0: no limit), 2 the step size fell below its",
         " * minimum, 3 the right-hand side or its Jacobian is not finite, 4 invalid input.",
         " * Work arrays are on the stack: reentrant and thread-safe.",
         f" *   in/out z [{nz}] (SI): the state, see the state table",
         f" *   in  u [{m}] (V): valve input voltages",
         f" *   in  p [{npar}] (SI): hydraulic parameters ({base}_nominal_p: the model's)",
-        " *   in  dt (s) > 0, rtol (-) in (0, 1), max_steps (-) */",
+        " *   in  dt (s) > 0, rtol (-) in [100 DBL_EPSILON, 1), max_steps (-) */",
         f"int {base}_step(double z[{nz}], const double u[{m}], const double p[{npar}], "
         "double dt, double rtol, long max_steps);"])
 
@@ -398,7 +399,7 @@ def _step_source(base: str, system) -> str:
         "  hold.u = u, hold.p = p;",
         f"  opt.rtol = rtol, opt.atol = atol, opt.first_step = 0, opt.max_step = 0;",
         f"  opt.max_steps = max_steps, opt.newton_tol = {NEWTON_TOL!r};",
-        "  if (!(dt > 0) || !(rtol > 0 && rtol < 1)) return BDF_BAD_INPUT;",
+        "  if (!(dt > 0) || !(rtol >= 100 * DBL_EPSILON && rtol < 1)) return BDF_BAD_INPUT;",
         f"  for (i = 0; i < {nz}; ++i) x0[i] = z[i] / {base}_state_scale[i], atol[i] = rtol;",
         f"  status = bdf_solve({nz}, {base}_step_rhs, {base}_step_jac, &hold, 0.0, x0, 1, &dt,",
         "                     x1, &opt, stats, work, piv, &done);",

@@ -115,10 +115,16 @@ def innovation_log_likelihood(t, y, position_noise=DEFAULT_POSITION_NOISE,
     log N(innovation; 0, S) over the samples from the third on (the first two set the
     prior). Same arguments and units as :func:`kalman_filter`."""
     t, Y, _, R, q, P0 = _prepare(t, y, position_noise, jerk_psd, quantization, initial_std)
-    _, _, x_pred, P_pred, _ = _forward(t, Y, R, q, P0)
-    S = P_pred[2:, :, 0, 0] + R
-    e = Y[2:] - x_pred[2:, :, 0]
-    return -0.5 * np.sum(np.log(2 * np.pi * S) + e * e / S, axis=0)
+    F, Q_unit = discretize_constant_acceleration(np.diff(t), 1.0)
+    x, P = _prior(t, Y, P0)
+    ll = np.zeros(Y.shape[1])
+    for i in range(len(t)):          # the filter without its history: memory O(k)
+        if i > 0:
+            x, P = _predict(x, P, F[i - 1], q, Q_unit[i - 1])
+        x, P, e, S = _update(x, P, Y[i], R)
+        if i >= 2:
+            ll -= 0.5 * (np.log(2 * np.pi * S) + e * e / S)
+    return ll
 
 
 def rts_smoother(t, y, position_noise: float | Sequence[float] = DEFAULT_POSITION_NOISE,
@@ -159,27 +165,38 @@ def _forward(t, Y, R, q, P0):
     """Kalman filter on (N, k) data: filtered and predicted states and covariances."""
     N, k = Y.shape
     F, Q_unit = discretize_constant_acceleration(np.diff(t), 1.0)
-    H = np.array([1.0, 0.0, 0.0])   # the position is measured
     x = np.empty((N, k, 3))
     P = np.empty((N, k, 3, 3))
     x_pred, P_pred = np.empty_like(x), np.empty_like(P)
-    # Prior from the first two samples: their position and slope, no acceleration.
-    x_pred[0] = np.stack([Y[0], (Y[1] - Y[0]) / (t[1] - t[0]), np.zeros(k)], -1)
-    P_pred[0] = P0
+    x_pred[0], P_pred[0] = _prior(t, Y, P0)
     for i in range(N):
         if i > 0:
-            x_pred[i] = x[i - 1] @ F[i - 1].T
-            Q = q[:, None, None] * Q_unit[i - 1]
-            P_pred[i] = F[i - 1] @ P[i - 1] @ F[i - 1].T + Q
-        # Measurement update of the position, in Joseph form to keep P positive.
-        S = P_pred[i][:, 0, 0] + R
-        K = P_pred[i][:, :, 0] / S[:, None]
-        x[i] = x_pred[i] + K * (Y[i] - x_pred[i][:, 0])[:, None]
-        I_KH = np.eye(3) - K[:, :, None] * H
-        Pi = (I_KH @ P_pred[i] @ I_KH.transpose(0, 2, 1)
-              + R[:, None, None] * K[:, :, None] * K[:, None, :])
-        P[i] = (Pi + Pi.transpose(0, 2, 1)) / 2
+            x_pred[i], P_pred[i] = _predict(x[i - 1], P[i - 1], F[i - 1], q, Q_unit[i - 1])
+        x[i], P[i], _, _ = _update(x_pred[i], P_pred[i], Y[i], R)
     return x, P, x_pred, P_pred, F
+
+
+def _prior(t, Y, P0):
+    """From the first two samples: their position and slope, no acceleration."""
+    k = Y.shape[1]
+    return (np.stack([Y[0], (Y[1] - Y[0]) / (t[1] - t[0]), np.zeros(k)], -1),
+            np.broadcast_to(P0, (k, 3, 3)).copy())
+
+
+def _predict(x, P, F, q, Q_unit):
+    """Time update of (k, 3) states and (k, 3, 3) covariances over one sample step."""
+    return x @ F.T, F @ P @ F.T + q[:, None, None] * Q_unit
+
+
+def _update(x_pred, P_pred, y, R):
+    """Measurement update of the position y (k,), in Joseph form to keep P positive;
+    also the innovations e (k,) and their variances S (k,)."""
+    S = P_pred[:, 0, 0] + R
+    K = P_pred[:, :, 0] / S[:, None]
+    e = y - x_pred[:, 0]
+    I_KH = np.eye(3) - K[:, :, None] * np.array([1.0, 0.0, 0.0])   # the position is measured
+    P = I_KH @ P_pred @ I_KH.transpose(0, 2, 1) + R[:, None, None] * K[:, :, None] * K[:, None, :]
+    return x_pred + K * e[:, None], (P + P.transpose(0, 2, 1)) / 2, e, S
 
 
 def _estimate(t, x, P, squeeze, method) -> VelocityEstimate:

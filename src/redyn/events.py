@@ -8,7 +8,8 @@
   actuator-space model grows without bound);
 * cavitation: a chamber pressure within the cavitation band of the floor, where the
   model's outflow is faded out (``hydraulics/chamber.py``);
-* a piston in its end stop.
+* a piston in its end stop;
+* a stretch that redyn's BDF could not integrate, where CVODES took over.
 
 Each warning names the first time it happens and the extreme value reached; they come in
 the order of those times.
@@ -67,6 +68,9 @@ def simulation_warnings(result, system) -> tuple[str, ...]:
             d = result.d[:, i]
             out.append((t[np.argmax(hit)], f"'{a}' runs into an end stop at t = {t[np.argmax(hit)]:.4g} s "
                        f"(length {d.min():.4g}..{d.max():.4g} m)"))
+    for t_failed, why, t_from in result.stats.get("fallbacks", ()):
+        out.append((t_from, f"redyn's BDF integrator failed after t = {t_failed:.6g} s ({why}); "
+                            f"CVODES continued from t = {t_from:.6g} s"))
     return tuple(msg for _, msg in sorted(out, key=lambda x: x[0]))
 
 

@@ -30,27 +30,33 @@ STAT_NAMES = ("steps", "nfev", "njev", "nlu", "error_test_failures", "newton_fai
               "t", "h", "order")
 
 _ENTRY = """
-/* redyn: {f} and its Jacobian as bdf_function's; the entry point called from Python. */
-static casadi_int redyn_iw[{sz_iw} + 1];
-static casadi_real redyn_w[{sz_w} + 1];
-static int redyn_rhs(void* p, double t, const double* x, double* out) {{
-  const casadi_real* arg[{sz_arg} + 1] = {{&t, x, (const double*)p}};
+/* redyn: {f} and its Jacobian as bdf_function's; the entry point called from Python. Every
+ * work array is on the stack of the call: concurrent calls (ctypes releases the GIL) do not
+ * share memory. */
+typedef struct {{ const double* p; casadi_int* iw; casadi_real* w; }} redyn_args;
+static int redyn_rhs(void* data, double t, const double* x, double* out) {{
+  const redyn_args* a = (const redyn_args*)data;
+  const casadi_real* arg[{sz_arg} + 1] = {{&t, x, a->p}};
   casadi_real* res[{sz_res} + 1] = {{out}};
-  return {f}(arg, res, redyn_iw, redyn_w, 0);
+  return {f}(arg, res, a->iw, a->w, 0);
 }}
-static int redyn_jac(void* p, double t, const double* x, double* out) {{
-  const casadi_real* arg[{sz_arg} + 1] = {{&t, x, (const double*)p}};
+static int redyn_jac(void* data, double t, const double* x, double* out) {{
+  const redyn_args* a = (const redyn_args*)data;
+  const casadi_real* arg[{sz_arg} + 1] = {{&t, x, a->p}};
   casadi_real* res[{sz_res} + 1] = {{out}};
-  return {jac}(arg, res, redyn_iw, redyn_w, 0);
+  return {jac}(arg, res, a->iw, a->w, 0);
 }}
-static double redyn_work[BDF_WORK_SIZE({n})];
-static int redyn_piv[{n} + 1];
 int redyn_bdf(double t0, const double* x0, const double* p, long n_out, const double* t_out,
               double* x_out, double rtol, const double* atol, double first_step,
               double max_step, long max_steps, double newton_tol, double* stats, long* n_done) {{
+  casadi_int iw[{sz_iw} + 1];
+  casadi_real w[{sz_w} + 1];
+  double work[BDF_WORK_SIZE({n})];
+  int piv[{n} + 1];
+  redyn_args args = {{p, iw, w}};
   bdf_options opt = {{rtol, atol, first_step, max_step, max_steps, newton_tol}};
-  return bdf_solve({n}, redyn_rhs, redyn_jac, (void*)p, t0, x0, n_out, t_out, x_out, &opt,
-                   stats, redyn_work, redyn_piv, n_done);
+  return bdf_solve({n}, redyn_rhs, redyn_jac, &args, t0, x0, n_out, t_out, x_out, &opt,
+                   stats, work, piv, n_done);
 }}
 """
 
@@ -73,7 +79,7 @@ class BDFSolution:
 class NativeBDF:
     """The C BDF integrator compiled with f(t, x, p) -> ẋ (x: n, p: n_p, dense vectors).
 
-    Not thread-safe: the workspace is static in the library (one per f)."""
+    Thread-safe: each call works on its own stack (and releases the GIL)."""
 
     def __init__(self, f: ca.Function):
         if f.n_in() != 3 or f.n_out() != 1:

@@ -50,8 +50,9 @@ class SimulationResult:
     q_a, q_b (m³/s into cap and rod chamber), force (N, net on the mechanism),
     pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot.
     z (N, n_z) is the raw state. status is "ok" or "failed" (then t ends where it failed).
-    stats: the integrator ("method") and wall times in s (wall_seconds: integration,
-    compile_seconds, prepare_seconds: building the Simulator).
+    stats: the integrator ("method"), "fallbacks": (t failed, why, t CVODES took over) for
+    each stretch the native BDF could not integrate, and wall times in s (wall_seconds:
+    integration, compile_seconds, prepare_seconds: building the Simulator).
     """
 
     t: np.ndarray
@@ -143,6 +144,7 @@ def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Inpu
 
 
 METHODS = ("bdf", "cvodes")
+MIN_RTOL = 100 * np.finfo(float).eps   # below it the integrators cannot tell steps apart
 
 
 class StepFailure(RuntimeError):
@@ -160,23 +162,22 @@ class Simulator:
     system: the HydraulicSystem; inputs: one Input (V) per cylinder; rtol, atol:
     tolerances on the scaled state (``scale``: m, rad, 0.1 m/s, MPa; atol None: rtol);
     compile: native code (cached on disk), else CasADi's virtual machine; max_steps: most
-    steps between two output times; method: "bdf" (redyn's native BDF, the default with a
-    C compiler) or "cvodes". ``step(x0s, p, t0, grid)`` integrates a scaled state (n_z,)
-    from t0 over t0 + grid (s) and returns the scaled states (N, n_z), or raises
-    StepFailure; ``outputs`` gives every output series. ``simulate(..., simulator=sim)``
-    reuses one for many runs.
+    steps between two output times; method: "bdf" (redyn's native BDF, the default when a C
+    compiler works) or "cvodes". Where the BDF fails, CVODES takes over from the last output
+    it reached (and ``step`` records that in ``notes``). ``step(x0s, p, t0, grid)``
+    integrates a scaled state (n_z,) from t0 over t0 + grid (s) and returns the scaled
+    states (N, n_z), or raises StepFailure; ``outputs`` gives every output series.
+    ``simulate(..., simulator=sim)`` reuses one for many runs.
     """
 
     def __init__(self, system: HydraulicSystem, inputs: list[Input], rtol: float,
                  atol: float | None, compile: bool = True, max_steps: int = 200000,
                  method: str | None = None):
-        if method is None:
-            method = "bdf" if compile and compiler() else "cvodes"
-        if method not in METHODS:
+        if method not in METHODS + (None,):
             raise InputError(f"method must be one of {', '.join(METHODS)}, not '{method}'")
         if method == "bdf" and not compile:
             raise InputError("method 'bdf' runs compiled code: it needs compile=True")
-        self.system, self.inputs, self.method = system, inputs, method
+        self.system, self.inputs = system, inputs
         self.rtol, self.atol = rtol, rtol if atol is None else atol
         s = system
         self.scale = simulation_scale(s)
@@ -186,10 +187,20 @@ class Simulator:
         ode = ca.substitute(ca.substitute(s.zdot, s.u, u), s.z, x * self.scale) / self.scale
         self.ode = ca.Function("ode", [s.t, x, ca.vertcat(s.p, t0)], [ode], ["t", "x", "p"], ["ode"])
         compiled_before, start = COMPILE_SECONDS["total"], time.perf_counter()
-        if method == "bdf":
-            self.bdf = NativeBDF(self.ode)
-        else:
-            self.ode_native = compiled(self.ode) if compile else self.ode
+        self.compile = compile
+        self.bdf, self._ode_native = None, None
+        if method != "cvodes" and compile and compiler():
+            try:
+                self.bdf = NativeBDF(self.ode)
+            except RuntimeError:            # the compiler failed (it warned why)
+                if method == "bdf":
+                    raise InputError("method 'bdf' needs a working C compiler; compiling the "
+                                     "integrator failed (see the warning above)") from None
+        elif method == "bdf":
+            raise InputError("method 'bdf' needs a C compiler (none found; set CC)")
+        self.method = "bdf" if self.bdf is not None else "cvodes"
+        if self.method == "cvodes":          # the BDF's fallback compiles it on first use
+            self._ode_native = compiled(self.ode) if compile else self.ode
         self.outputs_native = (compiled(system.output_function, derivatives=False) if compile
                                else system.output_function)
         self.prepare_seconds = time.perf_counter() - start
@@ -214,6 +225,13 @@ class Simulator:
                                       state=Z[i])
         return series
 
+    @property
+    def ode_native(self) -> ca.Function:
+        """The scaled right-hand side for CVODES: compiled on first use (cached on disk)."""
+        if self._ode_native is None:
+            self._ode_native = compiled(self.ode) if self.compile else self.ode
+        return self._ode_native
+
     def integrator(self, grid: np.ndarray) -> ca.Function:
         key = np.asarray(grid, float).tobytes()
         if key not in self._integrators:
@@ -225,18 +243,32 @@ class Simulator:
             self._integrators[key] = ca.integrator("sim", "cvodes", dae, 0.0, grid, opts)
         return self._integrators[key]
 
-    def step(self, x0s: np.ndarray, p: np.ndarray, t0: float, grid: np.ndarray) -> np.ndarray:
-        """Scaled states on t0 + grid (grid[0] = 0 excluded), from scaled x0s at t0."""
+    def step(self, x0s: np.ndarray, p: np.ndarray, t0: float, grid: np.ndarray,
+             notes: list | None = None) -> np.ndarray:
+        """Scaled states on t0 + grid (grid[0] = 0 excluded), from scaled x0s at t0. A
+        failure of the BDF appends (t failed, why, t CVODES took over) to ``notes``."""
         grid = grid[1:] if grid[0] == 0 and len(grid) > 1 else grid
-        p_t0 = np.append(p, t0)
-        if self.method == "bdf":
-            sol = self.bdf.solve(x0s, p_t0, grid, rtol=self.rtol, atol=self.atol,
-                                 max_steps=self.max_steps)
-            if not sol.success:
-                raise StepFailure(sol.x, t0 + sol.stats["t"], sol.status)
+        if self.bdf is None:
+            return self._cvodes(x0s, p, t0, grid)
+        sol = self.bdf.solve(x0s, np.append(p, t0), grid, rtol=self.rtol, atol=self.atol,
+                             max_steps=self.max_steps)
+        if sol.success:
             return sol.x
+        k = len(sol.x)
+        t_from = grid[k - 1] if k else 0.0
+        if notes is not None:
+            notes.append((t0 + sol.stats["t"], sol.status, t0 + t_from))
+        done = np.reshape(sol.x, (k, self.system.n_z))
         try:
-            X = np.array(self.integrator(grid)(x0=x0s, p=p_t0)["xf"]).T
+            rest = self._cvodes(done[-1] if k else x0s, p, t0 + t_from, grid[k:] - t_from)
+        except StepFailure as fail:
+            raise StepFailure(np.vstack([done, np.reshape(fail.x, (-1, self.system.n_z))]),
+                              fail.t, fail.why) from None
+        return np.vstack([done, rest])
+
+    def _cvodes(self, x0s, p, t0, grid) -> np.ndarray:
+        try:
+            X = np.array(self.integrator(grid)(x0=x0s, p=np.append(p, t0))["xf"]).T
             if np.all(np.isfinite(X)):
                 return X
         except RuntimeError:
@@ -297,8 +329,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     duration = duration if duration is not None else (exp.duration if exp else None)
     _positive("the duration", duration, "s")
     _positive("the output period", output_period, "s")
-    if not 0 < rtol < 1:
-        raise InputError(f"rtol must lie in (0, 1), got {rtol!r}")
+    if not MIN_RTOL <= rtol < 1:
+        raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
     if atol is not None:
         _positive("atol", atol)
 
@@ -336,17 +368,17 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     xs = z0 / simulator.scale
     chunks = [xs[None, :]]       # scaled states, one (k, n_z) block per integrator call
     start = time.perf_counter()
-    status, message = "ok", ""
+    status, message, notes = "ok", "", []
     for k in range(0, len(t) - 1, per_chunk):
         seg = t[k:k + per_chunk + 1]
         try:
-            X = simulator.step(xs, p, seg[0], seg - seg[0])
+            X = simulator.step(xs, p, seg[0], seg - seg[0], notes)
         except StepFailure as fail:
             chunks += [np.reshape(fail.x, (-1, system.n_z))]
             status = "failed"
             last = chunks[-1][-1] if len(fail.x) else xs
             t_last = seg[len(fail.x)]
-            message = (f"the integrator failed at t = {fail.t:.6g} s ({fail.why}); state at "
+            message = (f"the integrator failed after t = {fail.t:.6g} s ({fail.why}); state at "
                        f"t = {t_last:.6g} s: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(
                            system.state_names(), last * simulator.scale)))
             break
@@ -357,6 +389,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     Z = np.vstack(chunks) * simulator.scale
     result = _result(system, simulator, t[:len(Z)], Z, p, status, message, {
         "method": simulator.method,
+        "fallbacks": tuple(notes),
         "wall_seconds": time.perf_counter() - start,
         "compile_seconds": simulator.compile_seconds,
         "prepare_seconds": simulator.prepare_seconds})
