@@ -31,25 +31,30 @@ def simulation_warnings(result, system) -> tuple[str, ...]:
     """The warnings of a SimulationResult of ``system`` (a HydraulicSystem), earliest
     first; () for an uneventful run."""
     model, t = system.model, result.t
-    out = []
+    out = []                                  # (time it starts, message)
+
+    def first(mask) -> float:
+        return float(t[np.argmax(mask)])
+
     for i, c in enumerate(model.mechanism.coordinates):
         q = result.q[:, i]
         for bad, extreme in ((q < c.lower - 1e-9, q.min()), (q > c.upper + 1e-9, q.max())):
             if bad.any():
-                out.append((t[np.argmax(bad)], f"{c.name} leaves its working range [{math.degrees(c.lower):.4g}, "
-                           f"{math.degrees(c.upper):.4g}] deg at t = {t[np.argmax(bad)]:.4g} s "
-                           f"(reaching {math.degrees(extreme):.4g} deg); the model file's "
-                           "loops and closures were checked on that range only"))
+                out.append((first(bad), f"{c.name} leaves its working range "
+                            f"[{math.degrees(c.lower):.4g}, {math.degrees(c.upper):.4g}] deg "
+                            f"at t = {first(bad):.4g} s (reaching {math.degrees(extreme):.4g} "
+                            "deg); the model file's loops and closures were checked on that "
+                            "range only"))
 
     lever = _smallest_lever_arm(system, result.q)
     ref = _smallest_lever_arm(system, np.asarray(model.mechanism.q_reference)[None, :])[0]
     weak = lever < TOGGLE_FRACTION * ref
     if weak.any():
         k = int(np.argmax(weak))
-        out.append((t[k], f"near a toggle from t = {t[k]:.4g} s: the smallest singular value of "
-                   f"J = dd/dq falls to {lever.min():.3g} m/rad, against {ref:.3g} m/rad at "
-                   f"the reference configuration (q = "
-                   f"{np.round(np.degrees(result.q[k]), 2)} deg)"))
+        out.append((first(weak), f"near a toggle from t = {first(weak):.4g} s: the smallest "
+                    f"singular value of J = dd/dq falls to {lever.min():.3g} m/rad, against "
+                    f"{ref:.3g} m/rad at the reference configuration (q = "
+                    f"{np.round(np.degrees(result.q[k]), 2)} deg)"))
 
     floor = system.options.cavitation_pressure + Cylinder.cavitation_band
     for key, chamber in (("p_cap", "cap"), ("p_rod", "rod")):
@@ -57,20 +62,21 @@ def simulation_warnings(result, system) -> tuple[str, ...]:
         for i, a in enumerate(result.actuators):
             low = p[:, i] < floor
             if low.any():
-                out.append((t[np.argmax(low)], f"cavitation in the {chamber} chamber of '{a}' from t = "
-                           f"{t[np.argmax(low)]:.4g} s (down to {p[:, i].min() / 1e6:.3g} MPa): "
-                           "the model only keeps the pressure from falling below "
-                           f"{system.options.cavitation_pressure / 1e6:.3g} MPa"))
+                out.append((first(low), f"cavitation in the {chamber} chamber of '{a}' from "
+                            f"t = {first(low):.4g} s (down to {p[:, i].min() / 1e6:.3g} MPa): "
+                            "the model only keeps the pressure from falling below "
+                            f"{system.options.cavitation_pressure / 1e6:.3g} MPa"))
 
     for i, a in enumerate(result.actuators):
         hit = result.end_stop[:, i] != 0
         if hit.any():
             d = result.d[:, i]
-            out.append((t[np.argmax(hit)], f"'{a}' runs into an end stop at t = {t[np.argmax(hit)]:.4g} s "
-                       f"(length {d.min():.4g}..{d.max():.4g} m)"))
+            out.append((first(hit), f"'{a}' runs into an end stop at t = {first(hit):.4g} s "
+                        f"(length {d.min():.4g}..{d.max():.4g} m)"))
+
     for t_failed, why, t_from in result.stats.get("fallbacks", ()):
-        out.append((t_from, f"redyn's BDF integrator failed after t = {t_failed:.6g} s ({why}); "
-                            f"CVODES continued from t = {t_from:.6g} s"))
+        out.append((t_from, f"redyn's BDF integrator failed after t = {t_failed:.6g} s "
+                    f"({why}); CVODES continued from t = {t_from:.6g} s"))
     return tuple(msg for _, msg in sorted(out, key=lambda x: x[0]))
 
 

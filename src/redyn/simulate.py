@@ -148,8 +148,8 @@ MIN_RTOL = 100 * np.finfo(float).eps   # below it the integrators cannot tell st
 
 
 class StepFailure(RuntimeError):
-    """The integrator stopped at t (s) for the reason why; x: the scaled states (k, n_z)
-    at the output times it reached."""
+    """The integrator gave up after reaching t (s), for the reason why; x: the scaled
+    states (k, n_z) at the output times it reached."""
 
     def __init__(self, x: np.ndarray, t: float, why: str):
         super().__init__(why)
