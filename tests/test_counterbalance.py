@@ -134,3 +134,29 @@ def test_a_high_pilot_ratio_oscillates(tmp_path):
     r = simulate(redyn.load_model(str(path)), LOWER, duration=6, output_period=2e-3)
     v = r.ddot[(r.t > 4) & (r.t < 6), 0]
     assert v.std() > abs(v.mean())
+
+
+def test_its_parameters_are_named_like_the_other_hydraulic_ones(boom, tmp_path):
+    """"lift.counterbalance.pilot_ratio" overrides the file's value in a simulation (the
+    same run as a file that says so), and the identification's writer puts a new value
+    into the file's [actuators.lift.counterbalance] table."""
+    from redyn.identify import updated_model_text
+    from redyn.system import HydraulicSystem
+
+    system = HydraulicSystem(boom)
+    names = [n for n in system.parameter_names if ".counterbalance." in n]
+    assert names == [f"lift.counterbalance.{k}" for k in ("setting", "pilot_ratio", "area",
+                                                          "opening_band")]
+    assert system.nominal["lift.counterbalance.setting"] == 10e6
+    path = tmp_path / "boom_ratio3.toml"
+    path.write_text(BOOM_TEXT.replace("pilot_ratio = 2.0", "pilot_ratio = 3.0"))
+    by_file = simulate(redyn.load_model(str(path)), LOWER, duration=4)
+    by_override = simulate(boom, LOWER, duration=4,
+                           parameters={"lift.counterbalance.pilot_ratio": 3.0})
+    np.testing.assert_allclose(by_override.z, by_file.z, rtol=1e-9, atol=1e-9)
+    with pytest.raises(redyn.InputError, match="must be finite and > 0"):
+        simulate(boom, LOWER, duration=1, parameters={"lift.counterbalance.area": 0.0})
+    text = updated_model_text(BOOM_TEXT, {"lift.counterbalance.setting": 12e6})
+    path.write_text(text)
+    assert redyn.load_model(str(path)).mechanism.actuators["lift"].hydraulics \
+        .counterbalance.setting == 12e6

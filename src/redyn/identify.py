@@ -49,7 +49,7 @@ from .io.measurement import Measurement, read_measurement
 from .model import Model, as_model
 from .simulate import Simulator
 from .synth import PERTURBED, true_parameters
-from .system import UNITS, HydraulicSystem, SystemOptions
+from .system import UNITS, HydraulicSystem, SystemOptions, hydraulic_parameters
 
 #: The per-cylinder parameters identified by default (paper section V.B): V01, V02, C_t,
 #: F_c, β, the ones the synthetic rig perturbs.
@@ -705,7 +705,8 @@ def _format(value: float) -> str:
 def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
                        notes: Mapping[str, str] | None = None) -> str:
     """The model file ``text`` with ``values`` ({"lift.leakage": SI value, "bulk_modulus":
-    ...}) written into their fields: [actuators.<name>] or [hydraulics]. Each changed line
+    ..., "lift.counterbalance.setting": ...}) written into their fields: [actuators.<name>],
+    [actuators.<name>.counterbalance] or [hydraulics]. Each changed line
     keeps its comment; ``notes`` adds a comment per name. Raises InputError when a field
     is not written as ``key = value`` in its table."""
     lines = text.splitlines(keepends=True)
@@ -791,11 +792,9 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
     new = header + updated_model_text(text, values, str(source), notes)
     with open(path, "w" if overwrite else "x", encoding="utf-8") as fh:
         fh.write(new)
-    mech = read_model(path)
+    written = hydraulic_parameters(read_model(path))
     for n, v in values.items():
-        act, key = n.rsplit(".", 1) if "." in n else (None, n)
-        got = (getattr(mech.actuators[act].hydraulics, key) if act
-               else getattr(mech.supply, key))
+        got = written[n]
         if not math.isclose(got, v, rel_tol=1e-6, abs_tol=0.0):
             raise InputError(f"{path}: '{n}' reads back as {got!r}, not {v!r}")
     return path

@@ -37,16 +37,24 @@ ACTUATOR_PARAMETERS = ("dead_volume_cap", "dead_volume_rod", "leakage", "coulomb
                        "viscous_friction", "gmax_cap", "gmax_rod", "valve_gain", "deadband")
 CIRCUIT_PARAMETERS = ("bulk_modulus", "supply_pressure", "tank_pressure", "compensator_dp",
                       "density")
+# Named "<cylinder>.counterbalance.<field>" for a cylinder with a counterbalance valve.
+COUNTERBALANCE_PARAMETERS = ("setting", "pilot_ratio", "area", "opening_band")
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
          "coulomb_friction": "N", "viscous_friction": "N s/m", "gmax_cap": "m^2",
          "gmax_rod": "m^2", "valve_gain": "1/V", "deadband": "-", "bulk_modulus": "Pa",
          "supply_pressure": "Pa", "tank_pressure": "Pa", "compensator_dp": "Pa",
-         "density": "kg/m^3"}
+         "density": "kg/m^3", "setting": "Pa", "pilot_ratio": "-", "area": "m^2",
+         "opening_band": "Pa"}
 
 
 def nominal_parameters(model: Model) -> dict[str, float]:
-    """The hydraulic parameters of the model file, by name ("lift.leakage", "bulk_modulus")."""
-    mech = model.mechanism
+    """The hydraulic parameters of the model file, by name ("lift.leakage", "bulk_modulus",
+    "lift.counterbalance.setting": the dotted path of the field in the file)."""
+    return hydraulic_parameters(model.mechanism)
+
+
+def hydraulic_parameters(mech) -> dict[str, float]:
+    """``nominal_parameters`` of a Mechanism (as read from a model file)."""
     if mech.supply is None or any(a.hydraulics is None for a in mech.actuators.values()):
         raise InputError(f"model '{mech.name}' has no [hydraulics] section: it can be "
                          "analysed but not simulated with its drives")
@@ -54,6 +62,9 @@ def nominal_parameters(model: Model) -> dict[str, float]:
     for name, act in mech.actuators.items():
         for k in ACTUATOR_PARAMETERS:
             out[f"{name}.{k}"] = float(getattr(act.hydraulics, k))
+        cb = act.hydraulics.counterbalance
+        for k in COUNTERBALANCE_PARAMETERS if cb is not None else ():
+            out[f"{name}.counterbalance.{k}"] = float(getattr(cb, k))
     return out
 
 
@@ -138,8 +149,10 @@ class HydraulicSystem:
             cb = act.hydraulics.counterbalance
             if cb is not None:      # in the circuit of the file, whichever valve drives it
                 valve = CounterbalancedValve(valve, CounterbalanceValve(
-                    cb.side, cb.setting, cb.pilot_ratio, cb.area, par["density"],
-                    cb.opening_band, dp_laminar=self.options.dp_laminar))
+                    cb.side, *(par[f"{name}.counterbalance.{k}"] for k in (
+                        "setting", "pilot_ratio", "area")), par["density"],
+                    par[f"{name}.counterbalance.opening_band"],
+                    dp_laminar=self.options.dp_laminar))
             friction = Friction(par[f"{name}.coulomb_friction"], par[f"{name}.viscous_friction"],
                                 smoothing_velocity=self.options.coulomb_smoothing)
             if spool:
