@@ -103,9 +103,8 @@ def test_the_built_in_boom_has_one(boom):
 
 def test_lowering_an_overrunning_load(boom, without):
     """Without the valve the boom falls faster than the pump fills the rod side: the rod
-    chamber cavitates. With it, the boom lowers at the meter-in flow (q_b / A2), the rod
-    side stays pressurized (it pilots the valve open), and the load holds when the valve
-    closes."""
+    chamber cavitates. With it, the boom lowers at the meter-in flow (q_b / A2) and the
+    rod side stays pressurized (it pilots the valve open)."""
     free = simulate(without, LOWER, duration=10)
     assert any(w.startswith("cavitation in the rod chamber of 'lift'") for w in free.warnings)
     held = simulate(boom, LOWER, duration=10)
@@ -116,8 +115,56 @@ def test_lowering_an_overrunning_load(boom, without):
     np.testing.assert_allclose(held.ddot[k, 0].mean(), -held.q_b[k, 0].mean() / a_rod, rtol=0.02)
     assert held.ddot[k, 0].std() < 0.05 * abs(held.ddot[k, 0].mean())   # no limit cycle
     assert free.d[held.t.searchsorted(6.0), 0] < held.d[held.t.searchsorted(6.0), 0]
-    after = held.t > 7
-    assert np.ptp(held.d[after, 0]) < 1e-4                              # holds
+
+
+def test_it_holds_the_load_when_nothing_pilots_it(boom, without):
+    """Lowering commanded while the supply (2.8 MPa) cannot raise the rod side enough to
+    pilot the valve open (P_cap + 2 P_rod stays within 1 % of the 5 MPa band of the 10 MPa
+    setting): the boom holds, moving only by the oil's compressibility; without the valve
+    it sinks."""
+    run = dict(inputs={"lift": "-6"}, duration=3.0, parameters={"supply_pressure": 2.8e6},
+               initial_rod_pressure=0.3e6)
+    held, fell = simulate(boom, **run), simulate(without, **run)
+    opening = held.p_cap[:, 0] + 2.0 * held.p_rod[:, 0]
+    assert opening.max() < 10e6 + 0.01 * 5e6
+    assert np.abs(held.d[:, 0] - held.d[0, 0]).max() < 1e-3
+    assert fell.d[0, 0] - fell.d[-1, 0] > 0.05
+
+
+class StubValve:
+    """A valve whose flows are given numbers (q_a, q_b), to test the wrapper alone."""
+
+    valve_gain = 0.1
+
+    def __init__(self, q_a, q_b):
+        self.q = (q_a, q_b)
+
+    def flows(self, u, p1, p2, p_supply, p_tank):
+        return self.q
+
+    def spool_flows(self, x_v, p1, p2, p_supply, p_tank):
+        return self.q
+
+
+@pytest.mark.parametrize("method", ["flows", "spool_flows"])
+def test_the_wrapper_acts_on_its_own_side_with_the_other_chamber_as_pilot(method):
+    """Rod side: q_b out is throttled with P1 as the pilot, q_a passes untouched; cap side
+    the mirror image. Both entry points (with and without spool dynamics) are wrapped."""
+    from redyn.hydraulics import CounterbalancedValve
+
+    p1, p2, ps = 5e6, 7e6, 20e6
+    for side, (p_load, p_pilot) in (("rod", (p2, p1)), ("cap", (p1, p2))):
+        cb = valve(side=side, setting=16e6)     # 7 + 2*5 = 17 and 5 + 2*7 = 19 MPa: opening
+        outflow = -1e-3
+        stub = StubValve(outflow, 2e-3) if side == "cap" else StubValve(2e-3, outflow)
+        q_a, q_b = getattr(CounterbalancedValve(stub, cb), method)(1.0, p1, p2, ps, P_T)
+        expected = float(cb.series_flow(outflow, p_load, p_pilot, P_T))
+        assert -1e-3 < expected < 0
+        held, free = (q_a, q_b) if side == "cap" else (q_b, q_a)
+        assert float(held) == pytest.approx(expected, rel=1e-12) and float(free) == 2e-3
+        # the pilot is the other chamber: swapping the pressures changes the opening
+        assert float(cb.opening(p_load, p_pilot)) != float(cb.opening(p_pilot, p_load))
+    assert CounterbalancedValve(StubValve(0, 0), valve()).valve_gain == 0.1
 
 
 def test_raising_is_untouched(boom, without):

@@ -9,14 +9,19 @@ opposite chamber:
     A_c = s A_max                                             [m², C_d included]
 
 So the load cannot run away: the outflow needs the other chamber pressurized, which the
-valve's meter-in edge does, and the chamber being filled no longer cavitates. P_set above
-the highest load pressure makes it hold the load with the valve centred; without pilot it
-is a relief valve at P_set.
+valve's meter-in edge does, and the chamber being filled no longer cavitates. With P_set
+above the highest load pressure it holds the load whenever nothing pilots it open. The
+load pressure alone opens it at P_set, but only in series with an open meter-out edge:
+no shock or thermal relief is modelled.
 
 The relief sits in series with the valve's meter-out edge. Two turbulent orifices in
 series pass Q = Q_v Q_c / sqrt(Q_v² + Q_c²), where Q_v and Q_c are the flows each would pass
-alone under the whole pressure difference (the intermediate pressure eliminated exactly);
-``series_flow`` applies this to the valve's outflow, computed by the valve itself.
+alone under the whole pressure difference (the intermediate pressure eliminated exactly;
+exact while both drops are turbulent, above the 0.1 MPa laminar cores). ``series_flow``
+applies this to the valve's net outflow of that port, computed by the valve itself, with
+the relief's flow taken under the drop to tank: a flow reversed through a meter-in edge
+(load pressure above supply) is overestimated by a few per cent, and a spool with both
+edges of a port open at once (underlap) is treated as one edge.
 """
 
 from __future__ import annotations
