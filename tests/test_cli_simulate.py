@@ -202,3 +202,11 @@ def test_a_failed_run_keeps_its_partial_result(work, monkeypatch, capsys, forgin
     text = (out / "simulation.csv").read_text().splitlines()
     assert "status: failed" in text[0]
     assert len(text) - 2 == len(failure.result.t)
+
+
+def test_traceback_on_request(work):
+    """Errors are one line; --traceback shows the Python traceback for a bug report."""
+    plain = run("simulate", "--duration", "-1", cwd=work)
+    assert plain.returncode == 2 and "Traceback" not in plain.stderr
+    full = run("--traceback", "simulate", "--duration", "-1", cwd=work)
+    assert full.returncode != 0 and "Traceback" in full.stderr and "InputError" in full.stderr

@@ -127,6 +127,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = argparse.ArgumentParser(prog="redyn", description="Reduced closed-form dynamics of "
                                 "hydraulic manipulators with multi-closed-loop mechanisms.")
+    p.add_argument("--traceback", action="store_true",
+                   help="on an error, show the Python traceback (for reporting a bug)")
     sub = p.add_subparsers(dest="command", required=True)
 
     mp = sub.add_parser("model", help="inspect a machine")
@@ -184,6 +186,8 @@ def main(argv=None) -> int:
     try:
         return args.func(args)
     except (RedynError, ValueError, OSError, RuntimeError) as exc:
+        if args.traceback:
+            raise
         print(f"redyn: error: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
