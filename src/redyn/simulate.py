@@ -199,8 +199,8 @@ class Simulator:
         elif method == "bdf":
             raise InputError("method 'bdf' needs a C compiler (none found; set CC)")
         self.method = "bdf" if self.bdf is not None else "cvodes"
-        if self.method == "cvodes":          # the BDF's fallback compiles it on first use
-            self._ode_native = compiled(self.ode) if compile else self.ode
+        if self.method == "cvodes":   # compiled now, counted in compile_seconds (the BDF's
+            _ = self.ode_native       # fallback compiles it on first use)
         self.outputs_native = (compiled(system.output_function, derivatives=False) if compile
                                else system.output_function)
         self.prepare_seconds = time.perf_counter() - start

@@ -149,10 +149,8 @@ class HydraulicSystem:
             cb = act.hydraulics.counterbalance
             if cb is not None:      # in the circuit of the file, whichever valve drives it
                 valve = CounterbalancedValve(valve, CounterbalanceValve(
-                    cb.side, *(par[f"{name}.counterbalance.{k}"] for k in (
-                        "setting", "pilot_ratio", "area")), par["density"],
-                    par[f"{name}.counterbalance.opening_band"],
-                    dp_laminar=self.options.dp_laminar))
+                    cb.side, density=par["density"], dp_laminar=self.options.dp_laminar,
+                    **{k: par[f"{name}.counterbalance.{k}"] for k in COUNTERBALANCE_PARAMETERS}))
             friction = Friction(par[f"{name}.coulomb_friction"], par[f"{name}.viscous_friction"],
                                 smoothing_velocity=self.options.coulomb_smoothing)
             if spool:
