@@ -469,7 +469,7 @@ def main(argv=None) -> int:
     fine = simulate(model, simulator=Simulator(system, valve_inputs(model, None), 1e-9, None,
                                                method="cvodes"))
     bdf, scale_z = sims["bdf"].bdf, sims["bdf"].scale
-    p_t0 = np.append(system.parameter_vector(), 0.0)
+    p_t0 = sims["bdf"].ode_parameters(system.parameter_vector(), 0.0)
     d_cols = [i for i, name in enumerate(system.state_names()) if name.startswith("d_")]
     rows = []
     for label, tol in ((f"redyn's {NEWTON_TOL:g}", NEWTON_TOL), ("SciPy's", None)):

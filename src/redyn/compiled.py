@@ -5,6 +5,8 @@
 the system C compiler and loads it. The library is cached under ``$REDYN_CACHE`` (default
 ``~/.cache/redyn``) by a hash of the generated source, so a second run of the same model
 loads in milliseconds. Without a working compiler the CasADi virtual machine is used.
+``lift_constants`` turns the numbers of an expression into parameters, so that
+expressions of one form (the valve inputs of many runs) share one library.
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import warnings
 from pathlib import Path
 
 import casadi as ca
+import numpy as np
 
 COMPILE_FLAGS = ["-O2", "-shared", "-fPIC", "-fno-math-errno"]
 COMPILE_SECONDS = {"total": 0.0}   # wall time spent in the C compiler by this process
@@ -78,3 +81,33 @@ def compiled(f: ca.Function, derivatives: bool = True) -> ca.Function:
     lib = shared_library(name, f"{f.serialize()} {derivatives}", lambda: c_source(
         [f, f.jacobian(), f.forward(1)] if derivatives else [f], name))
     return f if lib is None else ca.external(f.name(), str(lib))
+
+
+def lift_constants(expr: ca.SX, x: ca.SX) -> tuple[ca.SX, ca.SX, np.ndarray]:
+    """(expr in x and c, c, values): every numeric constant of ``expr`` (an SX function of
+    the symbols x) replaced by an entry of the new symbol vector c, whose values (k,) are
+    returned, so that expressions of one form with other numbers (u = -4 + 0.5 sin(t) and
+    u = -3 + 0.6 sin(t)) become the same function of (x, c) and share compiled code.
+    Some numbers are part of the form, as CasADi simplifies them when it builds the
+    expression (2 t becomes t + t, 1 t becomes t). Expressions that call other functions
+    (tables) are returned unchanged, with no c."""
+    f = ca.Function("lift", [x], [expr])
+    ids = [f.instruction_id(k) for k in range(f.n_instructions())]
+    if ca.OP_CALL in ids:
+        return expr, ca.SX(0, 1), np.zeros(0)
+    values = [f.instruction_constant(k) for k, op in enumerate(ids) if op == ca.OP_CONST]
+    c = ca.SX.sym("c", len(values))
+    w, out, j = [None] * f.sz_w(), [ca.SX(0)] * expr.numel(), 0
+    for k, op in enumerate(ids):
+        a, r = f.instruction_input(k), f.instruction_output(k)
+        if op == ca.OP_CONST:
+            w[r[0]], j = c[j], j + 1
+        elif op == ca.OP_INPUT:
+            w[r[0]] = x[a[1]]
+        elif op == ca.OP_OUTPUT:
+            out[r[1]] = w[a[0]]
+        elif len(a) == 1:
+            w[r[0]] = ca.SX.unary(op, w[a[0]])
+        else:
+            w[r[0]] = ca.SX.binary(op, w[a[0]], w[a[1]])
+    return ca.reshape(ca.vertcat(*out), expr.shape), c, np.array(values, dtype=float)

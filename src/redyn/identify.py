@@ -372,7 +372,7 @@ class Problem:
         # The augmented right-hand side [g; vec(g_x S + g_p B)] and its Newton Jacobian.
         n_p = len(system.parameter_names)
         tt, xx, pp = ca.SX.sym("t"), ca.SX.sym("x", nz), ca.SX.sym("p", n_p + 1)
-        g = sim.ode(tt, xx, pp)
+        g = sim.ode(tt, xx, ca.vertcat(pp, ca.DM(sim.input_values)))
         B = np.zeros((n_p + 1, nw))
         for k, i in enumerate(self.index):
             B[i, k] = self.scales[k]

@@ -21,7 +21,7 @@ from typing import Callable, Mapping
 import casadi as ca
 import numpy as np
 
-from .compiled import COMPILE_SECONDS, compiled, compiler
+from .compiled import COMPILE_SECONDS, compiled, compiler, lift_constants
 from .errors import InputError, SimulationError, refuse_existing
 from .events import simulation_warnings
 from .inputs import Input, parse_input
@@ -183,9 +183,13 @@ class Simulator:
         self.scale = simulation_scale(s)
         t0 = ca.SX.sym("t0")             # time offset of the current chunk
         x = ca.SX.sym("x", s.n_z)
-        u = ca.vertcat(*[inp.to_casadi(s.t + t0) for inp in inputs])
+        # The inputs' numbers are run-time parameters: inputs of one form (other amplitudes,
+        # step times, ...) reuse the compiled code.
+        u, c, self.input_values = lift_constants(
+            ca.vertcat(*[inp.to_casadi(s.t + t0) for inp in inputs]), ca.vertcat(s.t, t0))
         ode = ca.substitute(ca.substitute(s.zdot, s.u, u), s.z, x * self.scale) / self.scale
-        self.ode = ca.Function("ode", [s.t, x, ca.vertcat(s.p, t0)], [ode], ["t", "x", "p"], ["ode"])
+        self.ode = ca.Function("ode", [s.t, x, ca.vertcat(s.p, t0, c)], [ode], ["t", "x", "p"],
+                               ["ode"])
         compiled_before, start = COMPILE_SECONDS["total"], time.perf_counter()
         self.compile = compile
         self.bdf, self._ode_native = None, None
@@ -225,6 +229,10 @@ class Simulator:
                                       state=Z[i])
         return series
 
+    def ode_parameters(self, p: np.ndarray, t0: float) -> np.ndarray:
+        """The parameter vector of ``ode``: [p (n_p,), t0 (s), the inputs' numbers]."""
+        return np.concatenate([p, [t0], self.input_values])
+
     @property
     def ode_native(self) -> ca.Function:
         """The scaled right-hand side for CVODES: compiled on first use (cached on disk)."""
@@ -237,7 +245,7 @@ class Simulator:
         if key not in self._integrators:
             t = ca.MX.sym("t")
             x = ca.MX.sym("x", self.system.n_z)
-            p = ca.MX.sym("p", self.system.p.shape[0] + 1)
+            p = ca.MX.sym("p", self.ode.numel_in(2))
             dae = {"x": x, "p": p, "t": t, "ode": self.ode_native(t, x, p)}
             opts = {"reltol": self.rtol, "abstol": self.atol, "max_num_steps": self.max_steps}
             self._integrators[key] = ca.integrator("sim", "cvodes", dae, 0.0, grid, opts)
@@ -250,8 +258,8 @@ class Simulator:
         grid = grid[1:] if grid[0] == 0 and len(grid) > 1 else grid
         if self.bdf is None:
             return self._cvodes(x0s, p, t0, grid)
-        sol = self.bdf.solve(x0s, np.append(p, t0), grid, rtol=self.rtol, atol=self.atol,
-                             max_steps=self.max_steps)
+        sol = self.bdf.solve(x0s, self.ode_parameters(p, t0), grid, rtol=self.rtol,
+                             atol=self.atol, max_steps=self.max_steps)
         if sol.success:
             return sol.x
         k = len(sol.x)
@@ -268,7 +276,7 @@ class Simulator:
 
     def _cvodes(self, x0s, p, t0, grid) -> np.ndarray:
         try:
-            X = np.array(self.integrator(grid)(x0=x0s, p=np.append(p, t0))["xf"]).T
+            X = np.array(self.integrator(grid)(x0=x0s, p=self.ode_parameters(p, t0))["xf"]).T
             if np.all(np.isfinite(X)):
                 return X
         except RuntimeError:
@@ -282,7 +290,7 @@ class Simulator:
         for a, b in zip(np.append(0.0, grid[:-1]), grid):
             try:
                 X = np.array(self.integrator(np.array([b - a]))(
-                    x0=xs, p=np.append(p, t0 + a))["xf"]).T
+                    x0=xs, p=self.ode_parameters(p, t0 + a))["xf"]).T
                 if not np.all(np.isfinite(X)):
                     return StepFailure(np.array(out), t0 + a, "non-finite state")
             except RuntimeError as exc:
