@@ -39,11 +39,17 @@ def test_one_form_one_function():
     assert other.serialize() != a.serialize()
 
 
+def test_structural_zeros_stay_in_their_places():
+    expr, c, values = lift_constants(ca.vertcat(ca.SX(1, 1), ca.sin(T) + 2.5), T)
+    f = ca.Function("f", [T, c], [expr])
+    np.testing.assert_array_equal(np.array(f(0.3, values)).ravel(), [0.0, np.sin(0.3) + 2.5])
+
+
 def test_tables_are_left_alone():
     table = TableInput(np.array([0.0, 1.0, 2.0]), np.array([0.0, -4.0, 1.0]), "test")
     u = table.to_casadi(T)
     expr, c, values = lift_constants(u, T)
-    assert c.numel() == 0 and len(values) == 0 and ca.is_equal(expr, u)
+    assert c.numel() == 0 and len(values) == 0 and ca.is_equal(expr, ca.densify(u))
 
 
 def test_simulations_with_other_numbers_reuse_the_library(forging, monkeypatch, tmp_path):

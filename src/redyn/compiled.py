@@ -88,9 +88,11 @@ def lift_constants(expr: ca.SX, x: ca.SX) -> tuple[ca.SX, ca.SX, np.ndarray]:
     the symbols x) replaced by an entry of the new symbol vector c, whose values (k,) are
     returned, so that expressions of one form with other numbers (u = -4 + 0.5 sin(t) and
     u = -3 + 0.6 sin(t)) become the same function of (x, c) and share compiled code.
-    Some numbers are part of the form, as CasADi simplifies them when it builds the
-    expression (2 t becomes t + t, 1 t becomes t). Expressions that call other functions
-    (tables) are returned unchanged, with no c."""
+    Integers and numbers repeated within one expression are part of the form, as CasADi
+    simplifies and shares them when it builds the expression (2 t becomes t + t, 1 t
+    becomes t). Expressions that call other functions (tables) are returned unchanged
+    (densified), with no c."""
+    expr = ca.densify(expr)          # every entry stored: the outputs in their places
     f = ca.Function("lift", [x], [expr])
     ids = [f.instruction_id(k) for k in range(f.n_instructions())]
     if ca.OP_CALL in ids:

@@ -164,7 +164,9 @@ class Simulator:
     compile: native code (cached on disk), else CasADi's virtual machine; max_steps: most
     steps between two output times; method: "bdf" (redyn's native BDF, the default when a C
     compiler works) or "cvodes". Where the BDF fails, CVODES takes over from the last output
-    it reached (and ``step`` records that in ``notes``). ``step(x0s, p, t0, grid)``
+    it reached (and ``step`` records that in ``notes``). ``ode(t, x, ode_parameters(p,
+    t0))`` is the scaled right-hand side, the inputs' numbers among its parameters.
+    ``step(x0s, p, t0, grid)``
     integrates a scaled state (n_z,) from t0 over t0 + grid (s) and returns the scaled
     states (N, n_z), or raises StepFailure; ``outputs`` gives every output series.
     ``simulate(..., simulator=sim)`` reuses one for many runs.
