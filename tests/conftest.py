@@ -38,3 +38,4 @@ def forging():
 @pytest.fixture(scope="module")
 def boom():
     return redyn.load_model("luffing_boom")
+

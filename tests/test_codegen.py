@@ -23,6 +23,7 @@ from redyn.compiled import compiler
 from redyn.inputs import parse_input
 from redyn.simulate import simulate
 from redyn.system import HydraulicSystem
+from commands import run_command
 
 CC = compiler()
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
@@ -284,13 +285,7 @@ int main(void) {{
 
 
 def test_cli_codegen(tmp_path, capsys):
-    import argparse
-
-    from redyn.cli_export import register
-
-    parser = argparse.ArgumentParser(prog="redyn")
-    register(parser.add_subparsers(dest="command", required=True))
-    run = lambda argv: (lambda a: a.func(a))(parser.parse_args(argv))  # noqa: E731
+    run = run_command
     assert run(["codegen", "luffing_boom", "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "redyn_luffing_boom.c" in out and "not exported: actuator space" in out
@@ -299,4 +294,4 @@ def test_cli_codegen(tmp_path, capsys):
         run(["codegen", "luffing_boom", "--out", str(tmp_path)])
     assert run(["codegen", "luffing_boom", "--out", str(tmp_path), "--force"]) == 0
     with pytest.raises(SystemExit):   # --out is required
-        parser.parse_args(["codegen"])
+        run(["codegen"])

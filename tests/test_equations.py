@@ -12,7 +12,6 @@ every formula must parse with matplotlib's mathtext; the PDF is compiled if pdfl
 
 from __future__ import annotations
 
-import argparse
 import re
 import shutil
 
@@ -20,11 +19,11 @@ import numpy as np
 import pytest
 
 import redyn
-from redyn.cli_export import register
 from redyn import OutputExistsError
 from redyn.equations import (Algebra, Evaluator, Normalizer, Printer, Style, _lines,
                              equations_latex, explicit_equations, write_equations)
 from redyn.expr import parse
+from commands import run_command
 
 MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm"]
 TOL = 1e-9
@@ -245,22 +244,15 @@ def test_latex_compiles(setup, tmp_path):
 
 # ------------------------------------------------------------------------------------ the CLI
 
-def run_cli(argv):
-    parser = argparse.ArgumentParser(prog="redyn")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.func(args)
-
-
 def test_cli_equations(tmp_path, capsys):
-    assert run_cli(["equations", "luffing_boom", "--latex", "--out", str(tmp_path)]) == 0
+    assert run_command(["equations", "luffing_boom", "--latex", "--out", str(tmp_path)]) == 0
     assert (tmp_path / "luffing_boom_equations.tex").exists()
     assert "luffing_boom_equations.png" in capsys.readouterr().out
     with pytest.raises(redyn.RedynError):
-        run_cli(["equations", "luffing_boom", "--latex", "--out", str(tmp_path)])
-    assert run_cli(["equations", "luffing_boom", "--out", str(tmp_path), "--force"]) == 0
+        run_command(["equations", "luffing_boom", "--latex", "--out", str(tmp_path)])
+    assert run_command(["equations", "luffing_boom", "--out", str(tmp_path), "--force"]) == 0
     capsys.readouterr()
-    assert run_cli(["equations", "luffing_boom", "--latex"]) == 0
+    assert run_command(["equations", "luffing_boom", "--latex"]) == 0
     assert capsys.readouterr().out.startswith(r"\documentclass")
     with pytest.raises(redyn.RedynError):
-        run_cli(["equations", "no_such_model", "--out", str(tmp_path)])
+        run_command(["equations", "no_such_model", "--out", str(tmp_path)])

@@ -25,7 +25,6 @@ measured figure.
 
 from __future__ import annotations
 
-import argparse
 import math
 import xml.etree.ElementTree as ET
 
@@ -36,7 +35,7 @@ mujoco = pytest.importorskip("mujoco")
 
 import redyn  # noqa: E402
 from redyn import mjcf  # noqa: E402
-from redyn.cli_mjcf import register  # noqa: E402
+from commands import run_command  # noqa: E402
 from sampling import in_stroke  # noqa: E402  (tests/sampling.py)
 
 MODELS = ("forging_manipulator", "luffing_boom", "excavator_arm")
@@ -195,25 +194,18 @@ def test_write_mjcf_never_overwrites(tmp_path):
     mjcf.write_mjcf(model, path, overwrite=True)
 
 
-def _cli(argv):
-    p = argparse.ArgumentParser(prog="redyn")
-    register(p.add_subparsers(dest="command", required=True))
-    args = p.parse_args(argv)
-    return args.func(args)
-
-
 def test_cli_export_mjcf(tmp_path, capsys):
     out = tmp_path / "fm.xml"
-    assert _cli(["export", "mjcf", "--out", str(out)]) == 0
+    assert run_command(["export", "mjcf", "--out", str(out)]) == 0
     assert "wrote" in capsys.readouterr().out
     mj = mujoco.MjModel.from_xml_path(str(out))
     assert mj.nu == 2 and mj.neq == 5
     with pytest.raises(redyn.RedynError, match="--force"):
-        _cli(["export", "mjcf", "--out", str(out)])
-    assert _cli(["export", "mjcf", "luffing_boom", "--out", str(out), "--force"]) == 0
+        run_command(["export", "mjcf", "--out", str(out)])
+    assert run_command(["export", "mjcf", "luffing_boom", "--out", str(out), "--force"]) == 0
     assert mujoco.MjModel.from_xml_path(str(out)).nu == 1
     capsys.readouterr()
-    assert _cli(["export", "mjcf", "luffing_boom", "--out", "-"]) == 0
+    assert run_command(["export", "mjcf", "luffing_boom", "--out", "-"]) == 0
     assert capsys.readouterr().out.lstrip().startswith("<mujoco")
 
 

@@ -204,8 +204,7 @@ class Simulator:
                                      "integrator failed (see the warning above)") from None
         elif method == "bdf":
             raise InputError("method 'bdf' needs a C compiler (none found; set CC)")
-        self.method = "bdf" if self.bdf is not None else "cvodes"
-        if self.method == "cvodes":   # compiled now, counted in compile_seconds (the BDF's
+        if self.bdf is None:          # compiled now, counted in compile_seconds (the BDF's
             _ = self.ode_native       # fallback compiles it on first use)
         self.outputs_native = (compiled(system.output_function, derivatives=False) if compile
                                else system.output_function)
@@ -230,6 +229,11 @@ class Simulator:
                                       "(a singular or unreachable configuration)", t=float(t[i]),
                                       state=Z[i])
         return series
+
+    @property
+    def method(self) -> str:
+        """The integrator in use: "bdf" or "cvodes"."""
+        return "bdf" if self.bdf is not None else "cvodes"
 
     def ode_parameters(self, p: np.ndarray, t0: float) -> np.ndarray:
         """The parameter vector of ``ode``: [p (n_p,), t0 (s), the inputs' numbers]."""

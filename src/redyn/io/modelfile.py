@@ -343,7 +343,15 @@ def _modules(r: Reader, top: Table, links, actuators) -> list[Module]:
         mods = [Module("links", "links", tuple(links))] if links else []
         return mods + [Module(a, "cylinder", actuator=a) for a in actuators]
     mtab, mods = top.table("modules"), []
-    owner_link, owner_act = {}, {}
+    owner = {"link": {}, "actuator": {}}     # what -> {name: module that holds it}
+
+    def claim(what: str, name: str, known, module: str, field: str) -> None:
+        if name not in known:
+            raise r.error(f"unknown {what} '{name}'", field)
+        if name in owner[what]:
+            raise r.error(f"{what} '{name}' is already in module '{owner[what][name]}'", field)
+        owner[what][name] = module
+
     for mname in mtab.data:
         t = mtab.table(mname)
         kind = t.string("kind")
@@ -352,33 +360,21 @@ def _modules(r: Reader, top: Table, links, actuators) -> list[Module]:
             if not isinstance(names, list) or not names:
                 raise r.error("expected a non-empty list of link names", t.key("links"))
             for ln in names:
-                if ln not in links:
-                    raise r.error(f"unknown link '{ln}'", t.key("links"))
-                if ln in owner_link:
-                    raise r.error(f"link '{ln}' is already in module '{owner_link[ln]}'",
-                                  t.key("links"))
-                owner_link[ln] = mname
+                claim("link", ln, links, mname, t.key("links"))
             mods.append(Module(mname, "links", tuple(names)))
         elif kind == "cylinder":
             a = t.string("actuator")
-            if a not in actuators:
-                raise r.error(f"unknown actuator '{a}'", t.key("actuator"))
-            if a in owner_act:
-                raise r.error(f"actuator '{a}' is already in module '{owner_act[a]}'",
-                              t.key("actuator"))
-            owner_act[a] = mname
+            claim("actuator", a, actuators, mname, t.key("actuator"))
             mods.append(Module(mname, "cylinder", actuator=a))
         else:
             raise r.error(f"unknown module kind '{kind}' (expected 'links' or 'cylinder')",
                           t.key("kind"))
         t.done()
     mtab.done()
-    for ln in links:
-        if ln not in owner_link:
-            raise r.error(f"link '{ln}' belongs to no module", "modules")
-    for a in actuators:
-        if a not in owner_act:
-            raise r.error(f"actuator '{a}' belongs to no module", "modules")
+    for what, known in (("link", links), ("actuator", actuators)):
+        for name in known:
+            if name not in owner[what]:
+                raise r.error(f"{what} '{name}' belongs to no module", "modules")
     return mods
 
 
