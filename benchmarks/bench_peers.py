@@ -8,7 +8,7 @@ All figures come from the same run, after an agreement check on the same random 
   (gcc -O2) calling it 1e6 times on varying inputs (K states cycled);
 * baseline in the same C loop — tests/oracle.py's whole-system Lagrangian of the same
   machine (CasADi AD of the unsimplified Lagrangian), when its reference file exists;
-* MuJoCo — ``mujoco.mj_forward`` on redyn's MJCF export (``redyn.mjcf``) from Python, and
+* MuJoCo — ``mujoco.mj_forward`` on redyn's MJCF export (``redyn.export.mjcf``) from Python, and
   a C loop of ``mj_forward`` (copy qpos/qvel/ctrl, call) linked against the libmujoco and
   headers shipped in the wheel. Timed with ``load_mujoco(tight=True)`` (body_invweight0
   scaled, which changes only the constraint softness, not the work); the errors of the
@@ -59,7 +59,7 @@ REFERENCE = (   # the issue's figures, measured on this machine in C loops
 
 # ----------------------------------------------------------------------------- helpers
 def _cache_dir() -> Path:
-    from redyn.compiled import cache_dir  # noqa: PLC0415
+    from redyn.native.cache import cache_dir  # noqa: PLC0415
     return cache_dir() / "bench_peers"
 
 
@@ -190,7 +190,7 @@ int main(int argc, char** argv) {{
 
 
 def _gcc(srcs, extra=()):
-    from redyn.compiled import compiler  # noqa: PLC0415
+    from redyn.native.cache import compiler  # noqa: PLC0415
     cc = compiler()
 
     def command(d: Path, exe: Path):
@@ -223,7 +223,7 @@ int main(int argc, char** argv) {{
   long K = atol(argv[3]), N = atol(argv[4]);
   double* S = read_states(argv[2], K * W);
   if (m->nq != NQ || m->nv != NV || m->nu != NU) {{ fprintf(stderr, "sizes\\n"); return 1; }}
-  /* redyn.mjcf.load_mujoco(tight=True): shrink the constraint regulariser */
+  /* redyn.export.mujoco_runtime.load_mujoco(tight=True): shrink the constraint regulariser */
   for (int i = 0; i < 2 * m->nbody; ++i) m->body_invweight0[i] *= {scale!r};
   for (int i = 0; i < m->nv; ++i) m->dof_invweight0[i] *= {scale!r};
   for (int i = 0; i < m->ntendon; ++i) m->tendon_invweight0[i] *= {scale!r};
@@ -362,14 +362,16 @@ def main(argv=None) -> int:
         row("MuJoCo mj_forward", "Python", None, None, "not installed")
         row("MuJoCo mj_forward", "C loop", None, None, "not installed")
     if mujoco is not None:
-        from redyn import mjcf  # noqa: PLC0415
-        mj_loose, d_loose = mjcf.load_mujoco(model, tight=False)
-        err_loose = _err([mjcf.forward_dynamics(model, mj_loose, d_loose, *s)
+        import mujoco_runtime  # noqa: PLC0415  (tests/mujoco_runtime.py)
+
+        from redyn.export import mjcf
+        mj_loose, d_loose = mujoco_runtime.load_mujoco(model, tight=False)
+        err_loose = _err([mujoco_runtime.forward_dynamics(model, mj_loose, d_loose, *s)
                           for s in zip(Q[:n_agree], QD[:n_agree], F[:n_agree])], ref[:n_agree])
-        mj, dat = mjcf.load_mujoco(model, tight=True)
-        err_tight = _err([mjcf.forward_dynamics(model, mj, dat, *s)
+        mj, dat = mujoco_runtime.load_mujoco(model, tight=True)
+        err_tight = _err([mujoco_runtime.forward_dynamics(model, mj, dat, *s)
                           for s in zip(Q[:n_agree], QD[:n_agree], F[:n_agree])], ref[:n_agree])
-        mjcf.set_state(model, mj, dat, q0, qd0, f0)
+        mujoco_runtime.set_state(model, mj, dat, q0, qd0, f0)
         t = median(per_call_ns(lambda: mujoco.mj_forward(mj, dat), number, repeat))
         py_mujoco = t
         row("MuJoCo mj_forward", "Python", t, err_tight,
@@ -380,7 +382,7 @@ def main(argv=None) -> int:
             row("MuJoCo mj_forward", "C loop", None, None,
                 "no C compiler" if cc is None else "wheel ships no mujoco.h / libmujoco.so")
         else:
-            states = [mjcf.mujoco_state(model, mj, q, qd) for q, qd in zip(Q[:K], QD[:K])]
+            states = [mujoco_runtime.mujoco_state(model, mj, q, qd) for q, qd in zip(Q[:K], QD[:K])]
             QPOS = np.array([s[0] for s in states])
             QVEL = np.array([s[1] for s in states])
             xml = work / "forging_manipulator.xml"
@@ -396,7 +398,7 @@ def main(argv=None) -> int:
             else:
                 out, ns = _run_harness(exe, [str(xml), str(states), str(K),
                                              str(c_calls["mujoco"])], K, mj.nv)
-                P = mjcf.coordinate_map(model, mj)
+                P = mujoco_runtime.coordinate_map(model, mj)
                 c_time["mujoco"] = ns
                 row("MuJoCo mj_forward", "C loop", ns, _err(out @ P.T, ref[:K]),
                     f"gcc -O2 + {lib.name}, {c_calls['mujoco']:.0e} calls; {how}")

@@ -1,6 +1,6 @@
 """Wall time of the 12 s electro-hydraulic experiment of the forging manipulator.
 
-redyn: ``redyn.simulate.simulate(model)`` (rtol 1e-6; redyn's BDF integrator compiled in C
+redyn: ``redyn.plant.simulate.simulate(model)`` (rtol 1e-6; redyn's BDF integrator compiled in C
 with the right-hand side and its Jacobian), median of N runs after a warm-up, reported
 three ways:
 
@@ -292,10 +292,10 @@ def exported_step(model, period: float, repeats: int):
     import ctypes  # noqa: PLC0415
     import subprocess  # noqa: PLC0415
 
-    from redyn.codegen import export_c  # noqa: PLC0415
-    from redyn.compiled import compiler  # noqa: PLC0415
-    from redyn.simulate import simulate, valve_inputs  # noqa: PLC0415
-    from redyn.system import HydraulicSystem  # noqa: PLC0415
+    from redyn.export.c import export_c  # noqa: PLC0415
+    from redyn.native.cache import compiler  # noqa: PLC0415
+    from redyn.plant.simulate import simulate, valve_inputs  # noqa: PLC0415
+    from redyn.plant.system import HydraulicSystem  # noqa: PLC0415
 
     with tempfile.TemporaryDirectory(prefix="redyn-bench-step-") as tmp:
         c_path, _ = export_c(model, tmp)
@@ -336,8 +336,8 @@ def main(argv=None) -> int:
     base_runs = args.baseline_runs or (1 if args.quick else 3)
 
     import redyn  # noqa: PLC0415
-    from redyn.simulate import Simulator, simulate, valve_inputs  # noqa: PLC0415
-    from redyn.system import HydraulicSystem  # noqa: PLC0415
+    from redyn.plant.simulate import Simulator, simulate, valve_inputs  # noqa: PLC0415
+    from redyn.plant.system import HydraulicSystem  # noqa: PLC0415
 
     model = redyn.load_model(MODEL)
     exp = model.mechanism.experiment
@@ -465,7 +465,7 @@ def main(argv=None) -> int:
     print()
 
     # -- the BDF's Newton tolerance: redyn's 0.03 against SciPy's min(0.03, sqrt(rtol)) -------
-    from redyn.integrator import NEWTON_TOL  # noqa: PLC0415
+    from redyn.native.bdf import NEWTON_TOL  # noqa: PLC0415
     fine = simulate(model, simulator=Simulator(system, valve_inputs(model, None), 1e-9, None,
                                                method="cvodes"))
     bdf, scale_z = sims["bdf"].bdf, sims["bdf"].scale

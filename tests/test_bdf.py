@@ -9,7 +9,7 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.linalg import expm
 
-from redyn.integrator import NativeBDF
+from redyn.native.bdf import NativeBDF
 
 T, X2, X4, P1 = ca.SX.sym("t"), ca.SX.sym("x", 2), ca.SX.sym("x", 4), ca.SX.sym("p", 1)
 

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from redyn.compiled import cache_dir
+from redyn.native.cache import cache_dir
 
 
 def run(*args, cwd):
@@ -182,10 +182,10 @@ def test_a_failed_run_keeps_its_partial_result(work, monkeypatch, capsys, forgin
     import importlib
 
     from redyn import SimulationError
-    from redyn.cli import main
-    from redyn.system import HydraulicSystem
+    from redyn.cli.main import main
+    from redyn.plant.system import HydraulicSystem
 
-    sim_module = importlib.import_module("redyn.simulate")   # redyn.simulate is the function
+    sim_module = importlib.import_module("redyn.plant.simulate")   # redyn.plant.simulate is the function
     sim = sim_module.Simulator(HydraulicSystem(forging),
                                sim_module.valve_inputs(forging, {"lift": "10*step(t-0.2)", "horizontal": "0"}),
                                1e-6, None, max_steps=10)

@@ -1,4 +1,4 @@
-"""The exported C code (redyn.codegen) against the library, for both built-in machines.
+"""The exported C code (redyn.export.c) against the library, for both built-in machines.
 
 The exported file is compiled with the system C compiler (-O2) as a shared library and called
 through ctypes; every convenience function is compared with the library (Model.joint_space,
@@ -15,15 +15,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from commands import run_command
 
 import redyn
 from redyn import OutputExistsError
-from redyn.codegen import export_c
-from redyn.compiled import compiler
-from redyn.inputs import parse_input
-from redyn.simulate import simulate
-from redyn.system import HydraulicSystem
-from commands import run_command
+from redyn.export.c import export_c
+from redyn.native.cache import compiler
+from redyn.plant.inputs import parse_input
+from redyn.plant.simulate import simulate
+from redyn.plant.system import HydraulicSystem
 
 CC = compiler()
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
@@ -210,7 +210,7 @@ def test_state_space_functions(exported):
 
 
 def test_step_integrates_like_simulate(exported):
-    """``step`` (the exported BDF, 10 ms periods with u held) reproduces redyn.simulate
+    """``step`` (the exported BDF, 10 ms periods with u held) reproduces redyn.plant.simulate
     with the same constant inputs to integration accuracy; a bad state or a step limit
     fails with the integrator's code and leaves z as it was."""
     model, _, lib = exported

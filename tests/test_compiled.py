@@ -1,4 +1,4 @@
-"""Compiled code shared across inputs (redyn.compiled.lift_constants): the numbers of an
+"""Compiled code shared across inputs (redyn.native.cache.lift_constants): the numbers of an
 expression become parameters, the values stay bit for bit, and a simulation whose inputs
 differ only in their numbers reuses the compiled library."""
 
@@ -8,10 +8,10 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from redyn.compiled import lift_constants
-from redyn.inputs import TableInput, parse_input
-from redyn.simulate import Simulator, simulate, valve_inputs
-from redyn.system import HydraulicSystem
+from redyn.native.cache import lift_constants
+from redyn.plant.inputs import TableInput, parse_input
+from redyn.plant.simulate import Simulator, simulate, valve_inputs
+from redyn.plant.system import HydraulicSystem
 
 T, T0 = ca.SX.sym("t"), ca.SX.sym("t0")
 

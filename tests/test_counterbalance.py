@@ -14,7 +14,7 @@ import redyn
 from redyn import ModelFileError
 from redyn.hydraulics import CounterbalanceValve
 from redyn.hydraulics.orifice import orifice_flow
-from redyn.simulate import simulate
+from redyn.plant.simulate import simulate
 
 RHO, P_T = 870.0, 3e5
 BOOM_TEXT = (resources.files("redyn.models") / "luffing_boom.toml").read_text()
@@ -187,8 +187,8 @@ def test_its_parameters_are_named_like_the_other_hydraulic_ones(boom, tmp_path):
     """"lift.counterbalance.pilot_ratio" overrides the file's value in a simulation (the
     same run as a file that says so), and the identification's writer puts a new value
     into the file's [actuators.lift.counterbalance] table."""
-    from redyn.identify import updated_model_text
-    from redyn.system import HydraulicSystem
+    from redyn.identification.model_update import updated_model_text
+    from redyn.plant.system import HydraulicSystem
 
     system = HydraulicSystem(boom)
     names = [n for n in system.parameter_names if ".counterbalance." in n]

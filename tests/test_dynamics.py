@@ -550,9 +550,10 @@ def test_module_dynamics_of_a_spatial_chain(seed):
     """modules.module_dynamics on a random SPATIAL chain (where the gyroscopic term
     omega x I omega and the rotational second order do not vanish) against the AD
     Lagrangian T = sum 1/2 m |v|^2 + 1/2 w^T I w, V = -sum m g.p of the same bodies."""
-    from redyn.modules import BodyMotion, module_dynamics
-    from redyn.screw import influence
     from test_screw import RandomChain
+
+    from redyn.mechanics.modules import BodyMotion, module_dynamics
+    from redyn.mechanics.screw import influence
 
     ch = RandomChain(seed)
     phi, phid = ch.phi, ch.phidot

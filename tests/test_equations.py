@@ -1,4 +1,4 @@
-"""The printed explicit equations (redyn.equations) for the built-in machines, among them a
+"""The printed explicit equations (redyn.export.latex) for the built-in machines, among them a
 cylinder whose barrel sits on a moving link (excavator_arm).
 
 The document is produced with one section per module; every printed formula is checked
@@ -17,13 +17,22 @@ import shutil
 
 import numpy as np
 import pytest
+from commands import run_command
 
 import redyn
 from redyn import OutputExistsError
-from redyn.equations import (Algebra, Evaluator, Normalizer, Printer, Style, _lines,
-                             equations_latex, explicit_equations, write_equations)
+from redyn.export.latex import (
+    Algebra,
+    Evaluator,
+    Normalizer,
+    Printer,
+    Style,
+    _lines,
+    equations_latex,
+    explicit_equations,
+    write_equations,
+)
 from redyn.expr import parse
-from commands import run_command
 
 MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm"]
 TOL = 1e-9

@@ -10,9 +10,14 @@ import pytest
 from scipy.linalg import expm
 
 from redyn.errors import MeasurementError
-from redyn.estimate import (VelocityEstimate, discretize_constant_acceleration,
-                            finite_difference_velocity, kalman_filter,
-                            measurement_variance, rts_smoother)
+from redyn.identification.estimate import (
+    VelocityEstimate,
+    discretize_constant_acceleration,
+    finite_difference_velocity,
+    kalman_filter,
+    measurement_variance,
+    rts_smoother,
+)
 
 W = np.pi / 3                  # rad/s, period 6 s
 NOISE, STEP = 0.5e-3, 1e-4     # m

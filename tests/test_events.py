@@ -1,4 +1,4 @@
-"""Warnings of a simulation (redyn.events): each event is found where it happens, with
+"""Warnings of a simulation (redyn.plant.events): each event is found where it happens, with
 its first time, and an uneventful run has none."""
 
 from __future__ import annotations
@@ -8,9 +8,9 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from redyn.events import TOGGLE_FRACTION, simulation_warnings
-from redyn.simulate import simulate
-from redyn.system import HydraulicSystem
+from redyn.plant.events import TOGGLE_FRACTION, simulation_warnings
+from redyn.plant.simulate import simulate
+from redyn.plant.system import HydraulicSystem
 
 INTO_END_STOPS = {"lift": "10*step(t-4)", "horizontal": "-10*step(t-0.2)"}
 

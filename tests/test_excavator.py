@@ -24,11 +24,11 @@ import re
 
 import casadi as ca
 import numpy as np
+import oracle
 import pytest
 from scipy.integrate import solve_ivp
 from scipy.optimize import minimize_scalar
 
-import oracle
 import redyn
 from redyn import SingularConfigurationError
 

@@ -12,10 +12,21 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from redyn.errors import InputError, ModelFileError
-from redyn.hydraulics import (ConstantBulkModulus, ConstantPressureSupply, Cylinder,
-                              EntrainedAirBulkModulus, FlowGain, Friction, LinearOpening,
-                              PolynomialOpening, PressureCompensatedValve,
-                              ProportionalValve43, SpoolDynamics, Valve, signed_sqrt)
+from redyn.hydraulics import (
+    ConstantBulkModulus,
+    ConstantPressureSupply,
+    Cylinder,
+    EntrainedAirBulkModulus,
+    FlowGain,
+    Friction,
+    LinearOpening,
+    PolynomialOpening,
+    PressureCompensatedValve,
+    ProportionalValve43,
+    SpoolDynamics,
+    Valve,
+    signed_sqrt,
+)
 from redyn.hydraulics.smooth import smooth_max, smooth_min, smooth_ramp, smooth_step
 
 # [hydraulics] and [actuators.lift] of the reference file

@@ -1,6 +1,6 @@
 """Identification (paper section V.B) on the synthetic rig with known parameters.
 
-The rig (redyn.synth) perturbs V01, V02, C_t, F_c and β of both cylinders by up to
+The rig (redyn.identification.synth) perturbs V01, V02, C_t, F_c and β of both cylinders by up to
 ±30 % and adds 8 Hz valve spool dynamics, which the paper's model neglects. Measured:
 with the spool dynamics in the fitted model (structure right), the parameters flagged
 identifiable are within 5 % of the truth; with the paper's ideal valve the fit misses
@@ -15,11 +15,12 @@ import pytest
 
 import redyn
 from redyn.errors import InputError, OutputExistsError
-from redyn.identify import (DEFAULT_KINDS, Problem, default_parameters, identify,
-                            report_markdown, updated_model_text, write_model, write_report)
-from redyn.synth import DEFAULT_SPOOL, synthesize
-from redyn.system import SystemOptions
-
+from redyn.identification.identify import Problem, default_parameters, identify
+from redyn.identification.model_update import updated_model_text, write_model
+from redyn.identification.parameters import DEFAULT_KINDS
+from redyn.identification.report import report_markdown, write_report
+from redyn.identification.synth import DEFAULT_SPOOL, synthesize
+from redyn.plant.system import SystemOptions
 
 pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 

@@ -8,8 +8,14 @@ import pytest
 
 from redyn.errors import ExpressionError, InputError
 from redyn.expr import parse
-from redyn.inputs import (ExpressionInput, Input, RampInput, StepInput, TableInput,
-                          parse_input)
+from redyn.plant.inputs import (
+    ExpressionInput,
+    Input,
+    RampInput,
+    StepInput,
+    TableInput,
+    parse_input,
+)
 
 T = np.linspace(0.0, 6.0, 61)
 

@@ -1,4 +1,4 @@
-"""The MuJoCo export (redyn.mjcf): the XML loads, the loops close at qpos0, and MuJoCo's
+"""The MuJoCo export (redyn.export.mjcf): the XML loads, the loops close at qpos0, and MuJoCo's
 accelerations of the independent coordinates agree with redyn's forward dynamics.
 
 Errors are max |q̈_MuJoCo − q̈_redyn| / max(1, max |q̈_redyn|) over the states below (fixed
@@ -33,10 +33,12 @@ import pytest
 
 mujoco = pytest.importorskip("mujoco")
 
-import redyn  # noqa: E402
-from redyn import mjcf  # noqa: E402
+import mujoco_runtime  # noqa: E402  (tests/mujoco_runtime.py)
 from commands import run_command  # noqa: E402
 from sampling import in_stroke  # noqa: E402  (tests/sampling.py)
+
+import redyn  # noqa: E402
+from redyn.export import mjcf
 
 MODELS = ("forging_manipulator", "luffing_boom", "excavator_arm")
 N_STATES = 40
@@ -72,8 +74,8 @@ def errors(model, mj, data, count=N_STATES):
     soft, exact = [], []
     for q, qd, f in states(model, count):
         ref = model.forward_dynamics(q, qd, f)
-        soft.append(relative_error(mjcf.forward_dynamics(model, mj, data, q, qd, f), ref))
-        kkt = mjcf.coordinate_accelerations(model, mj, mjcf.exact_constrained_qacc(mj, data))
+        soft.append(relative_error(mujoco_runtime.forward_dynamics(model, mj, data, q, qd, f), ref))
+        kkt = mujoco_runtime.coordinate_accelerations(model, mj, mujoco_runtime.exact_constrained_qacc(mj, data))
         exact.append(relative_error(kkt, ref))
     return np.array(soft), np.array(exact)
 
@@ -116,7 +118,7 @@ def test_loops_close_at_qpos0_and_qpos0_is_the_reference(model):
     assert data.nefc == 3 * mj.neq
     assert np.max(np.abs(data.efc_pos)) < 1e-12
     q0 = model.mechanism.q_reference
-    qpos, qvel = mjcf.mujoco_state(model, mj, q0, np.zeros(model.n))
+    qpos, qvel = mujoco_runtime.mujoco_state(model, mj, q0, np.zeros(model.n))
     np.testing.assert_allclose(qpos, mj.qpos0, atol=1e-12)
     np.testing.assert_allclose(mj.key("reference").qpos, mj.qpos0, atol=1e-12)
     # the sites sit on redyn's points
@@ -128,13 +130,13 @@ def test_loops_close_at_qpos0_and_qpos0_is_the_reference(model):
 
 
 def test_mujoco_state_satisfies_the_constraints(model):
-    mj, data = mjcf.load_mujoco(model)
+    mj, data = mujoco_runtime.load_mujoco(model)
     for q, qd, f in states(model, 10, seed=3):
-        mjcf.set_state(model, mj, data, q, qd + 0.3, f)
+        mujoco_runtime.set_state(model, mj, data, q, qd + 0.3, f)
         mujoco.mj_forward(mj, data)
         assert np.max(np.abs(data.efc_pos)) < 1e-12
         assert np.max(np.abs(data.efc_vel)) < 1e-12
-        np.testing.assert_allclose(mjcf.coordinate_map(model, mj) @ data.qvel, qd + 0.3,
+        np.testing.assert_allclose(mujoco_runtime.coordinate_map(model, mj) @ data.qvel, qd + 0.3,
                                    atol=1e-13)
         # the slide joints are the cylinder lengths
         d, _, _ = model.kinematics(q)
@@ -152,7 +154,7 @@ def test_accelerations_as_loaded_agree_within_constraint_softness(model):
 
 
 def test_accelerations_tight_agree(model):
-    mj, data = mjcf.load_mujoco(model, tight=True)
+    mj, data = mujoco_runtime.load_mujoco(model, tight=True)
     soft, exact = errors(model, mj, data)
     print(f"{model.name}: load_mujoco(tight), max relative error {soft.max():.3e} "
           f"(tolerance {TOL_TIGHT[model.name]:g}); exact KKT {exact.max():.1e}")
@@ -165,7 +167,7 @@ def test_unmerged_links_coupled_by_tendons():
     model = redyn.load_model("luffing_boom")
     text = mjcf.to_mjcf(model, merge_rigid=False)
     assert "<tendon" in text
-    mj, data = mjcf.load_mujoco(model, tight=True, merge_rigid=False)
+    mj, data = mujoco_runtime.load_mujoco(model, tight=True, merge_rigid=False)
     assert mj.njnt == mujoco.MjModel.from_xml_string(mjcf.to_mjcf(model)).njnt + 1
     soft, exact = errors(model, mj, data, count=10)
     assert soft.max() < TOL_UNMERGED and exact.max() < TOL_EXACT
@@ -173,7 +175,7 @@ def test_unmerged_links_coupled_by_tendons():
 
 def test_a_short_simulation_keeps_the_loops_closed():
     model = redyn.load_model("forging_manipulator")
-    mj, data = mjcf.load_mujoco(model, tight=True)
+    mj, data = mujoco_runtime.load_mujoco(model, tight=True)
     mujoco.mj_resetDataKeyframe(mj, data, mj.key("reference").id)
     _, _, G = model.joint_space(model.mechanism.q_reference, np.zeros(2))
     _, J, _ = model.kinematics(model.mechanism.q_reference)

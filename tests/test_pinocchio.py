@@ -19,8 +19,9 @@ import pytest
 
 pin = pytest.importorskip("pinocchio")
 
-import redyn  # noqa: E402
 from sampling import in_stroke  # noqa: E402  (tests/sampling.py)
+
+import redyn  # noqa: E402
 
 BENCHMARKS = Path(__file__).resolve().parent.parent / "benchmarks"
 TOL = 1e-9

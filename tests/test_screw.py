@@ -3,7 +3,7 @@
 * Random SPATIAL serial chains (3-6 joints, random mix of R and P, random axes and points):
   the forward kinematics is written independently as a product of exponentials (Rodrigues
   rotations about the home axes, translations along the home directions) explicitly in the
-  joint variables phi. ``redyn.screw.influence`` evaluated on the joints moved to the
+  joint variables phi. ``redyn.mechanics.screw.influence`` evaluated on the joints moved to the
   current configuration must give G = dP/dphi, H[c] = Hessian of P_c, Gw phidot = omega
   (from Rdot R^T) and phidot^T Hw phidot = d(Gw phidot)/dphi phidot.
 * The ``link=`` argument: a point rigid with an intermediate link.
@@ -22,7 +22,15 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from redyn.screw import PRISMATIC, REVOLUTE, ScrewJoint, congruence, influence, quadratic, star
+from redyn.mechanics.screw import (
+    PRISMATIC,
+    REVOLUTE,
+    ScrewJoint,
+    congruence,
+    influence,
+    quadratic,
+    star,
+)
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))

@@ -22,9 +22,11 @@ import numpy as np
 import pytest
 
 from redyn import ExpressionError, InputError, SimulationError
-from redyn.inputs import ExpressionInput, TableInput, parse_input
-from redyn.simulate import UNITS, Simulator, simulate
-from redyn.system import HydraulicSystem
+from redyn.plant.inputs import ExpressionInput, TableInput, parse_input
+from redyn.plant.result import UNITS
+from redyn.plant.simulate import simulate
+from redyn.plant.simulator import Simulator
+from redyn.plant.system import HydraulicSystem
 
 HERE = Path(__file__).resolve().parent
 REF = tomllib.loads((HERE / "data" / "reference_forging_manipulator.toml").read_text())

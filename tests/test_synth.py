@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from redyn.errors import InputError, MeasurementError
+from redyn.identification.measurements import true_parameters
+from redyn.identification.synth import PERTURBED, perturbed_parameters, synthesize
 from redyn.io.measurement import read_measurement, write_measurement
-from redyn.synth import PERTURBED, perturbed_parameters, synthesize, true_parameters
-from redyn.system import nominal_parameters
-
+from redyn.plant.system import nominal_parameters
 
 pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 

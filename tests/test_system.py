@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from redyn import InputError
-from redyn.system import HydraulicSystem, SystemOptions
+from redyn.plant.system import HydraulicSystem, SystemOptions
 
 HERE = Path(__file__).resolve().parent
 REF = tomllib.loads((HERE / "data" / "reference_forging_manipulator.toml").read_text())

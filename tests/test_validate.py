@@ -8,11 +8,15 @@ import sys
 import numpy as np
 import pytest
 
-from redyn.errors import InputError, OutputExistsError
-from redyn.identify import identify
-from redyn.synth import synthesize
-from redyn.validate import PAPER_MAX_ERROR_PERCENT, tune_jerk_psd, validate, write_outputs
-
+from redyn.errors import OutputExistsError
+from redyn.identification.identify import identify
+from redyn.identification.synth import synthesize
+from redyn.identification.validate import (
+    PAPER_MAX_ERROR_PERCENT,
+    tune_jerk_psd,
+    validate,
+    write_outputs,
+)
 
 pytestmark = pytest.mark.usefixtures("shared_cache")   # tests/conftest.py
 

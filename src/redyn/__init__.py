@@ -3,18 +3,39 @@
 The public API is flat: import from ``redyn``; the modules behind it may move.
 """
 
-from .errors import (ExpressionError, InputError, MeasurementError, ModelFileError,
-                     OutputExistsError, RedynError, SimulationError,
-                     SingularConfigurationError, UnreachableError)
-from .estimate import VelocityEstimate, finite_difference_velocity, kalman_filter, rts_smoother
-from .identify import IdentificationResult, identify
-from .inputs import ExpressionInput, Input, RampInput, StepInput, TableInput, parse_input
-from .io.measurement import Measurement, read_measurement, write_measurement
-from .model import Model, ModulePieces, builtin_models, load_model
-from .simulate import SimulationResult, Simulator, simulate
-from .synth import synthesize
-from .system import HydraulicSystem, SystemOptions
-from .validate import ValidationResult, validate
+from redyn.errors import (
+                     ExpressionError,
+                     InputError,
+                     MeasurementError,
+                     ModelFileError,
+                     OutputExistsError,
+                     RedynError,
+                     SimulationError,
+                     SingularConfigurationError,
+                     UnreachableError,
+)
+from redyn.identification.estimate import (
+                     VelocityEstimate,
+                     finite_difference_velocity,
+                     kalman_filter,
+                     rts_smoother,
+)
+from redyn.identification.identify import IdentificationResult, identify
+from redyn.identification.synth import synthesize
+from redyn.identification.validate import ValidationResult, validate
+from redyn.io.load import builtin_models, load_model
+from redyn.io.measurement import Measurement, read_measurement, write_measurement
+from redyn.mechanics.model import Model, ModulePieces
+from redyn.plant.inputs import (
+                     ExpressionInput,
+                     Input,
+                     RampInput,
+                     StepInput,
+                     TableInput,
+                     parse_input,
+)
+from redyn.plant.simulate import SimulationResult, Simulator, simulate
+from redyn.plant.system import HydraulicSystem, SystemOptions
 
 __version__ = "0.1.0"
 

@@ -32,7 +32,7 @@ from typing import Callable, Iterable
 import casadi
 import numpy as np
 
-from .errors import ExpressionError
+from redyn.errors import ExpressionError
 
 MAX_LENGTH = 10_000
 """Longest accepted expression text, in characters."""

@@ -9,7 +9,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
-from .errors import refuse_existing  # noqa: E402
+from redyn.errors import refuse_existing  # noqa: E402
 
 
 def save(fig, path: Path, overwrite: bool = False) -> list[Path]:

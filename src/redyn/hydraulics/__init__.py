@@ -4,18 +4,18 @@ Interfaces (base): Valve, BulkModulus, Opening. Sign convention everywhere: valv
 q_a, q_b go INTO chamber 1 (cap) and chamber 2 (rod) [m^3/s]; pressures in Pa.
 """
 
-from .base import BulkModulus, Opening, Valve
-from .bulk_modulus import ConstantBulkModulus, EntrainedAirBulkModulus
-from .chamber import Cylinder
-from .counterbalance import CounterbalancedValve, CounterbalanceValve
-from .flow_gain import FlowGain
-from .friction import Friction
-from .opening import LinearOpening, PolynomialOpening
-from .orifice import orifice_flow, signed_sqrt
-from .spool import SpoolDynamics
-from .supply import ConstantPressureSupply
-from .valve import PressureCompensatedValve
-from .valve_4_3 import ProportionalValve43
+from redyn.hydraulics.base import BulkModulus, Opening, Valve
+from redyn.hydraulics.bulk_modulus import ConstantBulkModulus, EntrainedAirBulkModulus
+from redyn.hydraulics.chamber import Cylinder
+from redyn.hydraulics.counterbalance import CounterbalancedValve, CounterbalanceValve
+from redyn.hydraulics.flow_gain import FlowGain
+from redyn.hydraulics.friction import Friction
+from redyn.hydraulics.opening import LinearOpening, PolynomialOpening
+from redyn.hydraulics.orifice import orifice_flow, signed_sqrt
+from redyn.hydraulics.spool import SpoolDynamics
+from redyn.hydraulics.supply import ConstantPressureSupply
+from redyn.hydraulics.valve import PressureCompensatedValve
+from redyn.hydraulics.valve_4_3 import ProportionalValve43
 
 __all__ = [
     "BulkModulus", "ConstantBulkModulus", "ConstantPressureSupply", "CounterbalanceValve",

@@ -12,7 +12,7 @@ import math
 
 import casadi as ca
 
-from ..errors import ModelFileError
+from redyn.errors import ModelFileError
 
 
 def number(name: str, value) -> float | None:

@@ -6,8 +6,8 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from . import _validate
-from .base import Expr
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import Expr
 
 
 @dataclass(frozen=True)

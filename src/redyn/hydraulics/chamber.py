@@ -41,11 +41,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from . import _validate
-from ..errors import InputError, ModelFileError
-from .base import BulkModulus, Expr
-from .bulk_modulus import ConstantBulkModulus
-from .smooth import smooth_max, smooth_ramp, smooth_step
+from redyn.errors import InputError, ModelFileError
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import BulkModulus, Expr
+from redyn.hydraulics.bulk_modulus import ConstantBulkModulus
+from redyn.hydraulics.smooth import smooth_max, smooth_ramp, smooth_step
 
 
 @dataclass(frozen=True)

@@ -30,11 +30,11 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from . import _validate
-from ..errors import ModelFileError
-from .base import Expr
-from .orifice import orifice_flow
-from .smooth import smooth_step
+from redyn.errors import ModelFileError
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import Expr
+from redyn.hydraulics.orifice import orifice_flow
+from redyn.hydraulics.smooth import smooth_step
 
 SIDES = ("cap", "rod")
 _FLOW_FLOOR = 1e-12   # m³/s, keeps Q_v Q_c / sqrt(Q_v² + Q_c²) finite when both are zero

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from . import _validate
-from ..errors import ModelFileError
-from .base import Expr
+from redyn.errors import ModelFileError
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import Expr
 
 
 @dataclass(frozen=True)

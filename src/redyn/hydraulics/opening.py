@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from . import _validate
-from ..errors import ModelFileError
-from .base import Expr
-from .flow_gain import FlowGain
+from redyn.errors import ModelFileError
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import Expr
+from redyn.hydraulics.flow_gain import FlowGain
 
 
 def _check_direction(direction) -> None:

@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from . import _validate
-from .base import Expr
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import Expr
 
 
 def signed_sqrt(dp: Expr, dp_lam: Expr) -> Expr:

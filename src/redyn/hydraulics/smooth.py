@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import casadi as ca
 
-from .base import Expr
+from redyn.hydraulics.base import Expr
 
 
 def smooth_min(a: Expr, b: Expr, width: Expr) -> Expr:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import _validate
-from .base import Expr
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import Expr
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import _validate
-from ..errors import ModelFileError
+from redyn.errors import ModelFileError
+from redyn.hydraulics import _validate
 
 
 @dataclass(frozen=True)

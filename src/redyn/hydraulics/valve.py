@@ -24,12 +24,12 @@ from dataclasses import dataclass
 
 import casadi as ca
 
-from . import _validate
-from ..errors import ModelFileError
-from .base import Expr
-from .flow_gain import FlowGain
-from .orifice import orifice_flow
-from .smooth import smooth_min
+from redyn.errors import ModelFileError
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import Expr
+from redyn.hydraulics.flow_gain import FlowGain
+from redyn.hydraulics.orifice import orifice_flow
+from redyn.hydraulics.smooth import smooth_min
 
 
 @dataclass(frozen=True)

@@ -12,11 +12,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from . import _validate
-from ..errors import ModelFileError
-from .base import Expr, Opening
-from .opening import LinearOpening
-from .orifice import orifice_flow
+from redyn.errors import ModelFileError
+from redyn.hydraulics import _validate
+from redyn.hydraulics.base import Expr, Opening
+from redyn.hydraulics.opening import LinearOpening
+from redyn.hydraulics.orifice import orifice_flow
 
 
 @dataclass(frozen=True)

@@ -46,7 +46,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..errors import MeasurementError
+from redyn.errors import MeasurementError
 
 #: Factor to SI of every unit accepted, by quantity.
 UNITS = {

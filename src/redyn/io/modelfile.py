@@ -16,12 +16,24 @@ from typing import Any
 import casadi as ca
 import numpy as np
 
-from ..errors import ExpressionError, ModelFileError
-from ..expr import parse
-from ..hydraulics.counterbalance import SIDES
-from ..mechanism import (Actuator, Body, Coordinate, Counterbalance, CylinderBody, Experiment,
-                         Hydraulics, Link, Mechanism, Module, SupplyParameters, admissible)
-from .units import default_scale, split_quantity, to_si
+from redyn.errors import ExpressionError, ModelFileError
+from redyn.expr import parse
+from redyn.hydraulics.counterbalance import SIDES
+from redyn.io.units import default_scale, split_quantity, to_si
+from redyn.mechanics.mechanism import (
+    Actuator,
+    Body,
+    Coordinate,
+    Counterbalance,
+    CylinderBody,
+    Experiment,
+    Hydraulics,
+    Link,
+    Mechanism,
+    Module,
+    SupplyParameters,
+    admissible,
+)
 
 HYDRAULIC_FIELDS = {
     "area_cap": "area", "area_rod": "area", "dead_volume_cap": "volume",

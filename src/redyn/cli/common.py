@@ -1,0 +1,30 @@
+"""Helpers shared by the command-line subcommands: progress bars, output checks."""
+
+from __future__ import annotations
+
+import sys
+import time
+
+from redyn.errors import refuse_existing
+
+
+class Progress:
+    """A one-line progress bar on stderr, shown only once work has taken over a second."""
+
+    def __init__(self, label: str):
+        self.label, self.start, self.shown = label, time.perf_counter(), False
+
+    def __call__(self, fraction: float) -> None:
+        if not self.shown and time.perf_counter() - self.start < 1.0:
+            return
+        self.shown = True
+        bar = "#" * int(30 * fraction)
+        print(f"\r{self.label} [{bar:30s}] {100 * fraction:5.1f}%", end="", file=sys.stderr,
+              flush=True)
+        if fraction >= 1:
+            print(file=sys.stderr)
+
+
+def check_free(paths, force: bool) -> None:
+    """Refuse to replace an existing output file unless --force was given."""
+    refuse_existing(paths, force)

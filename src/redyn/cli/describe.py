@@ -1,0 +1,67 @@
+"""Plain-text descriptions of models and results, for the command line and reports."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from redyn.mechanics.model import Model
+
+
+def _fmt(a, digits: int = 8) -> str:
+    return np.array2string(np.asarray(a), precision=digits, suppress_small=False,
+                           max_line_width=100)
+
+
+def describe_model(model: Model, q=None, qdot=None) -> str:
+    """The machine (points, links, modules, actuators) and its terms at (q, q̇) (rad, rad/s)."""
+    mech = model.mechanism
+    q = mech.q_reference if q is None else np.asarray(q, float)
+    qdot = np.zeros(model.n) if qdot is None else np.asarray(qdot, float)
+    out = [f"{mech.title or mech.name}  [{mech.name}]", f"  file: {mech.source}", ""]
+    out.append("coordinates (deg):")
+    for c in mech.coordinates:
+        out.append(f"  {c.name:10s} reference {math.degrees(c.reference):9.4f}  range "
+                   f"[{math.degrees(c.lower):.1f}, {math.degrees(c.upper):.1f}]  {c.description}")
+    out.append("fixed points (m):")
+    for k, v in mech.points.items():
+        out.append(f"  {k:10s} {_fmt(v, 6)}")
+    out.append("links (mass kg, inertia kg m^2):")
+    for name, link in mech.links.items():
+        carrier = link.parent or "ground"
+        out.append(f"  {name:18s} on {carrier:14s} mass {link.body.mass:8.1f}  "
+                   f"inertia {link.body.inertia:7.2f}  points {', '.join(link.points) or '-'}")
+    out.append("actuators (m):")
+    for name, a in mech.actuators.items():
+        where = (_fmt(a.barrel_pivot, 6) if a.barrel_link is None else
+                 f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
+        out.append(f"  {name:12s} barrel at {where}"
+                   f"  rod eye {'.'.join(a.rod_eye)}  d in [{a.s_min:.4g}, {a.s_min + a.stroke:.4g}]")
+        cb = a.hydraulics.counterbalance if a.hydraulics else None
+        if cb is not None:
+            out.append(f"  {'':12s} counterbalance valve on the {cb.side} side: setting "
+                       f"{cb.setting / 1e6:.4g} MPa, pilot ratio {cb.pilot_ratio:g}, area "
+                       f"{cb.area:.4g} m^2, open over {cb.opening_band / 1e6:.4g} MPa")
+    out.append("modules:")
+    for mod in mech.modules:
+        on_link = mod.kind == "cylinder" and mech.actuators[mod.actuator].barrel_link
+        what = (", ".join(mod.links) if mod.kind == "links" else
+                f"cylinder {mod.actuator}, q_i = [{'q, theta_rel' if on_link else 'theta'}, d]")
+        out.append(f"  {mod.name:6s} {mod.kind:9s} {what}")
+    out.append("")
+    out.append(f"at q = {_fmt(np.degrees(q), 6)} deg, qdot = {_fmt(qdot, 6)} rad/s:")
+    d, J, H = model.kinematics(q)
+    M, Cqd, G = model.joint_space(q, qdot)
+    for label, val in (("d (m)", d), ("J = dd/dq (m/rad)", J), ("H (m/rad^2), per cylinder", H),
+                       ("M (kg m^2)", M), ("C qdot (N m)", Cqd), ("G (N m)", G)):
+        out.append(f"{label}:\n{_fmt(val)}")
+    if model.fully_actuated:
+        ddot = J @ qdot
+        D_d, Cd, G_d = model.actuator_space(d, ddot)
+        for label, val in (("ddot (m/s)", ddot), ("D_d (kg)", D_d), ("C_d ddot (N)", Cd),
+                           ("G_d (N)", G_d)):
+            out.append(f"{label}:\n{_fmt(val)}")
+    else:
+        out.append(f"actuator space: not available ({model.symbolic.inverse_reason})")
+    return "\n".join(out)

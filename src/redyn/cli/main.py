@@ -1,0 +1,176 @@
+"""The ``redyn`` command line: a thin layer that parses, calls the library, writes files.
+
+Every error redyn raises on purpose is printed as one message on stderr (an expression
+error adds its text and a caret under the bad column) with exit code 2, never a traceback;
+nothing is overwritten without asking.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from redyn.cli.common import Progress, check_free
+from redyn.errors import RedynError, SimulationError
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        return [float(x) for x in text.replace(",", " ").split()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got '{text}'")
+
+
+def cmd_model_show(args) -> int:
+    from redyn.cli.describe import describe_model
+    from redyn.io.load import load_model
+
+    model = load_model(args.model)
+    q = None if args.q is None else np.radians(args.q)
+    qdot = None if args.qdot is None else np.asarray(args.qdot)
+    for what, v in (("--q", q), ("--qdot", qdot)):
+        if v is not None and v.shape != (model.n,):
+            raise RedynError(f"{what} needs {model.n} values ({', '.join(model.coordinate_names)})")
+    print(describe_model(model, q, qdot))
+    return 0
+
+
+def cmd_model_list(args) -> int:
+    from redyn.io.load import builtin_models
+
+    print("\n".join(builtin_models()))
+    return 0
+
+
+def cmd_simulate(args) -> int:
+    from redyn.io.load import load_model
+    from redyn.plant.simulate import simulate
+
+    model = load_model(args.model)
+    inputs = {}
+    for spec in args.input or []:
+        name, sep, expr = spec.partition("=")
+        if not sep or not name.strip():
+            raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
+        inputs[name.strip()] = expr      # parsed by simulate, like every input
+    out = Path(args.out)
+    csv_path = out / "simulation.csv"
+    check_free([csv_path, out / "simulation.png", out / "simulation.svg"], args.force)
+    print(f"simulating {model.name} (compiling its equations on first use; cached)...",
+          file=sys.stderr)
+    try:
+        result = simulate(model, inputs, args.duration, rtol=args.rtol,
+                          output_period=args.output_period, coordinates=args.coordinates,
+                          method=args.method, progress=Progress("simulating"))
+    except SimulationError as exc:
+        if exc.result is None or len(exc.result.t) < 2:
+            raise
+        # Keep what was computed (the CSV header says "status: failed") and say why.
+        _write_simulation(exc.result, model, out, csv_path, args.force)
+        raise SimulationError(f"{exc} (the run up to t = {exc.result.t[-1]:.6g} s is in "
+                              f"{csv_path})") from None
+    figs = _write_simulation(result, model, out, csv_path, args.force)
+    st = result.stats
+    print(f"simulated {result.t[-1]:g} s in {st['wall_seconds'] * 1e3:.1f} ms "
+          f"({st['method']}, compile {st['compile_seconds']:.2f} s); wrote {csv_path}, "
+          + ", ".join(str(f) for f in figs))
+    for i, a in enumerate(result.actuators):
+        print(f"  {a:12s} d {result.d[0, i]:.4f} -> {result.d[-1, i]:.4f} m, "
+              f"p_cap {result.p_cap[:, i].min() / 1e6:.2f}..{result.p_cap[:, i].max() / 1e6:.2f} MPa, "
+              f"p_rod {result.p_rod[:, i].min() / 1e6:.2f}..{result.p_rod[:, i].max() / 1e6:.2f} MPa")
+    return 0
+
+
+def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> list[Path]:
+    """The CSV and figures of a run, then its warnings on stderr; the figure paths."""
+    from redyn.plots import save, simulation_figure
+
+    out.mkdir(parents=True, exist_ok=True)
+    result.to_csv(csv_path, overwrite=force)
+    figs = save(simulation_figure(result, model.mechanism.title), out / "simulation",
+                overwrite=force)
+    for w in result.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    return figs
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from redyn.cli.export import register as register_export
+    from redyn.cli.mjcf import register as register_mjcf
+    from redyn.cli.workflow import register as register_workflow
+
+    p = argparse.ArgumentParser(prog="redyn", description="Reduced closed-form dynamics of "
+                                "hydraulic manipulators with multi-closed-loop mechanisms.")
+    p.add_argument("--traceback", action="store_true",
+                   help="on an error, show the Python traceback (for reporting a bug)")
+    sub = p.add_subparsers(dest="command", required=True)
+
+    mp = sub.add_parser("model", help="inspect a machine")
+    msub = mp.add_subparsers(dest="action", required=True)
+    show = msub.add_parser("show", help="print the machine and its dynamic terms at a state")
+    show.add_argument("model", nargs="?", default="forging_manipulator",
+                      help="built-in name or model file (default: forging_manipulator)")
+    show.add_argument("--q", type=_floats, help="coordinates in deg, e.g. -10,-80 "
+                      "(default: the reference configuration)")
+    show.add_argument("--qdot", type=_floats, help="coordinate rates in rad/s (default 0)")
+    show.set_defaults(func=cmd_model_show)
+    lst = msub.add_parser("list", help="list the built-in machines")
+    lst.set_defaults(func=cmd_model_list)
+
+    sim = sub.add_parser("simulate", help="simulate the machine with its hydraulic drives "
+                         "(default: the paper's validation experiment)")
+    sim.add_argument("model", nargs="?", default="forging_manipulator")
+    sim.add_argument("--input", action="append", metavar="NAME=EXPR",
+                     help="valve input of a cylinder in V: an expression of t, "
+                     "step(t0,a,b), ramp(t0,t1,a,b) or table:file.csv[:column]")
+    sim.add_argument("--duration", type=float, help="s (default: the model's experiment)")
+    sim.add_argument("--rtol", type=float, default=1e-6)
+    sim.add_argument("--output-period", type=float, default=0.01, help="s (default 0.01)")
+    sim.add_argument("--coordinates", choices=("actuator", "joint"),
+                     help="state coordinates (default: actuator when fully actuated)")
+    sim.add_argument("--method", choices=("bdf", "cvodes"),
+                     help="integrator: redyn's native BDF (default) or CVODES")
+    sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
+    sim.add_argument("--force", action="store_true", help="replace existing output files")
+    sim.set_defaults(func=cmd_simulate)
+
+    register_export(sub)
+    register_mjcf(sub)
+    register_workflow(sub)
+    return p
+
+
+def _join_negative_values(argv: list[str]) -> list[str]:
+    """'--q -10,-80' reads as an option to argparse; make it '--q=-10,-80'."""
+    out, i = [], 0
+    while i < len(argv):
+        a = argv[i]
+        if a in ("--q", "--qdot") and i + 1 < len(argv) and argv[i + 1][:2].lstrip("-")[:1].isdigit():
+            out.append(f"{a}={argv[i + 1]}")
+            i += 2
+            continue
+        out.append(a)
+        i += 1
+    return out
+
+
+def main(argv=None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    try:
+        return args.func(args)
+    except (RedynError, ValueError, OSError, RuntimeError) as exc:
+        if args.traceback:
+            raise
+        print(f"redyn: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("redyn: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

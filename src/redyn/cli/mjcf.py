@@ -1,0 +1,42 @@
+"""``redyn export mjcf [MODEL] [--out FILE] [--force]``: write a machine as a MuJoCo model.
+
+``register(subparsers)`` adds the ``export`` command (sub-action ``mjcf``) to the
+subparsers of ``redyn.cli.main.build_parser``. Writing needs no MuJoCo installation; the file
+never replaces an existing one without ``--force``.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+
+def cmd_export_mjcf(args) -> int:
+    from redyn.export.mjcf import to_mjcf, write_mjcf
+    from redyn.io.load import load_model
+
+    model = load_model(args.model)
+    if args.out == "-":
+        sys.stdout.write(to_mjcf(model))
+        return 0
+    path = Path(args.out) if args.out else Path(f"{model.name}.xml")
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_mjcf(model, path, overwrite=args.force)
+    mech = model.mechanism
+    print(f"wrote {path}: MuJoCo MJCF of {mech.name} ({len(mech.links)} links, "
+          f"{mech.n_act} cylinder(s), {len(mech.loops)} loop(s); qpos0 = the reference "
+          "configuration, one motor per cylinder, ctrl = force in N)")
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add ``export`` with its sub-action ``mjcf`` to an argparse subparsers object."""
+    ex = subparsers.add_parser("export", help="export a machine to another simulator's format")
+    esub = ex.add_subparsers(dest="format", required=True)
+    mj = esub.add_parser("mjcf", help="MuJoCo MJCF (XML): links as a tree of hinged bodies, "
+                         "loops and rod eyes closed by connect equalities")
+    mj.add_argument("model", nargs="?", default="forging_manipulator",
+                    help="built-in name or model file (default: forging_manipulator)")
+    mj.add_argument("--out", help="output file (default: MODEL_NAME.xml; '-' writes to stdout)")
+    mj.add_argument("--force", action="store_true", help="replace an existing file")
+    mj.set_defaults(func=cmd_export_mjcf)

@@ -1,0 +1,210 @@
+"""Command-line subcommands of the paper's section V workflow: synth, identify, validate.
+
+``register(subparsers)`` adds them to the ``redyn`` parser; each is a thin layer over
+:mod:`redyn.identification.synth`, :mod:`redyn.identification.identify` and :mod:`redyn.identification.validate`. No file is ever
+overwritten unless ``--force`` is given, and the model file read is never written.
+
+    redyn synth [MODEL] --out FILE [--seed N]          a synthetic measured run
+    redyn identify DATA [--model MODEL] [--param NAME ...] [--out DIR]
+    redyn validate [MODEL] DATA [--out DIR]
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+from pathlib import Path
+
+from redyn.cli.common import Progress, check_free
+
+DEFAULT_OUT = "redyn-out"
+
+
+def _model_and_measurement(data_path: str, model_arg: str | None):
+    """(model, measurement): the model named on the command line, else the one recorded
+    in the data file's metadata (model_file if it exists, else model), else the forging
+    manipulator; and the data file, read once, with a column set for every cylinder of
+    the model and no other."""
+    from redyn.io.load import builtin_models, load_model
+    from redyn.io.measurement import read_measurement
+
+    if model_arg:
+        model = load_model(model_arg)
+        return model, read_measurement(data_path, model.actuator_names)
+    measurement = read_measurement(data_path)
+    meta = measurement.metadata
+    if meta.get("model_file") and Path(meta["model_file"]).is_file():
+        model = load_model(meta["model_file"])
+    elif meta.get("model") in builtin_models():
+        model = load_model(meta["model"])
+    else:
+        model = load_model("forging_manipulator")
+    if set(measurement.actuators) != set(model.actuator_names):
+        # read again against the model's cylinders: raises, naming the column at fault
+        measurement = read_measurement(data_path, model.actuator_names)
+    return model, measurement
+
+
+def _spool_dynamics(args, default=None):
+    """The valve spool of --spool-frequency (Hz) and --spool-damping, else ``default``."""
+    if args.spool_frequency is None:
+        return default
+    from redyn.hydraulics import SpoolDynamics
+
+    return SpoolDynamics(2 * math.pi * args.spool_frequency, args.spool_damping)
+
+
+def _spool(args):
+    """SystemOptions with the spool of the command line, or None (the paper's valve)."""
+    spool = _spool_dynamics(args)
+    if spool is None:
+        return None
+    from redyn.plant.system import SystemOptions
+
+    return SystemOptions(spool=spool)
+
+
+# -- synth ---------------------------------------------------------------------------------
+def cmd_synth(args) -> int:
+    from redyn.identification.synth import DEFAULT_SPOOL, synthesize
+    from redyn.io.load import load_model
+    from redyn.io.measurement import write_measurement
+    from redyn.plant.system import nominal_parameters
+
+    out = Path(args.out)
+    check_free([out], args.force)
+    model = load_model(args.model)
+    spool = None if args.no_spool else _spool_dynamics(args, DEFAULT_SPOOL)
+    print(f"synthesizing a run of {model.name} (seed {args.seed}; compiling on first use)...",
+          file=sys.stderr)
+    m, true = synthesize(model, seed=args.seed, perturbation=args.perturbation, spool=spool,
+                         position_noise=args.position_noise, quantization=args.quantization,
+                         pressure_noise=None if args.no_pressures else args.pressure_noise,
+                         sample_period=args.sample_period, duration=args.duration,
+                         include_velocity=args.true_velocity)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    write_measurement(out, m, overwrite=args.force)
+    print(f"wrote {out}: {len(m.t)} samples every {m.t[1] - m.t[0]:.4g} s over "
+          f"{m.t[-1] - m.t[0]:.4g} s, cylinders {', '.join(m.actuators)}"
+          + ("" if m.p_cap is None else ", with pressures"))
+    nominal = nominal_parameters(model)
+    print("true parameters of the synthetic rig (also in the file's metadata):")
+    for k, v in true.items():
+        print(f"  {k:32s} {v:12.5g}   ({100 * (v / nominal[k] - 1):+5.1f} % from the model file)")
+    return 0
+
+
+# -- identify ------------------------------------------------------------------------------
+def cmd_identify(args) -> int:
+    from redyn.identification.identify import identify
+    from redyn.identification.model_update import write_model
+    from redyn.identification.report import report_paths, write_report
+
+    model, measurement = _model_and_measurement(args.data, args.model)
+    out = Path(args.out)
+    model_path = out / f"{model.name}_identified.toml"
+    check_free([*report_paths(out), model_path], args.force)
+    print(f"identifying {', '.join(args.param) if args.param else 'V01, V02, C_t, F_c, beta of every cylinder'}"
+          f" of {model.name} from {args.data} (compiling on first use)...", file=sys.stderr)
+    result = identify(model, measurement, args.param or None, starts=args.starts,
+                      seed=args.seed, tolerance=args.tolerance, options=_spool(args),
+                      progress=Progress("identifying"))
+    files = write_report(result, out, overwrite=args.force)
+    files.append(write_model(result, model_path, model, overwrite=args.force))
+    print(f"{result.status}: cost {result.cost:.6g} (chi2/dof {result.chi2_per_dof:.3f}), "
+          f"{result.n_evaluations} simulations with sensitivities, "
+          f"{result.wall_seconds:.1f} s")
+    for row in result.rows():
+        flag = ("identifiable" if row["identifiable"] else "determined" if row["determined"]
+                else "NOT determined")
+        truth = (f"  true {row['true']:.5g} ({row['error_vs_true_percent']:+.1f} %)"
+                 if "true" in row else "")
+        print(f"  {row['parameter']:32s} {row['nominal']:11.5g} -> {row['identified']:11.5g}"
+              f" ± {row['std_error']:.2g} ({row['relative_std_error_percent']:.1f} %) "
+              f"{flag}{truth}")
+    for w in result.warnings:
+        print(f"  warning: {w}")
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
+# -- validate ------------------------------------------------------------------------------
+def cmd_validate(args) -> int:
+    from redyn.identification.validate import output_paths, validate, write_outputs
+
+    model, measurement = _model_and_measurement(args.data, args.model)
+    out = Path(args.out)
+    check_free(output_paths(out), args.force)
+    print(f"validating {model.name} against {args.data} (compiling on first use)...",
+          file=sys.stderr)
+    result = validate(model, measurement, settle=args.settle, tail=args.tail,
+                      options=_spool(args))
+    files = write_outputs(result, out, overwrite=args.force)
+    print(result.summary())
+    print("wrote " + ", ".join(str(f) for f in files))
+    return 0
+
+
+# -- the parser ----------------------------------------------------------------------------
+def _spool_options(p, default_help: str) -> None:
+    p.add_argument("--spool-frequency", type=float, metavar="HZ",
+                   help=f"valve spool natural frequency in Hz ({default_help})")
+    p.add_argument("--spool-damping", type=float, default=0.7,
+                   help="valve spool damping ratio (default 0.7)")
+
+
+def register(subparsers) -> None:
+    """Add the subcommands synth, identify and validate to an argparse subparsers object."""
+    s = subparsers.add_parser("synth", help="write a synthetic measured run: the model with "
+                              "perturbed hydraulic parameters, valve spool dynamics and noisy, "
+                              "quantized sensors")
+    s.add_argument("model", nargs="?", default="forging_manipulator",
+                   help="built-in name or model file (default: forging_manipulator)")
+    s.add_argument("--out", required=True, metavar="FILE", help="measurement CSV to write")
+    s.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
+    s.add_argument("--perturbation", type=float, default=0.3,
+                   help="relative perturbation of V01, V02, C_t, F_c, beta (default 0.3)")
+    s.add_argument("--duration", type=float, help="s (default: the model's experiment)")
+    s.add_argument("--sample-period", type=float, help="s (default: the experiment's)")
+    s.add_argument("--position-noise", type=float, default=0.5e-3, help="m (default 0.5e-3)")
+    s.add_argument("--quantization", type=float, default=0.1e-3, help="m (default 0.1e-3)")
+    s.add_argument("--pressure-noise", type=float, default=0.05e6, help="Pa (default 0.05e6)")
+    s.add_argument("--no-pressures", action="store_true", help="record positions only")
+    s.add_argument("--true-velocity", action="store_true", help="also record the rig's true "
+                   "cylinder velocities (v_ columns), to judge the velocity estimators")
+    _spool_options(s, "default 8")
+    s.add_argument("--no-spool", action="store_true", help="an ideal valve, as the model's")
+    s.add_argument("--force", action="store_true", help="replace an existing file")
+    s.set_defaults(func=cmd_synth)
+
+    i = subparsers.add_parser("identify", help="identify hydraulic parameters from a "
+                              "measured run (paper section V.B)")
+    i.add_argument("data", help="measurement CSV (t, u_*, d_*, optional p_cap_*, p_rod_*)")
+    i.add_argument("--model", help="built-in name or model file (default: the one named in "
+                   "the data's metadata, else forging_manipulator)")
+    i.add_argument("--param", action="extend", nargs="+", metavar="NAME",
+                   help="parameters to identify, e.g. lift.leakage (default: dead volumes, "
+                   "leakage, Coulomb and viscous friction of every cylinder)")
+    i.add_argument("--starts", type=int, default=3, help="multi-start count (default 3)")
+    i.add_argument("--seed", type=int, default=0, help="seed of the random starts")
+    i.add_argument("--tolerance", type=float, default=0.05,
+                   help="relative precision (2 sigma) for 'identifiable' (default 0.05)")
+    _spool_options(i, "default: none, the paper's ideal valve")
+    i.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    i.add_argument("--force", action="store_true", help="replace existing output files")
+    i.set_defaults(func=cmd_identify)
+
+    v = subparsers.add_parser("validate", help="compare the model with a measured run "
+                              "(paper section V.C, Fig. 8)")
+    v.add_argument("model", nargs="?", default=None,
+                   help="built-in name or model file (default: the one named in the data's "
+                   "metadata, else forging_manipulator)")
+    v.add_argument("data", help="measurement CSV")
+    v.add_argument("--settle", type=float, default=1.0,
+                   help="s of start-up transient left out of the metrics (default 1)")
+    v.add_argument("--tail", type=float, default=0.5,
+                   help="s at the end left out of the metrics (default 0.5)")
+    _spool_options(v, "default: none, the paper's ideal valve")
+    v.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    v.add_argument("--force", action="store_true", help="replace existing output files")
+    v.set_defaults(func=cmd_validate)

@@ -1,0 +1,110 @@
+"""A measured run as the identification and the validation read it: columns in the
+model's cylinder order, the measured valve inputs, the noise levels of the sensors.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping
+
+import numpy as np
+
+from redyn.errors import MeasurementError
+from redyn.io.measurement import Measurement, read_measurement
+from redyn.mechanics.model import Model
+from redyn.plant.inputs import TableInput
+
+
+# -- the measurement side ----------------------------------------------------------------
+def as_measurement(measurement, model: Model) -> Measurement:
+    """The Measurement (read from its file if a path), checked to have a column of every
+    cylinder of ``model`` and at least 10 samples."""
+    if not isinstance(measurement, Measurement):
+        measurement = read_measurement(measurement, model.actuator_names)
+    missing = [a for a in model.actuator_names if a not in measurement.actuators]
+    if missing:
+        raise MeasurementError(f"{measurement.source or 'the measurement'}: no columns for "
+                               f"cylinder(s) {', '.join(missing)} of model '{model.name}' "
+                               f"(the file has {', '.join(measurement.actuators)})")
+    if len(measurement.t) < 10:
+        raise MeasurementError(f"only {len(measurement.t)} samples; at least 10 are needed")
+    return measurement
+
+
+def columns(measurement: Measurement, model: Model, name: str) -> np.ndarray | None:
+    """The (N, m) array ``name`` of the measurement in the model's cylinder order."""
+    a = getattr(measurement, name)
+    if a is None:
+        return None
+    idx = [measurement.actuators.index(x) for x in model.actuator_names]
+    return np.asarray(a)[:, idx]
+
+
+def measured_inputs(measurement: Measurement, model: Model, t: np.ndarray) -> list[TableInput]:
+    """The measured valve input of every cylinder, linear between the samples at t (s)."""
+    u = columns(measurement, model, "u")
+    src = str(measurement.source or "measurement")
+    return [TableInput(t, u[:, j], f"{src} (u_{a})") for j, a in enumerate(model.actuator_names)]
+
+
+def metadata_float(metadata: Mapping[str, str], key: str) -> float | None:
+    """A finite, non-negative number of the metadata, or None (absent or unreadable)."""
+    try:
+        v = float(metadata[key])
+    except (KeyError, ValueError):
+        return None
+    return v if math.isfinite(v) and v >= 0 else None
+
+
+def robust_noise(y: np.ndarray) -> np.ndarray:
+    """Noise standard deviation of each column of y (N, k) from its second differences
+    (median absolute deviation; a smooth signal contributes little)."""
+    e = np.diff(y, 2, axis=0)
+    mad = np.median(np.abs(e - np.median(e, axis=0)), axis=0)
+    return 1.4826 * mad / math.sqrt(6.0)
+
+
+def noise_levels(measurement: Measurement, model: Model,
+                 noise: Mapping[str, float] | None = None) -> tuple[dict[str, float], str]:
+    """Noise standard deviations per channel ("d_lift": m, "p_cap_lift": Pa, ...) and
+    their source: ``noise`` given ({"position": m, "pressure": Pa, "quantization": m}),
+    else the file's metadata (position_noise, quantization, pressure_noise), else
+    estimated from the data (:func:`robust_noise`)."""
+    meta = measurement.metadata
+    d = columns(measurement, model, "d")
+    p_cap, p_rod = columns(measurement, model, "p_cap"), columns(measurement, model, "p_rod")
+    if noise is not None:
+        source = "given"
+        pos, quant, pres = noise.get("position"), noise.get("quantization", 0.0), noise.get("pressure")
+    elif metadata_float(meta, "position_noise") is not None:
+        source = "metadata"
+        pos, quant, pres = (metadata_float(meta, "position_noise"),
+                            metadata_float(meta, "quantization") or 0.0,
+                            metadata_float(meta, "pressure_noise"))
+    else:
+        source, pos, quant, pres = "estimated", None, 0.0, None
+    out = {}
+    est_d = robust_noise(d)
+    for j, a in enumerate(model.actuator_names):
+        sd = (math.sqrt(pos**2 + quant**2 / 12) if pos is not None else float(est_d[j]))
+        out[f"d_{a}"] = max(sd, 1e-6)
+    if p_cap is not None:
+        est_c, est_r = robust_noise(p_cap), robust_noise(p_rod)
+        for j, a in enumerate(model.actuator_names):
+            out[f"p_cap_{a}"] = max(pres if pres is not None else float(est_c[j]), 1e3)
+            out[f"p_rod_{a}"] = max(pres if pres is not None else float(est_r[j]), 1e3)
+    if pres is None and p_cap is not None and source != "estimated":
+        source += "+estimated"
+    return out, source
+
+
+def true_parameters(measurement: Measurement) -> dict[str, float]:
+    """The true values recorded in a synthetic measurement's metadata (``true.*``)."""
+    out = {}
+    for k, v in measurement.metadata.items():
+        if k.startswith("true."):
+            try:
+                out[k[5:]] = float(v)
+            except ValueError:
+                continue
+    return out

@@ -1,0 +1,109 @@
+"""The identification's report: a CSV table and a Markdown summary.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+
+from redyn.errors import refuse_existing
+from redyn.identification.identify import IdentificationResult
+
+
+def _fmt(v, digits=4) -> str:
+    if isinstance(v, (bool, np.bool_)):
+        return "yes" if v else "no"
+    if isinstance(v, str):
+        return v
+    if v is None or (isinstance(v, float) and math.isnan(v)):
+        return "-"
+    if isinstance(v, float) and math.isinf(v):
+        return "inf"
+    return f"{v:.{digits}g}"
+
+
+_ADEQUATE = {True: "yes", False: "no", None: "not testable, noise estimated"}
+
+
+def report_markdown(result: IdentificationResult) -> str:
+    """A short Markdown summary: setup, fit, parameter table, warnings, correlations."""
+    tol = f"±{100 * result.tolerance:g} %"
+    valve = ("ideal valve, x_v = k_v u (eq. 32)" if result.spool is None else
+             f"valve spool dynamics {result.spool[0] / (2 * math.pi):.3g} Hz, "
+             f"damping {result.spool[1]:.3g}")
+    out = [f"# Parameter identification: {result.model_name}", "",
+           f"- measurement: {result.measurement_source or '(in memory)'}",
+           f"- model file: {result.model_source} ({valve})",
+           "- method: bounded nonlinear least squares (scipy least_squares, trf) of simulated "
+           "against measured positions and pressures, parameters normalized by their "
+           "nominal values, exact Jacobian from forward sensitivities integrated by CVODES",
+           f"- residuals: {result.n_residuals} ({', '.join(result.residual_rms)}), "
+           f"weighted by noise ({result.noise_source}): "
+           + ", ".join(f"{c} {_fmt(v, 3)}" for c, v in result.noise.items()),
+           f"- status: {result.status} ({result.message})",
+           f"- cost ½Σ(r/σ)²: {result.cost:.6g}, χ²/dof {result.chi2_per_dof:.3f} (fits to "
+           f"the noise level: {_ADEQUATE[result.model_adequate]}); "
+           f"{len(result.starts)} start(s), costs "
+           + ", ".join(_fmt(st['cost'], 6) for st in result.starts),
+           f"- evaluations: {result.n_evaluations} simulations with sensitivities "
+           f"({result.n_jacobians} Jacobians used); wall time {result.wall_seconds:.1f} s "
+           f"(building and compiling {result.compile_seconds:.1f} s)",
+           "- residual RMS: " + ", ".join(
+               f"{c} {v * 1e3:.3g} mm" if c.startswith("d_") else f"{c} {v / 1e6:.3g} MPa"
+               for c, v in result.residual_rms.items()),
+           "- nuisance: " + ", ".join(f"{n} {_fmt(v)}" for n, v in result.nuisance.items()),
+           f"- determined: relative standard error ≤ {100 * result.max_relative_error:g} %, "
+           "not at a bound; identifiable: "
+           f"determined to {tol} (2σ) by a model that fits to the noise level",
+           "", "| parameter | unit | nominal | identified | std error | rel. std error | "
+           f"determined | identifiable ({tol}) |"
+           + (" true | error vs true |" if result.truth else ""),
+           "|---|---|---|---|---|---|---|---|" + ("---|---|" if result.truth else "")]
+    for row in result.rows():
+        line = (f"| {row['parameter']} | {row['unit']} | {_fmt(row['nominal'])} | "
+                f"{_fmt(row['identified'])} | {_fmt(row['std_error'], 2)} | "
+                f"{_fmt(row['relative_std_error_percent'], 2)} % | "
+                f"{_fmt(row['determined'])} | {_fmt(row['identifiable'])} |")
+        if result.truth:
+            line += f" {_fmt(row['true'])} | {_fmt(row['error_vs_true_percent'], 2)} % |"
+        out.append(line)
+    out += ["", "## Warnings", ""]
+    out += [f"- {w}" for w in result.warnings] or ["- none"]
+    out += ["", "## Correlation", "", "| | " + " | ".join(
+        str(i + 1) for i in range(len(result.names))) + " |",
+            "|---|" + "---|" * len(result.names)]
+    for i, n in enumerate(result.names):
+        out.append(f"| {i + 1} {n} | " + " | ".join(f"{c:+.2f}" for c in result.correlation[i])
+                   + " |")
+    return "\n".join(out) + "\n"
+
+
+def report_paths(directory, stem: str = "identification") -> list[Path]:
+    """The files :func:`write_report` writes: <stem>.csv and <stem>.md in ``directory``."""
+    directory = Path(directory)
+    return [directory / f"{stem}.csv", directory / f"{stem}.md"]
+
+
+def write_report(result: IdentificationResult, directory, overwrite: bool = False,
+                 stem: str = "identification") -> list[Path]:
+    """Write <stem>.csv (one row per parameter) and <stem>.md into ``directory``;
+    refuse to replace existing files unless ``overwrite``."""
+    Path(directory).mkdir(parents=True, exist_ok=True)
+    csv_path, md_path = report_paths(directory, stem)
+    refuse_existing([csv_path, md_path], overwrite)
+    rows = result.rows()
+    cols = list(rows[0])
+    lines = [",".join(cols)]
+    for row in rows:
+        lines.append(",".join(
+            (str(row[c]) if isinstance(row[c], str) else
+             str(bool(row[c])).lower() if isinstance(row[c], (bool, np.bool_)) else
+             repr(float(row[c]))) for c in cols))
+    mode = "w" if overwrite else "x"
+    with open(csv_path, mode, encoding="utf-8") as fh:
+        fh.write("\n".join(lines) + "\n")
+    with open(md_path, mode, encoding="utf-8") as fh:
+        fh.write(report_markdown(result))
+    return [csv_path, md_path]

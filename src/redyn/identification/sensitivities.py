@@ -1,0 +1,232 @@
+"""Residuals of a measured run and their exact Jacobian from forward sensitivities.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from redyn.errors import InputError
+from redyn.identification.measurements import (
+    as_measurement,
+    columns,
+    measured_inputs,
+    noise_levels,
+)
+from redyn.identification.parameters import TYPICAL, parameter_kind
+from redyn.io.measurement import Measurement
+from redyn.mechanics.model import Model
+from redyn.native.cache import c_source, shared_library
+from redyn.plant.simulate import Simulator
+from redyn.plant.system import (
+    HydraulicSystem,
+    SystemOptions,
+)
+
+# Nuisance scales: initial position offset [m], initial rod pressure [Pa].
+_POSITION_SCALE, _PRESSURE_SCALE = 1e-3, 1e5
+
+
+# -- the simulation side ------------------------------------------------------------------
+def _compile_sensitivity(functions: list[ca.Function], name: str) -> ca.Function | None:
+    """Compile ``functions`` (the augmented right-hand side and its ``jac_`` function) into
+    one cached shared library; the loaded first function, or None without a compiler."""
+    lib = shared_library(f"redyn_{name}", " ".join(f.serialize() for f in functions),
+                         lambda: c_source(functions, f"redyn_{name}"))
+    return None if lib is None else ca.external(functions[0].name(), str(lib))
+
+
+class Problem:
+    """Residuals and their exact Jacobian for one model and one measurement.
+
+    The unknowns are normalized: x = [parameter / scale, nuisance / nuisance scale].
+    One ``Simulator`` with the measured inputs supplies the scaled right-hand side
+    g(t, x, p); the forward sensitivities S = ∂x/∂w obey S' = g_x S + g_p ∂p/∂w with
+    S(0) = ∂x(0)/∂w. The state and S are integrated together by CVODES (every entry
+    under its error control; the Newton matrix is the block-diagonal I - γ g_x, as in
+    CVODES's own simultaneous corrector) from one compiled library, so a residual
+    evaluation and its Jacobian cost one integration (~30 ms for 12 s).
+    """
+
+    def __init__(self, model: Model, measurement: Measurement, names: Sequence[str],
+                 noise: Mapping[str, float] | None = None, rtol: float = 1e-7,
+                 options: SystemOptions | None = None, use_pressures: bool = True,
+                 fixed: Mapping[str, float] | None = None):
+        if not model.fully_actuated:
+            raise InputError(f"model '{model.name}' has no actuator-space form "
+                             f"({model.symbolic.inverse_reason}); identification needs it")
+        measurement = as_measurement(measurement, model)
+        self.model, self.measurement = model, measurement
+        self.system = system = HydraulicSystem(model, "actuator", options)
+        unknown = [n for n in names if n not in system.nominal]
+        if unknown:
+            raise InputError(f"unknown parameter '{unknown[0]}' (known: "
+                             f"{', '.join(system.parameter_names)})")
+        if len(set(names)) != len(names):
+            raise InputError("a parameter is named twice")
+        self.names = list(names)
+        self.p_base = system.parameter_vector(fixed)
+        self.index = [system.parameter_names.index(n) for n in self.names]
+        nominal = self.p_base[self.index]
+        self.nominal = np.array([system.nominal[n] for n in self.names])
+        self.scales = np.array([abs(v) if v != 0 else TYPICAL.get(parameter_kind(n), 1.0)
+                                for n, v in zip(self.names, nominal)])
+
+        m, nz = model.n_act, system.n_z
+        t = np.asarray(measurement.t, float)
+        self.t = t - t[0]
+        D = columns(measurement, model, "d")
+        Pc, Pr = columns(measurement, model, "p_cap"), columns(measurement, model, "p_rod")
+        self.use_pressures = use_pressures and Pc is not None
+        self.noise, self.noise_source = noise_levels(measurement, model, noise)
+
+        # Unknowns w: the parameters, then per cylinder the initial position offset and,
+        # with pressures, the initial rod pressure.
+        exp = model.mechanism.experiment
+        pr0 = (Pr[0] if Pr is not None else
+               np.full(m, exp.initial_rod_pressure if exp else 2e6))
+        self.d0_measured, self.pr0_measured = D[0].copy(), np.asarray(pr0, float).copy()
+        self.n_nuisance = m * (2 if self.use_pressures else 1)
+        self.nuisance_names = [f"{a}.initial_position_offset" for a in model.actuator_names]
+        if self.use_pressures:
+            self.nuisance_names += [f"{a}.initial_rod_pressure" for a in model.actuator_names]
+        self.nuisance_scales = np.array([_POSITION_SCALE] * m
+                                        + ([_PRESSURE_SCALE] * m if self.use_pressures else []))
+        nw = self.n
+
+        start = time.perf_counter()
+        sim = Simulator(system, measured_inputs(measurement, model, self.t), rtol, rtol,
+                        compile=False)
+        self.scale = sim.scale
+
+        # Initial state at rest: d0 (measured + offset), rod pressure, cap pressure from
+        # the static balance A1 P1 - A2 P2 = G_d(d0) (no friction, no end stop at rest).
+        s = model.symbolic
+        nu = ca.SX.sym("nu", self.n_nuisance)
+        d0 = ca.DM(self.d0_measured) + nu[:m] * _POSITION_SCALE
+        pr = ca.DM(self.pr0_measured) + (nu[m:] * _PRESSURE_SCALE if self.use_pressures
+                                         else ca.DM.zeros(m))
+        gd = ca.substitute(ca.substitute(s.G_d, s.d_sym, d0), s.ddot_sym, ca.DM.zeros(m))
+        rows = []
+        for i, act in enumerate(model.mechanism.actuators.values()):
+            h = act.hydraulics
+            rows += [d0[i], 0, (gd[i] + h.area_rod * pr[i]) / h.area_cap, pr[i]]
+        rows += [0] * (nz - len(rows))        # spool states, if any: closed, at rest
+        z0s = ca.vertcat(*rows) / ca.DM(self.scale)
+        self._z0 = ca.Function("z0", [nu], [z0s, ca.jacobian(z0s, nu)])
+
+        # The augmented right-hand side [g; vec(g_x S + g_p B)] and its Newton Jacobian.
+        n_p = len(system.parameter_names)
+        tt, xx, pp = ca.SX.sym("t"), ca.SX.sym("x", nz), ca.SX.sym("p", n_p + 1)
+        g = sim.ode(tt, xx, ca.vertcat(pp, ca.DM(sim.input_values)))
+        B = np.zeros((n_p + 1, nw))
+        for k, i in enumerate(self.index):
+            B[i, k] = self.scales[k]
+        S = ca.SX.sym("S", nz, nw)
+        gx = ca.jacobian(g, xx)
+        Sdot = ca.mtimes(gx, S) + ca.mtimes(ca.jacobian(g, pp), ca.DM(B))
+        xa = ca.vertcat(xx, ca.vec(S))
+        na = xa.shape[0]
+        aug = ca.Function("sens_ode", [tt, xa, pp], [ca.vertcat(g, ca.vec(Sdot))],
+                          ["t", "x", "p"], ["ode"])
+        out = ca.SX.sym("out", na)
+        # Only the state Jacobian is ever used (by the Newton iteration); the t and p
+        # blocks are given as zero, so this integrator must not be differentiated.
+        jac = ca.Function("jac_sens_ode", [tt, xa, pp, out],
+                          [ca.SX(na, 1), ca.diagcat(*([gx] * (1 + nw))), ca.SX(na, n_p + 1)],
+                          ["t", "x", "p", "out_ode"], ["jac_ode_t", "jac_ode_x", "jac_ode_p"])
+        native = _compile_sensitivity([aug, jac], "sens_ode")
+        opts = {"reltol": rtol, "abstol": rtol, "max_num_steps": sim.max_steps}
+        if native is not None:
+            T, X, P = ca.MX.sym("t"), ca.MX.sym("x", na), ca.MX.sym("p", n_p + 1)
+            dae = {"t": T, "x": X, "p": P, "ode": native(T, X, P)}
+        else:   # no compiler: the same equations in CasADi's virtual machine
+            dae = {"t": tt, "x": xa, "p": pp, "ode": aug(tt, xa, pp)}
+        self._F = ca.integrator("sensitivities", "cvodes", dae, 0.0, self.t[1:], opts)
+        self.compile_seconds = time.perf_counter() - start
+        self.nz = nz
+
+        # Channels: positions, then pressures, each weighted by 1 / its noise.
+        names_z = system.state_names()
+        channels, measured = [], []
+        for j, a in enumerate(model.actuator_names):
+            channels.append((f"d_{a}", names_z.index(f"d_{a}")))
+            measured.append(D[:, j])
+        if self.use_pressures:
+            for j, a in enumerate(model.actuator_names):
+                channels.append((f"p_cap_{a}", names_z.index(f"p_cap_{a}")))
+                measured.append(Pc[:, j])
+                channels.append((f"p_rod_{a}", names_z.index(f"p_rod_{a}")))
+                measured.append(Pr[:, j])
+        self.channels = [c for c, _ in channels]
+        self._rows = np.array([k for _, k in channels])
+        self.weights = np.array([1.0 / self.noise[c] for c, _ in channels])
+        self._measured = np.array(measured)                  # (channels, N), SI
+        self.n_residuals = self._measured.size
+        self.n_evaluations = 0
+        self.failure = ""        # why the last failed integration failed
+        self._last: tuple[bytes, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def n(self) -> int:
+        return len(self.names) + self.n_nuisance
+
+    def split(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(parameter values in SI, nuisance in SI) of a normalized x."""
+        x = np.asarray(x, float)
+        k = len(self.names)
+        return x[:k] * self.scales, x[k:] * self.nuisance_scales
+
+    def parameter_vector(self, x) -> np.ndarray:
+        """The full parameter vector p of the system at normalized x."""
+        p = self.p_base.copy()
+        p[self.index] = self.split(x)[0]
+        return p
+
+    def evaluate(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """Normalized residuals (n_residuals,) and their Jacobian (n_residuals, n) at x;
+        NaN where the integration fails (``failure`` says why). Residuals are ordered
+        channel by channel."""
+        x = np.asarray(x, float)
+        key = x.tobytes()
+        if self._last is not None and self._last[0] == key:
+            return self._last[1], self._last[2]
+        self.n_evaluations += 1
+        k, nz, nw = len(self.names), self.nz, self.n
+        z0, dz0 = (np.array(v) for v in self._z0(x[k:]))
+        S0 = np.zeros((nz, nw))
+        S0[:, k:] = dz0
+        xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
+        try:
+            xf = np.array(self._F(x0=xa0, p=np.append(self.parameter_vector(x), 0.0))["xf"])
+            if not np.all(np.isfinite(xf)):
+                raise RuntimeError("non-finite state")
+        except RuntimeError as exc:
+            lines = str(exc).strip().splitlines()
+            self.failure = lines[-1][:200] if lines else type(exc).__name__
+            r = np.full(self.n_residuals, np.nan)
+            J = np.full((self.n_residuals, self.n), np.nan)
+            self._last = (key, r, J)
+            return r, J
+        X = np.hstack([xa0[:, None], xf])                      # (na, N)
+        rows, sc = self._rows, self.scale[self._rows]
+        Y = X[rows] * sc[:, None]                              # (channels, N), SI
+        R = (Y - self._measured) * self.weights[:, None]
+        Sx = X[nz:].reshape(nw, nz, -1)                        # Sx[w, state, sample]
+        Jc = Sx[:, rows, :] * (sc * self.weights)[None, :, None]  # (nw, channels, N)
+        r = R.ravel()
+        J = Jc.reshape(nw, -1).T
+        self._last = (key, r, J)
+        return r, J
+
+    def residuals(self, x) -> np.ndarray:
+        return self.evaluate(x)[0]
+
+    def channel_rms(self, r: np.ndarray) -> dict[str, float]:
+        """RMS of simulated minus measured per channel (SI) from normalized residuals."""
+        R = r.reshape(len(self.channels), -1)
+        return {c: float(np.sqrt(np.mean((R[i] / self.weights[i])**2)))
+                for i, c in enumerate(self.channels)}

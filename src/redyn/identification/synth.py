@@ -1,0 +1,157 @@
+"""A synthetic test rig: measurements from a machine deliberately richer than the model.
+
+The paper (section V) identifies V01, V02, C_t, F_c and β of each cylinder on the real
+forging manipulator and then validates the model against measured positions. To test
+that workflow without the rig, :func:`synthesize` plays the rig:
+
+* the hydraulic parameters differ from the model file's: the dead volumes V01, V02,
+  the leakage C_t, the Coulomb friction F_c and the viscous friction β of every
+  cylinder are scaled by seeded random factors in [1 − perturbation, 1 + perturbation];
+* the valves have second-order spool dynamics (default 8 Hz, damping 0.7), which the
+  paper's model (eq. 32, x_v = k_v u) neglects — so no parameter set of the model
+  reproduces the rig exactly;
+* positions are sampled every 57 ms (the rig's sensor period), with Gaussian sensor
+  noise and quantization; chamber pressures with Gaussian noise.
+
+The result is a :class:`~redyn.io.measurement.Measurement` whose metadata marks it
+synthetic and records the seed, the sensor model and the true parameter values
+(``true.<parameter>``), plus the true values as a dict.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import numpy as np
+
+from redyn.errors import InputError
+from redyn.hydraulics import SpoolDynamics
+from redyn.identification.parameters import DEFAULT_KINDS
+from redyn.io.load import as_model
+from redyn.io.measurement import Measurement
+from redyn.mechanics.model import Model
+from redyn.plant.simulate import simulate, valve_inputs
+from redyn.plant.system import SystemOptions, nominal_parameters
+
+#: Per cylinder, the parameters the paper identifies (V01, V02, C_t, F_c, β).
+PERTURBED = DEFAULT_KINDS
+
+#: The rig's valve spool: 8 Hz natural frequency, damping 0.7 (a PVG32-class valve).
+DEFAULT_SPOOL = SpoolDynamics(natural_frequency=2 * math.pi * 8.0, damping=0.7)
+
+#: Sensor model of the rig: position noise [m], quantization step [m], pressure noise [Pa].
+DEFAULT_POSITION_NOISE = 0.5e-3
+DEFAULT_QUANTIZATION = 0.1e-3
+DEFAULT_PRESSURE_NOISE = 0.05e6
+
+
+def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
+                         names: Sequence[str] | None = None) -> dict[str, float]:
+    """The rig's true values of ``names`` (default: V01, V02, C_t, F_c, β of every
+    cylinder): each nominal value times a seeded factor uniform in
+    [1 − perturbation, 1 + perturbation]; same seed, same values."""
+    if not (isinstance(perturbation, (int, float)) and 0 <= perturbation < 1):
+        raise InputError(f"the perturbation must lie in [0, 1), got {perturbation!r}")
+    nominal = nominal_parameters(model)
+    if names is None:
+        names = [f"{a}.{k}" for a in model.actuator_names for k in PERTURBED]
+    unknown = [n for n in names if n not in nominal]
+    if unknown:
+        raise InputError(f"unknown parameter '{unknown[0]}' (known: {', '.join(nominal)})")
+    rng = np.random.default_rng(seed)
+    factors = rng.uniform(1 - perturbation, 1 + perturbation, len(names))
+    return {n: float(nominal[n] * f) for n, f in zip(names, factors)}
+
+
+def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
+               perturbation: float = 0.3, spool: SpoolDynamics | None = DEFAULT_SPOOL,
+               position_noise: float = DEFAULT_POSITION_NOISE,
+               quantization: float = DEFAULT_QUANTIZATION,
+               pressure_noise: float | None = DEFAULT_PRESSURE_NOISE,
+               sample_period: float | None = None, duration: float | None = None, *,
+               inputs: Mapping[str, object] | None = None,
+               parameters: Mapping[str, float] | None = None,
+               include_velocity: bool = False, rtol: float = 1e-8,
+               ) -> tuple[Measurement, dict[str, float]]:
+    """A synthetic measured run of ``model`` (a Model, built-in name or file) and the
+    rig's true parameter values.
+
+    seed: drives the parameter perturbation and the sensor noise. perturbation: relative
+    half-width of the random factors (0.3: ±30 %). spool: the rig's spool dynamics
+    (None: the model's ideal valve). position_noise (m, standard deviation),
+    quantization (m, step; 0 for none), pressure_noise (Pa; None: no pressure columns).
+    sample_period (s) and duration (s) default to the model's experiment (0.057 s, 12 s
+    for the forging manipulator); samples are at k·sample_period. inputs: valve inputs as
+    for :func:`~redyn.plant.simulate.simulate` (default: the experiment's). parameters: the
+    true values to use instead of the random ones (others stay nominal).
+    include_velocity: also record the true (noise-free) cylinder velocities as v_
+    columns, for testing velocity estimators. The run starts at rest in the experiment's
+    initial configuration.
+
+    Returns (measurement, true values {name: value} of every parameter that differs
+    from the model file).
+    """
+    model = as_model(model)
+    exp = model.mechanism.experiment
+    if exp is None and (sample_period is None or duration is None or inputs is None):
+        raise InputError(f"model '{model.name}' has no [experiment]: give inputs, "
+                         "duration and sample_period")
+    sample_period = exp.sample_period if sample_period is None else sample_period
+    duration = exp.duration if duration is None else duration
+    for label, v in (("sample period", sample_period), ("duration", duration)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise InputError(f"the {label} must be a positive number of seconds, got {v!r}")
+    for label, v in (("position noise", position_noise), ("quantization", quantization),
+                     ("pressure noise", 0.0 if pressure_noise is None else pressure_noise)):
+        if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
+            raise InputError(f"the {label} must be a non-negative number, got {v!r}")
+    n = int(math.floor(duration / sample_period + 1e-9))
+    if n < 10:
+        raise InputError(f"a duration of {duration:g} s holds only {n + 1} samples of "
+                         f"{sample_period:g} s; at least 11 are needed")
+
+    true = (perturbed_parameters(model, seed, perturbation) if parameters is None
+            else dict(parameters))
+    signals = valve_inputs(model, inputs)
+    result = simulate(model, dict(zip(model.actuator_names, signals)), n * sample_period,
+                      rtol=rtol, atol=rtol, output_period=sample_period, parameters=true,
+                      options=SystemOptions(spool=spool))
+    t = np.linspace(0.0, n * sample_period, n + 1)
+    if len(result.t) != len(t) or np.max(np.abs(result.t - t)) > 1e-9:
+        raise InputError("internal error: the simulation grid differs from the samples")
+
+    # The sensors: noise from one generator after the parameters' (independent streams).
+    rng = np.random.default_rng([int(seed), 2])
+    d = result.d + rng.normal(0.0, 1.0, result.d.shape) * position_noise
+    if quantization > 0:
+        d = np.round(d / quantization) * quantization
+    p_cap = p_rod = None
+    if pressure_noise is not None:
+        p_cap = result.p_cap + rng.normal(0.0, 1.0, result.p_cap.shape) * pressure_noise
+        p_rod = result.p_rod + rng.normal(0.0, 1.0, result.p_rod.shape) * pressure_noise
+    u = np.column_stack([s.evaluate(t) for s in signals])
+
+    metadata = {
+        "source": "synthetic",
+        "generator": "redyn.identification.synth",
+        "model": model.name,
+        "model_file": str(model.mechanism.source),
+        "seed": str(seed),
+        "perturbation": repr(float(perturbation)),
+        "spool_natural_frequency": "none" if spool is None else repr(spool.natural_frequency),
+        "spool_damping": "none" if spool is None else repr(spool.damping),
+        "sample_period": repr(float(sample_period)),
+        "position_noise": repr(float(position_noise)),
+        "quantization": repr(float(quantization)),
+    }
+    if pressure_noise is not None:
+        metadata["pressure_noise"] = repr(float(pressure_noise))
+    for a, s in zip(model.actuator_names, signals):
+        metadata[f"input.{a}"] = s.describe().replace("\n", " ")
+    for k, v in true.items():
+        metadata[f"true.{k}"] = repr(float(v))
+    m = Measurement(t=t, actuators=tuple(model.actuator_names), u=u, d=d, p_cap=p_cap,
+                    p_rod=p_rod, v=result.ddot.copy() if include_velocity else None,
+                    metadata=metadata)
+    return m, true

@@ -1,0 +1,37 @@
+"""Loading machines: the built-in model files by name, or any model file by path."""
+
+from __future__ import annotations
+
+from importlib import resources
+from pathlib import Path
+
+from redyn.errors import ModelFileError
+from redyn.io.modelfile import read_model
+from redyn.mechanics.model import Model
+
+
+def builtin_models() -> list[str]:
+    """Names of the machines that ship with redyn."""
+    return sorted(p.name[:-5] for p in resources.files("redyn.models").iterdir()
+                  if p.name.endswith(".toml"))
+
+
+def model_path(name_or_path: str | Path) -> str:
+    """The file of a built-in model name, or the path itself."""
+    name = str(name_or_path)
+    if name in builtin_models():
+        return str(resources.files("redyn.models") / f"{name}.toml")
+    if not Path(name).exists() and not name.endswith(".toml"):
+        raise ModelFileError(f"no built-in model or file of that name (built-in: "
+                             f"{', '.join(builtin_models())})", name)
+    return name
+
+
+def load_model(name_or_path: str | Path = "forging_manipulator") -> "Model":
+    """Load a built-in machine by name ("forging_manipulator", "luffing_boom") or a file."""
+    return Model(read_model(model_path(name_or_path)))
+
+
+def as_model(model: "Model | str | Path") -> "Model":
+    """The model itself, or the one loaded from a built-in name or a file."""
+    return model if isinstance(model, Model) else load_model(model)

@@ -1,0 +1,103 @@
+"""Position kinematics of the explicit links and their serial chains, in the base frame.
+
+Each link's absolute angle is linear in q (α = a·q + b), and each link turns about a point
+of its parent. The chain of a link is the path from the ground: one revolute joint at each
+link's origin, with joint coordinate φ = α_link − α_parent = A_row · q + const. The
+influence coefficients of a point w.r.t. q then follow from those w.r.t. φ by the
+constant map A (G_q = G_φ A, H_q = Aᵀ H_φ A): screw theory, with no differentiation.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from redyn.mechanics.mechanism import Mechanism
+from redyn.mechanics.screw import REVOLUTE, Influence, ScrewJoint, congruence, influence
+
+X_AXIS = ca.SX([1.0, 0.0, 0.0])   # normal of the base plane O-YZ
+
+
+def embed(p2) -> ca.SX:
+    """A planar point [Y, Z] as a 3-vector (0, Y, Z)."""
+    return ca.vertcat(0, p2[0], p2[1])
+
+
+def rot(alpha, v2) -> ca.SX:
+    """Rotate the planar vector v2 (2,) by alpha (rad) about +X."""
+    c, s = ca.cos(alpha), ca.sin(alpha)
+    return ca.vertcat(c * v2[0] - s * v2[1], s * v2[0] + c * v2[1])
+
+
+@dataclass(frozen=True)
+class LinkChain:
+    """A serial chain: joints and the constant map A (j, n) from the coordinates to the
+    joint coordinates (φ = A q + const)."""
+
+    joints: tuple[ScrewJoint, ...]
+    A: np.ndarray
+
+    def influence(self, P, link: int | None = None) -> Influence:
+        """Influence coefficients of point P (3,) on link ``link`` (default the last)
+        w.r.t. the chain's coordinates (the columns of A)."""
+        inf = influence(self.joints, P, link)
+        A = ca.SX(ca.DM(self.A))
+        return Influence(ca.mtimes(inf.G, A), congruence(inf.H, A),
+                         ca.mtimes(inf.Gw, A), congruence(inf.Hw, A))
+
+
+class TreeKinematics:
+    """Symbolic positions of all links for coordinates q (SX (n,))."""
+
+    def __init__(self, mech: Mechanism, q: ca.SX):
+        self.mech, self.q = mech, q
+        self.angle: dict[str, ca.SX] = {}
+        self.origin: dict[str, ca.SX] = {}   # planar (2,)
+        for name in mech.links:
+            self._place(name)
+
+    def _place(self, name: str) -> None:
+        if name in self.angle:
+            return
+        link = self.mech.links[name]
+        a, b = link.angle
+        self.angle[name] = ca.mtimes(ca.DM(a).T, self.q) + b
+        if link.parent is None:
+            self.origin[name] = ca.SX(ca.DM(link.origin))
+        else:
+            self._place(link.parent)
+            self.origin[name] = self.origin[link.parent] + rot(self.angle[link.parent],
+                                                               ca.DM(link.origin))
+
+    def point(self, link: str, local) -> ca.SX:
+        """Base-frame position (2,) of a point given in the link's frame (2,)."""
+        return self.origin[link] + rot(self.angle[link], ca.DM(local))
+
+    def barrel_pivot(self, act) -> ca.SX:
+        """Base-frame position (2,) of a cylinder's barrel pivot (fixed, or on its link)."""
+        if act.barrel_link is None:
+            return ca.SX(ca.DM(act.barrel_pivot))
+        return self.point(act.barrel_link, act.barrel_pivot)
+
+    def named_point(self, link: str, point: str) -> ca.SX:
+        return self.point(link, self.mech.links[link].points[point])
+
+    def path(self, link: str) -> list[str]:
+        """Links from the ground to ``link``, ground side first."""
+        out = []
+        while link is not None:
+            out.append(link)
+            link = self.mech.links[link].parent
+        return out[::-1]
+
+    def chain(self, link: str) -> LinkChain:
+        """The serial chain that carries ``link`` (one revolute joint per link on the path)."""
+        joints, rows, parent_a = [], [], np.zeros(self.mech.n)
+        for name in self.path(link):
+            a = self.mech.links[name].angle[0]
+            joints.append(ScrewJoint(REVOLUTE, X_AXIS, embed(self.origin[name])))
+            rows.append(a - parent_a)
+            parent_a = a
+        return LinkChain(tuple(joints), np.array(rows))

@@ -1,0 +1,235 @@
+"""A loaded machine: its mechanism and the compiled closed-form functions (numeric side).
+
+``Model`` is immutable: it holds what the machine is (``mechanism``), its explicit
+expressions (``symbolic``) and CasADi functions built from them. States go in as arrays,
+results come out as arrays; no state is stored. All arrays are SI: q in rad, d in m, f in N
+(positive extending), times in s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import cached_property
+
+import casadi as ca
+import numpy as np
+
+from redyn.errors import (
+    InputError,
+    ModelFileError,
+    SingularConfigurationError,
+    UnreachableError,
+)
+from redyn.mechanics.mechanism import Mechanism
+from redyn.mechanics.symbolic import SymbolicModel, build
+
+# Beyond this condition number of J (m/rad, rows are cylinders) we call it singular.
+SINGULAR_CONDITION = 1e6
+
+
+@dataclass(frozen=True)
+class ModulePieces:
+    """One module at one state: D_i (n_i, n_i), H_Ci (n_i, n_i, n_i), g_i (n_i,),
+    J_i (n_i, n) and H_i (n_i, n, n), with q̇_i = J_i q̇ and q̈_i = J_i q̈ + q̇ᵀ H_i q̇."""
+
+    name: str
+    kind: str
+    D: np.ndarray
+    H_C: np.ndarray
+    g: np.ndarray
+    J: np.ndarray
+    H: np.ndarray
+
+
+def _as_vector(x, size: int, what: str) -> np.ndarray:
+    a = np.asarray(x, dtype=float)
+    if a.shape != (size,):
+        raise InputError(f"{what} must have shape ({size},), got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{what} contains NaN or inf: {a}")
+    return a
+
+
+def _finite(values, what: str, q=None):
+    for v in values:
+        if not np.all(np.isfinite(v)):
+            raise SingularConfigurationError(f"{what} is not finite at this state "
+                                             f"(q = {None if q is None else np.round(q, 6)})", q)
+    return values
+
+
+class Model:
+    """A machine with its explicit reduced dynamic model.
+
+    n coordinates q (rad), m cylinders with lengths d (m). Built from a ``Mechanism``.
+    """
+
+    def __init__(self, mechanism: Mechanism):
+        self.mechanism = mechanism
+        self.symbolic: SymbolicModel = build(mechanism)
+        s = self.symbolic
+        self.n, self.n_act = mechanism.n, mechanism.n_act
+        self._kin = ca.Function("kinematics", [s.q], [s.d, s.J, ca.vertcat(*[ca.vec(h) for h in s.H])
+                                                        if s.H else ca.SX(0, 1)])
+        self._joint = ca.Function("joint_space", [s.q, s.qdot], [s.M, s.Cqd, s.G])
+        self._fd = ca.Function("forward_dynamics", [s.q, s.qdot, s.f], [s.qddot])
+        self._points = ca.Function("points", [s.q], list(s.points.values()))
+        if s.q_of_d is not None:
+            self._inv = ca.Function("inverse_position", [s.d_sym], [s.q_of_d])
+            self._act = ca.Function("actuator_space", [s.d_sym, s.ddot_sym],
+                                    [s.D_d, s.Cd_dd, s.G_d])
+        _validate(self)
+
+    # -- names ---------------------------------------------------------------------------
+    @property
+    def name(self) -> str:
+        return self.mechanism.name
+
+    @property
+    def coordinate_names(self) -> list[str]:
+        return [c.name for c in self.mechanism.coordinates]
+
+    @property
+    def actuator_names(self) -> list[str]:
+        return list(self.mechanism.actuators)
+
+    @property
+    def fully_actuated(self) -> bool:
+        return self.symbolic.q_of_d is not None
+
+    # -- kinematics ----------------------------------------------------------------------
+    def kinematics(self, q):
+        """(d, J, H) at q (n,) rad: cylinder lengths d (m,) in m, J = ∂d/∂q (m, n) in m/rad
+        and H (m, n, n) in m/rad², so that d̈ = J q̈ + q̇ᵀ H q̇."""
+        q = _as_vector(q, self.n, "q")
+        d, J, Hf = (np.array(x) for x in self._kin(q))
+        H = Hf.reshape(self.n_act, self.n, self.n, order="C")
+        # ca.vec stacks column-major; every H[k] is symmetric, so the order is immaterial.
+        return _finite((d.ravel(), J.reshape(self.n_act, self.n), H), "kinematics", q)
+
+    def points(self, q) -> dict[str, np.ndarray]:
+        """Base-frame positions [Y, Z] (2,) in m of every named point (fixed points and
+        "link.point") at q (n,) rad."""
+        q = _as_vector(q, self.n, "q")
+        return {k: np.array(v).ravel() for k, v in zip(self.symbolic.points, self._points(q))}
+
+    def to_actuator(self, q, qdot):
+        """(d (m,) in m, ḋ (m,) in m/s) of the cylinders at q (n,) rad, q̇ (n,) rad/s."""
+        d, J, _ = self.kinematics(q)
+        return d, J @ _as_vector(qdot, self.n, "qdot")
+
+    def from_actuator(self, d, ddot):
+        """(q (n,) rad, q̇ (n,) rad/s) for cylinder lengths d (m,) in m and velocities
+        ḋ (m,) in m/s; fully actuated machines only, on the branch of the reference
+        configuration. Raises UnreachableError or SingularConfigurationError."""
+        self._require_actuator_space()
+        d = _as_vector(d, self.n_act, "d")
+        q = np.array(self._inv(d)).ravel()
+        if not np.all(np.isfinite(q)):
+            raise UnreachableError(
+                f"cylinder lengths d = {d} m cannot be reached by the mechanism", None)
+        _, J, _ = self.kinematics(q)
+        self._check_regular(J, q)
+        return q, np.linalg.solve(J, _as_vector(ddot, self.n_act, "ddot"))
+
+    # -- dynamics ------------------------------------------------------------------------
+    def joint_space(self, q, qdot):
+        """(M (n, n) kg m², C q̇ (n,) N m, G (n,) N m) of M q̈ + C q̇ + G = Jᵀ f (eq. 12)
+        at q (n,) rad, q̇ (n,) rad/s."""
+        q = _as_vector(q, self.n, "q")
+        out = [np.array(x) for x in self._joint(q, _as_vector(qdot, self.n, "qdot"))]
+        return _finite((out[0], out[1].ravel(), out[2].ravel()), "joint-space dynamics", q)
+
+    def forward_dynamics(self, q, qdot, f):
+        """q̈ (n,) in rad/s² at q (n,) rad, q̇ (n,) rad/s for cylinder forces f (m,) in N,
+        positive extending."""
+        q = _as_vector(q, self.n, "q")
+        qdd = np.array(self._fd(q, _as_vector(qdot, self.n, "qdot"),
+                                _as_vector(f, self.n_act, "f"))).ravel()
+        return _finite((qdd,), "forward dynamics", q)[0]
+
+    @cached_property
+    def native_forward_dynamics(self):
+        """q̈ = fd(q, q̇, f) compiled to C and called through ctypes: a few µs per call,
+        ``.batch(Q, QD, F)`` for (N, ·) arrays. No input checks: the fast path."""
+        from redyn.native.function import NativeFunction
+        return NativeFunction(self._fd)
+
+    def actuator_space(self, d, ddot):
+        """(D_d (m, m) kg, C_d ḋ (m,) N, G_d (m,) N) of D_d d̈ + C_d ḋ + G_d = f (eq. 15)
+        at d (m,) in m, ḋ (m,) in m/s (fully actuated machines)."""
+        q, _ = self.from_actuator(d, ddot)
+        out = [np.array(x) for x in self._act(_as_vector(d, self.n_act, "d"),
+                                              _as_vector(ddot, self.n_act, "ddot"))]
+        return _finite((out[0], out[1].ravel(), out[2].ravel()), "actuator-space dynamics", q)
+
+    def modules(self, q) -> list[ModulePieces]:
+        """The module pieces D_i, H_Ci, g_i, J_i, H_i at q, for inspection."""
+        q = _as_vector(q, self.n, "q")
+        return [_evaluate_module(self, m, q) for m in self._module_functions]
+
+    @cached_property
+    def _module_functions(self):
+        s, out = self.symbolic, []
+        for term, mod in zip(s.modules, self.mechanism.modules):
+            dyn, ni = term.dynamics, term.dynamics.D.shape[0]
+            H = term.H if term.H is not None else [ca.SX.zeros(self.n, self.n)] * ni
+            f = ca.Function(f"module_{term.name}", [s.q],
+                            [dyn.D, ca.vertcat(*[ca.vec(h) for h in dyn.H_C]), dyn.g, term.J,
+                             ca.vertcat(*[ca.vec(h) for h in H])])
+            out.append((term.name, mod.kind, ni, f))
+        return out
+
+    # -- checks --------------------------------------------------------------------------
+    def _require_actuator_space(self):
+        if not self.fully_actuated:
+            raise InputError(f"model '{self.name}' has no actuator-space form: "
+                             f"{self.symbolic.inverse_reason}")
+
+    def _check_regular(self, J, q):
+        if _singular(J):
+            raise SingularConfigurationError(
+                f"singular configuration at q = {np.round(q, 6)} rad: a cylinder is aligned "
+                "with the radius it drives (J = dd/dq is not invertible)", q)
+
+
+def _evaluate_module(model: Model, entry, q) -> ModulePieces:
+    name, kind, ni, f = entry
+    D, HC, g, J, H = (np.array(x) for x in f(q))
+    return ModulePieces(name, kind, D, HC.reshape(ni, ni, ni), g.ravel(), J,
+                        H.reshape(ni, model.n, model.n))
+
+
+def _singular(J) -> bool:
+    """J = ∂d/∂q (m, n) of a fully actuated machine is (numerically) not invertible."""
+    return J.shape[0] == J.shape[1] and np.linalg.cond(J) > SINGULAR_CONDITION
+
+
+def _validate(model: Model) -> None:
+    """Check that every loop closes (at the reference and across the working range), that
+    the cylinders close at the reference, and that the reference is not singular."""
+    mech = model.mechanism
+    q = mech.q_reference
+    # A loop must close at the reference and stay closed in motion (a parallelogram whose
+    # sides differ closes at one configuration only): check across the working range.
+    rng = np.random.default_rng(0)
+    lo, hi = (np.array([getattr(c, k) for c in mech.coordinates]) for k in ("lower", "upper"))
+    for k, qk in enumerate([q] + [rng.uniform(lo, hi) for _ in range(8)]):
+        pts = model.points(qk)
+        for name, a, b in mech.loops:
+            gap = float(np.linalg.norm(pts[a] - pts[b]))
+            if gap > 1e-5:
+                where = ("at the reference configuration" if k == 0 else
+                         f"in motion (at q = {np.round(np.degrees(qk), 3)} deg)")
+                raise ModelFileError(f"the loop does not close {where}: {a} and {b} are "
+                                     f"{gap:.4g} m apart", mech.source, f"loops.{name}")
+    d, J, _ = model.kinematics(q)
+    for k, (name, act) in enumerate(mech.actuators.items()):
+        lo, hi = act.s_min, act.s_min + act.stroke
+        if not lo - 1e-9 <= d[k] <= hi + 1e-9:
+            raise ModelFileError(f"the cylinder cannot close at the reference configuration: "
+                                 f"d = {d[k]:.6g} m lies outside its stroke [{lo:.6g}, {hi:.6g}] m",
+                                 mech.source, f"actuators.{name}")
+    if _singular(J):
+        raise ModelFileError("singular configuration at the reference: J = dd/dq is not "
+                             f"invertible (q = {np.round(q, 6)} rad)", mech.source, "coordinates")

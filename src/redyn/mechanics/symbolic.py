@@ -1,0 +1,126 @@
+"""The closed-form model of a machine as CasADi SX expressions: the symbolic side.
+
+``build(mech)`` runs the reduced system dynamic method once on symbols: module dynamics
+from influence coefficients, loop closures, the virtual-work merge and the actuator-space
+form. The result holds explicit expressions in q, q̇, f (and d, ḋ); ``model.Model`` turns
+them into compiled functions. This is the one boundary between symbolic and numeric.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+
+from redyn.mechanics.closure import CylinderClosure, close_cylinder
+from redyn.mechanics.inverse import inverse_position
+from redyn.mechanics.kinematics import X_AXIS, TreeKinematics, embed
+from redyn.mechanics.mechanism import Mechanism
+from redyn.mechanics.modules import BodyMotion, module_dynamics
+from redyn.mechanics.reduced import ModuleTerms, merge, to_actuator_space
+
+PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)   # inertia about the plane normal, as a tensor
+
+
+@dataclass(frozen=True)
+class SymbolicModel:
+    """Explicit expressions of one machine; shapes with n coordinates, m cylinders.
+
+    In q: d (m,), J (m, n), H (m of (n, n)), M (n, n), Cqd (n,), G (n,), qddot (n,).
+    In d (fully actuated machines only, else None): q_of_d (n,), D_d, Cd_dd, G_d.
+    """
+
+    q: ca.SX
+    qdot: ca.SX
+    f: ca.SX
+    d: ca.SX
+    J: ca.SX
+    H: list
+    M: ca.SX
+    Cqd: ca.SX
+    G: ca.SX
+    qddot: ca.SX
+    modules: tuple[ModuleTerms, ...]
+    closures: dict
+    points: dict
+    d_sym: ca.SX
+    ddot_sym: ca.SX
+    q_of_d: ca.SX | None
+    inverse_reason: str
+    D_d: ca.SX | None
+    Cd_dd: ca.SX | None
+    G_d: ca.SX | None
+
+
+def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity):
+    bodies = []
+    for name in links:
+        link = mech.links[name]
+        com = embed(tree.point(name, link.body.com))
+        bodies.append(BodyMotion(name, link.body.mass, link.body.inertia * PLANAR_INERTIA,
+                                 tree.chain(name).influence(com)))
+    return module_dynamics(bodies, gravity)
+
+
+def _cylinder_module(act, cl: CylinderClosure, gravity):
+    """Barrel (rotating with the axis) and rod (also sliding) on the chain (k)."""
+    barrel_com = cl.L + act.barrel.com * cl.u
+    rod_com = cl.L + (cl.d - act.rod.com) * cl.u
+    bodies = [
+        BodyMotion(f"{act.name}.barrel", act.barrel.mass, act.barrel.inertia * PLANAR_INERTIA,
+                   cl.chain.influence(barrel_com, link=cl.n_base + 1)),
+        BodyMotion(f"{act.name}.rod", act.rod.mass, act.rod.inertia * PLANAR_INERTIA,
+                   cl.chain.influence(rod_com, link=cl.n_base + 2)),
+    ]
+    return module_dynamics(bodies, gravity)
+
+
+
+def build(mech: Mechanism) -> SymbolicModel:
+    """Run the reduced system dynamic method on symbols for the machine ``mech``."""
+    n, m = mech.n, mech.n_act
+    q, qdot, f = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("f", m)
+    gravity = ca.DM([0.0, 0.0, -mech.gravity])
+    tree = TreeKinematics(mech, q)
+
+    closures = {}
+    for name, act in mech.actuators.items():
+        link, point = act.rod_eye
+        base = tree.chain(act.barrel_link) if act.barrel_link is not None else None
+        closures[name] = close_cylinder(tree.barrel_pivot(act), tree.named_point(link, point),
+                                        tree.chain(link), base)
+
+    terms = []
+    for mod in mech.modules:
+        if mod.kind == "links":
+            dyn = _links_module(mech, tree, mod.links, gravity)
+            terms.append(ModuleTerms(mod.name, dyn, ca.SX.eye(n), None))
+        else:
+            cl = closures[mod.actuator]
+            dyn = _cylinder_module(mech.actuators[mod.actuator], cl, gravity)
+            terms.append(ModuleTerms(mod.name, dyn, cl.J, cl.H))
+    M, Cqd, G = merge(terms, qdot)
+
+    # The cylinder lengths are the last module coordinate of each closure.
+    names = list(mech.actuators)
+    d = ca.vertcat(*[closures[a].d for a in names])
+    J = ca.vertcat(*[closures[a].J[-1, :] for a in names])
+    H = [closures[a].H[-1] for a in names]
+    qddot = ca.cse(ca.solve(M, ca.mtimes(J.T, f) - Cqd - G))
+
+    points = {k: ca.SX(ca.DM(v)) for k, v in mech.points.items()}
+    for lname, link in mech.links.items():
+        for pname in link.points:
+            points[f"{lname}.{pname}"] = tree.named_point(lname, pname)
+
+    d_sym, ddot_sym = ca.SX.sym("d", m), ca.SX.sym("ddot", m)
+    q_of_d, reason = inverse_position(mech, tree, d_sym)
+    D_d = Cd_dd = G_d = None
+    if q_of_d is not None:
+        J_d = ca.substitute(J, q, q_of_d)
+        qdot_d = ca.solve(J_d, ddot_sym)
+        sub = lambda x: ca.substitute(ca.substitute(x, q, q_of_d), qdot, qdot_d)  # noqa: E731
+        D_d, Cd_dd, G_d = to_actuator_space(sub(M), sub(Cqd), sub(G), J_d,
+                                            [sub(h) for h in H], qdot_d)
+    return SymbolicModel(q, qdot, f, d, J, H, M, Cqd, G, qddot, tuple(terms), closures, points,
+                         d_sym, ddot_sym, q_of_d, reason, D_d, Cd_dd, G_d)

@@ -1,0 +1,109 @@
+"""Closed-form functions called directly as native code, without CasADi's call overhead.
+
+A CasADi ``Function`` call from Python costs tens of µs, far more than evaluating the
+model's closed form. ``NativeFunction`` compiles the function's C code together with two
+small wrappers — one evaluation on flat arrays, and a loop over a batch of row-major
+arrays — and calls them through ``ctypes``: a few µs per call from Python, and the batch
+loop at the speed of C.
+"""
+
+from __future__ import annotations
+
+import ctypes
+
+import casadi as ca
+import numpy as np
+
+from redyn.native.cache import c_source, shared_library
+
+_WRAPPERS = """
+/* redyn: flat and batch entry points of {f}: every argument a dense column-major array. */
+#include <string.h>
+static casadi_int {f}_iw[{sz_iw} + 1];
+static casadi_real {f}_w[{sz_w} + 1];
+/* 1: the function failed; 2: a result is NaN or infinite (never returned silently). */
+static int {f}_finite(casadi_real** res, const long* n, int r) {{
+  for (int j = 0; j < r; ++j)
+    for (long i = 0; i < n[j]; ++i)
+      if (!(res[j][i] - res[j][i] == 0)) return 2;
+  return 0;
+}}
+static const long {f}_sizes_out[] = {{{n_out}}};
+int {f}_flat({params}) {{
+  const casadi_real* arg[{sz_arg} + 1] = {{{args}}};
+  casadi_real* res[{sz_res} + 1] = {{{ress}}};
+  if ({f}(arg, res, {f}_iw, {f}_w, 0)) return 1;
+  return {f}_finite(res, {f}_sizes_out, {r});
+}}
+int {f}_batch(long n, {params}) {{
+  const casadi_real* arg[{sz_arg} + 1];
+  casadi_real* res[{sz_res} + 1];
+  for (long k = 0; k < n; ++k) {{
+{set_args}
+    if ({f}(arg, res, {f}_iw, {f}_w, 0)) return 1;
+    if ({f}_finite(res, {f}_sizes_out, {r})) return 2;
+  }}
+  return 0;
+}}
+"""
+
+
+class NativeFunction:
+    """f(x_1, ..., x_k) -> (y_1, ..., y_r) of a CasADi Function with dense vector inputs
+    and outputs, compiled and called through ctypes. Not thread-safe (static workspace)."""
+
+    def __init__(self, f: ca.Function):
+        self.function = f
+        self.n_in = [f.size1_in(i) * f.size2_in(i) for i in range(f.n_in())]
+        self.n_out = [f.size1_out(i) * f.size2_out(i) for i in range(f.n_out())]
+        name = f"redyn_native_{f.name()}"
+        lib = shared_library(name, f.serialize() + _WRAPPERS, lambda: self._source(name))
+        if lib is None:
+            raise RuntimeError("no working C compiler (or it failed): native functions are unavailable")
+        self._lib = ctypes.CDLL(str(lib))
+        self._flat = getattr(self._lib, f"{f.name()}_flat")
+        self._batch = getattr(self._lib, f"{f.name()}_batch")
+        self._flat.argtypes = [ctypes.c_void_p] * (len(self.n_in) + len(self.n_out))
+        self._batch.argtypes = [ctypes.c_long] + self._flat.argtypes
+        # One evaluation copies into fixed buffers whose addresses are taken once.
+        self._xbuf = [np.empty(n) for n in self.n_in]
+        self._ybuf = [np.empty(n) for n in self.n_out]
+        self._pointers = [b.ctypes.data for b in self._xbuf + self._ybuf]
+
+    def _source(self, name: str) -> str:
+        f = self.function
+        k, r = len(self.n_in), len(self.n_out)
+        params = ", ".join([f"const casadi_real* x{i}" for i in range(k)] +
+                           [f"casadi_real* y{j}" for j in range(r)])
+        set_args = "\n".join([f"    arg[{i}] = x{i} + k * {n};" for i, n in enumerate(self.n_in)] +
+                             [f"    res[{j}] = y{j} + k * {n};" for j, n in enumerate(self.n_out)])
+        return c_source([f], name) + _WRAPPERS.format(
+            f=f.name(), sz_iw=f.sz_iw(), sz_w=f.sz_w(), sz_arg=f.sz_arg(), sz_res=f.sz_res(),
+            params=params, args=", ".join(f"x{i}" for i in range(k)),
+            ress=", ".join(f"y{j}" for j in range(r)), set_args=set_args,
+            n_out=", ".join(str(n) for n in self.n_out), r=r)
+
+    def __call__(self, *args) -> np.ndarray | tuple:
+        """One evaluation; inputs are vectors; returns new arrays of the output(s)."""
+        for buf, a in zip(self._xbuf, args):
+            buf[:] = a            # checks the size, converts to float64
+        self._check(self._flat(*self._pointers))
+        ys = [y.copy() for y in self._ybuf]
+        return ys[0] if len(ys) == 1 else tuple(ys)
+
+    def _check(self, status: int) -> None:
+        if status == 2:
+            raise ValueError(f"{self.function.name()}: a result is NaN or infinite at this input")
+        if status:
+            raise RuntimeError(f"{self.function.name()} failed")
+
+    def batch(self, *args) -> np.ndarray | tuple:
+        """N evaluations of row-stacked inputs (N, n_i) -> outputs (N, n_j), looped in C."""
+        xs = [np.ascontiguousarray(a, dtype=float) for a in args]
+        N = xs[0].shape[0]
+        for x, n in zip(xs, self.n_in):
+            if x.shape != (N, n):
+                raise ValueError(f"expected an array of shape ({N}, {n}), got {x.shape}")
+        ys = [np.empty((N, n)) for n in self.n_out]
+        self._check(self._batch(N, *[x.ctypes.data for x in xs], *[y.ctypes.data for y in ys]))
+        return ys[0] if len(ys) == 1 else tuple(ys)

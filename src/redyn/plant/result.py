@@ -1,0 +1,100 @@
+"""The result of a simulation: time series of one run (arrays and metadata)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Mapping
+
+import numpy as np
+
+from redyn.errors import refuse_existing
+
+UNITS = {"t": "s", "d": "m", "ddot": "m/s", "dddot": "m/s^2", "p_cap": "Pa", "p_rod": "Pa",
+         "q_a": "m^3/s", "q_b": "m^3/s", "force": "N", "pressure_force": "N", "friction": "N",
+         "end_stop": "N", "u": "V", "x_v": "-", "q": "rad", "qdot": "rad/s", "qddot": "rad/s^2"}
+ACTUATOR_SERIES = ("u", "d", "ddot", "dddot", "p_cap", "p_rod", "q_a", "q_b", "force",
+                   "pressure_force", "friction", "end_stop", "x_v")
+JOINT_SERIES = ("q", "qdot", "qddot")
+
+
+@dataclass(frozen=True, eq=False)
+class SimulationResult:
+    """Time series of one run, one row per sample; units in ``UNITS``.
+
+    The states (t, u, z) are stored; every other series is computed from them by the
+    compiled output function the first time one is read.
+
+    t (N,) s; per cylinder (N, m): u (V), d (m), ddot (m/s), dddot (m/s²), p_cap, p_rod (Pa),
+    q_a, q_b (m³/s into cap and rod chamber), force (N, net on the mechanism),
+    pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot.
+    z (N, n_z) is the raw state. status is "ok" or "failed" (then t ends where it failed).
+    stats: the integrator ("method"), "fallbacks": (t failed, why, t CVODES took over) for
+    each stretch the native BDF could not integrate, and wall times in s (wall_seconds:
+    integration, compile_seconds, prepare_seconds: building the Simulator).
+    """
+
+    t: np.ndarray
+    u: np.ndarray
+    z: np.ndarray
+    actuators: tuple[str, ...]
+    coordinates: tuple[str, ...]
+    state_names: tuple[str, ...]
+    status: str = "ok"
+    message: str = ""
+    stats: Mapping[str, object] = field(default_factory=dict)
+    evaluate_series: Callable[[], dict] | None = field(default=None, repr=False, compare=False)
+    evaluate_warnings: Callable[["SimulationResult"], tuple] | None = field(
+        default=None, repr=False, compare=False)
+    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+
+    def series(self) -> dict[str, np.ndarray]:
+        """All derived series by name, computed from the states on first use."""
+        if "series" not in self._cache:
+            self._cache["series"] = self.evaluate_series()
+        return self._cache["series"]
+
+    @property
+    def warnings(self) -> tuple[str, ...]:
+        """What in this run deserves a warning (``events.py``): coordinates outside their
+        working range, near toggles, cavitation, end stops, each with its first time."""
+        if "warnings" not in self._cache:
+            self._cache["warnings"] = (self.evaluate_warnings(self) if self.evaluate_warnings
+                                       else ())
+        return self._cache["warnings"]
+
+    def columns(self) -> list[tuple[str, str, np.ndarray]]:
+        """(column name, unit, values (N,)) of every series, e.g. ("d_lift", "m", ...)."""
+        cols = [("t", "s", self.t)]
+        for key in ACTUATOR_SERIES:
+            arr = getattr(self, key)
+            cols += [(f"{key}_{a}", UNITS[key], arr[:, i]) for i, a in enumerate(self.actuators)]
+        for key in JOINT_SERIES:
+            arr = getattr(self, key)
+            cols += [(f"{key}_{c}", UNITS[key], arr[:, i]) for i, c in enumerate(self.coordinates)]
+        return cols
+
+    def to_csv(self, path, overwrite: bool = False) -> Path:
+        """Write every series with units in the header ("d_lift [m]"); never overwrites
+        an existing file unless asked."""
+        path = Path(path)
+        cols = self.columns()
+        header = ", ".join(f"{name} [{unit}]" for name, unit, _ in cols)
+        data = np.column_stack([c[2] for c in cols])
+        refuse_existing([path], overwrite)
+        with open(path, "w") as fh:
+            fh.write(f"# redyn simulation, status: {self.status}\n")
+            fh.write(header + "\n")
+            np.savetxt(fh, data, delimiter=", ", fmt="%.10g")
+        return path
+
+
+def _series_property(key: str) -> property:
+    return property(lambda self: self.series()[key], doc=f"{key} [{UNITS[key]}]")
+
+
+# d, ddot, p_cap, ..., q, qdot, qddot: read-only views of the lazily computed series.
+for _key in ACTUATOR_SERIES[1:] + JOINT_SERIES:
+    setattr(SimulationResult, _key, _series_property(_key))
+
+

@@ -1,0 +1,161 @@
+"""Simulating the electro-hydraulic machine: ``simulate``, the valve inputs of a run.
+
+The state-space model of ``system.HydraulicSystem`` is stiff (β_e/V is large), so it is
+integrated by a variable-order BDF with the exact Jacobian (``simulator.Simulator``):
+redyn's own, in C, compiled together with the right-hand side so that the whole run stays
+in native code; or CVODES through CasADi (``method="cvodes"``, and the fallback without a
+C compiler). Compiled libraries are cached on disk (``native/cache.py``), so a second run
+of the same model and inputs starts at once.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+import time
+from typing import Callable, Mapping
+
+import numpy as np
+
+from redyn.errors import InputError, SimulationError
+from redyn.mechanics.model import Model
+from redyn.plant.events import simulation_warnings
+from redyn.plant.inputs import Input, parse_input
+from redyn.plant.result import SimulationResult
+from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
+from redyn.plant.system import HydraulicSystem, SystemOptions
+
+CHUNK_SECONDS = 15.0   # simulated seconds per integrator call (progress granularity)
+
+
+def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Input]:
+    """One Input per cylinder, in the model's order: the given ones (cylinder name ->
+    expression of t, number in V, or Input), else the model's experiment, else 0 V."""
+    exp = model.mechanism.experiment
+    given = dict(inputs or {})
+    for name in given:
+        if name not in model.actuator_names:
+            raise InputError(f"unknown input '{name}': the cylinders of '{model.name}' are "
+                             f"{', '.join(model.actuator_names)}")
+    out = []
+    for name in model.actuator_names:
+        v = given.get(name)
+        if v is None:
+            v = exp.inputs.get(name, "0") if exp else "0"
+        if isinstance(v, (int, float)):
+            v = repr(float(v))
+        if isinstance(v, str):
+            v = parse_input(v, where=f"input '{name}'")
+        if not isinstance(v, Input):
+            raise InputError(f"input '{name}' must be an expression, a number or an Input")
+        out.append(v)
+    return out
+
+
+def simulate(model: Model, inputs: Mapping[str, object] | None = None,
+             duration: float | None = None, rtol: float = 1e-6, atol: float | None = None,
+             *, output_period: float = 0.01, initial_q=None, initial_rod_pressure=None,
+             z0=None, parameters: Mapping[str, float] | None = None,
+             coordinates: str | None = None, options: SystemOptions | None = None,
+             compile: bool = True, method: str | None = None,
+             progress: Callable[[float], None] | None = None,
+             simulator: Simulator | None = None) -> SimulationResult:
+    """Simulate the machine with its hydraulic drives; defaults are the model's experiment
+    (for the forging manipulator: the paper's section V.C validation run).
+
+    inputs: cylinder name -> expression of t (str), number (V) or ``Input``.
+    duration (s), rtol, atol (on the scaled state: m, 0.1 m/s, MPa; default rtol),
+    output_period (s). The initial state is rest at initial_q (rad; default the
+    experiment's) with rod pressures initial_rod_pressure (Pa) and cap pressures from the
+    static force balance, or the full state z0. parameters: overrides by name (see
+    ``HydraulicSystem.parameter_names``). method: "bdf" (redyn's native BDF, the default
+    with a C compiler) or "cvodes". progress(fraction) is called for long runs.
+    On an integrator failure raises SimulationError carrying the partial result.
+    """
+    exp = model.mechanism.experiment
+    duration = duration if duration is not None else (exp.duration if exp else None)
+    _positive("the duration", duration, "s")
+    _positive("the output period", output_period, "s")
+    if not MIN_RTOL <= rtol < 1:
+        raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
+    if atol is not None:
+        _positive("atol", atol)
+
+    if simulator is None:
+        system = HydraulicSystem(model, coordinates, options)
+        simulator = Simulator(system, valve_inputs(model, inputs), rtol, atol, compile,
+                              method=method)
+    elif (inputs is not None or coordinates is not None or options is not None
+          or method is not None):
+        raise InputError("inputs, coordinates, options and method belong to the Simulator "
+                         "when one is given (and so do its tolerances)")
+    system = simulator.system
+    p = system.parameter_vector(parameters)
+    if z0 is None:
+        q0 = exp.initial_q if initial_q is None and exp else initial_q
+        pr = exp.initial_rod_pressure if initial_rod_pressure is None and exp else initial_rod_pressure
+        if q0 is None or pr is None:
+            raise InputError("give initial_q and initial_rod_pressure (the model has no experiment)")
+        q0 = np.asarray(q0, float)
+        if q0.shape != (model.n,) or not np.all(np.isfinite(q0)):
+            raise InputError(f"initial_q must be {model.n} finite angles in rad "
+                             f"({', '.join(model.coordinate_names)}), got {q0}")
+        z0 = system.equilibrium(q0, pr, p)
+    z0 = np.asarray(z0, float)
+    if z0.shape != (system.n_z,) or not np.all(np.isfinite(z0)):
+        raise InputError(f"z0 must be {system.n_z} finite numbers ({', '.join(system.state_names())})")
+
+    # Samples every output_period, and the end of the run exactly.
+    n_out = int(math.floor(duration / output_period * (1 + 1e-12)))
+    t = np.arange(n_out + 1) * output_period
+    if t[-1] < duration * (1 - 1e-12):
+        t = np.append(t, duration)
+    t[-1] = duration
+    per_chunk = max(1, int(CHUNK_SECONDS / output_period))
+    xs = z0 / simulator.scale
+    chunks = [xs[None, :]]       # scaled states, one (k, n_z) block per integrator call
+    start = time.perf_counter()
+    status, message, notes = "ok", "", []
+    for k in range(0, len(t) - 1, per_chunk):
+        seg = t[k:k + per_chunk + 1]
+        try:
+            X = simulator.step(xs, p, seg[0], seg - seg[0], notes)
+        except StepFailure as fail:
+            chunks += [np.reshape(fail.x, (-1, system.n_z))]
+            status = "failed"
+            last = chunks[-1][-1] if len(fail.x) else xs
+            t_last = seg[len(fail.x)]
+            message = (f"the integrator failed after t = {fail.t:.6g} s ({fail.why}); state at "
+                       f"t = {t_last:.6g} s: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(
+                           system.state_names(), last * simulator.scale)))
+            break
+        chunks.append(X)
+        xs = X[-1]
+        if progress is not None:
+            progress(min(1.0, seg[-1] / t[-1]))
+    Z = np.vstack(chunks) * simulator.scale
+    result = _result(system, simulator, t[:len(Z)], Z, p, status, message, {
+        "method": simulator.method,
+        "fallbacks": tuple(notes),
+        "wall_seconds": time.perf_counter() - start,
+        "compile_seconds": simulator.compile_seconds,
+        "prepare_seconds": simulator.prepare_seconds})
+    if status != "ok":
+        raise SimulationError(message, t=float(result.t[-1]), state=Z[-1], result=result)
+    return result
+
+
+def _positive(what: str, x, unit: str = "") -> None:
+    if isinstance(x, bool) or not isinstance(x, numbers.Real) or not (math.isfinite(x) and x > 0):
+        unit = " of seconds" if unit == "s" else ""
+        raise InputError(f"{what} must be a positive number{unit}, got {x!r}")
+
+
+def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> SimulationResult:
+    U = np.column_stack([inp.evaluate(t) for inp in sim.inputs])
+    return SimulationResult(t=t, u=U, z=Z, actuators=tuple(system.actuator_names),
+                            coordinates=tuple(system.model.coordinate_names),
+                            state_names=tuple(system.state_names()), status=status,
+                            message=message, stats=stats,
+                            evaluate_series=lambda: sim.outputs(t, Z, U, p),
+                            evaluate_warnings=lambda r: simulation_warnings(r, system))
