@@ -1,4 +1,4 @@
-"""Compiled code shared across inputs (redyn.native.cache.lift_constants): the numbers of an
+"""Compiled code shared across inputs (redyn.native.constants.lift_constants): the numbers of an
 expression become parameters, the values stay bit for bit, and a simulation whose inputs
 differ only in their numbers reuses the compiled library."""
 
@@ -8,7 +8,7 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from redyn.native.cache import lift_constants
+from redyn.native.constants import lift_constants
 from redyn.plant.inputs import TableInput, parse_input
 from redyn.plant.simulate import Simulator, simulate, valve_inputs
 from redyn.plant.system import HydraulicSystem

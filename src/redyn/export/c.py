@@ -26,9 +26,7 @@ out and why. Each raw CasADi function is exported as ``<prefix>_<model>_<fn>_cas
 
 from __future__ import annotations
 
-import os
 import re
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -37,7 +35,8 @@ import numpy as np
 
 from redyn.errors import RedynError, refuse_existing
 from redyn.mechanics.model import Model
-from redyn.plant.simulator import simulation_scale
+from redyn.native.cache import c_source
+from redyn.plant.compile import NEWTON_TOL, Plant, state_scale
 
 
 def c_identifier(text: str) -> str:
@@ -332,8 +331,6 @@ def _source_tail(base: str, functions, system, header_name: str) -> str:
                   f"{_c_strings(system.state_names())};", ""]
     for e in functions:
         parts += [_wrapper(base, e), ""]
-    if system is not None:
-        parts.append(_step_source(base, system))
     return "\n".join(parts)
 
 
@@ -358,51 +355,23 @@ def _step_doc(base: str, system) -> str:
         "double dt, double rtol, long max_steps);"])
 
 
-def _step_source(base: str, system) -> str:
-    """redyn's BDF (bdf.c) and ``<base>_step`` over the exported rhs and its Jacobian."""
-    from redyn.native.bdf import BDF_SOURCE, NEWTON_TOL
-
+def _step_source(base: str, system, entry: str) -> str:
+    """``<base>_step``: the state scaled as the simulator scales it, the inputs held as
+    parameters, one call of the BDF entry ``entry`` over the plant's held right-hand side."""
     nz, m, npar = system.n_z, system.n_act, len(system.parameter_names)
     return "\n".join([
-        "/* ---- redyn's BDF integrator (bdf.c) and the zero-order-hold step ---- */",
-        BDF_SOURCE.read_text(),
-        f"const double {base}_state_scale[{nz}] = {_c_array(simulation_scale(system))};",
-        f"typedef struct {{ const double* u; const double* p; }} {base}_hold;",
-        f"static int {base}_step_rhs(void* data, double t, const double* x, double* f) {{",
-        f"  const {base}_hold* h = (const {base}_hold*)data;",
-        f"  double z[{nz}];",
-        "  int i, status;",
-        f"  for (i = 0; i < {nz}; ++i) z[i] = x[i] * {base}_state_scale[i];",
-        f"  status = {base}_rhs(t, z, h->u, h->p, f);",
-        f"  for (i = 0; i < {nz}; ++i) f[i] /= {base}_state_scale[i];",
-        "  return status;",
-        "}",
-        f"static int {base}_step_jac(void* data, double t, const double* x, double* J) {{",
-        f"  const {base}_hold* h = (const {base}_hold*)data;",
-        f"  double z[{nz}];",
-        "  int i, j, status;",
-        f"  for (i = 0; i < {nz}; ++i) z[i] = x[i] * {base}_state_scale[i];",
-        f"  status = {base}_jac_rhs(t, z, h->u, h->p, J);",
-        f"  for (j = 0; j < {nz}; ++j)",
-        f"    for (i = 0; i < {nz}; ++i)",
-        f"      J[i + {nz} * j] *= {base}_state_scale[j] / {base}_state_scale[i];",
-        "  return status;",
-        "}",
+        f"const double {base}_state_scale[{nz}] = {_c_array(state_scale(system))};",
         f"int {base}_step(double z[{nz}], const double u[{m}], const double p[{npar}], "
         "double dt, double rtol, long max_steps) {",
-        f"  double x0[{nz}], x1[{nz}], atol[{nz}], stats[BDF_N_STATS];",
-        f"  double work[BDF_WORK_SIZE({nz})];",
-        f"  int piv[{nz}], i, status;",
+        f"  double x0[{nz}], x1[{nz}], atol[{nz}], pu[{npar + m}], stats[BDF_N_STATS];",
+        "  int i, status;",
         "  long done;",
-        f"  {base}_hold hold;",
-        "  bdf_options opt;",
-        "  hold.u = u, hold.p = p;",
-        "  opt.rtol = rtol, opt.atol = atol, opt.first_step = 0, opt.max_step = 0;",
-        f"  opt.max_steps = max_steps, opt.newton_tol = {NEWTON_TOL!r};",
         "  if (!(dt > 0) || !(rtol >= 100 * DBL_EPSILON && rtol < 1)) return BDF_BAD_INPUT;",
         f"  for (i = 0; i < {nz}; ++i) x0[i] = z[i] / {base}_state_scale[i], atol[i] = rtol;",
-        f"  status = bdf_solve({nz}, {base}_step_rhs, {base}_step_jac, &hold, 0.0, x0, 1, &dt,",
-        "                     x1, &opt, stats, work, piv, &done);",
+        f"  for (i = 0; i < {npar}; ++i) pu[i] = p[i];",
+        f"  for (i = 0; i < {m}; ++i) pu[{npar} + i] = u[i];",
+        f"  status = {entry}(0.0, x0, pu, 1, &dt, x1, rtol, atol, 0.0, 0.0, max_steps,",
+        f"                  {NEWTON_TOL!r}, stats, &done);",
         "  if (status != BDF_OK) return status;",
         f"  for (i = 0; i < {nz}; ++i) z[i] = x1[i] * {base}_state_scale[i];",
         "  return 0;",
@@ -422,17 +391,21 @@ def export_c(model: Model, out_dir, prefix: str = "redyn", overwrite: bool = Fal
     refuse_existing([c_path, h_path], overwrite)
     functions, omitted, system = (exported_functions(model, prefix) if exported is None
                                   else exported)
-    with tempfile.TemporaryDirectory() as tmp:
-        cg = ca.CodeGenerator(f"{base}.c", {"with_header": True, "casadi_real": "double"})
-        for e in functions:
-            cg.add(e.function)
-        cg.generate(tmp + os.sep)
-        c_text = Path(tmp, f"{base}.c").read_text()
-        cg_header = Path(tmp, f"{base}.h").read_text()
+    raw = [e.function for e in functions]
+    if system is not None:   # the plant's held right-hand side, as its simulator runs it
+        plant = Plant(system)
+        step_pair = plant.step_functions(f"{base}_step")
+        raw += list(step_pair)
+    c_text, cg_header = c_source(raw, base, header=True)
     header = _header(model, base, functions, omitted, system, cg_header, h_path.name)
+    tail = _source_tail(base, functions, system, h_path.name)
+    if system is not None:
+        integrator, entry = plant.step_integrator_source(f"{base}_step", *step_pair)
+        tail += "\n/* ---- redyn's BDF integrator (bdf.c) and the zero-order-hold step ---- */\n"
+        tail += integrator + _step_source(base, system, entry)
     source = (f"/* {c_path.name}: closed-form dynamic model of '{model.name}', see "
               f"{h_path.name} for the API. Generated by redyn; do not edit. */\n"
-              + c_text + _source_tail(base, functions, system, h_path.name))
+              + c_text + tail)
     out.mkdir(parents=True, exist_ok=True)
     h_path.write_text(header)
     c_path.write_text(source)

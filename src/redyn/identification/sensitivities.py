@@ -6,7 +6,6 @@ from __future__ import annotations
 import time
 from typing import Mapping, Sequence
 
-import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError
@@ -19,8 +18,8 @@ from redyn.identification.measurements import (
 from redyn.identification.parameters import TYPICAL, parameter_kind
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
-from redyn.native.cache import c_source, shared_library
-from redyn.plant.simulate import Simulator
+from redyn.plant.compile import Plant
+from redyn.plant.simulator import MAX_STEPS
 from redyn.plant.system import (
     HydraulicSystem,
     SystemOptions,
@@ -28,15 +27,6 @@ from redyn.plant.system import (
 
 # Nuisance scales: initial position offset [m], initial rod pressure [Pa].
 _POSITION_SCALE, _PRESSURE_SCALE = 1e-3, 1e5
-
-
-# -- the simulation side ------------------------------------------------------------------
-def _compile_sensitivity(functions: list[ca.Function], name: str) -> ca.Function | None:
-    """Compile ``functions`` (the augmented right-hand side and its ``jac_`` function) into
-    one cached shared library; the loaded first function, or None without a compiler."""
-    lib = shared_library(f"redyn_{name}", " ".join(f.serialize() for f in functions),
-                         lambda: c_source(functions, f"redyn_{name}"))
-    return None if lib is None else ca.external(functions[0].name(), str(lib))
 
 
 class Problem:
@@ -98,54 +88,15 @@ class Problem:
         nw = self.n
 
         start = time.perf_counter()
-        sim = Simulator(system, measured_inputs(measurement, model, self.t), rtol, rtol,
-                        compile=False)
-        self.scale = sim.scale
-
-        # Initial state at rest: d0 (measured + offset), rod pressure, cap pressure from
-        # the static balance A1 P1 - A2 P2 = G_d(d0) (no friction, no end stop at rest).
-        s = model.symbolic
-        nu = ca.SX.sym("nu", self.n_nuisance)
-        d0 = ca.DM(self.d0_measured) + nu[:m] * _POSITION_SCALE
-        pr = ca.DM(self.pr0_measured) + (nu[m:] * _PRESSURE_SCALE if self.use_pressures
-                                         else ca.DM.zeros(m))
-        gd = ca.substitute(ca.substitute(s.G_d, s.d_sym, d0), s.ddot_sym, ca.DM.zeros(m))
-        rows = []
-        for i, act in enumerate(model.mechanism.actuators.values()):
-            h = act.hydraulics
-            rows += [d0[i], 0, (gd[i] + h.area_rod * pr[i]) / h.area_cap, pr[i]]
-        rows += [0] * (nz - len(rows))        # spool states, if any: closed, at rest
-        z0s = ca.vertcat(*rows) / ca.DM(self.scale)
-        self._z0 = ca.Function("z0", [nu], [z0s, ca.jacobian(z0s, nu)])
-
-        # The augmented right-hand side [g; vec(g_x S + g_p B)] and its Newton Jacobian.
-        n_p = len(system.parameter_names)
-        tt, xx, pp = ca.SX.sym("t"), ca.SX.sym("x", nz), ca.SX.sym("p", n_p + 1)
-        g = sim.ode(tt, xx, ca.vertcat(pp, ca.DM(sim.input_values)))
-        B = np.zeros((n_p + 1, nw))
+        plant = Plant(system)
+        self.scale = plant.scale
+        self._rest_state = plant.rest_state
+        ode = plant.ode(measured_inputs(measurement, model, self.t))
+        B = np.zeros((ode.function.numel_in(2), nw))
         for k, i in enumerate(self.index):
             B[i, k] = self.scales[k]
-        S = ca.SX.sym("S", nz, nw)
-        gx = ca.jacobian(g, xx)
-        Sdot = ca.mtimes(gx, S) + ca.mtimes(ca.jacobian(g, pp), ca.DM(B))
-        xa = ca.vertcat(xx, ca.vec(S))
-        na = xa.shape[0]
-        aug = ca.Function("sens_ode", [tt, xa, pp], [ca.vertcat(g, ca.vec(Sdot))],
-                          ["t", "x", "p"], ["ode"])
-        out = ca.SX.sym("out", na)
-        # Only the state Jacobian is ever used (by the Newton iteration); the t and p
-        # blocks are given as zero, so this integrator must not be differentiated.
-        jac = ca.Function("jac_sens_ode", [tt, xa, pp, out],
-                          [ca.SX(na, 1), ca.diagcat(*([gx] * (1 + nw))), ca.SX(na, n_p + 1)],
-                          ["t", "x", "p", "out_ode"], ["jac_ode_t", "jac_ode_x", "jac_ode_p"])
-        native = _compile_sensitivity([aug, jac], "sens_ode")
-        opts = {"reltol": rtol, "abstol": rtol, "max_num_steps": sim.max_steps}
-        if native is not None:
-            T, X, P = ca.MX.sym("t"), ca.MX.sym("x", na), ca.MX.sym("p", n_p + 1)
-            dae = {"t": T, "x": X, "p": P, "ode": native(T, X, P)}
-        else:   # no compiler: the same equations in CasADi's virtual machine
-            dae = {"t": tt, "x": xa, "p": pp, "ode": aug(tt, xa, pp)}
-        self._F = ca.integrator("sensitivities", "cvodes", dae, 0.0, self.t[1:], opts)
+        self._ode = ode
+        self._F = plant.sensitivities(ode, B, self.t[1:], rtol, MAX_STEPS)
         self.compile_seconds = time.perf_counter() - start
         self.nz = nz
 
@@ -169,6 +120,17 @@ class Problem:
         self.n_evaluations = 0
         self.failure = ""        # why the last failed integration failed
         self._last: tuple[bytes, np.ndarray, np.ndarray] | None = None
+
+    def _initial_state(self, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled z0 (n_z,) at rest and ∂z0/∂nu (n_z, n_nuisance): d0 = measured + offset,
+        rod pressure measured (+ its nuisance), cap pressure from the static balance."""
+        m = self.model.n_act
+        d0 = self.d0_measured + nu[:m] * _POSITION_SCALE
+        pr = self.pr0_measured + (nu[m:] * _PRESSURE_SCALE if self.use_pressures else 0.0)
+        z, dz_dd, dz_dp = (np.array(v) for v in self._rest_state(d0, pr))
+        blocks = [dz_dd * _POSITION_SCALE] + ([dz_dp * _PRESSURE_SCALE] if self.use_pressures
+                                              else [])
+        return z.ravel() / self.scale, np.hstack(blocks) / self.scale[:, None]
 
     @property
     def n(self) -> int:
@@ -196,12 +158,13 @@ class Problem:
             return self._last[1], self._last[2]
         self.n_evaluations += 1
         k, nz, nw = len(self.names), self.nz, self.n
-        z0, dz0 = (np.array(v) for v in self._z0(x[k:]))
+        z0, dz0 = self._initial_state(x[k:])
         S0 = np.zeros((nz, nw))
         S0[:, k:] = dz0
         xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
         try:
-            xf = np.array(self._F(x0=xa0, p=np.append(self.parameter_vector(x), 0.0))["xf"])
+            xf = np.array(self._F(x0=xa0, p=self._ode.parameters(self.parameter_vector(x),
+                                                                 0.0))["xf"])
             if not np.all(np.isfinite(xf)):
                 raise RuntimeError("non-finite state")
         except RuntimeError as exc:

@@ -30,35 +30,56 @@ STAT_NAMES = ("steps", "nfev", "njev", "nlu", "error_test_failures", "newton_fai
               "t", "h", "order")
 
 _ENTRY = """
-/* redyn: {f} and its Jacobian as bdf_function's; the entry point called from Python. Every
+/* redyn: {rhs} and {jac} as bdf_function's, and the integrator's entry point {entry}. Every
  * work array is on the stack of the call: concurrent calls (ctypes releases the GIL) do not
  * share memory. */
-typedef struct {{ const double* p; casadi_int* iw; casadi_real* w; }} redyn_args;
-static int redyn_rhs(void* data, double t, const double* x, double* out) {{
-  const redyn_args* a = (const redyn_args*)data;
+typedef struct {{ const double* p; casadi_int* iw; casadi_real* w; }} {entry}_args;
+static int {entry}_rhs(void* data, double t, const double* x, double* out) {{
+  const {entry}_args* a = (const {entry}_args*)data;
   const casadi_real* arg[{sz_arg} + 1] = {{&t, x, a->p}};
   casadi_real* res[{sz_res} + 1] = {{out}};
-  return {f}(arg, res, a->iw, a->w, 0);
+  return {rhs}(arg, res, a->iw, a->w, 0);
 }}
-static int redyn_jac(void* data, double t, const double* x, double* out) {{
-  const redyn_args* a = (const redyn_args*)data;
+static int {entry}_jac(void* data, double t, const double* x, double* out) {{
+  const {entry}_args* a = (const {entry}_args*)data;
   const casadi_real* arg[{sz_arg} + 1] = {{&t, x, a->p}};
   casadi_real* res[{sz_res} + 1] = {{out}};
   return {jac}(arg, res, a->iw, a->w, 0);
 }}
-int redyn_bdf(double t0, const double* x0, const double* p, long n_out, const double* t_out,
-              double* x_out, double rtol, const double* atol, double first_step,
-              double max_step, long max_steps, double newton_tol, double* stats, long* n_done) {{
+int {entry}(double t0, const double* x0, const double* p, long n_out, const double* t_out,
+            double* x_out, double rtol, const double* atol, double first_step,
+            double max_step, long max_steps, double newton_tol, double* stats, long* n_done) {{
   casadi_int iw[{sz_iw} + 1];
   casadi_real w[{sz_w} + 1];
   double work[BDF_WORK_SIZE({n})];
   int piv[{n} + 1];
-  redyn_args args = {{p, iw, w}};
+  {entry}_args args = {{p, iw, w}};
   bdf_options opt = {{rtol, atol, first_step, max_step, max_steps, newton_tol}};
-  return bdf_solve({n}, redyn_rhs, redyn_jac, &args, t0, x0, n_out, t_out, x_out, &opt,
+  return bdf_solve({n}, {entry}_rhs, {entry}_jac, &args, t0, x0, n_out, t_out, x_out, &opt,
                    stats, work, piv, n_done);
 }}
 """
+
+
+def ode_pair(f: ca.Function, names: tuple[str, str] = ("rhs", "rhs_jac")):
+    """(f, ∂f/∂x) of f(t, x, p) -> ẋ as dense CasADi functions named ``names``: what the
+    integrator evaluates."""
+    n, n_p = f.numel_in(1), f.numel_in(2)
+    t, x, p = ca.SX.sym("t"), ca.SX.sym("x", n), ca.SX.sym("p", n_p)
+    fs = ca.Function(names[0], [t, x, p], [ca.densify(f(t, x, p))])
+    jac = ca.Function(names[1], [t, x, p], [ca.densify(ca.cse(ca.jacobian(fs(t, x, p), x)))])
+    return fs, jac
+
+
+def entry_source(entry: str, rhs: ca.Function, jac: ca.Function) -> str:
+    """C text of the entry point ``entry`` integrating ẋ = rhs(t, x, p) with its Jacobian
+    jac by ``bdf_solve`` (bdf.c and the two functions' C must precede it). Signature:
+    int entry(t0, x0[n], p[n_p], n_out, t_out[n_out], x_out[n_out*n], rtol, atol[n],
+    first_step, max_step, max_steps, newton_tol, stats[BDF_N_STATS], *n_done)."""
+    return _ENTRY.format(rhs=rhs.name(), jac=jac.name(), entry=entry, n=rhs.numel_in(1),
+                         sz_iw=max(rhs.sz_iw(), jac.sz_iw()), sz_w=max(rhs.sz_w(), jac.sz_w()),
+                         sz_arg=max(rhs.sz_arg(), jac.sz_arg()),
+                         sz_res=max(rhs.sz_res(), jac.sz_res()))
 
 
 @dataclass(frozen=True)
@@ -85,13 +106,8 @@ class NativeBDF:
         if f.n_in() != 3 or f.n_out() != 1:
             raise ValueError("NativeBDF needs a function f(t, x, p) -> xdot")
         self.function, self.n, self.n_p = f, f.numel_in(1), f.numel_in(2)
-        t, x, p = ca.SX.sym("t"), ca.SX.sym("x", self.n), ca.SX.sym("p", self.n_p)
-        fs = ca.Function("rhs", [t, x, p], [ca.densify(f(t, x, p))])
-        jac = ca.Function("rhs_jac", [t, x, p], [ca.densify(ca.cse(ca.jacobian(fs(t, x, p), x)))])
-        entry = _ENTRY.format(f="rhs", jac="rhs_jac", n=self.n,
-                              sz_iw=max(fs.sz_iw(), jac.sz_iw()), sz_w=max(fs.sz_w(), jac.sz_w()),
-                              sz_arg=max(fs.sz_arg(), jac.sz_arg()),
-                              sz_res=max(fs.sz_res(), jac.sz_res()))
+        fs, jac = ode_pair(f)
+        entry = entry_source("redyn_bdf", fs, jac)
         bdf = BDF_SOURCE.read_text()
         name = f"redyn_bdf_{f.name()}"
         lib = shared_library(name, f"{fs.serialize()} {bdf} {entry}",

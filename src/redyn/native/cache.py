@@ -1,30 +1,39 @@
-"""Compiling CasADi functions to native code, cached on disk per function.
+"""C from CasADi functions, compiled once with the system C compiler and cached on disk.
 
-``compiled(f)`` generates C for f together with its Jacobian and forward derivative
-(named as CasADi's ``external`` expects: ``jac_<name>``, ``fwd1_<name>``), compiles it with
-the system C compiler and loads it. The library is cached under ``$REDYN_CACHE`` (default
-``~/.cache/redyn``) by a hash of the generated source, so a second run of the same model
-loads in milliseconds. Without a working compiler the CasADi virtual machine is used.
-``lift_constants`` turns the numbers of an expression into parameters, so that
-expressions of one form (the valve inputs of many runs) share one library.
+``c_source(functions, name)`` is the one generator of C text in redyn (libm only);
+``shared_library(name, key_text, source)`` the one compile step: the library is cached
+under ``$REDYN_CACHE`` (default ``~/.cache/redyn``) by a hash of the key text, the
+compiler's identity (path and ``--version``), its flags and CasADi's version, so a second
+run of the same model loads in milliseconds and a changed compiler rebuilds. Concurrent
+builders (threads or processes) each write a uniquely named temporary file and rename it
+into place atomically; the cache is bounded (``CACHE_BYTES``), oldest libraries first out.
+``external(functions, name)`` loads the first of several functions compiled together;
+without a working compiler the CasADi virtual machine is used (still exact).
 """
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import os
 import shutil
 import subprocess
 import tempfile
+import threading
 import time
 import warnings
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 
-COMPILE_FLAGS = ["-O2", "-shared", "-fPIC", "-fno-math-errno"]
-COMPILE_SECONDS = {"total": 0.0}   # wall time spent in the C compiler by this process
+COMPILE_FLAGS = ("-O2", "-shared", "-fPIC", "-fno-math-errno")
+CACHE_BYTES = 2 * 1024**3        # bound of the on-disk cache; the oldest files go first
+_COMPILE_TIME = threading.local()   # wall time spent in the C compiler, per thread
+
+
+def compile_seconds() -> float:
+    """Wall time (s) this thread has spent in the C compiler so far."""
+    return getattr(_COMPILE_TIME, "total", 0.0)
 
 
 def cache_dir() -> Path:
@@ -35,30 +44,45 @@ def compiler() -> str | None:
     return os.environ.get("CC") or shutil.which("gcc") or shutil.which("cc")
 
 
-def c_source(functions: list[ca.Function], name: str) -> str:
-    """Self-contained C source of the functions (depends on libm only)."""
+@functools.lru_cache(maxsize=8)
+def compiler_identity(cc: str) -> str:
+    """The compiler's path and the first line of its ``--version`` (part of the cache key)."""
+    try:
+        out = subprocess.run([cc, "--version"], capture_output=True, text=True, timeout=30)
+        first = (out.stdout or out.stderr).splitlines()[:1]
+    except (OSError, subprocess.SubprocessError):
+        first = []
+    return f"{shutil.which(cc) or cc} {' '.join(first)}"
+
+
+def c_source(functions: list[ca.Function], name: str, header: bool = False) -> str | tuple:
+    """Self-contained C source of the functions (depends on libm only); with ``header``,
+    (source, header text)."""
     with tempfile.TemporaryDirectory() as tmp:
-        cg = ca.CodeGenerator(f"{name}.c", {"with_header": False, "casadi_real": "double"})
+        cg = ca.CodeGenerator(f"{name}.c", {"with_header": header, "casadi_real": "double"})
         for f in functions:
             cg.add(f)
         cg.generate(tmp + os.sep)
-        return Path(tmp, f"{name}.c").read_text()
+        text = Path(tmp, f"{name}.c").read_text()
+        return (text, Path(tmp, f"{name}.h").read_text()) if header else text
 
 
 def shared_library(name: str, key_text: str, source) -> Path | None:
     """Path of the cached library ``name`` for ``key_text``, building it from
-    ``source()`` (C text) on a miss; None when no C compiler works."""
+    ``source()`` (C text) on a miss; None when no C compiler works (with a warning when
+    one exists but fails)."""
     cc = compiler()
     if cc is None:
         return None
-    key = hashlib.sha256(f"{key_text} {COMPILE_FLAGS} {ca.__version__}".encode()).hexdigest()[:16]
+    key = hashlib.sha256(f"{key_text}\0{compiler_identity(cc)}\0{COMPILE_FLAGS}\0"
+                         f"{ca.__version__}".encode()).hexdigest()[:16]
     lib = cache_dir() / f"{name}_{key}.so"
     if lib.exists():
         return lib
     lib.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
-    with tempfile.TemporaryDirectory() as tmp:
-        c_file, tmp_lib = Path(tmp, f"{name}.c"), lib.with_suffix(f".{os.getpid()}.tmp")
+    with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
+        c_file, tmp_lib = Path(tmp, f"{name}.c"), Path(tmp, lib.name)
         c_file.write_text(source())
         proc = subprocess.run([cc, *COMPILE_FLAGS, str(c_file), "-o", str(tmp_lib), "-lm"],
                               capture_output=True, text=True)
@@ -67,49 +91,54 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
                           + proc.stderr[-2000:], RuntimeWarning, stacklevel=3)
             return None
         os.replace(tmp_lib, lib)   # atomic: concurrent runs never see half a library
-    COMPILE_SECONDS["total"] += time.perf_counter() - start
+    _COMPILE_TIME.total = compile_seconds() + time.perf_counter() - start
+    _bound_cache(lib.parent, keep=lib)
     return lib
 
 
+def _bound_cache(folder: Path, keep: Path, limit: int = CACHE_BYTES) -> None:
+    """Remove the least recently modified libraries until the cache fits in ``limit``."""
+    try:
+        files = [(p.stat(), p) for p in folder.glob("*.so")]
+    except OSError:
+        return
+    total = sum(st.st_size for st, _ in files)
+    for st, p in sorted(files, key=lambda e: e[0].st_mtime):
+        if total <= limit:
+            break
+        if p != keep:
+            try:
+                p.unlink()
+                total -= st.st_size
+            except OSError:
+                pass
+
+
+def external(name: str, key_text: str, functions) -> ca.Function | None:
+    """The first of ``functions()`` (a list; the others, e.g. its ``jac_`` partner, in the
+    same library), compiled and loaded, cached under ``key_text``; None without a working
+    compiler. ``functions`` is called only when the library must be built."""
+    built = []
+
+    def source():
+        built[:] = functions()
+        return c_source(built, f"redyn_{name}")
+
+    lib = shared_library(f"redyn_{name}", key_text, source)
+    if lib is None:
+        return None
+    first = built[0].name() if built else _first_name(key_text)
+    return ca.external(first, str(lib))
+
+
+def _first_name(key_text: str) -> str:
+    return key_text.split("\0", 1)[0]
+
+
 def compiled(f: ca.Function, derivatives: bool = True) -> ca.Function:
-    """A natively compiled equivalent of f (with jac_ and fwd1_ derivatives), cached.
-
-    Without a working compiler f itself is returned (the virtual machine, still exact).
-    """
-    name = f"redyn_{f.name()}"
-    # The key is the function's full serialization: cheaper than generating the C.
-    lib = shared_library(name, f"{f.serialize()} {derivatives}", lambda: c_source(
-        [f, f.jacobian(), f.forward(1)] if derivatives else [f], name))
-    return f if lib is None else ca.external(f.name(), str(lib))
-
-
-def lift_constants(expr: ca.SX, x: ca.SX) -> tuple[ca.SX, ca.SX, np.ndarray]:
-    """(expr in x and c, c, values): every numeric constant of ``expr`` (an SX function of
-    the symbols x) replaced by an entry of the new symbol vector c, whose values (k,) are
-    returned, so that expressions of one form with other numbers (u = -4 + 0.5 sin(t) and
-    u = -3 + 0.6 sin(t)) become the same function of (x, c) and share compiled code.
-    Integers and numbers repeated within one expression are part of the form, as CasADi
-    simplifies and shares them when it builds the expression (2 t becomes t + t, 1 t
-    becomes t). Expressions that call other functions (tables) are returned unchanged
-    (densified), with no c."""
-    expr = ca.densify(expr)          # every entry stored: the outputs in their places
-    f = ca.Function("lift", [x], [expr])
-    ids = [f.instruction_id(k) for k in range(f.n_instructions())]
-    if ca.OP_CALL in ids:
-        return expr, ca.SX(0, 1), np.zeros(0)
-    values = [f.instruction_constant(k) for k, op in enumerate(ids) if op == ca.OP_CONST]
-    c = ca.SX.sym("c", len(values))
-    w, out, j = [None] * f.sz_w(), [ca.SX(0)] * expr.numel(), 0
-    for k, op in enumerate(ids):
-        a, r = f.instruction_input(k), f.instruction_output(k)
-        if op == ca.OP_CONST:
-            w[r[0]], j = c[j], j + 1
-        elif op == ca.OP_INPUT:
-            w[r[0]] = x[a[1]]
-        elif op == ca.OP_OUTPUT:
-            out[r[1]] = w[a[0]]
-        elif len(a) == 1:
-            w[r[0]] = ca.SX.unary(op, w[a[0]])
-        else:
-            w[r[0]] = ca.SX.binary(op, w[a[0]], w[a[1]])
-    return ca.reshape(ca.vertcat(*out), expr.shape), c, np.array(values, dtype=float)
+    """A natively compiled equivalent of f (with its jac_ and fwd1_ derivatives, as
+    CasADi's ``external`` expects), cached; f itself without a working compiler."""
+    out = external(f.name() + ("" if derivatives else "_only"),
+                   f"{f.name()}\0{f.serialize()}\0{derivatives}",
+                   lambda: [f, f.jacobian(), f.forward(1)] if derivatives else [f])
+    return f if out is None else out

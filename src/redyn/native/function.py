@@ -4,12 +4,14 @@ A CasADi ``Function`` call from Python costs tens of µs, far more than evaluati
 model's closed form. ``NativeFunction`` compiles the function's C code together with two
 small wrappers — one evaluation on flat arrays, and a loop over a batch of row-major
 arrays — and calls them through ``ctypes``: a few µs per call from Python, and the batch
-loop at the speed of C.
+loop at the speed of C. Re-entrant: the C work arrays are on the stack of each call and
+the Python-side buffers are per thread, so threads may call one function at once.
 """
 
 from __future__ import annotations
 
 import ctypes
+import threading
 
 import casadi as ca
 import numpy as np
@@ -17,10 +19,9 @@ import numpy as np
 from redyn.native.cache import c_source, shared_library
 
 _WRAPPERS = """
-/* redyn: flat and batch entry points of {f}: every argument a dense column-major array. */
+/* redyn: flat and batch entry points of {f}: every argument a dense column-major array.
+ * Work arrays live on the stack of each call: re-entrant and thread-safe. */
 #include <string.h>
-static casadi_int {f}_iw[{sz_iw} + 1];
-static casadi_real {f}_w[{sz_w} + 1];
 /* 1: the function failed; 2: a result is NaN or infinite (never returned silently). */
 static int {f}_finite(casadi_real** res, const long* n, int r) {{
   for (int j = 0; j < r; ++j)
@@ -30,17 +31,21 @@ static int {f}_finite(casadi_real** res, const long* n, int r) {{
 }}
 static const long {f}_sizes_out[] = {{{n_out}}};
 int {f}_flat({params}) {{
+  casadi_int iw[{sz_iw} + 1];
+  casadi_real w[{sz_w} + 1];
   const casadi_real* arg[{sz_arg} + 1] = {{{args}}};
   casadi_real* res[{sz_res} + 1] = {{{ress}}};
-  if ({f}(arg, res, {f}_iw, {f}_w, 0)) return 1;
+  if ({f}(arg, res, iw, w, 0)) return 1;
   return {f}_finite(res, {f}_sizes_out, {r});
 }}
 int {f}_batch(long n, {params}) {{
+  casadi_int iw[{sz_iw} + 1];
+  casadi_real w[{sz_w} + 1];
   const casadi_real* arg[{sz_arg} + 1];
   casadi_real* res[{sz_res} + 1];
   for (long k = 0; k < n; ++k) {{
 {set_args}
-    if ({f}(arg, res, {f}_iw, {f}_w, 0)) return 1;
+    if ({f}(arg, res, iw, w, 0)) return 1;
     if ({f}_finite(res, {f}_sizes_out, {r})) return 2;
   }}
   return 0;
@@ -50,7 +55,7 @@ int {f}_batch(long n, {params}) {{
 
 class NativeFunction:
     """f(x_1, ..., x_k) -> (y_1, ..., y_r) of a CasADi Function with dense vector inputs
-    and outputs, compiled and called through ctypes. Not thread-safe (static workspace)."""
+    and outputs, compiled and called through ctypes. Thread-safe."""
 
     def __init__(self, f: ca.Function):
         self.function = f
@@ -65,10 +70,7 @@ class NativeFunction:
         self._batch = getattr(self._lib, f"{f.name()}_batch")
         self._flat.argtypes = [ctypes.c_void_p] * (len(self.n_in) + len(self.n_out))
         self._batch.argtypes = [ctypes.c_long] + self._flat.argtypes
-        # One evaluation copies into fixed buffers whose addresses are taken once.
-        self._xbuf = [np.empty(n) for n in self.n_in]
-        self._ybuf = [np.empty(n) for n in self.n_out]
-        self._pointers = [b.ctypes.data for b in self._xbuf + self._ybuf]
+        self._local = threading.local()
 
     def _source(self, name: str) -> str:
         f = self.function
@@ -83,13 +85,22 @@ class NativeFunction:
             ress=", ".join(f"y{j}" for j in range(r)), set_args=set_args,
             n_out=", ".join(str(n) for n in self.n_out), r=r)
 
+    def _buffers(self):
+        """This thread's input and output buffers and their addresses, made once."""
+        b = getattr(self._local, "buffers", None)
+        if b is None:
+            xs, ys = [np.empty(n) for n in self.n_in], [np.empty(n) for n in self.n_out]
+            b = self._local.buffers = (xs, ys, [a.ctypes.data for a in xs + ys])
+        return b
+
     def __call__(self, *args) -> np.ndarray | tuple:
         """One evaluation; inputs are vectors; returns new arrays of the output(s)."""
-        for buf, a in zip(self._xbuf, args):
+        xs, ys, pointers = self._buffers()
+        for buf, a in zip(xs, args):
             buf[:] = a            # checks the size, converts to float64
-        self._check(self._flat(*self._pointers))
-        ys = [y.copy() for y in self._ybuf]
-        return ys[0] if len(ys) == 1 else tuple(ys)
+        self._check(self._flat(*pointers))
+        out = [y.copy() for y in ys]
+        return out[0] if len(out) == 1 else tuple(out)
 
     def _check(self, status: int) -> None:
         if status == 2:
