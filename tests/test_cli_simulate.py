@@ -182,7 +182,7 @@ def test_a_failed_run_keeps_its_partial_result(work, monkeypatch, capsys, forgin
     import importlib
 
     from redyn import SimulationError
-    from redyn.cli.main import main
+    from redyn.cli.app import main
     from redyn.plant.system import HydraulicSystem
 
     sim_module = importlib.import_module("redyn.plant.simulate")   # redyn.plant.simulate is the function

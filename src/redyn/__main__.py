@@ -1,5 +1,5 @@
 import sys
 
-from redyn.cli.main import main
+from redyn.cli.app import main
 
 sys.exit(main())

@@ -71,6 +71,11 @@ class OutputExistsError(RedynError, FileExistsError):
                          "another output folder or pass --force (overwrite=True)")
 
 
+class OutputError(RedynError, OSError):
+    """An output cannot be written where it was asked for (a file where a folder should
+    be, no permission, a full disk); the message names the path."""
+
+
 def refuse_existing(paths, overwrite: bool) -> None:
     """Raise OutputExistsError if any of ``paths`` exists and ``overwrite`` is false."""
     from pathlib import Path

@@ -10,15 +10,18 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 
 from redyn.errors import refuse_existing  # noqa: E402
+from redyn.io.files import save_figure  # noqa: E402
 
 
 def save(fig, path: Path, overwrite: bool = False) -> list[Path]:
     """Write fig as path.png and path.svg; refuse to replace existing files."""
     out = [path.with_suffix(".png"), path.with_suffix(".svg")]
     refuse_existing(out, overwrite)
-    for p in out:
-        fig.savefig(p, dpi=130)
-    plt.close(fig)
+    try:
+        for p in out:
+            save_figure(fig, p, overwrite, dpi=130)
+    finally:
+        plt.close(fig)
     return out
 
 

@@ -1,5 +1,5 @@
 """The ``redyn`` command line: a thin layer that parses, calls the library, writes files."""
 
-from redyn.cli.main import main
+from redyn.cli.app import main
 
 __all__ = ["main"]

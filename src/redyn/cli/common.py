@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import sys
 import time
+from pathlib import Path
 
 from redyn.errors import refuse_existing
+from redyn.io.files import output_folder
 
 
 class Progress:
@@ -26,5 +28,8 @@ class Progress:
 
 
 def check_free(paths, force: bool) -> None:
-    """Refuse to replace an existing output file unless --force was given."""
+    """Before any long work: the folders of ``paths`` exist or can be made, and no path
+    exists unless --force was given."""
+    for folder in dict.fromkeys(Path(p).parent for p in paths):
+        output_folder(folder)
     refuse_existing(paths, force)

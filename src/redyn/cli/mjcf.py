@@ -1,7 +1,7 @@
 """``redyn export mjcf [MODEL] [--out FILE] [--force]``: write a machine as a MuJoCo model.
 
 ``register(subparsers)`` adds the ``export`` command (sub-action ``mjcf``) to the
-subparsers of ``redyn.cli.main.build_parser``. Writing needs no MuJoCo installation; the file
+subparsers of ``redyn.cli.app.build_parser``. Writing needs no MuJoCo installation; the file
 never replaces an existing one without ``--force``.
 """
 
@@ -13,14 +13,14 @@ from pathlib import Path
 
 def cmd_export_mjcf(args) -> int:
     from redyn.export.mjcf import to_mjcf, write_mjcf
+    from redyn.io.files import output_name
     from redyn.io.load import load_model
 
     model = load_model(args.model)
     if args.out == "-":
         sys.stdout.write(to_mjcf(model))
         return 0
-    path = Path(args.out) if args.out else Path(f"{model.name}.xml")
-    path.parent.mkdir(parents=True, exist_ok=True)
+    path = Path(args.out) if args.out else Path(f"{output_name(model.name)}.xml")
     write_mjcf(model, path, overwrite=args.force)
     mech = model.mechanism
     print(f"wrote {path}: MuJoCo MJCF of {mech.name} ({len(mech.links)} links, "

@@ -76,7 +76,8 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from redyn.errors import InputError, refuse_existing
+from redyn.errors import InputError
+from redyn.io.files import write_text
 from redyn.io.load import as_model
 
 TIMESTEP = 1e-4
@@ -514,7 +515,4 @@ def to_mjcf(model, *, merge_rigid: bool = True) -> str:
 
 def write_mjcf(model, path, overwrite: bool = False) -> Path:
     """Write ``to_mjcf(model)`` to ``path``; never replaces a file unless ``overwrite``."""
-    path = Path(path)
-    refuse_existing([path], overwrite)
-    path.write_text(to_mjcf(model))
-    return path
+    return write_text(path, to_mjcf(model), overwrite)

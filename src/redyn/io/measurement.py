@@ -46,7 +46,8 @@ from typing import Sequence
 
 import numpy as np
 
-from redyn.errors import MeasurementError
+from redyn.errors import MeasurementError, OutputExistsError
+from redyn.io.files import atomic_write, read_text
 
 #: Factor to SI of every unit accepted, by quantity.
 UNITS = {
@@ -191,12 +192,10 @@ def write_measurement(path, m: Measurement, overwrite: bool = False) -> Path:
     text.append(", ".join(names) + "\n")
     text += [", ".join(repr(float(x)) for x in row) + "\n" for row in table]
     try:
-        with open(path, "w" if overwrite else "x", encoding="utf-8") as f:
+        with atomic_write(path, overwrite) as f:
             f.writelines(text)
-    except FileExistsError:
+    except OutputExistsError:
         raise _error(path, "file exists; pass overwrite=True to replace it") from None
-    except OSError as e:
-        raise _error(path, f"cannot write the file: {e.strerror}") from None
     return path
 
 
@@ -225,16 +224,7 @@ def _error(path, message, line=None, column=None) -> MeasurementError:
 
 def _read_lines(path) -> list[str]:
     """The lines of the file; errors for a missing, unreadable or empty file."""
-    if not path.exists():
-        raise _error(path, "file not found")
-    if not path.is_file():
-        raise _error(path, "not a file")
-    try:
-        text = path.read_text(encoding="utf-8-sig")
-    except UnicodeDecodeError as e:
-        raise _error(path, f"not UTF-8 text (byte {e.start})") from None
-    except OSError as e:
-        raise _error(path, f"cannot read the file: {e.strerror}") from None
+    text = read_text(path, MeasurementError, "file")
     if not text.strip():
         raise _error(path, "file is empty")
     # Only CR/LF end lines, so that line numbers are those of any text editor.

@@ -21,6 +21,7 @@ import numpy as np
 
 from redyn.errors import InputError
 from redyn.expr import Expression, evaluate_constant, parse
+from redyn.io.files import read_text
 from redyn.io.measurement import UNITS
 
 
@@ -179,15 +180,7 @@ class TableInput(Input):
         line and column of a defect.
         """
         path = str(path)
-        try:
-            text = Path(path).read_text(encoding="utf-8-sig")
-        except FileNotFoundError:
-            raise InputError(f"{path}: table file not found") from None
-        except UnicodeDecodeError as err:
-            raise InputError(f"{path}: not a UTF-8 text file ({err.reason} at byte "
-                             f"{err.start})") from None
-        except OSError as err:
-            raise InputError(f"{path}: cannot read the table file ({err.strerror})") from None
+        text = read_text(path, InputError, "table file")
 
         # The header is the first line that is neither blank nor a comment; its first
         # separator character decides how cells are separated.

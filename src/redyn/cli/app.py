@@ -8,6 +8,7 @@ nothing is overwritten without asking.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 from pathlib import Path
 
@@ -15,6 +16,8 @@ import numpy as np
 
 from redyn.cli.common import Progress, check_free
 from redyn.errors import RedynError, SimulationError
+from redyn.io.files import output_folder
+from redyn.plant.simulate import DEFAULT_RTOL
 
 
 def _floats(text: str) -> list[float]:
@@ -88,7 +91,7 @@ def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> 
     """The CSV and figures of a run, then its warnings on stderr; the figure paths."""
     from redyn.plots import save, simulation_figure
 
-    out.mkdir(parents=True, exist_ok=True)
+    output_folder(out)
     result.to_csv(csv_path, overwrite=force)
     figs = save(simulation_figure(result, model.mechanism.title), out / "simulation",
                 overwrite=force)
@@ -127,7 +130,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="valve input of a cylinder in V: an expression of t, "
                      "step(t0,a,b), ramp(t0,t1,a,b) or table:file.csv[:column]")
     sim.add_argument("--duration", type=float, help="s (default: the model's experiment)")
-    sim.add_argument("--rtol", type=float, default=1e-6)
+    sim.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
+                     help=f"relative tolerance (default {DEFAULT_RTOL:g})")
     sim.add_argument("--output-period", type=float, default=0.01, help="s (default 0.01)")
     sim.add_argument("--coordinates", choices=("actuator", "joint"),
                      help="state coordinates (default: actuator when fully actuated)")
@@ -157,12 +161,21 @@ def _join_negative_values(argv: list[str]) -> list[str]:
     return out
 
 
+BUG_REPORT = ("this is a bug in redyn, not in your input: please report it with the output "
+              "of the same command run with --traceback")
+
+
 def main(argv=None) -> int:
+    """Run one command; 0 on success, 2 on an error of the input (one line on stderr,
+    naming the file, field or time), 1 on a bug of redyn, 130 when interrupted."""
+    for stream in (sys.stdout, sys.stderr):     # an ASCII locale must not fail on "θ"
+        with contextlib.suppress(AttributeError, ValueError):
+            stream.reconfigure(errors="backslashreplace")
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     try:
         return args.func(args)
-    except (RedynError, ValueError, OSError, RuntimeError) as exc:
+    except RedynError as exc:
         if args.traceback:
             raise
         print(f"redyn: error: {exc}", file=sys.stderr)
@@ -170,6 +183,12 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("redyn: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:       # noqa: BLE001  (anything else is redyn's fault)
+        if args.traceback:
+            raise
+        print(f"redyn: internal error: {type(exc).__name__}: {exc}\nredyn: {BUG_REPORT}",
+              file=sys.stderr)
+        return 1
 
 
 if __name__ == "__main__":  # pragma: no cover
