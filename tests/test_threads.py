@@ -16,8 +16,8 @@ import redyn
 from redyn.native.bdf import NativeBDF
 from redyn.native.cache import cache_dir, compiler, shared_library
 from redyn.native.function import NativeFunction
-from redyn.plant.simulator import Simulator
 from redyn.plant.simulate import valve_inputs
+from redyn.plant.simulator import Simulator
 from redyn.plant.system import HydraulicSystem
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="needs a C compiler")

@@ -48,6 +48,7 @@ import numpy as np
 
 from redyn.errors import MeasurementError, OutputExistsError
 from redyn.io.files import atomic_write, read_text
+from redyn.io.units import strict_float
 
 #: Factor to SI of every unit accepted, by quantity.
 UNITS = {
@@ -354,7 +355,7 @@ def _number(path, no, column, cell) -> float:
     if not text:
         raise _error(path, "empty cell (gap)", line=no, column=column)
     try:
-        value = float(text)
+        value = strict_float(text)
     except ValueError:
         raise _error(path, f"cannot read '{text}' as a number", line=no,
                      column=column) from None
@@ -367,7 +368,7 @@ def _number(path, no, column, cell) -> float:
 def _is_number(text) -> bool:
     """Whether a cell reads as a number."""
     try:
-        float(text)
+        strict_float(text)
     except ValueError:
         return False
     return True

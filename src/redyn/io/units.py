@@ -56,3 +56,18 @@ def to_si(value: float, unit: str, dimension: str) -> float:
     allowed = ", ".join(u for u in table if u) or "no unit"
     raise ValueError(f"unit '{unit}' is a{'n' if found and found[0] in 'aeiou' else ''} "
                      f"{found or 'unknown unit'}, expected a {dimension} ({allowed})")
+
+
+_NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)",
+                     re.IGNORECASE | re.ASCII)
+
+
+def strict_float(text: str) -> float:
+    """A number written as a data file writes one: ASCII digits, an optional sign, point and
+    exponent (and nan/inf, for the caller to refuse). Python's ``float`` also reads
+    ``1_000``, Arabic-Indic ``١٢`` and full-width ``１``; a measurement must not. Raises
+    ValueError."""
+    text = text.strip()
+    if not _NUMBER.fullmatch(text):
+        raise ValueError(f"not a number: {text!r}")
+    return float(text)

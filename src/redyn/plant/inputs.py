@@ -23,6 +23,7 @@ from redyn.errors import InputError
 from redyn.expr import Expression, evaluate_constant, parse
 from redyn.io.files import read_text
 from redyn.io.measurement import UNITS
+from redyn.io.units import strict_float
 
 
 class Input(ABC):
@@ -279,7 +280,7 @@ def _cell(where: str, header: list[str], index: int, cell: str) -> float:
     if not text:
         raise InputError(f"{where}: empty cell; expected a number")
     try:
-        number = float(text)
+        number = strict_float(text)
     except ValueError:
         raise InputError(f"{where}: cannot read {text!r} as a number") from None
     if math.isnan(number):
