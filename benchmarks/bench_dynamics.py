@@ -1,4 +1,4 @@
-"""Per-call cost of redyn's closed-form dynamics of the forging manipulator.
+"""Per-call cost of redyn's closed-form dynamics: the forging manipulator and the excavator.
 
 Times (median over repeats of ``time.perf_counter_ns`` loops) of
 
@@ -10,8 +10,11 @@ Times (median over repeats of ``time.perf_counter_ns`` loops) of
 
 Baseline, measured in the same run: the independent whole-system Lagrangian of the same
 machine in tests/oracle.py, differentiated by CasADi AD (its q̈ is an SX Function built
-from the unsimplified Lagrangian). Printed: ratios redyn / baseline (< 1 means redyn is
-faster) and the operation counts of both q̈ Functions.
+from the unsimplified Lagrangian); for the excavator (closed loop: bucket four-bar) the
+same Lagrangian on the bodies' positions with the closure solved in closed form
+(benchmarks/lagrangian_baseline.py). Printed per machine: ratios redyn / baseline (< 1
+means redyn is faster; the second machine's rows carry its name) and the operation counts
+of both q̈ Functions.
 
     python benchmarks/bench_dynamics.py            # full run
     python benchmarks/bench_dynamics.py --quick    # a few seconds (CI)
@@ -30,17 +33,21 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 from _timing import fmt_time, median, per_call_ns, table, wall_s  # noqa: E402
 
-MODEL = "forging_manipulator"
+MODELS = ("forging_manipulator", "excavator")
 BATCH = 10_000
 
 
-def _oracle():
-    """tests/oracle.py's forging manipulator (independent of redyn)."""
+def _oracle(model):
+    """The baseline Lagrangian: tests/oracle.py's forging manipulator (independent of
+    redyn), or the closed-loop Lagrangian of benchmarks/lagrangian_baseline.py."""
     tests = HERE.parent / "tests"
     if str(tests) not in sys.path:
         sys.path.insert(0, str(tests))
-    import oracle  # noqa: PLC0415
-    return oracle.forging()
+    if model.name == "forging_manipulator":
+        import oracle  # noqa: PLC0415
+        return oracle.forging()
+    import lagrangian_baseline  # noqa: PLC0415
+    return lagrangian_baseline.closed_loop_lagrangian(model)
 
 
 def _states(model, count: int, seed: int = 0):
@@ -66,13 +73,22 @@ def main(argv=None) -> int:
     batch_repeat = 3 if args.quick else 11
     load_repeat = 3 if args.quick else 7
 
+    for k, name in enumerate(MODELS):
+        if k:
+            print()
+        _bench(name, args, number, repeat, batch_repeat, load_repeat, "" if k == 0 else f"{name}: ")
+    return 0
+
+
+def _bench(MODEL, args, number, repeat, batch_repeat, load_repeat, prefix) -> None:
+    """Time one machine and print its tables; ``prefix`` labels its ratio rows."""
     import redyn  # noqa: PLC0415
 
     # -- load_model --------------------------------------------------------------------
     load_times = wall_s(lambda: redyn.load_model(MODEL), load_repeat)
     model = redyn.load_model(MODEL)
     start = time.perf_counter()
-    orc = _oracle()
+    orc = _oracle(model)
     oracle_build = time.perf_counter() - start
 
     Q, QD, F = _states(model, BATCH)
@@ -138,6 +154,7 @@ def main(argv=None) -> int:
         (f"batch per state: _fd.map / oracle map ({BATCH})",
          med["_fd.map batch"] / med["oracle map batch"]),
     ]
+    ratios = [(prefix + k, v) for k, v in ratios]
     print(table([(k, f"{v:.3f}", f"{1 / v:.1f}x") for k, v in ratios],
                 ("ratio redyn / baseline", "ratio", "speed-up")))
     print()
@@ -146,16 +163,15 @@ def main(argv=None) -> int:
         ("redyn model._fd", model._fd.n_instructions(), model._fd.n_nodes()),
         ("baseline oracle _f_qdd", orc._f_qdd.n_instructions(), orc._f_qdd.n_nodes()),
     ]
-    ops.append(("ratio redyn / baseline", f"{ops[0][1] / ops[1][1]:.3f}",
+    ops.append((prefix + "ratio redyn / baseline", f"{ops[0][1] / ops[1][1]:.3f}",
                 f"{ops[0][2] / ops[1][2]:.3f}"))
     print(table(ops, ("q̈ Function", "n_instructions", "SX nodes")))
     print()
     print(f"agreement over {BATCH} states: max |Δq̈| / max(1, max |q̈|) = {agree:.2e}; "
           f"oracle build (not timed above) {oracle_build:.3f} s")
     load_ok = median(load_times) < 1.0
-    print(f"load_model median {median(load_times):.4f} s "
+    print(f"load_model({MODEL!r}) median {median(load_times):.4f} s "
           f"({'well under' if load_ok else 'NOT under'} 1 s)")
-    return 0
 
 
 if __name__ == "__main__":

@@ -1,4 +1,5 @@
-"""Forward dynamics of the forging manipulator: redyn against MuJoCo and Pinocchio.
+"""Forward dynamics of the forging manipulator and the excavator: redyn against MuJoCo and
+Pinocchio (one block per machine, same run).
 
 All figures come from the same run, after an agreement check on the same random states
 (cylinder lengths inside both strokes, q̇ of both signs, forces ±300 kN):
@@ -6,8 +7,10 @@ All figures come from the same run, after an agreement check on the same random 
 * redyn — ``model._fd`` (the compiled closed form, a CasADi SX Function) called from
   Python, and in C: ``casadi.CodeGenerator`` C of ``model._fd`` with a small harness
   (gcc -O2) calling it 1e6 times on varying inputs (K states cycled);
-* baseline in the same C loop — tests/oracle.py's whole-system Lagrangian of the same
-  machine (CasADi AD of the unsimplified Lagrangian), when its reference file exists;
+* baseline in the same C loop — the whole-system Lagrangian of the same machine (CasADi AD
+  of the unsimplified Lagrangian): tests/oracle.py's for the forging manipulator, for the
+  excavator the one on the bodies' positions with the four-bar closure solved in closed
+  form (benchmarks/lagrangian_baseline.py);
 * MuJoCo — ``mujoco.mj_forward`` on redyn's MJCF export (``redyn.export.mjcf``) from Python, and
   a C loop of ``mj_forward`` (copy qpos/qvel/ctrl, call) linked against the libmujoco and
   headers shipped in the wheel. Timed with ``load_mujoco(tight=True)`` (body_invweight0
@@ -47,7 +50,7 @@ sys.path.insert(1, str(HERE.parent / "tests"))      # oracle.py, sampling.py
 from _timing import fmt_time, median, per_call_ns, table  # noqa: E402
 from sampling import in_stroke  # noqa: E402
 
-MODEL = "forging_manipulator"
+MODELS = ("forging_manipulator", "excavator")
 TARGET = 15.0   # redyn compiled forward dynamics ≥ 15x faster than both peers in C
 REFERENCE = (   # the issue's figures, measured on this machine in C loops
     ("MuJoCo mj_forward, C loop", "about 6.9 us"),
@@ -285,7 +288,25 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="~20 s: fewer calls, no long compiles")
     args = ap.parse_args(argv)
-    quick = args.quick
+    for k, name in enumerate(MODELS):
+        if k:
+            print()
+        _peers(name, args.quick)
+    return 0
+
+
+def _baseline(model):
+    """The unsimplified whole-system Lagrangian of the same machine (tests/oracle.py for the
+    forging manipulator, benchmarks/lagrangian_baseline.py for a closed-loop machine)."""
+    if model.name == "forging_manipulator":
+        import oracle  # noqa: PLC0415
+        return oracle.forging()
+    import lagrangian_baseline  # noqa: PLC0415
+    return lagrangian_baseline.closed_loop_lagrangian(model)
+
+
+def _peers(MODEL: str, quick: bool) -> None:
+    """Measure and print one machine against the peers."""
     number, repeat = (300, 3) if quick else (3000, 7)
     n_agree = 50 if quick else 300
     K = 64 if quick else 1000                       # states cycled in the C loops
@@ -327,8 +348,7 @@ def main(argv=None) -> int:
     cc, _ = _gcc([])
     orc = None
     try:
-        import oracle  # noqa: PLC0415
-        orc = oracle.forging()
+        orc = _baseline(model)
     except Exception as exc:  # noqa: BLE001  (reference file missing, ...)
         notes.append(f"oracle baseline unavailable: {exc}")
     if cc is None:
@@ -385,7 +405,7 @@ def main(argv=None) -> int:
             states = [mujoco_runtime.mujoco_state(model, mj, q, qd) for q, qd in zip(Q[:K], QD[:K])]
             QPOS = np.array([s[0] for s in states])
             QVEL = np.array([s[1] for s in states])
-            xml = work / "forging_manipulator.xml"
+            xml = work / f"{MODEL}.xml"
             xml.write_text(mjcf.to_mjcf(model))
             states = work / "mujoco_states.bin"
             _write_states(states, QPOS, QVEL, F[:K])
@@ -481,7 +501,6 @@ def main(argv=None) -> int:
     for n_ in notes:
         print(f"note: {n_}")
     tmp.cleanup()
-    return 0
 
 
 if __name__ == "__main__":

@@ -336,13 +336,18 @@ def main(argv=None) -> int:
     base_runs = args.baseline_runs or (1 if args.quick else 3)
 
     import redyn  # noqa: PLC0415
-    from redyn.plant.simulate import Simulator, simulate, valve_inputs  # noqa: PLC0415
+    from redyn.plant.simulate import (  # noqa: PLC0415
+        DEFAULT_RTOL,
+        Simulator,
+        simulate,
+        valve_inputs,
+    )
     from redyn.plant.system import HydraulicSystem  # noqa: PLC0415
 
     model = redyn.load_model(MODEL)
     exp = model.mechanism.experiment
     duration = float(exp.duration)
-    rtol = 1e-6
+    rtol = DEFAULT_RTOL
 
     # -- redyn: one-time compilation, fresh cache vs cached -------------------------------
     t_first, st_first, t_second, st_second, n_libs = _compile_first_second(model, simulate)

@@ -6,11 +6,18 @@ Built from ``model.mechanism`` alone (not from redyn's MJCF export):
   its parent; the joint value is the link's angle relative to its parent (rad). A link with
   a constant relative angle, or one sharing parent, joint point and angle with an earlier
   sibling, is welded (``appendBodyToJoint``) instead;
-* each cylinder is a barrel on an RX joint at its fixed pivot (value: the cylinder's
-  absolute angle) and a rod on a prismatic joint along the barrel's local Y
-  (``JointModelPY``, value: the pin-to-pin length d);
-* every ``[loops]`` pair and every rod eye is a point coincidence: a 3-D point contact
-  (``RigidConstraintModel(CONTACT_3D, ...)``, placements at the two points, LOCAL frame).
+* each RRR dyad body (DESIGN.md 3b) is on an RX joint at its outer pin on the body that
+  carries that pin (value: its angle relative to that body); the frame of its points is
+  its file frame moved to that pin;
+* each cylinder is a barrel on an RX joint at its pivot, on the frame or on the body that
+  carries it (value: the cylinder's angle relative to that body), and a rod on a prismatic
+  joint along the barrel's local Y (``JointModelPY``, value: the pin-to-pin length d);
+* every ``[loops]`` pair, every dyad's inner pin and every rod eye is a point coincidence:
+  a 3-D point contact (``RigidConstraintModel(CONTACT_3D, ...)``, LOCAL frame).
+
+The joints are added depth first (each subtree contiguous, as Pinocchio requires). The
+joint values off the link hinges come from redyn's positions (placed points, cylinder
+closures), their rates by forward-mode AD of those positions.
 
 Two ways to the constrained accelerations:
 
@@ -71,6 +78,8 @@ class PinocchioMachine:
     cylinders: list                # (name, swing joint id, stroke joint id)
     constraints: list              # (name, frame a, frame b)
     basis: np.ndarray              # (n, nv) q̇ = basis @ v
+    dyad_hosts: list = field(default_factory=list)   # (dyad body, host) in order
+    nonlinear: list = field(default_factory=list)    # (joint id, ref or None): dyads, cylinders
     contact_models: object = None
     data: pin.Data = field(default=None)
     contact_datas: object = None
@@ -84,27 +93,41 @@ class PinocchioMachine:
         for jid, row, off in self.hinges:
             j = self.pm.joints[jid]
             qp[j.idx_q], v[j.idx_v] = row @ q + off, row @ qdot
-        pts = self.model.points(q)
-        mech = self.model.mechanism
-        rates = self._cylinder_rates(q, qdot)             # redyn's closures J_k q̇
-        for k, (name, swing, stroke) in enumerate(self.cylinders):
-            act = mech.actuators[name]
-            link, point = act.rod_eye
-            r = pts[f"{link}.{point}"] - np.asarray(act.barrel_pivot, float)
-            qp[self.pm.joints[swing].idx_q] = math.atan2(r[1], r[0])
-            v[self.pm.joints[swing].idx_v] = rates[2 * k]
-            qp[self.pm.joints[stroke].idx_q] = float(np.linalg.norm(r))
-            v[self.pm.joints[stroke].idx_v] = rates[2 * k + 1]
+        val, rate = self._joint_values(q, qdot)
+        for k, (jid, ref) in enumerate(self.nonlinear):
+            j = self.pm.joints[jid]
+            x = val[k] if ref is None else ref + (val[k] - ref + math.pi) % (2 * math.pi) - math.pi
+            qp[j.idx_q], v[j.idx_v] = x, rate[k]
         return qp, v
 
-    def _cylinder_rates(self, q, qdot) -> np.ndarray:
-        """[θ̇_1, ḋ_1, θ̇_2, ḋ_2, ...] of the cylinders at (q, q̇)."""
+    def _joint_values(self, q, qdot):
+        """Values and rates of the ``nonlinear`` joints: dyad bodies' angles relative to
+        their hosts and the cylinders' [θ relative to the barrel's host, d], from redyn's
+        placed points and closures (positions), rates by forward-mode AD of those."""
         import casadi as ca
-        if not hasattr(self, "_rates"):
-            s = self.model.symbolic
-            outs = [ca.mtimes(s.closures[n].J, s.qdot) for n, _, _ in self.cylinders]
-            self._rates = ca.Function("rates", [s.q, s.qdot], [ca.vertcat(*outs)])
-        return np.array(self._rates(q, qdot)).ravel()
+        if not hasattr(self, "_values"):
+            s, mech = self.model.symbolic, self.model.mechanism
+
+            def angle(body):
+                if body is None or body == "ground":
+                    return ca.SX(0)
+                if body in mech.links:
+                    a, b = mech.links[body].angle
+                    return ca.mtimes(ca.DM(np.asarray(a, float)).T, s.q) + float(b)
+                dbody = next(b for dy in mech.dyads for b in dy.bodies if b.name == body)
+                (p, lp), (r, lr) = list(dbody.points.items())[:2]
+                P, R = s.points[f"{body}.{p}"], s.points[f"{body}.{r}"]
+                w = np.asarray(lr, float) - np.asarray(lp, float)
+                return ca.atan2(R[1] - P[1], R[0] - P[0]) - math.atan2(w[1], w[0])
+
+            out = [angle(b) - angle(h) for b, h in self.dyad_hosts]
+            for name, _, _ in self.cylinders:
+                act = mech.actuators[name]
+                out += [s.closures[name].theta - angle(act.barrel_link), s.closures[name].d]
+            val = ca.vertcat(*out)
+            self._values = ca.Function("values", [s.q, s.qdot],
+                                       [val, ca.jtimes(val, s.q, s.qdot)])
+        return (np.array(x).ravel() for x in self._values(q, qdot))
 
     def tau(self, f) -> np.ndarray:
         tau = np.zeros(self.pm.nv)
@@ -163,27 +186,48 @@ def build(model) -> PinocchioMachine:
     pm = pin.Model()
     pm.name = mech.name
     pm.gravity = pin.Motion(np.array([0.0, 0.0, -mech.gravity]), np.zeros(3))
-    frames, hinges = {}, []
-    host: dict[str, tuple[int, pin.SE3]] = {}     # link -> (joint id, link frame in joint)
+    frames, hinges, nonlinear, dyad_hosts = {}, [], [], []
+    host: dict[str, tuple[int, pin.SE3]] = {}     # body -> (joint id, its frame in joint)
+    shift: dict[str, np.ndarray] = {}             # dyad body -> its hinge pin (own frame)
 
     def row_of(name):
         return np.asarray(links[name].angle[0], float)
 
+    # The tree: links under their parents; each dyad body under the body carrying its outer
+    # pin; each barrel under the body carrying its pivot (None: the frame).
     children: dict = {None: []}
     for name, link in links.items():
-        children.setdefault(link.parent, []).append(name)
+        children.setdefault(link.parent, []).append(("link", name))
         children.setdefault(name, [])
+    for dyad in mech.dyads:
+        for body, outer in zip(dyad.bodies, dyad.outer):
+            h = None if outer[0] == "ground" else outer[0]
+            children.setdefault(h, []).append(("dyad", (body, outer)))
+            children.setdefault(body.name, [])
+            dyad_hosts.append((body.name, h))
+    for aname, act in mech.actuators.items():
+        children.setdefault(act.barrel_link, []).append(("cylinder", aname))
+
+    def local(hname, p):
+        """A point (2,) of body ``hname``'s own frame in its Pinocchio frame, 3-D."""
+        return _e3(np.asarray(p, float) - shift.get(hname, 0.0))
+
+    def add_points(name, jid, frame, points):
+        for pname, p in points.items():
+            placement = frame * pin.SE3(np.eye(3), local(name, p))
+            frames[f"{name}.{pname}"] = pm.addFrame(
+                pin.Frame(f"{name}.{pname}", jid, placement, pin.FrameType.OP_FRAME))
 
     # Depth first: Pinocchio needs every subtree's joints contiguous (crba relies on it).
-    def visit(name, pj, pf, prow, poff):
+    def visit_link(name, pj, pf, prow, poff):
         link = links[name]
         row, off = row_of(name) - prow, link.angle[1] - poff
         at = pf * pin.SE3(np.eye(3), _e3(link.origin))          # the joint point
         sibling = None
-        for other in children[link.parent]:
+        for kind, other in children[link.parent]:
             if other == name:
                 break
-            if (np.allclose(links[other].origin, link.origin)
+            if (kind == "link" and np.allclose(links[other].origin, link.origin)
                     and np.allclose(row_of(other), row_of(name))):
                 sibling = other
                 break
@@ -200,20 +244,28 @@ def build(model) -> PinocchioMachine:
         host[name] = (jid, frame)
         pm.appendBodyToJoint(jid, frame.act(_inertia(link.body.mass, _e3(link.body.com),
                                                      link.body.inertia)), pin.SE3.Identity())
-        for pname, p in link.points.items():
-            placement = frame * pin.SE3(np.eye(3), _e3(p))
-            frames[f"{name}.{pname}"] = pm.addFrame(
-                pin.Frame(f"{name}.{pname}", jid, placement, pin.FrameType.OP_FRAME))
-        for child in children[name]:
-            visit(child, jid, frame, row_of(name), link.angle[1])
+        add_points(name, jid, frame, link.points)
+        visit_children(name, jid, frame, row_of(name), link.angle[1])
 
-    for name in children[None]:
-        visit(name, 0, pin.SE3.Identity(), np.zeros(mech.n), 0.0)
+    def visit_dyad(item, hname, pj, pf):
+        body, (_, host_point, own_point) = item
+        hp = (mech.points[host_point] if hname is None else
+              (links[hname].points if hname in links else dyad_points[hname])[host_point])
+        at = pf * pin.SE3(np.eye(3), _e3(hp) if hname is None else local(hname, hp))
+        shift[body.name] = np.asarray(body.points[own_point], float)
+        jid = pm.addJoint(pj, pin.JointModelRX(), at, body.name)
+        nonlinear.append(jid)
+        host[body.name] = (jid, pin.SE3.Identity())
+        pm.appendBodyToJoint(jid, _inertia(body.body.mass, local(body.name, body.body.com),
+                                           body.body.inertia), pin.SE3.Identity())
+        add_points(body.name, jid, pin.SE3.Identity(), body.points)
+        visit_children(body.name, jid, pin.SE3.Identity(), np.zeros(mech.n), 0.0)
 
-    cylinders, constraints = [], []
-    for aname, act in mech.actuators.items():
-        swing = pm.addJoint(0, pin.JointModelRX(), pin.SE3(np.eye(3), _e3(act.barrel_pivot)),
-                            f"{aname}_swing")
+    def visit_cylinder(aname, hname, pj, pf):
+        act = mech.actuators[aname]
+        at = pf * pin.SE3(np.eye(3), _e3(act.barrel_pivot) if hname is None
+                          else local(hname, act.barrel_pivot))
+        swing = pm.addJoint(pj, pin.JointModelRX(), at, f"{aname}_swing")
         pm.appendBodyToJoint(swing, _inertia(act.barrel.mass, _e3([act.barrel.com, 0]),
                                              act.barrel.inertia), pin.SE3.Identity())
         stroke = pm.addJoint(swing, pin.JointModelPY(), pin.SE3.Identity(), f"{aname}_stroke")
@@ -222,8 +274,33 @@ def build(model) -> PinocchioMachine:
         frames[f"{aname}.rod_eye"] = pm.addFrame(
             pin.Frame(f"{aname}.rod_eye", stroke, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
         cylinders.append((aname, swing, stroke))
+        nonlinear.extend([swing, stroke])
+
+    def visit_children(hname, pj, pf, prow, poff):
+        for kind, item in children.get(hname, []):
+            if kind == "link":
+                visit_link(item, pj, pf, prow, poff)
+            elif kind == "dyad":
+                visit_dyad(item, hname, pj, pf)
+            else:
+                visit_cylinder(item, hname, pj, pf)
+
+    dyad_points = {b.name: b.points for dy in mech.dyads for b in dy.bodies}
+    cylinders, constraints = [], []
+    visit_children(None, 0, pin.SE3.Identity(), np.zeros(mech.n), 0.0)
+    # redyn's value order: the dyad bodies (as dyad_hosts), then [swing, stroke] per cylinder
+    by_joint = {pm.names[j]: j for j in nonlinear}
+    nonlinear = ([by_joint[b] for b, _ in dyad_hosts]
+                 + [j for _, sw, st in sorted(cylinders, key=lambda c: list(mech.actuators)
+                                              .index(c[0])) for j in (sw, st)])
+    cylinders.sort(key=lambda c: list(mech.actuators).index(c[0]))
+    for aname, act in mech.actuators.items():
         constraints.append((f"{aname}_eye", frames[f"{aname}.rod_eye"],
                             frames[f"{act.rod_eye[0]}.{act.rod_eye[1]}"]))
+    for dyad in mech.dyads:
+        (b1, b2), (e1, e2) = dyad.bodies, dyad.inner
+        constraints.append((f"{dyad.name}_inner", frames[f"{b1.name}.{e1}"],
+                            frames[f"{b2.name}.{e2}"]))
     for lname, a, b in mech.loops:
         constraints.append((f"loop_{lname}", frames[a], frames[b]))
 
@@ -256,8 +333,14 @@ def build(model) -> PinocchioMachine:
         contact_datas.append(cm.createData())
     pin.initConstraintDynamics(pm, data, contact_models, contact_datas)
     prox = pin.ProximalSettings(PROX_ACCURACY, PROX_MU, PROX_MAX_ITER)
-    return PinocchioMachine(model, pm, frames, hinges, cylinders, constraints, basis,
-                            contact_models, data, contact_datas, prox)
+    machine = PinocchioMachine(model, pm, frames, hinges, cylinders, constraints, basis,
+                               dyad_hosts, [(j, None) for j in nonlinear], contact_models,
+                               data, contact_datas, prox)
+    # hinge values within π of their value at the reference (slides: as they are)
+    ref, _ = machine._joint_values(mech.q_reference, np.zeros(mech.n))
+    machine.nonlinear = [(j, None if pm.joints[j].shortname() == "JointModelPY" else float(r))
+                         for j, r in zip(nonlinear, ref)]
+    return machine
 
 
 # ----------------------------------------------------------------------------- C++

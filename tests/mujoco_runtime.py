@@ -6,14 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from redyn.export.mjcf import (
-    INVWEIGHT_SCALE,
-    _cylinder_function,
-    _Layout,
-    _wrap,
-    layout_for,
-    to_mjcf,
-)
+from redyn.export.mjcf import INVWEIGHT_SCALE, _Layout, joint_state, layout_for, to_mjcf
 from redyn.io.load import as_model
 
 
@@ -47,26 +40,16 @@ def _addresses(mj, lay: _Layout):
 def mujoco_state(model, mj, q, qdot):
     """(qpos (nq,), qvel (nv,)) of the exported MuJoCo model ``mj`` for redyn's (q, q̇).
 
-    Link hinges: relative angle row · q + offset; barrel hinges and slides: the cylinder's
-    angle (relative to the link carrying the barrel, if any) and length (and rates) from
-    redyn's own loop closure, so the state satisfies every constraint at position and
-    velocity level."""
+    Link hinges: relative angle row · q + offset; dyad hinges, barrel hinges and slides:
+    from redyn's placed dyad bodies and cylinder closures (``mjcf.joint_state``), so the
+    state satisfies every constraint at position and velocity level."""
     model = as_model(model)
     lay = layout_for(model, mj)
-    q = np.asarray(q, float).ravel()
-    qdot = np.asarray(qdot, float).ravel()
-    pos, vel = (np.array(x).ravel() for x in _cylinder_function(model)(q, qdot))
-    names = list(model.mechanism.actuators)
+    val, rate = joint_state(model, lay, np.asarray(q, float).ravel(),
+                            np.asarray(qdot, float).ravel())
     qpos, qvel = np.array(mj.qpos0, float), np.zeros(mj.nv)
-    for j, (qa, da) in zip(lay.joints, _addresses(mj, lay)):
-        if j.role == "link":
-            qpos[qa], qvel[da] = j.row @ q + j.offset, j.row @ qdot
-        else:
-            k = names.index(j.actuator)
-            if j.role == "swing":
-                qpos[qa], qvel[da] = j.ref + _wrap(pos[2 * k] - j.ref), vel[2 * k]
-            else:
-                qpos[qa], qvel[da] = pos[2 * k + 1], vel[2 * k + 1]
+    for k, (qa, da) in enumerate(_addresses(mj, lay)):
+        qpos[qa], qvel[da] = val[k], rate[k]
     return qpos, qvel
 
 

@@ -124,7 +124,8 @@ def test_show_luffing_boom(boom_out):
 def test_model_list():
     r = run("model", "list")
     assert r.returncode == 0
-    assert r.stdout.split() == ["excavator_arm", "forging_manipulator", "luffing_boom"]
+    assert r.stdout.split() == ["excavator", "excavator_arm", "forging_manipulator",
+                                "luffing_boom", "wheel_loader"]
 
 
 def _assert_one_line_error(r, *words):

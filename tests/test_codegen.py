@@ -27,7 +27,7 @@ from redyn.plant.system import HydraulicSystem
 
 CC = compiler()
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
-MODELS = ["forging_manipulator", "luffing_boom"]
+MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader"]
 RTOL = 1e-12
 N_STATES = 25
 FLAGS = ["-O2", "-std=c99", "-Wall", "-Wno-unused-parameter", "-fPIC"]
@@ -102,7 +102,8 @@ def test_files_and_overwrite_refusal(exported, tmp_path):
     # The prefix goes into every name.
     c2, h2 = export_c(model, tmp_path, prefix="ctl")
     assert c2.name == f"ctl_{model.name}.c"
-    assert f"int ctl_{model.name}_M(const double q[2], double M[4]);" in h2.read_text()
+    n = model.n
+    assert f"int ctl_{model.name}_M(const double q[{n}], double M[{n * n}]);" in h2.read_text()
 
 
 def test_header_documents_every_function(exported):
@@ -231,7 +232,9 @@ def test_step_integrates_like_simulate(exported):
     states = np.array(states)
     position = [i for i, name in enumerate(system.state_names())
                 if name.startswith("d_") or name in model.coordinate_names]
-    assert np.abs(states[:, position] - ref.z[:, position]).max() < 1e-6
+    # both integrate with rtol 1e-6: they agree to 1e-6 relative to the lengths (m)
+    scale = max(1.0, np.abs(ref.z[:, position]).max())
+    assert np.abs(states[:, position] - ref.z[:, position]).max() < 1e-6 * scale
     assert np.ptp(ref.z[:, position[0]]) > 1e-3                         # it moved
     bad = z.copy()
     bad[0] = np.nan

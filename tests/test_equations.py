@@ -1,5 +1,7 @@
 """The printed explicit equations (redyn.export.latex) for the built-in machines, among them a
-cylinder whose barrel sits on a moving link (excavator_arm).
+cylinder whose barrel sits on a moving link (excavator_arm) and the joint-graph machines
+with RRR dyad modules (excavator: bucket four-bar, a cylinder whose eye is on the rocker;
+wheel_loader: Z-bar).
 
 The document is produced with one section per module; every printed formula is checked
 numerically against the library at random states, twice: (1) the printer's own terms,
@@ -27,14 +29,15 @@ from redyn.export.latex import (
     Normalizer,
     Printer,
     Style,
-    _lines,
     equations_latex,
     explicit_equations,
     write_equations,
 )
+from redyn.export.latex import split_lines as _lines
 from redyn.expr import parse
+from redyn.mechanics.symbolic import body_parameters, build
 
-MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm"]
+MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader"]
 TOL = 1e-9
 N_STATES = 12
 
@@ -76,7 +79,7 @@ def compare_with_library(model, values, q, qdot, what):
                     check(values[f"HC{i}_{c + 1}{sym(a, b)}"], mp.H_C, f"H_C{i}[{c},{a},{b}]",
                           (c, a, b))
             check(values[f"g{i}_{a + 1}"], mp.g, f"g{i}[{a}]", a)
-        if mp.kind == "cylinder":
+        if mp.kind in ("cylinder", "dyad"):
             for a in range(ni):
                 for j in range(model.n):
                     check(values[f"J{i}_{a + 1}{j + 1}"], mp.J, f"J{i}[{a},{j}]", (a, j))
@@ -155,12 +158,12 @@ def test_latex_document_has_one_section_per_module(setup):
     tex = equations_latex(model)
     assert tex.startswith(r"\documentclass") and tex.rstrip().endswith(r"\end{document}")
     sections = re.findall(r"\\section\{Module ([^:}]*)", tex)
-    assert sections == [m.name for m in model.mechanism.modules]
+    assert [t.replace("\\_", "_") for t in sections] == [m.name for m in model.mechanism.modules]
     assert r"\section{Merged model}" in tex
     for i, mod in enumerate(model.mechanism.modules, start=1):
         for entry in (f"D_{{{i},11}}", f"H_{{C{i},", f"g_{{{i},1}}"):
             assert entry in tex
-        if mod.kind == "cylinder":
+        if mod.kind in ("cylinder", "dyad"):
             assert f"J_{{{i},11}}" in tex and f"H_{{{i},1" in tex
     for k in range(1, model.n_act + 1):
         assert f"d_{{{k}}} &= \\sqrt{{" in tex
@@ -227,6 +230,45 @@ def test_text_form_parses_back_to_the_library(setup):
                 assert abs(v - base[id]) <= 1e-12 * max(1.0, abs(base[id])), id
             values[id] = v
         compare_with_library(model, values, q, qdot, "parsed text")
+
+
+@pytest.mark.parametrize("name", MODELS)
+def test_engine_on_symbolic_masses_is_the_numeric_engine(name):
+    """The engine run with SX masses, inertias and gravity (what the equations print), with
+    the model's numbers substituted, is the numeric engine: M, C q̇, G and every module's
+    D_i, H_Ci, g_i at random states, to 1e-12 relative; every mass enters M."""
+    import casadi as ca
+
+    model = redyn.load_model(name)
+    numbers = body_parameters(model.mechanism)
+    bodies = {b: (ca.SX.sym(f"m_{j}"), ca.SX.sym(f"I_{j}")) for j, b in enumerate(numbers)}
+    g = ca.SX.sym("g")
+    s = build(model.mechanism, bodies, g)
+    for m_j, _ in bodies.values():
+        assert ca.depends_on(s.M, m_j)
+    assert ca.depends_on(s.G, g) and not ca.depends_on(ca.vertcat(ca.vec(s.M), s.Cqd), g)
+    p = ca.vertcat(*[x for pair in bodies.values() for x in pair], g)
+    p_value = [v for pair in numbers.values() for v in pair] + [model.mechanism.gravity]
+    outputs = [s.M, s.Cqd, s.G]
+    for t in s.modules:
+        outputs += [t.dynamics.D, *t.dynamics.H_C, t.dynamics.g]
+    f = ca.Function("engine", [s.q, s.qdot, p], outputs)
+
+    def close(x, ref, what):
+        ref = np.asarray(ref, float)
+        scale = max(np.max(np.abs(ref)), 1e-300)
+        assert np.max(np.abs(np.asarray(x, float).reshape(ref.shape) - ref)) <= 1e-12 * scale, what
+
+    for q, qdot in states(model, 3):
+        out = iter(np.array(x) for x in f(q, qdot, p_value))
+        for ref, what in zip(model.joint_space(q, qdot), ("M", "Cqd", "G")):
+            close(next(out), ref, what)
+        for i, mp in enumerate(model.modules(q), start=1):
+            ni = mp.D.shape[0]
+            close(next(out), mp.D, f"D_{i}")
+            for c in range(ni):
+                close(next(out), mp.H_C[c], f"H_C{i}[{c}]")
+            close(next(out), mp.g, f"g_{i}")
 
 
 # ---------------------------------------------------------------------------------- the files

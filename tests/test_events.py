@@ -8,7 +8,8 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from redyn.plant.events import TOGGLE_FRACTION, simulation_warnings
+from redyn.mechanics.singularity import NEAR_TOGGLE
+from redyn.plant.events import simulation_warnings
 from redyn.plant.simulate import simulate
 from redyn.plant.system import HydraulicSystem
 
@@ -78,7 +79,7 @@ def test_toggles_are_found_by_the_lever_arm(forging):
     sigma = np.array([np.linalg.svd(forging.kinematics(q)[1], compute_uv=False)[-1] for q in Q])
     sigma_ref = np.linalg.svd(forging.kinematics(forging.mechanism.q_reference)[1],
                               compute_uv=False)[-1]
-    weak = sigma < TOGGLE_FRACTION * sigma_ref
+    weak = sigma < NEAR_TOGGLE * sigma_ref
     assert weak.any() and not weak[:10].any()
     k = int(np.argmax(weak))
     [w] = simulation_warnings(fake_run(forging, Q), system)

@@ -10,11 +10,15 @@ notes in redyn/mjcf.py):
     forging_manipulator   1.85e-2             5.6e-9                1.3e-13
     luffing_boom          7.3e-5              5.8e-10               3.0e-15
     excavator_arm         1.85e-4             7.7e-10               4.6e-15
+    excavator             7.6e-4              4.8e-9                1.4e-14
+    wheel_loader          4.8e-4              5.3e-9                8.8e-15
     luffing_boom, links not merged (10 states, tendon coupling):   2.1e-9   4.5e-14
 
 (over 300 states of the same kind: forging 3.6e-2 / 1.6e-8, luffing 3.5e-4 / 8.3e-9,
 excavator 4.8e-4 / 8.0e-10.) The excavator's arm cylinder has its barrel on the boom: its
-barrel body is a child of the boom body, hinged at the pivot.
+barrel body is a child of the boom body, hinged at the pivot. The excavator's bucket
+four-bar and the wheel loader's Z-bar are RRR dyads: each dyad body hinged at its outer pin
+on its host, the inner pin a connect equality (one more per dyad).
 
 As loaded, the error is MuJoCo's constraint softness (impedance clamped at 0.9999,
 regulariser from the tree's body_invweight0); shrinking body_invweight0 (load_mujoco) brings
@@ -40,13 +44,15 @@ from sampling import in_stroke  # noqa: E402  (tests/sampling.py)
 import redyn  # noqa: E402
 from redyn.export import mjcf
 
-MODELS = ("forging_manipulator", "luffing_boom", "excavator_arm")
+MODELS = ("forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader")
 N_STATES = 40
 # Tolerances, a little above the figures measured with these states (table above).
 TOL_AS_LOADED = {"forging_manipulator": 2.5e-2, "luffing_boom": 1e-4,   # measured 1.85e-2, 7.3e-5,
-                 "excavator_arm": 2.5e-4}                               #          1.85e-4
+                 "excavator_arm": 2.5e-4,                               #          1.85e-4,
+                 "excavator": 1e-3, "wheel_loader": 6e-4}               #   7.6e-4, 4.8e-4
 TOL_TIGHT = {"forging_manipulator": 1e-8, "luffing_boom": 1e-9,         # measured 5.6e-9, 5.8e-10,
-             "excavator_arm": 1e-9}                                     #          7.7e-10
+             "excavator_arm": 1e-9,                                     #          7.7e-10,
+             "excavator": 1e-8, "wheel_loader": 1e-8}                   #   4.8e-9, 5.3e-9
 TOL_UNMERGED = 3e-9                                                     # measured 2.1e-9
 TOL_EXACT = 1e-12                                                       # measured 1.3e-13
 
@@ -88,10 +94,11 @@ def test_xml_loads_and_describes_the_machine(model):
     mech = model.mechanism
     assert mj.nu == mech.n_act
     assert mj.opt.gravity[2] == pytest.approx(-mech.gravity)
-    assert mj.neq == len(mech.loops) + mech.n_act
-    # masses: every link and cylinder body, nothing else
+    assert mj.neq == len(mech.loops) + mech.n_act + len(mech.dyads)
+    # masses: every link, dyad and cylinder body, nothing else
     total = sum(l.body.mass for l in mech.links.values()) + sum(
-        a.barrel.mass + a.rod.mass for a in mech.actuators.values())
+        a.barrel.mass + a.rod.mass for a in mech.actuators.values()) + sum(
+        b.body.mass for dy in mech.dyads for b in dy.bodies)
     assert mj.body_mass.sum() == pytest.approx(total, rel=1e-12)
     # every hinge about the plane normal, every slide along a barrel
     for j in range(mj.njnt):
@@ -173,6 +180,33 @@ def test_unmerged_links_coupled_by_tendons():
     assert soft.max() < TOL_UNMERGED and exact.max() < TOL_EXACT
 
 
+def test_dyad_bodies_hinged_at_outer_pins_inner_pin_connected():
+    """Each dyad body hangs from the body carrying its outer pin; its inner pin is a connect
+    between the two bodies' sites, and MuJoCo puts those sites on redyn's placed pins."""
+    for name in ("excavator", "wheel_loader"):
+        model = redyn.load_model(name)
+        mj = mujoco.MjModel.from_xml_string(mjcf.to_mjcf(model))
+        data = mujoco.MjData(mj)
+        for dyad in model.mechanism.dyads:
+            for body, (host, _, _) in zip(dyad.bodies, dyad.outer):
+                parent = mj.body(mj.body(body.name).parentid[0]).name
+                assert parent == (host if host != "ground" else "world")
+            eq = mj.equality(f"{dyad.name}_inner")
+            assert eq.type[0] == mujoco.mjtEq.mjEQ_CONNECT
+        # away from the reference too: the state closes every connect, at the placed pins
+        for q, qd, f in states(model, 5, seed=7):
+            mujoco_runtime.set_state(model, mj, data, q, qd, f)
+            mujoco.mj_forward(mj, data)
+            assert np.max(np.abs(data.efc_pos)) < 1e-12
+            pts = model.points(q)
+            for dyad in model.mechanism.dyads:
+                for body in dyad.bodies:
+                    for p in body.points:
+                        s = mj.site(f"{body.name}.{p}").id
+                        np.testing.assert_allclose(data.site_xpos[s],
+                                                   [0, *pts[f"{body.name}.{p}"]], atol=1e-12)
+
+
 def test_a_short_simulation_keeps_the_loops_closed():
     model = redyn.load_model("forging_manipulator")
     mj, data = mujoco_runtime.load_mujoco(model, tight=True)
@@ -209,6 +243,9 @@ def test_cli_export_mjcf(tmp_path, capsys):
     capsys.readouterr()
     assert run_command(["export", "mjcf", "luffing_boom", "--out", "-"]) == 0
     assert capsys.readouterr().out.lstrip().startswith("<mujoco")
+    assert run_command(["export", "mjcf", "excavator", "--out", "-"]) == 0
+    text = capsys.readouterr().out
+    assert mujoco.MjModel.from_xml_string(text).neq == 4     # 3 rod eyes, 1 four-bar pin
 
 
 def test_cli_export_registered_in_redyn_cli(tmp_path):

@@ -1,11 +1,13 @@
-"""The forging manipulator in Pinocchio (benchmarks/peers_pinocchio.py): a kinematic tree of
+"""redyn's machines in Pinocchio (benchmarks/peers_pinocchio.py): a kinematic tree of
 the links and the cylinder bodies with the loop closures as rigid point constraints.
 Pinocchio's accelerations agree with redyn's forward dynamics to 1e-9 relative.
 
 Measured (pin 4.1.0, 60 states each; error = max |Δq̈| / max |q̈|): forging manipulator,
 explicit KKT solve from crba / rnea / frame Jacobians / J̇ v 7.5e-14, pin.constraintDynamics
 (proximal, mu 1e-12, 3 iterations) 5.3e-14; the luffing boom, built by the same code,
-3.2e-15 and 4.3e-15. Tolerance: 1e-9 (the requirement).
+3.2e-15 and 4.3e-15; the excavator (bucket four-bar: one RRR dyad, barrels on the boom and
+the arm) 1.1e-14 and 1.2e-14; the wheel loader (Z-bar) 1.3e-14 and 8.1e-15. Tolerance: 1e-9
+(the requirement).
 """
 
 from __future__ import annotations
@@ -41,7 +43,8 @@ def peers():
     return _peers()
 
 
-@pytest.fixture(scope="module", params=["forging_manipulator", "luffing_boom"])
+@pytest.fixture(scope="module", params=["forging_manipulator", "luffing_boom", "excavator",
+                                        "wheel_loader"])
 def machine(request, peers):
     model = redyn.load_model(request.param)
     return model, peers.build(model)
@@ -62,9 +65,10 @@ def test_tree_and_constraints(machine):
     model, m = machine
     mech = model.mechanism
     total = sum(l.body.mass for l in mech.links.values()) + sum(
-        a.barrel.mass + a.rod.mass for a in mech.actuators.values())
+        a.barrel.mass + a.rod.mass for a in mech.actuators.values()) + sum(
+        b.body.mass for dy in mech.dyads for b in dy.bodies)
     assert sum(i.mass for i in m.pm.inertias) == pytest.approx(total, rel=1e-12)
-    assert len(m.contact_models) == len(mech.loops) + mech.n_act
+    assert len(m.contact_models) == len(mech.loops) + mech.n_act + len(mech.dyads)
     assert all(cm.type == pin.ContactType.CONTACT_3D for cm in m.contact_models)
     # redyn's state closes every constraint, at position and velocity level
     for q, qd, _ in states(model, 5, seed=1):

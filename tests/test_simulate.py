@@ -353,6 +353,8 @@ def test_bad_inputs(forging, inputs, exc, pattern):
     (dict(duration=1.0, output_period=float("nan")), "output period"),
     (dict(duration=1.0, rtol=0.0), "rtol"),
     (dict(duration=1.0, rtol=float("nan")), "rtol"),
+    (dict(duration=1e300), "samples"),
+    (dict(duration=12.0, output_period=1e-9), "samples"),
 ])
 def test_bad_run_settings(forging, exp_sim, kwargs, pattern):
     with pytest.raises(InputError, match=pattern):

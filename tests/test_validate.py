@@ -1,12 +1,11 @@
 """Validation against a measured run (paper section V.C, Fig. 8) and the command-line
 round trip synth -> identify -> validate."""
 
-import os
-import subprocess
-import sys
+import pickle
 
 import numpy as np
 import pytest
+from commands import run_command
 
 from redyn.errors import OutputExistsError
 from redyn.identification.identify import identify
@@ -78,6 +77,15 @@ def test_lags(validated):
     assert 0.01 < r.metric("horizontal", "velocity").lag < 0.06
 
 
+def test_the_result_is_plain_data(validated):
+    """Arrays, numbers and names only (its simulation included): it pickles whole."""
+    back = pickle.loads(pickle.dumps(validated))
+    assert back.metrics == validated.metrics and back.noise == validated.noise
+    np.testing.assert_array_equal(back.d_model, validated.d_model)
+    np.testing.assert_array_equal(back.rts.velocity, validated.rts.velocity)
+    np.testing.assert_array_equal(back.simulation.z, validated.simulation.z)
+
+
 def test_jerk_density_is_tuned_to_the_motion(data):
     m = data[0]
     q = tune_jerk_psd(m.t, m.d, 0.5e-3, 1e-4)
@@ -94,30 +102,26 @@ def test_outputs_and_no_overwrite(validated, tmp_path):
         write_outputs(validated, tmp_path)
 
 
-def test_cli_round_trip(tmp_path, shared_cache):
-    env = dict(os.environ, REDYN_CACHE=str(shared_cache))
+def test_cli_round_trip(tmp_path, monkeypatch, capsys):
+    """synth -> identify -> validate through the command line's parser, in process
+    (tests/commands.py; `python -m redyn` itself is run in tests/test_cli_*.py): each
+    writes its files, and a second run refuses to replace them. One start: the
+    multi-start fit itself is tests/test_identify.py's."""
+    monkeypatch.chdir(tmp_path)
+    assert run_command(["synth", "--out", "data.csv", "--seed", "1"]) == 0
+    assert "true parameters" in capsys.readouterr().out and (tmp_path / "data.csv").exists()
+    with pytest.raises(OutputExistsError, match="exists"):
+        run_command(["synth", "--out", "data.csv"])
 
-    def run(*args):
-        return subprocess.run([sys.executable, "-m", "redyn", *args], cwd=tmp_path, env=env,
-                              capture_output=True, text=True, timeout=300)
-
-    p = run("synth", "--out", "data.csv", "--seed", "1")
-    assert p.returncode == 0, p.stderr
-    assert "true parameters" in p.stdout and (tmp_path / "data.csv").exists()
-    p = run("synth", "--out", "data.csv")
-    assert p.returncode == 2 and "exists" in p.stderr
-
-    p = run("identify", "data.csv", "--out", "id")
-    assert p.returncode == 0, p.stderr
+    assert run_command(["identify", "data.csv", "--out", "id", "--starts", "1"]) == 0
     identified = tmp_path / "id" / "forging_manipulator_identified.toml"
     for f in ("identification.csv", "identification.md"):
         assert (tmp_path / "id" / f).exists()
-    assert identified.exists() and "lift.dead_volume_rod" in p.stdout
-    p = run("identify", "data.csv", "--out", "id")
-    assert p.returncode == 2 and "exists" in p.stderr
+    assert identified.exists() and "lift.dead_volume_rod" in capsys.readouterr().out
+    with pytest.raises(OutputExistsError, match="exists"):
+        run_command(["identify", "data.csv", "--out", "id"])
 
-    p = run("validate", str(identified), "data.csv", "--out", "val")
-    assert p.returncode == 0, p.stderr
+    assert run_command(["validate", str(identified), "data.csv", "--out", "val"]) == 0
     for f in ("validation.csv", "validation_series.csv", "validation.png", "validation.svg"):
         assert (tmp_path / "val" / f).exists()
-    assert "positions" in p.stdout
+    assert "positions" in capsys.readouterr().out

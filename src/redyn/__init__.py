@@ -36,6 +36,8 @@ from redyn.plant.inputs import (
 )
 from redyn.plant.simulate import SimulationResult, Simulator, simulate
 from redyn.plant.system import HydraulicSystem, SystemOptions
+from redyn.sweep.api import sweep
+from redyn.sweep.table import SweepResult
 
 __version__ = "0.1.0"
 
@@ -49,6 +51,8 @@ __all__ = [
     "Measurement", "read_measurement", "write_measurement", "synthesize",
     "kalman_filter", "rts_smoother", "finite_difference_velocity", "VelocityEstimate",
     "identify", "IdentificationResult", "validate", "ValidationResult",
+    # sweeps and Monte Carlo (on Dask)
+    "sweep", "SweepResult",
     # errors
     "RedynError", "ModelFileError", "ExpressionError", "InputError", "MeasurementError",
     "SimulationError", "SingularConfigurationError", "UnreachableError", "OutputExistsError",

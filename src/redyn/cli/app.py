@@ -101,8 +101,10 @@ def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> 
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from redyn.cli.control import register as register_control
     from redyn.cli.export import register as register_export
     from redyn.cli.mjcf import register as register_mjcf
+    from redyn.cli.sweep import register as register_sweep
     from redyn.cli.workflow import register as register_workflow
 
     p = argparse.ArgumentParser(prog="redyn", description="Reduced closed-form dynamics of "
@@ -143,7 +145,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     register_export(sub)
     register_mjcf(sub)
+    register_sweep(sub)
     register_workflow(sub)
+    register_control(sub)
     return p
 
 

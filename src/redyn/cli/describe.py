@@ -14,6 +14,47 @@ def _fmt(a, digits: int = 8) -> str:
                            max_line_width=100)
 
 
+def _path(mech, body: str) -> list[str]:
+    """Bodies from the frame to ``body`` along the chain that carries it."""
+    dyads = {b.name: dy for dy in mech.dyads for b in dy.bodies}
+    if body == "ground":
+        return ["ground"]
+    if body in mech.links:
+        parent = mech.links[body].parent
+        return _path(mech, parent or "ground") + [body]
+    dy = dyads[body]
+    first = _path(mech, dy.outer[0][0]) + [dy.bodies[0].name]
+    return first if body == dy.bodies[0].name else first + [body]
+
+
+def describe_decomposition(model: Model) -> list[str]:
+    """The modules in closing order: chain, coordinates q_i, closure point (text lines)."""
+    mech, out = model.mechanism, ["decomposition (closing order):"]
+    cn = ", ".join(model.coordinate_names)
+    for k, mod in enumerate(mech.modules, start=1):
+        if mod.kind == "links":
+            chains = sorted({" - ".join(_path(mech, name)) for name in mod.links}, key=len)
+            out.append(f"  {k}. {mod.name}: driving links {', '.join(mod.links)}, explicit "
+                       f"in q = [{cn}] (J_i = I, H_i = 0)")
+            out += [f"       chain {c}" for c in chains if not any(
+                o != c and o.startswith(c) for o in chains)]
+        elif mod.kind == "dyad":
+            dy = next(d for d in mech.dyads if d.name == mod.name)
+            (h2, p2, _) = dy.outer[1]
+            b1, b2 = (b.name for b in dy.bodies)
+            out.append(f"  {k}. {mod.name}: RRR dyad {b1} + {b2}, q_i = [q_pre, phi_{b1}, "
+                       f"phi_{b2}]")
+            out.append(f"       chain {' - '.join(_path(mech, b2))}, closes at {h2}.{p2}")
+        else:
+            act = mech.actuators[mod.actuator]
+            base = act.barrel_link or "ground"
+            pre = "q_pre, " if act.barrel_link else ""
+            out.append(f"  {k}. {mod.name}: RPR cylinder {mod.actuator}, q_i = [{pre}theta, d]")
+            out.append(f"       chain {' - '.join(_path(mech, base))} - barrel = rod, closes "
+                       f"at {'.'.join(act.rod_eye)}")
+    return out
+
+
 def describe_model(model: Model, q=None, qdot=None) -> str:
     """The machine (points, links, modules, actuators) and its terms at (q, q̇) (rad, rad/s)."""
     mech = model.mechanism
@@ -32,6 +73,10 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
         carrier = link.parent or "ground"
         out.append(f"  {name:18s} on {carrier:14s} mass {link.body.mass:8.1f}  "
                    f"inertia {link.body.inertia:7.2f}  points {', '.join(link.points) or '-'}")
+    for dy in mech.dyads:
+        for b in dy.bodies:
+            out.append(f"  {b.name:18s} dyad {dy.name:12s} mass {b.body.mass:8.1f}  "
+                       f"inertia {b.body.inertia:7.2f}  points {', '.join(b.points) or '-'}")
     out.append("actuators (m):")
     for name, a in mech.actuators.items():
         where = (_fmt(a.barrel_pivot, 6) if a.barrel_link is None else
@@ -47,8 +92,15 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     for mod in mech.modules:
         on_link = mod.kind == "cylinder" and mech.actuators[mod.actuator].barrel_link
         what = (", ".join(mod.links) if mod.kind == "links" else
+                f"RRR dyad {' + '.join(mod.links)}, q_i = [q_pre, phi_1, phi_2]"
+                if mod.kind == "dyad" else
                 f"cylinder {mod.actuator}, q_i = [{'q, theta_rel' if on_link else 'theta'}, d]")
         out.append(f"  {mod.name:6s} {mod.kind:9s} {what}")
+    if mech.graph is not None:
+        out += describe_decomposition(model)
+        mu = model.transmission_angles(q)
+        out.append("transmission angles (deg; 0 = toggle): " + ", ".join(
+            f"{k} {v:.2f}" for k, v in mu.items()))
     out.append("")
     out.append(f"at q = {_fmt(np.degrees(q), 6)} deg, qdot = {_fmt(qdot, 6)} rad/s:")
     d, J, H = model.kinematics(q)

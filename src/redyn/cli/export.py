@@ -1,10 +1,10 @@
 """The ``codegen`` and ``equations`` subcommands of the command line (thin: parse, call the
-library, report what was written).
+library, report what was written); ``export mjcf|fmu`` are in ``cli/mjcf.py``, ``cli/fmu.py``.
 
     redyn codegen [MODEL] --out DIR [--prefix redyn] [--force]
     redyn equations [MODEL] --latex [--out DIR] [--force]
 
-``register(subparsers)`` adds both to the main parser; each sets ``func`` to a function of
+``register(subparsers)`` adds them to the main parser; each sets ``func`` to a function of
 the parsed arguments that returns the exit code. Errors are RedynError subclasses.
 """
 

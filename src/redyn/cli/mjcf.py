@@ -10,6 +10,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from redyn.cli.fmu import register as register_fmu
+
 
 def cmd_export_mjcf(args) -> int:
     from redyn.export.mjcf import to_mjcf, write_mjcf
@@ -40,3 +42,4 @@ def register(subparsers) -> None:
     mj.add_argument("--out", help="output file (default: MODEL_NAME.xml; '-' writes to stdout)")
     mj.add_argument("--force", action="store_true", help="replace an existing file")
     mj.set_defaults(func=cmd_export_mjcf)
+    register_fmu(esub)

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from redyn.cli.common import Progress, check_free
+from redyn.identification.sensors import RIG_POSITION_NOISE, RIG_PRESSURE_NOISE, RIG_QUANTIZATION
 
 DEFAULT_OUT = "redyn-out"
 
@@ -106,7 +107,7 @@ def cmd_identify(args) -> int:
     check_free([*report_paths(out), model_path], args.force)
     print(f"identifying {', '.join(args.param) if args.param else 'V01, V02, C_t, F_c, beta of every cylinder'}"
           f" of {model.name} from {args.data} (compiling on first use)...", file=sys.stderr)
-    result = identify(model, measurement, args.param or None, starts=args.starts,
+    result = identify(model, measurement, fit=args.param or None, starts=args.starts,
                       seed=args.seed, tolerance=args.tolerance, options=_spool(args),
                       progress=Progress("identifying"))
     files = write_report(result, out, overwrite=args.force)
@@ -166,9 +167,12 @@ def register(subparsers) -> None:
                    help="relative perturbation of V01, V02, C_t, F_c, beta (default 0.3)")
     s.add_argument("--duration", type=float, help="s (default: the model's experiment)")
     s.add_argument("--sample-period", type=float, help="s (default: the experiment's)")
-    s.add_argument("--position-noise", type=float, default=0.5e-3, help="m (default 0.5e-3)")
-    s.add_argument("--quantization", type=float, default=0.1e-3, help="m (default 0.1e-3)")
-    s.add_argument("--pressure-noise", type=float, default=0.05e6, help="Pa (default 0.05e6)")
+    s.add_argument("--position-noise", type=float, default=RIG_POSITION_NOISE,
+                   help=f"m (default {RIG_POSITION_NOISE:g})")
+    s.add_argument("--quantization", type=float, default=RIG_QUANTIZATION,
+                   help=f"m (default {RIG_QUANTIZATION:g})")
+    s.add_argument("--pressure-noise", type=float, default=RIG_PRESSURE_NOISE,
+                   help=f"Pa (default {RIG_PRESSURE_NOISE:g})")
     s.add_argument("--no-pressures", action="store_true", help="record positions only")
     s.add_argument("--true-velocity", action="store_true", help="also record the rig's true "
                    "cylinder velocities (v_ columns), to judge the velocity estimators")

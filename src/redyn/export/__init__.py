@@ -1,2 +1,2 @@
 """The model leaves redyn: C for controllers (``c``), LaTeX formulas (``latex``), MuJoCo
-(``mjcf``)."""
+(``mjcf``), Functional Mock-up Units for Simulink, Modelica tools and FMPy (``fmu``)."""

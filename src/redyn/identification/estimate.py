@@ -18,6 +18,8 @@ and observed as::
 
 Units follow the data: the defaults assume positions in m, so ``position_noise`` and
 ``quantization`` are in m, ``jerk_psd`` in m²/s⁵ and ``initial_std`` in m, m/s, m/s².
+The defaults of ``position_noise`` and ``quantization`` are the prior for a sensor the
+filter is told nothing about (``sensors.FILTER_*``), not the synthetic rig's sensor.
 """
 
 from __future__ import annotations
@@ -28,18 +30,13 @@ from typing import Sequence
 import numpy as np
 
 from redyn.errors import MeasurementError
-
-#: Standard deviation of a hydraulic cylinder position sensor [m].
-DEFAULT_POSITION_NOISE = 1e-3
+from redyn.identification.sensors import FILTER_POSITION_NOISE, FILTER_QUANTIZATION
 
 #: White-jerk spectral density [m²/s⁵], chosen for a 0.1 m/s velocity sinusoid of period
-#: 6 s (the paper's valve inputs) seen with the default noise every 57 ms: it minimizes
+#: 6 s (the paper's valve inputs) seen with FILTER_POSITION_NOISE every 57 ms: it minimizes
 #: the filter's RMS velocity error, 5 mm/s (amplitude +5 %, lag 11 ms), against 12 mm/s
 #: for central differences; the smoother's is 1 mm/s. Raise it for faster motion.
 DEFAULT_JERK_PSD = 3e-3
-
-#: Position quantization step of the sensor [m]; 0 for an analogue sensor.
-DEFAULT_QUANTIZATION = 0.0
 
 #: Prior standard deviations of position [m], velocity [m/s] and acceleration [m/s²]
 #: around the guess from the first two samples: broad, so that the data dominate.
@@ -85,15 +82,15 @@ def discretize_constant_acceleration(T, jerk_psd: float = DEFAULT_JERK_PSD):
     return F, Q
 
 
-def measurement_variance(position_noise: float = DEFAULT_POSITION_NOISE,
-                         quantization: float = DEFAULT_QUANTIZATION) -> float:
+def measurement_variance(position_noise: float = FILTER_POSITION_NOISE,
+                         quantization: float = FILTER_QUANTIZATION) -> float:
     """Variance of one position sample [m²]: sensor noise² plus quantization Δ²/12."""
     return position_noise**2 + quantization**2 / 12
 
 
-def kalman_filter(t, y, position_noise: float | Sequence[float] = DEFAULT_POSITION_NOISE,
+def kalman_filter(t, y, position_noise: float | Sequence[float] = FILTER_POSITION_NOISE,
                   jerk_psd: float | Sequence[float] = DEFAULT_JERK_PSD,
-                  quantization: float | Sequence[float] = DEFAULT_QUANTIZATION, *,
+                  quantization: float | Sequence[float] = FILTER_QUANTIZATION, *,
                   initial_std: Sequence[float] = DEFAULT_INITIAL_STD) -> VelocityEstimate:
     """Causal (forward-only) Kalman estimate of position, velocity and acceleration.
 
@@ -108,8 +105,8 @@ def kalman_filter(t, y, position_noise: float | Sequence[float] = DEFAULT_POSITI
     return _estimate(t, x, P, squeeze, "kalman_filter")
 
 
-def innovation_log_likelihood(t, y, position_noise=DEFAULT_POSITION_NOISE,
-                              jerk_psd=DEFAULT_JERK_PSD, quantization=DEFAULT_QUANTIZATION,
+def innovation_log_likelihood(t, y, position_noise=FILTER_POSITION_NOISE,
+                              jerk_psd=DEFAULT_JERK_PSD, quantization=FILTER_QUANTIZATION,
                               *, initial_std: Sequence[float] = DEFAULT_INITIAL_STD) -> np.ndarray:
     """Log-likelihood (k,) of each channel of y under the filter's model: the sum of
     log N(innovation; 0, S) over the samples from the third on (the first two set the
@@ -127,9 +124,9 @@ def innovation_log_likelihood(t, y, position_noise=DEFAULT_POSITION_NOISE,
     return ll
 
 
-def rts_smoother(t, y, position_noise: float | Sequence[float] = DEFAULT_POSITION_NOISE,
+def rts_smoother(t, y, position_noise: float | Sequence[float] = FILTER_POSITION_NOISE,
                  jerk_psd: float | Sequence[float] = DEFAULT_JERK_PSD,
-                 quantization: float | Sequence[float] = DEFAULT_QUANTIZATION, *,
+                 quantization: float | Sequence[float] = FILTER_QUANTIZATION, *,
                  initial_std: Sequence[float] = DEFAULT_INITIAL_STD) -> VelocityEstimate:
     """Offline Rauch-Tung-Striebel estimate: the Kalman filter plus a backward pass.
 

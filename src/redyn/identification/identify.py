@@ -47,6 +47,7 @@ from redyn.identification.sensitivities import Problem
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
+from redyn.plant.simulate import DEFAULT_RTOL
 from redyn.plant.system import (
     UNITS,
     SystemOptions,
@@ -205,21 +206,21 @@ def _covariance(r: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray, f
 
 
 def identify(model: Model | str, measurement: Measurement | str | Path,
-             parameters: Sequence[str] | None = None,
+             fit: Sequence[str] | None = None,
              bounds: Mapping[str, tuple[float, float]] | None = None, starts: int = 3,
              progress: Callable[[float], None] | None = None, *, seed: int = 0,
              noise: Mapping[str, float] | None = None, use_pressures: bool = True,
              tolerance: float = TOLERANCE, max_relative_error: float = MAX_RELATIVE_ERROR,
-             rtol: float = 1e-7, max_evaluations: int = 40,
+             rtol: float = DEFAULT_RTOL, max_evaluations: int = 40,
              options: SystemOptions | None = None,
-             fixed: Mapping[str, float] | None = None) -> IdentificationResult:
+             parameters: Mapping[str, float] | None = None) -> IdentificationResult:
     """Fit hydraulic parameters of ``model`` to a measured run (section V.B).
 
     model: a Model, built-in name or model file; measurement: a Measurement or the path
-    of a measurement file (its actuators must be the model's cylinders). parameters:
-    names as in ``HydraulicSystem.parameter_names`` (default :func:`default_parameters`:
-    V01, V02, C_t, F_c, β per cylinder). bounds: {name: (lower, upper)} in SI,
-    overriding :func:`default_bounds`. starts: number of starts — the nominal values,
+    of a measurement file (its actuators must be the model's cylinders). fit: the names
+    of the parameters to fit, as in ``HydraulicSystem.parameter_names`` (default
+    :func:`default_parameters`: V01, V02, C_t, F_c, β per cylinder). bounds: {name:
+    (lower, upper)} in SI, overriding :func:`default_bounds`. starts: number of starts — the nominal values,
     then seeded random points (``seed``); the best fit wins. progress(fraction) is
     called as the work advances.
 
@@ -229,19 +230,29 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     its 2σ interval lies within ±tolerance of its value (and it is determined).
     max_relative_error: beyond this relative standard error (or at a bound, or along a
     singular direction of JᵀJ) a parameter is *not determined* at all; the updated model
-    file keeps the file's value for it. rtol: integration tolerance. max_evaluations:
-    per start. options: the model's SystemOptions, e.g. with valve spool dynamics
-    (beyond the paper). fixed: values of other parameters to hold.
+    file keeps the file's value for it. rtol: integration tolerance (rtol = atol) of the
+    state and its sensitivities, the simulations' default (at 1e-7 the fit of the paper's
+    run agrees to four digits in cost and three in the standard errors).
+    max_evaluations: per start. options: the model's SystemOptions, e.g. with valve spool
+    dynamics (beyond the paper).
+    parameters: {name: value} overriding the model file's values, as for ``simulate``:
+    held for the parameters not fitted, the start values of the fitted ones.
     """
     from scipy.optimize import least_squares  # late: a slow import
     wall = time.perf_counter()
+    if isinstance(fit, Mapping) or isinstance(fit, str):
+        raise InputError("fit is the list of parameter names to fit; values to hold go "
+                         "in parameters={name: value}")
+    if parameters is not None and not isinstance(parameters, Mapping):
+        raise InputError("parameters is a mapping {name: value} of values to use; the "
+                         "names to fit go in fit=[...]")
     model = as_model(model)
-    names = list(parameters) if parameters else default_parameters(model)
+    names = list(fit) if fit else default_parameters(model)
     if not isinstance(starts, int) or starts < 1:
         raise InputError(f"starts must be a positive integer, got {starts!r}")
     if not 0 < tolerance < 1 or not 0 < max_relative_error:
         raise InputError("tolerance must lie in (0, 1) and max_relative_error be positive")
-    prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, fixed)
+    prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, parameters)
     measurement = prob.measurement
     k = len(names)
     lo, hi = np.empty(k), np.empty(k)

@@ -10,6 +10,7 @@ from typing import Mapping
 import numpy as np
 
 from redyn.errors import MeasurementError
+from redyn.identification.sensors import MIN_POSITION_NOISE, MIN_PRESSURE_NOISE
 from redyn.io.measurement import Measurement, read_measurement
 from redyn.mechanics.model import Model
 from redyn.plant.inputs import TableInput
@@ -87,12 +88,14 @@ def noise_levels(measurement: Measurement, model: Model,
     est_d = robust_noise(d)
     for j, a in enumerate(model.actuator_names):
         sd = (math.sqrt(pos**2 + quant**2 / 12) if pos is not None else float(est_d[j]))
-        out[f"d_{a}"] = max(sd, 1e-6)
+        out[f"d_{a}"] = max(sd, MIN_POSITION_NOISE)
     if p_cap is not None:
         est_c, est_r = robust_noise(p_cap), robust_noise(p_rod)
         for j, a in enumerate(model.actuator_names):
-            out[f"p_cap_{a}"] = max(pres if pres is not None else float(est_c[j]), 1e3)
-            out[f"p_rod_{a}"] = max(pres if pres is not None else float(est_r[j]), 1e3)
+            out[f"p_cap_{a}"] = max(pres if pres is not None else float(est_c[j]),
+                                    MIN_PRESSURE_NOISE)
+            out[f"p_rod_{a}"] = max(pres if pres is not None else float(est_r[j]),
+                                    MIN_PRESSURE_NOISE)
     if pres is None and p_cap is not None and source != "estimated":
         source += "+estimated"
     return out, source

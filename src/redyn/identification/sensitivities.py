@@ -19,6 +19,7 @@ from redyn.identification.parameters import TYPICAL, parameter_kind
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
 from redyn.plant.compile import Plant
+from redyn.plant.simulate import DEFAULT_RTOL
 from redyn.plant.simulator import MAX_STEPS
 from redyn.plant.system import (
     HydraulicSystem,
@@ -42,9 +43,9 @@ class Problem:
     """
 
     def __init__(self, model: Model, measurement: Measurement, names: Sequence[str],
-                 noise: Mapping[str, float] | None = None, rtol: float = 1e-7,
+                 noise: Mapping[str, float] | None = None, rtol: float = DEFAULT_RTOL,
                  options: SystemOptions | None = None, use_pressures: bool = True,
-                 fixed: Mapping[str, float] | None = None):
+                 parameters: Mapping[str, float] | None = None):
         if not model.fully_actuated:
             raise InputError(f"model '{model.name}' has no actuator-space form "
                              f"({model.symbolic.inverse_reason}); identification needs it")
@@ -58,7 +59,7 @@ class Problem:
         if len(set(names)) != len(names):
             raise InputError("a parameter is named twice")
         self.names = list(names)
-        self.p_base = system.parameter_vector(fixed)
+        self.p_base = system.parameter_vector(parameters)
         self.index = [system.parameter_names.index(n) for n in self.names]
         nominal = self.p_base[self.index]
         self.nominal = np.array([system.nominal[n] for n in self.names])

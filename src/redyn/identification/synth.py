@@ -28,6 +28,11 @@ import numpy as np
 from redyn.errors import InputError
 from redyn.hydraulics import SpoolDynamics
 from redyn.identification.parameters import DEFAULT_KINDS
+from redyn.identification.sensors import (
+    RIG_POSITION_NOISE,
+    RIG_PRESSURE_NOISE,
+    RIG_QUANTIZATION,
+)
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
@@ -40,10 +45,10 @@ PERTURBED = DEFAULT_KINDS
 #: The rig's valve spool: 8 Hz natural frequency, damping 0.7 (a PVG32-class valve).
 DEFAULT_SPOOL = SpoolDynamics(natural_frequency=2 * math.pi * 8.0, damping=0.7)
 
-#: Sensor model of the rig: position noise [m], quantization step [m], pressure noise [Pa].
-DEFAULT_POSITION_NOISE = 0.5e-3
-DEFAULT_QUANTIZATION = 0.1e-3
-DEFAULT_PRESSURE_NOISE = 0.05e6
+#: The rig's truth is integrated this tightly (rtol = atol), a hundred times tighter than
+#: the model's runs (DEFAULT_RTOL) that identification and validation compare with it: what
+#: they miss is then the model's and the sensors' error, not the integrator's.
+RIG_RTOL = 1e-8
 
 
 def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
@@ -66,13 +71,13 @@ def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
 
 def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
                perturbation: float = 0.3, spool: SpoolDynamics | None = DEFAULT_SPOOL,
-               position_noise: float = DEFAULT_POSITION_NOISE,
-               quantization: float = DEFAULT_QUANTIZATION,
-               pressure_noise: float | None = DEFAULT_PRESSURE_NOISE,
+               position_noise: float = RIG_POSITION_NOISE,
+               quantization: float = RIG_QUANTIZATION,
+               pressure_noise: float | None = RIG_PRESSURE_NOISE,
                sample_period: float | None = None, duration: float | None = None, *,
                inputs: Mapping[str, object] | None = None,
                parameters: Mapping[str, float] | None = None,
-               include_velocity: bool = False, rtol: float = 1e-8,
+               include_velocity: bool = False, rtol: float = RIG_RTOL,
                ) -> tuple[Measurement, dict[str, float]]:
     """A synthetic measured run of ``model`` (a Model, built-in name or file) and the
     rig's true parameter values.
@@ -86,8 +91,9 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
     for :func:`~redyn.plant.simulate.simulate` (default: the experiment's). parameters: the
     true values to use instead of the random ones (others stay nominal).
     include_velocity: also record the true (noise-free) cylinder velocities as v_
-    columns, for testing velocity estimators. The run starts at rest in the experiment's
-    initial configuration.
+    columns, for testing velocity estimators. rtol: of the rig's integration (rtol =
+    atol). The run starts at rest in the experiment's initial configuration. The sensor
+    defaults are the rig's (``sensors.RIG_*``).
 
     Returns (measurement, true values {name: value} of every parameter that differs
     from the model file).

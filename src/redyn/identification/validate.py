@@ -44,10 +44,11 @@ from redyn.identification.measurements import (
     metadata_float,
     robust_noise,
 )
+from redyn.identification.sensors import FILTER_QUANTIZATION, MIN_POSITION_NOISE
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
-from redyn.plant.simulate import SimulationResult, Simulator, simulate
+from redyn.plant.simulate import DEFAULT_RTOL, SimulationResult, Simulator, simulate
 from redyn.plant.system import HydraulicSystem, SystemOptions
 
 #: The paper's maximum model error (section V.C), % of the measured range.
@@ -196,10 +197,11 @@ def _sensor(measurement: Measurement, d: np.ndarray,
     if metadata_float(meta, "position_noise"):
         return {"position_noise": metadata_float(meta, "position_noise"),
                 "quantization": metadata_float(meta, "quantization") or 0.0}
-    return {"position_noise": np.maximum(robust_noise(d), 1e-6), "quantization": 0.0}
+    return {"position_noise": np.maximum(robust_noise(d), MIN_POSITION_NOISE),
+            "quantization": 0.0}
 
 
-def tune_jerk_psd(t, y, position_noise, quantization: float = 0.0,
+def tune_jerk_psd(t, y, position_noise, quantization: float = FILTER_QUANTIZATION,
                   grid=np.logspace(-10, -1, 37)) -> np.ndarray:
     """Maximum-likelihood white-jerk density (m²/s⁵) of each column of y (N, k): the
     value on ``grid`` that maximizes the likelihood of the Kalman filter's innovations
@@ -266,7 +268,7 @@ def _worst(metrics) -> float:
 
 def validate(model: Model | str, measurement: Measurement | str | Path,
              parameters: Mapping[str, float] | None = None, *,
-             noise: Mapping[str, float] | None = None, rtol: float = 1e-7,
+             noise: Mapping[str, float] | None = None, rtol: float = DEFAULT_RTOL,
              options: SystemOptions | None = None, oversample: int = 5,
              max_lag: float = 0.5, jerk_psd: float | None = None, settle: float = 1.0,
              tail: float = 0.5, initial_rod_pressure: float | None = None) -> ValidationResult:
@@ -283,6 +285,7 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
     (the model starts from rest with a valve step that the estimators, sampling every
     57 ms, cannot follow); tail (s): the end of the record left out (there the smoother
     has no later samples and lags like the filter). max_lag (s): the largest lag searched.
+    rtol: of the model run (rtol = atol, as ``simulate``'s).
     """
     model = as_model(model)
     measurement = as_measurement(measurement, model)

@@ -18,9 +18,22 @@ import stat
 import tempfile
 from pathlib import Path
 
-from redyn.errors import OutputError, OutputExistsError, RedynError, refuse_existing
+from redyn.errors import (
+    ModelFileError,
+    OutputError,
+    OutputExistsError,
+    RedynError,
+    refuse_existing,
+)
 
 MAX_FILE_BYTES = 256 * 1024**2     # 256 MiB: a 1 kHz rig for hours, far beyond any model file
+
+
+def _fail(error: type[RedynError], path, message: str) -> RedynError:
+    """``error`` located at ``path``: a ModelFileError keeps it as its ``path``."""
+    if issubclass(error, ModelFileError):
+        return error(message, str(path))
+    return error(f"{path}: {message}")
 
 
 def _checked(path, error: type[RedynError], what: str, limit: int) -> Path:
@@ -28,14 +41,14 @@ def _checked(path, error: type[RedynError], what: str, limit: int) -> Path:
     try:
         st = path.stat()
     except FileNotFoundError:
-        raise error(f"{path}: {what} not found") from None
+        raise _fail(error, path, f"{what} not found") from None
     except OSError as exc:
-        raise error(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+        raise _fail(error, path, f"cannot read the {what} ({exc.strerror or exc})") from None
     if not stat.S_ISREG(st.st_mode):
         kind = "a folder" if stat.S_ISDIR(st.st_mode) else "not a regular file (a device, a pipe)"
-        raise error(f"{path}: cannot read the {what}: it is {kind}")
+        raise _fail(error, path, f"cannot read the {what}: it is {kind}")
     if st.st_size > limit:
-        raise error(f"{path}: {st.st_size / 1024**2:.1f} MiB is larger than the "
+        raise _fail(error, path, f"{st.st_size / 1024**2:.1f} MiB is larger than the "
                     f"{limit / 1024**2:.0f} MiB a {what} may have")
     return path
 
@@ -48,9 +61,9 @@ def read_bytes(path, error: type[RedynError], what: str = "file",
         with open(path, "rb") as fh:
             data = fh.read(limit + 1)
     except OSError as exc:
-        raise error(f"{path}: cannot read the {what} ({exc.strerror or exc})") from None
+        raise _fail(error, path, f"cannot read the {what} ({exc.strerror or exc})") from None
     if len(data) > limit:
-        raise error(f"{path}: larger than the {limit / 1024**2:.0f} MiB a {what} may have")
+        raise _fail(error, path, f"larger than the {limit / 1024**2:.0f} MiB a {what} may have")
     return data
 
 
@@ -61,7 +74,7 @@ def read_text(path, error: type[RedynError], what: str = "file",
     try:
         return data.decode(encoding)
     except UnicodeDecodeError as exc:
-        raise error(f"{path}: not a UTF-8 text file ({exc.reason} at byte "
+        raise _fail(error, path, f"not a UTF-8 text file ({exc.reason} at byte "
                     f"{exc.start})") from None
 
 

@@ -3,146 +3,24 @@
 The file format is documented in docs/model-format.md; the built-in machines in
 ``redyn/models`` are examples. Every problem raises ``ModelFileError`` naming the file and
 the dotted field (``actuators.lift.stroke``). Units are converted here and nowhere else.
+
+Two forms: the joint-graph form (a ``[topology]`` table of pins; ``io.graphfile``), and
+the legacy form of links with a ``joint`` and an ``angle`` linear in the coordinates, read
+here.
 """
 
 from __future__ import annotations
 
-import difflib
 import math
-import tomllib
 from pathlib import Path
-from typing import Any
 
 import casadi as ca
 import numpy as np
 
-from redyn.errors import ExpressionError, ModelFileError
-from redyn.expr import parse
-from redyn.hydraulics.counterbalance import SIDES
-from redyn.io.units import default_scale, split_quantity, to_si
-from redyn.mechanics.mechanism import (
-    Actuator,
-    Body,
-    Coordinate,
-    Counterbalance,
-    CylinderBody,
-    Experiment,
-    Hydraulics,
-    Link,
-    Mechanism,
-    Module,
-    SupplyParameters,
-    admissible,
-)
-
-HYDRAULIC_FIELDS = {
-    "area_cap": "area", "area_rod": "area", "dead_volume_cap": "volume",
-    "dead_volume_rod": "volume", "leakage": "leakage", "coulomb_friction": "force",
-    "viscous_friction": "damping", "valve_gain": "gain", "deadband": "ratio",
-    "gmax_cap": "area", "gmax_rod": "area",
-}
-class Table:
-    """One TOML table being read: remembers its dotted path and which keys were used."""
-
-    def __init__(self, reader: "Reader", data: Any, path: str):
-        self.reader, self.path = reader, path
-        if not isinstance(data, dict):
-            raise reader.error(f"expected a table, found {type(data).__name__}", path)
-        self.data, self.used = data, set()
-
-    def key(self, k: str) -> str:
-        return f"{self.path}.{k}" if self.path else k
-
-    def has(self, k: str) -> bool:
-        return k in self.data
-
-    def raw(self, k: str, default=...):
-        if k not in self.data:
-            if default is ...:
-                near = difflib.get_close_matches(k, [x for x in self.data if x not in self.used], 1)
-                hint = f" (found '{near[0]}': a typo?)" if near else ""
-                raise self.reader.error(f"missing required field{hint}", self.key(k))
-            return default
-        self.used.add(k)
-        return self.data[k]
-
-    def table(self, k: str, default=...) -> "Table":
-        return Table(self.reader, self.raw(k, {} if default is not ... else ...), self.key(k))
-
-    def string(self, k: str, default=...) -> str:
-        v = self.raw(k, default)
-        if not isinstance(v, str):
-            raise self.reader.error(f"expected a string, found {v!r}", self.key(k))
-        return v
-
-    def number(self, k: str, dimension: str, default=..., positive=False, nonneg=False):
-        v = self.raw(k, default)
-        x = self.reader.scalar(v, dimension, self.key(k))
-        if positive and not x > 0:
-            raise self.reader.error(f"must be positive, found {v!r}", self.key(k))
-        if nonneg and not x >= 0:
-            raise self.reader.error(f"must not be negative, found {v!r}", self.key(k))
-        return x
-
-    def vector(self, k: str, dimension: str, size: int = 2) -> np.ndarray:
-        v = self.raw(k)
-        return self.reader.vector(v, dimension, self.key(k), size)
-
-    def done(self) -> None:
-        """Reject any key that was not read: a typo must not pass silently."""
-        unknown = sorted(set(self.data) - self.used)
-        if unknown:
-            raise self.reader.error("unknown field", self.key(unknown[0]))
-
-
-class Reader:
-    """Converts values of one file, with the file's parameters available to expressions."""
-
-    def __init__(self, path: str):
-        self.path = path
-        self.parameters: dict[str, float] = {}
-
-    def error(self, message: str, field: str | None) -> ModelFileError:
-        return ModelFileError(message, self.path, field)
-
-    def expression(self, text: str, field: str, names=()):
-        try:
-            return parse(text, names=tuple(self.parameters) + tuple(names))
-        except ExpressionError as exc:
-            raise self.error(str(exc), field) from None
-
-    def scalar(self, v, dimension: str, field: str) -> float:
-        """A number, "<number> <unit>" or an expression of the parameters, in SI."""
-        if isinstance(v, bool) or not isinstance(v, (int, float, str)):
-            raise self.error(f"expected a number, found {v!r}", field)
-        if isinstance(v, str):
-            q = split_quantity(v)
-            if q is not None:
-                try:
-                    return to_si(q[0], q[1], dimension)
-                except ValueError as exc:
-                    raise self.error(str(exc), field) from None
-            v = float(self.expression(v, field).evaluate(**self.parameters))
-        x = float(v) * default_scale(dimension)
-        if not math.isfinite(x):
-            raise self.error(f"must be finite, found {v!r}", field)
-        return x
-
-    def vector(self, v, dimension: str, field: str, size: int = 2) -> np.ndarray:
-        if not isinstance(v, list) or len(v) != size:
-            raise self.error(f"expected a list of {size} numbers, found {v!r}", field)
-        return np.array([self.scalar(x, dimension, f"{field}[{i}]") for i, x in enumerate(v)])
-
-
-def _local_point(r: Reader, v, field: str) -> np.ndarray:
-    """A point in a link frame: [x, y] (m) or { r = length, angle = deg }."""
-    if isinstance(v, dict):
-        t = Table(r, v, field)
-        rho = t.number("r", "length")
-        ang = t.number("angle", "angle", default=0.0)
-        t.done()
-        return np.array([rho * math.cos(ang), rho * math.sin(ang)])
-    return r.vector(v, "length", field)
+from redyn.io import sections
+from redyn.io.graphfile import read_graph_model
+from redyn.io.reader import Reader, Table, load_toml, local_point
+from redyn.mechanics.mechanism import Actuator, Body, Link, Mechanism, Module
 
 
 def _linear_angle(r: Reader, v, field: str, coords: list[str]):
@@ -164,34 +42,16 @@ def _linear_angle(r: Reader, v, field: str, coords: list[str]):
     return a, b * math.pi / 180
 
 
-def _body(t: Table, mass_key="mass") -> tuple[float, float]:
-    return t.number(mass_key, "mass", positive=True), t.number("inertia", "inertia", nonneg=True)
-
-
 def read_model(path: str | Path) -> Mechanism:
     """Parse and validate a model file; raise ModelFileError naming file and field."""
     path = str(path)
-    try:
-        with open(path, "rb") as fh:
-            data = tomllib.load(fh)
-    except FileNotFoundError:
-        raise ModelFileError("no such model file", path) from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise ModelFileError(f"cannot read the file ({exc})", path) from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ModelFileError(f"not valid TOML ({exc})", path) from None
+    data = load_toml(path)
     r = Reader(path)
     top = Table(r, data, "")
+    if "topology" in data:
+        return read_graph_model(r, top)
 
-    head = top.table("model")
-    name, title = head.string("name"), head.string("title", "")
-    gravity = head.number("gravity", "acceleration", default=9.81, positive=True)
-    head.done()
-
-    params = top.table("parameters", default={})
-    for k in params.data:
-        r.parameters[k] = params.number(k, "ratio")
-    params.done()
+    name, title, gravity = sections.head(r, top)
 
     ctab = top.table("coordinates")
     if not ctab.data:
@@ -199,11 +59,7 @@ def read_model(path: str | Path) -> Mechanism:
     coords = []
     for cname in ctab.data:
         c = ctab.table(cname)
-        lo, hi = (c.vector("range", "angle") if c.has("range") else (-math.pi, math.pi))
-        ref = c.number("reference", "angle")
-        if not lo < hi or not lo <= ref <= hi:
-            raise r.error("needs lower < upper with the reference inside", c.key("range"))
-        coords.append(Coordinate(cname, ref, lo, hi, c.string("description", "")))
+        coords.append(sections.coordinate(r, c, cname))
         c.done()
     ctab.done()
     cnames = [c.name for c in coords]
@@ -218,10 +74,10 @@ def read_model(path: str | Path) -> Mechanism:
     for lname in ltab.data:
         t = ltab.table(lname)
         pts = t.table("points", default={})
-        local = {k: _local_point(r, pts.raw(k), pts.key(k)) for k in pts.data}
+        local = {k: local_point(r, pts.raw(k), pts.key(k)) for k in pts.data}
         pts.done()
-        mass, inertia = _body(t)
-        com = _local_point(r, t.raw("com"), t.key("com"))
+        mass, inertia = sections.body(t)
+        com = local_point(r, t.raw("com"), t.key("com"))
         angle = _linear_angle(r, t.raw("angle"), t.key("angle"), cnames)
         raw_links[lname] = (t, t.string("joint"), angle, local, Body(mass, com, inertia))
     links = {}
@@ -232,27 +88,7 @@ def read_model(path: str | Path) -> Mechanism:
     ltab.done()
     _check_tree(r, links)
 
-    supply = None
-    if top.has("hydraulics"):
-        h = top.table("hydraulics")
-        poly = h.raw("flow_gain_polynomial", [0.3, 0.5, 0.2])
-        if not isinstance(poly, list) or not poly:
-            raise r.error("expected a list of polynomial coefficients", h.key("flow_gain_polynomial"))
-        coeffs = tuple(r.scalar(c, "ratio", f"{h.key('flow_gain_polynomial')}[{i}]")
-                       for i, c in enumerate(poly))
-        if abs(sum(coeffs) - 1.0) > 1e-9:
-            raise r.error(f"the coefficients must sum to 1 (p(1) = 1), found {sum(coeffs):g}",
-                          h.key("flow_gain_polynomial"))
-        supply = SupplyParameters(
-            h.number("supply_pressure", "pressure", positive=True),
-            h.number("tank_pressure", "pressure", nonneg=True),
-            h.number("compensator_dp", "pressure", positive=True),
-            h.number("density", "density", positive=True),
-            h.number("bulk_modulus", "pressure", positive=True), coeffs)
-        if supply.tank_pressure + supply.compensator_dp >= supply.supply_pressure:
-            raise r.error("supply_pressure must exceed tank_pressure + compensator_dp",
-                          h.key("supply_pressure"))
-        h.done()
+    supply = sections.supply(r, top)
 
     atab = top.table("actuators", default={})
     actuators = {}
@@ -264,29 +100,12 @@ def read_model(path: str | Path) -> Mechanism:
         if eye_parent is None:
             raise r.error("the rod eye must be a point of a link", t.key("rod_eye"))
         eye = (eye_parent, t.string("rod_eye").split(".")[-1])
-        parts = []
-        for part in ("barrel", "rod"):
-            b = t.table(part)
-            m, i = _body(b)
-            parts.append(CylinderBody(m, b.number("com", "length", nonneg=True), i))
-            b.done()
-        hyd = None
-        if supply is not None:
-            v = {}
-            for k, dim in HYDRAULIC_FIELDS.items():
-                v[k] = t.number(k, dim)
-                ok, need = admissible(k)
-                if not ok(v[k]):
-                    raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
-            hyd = Hydraulics(**v, counterbalance=_counterbalance(t) if t.has("counterbalance")
-                             else None)
-            if hyd.area_rod >= hyd.area_cap:
-                raise r.error("the rod-side area must be smaller than the cap-side area",
-                              t.key("area_rod"))
+        barrel, rod = sections.cylinder_bodies(t)
+        hyd = sections.cylinder_hydraulics(r, t, supply)
         if barrel_link is not None and barrel_link == eye_parent:
             raise r.error("barrel pivot and rod eye are on the same link: the cylinder "
                           "could never move", t.key("barrel_pivot"))
-        actuators[aname] = Actuator(aname, pivot, eye, parts[0], parts[1],
+        actuators[aname] = Actuator(aname, pivot, eye, barrel, rod,
                                     t.number("stroke", "length", positive=True),
                                     t.number("s_min", "length", positive=True), hyd,
                                     barrel_link)
@@ -307,25 +126,10 @@ def read_model(path: str | Path) -> Mechanism:
         loops.append((lname, pair[0], pair[1]))
     looptab.done()
 
-    experiment = _experiment(r, top, cnames, actuators) if top.has("experiment") else None
+    experiment = sections.experiment(r, top, cnames, actuators)
     top.done()
     return Mechanism(name, title, path, gravity, tuple(coords), points, links, actuators,
                      tuple(modules), tuple(loops), supply, experiment, dict(r.parameters))
-
-
-def _counterbalance(t: Table) -> Counterbalance:
-    """[actuators.<name>.counterbalance]: side, setting, pilot_ratio, area, opening_band."""
-    cb = t.table("counterbalance")
-    side = cb.string("side")
-    if side not in SIDES:
-        raise cb.reader.error(f"must be \"cap\" or \"rod\" (the chamber that holds the load), "
-                              f"found {side!r}", cb.key("side"))
-    out = Counterbalance(side, cb.number("setting", "pressure", positive=True),
-                         cb.number("pilot_ratio", "ratio", positive=True),
-                         cb.number("area", "area", positive=True),
-                         cb.number("opening_band", "pressure", default=2.0e6, positive=True))
-    cb.done()
-    return out
 
 
 def _resolve_point(r: Reader, ref: str, field: str, points, raw_links):
@@ -388,27 +192,3 @@ def _modules(r: Reader, top: Table, links, actuators) -> list[Module]:
             if name not in owner[what]:
                 raise r.error(f"{what} '{name}' belongs to no module", "modules")
     return mods
-
-
-def _experiment(r: Reader, top: Table, cnames, actuators) -> Experiment:
-    t = top.table("experiment")
-    itab = t.table("inputs")
-    inputs = {}
-    for a in itab.data:
-        if a not in actuators:
-            raise r.error(f"unknown actuator '{a}'", itab.key(a))
-        text = itab.string(a)
-        try:
-            parse(text, names=("t",), where=itab.key(a))
-        except ExpressionError as exc:
-            raise r.error(str(exc), itab.key(a)) from None
-        inputs[a] = text
-    itab.done()
-    init = t.table("initial")
-    q0 = np.array([init.number(c, "angle") for c in cnames])
-    init.done()
-    exp = Experiment(inputs, t.number("duration", "time", positive=True),
-                     t.number("sample_period", "time", positive=True), q0,
-                     t.number("initial_rod_pressure", "pressure", positive=True))
-    t.done()
-    return exp

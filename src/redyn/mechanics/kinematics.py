@@ -101,3 +101,39 @@ class TreeKinematics:
             rows.append(a - parent_a)
             parent_a = a
         return LinkChain(tuple(joints), np.array(rows))
+
+
+@dataclass(frozen=True)
+class BodyChain:
+    """How a body moves: it is link ``link`` (1-based) of the serial ``chain``, whose
+    coordinates q_c map onto q by q̇_c = J q̇, q̈_c = J q̈ + q̇ᵀ H q̇ (J (n_c, n), H a list of
+    n_c matrices (n, n)). J None means q_c = q (an explicit link: J = I, H = 0)."""
+
+    chain: LinkChain
+    link: int
+    J: ca.SX | None = None
+    H: list | None = None
+
+    @property
+    def joints(self) -> tuple[ScrewJoint, ...]:
+        """The joints up to this body."""
+        return self.chain.joints[:self.link]
+
+    @property
+    def A(self) -> np.ndarray:
+        """(link, n_c): the joint map of those joints."""
+        return self.chain.A[:self.link]
+
+    def influence_q(self, P) -> Influence:
+        """Influence coefficients of point P (3,) of this body w.r.t. q:
+        G = G_c J, H[r] = Jᵀ H_c[r] J + Σ_l G_c[r, l] H[l] (and likewise for ω)."""
+        inf = self.chain.influence(P, self.link)
+        if self.J is None:
+            return inf
+
+        def lift(G, Hs):
+            return [ca.mtimes([self.J.T, Hs[r], self.J])
+                    + sum((G[r, k] * self.H[k] for k in range(G.shape[1])),
+                          ca.SX.zeros(self.J.shape[1], self.J.shape[1])) for r in range(3)]
+        return Influence(ca.mtimes(inf.G, self.J), lift(inf.G, inf.H),
+                         ca.mtimes(inf.Gw, self.J), lift(inf.Gw, inf.Hw))

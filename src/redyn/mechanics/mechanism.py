@@ -131,9 +131,39 @@ class Actuator:
 
 
 @dataclass(frozen=True)
+class DyadBody:
+    """A body placed by a dyad: named points (2,) and mass properties in its own frame (m),
+    and the approximate absolute angle of its x axis at the reference configuration (rad,
+    None if not given) that chooses the dyad's assembly branch."""
+
+    name: str
+    points: Mapping[str, np.ndarray]
+    body: Body
+    reference_angle: float | None = None
+
+
+@dataclass(frozen=True)
+class Dyad:
+    """An RRR dyad (Assur group of class II): two bodies joined at an inner pin E, each
+    pinned to a body already placed (DESIGN.md 3b).
+
+    bodies: (first, second); outer: ((host of the first, its point, the first's point),
+    (host of the second, its point, the second's point)), host "ground" for the frame
+    (its point is then a fixed point); inner: (point of the first, point of the second).
+    """
+
+    name: str
+    bodies: tuple[DyadBody, DyadBody]
+    outer: tuple[tuple[str, str, str], tuple[str, str, str]]
+    inner: tuple[str, str]
+    field: str = "topology"           # where the file describes it, for error messages
+
+
+@dataclass(frozen=True)
 class Module:
-    """A module of the reduced system: "links" (explicit in q, J_i = I, H_i = 0) or
-    "cylinder" (an R-P chain closed on the links at the rod eye, q_i = [θ, d])."""
+    """A module of the reduced system: "links" (explicit in q, J_i = I, H_i = 0),
+    "cylinder" (an R-P chain closed on the links at the rod eye, q_i = [θ, d]) or "dyad"
+    (the two bodies of an RRR dyad, q_i = [prefix, φ_1, φ_2], closed at its far pin)."""
 
     name: str
     kind: str
@@ -166,7 +196,11 @@ class Experiment:
 
 @dataclass(frozen=True)
 class Mechanism:
-    """A whole machine: coordinates, fixed points, links, actuators, modules, loops."""
+    """A whole machine: coordinates, fixed points, links, actuators, modules, loops.
+
+    ``links`` are the bodies explicit in q (angles linear in q), ``dyads`` the RRR dyads
+    placed on them in closing order; a cylinder's rod eye or barrel may be on either.
+    """
 
     name: str
     title: str
@@ -182,6 +216,10 @@ class Mechanism:
     supply: SupplyParameters | None = None
     experiment: Experiment | None = None
     parameters: Mapping[str, float] = field(default_factory=dict)
+    # RRR dyads in closing order (mechanics/decompose.py), and the joint graph of a file in
+    # the joint-graph form (mechanics/graph.py; None for the legacy form)
+    dyads: tuple[Dyad, ...] = ()
+    graph: object | None = None
 
     @property
     def n(self) -> int:

@@ -20,11 +20,10 @@ from redyn.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
+from redyn.mechanics.dyad import TOGGLE_ANGLE
 from redyn.mechanics.mechanism import Mechanism
+from redyn.mechanics.singularity import SINGULAR, lever_ratio
 from redyn.mechanics.symbolic import SymbolicModel, build
-
-# Beyond this condition number of J (m/rad, rows are cylinders) we call it singular.
-SINGULAR_CONDITION = 1e6
 
 
 @dataclass(frozen=True)
@@ -74,11 +73,14 @@ class Model:
         self._joint = ca.Function("joint_space", [s.q, s.qdot], [s.M, s.Cqd, s.G])
         self._fd = ca.Function("forward_dynamics", [s.q, s.qdot, s.f], [s.qddot])
         self._points = ca.Function("points", [s.q], list(s.points.values()))
+        self._mu = ca.Function("transmission", [s.q], [ca.vertcat(*s.transmission.values())]
+                               if s.transmission else [ca.SX(0, 1)])
         if s.q_of_d is not None:
             self._inv = ca.Function("inverse_position", [s.d_sym], [s.q_of_d])
             self._act = ca.Function("actuator_space", [s.d_sym, s.ddot_sym],
                                     [s.D_d, s.Cd_dd, s.G_d])
         _validate(self)
+        self._J_reference = self.kinematics(mechanism.q_reference)[1]   # (m, n) m/rad
 
     # -- names ---------------------------------------------------------------------------
     @property
@@ -111,6 +113,8 @@ class Model:
         """Base-frame positions [Y, Z] (2,) in m of every named point (fixed points and
         "link.point") at q (n,) rad."""
         q = _as_vector(q, self.n, "q")
+        if not self.symbolic.points:
+            return {}
         return {k: np.array(v).ravel() for k, v in zip(self.symbolic.points, self._points(q))}
 
     def to_actuator(self, q, qdot):
@@ -130,7 +134,25 @@ class Model:
                 f"cylinder lengths d = {d} m cannot be reached by the mechanism", None)
         _, J, _ = self.kinematics(q)
         self._check_regular(J, q)
+        self.check_toggle(q)
         return q, np.linalg.solve(J, _as_vector(ddot, self.n_act, "ddot"))
+
+    def transmission_angles(self, q) -> dict[str, float]:
+        """{dyad: transmission angle (deg)} at q (n,) rad: the acute angle between the two
+        bodies at each dyad's inner pin, for the dyads that close the mechanism from q
+        ("rocker/coupler") and those that give q from d ("bucket cylinder/rocker"); 0 is a
+        toggle, 90 is best. Empty for a machine without dyads."""
+        q = _as_vector(q, self.n, "q")
+        mu = np.degrees(np.array(self._mu(q)).ravel())
+        return dict(zip(self.symbolic.transmission, mu))
+
+    def check_toggle(self, q) -> None:
+        """Raise SingularConfigurationError if a dyad is within TOGGLE_ANGLE of a toggle."""
+        for name, mu in self.transmission_angles(q).items():
+            if not mu >= TOGGLE_ANGLE:
+                raise SingularConfigurationError(
+                    f"dyad {name} at a toggle: transmission angle {mu:.3g} deg (< "
+                    f"{TOGGLE_ANGLE:g} deg) at q = {np.round(q, 6)} rad", q)
 
     # -- dynamics ------------------------------------------------------------------------
     def joint_space(self, q, qdot):
@@ -187,7 +209,8 @@ class Model:
                              f"{self.symbolic.inverse_reason}")
 
     def _check_regular(self, J, q):
-        if _singular(J):
+        """Raise at a toggle: the lever ratio of J (``singularity.py``) below SINGULAR."""
+        if lever_ratio(J, self._J_reference) < SINGULAR:
             raise SingularConfigurationError(
                 f"singular configuration at q = {np.round(q, 6)} rad: a cylinder is aligned "
                 "with the radius it drives (J = dd/dq is not invertible)", q)
@@ -198,11 +221,6 @@ def _evaluate_module(model: Model, entry, q) -> ModulePieces:
     D, HC, g, J, H = (np.array(x) for x in f(q))
     return ModulePieces(name, kind, D, HC.reshape(ni, ni, ni), g.ravel(), J,
                         H.reshape(ni, model.n, model.n))
-
-
-def _singular(J) -> bool:
-    """J = ∂d/∂q (m, n) of a fully actuated machine is (numerically) not invertible."""
-    return J.shape[0] == J.shape[1] and np.linalg.cond(J) > SINGULAR_CONDITION
 
 
 def _validate(model: Model) -> None:
@@ -230,6 +248,6 @@ def _validate(model: Model) -> None:
             raise ModelFileError(f"the cylinder cannot close at the reference configuration: "
                                  f"d = {d[k]:.6g} m lies outside its stroke [{lo:.6g}, {hi:.6g}] m",
                                  mech.source, f"actuators.{name}")
-    if _singular(J):
+    if lever_ratio(J, J) < SINGULAR:      # 1/cond J at the reference itself
         raise ModelFileError("singular configuration at the reference: J = dd/dq is not "
                              f"invertible (q = {np.round(q, 6)} rad)", mech.source, "coordinates")

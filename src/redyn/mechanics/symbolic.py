@@ -4,19 +4,28 @@
 from influence coefficients, loop closures, the virtual-work merge and the actuator-space
 form. The result holds explicit expressions in q, q̇, f (and d, ḋ); ``model.Model`` turns
 them into compiled functions. This is the one boundary between symbolic and numeric.
+
+The body parameters may be symbols too: ``build(mech, bodies={"boom": (m, I)}, gravity=g)``
+runs the same construction with CasADi SX masses, inertias and gravity (the printed
+equations of ``export.latex`` come from there); without them the model's numbers are used.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import Mapping
 
 import casadi as ca
 
-from redyn.mechanics.closure import CylinderClosure, close_cylinder
+from redyn.errors import InputError
+from redyn.mechanics.closure import CylinderClosure
+from redyn.mechanics.dyad_terms import cylinder_closure, dyad_module
 from redyn.mechanics.inverse import inverse_position
+from redyn.mechanics.inverse_graph import inverse_position_graph, transmission_angles
 from redyn.mechanics.kinematics import X_AXIS, TreeKinematics, embed
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.modules import BodyMotion, module_dynamics
+from redyn.mechanics.placement import Placement
 from redyn.mechanics.reduced import ModuleTerms, merge, to_actuator_space
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)   # inertia about the plane normal, as a tensor
@@ -50,54 +59,83 @@ class SymbolicModel:
     D_d: ca.SX | None
     Cd_dd: ca.SX | None
     G_d: ca.SX | None
+    # {dyad: transmission angle (rad) in q}: 0 at a toggle (mechanics/inverse_graph.py)
+    transmission: dict = field(default_factory=dict)
+    # the symbolic positions, angles and dyad closures of every body (mechanics/placement.py)
+    placement: object | None = None
 
 
-def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity):
+def body_parameters(mech: Mechanism) -> dict[str, tuple]:
+    """(mass kg, inertia kg m²) of every body by name, in the paper's numbering: the links
+    in file order, then "<cylinder>.barrel" and "<cylinder>.rod" of each cylinder."""
+    out = {name: (link.body.mass, link.body.inertia) for name, link in mech.links.items()}
+    for dyad in mech.dyads:
+        out.update({b.name: (b.body.mass, b.body.inertia) for b in dyad.bodies})
+    for name, act in mech.actuators.items():
+        out[f"{name}.barrel"] = (act.barrel.mass, act.barrel.inertia)
+        out[f"{name}.rod"] = (act.rod.mass, act.rod.inertia)
+    return out
+
+
+def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params):
     bodies = []
     for name in links:
         link = mech.links[name]
+        mass, inertia = params[name]
         com = embed(tree.point(name, link.body.com))
-        bodies.append(BodyMotion(name, link.body.mass, link.body.inertia * PLANAR_INERTIA,
+        bodies.append(BodyMotion(name, mass, inertia * PLANAR_INERTIA,
                                  tree.chain(name).influence(com)))
     return module_dynamics(bodies, gravity)
 
 
-def _cylinder_module(act, cl: CylinderClosure, gravity):
+def _cylinder_module(act, cl: CylinderClosure, gravity, params):
     """Barrel (rotating with the axis) and rod (also sliding) on the chain (k)."""
     barrel_com = cl.L + act.barrel.com * cl.u
     rod_com = cl.L + (cl.d - act.rod.com) * cl.u
+    (m_b, I_b), (m_r, I_r) = params[f"{act.name}.barrel"], params[f"{act.name}.rod"]
     bodies = [
-        BodyMotion(f"{act.name}.barrel", act.barrel.mass, act.barrel.inertia * PLANAR_INERTIA,
+        BodyMotion(f"{act.name}.barrel", m_b, I_b * PLANAR_INERTIA,
                    cl.chain.influence(barrel_com, link=cl.n_base + 1)),
-        BodyMotion(f"{act.name}.rod", act.rod.mass, act.rod.inertia * PLANAR_INERTIA,
+        BodyMotion(f"{act.name}.rod", m_r, I_r * PLANAR_INERTIA,
                    cl.chain.influence(rod_com, link=cl.n_base + 2)),
     ]
     return module_dynamics(bodies, gravity)
 
 
 
-def build(mech: Mechanism) -> SymbolicModel:
-    """Run the reduced system dynamic method on symbols for the machine ``mech``."""
+def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
+          gravity=None) -> SymbolicModel:
+    """Run the reduced system dynamic method on symbols for the machine ``mech``.
+
+    bodies: {body name: (mass kg, inertia kg m²)} overriding ``body_parameters(mech)``,
+    numbers or SX symbols; gravity: g (m/s², number or SX), default ``mech.gravity``.
+    """
     n, m = mech.n, mech.n_act
     q, qdot, f = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("f", m)
-    gravity = ca.DM([0.0, 0.0, -mech.gravity])
-    tree = TreeKinematics(mech, q)
-
-    closures = {}
-    for name, act in mech.actuators.items():
-        link, point = act.rod_eye
-        base = tree.chain(act.barrel_link) if act.barrel_link is not None else None
-        closures[name] = close_cylinder(tree.barrel_pivot(act), tree.named_point(link, point),
-                                        tree.chain(link), base)
+    params = body_parameters(mech)
+    unknown = sorted(set(bodies or {}) - set(params))
+    if unknown:
+        raise InputError(f"machine '{mech.name}' has no bodies {unknown}; "
+                         f"its bodies are {list(params)}")
+    params.update(bodies or {})
+    gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
+    place = Placement(mech, q)
+    tree = place.tree
+    closures = {name: cylinder_closure(place, act) for name, act in mech.actuators.items()}
+    dyads = {dy.name: dy for dy in mech.dyads}
 
     terms = []
     for mod in mech.modules:
         if mod.kind == "links":
-            dyn = _links_module(mech, tree, mod.links, gravity)
+            dyn = _links_module(mech, tree, mod.links, gravity, params)
             terms.append(ModuleTerms(mod.name, dyn, ca.SX.eye(n), None))
+        elif mod.kind == "dyad":
+            dy, cl = dyads[mod.name], place.closures[mod.name]
+            terms.append(ModuleTerms(mod.name, dyad_module(place, dy, gravity, params),
+                                     cl.J, cl.H))
         else:
             cl = closures[mod.actuator]
-            dyn = _cylinder_module(mech.actuators[mod.actuator], cl, gravity)
+            dyn = _cylinder_module(mech.actuators[mod.actuator], cl, gravity, params)
             terms.append(ModuleTerms(mod.name, dyn, cl.J, cl.H))
     M, Cqd, G = merge(terms, qdot)
 
@@ -112,9 +150,14 @@ def build(mech: Mechanism) -> SymbolicModel:
     for lname, link in mech.links.items():
         for pname in link.points:
             points[f"{lname}.{pname}"] = tree.named_point(lname, pname)
+    for dyad in mech.dyads:
+        for body in dyad.bodies:
+            for pname in body.points:
+                points[f"{body.name}.{pname}"] = place.named_point(body.name, pname)
 
     d_sym, ddot_sym = ca.SX.sym("d", m), ca.SX.sym("ddot", m)
-    q_of_d, reason = inverse_position(mech, tree, d_sym)
+    q_of_d, reason = (inverse_position_graph(mech, place, d_sym) if mech.graph is not None
+                      else inverse_position(mech, tree, d_sym))
     D_d = Cd_dd = G_d = None
     if q_of_d is not None:
         J_d = ca.substitute(J, q, q_of_d)
@@ -123,4 +166,5 @@ def build(mech: Mechanism) -> SymbolicModel:
         D_d, Cd_dd, G_d = to_actuator_space(sub(M), sub(Cqd), sub(G), J_d,
                                             [sub(h) for h in H], qdot_d)
     return SymbolicModel(q, qdot, f, d, J, H, M, Cqd, G, qddot, tuple(terms), closures, points,
-                         d_sym, ddot_sym, q_of_d, reason, D_d, Cd_dd, G_d)
+                         d_sym, ddot_sym, q_of_d, reason, D_d, Cd_dd, G_d,
+                         transmission_angles(mech, place), place)

@@ -18,26 +18,41 @@ of ``redyn.native``. Everything numeric that runs the machine comes from it:
   integrated together by CVODES from one compiled library;
 * ``step_functions(prefix)``, ``step_integrator_source``: the held right-hand side, its
   Jacobian and the BDF entry that ``redyn codegen`` writes into the exported file — the
-  functions and the integrator the simulator runs.
+  functions and the integrator the simulator runs;
+* ``native_function(f)``: any numeric function of the model compiled and called through
+  ctypes (a few µs a call; ``redyn.control.FastModel``);
+* ``sampled_loop(controller)``: ``held_ode``'s BDF in a C loop of control periods with a
+  compiled controller between them (``redyn.control.simulate_closed_loop``), or a lean
+  one-period step for a controller written in Python.
 
 Every compiled function is cached in-process per form (and on disk by ``native.cache``).
 """
 
 from __future__ import annotations
 
+import ctypes
 import threading
 from dataclasses import dataclass
 
 import casadi as ca
 import numpy as np
 
-from redyn.native.bdf import BDF_SOURCE, NEWTON_TOL, NativeBDF, entry_source, ode_pair
-from redyn.native.cache import compiled, compiler, external
+from redyn.native.bdf import (
+    BDF_SOURCE,
+    NEWTON_TOL,
+    STAT_NAMES,
+    STATUS,
+    NativeBDF,
+    entry_source,
+    ode_pair,
+)
+from redyn.native.cache import c_source, compiled, compiler, external, shared_library
 from redyn.native.constants import lift_constants
+from redyn.native.function import NativeFunction
 from redyn.plant.inputs import Input
 from redyn.plant.system import HydraulicSystem
 
-__all__ = ["NEWTON_TOL", "InputODE", "Plant", "state_scale"]
+__all__ = ["NEWTON_TOL", "InputODE", "Plant", "SampledLoop", "state_scale"]
 
 
 def state_scale(system: HydraulicSystem) -> np.ndarray:
@@ -135,14 +150,14 @@ class Plant:
         """A CVODES integrator of ``ode`` over grid (s, from 0), for this thread only:
         CasADi's integrators keep their memory in the object, so each thread has its own."""
         cache = self._local.__dict__.setdefault("cvodes", {})
-        key = (ode.serialize(), np.asarray(grid, float).tobytes(), rtol, atol, max_steps)
-        if key not in cache:
+        key = (id(ode), np.asarray(grid, float).tobytes(), rtol, atol, max_steps)
+        if key not in cache or cache[key][0] is not ode:   # (an id may be reused)
             t, x = ca.MX.sym("t"), ca.MX.sym("x", self.system.n_z)
             p = ca.MX.sym("p", ode.numel_in(2))
             dae = {"x": x, "p": p, "t": t, "ode": self.compiled_ode(ode)(t, x, p)}
             opts = {"reltol": rtol, "abstol": atol, "max_num_steps": max_steps}
-            cache[key] = ca.integrator("sim", "cvodes", dae, 0.0, grid, opts)
-        return cache[key]
+            cache[key] = (ode, ca.integrator("sim", "cvodes", dae, 0.0, grid, opts))
+        return cache[key][1]
 
     @property
     def outputs(self) -> ca.Function:
@@ -150,6 +165,12 @@ class Plant:
         f = self.system.output_function
         return self._once("outputs", lambda: compiled(f, derivatives=False) if self.compile
                           else f)
+
+    @property
+    def native_outputs(self):
+        """``outputs`` as a NativeFunction (``.batch`` over samples in one C loop)."""
+        f = self.system.output_function
+        return self._once("native_outputs", lambda: NativeFunction(f))
 
     def output_map(self, N: int) -> ca.Function:
         """``outputs`` over N samples at once, for this thread."""
@@ -222,3 +243,146 @@ class Plant:
         the C of ``step_functions`` (which must precede it in the file)."""
         entry = f"{prefix}_bdf"
         return BDF_SOURCE.read_text() + entry_source(entry, rhs, jac), entry
+
+    # -- for redyn.control ------------------------------------------------------------------
+    def native_function(self, f: ca.Function) -> NativeFunction:
+        """``f`` (dense vector inputs and outputs) compiled and called through ctypes: a few
+        µs per call, ``.batch`` for row-stacked arrays; cached per function."""
+        return self._once(("native", f.serialize()), lambda: NativeFunction(f))
+
+    def sampled_loop(self, controller: ca.Function | None = None) -> SampledLoop:
+        """``held_ode``'s BDF and ``controller`` (see ``SampledLoop``) in one library, cached;
+        without a controller only the one-period step. Needs a C compiler (RuntimeError)."""
+        key = ("loop", None if controller is None else controller.serialize())
+        ode = self.held_ode          # outside _once: its lock is not re-entrant
+        return self._once(key, lambda: SampledLoop(ode, controller))
+
+
+# -- sampled-data loops (redyn.control) -------------------------------------------------------
+_LOOP = """
+/* redyn: n_periods control periods of length period from t0. At each sample t_k the
+ * controller {ctrl}(t_k, x_k, R[k], xc, cp) -> (u_k, xc') is evaluated on the scaled state,
+ * u_k is held over [t_k, t_k + period] (zero-order hold) and the BDF {bdf} integrates the
+ * plant to the next sample, starting with the previous call's last step size. Returns 0,
+ * a BDF failure code, 10 (the controller failed) or 11 (its output is not finite);
+ * *n_done periods were completed, x_out (n_done x n), u_out (n_periods x m) hold them. */
+int {entry}(long n_periods, double t0, double period, const double* x0, const double* p,
+            const double* R, const double* cp, double* xc, double rtol, const double* atol,
+            long max_steps, double newton_tol, double* x_out, double* u_out, double* totals,
+            long* n_done) {{
+  double x[{n} + 1], pu[{n_p} + {m} + 1], xcn[{n_c} + 1], st[BDF_N_STATS];
+  casadi_int iw[{sz_iw} + 1];
+  casadi_real w[{sz_w} + 1];
+  double h = 0;
+  long done = 0;
+  memcpy(x, x0, {n} * sizeof(double));
+  memcpy(pu, p, {n_p} * sizeof(double));
+  for (int i = 0; i < BDF_N_STATS; ++i) totals[i] = 0;
+  *n_done = 0;
+  for (long k = 0; k < n_periods; ++k) {{
+    double t = t0 + k * period, t1 = t0 + (k + 1) * period;
+    const casadi_real* arg[{sz_arg} + 1] = {{&t, x, R + k * {n_r}, xc, cp}};
+    casadi_real* res[{sz_res} + 1] = {{pu + {n_p}, xcn}};
+    if ({ctrl}(arg, res, iw, w, 0)) return 10;
+    for (int i = 0; i < {m}; ++i) {{
+      if (!(pu[{n_p} + i] - pu[{n_p} + i] == 0)) return 11;
+      u_out[k * {m} + i] = pu[{n_p} + i];
+    }}
+    double first = h > 1e-6 * period ? (h < period ? h : period) : 0;
+    int code = {bdf}(t, x, pu, 1, &t1, x_out + k * {n}, rtol, atol, first, 0, max_steps,
+                     newton_tol, st, &done);
+    for (int i = 0; i < 6; ++i) totals[i] += st[i];
+    totals[6] = st[6], totals[7] = st[7], totals[8] = st[8];
+    if (code || done != 1) return code ? code : 1;
+    h = st[7];
+    memcpy(x, x_out + k * {n}, {n} * sizeof(double));
+    memcpy(xc, xcn, {n_c} * sizeof(double));
+    *n_done = k + 1;
+  }}
+  return 0;
+}}
+"""
+LOOP_STATUS = {10: "the controller failed", 11: "the controller's output is not finite"}
+
+
+class SampledLoop:
+    """``held_ode``'s BDF compiled with a controller ctrl(t, x, r, xc, cp) -> (u, xc')
+    (x: the scaled state (n,), r: one row of a table (n_r,), xc: controller state (n_c,),
+    cp: controller parameters (n_cp,)) into a C loop over control periods; ``step`` is one
+    period with u given (for controllers in Python). Thread-safe; see ``Plant.sampled_loop``."""
+
+    def __init__(self, ode: ca.Function, ctrl: ca.Function | None):
+        n, n_pu = ode.numel_in(1), ode.numel_in(2)
+        fs, jac = ode_pair(ode, ("loop_ode", "loop_ode_jac"))
+        entry = entry_source("redyn_loop_bdf", fs, jac)
+        functions, loop = [fs, jac], ""
+        if ctrl is not None:
+            self.m, self.n_r, self.n_c = (ctrl.numel_out(0), ctrl.numel_in(2), ctrl.numel_in(3))
+            loop = _LOOP.format(entry="redyn_loop", ctrl=ctrl.name(), bdf="redyn_loop_bdf",
+                                n=n, n_p=n_pu - self.m, m=self.m, n_c=max(self.n_c, 1),
+                                n_r=self.n_r, sz_iw=ctrl.sz_iw(), sz_w=ctrl.sz_w(),
+                                sz_arg=ctrl.sz_arg(), sz_res=ctrl.sz_res())
+            functions.append(ctrl)
+        bdf = BDF_SOURCE.read_text()
+        key = " ".join(f.serialize() for f in functions) + bdf + entry + loop
+        lib = shared_library("redyn_loop", key, lambda: c_source(functions, "redyn_loop")
+                             + bdf + entry + loop)
+        if lib is None:
+            raise RuntimeError("no working C compiler: compiled closed loops are unavailable")
+        self.n, self.n_pu, self.controller = n, n_pu, ctrl
+        self._lib = ctypes.CDLL(str(lib))
+        d, lng, vp = ctypes.c_double, ctypes.c_long, ctypes.c_void_p
+        self._bdf = self._lib.redyn_loop_bdf
+        self._bdf.argtypes = [d, vp, vp, lng, vp, vp, d, vp, d, d, lng, d, vp, vp]
+        self._bdf.restype = ctypes.c_int
+        if ctrl is not None:
+            self._loop = self._lib.redyn_loop
+            self._loop.argtypes = [lng, d, d, vp, vp, vp, vp, vp, d, vp, lng, d, vp, vp, vp, vp]
+            self._loop.restype = ctypes.c_int
+        self._ctypes = ctypes
+
+    def stepper(self, rtol: float, atol, max_steps: int = 0):
+        """step(x (n,) scaled, pu (n_p + m,), t0, t1) -> (status code, x at t1 (a view of
+        one reused buffer), stats (a reused buffer: steps, nfev, ..., h)); the step size
+        carries over from one call to the next. One per thread."""
+        ct, n = self._ctypes, self.n
+        x0, pu, x1 = np.zeros(n), np.zeros(self.n_pu), np.zeros(n)
+        t1, stats = np.zeros(1), np.zeros(len(STAT_NAMES))
+        atol_a = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, float), (n,)))
+        done, h = ct.c_long(0), [0.0]
+        ptr = [a.ctypes.data for a in (x0, pu, t1, x1, atol_a, stats)]
+        bdf, rtol, byref = self._bdf, float(rtol), ct.byref(done)
+
+        def step(x, u_full, t0: float, t_end: float, _keep=atol_a):   # (atol_a stays alive)
+            x0[:] = x
+            pu[:] = u_full
+            t1[0] = t_end
+            span = t_end - t0
+            first = h[0] if 1e-6 * span < h[0] < span else (span if h[0] >= span else 0.0)
+            code = bdf(t0, ptr[0], ptr[1], 1, ptr[2], ptr[3], rtol, ptr[4], first, 0.0,
+                       max_steps, NEWTON_TOL, ptr[5], byref)
+            h[0] = stats[7]
+            return code if code or done.value == 1 else 1, x1, stats
+        return step
+
+    def run(self, x0, p, R, cp, xc0, t0: float, period: float, rtol: float, atol,
+            max_steps: int = 0):
+        """N = len(R) periods in C -> (status, X (k, n) scaled states at the end of each
+        completed period, U (k + 1 at most, m) the held inputs, xc, totals dict)."""
+        R = np.ascontiguousarray(R, float)
+        N = R.shape[0]
+        x0, p = (np.ascontiguousarray(a, float) for a in (x0, p))
+        cp = np.ascontiguousarray(cp, float) if np.size(cp) else np.zeros(1)
+        xc = np.array(xc0, float) if np.size(xc0) else np.zeros(1)
+        atol_a = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, float), (self.n,)))
+        X, U = np.zeros((N, self.n)), np.full((N, self.m), np.nan)
+        totals, done = np.zeros(len(STAT_NAMES)), self._ctypes.c_long(0)
+        code = self._loop(N, float(t0), float(period), x0.ctypes.data, p.ctypes.data,
+                          R.ctypes.data, cp.ctypes.data, xc.ctypes.data, float(rtol),
+                          atol_a.ctypes.data, int(max_steps), NEWTON_TOL, X.ctypes.data,
+                          U.ctypes.data, totals.ctypes.data, self._ctypes.byref(done))
+        k = done.value
+        status = "ok" if code == 0 else LOOP_STATUS.get(code, STATUS.get(code, f"failure {code}"))
+        info = dict(zip(STAT_NAMES, totals.tolist()))
+        return status, X[:k], U[:min(k + 1, N)], xc[:self.n_c], info
+

@@ -3,9 +3,10 @@
 * a coordinate outside the working range of the model file (the range its loops and
   closures were checked on);
 * near a toggle: the smallest singular value of J = ∂d/∂q (the cylinders' weakest lever
-  arm, m/rad) below ``TOGGLE_FRACTION`` of its value at the model's reference
-  configuration, where a cylinder force moves the machine less and less (and J⁻¹ in the
-  actuator-space model grows without bound);
+  arm, m/rad) below ``NEAR_TOGGLE`` of its value at the model's reference configuration,
+  where a cylinder force moves the machine less and less (and J⁻¹ in the actuator-space
+  model grows without bound): the criterion of ``mechanics/singularity.py``, the same
+  measure by which ``Model`` raises at a toggle;
 * cavitation: a chamber pressure within the cavitation band of the floor, where the
   model's outflow is faded out (``hydraulics/chamber.py``);
 * a piston in its end stop;
@@ -18,18 +19,23 @@ the order of those times.
 from __future__ import annotations
 
 import math
+import threading
+import weakref
 
 import casadi as ca
 import numpy as np
 
 from redyn.hydraulics.chamber import Cylinder
+from redyn.mechanics.singularity import NEAR_TOGGLE, lever_arm, lever_ratio
 
-TOGGLE_FRACTION = 0.1
+_LOCAL = threading.local()      # per thread: model -> J(q) Function (weakly keyed)
 
 
-def simulation_warnings(result, system) -> tuple[str, ...]:
-    """The warnings of a SimulationResult of ``system`` (a HydraulicSystem), earliest
-    first; () for an uneventful run."""
+def simulation_warnings(result, system, J: np.ndarray | None = None) -> tuple[str, ...]:
+    """The warnings of a run of ``system`` (a HydraulicSystem), earliest first; () for an
+    uneventful run. ``result``: anything with a SimulationResult's t (N,), q (N, n),
+    d, p_cap, p_rod, end_stop (N, m), actuators and stats (its "fallbacks"); J: J = ∂d/∂q
+    (N, m, n) at its samples, m/rad (default: evaluated at result.q)."""
     model, t = system.model, result.t
     out = []                                  # (time it starts, message)
 
@@ -46,10 +52,11 @@ def simulation_warnings(result, system) -> tuple[str, ...]:
                             "deg); the model file's loops and closures were checked on that "
                             "range only"))
 
-    lever = _smallest_lever_arm(system, result.q)
-    ref = _smallest_lever_arm(system, np.asarray(model.mechanism.q_reference)[None, :])[0]
-    weak = lever < TOGGLE_FRACTION * ref
+    J = _jacobians(model, result.q) if J is None else J
+    J_ref = model.kinematics(model.mechanism.q_reference)[1]
+    weak = lever_ratio(J, J_ref) < NEAR_TOGGLE * lever_ratio(J_ref, J_ref)
     if weak.any():
+        lever, ref = lever_arm(J), lever_arm(J_ref)
         k = int(np.argmax(weak))
         out.append((first(weak), f"near a toggle from t = {first(weak):.4g} s: the smallest "
                     f"singular value of J = dd/dq falls to {lever.min():.3g} m/rad, against "
@@ -80,10 +87,15 @@ def simulation_warnings(result, system) -> tuple[str, ...]:
     return tuple(msg for _, msg in sorted(out, key=lambda x: x[0]))
 
 
-def _smallest_lever_arm(system, Q: np.ndarray) -> np.ndarray:
-    """σ_min of J (m, n) at each row of Q (N, n), in m/rad."""
-    s = system.model.symbolic
-    N, n = Q.shape
-    J = np.array(ca.Function("J", [s.q], [s.J]).map(N)(Q.T))     # (m, N n): J(q_1), J(q_2)...
-    J = J.reshape(system.n_act, N, n).transpose(1, 0, 2)
-    return np.linalg.svd(J, compute_uv=False)[:, -1]
+def column_major(J: np.ndarray, m: int, n: int) -> np.ndarray:
+    """(N, m, n) from J flattened column-major per sample, (N, m n)."""
+    return J.reshape(len(J), n, m).transpose(0, 2, 1)
+
+
+def _jacobians(model, Q: np.ndarray) -> np.ndarray:
+    """J = ∂d/∂q (N, m, n) in m/rad at each row of Q (N, n)."""
+    cache = _LOCAL.__dict__.setdefault("jacobians", weakref.WeakKeyDictionary())
+    if model not in cache:
+        cache[model] = ca.Function("J", [model.symbolic.q], [ca.vec(model.symbolic.J)])
+    J = np.array(cache[model](np.asarray(Q, float).T)).T    # (N, m n), column-major J
+    return column_major(J, model.n_act, model.n)

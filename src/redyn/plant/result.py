@@ -1,10 +1,10 @@
-"""The result of a simulation: time series of one run (arrays and metadata)."""
+"""The result of a simulation: time series of one run (arrays and metadata only)."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping
+from typing import Mapping
 
 import numpy as np
 
@@ -16,52 +16,54 @@ UNITS = {"t": "s", "d": "m", "ddot": "m/s", "dddot": "m/s^2", "p_cap": "Pa", "p_
 ACTUATOR_SERIES = ("u", "d", "ddot", "dddot", "p_cap", "p_rod", "q_a", "q_b", "force",
                    "pressure_force", "friction", "end_stop", "x_v")
 JOINT_SERIES = ("q", "qdot", "qddot")
+DERIVED_SERIES = ACTUATOR_SERIES[1:] + JOINT_SERIES     # from the system's output function
 
 
 @dataclass(frozen=True, eq=False)
 class SimulationResult:
-    """Time series of one run, one row per sample; units in ``UNITS``.
-
-    The states (t, u, z) are stored; every other series is computed from them by the
-    compiled output function the first time one is read.
+    """Time series of one run, one row per sample; units in ``UNITS``. Plain data: arrays,
+    names and numbers, picklable, holding nothing of the model or the simulator.
 
     t (N,) s; per cylinder (N, m): u (V), d (m), ddot (m/s), dddot (m/s²), p_cap, p_rod (Pa),
     q_a, q_b (m³/s into cap and rod chamber), force (N, net on the mechanism),
     pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot.
     z (N, n_z) is the raw state. status is "ok" or "failed" (then t ends where it failed).
-    stats: the integrator ("method"), "fallbacks": (t failed, why, t CVODES took over) for
-    each stretch the native BDF could not integrate, and wall times in s (wall_seconds:
-    integration, compile_seconds, prepare_seconds: building the Simulator).
+    warnings: what in the run deserves a look (``events.py``), earliest first.
+    stats: the integrator ("method"), its tolerances ("rtol", "atol"), "fallbacks": (t
+    failed, why, t CVODES took over) for each stretch the native BDF could not integrate,
+    and wall times in s (wall_seconds: integration, compile_seconds, prepare_seconds:
+    building the Simulator).
     """
 
     t: np.ndarray
     u: np.ndarray
     z: np.ndarray
+    d: np.ndarray
+    ddot: np.ndarray
+    dddot: np.ndarray
+    p_cap: np.ndarray
+    p_rod: np.ndarray
+    q_a: np.ndarray
+    q_b: np.ndarray
+    force: np.ndarray
+    pressure_force: np.ndarray
+    friction: np.ndarray
+    end_stop: np.ndarray
+    x_v: np.ndarray
+    q: np.ndarray
+    qdot: np.ndarray
+    qddot: np.ndarray
     actuators: tuple[str, ...]
     coordinates: tuple[str, ...]
     state_names: tuple[str, ...]
     status: str = "ok"
     message: str = ""
     stats: Mapping[str, object] = field(default_factory=dict)
-    evaluate_series: Callable[[], dict] | None = field(default=None, repr=False, compare=False)
-    evaluate_warnings: Callable[["SimulationResult"], tuple] | None = field(
-        default=None, repr=False, compare=False)
-    _cache: dict = field(default_factory=dict, repr=False, compare=False)
+    warnings: tuple[str, ...] = ()
 
     def series(self) -> dict[str, np.ndarray]:
-        """All derived series by name, computed from the states on first use."""
-        if "series" not in self._cache:
-            self._cache["series"] = self.evaluate_series()
-        return self._cache["series"]
-
-    @property
-    def warnings(self) -> tuple[str, ...]:
-        """What in this run deserves a warning (``events.py``): coordinates outside their
-        working range, near toggles, cavitation, end stops, each with its first time."""
-        if "warnings" not in self._cache:
-            self._cache["warnings"] = (self.evaluate_warnings(self) if self.evaluate_warnings
-                                       else ())
-        return self._cache["warnings"]
+        """The series computed from the states, by name: d, ddot, ..., q, qdot, qddot."""
+        return {k: getattr(self, k) for k in DERIVED_SERIES}
 
     def columns(self) -> list[tuple[str, str, np.ndarray]]:
         """(column name, unit, values (N,)) of every series, e.g. ("d_lift", "m", ...)."""
@@ -87,14 +89,3 @@ class SimulationResult:
             fh.write(header + "\n")
             np.savetxt(fh, data, delimiter=", ", fmt="%.10g")
         return path
-
-
-def _series_property(key: str) -> property:
-    return property(lambda self: self.series()[key], doc=f"{key} [{UNITS[key]}]")
-
-
-# d, ddot, p_cap, ..., q, qdot, qddot: read-only views of the lazily computed series.
-for _key in ACTUATOR_SERIES[1:] + JOINT_SERIES:
-    setattr(SimulationResult, _key, _series_property(_key))
-
-

@@ -13,19 +13,25 @@ from __future__ import annotations
 import math
 import numbers
 import time
+from dataclasses import replace
 from typing import Callable, Mapping
 
 import numpy as np
 
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
-from redyn.plant.events import simulation_warnings
+from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.inputs import Input, parse_input
-from redyn.plant.result import SimulationResult
+from redyn.plant.result import DERIVED_SERIES, SimulationResult
 from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
 from redyn.plant.system import HydraulicSystem, SystemOptions
 
 CHUNK_SECONDS = 15.0   # simulated seconds per integrator call (progress granularity)
+MAX_SAMPLES = 1e7      # most output samples of a run (each ~0.4 kB for two cylinders)
+
+#: The relative tolerance of every simulation unless asked otherwise (``simulate``,
+#: ``validate``, the command line); error control on the scaled state (m, 0.1 m/s, MPa).
+DEFAULT_RTOL = 1e-6
 
 
 def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Input]:
@@ -53,7 +59,8 @@ def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Inpu
 
 
 def simulate(model: Model, inputs: Mapping[str, object] | None = None,
-             duration: float | None = None, rtol: float = 1e-6, atol: float | None = None,
+             duration: float | None = None, rtol: float | None = None,
+             atol: float | None = None,
              *, output_period: float = 0.01, initial_q=None, initial_rod_pressure=None,
              z0=None, parameters: Mapping[str, float] | None = None,
              coordinates: str | None = None, options: SystemOptions | None = None,
@@ -64,31 +71,44 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     (for the forging manipulator: the paper's section V.C validation run).
 
     inputs: cylinder name -> expression of t (str), number (V) or ``Input``.
-    duration (s), rtol, atol (on the scaled state: m, 0.1 m/s, MPa; default rtol),
-    output_period (s). The initial state is rest at initial_q (rad; default the
-    experiment's) with rod pressures initial_rod_pressure (Pa) and cap pressures from the
-    static force balance, or the full state z0. parameters: overrides by name (see
-    ``HydraulicSystem.parameter_names``). method: "bdf" (redyn's native BDF, the default
-    with a C compiler) or "cvodes". progress(fraction) is called for long runs.
-    On an integrator failure raises SimulationError carrying the partial result.
+    duration (s), rtol, atol (on the scaled state: m, 0.1 m/s, MPa; rtol default
+    ``DEFAULT_RTOL``, atol default rtol; with a ``simulator`` its own, and those given
+    apply to this run), output_period (s). The initial state is rest at initial_q (rad;
+    default the experiment's) with rod pressures initial_rod_pressure (Pa) and cap
+    pressures from the static force balance, or the full state z0. parameters:
+    overrides by name (see ``HydraulicSystem.parameter_names``). method: "bdf" (redyn's
+    native BDF, the default with a C compiler) or "cvodes". progress(fraction) is called
+    for long runs. Returns plain data (every series and the warnings computed); on an
+    integrator failure raises SimulationError carrying the partial result.
     """
     exp = model.mechanism.experiment
     duration = duration if duration is not None else (exp.duration if exp else None)
     _positive("the duration", duration, "s")
     _positive("the output period", output_period, "s")
-    if not MIN_RTOL <= rtol < 1:
+    if duration / output_period > MAX_SAMPLES:
+        raise InputError(f"a duration of {duration:g} s sampled every {output_period:g} s is "
+                         f"{duration / output_period:.3g} samples, more than {MAX_SAMPLES:.0e}:"
+                         " give a longer output period or a shorter duration")
+    if rtol is not None and not (isinstance(rtol, numbers.Real) and MIN_RTOL <= rtol < 1):
         raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
     if atol is not None:
         _positive("atol", atol)
 
+    tolerances = {}            # this run's, when they differ from the Simulator's own
     if simulator is None:
         system = HydraulicSystem(model, coordinates, options)
-        simulator = Simulator(system, valve_inputs(model, inputs), rtol, atol, compile,
+        simulator = Simulator(system, valve_inputs(model, inputs),
+                              DEFAULT_RTOL if rtol is None else rtol, atol, compile,
                               method=method)
     elif (inputs is not None or coordinates is not None or options is not None
           or method is not None):
         raise InputError("inputs, coordinates, options and method belong to the Simulator "
-                         "when one is given (and so do its tolerances)")
+                         "when one is given")
+    elif rtol is not None or atol is not None:
+        r = simulator.rtol if rtol is None else rtol
+        a = atol if atol is not None else (r if rtol is not None else simulator.atol)
+        if (r, a) != (simulator.rtol, simulator.atol):
+            tolerances = {"rtol": r, "atol": a}
     system = simulator.system
     p = system.parameter_vector(parameters)
     if z0 is None:
@@ -119,7 +139,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     for k in range(0, len(t) - 1, per_chunk):
         seg = t[k:k + per_chunk + 1]
         try:
-            X = simulator.step(xs, p, seg[0], seg - seg[0], notes)
+            X = simulator.step(xs, p, seg[0], seg - seg[0], notes, **tolerances)
         except StepFailure as fail:
             chunks += [np.reshape(fail.x, (-1, system.n_z))]
             status = "failed"
@@ -136,12 +156,15 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     Z = np.vstack(chunks) * simulator.scale
     result = _result(system, simulator, t[:len(Z)], Z, p, status, message, {
         "method": simulator.method,
+        "rtol": float(tolerances.get("rtol", simulator.rtol)),
+        "atol": float(tolerances.get("atol", simulator.atol)),
         "fallbacks": tuple(notes),
         "wall_seconds": time.perf_counter() - start,
         "compile_seconds": simulator.compile_seconds,
         "prepare_seconds": simulator.prepare_seconds})
-    if status != "ok":
-        raise SimulationError(message, t=float(result.t[-1]), state=Z[-1], result=result)
+    if result.status != "ok":
+        raise SimulationError(result.message, t=float(result.t[-1]), state=result.z[-1],
+                              result=result)
     return result
 
 
@@ -152,10 +175,23 @@ def _positive(what: str, x, unit: str = "") -> None:
 
 
 def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> SimulationResult:
+    """The run as plain data: its series (``Simulator.outputs``) and warnings computed
+    now. Samples from the first one whose series are not finite on (a state beyond the
+    mechanism's reach) are cut off, and the run counts as failed from there."""
     U = np.column_stack([inp.evaluate(t) for inp in sim.inputs])
-    return SimulationResult(t=t, u=U, z=Z, actuators=tuple(system.actuator_names),
-                            coordinates=tuple(system.model.coordinate_names),
-                            state_names=tuple(system.state_names()), status=status,
-                            message=message, stats=stats,
-                            evaluate_series=lambda: sim.outputs(t, Z, U, p),
-                            evaluate_warnings=lambda r: simulation_warnings(r, system))
+    try:
+        series = sim.outputs(t, Z, U, p)
+    except SimulationError as exc:
+        k = int(np.searchsorted(t, exc.t))
+        if k == 0:
+            raise
+        t, Z, U = t[:k], Z[:k], U[:k]
+        status, message = "failed", "; ".join(x for x in (message, str(exc)) if x)
+        series = sim.outputs(t, Z, U, p)
+    result = SimulationResult(t=t, u=U, z=Z, **{k: series[k] for k in DERIVED_SERIES},
+                              actuators=tuple(system.actuator_names),
+                              coordinates=tuple(system.model.coordinate_names),
+                              state_names=tuple(system.state_names()), status=status,
+                              message=message, stats=stats)
+    J = column_major(series["J"], system.n_act, system.model.n)
+    return replace(result, warnings=simulation_warnings(result, system, J))

@@ -83,6 +83,13 @@ class Simulator:
     def outputs(self, t, Z, U, p) -> dict[str, np.ndarray]:
         """Every output series (N, ·) of the system at the samples t (N,), states Z (N, n_z)."""
         N = len(t)
+        if self.plant.native:      # one C loop over the samples; NaN anywhere: locate it below
+            try:
+                f = self.plant.native_outputs
+                outs = f.batch(t[:, None], Z, U, np.broadcast_to(p, (N, len(p))))
+                return dict(zip(self.system.outputs, outs if isinstance(outs, tuple) else (outs,)))
+            except (ValueError, RuntimeError):    # not finite, or the compiler failed
+                pass
         outs = self.plant.output_map(N)(t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
         series = {k: np.array(v).T for k, v in zip(self.system.outputs, outs)}
         for k, v in series.items():

@@ -20,7 +20,9 @@ cylinder at the end of the state.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import numbers
+from dataclasses import dataclass
+from typing import Mapping
 
 import casadi as ca
 import numpy as np
@@ -76,13 +78,46 @@ def hydraulic_parameters(mech) -> dict[str, float]:
 
 @dataclass(frozen=True)
 class SystemOptions:
-    """Choices beyond the paper, with their scales (see the hydraulics modules)."""
+    """Choices beyond the paper, with their scales (see the hydraulics modules); hashable
+    and equal by value, so that it can key caches.
+
+    valve_overrides: {cylinder: Valve} (or (cylinder, Valve) pairs) replacing the file's
+    valve, kept as (cylinder, Valve) pairs sorted by name; each valve must be hashable (a
+    frozen dataclass, as redyn's valves are).
+    """
 
     coulomb_smoothing: float = 1e-3       # m/s, tanh scale of the Coulomb term
     dp_laminar: float = 1e5               # Pa, laminar core of the orifice roots
     cavitation_pressure: float = 0.0      # Pa (absolute), floor of the chamber pressures
     spool: SpoolDynamics | None = None    # second-order spool dynamics, or none (paper)
-    valve_overrides: dict = field(default_factory=dict)   # name -> Valve, replacing the file's
+    valve_overrides: tuple[tuple[str, object], ...] = ()   # (cylinder, Valve), by name
+
+    def __post_init__(self):
+        for name in ("coulomb_smoothing", "dp_laminar", "cavitation_pressure"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise InputError(f"SystemOptions.{name} must be a number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.spool is not None and not isinstance(self.spool, SpoolDynamics):
+            raise InputError(f"SystemOptions.spool must be SpoolDynamics or None, got "
+                             f"{self.spool!r}")
+        given = self.valve_overrides or ()
+        pairs = list(given.items() if isinstance(given, Mapping) else given)
+        names = [name for name, _ in pairs]
+        if not all(isinstance(n, str) for n in names) or len(set(names)) != len(names):
+            raise InputError(f"SystemOptions.valve_overrides must name each cylinder once, "
+                             f"got {names!r}")
+        for name, valve in pairs:
+            try:
+                hash(valve)
+            except TypeError:
+                raise InputError(f"the valve override of '{name}' must be hashable (a frozen "
+                                 f"dataclass, as redyn's valves are), got {valve!r}") from None
+        object.__setattr__(self, "valve_overrides", tuple(sorted(pairs, key=lambda kv: kv[0])))
+
+    def valve_override(self, cylinder: str):
+        """The Valve replacing the file's for ``cylinder``, or None."""
+        return dict(self.valve_overrides).get(cylinder)
 
 
 class HydraulicSystem:
@@ -145,7 +180,7 @@ class HydraulicSystem:
                            par[f"{name}.dead_volume_rod"], par[f"{name}.leakage"],
                            par["bulk_modulus"],
                            cavitation_pressure=self.options.cavitation_pressure)
-            valve = self.options.valve_overrides.get(name) or PressureCompensatedValve(
+            valve = self.options.valve_override(name) or PressureCompensatedValve(
                 FlowGain(par[f"{name}.gmax_cap"], par[f"{name}.deadband"],
                          mech.supply.flow_gain_polynomial),
                 FlowGain(par[f"{name}.gmax_rod"], par[f"{name}.deadband"],
@@ -192,9 +227,11 @@ class HydraulicSystem:
         # merged once here: about half the operations of the actuator-space form.
         self.zdot = ca.cse(ca.vertcat(*rates, *spool_rates))
 
+        # Every series of a run, each (k,) per sample; "J" is J = ∂d/∂q (m, n) in m/rad,
+        # column-major (m n,), for the toggle warnings (plant/events.py).
         self.outputs = {"d": d, "ddot": ddot, "dddot": dddot, "p_cap": p1, "p_rod": p2,
                         "force": f, "q": q, "qdot": qdot, "qddot": qddot,
-                        **{k: ca.vertcat(*v) for k, v in series.items()}}
+                        **{k: ca.vertcat(*v) for k, v in series.items()}, "J": ca.vec(J)}
         args = [self.t, self.z, self.u, self.p]
         self.rhs = ca.Function("rhs", args, [self.zdot], ["t", "z", "u", "p"], ["zdot"])
         self.jacobian = ca.Function("jac_rhs", args, [ca.cse(ca.jacobian(self.zdot, self.z))],
@@ -204,10 +241,11 @@ class HydraulicSystem:
         self._statics = ca.Function("statics", [s.q], [s.d, s.J, s.G])   # for equilibrium
 
     # -- parameters and states -----------------------------------------------------------
-    def parameter_vector(self, overrides: dict[str, float] | None = None) -> np.ndarray:
-        """p (n_p,) from the model's nominal values with named overrides (checked)."""
+    def parameter_vector(self, parameters: Mapping[str, float] | None = None) -> np.ndarray:
+        """p (n_p,) from the model's nominal values with ``parameters`` overriding them by
+        name (checked)."""
         values = dict(self.nominal)
-        for k, v in (overrides or {}).items():
+        for k, v in (parameters or {}).items():
             if k not in values:
                 raise InputError(f"unknown parameter '{k}' (known: {', '.join(values)})")
             values[k] = float(v)
@@ -253,9 +291,10 @@ class HydraulicSystem:
             z = np.concatenate([z, sp])
         return z
 
-    def equilibrium(self, q, p_rod, parameters: np.ndarray | None = None) -> np.ndarray:
-        """z at rest at q with rod pressures p_rod (Pa) and cap pressures from the static
-        force balance A1 P1 − A2 P2 = f, Jᵀ f = G. Raises InputError if impossible."""
+    def equilibrium(self, q, p_rod, p: np.ndarray | None = None) -> np.ndarray:
+        """z (n_z,) at rest at q (n,) rad with rod pressures p_rod (Pa) and cap pressures
+        from the static force balance A1 P1 − A2 P2 = f, Jᵀ f = G, for the parameter
+        vector p (n_p,; default nominal). Raises InputError if impossible."""
         model, mech = self.model, self.model.mechanism
         q = np.asarray(q, float)
         d, J, G = (np.array(x) for x in self._statics(q))
@@ -272,7 +311,7 @@ class HydraulicSystem:
                              f"unactuated coordinates (residual {residual:.3g} N m)")
         p_rod = np.broadcast_to(np.asarray(p_rod, float), (model.n_act,))
         p_cap = np.empty(model.n_act)
-        pv = self.parameter_vector() if parameters is None else parameters
+        pv = self.parameter_vector() if p is None else p
         pars = dict(zip(self.parameter_names, pv))
         hi = pars["supply_pressure"]
         for i, (name, act) in enumerate(mech.actuators.items()):

@@ -1,0 +1,166 @@
+"""Wall time of the paper's 12 s experiment through FMPy's co-simulation of the exported FMU
+(1 ms communication step) against ``redyn.simulate`` in the same run.
+
+Timed, medians of N runs, the kinds interleaved so that a drift of the machine's speed
+affects all alike (rtol 1e-6 everywhere, redyn's default):
+
+* ``redyn.simulate(model, simulator=sim)``: the experiment with its continuous inputs,
+  one BDF run in C over the whole 12 s (output every 10 ms): the baseline;
+* the same with the inputs held every 1 ms (``redyn.export.fmu.hold.held``), the
+  co-simulation's inputs (output every 1 ms);
+* ``fmpy.simulate_fmu(fmu, "CoSimulation", output_interval=1 ms, input=signals)``: 12 000
+  doStep calls, each a fresh start of redyn's BDF with the inputs held, plus FMPy's own
+  per-step work in Python (input interpolation, setReal, getReal of the recorded outputs);
+* the FMI loop without FMPy's simulate: per step setReal(u), doStep, getReal(outputs),
+  each one ctypes call (tests/fmu_runtime.py).
+
+The ratios against the baseline make the FMI call overhead and the integrator restarts
+visible; the agreement of the FMPy run with the held-input ``simulate`` is printed too.
+
+    python benchmarks/bench_fmu.py                  # full run (builds the FMU, ~20 s)
+    python benchmarks/bench_fmu.py --quick          # 2 s of the experiment, 1 run
+    python benchmarks/bench_fmu.py --fmu FILE.fmu   # time an FMU built already
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import tempfile
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from _timing import fmt_time, median, table  # noqa: E402
+
+MODEL = "forging_manipulator"
+STEP = 1e-3        # s, the communication step
+TIGHT = 1e-8       # the FMU's rtol in the second FMPy run
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="2 s of the experiment, 1 run (CI)")
+    ap.add_argument("--runs", type=int, default=None, help="runs per kind (median)")
+    ap.add_argument("--fmu", help="an FMU of the forging manipulator built already (FMI 2 "
+                    "or 3, with co-simulation); default: build one in a temporary folder")
+    args = ap.parse_args(argv)
+    try:
+        import fmpy  # noqa: PLC0415
+    except ImportError:
+        print("bench_fmu: FMPy is not installed (pip install -e '.[test]')")
+        return 0
+    sys.path.insert(0, str(HERE.parent / "tests"))
+    from fmu_runtime import Instance, signals  # noqa: PLC0415
+
+    import redyn  # noqa: PLC0415
+    from redyn.export.fmu import build_fmu  # noqa: PLC0415
+    from redyn.export.fmu.hold import held  # noqa: PLC0415
+    from redyn.plant.simulate import DEFAULT_RTOL, Simulator, simulate, valve_inputs  # noqa: PLC0415
+    from redyn.plant.system import HydraulicSystem  # noqa: PLC0415
+
+    runs = args.runs or (1 if args.quick else 7)
+    model = redyn.load_model(MODEL)
+    duration = 2.0 if args.quick else float(model.mechanism.experiment.duration)
+    rtol = DEFAULT_RTOL
+    tmp = tempfile.TemporaryDirectory(prefix="bench-fmu-")
+    if args.fmu:
+        fmu, build = Path(args.fmu), None
+    else:
+        build = build_fmu(model, Path(tmp.name) / f"{MODEL}.fmu", 2, "cs")
+        fmu = build.path
+    unzipped = Path(tmp.name) / "unzipped"
+    with zipfile.ZipFile(fmu) as zf:
+        zf.extractall(unzipped)
+
+    system = HydraulicSystem(model)
+    inputs = valve_inputs(model, None)
+    sim_cont = Simulator(system, inputs, rtol, None)
+    sim_held = Simulator(system, list(held(model, STEP).values()), rtol, None)
+    n = round(duration / STEP)
+    t = np.arange(n + 1) * STEP
+    names = [f"u_{a}" for a in model.actuator_names]
+    u_table = np.column_stack([i.evaluate(t) for i in inputs])
+    sig = signals(t, dict(zip(names, u_table.T)))
+    outs = [f"{k}_{a}" for a in model.actuator_names for k in ("d", "p_cap", "p_rod")]
+
+    def run_simulate():
+        return simulate(model, duration=duration, rtol=rtol, simulator=sim_cont)
+
+    def run_held():
+        return simulate(model, duration=duration, rtol=rtol, output_period=STEP,
+                        simulator=sim_held)
+
+    def run_fmpy(tol=rtol):
+        return fmpy.simulate_fmu(str(unzipped), fmi_type="CoSimulation", stop_time=duration,
+                                 output_interval=STEP, input=sig, start_values={"rtol": tol},
+                                 output=outs)
+
+    def run_loop():
+        inst = Instance(unzipped, "cs")
+        inst.initialize({"rtol": rtol})
+        rows = [inst.get(outs)]
+        for k in range(n):
+            inst.set(dict(zip(names, u_table[k])))
+            inst.step(k * STEP, STEP)
+            rows.append(inst.get(outs))
+        inst.free()
+        return np.array(rows)
+
+    kinds = {"redyn.simulate (continuous inputs)": run_simulate,
+             "redyn.simulate, inputs held every 1 ms": run_held,
+             "FMU: fmpy.simulate_fmu, CoSimulation, 1 ms": run_fmpy,
+             "FMU: FMI calls only (setReal, doStep, getReal)": run_loop,
+             f"FMU: fmpy.simulate_fmu, 1 ms, rtol {TIGHT:g}": lambda: run_fmpy(TIGHT)}
+    results = {k: f() for k, f in kinds.items()}          # warm-up, and kept for the check
+    times = {k: [] for k in kinds}
+    for _ in range(runs):
+        for k, f in kinds.items():
+            start = time.perf_counter()
+            f()
+            times[k].append(time.perf_counter() - start)
+
+    base = median(times["redyn.simulate (continuous inputs)"])
+    rows = [(k, fmt_time(median(v)), f"{median(v) / base:.1f}") for k, v in times.items()]
+    print(f"The paper's experiment, {duration:g} s of the forging manipulator, rtol {rtol:g}; "
+          f"FMU communication step {STEP * 1e3:g} ms ({n} steps), median of {runs}:")
+    print(table(rows, ("run", "wall", "ratio to redyn.simulate")))
+    per_step = (median(times["FMU: fmpy.simulate_fmu, CoSimulation, 1 ms"])
+                - median(times["FMU: FMI calls only (setReal, doStep, getReal)"])) / n
+    print(f"FMPy's simulate loop adds {fmt_time(per_step).strip()} per communication step "
+          "over the bare FMI calls")
+    # Accuracy: against the held-input run converged (rtol 1e-10; the FMU agrees with it
+    # to 1e-10 m at that tolerance), each run's largest error over the run.
+    truth = simulate(model, inputs=held(model, STEP), duration=duration, rtol=1e-10,
+                     output_period=STEP)
+
+    def error(run) -> tuple[str, str]:
+        get = (lambda k, i, a: run[f"{k}_{a}"]) if isinstance(run, np.ndarray) else (
+            lambda k, i, a: getattr(run, k)[:, i])
+        pairs = list(enumerate(model.actuator_names))
+        dd = max(float(np.abs(get("d", i, a) - truth.d[:, i]).max()) for i, a in pairs)
+        dp = max(float(np.abs(get(k, i, a) - getattr(truth, k)[:, i]).max())
+                 for i, a in pairs for k in ("p_cap", "p_rod"))
+        return f"{dd:.2g}", f"{dp:.2g}"
+    accuracy = [(f"redyn.simulate, inputs held every 1 ms, rtol {rtol:g}",
+                 *error(results["redyn.simulate, inputs held every 1 ms"])),
+                (f"FMU through FMPy, rtol {rtol:g}",
+                 *error(results["FMU: fmpy.simulate_fmu, CoSimulation, 1 ms"])),
+                (f"FMU through FMPy, rtol {TIGHT:g}",
+                 *error(results[f"FMU: fmpy.simulate_fmu, 1 ms, rtol {TIGHT:g}"]))]
+    print("Error against the held-input run converged (redyn.simulate, rtol 1e-10); each "
+          "doStep restarts the BDF, so the FMU needs a tighter rtol for the same accuracy:")
+    print(table(accuracy, ("run", "max |Δd| [m]", "max |Δp| [Pa]")))
+    if build is not None:
+        print(f"building the FMU: {build.generate_seconds:.1f} s generating C, "
+              f"{build.compile_seconds:.1f} s compiling")
+    tmp.cleanup()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

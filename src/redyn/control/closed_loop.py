@@ -1,0 +1,290 @@
+"""Closed-loop simulation at controller rates: a sampled-data loop with zero-order hold.
+
+At each sample t_k = k T the controller gets the time and the measured signals — the
+cylinder lengths d, velocities ḋ and chamber pressures p_cap, p_rod (m,) each, with
+optional Gaussian noise and quantization — and returns the valve inputs u_k (m,) V, held
+over [t_k, t_k + T]; the plant is integrated between samples by ``held_ode``'s BDF in
+compiled code (one call per period, the step size carried over). A controller is
+
+* a Python callable ``controller(t, y) -> u`` with y a ``Measured`` (fields d, ddot,
+  p_cap, p_rod, d_ref, ddot_ref, u_ff), or
+* one of redyn's built-in controllers (``controllers.py``: "pi", "model-based", or an
+  instance): compiled into the plant's library, the whole run is one C call.
+
+A controller that raises, returns the wrong shape or a non-finite value stops the run
+with a SimulationError naming the time; its ``result`` holds the run up to there.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import weakref
+from dataclasses import dataclass, replace
+from typing import Callable, Mapping
+
+import casadi as ca
+import numpy as np
+
+from redyn.control.controllers import CONTROLLERS, MEASURED, REFERENCE
+from redyn.control.feedforward import feedforward
+from redyn.control.result import ClosedLoopResult
+from redyn.control.trajectory import check_trajectory, trajectory
+from redyn.control.trim import trim
+from redyn.errors import InputError, SimulationError
+from redyn.mechanics.model import Model
+from redyn.plant.compile import Plant
+from redyn.plant.events import simulation_warnings
+from redyn.plant.result import DERIVED_SERIES
+from redyn.plant.system import HydraulicSystem, SystemOptions
+
+MAX_STEPS = 100000
+_LOOPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # Plant -> _Loop
+
+
+@dataclass(frozen=True)
+class Measured:
+    """What a Python controller sees at one sample: measured d (m), ḋ (m/s), p_cap, p_rod
+    (Pa), and the reference d_ref (m), ḋ_ref (m/s), u_ff (V; zeros without feedforward);
+    each (m,)."""
+
+    d: np.ndarray
+    ddot: np.ndarray
+    p_cap: np.ndarray
+    p_rod: np.ndarray
+    d_ref: np.ndarray
+    ddot_ref: np.ndarray
+    u_ff: np.ndarray
+
+
+class _Loop:
+    """The compiled pieces of one system's closed loops (cached per Plant)."""
+
+    def __init__(self, plant: Plant):
+        s = plant.system
+        self.plant, self.system, self.m = plant, s, s.n_act
+        x = ca.SX.sym("x", s.n_z)
+        z = x * ca.DM(plant.scale)
+        y = ca.vertcat(*[ca.substitute(s.outputs[k], s.z, z) for k in MEASURED])
+        self.y_sym, self.x_sym = y, x
+        self.measure = plant.native_function(ca.Function("redyn_measure", [x], [y]))
+
+    def controller_function(self, ctrl, n_law: int) -> ca.Function:
+        """ctrl(t, x, r, xc, cp) with cp = [quantization (4m), the law's parameters]."""
+        m = self.m
+        t, r = ca.SX.sym("t"), ca.SX.sym("r", 7 * m)
+        xc, cp = ca.SX.sym("xc", ctrl.n_state(m)), ca.SX.sym("cp", 4 * m + n_law)
+        y = self.y_sym + r[3 * m:]
+        q = cp[:4 * m]
+        y = ca.if_else(q > 0, q * ca.floor(y / ca.fmax(q, 1e-300) + 0.5), y)
+        yd = {k: y[i * m:(i + 1) * m] for i, k in enumerate(MEASURED)}
+        rd = {k: r[i * m:(i + 1) * m] for i, k in enumerate(REFERENCE)}
+        u, xc_next = ctrl.law(t, yd, rd, xc, cp[4 * m:])
+        return ca.Function("redyn_controller", [t, self.x_sym, r, xc, cp], [u, xc_next],
+                           ["t", "x", "r", "xc", "cp"], ["u", "xc_next"])
+
+
+def simulate_closed_loop(model: Model, controller, control_period: float,
+                         reference: Mapping[str, object] | None = None,
+                         duration: float | None = None, *, z0=None,
+                         parameters: Mapping[str, float] | None = None,
+                         options: SystemOptions | None = None,
+                         noise: Mapping[str, float] | None = None,
+                         quantization: Mapping[str, float] | None = None, seed: int = 0,
+                         rtol: float = 1e-6, atol: float | None = None,
+                         output_period: float | None = None, with_feedforward: bool = False,
+                         plant: Plant | None = None) -> ClosedLoopResult:
+    """Simulate ``model`` under ``controller`` sampled every ``control_period`` (s).
+
+    reference: {cylinder: expression of t | number | Input} (m; default: hold the initial
+    lengths), checked against the strokes and singular configurations before the run;
+    duration (s; default the model's experiment); z0: initial state (default: at rest,
+    trimmed — valve inputs that make up for leakage — at the reference's start; without a
+    reference the experiment's initial configuration); noise, quantization: {"d" | "ddot" |
+    "p_cap" | "p_rod": standard deviation, step} in SI units; output_period (s, a multiple
+    of the control period; default the larger of the two and 10 ms); with_feedforward:
+    compute the feedforward for a Python controller too (``Measured.u_ff``); plant: reuse
+    one Plant's compiled code across runs. Returns a
+    ``ClosedLoopResult`` (a SimulationResult with d_ref and the tracking error).
+    """
+    T = _positive("the control period", control_period)
+    exp = model.mechanism.experiment
+    duration = _positive("the duration", duration if duration is not None else
+                         (exp.duration if exp else None))
+    N = int(round(duration / T))
+    if abs(N * T - duration) > 1e-9 * duration:
+        raise InputError(f"the duration {duration:g} s must be a whole number of control "
+                         f"periods of {T:g} s")
+    every = max(1, int(round((output_period or max(T, 0.01)) / T)))
+    if output_period is not None and abs(every * T - output_period) > 1e-9 * output_period:
+        raise InputError(f"the output period {output_period:g} s must be a multiple of the "
+                         f"control period {T:g} s")
+    if plant is None:
+        plant = Plant(HydraulicSystem(model, None, options))
+    system, m = plant.system, model.n_act
+    if system.coordinates != "actuator":
+        raise InputError("closed-loop simulation needs the actuator-space system "
+                         "(a fully actuated machine)")
+    loop = _LOOPS.get(plant) or _LOOPS.setdefault(plant, _Loop(plant))
+    p = system.parameter_vector(parameters)
+    pars = dict(zip(system.parameter_names, p))
+    ctrl = CONTROLLERS[controller]() if isinstance(controller, str) and controller in CONTROLLERS \
+        else controller
+    if isinstance(controller, str) and controller not in CONTROLLERS:
+        raise InputError(f"unknown controller '{controller}' (built in: {', '.join(CONTROLLERS)})")
+    builtin = hasattr(ctrl, "law")
+    if not builtin and not callable(ctrl):
+        raise InputError("the controller must be a callable controller(t, y) -> u or one of "
+                         f"{', '.join(CONTROLLERS)}")
+
+    # The reference on the samples, the feedforward at the middle of each period.
+    t_k = np.arange(N + 1) * T
+    if z0 is None and reference is None:
+        if exp is None:
+            raise InputError("give a reference or z0 (the model has no experiment)")
+        z0 = system.equilibrium(exp.initial_q, exp.initial_rod_pressure, p)
+    if reference is None:
+        reference = {a: float(v) for a, v in zip(model.actuator_names, np.asarray(z0)[0::4])}
+    traj = trajectory(model, reference)
+    d_ref, dd_ref, _, _ = traj.evaluate(t_k)
+    check_trajectory(model, t_k, d_ref, every=max(1, int(round(0.01 / T))))
+    u_ff = np.zeros((N + 1, m))
+    ff = None
+    if (ctrl.uses_feedforward if builtin else with_feedforward):
+        ff = feedforward(model, traj, t_k[:-1] + T / 2, parameters=parameters, system=system)
+        u_ff[:-1] = ff.u
+        u_ff[-1] = ff.u[-1]
+    if z0 is None:
+        z0 = trim(system, d_ref[0], dd_ref[0], p).z
+    z0 = np.asarray(z0, float)
+    if z0.shape != (system.n_z,) or not np.all(np.isfinite(z0)):
+        raise InputError(f"z0 must be {system.n_z} finite numbers ({', '.join(system.state_names())})")
+
+    rng = np.random.default_rng(seed)
+    noise_std = _per_signal(noise, m, "noise")
+    quant = _per_signal(quantization, m, "quantization")
+    R = np.column_stack([d_ref, dd_ref, u_ff, rng.standard_normal((N + 1, 4 * m)) * noise_std])
+    x0 = z0 / plant.scale
+    atol = rtol if atol is None else atol
+    start = time.perf_counter()
+    if builtin:
+        cp_law = ctrl.parameters(m, pars, system.actuator_names, T)
+        fn = loop.controller_function(ctrl, len(cp_law))
+        sampled = plant.sampled_loop(fn)
+        prepared = time.perf_counter()
+        status, X, U, _, stats = sampled.run(x0, p, R[:-1], np.concatenate([quant, cp_law]),
+                                             np.zeros(ctrl.n_state(m)), 0.0, T, rtol, atol,
+                                             MAX_STEPS)
+        message = "" if status == "ok" else (
+            f"{status} at t = {len(X) * T:.6g} s (period {len(X)} from 0)")
+    else:
+        prepared = time.perf_counter()
+        status, X, U, stats, message = _python_loop(loop, plant.sampled_loop(), ctrl, x0, p, R,
+                                                    noise_std, quant, T, N, rtol, atol)
+    wall = time.perf_counter() - prepared
+    k_done = len(X)
+    Z = np.vstack([z0, X * plant.scale])
+    U = _held(U, k_done, m)
+    idx = np.unique(np.r_[np.arange(0, k_done + 1, every), k_done])
+    stats = {"method": "bdf", "rtol": rtol, "atol": atol, "fallbacks": (),
+             "wall_seconds": wall, "prepare_seconds": prepared - start,
+             "control_period": T, "controller": getattr(ctrl, "name", "python"),
+             "compiled_controller": builtin, **stats}
+    result = _result(plant, t_k[idx], Z[idx], U[idx], p, d_ref[idx], status, message, stats)
+    if status != "ok":
+        raise SimulationError(f"the closed loop stopped: {message}", t=float(t_k[k_done]),
+                              state=Z[-1], result=result)
+    return result
+
+
+def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quant, T, N,
+                 rtol, atol):
+    """The sampled loop with a Python controller: one compiled BDF call per period."""
+    m, n_p = loop.m, len(p)
+    step = sampled.stepper(rtol, atol, MAX_STEPS)
+    measure = loop.measure
+    X, U = np.zeros((N, len(x0))), np.zeros((N, m))
+    pu = np.concatenate([p, np.zeros(m)])
+    noisy, qmask = bool(np.any(noise_std)), quant > 0
+    x = x0
+    totals = dict(steps=0, nfev=0, njev=0, nlu=0)
+    for k in range(N):
+        t = k * T
+        y = measure(x)
+        if noisy:
+            y = y + R[k, 3 * m:]
+        if qmask.any():
+            y = np.where(qmask, np.round(y / np.where(qmask, quant, 1)) * quant, y)
+        r = R[k]
+        sig = Measured(y[:m], y[m:2 * m], y[2 * m:3 * m], y[3 * m:], r[:m], r[m:2 * m],
+                       r[2 * m:3 * m])
+        where = f"at t = {t:.6g} s (period {k} from 0)"
+        try:
+            u = ctrl(t, sig)
+        except Exception as exc:     # noqa: BLE001  (the user's code: report and keep the run)
+            return "failed", X[:k], U[:k], totals, f"the controller raised {type(exc).__name__}: {exc} {where}"
+        u = np.asarray(u, dtype=float) if not isinstance(u, np.ndarray) else u.astype(float)
+        if u.shape != (m,):
+            if u.size == m and u.ndim <= 2:
+                u = u.reshape(m)
+            else:
+                return ("failed", X[:k], U[:k], totals, f"the controller returned shape "
+                        f"{u.shape}, expected ({m},) (one input per cylinder, V) {where}")
+        if not np.all(np.isfinite(u)):
+            return ("failed", X[:k], U[:k], totals,
+                    f"the controller returned a non-finite input {u} {where}")
+        pu[n_p:] = u
+        U[k] = u
+        code, x1, st = step(x, pu, t, t + T)
+        for i, key in enumerate(totals):
+            totals[key] += int(st[i])
+        if code:
+            return ("failed", X[:k], U[:k + 1], totals, f"the integrator failed (code {code}) "
+                    f"in the period from t = {t:.6g} s")
+        X[k] = x1
+        x = X[k]
+    return "ok", X, U, totals, ""
+
+
+def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLoopResult:
+    system = plant.system
+    N = len(t)
+    outs = plant.output_map(N)(t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
+    series = {k: np.array(v).T for k, v in zip(system.outputs, outs)}
+    result = ClosedLoopResult(t=t, u=U, z=Z, **{k: series[k] for k in DERIVED_SERIES},
+                              actuators=tuple(system.actuator_names),
+                              coordinates=tuple(system.model.coordinate_names),
+                              state_names=tuple(system.state_names()), status=status,
+                              message=message, stats=stats, d_ref=d_ref,
+                              error=d_ref - series["d"])
+    return replace(result, warnings=simulation_warnings(result, system))
+
+
+def _held(U: np.ndarray, k_done: int, m: int) -> np.ndarray:
+    """(k_done + 1, m): the input held from each sample on; the last sample keeps the one
+    before it when its own was not computed (or not finite)."""
+    out = np.zeros((k_done + 1, m))
+    n = min(len(U), k_done + 1)
+    out[:n] = U[:n]
+    if n < k_done + 1 or not np.all(np.isfinite(out[-1])):
+        out[-1] = out[-2] if k_done else 0.0
+    return np.where(np.isfinite(out), out, 0.0)
+
+
+def _per_signal(values: Mapping[str, float] | None, m: int, what: str) -> np.ndarray:
+    out = np.zeros(4 * m)
+    for k, v in (values or {}).items():
+        if k not in MEASURED:
+            raise InputError(f"{what}: unknown signal '{k}' (known: {', '.join(MEASURED)})")
+        v = np.broadcast_to(np.asarray(v, float), (m,))
+        if not (np.all(np.isfinite(v)) and np.all(v >= 0)):
+            raise InputError(f"{what} of '{k}' must be finite and >= 0, got {v}")
+        i = MEASURED.index(k)
+        out[i * m:(i + 1) * m] = v
+    return out
+
+
+def _positive(what: str, x) -> float:
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
+        raise InputError(f"{what} must be a positive number of seconds, got {x!r}")
+    return float(x)

@@ -1,0 +1,84 @@
+"""The paper's claim, tested: on a demanding motion of both cylinders, model-based control
+(the inverse-model feedforward plus feedback) against PI position control alone.
+
+``compare_controllers`` runs both at the same control period from the same trimmed start
+and returns the maximum and RMS tracking errors per cylinder; ``write_comparison`` writes
+them as a table (CSV and Markdown) and a figure of the errors over time.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from redyn.control.closed_loop import simulate_closed_loop
+from redyn.control.controllers import ModelBasedController, PIController
+from redyn.control.result import ClosedLoopResult
+from redyn.errors import refuse_existing
+from redyn.mechanics.model import Model
+from redyn.plant.compile import Plant
+from redyn.plant.system import HydraulicSystem
+
+#: Both cylinders at once, fast enough that the dynamics matter: the lift cylinder lowers
+#: and raises 40 mm in 4 s (peak 31 mm/s, three quarters of its valve's extension flow),
+#: the horizontal one strokes 60 mm in 3 s (peak 63 mm/s), from the experiment's start.
+DEMANDING = {"lift": "1.30213126 - 0.02*(1-cos(pi*t/2))",
+             "horizontal": "1.48235376 + 0.03*(1-cos(pi*t/1.5))"}
+
+
+@dataclass(frozen=True, eq=False)
+class Comparison:
+    """runs: {controller name: ClosedLoopResult}; rows: (controller, cylinder, max |e| mm,
+    RMS e mm)."""
+
+    runs: dict[str, ClosedLoopResult]
+    rows: list[tuple[str, str, float, float]]
+
+    def markdown(self) -> str:
+        lines = ["| controller | cylinder | max error (mm) | RMS error (mm) |",
+                 "|---|---|---|---|"]
+        lines += [f"| {c} | {a} | {mx:.3f} | {rms:.3f} |" for c, a, mx, rms in self.rows]
+        return "\n".join(lines)
+
+
+def compare_controllers(model: Model, reference=None, duration: float = 12.0,
+                        control_period: float = 1e-3, controllers=None) -> Comparison:
+    """PI alone against model-based control on ``reference`` (default ``DEMANDING``)."""
+    plant = Plant(HydraulicSystem(model))
+    controllers = controllers or {"pi": PIController(), "model-based": ModelBasedController()}
+    runs, rows = {}, []
+    for name, c in controllers.items():
+        r = simulate_closed_loop(model, c, control_period, reference or DEMANDING,
+                                 duration=duration, plant=plant)
+        runs[name] = r
+        for a, e in r.tracking().items():
+            rows.append((name, a, e["max"] * 1e3, e["rms"] * 1e3))
+    return Comparison(runs, rows)
+
+
+def write_comparison(cmp: Comparison, out: Path, overwrite: bool = False) -> list[Path]:
+    """tracking.csv, tracking.md and tracking.png/.svg in ``out``; the paths."""
+    from redyn.plots import plt, save
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    csv, md = out / "tracking.csv", out / "tracking.md"
+    refuse_existing([csv, md], overwrite)
+    with open(csv, "w") as fh:
+        fh.write("controller, cylinder, max_error [mm], rms_error [mm]\n")
+        for c, a, mx, rms in cmp.rows:
+            fh.write(f"{c}, {a}, {mx:.6g}, {rms:.6g}\n")
+    md.write_text(cmp.markdown() + "\n")
+    first = next(iter(cmp.runs.values()))
+    fig, axes = plt.subplots(len(first.actuators), 1, figsize=(8, 5), sharex=True)
+    for i, (ax, a) in enumerate(zip(np.atleast_1d(axes), first.actuators)):
+        for name, r in cmp.runs.items():
+            ax.plot(r.t, r.error[:, i] * 1e3, label=name)
+        ax.set_ylabel(f"error {a} [mm]")
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+    np.atleast_1d(axes)[-1].set_xlabel("t [s]")
+    fig.suptitle("tracking error: PI alone against model-based control")
+    return [csv, md] + save(fig, out / "tracking", overwrite)

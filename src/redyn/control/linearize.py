@@ -1,0 +1,158 @@
+"""Linearization of the electro-hydraulic state-space model (paper eq. 33) at any state.
+
+    δż = A δz + B δu,   δy = C δz + D δu,    A = ∂F/∂z, B = ∂F/∂u, C = ∂y/∂z, D = ∂y/∂u
+
+exact, from the symbolic model (CasADi's algorithmic differentiation of the same
+expressions the simulator integrates), with y = d (the cylinder lengths, eq. 33's output).
+``discretize(period)`` is the zero-order-hold equivalent, Φ = e^{A T}, Γ = ∫₀ᵀ e^{A s} ds B
+(one matrix exponential of the augmented matrix [[A, B], [0, 0]] T).
+
+What the smoothing does to a linearization:
+
+* Valve deadband: inside |k_v u| < x0 the flow gain is exactly zero, so B's columns are
+  zero — the linear model sees no input. Just outside it the polynomial starts with
+  c1 gmax/(1 − x0) per unit of x_v (c1 = 0.3 on the forging manipulator), a fraction of the
+  slope at full opening. Linearize at a trimmed point (``trim``), never at u = 0.
+* Coulomb friction: F_c sgn(ḋ) is smoothed as F_c tanh(ḋ/v_s); at ḋ = 0 it adds a viscous
+  damping F_c/v_s (3e6 N s/m for the lift cylinder with v_s = 1 mm/s, a hundred times β),
+  so a linearization at rest is heavily damped by an artefact of the smoothing; in motion
+  (|ḋ| > 4 v_s) it adds nothing. The blocked-cylinder frequencies do not depend on it.
+* Laminar core of the orifices (|Δp| < dp_laminar): a finite flow-pressure slope where the
+  turbulent law has an infinite one; the pressure-flow coefficients there are the
+  regularization's, not the valve's.
+"""
+
+from __future__ import annotations
+
+import threading
+import weakref
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+from scipy.linalg import expm
+
+from redyn.errors import InputError
+from redyn.plant.system import HydraulicSystem
+
+_LOCAL = threading.local()
+
+
+def _functions(system: HydraulicSystem) -> ca.Function:
+    """lin(z, u, p) -> (F, A, B, C, D), built once per system (per thread)."""
+    cache = _LOCAL.__dict__.setdefault("lin", weakref.WeakKeyDictionary())
+    if system not in cache:
+        s = system
+        y = s.outputs["d"]
+        jz, ju = ca.jacobian(s.zdot, s.z), ca.jacobian(s.zdot, s.u)
+        cz, cu = ca.jacobian(y, s.z), ca.jacobian(y, s.u)
+        zdot = ca.substitute(s.zdot, s.t, 0)
+        cache[system] = ca.Function("linearization", [s.z, s.u, s.p],
+                                    [ca.densify(x) for x in ca.cse([zdot, jz, ju, cz, cu])],
+                                    ["z", "u", "p"], ["zdot", "A", "B", "C", "D"])
+    return cache[system]
+
+
+@dataclass(frozen=True)
+class Mode:
+    """One eigenvalue λ (1/s) of A: natural frequency |λ| (rad/s, and Hz), damping ratio
+    −Re λ/|λ| (1 for a real stable pole, negative when unstable), and the state that
+    dominates its eigenvector."""
+
+    eigenvalue: complex
+    natural_frequency: float   # rad/s
+    damping: float             # -
+    dominant_state: str
+
+    @property
+    def frequency_hz(self) -> float:
+        return self.natural_frequency / (2 * np.pi)
+
+    @property
+    def oscillatory(self) -> bool:
+        return abs(self.eigenvalue.imag) > 0
+
+
+@dataclass(frozen=True, eq=False)
+class Linearization:
+    """A (n_z, n_z), B (n_z, m), C (m, n_z), D (m, m) at the state z (n_z,) and input u
+    (m,) V, parameters p; zdot (n_z,) is F there (zero at a true operating point).
+    Units: those of the state (m, m/s, Pa or rad, rad/s), u in V, y = d in m."""
+
+    A: np.ndarray
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    z: np.ndarray
+    u: np.ndarray
+    zdot: np.ndarray
+    state_names: tuple[str, ...]
+    input_names: tuple[str, ...]
+    output_names: tuple[str, ...]
+
+    def discretize(self, period: float) -> tuple[np.ndarray, np.ndarray]:
+        """(Φ (n_z, n_z), Γ (n_z, m)): the zero-order-hold discretization at period T (s),
+        x_{k+1} = Φ x_k + Γ u_k (C, D unchanged)."""
+        if not (np.isfinite(period) and period > 0):
+            raise InputError(f"the period must be a positive number of seconds, got {period!r}")
+        n, m = self.B.shape
+        M = np.zeros((n + m, n + m))
+        M[:n, :n], M[:n, n:] = self.A, self.B
+        E = expm(M * period)
+        return E[:n, :n], E[:n, n:]
+
+    def eigenvalues(self) -> np.ndarray:
+        return np.linalg.eigvals(self.A)
+
+    def modes(self) -> list[Mode]:
+        """Every mode of A (one per complex pair), slowest first."""
+        lam, vec = np.linalg.eig(self.A)
+        out = []
+        for k in np.argsort(np.abs(lam)):
+            if lam[k].imag < 0:
+                continue
+            wn = float(abs(lam[k]))
+            zeta = float(-lam[k].real / wn) if wn > 0 else 1.0
+            # dominance measured in the states' natural scales (m, 0.1 m/s, MPa)
+            weight = np.abs(vec[:, k]) / _scale(self.state_names)
+            out.append(Mode(complex(lam[k]), wn, zeta,
+                            self.state_names[int(np.argmax(weight))]))
+        return out
+
+    def to_statespace(self, period: float | None = None):
+        """python-control's StateSpace (continuous, or discrete with ``period``); needs the
+        optional package ``control`` (pip install control)."""
+        try:
+            import control
+        except ImportError:
+            raise InputError("to_statespace needs python-control: pip install control") from None
+        if period is None:
+            return control.ss(self.A, self.B, self.C, self.D, inputs=list(self.input_names),
+                              outputs=list(self.output_names), states=list(self.state_names))
+        Ad, Bd = self.discretize(period)
+        return control.ss(Ad, Bd, self.C, self.D, period, inputs=list(self.input_names),
+                          outputs=list(self.output_names), states=list(self.state_names))
+
+
+def _scale(names) -> np.ndarray:
+    return np.array([1e6 if n.startswith(("p_cap", "p_rod")) else
+                     0.1 if n.startswith("ddot") or n.endswith("_dot") else 1.0 for n in names])
+
+
+def linearize(system: HydraulicSystem, z, u, p=None) -> Linearization:
+    """The exact linearization of ``system`` (a HydraulicSystem) at state z (n_z,) and
+    input u (m,) V with parameters p (n_p,; default nominal)."""
+    z = np.asarray(z, float).ravel()
+    u = np.asarray(u, float).ravel()
+    p = system.parameter_vector() if p is None else np.asarray(p, float)
+    if z.shape != (system.n_z,) or u.shape != (system.n_act,):
+        raise InputError(f"linearize needs z ({system.n_z},) and u ({system.n_act},), got "
+                         f"{z.shape} and {u.shape}")
+    out = [np.array(x) for x in _functions(system)(z, u, p)]
+    if not all(np.all(np.isfinite(x)) for x in out):
+        raise InputError("the model is not finite at this state (a singular or unreachable "
+                         "configuration, or a pressure outside its range)")
+    zdot, A, B, C, D = out
+    return Linearization(A, B, C, D, z, u, zdot.ravel(), tuple(system.state_names()),
+                         tuple(f"u_{a}" for a in system.actuator_names),
+                         tuple(f"d_{a}" for a in system.actuator_names))

@@ -1,0 +1,205 @@
+"""Inverse valve models: the input and the chamber pressures that pass given flows.
+
+Along a desired motion the chambers need the flows (into cap and rod, m³/s)
+
+    q_a* = A1 ḋ + C_t (P1 − P2) + V1/β Ṗ1,    q_b* = −A2 ḋ − C_t (P1 − P2) + V2/β Ṗ2
+
+and the pressures must give the force: A1 P1 − A2 P2 = F. Each inverse returns, per
+sample, the valve input u (V), P1, P2 (Pa) and flags where the valve or the supply cannot
+deliver (then u is the nearest achievable: full opening).
+
+* ``PressureCompensatedValve`` (the paper's, eq. 27-29): the meter-in edge passes
+  g(x_v) √(2/ρ) √ΔP whatever the load (the compensator), so its flow fixes σ = p⁻¹(g/gmax)
+  of the flow-gain polynomial (beyond the deadband: x_v = ±(x0 + (1 − x0) σ)); the
+  meter-out edge, open by the same σ, fixes the other chamber's pressure through its
+  orifice; the force balance the first. A few fixed-point passes settle the leakage and
+  the compensator saturation (P_s − P < ΔP), which couple them.
+* ``ProportionalValve43``: four edges, no compensator: for each rod pressure P2 the
+  meter-in flow fixes x_v (bisection on the tabulated openings); P2 is found by bisection
+  so that the other port passes its flow.
+"""
+
+from __future__ import annotations
+
+import math
+
+import casadi as ca
+import numpy as np
+from scipy.optimize import brentq
+
+from redyn.errors import InputError
+from redyn.hydraulics.valve import PressureCompensatedValve
+from redyn.hydraulics.valve_4_3 import ProportionalValve43
+
+
+def signed_sqrt(dp, dp_lam):
+    """NumPy twin of hydraulics.orifice.signed_sqrt (Pa^0.5)."""
+    dp = np.asarray(dp, float)
+    r = dp / dp_lam
+    lam = np.sqrt(dp_lam) * r * (5 - r ** 2) / 4
+    return np.where(np.abs(dp) < dp_lam, lam, np.sign(dp) * np.sqrt(np.abs(dp)))
+
+
+def inverse_signed_sqrt(s, dp_lam):
+    """dp (Pa) with signed_sqrt(dp) = s."""
+    s = np.asarray(s, float)
+    edge = np.sqrt(dp_lam)
+    r = np.clip(0.8 * s / edge, -1, 1)
+    for _ in range(30):                      # Newton on r (5 - r²)/4 = s/√dp_lam, monotone
+        r = np.clip(r - (r * (5 - r ** 2) / 4 - s / edge) / ((5 - 3 * r ** 2) / 4), -1, 1)
+    return np.where(np.abs(s) >= edge, np.sign(s) * s ** 2, r * dp_lam)
+
+
+def smooth_min(a, b, width):
+    """NumPy twin of hydraulics.smooth.smooth_min."""
+    gap = a - b
+    blend = (a + b) / 2 - (gap ** 2 + width ** 2) / (4 * width)
+    return np.where(np.abs(gap) < width, blend, np.minimum(a, b))
+
+
+def _poly(c, sigma):
+    out = np.zeros_like(sigma)
+    for ck in reversed(c):
+        out = (out + ck) * sigma
+    return out
+
+
+def _sigma(c, level):
+    """σ in [0, 1] with p(σ) = level (level clipped to [0, 1]), by bisection."""
+    level = np.clip(level, 0, 1)
+    lo, hi = np.zeros_like(level), np.ones_like(level)
+    for _ in range(50):
+        mid = (lo + hi) / 2
+        below = _poly(c, mid) < level
+        lo, hi = np.where(below, mid, lo), np.where(below, hi, mid)
+    return (lo + hi) / 2
+
+
+def _ss(dp: float, dl: float) -> float:
+    """signed_sqrt for one float."""
+    if abs(dp) < dl:
+        r = dp / dl
+        return math.sqrt(dl) * r * (5 - r * r) / 4
+    return math.copysign(math.sqrt(abs(dp)), dp)
+
+
+def _smin(a: float, b: float, w: float) -> float:
+    gap = a - b
+    return (a + b) / 2 - (gap * gap + w * w) / (4 * w) if abs(gap) < w else min(a, b)
+
+
+def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct, beta, ps,
+                      pt, p0):
+    """(u, P1, P2, flags) along the samples t (N,) for the pressure-compensated valve:
+    backward Euler in the chamber pressures, per step the opening s = p(σ) ∈ [0, 1] and
+    the rod pressure P2 from the two chamber balances (the force balance giving P1):
+
+        extending:  s G1 √ΔP_in = D1(P2),   −s G2 √(P2 − P_T) = D2(P2)
+        retracting: s G2 √ΔP_in = D2(P2),   −s G1 √(P1 − P_T) = D1(P2)
+
+    D1, D2: the net inflows the cap and the rod chamber need (displacement, leakage and
+    compression (V/β)(P − P_prev)/h); one scalar root (Brent) in P2 per branch; the branch
+    with s ≥ 0 is taken (the previous one when both are). p0 = (P1, P2) at t[0] (Pa),
+    the steady state there (``trim``)."""
+    g1, g2 = v.gain_cap, v.gain_rod
+    if g1.deadband != g2.deadband or g1.coefficients != g2.coefficients:
+        raise InputError("feedforward: the two flow gains of a valve must share their "
+                         "deadband and polynomial")
+    k = math.sqrt(2 / v.density)
+    x0, c = float(g1.deadband), g1.coefficients
+    dl, band, dP = v.dp_laminar, v.saturation_band, v.compensator_dp
+    G1, G2 = float(g1.gmax) * k, float(g2.gmax) * k
+    N = len(t)
+    P1, P2, S, sign = np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)
+    P1[0], P2[0] = p0
+    lo_p, prev = pt - 1e6, 0.0
+    for j in range(1, N):
+        c1, c2 = V1[j] / (beta * (t[j] - t[j - 1])), V2[j] / (beta * (t[j] - t[j - 1]))
+        p1k, p2k = P1[j - 1], P2[j - 1]
+        Fj, vj = F[j], dd[j]
+
+        def demands(p2):
+            p1 = (Fj + A2 * p2) / A1
+            leak = ct * (p1 - p2)
+            return p1, A1 * vj + leak + c1 * (p1 - p1k), -A2 * vj - leak + c2 * (p2 - p2k)
+
+        def opening(direction, p2):
+            p1, D1, D2 = demands(p2)
+            if direction > 0:
+                return D1 / (G1 * _ss(_smin(dP, ps - p1, band), dl)), p1, D1, D2
+            return D2 / (G2 * _ss(_smin(dP, ps - p2, band), dl)), p1, D1, D2
+
+        def residual(direction, p2):
+            s_open, p1, D1, D2 = opening(direction, p2)
+            if direction > 0:      # the rod side meters out through B -> T
+                return D2 + s_open * G2 * _ss(p2 - pt, dl)
+            return D1 + s_open * G1 * _ss(p1 - pt, dl)
+
+        # both chambers between lo_p and the supply less half the saturation band, and the
+        # meter-in demand >= 0 (D1, D2 grow with P2 through the compression terms): there
+        # each residual grows with P2, so its root is unique
+        lo = max(lo_p, (A1 * lo_p - Fj) / A2)
+        hi = min(ps - band / 2, (A1 * (ps - band / 2) - Fj) / A2)
+        found = []
+        for direction, which in ((1.0, 1), (-1.0, 2)):
+            d_lo, d_hi = demands(lo)[which], demands(hi)[which] if lo < hi else (0, 0)
+            if not lo < hi or d_hi <= 0:
+                continue
+            start = lo if d_lo >= 0 else lo + (hi - lo) * (-d_lo) / (d_hi - d_lo)
+            if not residual(direction, start) <= 0 <= residual(direction, hi):
+                continue
+            p2 = brentq(lambda x: residual(direction, x), start, hi, xtol=1e-3, rtol=1e-12)
+            s_open, p1, _, _ = opening(direction, p2)
+            found.append((direction, p1, p2, max(s_open, 0.0)))
+        if not found:          # no opening balances both chambers: hold the rod pressure
+            found = [(prev or 1.0, (Fj + A2 * p2k) / A1, p2k, 0.0)]
+        pick = next((f for f in found if f[0] == prev), None) if len(found) > 1 else None
+        pick = pick or min(found, key=lambda f: f[3])
+        sign[j], P1[j], P2[j], S[j] = pick
+        prev = pick[0]
+    S[0], sign[0] = S[1], sign[1]
+    sigma = _sigma(c, S)
+    x_v = np.where(S > 0, sign * (x0 + (1 - x0) * sigma), 0.0)
+    p_in = np.where(sign > 0, P1, P2)
+    flags = {"valve": S > 1, "supply": ps - p_in < dP}
+    return x_v / v.valve_gain, P1, P2, flags
+
+
+def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess):
+    """(u, P1, P2, flags) for the 4/3 valve (see the module docstring)."""
+    xs = np.linspace(-1, 1, 4001)
+    x = ca.SX.sym("x")
+    tab = {}
+    for edge in ("PA", "AT", "PB", "BT"):
+        f = ca.Function(edge, [x], [getattr(v, f"opening_{edge}")(x)]).map(len(xs))
+        tab[edge] = v.discharge_coefficient * np.array(f(xs[None, :])).ravel()
+    k, dl = np.sqrt(2 / v.density), v.dp_laminar
+
+    def flows(i, p1, p2):
+        a = k * (tab["PA"][i] * signed_sqrt(ps - p1, dl) - tab["AT"][i] * signed_sqrt(p1 - pt, dl))
+        b = k * (tab["PB"][i] * signed_sqrt(ps - p2, dl) - tab["BT"][i] * signed_sqrt(p2 - pt, dl))
+        return a, b
+
+    def spool(p1, p2):
+        lo, hi = np.zeros(len(qa), int), np.full(len(qa), len(xs) - 1)
+        for _ in range(13):                     # q_a grows with x_v: bisection on the table
+            mid = (lo + hi) // 2
+            a, _ = flows(mid, p1, p2)
+            lo, hi = np.where(a < qa, mid, lo), np.where(a < qa, hi, mid)
+        return hi
+
+    lo_p, hi_p = np.full(len(qa), pt - 1e5), np.full(len(qa), ps + 1e5)
+    for _ in range(40):                         # the rod pressure: q_b falls as P2 rises
+        p2 = (lo_p + hi_p) / 2
+        p1 = (F + A2 * p2) / A1
+        i = spool(p1, p2)
+        _, b = flows(i, p1, p2)
+        lo_p, hi_p = np.where(b > qb, p2, lo_p), np.where(b > qb, hi_p, p2)
+    p2 = (lo_p + hi_p) / 2
+    p1 = (F + A2 * p2) / A1
+    i = spool(p1, p2)
+    a, b = flows(i, p1, p2)
+    scale = np.maximum(np.abs(qa), 1e-6)
+    flags = {"valve": (np.abs(xs[i]) >= 1) & (np.abs(a - qa) > 1e-3 * scale),
+             "supply": (p1 > ps) | (p2 > ps)}
+    return xs[i] / v.valve_gain, p1, p2, flags

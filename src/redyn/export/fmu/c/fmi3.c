@@ -1,0 +1,495 @@
+/* fmi3.c: the FMI 3.0 interface of a redyn FMU (model exchange and co-simulation) over
+ * the version-independent core redyn_fmu.c. Every function of fmi3Functions.h is
+ * defined; the FMU has Float64 scalars only, no events, clocks or structural
+ * parameters, so what concerns those returns fmi3Error with a message (or succeeds
+ * trivially for zero values). Nothing is global: instances run side by side.
+ */
+#include <stdlib.h>
+#include <string.h>
+
+#include "fmi3Functions.h"
+#include "redyn_fmu.h"
+
+typedef struct {
+  rf_instance core;
+  fmi3InstanceEnvironment environment;
+  fmi3LogMessageCallback log_message;
+  int model_exchange;          /* else co-simulation */
+} Fmi3Instance;
+
+static void log_fmi3(void* owner, int status, const char* category, const char* message) {
+  const Fmi3Instance* c = (const Fmi3Instance*)owner;
+  if (c->log_message != NULL)
+    c->log_message(c->environment,
+                   status == RF_ERROR ? fmi3Error : status == RF_WARNING ? fmi3Warning : fmi3OK,
+                   category, message);
+}
+
+static fmi3Status status_of(int status) {
+  return status == RF_OK ? fmi3OK : status == RF_WARNING ? fmi3Warning : fmi3Error;
+}
+
+#define INSTANCE(c) Fmi3Instance* c = (Fmi3Instance*)instance; if (c == NULL) return fmi3Error
+#define CORE (&c->core)
+
+static fmi3Status refuse(Fmi3Instance* c, const char* what) {
+  rf_message(CORE, RF_ERROR, "%s", what);
+  return fmi3Error;
+}
+
+static Fmi3Instance* instantiate(fmi3String name, fmi3String token, int model_exchange,
+                                 fmi3Boolean loggingOn, fmi3InstanceEnvironment environment,
+                                 fmi3LogMessageCallback logMessage) {
+  Fmi3Instance* c;
+  const char* problem = NULL;
+  (void)name;
+  if (token == NULL || strcmp(token, RF_TOKEN) != 0)
+    problem = "the instantiation token does not match this FMU's modelDescription.xml ("
+              RF_TOKEN ")";
+  else if (model_exchange && !RF_HAS_ME)
+    problem = "this FMU was exported for co-simulation only (redyn export fmu --kind cs)";
+  else if (!model_exchange && !RF_HAS_CS)
+    problem = "this FMU was exported for model exchange only (redyn export fmu --kind me)";
+  if (problem != NULL) {
+    if (logMessage != NULL) logMessage(environment, fmi3Error, "logStatusError", problem);
+    return NULL;
+  }
+  c = (Fmi3Instance*)calloc(1, sizeof(Fmi3Instance));
+  if (c == NULL) return NULL;
+  c->environment = environment;
+  c->log_message = logMessage;
+  c->model_exchange = model_exchange;
+  rf_init(CORE, log_fmi3, c, loggingOn);
+  return c;
+}
+
+/* ------------------------------------------------------------------ common functions */
+
+const char* fmi3GetVersion(void) { return fmi3Version; }
+
+fmi3Status fmi3SetDebugLogging(fmi3Instance instance, fmi3Boolean loggingOn,
+                               size_t nCategories, const fmi3String categories[]) {
+  INSTANCE(c);
+  (void)nCategories; (void)categories;
+  c->core.logging_on = loggingOn;
+  return fmi3OK;
+}
+
+fmi3Instance fmi3InstantiateModelExchange(fmi3String instanceName, fmi3String instantiationToken,
+                                          fmi3String resourcePath, fmi3Boolean visible,
+                                          fmi3Boolean loggingOn,
+                                          fmi3InstanceEnvironment instanceEnvironment,
+                                          fmi3LogMessageCallback logMessage) {
+  (void)resourcePath; (void)visible;
+  return instantiate(instanceName, instantiationToken, 1, loggingOn, instanceEnvironment,
+                     logMessage);
+}
+
+fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String instantiationToken,
+                                         fmi3String resourcePath, fmi3Boolean visible,
+                                         fmi3Boolean loggingOn, fmi3Boolean eventModeUsed,
+                                         fmi3Boolean earlyReturnAllowed,
+                                         const fmi3ValueReference requiredIntermediateVariables[],
+                                         size_t nRequiredIntermediateVariables,
+                                         fmi3InstanceEnvironment instanceEnvironment,
+                                         fmi3LogMessageCallback logMessage,
+                                         fmi3IntermediateUpdateCallback intermediateUpdate) {
+  (void)resourcePath; (void)visible; (void)eventModeUsed; (void)earlyReturnAllowed;
+  (void)requiredIntermediateVariables; (void)nRequiredIntermediateVariables; (void)intermediateUpdate;
+  return instantiate(instanceName, instantiationToken, 0, loggingOn, instanceEnvironment,
+                     logMessage);
+}
+
+fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName,
+                                               fmi3String instantiationToken,
+                                               fmi3String resourcePath, fmi3Boolean visible,
+                                               fmi3Boolean loggingOn,
+                                               fmi3InstanceEnvironment instanceEnvironment,
+                                               fmi3LogMessageCallback logMessage,
+                                               fmi3ClockUpdateCallback clockUpdate,
+                                               fmi3LockPreemptionCallback lockPreemption,
+                                               fmi3UnlockPreemptionCallback unlockPreemption) {
+  (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible;
+  (void)loggingOn; (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
+  if (logMessage != NULL)
+    logMessage(instanceEnvironment, fmi3Error, "logStatusError",
+               "this FMU offers model exchange and co-simulation, not scheduled execution");
+  return NULL;
+}
+
+void fmi3FreeInstance(fmi3Instance instance) {
+  free(instance);
+}
+
+fmi3Status fmi3EnterInitializationMode(fmi3Instance instance, fmi3Boolean toleranceDefined,
+                                       fmi3Float64 tolerance, fmi3Float64 startTime,
+                                       fmi3Boolean stopTimeDefined, fmi3Float64 stopTime) {
+  INSTANCE(c);
+  (void)stopTimeDefined; (void)stopTime;
+  rf_set_time(CORE, startTime);
+  c->core.v.phase = RF_INITIALIZATION;
+  return toleranceDefined ? status_of(rf_propose_tolerance(CORE, tolerance)) : fmi3OK;
+}
+
+fmi3Status fmi3ExitInitializationMode(fmi3Instance instance) {
+  INSTANCE(c);
+  return status_of(rf_exit_initialization(CORE));
+}
+
+fmi3Status fmi3EnterEventMode(fmi3Instance instance) {
+  INSTANCE(c);
+  return fmi3OK;
+}
+
+fmi3Status fmi3Terminate(fmi3Instance instance) {
+  INSTANCE(c);
+  c->core.v.phase = RF_TERMINATED;
+  return fmi3OK;
+}
+
+fmi3Status fmi3Reset(fmi3Instance instance) {
+  INSTANCE(c);
+  rf_reset(CORE);
+  return fmi3OK;
+}
+
+/* ------------------------------------------------------------------ values */
+
+fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                          size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
+  size_t i;
+  INSTANCE(c);
+  if (nValues != nValueReferences) return refuse(c, "fmi3GetFloat64: the variables are "
+                                                 "scalars, nValues must be nValueReferences");
+  for (i = 0; i < nValueReferences; ++i)
+    if (rf_get(CORE, valueReferences[i], &values[i]) != RF_OK) return fmi3Error;
+  return fmi3OK;
+}
+
+fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                          size_t nValueReferences, const fmi3Float64 values[], size_t nValues) {
+  size_t i;
+  INSTANCE(c);
+  if (nValues != nValueReferences) return refuse(c, "fmi3SetFloat64: the variables are "
+                                                 "scalars, nValues must be nValueReferences");
+  for (i = 0; i < nValueReferences; ++i)
+    if (rf_set(CORE, valueReferences[i], values[i]) != RF_OK) return fmi3Error;
+  return fmi3OK;
+}
+
+/* Variables of the other types: there are none. */
+#define NO_VARIABLES(function, type, qualifier)                                               \
+  fmi3Status function(fmi3Instance instance, const fmi3ValueReference valueReferences[],      \
+                      size_t nValueReferences, qualifier type values[], size_t nValues) {     \
+    INSTANCE(c);                                                                              \
+    (void)valueReferences; (void)values; (void)nValues;                                       \
+    return nValueReferences == 0 ? fmi3OK : refuse(c, #function ": the FMU has Float64 "      \
+                                                   "variables only");                         \
+  }
+NO_VARIABLES(fmi3GetFloat32, fmi3Float32, )
+NO_VARIABLES(fmi3GetInt8, fmi3Int8, )
+NO_VARIABLES(fmi3GetUInt8, fmi3UInt8, )
+NO_VARIABLES(fmi3GetInt16, fmi3Int16, )
+NO_VARIABLES(fmi3GetUInt16, fmi3UInt16, )
+NO_VARIABLES(fmi3GetInt32, fmi3Int32, )
+NO_VARIABLES(fmi3GetUInt32, fmi3UInt32, )
+NO_VARIABLES(fmi3GetInt64, fmi3Int64, )
+NO_VARIABLES(fmi3GetUInt64, fmi3UInt64, )
+NO_VARIABLES(fmi3GetBoolean, fmi3Boolean, )
+NO_VARIABLES(fmi3GetString, fmi3String, )
+NO_VARIABLES(fmi3SetFloat32, fmi3Float32, const)
+NO_VARIABLES(fmi3SetInt8, fmi3Int8, const)
+NO_VARIABLES(fmi3SetUInt8, fmi3UInt8, const)
+NO_VARIABLES(fmi3SetInt16, fmi3Int16, const)
+NO_VARIABLES(fmi3SetUInt16, fmi3UInt16, const)
+NO_VARIABLES(fmi3SetInt32, fmi3Int32, const)
+NO_VARIABLES(fmi3SetUInt32, fmi3UInt32, const)
+NO_VARIABLES(fmi3SetInt64, fmi3Int64, const)
+NO_VARIABLES(fmi3SetUInt64, fmi3UInt64, const)
+NO_VARIABLES(fmi3SetBoolean, fmi3Boolean, const)
+NO_VARIABLES(fmi3SetString, fmi3String, const)
+
+/* Binary variables and clocks: none either. */
+#define NONE_OF(what) INSTANCE(c); return nValueReferences == 0 ? fmi3OK : refuse(c, what)
+fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                         size_t nValueReferences, size_t valueSizes[], fmi3Binary values[],
+                         size_t nValues) { NONE_OF("fmi3GetBinary: no Binary variables"); }
+fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                         size_t nValueReferences, const size_t valueSizes[],
+                         const fmi3Binary values[], size_t nValues) {
+  NONE_OF("fmi3SetBinary: no Binary variables");
+}
+fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, fmi3Clock values[]) {
+  NONE_OF("fmi3GetClock: the FMU has no clocks");
+}
+fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
+                        size_t nValueReferences, const fmi3Clock values[]) {
+  NONE_OF("fmi3SetClock: the FMU has no clocks");
+}
+
+fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
+                                               fmi3ValueReference valueReference,
+                                               size_t* nDependencies) {
+  INSTANCE(c);
+  (void)valueReference; (void)nDependencies;
+  return refuse(c, "no per-element dependencies: see ModelStructure in modelDescription.xml");
+}
+
+fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
+                                       size_t elementIndicesOfDependent[],
+                                       fmi3ValueReference independents[],
+                                       size_t elementIndicesOfIndependents[],
+                                       fmi3DependencyKind dependencyKinds[],
+                                       size_t nDependencies) {
+  INSTANCE(c);
+  (void)dependent; (void)elementIndicesOfDependent; (void)independents;
+  (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
+  return refuse(c, "no per-element dependencies: see ModelStructure in modelDescription.xml");
+}
+
+/* ------------------------------------------------------------------ FMU states */
+
+fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState* FMUState) {
+  INSTANCE(c);
+  if (*FMUState == NULL) *FMUState = malloc(sizeof(rf_values));
+  if (*FMUState == NULL) return refuse(c, "out of memory for an FMU state");
+  memcpy(*FMUState, &c->core.v, sizeof(rf_values));
+  return fmi3OK;
+}
+
+fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
+  INSTANCE(c);
+  if (FMUState == NULL) return refuse(c, "fmi3SetFMUState: no FMU state given");
+  memcpy(&c->core.v, FMUState, sizeof(rf_values));
+  return fmi3OK;
+}
+
+fmi3Status fmi3FreeFMUState(fmi3Instance instance, fmi3FMUState* FMUState) {
+  INSTANCE(c);
+  if (FMUState != NULL) {
+    free(*FMUState);
+    *FMUState = NULL;
+  }
+  return fmi3OK;
+}
+
+fmi3Status fmi3SerializedFMUStateSize(fmi3Instance instance, fmi3FMUState FMUState,
+                                      size_t* size) {
+  INSTANCE(c);
+  (void)FMUState;
+  *size = rf_serialized_size();
+  return fmi3OK;
+}
+
+fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
+                                 fmi3Byte serializedState[], size_t size) {
+  INSTANCE(c);
+  if (FMUState == NULL || size < rf_serialized_size())
+    return refuse(c, "fmi3SerializeFMUState: no FMU state, or too small a buffer");
+  rf_serialize((const rf_values*)FMUState, (unsigned char*)serializedState);
+  return fmi3OK;
+}
+
+fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte serializedState[],
+                                   size_t size, fmi3FMUState* FMUState) {
+  rf_values state;
+  INSTANCE(c);
+  if (rf_deserialize(CORE, (const unsigned char*)serializedState, size, &state) != RF_OK)
+    return fmi3Error;
+  *FMUState = malloc(sizeof(rf_values));
+  if (*FMUState == NULL) return refuse(c, "out of memory for an FMU state");
+  memcpy(*FMUState, &state, sizeof state);
+  return fmi3OK;
+}
+
+/* ------------------------------------------------------------------ partial derivatives */
+
+fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
+                                        size_t nUnknowns, const fmi3ValueReference knowns[],
+                                        size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+                                        fmi3Float64 sensitivity[], size_t nSensitivity) {
+  INSTANCE(c);
+  if (nSeed != nKnowns || nSensitivity != nUnknowns)
+    return refuse(c, "fmi3GetDirectionalDerivative: nSeed must be nKnowns and nSensitivity "
+                  "nUnknowns");
+  return status_of(rf_derivative(CORE, unknowns, nUnknowns, knowns, nKnowns, seed,
+                                 sensitivity, 0));
+}
+
+fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueReference unknowns[],
+                                    size_t nUnknowns, const fmi3ValueReference knowns[],
+                                    size_t nKnowns, const fmi3Float64 seed[], size_t nSeed,
+                                    fmi3Float64 sensitivity[], size_t nSensitivity) {
+  INSTANCE(c);
+  if (nSeed != nUnknowns || nSensitivity != nKnowns)
+    return refuse(c, "fmi3GetAdjointDerivative: nSeed must be nUnknowns and nSensitivity "
+                  "nKnowns");
+  return status_of(rf_derivative(CORE, unknowns, nUnknowns, knowns, nKnowns, seed,
+                                 sensitivity, 1));
+}
+
+/* ------------------------------------------------------------------ configuration, clocks */
+
+fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
+  INSTANCE(c);
+  return refuse(c, "the FMU has no structural parameters (no configuration mode)");
+}
+
+fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
+  INSTANCE(c);
+  return refuse(c, "the FMU has no structural parameters (no configuration mode)");
+}
+
+#define NO_CLOCKS(call) { INSTANCE(c); return refuse(c, #call ": the FMU has no clocks"); }
+fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
+                                  size_t n, fmi3Float64 intervals[],
+                                  fmi3IntervalQualifier qualifiers[])
+  NO_CLOCKS(fmi3GetIntervalDecimal)
+fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
+                                   size_t n, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
+                                   fmi3IntervalQualifier qualifiers[])
+  NO_CLOCKS(fmi3GetIntervalFraction)
+fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
+                               fmi3Float64 shifts[])
+  NO_CLOCKS(fmi3GetShiftDecimal)
+fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
+                                fmi3UInt64 counters[], fmi3UInt64 resolutions[])
+  NO_CLOCKS(fmi3GetShiftFraction)
+fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
+                                  size_t n, const fmi3Float64 intervals[])
+  NO_CLOCKS(fmi3SetIntervalDecimal)
+fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
+                                   size_t n, const fmi3UInt64 counters[],
+                                   const fmi3UInt64 resolutions[])
+  NO_CLOCKS(fmi3SetIntervalFraction)
+fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
+                               const fmi3Float64 shifts[])
+  NO_CLOCKS(fmi3SetShiftDecimal)
+fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
+                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
+  NO_CLOCKS(fmi3SetShiftFraction)
+fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
+                                      fmi3Float64 activationTime)
+  NO_CLOCKS(fmi3ActivateModelPartition)
+
+fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
+  INSTANCE(c);
+  return fmi3OK;
+}
+
+fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean* discreteStatesNeedUpdate,
+                                    fmi3Boolean* terminateSimulation,
+                                    fmi3Boolean* nominalsOfContinuousStatesChanged,
+                                    fmi3Boolean* valuesOfContinuousStatesChanged,
+                                    fmi3Boolean* nextEventTimeDefined,
+                                    fmi3Float64* nextEventTime) {
+  INSTANCE(c);
+  *discreteStatesNeedUpdate = fmi3False;      /* eq. 33 has no events */
+  *terminateSimulation = fmi3False;
+  *nominalsOfContinuousStatesChanged = fmi3False;
+  *valuesOfContinuousStatesChanged = fmi3False;
+  *nextEventTimeDefined = fmi3False;
+  *nextEventTime = 0;
+  return fmi3OK;
+}
+
+/* ------------------------------------------------------------------ model exchange */
+
+fmi3Status fmi3EnterContinuousTimeMode(fmi3Instance instance) {
+  INSTANCE(c);
+  return fmi3OK;
+}
+
+fmi3Status fmi3CompletedIntegratorStep(fmi3Instance instance,
+                                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                                       fmi3Boolean* enterEventMode,
+                                       fmi3Boolean* terminateSimulation) {
+  INSTANCE(c);
+  (void)noSetFMUStatePriorToCurrentPoint;
+  *enterEventMode = fmi3False;
+  *terminateSimulation = fmi3False;
+  return fmi3OK;
+}
+
+fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
+  INSTANCE(c);
+  return status_of(rf_set_time(CORE, time));
+}
+
+fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+  INSTANCE(c);
+  if (!c->model_exchange) return refuse(c, "fmi3SetContinuousStates is for model exchange");
+  return status_of(rf_set_states(CORE, continuousStates, nContinuousStates));
+}
+
+fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 derivatives[],
+                                             size_t nContinuousStates) {
+  INSTANCE(c);
+  return status_of(rf_get_derivatives(CORE, derivatives, nContinuousStates));
+}
+
+fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
+                                  size_t nEventIndicators) {
+  INSTANCE(c);
+  (void)eventIndicators;
+  return nEventIndicators == 0 ? fmi3OK : refuse(c, "the FMU has no event indicators");
+}
+
+fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
+                                   size_t nContinuousStates) {
+  INSTANCE(c);
+  return status_of(rf_get_states(CORE, continuousStates, nContinuousStates));
+}
+
+fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 nominals[],
+                                             size_t nContinuousStates) {
+  INSTANCE(c);
+  return status_of(rf_get_nominals(CORE, nominals, nContinuousStates));
+}
+
+fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t* nEventIndicators) {
+  INSTANCE(c);
+  *nEventIndicators = 0;
+  return fmi3OK;
+}
+
+fmi3Status fmi3GetNumberOfContinuousStates(fmi3Instance instance, size_t* nContinuousStates) {
+  INSTANCE(c);
+  *nContinuousStates = RF_N_Z;
+  return fmi3OK;
+}
+
+/* ------------------------------------------------------------------ co-simulation */
+
+fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
+  INSTANCE(c);
+  return fmi3OK;
+}
+
+fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
+                                    const fmi3ValueReference valueReferences[],
+                                    size_t nValueReferences, const fmi3Int32 orders[],
+                                    fmi3Float64 values[], size_t nValues) {
+  INSTANCE(c);
+  (void)valueReferences; (void)nValueReferences; (void)orders; (void)values; (void)nValues;
+  return refuse(c, "the FMU provides no output derivatives (maxOutputDerivativeOrder = 0)");
+}
+
+fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
+                      fmi3Float64 communicationStepSize,
+                      fmi3Boolean noSetFMUStatePriorToCurrentPoint,
+                      fmi3Boolean* eventHandlingNeeded, fmi3Boolean* terminateSimulation,
+                      fmi3Boolean* earlyReturn, fmi3Float64* lastSuccessfulTime) {
+  int status;
+  INSTANCE(c);
+  (void)noSetFMUStatePriorToCurrentPoint;
+  if (c->model_exchange) return refuse(c, "fmi3DoStep is for co-simulation instances");
+  status = rf_do_step(CORE, currentCommunicationPoint, communicationStepSize);
+  *eventHandlingNeeded = fmi3False;
+  *terminateSimulation = fmi3False;
+  *earlyReturn = fmi3False;
+  *lastSuccessfulTime = c->core.v.time;
+  return status_of(status);
+}

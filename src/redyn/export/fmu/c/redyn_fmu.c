@@ -1,0 +1,435 @@
+/* redyn_fmu.c: the core of a redyn FMU, shared by the FMI 2.0 and 3.0 layers.
+ *
+ * Values are set and got by value reference (the layout of redyn_fmu_model.h); every
+ * value the model would reject is refused here with a message naming the variable, as
+ * redyn's HydraulicSystem.parameter_vector and .equilibrium refuse it, and the call
+ * returns RF_ERROR: nothing is computed from an inadmissible value, no NaN leaves.
+ *
+ * The initial state is rest at the joint angles initial.q_* with rod-side pressures
+ * initial.p_rod_*, the cap-side pressures from the static balance A1 P1 - A2 P2 = f,
+ * J^T f = G (redyn.simulate's initial state). Co-simulation steps integrate eq. 33 with
+ * the inputs held by redyn's BDF (rf_model_step, re-entrant); model exchange gives the
+ * right-hand side, and directional derivatives from its exact Jacobian.
+ */
+#include <float.h>
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <string.h>
+
+#include "redyn_fmu.h"
+
+#define IN_RANGE(vr, first, n) ((vr) >= (unsigned)(first) && (vr) < (unsigned)(first) + (unsigned)(n))
+#define N_ROWS (RF_N_Z + RF_N_Y)   /* rows of the Jacobian: zdot, y; columns: z, u */
+
+static const char* const rule_text[] = {"> 0", ">= 0", "in [0, 1)"};
+
+static int admissible(int rule, double v) {
+  if (!isfinite(v)) return 0;
+  if (rule == RF_RULE_NON_NEGATIVE) return v >= 0;
+  if (rule == RF_RULE_UNIT_INTERVAL) return v >= 0 && v < 1;
+  return v > 0;
+}
+
+static const char* name_of(unsigned vr) {
+  return vr < RF_N_VR ? rf_names[vr] : "(unknown)";
+}
+
+static int all_finite(const double* x, int n) {
+  int i;
+  for (i = 0; i < n; ++i) if (!isfinite(x[i])) return 0;
+  return 1;
+}
+
+static void invalidate(rf_instance* inst) {
+  inst->v.have_zdot = inst->v.have_y = inst->v.have_jac = 0;
+}
+
+void rf_message(rf_instance* inst, int status, const char* fmt, ...) {
+  char text[1024];
+  va_list args;
+  if (inst->log == NULL || (status == RF_OK && !inst->logging_on)) return;
+  va_start(args, fmt);
+  vsnprintf(text, sizeof text, fmt, args);
+  va_end(args);
+  inst->log(inst->owner, status, status == RF_ERROR ? "logStatusError" : "logStatusWarning",
+            text);
+}
+
+void rf_init(rf_instance* inst, rf_log_fn log, void* owner, int logging_on) {
+  inst->log = log;
+  inst->owner = owner;
+  inst->logging_on = logging_on;
+  rf_reset(inst);
+}
+
+void rf_reset(rf_instance* inst) {
+  memset(&inst->v, 0, sizeof inst->v);
+  memcpy(inst->v.p, rf_p_start, sizeof inst->v.p);
+  memcpy(inst->v.q0, rf_q0_start, sizeof inst->v.q0);
+  memcpy(inst->v.prod0, rf_prod0_start, sizeof inst->v.prod0);
+  inst->v.rtol = RF_DEFAULT_RTOL;
+  inst->v.phase = RF_INSTANTIATED;
+}
+
+/* ---------------------------------------------------------------- checks of the model */
+
+/* supply_pressure > tank_pressure + compensator_dp (HydraulicSystem.parameter_vector). */
+static int check_parameters(rf_instance* inst) {
+  const double* p = inst->v.p;
+  if (inst->v.p_checked) return RF_OK;
+  if (!(p[RF_P_SUPPLY] > p[RF_P_TANK] + p[RF_P_COMPENSATOR])) {
+    rf_message(inst, RF_ERROR, "supply_pressure must exceed tank_pressure + compensator_dp, "
+               "got %.6g Pa <= %.6g + %.6g Pa", p[RF_P_SUPPLY], p[RF_P_TANK],
+               p[RF_P_COMPENSATOR]);
+    return RF_ERROR;
+  }
+  inst->v.p_checked = 1;
+  return RF_OK;
+}
+
+static void describe_q0(const rf_instance* inst, char* text, size_t size) {
+  size_t used = 0;
+  int i;
+  text[0] = '\0';
+  for (i = 0; i < RF_N_Q && used < size; ++i)
+    used += (size_t)snprintf(text + used, size - used, "%s%s = %.6g deg", i ? ", " : "",
+                             rf_names[RF_VR_Q0 + i], inst->v.q0[i] * 180.0 / 3.14159265358979323846);
+}
+
+/* The rest state of initial.q_*, initial.p_rod_* (HydraulicSystem.equilibrium). */
+static int initial_state(rf_instance* inst) {
+  double z[RF_N_Z], d[RF_N_ACT], p_cap[RF_N_ACT], residual = 0, scale = 1;
+  double ps = inst->v.p[RF_P_SUPPLY];
+  char where[512];
+  int i, status;
+  describe_q0(inst, where, sizeof where);
+  status = rf_model_rest(inst->v.q0, inst->v.prod0, z, d, p_cap, &residual, &scale);
+  if (status != 0 || !all_finite(z, RF_N_Z) || !all_finite(d, RF_N_ACT)
+      || !isfinite(residual)) {
+    rf_message(inst, RF_ERROR, "the initial configuration (%s) is singular or unreachable: "
+               "its kinematics is not finite", where);
+    return RF_ERROR;
+  }
+  if (residual > RF_EQUILIBRIUM_TOL * scale) {
+    rf_message(inst, RF_ERROR, "the initial configuration (%s) is not a static equilibrium: "
+               "the cylinders cannot hold the unactuated coordinates (residual %.3g N m)",
+               where, residual);
+    return RF_ERROR;
+  }
+  for (i = 0; i < RF_N_ACT; ++i) {
+    if (!(inst->v.prod0[i] > 0 && inst->v.prod0[i] <= ps)) {
+      rf_message(inst, RF_ERROR, "inconsistent initial state: %s = %.4g MPa must lie in "
+                 "(0, P_s = supply_pressure = %.4g MPa]", rf_names[RF_VR_PROD0 + i],
+                 inst->v.prod0[i] / 1e6, ps / 1e6);
+      return RF_ERROR;
+    }
+    if (!(p_cap[i] > 0 && p_cap[i] <= ps)) {
+      rf_message(inst, RF_ERROR, "inconsistent initial state: holding cylinder '%s' at rest "
+                 "(%s) needs a cap pressure of %.4g MPa, outside (0, P_s = %.4g MPa]; change "
+                 "%s or the initial angles", rf_actuator_names[i], where, p_cap[i] / 1e6,
+                 ps / 1e6, rf_names[RF_VR_PROD0 + i]);
+      return RF_ERROR;
+    }
+    if (!(d[i] >= rf_d_min[i] && d[i] <= rf_d_max[i])) {
+      rf_message(inst, RF_ERROR, "inconsistent initial state: cylinder '%s' length %.6g m "
+                 "(%s) lies outside its stroke [%.6g, %.6g] m", rf_actuator_names[i], d[i],
+                 where, rf_d_min[i], rf_d_max[i]);
+      return RF_ERROR;
+    }
+  }
+  memcpy(inst->v.z, z, sizeof z);
+  inst->v.z_ready = 1;
+  invalidate(inst);
+  return RF_OK;
+}
+
+static int ensure_state(rf_instance* inst) {
+  return inst->v.z_ready ? RF_OK : initial_state(inst);
+}
+
+static int ensure_outputs(rf_instance* inst) {
+  if (ensure_state(inst) != RF_OK) return RF_ERROR;
+  if (!inst->v.have_y) {
+    if (rf_model_outputs(inst->v.z, inst->v.u, inst->v.p, inst->v.y) != 0
+        || !all_finite(inst->v.y, RF_N_Y)) {
+      rf_message(inst, RF_ERROR, "the outputs are not finite at t = %.9g s: the state is "
+                 "beyond the mechanism's reach (a singular or unreachable configuration)",
+                 inst->v.time);
+      return RF_ERROR;
+    }
+    inst->v.have_y = 1;
+  }
+  return RF_OK;
+}
+
+static int ensure_derivatives(rf_instance* inst) {
+  if (ensure_state(inst) != RF_OK || check_parameters(inst) != RF_OK) return RF_ERROR;
+  if (!inst->v.have_zdot) {
+    if (rf_model_rhs(inst->v.z, inst->v.u, inst->v.p, inst->v.zdot) != 0) {
+      rf_message(inst, RF_ERROR, "the state derivatives (eq. 33) are not finite at t = %.9g s: "
+                 "a singular or unreachable configuration", inst->v.time);
+      return RF_ERROR;
+    }
+    inst->v.have_zdot = 1;
+  }
+  return RF_OK;
+}
+
+static int ensure_jacobian(rf_instance* inst) {
+  if (ensure_state(inst) != RF_OK || check_parameters(inst) != RF_OK) return RF_ERROR;
+  if (!inst->v.have_jac) {
+    if (rf_model_jacobian(inst->v.z, inst->v.u, inst->v.p, inst->v.jac) != 0) {
+      rf_message(inst, RF_ERROR, "the Jacobian of eq. 33 is not finite at t = %.9g s: a "
+                 "singular or unreachable configuration", inst->v.time);
+      return RF_ERROR;
+    }
+    inst->v.have_jac = 1;
+  }
+  return RF_OK;
+}
+
+/* -------------------------------------------------------------------- life cycle */
+
+int rf_propose_tolerance(rf_instance* inst, double tolerance) {
+  if (inst->v.rtol_set) return RF_OK;        /* the rtol parameter, set explicitly, wins */
+  if (!(tolerance >= 100 * DBL_EPSILON && tolerance < 1)) {
+    rf_message(inst, RF_WARNING, "the tolerance %g is outside [%g, 1): rtol stays %g",
+               tolerance, 100 * DBL_EPSILON, inst->v.rtol);
+    return RF_WARNING;
+  }
+  inst->v.rtol = tolerance;
+  return RF_OK;
+}
+
+int rf_exit_initialization(rf_instance* inst) {
+  if (check_parameters(inst) != RF_OK || ensure_state(inst) != RF_OK) return RF_ERROR;
+  inst->v.phase = RF_RUNNING;
+  return RF_OK;
+}
+
+/* -------------------------------------------------------------------- get and set */
+
+int rf_get(rf_instance* inst, unsigned vr, double* value) {
+  if (vr == RF_VR_TIME) *value = inst->v.time;
+  else if (IN_RANGE(vr, RF_VR_U, RF_N_U)) *value = inst->v.u[vr - RF_VR_U];
+  else if (IN_RANGE(vr, RF_VR_P, RF_N_P)) *value = inst->v.p[vr - RF_VR_P];
+  else if (IN_RANGE(vr, RF_VR_Q0, RF_N_Q)) *value = inst->v.q0[vr - RF_VR_Q0];
+  else if (IN_RANGE(vr, RF_VR_PROD0, RF_N_ACT)) *value = inst->v.prod0[vr - RF_VR_PROD0];
+  else if (RF_HAS_RTOL && vr == RF_VR_RTOL) *value = inst->v.rtol;
+  else if (IN_RANGE(vr, RF_VR_Y, RF_N_Y)) {
+    if (ensure_outputs(inst) != RF_OK) return RF_ERROR;
+    *value = inst->v.y[vr - RF_VR_Y];
+  } else if (IN_RANGE(vr, RF_VR_Z, RF_N_Z)) {
+    if (ensure_state(inst) != RF_OK) return RF_ERROR;
+    *value = inst->v.z[vr - RF_VR_Z];
+  } else if (IN_RANGE(vr, RF_VR_DZ, RF_N_Z)) {
+    if (ensure_derivatives(inst) != RF_OK) return RF_ERROR;
+    *value = inst->v.zdot[vr - RF_VR_DZ];
+  } else {
+    rf_message(inst, RF_ERROR, "no variable has the value reference %u", vr);
+    return RF_ERROR;
+  }
+  return RF_OK;
+}
+
+static int refuse(rf_instance* inst, unsigned vr, double value, const char* need, double keep) {
+  rf_message(inst, RF_ERROR, "parameter '%s' must be finite and %s, got %.17g (it keeps "
+             "%.17g)", name_of(vr), need, value, keep);
+  return RF_ERROR;
+}
+
+static int fixed_after_initialization(rf_instance* inst, unsigned vr) {
+  if (inst->v.phase < RF_RUNNING) return 0;
+  rf_message(inst, RF_ERROR, "'%s' is a fixed parameter (the initial state): set it before "
+             "the end of initialization", name_of(vr));
+  return 1;
+}
+
+int rf_set(rf_instance* inst, unsigned vr, double value) {
+  if (IN_RANGE(vr, RF_VR_U, RF_N_U)) {
+    if (!isfinite(value)) {
+      rf_message(inst, RF_ERROR, "input '%s' must be a finite voltage, got %g", name_of(vr),
+                 value);
+      return RF_ERROR;
+    }
+    inst->v.u[vr - RF_VR_U] = value;
+  } else if (IN_RANGE(vr, RF_VR_P, RF_N_P)) {
+    int k = (int)(vr - RF_VR_P);
+    if (!admissible(rf_p_rule[k], value))
+      return refuse(inst, vr, value, rule_text[rf_p_rule[k]], inst->v.p[k]);
+    inst->v.p[k] = value;
+    inst->v.p_checked = 0;
+  } else if (IN_RANGE(vr, RF_VR_Q0, RF_N_Q)) {
+    if (fixed_after_initialization(inst, vr)) return RF_ERROR;
+    if (!isfinite(value)) return refuse(inst, vr, value, "an angle in rad",
+                                        inst->v.q0[vr - RF_VR_Q0]);
+    inst->v.q0[vr - RF_VR_Q0] = value;
+    inst->v.z_ready = 0;
+  } else if (IN_RANGE(vr, RF_VR_PROD0, RF_N_ACT)) {
+    if (fixed_after_initialization(inst, vr)) return RF_ERROR;
+    if (!(isfinite(value) && value > 0))
+      return refuse(inst, vr, value, "> 0 Pa (absolute)", inst->v.prod0[vr - RF_VR_PROD0]);
+    inst->v.prod0[vr - RF_VR_PROD0] = value;
+    inst->v.z_ready = 0;
+  } else if (RF_HAS_RTOL && vr == RF_VR_RTOL) {
+    if (!(value >= 100 * DBL_EPSILON && value < 1))
+      return refuse(inst, vr, value, "in [2.2e-14, 1)", inst->v.rtol);
+    inst->v.rtol = value;
+    inst->v.rtol_set = 1;
+  } else {
+    if (vr < RF_N_VR)
+      rf_message(inst, RF_ERROR, "'%s' cannot be set: it is %s", name_of(vr),
+                 vr == RF_VR_TIME ? "the time" : IN_RANGE(vr, RF_VR_Y, RF_N_Y) ? "an output"
+                 : IN_RANGE(vr, RF_VR_Z, RF_N_Z) ? "a state, calculated from the initial.* "
+                 "parameters" : "a state derivative");
+    else
+      rf_message(inst, RF_ERROR, "no variable has the value reference %u", vr);
+    return RF_ERROR;
+  }
+  invalidate(inst);
+  return RF_OK;
+}
+
+/* -------------------------------------------------------------------- model exchange */
+
+static int check_size(rf_instance* inst, size_t n, size_t expected, const char* what) {
+  if (n == expected) return RF_OK;
+  rf_message(inst, RF_ERROR, "%s: %u values given, the model has %u", what, (unsigned)n,
+             (unsigned)expected);
+  return RF_ERROR;
+}
+
+int rf_set_time(rf_instance* inst, double time) {
+  inst->v.time = time;     /* eq. 33 is autonomous: nothing cached depends on t */
+  return RF_OK;
+}
+
+int rf_set_states(rf_instance* inst, const double* x, size_t n) {
+  if (check_size(inst, n, RF_N_Z, "continuous states") != RF_OK) return RF_ERROR;
+  if (!all_finite(x, RF_N_Z)) {
+    rf_message(inst, RF_ERROR, "the continuous states set at t = %.9g s are not finite",
+               inst->v.time);
+    return RF_ERROR;
+  }
+  memcpy(inst->v.z, x, sizeof inst->v.z);
+  inst->v.z_ready = 1;
+  invalidate(inst);
+  return RF_OK;
+}
+
+int rf_get_states(rf_instance* inst, double* x, size_t n) {
+  if (check_size(inst, n, RF_N_Z, "continuous states") != RF_OK
+      || ensure_state(inst) != RF_OK) return RF_ERROR;
+  memcpy(x, inst->v.z, sizeof inst->v.z);
+  return RF_OK;
+}
+
+int rf_get_derivatives(rf_instance* inst, double* dx, size_t n) {
+  if (check_size(inst, n, RF_N_Z, "state derivatives") != RF_OK
+      || ensure_derivatives(inst) != RF_OK) return RF_ERROR;
+  memcpy(dx, inst->v.zdot, sizeof inst->v.zdot);
+  return RF_OK;
+}
+
+int rf_get_nominals(rf_instance* inst, double* x, size_t n) {
+  if (check_size(inst, n, RF_N_Z, "nominals") != RF_OK) return RF_ERROR;
+  memcpy(x, rf_z_nominal, sizeof rf_z_nominal);
+  return RF_OK;
+}
+
+/* -------------------------------------------------------------------- co-simulation */
+
+int rf_do_step(rf_instance* inst, double t, double h) {
+  static const char* const why[] = {"", "more integrator steps than allowed",
+    "the step size fell below its minimum",
+    "the right-hand side or its Jacobian is not finite (a singular or unreachable "
+    "configuration)", "a state, input or parameter is not finite"};
+  int status;
+  if (!(h > 0 && isfinite(h) && isfinite(t))) {
+    rf_message(inst, RF_ERROR, "doStep needs a finite communication point and a step > 0 s, "
+               "got t = %g s, h = %g s", t, h);
+    return RF_ERROR;
+  }
+  if (check_parameters(inst) != RF_OK || ensure_state(inst) != RF_OK) return RF_ERROR;
+  inst->v.time = t;
+  status = rf_model_step(inst->v.z, inst->v.u, inst->v.p, h, inst->v.rtol, RF_MAX_STEPS);
+  if (status != 0) {
+    rf_message(inst, RF_ERROR, "doStep from t = %.9g s over %.6g s: redyn's BDF failed (%s); "
+               "the state stays at t = %.9g s", t, h,
+               status >= 1 && status <= 4 ? why[status] : "unknown failure", t);
+    return RF_ERROR;
+  }
+  inst->v.time = t + h;
+  invalidate(inst);
+  return RF_OK;
+}
+
+/* -------------------------------------------------------------------- derivatives */
+
+static int row_of(unsigned vr) {
+  if (IN_RANGE(vr, RF_VR_DZ, RF_N_Z)) return (int)(vr - RF_VR_DZ);
+  if (IN_RANGE(vr, RF_VR_Y, RF_N_Y)) return RF_N_Z + (int)(vr - RF_VR_Y);
+  return -1;
+}
+
+static int column_of(unsigned vr) {
+  if (IN_RANGE(vr, RF_VR_Z, RF_N_Z)) return (int)(vr - RF_VR_Z);
+  if (IN_RANGE(vr, RF_VR_U, RF_N_U)) return RF_N_Z + (int)(vr - RF_VR_U);
+  return -1;
+}
+
+int rf_derivative(rf_instance* inst, const unsigned* unknowns, size_t n_unknown,
+                  const unsigned* knowns, size_t n_known, const double* seed, double* out,
+                  int adjoint) {
+  size_t i, j;
+  for (i = 0; i < n_unknown; ++i)
+    if (row_of(unknowns[i]) < 0) {
+      rf_message(inst, RF_ERROR, "derivatives: '%s' is not an unknown of the Jacobian (state "
+                 "derivatives and outputs are)", name_of(unknowns[i]));
+      return RF_ERROR;
+    }
+  for (j = 0; j < n_known; ++j)
+    if (column_of(knowns[j]) < 0) {
+      rf_message(inst, RF_ERROR, "derivatives: '%s' is not a known of the Jacobian (states "
+                 "and inputs are)", name_of(knowns[j]));
+      return RF_ERROR;
+    }
+  if (ensure_jacobian(inst) != RF_OK) return RF_ERROR;
+  for (i = 0; i < (adjoint ? n_known : n_unknown); ++i) out[i] = 0;
+  for (i = 0; i < n_unknown; ++i)
+    for (j = 0; j < n_known; ++j) {
+      double a = inst->v.jac[row_of(unknowns[i]) + N_ROWS * column_of(knowns[j])];
+      if (adjoint) out[j] += a * seed[i];
+      else out[i] += a * seed[j];
+    }
+  return RF_OK;
+}
+
+/* -------------------------------------------------------------------- FMU states */
+
+#define TAG_SIZE 64   /* RF_TOKEN, zero-padded */
+
+size_t rf_serialized_size(void) {
+  return TAG_SIZE + sizeof(rf_values);
+}
+
+void rf_serialize(const rf_values* state, unsigned char* bytes) {
+  memset(bytes, 0, TAG_SIZE);
+  strncpy((char*)bytes, RF_TOKEN, TAG_SIZE - 1);
+  memcpy(bytes + TAG_SIZE, state, sizeof *state);
+}
+
+int rf_deserialize(rf_instance* inst, const unsigned char* bytes, size_t size, rf_values* state) {
+  char tag[TAG_SIZE];
+  memset(tag, 0, TAG_SIZE);
+  strncpy(tag, RF_TOKEN, TAG_SIZE - 1);
+  if (size != rf_serialized_size() || memcmp(bytes, tag, TAG_SIZE) != 0) {
+    rf_message(inst, RF_ERROR, "the serialized FMU state (%u bytes) was not written by this "
+               "FMU (%s, %u bytes)", (unsigned)size, RF_MODEL_NAME,
+               (unsigned)rf_serialized_size());
+    return RF_ERROR;
+  }
+  memcpy(state, bytes + TAG_SIZE, sizeof *state);
+  return RF_OK;
+}

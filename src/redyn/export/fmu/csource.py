@@ -1,0 +1,218 @@
+"""The C sources of an FMU: redyn codegen's model, the FMU's own functions, the FMI layer.
+
+``fmu_sources(model, fmi_version, kind)`` returns the FMU's variable table and its
+``sources/`` folder as {file name: text}:
+
+    <base>.c, <base>.h        ``redyn codegen`` (export.c): eq. 33, its Jacobian, the BDF step
+    redyn_fmu_model.h, .c     generated here: sizes, value references, parameter rules,
+                              start values, and rest/outputs/jacobian (``functions.py``)
+    redyn_fmu.h, redyn_fmu.c  the FMI-version-independent core (static, c/)
+    fmi2.c or fmi3.c          the FMI layer (static, c/), with the standard's headers
+
+Everything depends on libm only. The token (FMI 2.0 guid, 3.0 instantiationToken) is a
+hash of the sources and the variable table, so a changed model gets a new one.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import tempfile
+import uuid
+from dataclasses import dataclass
+from pathlib import Path
+
+import casadi as ca
+
+from redyn.export.c import c_identifier, export_c, exported_functions
+from redyn.export.fmu.functions import fmu_functions
+from redyn.export.fmu.variables import RULES, Interface, fmu_interface
+from redyn.mechanics.model import Model
+from redyn.native.cache import c_source
+from redyn.plant.simulator import MAX_STEPS
+
+C_DIR = Path(__file__).with_name("c")
+FMI_HEADERS = Path(__file__).parent.parent / "fmi"
+HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+           3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+PREFIX = "redyn"               # of every C name of the model (export_c's prefix)
+EQUILIBRIUM_TOL = 1e-6         # residual |Jᵀ f − G| / max(1, |G|), as HydraulicSystem.equilibrium
+_TOKEN = "@REDYN_FMU_TOKEN@"
+
+
+@dataclass(frozen=True)
+class FmuSources:
+    """The generated FMU: its variables, token, model identifier and sources/ files
+    ({name: text}; ``compile``: the .c files, in build order)."""
+
+    interface: Interface
+    token: str
+    model_identifier: str
+    files: dict[str, str]
+    compile: tuple[str, ...]
+
+
+def fmu_sources(model: Model, fmi_version: int, kind: str, exported=None) -> FmuSources:
+    """Every source file of the FMU of ``model`` (FMI ``fmi_version`` 2 or 3, ``kind``
+    "cs", "me" or "both"). ``exported``: ``exported_functions(model, PREFIX)`` if the
+    caller has it already (its HydraulicSystem must not be None)."""
+    exported = exported or exported_functions(model, PREFIX)
+    system = exported[2]
+    identifier = c_identifier(model.name)
+    functions = fmu_functions(system, f"{identifier}_fmu")
+    interface = fmu_interface(functions, kind)
+    with tempfile.TemporaryDirectory() as tmp:
+        c_path, h_path = export_c(model, tmp, prefix=PREFIX, exported=exported)
+        files = {c_path.name: c_path.read_text(), h_path.name: h_path.read_text()}
+    base = c_path.stem
+    files["redyn_fmu_model.h"] = _model_header(interface, functions, system)
+    files["redyn_fmu_model.c"] = _model_source(interface, functions, base, h_path.name,
+                                               identifier)
+    for name in ("redyn_fmu.h", "redyn_fmu.c", f"fmi{fmi_version}.c"):
+        files[name] = (C_DIR / name).read_text()
+    for name in HEADERS[fmi_version]:
+        files[name] = (FMI_HEADERS / name).read_text()
+    digest = hashlib.sha256(repr((fmi_version, kind, interface)).encode())
+    for name in sorted(files):
+        digest.update(name.encode() + b"\0" + files[name].encode())
+    token = "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
+    files = {k: v.replace(_TOKEN, token) for k, v in files.items()}
+    order = (f"fmi{fmi_version}.c", "redyn_fmu.c", "redyn_fmu_model.c", c_path.name)
+    return FmuSources(interface, token, identifier, files, order)
+
+
+def _c_string(text: str) -> str:
+    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+
+
+def _c_numbers(values) -> str:
+    return "{" + ", ".join(repr(float(v)) for v in values) + "}"
+
+
+def _model_header(interface: Interface, functions, system) -> str:
+    """redyn_fmu_model.h: what the core needs to know of this model."""
+    names = system.parameter_names
+    n, m, nz = system.model.n, system.n_act, system.n_z
+    vr = interface.first
+    rtol = interface.co_simulation
+    defines = [
+        ("RF_MODEL_NAME", _c_string(interface.model_name)), ("RF_TOKEN", f'"{_TOKEN}"'),
+        ("RF_HAS_ME", int(interface.model_exchange)), ("RF_HAS_CS", int(interface.co_simulation)),
+        ("RF_HAS_RTOL", int(rtol)),
+        ("RF_N_Z", nz), ("RF_N_U", m), ("RF_N_Y", functions.n_y), ("RF_N_P", len(names)),
+        ("RF_N_Q", n), ("RF_N_ACT", m), ("RF_N_JAC", "((RF_N_Z + RF_N_Y) * (RF_N_Z + RF_N_U))"),
+        ("RF_P_SUPPLY", names.index("supply_pressure")),
+        ("RF_P_TANK", names.index("tank_pressure")),
+        ("RF_P_COMPENSATOR", names.index("compensator_dp")),
+        *((f"RF_RULE_{r.upper()}", i) for i, r in enumerate(RULES)),
+        ("RF_VR_TIME", vr("time")), ("RF_VR_U", vr("input")), ("RF_VR_Y", vr("output")),
+        ("RF_VR_P", vr("parameter")), ("RF_VR_Q0", vr("initial")),
+        ("RF_VR_PROD0", vr("initial") + n),
+        ("RF_VR_RTOL", vr("rtol") if rtol else len(interface.variables)),
+        ("RF_VR_Z", vr("state")), ("RF_VR_DZ", vr("derivative")),
+        ("RF_N_VR", len(interface.variables)),
+        ("RF_DEFAULT_RTOL", "1e-6"), ("RF_MAX_STEPS", f"{MAX_STEPS}L"),
+        ("RF_EQUILIBRIUM_TOL", repr(EQUILIBRIUM_TOL))]
+    lines = ["/* redyn_fmu_model.h: the model behind this FMU, for the core (redyn_fmu.c).",
+             f" * Generated by redyn for '{interface.model_name}'; do not edit. SI units. */",
+             "#ifndef REDYN_FMU_MODEL_H", "#define REDYN_FMU_MODEL_H", ""]
+    lines += [f"#define {k} {v}" for k, v in defines]
+    lines += ["",
+              "/* Names of the variables by value reference; start values and rules. */",
+              "extern const char* const rf_names[RF_N_VR];",
+              "extern const double rf_p_start[RF_N_P];",
+              "extern const int rf_p_rule[RF_N_P];",
+              "extern const double rf_q0_start[RF_N_Q];       /* rad */",
+              "extern const double rf_prod0_start[RF_N_ACT];  /* Pa */",
+              "extern const char* const rf_actuator_names[RF_N_ACT];",
+              "extern const double rf_d_min[RF_N_ACT], rf_d_max[RF_N_ACT];   /* m, the strokes */",
+              "extern const double rf_z_nominal[RF_N_Z];  /* the states' scales (m, 0.1 m/s, MPa) */",
+              "",
+              "/* The model. Each returns 0 on success, else non-zero (not finite, or a failed",
+              " * integration: rf_model_step returns the BDF's status, see <base>.h). */",
+              "int rf_model_rhs(const double z[], const double u[], const double p[], double zdot[]);",
+              "int rf_model_outputs(const double z[], const double u[], const double p[], double y[]);",
+              "/* jac: d[zdot; y]/d[z; u], (RF_N_Z + RF_N_Y) x (RF_N_Z + RF_N_U), column-major */",
+              "int rf_model_jacobian(const double z[], const double u[], const double p[], double jac[]);",
+              "/* Rest at q (rad) with rod pressures p_rod (Pa); d (m), p_cap (Pa), the residual",
+              " * |J^T f - G| and max(1, |G|) (N m) of the static balance. */",
+              "int rf_model_rest(const double q[], const double p_rod[], double z[], double d[],",
+              "                  double p_cap[], double* residual, double* scale);",
+              "int rf_model_step(double z[], const double u[], const double p[], double dt,",
+              "                  double rtol, long max_steps);",
+              "", "#endif /* REDYN_FMU_MODEL_H */", ""]
+    return "\n".join(lines)
+
+
+def _call(f: ca.Function, name: str, params: str, args: list[str], results: list[str],
+          check: int = 0) -> str:
+    """A C function ``name(params)`` calling the CasADi-generated ``f`` on stack work."""
+    raw = f.name()
+    body = [f"int {name}({params}) {{",
+            f"  const casadi_real* arg[{max(f.sz_arg(), len(args)) + 1}];",
+            f"  casadi_real* res[{max(f.sz_res(), len(results)) + 1}];",
+            f"  casadi_int iw[{f.sz_iw() + 1}];",
+            f"  casadi_real w[{f.sz_w() + 1}];"]
+    body += [f"  arg[{i}] = {a};" for i, a in enumerate(args)]
+    body += [f"  res[{i}] = {r};" for i, r in enumerate(results)]
+    body.append(f"  if ({raw}(arg, res, iw, w, 0) != 0) return 1;")
+    if check:
+        body.append(f"  return rf_all_finite({results[0]}, {check}) ? 0 : 2;")
+    else:
+        body.append("  return 0;")
+    return "\n".join(body + ["}", ""])
+
+
+def _model_source(interface: Interface, functions, base: str, header: str,
+                  identifier: str) -> str:
+    """redyn_fmu_model.c: the tables and the model functions of redyn_fmu_model.h."""
+    system = functions.system
+    mech = system.model.mechanism
+    casadi_text = c_source([functions.rest, functions.outputs, functions.jacobian],
+                           f"{identifier}_fmu_functions")
+    acts = list(mech.actuators.values())
+    parts = [(f"/* redyn_fmu_model.c: '{system.model.name}' for the FMU core. Generated by "
+              "redyn; do not edit. */"),
+             casadi_text,
+             "/* ---- the model behind the FMU (redyn) ---- */",
+             '#include "redyn_fmu_model.h"', f'#include "{header}"', "",
+             "static int rf_all_finite(const double* x, int n) {", "  int i;",
+             "  for (i = 0; i < n; ++i) if (!isfinite(x[i])) return 0;", "  return 1;", "}", "",
+             (f"const char* const rf_actuator_names[RF_N_ACT] = "
+              f"{{{', '.join(_c_string(a) for a in system.actuator_names)}}};"),
+             f"const double rf_d_min[RF_N_ACT] = {_c_numbers(a.s_min for a in acts)};",
+             f"const double rf_d_max[RF_N_ACT] = {_c_numbers(a.s_min + a.stroke for a in acts)};",
+             _variable_tables(interface),
+             "int rf_model_rhs(const double z[], const double u[], const double p[], double zdot[]) {",
+             f"  return {base}_rhs(0.0, z, u, p, zdot);", "}", "",
+             "int rf_model_step(double z[], const double u[], const double p[], double dt,",
+             "                  double rtol, long max_steps) {",
+             f"  return {base}_step(z, u, p, dt, rtol, max_steps);", "}", "",
+             _call(functions.outputs, "rf_model_outputs",
+                   "const double z[], const double u[], const double p[], double y[]",
+                   ["z", "u", "p"], ["y"]),
+             _call(functions.jacobian, "rf_model_jacobian",
+                   "const double z[], const double u[], const double p[], double jac[]",
+                   ["z", "u", "p"], ["jac"], check=functions.jacobian.numel_out(0)),
+             _call(functions.rest, "rf_model_rest",
+                   "const double q[], const double p_rod[], double z[], double d[],\n"
+                   "                  double p_cap[], double* residual, double* scale",
+                   ["q", "p_rod"], ["z", "d", "p_cap", "residual", "scale"])]
+    return "\n".join(parts)
+
+
+def _variable_tables(interface: Interface) -> str:
+    """The C tables of the variable table: names, start values, rules, nominals."""
+    initial = interface.group("initial")
+    n_q = sum(1 for v in initial if v.name.startswith("initial.q_"))
+    return "\n".join([
+        "const char* const rf_names[RF_N_VR] = {"
+        + ", ".join(_c_string(v.name) for v in interface.variables) + "};",
+        (f"const double rf_p_start[RF_N_P] = "
+         f"{_c_numbers(v.start for v in interface.group('parameter'))};"),
+        "const int rf_p_rule[RF_N_P] = {" + ", ".join(
+            f"RF_RULE_{r.upper()}" for r in interface.parameter_rules) + "};",
+        f"const double rf_q0_start[RF_N_Q] = {_c_numbers(v.start for v in initial[:n_q])};",
+        f"const double rf_prod0_start[RF_N_ACT] = {_c_numbers(v.start for v in initial[n_q:])};",
+        (f"const double rf_z_nominal[RF_N_Z] = "
+         f"{_c_numbers(v.nominal for v in interface.group('state'))};"),
+        ""])

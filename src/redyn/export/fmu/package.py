@@ -1,0 +1,178 @@
+"""``export_fmu``: a machine as a Functional Mock-up Unit (FMI 2.0 or 3.0), compiled and
+zipped.
+
+The FMU holds modelDescription.xml, the binary for this platform (compiled from the
+sources beside it with the system C compiler; libm only) and ``sources/`` with every C
+file and header (and, in FMI 3.0, buildDescription.xml), so that it can be rebuilt on
+any platform with a C99 compiler. Nothing of redyn, CasADi or Python is needed to run it.
+"""
+
+from __future__ import annotations
+
+import os
+import platform
+import shutil
+import subprocess
+import sys
+import tempfile
+import time
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from redyn.errors import InputError, RedynError, refuse_existing
+from redyn.export.c import exported_functions
+from redyn.export.fmu.csource import FMI_HEADERS, PREFIX, fmu_sources
+from redyn.export.fmu.model_description import build_description, model_description
+from redyn.export.fmu.variables import Interface
+from redyn.mechanics.model import Model
+from redyn.native.cache import compiler
+from redyn.plant.system import hydraulic_parameters
+
+KINDS = ("both", "cs", "me")
+#: Flags of the binary: redyn's own (native.cache), C99, only the FMI functions exported.
+CFLAGS = ("-O2", "-fno-math-errno", "-fPIC", "-shared", "-std=c99", "-fvisibility=hidden")
+
+
+@dataclass(frozen=True)
+class FmuBuild:
+    """What ``build_fmu`` wrote: the file, its variables, the binary's platform folder,
+    and the seconds spent generating and compiling."""
+
+    path: Path
+    fmi_version: int
+    interface: Interface
+    platform: str
+    generate_seconds: float
+    compile_seconds: float
+
+
+def export_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
+               overwrite: bool = False) -> Path:
+    """Write ``model`` as the FMU ``path`` (a .fmu file) and return its path.
+
+    fmi_version: 2 or 3; kind: "both" (co-simulation and model exchange in one file),
+    "cs" or "me". Inputs are the valve voltages u_<cylinder> (V); outputs the cylinder
+    lengths d_, velocities ddot_, chamber pressures p_cap_, p_rod_ and joint angles q_;
+    tunable parameters the model file's hydraulic and friction parameters (named as
+    ``HydraulicSystem.parameter_names``), fixed ones the initial state (initial.q_*,
+    initial.p_rod_*; rest, caps from the static balance, as ``redyn.simulate``), and rtol
+    of the co-simulation step. Raises OutputExistsError if ``path`` exists and not
+    ``overwrite``, InputError for a model without hydraulics or bad arguments, and
+    RedynError without a working C compiler.
+    """
+    return build_fmu(model, path, fmi_version, kind, overwrite).path
+
+
+def build_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
+              overwrite: bool = False, announce=None) -> FmuBuild:
+    """``export_fmu``, returning what was built (``FmuBuild``); ``announce(text)`` is
+    called once the arguments are checked, before the slow part (generating, compiling)."""
+    version = _version(fmi_version)
+    if kind not in KINDS:
+        raise InputError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
+    path = Path(path)
+    if path.suffix.lower() != ".fmu":
+        raise InputError(f"{path}: an FMU's file name ends in .fmu")
+    refuse_existing([path], overwrite)
+    cc = _compiler()
+    try:
+        hydraulic_parameters(model.mechanism)
+    except InputError as exc:
+        raise InputError(f"{exc}; an FMU simulates the drives (eq. 33), so it cannot be "
+                         "exported") from None
+    if announce is not None:
+        announce(f"exporting {model.name} as an FMI {version}.0 FMU (generating C, compiling "
+                 "with " + Path(cc).name + ")...")
+    start = time.perf_counter()
+    exported = exported_functions(model, PREFIX)
+    if exported[2] is None:
+        raise InputError(f"model '{model.name}' has no state-space form to export as an FMU: "
+                         f"{exported[1].get('state space (rhs, jac_rhs)', '')}")
+    sources = fmu_sources(model, version, kind, exported)
+    generated = time.perf_counter()
+    folder, suffix = _platform(version)
+    with tempfile.TemporaryDirectory(prefix="redyn-fmu-") as tmp:
+        root = Path(tmp)
+        src = root / "sources"
+        src.mkdir()
+        for name, text in sources.files.items():
+            (src / name).write_text(text)
+        if version == 3:
+            (src / "buildDescription.xml").write_text(
+                build_description(sources.model_identifier, list(sources.compile)))
+        binary = root / "binaries" / folder / f"{sources.model_identifier}{suffix}"
+        binary.parent.mkdir(parents=True)
+        _compile(cc, src, sources.compile, binary)
+        compiled = time.perf_counter()
+        (root / "modelDescription.xml").write_text(model_description(
+            sources.interface, version, sources.token, sources.model_identifier,
+            list(sources.compile)))
+        licenses = root / "documentation" / "licenses"
+        licenses.mkdir(parents=True)
+        shutil.copy(FMI_HEADERS / "LICENSE.txt", licenses / "fmi-headers-BSD-2-Clause.txt")
+        refuse_existing([path], overwrite)
+        _zip(root, path)
+    return FmuBuild(path, version, sources.interface, folder, generated - start,
+                    compiled - generated)
+
+
+def _version(fmi_version) -> int:
+    text = str(fmi_version).strip()
+    if text in ("2", "2.0"):
+        return 2
+    if text in ("3", "3.0"):
+        return 3
+    raise InputError(f"the FMI version must be 2 or 3, not {fmi_version!r}")
+
+
+def _compiler() -> str:
+    """The C compiler's path, or RedynError naming what was looked for."""
+    cc = compiler()
+    found = shutil.which(cc) if cc else None
+    if found is None:
+        looked = f"CC={os.environ['CC']!r} is not an executable" if os.environ.get("CC") \
+            else "neither gcc nor cc is on the PATH"
+        raise RedynError(f"no C compiler: an FMU carries a binary compiled from its C "
+                         f"sources, and {looked}; install gcc or clang, or set CC")
+    return found
+
+
+def _platform(version: int) -> tuple[str, str]:
+    """(binaries/ folder, library suffix) of this platform in FMI ``version``."""
+    machine = platform.machine().lower()
+    arch = {"amd64": "x86_64", "x64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
+    system = {"linux": "linux", "darwin": "darwin", "win32": "windows"}.get(
+        sys.platform, sys.platform)
+    suffix = {"linux": ".so", "darwin": ".dylib", "windows": ".dll"}.get(system, ".so")
+    if version == 3:
+        return f"{arch}-{system}", suffix
+    bits = "64" if sys.maxsize > 2**32 else "32"
+    return {"windows": f"win{bits}"}.get(system, f"{system}{bits}"), suffix
+
+
+def _compile(cc: str, src: Path, files, binary: Path) -> None:
+    command = [cc, *CFLAGS, f"-I{src}", *(str(src / f) for f in files), "-o", str(binary),
+               "-lm"]
+    try:
+        proc = subprocess.run(command, capture_output=True, text=True, check=False)
+    except OSError as exc:
+        raise RedynError(f"the C compiler {cc} cannot run: {exc.strerror}") from None
+    if proc.returncode != 0:
+        raise RedynError(f"compiling the FMU's binary with {cc} failed:\n"
+                         + proc.stderr.strip()[-3000:])
+
+
+def _zip(root: Path, path: Path) -> None:
+    """Zip ``root`` into ``path`` atomically (a temporary file renamed into place)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    os.close(fd)
+    try:
+        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+            for file in sorted(p for p in root.rglob("*") if p.is_file()):
+                zf.write(file, file.relative_to(root).as_posix())
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)

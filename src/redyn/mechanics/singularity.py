@@ -1,0 +1,60 @@
+"""Toggles (singular configurations): one measure of J = ∂d/∂q, two named thresholds.
+
+A cylinder force f (m,) acts on the machine as τ = Jᵀ f, so the singular values of J (m, n)
+are the cylinders' lever arms (m/rad); the smallest vanishes at a toggle, where a cylinder
+is aligned with the radius it drives, and J⁻¹ and the actuator-space model (eq. 15) grow
+without bound. redyn judges every configuration by one number,
+
+    lever ratio  s(q) = σ_min(J(q)) / σ_max(J(q_ref)),
+
+the weakest lever arm in units of the strongest at the model's reference configuration
+(dimensionless; at the reference itself it is 1/cond J), against two thresholds:
+
+* ``SINGULAR`` (1e-6): below it J is numerically not invertible (solving with it loses six
+  digits more than at the reference): ``Model`` raises SingularConfigurationError, and a
+  model file whose reference configuration is below it is refused;
+* ``NEAR_TOGGLE`` (0.1): a simulation warns (``plant/events.py``) where s falls below this
+  fraction of its value at the reference, i.e. σ_min below a tenth of the reference's:
+  a cylinder force moves the machine ten times less than there.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Lever ratio below which J counts as singular: Model raises.
+SINGULAR = 1e-6
+
+#: Fraction of the reference's lever ratio below which a simulation warns of a toggle.
+NEAR_TOGGLE = 0.1
+
+
+def lever_arm(J) -> np.ndarray:
+    """σ_min of J (..., m, n) in m/rad, per leading index: the cylinders' weakest lever arm.
+
+    One or two cylinders (m ≤ 2 ≤ n) in closed form, so that a run's thousands of samples
+    cost a few vector operations: ‖J‖_F² = σ₁² + σ₂², σ₁σ₂ = √det(J Jᵀ) = √(Σ_{i<j} M_ij²)
+    over the 2 × 2 minors M_ij (Cauchy-Binet), σ_min = σ₁σ₂ / σ_max; as accurate as the
+    minors at a toggle, to ~1e-8 relative where σ₁ ≈ σ₂. Otherwise the SVD. No cylinder
+    (m = 0): inf, nothing to lose."""
+    J = np.asarray(J, float)
+    m, n = J.shape[-2:]
+    if m == 0 or n == 0:
+        return np.full(J.shape[:-2], np.inf)
+    if m == 1:
+        return np.linalg.norm(J[..., 0, :], axis=-1)
+    if m != 2 or n < 2:
+        return np.linalg.svd(J, compute_uv=False)[..., -1]
+    a, b = J[..., 0, :], J[..., 1, :]
+    i, j = np.triu_indices(n, 1)
+    product = np.sqrt(np.sum((a[..., i] * b[..., j] - a[..., j] * b[..., i]) ** 2, axis=-1))
+    frobenius = np.sum(a * a + b * b, axis=-1)
+    spread = np.sqrt(np.maximum(frobenius ** 2 - 4 * product ** 2, 0.0))   # σ₁² − σ₂²
+    largest = np.sqrt((frobenius + spread) / 2)
+    return np.divide(product, largest, out=np.zeros_like(product), where=largest > 0)
+
+
+def lever_ratio(J, J_ref) -> np.ndarray:
+    """s = σ_min(J) / σ_max(J_ref) (...,) of J (..., m, n) against the reference J_ref (m, n)."""
+    J_ref = np.asarray(J_ref, float)
+    return lever_arm(J) / (np.linalg.norm(J_ref, 2) if J_ref.size else 1.0)

@@ -1,0 +1,179 @@
+"""Sweeps on Dask (``redyn.sweep``): the design, covariance draws, failures, a real local
+cluster (two worker processes on 127.0.0.1) against serial ``redyn.simulate``, a worker
+killed mid-sweep, the command line. Small run counts and short runs (2 s)."""
+
+from __future__ import annotations
+
+import os
+import signal
+
+import numpy as np
+import pytest
+
+import redyn
+from redyn.cli import main
+from redyn.sweep import Covariance, Distribution, Grid
+from redyn.sweep.api import sweep
+from redyn.sweep.spec import design, parse_spec
+
+distributed = pytest.importorskip("distributed")
+
+MODEL = "forging_manipulator"
+DURATION = 2.0
+INPUTS = {"lift": "-(a*sin(pi*t/3) + 3.8)"}      # `a` is swept: an input's number
+
+
+@pytest.fixture(scope="module")
+def model():
+    return redyn.load_model(MODEL)
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """Two single-threaded worker processes, loopback only."""
+    from redyn.sweep.engine import local_cluster
+
+    c = local_cluster(2)
+    try:
+        yield c
+    finally:
+        c.close()
+
+
+def test_specs_and_design_are_parsed_and_seeded():
+    assert parse_spec("1e3:5e3:3", "x") == Grid((1e3, 3e3, 5e3))
+    assert parse_spec("1, 2*pi", "x") == Grid((1.0, 2 * np.pi))
+    assert parse_spec("normal(2e7, 1e6)", "x") == Distribution("normal", 2e7, 1e6)
+    assert parse_spec("3.5", "x") == 3.5
+    for bad in ("uniform(2, 1)", "gamma(1, 2)", "1:2:x", "normal(1)", "__import__('os')"):
+        with pytest.raises(redyn.RedynError):
+            parse_spec(bad, "x")
+    spec = {"g": "1:3:3", "u": "uniform(0, 1)", "l": "lognormal(2, 0.1)"}
+    names, X = design(spec, n=4, seed=7)
+    assert names == ("g", "u", "l") and X.shape == (12, 3)
+    assert list(X[:, 0]) == [1.0] * 4 + [2.0] * 4 + [3.0] * 4
+    np.testing.assert_array_equal(X[:4, 1:], X[4:8, 1:])       # common random numbers
+    np.testing.assert_array_equal(design(spec, n=4, seed=7)[1], X)
+    assert not np.array_equal(design(spec, n=4, seed=8)[1], X)
+    with pytest.raises(redyn.InputError, match="give n"):
+        design({"u": "uniform(0, 1)"})
+
+
+def _identification(folder, names, values, sd, corr):
+    """An identification.csv and .md as ``redyn identify`` writes them (report.py)."""
+    rows = ["parameter,unit,nominal,identified,std_error,relative_std_error_percent,"
+            "change_percent,lower,upper,determined,identifiable"]
+    for n, v, s in zip(names, values, sd):
+        rows.append(f"{n},N,{v},{v},{s},{100 * s / v},0,0.0,{100 * v},true,true")
+    (folder / "identification.csv").write_text("\n".join(rows) + "\n")
+    md = ["## Correlation", "", "| | " + " | ".join(str(i + 1) for i in range(len(names)))
+          + " |", "|---|" + "---|" * len(names)]
+    md += [f"| {i + 1} {n} | " + " | ".join(f"{c:+.2f}" for c in corr[i]) + " |"
+           for i, n in enumerate(names)]
+    (folder / "identification.md").write_text("\n".join(md) + "\n")
+    return folder / "identification.csv"
+
+
+def test_covariance_draws_reproduce_the_identification(tmp_path):
+    names = ("lift.coulomb_friction", "lift.viscous_friction", "horizontal.coulomb_friction")
+    values, sd = np.array([3e3, 2e4, 2e3]), np.array([150.0, 2e3, 100.0])
+    corr = np.array([[1.0, -0.6, 0.3], [-0.6, 1.0, 0.0], [0.3, 0.0, 1.0]])
+    cov = Covariance.from_identification(_identification(tmp_path, names, values, sd, corr))
+    assert cov.names == names and cov.note.startswith("correlations from the report")
+    n = 4000
+    got_names, X = design({}, n=n, seed=3, covariance=cov)
+    assert got_names == names
+    S, C = np.cov(X.T), np.outer(sd, sd) * corr
+    # Standard errors of the sample mean and covariance of a normal sample.
+    se_mean = sd / np.sqrt(n)
+    se_cov = np.sqrt((np.outer(np.diag(C), np.diag(C)) + C**2) / (n - 1))
+    assert np.all(np.abs(X.mean(axis=0) - values) < 4 * se_mean)
+    assert np.all(np.abs(S - C) < 4 * se_cov)
+    np.testing.assert_array_equal(design({}, n=n, seed=3, covariance=cov)[1], X)
+
+
+def _serial(model, names, row):
+    """The same run by ``redyn.simulate``, as the sweep defines it."""
+    v = dict(zip(names, map(float, row)))
+    exp = model.mechanism.experiment
+    q0 = np.array(exp.initial_q)
+    q0[0] = v.pop("q0.theta1", q0[0]) if "q0.theta1" in v else q0[0]
+    a = v.pop("a")
+    inputs = {"lift": f"-({a!r}*sin(pi*t/3) + 3.8)"}
+    return redyn.simulate(model, inputs, DURATION, initial_q=q0, parameters=v)
+
+
+def test_sweep_in_process_equals_simulate_and_records_failures(model):
+    params = {"lift.coulomb_friction": [2e3, 4e3], "a": "uniform(0.3, 0.6)",
+              "bulk_modulus": [1.2e9, -1.0]}           # a negative modulus: invalid
+    r = sweep(model, params, INPUTS, n=1, seed=5, duration=DURATION, workers=0,
+              series=True)
+    assert len(r) == 4 and list(r["run"]) == [0, 1, 2, 3]
+    assert list(r.status) == ["ok", "error", "ok", "error"]
+    assert "bulk_modulus" in r["message"][1] and np.isnan(r["t_end"][1])
+    for i in (0, 2):
+        ref = _serial(model, r.variables, [r[v][i] for v in r.variables])
+        np.testing.assert_array_equal(r.d[i], ref.d)
+        assert r["peak_p_cap_lift"][i] == ref.p_cap[:, 0].max()
+    with pytest.raises(redyn.InputError, match="unknown parameter 'b'"):
+        sweep(model, {"b": [1.0]}, duration=DURATION, workers=0)
+
+
+def test_sweep_on_a_local_cluster_equals_serial_simulate(model, cluster):
+    from distributed import Client
+
+    with Client(cluster) as client:
+        addresses = list(client.scheduler_info()["workers"])
+    assert len(addresses) == 2 and all(a.startswith("tcp://127.0.0.1:") for a in addresses)
+    assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
+    params = {"lift.coulomb_friction": "1e3:5e3:2", "supply_pressure": "normal(2e7, 1e6)",
+              "a": "0.45, 0.55", "q0.theta1": [-0.18]}
+    r = sweep(model, params, INPUTS, n=2, seed=1, duration=DURATION, series=True,
+              scheduler=cluster.scheduler_address, batch_size=2)
+    assert len(r) == 8 and r.stats["workers"] == 2 and r.failed == 0
+    for i in range(len(r)):
+        ref = _serial(model, r.variables, [r[v][i] for v in r.variables])
+        np.testing.assert_array_equal(r.d[i], ref.d)
+        assert r["peak_p_rod_horizontal"][i] == ref.p_rod[:, 1].max()
+    again = sweep(model, params, INPUTS, n=2, seed=1, duration=DURATION, series=True,
+                  scheduler=cluster.scheduler_address, batch_size=3)
+    for k in r.columns:
+        assert list(again[k]) == list(r[k]) or np.array_equal(again[k], r[k], equal_nan=True)
+
+
+def test_a_worker_killed_mid_sweep_leaves_every_run_once(model, cluster):
+    from distributed import Client
+
+    with Client(cluster) as client:
+        pids = client.run(os.getpid)
+    killed = []
+
+    def kill_one(fraction):
+        if not killed:
+            killed.append(next(iter(pids.values())))
+            os.kill(killed[0], signal.SIGKILL)
+
+    params = {"lift.coulomb_friction": "1e3:5e3:12"}
+    r = sweep(model, params, duration=1.0, scheduler=cluster.scheduler_address,
+              batch_size=1, progress=kill_one, metrics=["peak_pressure"])
+    assert killed and list(r["run"]) == list(range(12))
+    assert r.failed == 0, list(r["message"])
+    serial = sweep(model, params, duration=1.0, workers=0, metrics=["peak_pressure"])
+    np.testing.assert_array_equal(r["peak_p_cap_lift"], serial["peak_p_cap_lift"])
+
+
+def test_cli_sweep_writes_table_and_figures(tmp_path, capsys):
+    out = tmp_path / "s"
+    code = main(["sweep", MODEL, "--param", "lift.coulomb_friction=2e3,4e3", "--param",
+                 "horizontal.coulomb_friction=1e3:3e3:2", "--duration", "1", "--workers",
+                 "0", "--out", str(out), "--heatmap", "max_error_lift"])
+    assert code == 0, capsys.readouterr().err
+    text = (out / "sweep.csv").read_text()
+    assert "# redyn sweep of: forging_manipulator" in text
+    assert "lift.coulomb_friction [N]" in text and "max_error_lift [m]" in text
+    assert len([x for x in text.splitlines() if not x.startswith("#")]) == 5
+    for f in ("histograms.png", "heatmap_max_error_lift.png"):
+        assert (out / f).exists()
+    code = main(["sweep", MODEL, "--param", "nope=1:2:2", "--workers", "0", "--out",
+                 str(tmp_path / "x")])
+    assert code == 2 and "unknown parameter 'nope'" in capsys.readouterr().err
