@@ -43,11 +43,8 @@ def _oracle(model):
     tests = HERE.parent / "tests"
     if str(tests) not in sys.path:
         sys.path.insert(0, str(tests))
-    if model.name == "forging_manipulator":
-        import oracle  # noqa: PLC0415
-        return oracle.forging()
-    import lagrangian_baseline  # noqa: PLC0415
-    return lagrangian_baseline.closed_loop_lagrangian(model)
+    from lagrangian_baseline import baseline  # noqa: PLC0415
+    return baseline(model)
 
 
 def _states(model, count: int, seed: int = 0):

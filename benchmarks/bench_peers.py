@@ -295,16 +295,6 @@ def main(argv=None) -> int:
     return 0
 
 
-def _baseline(model):
-    """The unsimplified whole-system Lagrangian of the same machine (tests/oracle.py for the
-    forging manipulator, benchmarks/lagrangian_baseline.py for a closed-loop machine)."""
-    if model.name == "forging_manipulator":
-        import oracle  # noqa: PLC0415
-        return oracle.forging()
-    import lagrangian_baseline  # noqa: PLC0415
-    return lagrangian_baseline.closed_loop_lagrangian(model)
-
-
 def _peers(MODEL: str, quick: bool) -> None:
     """Measure and print one machine against the peers."""
     number, repeat = (300, 3) if quick else (3000, 7)
@@ -348,7 +338,8 @@ def _peers(MODEL: str, quick: bool) -> None:
     cc, _ = _gcc([])
     orc = None
     try:
-        orc = _baseline(model)
+        from lagrangian_baseline import baseline  # noqa: PLC0415
+        orc = baseline(model)
     except Exception as exc:  # noqa: BLE001  (reference file missing, ...)
         notes.append(f"oracle baseline unavailable: {exc}")
     if cc is None:

@@ -31,6 +31,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, help="runs per sweep (default 1000; quick 16)")
     ap.add_argument("--repeat", type=int, help="repeats per figure (default 3; quick 1)")
     args = ap.parse_args(argv)
+    from distributed import Client
+
     import redyn
     from redyn.plant.simulate import DEFAULT_RTOL, valve_inputs
     from redyn.plant.simulator import Simulator
@@ -53,32 +55,46 @@ def main(argv=None) -> int:
                            simulator=sim)
 
     kw = dict(parameters=PARAMETERS, n=runs, seed=0, duration=duration, reference=False)
-    t_serial = median(wall_s(serial, repeat))
-    rows, times, setup = [], {}, {}
+    rows, setup, clusters, clients = [], {}, {}, {}
     for workers in (1, 2):
         start = time.perf_counter()
-        cluster = local_cluster(workers)
+        clusters[workers] = local_cluster(workers)
         sweep(model, PARAMETERS, n=2 * workers, duration=0.1, reference=False,
-              scheduler=cluster, batch_size=1)                 # warm every worker
+              scheduler=clusters[workers], batch_size=1)      # warm every worker
         setup[workers] = time.perf_counter() - start
-        try:
-            times[workers] = median(wall_s(lambda: sweep(model, scheduler=cluster, **kw),
-                                           repeat))
-        finally:
-            cluster.close()
+        clients[workers] = Client(clusters[workers])
+    # Interleaved repeats (serial, 1 worker, 2 workers), so that drift of the machine's
+    # speed falls on all three alike.
+    walls, cpu = {0: [], 1: [], 2: []}, {1: 0.0, 2: 0.0}
+    try:
+        for _ in range(repeat):
+            walls[0] += wall_s(serial, 1)
+            for w in (1, 2):
+                c0 = sum(clients[w].run(time.process_time).values())
+                walls[w] += wall_s(lambda: sweep(model, scheduler=clusters[w], **kw), 1)
+                cpu[w] += sum(clients[w].run(time.process_time).values()) - c0
+    finally:
+        for w in (1, 2):
+            clients[w].close()
+            clusters[w].close()
+    t_serial = median(walls[0])
+    times = {w: median(walls[w]) for w in (1, 2)}
+    busy = {w: cpu[w] / (w * sum(walls[w])) for w in (1, 2)}
     rows.append(("one reused Simulator, this process", runs, fmt_time(t_serial),
-                 fmt_time(t_serial / runs), "-"))
+                 fmt_time(t_serial / runs), "-", "-"))
     for w in (1, 2):
         rows.append((f"redyn.sweep on {w} local worker(s)", runs, fmt_time(times[w]),
-                     fmt_time(times[w] / runs), fmt_time(setup[w])))
+                     fmt_time(times[w] / runs), fmt_time(setup[w]), f"{100 * busy[w]:.0f} %"))
     print(f"sweep of {runs} runs of {duration:g} s (forging manipulator, friction and supply "
           f"pressure drawn; median of {repeat})")
-    print(table(rows, ("", "runs", "wall", "per run", "cluster start + warm-up")))
+    print(table(rows, ("", "runs", "wall", "per run", "cluster start + warm-up",
+                       "worker CPU / (workers x wall)")))
     overhead = times[1] / t_serial - 1
     print(f"overhead per run, 1 worker vs reused Simulator: {100 * overhead:+.1f} % "
           "(target <= 20 %)")
     print(f"scaling 1 -> 2 workers: {times[1] / times[2]:.2f}x (target >= 1.7x on 2 free "
           "cores)")
+    print("(worker CPU below ~90 % means the cores were not free: other load on the machine)")
     return 0
 
 

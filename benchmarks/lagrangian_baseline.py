@@ -69,3 +69,10 @@ def closed_loop_lagrangian(model) -> oracle.PlanarMachine:
         d.append(length)
     return oracle.PlanarMachine(f"{mech.name} (Lagrangian)", s.q, bodies, ca.vertcat(*d),
                                 mech.gravity)
+
+
+def baseline(model):
+    """The unsimplified whole-system Lagrangian of ``model``: tests/oracle.py's own for the
+    forging manipulator (one-point links), ``closed_loop_lagrangian`` otherwise."""
+    return oracle.forging() if model.name == "forging_manipulator" else \
+        closed_loop_lagrangian(model)

@@ -80,8 +80,7 @@ def mutated_measurement(draw):
 def test_measurement_files(lines):
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp, "run.csv")
-        path.write_text("\n".join(lines) + "\n", encoding="utf-8", errors="surrogatepass"
-                        if False else "replace")
+        path.write_text("\n".join(lines) + "\n", encoding="utf-8", errors="replace")
         try:
             m = redyn.read_measurement(path)
         except MeasurementError as exc:
@@ -136,6 +135,8 @@ def _model_text(name):
 def mutated_model(draw):
     lines = _model_text(draw(st.sampled_from(redyn.builtin_models()))).splitlines()
     for _ in range(draw(st.integers(1, 3))):
+        if not lines:
+            break
         i = draw(st.integers(0, len(lines) - 1))
         kind = draw(st.sampled_from(["value", "drop", "truncate", "junk"]))
         if kind == "value" and "=" in lines[i]:

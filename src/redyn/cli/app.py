@@ -61,7 +61,9 @@ def cmd_simulate(args) -> int:
         inputs[name.strip()] = expr      # parsed by simulate, like every input
     out = Path(args.out)
     csv_path = out / "simulation.csv"
-    check_free([csv_path, out / "simulation.png", out / "simulation.svg"], args.force)
+    gif = out / "simulation.gif"
+    check_free([csv_path, out / "simulation.png", out / "simulation.svg"]
+               + ([gif] if args.animate else []), args.force)
     print(f"simulating {model.name} (compiling its equations on first use; cached)...",
           file=sys.stderr)
     try:
@@ -76,6 +78,12 @@ def cmd_simulate(args) -> int:
         raise SimulationError(f"{exc} (the run up to t = {exc.result.t[-1]:.6g} s is in "
                               f"{csv_path})") from None
     figs = _write_simulation(result, model, out, csv_path, args.force)
+    if args.animate:          # the machine moving through the run, pressures beside it
+        from redyn.draw.animate import Run, animate
+
+        animate(model, Run(result.t, result.q, None, result.p_cap, result.p_rod, str(csv_path)),
+                gif, overwrite=args.force)
+        figs.append(gif)
     st = result.stats
     print(f"simulated {result.t[-1]:g} s in {st['wall_seconds'] * 1e3:.1f} ms "
           f"({st['method']}, compile {st['compile_seconds']:.2f} s); wrote {csv_path}, "
@@ -102,6 +110,7 @@ def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> 
 
 def build_parser() -> argparse.ArgumentParser:
     from redyn.cli.control import register as register_control
+    from redyn.cli.draw import register as register_draw
     from redyn.cli.export import register as register_export
     from redyn.cli.mjcf import register as register_mjcf
     from redyn.cli.sweep import register as register_sweep
@@ -124,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     show.set_defaults(func=cmd_model_show)
     lst = msub.add_parser("list", help="list the built-in machines")
     lst.set_defaults(func=cmd_model_list)
+    register_draw(sub, msub, _floats)
 
     sim = sub.add_parser("simulate", help="simulate the machine with its hydraulic drives "
                          "(default: the paper's validation experiment)")
@@ -140,6 +150,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--method", choices=("bdf", "cvodes"),
                      help="integrator: redyn's native BDF (default) or CVODES")
     sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
+    sim.add_argument("--animate", action="store_true",
+                     help="also write simulation.gif: the machine moving through the run")
     sim.add_argument("--force", action="store_true", help="replace existing output files")
     sim.set_defaults(func=cmd_simulate)
 

@@ -53,6 +53,7 @@ from redyn.plant.system import HydraulicSystem, SystemOptions
 
 #: The paper's maximum model error (section V.C), % of the measured range.
 PAPER_MAX_ERROR_PERCENT = 12.0
+DRAWN_POINTS = 4000   # samples drawn per series in the figure
 
 
 @dataclass(frozen=True)
@@ -397,26 +398,29 @@ def validation_figure(result: ValidationResult, title: str = ""):
                              sharex=True, squeeze=False)
     t = result.t - result.t[0]
     sim = result.simulation
+    # Drawn at most ~DRAWN_POINTS samples a series (a 1 kHz record has 200 000); the
+    # metrics are computed on every sample.
+    k, ks = max(1, len(t) // DRAWN_POINTS), max(1, len(sim.t) // DRAWN_POINTS)
     for j, a in enumerate(names):
         ax = axes[:, j]
         pos = result.metric(a, "position")
         vel = result.metric(a, "velocity")
         vel_s = result.metric(a, "velocity_smoothed")
-        ax[0].plot(t, result.d_measured[:, j], ".", ms=2.5, color="0.45", label="measured")
-        ax[0].plot(sim.t, sim.d[:, j], color="C0", lw=1.2, label="model")
+        ax[0].plot(t[::k], result.d_measured[::k, j], ".", ms=2.5, color="0.45", label="measured")
+        ax[0].plot(sim.t[::ks], sim.d[::ks, j], color="C0", lw=1.2, label="model")
         ax[0].set_ylabel(f"d_{a} [m]")
         ax[0].set_title(f"cylinder '{a}': position (max error {pos.max_error_percent:.1f} %)",
                         fontsize=10)
-        ax[1].plot(t, result.finite_difference[:, j] * 1e3, color="0.8", lw=0.6,
+        ax[1].plot(t[::k], result.finite_difference[::k, j] * 1e3, color="0.8", lw=0.6,
                    label="central differences")
-        ax[1].plot(t, result.kalman.velocity[:, j] * 1e3, color="C2", lw=1.0,
+        ax[1].plot(t[::k], result.kalman.velocity[::k, j] * 1e3, color="C2", lw=1.0,
                    label="Kalman filter")
-        ax[1].plot(t, result.rts.velocity[:, j] * 1e3, color="C3", lw=1.0, label="RTS smoother")
+        ax[1].plot(t[::k], result.rts.velocity[::k, j] * 1e3, color="C3", lw=1.0, label="RTS smoother")
         if result.v_measured is not None:
-            ax[1].plot(t, result.v_measured[:, j] * 1e3, color="k", lw=0.6, ls=":",
+            ax[1].plot(t[::k], result.v_measured[::k, j] * 1e3, color="k", lw=0.6, ls=":",
                        label="measured")
-        ax[1].plot(sim.t, sim.ddot[:, j] * 1e3, color="C0", lw=0.8, label="model")
-        ax[1].plot(t, result.rts_model.velocity[:, j] * 1e3, color="C0", lw=1.4, ls="--",
+        ax[1].plot(sim.t[::ks], sim.ddot[::ks, j] * 1e3, color="C0", lw=0.8, label="model")
+        ax[1].plot(t[::k], result.rts_model.velocity[::k, j] * 1e3, color="C0", lw=1.4, ls="--",
                    label="model, through the smoother")
         lo, hi = np.percentile(result.rts.velocity[:, j] * 1e3, [0, 100])
         pad = 0.5 * (hi - lo) + 1.0
@@ -425,14 +429,14 @@ def validation_figure(result: ValidationResult, title: str = ""):
         ax[1].set_title(f"velocity (max error {vel_s.max_error_percent:.1f} % smoothed, "
                         f"{vel.max_error_percent:.1f} % raw; lag {vel.lag * 1e3:+.0f} ms)",
                         fontsize=10)
-        ax[2].plot(t, (result.d_model[:, j] - result.d_measured[:, j]) * 1e3, color="C0", lw=0.8)
+        ax[2].plot(t[::k], (result.d_model[::k, j] - result.d_measured[::k, j]) * 1e3, color="C0", lw=0.8)
         ax[2].axhline(0, color="0.5", lw=0.5)
         ax[2].set_ylabel("model - measured [mm]")
         if rows == 4:
-            ax[3].plot(t, result.p_cap_measured[:, j] / 1e6, ".", ms=2, color="C1", alpha=0.5)
-            ax[3].plot(t, result.p_rod_measured[:, j] / 1e6, ".", ms=2, color="C4", alpha=0.5)
-            ax[3].plot(sim.t, sim.p_cap[:, j] / 1e6, color="C1", lw=1, label="cap P1")
-            ax[3].plot(sim.t, sim.p_rod[:, j] / 1e6, color="C4", lw=1, label="rod P2")
+            ax[3].plot(t[::k], result.p_cap_measured[::k, j] / 1e6, ".", ms=2, color="C1", alpha=0.5)
+            ax[3].plot(t[::k], result.p_rod_measured[::k, j] / 1e6, ".", ms=2, color="C4", alpha=0.5)
+            ax[3].plot(sim.t[::ks], sim.p_cap[::ks, j] / 1e6, color="C1", lw=1, label="cap P1")
+            ax[3].plot(sim.t[::ks], sim.p_rod[::ks, j] / 1e6, color="C4", lw=1, label="rod P2")
             ax[3].set_ylabel("pressure [MPa]")
             ax[3].legend(loc="best", fontsize=7)
         for x in ax:

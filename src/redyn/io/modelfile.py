@@ -26,7 +26,7 @@ from redyn.mechanics.mechanism import Actuator, Body, Link, Mechanism, Module
 def _linear_angle(r: Reader, v, field: str, coords: list[str]):
     """(coefficients (n,), offset rad) of an absolute link angle linear in q (deg in file)."""
     if isinstance(v, (int, float)) and not isinstance(v, bool):
-        return np.zeros(len(coords)), float(v) * math.pi / 180
+        return np.zeros(len(coords)), r.scalar(v, "angle", field)
     if not isinstance(v, str):
         raise r.error(f"expected an angle expression, found {v!r}", field)
     expr = r.expression(v, field, coords)
@@ -70,6 +70,8 @@ def read_model(path: str | Path) -> Mechanism:
 
     # Links: read their own points first, then resolve each joint to a parent's point.
     ltab = top.table("links", default={})
+    if not ltab.data:       # a truncated file must not load as an empty machine
+        raise r.error("a machine needs at least one link ([links.NAME] tables)", "links")
     raw_links = {}
     for lname in ltab.data:
         t = ltab.table(lname)

@@ -16,6 +16,7 @@ from redyn.expr import parse
 from redyn.io.files import read_text
 from redyn.io.units import default_scale, split_quantity, to_si
 
+MAX_LENGTH = 1e4                  # m: no machine spans 10 km
 MAX_MODEL_BYTES = 4 * 1024**2    # a model file is a few kB; 4 MiB leaves room for tables
 
 
@@ -112,10 +113,15 @@ class Reader:
                     return to_si(q[0], q[1], dimension)
                 except ValueError as exc:
                     raise self.error(str(exc), field) from None
-            v = float(self.expression(v, field).evaluate(**self.parameters))
+            try:
+                v = float(self.expression(v, field).evaluate(**self.parameters))
+            except ExpressionError as exc:       # "1/0": not finite
+                raise self.error(str(exc), field) from None
         x = float(v) * default_scale(dimension)
         if not math.isfinite(x):
             raise self.error(f"must be finite, found {v!r}", field)
+        if dimension == "length" and abs(x) > MAX_LENGTH:
+            raise self.error(f"{x:.6g} m is beyond the {MAX_LENGTH:g} m any machine spans", field)
         return x
 
     def vector(self, v, dimension: str, field: str, size: int = 2) -> np.ndarray:

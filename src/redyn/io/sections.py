@@ -39,6 +39,8 @@ def head(r: Reader, top: Table) -> tuple[str, str, float]:
     """(name, title, gravity m/s²) of [model]; reads [parameters] into the reader."""
     h = top.table("model")
     name, title = h.string("name"), h.string("title", "")
+    if not name.strip():
+        raise r.error("must not be empty: the machine's name names its outputs", "model.name")
     gravity = h.number("gravity", "acceleration", default=9.81, positive=True)
     h.done()
     params = top.table("parameters", default={})
@@ -50,6 +52,9 @@ def head(r: Reader, top: Table) -> tuple[str, str, float]:
 
 def coordinate(r: Reader, c: Table, cname: str) -> Coordinate:
     """The common fields of [coordinates.NAME]: reference, range (deg), description."""
+    if cname in r.parameters:     # in angle expressions one of the two would win silently
+        raise r.error(f"the coordinate '{cname}' has the name of a parameter of [parameters]; "
+                      "rename one of them", c.path)
     lo, hi = (c.vector("range", "angle") if c.has("range") else (-math.pi, math.pi))
     ref = c.number("reference", "angle")
     if not lo < hi or not lo <= ref <= hi:

@@ -27,7 +27,8 @@ from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
 from redyn.plant.system import HydraulicSystem, SystemOptions
 
 CHUNK_SECONDS = 15.0   # simulated seconds per integrator call (progress granularity)
-MAX_SAMPLES = 1e7      # most output samples of a run (each ~0.4 kB for two cylinders)
+MAX_SAMPLES = 2e6      # most output samples of a run (each ~0.4 kB for two cylinders: 0.8 GB)
+MAX_DURATION = 1e5     # s of simulated time in one run (a day; ~1 min of wall time)
 
 #: The relative tolerance of every simulation unless asked otherwise (``simulate``,
 #: ``validate``, the command line); error control on the scaled state (m, 0.1 m/s, MPa).
@@ -48,6 +49,9 @@ def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Inpu
         v = given.get(name)
         if v is None:
             v = exp.inputs.get(name, "0") if exp else "0"
+        if isinstance(v, bool):             # True is an int to Python, not a voltage
+            raise InputError(f"input '{name}' must be an expression, a number or an Input, "
+                             f"not {v!r}")
         if isinstance(v, (int, float)):
             v = repr(float(v))
         if isinstance(v, str):
@@ -85,6 +89,9 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     duration = duration if duration is not None else (exp.duration if exp else None)
     _positive("the duration", duration, "s")
     _positive("the output period", output_period, "s")
+    if duration > MAX_DURATION:
+        raise InputError(f"the duration {duration:.6g} s is longer than the {MAX_DURATION:g} s "
+                         "one run may have; split it into runs from each other's last state")
     if duration / output_period > MAX_SAMPLES:
         raise InputError(f"a duration of {duration:g} s sampled every {output_period:g} s is "
                          f"{duration / output_period:.3g} samples, more than {MAX_SAMPLES:.0e}:"
@@ -140,6 +147,9 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         seg = t[k:k + per_chunk + 1]
         try:
             X = simulator.step(xs, p, seg[0], seg - seg[0], notes, **tolerances)
+        except KeyboardInterrupt:            # Ctrl-C: keep what was computed
+            status, message = "interrupted", f"interrupted at t = {seg[0]:.6g} s"
+            break
         except StepFailure as fail:
             chunks += [np.reshape(fail.x, (-1, system.n_z))]
             status = "failed"
