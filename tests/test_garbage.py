@@ -73,7 +73,8 @@ def test_a_boolean_is_not_a_voltage(forging):
 
 
 @pytest.mark.parametrize("kwargs, words", [
-    ({"duration": 1e300}, "longer than"), ({"duration": 1e5}, "samples"),
+    ({"duration": 2e5, "output_period": 10.0}, "longer than"), ({"duration": 1e300}, "samples"),
+    ({"duration": 1e5}, "samples"),
     ({"duration": 12.0, "output_period": 1e-9}, "samples")])
 def test_runs_beyond_the_limits_are_refused_before_they_allocate(forging, kwargs, words):
     start = time.perf_counter()

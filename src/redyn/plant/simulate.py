@@ -89,13 +89,13 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     duration = duration if duration is not None else (exp.duration if exp else None)
     _positive("the duration", duration, "s")
     _positive("the output period", output_period, "s")
-    if duration > MAX_DURATION:
-        raise InputError(f"the duration {duration:.6g} s is longer than the {MAX_DURATION:g} s "
-                         "one run may have; split it into runs from each other's last state")
     if duration / output_period > MAX_SAMPLES:
         raise InputError(f"a duration of {duration:g} s sampled every {output_period:g} s is "
                          f"{duration / output_period:.3g} samples, more than {MAX_SAMPLES:.0e}:"
                          " give a longer output period or a shorter duration")
+    if duration > MAX_DURATION:
+        raise InputError(f"the duration {duration:.6g} s is longer than the {MAX_DURATION:g} s "
+                         "one run may have; split it into runs from each other's last state")
     if rtol is not None and not (isinstance(rtol, numbers.Real) and MIN_RTOL <= rtol < 1):
         raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
     if atol is not None:
