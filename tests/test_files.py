@@ -7,6 +7,7 @@ from __future__ import annotations
 import os
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 from commands import run_command
@@ -117,3 +118,20 @@ def test_cli_under_an_ascii_locale(tmp_path):
                           capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr
     assert "forging" in proc.stdout
+
+
+def test_outputs_named_after_a_hostile_model_name_stay_in_their_folder(tmp_path, monkeypatch):
+    from redyn.export.latex import write_equations
+    from redyn.io.load import model_path
+
+    text = Path(model_path("luffing_boom")).read_text(encoding="utf-8")
+    name = text.split('name = "', 1)[1].split('"', 1)[0]
+    hostile = tmp_path / "hostile.toml"
+    hostile.write_text(text.replace(f'name = "{name}"', 'name = "../escaped_by_name"', 1))
+    model = redyn.load_model(str(hostile))
+    out = tmp_path / "out"
+    written = write_equations(model, out)
+    assert written and all(p.resolve().parent == out.resolve() for p in written)
+    monkeypatch.chdir(out)
+    assert run_command(["export", "mjcf", str(hostile)]) == 0
+    assert (out / "escaped_by_name.xml").exists() and not (tmp_path / "escaped_by_name.xml").exists()

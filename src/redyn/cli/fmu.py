@@ -10,6 +10,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from redyn.io.files import output_name
+
 DEFAULT_MODEL = "forging_manipulator"
 
 
@@ -18,7 +20,7 @@ def cmd_export_fmu(args) -> int:
     from redyn.io.load import load_model
 
     model = load_model(args.model)
-    path = Path(args.out) if args.out else Path(f"{model.name}.fmu")
+    path = Path(args.out) if args.out else Path(f"{output_name(model.name)}.fmu")
     built = build_fmu(model, path, args.fmi, args.kind, overwrite=args.force,
                       announce=lambda text: print(text, file=sys.stderr))
     i = built.interface

@@ -17,6 +17,7 @@ from pathlib import Path
 
 from redyn.cli.common import Progress, check_free
 from redyn.identification.sensors import RIG_POSITION_NOISE, RIG_PRESSURE_NOISE, RIG_QUANTIZATION
+from redyn.io.files import output_name
 
 DEFAULT_OUT = "redyn-out"
 
@@ -83,7 +84,6 @@ def cmd_synth(args) -> int:
                          pressure_noise=None if args.no_pressures else args.pressure_noise,
                          sample_period=args.sample_period, duration=args.duration,
                          include_velocity=args.true_velocity)
-    out.parent.mkdir(parents=True, exist_ok=True)
     write_measurement(out, m, overwrite=args.force)
     print(f"wrote {out}: {len(m.t)} samples every {m.t[1] - m.t[0]:.4g} s over "
           f"{m.t[-1] - m.t[0]:.4g} s, cylinders {', '.join(m.actuators)}"
@@ -103,7 +103,7 @@ def cmd_identify(args) -> int:
 
     model, measurement = _model_and_measurement(args.data, args.model)
     out = Path(args.out)
-    model_path = out / f"{model.name}_identified.toml"
+    model_path = out / f"{output_name(model.name)}_identified.toml"
     check_free([*report_paths(out), model_path], args.force)
     print(f"identifying {', '.join(args.param) if args.param else 'V01, V02, C_t, F_c, beta of every cylinder'}"
           f" of {model.name} from {args.data} (compiling on first use)...", file=sys.stderr)

@@ -17,6 +17,7 @@ from redyn.control.closed_loop import simulate_closed_loop
 from redyn.control.controllers import ModelBasedController, PIController
 from redyn.control.result import ClosedLoopResult
 from redyn.errors import refuse_existing
+from redyn.io.files import atomic_write, write_text
 from redyn.mechanics.model import Model
 from redyn.plant.compile import Plant
 from redyn.plant.system import HydraulicSystem
@@ -66,11 +67,11 @@ def write_comparison(cmp: Comparison, out: Path, overwrite: bool = False) -> lis
     out.mkdir(parents=True, exist_ok=True)
     csv, md = out / "tracking.csv", out / "tracking.md"
     refuse_existing([csv, md], overwrite)
-    with open(csv, "w") as fh:
+    with atomic_write(csv, overwrite) as fh:
         fh.write("controller, cylinder, max_error [mm], rms_error [mm]\n")
         for c, a, mx, rms in cmp.rows:
             fh.write(f"{c}, {a}, {mx:.6g}, {rms:.6g}\n")
-    md.write_text(cmp.markdown() + "\n")
+    write_text(md, cmp.markdown() + "\n", overwrite)
     first = next(iter(cmp.runs.values()))
     fig, axes = plt.subplots(len(first.actuators), 1, figsize=(8, 5), sharex=True)
     for i, (ax, a) in enumerate(zip(np.atleast_1d(axes), first.actuators)):

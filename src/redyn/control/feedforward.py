@@ -27,9 +27,10 @@ import numpy as np
 from redyn.control.trajectory import Trajectory, check_trajectory, trajectory
 from redyn.control.trim import trim
 from redyn.control.valve_inverse import invert_43, march_compensated
-from redyn.errors import InputError, refuse_existing
+from redyn.errors import InputError
 from redyn.hydraulics import FlowGain, PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
+from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
 from redyn.plant.system import HydraulicSystem
 
@@ -74,8 +75,7 @@ class FeedforwardResult:
         """Every series with units in the header; never overwrites unless asked."""
         path = Path(path)
         cols = self.columns()
-        refuse_existing([path], overwrite)
-        with open(path, "w") as fh:
+        with atomic_write(path, overwrite) as fh:
             fh.write("# redyn feedforward (inverse model)\n")
             for w in self.warnings:
                 fh.write(f"# warning: {w}\n")

@@ -11,6 +11,7 @@ from typing import Mapping
 
 from redyn.errors import InputError, refuse_existing
 from redyn.identification.identify import IdentificationResult
+from redyn.io.files import write_text
 from redyn.io.load import as_model
 from redyn.mechanics.model import Model
 from redyn.plant.system import (
@@ -113,8 +114,7 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
               f"{int(result.identifiable.sum())} to ±{100 * result.tolerance:g} %; "
               f"χ²/dof {result.chi2_per_dof:.3f}). Original: {source}\n")
     new = header + updated_model_text(text, values, str(source), notes)
-    with open(path, "w" if overwrite else "x", encoding="utf-8") as fh:
-        fh.write(new)
+    write_text(path, new, overwrite)
     written = hydraulic_parameters(read_model(path))
     for n, v in values.items():
         got = written[n]

@@ -10,6 +10,7 @@ import numpy as np
 
 from redyn.errors import refuse_existing
 from redyn.identification.identify import IdentificationResult
+from redyn.io.files import write_text
 
 
 def _fmt(v, digits=4) -> str:
@@ -90,7 +91,6 @@ def write_report(result: IdentificationResult, directory, overwrite: bool = Fals
                  stem: str = "identification") -> list[Path]:
     """Write <stem>.csv (one row per parameter) and <stem>.md into ``directory``;
     refuse to replace existing files unless ``overwrite``."""
-    Path(directory).mkdir(parents=True, exist_ok=True)
     csv_path, md_path = report_paths(directory, stem)
     refuse_existing([csv_path, md_path], overwrite)
     rows = result.rows()
@@ -101,9 +101,7 @@ def write_report(result: IdentificationResult, directory, overwrite: bool = Fals
             (str(row[c]) if isinstance(row[c], str) else
              str(bool(row[c])).lower() if isinstance(row[c], (bool, np.bool_)) else
              repr(float(row[c]))) for c in cols))
-    mode = "w" if overwrite else "x"
-    with open(csv_path, mode, encoding="utf-8") as fh:
-        fh.write("\n".join(lines) + "\n")
-    with open(md_path, mode, encoding="utf-8") as fh:
-        fh.write(report_markdown(result))
+    refuse_existing([csv_path, md_path], overwrite)
+    write_text(csv_path, "\n".join(lines) + "\n", overwrite)
+    write_text(md_path, report_markdown(result), overwrite)
     return [csv_path, md_path]

@@ -45,6 +45,7 @@ from redyn.identification.measurements import (
     robust_noise,
 )
 from redyn.identification.sensors import FILTER_QUANTIZATION, MIN_POSITION_NOISE
+from redyn.io.files import atomic_write
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
@@ -144,7 +145,7 @@ class ValidationResult:
         for m in self.metrics:
             lines.append(",".join(v if isinstance(v, str) else repr(float(v))
                                   for v in (getattr(m, c) for c in cols)))
-        with open(path, "w" if overwrite else "x", encoding="utf-8") as fh:
+        with atomic_write(path, overwrite) as fh:
             fh.write(f"# redyn validation of {self.model_name} against "
                      f"{self.measurement_source or 'a measurement'}\n")
             fh.write("\n".join(lines) + "\n")
@@ -164,7 +165,7 @@ class ValidationResult:
                 names.append(f"{key}_{a} [{unit}]")
                 cols.append(arr[:, j])
         table = np.column_stack(cols)
-        with open(path, "w" if overwrite else "x", encoding="utf-8") as fh:
+        with atomic_write(path, overwrite) as fh:
             fh.write(", ".join(names) + "\n")
             np.savetxt(fh, table, delimiter=", ", fmt="%.10g")
         return path

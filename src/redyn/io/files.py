@@ -95,7 +95,8 @@ def output_folder(folder) -> Path:
 
 
 @contextlib.contextmanager
-def atomic_write(path, overwrite: bool = False, mode: str = "w", encoding: str | None = "utf-8"):
+def atomic_write(path, overwrite: bool = False, mode: str = "w", encoding: str | None = "utf-8",
+                 newline: str | None = None):
     """Write ``path`` atomically: yields a file object on a temporary file beside it,
     renamed into place when the block ends without error (removed otherwise). Without
     ``overwrite`` an existing ``path`` raises OutputExistsError, before and after."""
@@ -108,7 +109,8 @@ def atomic_write(path, overwrite: bool = False, mode: str = "w", encoding: str |
     except OSError as exc:
         raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     try:
-        with os.fdopen(fd, mode, **({} if binary else {"encoding": encoding})) as fh:
+        text = {} if binary else {"encoding": encoding, "newline": newline}
+        with os.fdopen(fd, mode, **text) as fh:
             yield fh
         if overwrite:
             os.replace(tmp, path)

@@ -8,7 +8,7 @@ from typing import Mapping
 
 import numpy as np
 
-from redyn.errors import refuse_existing
+from redyn.io.files import atomic_write
 
 UNITS = {"t": "s", "d": "m", "ddot": "m/s", "dddot": "m/s^2", "p_cap": "Pa", "p_rod": "Pa",
          "q_a": "m^3/s", "q_b": "m^3/s", "force": "N", "pressure_force": "N", "friction": "N",
@@ -83,8 +83,7 @@ class SimulationResult:
         cols = self.columns()
         header = ", ".join(f"{name} [{unit}]" for name, unit, _ in cols)
         data = np.column_stack([c[2] for c in cols])
-        refuse_existing([path], overwrite)
-        with open(path, "w") as fh:
+        with atomic_write(path, overwrite) as fh:
             fh.write(f"# redyn simulation, status: {self.status}\n")
             fh.write(header + "\n")
             np.savetxt(fh, data, delimiter=", ", fmt="%.10g")

@@ -17,6 +17,7 @@ from typing import Mapping
 import numpy as np
 
 from redyn.errors import refuse_existing
+from redyn.io.files import atomic_write
 from redyn.sweep.metrics import unit
 
 VARIABLE_UNITS = {"p_rod0": "Pa"}
@@ -66,9 +67,8 @@ class SweepResult:
         """Metadata as ``# key: value`` lines, a header of ``name [unit]`` cells, one row
         per run (numbers to 12 digits); never overwrites unless asked."""
         path = Path(path)
-        refuse_existing([path], overwrite)
         names = list(self.columns)
-        with open(path, "w", newline="", encoding="utf-8") as fh:
+        with atomic_write(path, overwrite, newline="") as fh:
             for k, v in self.metadata.items():
                 fh.write(f"# {k}: {v}\n")
             w = csv.writer(fh)

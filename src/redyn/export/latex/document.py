@@ -17,6 +17,7 @@ from pathlib import Path
 from redyn.errors import RedynError, refuse_existing
 from redyn.export.latex.equations import Definition, ExplicitEquations, explicit_equations
 from redyn.export.latex.printer import LATEX_DIGITS, Style, latex_name, split_lines, tex_escape
+from redyn.io.files import output_name, save_figure, write_text
 from redyn.mechanics.model import Model
 
 
@@ -128,23 +129,24 @@ def key_equations_png(model: Model, path, eq: ExplicitEquations | None = None) -
     for k, line in enumerate(math_lines):
         fig.text(0.01, 1 - (0.75 + step * k) / height, line, fontsize=11, va="top")
     path = Path(path)
-    fig.savefig(path, dpi=130, bbox_inches="tight", pad_inches=0.15)
-    plt.close(fig)
+    try:
+        save_figure(fig, path, overwrite=True, dpi=130, bbox_inches="tight", pad_inches=0.15)
+    finally:
+        plt.close(fig)
     return path
 
 
 def write_equations(model: Model, out_dir, overwrite: bool = False) -> list[Path]:
     """Write <model>_equations.tex, .png and (if pdflatex exists) .pdf into ``out_dir``."""
     out = Path(out_dir)
-    tex = out / f"{model.name}_equations.tex"
+    tex = out / f"{output_name(model.name)}_equations.tex"
     png = tex.with_suffix(".png")
     pdf = tex.with_suffix(".pdf")
     latex = shutil.which("pdflatex")
     refuse_existing([tex, png] + ([pdf] if latex else []), overwrite)
-    out.mkdir(parents=True, exist_ok=True)
     eq = explicit_equations(model)
     text = equations_latex(model, eq)
-    tex.write_text(text)
+    write_text(tex, text, overwrite)
     paths = [tex, key_equations_png(model, png, eq)]
     if latex:
         with tempfile.TemporaryDirectory() as tmp:
