@@ -8,6 +8,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+import redyn
 from redyn.mechanics.singularity import NEAR_TOGGLE
 from redyn.plant.events import simulation_warnings
 from redyn.plant.simulate import simulate
@@ -86,3 +87,22 @@ def test_toggles_are_found_by_the_lever_arm(forging):
     assert w.startswith(f"near a toggle from t = {np.linspace(0, 1, 41)[k]:.4g} s")
     assert f"falls to {sigma.min():.3g} m/rad" in w
     assert simulation_warnings(fake_run(forging, Q[:10]), system) == ()
+
+
+def test_a_dyad_near_its_toggle_is_warned(monkeypatch):
+    """The excavator's bucket four-bar keeps its transmission angles above 41 deg in the
+    working box (reference file); with the warning threshold raised above them, a run warns,
+    naming the dyad and the smallest angle, which is the model's own."""
+    import redyn.plant.events as events
+
+    model = redyn.load_model("excavator")
+    r = redyn.simulate(model, duration=0.5)
+    assert not any("nears a toggle" in w for w in r.warnings)
+    mu = model.transmission_series(r.q)
+    assert mu.shape == (len(r.t), len(model.symbolic.transmission)) and mu.min() > 15
+    name0 = next(iter(model.symbolic.transmission))
+    np.testing.assert_allclose(mu[0, 0], model.transmission_angles(r.q[0])[name0], rtol=1e-12)
+    monkeypatch.setattr(events, "NEAR_TOGGLE_ANGLE", 89.9)
+    warned = [w for w in events.simulation_warnings(r, redyn.HydraulicSystem(model))
+              if "nears a toggle" in w]
+    assert warned and f"{mu.min():.3g} deg" in " ".join(warned)

@@ -21,8 +21,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from redyn.errors import InputError
-from redyn.mechanics.dyad import NEAR_TOGGLE_ANGLE
-from redyn.mechanics.singularity import NEAR_TOGGLE, lever_ratio
+from redyn.mechanics.singularity import NEAR_TOGGLE, NEAR_TOGGLE_ANGLE, lever_ratio
 
 CELLS = 250             # cells across the envelope's larger side
 INTERIOR = 12           # samples per coordinate inside the box

@@ -31,11 +31,6 @@ from redyn.mechanics.closure import PLANE, CylinderClosure
 from redyn.mechanics.kinematics import X_AXIS, BodyChain, LinkChain, embed
 from redyn.mechanics.screw import PRISMATIC, REVOLUTE, Influence, ScrewJoint, star
 
-#: Transmission angle (deg) below which a dyad counts as at a toggle: Model raises.
-TOGGLE_ANGLE = 2.0
-#: Transmission angle (deg) below which a simulation warns that a dyad nears a toggle.
-NEAR_TOGGLE_ANGLE = 15.0
-
 
 def _perp(u):
     return ca.vertcat(-u[1], u[0])

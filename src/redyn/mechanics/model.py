@@ -20,9 +20,8 @@ from redyn.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
-from redyn.mechanics.dyad import TOGGLE_ANGLE
 from redyn.mechanics.mechanism import Mechanism
-from redyn.mechanics.singularity import SINGULAR, lever_ratio
+from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE, lever_ratio
 from redyn.mechanics.symbolic import SymbolicModel, build
 
 
@@ -145,6 +144,15 @@ class Model:
         q = _as_vector(q, self.n, "q")
         mu = np.degrees(np.array(self._mu(q)).ravel())
         return dict(zip(self.symbolic.transmission, mu))
+
+    def transmission_series(self, Q) -> np.ndarray:
+        """Transmission angles (N, k) deg of the k dyads (``symbolic.transmission``) at the
+        N configurations Q (N, n) rad, in one evaluation."""
+        Q = np.asarray(Q, float)
+        k = len(self.symbolic.transmission)
+        if not k or not len(Q):
+            return np.zeros((len(Q), k))
+        return np.degrees(np.array(self._mu.map(len(Q))(Q.T))).T.reshape(len(Q), k)
 
     def check_toggle(self, q) -> None:
         """Raise SingularConfigurationError if a dyad is within TOGGLE_ANGLE of a toggle."""

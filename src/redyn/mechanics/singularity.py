@@ -16,6 +16,12 @@ the weakest lever arm in units of the strongest at the model's reference configu
 * ``NEAR_TOGGLE`` (0.1): a simulation warns (``plant/events.py``) where s falls below this
   fraction of its value at the reference, i.e. σ_min below a tenth of the reference's:
   a cylinder force moves the machine ten times less than there.
+
+A dyad (two links joined at an inner pin, DESIGN 3b) toggles where its two links align:
+its transmission angle (the acute angle between them at the inner pin) vanishes and its
+G_own, hence J, becomes singular. It is judged by that angle, which J's lever ratio sees
+only through the cylinder that drives the dyad, against the same two kinds of threshold:
+``TOGGLE_ANGLE`` (2°, Model raises) and ``NEAR_TOGGLE_ANGLE`` (15°, a run warns).
 """
 
 from __future__ import annotations
@@ -27,6 +33,11 @@ SINGULAR = 1e-6
 
 #: Fraction of the reference's lever ratio below which a simulation warns of a toggle.
 NEAR_TOGGLE = 0.1
+
+#: Transmission angle (deg) of a dyad below which it counts as at a toggle: Model raises.
+TOGGLE_ANGLE = 2.0
+#: Transmission angle (deg) below which a simulation warns that a dyad nears a toggle.
+NEAR_TOGGLE_ANGLE = 15.0
 
 
 def lever_arm(J) -> np.ndarray:

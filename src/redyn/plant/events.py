@@ -7,6 +7,7 @@
   where a cylinder force moves the machine less and less (and J⁻¹ in the actuator-space
   model grows without bound): the criterion of ``mechanics/singularity.py``, the same
   measure by which ``Model`` raises at a toggle;
+* a dyad near a toggle: its transmission angle below ``NEAR_TOGGLE_ANGLE`` (15 deg);
 * cavitation: a chamber pressure within the cavitation band of the floor, where the
   model's outflow is faded out (``hydraulics/chamber.py``);
 * a piston in its end stop;
@@ -26,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from redyn.hydraulics.chamber import Cylinder
-from redyn.mechanics.singularity import NEAR_TOGGLE, lever_arm, lever_ratio
+from redyn.mechanics.singularity import NEAR_TOGGLE, NEAR_TOGGLE_ANGLE, lever_arm, lever_ratio
 
 _LOCAL = threading.local()      # per thread: model -> J(q) Function (weakly keyed)
 
@@ -62,6 +63,14 @@ def simulation_warnings(result, system, J: np.ndarray | None = None) -> tuple[st
                     f"singular value of J = dd/dq falls to {lever.min():.3g} m/rad, against "
                     f"{ref:.3g} m/rad at the reference configuration (q = "
                     f"{np.round(np.degrees(result.q[k]), 2)} deg)"))
+
+    mu = model.transmission_series(result.q)
+    for j, name in enumerate(model.symbolic.transmission):
+        near = mu[:, j] < NEAR_TOGGLE_ANGLE
+        if near.any():
+            out.append((first(near), f"the dyad {name} nears a toggle from t = "
+                        f"{first(near):.4g} s: its transmission angle falls to "
+                        f"{mu[:, j].min():.3g} deg (warning below {NEAR_TOGGLE_ANGLE:g} deg)"))
 
     floor = system.options.cavitation_pressure + Cylinder.cavitation_band
     for key, chamber in (("p_cap", "cap"), ("p_rod", "rod")):
