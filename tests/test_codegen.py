@@ -1,6 +1,6 @@
 """The exported C code (redyn.export.c) against the library, for both built-in machines.
 
-The exported file is compiled with the system C compiler (-O2) as a shared library and called
+The exported file is compiled with the system C compiler (-O1) as a shared library and called
 through ctypes; every convenience function is compared with the library (Model.joint_space,
 kinematics, forward_dynamics, actuator_space, from_actuator; HydraulicSystem.rhs/jacobian)
 at random states to 1e-12 relative. A small C harness, written here, checks that the
@@ -30,7 +30,7 @@ pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
 MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader"]
 RTOL = 1e-12
 N_STATES = 25
-FLAGS = ["-O2", "-std=c99", "-Wall", "-Wno-unused-parameter", "-fPIC"]
+FLAGS = ["-O1", "-std=c99", "-Wall", "-Wno-unused-parameter", "-fPIC"]
 
 
 def assert_close(a, b, what):
@@ -273,7 +273,7 @@ int main(void) {{
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     exe = tmp_path / "harness"
-    proc = subprocess.run([CC, "-O2", str(obj), str(c_path), "-o", str(exe), "-lm"],
+    proc = subprocess.run([CC, "-O1", str(obj), str(c_path), "-o", str(exe), "-lm"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=30)

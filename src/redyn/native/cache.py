@@ -26,7 +26,11 @@ from pathlib import Path
 
 import casadi as ca
 
-COMPILE_FLAGS = ("-O2", "-shared", "-fPIC", "-fno-math-errno")
+#: Optimization of every compiled library: -O2, or $REDYN_OPT (the test suite uses -O1,
+#: which compiles the largest machines' code about twice as fast; results are the same
+#: IEEE arithmetic, and the benchmarks run at the default).
+OPTIMIZATION = os.environ.get("REDYN_OPT", "-O2")
+COMPILE_FLAGS = (OPTIMIZATION, "-shared", "-fPIC", "-fno-math-errno")
 CACHE_BYTES = 2 * 1024**3        # bound of the on-disk cache; the oldest files go first
 _COMPILE_TIME = threading.local()   # wall time spent in the C compiler, per thread
 

@@ -75,7 +75,10 @@ class Simulator:
             raise InputError("method 'bdf' needs a C compiler (none found; set CC)")
         if self.bdf is None:          # compiled now, counted in compile_seconds (the BDF's
             _ = self.ode_native       # fallback compiles it on first use)
-        _ = plant.outputs
+        try:                          # the outputs, compiled now (once per plant)
+            _ = plant.native_outputs if plant.native else plant.outputs
+        except RuntimeError:          # the compiler failed (it warned): the virtual machine
+            _ = plant.outputs
         self.prepare_seconds = time.perf_counter() - start
         self.compile_seconds = compile_seconds() - compiled_before
         self.max_steps = max_steps

@@ -26,12 +26,12 @@ from redyn.export.fmu.csource import FMI_HEADERS, PREFIX, fmu_sources
 from redyn.export.fmu.model_description import build_description, model_description
 from redyn.export.fmu.variables import Interface
 from redyn.mechanics.model import Model
-from redyn.native.cache import compiler
+from redyn.native.cache import OPTIMIZATION, compiler
 from redyn.plant.system import hydraulic_parameters
 
 KINDS = ("both", "cs", "me")
 #: Flags of the binary: redyn's own (native.cache), C99, only the FMI functions exported.
-CFLAGS = ("-O2", "-fno-math-errno", "-fPIC", "-shared", "-std=c99", "-fvisibility=hidden")
+CFLAGS = (OPTIMIZATION, "-fno-math-errno", "-fPIC", "-shared", "-std=c99", "-fvisibility=hidden")
 
 
 @dataclass(frozen=True)
