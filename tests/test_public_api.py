@@ -99,6 +99,7 @@ SIGNATURES = {
     "Model.points": "q",
     "Model.to_actuator": "q, qdot",
     "Model.transmission_angles": "q",
+    "Model.transmission_series": "Q",
     "ModelFileError": "message, path=None, field=None",
     "ModulePieces": "name, kind, D, H_C, g, J, H",
     "OutputExistsError": "paths",
