@@ -273,7 +273,7 @@ int main(void) {{
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     exe = tmp_path / "harness"
-    proc = subprocess.run([CC, "-O1", str(obj), str(c_path), "-o", str(exe), "-lm"],
+    proc = subprocess.run([CC, "-O0", str(obj), str(c_path), "-o", str(exe), "-lm"],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=30)
