@@ -21,7 +21,7 @@ FIT = [f"{a}.{p}" for a in ("boom", "arm", "bucket")
 
 @pytest.fixture(scope="module")
 def record():
-    m, true = redyn.synthesize("excavator", seed=1, duration=2.0, spool=None)
+    m, true = redyn.synthesize("excavator", seed=1, duration=4.0, spool=None)
     return m, true
 
 
