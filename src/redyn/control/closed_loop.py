@@ -34,7 +34,7 @@ from redyn.control.trim import trim
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.plant.compile import Plant
-from redyn.plant.events import simulation_warnings
+from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.result import DERIVED_SERIES
 from redyn.plant.system import HydraulicSystem, SystemOptions
 
@@ -248,16 +248,15 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
 
 def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLoopResult:
     system = plant.system
-    N = len(t)
-    outs = plant.output_map(N)(t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
-    series = {k: np.array(v).T for k, v in zip(system.outputs, outs)}
+    series = plant.series(t, Z, U, p)
     result = ClosedLoopResult(t=t, u=U, z=Z, **{k: series[k] for k in DERIVED_SERIES},
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
                               state_names=tuple(system.state_names()), status=status,
                               message=message, stats=stats, d_ref=d_ref,
                               error=d_ref - series["d"])
-    return replace(result, warnings=simulation_warnings(result, system))
+    J = column_major(series["J"], system.n_act, system.model.n)
+    return replace(result, warnings=simulation_warnings(result, system, J))
 
 
 def _held(U: np.ndarray, k_done: int, m: int) -> np.ndarray:

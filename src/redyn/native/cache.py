@@ -7,8 +7,8 @@ compiler's identity (path and ``--version``), its flags and CasADi's version, so
 run of the same model loads in milliseconds and a changed compiler rebuilds. Concurrent
 builders (threads or processes) each write a uniquely named temporary file and rename it
 into place atomically; the cache is bounded (``CACHE_BYTES``), oldest libraries first out.
-``external(functions, name)`` loads the first of several functions compiled together;
-without a working compiler the CasADi virtual machine is used (still exact).
+``external(entry, library, key_text, functions)`` loads one of several functions compiled
+together; without a working compiler the CasADi virtual machine is used (still exact).
 """
 
 from __future__ import annotations
@@ -118,31 +118,20 @@ def _bound_cache(folder: Path, keep: Path, limit: int = CACHE_BYTES) -> None:
                 pass
 
 
-def external(name: str, key_text: str, functions) -> ca.Function | None:
-    """The first of ``functions()`` (a list; the others, e.g. its ``jac_`` partner, in the
-    same library), compiled and loaded, cached under ``key_text``; None without a working
-    compiler. ``functions`` is called only when the library must be built."""
-    built = []
-
-    def source():
-        built[:] = functions()
-        return c_source(built, f"redyn_{name}")
-
-    lib = shared_library(f"redyn_{name}", key_text, source)
-    if lib is None:
-        return None
-    first = built[0].name() if built else _first_name(key_text)
-    return ca.external(first, str(lib))
-
-
-def _first_name(key_text: str) -> str:
-    return key_text.split("\0", 1)[0]
+def external(entry: str, library: str, key_text: str, functions) -> ca.Function | None:
+    """The function ``entry`` of the library ``redyn_<library>`` compiled from
+    ``functions()`` (a list; ``entry`` among them, with partners such as its ``jac_``),
+    cached under ``key_text``; None without a working compiler. ``functions`` is called
+    only when the library must be built."""
+    lib = shared_library(f"redyn_{library}", key_text,
+                         lambda: c_source(functions(), f"redyn_{library}"))
+    return None if lib is None else ca.external(entry, str(lib))
 
 
 def compiled(f: ca.Function, derivatives: bool = True) -> ca.Function:
     """A natively compiled equivalent of f (with its jac_ and fwd1_ derivatives, as
     CasADi's ``external`` expects), cached; f itself without a working compiler."""
-    out = external(f.name() + ("" if derivatives else "_only"),
+    out = external(f.name(), f.name() + ("" if derivatives else "_only"),
                    f"{f.name()}\0{f.serialize()}\0{derivatives}",
                    lambda: [f, f.jacobian(), f.forward(1)] if derivatives else [f])
     return f if out is None else out

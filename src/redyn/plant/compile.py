@@ -37,6 +37,7 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
+from redyn.errors import SimulationError
 from redyn.native.bdf import (
     BDF_SOURCE,
     NEWTON_TOL,
@@ -172,6 +173,29 @@ class Plant:
         f = self.system.output_function
         return self._once("native_outputs", lambda: NativeFunction(f))
 
+    def series(self, t, Z, U, p) -> dict[str, np.ndarray]:
+        """Every output series (N, ·) at the samples t (N,) s of the states Z (N, n_z),
+        inputs U (N, m) V and parameters p (n_p,): one C loop over the samples (the CasADi
+        map without a compiler). Raises SimulationError naming the first sample whose
+        series are not finite (a singular or unreachable configuration)."""
+        N = len(t)
+        if self.native:
+            try:
+                outs = self.native_outputs.batch(t[:, None], Z, U, np.broadcast_to(p, (N, len(p))))
+                return dict(zip(self.system.outputs, outs if isinstance(outs, tuple) else (outs,)))
+            except (ValueError, RuntimeError):    # not finite (located below), or no compiler
+                pass
+        outs = self.output_map(N)(t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
+        series = {k: np.array(v).T for k, v in zip(self.system.outputs, outs)}
+        for k, v in series.items():
+            bad = ~np.all(np.isfinite(v), axis=1)
+            if bad.any():
+                i = int(np.argmax(bad))
+                raise SimulationError(f"the series '{k}' is not finite from t = {t[i]:.6g} s on "
+                                      "(a singular or unreachable configuration)", t=float(t[i]),
+                                      state=Z[i])
+        return series
+
     def output_map(self, N: int) -> ca.Function:
         """``outputs`` over N samples at once, for this thread."""
         cache = self._local.__dict__.setdefault("maps", {})
@@ -221,8 +245,9 @@ class Plant:
         jac = ca.Function("jac_sens_ode", [tt, xa, pp, out],
                           [ca.SX(na, 1), ca.diagcat(*([gx] * (1 + nw))), ca.SX(na, n_P)],
                           ["t", "x", "p", "out_ode"], ["jac_ode_t", "jac_ode_x", "jac_ode_p"])
-        native = (external("sens_ode", f"sens_ode\0{aug.serialize()}\0{jac.serialize()}",
-                           lambda: [aug, jac]) if self.compile else None)
+        key = f"sens_ode\0{aug.serialize()}\0{jac.serialize()}"
+        native = (external("sens_ode", "sens_ode", key, lambda: [aug, jac]) if self.compile
+                  else None)
         opts = {"reltol": rtol, "abstol": rtol, "max_num_steps": max_steps}
         if native is not None:
             T, X, P = ca.MX.sym("t"), ca.MX.sym("x", na), ca.MX.sym("p", n_P)

@@ -12,16 +12,15 @@ import time
 import casadi as ca
 import numpy as np
 
-from redyn.errors import InputError, SimulationError
+from redyn.errors import InputError
 from redyn.native.cache import compile_seconds
-from redyn.plant.compile import Plant, state_scale
+from redyn.plant.compile import Plant
 from redyn.plant.inputs import Input
 from redyn.plant.system import HydraulicSystem
 
 METHODS = ("bdf", "cvodes")
 MAX_STEPS = 200000                     # most integrator steps between two output times
 MIN_RTOL = 100 * np.finfo(float).eps   # below it the integrators cannot tell steps apart
-simulation_scale = state_scale
 
 
 class StepFailure(RuntimeError):
@@ -84,25 +83,9 @@ class Simulator:
         self.max_steps = max_steps
 
     def outputs(self, t, Z, U, p) -> dict[str, np.ndarray]:
-        """Every output series (N, ·) of the system at the samples t (N,), states Z (N, n_z)."""
-        N = len(t)
-        if self.plant.native:      # one C loop over the samples; NaN anywhere: locate it below
-            try:
-                f = self.plant.native_outputs
-                outs = f.batch(t[:, None], Z, U, np.broadcast_to(p, (N, len(p))))
-                return dict(zip(self.system.outputs, outs if isinstance(outs, tuple) else (outs,)))
-            except (ValueError, RuntimeError):    # not finite, or the compiler failed
-                pass
-        outs = self.plant.output_map(N)(t[None, :], Z.T, U.T, np.repeat(p[:, None], N, axis=1))
-        series = {k: np.array(v).T for k, v in zip(self.system.outputs, outs)}
-        for k, v in series.items():
-            bad = ~np.all(np.isfinite(v), axis=1)
-            if bad.any():
-                i = int(np.argmax(bad))
-                raise SimulationError(f"the series '{k}' is not finite from t = {t[i]:.6g} s on "
-                                      "(a singular or unreachable configuration)", t=float(t[i]),
-                                      state=Z[i])
-        return series
+        """Every output series (N, ·) of the system at the samples t (N,), states Z (N, n_z)
+        (``Plant.series``)."""
+        return self.plant.series(t, Z, U, p)
 
     @property
     def method(self) -> str:
@@ -117,10 +100,6 @@ class Simulator:
     def ode_native(self) -> ca.Function:
         """The scaled right-hand side for CVODES: compiled on first use (cached on disk)."""
         return self.plant.compiled_ode(self.ode)
-
-    @property
-    def outputs_native(self) -> ca.Function:
-        return self.plant.outputs
 
     def integrator(self, grid: np.ndarray, rtol: float | None = None,
                    atol: float | None = None) -> ca.Function:
