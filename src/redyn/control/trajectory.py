@@ -19,7 +19,7 @@ from scipy.interpolate import make_interp_spline, make_smoothing_spline
 
 from redyn.errors import InputError, SingularConfigurationError
 from redyn.mechanics.model import Model
-from redyn.plant.inputs import Input, TableInput, parse_input
+from redyn.plant.inputs import TableInput, as_input
 
 ORDER = 3     # derivatives provided: ḋ, d̈, d⃛
 
@@ -63,13 +63,7 @@ def trajectory(model: Model, reference: Mapping[str, object] | Trajectory,
     pieces, text = [], []
     t = ca.SX.sym("t")
     for i, name in enumerate(model.actuator_names):
-        v = reference.get(name, float(d_ref[i]))
-        if isinstance(v, (int, float)):
-            v = repr(float(v))
-        if isinstance(v, str):
-            v = parse_input(v, where=f"reference '{name}'")
-        if not isinstance(v, Input):
-            raise InputError(f"reference '{name}' must be an expression, a number or an Input")
+        v = as_input(reference.get(name, float(d_ref[i])), f"reference '{name}'")
         text.append(v.describe())
         if isinstance(v, TableInput):
             if len(v.t) < 6:

@@ -321,6 +321,21 @@ def _constants(args: list[str], labels: tuple[str, ...], form: str,
             for arg, label in zip(args, labels)]
 
 
+def as_input(value, where: str) -> Input:
+    """``value`` as an Input: an Input itself, a number (a constant) or an expression text
+    (``parse_input``); anything else, a bool among them, is an InputError naming ``where``
+    (e.g. "input 'lift'")."""
+    if isinstance(value, bool):              # True is an int to Python, not a voltage
+        raise InputError(f"{where} must be an expression, a number or an Input, not {value!r}")
+    if isinstance(value, (int, float)):
+        value = repr(float(value))
+    if isinstance(value, str):
+        value = parse_input(value, where=where)
+    if not isinstance(value, Input):
+        raise InputError(f"{where} must be an expression, a number or an Input")
+    return value
+
+
 def parse_input(spec: str, where: str) -> Input:
     """An input from its command-line ``spec``; ``where`` names it in messages.
 

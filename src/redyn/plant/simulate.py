@@ -21,7 +21,7 @@ import numpy as np
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.plant.events import column_major, simulation_warnings
-from redyn.plant.inputs import Input, parse_input
+from redyn.plant.inputs import Input, as_input
 from redyn.plant.result import DERIVED_SERIES, SimulationResult
 from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
 from redyn.plant.system import HydraulicSystem, SystemOptions
@@ -49,16 +49,7 @@ def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Inpu
         v = given.get(name)
         if v is None:
             v = exp.inputs.get(name, "0") if exp else "0"
-        if isinstance(v, bool):             # True is an int to Python, not a voltage
-            raise InputError(f"input '{name}' must be an expression, a number or an Input, "
-                             f"not {v!r}")
-        if isinstance(v, (int, float)):
-            v = repr(float(v))
-        if isinstance(v, str):
-            v = parse_input(v, where=f"input '{name}'")
-        if not isinstance(v, Input):
-            raise InputError(f"input '{name}' must be an expression, a number or an Input")
-        out.append(v)
+        out.append(as_input(v, f"input '{name}'"))
     return out
 
 
