@@ -174,6 +174,30 @@ def test_cli_sweep_writes_table_and_figures(tmp_path, capsys):
     assert len([x for x in text.splitlines() if not x.startswith("#")]) == 5
     for f in ("histograms.png", "heatmap_max_error_lift.png"):
         assert (out / f).exists()
+    _parquet_equals_csv(out, text)
     code = main(["sweep", MODEL, "--param", "nope=1:2:2", "--workers", "0", "--out",
                  str(tmp_path / "x")])
     assert code == 2 and "unknown parameter 'nope'" in capsys.readouterr().err
+
+
+def _parquet_equals_csv(out, text):
+    """The Parquet table holds the CSV's columns, values, units and metadata."""
+    pq = pytest.importorskip("pyarrow.parquet")
+    table = pq.read_table(out / "sweep.parquet")
+    meta = {k.decode(): v.decode() for k, v in table.schema.metadata.items()}
+    assert meta["unit:lift.coulomb_friction"] == "N" and meta["unit:max_error_lift"] == "m"
+    rows = [x.split(",") for x in text.splitlines() if not x.startswith("#")]
+    header = [h.split(" [")[0] for h in rows[0]]
+    assert table.column_names == header and table.num_rows == len(rows) - 1
+    for j, name in enumerate(header):
+        col = table.column(name).to_pylist()
+        for i, cell in enumerate(r[j] for r in rows[1:]):
+            if name in ("status", "message"):
+                assert col[i] == cell
+            elif cell == "nan":                 # a metric a run does not define
+                assert np.isnan(col[i])
+            else:
+                assert float(cell) == pytest.approx(col[i], rel=1e-11, abs=0.0)
+    for line in (x for x in text.splitlines() if x.startswith("# ")):
+        key, value = line[2:].split(": ", 1)
+        assert meta[key] == value

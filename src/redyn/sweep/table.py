@@ -16,7 +16,6 @@ from typing import Mapping
 
 import numpy as np
 
-from redyn.errors import refuse_existing
 from redyn.io.files import atomic_write
 from redyn.sweep.metrics import unit
 
@@ -86,11 +85,11 @@ class SweepResult:
         import pyarrow.parquet as pq
 
         path = Path(path)
-        refuse_existing([path], overwrite)
         meta = {**{f"unit:{k}": v for k, v in self.units.items()}, **self.metadata}
         table = pa.table({k: np.asarray(v) for k, v in self.columns.items()})
-        pq.write_table(table.replace_schema_metadata({k: str(v) for k, v in meta.items()}),
-                       path)
+        table = table.replace_schema_metadata({k: str(v) for k, v in meta.items()})
+        with atomic_write(path, overwrite, mode="wb") as fh:
+            pq.write_table(table, fh)
         return path
 
 
