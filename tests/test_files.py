@@ -59,6 +59,32 @@ def test_atomic_write_leaves_no_half_file(tmp_path):
     assert list(tmp_path.iterdir()) == []        # the temporary file is gone too
 
 
+def test_written_files_have_the_permissions_of_open(tmp_path):
+    """Not the private 0600 of a temporary file: what open(path, "w") gives, under any
+    umask."""
+    for umask in (0o022, 0o077, 0o002):
+        old = os.umask(umask)
+        try:
+            with open(tmp_path / f"plain{umask}", "w"):
+                pass
+        finally:
+            os.umask(old)
+        expected = (tmp_path / f"plain{umask}").stat().st_mode & 0o777
+        files_mode = files.FILE_MODE
+        try:
+            files.FILE_MODE = 0o666 & ~umask       # as read at import under that umask
+            for binary in (False, True):
+                target = tmp_path / f"out{umask}{binary}"
+                with files.atomic_write(target, mode="wb" if binary else "w") as fh:
+                    fh.write(b"x" if binary else "x")
+                assert target.stat().st_mode & 0o777 == expected
+        finally:
+            files.FILE_MODE = files_mode
+    umask = os.umask(0)
+    os.umask(umask)
+    assert files.FILE_MODE == 0o666 & ~umask
+
+
 def test_atomic_write_never_replaces_without_asking(tmp_path):
     target = tmp_path / "out.txt"
     files.write_text(target, "first")

@@ -26,6 +26,12 @@ from redyn.errors import (
     refuse_existing,
 )
 
+_UMASK = os.umask(0o022)
+os.umask(_UMASK)
+#: The permissions of every file redyn writes: those of open(path, "w"), 0666 less the umask
+#: (a temporary file alone would be private, 0600).
+FILE_MODE = 0o666 & ~_UMASK
+
 MAX_FILE_BYTES = 256 * 1024**2     # 256 MiB: a 1 kHz rig for hours, far beyond any model file
 
 
@@ -110,6 +116,7 @@ def atomic_write(path, overwrite: bool = False, mode: str = "w", encoding: str |
         raise OutputError(f"{path}: cannot write ({exc.strerror or exc})") from None
     try:
         text = {} if binary else {"encoding": encoding, "newline": newline}
+        os.fchmod(fd, FILE_MODE)
         with os.fdopen(fd, mode, **text) as fh:
             yield fh
         if overwrite:

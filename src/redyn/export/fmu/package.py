@@ -25,6 +25,7 @@ from redyn.export.c import exported_functions
 from redyn.export.fmu.csource import FMI_HEADERS, PREFIX, fmu_sources
 from redyn.export.fmu.model_description import build_description, model_description
 from redyn.export.fmu.variables import Interface
+from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
 from redyn.native.cache import OPTIMIZATION, compiler
 from redyn.plant.system import hydraulic_parameters
@@ -166,13 +167,7 @@ def _compile(cc: str, src: Path, files, binary: Path) -> None:
 def _zip(root: Path, path: Path) -> None:
     """Zip ``root`` into ``path`` atomically (a temporary file renamed into place)."""
     path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    os.close(fd)
-    try:
-        with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as zf:
+    with atomic_write(path, overwrite=True, mode="wb") as fh:
+        with zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
             for file in sorted(p for p in root.rglob("*") if p.is_file()):
                 zf.write(file, file.relative_to(root).as_posix())
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
