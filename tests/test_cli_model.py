@@ -1,4 +1,6 @@
-"""`redyn model show` as a user runs it: `python -m redyn` in a subprocess.
+"""`redyn model show` as a user runs it: `python -m redyn` in a subprocess for the first
+command, the CLI's ``main`` in-process for the others (tests/commands.run_cli: the same
+exit code and output without a fresh interpreter each).
 
 Output of the built-ins contains M and the canonical check values (to the digits printed);
 bad or missing model files exit non-zero with one line on stderr naming the file and the
@@ -19,6 +21,7 @@ import pytest
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 import oracle  # noqa: E402
+from commands import run_cli  # noqa: E402
 from test_dynamics import check_table  # noqa: E402
 
 REFERENCE = oracle.FORGING_TOML
@@ -26,9 +29,12 @@ FORGING_TEXT = (resources.files("redyn.models") / "forging_manipulator.toml").re
 _NUM = re.compile(r"[-+]?(?:\d+\.\d*|\.\d+|\d+)(?:[eE][-+]?\d+)?")
 
 
-def run(*args, timeout=60):
+def run(*args, subprocess_=False):
+    """``redyn ARGS``: in-process, or as a ``python -m redyn`` subprocess."""
+    if not subprocess_:
+        return run_cli(*args, cwd=Path.cwd())
     return subprocess.run([sys.executable, "-m", "redyn", *args], capture_output=True,
-                          text=True, timeout=timeout)
+                          text=True, timeout=120)
 
 
 def blocks(stdout: str) -> dict[str, list[tuple[float, float]]]:
@@ -61,7 +67,7 @@ def assert_printed(printed, expected, what, rel=0.0):
 
 @pytest.fixture(scope="module")
 def forging_out():
-    r = run("model", "show")
+    r = run("model", "show", subprocess_=True)
     assert r.returncode == 0, r.stderr
     return r
 
@@ -142,10 +148,11 @@ def _assert_one_line_error(r, *words):
 
 @pytest.mark.parametrize("old,new,field", [
     ("mass = 2500.0", "mass = -2500.0", "links.gripper.mass"),
-    ('rod_eye = "rocker_GF.K"', 'rod_eye = "rocker_GF.X"', "actuators.lift.rod_eye"),
-    ("A = [-0.424264, 0.424264]", "A = [-0.424264, 0.524264]", "loops.ABFG"),
+    ('eye = { body = "rocker_GF", point = "K" }', 'eye = { body = "rocker_GF", point = "X" }',
+     "actuators.lift.eye"),
+    ("A = [-0.424264, 0.424264]", "A = [-0.424264, 0.524264]", "links.rocker_AB"),
     ("mass = 2500.0", 'mass = "heavy"', "links.gripper.mass"),
-], ids=["negative-mass", "unknown-point", "open-loop", "expression-error"])
+], ids=["negative-mass", "unknown-point", "open-parallelogram", "expression-error"])
 def test_bad_model_file_exits_with_one_line(tmp_path, old, new, field):
     assert FORGING_TEXT.count(old) == 1
     path = tmp_path / "bad_machine.toml"

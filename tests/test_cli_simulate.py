@@ -1,4 +1,7 @@
-"""`redyn simulate` as a user runs it: a subprocess of ``python -m redyn``.
+"""`redyn simulate` as a user runs it: the first run and the traceback request as a
+subprocess of ``python -m redyn``, the others by the CLI's ``main`` in-process
+(tests/commands.run_cli: the same exit code, stdout and stderr, without a fresh interpreter
+per command).
 
 The subprocesses share the parent's compilation cache ($REDYN_CACHE), so the paper's
 experiment compiles at most once for the whole test session.
@@ -14,11 +17,15 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from commands import run_cli
 
 from redyn.native.cache import cache_dir
 
 
-def run(*args, cwd):
+def run(*args, cwd, subprocess_=False):
+    """``redyn ARGS`` in ``cwd``: in-process, or as a ``python -m redyn`` subprocess."""
+    if not subprocess_:
+        return run_cli(*args, cwd=cwd)
     env = dict(os.environ, REDYN_CACHE=str(cache_dir()), MPLBACKEND="Agg")
     return subprocess.run([sys.executable, "-m", "redyn", *args], cwd=cwd, env=env,
                           capture_output=True, text=True, timeout=300)
@@ -44,7 +51,7 @@ def work(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def first_run(work):
-    proc = run("simulate", "--out", "out", cwd=work)
+    proc = run("simulate", "--out", "out", cwd=work, subprocess_=True)
     return proc, work / "out"
 
 
@@ -206,7 +213,7 @@ def test_a_failed_run_keeps_its_partial_result(work, monkeypatch, capsys, forgin
 
 def test_traceback_on_request(work):
     """Errors are one line; --traceback shows the Python traceback for a bug report."""
-    plain = run("simulate", "--duration", "-1", cwd=work)
+    plain = run("simulate", "--duration", "-1", cwd=work, subprocess_=True)
     assert plain.returncode == 2 and "Traceback" not in plain.stderr
-    full = run("--traceback", "simulate", "--duration", "-1", cwd=work)
+    full = run("--traceback", "simulate", "--duration", "-1", cwd=work, subprocess_=True)
     assert full.returncode != 0 and "Traceback" in full.stderr and "InputError" in full.stderr

@@ -30,7 +30,7 @@ pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
 MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader"]
 RTOL = 1e-12
 N_STATES = 25
-FLAGS = ["-O1", "-std=c99", "-Wall", "-Wno-unused-parameter", "-fPIC"]
+FLAGS = ["-O0", "-std=c99", "-Wall", "-Wno-unused-parameter", "-fPIC"]
 
 
 def assert_close(a, b, what):
@@ -272,9 +272,10 @@ int main(void) {{
     proc = subprocess.run([CC, *strict, "-c", str(harness), "-o", str(obj)],
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
-    exe = tmp_path / "harness"
-    proc = subprocess.run([CC, "-O0", str(obj), str(c_path), "-o", str(exe), "-lm"],
-                          capture_output=True, text=True)
+    exe = tmp_path / "harness"       # linked against the fixture's build of the same source
+    folder = c_path.parent
+    proc = subprocess.run([CC, str(obj), f"-L{folder}", f"-l{base}", f"-Wl,-rpath,{folder}",
+                           "-o", str(exe), "-lm"], capture_output=True, text=True)
     assert proc.returncode == 0, proc.stderr
     run = subprocess.run([str(exe)], capture_output=True, text=True, timeout=30)
     assert run.returncode == 0, run.stderr
