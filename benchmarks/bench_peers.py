@@ -22,8 +22,12 @@ All figures come from the same run, after an agreement check on the same random 
   Boost, CasADi's bundled Eigen 3.4, since no pip package here ships Eigen for Pinocchio).
   It compiles in about a minute, so --quick uses the binary only when it is cached.
 
-Compiled harnesses are cached under $REDYN_CACHE/bench_peers (default ~/.cache/redyn) by a
-hash of their source. Errors are max |Δq̈| / max(1, max |q̈|) against redyn's q̈.
+Every C loop runs again in interleaved rounds (redyn, baseline, MuJoCo, Pinocchio, redyn,
+...; 5 rounds, 3 with --quick) and its time is the median of its rounds, so that a change of
+the machine's load during the run touches every peer alike. The op counts printed are the
+CasADi instructions of redyn's q̈ and of the baseline's. Compiled harnesses are cached under
+$REDYN_CACHE/bench_peers (default ~/.cache/redyn) by a hash of their source. Errors are
+max |Δq̈| / max(1, max |q̈|) against redyn's q̈.
 
     python benchmarks/bench_peers.py            # full run (first run compiles Pinocchio C++)
     python benchmarks/bench_peers.py --quick    # ~20 s; peers not installed: 'not installed'
@@ -298,6 +302,7 @@ def main(argv=None) -> int:
 def _peers(MODEL: str, quick: bool) -> None:
     """Measure and print one machine against the peers."""
     number, repeat = (300, 3) if quick else (3000, 7)
+    rounds = 3 if quick else 5                      # interleaved rounds of every C loop
     n_agree = 50 if quick else 300
     K = 64 if quick else 1000                       # states cycled in the C loops
     c_calls = {"redyn": 1_000_000, "oracle": 200_000 if quick else 1_000_000,
@@ -316,6 +321,15 @@ def _peers(MODEL: str, quick: bool) -> None:
 
     def row(peer, where, ns, err, note=""):
         rows.append([peer, where, ns, err, note])
+
+    loops = {}                                       # key -> (exe, args, K, width, row index)
+
+    def timed(key, exe, args, width):
+        """First run of a C loop (its outputs and one time); more rounds come at the end."""
+        out, ns = _run_harness(exe, args, K, width)
+        loops[key] = (exe, args, width, len(rows))
+        c_time[key] = [ns]
+        return out, ns
 
     # -- redyn ---------------------------------------------------------------------------
     t = median(per_call_ns(lambda: model._fd(q0, qd0, f0), number, repeat))
@@ -359,8 +373,7 @@ def _peers(MODEL: str, quick: bool) -> None:
                 continue
             states = work / "redyn_states.bin"
             _write_states(states, Q[:K], QD[:K], F[:K])
-            out, ns = _run_harness(exe, [str(states), str(K), str(c_calls[key])], K, model.n)
-            c_time[key] = ns
+            out, ns = timed(key, exe, [str(states), str(K), str(c_calls[key])], model.n)
             row(label, "C loop", ns, _err(out, ref[:K]),
                 f"gcc -O2, {c_calls[key]:.0e} calls over {K} states; {fn.n_instructions()} "
                 f"instructions; {how}")
@@ -407,10 +420,9 @@ def _peers(MODEL: str, quick: bool) -> None:
             if exe is None:
                 row("MuJoCo mj_forward", "C loop", None, None, how)
             else:
-                out, ns = _run_harness(exe, [str(xml), str(states), str(K),
-                                             str(c_calls["mujoco"])], K, mj.nv)
+                out, ns = timed("mujoco", exe, [str(xml), str(states), str(K),
+                                                str(c_calls["mujoco"])], mj.nv)
                 P = mujoco_runtime.coordinate_map(model, mj)
-                c_time["mujoco"] = ns
                 row("MuJoCo mj_forward", "C loop", ns, _err(out @ P.T, ref[:K]),
                     f"gcc -O2 + {lib.name}, {c_calls['mujoco']:.0e} calls; {how}")
 
@@ -449,12 +461,20 @@ def _peers(MODEL: str, quick: bool) -> None:
             if exe is None:
                 row("Pinocchio constraintDynamics", "C++ loop", None, None, built)
             else:
-                out, ns = _run_harness(exe, [str(states), str(K), str(c_calls["pinocchio"])],
-                                       K, pm.pm.nv)
-                c_time["pinocchio"] = ns
+                out, ns = timed("pinocchio", exe, [str(states), str(K),
+                                                   str(c_calls["pinocchio"])], pm.pm.nv)
                 row("Pinocchio constraintDynamics", "C++ loop", ns,
                     _err(out @ pm.basis.T, ref[:K]),
                     f"g++ -O2 (cmeel headers, {how}), {c_calls['pinocchio']:.0e} calls; {built}")
+
+    # -- C loops again, interleaved (the machine's load changes; medians of the rounds) ----
+    for _ in range(rounds - 1):
+        for key, (exe, args, width, _) in loops.items():
+            c_time[key].append(_run_harness(exe, args, K, width)[1])
+    for key, (_, _, _, at) in loops.items():
+        c_time[key] = median(c_time[key])
+        rows[at][2] = c_time[key]
+        rows[at][4] += f"; median of {rounds} interleaved rounds"
 
     # -- report --------------------------------------------------------------------------
     print(f"bench_peers: {MODEL} forward dynamics q̈(q, q̇, f), per evaluation"

@@ -182,6 +182,10 @@ class PinocchioMachine:
 def build(model) -> PinocchioMachine:
     """Pinocchio model, constraints and data of a redyn ``Model``."""
     mech = model.mechanism
+    sliders = [dy.name for dy in mech.dyads if dy.guide is not None]
+    if sliders:
+        raise NotImplementedError(f"{mech.name}: RRP dyads (sliders: {', '.join(sliders)}) "
+                                  "are not built in Pinocchio here")
     links = mech.links
     pm = pin.Model()
     pm.name = mech.name

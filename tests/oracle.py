@@ -377,23 +377,27 @@ def build_excavator_arm(path=EXCAVATOR_TOML):
     q = [theta1, theta2] (rad): boom absolute angle about O, arm angle relative to the
     boom (arm absolute angle theta1 + theta2); the bucket is rigid with the arm about T.
     Boom cylinder C0 (fixed) -> boom.K1; arm cylinder boom.A1 (on the moving boom) ->
-    arm.K2. Every position is written out explicitly below; the file supplies numbers.
+    arm.K2. Every position is written out explicitly below; the file (a joint graph: each
+    link's origin at its joint, the bucket welded to the arm at T) supplies numbers.
     """
     cfg = load_excavator_toml(path)
     par = cfg.get("parameters", {})
     links, acts = cfg["links"], cfg["actuators"]
     # The topology written out below must be the file's (fail loudly if the file changes).
     assert list(cfg["coordinates"]) == ["theta1", "theta2"], cfg["coordinates"]
-    assert (links["boom"]["joint"], links["boom"]["angle"].replace(" ", "")) == ("O", "theta1")
-    assert (links["arm"]["joint"], links["arm"]["angle"].replace(" ", "")) == (
-        "boom.B", "theta1+theta2")
-    assert (links["bucket"]["joint"], links["bucket"]["angle"].replace(" ", "")) == (
-        "arm.T", "theta1+theta2")
-    assert set(links) == {"boom", "arm", "bucket"} and not links["bucket"]["points"]
-    assert (acts["boom"]["barrel_pivot"], acts["boom"]["rod_eye"]) == ("C0", "boom.K1")
-    assert (acts["arm"]["barrel_pivot"], acts["arm"]["rod_eye"]) == ("boom.A1", "arm.K2")
+    coords, top = cfg["coordinates"], cfg["topology"]
+    assert [(coords[c]["pin"], coords[c]["angle"]) for c in coords] == [
+        (["ground", "boom"], "absolute"), (["boom", "arm"], "relative")]
+    assert top["revolute"] == [["ground", "O", "boom", "O"], ["boom", "B", "arm", "B"]]
+    assert top["weld"] == [["arm", "T", "bucket", "T"]] and set(top) == {"revolute", "weld"}
+    assert set(links) == {"boom", "arm", "bucket"}
+    assert links["boom"]["points"]["O"] == links["arm"]["points"]["B"] == [0.0, 0.0]
+    assert links["bucket"]["points"] == {"T": [0.0, 0.0]}     # frame parallel to the arm's
+    ends = {k: (a["base"]["body"], a["base"]["point"], a["eye"]["body"], a["eye"]["point"])
+            for k, a in acts.items()}
+    assert ends == {"boom": ("ground", "C0", "boom", "K1"), "arm": ("boom", "A1", "arm", "K2")}
     assert list(acts) == ["boom", "arm"]
-    assert "loops" not in cfg
+    assert "modules" not in cfg
 
     q = ca.SX.sym("q", 2)
     th1, th2 = q[0], q[1]

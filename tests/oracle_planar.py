@@ -8,8 +8,10 @@ by hand:
 
     pin i–j:        Φ = r_i + A(φ_i) s_i − r_j − A(φ_j) s_j,
                     γ = A(φ_i) s_i φ̇_i² − A(φ_j) s_j φ̇_j²
-    prismatic b–r:  Φ = [φ_r − φ_b,  n_b · (P_r − P_b)],  n_b = A(φ_b) e_y, t_b = A(φ_b) e_x,
+    prismatic b–r:  Φ = [φ_r − φ_b − α,  n_b · (P_r − P_b)],  t_b = A(φ_b) t, n_b = A(φ_b) n,
                     γ = [0,  n_b·Δ φ̇_b² + 2 φ̇_b t_b·Δ̇ + n_b·(A_r s_r φ̇_r² − A_b s_b φ̇_b²)]
+                    (t: the line's direction in b's frame, n = t turned by 90°, α = angle of
+                    t; a cylinder has t = e_x; b may be the ground: φ_b = 0, nothing moves)
 
 The equations of motion are solved at the acceleration level,
 
@@ -80,6 +82,9 @@ class Description:
     coordinates: list                     # (kind, body_i, body_j): "absolute" or "relative"
     theta_ref: np.ndarray                 # (n,) rad
     extra: dict = field(default_factory=dict)
+    # sliders: (guide body, guide point 1, guide point 2, slider body, slider point); the
+    # slider's x axis runs along the line point 1 -> point 2
+    sliders: list = field(default_factory=list)
 
 
 class PlanarOracle:
@@ -104,11 +109,17 @@ class PlanarOracle:
         self.n_act = len(self.cyl)
         # pins as (i, s_i, j, s_j); i or j = -1 for the ground (s = base-frame point)
         self.pins = [self._pin(*p) for p in desc.pins]
-        self.prismatic = []
+        self.prismatic = []          # (b, s_b, r, s_r, t (2,) in b's frame)
         for name, base, eye, ib, ir in self.cyl:
             self.pins.append(self._pin(base[0], base[1], f"{name}.barrel", "pin"))
             self.pins.append(self._pin(eye[0], eye[1], f"{name}.rod", "pin"))
-            self.prismatic.append((ib, self._local(ib, "pin"), ir, self._local(ir, "pin")))
+            self.prismatic.append((ib, self._local(ib, "pin"), ir, self._local(ir, "pin"),
+                                   np.array([1.0, 0.0])))
+        for guide, g1, g2, slider, sp in desc.sliders:
+            b, sb, _, _ = self._pin(guide, g1, guide, g1)
+            _, s2, r, sr = self._pin(guide, g2, slider, sp)
+            t = (s2 - sb) / np.linalg.norm(s2 - sb)
+            self.prismatic.append((b, sb, r, sr, t))
         self.drivers = [(kind, -1 if i == "ground" else self.index[i], self.index[j])
                         for kind, i, j in desc.coordinates]
         mass = np.zeros(3 * self.N)
@@ -167,22 +178,28 @@ class PlanarOracle:
             rows.append(self.point(x, i, si) - self.point(x, j, sj))
             jac.append(J)
             gam.append(g)
-        for b, sb, r, sr in self.prismatic:
-            _, pb = self._pose(x, b)
+        for b, sb, r, sr, t in self.prismatic:
+            pb = self._pose(x, b)[1] if b >= 0 else 0.0
             _, pr = self._pose(x, r)
-            nb, tb = _A(pb) @ [0.0, 1.0], _A(pb) @ [1.0, 0.0]
+            n = np.array([-t[1], t[0]])
+            nb, tb = _A(pb) @ n, _A(pb) @ t
+            alpha = math.atan2(t[1], t[0])
             delta = self.point(x, r, sr) - self.point(x, b, sb)
             J = np.zeros((2, 3 * self.N))
-            J[0, 3 * r + 2], J[0, 3 * b + 2] = 1.0, -1.0
-            J[1, 3 * r:3 * r + 2], J[1, 3 * b:3 * b + 2] = nb, -nb
+            J[0, 3 * r + 2] = 1.0
+            J[1, 3 * r:3 * r + 2] = nb
             J[1, 3 * r + 2] = nb @ _B(pr) @ sr
-            J[1, 3 * b + 2] = -tb @ delta - nb @ _B(pb) @ sb
-            rows.append(np.array([pr - pb, nb @ delta]))
+            if b >= 0:
+                J[0, 3 * b + 2] = -1.0
+                J[1, 3 * b:3 * b + 2] = -nb
+                J[1, 3 * b + 2] = -tb @ delta - nb @ _B(pb) @ sb
+            rows.append(np.array([pr - pb - alpha, nb @ delta]))
             jac.append(J)
             if xd is not None:
-                wb, wr = xd[3 * b + 2], xd[3 * r + 2]
-                vdelta = (xd[3 * r:3 * r + 2] + _B(pr) @ sr * wr
-                          - xd[3 * b:3 * b + 2] - _B(pb) @ sb * wb)
+                wb, wr = (xd[3 * b + 2] if b >= 0 else 0.0), xd[3 * r + 2]
+                vdelta = xd[3 * r:3 * r + 2] + _B(pr) @ sr * wr
+                if b >= 0:
+                    vdelta = vdelta - xd[3 * b:3 * b + 2] - _B(pb) @ sb * wb
                 g1 = (nb @ delta * wb ** 2 + 2 * wb * (tb @ vdelta)
                       + nb @ (_A(pr) @ sr * wr ** 2 - _A(pb) @ sb * wb ** 2))
                 gam.append(np.array([0.0, g1]))
@@ -269,6 +286,10 @@ class PlanarOracle:
                 if kind == "absolute" or i < 0:
                     return th
                 return angle[i] + th if i in angle else None
+        for g, _, r, _, t in self.prismatic[len(self.cyl):]:
+            if r == b:
+                base = 0.0 if g < 0 else angle.get(g)
+                return None if base is None else base + math.atan2(t[1], t[0])
         return self.bodies[b].hint
 
     @property
@@ -438,9 +459,10 @@ def from_redyn(path) -> Description:
     for name, c in cfg["coordinates"].items():
         coords.append((c["angle"], c["pin"][0], c["pin"][1]))
         ref.append(c["reference"])
+    sliders = [(*s["guide"], *s["slider"]) for s in cfg["topology"].get("prismatic", [])]
     return Description(cfg["model"].get("gravity", 9.81), cfg.get("points", {}),
                        _bodies(cfg["links"]), pins, cyls, coords, np.array(ref) * DEG,
-                       {"config": cfg})
+                       {"config": cfg}, sliders)
 
 
 @functools.lru_cache(maxsize=None)
@@ -450,8 +472,10 @@ def reference_excavator() -> PlanarOracle:
 
 @functools.lru_cache(maxsize=None)
 def redyn_model(name: str) -> PlanarOracle:
-    """The oracle of a built-in redyn model file (read as a file, not through redyn)."""
-    return PlanarOracle(from_redyn(MODELS / f"{name}.toml"))
+    """The oracle of a built-in redyn model file, or of tests/data/NAME.toml (read as a
+    file, not through redyn)."""
+    path = MODELS / f"{name}.toml"
+    return PlanarOracle(from_redyn(path if path.exists() else DATA / f"{name}.toml"))
 
 
 def check_table(path=REFERENCE_EXCAVATOR):

@@ -203,3 +203,97 @@ def test_concurrent_calls_do_not_share_memory(linear):
         th.join()
     for a, b in zip(alone, together):
         np.testing.assert_array_equal(a, b)
+
+
+# -- carried across sampling periods (zero-order-held parameters) ------------------------------
+_B_HELD = np.random.default_rng(1).normal(size=(4, 2))
+
+
+P2 = ca.SX.sym("u", 2)
+
+
+def _exact_held(U, period):
+    """x_k+1 = e^{A T} x_k + ∫_0^T e^{A s} ds B u_k: the exact zero-order-hold solution
+    (the matrix exponential of the augmented matrix [[A, B], [0, 0]])."""
+    aug = np.zeros((6, 6))
+    aug[:4, :4], aug[:4, 4:] = A_LIN, _B_HELD
+    E = expm(aug * period)
+    x, out = Y0_LIN, []
+    for u in U:
+        x = E[:4, :4] @ x + E[:4, 4:] @ u
+        out.append(x)
+    return np.array(out)
+
+
+@pytest.fixture(scope="module")
+def held():
+    return NativeBDF(ca.Function("held_lin2", [T, X4, P2],
+                                 [ca.mtimes(ca.DM(A_LIN), X4) + ca.mtimes(ca.DM(_B_HELD), P2)]))
+
+
+def _samples(N=2000, period=1e-3):
+    t = np.arange(N + 1) * period
+    U = np.column_stack([np.sin(2 * t[:-1]), np.cos(3 * t[:-1])])   # a controller's output
+    return t, U
+
+
+@pytest.mark.parametrize("rtol", [1e-6, 1e-8])
+def test_carried_integration_matches_the_exact_held_solution(held, rtol):
+    """2000 periods of 1 ms, u changing every period: the integration carried across the
+    samples (history re-based on each new u) is within a few rtol of the exact solution,
+    as accurate as or more than one restarted every period, for less than half of its
+    evaluations and one Jacobian."""
+    t, U = _samples()
+    exact = _exact_held(U, 1e-3)
+    carried = held.solve_held(Y0_LIN, U, t, rtol, rtol)
+    restarted = held.solve_held(Y0_LIN, U, t, rtol, rtol, carry=False)
+    assert carried.success and restarted.success and len(carried.x) == len(U)
+    err = np.abs(carried.x - exact).max()
+    assert err <= 10 * rtol
+    assert err <= np.abs(restarted.x - exact).max()
+    assert carried.stats["nfev"] < restarted.stats["nfev"] / 2
+    assert carried.stats["njev"] == 1 and carried.stats["order"] >= 3
+
+
+def test_carried_integration_through_input_steps(held):
+    """u jumps by a large step every 50 periods (a kink in x'): still within 10 rtol."""
+    t, _ = _samples(1000)
+    U = np.repeat(np.array([[1.0, -1.0], [-2.0, 0.5], [0.0, 3.0], [4.0, -4.0]] * 5), 50, axis=0)
+    sol = held.solve_held(Y0_LIN, U, t, 1e-7, 1e-7)
+    assert sol.success
+    assert np.abs(sol.x - _exact_held(U, 1e-3)).max() <= 1e-6
+
+
+def test_carried_with_an_unchanged_input_is_a_plain_solve(held):
+    """u held constant: no re-basing; the same solution as one solve over the grid."""
+    t, _ = _samples(500)
+    U = np.tile([0.3, -0.2], (500, 1))
+    sol = held.solve_held(Y0_LIN, U, t, 1e-8, 1e-8)
+    np.testing.assert_allclose(sol.x, _exact_held(U, 1e-3), rtol=0, atol=1e-7)
+    assert sol.stats["nfev"] < 2.5 * len(U)
+
+
+def test_carried_integration_stops_with_the_partial_solution():
+    """f becomes NaN (sqrt of a negative number) past t = 0.5: the run stops there with
+    the periods done, named."""
+    x1 = ca.SX.sym("x", 1)
+    bdf = NativeBDF(ca.Function("held_edge", [T, x1, P1], [ca.sqrt(P1[0] - T) + 0 * x1]))
+    t = np.arange(101) * 0.01
+    sol = bdf.solve_held([0.0], np.full((100, 1), 0.5), t, 1e-6, 1e-6)
+    assert not sol.success and 45 <= len(sol.x) <= 50 and np.isfinite(sol.x).all()
+    with pytest.raises(ValueError):
+        bdf.solve_held([0.0], np.full((99, 1), 0.5), t)
+
+
+def test_carried_steppers_in_threads_are_independent(held):
+    """Each HeldStepper has its own memory: threads give bitwise the serial results."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    t, U = _samples(300)
+    gains = [0.5, 1.0, 1.5, 2.0, -1.0, 3.0]
+    serial = [held.solve_held(Y0_LIN, g * U, t, 1e-8, 1e-8).x for g in gains]
+    with ThreadPoolExecutor(6) as pool:
+        together = list(pool.map(lambda g: held.solve_held(Y0_LIN, g * U, t, 1e-8, 1e-8).x,
+                                 gains * 3))
+    for i, x in enumerate(together):
+        np.testing.assert_array_equal(x, serial[i % len(gains)])

@@ -53,3 +53,25 @@ def test_bench_simulate_quick(capsys):
 def test_bench_peers_quick(capsys):
     out = _run("bench_peers", capsys)
     assert "redyn" in out and NUMBER.search(out)
+
+
+def test_bench_design_quick(capsys):
+    out = _run("bench_design", capsys)
+    for label in ("baseline: one sensitivity simulation", "design_experiment, 2 s",
+                  "design / baseline"):
+        assert label in out
+    assert NUMBER.search(out.split("design / baseline:", 1)[1])
+
+
+def test_bench_control_quick(capsys):
+    out = _run("bench_control", capsys)
+    for label in ("model.forward_dynamics", "linearize", "built-in pi",
+                  "built-in model-based", "Python P (callable)", "BDF carried across",
+                  "repeated plain redyn.simulate(model)"):
+        assert label in out
+
+
+def test_bench_draw_quick(capsys):
+    out = _run("bench_draw", capsys)
+    for label in ("drawing", "animation", "workspace diagram"):
+        assert label in out

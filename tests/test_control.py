@@ -111,3 +111,35 @@ def test_to_statespace_needs_python_control(system, hold):
         return
     sys_c = L.to_statespace(1e-3)
     assert sys_c.dt == 1e-3
+
+
+def test_compiled_linearization_equals_the_virtual_machine(system, hold):
+    """After its warm-up calls linearize runs compiled (control/linearize.py, _Compiled):
+    the same matrices (to rounding) and the same refusals."""
+    from redyn.control.linearize import _Compiled, _functions
+
+    rng = np.random.default_rng(5)
+    fast, p = _Compiled(system), system.parameter_vector()
+    for _ in range(20):
+        z = hold.z * (1 + 0.01 * rng.standard_normal(system.n_z))
+        u = hold.u + 0.5 * rng.standard_normal(system.n_act)
+        a = fast(z, u)
+        for key, ref in zip(("zdot", "A", "B", "C", "D"), _functions(system)(z, u, p)):
+            ref = np.array(ref).reshape(np.shape(getattr(a, key)))
+            np.testing.assert_allclose(getattr(a, key), ref, rtol=1e-12,
+                                       atol=1e-12 * np.abs(ref).max())
+    assert a.state_names == tuple(system.state_names())
+    p2 = p.copy()
+    p2[system.parameter_names.index("bulk_modulus")] *= 2      # other parameters, then nominal
+    stiffer, nominal = fast(hold.z, hold.u, p2), fast(hold.z, hold.u)
+    np.testing.assert_allclose(stiffer.A, np.array(_functions(system)(hold.z, hold.u, p2)[1]),
+                               rtol=1e-12, atol=1e-12 * np.abs(stiffer.A).max())
+    np.testing.assert_allclose(nominal.A, np.array(_functions(system)(hold.z, hold.u, p)[1]),
+                               rtol=1e-12, atol=1e-12 * np.abs(nominal.A).max())
+    assert not np.allclose(stiffer.A, nominal.A)
+    with pytest.raises(InputError, match="needs z"):
+        fast(hold.z[:3], hold.u)
+    with pytest.raises(InputError, match="not finite"):
+        fast(hold.z * np.nan, hold.u)
+    with pytest.raises(InputError, match="needs p"):
+        fast(hold.z, hold.u, np.zeros(2))

@@ -69,6 +69,25 @@ def test_builtin_and_python_controllers_agree(forging, plant):
     assert {f"error_{a}" for a in forging.actuator_names} <= {c[0] for c in compiled.columns()}
 
 
+@pytest.mark.parametrize("controller", ["pi", "model-based"])
+def test_closed_loop_integration_within_its_tolerance(forging, plant, controller):
+    """The closed loop's plant integration (the BDF carried across the 1 ms periods,
+    re-based on each new input) against the same held inputs integrated at rtol 1e-10:
+    within 1e-6 m, and closer than the BDF restarted at every sample (the former path)."""
+    r = simulate_closed_loop(forging, controller, 1e-3, DEMANDING, duration=2.0, plant=plant,
+                             output_period=1e-3)
+    p = plant.system.parameter_vector()
+    P = np.column_stack([np.tile(p, (len(r.t) - 1, 1)), r.u[:-1]])
+    bdf, x0 = plant.bdf(plant.held_ode), r.z[0] / plant.scale
+    ref = bdf.solve_held(x0, P, r.t, 1e-10, 1e-10, carry=False).x * plant.scale
+    restarted = bdf.solve_held(x0, P, r.t, 1e-6, 1e-6, carry=False).x * plant.scale
+    d = [0, 4]                                                   # the two cylinder lengths
+    err = np.abs(r.z[1:, d] - ref[:, d]).max()
+    assert err < 1e-6
+    assert err < np.abs(restarted[:, d] - ref[:, d]).max()
+    assert r.stats["njev"] <= 5 and r.stats["nfev"] < 4 * (len(r.t) - 1)
+
+
 def test_model_based_beats_pi(forging, plant):
     pi = simulate_closed_loop(forging, "pi", 1e-3, DEMANDING, duration=4.0, plant=plant)
     mb = simulate_closed_loop(forging, ModelBasedController(), 1e-3, DEMANDING, duration=4.0,
@@ -103,3 +122,58 @@ def test_a_bad_controller_stops_the_run_keeping_the_partial_result(forging, plan
     r = info.value.result
     assert r is not None and r.status == "failed" and r.t[-1] == pytest.approx(info.value.t)
     assert len(r.t) >= 1
+
+
+# -- redyn.simulate(..., controller=...) and `redyn simulate --controller` ----------------------
+def test_redyn_simulate_with_a_controller_is_the_closed_loop(forging, plant):
+    """The façade gives simulate_closed_loop's run (on the model's reused plant), for a
+    built-in and a Python controller; a repeated call compiles nothing."""
+    direct = simulate_closed_loop(forging, "pi", 1e-3, DEMANDING, duration=0.5, plant=plant)
+    via = redyn.simulate(forging, duration=0.5, controller="pi", control_period=1e-3,
+                         reference=DEMANDING)
+    assert via.stats["compiled_controller"] and via.stats["controller"] == "pi"
+    np.testing.assert_allclose(via.d, direct.d, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(via.error, direct.error, rtol=0, atol=1e-12)
+    again = redyn.simulate(forging, duration=0.5, controller="pi", control_period=1e-3,
+                           reference=DEMANDING)
+    assert again.stats["prepare_seconds"] < 0.5
+    python = redyn.simulate(forging, duration=0.2, control_period=2e-3, reference=DEMANDING,
+                            controller=lambda t, y: 1000.0 * (y.d_ref - y.d))
+    assert not python.stats["compiled_controller"] and python.t[-1] == pytest.approx(0.2)
+    assert np.diff(python.t)[0] == pytest.approx(0.01)      # the default output period
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"control_period": 1e-3}, r"control_period need a controller"),
+    ({"reference": {"lift": 1.3}, "noise": {"d": 1e-4}}, r"reference, noise need a controller"),
+    ({"controller": "pi"}, r"needs control_period"),
+    ({"controller": "pi", "control_period": 1e-3, "inputs": {"lift": "0"}}, r"inputs cannot"),
+    ({"controller": "pi", "control_period": 1e-3, "method": "cvodes"}, r"method cannot"),
+    ({"controller": "pid", "control_period": 1e-3}, r"unknown controller 'pid'"),
+    ({"controller": "pi", "control_period": -1.0}, r"control period must be a positive"),
+    ({"controller": "pi", "control_period": 1e-3, "rtol": 0.0}, r"rtol must lie in"),
+])
+def test_redyn_simulate_refuses_what_a_closed_loop_cannot_take(forging, kwargs, match):
+    with pytest.raises(InputError, match=match):
+        redyn.simulate(forging, duration=0.1, **kwargs)
+
+
+def test_cli_simulate_with_a_controller_writes_the_tracking_error(tmp_path):
+    from commands import run_cli
+
+    run = run_cli("simulate", "forging_manipulator", "--controller", "model-based",
+                  "--reference", f"lift={DEMANDING['lift']}", "--reference",
+                  f"horizontal={DEMANDING['horizontal']}", "--duration", "1",
+                  "--out", str(tmp_path), cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    assert "tracking error max" in run.stdout and "model-based" in run.stdout
+    header = (tmp_path / "simulation.csv").read_text().splitlines()
+    names = [n.strip() for n in next(x for x in header if not x.startswith("#")).split(",")]
+    assert {"error_lift [m]", "d_ref_horizontal [m]"} <= set(names)
+    assert (tmp_path / "simulation.png").exists()
+    bad = run_cli("simulate", "--controller", "pi", "--input", "lift=0", "--out",
+                  str(tmp_path / "b"), cwd=tmp_path)
+    assert bad.returncode == 2 and "--input cannot be given with --controller" in bad.stderr
+    bad = run_cli("simulate", "--reference", "lift=1.3", "--out", str(tmp_path / "c"),
+                  cwd=tmp_path)
+    assert bad.returncode == 2 and "--reference needs --controller" in bad.stderr

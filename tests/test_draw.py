@@ -3,6 +3,8 @@ frame per 1/fps, working-range boundaries that enclose the samples, clear errors
 
 from __future__ import annotations
 
+import dataclasses
+
 import matplotlib
 
 matplotlib.use("Agg")
@@ -54,22 +56,22 @@ def test_every_pin_is_drawn_where_the_model_puts_it(models, name):
             np.testing.assert_allclose(drawn[k], p, atol=1e-12, err_msg=k)
 
 
-def test_a_loop_that_does_not_close_is_drawn_with_its_gap(tmp_path):
-    text = open(model_path("forging_manipulator"), encoding="utf-8").read()
-    wrong = text.replace("points = { B = [-0.424264, 0.424264] }",
-                         "points = { B = [-0.324264, 0.424264] }")     # B 0.1 m off
-    assert wrong != text
-    path = tmp_path / "wrong.toml"
-    path.write_text(wrong, encoding="utf-8")
-    mech = read_model(path)
+def test_a_loop_that_does_not_close_is_drawn_with_its_gap():
+    # A file's loops close by construction (redyn closes parallelograms exactly), so the
+    # open loop is made by hand: link_BF's B 0.1 m off.
+    mech = read_model(model_path("forging_manipulator"))
+    bf = mech.links["link_BF"]
+    wrong = dataclasses.replace(bf, points={**bf.points, "B": bf.points["B"] + [0.1, 0.0]})
+    mech = dataclasses.replace(mech, links={**mech.links, "link_BF": wrong})
     with pytest.raises(ModelFileError, match="loop does not close"):
         redyn.Model(mech)
     fig = draw_mechanism(mech)
     gaps = {ln.get_gid(): ln for ln in fig.axes[0].lines if (ln.get_gid() or "").startswith("gap:")}
-    assert gaps["gap:ABFG"].get_visible() and gaps["gap:ABFG"].get_color() == "red"
-    y, z = gaps["gap:ABFG"].get_data()
+    assert gaps["gap:rocker_AB-link_BF"].get_visible()
+    assert gaps["gap:rocker_AB-link_BF"].get_color() == "red"
+    y, z = gaps["gap:rocker_AB-link_BF"].get_data()
     assert np.hypot(y[1] - y[0], z[1] - z[0]) == pytest.approx(0.1, abs=1e-9)
-    assert not gaps["gap:AIHG"].get_visible()                         # the others close
+    assert not gaps["gap:link_HI-rocker_AB"].get_visible()            # the others close
     plt.close(fig)
 
 

@@ -325,7 +325,10 @@ def test_builtin_geometry_is_reference(forging):
     names = {"rocker_GF.F": "F", "rocker_GF.H": "H", "rocker_GF.K": "K", "rocker_AB.B": "B",
              "rocker_AB.I": "I", "link_HI.I": "I", "suspension_FD.D": "D",
              "suspension_FD.E": "E", "gripper.C": "C", "link_BF.B": "B",
-             "pitch_cylinder_BC.C": "C", "G": "G", "A": "A", "Q": "Q", "L": "L"}
+             "pitch_cylinder_BC.C": "C", "G": "G", "A": "A", "Q": "Q", "L": "L",
+             # the joints of the links (the joint graph names each pin's point)
+             "rocker_GF.G": "G", "rocker_AB.A": "A", "link_HI.H": "H", "suspension_FD.F": "F",
+             "gripper.D": "D", "link_BF.F": "F", "pitch_cylinder_BC.B": "B"}
     qs = ca.SX.sym("q", 2)
     fp = ca.Function("P", [qs], list(oracle._forging_points(qs, geo).values()))
     keys = list(oracle._forging_points(qs, geo))

@@ -196,14 +196,60 @@ def test_forging_manipulator_reads_like_the_paper():
     assert r"m_{4}\left(1.69 + 1.2\,\cos\theta_{2}\right)" in tex
 
 
+TENSOR = re.compile(r"(HC?\d+)_\d+$")      # an entry of a module's Hessian H_i or H_Ci
+COMMAND = re.compile(r"\\(?:[A-Za-z]+|.)")
+
+
+def _whole(definitions, lines):
+    """The definitions that mathtext parses whole: all but the Hessian-tensor entries, and of
+    each tensor its first and longest entry and every fifth."""
+    tensors = {}
+    for d in definitions:
+        m = TENSOR.match(d.id)
+        if m:
+            tensors.setdefault(m.group(1), []).append(d.id)
+    chosen = {d.id for d in definitions if not TENSOR.match(d.id)}
+    for ids in tensors.values():
+        longest = max(ids, key=lambda i: sum(map(len, lines[i])))
+        chosen |= {ids[0], longest, *ids[::5]}
+    return chosen
+
+
+def _balanced(text: str) -> bool:
+    """Braces never close more than they opened and end balanced; \\left/\\right pair."""
+    depth = 0
+    for ch in re.sub(r"\\[{}]", "", text):
+        depth += (ch == "{") - (ch == "}")
+        if depth < 0:
+            return False
+    return depth == 0 and text.count(r"\left") == text.count(r"\right")
+
+
 def test_every_formula_is_valid_mathtext(setup):
+    """Every printed line is valid mathtext. matplotlib parses whole every formula but the
+    Hessian-tensor entries, and of those a sample (``_whole``: the parse costs about 1 ms a
+    character, the excavator prints 66 000); every other line is made of the same printer's
+    output, and is held to it: balanced groups, and only commands that mathtext accepted in
+    the lines it parsed."""
     from matplotlib.mathtext import MathTextParser
 
     model, eq = setup
     parser = MathTextParser("path")
-    for d in eq.definitions():
-        for line in _lines(eq.pieces(d, "mathtext"), Style("mathtext"), 170):
-            parser.parse(f"${d.latex} = {line}$")
+    definitions = list(eq.definitions())
+    lines = {d.id: [f"{d.latex} = {line}" for line in
+                    _lines(eq.pieces(d, "mathtext"), Style("mathtext"), 170)]
+             for d in definitions}
+    whole, accepted = _whole(definitions, lines), set()
+    for d in definitions:
+        for line in lines[d.id]:
+            assert _balanced(line), line
+            if d.id in whole:
+                parser.parse(f"${line}$")
+                accepted |= set(COMMAND.findall(line))
+    for d in definitions:
+        for line in lines[d.id]:
+            unknown = set(COMMAND.findall(line)) - accepted
+            assert not unknown, f"{d.id}: {sorted(unknown)} never parsed by mathtext"
 
 
 # ------------------------------------------------------------- the formulas are the model's

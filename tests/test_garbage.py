@@ -37,7 +37,7 @@ def refused(tmp_path, text, field, *words):
 
 
 def test_a_truncated_file_is_not_an_empty_machine(tmp_path):
-    refused(tmp_path, FORGING[:FORGING.index("# Links of Module I")], "links", "at least one link")
+    refused(tmp_path, FORGING[:FORGING.index("[links.rocker_GF]")], "links", "at least one link")
 
 
 def test_an_empty_name(tmp_path):
@@ -56,8 +56,9 @@ def test_a_number_that_is_an_infinite_expression(tmp_path):
 
 
 def test_nan_angle_and_a_point_at_1e300(tmp_path):
-    refused(tmp_path, FORGING.replace('angle = 0.0\npoints = { I', 'angle = nan\npoints = { I'),
-            "links.link_HI.angle")
+    refused(tmp_path, FORGING.replace("points = { H = [0.0, 0.0], I = [-0.424264, 0.424264] }",
+                                      "points = { H = [0.0, 0.0], I = [nan, 0.424264] }"),
+            "links.link_HI.points.I[0]")
     refused(tmp_path, FORGING.replace("Q = [0.30, -1.65]", "Q = [1e300, -1.65]"),
             "points.Q[0]", "beyond")
 

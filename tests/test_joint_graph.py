@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import re
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -167,3 +168,129 @@ def _toggle_state(m):
     r = minimize_scalar(lambda t: m.transmission_angles(np.radians([20.0, -80.0, t]))[
         "rocker/bucket cylinder"], bounds=(110, 130), method="bounded")
     return np.radians([20.0, -80.0, r.x])
+
+
+# ------------------------------------------------------------------ [modules]: forced
+MODULES = """
+[modules.front]
+links = ["boom", "arm", "bucket"]
+[modules.linkage]
+links = ["coupler", "rocker"]
+[modules.c1]
+actuator = "boom"
+[modules.c2]
+actuator = "arm"
+[modules.c3]
+actuator = "bucket"
+"""
+
+
+def test_forced_modules_are_used_and_change_nothing(tmp_path):
+    ref = redyn.load_model("excavator")
+    m, _ = _load(tmp_path, BASE + MODULES)
+    assert [(x.name, x.kind, x.links, x.actuator) for x in m.mechanism.modules] == [
+        ("front", "links", ("boom", "arm", "bucket"), None),
+        ("linkage", "dyad", ("rocker", "coupler"), None), ("c1", "cylinder", (), "boom"),
+        ("c2", "cylinder", (), "arm"), ("c3", "cylinder", (), "bucket")]
+    # the explicit links may also be split: each part is a module in q (J_i = I)
+    split = MODULES.replace('[modules.front]\nlinks = ["boom", "arm", "bucket"]',
+                            '[modules.front]\nlinks = ["boom"]\n[modules.tip]\n'
+                            'links = ["bucket", "arm"]')
+    m2, _ = _load(tmp_path, BASE + split, "split.toml")
+    assert [x.name for x in m2.mechanism.modules][:2] == ["front", "tip"]
+    rng = np.random.default_rng(1)
+    for _ in range(5):
+        q = ref.mechanism.q_reference + rng.uniform(-0.2, 0.2, 3)
+        qd, f = rng.uniform(-0.5, 0.5, 3), rng.uniform(-1e5, 1e5, 3)
+        want = ref.forward_dynamics(q, qd, f)
+        for mm in (m, m2):
+            assert np.allclose(mm.forward_dynamics(q, qd, f), want, rtol=1e-12, atol=1e-12)
+
+
+@pytest.mark.parametrize("old,new,field,words", [
+    ('links = ["coupler", "rocker"]', 'links = ["coupler", "rocker", "bucket"]',
+     "modules.linkage.links", ["bucket", "already in module 'front'"]),
+    ('links = ["boom", "arm", "bucket"]', 'links = ["boom", "arm", "bucket", "rocker"]',
+     "modules.linkage.links", ["rocker", "already in module 'front'"]),
+    ('links = ["boom", "arm", "bucket"]', 'links = ["boom", "arm"]', "modules",
+     ["bucket", "no module"]),
+    ('[modules.c3]\nactuator = "bucket"\n', "", "modules", ["actuator 'bucket'", "no module"]),
+    ('actuator = "arm"', 'actuator = "stick"', "modules.c2.actuator", ["stick"]),
+    ('links = ["coupler", "rocker"]', 'links = ["coupler", "rockr"]', "modules.linkage.links",
+     ["rockr"]),
+    ('links = ["boom", "arm", "bucket"]\n[modules.linkage]\nlinks = ["coupler", "rocker"]',
+     'links = ["boom", "arm", "bucket", "rocker"]\n[modules.linkage]\nlinks = ["coupler"]',
+     "modules.front.links", ["rocker forms a dyad with coupler"]),
+    ('links = ["boom", "arm", "bucket"]\n[modules.linkage]\nlinks = ["coupler", "rocker"]',
+     'links = ["boom", "arm"]\n[modules.linkage]\nlinks = ["coupler", "rocker", "bucket"]',
+     "modules.linkage.links", ["rocker and coupler form a dyad", "nothing else"]),
+    ('[modules.c1]\nactuator = "boom"', '[modules.c1]\nkind = "cylinder"\nactuator = "boom"',
+     "modules.c1.kind", ["not needed"]),
+    ('[modules.c1]\nactuator = "boom"', '[modules.c1]\nactuator = "boom"\nlinks = ["boom"]',
+     "modules.c1", ["either"]),
+    ('links = ["coupler", "rocker"]', "links = []", "modules.linkage.links", ["non-empty"]),
+], ids=["link-in-two-modules", "dyad-body-in-two-modules", "link-in-no-module",
+        "cylinder-in-no-module", "unknown-actuator", "unknown-link", "dyad-split",
+        "dyad-mixed", "legacy-kind", "links-and-actuator", "empty"])
+def test_malformed_modules(tmp_path, old, new, field, words):
+    assert MODULES.count(old) == 1, old
+    e = _error(tmp_path, BASE + MODULES.replace(old, new))
+    assert e.field == field, (e.field, e.reason)
+    for w in words:
+        assert w in e.reason, e.reason
+
+
+def test_forced_modules_choose_the_dyad(tmp_path):
+    """The forging manipulator closes ABFG by rocker_AB and link_BF (link_HI redundant);
+    declared redundant the other way round and grouped as [modules] says, the same
+    parallelograms close through the other pair: the dynamics are the same."""
+    ref = redyn.load_model("forging_manipulator")
+    text = Path(model_path("forging_manipulator")).read_text()
+    text = text.replace('redundant = ["link_HI"]', 'redundant = ["link_BF"]')
+    text = text.replace('[modules.I]\nlinks = ["rocker_GF", "rocker_AB", "link_HI", '
+                        '"suspension_FD", "gripper", "link_BF",\n         "pitch_cylinder_BC"]',
+                        '[modules.I]\nlinks = ["rocker_GF", "suspension_FD", "gripper", '
+                        '"pitch_cylinder_BC", "link_BF"]\n[modules.AIHG]\n'
+                        'links = ["rocker_AB", "link_HI"]')
+    m, _ = _load(tmp_path, text)
+    assert [x.name for x in m.mechanism.modules] == ["I", "AIHG", "II", "III"]
+    loops = {name for name, _, _ in m.mechanism.loops}
+    assert loops == {"rocker_AB-link_HI", "link_BF-rocker_AB", "gripper-pitch_cylinder_BC"}
+    for q in (ref.mechanism.q_reference, np.radians([-35.0, -120.0]), np.radians([15.0, -45.0])):
+        a, b = m.joint_space(q, [0.2, -0.1]), ref.joint_space(q, [0.2, -0.1])
+        for x, y in zip(a, b):
+            assert np.allclose(x, y, rtol=1e-12, atol=1e-9)
+
+
+# ------------------------------------------------------------------ welds
+TOOL = "[links.tool]\npoints = { T = [0.0, 0.0] }\nmass = 10.0\ncom = [0.1, 0.0]\ninertia = 0.5\n\n"
+
+
+def test_a_welded_body_moves_with_its_host(tmp_path):
+    text = BASE.replace("[links.rocker]", TOOL + "[links.rocker]")
+    text = text.replace('  ["coupler", "N", "bucket", "N"],\n]',
+                        '  ["coupler", "N", "bucket", "N"],\n]\nweld = [["bucket", "tip", "tool", "T"]]')
+    m, _ = _load(tmp_path, text)
+    tool = m.mechanism.links["tool"]
+    assert tool.parent == "bucket" and np.array_equal(tool.angle[0],
+                                                      m.mechanism.links["bucket"].angle[0])
+    q = m.mechanism.q_reference + np.radians([3.0, -4.0, 5.0])
+    assert np.allclose(m.points(q)["tool.T"], m.points(q)["bucket.tip"], atol=1e-14)
+    ref = redyn.load_model("excavator")
+    assert m.joint_space(q, [0.1, 0.2, 0.3])[0][2, 2] > ref.joint_space(q, [0.1, 0.2, 0.3])[0][2, 2]
+
+
+@pytest.mark.parametrize("weld,field,words", [
+    ('weld = [["rocker", "M", "tool", "T"]]', "topology.weld[0]", ["placed by a dyad"]),
+    ('weld = [["bucket", "tip", "tool", "T"], ["arm", "D", "tool", "T"]]', "coordinates",
+     ["mobility 0", "3 x 2 welds"]),
+    ('weld = [["bucket", "tip", "tool", "X"]]', "topology.weld[0]", ["no point 'X'"]),
+    ('weld = [["tool", "T", "tool", "T"]]', "topology.weld[0]", ["itself"]),
+], ids=["onto-a-dyad-body", "welded-twice", "unknown-point", "onto-itself"])
+def test_malformed_welds(tmp_path, weld, field, words):
+    text = BASE.replace("[links.rocker]", TOOL + "[links.rocker]")
+    text = text.replace('  ["coupler", "N", "bucket", "N"],\n]', f'  ["coupler", "N", "bucket", "N"],\n]\n{weld}')
+    e = _error(tmp_path, text)
+    assert e.field == field, (e.field, e.reason)
+    for w in words:
+        assert w in e.reason, e.reason

@@ -75,51 +75,65 @@ BAD = [
     ("negative-rod-mass", "rod = { mass = 45.0,", "rod = { mass = -45.0,",
      "actuators.lift.rod.mass", []),
     ("negative-stroke", LIFT_STROKE, "stroke = -0.6\ns_min = 0.902", "actuators.lift.stroke", []),
-    ("loop-open", "A = [-0.424264, 0.424264]", "A = [-0.424264, 0.524264]", "loops.ABFG",
-     ["loop"]),
+    ("open-parallelogram", "A = [-0.424264, 0.424264]", "A = [-0.424264, 0.524264]",
+     "links.rocker_AB", ["parallelogram"]),
     ("cylinder-s_min", LIFT_STROKE, "stroke = 0.6\ns_min = 1.40", "actuators.lift", ["stroke"]),
     ("cylinder-short-stroke", LIFT_STROKE, "stroke = 0.3\ns_min = 0.902", "actuators.lift",
      ["stroke"]),
-    ("unknown-rod-eye", 'rod_eye = "rocker_GF.K"', 'rod_eye = "rocker_GF.X"',
-     "actuators.lift.rod_eye", ["rocker_GF.X"]),
-    ("unknown-barrel-pivot", 'barrel_pivot = "Q"', 'barrel_pivot = "QQ"',
-     "actuators.lift.barrel_pivot", ["QQ"]),
-    ("unknown-joint", 'joint = "rocker_GF.F"\nangle = "theta1 + theta2"',
-     'joint = "rocker_GF.Z"\nangle = "theta1 + theta2"', "links.suspension_FD.joint",
-     ["rocker_GF.Z"]),
-    ("unknown-loop-point", 'ABFG = ["rocker_AB.B", "link_BF.B"]',
-     'ABFG = ["rocker_AB.B", "link_BF.Bx"]', "loops.ABFG", ["link_BF.Bx"]),
-    ("nonlinear-angle", 'joint = "G"\nangle = "theta1"', 'joint = "G"\nangle = "sin(theta1)"',
-     "links.rocker_GF.angle", ["linear"]),
-    ("product-angle", 'angle = "theta1 + theta2"\npoints = { D',
-     'angle = "theta1 * theta2"\npoints = { D', "links.suspension_FD.angle", ["linear"]),
-    ("unknown-name-in-angle", 'joint = "G"\nangle = "theta1"', 'joint = "G"\nangle = "theta3"',
-     "links.rocker_GF.angle", []),
-    ("cyclic-tree", 'joint = "G"\nangle = "theta1"',
-     'joint = "suspension_FD.D"\nangle = "theta1"', "links.", ["cycle"]),
+    ("unknown-rod-eye", 'eye = { body = "rocker_GF", point = "K" }',
+     'eye = { body = "rocker_GF", point = "X" }', "actuators.lift.eye", ["'X'"]),
+    ("unknown-barrel-pivot", 'base = { body = "ground", point = "Q" }',
+     'base = { body = "ground", point = "QQ" }', "actuators.lift.base", ["QQ"]),
+    ("unknown-body-of-a-cylinder", 'base = { body = "ground", point = "Q" }',
+     'base = { body = "gruond", point = "Q" }', "actuators.lift.base", ["gruond"]),
+    ("unknown-joint-point", '["rocker_GF", "F", "suspension_FD", "F"]',
+     '["rocker_GF", "Z", "suspension_FD", "F"]', "topology.revolute[4]", ["'Z'"]),
+    ("unknown-redundant-link", 'redundant = ["link_HI"]', 'redundant = ["link_HIx"]',
+     "topology.redundant[0]", ["link_HIx"]),
+    ("redundant-link-not-binary", 'redundant = ["link_HI"]', 'redundant = ["rocker_AB"]',
+     "topology.redundant[0]", ["two pins"]),
+    ("redundant-link-that-locks", "points = { H = [0.0, 0.0], I = [-0.424264, 0.424264] }",
+     "points = { H = [0.0, 0.0], I = [-0.424264, 0.454264] }", "topology.redundant[0]",
+     ["lock"]),
+    ("missing-redundant", 'redundant = ["link_HI"]\n', "", "coordinates",
+     ["mobility 1", "2 coordinate(s)", "redundant"]),
+    ("coordinate-angle-kind", 'angle = "absolute"\nreference = -10.0',
+     'angle = "absolut"\nreference = -10.0', "coordinates.theta1.angle", []),
+    ("coordinate-pin-missing", 'pin = ["ground", "rocker_GF"]', 'pin = ["ground", "gripper"]',
+     "coordinates.theta1.pin", ["no pin"]),
+    ("coordinate-on-the-wrong-pin", 'pin = ["rocker_GF", "suspension_FD"]',
+     'pin = ["rocker_AB", "link_HI"]', "topology", ["left over: suspension_FD"]),
+    ("pin-on-itself", '["rocker_AB", "B", "pitch_cylinder_BC", "B"]',
+     '["pitch_cylinder_BC", "C", "pitch_cylinder_BC", "B"]', "topology.revolute[7]",
+     ["itself"]),
+    ("pinned-twice", '["rocker_GF", "F", "link_BF", "F"]', '["rocker_GF", "H", "link_HI", "I"]',
+     "topology.revolute[5]", ["already joined"]),
+    ("legacy-joint-in-a-link", "[links.gripper]", '[links.gripper]\njoint = "suspension_FD.D"',
+     "links.gripper.joint", ["legacy form"]),
     ("link-in-two-modules", "[modules.II]",
-     '[modules.IV]\nkind = "links"\nlinks = ["gripper"]\n\n[modules.II]', "modules.IV.links",
-     ["gripper"]),
+     '[modules.IV]\nlinks = ["gripper"]\n\n[modules.II]', "modules.IV.links", ["gripper"]),
+    ("actuator-in-two-modules", "[modules.II]",
+     '[modules.IV]\nactuator = "lift"\n\n[modules.II]', "modules.II.actuator", ["lift", "IV"]),
     ("link-in-no-module", '"link_BF",\n         "pitch_cylinder_BC"]', '"link_BF"]', "modules",
      ["pitch_cylinder_BC"]),
     ("unknown-link-in-module", '"gripper", "link_BF"', '"gripperr", "link_BF"',
      "modules.I.links", ["gripperr"]),
-    ("unknown-module-kind", 'kind = "cylinder"            # q_2', 'kind = "cylindre"  # q_2',
-     "modules.II.kind", []),
+    ("legacy-module-kind", 'actuator = "lift"', 'kind = "cylinder"\nactuator = "lift"',
+     "modules.II.kind", ["not needed"]),
+    ("module-with-links-and-actuator", 'actuator = "lift"',
+     'actuator = "lift"\nlinks = ["gripper"]', "modules.II", ["either"]),
     ("missing-model-name", 'name = "forging_manipulator"\n', "", "model.name", ["missing"]),
     ("reference-outside-range", "reference = -10.0", "reference = -50.0",
      "coordinates.theta1", []),
     ("unknown-actuator-input", 'inputs = { lift = ', 'inputs = { lfit = ',
      "experiment.inputs.lfit", []),
     ("deadband", "deadband = 0.15", "deadband = 1.5", "actuators.lift.deadband", []),
-    ("self-cycle", 'joint = "G"\nangle = "theta1"', 'joint = "rocker_GF.F"\nangle = "theta1"',
-     "links.rocker_GF.joint", ["cycle"]),
     ("missing-hydraulic-field", "area_cap = 0.015708", "", "actuators.horizontal.area_cap",
      ["missing"]),
     ("unknown-top-level-table", "[hydraulics]", "[hydraulic]\nx = 1\n[hydraulics]", "hydraulic",
      ["unknown"]),
-    ("table-is-a-number", "points = { I = [-0.424264, 0.424264] }", "points = 5",
-     "links.link_HI.points", ["table"]),
+    ("table-is-a-number", "points = { H = [0.0, 0.0], I = [-0.424264, 0.424264] }",
+     "points = 5", "links.link_HI.points", ["table"]),
 
 ]
 
@@ -152,28 +166,45 @@ def test_missing_coordinates(tmp_path):
 
 def test_loop_that_closes_only_at_the_reference(tmp_path):
     """ABFG and AIHG with a rocker AB 0.1 m longer than GF and A moved so that B and I still
-    coincide at theta1 = -10 deg: the 'parallelograms' open by 35 mm at theta1 = +10 deg.
-    The mechanism cannot move like that, so the file must be rejected."""
+    coincide at theta1 = -10 deg: the 'parallelograms' would open by 35 mm at theta1 = +10
+    deg. ABFG is then a general four-bar and link_HI locks it: the file must be rejected,
+    with or without an assembly chosen for the four-bar."""
     l1, l1p, th = 1.2, 1.3, math.radians(-10.0)
     A = np.array([-0.424264, 0.424264]) + (l1 - l1p) * np.array([math.cos(th), math.sin(th)])
     I = 0.5 * np.array([math.cos(math.radians(60)), math.sin(math.radians(60))])
     I = I + (l1p - l1) * np.array([1.0, 0.0])
     text = mutate(FORGING_TEXT, "A = [-0.424264, 0.424264]", f"A = [{float(A[0])!r}, {float(A[1])!r}]")
-    text = mutate(text, 'points = { B = ["l1", 0.0], I = { r = "l5", angle = "phi4" } }',
-                  f"points = {{ B = [{l1p!r}, 0.0], I = [{float(I[0])!r}, {float(I[1])!r}] }}")
-    path = write(tmp_path, text)
-    try:
-        m = redyn.load_model(str(path))
-    except ModelFileError as e:
-        assert "loops." in str(e)
-        return
-    # Loaded: show that the loops really open away from the reference, then fail.
-    pts = m.points(np.radians([10.0, -80.0]))
-    gaps = [float(np.linalg.norm(pts[a] - pts[b])) for _, a, b in m.mechanism.loops]
-    assert max(gaps) > 0.03
-    pts0 = m.points(m.mechanism.q_reference)
-    assert max(float(np.linalg.norm(pts0[a] - pts0[b])) for _, a, b in m.mechanism.loops) < 1e-12
-    pytest.fail(f"loaded although the loops open by {max(gaps):.3f} m at theta1 = 10 deg")
+    text = mutate(text, 'points = { A = [0.0, 0.0], B = ["l1", 0.0], I = { r = "l5", angle = "phi4" } }',
+                  f"points = {{ A = [0.0, 0.0], B = [{l1p!r}, 0.0], I = [{float(I[0])!r}, "
+                  f"{float(I[1])!r}] }}")
+    expect_error(write(tmp_path, text), "links.rocker_AB", "not a parallelogram")
+    hinted = mutate(text, "inertia = 42.0", "inertia = 42.0\nreference_angle = -10.0")
+    expect_error(write(tmp_path, hinted, "hinted.toml"), "topology.redundant[0]", "link_HI",
+                 "parallelogram")
+
+
+LEGACY_MINI = """
+[model]
+name = "mini_boom"
+[coordinates.theta]
+reference = 30.0
+[points]
+O = [0.0, 0.0]
+[links.boom]
+joint = "O"
+angle = "theta"
+points = { K = [1.0, 0.0] }
+mass = 500.0
+com = [1.5, 0.0]
+inertia = 400.0
+"""
+
+
+def test_legacy_form_says_what_to_change(tmp_path):
+    e = expect_error(write(tmp_path, LEGACY_MINI), "links.boom.joint", "legacy form",
+                     "[topology] revolute", "pin = [body, body]", "base = { body, point }",
+                     "redundant", "weld")
+    assert "docs/model-format.md" in e.reason
 
 
 def test_invalid_toml_syntax(tmp_path):
@@ -241,6 +272,8 @@ MINI = """
 name = "mini_boom"
 
 [coordinates.theta]
+pin = ["ground", "boom"]
+angle = "absolute"
 reference = 30.0
 range = [0.0, 70.0]
 
@@ -249,16 +282,17 @@ O = [0.0, 0.0]
 P = [0.6, -0.4]
 
 [links.boom]
-joint = "O"
-angle = "theta"
-points = { K = [1.0, 0.0], T = [3.0, 0.0] }
+points = { O = [0.0, 0.0], K = [1.0, 0.0], T = [3.0, 0.0] }
 mass = 500.0
 com = [1.5, 0.0]
 inertia = 400.0
 
+[topology]
+revolute = [["ground", "O", "boom", "O"]]
+
 [actuators.cyl]
-barrel_pivot = "P"
-rod_eye = "boom.K"
+base = { body = "ground", point = "P" }
+eye = { body = "boom", point = "K" }
 barrel = { mass = 40.0, com = 0.3, inertia = 2.0 }
 rod = { mass = 20.0, com = 0.25, inertia = 1.0 }
 stroke = 1.0

@@ -81,3 +81,30 @@ def test_branches_of_the_file_hold():
         assert _cross(P["K"] - P["G"], P["M"] - P["G"]) > 0
         assert _cross(P["N"] - P["K"], P["M"] - P["K"]) > 0
         assert _cross(P["D"] - P["M"], P["N"] - P["M"]) > 0
+
+
+def test_slider_constraints_of_the_oracle():
+    """The prismatic constraint of a slider on a fixed and on a moving guide (tests/data/
+    slider_machine.toml): Φ_x against central differences of Φ, γ against the second
+    derivative of Φ along a motion, and the two paths to θ̈ agree."""
+    o = op.redyn_model("slider_machine")
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        th = np.radians([rng.uniform(40, 130), rng.uniform(-10, 30)])
+        x = o.positions(th)
+        Phi, Phi_x = o.constraints(x)
+        assert np.abs(Phi).max() < 1e-11
+        h = 1e-6
+        num = np.column_stack([(o.constraints(x + h * e)[0] - o.constraints(x - h * e)[0])
+                               / (2 * h) for e in np.eye(x.size)])
+        assert np.abs(num - Phi_x).max() < 1e-7
+        xd = rng.normal(size=x.size)
+        _, _, gam = o.constraints(x, xd)
+        # Φ(x + s ẋ) = Φ + s Φ_x ẋ + s²/2 ẋᵀ Φ_xx ẋ: γ = −ẋᵀ Φ_xx ẋ
+        s = 1e-4
+        second = (o.constraints(x + s * xd)[0] - 2 * Phi + o.constraints(x - s * xd)[0]) / s**2
+        assert np.abs(gam + second).max() < 1e-5 * max(1.0, np.abs(second).max())
+        td, f = rng.uniform(-1, 1, 2), rng.uniform(-2e4, 2e4, 2)
+        rhs = o.J(th).T @ f - o.Cqdot(th, td) - o.G(th)
+        assert np.allclose(o.qddot(th, td, f), np.linalg.solve(o.M(th), rhs), rtol=1e-9,
+                           atol=1e-9)

@@ -13,6 +13,7 @@ PUBLIC = {
     "Measurement", "read_measurement", "write_measurement", "synthesize",
     "kalman_filter", "rts_smoother", "finite_difference_velocity", "VelocityEstimate",
     "identify", "IdentificationResult", "validate", "ValidationResult",
+    "design_experiment", "ExperimentDesign", "DesignLimits",
     "RedynError", "ModelFileError", "ExpressionError", "InputError", "MeasurementError",
     "SimulationError", "SingularConfigurationError", "UnreachableError", "OutputExistsError",
     "sweep", "SweepResult",
@@ -64,7 +65,8 @@ SIGNATURES = {
     "HydraulicSystem": "model, coordinates=None, options=None",
     "HydraulicSystem.equilibrium": "q, p_rod, p=None",
     "HydraulicSystem.parameter_vector": "parameters=None",
-    "HydraulicSystem.state": "q, qdot, p_cap, p_rod, spool=None",
+    "HydraulicSystem.experiment_state": "p=None, q=None",
+    "HydraulicSystem.state": "q, qdot, p_cap, p_rod, spool=None, supply=None",
     "HydraulicSystem.state_names": "",
     "IdentificationResult":
         "names, values, nominal, std_errors, relative_std_errors, correlation, determined, "
@@ -72,12 +74,26 @@ SIGNATURES = {
         "noise, noise_source, cost, chi2_per_dof, model_adequate, n_residuals, status, "
         "message, warnings, n_evaluations, n_jacobians, wall_seconds, compile_seconds, "
         "starts, nuisance, model_name, model_source, measurement_source, spool=None, "
-        "truth=<factory>",
+        "truth=<factory>, predicted_std_errors=None, block_size=1",
     "IdentificationResult.rows": "",
     "identify":
         "model, measurement, fit=None, bounds=None, starts=3, progress=None, *, seed=0, "
         "noise=None, use_pressures=True, tolerance=0.05, max_relative_error=0.5, rtol=1e-06, "
-        "max_evaluations=40, options=None, parameters=None",
+        "max_evaluations=40, options=None, parameters=None, max_fit_samples=2000",
+    "design_experiment":
+        "model, duration=16.0, sample_period=0.01, fit=None, criterion='D', *, "
+        "parameters=None, options=None, limits=None, segment=0.5, levels=3, noise=None, "
+        "use_pressures=True, sets=4, perturbation=0.3, seed=0, rtol=1e-06, initial_q=None, "
+        "initial_rod_pressure=None, progress=None",
+    "DesignLimits": "stroke_margin=0.03, pressure_floor=200000.0, pressure_ceiling=None, "
+                    "voltage=None, bandwidth=None",
+    "ExperimentDesign":
+        "model_name, actuators, names, units, excitation, t, u, d, p_cap, p_rod, nominal, "
+        "std_errors, relative_std_errors, set_values, set_relative_std_errors, "
+        "worst_relative_std_errors, set_motion, criterion, criterion_value, tolerance, "
+        "limits, limit_report, limits_ok, violations, noise, spool, n_integrations, "
+        "wall_seconds",
+    "ExperimentDesign.rows": "",
     "Input": "",
     "Input.describe": "",
     "Input.evaluate": "t",
@@ -116,12 +132,13 @@ SIGNATURES = {
         "model, inputs=None, duration=None, rtol=None, atol=None, *, output_period=0.01, "
         "initial_q=None, initial_rod_pressure=None, z0=None, parameters=None, "
         "coordinates=None, options=None, compile=True, method=None, progress=None, "
-        "simulator=None",
+        "simulator=None, controller=None, control_period=None, reference=None, noise=None, "
+        "quantization=None, seed=0",
     "SimulationError": "message, t=None, state=None, result=None",
     "SimulationResult":
         "t, u, z, d, ddot, dddot, p_cap, p_rod, q_a, q_b, force, pressure_force, friction, "
         "end_stop, x_v, q, qdot, qddot, actuators, coordinates, state_names, status='ok', "
-        "message='', stats=<factory>, warnings=()",
+        "message='', stats=<factory>, warnings=(), supply=<factory>",
     "SimulationResult.columns": "",
     "SimulationResult.series": "",
     "SimulationResult.to_csv": "path, overwrite=False",
@@ -233,5 +250,6 @@ def test_one_name_per_concept():
               redyn.sweep, redyn.HydraulicSystem.parameter_vector):
         assert "parameters" in inspect.signature(f).parameters, f
     assert "fit" in inspect.signature(redyn.identify).parameters
+    assert {"fit", "parameters"} <= set(inspect.signature(redyn.design_experiment).parameters)
     for f in (redyn.identify, redyn.validate):
         assert inspect.signature(f).parameters["rtol"].default == DEFAULT_RTOL

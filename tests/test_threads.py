@@ -128,3 +128,31 @@ def test_one_simulator_from_many_threads_bitwise(forging, method):
 def test_cache_dir_is_the_environment_setting(tmp_path, monkeypatch):
     monkeypatch.setenv("REDYN_CACHE", str(tmp_path))
     assert cache_dir() == tmp_path
+
+
+@pytest.mark.parametrize("controller", ["pi", "python"])
+def test_closed_loops_from_many_threads_bitwise(forging, controller):
+    """Closed loops on one plant from many threads (each run with its own carried BDF
+    memory and lean-call buffers) give the serial results bit for bit."""
+    from redyn.control import simulate_closed_loop
+
+    refs = [{"lift": f"1.30213126 - {0.005 * (k + 1)}*(1-cos(pi*t))"} for k in range(6)]
+    ctrl = "pi" if controller == "pi" else (lambda t, y: 800.0 * (y.d_ref - y.d))
+    run = lambda r: simulate_closed_loop(forging, ctrl, 1e-3, r, duration=0.3).d  # noqa: E731
+    serial = [run(r) for r in refs]
+    for a, b in zip(serial, _parallel(run, refs)):
+        assert np.array_equal(a, b)
+
+
+def test_model_fast_path_from_many_threads_bitwise(forging):
+    """Model's compiled methods (mechanics/fast_path.py) from many threads at once."""
+    for name in ("kinematics", "actuator_space"):
+        forging._fast.build(name)
+    states = _states(forging, 200, seed=7)
+    d = [forging.kinematics(q)[0] for q, _, _ in states]
+    work = lambda k: (forging.kinematics(states[k][0]),                       # noqa: E731
+                      forging.actuator_space(d[k], states[k][1]))
+    serial = [work(k) for k in range(len(states))]
+    for a, b in zip(serial * 2, _parallel(work, list(range(len(states))) * 2)):
+        for x, y in zip((*a[0], *a[1]), (*b[0], *b[1])):
+            assert np.array_equal(x, y)

@@ -3,6 +3,7 @@
 The public API is flat: import from ``redyn``; the modules behind it may move.
 """
 
+from redyn.control.simulation import simulate
 from redyn.errors import (
                      ExpressionError,
                      InputError,
@@ -14,6 +15,8 @@ from redyn.errors import (
                      SingularConfigurationError,
                      UnreachableError,
 )
+from redyn.identification.design import ExperimentDesign, design_experiment
+from redyn.identification.design_limits import DesignLimits
 from redyn.identification.estimate import (
                      VelocityEstimate,
                      finite_difference_velocity,
@@ -34,7 +37,7 @@ from redyn.plant.inputs import (
                      TableInput,
                      parse_input,
 )
-from redyn.plant.simulate import SimulationResult, Simulator, simulate
+from redyn.plant.simulate import SimulationResult, Simulator
 from redyn.plant.system import HydraulicSystem, SystemOptions
 from redyn.sweep.api import sweep
 from redyn.sweep.table import SweepResult
@@ -51,6 +54,8 @@ __all__ = [
     "Measurement", "read_measurement", "write_measurement", "synthesize",
     "kalman_filter", "rts_smoother", "finite_difference_velocity", "VelocityEstimate",
     "identify", "IdentificationResult", "validate", "ValidationResult",
+    # designed identification experiments
+    "design_experiment", "ExperimentDesign", "DesignLimits",
     # sweeps and Monte Carlo (on Dask)
     "sweep", "SweepResult",
     # errors

@@ -28,8 +28,10 @@ def save(fig, path: Path, overwrite: bool = False) -> list[Path]:
 def simulation_figure(result, title: str = ""):
     """Cylinder positions and velocities (as the paper's Fig. 8), chamber pressures, inputs."""
     names = result.actuators
-    fig, axes = plt.subplots(4, len(names), figsize=(5.5 * len(names), 10), sharex=True,
-                             squeeze=False)
+    supply = getattr(result, "supply", {})
+    rows = 5 if supply else 4
+    fig, axes = plt.subplots(rows, len(names), figsize=(5.5 * len(names), 2.5 * rows),
+                             sharex=True, squeeze=False)
     for i, name in enumerate(names):
         ax = axes[:, i]
         ax[0].plot(result.t, result.d[:, i], color="C0")
@@ -43,7 +45,17 @@ def simulation_figure(result, title: str = ""):
         ax[2].legend(loc="best", fontsize=8)
         ax[3].plot(result.t, result.u[:, i], color="C2")
         ax[3].set_ylabel("valve input u [V]")
-        ax[3].set_xlabel("t [s]")
+        if supply:      # the supply line: its pressure (and p_LS), the flow this valve draws
+            ax[4].plot(result.t, supply["p_supply"] / 1e6, label="supply p_s")
+            if "p_ls" in supply:
+                ax[4].plot(result.t, supply["p_ls"] / 1e6, "--", label="load sensing p_LS")
+            ax[4].set_ylabel("supply [MPa]")
+            twin = ax[4].twinx()
+            twin.plot(result.t, supply["q_supply"][:, i] * 6e4, color="C3", lw=0.8,
+                      label="drawn by this valve")
+            twin.set_ylabel("drawn [L/min]")
+            ax[4].legend(loc="best", fontsize=8)
+        ax[-1].set_xlabel("t [s]")
         for a in ax:
             a.grid(True, alpha=0.3)
     if title:

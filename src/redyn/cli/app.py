@@ -52,6 +52,9 @@ def cmd_simulate(args) -> int:
     from redyn.io.load import load_model
     from redyn.plant.simulate import simulate
 
+    if args.controller or args.reference:            # a closed loop (cli/control.py)
+        from redyn.cli.control import cmd_simulate_closed_loop
+        return cmd_simulate_closed_loop(args)
     model = load_model(args.model)
     inputs = {}
     for spec in args.input or []:
@@ -110,6 +113,7 @@ def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> 
 
 def build_parser() -> argparse.ArgumentParser:
     from redyn.cli.control import register as register_control
+    from redyn.cli.design import register as register_design
     from redyn.cli.draw import register as register_draw
     from redyn.cli.export import register as register_export
     from redyn.cli.mjcf import register as register_mjcf
@@ -149,6 +153,14 @@ def build_parser() -> argparse.ArgumentParser:
                      help="state coordinates (default: actuator when fully actuated)")
     sim.add_argument("--method", choices=("bdf", "cvodes"),
                      help="integrator: redyn's native BDF (default) or CVODES")
+    sim.add_argument("--controller", choices=("pi", "model-based"),
+                     help="close the loop: a built-in controller sampled every "
+                     "--control-period tracks --reference (tracking error in the CSV)")
+    sim.add_argument("--reference", action="append", metavar="NAME=EXPR",
+                     help="with --controller: desired length of a cylinder in m, an "
+                     "expression of t (default: hold the initial length)")
+    sim.add_argument("--control-period", type=float, default=1e-3,
+                     help="with --controller: s (default 0.001)")
     sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     sim.add_argument("--animate", action="store_true",
                      help="also write simulation.gif: the machine moving through the run")
@@ -160,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_sweep(sub)
     register_workflow(sub)
     register_control(sub)
+    register_design(sub)
     return p
 
 

@@ -1,8 +1,11 @@
-"""``redyn feedforward`` and ``redyn control-demo``: thin commands over redyn.control.
+"""``redyn feedforward``, ``redyn control-demo`` and ``redyn simulate --controller``: thin
+commands over redyn.control.
 
     redyn feedforward [MODEL] --trajectory lift="1.30 - 0.02*(1-cos(pi*t/2))" ...
                       [--duration S] [--sample-period S] --out DIR [--force]
     redyn control-demo [MODEL] [--duration S] [--control-period S] --out DIR [--force]
+    redyn simulate [MODEL] --controller pi|model-based [--reference NAME=EXPR ...]
+                   [--control-period S] [--duration S] [--rtol R] --out DIR [--force]
 """
 
 from __future__ import annotations
@@ -69,6 +72,68 @@ def cmd_control_demo(args) -> int:
     print(cmp.markdown())
     print("wrote " + ", ".join(str(p) for p in paths))
     return 0
+
+
+def cmd_simulate_closed_loop(args) -> int:
+    """``redyn simulate --controller``: the closed loop's CSV (with d_ref and the tracking
+    error per cylinder) and figure (the simulation's, the reference and the error added)."""
+    from redyn.control.simulation import simulate
+    from redyn.errors import SimulationError
+    from redyn.io.files import output_folder
+    from redyn.io.load import load_model
+    from redyn.plots import save, simulation_figure
+
+    if not args.controller:
+        raise RedynError("--reference needs --controller (pi or model-based)")
+    for flag, given in (("--input", args.input), ("--animate", args.animate),
+                        ("--method", args.method),
+                        ("--coordinates", args.coordinates not in (None, "actuator"))):
+        if given:
+            raise RedynError(f"{flag} cannot be given with --controller (the controller "
+                             "gives the inputs; redyn's BDF in actuator coordinates)")
+    model = load_model(args.model)
+    out = Path(args.out)
+    csv = out / "simulation.csv"
+    check_free([csv, out / "simulation.png", out / "simulation.svg"], args.force)
+    print(f"simulating {model.name} under {args.controller} control every "
+          f"{args.control_period:g} s (compiling on first use; cached)...", file=sys.stderr)
+    try:
+        r = simulate(model, duration=args.duration, rtol=args.rtol,
+                     output_period=args.output_period, controller=args.controller,
+                     control_period=args.control_period,
+                     reference=_specs(args.reference, "--reference") or None)
+    except SimulationError as exc:
+        if exc.result is None or len(exc.result.t) < 2:
+            raise
+        output_folder(out)
+        exc.result.to_csv(csv, overwrite=args.force)
+        raise SimulationError(f"{exc} (the run up to t = {exc.result.t[-1]:.6g} s is in "
+                              f"{csv})") from None
+    output_folder(out)
+    r.to_csv(csv, overwrite=args.force)
+    fig = simulation_figure(r, f"{model.mechanism.title}: {args.controller} control")
+    tracking_overlay(fig, r)
+    figs = save(fig, out / "simulation", overwrite=args.force)
+    for w in r.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    st = r.stats
+    print(f"simulated {r.t[-1]:g} s in {st['wall_seconds'] * 1e3:.1f} ms ({args.controller}, "
+          f"{st['control_period']:g} s period); wrote {csv}, " + ", ".join(str(f) for f in figs))
+    for a, e in r.tracking().items():
+        print(f"  {a:12s} tracking error max {e['max'] * 1e3:.3f} mm, RMS {e['rms'] * 1e3:.3f} mm")
+    return 0
+
+
+def tracking_overlay(fig, result) -> None:
+    """The reference (dashed) over each cylinder's position panel of ``simulation_figure``
+    and the tracking error (mm) on a second axis of it."""
+    top = [ax for ax in fig.axes if ax.get_ylabel().startswith("d_")]
+    for i, ax in enumerate(top):
+        ax.plot(result.t, result.d_ref[:, i], "--", color="k", lw=0.8, label="reference")
+        err = ax.twinx()
+        err.plot(result.t, result.error[:, i] * 1e3, color="C3", lw=0.8)
+        err.set_ylabel("tracking error [mm]", color="C3")
+        ax.legend(loc="best", fontsize=8)
 
 
 def register(sub) -> None:

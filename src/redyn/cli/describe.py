@@ -23,8 +23,10 @@ def _path(mech, body: str) -> list[str]:
         parent = mech.links[body].parent
         return _path(mech, parent or "ground") + [body]
     dy = dyads[body]
-    first = _path(mech, dy.outer[0][0]) + [dy.bodies[0].name]
-    return first if body == dy.bodies[0].name else first + [body]
+    # the chain (k): RRR from the first body's host, RRP from the slider's guide
+    k = 1 if dy.guide is not None else 0
+    first = _path(mech, dy.outer[k][0]) + [dy.bodies[k].name]
+    return first if body == dy.bodies[k].name else first + [body]
 
 
 def describe_decomposition(model: Model) -> list[str]:
@@ -34,17 +36,23 @@ def describe_decomposition(model: Model) -> list[str]:
     for k, mod in enumerate(mech.modules, start=1):
         if mod.kind == "links":
             chains = sorted({" - ".join(_path(mech, name)) for name in mod.links}, key=len)
-            out.append(f"  {k}. {mod.name}: driving links {', '.join(mod.links)}, explicit "
+            out.append(f"  {k}. {mod.name}: links {', '.join(mod.links)}, explicit "
                        f"in q = [{cn}] (J_i = I, H_i = 0)")
             out += [f"       chain {c}" for c in chains if not any(
                 o != c and o.startswith(c) for o in chains)]
         elif mod.kind == "dyad":
             dy = next(d for d in mech.dyads if d.name == mod.name)
-            (h2, p2, _) = dy.outer[1]
             b1, b2 = (b.name for b in dy.bodies)
-            out.append(f"  {k}. {mod.name}: RRR dyad {b1} + {b2}, q_i = [q_pre, phi_{b1}, "
-                       f"phi_{b2}]")
-            out.append(f"       chain {' - '.join(_path(mech, b2))}, closes at {h2}.{p2}")
+            if dy.guide is None:
+                (h2, p2, _) = dy.outer[1]
+                out.append(f"  {k}. {mod.name}: RRR dyad {b1} + {b2}, q_i = [q_pre, "
+                           f"phi_{b1}, phi_{b2}]")
+                out.append(f"       chain {' - '.join(_path(mech, b2))}, closes at {h2}.{p2}")
+            else:
+                (h1, p1, _), (g, _, _) = dy.outer
+                out.append(f"  {k}. {mod.name}: RRP dyad {b1} (rod) + {b2} (slider on "
+                           f"{g} {'-'.join(dy.guide)}), q_i = [q_pre, s_{b2}, phi_{b1}]")
+                out.append(f"       chain {' - '.join(_path(mech, b1))}, closes at {h1}.{p1}")
         else:
             act = mech.actuators[mod.actuator]
             base = act.barrel_link or "ground"
@@ -91,16 +99,22 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     out.append("modules:")
     for mod in mech.modules:
         on_link = mod.kind == "cylinder" and mech.actuators[mod.actuator].barrel_link
+        rrp = mod.kind == "dyad" and any(d.guide for d in mech.dyads if d.name == mod.name)
         what = (", ".join(mod.links) if mod.kind == "links" else
+                f"RRP dyad {' + '.join(mod.links)}, q_i = [q_pre, s, phi]" if rrp else
                 f"RRR dyad {' + '.join(mod.links)}, q_i = [q_pre, phi_1, phi_2]"
                 if mod.kind == "dyad" else
                 f"cylinder {mod.actuator}, q_i = [{'q, theta_rel' if on_link else 'theta'}, d]")
         out.append(f"  {mod.name:6s} {mod.kind:9s} {what}")
+    if mech.loops:
+        out.append("loops closed by parallelograms and redundant links: " + ", ".join(
+            f"{a} = {b}" for _, a, b in mech.loops))
     if mech.graph is not None:
         out += describe_decomposition(model)
         mu = model.transmission_angles(q)
-        out.append("transmission angles (deg; 0 = toggle): " + ", ".join(
-            f"{k} {v:.2f}" for k, v in mu.items()))
+        if mu:
+            out.append("transmission angles (deg; 0 = toggle): " + ", ".join(
+                f"{k} {v:.2f}" for k, v in mu.items()))
     out.append("")
     out.append(f"at q = {_fmt(np.degrees(q), 6)} deg, qdot = {_fmt(qdot, 6)} rad/s:")
     d, J, H = model.kinematics(q)

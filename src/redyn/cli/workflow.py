@@ -4,7 +4,7 @@
 :mod:`redyn.identification.synth`, :mod:`redyn.identification.identify` and :mod:`redyn.identification.validate`. No file is ever
 overwritten unless ``--force`` is given, and the model file read is never written.
 
-    redyn synth [MODEL] --out FILE [--seed N]          a synthetic measured run
+    redyn synth [MODEL] --out FILE [--seed N] [--inputs FILE]   a synthetic measured run
     redyn identify DATA [--model MODEL] [--param NAME ...] [--out DIR]
     redyn validate [MODEL] DATA [--out DIR]
 """
@@ -67,6 +67,27 @@ def _spool(args):
 
 
 # -- synth ---------------------------------------------------------------------------------
+def _synth_inputs(args, model) -> dict | None:
+    """The valve inputs of --inputs FILE (a column u_<cylinder> per cylinder, as
+    ``redyn design-experiment`` writes) and --input NAME=SPEC (these win), else None.
+    With --inputs, --duration and --sample-period default to the table's length and step."""
+    from redyn.errors import RedynError
+    from redyn.identification.excitation import read_input_table
+
+    inputs = dict(read_input_table(args.inputs, model.actuator_names)) if args.inputs else {}
+    if inputs:
+        t = next(iter(inputs.values())).t
+        args.duration = float(t[-1]) if args.duration is None else args.duration
+        args.sample_period = (float(t[1] - t[0]) if args.sample_period is None
+                              else args.sample_period)
+    for spec in args.input or []:
+        name, sep, expr = spec.partition("=")
+        if not sep or not name.strip():
+            raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
+        inputs[name.strip()] = expr      # parsed by synthesize, like every input
+    return inputs or None
+
+
 def cmd_synth(args) -> int:
     from redyn.identification.synth import DEFAULT_SPOOL, synthesize
     from redyn.io.load import load_model
@@ -79,11 +100,12 @@ def cmd_synth(args) -> int:
     spool = None if args.no_spool else _spool_dynamics(args, DEFAULT_SPOOL)
     print(f"synthesizing a run of {model.name} (seed {args.seed}; compiling on first use)...",
           file=sys.stderr)
+    inputs = _synth_inputs(args, model)
     m, true = synthesize(model, seed=args.seed, perturbation=args.perturbation, spool=spool,
                          position_noise=args.position_noise, quantization=args.quantization,
                          pressure_noise=None if args.no_pressures else args.pressure_noise,
                          sample_period=args.sample_period, duration=args.duration,
-                         include_velocity=args.true_velocity)
+                         include_velocity=args.true_velocity, inputs=inputs)
     write_measurement(out, m, overwrite=args.force)
     print(f"wrote {out}: {len(m.t)} samples every {m.t[1] - m.t[0]:.4g} s over "
           f"{m.t[-1] - m.t[0]:.4g} s, cylinders {', '.join(m.actuators)}"
@@ -91,20 +113,30 @@ def cmd_synth(args) -> int:
     nominal = nominal_parameters(model)
     print("true parameters of the synthetic rig (also in the file's metadata):")
     for k, v in true.items():
-        print(f"  {k:32s} {v:12.5g}   ({100 * (v / nominal[k] - 1):+5.1f} % from the model file)")
+        print(f"  {k:32s} {v:12.5g}   ({deviation(v, nominal[k])} from the model file)")
     return 0
+
+
+def deviation(value: float, reference: float) -> str:
+    """value's deviation from reference: "+3.1 %", or "+2e-05 absolute" where the
+    reference is 0 (no relative deviation exists)."""
+    if reference == 0:
+        return f"{value - reference:+.3g} absolute"
+    return f"{100 * (value / reference - 1):+5.1f} %"
 
 
 # -- identify ------------------------------------------------------------------------------
 def cmd_identify(args) -> int:
     from redyn.identification.identify import identify
-    from redyn.identification.model_update import write_model
+    from redyn.identification.model_update import check_writable, write_model
     from redyn.identification.report import report_paths, write_report
 
     model, measurement = _model_and_measurement(args.data, args.model)
     out = Path(args.out)
     model_path = out / f"{output_name(model.name)}_identified.toml"
     check_free([*report_paths(out), model_path], args.force)
+    if args.param:               # each fitted value must be writable: fail before the fit
+        check_writable(model, args.param)
     print(f"identifying {', '.join(args.param) if args.param else 'V01, V02, C_t, F_c, beta of every cylinder'}"
           f" of {model.name} from {args.data} (compiling on first use)...", file=sys.stderr)
     result = identify(model, measurement, fit=args.param or None, starts=args.starts,
@@ -118,7 +150,7 @@ def cmd_identify(args) -> int:
     for row in result.rows():
         flag = ("identifiable" if row["identifiable"] else "determined" if row["determined"]
                 else "NOT determined")
-        truth = (f"  true {row['true']:.5g} ({row['error_vs_true_percent']:+.1f} %)"
+        truth = (f"  true {row['true']:.5g} ({deviation(row['identified'], row['true'])})"
                  if "true" in row else "")
         print(f"  {row['parameter']:32s} {row['nominal']:11.5g} -> {row['identified']:11.5g}"
               f" ± {row['std_error']:.2g} ({row['relative_std_error_percent']:.1f} %) "
@@ -165,6 +197,11 @@ def register(subparsers) -> None:
     s.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     s.add_argument("--perturbation", type=float, default=0.3,
                    help="relative perturbation of V01, V02, C_t, F_c, beta (default 0.3)")
+    s.add_argument("--input", action="append", metavar="NAME=EXPR",
+                   help="valve input of a cylinder in V, as for simulate (default: the "
+                   "model's experiment)")
+    s.add_argument("--inputs", metavar="FILE", help="a table of every cylinder's input "
+                   "(columns t, u_<cylinder>), as design-experiment writes")
     s.add_argument("--duration", type=float, help="s (default: the model's experiment)")
     s.add_argument("--sample-period", type=float, help="s (default: the experiment's)")
     s.add_argument("--position-noise", type=float, default=RIG_POSITION_NOISE,

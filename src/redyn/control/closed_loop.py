@@ -4,7 +4,9 @@ At each sample t_k = k T the controller gets the time and the measured signals �
 cylinder lengths d, velocities ḋ and chamber pressures p_cap, p_rod (m,) each, with
 optional Gaussian noise and quantization — and returns the valve inputs u_k (m,) V, held
 over [t_k, t_k + T]; the plant is integrated between samples by ``held_ode``'s BDF in
-compiled code (one call per period, the step size carried over). A controller is
+compiled code, carried from one period to the next (order, step size, history and
+Jacobian; the history re-based on each new u: ``native/bdf.c``, ``HeldStepper``). A
+controller is
 
 * a Python callable ``controller(t, y) -> u`` with y a ``Measured`` (fields d, ddot,
   p_cap, p_rod, d_ref, ddot_ref, u_ff), or
@@ -20,33 +22,37 @@ from __future__ import annotations
 import math
 import time
 import weakref
-from dataclasses import dataclass, replace
-from typing import Callable, Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import replace
+from typing import NamedTuple
 
 import casadi as ca
 import numpy as np
 
+from redyn.control.circuit import valve_numbers
 from redyn.control.controllers import CONTROLLERS, MEASURED, REFERENCE
 from redyn.control.feedforward import feedforward
 from redyn.control.result import ClosedLoopResult
 from redyn.control.trajectory import check_trajectory, trajectory
-from redyn.control.trim import trim
+from redyn.control.trim import trim, trimmable
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
+from redyn.native.bdf import STATUS
+from redyn.plant import reuse
 from redyn.plant.compile import Plant
 from redyn.plant.events import column_major, simulation_warnings
-from redyn.plant.result import DERIVED_SERIES
-from redyn.plant.system import HydraulicSystem, SystemOptions
+from redyn.plant.result import DERIVED_SERIES, supply_series
+from redyn.plant.simulator import MIN_RTOL
+from redyn.plant.system import SystemOptions
 
 MAX_STEPS = 100000
 _LOOPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # Plant -> _Loop
 
 
-@dataclass(frozen=True)
-class Measured:
+class Measured(NamedTuple):
     """What a Python controller sees at one sample: measured d (m), ḋ (m/s), p_cap, p_rod
     (Pa), and the reference d_ref (m), ḋ_ref (m/s), u_ff (V; zeros without feedforward);
-    each (m,)."""
+    each (m,). (A named tuple: made every control period, it must cost little.)"""
 
     d: np.ndarray
     ddot: np.ndarray
@@ -103,24 +109,30 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     reference the experiment's initial configuration); noise, quantization: {"d" | "ddot" |
     "p_cap" | "p_rod": standard deviation, step} in SI units; output_period (s, a multiple
     of the control period; default the larger of the two and 10 ms); with_feedforward:
-    compute the feedforward for a Python controller too (``Measured.u_ff``); plant: reuse
-    one Plant's compiled code across runs. Returns a
-    ``ClosedLoopResult`` (a SimulationResult with d_ref and the tracking error).
+    compute the feedforward for a Python controller too (``Measured.u_ff``); plant: the
+    Plant to run on (default: the model's, reused in-process, ``plant.reuse``); rtol,
+    atol: the integrator's, on the scaled state. Returns a ``ClosedLoopResult`` (a
+    SimulationResult with d_ref and the tracking error).
     """
     T = _positive("the control period", control_period)
     exp = model.mechanism.experiment
     duration = _positive("the duration", duration if duration is not None else
                          (exp.duration if exp else None))
-    N = int(round(duration / T))
+    N = round(duration / T)
     if abs(N * T - duration) > 1e-9 * duration:
         raise InputError(f"the duration {duration:g} s must be a whole number of control "
                          f"periods of {T:g} s")
-    every = max(1, int(round((output_period or max(T, 0.01)) / T)))
+    every = max(1, round((output_period or max(T, 0.01)) / T))
     if output_period is not None and abs(every * T - output_period) > 1e-9 * output_period:
         raise InputError(f"the output period {output_period:g} s must be a multiple of the "
                          f"control period {T:g} s")
-    if plant is None:
-        plant = Plant(HydraulicSystem(model, None, options))
+    if not (isinstance(rtol, (int, float)) and not isinstance(rtol, bool)
+            and MIN_RTOL <= rtol < 1):
+        raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
+    if atol is not None:
+        _positive("atol", atol, "")
+    if plant is None:            # (reused in-process: a repeated run compiles nothing)
+        plant = reuse.plant(model, None, options)
     system, m = plant.system, model.n_act
     if system.coordinates != "actuator":
         raise InputError("closed-loop simulation needs the actuator-space system "
@@ -142,12 +154,13 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     if z0 is None and reference is None:
         if exp is None:
             raise InputError("give a reference or z0 (the model has no experiment)")
-        z0 = system.equilibrium(exp.initial_q, exp.initial_rod_pressure, p)
+        z0 = system.experiment_state(p)      # every initial form of the [experiment]
     if reference is None:
-        reference = {a: float(v) for a, v in zip(model.actuator_names, np.asarray(z0)[0::4])}
+        reference = {a: float(v) for a, v in zip(model.actuator_names,
+                                                 np.asarray(z0)[:4 * m:4])}
     traj = trajectory(model, reference)
     d_ref, dd_ref, _, _ = traj.evaluate(t_k)
-    check_trajectory(model, t_k, d_ref, every=max(1, int(round(0.01 / T))))
+    check_trajectory(model, t_k, d_ref, every=max(1, round(0.01 / T)))
     u_ff = np.zeros((N + 1, m))
     ff = None
     if (ctrl.uses_feedforward if builtin else with_feedforward):
@@ -155,7 +168,7 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         u_ff[:-1] = ff.u
         u_ff[-1] = ff.u[-1]
     if z0 is None:
-        z0 = trim(system, d_ref[0], dd_ref[0], p).z
+        z0 = _start(system, model, exp, d_ref[0], dd_ref[0], p)
     z0 = np.asarray(z0, float)
     if z0.shape != (system.n_z,) or not np.all(np.isfinite(z0)):
         raise InputError(f"z0 must be {system.n_z} finite numbers ({', '.join(system.state_names())})")
@@ -167,8 +180,9 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     x0 = z0 / plant.scale
     atol = rtol if atol is None else atol
     start = time.perf_counter()
-    if builtin:
-        cp_law = ctrl.parameters(m, pars, system.actuator_names, T)
+    if builtin:       # the valve gain and deadband of every valve kind, by the same names
+        cp_law = ctrl.parameters(m, {**pars, **valve_numbers(system, p)},
+                                 system.actuator_names, T)
         fn = loop.controller_function(ctrl, len(cp_law))
         sampled = plant.sampled_loop(fn)
         prepared = time.perf_counter()
@@ -199,51 +213,70 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
 
 def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quant, T, N,
                  rtol, atol):
-    """The sampled loop with a Python controller: one compiled BDF call per period."""
+    """The sampled loop with a Python controller: per period one lean compiled call for
+    the measured signals and one of the carried compiled BDF."""
     m, n_p = loop.m, len(p)
-    step = sampled.stepper(rtol, atol, MAX_STEPS)
-    measure = loop.measure
+    stepper = sampled.stepper(rtol, atol, MAX_STEPS)
+    stepper.p[:n_p] = p
+    measure = loop.measure.lean_on(stepper.x)       # y from the stepper's state, in place
+    y_now, call = measure.y[0], measure.call
     X, U = np.zeros((N, len(x0))), np.zeros((N, m))
-    pu = np.concatenate([p, np.zeros(m)])
     noisy, qmask = bool(np.any(noise_std)), quant > 0
-    x = x0
-    totals = dict(steps=0, nfev=0, njev=0, nlu=0)
+    quantized, q_step = bool(qmask.any()), np.where(qmask, quant, 1.0)
+    D_ref, DD_ref, U_ff, Noise = R[:, :m], R[:, m:2 * m], R[:, 2 * m:3 * m], R[:, 3 * m:]
+    shape, f64, isfinite, u_held = (m,), np.float64, math.isfinite, stepper.p[n_p:]
+    stepper.x[:] = x0
+    code = stepper.begin(0.0, x0)
+    if code:
+        return _failed(X, U, 0, stepper, f"the integrator could not start "
+                       f"({STATUS.get(code, code)})")
     for k in range(N):
         t = k * T
-        y = measure(x)
-        if noisy:
-            y = y + R[k, 3 * m:]
-        if qmask.any():
-            y = np.where(qmask, np.round(y / np.where(qmask, quant, 1)) * quant, y)
-        r = R[k]
-        sig = Measured(y[:m], y[m:2 * m], y[2 * m:3 * m], y[3 * m:], r[:m], r[m:2 * m],
-                       r[2 * m:3 * m])
-        where = f"at t = {t:.6g} s (period {k} from 0)"
+        if call():
+            return _failed(X, U, k, stepper, f"the measured signals are not finite at "
+                           f"t = {t:.6g} s")
+        y = y_now + Noise[k] if noisy else y_now.copy()
+        if quantized:
+            y = np.where(qmask, np.round(y / q_step) * quant, y)
+        sig = Measured(y[:m], y[m:2 * m], y[2 * m:3 * m], y[3 * m:], D_ref[k], DD_ref[k],
+                       U_ff[k])
         try:
             u = ctrl(t, sig)
         except Exception as exc:     # noqa: BLE001  (the user's code: report and keep the run)
-            return "failed", X[:k], U[:k], totals, f"the controller raised {type(exc).__name__}: {exc} {where}"
-        u = np.asarray(u, dtype=float) if not isinstance(u, np.ndarray) else u.astype(float)
-        if u.shape != (m,):
-            if u.size == m and u.ndim <= 2:
+            return _failed(X, U, k, stepper, f"the controller raised "
+                           f"{type(exc).__name__}: {exc} {_where(t, k)}")
+        if type(u) is not np.ndarray or u.shape != shape or u.dtype != f64:
+            try:
+                u = np.asarray(u, dtype=float)
+            except (TypeError, ValueError) as exc:
+                return _failed(X, U, k, stepper, f"the controller returned "
+                               f"{type(u).__name__}, not {m} numbers ({exc}) {_where(t, k)}")
+            if u.shape != shape:
+                if u.size != m or u.ndim > 2:
+                    return _failed(X, U, k, stepper, f"the controller returned shape "
+                                   f"{u.shape}, expected ({m},) (one input per cylinder, V) "
+                                   f"{_where(t, k)}")
                 u = u.reshape(m)
-            else:
-                return ("failed", X[:k], U[:k], totals, f"the controller returned shape "
-                        f"{u.shape}, expected ({m},) (one input per cylinder, V) {where}")
-        if not np.all(np.isfinite(u)):
-            return ("failed", X[:k], U[:k], totals,
-                    f"the controller returned a non-finite input {u} {where}")
-        pu[n_p:] = u
+        if not all(map(isfinite, u.tolist())):
+            return _failed(X, U, k, stepper, f"the controller returned a non-finite input "
+                           f"{u} {_where(t, k)}")
+        u_held[:] = u
         U[k] = u
-        code, x1, st = step(x, pu, t, t + T)
-        for i, key in enumerate(totals):
-            totals[key] += int(st[i])
+        code = stepper.advance((k + 1) * T)
         if code:
-            return ("failed", X[:k], U[:k + 1], totals, f"the integrator failed (code {code}) "
-                    f"in the period from t = {t:.6g} s")
-        X[k] = x1
-        x = X[k]
-    return "ok", X, U, totals, ""
+            return _failed(X, U, k, stepper, f"the integrator failed ({STATUS.get(code, code)}) "
+                           f"in the period from t = {t:.6g} s", held=1)
+        X[k] = stepper.x
+    return "ok", X, U, stepper.info(), ""
+
+
+def _failed(X, U, k, stepper, message, held: int = 0):
+    """The loop's return when period k failed: the periods done (and its input if held)."""
+    return "failed", X[:k], U[:k + held], stepper.info(), message
+
+
+def _where(t: float, k: int) -> str:
+    return f"at t = {t:.6g} s (period {k} from 0)"
 
 
 def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLoopResult:
@@ -254,9 +287,23 @@ def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLo
                               coordinates=tuple(system.model.coordinate_names),
                               state_names=tuple(system.state_names()), status=status,
                               message=message, stats=stats, d_ref=d_ref,
-                              error=d_ref - series["d"])
+                              error=d_ref - series["d"], supply=supply_series(series))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))
+
+
+def _start(system, model, exp, d0, dd0, p) -> np.ndarray:
+    """z0 at the reference's start: trimmed (``trim``) where trim handles the circuit, else
+    at rest at the lengths d0 (m,) m with the experiment's rod pressures (2 MPa without),
+    the cap pressures from the static balance, the spools centred and the supply at rest
+    (``HydraulicSystem.equilibrium``)."""
+    try:
+        trimmable(system, p)
+    except InputError:
+        q0, _ = model.from_actuator(d0, np.zeros_like(d0))
+        rod = exp.initial_rod_pressure if exp is not None else None
+        return system.equilibrium(q0, 2e6 if rod is None else rod, p)
+    return trim(system, d0, dd0, p).z
 
 
 def _held(U: np.ndarray, k_done: int, m: int) -> np.ndarray:
@@ -283,7 +330,7 @@ def _per_signal(values: Mapping[str, float] | None, m: int, what: str) -> np.nda
     return out
 
 
-def _positive(what: str, x) -> float:
+def _positive(what: str, x, unit: str = " of seconds") -> float:
     if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
-        raise InputError(f"{what} must be a positive number of seconds, got {x!r}")
+        raise InputError(f"{what} must be a positive number{unit}, got {x!r}")
     return float(x)

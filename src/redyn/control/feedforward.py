@@ -13,6 +13,11 @@
 Where the demand exceeds the valve (beyond full opening) or the supply (the meter-in
 chamber above P_s − ΔP: the compensator saturates), or a chamber would cavitate, the
 result flags the samples and ``warnings`` names the first time and the extent.
+
+The circuit is the model file's (control/circuit.py): its oil, friction kind and valve
+(pressure-compensated, or 4/3: quasi-static, its compression flows from beta_e(P) of the
+fluid's law); a valve's spool dynamics are not inverted (the command is the spool's
+steady position). A supply with a pressure state and a servo valve are refused by name.
 """
 
 from __future__ import annotations
@@ -24,11 +29,12 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
+from redyn.control.circuit import control_circuit, refuse_valve
 from redyn.control.trajectory import Trajectory, check_trajectory, trajectory
 from redyn.control.trim import trim
 from redyn.control.valve_inverse import invert_43, march_compensated
 from redyn.errors import InputError
-from redyn.hydraulics import FlowGain, PressureCompensatedValve
+from redyn.hydraulics import PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
 from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
@@ -84,24 +90,6 @@ class FeedforwardResult:
         return path
 
 
-def _valve(system: HydraulicSystem, name: str, pars: dict):
-    """The valve the system uses for cylinder ``name`` (as ``HydraulicSystem`` builds it)."""
-    mech = system.model.mechanism
-    act = mech.actuators[name]
-    if act.hydraulics.counterbalance is not None:
-        raise InputError(f"feedforward: cylinder '{name}' has a counterbalance valve, which "
-                         "redyn cannot invert yet")
-    v = system.options.valve_override(name)
-    if v is not None:
-        return v
-    poly = mech.supply.flow_gain_polynomial
-    return PressureCompensatedValve(
-        FlowGain(pars[f"{name}.gmax_cap"], pars[f"{name}.deadband"], poly),
-        FlowGain(pars[f"{name}.gmax_rod"], pars[f"{name}.deadband"], poly),
-        pars[f"{name}.valve_gain"], pars["compensator_dp"], pars["density"],
-        dp_laminar=system.options.dp_laminar)
-
-
 def _forces(model: Model, d, dd, ddd) -> np.ndarray:
     """f (N, m) = D_d d̈ + C_d ḋ + G_d along the samples (eq. 15)."""
     s = model.symbolic
@@ -135,8 +123,23 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
         raise InputError("feedforward needs at least 3 increasing times")
     d, dd, ddd, _ = traj.evaluate(t)
     check_trajectory(model, t, d, every=max(1, len(t) // 1000))
-    pars = dict(zip(system.parameter_names, system.parameter_vector(parameters)))
+    pv = system.parameter_vector(parameters)
+    pars = dict(zip(system.parameter_names, pv))
     mech = model.mechanism
+    circuit = control_circuit(system, pv, "feedforward")
+    valves = {}
+    for name, act in mech.actuators.items():
+        if act.hydraulics.counterbalance is not None:
+            raise InputError(f"feedforward: cylinder '{name}' has a counterbalance valve, "
+                             "which redyn cannot invert yet")
+        valves[name] = circuit.drives[name].valve
+        refuse_valve("feedforward", name, valves[name],
+                     (PressureCompensatedValve, ProportionalValve43))
+        if (isinstance(valves[name], PressureCompensatedValve)
+                and circuit.constant_bulk_modulus is None):
+            raise InputError(f"feedforward: the pressure-compensated valve of '{name}' is "
+                             "inverted with a constant bulk modulus; this circuit's "
+                             f"[hydraulics.fluid] kind = {mech.supply.fluid.kind!r} is not")
     f = _forces(model, d, dd, ddd)
     try:                         # the steady state at t[0] (at rest: the trimmed hold)
         z_start = trim(system, d[0], dd[0], system.parameter_vector(parameters)).z
@@ -148,23 +151,22 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     P1, P2, U = (np.zeros((N, m)) for _ in range(3))
     QA, QB = np.zeros((N, m)), np.zeros((N, m))
     limited = {k: np.zeros((N, m), bool) for k in ("valve", "supply", "cavitation")}
-    ps, pt, beta = pars["supply_pressure"], pars["tank_pressure"], pars["bulk_modulus"]
+    ps, pt = circuit.p_supply, circuit.p_tank
     v_s = system.options.coulomb_smoothing
     floor = system.options.cavitation_pressure
     for i, (name, act) in enumerate(mech.actuators.items()):
         h = act.hydraulics
         A1, A2 = h.area_cap, h.area_rod
-        valve = _valve(system, name, pars)
-        if not isinstance(valve, (PressureCompensatedValve, ProportionalValve43)):
-            raise InputError(f"feedforward cannot invert the valve of '{name}' "
-                             f"({type(valve).__name__})")
-        F = (f[:, i] + pars[f"{name}.coulomb_friction"] * np.tanh(dd[:, i] / v_s)
-             + pars[f"{name}.viscous_friction"] * dd[:, i])
+        valve = valves[name]
+        drive = circuit.drives[name]
+        F = drive.with_friction(f[:, i], dd[:, i], pars.get(f"{name}.coulomb_friction", 0.0),
+                                pars[f"{name}.viscous_friction"], v_s)
         x = d[:, i] - act.s_min
         V1 = pars[f"{name}.dead_volume_cap"] + A1 * x
         V2 = pars[f"{name}.dead_volume_rod"] + A2 * (act.stroke - x)
         ct = pars[f"{name}.leakage"]
         if isinstance(valve, PressureCompensatedValve):
+            beta = circuit.constant_bulk_modulus
             u, p1, p2, flags = march_compensated(valve, t, F, dd[:, i], V1, V2, A1, A2, ct,
                                                  beta, ps, pt, z_start[4 * i + 2:4 * i + 4])
         else:                # quasi-static: the 4/3 inverse neglects the compression flows
@@ -173,10 +175,12 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
             for _ in range(3):
                 leak = ct * (p1 - p2)
                 u, p1, p2, flags = invert_43(valve, A1 * dd[:, i] + leak, -A2 * dd[:, i] - leak,
-                                             F, A1, A2, ps, pt, (p1, p2))
+                                             F, A1, A2, ps, pt)
         dp1, dp2 = np.gradient(p1, t), np.gradient(p2, t)
-        qa = A1 * dd[:, i] + ct * (p1 - p2) + V1 / beta * dp1
-        qb = -A2 * dd[:, i] - ct * (p1 - p2) + V2 / beta * dp2
+        b1, b2 = ((beta, beta) if isinstance(valve, PressureCompensatedValve)
+                  else (circuit.beta(p1), circuit.beta(p2)))
+        qa = A1 * dd[:, i] + ct * (p1 - p2) + V1 / b1 * dp1
+        qb = -A2 * dd[:, i] - ct * (p1 - p2) + V2 / b2 * dp2
         P1[:, i], P2[:, i], U[:, i], QA[:, i], QB[:, i] = p1, p2, u, qa, qb
         limited["valve"][:, i], limited["supply"][:, i] = flags["valve"], flags["supply"]
         limited["cavitation"][:, i] = (p1 < floor + 1e5) | (p2 < floor + 1e5)

@@ -141,7 +141,12 @@ def _scale(names) -> np.ndarray:
 
 def linearize(system: HydraulicSystem, z, u, p=None) -> Linearization:
     """The exact linearization of ``system`` (a HydraulicSystem) at state z (n_z,) and
-    input u (m,) V with parameters p (n_p,; default nominal)."""
+    input u (m,) V with parameters p (n_p,; default nominal). After ``WARM_CALLS`` calls
+    on one system it runs from compiled code (``_Compiled``: a few µs a call), with the
+    same checks and results."""
+    fast = _compiled(system)
+    if fast is not None:
+        return fast(z, u, p)
     z = np.asarray(z, float).ravel()
     u = np.asarray(u, float).ravel()
     p = system.parameter_vector() if p is None else np.asarray(p, float)
@@ -150,9 +155,99 @@ def linearize(system: HydraulicSystem, z, u, p=None) -> Linearization:
                          f"{z.shape} and {u.shape}")
     out = [np.array(x) for x in _functions(system)(z, u, p)]
     if not all(np.all(np.isfinite(x)) for x in out):
-        raise InputError("the model is not finite at this state (a singular or unreachable "
-                         "configuration, or a pressure outside its range)")
+        raise InputError(NOT_FINITE)
     zdot, A, B, C, D = out
-    return Linearization(A, B, C, D, z, u, zdot.ravel(), tuple(system.state_names()),
-                         tuple(f"u_{a}" for a in system.actuator_names),
-                         tuple(f"d_{a}" for a in system.actuator_names))
+    return Linearization(A, B, C, D, z, u, zdot.ravel(), *_names(system))
+
+
+NOT_FINITE = ("the model is not finite at this state (a singular or unreachable "
+              "configuration, or a pressure outside its range)")
+#: Calls of ``linearize`` on one system in CasADi's virtual machine before it is compiled.
+WARM_CALLS = 100
+_COMPILED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # system -> entry
+_LOCK = threading.Lock()
+
+
+def _names(system: HydraulicSystem) -> tuple:
+    return (tuple(system.state_names()), tuple(f"u_{a}" for a in system.actuator_names),
+            tuple(f"d_{a}" for a in system.actuator_names))
+
+
+def _compiled(system: HydraulicSystem):
+    """The compiled linearize of ``system`` once warm (None before, or without a C
+    compiler)."""
+    entry = _COMPILED.get(system)
+    if entry is None:
+        with _LOCK:
+            entry = _COMPILED.setdefault(system, [0, None])
+    if entry[1] is not None or entry[0] < 0:
+        return entry[1]
+    entry[0] += 1
+    if entry[0] > WARM_CALLS:
+        with _LOCK:
+            if entry[1] is None and entry[0] >= 0:
+                try:
+                    entry[1] = _Compiled(system)
+                except RuntimeError:            # no compiler, or it failed (it warned)
+                    entry[0] = -1
+        return entry[1]
+    return None
+
+
+class _Compiled:
+    """``linearize`` through NativeFunction's lean entry: z, u, p checked for shape here
+    and for NaN/inf in C, the outputs for NaN/inf in C (InputError as the virtual
+    machine's path), one flat row-major output copied once."""
+
+    def __init__(self, system: HydraulicSystem):
+        from redyn.native.cache import compiler
+        from redyn.native.function import NativeFunction
+
+        if compiler() is None:
+            raise RuntimeError("no C compiler")
+        f = _functions(system)
+        s = system
+        flat = ca.vertcat(*[ca.vec(x.T) for x in f(s.z, s.u, s.p)])
+        self._fn = NativeFunction(ca.Function("linearization_flat", [s.z, s.u, s.p], [flat]))
+        self.n, self.m = s.n_z, s.n_act
+        self._p = np.asarray(s.parameter_vector(), float)
+        self._names = _names(s)
+        n, m = self.n, self.m
+        b = np.cumsum([0, n, n * n, n * m, m * n, m * m]).tolist()
+        self._parts = [(b[0], b[1], None), (b[1], b[2], (n, n)), (b[2], b[3], (n, m)),
+                       (b[3], b[4], (m, n)), (b[4], b[5], (m, m))]
+
+    def __call__(self, z, u, p=None) -> Linearization:
+        c = self._fn.lean()
+        n, m = self.n, self.m
+        z, u = _vector(z, n), _vector(u, m)
+        if z.shape != (n,) or u.shape != (m,):
+            raise InputError(f"linearize needs z ({n},) and u ({m},), got {z.shape} and "
+                             f"{u.shape}")
+        c.x[0][:] = z
+        c.x[1][:] = u
+        state = c.views                  # [shaped views of the output, nominal p loaded]
+        if state is None:
+            y = c.y[0]
+            state = c.views = [[y[i:j] if sh is None else y[i:j].reshape(sh)
+                                for i, j, sh in self._parts], False]
+        if p is None:
+            if not state[1]:
+                c.x[2][:] = self._p
+                state[1] = True
+        else:
+            p = np.asarray(p, float)
+            if p.shape != self._p.shape:
+                raise InputError(f"linearize needs p {self._p.shape}, got {p.shape}")
+            c.x[2][:] = p
+            state[1] = False
+        if c.call():
+            raise InputError(NOT_FINITE)
+        zdot, A, B, C, D = [v.copy() for v in state[0]]
+        return Linearization(A, B, C, D, z, u, zdot, *self._names)
+
+
+def _vector(a, n: int) -> np.ndarray:
+    if type(a) is np.ndarray and a.shape == (n,):
+        return a
+    return np.asarray(a, float).ravel()

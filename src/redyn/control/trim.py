@@ -25,7 +25,9 @@ import casadi as ca
 import numpy as np
 from scipy.optimize import root
 
+from redyn.control.circuit import control_circuit, refuse_valve
 from redyn.errors import InputError
+from redyn.hydraulics.valve import PressureCompensatedValve
 from redyn.plant.system import HydraulicSystem
 
 _LOCAL = threading.local()
@@ -76,10 +78,11 @@ def trim(system: HydraulicSystem, d, ddot=None, p=None, *, p_rod_guess: float = 
     ddot = np.zeros(m) if ddot is None else np.broadcast_to(np.asarray(ddot, float), (m,)).copy()
     p = system.parameter_vector() if p is None else np.asarray(p, float)
     pars = dict(zip(system.parameter_names, p))
+    circuit = trimmable(system, p)
     mech = system.model.mechanism
     _, _, G_d = system.model.actuator_space(d, ddot)
-    w0 = np.concatenate([_guess(pars, name, act.hydraulics, mech.supply.flow_gain_polynomial,
-                                G_d[i], ddot[i], p_rod_guess)
+    w0 = np.concatenate([_guess(pars, name, act.hydraulics, circuit, G_d[i], ddot[i],
+                                p_rod_guess, system.options.coulomb_smoothing)
                          for i, (name, act) in enumerate(mech.actuators.items())])
     f = _residual(system)
 
@@ -101,15 +104,31 @@ def trim(system: HydraulicSystem, d, ddot=None, p=None, *, p_rod_guess: float = 
                           float(np.max(np.abs(zdot[1::4]))))
 
 
-def _guess(pars, name, h, poly, g_d, v, p_rod) -> np.ndarray:
+def trimmable(system: HydraulicSystem, p):
+    """The ControlCircuit of system on p if trim handles it: a constant supply, no spool
+    dynamics, pressure-compensated valves; else InputError naming what it does not."""
+    circuit = control_circuit(system, p, "trim")
+    for name, drive in circuit.drives.items():
+        if drive.spool_order:
+            raise InputError(f"trim works without spool dynamics; the valve of '{name}' has "
+                             f"a spool of order {drive.spool_order} "
+                             f"([actuators.{name}.valve] spool)")
+        refuse_valve("trim", name, drive.valve, (PressureCompensatedValve,))
+    return circuit
+
+
+def _guess(pars, name, h, circuit, g_d, v, p_rod, smoothing) -> np.ndarray:
     """[P1/MPa, P2/MPa, u] of the pressure-compensated valve's steady flows: the meter-in
     edge passes the piston's displacement flow at ΔP, the meter-out edge (same opening)
     sets the other pressure, the force balance the first (friction included)."""
-    k = np.sqrt(2 / pars["density"])
-    dp, pt, x0 = pars["compensator_dp"], pars["tank_pressure"], \
-        pars[f"{name}.deadband"]
-    f = g_d + pars[f"{name}.coulomb_friction"] * np.tanh(v / 1e-3) + pars[f"{name}.viscous_friction"] * v
-    g1max, g2max = pars[f"{name}.gmax_cap"], pars[f"{name}.gmax_rod"]
+    valve = circuit.drives[name].valve
+    k = np.sqrt(2 / valve.density)
+    dp, pt, x0 = valve.compensator_dp, circuit.p_tank, valve.gain_cap.deadband
+    poly = valve.gain_cap.coefficients
+    f = circuit.drives[name].with_friction(
+        g_d, v, pars.get(f"{name}.coulomb_friction", 0.0), pars[f"{name}.viscous_friction"],
+        1e-3 if circuit.drives[name].friction_kind != "stribeck" else smoothing)
+    g1max, g2max = valve.gain_cap.gmax, valve.gain_rod.gmax
     leak = pars[f"{name}.leakage"] * 3e6
     if v >= 0:      # meter-in at the cap (leakage made up at rest), meter-out from the rod
         level = (h.area_cap * v + leak) / (g1max * k * np.sqrt(dp))
@@ -129,7 +148,7 @@ def _guess(pars, name, h, poly, g_d, v, p_rod) -> np.ndarray:
     x_v = np.sign(v if v else 1.0) * (x0 + (1 - x0) * sigma)
     if v == 0 and p1 < p2:
         x_v = -x_v
-    return np.array([p1 / MPA, p2 / MPA, x_v / pars[f"{name}.valve_gain"]])
+    return np.array([p1 / MPA, p2 / MPA, x_v / valve.valve_gain])
 
 
 def _poly(c, sigma: float) -> float:

@@ -165,8 +165,14 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     return x_v / v.valve_gain, P1, P2, flags
 
 
-def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess):
-    """(u, P1, P2, flags) for the 4/3 valve (see the module docstring)."""
+def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
+    """(u (N,) V, P1, P2 (N,) Pa, flags) for the 4/3 valve passing the flows qa into the cap
+    and qb into the rod chamber (N,) m³/s with A1 P1 − A2 P2 = F (N,) N: for each rod
+    pressure the meter-in flow q_a fixes x_v (bisection on the edges' openings tabulated at
+    4001 points, then linear interpolation between the two that bracket it); P2 by
+    bisection, so that q_b is passed. flags: "valve" where the demand exceeds the fully
+    open valve (u is then ±1/k_v), "supply" where a chamber would need more than P_s.
+    (p_guess: unused, for the interface of the compensated march.)"""
     xs = np.linspace(-1, 1, 4001)
     x = ca.SX.sym("x")
     tab = {}
@@ -174,32 +180,36 @@ def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess):
         f = ca.Function(edge, [x], [getattr(v, f"opening_{edge}")(x)]).map(len(xs))
         tab[edge] = v.discharge_coefficient * np.array(f(xs[None, :])).ravel()
     k, dl = np.sqrt(2 / v.density), v.dp_laminar
+    qa, qb, F = (np.asarray(a, float) for a in (qa, qb, F))
 
-    def flows(i, p1, p2):
-        a = k * (tab["PA"][i] * signed_sqrt(ps - p1, dl) - tab["AT"][i] * signed_sqrt(p1 - pt, dl))
-        b = k * (tab["PB"][i] * signed_sqrt(ps - p2, dl) - tab["BT"][i] * signed_sqrt(p2 - pt, dl))
+    def flows(xv, p1, p2):
+        area = {e: np.interp(xv, xs, tab[e]) for e in tab}
+        a = k * (area["PA"] * signed_sqrt(ps - p1, dl) - area["AT"] * signed_sqrt(p1 - pt, dl))
+        b = k * (area["PB"] * signed_sqrt(ps - p2, dl) - area["BT"] * signed_sqrt(p2 - pt, dl))
         return a, b
 
     def spool(p1, p2):
         lo, hi = np.zeros(len(qa), int), np.full(len(qa), len(xs) - 1)
         for _ in range(13):                     # q_a grows with x_v: bisection on the table
             mid = (lo + hi) // 2
-            a, _ = flows(mid, p1, p2)
+            a, _ = flows(xs[mid], p1, p2)
             lo, hi = np.where(a < qa, mid, lo), np.where(a < qa, hi, mid)
-        return hi
+        a_lo, _ = flows(xs[lo], p1, p2)
+        a_hi, _ = flows(xs[hi], p1, p2)
+        w = np.clip((qa - a_lo) / np.where(a_hi > a_lo, a_hi - a_lo, 1.0), 0, 1)
+        return np.where(hi > lo, xs[lo] + w * (xs[hi] - xs[lo]), xs[hi])
 
     lo_p, hi_p = np.full(len(qa), pt - 1e5), np.full(len(qa), ps + 1e5)
-    for _ in range(40):                         # the rod pressure: q_b falls as P2 rises
+    for _ in range(48):                         # the rod pressure: q_b falls as P2 rises
         p2 = (lo_p + hi_p) / 2
         p1 = (F + A2 * p2) / A1
-        i = spool(p1, p2)
-        _, b = flows(i, p1, p2)
+        _, b = flows(spool(p1, p2), p1, p2)
         lo_p, hi_p = np.where(b > qb, p2, lo_p), np.where(b > qb, hi_p, p2)
     p2 = (lo_p + hi_p) / 2
     p1 = (F + A2 * p2) / A1
-    i = spool(p1, p2)
-    a, b = flows(i, p1, p2)
+    xv = spool(p1, p2)
+    a, b = flows(xv, p1, p2)
     scale = np.maximum(np.abs(qa), 1e-6)
-    flags = {"valve": (np.abs(xs[i]) >= 1) & (np.abs(a - qa) > 1e-3 * scale),
+    flags = {"valve": (np.abs(xv) >= 1) & (np.abs(a - qa) > 1e-3 * scale),
              "supply": (p1 > ps) | (p2 > ps)}
-    return xs[i] / v.valve_gain, p1, p2, flags
+    return xv / v.valve_gain, p1, p2, flags

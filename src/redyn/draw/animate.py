@@ -125,7 +125,7 @@ class Animator:
         names = model.actuator_names
         if self.p is not None and names:
             top = max(float(self.p.max()), getattr(model.mechanism.supply, "supply_pressure",
-                                                   0.0)) / 1e6 * 1.05
+                                                   None) or 0.0) / 1e6 * 1.05
             x = np.arange(len(names))
             for j, (side, color) in enumerate((("cap", "C3"), ("rod", "C0"))):
                 cont = bars.bar(x + (j - 0.5) * 0.38, np.zeros(len(names)), 0.36, color=color,

@@ -209,7 +209,7 @@ def _layout(a: Arg) -> str:
 
 def _state_unit(name: str) -> str:
     for start, unit in (("ddot_", "m/s"), ("d_", "m"), ("p_cap_", "Pa"), ("p_rod_", "Pa"),
-                        ("x_v_", "-"), ("v_v_", "1/s")):
+                        ("x_v_", "-"), ("v_v_", "1/s"), ("p_supply", "Pa")):
         if name.startswith(start):
             return unit
     return "rad/s" if name.endswith("_dot") else "rad"

@@ -10,7 +10,9 @@ Bodies, in this order (a host always before what it carries):
   on the body that carries that pin (a link, an earlier dyad body or the frame); the
   *inner* pin E is closed by a connect equality between the two bodies' sites. The body
   frame is the file frame of the dyad body moved to its hinge pin (``shift``, m);
-  joint value = the body's angle minus its host's (rad);
+  joint value = the body's angle minus its host's (rad). An RRP dyad's slider instead
+  slides on its guide's body, its frame at its point on the line, x along the line;
+  joint value = t · (S − G1), the slider point's distance along the line (m);
 * cylinders: a barrel hinged at its pivot (on the frame or on the body that carries it,
   link or dyad body) and a rod on a slide along the axis (value d, m); the rod eye is closed
   onto its body's point by a connect.
@@ -119,6 +121,15 @@ def _angle(model, body: str | None) -> ca.SX:
     return ca.atan2(R[1] - P[1], R[0] - P[0]) - math.atan2(v[1], v[0])
 
 
+def _slide(model, dyad) -> ca.SX:
+    """t · (S − G1) (m, SX in q) of an RRP dyad's slider point S on its guide G1 → G2."""
+    pts = model.symbolic.points
+    host, slider = dyad.outer[1][0], dyad.bodies[1]
+    G1, G2 = (pts[g] if host == "ground" else pts[f"{host}.{g}"] for g in dyad.guide)
+    S = pts[f"{slider.name}.{dyad.outer[1][2]}"]
+    return ca.dot((G2 - G1) / ca.norm_2(G2 - G1), S - G1)
+
+
 def _joint_expressions(model) -> dict:
     """{joint name: value (SX in q)}: link hinges, dyad hinges, barrel swings, strokes."""
     s, mech = model.symbolic, model.mechanism
@@ -128,6 +139,8 @@ def _joint_expressions(model) -> dict:
     for dyad in mech.dyads:
         for body, (host, _, _) in zip(dyad.bodies, dyad.outer):
             out[body.name] = _angle(model, body.name) - _angle(model, host)
+        if dyad.guide is not None:                     # the slider: its place on the line
+            out[dyad.bodies[1].name] = _slide(model, dyad)
     for name, act in mech.actuators.items():
         cl = s.closures[name]
         out[f"{name}_swing"] = cl.theta - _angle(model, act.barrel_link)
@@ -218,6 +231,9 @@ def _place_dyads(model, bodies, roots, connects) -> None:
     angles = np.array(ca.Function("a", [model.symbolic.q], [ca.vertcat(
         *[_angle(model, b) for b in names])])(mech.q_reference)).ravel() if names else []
     angle = dict(zip(names, angles))
+    slides = [dy.bodies[1].name for dy in mech.dyads if dy.guide is not None]
+    s_ref = dict(zip(slides, np.array(joint_function(model, slides)(
+        mech.q_reference, np.zeros(mech.n))[0]).ravel())) if slides else {}
     for dyad in mech.dyads:
         for body, (host, _, own) in zip(dyad.bodies, dyad.outer):
             shift = np.asarray(body.points[own], float)
@@ -228,7 +244,9 @@ def _place_dyads(model, bodies, roots, connects) -> None:
             else:
                 pos2 = _rot2(-parent.world_angle) @ (world - parent.world_pos)
                 rel = alpha - parent.world_angle
-            b = _Body(body.name, _e3(pos2), rel, _Joint(body.name, "hinge", rel, role="dyad"),
+            joint = (_Joint(body.name, "slide", float(s_ref[body.name]), role="dyad")
+                     if body.name in s_ref else _Joint(body.name, "hinge", rel, role="dyad"))
+            b = _Body(body.name, _e3(pos2), rel, joint,
                       body.body.mass, _e3(np.asarray(body.body.com, float) - shift),
                       body.body.inertia, world_pos=world, world_angle=alpha, parent=parent,
                       shift=shift)
@@ -387,9 +405,8 @@ def _point_jacobian(layout: _Layout, body: _Body, p: np.ndarray) -> np.ndarray:
         if a.joint.kind == "hinge":
             r = p - a.world_pos
             J[:, i] = [-r[1], r[0]]
-        else:                                           # slide along the parent's local Y
-            ang = a.parent.world_angle if a.parent is not None else 0.0
-            J[:, i] = [math.cos(ang), math.sin(ang)]
+        else:                                           # slide along the body's local Y
+            J[:, i] = [math.cos(a.world_angle), math.sin(a.world_angle)]
     return J
 
 

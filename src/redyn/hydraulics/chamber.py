@@ -13,10 +13,12 @@ Beyond the paper:
 
 - Volume guard: past an end stop V could reach zero; each volume is bounded below by a
   quarter of its dead volume through smooth_max over half the dead volume, which is exact
-  for V >= 3/4 V0, so inside the stroke the volumes are the paper's.
-- Cavitation floor p_floor: near vapour pressure the oil cannot be stretched, gas and
-  vapour fill the extra volume. The bulk modulus seen by a net OUTflow q < 0 is scaled by
-  phi(s), s = (p - p_floor)/cavitation_band:
+  for V >= 3/4 V0, so inside the stroke the volumes are the paper's. A dead volume may be
+  zero where the chamber never empties (the model file checks that along the stroke the
+  machine can reach): with volume_floor > 0 the guard works on max(V0, volume_floor).
+- Cavitation floor p_floor (``cavitation.py``): near vapour pressure the oil cannot be
+  stretched, gas and vapour fill the extra volume. The bulk modulus seen by a net OUTflow
+  q < 0 is scaled by phi(s), s = (p - p_floor)/cavitation_band:
 
       phi = 1 for s >= 1,  1 - (1 - s)^2 on [0, 1],  2 s for s < 0     (C1)
       P' = beta_e/V (max(q, 0) + phi min(q, 0))
@@ -45,16 +47,18 @@ from redyn.errors import InputError, ModelFileError
 from redyn.hydraulics import _validate
 from redyn.hydraulics.base import BulkModulus, Expr
 from redyn.hydraulics.bulk_modulus import ConstantBulkModulus
+from redyn.hydraulics.cavitation import stretchable
 from redyn.hydraulics.smooth import smooth_max, smooth_ramp, smooth_step
 
 
 @dataclass(frozen=True)
 class Cylinder:
-    """Single-rod cylinder (A2 < A1) or symmetric one (A2 = A1); lengths [m], pressures [Pa].
+    """Single-rod cylinder (A2 <= A1) or double-rod one (double_rod: any A1, A2, equal for a
+    symmetric cylinder); lengths [m], pressures [Pa].
 
     area_cap A1, area_rod A2 [m^2]; stroke [m]; s_min [m] pin-to-pin length fully retracted;
-    dead_volume_cap V01, dead_volume_rod V02dead [m^3] (> 0, at the respective end of
-    stroke); leakage C_t [m^3/(s Pa)] internal; bulk_modulus beta_e [Pa] or a BulkModulus;
+    dead_volume_cap V01, dead_volume_rod V02dead [m^3] (> 0, or >= 0 with volume_floor
+    [m^3] > 0; at the respective end of stroke); leakage C_t [m^3/(s Pa)] internal; bulk_modulus beta_e [Pa] or a BulkModulus;
     cavitation_pressure p_floor [Pa] and cavitation_band [Pa]; end_stop_stiffness [N/m],
     end_stop_damping [N s/m], end_stop_width [m].
     """
@@ -72,18 +76,24 @@ class Cylinder:
     end_stop_stiffness: float = 1.0e9  # k [N/m]
     end_stop_damping: float = 1.0e7  # c [N s/m]
     end_stop_width: float = 1.0e-4  # [m]
+    volume_floor: float = 0.0  # [m^3], > 0 allows zero dead volumes
+    double_rod: bool = False
 
     def __post_init__(self):
-        for name in ("area_cap", "area_rod", "stroke", "dead_volume_cap", "dead_volume_rod",
-                     "cavitation_band", "end_stop_width"):
+        for name in ("area_cap", "area_rod", "stroke", "cavitation_band", "end_stop_width"):
             _validate.positive(name, getattr(self, name))
+        _validate.nonnegative("volume_floor", self.volume_floor)
+        dead = _validate.nonnegative if self.volume_floor else _validate.positive
+        for name in ("dead_volume_cap", "dead_volume_rod"):
+            dead(name, getattr(self, name))
         for name in ("leakage", "end_stop_stiffness", "end_stop_damping"):
             _validate.nonnegative(name, getattr(self, name))
         _validate.finite("s_min", self.s_min)
         _validate.finite("cavitation_pressure", self.cavitation_pressure)
         a1 = _validate.number("area_cap", self.area_cap)
-        _validate.require("area_rod", self.area_rod, lambda a2: a1 is None or a2 <= a1,
-                          f"at most area_cap = {self.area_cap!r} (equal: symmetric)")
+        if not self.double_rod:
+            _validate.require("area_rod", self.area_rod, lambda a2: a1 is None or a2 <= a1,
+                              f"at most area_cap = {self.area_cap!r} (equal: symmetric)")
         beta = self.bulk_modulus
         if isinstance(beta, (numbers.Real, ca.SX, ca.MX)):
             object.__setattr__(self, "bulk_modulus", ConstantBulkModulus(beta))
@@ -95,9 +105,14 @@ class Cylinder:
         """(V1, V2) [m^3] at length d [m], guarded to stay positive past the end stops."""
         x = d - self.s_min
         v01, v02 = self.dead_volume_cap, self.dead_volume_rod
-        v1 = smooth_max(v01 + self.area_cap * x, v01 / 4, v01 / 2)
-        v2 = smooth_max(v02 + self.area_rod * (self.stroke - x), v02 / 4, v02 / 2)
+        g1, g2 = self._guard(v01), self._guard(v02)
+        v1 = smooth_max(v01 + self.area_cap * x, g1 / 4, g1 / 2)
+        v2 = smooth_max(v02 + self.area_rod * (self.stroke - x), g2 / 4, g2 / 2)
         return v1, v2
+
+    def _guard(self, v0: Expr) -> Expr:
+        """The volume the guard scales with: V0, or max(V0, volume_floor) with a floor."""
+        return ca.fmax(v0, self.volume_floor) if self.volume_floor else v0
 
     def pressure_rates(self, d: Expr, ddot: Expr, p1: Expr, p2: Expr, q_a: Expr,
                        q_b: Expr) -> tuple[Expr, Expr]:
@@ -111,10 +126,7 @@ class Cylinder:
 
     def _stretchable(self, q: Expr, p: Expr) -> Expr:
         """Net inflow q [m^3/s] with its outflow part faded out towards the cavitation floor."""
-        s = (p - self.cavitation_pressure) / self.cavitation_band
-        below_one = ca.fmin(s, 1)
-        phi = ca.if_else(s < 0, 2 * s, 1 - (1 - below_one) ** 2)
-        return ca.fmax(q, 0) + phi * ca.fmin(q, 0)
+        return stretchable(q, p, self.cavitation_pressure, self.cavitation_band)
 
     def pressure_force(self, p1: Expr, p2: Expr) -> Expr:
         """A1 P1 - A2 P2 [N], extending the cylinder when positive (eq. 31)."""

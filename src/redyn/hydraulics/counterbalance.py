@@ -102,6 +102,16 @@ class CounterbalancedValve:
         return self._through(self.valve.spool_flows(x_v, p1, p2, p_supply, p_tank), p1, p2,
                              p_tank)
 
+    def port_flows(self, x_v: Expr, p1: Expr, p2: Expr, p_supply: Expr, p_tank: Expr,
+                   p_ls: Expr | None = None) -> tuple[Expr, Expr, Expr]:
+        """(q_a, q_b, q_P): the supply flow is the valve's meter-in flow, which passes the
+        counterbalance valve's check valve unchanged."""
+        q_a, q_b, q_p = self.valve.port_flows(x_v, p1, p2, p_supply, p_tank, p_ls)
+        return (*self._through((q_a, q_b), p1, p2, p_tank), q_p)
+
+    def load_pressure(self, x_v: Expr, p1: Expr, p2: Expr, p_tank: Expr) -> Expr:
+        return self.valve.load_pressure(x_v, p1, p2, p_tank)
+
     def _through(self, flows, p1, p2, p_tank):
         q_a, q_b = flows
         cb = self.counterbalance

@@ -6,6 +6,7 @@ import math
 from dataclasses import dataclass
 
 import casadi as ca
+import numpy as np
 
 from redyn.errors import ModelFileError
 from redyn.hydraulics import _validate
@@ -36,6 +37,13 @@ class FlowGain:
             raise ModelFileError(f"must sum to 1 (p(1) = 1 makes g(1) = gmax), got "
                                  f"{coefficients!r} summing to {sum(values)!r}",
                                  field="coefficients")
+        if None not in values:
+            sigma, slope = steepest_descent(values)
+            if slope < -1e-12:
+                raise ModelFileError(f"p(sigma) must not decrease on [0, 1] (else an opening "
+                                     f"closes as the spool opens, or is negative): "
+                                     f"p'({sigma:.4g}) = {slope:.4g} for {coefficients!r}",
+                                     field="coefficients")
         object.__setattr__(self, "coefficients", coefficients)
 
     def __call__(self, x_v: Expr) -> Expr:
@@ -47,3 +55,15 @@ class FlowGain:
         for c in reversed(self.coefficients):
             p = (p + c) * sigma
         return ca.sign(x_v) * self.gmax * p
+
+
+def steepest_descent(coeffs) -> tuple[float, float]:
+    """(sigma, p'(sigma)) where the slope of p(sigma) = c1 sigma + c2 sigma^2 + ... is least
+    on [0, 1]: at an end or at a real root of p'' inside. p(0) = 0, so p' >= 0 there means
+    p >= 0 and non-decreasing on [0, 1]."""
+    dp = np.polynomial.Polynomial([(k + 1) * float(c) for k, c in enumerate(coeffs)])
+    candidates = [0.0, 1.0] + [float(x.real) for x in dp.deriv().roots()
+                               if abs(x.imag) < 1e-12 and 0 < x.real < 1]
+    values = [float(dp(x)) for x in candidates]
+    k = int(np.argmin(values))
+    return candidates[k], values[k]

@@ -37,3 +37,10 @@ def smooth_step(x: Expr, width: Expr) -> Expr:
     """Heaviside step rising from 0 at x = 0 to 1 at x = width as 3s^2 - 2s^3 (C1)."""
     s = ca.fmin(ca.fmax(x / width, 0), 1)
     return s**2 * (3 - 2 * s)
+
+
+def smooth_positive(x: Expr, width: Expr) -> Expr:
+    """max(0, x), exact outside [0, width]: 0 below, x above, 2x^2/width - x^3/width^2
+    between (C1, increasing, never above max(0, x)); unlike smooth_ramp, no offset."""
+    c = ca.fmin(ca.fmax(x, 0), width)
+    return ca.if_else(x >= width, x, c**2 * (2 * width - c) / width**2)

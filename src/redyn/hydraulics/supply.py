@@ -15,6 +15,9 @@ class ConstantPressureSupply:
     p_supply: float  # P_s [Pa]
     p_tank: float  # P_T [Pa]
 
+    n_states = 0          # no state of its own (pump_relief.py, load_sensing.py have one)
+    load_sensing = False
+
     def __post_init__(self):
         p_t = _validate.number("p_tank", self.p_tank)
         _validate.positive("p_supply", self.p_supply)
@@ -22,3 +25,7 @@ class ConstantPressureSupply:
         if p_s is not None and p_t is not None and not p_s > p_t:
             raise ModelFileError(
                 f"must exceed p_tank = {p_t!r}, got {p_s!r}", field="p_supply")
+
+    def highest_pressure(self) -> float:
+        """P_s [Pa]."""
+        return float(self.p_supply)

@@ -5,7 +5,8 @@ C_d A_k sqrt(2/rho) signed_sqrt(dp_k); with x_v = k_v u,
 
     q_a = Q_PA(P_s - P1) - Q_AT(P1 - P_T),    q_b = Q_PB(P_s - P2) - Q_BT(P2 - P_T),
 
-flows INTO chamber 1 (cap, A) and chamber 2 (rod, B) [m^3/s], as for every Valve.
+flows INTO chamber 1 (cap, A) and chamber 2 (rod, B) [m^3/s], as for every Valve; the
+flow drawn from the supply line is Q_PA + Q_PB.
 """
 
 from __future__ import annotations
@@ -15,7 +16,8 @@ from dataclasses import dataclass
 from redyn.errors import ModelFileError
 from redyn.hydraulics import _validate
 from redyn.hydraulics.base import Expr, Opening
-from redyn.hydraulics.opening import LinearOpening
+from redyn.hydraulics.load_sensing import load_signal
+from redyn.hydraulics.opening import LinearOpening, opening_point
 from redyn.hydraulics.orifice import orifice_flow
 
 
@@ -70,6 +72,22 @@ class ProportionalValve43:
         q_b = self._edge(self.opening_PB, x_v, p_supply - p2) \
             - self._edge(self.opening_BT, x_v, p2 - p_tank)
         return q_a, q_b
+
+    def port_flows(self, x_v: Expr, p1: Expr, p2: Expr, p_supply: Expr, p_tank: Expr,
+                   p_ls: Expr | None = None) -> tuple[Expr, Expr, Expr]:
+        """(q_a, q_b, q_P) [m^3/s]: spool_flows and the flow Q_PA + Q_PB drawn from the
+        supply (no compensator: p_ls is not used)."""
+        q_pa = self._edge(self.opening_PA, x_v, p_supply - p1)
+        q_pb = self._edge(self.opening_PB, x_v, p_supply - p2)
+        q_a = q_pa - self._edge(self.opening_AT, x_v, p1 - p_tank)
+        q_b = q_pb - self._edge(self.opening_BT, x_v, p2 - p_tank)
+        return q_a, q_b, q_pa + q_pb
+
+    def load_pressure(self, x_v: Expr, p1: Expr, p2: Expr, p_tank: Expr) -> Expr:
+        """The pressure [Pa] this valve sends to the LS line (load_sensing.load_signal),
+        from where the meter-in edge (P->A for x_v > 0, P->B for x_v < 0) starts to open."""
+        return load_signal(x_v, p1, p2, p_tank, opening_point(self.opening_PA),
+                           opening_point(self.opening_PB))
 
     def _edge(self, opening: Opening, x_v: Expr, dp: Expr) -> Expr:
         area = self.discharge_coefficient * opening(x_v)

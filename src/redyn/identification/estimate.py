@@ -4,7 +4,9 @@ The paper validates its model against cylinder positions sampled every 57 ms and
 estimates velocities with a Kalman observer, which lags (section V). This module gives
 that causal observer (:func:`kalman_filter`), an offline Rauch-Tung-Striebel smoother
 without the lag (:func:`rts_smoother`) and central differences as the naive baseline
-(:func:`finite_difference_velocity`).
+(:func:`finite_difference_velocity`). The recursions run as one compiled C loop
+(:mod:`~redyn.identification.kalman_native`, about 0.1 µs a sample and channel); the per-sample
+NumPy recursions here are the reference, used without a C compiler.
 
 Model, per channel: constant acceleration driven by white jerk ``w``::
 
@@ -30,6 +32,7 @@ from typing import Sequence
 import numpy as np
 
 from redyn.errors import MeasurementError
+from redyn.identification import kalman_native
 from redyn.identification.sensors import FILTER_POSITION_NOISE, FILTER_QUANTIZATION
 
 #: White-jerk spectral density [m²/s⁵], chosen for a 0.1 m/s velocity sinusoid of period
@@ -101,8 +104,8 @@ def kalman_filter(t, y, position_noise: float | Sequence[float] = FILTER_POSITIO
     """
     t, Y, squeeze, R, q, P0 = _prepare(t, y, position_noise, jerk_psd, quantization,
                                        initial_std)
-    x, P, _, _, _ = _forward(t, Y, R, q, P0)
-    return _estimate(t, x, P, squeeze, "kalman_filter")
+    x, std = _native_or("filter", t, Y, R, q, P0) or _filter_reference(t, Y, R, q, P0)
+    return _estimate(t, x, std, squeeze, "kalman_filter")
 
 
 def innovation_log_likelihood(t, y, position_noise=FILTER_POSITION_NOISE,
@@ -112,16 +115,41 @@ def innovation_log_likelihood(t, y, position_noise=FILTER_POSITION_NOISE,
     log N(innovation; 0, S) over the samples from the third on (the first two set the
     prior). Same arguments and units as :func:`kalman_filter`."""
     t, Y, _, R, q, P0 = _prepare(t, y, position_noise, jerk_psd, quantization, initial_std)
-    F, Q_unit = discretize_constant_acceleration(np.diff(t), 1.0)
-    x, P = _prior(t, Y, P0)
-    ll = np.zeros(Y.shape[1])
-    for i in range(len(t)):          # the filter without its history: memory O(k)
-        if i > 0:
-            x, P = _predict(x, P, F[i - 1], q, Q_unit[i - 1])
-        x, P, e, S = _update(x, P, Y[i], R)
-        if i >= 2:
-            ll -= 0.5 * (np.log(2 * np.pi * S) + e * e / S)
-    return ll
+    ll = _native_or("likelihood", t, Y, R, q, P0)
+    return _log_likelihood_reference(t, Y, R, q, P0) if ll is None else ll
+
+
+def innovation_log_likelihoods(t, y, position_noise, jerk_psds, quantization=FILTER_QUANTIZATION,
+                               *, initial_std: Sequence[float] = DEFAULT_INITIAL_STD
+                               ) -> np.ndarray:
+    """:func:`innovation_log_likelihood` of every channel of y (N,) or (N, k) under every
+    white-jerk density of ``jerk_psds`` (g,) [m²/s⁵]: (g, k), without copying y per
+    density."""
+    return likelihood_of_densities(t, y, position_noise, quantization,
+                                   initial_std=initial_std)(jerk_psds)
+
+
+def likelihood_of_densities(t, y, position_noise, quantization=FILTER_QUANTIZATION, *,
+                            initial_std: Sequence[float] = DEFAULT_INITIAL_STD):
+    """f(jerk_psds (g,), channels=None) -> (g, c) :func:`innovation_log_likelihood` of the
+    channels (default all k) of y under each density, the data checked and the step
+    constants computed once for all calls (for a search over densities)."""
+    t, Y, _, R, _, P0 = _prepare(t, y, position_noise, 1.0, quantization, initial_std)
+    c = kalman_native.step_constants(np.diff(t)) if kalman_native.available() else None
+    x0, _ = _prior(t, Y, P0)
+
+    def f(jerk_psds, channels=None) -> np.ndarray:
+        grid = np.atleast_1d(np.asarray(jerk_psds, dtype=float))
+        grid = _per_channel("jerk_psd", grid, grid.size)
+        chans = np.arange(Y.shape[1]) if channels is None else np.atleast_1d(channels)
+        cols = np.tile(chans, grid.size)
+        R_all, q_all = R[cols], np.repeat(grid, len(chans))
+        ll = (None if c is None else
+              kalman_native.run("likelihood", c, Y, R_all, q_all, x0[cols], P0, cols))
+        if ll is None:
+            ll = _log_likelihood_reference(t, Y[:, cols], R_all, q_all, P0)
+        return ll.reshape(grid.size, len(chans))
+    return f
 
 
 def rts_smoother(t, y, position_noise: float | Sequence[float] = FILTER_POSITION_NOISE,
@@ -135,16 +163,9 @@ def rts_smoother(t, y, position_noise: float | Sequence[float] = FILTER_POSITION
     """
     t, Y, squeeze, R, q, P0 = _prepare(t, y, position_noise, jerk_psd, quantization,
                                        initial_std)
-    x, P, x_pred, P_pred, F = _forward(t, Y, R, q, P0)
-    # Backward pass: correct each filtered state by what the later samples taught.
-    xs, Ps = x.copy(), P.copy()
-    for i in range(len(t) - 2, -1, -1):
-        # Smoother gain C = P F^T P_pred^-1, from Cᵀ = P_pred^-1 F P (both symmetric).
-        C = np.linalg.solve(P_pred[i + 1], F[i] @ P[i]).transpose(0, 2, 1)
-        xs[i] = x[i] + (C @ (xs[i + 1] - x_pred[i + 1])[..., None])[..., 0]
-        Ps[i] = P[i] + C @ (Ps[i + 1] - P_pred[i + 1]) @ C.transpose(0, 2, 1)
-    Ps = (Ps + Ps.transpose(0, 1, 3, 2)) / 2
-    return _estimate(t, xs, Ps, squeeze, "rts_smoother")
+    xs, std = (_native_or("smoother", t, Y, R, q, P0)
+               or _smoother_reference(t, Y, R, q, P0))
+    return _estimate(t, xs, std, squeeze, "rts_smoother")
 
 
 def finite_difference_velocity(t, y) -> np.ndarray:
@@ -156,6 +177,56 @@ def finite_difference_velocity(t, y) -> np.ndarray:
     t, Y, squeeze = _check_data(t, y)
     v = np.gradient(Y, t, axis=0, edge_order=min(2, len(t) - 1))
     return v[:, 0] if squeeze else v
+
+
+def _native_or(mode, t, Y, R, q, P0, columns=None):
+    """The compiled loop's result (``kalman_native.run``; channel i filters the column
+    columns[i] of Y, default i), or None without a compiler."""
+    x0, _ = _prior(t, Y, P0)
+    if columns is not None:
+        x0 = x0[columns]
+    return kalman_native.run(mode, kalman_native.step_constants(np.diff(t)), Y, R, q, x0, P0,
+                             columns)
+
+
+# -- the reference: the recursions per sample in NumPy (the tests' independent path) ------
+def _filter_reference(t, Y, R, q, P0):
+    """Filtered states (N, k, 3) and their standard deviations (N, k, 3)."""
+    x, P, _, _, _ = _forward(t, Y, R, q, P0)
+    return x, _std(P)
+
+
+def _log_likelihood_reference(t, Y, R, q, P0):
+    """The innovations' log-likelihood (k,), the filter without its history: memory O(k)."""
+    F, Q_unit = discretize_constant_acceleration(np.diff(t), 1.0)
+    x, P = _prior(t, Y, P0)
+    ll = np.zeros(Y.shape[1])
+    for i in range(len(t)):
+        if i > 0:
+            x, P = _predict(x, P, F[i - 1], q, Q_unit[i - 1])
+        x, P, e, S = _update(x, P, Y[i], R)
+        if i >= 2:
+            ll -= 0.5 * (np.log(2 * np.pi * S) + e * e / S)
+    return ll
+
+
+def _smoother_reference(t, Y, R, q, P0):
+    """Smoothed states (N, k, 3) and their standard deviations (N, k, 3)."""
+    x, P, x_pred, P_pred, F = _forward(t, Y, R, q, P0)
+    # Backward pass: correct each filtered state by what the later samples taught.
+    xs, Ps = x.copy(), P.copy()
+    for i in range(len(t) - 2, -1, -1):
+        # Smoother gain C = P F^T P_pred^-1, from Cᵀ = P_pred^-1 F P (both symmetric).
+        C = np.linalg.solve(P_pred[i + 1], F[i] @ P[i]).transpose(0, 2, 1)
+        xs[i] = x[i] + (C @ (xs[i + 1] - x_pred[i + 1])[..., None])[..., 0]
+        Ps[i] = P[i] + C @ (Ps[i + 1] - P_pred[i + 1]) @ C.transpose(0, 2, 1)
+    Ps = (Ps + Ps.transpose(0, 1, 3, 2)) / 2
+    return xs, _std(Ps)
+
+
+def _std(P):
+    """Standard deviations (N, k, 3) from covariances (N, k, 3, 3)."""
+    return np.sqrt(np.diagonal(P, axis1=2, axis2=3))
 
 
 def _forward(t, Y, R, q, P0):
@@ -196,9 +267,8 @@ def _update(x_pred, P_pred, y, R):
     return x_pred + K * e[:, None], (P + P.transpose(0, 2, 1)) / 2, e, S
 
 
-def _estimate(t, x, P, squeeze, method) -> VelocityEstimate:
-    """Pack (N, k, 3) states and (N, k, 3, 3) covariances into a read-only result."""
-    std = np.sqrt(np.diagonal(P, axis1=2, axis2=3))
+def _estimate(t, x, std, squeeze, method) -> VelocityEstimate:
+    """Pack (N, k, 3) states and standard deviations into a read-only result."""
     fields = [x[..., j] for j in range(3)] + [std[..., j] for j in range(3)]
     fields = [f[:, 0] if squeeze else f for f in fields]
     for f in (t, *fields):

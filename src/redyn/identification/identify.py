@@ -41,6 +41,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.identification.blocks import MAX_FIT_SAMPLES
 from redyn.identification.measurements import true_parameters
 from redyn.identification.parameters import default_bounds, default_parameters, parameter_kind
 from redyn.identification.sensitivities import Problem
@@ -90,7 +91,12 @@ class IdentificationResult:
     (including compile_seconds: building and compiling the equations); starts:
     one dict per start (start values, cost, n_evaluations, message); nuisance: fitted
     initial position offsets (m) and rod pressures (Pa). truth: true values from a
-    synthetic measurement's metadata, else empty.
+    synthetic measurement's metadata, else empty. predicted_std_errors: what the record
+    was predicted to determine before the fit, sqrt(diag((JᵀJ)⁻¹)) from the Jacobian at
+    the start values (the file's, or ``parameters``) with the noise model (χ²/dof = 1):
+    the prediction of ``redyn design-experiment``, beside the achieved std_errors.
+    block_size: samples averaged into each residual (1: every sample is one; see
+    ``max_fit_samples``), so that n_residuals counts block means and residual_rms is theirs.
     """
 
     names: tuple[str, ...]
@@ -127,6 +133,8 @@ class IdentificationResult:
     measurement_source: str
     spool: tuple[float, float] | None = None
     truth: Mapping[str, float] = field(default_factory=dict)
+    predicted_std_errors: np.ndarray | None = None
+    block_size: int = 1
 
     @property
     def parameters(self) -> dict[str, float]:
@@ -162,6 +170,13 @@ class IdentificationResult:
                    "lower": float(self.lower[i]), "upper": float(self.upper[i]),
                    "determined": bool(self.determined[i]),
                    "identifiable": bool(self.identifiable[i])}
+            if self.predicted_std_errors is not None:
+                pred = float(self.predicted_std_errors[i])
+                row["predicted_std_error"] = pred
+                row["predicted_relative_percent"] = (100 * pred / abs(float(self.nominal[i]))
+                                                     if self.nominal[i] else math.nan)
+                row["achieved_over_predicted"] = (float(self.std_errors[i]) / pred
+                                                  if 0 < pred < math.inf else math.nan)
             if self.truth:
                 tv = self.truth.get(n, math.nan)
                 row["true"] = tv
@@ -189,11 +204,13 @@ def _random_starts(base, lb, ub, k, starts, seed):
     return points
 
 
-def _covariance(r: np.ndarray, J: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+def _covariance(r: np.ndarray, J: np.ndarray,
+                s2: float | None = None) -> tuple[np.ndarray, np.ndarray, float]:
     """(covariance of the normalized unknowns σ̂² (JᵀJ)⁻¹, standard deviations with inf
-    along numerically singular directions, σ̂²)."""
+    along numerically singular directions, σ̂²); ``s2`` given: σ̂² = s2 (1: the noise
+    model's variance, for a prediction)."""
     dof = max(1, len(r) - J.shape[1])
-    s2 = float(r @ r) / dof
+    s2 = float(r @ r) / dof if s2 is None else float(s2)
     _, sv, Vt = np.linalg.svd(J, full_matrices=False)
     singular = sv <= sv[0] * 1e-10 if sv.size else np.zeros(0, bool)
     inv2 = np.where(singular, 0.0, 1.0 / np.maximum(sv, 1e-300)**2)
@@ -213,7 +230,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
              tolerance: float = TOLERANCE, max_relative_error: float = MAX_RELATIVE_ERROR,
              rtol: float = DEFAULT_RTOL, max_evaluations: int = 40,
              options: SystemOptions | None = None,
-             parameters: Mapping[str, float] | None = None) -> IdentificationResult:
+             parameters: Mapping[str, float] | None = None,
+             max_fit_samples: int | None = MAX_FIT_SAMPLES) -> IdentificationResult:
     """Fit hydraulic parameters of ``model`` to a measured run (section V.B).
 
     model: a Model, built-in name or model file; measurement: a Measurement or the path
@@ -237,6 +255,11 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     dynamics (beyond the paper).
     parameters: {name: value} overriding the model file's values, as for ``simulate``:
     held for the parameters not fitted, the start values of the fitted ones.
+    max_fit_samples: a record with more samples per channel is fitted on the means of
+    blocks of consecutive samples (at most 10 ms each, :mod:`~redyn.identification.blocks`),
+    each weighted by √(its samples) / noise: the same estimate and standard errors to
+    within the information in the motion inside one block, at the cost of a few thousand
+    output times; the result's block_size says how many (None: every sample).
     """
     from scipy.optimize import least_squares  # late: a slow import
     wall = time.perf_counter()
@@ -252,7 +275,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         raise InputError(f"starts must be a positive integer, got {starts!r}")
     if not 0 < tolerance < 1 or not 0 < max_relative_error:
         raise InputError("tolerance must lie in (0, 1) and max_relative_error be positive")
-    prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, parameters)
+    prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, parameters,
+                   max_fit_samples)
     measurement = prob.measurement
     k = len(names)
     lo, hi = np.empty(k), np.empty(k)
@@ -272,8 +296,12 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
 
     current = {"start": 0, "nfev": 0}
 
+    # A long record (block means): the optimizer sees the residuals and Jacobian reduced by
+    # a QR to n + 1 rows, the same trust-region steps without SVDs of the tall Jacobian.
+    reduced = prob.blocks is not None
+
     def fun(x):
-        r = prob.residuals(x)
+        r = prob.reduced(x)[0] if reduced else prob.residuals(x)
         current["nfev"] += 1
         if progress is not None:
             done = current["start"] + min(1.0, current["nfev"] / max_evaluations)
@@ -281,9 +309,12 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         return r
 
     def jac(x):
-        return prob.evaluate(x)[1]
+        return prob.reduced(x)[1] if reduced else prob.evaluate(x)[1]
 
     runs, n_jac = [], 0
+    r0, J0 = prob.evaluate(start_points[0])      # the prediction at the start values
+    predicted = (_covariance(r0, J0, 1.0)[1][:k] * prob.scales
+                 if np.all(np.isfinite(J0)) else None)
     for s_i, x0 in enumerate(start_points):
         current.update(start=s_i, nfev=0)
         start_values = dict(zip(names, map(float, prob.split(x0)[0])))
@@ -389,4 +420,6 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         measurement_source=str(measurement.source or ""),
         spool=None if prob.system.options.spool is None else (
             prob.system.options.spool.natural_frequency, prob.system.options.spool.damping),
-        truth={n: v for n, v in true_parameters(measurement).items() if n in names})
+        truth={n: v for n, v in true_parameters(measurement).items() if n in names},
+        predicted_std_errors=predicted,
+        block_size=1 if prob.blocks is None else prob.blocks.size)

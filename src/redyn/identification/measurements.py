@@ -41,11 +41,41 @@ def columns(measurement: Measurement, model: Model, name: str) -> np.ndarray | N
     return np.asarray(a)[:, idx]
 
 
+#: Largest difference [V] between a measured input sample and the thinned table's line.
+INPUT_TOLERANCE = 1e-6
+
+
 def measured_inputs(measurement: Measurement, model: Model, t: np.ndarray) -> list[TableInput]:
-    """The measured valve input of every cylinder, linear between the samples at t (s)."""
+    """The measured valve input of every cylinder, linear between the samples at t (s),
+    with the samples that a line between their neighbours reproduces within
+    INPUT_TOLERANCE left out (:func:`table_knots`): a table is compiled into the model's
+    C code, and 200 000 samples of a smooth input take minutes to compile, the few
+    thousand knots that carry them a second. A coarse record keeps every sample."""
     u = columns(measurement, model, "u")
     src = str(measurement.source or "measurement")
-    return [TableInput(t, u[:, j], f"{src} (u_{a})") for j, a in enumerate(model.actuator_names)]
+    out = []
+    for j, a in enumerate(model.actuator_names):
+        keep = table_knots(t, u[:, j], INPUT_TOLERANCE)
+        out.append(TableInput(t[keep], u[keep, j], f"{src} (u_{a})"))
+    return out
+
+
+def table_knots(t: np.ndarray, u: np.ndarray, tolerance: float) -> np.ndarray:
+    """Indices (sorted, with both ends) of samples of u (n,) at t (n,) s such that the
+    line through consecutive ones passes within ``tolerance`` of every sample: segments
+    that miss a sample are halved until none does (constant runs and straight ramps
+    shrink to their ends; a noisy signal keeps every sample)."""
+    n = len(t)
+    keep = np.zeros(n, bool)
+    keep[[0, n - 1]] = True
+    while True:
+        idx = np.flatnonzero(keep)
+        err = np.abs(np.interp(t, t[idx], u[idx]) - u)
+        worst = np.maximum.reduceat(err, idx[:-1])     # per segment [idx[i], idx[i + 1])
+        bad = np.flatnonzero(worst > tolerance)
+        if bad.size == 0:
+            return idx
+        keep[(idx[bad] + idx[bad + 1]) // 2] = True
 
 
 def metadata_float(metadata: Mapping[str, str], key: str) -> float | None:

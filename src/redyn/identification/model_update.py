@@ -26,53 +26,117 @@ def _format(value: float) -> str:
     return repr(float(f"{value:.7g}"))
 
 
+def _place(name: str) -> tuple[str, str, str | None]:
+    """(table, key, inline field or None) of a parameter in the file: "lift.leakage" ->
+    ("actuators.lift", "leakage", None), "lift.valve.PA.area" -> ("actuators.lift.valve",
+    "PA", "area"), "fluid.density" -> ("hydraulics.fluid", "density", None)."""
+    parts = name.split(".")
+    if parts[0] in ("fluid", "supply"):                   # [hydraulics.fluid], ...supply]
+        return f"hydraulics.{parts[0]}", ".".join(parts[1:]), None
+    if len(parts) == 1:
+        return "hydraulics", name, None
+    if len(parts) == 4 and parts[1] == "valve":           # an edge's inline table
+        return f"actuators.{parts[0]}.valve", parts[2], parts[3]
+    return "actuators." + ".".join(parts[:-1]), parts[-1], None
+
+
+_VALUE = r"(\"[^\"\n]*\"|'[^'\n]*'|[^#\s][^#\r\n]*?)"
+
+
+def _edit_inline(line: str, field: str, value: str) -> str | None:
+    """The line ``KEY = { ..., field = old, ... }  # comment`` with field's value replaced
+    (or the field added before the closing brace), the rest kept; None if not inline."""
+    m = re.match(r"^([^=]*=[ \t]*\{)([^{}]*)(\}.*)$", line, re.S)
+    if not m:
+        return None
+    body = m.group(2)
+    fm = re.search(rf"(^|,)([ \t]*{re.escape(field)}[ \t]*=[ \t]*)"
+                   r"(\"[^\"\n]*\"|'[^'\n]*'|\[[^\]]*\]|[^,}]*?)([ \t]*)(?=,|$)", body)
+    if fm:
+        body = body[:fm.start(3)] + value + body[fm.end(3):]
+    else:
+        stripped = body.rstrip()
+        body = (f"{stripped}, {field} = {value} " if stripped.strip()
+                else f" {field} = {value} ")
+    return m.group(1) + body + m.group(3)
+
+
 def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
                        notes: Mapping[str, str] | None = None) -> str:
     """The model file ``text`` with ``values`` ({"lift.leakage": SI value, "bulk_modulus":
-    ..., "lift.counterbalance.setting": ...}) written into their fields: [actuators.<name>],
-    [actuators.<name>.counterbalance] or [hydraulics]. Each changed line
-    keeps its comment; ``notes`` adds a comment per name. Raises InputError when a field
-    is not written as ``key = value`` in its table."""
+    ..., "lift.valve.PA.area": ...}) written into their fields: [actuators.<name>] and its
+    [valve] (an edge's field inside its inline table ``PA = { area = ..., ... }``) and
+    [counterbalance], [hydraulics] and its [fluid], [supply]. Each changed line keeps its
+    comment and the rest of the line; ``notes`` adds a comment per name. A field left at
+    its default is added to its table (or inline table). Raises InputError naming the
+    parameter when its table (or the edge's inline table) is not in the file."""
     lines = text.splitlines(keepends=True)
-    table_of = {}
-    for name in values:
-        if "." in name:
-            act, key = name.rsplit(".", 1)
-            table_of[name] = (f"actuators.{act}", key)
-        else:
-            table_of[name] = ("hydraulics", name)
-    found = set()
-    current = ""
+    place = {name: _place(name) for name in values}
+    headers = {re.sub(r"\s+", "", m.group(1)).replace('"', "") for m in map(_TABLE.match, lines)
+               if m}
+    for name, (table, key, inline) in list(place.items()):
+        if inline is not None and f"{table}.{key}" in headers:     # [actuators.lift.valve.PA]
+            place[name] = (f"{table}.{key}", inline, None)
+    found, current, last_line = set(), "", {}
     for i, line in enumerate(lines):
         m = _TABLE.match(line)
         if m and not line.lstrip().startswith("[["):
             current = re.sub(r"\s+", "", m.group(1)).replace('"', "")
+            last_line[current] = i
             continue
-        for name, (table, key) in table_of.items():
+        if line.strip() and not line.lstrip().startswith("#") and current in last_line:
+            last_line[current] = i
+        for name, (table, key, inline) in place.items():
             if table != current:
                 continue
-            km = re.match(rf"^([ \t]*{re.escape(key)}[ \t]*=[ \t]*)"
-                          rf"(\"[^\"\n]*\"|'[^'\n]*'|[^#\s][^#\r\n]*?)([ \t]*)(#[^\r\n]*)?"
-                          rf"(\r?\n?)$", line)
+            km = re.match(rf"^([ \t]*{re.escape(key)}[ \t]*=[ \t]*)" + _VALUE +
+                          r"([ \t]*)(#[^\r\n]*)?(\r?\n?)$", lines[i])
             if not km:
                 continue
-            comment = km.group(4) or ""
+            new_value, comment = _format(values[name]), km.group(4) or ""
             note = (notes or {}).get(name)
             if note:
                 comment = (comment + "  " if comment else "# ") + note
-            new_value = _format(values[name])
+            if inline is not None:
+                edited = _edit_inline(km.group(1) + km.group(2), inline, new_value)
+                if edited is None:
+                    continue
+                lines[i] = edited + (km.group(3) or " " if comment else "") + comment + km.group(5)
+                found.add(name)
+                continue
             pad = km.group(3) or (" " if comment else "")
             if comment and len(new_value) < len(km.group(2)):
                 pad += " " * (len(km.group(2)) - len(new_value))
             lines[i] = (km.group(1) + new_value + (pad if comment else "") + comment
                         + km.group(5))
             found.add(name)
-    missing = [n for n in values if n not in found]
-    if missing:
-        table, key = table_of[missing[0]]
-        raise InputError(f"{source or 'the model file'}: cannot find the line "
-                         f"'{key} = ...' in table [{table}] to write '{missing[0]}'")
+    added: dict[int, list[str]] = {}
+    for name, (table, key, inline) in place.items():
+        if name in found:
+            continue
+        if inline is not None or table not in last_line:
+            what = (f"'{key} = {{ ... }}' in table [{table}]" if inline is not None
+                    else f"table [{table}]")
+            raise InputError(f"{source or 'the model file'}: cannot find {what} to write "
+                             f"'{name}'")
+        note = (notes or {}).get(name)
+        added.setdefault(last_line[table], []).append(
+            f"{key} = {_format(values[name])}" + (f"  # {note}" if note else "") + "\n")
+    for i in sorted(added, reverse=True):
+        if not lines[i].endswith("\n"):
+            lines[i] += "\n"
+        lines[i + 1:i + 1] = added[i]
     return "".join(lines)
+
+
+def check_writable(model: Model, names, source: str = "") -> None:
+    """Raise InputError naming the first of the parameters ``names`` that could not be
+    written back into the model file (before a fit, so that it fails early)."""
+    model = as_model(model)
+    path = Path(model.mechanism.source)
+    nominal = hydraulic_parameters(model.mechanism)
+    updated_model_text(path.read_text(encoding="utf-8"),
+                       {n: nominal[n] for n in names if n in nominal}, source or str(path))
 
 
 def write_model(result: IdentificationResult, path, model: Model | str | None = None,

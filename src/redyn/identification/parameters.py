@@ -3,6 +3,8 @@
 
 from __future__ import annotations
 
+import numpy as np
+
 from redyn.mechanics.model import Model
 
 #: The per-cylinder parameters identified by default (paper section V.B): V01, V02, C_t,
@@ -16,7 +18,13 @@ TYPICAL = {"dead_volume_cap": 1e-3, "dead_volume_rod": 1e-3, "leakage": 1e-13,
            "coulomb_friction": 1e3, "viscous_friction": 1e4, "gmax_cap": 1e-5,
            "gmax_rod": 1e-5, "valve_gain": 0.1, "deadband": 0.1, "bulk_modulus": 1e9,
            "supply_pressure": 1e7, "tank_pressure": 1e5, "compensator_dp": 1e6,
-           "density": 1e3}
+           "density": 1e3, "static_friction": 1e3, "stribeck_velocity": 1e-2,
+           "discharge_coefficient": 0.6, "area": 1e-5, "flow_gain": 1e-7, "overlap": 0.05,
+           "rated_flow": 1e-3, "rated_flow_b": 1e-3, "rated_pressure_drop": 7e6,
+           "spool_bandwidth": 20.0, "spool_damping": 0.7, "air_fraction": 0.01,
+           "polytropic_exponent": 1.4, "pressure": 1e7, "pump_flow": 1e-3,
+           "relief_setting": 1e7, "relief_override": 1e6, "line_volume": 1e-3, "margin": 2e6,
+           "flow_limit": 1e-3, "max_pressure": 2e7, "regulator_band": 2e5}
 
 
 def parameter_kind(name: str) -> str:
@@ -24,17 +32,34 @@ def parameter_kind(name: str) -> str:
 
 
 def default_parameters(model: Model) -> list[str]:
-    """V01, V02, C_t, F_c, β of every cylinder: ["lift.dead_volume_cap", ...]."""
-    return [f"{a}.{k}" for a in model.actuator_names for k in DEFAULT_KINDS]
+    """V01, V02, C_t, F_c, β of every cylinder: ["lift.dead_volume_cap", ...] (those the
+    model has: a cylinder with viscous friction has no F_c)."""
+    from redyn.plant.system import nominal_parameters
+
+    known = nominal_parameters(model)
+    return [f"{a}.{k}" for a in model.actuator_names for k in DEFAULT_KINDS
+            if f"{a}.{k}" in known]
+
+
+#: Bounds a parameter kind can never leave (mechanics.mechanism.admissible), closed:
+#: the fitted value must stay admissible.
+LIMITS = {"discharge_coefficient": (0.0, 1.0), "air_fraction": (0.0, 0.99),
+          "deadband": (0.0, 0.99), "overlap": (-0.99, 0.99)}
 
 
 def default_bounds(name: str, nominal: float) -> tuple[float, float]:
-    """[0.3, 3] × nominal; the leakage [0, 10 × nominal + 1e-13] (it may vanish)."""
+    """[0.3, 3] × nominal (an overlap: nominal ± 0.1), within the kind's limits (a
+    discharge coefficient at most 1); the leakage [0, 10 × nominal + 1e-13] (it may
+    vanish)."""
     kind = parameter_kind(name)
     typical = TYPICAL.get(kind, 1.0)
     if kind == "leakage":
         return 0.0, 10.0 * nominal + typical
-    if nominal == 0:
-        return 0.0, 10.0 * typical
-    lo, hi = sorted((0.3 * nominal, 3.0 * nominal))
-    return lo, hi
+    if kind == "overlap":
+        lo, hi = nominal - 0.1, nominal + 0.1
+    elif nominal == 0:
+        lo, hi = 0.0, 10.0 * typical
+    else:
+        lo, hi = sorted((0.3 * nominal, 3.0 * nominal))
+    low, high = LIMITS.get(kind, (-np.inf, np.inf))
+    return max(lo, low), min(hi, high)

@@ -31,6 +31,7 @@ _ADEQUATE = {True: "yes", False: "no", None: "not testable, noise estimated"}
 def report_markdown(result: IdentificationResult) -> str:
     """A short Markdown summary: setup, fit, parameter table, warnings, correlations."""
     tol = f"±{100 * result.tolerance:g} %"
+    pred = result.predicted_std_errors is not None
     valve = ("ideal valve, x_v = k_v u (eq. 32)" if result.spool is None else
              f"valve spool dynamics {result.spool[0] / (2 * math.pi):.3g} Hz, "
              f"damping {result.spool[1]:.3g}")
@@ -58,15 +59,22 @@ def report_markdown(result: IdentificationResult) -> str:
            f"- determined: relative standard error ≤ {100 * result.max_relative_error:g} %, "
            "not at a bound; identifiable: "
            f"determined to {tol} (2σ) by a model that fits to the noise level",
+           "- predicted: the standard errors the record was expected to give, from the "
+           "Jacobian at the start values and the noise model (χ²/dof = 1), before the fit; "
+           "achieved: σ̂ (JᵀJ)⁻¹ᐟ² at the optimum" if pred else "",
            "", "| parameter | unit | nominal | identified | std error | rel. std error | "
-           f"determined | identifiable ({tol}) |"
+           + ("predicted rel. std error | achieved / predicted | " if pred else "")
+           + f"determined | identifiable ({tol}) |"
            + (" true | error vs true |" if result.truth else ""),
-           "|---|---|---|---|---|---|---|---|" + ("---|---|" if result.truth else "")]
+           "|---|---|---|---|---|---|---|---|" + ("---|---|" if pred else "")
+           + ("---|---|" if result.truth else "")]
     for row in result.rows():
         line = (f"| {row['parameter']} | {row['unit']} | {_fmt(row['nominal'])} | "
                 f"{_fmt(row['identified'])} | {_fmt(row['std_error'], 2)} | "
                 f"{_fmt(row['relative_std_error_percent'], 2)} % | "
-                f"{_fmt(row['determined'])} | {_fmt(row['identifiable'])} |")
+                + (f"{_fmt(row['predicted_relative_percent'], 2)} % | "
+                   f"{_fmt(row['achieved_over_predicted'], 3)} | " if pred else "")
+                + f"{_fmt(row['determined'])} | {_fmt(row['identifiable'])} |")
         if result.truth:
             line += f" {_fmt(row['true'])} | {_fmt(row['error_vs_true_percent'], 2)} % |"
         out.append(line)
@@ -105,3 +113,102 @@ def write_report(result: IdentificationResult, directory, overwrite: bool = Fals
     write_text(csv_path, "\n".join(lines) + "\n", overwrite)
     write_text(md_path, report_markdown(result), overwrite)
     return [csv_path, md_path]
+
+
+# -- comparing experiments ---------------------------------------------------------------
+_REQUIRED = ("parameter", "relative_std_error_percent", "determined", "identifiable")
+
+
+def read_report(path) -> list[dict[str, object]]:
+    """The rows of an identification CSV written by :func:`write_report`: numbers as
+    floats, "true"/"false" as bools; InputError naming the file and line of a defect."""
+    import csv
+    import io
+
+    from redyn.errors import InputError
+    from redyn.io.files import read_text
+
+    text = read_text(path, InputError, "identification table")
+    reader = csv.reader(io.StringIO(text))
+    header = next(reader, None)
+    missing = [c for c in _REQUIRED if c not in (header or [])]
+    if missing:
+        raise InputError(f"{path}: not an identification table (no column "
+                         f"'{missing[0]}'; `redyn identify` writes identification.csv)")
+    rows = []
+    for line, cells in enumerate(reader, start=2):
+        if len(cells) != len(header):
+            raise InputError(f"{path}, line {line}: {len(cells)} cells, the header has "
+                             f"{len(header)}")
+        row: dict[str, object] = {}
+        for name, cell in zip(header, cells):
+            if name in ("parameter", "unit"):
+                row[name] = cell
+            elif cell in ("true", "false"):
+                row[name] = cell == "true"
+            else:
+                try:
+                    row[name] = float(cell)
+                except ValueError:
+                    raise InputError(f"{path}, line {line}, column '{name}': cannot read "
+                                     f"{cell!r} as a number") from None
+        rows.append(row)
+    if not rows:
+        raise InputError(f"{path}: no parameter rows")
+    return rows
+
+
+def _comparison(experiments):
+    names = list(dict.fromkeys(r["parameter"] for _, rows in experiments for r in rows))
+    by = [{r["parameter"]: r for r in rows} for _, rows in experiments]
+    return names, by
+
+
+def comparison_markdown(experiments: list[tuple[str, list[dict[str, object]]]]) -> str:
+    """What each experiment (label, rows of :func:`read_report`) determines, parameter by
+    parameter: the 2σ relative precision, identifiable or not, the error against the
+    truth of a synthetic record."""
+    names, by = _comparison(experiments)
+    labels = [label for label, _ in experiments]
+    out = ["# What each experiment determines", "",
+           "Per parameter: ±2σ relative standard error achieved by `redyn identify`, "
+           "whether it is certified identifiable (±5 % at 2σ, the model fitting to the "
+           "noise level) and, for a synthetic record, the error against the rig's truth.", ""]
+    for label, rows in experiments:
+        n = sum(bool(r["identifiable"]) for r in rows)
+        out.append(f"- {label}: {n} of {len(rows)} parameters identifiable")
+    out += ["", "| parameter | " + " | ".join(f"{lb}: ±2σ | identifiable | vs true"
+                                              for lb in labels) + " |",
+            "|---|" + "---|---|---|" * len(labels)]
+    for n in names:
+        cells = []
+        for rows in by:
+            r = rows.get(n)
+            if r is None:
+                cells.append("- | - | -")
+                continue
+            err = r.get("error_vs_true_percent")
+            cells.append(f"{_fmt(2 * float(r['relative_std_error_percent']), 3)} % | "
+                         f"{_fmt(bool(r['identifiable']))} | "
+                         + ("-" if err is None or math.isnan(err) else f"{err:+.2f} %"))
+        out.append(f"| {n} | " + " | ".join(cells) + " |")
+    return "\n".join(out) + "\n"
+
+
+def comparison_text(experiments: list[tuple[str, list[dict[str, object]]]]) -> str:
+    """The comparison as CSV: parameter, then per experiment <label>_two_sigma_percent,
+    <label>_identifiable, <label>_error_vs_true_percent."""
+    names, by = _comparison(experiments)
+    cols = ["parameter"] + [f"{lb}_{c}" for lb, _ in experiments
+                            for c in ("two_sigma_percent", "identifiable",
+                                      "error_vs_true_percent")]
+    lines = [",".join(cols)]
+    for n in names:
+        cells = [n]
+        for rows in by:
+            r = rows.get(n, {})
+            rel = r.get("relative_std_error_percent", math.nan)
+            cells += [repr(2 * float(rel)), str(bool(r.get("identifiable", False))).lower(),
+                      repr(float(r.get("error_vs_true_percent", math.nan)))]
+        lines.append(",".join(cells))
+    return "\n".join(lines) + "\n"

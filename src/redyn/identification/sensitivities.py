@@ -9,6 +9,7 @@ from typing import Mapping, Sequence
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.identification.blocks import MAX_FIT_SAMPLES, Blocks
 from redyn.identification.measurements import (
     as_measurement,
     columns,
@@ -40,12 +41,19 @@ class Problem:
     under its error control; the Newton matrix is the block-diagonal I - γ g_x, as in
     CVODES's own simultaneous corrector) from one compiled library, so a residual
     evaluation and its Jacobian cost one integration (~30 ms for 12 s).
+
+    A record with more than ``max_fit_samples`` samples per channel is fitted on block
+    means (:mod:`~redyn.identification.blocks`): the residuals are then the means of
+    ``blocks.size`` consecutive samples against the model's means over them, each
+    weighted by √(samples in it) / noise; ``blocks`` is None when every sample is a
+    residual.
     """
 
     def __init__(self, model: Model, measurement: Measurement, names: Sequence[str],
                  noise: Mapping[str, float] | None = None, rtol: float = DEFAULT_RTOL,
                  options: SystemOptions | None = None, use_pressures: bool = True,
-                 parameters: Mapping[str, float] | None = None):
+                 parameters: Mapping[str, float] | None = None,
+                 max_fit_samples: int | None = MAX_FIT_SAMPLES):
         if not model.fully_actuated:
             raise InputError(f"model '{model.name}' has no actuator-space form "
                              f"({model.symbolic.inverse_reason}); identification needs it")
@@ -97,7 +105,13 @@ class Problem:
         for k, i in enumerate(self.index):
             B[i, k] = self.scales[k]
         self._ode = ode
-        self._F = plant.sensitivities(ode, B, self.t[1:], rtol, MAX_STEPS)
+        if max_fit_samples is not None and not (isinstance(max_fit_samples, int)
+                                                and max_fit_samples >= 10):
+            raise InputError(f"max_fit_samples must be an integer of at least 10 or None, "
+                             f"got {max_fit_samples!r}")
+        self.blocks = Blocks.of(self.t, max_fit_samples)
+        grid = self.t[1:] if self.blocks is None else self.blocks.t
+        self._F = plant.sensitivities(ode, B, grid, rtol, MAX_STEPS)
         self.compile_seconds = time.perf_counter() - start
         self.nz = nz
 
@@ -117,10 +131,15 @@ class Problem:
         self._rows = np.array([k for _, k in channels])
         self.weights = np.array([1.0 / self.noise[c] for c, _ in channels])
         self._measured = np.array(measured)                  # (channels, N), SI
+        if self.blocks is not None:                          # (channels, B) and their weights
+            self._measured = self.blocks.means(self._measured)
+            self._block_weights = self.weights[:, None] * np.sqrt(self.blocks.counts)
         self.n_residuals = self._measured.size
         self.n_evaluations = 0
         self.failure = ""        # why the last failed integration failed
         self._last: tuple[bytes, np.ndarray, np.ndarray] | None = None
+        self._buffer = None          # the integrator's FunctionBuffer, made on first use
+        self._last_reduced: tuple[bytes, np.ndarray, np.ndarray] | None = None
 
     def _initial_state(self, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Scaled z0 (n_z,) at rest and ∂z0/∂nu (n_z, n_nuisance): d0 = measured + offset,
@@ -164,8 +183,7 @@ class Problem:
         S0[:, k:] = dz0
         xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
         try:
-            xf = np.array(self._F(x0=xa0, p=self._ode.parameters(self.parameter_vector(x),
-                                                                 0.0))["xf"])
+            xf = self._integrate(xa0, self._ode.parameters(self.parameter_vector(x), 0.0))
             if not np.all(np.isfinite(xf)):
                 raise RuntimeError("non-finite state")
         except RuntimeError as exc:
@@ -175,22 +193,85 @@ class Problem:
             J = np.full((self.n_residuals, self.n), np.nan)
             self._last = (key, r, J)
             return r, J
-        X = np.hstack([xa0[:, None], xf])                      # (na, N)
         rows, sc = self._rows, self.scale[self._rows]
-        Y = X[rows] * sc[:, None]                              # (channels, N), SI
-        R = (Y - self._measured) * self.weights[:, None]
-        Sx = X[nz:].reshape(nw, nz, -1)                        # Sx[w, state, sample]
-        Jc = Sx[:, rows, :] * (sc * self.weights)[None, :, None]  # (nw, channels, N)
+        if self.blocks is None:
+            X = np.hstack([xa0[:, None], xf])                  # (na, N)
+            Y = X[rows] * sc[:, None]                          # (channels, N), SI
+            R = (Y - self._measured) * self.weights[:, None]
+            Sx = X[nz:].reshape(nw, nz, -1)                    # Sx[w, state, sample]
+            Jc = Sx[:, rows, :] * (sc * self.weights)[None, :, None]  # (nw, channels, N)
+        else:                                                  # at the block times
+            b, W = self.blocks, self._block_weights
+            R = (b.model_means(xf[rows] * sc[:, None]) - self._measured) * W
+            Sx = xf[nz:].reshape(nw, nz, -1)
+            Jc = b.model_means(Sx[:, rows, :] * sc[None, :, None]) * W[None]
         r = R.ravel()
         J = Jc.reshape(nw, -1).T
         self._last = (key, r, J)
         return r, J
 
+    def _integrate(self, xa0: np.ndarray, P) -> np.ndarray:
+        """The augmented state (na, grid) from xa0 (na,) with the ode's parameters P,
+        written by the integrator straight into a NumPy array (a CasADi DM of 200 000
+        numbers takes some 30 ms to convert). The array is reused by the next call."""
+        if self._buffer is None:
+            F = self._F
+            na, n_grid = F.size_out(F.index_out("xf"))
+            self._io = (np.empty(na), np.empty(F.numel_in(F.index_in("p"))),
+                        np.empty((n_grid, na)))        # C order: F's column-major (na, grid)
+            buf, trigger = F.buffer()
+            buf.set_arg(F.index_in("x0"), memoryview(self._io[0]))
+            buf.set_arg(F.index_in("p"), memoryview(self._io[1]))
+            buf.set_res(F.index_out("xf"), memoryview(self._io[2]))
+            self._buffer = (buf, trigger)
+        x0, p, out = self._io
+        x0[:], p[:] = xa0, np.asarray(P, float).ravel()
+        self._buffer[1]()
+        return out.T
+
+    def reduced(self, x) -> tuple[np.ndarray, np.ndarray]:
+        """(r̃ (n + 1,), J̃ (n + 1, n)) at x with J = Q R (thin QR): r̃ = [Qᵀr, ρ], J̃ = [R; 0],
+        ρ² = |r|² − |Qᵀr|². Then |r̃| = |r|, J̃ᵀJ̃ = JᵀJ, J̃ᵀr̃ = Jᵀr and
+        |r̃ + J̃ p| = |r + J p| for every step p: a least-squares solver takes the same steps
+        on (r̃, J̃) as on (r, J) from n + 1 rows instead of n_residuals. NaN where
+        :meth:`evaluate` is."""
+        key = np.asarray(x, float).tobytes()
+        if self._last_reduced is not None and self._last_reduced[0] == key:
+            return self._last_reduced[1], self._last_reduced[2]
+        r, J = self.evaluate(x)
+        n = J.shape[1]
+        if np.all(np.isfinite(r)) and np.all(np.isfinite(J)):
+            R, qr_ = _thin_qr(J, r)
+            # (np.sum, not the dot product: OpenBLAS would wake its threads for 10 000 terms)
+            rho = np.sqrt(max(float(np.sum(r * r)) - float(np.sum(qr_ * qr_)), 0.0))
+            R = np.vstack([R, np.zeros((n + 1 - len(R), n))])
+            rr = np.concatenate([qr_, np.zeros(n - len(qr_)), [rho]])
+        else:
+            rr, R = np.full(n + 1, np.nan), np.full((n + 1, n), np.nan)
+        self._last_reduced = (key, rr, R)
+        return rr, R
+
     def residuals(self, x) -> np.ndarray:
         return self.evaluate(x)[0]
 
     def channel_rms(self, r: np.ndarray) -> dict[str, float]:
-        """RMS of simulated minus measured per channel (SI) from normalized residuals."""
+        """RMS of simulated minus measured per channel (SI) from normalized residuals (of
+        the block means, with blocks: their noise is the samples' over √size)."""
         R = r.reshape(len(self.channels), -1)
-        return {c: float(np.sqrt(np.mean((R[i] / self.weights[i])**2)))
+        W = self.weights[:, None] if self.blocks is None else self._block_weights
+        return {c: float(np.sqrt(np.mean((R[i] / W[i])**2)))
                 for i, c in enumerate(self.channels)}
+
+
+def _thin_qr(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(R (≤ n, n), Qᵀr) of the thin QR J = Q R of J (m, n), r (m,): QR of blocks of rows,
+    then of their stacked R (a tall-skinny QR), each block small enough that BLAS stays on
+    one thread (on a busy machine, threads waiting for each other make one QR of the whole
+    12 000 x 14 Jacobian 10-30 times slower)."""
+    rows = max(J.shape[1] + 1, 4096 // max(J.shape[1], 1))
+    while len(r) > rows:
+        parts = [np.linalg.qr(J[i:i + rows]) for i in range(0, len(r), rows)]
+        r = np.concatenate([q.T @ r[i * rows:(i + 1) * rows] for i, (q, _) in enumerate(parts)])
+        J = np.vstack([R for _, R in parts])
+    q, R = np.linalg.qr(J)
+    return R, q.T @ r

@@ -60,7 +60,8 @@ def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
         raise InputError(f"the perturbation must lie in [0, 1), got {perturbation!r}")
     nominal = nominal_parameters(model)
     if names is None:
-        names = [f"{a}.{k}" for a in model.actuator_names for k in PERTURBED]
+        names = [f"{a}.{k}" for a in model.actuator_names for k in PERTURBED
+                 if f"{a}.{k}" in nominal]       # (viscous friction: no F_c)
     unknown = [n for n in names if n not in nominal]
     if unknown:
         raise InputError(f"unknown parameter '{unknown[0]}' (known: {', '.join(nominal)})")

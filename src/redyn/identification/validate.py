@@ -33,10 +33,11 @@ from redyn.errors import InputError, refuse_existing
 from redyn.identification.estimate import (
     VelocityEstimate,
     finite_difference_velocity,
-    innovation_log_likelihood,
     kalman_filter,
+    likelihood_of_densities,
     rts_smoother,
 )
+from redyn.identification.lag import best_lag
 from redyn.identification.measurements import (
     as_measurement,
     columns,
@@ -54,7 +55,10 @@ from redyn.plant.system import HydraulicSystem, SystemOptions
 
 #: The paper's maximum model error (section V.C), % of the measured range.
 PAPER_MAX_ERROR_PERCENT = 12.0
-DRAWN_POINTS = 4000   # samples drawn per series in the figure
+DRAWN_POINTS = 2000   # samples drawn per series: 2.6 a pixel of a 5.8-inch axis at 130 dpi
+#: The model's output grid: ``oversample`` times finer than the samples, but at most this
+#: many points (a record this dense is its own fine grid).
+FINE_POINTS = 250_000
 
 
 @dataclass(frozen=True)
@@ -165,9 +169,12 @@ class ValidationResult:
                 names.append(f"{key}_{a} [{unit}]")
                 cols.append(arr[:, j])
         table = np.column_stack(cols)
+        row = ", ".join(["%.10g"] * table.shape[1]) + "\n"
         with atomic_write(path, overwrite) as fh:
             fh.write(", ".join(names) + "\n")
-            np.savetxt(fh, table, delimiter=", ", fmt="%.10g")
+            for i in range(0, len(table), 10_000):   # numpy.savetxt's text, 1.6x faster
+                chunk = table[i:i + 10_000]
+                fh.write((row * len(chunk)) % tuple(chunk.ravel().tolist()))
         return path
 
     def summary(self) -> str:
@@ -207,46 +214,31 @@ def tune_jerk_psd(t, y, position_noise, quantization: float = FILTER_QUANTIZATIO
                   grid=np.logspace(-10, -1, 37)) -> np.ndarray:
     """Maximum-likelihood white-jerk density (m²/s⁵) of each column of y (N, k): the
     value on ``grid`` that maximizes the likelihood of the Kalman filter's innovations
-    (``estimate.innovation_log_likelihood``), all grid values filtered at once."""
+    (``estimate.likelihood_of_densities``), found per column by a golden-section
+    search along the grid (some 9 of its 37 values): the full grid's maximum whenever
+    the likelihood has one maximum along the grid."""
     Y = np.asarray(y, float).reshape(len(t), -1)
-    k, grid = Y.shape[1], np.asarray(grid, float)
-    ll = innovation_log_likelihood(
-        t, np.tile(Y, (1, len(grid))), np.tile(np.broadcast_to(position_noise, (k,)), len(grid)),
-        np.repeat(grid, k), np.tile(np.broadcast_to(quantization, (k,)), len(grid)))
-    return grid[np.argmax(ll.reshape(len(grid), k), axis=0)]
+    grid = np.asarray(grid, float)
+    f = likelihood_of_densities(t, Y, position_noise, quantization)
+    best = []
+    for j in range(Y.shape[1]):
+        seen: dict[int, float] = {}
 
+        def ll(i, j=j, seen=seen):
+            if i not in seen:
+                seen[i] = float(f(grid[i], j)[0, 0])
+            return seen[i]
 
-def _lag(t: np.ndarray, ref: np.ndarray, t_model: np.ndarray, model: np.ndarray,
-         max_lag: float, step: float = 1e-3) -> tuple[float, float]:
-    """The shift tau maximizing corr(ref(t), model(t - tau)) over |tau| <= max_lag, on the
-    samples at least max_lag from both ends; each signal is detrended (linear fit)."""
-    use = (t >= t[0] + max_lag) & (t <= t[-1] - max_lag)
-    if use.sum() < 10:
-        use = np.ones_like(t, bool)
-        max_lag = 0.0
-    tu = t[use]
-    A = np.column_stack([np.ones_like(tu), tu - tu.mean()])
-
-    def detrend(y):
-        coef, *_ = np.linalg.lstsq(A, y, rcond=None)
-        return y - A @ coef
-
-    r = detrend(ref[use])
-    taus = np.arange(-max_lag, max_lag + step / 2, step) if max_lag > 0 else np.zeros(1)
-    M = np.interp(tu[None, :] - taus[:, None], t_model, model)      # (lags, samples)
-    coefs = np.linalg.lstsq(A, M.T, rcond=None)[0]
-    Md = M - (A @ coefs).T
-    num = Md @ r
-    den = np.linalg.norm(Md, axis=1) * np.linalg.norm(r)
-    c = np.where(den > 0, num / np.where(den > 0, den, 1), 0.0)
-    k = int(np.argmax(c))
-    tau = float(taus[k])
-    if 0 < k < len(taus) - 1:   # parabolic refinement between grid lags
-        a, b, cc = c[k - 1], c[k], c[k + 1]
-        den2 = a - 2 * b + cc
-        if den2 < 0:
-            tau += 0.5 * step * (a - cc) / den2
-    return tau, float(c[k])
+        lo, hi = 0, len(grid) - 1
+        while hi - lo > 3:            # the maximum stays in [lo, hi]
+            a = lo + round(0.382 * (hi - lo))
+            b = max(a + 1, hi - round(0.382 * (hi - lo)))
+            if ll(a) < ll(b):
+                lo = a + 1
+            else:
+                hi = b - 1
+        best.append(grid[max(range(lo, hi + 1), key=ll)])
+    return np.array(best)
 
 
 def _metrics(actuator, signal, reference, unit, t, ref, model_at_t, t_fine, model_fine,
@@ -256,7 +248,7 @@ def _metrics(actuator, signal, reference, unit, t, ref, model_at_t, t_fine, mode
     rng_safe = rng if rng > 0 else math.nan
     max_err = float(np.max(np.abs(e)))
     rms = float(np.sqrt(np.mean(e**2)))
-    lag, corr = _lag(t, ref, t_fine, model_fine, max_lag)
+    lag, corr = best_lag(t, ref, t_fine, model_fine, max_lag)
     return SignalMetrics(actuator, signal, reference, unit, max_err,
                          100 * max_err / rng_safe, rms, 100 * rms / rng_safe, rng, lag, corr)
 
@@ -280,7 +272,8 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
     The model runs with the measured inputs (linear in the samples) from rest at the
     RTS-smoothed first positions, with the measured first rod pressures (else
     ``initial_rod_pressure``, else the model's experiment), on a grid ``oversample``
-    times finer than the samples. noise: {"position": m, "quantization": m} for the
+    times finer than the samples (at most FINE_POINTS points: a dense record is its own
+    fine grid). noise: {"position": m, "quantization": m} for the
     velocity estimators (default: the file's metadata, else estimated); jerk_psd: their
     white-jerk density (m²/s⁵; default: tuned per cylinder by maximum likelihood, see
     :func:`tune_jerk_psd`). settle (s): the start-up transient left out of the metrics
@@ -331,7 +324,8 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
                          "(not fully actuated) and has no experiment")
     z0 = system.equilibrium(q0, pr0, pvec)
     duration = float(t[-1])
-    step = duration / (oversample * (len(t) - 1))
+    fine_factor = max(1, min(oversample, FINE_POINTS // (len(t) - 1)))
+    step = duration / (fine_factor * (len(t) - 1))
     run = simulate(model, duration=duration, rtol=rtol, atol=rtol, output_period=step,
                    z0=z0, parameters=parameters, simulator=sim)
     at = lambda arr: np.column_stack([np.interp(t, run.t, arr[:, j])
@@ -391,7 +385,7 @@ def validation_figure(result: ValidationResult, title: str = ""):
     Kalman and RTS velocity estimates (as the paper's Fig. 8), and the position error."""
     import matplotlib.pyplot as plt
 
-    from redyn import plots  # noqa: F401  (selects the Agg backend)
+    from redyn import plots
 
     names = result.actuators
     rows = 3 + (result.p_cap_measured is not None)
@@ -407,7 +401,9 @@ def validation_figure(result: ValidationResult, title: str = ""):
         pos = result.metric(a, "position")
         vel = result.metric(a, "velocity")
         vel_s = result.metric(a, "velocity_smoothed")
-        ax[0].plot(t[::k], result.d_measured[::k, j], ".", ms=2.5, color="0.45", label="measured")
+        # Markers rasterized: in the SVG, one image instead of an element per marker.
+        ax[0].plot(t[::k], result.d_measured[::k, j], ".", ms=2.5, color="0.45", label="measured",
+                   rasterized=True)
         ax[0].plot(sim.t[::ks], sim.d[::ks, j], color="C0", lw=1.2, label="model")
         ax[0].set_ylabel(f"d_{a} [m]")
         ax[0].set_title(f"cylinder '{a}': position (max error {pos.max_error_percent:.1f} %)",
@@ -434,8 +430,10 @@ def validation_figure(result: ValidationResult, title: str = ""):
         ax[2].axhline(0, color="0.5", lw=0.5)
         ax[2].set_ylabel("model - measured [mm]")
         if rows == 4:
-            ax[3].plot(t[::k], result.p_cap_measured[::k, j] / 1e6, ".", ms=2, color="C1", alpha=0.5)
-            ax[3].plot(t[::k], result.p_rod_measured[::k, j] / 1e6, ".", ms=2, color="C4", alpha=0.5)
+            ax[3].plot(t[::k], result.p_cap_measured[::k, j] / 1e6, ".", ms=2, color="C1",
+                       alpha=0.5, rasterized=True)
+            ax[3].plot(t[::k], result.p_rod_measured[::k, j] / 1e6, ".", ms=2, color="C4",
+                       alpha=0.5, rasterized=True)
             ax[3].plot(sim.t[::ks], sim.p_cap[::ks, j] / 1e6, color="C1", lw=1, label="cap P1")
             ax[3].plot(sim.t[::ks], sim.p_rod[::ks, j] / 1e6, color="C4", lw=1, label="rod P2")
             ax[3].set_ylabel("pressure [MPa]")
@@ -444,8 +442,10 @@ def validation_figure(result: ValidationResult, title: str = ""):
             x.axvspan(0, result.window[0], color="0.9", zorder=0)
             x.axvspan(result.window[1], t[-1], color="0.9", zorder=0)
         ax[-1].set_xlabel("t [s]  (shaded: outside the metrics window)")
-        for k in (0, 1):
-            ax[k].legend(loc="best", fontsize=7)
+        ax[0].legend(loc="best", fontsize=7)
+        # The velocity axis is padded by half its range: room for the legend at the top
+        # (and no search for the "best" place among thousands of points, at every draw).
+        ax[1].legend(loc="upper right", fontsize=7, ncol=2)
         for x in ax:
             x.grid(True, alpha=0.3)
     fig.suptitle(title or f"{result.model_name}: model against measurement (max error "

@@ -1,8 +1,9 @@
-"""The joint-graph form of the model file: links with their points, the pins that join
-them (``[topology] revolute``), cylinders pinned at a base and an eye, and coordinates that
-are pin angles (docs/model-format.md). The graph is checked (``mechanics.graph``),
-decomposed into driving links, dyads and cylinders (``mechanics.decompose``) and turned
-into a ``Mechanism`` (``mechanics.assemble``).
+"""The joint-graph form of the model file: links with their points, the joints that join
+them (``[topology]``: ``revolute`` pins, ``prismatic`` sliders, ``weld``s, ``redundant``
+links), cylinders pinned at a base and an eye, coordinates that are pin angles, and an
+optional ``[modules]`` partition (docs/model-format.md). The graph is checked
+(``mechanics.graph``), decomposed into driving links, dyads and cylinders
+(``mechanics.decompose``) and turned into a ``Mechanism`` (``mechanics.assemble``).
 """
 
 from __future__ import annotations
@@ -20,36 +21,69 @@ from redyn.mechanics.graph import (
     GraphLink,
     JointGraph,
     Pin,
+    Slider,
 )
 from redyn.mechanics.mechanism import Actuator, Body, Mechanism
+from redyn.mechanics.partition import ForcedModule, together
 
 LEGACY_LINK_FIELDS = ("joint", "angle")
 
 
+def _strings(v, size: int) -> bool:
+    return isinstance(v, list) and len(v) == size and all(isinstance(x, str) for x in v)
+
+
 def _pin_pair(r: Reader, v, field: str) -> tuple[str, str]:
-    if not (isinstance(v, list) and len(v) == 2 and all(isinstance(x, str) for x in v)):
+    if not _strings(v, 2):
         raise r.error(f"expected the two bodies of a pin, [\"ground\" or link, link], found "
                       f"{v!r}", field)
     return v[0], v[1]
 
 
-def _pins(r: Reader, top: Table) -> tuple[Pin, ...]:
-    t = top.table("topology")
-    rows = t.raw("revolute")
+def _joints(r: Reader, t: Table, key: str) -> tuple[Pin, ...]:
+    """The rows [body, point, body, point] of ``[topology] key`` (none if absent)."""
+    rows = t.raw(key, [])
     if not isinstance(rows, list):
-        raise r.error("expected a list of pins [body, point, body, point]", t.key("revolute"))
-    pins = []
+        raise r.error("expected a list of [body, point, body, point]", t.key(key))
+    out = []
     for k, row in enumerate(rows):
-        field = f"{t.key('revolute')}[{k}]"
-        if not (isinstance(row, list) and len(row) == 4 and all(isinstance(x, str) for x in row)):
+        field = f"{t.key(key)}[{k}]"
+        if not _strings(row, 4):
             raise r.error(f"expected [body, point, body, point], found {row!r}", field)
-        pins.append(Pin(*row, field))
-    t.done()
-    return tuple(pins)
+        out.append(Pin(*row, field))
+    return tuple(out)
+
+
+def _sliders(r: Reader, t: Table) -> tuple[Slider, ...]:
+    rows = t.raw("prismatic", [])
+    if not isinstance(rows, list):
+        raise r.error("expected a list of { guide = [body, point, point], slider = [body, "
+                      "point] }", t.key("prismatic"))
+    out = []
+    for k, row in enumerate(rows):
+        s = Table(r, row, f"{t.key('prismatic')}[{k}]")
+        guide, slider = s.raw("guide"), s.raw("slider")
+        if not _strings(guide, 3):
+            raise r.error(f"expected [guide body, point, point] (the line the slider runs "
+                          f"on), found {guide!r}", s.key("guide"))
+        if not _strings(slider, 2):
+            raise r.error(f"expected [slider body, point], found {slider!r}", s.key("slider"))
+        s.done()
+        out.append(Slider(guide[0], (guide[1], guide[2]), slider[0], slider[1], s.path))
+    return tuple(out)
+
+
+def _redundant(r: Reader, t: Table) -> tuple[tuple[str, str], ...]:
+    names = t.raw("redundant", [])
+    if not (isinstance(names, list) and all(isinstance(x, str) for x in names)):
+        raise r.error("expected a list of link names", t.key("redundant"))
+    return tuple((x, f"{t.key('redundant')}[{k}]") for k, x in enumerate(names))
 
 
 def _links(r: Reader, top: Table) -> dict[str, GraphLink]:
-    ltab, links = top.table("links"), {}
+    ltab, links = top.table("links", default={}), {}
+    if not ltab.data:       # a truncated file must not load as an empty machine
+        raise r.error("a machine needs at least one link ([links.NAME] tables)", "links")
     for name in ltab.data:
         t = ltab.table(name)
         for legacy in LEGACY_LINK_FIELDS:
@@ -71,6 +105,47 @@ def _links(r: Reader, top: Table) -> dict[str, GraphLink]:
     return links
 
 
+def _modules(r: Reader, top: Table, links, actuators) -> tuple[ForcedModule, ...] | None:
+    """``[modules.NAME]`` with ``links = [...]`` or ``actuator = "..."``, or None."""
+    if not top.has("modules"):
+        return None
+    mtab, out, owner = top.table("modules"), [], {}
+    for mname in mtab.data:
+        t = mtab.table(mname)
+        if t.has("kind"):
+            raise r.error("not needed in the joint-graph form: a module lists its links "
+                          "(links = [...]) or names its cylinder (actuator = \"...\")",
+                          t.key("kind"))
+        if t.has("links") == t.has("actuator"):
+            raise r.error("a module has either links = [...] (links explicit in q, or the "
+                          "two bodies of a dyad) or actuator = \"NAME\"", t.path)
+        if t.has("links"):
+            names = t.raw("links")
+            if not (isinstance(names, list) and names and all(isinstance(x, str) for x in names)):
+                raise r.error("expected a non-empty list of link names", t.key("links"))
+            items, known, what = names, links, "link"
+        else:
+            items, known, what = [t.string("actuator")], actuators, "actuator"
+        field = t.key("links" if what == "link" else "actuator")
+        for x in items:
+            if x not in known:
+                raise r.error(f"unknown {what} '{x}' (known: {', '.join(known)})", field)
+            if (what, x) in owner:
+                raise r.error(f"{what} '{x}' is already in module '{owner[what, x]}': each "
+                              f"{what} belongs to one module", field)
+            owner[what, x] = mname
+        out.append(ForcedModule(mname, tuple(names) if what == "link" else (),
+                                items[0] if what == "actuator" else None, t.path))
+        t.done()
+    mtab.done()
+    for what, known in (("link", links), ("actuator", actuators)):
+        for x in known:
+            if (what, x) not in owner:
+                raise r.error(f"{what} '{x}' belongs to no module: with [modules], every link "
+                              "and every cylinder is in one", "modules")
+    return tuple(out)
+
+
 def read_graph_model(r: Reader, top: Table) -> Mechanism:
     """A Mechanism from a file in the joint-graph form (``top``: its top-level table)."""
     name, title, gravity = sections.head(r, top)
@@ -78,7 +153,12 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     ground = {k: ptab.vector(k, "length") for k in ptab.data}
     ptab.done()
     links = _links(r, top)
-    pins = _pins(r, top)
+    ttab = top.table("topology")
+    if not isinstance(ttab.raw("revolute"), list):
+        raise r.error("expected a list of pins [body, point, body, point]", ttab.key("revolute"))
+    pins, welds = _joints(r, ttab, "revolute"), _joints(r, ttab, "weld")
+    sliders, redundant = _sliders(r, ttab), _redundant(r, ttab)
+    ttab.done()
 
     ctab = top.table("coordinates")
     if not ctab.data:
@@ -112,14 +192,17 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
         cyl.append(GraphCylinder(aname, ends[0], ends[1], t.path))
         barrel, rod = sections.cylinder_bodies(t)
         raw[aname] = (t, ends, barrel, rod, sections.cylinder_hydraulics(r, t, sup))
+    forced = _modules(r, top, links, raw)
 
-    graph = JointGraph(r.path, ground, links, pins, tuple(cyl), tuple(drivers))
+    graph = JointGraph(r.path, ground, links, pins, tuple(cyl), tuple(drivers), welds,
+                       sliders, redundant)
     graph.check()
     for aname, (t, ends, *_) in raw.items():
         if ends[1][0] == GROUND:
             raise r.error("the rod eye must be on a link", t.key("eye"))
-    dec = decompose(graph)
-    asm = assemble(graph, dec, len(coords))
+    dec = decompose(graph, together(forced))
+    q_ref = [c.reference for c in coords]
+    asm = assemble(graph, dec, len(coords), q_ref, forced)
 
     actuators = {}
     for aname, (t, (base, eye), barrel, rod, hyd) in raw.items():
@@ -133,5 +216,5 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     experiment = sections.experiment(r, top, [c.name for c in coords], actuators)
     top.done()
     return Mechanism(name, title, r.path, gravity, tuple(coords), ground, asm.links,
-                     actuators, asm.modules, (), sup, experiment, dict(r.parameters),
-                     asm.dyads, graph)
+                     actuators, asm.modules, asm.loops, sup, experiment, dict(r.parameters),
+                     asm.dyads, graph, asm.loop_fields)

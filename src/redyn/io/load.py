@@ -6,8 +6,10 @@ from importlib import resources
 from pathlib import Path
 
 from redyn.errors import ModelFileError
+from redyn.io.circuit import check_initial_state
 from redyn.io.modelfile import read_model
 from redyn.mechanics.model import Model
+from redyn.plant.strokes import check_strokes
 
 
 def builtin_models() -> list[str]:
@@ -29,7 +31,11 @@ def model_path(name_or_path: str | Path) -> str:
 
 def load_model(name_or_path: str | Path = "forging_manipulator") -> "Model":
     """Load a built-in machine by name ("forging_manipulator", "luffing_boom") or a file."""
-    return Model(read_model(model_path(name_or_path)))
+    mech = read_model(model_path(name_or_path))
+    check_initial_state(mech)     # the experiment's pressures within the supply's
+    model = Model(mech)
+    check_strokes(model)          # zero dead volumes: the chamber must never empty
+    return model
 
 
 def as_model(model: "Model | str | Path") -> "Model":

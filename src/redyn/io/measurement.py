@@ -226,10 +226,10 @@ def _error(path, message, line=None, column=None) -> MeasurementError:
 def _read_lines(path) -> list[str]:
     """The lines of the file; errors for a missing, unreadable or empty file."""
     text = read_text(path, MeasurementError, "file")
-    if not text.strip():
+    if not text or text.isspace():     # (no stripped copy of a large file)
         raise _error(path, "file is empty")
     # Only CR/LF end lines, so that line numbers are those of any text editor.
-    return re.split(r"\r\n?|\n", text)
+    return re.split(r"\r\n?|\n", text) if "\r" in text else text.split("\n")
 
 
 def _preamble(path, lines) -> tuple[dict[str, str], int]:
@@ -332,6 +332,9 @@ def _rows(path, lines, header_no, columns):
     last = len(lines)
     while last > header_no and not lines[last - 1].strip():
         last -= 1                      # blank lines at the very end are not rows
+    data = _parse_plain(lines[header_no:last], len(columns))
+    if data is not None:
+        return data, range(header_no + 1, last + 1)
     rows, line_nos = [], []
     for no in range(header_no + 1, last + 1):
         line = lines[no - 1]
@@ -347,6 +350,33 @@ def _rows(path, lines, header_no, columns):
         rows.append([_number(path, no, c.name, cell) for c, cell in zip(columns, cells)])
         line_nos.append(no)
     return np.array(rows, dtype=float).reshape(len(rows), len(columns)), line_nos
+
+
+#: Every byte a data block read by :func:`_parse_plain` may hold.
+_PLAIN = b"0123456789+-.eE, \t\n"
+
+
+def _parse_plain(rows: list[str], n_columns: int) -> np.ndarray | None:
+    """The (N, n_columns) numbers of data rows written plainly, parsed by NumPy's C
+    reader, or None for the cell-by-cell path to parse or locate the defect: any byte
+    outside ASCII digits, signs, points, e/E, commas, spaces and tabs, a cell NumPy cannot
+    read, a row of another length, a blank row, a number that is not finite. Over those
+    bytes NumPy reads exactly the numbers :func:`~redyn.io.units.strict_float` reads."""
+    if not rows:
+        return None
+    block = "\n".join(rows)
+    try:
+        if block.encode("ascii").translate(None, _PLAIN):
+            return None
+    except UnicodeEncodeError:
+        return None
+    try:
+        data = np.loadtxt(rows, dtype=float, delimiter=",", comments=None, ndmin=2)
+    except ValueError:
+        return None
+    if data.shape != (len(rows), n_columns) or not np.isfinite(data).all():
+        return None                    # (NumPy skips blank rows: then fewer rows)
+    return data
 
 
 def _number(path, no, column, cell) -> float:

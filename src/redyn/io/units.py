@@ -15,7 +15,7 @@ UNITS: dict[str, dict[str, float]] = {
     "angle": {"deg": math.pi / 180, "rad": 1.0},
     "mass": {"kg": 1.0, "t": 1e3},
     "inertia": {"kg m^2": 1.0, "kg*m^2": 1.0, "kg m2": 1.0},
-    "pressure": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "bar": 1e5},
+    "pressure": {"Pa": 1.0, "kPa": 1e3, "MPa": 1e6, "GPa": 1e9, "bar": 1e5},
     "area": {"m^2": 1.0, "m2": 1.0, "cm^2": 1e-4, "mm^2": 1e-6},
     "volume": {"m^3": 1.0, "m3": 1.0, "L": 1e-3, "l": 1e-3, "cm^3": 1e-6},
     "leakage": {"m^3/(s Pa)": 1.0, "m^3/(s*Pa)": 1.0, "L/(min bar)": 1e-3 / 60 / 1e5},
@@ -26,13 +26,21 @@ UNITS: dict[str, dict[str, float]] = {
     "acceleration": {"m/s^2": 1.0},
     "gain": {"1/V": 1.0},
     "ratio": {"": 1.0},
+    "flow": {"m^3/s": 1.0, "L/min": 1e-3 / 60, "l/min": 1e-3 / 60, "L/s": 1e-3},
+    "flow_gain": {"m^3/(s Pa^0.5)": 1.0},
+    "frequency": {"Hz": 1.0},
+    "velocity": {"m/s": 1.0, "mm/s": 1e-3},
+    "angular_velocity": {"deg/s": math.pi / 180, "rad/s": 1.0},
 }
 
 _QUANTITY = re.compile(r"^\s*([-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?)\s*([^\d\s].*?)\s*$")
 
 
 def default_scale(dimension: str) -> float:
-    """Factor from a bare number of this dimension to SI (π/180 for angles, else 1)."""
+    """Factor from a bare number of this dimension to SI (π/180 for angles and angular
+    velocities, which the file writes in degrees, else 1)."""
+    if dimension == "angular_velocity":
+        return UNITS[dimension]["deg/s"]
     return UNITS[dimension]["deg"] if dimension == "angle" else 1.0
 
 

@@ -1,11 +1,14 @@
 """From a decomposed joint graph to the parts of a ``Mechanism``.
 
-Driving links become explicit ``Link``s: each turns about its pin on its host, its absolute
-angle linear in q (a relative coordinate adds to the host's angle). Their frames are moved
-to that pin (a link's points and centre of mass are stored relative to its joint, as the
-engine's link chains expect); positions in the base frame do not change. RRR dyads become
-``Dyad``s whose bodies keep the file's frames; every module of the decomposition becomes a
-``Module``.
+Links explicit in q become ``Link``s, each turning about a joint on its parent with an
+absolute angle linear in q: driving links (a relative coordinate adds to the host's
+angle), welded links (the host's angle), and the bodies of dyads and redundant links whose
+angles turn out linear (``parallel``: parallelograms). Their frames are moved to that
+joint (a link's points and centre of mass are stored relative to its joint, as the
+engine's link chains expect); positions in the base frame do not change. Where such a
+body closes a loop, the two coinciding points become a loop, checked across the working
+range. The other dyads become ``Dyad``s whose bodies keep the file's frames; the modules
+follow (``partition``).
 """
 
 from __future__ import annotations
@@ -14,20 +17,34 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from redyn.mechanics.decompose import Decomposition, DriverStep
+from redyn.mechanics import parallel
+from redyn.mechanics.branch import check_rrr_reach, rrr_branch
+from redyn.mechanics.decompose import (
+    CylinderStep,
+    Decomposition,
+    DriverStep,
+    DyadStep,
+    RedundantStep,
+    WeldStep,
+)
+from redyn.mechanics.dyad import inner_pin_numeric
 from redyn.mechanics.graph import ABSOLUTE, GROUND, JointGraph
-from redyn.mechanics.mechanism import Body, Dyad, DyadBody, Link, Module
+from redyn.mechanics.mechanism import Body, Dyad, DyadBody, Link
+from redyn.mechanics.partition import default_modules, forced_modules
 
 
 @dataclass(frozen=True)
 class Assembly:
-    """links (explicit), dyads (closing order), modules, and shift: the joint point (2,)
-    of every explicit link in its file frame (its frame origin in the engine)."""
+    """links (explicit, file order), dyads (closing order), modules, shift: the joint
+    point (2,) of every explicit link in its file frame (its frame origin in the engine),
+    loops ((name, "link.P", "link.P"), ...) and loop_fields {name: field}."""
 
     links: dict
     dyads: tuple
     modules: tuple
     shift: dict
+    loops: tuple = ()
+    loop_fields: dict | None = None
 
     def local(self, body: str, point: str, graph: JointGraph) -> np.ndarray:
         """A body point in the body's engine frame (a fixed point for the ground), m."""
@@ -35,49 +52,171 @@ class Assembly:
         return p - self.shift[body] if body in self.shift else p
 
 
-def assemble(graph: JointGraph, dec: Decomposition, n: int) -> Assembly:
-    """Links, dyads and modules of the mechanism described by ``graph`` (n coordinates)."""
-    links, angle, shift = {}, {}, {}
-    for s in dec.steps:
-        if not isinstance(s, DriverStep):
-            continue
+class _Builder:
+    def __init__(self, graph: JointGraph, n: int):
+        self.graph, self.n = graph, n
+        self.links, self.shift, self.loops, self.fields = {}, {}, [], {}
+        self.q0 = np.array([0.0] * n)
+
+    def explicit(self, body: str) -> bool:
+        return body == GROUND or body in self.links
+
+    def engine_point(self, body: str, point: str) -> np.ndarray:
+        p = self.graph.local(body, point)
+        return p - self.shift[body] if body in self.shift else p
+
+    def groups(self, body: str, point: str) -> dict:
+        return parallel.point_groups(self.links, self.n, body, self.engine_point(body, point))
+
+    def add(self, name: str, host: str, host_point: str, own_point: str, angle) -> None:
+        """The explicit link ``name`` turning about its point ``own_point``, pinned (or
+        welded) at ``host_point`` of ``host``, at the absolute angle (coeffs, offset)."""
+        gl = self.graph.links[name]
+        joint = gl.points[own_point]
+        origin = (self.graph.ground[host_point] if host == GROUND
+                  else self.engine_point(host, host_point))
+        self.shift[name] = joint
+        self.links[name] = Link(name, None if host == GROUND else host, np.array(origin),
+                                (np.asarray(angle[0], float), float(angle[1])),
+                                {k: v - joint for k, v in gl.points.items()},
+                                Body(gl.body.mass, gl.body.com - joint, gl.body.inertia))
+
+    def loop(self, a: str, pa: str, b: str, pb: str, field: str) -> None:
+        name = f"{a}-{b}"
+        self.loops.append((name, f"{a}.{pa}", f"{b}.{pb}"))
+        self.fields[name] = field
+
+    def angle(self, body: str):
+        if body == GROUND:
+            return np.zeros(self.n), 0.0
+        return self.links[body].angle
+
+    # -- the steps ---------------------------------------------------------------------
+    def driver(self, s: DriverStep) -> None:
+        graph = self.graph
         pin, drv = graph.pins[s.pin], next(d for d in graph.drivers if d.pin == s.pin)
         host_point, _, link_point = pin.other(s.host)
-        if s.host != GROUND and s.host not in links:
+        if not self.explicit(s.host):
             raise graph.error(f"the pin of this coordinate is on '{s.host}', which a dyad "
                               "places: a coordinate must be the angle of a pin on the frame "
-                              "or on a driving link", drv.field)
+                              "or on a link explicit in q", drv.field)
         sign = 1.0 if s.link == drv.bodies[1] else -1.0
         if drv.kind == ABSOLUTE and sign < 0:
             raise graph.error(f"an absolute coordinate is the angle of the pin's second body, "
                               f"but '{s.link}' is the one it drives: write the pin as "
                               f"[\"{s.host}\", \"{s.link}\"]", drv.field)
-        coeffs = np.zeros(n)
+        coeffs = np.zeros(self.n)
         coeffs[s.coordinate] = sign
         offset = 0.0
         if drv.kind != ABSOLUTE and s.host != GROUND:
-            coeffs, offset = coeffs + angle[s.host][0], angle[s.host][1]
-        angle[s.link] = (coeffs, offset)
-        gl = graph.links[s.link]
-        joint = gl.points[link_point]
-        shift[s.link] = joint
-        origin = (graph.ground[host_point] if s.host == GROUND
-                  else graph.links[s.host].points[host_point] - shift[s.host])
-        links[s.link] = Link(s.link, None if s.host == GROUND else s.host, np.array(origin),
-                             (coeffs, offset), {k: v - joint for k, v in gl.points.items()},
-                             Body(gl.body.mass, gl.body.com - joint, gl.body.inertia))
-    dyads = []
-    for s in dec.dyads:
+            coeffs, offset = coeffs + self.angle(s.host)[0], self.angle(s.host)[1]
+        self.add(s.link, s.host, host_point, link_point, (coeffs, offset))
+
+    def weld(self, s: WeldStep) -> None:
+        w = self.graph.welds[s.weld]
+        if not self.explicit(s.host):
+            raise self.graph.error(f"'{s.host}' is placed by a dyad: a body can be welded only "
+                                   "to the frame or to a link explicit in q (merge its mass "
+                                   f"properties into {s.host} instead)", w.field)
+        host_point, _, own = w.other(s.host)
+        self.add(s.link, s.host, host_point, own, self.angle(s.host))
+
+    def redundant(self, s: RedundantStep) -> None:
+        graph = self.graph
+        field = dict(graph.redundant)[s.link]
+        (p1, h1, hp1), (p2, h2, hp2) = (graph.pins[k].other(s.link) for k in s.pins)
+        if h1 == GROUND and h2 == GROUND:
+            raise graph.error(f"'{s.link}' is pinned to the frame twice: it cannot move", field)
+        if h2 == GROUND:          # hang it on the frame, close it on a link
+            (p1, h1, hp1), (p2, h2, hp2) = (p2, h2, hp2), (p1, h1, hp1)
+        for h in (h1, h2):
+            if not self.explicit(h):
+                raise graph.error(f"'{s.link}' is redundant but joins '{h}', which a dyad "
+                                  "places (its angle is not linear in q): a redundant link "
+                                  "duplicates a side of a parallelogram of links explicit "
+                                  "in q", field)
+        own = graph.links[s.link].points
+        r = own[p2] - own[p1]
+        W = parallel.difference(self.groups(h2, hp2), self.groups(h1, hp1), _tol(r))
+        ang = parallel.redundant_angle(W, r, _tol(r))
+        if ang is None:
+            raise graph.error(f"'{s.link}' would lock the mechanism: the distance of its pins "
+                              f"on {h1} and {h2} changes with q, so it does not duplicate a "
+                              "side of a parallelogram (over-constrained)", field)
+        self.add(s.link, h1, hp1, p1, (ang.coeffs, ang.offset))
+        self.loop(s.link, p2, h2, hp2, graph.pins[s.pins[1]].field)
+
+    def dyad(self, s: DyadStep, name: str):
+        """An explicit pair of links (a parallelogram), or the Dyad."""
+        graph = self.graph
         (b1, b2), (h1, h2) = s.bodies, s.hosts
-        pa, pb, pe = (graph.pins[k] for k in (*s.outer, s.inner))
-        a_own, _, a_host = pa.other(b1)
-        b_own, _, b_host = pb.other(b2)
-        e1, _, e2 = pe.other(b1)
         bodies = tuple(DyadBody(b, graph.links[b].points, graph.links[b].body,
                                 graph.links[b].reference_angle) for b in (b1, b2))
-        dyads.append(Dyad(s.name, bodies, ((h1, a_host, a_own), (h2, b_host, b_own)),
-                          (e1, e2), f"links.{b1}"))
-    modules = tuple(Module(name, kind, members if kind != "cylinder" else (),
-                           members[0] if kind == "cylinder" else None)
-                    for name, kind, members in dec.modules())
-    return Assembly(links, tuple(dyads), modules, shift)
+        e1, _, e2 = graph.pins[s.inner].other(b1)
+        a_own, _, a_host = graph.pins[s.outer[0]].other(b1)
+        if s.slider is not None:
+            sl = graph.sliders[s.slider]
+            return Dyad(name, bodies, ((h1, a_host, a_own), (h2, sl.line[0], sl.point)),
+                        (e1, e2), f"links.{b1}", sl.line)
+        b_own, _, b_host = graph.pins[s.outer[1]].other(b2)
+        dyad = Dyad(name, bodies, ((h1, a_host, a_own), (h2, b_host, b_own)), (e1, e2),
+                    f"links.{b1}")
+        if not (self.explicit(h1) and self.explicit(h2)):
+            return dyad
+        p1, p2 = graph.links[b1].points, graph.links[b2].points
+        r1, r2 = p1[e1] - p1[a_own], p2[b_own] - p2[e2]
+        a, b = float(np.linalg.norm(r1)), float(np.linalg.norm(r2))
+        A, B = self.groups(h1, a_host), self.groups(h2, b_host)
+        A0, B0 = parallel.value(A, self.q0), parallel.value(B, self.q0)
+        check_rrr_reach(graph.source, dyad.field, bodies, A0, B0, a, b)
+        W = parallel.difference(B, A, _tol(r1, r2))
+        found = parallel.linear_assemblies(W, a, b, r1, r2, A0, B0, self.q0, _tol(r1, r2))
+        if any(bd.reference_angle is not None for bd in bodies) or len(found) != 1:
+            note = (" (it is not a parallelogram: its opposite sides are not equal)"
+                    if len(W) == 2 and not found else "")
+            sigma = rrr_branch(graph.source, dyad.field, bodies, A0, B0, a, b, r1, r2, note)
+            E = inner_pin_numeric(A0, B0, a, b, sigma)
+            found = [f for f in found if np.linalg.norm(f[2] - E) < 1e-9 * (1 + a + b)]
+            if not found:
+                return dyad
+        ang1, ang2, _ = found[0]
+        self.add(b1, h1, a_host, a_own, (ang1.coeffs, ang1.offset))
+        self.add(b2, h2, b_host, b_own, (ang2.coeffs, ang2.offset))
+        self.loop(b1, e1, b2, e2, graph.pins[s.inner].field)
+        return None
+
+
+def _tol(*vectors) -> float:
+    """Rounding tolerance (m) for lengths of the size of ``vectors``."""
+    return 1e-9 * (1.0 + sum(float(np.linalg.norm(v)) for v in vectors))
+
+
+def assemble(graph: JointGraph, dec: Decomposition, n: int, q0, forced=None) -> Assembly:
+    """Links, dyads, loops and modules of the mechanism described by ``graph`` (n
+    coordinates, reference configuration q0 (n,) rad); ``forced``: the file's
+    ``[modules]`` (partition.ForcedModule), or None."""
+    bld = _Builder(graph, n)
+    bld.q0 = np.asarray(q0, float)
+    home = {link: m.name for m in forced or () for link in m.links}
+    dyads, closing = [], []
+    for s in dec.steps:
+        if isinstance(s, DriverStep):
+            bld.driver(s)
+        elif isinstance(s, WeldStep):
+            bld.weld(s)
+        elif isinstance(s, RedundantStep):
+            bld.redundant(s)
+        elif isinstance(s, DyadStep):
+            dyad = bld.dyad(s, home.get(s.bodies[0], s.name))
+            if dyad is not None:
+                dyads.append(dyad)
+                closing.append((dyad.name, "dyad", s.bodies))
+        elif isinstance(s, CylinderStep):
+            closing.append((s.name, "cylinder", (s.name,)))
+    links = {k: bld.links[k] for k in graph.links if k in bld.links}
+    if forced is None:
+        modules = default_modules(list(links), closing)
+    else:
+        of = {b.name: tuple(x.name for x in dy.bodies) for dy in dyads for b in dy.bodies}
+        modules = forced_modules(graph.source, forced, set(links), of)
+    return Assembly(links, tuple(dyads), modules, bld.shift, tuple(bld.loops), bld.fields)

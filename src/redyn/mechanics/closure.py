@@ -34,7 +34,8 @@ class CylinderClosure:
     a link, then R at L and P along u — over the module coordinates q_k, which are [θ, d]
     for a barrel on the frame and [q, θ_rel, d] for one on a moving link; n_base: number
     of base joints. J_E1 (2, n), J_Ek (2, n_k) planar velocity maps of E; J = J_k (n_k, n),
-    H = H_k (n_k matrices (n, n)); the cylinder length is always the last row.
+    H = H_k (n_k matrices (n, n)); the cylinder length is always the last row. eta:
+    q̇ (n,) → q̇ᵀ H_k q̇ (n_k,), the closure contracted with q̇ first (no H formed).
     """
 
     theta: ca.SX
@@ -47,6 +48,7 @@ class CylinderClosure:
     J_Ek: ca.SX
     J: ca.SX
     H: list
+    eta: object = None
 
 
 PLANE = slice(1, 3)  # the (Y, Z) rows of a base-frame 3-vector
@@ -82,4 +84,10 @@ def close_cylinder(L2, E2, chain: LinkChain, base: LinkChain | None = None) -> C
     # eq. (24)-(26) with the inverse the printed eq. 26 drops.
     rhs = [inf_1.H[PLANE][c] - ca.mtimes([J_k.T, inf_k.H[PLANE][c], J_k]) for c in range(2)]
     H_k = [ca.SX.zeros(n, n)] * n_dep + star(J_td_inv, rhs)
-    return CylinderClosure(theta, d, L, u, chain_k, nb, J_E1, J_Ek, J_k, H_k)
+
+    def eta(qdot):
+        """q̇ᵀ H_k q̇ = [0; J_td⁻¹ (q̇ᵀ H_E^(1) q̇ − q̇_kᵀ H_E^(k) q̇_k)]."""
+        r = (inf_1.products(qdot)[0][PLANE]
+             - inf_k.products(ca.mtimes(J_k, qdot))[0][PLANE])
+        return ca.vertcat(ca.SX.zeros(n_dep), ca.mtimes(J_td_inv, r))
+    return CylinderClosure(theta, d, L, u, chain_k, nb, J_E1, J_Ek, J_k, H_k, eta)

@@ -4,17 +4,22 @@ Starting from the frame, bodies are placed one group at a time, each on bodies a
 placed (DESIGN.md 3b):
 
 * a driving link: joined to a placed body by a pin whose angle is a coordinate;
+* a welded link: welded to a placed body;
+* a redundant link (declared in the file): both its pins on placed bodies;
 * an RRR dyad: two unplaced bodies joined at an inner pin E, each pinned to a placed body
-  (a four-bar's rocker and coupler, a Z-bar's bell crank and tilt link);
+  (a four-bar's rocker and coupler, a Z-bar's bell crank and tilt link, a parallelogram);
+* an RRP dyad: a rod pinned to a placed body and, at E, to a slider that runs on the guide
+  of a placed body (a slider-crank's connecting rod and slider);
 * an RPR dyad: a cylinder, once both bodies it is pinned to are placed.
 
 Bodies that never get placed are reported by name: the mechanism is not of this class.
-The modules of the reduced method follow (``modules``): one module of all driving links
-(explicit in q: J_i = I), one per RRR dyad and one per cylinder — the fewest simple
-subchains with one closure each.
+Which links end up explicit in q (the driving links, and the dyads that turn out to be
+parallelograms) and the modules follow in ``assemble``.
 
 ``inverse_steps`` decomposes the same graph with each cylinder as a rigid link of known
-length and no coordinate driving: the RRR dyads, in order, that give q from d.
+length and no coordinate driving: the dyads, in order, that give q from d; the links that
+``explicit`` names (explicit in q, not driving) are placed from their parent once the
+coordinates they turn with are known.
 """
 
 from __future__ import annotations
@@ -38,18 +43,50 @@ class DriverStep:
 
 
 @dataclass(frozen=True)
+class WeldStep:
+    """``link`` welded to the placed ``host`` by weld ``weld`` (index)."""
+
+    link: str
+    host: str
+    weld: int
+
+
+@dataclass(frozen=True)
+class RedundantStep:
+    """The redundant ``link`` between two placed bodies by its pins ``pins`` (first: the
+    one it hangs on; second: the closure)."""
+
+    link: str
+    pins: tuple[int, int]
+
+
+@dataclass(frozen=True)
 class DyadStep:
-    """An RRR dyad: bodies (first, second) pinned to hosts (h1, h2) by the outer pins,
-    to each other by the inner pin (pin indices into the pin list of the decomposition)."""
+    """A dyad: bodies (first, second) pinned to hosts (h1, h2) by the outer joints, to each
+    other by the inner pin (indices into the pins of the decomposition). RRR: both outer
+    joints are pins. RRP: the first is the rod (outer pin on h1), the second the slider,
+    whose outer joint is slider ``slider`` (index) on its guide h2."""
 
     bodies: tuple[str, str]
     hosts: tuple[str, str]
-    outer: tuple[int, int]
+    outer: tuple[int, int | None]
     inner: int
+    slider: int | None = None
 
     @property
     def name(self) -> str:
         return "_".join(self.bodies)
+
+    @property
+    def kind(self) -> str:
+        return "RRR" if self.slider is None else "RRP"
+
+
+@dataclass(frozen=True)
+class ExplicitStep:
+    """An explicit link placed from its parent (inverse decomposition only)."""
+
+    link: str
 
 
 @dataclass(frozen=True)
@@ -62,113 +99,174 @@ class CylinderStep:
 
 @dataclass(frozen=True)
 class Decomposition:
-    """The closing order of a mechanism: driver, dyad and cylinder steps."""
+    """The closing order of a mechanism."""
 
     steps: tuple
 
-    @property
-    def drivers(self) -> list[DriverStep]:
-        return [s for s in self.steps if isinstance(s, DriverStep)]
+    def of(self, kind) -> list:
+        return [s for s in self.steps if isinstance(s, kind)]
 
     @property
     def dyads(self) -> list[DyadStep]:
-        return [s for s in self.steps if isinstance(s, DyadStep)]
-
-    @property
-    def cylinders(self) -> list[CylinderStep]:
-        return [s for s in self.steps if isinstance(s, CylinderStep)]
-
-    def modules(self) -> list[tuple[str, str, tuple[str, ...]]]:
-        """(module name, kind, members): the driving links, each dyad, each cylinder."""
-        out = []
-        if self.drivers:
-            out.append(("links", "links", tuple(s.link for s in self.drivers)))
-        for s in self.steps:
-            if isinstance(s, DyadStep):
-                out.append((s.name, "dyad", s.bodies))
-            elif isinstance(s, CylinderStep):
-                out.append((s.name, "cylinder", (s.name,)))
-        return out
+        return self.of(DyadStep)
 
 
-def _solve(bodies, pins, driver_of, cylinders=()):
-    """(steps, unplaced bodies, unused pin indices) of the greedy Assur decomposition.
+class _Solver:
+    """The greedy Assur decomposition over bodies, pins [(a, a_point, b, b_point)], sliders
+    [(guide, body)], welds [(a, b)], cylinders [(name, base body, eye body)]."""
 
-    bodies: names in file order; pins: [(a, a_point, b, b_point)]; driver_of: {pin index:
-    coordinate index}; cylinders: [(name, base body, eye body)] closed as RPR dyads.
-    """
-    placed, used, steps = {GROUND}, set(), []
-    pending = list(cylinders)
+    def __init__(self, bodies, pins, driver_of=None, cylinders=(), welds=(), sliders=(),
+                 redundant=(), together=None, explicit=None, coordinate_pins=None):
+        self.bodies, self.pins, self.welds, self.sliders = bodies, pins, welds, sliders
+        self.driver_of, self.redundant = driver_of or {}, set(redundant)
+        self.together = together or (lambda a, b: True)
+        # inverse mode: {link: (parent, coordinates it needs)}, {coordinate: (body, body)}
+        self.explicit, self.coordinate_pins = explicit or {}, coordinate_pins or {}
+        self.placed, self.used, self.used_welds, self.used_sliders = {GROUND}, set(), set(), set()
+        self.steps, self.pending = [], list(cylinders)
 
-    def pins_between(x, pred):
-        return [k for k, p in enumerate(pins) if k not in used and x in (p[0], p[2])
-                and pred(p[2] if p[0] == x else p[0], k)]
+    def other(self, k: int, x: str) -> str:
+        p = self.pins[k]
+        return p[2] if p[0] == x else p[0]
 
-    while True:
-        for name, base, eye in list(pending):
-            if base in placed and eye in placed:
-                steps.append(CylinderStep(name, (base, eye)))
-                pending.remove((name, base, eye))
-        step = None
-        for k, c in driver_of.items():
-            a, _, b, _ = pins[k]
-            if k not in used and (a in placed) != (b in placed):
-                host, link = (a, b) if a in placed else (b, a)
-                step = DriverStep(link, host, k, c)
+    def free_pins(self, x, pred):
+        """Unused pins of body x, not a coordinate's, whose other body passes ``pred``."""
+        return [k for k, p in enumerate(self.pins) if k not in self.used
+                and k not in self.driver_of and x in (p[0], p[2]) and pred(self.other(k, x))]
+
+    def movable(self, x) -> bool:
+        """x can be a dyad's body: unplaced, not redundant, not placed by a rule."""
+        return x not in self.placed and x not in self.redundant and x not in self.explicit
+
+    def run(self):
+        while True:
+            for cyl in list(self.pending):
+                if cyl[1] in self.placed and cyl[2] in self.placed:
+                    self.steps.append(CylinderStep(cyl[0], (cyl[1], cyl[2])))
+                    self.pending.remove(cyl)
+            step = (self._driver() or self._weld() or self._explicit() or self._redundant()
+                    or self._rrr() or self._rrp())
+            if step is None:
                 break
-        if step is None:
-            step = _find_dyad(bodies, pins, placed, driver_of, pins_between)
-        if step is None:
-            break
-        steps.append(step)
-        if isinstance(step, DriverStep):
-            placed.add(step.link)
-            used.add(step.pin)
-        else:
-            placed.update(step.bodies)
-            used.update((*step.outer, step.inner))
-    unplaced = [b for b in bodies if b not in placed]
-    unused = [k for k in range(len(pins)) if k not in used]
-    return steps, unplaced, unused, pending
+            self.steps.append(step)
+        unplaced = [b for b in self.bodies if b not in self.placed]
+        unused = [k for k in range(len(self.pins)) if k not in self.used]
+        return self.steps, unplaced, unused
 
+    def _place(self, bodies, pins=(), weld=None, slider=None):
+        self.placed.update(bodies)
+        self.used.update(pins)
+        if weld is not None:
+            self.used_welds.add(weld)
+        if slider is not None:
+            self.used_sliders.add(slider)
 
-def _find_dyad(bodies, pins, placed, driver_of, pins_between):
-    free = [b for b in bodies if b not in placed]
-    for u1 in free:
-        for pa in pins_between(u1, lambda o, k: o in placed and k not in driver_of):
-            for pe in pins_between(u1, lambda o, k: o not in placed and k not in driver_of):
-                p = pins[pe]
-                u2 = p[2] if p[0] == u1 else p[0]
-                for pb in pins_between(u2, lambda o, k: o in placed and k not in driver_of):
-                    h1 = pins[pa][2] if pins[pa][0] == u1 else pins[pa][0]
-                    h2 = pins[pb][2] if pins[pb][0] == u2 else pins[pb][0]
-                    return DyadStep((u1, u2), (h1, h2), (pa, pb), pe)
-    return None
+    def _driver(self):
+        for k, c in self.driver_of.items():
+            a, _, b, _ = self.pins[k]
+            if k not in self.used and (a in self.placed) != (b in self.placed):
+                host, link = (a, b) if a in self.placed else (b, a)
+                self._place([link], [k])
+                return DriverStep(link, host, k, c)
+        return None
+
+    def _weld(self):
+        for k, (a, b) in enumerate(self.welds):
+            if k not in self.used_welds and (a in self.placed) != (b in self.placed):
+                host, link = (a, b) if a in self.placed else (b, a)
+                self._place([link], weld=k)
+                return WeldStep(link, host, k)
+        return None
+
+    def _known(self, c) -> bool:
+        return all(b in self.placed for b in self.coordinate_pins[c])
+
+    def _explicit(self):
+        for link, (parent, needs) in self.explicit.items():
+            if link not in self.placed and parent in self.placed and all(map(self._known, needs)):
+                self._place([link], [k for k, p in enumerate(self.pins)
+                                     if link in (p[0], p[2]) and self.other(k, link) in self.placed])
+                return ExplicitStep(link)
+        return None
+
+    def _redundant(self):
+        for link in self.bodies:
+            if link in self.redundant and link not in self.placed:
+                ks = self.free_pins(link, lambda o: o in self.placed)
+                if len(ks) == 2:
+                    self._place([link], ks)
+                    return RedundantStep(link, (ks[0], ks[1]))
+        return None
+
+    def _rrr(self):
+        for paired in (self.together, lambda a, b: True):   # a forced pairing first
+            for u1 in self.bodies:
+                if not self.movable(u1):
+                    continue
+                for pa in self.free_pins(u1, lambda o: o in self.placed):
+                    for pe in self.free_pins(u1, lambda o, u=u1, f=paired: self.movable(o)
+                                             and f(u, o)):
+                        u2 = self.other(pe, u1)
+                        for pb in self.free_pins(u2, lambda o: o in self.placed):
+                            step = DyadStep((u1, u2), (self.other(pa, u1), self.other(pb, u2)),
+                                            (pa, pb), pe)
+                            self._place((u1, u2), (pa, pb, pe))
+                            return step
+        return None
+
+    def _rrp(self):
+        for paired in (self.together, lambda a, b: True):
+            for s, (guide, slider) in enumerate(self.sliders):
+                if s in self.used_sliders or guide not in self.placed or not self.movable(slider):
+                    continue
+                for pe in self.free_pins(slider, lambda o, s=slider, f=paired: self.movable(o)
+                                         and f(o, s)):
+                    rod = self.other(pe, slider)
+                    for pa in self.free_pins(rod, lambda o: o in self.placed):
+                        step = DyadStep((rod, slider), (self.other(pa, rod), guide), (pa, None),
+                                        pe, s)
+                        self._place((rod, slider), (pa, pe), slider=s)
+                        return step
+        return None
 
 
 def _pin_tuples(graph: JointGraph):
     return [(p.a, p.a_point, p.b, p.b_point) for p in graph.pins]
 
 
-def decompose(graph: JointGraph) -> Decomposition:
-    """Driving links, RRR dyads and cylinders of ``graph`` in closing order; a
-    ModelFileError names the links left over, or the pin that no group closes."""
+def decompose(graph: JointGraph, together=None) -> Decomposition:
+    """Driving links, welded and redundant links, dyads and cylinders of ``graph`` in
+    closing order; ``together(a, b)``: whether two links should form a dyad (a forced
+    ``[modules]``: such pairs are tried first). A ModelFileError names the links left
+    over, or the joint that no group closes."""
     driver_of = {d.pin: d.coordinate for d in graph.drivers}
-    cyl = [(c.name, c.base[0], c.eye[0]) for c in graph.cylinders]
-    steps, unplaced, unused, pending = _solve(list(graph.links), _pin_tuples(graph),
-                                              driver_of, cyl)
+    solver = _Solver(list(graph.links), _pin_tuples(graph), driver_of,
+                     [(c.name, c.base[0], c.eye[0]) for c in graph.cylinders],
+                     [(w.a, w.b) for w in graph.welds],
+                     [(s.guide, s.body) for s in graph.sliders],
+                     [name for name, _ in graph.redundant], together)
+    steps, unplaced, unused = solver.run()
     if unplaced:
         raise graph.error(
             "the mechanism does not decompose into driving links and dyads (Assur groups of "
-            f"class II: RRR, RPR); left over: {', '.join(unplaced)}", "topology")
+            f"class II: RRR, RRP, RPR); left over: {', '.join(unplaced)}", "topology")
     for k in unused:
         pin, d = graph.pins[k], next((d for d in graph.drivers if d.pin == k), None)
         if d is not None:
             raise graph.error(f"the angle of pin {pin.a}.{pin.a_point}-{pin.b}.{pin.b_point} "
                               "is fixed by a dyad already: it cannot be a coordinate", d.field)
         raise graph.error(f"pin {pin.a}.{pin.a_point}-{pin.b}.{pin.b_point} closes a loop "
-                          "that no dyad closes (over-constrained)", pin.field)
-    assert not pending   # every body is placed, so every cylinder closed
+                          "that no dyad closes (over-constrained; a link that duplicates a "
+                          "side of a parallelogram belongs in [topology] redundant)", pin.field)
+    for k, w in enumerate(graph.welds):
+        if k not in solver.used_welds:
+            raise graph.error(f"the weld {w.a}.{w.a_point}-{w.b}.{w.b_point} joins two bodies "
+                              "placed already (over-constrained)", w.field)
+    for k, s in enumerate(graph.sliders):
+        if k not in solver.used_sliders:
+            raise graph.error(f"the slider of '{s.body}' on '{s.guide}' closes a loop that no "
+                              "RRP dyad closes (over-constrained)", s.field)
+    assert not solver.pending   # every body is placed, so every cylinder closed
     return Decomposition(tuple(steps))
 
 
@@ -182,14 +280,20 @@ def inverse_graph(graph: JointGraph):
     return bodies, pins
 
 
-def inverse_steps(graph: JointGraph):
-    """(RRR dyad steps giving every link from the cylinder lengths, "") or (None, reason)."""
+def inverse_steps(graph: JointGraph, explicit=None):
+    """(steps giving every link from the cylinder lengths, "") or (None, reason).
+
+    explicit: {link: (parent, coordinate indices it turns with)} of the links explicit in q
+    that no coordinate drives (welded, parallelogram and redundant links)."""
     n, m = len(graph.drivers), len(graph.cylinders)
     if n != m:
         return None, (f"{m} cylinder(s) for {n} coordinates: not fully actuated, so d "
                       "does not determine q")
     bodies, pins = inverse_graph(graph)
-    steps, unplaced, _, _ = _solve(bodies, pins, {})
+    solver = _Solver(bodies, pins, welds=[(w.a, w.b) for w in graph.welds],
+                     sliders=[(s.guide, s.body) for s in graph.sliders], explicit=explicit,
+                     coordinate_pins={d.coordinate: d.bodies for d in graph.drivers})
+    steps, unplaced, _ = solver.run()
     if unplaced:
         return None, ("the cylinder lengths do not place the links dyad by dyad (left: "
                       f"{', '.join(unplaced)})")

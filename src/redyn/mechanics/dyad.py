@@ -18,6 +18,17 @@ dyad's own two joints q_own, reaching the far pin E that chain (1) also reaches:
 
 and H_k = [H_pre; H_own]. G_own (2 × 2) singular is the dyad's toggle. A cylinder is the
 RPR case: own joints R at the barrel pivot L and P along the axis, q_own = [θ, d].
+
+RRP (a rod pinned at A to a placed body and at E to a slider whose point runs on a line
+of a placed guide, direction t): E runs on the line P0 + s t (P0: the guide's first point
+shifted by the slider's own offset of E), so with h = t × (A − P0)
+
+    s = t · (A − P0) + σ √(a² − h²),     E = P0 + s t
+
+and the chain (k) runs through the guide's joints, then P along t (the slider, q = s)
+and R at E (the rod), to the far pin A that chain (1) reaches through the rod's host:
+q_own = [s, φ_rod]. G_own = [t, x × (A − E)] is singular where the rod stands
+perpendicular to the guide, the toggle of a slider-crank.
 """
 
 from __future__ import annotations
@@ -38,12 +49,38 @@ def _perp(u):
 
 def inner_pin(A, B, a: float, b: float, sigma: int) -> ca.SX:
     """E (2,) of the RRR dyad with outer pins A, B (2,), |AE| = a, |BE| = b, branch σ."""
+    return inner_pin_parts(A, B, a, b, sigma)[0]
+
+
+def inner_pin_parts(A, B, a: float, b: float, sigma: int):
+    """(E (2,), c = |B − A|, cos α, sin α) of ``inner_pin``: its named intermediate steps."""
     r = B - A
     c = ca.norm_2(r)
     u = r / c
     cos_a = (a**2 + c**2 - b**2) / (2 * a * c)
     sin_a = ca.sqrt(1 - cos_a**2)
-    return A + a * (cos_a * u + sigma * sin_a * _perp(u))
+    return A + a * (cos_a * u + sigma * sin_a * _perp(u)), c, cos_a, sin_a
+
+
+def inner_pin_numeric(A, B, a: float, b: float, sigma: int) -> np.ndarray:
+    """E (2,) of ``inner_pin`` at numeric A, B (2,)."""
+    return np.array(ca.evalf(inner_pin(ca.DM(np.asarray(A, float)),
+                                       ca.DM(np.asarray(B, float)), a, b, sigma))).ravel()
+
+
+def slide_pin(A, P0, t, a: float, sigma: int):
+    """(E (2,), s, h) of the RRP dyad: E on the line P0 + s t (t unit), |E − A| = a, branch
+    σ; h: the distance of A from the line (signed)."""
+    w = A - P0
+    h = t[0] * w[1] - t[1] * w[0]
+    s = t[0] * w[0] + t[1] * w[1] + sigma * ca.sqrt(a**2 - h**2)
+    return P0 + s * t, s, h
+
+
+def slide_reach(A, P0, t, a: float) -> tuple[float, float]:
+    """(distance of A from the line P0 + s t, a) at numeric values: closes if the first ≤ a."""
+    w, t = np.asarray(A, float) - np.asarray(P0, float), np.asarray(t, float)
+    return abs(float(t[0] * w[1] - t[1] * w[0])), a
 
 
 def reach(A, B, a: float, b: float) -> tuple[float, float, float]:
@@ -71,7 +108,9 @@ class DyadClosure:
     chain: the chain (k) — the prefix joints, then the two own joints — over q_k =
     [q_pre (n_pre), q_own (2)]; n_joints: number of prefix joints (the dyad's bodies are
     links n_joints + 1 and n_joints + 2); J (n_k, n), H (n_k matrices (n, n)): J_k and
-    H_k; G_own (2, 2) at the far pin (singular at a toggle).
+    H_k; G_own (2, 2) at the far pin (singular at a toggle); eta: q̇ (n,) → q̇ᵀ H_k q̇
+    (n_k,), the same closure contracted with q̇ first (no H formed: what the forward
+    dynamics needs).
     """
 
     chain: LinkChain
@@ -82,10 +121,11 @@ class DyadClosure:
     G_own: ca.SX
     J_E1: ca.SX
     J_Ek: ca.SX
+    eta: object = None
 
     def carrier(self, k: int) -> BodyChain:
         """The BodyChain of the dyad's own body k (1 or 2)."""
-        return BodyChain(self.chain, self.n_joints + k, self.J, self.H)
+        return BodyChain(self.chain, self.n_joints + k, self.J, self.H, self.eta)
 
 
 def close_on_prefix(prefix: BodyChain | None, own: tuple[ScrewJoint, ScrewJoint], E,
@@ -118,7 +158,16 @@ def close_on_prefix(prefix: BodyChain | None, own: tuple[ScrewJoint, ScrewJoint]
             term -= G_pre[r, k] * H_c[k]
         rhs.append(term)
     H_k = list(H_c) + star(G_inv, rhs)
-    return DyadClosure(chain, nj, nc, J_k, H_k, G_own, J_E1, G)
+    eta_c = prefix.eta if prefix is not None and prefix.eta is not None else None
+
+    def eta(qdot):
+        """q̇ᵀ H_k q̇ = [η_pre; G_own⁻¹ (q̇ᵀ H_E^(1) q̇ − q̇_kᵀ H_E^(k) q̇_k − G_pre η_pre)]."""
+        pre = eta_c(qdot) if eta_c is not None else ca.SX.zeros(nc)
+        r = target.products(qdot)[0][PLANE] - inf_k.products(ca.mtimes(J_k, qdot))[0][PLANE]
+        if nc:
+            r -= ca.mtimes(G_pre, pre)
+        return ca.vertcat(pre, ca.mtimes(G_inv, r))
+    return DyadClosure(chain, nj, nc, J_k, H_k, G_own, J_E1, G, eta)
 
 
 def close_rrr(A2, E2, B2, first: BodyChain | None, second_target: Influence,
@@ -140,4 +189,13 @@ def close_cylinder_on(L2, E2, base: BodyChain | None, eye_target: Influence,
     own = (ScrewJoint(REVOLUTE, X_AXIS, L), ScrewJoint(PRISMATIC, u, L))
     cl = close_on_prefix(base, own, E, eye_target, n)
     return CylinderClosure(ca.atan2(r[2], r[1]), d, L, u, cl.chain, cl.n_joints, cl.J_E1,
-                           cl.J_Ek, cl.J, cl.H)
+                           cl.J_Ek, cl.J, cl.H, cl.eta)
+
+
+def close_rrp(A2, E2, t2, guide: BodyChain | None, rod_target: Influence,
+              n: int) -> DyadClosure:
+    """The RRP dyad's closure: own joints P along the guide direction t (the slider) and R
+    at E (the rod), far pin A reached by chain (1) (``rod_target``: influence of A w.r.t.
+    q through the rod's host); the chain's prefix is the guide's (None: the frame)."""
+    own = (ScrewJoint(PRISMATIC, embed(t2), embed(E2)), ScrewJoint(REVOLUTE, X_AXIS, embed(E2)))
+    return close_on_prefix(guide, own, embed(A2), rod_target, n)

@@ -45,7 +45,8 @@ class LinkChain:
         inf = influence(self.joints, P, link)
         A = ca.SX(ca.DM(self.A))
         return Influence(ca.mtimes(inf.G, A), congruence(inf.H, A),
-                         ca.mtimes(inf.Gw, A), congruence(inf.Hw, A))
+                         ca.mtimes(inf.Gw, A), congruence(inf.Hw, A),
+                         lambda qdot: inf.products(ca.mtimes(A, qdot)))
 
 
 class TreeKinematics:
@@ -107,12 +108,14 @@ class TreeKinematics:
 class BodyChain:
     """How a body moves: it is link ``link`` (1-based) of the serial ``chain``, whose
     coordinates q_c map onto q by q̇_c = J q̇, q̈_c = J q̈ + q̇ᵀ H q̇ (J (n_c, n), H a list of
-    n_c matrices (n, n)). J None means q_c = q (an explicit link: J = I, H = 0)."""
+    n_c matrices (n, n)); eta: q̇ (n,) → q̇ᵀ H q̇ (n_c,) without forming H. J None means
+    q_c = q (an explicit link: J = I, H = 0)."""
 
     chain: LinkChain
     link: int
     J: ca.SX | None = None
     H: list | None = None
+    eta: object | None = None
 
     @property
     def joints(self) -> tuple[ScrewJoint, ...]:
@@ -135,5 +138,10 @@ class BodyChain:
             return [ca.mtimes([self.J.T, Hs[r], self.J])
                     + sum((G[r, k] * self.H[k] for k in range(G.shape[1])),
                           ca.SX.zeros(self.J.shape[1], self.J.shape[1])) for r in range(3)]
+
+        def bias(qdot):          # q̇_cᵀ H_c q̇_c + G_c (q̇ᵀ H q̇), q̇_c = J q̇
+            a, aw = inf.products(ca.mtimes(self.J, qdot))
+            eta = self.eta(qdot)
+            return a + ca.mtimes(inf.G, eta), aw + ca.mtimes(inf.Gw, eta)
         return Influence(ca.mtimes(inf.G, self.J), lift(inf.G, inf.H),
-                         ca.mtimes(inf.Gw, self.J), lift(inf.Gw, inf.Hw))
+                         ca.mtimes(inf.Gw, self.J), lift(inf.Gw, inf.Hw), bias)

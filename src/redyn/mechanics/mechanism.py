@@ -81,33 +81,62 @@ class Counterbalance:
 
 
 @dataclass(frozen=True)
+class Part:
+    """A hydraulic part chosen by kind in the model file (a valve, the fluid, the supply;
+    io/circuit.py, docs/model-format.md): ``values`` its numeric parameters by field (SI,
+    named "<owner>.<field>" among the hydraulic parameters), ``data`` what is fixed
+    (tables, formulas, polynomial coefficients, the spool's order)."""
+
+    kind: str
+    values: Mapping[str, float] = field(default_factory=dict)
+    data: Mapping[str, object] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
 class Hydraulics:
-    """Hydraulic parameters of one cylinder and its valve (paper eq. 27-32), SI."""
+    """Hydraulic parameters of one cylinder and its valve (paper eq. 27-32), SI.
+
+    The valve fields (valve_gain ... gmax_rod) are those of the paper's valve written on
+    the cylinder (the default); None when the cylinder's valve is a ``Part`` (``valve``).
+    coulomb_friction is None for viscous friction; ``extra`` holds the Stribeck fields."""
 
     area_cap: float          # A1, m²
     area_rod: float          # A2, m²
-    dead_volume_cap: float   # V01, m³
+    dead_volume_cap: float   # V01, m³ (0 allowed where the chamber never empties)
     dead_volume_rod: float   # V02 without the stroke volume, m³
     leakage: float           # C_t, m³/(s Pa)
-    coulomb_friction: float  # F_c, N
+    coulomb_friction: float | None  # F_c, N
     viscous_friction: float  # β, N s/m
-    valve_gain: float        # k_v, 1/V
-    deadband: float          # x0 of the flow-gain functions, -
-    gmax_cap: float          # m², metering chamber 1
-    gmax_rod: float          # m², metering chamber 2
+    valve_gain: float | None  # k_v, 1/V
+    deadband: float | None   # x0 of the flow-gain functions, -
+    gmax_cap: float | None   # m², metering chamber 1
+    gmax_rod: float | None   # m², metering chamber 2
     counterbalance: Counterbalance | None = None
+    valve: Part | None = None                 # a valve chosen by kind, else the above
+    cylinder: str = "single_rod"             # or "double_rod"
+    friction: str = "coulomb_viscous"        # or "stribeck", "viscous"
+    extra: Mapping[str, float] = field(default_factory=dict)   # static_friction, ...
 
 
-# Hydraulic parameters that may be zero; the deadband lies in [0, 1); all others are > 0.
-NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure")
+# Hydraulic parameters (by the last part of their name) that may be zero; those below lie
+# in [0, 1), (0, 1] and (-1, 1); all others are > 0.
+NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure",
+                "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping")
+UNIT_INTERVAL = ("deadband", "air_fraction")
+FRACTION = ("discharge_coefficient",)
+SIGNED_FRACTION = ("overlap",)
 
 
 def admissible(kind: str):
     """(test, description) of the values a hydraulic parameter of this kind may take."""
     if kind in NON_NEGATIVE:
         return (lambda v: v >= 0), "≥ 0"
-    if kind == "deadband":
+    if kind in UNIT_INTERVAL:
         return (lambda v: 0 <= v < 1), "in [0, 1)"
+    if kind in FRACTION:
+        return (lambda v: 0 < v <= 1), "in (0, 1]"
+    if kind in SIGNED_FRACTION:
+        return (lambda v: -1 < v < 1), "in (-1, 1)"
     return (lambda v: v > 0), "> 0"
 
 
@@ -144,12 +173,15 @@ class DyadBody:
 
 @dataclass(frozen=True)
 class Dyad:
-    """An RRR dyad (Assur group of class II): two bodies joined at an inner pin E, each
-    pinned to a body already placed (DESIGN.md 3b).
+    """A dyad (Assur group of class II): two bodies joined at an inner pin E, each joined
+    to a body already placed (DESIGN.md 3b).
 
-    bodies: (first, second); outer: ((host of the first, its point, the first's point),
-    (host of the second, its point, the second's point)), host "ground" for the frame
-    (its point is then a fixed point); inner: (point of the first, point of the second).
+    RRR: bodies (first, second); outer: ((host of the first, its point, the first's
+    point), (host of the second, its point, the second's point)), host "ground" for the
+    frame (its point is then a fixed point); inner: (point of the first, point of the
+    second). RRP: the first body is the rod, the second the slider; outer[1] is (guide
+    body, first guide point, the slider's point on the line) and ``guide`` the two guide
+    points (first, second) whose line the slider's point runs on, its x axis along it.
     """
 
     name: str
@@ -157,13 +189,19 @@ class Dyad:
     outer: tuple[tuple[str, str, str], tuple[str, str, str]]
     inner: tuple[str, str]
     field: str = "topology"           # where the file describes it, for error messages
+    guide: tuple[str, str] | None = None
+
+    @property
+    def kind(self) -> str:
+        return "RRR" if self.guide is None else "RRP"
 
 
 @dataclass(frozen=True)
 class Module:
     """A module of the reduced system: "links" (explicit in q, J_i = I, H_i = 0),
     "cylinder" (an R-P chain closed on the links at the rod eye, q_i = [θ, d]) or "dyad"
-    (the two bodies of an RRR dyad, q_i = [prefix, φ_1, φ_2], closed at its far pin)."""
+    (the two bodies of an RRR or RRP dyad, q_i = [prefix, own joints], closed at its far
+    pin)."""
 
     name: str
     kind: str
@@ -173,33 +211,48 @@ class Module:
 
 @dataclass(frozen=True)
 class SupplyParameters:
-    """Circuit-wide hydraulic parameters (SI)."""
+    """Circuit-wide hydraulic parameters (SI). supply_pressure is None when ``source``
+    (a supply chosen by kind) replaces the constant supply; density and bulk_modulus are
+    None when ``fluid`` is given; compensator_dp is None when no cylinder has the paper's
+    valve written on the cylinder."""
 
-    supply_pressure: float   # P_s, Pa
+    supply_pressure: float | None   # P_s, Pa
     tank_pressure: float     # P_T, Pa
-    compensator_dp: float    # ΔP, Pa
-    density: float           # ρ, kg/m³
-    bulk_modulus: float      # β_e, Pa
+    compensator_dp: float | None    # ΔP, Pa
+    density: float | None    # ρ, kg/m³
+    bulk_modulus: float | None      # β_e, Pa
     flow_gain_polynomial: tuple[float, ...] = (0.3, 0.5, 0.2)
+    fluid: Part | None = None       # [hydraulics.fluid]
+    source: Part | None = None      # [hydraulics.supply]
 
 
 @dataclass(frozen=True)
 class Experiment:
-    """A default experiment: valve inputs as expressions of t, duration, initial state."""
+    """A default experiment: valve inputs as expressions of t, duration, initial state.
+
+    The initial state is rest at initial_q with initial_rod_pressure and cap pressures
+    from the static balance; or, with initial_pressures (p_cap (m,), p_rod (m,) Pa), both
+    chamber pressures given, at rest or, with initial_velocity (n,) rad/s, moving.
+    initial_supply_pressure (Pa) starts a supply whose pressure is a state."""
 
     inputs: Mapping[str, str]        # actuator name -> expression of t (V)
     duration: float                  # s
     sample_period: float             # s, position sensor sampling
-    initial_q: np.ndarray            # (n,) rad, at rest
-    initial_rod_pressure: float      # Pa
+    initial_q: np.ndarray            # (n,) rad
+    initial_rod_pressure: float | None   # Pa, None with initial_pressures
+    initial_pressures: tuple[np.ndarray, np.ndarray] | None = None
+    initial_velocity: np.ndarray | None = None
+    initial_supply_pressure: float | None = None
 
 
 @dataclass(frozen=True)
 class Mechanism:
     """A whole machine: coordinates, fixed points, links, actuators, modules, loops.
 
-    ``links`` are the bodies explicit in q (angles linear in q), ``dyads`` the RRR dyads
-    placed on them in closing order; a cylinder's rod eye or barrel may be on either.
+    ``links`` are the bodies explicit in q (angles linear in q: driving, welded and
+    parallelogram links), ``dyads`` the RRR and RRP dyads placed on them in closing order;
+    a cylinder's rod eye or barrel may be on either. ``loops``: the points that coincide
+    where a parallelogram or a redundant link closes (checked across the working range).
     """
 
     name: str
@@ -216,10 +269,12 @@ class Mechanism:
     supply: SupplyParameters | None = None
     experiment: Experiment | None = None
     parameters: Mapping[str, float] = field(default_factory=dict)
-    # RRR dyads in closing order (mechanics/decompose.py), and the joint graph of a file in
-    # the joint-graph form (mechanics/graph.py; None for the legacy form)
+    # dyads in closing order (mechanics/decompose.py), and the joint graph of the file
+    # (mechanics/graph.py)
     dyads: tuple[Dyad, ...] = ()
     graph: object | None = None
+    # {loop name: the field of the file that closes it} (a pin of [topology])
+    loop_fields: Mapping[str, str] = field(default_factory=dict)
 
     @property
     def n(self) -> int:

@@ -20,6 +20,7 @@ from redyn.errors import (
     SingularConfigurationError,
     UnreachableError,
 )
+from redyn.mechanics.fast_path import FastPath
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE, lever_ratio
 from redyn.mechanics.symbolic import SymbolicModel, build
@@ -102,6 +103,9 @@ class Model:
     def kinematics(self, q):
         """(d, J, H) at q (n,) rad: cylinder lengths d (m,) in m, J = ∂d/∂q (m, n) in m/rad
         and H (m, n, n) in m/rad², so that d̈ = J q̈ + q̇ᵀ H q̇."""
+        fast = self._fast.get("kinematics")
+        if fast is not None:
+            return fast(q)
         q = _as_vector(q, self.n, "q")
         d, J, Hf = (np.array(x) for x in self._kin(q))
         H = Hf.reshape(self.n_act, self.n, self.n, order="C")
@@ -118,6 +122,9 @@ class Model:
 
     def to_actuator(self, q, qdot):
         """(d (m,) in m, ḋ (m,) in m/s) of the cylinders at q (n,) rad, q̇ (n,) rad/s."""
+        fast = self._fast.get("to_actuator")
+        if fast is not None:
+            return fast(q, qdot)
         d, J, _ = self.kinematics(q)
         return d, J @ _as_vector(qdot, self.n, "qdot")
 
@@ -126,6 +133,9 @@ class Model:
         ḋ (m,) in m/s; fully actuated machines only, on the branch of the reference
         configuration. Raises UnreachableError or SingularConfigurationError."""
         self._require_actuator_space()
+        fast = self._fast.get("from_actuator")
+        if fast is not None:
+            return fast(d, ddot)
         d = _as_vector(d, self.n_act, "d")
         q = np.array(self._inv(d)).ravel()
         if not np.all(np.isfinite(q)):
@@ -166,6 +176,9 @@ class Model:
     def joint_space(self, q, qdot):
         """(M (n, n) kg m², C q̇ (n,) N m, G (n,) N m) of M q̈ + C q̇ + G = Jᵀ f (eq. 12)
         at q (n,) rad, q̇ (n,) rad/s."""
+        fast = self._fast.get("joint_space")
+        if fast is not None:
+            return fast(q, qdot)
         q = _as_vector(q, self.n, "q")
         out = [np.array(x) for x in self._joint(q, _as_vector(qdot, self.n, "qdot"))]
         return _finite((out[0], out[1].ravel(), out[2].ravel()), "joint-space dynamics", q)
@@ -173,6 +186,9 @@ class Model:
     def forward_dynamics(self, q, qdot, f):
         """q̈ (n,) in rad/s² at q (n,) rad, q̇ (n,) rad/s for cylinder forces f (m,) in N,
         positive extending."""
+        fast = self._fast.get("forward_dynamics")
+        if fast is not None:
+            return fast(q, qdot, f)
         q = _as_vector(q, self.n, "q")
         qdd = np.array(self._fd(q, _as_vector(qdot, self.n, "qdot"),
                                 _as_vector(f, self.n_act, "f"))).ravel()
@@ -185,9 +201,18 @@ class Model:
         from redyn.native.function import NativeFunction
         return NativeFunction(self._fd)
 
+    @cached_property
+    def _fast(self) -> FastPath:
+        """The methods compiled after their first calls (``fast_path.py``)."""
+        return FastPath(self)
+
     def actuator_space(self, d, ddot):
         """(D_d (m, m) kg, C_d ḋ (m,) N, G_d (m,) N) of D_d d̈ + C_d ḋ + G_d = f (eq. 15)
         at d (m,) in m, ḋ (m,) in m/s (fully actuated machines)."""
+        self._require_actuator_space()
+        fast = self._fast.get("actuator_space")
+        if fast is not None:
+            return fast(d, ddot)
         q, _ = self.from_actuator(d, ddot)
         out = [np.array(x) for x in self._act(_as_vector(d, self.n_act, "d"),
                                               _as_vector(ddot, self.n_act, "ddot"))]
@@ -248,7 +273,8 @@ def _validate(model: Model) -> None:
                 where = ("at the reference configuration" if k == 0 else
                          f"in motion (at q = {np.round(np.degrees(qk), 3)} deg)")
                 raise ModelFileError(f"the loop does not close {where}: {a} and {b} are "
-                                     f"{gap:.4g} m apart", mech.source, f"loops.{name}")
+                                     f"{gap:.4g} m apart", mech.source,
+                                     mech.loop_fields.get(name, f"loops.{name}"))
     d, J, _ = model.kinematics(q)
     for k, (name, act) in enumerate(mech.actuators.items()):
         lo, hi = act.s_min, act.s_min + act.stroke

@@ -37,15 +37,32 @@ class BodyMotion:
 
 @dataclass(frozen=True)
 class ModuleDynamics:
-    """D_i (n_i, n_i), H_Ci (list of n_i matrices (n_i, n_i)), g_i (n_i,) of a module."""
+    """D_i (n_i, n_i), H_Ci (list of n_i matrices (n_i, n_i)), g_i (n_i,) of a module, and
+    the bodies it was assembled from (empty for a module given by its entries)."""
 
     D: ca.SX
     H_C: list
     g: ca.SX
+    bodies: tuple = ()
+    gravity: object = None        # g⃗ (3,) m/s² of g_i, with the bodies
 
     def bias(self, qdot_i) -> ca.SX:
-        """q̇_iᵀ H_Ci q̇_i (n_i,)."""
-        return quadratic(self.H_C, qdot_i)
+        """q̇_iᵀ H_Ci q̇_i (n_i,). From the bodies, body by body (DESIGN.md 2):
+
+            Σ_k m_k G_kᵀ (q̇_iᵀ H_k q̇_i) + Gω_kᵀ [ I_k (q̇_iᵀ Hω_k q̇_i) + ω_k × I_k ω_k ]
+
+        the same numbers as contracting H_Ci with q̇_i twice, in O(n_i²) per body instead of
+        O(n_i³) per module (the forward dynamics' largest term); else from H_Ci."""
+        if not self.bodies:
+            return quadratic(self.H_C, qdot_i)
+        out = ca.SX.zeros(self.D.shape[0])
+        for b in self.bodies:
+            G, Gw, I = b.influence.G, b.influence.Gw, b.inertia
+            w = ca.mtimes(Gw, qdot_i)
+            a, aw = b.influence.products(qdot_i)
+            out += b.mass * ca.mtimes(G.T, a)
+            out += ca.mtimes(Gw.T, ca.mtimes(I, aw) + ca.cross(w, ca.mtimes(I, w)))
+        return out
 
 
 def _cross_matrix(w) -> ca.SX:
@@ -74,4 +91,4 @@ def module_dynamics(bodies: Sequence[BodyMotion], gravity) -> ModuleDynamics:
             gyro = 0.5 * (gyro + gyro.T)
             for k in range(n):
                 H_C[k] += Gw[c, k] * gyro
-    return ModuleDynamics(D, H_C, g)
+    return ModuleDynamics(D, H_C, g, tuple(bodies), ca.SX(gravity))

@@ -1,10 +1,12 @@
 """Symbolic positions and carrying chains of every body of a machine: the explicit links
-(``kinematics.TreeKinematics``, angles linear in q) and then the RRR dyads in closing order
-(``dyad``: closed-form positions, J_k and H_k by the closure with known prefix).
+(``kinematics.TreeKinematics``, angles linear in q) and then the RRR and RRP dyads in
+closing order (``dyad``: closed-form positions, J_k and H_k by the closure with known
+prefix).
 
-The assembly branch σ of each dyad is chosen at the reference configuration: the one whose
-body angle is nearest the ``reference_angle`` of the file, and kept everywhere. A dyad that
-cannot close there, or whose hint is far from both assemblies, is a ``ModelFileError``.
+The assembly branch σ of each dyad is chosen at the reference configuration (``branch``):
+the one whose body angle is nearest the ``reference_angle`` of the file, and kept
+everywhere. A dyad that cannot close there, or whose hint is far from both assemblies, is
+a ``ModelFileError``.
 """
 
 from __future__ import annotations
@@ -14,28 +16,33 @@ import math
 import casadi as ca
 import numpy as np
 
-from redyn.errors import ModelFileError
-from redyn.mechanics.dyad import DyadClosure, close_rrr, inner_pin, reach, transmission_angle
+from redyn.mechanics.branch import rrp_branch, rrr_branch
+from redyn.mechanics.dyad import (
+    DyadClosure,
+    close_rrp,
+    close_rrr,
+    inner_pin_parts,
+    slide_pin,
+    transmission_angle,
+)
 from redyn.mechanics.kinematics import BodyChain, TreeKinematics, embed, rot
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.screw import Influence
-
-# A reference_angle this far (deg) from both assemblies is taken for a mistake in the file.
-BRANCH_TOLERANCE = 30.0
-
-
-def _wrap_deg(x: float) -> float:
-    return (x + 180.0) % 360.0 - 180.0
 
 
 class Placement:
     """Positions (2,) in the base frame, angles (rad) and BodyChains of all bodies at the
     symbolic coordinates q (SX (n,)): ``origin``, ``angle``, ``carrier``; ``closures``
     {dyad name: DyadClosure}, ``sigma`` {dyad name: ±1}, ``transmission`` {dyad name: SX},
-    ``inner`` {dyad name: inner pin E (2,)}."""
+    ``inner`` {dyad name: inner pin E (2,)}.
 
-    def __init__(self, mech: Mechanism, q: ca.SX):
-        self.mech, self.q = mech, q
+    A dyad body is turned by (cos φ, sin φ) taken from the unit vector along one of its
+    sides (``turn``: no atan2, sin or cos in the compiled model); ``printable`` turns it by
+    the sine and cosine of its angle φ itself (the same numbers, the form the printed
+    equations name)."""
+
+    def __init__(self, mech: Mechanism, q: ca.SX, printable: bool = False):
+        self.mech, self.q, self.printable = mech, q, printable
         self.tree = TreeKinematics(mech, q)
         self.angle = dict(self.tree.angle)
         self.origin = dict(self.tree.origin)
@@ -46,8 +53,13 @@ class Placement:
         self.sigma: dict[str, int] = {}
         self.transmission: dict[str, ca.SX] = {}
         self.inner: dict[str, ca.SX] = {}       # {dyad name: its inner pin E (2,)}
+        # {dyad body: (cos, sin) of its angle}, from the unit vector along one of its sides
+        # (no atan2, sin, cos in the compiled model)
+        self.turn: dict[str, tuple] = {}
+        # {dyad name: its closed form's steps (outer pins, c, cos α, sin α; or P0, t, h, s)}
+        self.parts: dict[str, dict] = {}
         for dyad in mech.dyads:
-            self._place(dyad)
+            (self._place_rrp if dyad.guide else self._place_rrr)(dyad)
 
     def named_point(self, body: str, point: str) -> ca.SX:
         """Base-frame position (2,) of a named point of a body, or of a fixed point."""
@@ -57,12 +69,44 @@ class Placement:
 
     def point(self, body: str, local) -> ca.SX:
         """Base-frame position (2,) of a point given in the body's frame (2,)."""
+        if body in self.turn:
+            c, s = self.turn[body]
+            return self.origin[body] + ca.vertcat(c * local[0] - s * local[1],
+                                                  s * local[0] + c * local[1])
         return self.origin[body] + rot(self.angle[body], ca.DM(local))
+
+    def body_angle(self, body: str) -> ca.SX:
+        """Absolute angle (rad) of a body's x axis (0 for the ground)."""
+        return ca.SX(0) if body == "ground" else self.angle[body]
 
     def _carrier(self, host: str) -> BodyChain | None:
         return None if host == "ground" else self.carrier[host]
 
-    def _place(self, dyad) -> None:
+    def _target(self, host: str, P) -> Influence:
+        """Influence of the point P (2,) of ``host`` w.r.t. q (zero on the frame)."""
+        n = self.mech.n
+        if host != "ground":
+            return self.carrier[host].influence_q(embed(P))
+        return Influence(ca.SX.zeros(3, n), [ca.SX.zeros(n, n)] * 3, ca.SX.zeros(3, n),
+                         [ca.SX.zeros(n, n)] * 3)
+
+    def _numeric(self, *exprs):
+        f = ca.Function("reference", [self.q], list(exprs))
+        return [np.array(v).ravel() for v in f(self.mech.q_reference)]
+
+    def _set(self, body, e, r, point, local) -> None:
+        """Place ``body`` (a DyadBody) so that its local vector r (2,) points along the unit
+        vector e (2,, SX), its point ``local`` at ``point``: angle atan2(e) − atan2(r)."""
+        beta = math.atan2(r[1], r[0])
+        cb, sb = math.cos(beta), math.sin(beta)
+        self.angle[body.name] = ca.atan2(e[1], e[0]) - beta
+        if not self.printable:
+            self.turn[body.name] = (e[0] * cb + e[1] * sb, e[1] * cb - e[0] * sb)
+        self.local[body.name] = body.points
+        self.origin[body.name] = ca.SX.zeros(2)
+        self.origin[body.name] = point - self.point(body.name, local)
+
+    def _place_rrr(self, dyad) -> None:
         (h1, pa_host, pa_own), (h2, pb_host, pb_own) = dyad.outer
         b1, b2 = dyad.bodies
         e1, e2 = dyad.inner
@@ -70,52 +114,42 @@ class Placement:
         r1 = np.asarray(b1.points[e1]) - np.asarray(b1.points[pa_own])   # A → E on body 1
         r2 = np.asarray(b2.points[pb_own]) - np.asarray(b2.points[e2])   # E → B on body 2
         a, b = float(np.linalg.norm(r1)), float(np.linalg.norm(r2))
-        sigma = self._branch(dyad, A, B, a, b, r1, r2)
-        E = self.inner[dyad.name] = inner_pin(A, B, a, b, sigma)
-        phi1 = ca.atan2(E[1] - A[1], E[0] - A[0]) - math.atan2(r1[1], r1[0])
-        phi2 = ca.atan2(B[1] - E[1], B[0] - E[0]) - math.atan2(r2[1], r2[0])
-        self.angle[b1.name], self.angle[b2.name] = phi1, phi2
-        self.origin[b1.name] = A - rot(phi1, ca.DM(b1.points[pa_own]))
-        self.origin[b2.name] = E - rot(phi2, ca.DM(b2.points[e2]))
-        self.local[b1.name], self.local[b2.name] = b1.points, b2.points
-        n = self.mech.n
-        target = (self.carrier[h2].influence_q(embed(B)) if h2 != "ground" else
-                  Influence(ca.SX.zeros(3, n), [ca.SX.zeros(n, n)] * 3, ca.SX.zeros(3, n),
-                            [ca.SX.zeros(n, n)] * 3))
-        cl = close_rrr(A, E, B, self._carrier(h1), target, self.mech.n)
+        A0, B0 = self._numeric(A, B)
+        sigma = rrr_branch(self.mech.source, dyad.field, dyad.bodies, A0, B0, a, b, r1, r2)
+        E, c, cos_a, sin_a = inner_pin_parts(A, B, a, b, sigma)
+        self.inner[dyad.name] = E
+        self.parts[dyad.name] = {"A": A, "B": B, "c": c, "cos": cos_a, "sin": sin_a}
+        self._set(b1, (E - A) * (1 / a), r1, A, b1.points[pa_own])
+        self._set(b2, (B - E) * (1 / b), r2, E, b2.points[e2])
+        cl = close_rrr(A, E, B, self._carrier(h1), self._target(h2, B), self.mech.n)
         self.closures[dyad.name], self.sigma[dyad.name] = cl, sigma
         self.carrier[b1.name], self.carrier[b2.name] = cl.carrier(1), cl.carrier(2)
         self.transmission[dyad.name] = transmission_angle(E - A, B - E)
 
-    def _branch(self, dyad, A, B, a, b, r1, r2) -> int:
-        """σ of the reference configuration, from the bodies' reference angles."""
-        q0 = self.mech.q_reference
-        A0, B0 = (np.array(ca.Function("p", [self.q], [p])(q0)).ravel() for p in (A, B))
-        c, lo, hi = reach(A0, B0, a, b)
-        names = f"{dyad.bodies[0].name} and {dyad.bodies[1].name}"
-        if not lo - 1e-12 <= c <= hi + 1e-12:
-            raise ModelFileError(
-                f"the loop of {names} cannot close at the reference configuration: its "
-                f"outer pins are {c:.6g} m apart, but the two links reach only "
-                f"[{lo:.6g}, {hi:.6g}] m", self.mech.source, dyad.field)
-        hints = [(k, bd) for k, bd in enumerate(dyad.bodies) if bd.reference_angle is not None]
-        if not hints:
-            raise ModelFileError(
-                f"the dyad {names} closes in two assemblies: give the reference_angle of "
-                f"{dyad.bodies[0].name} (deg, its x axis at the reference configuration) "
-                "to choose one", self.mech.source, f"links.{dyad.bodies[0].name}")
-        k, body = hints[0]
-        found = {}
-        for sigma in (1, -1):
-            E = np.array(ca.evalf(inner_pin(ca.DM(A0), ca.DM(B0), a, b, sigma))).ravel()
-            v, r = (E - A0, r1) if k == 0 else (B0 - E, r2)
-            phi = math.degrees(math.atan2(v[1], v[0]) - math.atan2(r[1], r[0]))
-            found[sigma] = abs(_wrap_deg(phi - math.degrees(body.reference_angle)))
-        sigma = min(found, key=found.get)
-        if found[sigma] > BRANCH_TOLERANCE:
-            raise ModelFileError(
-                f"reference_angle {math.degrees(body.reference_angle):.4g} deg is "
-                f"{found[sigma]:.3g} deg from the nearest assembly of {names}: check the "
-                "link's frame and the reference configuration", self.mech.source,
-                f"links.{body.name}.reference_angle")
-        return sigma
+    def _place_rrp(self, dyad) -> None:
+        """Rod (first body) pinned at A to h1 and at E to the slider (second body), whose
+        point S runs on the line G1 → G2 of the guide h2, its x axis along that line."""
+        (h1, pa_host, pa_own), (h2, _, s_own) = dyad.outer
+        rod, slider = dyad.bodies
+        e_rod, e_slider = dyad.inner
+        A = self.named_point(h1, pa_host)
+        G1, G2 = (self.named_point(h2, g) for g in dyad.guide)
+        d = G2 - G1
+        t = d / ca.norm_2(d)
+        phi_s = ca.atan2(t[1], t[0])                       # the slider's x axis
+        o = np.asarray(slider.points[e_slider]) - np.asarray(slider.points[s_own])
+        P0 = G1 + ca.vertcat(t[0] * o[0] - t[1] * o[1], t[1] * o[0] + t[0] * o[1])
+        r1 = np.asarray(rod.points[e_rod]) - np.asarray(rod.points[pa_own])   # A → E
+        a = float(np.linalg.norm(r1))
+        A0, P00, t0, phi0 = self._numeric(A, P0, t, phi_s)
+        sigma = rrp_branch(self.mech.source, dyad.field, dyad.bodies, A0, P00, t0, a, r1,
+                           float(phi0[0]))
+        E, slide, h = slide_pin(A, P0, t, a, sigma)
+        self.inner[dyad.name] = E
+        self.parts[dyad.name] = {"A": A, "P0": P0, "t": t, "h": h, "s": slide}
+        self._set(rod, (E - A) * (1 / a), r1, A, rod.points[pa_own])
+        self._set(slider, t, (1.0, 0.0), E, slider.points[e_slider])
+        cl = close_rrp(A, E, t, self._carrier(h2), self._target(h1, A), self.mech.n)
+        self.closures[dyad.name], self.sigma[dyad.name] = cl, sigma
+        self.carrier[slider.name], self.carrier[rod.name] = cl.carrier(1), cl.carrier(2)
+        self.transmission[dyad.name] = transmission_angle(E - A, ca.vertcat(-t[1], t[0]))

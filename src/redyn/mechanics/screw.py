@@ -17,12 +17,20 @@ second-order coefficients come straight from the axes (Table 2):
     [Hω]_{m,n} = ½ S_m × S_n                  (R m < n R; ½ because the form is symmetric)
 
 and H[m, n] = H[n, m]. Everything works on CasADi SX (symbolic) or plain numbers.
+
+Contracted with the joint rates, the same coefficients give the velocity-product terms in
+O(j) (``chain_bias``; ω_n = Σ_{m≤n, R} S_m q̇_m, ω_0 = 0):
+
+    q̇ᵀ H q̇  = Σ_{n R} (ω_{n−1} + ω_n) × (S_n × (P − R_n)) q̇_n + Σ_{n P} 2 ω_{n−1} × S_n q̇_n
+    q̇ᵀ Hω q̇ = Σ_{n R} ω_{n−1} × S_n q̇_n
+
+(group the double sum by its larger index n: S_n q̇_n + 2 Σ_{m<n} S_m q̇_m = ω_{n−1} + ω_n).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Sequence
+from typing import Callable, Sequence
 
 import casadi as ca
 
@@ -47,12 +55,22 @@ class Influence:
 
     G, Gw: (3, j) translational and rotational first order.
     H, Hw: lists of 3 symmetric (j, j) matrices, one per base-frame component.
+    bias: q̇ (j,) → (q̇ᵀ H q̇ (3,), q̇ᵀ Hω q̇ (3,)) without forming H (``chain_bias``), or
+    None: contract H and Hω.
     """
 
     G: ca.SX
     H: list
     Gw: ca.SX
     Hw: list
+    bias: Callable | None = None
+
+    def products(self, qdot) -> tuple[ca.SX, ca.SX]:
+        """(q̇ᵀ H q̇ (3,), q̇ᵀ Hω q̇ (3,)): the accelerations of the point and of its link at
+        q̈ = 0."""
+        if self.bias is not None:
+            return self.bias(qdot)
+        return quadratic(self.H, qdot), quadratic(self.Hw, qdot)
 
 
 def influence(joints: Sequence[ScrewJoint], P, link: int | None = None) -> Influence:
@@ -90,7 +108,26 @@ def influence(joints: Sequence[ScrewJoint], P, link: int | None = None) -> Influ
                 H[c][n, m] = h[c]
                 Hw[c][m, n] = hw[c]
                 Hw[c][n, m] = hw[c]
-    return Influence(G, H, Gw, Hw)
+    chain = tuple(joints[:link])
+    return Influence(G, H, Gw, Hw, lambda qdot: chain_bias(chain, P, qdot))
+
+
+def chain_bias(joints: Sequence[ScrewJoint], P, qdot) -> tuple[ca.SX, ca.SX]:
+    """(q̇ᵀ H q̇ (3,), q̇ᵀ Hω q̇ (3,)) of point P (3,) on the last of ``joints`` at the joint
+    rates q̇ (≥ len(joints),), in O(j) (module docstring): the same numbers as
+    ``quadratic`` of ``influence``'s H and Hω."""
+    w = ca.SX.zeros(3)
+    a, aw = ca.SX.zeros(3), ca.SX.zeros(3)
+    for n, jn in enumerate(joints):
+        rate = jn.axis * qdot[n]
+        if jn.kind == REVOLUTE:
+            w_n = w + rate
+            a += ca.cross(w + w_n, ca.cross(rate, P - jn.point))
+            aw += ca.cross(w, rate)
+            w = w_n
+        else:
+            a += 2 * ca.cross(w, rate)
+    return a, aw
 
 
 def quadratic(Hs: Sequence, qdot) -> ca.SX:

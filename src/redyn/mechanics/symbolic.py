@@ -26,7 +26,7 @@ from redyn.mechanics.kinematics import X_AXIS, TreeKinematics, embed
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.modules import BodyMotion, module_dynamics
 from redyn.mechanics.placement import Placement
-from redyn.mechanics.reduced import ModuleTerms, merge, to_actuator_space
+from redyn.mechanics.reduced import ModuleTerms, merge, solve_spd, to_actuator_space
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)   # inertia about the plane normal, as a tensor
 
@@ -104,11 +104,12 @@ def _cylinder_module(act, cl: CylinderClosure, gravity, params):
 
 
 def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
-          gravity=None) -> SymbolicModel:
+          gravity=None, printable: bool = False) -> SymbolicModel:
     """Run the reduced system dynamic method on symbols for the machine ``mech``.
 
     bodies: {body name: (mass kg, inertia kg m²)} overriding ``body_parameters(mech)``,
-    numbers or SX symbols; gravity: g (m/s², number or SX), default ``mech.gravity``.
+    numbers or SX symbols; gravity: g (m/s², number or SX), default ``mech.gravity``;
+    printable: dyad bodies turned by their angles (``Placement``), for printing.
     """
     n, m = mech.n, mech.n_act
     q, qdot, f = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("f", m)
@@ -119,7 +120,7 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
                          f"its bodies are {list(params)}")
     params.update(bodies or {})
     gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
-    place = Placement(mech, q)
+    place = Placement(mech, q, printable)
     tree = place.tree
     closures = {name: cylinder_closure(place, act) for name, act in mech.actuators.items()}
     dyads = {dy.name: dy for dy in mech.dyads}
@@ -132,19 +133,19 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
         elif mod.kind == "dyad":
             dy, cl = dyads[mod.name], place.closures[mod.name]
             terms.append(ModuleTerms(mod.name, dyad_module(place, dy, gravity, params),
-                                     cl.J, cl.H))
+                                     cl.J, cl.H, cl.eta))
         else:
             cl = closures[mod.actuator]
             dyn = _cylinder_module(mech.actuators[mod.actuator], cl, gravity, params)
-            terms.append(ModuleTerms(mod.name, dyn, cl.J, cl.H))
-    M, Cqd, G = merge(terms, qdot)
+            terms.append(ModuleTerms(mod.name, dyn, cl.J, cl.H, cl.eta))
+    M, Cqd, G = merge(terms, qdot, by_body=True)
 
     # The cylinder lengths are the last module coordinate of each closure.
     names = list(mech.actuators)
     d = ca.vertcat(*[closures[a].d for a in names])
     J = ca.vertcat(*[closures[a].J[-1, :] for a in names])
     H = [closures[a].H[-1] for a in names]
-    qddot = ca.cse(ca.solve(M, ca.mtimes(J.T, f) - Cqd - G))
+    qddot = ca.cse(solve_spd(M, ca.mtimes(J.T, f) - Cqd - G))
 
     points = {k: ca.SX(ca.DM(v)) for k, v in mech.points.items()}
     for lname, link in mech.links.items():
@@ -156,7 +157,8 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
                 points[f"{body.name}.{pname}"] = place.named_point(body.name, pname)
 
     d_sym, ddot_sym = ca.SX.sym("d", m), ca.SX.sym("ddot", m)
-    q_of_d, reason = (inverse_position_graph(mech, place, d_sym) if mech.graph is not None
+    # machines of links explicit in q only: the law of cosines per coordinate (inverse.py)
+    q_of_d, reason = (inverse_position_graph(mech, place, d_sym) if mech.dyads
                       else inverse_position(mech, tree, d_sym))
     D_d = Cd_dd = G_d = None
     if q_of_d is not None:

@@ -9,12 +9,20 @@
  *
  * One change is optional: newton_tol > 0 replaces SciPy's Newton tolerance (the Newton
  * iteration still runs until its measured rate of convergence says it has converged, so a
- * stale Jacobian is always found out). With newton_tol <= 0 the integrator takes the same
+ * stale Jacobian is always found out). With newton_tol <= 0 bdf_solve takes the same
  * steps as SciPy's.
  *
+ * Carried across calls (bdf_memory with carry, for sampled-data loops: one call per
+ * control period, the input held in f's parameters): the history, order, step size and
+ * Jacobian go on from one call to the next; a new input re-bases the history
+ * (bdf_rebase); the steps of a call are made equal and end on its output time; the
+ * Newton iteration judges its first iterate by the last measured rate of convergence
+ * (as CVODES does), else SciPy's rule.
+ *
  * No allocation: the caller passes a workspace of BDF_WORK_SIZE(n) doubles and n ints.
- * Matrices are dense, column-major (as CasADi writes them). Everything is static: the file
- * is included in the C that uses it (redyn's compiled simulator, the exported model).
+ * Matrices are dense, column-major (as CasADi writes them); the LU is lu.c's, which must
+ * precede this file. Everything is static: the text is included in the C that uses it
+ * (redyn's compiled simulator and closed loops, the exported model).
  */
 #include <float.h>
 #include <math.h>
@@ -82,49 +90,6 @@ static double bdf_rms(int n, const double* x, const double* scale) {
   return sqrt(s / n);
 }
 
-/* LU with partial pivoting of the column-major n x n matrix A, in place; 0 if singular. */
-static int bdf_lu_factor(int n, double* A, int* piv) {
-  for (int k = 0; k < n; ++k) {
-    int p = k;
-    double best = fabs(A[k + k * n]);
-    for (int i = k + 1; i < n; ++i)
-      if (fabs(A[i + k * n]) > best) best = fabs(A[i + k * n]), p = i;
-    piv[k] = p;
-    if (best == 0 || !(best - best == 0)) return 0;
-    if (p != k)
-      for (int j = 0; j < n; ++j) {
-        double tmp = A[k + j * n];
-        A[k + j * n] = A[p + j * n];
-        A[p + j * n] = tmp;
-      }
-    double inv = 1.0 / A[k + k * n];
-    for (int i = k + 1; i < n; ++i) A[i + k * n] *= inv;
-    for (int j = k + 1; j < n; ++j) {
-      double a = A[k + j * n];
-      if (a != 0)
-        for (int i = k + 1; i < n; ++i) A[i + j * n] -= A[i + k * n] * a;
-    }
-  }
-  return 1;
-}
-
-/* Solves (LU) x = b in place: the row interchanges first (as LAPACK's getrs), then the
- * unit lower and the upper triangle. */
-static void bdf_lu_solve(int n, const double* LU, const int* piv, double* b) {
-  for (int k = 0; k < n; ++k)
-    if (piv[k] != k) {
-      double tmp = b[k];
-      b[k] = b[piv[k]];
-      b[piv[k]] = tmp;
-    }
-  for (int k = 0; k < n; ++k)
-    for (int i = k + 1; i < n; ++i) b[i] -= LU[i + k * n] * b[k];
-  for (int k = n - 1; k >= 0; --k) {
-    b[k] /= LU[k + k * n];
-    for (int i = 0; i < k; ++i) b[i] -= LU[i + k * n] * b[k];
-  }
-}
-
 /* R(order, factor): (order+1)^2, row-major; cumulative products of the rows of M. */
 static void bdf_compute_R(int order, double factor, double R[][BDF_MAX_ORDER + 1]) {
   for (int j = 0; j <= order; ++j) R[0][j] = 1;
@@ -156,12 +121,14 @@ static void bdf_change_D(int n, double* D, int order, double factor) {
 }
 
 /* Newton iterations on the BDF system (SciPy's solve_bdf_system); 1 when converged.
- * y, d (n) are outputs. */
+ * y, d (n) are outputs. *rate: in, a rate of convergence to judge the first iteration by
+ * (< 0: none, SciPy's; then at least two iterations); out, the last one measured. */
 static int bdf_newton(const bdf_problem* P, double t_new, const double* y_predict, double c,
                       const double* psi, const double* LU, const int* piv, const double* scale,
-                      double tol, double* y, double* d, double* f, double* dy, int* n_iter) {
+                      double tol, double* y, double* d, double* f, double* dy, int* n_iter,
+                      double* rate_io) {
   int n = P->n, k, converged = 0;
-  double dy_norm_old = -1;
+  double dy_norm_old = -1, rate_first = *rate_io;
   memcpy(y, y_predict, n * sizeof(double));
   memset(d, 0, n * sizeof(double));
   for (k = 0; k < BDF_NEWTON_MAXITER; ++k) {
@@ -173,6 +140,8 @@ static int bdf_newton(const bdf_problem* P, double t_new, const double* y_predic
     if (rate >= 0 && (rate >= 1 ||
                       pow(rate, BDF_NEWTON_MAXITER - k) / (1 - rate) * dy_norm > tol))
       break;
+    if (rate >= 0) *rate_io = rate;
+    else if (rate_first > 0 && rate_first < 1) rate = rate_first;
     for (int i = 0; i < n; ++i) y[i] += dy[i], d[i] += dy[i];
     if (dy_norm == 0 || (rate >= 0 && rate / (1 - rate) * dy_norm < tol)) {
       converged = 1;
@@ -218,63 +187,150 @@ static void bdf_dense_output(int n, const double* D, int order, double t_step, d
   }
 }
 
-/* Integrates y' = f(t, y) from (t0, y0) and writes y at the increasing times t_out (n_out)
- * into y_out (n_out x n, row-major). Returns BDF_OK or a failure code; *n_done is the
- * number of rows written (all of them on success); stats (BDF_N_STATS) gets counters. */
-static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
-                     const double* y0, long n_out, const double* t_out, double* y_out,
-                     const bdf_options* opt, double* stats, double* work, int* piv,
-                     long* n_done) {
-  bdf_problem P = {n, f, jac, data, stats};
-  const double rtol = fmax(opt->rtol, 100 * DBL_EPSILON), *atol = opt->atol;   /* as SciPy */
-  const double max_step = opt->max_step > 0 ? opt->max_step : INFINITY;
-  double* D = work;                              /* (MAX_ORDER + 3) x n */
-  double* J = D + (BDF_MAX_ORDER + 3) * n;       /* n x n */
-  double* LU = J + n * n;                        /* n x n */
-  double *y_predict = LU + n * n, *psi = y_predict + n, *y_new = psi + n, *d = y_new + n,
-         *fv = d + n, *dy = fv + n, *scale = dy + n, *tmp = scale + n;
-  double kappa[BDF_MAX_ORDER + 1] = {0, -0.1850, -1.0 / 9, -0.0823, -0.0415, 0};
+/* The integrator between calls: its options, its history (the backward differences D of
+ * the last step, the order and step size, the Jacobian and the LU of I - c J) and the work
+ * arrays. bdf_solve keeps one on its stack; a caller that integrates on (a sampled-data
+ * loop, one call per control period) keeps one of its own and calls bdf_advance again. */
+typedef struct {
+  bdf_problem P;
+  double rtol, max_step, newton_tol;
+  const double* atol;
+  long max_steps;
+  int carry;            /* 1: history kept across output times (see bdf_advance) */
+  double t, h_abs;      /* where the last step ended, and the next step size */
+  double rate;          /* carry: the Newton iteration's last rate of convergence */
+  int order, n_equal_steps, lu_valid;
+  double *D, *J, *LU, *y_predict, *psi, *y_new, *d, *fv, *dy, *scale, *tmp;
+  int* piv;
   double gamma[BDF_MAX_ORDER + 1], alpha[BDF_MAX_ORDER + 1], error_const[BDF_MAX_ORDER + 2];
-  long out = 0, steps_since_output = 0;
+} bdf_memory;
 
-  memset(stats, 0, BDF_N_STATS * sizeof(double));
-  *n_done = 0;
-  if (n <= 0 || n_out <= 0 || !(opt->rtol > 0) || !bdf_finite(n, y0) ||
-      !bdf_finite(n_out, t_out) || !(t0 - t0 == 0))
-    return BDF_BAD_INPUT;
-  for (int i = 0; i < n; ++i)
-    if (!(atol[i] >= 0)) return BDF_BAD_INPUT;
-  for (long k = 0; k < n_out; ++k)
-    if (!(t_out[k] >= (k ? t_out[k - 1] : t0))) return BDF_BAD_INPUT;
-  const double t_bound = t_out[n_out - 1];
-  double t = t0;
-  stats[BDF_STAT_T] = t0;
-  while (out < n_out && t_out[out] == t0) memcpy(y_out + n * out++, y0, n * sizeof(double));
-  *n_done = out;
-  if (out == n_out) return BDF_OK;
+/* A step ending within this fraction of its size before the last output time ends on it,
+ * and one changed by less than it counts as of equal size (carry mode only: rounding of
+ * the sample times must neither leave a sliver of a step nor restart the order control). */
+#define BDF_CARRY_SNAP 1e-6
 
-  gamma[0] = 0;
-  for (int k = 1; k <= BDF_MAX_ORDER; ++k) gamma[k] = gamma[k - 1] + 1.0 / k;
+/* Options and work arrays into M; BDF_OK or BDF_BAD_INPUT. carry: see bdf_advance. */
+static int bdf_setup(bdf_memory* M, int n, bdf_function f, bdf_function jac, void* data,
+                     const bdf_options* opt, int carry, double* stats, double* work,
+                     int* piv) {
+  double kappa[BDF_MAX_ORDER + 1] = {0, -0.1850, -1.0 / 9, -0.0823, -0.0415, 0};
+  M->P.n = n, M->P.f = f, M->P.jac = jac, M->P.data = data, M->P.stats = stats;
+  M->rtol = fmax(opt->rtol, 100 * DBL_EPSILON);   /* as SciPy */
+  M->atol = opt->atol;
+  M->max_step = opt->max_step > 0 ? opt->max_step : INFINITY;
+  M->max_steps = opt->max_steps;
+  M->carry = carry;
+  M->D = work;                                 /* (MAX_ORDER + 3) x n */
+  M->J = M->D + (BDF_MAX_ORDER + 3) * n;       /* n x n */
+  M->LU = M->J + n * n;                        /* n x n */
+  M->y_predict = M->LU + n * n, M->psi = M->y_predict + n, M->y_new = M->psi + n;
+  M->d = M->y_new + n, M->fv = M->d + n, M->dy = M->fv + n, M->scale = M->dy + n;
+  M->tmp = M->scale + n;
+  M->piv = piv;
+  M->gamma[0] = 0;
+  for (int k = 1; k <= BDF_MAX_ORDER; ++k) M->gamma[k] = M->gamma[k - 1] + 1.0 / k;
   for (int k = 0; k <= BDF_MAX_ORDER; ++k) {
-    alpha[k] = (1 - kappa[k]) * gamma[k];
-    error_const[k] = kappa[k] * gamma[k] + 1.0 / (k + 1);
+    M->alpha[k] = (1 - kappa[k]) * M->gamma[k];
+    M->error_const[k] = kappa[k] * M->gamma[k] + 1.0 / (k + 1);
   }
-  const double newton_tol = opt->newton_tol > 0 ? opt->newton_tol
-                            : fmax(10 * DBL_EPSILON / rtol, fmin(0.03, sqrt(rtol)));
+  M->newton_tol = opt->newton_tol > 0 ? opt->newton_tol
+                  : fmax(10 * DBL_EPSILON / M->rtol, fmin(0.03, sqrt(M->rtol)));
+  M->t = 0, M->h_abs = 0, M->order = 1, M->n_equal_steps = 0, M->lu_valid = 0, M->rate = -1;
+  if (n <= 0 || !(opt->rtol > 0)) return BDF_BAD_INPUT;
+  for (int i = 0; i < n; ++i)
+    if (!(M->atol[i] >= 0)) return BDF_BAD_INPUT;
+  return BDF_OK;
+}
 
-  if (!bdf_eval_f(&P, t0, y0, fv)) return BDF_NOT_FINITE;
-  int ok = 1;
-  double h_abs = opt->first_step > 0 ? fmin(opt->first_step, t_bound - t0)
-                                     : bdf_initial_step(&P, t0, y0, t_bound, opt->max_step, fv,
-                                                        rtol, atol, scale, tmp, dy, &ok);
+/* The first step from (t0, y0) towards t_bound: f, the initial step size (first_step if
+ * > 0), the Jacobian, the history of order 1. */
+static int bdf_start(bdf_memory* M, double t0, const double* y0, double t_bound,
+                     double first_step) {
+  const bdf_problem* P = &M->P;
+  int n = P->n, ok = 1;
+  if (!bdf_finite(n, y0) || !(t0 - t0 == 0) || !(t_bound - t0 >= 0)) return BDF_BAD_INPUT;
+  M->t = t0;
+  P->stats[BDF_STAT_T] = t0;
+  if (!bdf_eval_f(P, t0, y0, M->fv)) return BDF_NOT_FINITE;
+  double max_step = M->max_step < INFINITY ? M->max_step : 0;
+  M->h_abs = first_step > 0 ? fmin(first_step, t_bound - t0)
+             : bdf_initial_step(P, t0, y0, t_bound, max_step, M->fv, M->rtol, M->atol,
+                                M->scale, M->tmp, M->dy, &ok);
   if (!ok) return BDF_NOT_FINITE;
-  if (!bdf_eval_jac(&P, t0, y0, J)) return BDF_NOT_FINITE;
-  memcpy(D, y0, n * sizeof(double));
-  for (int i = 0; i < n; ++i) D[n + i] = fv[i] * h_abs;
-  int order = 1, n_equal_steps = 0, lu_valid = 0;
+  if (!bdf_eval_jac(P, t0, y0, M->J)) return BDF_NOT_FINITE;
+  memcpy(M->D, y0, n * sizeof(double));
+  for (int i = 0; i < n; ++i) M->D[n + i] = M->fv[i] * M->h_abs;
+  M->order = 1, M->n_equal_steps = 0, M->lu_valid = 0;
+  return BDF_OK;
+}
+
+/* After the right-hand side has changed at the current time t_n (a new zero-order-held
+ * input among its parameters): the history's polynomial P(t) gets the terms
+ * (t - t_n) c + (t - t_n)^2 J c / 2 that give it the new solution's slope f(t_n, y_n) and,
+ * with the Jacobian J kept (exactly where J does not depend on the input), the jump of
+ * its curvature J c; its value at t_n and its higher differences (the error estimates)
+ * stay. In backward differences on steps of h, h P'(t_n) = sum_j D[j] / j, a linear term
+ * adds h c to D[1], a quadratic one q t^2 / 2 adds -h^2 q / 2 to D[1] and h^2 q to D[2].
+ * One evaluation of f; the Newton iteration refreshes a Jacobian gone stale. */
+static inline int bdf_rebase(bdf_memory* M) {
+  const bdf_problem* P = &M->P;
+  int n = P->n;
+  double *D = M->D, *hc = M->tmp;
+  if (!bdf_eval_f(P, M->t, D, M->fv)) return BDF_NOT_FINITE;
+  for (int i = 0; i < n; ++i) {
+    double slope = 0;
+    for (int j = 1; j <= M->order; ++j) slope += D[j * n + i] / j;
+    hc[i] = M->h_abs * M->fv[i] - slope;
+    D[n + i] += hc[i];
+  }
+  if (M->order >= 2)       /* (at order 1 the polynomial has no curvature) */
+    for (int i = 0; i < n; ++i) {
+      double hhq = 0;
+      for (int k = 0; k < n; ++k) hhq += M->J[i + k * n] * hc[k];
+      hhq *= M->h_abs;
+      D[n + i] -= 0.5 * hhq;
+      D[2 * n + i] += hhq;
+    }
+  return BDF_OK;
+}
+
+/* Steps on from M->t and writes y at the increasing times t_out (n_out, all > M->t) into
+ * y_out (n_out x n, row-major); *n_done rows were written. Without carry the last step is
+ * cut to end on t_out[n_out - 1] as SciPy's (the history then serves no further call).
+ * With carry the steps up to it are made equal, a step landing within BDF_CARRY_SNAP of it
+ * ends on it, and a step resized by less than BDF_CARRY_SNAP keeps the order control's
+ * count of equal steps and the LU: calls one control period long each go on with the
+ * order and step size reached (for a new held input call bdf_rebase before). */
+static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y_out,
+                       long* n_done) {
+  const bdf_problem* P = &M->P;
+  double* stats = P->stats;
+  const int n = P->n;
+  const double rtol = M->rtol, *atol = M->atol, max_step = M->max_step;
+  const double *gamma = M->gamma, *alpha = M->alpha, *error_const = M->error_const;
+  double *D = M->D, *J = M->J, *LU = M->LU, *y_predict = M->y_predict, *psi = M->psi;
+  double *y_new = M->y_new, *d = M->d, *fv = M->fv, *dy = M->dy, *scale = M->scale;
+  double* tmp = M->tmp;
+  int* piv = M->piv;
+  long out = 0, steps_since_output = 0;
+  double t = M->t, h_abs = M->h_abs;
+  int order = M->order, n_equal_steps = M->n_equal_steps, lu_valid = M->lu_valid;
+  double rate = M->carry ? M->rate : -1;
+  int code = BDF_OK;
+
+  *n_done = 0;
+  if (n_out <= 0) return BDF_OK;
+  if (!bdf_finite(n_out, t_out)) return BDF_BAD_INPUT;
+  for (long k = 0; k < n_out; ++k)
+    if (!(k ? t_out[k] >= t_out[k - 1] : t_out[0] > t)) return BDF_BAD_INPUT;
+  const double t_bound = t_out[n_out - 1];
 
   while (t < t_bound) {
-    if (opt->max_steps > 0 && steps_since_output >= opt->max_steps) return BDF_TOO_MANY_STEPS;
+    if (M->max_steps > 0 && steps_since_output >= M->max_steps) {
+      code = BDF_TOO_MANY_STEPS;
+      break;
+    }
     /* ---- one step (SciPy's BDF._step_impl) ---- */
     double min_step = 10 * fabs(nextafter(t, INFINITY) - t);
     if (h_abs > max_step) {
@@ -284,15 +340,27 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
       bdf_change_D(n, D, order, min_step / h_abs);
       h_abs = min_step, n_equal_steps = 0;
     }
+    if (M->carry && t_bound - t > (1 + BDF_CARRY_SNAP) * h_abs) {
+      /* equal steps to the output time, so that the order control's count goes on */
+      double h_even = (t_bound - t) / ceil((t_bound - t) / h_abs - BDF_CARRY_SNAP);
+      if (h_even < (1 - BDF_CARRY_SNAP) * h_abs) {
+        bdf_change_D(n, D, order, h_even / h_abs);
+        h_abs = h_even, n_equal_steps = 0, lu_valid = 0;
+      }
+    }
     int current_jac = 0, accepted = 0, n_iter = 0;
     double t_new = t, error_norm = 0, safety = 0;
     while (!accepted) {
-      if (h_abs < min_step) return BDF_STEP_TOO_SMALL;
+      if (h_abs < min_step) {
+        code = BDF_STEP_TOO_SMALL;
+        break;
+      }
       t_new = t + h_abs;
-      if (t_new - t_bound > 0) {
+      if (t_new - t_bound > 0 || (M->carry && t_bound - t_new <= BDF_CARRY_SNAP * h_abs)) {
+        double factor = fabs(t_bound - t) / h_abs;
         t_new = t_bound;
-        bdf_change_D(n, D, order, fabs(t_new - t) / h_abs);
-        n_equal_steps = 0, lu_valid = 0;
+        bdf_change_D(n, D, order, factor);
+        if (!M->carry || fabs(factor - 1) > BDF_CARRY_SNAP) n_equal_steps = 0, lu_valid = 0;
       }
       double h = t_new - t;
       h_abs = fabs(h);
@@ -313,11 +381,12 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
           lu_valid = bdf_lu_factor(n, LU, piv);
         }
         if (lu_valid)
-          converged = bdf_newton(&P, t_new, y_predict, c, psi, LU, piv, scale, newton_tol,
-                                 y_new, d, fv, dy, &n_iter);
+          converged = bdf_newton(P, t_new, y_predict, c, psi, LU, piv, scale, M->newton_tol,
+                                 y_new, d, fv, dy, &n_iter, &rate);
+        if (!M->carry) rate = -1;
         if (!converged) {
           if (current_jac) break;
-          if (!bdf_eval_jac(&P, t_new, y_predict, J)) break;
+          if (!bdf_eval_jac(P, t_new, y_predict, J)) break;
           lu_valid = 0, current_jac = 1;
         }
       }
@@ -344,6 +413,7 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
         accepted = 1;
       }
     }
+    if (!accepted) break;
     n_equal_steps += 1;
     stats[BDF_STAT_STEPS] += 1, steps_since_output += 1;
     t = t_new;
@@ -391,5 +461,35 @@ static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double
     *n_done = out;
     stats[BDF_STAT_T] = t, stats[BDF_STAT_H] = h_abs, stats[BDF_STAT_ORDER] = order;
   }
-  return BDF_OK;
+  M->t = t, M->h_abs = h_abs;
+  M->order = order, M->n_equal_steps = n_equal_steps, M->lu_valid = lu_valid, M->rate = rate;
+  return code;
+}
+
+/* Integrates y' = f(t, y) from (t0, y0) and writes y at the increasing times t_out (n_out)
+ * into y_out (n_out x n, row-major). Returns BDF_OK or a failure code; *n_done is the
+ * number of rows written (all of them on success); stats (BDF_N_STATS) gets counters. */
+static int bdf_solve(int n, bdf_function f, bdf_function jac, void* data, double t0,
+                     const double* y0, long n_out, const double* t_out, double* y_out,
+                     const bdf_options* opt, double* stats, double* work, int* piv,
+                     long* n_done) {
+  bdf_memory M;
+  long out = 0, done = 0;
+  memset(stats, 0, BDF_N_STATS * sizeof(double));
+  *n_done = 0;
+  int code = bdf_setup(&M, n, f, jac, data, opt, 0, stats, work, piv);
+  if (code) return code;
+  if (n_out <= 0 || !bdf_finite(n, y0) || !bdf_finite(n_out, t_out) || !(t0 - t0 == 0))
+    return BDF_BAD_INPUT;
+  for (long k = 0; k < n_out; ++k)
+    if (!(t_out[k] >= (k ? t_out[k - 1] : t0))) return BDF_BAD_INPUT;
+  stats[BDF_STAT_T] = t0;
+  while (out < n_out && t_out[out] == t0) memcpy(y_out + n * out++, y0, n * sizeof(double));
+  *n_done = out;
+  if (out == n_out) return BDF_OK;
+  code = bdf_start(&M, t0, y0, t_out[n_out - 1], opt->first_step);
+  if (code) return code;
+  code = bdf_advance(&M, n_out - out, t_out + out, y_out + n * out, &done);
+  *n_done = out + done;
+  return code;
 }

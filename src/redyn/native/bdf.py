@@ -19,6 +19,13 @@ import numpy as np
 from redyn.native.cache import c_source, shared_library
 
 BDF_SOURCE = Path(__file__).with_name("bdf.c")
+LU_SOURCE = Path(__file__).with_name("lu.c")
+
+
+def bdf_source() -> str:
+    """The C text of redyn's BDF (lu.c, then bdf.c), to precede the entries that use it."""
+    return LU_SOURCE.read_text() + BDF_SOURCE.read_text()
+
 STATUS = {0: "ok", 1: "too many steps", 2: "the step size fell below its minimum",
           3: "the right-hand side or its Jacobian is not finite", 4: "invalid input"}
 #: Newton tolerance in the error norm, as SciPy's for rtol >= 1e-3. SciPy tightens it to
@@ -60,6 +67,59 @@ int {entry}(double t0, const double* x0, const double* p, long n_out, const doub
 }}
 """
 
+_CARRY = """
+/* redyn: {entry} carried from one call to the next (zero-order-held parameters, one call
+ * per control period): begin once, then advance to each next time; the integrator keeps
+ * its order, step size, history and Jacobian (bdf_advance with carry), re-basing the
+ * history on the new slope when the parameters at p changed since the last call. The
+ * memory ({entry}_memory_size() bytes) is the caller's: one per integration, no sharing. */
+typedef struct {{
+  bdf_memory bdf;
+  {entry}_args args;
+  int started;
+  double first_step, stats[BDF_N_STATS], x0[{n}], p_last[{n_p} + 1];
+  casadi_int iw[{sz_iw} + 1];
+  casadi_real w[{sz_w} + 1];
+  double work[BDF_WORK_SIZE({n})];
+  int piv[{n} + 1];
+}} {entry}_memory;
+long {entry}_memory_size(void) {{ return (long)sizeof({entry}_memory); }}
+/* (t0, x0 (n)); p (n_p) is read from that address at every advance. */
+int {entry}_begin(void* mem, double t0, const double* x0, const double* p, double rtol,
+                  const double* atol, double first_step, double max_step, long max_steps,
+                  double newton_tol) {{
+  {entry}_memory* m = ({entry}_memory*)mem;
+  bdf_options opt = {{rtol, atol, first_step, max_step, max_steps, newton_tol}};
+  m->args.p = p, m->args.iw = m->iw, m->args.w = m->w;
+  m->started = 0, m->first_step = first_step;
+  memset(m->stats, 0, sizeof m->stats);
+  memcpy(m->x0, x0, {n} * sizeof(double));
+  int code = bdf_setup(&m->bdf, {n}, {entry}_rhs, {entry}_jac, &m->args, &opt, 1, m->stats,
+                       m->work, m->piv);
+  m->bdf.t = t0, m->stats[BDF_STAT_T] = t0;
+  return code ? code : (bdf_finite({n}, x0) && t0 - t0 == 0 ? BDF_OK : BDF_BAD_INPUT);
+}}
+/* On to t1 (> the time reached): x1 (n) there; stats (BDF_N_STATS): totals since begin. */
+int {entry}_advance(void* mem, double t1, double* x1, double* stats) {{
+  {entry}_memory* m = ({entry}_memory*)mem;
+  int code = BDF_OK;
+  long done = 0;
+  if (!m->started) {{
+    code = bdf_start(&m->bdf, m->bdf.t, m->x0, t1, m->first_step);
+    m->started = code == BDF_OK;
+  }} else if (memcmp(m->p_last, m->args.p, {n_p} * sizeof(double))) {{
+    code = bdf_rebase(&m->bdf);
+  }}
+  if (code == BDF_OK) {{
+    memcpy(m->p_last, m->args.p, {n_p} * sizeof(double));
+    code = bdf_advance(&m->bdf, 1, &t1, x1, &done);
+    if (code == BDF_OK && done != 1) code = BDF_BAD_INPUT;
+  }}
+  memcpy(stats, m->stats, sizeof m->stats);
+  return code;
+}}
+"""
+
 
 def ode_pair(f: ca.Function, names: tuple[str, str] = ("rhs", "rhs_jac")):
     """(f, ∂f/∂x) of f(t, x, p) -> ẋ as dense CasADi functions named ``names``: what the
@@ -71,15 +131,18 @@ def ode_pair(f: ca.Function, names: tuple[str, str] = ("rhs", "rhs_jac")):
     return fs, jac
 
 
-def entry_source(entry: str, rhs: ca.Function, jac: ca.Function) -> str:
+def entry_source(entry: str, rhs: ca.Function, jac: ca.Function, carry: bool = False) -> str:
     """C text of the entry point ``entry`` integrating ẋ = rhs(t, x, p) with its Jacobian
     jac by ``bdf_solve`` (bdf.c and the two functions' C must precede it). Signature:
     int entry(t0, x0[n], p[n_p], n_out, t_out[n_out], x_out[n_out*n], rtol, atol[n],
-    first_step, max_step, max_steps, newton_tol, stats[BDF_N_STATS], *n_done)."""
-    return _ENTRY.format(rhs=rhs.name(), jac=jac.name(), entry=entry, n=rhs.numel_in(1),
-                         sz_iw=max(rhs.sz_iw(), jac.sz_iw()), sz_w=max(rhs.sz_w(), jac.sz_w()),
-                         sz_arg=max(rhs.sz_arg(), jac.sz_arg()),
-                         sz_res=max(rhs.sz_res(), jac.sz_res()))
+    first_step, max_step, max_steps, newton_tol, stats[BDF_N_STATS], *n_done).
+    carry: also ``entry_memory_size``, ``entry_begin`` and ``entry_advance``, an
+    integration carried across calls (see ``HeldStepper``)."""
+    sizes = {"rhs": rhs.name(), "jac": jac.name(), "entry": entry, "n": rhs.numel_in(1),
+             "n_p": rhs.numel_in(2), "sz_iw": max(rhs.sz_iw(), jac.sz_iw()),
+             "sz_w": max(rhs.sz_w(), jac.sz_w()), "sz_arg": max(rhs.sz_arg(), jac.sz_arg()),
+             "sz_res": max(rhs.sz_res(), jac.sz_res())}
+    return _ENTRY.format(**sizes) + (_CARRY.format(**sizes) if carry else "")
 
 
 @dataclass(frozen=True)
@@ -107,8 +170,8 @@ class NativeBDF:
             raise ValueError("NativeBDF needs a function f(t, x, p) -> xdot")
         self.function, self.n, self.n_p = f, f.numel_in(1), f.numel_in(2)
         fs, jac = ode_pair(f)
-        entry = entry_source("redyn_bdf", fs, jac)
-        bdf = BDF_SOURCE.read_text()
+        entry = entry_source("redyn_bdf", fs, jac, carry=True)
+        bdf = bdf_source()
         name = f"redyn_bdf_{f.name()}"
         lib = shared_library(name, f"{fs.serialize()} {bdf} {entry}",
                              lambda: c_source([fs, jac], name) + bdf + entry)
@@ -119,6 +182,7 @@ class NativeBDF:
         d, lng, vp = ctypes.c_double, ctypes.c_long, ctypes.c_void_p
         self._solve.argtypes = [d, vp, vp, lng, vp, vp, d, vp, d, d, lng, d, vp, vp]
         self._solve.restype = ctypes.c_int
+        self._held = HeldFunctions(self._lib, "redyn_bdf", self.n, self.n_p)
 
     def solve(self, x0, p, t_out, t0: float = 0.0, rtol: float = 1e-6, atol=1e-6, *,
               first_step: float | None = None, max_step: float | None = None,
@@ -145,3 +209,94 @@ class NativeBDF:
         for k in STAT_NAMES[:6]:
             info[k] = int(info[k])
         return BDFSolution(x_out[:n_done.value], STATUS.get(code, f"failure {code}"), info)
+
+    def solve_held(self, x0, P, t, rtol: float = 1e-6, atol=1e-6, *, max_steps: int = 0,
+                   newton_tol: float | None = NEWTON_TOL, carry: bool = True) -> BDFSolution:
+        """x at the sample times t[1:] (N,) s from x0 (n,) at t[0], the parameters P[k]
+        (N, n_p) held over [t_k, t_k+1] (zero-order hold). carry: one integration across
+        the samples (``HeldStepper``); else a fresh one per interval starting with the last
+        step size (the reference the carried one is tested against)."""
+        P, t = np.atleast_2d(np.asarray(P, float)), np.asarray(t, float)
+        if t.ndim != 1 or len(t) < 2 or P.shape != (len(t) - 1, self.n_p):
+            raise ValueError(f"expected t (N + 1,) and P (N, {self.n_p}), got {t.shape}, {P.shape}")
+        X = np.zeros((len(P), self.n))
+        if carry:
+            stepper = HeldStepper(self._held, rtol, atol, max_steps, newton_tol)
+            code, k = stepper.begin(t[0], x0), 0
+            while not code and k < len(P):
+                stepper.p[:] = P[k]
+                code = stepper.advance(t[k + 1])
+                if not code:
+                    X[k], k = stepper.x, k + 1
+            return BDFSolution(X[:k], STATUS.get(code, f"failure {code}"), stepper.info())
+        totals, x, h, k, sol = dict.fromkeys(STAT_NAMES[:6], 0), np.asarray(x0, float), 0.0, 0, None
+        for k in range(len(P)):
+            span = t[k + 1] - t[k]
+            sol = self.solve(x, P[k], [t[k + 1]], t[k], rtol, atol, max_steps=max_steps,
+                             first_step=min(h, span) if h > 1e-6 * span else None,
+                             newton_tol=newton_tol)
+            for key in totals:
+                totals[key] += sol.stats[key]
+            if not sol.success:
+                break
+            X[k], x, h = sol.x[-1], sol.x[-1], sol.stats["h"]
+        else:
+            k = len(P)
+        return BDFSolution(X[:k], sol.status, {**sol.stats, **totals})
+
+
+class HeldFunctions:
+    """The carried-integration entries (``entry_source(..., carry=True)``) of a library
+    for n states and n_p parameters, their argument types set once."""
+
+    def __init__(self, lib, entry: str, n: int, n_p: int):
+        d, lng, vp = ctypes.c_double, ctypes.c_long, ctypes.c_void_p
+        size = getattr(lib, f"{entry}_memory_size")
+        size.restype = lng
+        self.size, self.n, self.n_p = int(size()), n, n_p
+        self.begin = getattr(lib, f"{entry}_begin")
+        self.begin.argtypes = [vp, d, vp, vp, d, vp, d, d, lng, d]
+        self.advance = getattr(lib, f"{entry}_advance")
+        self.advance.argtypes = [vp, d, vp, vp]
+        self.begin.restype = self.advance.restype = ctypes.c_int
+        self.lib = lib        # (keeps the library loaded)
+
+
+class HeldStepper:
+    """One integration carried across sampling periods: ``begin(t0, x0)``, then for each
+    period write the held parameters into ``p`` (n_p,) and ``advance(t1)`` -> status code
+    (0: ok, see STATUS); the state at t1 is in ``x`` (n,; overwritten by the next call),
+    the counters since begin in ``stats``. Order, step size, history and Jacobian go on
+    from one period to the next; a changed ``p`` re-bases the history (bdf.c's
+    bdf_rebase). Not shared between threads: one per integration."""
+
+    def __init__(self, functions: HeldFunctions, rtol: float, atol, max_steps: int = 0,
+                 newton_tol: float | None = NEWTON_TOL):
+        self._f, self.n, self.n_p = functions, functions.n, functions.n_p
+        self._mem = np.zeros(functions.size // 8 + 1)
+        self.p, self.x = np.zeros(self.n_p), np.zeros(self.n)
+        self.stats = np.zeros(len(STAT_NAMES))
+        self._atol = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, float), (self.n,)))
+        self._options = (float(rtol), int(max_steps), float(newton_tol or 0.0))
+        self._args = (self._mem.ctypes.data, self.x.ctypes.data, self.stats.ctypes.data)
+
+    def begin(self, t0: float, x0) -> int:
+        """Starts at (t0 s, x0 (n,)); 0 or a failure code (STATUS)."""
+        x0 = np.ascontiguousarray(x0, float)
+        if x0.shape != (self.n,):
+            raise ValueError(f"expected x0 ({self.n},), got {x0.shape}")
+        rtol, max_steps, newton_tol = self._options
+        return self._f.begin(self._args[0], float(t0), x0.ctypes.data, self.p.ctypes.data,
+                             rtol, self._atol.ctypes.data, 0.0, 0.0, max_steps, newton_tol)
+
+    def advance(self, t1: float) -> int:
+        """On to t1 (s, after the time reached) with ``p`` held; 0 or a failure code."""
+        mem, x, stats = self._args
+        return self._f.advance(mem, t1, x, stats)
+
+    def info(self) -> dict:
+        """The counters (ints) and where it stopped (t, h, order)."""
+        info = dict(zip(STAT_NAMES, self.stats.tolist()))
+        for k in STAT_NAMES[:6]:
+            info[k] = int(info[k])
+        return info

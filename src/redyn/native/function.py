@@ -1,11 +1,14 @@
 """Closed-form functions called directly as native code, without CasADi's call overhead.
 
 A CasADi ``Function`` call from Python costs tens of µs, far more than evaluating the
-model's closed form. ``NativeFunction`` compiles the function's C code together with two
-small wrappers — one evaluation on flat arrays, and a loop over a batch of row-major
-arrays — and calls them through ``ctypes``: a few µs per call from Python, and the batch
-loop at the speed of C. Re-entrant: the C work arrays are on the stack of each call and
-the Python-side buffers are per thread, so threads may call one function at once.
+model's closed form. ``NativeFunction`` compiles the function's C code together with
+three small wrappers — one evaluation on flat arrays, a loop over a batch of row-major
+arrays, and a lean entry taking one array of argument addresses — and calls them through
+``ctypes``: a few µs per call from Python, and the batch loop at the speed of C.
+``lean()`` gives this thread's preallocated buffers and the one-argument call, for
+callers that check their own inputs and copy their own outputs (``Model``'s fast path).
+Re-entrant: the C work arrays are on the stack of each call and the Python-side buffers
+are per thread, so threads may call one function at once.
 """
 
 from __future__ import annotations
@@ -50,6 +53,31 @@ int {f}_batch(long n, {params}) {{
   }}
   return 0;
 }}
+/* The lean entry: io holds the addresses of the k inputs then the r outputs. Returns 0,
+ * -1 - i when input i has a NaN or infinite entry (f is then not evaluated), -1000 when f
+ * failed, else the bit mask of the outputs (1 << j, j < 30) with a NaN or infinite entry. */
+static const long {f}_sizes_in[] = {{{n_in}}};
+int {f}_lean(void** io) {{
+  casadi_int iw[{sz_iw} + 1];
+  casadi_real w[{sz_w} + 1];
+  const casadi_real* arg[{sz_arg} + 1];
+  casadi_real* res[{sz_res} + 1];
+  int mask = 0;
+  for (int i = 0; i < {k}; ++i) {{
+    arg[i] = (const casadi_real*)io[i];
+    for (long e = 0; e < {f}_sizes_in[i]; ++e)
+      if (!(arg[i][e] - arg[i][e] == 0)) return -1 - i;
+  }}
+  for (int j = 0; j < {r}; ++j) res[j] = (casadi_real*)io[{k} + j];
+  if ({f}(arg, res, iw, w, 0)) return -1000;
+  for (int j = 0; j < {r}; ++j)
+    for (long e = 0; e < {f}_sizes_out[j]; ++e)
+      if (!(res[j][e] - res[j][e] == 0)) {{
+        mask |= 1 << (j < 30 ? j : 30);   /* (bit 30: output 30 or a later one) */
+        break;
+      }}
+  return mask;
+}}
 """
 
 
@@ -70,6 +98,9 @@ class NativeFunction:
         self._batch = getattr(self._lib, f"{f.name()}_batch")
         self._flat.argtypes = [ctypes.c_void_p] * (len(self.n_in) + len(self.n_out))
         self._batch.argtypes = [ctypes.c_long] + self._flat.argtypes
+        self._lean = getattr(self._lib, f"{f.name()}_lean")
+        self._lean.argtypes = [ctypes.c_void_p]
+        self._lean.restype = ctypes.c_int
         self._local = threading.local()
 
     def _source(self, name: str) -> str:
@@ -83,7 +114,8 @@ class NativeFunction:
             f=f.name(), sz_iw=f.sz_iw(), sz_w=f.sz_w(), sz_arg=f.sz_arg(), sz_res=f.sz_res(),
             params=params, args=", ".join(f"x{i}" for i in range(k)),
             ress=", ".join(f"y{j}" for j in range(r)), set_args=set_args,
-            n_out=", ".join(str(n) for n in self.n_out), r=r)
+            n_out=", ".join(str(n) for n in self.n_out), r=r, k=k,
+            n_in=", ".join(str(n) for n in self.n_in) or "0")
 
     def _buffers(self):
         """This thread's input and output buffers and their addresses, made once."""
@@ -102,6 +134,24 @@ class NativeFunction:
         out = [y.copy() for y in ys]
         return out[0] if len(out) == 1 else tuple(out)
 
+    def lean(self) -> LeanCall:
+        """This thread's ``LeanCall`` of the function (made once per thread)."""
+        c = getattr(self._local, "lean", None)
+        if c is None:
+            c = self._local.lean = LeanCall(self)
+        return c
+
+    def lean_on(self, *inputs: np.ndarray) -> LeanCall:
+        """A new ``LeanCall`` reading its inputs from the given arrays (contiguous float64
+        of the input sizes; kept alive by it), e.g. a stepper's state: no copy in."""
+        for a, n in zip(inputs, self.n_in):
+            if not (isinstance(a, np.ndarray) and a.dtype == np.float64 and a.shape == (n,)
+                    and a.flags.c_contiguous):
+                raise ValueError(f"lean_on needs contiguous float64 arrays of shape ({n},)")
+        if len(inputs) != len(self.n_in):
+            raise ValueError(f"lean_on needs {len(self.n_in)} input arrays")
+        return LeanCall(self, list(inputs))
+
     def _check(self, status: int) -> None:
         if status == 2:
             raise ValueError(f"{self.function.name()}: a result is NaN or infinite at this input")
@@ -118,3 +168,24 @@ class NativeFunction:
         ys = [np.empty((N, n)) for n in self.n_out]
         self._check(self._batch(N, *[x.ctypes.data for x in xs], *[y.ctypes.data for y in ys]))
         return ys[0] if len(ys) == 1 else tuple(ys)
+
+
+class LeanCall:
+    """One thread's lean call of a NativeFunction: inputs ``x`` and outputs ``y`` (lists of
+    flat float arrays, preallocated), ``call()`` -> the status of the C entry: 0, -1 - i
+    (input i not finite, not evaluated), -1000 (failed), or the bit mask of the outputs
+    that are not finite. The caller copies what it keeps: the next call overwrites ``y``.
+    ``views`` is the caller's to keep shaped views of ``y`` in (None until set)."""
+
+    __slots__ = ("_io", "_keep", "call", "views", "x", "y")
+
+    def __init__(self, fn: NativeFunction, x: list | None = None):
+        self.x = x if x is not None else [np.zeros(n) for n in fn.n_in]
+        self.y = [np.zeros(n) for n in fn.n_out]
+        self._io = (ctypes.c_void_p * (len(self.x) + len(self.y)))(
+            *[a.ctypes.data for a in self.x + self.y])
+        address = ctypes.c_void_p(ctypes.addressof(self._io))
+        lean = fn._lean
+        self._keep = fn            # (keeps the library loaded)
+        self.call = lambda: lean(address)
+        self.views = None          # the caller's: e.g. shaped views of y, made once

@@ -21,8 +21,9 @@ of ``redyn.native``. Everything numeric that runs the machine comes from it:
   functions and the integrator the simulator runs;
 * ``native_function(f)``: any numeric function of the model compiled and called through
   ctypes (a few µs a call; ``redyn.control.FastModel``);
-* ``sampled_loop(controller)``: ``held_ode``'s BDF in a C loop of control periods with a
-  compiled controller between them (``redyn.control.simulate_closed_loop``), or a lean
+* ``sampled_loop(controller)``: ``held_ode``'s BDF, carried across the samples, in a C
+  loop of control periods with a compiled controller between them
+  (``native/loop.py``, ``redyn.control.simulate_closed_loop``), or the carried
   one-period step for a controller written in Python.
 
 Every compiled function is cached in-process per form (and on disk by ``native.cache``).
@@ -30,7 +31,6 @@ Every compiled function is cached in-process per form (and on disk by ``native.c
 
 from __future__ import annotations
 
-import ctypes
 import threading
 from dataclasses import dataclass
 
@@ -38,18 +38,11 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import SimulationError
-from redyn.native.bdf import (
-    BDF_SOURCE,
-    NEWTON_TOL,
-    STAT_NAMES,
-    STATUS,
-    NativeBDF,
-    entry_source,
-    ode_pair,
-)
-from redyn.native.cache import c_source, compiled, compiler, external, shared_library
+from redyn.native.bdf import NEWTON_TOL, NativeBDF, bdf_source, entry_source, ode_pair
+from redyn.native.cache import compiled, compiler, external
 from redyn.native.constants import lift_constants
 from redyn.native.function import NativeFunction
+from redyn.native.loop import SampledLoop
 from redyn.plant.inputs import Input
 from redyn.plant.system import HydraulicSystem
 
@@ -60,7 +53,7 @@ def state_scale(system: HydraulicSystem) -> np.ndarray:
     """Order-one scale (n_z,) of each state, the unit of the integrators' error control:
     m, rad, 0.1 m/s (0.1 rad/s), MPa."""
     def scale(name: str) -> float:
-        if name.startswith(("p_cap", "p_rod")):
+        if name.startswith(("p_cap", "p_rod", "p_supply")):
             return 1e6
         if name.startswith("ddot") or name.endswith("_dot"):
             return 0.1
@@ -156,7 +149,8 @@ class Plant:
             t, x = ca.MX.sym("t"), ca.MX.sym("x", self.system.n_z)
             p = ca.MX.sym("p", ode.numel_in(2))
             dae = {"x": x, "p": p, "t": t, "ode": self.compiled_ode(ode)(t, x, p)}
-            opts = {"reltol": rtol, "abstol": atol, "max_num_steps": max_steps}
+            opts = {"reltol": rtol, "abstol": atol, "max_num_steps": max_steps,
+                    "disable_internal_warnings": True}   # failures raise, located, above
             cache[key] = (ode, ca.integrator("sim", "cvodes", dae, 0.0, grid, opts))
         return cache[key][1]
 
@@ -207,8 +201,9 @@ class Plant:
     def rest_state(self) -> ca.Function:
         """(z (n_z,), ∂z/∂d (n_z, m), ∂z/∂p_rod (n_z, m)) = rest_state(d (m,) m, p_rod (m,) Pa):
         at rest at lengths d with rod pressures p_rod, cap pressures from the static balance
-        A1 P1 − A2 P2 = G_d(d); spool states, if any, closed and at rest. Fully actuated
-        machines in actuator coordinates only."""
+        A1 P1 − A2 P2 = G_d(d); spool states, if any, closed and at rest; a supply with a
+        state at its nominal pressure with the valves closed. Fully actuated machines in
+        actuator coordinates only."""
         def build():
             s, model = self.system, self.system.model
             m, sym = model.n_act, model.symbolic
@@ -218,7 +213,8 @@ class Plant:
             for i, act in enumerate(model.mechanism.actuators.values()):
                 h = act.hydraulics
                 rows += [d[i], 0, (gd[i] + h.area_rod * pr[i]) / h.area_cap, pr[i]]
-            z = ca.vertcat(*rows, ca.DM.zeros(s.n_z - len(rows)))
+            tail = s._pack(np.zeros((2, m)), np.zeros(m), np.zeros(m))[4 * m:]
+            z = ca.vertcat(*rows, ca.DM(tail))
             return ca.Function("rest_state", [d, pr], [z, ca.jacobian(z, d), ca.jacobian(z, pr)])
         return self._once("rest_state", build)
 
@@ -248,7 +244,8 @@ class Plant:
         key = f"sens_ode\0{aug.serialize()}\0{jac.serialize()}"
         native = (external("sens_ode", "sens_ode", key, lambda: [aug, jac]) if self.compile
                   else None)
-        opts = {"reltol": rtol, "abstol": rtol, "max_num_steps": max_steps}
+        opts = {"reltol": rtol, "abstol": rtol, "max_num_steps": max_steps,
+                "disable_internal_warnings": True}       # failures raise, located, above
         if native is not None:
             T, X, P = ca.MX.sym("t"), ca.MX.sym("x", na), ca.MX.sym("p", n_P)
             dae = {"t": T, "x": X, "p": P, "ode": native(T, X, P)}
@@ -264,10 +261,10 @@ class Plant:
 
     @staticmethod
     def step_integrator_source(prefix: str, rhs: ca.Function, jac: ca.Function) -> tuple[str, str]:
-        """(C text, entry name): redyn's BDF (bdf.c) and its entry ``<prefix>_bdf`` over
+        """(C text, entry name): redyn's BDF (lu.c, bdf.c) and its entry ``<prefix>_bdf`` over
         the C of ``step_functions`` (which must precede it in the file)."""
         entry = f"{prefix}_bdf"
-        return BDF_SOURCE.read_text() + entry_source(entry, rhs, jac), entry
+        return bdf_source() + entry_source(entry, rhs, jac), entry
 
     # -- for redyn.control ------------------------------------------------------------------
     def native_function(self, f: ca.Function) -> NativeFunction:
@@ -281,133 +278,3 @@ class Plant:
         key = ("loop", None if controller is None else controller.serialize())
         ode = self.held_ode          # outside _once: its lock is not re-entrant
         return self._once(key, lambda: SampledLoop(ode, controller))
-
-
-# -- sampled-data loops (redyn.control) -------------------------------------------------------
-_LOOP = """
-/* redyn: n_periods control periods of length period from t0. At each sample t_k the
- * controller {ctrl}(t_k, x_k, R[k], xc, cp) -> (u_k, xc') is evaluated on the scaled state,
- * u_k is held over [t_k, t_k + period] (zero-order hold) and the BDF {bdf} integrates the
- * plant to the next sample, starting with the previous call's last step size. Returns 0,
- * a BDF failure code, 10 (the controller failed) or 11 (its output is not finite);
- * *n_done periods were completed, x_out (n_done x n), u_out (n_periods x m) hold them. */
-int {entry}(long n_periods, double t0, double period, const double* x0, const double* p,
-            const double* R, const double* cp, double* xc, double rtol, const double* atol,
-            long max_steps, double newton_tol, double* x_out, double* u_out, double* totals,
-            long* n_done) {{
-  double x[{n} + 1], pu[{n_p} + {m} + 1], xcn[{n_c} + 1], st[BDF_N_STATS];
-  casadi_int iw[{sz_iw} + 1];
-  casadi_real w[{sz_w} + 1];
-  double h = 0;
-  long done = 0;
-  memcpy(x, x0, {n} * sizeof(double));
-  memcpy(pu, p, {n_p} * sizeof(double));
-  for (int i = 0; i < BDF_N_STATS; ++i) totals[i] = 0;
-  *n_done = 0;
-  for (long k = 0; k < n_periods; ++k) {{
-    double t = t0 + k * period, t1 = t0 + (k + 1) * period;
-    const casadi_real* arg[{sz_arg} + 1] = {{&t, x, R + k * {n_r}, xc, cp}};
-    casadi_real* res[{sz_res} + 1] = {{pu + {n_p}, xcn}};
-    if ({ctrl}(arg, res, iw, w, 0)) return 10;
-    for (int i = 0; i < {m}; ++i) {{
-      if (!(pu[{n_p} + i] - pu[{n_p} + i] == 0)) return 11;
-      u_out[k * {m} + i] = pu[{n_p} + i];
-    }}
-    double first = h > 1e-6 * period ? (h < period ? h : period) : 0;
-    int code = {bdf}(t, x, pu, 1, &t1, x_out + k * {n}, rtol, atol, first, 0, max_steps,
-                     newton_tol, st, &done);
-    for (int i = 0; i < 6; ++i) totals[i] += st[i];
-    totals[6] = st[6], totals[7] = st[7], totals[8] = st[8];
-    if (code || done != 1) return code ? code : 1;
-    h = st[7];
-    memcpy(x, x_out + k * {n}, {n} * sizeof(double));
-    memcpy(xc, xcn, {n_c} * sizeof(double));
-    *n_done = k + 1;
-  }}
-  return 0;
-}}
-"""
-LOOP_STATUS = {10: "the controller failed", 11: "the controller's output is not finite"}
-
-
-class SampledLoop:
-    """``held_ode``'s BDF compiled with a controller ctrl(t, x, r, xc, cp) -> (u, xc')
-    (x: the scaled state (n,), r: one row of a table (n_r,), xc: controller state (n_c,),
-    cp: controller parameters (n_cp,)) into a C loop over control periods; ``step`` is one
-    period with u given (for controllers in Python). Thread-safe; see ``Plant.sampled_loop``."""
-
-    def __init__(self, ode: ca.Function, ctrl: ca.Function | None):
-        n, n_pu = ode.numel_in(1), ode.numel_in(2)
-        fs, jac = ode_pair(ode, ("loop_ode", "loop_ode_jac"))
-        entry = entry_source("redyn_loop_bdf", fs, jac)
-        functions, loop = [fs, jac], ""
-        if ctrl is not None:
-            self.m, self.n_r, self.n_c = (ctrl.numel_out(0), ctrl.numel_in(2), ctrl.numel_in(3))
-            loop = _LOOP.format(entry="redyn_loop", ctrl=ctrl.name(), bdf="redyn_loop_bdf",
-                                n=n, n_p=n_pu - self.m, m=self.m, n_c=max(self.n_c, 1),
-                                n_r=self.n_r, sz_iw=ctrl.sz_iw(), sz_w=ctrl.sz_w(),
-                                sz_arg=ctrl.sz_arg(), sz_res=ctrl.sz_res())
-            functions.append(ctrl)
-        bdf = BDF_SOURCE.read_text()
-        key = " ".join(f.serialize() for f in functions) + bdf + entry + loop
-        lib = shared_library("redyn_loop", key, lambda: c_source(functions, "redyn_loop")
-                             + bdf + entry + loop)
-        if lib is None:
-            raise RuntimeError("no working C compiler: compiled closed loops are unavailable")
-        self.n, self.n_pu, self.controller = n, n_pu, ctrl
-        self._lib = ctypes.CDLL(str(lib))
-        d, lng, vp = ctypes.c_double, ctypes.c_long, ctypes.c_void_p
-        self._bdf = self._lib.redyn_loop_bdf
-        self._bdf.argtypes = [d, vp, vp, lng, vp, vp, d, vp, d, d, lng, d, vp, vp]
-        self._bdf.restype = ctypes.c_int
-        if ctrl is not None:
-            self._loop = self._lib.redyn_loop
-            self._loop.argtypes = [lng, d, d, vp, vp, vp, vp, vp, d, vp, lng, d, vp, vp, vp, vp]
-            self._loop.restype = ctypes.c_int
-        self._ctypes = ctypes
-
-    def stepper(self, rtol: float, atol, max_steps: int = 0):
-        """step(x (n,) scaled, pu (n_p + m,), t0, t1) -> (status code, x at t1 (a view of
-        one reused buffer), stats (a reused buffer: steps, nfev, ..., h)); the step size
-        carries over from one call to the next. One per thread."""
-        ct, n = self._ctypes, self.n
-        x0, pu, x1 = np.zeros(n), np.zeros(self.n_pu), np.zeros(n)
-        t1, stats = np.zeros(1), np.zeros(len(STAT_NAMES))
-        atol_a = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, float), (n,)))
-        done, h = ct.c_long(0), [0.0]
-        ptr = [a.ctypes.data for a in (x0, pu, t1, x1, atol_a, stats)]
-        bdf, rtol, byref = self._bdf, float(rtol), ct.byref(done)
-
-        def step(x, u_full, t0: float, t_end: float, _keep=atol_a):   # (atol_a stays alive)
-            x0[:] = x
-            pu[:] = u_full
-            t1[0] = t_end
-            span = t_end - t0
-            first = h[0] if 1e-6 * span < h[0] < span else (span if h[0] >= span else 0.0)
-            code = bdf(t0, ptr[0], ptr[1], 1, ptr[2], ptr[3], rtol, ptr[4], first, 0.0,
-                       max_steps, NEWTON_TOL, ptr[5], byref)
-            h[0] = stats[7]
-            return code if code or done.value == 1 else 1, x1, stats
-        return step
-
-    def run(self, x0, p, R, cp, xc0, t0: float, period: float, rtol: float, atol,
-            max_steps: int = 0):
-        """N = len(R) periods in C -> (status, X (k, n) scaled states at the end of each
-        completed period, U (k + 1 at most, m) the held inputs, xc, totals dict)."""
-        R = np.ascontiguousarray(R, float)
-        N = R.shape[0]
-        x0, p = (np.ascontiguousarray(a, float) for a in (x0, p))
-        cp = np.ascontiguousarray(cp, float) if np.size(cp) else np.zeros(1)
-        xc = np.array(xc0, float) if np.size(xc0) else np.zeros(1)
-        atol_a = np.ascontiguousarray(np.broadcast_to(np.asarray(atol, float), (self.n,)))
-        X, U = np.zeros((N, self.n)), np.full((N, self.m), np.nan)
-        totals, done = np.zeros(len(STAT_NAMES)), self._ctypes.c_long(0)
-        code = self._loop(N, float(t0), float(period), x0.ctypes.data, p.ctypes.data,
-                          R.ctypes.data, cp.ctypes.data, xc.ctypes.data, float(rtol),
-                          atol_a.ctypes.data, int(max_steps), NEWTON_TOL, X.ctypes.data,
-                          U.ctypes.data, totals.ctypes.data, self._ctypes.byref(done))
-        k = done.value
-        status = "ok" if code == 0 else LOOP_STATUS.get(code, STATUS.get(code, f"failure {code}"))
-        info = dict(zip(STAT_NAMES, totals.tolist()))
-        return status, X[:k], U[:min(k + 1, N)], xc[:self.n_c], info
-

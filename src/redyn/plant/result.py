@@ -12,11 +12,22 @@ from redyn.io.files import atomic_write
 
 UNITS = {"t": "s", "d": "m", "ddot": "m/s", "dddot": "m/s^2", "p_cap": "Pa", "p_rod": "Pa",
          "q_a": "m^3/s", "q_b": "m^3/s", "force": "N", "pressure_force": "N", "friction": "N",
-         "end_stop": "N", "u": "V", "x_v": "-", "q": "rad", "qdot": "rad/s", "qddot": "rad/s^2"}
+         "end_stop": "N", "u": "V", "x_v": "-", "q": "rad", "qdot": "rad/s", "qddot": "rad/s^2",
+         "p_supply": "Pa", "q_pump": "m^3/s", "q_relief": "m^3/s", "q_supply": "m^3/s",
+         "p_ls": "Pa"}
 ACTUATOR_SERIES = ("u", "d", "ddot", "dddot", "p_cap", "p_rod", "q_a", "q_b", "force",
                    "pressure_force", "friction", "end_stop", "x_v")
 JOINT_SERIES = ("q", "qdot", "qddot")
 DERIVED_SERIES = ACTUATOR_SERIES[1:] + JOINT_SERIES     # from the system's output function
+# Of a supply whose pressure is a state (pump_relief, load_sensing; p_ls of the latter):
+# (N,) each, but q_supply, the flow each valve draws from the supply line, (N, m).
+SUPPLY_SERIES = ("p_supply", "q_pump", "q_relief", "q_supply", "p_ls")
+
+
+def supply_series(series: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """The supply's series of the system's outputs (each (N, k)): (N,), q_supply (N, m)."""
+    return {k: (series[k] if k == "q_supply" else np.ravel(series[k]))
+            for k in SUPPLY_SERIES if k in series}
 
 
 @dataclass(frozen=True, eq=False)
@@ -27,6 +38,9 @@ class SimulationResult:
     t (N,) s; per cylinder (N, m): u (V), d (m), ddot (m/s), dddot (m/s²), p_cap, p_rod (Pa),
     q_a, q_b (m³/s into cap and rod chamber), force (N, net on the mechanism),
     pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot.
+    supply: of a supply whose pressure is a state, {"p_supply", "q_pump", "q_relief",
+    "p_ls" (load sensing): (N,), "q_supply": (N, m) drawn by each valve} (Pa, m³/s),
+    else empty.
     z (N, n_z) is the raw state. status is "ok" or "failed" (then t ends where it failed).
     warnings: what in the run deserves a look (``events.py``), earliest first.
     stats: the integrator ("method"), its tolerances ("rtol", "atol"), "fallbacks": (t
@@ -60,6 +74,7 @@ class SimulationResult:
     message: str = ""
     stats: Mapping[str, object] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
+    supply: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def series(self) -> dict[str, np.ndarray]:
         """The series computed from the states, by name: d, ddot, ..., q, qdot, qddot."""
@@ -74,6 +89,12 @@ class SimulationResult:
         for key in JOINT_SERIES:
             arr = getattr(self, key)
             cols += [(f"{key}_{c}", UNITS[key], arr[:, i]) for i, c in enumerate(self.coordinates)]
+        for key, arr in self.supply.items():
+            if arr.ndim == 2:
+                cols += [(f"{key}_{a}", UNITS[key], arr[:, i])
+                         for i, a in enumerate(self.actuators)]
+            else:
+                cols.append((key, UNITS[key], arr))
         return cols
 
     def to_csv(self, path, overwrite: bool = False) -> Path:

@@ -20,11 +20,12 @@ import numpy as np
 
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
+from redyn.plant import reuse
 from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.inputs import Input, as_input
-from redyn.plant.result import DERIVED_SERIES, SimulationResult
+from redyn.plant.result import DERIVED_SERIES, SimulationResult, supply_series
 from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
-from redyn.plant.system import HydraulicSystem, SystemOptions
+from redyn.plant.system import SystemOptions
 
 CHUNK_SECONDS = 15.0   # simulated seconds per integrator call (progress granularity)
 MAX_SAMPLES = 2e6      # most output samples of a run (each ~0.4 kB for two cylinders: 0.8 GB)
@@ -70,7 +71,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     ``DEFAULT_RTOL``, atol default rtol; with a ``simulator`` its own, and those given
     apply to this run), output_period (s). The initial state is rest at initial_q (rad;
     default the experiment's) with rod pressures initial_rod_pressure (Pa) and cap
-    pressures from the static force balance, or the full state z0. parameters:
+    pressures from the static force balance, or the full state z0 (default: the
+    experiment's initial state, ``HydraulicSystem.experiment_state``). parameters:
     overrides by name (see ``HydraulicSystem.parameter_names``). method: "bdf" (redyn's
     native BDF, the default with a C compiler) or "cvodes". progress(fraction) is called
     for long runs. Returns plain data (every series and the warnings computed); on an
@@ -93,11 +95,11 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         _positive("atol", atol)
 
     tolerances = {}            # this run's, when they differ from the Simulator's own
-    if simulator is None:
-        system = HydraulicSystem(model, coordinates, options)
-        simulator = Simulator(system, valve_inputs(model, inputs),
-                              DEFAULT_RTOL if rtol is None else rtol, atol, compile,
-                              method=method)
+    built = True               # (a Simulator reused in-process compiled nothing for this run)
+    if simulator is None:      # (reused in-process for the same model, form and inputs)
+        simulator, built = reuse.simulator(model, valve_inputs(model, inputs),
+                                           DEFAULT_RTOL if rtol is None else rtol, atol,
+                                           coordinates, options, compile, method)
     elif (inputs is not None or coordinates is not None or options is not None
           or method is not None):
         raise InputError("inputs, coordinates, options and method belong to the Simulator "
@@ -109,6 +111,9 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
             tolerances = {"rtol": r, "atol": a}
     system = simulator.system
     p = system.parameter_vector(parameters)
+    if z0 is None and initial_rod_pressure is None and exp:
+        # rest, given pressures or a full state; at initial_q if given
+        z0 = system.experiment_state(p, initial_q)
     if z0 is None:
         q0 = exp.initial_q if initial_q is None and exp else initial_q
         pr = exp.initial_rod_pressure if initial_rod_pressure is None and exp else initial_rod_pressure
@@ -161,8 +166,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         "atol": float(tolerances.get("atol", simulator.atol)),
         "fallbacks": tuple(notes),
         "wall_seconds": time.perf_counter() - start,
-        "compile_seconds": simulator.compile_seconds,
-        "prepare_seconds": simulator.prepare_seconds})
+        "compile_seconds": simulator.compile_seconds if built else 0.0,
+        "prepare_seconds": simulator.prepare_seconds if built else 0.0})
     if result.status != "ok":
         raise SimulationError(result.message, t=float(result.t[-1]), state=result.z[-1],
                               result=result)
@@ -193,6 +198,6 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> Simulati
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
                               state_names=tuple(system.state_names()), status=status,
-                              message=message, stats=stats)
+                              message=message, stats=stats, supply=supply_series(series))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))

@@ -12,10 +12,17 @@ way, for each cylinder:
     Ṗ1, Ṗ2     = cylinder.pressure_rates(d, ḋ, P1, P2, q_a, q_b)    (eq. 30)
     f          = A1 P1 − A2 P2 − F_friction(ḋ) + F_endstop(d, ḋ)     (eq. 31)
 
-The output is y = d. Hydraulic parameters enter as a symbolic vector p (named in
-``parameter_names``) so that identification can differentiate with respect to them;
-inputs u (V) enter as a vector. Optional second-order spool dynamics add [x_v, v_v] per
-cylinder at the end of the state.
+The parts are those the model file chose (``hydraulics/build.py``: the valve kind, the
+fluid's bulk-modulus law, the cylinder and friction kinds, the supply). The output is
+y = d. Hydraulic parameters enter as a symbolic vector p (named in ``parameter_names``)
+so that identification can differentiate with respect to them; inputs u (V) enter as a
+vector. After the chamber pressures come the spool states, [x_v] (first order) or
+[x_v, v_v] (second order) per cylinder whose valve has spool dynamics (every cylinder,
+second order, with ``SystemOptions.spool``), and last the supply pressure p_supply of a
+pump whose pressure is a state (pump with relief valve, load sensing), whose valves are
+then fed by it:
+
+    ṗ_s        = supply.rate(p_s, Σ q_P, β_e(p_s), p_LS)               (pump_relief.py, ...)
 """
 
 from __future__ import annotations
@@ -28,52 +35,39 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError, SingularConfigurationError
-from redyn.hydraulics import (
-    ConstantPressureSupply,
-    Cylinder,
-    FlowGain,
-    Friction,
-    PressureCompensatedValve,
-    SpoolDynamics,
+from redyn.hydraulics import SpoolDynamics, build, rules
+from redyn.hydraulics.names import (  # noqa: F401  (the names of p, re-exported)
+    ACTUATOR_PARAMETERS,
+    CIRCUIT_PARAMETERS,
+    COUNTERBALANCE_PARAMETERS,
+    hydraulic_parameters,
 )
-from redyn.hydraulics.counterbalance import CounterbalancedValve, CounterbalanceValve
+from redyn.hydraulics.load_sensing import ls_pressure
 from redyn.mechanics.mechanism import admissible
 from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
+from redyn.plant.strokes import check_dead_volumes
 
-ACTUATOR_PARAMETERS = ("dead_volume_cap", "dead_volume_rod", "leakage", "coulomb_friction",
-                       "viscous_friction", "gmax_cap", "gmax_rod", "valve_gain", "deadband")
-CIRCUIT_PARAMETERS = ("bulk_modulus", "supply_pressure", "tank_pressure", "compensator_dp",
-                      "density")
-# Named "<cylinder>.counterbalance.<field>" for a cylinder with a counterbalance valve.
-COUNTERBALANCE_PARAMETERS = ("setting", "pilot_ratio", "area", "opening_band")
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
          "coulomb_friction": "N", "viscous_friction": "N s/m", "gmax_cap": "m^2",
          "gmax_rod": "m^2", "valve_gain": "1/V", "deadband": "-", "bulk_modulus": "Pa",
          "supply_pressure": "Pa", "tank_pressure": "Pa", "compensator_dp": "Pa",
          "density": "kg/m^3", "setting": "Pa", "pilot_ratio": "-", "area": "m^2",
-         "opening_band": "Pa"}
+         "opening_band": "Pa", "static_friction": "N", "stribeck_velocity": "m/s",
+         "discharge_coefficient": "-", "overlap": "-", "flow_gain": "m^3/(s Pa^0.5)",
+         "rated_flow": "m^3/s", "rated_flow_b": "m^3/s", "rated_pressure_drop": "Pa",
+         "spool_bandwidth": "Hz", "spool_damping": "-", "air_fraction": "-",
+         "polytropic_exponent": "-", "pressure": "Pa", "pump_flow": "m^3/s",
+         "relief_setting": "Pa", "relief_override": "Pa", "line_volume": "m^3",
+         "margin": "Pa", "flow_limit": "m^3/s", "max_pressure": "Pa", "regulator_band": "Pa",
+         "unloading_flow": "m^3/s"}
 
 
 def nominal_parameters(model: Model) -> dict[str, float]:
     """The hydraulic parameters of the model file, by name ("lift.leakage", "bulk_modulus",
-    "lift.counterbalance.setting": the dotted path of the field in the file)."""
+    "lift.counterbalance.setting", "lift.valve.PA.area", "fluid.air_fraction": the dotted
+    path of the field in the file, without [actuators] and [hydraulics])."""
     return hydraulic_parameters(model.mechanism)
-
-
-def hydraulic_parameters(mech) -> dict[str, float]:
-    """``nominal_parameters`` of a Mechanism (as read from a model file)."""
-    if mech.supply is None or any(a.hydraulics is None for a in mech.actuators.values()):
-        raise InputError(f"model '{mech.name}' has no [hydraulics] section: it can be "
-                         "analysed but not simulated with its drives")
-    out = {k: float(getattr(mech.supply, k)) for k in CIRCUIT_PARAMETERS}
-    for name, act in mech.actuators.items():
-        for k in ACTUATOR_PARAMETERS:
-            out[f"{name}.{k}"] = float(getattr(act.hydraulics, k))
-        cb = act.hydraulics.counterbalance
-        for k in COUNTERBALANCE_PARAMETERS if cb is not None else ():
-            out[f"{name}.counterbalance.{k}"] = float(getattr(cb, k))
-    return out
 
 
 @dataclass(frozen=True)
@@ -149,9 +143,15 @@ class HydraulicSystem:
         par = {k: self.p[i] for i, k in enumerate(self.parameter_names)}   # symbols by name
         self.u = ca.SX.sym("u", m)
         self.t = ca.SX.sym("t")
-        spool = self.options.spool
+        opt = self.options
+        oil = build.fluid(mech.supply, par)
+        supply = build.supply(mech.supply, par, opt)
+        drives = [build.drive(name, act, mech.supply, par, oil, opt)
+                  for name, act in mech.actuators.items()]
+        self._spool_orders = [d.spool.order if d.spool else 0 for d in drives]
+        self._supply_states = supply.n_states
         n_mech = 2 * m if coordinates == "actuator" else 2 * n
-        self.n_z = n_mech + 2 * m + (2 * m if spool else 0)
+        self.n_z = n_mech + 2 * m + sum(self._spool_orders) + supply.n_states
         self.z = ca.SX.sym("z", self.n_z)
         z = self.z
 
@@ -168,47 +168,53 @@ class HydraulicSystem:
             J = ca.substitute(s.J, s.q, q)
             ddot = ca.mtimes(J, qdot)
         qHq = quadratic([ca.substitute(h, s.q, q) for h in s.H], qdot)   # q̇ᵀ H q̇ (m,)
-        spool_x = z[n_mech + 2 * m::2] if spool else None
-        spool_v = z[n_mech + 2 * m + 1::2] if spool else None
 
-        supply = ConstantPressureSupply(par["supply_pressure"], par["tank_pressure"])
-        f, pdots, spool_rates, series = [], [], [], {k: [] for k in (
+        # Spool positions (commanded, or the spool's state) and their rates.
+        spool_rates, x_vs, k = [], [], n_mech + 2 * m
+        for i, dr in enumerate(drives):
+            command = dr.valve.valve_gain * self.u[i]
+            if dr.spool is None:
+                x_vs.append(command)
+                continue
+            states = [z[k + j] for j in range(dr.spool.order)]
+            spool_rates += dr.spool.state_rates(states, command)
+            x_vs.append(states[0])
+            k += dr.spool.order
+        p_s = z[self.n_z - 1] if supply.n_states else supply.p_supply
+        p_t = supply.p_tank
+        p_ls = None
+        if supply.load_sensing:
+            p_ls = ls_pressure([_needs(dr.valve, "load_pressure")(
+                x_vs[i], p1[i], p2[i], p_t) for i, dr in enumerate(drives)], p_t)
+
+        f, pdots, drawn, series = [], [], [], {k: [] for k in (
             "q_a", "q_b", "pressure_force", "friction", "end_stop", "x_v")}
-        for i, (name, act) in enumerate(mech.actuators.items()):
-            cyl = Cylinder(act.hydraulics.area_cap, act.hydraulics.area_rod, act.stroke,
-                           act.s_min, par[f"{name}.dead_volume_cap"],
-                           par[f"{name}.dead_volume_rod"], par[f"{name}.leakage"],
-                           par["bulk_modulus"],
-                           cavitation_pressure=self.options.cavitation_pressure)
-            valve = self.options.valve_override(name) or PressureCompensatedValve(
-                FlowGain(par[f"{name}.gmax_cap"], par[f"{name}.deadband"],
-                         mech.supply.flow_gain_polynomial),
-                FlowGain(par[f"{name}.gmax_rod"], par[f"{name}.deadband"],
-                         mech.supply.flow_gain_polynomial),
-                par[f"{name}.valve_gain"], par["compensator_dp"], par["density"],
-                dp_laminar=self.options.dp_laminar)
-            cb = act.hydraulics.counterbalance
-            if cb is not None:      # in the circuit of the file, whichever valve drives it
-                valve = CounterbalancedValve(valve, CounterbalanceValve(
-                    cb.side, density=par["density"], dp_laminar=self.options.dp_laminar,
-                    **{k: par[f"{name}.counterbalance.{k}"] for k in COUNTERBALANCE_PARAMETERS}))
-            friction = Friction(par[f"{name}.coulomb_friction"], par[f"{name}.viscous_friction"],
-                                smoothing_velocity=self.options.coulomb_smoothing)
-            if spool:
-                x_v = spool_x[i]
-                spool_rates += list(spool.rates(spool_x[i], spool_v[i],
-                                                valve.valve_gain * self.u[i]))
-                qa, qb = valve.spool_flows(x_v, p1[i], p2[i], supply.p_supply, supply.p_tank)
+        for i, dr in enumerate(drives):
+            cyl, valve, x_v = dr.cylinder, dr.valve, x_vs[i]
+            if supply.n_states:
+                qa, qb, qp = _needs(valve, "port_flows")(
+                    x_v, p1[i], p2[i], p_s, p_t, p_ls)
+                drawn.append(qp)
+            elif dr.spool is not None:
+                qa, qb = valve.spool_flows(x_v, p1[i], p2[i], p_s, p_t)
             else:
-                x_v = valve.valve_gain * self.u[i]
-                qa, qb = valve.flows(self.u[i], p1[i], p2[i], supply.p_supply, supply.p_tank)
+                qa, qb = valve.flows(self.u[i], p1[i], p2[i], p_s, p_t)
             pdots.append(cyl.pressure_rates(d[i], ddot[i], p1[i], p2[i], qa, qb))
-            fp, ff = cyl.pressure_force(p1[i], p2[i]), friction.force(ddot[i])
+            fp, ff = cyl.pressure_force(p1[i], p2[i]), dr.friction.force(ddot[i])
             fe = cyl.end_stop_force(d[i], ddot[i])
             f.append(fp - ff + fe)
-            for k, v in zip(series, (qa, qb, fp, ff, fe, x_v)):
-                series[k].append(v)
+            for key, v in zip(series, (qa, qb, fp, ff, fe, x_v)):
+                series[key].append(v)
         f = ca.vertcat(*f)
+        supply_rates, supply_series = [], {}
+        if supply.n_states:
+            q_drawn = ca.vertcat(*drawn)
+            supply_rates = [supply.rate(p_s, ca.sum1(q_drawn), oil.bulk_modulus(p_s), p_ls)]
+            q_pump = supply.pump_flow(p_s, p_ls) if supply.load_sensing else supply.pump_flow
+            supply_series = {"p_supply": p_s, "q_pump": q_pump,
+                             "q_relief": supply.relief_flow(p_s, p_ls), "q_supply": q_drawn}
+            if p_ls is not None:
+                supply_series["p_ls"] = p_ls
 
         if coordinates == "actuator":
             D_d, Cd_dd, G_d = (ca.substitute(ca.substitute(x, s.d_sym, d), s.ddot_sym, ddot)
@@ -225,13 +231,15 @@ class HydraulicSystem:
             rates = [qdot, qddot] + [ca.vertcat(*pd) for pd in pdots]
         # Common subexpressions left by the substitutions above (q = q(d), q̇ = J⁻¹ḋ) are
         # merged once here: about half the operations of the actuator-space form.
-        self.zdot = ca.cse(ca.vertcat(*rates, *spool_rates))
+        self.zdot = ca.cse(ca.vertcat(*rates, *spool_rates, *supply_rates))
 
         # Every series of a run, each (k,) per sample; "J" is J = ∂d/∂q (m, n) in m/rad,
-        # column-major (m n,), for the toggle warnings (plant/events.py).
+        # column-major (m n,), for the toggle warnings (plant/events.py). A supply with a
+        # state adds p_supply, q_pump, q_relief (1,), q_supply (m,) drawn per valve, p_ls.
         self.outputs = {"d": d, "ddot": ddot, "dddot": dddot, "p_cap": p1, "p_rod": p2,
                         "force": f, "q": q, "qdot": qdot, "qddot": qddot,
-                        **{k: ca.vertcat(*v) for k, v in series.items()}, "J": ca.vec(J)}
+                        **{k: ca.vertcat(*v) for k, v in series.items()}, "J": ca.vec(J),
+                        **supply_series}
         args = [self.t, self.z, self.u, self.p]
         self.rhs = ca.Function("rhs", args, [self.zdot], ["t", "z", "u", "p"], ["zdot"])
         self.jacobian = ca.Function("jac_rhs", args, [ca.cse(ca.jacobian(self.zdot, self.z))],
@@ -252,11 +260,15 @@ class HydraulicSystem:
             ok, need = admissible(k.rsplit(".", 1)[-1])
             if not (np.isfinite(v) and ok(v)):
                 raise InputError(f"parameter '{k}' must be finite and {need}, got {v!r}")
-        if values["supply_pressure"] <= values["tank_pressure"] + values["compensator_dp"]:
-            raise InputError("supply_pressure must exceed tank_pressure + compensator_dp, got "
-                             f"{values['supply_pressure']:.6g} Pa <= {values['tank_pressure']:.6g}"
-                             f" + {values['compensator_dp']:.6g} Pa")
+        rules.check_values(self.model.mechanism, values)
+        check_dead_volumes(self.model, values)
         return np.array([values[k] for k in self.parameter_names])
+
+    def _supply(self, p: np.ndarray | None):
+        """The supply built on the numbers of p (default nominal)."""
+        pv = self.parameter_vector() if p is None else p
+        return build.supply(self.model.mechanism.supply, dict(zip(self.parameter_names, pv)),
+                            self.options)
 
     def state_names(self) -> list[str]:
         """Names of z's entries, e.g. ['d_lift', 'ddot_lift', 'p_cap_lift', ...]."""
@@ -266,37 +278,51 @@ class HydraulicSystem:
             c = self.model.coordinate_names
             names = c + [f"{x}_dot" for x in c] + [
                 f"{k}_{a}" for a in self.actuator_names for k in ("p_cap", "p_rod")]
-        if self.options.spool:
-            names += [f"{k}_{a}" for a in self.actuator_names for k in ("x_v", "v_v")]
+        for a, order in zip(self.actuator_names, self._spool_orders):
+            names += [f"{k}_{a}" for k in ("x_v", "v_v")[:order]]
+        if self._supply_states:
+            names.append("p_supply")
         return names
 
-    def state(self, q, qdot, p_cap, p_rod, spool=None) -> np.ndarray:
+    def state(self, q, qdot, p_cap, p_rod, spool=None, supply=None) -> np.ndarray:
         """z (n_z,) from q (n,) rad, q̇ (n,) rad/s, chamber pressures p_cap, p_rod (Pa,
-        scalar or (m,)) and, with spool dynamics, spool states [x_v, v_v] per cylinder
-        (2m,), default closed and at rest."""
+        scalar or (m,)), with spool dynamics their states (x_v [, v_v] per such cylinder,
+        default closed and at rest) and, for a supply with a state, its pressure (Pa,
+        default its pressure with every valve closed)."""
         if self.coordinates == "actuator":
-            return self._pack(self.model.to_actuator(q, qdot), p_cap, p_rod, spool)
-        return self._pack((q, qdot), p_cap, p_rod, spool)
+            return self._pack(self.model.to_actuator(q, qdot), p_cap, p_rod, spool, supply)
+        return self._pack((q, qdot), p_cap, p_rod, spool, supply)
 
-    def _pack(self, mechanics, p_cap, p_rod, spool=None) -> np.ndarray:
-        """z from its mechanical part ((d, ḋ) or (q, q̇)), the pressures and the spools."""
+    def _pack(self, mechanics, p_cap, p_rod, spool=None, supply=None, p=None) -> np.ndarray:
+        """z from its mechanical part ((d, ḋ) or (q, q̇)), the pressures, spools and supply."""
         m = self.n_act
         p_cap, p_rod = np.broadcast_to(p_cap, (m,)), np.broadcast_to(p_rod, (m,))
         if self.coordinates == "actuator":
             z = np.ravel(np.column_stack([*mechanics, p_cap, p_rod]))
         else:
             z = np.concatenate([*mechanics, np.ravel(np.column_stack([p_cap, p_rod]))])
-        if self.options.spool:
-            sp = np.zeros(2 * m) if spool is None else np.ravel(spool)
+        n_spool = sum(self._spool_orders)
+        if n_spool:
+            sp = np.zeros(n_spool) if spool is None else np.ravel(spool)
+            if sp.shape != (n_spool,):
+                raise InputError(f"spool must hold {n_spool} numbers (x_v [, v_v] per "
+                                 f"cylinder with spool dynamics), got {sp.shape}")
             z = np.concatenate([z, sp])
+        if self._supply_states:
+            ps = self._supply(p).rest_pressure() if supply is None else float(supply)
+            z = np.append(z, ps)
         return z
 
     def equilibrium(self, q, p_rod, p: np.ndarray | None = None) -> np.ndarray:
         """z (n_z,) at rest at q (n,) rad with rod pressures p_rod (Pa) and cap pressures
         from the static force balance A1 P1 − A2 P2 = f, Jᵀ f = G, for the parameter
-        vector p (n_p,; default nominal). Raises InputError if impossible."""
-        model, mech = self.model, self.model.mechanism
+        vector p (n_p,; default nominal); a supply with a state at its pressure with every
+        valve closed. Raises InputError if impossible."""
+        model = self.model
         q = np.asarray(q, float)
+        if p_rod is None:
+            raise InputError("the rest state needs the rod pressures (the experiment gives "
+                             "both chamber pressures: HydraulicSystem.experiment_state)")
         d, J, G = (np.array(x) for x in self._statics(q))
         if not all(np.all(np.isfinite(x)) for x in (d, J, G)):
             raise SingularConfigurationError(
@@ -311,10 +337,8 @@ class HydraulicSystem:
                              f"unactuated coordinates (residual {residual:.3g} N m)")
         p_rod = np.broadcast_to(np.asarray(p_rod, float), (model.n_act,))
         p_cap = np.empty(model.n_act)
-        pv = self.parameter_vector() if p is None else p
-        pars = dict(zip(self.parameter_names, pv))
-        hi = pars["supply_pressure"]
-        for i, (name, act) in enumerate(mech.actuators.items()):
+        hi = self._supply(p).highest_pressure()
+        for i, (name, act) in enumerate(model.mechanism.actuators.items()):
             h = act.hydraulics
             if not (np.isfinite(p_rod[i]) and 0 < p_rod[i] <= hi):
                 raise InputError(f"inconsistent initial state: the rod pressure of '{name}', "
@@ -324,9 +348,51 @@ class HydraulicSystem:
                 raise InputError(f"inconsistent initial state: holding cylinder '{name}' at rest "
                                  f"needs a cap pressure of {p_cap[i] / 1e6:.4g} MPa, outside "
                                  f"(0, P_s = {hi / 1e6:.4g} MPa]")
-            if not (act.s_min <= d[i] <= act.s_min + act.stroke):
-                raise InputError(f"inconsistent initial state: cylinder '{name}' length "
-                                 f"{d[i]:.6g} m lies outside its stroke")
+        self._check_lengths(d)
         rest = np.zeros(model.n_act if self.coordinates == "actuator" else model.n)
         return self._pack((d, rest) if self.coordinates == "actuator" else (q, rest),
-                          p_cap, p_rod)
+                          p_cap, p_rod, p=p)
+
+    def experiment_state(self, p: np.ndarray | None = None, q=None) -> np.ndarray:
+        """z (n_z,) of the model file's experiment for the parameter vector p (default
+        nominal), at its initial q or at q (n,) rad: rest with its rod pressures
+        (``equilibrium``), or its chamber pressures at rest or with its initial
+        velocities; its supply pressure, if given."""
+        exp = self.model.mechanism.experiment
+        if exp is None:
+            raise InputError(f"model '{self.model.name}' has no [experiment]: give the "
+                             "initial state")
+        q = np.asarray(exp.initial_q if q is None else q, float)
+        if q.shape != (self.model.n,) or not np.all(np.isfinite(q)):
+            raise InputError(f"initial_q must be {self.model.n} finite angles in rad "
+                             f"({', '.join(self.model.coordinate_names)}), got {q}")
+        if exp.initial_pressures is None:
+            z = self.equilibrium(q, exp.initial_rod_pressure, p)
+        else:
+            qdot = np.zeros(self.model.n) if exp.initial_velocity is None else exp.initial_velocity
+            d = np.ravel(np.array(self._statics(q)[0]))
+            if not np.all(np.isfinite(d)):
+                raise SingularConfigurationError(
+                    f"the initial configuration q = {np.round(np.degrees(q), 4)} deg is "
+                    "singular or unreachable: its kinematics is not finite")
+            self._check_lengths(d)
+            z = self._pack(self.model.to_actuator(q, qdot) if self.coordinates == "actuator"
+                           else (q, qdot), *exp.initial_pressures, p=p)
+        if exp.initial_supply_pressure is not None:
+            z[-1] = exp.initial_supply_pressure
+        return z
+
+    def _check_lengths(self, d) -> None:
+        for (name, act), di in zip(self.model.mechanism.actuators.items(), d):
+            if not (act.s_min <= di <= act.s_min + act.stroke):
+                raise InputError(f"inconsistent initial state: cylinder '{name}' length "
+                                 f"{di:.6g} m lies outside its stroke")
+
+
+def _needs(valve, method: str):
+    """valve.<method>, or InputError: a supply with a state needs the valves' supply flows
+    (port_flows) and load sensing their load pressures (load_pressure)."""
+    if not hasattr(valve, method):
+        raise InputError(f"the valve {valve!r} has no {method}(): this circuit's supply needs "
+                         "it (redyn's valves have it)")
+    return getattr(valve, method)

@@ -25,6 +25,7 @@ from redyn.export.c import exported_functions
 from redyn.export.fmu.csource import FMI_HEADERS, PREFIX, fmu_sources
 from redyn.export.fmu.model_description import build_description, model_description
 from redyn.export.fmu.variables import Interface
+from redyn.hydraulics.paper_circuit import beyond_the_paper
 from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
 from redyn.native.cache import OPTIMIZATION, compiler
@@ -82,6 +83,10 @@ def build_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
     except InputError as exc:
         raise InputError(f"{exc}; an FMU simulates the drives (eq. 33), so it cannot be "
                          "exported") from None
+    beyond = beyond_the_paper(model.mechanism)
+    if beyond is not None:
+        raise InputError(f"model '{model.name}': the FMU export knows the paper's circuit "
+                         f"only, not {beyond} (simulate, codegen and identify know it)")
     if announce is not None:
         announce(f"exporting {model.name} as an FMI {version}.0 FMU (generating C, compiling "
                  "with " + Path(cc).name + ")...")

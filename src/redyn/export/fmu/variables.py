@@ -214,7 +214,7 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
 def _state_unit(name: str) -> str:
     """The FMI unit of a state of HydraulicSystem.state_names."""
     for start, unit in (("ddot_", "m/s"), ("d_", "m"), ("p_cap_", "Pa"), ("p_rod_", "Pa"),
-                        ("x_v_", None), ("v_v_", None)):
+                        ("x_v_", None), ("v_v_", None), ("p_supply", "Pa")):
         if name.startswith(start):
             return unit
     return "rad/s" if name.endswith("_dot") else "rad"

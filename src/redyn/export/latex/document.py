@@ -16,6 +16,7 @@ from pathlib import Path
 
 from redyn.errors import RedynError, refuse_existing
 from redyn.export.latex.equations import Definition, ExplicitEquations, explicit_equations
+from redyn.export.latex.hydraulics import hydraulics_section
 from redyn.export.latex.printer import LATEX_DIGITS, Style, latex_name, split_lines, tex_escape
 from redyn.io.files import output_name, save_figure, write_text
 from redyn.mechanics.model import Model
@@ -100,6 +101,7 @@ def equations_latex(model: Model, eq: ExplicitEquations | None = None) -> str:
         out.append(f"\\section{{{tex_escape(sec.title)}}}")
         out.append(sec.intro)
         out += _aligns(eq, sec.definitions)
+    out += hydraulics_section(model)
     out.append(r"\end{document}")
     return "\n".join(out) + "\n"
 

@@ -20,38 +20,20 @@ u = (E − L)/d_k prints as (0, cos ϑ_k, sin ϑ_k) in D_i, H_Ci, g_i.
 from __future__ import annotations
 
 import re
-from dataclasses import dataclass, field
 
 import casadi as ca
 import numpy as np
 
 from redyn.export.latex.algebra import Algebra, Evaluator, Normalizer
+from redyn.export.latex.definitions import Definition, Section
+from redyn.export.latex.dyads import dyad_notation, dyad_section
+from redyn.export.latex.intermediates import name_intermediates
 from redyn.export.latex.printer import LATEX_DIGITS, Piece, Printer, Style, latex_name, tex_escape
 from redyn.mechanics.model import Model
 from redyn.mechanics.modules import ModuleDynamics
 from redyn.mechanics.reduced import ModuleTerms, merge
 from redyn.mechanics.screw import quadratic
 from redyn.mechanics.symbolic import body_parameters, build
-
-
-@dataclass
-class Definition:
-    """One printed equation: ``lhs = poly``; ``id`` names its value for later equations."""
-
-    id: str
-    latex: str
-    poly: dict
-    grouping: str = ""        # how to print: "parameters", "denominator" or ""
-
-
-@dataclass
-class Section:
-    """A section of the document: a title, an introduction (LaTeX) and its definitions."""
-
-    title: str
-    intro: str
-    definitions: list[Definition] = field(default_factory=list)
-    kind: str = ""            # "module", "merged", "notation"
 
 
 def _shared(groups: list[list]) -> list[list]:
@@ -76,6 +58,7 @@ class ExplicitEquations:
         self.parameters: dict[str, tuple[float, str, str]] = {}   # id -> (value, unit, body)
         self._build()
         self.printer = Printer(self.alg, self.order)
+        name_intermediates(self)          # long roots and quotients named once (ρ_k)
 
     # -- naming --------------------------------------------------------------------------
     def _sym(self, id: str, latex: str, sx=None, angle=False, parameter=False) -> dict:
@@ -123,7 +106,7 @@ class ExplicitEquations:
         bodies = {name: (ca.SX.sym(f"m_{j}"), ca.SX.sym(f"I_{j}"))
                   for j, name in enumerate(numbers, start=1)}
         g = ca.SX.sym("g")
-        s = build(mech, bodies, g)
+        s = build(mech, bodies, g, printable=True)     # dyad bodies turned by their φ_r
         coords = model.coordinate_names
         for i, c in enumerate(coords):
             self._sym(_ident(c), latex_name(c), s.q[i], angle=True)
@@ -138,7 +121,7 @@ class ExplicitEquations:
         # Cylinder lengths and angles: named quantities d_k, ϑ_k with their definitions.
         notation = Section("Notation and kinematics", "", kind="notation")
         self.sections.append(notation)
-        self._dyad_notation(notation, s)     # first: the cylinders' d_k may read in E_j
+        dyad_notation(self, notation, s)     # first: the cylinders' d_k may read in E_j
         self.cylinders = {}
         closures = [s.closures[name] for name in mech.actuators]
         for k, (name, cl) in enumerate(zip(mech.actuators, closures), start=1):
@@ -168,31 +151,6 @@ class ExplicitEquations:
                                                              share=mod.kind == "dyad")))
         self._merged(printed, s.qdot)
 
-    def _dyad_notation(self, notation: Section, s) -> None:
-        """The inner pin E_j (m, base frame) of each dyad j and the absolute angles φ_r (rad)
-        of the dyad bodies, numbered in closing order, as named quantities with their
-        closed-form definitions (DESIGN.md 3b: E = A + a (cos α u + σ sin α u⊥))."""
-        place, angles, pins = s.placement, [], []
-        self.dyad_bodies: dict[str, int] = {}
-        for j, dyad in enumerate(self.model.mechanism.dyads, start=1):
-            E = place.inner[dyad.name]
-            for c, axis in enumerate("yz"):
-                notation.definitions.append(
-                    Definition(f"E{axis}_{j}", f"E_{{{j},{axis}}}", self.norm(E[c])))
-            for c, axis in enumerate("yz"):
-                self._sym(f"E{axis}_{j}", f"E_{{{j},{axis}}}", E[c])
-            pins += [E[0], E[1]]
-            for body in dyad.bodies:
-                r = len(self.dyad_bodies) + 1
-                phi = place.angle[body.name]
-                notation.definitions.append(
-                    Definition(f"varphi_{r}", f"\\varphi_{{{r}}}", self.norm(phi)))
-                self._sym(f"varphi_{r}", f"\\varphi_{{{r}}}", phi, angle=True)
-                self.dyad_bodies[body.name] = r
-                angles.append(phi)
-        self._dyad_values = ca.Function("dyads", [s.q], [ca.vertcat(*angles),
-                                                          ca.vertcat(*pins)])
-
     def _module_section(self, i: int, mod) -> tuple[Section, list]:
         """The section of module ``i`` and the LaTeX names of its coordinates q_i (None for
         a coordinate that is q_a itself)."""
@@ -204,7 +162,7 @@ class ExplicitEquations:
                            "$q_{%d} = q$, $J_{%d} = I$, $H_{%d} = 0$." % (i, i, i),
                            kind="module"), [latex_name(c) for c in coords]
         if mod.kind == "dyad":
-            return self._dyad_section(i, mod)
+            return dyad_section(self, i, mod)
         act, k = mech.actuators[mod.actuator], self.cylinders[mod.actuator]
         closure = (f"the closure at the rod eye gives $\\dot q_{{{i}}} = J_{{{i}}} "
                    f"\\dot q$ and $\\ddot q_{{{i}}} = J_{{{i}}} \\ddot q + \\dot q^T "
@@ -234,45 +192,6 @@ class ExplicitEquations:
                      f"[I; J_{{\\vartheta d}}]$, $H_{{{i},c}} = 0$ for $c \\le "
                      f"{model.n}$; " + closure)
         return Section(f"Module {mod.name}: cylinder {mod.actuator}", intro,
-                       kind="module"), coords_i
-
-    def _dyad_section(self, i: int, mod) -> tuple[Section, list]:
-        """An RRR dyad module: q_i = [q_pre, φ̄_r1, φ̄_r2], its own joint angles at the
-        first outer pin (body 1 relative to the host) and at the inner pin (body 2
-        relative to body 1), after the coordinates of the chain that carries the host."""
-        mech = self.model.mechanism
-        dyad = next(d for d in mech.dyads if d.name == mod.name)
-        (b1, b2), ((h1, pa, _), (h2, pb, _)), (e1, _) = dyad.bodies, dyad.outer, dyad.inner
-        r1, r2 = self.dyad_bodies[b1.name], self.dyad_bodies[b2.name]
-        self._dyad_coords = getattr(self, "_dyad_coords", {})
-        own = [f"\\bar{{\\varphi}}_{{{r1}}}", f"\\bar{{\\varphi}}_{{{r2}}}"]
-        if h1 == "ground":
-            pre, pre_text = [], ""
-        elif h1 in mech.links:
-            pre = [None] * self.model.n
-            pre_text = (f"the joints of link {tex_escape(h1)} (the first {self.model.n} "
-                        f"module coordinates are $q$ itself, $J_{{{i}}} = [I; J_{{\\varphi}}]$), ")
-        else:                                   # a body of an earlier dyad: its chain
-            pre = self._dyad_coords[h1]
-            pre_text = f"the chain of dyad body {tex_escape(h1)}, "
-        coords_i = pre + own
-        self._dyad_coords[b1.name] = pre + own[:1]
-        self._dyad_coords[b2.name] = coords_i
-        named = [c for c in coords_i if c is not None] or own
-        hosts = " and ".join(f"{tex_escape(h)}" for h in (h1, h2))
-        intro = (f"The RRR dyad of {tex_escape(b1.name)} (body $\\varphi_{{{r1}}}$) and "
-                 f"{tex_escape(b2.name)} (body $\\varphi_{{{r2}}}$), pinned at "
-                 f"{tex_escape(pa)} and {tex_escape(pb)} to {hosts} and to each other at "
-                 f"{tex_escape(e1)}. Its chain runs through {pre_text}the joint at "
-                 f"{tex_escape(pa)} and the joint at {tex_escape(e1)}; the module "
-                 f"coordinates are $q_{{{i}}} = [{', '.join(named)}]^T$ (rad), with "
-                 f"${own[0]}$ the angle of {tex_escape(b1.name)} relative to "
-                 f"{tex_escape(h1)} and ${own[1]}$ that of {tex_escape(b2.name)} relative "
-                 f"to {tex_escape(b1.name)}; $\\varphi_{{r}}$ are the bodies' absolute "
-                 f"angles. The closure at {tex_escape(pb)} gives $J_{{{i}}}$, $H_{{{i}}}$ "
-                 f"by $J_{{own}} = G_{{own}}^{{-1}}(J_E^{{(1)}} - G_{{pre}} P)$ (DESIGN 3b, "
-                 f"eq. 22-26); the entries are written in $q$ and the $\\varphi_{{r}}$.")
-        return Section(f"Module {mod.name}: dyad {b1.name}, {b2.name}", intro,
                        kind="module"), coords_i
 
     def _module_equations(self, sec: Section, i: int, term: ModuleTerms,
@@ -381,11 +300,15 @@ class ExplicitEquations:
         d, theta = (np.array(x).ravel() for x in self._cylinder_values(q))
         for k in self.cylinders.values():
             vals[f"d_{k}"], vals[f"vartheta_{k}"] = float(d[k - 1]), float(theta[k - 1])
-        phi, pins = (np.array(x).ravel() for x in self._dyad_values(q))
+        phi, pins, steps = (np.array(x).ravel() for x in self._dyad_values(q))
         for r in self.dyad_bodies.values():
             vals[f"varphi_{r}"] = float(phi[r - 1])
         for j in range(len(pins) // 2):
             vals[f"Ey_{j + 1}"], vals[f"Ez_{j + 1}"] = float(pins[2 * j]), float(pins[2 * j + 1])
+        vals.update(zip(self._steps, (float(x) for x in steps)))
+        for d in self.sections[0].definitions:     # the notation's named intermediates ρ_k
+            if d.id.startswith("rho_"):
+                vals[d.id] = Evaluator(self.alg, vals).poly(d.poly)
         return vals
 
     def evaluate(self, q, qdot=None, values: dict | None = None) -> dict[str, float]:
@@ -405,23 +328,30 @@ class ExplicitEquations:
     def definitions(self) -> list[Definition]:
         return [d for sec in self.sections for d in sec.definitions]
 
+    def _print(self, definition: Definition, how, style: str):
+        self.printer.expand = definition.expand or None
+        try:
+            return how(definition.poly, Style(style), definition.grouping)
+        finally:
+            self.printer.expand = None
+
     def text(self, definition: Definition) -> str:
         """The right-hand side as a plain expression, full precision (for checking)."""
-        return self.printer.poly(definition.poly, Style("text"), definition.grouping)
+        return self._print(definition, self.printer.poly, "text")
 
     def names(self) -> list[str]:
         """Every name that the plain-text expressions use."""
         return [a.id for a in self.alg.atoms.values() if a.kind == "sym"]
 
     def pieces(self, definition: Definition, style: str = "latex") -> list[Piece]:
-        return self.printer.units(definition.poly, Style(style), definition.grouping)
+        return self._print(definition, self.printer.units, style)
 
     def latex(self, definition: Definition, style: str = "latex") -> str:
         """The right-hand side as LaTeX on one line."""
-        return self.printer.poly(definition.poly, Style(style), definition.grouping)
+        return self._print(definition, self.printer.poly, style)
 
 
-_RESERVED = re.compile(r"(e|pi|t|g|(m|I|d|vartheta|varphi|Ey|Ez)_\d+|(D|HC|J|H|qd|eta|beta|M|Cqd|G)\d*_\d+)$")
+_RESERVED = re.compile(r"(e|pi|t|g|(m|I|d|vartheta|varphi|Ey|Ez|Ay|Az|By|Bz|c|h|lambda|cosalpha|sinalpha|rho)_\d+|(D|HC|J|H|qd|eta|beta|M|Cqd|G)\d*_\d+)$")
 
 
 def _ident(name: str) -> str:

@@ -61,17 +61,29 @@ class Printer:
 
     def __init__(self, alg: Algebra, order: dict[str, int]):
         self.alg, self.order = alg, order
+        # {atom id: the named quantity printed in its place} (``intermediates``), and the
+        # atom being defined (printed in full in its own definition)
+        self.alias: dict[str, str] = {}
+        self.expand: str | None = None
+        # {(function atom id, argument index): the named quantity printed for that argument}
+        self.arg_alias: dict[tuple[str, int], str] = {}
+
+    def _aliased(self, id: str) -> bool:
+        return id in self.alias and id != self.expand
 
     def _atom_rank(self, id: str):
         a = self.alg.atoms[id]
         return (0 if a.parameter else 1 if a.kind == "sym" else 2, self.order.get(id, 10**6), id)
 
     def atom(self, id: str, st: Style) -> str:
+        if self._aliased(id):
+            return self.atom(self.alias[id], st)
         a = self.alg.atoms[id]
         if a.kind == "sym":
             return a.latex if st.tex else a.text
         if a.kind == "func":
-            args = ", ".join(self.poly(p, st) for p in a.args)
+            args = ", ".join(self.atom(self.arg_alias[id, i], st) if (id, i) in self.arg_alias
+                             else self.poly(p, st) for i, p in enumerate(a.args))
             name = st.fn_name(a.fn)
             if st.tex and a.fn == "pow":
                 return f"{st.paren(self.poly(a.args[0], st))}^{{{self.poly(a.args[1], st)}}}"
@@ -81,16 +93,17 @@ class Printer:
     def _power(self, id: str, e: Fraction, st: Style) -> str:
         """atom^e for e > 0."""
         a = self.alg.atoms[id]
-        body = self.atom(id, st)
+        body, named = self.atom(id, st), self._aliased(id)
         if a.kind == "group":
             if e == Fraction(1, 2):
                 return f"\\sqrt{{{body}}}" if st.tex else f"sqrt({body})"
-            body = st.paren(body)
+            if not named:
+                body = st.paren(body)
         if e == 1:
             return body
         if st.tex:
             exp = str(e.numerator) if e.denominator == 1 else f"{e.numerator}/{e.denominator}"
-            if a.kind == "func":
+            if a.kind == "func" and not named:
                 body = st.paren(body)
             return f"{body}^{{{exp}}}"
         exp = str(e.numerator) if e.denominator == 1 else f"({e.numerator}/{e.denominator})"

@@ -1,0 +1,113 @@
+"""The circuit as the control layer's inverse models see it (``trim``, ``feedforward``, the
+built-in controllers): the parts the model file chose, built on the numbers of p exactly as
+``HydraulicSystem`` builds them (hydraulics/build.py), and, refused by name with an
+InputError, what those inverse models do not handle.
+
+Handled: a constant supply (the paper's supply_pressure or [hydraulics.supply] kind =
+"constant"); the oil's density and bulk-modulus law; the valve kinds the inverses know
+(``feedforward``: pressure-compensated and 4/3; ``trim``: pressure-compensated); every
+friction kind. Refused: a supply whose pressure is a state (pump_relief, load_sensing),
+a servo valve in the feedforward, and in ``trim`` spool dynamics or another valve kind.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import casadi as ca
+import numpy as np
+
+from redyn.errors import InputError
+from redyn.hydraulics import build
+from redyn.hydraulics.bulk_modulus import ConstantBulkModulus
+from redyn.hydraulics.valve_numbers import valve_numbers as hydraulic_valve_numbers
+from redyn.hydraulics.valve import PressureCompensatedValve
+from redyn.hydraulics.valve_4_3 import ProportionalValve43
+
+
+@dataclass(frozen=True)
+class ControlDrive:
+    """One cylinder's valve (the system's own, overrides included), friction
+    (build.Drive's) and spool order (0: none)."""
+
+    valve: object
+    friction: object
+    friction_kind: str
+    spool_order: int
+
+    def with_friction(self, force, v, coulomb: float, viscous: float, smoothing: float):
+        """force + the friction force [N] at velocities v [m/s] (arrays of one shape); the
+        coulomb_viscous and viscous kinds as force + F_c tanh(v/v_s) + beta v in NumPy (as
+        the inverses always computed it), Stribeck through the drive's Friction."""
+        v = np.asarray(v, float)
+        if self.friction_kind != "stribeck":
+            return force + coulomb * np.tanh(v / smoothing) + viscous * v
+        x = ca.SX.sym("v")
+        f = ca.Function("friction", [x], [self.friction.force(x)]).map(max(v.size, 1))
+        return force + np.array(f(v.reshape(1, -1))).reshape(v.shape)
+
+
+@dataclass(frozen=True)
+class ControlCircuit:
+    """p_supply, p_tank [Pa]; density [kg/m^3]; bulk_modulus: the BulkModulus law beta_e(p)
+    [Pa]; drives {cylinder: ControlDrive}."""
+
+    p_supply: float
+    p_tank: float
+    density: float
+    bulk_modulus: object
+    drives: dict
+
+    @property
+    def constant_bulk_modulus(self) -> float | None:
+        """beta_e [Pa] when the law is a constant, else None."""
+        b = self.bulk_modulus
+        return float(b.beta) if isinstance(b, ConstantBulkModulus) else None
+
+    def beta(self, p) -> np.ndarray:
+        """beta_e(p) [Pa] at the pressures p (any shape) [Pa]."""
+        p = np.asarray(p, float)
+        x = ca.SX.sym("p")
+        f = ca.Function("beta", [x], [self.bulk_modulus(x)]).map(max(p.size, 1))
+        return np.array(f(p.reshape(1, -1))).reshape(p.shape)
+
+
+def control_circuit(system, p, what: str) -> ControlCircuit:
+    """The circuit of ``system`` (a HydraulicSystem) on the parameter vector p (n_p,),
+    for the command ``what`` ("feedforward", "trim", ...); InputError naming the part
+    when its supply has a pressure state."""
+    mech = system.model.mechanism
+    sup = mech.supply
+    if sup.source is not None and sup.source.kind != "constant":
+        raise InputError(f"{what} needs a constant supply pressure; this circuit's "
+                         f"[hydraulics.supply] kind = {sup.source.kind!r} has a pressure "
+                         "state, which its inverse model does not handle")
+    par = dict(zip(system.parameter_names, np.asarray(p, float)))
+    oil = build.fluid(sup, par)
+    supply = build.supply(sup, par, system.options)
+    drives = {}
+    for name, act in mech.actuators.items():
+        d = build.drive(name, act, sup, par, oil, system.options)
+        drives[name] = ControlDrive(d.valve, d.friction, act.hydraulics.friction,
+                                    d.spool.order if d.spool is not None else 0)
+    return ControlCircuit(float(supply.p_supply), float(supply.p_tank), float(oil.density),
+                          oil.bulk_modulus, drives)
+
+
+def refuse_valve(what: str, name: str, valve, kinds) -> None:
+    """InputError naming the cylinder's valve when it is not one of the classes ``kinds``."""
+    if not isinstance(valve, kinds):
+        kind = {"ServoValve": "servo", "ProportionalValve43": "4/3",
+                "CounterbalancedValve": "with a counterbalance valve"}.get(
+                    type(valve).__name__, type(valve).__name__)
+        raise InputError(f"{what} cannot invert the valve of '{name}' ({kind}; it handles "
+                         f"{' and '.join(_KIND[k] for k in kinds)} valves)")
+
+
+_KIND = {PressureCompensatedValve: "pressure-compensated", ProportionalValve43: "4/3"}
+
+
+def valve_numbers(system, p) -> dict[str, float]:
+    """hydraulics.valve_numbers of system's circuit on the parameter vector p (n_p,)."""
+    par = dict(zip(system.parameter_names, np.asarray(p, float)))
+    return hydraulic_valve_numbers(system.model.mechanism, par, system.options)

@@ -1,0 +1,416 @@
+"""Designed identification experiments: the valve inputs that make ``identify`` succeed.
+
+``design_experiment`` plans a multilevel input sequence (``excitation.py``) segment by
+segment. For each segment it integrates every candidate pair of levels (per cylinder 0 V
+and ``levels`` openings each way beyond the deadband up to the voltage limit) with the
+model's own sensitivities (``plan.py``), keeps those whose simulated motion respects the
+rig's limits, and takes the one that maximizes the criterion of the information gathered
+so far (greedy sequential design; when no candidate of a segment is feasible it backtracks
+to the previous segment's next best). The criterion is of the Fisher information of the
+fitted parameters, normalized by their nominal values, with the nuisance unknowns
+(initial position offsets, rod pressures) eliminated (Schur complement):
+
+* "D": log det (all parameters together), "E": its smallest eigenvalue (the worst
+  determined combination), "A": −trace of its inverse (the sum of relative variances).
+
+A weak prior (±100 % on the parameters, ±10 mm and ±1 MPa on the nuisance unknowns) keeps
+the criterion finite while the record is still short; the predicted standard errors
+reported are of the data alone, sqrt(diag(F⁻¹)) — ``identify``'s for χ²/dof = 1.
+
+The rig's limits (:class:`DesignLimits`) are checked on every simulated sample: cylinder
+lengths inside each stroke with a margin, chamber pressures between a floor (no
+cavitation) and the supply, |u| within the voltage range, and level changes ramped over
+at least one period of the spool's bandwidth. The planner keeps a little more distance
+(``PLAN_PRESSURE_MARGIN``, ``PLAN_STROKE_MARGIN``) on the nominal plan, so that the plan
+still respects the limits with the parameters unknown: the design is finally simulated
+over ``sets`` parameter sets sampled in ±``perturbation`` of the nominal values (Latin
+hypercube), and reports the worst-case predicted standard errors and each set's limits.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+from redyn.errors import InputError
+from redyn.hydraulics.valve_numbers import valve_numbers
+from redyn.identification.design_limits import DesignLimits, check_limits, resolve_limits, within
+from redyn.identification.excitation import Excitation, whole_samples
+from redyn.identification.identify import TOLERANCE
+from redyn.identification.parameters import default_parameters, parameter_kind
+from redyn.identification.plan import PlanModel
+from redyn.io.load import as_model
+from redyn.mechanics.model import Model
+from redyn.plant.simulate import DEFAULT_RTOL
+from redyn.plant.system import UNITS, SystemOptions
+
+CRITERIA = ("D", "E", "A")
+
+#: Extra distance the planner keeps from the pressure limits [Pa] and the stroke ends [m]
+#: on the nominal plan, for the parameter sets it does not simulate while planning.
+PLAN_PRESSURE_MARGIN = 0.02e6
+PLAN_STROKE_MARGIN = 0.01
+
+#: Prior standard deviations in normalized units: parameters (±100 %), nuisance (±10 mm,
+#: ±1 MPa).
+PRIOR_PARAMETER, PRIOR_NUISANCE = 1.0, 10.0
+
+MAX_BACKTRACKS = 200
+
+#: The planner integrates at this tolerance (its criterion then agrees to 1e-3 with 1e-6's);
+#: the design is evaluated at ``rtol`` (default DEFAULT_RTOL, as identify).
+PLAN_RTOL = 1e-5
+
+
+@dataclass(frozen=True, eq=False)
+class ExperimentDesign:
+    """The outcome of :func:`design_experiment`; plain data, arrays follow ``names``.
+
+    excitation: the planned inputs (``Excitation``: levels (S, m) V, segment, ramp s);
+    t (N,) s and u (N, m) V their samples; d, p_cap, p_rod (N, m) m, Pa: the planned
+    motion at the nominal values. nominal (k,) SI; std_errors (k,) SI and
+    relative_std_errors (k,) predicted at the nominal values; set_values (n_sets, k) SI,
+    set_relative_std_errors (n_sets, k) for the sampled sets (row 0 nominal);
+    worst_relative_std_errors (k,) their maximum; set_motion: per set (d, p_cap, p_rod).
+    criterion ("D", "E", "A") and criterion_value (of the data alone, normalized units);
+    limits: the resolved ones as numbers (stroke bands (m, 2) m, floor, ceiling Pa,
+    voltage (m,) V, bandwidth Hz); limit_report: one dict per set (d_min, d_max (m,) m,
+    p_min, p_max Pa, u_max V, ok); limits_ok: every set within every limit; violations:
+    one line each. noise: the weights per channel; spool (ω rad/s, ζ) or None;
+    n_integrations (segment integrations); wall_seconds.
+    """
+
+    model_name: str
+    actuators: tuple[str, ...]
+    names: tuple[str, ...]
+    units: tuple[str, ...]
+    excitation: Excitation
+    t: np.ndarray
+    u: np.ndarray
+    d: np.ndarray
+    p_cap: np.ndarray
+    p_rod: np.ndarray
+    nominal: np.ndarray
+    std_errors: np.ndarray
+    relative_std_errors: np.ndarray
+    set_values: np.ndarray
+    set_relative_std_errors: np.ndarray
+    worst_relative_std_errors: np.ndarray
+    set_motion: tuple[tuple[np.ndarray, np.ndarray, np.ndarray], ...]
+    criterion: str
+    criterion_value: float
+    tolerance: float
+    limits: Mapping[str, object]
+    limit_report: tuple[Mapping[str, object], ...]
+    limits_ok: bool
+    violations: tuple[str, ...]
+    noise: Mapping[str, float]
+    spool: tuple[float, float] | None
+    n_integrations: int
+    wall_seconds: float
+
+    def rows(self) -> list[dict[str, object]]:
+        """One dict per parameter: the columns of the predicted-errors CSV."""
+        out = []
+        for i, n in enumerate(self.names):
+            worst = float(self.worst_relative_std_errors[i])
+            out.append({"parameter": n, "unit": self.units[i],
+                        "nominal": float(self.nominal[i]),
+                        "predicted_std_error": float(self.std_errors[i]),
+                        "predicted_relative_percent": 100 * float(self.relative_std_errors[i]),
+                        "worst_case_relative_percent": 100 * worst,
+                        "certifiable_worst_case": bool(2 * worst <= self.tolerance)})
+        return out
+
+
+# -- the criterion ---------------------------------------------------------------------------
+def marginal_information(F: np.ndarray, k: int) -> np.ndarray:
+    """The information (k, k) of the first k unknowns with the others eliminated:
+    F_pp − F_pn F_nn⁻¹ F_np (the inverse of the k × k block of F⁻¹)."""
+    if F.shape[0] == k:
+        return F
+    A, B, C = F[:k, :k], F[:k, k:], F[k:, k:]
+    return A - B @ np.linalg.solve(C, B.T)
+
+
+def criterion_value(F: np.ndarray, k: int, criterion: str) -> float:
+    """The design criterion of the information F (n_w, n_w) for its first k unknowns
+    (larger is better): "D" log det, "E" smallest eigenvalue, "A" −trace of the inverse;
+    −inf where it is singular."""
+    try:
+        M = marginal_information(F, k)
+    except np.linalg.LinAlgError:
+        return -math.inf
+    M = 0.5 * (M + M.T)
+    if criterion == "D":
+        sign, logdet = np.linalg.slogdet(M)
+        return float(logdet) if sign > 0 else -math.inf
+    ev = np.linalg.eigvalsh(M)
+    if ev[0] <= 0:
+        return -math.inf
+    return float(ev[0]) if criterion == "E" else float(-np.sum(1.0 / ev))
+
+
+def standard_errors(F: np.ndarray, k: int) -> np.ndarray:
+    """sqrt(diag(F⁻¹)) (k,) of the first k unknowns; inf along directions F does not see
+    (eigenvalues below 1e-12 of the largest), as ``identify`` marks them."""
+    F = 0.5 * (F + F.T)
+    ev, V = np.linalg.eigh(F)
+    singular = ev <= max(ev[-1], 0.0) * 1e-12
+    inv = np.where(singular, 0.0, 1.0 / np.where(singular, 1.0, ev))
+    std = np.sqrt(np.maximum((V**2) @ inv, 0.0))[:k]
+    if singular.any():
+        weight = np.max(np.abs(V[:k, singular]), axis=1)
+        std = np.where(weight > 1e-3, np.inf, std)
+    return std
+
+
+# -- planning --------------------------------------------------------------------------------
+def candidate_levels(pm: PlanModel, voltage: np.ndarray, levels: int) -> list[np.ndarray]:
+    """Per cylinder the candidate levels (V): 0 V and, each way, ``levels`` spool openings
+    x0 + (1 − x0) i/levels (x0 the deadband) in volts, capped at the voltage limit."""
+    pars = dict(zip(pm.system.parameter_names, pm.p_nominal))
+    pars.update(valve_numbers(pm.model.mechanism, pars, pm.system.options))  # every kind
+    per = []
+    for j, a in enumerate(pm.model.actuator_names):
+        x0, kv = pars[f"{a}.deadband"], pars[f"{a}.valve_gain"]
+        mags = np.minimum((x0 + (1 - x0) * np.arange(1, levels + 1) / levels) / kv, voltage[j])
+        mags = np.unique(mags[mags > 0])
+        per.append(np.concatenate([[0.0], mags, -mags]))
+    return per
+
+
+def _prior(pm: PlanModel) -> np.ndarray:
+    k = len(pm.names)
+    return np.diag(np.concatenate([np.full(k, PRIOR_PARAMETER**-2.0),
+                                   np.full(pm.n_nuisance, PRIOR_NUISANCE**-2.0)]))
+
+
+def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds):
+    """The evaluated feasible levels of one segment, best first: (criterion, level,
+    augmented end state, information). Coordinate search: from the previous levels, each
+    cylinder's level in turn is set to its best candidate with the others held, for
+    ``rounds`` sweeps; every combination of the grid only when that finds none feasible."""
+    k, p, seen = len(pm.names), pm.p_nominal, {}
+
+    def try_level(level):
+        key = tuple(level)
+        if key not in seen:
+            out = pm.segment(xa, prev, level, rate, p)
+            ok = out is not None and within(pm.motion(out[0]), lim, PLAN_PRESSURE_MARGIN,
+                                             PLAN_STROKE_MARGIN)
+            seen[key] = ((criterion_value(F + out[1], k, criterion), level.copy(),
+                          out[0][:, -1].copy(), F + out[1]) if ok else None)
+        return seen[key]
+
+    current = prev.copy()
+    for _ in range(rounds):
+        for j, values in enumerate(per):
+            best = None
+            for v in values:
+                level = current.copy()
+                level[j] = v
+                opt = try_level(level)
+                if opt is not None and (best is None or opt[0] > best[0]):
+                    best = opt
+            if best is not None:
+                current = best[1].copy()
+    if not any(seen.values()):
+        for combo in np.stack(np.meshgrid(*per, indexing="ij"), -1).reshape(-1, len(per)):
+            try_level(combo)
+    return sorted((o for o in seen.values() if o is not None), key=lambda o: -o[0])
+
+
+def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: float,
+                criterion: str, lim: Mapping[str, object], sets: Sequence[np.ndarray] = (),
+                rounds: int = 2, progress: Callable[[float], None] | None = None) -> np.ndarray:
+    """The greedy sequential design: levels (n_segments, m) V. Each segment takes the
+    candidate of largest criterion (``_segment_options``, at the nominal values) whose
+    segment also keeps within the limits at every parameter vector of ``sets`` (n_p,),
+    simulated alongside; where a segment has none it backtracks to the previous segment's
+    next best."""
+    stack: list[list] = []      # per planned segment: [options, chosen index, set states]
+    xa, prev = pm.initial(), np.zeros(len(per))
+    F = _prior(pm) + pm.fisher(xa[:, None])          # the sample at t = 0 counts too
+    backtracks = 0
+
+    def robust(option, states):
+        """The sets' states after ``option``'s segment, or None if one breaks a limit."""
+        out = []
+        for x, p in zip(states, sets):
+            seg = pm.segment(x, prev, option[1], rate, p)
+            if seg is None or not within(pm.motion(seg[0]), lim, PLAN_PRESSURE_MARGIN,
+                                          PLAN_STROKE_MARGIN):
+                return None
+            out.append(seg[0][:, -1].copy())
+        return out
+
+    options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds)
+    stack.append([options, -1, None])
+    while True:
+        top = stack[-1]
+        base = stack[-2][2] if len(stack) > 1 else [pm.initial()] * len(sets)
+        prev = stack[-2][0][stack[-2][1]][1] if len(stack) > 1 else np.zeros(len(per))
+        top[1] += 1
+        while top[1] < len(top[0]):
+            top[2] = robust(top[0][top[1]], base)
+            if top[2] is not None:
+                break
+            top[1] += 1
+        if top[1] >= len(top[0]):          # nothing feasible here: back to the segment before
+            backtracks += 1
+            stack.pop()
+            if not stack or backtracks > MAX_BACKTRACKS:
+                raise InputError(f"no plan stays within the limits beyond segment "
+                                 f"{len(stack) + 1} of {n_segments}: relax the limits "
+                                 "(pressure floor, stroke margin) or shorten the segments")
+            continue
+        if progress is not None:
+            progress(0.9 * len(stack) / n_segments)
+        if len(stack) == n_segments:
+            return np.array([st[0][st[1]][1] for st in stack])
+        chosen = top[0][top[1]]
+        prev, xa, F = chosen[1], chosen[2], chosen[3]
+        options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds)
+        stack.append([options, -1, None])
+
+
+def run_plan(pm: PlanModel, excitation: Excitation, p: np.ndarray):
+    """The whole plan at parameters p (n_p,): (motion (d, p_cap, p_rod) (N, m) at every
+    sample from t = 0, Fisher information (n_w, n_w)); InputError if it fails."""
+    xa = pm.initial()
+    X0 = xa[:, None]
+    parts, F = [X0[:pm.system.n_z]], pm.fisher(X0)
+    prev, rate = np.zeros(len(excitation.actuators)), 1.0 / excitation.ramp
+    for s, level in enumerate(excitation.levels):
+        out = pm.segment(xa, prev, level, rate, p)
+        if out is None:
+            raise InputError(f"the plan cannot be simulated beyond t = "
+                             f"{s * excitation.segment:g} s at these parameters")
+        X, G = out
+        parts.append(X[:pm.system.n_z])
+        F += G
+        xa, prev = X[:, -1], level
+    return pm.motion(np.hstack(parts)), F
+
+
+def latin_hypercube(nominal: np.ndarray, n: int, perturbation: float, seed: int) -> np.ndarray:
+    """n sets (n, k) of values in [1 − perturbation, 1 + perturbation] × nominal, one per
+    stratum of every parameter (Latin hypercube), seeded."""
+    rng = np.random.default_rng(seed)
+    k = len(nominal)
+    u = (np.argsort(rng.random((n, k)), axis=0) + rng.random((n, k))) / max(n, 1)
+    return nominal * (1 - perturbation + 2 * perturbation * u)
+
+
+def _check_arguments(duration, sample_period, segment, criterion, levels, sets,
+                     perturbation, limits) -> int:
+    """The number of segments; InputError naming the argument at fault."""
+    for name, v in (("the duration", duration), ("the segment length", segment),
+                    ("the sample period", sample_period)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0):
+            raise InputError(f"{name} must be a positive number of seconds, got {v!r}")
+    n_seg = round(duration / segment)
+    if n_seg < 1 or abs(n_seg * segment - duration) > 1e-9 * duration:
+        raise InputError(f"the duration ({duration:g} s) must be a whole multiple of the "
+                         f"segment length ({segment:g} s)")
+    whole_samples(segment, sample_period, "the segment length")
+    if criterion not in CRITERIA:
+        raise InputError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
+    for name, v, lo in (("levels", levels, 1), ("sets", sets, 0)):
+        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
+            raise InputError(f"{name} must be an integer ≥ {lo}, got {v!r}")
+    if isinstance(perturbation, bool) or not isinstance(perturbation, (int, float)) or not (
+            0 <= perturbation < 1):
+        raise InputError(f"the perturbation must lie in [0, 1), got {perturbation!r}")
+    if not isinstance(limits, DesignLimits):
+        raise InputError(f"limits must be a redyn.DesignLimits, got {limits!r}")
+    return int(n_seg)
+
+
+def design_experiment(model: Model | str, duration: float = 16.0, sample_period: float = 0.01,
+                      fit: Sequence[str] | None = None, criterion: str = "D", *,
+                      parameters: Mapping[str, float] | None = None,
+                      options: SystemOptions | None = None, limits: DesignLimits | None = None,
+                      segment: float = 0.5, levels: int = 3,
+                      noise: Mapping[str, float] | None = None, use_pressures: bool = True,
+                      sets: int = 4, perturbation: float = 0.3, seed: int = 0,
+                      rtol: float = DEFAULT_RTOL, initial_q=None, initial_rod_pressure=None,
+                      progress: Callable[[float], None] | None = None) -> ExperimentDesign:
+    """Design valve inputs (duration s, sampled every sample_period s) that determine the
+    parameters ``fit`` (default V01, V02, C_t, F_c, β of every cylinder) of ``model``.
+
+    criterion: "D", "E" or "A" (see the module). parameters: {name: value} overriding the
+    model file's (the nominal point); options: the model's SystemOptions (spool dynamics,
+    as ``identify`` will use them); limits: :class:`DesignLimits`; segment (s): length of a
+    level; levels: openings per direction; noise, use_pressures: as ``identify``; sets:
+    parameter sets sampled in ±perturbation (seed) for the worst case; rtol: of the
+    integration; initial_q (rad), initial_rod_pressure (Pa): the rest state at t = 0
+    (default the experiment's); progress(fraction) as the work advances.
+    """
+    wall = time.perf_counter()
+    limits = DesignLimits() if limits is None else limits
+    criterion = criterion.upper() if isinstance(criterion, str) else criterion
+    n_seg = _check_arguments(duration, sample_period, segment, criterion, levels, sets,
+                             perturbation, limits)
+    model = as_model(model)
+    names = list(fit) if fit else default_parameters(model)
+    samples = whole_samples(segment, sample_period, "the segment length")
+    pm = PlanModel(model, names, options=options, parameters=parameters, noise=noise,
+                   use_pressures=use_pressures, sample_period=sample_period,
+                   samples=samples, rtol=rtol, initial_q=initial_q,
+                   initial_rod_pressure=initial_rod_pressure)
+    planner = pm if rtol >= PLAN_RTOL else PlanModel(
+        model, names, options=options, parameters=parameters, noise=noise,
+        use_pressures=use_pressures, sample_period=sample_period, samples=samples,
+        rtol=PLAN_RTOL, initial_q=initial_q, initial_rod_pressure=initial_rod_pressure)
+    lim = resolve_limits(model, limits, pm, options)
+    ramp = math.ceil(1.0 / lim["bandwidth"] / sample_period - 1e-9) * sample_period
+    if ramp > segment + 1e-12:
+        raise InputError(f"the segment ({segment:g} s) is shorter than the ramp the spool "
+                         f"bandwidth needs ({ramp:g} s)")
+    k = len(names)
+    values = pm.p_nominal[pm.index]
+    set_values = np.vstack([values[None, :],
+                            latin_hypercube(values, sets, perturbation, seed)])
+    per = candidate_levels(pm, lim["voltage"], levels)
+    chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim,
+                         [pm.parameter_vector(v) for v in set_values[1:]], progress=progress)
+    exc = Excitation(tuple(model.actuator_names), chosen, segment, ramp, sample_period)
+    t, u = exc.times(), exc.evaluate(exc.times())
+    motions, rel, reports, violations, F_nominal = [], [], [], [], None
+    for i, v in enumerate(set_values):
+        motion, F = run_plan(pm, exc, pm.parameter_vector(v))
+        F_nominal = F if i == 0 else F_nominal
+        std = standard_errors(F, k) * pm.scales
+        rel.append(std / np.abs(np.where(v != 0, v, pm.scales)))
+        report, bad = check_limits(t, u, motion, lim, model.actuator_names,
+                                   "nominal" if i == 0 else f"set {i}")
+        motions.append(motion)
+        reports.append(report)
+        violations += bad
+        if progress is not None:
+            progress(0.9 + 0.1 * (i + 1) / len(set_values))
+    rel = np.array(rel)
+    std_nominal = standard_errors(F_nominal, k) * pm.scales
+    spool = None if options is None or options.spool is None else (
+        options.spool.natural_frequency, options.spool.damping)
+    return ExperimentDesign(
+        model_name=model.name, actuators=tuple(model.actuator_names), names=tuple(names),
+        units=tuple(UNITS.get(parameter_kind(n), "") for n in names), excitation=exc,
+        t=t, u=u, d=motions[0][0], p_cap=motions[0][1], p_rod=motions[0][2],
+        nominal=values, std_errors=std_nominal, relative_std_errors=rel[0],
+        set_values=set_values, set_relative_std_errors=rel,
+        worst_relative_std_errors=rel.max(axis=0), set_motion=tuple(motions),
+        criterion=criterion,
+        criterion_value=criterion_value(F_nominal, k, criterion) if np.all(
+            np.isfinite(std_nominal)) else -math.inf,
+        tolerance=TOLERANCE, limits=lim, limit_report=tuple(reports),
+        limits_ok=not violations, violations=tuple(violations), noise=dict(pm.noise),
+        spool=spool, n_integrations=pm.n_integrations + (planner.n_integrations if planner is not pm else 0),
+        wall_seconds=time.perf_counter() - wall)

@@ -1,0 +1,217 @@
+"""A planned experiment's motion and Fisher information, from the model's own sensitivities.
+
+The designer (``design.py``) needs, for many candidate inputs, what identification would
+see: the planned motion and the Jacobian of the residuals with respect to the unknowns.
+:class:`PlanModel` integrates the scaled state x and its forward sensitivities S = ∂x/∂w
+by CVODES from compiled code (``Plant.sensitivities``, the integrator ``identify`` uses),
+one segment of a multilevel plan (``excitation.py``) at a time: the segment's input is a
+ramp from level a to level b (V) over 1/rate s, then held, with a, b and the rate among
+the ODE's run-time parameters, so every segment, candidate and parameter set runs on one
+compiled library.
+
+The unknowns w and the residual weights are those of :class:`~redyn.identification.
+sensitivities.Problem`: the fitted parameters normalized by their nominal values, then
+per cylinder the initial position offset (1 mm) and, with pressures, the initial rod
+pressure (0.1 MPa); positions and pressures at every sample divided by their noise
+(position: sqrt(σ² + q²/12)). So J = ∂(r/σ)/∂w and the Fisher information JᵀJ are the ones
+``identify`` computes at the same point, and sqrt(diag((JᵀJ)⁻¹)) its standard errors for
+χ²/dof = 1 (tests/test_design.py checks both against ``Problem`` and finite differences).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Mapping, Sequence
+
+import casadi as ca
+import numpy as np
+
+from redyn.errors import InputError
+from redyn.identification.parameters import TYPICAL, parameter_kind
+from redyn.identification.sensors import (
+    MIN_POSITION_NOISE,
+    MIN_PRESSURE_NOISE,
+    RIG_POSITION_NOISE,
+    RIG_PRESSURE_NOISE,
+    RIG_QUANTIZATION,
+)
+from redyn.mechanics.model import Model
+from redyn.plant.compile import InputODE, Plant
+from redyn.plant.system import HydraulicSystem, SystemOptions
+
+# Nuisance scales as in sensitivities.Problem: initial position offset [m], rod pressure [Pa].
+POSITION_SCALE, PRESSURE_SCALE = 1e-3, 1e5
+
+#: Most integrator steps per sample interval of a planned segment (a plan that needs more
+#: is far outside the machine's working regime and is rejected as infeasible).
+PLAN_MAX_STEPS = 500
+
+
+def noise_model(model: Model, noise: Mapping[str, float] | None,
+                use_pressures: bool) -> dict[str, float]:
+    """Noise standard deviation per channel ("d_lift": m, "p_cap_lift": Pa, ...), as
+    ``identify`` weights a file with this sensor metadata: ``noise`` {"position": m,
+    "pressure": Pa, "quantization": m} over the rig's sensors (``sensors.RIG_*``)."""
+    given = dict(noise or {})
+    unknown = set(given) - {"position", "pressure", "quantization"}
+    if unknown:
+        raise InputError(f"noise: unknown key '{min(unknown)}' (known: position, "
+                         "pressure, quantization)")
+    pos = given.get("position", RIG_POSITION_NOISE)
+    quant = given.get("quantization", RIG_QUANTIZATION)
+    pres = given.get("pressure", RIG_PRESSURE_NOISE)
+    for key, v in (("position", pos), ("quantization", quant), ("pressure", pres)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v >= 0):
+            raise InputError(f"noise: '{key}' must be a non-negative number, got {v!r}")
+    out = {f"d_{a}": max(math.sqrt(pos**2 + quant**2 / 12), MIN_POSITION_NOISE)
+           for a in model.actuator_names}
+    if use_pressures:
+        for a in model.actuator_names:
+            out[f"p_cap_{a}"] = out[f"p_rod_{a}"] = max(pres, MIN_PRESSURE_NOISE)
+    return out
+
+
+class PlanModel:
+    """Segments of a plan for ``model``: the state, its sensitivities, the weighted Jacobian.
+
+    fit: the parameter names (as ``HydraulicSystem.parameter_names``); options: the
+    model's SystemOptions (spool dynamics); parameters: {name: value} overriding the file's
+    values (the design's nominal point); noise, use_pressures: as ``identify``;
+    sample_period, samples (per segment) fix the output grid; rtol: of the integration
+    (rtol = atol on the scaled state); initial_q (rad), initial_rod_pressure (Pa): the
+    rest state the plan starts from (default the model's experiment).
+    """
+
+    def __init__(self, model: Model, fit: Sequence[str], *, options: SystemOptions | None,
+                 parameters: Mapping[str, float] | None, noise: Mapping[str, float] | None,
+                 use_pressures: bool, sample_period: float, samples: int, rtol: float,
+                 initial_q=None, initial_rod_pressure=None):
+        if not model.fully_actuated:
+            raise InputError(f"model '{model.name}' has no actuator-space form "
+                             f"({model.symbolic.inverse_reason}); designing needs it")
+        self.model, m = model, model.n_act
+        self.system = system = HydraulicSystem(model, "actuator", options)
+        unknown = [n for n in fit if n not in system.nominal]
+        if unknown:
+            raise InputError(f"unknown parameter '{unknown[0]}' (known: "
+                             f"{', '.join(system.parameter_names)})")
+        if len(set(fit)) != len(fit) or not fit:
+            raise InputError("fit must name at least one parameter, each once")
+        self.names = list(fit)
+        self.p_nominal = system.parameter_vector(parameters)
+        self.index = [system.parameter_names.index(n) for n in self.names]
+        nominal = self.p_nominal[self.index]
+        self.scales = np.array([abs(v) if v != 0 else TYPICAL.get(parameter_kind(n), 1.0)
+                                for n, v in zip(self.names, nominal)])
+        self.use_pressures = use_pressures
+        self.noise = noise_model(model, noise, use_pressures)
+        self.n_nuisance = m * (2 if use_pressures else 1)
+        self.n_w = len(self.names) + self.n_nuisance
+        self.samples, self.sample_period = int(samples), float(sample_period)
+
+        exp = model.mechanism.experiment
+        q0 = exp.initial_q if initial_q is None and exp else initial_q
+        pr0 = exp.initial_rod_pressure if initial_rod_pressure is None and exp else \
+            initial_rod_pressure
+        if q0 is None or pr0 is None:
+            raise InputError(f"model '{model.name}' has no [experiment]: give initial_q and "
+                             "initial_rod_pressure")
+        z_eq = system.equilibrium(np.asarray(q0, float), pr0, self.p_nominal)
+        names_z = system.state_names()
+        self.d0 = np.array([z_eq[names_z.index(f"d_{a}")] for a in model.actuator_names])
+        self.pr0 = np.array([z_eq[names_z.index(f"p_rod_{a}")] for a in model.actuator_names])
+
+        self.plant = plant = Plant(system)
+        self.scale = plant.scale
+        self._ode = self._segment_ode()
+        n_P = self._ode.function.numel_in(2)
+        B = np.zeros((n_P, self.n_w))
+        for k, i in enumerate(self.index):
+            B[i, k] = self.scales[k]
+        grid = np.arange(1, self.samples + 1) * self.sample_period
+        self._F = plant.sensitivities(self._ode, B, grid, rtol, PLAN_MAX_STEPS)
+        self.n_integrations = 0
+
+        # Channels (as Problem): positions, then cap and rod pressure per cylinder.
+        channels = [f"d_{a}" for a in model.actuator_names]
+        if use_pressures:
+            for a in model.actuator_names:
+                channels += [f"p_cap_{a}", f"p_rod_{a}"]
+        self.channels = channels
+        self._rows = np.array([names_z.index(c) for c in channels])
+        self._weights = np.array([1.0 / self.noise[c] for c in channels])
+        self._d_rows = np.array([names_z.index(f"d_{a}") for a in model.actuator_names])
+        self._pc_rows = np.array([names_z.index(f"p_cap_{a}") for a in model.actuator_names])
+        self._pr_rows = np.array([names_z.index(f"p_rod_{a}") for a in model.actuator_names])
+
+    def _segment_ode(self) -> InputODE:
+        """The scaled right-hand side of ``Plant.ode`` with the segment's input built in:
+        u_j(t) = a_j + (b_j − a_j) clip(rate t, 0, 1), parameters P = [p, t0, a, b, rate]
+        (t0 unused: the system does not depend on time)."""
+        s, m = self.system, self.model.n_act
+        t0, x = ca.SX.sym("t0"), ca.SX.sym("x", s.n_z)
+        a, b, rate = ca.SX.sym("a", m), ca.SX.sym("b", m), ca.SX.sym("rate")
+        u = a + (b - a) * ca.fmin(ca.fmax(s.t * rate, 0), 1)
+        sc = ca.DM(self.scale)
+        ode = ca.substitute(ca.substitute(s.zdot, s.u, u), s.z, x * sc) / sc
+        f = ca.Function("plan_ode", [s.t, x, ca.vertcat(s.p, t0, a, b, rate)], [ode],
+                        ["t", "x", "p"], ["ode"])
+        return InputODE(f, np.zeros(0))
+
+    def initial(self) -> np.ndarray:
+        """The augmented state [x (n_z,), vec S (n_z n_w,)] at rest at the plan's start
+        (the static balance holds the load; no hydraulic parameter enters): ∂x0/∂w from
+        its dependence on the initial position and rod pressure."""
+        m, k = self.model.n_act, len(self.names)
+        z, dz_dd, dz_dp = (np.array(v) for v in self.plant.rest_state(self.d0, self.pr0))
+        nz = self.system.n_z
+        S0 = np.zeros((nz, self.n_w))
+        S0[:, k:k + m] = dz_dd * POSITION_SCALE / self.scale[:, None]
+        if self.use_pressures:
+            S0[:, k + m:] = dz_dp * PRESSURE_SCALE / self.scale[:, None]
+        return np.concatenate([z.ravel() / self.scale, S0.ravel(order="F")])
+
+    def segment(self, xa: np.ndarray, start: np.ndarray, level: np.ndarray, rate: float,
+                p: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+        """One segment from the augmented state xa: the input ramps from ``start`` to
+        ``level`` (m,) V at ``rate`` (1/s). Returns (X (n_a, samples): the augmented
+        states at the segment's samples, G (n_w, n_w): the segment's Fisher information
+        JᵀJ), or None where the integration fails or is not finite."""
+        self.n_integrations += 1
+        P = np.concatenate([p, [0.0], start, level, [rate]])
+        try:
+            X = np.array(self._F(x0=xa, p=P)["xf"])
+        except RuntimeError:
+            return None
+        if not np.all(np.isfinite(X)):
+            return None
+        return X, self.fisher(X)
+
+    def jacobian(self, X: np.ndarray) -> np.ndarray:
+        """The weighted Jacobian (n_samples · channels, n_w) of augmented states X (n_a,
+        n_samples), rows ordered channel by channel as ``Problem.evaluate``."""
+        nz, nw = self.system.n_z, self.n_w
+        Sx = X[nz:].reshape(nw, nz, -1)
+        w = self.scale[self._rows] * self._weights
+        return (Sx[:, self._rows, :] * w[None, :, None]).reshape(nw, -1).T
+
+    def fisher(self, X: np.ndarray) -> np.ndarray:
+        """JᵀJ (n_w, n_w) of the samples X (n_a, n_samples)."""
+        nz, nw = self.system.n_z, self.n_w
+        Sx = X[nz:].reshape(nw, nz, -1)
+        w = self.scale[self._rows] * self._weights
+        A = (Sx[:, self._rows, :] * w[None, :, None]).reshape(nw, -1)
+        return A @ A.T
+
+    def motion(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(d (n_samples, m) m, p_cap, p_rod (n_samples, m) Pa) of augmented states X."""
+        sc = self.scale
+        return tuple((X[r] * sc[r][:, None]).T for r in (self._d_rows, self._pc_rows,
+                                                          self._pr_rows))
+
+    def parameter_vector(self, values: np.ndarray) -> np.ndarray:
+        """p (n_p,) with the fitted parameters at ``values`` (k,) SI, others nominal."""
+        p = self.p_nominal.copy()
+        p[self.index] = values
+        return p
