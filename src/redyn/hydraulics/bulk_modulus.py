@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import numbers
 from dataclasses import dataclass
 
 import casadi as ca
 
+from redyn.errors import ModelFileError
 from redyn.hydraulics import _validate
 from redyn.hydraulics.base import Expr
 
@@ -54,3 +56,13 @@ class EntrainedAirBulkModulus:
         n = self.polytropic
         r = self.air_fraction / (1 - self.air_fraction) * (self.p_atm / p) ** (1 / n)
         return self.beta_oil * (1 + r) / (1 + r * self.beta_oil / (n * p))
+
+
+def as_bulk_modulus(beta):
+    """A BulkModulus from a law (kept) or a number or CasADi symbol [Pa] (constant)."""
+    if isinstance(beta, (numbers.Real, ca.SX, ca.MX)):
+        return ConstantBulkModulus(beta)
+    if not callable(beta):
+        raise ModelFileError(f"must be a number [Pa] or a BulkModulus, got {beta!r}",
+                             field="bulk_modulus")
+    return beta

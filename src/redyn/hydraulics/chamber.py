@@ -38,15 +38,14 @@ Beyond the paper:
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
 
 import casadi as ca
 
-from redyn.errors import InputError, ModelFileError
+from redyn.errors import InputError
 from redyn.hydraulics import _validate
 from redyn.hydraulics.base import BulkModulus, Expr
-from redyn.hydraulics.bulk_modulus import ConstantBulkModulus
+from redyn.hydraulics.bulk_modulus import ConstantBulkModulus, as_bulk_modulus
 from redyn.hydraulics.cavitation import stretchable
 from redyn.hydraulics.smooth import smooth_max, smooth_ramp, smooth_step
 
@@ -94,12 +93,7 @@ class Cylinder:
         if not self.double_rod:
             _validate.require("area_rod", self.area_rod, lambda a2: a1 is None or a2 <= a1,
                               f"at most area_cap = {self.area_cap!r} (equal: symmetric)")
-        beta = self.bulk_modulus
-        if isinstance(beta, (numbers.Real, ca.SX, ca.MX)):
-            object.__setattr__(self, "bulk_modulus", ConstantBulkModulus(beta))
-        elif not callable(beta):
-            raise ModelFileError(f"must be a number [Pa] or a BulkModulus, got {beta!r}",
-                                 field="bulk_modulus")
+        object.__setattr__(self, "bulk_modulus", as_bulk_modulus(self.bulk_modulus))
 
     def volumes(self, d: Expr) -> tuple[Expr, Expr]:
         """(V1, V2) [m^3] at length d [m], guarded to stay positive past the end stops."""

@@ -2,15 +2,12 @@
 
 from __future__ import annotations
 
-import numbers
 from dataclasses import dataclass
 
-import casadi as ca
 
-from redyn.errors import ModelFileError
 from redyn.hydraulics import _validate
 from redyn.hydraulics.base import BulkModulus
-from redyn.hydraulics.bulk_modulus import ConstantBulkModulus
+from redyn.hydraulics.bulk_modulus import as_bulk_modulus
 
 
 @dataclass(frozen=True)
@@ -23,9 +20,4 @@ class Fluid:
 
     def __post_init__(self):
         _validate.positive("density", self.density)
-        beta = self.bulk_modulus
-        if isinstance(beta, (numbers.Real, ca.SX, ca.MX)):
-            object.__setattr__(self, "bulk_modulus", ConstantBulkModulus(beta))
-        elif not callable(beta):
-            raise ModelFileError(f"must be a number [Pa] or a BulkModulus, got {beta!r}",
-                                 field="bulk_modulus")
+        object.__setattr__(self, "bulk_modulus", as_bulk_modulus(self.bulk_modulus))

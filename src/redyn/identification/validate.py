@@ -385,8 +385,6 @@ def validation_figure(result: ValidationResult, title: str = ""):
     Kalman and RTS velocity estimates (as the paper's Fig. 8), and the position error."""
     import matplotlib.pyplot as plt
 
-    from redyn import plots
-
     names = result.actuators
     rows = 3 + (result.p_cap_measured is not None)
     fig, axes = plt.subplots(rows, len(names), figsize=(5.8 * len(names), 2.8 * rows),
