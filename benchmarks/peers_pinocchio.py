@@ -109,16 +109,7 @@ class PinocchioMachine:
             s, mech = self.model.symbolic, self.model.mechanism
 
             def angle(body):
-                if body is None or body == "ground":
-                    return ca.SX(0)
-                if body in mech.links:
-                    a, b = mech.links[body].angle
-                    return ca.mtimes(ca.DM(np.asarray(a, float)).T, s.q) + float(b)
-                dbody = next(b for dy in mech.dyads for b in dy.bodies if b.name == body)
-                (p, lp), (r, lr) = list(dbody.points.items())[:2]
-                P, R = s.points[f"{body}.{p}"], s.points[f"{body}.{r}"]
-                w = np.asarray(lr, float) - np.asarray(lp, float)
-                return ca.atan2(R[1] - P[1], R[0] - P[0]) - math.atan2(w[1], w[0])
+                return s.placement.body_angle(body or "ground")
 
             out = [angle(b) - angle(h) for b, h in self.dyad_hosts]
             for name, _, _ in self.cylinders:

@@ -108,17 +108,7 @@ def _per_model(model, key, build):
 # ----------------------------------------------------------------------------- joint values
 def _angle(model, body: str | None) -> ca.SX:
     """Absolute angle (rad, SX in q) of a link, a dyad body, or the frame (None)."""
-    s, mech = model.symbolic, model.mechanism
-    if body is None or body == "ground":
-        return ca.SX(0)
-    if body in mech.links:
-        a, b = mech.links[body].angle
-        return ca.mtimes(ca.DM(np.asarray(a, float)).T, s.q) + float(b)
-    dbody = next(b for dy in mech.dyads for b in dy.bodies if b.name == body)
-    (p, lp), (r, lr) = list(dbody.points.items())[:2]
-    P, R = s.points[f"{body}.{p}"], s.points[f"{body}.{r}"]
-    v = np.asarray(lr, float) - np.asarray(lp, float)
-    return ca.atan2(R[1] - P[1], R[0] - P[0]) - math.atan2(v[1], v[0])
+    return model.symbolic.placement.body_angle(body or "ground")
 
 
 def _slide(model, dyad) -> ca.SX:
