@@ -142,7 +142,7 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
                              f"[hydraulics.fluid] kind = {mech.supply.fluid.kind!r} is not")
     f = _forces(model, d, dd, ddd)
     try:                         # the steady state at t[0] (at rest: the trimmed hold)
-        z_start = trim(system, d[0], dd[0], system.parameter_vector(parameters)).z
+        z_start = trim(system, d[0], dd[0], pv).z
     except InputError:           # beyond the valve already: rod pressures of 2 MPa
         h = [a.hydraulics for a in mech.actuators.values()]
         z_start = np.ravel([[0, 0, (f[0, i] + x.area_rod * 2e6) / x.area_cap, 2e6]

@@ -46,8 +46,3 @@ def valve_gain_name(mech, cylinder: str) -> str:
     written on the cylinder) or "lift.valve.valve_gain" (a [valve] table, every kind)."""
     h = mech.actuators[cylinder].hydraulics
     return f"{cylinder}.valve_gain" if h.valve is None else f"{cylinder}.valve.valve_gain"
-
-
-def density_name(mech) -> str:
-    """The name of the oil's density rho [kg/m^3]: "density" or "fluid.density"."""
-    return "density" if mech.supply.fluid is None else "fluid.density"

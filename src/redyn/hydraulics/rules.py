@@ -37,19 +37,20 @@ def check_values(mech, values) -> None:
                              f" got {fs:.6g} N < {values[f'{name}.coulomb_friction']:.6g} N")
 
 
-def supply_pressure_of(sup, values) -> float | None:
-    """The constant supply pressure [Pa], or None for a supply with a state."""
-    return values.get("supply_pressure", values.get("supply.pressure"))
+def highest_pressure(kind: str, field) -> float | None:
+    """The highest pressure [Pa] a supply of ``kind`` reaches, from field(name) -> its
+    value: the constant P_s, the relief's full-flow pressure (pump_relief) or the cut-off
+    (load_sensing)."""
+    if kind == "pump_relief":
+        return PumpReliefSupply(field("pump_flow"), field("relief_setting"),
+                                field("relief_override"), field("line_volume"),
+                                0.0).highest_pressure()
+    return field("pressure") if kind == "constant" else field("max_pressure")
 
 
 def highest_supply_pressure(sup, values) -> float | None:
-    """The highest pressure [Pa] the supply reaches: the constant P_s, the relief's
-    full-flow pressure (pump_relief) or the cut-off (load_sensing)."""
-    ps = supply_pressure_of(sup, values)
+    """``highest_pressure`` of the supply ``sup`` with the parameter values (name -> float)."""
+    ps = values.get("supply_pressure", values.get("supply.pressure"))
     if ps is not None or sup.source is None:
         return ps
-    if sup.source.kind == "pump_relief":
-        v = lambda k: values[f"supply.{k}"]
-        return PumpReliefSupply(v("pump_flow"), v("relief_setting"), v("relief_override"),
-                                v("line_volume"), 0.0).highest_pressure()
-    return values.get("supply.max_pressure")
+    return highest_pressure(sup.source.kind, lambda k: values.get(f"supply.{k}"))

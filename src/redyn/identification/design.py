@@ -383,11 +383,12 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
                          [pm.parameter_vector(v) for v in set_values[1:]], progress=progress)
     exc = Excitation(tuple(model.actuator_names), chosen, segment, ramp, sample_period)
     t, u = exc.times(), exc.evaluate(exc.times())
-    motions, rel, reports, violations, F_nominal = [], [], [], [], None
+    motions, rel, reports, violations = [], [], [], []
     for i, v in enumerate(set_values):
         motion, F = run_plan(pm, exc, pm.parameter_vector(v))
-        F_nominal = F if i == 0 else F_nominal
         std = standard_errors(F, k) * pm.scales
+        if i == 0:
+            F_nominal, std_nominal = F, std
         rel.append(std / np.abs(np.where(v != 0, v, pm.scales)))
         report, bad = check_limits(t, u, motion, lim, model.actuator_names,
                                    "nominal" if i == 0 else f"set {i}")
@@ -397,7 +398,6 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
         if progress is not None:
             progress(0.9 + 0.1 * (i + 1) / len(set_values))
     rel = np.array(rel)
-    std_nominal = standard_errors(F_nominal, k) * pm.scales
     spool = None if options is None or options.spool is None else (
         options.spool.natural_frequency, options.spool.damping)
     return ExperimentDesign(

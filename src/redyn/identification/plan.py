@@ -197,11 +197,8 @@ class PlanModel:
         return (Sx[:, self._rows, :] * w[None, :, None]).reshape(nw, -1).T
 
     def fisher(self, X: np.ndarray) -> np.ndarray:
-        """JᵀJ (n_w, n_w) of the samples X (n_a, n_samples)."""
-        nz, nw = self.system.n_z, self.n_w
-        Sx = X[nz:].reshape(nw, nz, -1)
-        w = self.scale[self._rows] * self._weights
-        A = (Sx[:, self._rows, :] * w[None, :, None]).reshape(nw, -1)
+        """JᵀJ (n_w, n_w) of the samples X (n_a, n_samples), J = ``jacobian(X)``."""
+        A = self.jacobian(X).T
         return A @ A.T
 
     def motion(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

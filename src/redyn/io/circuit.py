@@ -15,7 +15,7 @@ import numpy as np
 from redyn.errors import ExpressionError, ModelFileError
 from redyn.hydraulics.flow_gain import steepest_descent
 from redyn.hydraulics.piecewise import check_table
-from redyn.hydraulics.pump_relief import PumpReliefSupply
+from redyn.hydraulics.rules import highest_pressure as supply_highest
 from redyn.io.reader import Reader, Table
 from redyn.mechanics.mechanism import Part
 
@@ -214,15 +214,8 @@ def _above(r: Reader, t: Table, key: str, value: float, floor: float) -> None:
 
 
 def highest_pressure(part: Part | None, supply_pressure: float | None) -> float:
-    """The supply's highest pressure [Pa]: P_s, the relief's full-flow pressure, the
-    cut-off."""
-    if part is None:
-        return supply_pressure
-    v = part.values
-    if part.kind == "pump_relief":
-        return PumpReliefSupply(v["pump_flow"], v["relief_setting"], v["relief_override"],
-                                v["line_volume"], 0.0).highest_pressure()
-    return v["pressure"] if part.kind == "constant" else v["max_pressure"]
+    """The supply's highest pressure [Pa] (``hydraulics.rules.highest_pressure``)."""
+    return supply_pressure if part is None else supply_highest(part.kind, part.values.get)
 
 
 def below_supply(r: Reader, sup, dp: float, field: str) -> None:
