@@ -237,13 +237,14 @@ def available() -> bool:
 
 def step_constants(T: np.ndarray) -> np.ndarray:
     """(N-1, 6) [T, T²/2, T³/3, T³/6, T⁴/8, T⁵/20] of the steps T (N-1,) [s]: the entries
-    of F and Q/q, computed as ``estimate.discretize_constant_acceleration`` computes them
-    (the same numbers, bit for bit)."""
-    T = np.asarray(T, dtype=float)
-    out = np.empty((len(T), 6))
-    for j, v in enumerate((T, T**2 / 2, T**3 / 3, T**3 / 6, T**4 / 8, T**5 / 20)):
-        out[:, j] = v
-    return out
+    of F and Q/q, taken from ``estimate.discretize_constant_acceleration``."""
+    from redyn.identification.estimate import (  # (here: estimate imports this module)
+        discretize_constant_acceleration,
+    )
+
+    F, Q = discretize_constant_acceleration(np.asarray(T, dtype=float), 1.0)
+    return np.stack([F[:, 0, 1], F[:, 0, 2], Q[:, 1, 1], Q[:, 0, 2], Q[:, 0, 1], Q[:, 0, 0]],
+                    axis=1)
 
 
 def run(mode: str, c: np.ndarray, Y: np.ndarray, R, q, x0: np.ndarray, P0: np.ndarray,
