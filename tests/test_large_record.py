@@ -53,7 +53,7 @@ def scaled_error(a, b):
 def test_step_constants_are_the_discretization_bit_for_bit():
     T = np.diff(record(500, jitter=0.4)[0])
     F, Q = estimate.discretize_constant_acceleration(T, 1.0)
-    c = kalman_native.step_constants(T)
+    c = kalman_native.step_constants(F, Q)
     for j, entry in enumerate((F[:, 0, 1], F[:, 0, 2], Q[:, 1, 1], Q[:, 0, 2], Q[:, 0, 1],
                                Q[:, 0, 0])):
         np.testing.assert_array_equal(c[:, j], entry)

@@ -135,7 +135,8 @@ def likelihood_of_densities(t, y, position_noise, quantization=FILTER_QUANTIZATI
     channels (default all k) of y under each density, the data checked and the step
     constants computed once for all calls (for a search over densities)."""
     t, Y, _, R, _, P0 = _prepare(t, y, position_noise, 1.0, quantization, initial_std)
-    c = kalman_native.step_constants(np.diff(t)) if kalman_native.available() else None
+    c = (kalman_native.step_constants(*discretize_constant_acceleration(np.diff(t), 1.0))
+         if kalman_native.available() else None)
     x0, _ = _prior(t, Y, P0)
 
     def f(jerk_psds, channels=None) -> np.ndarray:
@@ -185,8 +186,8 @@ def _native_or(mode, t, Y, R, q, P0, columns=None):
     x0, _ = _prior(t, Y, P0)
     if columns is not None:
         x0 = x0[columns]
-    return kalman_native.run(mode, kalman_native.step_constants(np.diff(t)), Y, R, q, x0, P0,
-                             columns)
+    c = kalman_native.step_constants(*discretize_constant_acceleration(np.diff(t), 1.0))
+    return kalman_native.run(mode, c, Y, R, q, x0, P0, columns)
 
 
 # -- the reference: the recursions per sample in NumPy (the tests' independent path) ------

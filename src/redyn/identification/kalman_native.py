@@ -235,14 +235,9 @@ def available() -> bool:
     return _entry() is not None
 
 
-def step_constants(T: np.ndarray) -> np.ndarray:
-    """(N-1, 6) [T, T²/2, T³/3, T³/6, T⁴/8, T⁵/20] of the steps T (N-1,) [s]: the entries
-    of F and Q/q, taken from ``estimate.discretize_constant_acceleration``."""
-    from redyn.identification.estimate import (  # (here: estimate imports this module)
-        discretize_constant_acceleration,
-    )
-
-    F, Q = discretize_constant_acceleration(np.asarray(T, dtype=float), 1.0)
+def step_constants(F: np.ndarray, Q: np.ndarray) -> np.ndarray:
+    """(N-1, 6) [T, T²/2, T³/3, T³/6, T⁴/8, T⁵/20] of the steps: the entries of F and Q/q
+    (N-1, 3, 3) of ``estimate.discretize_constant_acceleration(T, 1.0)``."""
     return np.stack([F[:, 0, 1], F[:, 0, 2], Q[:, 1, 1], Q[:, 0, 2], Q[:, 0, 1], Q[:, 0, 0]],
                     axis=1)
 
