@@ -3,16 +3,18 @@ repeated runs. Medians; every target also as a ratio against a baseline of the s
 
     .venv/bin/python benchmarks/bench_control.py [--quick]
 
-Targets: each public model function <= 5 us per call from Python (the compiled path, the
-virtual machine's as the baseline; CPU time per call beside the wall time, since a shared
-machine's wall times include waits for a core); 12 s of the paper's experiment at a
-1 kHz control period: <= 1 s with a Python controller, >= 500x real time with a built-in
-compiled controller (the BDF restarted at every sample, the former path, as the
-baseline); a repeated plain ``redyn.simulate(model)`` <= 1.5x the reused ``Simulator``.
+Targets: each public model function <= 5 us per call from Python, median wall time of a
+tight loop (the compiled path, the virtual machine's as the baseline; CPU time and the
+fastest repeat beside it, since a shared machine's wall times include waits for a core);
+12 s of the paper's experiment at a 1 kHz control period: <= 1 s with a Python
+controller, >= 500x real time with a built-in compiled controller (the BDF restarted at
+every sample, the former path, as the baseline); a repeated plain
+``redyn.simulate(model)`` <= 1.5x the reused ``Simulator``.
 """
 
 from __future__ import annotations
 
+import os
 import statistics
 import sys
 import time
@@ -47,9 +49,10 @@ def per_call(fn, number: int, repeat: int) -> tuple[float, float, float]:
     return median(wall), median(cpu), min(wall)
 
 
-def _verdict(wall: float, cpu: float, best: float) -> str:
-    return ("ok" if wall <= 5e-6 else "ok (CPU)" if cpu <= 5e-6 else
-            "ok (fastest)" if best <= 5e-6 else "MISSED")
+def _verdict(wall: float) -> str:
+    """The target is the median wall time per call of a tight loop; CPU time and the
+    fastest repeat are shown beside it to tell a slow call from a busy machine."""
+    return "ok" if wall <= 5e-6 else "MISSED"
 
 
 def model_calls(quick: bool) -> None:
@@ -69,15 +72,22 @@ def model_calls(quick: bool) -> None:
     jobs = [(f"model.{name}", getattr(model, name), getattr(vm, name), args)
             for name, args in calls.items()]
     jobs.append(("linearize", fast._lin, lambda z, u: lin_vm(z, u, p), (op.z, op.u)))
+    from redyn.control.linearize import WARM_CALLS, linearize
+    for _ in range(WARM_CALLS + 1):                        # (compiled after its warm-up)
+        linearize(fast.system, op.z, op.u)
+    jobs.append(("redyn.control.linearize", partial(linearize, fast.system),
+                 lambda z, u: lin_vm(z, u, p), (op.z, op.u)))
     rows = []
     for label, fn, slow, args in jobs:
         wall, cpu, best = per_call(lambda fn=fn, args=args: fn(*args), number, repeat)
         base = per_call(lambda slow=slow, args=args: slow(*args), max(number // 20, 50),
                         repeat)[0]
         rows.append((label, fmt_time(wall), fmt_time(cpu), fmt_time(best), fmt_time(base),
-                     f"{base / wall:.0f}x", f"{wall / unit[0]:.1f}", _verdict(wall, cpu, best)))
+                     f"{base / wall:.0f}x", f"{wall / unit[0]:.1f}", _verdict(wall)))
+    load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"model calls from Python, forging manipulator (medians of {repeat} x {number}; "
-          f"np.add(q, q) takes {fmt_time(unit[0]).strip()} here):")
+          f"np.add(q, q) takes {fmt_time(unit[0]).strip()} here; load average {load:.2f} on "
+          f"{os.cpu_count()} CPUs):")
     print(table(rows, ("function", "wall", "CPU", "fastest", "virtual machine", "speed-up",
                        "np.add units", "target 5 us")))
 
@@ -121,6 +131,8 @@ def closed_loops(quick: bool) -> None:
     print(f"closed loop, 1 kHz, per 12 s of motion (medians of {repeat}; measured over "
           f"{duration:g} s):")
     print(table(rows, ("controller", "loop", "real time", "whole call", "f evals/period")))
+    print("(f evals: whole evaluations of eq. 33; each new input adds one of the rows that "
+          "depend on it, held_jump)")
     n, carried, restarted = base_line
     print(f"the same held inputs ({n} periods of {(duration / n) * 1e3:g} ms, from Python): "
           f"BDF carried across the samples {carried * 1e3:.1f} ms, restarted at every "

@@ -297,3 +297,94 @@ def test_carried_steppers_in_threads_are_independent(held):
                                  gains * 3))
     for i, x in enumerate(together):
         np.testing.assert_array_equal(x, serial[i % len(gains)])
+
+
+def test_held_jump_is_the_change_of_f_from_the_input_rows_alone():
+    """held_jump(t, x, p_new, u_old) = f(t, x, p_new) - f(t, x, [p, u_old]) (CasADi's own
+    evaluations), exactly zero on the rows that do not depend on u."""
+    from redyn.native.bdf import held_jump
+
+    x, pu = ca.SX.sym("x", 3), ca.SX.sym("pu", 3)        # [p (1), u (2)]
+    f = ca.Function("nl", [T, x, pu], [ca.vertcat(
+        ca.sin(x[0]) * pu[0], x[1] * ca.sqrt(1 + pu[1] ** 2) - pu[0], x[2] * pu[2] + pu[1] * x[0])])
+    jump = held_jump(f, 2, "nl_jump")
+    rng = np.random.default_rng(4)
+    for _ in range(20):
+        xv, p_new, u_old = rng.normal(size=3), rng.normal(size=3), rng.normal(size=2)
+        want = np.array(f(0.1, xv, p_new) - f(0.1, xv, np.r_[p_new[0], u_old])).ravel()
+        got = np.array(jump(0.1, xv, p_new, u_old)).ravel()
+        assert got[0] == 0.0
+        np.testing.assert_allclose(got, want, rtol=1e-14, atol=1e-15)
+    assert held_jump(ca.Function("no_u", [T, x, pu], [x * pu[0]]), 2, "none") is None
+
+
+def test_sampled_loop_re_bases_on_the_jump_of_f(held):
+    """The closed loops' stepper (SampledLoop) re-bases the history on the change of f
+    from the new input (held_jump) instead of a new evaluation of f: as accurate against
+    the exact held solution as the re-basing on f, for one evaluation of f per period
+    fewer."""
+    from redyn.native.loop import SampledLoop
+
+    t, U = _samples()
+    exact = _exact_held(U, 1e-3)
+    stepper = SampledLoop(held.function, None, n_u=2).stepper(1e-6, 1e-6)
+    assert stepper.begin(0.0, Y0_LIN) == 0
+    X = []
+    for k, u in enumerate(U):
+        stepper.p[:] = u
+        assert stepper.advance(t[k + 1]) == 0
+        X.append(stepper.x.copy())
+    on_f = held.solve_held(Y0_LIN, U, t, 1e-6, 1e-6)
+    err = np.abs(np.array(X) - exact).max()
+    assert err <= 10 * 1e-6
+    assert err <= 1.5 * np.abs(on_f.x - exact).max()
+    assert stepper.info()["nfev"] <= on_f.stats["nfev"] - 0.9 * len(U)
+
+
+@pytest.fixture(scope="module")
+def held_vdp():
+    """Van der Pol (mu = p[0]) forced through tanh(3 u), u = p[1]: an input that enters
+    non-linearly."""
+    pu = ca.SX.sym("pu", 2)
+    return NativeBDF(ca.Function("held_vdp", [T, X2, pu], [ca.vertcat(
+        X2[1], pu[0] * (1 - X2[0] ** 2) * X2[1] - X2[0] + ca.tanh(3 * pu[1]))]))
+
+
+def _vdp_samples(N=5000, period=1e-3):
+    t = np.arange(N + 1) * period
+    P = np.column_stack([np.full(N, 5.0), np.sin(3 * t[:-1])])
+    P[N // 2:, 0] = 3.0                 # a parameter that is not an input changes once
+    return t, P
+
+
+def test_carried_steps_tile_the_periods_and_keep_the_lu(held_vdp):
+    """5000 periods of 1 ms: the step sizes chosen tile the period, so the integration
+    takes one step per period and refactors its LU in under 2 % of them (a step size
+    that does not divide the period costs a rescaled history and an LU every period)."""
+    t, P = _vdp_samples()
+    sol = held_vdp.solve_held([2.0, 0.0], P, t, 1e-6, 1e-6)
+    assert sol.success
+    assert sol.stats["steps"] <= 1.02 * len(P)
+    assert sol.stats["nlu"] <= 0.02 * len(P)
+
+
+def test_sampled_loop_jump_with_a_non_linear_input_and_a_changed_parameter(held_vdp):
+    """The jump path on an input that enters through tanh, and the whole re-basing on f
+    where a parameter that is not an input changes (the jump then does not apply): both
+    within a few rtol of the same held inputs integrated at rtol 1e-11."""
+    from redyn.native.loop import SampledLoop
+
+    t, P = _vdp_samples()
+    ref = held_vdp.solve_held([2.0, 0.0], P, t, 1e-11, 1e-11, carry=False).x
+    stepper = SampledLoop(held_vdp.function, None, n_u=1).stepper(1e-6, 1e-6)
+    assert stepper.begin(0.0, [2.0, 0.0]) == 0
+    X = []
+    for k, p in enumerate(P):
+        stepper.p[:] = p
+        assert stepper.advance(t[k + 1]) == 0
+        X.append(stepper.x.copy())
+    info = stepper.info()
+    assert info["njump"] == len(P) - 2          # every new input but the parameter's change
+    assert np.abs(np.array(X) - ref).max() <= 2e-5
+    on_f = held_vdp.solve_held([2.0, 0.0], P, t, 1e-6, 1e-6).x
+    assert np.abs(np.array(X) - ref).max() <= 2 * np.abs(on_f - ref).max()

@@ -3,7 +3,7 @@
 The public API is flat: import from ``redyn``; the modules behind it may move.
 """
 
-from redyn.control.simulation import simulate
+from redyn.simulation import simulate
 from redyn.errors import (
                      ExpressionError,
                      InputError,

@@ -77,7 +77,7 @@ def cmd_control_demo(args) -> int:
 def cmd_simulate_closed_loop(args) -> int:
     """``redyn simulate --controller``: the closed loop's CSV (with d_ref and the tracking
     error per cylinder) and figure (the simulation's, the reference and the error added)."""
-    from redyn.control.simulation import simulate
+    from redyn.simulation import simulate
     from redyn.errors import SimulationError
     from redyn.io.files import output_folder
     from redyn.io.load import load_model

@@ -2,7 +2,8 @@
 
 ``Model``'s methods (kinematics, joint_space, forward_dynamics, actuator_space,
 to_actuator, from_actuator) and ``linearize`` switch themselves to compiled code after
-their first calls (``mechanics/fast_path.py``, ``linearize._Compiled``): a few µs a call,
+their first calls (``mechanics/fast_path.py``, ``linearize._Compiled``): one C call from
+Python each, 1-3 µs on a quiet machine (linearize about 2 µs: most of it its closed form),
 with every check of the virtual machine's path (shapes, NaN and inf in and out, toggles).
 ``FastModel(model)`` compiles them all at once (no warm-up; once per model content,
 cached on disk) and offers them in one place, the linearization of eq. 33 as a tuple.
@@ -29,7 +30,8 @@ class FastModel:
             if model._fast.build(name) is None:
                 raise RuntimeError("no working C compiler: FastModel is unavailable")
         self.system = system or HydraulicSystem(model)
-        self._lin = _Compiled(self.system)
+        #: the compiled linearization itself: _lin(z, u[, p]) -> Linearization
+        self._lin = _Compiled(self.system).call
 
     def kinematics(self, q):
         """(d (m,) m, J (m, n) m/rad, H (m, n, n) m/rad²) at q (n,) rad."""
@@ -58,5 +60,5 @@ class FastModel:
     def linearization(self, z, u, p=None):
         """(ż (n_z,), A (n_z, n_z), B (n_z, m), C (m, n_z), D (m, m)) at z, u (V), p
         (default nominal), as ``linearize``."""
-        L = self._lin(z, u, p)
+        L = self._lin(z, u) if p is None else self._lin(z, u, p)
         return L.zdot, L.A, L.B, L.C, L.D

@@ -144,6 +144,9 @@ def linearize(system: HydraulicSystem, z, u, p=None) -> Linearization:
     input u (m,) V with parameters p (n_p,; default nominal). After ``WARM_CALLS`` calls
     on one system it runs from compiled code (``_Compiled``: a few µs a call), with the
     same checks and results."""
+    hit = _BY_ID.get(id(system))            # (the compiled call, without a weak lookup)
+    if hit is not None and hit[0]() is system:
+        return hit[1](z, u) if p is None else hit[1](z, u, p)
     fast = _compiled(system)
     if fast is not None:
         return fast(z, u, p)
@@ -165,6 +168,7 @@ NOT_FINITE = ("the model is not finite at this state (a singular or unreachable 
 #: Calls of ``linearize`` on one system in CasADi's virtual machine before it is compiled.
 WARM_CALLS = 100
 _COMPILED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # system -> entry
+_BY_ID: dict = {}         # id(system) -> (weak reference to it, its compiled call), once built
 _LOCK = threading.Lock()
 
 
@@ -190,14 +194,20 @@ def _compiled(system: HydraulicSystem):
                     entry[1] = _Compiled(system)
                 except RuntimeError:            # no compiler, or it failed (it warned)
                     entry[0] = -1
+                else:
+                    key = id(system)
+                    _BY_ID[key] = (weakref.ref(system, lambda _, key=key: _BY_ID.pop(key, None)),
+                                   entry[1].call)
         return entry[1]
     return None
 
 
 class _Compiled:
-    """``linearize`` through NativeFunction's lean entry: z, u, p checked for shape here
-    and for NaN/inf in C, the outputs for NaN/inf in C (InputError as the virtual
-    machine's path), one flat row-major output copied once."""
+    """``linearize`` from compiled code: one C call (``native.function.direct``) that reads
+    z, u, p, evaluates, checks every output finite and returns a new Linearization (new
+    arrays; its z and u are the caller's arrays, as on the virtual machine's path); any
+    other case (other types or shapes, NaN or inf in or out) goes to ``_checked``, the
+    NativeFunction lean path with the checks and errors of the virtual machine's."""
 
     def __init__(self, system: HydraulicSystem):
         from redyn.native.cache import compiler
@@ -208,7 +218,6 @@ class _Compiled:
         f = _functions(system)
         s = system
         flat = ca.vertcat(*[ca.vec(x.T) for x in f(s.z, s.u, s.p)])
-        self._fn = NativeFunction(ca.Function("linearization_flat", [s.z, s.u, s.p], [flat]))
         self.n, self.m = s.n_z, s.n_act
         self._p = np.asarray(s.parameter_vector(), float)
         self._names = _names(s)
@@ -216,34 +225,43 @@ class _Compiled:
         b = np.cumsum([0, n, n * n, n * m, m * n, m * m]).tolist()
         self._parts = [(b[0], b[1], None), (b[1], b[2], (n, n)), (b[2], b[3], (n, m)),
                        (b[3], b[4], (m, n)), (b[4], b[5], (m, m))]
+        self._fn = NativeFunction(
+            ca.Function("linearization_flat", [s.z, s.u, s.p], [flat]),
+            direct={"parts": [(0, i, j, sh) for i, j, sh in self._parts], "echo": 2})
+        #: call(z, u[, p]) -> Linearization: the one C call (p left out: nominal)
+        self.call = self._fn.make_direct(
+            self._checked, into=(Linearization, ("zdot", "A", "B", "C", "D", "z", "u"),
+                                 dict(zip(("state_names", "input_names", "output_names"),
+                                          self._names))),
+            default=self._p) or self._checked
 
     def __call__(self, z, u, p=None) -> Linearization:
+        return self.call(z, u) if p is None else self.call(z, u, p)
+
+    def _checked(self, z, u, p=None) -> Linearization:
         c = self._fn.lean()
         n, m = self.n, self.m
         z, u = _vector(z, n), _vector(u, m)
         if z.shape != (n,) or u.shape != (m,):
             raise InputError(f"linearize needs z ({n},) and u ({m},), got {z.shape} and "
                              f"{u.shape}")
-        c.x[0][:] = z
-        c.x[1][:] = u
-        state = c.views                  # [shaped views of the output, nominal p loaded]
-        if state is None:
-            y = c.y[0]
-            state = c.views = [[y[i:j] if sh is None else y[i:j].reshape(sh)
-                                for i, j, sh in self._parts], False]
         if p is None:
-            if not state[1]:
-                c.x[2][:] = self._p
-                state[1] = True
-        else:
+            p = self._p
+        elif p is not self._p:
             p = np.asarray(p, float)
             if p.shape != self._p.shape:
                 raise InputError(f"linearize needs p {self._p.shape}, got {p.shape}")
-            c.x[2][:] = p
-            state[1] = False
+        c.x[0][:] = z
+        c.x[1][:] = u
+        c.x[2][:] = p
+        views = c.views
+        if views is None:
+            y = c.y[0]
+            views = c.views = [y[i:j] if sh is None else y[i:j].reshape(sh)
+                               for i, j, sh in self._parts]
         if c.call():
             raise InputError(NOT_FINITE)
-        zdot, A, B, C, D = [v.copy() for v in state[0]]
+        zdot, A, B, C, D = [v.copy() for v in views]
         return Linearization(A, B, C, D, z, u, zdot, *self._names)
 
 

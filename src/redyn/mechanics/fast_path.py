@@ -1,16 +1,21 @@
-"""Model's numeric functions from compiled code, with their checks: a few µs a call.
+"""Model's numeric functions from compiled code, with their checks: about a µs a call.
 
 ``Model.kinematics``, ``to_actuator``, ``joint_space``, ``forward_dynamics``,
 ``from_actuator`` and ``actuator_space`` first run in CasADi's virtual machine (what a
 model that is called a few times needs: nothing to compile). After ``WARM_CALLS`` calls of
-one of them, ``FastPath`` compiles it (``native.function.NativeFunction``, once per model
-content, cached on disk) and later calls go through its lean C entry: the inputs checked
-for shape here and for NaN/inf in C, the outputs for NaN/inf in C, and — for
-``from_actuator`` and ``actuator_space`` — the lever ratio of J (``singularity.py``, one
-or two cylinders in closed form) and the dyads' transmission angles computed in the same
-call and judged here against SINGULAR and TOGGLE_ANGLE. Same results (to rounding), same
-errors and messages as the virtual machine's path, which the tests use as the
-independent one. Without a working C compiler the virtual machine stays.
+one of them, ``FastPath`` compiles it (once per model content, cached on disk) and later
+calls go through one C function called directly from Python
+(``native.function.direct``): it reads float64 arrays of the right shape in place, checks
+them for NaN/inf, evaluates, checks every output finite — and, for ``from_actuator`` and
+``actuator_space``, the lever ratio of J (``singularity.py``, one or two cylinders in
+closed form) against SINGULAR and the dyads' transmission angles against TOGGLE_ANGLE,
+computed in the same call — and returns new arrays (the caller's to keep). Every other
+case (lists, other dtypes or layouts, a wrong shape, a NaN, a singular or unreachable
+configuration) goes to the checked path behind it: the NativeFunction lean entry (ctypes)
+with the shape checks here and NaN/inf checks in C, which gives the same results and
+raises the errors with the messages of the virtual machine's path, which the tests use as
+the independent one. Without Python's C headers the checked path serves every call;
+without a working C compiler the virtual machine stays.
 """
 
 from __future__ import annotations
@@ -25,6 +30,10 @@ from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE
 
 #: Calls of one function (per model) in CasADi's virtual machine before it is compiled.
 WARM_CALLS = 100
+#: Whether the compiled calls go through one C entry called directly from Python
+#: (``native.function.direct``; the lean ctypes path below stays its fallback for every
+#: case it does not handle itself: other input types, NaN, errors).
+DIRECT = True
 NAMES = ("kinematics", "to_actuator", "joint_space", "forward_dynamics", "from_actuator",
          "actuator_space")
 
@@ -58,13 +67,23 @@ class FastPath:
             return self._calls[name]
 
 
-def _native(f: ca.Function):
+def _native(f: ca.Function, direct: dict | None = None):
+    """f's NativeFunction, with its direct entry (``native.function.direct``: the parts
+    returned and the bounds checked) in the same library where DIRECT."""
     from redyn.native.cache import compiler
     from redyn.native.function import NativeFunction
 
     if compiler() is None:
         raise RuntimeError("no C compiler")
-    return NativeFunction(f)
+    return NativeFunction(f, direct=direct if DIRECT else None)
+
+
+def _direct(fn, fallback):
+    """The one-C-call entry of fn in front of ``fallback``, the checked Python path it
+    hands every case but the plain one to; ``fallback`` alone where there is no entry
+    (no Python headers, or DIRECT off)."""
+    g = fn.make_direct(fallback)
+    return fallback if g is None else g
 
 
 def _row_major(X) -> ca.SX:
@@ -132,17 +151,18 @@ def _not_finite(what: str, q):
                                      f"(q = {None if q is None else np.round(q, 6)})", q)
 
 
-def _simple(model, name, inputs, outputs, what, shapes, q_input=0):
+def _simple(model, name, inputs, outputs, what, shapes, q_input=0, single=False):
     """A call of f(inputs) -> outputs with the checks of ``Model``: inputs as
     ``_as_vector``, outputs finite (else ``what`` is not finite at this state, naming the
     input ``q_input`` as q). The outputs are computed into one flat vector and returned as
     copies of its views shaped ``shapes`` (None: a vector of its own size)."""
     flat = ca.vertcat(*[ca.vec(o) for o in outputs])
-    fn = _native(ca.Function(f"fast_{name}", [x for x, _, _ in inputs], [flat]))
     whats = [w for _, _, w in inputs]
     load = _inputs([n for _, n, _ in inputs], whats)
     bounds = np.cumsum([0] + [o.numel() for o in outputs]).tolist()
     parts = [(bounds[k], bounds[k + 1], sh) for k, sh in enumerate(shapes)]
+    fn = _native(ca.Function(f"fast_{name}", [x for x, _, _ in inputs], [flat]),
+                 {"parts": [(0, i, j, sh) for i, j, sh in parts], "single": single})
 
     def call(*args):
         c = fn.lean()
@@ -154,7 +174,12 @@ def _simple(model, name, inputs, outputs, what, shapes, q_input=0):
             _not_finite(what, c.x[q_input])
         views = c.views or _views(c, 0, parts)
         return tuple([v.copy() for v in views])
-    return call
+    if single:
+        checked = call
+
+        def call(*args):
+            return checked(*args)[0]
+    return _direct(fn, call)
 
 
 def _views(c, k: int, parts):
@@ -185,10 +210,9 @@ def _joint_space(model):
 
 def _forward_dynamics(model):
     s, n, m = model.symbolic, model.n, model.n_act
-    call = _simple(model, "forward_dynamics",
+    return _simple(model, "forward_dynamics",
                    [(s.q, n, "q"), (s.qdot, n, "qdot"), (s.f, m, "f")], [s.qddot],
-                   "forward dynamics", [None])
-    return lambda q, qdot, f: call(q, qdot, f)[0]
+                   "forward dynamics", [None], single=True)
 
 
 def lever_ratio_sx(J: ca.SX, J_ref: np.ndarray) -> ca.SX | None:
@@ -210,7 +234,7 @@ def lever_ratio_sx(J: ca.SX, J_ref: np.ndarray) -> ca.SX | None:
     return ca.if_else(largest > 0, product / largest, 0) / scale
 
 
-def _regular(model, name, extra, what_extra, shapes):
+def _regular(model, name, extra, what_extra, shapes, with_q=True):
     """from_actuator's checks in one compiled call: q = q(d) (else unreachable), the lever
     ratio of J(q) and the transmission angles (deg), then ``extra`` outputs."""
     s, n, m = model.symbolic, model.n, model.n_act
@@ -221,10 +245,13 @@ def _regular(model, name, extra, what_extra, shapes):
         ratio = _row_major(J_d)
     mu = ca.vertcat(*s.transmission.values()) if s.transmission else ca.SX(0, 1)
     mu = ca.substitute(mu, s.q, s.q_of_d) * (180 / np.pi)
-    fn = _native(ca.Function(f"fast_{name}", [s.d_sym, s.ddot_sym],
-                             [s.q_of_d, ratio, mu, ca.vertcat(*[ca.vec(e) for e in extra])]))
     bounds = np.cumsum([0] + [e.numel() for e in extra]).tolist()
     parts = [(bounds[k], bounds[k + 1], sh) for k, sh in enumerate(shapes)]
+    fn = _native(ca.Function(f"fast_{name}", [s.d_sym, s.ddot_sym],
+                             [s.q_of_d, ratio, mu, ca.vertcat(*[ca.vec(e) for e in extra])]),
+                 None if numeric_ratio else   # (the lever ratio of > 2 cylinders: NumPy's)
+                 {"parts": [(0, 0, n, None)] * with_q + [(3, i, j, sh) for i, j, sh in parts],
+                  "lower": {1: SINGULAR, 2: TOGGLE_ANGLE}})
     load = _inputs([m, m], ["d", "ddot"])
     dyads = list(s.transmission)
 
@@ -258,7 +285,12 @@ def _regular(model, name, extra, what_extra, shapes):
             _not_finite(what_extra, q)
         views = c.views or _views(c, 3, parts)
         return (q, *[v.copy() for v in views])
-    return call
+    if not with_q:
+        checked = call
+
+        def call(d, ddot):
+            return checked(d, ddot)[1:]
+    return _direct(fn, call)
 
 
 def _from_actuator(model):
@@ -270,9 +302,8 @@ def _from_actuator(model):
 
 def _actuator_space(model):
     s, m = model.symbolic, model.n_act
-    call = _regular(model, "actuator_space", [_row_major(s.D_d), s.Cd_dd, s.G_d],
-                    "actuator-space dynamics", [(m, m), None, None])
-    return lambda d, ddot: call(d, ddot)[1:]
+    return _regular(model, "actuator_space", [_row_major(s.D_d), s.Cd_dd, s.G_d],
+                    "actuator-space dynamics", [(m, m), None, None], with_q=False)
 
 
 _BUILDERS = {"kinematics": _kinematics, "to_actuator": _to_actuator,

@@ -28,6 +28,14 @@
 #include <math.h>
 #include <string.h>
 
+/* BDF_N, where the file that includes this one defines it, is the number of states as a
+ * compile-time constant (the short loops over the states unrolled); else each problem's. */
+#ifdef BDF_N
+#define BDF_DIM(n) (BDF_N)
+#else
+#define BDF_DIM(n) (n)
+#endif
+
 #define BDF_MAX_ORDER 5
 #define BDF_NEWTON_MAXITER 4
 #define BDF_MIN_FACTOR 0.2
@@ -50,12 +58,14 @@ typedef struct {
 
 /* Counters (doubles so that they pass as one array): steps, f and Jacobian evaluations,
  * LU factorizations, rejected steps (error test, Newton), then where it stopped:
- * t, h, order. */
+ * t, h, order; last, the evaluations of a carried integration's jump function (the rows
+ * of f that depend on a new held input, bdf_rebase). */
 enum { BDF_STAT_STEPS, BDF_STAT_NFEV, BDF_STAT_NJEV, BDF_STAT_NLU, BDF_STAT_ERROR_FAILS,
-       BDF_STAT_NEWTON_FAILS, BDF_STAT_T, BDF_STAT_H, BDF_STAT_ORDER, BDF_N_STATS };
+       BDF_STAT_NEWTON_FAILS, BDF_STAT_T, BDF_STAT_H, BDF_STAT_ORDER, BDF_STAT_NJUMP,
+       BDF_N_STATS };
 
 /* Doubles of workspace for n states. */
-#define BDF_WORK_SIZE(n) ((BDF_MAX_ORDER + 3) * (n) + 2 * (n) * (n) + 8 * (n))
+#define BDF_WORK_SIZE(n) ((2 * BDF_MAX_ORDER + 4) * (n) + 2 * (n) * (n) + 8 * (n))
 
 typedef struct {
   int n;
@@ -72,12 +82,12 @@ static int bdf_finite(long n, const double* x) {
 
 static int bdf_eval_f(const bdf_problem* P, double t, const double* y, double* out) {
   P->stats[BDF_STAT_NFEV] += 1;
-  return P->f(P->data, t, y, out) == 0 && bdf_finite(P->n, out);
+  return P->f(P->data, t, y, out) == 0 && bdf_finite(BDF_DIM(P->n), out);
 }
 
 static int bdf_eval_jac(const bdf_problem* P, double t, const double* y, double* J) {
   P->stats[BDF_STAT_NJEV] += 1;
-  return P->jac(P->data, t, y, J) == 0 && bdf_finite(P->n * P->n, J);
+  return P->jac(P->data, t, y, J) == 0 && bdf_finite(BDF_DIM(P->n) * BDF_DIM(P->n), J);
 }
 
 /* RMS norm of x / scale. */
@@ -98,10 +108,12 @@ static void bdf_compute_R(int order, double factor, double R[][BDF_MAX_ORDER + 1
       R[i][j] = R[i - 1][j] * (j == 0 ? 0.0 : (i - 1 - factor * j) / i);
 }
 
-/* D[:order+1] <- (R U)^T D[:order+1] for a step size changed by factor. */
+/* D[:order+1] <- (R U)^T D[:order+1] for a step size changed by factor; D is followed by
+ * BDF_MAX_ORDER + 1 scratch rows of n (bdf_memory's D block). */
 static void bdf_change_D(int n, double* D, int order, double factor) {
   double R[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], U[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
-  double RU[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1], tmp[BDF_MAX_ORDER + 1];
+  double RU[BDF_MAX_ORDER + 1][BDF_MAX_ORDER + 1];
+  double* out = D + (BDF_MAX_ORDER + 3) * n;
   bdf_compute_R(order, factor, R);
   bdf_compute_R(order, 1.0, U);
   for (int i = 0; i <= order; ++i)
@@ -110,14 +122,13 @@ static void bdf_change_D(int n, double* D, int order, double factor) {
       for (int k = 0; k <= order; ++k) s += R[i][k] * U[k][j];
       RU[i][j] = s;
     }
-  for (int c = 0; c < n; ++c) {
-    for (int j = 0; j <= order; ++j) {
-      double s = 0;
-      for (int i = 0; i <= order; ++i) s += RU[i][j] * D[i * n + c];
-      tmp[j] = s;
-    }
-    for (int j = 0; j <= order; ++j) D[j * n + c] = tmp[j];
+  for (int j = 0; j <= order; ++j) {      /* (row by row: the inner loops run over n) */
+    double* o = out + j * n;
+    for (int c = 0; c < n; ++c) o[c] = 0;
+    for (int i = 0; i <= order; ++i)
+      for (int c = 0; c < n; ++c) o[c] += RU[i][j] * D[i * n + c];
   }
+  memcpy(D, out, (order + 1) * n * sizeof(double));
 }
 
 /* Newton iterations on the BDF system (SciPy's solve_bdf_system); 1 when converged.
@@ -127,7 +138,7 @@ static int bdf_newton(const bdf_problem* P, double t_new, const double* y_predic
                       const double* psi, const double* LU, const int* piv, const double* scale,
                       double tol, double* y, double* d, double* f, double* dy, int* n_iter,
                       double* rate_io) {
-  int n = P->n, k, converged = 0;
+  int n = BDF_DIM(P->n), k, converged = 0;
   double dy_norm_old = -1, rate_first = *rate_io;
   memcpy(y, y_predict, n * sizeof(double));
   memset(d, 0, n * sizeof(double));
@@ -158,7 +169,7 @@ static double bdf_initial_step(const bdf_problem* P, double t0, const double* y0
                                double t_bound, double max_step, const double* f0, double rtol,
                                const double* atol, double* scale, double* y1, double* f1,
                                int* ok) {
-  int n = P->n;
+  int n = BDF_DIM(P->n);
   double interval = fabs(t_bound - t0);
   if (interval == 0) return 0;
   for (int i = 0; i < n; ++i) scale[i] = atol[i] + fabs(y0[i]) * rtol;
@@ -209,6 +220,21 @@ typedef struct {
  * and one changed by less than it counts as of equal size (carry mode only: rounding of
  * the sample times must neither leave a sliver of a step nor restart the order control). */
 #define BDF_CARRY_SNAP 1e-6
+/* A step size off the remaining time by less than this fraction (the rounding of sample
+ * times k T, 4e-12 at t = 12 s for T = 1 ms) is taken without rescaling the history. */
+#define BDF_CARRY_ROUNDING 1e-10
+/* A new step size chosen in carry mode is made span / k, k whole: the first such size
+ * below it, or above it by less than this fraction of a tile (then within the step-size
+ * control's safety factor of 0.9). */
+#define BDF_CARRY_TILE 0.1
+
+/* span / k for the whole k = ceil(span / h - slack), at least 1 (so at most span); h
+ * itself where span / h is not a usable number. */
+static double bdf_tile(double h, double span, double slack) {
+  double k = ceil(span / h - slack);
+  if (!(k < 1e15)) return h;
+  return span / (k < 1 ? 1 : k);
+}
 
 /* Options and work arrays into M; BDF_OK or BDF_BAD_INPUT. carry: see bdf_advance. */
 static int bdf_setup(bdf_memory* M, int n, bdf_function f, bdf_function jac, void* data,
@@ -221,8 +247,8 @@ static int bdf_setup(bdf_memory* M, int n, bdf_function f, bdf_function jac, voi
   M->max_step = opt->max_step > 0 ? opt->max_step : INFINITY;
   M->max_steps = opt->max_steps;
   M->carry = carry;
-  M->D = work;                                 /* (MAX_ORDER + 3) x n */
-  M->J = M->D + (BDF_MAX_ORDER + 3) * n;       /* n x n */
+  M->D = work;                 /* (MAX_ORDER + 3) x n, then MAX_ORDER + 1 scratch rows */
+  M->J = M->D + (2 * BDF_MAX_ORDER + 4) * n;   /* (D's scratch rows, then) n x n */
   M->LU = M->J + n * n;                        /* n x n */
   M->y_predict = M->LU + n * n, M->psi = M->y_predict + n, M->y_new = M->psi + n;
   M->d = M->y_new + n, M->fv = M->d + n, M->dy = M->fv + n, M->scale = M->dy + n;
@@ -238,6 +264,9 @@ static int bdf_setup(bdf_memory* M, int n, bdf_function f, bdf_function jac, voi
                   : fmax(10 * DBL_EPSILON / M->rtol, fmin(0.03, sqrt(M->rtol)));
   M->t = 0, M->h_abs = 0, M->order = 1, M->n_equal_steps = 0, M->lu_valid = 0, M->rate = -1;
   if (n <= 0 || !(opt->rtol > 0)) return BDF_BAD_INPUT;
+#ifdef BDF_N
+  if (n != BDF_N) return BDF_BAD_INPUT;     /* (the loops run over BDF_N states) */
+#endif
   for (int i = 0; i < n; ++i)
     if (!(M->atol[i] >= 0)) return BDF_BAD_INPUT;
   return BDF_OK;
@@ -248,7 +277,7 @@ static int bdf_setup(bdf_memory* M, int n, bdf_function f, bdf_function jac, voi
 static int bdf_start(bdf_memory* M, double t0, const double* y0, double t_bound,
                      double first_step) {
   const bdf_problem* P = &M->P;
-  int n = P->n, ok = 1;
+  int n = BDF_DIM(P->n), ok = 1;
   if (!bdf_finite(n, y0) || !(t0 - t0 == 0) || !(t_bound - t0 >= 0)) return BDF_BAD_INPUT;
   M->t = t0;
   P->stats[BDF_STAT_T] = t0;
@@ -272,26 +301,38 @@ static int bdf_start(bdf_memory* M, double t0, const double* y0, double t_bound,
  * its curvature J c; its value at t_n and its higher differences (the error estimates)
  * stay. In backward differences on steps of h, h P'(t_n) = sum_j D[j] / j, a linear term
  * adds h c to D[1], a quadratic one q t^2 / 2 adds -h^2 q / 2 to D[1] and h^2 q to D[2].
- * One evaluation of f; the Newton iteration refreshes a Jacobian gone stale. */
-static inline int bdf_rebase(bdf_memory* M) {
+ * jump (n) NULL: c is the new f(t_n, y_n) less the history's slope (one evaluation of f);
+ * else c = jump, the change of f at (t_n, y_n) the caller computed (f_new - f_old, from
+ * the rows of f that depend on the input alone): the history's slope, which satisfied the
+ * BDF formula of the last step, keeps its part from the old f. The Newton iteration
+ * refreshes a Jacobian gone stale. */
+static inline int bdf_rebase(bdf_memory* M, const double* jump) {
   const bdf_problem* P = &M->P;
-  int n = P->n;
+  int n = BDF_DIM(P->n);
   double *D = M->D, *hc = M->tmp;
-  if (!bdf_eval_f(P, M->t, D, M->fv)) return BDF_NOT_FINITE;
-  for (int i = 0; i < n; ++i) {
-    double slope = 0;
-    for (int j = 1; j <= M->order; ++j) slope += D[j * n + i] / j;
-    hc[i] = M->h_abs * M->fv[i] - slope;
-    D[n + i] += hc[i];
-  }
-  if (M->order >= 2)       /* (at order 1 the polynomial has no curvature) */
+  if (jump) {
+    if (!bdf_finite(n, jump)) return BDF_NOT_FINITE;
+    for (int i = 0; i < n; ++i) hc[i] = M->h_abs * jump[i], D[n + i] += hc[i];
+  } else {
+    if (!bdf_eval_f(P, M->t, D, M->fv)) return BDF_NOT_FINITE;
     for (int i = 0; i < n; ++i) {
-      double hhq = 0;
-      for (int k = 0; k < n; ++k) hhq += M->J[i + k * n] * hc[k];
-      hhq *= M->h_abs;
-      D[n + i] -= 0.5 * hhq;
-      D[2 * n + i] += hhq;
+      double slope = 0;
+      for (int j = 1; j <= M->order; ++j) slope += D[j * n + i] / j;
+      hc[i] = M->h_abs * M->fv[i] - slope;
+      D[n + i] += hc[i];
     }
+  }
+  if (M->order >= 2) {     /* (at order 1 the polynomial has no curvature) */
+    double* hhq = M->dy;
+    for (int i = 0; i < n; ++i) hhq[i] = 0;
+    for (int k = 0; k < n; ++k)
+      for (int i = 0; i < n; ++i) hhq[i] += M->J[i + k * n] * hc[k];
+    for (int i = 0; i < n; ++i) {
+      hhq[i] *= M->h_abs;
+      D[n + i] -= 0.5 * hhq[i];
+      D[2 * n + i] += hhq[i];
+    }
+  }
   return BDF_OK;
 }
 
@@ -306,7 +347,7 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
                        long* n_done) {
   const bdf_problem* P = &M->P;
   double* stats = P->stats;
-  const int n = P->n;
+  const int n = BDF_DIM(P->n);
   const double rtol = M->rtol, *atol = M->atol, max_step = M->max_step;
   const double *gamma = M->gamma, *alpha = M->alpha, *error_const = M->error_const;
   double *D = M->D, *J = M->J, *LU = M->LU, *y_predict = M->y_predict, *psi = M->psi;
@@ -324,7 +365,10 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
   if (!bdf_finite(n_out, t_out)) return BDF_BAD_INPUT;
   for (long k = 0; k < n_out; ++k)
     if (!(k ? t_out[k] >= t_out[k - 1] : t_out[0] > t)) return BDF_BAD_INPUT;
-  const double t_bound = t_out[n_out - 1];
+  const double t_bound = t_out[n_out - 1], span = t_bound - t;
+  /* carry: a step off span by the rounding of the sample times alone (BDF_CARRY_ROUNDING,
+   * or a few ulps of t_bound late in a long run) is taken without rescaling D */
+  const double rounding = fmax(BDF_CARRY_ROUNDING, 16 * DBL_EPSILON * fabs(t_bound) / span);
 
   while (t < t_bound) {
     if (M->max_steps > 0 && steps_since_output >= M->max_steps) {
@@ -359,17 +403,19 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
       if (t_new - t_bound > 0 || (M->carry && t_bound - t_new <= BDF_CARRY_SNAP * h_abs)) {
         double factor = fabs(t_bound - t) / h_abs;
         t_new = t_bound;
-        bdf_change_D(n, D, order, factor);
+        /* (carry: a factor off 1 by the rounding of the sample times alone leaves D as is) */
+        if (!M->carry || fabs(factor - 1) > rounding) bdf_change_D(n, D, order, factor);
         if (!M->carry || fabs(factor - 1) > BDF_CARRY_SNAP) n_equal_steps = 0, lu_valid = 0;
       }
       double h = t_new - t;
       h_abs = fabs(h);
+      for (int i = 0; i < n; ++i) y_predict[i] = D[i], psi[i] = 0;
+      for (int j = 1; j <= order; ++j)    /* (row by row: the inner loops run over n) */
+        for (int i = 0; i < n; ++i)
+          y_predict[i] += D[j * n + i], psi[i] += D[j * n + i] * gamma[j];
       for (int i = 0; i < n; ++i) {
-        double s = 0, ps = 0;
-        for (int j = 0; j <= order; ++j) s += D[j * n + i];
-        for (int j = 1; j <= order; ++j) ps += D[j * n + i] * gamma[j];
-        y_predict[i] = s, psi[i] = ps / alpha[order];
-        scale[i] = atol[i] + rtol * fabs(s);
+        psi[i] /= alpha[order];
+        scale[i] = atol[i] + rtol * fabs(y_predict[i]);
       }
       double c = h / alpha[order];
       int converged = 0;
@@ -406,6 +452,7 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
       if (error_norm > 1) {
         stats[BDF_STAT_ERROR_FAILS] += 1;
         double factor = fmax(BDF_MIN_FACTOR, safety * pow(error_norm, -1.0 / (order + 1)));
+        if (M->carry) factor = bdf_tile(h_abs * factor, span, BDF_CARRY_SNAP) / h_abs;
         h_abs *= factor;
         bdf_change_D(n, D, order, factor);
         n_equal_steps = 0;
@@ -446,9 +493,17 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
       }
       order += best - 1;
       double factor = fmin(BDF_MAX_FACTOR, safety * factors[best]);
-      h_abs *= factor;
-      bdf_change_D(n, D, order, factor);
-      n_equal_steps = 0, lu_valid = 0;
+      /* carry: a step that tiles this call's span (the next call's steps end on its output
+       * time too, so no longer than it); at that size already, D and the LU stay */
+      if (M->carry)
+        factor = bdf_tile(fmin(h_abs * factor, max_step), span, BDF_CARRY_TILE) / h_abs;
+      if (!M->carry || fabs(factor - 1) > rounding) {
+        h_abs *= factor;
+        bdf_change_D(n, D, order, factor);
+        lu_valid = 0;
+      }
+      if (best != 1) lu_valid = 0;
+      n_equal_steps = 0;
     }
     /* ---- outputs in (previous t, t] from this step's polynomial ---- */
     while (out < n_out && t_out[out] <= t) {

@@ -17,14 +17,17 @@ import casadi as ca
 import numpy as np
 
 from redyn.native.cache import c_source, shared_library
+from redyn.native.trig import polar
 
 BDF_SOURCE = Path(__file__).with_name("bdf.c")
 LU_SOURCE = Path(__file__).with_name("lu.c")
 
 
-def bdf_source() -> str:
-    """The C text of redyn's BDF (lu.c, then bdf.c), to precede the entries that use it."""
-    return LU_SOURCE.read_text() + BDF_SOURCE.read_text()
+def bdf_source(n: int | None = None) -> str:
+    """The C text of redyn's BDF (lu.c, then bdf.c), to precede the entries that use it;
+    n: the number of states of every problem it will solve, fixed at compile time."""
+    fixed = f"#define BDF_N {int(n)}\n" if n is not None else ""
+    return fixed + LU_SOURCE.read_text() + BDF_SOURCE.read_text()
 
 STATUS = {0: "ok", 1: "too many steps", 2: "the step size fell below its minimum",
           3: "the right-hand side or its Jacobian is not finite", 4: "invalid input"}
@@ -34,7 +37,10 @@ STATUS = {0: "ok", 1: "too many steps", 2: "the step size fell below its minimum
 #: from a CVODES run at rtol 1e-9).
 NEWTON_TOL = 0.03
 STAT_NAMES = ("steps", "nfev", "njev", "nlu", "error_test_failures", "newton_failures",
-              "t", "h", "order")
+              "t", "h", "order", "njump")
+#: The counters among them (ints in the stats dicts); njump: evaluations of a carried
+#: integration's jump function (``held_jump``), each a part of one of f.
+COUNT_NAMES = STAT_NAMES[:6] + ("njump",)
 
 _ENTRY = """
 /* redyn: {rhs} and {jac} as bdf_function's, and the integrator's entry point {entry}. Every
@@ -77,7 +83,7 @@ typedef struct {{
   bdf_memory bdf;
   {entry}_args args;
   int started;
-  double first_step, stats[BDF_N_STATS], x0[{n}], p_last[{n_p} + 1];
+  double first_step, stats[BDF_N_STATS], x0[{n}], p_last[{n_p} + 1], jump[{n}];
   casadi_int iw[{sz_iw} + 1];
   casadi_real w[{sz_w} + 1];
   double work[BDF_WORK_SIZE({n})];
@@ -108,7 +114,7 @@ int {entry}_advance(void* mem, double t1, double* x1, double* stats) {{
     code = bdf_start(&m->bdf, m->bdf.t, m->x0, t1, m->first_step);
     m->started = code == BDF_OK;
   }} else if (memcmp(m->p_last, m->args.p, {n_p} * sizeof(double))) {{
-    code = bdf_rebase(&m->bdf);
+    code = {rebase};
   }}
   if (code == BDF_OK) {{
     memcpy(m->p_last, m->args.p, {n_p} * sizeof(double));
@@ -121,28 +127,73 @@ int {entry}_advance(void* mem, double t1, double* x1, double* stats) {{
 """
 
 
+_JUMP = """
+/* redyn: the change of {entry}'s right-hand side at the current state when only the last
+ * {n_u} parameters (the held inputs) changed: {jump}(t, x, p_new, u_old), the rows that
+ * depend on them alone; else (or when it fails) NULL, and bdf_rebase evaluates f. */
+static const double* {entry}_jump(void* mem) {{
+  {entry}_memory* m = ({entry}_memory*)mem;
+  if (memcmp(m->p_last, m->args.p, ({n_p} - {n_u}) * sizeof(double))) return NULL;
+  const casadi_real* arg[{sz_arg} + 1] = {{&m->bdf.t, m->bdf.D, m->args.p,
+                                           m->p_last + {n_p} - {n_u}}};
+  casadi_real* res[{sz_res} + 1] = {{m->jump}};
+  m->stats[BDF_STAT_NJUMP] += 1;
+  return {jump}(arg, res, m->iw, m->w, 0) ? NULL : m->jump;
+}}
+"""
+
+
+def held_jump(f: ca.Function, n_u: int, name: str) -> ca.Function | None:
+    """jump(t, x, p_new, u_old) -> f(t, x, p_new) - f(t, x, [p_new[:-n_u], u_old]): the
+    change of f(t, x, p) -> ẋ when only its last n_u parameters (held inputs) change,
+    computed from the rows of f that depend on them (common subexpressions once); None
+    when no row does."""
+    n, n_pu = f.numel_in(1), f.numel_in(2)
+    t, x, p, u_old = ca.SX.sym("t"), ca.SX.sym("x", n), ca.SX.sym("p", n_pu), ca.SX.sym("u", n_u)
+    new, old = f(t, x, p), f(t, x, ca.vertcat(p[:n_pu - n_u], u_old))
+    rows = sorted(set(ca.jacobian(new, p[n_pu - n_u:]).sparsity().row()))
+    if not rows:
+        return None
+    jump = ca.SX.zeros(n)
+    for i in rows:
+        jump[i] = new[i] - old[i]
+    return ca.Function(name, [t, x, p, u_old], [ca.densify(ca.cse(jump))])
+
+
 def ode_pair(f: ca.Function, names: tuple[str, str] = ("rhs", "rhs_jac")):
     """(f, ∂f/∂x) of f(t, x, p) -> ẋ as dense CasADi functions named ``names``: what the
-    integrator evaluates."""
+    integrator evaluates (the sines and cosines of constructed angles as algebra,
+    ``trig.polar``)."""
     n, n_p = f.numel_in(1), f.numel_in(2)
     t, x, p = ca.SX.sym("t"), ca.SX.sym("x", n), ca.SX.sym("p", n_p)
-    fs = ca.Function(names[0], [t, x, p], [ca.densify(f(t, x, p))])
+    fs = polar(ca.Function(names[0], [t, x, p], [ca.densify(f(t, x, p))]))
     jac = ca.Function(names[1], [t, x, p], [ca.densify(ca.cse(ca.jacobian(fs(t, x, p), x)))])
     return fs, jac
 
 
-def entry_source(entry: str, rhs: ca.Function, jac: ca.Function, carry: bool = False) -> str:
+def entry_source(entry: str, rhs: ca.Function, jac: ca.Function, carry: bool = False,
+                 jump: ca.Function | None = None) -> str:
     """C text of the entry point ``entry`` integrating ẋ = rhs(t, x, p) with its Jacobian
-    jac by ``bdf_solve`` (bdf.c and the two functions' C must precede it). Signature:
+    jac by ``bdf_solve`` (bdf.c and the functions' C must precede it). Signature:
     int entry(t0, x0[n], p[n_p], n_out, t_out[n_out], x_out[n_out*n], rtol, atol[n],
     first_step, max_step, max_steps, newton_tol, stats[BDF_N_STATS], *n_done).
     carry: also ``entry_memory_size``, ``entry_begin`` and ``entry_advance``, an
-    integration carried across calls (see ``HeldStepper``)."""
+    integration carried across calls (see ``HeldStepper``); jump (``held_jump``, carry
+    only): a new held input re-bases the history on the change of f from it alone, not
+    on a whole evaluation of f."""
+    fns = (rhs, jac) + ((jump,) if jump is not None else ())
     sizes = {"rhs": rhs.name(), "jac": jac.name(), "entry": entry, "n": rhs.numel_in(1),
-             "n_p": rhs.numel_in(2), "sz_iw": max(rhs.sz_iw(), jac.sz_iw()),
-             "sz_w": max(rhs.sz_w(), jac.sz_w()), "sz_arg": max(rhs.sz_arg(), jac.sz_arg()),
-             "sz_res": max(rhs.sz_res(), jac.sz_res())}
-    return _ENTRY.format(**sizes) + (_CARRY.format(**sizes) if carry else "")
+             "n_p": rhs.numel_in(2), "sz_iw": max(f.sz_iw() for f in fns),
+             "sz_w": max(f.sz_w() for f in fns), "sz_arg": max(f.sz_arg() for f in fns),
+             "sz_res": max(f.sz_res() for f in fns)}
+    if not carry:
+        return _ENTRY.format(**sizes)
+    if jump is None:
+        return _ENTRY.format(**sizes) + _CARRY.format(**sizes, rebase="bdf_rebase(&m->bdf, 0)")
+    carried = _CARRY.format(**sizes, rebase=f"bdf_rebase(&m->bdf, {entry}_jump(m))")
+    jump_c = _JUMP.format(**sizes, jump=jump.name(), n_u=jump.numel_in(3))
+    head, sep, tail = carried.partition(f"long {entry}_memory_size")
+    return _ENTRY.format(**sizes) + head + jump_c + sep + tail
 
 
 @dataclass(frozen=True)
@@ -171,7 +222,7 @@ class NativeBDF:
         self.function, self.n, self.n_p = f, f.numel_in(1), f.numel_in(2)
         fs, jac = ode_pair(f)
         entry = entry_source("redyn_bdf", fs, jac, carry=True)
-        bdf = bdf_source()
+        bdf = bdf_source(self.n)
         name = f"redyn_bdf_{f.name()}"
         lib = shared_library(name, f"{fs.serialize()} {bdf} {entry}",
                              lambda: c_source([fs, jac], name) + bdf + entry)
@@ -206,7 +257,7 @@ class NativeBDF:
                            float(first_step or 0.0), float(max_step or 0.0), int(max_steps),
                            float(newton_tol or 0.0), stats.ctypes.data, ctypes.byref(n_done))
         info = dict(zip(STAT_NAMES, stats.tolist()))
-        for k in STAT_NAMES[:6]:
+        for k in COUNT_NAMES:
             info[k] = int(info[k])
         return BDFSolution(x_out[:n_done.value], STATUS.get(code, f"failure {code}"), info)
 
@@ -229,7 +280,7 @@ class NativeBDF:
                 if not code:
                     X[k], k = stepper.x, k + 1
             return BDFSolution(X[:k], STATUS.get(code, f"failure {code}"), stepper.info())
-        totals, x, h, k, sol = dict.fromkeys(STAT_NAMES[:6], 0), np.asarray(x0, float), 0.0, 0, None
+        totals, x, h, k, sol = dict.fromkeys(COUNT_NAMES, 0), np.asarray(x0, float), 0.0, 0, None
         for k in range(len(P)):
             span = t[k + 1] - t[k]
             sol = self.solve(x, P[k], [t[k + 1]], t[k], rtol, atol, max_steps=max_steps,
@@ -297,6 +348,6 @@ class HeldStepper:
     def info(self) -> dict:
         """The counters (ints) and where it stopped (t, h, order)."""
         info = dict(zip(STAT_NAMES, self.stats.tolist()))
-        for k in STAT_NAMES[:6]:
+        for k in COUNT_NAMES:
             info[k] = int(info[k])
         return info

@@ -30,7 +30,15 @@ import casadi as ca
 #: which compiles the largest machines' code about twice as fast; results are the same
 #: IEEE arithmetic, and the benchmarks run at the default).
 OPTIMIZATION = os.environ.get("REDYN_OPT", "-O2")
-COMPILE_FLAGS = (OPTIMIZATION, "-shared", "-fPIC", "-fno-math-errno")
+#: -fno-semantic-interposition lets the compiler inline CasADi's small helpers (sq, sign,
+#: fmax, ...) of a shared library, which it must otherwise call through the PLT.
+COMPILE_FLAGS = (OPTIMIZATION, "-shared", "-fPIC", "-fno-math-errno",
+                 "-fno-semantic-interposition")
+#: CasADi's fmax/fmin helpers call libm's (never inlined without -ffinite-math-only, which
+#: would break NaN checks); the same C99 semantics inline: the other operand when one is
+#: NaN. (The closed loop's model-based run: 12 % fewer instructions.)
+_INLINE_HELPERS = (("  return fmax(x, y);", "  return x > y || y != y ? x : y;"),
+                   ("  return fmin(x, y);", "  return x < y || y != y ? x : y;"))
 CACHE_BYTES = 2 * 1024**3        # bound of the on-disk cache; the oldest files go first
 _COMPILE_TIME = threading.local()   # wall time spent in the C compiler, per thread
 
@@ -68,6 +76,8 @@ def c_source(functions: list[ca.Function], name: str, header: bool = False) -> s
             cg.add(f)
         cg.generate(tmp + os.sep)
         text = Path(tmp, f"{name}.c").read_text()
+        for libm_call, inline in _INLINE_HELPERS:
+            text = text.replace(libm_call, inline)
         return (text, Path(tmp, f"{name}.h").read_text()) if header else text
 
 
@@ -79,7 +89,7 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
     if cc is None:
         return None
     key = hashlib.sha256(f"{key_text}\0{compiler_identity(cc)}\0{COMPILE_FLAGS}\0"
-                         f"{ca.__version__}".encode()).hexdigest()[:16]
+                         f"{_INLINE_HELPERS}\0{ca.__version__}".encode()).hexdigest()[:16]
     lib = cache_dir() / f"{name}_{key}.so"
     if lib.exists():
         return lib

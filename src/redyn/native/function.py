@@ -6,7 +6,11 @@ three small wrappers — one evaluation on flat arrays, a loop over a batch of r
 arrays, and a lean entry taking one array of argument addresses — and calls them through
 ``ctypes``: a few µs per call from Python, and the batch loop at the speed of C.
 ``lean()`` gives this thread's preallocated buffers and the one-argument call, for
-callers that check their own inputs and copy their own outputs (``Model``'s fast path).
+callers that check their own inputs and copy their own outputs. The direct entry
+(``direct``, or ``NativeFunction(f, direct=...).make_direct``) goes further: a CPython
+builtin in the same library that takes the argument arrays, checks, evaluates and returns
+new arrays in one C call (a few tenths of a µs besides f itself), handing every case it
+does not handle to a Python fallback (``Model``'s fast path, the compiled linearize).
 Re-entrant: the C work arrays are on the stack of each call and the Python-side buffers
 are per thread, so threads may call one function at once.
 """
@@ -15,11 +19,13 @@ from __future__ import annotations
 
 import ctypes
 import threading
+import warnings
 
 import casadi as ca
 import numpy as np
 
 from redyn.native.cache import c_source, shared_library
+from redyn.native.direct import direct_source, numpy_api
 
 _WRAPPERS = """
 /* redyn: flat and batch entry points of {f}: every argument a dense column-major array.
@@ -83,14 +89,32 @@ int {f}_lean(void** io) {{
 
 class NativeFunction:
     """f(x_1, ..., x_k) -> (y_1, ..., y_r) of a CasADi Function with dense vector inputs
-    and outputs, compiled and called through ctypes. Thread-safe."""
+    and outputs, compiled and called through ctypes. Thread-safe. With ``direct`` (the
+    keywords of ``direct_source``: parts, lower, single, echo) the same library also holds
+    the direct entry, made by ``make_direct`` (where Python's headers exist)."""
 
-    def __init__(self, f: ca.Function):
+    def __init__(self, f: ca.Function, direct: dict | None = None):
         self.function = f
         self.n_in = [f.size1_in(i) * f.size2_in(i) for i in range(f.n_in())]
         self.n_out = [f.size1_out(i) * f.size2_out(i) for i in range(f.n_out())]
         name = f"redyn_native_{f.name()}"
-        lib = shared_library(name, f.serialize() + _WRAPPERS, lambda: self._source(name))
+        extra = None if direct is None else direct_source(f, **direct)
+        lib = None
+        if extra is not None:
+            head, tail, key = extra
+            with warnings.catch_warnings(record=True) as failed:
+                warnings.simplefilter("always")
+                lib = shared_library(name, f.serialize() + _WRAPPERS + key,
+                                     lambda: head + self._source(name) + tail)
+            if lib is None and failed:       # (the compiler's message, worded for this case)
+                warnings.warn(f"the direct entry of {f.name()} did not compile; its calls "
+                              f"take the checked ctypes path:\n{failed[0].message}",
+                              RuntimeWarning, stacklevel=2)
+        self._direct = lib
+        self._direct_names = None if direct is None else (len(direct["parts"]) +
+                                                          direct.get("echo", 0))
+        if lib is None:
+            lib = shared_library(name, f.serialize() + _WRAPPERS, lambda: self._source(name))
         if lib is None:
             raise RuntimeError("no working C compiler (or it failed): native functions are unavailable")
         self._lib = ctypes.CDLL(str(lib))
@@ -133,6 +157,26 @@ class NativeFunction:
         self._check(self._flat(*pointers))
         out = [y.copy() for y in ys]
         return out[0] if len(out) == 1 else tuple(out)
+
+    def make_direct(self, fallback, into=None, default=None):
+        """The direct entry (``direct``) with its fallback, ``into`` and ``default``; None
+        where the library was built without one."""
+        if self._direct is None:
+            return None
+        self_ = (fallback, default, None, None, (), (), ())
+        if into is not None:
+            cls, names, constants = into
+            names = tuple(str(x) for x in names)
+            if not isinstance(cls, type) or len(names) != self._direct_names:
+                raise ValueError("into needs a class and a name for every part and echoed "
+                                 "input")
+            self_ = (fallback, default, object.__new__, cls, names,
+                     tuple(str(x) for x in constants), tuple(constants.values()))
+        make = getattr(ctypes.PyDLL(str(self._direct)), f"{self.function.name()}_make_direct")
+        make.restype = ctypes.py_object
+        make.argtypes = [ctypes.py_object] * 4
+        capsule, _ = numpy_api()
+        return make(self_, np.ndarray, np.dtype(np.float64), capsule)
 
     def lean(self) -> LeanCall:
         """This thread's ``LeanCall`` of the function (made once per thread)."""
@@ -189,3 +233,32 @@ class LeanCall:
         self._keep = fn            # (keeps the library loaded)
         self.call = lambda: lean(address)
         self.views = None          # the caller's: e.g. shaped views of y, made once
+
+
+def direct(f: ca.Function, fallback, parts, lower=None, single=False, echo=0, into=None,
+           default=None):
+    """A builtin function g(*inputs) of ``f`` (dense vector inputs and outputs) in one C
+    call from Python, or None where it cannot be built (no Python headers, no compiler).
+
+    g(x_1, ..., x_k), with every x_i a C-contiguous float64 ndarray of f's input size i
+    without NaN or inf, evaluates f, requires every output finite and, where ``lower``
+    {j: bound} gives one, every entry of output j >= bound, and returns new arrays: one per
+    ``parts`` entry (output j, start, stop, shape or None), the first alone with
+    ``single``, else a tuple of them followed by the first ``echo`` inputs themselves —
+    or, with ``into`` (cls, names, constants {name: value}), a new ``cls`` instance made by
+    ``object.__new__`` (its ``__init__`` and ``__setattr__`` bypassed: a plain class or a
+    dataclass, frozen or not, without __slots__) with these as its attributes ``names``
+    and the constants beside them. Called with the last input left out, it takes
+    ``default`` there (an array, kept; without one the call goes to the fallback). In
+    every other case (other types, shapes, a NaN, a bound not met) it returns
+    ``fallback(*inputs)`` (with the default appended): the checked path, which gives the
+    same results or raises. (``NativeFunction(f, direct=...)`` builds the same entry and
+    the lean one in one library.)"""
+    if single and into is not None:
+        raise ValueError("single returns one part alone")
+    try:
+        fn = NativeFunction(f, direct={"parts": parts, "lower": lower, "single": single,
+                                       "echo": echo})
+    except RuntimeError:
+        return None
+    return fn.make_direct(fallback, into=into, default=default)

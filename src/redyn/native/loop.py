@@ -1,10 +1,11 @@
 """Sampled-data loops in C: a plant integrated by redyn's BDF between the samples of a
 controller, with the input held over each period (zero-order hold).
 
-``SampledLoop(ode, ctrl)`` compiles the held right-hand side ode(t, x, [p, u]), its
-Jacobian, the BDF carried across periods (``bdf.py``'s ``HeldStepper``: order, step size,
-history and Jacobian go on from one period to the next, the history re-based on each new
-u) and, optionally, a controller ctrl(t, x, r, xc, cp) -> (u, xc') into one library:
+``SampledLoop(ode, ctrl, n_u)`` compiles the held right-hand side ode(t, x, [p, u]) (u:
+the last n_u parameters), its Jacobian, the BDF carried across periods (``bdf.py``'s
+``HeldStepper``: order, step size, history and Jacobian go on from one period to the
+next, the history re-based on each new u by the change of the rows of ode that depend on
+u, ``held_jump``) and, optionally, a controller ctrl(t, x, r, xc, cp) -> (u, xc') into one library:
 ``run`` is then a whole closed loop in one C call; ``stepper`` gives the carried
 integration alone, one period per call, for a controller written in Python.
 """
@@ -17,6 +18,7 @@ import casadi as ca
 import numpy as np
 
 from redyn.native.bdf import (
+    COUNT_NAMES,
     NEWTON_TOL,
     STAT_NAMES,
     STATUS,
@@ -24,6 +26,7 @@ from redyn.native.bdf import (
     HeldStepper,
     bdf_source,
     entry_source,
+    held_jump,
     ode_pair,
 )
 from redyn.native.cache import c_source, shared_library
@@ -73,17 +76,18 @@ LOOP_STATUS = {10: "the controller failed", 11: "the controller's output is not 
 
 
 class SampledLoop:
-    """``ode``'s BDF (ode(t, x, [p (n_p,), u (m,)]) -> ẋ, x scaled (n,)) compiled with a
+    """``ode``'s BDF (ode(t, x, [p (n_p,), u (n_u,)]) -> ẋ, x scaled (n,)) compiled with a
     controller ctrl(t, x, r, xc, cp) -> (u, xc') (r: one row of a table (n_r,), xc:
     controller state (n_c,), cp: controller parameters) into a C loop over control
     periods; without a controller only the carried one-period step (``stepper``).
     Thread-safe: every run and every stepper has its own memory."""
 
-    def __init__(self, ode: ca.Function, ctrl: ca.Function | None):
+    def __init__(self, ode: ca.Function, ctrl: ca.Function | None, n_u: int = 0):
         n, n_pu = ode.numel_in(1), ode.numel_in(2)
         fs, jac = ode_pair(ode, ("loop_ode", "loop_ode_jac"))
-        entry = entry_source("redyn_loop_bdf", fs, jac, carry=True)
-        functions, loop = [fs, jac], ""
+        jump = held_jump(fs, n_u, "loop_ode_jump") if n_u else None
+        entry = entry_source("redyn_loop_bdf", fs, jac, carry=True, jump=jump)
+        functions, loop = [fs, jac] + ([jump] if jump is not None else []), ""
         if ctrl is not None:
             self.m, self.n_r, self.n_c = (ctrl.numel_out(0), ctrl.numel_in(2), ctrl.numel_in(3))
             loop = _LOOP.format(entry="redyn_loop", ctrl=ctrl.name(), bdf="redyn_loop_bdf",
@@ -91,7 +95,7 @@ class SampledLoop:
                                 n_r=self.n_r, sz_iw=ctrl.sz_iw(), sz_w=ctrl.sz_w(),
                                 sz_arg=ctrl.sz_arg(), sz_res=ctrl.sz_res())
             functions.append(ctrl)
-        bdf = bdf_source()
+        bdf = bdf_source(n)
         key = " ".join(f.serialize() for f in functions) + bdf + entry + loop
         lib = shared_library("redyn_loop", key, lambda: c_source(functions, "redyn_loop")
                              + bdf + entry + loop)
@@ -130,6 +134,6 @@ class SampledLoop:
         k = done.value
         status = "ok" if code == 0 else LOOP_STATUS.get(code, STATUS.get(code, f"failure {code}"))
         info = dict(zip(STAT_NAMES, totals.tolist()))
-        for key in STAT_NAMES[:6]:
+        for key in COUNT_NAMES:
             info[key] = int(info[key])
         return status, X[:k], U[:min(k + 1, N)], xc[:self.n_c], info

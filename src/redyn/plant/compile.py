@@ -264,7 +264,7 @@ class Plant:
         """(C text, entry name): redyn's BDF (lu.c, bdf.c) and its entry ``<prefix>_bdf`` over
         the C of ``step_functions`` (which must precede it in the file)."""
         entry = f"{prefix}_bdf"
-        return bdf_source() + entry_source(entry, rhs, jac), entry
+        return bdf_source(rhs.numel_in(1)) + entry_source(entry, rhs, jac), entry
 
     # -- for redyn.control ------------------------------------------------------------------
     def native_function(self, f: ca.Function) -> NativeFunction:
@@ -277,4 +277,5 @@ class Plant:
         without a controller only the one-period step. Needs a C compiler (RuntimeError)."""
         key = ("loop", None if controller is None else controller.serialize())
         ode = self.held_ode          # outside _once: its lock is not re-entrant
-        return self._once(key, lambda: SampledLoop(ode, controller))
+        n_u = self.system.u.numel()
+        return self._once(key, lambda: SampledLoop(ode, controller, n_u))

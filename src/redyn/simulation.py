@@ -4,15 +4,16 @@ controller sampled every control period), one entry point above both.
 The open-loop run is ``plant.simulate.simulate``; with ``controller=`` the run is
 ``closed_loop.simulate_closed_loop`` (both on the model's plant reused in-process,
 ``plant.reuse``: a repeated call compiles nothing). This module sits above
-``redyn.plant`` and the rest of ``redyn.control``, which import nothing from it.
+``redyn.plant`` and ``redyn.control``, which import nothing from it; it imports the
+closed loop when one is asked for, so that ``import redyn`` does not load redyn.control's
+SciPy dependencies (interpolation, optimization).
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable, Mapping
+from typing import TYPE_CHECKING
 
-from redyn.control.closed_loop import simulate_closed_loop
-from redyn.control.result import ClosedLoopResult
 from redyn.errors import InputError
 from redyn.mechanics.model import Model
 from redyn.plant.result import SimulationResult
@@ -20,6 +21,9 @@ from redyn.plant.simulate import DEFAULT_RTOL
 from redyn.plant.simulate import simulate as open_loop
 from redyn.plant.simulator import Simulator
 from redyn.plant.system import SystemOptions
+
+if TYPE_CHECKING:      # (redyn.control and its SciPy imports load with the first closed loop)
+    from redyn.control.result import ClosedLoopResult
 
 _CLOSED_LOOP_ONLY = ("control_period", "reference", "noise", "quantization")
 DEFAULT_OUTPUT_PERIOD = 0.01
@@ -80,6 +84,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         raise InputError("a controller needs control_period (s), e.g. 1e-3")
     if output_period == DEFAULT_OUTPUT_PERIOD:      # the default: the nearest multiple
         output_period = None
+    from redyn.control.closed_loop import simulate_closed_loop   # (SciPy's, when first used)
     return simulate_closed_loop(
         model, controller, control_period, reference, duration, z0=z0,
         parameters=parameters, options=options, noise=noise, quantization=quantization,
