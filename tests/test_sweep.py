@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import os
 import signal
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -57,6 +58,44 @@ def test_specs_and_design_are_parsed_and_seeded():
     assert not np.array_equal(design(spec, n=4, seed=8)[1], X)
     with pytest.raises(redyn.InputError, match="give n"):
         design({"u": "uniform(0, 1)"})
+
+
+def test_guided_batches_cover_every_run_once_and_shrink():
+    from redyn.sweep.engine import MAX_BATCH, MIN_BATCH, batch_bounds
+
+    for n_runs, n_workers in [(1000, 2), (1000, 1), (100, 4), (12, 2), (3, 2), (1, 8)]:
+        bounds = batch_bounds(n_runs, n_workers)
+        assert [r for a, b in bounds for r in range(a, b)] == list(range(n_runs))
+        sizes = [b - a for a, b in bounds]
+        assert sizes == sorted(sizes, reverse=True) and max(sizes) <= MAX_BATCH
+        assert len(bounds) >= min(n_runs, 3 * n_workers)
+    sizes = [b - a for a, b in batch_bounds(1000, 2)]
+    assert sizes[0] == MAX_BATCH and MIN_BATCH >= sizes[-1] and len(sizes) < 40
+    assert batch_bounds(10, 2, 3) == [(0, 3), (3, 6), (6, 9), (9, 10)]
+    assert batch_bounds(0, 2) == []
+
+
+def test_packed_batches_give_the_records_back(model):
+    from redyn.sweep import runs
+    from redyn.sweep.metrics import check_metrics
+
+    names, X = design({"lift.coulomb_friction": [2e3, 4e3], "bulk_modulus": [1.2e9, -1.0]})
+    source = Path(model.mechanism.source)
+    job = runs.Job(str(source), source.read_text(encoding="utf-8"),
+                   (("lift", "-3.8"), ("horizontal", "0")), names, 0.5, 1e-6, None, 0.01,
+                   None, None, check_metrics(None), None, True)
+    records = runs.run_batch(job, 5, X)
+    packed = runs.pack(job, 5, records)
+    assert isinstance(packed[4], np.ndarray) and packed[5].shape[0] == len(X)
+    again = runs.unpack(job, packed, X)
+    assert [r["status"] for r in again] == ["ok", "error", "ok", "error"]
+    for a, b in zip(records, again):
+        assert list(a) == list(b) and a["run"] == b["run"]
+        for k in a:
+            if isinstance(a[k], str):
+                assert a[k] == b[k]
+            else:
+                assert type(a[k]) is type(b[k]) and np.array_equal(a[k], b[k], equal_nan=True)
 
 
 def _identification(folder, names, values, sd, corr):
@@ -124,7 +163,10 @@ def test_sweep_on_a_local_cluster_equals_serial_simulate(model, cluster):
 
     with Client(cluster) as client:
         addresses = list(client.scheduler_info()["workers"])
+        quiet = client.run(lambda: __import__("dask").config.get(
+            "distributed.worker.profile.enabled"))
     assert len(addresses) == 2 and all(a.startswith("tcp://127.0.0.1:") for a in addresses)
+    assert list(quiet.values()) == [False, False]          # engine.QUIET on the workers
     assert cluster.scheduler_address.startswith("tcp://127.0.0.1:")
     params = {"lift.coulomb_friction": "1e3:5e3:2", "supply_pressure": "normal(2e7, 1e6)",
               "a": "0.45, 0.55", "q0.theta1": [-0.18]}

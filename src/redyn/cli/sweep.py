@@ -67,7 +67,8 @@ def cmd_sweep(args) -> int:
                         overwrite=args.force)
     st = result.stats
     print(f"{len(result)} runs ({result.failed} not ok) in {st['wall_seconds']:.2f} s on "
-          f"{st['workers']} worker(s), {st['tasks']} tasks of {st['batch_size']} runs; wrote "
+          f"{st['workers']} worker(s), {st['tasks']} tasks of {st['smallest_batch']}–"
+          f"{st['batch_size']} runs; wrote "
           + ", ".join(str(p) for p in written))
     for i in [i for i, s in enumerate(result.status) if s != "ok"][:5]:
         print(f"warning: run {i}: {result.status[i]}: {result['message'][i]}", file=sys.stderr)

@@ -15,9 +15,11 @@
  * Carried across calls (bdf_memory with carry, for sampled-data loops: one call per
  * control period, the input held in f's parameters): the history, order, step size and
  * Jacobian go on from one call to the next; a new input re-bases the history
- * (bdf_rebase); the steps of a call are made equal and end on its output time; the
- * Newton iteration judges its first iterate by the last measured rate of convergence
- * (as CVODES does), else SciPy's rule.
+ * (bdf_rebase, on a new f or on the caller's jump of f); the steps of a call are made
+ * equal and end on its output time, every step size chosen tiles the call's span (span/k)
+ * and a step already of that size leaves the history and the LU as they are; the Newton
+ * iteration judges its first iterate by the last measured rate of convergence (as CVODES
+ * does), else SciPy's rule.
  *
  * No allocation: the caller passes a workspace of BDF_WORK_SIZE(n) doubles and n ints.
  * Matrices are dense, column-major (as CasADi writes them); the LU is lu.c's, which must

@@ -41,7 +41,8 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
     duration, rtol (default ``DEFAULT_RTOL``), atol, output_period (s), coordinates,
     method: as for ``simulate``. scheduler: None (a local Dask cluster, ``workers``
     processes, default one per core), a scheduler address, a Client or a cluster;
-    workers=0: in this process. batch_size: runs per task. progress(fraction).
+    workers=0: in this process. batch_size: runs per task (default: large tasks
+    first, shrinking towards the end; ``engine.batch_bounds``). progress(fraction).
     A failed run is a row with its status and message; it never stops the sweep.
     """
     from redyn.io.load import as_model

@@ -164,6 +164,33 @@ def run_batch(job: Job, first: int, rows: np.ndarray) -> list[dict]:
     return [run_one(job, w, first + i, row) for i, row in enumerate(rows)]
 
 
+def pack(job: Job, first: int, records: list[dict]) -> tuple:
+    """The records of runs first, first + 1, ... (``run_batch``) packed for the trip back
+    to the client: (first, metric column names (c,), status of each run (b,), messages
+    (b,), metrics (b, c) float, d (b, n_samples, m) or None). A few numpy arrays pickle,
+    size up and travel faster than b dicts of c + 4 entries."""
+    names = tuple(k for k in records[0] if k not in job.names
+                  and k not in ("run", "status", "message", "d")) if records else ()
+    metrics = np.array([[r[k] for k in names] for r in records], float).reshape(-1, len(names))
+    d = np.stack([r["d"] for r in records]) if job.series and records else None
+    return (first, names, [r["status"] for r in records], [r["message"] for r in records],
+            metrics, d)
+
+
+def unpack(job: Job, packed: tuple, rows: np.ndarray) -> list[dict]:
+    """The records of a batch packed by ``pack`` (rows: its design rows)."""
+    first, names, statuses, messages, metrics, d = packed
+    out = []
+    for i, row in enumerate(rows):
+        rec = {"run": first + i, **dict(zip(job.names, map(float, row))),
+               "status": statuses[i], "message": messages[i],
+               **dict(zip(names, metrics[i].tolist()))}
+        if d is not None:
+            rec["d"] = d[i]
+        out.append(rec)
+    return out
+
+
 def simulate_row(job: Job, w: Worker, row: np.ndarray):
     """(result or None, status, message) of the run with the design row (k,): "ok";
     "failed": the integrator gave up (result: the run up to there); "error": the run could
