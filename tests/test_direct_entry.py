@@ -282,16 +282,16 @@ def test_linearize_after_its_warm_up_is_the_direct_call(forging):
     import gc
 
     from redyn.control import linearize, trim
-    from redyn.control.linearize import _BY_ID, WARM_CALLS
+    from redyn.control.linearize import _COMPILED, WARM_CALLS
     from redyn.plant.system import HydraulicSystem
 
     system = HydraulicSystem(forging)
     d = forging.to_actuator(np.radians([-10.0, -80.0]), np.zeros(2))[0]
     op = trim(system, d)
     slow = [linearize(system, op.z, op.u) for _ in range(WARM_CALLS)]
-    assert id(system) not in _BY_ID
+    assert _COMPILED[id(system)][2] is None
     fast = linearize(system, op.z, op.u)
-    assert id(system) in _BY_ID
+    assert _COMPILED[id(system)][2] is not None
     for key in ("zdot", "A", "B", "C", "D"):
         np.testing.assert_allclose(getattr(fast, key), getattr(slow[-1], key), rtol=1e-12,
                                    atol=1e-12 * np.abs(getattr(slow[-1], key)).max())
@@ -302,4 +302,4 @@ def test_linearize_after_its_warm_up_is_the_direct_call(forging):
     key = id(system)
     del system, op, slow
     gc.collect()
-    assert key not in _BY_ID                      # (gone with its system)
+    assert key not in _COMPILED                   # (gone with its system)

@@ -144,12 +144,12 @@ def linearize(system: HydraulicSystem, z, u, p=None) -> Linearization:
     input u (m,) V with parameters p (n_p,; default nominal). After ``WARM_CALLS`` calls
     on one system it runs from compiled code (``_Compiled``: a few µs a call), with the
     same checks and results."""
-    hit = _BY_ID.get(id(system))            # (the compiled call, without a weak lookup)
-    if hit is not None and hit[0]() is system:
-        return hit[1](z, u) if p is None else hit[1](z, u, p)
-    fast = _compiled(system)
+    entry = _COMPILED.get(id(system))        # (the compiled call, looked up inline)
+    fast = entry[2] if entry is not None and entry[0]() is system else None
+    if fast is None:
+        fast = _compiled(system)
     if fast is not None:
-        return fast(z, u, p)
+        return fast(z, u) if p is None else fast(z, u, p)
     z = np.asarray(z, float).ravel()
     u = np.asarray(u, float).ravel()
     p = system.parameter_vector() if p is None else np.asarray(p, float)
@@ -167,8 +167,10 @@ NOT_FINITE = ("the model is not finite at this state (a singular or unreachable 
               "configuration, or a pressure outside its range)")
 #: Calls of ``linearize`` on one system in CasADi's virtual machine before it is compiled.
 WARM_CALLS = 100
-_COMPILED: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # system -> entry
-_BY_ID: dict = {}         # id(system) -> (weak reference to it, its compiled call), once built
+#: id(system) -> [a weak reference to it, its calls so far (-1: no compiler), the compiled
+#: call once built]; the entry goes with its system. (A plain dict by id: a
+#: WeakKeyDictionary lookup would cost a µs of the few a compiled call takes.)
+_COMPILED: dict = {}
 _LOCK = threading.Lock()
 
 
@@ -178,27 +180,27 @@ def _names(system: HydraulicSystem) -> tuple:
 
 
 def _compiled(system: HydraulicSystem):
-    """The compiled linearize of ``system`` once warm (None before, or without a C
-    compiler)."""
-    entry = _COMPILED.get(system)
-    if entry is None:
+    """The compiled linearize of ``system``, call(z, u[, p]), once warm (None before, or
+    without a C compiler)."""
+    key = id(system)
+    entry = _COMPILED.get(key)
+    if entry is None or entry[0]() is not system:
         with _LOCK:
-            entry = _COMPILED.setdefault(system, [0, None])
-    if entry[1] is not None or entry[0] < 0:
-        return entry[1]
-    entry[0] += 1
-    if entry[0] > WARM_CALLS:
+            entry = _COMPILED.get(key)
+            if entry is None or entry[0]() is not system:
+                entry = _COMPILED[key] = [
+                    weakref.ref(system, lambda _, key=key: _COMPILED.pop(key, None)), 0, None]
+    if entry[2] is not None or entry[1] < 0:
+        return entry[2]
+    entry[1] += 1
+    if entry[1] > WARM_CALLS:
         with _LOCK:
-            if entry[1] is None and entry[0] >= 0:
+            if entry[2] is None and entry[1] >= 0:
                 try:
-                    entry[1] = _Compiled(system)
+                    entry[2] = _Compiled(system).call
                 except RuntimeError:            # no compiler, or it failed (it warned)
-                    entry[0] = -1
-                else:
-                    key = id(system)
-                    _BY_ID[key] = (weakref.ref(system, lambda _, key=key: _BY_ID.pop(key, None)),
-                                   entry[1].call)
-        return entry[1]
+                    entry[1] = -1
+        return entry[2]
     return None
 
 

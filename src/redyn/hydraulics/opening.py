@@ -27,6 +27,18 @@ def _check_direction(direction) -> None:
         raise ModelFileError(f"must be +1 or -1, got {direction!r}", field="direction")
 
 
+def _check_edge(area_max, overlap, direction) -> None:
+    """The checks of an edge of area_max [m^2] with overlap [-] in (-1, 1)."""
+    _validate.positive("area_max", area_max)
+    _validate.require("overlap", overlap, lambda x: -1 < x < 1, "in (-1, 1)")
+    _check_direction(direction)
+
+
+def _edge_fraction(x_v: Expr, overlap, direction) -> Expr:
+    """clip((direction x_v - overlap) / (1 - overlap), 0, 1): how far the edge is open."""
+    return ca.fmin(ca.fmax((direction * x_v - overlap) / (1 - overlap), 0), 1)
+
+
 @dataclass(frozen=True)
 class LinearOpening:
     """A = area_max clip((direction x_v - overlap) / (1 - overlap), 0, 1) [m^2].
@@ -40,13 +52,10 @@ class LinearOpening:
     direction: int = 1
 
     def __post_init__(self):
-        _validate.positive("area_max", self.area_max)
-        _validate.require("overlap", self.overlap, lambda x: -1 < x < 1, "in (-1, 1)")
-        _check_direction(self.direction)
+        _check_edge(self.area_max, self.overlap, self.direction)
 
     def __call__(self, x_v: Expr) -> Expr:
-        opening = (self.direction * x_v - self.overlap) / (1 - self.overlap)
-        return self.area_max * ca.fmin(ca.fmax(opening, 0), 1)
+        return self.area_max * _edge_fraction(x_v, self.overlap, self.direction)
 
     def opening_point(self) -> Expr:
         """|x_v| [-] at which the edge starts to open (0 when underlapped)."""
@@ -81,15 +90,12 @@ class PolynomialEdge:
     direction: int = 1
 
     def __post_init__(self):
-        _validate.positive("area_max", self.area_max)
-        _validate.require("overlap", self.overlap, lambda x: -1 < x < 1, "in (-1, 1)")
-        _check_direction(self.direction)
+        _check_edge(self.area_max, self.overlap, self.direction)
         FlowGain(1.0, 0.0, tuple(self.coefficients))   # the same checks of p
         object.__setattr__(self, "coefficients", tuple(self.coefficients))
 
     def __call__(self, x_v: Expr) -> Expr:
-        sigma = (self.direction * x_v - self.overlap) / (1 - self.overlap)
-        sigma = ca.fmin(ca.fmax(sigma, 0), 1)
+        sigma = _edge_fraction(x_v, self.overlap, self.direction)
         p = 0
         for c in reversed(self.coefficients):
             p = (p + c) * sigma

@@ -99,42 +99,15 @@ def _vector(a, n: int, what: str) -> np.ndarray:
 
 def _inputs(sizes, whats):
     """load(x, *args): the arguments (each (n_i,)) into the buffers x; InputError for
-    another shape (NaN and inf are the C entry's to find). Unrolled for up to three."""
+    another shape (NaN and inf are the C entry's to find)."""
     nd, shapes = np.ndarray, [(n,) for n in sizes]
-    if len(sizes) == 1:
-        (s0,), (n0,), (w0,) = shapes, sizes, whats
 
-        def load(x, a0):
-            if type(a0) is not nd or a0.shape != s0:
-                a0 = _vector(a0, n0, w0)
-            x[0][:] = a0
-    elif len(sizes) == 2:
-        (s0, s1), (n0, n1), (w0, w1) = shapes, sizes, whats
-
-        def load(x, a0, a1):
-            if type(a0) is not nd or a0.shape != s0:
-                a0 = _vector(a0, n0, w0)
-            if type(a1) is not nd or a1.shape != s1:
-                a1 = _vector(a1, n1, w1)
-            x[0][:] = a0
-            x[1][:] = a1
-    elif len(sizes) == 3:
-        (s0, s1, s2), (n0, n1, n2), (w0, w1, w2) = shapes, sizes, whats
-
-        def load(x, a0, a1, a2):
-            if type(a0) is not nd or a0.shape != s0:
-                a0 = _vector(a0, n0, w0)
-            if type(a1) is not nd or a1.shape != s1:
-                a1 = _vector(a1, n1, w1)
-            if type(a2) is not nd or a2.shape != s2:
-                a2 = _vector(a2, n2, w2)
-            x[0][:] = a0
-            x[1][:] = a1
-            x[2][:] = a2
-    else:
-        def load(x, *args):
-            for buf, a, sh, n, w in zip(x, args, shapes, sizes, whats):
-                buf[:] = a if type(a) is nd and a.shape == sh else _vector(a, n, w)
+    def load(x, *args):
+        if len(args) != len(sizes):
+            raise TypeError(f"expected {len(sizes)} arguments ({', '.join(whats)}), got "
+                            f"{len(args)}")
+        for buf, a, sh, n, w in zip(x, args, shapes, sizes, whats):
+            buf[:] = a if type(a) is nd and a.shape == sh else _vector(a, n, w)
     return load
 
 

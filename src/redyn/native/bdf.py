@@ -42,6 +42,14 @@ STAT_NAMES = ("steps", "nfev", "njev", "nlu", "error_test_failures", "newton_fai
 #: integration's jump function (``held_jump``), each a part of one of f.
 COUNT_NAMES = STAT_NAMES[:6] + ("njump",)
 
+
+def stats_dict(stats) -> dict:
+    """The integrator's counters (BDF_N_STATS doubles) by name, the counts as ints."""
+    info = dict(zip(STAT_NAMES, np.asarray(stats, float).tolist()))
+    for k in COUNT_NAMES:
+        info[k] = int(info[k])
+    return info
+
 _ENTRY = """
 /* redyn: {rhs} and {jac} as bdf_function's, and the integrator's entry point {entry}. Every
  * work array is on the stack of the call: concurrent calls (ctypes releases the GIL) do not
@@ -89,7 +97,7 @@ typedef struct {{
   double work[BDF_WORK_SIZE({n})];
   int piv[{n} + 1];
 }} {entry}_memory;
-long {entry}_memory_size(void) {{ return (long)sizeof({entry}_memory); }}
+{jump_entry}long {entry}_memory_size(void) {{ return (long)sizeof({entry}_memory); }}
 /* (t0, x0 (n)); p (n_p) is read from that address at every advance. */
 int {entry}_begin(void* mem, double t0, const double* x0, const double* p, double rtol,
                   const double* atol, double first_step, double max_step, long max_steps,
@@ -189,11 +197,11 @@ def entry_source(entry: str, rhs: ca.Function, jac: ca.Function, carry: bool = F
     if not carry:
         return _ENTRY.format(**sizes)
     if jump is None:
-        return _ENTRY.format(**sizes) + _CARRY.format(**sizes, rebase="bdf_rebase(&m->bdf, 0)")
-    carried = _CARRY.format(**sizes, rebase=f"bdf_rebase(&m->bdf, {entry}_jump(m))")
-    jump_c = _JUMP.format(**sizes, jump=jump.name(), n_u=jump.numel_in(3))
-    head, sep, tail = carried.partition(f"long {entry}_memory_size")
-    return _ENTRY.format(**sizes) + head + jump_c + sep + tail
+        return _ENTRY.format(**sizes) + _CARRY.format(**sizes, jump_entry="",
+                                                      rebase="bdf_rebase(&m->bdf, 0)")
+    jump_entry = _JUMP.format(**sizes, jump=jump.name(), n_u=jump.numel_in(3)).lstrip("\n")
+    return _ENTRY.format(**sizes) + _CARRY.format(
+        **sizes, jump_entry=jump_entry, rebase=f"bdf_rebase(&m->bdf, {entry}_jump(m))")
 
 
 @dataclass(frozen=True)
@@ -256,10 +264,8 @@ class NativeBDF:
                            t_out.ctypes.data, x_out.ctypes.data, float(rtol), atol.ctypes.data,
                            float(first_step or 0.0), float(max_step or 0.0), int(max_steps),
                            float(newton_tol or 0.0), stats.ctypes.data, ctypes.byref(n_done))
-        info = dict(zip(STAT_NAMES, stats.tolist()))
-        for k in COUNT_NAMES:
-            info[k] = int(info[k])
-        return BDFSolution(x_out[:n_done.value], STATUS.get(code, f"failure {code}"), info)
+        return BDFSolution(x_out[:n_done.value], STATUS.get(code, f"failure {code}"),
+                           stats_dict(stats))
 
     def solve_held(self, x0, P, t, rtol: float = 1e-6, atol=1e-6, *, max_steps: int = 0,
                    newton_tol: float | None = NEWTON_TOL, carry: bool = True) -> BDFSolution:
@@ -347,7 +353,4 @@ class HeldStepper:
 
     def info(self) -> dict:
         """The counters (ints) and where it stopped (t, h, order)."""
-        info = dict(zip(STAT_NAMES, self.stats.tolist()))
-        for k in COUNT_NAMES:
-            info[k] = int(info[k])
-        return info
+        return stats_dict(self.stats)

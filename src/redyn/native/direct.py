@@ -11,6 +11,7 @@ No numpy headers: the few fields read are numpy's ABI (``PyArrayObject_fields``,
 
 from __future__ import annotations
 
+import functools
 import re
 import sys
 import sysconfig
@@ -159,13 +160,17 @@ PyObject* {f}_make_direct(PyObject* self, PyObject* ndarray, PyObject* float64,
 """
 
 
+@functools.cache
 def python_header() -> str | None:
+    """Python.h's path, or None without Python's C headers (looked up once)."""
     h = Path(sysconfig.get_paths()["include"], "Python.h")
     return str(h) if h.is_file() else None
 
 
+@functools.cache
 def numpy_api():
-    """(numpy's C-API capsule, the table index of PyArray_NewFromDescr), or None."""
+    """(numpy's C-API capsule, the table index of PyArray_NewFromDescr), or None (read
+    once: every direct entry's build and make ask)."""
     try:
         from numpy._core import _multiarray_umath as mu
     except ImportError:                     # numpy 1.x

@@ -18,7 +18,6 @@ import casadi as ca
 import numpy as np
 
 from redyn.native.bdf import (
-    COUNT_NAMES,
     NEWTON_TOL,
     STAT_NAMES,
     STATUS,
@@ -28,6 +27,7 @@ from redyn.native.bdf import (
     entry_source,
     held_jump,
     ode_pair,
+    stats_dict,
 )
 from redyn.native.cache import c_source, shared_library
 
@@ -133,7 +133,4 @@ class SampledLoop:
                           U.ctypes.data, totals.ctypes.data, ctypes.byref(done))
         k = done.value
         status = "ok" if code == 0 else LOOP_STATUS.get(code, STATUS.get(code, f"failure {code}"))
-        info = dict(zip(STAT_NAMES, totals.tolist()))
-        for key in COUNT_NAMES:
-            info[key] = int(info[key])
-        return status, X[:k], U[:min(k + 1, N)], xc[:self.n_c], info
+        return status, X[:k], U[:min(k + 1, N)], xc[:self.n_c], stats_dict(totals)
