@@ -60,6 +60,14 @@ class SimulationError(RedynError, RuntimeError):
         super().__init__(message)
 
 
+class RedynWarning(UserWarning):
+    """Base class of the warnings redyn gives on purpose (in its own words, once)."""
+
+
+class ToggleWarning(RedynWarning):
+    """A toggle lies inside a coordinate's declared range (``mechanics/toggles.py``)."""
+
+
 class OutputExistsError(RedynError, FileExistsError):
     """Output files exist and overwriting was not asked for; ``paths`` lists them."""
 

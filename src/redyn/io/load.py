@@ -2,10 +2,11 @@
 
 from __future__ import annotations
 
+import warnings
 from importlib import resources
 from pathlib import Path
 
-from redyn.errors import ModelFileError
+from redyn.errors import ModelFileError, ToggleWarning
 from redyn.io.circuit import check_initial_state
 from redyn.io.modelfile import read_model
 from redyn.mechanics.model import Model
@@ -30,12 +31,21 @@ def model_path(name_or_path: str | Path) -> str:
 
 
 def load_model(name_or_path: str | Path = "forging_manipulator") -> "Model":
-    """Load a built-in machine by name ("forging_manipulator", "luffing_boom") or a file."""
+    """Load a built-in machine by name ("forging_manipulator", "luffing_boom") or a file;
+    a ToggleWarning for each toggle inside a declared range (``Model.toggles``)."""
     mech = read_model(model_path(name_or_path))
     check_initial_state(mech)     # the experiment's pressures within the supply's
     model = Model(mech)
     check_strokes(model)          # zero dead volumes: the chamber must never empty
+    warn_toggles(model)
     return model
+
+
+def warn_toggles(model: "Model") -> None:
+    """A ToggleWarning for each toggle inside a declared range, naming its field."""
+    for t in model.toggles:
+        warnings.warn(f"{model.mechanism.source}, field 'coordinates.{t.coordinate}.range': "
+                      f"{t.describe()}", ToggleWarning)
 
 
 def as_model(model: "Model | str | Path") -> "Model":

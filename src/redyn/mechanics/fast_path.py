@@ -9,7 +9,8 @@ calls go through one C function called directly from Python
 them for NaN/inf, evaluates, checks every output finite — and, for ``from_actuator`` and
 ``actuator_space``, the lever ratio of J (``singularity.py``, one or two cylinders in
 closed form) against SINGULAR and the dyads' transmission angles against TOGGLE_ANGLE,
-computed in the same call — and returns new arrays (the caller's to keep). Every other
+computed in the same call (and for ``forward_dynamics`` the lever ratio) — and returns
+new arrays (the caller's to keep). Every other
 case (lists, other dtypes or layouts, a wrong shape, a NaN, a singular or unreachable
 configuration) goes to the checked path behind it: the NativeFunction lean entry (ctypes)
 with the shape checks here and NaN/inf checks in C, which gives the same results and
@@ -26,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError, SingularConfigurationError, UnreachableError
-from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE
+from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE, lever_ratio_sx
 
 #: Calls of one function (per model) in CasADi's virtual machine before it is compiled.
 WARM_CALLS = 100
@@ -182,29 +183,35 @@ def _joint_space(model):
 
 
 def _forward_dynamics(model):
+    """q̈ with the lever ratio of J in the same call: SingularConfigurationError at a toggle
+    (as ``Model.forward_dynamics``); the direct entry requires the ratio >= SINGULAR."""
     s, n, m = model.symbolic, model.n, model.n_act
-    return _simple(model, "forward_dynamics",
-                   [(s.q, n, "q"), (s.qdot, n, "qdot"), (s.f, m, "f")], [s.qddot],
-                   "forward dynamics", [None], single=True)
+    ratio = lever_ratio_sx(s.J, model._J_reference)
+    numeric_ratio = ratio is None
+    if numeric_ratio:
+        ratio = _row_major(s.J)
+    whats = ["q", "qdot", "f"]
+    fn = _native(ca.Function("fast_forward_dynamics", [s.q, s.qdot, s.f], [s.qddot, ratio]),
+                 None if numeric_ratio else
+                 {"parts": [(0, 0, n, None)], "single": True, "lower": {1: SINGULAR}})
+    load = _inputs([n, n, m], whats)
 
-
-def lever_ratio_sx(J: ca.SX, J_ref: np.ndarray) -> ca.SX | None:
-    """``singularity.lever_ratio`` of the symbolic J (m, n) against the number J_ref, in
-    the same closed form for m <= 2 (None for more cylinders: judged in NumPy)."""
-    m, n = J.shape
-    scale = float(np.linalg.norm(J_ref, 2)) if J_ref.size else 1.0
-    if m == 0 or n == 0:
-        return ca.SX(np.inf)
-    if m == 1:
-        return ca.norm_2(J[0, :].T) / scale
-    if m != 2 or n < 2:
-        return None
-    minors = [J[0, i] * J[1, j] - J[0, j] * J[1, i] for i in range(n) for j in range(i + 1, n)]
-    product = ca.sqrt(ca.sumsqr(ca.vertcat(*minors)))
-    frobenius = ca.sumsqr(J)
-    spread = ca.sqrt(ca.fmax(frobenius ** 2 - 4 * product ** 2, 0))
-    largest = ca.sqrt((frobenius + spread) / 2)
-    return ca.if_else(largest > 0, product / largest, 0) / scale
+    def call(q, qdot, f):
+        c = fn.lean()
+        load(c.x, q, qdot, f)
+        code = c.call()
+        if code < 0:
+            _bad_input(code, (q, qdot, f), whats)
+        r = c.y[1]
+        if numeric_ratio:
+            from redyn.mechanics.singularity import lever_ratio
+            r = [lever_ratio(r.reshape(m, n), model._J_reference)]
+        if not r[0] >= SINGULAR:
+            model._check_regular(model.kinematics(c.x[0].copy())[1], c.x[0].copy())
+        if code:
+            _not_finite("forward dynamics", c.x[0])
+        return c.y[0].copy()
+    return _direct(fn, call)
 
 
 def _regular(model, name, extra, what_extra, shapes, with_q=True):

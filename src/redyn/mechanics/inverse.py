@@ -8,7 +8,10 @@ d = |E − L| fixes the angle at R by the law of cosines:
 
     cos γ = (ρ² + |L − R|² − d²) / (2 ρ |L − R|),    ρ = |E − R|
 
-with the branch (sign of γ) of the reference configuration. The result is an explicit
+with the branch (sign of γ) of the reference configuration (or the other one, ``flip``).
+At the toggle itself (γ = 0 or π, d at the end of its reach) the cosine is clamped to ±1
+within ``REACH_TOLERANCE``: the lengths of a toggle are reached there, and the model then
+judges the configuration singular, as ``forward_dynamics`` does. The result is an explicit
 expression q(d), exact to rounding, that can be compiled and differentiated like the rest.
 Machines that are not fully actuated or not solvable this way get ``None`` and a reason.
 """
@@ -20,6 +23,10 @@ import numpy as np
 
 from redyn.mechanics.kinematics import TreeKinematics
 from redyn.mechanics.mechanism import Mechanism
+
+
+#: |cos γ| up to 1 + this counts as reached (rounding of the lengths of a toggle itself).
+REACH_TOLERANCE = 1e-12
 
 
 def _cross2(a, b):
@@ -56,8 +63,14 @@ def solve_order(mech: Mechanism, tree: TreeKinematics):
     return order, ""
 
 
-def inverse_position(mech: Mechanism, tree: TreeKinematics, d: ca.SX):
-    """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (n_act,), or (None, reason)."""
+def clamped_acos(x):
+    """acos x with x within REACH_TOLERANCE beyond ±1 taken as ±1 (NaN further out)."""
+    return ca.acos(ca.if_else(ca.fabs(x) <= 1 + REACH_TOLERANCE, ca.fmin(ca.fmax(x, -1), 1), x))
+
+
+def inverse_position(mech: Mechanism, tree: TreeKinematics, d: ca.SX, flip=frozenset()):
+    """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (n_act,), or (None, reason);
+    the cylinders named in ``flip`` on the branch other than the reference's."""
     order, reason = solve_order(mech, tree)
     if order is None:
         return None, reason
@@ -73,13 +86,13 @@ def inverse_position(mech: Mechanism, tree: TreeKinematics, d: ca.SX):
         w = tree.barrel_pivot(act) - R
         # Branch of the reference configuration: which side of R→L the rod eye lies on.
         side = ca.Function("side", [q], [_cross2(w, E - R)])
-        s = float(np.sign(float(side(q_ref))))
+        s = float(np.sign(float(side(q_ref)))) * (-1 if name in flip else 1)
         # Everything below is evaluated with the coordinates solved so far and q_c = 0.
         known = ca.vertcat(*[solved[k] if k != c else 0 for k in range(mech.n)])
         R_k, E0, w_k = (ca.substitute(x, q, known) for x in (R, E, w))
         rho, l = ca.norm_2(E0 - R_k), ca.norm_2(w_k)
         dk = d[names.index(name)]
-        gamma = ca.acos((rho**2 + l**2 - dk**2) / (2 * rho * l))
+        gamma = clamped_acos((rho**2 + l**2 - dk**2) / (2 * rho * l))
         dpsi = ca.atan2(w_k[1], w_k[0]) + s * gamma - ca.atan2(E0[1] - R_k[1], E0[0] - R_k[0])
         solved[c] = q_ref[c] + _wrap(dpsi - a * q_ref[c]) / a
     return solved, ""

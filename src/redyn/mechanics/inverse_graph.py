@@ -104,8 +104,9 @@ def inverse_dyads(mech: Mechanism, placement):
     return out, ""
 
 
-def inverse_position_graph(mech: Mechanism, placement, d: ca.SX):
-    """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (m,), or (None, reason)."""
+def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, flip=frozenset()):
+    """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (m,), or (None, reason);
+    the dyads of the steps numbered in ``flip`` on the branch other than the reference's."""
     dyads, reason = inverse_dyads(mech, placement)
     if dyads is None:
         return None, reason
@@ -138,7 +139,8 @@ def inverse_position_graph(mech: Mechanism, placement, d: ca.SX):
                 c = drv.coordinate
                 q[c] = q_ref[c] + _wrap(value - q_ref[c])
 
-    for s, sigma, _ in dyads:
+    for k, (s, sigma, _) in enumerate(dyads):
+        sigma = -sigma if k in flip else sigma
         if isinstance(s, WeldStep):
             w = graph.welds[s.weld]
             hp, link, own = w.other(s.host)

@@ -22,7 +22,7 @@ from redyn.errors import (
 )
 from redyn.mechanics.fast_path import FastPath
 from redyn.mechanics.mechanism import Mechanism
-from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE, lever_ratio
+from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE, lever_ratio, lever_ratio_sx
 from redyn.mechanics.symbolic import SymbolicModel, build
 
 
@@ -128,16 +128,26 @@ class Model:
         d, J, _ = self.kinematics(q)
         return d, J @ _as_vector(qdot, self.n, "qdot")
 
-    def from_actuator(self, d, ddot):
+    def from_actuator(self, d, ddot, reference=None):
         """(q (n,) rad, q̇ (n,) rad/s) for cylinder lengths d (m,) in m and velocities
         ḋ (m,) in m/s; fully actuated machines only, on the branch of the reference
-        configuration. Raises UnreachableError or SingularConfigurationError."""
+        configuration — or, where a toggle lies inside the declared range (``toggles``),
+        the configuration nearest ``reference`` (n,) rad, the one inside the range without
+        it (``assemblies.py``). Raises UnreachableError or SingularConfigurationError (also
+        where d is reached twice inside the range and no reference is given)."""
         self._require_actuator_space()
-        fast = self._fast.get("from_actuator")
-        if fast is not None:
-            return fast(d, ddot)
+        if reference is None and not self.toggles:
+            fast = self._fast.get("from_actuator")
+            if fast is not None:
+                return fast(d, ddot)
         d = _as_vector(d, self.n_act, "d")
-        q = np.array(self._inv(d)).ravel()
+        if reference is not None or self.toggles:
+            from redyn.mechanics.assemblies import choose
+
+            ref = None if reference is None else _as_vector(reference, self.n, "reference")
+            q = choose(self, d, ref)
+        else:
+            q = np.array(self._inv(d)).ravel()
         if not np.all(np.isfinite(q)):
             raise UnreachableError(
                 f"cylinder lengths d = {d} m cannot be reached by the mechanism", None)
@@ -185,14 +195,42 @@ class Model:
 
     def forward_dynamics(self, q, qdot, f):
         """q̈ (n,) in rad/s² at q (n,) rad, q̇ (n,) rad/s for cylinder forces f (m,) in N,
-        positive extending."""
+        positive extending. Raises SingularConfigurationError at a toggle (the lever ratio
+        of J below SINGULAR, as ``from_actuator``): the forces cannot move the machine."""
         fast = self._fast.get("forward_dynamics")
         if fast is not None:
             return fast(q, qdot, f)
         q = _as_vector(q, self.n, "q")
-        qdd = np.array(self._fd(q, _as_vector(qdot, self.n, "qdot"),
-                                _as_vector(f, self.n_act, "f"))).ravel()
+        qdd, lever = (np.array(x).ravel() for x in self._fd_lever(
+            q, _as_vector(qdot, self.n, "qdot"), _as_vector(f, self.n_act, "f")))
+        if lever.size != 1:
+            lever = lever_ratio(lever.reshape(self.n_act, self.n), self._J_reference)
+        if not float(lever) >= SINGULAR:
+            self._check_regular(self.kinematics(q)[1], q)
         return _finite((qdd,), "forward dynamics", q)[0]
+
+    @cached_property
+    def _fd_lever(self) -> ca.Function:
+        """(q̈, lever ratio of J) at (q, q̇, f); J itself (row-major) for more than two
+        cylinders, whose ratio is NumPy's (``singularity.lever_ratio``)."""
+        s = self.symbolic
+        lever = lever_ratio_sx(s.J, self._J_reference)
+        return ca.Function("forward_dynamics_lever", [s.q, s.qdot, s.f],
+                           [s.qddot, ca.vec(s.J.T) if lever is None else lever])
+
+    @cached_property
+    def toggles(self):
+        """The toggles inside the declared ranges (tuple of ``toggles.Toggle``): found
+        once, on the lines through the reference configuration (``toggles.py``)."""
+        from redyn.mechanics.toggles import find_toggles
+
+        return find_toggles(self)
+
+    @cached_property
+    def _other_assemblies(self) -> list:
+        from redyn.mechanics.assemblies import other_assemblies
+
+        return other_assemblies(self)
 
     @cached_property
     def native_forward_dynamics(self):
@@ -243,7 +281,7 @@ class Model:
 
     def _check_regular(self, J, q):
         """Raise at a toggle: the lever ratio of J (``singularity.py``) below SINGULAR."""
-        if lever_ratio(J, self._J_reference) < SINGULAR:
+        if not lever_ratio(J, self._J_reference) >= SINGULAR:
             raise SingularConfigurationError(
                 f"singular configuration at q = {np.round(q, 6)} rad: a cylinder is aligned "
                 "with the radius it drives (J = dd/dq is not invertible)", q)

@@ -26,6 +26,7 @@ only through the cylinder that drives the dyad, against the same two kinds of th
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
 #: Lever ratio below which J counts as singular: Model raises.
@@ -69,3 +70,22 @@ def lever_ratio(J, J_ref) -> np.ndarray:
     """s = σ_min(J) / σ_max(J_ref) (...,) of J (..., m, n) against the reference J_ref (m, n)."""
     J_ref = np.asarray(J_ref, float)
     return lever_arm(J) / (np.linalg.norm(J_ref, 2) if J_ref.size else 1.0)
+
+
+def lever_ratio_sx(J: ca.SX, J_ref: np.ndarray) -> ca.SX | None:
+    """``singularity.lever_ratio`` of the symbolic J (m, n) against the number J_ref, in
+    the same closed form for m <= 2 (None for more cylinders: judged in NumPy)."""
+    m, n = J.shape
+    scale = float(np.linalg.norm(J_ref, 2)) if J_ref.size else 1.0
+    if m == 0 or n == 0:
+        return ca.SX(np.inf)
+    if m == 1:
+        return ca.norm_2(J[0, :].T) / scale
+    if m != 2 or n < 2:
+        return None
+    minors = [J[0, i] * J[1, j] - J[0, j] * J[1, i] for i in range(n) for j in range(i + 1, n)]
+    product = ca.sqrt(ca.sumsqr(ca.vertcat(*minors)))
+    frobenius = ca.sumsqr(J)
+    spread = ca.sqrt(ca.fmax(frobenius ** 2 - 4 * product ** 2, 0))
+    largest = ca.sqrt((frobenius + spread) / 2)
+    return ca.if_else(largest > 0, product / largest, 0) / scale
