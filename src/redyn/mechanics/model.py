@@ -205,7 +205,7 @@ class Model:
             q, _as_vector(qdot, self.n, "qdot"), _as_vector(f, self.n_act, "f")))
         if lever.size != 1:
             lever = lever_ratio(lever.reshape(self.n_act, self.n), self._J_reference)
-        if not float(lever) >= SINGULAR:
+        if not np.ravel(lever)[0] >= SINGULAR:
             self._check_regular(self.kinematics(q)[1], q)
         return _finite((qdd,), "forward dynamics", q)[0]
 

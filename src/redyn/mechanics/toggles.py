@@ -115,7 +115,8 @@ def find_toggles(model) -> tuple[Toggle, ...]:
                 if (angle[j] < NEAR_TOGGLE_ANGLE and angle[j] <= angle[j - 1]
                         and angle[j] < angle[j + 1]):
                     x, value = _golden(lambda x, k=k: at(x)[2][k], xs[j - 1], xs[j + 1])
-                    if value < TOGGLE_ANGLE:
+                    seen = any(t.index == c and abs(t.value - x) <= xs[1] - xs[0] for t in out)
+                    if value < TOGGLE_ANGLE and not seen:   # (one toggle seen two ways: once)
                         out.append(Toggle(coord.name, c, float(x), "dyad", name, lo, hi, _unit(coord)))
     return tuple(out)
 
