@@ -19,7 +19,7 @@ from pathlib import Path
 import casadi
 import numpy as np
 
-from redyn.errors import InputError
+from redyn.errors import ExpressionError, InputError
 from redyn.expr import Expression, evaluate_constant, parse
 from redyn.io.files import read_text
 from redyn.io.measurement import UNITS
@@ -40,6 +40,31 @@ class Input(ABC):
     @abstractmethod
     def describe(self) -> str:
         """A one-line human description."""
+
+
+def evaluate_until(inputs, t: np.ndarray) -> tuple[np.ndarray, str]:
+    """(U (k, m) V, reason) of the m ``inputs`` at the leading k samples of t (N,) s at
+    which every one is finite: k = N and reason "" when all are; else the first failing
+    signal's error (the time named), found by bisection on the prefixes of t."""
+    t = np.asarray(t, float)
+    columns, reason, k = [], "", len(t)
+    for inp in inputs:
+        try:
+            columns.append(inp.evaluate(t[:k]))
+            continue
+        except (ExpressionError, InputError) as exc:
+            reason = str(exc)
+        lo, hi = 0, k - 1            # t[:lo + 1] ... fails at hi + 1: the first bad sample
+        while lo < hi:
+            mid = (lo + hi) // 2
+            try:
+                inp.evaluate(t[:mid + 1])
+                lo = mid + 1
+            except (ExpressionError, InputError) as exc:
+                hi, reason = mid, str(exc)
+        k = lo
+        columns = [c[:k] for c in columns] + [inp.evaluate(t[:k])]
+    return np.column_stack(columns) if columns else np.zeros((k, 0)), reason
 
 
 def _finite(value, label: str) -> float:

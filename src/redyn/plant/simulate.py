@@ -18,11 +18,11 @@ from typing import Callable, Mapping
 
 import numpy as np
 
-from redyn.errors import InputError, SimulationError
+from redyn.errors import ExpressionError, InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.plant import reuse
 from redyn.plant.events import column_major, simulation_warnings
-from redyn.plant.inputs import Input, as_input
+from redyn.plant.inputs import Input, as_input, evaluate_until
 from redyn.plant.result import DERIVED_SERIES, SimulationResult, supply_series
 from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
 from redyn.plant.system import SystemOptions
@@ -182,9 +182,19 @@ def _positive(what: str, x, unit: str = "") -> None:
 
 def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> SimulationResult:
     """The run as plain data: its series (``Simulator.outputs``) and warnings computed
-    now. Samples from the first one whose series are not finite on (a state beyond the
-    mechanism's reach) are cut off, and the run counts as failed from there."""
-    U = np.column_stack([inp.evaluate(t) for inp in sim.inputs])
+    now. Samples from the first one whose inputs or series are not finite on (an input
+    expression out of its domain, a state beyond the mechanism's reach) are cut off, and
+    the run counts as failed from there: one failure, one outcome (SimulationError with
+    the partial result and the reason), whichever the integrator met first."""
+    U, reason = evaluate_until(sim.inputs, t)
+    if reason:
+        if len(U) == 0:                      # not finite at the start: nothing was run
+            raise ExpressionError(reason)
+        k = len(U)
+        t, Z = t[:k], Z[:k]
+        status = "failed"
+        message = "; ".join(x for x in (message, f"the run stops at t = {t[-1]:.6g} s: "
+                                                 f"{reason}") if x)
     try:
         series = sim.outputs(t, Z, U, p)
     except SimulationError as exc:
