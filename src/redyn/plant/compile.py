@@ -150,7 +150,8 @@ class Plant:
             p = ca.MX.sym("p", ode.numel_in(2))
             dae = {"x": x, "p": p, "t": t, "ode": self.compiled_ode(ode)(t, x, p)}
             opts = {"reltol": rtol, "abstol": atol, "max_num_steps": max_steps,
-                    "disable_internal_warnings": True}   # failures raise, located, above
+                    "disable_internal_warnings": True,   # failures raise, located, above
+                    "show_eval_warnings": False}         # (no "NaN detected" lines: quiet)
             cache[key] = (ode, ca.integrator("sim", "cvodes", dae, 0.0, grid, opts))
         return cache[key][1]
 

@@ -193,8 +193,8 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> Simulati
         k = len(U)
         t, Z = t[:k], Z[:k]
         status = "failed"
-        message = "; ".join(x for x in (message, f"the run stops at t = {t[-1]:.6g} s: "
-                                                 f"{reason}") if x)
+        message = f"the run stops at t = {t[-1]:.6g} s: {reason}" + (
+            f" (then {message})" if message else "")
     try:
         series = sim.outputs(t, Z, U, p)
     except SimulationError as exc:
