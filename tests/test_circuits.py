@@ -165,7 +165,7 @@ def test_rhs_matches_the_hand_written_circuit_at_random_states(joint):
     p = joint.parameter_vector()
     worst = 0.0
     for z, u in random_states(40):
-        ours = np.ravel(joint.rhs(0.0, z, u, p))
+        ours = np.array(joint.rhs(0.0, z, u, p)).ravel()
         ref = hand_rhs(z, u)
         worst = max(worst, np.max(np.abs(ours - ref) / np.maximum(np.abs(ref), 1e-6)))
     assert worst < 1e-9, worst
@@ -275,5 +275,5 @@ def test_initial_state_full_and_at_rest(crane, tmp_path):
     _, J = kinematics(q0)
     assert np.allclose(z[[1, 5]], J @ qd0, rtol=1e-12)       # ḋ = J q̇, by hand
     rest = HydraulicSystem(crane).equilibrium(q0, 2e6)
-    zdot = np.ravel(s.rhs(0, rest, [0, 0], s.parameter_vector()))
+    zdot = np.array(s.rhs(0, rest, [0, 0], s.parameter_vector())).ravel()
     assert abs(zdot[1]) < 1e-9 and abs(zdot[5]) < 1e-9      # held: no acceleration

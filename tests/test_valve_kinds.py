@@ -180,7 +180,7 @@ def test_bulk_modulus_laws_from_a_file(tmp_path):
         q = np.radians([30, -70])
         for p1 in (0.5e6, 4e6, 12e6):
             z = s.state(q, [0, 0], [p1, 2e6], [p1 - 1e6, 2e6])
-            zdot = np.ravel(s.rhs(0, z, [0, 0], s.parameter_vector()))
+            zdot = np.array(s.rhs(0, z, [0, 0], s.parameter_vector())).ravel()
             v1 = 21e-4 * (d - 0.84)
             assert zdot[4] == pytest.approx(beta(p1) / v1 * (-2e-13 * 1e6), rel=1e-10)
 
@@ -250,7 +250,7 @@ def test_servo_valve_with_second_order_spool_from_a_file(tmp_path):
     z = s.state(q, [0, 0], [6e6, 5e6], [3e6, 4e6], spool=[0.4, 0.3, 0.2])
     u = np.array([2.0, 1.0])
     pv = s.parameter_vector()
-    zd = np.ravel(s.rhs(0, z, u, pv))
+    zd = np.array(s.rhs(0, z, u, pv)).ravel()
     out = dict(zip(s.outputs, s.output_function(0, z, u, pv)))
     K = (40e-3 / 60) / math.sqrt(70e5 / 2)
     r = lambda dp: math.copysign(math.sqrt(abs(dp)), dp)
