@@ -135,3 +135,14 @@ def test_one_outcome_at_the_toggle_itself(crane, calls):
         model.from_actuator(d + [0, 1e-6], [0.0, 0.0], reference=q)
     off = q + [0, 1e-3]
     assert np.all(np.isfinite(model.forward_dynamics(off, [0, 0], [1e3, 1e3])))
+
+
+@pytest.mark.filterwarnings("always::redyn.errors.ToggleWarning")
+def test_the_command_line_says_it_once_in_its_words(crane, capsys):
+    from redyn.cli import main
+
+    _, path, _ = crane
+    assert main(["model", "show", str(path)]) == 0
+    err = capsys.readouterr().err
+    assert err.count("redyn: warning:") == 1 and "theta2 = -44.42 deg" in err
+    assert "Traceback" not in err and "ToggleWarning" not in err

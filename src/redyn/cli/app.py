@@ -10,12 +10,13 @@ from __future__ import annotations
 import argparse
 import contextlib
 import sys
+import warnings
 from pathlib import Path
 
 import numpy as np
 
 from redyn.cli.common import Progress, check_free
-from redyn.errors import RedynError, SimulationError
+from redyn.errors import RedynError, RedynWarning, SimulationError
 from redyn.io.files import output_folder
 from redyn.plant.simulate import DEFAULT_RTOL
 
@@ -194,6 +195,21 @@ BUG_REPORT = ("this is a bug in redyn, not in your input: please report it with 
               "of the same command run with --traceback")
 
 
+@contextlib.contextmanager
+def _redyn_warnings():
+    """redyn's own warnings (RedynWarning) as one line each on stderr, in its words."""
+    with warnings.catch_warnings():
+        shown = warnings.showwarning
+
+        def show(message, category, filename, lineno, file=None, line=None):
+            if issubclass(category, RedynWarning):
+                print(f"redyn: warning: {message}", file=sys.stderr)
+            else:
+                shown(message, category, filename, lineno, file, line)
+        warnings.showwarning = show
+        yield
+
+
 def main(argv=None) -> int:
     """Run one command; 0 on success, 2 on an error of the input (one line on stderr,
     naming the file, field or time), 1 on a bug of redyn, 130 when interrupted."""
@@ -203,7 +219,8 @@ def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else list(argv)))
     try:
-        return args.func(args)
+        with _redyn_warnings():
+            return args.func(args)
     except RedynError as exc:
         if args.traceback:
             raise
