@@ -108,7 +108,7 @@ SIGNATURES = {
     "Model.actuator_space": "d, ddot",
     "Model.check_toggle": "q",
     "Model.forward_dynamics": "q, qdot, f",
-    "Model.from_actuator": "d, ddot",
+    "Model.from_actuator": "d, ddot, reference=None",
     "Model.joint_space": "q, qdot",
     "Model.kinematics": "q",
     "Model.modules": "q",

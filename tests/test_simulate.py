@@ -185,7 +185,8 @@ def test_cvodes_takes_over_where_the_bdf_fails(forging, experiment, monkeypatch)
 
 def test_a_failing_compiler_falls_back_to_cvodes(forging, monkeypatch, tmp_path):
     """A compiler that exists but fails: the default becomes CVODES on CasADi's virtual
-    machine (with a warning); asking for the BDF explicitly is a clear error."""
+    machine (with one warning for the compiler, not one per library); asking for the BDF
+    explicitly is a clear error."""
     monkeypatch.setenv("CC", "/bin/false")
     monkeypatch.setenv("REDYN_CACHE", str(tmp_path))        # nothing cached to fall back on
     system = HydraulicSystem(forging)
@@ -194,7 +195,7 @@ def test_a_failing_compiler_falls_back_to_cvodes(forging, monkeypatch, tmp_path)
         sim = Simulator(system, inputs, 1e-6, None)
     assert sim.method == "cvodes" and sim.bdf is None
     assert simulate(forging, duration=0.05, simulator=sim).status == "ok"
-    with pytest.warns(RuntimeWarning), pytest.raises(InputError, match="working C compiler"):
+    with pytest.raises(InputError, match="working C compiler"):    # (warned once, above)
         Simulator(system, inputs, 1e-6, None, method="bdf")
 
 

@@ -81,10 +81,14 @@ def c_source(functions: list[ca.Function], name: str, header: bool = False) -> s
         return (text, Path(tmp, f"{name}.h").read_text()) if header else text
 
 
+#: Compilers that failed in this process (warned once each).
+_FAILED: set[str] = set()
+
+
 def shared_library(name: str, key_text: str, source) -> Path | None:
     """Path of the cached library ``name`` for ``key_text``, building it from
     ``source()`` (C text) on a miss; None when no C compiler works (with a warning when
-    one exists but fails)."""
+    one exists but fails: once per compiler)."""
     cc = compiler()
     if cc is None:
         return None
@@ -101,8 +105,11 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
         proc = subprocess.run([cc, *COMPILE_FLAGS, str(c_file), "-o", str(tmp_lib), "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            warnings.warn(f"compiling {name} failed, using the slower CasADi virtual machine:\n"
-                          + proc.stderr[-2000:], RuntimeWarning, stacklevel=3)
+            if cc not in _FAILED:        # one warning per compiler, not one per library
+                _FAILED.add(cc)
+                warnings.warn(f"compiling with {cc} failed (first: {name}); redyn uses the "
+                              "slower CasADi virtual machine where it cannot compile:\n"
+                              + proc.stderr[-2000:], RuntimeWarning, stacklevel=3)
             return None
         os.replace(tmp_lib, lib)   # atomic: concurrent runs never see half a library
     _COMPILE_TIME.total = compile_seconds() + time.perf_counter() - start
