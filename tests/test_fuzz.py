@@ -3,8 +3,16 @@
 ones) and command lines. Every outcome is a success or one of redyn's own errors naming
 where it went wrong; never another exception, a hang or a NaN.
 
-CI runs a bounded sample (profile "ci"); ``REDYN_FUZZ=long ./test.sh tests/test_fuzz.py``
-runs a longer one.
+The surfaces of issue 23 (circuit fields, controller gains and references, sweep specs
+and metrics, FMU names and outputs, design limits, comparison tables, drawing options,
+command-line sizes, toggles, mid-run failures) are families of cases
+(``fuzz_families.py``), each run within a time limit and classified by
+``fuzz_harness.classify``: a clean located error or a correct success, never a traceback,
+a hang, a silent non-finite number, garbage accepted, an unclear error or noise.
+``python tests/fuzz_report.py`` prints the counts per family and class.
+
+CI runs a bounded sample (profile "ci", the first light cases of each family);
+``REDYN_FUZZ=long ./test.sh tests/test_fuzz.py`` runs every case and longer samples.
 """
 
 from __future__ import annotations
@@ -24,6 +32,9 @@ from redyn.errors import ExpressionError, InputError, MeasurementError, ModelFil
 from redyn.expr import parse
 from redyn.io.load import model_path
 from redyn.plant.inputs import parse_input
+
+from fuzz_families import KNOWN_BAD, families
+from fuzz_harness import GOOD, run_case, sample
 
 settings.register_profile("ci", max_examples=60, deadline=None,
                           suppress_health_check=[HealthCheck.too_slow])
@@ -215,3 +226,20 @@ def test_every_nasty_cell_is_refused_with_its_place(tmp_path, cell):
     path.write_text("\n".join(lines) + "\n", encoding="utf-8")
     with pytest.raises(RedynError, match="line 6"):
         redyn.read_measurement(path)
+
+
+def _surface_cases():
+    """The sampled cases, those bad on today's code of another branch as its xfails."""
+    out = []
+    for case in sample(families(), per_family=3):
+        marks = ()
+        if case.id in KNOWN_BAD:
+            marks = pytest.mark.xfail(strict=False, reason=f"branch {case.owner}: {KNOWN_BAD[case.id]}")
+        out.append(pytest.param(case, id=case.id, marks=marks))
+    return out
+
+
+@pytest.mark.parametrize("case", _surface_cases())
+def test_surfaces_of_issue_23(case):
+    kind, out = run_case(case)
+    assert kind in GOOD, (kind, out.text[-600:])

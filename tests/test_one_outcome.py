@@ -9,7 +9,7 @@ import pytest
 
 import redyn
 from redyn.errors import ExpressionError, SimulationError
-from redyn.plant.inputs import evaluate_until, parse_input
+from redyn.plant.inputs import parse_input
 
 
 @pytest.fixture(scope="module")
@@ -41,6 +41,8 @@ def test_an_input_not_finite_at_the_start_is_an_expression_error(model):
 
 
 def test_evaluate_until_against_sample_by_sample():
+    from redyn.plant.inputs import evaluate_until
+
     t = np.linspace(0, 3, 301)
     inputs = [parse_input("sin(t)", "a"), parse_input("1/(2 - t) + sqrt(2.5 - t)", "b"),
               parse_input("log(2.9 - t)", "c")]
