@@ -128,10 +128,23 @@ def test_show_luffing_boom(boom_out):
 
 
 def test_model_list():
+    """Every built-in and gallery machine, each with the file it is read from."""
+    from redyn.io.load import builtin_models, gallery_models
+
     r = run("model", "list")
     assert r.returncode == 0
-    assert r.stdout.split() == ["excavator", "excavator_arm", "forging_manipulator",
-                                "luffing_boom", "wheel_loader"]
+    lines = r.stdout.splitlines()
+    gallery = lines.index(next(x for x in lines if x.startswith("gallery")))
+    names = [x.split()[0] for x in lines[1:gallery] if not x.strip().startswith("/")]
+    assert names == builtin_models()
+    assert {"excavator", "excavator_arm", "forging_manipulator", "luffing_boom",
+            "wheel_loader"} <= set(names)
+    paths = [Path(x.strip()) for x in lines if x.strip().startswith("/")]
+    assert [p.stem for p in paths] == names + gallery_models()
+    assert all(p.is_file() for p in paths)
+    assert {p.stem for p in paths if p.parent.name == "gallery"} >= {
+        "knuckle_crane", "load_sensing_arm", "counterbalance_boom", "double_rod_crane",
+        "rope_crane"}
 
 
 def _assert_one_line_error(r, *words):

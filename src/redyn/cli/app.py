@@ -42,9 +42,9 @@ def cmd_model_show(args) -> int:
 
 
 def cmd_model_list(args) -> int:
-    from redyn.io.load import builtin_models
+    from redyn.cli.describe import describe_model_list
 
-    print("\n".join(builtin_models()))
+    print(describe_model_list())
     return 0
 
 
@@ -135,7 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
                       "(default: the reference configuration)")
     show.add_argument("--qdot", type=_floats, help="coordinate rates in rad/s (default 0)")
     show.set_defaults(func=cmd_model_show)
-    lst = msub.add_parser("list", help="list the built-in machines")
+    lst = msub.add_parser("list", help="list the built-in and gallery machines and their files")
     lst.set_defaults(func=cmd_model_list)
     register_draw(sub, msub, _floats)
 

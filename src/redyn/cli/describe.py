@@ -131,3 +131,22 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     else:
         out.append(f"actuator space: not available ({model.symbolic.inverse_reason})")
     return "\n".join(out)
+
+
+def describe_model_list() -> str:
+    """The built-in and gallery machines: name, title, features and the file of each."""
+    import tomllib
+
+    from redyn.io.load import builtin_models, gallery_models, model_path
+
+    out = []
+    for heading, names in (("built-in machines:", builtin_models()),
+                           ("gallery (example machines; copy one to start your own, "
+                            "docs/own-machine.md):", gallery_models())):
+        out.append(heading)
+        for name in names:
+            path = model_path(name)
+            with open(path, "rb") as fh:
+                title = tomllib.load(fh).get("model", {}).get("title", "")
+            out += [f"  {name:22s} {title}", f"  {'':22s} {path}"]
+    return "\n".join(out)

@@ -12,20 +12,32 @@ from redyn.mechanics.model import Model
 from redyn.plant.strokes import check_strokes
 
 
-def builtin_models() -> list[str]:
-    """Names of the machines that ship with redyn."""
-    return sorted(p.name[:-5] for p in resources.files("redyn.models").iterdir()
+def _names(package: str) -> list[str]:
+    return sorted(p.name[:-5] for p in resources.files(package).iterdir()
                   if p.name.endswith(".toml"))
 
 
+def builtin_models() -> list[str]:
+    """Names of the machines that ship with redyn."""
+    return _names("redyn.models")
+
+
+def gallery_models() -> list[str]:
+    """Names of the gallery's example machines (installed with redyn, loadable by name)."""
+    return _names("redyn.models.gallery")
+
+
 def model_path(name_or_path: str | Path) -> str:
-    """The file of a built-in model name, or the path itself."""
+    """The file of a built-in or gallery model name, or the path itself."""
     name = str(name_or_path)
     if name in builtin_models():
         return str(resources.files("redyn.models") / f"{name}.toml")
+    if name in gallery_models():
+        return str(resources.files("redyn.models.gallery") / f"{name}.toml")
     if not Path(name).exists() and not name.endswith(".toml"):
         raise ModelFileError(f"no built-in model or file of that name (built-in: "
-                             f"{', '.join(builtin_models())})", name)
+                             f"{', '.join(builtin_models())}; gallery: "
+                             f"{', '.join(gallery_models())})", name)
     return name
 
 
