@@ -14,7 +14,8 @@ from redyn.cli.fmu import register as register_fmu
 
 
 def cmd_export_mjcf(args) -> int:
-    from redyn.export.mjcf import to_mjcf, write_mjcf
+    from redyn.export.mjcf import describe_mjcf, to_mjcf
+    from redyn.io.files import write_text
     from redyn.io.files import output_name
     from redyn.io.load import load_model
 
@@ -23,11 +24,12 @@ def cmd_export_mjcf(args) -> int:
         sys.stdout.write(to_mjcf(model))
         return 0
     path = Path(args.out) if args.out else Path(f"{output_name(model.name)}.xml")
-    write_mjcf(model, path, overwrite=args.force)
+    text = to_mjcf(model)
+    write_text(path, text, args.force)
     mech = model.mechanism
-    print(f"wrote {path}: MuJoCo MJCF of {mech.name} ({len(mech.links)} links, "
-          f"{mech.n_act} cylinder(s), {len(mech.loops)} loop(s); qpos0 = the reference "
-          "configuration, one motor per cylinder, ctrl = force in N)")
+    print(f"wrote {path}: MuJoCo MJCF of {mech.name}: {describe_mjcf(text)}; "
+          f"{mech.n_act} cylinder(s); qpos0 = the reference configuration, one motor per "
+          "cylinder, ctrl = force in N")
     return 0
 
 

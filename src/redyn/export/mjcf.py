@@ -93,6 +93,13 @@ SOLREF = (2 * TIMESTEP, 1.0)
 SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
 INVWEIGHT_SCALE = 1e-10     # load_mujoco: scale of body_invweight0 (constraint softness)
 OUT_OF_PLANE_FLOOR = 1e-9   # kg m², added to the lamina's out-of-plane moments
+#: A massless part (a cylinder's barrel or rod of mass 0, a link of inertia 0) is written
+#: with this mass (kg) and planar inertia (kg m²): MuJoCo refuses moving bodies whose mass
+#: or inertia lies below mjMINVAL (1e-15), and a body near that bound would make its
+#: constraint's regulariser (∝ 1/mass) swamp the loop it closes. A milligram changes q̈
+#: of the machines by less than 1e-8 relative (tests/test_mjcf_massless.py).
+MASSLESS_MASS = 1e-6
+MASSLESS_INERTIA = 1e-9
 
 
 # ----------------------------------------------------------------------------- XML
@@ -117,9 +124,10 @@ def _body_xml(parent: ET.Element, b: _Body) -> None:
         axis = "1 0 0" if b.joint.kind == "hinge" else "0 1 0"
         ET.SubElement(el, "joint", {"name": b.joint.name, "type": b.joint.kind,
                                     "axis": axis, "ref": _f(b.joint.ref)})
-    side = 0.5 * b.ixx + OUT_OF_PLANE_FLOOR
-    ET.SubElement(el, "inertial", {"pos": _v(b.com), "mass": _f(b.mass),
-                                   "diaginertia": _v([b.ixx, side, side])})
+    mass, ixx = max(b.mass, MASSLESS_MASS), max(b.ixx, MASSLESS_INERTIA)
+    side = 0.5 * ixx + OUT_OF_PLANE_FLOOR
+    ET.SubElement(el, "inertial", {"pos": _v(b.com), "mass": _f(mass),
+                                   "diaginertia": _v([ixx, side, side])})
     for fromto, radius in b.geoms:
         if np.linalg.norm(fromto[3:] - fromto[:3]) > 1e-9:
             ET.SubElement(el, "geom", {"type": "capsule", "fromto": _v(fromto),
@@ -162,6 +170,11 @@ def to_mjcf(model, *, merge_rigid: bool = True) -> str:
                                     "rgba": "0.6 0.6 0.7 1"})
     ET.SubElement(default, "site", {"group": "2"})
     ET.SubElement(default, "equality", {"solref": _v(SOLREF), "solimp": _v(SOLIMP)})
+    light = [b.name for b in _walk(lay.roots) if b.mass < MASSLESS_MASS]
+    if light:
+        root.append(ET.Comment(
+            f" massless parts written with {MASSLESS_MASS:g} kg and {MASSLESS_INERTIA:g} kg m^2 "
+            f"(MuJoCo refuses moving bodies below mjMINVAL): {', '.join(light)} "))
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", {"pos": "5 0 5", "dir": "-1 0 -1"})
     for b in lay.roots:
@@ -186,6 +199,31 @@ def to_mjcf(model, *, merge_rigid: bool = True) -> str:
                                "ctrl": _v(np.zeros(mech.n_act))})
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _walk(bodies):
+    for b in bodies:
+        yield b
+        yield from _walk(b.children)
+
+
+def describe_mjcf(text: str) -> str:
+    """What an MJCF text of ``to_mjcf`` holds, counted in the XML itself: bodies (links,
+    dyad bodies, cylinder barrels and rods) and the loops closed by connect equalities."""
+    root = ET.fromstring(text)
+    bodies = [b.get("name") for b in root.iter("body")]
+    cyl = sum(n.endswith(("_barrel", "_rod")) for n in bodies)
+    connects = [c.get("name") for c in root.iter("connect")]
+    eyes = sum(n.endswith("_eye") for n in connects)
+    dyads = sum(n.endswith("_inner") for n in connects)
+    loops = len(connects) - eyes - dyads
+    ties = len(list(root.iter("tendon"))) and len(root.find("tendon"))
+    light = "massless parts written" in text
+    return (f"{len(bodies)} bodies ({len(bodies) - cyl} links and dyad bodies, {cyl} "
+            f"cylinder barrels and rods), {len(connects)} closed loop(s) as connect "
+            f"equalities ({loops} parallelogram or redundant link, {dyads} dyad, {eyes} "
+            f"cylinder rod eye)" + (f", {ties} rigid couplings as tendons" if ties else "")
+            + (f"; massless parts given {MASSLESS_MASS:g} kg" if light else ""))
 
 
 def write_mjcf(model, path, overwrite: bool = False) -> Path:
