@@ -11,6 +11,7 @@ from typing import Mapping
 
 from redyn.errors import InputError, refuse_existing
 from redyn.identification.identify import IdentificationResult
+from redyn.identification.spool_update import with_spool
 from redyn.io.files import write_text
 from redyn.io.load import as_model
 from redyn.mechanics.model import Model
@@ -177,11 +178,26 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
               f"of {len(result.names)} determined by the data, "
               f"{int(result.identifiable.sum())} to ±{100 * result.tolerance:g} %; "
               f"χ²/dof {result.chi2_per_dof:.3f}). Original: {source}\n")
-    new = header + updated_model_text(text, values, str(source), notes)
-    write_text(path, new, overwrite)
-    written = hydraulic_parameters(read_model(path))
+    new = updated_model_text(text, values, str(source), notes)
+    renames = {}
+    if result.spool is not None:        # the written model is the fitted one
+        omega, zeta = result.spool
+        new, renames = with_spool(new, as_model(model or str(source)).actuator_names,
+                                  result.spool, str(source))
+        header += (f"# Every valve with the spool the fit used: second order, "
+                   f"{omega / (2 * math.pi):.6g} Hz, damping {zeta:.6g}.\n")
+    write_text(path, header + new, overwrite)
+    mech = read_model(path)
+    written = hydraulic_parameters(mech)
     for n, v in values.items():
-        got = written[n]
+        got = written[renames.get(n, n)]
         if not math.isclose(got, v, rel_tol=1e-6, abs_tol=0.0):
             raise InputError(f"{path}: '{n}' reads back as {got!r}, not {v!r}")
+    if result.spool is not None:
+        for a, act in mech.actuators.items():
+            v = act.hydraulics.valve
+            if v is None or v.data.get("spool_order") != 2 or not math.isclose(
+                    v.values["spool_bandwidth"] * 2 * math.pi, result.spool[0], rel_tol=1e-8):
+                raise InputError(f"{path}: the valve of '{a}' does not read back with the "
+                                 "spool the fit used")
     return path
