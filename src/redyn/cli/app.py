@@ -52,6 +52,10 @@ def cmd_simulate(args) -> int:
     from redyn.io.load import load_model
     from redyn.plant.simulate import simulate
 
+    if (args.cylinder_force or args.joint_torque
+            or load_model(args.model).mechanism.supply is None):   # no [hydraulics]
+        from redyn.cli.mechanical import cmd_simulate_mechanism
+        return cmd_simulate_mechanism(args, load_model(args.model))
     if args.controller or args.reference:            # a closed loop (cli/control.py)
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
@@ -145,6 +149,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--input", action="append", metavar="NAME=EXPR",
                      help="valve input of a cylinder in V: an expression of t, "
                      "step(t0,a,b), ramp(t0,t1,a,b) or table:file.csv[:column]")
+    sim.add_argument("--cylinder-force", action="append", metavar="NAME=EXPR",
+                     help="for a machine without [hydraulics]: the force of a cylinder in "
+                     "N (+ extends), an expression of t (default 0)")
+    sim.add_argument("--joint-torque", action="append", metavar="NAME=EXPR",
+                     help="for a machine without [hydraulics]: a torque on a coordinate "
+                     "in N m, an expression of t (default 0)")
     sim.add_argument("--duration", type=float, help="s (default: the model's experiment)")
     sim.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                      help=f"relative tolerance (default {DEFAULT_RTOL:g})")

@@ -1,0 +1,45 @@
+"""``redyn simulate`` of a machine without ``[hydraulics]``: the mechanism driven by
+``--cylinder-force NAME=EXPR`` (N) and ``--joint-torque NAME=EXPR`` (N m)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from redyn.cli.common import check_free
+from redyn.errors import RedynError
+from redyn.io.files import output_folder
+
+
+def _pairs(specs, option: str) -> dict[str, str]:
+    out = {}
+    for spec in specs or []:
+        name, sep, expr = spec.partition("=")
+        if not sep or not name.strip():
+            raise RedynError(f"{option} needs NAME=EXPR, got '{spec}'")
+        out[name.strip()] = expr
+    return out
+
+
+def cmd_simulate_mechanism(args, model) -> int:
+    from redyn.plant.mechanical import simulate_forces
+
+    if args.input or args.controller or args.reference:
+        raise RedynError(f"model '{model.name}' has no [hydraulics]: it has no valves, so "
+                         "no --input, --controller or --reference; drive it with "
+                         "--cylinder-force NAME=EXPR (N) and --joint-torque NAME=EXPR (N m)")
+    out = Path(args.out)
+    csv_path = out / "simulation.csv"
+    check_free([csv_path], args.force)
+    r = simulate_forces(model, _pairs(args.cylinder_force, "--cylinder-force"),
+                        args.duration, torques=_pairs(args.joint_torque, "--joint-torque"),
+                        output_period=args.output_period)
+    output_folder(out)
+    r.to_csv(csv_path, overwrite=args.force)
+    print(f"simulated the mechanism of {model.name} (no [hydraulics]: cylinder forces as "
+          f"inputs) for {r.t[-1]:g} s; wrote {csv_path}")
+    for i, a in enumerate(r.actuators):
+        print(f"  {a:12s} d {r.d[0, i]:.4f} -> {r.d[-1, i]:.4f} m")
+    for w in r.warnings:
+        print(f"warning: {w}", file=sys.stderr)
+    return 0
