@@ -86,3 +86,20 @@ def test_a_file_spool_is_replaced_by_the_fitted_one(tmp_path):
 def test_with_spool_refuses_a_missing_cylinder_table():
     with pytest.raises(redyn.InputError, match=r"\[actuators\.lift\]"):
         with_spool("[hydraulics]\ntank_pressure = 1\n", ["lift"], (50.0, 0.7), "f.toml")
+
+
+def test_refusals_name_every_parameter_in_the_way():
+    """One message lists all the parameters that cannot be written or are unknown (issue
+    22, point 6), not the first of them."""
+    from redyn.identification.model_update import updated_model_text
+    from redyn.identification.sensitivities import Problem
+
+    with pytest.raises(redyn.InputError) as exc:
+        updated_model_text("[model]\nname = 'x'\n", {"lift.leakage": 1e-13,
+                                                     "horizontal.leakage": 2e-13}, "x.toml")
+    assert "'lift.leakage'" in str(exc.value) and "'horizontal.leakage'" in str(exc.value)
+    forging = redyn.load_model("forging_manipulator")
+    m, _ = redyn.synthesize(forging, seed=1, duration=0.5, sample_period=0.05, spool=None)
+    with pytest.raises(redyn.InputError) as exc:
+        Problem(forging, m, ["lift.leakag", "lift.leakage", "horizontal.frction"])
+    assert "'lift.leakag'" in str(exc.value) and "'horizontal.frction'" in str(exc.value)

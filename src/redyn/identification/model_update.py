@@ -112,14 +112,16 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
                         + km.group(5))
             found.add(name)
     added: dict[int, list[str]] = {}
+    missing = [(name, f"'{key} = {{ ... }}' in table [{table}]" if inline is not None
+                else f"table [{table}]")
+               for name, (table, key, inline) in place.items()
+               if name not in found and (inline is not None or table not in last_line)]
+    if missing:            # every parameter that cannot be written, in one message
+        raise InputError(f"{source or 'the model file'}: cannot find " + "; ".join(
+            f"{what} to write '{name}'" for name, what in missing))
     for name, (table, key, inline) in place.items():
         if name in found:
             continue
-        if inline is not None or table not in last_line:
-            what = (f"'{key} = {{ ... }}' in table [{table}]" if inline is not None
-                    else f"table [{table}]")
-            raise InputError(f"{source or 'the model file'}: cannot find {what} to write "
-                             f"'{name}'")
         note = (notes or {}).get(name)
         added.setdefault(last_line[table], []).append(
             f"{key} = {_format(values[name])}" + (f"  # {note}" if note else "") + "\n")
@@ -131,7 +133,7 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
 
 
 def check_writable(model: Model, names, source: str = "") -> None:
-    """Raise InputError naming the first of the parameters ``names`` that could not be
+    """Raise InputError naming every one of the parameters ``names`` that could not be
     written back into the model file (before a fit, so that it fails early)."""
     model = as_model(model)
     path = Path(model.mechanism.source)

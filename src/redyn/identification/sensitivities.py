@@ -62,10 +62,12 @@ class Problem:
         self.system = system = HydraulicSystem(model, "actuator", options)
         unknown = [n for n in names if n not in system.nominal]
         if unknown:
-            raise InputError(f"unknown parameter '{unknown[0]}' (known: "
+            raise InputError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
+                             f"{', '.join(repr(u) for u in unknown)} (known: "
                              f"{', '.join(system.parameter_names)})")
         if len(set(names)) != len(names):
-            raise InputError("a parameter is named twice")
+            twice = sorted({n for n in names if list(names).count(n) > 1})
+            raise InputError(f"named more than once: {', '.join(twice)}")
         self.names = list(names)
         self.p_base = system.parameter_vector(parameters)
         self.index = [system.parameter_names.index(n) for n in self.names]
