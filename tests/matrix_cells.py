@@ -168,9 +168,34 @@ def model_based(name, work):
 
 
 def python_controller(name, work):
+    """A user's proportional controller in Python (800 V/m): it sees the run's own
+    positions at its sample times, the run applies what it returns, and it moves the
+    cylinder at least 3 mm towards the 10 mm step (tuning is not the point here)."""
+    m = model(name)
+    ref, target = _step_reference(m)
+    seen = {}
+
     def p_control(t, y):
-        return np.clip(400.0 * (np.asarray(y.d_ref) - np.asarray(y.d)), -10, 10)
-    return _closed_loop(name, p_control)
+        u = np.clip(800.0 * (np.asarray(y.d_ref) - np.asarray(y.d)), -10, 10)
+        seen[round(t * 1e3)] = (np.array(y.d, float), u)
+        return u
+    r = redyn.simulate(m, controller=p_control, control_period=1e-3, reference=ref,
+                       duration=1.0)
+    _finite(r.d, r.u)
+    checked = 0
+    for j, t in enumerate(r.t[:-1]):
+        k = round(t * 1e3)
+        if k in seen:
+            d, u = seen[k]
+            assert np.abs(d - r.d[j]).max() < 1e-9, f"the controller saw another d at {t} s"
+            prev = seen.get(k - 1, (None, u))[1]
+            assert (np.abs(r.u[j] - u).max() < 1e-12 or np.abs(r.u[j] - prev).max() < 1e-12), \
+                f"the run applied another u at {t} s"
+            checked += 1
+    assert checked > 50 and len(seen) >= 999, (checked, len(seen))
+    moved = r.d[-1, 0] - r.d[0, 0]
+    assert moved > 3e-3, f"moved {moved * 1e3:.2f} mm towards a 10 mm step"
+    return f"{len(seen)} calls, consistent with the run; moved {moved * 1e3:.1f} mm"
 
 
 # --------------------------------------------------------------------------- trim, linearize
