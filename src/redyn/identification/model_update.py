@@ -11,6 +11,7 @@ from typing import Mapping
 
 from redyn.errors import InputError, refuse_existing
 from redyn.identification.identify import IdentificationResult
+from redyn.identification.spool_update import with_spool
 from redyn.io.files import write_text
 from redyn.io.load import as_model
 from redyn.mechanics.model import Model
@@ -111,14 +112,16 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
                         + km.group(5))
             found.add(name)
     added: dict[int, list[str]] = {}
+    missing = [(name, f"'{key} = {{ ... }}' in table [{table}]" if inline is not None
+                else f"table [{table}]")
+               for name, (table, key, inline) in place.items()
+               if name not in found and (inline is not None or table not in last_line)]
+    if missing:            # every parameter that cannot be written, in one message
+        raise InputError(f"{source or 'the model file'}: cannot find " + "; ".join(
+            f"{what} to write '{name}'" for name, what in missing))
     for name, (table, key, inline) in place.items():
         if name in found:
             continue
-        if inline is not None or table not in last_line:
-            what = (f"'{key} = {{ ... }}' in table [{table}]" if inline is not None
-                    else f"table [{table}]")
-            raise InputError(f"{source or 'the model file'}: cannot find {what} to write "
-                             f"'{name}'")
         note = (notes or {}).get(name)
         added.setdefault(last_line[table], []).append(
             f"{key} = {_format(values[name])}" + (f"  # {note}" if note else "") + "\n")
@@ -130,7 +133,7 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
 
 
 def check_writable(model: Model, names, source: str = "") -> None:
-    """Raise InputError naming the first of the parameters ``names`` that could not be
+    """Raise InputError naming every one of the parameters ``names`` that could not be
     written back into the model file (before a fit, so that it fails early)."""
     model = as_model(model)
     path = Path(model.mechanism.source)
@@ -177,11 +180,26 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
               f"of {len(result.names)} determined by the data, "
               f"{int(result.identifiable.sum())} to ±{100 * result.tolerance:g} %; "
               f"χ²/dof {result.chi2_per_dof:.3f}). Original: {source}\n")
-    new = header + updated_model_text(text, values, str(source), notes)
-    write_text(path, new, overwrite)
-    written = hydraulic_parameters(read_model(path))
+    new = updated_model_text(text, values, str(source), notes)
+    renames = {}
+    if result.spool is not None:        # the written model is the fitted one
+        omega, zeta = result.spool
+        new, renames = with_spool(new, as_model(model or str(source)).actuator_names,
+                                  result.spool, str(source))
+        header += (f"# Every valve with the spool the fit used: second order, "
+                   f"{omega / (2 * math.pi):.6g} Hz, damping {zeta:.6g}.\n")
+    write_text(path, header + new, overwrite)
+    mech = read_model(path)
+    written = hydraulic_parameters(mech)
     for n, v in values.items():
-        got = written[n]
+        got = written[renames.get(n, n)]
         if not math.isclose(got, v, rel_tol=1e-6, abs_tol=0.0):
             raise InputError(f"{path}: '{n}' reads back as {got!r}, not {v!r}")
+    if result.spool is not None:
+        for a, act in mech.actuators.items():
+            v = act.hydraulics.valve
+            if v is None or v.data.get("spool_order") != 2 or not math.isclose(
+                    v.values["spool_bandwidth"] * 2 * math.pi, result.spool[0], rel_tol=1e-8):
+                raise InputError(f"{path}: the valve of '{a}' does not read back with the "
+                                 "spool the fit used")
     return path
