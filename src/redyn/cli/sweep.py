@@ -21,13 +21,44 @@ def _pairs(specs, option: str) -> dict[str, str]:
     return out
 
 
+def _check_heatmap(metric: str, metrics, model, params) -> None:
+    """--heatmap names a metric column of this sweep, over a 2-D grid of its --param."""
+    from redyn.sweep.metrics import check_metrics, metric_columns
+    from redyn.sweep.spec import Grid, parse_spec
+
+    columns = metric_columns(check_metrics(metrics), model.actuator_names)
+    if metric not in columns:
+        raise RedynError(f"--heatmap {metric}: not a metric column of this sweep (one of "
+                         f"{', '.join(columns)})")
+    grids = [k for k, v in params.items()
+             if isinstance(s := parse_spec(v, f"parameter '{k}'"), Grid) and len(s.values) > 1]
+    if len(grids) != 2:
+        raise RedynError(f"--heatmap needs a sweep over a 2-D grid (two --param grids), got "
+                         f"{len(grids)}: {', '.join(grids) or 'none'}")
+
+
 def cmd_sweep(args) -> int:
+    client = None
+    if args.scheduler:                         # before the model is built: bounded waits
+        from redyn.sweep.engine import connect
+        client = connect(args.scheduler)
+    try:
+        return _sweep(args, client)
+    finally:
+        if client is not None:
+            client.close()
+
+
+def _sweep(args, client) -> int:
     from redyn.io.load import load_model
     from redyn.plots import save
     from redyn.sweep.api import sweep
     from redyn.sweep.figures import envelope_figure, heatmap_figure, histogram_figure
 
     model = load_model(args.model)
+    params = _pairs(args.param, "--param")
+    if args.heatmap:                           # before any run
+        _check_heatmap(args.heatmap, args.metric, model, params)
     out = Path(args.out)
     csv_path, pq_path = out / "sweep.csv", out / "sweep.parquet"
     figure = out / ("envelope" if args.series else "histograms")
@@ -38,13 +69,14 @@ def cmd_sweep(args) -> int:
              "this process" if args.workers == 0 else "a local Dask cluster")
     print(f"sweeping {model.name} on {where} (compiling its equations on first use; "
           "cached)...", file=sys.stderr)
-    result = sweep(model, _pairs(args.param, "--param"), _pairs(args.input, "--input"),
+    result = sweep(model, params, _pairs(args.input, "--input"),
                    metrics=args.metric, n=args.n, seed=args.seed,
                    from_identification=args.from_identification,
                    reference=False if args.reference == "none" else args.reference,
                    duration=args.duration, rtol=args.rtol, output_period=args.output_period,
-                   series=args.series, scheduler=args.scheduler, workers=args.workers,
-                   batch_size=args.batch_size, progress=Progress("sweeping"))
+                   series=args.series, scheduler=client, workers=args.workers,
+                   batch_size=args.batch_size, run_time_limit=args.run_time_limit,
+                   progress=Progress("sweeping"))
     written = [result.to_csv(csv_path, overwrite=args.force)]
     written += [p for p in [result.to_parquet(pq_path, overwrite=args.force)] if p]
     if args.series:          # t (n_t,) s, d (runs, n_t, m) m, the reference's t and d
@@ -77,6 +109,8 @@ def cmd_sweep(args) -> int:
 
 def register(subparsers) -> None:
     """Add the subcommand sweep to an argparse subparsers object."""
+    from redyn.sweep.spec import DEFAULT_RUN_TIME_LIMIT
+
     s = subparsers.add_parser("sweep", help="many runs with varied parameters (grids, "
                               "distributions, an identification's covariance) on Dask")
     s.add_argument("model", nargs="?", default="forging_manipulator",
@@ -112,6 +146,9 @@ def register(subparsers) -> None:
                    "core; 0: run in this process)")
     s.add_argument("--batch-size", type=int, help="runs per task (default: ~16 tasks per "
                    "worker, at most 64 runs)")
+    s.add_argument("--run-time-limit", type=float, default=DEFAULT_RUN_TIME_LIMIT,
+                   metavar="S", help="s of wall time one run may take; a run past it stops "
+                   f"as failed (default {DEFAULT_RUN_TIME_LIMIT:g})")
     s.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     s.add_argument("--force", action="store_true", help="replace existing output files")
     s.set_defaults(func=cmd_sweep)

@@ -10,6 +10,7 @@ import numpy as np
 
 from redyn.errors import refuse_existing
 from redyn.identification.identify import IdentificationResult
+from redyn.identification.report_table import read_report  # noqa: F401  (re-exported)
 from redyn.io.files import write_text
 
 
@@ -116,49 +117,23 @@ def write_report(result: IdentificationResult, directory, overwrite: bool = Fals
 
 
 # -- comparing experiments ---------------------------------------------------------------
-_REQUIRED = ("parameter", "relative_std_error_percent", "determined", "identifiable")
-
-
-def read_report(path) -> list[dict[str, object]]:
-    """The rows of an identification CSV written by :func:`write_report`: numbers as
-    floats, "true"/"false" as bools; InputError naming the file and line of a defect."""
-    import csv
-    import io
+def _comparison(experiments):
+    import re
 
     from redyn.errors import InputError
-    from redyn.io.files import read_text
-
-    text = read_text(path, InputError, "identification table")
-    reader = csv.reader(io.StringIO(text))
-    header = next(reader, None)
-    missing = [c for c in _REQUIRED if c not in (header or [])]
-    if missing:
-        raise InputError(f"{path}: not an identification table (no column "
-                         f"'{missing[0]}'; `redyn identify` writes identification.csv)")
-    rows = []
-    for line, cells in enumerate(reader, start=2):
-        if len(cells) != len(header):
-            raise InputError(f"{path}, line {line}: {len(cells)} cells, the header has "
-                             f"{len(header)}")
-        row: dict[str, object] = {}
-        for name, cell in zip(header, cells):
-            if name in ("parameter", "unit"):
-                row[name] = cell
-            elif cell in ("true", "false"):
-                row[name] = cell == "true"
-            else:
-                try:
-                    row[name] = float(cell)
-                except ValueError:
-                    raise InputError(f"{path}, line {line}, column '{name}': cannot read "
-                                     f"{cell!r} as a number") from None
-        rows.append(row)
-    if not rows:
-        raise InputError(f"{path}: no parameter rows")
-    return rows
-
-
-def _comparison(experiments):
+    labels = [label for label, _ in experiments]
+    bad = [lb for lb in labels if not re.fullmatch(r"[A-Za-z0-9_.+-]+", lb)]
+    if bad:
+        raise InputError(f"the label {bad[0]!r} must be letters, digits and _ . + - "
+                         "(it names the comparison's columns)")
+    twice = sorted({lb for lb in labels if labels.count(lb) > 1})
+    if twice:
+        raise InputError(f"the label '{twice[0]}' is given to more than one identification")
+    sets = [{r["parameter"] for r in rows} for _, rows in experiments]
+    for (label, _), names in zip(experiments[1:], sets[1:]):
+        if not names & sets[0]:
+            raise InputError(f"'{label}' and '{labels[0]}' have no parameter in common: "
+                             "identifications of different models cannot be compared")
     names = list(dict.fromkeys(r["parameter"] for _, rows in experiments for r in rows))
     by = [{r["parameter"]: r for r in rows} for _, rows in experiments]
     return names, by
@@ -197,7 +172,8 @@ def comparison_markdown(experiments: list[tuple[str, list[dict[str, object]]]]) 
 
 def comparison_text(experiments: list[tuple[str, list[dict[str, object]]]]) -> str:
     """The comparison as CSV: parameter, then per experiment <label>_two_sigma_percent,
-    <label>_identifiable, <label>_error_vs_true_percent."""
+    <label>_identifiable, <label>_error_vs_true_percent; a cell is empty where it does not
+    apply (a parameter the experiment did not fit, no true value)."""
     names, by = _comparison(experiments)
     cols = ["parameter"] + [f"{lb}_{c}" for lb, _ in experiments
                             for c in ("two_sigma_percent", "identifiable",
@@ -206,9 +182,13 @@ def comparison_text(experiments: list[tuple[str, list[dict[str, object]]]]) -> s
     for n in names:
         cells = [n]
         for rows in by:
-            r = rows.get(n, {})
-            rel = r.get("relative_std_error_percent", math.nan)
-            cells += [repr(2 * float(rel)), str(bool(r.get("identifiable", False))).lower(),
-                      repr(float(r.get("error_vs_true_percent", math.nan)))]
+            r = rows.get(n)
+            if r is None:                        # not fitted in this experiment
+                cells += ["", "", ""]
+                continue
+            err = float(r.get("error_vs_true_percent", math.nan))
+            cells += [repr(2 * float(r["relative_std_error_percent"])),
+                      str(bool(r["identifiable"])).lower(),
+                      "" if math.isnan(err) else repr(err)]
         lines.append(",".join(cells))
     return "\n".join(lines) + "\n"

@@ -24,7 +24,7 @@ from redyn.plant import reuse
 from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.inputs import Input, as_input
 from redyn.plant.result import DERIVED_SERIES, SimulationResult, supply_series
-from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
+from redyn.plant.simulator import MIN_RTOL, WALL_LIMIT_REACHED, Simulator, StepFailure
 from redyn.plant.system import SystemOptions
 
 CHUNK_SECONDS = 15.0   # simulated seconds per integrator call (progress granularity)
@@ -62,7 +62,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
              coordinates: str | None = None, options: SystemOptions | None = None,
              compile: bool = True, method: str | None = None,
              progress: Callable[[float], None] | None = None,
-             simulator: Simulator | None = None) -> SimulationResult:
+             simulator: Simulator | None = None,
+             wall_limit: float | None = None) -> SimulationResult:
     """Simulate the machine with its hydraulic drives; defaults are the model's experiment
     (for the forging manipulator: the paper's section V.C validation run).
 
@@ -75,7 +76,9 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     experiment's initial state, ``HydraulicSystem.experiment_state``). parameters:
     overrides by name (see ``HydraulicSystem.parameter_names``). method: "bdf" (redyn's
     native BDF, the default with a C compiler) or "cvodes". progress(fraction) is called
-    for long runs. Returns plain data (every series and the warnings computed); on an
+    for long runs. wall_limit (s): the run stops (failed, with what it computed) once
+    it has integrated this long (checked between the native integrator's calls and
+    every few CVODES outputs). Returns plain data (every series and the warnings computed); on an
     integrator failure raises SimulationError carrying the partial result.
     """
     exp = model.mechanism.experiment
@@ -93,6 +96,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
     if atol is not None:
         _positive("atol", atol)
+    if wall_limit is not None:
+        _positive("the wall-time limit", wall_limit, "s")
 
     tolerances = {}            # this run's, when they differ from the Simulator's own
     built = True               # (a Simulator reused in-process compiled nothing for this run)
@@ -138,11 +143,16 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     xs = z0 / simulator.scale
     chunks = [xs[None, :]]       # scaled states, one (k, n_z) block per integrator call
     start = time.perf_counter()
+    deadline = None if wall_limit is None else start + wall_limit
     status, message, notes = "ok", "", []
     for k in range(0, len(t) - 1, per_chunk):
         seg = t[k:k + per_chunk + 1]
         try:
-            X = simulator.step(xs, p, seg[0], seg - seg[0], notes, **tolerances)
+            if deadline is not None and time.perf_counter() > deadline:
+                raise StepFailure(np.zeros((0, system.n_z)), seg[0],
+                                  WALL_LIMIT_REACHED)
+            X = simulator.step(xs, p, seg[0], seg - seg[0], notes, deadline=deadline,
+                               **tolerances)
         except KeyboardInterrupt:            # Ctrl-C: keep what was computed
             status, message = "interrupted", f"interrupted at t = {seg[0]:.6g} s"
             break
@@ -151,7 +161,10 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
             status = "failed"
             last = chunks[-1][-1] if len(fail.x) else xs
             t_last = seg[len(fail.x)]
-            message = (f"the integrator failed after t = {fail.t:.6g} s ({fail.why}); state at "
+            message = (f"stopped at t = {fail.t:.6g} s: the run's wall-time limit of "
+                       f"{wall_limit:g} s was reached" if fail.why == WALL_LIMIT_REACHED else
+                       f"the integrator failed after t = {fail.t:.6g} s ({fail.why})")
+            message += ("; state at "
                        f"t = {t_last:.6g} s: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(
                            system.state_names(), last * simulator.scale)))
             break

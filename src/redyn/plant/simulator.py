@@ -21,6 +21,8 @@ from redyn.plant.system import HydraulicSystem
 METHODS = ("bdf", "cvodes")
 MAX_STEPS = 200000                     # most integrator steps between two output times
 MIN_RTOL = 100 * np.finfo(float).eps   # below it the integrators cannot tell steps apart
+WALL_LIMIT_REACHED = "the wall-time limit of the run was reached"
+DEADLINE_PIECE = 10                    # CVODES outputs per call when a run has a deadline
 
 
 class StepFailure(RuntimeError):
@@ -109,17 +111,19 @@ class Simulator:
 
     def step(self, x0s: np.ndarray, p: np.ndarray, t0: float, grid: np.ndarray,
              notes: list | None = None, rtol: float | None = None,
-             atol: float | None = None) -> np.ndarray:
+             atol: float | None = None, deadline: float | None = None) -> np.ndarray:
         """Scaled states on t0 + grid (grid[0] = 0 excluded), from scaled x0s at t0, at
         tolerances rtol, atol (default the simulator's; atol None with rtol given: rtol).
-        A failure of the BDF appends (t failed, why, t CVODES took over) to ``notes``."""
+        A failure of the BDF appends (t failed, why, t CVODES took over) to ``notes``.
+        deadline (``time.perf_counter()`` s): CVODES then goes ``DEADLINE_PIECE`` outputs
+        at a time and raises StepFailure once it has passed."""
         grid = grid[1:] if grid[0] == 0 and len(grid) > 1 else grid
         if rtol is None:
             rtol, atol = self.rtol, self.atol if atol is None else atol
         elif atol is None:
             atol = rtol
         if self.bdf is None:
-            return self._cvodes(x0s, p, t0, grid, rtol, atol)
+            return self._cvodes(x0s, p, t0, grid, rtol, atol, deadline)
         sol = self.bdf.solve(x0s, self.ode_parameters(p, t0), grid, rtol=rtol,
                              atol=atol, max_steps=self.max_steps)
         if sol.success:
@@ -131,13 +135,28 @@ class Simulator:
         done = np.reshape(sol.x, (k, self.system.n_z))
         try:
             rest = self._cvodes(done[-1] if k else x0s, p, t0 + t_from, grid[k:] - t_from,
-                                rtol, atol)
+                                rtol, atol, deadline)
         except StepFailure as fail:
             raise StepFailure(np.vstack([done, np.reshape(fail.x, (-1, self.system.n_z))]),
                               fail.t, fail.why) from None
         return np.vstack([done, rest])
 
-    def _cvodes(self, x0s, p, t0, grid, rtol, atol) -> np.ndarray:
+    def _cvodes(self, x0s, p, t0, grid, rtol, atol, deadline=None) -> np.ndarray:
+        if deadline is not None and len(grid) > DEADLINE_PIECE:
+            out, x, start = [], x0s, 0.0
+            for k in range(0, len(grid), DEADLINE_PIECE):
+                if time.perf_counter() > deadline:
+                    raise StepFailure(np.reshape(out, (-1, self.system.n_z)), t0 + start,
+                                      WALL_LIMIT_REACHED)
+                piece = grid[k:k + DEADLINE_PIECE]
+                try:
+                    X = self._cvodes(x, p, t0 + start, piece - start, rtol, atol)
+                except StepFailure as fail:
+                    raise StepFailure(np.reshape(out + list(fail.x), (-1, self.system.n_z)),
+                                      fail.t, fail.why) from None
+                out += list(X)
+                x, start = X[-1], piece[-1]
+            return np.array(out)
         try:
             X = np.array(self.integrator(grid, rtol, atol)(x0=x0s, p=self.ode_parameters(p, t0))["xf"]).T
             if np.all(np.isfinite(X)):

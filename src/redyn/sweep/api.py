@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -13,7 +14,13 @@ from redyn.errors import ExpressionError, InputError
 from redyn.expr import parse
 from redyn.sweep.metrics import Reference, check_metrics, metric_columns
 from redyn.sweep.runs import Q0_PREFIX, ROD_PRESSURE, Job, simulate_row, worker_for
-from redyn.sweep.spec import Covariance, centers, design
+from redyn.sweep.spec import (
+    DEFAULT_RUN_TIME_LIMIT,
+    MAX_RUN_TIME_LIMIT,
+    Covariance,
+    centers,
+    design,
+)
 from redyn.sweep.table import SweepResult, assemble, variable_unit
 
 
@@ -23,7 +30,7 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
           duration: float | None = None, rtol: float | None = None, atol: float | None = None,
           output_period: float = 0.01, series: bool = False, coordinates: str | None = None,
           method: str | None = None, scheduler=None, workers: int | None = None,
-          batch_size: int | None = None,
+          batch_size: int | None = None, run_time_limit: float = DEFAULT_RUN_TIME_LIMIT,
           progress: Callable[[float], None] | None = None) -> SweepResult:
     """Simulate the machine once per row of a design and tabulate each run's metrics.
 
@@ -42,8 +49,12 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
     method: as for ``simulate``. scheduler: None (a local Dask cluster, ``workers``
     processes, default one per core), a scheduler address, a Client or a cluster;
     workers=0: in this process. batch_size: runs per task (default: large tasks
-    first, shrinking towards the end; ``engine.batch_bounds``). progress(fraction).
-    A failed run is a row with its status and message; it never stops the sweep.
+    first, shrinking towards the end; ``engine.batch_bounds``). run_time_limit: s of
+    wall time one run may take (default ``DEFAULT_RUN_TIME_LIMIT``, at most
+    ``MAX_RUN_TIME_LIMIT``); a run past it stops, "failed", with what it computed.
+    progress(fraction). A failed run is a row with its status and message; it never stops
+    the sweep. Every size (runs, grid points, the limit) and the scheduler's address are
+    checked before the model is built.
     """
     from redyn.io.load import as_model
     from redyn.plant.simulate import DEFAULT_RTOL
@@ -51,6 +62,22 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
     from redyn.sweep import engine
 
     start = time.perf_counter()
+    if isinstance(run_time_limit, bool) or not isinstance(run_time_limit, (int, float)) \
+            or not 0 < run_time_limit <= MAX_RUN_TIME_LIMIT:
+        raise InputError(f"run_time_limit (--run-time-limit) must be a number of seconds in "
+                         f"(0, {MAX_RUN_TIME_LIMIT:g}], got {run_time_limit!r}")
+    if isinstance(scheduler, str):            # before the model is built: bounded waits
+        from redyn.sweep.engine import connect
+        client = connect(scheduler)
+        try:
+            return sweep(model, parameters, inputs, metrics, n, seed,
+                         from_identification=from_identification, reference=reference,
+                         duration=duration, rtol=rtol, atol=atol, output_period=output_period,
+                         series=series, coordinates=coordinates, method=method,
+                         scheduler=client, workers=workers, batch_size=batch_size,
+                         run_time_limit=run_time_limit, progress=progress)
+        finally:
+            client.close()
     model = as_model(model)
     exp = model.mechanism.experiment
     duration = duration if duration is not None else (exp.duration if exp else None)
@@ -62,11 +89,12 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
     covariance = _covariance(from_identification)
     variables = dict(parameters or {})
     names, X = design(variables, n, seed, covariance)
+    _check_sizes(len(X), float(duration), output_period, series, len(model.actuator_names))
     texts = _input_texts(model, inputs)
     source = Path(model.mechanism.source)
     job = Job(str(source), source.read_text(encoding="utf-8"), texts, names, float(duration),
               DEFAULT_RTOL if rtol is None else float(rtol), atol, float(output_period),
-              method, coordinates, metrics, None, series)
+              method, coordinates, metrics, None, series, float(run_time_limit))
     w = worker_for(job)            # here too: checks the names, compiles once on this machine
     _check_names(names, w, texts)
 
@@ -95,6 +123,33 @@ def _covariance(source) -> Covariance | None:
     if source is None or isinstance(source, Covariance):
         return source
     return Covariance.from_identification(source)
+
+
+MAX_SERIES_VALUES = 5e7      # positions kept with series=True (runs x samples x cylinders)
+
+
+def _check_sizes(n_runs: int, duration: float, output_period, series: bool, m: int) -> None:
+    """The runs' duration and samples, and the series kept, within the limits (before any
+    run)."""
+    from redyn.plant.simulate import MAX_DURATION, MAX_SAMPLES
+
+    for what, v in (("duration (--duration)", duration),
+                    ("output_period (--output-period)", output_period)):
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
+                math.isfinite(v) and v > 0):
+            raise InputError(f"{what} must be a positive number of seconds, got {v!r}")
+    if duration > MAX_DURATION:
+        raise InputError(f"duration (--duration) {duration:g} s: a run is at most "
+                         f"{MAX_DURATION:g} s")
+    samples = duration / output_period
+    if samples > MAX_SAMPLES:
+        raise InputError(f"{duration:g} s every {output_period:g} s is {samples:.3g} samples "
+                         f"a run, more than {MAX_SAMPLES:.0e}: a longer --output-period")
+    if series and n_runs * samples * m > MAX_SERIES_VALUES:
+        raise InputError(f"keeping the series of {n_runs} runs of {samples:.3g} samples is "
+                         f"{n_runs * samples * m:.3g} positions, more than "
+                         f"{MAX_SERIES_VALUES:.0e}: fewer runs, a longer --output-period or "
+                         "no --series")
 
 
 def _input_texts(model, inputs) -> tuple[tuple[str, str], ...]:

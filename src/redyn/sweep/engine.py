@@ -169,6 +169,26 @@ def run(job: Job, X: np.ndarray, actuators, scheduler=None, workers: int | None 
             thing.close()
 
 
+def connect(address: str):
+    """A Client of the scheduler at ``address`` that has a worker, every wait bounded
+    (``scheduler.py``); InputError naming the address otherwise."""
+    from distributed import Client
+
+    from redyn.sweep.scheduler import CONNECT_TIMEOUT, probe, wait_for_workers
+
+    probe(address)                                # refuses a wrong service at once
+    try:
+        client = Client(address, timeout=3 * CONNECT_TIMEOUT)
+    except (OSError, TimeoutError, ValueError) as exc:
+        raise InputError(f"cannot reach the Dask scheduler at {address}: {exc}") from None
+    try:
+        wait_for_workers(client, address)
+    except InputError:
+        client.close()
+        raise
+    return client
+
+
 def _client(scheduler, workers):
     """(client, things to close): a new local cluster, or a connection to one."""
     try:
@@ -184,11 +204,7 @@ def _client(scheduler, workers):
     if isinstance(scheduler, Client):
         return scheduler, []
     if isinstance(scheduler, str):
-        try:
-            client = Client(scheduler, timeout=30)
-        except (OSError, TimeoutError) as exc:
-            raise InputError(f"cannot reach the Dask scheduler at {scheduler}: {exc}") \
-                from None
+        client = connect(scheduler)
         return client, [client]
     if hasattr(scheduler, "scheduler_address"):           # a cluster object
         client = Client(scheduler)

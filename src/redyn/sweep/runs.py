@@ -40,7 +40,8 @@ class Job:
     ``q0.<coordinate>`` (rad), ``p_rod0`` (Pa) or names of the inputs; duration, rtol,
     atol, output_period (s); method, coordinates: as for ``simulate``; metrics: the
     groups of ``metrics.METRICS``; reference: positions the errors are taken against;
-    series: keep d (N, m) of each run.
+    series: keep d (N, m) of each run; wall_limit: s of wall time a run may take (a run
+    past it stops, "failed", with what it computed).
     """
 
     model_path: str
@@ -56,6 +57,7 @@ class Job:
     metrics: tuple[str, ...]
     reference: Reference | None
     series: bool
+    wall_limit: float | None = None
 
     @property
     def key(self) -> str:
@@ -214,7 +216,7 @@ def simulate_row(job: Job, w: Worker, row: np.ndarray):
         sim = w.simulator(job, bound)
         return simulate(w.model, duration=job.duration, output_period=job.output_period,
                         initial_q=q0, initial_rod_pressure=pr, parameters=params,
-                        simulator=sim), "ok", ""
+                        simulator=sim, wall_limit=job.wall_limit), "ok", ""
     except SimulationError as exc:
         return exc.result, "failed", str(exc)
     except RedynError as exc:                   # singular, unreachable, invalid values

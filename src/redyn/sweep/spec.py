@@ -11,7 +11,6 @@ into the runs' table (N, k); the same seed gives the same table.
 
 from __future__ import annotations
 
-import csv
 import itertools
 import math
 import re
@@ -25,6 +24,11 @@ from redyn.errors import InputError
 from redyn.expr import evaluate_constant
 
 DISTRIBUTIONS = ("uniform", "normal", "lognormal")
+#: Most runs of one sweep (grid points x draws), and so most points of one grid: checked
+#: before anything is drawn or allocated (a run takes ~0.1-1 s: 1e5 runs are hours).
+MAX_RUNS = 100_000
+DEFAULT_RUN_TIME_LIMIT = 60.0      # s of wall time one run may take (an option of sweep)
+MAX_RUN_TIME_LIMIT = 86400.0       # s: a day
 _CALL = re.compile(r"^\s*([A-Za-z_]\w*)\s*\((.*)\)\s*$", re.S)
 
 
@@ -125,27 +129,16 @@ class Covariance:
 
 def _read_identification(path):
     """(names, values, std errors, lower, upper, determined, correlation, source, note)
-    of an identification.csv (``report.py``)."""
+    of an identification.csv (``report.py``), read and checked by ``read_report``."""
+    from redyn.identification.report_table import read_report
+
     path = Path(path)
-    try:
-        with open(path, newline="", encoding="utf-8") as fh:
-            rows = list(csv.DictReader(fh))
-    except OSError as exc:
-        raise InputError(f"{path}: cannot read the identification ({exc.strerror})") from None
-    need = {"parameter", "identified", "std_error"}
-    if not rows or not need <= set(rows[0]):
-        raise InputError(f"{path}: not an identification table (needs the columns "
-                         f"{', '.join(sorted(need))})")
+    rows = read_report(path)
+    names = tuple(r["parameter"] for r in rows)
 
     def col(key, default):
-        try:
-            return np.array([float(r.get(key) or default) for r in rows])
-        except ValueError:
-            raise InputError(f"{path}: column '{key}' holds a value that is not a number") \
-                from None
-    names = tuple(r["parameter"] for r in rows)
-    det = np.array([(r.get("determined") or "true").strip().lower() in ("true", "yes", "1")
-                    for r in rows])
+        return np.array([float(r.get(key, default)) for r in rows])
+    det = np.array([bool(r["determined"]) for r in rows])
     corr, note = np.eye(len(rows)), "no correlations found: parameters drawn independently"
     if all(f"corr_{n}" in rows[0] for n in names):
         corr, note = np.array([[float(r[f"corr_{n}"]) for n in names] for r in rows]), ""
@@ -153,14 +146,16 @@ def _read_identification(path):
         found = _markdown_correlation(path.with_suffix(".md"), names)
         if found is not None:
             corr, note = found, "correlations from the report's table (2 decimals)"
-    return (names, col("identified", "nan"), col("std_error", "nan"), col("lower", "-inf"),
-            col("upper", "inf"), det, corr, str(path), note)
+    return (names, col("identified", math.nan), col("std_error", math.nan),
+            col("lower", -math.inf), col("upper", math.inf), det, corr, str(path), note)
 
 
 def _markdown_correlation(path: Path, names) -> np.ndarray | None:
     """The correlation table of an identification.md, rows in the order of names."""
+    from redyn.io.files import read_text
+
     rows = {}
-    for line in path.read_text(encoding="utf-8").splitlines():
+    for line in read_text(path, InputError, "identification report").splitlines():
         cells = [c.strip() for c in line.strip().strip("|").split("|")]
         head = cells[0].split(" ", 1)
         if len(head) == 2 and head[1] in names and len(cells) == len(names) + 1:
@@ -180,6 +175,9 @@ def parse_spec(text: str | float | Grid | Distribution | list | tuple, where: st
     if isinstance(text, (Grid, Distribution)):
         return text
     if isinstance(text, (list, tuple, np.ndarray)):
+        if len(text) > MAX_RUNS:
+            raise InputError(f"{where}: a list of {len(text)} values; a sweep runs at most "
+                             f"{MAX_RUNS} runs (MAX_RUNS)")
         return Grid(tuple(_number(v, where) for v in text))
     if isinstance(text, (int, float)) and not isinstance(text, bool):
         return _number(text, where)
@@ -200,8 +198,14 @@ def parse_spec(text: str | float | Grid | Distribution | list | tuple, where: st
         if not k.isdigit() or int(k) < 1:
             raise InputError(f"{where}: a grid 'start:stop:count' needs a whole count >= 1, "
                              f"got '{k}'")
+        if int(k) > MAX_RUNS:
+            raise InputError(f"{where}: a grid of {int(k)} points; a sweep runs at most "
+                             f"{MAX_RUNS} runs (MAX_RUNS)")
         return Grid(tuple(np.linspace(_number(a, where), _number(b, where), int(k))))
     if "," in text:
+        if text.count(",") >= MAX_RUNS:
+            raise InputError(f"{where}: a list of {text.count(',') + 1} values; a sweep runs "
+                             f"at most {MAX_RUNS} runs (MAX_RUNS)")
         return Grid(tuple(_number(v, where) for v in text.split(",")))
     return _number(text, where)
 
@@ -237,6 +241,12 @@ def design(variables: Mapping[str, object], n: int | None = None, seed: int = 0,
         raise InputError(f"n = {n} draws, but no parameter is random (a distribution or "
                          "an identification's covariance)")
     n_draws = n if (random or covariance is not None) else 1
+    n_runs = n_draws * math.prod(len(v) for v in grids.values())   # before any allocation
+    if n_runs > MAX_RUNS:
+        sizes = " x ".join([str(len(v)) for v in grids.values() if len(v) > 1]
+                           + ([f"n = {n_draws}"] if n_draws > 1 else []))
+        raise InputError(f"{n_runs} runs ({sizes}): a sweep runs at most {MAX_RUNS} runs "
+                         "(MAX_RUNS); sweep fewer grid points or draws, or split the sweep")
     rng = np.random.default_rng(seed)
     drawn = [random[k].draw(rng, n_draws) for k in random]
     names = list(random)
