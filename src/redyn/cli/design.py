@@ -44,6 +44,11 @@ def cmd_design(args) -> int:
               f" %) {'certifiable' if row['certifiable_worst_case'] else 'NOT certifiable'}")
     for v in design.violations:
         print(f"  warning: {v}")
+    if design.rejected:
+        print(f"  note: {design.rejected} of {design.n_integrations} candidate segments left "
+              "the model's valid range (a solver failure) and were rejected")
+    print(f"  start: {design.start}")
+    print(f"  circuit: {design.circuit}")
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
 

@@ -29,6 +29,7 @@ hypercube), and reports the worst-case predicted standard errors and each set's 
 
 from __future__ import annotations
 
+import itertools
 import math
 import time
 from dataclasses import dataclass
@@ -38,7 +39,24 @@ import numpy as np
 
 from redyn.errors import InputError
 from redyn.hydraulics.valve_numbers import valve_numbers
-from redyn.identification.design_limits import DesignLimits, check_limits, resolve_limits, within
+from redyn.identification.design_criteria import (  # noqa: F401  (re-exported)
+    criterion_value,
+    marginal_information,
+    standard_errors,
+)
+from redyn.identification.design_limits import (
+    DesignLimits,
+    check_limits,
+    resolve_limits,
+    violation,
+    within,
+)
+from redyn.identification.design_context import (
+    check_voltage,
+    circuit_description,
+    model_reference,
+    plan_start,
+)
 from redyn.identification.excitation import Excitation, whole_samples
 from redyn.identification.identify import TOLERANCE
 from redyn.identification.parameters import default_parameters, parameter_kind
@@ -61,6 +79,14 @@ PRIOR_PARAMETER, PRIOR_NUISANCE = 1.0, 10.0
 
 MAX_BACKTRACKS = 200
 
+#: Sizes a design may have, checked before anything is built: segments of the plan,
+#: samples of the record, valve openings per direction, parameter sets.
+MAX_SEGMENTS = 400
+MAX_COMBINATIONS = 2000        # level combinations tried when coordinate search finds none
+MAX_SAMPLES = 200_000
+MAX_LEVELS = 10
+MAX_SETS = 50
+
 #: The planner integrates at this tolerance (its criterion then agrees to 1e-3 with 1e-6's);
 #: the design is evaluated at ``rtol`` (default DEFAULT_RTOL, as identify).
 PLAN_RTOL = 1e-5
@@ -81,7 +107,10 @@ class ExperimentDesign:
     voltage (m,) V, bandwidth Hz); limit_report: one dict per set (d_min, d_max (m,) m,
     p_min, p_max Pa, u_max V, ok); limits_ok: every set within every limit; violations:
     one line each. noise: the weights per channel; spool (ω rad/s, ζ) or None;
-    n_integrations (segment integrations); wall_seconds.
+    n_integrations (segment integrations); wall_seconds. model_ref: the built-in name or
+    the model file (what a command is given); circuit: the valves, spools and supply the
+    design used, in words; start: the rest state the plan starts from, in words;
+    rejected: candidate segments whose integration failed (outside the model's range).
     """
 
     model_name: str
@@ -112,6 +141,10 @@ class ExperimentDesign:
     spool: tuple[float, float] | None
     n_integrations: int
     wall_seconds: float
+    model_ref: str = ""
+    circuit: str = ""
+    start: str = ""
+    rejected: int = 0
 
     def rows(self) -> list[dict[str, object]]:
         """One dict per parameter: the columns of the predicted-errors CSV."""
@@ -125,48 +158,6 @@ class ExperimentDesign:
                         "worst_case_relative_percent": 100 * worst,
                         "certifiable_worst_case": bool(2 * worst <= self.tolerance)})
         return out
-
-
-# -- the criterion ---------------------------------------------------------------------------
-def marginal_information(F: np.ndarray, k: int) -> np.ndarray:
-    """The information (k, k) of the first k unknowns with the others eliminated:
-    F_pp − F_pn F_nn⁻¹ F_np (the inverse of the k × k block of F⁻¹)."""
-    if F.shape[0] == k:
-        return F
-    A, B, C = F[:k, :k], F[:k, k:], F[k:, k:]
-    return A - B @ np.linalg.solve(C, B.T)
-
-
-def criterion_value(F: np.ndarray, k: int, criterion: str) -> float:
-    """The design criterion of the information F (n_w, n_w) for its first k unknowns
-    (larger is better): "D" log det, "E" smallest eigenvalue, "A" −trace of the inverse;
-    −inf where it is singular."""
-    try:
-        M = marginal_information(F, k)
-    except np.linalg.LinAlgError:
-        return -math.inf
-    M = 0.5 * (M + M.T)
-    if criterion == "D":
-        sign, logdet = np.linalg.slogdet(M)
-        return float(logdet) if sign > 0 else -math.inf
-    ev = np.linalg.eigvalsh(M)
-    if ev[0] <= 0:
-        return -math.inf
-    return float(ev[0]) if criterion == "E" else float(-np.sum(1.0 / ev))
-
-
-def standard_errors(F: np.ndarray, k: int) -> np.ndarray:
-    """sqrt(diag(F⁻¹)) (k,) of the first k unknowns; inf along directions F does not see
-    (eigenvalues below 1e-12 of the largest), as ``identify`` marks them."""
-    F = 0.5 * (F + F.T)
-    ev, V = np.linalg.eigh(F)
-    singular = ev <= max(ev[-1], 0.0) * 1e-12
-    inv = np.where(singular, 0.0, 1.0 / np.where(singular, 1.0, ev))
-    std = np.sqrt(np.maximum((V**2) @ inv, 0.0))[:k]
-    if singular.any():
-        weight = np.max(np.abs(V[:k, singular]), axis=1)
-        std = np.where(weight > 1e-3, np.inf, std)
-    return std
 
 
 # -- planning --------------------------------------------------------------------------------
@@ -190,9 +181,10 @@ def _prior(pm: PlanModel) -> np.ndarray:
                                    np.full(pm.n_nuisance, PRIOR_NUISANCE**-2.0)]))
 
 
-def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds):
+def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest):
     """The evaluated feasible levels of one segment, best first: (criterion, level,
-    augmented end state, information). Coordinate search: from the previous levels, each
+    augmented end state, information); ``closest`` [amount, text] is lowered to the
+    infeasible candidate that came closest to the limits (``violation``). Coordinate search: from the previous levels, each
     cylinder's level in turn is set to its best candidate with the others held, for
     ``rounds`` sweeps; every combination of the grid only when that finds none feasible."""
     k, p, seen = len(pm.names), pm.p_nominal, {}
@@ -203,6 +195,12 @@ def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds):
             out = pm.segment(xa, prev, level, rate, p)
             ok = out is not None and within(pm.motion(out[0]), lim, PLAN_PRESSURE_MARGIN,
                                              PLAN_STROKE_MARGIN)
+            if out is not None and not ok:
+                amount, text = violation(pm.motion(out[0]), lim, PLAN_PRESSURE_MARGIN,
+                                         PLAN_STROKE_MARGIN, pm.model.actuator_names)
+                if amount < closest[0]:
+                    closest[:] = [amount, f"{text} at levels "
+                                  + ", ".join(f"{v:.3g}" for v in level) + " V"]
             seen[key] = ((criterion_value(F + out[1], k, criterion), level.copy(),
                           out[0][:, -1].copy(), F + out[1]) if ok else None)
         return seen[key]
@@ -220,8 +218,8 @@ def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds):
             if best is not None:
                 current = best[1].copy()
     if not any(seen.values()):
-        for combo in np.stack(np.meshgrid(*per, indexing="ij"), -1).reshape(-1, len(per)):
-            try_level(combo)
+        for combo in itertools.islice(itertools.product(*per), MAX_COMBINATIONS):
+            try_level(np.array(combo))
     return sorted((o for o in seen.values() if o is not None), key=lambda o: -o[0])
 
 
@@ -249,7 +247,9 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
             out.append(seg[0][:, -1].copy())
         return out
 
-    options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds)
+    closest = [math.inf, ""]      # per segment: the infeasible candidate nearest the limits
+    deepest = [0, ""]             # the furthest segment reached and its closest candidate
+    options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest)
     stack.append([options, -1, None])
     while True:
         top = stack[-1]
@@ -262,12 +262,18 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
                 break
             top[1] += 1
         if top[1] >= len(top[0]):          # nothing feasible here: back to the segment before
+            if len(stack) >= deepest[0]:
+                deepest[:] = [len(stack), closest[1] or "every candidate's integration "
+                              "failed (outside the model's range)"]
             backtracks += 1
             stack.pop()
             if not stack or backtracks > MAX_BACKTRACKS:
-                raise InputError(f"no plan stays within the limits beyond segment "
-                                 f"{len(stack) + 1} of {n_segments}: relax the limits "
-                                 "(pressure floor, stroke margin) or shorten the segments")
+                raise InputError(
+                    f"no plan stays within the limits beyond segment {deepest[0] - 1} of "
+                    f"{n_segments}: at segment {deepest[0]} the candidate closest to the "
+                    f"limits still breaks one: {deepest[1]}; relax that limit "
+                    "(--pressure-floor, --pressure-ceiling, --stroke-margin, --voltage) or "
+                    "shorten the segments")
             continue
         if progress is not None:
             progress(0.9 * len(stack) / n_segments)
@@ -275,7 +281,8 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
             return np.array([st[0][st[1]][1] for st in stack])
         chosen = top[0][top[1]]
         prev, xa, F = chosen[1], chosen[2], chosen[3]
-        options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds)
+        closest[:] = [math.inf, ""]
+        options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest)
         stack.append([options, -1, None])
 
 
@@ -308,13 +315,23 @@ def latin_hypercube(nominal: np.ndarray, n: int, perturbation: float, seed: int)
 
 
 def _check_arguments(duration, sample_period, segment, criterion, levels, sets,
-                     perturbation, limits) -> int:
-    """The number of segments; InputError naming the argument at fault."""
-    for name, v in (("the duration", duration), ("the segment length", segment),
-                    ("the sample period", sample_period)):
+                     perturbation, limits, seed=0) -> int:
+    """The number of segments; InputError naming the argument (and its option) at fault;
+    every size within its limit before anything is built."""
+    for name, v in (("the duration (--duration)", duration),
+                    ("the segment length (--segment)", segment),
+                    ("the sample period (--sample-period)", sample_period)):
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
                 math.isfinite(v) and v > 0):
             raise InputError(f"{name} must be a positive number of seconds, got {v!r}")
+    if duration / sample_period > MAX_SAMPLES:
+        raise InputError(f"{duration:g} s sampled every {sample_period:g} s is "
+                         f"{duration / sample_period:.3g} samples (--duration, "
+                         f"--sample-period); a design records at most {MAX_SAMPLES}")
+    if duration / segment > MAX_SEGMENTS + 0.5:
+        raise InputError(f"{duration:g} s in segments of {segment:g} s is "
+                         f"{duration / segment:.0f} segments (--duration, --segment); a "
+                         f"design plans at most {MAX_SEGMENTS}")
     n_seg = round(duration / segment)
     if n_seg < 1 or abs(n_seg * segment - duration) > 1e-9 * duration:
         raise InputError(f"the duration ({duration:g} s) must be a whole multiple of the "
@@ -322,9 +339,11 @@ def _check_arguments(duration, sample_period, segment, criterion, levels, sets,
     whole_samples(segment, sample_period, "the segment length")
     if criterion not in CRITERIA:
         raise InputError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
-    for name, v, lo in (("levels", levels, 1), ("sets", sets, 0)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < lo:
-            raise InputError(f"{name} must be an integer ≥ {lo}, got {v!r}")
+    for name, v, lo, hi in (("levels (--levels)", levels, 1, MAX_LEVELS),
+                            ("sets (--sets)", sets, 0, MAX_SETS),
+                            ("the seed (--seed)", seed, 0, 2**63 - 1)):
+        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
+            raise InputError(f"{name} must be a whole number in [{lo}, {hi}], got {v!r}")
     if isinstance(perturbation, bool) or not isinstance(perturbation, (int, float)) or not (
             0 <= perturbation < 1):
         raise InputError(f"the perturbation must lie in [0, 1), got {perturbation!r}")
@@ -357,7 +376,7 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
     limits = DesignLimits() if limits is None else limits
     criterion = criterion.upper() if isinstance(criterion, str) else criterion
     n_seg = _check_arguments(duration, sample_period, segment, criterion, levels, sets,
-                             perturbation, limits)
+                             perturbation, limits, seed)
     model = as_model(model)
     names = list(fit) if fit else default_parameters(model)
     samples = whole_samples(segment, sample_period, "the segment length")
@@ -378,6 +397,8 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
     values = pm.p_nominal[pm.index]
     set_values = np.vstack([values[None, :],
                             latin_hypercube(values, sets, perturbation, seed)])
+    check_voltage(pm, lim["voltage"], limits)
+    start = plan_start(pm, planner, lim, PLAN_PRESSURE_MARGIN)
     per = candidate_levels(pm, lim["voltage"], levels)
     chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim,
                          [pm.parameter_vector(v) for v in set_values[1:]], progress=progress)
@@ -398,6 +419,11 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
         if progress is not None:
             progress(0.9 + 0.1 * (i + 1) / len(set_values))
     rel = np.array(rel)
+    if not np.all(np.isfinite(std_nominal)):
+        lost = [n for n, v in zip(names, std_nominal) if not np.isfinite(v)]
+        raise InputError(f"the best plan within the limits does not determine "
+                         f"{', '.join(lost)} (no information on them): leave them out of "
+                         "--param, or widen the limits (--voltage, the pressures)")
     spool = None if options is None or options.spool is None else (
         options.spool.natural_frequency, options.spool.damping)
     return ExperimentDesign(
@@ -413,4 +439,6 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
         tolerance=TOLERANCE, limits=lim, limit_report=tuple(reports),
         limits_ok=not violations, violations=tuple(violations), noise=dict(pm.noise),
         spool=spool, n_integrations=pm.n_integrations + (planner.n_integrations if planner is not pm else 0),
-        wall_seconds=time.perf_counter() - wall)
+        wall_seconds=time.perf_counter() - wall, model_ref=model_reference(model),
+        circuit=circuit_description(model, options), start=start,
+        rejected=pm.n_failed + (planner.n_failed if planner is not pm else 0))

@@ -122,3 +122,32 @@ def check_limits(t, u, motion, lim, actuators, label: str) -> tuple[dict, list[s
               "p_min": float(min(pc.min(), pr.min())), "p_max": float(max(pc.max(), pr.max())),
               "u_max": np.max(np.abs(u), axis=0), "ok": not out}
     return report, out
+
+
+def violation(motion, lim: Mapping[str, object], pressure_margin: float,
+              stroke_margin: float, actuators) -> tuple[float, str]:
+    """(amount, description) of the limit the motion (d, p_cap, p_rod) (n, m) breaks the
+    most, the amount relative to its scale (stroke band widths, pressure range), ≤ 0 when
+    every limit holds with its margins."""
+    d, pc, pr = motion
+    bands = lim["stroke_bands"]
+    lo, hi = lim["pressure_floor"] + pressure_margin, lim["pressure_ceiling"] - pressure_margin
+    span = hi - lo
+    worst = (-math.inf, "")
+    for j, a in enumerate(actuators):
+        width = bands[j, 1] - bands[j, 0]
+        for amount, text in (
+                ((bands[j, 0] + stroke_margin - d[:, j].min()) / width,
+                 f"{a} length {d[:, j].min():.4f} m below {bands[j, 0] + stroke_margin:.4f} m "
+                 "(stroke margin)"),
+                ((d[:, j].max() - bands[j, 1] + stroke_margin) / width,
+                 f"{a} length {d[:, j].max():.4f} m above {bands[j, 1] - stroke_margin:.4f} m "
+                 "(stroke margin)")):
+            worst = max(worst, (amount, text))
+        for arr, side in ((pc, "cap"), (pr, "rod")):
+            low, high = float(arr[:, j].min()), float(arr[:, j].max())
+            worst = max(worst, ((lo - low) / span, f"{a} {side} pressure {low / 1e6:.3f} MPa "
+                                f"below the floor {lo / 1e6:.3g} MPa (pressure floor)"),
+                        ((high - hi) / span, f"{a} {side} pressure {high / 1e6:.3f} MPa above "
+                         f"{hi / 1e6:.3g} MPa (pressure ceiling)"))
+    return worst

@@ -5,6 +5,7 @@ figure of the planned motion and pressures.
 from __future__ import annotations
 
 import math
+import shlex
 from pathlib import Path
 
 import numpy as np
@@ -48,8 +49,9 @@ def summary_markdown(design: ExperimentDesign, inputs_path: str = INPUTS) -> str
     """A Markdown summary: settings, limits, predicted errors, limits per set, usage."""
     e, lim = design.excitation, design.limits
     tol = 100 * design.tolerance
-    spool = ("ideal valve (the paper's)" if design.spool is None else
-             f"spool {design.spool[0] / (2 * math.pi):.3g} Hz, damping {design.spool[1]:.3g}")
+    spool = design.circuit or ("ideal valve (the paper's)" if design.spool is None else
+                               f"spool {design.spool[0] / (2 * math.pi):.3g} Hz, damping "
+                               f"{design.spool[1]:.3g}")
     bands = ", ".join(f"{a} [{lo:.4f}, {hi:.4f}] m" for a, (lo, hi)
                       in zip(design.actuators, lim["stroke_bands"]))
     out = [f"# Designed identification experiment: {design.model_name}", "",
@@ -63,7 +65,10 @@ def summary_markdown(design: ExperimentDesign, inputs_path: str = INPUTS) -> str
            "|u| ≤ " + ", ".join(f"{v:g} V" for v in lim["voltage"]),
            "- noise weights: " + ", ".join(f"{c} {v:.3g}" for c, v in design.noise.items()),
            f"- {design.n_integrations} segment integrations with sensitivities, "
-           f"{design.wall_seconds:.1f} s",
+           f"{design.wall_seconds:.1f} s" + (
+               f"; {design.rejected} candidate segments left the model's valid range and "
+               "were rejected" if design.rejected else ""),
+           *([f"- start: {design.start}"] if design.start else []),
            "", f"| parameter | unit | nominal | predicted std error | rel. (nominal) | "
            f"rel. (worst of {len(design.set_values)} sets, ±30 %) | certifiable ±{tol:g} % |",
            "|---|---|---|---|---|---|---|"]
@@ -82,12 +87,16 @@ def summary_markdown(design: ExperimentDesign, inputs_path: str = INPUTS) -> str
             + f" | {rep['p_min'] / 1e6:.3f}..{rep['p_max'] / 1e6:.3f} | "
             f"{'yes' if rep['ok'] else 'no'} |")
     out += [f"- {v}" for v in design.violations] or []
+    model, table = shlex.quote(design.model_ref or design.model_name), shlex.quote(inputs_path)
+    spool = ("" if design.spool is None else
+             f" --spool-frequency {design.spool[0] / (2 * math.pi):.6g} --spool-damping "
+             f"{design.spool[1]:.6g}")
     out += ["", "## Recording it", "",
-            f"    redyn synth {design.model_name} --inputs {inputs_path} --sample-period "
-            f"{e.sample_period:g} --duration {e.duration:g} --out run.csv",
-            "    redyn simulate " + design.model_name + " " + " ".join(
-                f"--input {a}=table:{inputs_path}:u_{a}" for a in design.actuators)
-            + f" --duration {e.duration:g}", ""]
+            f"    redyn synth {model} --inputs {table} --sample-period "
+            f"{e.sample_period:g} --duration {e.duration:g}{spool} --out run.csv",
+            f"    redyn simulate {model} " + " ".join(
+                shlex.quote(f"--input={a}=table:{inputs_path}:u_{a}")
+                for a in design.actuators) + f" --duration {e.duration:g}", ""]
     return "\n".join(out)
 
 

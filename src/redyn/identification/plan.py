@@ -72,6 +72,30 @@ def noise_model(model: Model, noise: Mapping[str, float] | None,
     return out
 
 
+def start_of(model: Model, initial_q=None, initial_rod_pressure=None
+             ) -> tuple[np.ndarray, np.ndarray]:
+    """(q0 (n,) rad, rod pressures (m,) Pa) of the rest state a plan starts from: the
+    given ones, else the experiment's (its initial_rod_pressure, or the rod side of its
+    initial_pressures: the cap side then follows from the static balance, as identify
+    takes a record's start)."""
+    exp = model.mechanism.experiment
+    q0 = exp.initial_q if initial_q is None and exp else initial_q
+    pr0 = initial_rod_pressure
+    if pr0 is None and exp is not None:
+        pr0 = (exp.initial_rod_pressure if exp.initial_rod_pressure is not None else
+               None if exp.initial_pressures is None else exp.initial_pressures[1])
+    if q0 is None or pr0 is None:
+        raise InputError(f"model '{model.name}' has no [experiment] to start from: give "
+                         "initial_q and initial_rod_pressure")
+    q0 = np.asarray(q0, float)
+    pr0 = np.broadcast_to(np.asarray(pr0, float), (model.n_act,)).copy()
+    if q0.shape != (model.n,) or not np.all(np.isfinite(q0)) or not np.all(
+            np.isfinite(pr0) & (pr0 > 0)):
+        raise InputError(f"the start must be {model.n} finite angles (rad) and positive rod "
+                         f"pressures (Pa), got {q0}, {pr0}")
+    return q0, pr0
+
+
 class PlanModel:
     """Segments of a plan for ``model``: the state, its sensitivities, the weighted Jacobian.
 
@@ -110,17 +134,13 @@ class PlanModel:
         self.n_w = len(self.names) + self.n_nuisance
         self.samples, self.sample_period = int(samples), float(sample_period)
 
-        exp = model.mechanism.experiment
-        q0 = exp.initial_q if initial_q is None and exp else initial_q
-        pr0 = exp.initial_rod_pressure if initial_rod_pressure is None and exp else \
-            initial_rod_pressure
-        if q0 is None or pr0 is None:
-            raise InputError(f"model '{model.name}' has no [experiment]: give initial_q and "
-                             "initial_rod_pressure")
-        z_eq = system.equilibrium(np.asarray(q0, float), pr0, self.p_nominal)
+        q0, pr0 = start_of(model, initial_q, initial_rod_pressure)
+        z_eq = system.equilibrium(q0, pr0, self.p_nominal)
         names_z = system.state_names()
         self.d0 = np.array([z_eq[names_z.index(f"d_{a}")] for a in model.actuator_names])
         self.pr0 = np.array([z_eq[names_z.index(f"p_rod_{a}")] for a in model.actuator_names])
+        self._areas = np.array([[a.hydraulics.area_cap, a.hydraulics.area_rod]
+                                for a in model.mechanism.actuators.values()])
 
         self.plant = plant = Plant(system)
         self.scale = plant.scale
@@ -132,6 +152,7 @@ class PlanModel:
         grid = np.arange(1, self.samples + 1) * self.sample_period
         self._F = plant.sensitivities(self._ode, B, grid, rtol, PLAN_MAX_STEPS)
         self.n_integrations = 0
+        self.n_failed = 0              # segments whose integration failed (not finite)
 
         # Channels (as Problem): positions, then cap and rod pressure per cylinder.
         channels = [f"d_{a}" for a in model.actuator_names]
@@ -144,6 +165,23 @@ class PlanModel:
         self._d_rows = np.array([names_z.index(f"d_{a}") for a in model.actuator_names])
         self._pc_rows = np.array([names_z.index(f"p_cap_{a}") for a in model.actuator_names])
         self._pr_rows = np.array([names_z.index(f"p_rod_{a}") for a in model.actuator_names])
+
+    def rest_pressures(self) -> tuple[np.ndarray, np.ndarray]:
+        """(p_cap, p_rod) (m,) Pa of the rest state the plan starts from."""
+        z = np.array(self.plant.rest_state(self.d0, self.pr0)[0]).ravel()
+        names_z = self.system.state_names()
+        return tuple(np.array([z[names_z.index(f"{c}_{a}")] for a in self.model.actuator_names])
+                     for c in ("p_cap", "p_rod"))
+
+    def hold_with_back_pressure(self, back: np.ndarray) -> None:
+        """Start at rest with each cylinder's lower chamber at ``back`` (m,) Pa and the
+        other from the static balance A1 P1 − A2 P2 = G_d: P2 = max(back, (A1 back − G_d)
+        / A2) (the rod side at the back pressure when the load pushes, raised when it
+        pulls)."""
+        p_cap, p_rod = self.rest_pressures()
+        A1, A2 = self._areas.T
+        G = A1 * p_cap - A2 * p_rod
+        self.pr0 = np.maximum(back, (A1 * back - G) / A2)
 
     def _segment_ode(self) -> InputODE:
         """The scaled right-hand side of ``Plant.ode`` with the segment's input built in:
@@ -183,8 +221,10 @@ class PlanModel:
         try:
             X = np.array(self._F(x0=xa, p=P)["xf"])
         except RuntimeError:
+            self.n_failed += 1
             return None
         if not np.all(np.isfinite(X)):
+            self.n_failed += 1
             return None
         return X, self.fisher(X)
 

@@ -1,0 +1,124 @@
+"""Designed experiments refuse what they cannot do before any work and say why (issues 22,
+23): sizes and the seed checked first, a voltage inside the deadband, the limit that binds
+when no plan exists; they start from files with ``initial_pressures``, from a rest state
+inside the limits on every machine (the excavator's arm cavitated at the file's start),
+describe the circuit they used, write commands that work when pasted, and print no
+solver warning."""
+
+from __future__ import annotations
+
+import shlex
+from pathlib import Path
+
+import numpy as np
+import pytest
+from commands import run_cli, run_command
+
+import redyn
+from redyn.errors import InputError
+from redyn.identification.design import PLAN_PRESSURE_MARGIN, design_experiment
+from redyn.identification.design_context import plan_start
+from redyn.identification.design_limits import DesignLimits, resolve_limits
+from redyn.identification.design_output import design_paths
+from redyn.identification.parameters import default_parameters
+from redyn.identification.plan import PlanModel
+
+DATA = Path(__file__).parent / "data"
+
+
+def _plan_model(model, samples=10):
+    return PlanModel(model, default_parameters(model), options=None, parameters=None,
+                     noise=None, use_pressures=True, sample_period=0.01, samples=samples,
+                     rtol=1e-5)
+
+
+def test_sizes_and_the_seed_are_refused_before_anything_is_built(tmp_path):
+    for kwargs, message in [({"duration": 1e6}, "1e\\+08 samples"),
+                            ({"duration": 1000.0}, "2000 segments"),
+                            ({"sample_period": 1e-9}, "samples"),
+                            ({"levels": 10000}, "levels"),
+                            ({"sets": 10**6}, "sets"),
+                            ({"seed": -1}, "seed")]:
+        with pytest.raises(InputError, match=message):
+            design_experiment("no-such-model.toml", **kwargs)     # never loaded
+    for argv, option in [(["--duration", "1e6"], "--duration"),
+                         (["--sample-period", "1e-9"], "--sample-period"),
+                         (["--levels", "10000"], "--levels"),
+                         (["--seed", "-1"], "--seed")]:
+        r = run_cli("design-experiment", *argv, "--out", "o", cwd=tmp_path)
+        assert r.returncode == 2 and option in r.stderr and "Traceback" not in r.stderr, \
+            r.stderr
+
+
+def test_a_voltage_inside_the_deadband_is_refused(forging, shared_cache):
+    with pytest.raises(InputError, match=r"1e-09 V \(--voltage\) lies inside the deadband"):
+        design_experiment(forging, 1.0, limits=DesignLimits(voltage=1e-9), sets=0)
+
+
+def test_a_failed_segment_prints_no_solver_warning(forging, shared_cache, capfd):
+    pm = _plan_model(forging)
+    p = pm.p_nominal.copy()
+    p[pm.system.parameter_names.index("bulk_modulus")] = np.nan      # a NaN right-hand side
+    assert pm.segment(pm.initial(), np.zeros(2), np.array([10.0, 0.0]), 10.0, p) is None
+    assert pm.n_failed == 1
+    out, err = capfd.readouterr()
+    assert "NaN detected" not in out + err and "CasADi" not in out + err
+
+
+def test_initial_pressures_start_at_rest_with_their_rod_pressures(shared_cache):
+    crane = redyn.load_model(DATA / "crane_circuit.toml")     # "has no [experiment]" before
+    pm = _plan_model(crane)
+    np.testing.assert_allclose(pm.pr0, [2e6, 4e6])
+    p_cap, p_rod = pm.rest_pressures()
+    np.testing.assert_allclose(p_rod, [2e6, 4e6])
+    # the cap side from the static balance, as HydraulicSystem.equilibrium finds it
+    z = pm.system.equilibrium(crane.mechanism.experiment.initial_q, p_rod, pm.p_nominal)
+    names = pm.system.state_names()
+    np.testing.assert_allclose([z[names.index(f"p_cap_{a}")] for a in crane.actuator_names],
+                               p_cap, rtol=1e-9)
+
+
+def test_the_excavator_starts_inside_the_limits_and_finds_a_plan(shared_cache):
+    """The file's start leaves the arm's cap at 0.18 MPa, below the 0.2 MPa floor: no
+    plan was found beyond segment 1. Now the lower chambers start at a back pressure,
+    the balance holds the load, and a plan exists."""
+    ex = redyn.load_model("excavator")
+    pm = _plan_model(ex)
+    lim = resolve_limits(ex, DesignLimits(), pm, None)
+    before = pm.rest_pressures()
+    assert before[0].min() < lim["pressure_floor"]
+    text = plan_start(pm, pm, lim, PLAN_PRESSURE_MARGIN)
+    p_cap, p_rod = pm.rest_pressures()
+    assert "back pressure" in text and min(p_cap.min(), p_rod.min()) >= 0.22e6
+    A = np.array([[a.hydraulics.area_cap, a.hydraulics.area_rod]
+                  for a in ex.mechanism.actuators.values()])
+    np.testing.assert_allclose(A[:, 0] * p_cap - A[:, 1] * p_rod,       # same G_d held
+                               A[:, 0] * before[0] - A[:, 1] * before[1], rtol=1e-9)
+    design = design_experiment(ex, 1.0, sets=1)
+    assert design.limits_ok and "back pressure" in design.start
+    assert np.isfinite(design.criterion_value)
+
+
+def test_the_binding_limit_is_named_with_its_amount(forging, shared_cache):
+    with pytest.raises(InputError, match=r"at segment 1 the candidate closest to the limits "
+                       r"still breaks one: .* \((pressure floor|pressure ceiling|stroke "
+                       r"margin)\) at levels"):
+        design_experiment(forging, 1.0, sets=0, limits=DesignLimits(stroke_margin=0.3))
+
+
+def test_design_md_commands_work_pasted_and_name_the_circuit(tmp_path, shared_cache):
+    crane = DATA / "crane_circuit.toml"
+    out = tmp_path / "d"
+    assert run_command(["design-experiment", str(crane), "--duration", "1", "--sets", "0",
+                        "--out", str(out)]) == 0
+    text = (out / "design.md").read_text()
+    assert "ideal valve (the paper's)" not in text
+    assert "lift: 4/3 valve" in text and "jib: 4/3 valve, first-order spool 20 Hz" in text
+    synth = [ln.strip() for ln in text.splitlines() if ln.strip().startswith("redyn synth")]
+    argv = shlex.split(synth[0])[1:]
+    assert argv[1] == str(crane)                     # the file, not the model's name
+    argv[argv.index("--out") + 1] = str(tmp_path / "run.csv")
+    assert run_command(argv) == 0
+    m = redyn.read_measurement(tmp_path / "run.csv")
+    assert m.t[-1] == pytest.approx(1.0)
+    assert all(p.is_file() for p in design_paths(out))
