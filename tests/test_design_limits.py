@@ -103,7 +103,10 @@ def test_the_binding_limit_is_named_with_its_amount(forging, shared_cache):
     with pytest.raises(InputError, match=r"at segment 1 the candidate closest to the limits "
                        r"still breaks one: .* \((pressure floor|pressure ceiling|stroke "
                        r"margin)\) at levels"):
-        design_experiment(forging, 1.0, sets=0, limits=DesignLimits(stroke_margin=0.3))
+        # a band of 8 mm in the middle of every stroke: the machine's start lies outside
+        strokes = [a.stroke for a in forging.mechanism.actuators.values()]
+        design_experiment(forging, 1.0, sets=0,
+                          limits=DesignLimits(stroke_margin=min(strokes) / 2 - 0.004))
 
 
 def test_design_md_commands_work_pasted_and_name_the_circuit(tmp_path, shared_cache):

@@ -11,6 +11,7 @@ drawn once, so a frame costs a few milliseconds. GIF through Pillow; MP4 through
 
 from __future__ import annotations
 
+import math
 import shutil
 import subprocess
 from dataclasses import dataclass
@@ -24,6 +25,9 @@ from redyn.errors import InputError, MeasurementError, OutputError, refuse_exist
 from redyn.io.files import atomic_write, read_text
 
 DPI = 80            # pixels per inch of the frames (8 x 4.5 in: 640 x 360 px)
+MAX_FPS = 120.0     # frames per second at most
+SPEEDS = (1e-3, 1e3)  # run seconds per second of animation, least and most
+MAX_FRAMES = 10_000   # frames of one animation (400 s at 25 fps; ~1 ms each to draw)
 
 
 @dataclass(frozen=True)
@@ -70,6 +74,9 @@ def read_run(path, model) -> Run:
         col = {k: data[:, names.index(k)] for k in names}
         acts = model.actuator_names
         has_p = all(f"p_{s}_{a}" in col for a in acts for s in ("cap", "rod"))
+        used = ["t"] + qcols + ([f"p_{s}_{a}" for a in acts for s in ("cap", "rod")]
+                                if has_p else [])
+        _check_finite(path, lines, names, data, used)
         p = ([np.column_stack([col[f"p_{s}_{a}"] for a in acts]) for s in ("cap", "rod")]
              if has_p and acts else [None, None])
         run = Run(col["t"], np.column_stack([col[c] for c in qcols]), None, *p, str(path))
@@ -90,12 +97,31 @@ def read_run(path, model) -> Run:
     return run
 
 
+def _check_finite(path, lines, names, data, used) -> None:
+    """Every cell of the columns used is a finite number (as ``read_measurement`` asks)."""
+    for name in used:
+        j = names.index(name)
+        bad = np.flatnonzero(~np.isfinite(data[:, j]))
+        if bad.size:
+            raise InputError(f"{path}, data row {bad[0] + 1}, column '{name}': "
+                             f"{data[bad[0], j]!r} is not a finite number")
+
+
 def frame_times(t, fps: float = 25.0, speed: float = 1.0) -> np.ndarray:
-    """Frame times (k,) s over [t[0], t[-1]]: one per speed/fps s of run time, both ends in."""
-    if not fps > 0 or not speed > 0:
-        raise InputError(f"fps and speed must be positive, got {fps} and {speed}")
+    """Frame times (k,) s over [t[0], t[-1]]: one per speed/fps s of run time, both ends
+    in; fps in (0, MAX_FPS], speed in SPEEDS, at most MAX_FRAMES frames."""
+    for name, v, lo, hi in (("--fps", fps, 0.0, MAX_FPS), ("--speed", speed, *SPEEDS)):
+        if isinstance(v, bool) or not isinstance(v, (int, float, np.floating)) or not (
+                math.isfinite(v) and (lo < v <= hi if name == "--fps" else lo <= v <= hi)):
+            span = f"(0, {hi:g}]" if name == "--fps" else f"[{lo:g}, {hi:g}]"
+            raise InputError(f"{name} must be a number in {span}, got {v!r}")
     t0, t1 = float(t[0]), float(t[-1])
-    return np.linspace(t0, t1, int(round((t1 - t0) * fps / speed)) + 1)
+    frames = (t1 - t0) * fps / speed + 1          # a float: no overflow before the check
+    if not frames <= MAX_FRAMES:
+        raise InputError(f"{t1 - t0:.6g} s of run at {fps:g} fps and speed {speed:g} is "
+                         f"{frames:.3g} frames, more than {MAX_FRAMES}: a lower --fps or a "
+                         "higher --speed")
+    return np.linspace(t0, t1, int(round(frames - 1)) + 1)
 
 
 class Animator:

@@ -14,6 +14,7 @@ the best samples. Configurations near a toggle (a dyad's transmission angle belo
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -137,7 +138,13 @@ def workspace(model, point: str | None = None, ground: float = 0.0,
               cells: int = CELLS) -> Workspace:
     """The working range of ``point`` ("link.point"; default ``default_point``) with ground
     level Z = ``ground`` m in the base frame."""
+    from redyn.io.reader import MAX_LENGTH
+
     mech = model.mechanism
+    if isinstance(ground, bool) or not isinstance(ground, (int, float, np.floating)) or not (
+            math.isfinite(ground) and abs(ground) <= MAX_LENGTH):
+        raise InputError(f"--ground must be a finite height in m within ±{MAX_LENGTH:g}, got "
+                         f"{ground!r}")
     if mech.n < 2:
         raise InputError(f"'{model.name}' has one coordinate: its points move on a curve")
     point = point or default_point(model)
