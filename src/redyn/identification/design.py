@@ -225,12 +225,15 @@ def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest
 
 def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: float,
                 criterion: str, lim: Mapping[str, object], sets: Sequence[np.ndarray] = (),
-                rounds: int = 2, progress: Callable[[float], None] | None = None) -> np.ndarray:
+                rounds: int = 2, progress: Callable[[float], None] | None = None,
+                hold_ahead: bool = False) -> np.ndarray:
     """The greedy sequential design: levels (n_segments, m) V. Each segment takes the
     candidate of largest criterion (``_segment_options``, at the nominal values) whose
     segment also keeps within the limits at every parameter vector of ``sets`` (n_p,),
-    simulated alongside; where a segment has none it backtracks to the previous segment's
-    next best."""
+    simulated alongside (and with ``hold_ahead``, from whose end the machine can also hold
+    its valves closed for a segment within the limits: no drift into a stroke end the
+    next segment cannot leave); where a segment has none it backtracks to the previous
+    segment's next best."""
     stack: list[list] = []      # per planned segment: [options, chosen index, set states]
     xa, prev = pm.initial(), np.zeros(len(per))
     F = _prior(pm) + pm.fisher(xa[:, None])          # the sample at t = 0 counts too
@@ -245,6 +248,11 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
                                           PLAN_STROKE_MARGIN):
                 return None
             out.append(seg[0][:, -1].copy())
+        if hold_ahead and len(stack) < n_segments:
+            seg = pm.segment(option[2], option[1], np.zeros(len(per)), rate, pm.p_nominal)
+            if seg is None or not within(pm.motion(seg[0]), lim, PLAN_PRESSURE_MARGIN,
+                                         PLAN_STROKE_MARGIN):
+                return None
         return out
 
     closest = [math.inf, ""]      # per segment: the infeasible candidate nearest the limits
@@ -400,8 +408,13 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
     check_voltage(pm, lim["voltage"], limits)
     start = plan_start(pm, planner, lim, PLAN_PRESSURE_MARGIN)
     per = candidate_levels(pm, lim["voltage"], levels)
-    chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim,
-                         [pm.parameter_vector(v) for v in set_values[1:]], progress=progress)
+    plan_sets = [pm.parameter_vector(v) for v in set_values[1:]]
+    try:
+        chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim, plan_sets,
+                             progress=progress)
+    except InputError:          # a dead end: again, never ending where holding breaks a limit
+        chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim, plan_sets,
+                             progress=progress, hold_ahead=True)
     exc = Excitation(tuple(model.actuator_names), chosen, segment, ramp, sample_period)
     t, u = exc.times(), exc.evaluate(exc.times())
     motions, rel, reports, violations = [], [], [], []
