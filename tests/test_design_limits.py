@@ -125,3 +125,35 @@ def test_design_md_commands_work_pasted_and_name_the_circuit(tmp_path, shared_ca
     m = redyn.read_measurement(tmp_path / "run.csv")
     assert m.t[-1] == pytest.approx(1.0)
     assert all(p.is_file() for p in design_paths(out))
+
+
+def test_an_underactuated_plan_against_simulate_and_finite_differences(boom, shared_cache):
+    """The luffing boom (one cylinder, a hanging load) in joint coordinates: the planned
+    motion is simulate's, and the sensitivities of the measured channels (d, p_cap,
+    p_rod) agree with central differences of simulate (parameters moved by ±0.1 %)."""
+    pm = PlanModel(boom, default_parameters(boom), options=None, parameters=None,
+                   noise=None, use_pressures=True, sample_period=0.01, samples=40, rtol=1e-9)
+    assert pm.joint
+    X, _ = pm.segment(pm.initial(), np.zeros(1), np.array([3.0]), 1 / 0.1, pm.p_nominal)
+    u = {"lift": "ramp(0, 0.1, 0, 3)"}
+    ref = redyn.simulate(boom, u, 0.4, rtol=1e-10, output_period=0.01)
+    d, pc, pr = pm.motion(X)
+    np.testing.assert_allclose(d[:, 0], ref.d[1:, 0], atol=1e-7)
+    np.testing.assert_allclose(pc[:, 0], ref.p_cap[1:, 0], rtol=1e-5, atol=50.0)
+    assert np.ptp(d) > 1e-3                                   # the boom moved
+    J = pm.jacobian(X) / np.repeat(pm._weights, 40)[:, None]  # unweighted, channel-major
+    for k, name in enumerate(pm.names):
+        h = 1e-3 * pm.scales[k]
+        runs = [redyn.simulate(boom, u, 0.4, rtol=1e-10, output_period=0.01,
+                               parameters={name: pm.scales[k] + s * h}) for s in (1, -1)]
+        y = [np.concatenate([r.d[1:, 0], r.p_cap[1:, 0], r.p_rod[1:, 0]]) for r in runs]
+        fd = (y[0] - y[1]) / (2 * h) * pm.scales[k]
+        scale = np.repeat([pm.noise[c] for c in pm.channels], 40)
+        err = np.abs(J[:, k] - fd) / scale                    # in units of the noise
+        assert err.max() < 2e-3 * np.abs(fd / scale).max() + 1e-6, (name, err.max())
+
+
+def test_design_on_the_luffing_boom_writes_its_plan(boom, tmp_path, shared_cache):
+    design = design_experiment(boom, 1.0, sets=1)
+    assert design.limits_ok and np.isfinite(design.criterion_value)
+    assert design.d.shape == (101, 1) and np.ptp(design.d) > 1e-3

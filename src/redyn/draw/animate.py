@@ -104,7 +104,7 @@ def _check_finite(path, lines, names, data, used) -> None:
         bad = np.flatnonzero(~np.isfinite(data[:, j]))
         if bad.size:
             raise InputError(f"{path}, data row {bad[0] + 1}, column '{name}': "
-                             f"{data[bad[0], j]!r} is not a finite number")
+                             f"{float(data[bad[0], j])!r} is not a finite number")
 
 
 def frame_times(t, fps: float = 25.0, speed: float = 1.0) -> np.ndarray:

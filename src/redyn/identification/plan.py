@@ -7,7 +7,9 @@ by CVODES from compiled code (``Plant.sensitivities``, the integrator ``identify
 one segment of a multilevel plan (``excitation.py``) at a time: the segment's input is a
 ramp from level a to level b (V) over 1/rate s, then held, with a, b and the rate among
 the ODE's run-time parameters, so every segment, candidate and parameter set runs on one
-compiled library.
+compiled library. A machine with fewer cylinders than coordinates (a hanging load) is
+planned in joint coordinates, its channels the lengths d(q) and pressures the record
+measures (``plan_joint.py``).
 
 The unknowns w and the residual weights are those of :class:`~redyn.identification.
 sensitivities.Problem`: the fitted parameters normalized by their nominal values, then
@@ -28,6 +30,7 @@ import numpy as np
 
 from redyn.errors import InputError
 from redyn.identification.parameters import TYPICAL, parameter_kind
+from redyn.identification.plan_joint import JointChannels
 from redyn.identification.sensors import (
     MIN_POSITION_NOISE,
     MIN_PRESSURE_NOISE,
@@ -111,11 +114,10 @@ class PlanModel:
                  parameters: Mapping[str, float] | None, noise: Mapping[str, float] | None,
                  use_pressures: bool, sample_period: float, samples: int, rtol: float,
                  initial_q=None, initial_rod_pressure=None):
-        if not model.fully_actuated:
-            raise InputError(f"model '{model.name}' has no actuator-space form "
-                             f"({model.symbolic.inverse_reason}); designing needs it")
         self.model, m = model, model.n_act
-        self.system = system = HydraulicSystem(model, "actuator", options)
+        self.joint = not model.fully_actuated          # channels d(q), p (plan_joint.py)
+        self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
+                                               options)
         unknown = [n for n in fit if n not in system.nominal]
         if unknown:
             raise InputError(f"unknown parameter '{unknown[0]}' (known: "
@@ -137,8 +139,11 @@ class PlanModel:
         q0, pr0 = start_of(model, initial_q, initial_rod_pressure)
         z_eq = system.equilibrium(q0, pr0, self.p_nominal)
         names_z = system.state_names()
-        self.d0 = np.array([z_eq[names_z.index(f"d_{a}")] for a in model.actuator_names])
+        self._joint = JointChannels(system, q0) if self.joint else None
+        self.d0 = (self._joint.lengths(q0) if self.joint else
+                   np.array([z_eq[names_z.index(f"d_{a}")] for a in model.actuator_names]))
         self.pr0 = np.array([z_eq[names_z.index(f"p_rod_{a}")] for a in model.actuator_names])
+        self._initial: tuple[bytes, np.ndarray] | None = None
         self._areas = np.array([[a.hydraulics.area_cap, a.hydraulics.area_rod]
                                 for a in model.mechanism.actuators.values()])
 
@@ -160,15 +165,27 @@ class PlanModel:
             for a in model.actuator_names:
                 channels += [f"p_cap_{a}", f"p_rod_{a}"]
         self.channels = channels
-        self._rows = np.array([names_z.index(c) for c in channels])
         self._weights = np.array([1.0 / self.noise[c] for c in channels])
+        if self.joint:      # rows of h = [d, p_cap, p_rod] (plan_joint.py) per channel
+            outs = ([f"d_{a}" for a in model.actuator_names]
+                    + [f"p_cap_{a}" for a in model.actuator_names]
+                    + [f"p_rod_{a}" for a in model.actuator_names])
+            self._rows = np.array([outs.index(c) for c in channels])
+            return
+        self._rows = np.array([names_z.index(c) for c in channels])
         self._d_rows = np.array([names_z.index(f"d_{a}") for a in model.actuator_names])
         self._pc_rows = np.array([names_z.index(f"p_cap_{a}") for a in model.actuator_names])
         self._pr_rows = np.array([names_z.index(f"p_rod_{a}") for a in model.actuator_names])
 
+    def _rest(self):
+        """(z, ∂z/∂d, ∂z/∂p_rod) at rest at the plan's start (d0, pr0)."""
+        if self.joint:
+            return self._joint.rest(self.d0, self.pr0, self.p_nominal)
+        return tuple(np.array(v) for v in self.plant.rest_state(self.d0, self.pr0))
+
     def rest_pressures(self) -> tuple[np.ndarray, np.ndarray]:
         """(p_cap, p_rod) (m,) Pa of the rest state the plan starts from."""
-        z = np.array(self.plant.rest_state(self.d0, self.pr0)[0]).ravel()
+        z = np.ravel(self._rest()[0])
         names_z = self.system.state_names()
         return tuple(np.array([z[names_z.index(f"{c}_{a}")] for a in self.model.actuator_names])
                      for c in ("p_cap", "p_rod"))
@@ -201,14 +218,19 @@ class PlanModel:
         """The augmented state [x (n_z,), vec S (n_z n_w,)] at rest at the plan's start
         (the static balance holds the load; no hydraulic parameter enters): ∂x0/∂w from
         its dependence on the initial position and rod pressure."""
+        key = np.concatenate([self.d0, self.pr0]).tobytes()
+        if self._initial is not None and self._initial[0] == key:
+            return self._initial[1].copy()
         m, k = self.model.n_act, len(self.names)
-        z, dz_dd, dz_dp = (np.array(v) for v in self.plant.rest_state(self.d0, self.pr0))
+        z, dz_dd, dz_dp = (np.array(v) for v in self._rest())
         nz = self.system.n_z
         S0 = np.zeros((nz, self.n_w))
         S0[:, k:k + m] = dz_dd * POSITION_SCALE / self.scale[:, None]
         if self.use_pressures:
             S0[:, k + m:] = dz_dp * PRESSURE_SCALE / self.scale[:, None]
-        return np.concatenate([z.ravel() / self.scale, S0.ravel(order="F")])
+        xa = np.concatenate([z.ravel() / self.scale, S0.ravel(order="F")])
+        self._initial = (key, xa)
+        return xa.copy()
 
     def segment(self, xa: np.ndarray, start: np.ndarray, level: np.ndarray, rate: float,
                 p: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
@@ -233,6 +255,10 @@ class PlanModel:
         n_samples), rows ordered channel by channel as ``Problem.evaluate``."""
         nz, nw = self.system.n_z, self.n_w
         Sx = X[nz:].reshape(nw, nz, -1)
+        if self.joint:                   # ∂h/∂w = ∂h/∂z · diag(scale) · S, per sample
+            _, H = self._joint.evaluate(X[:nz] * self.scale[:, None])
+            dh = np.einsum("kcz,wzk->wck", H[:, self._rows, :] * self.scale[None, None, :], Sx)
+            return (dh * self._weights[None, :, None]).reshape(nw, -1).T
         w = self.scale[self._rows] * self._weights
         return (Sx[:, self._rows, :] * w[None, :, None]).reshape(nw, -1).T
 
@@ -244,6 +270,10 @@ class PlanModel:
     def motion(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(d (n_samples, m) m, p_cap, p_rod (n_samples, m) Pa) of augmented states X."""
         sc = self.scale
+        if self.joint:
+            h, _ = self._joint.evaluate(X[:self.system.n_z] * sc[:, None])
+            m = self.model.n_act
+            return tuple(h[i * m:(i + 1) * m].T for i in range(3))
         return tuple((X[r] * sc[r][:, None]).T for r in (self._d_rows, self._pc_rows,
                                                           self._pr_rows))
 
