@@ -51,7 +51,10 @@ def test_errors_name_what_is_wrong(forging, tmp_path, monkeypatch):
             keep.append(line)
     path = tmp_path / "dry.toml"
     path.write_text("\n".join(keep))
-    with pytest.raises(redyn.InputError, match=r"no \[hydraulics\] section.*FMU"):
+    # One message lists every part in the way and says what to write.
+    with pytest.raises(redyn.InputError, match=r"FMU.*lacks the \[hydraulics\] section; the "
+                       r"hydraulic fields of \[actuators\.lift\]; the hydraulic fields of "
+                       r"\[actuators\.horizontal\]\. Write them"):
         export_fmu(redyn.load_model(str(path)), tmp_path / "dry.fmu")
     # No C compiler: a CC that does not exist, or none on the PATH.
     monkeypatch.setenv("CC", str(tmp_path / "no-cc"))

@@ -41,9 +41,12 @@ from redyn.plant.compile import NEWTON_TOL, Plant, state_scale
 
 
 def c_identifier(text: str) -> str:
-    """``text`` as a C identifier (non-alphanumerics become '_')."""
-    out = re.sub(r"\W", "_", str(text), flags=re.ASCII)
-    return out if out and not out[0].isdigit() else f"_{out}"
+    """``text`` as a C identifier that CasADi also accepts in a function name: each run
+    of characters other than ASCII letters and digits becomes one '_', none at either
+    end; "model" if nothing is left, an 'm' before a leading digit ("test - rig 2" ->
+    "test_rig_2", "../../x" -> "x")."""
+    out = re.sub(r"[^A-Za-z0-9]+", "_", str(text)).strip("_")
+    return "model" if not out else f"m{out}" if out[0].isdigit() else out
 
 
 def _base(model: Model, prefix: str) -> str:

@@ -98,7 +98,8 @@ def _units(root: ET.Element, interface: Interface) -> None:
     for name in used:
         exponents, displays = UNIT_DEFINITIONS[name]
         unit = ET.SubElement(units, "Unit", {"name": name})
-        ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
+        if exponents:
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
         for display, factor in displays.items():
             ET.SubElement(unit, "DisplayUnit", {"name": display, "factor": _number(factor)})
 

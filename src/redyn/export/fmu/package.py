@@ -20,16 +20,14 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from redyn.errors import InputError, RedynError, refuse_existing
+from redyn.errors import InputError, OutputError, RedynError, refuse_existing
 from redyn.export.c import exported_functions
 from redyn.export.fmu.csource import FMI_HEADERS, PREFIX, fmu_sources
 from redyn.export.fmu.model_description import build_description, model_description
 from redyn.export.fmu.variables import Interface
-from redyn.hydraulics.paper_circuit import beyond_the_paper
-from redyn.io.files import atomic_write
+from redyn.io.files import atomic_write, output_folder
 from redyn.mechanics.model import Model
 from redyn.native.cache import OPTIMIZATION, compiler
-from redyn.plant.system import hydraulic_parameters
 
 KINDS = ("both", "cs", "me")
 #: Flags of the binary: redyn's own (native.cache), C99, only the FMI functions exported.
@@ -77,16 +75,9 @@ def build_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
     if path.suffix.lower() != ".fmu":
         raise InputError(f"{path}: an FMU's file name ends in .fmu")
     refuse_existing([path], overwrite)
+    _check_destination(path)
     cc = _compiler()
-    try:
-        hydraulic_parameters(model.mechanism)
-    except InputError as exc:
-        raise InputError(f"{exc}; an FMU simulates the drives (eq. 33), so it cannot be "
-                         "exported") from None
-    beyond = beyond_the_paper(model.mechanism)
-    if beyond is not None:
-        raise InputError(f"model '{model.name}': the FMU export knows the paper's circuit "
-                         f"only, not {beyond} (simulate, codegen and identify know it)")
+    _check_drives(model)
     if announce is not None:
         announce(f"exporting {model.name} as an FMI {version}.0 FMU (generating C, compiling "
                  "with " + Path(cc).name + ")...")
@@ -94,7 +85,8 @@ def build_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
     exported = exported_functions(model, PREFIX)
     if exported[2] is None:
         raise InputError(f"model '{model.name}' has no state-space form to export as an FMU: "
-                         f"{exported[1].get('state space (rhs, jac_rhs)', '')}")
+                         f"{exported[1].get('state space (rhs, jac_rhs)', '')}; the FMU "
+                         "carries every circuit redyn simulates, so fix that first")
     sources = fmu_sources(model, version, kind, exported)
     generated = time.perf_counter()
     folder, suffix = _platform(version)
@@ -121,6 +113,37 @@ def build_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
         _zip(root, path)
     return FmuBuild(path, version, sources.interface, folder, generated - start,
                     compiled - generated)
+
+
+def _check_drives(model: Model) -> None:
+    """InputError listing every part an FMU needs and the model lacks: the [hydraulics]
+    section and each cylinder's hydraulic fields (an FMU simulates the drives, eq. 33)."""
+    mech = model.mechanism
+    missing = ([] if mech.supply is not None else ["the [hydraulics] section"]) + [
+        f"the hydraulic fields of [actuators.{name}]" for name, act in mech.actuators.items()
+        if act.hydraulics is None]
+    if not mech.actuators:
+        missing.append("a cylinder ([actuators.NAME])")
+    if missing:
+        raise InputError(
+            f"model '{model.name}' cannot be exported as an FMU: an FMU simulates the "
+            f"electro-hydraulic drives (eq. 33), and the model lacks {'; '.join(missing)}. "
+            "Write them (docs/model-format.md, 'Hydraulic circuits': tank_pressure, a supply, "
+            "the fluid and, per cylinder, area_cap, area_rod, dead volumes, leakage, friction "
+            "and a valve), or export the mechanics alone with 'redyn codegen' or "
+            "'redyn export mjcf'")
+
+
+def _check_destination(path: Path) -> None:
+    """OutputError, before any work, if ``path`` is a folder or lies below a file."""
+    if path.is_dir():
+        raise OutputError(f"{path}: is a folder; give the FMU's file name (NAME.fmu)")
+    for parent in path.parents:
+        if parent.exists():
+            if not parent.is_dir():
+                raise OutputError(f"{path}: cannot be written, {parent} is a file and not a "
+                                  "folder; choose another --out")
+            return
 
 
 def _version(fmi_version) -> int:
@@ -171,7 +194,7 @@ def _compile(cc: str, src: Path, files, binary: Path) -> None:
 
 def _zip(root: Path, path: Path) -> None:
     """Zip ``root`` into ``path`` atomically (a temporary file renamed into place)."""
-    path.parent.mkdir(parents=True, exist_ok=True)
+    output_folder(path.parent)
     with atomic_write(path, overwrite=True, mode="wb") as fh:
         with zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
             for file in sorted(p for p in root.rglob("*") if p.is_file()):

@@ -6,23 +6,35 @@ Value references, the same in FMI 2.0 and 3.0 (m cylinders, n coordinates, n_z s
     0                 time [s] (declared in FMI 3.0 only; independent)
     u_<cyl>           valve input voltages [V]                      input, continuous
     d_<cyl>, ddot_<cyl>, p_cap_<cyl>, p_rod_<cyl>, q_<coordinate>   output, continuous
-    <parameter>       hydraulic and friction parameters, named as
+    p_supply          the supply pressure [Pa], if it is a state    output, continuous
+    <parameter>       every hydraulic parameter of the circuit, named as
                       HydraulicSystem.parameter_names ("lift.leakage")  parameter, tunable
-    initial.q_<coordinate> [rad], initial.p_rod_<cyl> [Pa]          parameter, fixed
+    initial.q_<coordinate> [rad], then ("given" mode, initial.py) initial.qdot_<coordinate>
+                      [rad/s] and initial.p_cap_<cyl> [Pa], then initial.p_rod_<cyl> [Pa],
+                      then initial.p_supply [Pa] for a supply with a state  parameter, fixed
     rtol [-]          redyn's BDF in doStep (co-simulation only)       parameter, tunable
     z.<state>         the state of eq. 33 (HydraulicSystem.state_names) local, calculated
     der(z.<state>)    its derivative                                    local, calculated
+
+Every parameter's declared min and max are exactly the values the FMU accepts when it is
+set (an open bound is the nearest double inside it: 5e-324 for "> 0", 1 - 2^-53 for
+"< 1"); the rules between parameters (``initial.margins``) are checked when a run starts.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
-from redyn.export.fmu.functions import CYLINDER_OUTPUTS, FmuFunctions
-from redyn.mechanics.mechanism import NON_NEGATIVE
+from redyn.errors import InputError
+from redyn.export.fmu.functions import CYLINDER_OUTPUTS, SUPPLY_OUTPUT, FmuFunctions
+from redyn.export.fmu.initial import initial_mode, supply_pressures
+from redyn.mechanics.mechanism import FRACTION, NON_NEGATIVE, SIGNED_FRACTION, UNIT_INTERVAL
 from redyn.plant.compile import state_scale
+from redyn.plant.simulator import MIN_RTOL
+from redyn.plant.strokes import check_dead_volumes
 from redyn.plant.system import UNITS as PARAMETER_UNITS
 
 #: FMI units: name -> (SI base-unit exponents, display units {name: factor}).
@@ -37,6 +49,9 @@ UNIT_DEFINITIONS = {
     "rad/s2": ({"rad": 1, "s": -2}, {}),
     "Pa": ({"kg": 1, "m": -1, "s": -2}, {"MPa": 1e-6, "bar": 1e-5}),
     "Pa/s": ({"kg": 1, "m": -1, "s": -3}, {"MPa/s": 1e-6}),
+    "Hz": ({"s": -1}, {}),
+    "m3/s": ({"m": 3, "s": -1}, {"l/min": 6e4}),
+    "m3/(s.Pa0.5)": ({}, {}),   # no integer base-unit exponents
     "m3": ({"m": 3}, {"l": 1e3}),
     "m2": ({"m": 2}, {"mm2": 1e6}),
     "m3/(s.Pa)": ({"kg": -1, "m": 4, "s": 1}, {}),
@@ -47,9 +62,15 @@ UNIT_DEFINITIONS = {
 }
 #: redyn's unit strings (plant.system.UNITS) as FMI unit names; "-": dimensionless.
 _FMI_UNIT = {"m^3": "m3", "m^2": "m2", "m^3/(s Pa)": "m3/(s.Pa)", "N s/m": "N.s/m",
-             "kg/m^3": "kg/m3", "-": None}
-#: Rules of the admissible values (mechanism.admissible), as the C core numbers them.
-RULES = ("positive", "non_negative", "unit_interval")
+             "kg/m^3": "kg/m3", "-": None, "m^3/s": "m3/s", "m^3/(s Pa^0.5)": "m3/(s.Pa0.5)"}
+#: The nearest doubles inside the open bounds 0 and ±1.
+TINY, BELOW_ONE = 5e-324, 1.0 - 2.0 ** -53
+#: Rules of the admissible values (mechanism.admissible): name -> (min, max, text), the
+#: bounds inclusive (None: unbounded), as declared and as the C core checks them.
+RULES = {"positive": (TINY, None, "> 0"), "non_negative": (0.0, None, ">= 0"),
+         "unit_interval": (0.0, BELOW_ONE, "in [0, 1)"), "fraction": (TINY, 1.0, "in (0, 1]"),
+         "signed_fraction": (-BELOW_ONE, BELOW_ONE, "in (-1, 1)")}
+RTOL_RANGE = (MIN_RTOL, BELOW_ONE)
 
 _PARAMETER_TEXT = {
     "dead_volume_cap": "cap-side dead volume V01 (eq. 30)",
@@ -70,8 +91,31 @@ _PARAMETER_TEXT = {
     "pilot_ratio": "counterbalance valve: pilot ratio",
     "area": "counterbalance valve: largest opening area",
     "opening_band": "counterbalance valve: pressure band over which it opens",
+    "static_friction": "static (breakaway) friction force F_s (Stribeck)",
+    "stribeck_velocity": "Stribeck velocity",
+    "discharge_coefficient": "discharge coefficient C_d of the valve's edges",
+    "overlap": "overlap of the edge, a fraction of the spool stroke (< 0: underlap)",
+    "flow_gain": "flow gain of the edge, C_d sqrt(2/rho) included",
+    "rated_flow": "servo valve: rated flow Q_N",
+    "rated_flow_b": "servo valve: rated flow of the B side",
+    "rated_pressure_drop": "servo valve: rated pressure drop over the whole valve",
+    "spool_bandwidth": "spool: bandwidth (natural frequency)",
+    "spool_damping": "spool: damping ratio",
+    "air_fraction": "fluid: entrained free-air fraction at atmospheric pressure",
+    "polytropic_exponent": "fluid: polytropic exponent of the air",
+    "atmospheric_pressure": "fluid: atmospheric pressure",
+    "pressure": "constant supply pressure P_s",
+    "pump_flow": "pump: flow Q_p",
+    "relief_setting": "relief valve: cracking pressure",
+    "relief_override": "relief valve: override (rise passing the whole pump flow)",
+    "line_volume": "supply line volume V_s",
+    "margin": "load sensing: pressure margin above the load pressure",
+    "flow_limit": "load sensing: largest pump flow",
+    "max_pressure": "load sensing: cut-off pressure",
+    "regulator_band": "load sensing: regulator band",
+    "unloading_flow": "load sensing: unloading valve flow",
+    "compensator_dp_valve": "pressure difference held by the valve's compensator",
 }
-_RULE_TEXT = {"positive": "> 0", "non_negative": ">= 0", "unit_interval": "in [0, 1)"}
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
                 "ddot": ("m/s", "velocity of cylinder '{}', positive extending"),
                 "p_cap": ("Pa", "cap-side chamber pressure of cylinder '{}'"),
@@ -133,11 +177,40 @@ class Interface:
         return next((v.vr for v in self.variables if v.group == name), -1)
 
 
-def rule(name: str) -> str:
-    """The admissible-value rule of a hydraulic parameter (mechanism.admissible)."""
+def rule(name: str, model=None) -> str:
+    """The admissible-value rule of a hydraulic parameter (a key of RULES, as
+    mechanism.admissible); a dead volume of ``model`` is "positive" where zero would let
+    its chamber empty over the working range (plant.strokes.check_dead_volumes)."""
     kind = name.rsplit(".", 1)[-1]
-    return "non_negative" if kind in NON_NEGATIVE else (
-        "unit_interval" if kind == "deadband" else "positive")
+    if kind.startswith("dead_volume_") and model is not None:
+        try:
+            check_dead_volumes(model, {name: 0.0})
+        except InputError:
+            return "positive"
+    return ("non_negative" if kind in NON_NEGATIVE else "unit_interval" if kind in UNIT_INTERVAL
+            else "fraction" if kind in FRACTION else "signed_fraction"
+            if kind in SIGNED_FRACTION else "positive")
+
+
+def _unit(kind: str) -> str | None:
+    unit = PARAMETER_UNITS.get(kind)
+    unit = _FMI_UNIT.get(unit, unit)
+    return unit if unit in UNIT_DEFINITIONS else None
+
+
+def _parameter_text(name: str) -> str:
+    parts = name.split(".")
+    kind = parts[-1]
+    if len(parts) == 1:
+        return _PARAMETER_TEXT.get(kind, kind)
+    if parts[0] == "fluid" or parts[0] == "supply":
+        return f"{parts[0]} section: " + _PARAMETER_TEXT.get(kind, kind)
+    where = f"cylinder '{parts[0]}'"
+    if len(parts) >= 3 and parts[1] == "valve":
+        where += " valve" + (f" edge {parts[2]}" if len(parts) == 4 else "")
+        if kind == "compensator_dp":
+            kind = "compensator_dp_valve"
+    return f"{where}: " + _PARAMETER_TEXT.get(kind, kind)
 
 
 def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
@@ -146,8 +219,16 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
     model, mech = system.model, system.model.mechanism
     exp = mech.experiment
     nominal = system.parameter_vector()
+    highest, rest = (float(x) for x in ca.Function("hr", [system.p], list(
+        supply_pressures(system)))(nominal))
     q0 = exp.initial_q if exp else mech.q_reference
-    p_rod0 = exp.initial_rod_pressure if exp else 0.1 * system.nominal["supply_pressure"]
+    given = initial_mode(system) == "given"
+    if given:
+        p_cap0, p_rod0 = exp.initial_pressures
+        qdot0 = np.zeros(model.n) if exp.initial_velocity is None else exp.initial_velocity
+    else:
+        p_rod0 = np.broadcast_to(exp.initial_rod_pressure if exp else 0.1 * highest,
+                                 (model.n_act,))
     coords = {c.name: c for c in mech.coordinates}
     out: list[Variable] = []
 
@@ -168,29 +249,46 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
     for c in model.coordinate_names:
         add(f"q_{c}", "output", "output", "continuous", "calculated", "rad",
             f"joint coordinate {c}: {coords[c].description}")
+    has_supply = SUPPLY_OUTPUT in system.state_names()
+    if has_supply:
+        add(SUPPLY_OUTPUT, "output", "output", "continuous", "calculated", "Pa",
+            "supply pressure p_s (a state of the pump's supply line)")
     rules = []
     for name, value in zip(system.parameter_names, nominal):
-        r, kind_ = rule(name), name.rsplit(".", 1)[-1]
+        r = rule(name, model)
         rules.append(r)
-        owner = name.split(".")[0] if "." in name else None
-        text = (f"cylinder '{owner}': " if owner else "") + _PARAMETER_TEXT[kind_]
-        add(name, "parameter", "parameter", "tunable", "exact",
-            _FMI_UNIT.get(PARAMETER_UNITS[kind_], PARAMETER_UNITS[kind_]),
-            f"{text}; must be {_RULE_TEXT[r]}", start=float(value), minimum=0.0,
-            maximum=1.0 if r == "unit_interval" else None)
+        lo, hi, need = RULES[r]
+        add(name, "parameter", "parameter", "tunable", "exact", _unit(name.rsplit(".", 1)[-1]),
+            f"{_parameter_text(name)}; must be {need}", start=float(value), minimum=lo,
+            maximum=hi)
     for c, value in zip(model.coordinate_names, q0):
         add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", "rad",
-            f"initial joint coordinate {c}, at rest (redyn.simulate's initial_q)",
-            start=float(value))
-    for a in system.actuator_names:
+            f"initial joint coordinate {c} (redyn.simulate's initial_q)", start=float(value))
+    if given:
+        for c, value in zip(model.coordinate_names, qdot0):
+            add(f"initial.qdot_{c}", "initial", "parameter", "fixed", "exact", "rad/s",
+                f"initial joint velocity of {c} (the file's initial_velocity)",
+                start=float(value))
+        for a, value in zip(system.actuator_names, p_cap0):
+            add(f"initial.p_cap_{a}", "initial", "parameter", "fixed", "exact", "Pa",
+                f"initial cap-side pressure of '{a}' (absolute, the file's initial_pressures)",
+                start=float(value), minimum=TINY)
+    for a, value in zip(system.actuator_names, p_rod0):
         add(f"initial.p_rod_{a}", "initial", "parameter", "fixed", "exact", "Pa",
-            f"initial rod-side pressure of '{a}' (absolute); the cap side follows from the "
-            "static balance A1 P1 - A2 P2 = f, J^T f = G", start=float(p_rod0), minimum=0.0)
+            f"initial rod-side pressure of '{a}' (absolute)" + (
+                "" if given else "; at rest, the cap side follows from the static balance "
+                "A1 P1 - A2 P2 = f, J^T f = G"), start=float(value), minimum=TINY)
+    if has_supply:
+        ps0 = exp.initial_supply_pressure if exp else None
+        add("initial.p_supply", "initial", "parameter", "fixed", "exact", "Pa",
+            "initial supply pressure (absolute); if not set, the supply's pressure with every "
+            "valve closed for the parameters of the run",
+            start=float(rest if ps0 is None else ps0), minimum=TINY)
     if kind in ("cs", "both"):
         add("rtol", "rtol", "parameter", "tunable", "exact", None,
             "relative (= absolute) tolerance of redyn's BDF in doStep, on the state scaled "
             "to m, rad, 0.1 m/s, MPa; the importer's tolerance if not set", start=1e-6,
-            minimum=0.0, maximum=1.0)
+            minimum=RTOL_RANGE[0], maximum=RTOL_RANGE[1])
     first_state = len(out)
     names, scale = system.state_names(), state_scale(system)
     for i, name in enumerate(names):

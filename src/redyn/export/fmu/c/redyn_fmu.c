@@ -5,9 +5,12 @@
  * redyn's HydraulicSystem.parameter_vector and .equilibrium refuse it, and the call
  * returns RF_ERROR: nothing is computed from an inadmissible value, no NaN leaves.
  *
- * The initial state is rest at the joint angles initial.q_* with rod-side pressures
- * initial.p_rod_*, the cap-side pressures from the static balance A1 P1 - A2 P2 = f,
- * J^T f = G (redyn.simulate's initial state). Co-simulation steps integrate eq. 33 with
+ * The initial state is redyn.simulate's (HydraulicSystem.experiment_state): rest at the
+ * joint angles initial.q_* with rod-side pressures initial.p_rod_*, the cap-side
+ * pressures from the static balance A1 P1 - A2 P2 = f, J^T f = G; or (RF_GIVEN) both
+ * chamber pressures and the joint velocities initial.qdot_* given; spools closed; a
+ * supply whose pressure is a state (RF_HAS_PS) at initial.p_supply, or, if that is not
+ * set, at its pressure with every valve closed. Co-simulation steps integrate eq. 33 with
  * the inputs held by redyn's BDF (rf_model_step, re-entrant); model exchange gives the
  * right-hand side, and directional derivatives from its exact Jacobian.
  */
@@ -22,13 +25,9 @@
 #define IN_RANGE(vr, first, n) ((vr) >= (unsigned)(first) && (vr) < (unsigned)(first) + (unsigned)(n))
 #define N_ROWS (RF_N_Z + RF_N_Y)   /* rows of the Jacobian: zdot, y; columns: z, u */
 
-static const char* const rule_text[] = {"> 0", ">= 0", "in [0, 1)"};
-
-static int admissible(int rule, double v) {
-  if (!isfinite(v)) return 0;
-  if (rule == RF_RULE_NON_NEGATIVE) return v >= 0;
-  if (rule == RF_RULE_UNIT_INTERVAL) return v >= 0 && v < 1;
-  return v > 0;
+/* Parameter k may take exactly the values of its declared range [min, max]. */
+static int admissible(int k, double v) {
+  return isfinite(v) && v >= rf_p_min[k] && v <= rf_p_max[k];
 }
 
 static const char* name_of(unsigned vr) {
@@ -67,23 +66,33 @@ void rf_reset(rf_instance* inst) {
   memset(&inst->v, 0, sizeof inst->v);
   memcpy(inst->v.p, rf_p_start, sizeof inst->v.p);
   memcpy(inst->v.q0, rf_q0_start, sizeof inst->v.q0);
+  memcpy(inst->v.qdot0, rf_qdot0_start, sizeof inst->v.qdot0);
+  memcpy(inst->v.pcap0, rf_pcap0_start, sizeof inst->v.pcap0);
   memcpy(inst->v.prod0, rf_prod0_start, sizeof inst->v.prod0);
+  inst->v.ps0 = rf_ps0_start;
+  inst->v.ps0_set = RF_PS0_GIVEN;
   inst->v.rtol = RF_DEFAULT_RTOL;
   inst->v.phase = RF_INSTANTIATED;
 }
 
 /* ---------------------------------------------------------------- checks of the model */
 
-/* supply_pressure > tank_pressure + compensator_dp (HydraulicSystem.parameter_vector). */
+/* The rules between parameters (initial.py margins, hydraulics.rules.check_values). */
 static int check_parameters(rf_instance* inst) {
-  const double* p = inst->v.p;
+  double margins[RF_N_MARGINS];
+  int k;
   if (inst->v.p_checked) return RF_OK;
-  if (!(p[RF_P_SUPPLY] > p[RF_P_TANK] + p[RF_P_COMPENSATOR])) {
-    rf_message(inst, RF_ERROR, "supply_pressure must exceed tank_pressure + compensator_dp, "
-               "got %.6g Pa <= %.6g + %.6g Pa", p[RF_P_SUPPLY], p[RF_P_TANK],
-               p[RF_P_COMPENSATOR]);
+  if (rf_model_margins(inst->v.p, margins) != 0) {
+    rf_message(inst, RF_ERROR, "the rules between the parameters cannot be evaluated (not "
+               "finite)");
     return RF_ERROR;
   }
+  for (k = 0; k < RF_N_MARGINS; ++k)
+    if (!(rf_margin_strict[k] ? margins[k] > 0 : margins[k] >= 0)) {
+      rf_message(inst, RF_ERROR, "%s (short by %.6g); change the parameters before the run "
+                 "starts", rf_margin_text[k], -margins[k]);
+      return RF_ERROR;
+    }
   inst->v.p_checked = 1;
   return RF_OK;
 }
@@ -97,44 +106,64 @@ static void describe_q0(const rf_instance* inst, char* text, size_t size) {
                              rf_names[RF_VR_Q0 + i], inst->v.q0[i] * 180.0 / 3.14159265358979323846);
 }
 
-/* The rest state of initial.q_*, initial.p_rod_* (HydraulicSystem.equilibrium). */
+static int check_pressure(rf_instance* inst, unsigned vr, double value, double low,
+                          const char* low_text, double highest) {
+  if (value > low && value <= highest) return RF_OK;
+  rf_message(inst, RF_ERROR, "inconsistent initial state: %s = %.4g MPa must lie in (%s, P_s = "
+             "%.4g MPa], P_s the supply's highest pressure", rf_names[vr], value / 1e6, low_text,
+             highest / 1e6);
+  return RF_ERROR;
+}
+
+/* The initial state of the initial.* parameters (HydraulicSystem.experiment_state). */
 static int initial_state(rf_instance* inst) {
-  double z[RF_N_Z], d[RF_N_ACT], p_cap[RF_N_ACT], residual = 0, scale = 1;
-  double ps = inst->v.p[RF_P_SUPPLY];
+  double z[RF_N_Z], d[RF_N_ACT], p_cap[RF_N_ACT], residual = 0, scale = 1, hi = 0, rest = 0;
   char where[512];
   int i, status;
   describe_q0(inst, where, sizeof where);
-  status = rf_model_rest(inst->v.q0, inst->v.prod0, z, d, p_cap, &residual, &scale);
+  status = rf_model_initial(inst->v.q0, inst->v.qdot0, inst->v.pcap0, inst->v.prod0,
+                            &inst->v.ps0, inst->v.p, z, d, p_cap, &residual, &scale, &hi,
+                            &rest);
   if (status != 0 || !all_finite(z, RF_N_Z) || !all_finite(d, RF_N_ACT)
       || !isfinite(residual)) {
     rf_message(inst, RF_ERROR, "the initial configuration (%s) is singular or unreachable: "
                "its kinematics is not finite", where);
     return RF_ERROR;
   }
-  if (residual > RF_EQUILIBRIUM_TOL * scale) {
+  if (!RF_GIVEN && residual > RF_EQUILIBRIUM_TOL * scale) {
     rf_message(inst, RF_ERROR, "the initial configuration (%s) is not a static equilibrium: "
                "the cylinders cannot hold the unactuated coordinates (residual %.3g N m)",
                where, residual);
     return RF_ERROR;
   }
   for (i = 0; i < RF_N_ACT; ++i) {
-    if (!(inst->v.prod0[i] > 0 && inst->v.prod0[i] <= ps)) {
-      rf_message(inst, RF_ERROR, "inconsistent initial state: %s = %.4g MPa must lie in "
-                 "(0, P_s = supply_pressure = %.4g MPa]", rf_names[RF_VR_PROD0 + i],
-                 inst->v.prod0[i] / 1e6, ps / 1e6);
+    if (check_pressure(inst, RF_VR_PROD0 + i, inst->v.prod0[i], 0, "0", hi) != RF_OK)
       return RF_ERROR;
-    }
-    if (!(p_cap[i] > 0 && p_cap[i] <= ps)) {
+    if (RF_GIVEN) {
+      if (check_pressure(inst, RF_VR_PCAP0 + i, inst->v.pcap0[i], 0, "0", hi) != RF_OK)
+        return RF_ERROR;
+    } else if (!(p_cap[i] > 0 && p_cap[i] <= hi)) {
       rf_message(inst, RF_ERROR, "inconsistent initial state: holding cylinder '%s' at rest "
                  "(%s) needs a cap pressure of %.4g MPa, outside (0, P_s = %.4g MPa]; change "
                  "%s or the initial angles", rf_actuator_names[i], where, p_cap[i] / 1e6,
-                 ps / 1e6, rf_names[RF_VR_PROD0 + i]);
+                 hi / 1e6, rf_names[RF_VR_PROD0 + i]);
       return RF_ERROR;
     }
     if (!(d[i] >= rf_d_min[i] && d[i] <= rf_d_max[i])) {
       rf_message(inst, RF_ERROR, "inconsistent initial state: cylinder '%s' length %.6g m "
                  "(%s) lies outside its stroke [%.6g, %.6g] m", rf_actuator_names[i], d[i],
                  where, rf_d_min[i], rf_d_max[i]);
+      return RF_ERROR;
+    }
+  }
+  if (RF_HAS_PS) {
+    if (!inst->v.ps0_set) z[RF_N_Z - 1] = rest;    /* the pressure with the valves closed */
+    else if (check_pressure(inst, RF_VR_PS0, inst->v.ps0, inst->v.p[RF_P_TANK] * (1 - 1e-15),
+                            "tank_pressure", hi) != RF_OK)
+      return RF_ERROR;
+    if (!isfinite(z[RF_N_Z - 1])) {
+      rf_message(inst, RF_ERROR, "the supply's pressure at rest is not finite for these "
+                 "parameters");
       return RF_ERROR;
     }
   }
@@ -193,9 +222,9 @@ static int ensure_jacobian(rf_instance* inst) {
 
 int rf_propose_tolerance(rf_instance* inst, double tolerance) {
   if (inst->v.rtol_set) return RF_OK;        /* the rtol parameter, set explicitly, wins */
-  if (!(tolerance >= 100 * DBL_EPSILON && tolerance < 1)) {
+  if (!(tolerance >= RF_MIN_RTOL && tolerance <= RF_MAX_RTOL)) {
     rf_message(inst, RF_WARNING, "the tolerance %g is outside [%g, 1): rtol stays %g",
-               tolerance, 100 * DBL_EPSILON, inst->v.rtol);
+               tolerance, RF_MIN_RTOL, inst->v.rtol);
     return RF_WARNING;
   }
   inst->v.rtol = tolerance;
@@ -215,7 +244,15 @@ int rf_get(rf_instance* inst, unsigned vr, double* value) {
   else if (IN_RANGE(vr, RF_VR_U, RF_N_U)) *value = inst->v.u[vr - RF_VR_U];
   else if (IN_RANGE(vr, RF_VR_P, RF_N_P)) *value = inst->v.p[vr - RF_VR_P];
   else if (IN_RANGE(vr, RF_VR_Q0, RF_N_Q)) *value = inst->v.q0[vr - RF_VR_Q0];
+  else if (RF_GIVEN && IN_RANGE(vr, RF_VR_QDOT0, RF_N_Q)) *value = inst->v.qdot0[vr - RF_VR_QDOT0];
+  else if (RF_GIVEN && IN_RANGE(vr, RF_VR_PCAP0, RF_N_ACT)) *value = inst->v.pcap0[vr - RF_VR_PCAP0];
   else if (IN_RANGE(vr, RF_VR_PROD0, RF_N_ACT)) *value = inst->v.prod0[vr - RF_VR_PROD0];
+  else if (RF_HAS_PS && vr == RF_VR_PS0) {
+    if (!inst->v.ps0_set) {            /* the pressure at rest, for the parameters now */
+      if (ensure_state(inst) != RF_OK) return RF_ERROR;
+      *value = inst->v.z[RF_N_Z - 1];
+    } else *value = inst->v.ps0;
+  }
   else if (RF_HAS_RTOL && vr == RF_VR_RTOL) *value = inst->v.rtol;
   else if (IN_RANGE(vr, RF_VR_Y, RF_N_Y)) {
     if (ensure_outputs(inst) != RF_OK) return RF_ERROR;
@@ -256,24 +293,35 @@ int rf_set(rf_instance* inst, unsigned vr, double value) {
     inst->v.u[vr - RF_VR_U] = value;
   } else if (IN_RANGE(vr, RF_VR_P, RF_N_P)) {
     int k = (int)(vr - RF_VR_P);
-    if (!admissible(rf_p_rule[k], value))
-      return refuse(inst, vr, value, rule_text[rf_p_rule[k]], inst->v.p[k]);
+    if (!admissible(k, value))
+      return refuse(inst, vr, value, rf_p_need[k], inst->v.p[k]);
     inst->v.p[k] = value;
     inst->v.p_checked = 0;
+    if (inst->v.phase < RF_RUNNING) inst->v.z_ready = 0;   /* the initial state follows p */
   } else if (IN_RANGE(vr, RF_VR_Q0, RF_N_Q)) {
     if (fixed_after_initialization(inst, vr)) return RF_ERROR;
     if (!isfinite(value)) return refuse(inst, vr, value, "an angle in rad",
                                         inst->v.q0[vr - RF_VR_Q0]);
     inst->v.q0[vr - RF_VR_Q0] = value;
     inst->v.z_ready = 0;
-  } else if (IN_RANGE(vr, RF_VR_PROD0, RF_N_ACT)) {
+  } else if (RF_GIVEN && IN_RANGE(vr, RF_VR_QDOT0, RF_N_Q)) {
+    if (fixed_after_initialization(inst, vr)) return RF_ERROR;
+    if (!isfinite(value)) return refuse(inst, vr, value, "a velocity in rad/s",
+                                        inst->v.qdot0[vr - RF_VR_QDOT0]);
+    inst->v.qdot0[vr - RF_VR_QDOT0] = value;
+    inst->v.z_ready = 0;
+  } else if (IN_RANGE(vr, RF_VR_PROD0, RF_N_ACT) || (RF_GIVEN && IN_RANGE(vr, RF_VR_PCAP0, RF_N_ACT))
+             || (RF_HAS_PS && vr == RF_VR_PS0)) {
+    double* slot = IN_RANGE(vr, RF_VR_PROD0, RF_N_ACT) ? &inst->v.prod0[vr - RF_VR_PROD0]
+                   : vr == RF_VR_PS0 ? &inst->v.ps0 : &inst->v.pcap0[vr - RF_VR_PCAP0];
     if (fixed_after_initialization(inst, vr)) return RF_ERROR;
     if (!(isfinite(value) && value > 0))
-      return refuse(inst, vr, value, "> 0 Pa (absolute)", inst->v.prod0[vr - RF_VR_PROD0]);
-    inst->v.prod0[vr - RF_VR_PROD0] = value;
+      return refuse(inst, vr, value, "> 0 Pa (absolute)", *slot);
+    *slot = value;
+    if (vr == RF_VR_PS0) inst->v.ps0_set = 1;
     inst->v.z_ready = 0;
   } else if (RF_HAS_RTOL && vr == RF_VR_RTOL) {
-    if (!(value >= 100 * DBL_EPSILON && value < 1))
+    if (!(value >= RF_MIN_RTOL && value <= RF_MAX_RTOL))
       return refuse(inst, vr, value, "in [2.2e-14, 1)", inst->v.rtol);
     inst->v.rtol = value;
     inst->v.rtol_set = 1;

@@ -30,7 +30,11 @@ typedef struct {
   double u[RF_N_U];            /* V, valve inputs */
   double p[RF_N_P];            /* hydraulic and friction parameters (SI) */
   double q0[RF_N_Q];           /* rad, initial joint coordinates */
+  double qdot0[RF_N_Q];        /* rad/s, initial joint velocities (RF_GIVEN) */
+  double pcap0[RF_N_ACT];      /* Pa, initial cap-side pressures (RF_GIVEN) */
   double prod0[RF_N_ACT];      /* Pa, initial rod-side pressures */
+  double ps0;                  /* Pa, initial supply pressure (RF_HAS_PS) */
+  int ps0_set;                 /* ps0 given (else: the supply's pressure at rest) */
   double rtol;                 /* -, redyn's BDF in doStep */
   double z[RF_N_Z];            /* state of eq. 33 (SI) */
   double zdot[RF_N_Z];         /* cache: dz/dt */
