@@ -34,7 +34,7 @@ from redyn.control.controllers import CONTROLLERS, MEASURED, REFERENCE
 from redyn.control.feedforward import feedforward
 from redyn.control.result import ClosedLoopResult
 from redyn.control.trajectory import check_trajectory, trajectory
-from redyn.control.trim import trim, trimmable
+from redyn.control.trim import trim
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.native.bdf import STATUS
