@@ -35,24 +35,31 @@ from redyn.control.feedforward import feedforward
 from redyn.control.result import ClosedLoopResult
 from redyn.control.trajectory import check_trajectory, trajectory
 from redyn.control.trim import trim
+from redyn.control.tuning import tune
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.native.bdf import STATUS
 from redyn.plant import reuse
 from redyn.plant.compile import Plant
 from redyn.plant.events import column_major, simulation_warnings
+from redyn.plant.initial_state import InitialState, initial_state
 from redyn.plant.result import DERIVED_SERIES, supply_series
 from redyn.plant.simulator import MIN_RTOL
 from redyn.plant.system import SystemOptions
 
 MAX_STEPS = 100000
+#: the most control periods of one closed-loop run (each holds the state: 1e6 x 12 x 8 B)
+MAX_PERIODS = 1_000_000
+#: s, the shortest control period (a µs: faster than any valve)
+MIN_CONTROL_PERIOD = 1e-6
 _LOOPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # Plant -> _Loop
 
 
 class Measured(NamedTuple):
     """What a Python controller sees at one sample: measured d (m), ḋ (m/s), p_cap, p_rod
     (Pa), and the reference d_ref (m), ḋ_ref (m/s), u_ff (V; zeros without feedforward);
-    each (m,). (A named tuple: made every control period, it must cost little.)"""
+    each (m,); and the coordinates q (n,) rad, q̇ (n,) rad/s (exact, e.g. a hanging
+    load's sway angle). (A named tuple: made every control period, it must cost little.)"""
 
     d: np.ndarray
     ddot: np.ndarray
@@ -61,6 +68,8 @@ class Measured(NamedTuple):
     d_ref: np.ndarray
     ddot_ref: np.ndarray
     u_ff: np.ndarray
+    q: np.ndarray | None = None
+    qdot: np.ndarray | None = None
 
 
 class _Loop:
@@ -73,7 +82,8 @@ class _Loop:
         z = x * ca.DM(plant.scale)
         y = ca.vertcat(*[ca.substitute(s.outputs[k], s.z, z) for k in MEASURED])
         self.y_sym, self.x_sym = y, x
-        self.measure = plant.native_function(ca.Function("redyn_measure", [x], [y]))
+        yq = ca.vertcat(y, *[ca.substitute(s.outputs[k], s.z, z) for k in ("q", "qdot")])
+        self.measure = plant.native_function(ca.Function("redyn_measure", [x], [yq]))
 
     def controller_function(self, ctrl, n_law: int) -> ca.Function:
         """ctrl(t, x, r, xc, cp) with cp = [quantization (4m), the law's parameters]."""
@@ -118,6 +128,13 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     exp = model.mechanism.experiment
     duration = _positive("the duration", duration if duration is not None else
                          (exp.duration if exp else None))
+    if T < MIN_CONTROL_PERIOD or duration / T > MAX_PERIODS:
+        raise InputError(f"control_period (--control-period) {T:g} s over {duration:g} s is "
+                         f"{duration / T:.3g} periods: the limits are a period of at least "
+                         f"{MIN_CONTROL_PERIOD:g} s and at most {MAX_PERIODS:.0e} periods a run; "
+                         f"give a control period of at least "
+                         f"{max(MIN_CONTROL_PERIOD, duration / MAX_PERIODS):.3g} s or a "
+                         "shorter duration")
     N = round(duration / T)
     if abs(N * T - duration) > 1e-9 * duration:
         raise InputError(f"the duration {duration:g} s must be a whole number of control "
@@ -134,9 +151,6 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     if plant is None:            # (reused in-process: a repeated run compiles nothing)
         plant = reuse.plant(model, None, options)
     system, m = plant.system, model.n_act
-    if system.coordinates != "actuator":
-        raise InputError("closed-loop simulation needs the actuator-space system "
-                         "(a fully actuated machine)")
     loop = _LOOPS.get(plant) or _LOOPS.setdefault(plant, _Loop(plant))
     p = system.parameter_vector(parameters)
     pars = dict(zip(system.parameter_names, p))
@@ -151,13 +165,20 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
 
     # The reference on the samples, the feedforward at the middle of each period.
     t_k = np.arange(N + 1) * T
-    if z0 is None and reference is None:
-        if exp is None:
-            raise InputError("give a reference or z0 (the model has no experiment)")
-        z0 = system.experiment_state(p)      # every initial form of the [experiment]
+    given = None if z0 is None else initial_state(system, p, z0=z0)
+    if given is None and reference is None and exp is None:
+        raise InputError("give a reference or z0 (the model has no experiment)")
+    file_state = given
+    if file_state is None and exp is not None:
+        try:
+            file_state = initial_state(system, p)
+        except InputError as exc:
+            if reference is None:
+                raise
+            file_state = exc                # (stated if the start needs it)
     if reference is None:
         reference = {a: float(v) for a, v in zip(model.actuator_names,
-                                                 np.asarray(z0)[:4 * m:4])}
+                                                 _lengths(system, file_state.z, p))}
     traj = trajectory(model, reference)
     d_ref, dd_ref, _, _ = traj.evaluate(t_k)
     check_trajectory(model, t_k, d_ref, every=max(1, round(0.01 / T)))
@@ -167,11 +188,16 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         ff = feedforward(model, traj, t_k[:-1] + T / 2, parameters=parameters, system=system)
         u_ff[:-1] = ff.u
         u_ff[-1] = ff.u[-1]
-    if z0 is None:
-        z0 = _start(system, model, exp, d_ref[0], dd_ref[0], p)
-    z0 = np.asarray(z0, float)
-    if z0.shape != (system.n_z,) or not np.all(np.isfinite(z0)):
-        raise InputError(f"z0 must be {system.n_z} finite numbers ({', '.join(system.state_names())})")
+    if given is not None:
+        z0, u0, how = given.z, None, given.how
+    else:
+        z0, u0, how = _start(system, file_state, d_ref[0], dd_ref[0], p)
+    tuning = None
+    if builtin and ctrl.needs_tuning:
+        u_tune = u0 if u0 is not None else trim_or_closed(system, z0, p)
+        tuning = tune(system, z0, u_tune, p, T)
+        ctrl = replace(ctrl, **{k: v for k, v in (("kp", tuning.kp), ("ki", tuning.ki))
+                               if getattr(ctrl, k) is None})
 
     rng = np.random.default_rng(seed)
     noise_std = _per_signal(noise, m, "noise")
@@ -186,9 +212,9 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         fn = loop.controller_function(ctrl, len(cp_law))
         sampled = plant.sampled_loop(fn)
         prepared = time.perf_counter()
+        xc0 = bumpless(cp_law, m, u0, u_ff[0])
         status, X, U, _, stats = sampled.run(x0, p, R[:-1], np.concatenate([quant, cp_law]),
-                                             np.zeros(ctrl.n_state(m)), 0.0, T, rtol, atol,
-                                             MAX_STEPS)
+                                             xc0, 0.0, T, rtol, atol, MAX_STEPS)
         message = "" if status == "ok" else (
             f"{status} at t = {len(X) * T:.6g} s (period {len(X)} from 0)")
     else:
@@ -203,7 +229,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     stats = {"method": "bdf", "rtol": rtol, "atol": atol, "fallbacks": (),
              "wall_seconds": wall, "prepare_seconds": prepared - start,
              "control_period": T, "controller": getattr(ctrl, "name", "python"),
-             "compiled_controller": builtin, **stats}
+             "compiled_controller": builtin, "initial_state": how,
+             "tuning": tuning.describe() if tuning is not None else "", **stats}
     result = _result(plant, t_k[idx], Z[idx], U[idx], p, d_ref[idx], status, message, stats)
     if status != "ok":
         raise SimulationError(f"the closed loop stopped: {message}", t=float(t_k[k_done]),
@@ -220,6 +247,7 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
     stepper.p[:n_p] = p
     measure = loop.measure.lean_on(stepper.x)       # y from the stepper's state, in place
     y_now, call = measure.y[0], measure.call
+    n_q = loop.system.model.n
     X, U = np.zeros((N, len(x0))), np.zeros((N, m))
     noisy, qmask = bool(np.any(noise_std)), quant > 0
     quantized, q_step = bool(qmask.any()), np.where(qmask, quant, 1.0)
@@ -235,11 +263,12 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
         if call():
             return _failed(X, U, k, stepper, f"the measured signals are not finite at "
                            f"t = {t:.6g} s")
-        y = y_now + Noise[k] if noisy else y_now.copy()
+        y = y_now[:4 * m] + Noise[k] if noisy else y_now[:4 * m].copy()
         if quantized:
             y = np.where(qmask, np.round(y / q_step) * quant, y)
-        sig = Measured(y[:m], y[m:2 * m], y[2 * m:3 * m], y[3 * m:], D_ref[k], DD_ref[k],
-                       U_ff[k])
+        sig = Measured(y[:m], y[m:2 * m], y[2 * m:3 * m], y[3 * m:4 * m], D_ref[k],
+                       DD_ref[k], U_ff[k], y_now[4 * m:4 * m + n_q].copy(),
+                       y_now[4 * m + n_q:].copy())
         try:
             u = ctrl(t, sig)
         except Exception as exc:     # noqa: BLE001  (the user's code: report and keep the run)
@@ -292,18 +321,57 @@ def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLo
     return replace(result, warnings=simulation_warnings(result, system, J))
 
 
-def _start(system, model, exp, d0, dd0, p) -> np.ndarray:
-    """z0 at the reference's start: trimmed (``trim``) where trim handles the circuit, else
-    at rest at the lengths d0 (m,) m with the experiment's rod pressures (2 MPa without),
-    the cap pressures from the static balance, the spools centred and the supply at rest
-    (``HydraulicSystem.equilibrium``)."""
+def _lengths(system, z, p) -> np.ndarray:
+    """d (m,) m at the state z."""
+    return np.asarray(system.output_function(0, z, np.zeros(system.n_act), p)[0]).ravel()
+
+
+def _start(system, file_state, d0, dd0, p):
+    """(z0, u0, how): the model file's initial state (``plant.initial_state``) when the
+    reference starts there at rest and the file gives the chamber pressures; else the
+    operating point trimmed at the reference's start (``trim``); InputError with trim's
+    reason (and the file's, if it had one) when neither exists."""
+    at_file = (isinstance(file_state, InitialState) and not np.any(dd0)
+               and np.allclose(_lengths(system, file_state.z, p), d0, rtol=0, atol=1e-9))
+    if at_file and file_state.rule == "file":
+        return file_state.z, None, file_state.how
+    q_guess = None
+    if system.coordinates == "joint" and isinstance(file_state, InitialState):
+        q_guess = file_state.z[:system.model.n]
     try:
-        trimmable(system, p)
+        op = trim(system, d0, dd0 if system.coordinates == "actuator" else None, p,
+                  q_guess=q_guess)
+    except InputError as exc:
+        if at_file:
+            return file_state.z, None, f"{file_state.how} (trim refused: {exc})"
+        extra = (f"; the model file's initial state: {file_state}"
+                 if isinstance(file_state, InputError) else "")
+        raise InputError(f"the closed loop cannot start at the reference's start: {exc}"
+                         f"{extra} — start the reference at the file's initial lengths or "
+                         "give z0") from None
+    return op.z, op.u, (f"trimmed at the reference's start (d = {np.round(d0, 6).tolist()} m, "
+                        f"ḋ = {np.round(dd0, 6).tolist()} m/s; {op.how})")
+
+
+def trim_or_closed(system, z0, p) -> np.ndarray:
+    """Inputs to tune about at a given state z0: trimmed at its lengths if possible, else
+    zero."""
+    try:
+        return trim(system, _lengths(system, z0, p), None, p).u
     except InputError:
-        q0, _ = model.from_actuator(d0, np.zeros_like(d0))
-        rod = exp.initial_rod_pressure if exp is not None else None
-        return system.equilibrium(q0, 2e6 if rod is None else rod, p)
-    return trim(system, d0, dd0, p).z
+        return np.zeros(system.n_act)
+
+
+def bumpless(cp, m: int, u0, u_ff0) -> np.ndarray:
+    """The controllers' integrator state at the start (m,) such that their first output
+    is the trimmed input u0 (V) with zero error: ki xc = e(u0) − e(u_ff) (zeros without u0
+    or where ki = 0)."""
+    if u0 is None:
+        return np.zeros(m)
+    ki, u_db, use_ff = cp[m:2 * m], cp[3 * m:4 * m], cp[5 * m + 2]
+    eff = lambda u: np.sign(u) * np.maximum(np.abs(u) - u_db, 0.0)
+    need = eff(np.asarray(u0, float)) - use_ff * eff(np.asarray(u_ff0, float))
+    return np.where(ki > 0, need / np.where(ki > 0, ki, 1.0), 0.0)
 
 
 def _held(U: np.ndarray, k_done: int, m: int) -> np.ndarray:

@@ -14,7 +14,10 @@ valve's full opening ±1/k_v:
 * ``ModelBasedController``: the feedforward of ``feedforward.py`` (the inverse model
   along the reference) plus feedback, v = e(u_ff) + K_p e + K_d (ḋ_ref − ḋ) + K_i ∫e.
 
-Gains are per cylinder (scalars broadcast); units V/m, V s/m, V/(m s).
+Gains are per cylinder (scalars broadcast); units V/m, V s/m, V/(m s). A gain left at
+None is tuned from the linearized plant at the start of the run (``tuning.py``: the
+crossover a tenth below the lowest hydraulic mode); the run's ``stats["tuning"]`` says
+what was chosen.
 """
 
 from __future__ import annotations
@@ -31,11 +34,45 @@ MEASURED = ("d", "ddot", "p_cap", "p_rod")
 REFERENCE = ("d_ref", "ddot_ref", "u_ff")
 
 
-def _gains(value, m: int, what: str) -> np.ndarray:
-    g = np.broadcast_to(np.asarray(value, float), (m,)).copy()
+def check_gain(value, what: str):
+    """value as given (None: tuned at the start), a number or a sequence of numbers, each
+    finite and >= 0; else InputError naming the gain."""
+    if value is None:
+        return None
+    items = value if isinstance(value, (list, tuple, np.ndarray)) else [value]
+    items = np.ravel(np.asarray(items, dtype=object)) if isinstance(items, np.ndarray) else items
+    if not len(items) or not all(isinstance(x, (int, float, np.integer, np.floating))
+                                 and not isinstance(x, (bool, np.bool_)) for x in items):
+        raise InputError(f"the gain {what} must be a number or one number per cylinder, "
+                         f"got {value!r}")
+    g = np.asarray(items, float)
     if not np.all(np.isfinite(g)) or np.any(g < 0):
-        raise InputError(f"{what} must be finite and >= 0 per cylinder, got {value!r}")
-    return g
+        raise InputError(f"the gain {what} must be finite and >= 0, got {value!r}")
+    return value
+
+
+def _gains(value, m: int, what: str, names=()) -> np.ndarray:
+    g = np.asarray(check_gain(value, what), float).ravel()
+    if g.size not in (1, m):
+        raise InputError(f"the gain {what} has {g.size} values; give one number or {m}, one "
+                         f"per cylinder ({', '.join(names)})")
+    return np.broadcast_to(g, (m,)).copy()
+
+
+class _Gains:
+    """Validation of the gains at construction (a dataclass mixin)."""
+
+    def __post_init__(self):
+        for k in ("kp", "ki", "kd"):
+            if hasattr(self, k):
+                check_gain(getattr(self, k), k)
+        w = self.width
+        if isinstance(w, bool) or not isinstance(w, (int, float)) or not (np.isfinite(w) and w > 0):
+            raise InputError(f"width must be a positive number of volts, got {w!r}")
+
+    @property
+    def needs_tuning(self) -> bool:
+        return any(getattr(self, k, 0.0) is None for k in ("kp", "ki", "kd"))
 
 
 def effective(u, u_db):
@@ -50,14 +87,15 @@ def through_deadband(v, u_db, width, u_max):
 
 
 @dataclass(frozen=True)
-class PIController:
+class PIController(_Gains):
     """Per-cylinder PI position control with valve-deadband compensation.
 
-    kp (V/m), ki (V/(m s)); deadband_compensation: jump the deadband (``u_db`` from the
-    model's valve); width (V) of the ramp through it."""
+    kp (V/m), ki (V/(m s)): numbers, one per cylinder, or None (default: tuned from the
+    linearized plant at the start, ``tuning.py``); deadband_compensation: jump the
+    deadband (``u_db`` from the model's valve); width (V) of the ramp through it."""
 
-    kp: object = 1000.0      # tuned on the forging manipulator: higher gains excite the
-    ki: object = 500.0       # lightly damped hydraulic modes (8-14 Hz) into oscillation
+    kp: object = None
+    ki: object = None
     deadband_compensation: bool = True
     width: float = 0.05
     uses_feedforward: bool = field(default=False, init=False)
@@ -78,13 +116,13 @@ class PIController:
 
 
 @dataclass(frozen=True)
-class ModelBasedController:
+class ModelBasedController(_Gains):
     """The inverse-model feedforward along the reference plus PID feedback (see the module
-    docstring); kp (V/m), kd (V s/m), ki (V/(m s))."""
+    docstring); kp (V/m), kd (V s/m), ki (V/(m s)); kp, ki None: tuned at the start."""
 
-    kp: object = 600.0
+    kp: object = None
     kd: object = 0.0
-    ki: object = 600.0
+    ki: object = None
     deadband_compensation: bool = True
     width: float = 0.05
     uses_feedforward: bool = field(default=True, init=False)
@@ -104,12 +142,13 @@ class ModelBasedController:
 
 
 def _parameters(c, m, pars, names, period, kd, use_ff) -> np.ndarray:
-    kp, ki, kd = (_gains(v, m, w) for v, w in ((c.kp, "kp"), (c.ki, "ki"), (kd, "kd")))
+    if c.needs_tuning:
+        raise InputError(f"the {c.name} controller's gains are tuned by the closed loop at its "
+                         "start (simulate_closed_loop); give kp and ki to use it alone")
+    kp, ki, kd = (_gains(v, m, w, names) for v, w in ((c.kp, "kp"), (c.ki, "ki"), (kd, "kd")))
     k_v = np.array([pars[f"{a}.valve_gain"] for a in names])
     x0 = np.array([pars[f"{a}.deadband"] for a in names])
     u_db = x0 / k_v if c.deadband_compensation else np.zeros(m)
-    if not (np.isfinite(c.width) and c.width > 0):
-        raise InputError(f"width must be a positive number of volts, got {c.width!r}")
     return np.concatenate([kp, ki, kd, u_db, 1 / k_v, [c.width, period, use_ff]])
 
 

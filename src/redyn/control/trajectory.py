@@ -94,6 +94,8 @@ def check_trajectory(model: Model, t: np.ndarray, d: np.ndarray,
             k = int(np.argmax(bad))
             raise InputError(f"the reference of '{name}' leaves its stroke [{lo:.6g}, {hi:.6g}] m "
                              f"at t = {t[k]:.6g} s (d = {d[k, i]:.6g} m)")
+    if not model.fully_actuated:      # (no actuator-space inverse: the strokes only)
+        return
     idx = np.unique(np.r_[np.arange(0, len(t), max(1, every)), len(t) - 1])
     for k in idx:
         try:
