@@ -59,7 +59,7 @@ def test_trajectory_outside_the_stroke_is_refused_naming_the_time(forging):
 
 def test_builtin_and_python_controllers_agree(forging, plant):
     """The compiled PI law and the same law in Python give the same run."""
-    c = PIController(deadband_compensation=False, ki=0.0)
+    c = PIController(kp=1000.0, ki=0.0, deadband_compensation=False)
     compiled = simulate_closed_loop(forging, c, 1e-3, DEMANDING, duration=1.0, plant=plant)
     python = simulate_closed_loop(forging, lambda t, y: np.clip(1000.0 * (y.d_ref - y.d), -10, 10),
                                   1e-3, DEMANDING, duration=1.0, plant=plant)
@@ -69,7 +69,9 @@ def test_builtin_and_python_controllers_agree(forging, plant):
     assert {f"error_{a}" for a in forging.actuator_names} <= {c[0] for c in compiled.columns()}
 
 
-@pytest.mark.parametrize("controller", ["pi", "model-based"])
+@pytest.mark.parametrize("controller", [PIController(kp=1000.0, ki=500.0),
+                                        ModelBasedController(kp=600.0, ki=600.0)],
+                         ids=["pi", "model-based"])
 def test_closed_loop_integration_within_its_tolerance(forging, plant, controller):
     """The closed loop's plant integration (the BDF carried across the 1 ms periods,
     re-based on each new input) against the same held inputs integrated at rtol 1e-10:

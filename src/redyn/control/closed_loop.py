@@ -35,7 +35,7 @@ from redyn.control.feedforward import feedforward
 from redyn.control.result import ClosedLoopResult
 from redyn.control.trajectory import check_trajectory, trajectory
 from redyn.control.trim import trim
-from redyn.control.tuning import tune
+from redyn.control.tuning import BANDWIDTH_FRACTION, FEEDFORWARD_FRACTION, tune
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.native.bdf import STATUS
@@ -195,7 +195,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     tuning = None
     if builtin and ctrl.needs_tuning:
         u_tune = u0 if u0 is not None else trim_or_closed(system, z0, p)
-        tuning = tune(system, z0, u_tune, p, T)
+        tuning = tune(system, z0, u_tune, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
+                      else BANDWIDTH_FRACTION)
         ctrl = replace(ctrl, **{k: v for k, v in (("kp", tuning.kp), ("ki", tuning.ki))
                                if getattr(ctrl, k) is None})
 
@@ -212,7 +213,7 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         fn = loop.controller_function(ctrl, len(cp_law))
         sampled = plant.sampled_loop(fn)
         prepared = time.perf_counter()
-        xc0 = bumpless(cp_law, m, u0, u_ff[0])
+        xc0 = bumpless(cp_law, m, u0)
         status, X, U, _, stats = sampled.run(x0, p, R[:-1], np.concatenate([quant, cp_law]),
                                              xc0, 0.0, T, rtol, atol, MAX_STEPS)
         message = "" if status == "ok" else (
@@ -362,15 +363,15 @@ def trim_or_closed(system, z0, p) -> np.ndarray:
         return np.zeros(system.n_act)
 
 
-def bumpless(cp, m: int, u0, u_ff0) -> np.ndarray:
+def bumpless(cp, m: int, u0) -> np.ndarray:
     """The controllers' integrator state at the start (m,) such that their first output
-    is the trimmed input u0 (V) with zero error: ki xc = e(u0) − e(u_ff) (zeros without u0
-    or where ki = 0)."""
-    if u0 is None:
-        return np.zeros(m)
+    is the trimmed input u0 (V) with zero error: ki xc = e(u0) (zeros without u0, where
+    ki = 0, and with a feedforward, which holds the load itself)."""
     ki, u_db, use_ff = cp[m:2 * m], cp[3 * m:4 * m], cp[5 * m + 2]
+    if u0 is None or use_ff:
+        return np.zeros(m)
     eff = lambda u: np.sign(u) * np.maximum(np.abs(u) - u_db, 0.0)
-    need = eff(np.asarray(u0, float)) - use_ff * eff(np.asarray(u_ff0, float))
+    need = eff(np.asarray(u0, float))
     return np.where(ki > 0, need / np.where(ki > 0, ki, 1.0), 0.0)
 
 

@@ -156,6 +156,7 @@ def linearize(system: HydraulicSystem, z, u, p=None) -> Linearization:
     if z.shape != (system.n_z,) or u.shape != (system.n_act,):
         raise InputError(f"linearize needs z ({system.n_z},) and u ({system.n_act},), got "
                          f"{z.shape} and {u.shape}")
+    _finite(z, u, p)
     out = [np.array(x) for x in _functions(system)(z, u, p)]
     if not all(np.all(np.isfinite(x)) for x in out):
         raise InputError(NOT_FINITE)
@@ -253,6 +254,7 @@ class _Compiled:
             p = np.asarray(p, float)
             if p.shape != self._p.shape:
                 raise InputError(f"linearize needs p {self._p.shape}, got {p.shape}")
+        _finite(z, u, p)
         c.x[0][:] = z
         c.x[1][:] = u
         c.x[2][:] = p
@@ -265,6 +267,15 @@ class _Compiled:
             raise InputError(NOT_FINITE)
         zdot, A, B, C, D = [v.copy() for v in views]
         return Linearization(A, B, C, D, z, u, zdot, *self._names)
+
+
+def _finite(z, u, p) -> None:
+    """InputError naming every argument that is not finite (a saturated valve would hide
+    an infinite u in finite outputs)."""
+    bad = [f"{k} {np.asarray(v)[~np.isfinite(v)][:3]}" for k, v in (("z", z), ("u", u), ("p", p))
+           if not np.all(np.isfinite(v))]
+    if bad:
+        raise InputError(f"linearize needs finite z, u and p; not finite: {', '.join(bad)}")
 
 
 def _vector(a, n: int) -> np.ndarray:

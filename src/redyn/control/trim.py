@@ -43,6 +43,11 @@ from redyn.plant.initial_state import BACK_PRESSURE, balance_pressures, static_f
 from redyn.plant.system import HydraulicSystem
 
 _LOCAL = threading.local()
+
+
+def _notes() -> list:
+    """What the start found in the way (this thread's call of trim)."""
+    return _LOCAL.__dict__.setdefault("notes", [])
 #: the largest scaled residual (m/s² / 0.1, MPa/s, ...) accepted at an operating point
 TOL = 1e-7
 
@@ -144,7 +149,9 @@ def trim(system: HydraulicSystem, d, ddot=None, p=None, *, q_guess=None,
         r, J = res.f(w, c, p)
         return np.array(r).ravel(), np.array(J)
 
+    del _notes()[:]
     w0 = _start(system, res, d, ddot, p, back_pressure, q_guess)
+    notes = sorted(set(_notes()))
     w, how = _continuation(fun, w0, tol, res.valid)
     if w is None and np.any(ddot != 0):      # from the point at rest, along ḋ
         rest = trim(system, d, None, p, q_guess=q_guess, back_pressure=back_pressure, tol=tol)
@@ -152,7 +159,7 @@ def trim(system: HydraulicSystem, d, ddot=None, p=None, *, q_guess=None,
         w, how = _along_velocity(res, d, ddot, p, w_rest, tol)
     if w is None:
         r, _ = fun(w0)
-        raise InputError(_refusal(system, d, ddot, res, np.array(r)))
+        raise InputError(_refusal(system, d, ddot, res, np.array(r), notes))
     z = _state(system, res, w, d, ddot)
     u = np.asarray(w[len(res.free):], float).copy()
     _check(system, z, u, p, d, ddot)
@@ -264,7 +271,9 @@ def _balance_input(system, z, u, p, i, name, k_v, names) -> float:
 
     r_lo, r_hi = rate(-u_max), rate(u_max)
     if not (np.isfinite(r_lo) and np.isfinite(r_hi)) or r_lo > 0 or r_hi < 0:
-        return 0.0
+        _notes().append(f"'{name}' needs more flow than its fully open valve gives "
+                      f"(±{u_max:.4g} V) at this motion and these pressures")
+        return u_max if r_hi < 0 else -u_max
     try:
         return float(brentq(rate, -u_max, u_max, xtol=1e-12 * u_max, maxiter=100))
     except (ValueError, RuntimeError):
@@ -363,10 +372,11 @@ def _check(system, z, u, p, d, ddot) -> None:
                          + " — ask for a slower motion or other lengths")
 
 
-def _refusal(system, d, ddot, res, r) -> str:
+def _refusal(system, d, ddot, res, r, notes) -> str:
     worst = np.argsort(-np.abs(r))[:3]
     rows = ", ".join(f"{res.row_names[k]} {r[k]:.3g}" for k in worst if abs(r[k]) > TOL)
-    return (f"trim: no operating point at d = {np.round(d, 6)} m, ḋ = {ddot} m/s: neither "
+    return (f"trim: no operating point at d = {np.round(d, 6)} m, ḋ = {ddot} m/s: "
+            + "".join(f"{n}; " for n in notes) + "neither "
             f"Newton's method nor the continuation from the static balance converged "
             f"(largest residuals at the start: {rows or 'none'}); the load or the motion may "
             "exceed the valve or the supply — ask for a slower motion or other lengths")

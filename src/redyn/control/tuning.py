@@ -15,7 +15,9 @@ springs on the mechanism, from ``linearize``; a pendulum's sway is not one: the 
 kept below the hydraulics, not below the load's swing). K_v,i comes from operating points, not from the linearization at rest (whose
 smoothed Coulomb friction adds an artificial F_c/v_s of damping): ``trim`` at ḋ_i =
 ±PROBE_VELOCITY, K_v,i = Δḋ / Δ(effective u). The crossover is also kept a tenth below
-the control rate (ω_c ≤ 0.1 / T).
+the control rate (ω_c ≤ 0.1 / T). With a feedforward (``ModelBasedController``) the
+feedback only corrects the inverse model's error: its crossover is a third of that
+(``FEEDFORWARD_FRACTION``), as higher feedback gains there excite the oil columns in motion.
 """
 
 from __future__ import annotations
@@ -30,6 +32,7 @@ from redyn.control.trim import trim
 from redyn.errors import InputError
 
 BANDWIDTH_FRACTION = 0.1     # ω_c / ω_h
+FEEDFORWARD_FRACTION = BANDWIDTH_FRACTION / 3
 INTEGRAL_RATIO = 2.0         # ω_c / (k_i / k_p)
 PROBE_VELOCITY = 0.01        # m/s, the steady motions that measure K_v
 
@@ -45,22 +48,24 @@ class Tuning:
     hydraulic_mode: float
     mode_state: str
     velocity_gain: np.ndarray
+    fraction: float = BANDWIDTH_FRACTION
 
     def describe(self) -> str:
         return (f"tuned from the linearized plant: lowest hydraulic mode "
                 f"{self.hydraulic_mode / (2 * np.pi):.3g} Hz ({self.mode_state}), crossover "
-                f"{self.crossover / (2 * np.pi):.3g} Hz = {BANDWIDTH_FRACTION:g} of it; kp = "
+                f"{self.crossover / (2 * np.pi):.3g} Hz = {self.fraction:.3g} of it; kp = "
                 f"{np.round(self.kp, 4).tolist()} V/m, ki = {np.round(self.ki, 4).tolist()} V/(m s)")
 
 
-def tune(system, z0, u0, p, period: float) -> Tuning:
+def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION) -> Tuning:
     """The gains for ``system`` (HydraulicSystem) started at z0 (n_z,) with inputs u0 (m,) V
-    on parameters p (n_p,), sampled every ``period`` s (see the module docstring)."""
+    on parameters p (n_p,), sampled every ``period`` s, the crossover ``fraction`` of the
+    lowest hydraulic mode (see the module docstring)."""
     w_h, state = hydraulic_mode(linearize(system, z0, u0, p))
-    w_c = min(BANDWIDTH_FRACTION * w_h, 0.1 / period)
+    w_c = min(fraction * w_h, 0.1 / period)
     k_v = velocity_gains(system, z0, u0, p)
     kp = w_c / k_v
-    return Tuning(kp, kp * w_c / INTEGRAL_RATIO, w_c, w_h, state, k_v)
+    return Tuning(kp, kp * w_c / INTEGRAL_RATIO, w_c, w_h, state, k_v, fraction)
 
 
 def hydraulic_mode(lin) -> tuple[float, str]:
