@@ -364,7 +364,7 @@ def test_bad_run_settings(forging, exp_sim, kwargs, pattern):
 @pytest.mark.parametrize("kwargs,pattern", [
     (dict(initial_rod_pressure=3.0e7), r"inconsistent initial state.*rod pressure of 'lift'"),
     (dict(initial_rod_pressure=-1.0e7), r"inconsistent initial state.*rod pressure"),
-    (dict(initial_rod_pressure=[2.0e6, 100.0]), r"inconsistent initial state.*cap pressure of -"),
+    # ([2e6, 100] Pa now holds: the horizontal cylinder pulls, test_initial_state.py)
     (dict(initial_rod_pressure=float("nan")), r"inconsistent initial state"),
     (dict(initial_q=np.radians([15.0, -80.0])), r"cylinder 'lift' length .* outside its stroke"),
     (dict(z0=np.zeros(7)), r"z0 must be 8 finite numbers \(d_lift"),

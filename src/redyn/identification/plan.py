@@ -37,6 +37,7 @@ from redyn.identification.sensors import (
 )
 from redyn.mechanics.model import Model
 from redyn.plant.compile import InputODE, Plant
+from redyn.plant.initial_state import initial_state
 from redyn.plant.system import HydraulicSystem, SystemOptions
 
 # Nuisance scales as in sensitivities.Problem: initial position offset [m], rod pressure [Pa].
@@ -110,14 +111,8 @@ class PlanModel:
         self.n_w = len(self.names) + self.n_nuisance
         self.samples, self.sample_period = int(samples), float(sample_period)
 
-        exp = model.mechanism.experiment
-        q0 = exp.initial_q if initial_q is None and exp else initial_q
-        pr0 = exp.initial_rod_pressure if initial_rod_pressure is None and exp else \
-            initial_rod_pressure
-        if q0 is None or pr0 is None:
-            raise InputError(f"model '{model.name}' has no [experiment]: give initial_q and "
-                             "initial_rod_pressure")
-        z_eq = system.equilibrium(np.asarray(q0, float), pr0, self.p_nominal)
+        z_eq = initial_state(system, self.p_nominal, q=initial_q,
+                             back_pressure=initial_rod_pressure).z     # (plant/initial_state.py)
         names_z = system.state_names()
         self.d0 = np.array([z_eq[names_z.index(f"d_{a}")] for a in model.actuator_names])
         self.pr0 = np.array([z_eq[names_z.index(f"p_rod_{a}")] for a in model.actuator_names])

@@ -50,9 +50,9 @@ class InitialState:
 def initial_state(system: HydraulicSystem, p=None, *, q=None, z0=None,
                   back_pressure: float | None = None) -> InitialState:
     """The initial state of ``system`` on the parameter vector p (n_p,; default nominal)
-    by the rule of the module docstring; q (n,) rad overrides the experiment's angles
-    (then the file's chamber pressures are not used), back_pressure (Pa) its
-    ``initial_rod_pressure``."""
+    by the rule of the module docstring; q (n,) rad overrides the experiment's angles,
+    back_pressure (Pa) its ``initial_rod_pressure`` (and, given, the static balance rule
+    replaces the file's ``initial_pressures``)."""
     p = system.parameter_vector() if p is None else np.asarray(p, float)
     if z0 is not None:
         z0 = np.asarray(z0, float)
@@ -61,9 +61,8 @@ def initial_state(system: HydraulicSystem, p=None, *, q=None, z0=None,
                              f"({', '.join(system.state_names())})")
         return InitialState(z0.copy(), "given", "the given state z0")
     exp = system.model.mechanism.experiment
-    if (q is None and back_pressure is None and exp is not None
-            and exp.initial_pressures is not None):
-        return InitialState(system.experiment_state(p), "file",
+    if back_pressure is None and exp is not None and exp.initial_pressures is not None:
+        return InitialState(system.experiment_state(p, q), "file",
                             "the model file's initial_pressures")
     if q is None:
         if exp is None:
@@ -77,7 +76,8 @@ def initial_state(system: HydraulicSystem, p=None, *, q=None, z0=None,
     if exp is not None and exp.initial_supply_pressure is not None and system.n_z > 0 \
             and system.state_names()[-1] == "p_supply":
         z[-1] = exp.initial_supply_pressure
-    how = (f"rest in static balance, the non-holding chambers at {back_pressure / 1e6:.4g} MPa"
+    how = (f"rest in static balance, the non-holding chambers at "
+           f"{np.round(np.asarray(back_pressure, float) / 1e6, 4).tolist()} MPa"
            + (f" (rod side holding: {', '.join(pulling)})" if pulling else ""))
     return InitialState(z, "balance", how, pulling)
 
@@ -93,13 +93,16 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
                          f"({', '.join(model.coordinate_names)}), got {q}")
     f = static_forces(model, q)
     hi = system._supply(p).highest_pressure()
-    if not (np.isfinite(back_pressure) and 0 < back_pressure <= hi):
-        raise InputError(f"the back pressure {back_pressure / 1e6:.4g} MPa must lie in "
-                         f"(0, {hi / 1e6:.4g} MPa] (experiment.initial_rod_pressure)")
-    p_cap, p_rod, pulling, bad = balance_pressures(model, f, back_pressure, hi,
+    back = np.broadcast_to(np.asarray(back_pressure, float), (model.n_act,))
+    wrong = [f"the rod pressure of '{a}', {b / 1e6:.4g} MPa" for a, b in
+             zip(model.actuator_names, back) if not (np.isfinite(b) and 0 < b <= hi)]
+    if wrong:
+        raise InputError(f"inconsistent initial state: {'; '.join(wrong)}, must lie in "
+                         f"(0, P_s = {hi / 1e6:.4g} MPa] (experiment.initial_rod_pressure)")
+    p_cap, p_rod, pulling, bad = balance_pressures(model, f, back, hi,
                                                    system._supply(p).p_tank)
     if bad:
-        raise InputError(f"the machine cannot be held at rest at q = "
+        raise InputError(f"inconsistent initial state: the machine cannot be held at rest at q = "
                          f"{np.round(np.degrees(q), 4)} deg within (0, {hi / 1e6:.4g} MPa]: "
                          + "; ".join(bad) + " — give another initial configuration, a "
                          "higher supply pressure or the state z0")
@@ -111,15 +114,16 @@ def balance_pressures(model, f, back_pressure: float, hi: float, p_tank: float =
     be held)) with A1 P1 − A2 P2 = f (m,) N, the non-holding side at back_pressure (Pa),
     both within (0, hi]; a cap below p_tank + MIN_PRESSURE (Pa) makes the rod side hold."""
     m = model.n_act
+    back = np.broadcast_to(np.asarray(back_pressure, float), (m,))
     p_cap, p_rod, pulling, bad = np.empty(m), np.empty(m), [], []
     for i, (name, act) in enumerate(model.mechanism.actuators.items()):
         a1, a2 = act.hydraulics.area_cap, act.hydraulics.area_rod
-        p_rod[i] = back_pressure
-        p_cap[i] = (f[i] + a2 * back_pressure) / a1
+        p_rod[i] = back[i]
+        p_cap[i] = (f[i] + a2 * back[i]) / a1
         if p_cap[i] < p_tank + MIN_PRESSURE:    # the rod side holds: cap at the back pressure
             pulling.append(name)
-            p_cap[i] = back_pressure
-            p_rod[i] = (a1 * back_pressure - f[i]) / a2
+            p_cap[i] = back[i]
+            p_rod[i] = (a1 * back[i] - f[i]) / a2
         if not (0 < p_cap[i] <= hi and 0 < p_rod[i] <= hi):
             bad.append(f"'{name}' needs {f[i] / 1e3:.4g} kN: cap {p_cap[i] / 1e6:.4g} MPa, "
                        f"rod {p_rod[i] / 1e6:.4g} MPa")

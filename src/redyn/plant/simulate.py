@@ -22,6 +22,7 @@ from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.plant import reuse
 from redyn.plant.events import column_major, simulation_warnings
+from redyn.plant.initial_state import initial_state
 from redyn.plant.inputs import Input, as_input
 from redyn.plant.result import DERIVED_SERIES, SimulationResult, supply_series
 from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
@@ -69,10 +70,10 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     inputs: cylinder name -> expression of t (str), number (V) or ``Input``.
     duration (s), rtol, atol (on the scaled state: m, 0.1 m/s, MPa; rtol default
     ``DEFAULT_RTOL``, atol default rtol; with a ``simulator`` its own, and those given
-    apply to this run), output_period (s). The initial state is rest at initial_q (rad;
-    default the experiment's) with rod pressures initial_rod_pressure (Pa) and cap
-    pressures from the static force balance, or the full state z0 (default: the
-    experiment's initial state, ``HydraulicSystem.experiment_state``). parameters:
+    apply to this run), output_period (s). The initial state is ``plant.initial_state``'s
+    rule: the full state z0, else the file's initial_pressures, else rest in static
+    balance at initial_q (rad; default the experiment's), the non-holding chambers at
+    initial_rod_pressure (Pa; default the file's, else 2 MPa). parameters:
     overrides by name (see ``HydraulicSystem.parameter_names``). method: "bdf" (redyn's
     native BDF, the default with a C compiler) or "cvodes". progress(fraction) is called
     for long runs. Returns plain data (every series and the warnings computed); on an
@@ -111,22 +112,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
             tolerances = {"rtol": r, "atol": a}
     system = simulator.system
     p = system.parameter_vector(parameters)
-    if z0 is None and initial_rod_pressure is None and exp:
-        # rest, given pressures or a full state; at initial_q if given
-        z0 = system.experiment_state(p, initial_q)
-    if z0 is None:
-        q0 = exp.initial_q if initial_q is None and exp else initial_q
-        pr = exp.initial_rod_pressure if initial_rod_pressure is None and exp else initial_rod_pressure
-        if q0 is None or pr is None:
-            raise InputError("give initial_q and initial_rod_pressure (the model has no experiment)")
-        q0 = np.asarray(q0, float)
-        if q0.shape != (model.n,) or not np.all(np.isfinite(q0)):
-            raise InputError(f"initial_q must be {model.n} finite angles in rad "
-                             f"({', '.join(model.coordinate_names)}), got {q0}")
-        z0 = system.equilibrium(q0, pr, p)
-    z0 = np.asarray(z0, float)
-    if z0.shape != (system.n_z,) or not np.all(np.isfinite(z0)):
-        raise InputError(f"z0 must be {system.n_z} finite numbers ({', '.join(system.state_names())})")
+    # the one rule of plant/initial_state.py: z0, the file's pressures, or the balance
+    z0 = initial_state(system, p, q=initial_q, z0=z0, back_pressure=initial_rod_pressure).z
 
     # Samples every output_period, and the end of the run exactly.
     n_out = int(math.floor(duration / output_period * (1 + 1e-12)))
