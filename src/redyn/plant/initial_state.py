@@ -145,8 +145,8 @@ def rest_state(system: HydraulicSystem, q, back_pressure: float, p=None):
     return system._pack((q, qdot), p_cap, p_rod, p=p), pulling
 
 
-def static_forces(model, q) -> np.ndarray:
-    """f (m,) N with Jᵀ f = G at q (n,) rad (least squares); InputError when the
+def static_forces(model, q, strict: bool = True) -> np.ndarray:
+    """f (m,) N with Jᵀ f = G at q (n,) rad (least squares); strict: InputError when the
     cylinders cannot hold the unactuated coordinates there."""
     d, J, _ = model.kinematics(q)
     _, _, G = model.joint_space(q, np.zeros(model.n))
@@ -156,7 +156,7 @@ def static_forces(model, q) -> np.ndarray:
                                          "or unreachable: its kinematics is not finite", q)
     f, *_ = np.linalg.lstsq(J.T, G, rcond=None)
     residual = np.linalg.norm(J.T @ f - G)
-    if residual > 1e-6 * max(1.0, np.linalg.norm(G)):
+    if strict and residual > 1e-6 * max(1.0, np.linalg.norm(G)):
         raise InputError(f"q = {np.round(np.degrees(q), 4)} deg is not a static equilibrium: "
                          f"the cylinders cannot hold the unactuated coordinates (residual "
                          f"{residual:.3g} N m); give angles where they hang at rest")
