@@ -160,3 +160,29 @@ def test_anti_sway_damps_the_hanging_load(boom):
     assert np.abs(damped.q[:, 1] + np.pi / 2).max() < 0.6 * np.abs(plain.q[:, 1] + np.pi / 2).max()
     # the position comes back to the reference on average while the tip damps the swing
     assert abs(np.mean(damped.error[damped.t > 6.0])) < 4e-3          # measured: 2.6 mm
+
+
+def test_cli_gains_bounds_and_stated_start(tmp_path):
+    from commands import run_cli
+
+    r = run_cli("simulate", "--controller", "pi", "--control-period", "1e-9", "--out",
+                str(tmp_path / "a"), cwd=tmp_path)
+    assert r.returncode == 2 and "--control-period" in r.stderr and "Traceback" not in r.stderr
+    assert "at least 1e-06 s" in r.stderr and not (tmp_path / "a").exists()
+    r = run_cli("simulate", "--controller", "pi", "--kp", "fast", "--out", str(tmp_path / "b"),
+                cwd=tmp_path)
+    assert r.returncode == 2 and "--kp needs a number" in r.stderr
+    r = run_cli("simulate", "--controller", "pi", "--kp", "1,2,3", "--duration", "0.05",
+                "--out", str(tmp_path / "c"), cwd=tmp_path)
+    assert r.returncode == 2 and "kp has 3 values" in r.stderr
+    r = run_cli("simulate", "--kd", "1", "--out", str(tmp_path / "d"), cwd=tmp_path)
+    assert r.returncode == 2 and "--kd need --controller" in r.stderr
+    r = run_cli("simulate", "--controller", "pi", "--duration", "0.05", "--out",
+                str(tmp_path / "e"), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "initial state: trimmed at the reference's start" in r.stderr
+    assert "gains tuned from the linearized plant" in r.stderr
+    r = run_cli("simulate", "--controller", "pi", "--kp", "1000,800", "--ki", "500",
+                "--duration", "0.05", "--out", str(tmp_path / "f"), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "gains tuned" not in r.stderr

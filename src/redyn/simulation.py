@@ -75,10 +75,12 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         ("initial_rod_pressure", initial_rod_pressure is not None),
         ("progress", progress is not None), ("compile=False", not compile),
         ("method", method not in (None, "bdf")),
-        ("coordinates", coordinates not in (None, "actuator"))) if bad]
+        ("coordinates", coordinates is not None
+         and coordinates != ("actuator" if model.fully_actuated else "joint"))) if bad]
     if refused:
         raise InputError(f"a closed loop takes its inputs from the controller and runs "
-                         f"redyn's compiled BDF in actuator coordinates: {', '.join(refused)} "
+                         f"redyn's compiled BDF in the machine's own coordinates (actuator "
+                         f"space when fully actuated, else joint space): {', '.join(refused)} "
                          "cannot be given with a controller (give z0 for the initial state)")
     if control_period is None:
         raise InputError("a controller needs control_period (s), e.g. 1e-3")

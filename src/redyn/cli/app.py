@@ -52,7 +52,9 @@ def cmd_simulate(args) -> int:
     from redyn.io.load import load_model
     from redyn.plant.simulate import simulate
 
-    if args.controller or args.reference:            # a closed loop (cli/control.py)
+    from redyn.cli.control import gains_given
+
+    if args.controller or args.reference or gains_given(args):   # a closed loop (cli/control.py)
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
     model = load_model(args.model)
@@ -112,7 +114,7 @@ def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from redyn.cli.control import register as register_control
+    from redyn.cli.control import add_gain_arguments, register as register_control
     from redyn.cli.design import register as register_design
     from redyn.cli.draw import register as register_draw
     from redyn.cli.export import register as register_export
@@ -161,6 +163,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "expression of t (default: hold the initial length)")
     sim.add_argument("--control-period", type=float, default=1e-3,
                      help="with --controller: s (default 0.001)")
+    add_gain_arguments(sim)
     sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     sim.add_argument("--animate", action="store_true",
                      help="also write simulation.gif: the machine moving through the run")

@@ -5,7 +5,10 @@ commands over redyn.control.
                       [--duration S] [--sample-period S] --out DIR [--force]
     redyn control-demo [MODEL] [--duration S] [--control-period S] --out DIR [--force]
     redyn simulate [MODEL] --controller pi|model-based [--reference NAME=EXPR ...]
-                   [--control-period S] [--duration S] [--rtol R] --out DIR [--force]
+                   [--control-period S] [--kp K[,K...]] [--ki K[,K...]] [--kd K[,K...]]
+                   [--duration S] [--rtol R] --out DIR [--force]
+
+Gains not given are tuned from the linearized plant at the start (the run says how).
 """
 
 from __future__ import annotations
@@ -25,6 +28,47 @@ def _specs(items, flag: str) -> dict[str, str]:
             raise RedynError(f"{flag} needs NAME=EXPR, got '{spec}'")
         out[name.strip()] = expr
     return out
+
+
+GAINS = (("kp", "V/m"), ("ki", "V/(m s)"), ("kd", "V s/m"))
+
+
+def add_gain_arguments(parser) -> None:
+    """--kp, --ki, --kd of ``redyn simulate --controller``."""
+    for name, unit in GAINS:
+        parser.add_argument(f"--{name}", metavar="K[,K...]",
+                            help=f"with --controller: gain {name} in {unit}, one number or "
+                            "one per cylinder (default: tuned from the linearized plant)"
+                            + (" (model-based only)" if name == "kd" else ""))
+
+
+def gains_given(args) -> bool:
+    return any(getattr(args, k, None) is not None for k, _ in GAINS)
+
+
+def _gain(text: str, flag: str):
+    """The numbers of a --kp/--ki/--kd value ("1000" or "1000,800")."""
+    try:
+        values = [float(x) for x in text.split(",")]
+    except ValueError:
+        raise RedynError(f"{flag} needs a number or numbers separated by commas (one per "
+                         f"cylinder), got '{text}'") from None
+    return values[0] if len(values) == 1 else values
+
+
+def controller_from_args(args):
+    """The controller of ``redyn simulate``: the name, or an instance with the gains given
+    (checked by the controller: InputError naming the gain)."""
+    if not gains_given(args):
+        return args.controller
+    from redyn.control.controllers import ModelBasedController, PIController
+
+    gains = {k: _gain(getattr(args, k), f"--{k}") for k, _ in GAINS
+             if getattr(args, k, None) is not None}
+    if args.controller != "model-based" and "kd" in gains:
+        raise RedynError("--kd needs --controller model-based (the PI controller has no "
+                         "derivative gain)")
+    return (ModelBasedController if args.controller == "model-based" else PIController)(**gains)
 
 
 def cmd_feedforward(args) -> int:
@@ -84,7 +128,9 @@ def cmd_simulate_closed_loop(args) -> int:
     from redyn.plots import save, simulation_figure
 
     if not args.controller:
-        raise RedynError("--reference needs --controller (pi or model-based)")
+        given = ["--reference"] * bool(args.reference) + [
+            f"--{k}" for k, _ in GAINS if getattr(args, k, None) is not None]
+        raise RedynError(f"{', '.join(given)} need --controller (pi or model-based)")
     for flag, given in (("--input", args.input), ("--animate", args.animate),
                         ("--method", args.method),
                         ("--coordinates", args.coordinates not in (None, "actuator"))):
@@ -92,6 +138,12 @@ def cmd_simulate_closed_loop(args) -> int:
             raise RedynError(f"{flag} cannot be given with --controller (the controller "
                              "gives the inputs; redyn's BDF in actuator coordinates)")
     model = load_model(args.model)
+    exp = model.mechanism.experiment
+    duration = args.duration if args.duration is not None else (exp.duration if exp else None)
+    if duration is not None and args.control_period is not None and args.control_period > 0:
+        from redyn.control.closed_loop import check_periods
+        check_periods(args.control_period, duration)         # before any file or allocation
+    controller = controller_from_args(args)
     out = Path(args.out)
     csv = out / "simulation.csv"
     check_free([csv, out / "simulation.png", out / "simulation.svg"], args.force)
@@ -99,7 +151,7 @@ def cmd_simulate_closed_loop(args) -> int:
           f"{args.control_period:g} s (compiling on first use; cached)...", file=sys.stderr)
     try:
         r = simulate(model, duration=args.duration, rtol=args.rtol,
-                     output_period=args.output_period, controller=args.controller,
+                     output_period=args.output_period, controller=controller,
                      control_period=args.control_period,
                      reference=_specs(args.reference, "--reference") or None)
     except SimulationError as exc:
@@ -117,6 +169,9 @@ def cmd_simulate_closed_loop(args) -> int:
     for w in r.warnings:
         print(f"warning: {w}", file=sys.stderr)
     st = r.stats
+    print(f"initial state: {st['initial_state']}", file=sys.stderr)
+    if st.get("tuning"):
+        print(f"gains {st['tuning']}", file=sys.stderr)
     print(f"simulated {r.t[-1]:g} s in {st['wall_seconds'] * 1e3:.1f} ms ({args.controller}, "
           f"{st['control_period']:g} s period); wrote {csv}, " + ", ".join(str(f) for f in figs))
     for a, e in r.tracking().items():

@@ -128,13 +128,7 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     exp = model.mechanism.experiment
     duration = _positive("the duration", duration if duration is not None else
                          (exp.duration if exp else None))
-    if T < MIN_CONTROL_PERIOD or duration / T > MAX_PERIODS:
-        raise InputError(f"control_period (--control-period) {T:g} s over {duration:g} s is "
-                         f"{duration / T:.3g} periods: the limits are a period of at least "
-                         f"{MIN_CONTROL_PERIOD:g} s and at most {MAX_PERIODS:.0e} periods a run; "
-                         f"give a control period of at least "
-                         f"{max(MIN_CONTROL_PERIOD, duration / MAX_PERIODS):.3g} s or a "
-                         "shorter duration")
+    check_periods(T, duration)
     N = round(duration / T)
     if abs(N * T - duration) > 1e-9 * duration:
         raise InputError(f"the duration {duration:g} s must be a whole number of control "
@@ -237,6 +231,18 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         raise SimulationError(f"the closed loop stopped: {message}", t=float(t_k[k_done]),
                               state=Z[-1], result=result)
     return result
+
+
+def check_periods(T: float, duration: float) -> None:
+    """InputError, before anything is allocated, when a run of ``duration`` s at the
+    control period T s is beyond ``MIN_CONTROL_PERIOD`` or ``MAX_PERIODS``."""
+    if T < MIN_CONTROL_PERIOD or duration / T > MAX_PERIODS:
+        raise InputError(f"control_period (--control-period) {T:g} s over {duration:g} s is "
+                         f"{duration / T:.3g} periods: the limits are a period of at least "
+                         f"{MIN_CONTROL_PERIOD:g} s and at most {MAX_PERIODS:.0e} periods a run; "
+                         f"give a control period of at least "
+                         f"{max(MIN_CONTROL_PERIOD, duration / MAX_PERIODS):.3g} s or a "
+                         "shorter duration")
 
 
 def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quant, T, N,
