@@ -176,7 +176,7 @@ def test_cli_gains_bounds_and_stated_start(tmp_path):
                 "--out", str(tmp_path / "c"), cwd=tmp_path)
     assert r.returncode == 2 and "kp has 3 values" in r.stderr
     r = run_cli("simulate", "--kd", "1", "--out", str(tmp_path / "d"), cwd=tmp_path)
-    assert r.returncode == 2 and "--kd need --controller" in r.stderr
+    assert r.returncode == 2 and "--kd needs --controller" in r.stderr
     r = run_cli("simulate", "--controller", "pi", "--duration", "0.05", "--out",
                 str(tmp_path / "e"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr

@@ -112,3 +112,40 @@ def test_underactuated_trim_and_sway_mode(luffing):
     w = np.sqrt(9.81 * m_l / I_T)
     assert sway[0].natural_frequency == pytest.approx(w, rel=0.1)
     assert sway[0].damping < 0.2
+
+
+def _servo_crane(tmp_path):
+    """tests/data/crane_circuit.toml with the lift on a servo valve and a second-order
+    spool (as tests/test_valve_kinds.py writes it)."""
+    text = (DATA / "crane_circuit.toml").read_text()
+    start = text.index("[actuators.lift.valve]\n") + len("[actuators.lift.valve]\n")
+    text = (text[:start] + 'kind = "servo"\nvalve_gain = 0.1\nrated_flow = "40 L/min"\n'
+            'rated_pressure_drop = "70 bar"\nspool = "second_order"\n'
+            'spool_bandwidth = "30 Hz"\nspool_damping = 0.8\n\n' + text[text.index("[actuators.jib]"):])
+    path = tmp_path / "servo.toml"
+    path.write_text(text)
+    return redyn.load_model(path)
+
+
+@pytest.mark.parametrize("circuit", ["pump_relief", "load_sensing", "servo_second_order"])
+def test_trim_and_closed_loop_on_other_circuits(tmp_path, circuit):
+    """Supplies whose pressure is a state (pump with relief valve, load sensing) and a servo
+    valve with a second-order spool: trim at rest (the supply pressure and the spool
+    states among the unknowns; the old trim refused all three), ż = 0 from the right-hand
+    side, and the tuned PI holds the machine there."""
+    from test_supply import LS, PUMP, crane_with
+
+    model = (_servo_crane(tmp_path) if circuit == "servo_second_order" else
+             crane_with(tmp_path, PUMP if circuit == "pump_relief" else LS, circuit,
+                        compensated=circuit == "load_sensing"))
+    system = HydraulicSystem(model)
+    d = initial_state(system).z[0:4 * model.n_act:4]
+    op = trim(system, d)
+    dp, acc, spool = _rates(system, op)
+    assert dp < 1.0 and acc < 1e-7 and spool < 1e-6
+    names = system.state_names()
+    if circuit != "servo_second_order":
+        assert names[-1] == "p_supply" and 0 < op.z[-1] <= system._supply(None).highest_pressure()
+    r = redyn.simulate(model, controller="pi", control_period=1e-3, duration=0.5, z0=op.z)
+    assert r.stats["initial_state"] == "the given state z0"
+    assert np.abs(r.error).max() < 1e-5 and np.abs(r.u[-1] - op.u).max() < 0.05

@@ -130,7 +130,8 @@ def cmd_simulate_closed_loop(args) -> int:
     if not args.controller:
         given = ["--reference"] * bool(args.reference) + [
             f"--{k}" for k, _ in GAINS if getattr(args, k, None) is not None]
-        raise RedynError(f"{', '.join(given)} need --controller (pi or model-based)")
+        raise RedynError(f"{', '.join(given)} need{'s' if len(given) == 1 else ''} "
+                         "--controller (pi or model-based)")
     for flag, given in (("--input", args.input), ("--animate", args.animate),
                         ("--method", args.method),
                         ("--coordinates", args.coordinates not in (None, "actuator"))):

@@ -186,10 +186,11 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         z0, u0, how = given.z, None, given.how
     else:
         z0, u0, how = _start(system, file_state, d_ref[0], dd_ref[0], p)
+    if builtin and u0 is None:          # (the integrators start at the trimmed input)
+        u0 = trim_or_closed(system, z0, p)
     tuning = None
     if builtin and ctrl.needs_tuning:
-        u_tune = u0 if u0 is not None else trim_or_closed(system, z0, p)
-        tuning = tune(system, z0, u_tune, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
+        tuning = tune(system, z0, u0, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
                       else BANDWIDTH_FRACTION)
         ctrl = replace(ctrl, **{k: v for k, v in (("kp", tuning.kp), ("ki", tuning.ki))
                                if getattr(ctrl, k) is None})
@@ -371,13 +372,16 @@ def trim_or_closed(system, z0, p) -> np.ndarray:
 
 def bumpless(cp, m: int, u0) -> np.ndarray:
     """The controllers' integrator state at the start (m,) such that their first output
-    is the trimmed input u0 (V) with zero error: ki xc = e(u0) (zeros without u0, where
-    ki = 0, and with a feedforward, which holds the load itself)."""
+    is the trimmed input u0 (V) with zero error: ki xc = v with through_deadband(v) = u0
+    (zeros without u0, where ki = 0, and with a feedforward, which holds the load
+    itself)."""
     ki, u_db, use_ff = cp[m:2 * m], cp[3 * m:4 * m], cp[5 * m + 2]
     if u0 is None or use_ff:
         return np.zeros(m)
-    eff = lambda u: np.sign(u) * np.maximum(np.abs(u) - u_db, 0.0)
-    need = eff(np.asarray(u0, float))
+    u0, width = np.asarray(u0, float), cp[5 * m]
+    # v with through_deadband(v) = u0: v + u_db clip(v / width, ±1) = u0
+    outside = np.abs(u0) >= u_db + width
+    need = np.where(outside, u0 - np.sign(u0) * u_db, u0 / (1 + u_db / width))
     return np.where(ki > 0, need / np.where(ki > 0, ki, 1.0), 0.0)
 
 
