@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).parent))
 from _timing import fmt_time, median, table
 
 import redyn
-from redyn.control import FastModel, simulate_closed_loop, trim
+from redyn.control import FastModel, PIController, simulate_closed_loop, trim
 from redyn.mechanics.fast_path import NAMES
 from redyn.plant.reuse import plant as reused_plant
 from redyn.plant.simulate import valve_inputs
@@ -103,7 +103,12 @@ def closed_loops(quick: bool) -> None:
         return gain * (y.d_ref - y.d)
 
     rows = []
-    for label, ctrl in (("built-in pi", "pi"), ("built-in model-based", "model-based"),
+    # the built-in PI with the former fixed gains (the loop's speed, comparable across
+    # sessions) and tuned at the start (its default since issue 22: more gain, the valve
+    # saturated on this motion, more steps per period)
+    fixed = PIController(kp=1000.0, ki=500.0)
+    for label, ctrl in (("built-in pi (kp 1000, ki 500)", fixed), ("built-in pi (tuned)", "pi"),
+                        ("built-in model-based", "model-based"),
                         ("Python P (callable)", python_p)):
         simulate_closed_loop(model, ctrl, 1e-3, REFERENCE, duration=0.5)    # compile, warm
         loops, totals, r = [], [], None
@@ -117,7 +122,7 @@ def closed_loops(quick: bool) -> None:
         rows.append((label, f"{loop * scale:.3f} s", f"{duration / loop:.0f}x",
                      f"{total * scale:.3f} s" if duration == 12.0 else f"{total:.3f} s "
                      f"({duration:g} s)", f"{r.stats['nfev'] / (duration * 1e3):.1f}"))
-        if ctrl == "pi":      # the same held inputs integrated by the BDF restarted per sample
+        if ctrl is fixed:     # the same held inputs integrated by the BDF restarted per sample
             r1 = simulate_closed_loop(model, ctrl, 1e-3, REFERENCE, duration=duration,
                                       output_period=1e-3)
             p = plant.system.parameter_vector()

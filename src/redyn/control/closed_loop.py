@@ -84,6 +84,17 @@ class _Loop:
         self.y_sym, self.x_sym = y, x
         yq = ca.vertcat(y, *[ca.substitute(s.outputs[k], s.z, z) for k in ("q", "qdot")])
         self.measure = plant.native_function(ca.Function("redyn_measure", [x], [yq]))
+        self.tunings: dict = {}        # (z0, u0, p, T, fraction) -> Tuning, for repeated runs
+
+    def tuning(self, z0, u0, p, T: float, fraction: float):
+        """``tune`` at the start, remembered for a repeated run from the same start."""
+        key = (np.asarray(z0, float).tobytes(), np.asarray(u0, float).tobytes(),
+               np.asarray(p, float).tobytes(), T, fraction)
+        if key not in self.tunings:
+            if len(self.tunings) > 64:
+                self.tunings.clear()
+            self.tunings[key] = tune(self.system, z0, u0, p, T, fraction)
+        return self.tunings[key]
 
     def controller_function(self, ctrl, n_law: int) -> ca.Function:
         """ctrl(t, x, r, xc, cp) with cp = [quantization (4m), the law's parameters]."""
@@ -190,8 +201,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         u0 = trim_or_closed(system, z0, p)
     tuning = None
     if builtin and ctrl.needs_tuning:
-        tuning = tune(system, z0, u0, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
-                      else BANDWIDTH_FRACTION)
+        tuning = loop.tuning(z0, u0, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
+                             else BANDWIDTH_FRACTION)
         ctrl = replace(ctrl, **{k: v for k, v in (("kp", tuning.kp), ("ki", tuning.ki))
                                if getattr(ctrl, k) is None})
 
