@@ -125,9 +125,11 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
 
     reference: {cylinder: expression of t | number | Input} (m; default: hold the initial
     lengths), checked against the strokes and singular configurations before the run;
-    duration (s; default the model's experiment); z0: initial state (default: at rest,
-    trimmed — valve inputs that make up for leakage — at the reference's start; without a
-    reference the experiment's initial configuration); noise, quantization: {"d" | "ddot" |
+    duration (s; default the model's experiment); z0: initial state (default: the model
+    file's initial state when the reference starts there at rest and the file gives the
+    chamber pressures, else the operating point trimmed at the reference's start — see
+    ``_start``; ``stats["initial_state"]`` says which); a built-in controller's gains left
+    at None are tuned at the start (``tuning.py``; ``stats["tuning"]``); noise, quantization: {"d" | "ddot" |
     "p_cap" | "p_rod": standard deviation, step} in SI units; output_period (s, a multiple
     of the control period; default the larger of the two and 10 ms); with_feedforward:
     compute the feedforward for a Python controller too (``Measured.u_ff``); plant: the
