@@ -51,7 +51,8 @@ def test_trim_at_rest_and_tiny_velocity_on_every_machine(machine, speed):
         op = trim(system, d, ddot)
         dp, acc, spool = _rates(system, op)
         assert dp < 1.0 and acc < 1e-7 and spool < 1e-6       # Pa/s, m/s², 1/s
-        assert np.allclose(op.z[0:4 * model.n_act:4], d) and np.allclose(op.z[1::4][:model.n_act], ddot)
+        m = model.n_act
+        assert np.allclose(op.z[0:4 * m:4], d) and np.allclose(op.z[1:4 * m:4], ddot)
         if speed:
             break
 
@@ -121,7 +122,8 @@ def _servo_crane(tmp_path):
     start = text.index("[actuators.lift.valve]\n") + len("[actuators.lift.valve]\n")
     text = (text[:start] + 'kind = "servo"\nvalve_gain = 0.1\nrated_flow = "40 L/min"\n'
             'rated_pressure_drop = "70 bar"\nspool = "second_order"\n'
-            'spool_bandwidth = "30 Hz"\nspool_damping = 0.8\n\n' + text[text.index("[actuators.jib]"):])
+            'spool_bandwidth = "30 Hz"\nspool_damping = 0.8\n\n'
+            + text[text.index("[actuators.jib]"):])
     path = tmp_path / "servo.toml"
     path.write_text(text)
     return redyn.load_model(path)

@@ -55,7 +55,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     the measured signals (SI units), seeded by seed. output_period (s): a multiple of
     control_period (the default: 10 ms or the control period, whichever is longer). z0:
     the initial state (default: the file's, or trimmed at the reference's start; see
-    ``control.closed_loop.simulate_closed_loop``). Returns a ``ClosedLoopResult`` (the series plus d_ref and the tracking error);
+    ``control.closed_loop.simulate_closed_loop``). Returns a ``ClosedLoopResult`` (the
+    series plus d_ref and the tracking error);
     a controller that raises or returns a wrong shape or a non-finite value stops the run
     with a SimulationError naming the time, its ``result`` the run up to there.
     """

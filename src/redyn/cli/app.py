@@ -54,7 +54,7 @@ def cmd_simulate(args) -> int:
 
     from redyn.cli.control import gains_given
 
-    if args.controller or args.reference or gains_given(args):   # a closed loop (cli/control.py)
+    if args.controller or args.reference or gains_given(args):   # closed (cli/control.py)
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
     model = load_model(args.model)

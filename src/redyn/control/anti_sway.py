@@ -12,10 +12,11 @@ the rate term so that the tip accelerates with −ω_s² K_s φ̇ (a damping for
 pendulum), the angle term to bring the phase of the (lagging) position loop's answer
 back towards it. K_a (m/rad) and K_s (m per rad/s), per cylinder, are the gains to
 choose: on the luffing boom K_a = −0.8 m/rad, K_s = 0.05 m s/rad leave a quarter of
-the swing a plain position loop leaves (tests/test_control_machines.py). The PI part is the built-in one's
-(``PIController``: proportional and integral on e — φ is the swing about its running
-mean (``WASHOUT``), so the sway terms vanish when the load hangs still and it comes to
-rest where the reference says —, the deadband jumped, clipped to the valve's range).
+the swing a plain position loop leaves (tests/test_control_machines.py). The PI part
+is the built-in one's (``PIController``: proportional and integral on e — φ is the swing
+about its running mean (``WASHOUT``), so the sway terms vanish when the load hangs still
+and it comes to rest where the reference says —, the deadband jumped, clipped to the
+valve's range).
 """
 
 from __future__ import annotations

@@ -129,9 +129,10 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     file's initial state when the reference starts there at rest and the file gives the
     chamber pressures, else the operating point trimmed at the reference's start — see
     ``_start``; ``stats["initial_state"]`` says which); a built-in controller's gains left
-    at None are tuned at the start (``tuning.py``; ``stats["tuning"]``); noise, quantization: {"d" | "ddot" |
-    "p_cap" | "p_rod": standard deviation, step} in SI units; output_period (s, a multiple
-    of the control period; default the larger of the two and 10 ms); with_feedforward:
+    at None are tuned at the start (``tuning.py``; ``stats["tuning"]``); noise,
+    quantization: {"d" | "ddot" | "p_cap" | "p_rod": standard deviation, step} in SI
+    units; output_period (s, a multiple of the control period; default the larger of the
+    two and 10 ms); with_feedforward:
     compute the feedforward for a Python controller too (``Measured.u_ff``); plant: the
     Plant to run on (default: the model's, reused in-process, ``plant.reuse``); rtol,
     atol: the integrator's, on the scaled state. Returns a ``ClosedLoopResult`` (a

@@ -8,16 +8,17 @@ crossover; with hydraulic damping ζ_h the loop is stable only for K < 2 ζ_h ω
 
     ω_c   = BANDWIDTH_FRACTION · ω_h        (ω_h: the lowest hydraulic mode of A at z0)
     k_p,i = ω_c / K_v,i                     (V/m)
-    k_i,i = k_p,i · ω_c / INTEGRAL_RATIO    (V/(m s); the PI zero a fifth below ω_c)
+    k_i,i = k_p,i · ω_c / INTEGRAL_RATIO    (V/(m s); the PI zero at half of ω_c)
 
 ω_h is the lowest oil-column mode at the start (``hydraulic_mode``: the chambers'
 springs on the mechanism, from ``linearize``; a pendulum's sway is not one: the loop is
-kept below the hydraulics, not below the load's swing). K_v,i comes from operating points, not from the linearization at rest (whose
-smoothed Coulomb friction adds an artificial F_c/v_s of damping): ``trim`` at ḋ_i =
-±PROBE_VELOCITY, K_v,i = Δḋ / Δ(effective u). The crossover is also kept a tenth below
-the control rate (ω_c ≤ 0.1 / T). With a feedforward (``ModelBasedController``) the
-feedback only corrects the inverse model's error: its crossover is a third of that
-(``FEEDFORWARD_FRACTION``), as higher feedback gains there excite the oil columns in motion.
+kept below the hydraulics, not below the load's swing). K_v,i comes from operating
+points, not from the linearization at rest (whose smoothed Coulomb friction adds an
+artificial F_c/v_s of damping): ``trim`` at ḋ_i = ±PROBE_VELOCITY, K_v,i = Δḋ /
+Δ(effective u). The crossover is also kept a tenth below the control rate (ω_c ≤ 0.1 /
+T). With a feedforward (``ModelBasedController``) the feedback only corrects the
+inverse model's error: its crossover is a third of that (``FEEDFORWARD_FRACTION``), as
+higher feedback gains there excite the oil columns in motion.
 """
 
 from __future__ import annotations
@@ -54,7 +55,8 @@ class Tuning:
         return (f"tuned from the linearized plant: lowest hydraulic mode "
                 f"{self.hydraulic_mode / (2 * np.pi):.3g} Hz ({self.mode_state}), crossover "
                 f"{self.crossover / (2 * np.pi):.3g} Hz = {self.fraction:.3g} of it; kp = "
-                f"{np.round(self.kp, 4).tolist()} V/m, ki = {np.round(self.ki, 4).tolist()} V/(m s)")
+                f"{np.round(self.kp, 4).tolist()} V/m, "
+                f"ki = {np.round(self.ki, 4).tolist()} V/(m s)")
 
 
 def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION) -> Tuning:

@@ -12,11 +12,12 @@ In order of precedence:
    at the back pressure — the file's ``initial_rod_pressure`` (or the caller's), else
    ``BACK_PRESSURE`` (2 MPa, the paper's rod pressure). A cylinder whose cap pressure would
    come out below the tank pressure plus ``MIN_PRESSURE`` (0.1 MPa, the cavitation
-   warning's margin; below the tank the valve could not hold it) pulls: its
-   cap is set to the back pressure and the rod pressure taken from the balance instead. Both chambers must lie in (0, p_hi], p_hi the
-   supply's highest pressure; every cylinder that cannot be held is named in one
-   InputError. Spools start centred, a supply with a state at its pressure with every
-   valve closed (or the file's ``initial_supply_pressure``).
+   warning's margin; below the tank the valve could not hold it) pulls: its cap is set
+   to the back pressure and the rod pressure taken from the balance instead. Both
+   chambers must lie in (0, p_hi], p_hi the supply's highest pressure; every cylinder
+   that cannot be held is named in one InputError. Spools start centred, a supply with a
+   state at its pressure with every valve closed (or the file's
+   ``initial_supply_pressure``).
 
 ``describe`` says in words which rule gave a state (closed-loop results state it).
 """
