@@ -13,6 +13,7 @@ import pytest
 import redyn
 from redyn.control import linearize, trim
 from redyn.errors import InputError
+from redyn.plant import reuse
 from redyn.plant.initial_state import initial_state
 from redyn.plant.system import HydraulicSystem
 
@@ -58,13 +59,16 @@ def test_trim_at_rest_and_tiny_velocity_on_every_machine(machine, speed):
 
 
 def test_trimmed_point_held_open_loop_stays_put(machine):
-    """The independent check: the integrator, started at the trimmed rest point with its
-    inputs held, leaves the lengths within a micrometre over 0.3 s."""
+    """The independent check: the integrator (the closed loop's BDF with the inputs held),
+    started at the trimmed rest point, leaves the lengths within a micrometre over 0.3 s."""
     model, system, d = machine
     op = trim(system, d)
-    r = redyn.simulate(model, inputs={a: float(u) for a, u in zip(model.actuator_names, op.u)},
-                       duration=0.3, z0=op.z, rtol=1e-8)
-    assert np.abs(r.d - d).max() < 1e-6
+    plant = reuse.plant(model)
+    t = np.linspace(0.0, 0.3, 31)
+    P = np.tile(np.r_[system.parameter_vector(), op.u], (len(t) - 1, 1))
+    x = plant.bdf(plant.held_ode).solve_held(op.z / plant.scale, P, t, 1e-8, 1e-8).x
+    z = x * plant.scale
+    assert np.abs(z[:, 0:4 * model.n_act:4] - d).max() < 1e-6
 
 
 def test_forging_manipulator_tiny_horizontal_velocity():
