@@ -154,9 +154,14 @@ def trim(system: HydraulicSystem, d, ddot=None, p=None, *, q_guess=None,
     notes = sorted(set(_notes()))
     w, how = _continuation(fun, w0, tol, res.valid)
     if w is None and np.any(ddot != 0):      # from the point at rest, along ḋ
-        rest = trim(system, d, None, p, q_guess=q_guess, back_pressure=back_pressure, tol=tol)
-        w_rest = np.r_[rest.z[res.free] / res.scale[res.free], rest.u]
-        w, how = _along_velocity(res, d, ddot, p, w_rest, tol)
+        try:
+            rest = trim(system, d, None, p, q_guess=q_guess, back_pressure=back_pressure,
+                        tol=tol)
+        except InputError as exc:
+            notes.append(f"no point at rest either ({exc})")
+        else:
+            w_rest = np.r_[rest.z[res.free] / res.scale[res.free], rest.u]
+            w, how = _along_velocity(res, d, ddot, p, w_rest, tol)
     if w is None:
         r, _ = fun(w0)
         raise InputError(_refusal(system, d, ddot, res, np.array(r), notes))
@@ -186,7 +191,7 @@ def _start(system, res, d, ddot, p, back, q_guess) -> np.ndarray:
     model, m = system.model, system.n_act
     hi = system._supply(p).highest_pressure()
     if system.coordinates == "actuator":
-        q, qd = model.from_actuator(d, ddot)
+        model.from_actuator(d, ddot)          # reachable (else SingularConfigurationError)
         _, Cd_dd, G_d = model.actuator_space(d, ddot)
         f = np.asarray(G_d, float) + np.asarray(Cd_dd, float)
         mech = (d, ddot)
