@@ -84,7 +84,20 @@ class _Loop:
         self.y_sym, self.x_sym = y, x
         yq = ca.vertcat(y, *[ca.substitute(s.outputs[k], s.z, z) for k in ("q", "qdot")])
         self.measure = plant.native_function(ca.Function("redyn_measure", [x], [yq]))
-        self.tunings: dict = {}        # (z0, u0, p, T, fraction) -> Tuning, for repeated runs
+        self.tunings: dict = {}        # starts and tunings by their arguments, for repeated runs
+
+    def start(self, file_state, d0, dd0, p):
+        """``_start``, remembered for a repeated run from the same start (the trim is a
+        few tens of ms)."""
+        key = ("start", np.asarray(d0, float).tobytes(), np.asarray(dd0, float).tobytes(),
+               np.asarray(p, float).tobytes(),
+               file_state.z.tobytes() if isinstance(file_state, InitialState) else str(file_state))
+        if key not in self.tunings:
+            if len(self.tunings) > 64:
+                self.tunings.clear()
+            self.tunings[key] = _start(self.system, file_state, d0, dd0, p)
+        z0, u0, how = self.tunings[key]
+        return z0.copy(), None if u0 is None else u0.copy(), how
 
     def tuning(self, z0, u0, p, T: float, fraction: float):
         """``tune`` at the start, remembered for a repeated run from the same start."""
@@ -199,7 +212,7 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     if given is not None:
         z0, u0, how = given.z, None, given.how
     else:
-        z0, u0, how = _start(system, file_state, d_ref[0], dd_ref[0], p)
+        z0, u0, how = loop.start(file_state, d_ref[0], dd_ref[0], p)
     if builtin and u0 is None:          # (the integrators start at the trimmed input)
         u0 = trim_or_closed(system, z0, p)
     tuning = None
@@ -288,9 +301,9 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
         y = y_now[:4 * m] + Noise[k] if noisy else y_now[:4 * m].copy()
         if quantized:
             y = np.where(qmask, np.round(y / q_step) * quant, y)
+        joints = y_now[4 * m:].copy()
         sig = Measured(y[:m], y[m:2 * m], y[2 * m:3 * m], y[3 * m:4 * m], D_ref[k],
-                       DD_ref[k], U_ff[k], y_now[4 * m:4 * m + n_q].copy(),
-                       y_now[4 * m + n_q:].copy())
+                       DD_ref[k], U_ff[k], joints[:n_q], joints[n_q:])
         try:
             u = ctrl(t, sig)
         except Exception as exc:     # noqa: BLE001  (the user's code: report and keep the run)
