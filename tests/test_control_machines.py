@@ -186,3 +186,15 @@ def test_cli_gains_bounds_and_stated_start(tmp_path):
                 "--duration", "0.05", "--out", str(tmp_path / "f"), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
     assert "gains tuned" not in r.stderr
+
+
+def test_reference_starting_at_a_tiny_velocity_starts_the_loop():
+    """Issue 22: a reference starting at 2e-10 m/s failed (no operating point) where one
+    at rest ran; now trimmed at that velocity, stated."""
+    model = redyn.load_model("excavator")
+    system, p, d0 = _start(model)
+    ref = {a: f"{float(x)!r} + 2e-10*t" for a, x in zip(model.actuator_names, d0)}
+    r = simulate_closed_loop(model, "pi", 1e-3, ref, duration=0.05)
+    assert "ḋ = [0.0, 0.0, 0.0] m/s" in r.stats["initial_state"]       # (rounded to 1e-6)
+    assert r.ddot[0] == pytest.approx(2e-10, abs=1e-15)
+    assert np.abs(r.error).max() < 1e-6
