@@ -93,6 +93,8 @@ def test_gains_from_the_api_are_validated(forging):
         PIController(kp="fast")
     with pytest.raises(InputError, match="the gain ki must be finite and >= 0"):
         PIController(ki=-1.0)
+    with pytest.raises(InputError, match="kp must be a number.*; the gain ki .*; width"):
+        PIController(kp="fast", ki=float("inf"), width=0)           # all at once
     with pytest.raises(InputError, match="kp has 3 values; give one number or 2"):
         simulate_closed_loop(forging, PIController(kp=[1.0, 2.0, 3.0], ki=1.0), 1e-3,
                              duration=0.01)

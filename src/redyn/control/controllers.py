@@ -63,12 +63,18 @@ class _Gains:
     """Validation of the gains at construction (a dataclass mixin)."""
 
     def __post_init__(self):
+        wrong = []                     # (every bad value in one message)
         for k in ("kp", "ki", "kd"):
             if hasattr(self, k):
-                check_gain(getattr(self, k), k)
+                try:
+                    check_gain(getattr(self, k), k)
+                except InputError as exc:
+                    wrong.append(str(exc))
         w = self.width
         if isinstance(w, bool) or not isinstance(w, (int, float)) or not (np.isfinite(w) and w > 0):
-            raise InputError(f"width must be a positive number of volts, got {w!r}")
+            wrong.append(f"width must be a positive number of volts, got {w!r}")
+        if wrong:
+            raise InputError("; ".join(wrong))
 
     @property
     def needs_tuning(self) -> bool:
