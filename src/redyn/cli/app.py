@@ -50,17 +50,17 @@ def cmd_model_list(args) -> int:
 
 
 def cmd_simulate(args) -> int:
+    from redyn.cli.control import gains_given
     from redyn.io.load import load_model
     from redyn.plant.simulate import simulate
 
-    if (args.cylinder_force or args.joint_torque
-            or load_model(args.model).mechanism.supply is None):   # no [hydraulics]
-        from redyn.cli.mechanical import cmd_simulate_mechanism
-        return cmd_simulate_mechanism(args, load_model(args.model))
-    if args.controller or args.reference:            # a closed loop (cli/control.py)
+    model = load_model(args.model)
+    if args.cylinder_force or args.joint_torque or model.mechanism.supply is None:
+        from redyn.cli.mechanical import cmd_simulate_mechanism   # no [hydraulics]
+        return cmd_simulate_mechanism(args, model)
+    if args.controller or args.reference or gains_given(args):   # closed (cli/control.py)
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
-    model = load_model(args.model)
     inputs = {}
     for spec in args.input or []:
         name, sep, expr = spec.partition("=")
@@ -117,7 +117,7 @@ def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from redyn.cli.control import register as register_control
+    from redyn.cli.control import add_gain_arguments, register as register_control
     from redyn.cli.design import register as register_design
     from redyn.cli.draw import register as register_draw
     from redyn.cli.export import register as register_export
@@ -172,6 +172,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "expression of t (default: hold the initial length)")
     sim.add_argument("--control-period", type=float, default=1e-3,
                      help="with --controller: s (default 0.001)")
+    add_gain_arguments(sim)
     sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     sim.add_argument("--animate", action="store_true",
                      help="also write simulation.gif: the machine moving through the run")

@@ -40,6 +40,7 @@ from redyn.identification.sensors import (
 )
 from redyn.mechanics.model import Model
 from redyn.plant.compile import InputODE, Plant
+from redyn.plant.initial_state import initial_state
 from redyn.plant.system import HydraulicSystem, SystemOptions
 
 # Nuisance scales as in sensitivities.Problem: initial position offset [m], rod pressure [Pa].
@@ -136,8 +137,9 @@ class PlanModel:
         self.n_w = len(self.names) + self.n_nuisance
         self.samples, self.sample_period = int(samples), float(sample_period)
 
-        q0, pr0 = start_of(model, initial_q, initial_rod_pressure)
-        z_eq = system.equilibrium(q0, pr0, self.p_nominal)
+        q0 = start_of(model, initial_q, initial_rod_pressure)[0]
+        z_eq = initial_state(system, self.p_nominal, q=q0,
+                             back_pressure=initial_rod_pressure).z     # (plant/initial_state.py)
         names_z = system.state_names()
         self._joint = JointChannels(system, q0) if self.joint else None
         self.d0 = (self._joint.lengths(q0) if self.joint else
