@@ -12,6 +12,7 @@ from redyn.io import sections
 from redyn.io.reader import Reader, Table, local_point
 from redyn.mechanics.assemble import assemble
 from redyn.mechanics.decompose import decompose
+from redyn.io.slidefile import along, check_stroke, slide_driver
 from redyn.mechanics.graph import (
     ABSOLUTE,
     GROUND,
@@ -23,7 +24,7 @@ from redyn.mechanics.graph import (
     Pin,
     Slider,
 )
-from redyn.mechanics.mechanism import Actuator, Body, Mechanism
+from redyn.mechanics.mechanism import LENGTH, Actuator, Body, Mechanism
 from redyn.mechanics.partition import ForcedModule, together
 
 LEGACY_LINK_FIELDS = ("joint", "angle")
@@ -68,8 +69,10 @@ def _sliders(r: Reader, t: Table) -> tuple[Slider, ...]:
                           f"on), found {guide!r}", s.key("guide"))
         if not _strings(slider, 2):
             raise r.error(f"expected [slider body, point], found {slider!r}", s.key("slider"))
+        length = s.number("length", "length", positive=True) if s.has("length") else None
         s.done()
-        out.append(Slider(guide[0], (guide[1], guide[2]), slider[0], slider[1], s.path))
+        out.append(Slider(guide[0], (guide[1], guide[2]), slider[0], slider[1], s.path,
+                          length))
     return tuple(out)
 
 
@@ -166,6 +169,11 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     coords, drivers = [], []
     for k, cname in enumerate(ctab.data):
         c = ctab.table(cname)
+        if c.has("slider"):
+            drivers.append(slide_driver(r, c, k, sliders))
+            coords.append(sections.coordinate(r, c, cname, LENGTH))
+            c.done()
+            continue
         a, b = _pin_pair(r, c.raw("pin"), c.key("pin"))
         kind = c.string("angle")
         if kind not in (ABSOLUTE, RELATIVE):
@@ -181,7 +189,7 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
 
     sup = sections.supply(r, top)
     atab = top.table("actuators", default={})
-    cyl, raw = [], {}
+    cyl, raw, drives = [], {}, {}
     for aname in atab.data:
         t = atab.table(aname)
         ends = []
@@ -191,12 +199,20 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
             e.done()
         cyl.append(GraphCylinder(aname, ends[0], ends[1], t.path))
         barrel, rod = sections.cylinder_bodies(t)
+        if t.has("along"):
+            drives[aname] = t.string("along")
         raw[aname] = (t, ends, barrel, rod, sections.cylinder_hydraulics(r, t, sup))
     forced = _modules(r, top, links, raw)
 
     graph = JointGraph(r.path, ground, links, pins, tuple(cyl), tuple(drivers), welds,
                        sliders, redundant)
     graph.check()
+    for drv in drivers:
+        if drv.slides:
+            check_stroke(r, sliders[drv.pin], coords[drv.coordinate], graph.local)
+    for c in cyl:
+        if c.name in drives:
+            along(r, graph, c, drives[c.name], f"{c.field}.along", coords)
     for aname, (t, ends, *_) in raw.items():
         if ends[1][0] == GROUND:
             raise r.error("the rod eye must be on a link", t.key("eye"))
@@ -213,7 +229,7 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
             None if base[0] == GROUND else base[0])
         t.done()
     atab.done()
-    experiment = sections.experiment(r, top, [c.name for c in coords], actuators)
+    experiment = sections.experiment(r, top, coords, actuators)
     top.done()
     return Mechanism(name, title, r.path, gravity, tuple(coords), ground, asm.links,
                      actuators, asm.modules, asm.loops, sup, experiment, dict(r.parameters),

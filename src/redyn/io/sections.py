@@ -14,6 +14,8 @@ from redyn.hydraulics.counterbalance import SIDES
 from redyn.io import circuit
 from redyn.io.reader import Reader, Table
 from redyn.mechanics.mechanism import (
+    ANGLE,
+    LENGTH,
     Coordinate,
     Counterbalance,
     CylinderBody,
@@ -55,11 +57,21 @@ def head(r: Reader, top: Table) -> tuple[str, str, float]:
     return name, title, gravity
 
 
-def coordinate(r: Reader, c: Table, cname: str) -> Coordinate:
-    """The common fields of [coordinates.NAME]: reference, range (deg), description."""
+def coordinate(r: Reader, c: Table, cname: str, kind: str = ANGLE) -> Coordinate:
+    """The common fields of [coordinates.NAME]: reference, range (deg; m for a slider,
+    whose range, its stroke, is required), description."""
     if cname in r.parameters:     # in angle expressions one of the two would win silently
         raise r.error(f"the coordinate '{cname}' has the name of a parameter of [parameters]; "
                       "rename one of them", c.path)
+    if kind == LENGTH:
+        lo, hi = c.vector("range", "length")
+        ref = c.number("reference", "length")
+        if not lo < hi:
+            raise r.error("a slider's stroke needs lower < upper (m)", c.key("range"))
+        if not lo <= ref <= hi:
+            raise r.error(f"the reference {ref:.6g} m lies outside the slider's stroke "
+                          f"[{lo:.6g}, {hi:.6g}] m", c.key("reference"))
+        return Coordinate(cname, ref, lo, hi, c.string("description", ""), LENGTH)
     lo, hi = (c.vector("range", "angle") if c.has("range") else (-math.pi, math.pi))
     ref = c.number("reference", "angle")
     if not lo < hi or not lo <= ref <= hi:
@@ -174,9 +186,12 @@ def counterbalance(t: Table) -> Counterbalance:
     return out
 
 
-def experiment(r: Reader, top: Table, cnames, actuators) -> Experiment | None:
-    """[experiment], or None without it. First checks what only the whole circuit shows
-    (``circuit_checks``): both file forms read the experiment after the cylinders."""
+def experiment(r: Reader, top: Table, coords, actuators) -> Experiment | None:
+    """[experiment], or None without it (``coords``: the Coordinates; an initial value in
+    deg, or m for a slider, inside its range). First checks what only the whole circuit
+    shows (``circuit_checks``): both file forms read the experiment after the cylinders."""
+    cnames = [c.name for c in coords]
+    kinds = {c.name: c.kind for c in coords}
     circuit_checks(r, top, actuators)
     if not top.has("experiment"):
         return None
@@ -194,7 +209,12 @@ def experiment(r: Reader, top: Table, cnames, actuators) -> Experiment | None:
         inputs[a] = text
     itab.done()
     init = t.table("initial")
-    q0 = np.array([init.number(c, "angle") for c in cnames])
+    q0 = np.array([init.number(c, "length" if kinds[c] == LENGTH else "angle")
+                   for c in cnames])
+    for c, v in zip(coords, q0):
+        if c.kind == LENGTH and not c.lower - 1e-12 <= v <= c.upper + 1e-12:
+            raise r.error(f"{v:.6g} m lies outside the slider's stroke [{c.lower:.6g}, "
+                          f"{c.upper:.6g}] m", init.key(c.name))
     init.done()
     duration = t.number("duration", "time", positive=True)
     sample_period = t.number("sample_period", "time", positive=True)
@@ -220,7 +240,8 @@ def experiment(r: Reader, top: Table, cnames, actuators) -> Experiment | None:
             raise r.error("a moving initial state needs both chamber pressures "
                           "(initial_pressures)", t.key("initial_velocity"))
         vtab = t.table("initial_velocity")
-        velocity = np.array([vtab.number(c, "angular_velocity") for c in cnames])
+        velocity = np.array([vtab.number(c, "velocity" if kinds[c] == LENGTH
+                                         else "angular_velocity") for c in cnames])
         vtab.done()
     ps0 = None
     if t.has("initial_supply_pressure"):

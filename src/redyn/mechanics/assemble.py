@@ -2,7 +2,9 @@
 
 Links explicit in q become ``Link``s, each turning about a joint on its parent with an
 absolute angle linear in q: driving links (a relative coordinate adds to the host's
-angle), welded links (the host's angle), and the bodies of dyads and redundant links whose
+angle), sliding links (a telescopic stage: the host's angle and that of the guide's line,
+its joint point the slider's, moving along the line by the coordinate), welded links (the
+host's angle), and the bodies of dyads and redundant links whose
 angles turn out linear (``parallel``: parallelograms). Their frames are moved to that
 joint (a link's points and centre of mass are stored relative to its joint, as the
 engine's link chains expect); positions in the base frame do not change. Where such a
@@ -25,11 +27,12 @@ from redyn.mechanics.decompose import (
     DriverStep,
     DyadStep,
     RedundantStep,
+    SlideStep,
     WeldStep,
 )
 from redyn.mechanics.dyad import inner_pin_numeric
 from redyn.mechanics.graph import ABSOLUTE, GROUND, JointGraph
-from redyn.mechanics.mechanism import Body, Dyad, DyadBody, Link
+from redyn.mechanics.mechanism import Body, Dyad, DyadBody, Link, Slide
 from redyn.mechanics.partition import default_modules, forced_modules
 
 
@@ -65,12 +68,15 @@ class _Builder:
         p = self.graph.local(body, point)
         return p - self.shift[body] if body in self.shift else p
 
-    def groups(self, body: str, point: str) -> dict:
+    def groups(self, body: str, point: str) -> dict | None:
+        """The point's terms (``parallel.point_groups``), None if it rides on a slide."""
         return parallel.point_groups(self.links, self.n, body, self.engine_point(body, point))
 
-    def add(self, name: str, host: str, host_point: str, own_point: str, angle) -> None:
+    def add(self, name: str, host: str, host_point: str, own_point: str, angle,
+            slide: Slide | None = None) -> None:
         """The explicit link ``name`` turning about its point ``own_point``, pinned (or
-        welded) at ``host_point`` of ``host``, at the absolute angle (coeffs, offset)."""
+        welded) at ``host_point`` of ``host``, at the absolute angle (coeffs, offset); with
+        ``slide``, that point slides from ``host_point`` along the slide's axis."""
         gl = self.graph.links[name]
         joint = gl.points[own_point]
         origin = (self.graph.ground[host_point] if host == GROUND
@@ -79,7 +85,8 @@ class _Builder:
         self.links[name] = Link(name, None if host == GROUND else host, np.array(origin),
                                 (np.asarray(angle[0], float), float(angle[1])),
                                 {k: v - joint for k, v in gl.points.items()},
-                                Body(gl.body.mass, gl.body.com - joint, gl.body.inertia))
+                                Body(gl.body.mass, gl.body.com - joint, gl.body.inertia),
+                                slide)
 
     def loop(self, a: str, pa: str, b: str, pb: str, field: str) -> None:
         name = f"{a}-{b}"
@@ -112,6 +119,24 @@ class _Builder:
             coeffs, offset = coeffs + self.angle(s.host)[0], self.angle(s.host)[1]
         self.add(s.link, s.host, host_point, link_point, (coeffs, offset))
 
+    def slide(self, s: SlideStep) -> None:
+        """A telescopic stage: its point runs on the guide's line G1 → G2, its x axis along
+        it, displaced by the coordinate from G2."""
+        graph = self.graph
+        sl, drv = graph.sliders[s.slider], next(d for d in graph.drivers
+                                                if d.slides and d.pin == s.slider)
+        if not self.explicit(s.host):
+            raise graph.error(f"the guide of this slider is '{s.host}', which a dyad places: "
+                              "a slider coordinate must run on the frame or on a link "
+                              "explicit in q", drv.field)
+        g1, g2 = (graph.local(s.host, p) for p in sl.line)
+        axis = (g2 - g1) / float(np.linalg.norm(g2 - g1))
+        coeffs, offset = self.angle(s.host)
+        unit = np.zeros(self.n)
+        unit[s.coordinate] = 1.0
+        self.add(s.link, s.host, sl.line[1], sl.point,
+                 (coeffs, offset + float(np.arctan2(axis[1], axis[0]))), Slide(axis, unit))
+
     def weld(self, s: WeldStep) -> None:
         w = self.graph.welds[s.weld]
         if not self.explicit(s.host):
@@ -137,7 +162,12 @@ class _Builder:
                                   "in q", field)
         own = graph.links[s.link].points
         r = own[p2] - own[p1]
-        W = parallel.difference(self.groups(h2, hp2), self.groups(h1, hp1), _tol(r))
+        G2, G1 = self.groups(h2, hp2), self.groups(h1, hp1)
+        if G1 is None or G2 is None:
+            raise graph.error(f"'{s.link}' is redundant but joins a body that slides on a "
+                              "guide: a redundant link duplicates a side of a parallelogram "
+                              "of links that only turn", field)
+        W = parallel.difference(G2, G1, _tol(r))
         ang = parallel.redundant_angle(W, r, _tol(r))
         if ang is None:
             raise graph.error(f"'{s.link}' would lock the mechanism: the distance of its pins "
@@ -167,6 +197,8 @@ class _Builder:
         r1, r2 = p1[e1] - p1[a_own], p2[b_own] - p2[e2]
         a, b = float(np.linalg.norm(r1)), float(np.linalg.norm(r2))
         A, B = self.groups(h1, a_host), self.groups(h2, b_host)
+        if A is None or B is None:      # on a sliding link: its angles are not linear in q
+            return dyad
         A0, B0 = parallel.value(A, self.q0), parallel.value(B, self.q0)
         check_rrr_reach(graph.source, dyad.field, bodies, A0, B0, a, b)
         W = parallel.difference(B, A, _tol(r1, r2))
@@ -202,6 +234,8 @@ def assemble(graph: JointGraph, dec: Decomposition, n: int, q0, forced=None) -> 
     for s in dec.steps:
         if isinstance(s, DriverStep):
             bld.driver(s)
+        elif isinstance(s, SlideStep):
+            bld.slide(s)
         elif isinstance(s, WeldStep):
             bld.weld(s)
         elif isinstance(s, RedundantStep):

@@ -4,6 +4,8 @@ Starting from the frame, bodies are placed one group at a time, each on bodies a
 placed (DESIGN.md 3b):
 
 * a driving link: joined to a placed body by a pin whose angle is a coordinate;
+* a sliding link (a telescopic stage): running on the guide of a placed body, by a slider
+  whose displacement is a coordinate;
 * a welded link: welded to a placed body;
 * a redundant link (declared in the file): both its pins on placed bodies;
 * an RRR dyad: two unplaced bodies joined at an inner pin E, each pinned to a placed body
@@ -39,6 +41,17 @@ class DriverStep:
     link: str
     host: str
     pin: int
+    coordinate: int
+
+
+@dataclass(frozen=True)
+class SlideStep:
+    """``link`` placed on its guide ``host`` by slider ``slider`` (index) whose
+    displacement is coordinate ``coordinate``."""
+
+    link: str
+    host: str
+    slider: int
     coordinate: int
 
 
@@ -116,9 +129,11 @@ class _Solver:
     [(guide, body)], welds [(a, b)], cylinders [(name, base body, eye body)]."""
 
     def __init__(self, bodies, pins, driver_of=None, cylinders=(), welds=(), sliders=(),
-                 redundant=(), together=None, explicit=None, coordinate_pins=None):
+                 redundant=(), together=None, explicit=None, coordinate_pins=None,
+                 slide_of=None):
         self.bodies, self.pins, self.welds, self.sliders = bodies, pins, welds, sliders
         self.driver_of, self.redundant = driver_of or {}, set(redundant)
+        self.slide_of = slide_of or {}      # {slider index: coordinate}
         self.together = together or (lambda a, b: True)
         # inverse mode: {link: (parent, coordinates it needs)}, {coordinate: (body, body)}
         self.explicit, self.coordinate_pins = explicit or {}, coordinate_pins or {}
@@ -144,8 +159,8 @@ class _Solver:
                 if cyl[1] in self.placed and cyl[2] in self.placed:
                     self.steps.append(CylinderStep(cyl[0], (cyl[1], cyl[2])))
                     self.pending.remove(cyl)
-            step = (self._driver() or self._weld() or self._explicit() or self._redundant()
-                    or self._rrr() or self._rrp())
+            step = (self._driver() or self._slide() or self._weld() or self._explicit()
+                    or self._redundant() or self._rrr() or self._rrp())
             if step is None:
                 break
             self.steps.append(step)
@@ -168,6 +183,14 @@ class _Solver:
                 host, link = (a, b) if a in self.placed else (b, a)
                 self._place([link], [k])
                 return DriverStep(link, host, k, c)
+        return None
+
+    def _slide(self):
+        for k, c in self.slide_of.items():
+            guide, body = self.sliders[k]
+            if k not in self.used_sliders and guide in self.placed and body not in self.placed:
+                self._place([body], slider=k)
+                return SlideStep(body, guide, k, c)
         return None
 
     def _weld(self):
@@ -217,7 +240,8 @@ class _Solver:
     def _rrp(self):
         for paired in (self.together, lambda a, b: True):
             for s, (guide, slider) in enumerate(self.sliders):
-                if s in self.used_sliders or guide not in self.placed or not self.movable(slider):
+                if (s in self.used_sliders or s in self.slide_of or guide not in self.placed
+                        or not self.movable(slider)):
                     continue
                 for pe in self.free_pins(slider, lambda o, s=slider, f=paired: self.movable(o)
                                          and f(o, s)):
@@ -239,19 +263,21 @@ def decompose(graph: JointGraph, together=None) -> Decomposition:
     closing order; ``together(a, b)``: whether two links should form a dyad (a forced
     ``[modules]``: such pairs are tried first). A ModelFileError names the links left
     over, or the joint that no group closes."""
-    driver_of = {d.pin: d.coordinate for d in graph.drivers}
+    driver_of = {d.pin: d.coordinate for d in graph.drivers if not d.slides}
+    slide_of = {d.pin: d.coordinate for d in graph.drivers if d.slides}
     solver = _Solver(list(graph.links), _pin_tuples(graph), driver_of,
                      [(c.name, c.base[0], c.eye[0]) for c in graph.cylinders],
                      [(w.a, w.b) for w in graph.welds],
                      [(s.guide, s.body) for s in graph.sliders],
-                     [name for name, _ in graph.redundant], together)
+                     [name for name, _ in graph.redundant], together, slide_of=slide_of)
     steps, unplaced, unused = solver.run()
     if unplaced:
         raise graph.error(
             "the mechanism does not decompose into driving links and dyads (Assur groups of "
             f"class II: RRR, RRP, RPR); left over: {', '.join(unplaced)}", "topology")
     for k in unused:
-        pin, d = graph.pins[k], next((d for d in graph.drivers if d.pin == k), None)
+        pin = graph.pins[k]
+        d = next((d for d in graph.drivers if d.pin == k and not d.slides), None)
         if d is not None:
             raise graph.error(f"the angle of pin {pin.a}.{pin.a_point}-{pin.b}.{pin.b_point} "
                               "is fixed by a dyad already: it cannot be a coordinate", d.field)
@@ -263,6 +289,12 @@ def decompose(graph: JointGraph, together=None) -> Decomposition:
             raise graph.error(f"the weld {w.a}.{w.a_point}-{w.b}.{w.b_point} joins two bodies "
                               "placed already (over-constrained)", w.field)
     for k, s in enumerate(graph.sliders):
+        d = next((d for d in graph.drivers if d.slides and d.pin == k), None)
+        if k not in solver.used_sliders and d is not None:
+            raise graph.error(f"the displacement of the slider of '{s.body}' on '{s.guide}' "
+                              "is fixed by the rest of the mechanism already (its guide is "
+                              "placed from the slider, or a dyad places both): it cannot be "
+                              "a coordinate", d.field)
         if k not in solver.used_sliders:
             raise graph.error(f"the slider of '{s.body}' on '{s.guide}' closes a loop that no "
                               "RRP dyad closes (over-constrained)", s.field)

@@ -14,8 +14,10 @@ it adds nothing to the mobility (Grübler–Kutzbach, planar):
     F = 3 · links − 2 · (pins + sliders) − 3 · welds + redundant links
 
 A coordinate is the angle of one pin: ``"absolute"`` (the angle of the second body's x
-axis from +Y) or ``"relative"`` (that angle minus the first body's). ``check()`` rejects
-a malformed graph with a ``ModelFileError`` naming the file and the field.
+axis from +Y) or ``"relative"`` (that angle minus the first body's); or the displacement
+of one slider (``"slide"``: the signed distance from the guide's second point to the
+slider's point, along first → second; a telescopic stage). ``check()`` rejects a
+malformed graph with a ``ModelFileError`` naming the file and the field.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from redyn.errors import ModelFileError
 from redyn.mechanics.mechanism import Body
 
 GROUND = "ground"
-ABSOLUTE, RELATIVE = "absolute", "relative"
+ABSOLUTE, RELATIVE, SLIDE = "absolute", "relative", "slide"
 
 
 @dataclass(frozen=True)
@@ -67,13 +69,15 @@ class Pin:
 class Slider:
     """A prismatic joint: point ``point`` of body ``body`` runs on the line through the
     points ``line`` (first, second) of body ``guide``; the slider's x axis points along
-    that line, first to second."""
+    that line, first to second. length: the stage's length behind its point along the
+    line (m), or None; a slider coordinate checks that it stays in its guide."""
 
     guide: str
     line: tuple[str, str]
     body: str
     point: str
     field: str                # "topology.prismatic[0]"
+    length: float | None = None
 
     def joins(self, body: str) -> bool:
         return body in (self.guide, self.body)
@@ -93,13 +97,18 @@ class GraphCylinder:
 class Driver:
     """Coordinate ``coordinate`` (index into q) is the angle of pin ``pin`` (index)
     between ``bodies`` (first, second): the second's absolute angle, or that minus the
-    first's."""
+    first's; for kind SLIDE, the displacement of slider ``pin`` (an index into the
+    sliders) with bodies (guide, slider)."""
 
     coordinate: int
     pin: int
-    kind: str                 # ABSOLUTE or RELATIVE
+    kind: str                 # ABSOLUTE, RELATIVE or SLIDE
     bodies: tuple[str, str]
     field: str                # "coordinates.theta2.pin"
+
+    @property
+    def slides(self) -> bool:
+        return self.kind == SLIDE
 
 
 @dataclass(frozen=True)

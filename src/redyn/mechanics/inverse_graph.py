@@ -9,7 +9,8 @@ line (``dyad.slide_pin``), with the branch σ of the reference configuration, re
 forward positions there. Welded links follow their host; the other links explicit in q
 (parallelograms, redundant links) follow their parent once the coordinates they turn with
 are known. The coordinates follow from the bodies' angles, wrapped to the nearest turn of
-the reference. The result is an explicit expression q(d).
+the reference; a slider coordinate is the displacement of the stage's point from the guide's
+second point, along the guide. The result is an explicit expression q(d).
 
 Every inverse dyad also has a transmission angle at its inner pin, written here in q through
 the forward positions (a cylinder's axis against the link it drives, a coupler against its
@@ -34,6 +35,12 @@ from redyn.mechanics.dyad import branch_of, inner_pin, slide_pin, transmission_a
 from redyn.mechanics.graph import ABSOLUTE, GROUND
 from redyn.mechanics.kinematics import rot
 from redyn.mechanics.mechanism import Mechanism
+
+
+def by_graph(mech: Mechanism) -> bool:
+    """Whether q(d) comes from the inverse decomposition (dyads or a sliding link), rather
+    than the law of cosines per coordinate (``inverse.py``, links that only turn)."""
+    return bool(mech.dyads) or any(link.slide is not None for link in mech.links.values())
 
 
 def _wrap(x):
@@ -133,7 +140,12 @@ def inverse_position_graph(mech: Mechanism, placement, d: ca.SX):
     def known():
         for drv in graph.drivers:
             first, second = drv.bodies
-            if drv.coordinate not in q and first in angle and second in angle:
+            if drv.coordinate not in q and drv.slides and first in angle and second in angle:
+                sl = graph.sliders[drv.pin]
+                G1, G2 = (world(first, p) for p in sl.line)
+                t = (G2 - G1) / ca.norm_2(G2 - G1)
+                q[drv.coordinate] = ca.dot(world(second, sl.point) - G2, t)
+            elif drv.coordinate not in q and first in angle and second in angle:
                 value = angle[second] - (angle[first] if drv.kind != ABSOLUTE else 0)
                 c = drv.coordinate
                 q[c] = q_ref[c] + _wrap(value - q_ref[c])
@@ -191,7 +203,7 @@ def transmission_angles(mech: Mechanism, placement) -> dict[str, ca.SX]:
     """{name: transmission angle (rad, SX in q)} of every dyad, forward and inverse."""
     out = {"/".join(b.name for b in dy.bodies): placement.transmission[dy.name]
            for dy in mech.dyads}
-    if mech.dyads:
+    if by_graph(mech):
         dyads, _ = inverse_dyads(mech, placement)
         for s, _, mu in dyads or ():
             if mu is None:

@@ -1,10 +1,13 @@
 """Position kinematics of the explicit links and their serial chains, in the base frame.
 
 Each link's absolute angle is linear in q (α = a·q + b), and each link turns about a point
-of its parent. The chain of a link is the path from the ground: one revolute joint at each
-link's origin, with joint coordinate φ = α_link − α_parent = A_row · q + const. The
-influence coefficients of a point w.r.t. q then follow from those w.r.t. φ by the
-constant map A (G_q = G_φ A, H_q = Aᵀ H_φ A): screw theory, with no differentiation.
+of its parent, or slides on it (a telescopic stage: its joint point moves along a line of
+the parent by s = c·q + const, its angle the parent's plus a constant). The chain of a link
+is the path from the ground: one joint per link, revolute at the link's origin with joint
+coordinate φ = α_link − α_parent = A_row · q + const, or prismatic along the line (a pure
+translation's twist: S_n the line's direction, φ = s). The influence coefficients of a
+point w.r.t. q then follow from those w.r.t. φ by the constant map A (G_q = G_φ A,
+H_q = Aᵀ H_φ A): screw theory, with no differentiation.
 """
 
 from __future__ import annotations
@@ -15,7 +18,14 @@ import casadi as ca
 import numpy as np
 
 from redyn.mechanics.mechanism import Mechanism
-from redyn.mechanics.screw import REVOLUTE, Influence, ScrewJoint, congruence, influence
+from redyn.mechanics.screw import (
+    PRISMATIC,
+    REVOLUTE,
+    Influence,
+    ScrewJoint,
+    congruence,
+    influence,
+)
 
 X_AXIS = ca.SX([1.0, 0.0, 0.0])   # normal of the base plane O-YZ
 
@@ -65,12 +75,25 @@ class TreeKinematics:
         link = self.mech.links[name]
         a, b = link.angle
         self.angle[name] = ca.mtimes(ca.DM(a).T, self.q) + b
+        joint = ca.SX(ca.DM(link.origin))
+        if link.slide is not None:
+            joint = joint + ca.DM(link.slide.axis) * self.displacement(name)
         if link.parent is None:
-            self.origin[name] = ca.SX(ca.DM(link.origin))
+            self.origin[name] = joint
         else:
             self._place(link.parent)
-            self.origin[name] = self.origin[link.parent] + rot(self.angle[link.parent],
-                                                               ca.DM(link.origin))
+            self.origin[name] = self.origin[link.parent] + rot(self.angle[link.parent], joint)
+
+    def displacement(self, link: str) -> ca.SX:
+        """The slide s (m) of a sliding link on its parent (SX)."""
+        sl = self.mech.links[link].slide
+        return ca.mtimes(ca.DM(sl.coeffs).T, self.q) + sl.offset
+
+    def slide_axis(self, link: str) -> ca.SX:
+        """Base-frame unit direction (2,) of a sliding link's line."""
+        link_ = self.mech.links[link]
+        axis = ca.DM(link_.slide.axis)
+        return axis if link_.parent is None else rot(self.angle[link_.parent], axis)
 
     def point(self, link: str, local) -> ca.SX:
         """Base-frame position (2,) of a point given in the link's frame (2,)."""
@@ -94,12 +117,19 @@ class TreeKinematics:
         return out[::-1]
 
     def chain(self, link: str) -> LinkChain:
-        """The serial chain that carries ``link`` (one revolute joint per link on the path)."""
+        """The serial chain that carries ``link``: one joint per link on the path, revolute
+        at its origin, or prismatic along its line for a sliding link."""
         joints, rows, parent_a = [], [], np.zeros(self.mech.n)
         for name in self.path(link):
-            a = self.mech.links[name].angle[0]
-            joints.append(ScrewJoint(REVOLUTE, X_AXIS, embed(self.origin[name])))
-            rows.append(a - parent_a)
+            lk = self.mech.links[name]
+            a = lk.angle[0]
+            if lk.slide is not None:
+                joints.append(ScrewJoint(PRISMATIC, embed(self.slide_axis(name)),
+                                         embed(self.origin[name])))
+                rows.append(np.asarray(lk.slide.coeffs, float))
+            else:
+                joints.append(ScrewJoint(REVOLUTE, X_AXIS, embed(self.origin[name])))
+                rows.append(a - parent_a)
             parent_a = a
         return LinkChain(tuple(joints), np.array(rows))
 

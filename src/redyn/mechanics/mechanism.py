@@ -17,15 +17,47 @@ from typing import Mapping
 import numpy as np
 
 
+ANGLE, LENGTH = "angle", "length"
+
+
 @dataclass(frozen=True)
 class Coordinate:
-    """An independent generalized coordinate (an angle, rad)."""
+    """An independent generalized coordinate: a pin angle (kind "angle", rad) or a
+    slider's displacement (kind "length", m); reference, lower and upper in that unit."""
 
     name: str
-    reference: float          # rad, the configuration where closures are checked
-    lower: float              # rad, lower bound of the working range
-    upper: float              # rad
+    reference: float          # rad (m), the configuration where closures are checked
+    lower: float              # rad (m), lower bound of the working range
+    upper: float              # rad (m)
     description: str = ""
+    kind: str = ANGLE
+
+    @property
+    def unit(self) -> str:
+        """The SI unit of the coordinate: "rad" or "m"."""
+        return "m" if self.kind == LENGTH else "rad"
+
+    @property
+    def display_unit(self) -> str:
+        """The unit it is shown in: "deg" or "m"."""
+        return "m" if self.kind == LENGTH else "deg"
+
+    def display(self, value):
+        """A value (or array) in SI shown in ``display_unit``."""
+        return value if self.kind == LENGTH else np.degrees(value)
+
+
+def display(coordinates, q) -> np.ndarray:
+    """q (n,) (or (N, n)) SI → the display units of the coordinates (deg or m)."""
+    q = np.asarray(q, float)
+    scale = np.array([1.0 if c.kind == LENGTH else 180.0 / np.pi for c in coordinates])
+    return q * scale
+
+
+def display_units(coordinates) -> str:
+    """"deg", "m" or "deg, m" (what ``display`` gives), for messages."""
+    units = list(dict.fromkeys(c.display_unit for c in coordinates))
+    return ", ".join(units) if len(units) > 1 else units[0]
 
 
 @dataclass(frozen=True)
@@ -39,6 +71,21 @@ class Body:
 
 
 @dataclass(frozen=True)
+class Slide:
+    """A prismatic joint to the parent: the link's joint point sits at
+    origin + axis · (coeffs · q + offset) in the parent's frame; axis (2,) unit, in the
+    parent's frame (the base frame on the ground); coeffs (n,), offset m."""
+
+    axis: np.ndarray
+    coeffs: np.ndarray
+    offset: float = 0.0
+
+    def at(self, q) -> float:
+        """The joint displacement (m) at q (n,)."""
+        return float(self.coeffs @ np.asarray(q, float) + self.offset)
+
+
+@dataclass(frozen=True)
 class Link:
     """A rigid link of the explicit module, carried by a point of its parent.
 
@@ -48,6 +95,8 @@ class Link:
         coefficients · q + offset, linear in the coordinates (parallelogram links have
         constant angle and only translate).
     points: named points (2,) in the link's frame, m.
+    slide: None for a revolute joint at ``origin``; a ``Slide`` when the link slides on
+        its parent (a telescopic stage: its angle is then the parent's plus a constant).
     """
 
     name: str
@@ -56,6 +105,7 @@ class Link:
     angle: tuple[np.ndarray, float]
     points: Mapping[str, np.ndarray]
     body: Body
+    slide: Slide | None = None
 
 
 @dataclass(frozen=True)

@@ -39,14 +39,19 @@ class LinearAngle:
         return float(self.coeffs @ np.asarray(q, float) + self.offset)
 
 
-def point_groups(links, n: int, body: str, p) -> dict[tuple, complex]:
+def point_groups(links, n: int, body: str, p) -> dict[tuple, complex] | None:
     """{g: w} of the point p (2,) of ``body`` (in its engine frame; a fixed point for the
-    ground) over the explicit ``links`` (mechanism.Link by name)."""
+    ground) over the explicit ``links`` (mechanism.Link by name); None when a link on its
+    path slides (the point is then no sum of turning vectors of constant length)."""
     if body == "ground":
         return {(0.0,) * n: complex(p[0], p[1])}
     link = links[body]
+    if link.slide is not None:
+        return None
     a, b = link.angle
     out = point_groups(links, n, link.parent or "ground", link.origin)
+    if out is None:
+        return None
     key = tuple(float(x) for x in a)
     out[key] = out.get(key, 0j) + cmath.exp(1j * b) * complex(p[0], p[1])
     return out

@@ -21,7 +21,11 @@ from redyn.errors import InputError
 from redyn.mechanics.closure import CylinderClosure
 from redyn.mechanics.dyad_terms import cylinder_closure, dyad_module
 from redyn.mechanics.inverse import inverse_position
-from redyn.mechanics.inverse_graph import inverse_position_graph, transmission_angles
+from redyn.mechanics.inverse_graph import (
+    by_graph,
+    inverse_position_graph,
+    transmission_angles,
+)
 from redyn.mechanics.kinematics import X_AXIS, TreeKinematics, embed
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.modules import BodyMotion, module_dynamics
@@ -157,8 +161,9 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
                 points[f"{body.name}.{pname}"] = place.named_point(body.name, pname)
 
     d_sym, ddot_sym = ca.SX.sym("d", m), ca.SX.sym("ddot", m)
-    # machines of links explicit in q only: the law of cosines per coordinate (inverse.py)
-    q_of_d, reason = (inverse_position_graph(mech, place, d_sym) if mech.dyads
+    # machines of turning links explicit in q only: the law of cosines per coordinate
+    # (inverse.py)
+    q_of_d, reason = (inverse_position_graph(mech, place, d_sym) if by_graph(mech)
                       else inverse_position(mech, tree, d_sym))
     D_d = Cd_dd = G_d = None
     if q_of_d is not None:
