@@ -211,3 +211,30 @@ def from_crane_reference(path=REFERENCE_CRANE) -> Description:
 @functools.lru_cache(maxsize=None)
 def crane() -> SlidingOracle:
     return SlidingOracle(from_crane_reference())
+
+
+def from_redyn_sliding(path) -> Description:
+    """A redyn joint-graph model file with slider coordinates (numbers only in the
+    mechanical fields; no welds): coordinates ``pin`` + ``angle`` or ``slider``."""
+    from oracle_planar import _bodies
+
+    cfg = tomllib.loads(Path(path).read_text())
+    pins = [tuple(p) for p in cfg["topology"]["revolute"]]
+    cyls = []
+    for name, c in cfg["actuators"].items():
+        b, r = c["barrel"], c["rod"]
+        cyls.append((name, (c["base"]["body"], c["base"]["point"]),
+                     (c["eye"]["body"], c["eye"]["point"]),
+                     (b["mass"], b["com"], b["inertia"]), (r["mass"], r["com"], r["inertia"])))
+    coords, ref = [], []
+    for c in cfg["coordinates"].values():
+        if "slider" in c:
+            coords.append(("slide", *c["slider"]))
+            ref.append(float(c["reference"]))
+        else:
+            coords.append((c["angle"], *c["pin"]))
+            ref.append(float(c["reference"]) * DEG)
+    sliders = [(*s["guide"], *s["slider"]) for s in cfg["topology"].get("prismatic", [])]
+    return Description(cfg["model"].get("gravity", 9.81), cfg.get("points", {}),
+                       _bodies(cfg["links"]), pins, cyls, coords, np.array(ref),
+                       {"config": cfg}, sliders)

@@ -175,3 +175,18 @@ def test_design_transmission_angle_of_the_extension(model):
     mu = model.transmission_angles(model.mechanism.q_reference)
     assert abs(mu["extension cylinder/extension"] - 90.0) < 1e-9
     assert set(mu) >= {"rocker/coupler", "rocker/outer cylinder", "outer/coupler"}
+
+
+def test_holds_at_rest_in_static_balance(model):
+    """Valves centred (closed-centre, overlapped), cap pressures from the static balance:
+    only the internal leakage moves the cylinders (< 0.2 mm/s)."""
+    r = redyn.simulate(model, inputs={a: "0" for a in model.actuator_names}, duration=1.0)
+    assert not r.warnings
+    assert np.abs(r.ddot).max() < 2e-4 and np.abs(r.d - r.d[0]).max() < 2e-4
+
+
+def test_default_experiment_moves_all_three_cylinders(model):
+    r = redyn.simulate(model)
+    assert not r.warnings and np.all(np.isfinite(r.q))
+    assert np.all(np.ptp(r.d, axis=0) > [0.05, 0.05, 0.3])     # the extension runs out
+    assert r.q[:, 2].max() <= model.mechanism.coordinates[2].upper

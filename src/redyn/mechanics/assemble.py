@@ -101,7 +101,8 @@ class _Builder:
     # -- the steps ---------------------------------------------------------------------
     def driver(self, s: DriverStep) -> None:
         graph = self.graph
-        pin, drv = graph.pins[s.pin], next(d for d in graph.drivers if d.pin == s.pin)
+        pin, drv = graph.pins[s.pin], next(
+            d for d in graph.drivers if d.pin == s.pin and not d.slides)
         host_point, _, link_point = pin.other(s.host)
         if not self.explicit(s.host):
             raise graph.error(f"the pin of this coordinate is on '{s.host}', which a dyad "

@@ -54,6 +54,11 @@ def display(coordinates, q) -> np.ndarray:
     return q * scale
 
 
+def shown(coordinates, q, digits: int = 4) -> str:
+    """q (n,) SI as text in display units, "[35. -70. 0.8] (deg, m)"."""
+    return f"{np.round(display(coordinates, q), digits)} ({display_units(coordinates)})"
+
+
 def display_units(coordinates) -> str:
     """"deg", "m" or "deg, m" (what ``display`` gives), for messages."""
     units = list(dict.fromkeys(c.display_unit for c in coordinates))

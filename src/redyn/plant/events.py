@@ -27,6 +27,7 @@ import casadi as ca
 import numpy as np
 
 from redyn.hydraulics.chamber import Cylinder
+from redyn.mechanics.mechanism import display, display_units
 from redyn.mechanics.singularity import NEAR_TOGGLE, NEAR_TOGGLE_ANGLE, lever_arm, lever_ratio
 
 _LOCAL = threading.local()      # per thread: model -> J(q) Function (weakly keyed)
@@ -47,10 +48,11 @@ def simulation_warnings(result, system, J: np.ndarray | None = None) -> tuple[st
         q = result.q[:, i]
         for bad, extreme in ((q < c.lower - 1e-9, q.min()), (q > c.upper + 1e-9, q.max())):
             if bad.any():
+                u = c.display_unit
                 out.append((first(bad), f"{c.name} leaves its working range "
-                            f"[{math.degrees(c.lower):.4g}, {math.degrees(c.upper):.4g}] deg "
-                            f"at t = {first(bad):.4g} s (reaching {math.degrees(extreme):.4g} "
-                            "deg); the model file's loops and closures were checked on that "
+                            f"[{c.display(c.lower):.4g}, {c.display(c.upper):.4g}] {u} "
+                            f"at t = {first(bad):.4g} s (reaching {c.display(extreme):.4g} "
+                            f"{u}); the model file's loops and closures were checked on that "
                             "range only"))
 
     J = _jacobians(model, result.q) if J is None else J
@@ -62,7 +64,8 @@ def simulation_warnings(result, system, J: np.ndarray | None = None) -> tuple[st
         out.append((first(weak), f"near a toggle from t = {first(weak):.4g} s: the smallest "
                     f"singular value of J = dd/dq falls to {lever.min():.3g} m/rad, against "
                     f"{ref:.3g} m/rad at the reference configuration (q = "
-                    f"{np.round(np.degrees(result.q[k]), 2)} deg)"))
+                    f"{np.round(display(model.mechanism.coordinates, result.q[k]), 2)} "
+                    f"{display_units(model.mechanism.coordinates)})"))
 
     mu = model.transmission_series(result.q)
     for j, name in enumerate(model.symbolic.transmission):

@@ -1,0 +1,145 @@
+"""Prismatic (slider) coordinates on machines other than the loader crane, against the
+independent sliding oracle (tests/oracle_slider.py, natural coordinates; imports nothing of
+redyn), and the errors of slider coordinates in the model file.
+
+Machines (tests/data/sliders/): ``telescope2`` — two telescopic stages, each a slider on
+the previous one, one driven directly (along), one through an offset cylinder;
+``slider_fourbar`` — a four-bar (RRR dyad) and a jib downstream of a slider; ``gantry`` — a
+carriage sliding on the frame (the guide is the ground), an arm pinned under it (this one
+found a coordinate-index bug: a pin driver matched the slider of the same index).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import oracle_slider as osl
+import pytest
+
+import redyn
+from redyn import ModelFileError
+
+DATA = Path(__file__).resolve().parent / "data" / "sliders"
+MACHINES = ("telescope2", "slider_fourbar", "gantry")
+CRANE = Path(redyn.__file__).parent / "models" / "loader_crane.toml"
+
+
+def rel(a, b):
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300)
+
+
+def _states(mech, n, seed):
+    rng = np.random.default_rng(seed)
+    lo = np.array([c.lower for c in mech.coordinates])
+    hi = np.array([c.upper for c in mech.coordinates])
+    for _ in range(n):
+        yield rng.uniform(lo, hi), rng.uniform(-0.4, 0.4, mech.n), rng.uniform(-5e3, 5e3,
+                                                                                 mech.n_act)
+
+
+@pytest.fixture(scope="module", params=MACHINES)
+def pair(request):
+    path = DATA / f"{request.param}.toml"
+    return redyn.load_model(path), osl.SlidingOracle(osl.from_redyn_sliding(path))
+
+
+def test_against_the_sliding_oracle(pair):
+    model, o = pair
+    worst = {}
+    for q, qd, f in _states(model.mechanism, 10, 5):
+        d, J, H = model.kinematics(q)
+        M, Cqd, G = model.joint_space(q, qd)
+        ds, dd = model.to_actuator(q, qd)
+        D_d, Cd, G_d = model.actuator_space(ds, dd)
+        oD, oC, oG, _ = o.actuator_space(q, qd)
+        pairs = {"d": (d, o.d(q)), "J": (J, o.J(q)),
+                 "qdHqd": (np.einsum("i,kij,j->k", qd, H, qd), o.dd_bias(q, qd)),
+                 "M": (M, o.M(q)), "Cqd": (Cqd, o.Cqdot(q, qd)), "G": (G, o.G(q)),
+                 "qddot": (model.forward_dynamics(q, qd, f), o.qddot(q, qd, f)),
+                 "D_d": (D_d, oD), "Cd_dd": (Cd, oC), "G_d": (G_d, oG)}
+        for k, (a, b) in pairs.items():
+            worst[k] = max(worst.get(k, 0.0), rel(a, b))
+    assert max(worst.values()) <= 1e-9, (model.name, worst)
+
+
+def test_round_trip_and_hessians(pair):
+    model, _ = pair
+    h = 1e-5
+    for q, qd, _ in _states(model.mechanism, 3, 6):
+        d, dd = model.to_actuator(q, qd)
+        q2, qd2 = model.from_actuator(d, dd)
+        assert np.allclose(q2, q, rtol=0, atol=1e-11) and np.allclose(qd2, qd, atol=1e-10)
+        for k, piece in enumerate(model.modules(q)):
+            T = np.stack([(model.modules(q + h * e)[k].J - model.modules(q - h * e)[k].J)
+                          / (2 * h) for e in np.eye(model.n)], axis=-1)
+            sym = 0.5 * (T + T.transpose(0, 2, 1))
+            scale = max(np.abs(piece.H).max(), np.abs(piece.J).max())
+            assert np.abs(piece.H - sym).max() <= 1e-7 * scale, (model.name, piece.name)
+
+
+def test_two_stages_chain_their_prismatic_joints():
+    model = redyn.load_model(DATA / "telescope2.toml")
+    chain = model.symbolic.placement.tree.chain("stage2")
+    assert [j.kind for j in chain.joints] == ["R", "P", "P"]
+    q = model.mechanism.q_reference
+    d, J, _ = model.kinematics(q)
+    assert abs(d[1] - (1.9 + q[1])) < 1e-12               # ext1 along: d = s1 + 1.9
+    assert abs(d[2] - np.hypot(q[2] + 0.2, 0.1)) < 1e-12   # ext2 through its offset
+
+
+# ------------------------------------------------------------------------------ errors
+def _error(tmp_path, old, new, text=None) -> ModelFileError:
+    text = CRANE.read_text() if text is None else text
+    assert old in text
+    path = tmp_path / "bad.toml"
+    path.write_text(text.replace(old, new))
+    with pytest.raises(ModelFileError) as exc:
+        redyn.load_model(path)
+    assert str(path) in str(exc.value)
+    return exc.value
+
+
+def test_reference_outside_the_stroke(tmp_path):
+    e = _error(tmp_path, "reference = 0.8                 # m", "reference = 1.7")
+    assert e.field == "coordinates.s.reference" and "stroke" in e.reason
+
+
+def test_initial_value_outside_the_stroke(tmp_path):
+    e = _error(tmp_path, "theta2 = -70.0, s = 0.8 }", "theta2 = -70.0, s = 1.6 }")
+    assert e.field == "experiment.initial.s" and "stroke" in e.reason
+
+
+def test_stage_that_leaves_its_guide(tmp_path):
+    e = _error(tmp_path, "range = [0.0, 1.5]", "range = [0.0, 2.1]")
+    assert e.field == "coordinates.s.range" and "leaves its guide" in e.reason
+    e = _error(tmp_path, "range = [0.0, 1.5]", "range = [-1.6, 1.5]")
+    assert e.field == "coordinates.s.range" and "behind" in e.reason
+
+
+def test_cylinder_not_along_the_slider_it_drives(tmp_path):
+    e = _error(tmp_path, "H = [1.300, 0.080]", "H = [1.300, 0.060]")
+    assert e.field == "actuators.extension.along" and "not along" in e.reason
+    assert "20 mm" in e.reason
+
+
+def test_along_names_a_slider_coordinate(tmp_path):
+    e = _error(tmp_path, 'along = "s"', 'along = "theta2"')
+    assert e.field == "actuators.extension.along" and "not a slider coordinate" in e.reason
+
+
+def test_along_needs_pins_on_guide_and_stage(tmp_path):
+    text = CRANE.read_text().replace('along = "s"', "")
+    e = _error(tmp_path, 'base = { body = "ground", point = "A" }\neye = { body = "main", '
+               'point = "B" }', 'base = { body = "ground", point = "A" }\neye = { body = '
+               '"main", point = "B" }\nalong = "s"', text)
+    assert e.field == "actuators.main.along" and "guide 'outer'" in e.reason
+
+
+def test_slider_coordinate_names_a_slider(tmp_path):
+    e = _error(tmp_path, 'slider = ["outer", "extension"]', 'slider = ["extension", "outer"]')
+    assert e.field == "coordinates.s.slider" and 'write ["outer", "extension"]' in e.reason
+    e = _error(tmp_path, 'slider = ["outer", "extension"]',
+               'slider = ["outer", "extension"]\nangle = "relative"')
+    assert e.field == "coordinates.s.angle"
