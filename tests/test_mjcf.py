@@ -44,15 +44,18 @@ from sampling import in_stroke  # noqa: E402  (tests/sampling.py)
 import redyn  # noqa: E402
 from redyn.export import mjcf
 
-MODELS = ("forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader")
+MODELS = ("forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader",
+          "loader_crane")
 N_STATES = 40
 # Tolerances, a little above the figures measured with these states (table above).
 TOL_AS_LOADED = {"forging_manipulator": 2.5e-2, "luffing_boom": 1e-4,   # measured 1.85e-2, 7.3e-5,
                  "excavator_arm": 2.5e-4,                               #          1.85e-4,
-                 "excavator": 1e-3, "wheel_loader": 6e-4}               #   7.6e-4, 4.8e-4
+                 "excavator": 1e-3, "wheel_loader": 6e-4,               #   7.6e-4, 4.8e-4
+                 "loader_crane": 4e-4}                                  #   2.1e-4 (a slide)
 TOL_TIGHT = {"forging_manipulator": 1e-8, "luffing_boom": 1e-9,         # measured 5.6e-9, 5.8e-10,
              "excavator_arm": 1e-9,                                     #          7.7e-10,
-             "excavator": 1e-8, "wheel_loader": 1e-8}                   #   4.8e-9, 5.3e-9
+             "excavator": 1e-8, "wheel_loader": 1e-8,                   #   4.8e-9, 5.3e-9
+             "loader_crane": 3e-9}                                      #   8.8e-10
 TOL_UNMERGED = 3e-9                                                     # measured 2.1e-9
 TOL_EXACT = 1e-12                                                       # measured 1.3e-13
 

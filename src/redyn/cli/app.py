@@ -30,9 +30,10 @@ def _floats(text: str) -> list[float]:
 def cmd_model_show(args) -> int:
     from redyn.cli.describe import describe_model
     from redyn.io.load import load_model
+    from redyn.mechanics.mechanism import from_display
 
     model = load_model(args.model)
-    q = None if args.q is None else np.radians(args.q)
+    q = None if args.q is None else from_display(model.mechanism.coordinates, args.q)
     qdot = None if args.qdot is None else np.asarray(args.qdot)
     for what, v in (("--q", q), ("--qdot", qdot)):
         if v is not None and v.shape != (model.n,):
@@ -131,7 +132,7 @@ def build_parser() -> argparse.ArgumentParser:
     show = msub.add_parser("show", help="print the machine and its dynamic terms at a state")
     show.add_argument("model", nargs="?", default="forging_manipulator",
                       help="built-in name or model file (default: forging_manipulator)")
-    show.add_argument("--q", type=_floats, help="coordinates in deg, e.g. -10,-80 "
+    show.add_argument("--q", type=_floats, help="coordinates in deg (m for a slider), e.g. -10,-80 "
                       "(default: the reference configuration)")
     show.add_argument("--qdot", type=_floats, help="coordinate rates in rad/s (default 0)")
     show.set_defaults(func=cmd_model_show)

@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import math
 
 import numpy as np
 
+from redyn.mechanics.mechanism import display, display_units
 from redyn.mechanics.model import Model
 
 
@@ -69,10 +69,11 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     q = mech.q_reference if q is None else np.asarray(q, float)
     qdot = np.zeros(model.n) if qdot is None else np.asarray(qdot, float)
     out = [f"{mech.title or mech.name}  [{mech.name}]", f"  file: {mech.source}", ""]
-    out.append("coordinates (deg):")
+    out.append(f"coordinates ({display_units(mech.coordinates)}):")
     for c in mech.coordinates:
-        out.append(f"  {c.name:10s} reference {math.degrees(c.reference):9.4f}  range "
-                   f"[{math.degrees(c.lower):.1f}, {math.degrees(c.upper):.1f}]  {c.description}")
+        out.append(f"  {c.name:10s} reference {c.display(c.reference):9.4f}  range "
+                   f"[{c.display(c.lower):.1f}, {c.display(c.upper):.1f}]"
+                   f"{' m' if c.unit == 'm' else ''}  {c.description}")
     out.append("fixed points (m):")
     for k, v in mech.points.items():
         out.append(f"  {k:10s} {_fmt(v, 6)}")
@@ -116,7 +117,10 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
             out.append("transmission angles (deg; 0 = toggle): " + ", ".join(
                 f"{k} {v:.2f}" for k, v in mu.items()))
     out.append("")
-    out.append(f"at q = {_fmt(np.degrees(q), 6)} deg, qdot = {_fmt(qdot, 6)} rad/s:")
+    units = display_units(mech.coordinates)
+    rates = "rad/s" if units == "deg" else "rad/s, m/s"
+    out.append(f"at q = {_fmt(display(mech.coordinates, q), 6)} {units}, qdot = "
+               f"{_fmt(qdot, 6)} {rates}:")
     d, J, H = model.kinematics(q)
     M, Cqd, G = model.joint_space(q, qdot)
     for label, val in (("d (m)", d), ("J = dd/dq (m/rad)", J), ("H (m/rad^2), per cylinder", H),

@@ -34,11 +34,12 @@ def _save(fig, path: Path, force: bool) -> None:
 def cmd_draw(args) -> int:
     from redyn.draw.machine import draw_machine
     from redyn.io.load import load_model
+    from redyn.mechanics.mechanism import from_display
 
     path = _figure_path(args.out)
     check_free([path], args.force)
     model = load_model(args.model)
-    q = None if args.q is None else np.radians(args.q)
+    q = None if args.q is None else from_display(model.mechanism.coordinates, args.q)
     _save(draw_machine(model, q), path, args.force)
     print(f"wrote {path}")
     return 0
@@ -48,6 +49,7 @@ def cmd_workspace(args) -> int:
     from redyn.draw.workspace import boundary_table, workspace, workspace_figure, workspace_table
     from redyn.io.files import write_text
     from redyn.io.load import load_model
+    from redyn.mechanics.mechanism import from_display
 
     path = _figure_path(args.out)
     table, outline = path.with_suffix(".csv"), path.with_name(f"{path.stem}_boundary.csv")
@@ -81,7 +83,7 @@ def register(sub, model_sub, floats) -> None:
     """Add ``model draw``, ``model workspace`` (to ``model_sub``) and ``animate`` (to ``sub``)."""
     dr = model_sub.add_parser("draw", help="draw the machine at a configuration")
     dr.add_argument("model", nargs="?", default="forging_manipulator")
-    dr.add_argument("--q", type=floats, help="coordinates in deg (default: the reference)")
+    dr.add_argument("--q", type=floats, help="coordinates in deg, m for a slider (default: the reference)")
     dr.add_argument("--out", required=True, help="FILE.png or FILE.svg")
     dr.add_argument("--force", action="store_true", help="replace an existing file")
     dr.set_defaults(func=cmd_draw)

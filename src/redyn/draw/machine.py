@@ -25,8 +25,9 @@ def check_configuration(mech, q) -> np.ndarray:
                          f"({', '.join(c.name for c in mech.coordinates)}), got {q.tolist()}")
     for c, v in zip(mech.coordinates, q):
         if not c.lower - 1e-9 <= v <= c.upper + 1e-9:
-            raise InputError(f"{c.name} = {np.degrees(v):.6g} deg is outside its range "
-                             f"[{np.degrees(c.lower):.6g}, {np.degrees(c.upper):.6g}] deg")
+            u = c.display_unit
+            raise InputError(f"{c.name} = {c.display(v):.6g} {u} is outside its range "
+                             f"[{c.display(c.lower):.6g}, {c.display(c.upper):.6g}] {u}")
     return q
 
 
@@ -130,9 +131,10 @@ def frame_axes(ax, extent: np.ndarray, pad: float = 0.12) -> None:
 
 
 def coordinates_text(mech, q) -> str:
-    """One line per coordinate: value and range in deg."""
-    return "\n".join(f"{c.name} = {np.degrees(v):.2f}\u00b0  [{np.degrees(c.lower):.0f}, "
-                     f"{np.degrees(c.upper):.0f}]" for c, v in zip(mech.coordinates, q))
+    """One line per coordinate: value and range in deg (m for a slider)."""
+    return "\n".join(f"{c.name} = {c.display(v):.2f}"
+                     f"{' m' if c.unit == 'm' else chr(176)}  [{c.display(c.lower):.4g}, "
+                     f"{c.display(c.upper):.4g}]" for c, v in zip(mech.coordinates, q))
 
 
 def draw_scene(geometry: Geometry, scene: Scene, title: str = ""):

@@ -5,7 +5,8 @@ tree's joint values.
 Bodies, in this order (a host always before what it carries):
 
 * links: hinged about +X at their joint point on the parent (or welded, see ``mjcf.py``);
-  joint value = relative angle row · q + offset;
+  joint value = relative angle row · q + offset; a sliding link (a telescopic stage)
+  instead slides along its own x axis on its parent, joint value = its slide s (m);
 * dyad bodies (DESIGN.md 3b), in closing order: each of the two is hinged at its *outer* pin
   on the body that carries that pin (a link, an earlier dyad body or the frame); the
   *inner* pin E is closed by a connect equality between the two bodies' sites. The body
@@ -124,8 +125,10 @@ def _joint_expressions(model) -> dict:
     """{joint name: value (SX in q)}: link hinges, dyad hinges, barrel swings, strokes."""
     s, mech = model.symbolic, model.mechanism
     out = {}
+    tree = s.placement.tree
     for name, link in mech.links.items():
-        out[name] = _angle(model, name) - _angle(model, link.parent)
+        out[name] = (tree.displacement(name) if link.slide is not None
+                     else _angle(model, name) - _angle(model, link.parent))
     for dyad in mech.dyads:
         for body, (host, _, _) in zip(dyad.bodies, dyad.outer):
             out[body.name] = _angle(model, body.name) - _angle(model, host)
@@ -183,7 +186,13 @@ def _place_links(model, bodies, roots, merge_rigid: bool) -> None:
         offset = link.angle[1] - (links[link.parent].angle[1] if parent is not None else 0.0)
         host, pos2, rel = parent, origin, alpha - (parent.world_angle if parent else 0.0)
         joint = None
-        if not (merge_rigid and np.all(np.abs(row) < _ROW_TOL)):     # else welded
+        if link.slide is not None:           # a telescopic stage: a slide along its x axis
+            s_ref = link.slide.at(q0)
+            origin = origin + np.asarray(link.slide.axis, float) * s_ref
+            pos2 = origin
+            joint = _Joint(f"{name}", "slide", s_ref, np.asarray(link.slide.coeffs, float),
+                           float(link.slide.offset), role="link")
+        elif not (merge_rigid and np.all(np.abs(row) < _ROW_TOL)):     # else welded
             sibling = None
             if merge_rigid:
                 for other in list(bodies.values()):

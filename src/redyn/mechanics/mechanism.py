@@ -54,6 +54,13 @@ def display(coordinates, q) -> np.ndarray:
     return q * scale
 
 
+def from_display(coordinates, values) -> np.ndarray:
+    """Values in display units (deg for angles, m for sliders) → SI (the inverse of
+    ``display``)."""
+    scale = np.array([1.0 if c.kind == LENGTH else np.pi / 180.0 for c in coordinates])
+    return np.asarray(values, float) * scale[:len(np.atleast_1d(values))]
+
+
 def shown(coordinates, q, digits: int = 4) -> str:
     """q (n,) SI as text in display units, "[35. -70. 0.8] (deg, m)"."""
     return f"{np.round(display(coordinates, q), digits)} ({display_units(coordinates)})"
