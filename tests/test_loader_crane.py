@@ -190,3 +190,23 @@ def test_default_experiment_moves_all_three_cylinders(model):
     assert not r.warnings and np.all(np.isfinite(r.q))
     assert np.all(np.ptp(r.d, axis=0) > [0.05, 0.05, 0.3])     # the extension runs out
     assert r.q[:, 2].max() <= model.mechanism.coordinates[2].upper
+
+
+def test_drawing_shows_the_extension_sliding(model):
+    """The stage is drawn as its 2.0 m box from the tip back along the boom, and the box
+    moves with s along the outer boom's axis."""
+    from redyn.draw.geometry import Geometry
+
+    geo = Geometry.of_model(model)
+    q = model.mechanism.q_reference
+    shapes = []
+    for s in (0.2, 1.2):
+        scene = geo.scene(np.array([q[0], q[1], s]))
+        shapes.append(next(b for b in scene.bodies if b.name == "extension").outline)
+    T = model.points(q)["outer.T"] - model.points(q)["outer.C"]
+    u = T / np.linalg.norm(T)
+    for outline in shapes:
+        along = outline @ u
+        assert np.ptp(along) == pytest.approx(2.0, abs=1e-9)
+    shift = shapes[1].mean(axis=0) - shapes[0].mean(axis=0)
+    assert np.allclose(shift, 1.0 * u, atol=1e-9)

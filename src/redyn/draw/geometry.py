@@ -116,6 +116,25 @@ def _hull_order(local: np.ndarray) -> list[int]:
     return hull if len(hull) >= 2 else uniq
 
 
+def stage_outlines(mech: Mechanism) -> dict[str, list]:
+    """{sliding link: the corners (2,) of its box in its engine frame}: a telescopic stage
+    of known ``length`` ([topology] prismatic) drawn from its point back along its line,
+    so that it is seen sliding in its guide (its frame's origin is its point on the line,
+    its x axis along it)."""
+    graph, out = mech.graph, {}
+    if graph is None:
+        return out
+    for drv in graph.drivers:
+        sl = graph.sliders[drv.pin] if drv.slides else None
+        link = mech.links.get(sl.body) if sl is not None else None
+        if link is None or link.slide is None or sl.length is None:
+            continue
+        h = 0.04 * sl.length
+        out[sl.body] = [np.array(p) for p in ((0.0, h), (0.0, -h), (-sl.length, -h),
+                                              (-sl.length, h))]
+    return out
+
+
 class Geometry:
     """The drawing positions of a mechanism as one compiled function of q (rad)."""
 
@@ -127,13 +146,15 @@ class Geometry:
         self._bodies = []            # (name, pin names, outline index order, slice)
         bodies = [(name, link.points, link.body.com) for name, link in mech.links.items()]
         bodies += [(b.name, b.points, b.body.com) for dy in mech.dyads for b in dy.bodies]
+        stages = stage_outlines(mech)
         for name, points, com in bodies:
             names = list(points)
-            local = [np.asarray(points[p], float) for p in names] + [np.zeros(2)]
+            local = ([np.asarray(points[p], float) for p in names] + [np.zeros(2)]
+                     + stages.get(name, []))
             order = _hull_order(np.array(local))
             start = len(exprs)
             exprs += [place.point(name, v) for v in local] + [place.point(name, com)]
-            self._bodies.append((name, names, order, start))
+            self._bodies.append((name, names, order, start, len(local)))
         self._cyl_start = len(exprs)
         for act in mech.actuators.values():
             pivot = (ca.SX(ca.DM(act.barrel_pivot)) if act.barrel_link is None
@@ -159,10 +180,10 @@ class Geometry:
         P = self.positions(q)
         fixed = {k: P[i] for i, k in enumerate(self.fixed_names)}
         bodies = []
-        for name, names, order, s in self._bodies:
-            pts = P[s:s + len(names) + 1]
+        for name, names, order, s, k in self._bodies:
+            pts = P[s:s + k]
             pins = {f"{name}.{p}": pts[i] for i, p in enumerate(names)}
-            bodies.append(BodyShape(name, pins, pts[order], P[s + len(names) + 1]))
+            bodies.append(BodyShape(name, pins, pts[order], P[s + k]))
         cyls = []
         for k, act in enumerate(self.mech.actuators.values()):
             pivot, eye = P[self._cyl_start + 2 * k], P[self._cyl_start + 2 * k + 1]

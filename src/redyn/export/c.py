@@ -243,10 +243,11 @@ def _wrapper(base: str, e: Exported) -> str:
 
 def _tables(model: Model, system) -> list[str]:
     mech = model.mechanism
-    lines = ["Joint coordinates q (rad):"]
+    sliders = any(c.unit == "m" for c in mech.coordinates)
+    lines = [f"Joint coordinates q ({'rad; m for a slider' if sliders else 'rad'}):"]
     for i, c in enumerate(mech.coordinates):
-        lines.append(f"  q[{i}] {c.name}: {c.description} (range [{np.degrees(c.lower):g}, "
-                     f"{np.degrees(c.upper):g}] deg)")
+        lines.append(f"  q[{i}] {c.name} [{c.unit}]: {c.description} (range "
+                     f"[{c.display(c.lower):g}, {c.display(c.upper):g}] {c.display_unit})")
     lines.append("Cylinders (index k of d, f, u, rows of J):")
     for k, (name, act) in enumerate(mech.actuators.items()):
         lines.append(f"  {k} {name}: d in [{act.s_min:g}, {act.s_min + act.stroke:g}] m")

@@ -166,7 +166,7 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
             add(f"{k}_{a}", "output", "output", "continuous", "calculated", unit,
                 text.format(a))
     for c in model.coordinate_names:
-        add(f"q_{c}", "output", "output", "continuous", "calculated", "rad",
+        add(f"q_{c}", "output", "output", "continuous", "calculated", coords[c].unit,
             f"joint coordinate {c}: {coords[c].description}")
     rules = []
     for name, value in zip(system.parameter_names, nominal):
@@ -179,7 +179,7 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
             f"{text}; must be {_RULE_TEXT[r]}", start=float(value), minimum=0.0,
             maximum=1.0 if r == "unit_interval" else None)
     for c, value in zip(model.coordinate_names, q0):
-        add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", "rad",
+        add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", coords[c].unit,
             f"initial joint coordinate {c}, at rest (redyn.simulate's initial_q)",
             start=float(value))
     for a in system.actuator_names:
