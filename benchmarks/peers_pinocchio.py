@@ -3,7 +3,9 @@
 Built from ``model.mechanism`` alone (not from redyn's MJCF export):
 
 * each link is a body on a revolute joint about X (``JointModelRX``) at its joint point on
-  its parent; the joint value is the link's angle relative to its parent (rad). A link with
+  its parent; the joint value is the link's angle relative to its parent (rad). A sliding
+  link (a telescopic stage) is on a prismatic joint along its own x axis (``JointModelPY``
+  in a frame turned by its constant relative angle), value its slide s (m). A link with
   a constant relative angle, or one sharing parent, joint point and angle with an earlier
   sibling, is welded (``appendBodyToJoint``) instead;
 * each RRR dyad body (DESIGN.md 3b) is on an RX joint at its outer pin on the body that
@@ -219,14 +221,19 @@ def build(model) -> PinocchioMachine:
         row, off = row_of(name) - prow, link.angle[1] - poff
         at = pf * pin.SE3(np.eye(3), _e3(link.origin))          # the joint point
         sibling = None
-        for kind, other in children[link.parent]:
+        for kind, other in children[link.parent] if link.slide is None else ():
             if other == name:
                 break
             if (kind == "link" and np.allclose(links[other].origin, link.origin)
                     and np.allclose(row_of(other), row_of(name))):
                 sibling = other
                 break
-        if np.all(np.abs(row) < 1e-12):                        # welded to the parent
+        if link.slide is not None:       # a telescopic stage: prismatic along its x axis
+            at = pf * pin.SE3(_rx(off), _e3(link.origin))       # its point at s = 0
+            jid = pm.addJoint(pj, pin.JointModelPY(), at, f"{name}")
+            hinges.append((jid, np.asarray(link.slide.coeffs, float), float(link.slide.offset)))
+            frame = pin.SE3.Identity()
+        elif np.all(np.abs(row) < 1e-12):                      # welded to the parent
             jid, frame = pj, at * pin.SE3(_rx(off), np.zeros(3))
         elif sibling is not None:                              # welded to the sibling
             sj, sf = host[sibling]

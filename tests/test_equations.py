@@ -37,7 +37,8 @@ from redyn.export.latex import split_lines as _lines
 from redyn.expr import parse
 from redyn.mechanics.symbolic import body_parameters, build
 
-MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader"]
+MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader",
+          "loader_crane"]
 TOL = 1e-9
 N_STATES = 12
 
@@ -62,10 +63,12 @@ def sym(i, j):
 
 def compare_with_library(model, values, q, qdot, what):
     """Every printed quantity against the library at (q, q̇); relative to each array's size."""
-    def check(v, ref, name, index=None):
-        """v against ref[index], relative to the largest entry of the array ref."""
+    def check(v, ref, name, index=None, floor=1e-12):
+        """v against ref[index], relative to the largest entry of the array ref (at least
+        ``floor``: an H_i that vanishes identically, as a cylinder's along a slide, is
+        compared on the scale of its J_i)."""
         ref = np.asarray(ref, float)
-        scale = max(np.max(np.abs(ref)), 1e-12)
+        scale = max(np.max(np.abs(ref)), floor)
         r = ref[index] if index is not None else float(ref)
         assert abs(v - r) <= TOL * scale, f"{what}: {name} = {v!r}, library {r!r} at q = {q}"
 
@@ -85,7 +88,7 @@ def compare_with_library(model, values, q, qdot, what):
                     check(values[f"J{i}_{a + 1}{j + 1}"], mp.J, f"J{i}[{a},{j}]", (a, j))
                     for k in range(model.n):
                         check(values[f"H{i}_{a + 1}{sym(j, k)}"], mp.H, f"H{i}[{a},{j},{k}]",
-                              (a, j, k))
+                              (a, j, k), floor=np.abs(mp.J).max())
         else:   # J_i = I, H_i = 0: the paper's Module I in q
             assert np.allclose(mp.J, np.eye(model.n)) and not np.any(mp.H)
     d, _, _ = model.kinematics(q)

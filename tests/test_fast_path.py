@@ -51,7 +51,7 @@ def _close(a, b):
 
 
 @pytest.mark.parametrize("name", ["forging_manipulator", "luffing_boom", "excavator",
-                                  "wheel_loader"])
+                                  "wheel_loader", "loader_crane"])
 def test_compiled_methods_equal_the_virtual_machine(name):
     fast, slow = _pair(name)
     for q, qd, f in _states(fast, 40):

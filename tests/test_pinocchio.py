@@ -44,7 +44,7 @@ def peers():
 
 
 @pytest.fixture(scope="module", params=["forging_manipulator", "luffing_boom", "excavator",
-                                        "wheel_loader"])
+                                        "wheel_loader", "loader_crane"])
 def machine(request, peers):
     model = redyn.load_model(request.param)
     return model, peers.build(model)

@@ -82,9 +82,13 @@ def equations_latex(model: Model, eq: ExplicitEquations | None = None) -> str:
            "$\\sum_{a,b} H_{Ci,cab}\\, \\dot q_{i,a} \\dot q_{i,b}$."]
     # Notation: coordinates, parameters, kinematics.
     out.append(r"\section{Notation and kinematics}")
-    rows = [f"${latex_name(c.name)}$ & {tex_escape(c.description)} \\\\"
-            for c in mech.coordinates]
-    out += ["Coordinates $q$ (rad):\n", r"\begin{tabular}{ll}", *rows, r"\end{tabular}", ""]
+    slides = any(c.unit == "m" for c in mech.coordinates)
+    rows = [f"${latex_name(c.name)}$ & {c.unit} & {tex_escape(c.description)} \\\\"
+            for c in mech.coordinates] if slides else [
+        f"${latex_name(c.name)}$ & {tex_escape(c.description)} \\\\" for c in mech.coordinates]
+    out += [f"Coordinates $q$ ({'rad; m for a slider' if slides else 'rad'}):\n",
+            r"\begin{tabular}{lll}" if slides else r"\begin{tabular}{ll}", *rows,
+            r"\end{tabular}", ""]
     rows = []
     for id, (v, unit, body) in eq.parameters.items():
         rows.append(f"${eq.alg.atoms[id].latex}$ & {tex_escape(body)} & {v:.6g} & "

@@ -157,9 +157,18 @@ class ExplicitEquations:
         model, mech = self.model, self.model.mechanism
         coords = model.coordinate_names
         if mod.kind == "links":
-            return Section(f"Module {mod.name}: links " + ", ".join(mod.links),
-                           "The module is explicit in the coordinates $q$: "
-                           "$q_{%d} = q$, $J_{%d} = I$, $H_{%d} = 0$." % (i, i, i),
+            slides = [(name, mech.links[name]) for name in mod.links
+                      if mech.links[name].slide is not None]
+            text = ("The module is explicit in the coordinates $q$: "
+                    "$q_{%d} = q$, $J_{%d} = I$, $H_{%d} = 0$." % (i, i, i))
+            for name, link in slides:
+                c = coords[int(np.flatnonzero(link.slide.coeffs)[0])]
+                text += (f" Link {tex_escape(name)} slides on {tex_escape(link.parent or 'ground')}"
+                         f": its chain ends in a prismatic joint along its line, coordinate "
+                         f"${latex_name(c)}$ (m), a pure translation's twist (screw theory, "
+                         "Table 2: $[G]_n = S_n$, and $S_m \\times S_n$ for each revolute "
+                         "joint $m$ before it).")
+            return Section(f"Module {mod.name}: links " + ", ".join(mod.links), text,
                            kind="module"), [latex_name(c) for c in coords]
         if mod.kind == "dyad":
             return dyad_section(self, i, mod)
