@@ -1,5 +1,5 @@
-"""Forward dynamics of the forging manipulator and the excavator: redyn against MuJoCo and
-Pinocchio (one block per machine, same run).
+"""Forward dynamics of the forging manipulator, the excavator and the loader crane: redyn
+against MuJoCo and Pinocchio (one block per machine, same run).
 
 All figures come from the same run, after an agreement check on the same random states
 (cylinder lengths inside both strokes, q̇ of both signs, forces ±300 kN):
@@ -51,10 +51,11 @@ import numpy as np
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 sys.path.insert(1, str(HERE.parent / "tests"))      # oracle.py, sampling.py
-from _timing import fmt_time, median, per_call_ns, table  # noqa: E402
+from _timing import fmt_time, median, per_call_ns, table, wall_s  # noqa: E402
 from sampling import in_stroke  # noqa: E402
 
-MODELS = ("forging_manipulator", "excavator")
+MODELS = ("forging_manipulator", "excavator", "loader_crane")
+BUILD_TARGET = 1.0   # s, redyn.load_model of each machine (file to compiled closed form)
 TARGET = 15.0   # redyn compiled forward dynamics ≥ 15x faster than both peers in C
 REFERENCE = (   # the issue's figures, measured on this machine in C loops
     ("MuJoCo mj_forward, C loop", "about 6.9 us"),
@@ -291,8 +292,10 @@ def _pinocchio_command():
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="~20 s: fewer calls, no long compiles")
+    ap.add_argument("--model", action="append", choices=MODELS,
+                    help="only this machine (repeatable; default: all)")
     args = ap.parse_args(argv)
-    for k, name in enumerate(MODELS):
+    for k, name in enumerate(args.model or MODELS):
         if k:
             print()
         _peers(name, args.quick)
@@ -309,6 +312,7 @@ def _peers(MODEL: str, quick: bool) -> None:
                "mujoco": 20_000 if quick else 300_000, "pinocchio": 20_000 if quick else 200_000}
 
     import redyn  # noqa: PLC0415
+    builds = wall_s(lambda: redyn.load_model(MODEL), 3)
     model = redyn.load_model(MODEL)
     Q, QD, F = _states(model, max(n_agree, K))
     ref = np.array([model.forward_dynamics(q, qd, f) for q, qd, f in zip(Q, QD, F)])
@@ -507,6 +511,9 @@ def _peers(MODEL: str, quick: bool) -> None:
         print(f"target: redyn compiled forward dynamics >= {TARGET:g}x faster than MuJoCo and "
               f"Pinocchio in C: {'met' if met else 'NOT met' if len(peers_c) == 2 else 'partly measured'}"
               f" (smallest speed-up {worst:.1f}x over {', '.join(peers_c)})")
+    build = median(builds)
+    print(f"build: redyn.load_model({MODEL!r}) median of {len(builds)} {build:.3f} s (target "
+          f"<= {BUILD_TARGET:g} s: {'met' if build <= BUILD_TARGET else 'NOT met'})")
     print("reference figures of the issue (measured here in C loops, not in this run): "
           + "; ".join(f"{a}: {b}" for a, b in REFERENCE))
     for n_ in notes:

@@ -192,7 +192,8 @@ def test_state_space_functions(exported):
     system = HydraulicSystem(model)
     nz, m = system.n_z, model.n_act
     p0 = system.parameter_vector()
-    lo, hi = system.nominal["tank_pressure"], system.nominal["supply_pressure"]
+    lo = system.nominal["tank_pressure"]
+    hi = system.nominal.get("supply_pressure", system.nominal.get("supply.relief_setting"))
     rng = np.random.default_rng(3)
     for q, qd in random_states(model, rng):
         z = system.state(q, qd, rng.uniform(lo, hi, m), rng.uniform(lo, hi, m))
@@ -219,8 +220,12 @@ def test_step_integrates_like_simulate(exported):
     fn = getattr(lib.lib, f"{lib.base}_step")
     fn.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double, ctypes.c_double, ctypes.c_long]
     exp = model.mechanism.experiment
-    held = {a: float(parse_input(str(exp.inputs[a]), "u").evaluate(np.zeros(1))[0])
-            for a in model.actuator_names}
+    # the inputs at t = 0, or where the experiment first moves (the loader crane's at 3 s)
+    for t0 in (0.0, 0.25 * exp.duration):
+        held = {a: float(parse_input(str(exp.inputs[a]), "u").evaluate(np.full(1, t0))[0])
+                for a in model.actuator_names}
+        if any(abs(v) > 0 for v in held.values()):
+            break
     ref = simulate(model, inputs=held, duration=2.0)
     u = np.array([held[a] for a in model.actuator_names])
     p = system.parameter_vector()
