@@ -143,3 +143,38 @@ def test_slider_coordinate_names_a_slider(tmp_path):
     e = _error(tmp_path, 'slider = ["outer", "extension"]',
                'slider = ["outer", "extension"]\nangle = "relative"')
     assert e.field == "coordinates.s.angle"
+
+
+def test_slider_on_a_dyad_body_is_refused_by_name(tmp_path):
+    """A guide placed by a dyad (here the four-bar's coupler) is not supported: a clear
+    error naming the coordinate, not a wrong model."""
+    text = (DATA / "slider_fourbar.toml").read_text()
+    text = text.replace('[links.coupler]', '''[coordinates.u]
+slider = ["coupler", "probe"]
+reference = 0.1
+range = [0.0, 0.2]
+
+[links.probe]
+points = { X = [0.0, 0.0] }
+mass = 5.0
+com = [0.0, 0.0]
+inertia = 0.01
+
+[links.coupler]''', 1)
+    e = _error(tmp_path, 'prismatic = [{ guide = ["boom", "O", "T"], slider = ["extension", '
+               '"D"] }]', 'prismatic = [{ guide = ["boom", "O", "T"], slider = ["extension", '
+               '"D"] }, { guide = ["coupler", "M", "N"], slider = ["probe", "X"] }]', text)
+    assert e.field == "coordinates.u.slider" and "which a dyad places" in e.reason
+
+
+def test_cli_prints_and_reads_slider_coordinates_in_metres(tmp_path):
+    from commands import run_cli
+
+    r = run_cli("model", "show", "loader_crane", "--q", "30,-60,1.2", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "coordinates (deg, m):" in r.stdout
+    assert "s          reference    0.8000  range [0.0, 1.5] m" in r.stdout
+    assert "at q = [ 30.  -60.    1.2] deg, m" in r.stdout
+    r = run_cli("model", "draw", "loader_crane", "--q", "30,-60,1.6", "--out",
+                str(tmp_path / "x.png"), cwd=tmp_path)
+    assert r.returncode == 2 and "s = 1.6 m is outside its range [0, 1.5] m" in r.stderr
