@@ -210,3 +210,15 @@ def test_drawing_shows_the_extension_sliding(model):
         assert np.ptp(along) == pytest.approx(2.0, abs=1e-9)
     shift = shapes[1].mean(axis=0) - shapes[0].mean(axis=0)
     assert np.allclose(shift, 1.0 * u, atol=1e-9)
+
+
+def test_workspace_envelope_spans_the_extension_stroke(model):
+    """The tip's working range reaches 4 + 3.5 + 1.5 = 9 m at ground level, with the
+    extension fully out; its CSV gives s in m."""
+    from redyn.draw.workspace import workspace, workspace_table
+
+    ws = workspace(model, "extension.P", cells=60)
+    value, p, q = ws.figures["maximum reach at ground level"]
+    assert value == pytest.approx(9.0, abs=1e-6) and q[2] == pytest.approx(1.5, abs=1e-6)
+    assert 8.99 < np.linalg.norm(ws.samples, axis=1).max() <= 9.0 + 1e-9   # grid samples
+    assert "s [m]" in workspace_table(ws, model).splitlines()[1]

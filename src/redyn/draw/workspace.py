@@ -21,6 +21,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from redyn.errors import InputError
+from redyn.mechanics.mechanism import display
 from redyn.mechanics.singularity import NEAR_TOGGLE, NEAR_TOGGLE_ANGLE, lever_ratio
 
 CELLS = 250             # cells across the envelope's larger side
@@ -239,14 +240,15 @@ def workspace_figure(ws: Workspace, model):
 
 
 def workspace_table(ws: Workspace, model) -> str:
-    """The figures as CSV text: name, value, Y, Z (m) and q (deg)."""
-    names = model.coordinate_names
+    """The figures as CSV text: name, value, Y, Z (m) and q (deg; m for a slider)."""
+    coords = model.mechanism.coordinates
     rows = [f"# redyn working range of {ws.point}, ground at Z = {ws.ground:g} m, cells "
             f"{ws.resolution:.4g} m",
-            "figure, value [m], Y [m], Z [m], " + ", ".join(f"{n} [deg]" for n in names)]
+            "figure, value [m], Y [m], Z [m], " + ", ".join(f"{c.name} [{c.display_unit}]"
+                                                             for c in coords)]
     for name, (value, p, q) in ws.figures.items():
         rows.append(f"{name}, {value:.6g}, {p[0]:.6g}, {p[1]:.6g}, "
-                    + ", ".join(f"{v:.6g}" for v in np.degrees(q)))
+                    + ", ".join(f"{v:.6g}" for v in display(coords, q)))
     return "\n".join(rows) + "\n"
 
 
