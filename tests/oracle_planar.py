@@ -216,11 +216,17 @@ class PlanarOracle:
         return D
 
     # -- positions ----------------------------------------------------------------------
-    def _newton(self, x, theta, tol=1e-13):
+    def drive(self, x, xd=None):
+        """θ(x) (n,), θ_x (n, 3N) and γ_θ (n,) with θ̈ = θ_x ẍ − γ_θ: linear here (D x,
+        γ_θ = 0); tests/oracle_slider.py adds slider coordinates."""
         D = self.driver_matrix()
+        return D @ x, D, np.zeros(self.n)
+
+    def _newton(self, x, theta, tol=1e-13):
         for _ in range(50):
             Phi, Phi_x = self.constraints(x)
-            res = np.concatenate([Phi, D @ x - theta])
+            val, D, _ = self.drive(x)
+            res = np.concatenate([Phi, val - theta])
             if np.max(np.abs(res)) < tol:
                 return x
             x = x - np.linalg.solve(np.vstack([Phi_x, D]), res)
@@ -248,6 +254,7 @@ class PlanarOracle:
                         angle[b] = phi
                         placed.add(b)
                         changed = True
+            changed = self._place_more(x, placed, angle, theta) or changed
             if not changed:                         # a link between two placed bodies
                 changed = self._place_binary(x, placed, angle, links)
         missing = [self.bodies[k].name for k in range(links) if k not in placed]
@@ -260,6 +267,11 @@ class PlanarOracle:
                 x[3 * k:3 * k + 2] = P - _A(phi) @ self._local(k, "pin")
                 x[3 * k + 2] = phi
         return x
+
+    def _place_more(self, x, placed, angle, theta):
+        """A hook for bodies placed otherwise than by pins (tests/oracle_slider.py: slider
+        coordinates); True if one was placed."""
+        return False
 
     def _place_binary(self, x, placed, angle, links):
         """Place one unplaced link that has two pins on placed bodies (its angle from the
@@ -303,11 +315,15 @@ class PlanarOracle:
     def _positions(self, key):
         theta = np.array(key)
         th0 = self.desc.theta_ref
-        steps = max(1, int(np.ceil(np.max(np.abs(theta - th0)) / (2 * DEG))))
+        steps = max(1, int(np.ceil(np.max(np.abs(theta - th0) / self.step_scale()))))
         x = self.x_ref.copy()
         for s in range(1, steps + 1):
             x = self._newton(x, th0 + (theta - th0) * s / steps)
         return x
+
+    def step_scale(self):
+        """(n,) the continuation step of each coordinate (2°; tests/oracle_slider.py: m)."""
+        return np.full(self.n, 2 * DEG)
 
     def positions(self, theta):
         """x (3N,) at θ (n,), on the assembly of the reference configuration."""
@@ -316,7 +332,7 @@ class PlanarOracle:
     # -- velocity and acceleration level ------------------------------------------------
     def _R(self, x):
         _, Phi_x = self.constraints(x)
-        K = np.vstack([Phi_x, self.driver_matrix()])
+        K = np.vstack([Phi_x, self.drive(x)[1]])
         rhs = np.zeros((K.shape[0], self.n))
         rhs[-self.n:] = np.eye(self.n)
         return np.linalg.solve(K, rhs), K
@@ -326,7 +342,7 @@ class PlanarOracle:
         R, K = self._R(x)
         xd = R @ np.asarray(thetad, float)
         _, _, gam = self.constraints(x, xd)
-        xdd0 = np.linalg.solve(K, np.concatenate([gam, np.zeros(self.n)]))
+        xdd0 = np.linalg.solve(K, np.concatenate([gam, self.drive(x, xd)[2]]))
         return x, xd, R, xdd0
 
     def _cyl(self, x, xd=None, xdd=None):
@@ -391,7 +407,8 @@ class PlanarOracle:
         m = Phi_x.shape[0]
         K = np.block([[self.Mx, Phi_x.T], [Phi_x, np.zeros((m, m))]])
         sol = np.linalg.solve(K, np.concatenate([self.Qg + Qf, gam]))
-        return self.driver_matrix() @ sol[:3 * self.N]
+        _, D, gam_d = self.drive(x, xd)
+        return D @ sol[:3 * self.N] - gam_d
 
     def energy(self, theta, thetad):
         x = self.positions(theta)
@@ -425,12 +442,8 @@ def _bodies(links, hints=None):
     return out
 
 
-def from_reference(path=REFERENCE_EXCAVATOR, hints=None) -> Description:
-    """The shared reference layout (reference/excavator.toml): q = boom absolute, arm and
-    bucket relative. ``hints``: approximate absolute angles (deg) of the closed-loop links."""
-    cfg = tomllib.loads(Path(path).read_text())
-    hints = hints or {"rocker": 20.0, "coupler": -90.0}
-    pins = [tuple(p) for p in cfg["topology"]["revolute"]]
+def reference_cylinders(cfg) -> list:
+    """The [cylinders] of a shared reference file as Description.cylinders."""
     cyls = []
     for name, c in cfg["cylinders"].items():
         b, r = c["barrel"], c["rod"]
@@ -438,6 +451,16 @@ def from_reference(path=REFERENCE_EXCAVATOR, hints=None) -> Description:
                      (c["eye"]["body"], c["eye"]["point"]),
                      (b["mass"], b["com_from_base"], b["inertia"]),
                      (r["mass"], r["com_from_eye"], r["inertia"])))
+    return cyls
+
+
+def from_reference(path=REFERENCE_EXCAVATOR, hints=None) -> Description:
+    """The shared reference layout (reference/excavator.toml): q = boom absolute, arm and
+    bucket relative. ``hints``: approximate absolute angles (deg) of the closed-loop links."""
+    cfg = tomllib.loads(Path(path).read_text())
+    hints = hints or {"rocker": 20.0, "coupler": -90.0}
+    pins = [tuple(p) for p in cfg["topology"]["revolute"]]
+    cyls = reference_cylinders(cfg)
     coords = [("absolute", "ground", "boom"), ("relative", "boom", "arm"),
               ("relative", "arm", "bucket")]
     return Description(cfg["model"]["gravity"], cfg["ground"], _bodies(cfg["links"], hints),
@@ -457,11 +480,15 @@ def from_redyn(path) -> Description:
                      (b["mass"], b["com"], b["inertia"]), (r["mass"], r["com"], r["inertia"])))
     coords, ref = [], []
     for name, c in cfg["coordinates"].items():
-        coords.append((c["angle"], c["pin"][0], c["pin"][1]))
-        ref.append(c["reference"])
+        if "slider" in c:          # a slider coordinate (m): tests/oracle_slider.py
+            coords.append(("slide", c["slider"][0], c["slider"][1]))
+            ref.append(float(c["reference"]))
+        else:
+            coords.append((c["angle"], c["pin"][0], c["pin"][1]))
+            ref.append(float(c["reference"]) * DEG)
     sliders = [(*s["guide"], *s["slider"]) for s in cfg["topology"].get("prismatic", [])]
     return Description(cfg["model"].get("gravity", 9.81), cfg.get("points", {}),
-                       _bodies(cfg["links"]), pins, cyls, coords, np.array(ref) * DEG,
+                       _bodies(cfg["links"]), pins, cyls, coords, np.array(ref),
                        {"config": cfg}, sliders)
 
 

@@ -23,6 +23,7 @@ import math
 import numpy as np
 import oracle_slider as osl
 import pytest
+from oracle_compare import worst_errors
 from oracle_planar import check_table
 from scipy.integrate import solve_ivp
 
@@ -43,11 +44,6 @@ HI = np.array([CFG["coordinates"]["theta1_range"][1] * DEG,
 @pytest.fixture(scope="module")
 def model():
     return redyn.load_model("loader_crane")
-
-
-def rel(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300)
 
 
 def _states(n=N_STATES, seed=25):
@@ -95,21 +91,7 @@ def test_check_table_to_its_printed_digits(values, key):
 
 
 def test_against_the_sliding_oracle(model):
-    o = osl.crane()
-    worst = {}
-    for q, qd, f in _states():
-        d, J, H = model.kinematics(q)
-        M, Cqd, G = model.joint_space(q, qd)
-        ds, dd = model.to_actuator(q, qd)
-        D_d, Cd, G_d = model.actuator_space(ds, dd)
-        oD, oC, oG, odd = o.actuator_space(q, qd)
-        pairs = {"d": (d, o.d(q)), "J": (J, o.J(q)),
-                 "qdHqd": (np.einsum("i,kij,j->k", qd, H, qd), o.dd_bias(q, qd)),
-                 "M": (M, o.M(q)), "Cqd": (Cqd, o.Cqdot(q, qd)), "G": (G, o.G(q)),
-                 "qddot": (model.forward_dynamics(q, qd, f), o.qddot(q, qd, f)),
-                 "ddot": (dd, odd), "D_d": (D_d, oD), "Cd_dd": (Cd, oC), "G_d": (G_d, oG)}
-        for k, (a, b) in pairs.items():
-            worst[k] = max(worst.get(k, 0.0), rel(a, b))
+    worst = worst_errors(model, osl.crane(), _states())
     assert max(worst.values()) <= 1e-9, worst
 
 

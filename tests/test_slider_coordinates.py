@@ -14,8 +14,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+import oracle_planar as op
 import oracle_slider as osl
 import pytest
+from oracle_compare import worst_errors
 
 import redyn
 from redyn import ModelFileError
@@ -23,11 +25,6 @@ from redyn import ModelFileError
 DATA = Path(__file__).resolve().parent / "data" / "sliders"
 MACHINES = ("telescope2", "slider_fourbar", "gantry")
 CRANE = Path(redyn.__file__).parent / "models" / "loader_crane.toml"
-
-
-def rel(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300)
 
 
 def _states(mech, n, seed):
@@ -42,25 +39,12 @@ def _states(mech, n, seed):
 @pytest.fixture(scope="module", params=MACHINES)
 def pair(request):
     path = DATA / f"{request.param}.toml"
-    return redyn.load_model(path), osl.SlidingOracle(osl.from_redyn_sliding(path))
+    return redyn.load_model(path), osl.SlidingOracle(op.from_redyn(path))
 
 
 def test_against_the_sliding_oracle(pair):
     model, o = pair
-    worst = {}
-    for q, qd, f in _states(model.mechanism, 10, 5):
-        d, J, H = model.kinematics(q)
-        M, Cqd, G = model.joint_space(q, qd)
-        ds, dd = model.to_actuator(q, qd)
-        D_d, Cd, G_d = model.actuator_space(ds, dd)
-        oD, oC, oG, _ = o.actuator_space(q, qd)
-        pairs = {"d": (d, o.d(q)), "J": (J, o.J(q)),
-                 "qdHqd": (np.einsum("i,kij,j->k", qd, H, qd), o.dd_bias(q, qd)),
-                 "M": (M, o.M(q)), "Cqd": (Cqd, o.Cqdot(q, qd)), "G": (G, o.G(q)),
-                 "qddot": (model.forward_dynamics(q, qd, f), o.qddot(q, qd, f)),
-                 "D_d": (D_d, oD), "Cd_dd": (Cd, oC), "G_d": (G_d, oG)}
-        for k, (a, b) in pairs.items():
-            worst[k] = max(worst.get(k, 0.0), rel(a, b))
+    worst = worst_errors(model, o, _states(model.mechanism, 10, 5))
     assert max(worst.values()) <= 1e-9, (model.name, worst)
 
 

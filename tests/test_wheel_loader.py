@@ -13,6 +13,7 @@ from dataclasses import replace
 import numpy as np
 import oracle_planar as op
 import pytest
+from oracle_compare import worst_errors
 from scipy.integrate import solve_ivp
 
 import redyn
@@ -26,11 +27,6 @@ N_STATES = 30
 @pytest.fixture(scope="module")
 def model():
     return redyn.load_model("wheel_loader")
-
-
-def rel(a, b):
-    a, b = np.asarray(a, float), np.asarray(b, float)
-    return np.linalg.norm(a - b) / max(np.linalg.norm(b), 1e-300)
 
 
 def _states(model, n=N_STATES, seed=7):
@@ -50,20 +46,7 @@ def test_decomposition(model):
 
 def test_against_the_natural_coordinate_oracle(model):
     o = op.redyn_model("wheel_loader")
-    worst = {}
-    for th, td, f in _states(model):
-        d, J, H = model.kinematics(th)
-        M, Cqd, G = model.joint_space(th, td)
-        ds, dd = model.to_actuator(th, td)
-        D_d, Cd, G_d = model.actuator_space(ds, dd)
-        oD, oC, oG, _ = o.actuator_space(th, td)
-        pairs = {"d": (d, o.d(th)), "J": (J, o.J(th)),
-                 "qdHqd": (np.einsum("i,kij,j->k", td, H, td), o.dd_bias(th, td)),
-                 "M": (M, o.M(th)), "Cqd": (Cqd, o.Cqdot(th, td)), "G": (G, o.G(th)),
-                 "qddot": (model.forward_dynamics(th, td, f), o.qddot(th, td, f)),
-                 "D_d": (D_d, oD), "Cd_dd": (Cd, oC), "G_d": (G_d, oG)}
-        for k, (a, b) in pairs.items():
-            worst[k] = max(worst.get(k, 0.0), rel(a, b))
+    worst = worst_errors(model, o, _states(model))
     assert max(worst.values()) <= 1e-9, worst
 
 
