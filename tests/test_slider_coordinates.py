@@ -159,6 +159,8 @@ def test_cli_prints_and_reads_slider_coordinates_in_metres(tmp_path):
     assert "coordinates (deg, m):" in r.stdout
     assert "s          reference    0.8000  range [0.0, 1.5] m" in r.stdout
     assert "at q = [ 30.  -60.    1.2] deg, m" in r.stdout
+    assert "chain ground - main - outer = extension - payload" in r.stdout
+    assert "extension slides on outer (prismatic joint, coordinate s in m)" in r.stdout
     r = run_cli("model", "draw", "loader_crane", "--q", "30,-60,1.6", "--out",
                 str(tmp_path / "x.png"), cwd=tmp_path)
     assert r.returncode == 2 and "s = 1.6 m is outside its range [0, 1.5] m" in r.stderr

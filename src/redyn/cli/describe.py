@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-
 import numpy as np
 
 from redyn.mechanics.mechanism import display, display_units
@@ -21,12 +20,19 @@ def _path(mech, body: str) -> list[str]:
         return ["ground"]
     if body in mech.links:
         parent = mech.links[body].parent
-        return _path(mech, parent or "ground") + [body]
+        # a sliding link's prismatic joint: "=" as between a cylinder's barrel and rod
+        return _path(mech, parent or "ground") + [
+            f"= {body}" if mech.links[body].slide is not None else body]
     dy = dyads[body]
     # the chain (k): RRR from the first body's host, RRP from the slider's guide
     k = 1 if dy.guide is not None else 0
     first = _path(mech, dy.outer[k][0]) + [dy.bodies[k].name]
     return first if body == dy.bodies[k].name else first + [body]
+
+
+def _chain(mech, body: str) -> str:
+    """``_path`` as text: "ground - main - outer = extension" (= a prismatic joint)."""
+    return " - ".join(_path(mech, body)).replace(" - = ", " = ")
 
 
 def describe_decomposition(model: Model) -> list[str]:
@@ -35,11 +41,17 @@ def describe_decomposition(model: Model) -> list[str]:
     cn = ", ".join(model.coordinate_names)
     for k, mod in enumerate(mech.modules, start=1):
         if mod.kind == "links":
-            chains = sorted({" - ".join(_path(mech, name)) for name in mod.links}, key=len)
+            chains = sorted({_chain(mech, name) for name in mod.links}, key=len)
             out.append(f"  {k}. {mod.name}: links {', '.join(mod.links)}, explicit "
                        f"in q = [{cn}] (J_i = I, H_i = 0)")
             out += [f"       chain {c}" for c in chains if not any(
                 o != c and o.startswith(c) for o in chains)]
+            for name in mod.links:
+                link = mech.links[name]
+                if link.slide is not None:
+                    c = model.coordinate_names[int(np.flatnonzero(link.slide.coeffs)[0])]
+                    out.append(f"       {name} slides on {link.parent or 'ground'} (prismatic "
+                               f"joint, coordinate {c} in m)")
         elif mod.kind == "dyad":
             dy = next(d for d in mech.dyads if d.name == mod.name)
             b1, b2 = (b.name for b in dy.bodies)
@@ -47,18 +59,18 @@ def describe_decomposition(model: Model) -> list[str]:
                 (h2, p2, _) = dy.outer[1]
                 out.append(f"  {k}. {mod.name}: RRR dyad {b1} + {b2}, q_i = [q_pre, "
                            f"phi_{b1}, phi_{b2}]")
-                out.append(f"       chain {' - '.join(_path(mech, b2))}, closes at {h2}.{p2}")
+                out.append(f"       chain {_chain(mech, b2)}, closes at {h2}.{p2}")
             else:
                 (h1, p1, _), (g, _, _) = dy.outer
                 out.append(f"  {k}. {mod.name}: RRP dyad {b1} (rod) + {b2} (slider on "
                            f"{g} {'-'.join(dy.guide)}), q_i = [q_pre, s_{b2}, phi_{b1}]")
-                out.append(f"       chain {' - '.join(_path(mech, b1))}, closes at {h1}.{p1}")
+                out.append(f"       chain {_chain(mech, b1)}, closes at {h1}.{p1}")
         else:
             act = mech.actuators[mod.actuator]
             base = act.barrel_link or "ground"
             pre = "q_pre, " if act.barrel_link else ""
             out.append(f"  {k}. {mod.name}: RPR cylinder {mod.actuator}, q_i = [{pre}theta, d]")
-            out.append(f"       chain {' - '.join(_path(mech, base))} - barrel = rod, closes "
+            out.append(f"       chain {_chain(mech, base)} - barrel = rod, closes "
                        f"at {'.'.join(act.rod_eye)}")
     return out
 
