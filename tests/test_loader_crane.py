@@ -204,3 +204,11 @@ def test_workspace_envelope_spans_the_extension_stroke(model):
     assert value == pytest.approx(9.0, abs=1e-6) and q[2] == pytest.approx(1.5, abs=1e-6)
     assert 8.99 < np.linalg.norm(ws.samples, axis=1).max() <= 9.0 + 1e-9   # grid samples
     assert "s [m]" in workspace_table(ws, model).splitlines()[1]
+
+
+def test_run_csv_gives_the_slider_in_metres(model, tmp_path):
+    r = redyn.simulate(model, duration=0.2)
+    header = r.to_csv(tmp_path / "run.csv").read_text().splitlines()[1]
+    for col in ("q_theta1 [rad]", "q_s [m]", "qdot_s [m/s]", "qddot_s [m/s^2]",
+                "qdot_theta2 [rad/s]"):
+        assert col in header

@@ -164,3 +164,11 @@ def test_cli_prints_and_reads_slider_coordinates_in_metres(tmp_path):
     r = run_cli("model", "draw", "loader_crane", "--q", "30,-60,1.6", "--out",
                 str(tmp_path / "x.png"), cwd=tmp_path)
     assert r.returncode == 2 and "s = 1.6 m is outside its range [0, 1.5] m" in r.stderr
+
+
+def test_sweep_gives_an_initial_slide_in_metres():
+    from redyn.sweep.table import variable_unit
+
+    units = {"theta1": "rad", "s": "m"}
+    assert variable_unit("q0.s", {}, units) == "m" and variable_unit("q0.theta1", {}, units) == "rad"
+    assert variable_unit("q0.theta1", {}) == "rad"

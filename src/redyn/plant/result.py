@@ -37,7 +37,8 @@ class SimulationResult:
 
     t (N,) s; per cylinder (N, m): u (V), d (m), ddot (m/s), dddot (m/s²), p_cap, p_rod (Pa),
     q_a, q_b (m³/s into cap and rod chamber), force (N, net on the mechanism),
-    pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot.
+    pressure_force, friction, end_stop (N), x_v (-); per coordinate (N, n): q, qdot, qddot
+    (rad, or m for a slider: ``coordinate_units``).
     supply: of a supply whose pressure is a state, {"p_supply", "q_pump", "q_relief",
     "p_ls" (load sensing): (N,), "q_supply": (N, m) drawn by each valve} (Pa, m³/s),
     else empty.
@@ -75,6 +76,8 @@ class SimulationResult:
     stats: Mapping[str, object] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     supply: Mapping[str, np.ndarray] = field(default_factory=dict)
+    # the SI unit of each coordinate ("rad", or "m" for a slider); () reads as all "rad"
+    coordinate_units: tuple[str, ...] = ()
 
     def series(self) -> dict[str, np.ndarray]:
         """The series computed from the states, by name: d, ddot, ..., q, qdot, qddot."""
@@ -86,9 +89,11 @@ class SimulationResult:
         for key in ACTUATOR_SERIES:
             arr = getattr(self, key)
             cols += [(f"{key}_{a}", UNITS[key], arr[:, i]) for i, a in enumerate(self.actuators)]
-        for key in JOINT_SERIES:
+        units = self.coordinate_units or ("rad",) * len(self.coordinates)
+        for key, rate in zip(JOINT_SERIES, ("", "/s", "/s^2")):
             arr = getattr(self, key)
-            cols += [(f"{key}_{c}", UNITS[key], arr[:, i]) for i, c in enumerate(self.coordinates)]
+            cols += [(f"{key}_{c}", units[i] + rate, arr[:, i])
+                     for i, c in enumerate(self.coordinates)]
         for key, arr in self.supply.items():
             if arr.ndim == 2:
                 cols += [(f"{key}_{a}", UNITS[key], arr[:, i])

@@ -198,6 +198,8 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> Simulati
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
                               state_names=tuple(system.state_names()), status=status,
-                              message=message, stats=stats, supply=supply_series(series))
+                              message=message, stats=stats, supply=supply_series(series),
+                              coordinate_units=tuple(c.unit for c in
+                                                     system.model.mechanism.coordinates))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))

@@ -75,8 +75,9 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
     acts = tuple(model.actuator_names)
     records, stats = engine.run(job, X, acts, scheduler, workers, batch_size, progress)
     stats = {**stats, "runs": len(X), "total_seconds": time.perf_counter() - start}
+    cunits = {c.name: c.unit for c in model.mechanism.coordinates}
     units = {v: variable_unit(v, {p: UNITS.get(p.rsplit(".", 1)[-1], "")
-                                  for p in w.system.parameter_names}) for v in names}
+                                  for p in w.system.parameter_names}, cunits) for v in names}
     meta = {"redyn sweep of": model.name, "model file": str(source), "runs": str(len(X)),
             "seed": str(seed), "n": str(n), "duration": f"{duration:g} s",
             "rtol": f"{job.rtol:g}", "inputs": "; ".join(f"{a} = {e}" for a, e in texts),

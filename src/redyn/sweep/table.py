@@ -101,11 +101,13 @@ def _cell(v) -> str:
     return f"{float(v):.12g}"
 
 
-def variable_unit(name: str, parameter_units: Mapping[str, str]) -> str:
+def variable_unit(name: str, parameter_units: Mapping[str, str],
+                  coordinate_units: Mapping[str, str] | None = None) -> str:
     """The unit of a varied variable: a system parameter's, rad for an initial
-    coordinate, Pa for the rod pressure, "" for a number in an input."""
+    coordinate (m for a slider, by ``coordinate_units`` {name: unit}), Pa for the rod
+    pressure, "" for a number in an input."""
     if name.startswith("q0."):
-        return "rad"
+        return (coordinate_units or {}).get(name[3:], "rad")
     return parameter_units.get(name, VARIABLE_UNITS.get(name, ""))
 
 
