@@ -170,5 +170,6 @@ def test_sweep_gives_an_initial_slide_in_metres():
     from redyn.sweep.table import variable_unit
 
     units = {"theta1": "rad", "s": "m"}
-    assert variable_unit("q0.s", {}, units) == "m" and variable_unit("q0.theta1", {}, units) == "rad"
+    assert variable_unit("q0.s", {}, units) == "m"
+    assert variable_unit("q0.theta1", {}, units) == "rad"
     assert variable_unit("q0.theta1", {}) == "rad"

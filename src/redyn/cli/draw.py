@@ -83,7 +83,8 @@ def register(sub, model_sub, floats) -> None:
     """Add ``model draw``, ``model workspace`` (to ``model_sub``) and ``animate`` (to ``sub``)."""
     dr = model_sub.add_parser("draw", help="draw the machine at a configuration")
     dr.add_argument("model", nargs="?", default="forging_manipulator")
-    dr.add_argument("--q", type=floats, help="coordinates in deg, m for a slider (default: the reference)")
+    dr.add_argument("--q", type=floats,
+                    help="coordinates in deg, m for a slider (default: the reference)")
     dr.add_argument("--out", required=True, help="FILE.png or FILE.svg")
     dr.add_argument("--force", action="store_true", help="replace an existing file")
     dr.set_defaults(func=cmd_draw)

@@ -19,7 +19,6 @@ the order of those times.
 
 from __future__ import annotations
 
-import math
 import threading
 import weakref
 

@@ -326,13 +326,14 @@ class HydraulicSystem:
         d, J, G = (np.array(x) for x in self._statics(q))
         if not all(np.all(np.isfinite(x)) for x in (d, J, G)):
             raise SingularConfigurationError(
-                f"the initial configuration q = {shown(self.model.mechanism.coordinates, q)} is "
-                "singular or unreachable: its kinematics is not finite")
+                f"the initial configuration q = {shown(model.mechanism.coordinates, q)} "
+                "is singular or unreachable: its kinematics is not finite")
         d, G = d.ravel(), G.ravel()
         f, *_ = np.linalg.lstsq(J.T, G, rcond=None)
         residual = np.linalg.norm(J.T @ f - G)
         if residual > 1e-6 * max(1.0, np.linalg.norm(G)):
-            raise InputError(f"the initial configuration q = {shown(self.model.mechanism.coordinates, q)} is "
+            raise InputError(f"the initial configuration q = "
+                             f"{shown(model.mechanism.coordinates, q)} is "
                              f"not a static equilibrium: the cylinders cannot hold the "
                              f"unactuated coordinates (residual {residual:.3g} N m)")
         p_rod = np.broadcast_to(np.asarray(p_rod, float), (model.n_act,))
@@ -373,7 +374,8 @@ class HydraulicSystem:
             d = np.ravel(np.array(self._statics(q)[0]))
             if not np.all(np.isfinite(d)):
                 raise SingularConfigurationError(
-                    f"the initial configuration q = {shown(self.model.mechanism.coordinates, q)} is "
+                    f"the initial configuration q = "
+                    f"{shown(self.model.mechanism.coordinates, q)} is "
                     "singular or unreachable: its kinematics is not finite")
             self._check_lengths(d)
             z = self._pack(self.model.to_actuator(q, qdot) if self.coordinates == "actuator"
