@@ -212,3 +212,10 @@ def test_run_csv_gives_the_slider_in_metres(model, tmp_path):
     for col in ("q_theta1 [rad]", "q_s [m]", "qdot_s [m/s]", "qddot_s [m/s^2]",
                 "qdot_theta2 [rad/s]"):
         assert col in header
+
+
+def test_warning_names_the_stroke_in_metres(model):
+    r = redyn.simulate(model, inputs={"main": "0", "outer": "0", "extension": "10"},
+                       duration=4.0)
+    w = [x for x in r.warnings if x.startswith("s leaves its working range")]
+    assert w and "[0, 1.5] m" in w[0] and "deg" not in w[0]
