@@ -173,3 +173,28 @@ def test_sweep_gives_an_initial_slide_in_metres():
     assert variable_unit("q0.s", {}, units) == "m"
     assert variable_unit("q0.theta1", {}, units) == "rad"
     assert variable_unit("q0.theta1", {}) == "rad"
+
+
+def test_slide_joints_in_mujoco_and_pinocchio(pair):
+    """The MJCF export (a slide joint per stage, on the frame, on a link or on another
+    stage) and the Pinocchio tree (benchmarks/peers_pinocchio.py, prismatic joints) give
+    redyn's q̈: MuJoCo's exact KKT and tight solution, Pinocchio's constrained dynamics."""
+    mujoco = pytest.importorskip("mujoco")
+    pytest.importorskip("pinocchio")
+    import mujoco_runtime as mr
+    from test_pinocchio import _peers
+
+    model, _ = pair
+    mj, data = mr.load_mujoco(model, tight=True)
+    pm = _peers().build(model)
+    assert any(mj.jnt_type[j] == mujoco.mjtJoint.mjJNT_SLIDE and mj.joint(j).name in
+               model.mechanism.links for j in range(mj.njnt))
+    for q, qd, f in _states(model.mechanism, 6, 8):
+        ref = model.forward_dynamics(q, qd, f)
+        scale = max(1.0, np.abs(ref).max())
+        tight = mr.forward_dynamics(model, mj, data, q, qd, f)
+        exact = mr.coordinate_accelerations(model, mj, mr.exact_constrained_qacc(mj, data))
+        pin_ = pm.forward_dynamics(q, qd, f, method="cd")
+        assert np.abs(exact - ref).max() <= 1e-12 * scale
+        assert np.abs(tight - ref).max() <= 1e-8 * scale     # constraint softness
+        assert np.abs(pin_ - ref).max() <= 1e-12 * scale
