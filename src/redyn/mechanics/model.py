@@ -21,7 +21,7 @@ from redyn.errors import (
     UnreachableError,
 )
 from redyn.mechanics.fast_path import FastPath
-from redyn.mechanics.mechanism import Mechanism
+from redyn.mechanics.mechanism import Mechanism, shown
 from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE, lever_ratio
 from redyn.mechanics.symbolic import SymbolicModel, build
 
@@ -271,7 +271,7 @@ def _validate(model: Model) -> None:
             gap = float(np.linalg.norm(pts[a] - pts[b]))
             if gap > 1e-5:
                 where = ("at the reference configuration" if k == 0 else
-                         f"in motion (at q = {np.round(np.degrees(qk), 3)} deg)")
+                         f"in motion (at q = {shown(mech.coordinates, qk, 3)})")
                 raise ModelFileError(f"the loop does not close {where}: {a} and {b} are "
                                      f"{gap:.4g} m apart", mech.source,
                                      mech.loop_fields.get(name, f"loops.{name}"))
