@@ -198,3 +198,11 @@ def test_slide_joints_in_mujoco_and_pinocchio(pair):
         assert np.abs(exact - ref).max() <= 1e-12 * scale
         assert np.abs(tight - ref).max() <= 1e-8 * scale     # constraint softness
         assert np.abs(pin_ - ref).max() <= 1e-12 * scale
+
+
+def test_cli_q_of_the_wrong_size_is_a_clear_error(tmp_path):
+    from commands import run_cli
+
+    r = run_cli("model", "show", "loader_crane", "--q", "1,2", cwd=tmp_path)
+    assert r.returncode == 2 and "--q needs 3 values (theta1, theta2, s)" in r.stderr
+    assert "Traceback" not in r.stderr

@@ -55,10 +55,13 @@ def display(coordinates, q) -> np.ndarray:
 
 
 def from_display(coordinates, values) -> np.ndarray:
-    """Values in display units (deg for angles, m for sliders) → SI (the inverse of
-    ``display``)."""
-    scale = np.array([1.0 if c.kind == LENGTH else np.pi / 180.0 for c in coordinates])
-    return np.asarray(values, float) * scale[:len(np.atleast_1d(values))]
+    """Values (n,) in display units (deg for angles, m for sliders) → SI (the inverse of
+    ``display``); values of another shape come back as they are, for the caller to
+    report."""
+    v = np.asarray(values, float)
+    if v.shape != (len(coordinates),):
+        return v
+    return v * np.array([1.0 if c.kind == LENGTH else np.pi / 180.0 for c in coordinates])
 
 
 def shown(coordinates, q, digits: int = 4) -> str:
