@@ -137,7 +137,7 @@ def test_model_list():
     gallery = lines.index(next(x for x in lines if x.startswith("gallery")))
     names = [x.split()[0] for x in lines[1:gallery] if not x.strip().startswith("/")]
     assert names == builtin_models()
-    assert {"excavator", "excavator_arm", "forging_manipulator", "luffing_boom",
+    assert {"excavator", "excavator_arm", "forging_manipulator", "loader_crane", "luffing_boom",
             "wheel_loader"} <= set(names)
     paths = [Path(x.strip()) for x in lines if x.strip().startswith("/")]
     assert [p.stem for p in paths] == names + gallery_models()

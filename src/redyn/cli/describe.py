@@ -2,10 +2,9 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from redyn.mechanics.mechanism import display, display_units
 from redyn.mechanics.model import Model
 
 
@@ -21,12 +20,19 @@ def _path(mech, body: str) -> list[str]:
         return ["ground"]
     if body in mech.links:
         parent = mech.links[body].parent
-        return _path(mech, parent or "ground") + [body]
+        # a sliding link's prismatic joint: "=" as between a cylinder's barrel and rod
+        return _path(mech, parent or "ground") + [
+            f"= {body}" if mech.links[body].slide is not None else body]
     dy = dyads[body]
     # the chain (k): RRR from the first body's host, RRP from the slider's guide
     k = 1 if dy.guide is not None else 0
     first = _path(mech, dy.outer[k][0]) + [dy.bodies[k].name]
     return first if body == dy.bodies[k].name else first + [body]
+
+
+def _chain(mech, body: str) -> str:
+    """``_path`` as text: "ground - main - outer = extension" (= a prismatic joint)."""
+    return " - ".join(_path(mech, body)).replace(" - = ", " = ")
 
 
 def describe_decomposition(model: Model) -> list[str]:
@@ -35,11 +41,17 @@ def describe_decomposition(model: Model) -> list[str]:
     cn = ", ".join(model.coordinate_names)
     for k, mod in enumerate(mech.modules, start=1):
         if mod.kind == "links":
-            chains = sorted({" - ".join(_path(mech, name)) for name in mod.links}, key=len)
+            chains = sorted({_chain(mech, name) for name in mod.links}, key=len)
             out.append(f"  {k}. {mod.name}: links {', '.join(mod.links)}, explicit "
                        f"in q = [{cn}] (J_i = I, H_i = 0)")
             out += [f"       chain {c}" for c in chains if not any(
                 o != c and o.startswith(c) for o in chains)]
+            for name in mod.links:
+                link = mech.links[name]
+                if link.slide is not None:
+                    c = model.coordinate_names[int(np.flatnonzero(link.slide.coeffs)[0])]
+                    out.append(f"       {name} slides on {link.parent or 'ground'} (prismatic "
+                               f"joint, coordinate {c} in m)")
         elif mod.kind == "dyad":
             dy = next(d for d in mech.dyads if d.name == mod.name)
             b1, b2 = (b.name for b in dy.bodies)
@@ -47,18 +59,18 @@ def describe_decomposition(model: Model) -> list[str]:
                 (h2, p2, _) = dy.outer[1]
                 out.append(f"  {k}. {mod.name}: RRR dyad {b1} + {b2}, q_i = [q_pre, "
                            f"phi_{b1}, phi_{b2}]")
-                out.append(f"       chain {' - '.join(_path(mech, b2))}, closes at {h2}.{p2}")
+                out.append(f"       chain {_chain(mech, b2)}, closes at {h2}.{p2}")
             else:
                 (h1, p1, _), (g, _, _) = dy.outer
                 out.append(f"  {k}. {mod.name}: RRP dyad {b1} (rod) + {b2} (slider on "
                            f"{g} {'-'.join(dy.guide)}), q_i = [q_pre, s_{b2}, phi_{b1}]")
-                out.append(f"       chain {' - '.join(_path(mech, b1))}, closes at {h1}.{p1}")
+                out.append(f"       chain {_chain(mech, b1)}, closes at {h1}.{p1}")
         else:
             act = mech.actuators[mod.actuator]
             base = act.barrel_link or "ground"
             pre = "q_pre, " if act.barrel_link else ""
             out.append(f"  {k}. {mod.name}: RPR cylinder {mod.actuator}, q_i = [{pre}theta, d]")
-            out.append(f"       chain {' - '.join(_path(mech, base))} - barrel = rod, closes "
+            out.append(f"       chain {_chain(mech, base)} - barrel = rod, closes "
                        f"at {'.'.join(act.rod_eye)}")
     return out
 
@@ -69,10 +81,11 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     q = mech.q_reference if q is None else np.asarray(q, float)
     qdot = np.zeros(model.n) if qdot is None else np.asarray(qdot, float)
     out = [f"{mech.title or mech.name}  [{mech.name}]", f"  file: {mech.source}", ""]
-    out.append("coordinates (deg):")
+    out.append(f"coordinates ({display_units(mech.coordinates)}):")
     for c in mech.coordinates:
-        out.append(f"  {c.name:10s} reference {math.degrees(c.reference):9.4f}  range "
-                   f"[{math.degrees(c.lower):.1f}, {math.degrees(c.upper):.1f}]  {c.description}")
+        out.append(f"  {c.name:10s} reference {c.display(c.reference):9.4f}  range "
+                   f"[{c.display(c.lower):.1f}, {c.display(c.upper):.1f}]"
+                   f"{' m' if c.unit == 'm' else ''}  {c.description}")
     out.append("fixed points (m):")
     for k, v in mech.points.items():
         out.append(f"  {k:10s} {_fmt(v, 6)}")
@@ -116,7 +129,10 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
             out.append("transmission angles (deg; 0 = toggle): " + ", ".join(
                 f"{k} {v:.2f}" for k, v in mu.items()))
     out.append("")
-    out.append(f"at q = {_fmt(np.degrees(q), 6)} deg, qdot = {_fmt(qdot, 6)} rad/s:")
+    units = display_units(mech.coordinates)
+    rates = "rad/s" if units == "deg" else "rad/s, m/s"
+    out.append(f"at q = {_fmt(display(mech.coordinates, q), 6)} {units}, qdot = "
+               f"{_fmt(qdot, 6)} {rates}:")
     d, J, H = model.kinematics(q)
     M, Cqd, G = model.joint_space(q, qdot)
     for label, val in (("d (m)", d), ("J = dd/dq (m/rad)", J), ("H (m/rad^2), per cylinder", H),

@@ -247,7 +247,7 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
             add(f"{k}_{a}", "output", "output", "continuous", "calculated", unit,
                 text.format(a))
     for c in model.coordinate_names:
-        add(f"q_{c}", "output", "output", "continuous", "calculated", "rad",
+        add(f"q_{c}", "output", "output", "continuous", "calculated", coords[c].unit,
             f"joint coordinate {c}: {coords[c].description}")
     has_supply = SUPPLY_OUTPUT in system.state_names()
     if has_supply:
@@ -262,11 +262,11 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
             f"{_parameter_text(name)}; must be {need}", start=float(value), minimum=lo,
             maximum=hi)
     for c, value in zip(model.coordinate_names, q0):
-        add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", "rad",
+        add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", coords[c].unit,
             f"initial joint coordinate {c} (redyn.simulate's initial_q)", start=float(value))
     if given:
         for c, value in zip(model.coordinate_names, qdot0):
-            add(f"initial.qdot_{c}", "initial", "parameter", "fixed", "exact", "rad/s",
+            add(f"initial.qdot_{c}", "initial", "parameter", "fixed", "exact", f"{coords[c].unit}/s",
                 f"initial joint velocity of {c} (the file's initial_velocity)",
                 start=float(value))
         for a, value in zip(system.actuator_names, p_cap0):
