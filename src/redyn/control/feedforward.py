@@ -90,13 +90,14 @@ class FeedforwardResult:
         return path
 
 
-def _forces(model: Model, d, dd, ddd) -> np.ndarray:
-    """f (N, m) = D_d d̈ + C_d ḋ + G_d along the samples (eq. 15)."""
-    s = model.symbolic
-    a = ca.SX.sym("a", model.n_act)
-    f = ca.Function("inverse_dynamics", [s.d_sym, s.ddot_sym, a],
+def _forces(system: HydraulicSystem, p, d, dd, ddd) -> np.ndarray:
+    """f (N, m) = D_d d̈ + C_d ḋ + G_d along the samples (eq. 15), with the inertial
+    parameters of p (n_p,)."""
+    s = system.symbolic
+    a = ca.SX.sym("a", system.n_act)
+    f = ca.Function("inverse_dynamics", [s.d_sym, s.ddot_sym, a, system.p],
                     [ca.mtimes(s.D_d, a) + s.Cd_dd + s.G_d])
-    out = np.array(f.map(len(d))(d.T, dd.T, ddd.T)).T
+    out = np.array(f.map(len(d))(d.T, dd.T, ddd.T, ca.repmat(ca.DM(p), 1, len(d)))).T
     return out
 
 
@@ -140,7 +141,7 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
             raise InputError(f"feedforward: the pressure-compensated valve of '{name}' is "
                              "inverted with a constant bulk modulus; this circuit's "
                              f"[hydraulics.fluid] kind = {mech.supply.fluid.kind!r} is not")
-    f = _forces(model, d, dd, ddd)
+    f = _forces(system, pv, d, dd, ddd)
     try:                         # the steady state at t[0] (at rest: the trimmed hold)
         z_start = trim(system, d[0], dd[0], pv).z
     except InputError:           # beyond the valve already: rod pressures of 2 MPa

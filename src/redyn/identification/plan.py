@@ -164,9 +164,11 @@ class PlanModel:
         (the static balance holds the load; no hydraulic parameter enters): ∂x0/∂w from
         its dependence on the initial position and rod pressure."""
         m, k = self.model.n_act, len(self.names)
-        z, dz_dd, dz_dp = (np.array(v) for v in self.plant.rest_state(self.d0, self.pr0))
+        z, dz_dd, dz_dp, dz_dpar = (np.array(v) for v in self.plant.rest_state(
+            self.d0, self.pr0, self.p_nominal))
         nz = self.system.n_z
         S0 = np.zeros((nz, self.n_w))
+        S0[:, :k] = dz_dpar[:, self.index] * self.scales / self.scale[:, None]
         S0[:, k:k + m] = dz_dd * POSITION_SCALE / self.scale[:, None]
         if self.use_pressures:
             S0[:, k + m:] = dz_dp * PRESSURE_SCALE / self.scale[:, None]

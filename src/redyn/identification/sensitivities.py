@@ -141,15 +141,16 @@ class Problem:
         self._buffer = None          # the integrator's FunctionBuffer, made on first use
         self._last_reduced: tuple[bytes, np.ndarray, np.ndarray] | None = None
 
-    def _initial_state(self, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Scaled z0 (n_z,) at rest and ∂z0/∂nu (n_z, n_nuisance): d0 = measured + offset,
-        rod pressure measured (+ its nuisance), cap pressure from the static balance."""
+    def _initial_state(self, nu: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled z0 (n_z,) at rest and ∂z0/∂[w, nu] (n_z, n): d0 = measured + offset,
+        rod pressure measured (+ its nuisance), cap pressure from the static balance, which
+        depends on the fitted parameters p (n_p,) through the masses."""
         m = self.model.n_act
         d0 = self.d0_measured + nu[:m] * _POSITION_SCALE
         pr = self.pr0_measured + (nu[m:] * _PRESSURE_SCALE if self.use_pressures else 0.0)
-        z, dz_dd, dz_dp = (np.array(v) for v in self._rest_state(d0, pr))
-        blocks = [dz_dd * _POSITION_SCALE] + ([dz_dp * _PRESSURE_SCALE] if self.use_pressures
-                                              else [])
+        z, dz_dd, dz_dpr, dz_dpar = (np.array(v) for v in self._rest_state(d0, pr, p))
+        blocks = [dz_dpar[:, self.index] * self.scales, dz_dd * _POSITION_SCALE] + (
+            [dz_dpr * _PRESSURE_SCALE] if self.use_pressures else [])
         return z.ravel() / self.scale, np.hstack(blocks) / self.scale[:, None]
 
     @property
@@ -178,12 +179,11 @@ class Problem:
             return self._last[1], self._last[2]
         self.n_evaluations += 1
         k, nz, nw = len(self.names), self.nz, self.n
-        z0, dz0 = self._initial_state(x[k:])
-        S0 = np.zeros((nz, nw))
-        S0[:, k:] = dz0
+        p = self.parameter_vector(x)
+        z0, S0 = self._initial_state(x[k:], p)
         xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
         try:
-            xf = self._integrate(xa0, self._ode.parameters(self.parameter_vector(x), 0.0))
+            xf = self._integrate(xa0, self._ode.parameters(p, 0.0))
             if not np.all(np.isfinite(xf)):
                 raise RuntimeError("non-finite state")
         except RuntimeError as exc:

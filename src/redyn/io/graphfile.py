@@ -9,6 +9,7 @@ optional ``[modules]`` partition (docs/model-format.md). The graph is checked
 from __future__ import annotations
 
 from redyn.io import sections
+from redyn.io.payload import read_payload
 from redyn.io.reader import Reader, Table, local_point
 from redyn.mechanics.assemble import assemble
 from redyn.mechanics.decompose import decompose
@@ -153,6 +154,7 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     ground = {k: ptab.vector(k, "length") for k in ptab.data}
     ptab.done()
     links = _links(r, top)
+    payload = read_payload(r, top, links)
     ttab = top.table("topology")
     if not isinstance(ttab.raw("revolute"), list):
         raise r.error("expected a list of pins [body, point, body, point]", ttab.key("revolute"))
@@ -204,6 +206,11 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     q_ref = [c.reference for c in coords]
     asm = assemble(graph, dec, len(coords), q_ref, forced)
 
+    placed = set(asm.links) | {b.name for dy in asm.dyads for b in dy.bodies}
+    if payload is not None and payload.body not in placed:
+        raise r.error(f"the payload's body '{payload.body}' is not a moving body of the "
+                      f"machine (the moving bodies are {', '.join(sorted(placed))})",
+                      "payload.body")
     actuators = {}
     for aname, (t, (base, eye), barrel, rod, hyd) in raw.items():
         actuators[aname] = Actuator(
@@ -217,4 +224,4 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     top.done()
     return Mechanism(name, title, r.path, gravity, tuple(coords), ground, asm.links,
                      actuators, asm.modules, asm.loops, sup, experiment, dict(r.parameters),
-                     asm.dyads, graph, asm.loop_fields)
+                     asm.dyads, graph, asm.loop_fields, payload)

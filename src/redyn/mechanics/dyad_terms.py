@@ -31,13 +31,23 @@ def cylinder_closure(place: Placement, act) -> CylinderClosure:
     return close_cylinder_on(L, E, base, place.carrier[link].influence_q(embed(E)), mech.n)
 
 
-def dyad_module(place: Placement, dyad, gravity, params) -> ModuleDynamics:
-    """D_k, H_Ck, g_k of the dyad's two bodies on its chain (k)."""
+def dyad_module(place: Placement, dyad, gravity, params, payload=None) -> ModuleDynamics:
+    """D_k, H_Ck, g_k of the dyad's two bodies on its chain (k), with the payload
+    (body, mass, inertia, com) if it rides on one of them; params: {body: (mass, inertia[,
+    com])}."""
     bodies = []
     for body in dyad.bodies:
-        mass, inertia = params[body.name]
+        entry = params[body.name]
+        mass, inertia = entry[:2]
         carrier = place.carrier[body.name]
-        com = embed(place.point(body.name, body.body.com))
+        com = embed(place.point(body.name, entry[2] if len(entry) > 2 else body.body.com))
         bodies.append(BodyMotion(body.name, mass, inertia * PLANAR_INERTIA,
                                  carrier.chain.influence(com, link=carrier.link)))
+        if payload is not None and payload[0] == body.name:
+            _, pm, pi, pc = payload
+            if not (isinstance(pm, (int, float)) and pm == 0 and isinstance(pi, (int, float))):
+                bodies.append(BodyMotion("payload", pm, pi * PLANAR_INERTIA,
+                                         carrier.chain.influence(
+                                             embed(place.point(body.name, pc)),
+                                             link=carrier.link)))
     return module_dynamics(bodies, gravity)

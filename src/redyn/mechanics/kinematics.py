@@ -25,6 +25,13 @@ def embed(p2) -> ca.SX:
     return ca.vertcat(0, p2[0], p2[1])
 
 
+def as_local(v2):
+    """A point of a body's frame (2,) as CasADi: DM for numbers, SX if symbolic."""
+    if isinstance(v2, (ca.SX, ca.MX)) or any(isinstance(x, ca.SX) for x in v2):
+        return ca.vertcat(v2[0], v2[1])
+    return ca.DM(v2)
+
+
 def rot(alpha, v2) -> ca.SX:
     """Rotate the planar vector v2 (2,) by alpha (rad) about +X."""
     c, s = ca.cos(alpha), ca.sin(alpha)
@@ -74,7 +81,7 @@ class TreeKinematics:
 
     def point(self, link: str, local) -> ca.SX:
         """Base-frame position (2,) of a point given in the link's frame (2,)."""
-        return self.origin[link] + rot(self.angle[link], ca.DM(local))
+        return self.origin[link] + rot(self.angle[link], as_local(local))
 
     def barrel_pivot(self, act) -> ca.SX:
         """Base-frame position (2,) of a cylinder's barrel pivot (fixed, or on its link)."""

@@ -70,6 +70,18 @@ class CylinderBody:
 
 
 @dataclass(frozen=True)
+class Payload:
+    """A point mass carried rigidly by a body (a link or a dyad body): mass (kg, may be 0)
+    at com (2,) m in that body's frame as the file gives it (``[payload]``: a named point
+    of the body, ``point``, or ``com``)."""
+
+    body: str
+    mass: float
+    com: np.ndarray
+    point: str | None = None
+
+
+@dataclass(frozen=True)
 class Counterbalance:
     """A counterbalance valve in the line of one chamber (hydraulics/counterbalance.py)."""
 
@@ -121,8 +133,11 @@ class Hydraulics:
 # Hydraulic parameters (by the last part of their name) that may be zero; those below lie
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.
 NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure",
-                "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping")
+                "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping",
+                "mass", "inertia")
 UNIT_INTERVAL = ("deadband", "air_fraction")
+#: Parameters of any finite value: centres of mass (inertial parameters, mechanics/inertial.py).
+ANY_VALUE = ("com", "com_x", "com_y")
 FRACTION = ("discharge_coefficient",)
 SIGNED_FRACTION = ("overlap",)
 
@@ -131,6 +146,8 @@ def admissible(kind: str):
     """(test, description) of the values a hydraulic parameter of this kind may take."""
     if kind in NON_NEGATIVE:
         return (lambda v: v >= 0), "≥ 0"
+    if kind in ANY_VALUE:
+        return (lambda v: True), "a number"
     if kind in UNIT_INTERVAL:
         return (lambda v: 0 <= v < 1), "in [0, 1)"
     if kind in FRACTION:
@@ -275,6 +292,7 @@ class Mechanism:
     graph: object | None = None
     # {loop name: the field of the file that closes it} (a pin of [topology])
     loop_fields: Mapping[str, str] = field(default_factory=dict)
+    payload: Payload | None = None            # [payload], mechanics/inertial.py
 
     @property
     def n(self) -> int:

@@ -25,7 +25,7 @@ from redyn.mechanics.dyad import (
     slide_pin,
     transmission_angle,
 )
-from redyn.mechanics.kinematics import BodyChain, TreeKinematics, embed, rot
+from redyn.mechanics.kinematics import BodyChain, TreeKinematics, as_local, embed, rot
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.screw import Influence
 
@@ -73,7 +73,7 @@ class Placement:
             c, s = self.turn[body]
             return self.origin[body] + ca.vertcat(c * local[0] - s * local[1],
                                                   s * local[0] + c * local[1])
-        return self.origin[body] + rot(self.angle[body], ca.DM(local))
+        return self.origin[body] + rot(self.angle[body], as_local(local))
 
     def body_angle(self, body: str) -> ca.SX:
         """Absolute angle (rad) of a body's x axis (0 for the ground)."""

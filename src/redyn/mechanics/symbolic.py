@@ -7,7 +7,10 @@ them into compiled functions. This is the one boundary between symbolic and nume
 
 The body parameters may be symbols too: ``build(mech, bodies={"boom": (m, I)}, gravity=g)``
 runs the same construction with CasADi SX masses, inertias and gravity (the printed
-equations of ``export.latex`` come from there); without them the model's numbers are used.
+equations of ``export.latex`` come from there), ``(m, I, com)`` with the centre of mass as
+well, and ``payload=(body, m, I, com)`` adds a payload (the run-time inertial parameters of
+``plant.system``, the regressor of ``mechanics.regressor``: ``mechanics.inertial``);
+without them the model's numbers are used.
 """
 
 from __future__ import annotations
@@ -16,10 +19,12 @@ from dataclasses import dataclass, field
 from typing import Mapping
 
 import casadi as ca
+import numpy as np
 
 from redyn.errors import InputError
 from redyn.mechanics.closure import CylinderClosure
 from redyn.mechanics.dyad_terms import cylinder_closure, dyad_module
+from redyn.mechanics.inertial import frame_shift
 from redyn.mechanics.inverse import inverse_position
 from redyn.mechanics.inverse_graph import inverse_position_graph, transmission_angles
 from redyn.mechanics.kinematics import X_AXIS, TreeKinematics, embed
@@ -77,22 +82,41 @@ def body_parameters(mech: Mechanism) -> dict[str, tuple]:
     return out
 
 
-def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params):
+def _com(params, name: str, default):
+    """The com of a body from ``params`` ((m, I) keeps the file's, (m, I, com) sets it)."""
+    entry = params[name]
+    return entry[2] if len(entry) > 2 else default
+
+
+def _with_payload(name: str, payload, com_of, motion):
+    """[BodyMotion] of the payload if it rides on body ``name`` (and is not a numeric 0)."""
+    if payload is None or payload[0] != name:
+        return []
+    _, mass, inertia, com = payload
+    if isinstance(mass, (int, float)) and mass == 0 and isinstance(inertia, (int, float)):
+        return []
+    return [BodyMotion("payload", mass, inertia * PLANAR_INERTIA, motion(com_of(com)))]
+
+
+def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params, payload=None):
     bodies = []
     for name in links:
         link = mech.links[name]
-        mass, inertia = params[name]
-        com = embed(tree.point(name, link.body.com))
-        bodies.append(BodyMotion(name, mass, inertia * PLANAR_INERTIA,
-                                 tree.chain(name).influence(com)))
+        mass, inertia = params[name][:2]
+        com = embed(tree.point(name, _com(params, name, link.body.com)))
+        influence = tree.chain(name).influence
+        bodies.append(BodyMotion(name, mass, inertia * PLANAR_INERTIA, influence(com)))
+        bodies += _with_payload(name, payload, lambda c, n=name: embed(tree.point(n, c)),
+                                influence)
     return module_dynamics(bodies, gravity)
 
 
 def _cylinder_module(act, cl: CylinderClosure, gravity, params):
     """Barrel (rotating with the axis) and rod (also sliding) on the chain (k)."""
-    barrel_com = cl.L + act.barrel.com * cl.u
-    rod_com = cl.L + (cl.d - act.rod.com) * cl.u
-    (m_b, I_b), (m_r, I_r) = params[f"{act.name}.barrel"], params[f"{act.name}.rod"]
+    barrel, rod = f"{act.name}.barrel", f"{act.name}.rod"
+    barrel_com = cl.L + _com(params, barrel, act.barrel.com) * cl.u
+    rod_com = cl.L + (cl.d - _com(params, rod, act.rod.com)) * cl.u
+    (m_b, I_b), (m_r, I_r) = params[barrel][:2], params[rod][:2]
     bodies = [
         BodyMotion(f"{act.name}.barrel", m_b, I_b * PLANAR_INERTIA,
                    cl.chain.influence(barrel_com, link=cl.n_base + 1)),
@@ -104,12 +128,15 @@ def _cylinder_module(act, cl: CylinderClosure, gravity, params):
 
 
 def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
-          gravity=None, printable: bool = False) -> SymbolicModel:
+          gravity=None, printable: bool = False, payload=None) -> SymbolicModel:
     """Run the reduced system dynamic method on symbols for the machine ``mech``.
 
-    bodies: {body name: (mass kg, inertia kg m²)} overriding ``body_parameters(mech)``,
-    numbers or SX symbols; gravity: g (m/s², number or SX), default ``mech.gravity``;
-    printable: dyad bodies turned by their angles (``Placement``), for printing.
+    bodies: {body name: (mass kg, inertia kg m²[, com])} overriding
+    ``body_parameters(mech)``, numbers or SX symbols (com: (2,) m in the engine's frame of
+    a link or dyad body, a distance m along the axis for a cylinder part); gravity: g
+    (m/s², number or SX), default ``mech.gravity``; printable: dyad bodies turned by their
+    angles (``Placement``), for printing; payload: (body, mass kg, inertia kg m² about its
+    com, com (2,) m in the engine's frame), default the file's ``[payload]``.
     """
     n, m = mech.n, mech.n_act
     q, qdot, f = ca.SX.sym("q", n), ca.SX.sym("qdot", n), ca.SX.sym("f", m)
@@ -119,6 +146,9 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
         raise InputError(f"machine '{mech.name}' has no bodies {unknown}; "
                          f"its bodies are {list(params)}")
     params.update(bodies or {})
+    if payload is None and mech.payload is not None:
+        pl = mech.payload
+        payload = (pl.body, pl.mass, 0.0, np.asarray(pl.com, float) - frame_shift(mech, pl.body))
     gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
     place = Placement(mech, q, printable)
     tree = place.tree
@@ -128,11 +158,11 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     terms = []
     for mod in mech.modules:
         if mod.kind == "links":
-            dyn = _links_module(mech, tree, mod.links, gravity, params)
+            dyn = _links_module(mech, tree, mod.links, gravity, params, payload)
             terms.append(ModuleTerms(mod.name, dyn, ca.SX.eye(n), None))
         elif mod.kind == "dyad":
             dy, cl = dyads[mod.name], place.closures[mod.name]
-            terms.append(ModuleTerms(mod.name, dyad_module(place, dy, gravity, params),
+            terms.append(ModuleTerms(mod.name, dyad_module(place, dy, gravity, params, payload),
                                      cl.J, cl.H, cl.eta))
         else:
             cl = closures[mod.actuator]

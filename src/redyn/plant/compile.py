@@ -199,14 +199,15 @@ class Plant:
 
     @property
     def rest_state(self) -> ca.Function:
-        """(z (n_z,), ∂z/∂d (n_z, m), ∂z/∂p_rod (n_z, m)) = rest_state(d (m,) m, p_rod (m,) Pa):
-        at rest at lengths d with rod pressures p_rod, cap pressures from the static balance
-        A1 P1 − A2 P2 = G_d(d); spool states, if any, closed and at rest; a supply with a
-        state at its nominal pressure with the valves closed. Fully actuated machines in
-        actuator coordinates only."""
+        """(z (n_z,), ∂z/∂d (n_z, m), ∂z/∂p_rod (n_z, m), ∂z/∂p (n_z, n_p)) =
+        rest_state(d (m,) m, p_rod (m,) Pa, p (n_p,)): at rest at lengths d with rod
+        pressures p_rod, cap pressures from the static balance A1 P1 − A2 P2 = G_d(d, p)
+        (the masses are parameters); spool states, if any, closed and at rest; a supply
+        with a state at its nominal pressure with the valves closed. Fully actuated
+        machines in actuator coordinates only."""
         def build():
             s, model = self.system, self.system.model
-            m, sym = model.n_act, model.symbolic
+            m, sym = model.n_act, s.symbolic
             d, pr = ca.SX.sym("d", m), ca.SX.sym("p_rod", m)
             gd = ca.substitute(ca.substitute(sym.G_d, sym.d_sym, d), sym.ddot_sym, ca.DM.zeros(m))
             rows = []
@@ -215,7 +216,8 @@ class Plant:
                 rows += [d[i], 0, (gd[i] + h.area_rod * pr[i]) / h.area_cap, pr[i]]
             tail = s._pack(np.zeros((2, m)), np.zeros(m), np.zeros(m))[4 * m:]
             z = ca.vertcat(*rows, ca.DM(tail))
-            return ca.Function("rest_state", [d, pr], [z, ca.jacobian(z, d), ca.jacobian(z, pr)])
+            return ca.Function("rest_state", [d, pr, s.p],
+                               [z, ca.jacobian(z, d), ca.jacobian(z, pr), ca.jacobian(z, s.p)])
         return self._once("rest_state", build)
 
     def sensitivities(self, ode: InputODE, B: np.ndarray, grid: np.ndarray, rtol: float,

@@ -43,9 +43,11 @@ from redyn.hydraulics.names import (  # noqa: F401  (the names of p, re-exported
     hydraulic_parameters,
 )
 from redyn.hydraulics.load_sensing import ls_pressure
+from redyn.mechanics.inertial import build_arguments, inertial_parameters, is_inertial
 from redyn.mechanics.mechanism import admissible
 from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
+from redyn.mechanics.symbolic import build as build_symbolic
 from redyn.plant.strokes import check_dead_volumes
 
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
@@ -64,10 +66,12 @@ UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s 
 
 
 def nominal_parameters(model: Model) -> dict[str, float]:
-    """The hydraulic parameters of the model file, by name ("lift.leakage", "bulk_modulus",
-    "lift.counterbalance.setting", "lift.valve.PA.area", "fluid.air_fraction": the dotted
-    path of the field in the file, without [actuators] and [hydraulics])."""
-    return hydraulic_parameters(model.mechanism)
+    """The parameters of the model file, by name: the hydraulic ones ("lift.leakage",
+    "bulk_modulus", "lift.counterbalance.setting", "lift.valve.PA.area",
+    "fluid.air_fraction": the dotted path of the field in the file, without [actuators]
+    and [hydraulics]), then the inertial ones ("links.boom.mass", "lift.rod.com",
+    "payload.mass": ``mechanics.inertial``)."""
+    return {**hydraulic_parameters(model.mechanism), **inertial_parameters(model.mechanism)}
 
 
 @dataclass(frozen=True)
@@ -141,6 +145,10 @@ class HydraulicSystem:
 
         self.p = ca.SX.sym("p", len(self.parameter_names))
         par = {k: self.p[i] for i, k in enumerate(self.parameter_names)}   # symbols by name
+        # The mechanics on the inertial parameters of p (masses, coms, inertias, payload):
+        # the same construction as the model's, with symbols for its numbers.
+        bodies, payload = build_arguments(mech, {k: v for k, v in par.items() if is_inertial(k)})
+        self.symbolic = s = build_symbolic(mech, bodies, payload=payload)
         self.u = ca.SX.sym("u", m)
         self.t = ca.SX.sym("t")
         opt = self.options
@@ -246,7 +254,7 @@ class HydraulicSystem:
                                     ["t", "z", "u", "p"], ["dzdot_dz"])
         self.output_function = ca.Function("outputs", args, ca.cse(list(self.outputs.values())),
                                            ["t", "z", "u", "p"], list(self.outputs))
-        self._statics = ca.Function("statics", [s.q], [s.d, s.J, s.G])   # for equilibrium
+        self._statics = ca.Function("statics", [s.q, self.p], [s.d, s.J, s.G])   # equilibrium
 
     # -- parameters and states -----------------------------------------------------------
     def parameter_vector(self, parameters: Mapping[str, float] | None = None) -> np.ndarray:
@@ -323,7 +331,8 @@ class HydraulicSystem:
         if p_rod is None:
             raise InputError("the rest state needs the rod pressures (the experiment gives "
                              "both chamber pressures: HydraulicSystem.experiment_state)")
-        d, J, G = (np.array(x) for x in self._statics(q))
+        pv = self.parameter_vector() if p is None else p
+        d, J, G = (np.array(x) for x in self._statics(q, pv))
         if not all(np.all(np.isfinite(x)) for x in (d, J, G)):
             raise SingularConfigurationError(
                 f"the initial configuration q = {np.round(np.degrees(q), 4)} deg is "
@@ -370,7 +379,8 @@ class HydraulicSystem:
             z = self.equilibrium(q, exp.initial_rod_pressure, p)
         else:
             qdot = np.zeros(self.model.n) if exp.initial_velocity is None else exp.initial_velocity
-            d = np.ravel(np.array(self._statics(q)[0]))
+            d = np.ravel(np.array(self._statics(q, self.parameter_vector() if p is None
+                                                  else p)[0]))
             if not np.all(np.isfinite(d)):
                 raise SingularConfigurationError(
                     f"the initial configuration q = {np.round(np.degrees(q), 4)} deg is "
