@@ -218,6 +218,49 @@ class Model:
                                               _as_vector(ddot, self.n_act, "ddot"))]
         return _finite((out[0], out[1].ravel(), out[2].ravel()), "actuator-space dynamics", q)
 
+    # -- the regressor (mechanics/regressor.py) -----------------------------------------
+    def regressor(self, q, qdot, qddot) -> np.ndarray:
+        """Y (n, n_π) with M q̈ + C q̇ + G = Y π at q (n,) rad, q̇ (n,) rad/s, q̈ (n,)
+        rad/s²; π in the order of ``inertial_names`` (per body m, m c_x, m c_y, I_O:
+        ``mechanics.inertial``), its values ``inertial_vector()``."""
+        args = [_as_vector(x, self.n, k) for x, k in ((q, "q"), (qdot, "qdot"), (qddot, "qddot"))]
+        return _finite((self._regressor(*args),), "regressor", args[0])[0]
+
+    def actuator_regressor(self, d, ddot, dddot) -> np.ndarray:
+        """Y_d (m, n_π) with D_d d̈ + C_d ḋ + G_d = f = Y_d π at d (m,) m, ḋ (m,) m/s,
+        d̈ (m,) m/s² (fully actuated machines)."""
+        from redyn.mechanics.regressor import actuator_regressor
+        self._require_actuator_space()
+        args = [_as_vector(x, self.n_act, k) for x, k in ((d, "d"), (ddot, "ddot"),
+                                                           (dddot, "dddot"))]
+        return _finite((actuator_regressor(self, self._regressor, *args),), "regressor")[0]
+
+    @property
+    def inertial_names(self) -> list[str]:
+        """Names of π: "links.boom.m", "links.boom.mc_x", ..., "payload.I_O"."""
+        return list(self._regressor.names)
+
+    def inertial_vector(self, parameters=None) -> np.ndarray:
+        """π (n_π,) of the file's mass properties, ``parameters`` (inertial parameters by
+        name: "links.boom.mass", "payload.mass", ...) overriding them."""
+        from redyn.mechanics.inertial import inertial_parameters, standard_parameters
+        known = inertial_parameters(self.mechanism)
+        unknown = sorted(set(parameters or {}) - set(known))
+        if unknown:
+            raise InputError(f"unknown inertial parameters {unknown} (known: {', '.join(known)})")
+        return standard_parameters(self.mechanism, parameters)
+
+    def base_parameters(self, count: int = 60, seed: int = 0):
+        """The identifiable combinations of π (``regressor.BaseParameters``), by a QR on
+        ``count`` random states."""
+        from redyn.mechanics.regressor import base_parameters
+        return base_parameters(self._regressor, count, seed)
+
+    @cached_property
+    def _regressor(self):
+        from redyn.mechanics.regressor import Regressor
+        return Regressor(self.mechanism)
+
     def modules(self, q) -> list[ModulePieces]:
         """The module pieces D_i, H_Ci, g_i, J_i, H_i at q, for inspection."""
         q = _as_vector(q, self.n, "q")
