@@ -105,7 +105,8 @@ def cmd_synth(args) -> int:
                          position_noise=args.position_noise, quantization=args.quantization,
                          pressure_noise=None if args.no_pressures else args.pressure_noise,
                          sample_period=args.sample_period, duration=args.duration,
-                         include_velocity=args.true_velocity, inputs=inputs)
+                         include_velocity=args.true_velocity, inputs=inputs,
+                         payload=args.payload, initial_rod_pressure=args.rod_pressure)
     write_measurement(out, m, overwrite=args.force)
     print(f"wrote {out}: {len(m.t)} samples every {m.t[1] - m.t[0]:.4g} s over "
           f"{m.t[-1] - m.t[0]:.4g} s, cylinders {', '.join(m.actuators)}"
@@ -211,6 +212,10 @@ def register(subparsers) -> None:
     s.add_argument("--pressure-noise", type=float, default=RIG_PRESSURE_NOISE,
                    help=f"Pa (default {RIG_PRESSURE_NOISE:g})")
     s.add_argument("--no-pressures", action="store_true", help="record positions only")
+    s.add_argument("--payload", type=float, metavar="KG", help="the payload the machine "
+                   "carries, at its [payload] place (e.g. soil in the bucket; default none)")
+    s.add_argument("--rod-pressure", type=float, metavar="PA", help="rod pressures of the "
+                   "initial rest (default: the experiment's; a payload may need more)")
     s.add_argument("--true-velocity", action="store_true", help="also record the rig's true "
                    "cylinder velocities (v_ columns), to judge the velocity estimators")
     _spool_options(s, "default 8")

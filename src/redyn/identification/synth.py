@@ -70,6 +70,25 @@ def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
     return {n: float(nominal[n] * f) for n, f in zip(names, factors)}
 
 
+def _payload(model: Model, mass, com) -> dict[str, float]:
+    """{payload.mass, payload.com_x, payload.com_y} of the rig's payload (checked)."""
+    if model.mechanism.payload is None:
+        raise InputError(f"model '{model.name}' declares no [payload]: say which body "
+                         "carries it (docs/model-format.md)")
+    out = {}
+    if mass is not None:
+        if isinstance(mass, bool) or not (isinstance(mass, (int, float)) and math.isfinite(mass)
+                                          and mass >= 0):
+            raise InputError(f"the payload must be a mass ≥ 0 kg, got {mass!r}")
+        out["payload.mass"] = float(mass)
+    if com is not None:
+        c = np.asarray(com, float)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise InputError(f"the payload's com must be two finite numbers (m), got {com!r}")
+        out.update({"payload.com_x": float(c[0]), "payload.com_y": float(c[1])})
+    return out
+
+
 def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
                perturbation: float = 0.3, spool: SpoolDynamics | None = DEFAULT_SPOOL,
                position_noise: float = RIG_POSITION_NOISE,
@@ -79,6 +98,8 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
                inputs: Mapping[str, object] | None = None,
                parameters: Mapping[str, float] | None = None,
                include_velocity: bool = False, rtol: float = RIG_RTOL,
+               payload: float | None = None, payload_com=None,
+               initial_rod_pressure: float | None = None,
                ) -> tuple[Measurement, dict[str, float]]:
     """A synthetic measured run of ``model`` (a Model, built-in name or file) and the
     rig's true parameter values.
@@ -92,7 +113,11 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
     for :func:`~redyn.plant.simulate.simulate` (default: the experiment's). parameters: the
     true values to use instead of the random ones (others stay nominal).
     include_velocity: also record the true (noise-free) cylinder velocities as v_
-    columns, for testing velocity estimators. rtol: of the rig's integration (rtol =
+    columns, for testing velocity estimators. payload: the mass (kg) the machine carries
+    (its ``[payload]``; recorded as true.payload.mass), payload_com: its place (x, y) m
+    in the carrying body's frame (default the file's). initial_rod_pressure (Pa): the
+    rod pressures of the rest it starts from (default the experiment's; a payload may
+    need more to be held). rtol: of the rig's integration (rtol =
     atol). The run starts at rest in the experiment's initial configuration. The sensor
     defaults are the rig's (``sensors.RIG_*``).
 
@@ -120,10 +145,13 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
 
     true = (perturbed_parameters(model, seed, perturbation) if parameters is None
             else dict(parameters))
+    if payload is not None or payload_com is not None:
+        true.update(_payload(model, payload, payload_com))
     signals = valve_inputs(model, inputs)
     result = simulate(model, dict(zip(model.actuator_names, signals)), n * sample_period,
                       rtol=rtol, atol=rtol, output_period=sample_period, parameters=true,
-                      options=SystemOptions(spool=spool))
+                      options=SystemOptions(spool=spool),
+                      initial_rod_pressure=initial_rod_pressure)
     t = np.linspace(0.0, n * sample_period, n + 1)
     if len(result.t) != len(t) or np.max(np.abs(result.t - t)) > 1e-9:
         raise InputError("internal error: the simulation grid differs from the samples")

@@ -1,0 +1,310 @@
+"""Payload weighing: the payload's mass (and com) from cylinder positions and pressures.
+
+The cylinders' forces balance the rigid-body dynamics, which are linear in the inertial
+parameters (``mechanics.regressor``): per sample k and cylinder i,
+
+    A1 P1 − A2 P2 = Y_d(d, ḋ, d̈) (π_0 + m_p φ(c)) + F_c tanh(ḋ/ε) + β ḋ
+
+with π_0 the empty machine's standard parameters (the model file's, or corrected by a tare
+record), φ(c) = [1, c_x, c_y, |c|²] the payload's entries of π at its com c, and the
+friction of the model's law (Coulomb smoothed at ``SystemOptions.coulomb_smoothing``, and
+viscous) fitted with the payload: its coefficients start from the model file's, a prior
+of ±50 % (friction is rarely known better). ḋ, d̈ and the pressures come from one
+Savitzky–Golay filter (cubic, ``window`` s), so all terms share its delay-free bandwidth;
+samples within half a window of the record's ends or ``stroke_margin`` of an end stop
+(whose force the pressures do not show) are left out.
+
+The least squares are weighted per cylinder by the residuals' RMS (two passes); the
+standard error is from a Newey–West covariance (Bartlett weights over ``2 window``): the
+filtered residuals are correlated over a window, and the plain formula would claim
+several times too much. With ``com=True`` the payload enters as the four numbers
+m, m c_x, m c_y, I_O (linear), the com reported where its standard error is below
+``COM_DETERMINED`` (m). A tare record (the machine empty, the same kind of motion) fits
+corrections of the empty machine's base parameters (prior ±10 %) and its friction first;
+the payload is then weighed against the corrected machine, the tare's uncertainty added.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.signal import savgol_filter
+
+from redyn.errors import InputError, MeasurementError
+from redyn.io.load import as_model
+from redyn.io.measurement import Measurement, read_measurement
+from redyn.mechanics.inertial import PAYLOAD, inertial_parameters
+from redyn.mechanics.model import Model
+from redyn.plant.system import SystemOptions
+
+DEFAULT_WINDOW = 0.3          # s, the Savitzky–Golay window
+DEFAULT_STROKE_MARGIN = 5e-3  # m from either end of the stroke
+FRICTION_PRIOR = 0.5          # relative standard deviation of the file's friction
+TARE_PRIOR = 0.1              # relative standard deviation of the empty machine's β
+COM_DETERMINED = 0.05         # m: a com standard error below this is reported
+RUNNING_WINDOW = 1.0          # s, the windows of the running estimate
+
+
+@dataclass(frozen=True)
+class WeighResult:
+    """A payload weighed from one record.
+
+    mass (kg) and std_error (kg, 1σ, tare included); com (2,) m in the carrying body's
+    frame with com_std_error, or None where not estimated or not determined; friction
+    {"<cylinder>.coulomb_friction": N, "<cylinder>.viscous_friction": N s/m} fitted;
+    residual_rms (m,) N per cylinder; t_running, mass_running, std_running (W,): the
+    estimate over windows of the cycle (friction held at the whole record's); samples:
+    the samples used of the record's; tared: a tare record corrected the empty machine.
+    """
+
+    model_name: str
+    body: str
+    mass: float
+    std_error: float
+    com: np.ndarray | None
+    com_std_error: np.ndarray | None
+    friction: dict
+    residual_rms: np.ndarray
+    actuators: tuple[str, ...]
+    t_running: np.ndarray
+    mass_running: np.ndarray
+    std_running: np.ndarray
+    samples: int
+    total_samples: int
+    tared: bool
+    window: float
+    source: str = ""
+    notes: tuple[str, ...] = field(default_factory=tuple)
+
+    def summary(self) -> str:
+        """A few lines for the terminal."""
+        out = [f"payload on '{self.body}' of {self.model_name}"
+               + (f" from {self.source}" if self.source else "")
+               + f": {self.mass:.1f} kg ± {self.std_error:.1f} kg (1σ; "
+               f"{self.samples} of {self.total_samples} samples"
+               + (", tared" if self.tared else ", against the model file's empty machine")
+               + ")"]
+        if self.com is not None:
+            out.append(f"  com ({self.com[0]:.3f}, {self.com[1]:.3f}) m ± "
+                       f"({self.com_std_error[0]:.3f}, {self.com_std_error[1]:.3f}) m")
+        for k, v in self.friction.items():
+            out.append(f"  {k:34s} {v:12.5g}")
+        out += [f"  note: {n}" for n in self.notes]
+        return "\n".join(out)
+
+
+@dataclass(frozen=True)
+class _Record:
+    """The filtered samples of one record: Y_d (N, m, n_π), pressure force (N, m),
+    ḋ (N, m), sample times (N,)."""
+
+    t: np.ndarray
+    Y: np.ndarray
+    force: np.ndarray
+    ddot: np.ndarray
+    total: int
+
+
+def _record(model: Model, m: Measurement, window: float, margin: float) -> _Record:
+    if m.p_cap is None:
+        raise MeasurementError(f"weighing needs the chamber pressures (p_cap_*, p_rod_* "
+                               f"columns); {m.source or 'the record'} has none")
+    if tuple(m.actuators) != tuple(model.actuator_names):
+        raise MeasurementError(f"the record's cylinders {list(m.actuators)} are not the "
+                               f"model's {model.actuator_names}")
+    if not model.fully_actuated:
+        raise InputError(f"weighing needs a fully actuated machine; '{model.name}' is not")
+    t = m.t
+    h = float(np.median(np.diff(t)))
+    if np.max(np.abs(np.diff(t) - h)) > 1e-6 * max(h, 1e-9) + 1e-9:
+        raise MeasurementError(f"weighing needs uniformly sampled records; "
+                               f"{m.source or 'the record'} is not")
+    k = max(5, int(round(window / h)) | 1)           # odd, at least 5 samples
+    if len(t) < 3 * k:
+        raise MeasurementError(f"{m.source or 'the record'} holds {len(t)} samples; "
+                               f"weighing with a {window:g} s window needs at least {3 * k}")
+    mech = model.mechanism
+    d = savgol_filter(m.d, k, 3, axis=0)
+    dd = savgol_filter(m.d, k, 3, deriv=1, delta=h, axis=0)
+    ddd = savgol_filter(m.d, k, 3, deriv=2, delta=h, axis=0)
+    A1 = np.array([a.hydraulics.area_cap for a in mech.actuators.values()])
+    A2 = np.array([a.hydraulics.area_rod for a in mech.actuators.values()])
+    force = savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, axis=0)
+    lo = np.array([a.s_min for a in mech.actuators.values()])
+    hi = lo + np.array([a.stroke for a in mech.actuators.values()])
+    keep = np.all((d > lo + margin) & (d < hi - margin), axis=1)
+    keep[: k // 2] = keep[len(t) - k // 2:] = False
+    idx = np.flatnonzero(keep)
+    if len(idx) < 2 * k:
+        raise MeasurementError(f"{m.source or 'the record'}: only {len(idx)} samples lie "
+                               f"{margin * 1e3:g} mm or more from the end stops")
+    Q, QD = zip(*(model.from_actuator(d[i], dd[i]) for i in idx))
+    Q, QD = np.array(Q), np.array(QD)
+    QDD = np.empty_like(Q)
+    for j, i in enumerate(idx):
+        _, J, H = model.kinematics(Q[j])
+        QDD[j] = np.linalg.solve(J, ddd[i] - np.einsum("kab,a,b->k", H, QD[j], QD[j]))
+    Yq = model._regressor.batch(Q, QD, QDD)                        # (N, n, n_π)
+    Js = np.array([model.kinematics(q)[1] for q in Q])            # (N, m, n)
+    Yd = np.linalg.solve(np.transpose(Js, (0, 2, 1)), Yq)         # J⁻ᵀ Y
+    return _Record(t[idx], Yd, force[idx], dd[idx], len(t))
+
+
+def _friction_columns(rec: _Record, eps: float) -> np.ndarray:
+    """(N, m, 2m): per cylinder its tanh(ḋ/ε) and ḋ in its own row."""
+    N, m = rec.ddot.shape
+    X = np.zeros((N, m, 2 * m))
+    for i in range(m):
+        X[:, i, 2 * i] = np.tanh(rec.ddot[:, i] / eps)
+        X[:, i, 2 * i + 1] = rec.ddot[:, i]
+    return X
+
+
+def _solve(A, b, prior_mean, prior_std, lag: int):
+    """Weighted least squares of b (N, m) ≈ A (N, m, p) θ with priors (NaN std: none):
+    (θ, covariance (p, p) Newey–West, residuals (N, m), per-cylinder RMS (m,))."""
+    N, m, p = A.shape
+    w = np.ones(m)
+    P = np.diag(np.where(np.isfinite(prior_std), 1.0 / np.where(
+        np.isfinite(prior_std), prior_std, 1.0) ** 2, 0.0))
+    mean = np.where(np.isfinite(prior_mean), prior_mean, 0.0)
+    for _ in range(2):
+        Aw = A * w[None, :, None]
+        bw = b * w[None, :]
+        H = np.einsum("kip,kiq->pq", Aw, Aw) + P
+        theta = np.linalg.solve(H, np.einsum("kip,ki->p", Aw, bw) + P @ mean)
+        r = b - np.einsum("kip,p->ki", A, theta)
+        rms = np.sqrt(np.mean(r ** 2, axis=0))
+        w = 1.0 / np.maximum(rms, 1e-9 * max(1.0, float(np.max(np.abs(b)))))
+    g = np.einsum("kip,ki->kp", A * w[None, :, None], r * w[None, :])   # scores (N, p)
+    S = g.T @ g
+    for l in range(1, lag + 1):
+        c = g[l:].T @ g[:-l]
+        S += (1 - l / (lag + 1)) * (c + c.T)
+    Hi = np.linalg.inv(H)
+    cov = Hi @ (S + P) @ Hi
+    return theta, cov, r, rms, Hi, w
+
+
+def _payload_indices(model: Model) -> list[int]:
+    names = model.inertial_names
+    return [names.index(f"{PAYLOAD}.{k}") for k in ("m", "mc_x", "mc_y", "I_O")]
+
+
+def weigh(model: Model | str, record: Measurement | str | Path,
+          tare: Measurement | str | Path | None = None, *, com: bool = False,
+          window: float = DEFAULT_WINDOW, stroke_margin: float = DEFAULT_STROKE_MARGIN,
+          options: SystemOptions | None = None) -> WeighResult:
+    """Weigh the payload of ``model`` (its ``[payload]``) in ``record``; see the module
+    docstring. tare: a record of the machine without payload; com: estimate the payload's
+    com too (else it is the file's); window (s): of the derivative filter."""
+    model = as_model(model)
+    mech = model.mechanism
+    if mech.payload is None:
+        raise InputError(f"model '{model.name}' declares no [payload]: say which body "
+                         "carries it (docs/model-format.md)")
+    for label, v in (("window", window), ("stroke_margin", stroke_margin)):
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
+            raise InputError(f"{label} must be a non-negative number, got {v!r}")
+    eps = (options or SystemOptions()).coulomb_smoothing
+    m_act = model.n_act
+    records = [r if r is None or isinstance(r, Measurement)
+               else read_measurement(r, model.actuator_names) for r in (record, tare)]
+    rec = _record(model, records[0], window, stroke_margin)
+    h = float(np.median(np.diff(records[0].t)))
+    lag = 2 * max(1, int(round(window / h)))
+    values = inertial_parameters(mech)
+    pi0 = model.inertial_vector({**values, "payload.mass": 0.0})
+    c0 = np.array([values["payload.com_x"], values["payload.com_y"]])
+    fric0 = _nominal_friction(model)
+    fric_std = FRICTION_PRIOR * np.maximum(np.abs(fric0), [1e2, 1e3] * m_act)
+    ip = _payload_indices(model)
+    notes = []
+
+    correction = np.zeros_like(pi0)
+    tare_cov, tare_Yb = None, None
+    if records[1] is not None:
+        tr = _record(model, records[1], window, stroke_margin)
+        bp = model.base_parameters()
+        Yb = tr.Y[:, :, bp.independent]
+        beta0 = bp.values(pi0)
+        A = np.concatenate([Yb, _friction_columns(tr, eps)], axis=2)
+        b = tr.force - tr.Y @ pi0
+        scale = TARE_PRIOR * np.maximum(np.abs(beta0), 1e-3 * np.max(np.abs(beta0)))
+        theta, cov, *_ = _solve(A, b, np.concatenate([np.zeros(bp.rank), fric0]),
+                                np.concatenate([scale, fric_std]), lag)
+        r = bp.rank
+        correction_beta, tare_cov = theta[:r], cov[:r, :r]
+        tare_Yb = bp.independent
+        fric0 = theta[r:]               # the tare's friction, prior for the load's
+        notes.append(f"tare: {len(tr.t)} samples, base parameters corrected by up to "
+                     f"{np.max(np.abs(correction_beta) / np.maximum(np.abs(beta0), 1e-12)) * 100:.2g} %")
+    else:
+        correction_beta = None
+
+    known = rec.Y @ pi0
+    if correction_beta is not None:
+        known = known + rec.Y[:, :, tare_Yb] @ correction_beta
+    b = rec.force - known
+    if com:
+        Ap = rec.Y[:, :, ip]                                     # m, mc_x, mc_y, I_O
+    else:
+        phi = np.array([1.0, c0[0], c0[1], c0 @ c0])
+        Ap = (rec.Y[:, :, ip] @ phi)[:, :, None]
+    F = _friction_columns(rec, eps)
+    A = np.concatenate([Ap, F], axis=2)
+    k = Ap.shape[2]
+    theta, cov, res, rms, Hi, w = _solve(
+        A, b, np.concatenate([np.full(k, np.nan), fric0]),
+        np.concatenate([np.full(k, np.nan), fric_std]), lag)
+    if tare_cov is not None:            # the tare's error enters through "known"
+        G = Hi @ np.einsum("kip,kiq->pq", A * (w ** 2)[None, :, None], rec.Y[:, :, tare_Yb])
+        cov = cov + G @ tare_cov @ G.T
+    mass, std = float(theta[0]), float(np.sqrt(cov[0, 0]))
+    com_est = com_std = None
+    if com:
+        grad = np.array([[-theta[1] / mass ** 2, 1 / mass, 0], [-theta[2] / mass ** 2, 0, 1 / mass]])
+        c = theta[1:3] / mass
+        cstd = np.sqrt(np.diag(grad @ cov[:3, :3] @ grad.T))
+        if np.all(cstd < COM_DETERMINED):
+            com_est, com_std = c, cstd
+        else:
+            notes.append(f"the record does not determine the payload's com (σ = "
+                         f"{cstd[0]:.3g}, {cstd[1]:.3g} m); its mass assumes none")
+    friction = {}
+    for i, a in enumerate(model.actuator_names):
+        friction[f"{a}.coulomb_friction"] = float(theta[k + 2 * i])
+        friction[f"{a}.viscous_friction"] = float(theta[k + 2 * i + 1])
+    c_run = c0 if com_est is None else com_est          # the running estimate: com held
+    column = rec.Y[:, :, ip] @ np.array([1.0, c_run[0], c_run[1], c_run @ c_run])
+    t_run, m_run, s_run = _running(rec, column, b - F @ theta[k:], lag, h)
+    return WeighResult(model.name, mech.payload.body, mass, std, com_est, com_std, friction,
+                       rms, tuple(model.actuator_names), t_run, m_run, s_run, len(rec.t),
+                       rec.total, records[1] is not None, window,
+                       str(records[0].source or ""), tuple(notes))
+
+
+def _running(rec: _Record, column, b, lag: int, h: float):
+    """The payload's mass over windows of RUNNING_WINDOW s (half overlapping), its com
+    and the friction held: (t, m, σ) (W,) each."""
+    n = max(2 * lag, int(round(RUNNING_WINDOW / h)))
+    out = []
+    for start in range(0, len(rec.t) - n + 1, max(1, n // 2)):
+        sl = slice(start, start + n)
+        theta, cov, *_ = _solve(column[sl, :, None], b[sl], np.full(1, np.nan),
+                                np.full(1, np.nan), lag)
+        out.append((float(np.mean(rec.t[sl])), theta[0], np.sqrt(cov[0, 0])))
+    if not out:
+        return np.zeros(0), np.zeros(0), np.zeros(0)
+    return tuple(np.array(x) for x in zip(*out))
+
+
+def _nominal_friction(model: Model) -> np.ndarray:
+    """[F_c, β] per cylinder from the file (0 where its law has none)."""
+    out = []
+    for a in model.mechanism.actuators.values():
+        h = a.hydraulics
+        out += [h.coulomb_friction or 0.0, h.viscous_friction]
+    return np.array(out, float)
