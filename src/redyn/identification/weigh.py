@@ -26,11 +26,11 @@ the payload is then weighed against the corrected machine, the tare's uncertaint
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import savgol_filter
+from scipy.signal import savgol_coeffs, savgol_filter
 
 from redyn.errors import InputError, MeasurementError
 from redyn.io.load import as_model
@@ -45,13 +45,17 @@ FRICTION_PRIOR = 0.5          # relative standard deviation of the file's fricti
 TARE_PRIOR = 0.1              # relative standard deviation of the empty machine's β
 COM_DETERMINED = 0.05         # m: a com standard error below this is reported
 RUNNING_WINDOW = 1.0          # s, the windows of the running estimate
+TRANSIENT = 4.0               # × the median force rate: a transient, left out
+METHOD_WINDOWS = (0.7, 1.4)    # the filter windows (× window) of the method's error
+LAG_WINDOWS = 4               # the Newey–West bandwidth, in filter windows
 
 
 @dataclass(frozen=True)
 class WeighResult:
     """A payload weighed from one record.
 
-    mass (kg) and std_error (kg, 1σ, tare included); com (2,) m in the carrying body's
+    mass (kg) and std_error (kg, 1σ: the statistical error, tare included, and the
+    method's, std_statistical and std_method); com (2,) m in the carrying body's
     frame with com_std_error, or None where not estimated or not determined; friction
     {"<cylinder>.coulomb_friction": N, "<cylinder>.viscous_friction": N s/m} fitted;
     residual_rms (m,) N per cylinder; t_running, mass_running, std_running (W,): the
@@ -77,6 +81,8 @@ class WeighResult:
     window: float
     source: str = ""
     notes: tuple[str, ...] = field(default_factory=tuple)
+    std_statistical: float = float("nan")    # kg: of the least squares (Newey–West, batches)
+    std_method: float = float("nan")         # kg: the spread over the filter windows
 
     def summary(self) -> str:
         """A few lines for the terminal."""
@@ -98,13 +104,15 @@ class WeighResult:
 @dataclass(frozen=True)
 class _Record:
     """The filtered samples of one record: Y_d (N, m, n_π), pressure force (N, m),
-    ḋ (N, m), sample times (N,)."""
+    ḋ (N, m), sample times (N,); velocity_noise (m,) m/s: the filtered ḋ's noise (from
+    the positions' scatter about their smoothed values)."""
 
     t: np.ndarray
     Y: np.ndarray
     force: np.ndarray
     ddot: np.ndarray
     total: int
+    velocity_noise: np.ndarray
 
 
 def _record(model: Model, m: Measurement, window: float, margin: float) -> _Record:
@@ -132,9 +140,20 @@ def _record(model: Model, m: Measurement, window: float, margin: float) -> _Reco
     A1 = np.array([a.hydraulics.area_cap for a in mech.actuators.values()])
     A2 = np.array([a.hydraulics.area_rod for a in mech.actuators.values()])
     force = savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, axis=0)
+    # White position noise σ leaves d − d_smooth with variance σ² (1 − c0) (a projection
+    # with central weight c0) and ḋ with σ |c_1|, c_1 the derivative's weights.
+    c0 = savgol_coeffs(k, 3)[k // 2]
+    sigma_d = np.sqrt(np.mean((m.d - d)[k:-k] ** 2, axis=0) / (1 - c0))
+    sigma_v = sigma_d * np.linalg.norm(savgol_coeffs(k, 3, deriv=1, delta=h))
     lo = np.array([a.s_min for a in mech.actuators.values()])
     hi = lo + np.array([a.stroke for a in mech.actuators.values()])
     keep = np.all((d > lo + margin) & (d < hi - margin), axis=1)
+    # Transients (valve steps, the oil column ringing) that the filter cannot follow:
+    # a force rate beyond TRANSIENT × its median on any cylinder, widened by a window.
+    rate = np.abs(savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, deriv=1, delta=h, axis=0))
+    fast = np.any(rate > TRANSIENT * np.median(rate, axis=0), axis=1)
+    fast = np.convolve(fast.astype(float), np.ones(k), mode="same") > 0
+    keep &= ~fast
     keep[: k // 2] = keep[len(t) - k // 2:] = False
     idx = np.flatnonzero(keep)
     if len(idx) < 2 * k:
@@ -149,43 +168,54 @@ def _record(model: Model, m: Measurement, window: float, margin: float) -> _Reco
     Yq = model._regressor.batch(Q, QD, QDD)                        # (N, n, n_π)
     Js = np.array([model.kinematics(q)[1] for q in Q])            # (N, m, n)
     Yd = np.linalg.solve(np.transpose(Js, (0, 2, 1)), Yq)         # J⁻ᵀ Y
-    return _Record(t[idx], Yd, force[idx], dd[idx], len(t))
+    return _Record(t[idx], Yd, force[idx], dd[idx], len(t), sigma_v)
 
 
 def _friction_columns(rec: _Record, eps: float) -> np.ndarray:
-    """(N, m, 2m): per cylinder its tanh(ḋ/ε) and ḋ in its own row."""
+    """(N, m, 2m): per cylinder its tanh(ḋ/ε') and ḋ in its own row. ε' = √(ε² +
+    (1.25 σ_v)²): the smoothed sign's expectation over the filtered velocity's noise σ_v
+    (E sign(v + n) = erf(v / √2σ_v) ≈ tanh(v / 1.25σ_v)), so that the noise at rest
+    does not draw random Coulomb forces (which would bias the fit)."""
     N, m = rec.ddot.shape
     X = np.zeros((N, m, 2 * m))
     for i in range(m):
-        X[:, i, 2 * i] = np.tanh(rec.ddot[:, i] / eps)
+        scale = np.hypot(eps, 1.2533 * rec.velocity_noise[i])
+        X[:, i, 2 * i] = np.tanh(rec.ddot[:, i] / scale)
         X[:, i, 2 * i + 1] = rec.ddot[:, i]
     return X
 
 
-def _solve(A, b, prior_mean, prior_std, lag: int):
+def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True):
     """Weighted least squares of b (N, m) ≈ A (N, m, p) θ with priors (NaN std: none):
-    (θ, covariance (p, p) Newey–West, residuals (N, m), per-cylinder RMS (m,))."""
+    per cylinder weighted by 1 / its residuals' robust scale (MAD), each sample by
+    Tukey's bisquare of its residual (c = 4.685 scales: transients the filter cannot
+    follow weigh nothing), iterated. Returns (θ, covariance (p, p) Newey–West,
+    residuals (N, m), per-cylinder RMS (m,) of the weighted residuals, H⁻¹, the
+    weights (N, m))."""
     N, m, p = A.shape
-    w = np.ones(m)
-    P = np.diag(np.where(np.isfinite(prior_std), 1.0 / np.where(
-        np.isfinite(prior_std), prior_std, 1.0) ** 2, 0.0))
+    has = np.isfinite(prior_std)
+    P = np.diag(np.where(has, 1.0 / np.where(has, prior_std, 1.0) ** 2, 0.0))
     mean = np.where(np.isfinite(prior_mean), prior_mean, 0.0)
-    for _ in range(2):
-        Aw = A * w[None, :, None]
-        bw = b * w[None, :]
+    W = np.ones((N, m))
+    floor = 1e-9 * max(1.0, float(np.max(np.abs(b))))
+    for it in range(8 if robust else 2):
+        Aw = A * W[:, :, None]
         H = np.einsum("kip,kiq->pq", Aw, Aw) + P
-        theta = np.linalg.solve(H, np.einsum("kip,ki->p", Aw, bw) + P @ mean)
+        theta = np.linalg.solve(H, np.einsum("kip,ki->p", Aw, b * W) + P @ mean)
         r = b - np.einsum("kip,p->ki", A, theta)
-        rms = np.sqrt(np.mean(r ** 2, axis=0))
-        w = 1.0 / np.maximum(rms, 1e-9 * max(1.0, float(np.max(np.abs(b)))))
-    g = np.einsum("kip,ki->kp", A * w[None, :, None], r * w[None, :])   # scores (N, p)
+        scale = np.maximum(1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0), floor)
+        u = r / (4.685 * scale)
+        bisquare = np.where(np.abs(u) < 1, (1 - u ** 2) ** 2, 0.0) if robust else 1.0
+        W = np.sqrt(bisquare) / scale[None, :]
+    rms = np.sqrt(np.sum((r * W) ** 2, axis=0) / np.maximum(np.sum(W > 0, axis=0), 1)) * scale
+    g = np.einsum("kip,ki->kp", A * W[:, :, None], r * W)            # scores (N, p)
     S = g.T @ g
-    for l in range(1, lag + 1):
-        c = g[l:].T @ g[:-l]
-        S += (1 - l / (lag + 1)) * (c + c.T)
+    for lag_k in range(1, lag + 1):
+        c = g[lag_k:].T @ g[:-lag_k]
+        S += (1 - lag_k / (lag + 1)) * (c + c.T)
     Hi = np.linalg.inv(H)
     cov = Hi @ (S + P) @ Hi
-    return theta, cov, r, rms, Hi, w
+    return theta, cov, r, rms, Hi, W
 
 
 def _payload_indices(model: Model) -> list[int]:
@@ -209,12 +239,24 @@ def weigh(model: Model | str, record: Measurement | str | Path,
         if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
             raise InputError(f"{label} must be a non-negative number, got {v!r}")
     eps = (options or SystemOptions()).coulomb_smoothing
-    m_act = model.n_act
     records = [r if r is None or isinstance(r, Measurement)
                else read_measurement(r, model.actuator_names) for r in (record, tare)]
+    result = _weigh(model, records, com, window, stroke_margin, eps)
+    # The method's own error: the same weighing with the filter window 0.7× and 1.4×
+    # (what the filter's bias and the left-out transients do), added to the statistics'.
+    others = [_weigh(model, records, com, f * window, stroke_margin, eps).mass
+              for f in METHOD_WINDOWS]
+    method = max(abs(x - result.mass) for x in others)
+    return replace(result, std_error=float(np.hypot(result.std_error, method)),
+                   std_statistical=result.std_error, std_method=method)
+
+
+def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float,
+           eps: float) -> WeighResult:
+    mech, m_act = model.mechanism, model.n_act
     rec = _record(model, records[0], window, stroke_margin)
     h = float(np.median(np.diff(records[0].t)))
-    lag = 2 * max(1, int(round(window / h)))
+    lag = LAG_WINDOWS * max(1, int(round(window / h)))
     values = inertial_parameters(mech)
     pi0 = model.inertial_vector({**values, "payload.mass": 0.0})
     c0 = np.array([values["payload.com_x"], values["payload.com_y"]])
@@ -239,8 +281,8 @@ def weigh(model: Model | str, record: Measurement | str | Path,
         correction_beta, tare_cov = theta[:r], cov[:r, :r]
         tare_Yb = bp.independent
         fric0 = theta[r:]               # the tare's friction, prior for the load's
-        notes.append(f"tare: {len(tr.t)} samples, base parameters corrected by up to "
-                     f"{np.max(np.abs(correction_beta) / np.maximum(np.abs(beta0), 1e-12)) * 100:.2g} %")
+        notes.append(f"tare: {len(tr.t)} samples; {r} base parameters of the empty machine "
+                     "corrected, its friction fitted")
     else:
         correction_beta = None
 
@@ -260,9 +302,9 @@ def weigh(model: Model | str, record: Measurement | str | Path,
         A, b, np.concatenate([np.full(k, np.nan), fric0]),
         np.concatenate([np.full(k, np.nan), fric_std]), lag)
     if tare_cov is not None:            # the tare's error enters through "known"
-        G = Hi @ np.einsum("kip,kiq->pq", A * (w ** 2)[None, :, None], rec.Y[:, :, tare_Yb])
+        G = Hi @ np.einsum("kip,kiq->pq", A * (w ** 2)[:, :, None], rec.Y[:, :, tare_Yb])
         cov = cov + G @ tare_cov @ G.T
-    mass, std = float(theta[0]), float(np.sqrt(cov[0, 0]))
+    mass, std = float(theta[0]), float(np.sqrt(cov[0, 0]))   # the larger with batches
     com_est = com_std = None
     if com:
         grad = np.array([[-theta[1] / mass ** 2, 1 / mass, 0], [-theta[2] / mass ** 2, 0, 1 / mass]])
@@ -279,26 +321,48 @@ def weigh(model: Model | str, record: Measurement | str | Path,
         friction[f"{a}.viscous_friction"] = float(theta[k + 2 * i + 1])
     c_run = c0 if com_est is None else com_est          # the running estimate: com held
     column = rec.Y[:, :, ip] @ np.array([1.0, c_run[0], c_run[1], c_run @ c_run])
-    t_run, m_run, s_run = _running(rec, column, b - F @ theta[k:], lag, h)
+    t_run, m_run, s_run = _running(rec, column, b - F @ theta[k:], w, lag, h)
+    std = max(std, _batch_std(m_run, s_run))
     return WeighResult(model.name, mech.payload.body, mass, std, com_est, com_std, friction,
                        rms, tuple(model.actuator_names), t_run, m_run, s_run, len(rec.t),
                        rec.total, records[1] is not None, window,
                        str(records[0].source or ""), tuple(notes))
 
 
-def _running(rec: _Record, column, b, lag: int, h: float):
-    """The payload's mass over windows of RUNNING_WINDOW s (half overlapping), its com
-    and the friction held: (t, m, σ) (W,) each."""
+def _running(rec: _Record, column, b, W, lag: int, h: float):
+    """The payload's mass over windows of RUNNING_WINDOW s (half overlapping), its com,
+    the friction and the samples' weights W (N, m) held from the whole record's fit:
+    (t, m, σ) (windows,) each; NaN where a window holds no weighted sample."""
     n = max(2 * lag, int(round(RUNNING_WINDOW / h)))
     out = []
     for start in range(0, len(rec.t) - n + 1, max(1, n // 2)):
         sl = slice(start, start + n)
-        theta, cov, *_ = _solve(column[sl, :, None], b[sl], np.full(1, np.nan),
-                                np.full(1, np.nan), lag)
-        out.append((float(np.mean(rec.t[sl])), theta[0], np.sqrt(cov[0, 0])))
+        a, r0, w = column[sl], b[sl], W[sl]
+        H = np.sum((a * w) ** 2)
+        if not H > 0:
+            out.append((float(np.mean(rec.t[sl])), np.nan, np.nan))
+            continue
+        mass = np.sum(a * w * r0 * w) / H
+        g = np.sum(a * w * (r0 - a * mass) * w, axis=1)           # scores (n,)
+        S = g @ g + sum(2 * (1 - k / (lag + 1)) * (g[k:] @ g[:-k]) for k in range(1, lag + 1))
+        out.append((float(np.mean(rec.t[sl])), mass, np.sqrt(max(S, 0.0)) / H))
     if not out:
         return np.zeros(0), np.zeros(0), np.zeros(0)
     return tuple(np.array(x) for x in zip(*out))
+
+
+def _batch_std(mass, std) -> float:
+    """The standard error of the mean from the scatter of the non-overlapping running
+    estimates (every other window), weighted by 1/σ²: batch means, honest whatever the
+    residuals' correlation within a window; 0 with fewer than 4 windows."""
+    m, s = mass[::2], std[::2]
+    ok = np.isfinite(m) & np.isfinite(s) & (s > 0)
+    m, s = m[ok], s[ok]
+    if len(m) < 4:
+        return 0.0
+    w = 1.0 / s ** 2
+    mean = np.sum(w * m) / np.sum(w)
+    return float(np.sqrt(np.sum(w * (m - mean) ** 2) / ((len(m) - 1) * np.sum(w))))
 
 
 def _nominal_friction(model: Model) -> np.ndarray:
