@@ -13,6 +13,7 @@ PUBLIC = {
     "Measurement", "read_measurement", "write_measurement", "synthesize",
     "kalman_filter", "rts_smoother", "finite_difference_velocity", "VelocityEstimate",
     "identify", "IdentificationResult", "validate", "ValidationResult",
+    "weigh", "WeighResult",
     "design_experiment", "ExperimentDesign", "DesignLimits",
     "RedynError", "ModelFileError", "ExpressionError", "InputError", "MeasurementError",
     "SimulationError", "SingularConfigurationError", "UnreachableError", "OutputExistsError",
@@ -166,7 +167,8 @@ SIGNATURES = {
         "spool=SpoolDynamics(natural_frequency=50.26548245743669, damping=0.7), "
         "position_noise=0.0005, quantization=0.0001, pressure_noise=50000.0, "
         "sample_period=None, duration=None, *, inputs=None, parameters=None, "
-        "include_velocity=False, rtol=1e-08",
+        "include_velocity=False, rtol=1e-08, payload=None, payload_com=None, "
+        "initial_rod_pressure=None",
     "SystemOptions":
         "coulomb_smoothing=0.001, dp_laminar=100000.0, cavitation_pressure=0.0, spool=None, "
         "valve_overrides=()",
@@ -194,6 +196,17 @@ SIGNATURES = {
         "t, position, velocity, acceleration, position_std, velocity_std, acceleration_std, "
         "method",
     "write_measurement": "path, m, overwrite=False",
+    "Model.actuator_regressor": "d, ddot, dddot",
+    "Model.base_parameters": "count=60, seed=0",
+    "Model.inertial_vector": "parameters=None",
+    "Model.regressor": "q, qdot, qddot",
+    "weigh": "model, record, tare=None, *, com=False, window=0.3, stroke_margin=0.005, "
+             "options=None",
+    "WeighResult":
+        "model_name, body, mass, std_error, com, com_std_error, friction, residual_rms, "
+        "actuators, t_running, mass_running, std_running, samples, total_samples, tared, "
+        "window, source='', notes=<factory>, std_statistical=nan, std_method=nan",
+    "WeighResult.summary": "",
 }
 
 

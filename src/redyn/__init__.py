@@ -26,6 +26,7 @@ from redyn.identification.estimate import (
 from redyn.identification.identify import IdentificationResult, identify
 from redyn.identification.synth import synthesize
 from redyn.identification.validate import ValidationResult, validate
+from redyn.identification.weigh import WeighResult, weigh
 from redyn.io.load import builtin_models, load_model
 from redyn.io.measurement import Measurement, read_measurement, write_measurement
 from redyn.mechanics.model import Model, ModulePieces
@@ -54,6 +55,7 @@ __all__ = [
     "Measurement", "read_measurement", "write_measurement", "synthesize",
     "kalman_filter", "rts_smoother", "finite_difference_velocity", "VelocityEstimate",
     "identify", "IdentificationResult", "validate", "ValidationResult",
+    "weigh", "WeighResult",
     # designed identification experiments
     "design_experiment", "ExperimentDesign", "DesignLimits",
     # sweeps and Monte Carlo (on Dask)

@@ -118,6 +118,7 @@ def build_parser() -> argparse.ArgumentParser:
     from redyn.cli.export import register as register_export
     from redyn.cli.mjcf import register as register_mjcf
     from redyn.cli.sweep import register as register_sweep
+    from redyn.cli.weigh import register as register_weigh
     from redyn.cli.workflow import register as register_workflow
 
     p = argparse.ArgumentParser(prog="redyn", description="Reduced closed-form dynamics of "
@@ -173,6 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_workflow(sub)
     register_control(sub)
     register_design(sub)
+    register_weigh(sub)
     return p
 
 

@@ -244,11 +244,22 @@ def weigh(model: Model | str, record: Measurement | str | Path,
     result = _weigh(model, records, com, window, stroke_margin, eps)
     # The method's own error: the same weighing with the filter window 0.7× and 1.4×
     # (what the filter's bias and the left-out transients do), added to the statistics'.
-    others = [_weigh(model, records, com, f * window, stroke_margin, eps).mass
+    others = [_weigh(model, records, com, f * window, stroke_margin, eps)
               for f in METHOD_WINDOWS]
-    method = max(abs(x - result.mass) for x in others)
-    return replace(result, std_error=float(np.hypot(result.std_error, method)),
-                   std_statistical=result.std_error, std_method=method)
+    method = max(abs(x.mass - result.mass) for x in others)
+    out = replace(result, std_error=float(np.hypot(result.std_error, method)),
+                  std_statistical=result.std_error, std_method=method)
+    if result.com is not None:          # the com's method error likewise
+        spread = np.max([np.abs(x.com - result.com) if x.com is not None
+                         else np.full(2, np.inf) for x in others], axis=0)
+        std = np.hypot(result.com_std_error, spread)
+        if np.all(std < COM_DETERMINED):
+            out = replace(out, com_std_error=std)
+        else:
+            out = replace(out, com=None, com_std_error=None, notes=out.notes + (
+                f"the record does not determine the payload's com (σ = {std[0]:.3g}, "
+                f"{std[1]:.3g} m with the method's spread)",))
+    return out
 
 
 def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float,
@@ -330,22 +341,25 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
 
 
 def _running(rec: _Record, column, b, W, lag: int, h: float):
-    """The payload's mass over windows of RUNNING_WINDOW s (half overlapping), its com,
-    the friction and the samples' weights W (N, m) held from the whole record's fit:
-    (t, m, σ) (windows,) each; NaN where a window holds no weighted sample."""
-    n = max(2 * lag, int(round(RUNNING_WINDOW / h)))
+    """The payload's mass over windows of RUNNING_WINDOW s of the cycle (half
+    overlapping), its com, the friction and the samples' weights W (N, m) held from the
+    whole record's fit: (t, m, σ) (windows,) each; NaN where a window holds fewer than
+    a filter's length of samples used."""
     out = []
-    for start in range(0, len(rec.t) - n + 1, max(1, n // 2)):
-        sl = slice(start, start + n)
-        a, r0, w = column[sl], b[sl], W[sl]
+    t0, t1 = rec.t[0], rec.t[-1]
+    for start in np.arange(t0, max(t0, t1 - RUNNING_WINDOW) + 1e-9, RUNNING_WINDOW / 2):
+        sel = (rec.t >= start) & (rec.t < start + RUNNING_WINDOW)
+        a, r0, w = column[sel], b[sel], W[sel]
         H = np.sum((a * w) ** 2)
-        if not H > 0:
-            out.append((float(np.mean(rec.t[sl])), np.nan, np.nan))
+        middle = float(start + RUNNING_WINDOW / 2)
+        if np.sum(sel) < lag // LAG_WINDOWS or not H > 0:
+            out.append((middle, np.nan, np.nan))
             continue
         mass = np.sum(a * w * r0 * w) / H
         g = np.sum(a * w * (r0 - a * mass) * w, axis=1)           # scores (n,)
-        S = g @ g + sum(2 * (1 - k / (lag + 1)) * (g[k:] @ g[:-k]) for k in range(1, lag + 1))
-        out.append((float(np.mean(rec.t[sl])), mass, np.sqrt(max(S, 0.0)) / H))
+        L = min(lag, len(g) - 1)
+        S = g @ g + sum(2 * (1 - k / (L + 1)) * (g[k:] @ g[:-k]) for k in range(1, L + 1))
+        out.append((middle, mass, np.sqrt(max(S, 0.0)) / H))
     if not out:
         return np.zeros(0), np.zeros(0), np.zeros(0)
     return tuple(np.array(x) for x in zip(*out))
