@@ -75,3 +75,12 @@ def test_bench_draw_quick(capsys):
     out = _run("bench_draw", capsys)
     for label in ("drawing", "animation", "workspace diagram"):
         assert label in out
+
+
+def test_bench_inertial_quick(capsys):
+    out = _run("bench_inertial", capsys)
+    for label in ("masses as parameters", "masses as numbers (before)",
+                  "compile-cache files added by the sweep", "payloads / 20 plain runs"):
+        assert label in out
+    line = next(x for x in out.splitlines() if x.startswith("compile-cache files added"))
+    assert line.split()[-1] == "0"

@@ -1,0 +1,135 @@
+"""Inertial parameters at run time (issue 24): what masses as parameters cost, and a sweep
+over payloads without recompiling.
+
+1. The state-space right-hand side ż = F(t, z, u, p) and its Jacobian ∂F/∂z (what the
+   integrators call), compiled to C and called in a C loop over a batch of states: the
+   masses, coms and inertias entries of p (today) against the same system with them
+   numbers, the form before issue 24 (the system built with its mechanics on the file's
+   numbers), in the same run. Target: ratio ≤ 1.3. Also the operation counts of both.
+2. 100 runs of the excavator's digging cycle with 100 payloads (``simulate(...,
+   parameters={"payload.mass": m}, simulator=sim)``, one compiled library) against 100
+   plain runs of the same Simulator, interleaved. Target: ratio ≈ 1; the compile cache
+   must not grow.
+
+    python benchmarks/bench_inertial.py            # full run
+    python benchmarks/bench_inertial.py --quick    # 20 payloads of 0.5 s (CI)
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+from _timing import fmt_time, median, table  # noqa: E402
+
+import redyn  # noqa: E402
+from redyn.native.function import NativeFunction  # noqa: E402
+from redyn.plant.simulate import Simulator, simulate, valve_inputs  # noqa: E402
+from redyn.plant.system import HydraulicSystem  # noqa: E402
+
+
+def _numbers_system(model) -> HydraulicSystem:
+    """The system as it was built before issue 24: the mechanics on the file's numbers
+    (the inertial entries of p are then unused)."""
+    import redyn.plant.system as module
+    saved = module.is_inertial
+    module.is_inertial = lambda name: False
+    try:
+        return HydraulicSystem(model)
+    finally:
+        module.is_inertial = saved
+
+
+def rhs_costs(name: str, batch: int, rounds: int):
+    model = redyn.load_model(name)
+    systems = {"parameters": HydraulicSystem(model), "numbers": _numbers_system(model)}
+    fs, ops = {}, {}
+    for k, s in systems.items():
+        args = [s.t, s.z, s.u, s.p]
+        f = ca.Function(k, args, [s.zdot, ca.densify(ca.cse(ca.jacobian(s.zdot, s.z)))])
+        fs[k], ops[k] = NativeFunction(f), (s.rhs.n_instructions(), f.n_instructions())
+    system = systems["parameters"]
+    z0, p0 = system.experiment_state(), system.parameter_vector()
+    rng = np.random.default_rng(0)
+    Z = z0 + 1e-3 * rng.standard_normal((batch, len(z0))) * np.abs(z0).clip(1e-3)
+    T, U, P = np.zeros((batch, 1)), -np.ones((batch, model.n_act)), np.tile(p0, (batch, 1))
+    for f in fs.values():                   # equal values, and warm
+        f.batch(T, Z, U, P)
+    a, b = (np.asarray(fs[k].batch(T, Z, U, P)[0]) for k in ("parameters", "numbers"))
+    assert np.allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max()), "the two forms differ"
+    times = {k: [] for k in fs}
+    for _ in range(rounds):                 # interleaved rounds
+        for k, f in fs.items():
+            start = time.perf_counter()
+            f.batch(T, Z, U, P)
+            times[k].append((time.perf_counter() - start) / batch)
+    return {k: median(v) for k, v in times.items()}, ops
+
+
+def _cache_files() -> int:
+    root = Path(os.environ.get("REDYN_CACHE", Path.home() / ".cache" / "redyn"))
+    return sum(1 for _ in root.rglob("*")) if root.exists() else 0
+
+
+def payload_sweep(runs: int, duration: float):
+    model = redyn.load_model("excavator")
+    system = HydraulicSystem(model)
+    sim = Simulator(system, valve_inputs(model, None), 1e-6, None)
+    kw = dict(duration=duration, initial_rod_pressure=8e6, simulator=sim)
+    payloads = np.linspace(0.0, 2000.0, runs)
+    simulate(model, parameters={"payload.mass": 1000.0}, **kw)          # warm-up
+    simulate(model, **kw)
+    files = _cache_files()
+    plain, swept, peak = [], [], []
+    for m in payloads:                      # interleaved: plain run, payload run
+        start = time.perf_counter()
+        simulate(model, **kw)
+        plain.append(time.perf_counter() - start)
+        start = time.perf_counter()
+        r = simulate(model, parameters={"payload.mass": float(m)}, **kw)
+        swept.append(time.perf_counter() - start)
+        peak.append(float(np.max(r.p_cap[:, 0])))
+    grew = _cache_files() - files
+    return sum(plain), sum(swept), grew, peak
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="short run (CI)")
+    args = ap.parse_args(argv)
+    batch, rounds = (1000, 3) if args.quick else (20000, 15)
+    runs, duration = (20, 0.5) if args.quick else (100, 12.0)
+
+    rows, ratios = [], []
+    for name in ("forging_manipulator", "excavator"):
+        t, ops = rhs_costs(name, batch, rounds)
+        rows.append((f"{name}: rhs + Jacobian, masses as parameters", fmt_time(t["parameters"]),
+                     "%d / %d" % ops["parameters"]))
+        rows.append((f"{name}: rhs + Jacobian, masses as numbers (before)",
+                     fmt_time(t["numbers"]), "%d / %d" % ops["numbers"]))
+        ratios.append((f"{name}: parameters / numbers", t["parameters"] / t["numbers"]))
+    print(table(rows, ("what", "per state (C loop)", "instructions: rhs / rhs + Jacobian")))
+    print()
+    t_plain, t_swept, grew, peak = payload_sweep(runs, duration)
+    print(table([(f"{runs} plain runs of the digging cycle ({duration:g} s)", fmt_time(t_plain)),
+                 (f"{runs} runs with payload.mass 0..2000 kg", fmt_time(t_swept)),
+                 ("compile-cache files added by the sweep", grew),
+                 ("peak boom cap pressure, payload 0 / 2000 kg",
+                  f"{peak[0] / 1e6:.2f} / {peak[-1] / 1e6:.2f} MPa")],
+                ("what", "value")))
+    ratios.append((f"{runs} payloads / {runs} plain runs", t_swept / t_plain))
+    print()
+    print(table([(k, f"{v:.3f}") for k, v in ratios], ("ratio", "value (targets: ≤ 1.3; ≈ 1)")))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
