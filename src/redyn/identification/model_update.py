@@ -17,6 +17,7 @@ from redyn.mechanics.model import Model
 from redyn.plant.system import (
     hydraulic_parameters,
 )
+from redyn.mechanics.inertial import inertial_parameters
 
 # -- outputs -------------------------------------------------------------------------------
 _TABLE = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
@@ -31,6 +32,13 @@ def _place(name: str) -> tuple[str, str, str | None]:
     ("actuators.lift", "leakage", None), "lift.valve.PA.area" -> ("actuators.lift.valve",
     "PA", "area"), "fluid.density" -> ("hydraulics.fluid", "density", None)."""
     parts = name.split(".")
+    if parts[-1] in ("com_x", "com_y"):
+        raise InputError(f"'{name}' is an element of a com = [x, y] array, which redyn does "
+                         "not write back: write the identified com into the file by hand")
+    if parts[0] in ("links", "payload"):                  # [links.NAME] mass, [payload] mass
+        return ".".join(parts[:-1]), parts[-1], None
+    if len(parts) == 3 and parts[1] in ("barrel", "rod"):  # barrel = { mass = .. }
+        return f"actuators.{parts[0]}", parts[1], parts[2]
     if parts[0] in ("fluid", "supply"):                   # [hydraulics.fluid], ...supply]
         return f"hydraulics.{parts[0]}", ".".join(parts[1:]), None
     if len(parts) == 1:
@@ -134,7 +142,7 @@ def check_writable(model: Model, names, source: str = "") -> None:
     written back into the model file (before a fit, so that it fails early)."""
     model = as_model(model)
     path = Path(model.mechanism.source)
-    nominal = hydraulic_parameters(model.mechanism)
+    nominal = {**hydraulic_parameters(model.mechanism), **inertial_parameters(model.mechanism)}
     updated_model_text(path.read_text(encoding="utf-8"),
                        {n: nominal[n] for n in names if n in nominal}, source or str(path))
 
@@ -173,13 +181,14 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
                         f"std error {result.std_errors[i]:.2g})")
     text = source.read_text(encoding="utf-8")
     header = (f"# Identified by redyn from {result.measurement_source or 'a measurement'}: "
-              f"{len(values)} hydraulic parameters written\n# ({int(result.determined.sum())} "
+              f"{len(values)} parameters written\n# ({int(result.determined.sum())} "
               f"of {len(result.names)} determined by the data, "
               f"{int(result.identifiable.sum())} to ±{100 * result.tolerance:g} %; "
               f"χ²/dof {result.chi2_per_dof:.3f}). Original: {source}\n")
     new = header + updated_model_text(text, values, str(source), notes)
     write_text(path, new, overwrite)
-    written = hydraulic_parameters(read_model(path))
+    back = read_model(path)
+    written = {**hydraulic_parameters(back), **inertial_parameters(back)}
     for n, v in values.items():
         got = written[n]
         if not math.isclose(got, v, rel_tol=1e-6, abs_tol=0.0):

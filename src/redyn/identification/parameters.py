@@ -24,7 +24,13 @@ TYPICAL = {"dead_volume_cap": 1e-3, "dead_volume_rod": 1e-3, "leakage": 1e-13,
            "spool_bandwidth": 20.0, "spool_damping": 0.7, "air_fraction": 0.01,
            "polytropic_exponent": 1.4, "pressure": 1e7, "pump_flow": 1e-3,
            "relief_setting": 1e7, "relief_override": 1e6, "line_volume": 1e-3, "margin": 2e6,
-           "flow_limit": 1e-3, "max_pressure": 2e7, "regulator_band": 2e5}
+           "flow_limit": 1e-3, "max_pressure": 2e7, "regulator_band": 2e5,
+           # inertial parameters (mechanics/inertial.py): a payload of a tonne, a metre
+           "mass": 1e3, "inertia": 1e2, "com": 1.0, "com_x": 1.0, "com_y": 1.0}
+
+#: Inertial kinds that are signed positions: bounds nominal ± COM_RANGE (m).
+COM_KINDS = ("com", "com_x", "com_y")
+COM_RANGE = 0.5
 
 
 def parameter_kind(name: str) -> str:
@@ -48,15 +54,17 @@ LIMITS = {"discharge_coefficient": (0.0, 1.0), "air_fraction": (0.0, 0.99),
 
 
 def default_bounds(name: str, nominal: float) -> tuple[float, float]:
-    """[0.3, 3] × nominal (an overlap: nominal ± 0.1), within the kind's limits (a
-    discharge coefficient at most 1); the leakage [0, 10 × nominal + 1e-13] (it may
-    vanish)."""
+    """[0.3, 3] × nominal (an overlap: nominal ± 0.1; a com: nominal ± 0.5 m; a zero
+    nominal, a payload's mass: [0, 10 × typical]), within the kind's limits (a discharge
+    coefficient at most 1); the leakage [0, 10 × nominal + 1e-13] (it may vanish)."""
     kind = parameter_kind(name)
     typical = TYPICAL.get(kind, 1.0)
     if kind == "leakage":
         return 0.0, 10.0 * nominal + typical
     if kind == "overlap":
         lo, hi = nominal - 0.1, nominal + 0.1
+    elif kind in COM_KINDS:
+        lo, hi = nominal - COM_RANGE, nominal + COM_RANGE
     elif nominal == 0:
         lo, hi = 0.0, 10.0 * typical
     else:

@@ -62,7 +62,9 @@ UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s 
          "polytropic_exponent": "-", "pressure": "Pa", "pump_flow": "m^3/s",
          "relief_setting": "Pa", "relief_override": "Pa", "line_volume": "m^3",
          "margin": "Pa", "flow_limit": "m^3/s", "max_pressure": "Pa", "regulator_band": "Pa",
-         "unloading_flow": "m^3/s"}
+         "unloading_flow": "m^3/s",
+         # inertial parameters (mechanics/inertial.py)
+         "mass": "kg", "com": "m", "com_x": "m", "com_y": "m", "inertia": "kg m^2"}
 
 
 def nominal_parameters(model: Model) -> dict[str, float]:

@@ -21,7 +21,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from redyn.export.fmu.functions import CYLINDER_OUTPUTS, FmuFunctions
-from redyn.mechanics.mechanism import NON_NEGATIVE
+from redyn.mechanics.inertial import is_inertial
+from redyn.mechanics.mechanism import ANY_VALUE, NON_NEGATIVE
 from redyn.plant.compile import state_scale
 from redyn.plant.system import UNITS as PARAMETER_UNITS
 
@@ -44,12 +45,14 @@ UNIT_DEFINITIONS = {
     "N.s/m": ({"kg": 1, "s": -1}, {}),
     "1/V": ({"kg": -1, "m": -2, "s": 3, "A": 1}, {}),
     "kg/m3": ({"kg": 1, "m": -3}, {}),
+    "kg": ({"kg": 1}, {}),
+    "kg.m2": ({"kg": 1, "m": 2}, {}),
 }
 #: redyn's unit strings (plant.system.UNITS) as FMI unit names; "-": dimensionless.
 _FMI_UNIT = {"m^3": "m3", "m^2": "m2", "m^3/(s Pa)": "m3/(s.Pa)", "N s/m": "N.s/m",
-             "kg/m^3": "kg/m3", "-": None}
+             "kg/m^3": "kg/m3", "kg m^2": "kg.m2", "-": None}
 #: Rules of the admissible values (mechanism.admissible), as the C core numbers them.
-RULES = ("positive", "non_negative", "unit_interval")
+RULES = ("positive", "non_negative", "unit_interval", "any")
 
 _PARAMETER_TEXT = {
     "dead_volume_cap": "cap-side dead volume V01 (eq. 30)",
@@ -70,8 +73,14 @@ _PARAMETER_TEXT = {
     "pilot_ratio": "counterbalance valve: pilot ratio",
     "area": "counterbalance valve: largest opening area",
     "opening_band": "counterbalance valve: pressure band over which it opens",
+    "mass": "mass",
+    "com": "centre of mass along the cylinder axis, from its own pin",
+    "com_x": "centre of mass, x in the body's frame",
+    "com_y": "centre of mass, y in the body's frame",
+    "inertia": "moment of inertia about the centre of mass",
 }
-_RULE_TEXT = {"positive": "> 0", "non_negative": ">= 0", "unit_interval": "in [0, 1)"}
+_RULE_TEXT = {"positive": "> 0", "non_negative": ">= 0", "unit_interval": "in [0, 1)",
+              "any": "finite"}
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
                 "ddot": ("m/s", "velocity of cylinder '{}', positive extending"),
                 "p_cap": ("Pa", "cap-side chamber pressure of cylinder '{}'"),
@@ -136,6 +145,8 @@ class Interface:
 def rule(name: str) -> str:
     """The admissible-value rule of a hydraulic parameter (mechanism.admissible)."""
     kind = name.rsplit(".", 1)[-1]
+    if kind in ANY_VALUE:
+        return "any"
     return "non_negative" if kind in NON_NEGATIVE else (
         "unit_interval" if kind == "deadband" else "positive")
 
@@ -173,10 +184,14 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
         r, kind_ = rule(name), name.rsplit(".", 1)[-1]
         rules.append(r)
         owner = name.split(".")[0] if "." in name else None
-        text = (f"cylinder '{owner}': " if owner else "") + _PARAMETER_TEXT[kind_]
+        if is_inertial(name):            # "links.boom.mass", "lift.rod.com", "payload.mass"
+            text = f"{name.rsplit('.', 1)[0]}: {_PARAMETER_TEXT[kind_]}"
+        else:
+            text = (f"cylinder '{owner}': " if owner else "") + _PARAMETER_TEXT[kind_]
         add(name, "parameter", "parameter", "tunable", "exact",
             _FMI_UNIT.get(PARAMETER_UNITS[kind_], PARAMETER_UNITS[kind_]),
-            f"{text}; must be {_RULE_TEXT[r]}", start=float(value), minimum=0.0,
+            f"{text}; must be {_RULE_TEXT[r]}", start=float(value),
+            minimum=None if r == "any" else 0.0,
             maximum=1.0 if r == "unit_interval" else None)
     for c, value in zip(model.coordinate_names, q0):
         add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", "rad",

@@ -28,6 +28,7 @@ static int admissible(int rule, double v) {
   if (!isfinite(v)) return 0;
   if (rule == RF_RULE_NON_NEGATIVE) return v >= 0;
   if (rule == RF_RULE_UNIT_INTERVAL) return v >= 0 && v < 1;
+  if (rule == RF_RULE_ANY) return 1;
   return v > 0;
 }
 

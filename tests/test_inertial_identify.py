@@ -1,0 +1,58 @@
+"""Inertial parameters in identification (issue 24): the exact Jacobian with respect to
+masses (the rest state at the start depends on them too) against central differences,
+a payload fitted with the friction, and the identified masses written back."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import redyn
+from redyn.errors import InputError
+from redyn.identification.identify import Problem, identify
+from redyn.identification.model_update import write_model
+from redyn.identification.synth import perturbed_parameters, synthesize
+
+FRICTION = [f"{a}.coulomb_friction" for a in ("boom", "arm", "bucket")]
+
+
+@pytest.fixture(scope="module")
+def excavator():
+    return redyn.load_model("excavator")
+
+
+@pytest.fixture(scope="module")
+def record(excavator):
+    truth = {**perturbed_parameters(excavator, 1, 0.3, names=FRICTION), "payload.mass": 900.0}
+    m, true = synthesize(excavator, seed=1, duration=2.0, spool=None, parameters=truth,
+                         initial_rod_pressure=8e6)
+    return m, true
+
+
+def test_jacobian_in_masses_is_the_exact_sensitivity(excavator, record):
+    names = ["payload.mass", "links.arm.mass", "links.bucket.com_x", "boom.coulomb_friction"]
+    prob = Problem(excavator, record[0], names, rtol=1e-10)
+    x = np.concatenate([[0.9, 1.05, 1.1, 1.0], np.zeros(prob.n_nuisance)])
+    x[0] = 0.6                    # payload.mass scaled by its typical 1 t: 600 kg
+    r, J = prob.evaluate(x)
+    for k in range(len(names)):
+        h = 1e-2
+        xp, xm = x.copy(), x.copy()
+        xp[k] += h
+        xm[k] -= h
+        fd = (prob.residuals(xp) - prob.residuals(xm)) / (2 * h)
+        assert np.linalg.norm(fd - J[:, k]) < 2e-3 * np.linalg.norm(J[:, k]), names[k]
+
+
+def test_a_payload_identified_with_the_friction(excavator, record, tmp_path):
+    m, true = record
+    fit = identify(excavator, m, fit=["payload.mass", *FRICTION], starts=1)
+    i = fit.names.index("payload.mass")
+    assert abs(fit.values[i] - 900.0) <= 0.03 * 900.0, fit.values
+    assert fit.std_errors[i] > 0 and fit.units[i] in ("kg", "")
+    path = write_model(fit, tmp_path / "identified.toml", excavator)
+    back = redyn.load_model(path)
+    assert back.mechanism.payload.mass == pytest.approx(fit.parameters["payload.mass"], rel=1e-6)
+    with pytest.raises(InputError, match="com"):
+        from redyn.identification.model_update import updated_model_text
+        updated_model_text(path.read_text(), {"payload.com_x": 0.5})
