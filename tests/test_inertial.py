@@ -194,3 +194,17 @@ def test_excavator_base_parameters_have_the_payload_with_the_bucket(excavator):
                for part in ("barrel", "rod")}
     assert not lateral & set(bp.independent.tolist())
     assert bp.rank == 23
+
+
+def test_payload_sweep_and_codegen_take_the_inertial_parameters(excavator, tmp_path):
+    """A sweep over payload.mass in one compiled library (the boom's peak cap pressure
+    grows with it), and the exported C names the inertial entries of its p."""
+    from redyn.export.c import export_c
+    s = redyn.sweep(excavator, parameters={"payload.mass": "0:2000:3", "p_rod0": 8e6},
+                    duration=0.3, workers=0)
+    assert list(s["status"]) == ["ok"] * 3
+    assert np.all(np.diff(s["peak_p_cap_boom"]) > 0)
+    c_path, h_path = export_c(excavator, tmp_path)
+    text = c_path.read_text() + h_path.read_text()
+    for name in ("payload.mass", "links.bucket.com_x", "boom.rod.inertia"):
+        assert f'"{name}"' in text, name
