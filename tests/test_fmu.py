@@ -210,7 +210,10 @@ def test_changed_parameters_change_the_result_as_in_simulate(built, forging, ref
     nominal = HydraulicSystem(forging).nominal
     change = {"lift.coulomb_friction": 3 * nominal["lift.coulomb_friction"],
               "bulk_modulus": 0.5 * nominal["bulk_modulus"],
-              "horizontal.leakage": 5e-12}
+              "horizontal.leakage": 5e-12,
+              # inertial parameters are tunable too, the initial rest balanced with them
+              "links.gripper.mass": 1.2 * nominal["links.gripper.mass"],
+              "links.gripper.com_x": nominal["links.gripper.com_x"] - 0.1}
     q0 = exp.initial_q + np.radians([4.0, -3.0])
     start = {**change, "initial.q_theta1": q0[0], "initial.q_theta2": q0[1],
              "initial.p_rod_lift": 3e6, "rtol": RTOL}

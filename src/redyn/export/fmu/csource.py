@@ -133,10 +133,12 @@ def _model_header(interface: Interface, functions, system) -> str:
               "int rf_model_outputs(const double z[], const double u[], const double p[], double y[]);",
               "/* jac: d[zdot; y]/d[z; u], (RF_N_Z + RF_N_Y) x (RF_N_Z + RF_N_U), column-major */",
               "int rf_model_jacobian(const double z[], const double u[], const double p[], double jac[]);",
-              "/* Rest at q (rad) with rod pressures p_rod (Pa); d (m), p_cap (Pa), the residual",
-              " * |J^T f - G| and max(1, |G|) (N m) of the static balance. */",
-              "int rf_model_rest(const double q[], const double p_rod[], double z[], double d[],",
-              "                  double p_cap[], double* residual, double* scale);",
+              "/* Rest at q (rad) with rod pressures p_rod (Pa) and the parameters p (their",
+              " * masses); d (m), p_cap (Pa), the residual |J^T f - G| and max(1, |G|) (N m)",
+              " * of the static balance. */",
+              "int rf_model_rest(const double q[], const double p_rod[], const double p[],",
+              "                  double z[], double d[], double p_cap[], double* residual,",
+              "                  double* scale);",
               "int rf_model_step(double z[], const double u[], const double p[], double dt,",
               "                  double rtol, long max_steps);",
               "", "#endif /* REDYN_FMU_MODEL_H */", ""]
@@ -194,9 +196,10 @@ def _model_source(interface: Interface, functions, base: str, header: str,
                    "const double z[], const double u[], const double p[], double jac[]",
                    ["z", "u", "p"], ["jac"], check=functions.jacobian.numel_out(0)),
              _call(functions.rest, "rf_model_rest",
-                   "const double q[], const double p_rod[], double z[], double d[],\n"
-                   "                  double p_cap[], double* residual, double* scale",
-                   ["q", "p_rod"], ["z", "d", "p_cap", "residual", "scale"])]
+                   "const double q[], const double p_rod[], const double p[],\n"
+                   "                  double z[], double d[], double p_cap[], double* residual,\n"
+                   "                  double* scale",
+                   ["q", "p_rod", "p"], ["z", "d", "p_cap", "residual", "scale"])]
     return "\n".join(parts)
 
 

@@ -4,7 +4,7 @@
 needs its initial state, its outputs and the Jacobian behind the directional
 derivatives. With n coordinates, m cylinders, n_z states, n_u = m inputs, n_y outputs:
 
-    rest(q (n,) rad, p_rod (m,) Pa) -> z (n_z,), d (m,) m, p_cap (m,) Pa,
+    rest(q (n,) rad, p_rod (m,) Pa, p (n_p,)) -> z (n_z,), d (m,) m, p_cap (m,) Pa,
                                        residual (N m), scale (N m)
         rest at q with rod pressures p_rod, the cap pressures from the static balance
         A1 P1 - A2 P2 = f, Jᵀ f = G (``HydraulicSystem.equilibrium``; f by least squares
@@ -62,9 +62,9 @@ def fmu_functions(system: HydraulicSystem, prefix: str) -> FmuFunctions:
 
 
 def _rest(system: HydraulicSystem, name: str) -> ca.Function:
-    """rest(q, p_rod) of the module docstring, in the state layout of ``system``."""
+    """rest(q, p_rod, p) of the module docstring, in the state layout of ``system``."""
     model = system.model
-    sym, n, m = model.symbolic, model.n, model.n_act
+    sym, n, m = system.symbolic, model.n, model.n_act      # G on the masses of p
     q, p_rod = ca.SX.sym("q", n), ca.SX.sym("p_rod", m)
     d, J, G = (ca.substitute(e, sym.q, q) for e in (sym.d, sym.J, sym.G))
     # Jᵀ f = G: exactly for a square J, else by least squares (J Jᵀ) f = J G.
@@ -79,5 +79,5 @@ def _rest(system: HydraulicSystem, name: str) -> ca.Function:
     else:
         z = ca.vertcat(q, ca.DM.zeros(n), *[ca.vertcat(p_cap[i], p_rod[i]) for i in range(m)])
     z = ca.vertcat(z, ca.DM.zeros(system.n_z - z.shape[0]))     # spool states: closed, at rest
-    return ca.Function(name, [q, p_rod], [ca.densify(z), d, p_cap, residual, scale],
-                       ["q", "p_rod"], ["z", "d", "p_cap", "residual", "scale"])
+    return ca.Function(name, [q, p_rod, system.p], [ca.densify(z), d, p_cap, residual, scale],
+                       ["q", "p_rod", "p"], ["z", "d", "p_cap", "residual", "scale"])

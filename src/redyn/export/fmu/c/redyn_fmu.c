@@ -22,7 +22,7 @@
 #define IN_RANGE(vr, first, n) ((vr) >= (unsigned)(first) && (vr) < (unsigned)(first) + (unsigned)(n))
 #define N_ROWS (RF_N_Z + RF_N_Y)   /* rows of the Jacobian: zdot, y; columns: z, u */
 
-static const char* const rule_text[] = {"> 0", ">= 0", "in [0, 1)"};
+static const char* const rule_text[] = {"> 0", ">= 0", "in [0, 1)", "finite"};
 
 static int admissible(int rule, double v) {
   if (!isfinite(v)) return 0;
@@ -98,14 +98,16 @@ static void describe_q0(const rf_instance* inst, char* text, size_t size) {
                              rf_names[RF_VR_Q0 + i], inst->v.q0[i] * 180.0 / 3.14159265358979323846);
 }
 
-/* The rest state of initial.q_*, initial.p_rod_* (HydraulicSystem.equilibrium). */
+/* The rest state of initial.q_*, initial.p_rod_* (HydraulicSystem.equilibrium), with
+ * the parameters' masses (a tuned payload.mass is held by its pressures). */
 static int initial_state(rf_instance* inst) {
   double z[RF_N_Z], d[RF_N_ACT], p_cap[RF_N_ACT], residual = 0, scale = 1;
   double ps = inst->v.p[RF_P_SUPPLY];
   char where[512];
   int i, status;
   describe_q0(inst, where, sizeof where);
-  status = rf_model_rest(inst->v.q0, inst->v.prod0, z, d, p_cap, &residual, &scale);
+  status = rf_model_rest(inst->v.q0, inst->v.prod0, inst->v.p, z, d, p_cap, &residual,
+                         &scale);
   if (status != 0 || !all_finite(z, RF_N_Z) || !all_finite(d, RF_N_ACT)
       || !isfinite(residual)) {
     rf_message(inst, RF_ERROR, "the initial configuration (%s) is singular or unreachable: "
