@@ -98,6 +98,11 @@ def _system(model: Model):
         return None, str(exc)
 
 
+def _on(expr, sy, s):
+    """expr of the system's mechanics (sy) in the model's symbols q, q̇, f (s)."""
+    return ca.substitute([expr], [sy.q, sy.qdot, sy.f], [s.q, s.qdot, s.f])[0]
+
+
 def exported_functions(model: Model, prefix: str = "redyn"):
     """(functions, omitted, system): the exported functions, {group: reason} left out, and
     the HydraulicSystem whose rhs is exported (or None)."""
@@ -158,12 +163,25 @@ def exported_functions(model: Model, prefix: str = "redyn"):
         t = (Arg("t", (1, 1), "s", "time (the model is autonomous; any value)"), system.t)
         z = (Arg("z", (nz, 1), "SI", "state, see the state table"), system.z)
         u = (Arg("u", (m, 1), "V", "valve input voltages, one per cylinder"), system.u)
-        p = (Arg("p", (npar, 1), "SI", "hydraulic parameters, see the parameter table"),
+        p = (Arg("p", (npar, 1), "SI", "hydraulic and inertial parameters, see the parameter "
+                 "table"),
              system.p)
         zdot = system.rhs(system.t, system.z, system.u, system.p)
         jac = system.jacobian(system.t, system.z, system.u, system.p)
         p0 = ca.DM(system.parameter_vector())
         nominal = lambda e: ca.substitute(e, system.p, p0)  # noqa: E731
+        sy = system.symbolic          # the mechanics on p's masses, coms and inertias
+        out += [
+            _fn(base, "joint_space_p", "M, C qdot and G of eq. 12 at the parameters p (its "
+                "inertial entries: masses, coms, inertias, payload).", [q, qd, p],
+                [(Arg("M", (n, n), "kg m^2", "mass matrix"), _on(sy.M, sy, s)),
+                 (Arg("Cqd", (n, 1), "N m", "C qdot"), _on(sy.Cqd, sy, s)),
+                 (Arg("G", (n, 1), "N m", "G"), _on(sy.G, sy, s))]),
+            _fn(base, "forward_dynamics_p", "qddot = M^-1 (J^T f - C qdot - G) (eq. 12) at the "
+                "parameters p.", [q, qd, f, p],
+                [(Arg("qddot", (n, 1), "rad/s^2", "joint accelerations"),
+                  _on(sy.qddot, sy, s))]),
+        ]
         zd = Arg("zdot", (nz, 1), "SI/s", "state derivative")
         jz = Arg("dzdot_dz", (nz, nz), "SI/(s SI)", "exact Jacobian of zdot w.r.t. z")
         out += [
