@@ -3,9 +3,10 @@ over payloads without recompiling.
 
 1. The state-space right-hand side ż = F(t, z, u, p) and its Jacobian ∂F/∂z (what the
    integrators call), compiled to C and called in a C loop over a batch of states: the
-   masses, coms and inertias entries of p (today) against the same system with them
+   masses, coms and inertias entries of p (today) against the same system with them as
    numbers, the form before issue 24 (the system built with its mechanics on the file's
-   numbers), in the same run. Target: ratio ≤ 1.3. Also the operation counts of both.
+   numbers), in the same run. Target: ratio ≤ 1.3. Also the operation counts of both,
+   and (full run) the whole simulation of the excavator's cycle in both forms.
 2. 100 runs of the excavator's digging cycle with 100 payloads (``simulate(...,
    parameters={"payload.mass": m}, simulator=sim)``, one compiled library) against 100
    plain runs of the same Simulator, interleaved. Target: ratio ≈ 1; the compile cache
@@ -52,24 +53,28 @@ def rhs_costs(name: str, batch: int, rounds: int):
     model = redyn.load_model(name)
     systems = {"parameters": HydraulicSystem(model), "numbers": _numbers_system(model)}
     fs, ops = {}, {}
-    for k, s in systems.items():
+    for k, s in systems.items():        # the plant's own rhs and Jacobian (dense out)
         args = [s.t, s.z, s.u, s.p]
-        f = ca.Function(k, args, [s.zdot, ca.densify(ca.cse(ca.jacobian(s.zdot, s.z)))])
-        fs[k], ops[k] = NativeFunction(f), (s.rhs.n_instructions(), f.n_instructions())
+        jac = ca.Function(f"{k}_jac", args, [ca.densify(s.jacobian(*args))])
+        fs[k] = (NativeFunction(s.rhs), NativeFunction(jac))
+        ops[k] = (s.rhs.n_instructions(), s.jacobian.n_instructions())
     system = systems["parameters"]
     z0, p0 = system.experiment_state(), system.parameter_vector()
     rng = np.random.default_rng(0)
     Z = z0 + 1e-3 * rng.standard_normal((batch, len(z0))) * np.abs(z0).clip(1e-3)
     T, U, P = np.zeros((batch, 1)), -np.ones((batch, model.n_act)), np.tile(p0, (batch, 1))
-    for f in fs.values():                   # equal values, and warm
-        f.batch(T, Z, U, P)
-    a, b = (np.asarray(fs[k].batch(T, Z, U, P)[0]) for k in ("parameters", "numbers"))
-    assert np.allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max()), "the two forms differ"
+    for pair in fs.values():                # warm
+        for f in pair:
+            f.batch(T, Z, U, P)
+    for j in range(2):                      # equal values
+        a, b = (np.asarray(fs[k][j].batch(T, Z, U, P)) for k in ("parameters", "numbers"))
+        assert np.allclose(a, b, rtol=1e-9, atol=1e-9 * np.abs(b).max()), "the forms differ"
     times = {k: [] for k in fs}
     for _ in range(rounds):                 # interleaved rounds
-        for k, f in fs.items():
+        for k, (rhs, jac) in fs.items():
             start = time.perf_counter()
-            f.batch(T, Z, U, P)
+            rhs.batch(T, Z, U, P)
+            jac.batch(T, Z, U, P)
             times[k].append((time.perf_counter() - start) / batch)
     return {k: median(v) for k, v in times.items()}, ops
 
@@ -101,6 +106,23 @@ def payload_sweep(runs: int, duration: float):
     return sum(plain), sum(swept), grew, peak
 
 
+def simulation_costs(runs: int):
+    """The excavator's 12 s digging cycle simulated with masses as parameters and with the
+    system built on numbers (a library of its own), interleaved: (median s, median s)."""
+    model = redyn.load_model("excavator")
+    sims = {k: Simulator(s, valve_inputs(model, None), 1e-6, None) for k, s in
+            (("parameters", HydraulicSystem(model)), ("numbers", _numbers_system(model)))}
+    ref = {k: simulate(model, simulator=sim) for k, sim in sims.items()}   # warm, compiled
+    assert np.max(np.abs(ref["parameters"].d - ref["numbers"].d)) < 1e-6
+    times = {k: [] for k in sims}
+    for _ in range(runs):
+        for k, sim in sims.items():
+            start = time.perf_counter()
+            simulate(model, simulator=sim)
+            times[k].append(time.perf_counter() - start)
+    return median(times["parameters"]), median(times["numbers"])
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short run (CI)")
@@ -116,7 +138,13 @@ def main(argv=None) -> int:
         rows.append((f"{name}: rhs + Jacobian, masses as numbers (before)",
                      fmt_time(t["numbers"]), "%d / %d" % ops["numbers"]))
         ratios.append((f"{name}: parameters / numbers", t["parameters"] / t["numbers"]))
-    print(table(rows, ("what", "per state (C loop)", "instructions: rhs / rhs + Jacobian")))
+    print(table(rows, ("what", "per state (C loop)", "instructions: rhs / Jacobian")))
+    if not args.quick:                      # compiles a second library once
+        t_par, t_num = simulation_costs(15)
+        print(table([("excavator digging cycle, 12 s: masses as parameters", fmt_time(t_par)),
+                     ("the same, masses as numbers (before)", fmt_time(t_num))],
+                    ("simulate(model, simulator=sim), median", "wall")))
+        ratios.append(("excavator simulate: parameters / numbers", t_par / t_num))
     print()
     t_plain, t_swept, grew, peak = payload_sweep(runs, duration)
     print(table([(f"{runs} plain runs of the digging cycle ({duration:g} s)", fmt_time(t_plain)),
