@@ -208,3 +208,16 @@ def test_payload_sweep_and_codegen_take_the_inertial_parameters(excavator, tmp_p
     text = c_path.read_text() + h_path.read_text()
     for name in ("payload.mass", "links.bucket.com_x", "boom.rod.inertia"):
         assert f'"{name}"' in text, name
+
+
+def test_simulate_command_takes_parameters(tmp_path):
+    from commands import run_cli
+    ok = run_cli("simulate", "excavator", "--param", "payload.mass=1200", "--rod-pressure",
+                 "8e6", "--duration", "0.2", "--out", "a", cwd=tmp_path)
+    assert ok.returncode == 0, ok.stderr
+    assert (tmp_path / "a" / "simulation.csv").exists()
+    for spec, words in (("payload.mass=abc", "NAME=NUMBER"), ("payload.mas=3", "unknown parameter"),
+                        ("payload.mass=-3", "payload.mass")):
+        bad = run_cli("simulate", "excavator", "--param", spec, "--duration", "0.2", "--out",
+                      "b", cwd=tmp_path)
+        assert bad.returncode == 2 and words in bad.stderr and "Traceback" not in bad.stderr

@@ -62,6 +62,15 @@ def cmd_simulate(args) -> int:
         if not sep or not name.strip():
             raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
         inputs[name.strip()] = expr      # parsed by simulate, like every input
+    parameters = {}
+    for spec in args.param or []:        # checked by simulate (names, admissible values)
+        name, sep, value = spec.partition("=")
+        try:
+            parameters[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise RedynError(f"--param needs NAME=NUMBER (SI), got '{spec}'")
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     gif = out / "simulation.gif"
@@ -72,7 +81,9 @@ def cmd_simulate(args) -> int:
     try:
         result = simulate(model, inputs, args.duration, rtol=args.rtol,
                           output_period=args.output_period, coordinates=args.coordinates,
-                          method=args.method, progress=Progress("simulating"))
+                          method=args.method, progress=Progress("simulating"),
+                          parameters=parameters or None,
+                          initial_rod_pressure=args.rod_pressure)
     except SimulationError as exc:
         if exc.result is None or len(exc.result.t) < 2:
             raise
@@ -146,6 +157,11 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--input", action="append", metavar="NAME=EXPR",
                      help="valve input of a cylinder in V: an expression of t, "
                      "step(t0,a,b), ramp(t0,t1,a,b) or table:file.csv[:column]")
+    sim.add_argument("--param", action="append", metavar="NAME=NUMBER",
+                     help="a parameter's value in SI, e.g. payload.mass=1200 or "
+                     "lift.coulomb_friction=3000 (no recompilation)")
+    sim.add_argument("--rod-pressure", type=float, metavar="PA", help="rod pressures of the "
+                     "initial rest (default: the experiment's; a payload may need more)")
     sim.add_argument("--duration", type=float, help="s (default: the model's experiment)")
     sim.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                      help=f"relative tolerance (default {DEFAULT_RTOL:g})")
