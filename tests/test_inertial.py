@@ -221,3 +221,18 @@ def test_simulate_command_takes_parameters(tmp_path):
         bad = run_cli("simulate", "excavator", "--param", spec, "--duration", "0.2", "--out",
                       "b", cwd=tmp_path)
         assert bad.returncode == 2 and words in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_closed_loop_with_a_heavier_gripper(forging):
+    """A closed loop runs on the parameters' masses: a heavier gripper (no recompilation,
+    one plant) needs a higher lift cap pressure to hold the same reference."""
+    from redyn.control import PIController, simulate_closed_loop
+    from redyn.plant.compile import Plant
+    plant = Plant(HydraulicSystem(forging))
+    d0 = HydraulicSystem(forging).experiment_state()[[0, 4]]
+    hold = {"lift": float(d0[0]), "horizontal": float(d0[1])}
+    runs = [simulate_closed_loop(forging, PIController(), 1e-3, hold, duration=0.5, plant=plant,
+                                 parameters={"links.gripper.mass": m}) for m in (2500.0, 3500.0)]
+    for r in runs:
+        assert np.max(np.abs(r.d[-1] - d0)) < 2e-3
+    assert runs[1].p_cap[-1, 0] > runs[0].p_cap[-1, 0] + 1e5
