@@ -114,3 +114,8 @@ def test_bad_input(excavator, tmp_path):
         synthesize("forging_manipulator", payload=100.0, duration=1.0)
     with pytest.raises(InputError, match="payload"):
         synthesize(excavator, payload=-5.0, duration=1.0)
+    short, _ = synthesize(excavator, duration=0.3, payload=100.0, **RIG)
+    with pytest.raises(MeasurementError, match="samples"):
+        weigh(excavator, short)
+    with pytest.raises(InputError, match="window"):
+        weigh(excavator, short, window=float("nan"))

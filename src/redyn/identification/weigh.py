@@ -59,7 +59,8 @@ class WeighResult:
     frame with com_std_error, or None where not estimated or not determined; friction
     {"<cylinder>.coulomb_friction": N, "<cylinder>.viscous_friction": N s/m} fitted;
     residual_rms (m,) N per cylinder; t_running, mass_running, std_running (W,): the
-    estimate over windows of the cycle (friction held at the whole record's); samples:
+    estimate over 1 s windows of the cycle (friction held at the whole record's; NaN in
+    a window with no sample used: a transient, an end stop); samples:
     the samples used of the record's; tared: a tare record corrected the empty machine.
     """
 
@@ -241,11 +242,19 @@ def weigh(model: Model | str, record: Measurement | str | Path,
     eps = (options or SystemOptions()).coulomb_smoothing
     records = [r if r is None or isinstance(r, Measurement)
                else read_measurement(r, model.actuator_names) for r in (record, tare)]
-    result = _weigh(model, records, com, window, stroke_margin, eps)
+    try:
+        result = _weigh(model, records, com, window, stroke_margin, eps)
+        others = [_weigh(model, records, com, f * window, stroke_margin, eps)
+                  for f in METHOD_WINDOWS]
+    except np.linalg.LinAlgError:
+        raise MeasurementError(f"{records[0].source or 'the record'}: the samples left "
+                               "(away from transients and end stops) do not determine the "
+                               "payload; record more of the machine's motion") from None
+    if not all(np.isfinite([x.mass, x.std_error]).all() for x in [result, *others]):
+        raise MeasurementError(f"{records[0].source or 'the record'}: the weighing is not "
+                               "finite (too few samples in motion?)")
     # The method's own error: the same weighing with the filter window 0.7× and 1.4×
     # (what the filter's bias and the left-out transients do), added to the statistics'.
-    others = [_weigh(model, records, com, f * window, stroke_margin, eps)
-              for f in METHOD_WINDOWS]
     method = max(abs(x.mass - result.mass) for x in others)
     out = replace(result, std_error=float(np.hypot(result.std_error, method)),
                   std_statistical=result.std_error, std_method=method)
@@ -276,7 +285,6 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     ip = _payload_indices(model)
     notes = []
 
-    correction = np.zeros_like(pi0)
     tare_cov, tare_Yb = None, None
     if records[1] is not None:
         tr = _record(model, records[1], window, stroke_margin)
@@ -315,17 +323,20 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     if tare_cov is not None:            # the tare's error enters through "known"
         G = Hi @ np.einsum("kip,kiq->pq", A * (w ** 2)[:, :, None], rec.Y[:, :, tare_Yb])
         cov = cov + G @ tare_cov @ G.T
-    mass, std = float(theta[0]), float(np.sqrt(cov[0, 0]))   # the larger with batches
+    mass, std = float(theta[0]), float(np.sqrt(cov[0, 0]))
     com_est = com_std = None
     if com:
-        grad = np.array([[-theta[1] / mass ** 2, 1 / mass, 0], [-theta[2] / mass ** 2, 0, 1 / mass]])
-        c = theta[1:3] / mass
+        m_safe = mass if abs(mass) > 1e-6 else 1e-6       # no payload: no com to find
+        grad = np.array([[-theta[1] / m_safe ** 2, 1 / m_safe, 0],
+                         [-theta[2] / m_safe ** 2, 0, 1 / m_safe]])
+        c = theta[1:3] / m_safe
         cstd = np.sqrt(np.diag(grad @ cov[:3, :3] @ grad.T))
         if np.all(cstd < COM_DETERMINED):
             com_est, com_std = c, cstd
         else:
             notes.append(f"the record does not determine the payload's com (σ = "
-                         f"{cstd[0]:.3g}, {cstd[1]:.3g} m); its mass assumes none")
+                         f"{cstd[0]:.3g}, {cstd[1]:.3g} m); the mass is estimated with the "
+                         "com free")
     friction = {}
     for i, a in enumerate(model.actuator_names):
         friction[f"{a}.coulomb_friction"] = float(theta[k + 2 * i])
