@@ -160,14 +160,14 @@ def test_joint_space_functions(exported):
                   ("H", (q,), [n * n * m], [np.concatenate([h.ravel(order="F") for h in H])]),
                   ("q_to_d", (q,), [m], [d]),
                   ("forward_dynamics", (q, qd, f), [n], [model.forward_dynamics(q, qd, f)])]
-        if lib.has("forward_dynamics_p"):      # the mechanics at p's masses (issue 24)
-            p = system.parameter_vector()
-            heavy = system.parameter_vector({mass: 1.5 * system.nominal[mass]})
-            checks += [("joint_space_p", (q, qd, p), [n * n, n, n], [M.ravel(order="F"), Cqd, G]),
-                       ("forward_dynamics_p", (q, qd, f, p), [n],
-                        [model.forward_dynamics(q, qd, f)]),
-                       ("forward_dynamics_p", (q, qd, f, heavy), [n],
-                        [np.array(fd_p(q, qd, f, heavy)).ravel()])]
+        # the mechanics at p's masses (issue 24): every built-in machine has hydraulics
+        p = system.parameter_vector()
+        heavy = system.parameter_vector({mass: 1.5 * system.nominal[mass]})
+        checks += [("joint_space_p", (q, qd, p), [n * n, n, n], [M.ravel(order="F"), Cqd, G]),
+                   ("forward_dynamics_p", (q, qd, f, p), [n],
+                    [model.forward_dynamics(q, qd, f)]),
+                   ("forward_dynamics_p", (q, qd, f, heavy), [n],
+                    [np.array(fd_p(q, qd, f, heavy)).ravel()])]
         for short, inputs, sizes, expected in checks:
             code, outs = lib(short, *inputs, out_sizes=sizes)
             assert code == 0, short
