@@ -18,6 +18,7 @@ from redyn.mechanics.model import Model
 from redyn.plant.system import (
     hydraulic_parameters,
 )
+from redyn.mechanics.inertial import inertial_parameters
 
 # -- outputs -------------------------------------------------------------------------------
 _TABLE = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
@@ -32,6 +33,13 @@ def _place(name: str) -> tuple[str, str, str | None]:
     ("actuators.lift", "leakage", None), "lift.valve.PA.area" -> ("actuators.lift.valve",
     "PA", "area"), "fluid.density" -> ("hydraulics.fluid", "density", None)."""
     parts = name.split(".")
+    if parts[-1] in ("com_x", "com_y"):
+        raise InputError(f"'{name}' is an element of a com = [x, y] array, which redyn does "
+                         "not write back: write the identified com into the file by hand")
+    if parts[0] in ("links", "payload"):                  # [links.NAME] mass, [payload] mass
+        return ".".join(parts[:-1]), parts[-1], None
+    if len(parts) == 3 and parts[1] in ("barrel", "rod"):  # barrel = { mass = .. }
+        return f"actuators.{parts[0]}", parts[1], parts[2]
     if parts[0] in ("fluid", "supply"):                   # [hydraulics.fluid], ...supply]
         return f"hydraulics.{parts[0]}", ".".join(parts[1:]), None
     if len(parts) == 1:
@@ -137,7 +145,7 @@ def check_writable(model: Model, names, source: str = "") -> None:
     written back into the model file (before a fit, so that it fails early)."""
     model = as_model(model)
     path = Path(model.mechanism.source)
-    nominal = hydraulic_parameters(model.mechanism)
+    nominal = {**hydraulic_parameters(model.mechanism), **inertial_parameters(model.mechanism)}
     updated_model_text(path.read_text(encoding="utf-8"),
                        {n: nominal[n] for n in names if n in nominal}, source or str(path))
 
@@ -176,7 +184,7 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
                         f"std error {result.std_errors[i]:.2g})")
     text = source.read_text(encoding="utf-8")
     header = (f"# Identified by redyn from {result.measurement_source or 'a measurement'}: "
-              f"{len(values)} hydraulic parameters written\n# ({int(result.determined.sum())} "
+              f"{len(values)} parameters written\n# ({int(result.determined.sum())} "
               f"of {len(result.names)} determined by the data, "
               f"{int(result.identifiable.sum())} to ±{100 * result.tolerance:g} %; "
               f"χ²/dof {result.chi2_per_dof:.3f}). Original: {source}\n")
@@ -190,7 +198,7 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
                    f"{omega / (2 * math.pi):.6g} Hz, damping {zeta:.6g}.\n")
     write_text(path, header + new, overwrite)
     mech = read_model(path)
-    written = hydraulic_parameters(mech)
+    written = {**hydraulic_parameters(mech), **inertial_parameters(mech)}
     for n, v in values.items():
         got = written[renames.get(n, n)]
         if not math.isclose(got, v, rel_tol=1e-6, abs_tol=0.0):

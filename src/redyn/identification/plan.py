@@ -38,6 +38,7 @@ from redyn.identification.sensors import (
     RIG_PRESSURE_NOISE,
     RIG_QUANTIZATION,
 )
+from redyn.mechanics.inertial import is_inertial
 from redyn.mechanics.model import Model
 from redyn.plant.compile import InputODE, Plant
 from redyn.plant.initial_state import initial_state
@@ -125,6 +126,11 @@ class PlanModel:
                              f"{', '.join(system.parameter_names)})")
         if len(set(fit)) != len(fit) or not fit:
             raise InputError("fit must name at least one parameter, each once")
+        if self.joint and any(map(is_inertial, fit)):
+            raise InputError(f"model '{model.name}' is not fully actuated: a design for the "
+                             f"inertial parameters ({', '.join(filter(is_inertial, fit))}) "
+                             "needs the actuator-space rest state; design for the hydraulic "
+                             "ones")
         self.names = list(fit)
         self.p_nominal = system.parameter_vector(parameters)
         self.index = [system.parameter_names.index(n) for n in self.names]
@@ -180,10 +186,13 @@ class PlanModel:
         self._pr_rows = np.array([names_z.index(f"p_rod_{a}") for a in model.actuator_names])
 
     def _rest(self):
-        """(z, ∂z/∂d, ∂z/∂p_rod) at rest at the plan's start (d0, pr0)."""
+        """(z, ∂z/∂d, ∂z/∂p_rod, ∂z/∂p) at rest at the plan's start (d0, pr0). In joint
+        coordinates ∂z/∂p is left zero: the plan refuses inertial parameters there."""
         if self.joint:
-            return self._joint.rest(self.d0, self.pr0, self.p_nominal)
-        return tuple(np.array(v) for v in self.plant.rest_state(self.d0, self.pr0))
+            z, dz_dd, dz_dp = self._joint.rest(self.d0, self.pr0, self.p_nominal)
+            return z, dz_dd, dz_dp, np.zeros((self.system.n_z, len(self.p_nominal)))
+        return tuple(np.array(v) for v in self.plant.rest_state(self.d0, self.pr0,
+                                                                self.p_nominal))
 
     def rest_pressures(self) -> tuple[np.ndarray, np.ndarray]:
         """(p_cap, p_rod) (m,) Pa of the rest state the plan starts from."""
@@ -224,9 +233,10 @@ class PlanModel:
         if self._initial is not None and self._initial[0] == key:
             return self._initial[1].copy()
         m, k = self.model.n_act, len(self.names)
-        z, dz_dd, dz_dp = (np.array(v) for v in self._rest())
+        z, dz_dd, dz_dp, dz_dpar = self._rest()
         nz = self.system.n_z
         S0 = np.zeros((nz, self.n_w))
+        S0[:, :k] = dz_dpar[:, self.index] * self.scales / self.scale[:, None]
         S0[:, k:k + m] = dz_dd * POSITION_SCALE / self.scale[:, None]
         if self.use_pressures:
             S0[:, k + m:] = dz_dp * PRESSURE_SCALE / self.scale[:, None]

@@ -265,7 +265,7 @@ def _variable_tables(interface: Interface) -> str:
         + ", ".join(_c_string(v.name) for v in interface.variables) + "};",
         f"const double rf_p_start[RF_N_P] = {_c_numbers(v.start for v in params)};",
         "const double rf_p_min[RF_N_P] = {" + ", ".join(
-            _c_bound(v.minimum) for v in params) + "};",
+            "-DBL_MAX" if v.minimum is None else _c_bound(v.minimum) for v in params) + "};",
         "const double rf_p_max[RF_N_P] = {" + ", ".join(
             _c_bound(v.maximum) for v in params) + "};",
         "const char* const rf_p_need[RF_N_P] = {" + ", ".join(
