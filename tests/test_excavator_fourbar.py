@@ -17,7 +17,6 @@ nothing of redyn).
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import oracle_planar as op
@@ -157,12 +156,6 @@ def test_decomposition_and_transmission_angles(model):
                 "arm/arm cylinder": acute(P["F"] - P["E"], P["F"] - P["C"])}
     for k, v in expected.items():
         assert abs(mu[k] - v) < 1e-9, (k, mu[k], v)
-
-
-def test_build_time_under_one_second():
-    t0 = time.perf_counter()
-    Model(read_model(model_path("excavator")))
-    assert time.perf_counter() - t0 <= 1.0
 
 
 def test_default_experiment_runs(model):

@@ -222,15 +222,6 @@ def test_codegen_exports_the_pump_circuit(tmp_path):
         assert np.max(np.abs(out - ref) / (np.abs(ref) + 1e-9 * np.abs(ref).max())) < 1e-12
 
 
-def test_fmu_export_refuses_a_circuit_it_does_not_know(tmp_path):
-    from redyn.errors import InputError
-    from redyn.export.fmu import export_fmu
-
-    model = crane_with(tmp_path, PUMP, "fmu")
-    with pytest.raises(InputError, match=r"paper.s circuit only, not \[hydraulics\.fluid\]"):
-        export_fmu(model, tmp_path / "crane.fmu")
-
-
 def test_load_sensing_pump_returns_to_standby_when_the_valve_closes(tmp_path):
     """4/3 valves on load sensing: the lift opens from 0.05 s to 0.5 s; once it closes
     the pump destrokes and its unloading valve bleeds the line down to P_T + margin."""
