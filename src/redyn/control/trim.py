@@ -199,7 +199,7 @@ def _start(system, res, d, ddot, p, back, q_guess) -> np.ndarray:
         exp = model.mechanism.experiment
         q = np.asarray(q_guess if q_guess is not None else
                        (exp.initial_q if exp is not None else model.mechanism.q_reference), float)
-        f = static_forces(model, q, strict=False)     # (trim finds the hanging angles)
+        f = static_forces(model, q, strict=False, system=system, p=p)   # (hanging angles: trim)
         mech = (q, np.zeros(model.n))
     p_cap, p_rod, _, bad = balance_pressures(model, f, back, hi, system._supply(p).p_tank)
     if bad:

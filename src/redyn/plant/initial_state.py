@@ -92,7 +92,7 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
     if q.shape != (model.n,) or not np.all(np.isfinite(q)):
         raise InputError(f"initial_q must be {model.n} finite angles in rad "
                          f"({', '.join(model.coordinate_names)}), got {q}")
-    f = static_forces(model, q)
+    f = static_forces(model, q, system=system, p=p)
     hi = system._supply(p).highest_pressure()
     back = np.broadcast_to(np.asarray(back_pressure, float), (model.n_act,))
     wrong = [f"the rod pressure of '{a}', {b / 1e6:.4g} MPa" for a, b in
@@ -146,12 +146,19 @@ def rest_state(system: HydraulicSystem, q, back_pressure: float, p=None):
     return system._pack((q, qdot), p_cap, p_rod, p=p), pulling
 
 
-def static_forces(model, q, strict: bool = True) -> np.ndarray:
-    """f (m,) N with Jᵀ f = G at q (n,) rad (least squares); strict: InputError when the
-    cylinders cannot hold the unactuated coordinates there."""
-    d, J, _ = model.kinematics(q)
-    _, _, G = model.joint_space(q, np.zeros(model.n))
-    J, G = np.asarray(J, float), np.asarray(G, float)
+def static_forces(model, q, strict: bool = True, system: HydraulicSystem | None = None,
+                  p=None) -> np.ndarray:
+    """f (m,) N with Jᵀ f = G at q (n,) rad (least squares), G on the masses of the
+    parameter vector p of ``system`` where given (else the file's); strict: InputError when
+    the cylinders cannot hold the unactuated coordinates there."""
+    if system is not None:
+        pv = system.parameter_vector() if p is None else np.asarray(p, float)
+        _, J, G = (np.array(x, float) for x in system._statics(q, pv))
+        G = G.ravel()
+    else:
+        d, J, _ = model.kinematics(q)
+        _, _, G = model.joint_space(q, np.zeros(model.n))
+        J, G = np.asarray(J, float), np.asarray(G, float)
     if not (np.all(np.isfinite(J)) and np.all(np.isfinite(G))):
         raise SingularConfigurationError(f"q = {np.round(np.degrees(q), 4)} deg is singular "
                                          "or unreachable: its kinematics is not finite", q)
