@@ -12,8 +12,12 @@ from redyn.plant.simulate import valve_inputs
 
 
 def outputs_of(model) -> list[str]:
+    """The FMU's outputs: per cylinder, per coordinate, and p_supply for a supply whose
+    pressure is a state."""
+    source = model.mechanism.supply.source if model.mechanism.supply else None
     return ([f"{k}_{a}" for a in model.actuator_names for k in ("d", "ddot", "p_cap", "p_rod")]
-            + [f"q_{c}" for c in model.coordinate_names])
+            + [f"q_{c}" for c in model.coordinate_names]
+            + (["p_supply"] if source is not None and source.kind != "constant" else []))
 
 
 def experiment_signals(model, h: float, duration: float) -> np.ndarray:
@@ -24,7 +28,8 @@ def experiment_signals(model, h: float, duration: float) -> np.ndarray:
 
 
 def errors(fmu_result, ref, model) -> dict[str, float]:
-    """Largest |FMU - redyn.simulate| of positions (m), velocities, pressures (Pa), angles."""
+    """Largest |FMU - redyn.simulate| of positions (m), velocities, pressures (Pa), angles
+    (and the supply pressure, Pa)."""
     assert np.allclose(fmu_result["time"], ref.t, rtol=0, atol=1e-9)
     out = {}
     for key, series in (("d", ref.d), ("ddot", ref.ddot), ("p_cap", ref.p_cap),
@@ -33,6 +38,8 @@ def errors(fmu_result, ref, model) -> dict[str, float]:
                        for i, a in enumerate(model.actuator_names))
     out["q"] = max(float(np.abs(fmu_result[f"q_{c}"] - ref.q[:, j]).max())
                    for j, c in enumerate(model.coordinate_names))
+    if "p_supply" in ref.supply:
+        out["p_supply"] = float(np.abs(fmu_result["p_supply"] - ref.supply["p_supply"]).max())
     return out
 
 

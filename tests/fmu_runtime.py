@@ -145,3 +145,38 @@ def run_cs(unzipdir, inputs, h: float, steps: int, outputs, start=None, rtol=Non
         rows.append(inst.get(outputs))
     inst.free()
     return np.array(rows)
+
+
+def declared_range_violations(unzipdir) -> list[str]:
+    """Every parameter of the FMU set at its declared min and max (must be accepted) and
+    at the nearest double outside each (must be refused with fmi*Error, naming it); an
+    unbounded side is tried at ±1e300 (accepted) and ±inf (refused). Returns what
+    disagreed (empty: the declared ranges are exactly what the FMU accepts)."""
+    from fmpy.fmi1 import FMICallException
+
+    inst = Instance(unzipdir, "cs")
+    bad = []
+    for v in inst.md.modelVariables:
+        if v.causality != "parameter":
+            continue
+        lo = float(v.min) if v.min is not None else None
+        hi = float(v.max) if v.max is not None else None
+        trials = [(lo if lo is not None else -1e300, True), (hi if hi is not None else 1e300, True),
+                  (np.nextafter(lo, -np.inf) if lo is not None else -np.inf, False),
+                  (np.nextafter(hi, np.inf) if hi is not None else np.inf, False)]
+        if v.name.startswith("initial.q") or lo is None and hi is None:
+            trials = trials[:2] + [(np.nan, False)]       # any finite angle or velocity
+        for value, accepted in trials:
+            try:
+                inst.set({v.name: value})
+                ok = True
+            except FMICallException as exc:
+                ok = False
+                if exc.status != 3 or f"'{v.name}'" not in inst.messages[-1][1]:
+                    bad.append(f"{v.name} = {value!r}: status {exc.status}, "
+                               f"{inst.messages[-1][1]!r}")
+            if ok != accepted:
+                bad.append(f"{v.name} = {value!r} (declared [{lo}, {hi}]): "
+                           f"{'accepted' if ok else 'refused'}")
+    inst.fmu.freeInstance()
+    return bad

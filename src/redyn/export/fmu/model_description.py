@@ -7,7 +7,9 @@ import xml.etree.ElementTree as ET
 
 from redyn.export.fmu.variables import UNIT_DEFINITIONS, Interface, Variable
 
-LOG_CATEGORIES = {"logStatusError": "errors: a value the model rejects, a failed step",
+LOG_CATEGORIES = {"logStatusError": "errors: a value the model rejects",
+                  "logStatusDiscard": "a co-simulation step that could not be completed "
+                                      "(the state stays at its start)",
                   "logStatusWarning": "warnings: a tolerance the FMU cannot use"}
 
 

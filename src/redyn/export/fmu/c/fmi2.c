@@ -17,6 +17,11 @@ typedef struct {
   fmi2Type type;
 } Fmi2Instance;
 
+static fmi2Status status_of(int status) {
+  return status == RF_OK ? fmi2OK : status == RF_WARNING ? fmi2Warning
+         : status == RF_DISCARD ? fmi2Discard : fmi2Error;
+}
+
 static void log_fmi2(void* owner, int status, const char* category, const char* message) {
   const Fmi2Instance* c = (const Fmi2Instance*)owner;
   char text[2100];
@@ -28,12 +33,8 @@ static void log_fmi2(void* owner, int status, const char* category, const char* 
   }
   text[k] = '\0';
   c->cb.logger(c->cb.componentEnvironment, c->name,
-               status == RF_ERROR ? fmi2Error : status == RF_WARNING ? fmi2Warning : fmi2OK,
+               status_of(status),
                category, text);
-}
-
-static fmi2Status status_of(int status) {
-  return status == RF_OK ? fmi2OK : status == RF_WARNING ? fmi2Warning : fmi2Error;
 }
 
 #define INSTANCE(c) Fmi2Instance* c = (Fmi2Instance*)component; if (c == NULL) return fmi2Error

@@ -17,16 +17,17 @@ typedef struct {
   int model_exchange;          /* else co-simulation */
 } Fmi3Instance;
 
+static fmi3Status status_of(int status) {
+  return status == RF_OK ? fmi3OK : status == RF_WARNING ? fmi3Warning
+         : status == RF_DISCARD ? fmi3Discard : fmi3Error;
+}
+
 static void log_fmi3(void* owner, int status, const char* category, const char* message) {
   const Fmi3Instance* c = (const Fmi3Instance*)owner;
   if (c->log_message != NULL)
     c->log_message(c->environment,
-                   status == RF_ERROR ? fmi3Error : status == RF_WARNING ? fmi3Warning : fmi3OK,
+                   status_of(status),
                    category, message);
-}
-
-static fmi3Status status_of(int status) {
-  return status == RF_OK ? fmi3OK : status == RF_WARNING ? fmi3Warning : fmi3Error;
 }
 
 #define INSTANCE(c) Fmi3Instance* c = (Fmi3Instance*)instance; if (c == NULL) return fmi3Error

@@ -51,8 +51,8 @@ void rf_message(rf_instance* inst, int status, const char* fmt, ...) {
   va_start(args, fmt);
   vsnprintf(text, sizeof text, fmt, args);
   va_end(args);
-  inst->log(inst->owner, status, status == RF_ERROR ? "logStatusError" : "logStatusWarning",
-            text);
+  inst->log(inst->owner, status, status == RF_ERROR ? "logStatusError" : status == RF_DISCARD
+            ? "logStatusDiscard" : "logStatusWarning", text);
 }
 
 void rf_init(rf_instance* inst, rf_log_fn log, void* owner, int logging_on) {
@@ -402,11 +402,13 @@ int rf_do_step(rf_instance* inst, double t, double h) {
   if (check_parameters(inst) != RF_OK || ensure_state(inst) != RF_OK) return RF_ERROR;
   inst->v.time = t;
   status = rf_model_step(inst->v.z, inst->v.u, inst->v.p, h, inst->v.rtol, RF_MAX_STEPS);
-  if (status != 0) {
-    rf_message(inst, RF_ERROR, "doStep from t = %.9g s over %.6g s: redyn's BDF failed (%s); "
-               "the state stays at t = %.9g s", t, h,
+  if (status != 0) {     /* as redyn.simulate: the run so far is kept, with the reason */
+    rf_message(inst, RF_DISCARD, "doStep from t = %.9g s over %.6g s: redyn's BDF failed (%s); "
+               "the state stays at the last successful time t = %.9g s (its outputs can be "
+               "read; a shorter step, other inputs or parameters may continue)", t, h,
                status >= 1 && status <= 4 ? why[status] : "unknown failure", t);
-    return RF_ERROR;
+    invalidate(inst);
+    return RF_DISCARD;
   }
   inst->v.time = t + h;
   invalidate(inst);

@@ -17,6 +17,7 @@
 #define RF_OK 0
 #define RF_WARNING 1
 #define RF_ERROR 2
+#define RF_DISCARD 3         /* a step that could not be completed: the state stays at its start */
 
 /* Where an instance is in the FMI life cycle (the same phases in FMI 2.0 and 3.0). */
 #define RF_INSTANTIATED 0
