@@ -34,7 +34,7 @@ fmpy = pytest.importorskip("fmpy")
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 from fmu_compare import Shifted, errors, experiment_signals, outputs_of  # noqa: E402
-from fmu_runtime import Instance, run_cs  # noqa: E402
+from fmu_runtime import Instance, declared_range_violations, run_cs  # noqa: E402
 
 import redyn  # noqa: E402
 from redyn.export.fmu import build_fmu  # noqa: E402
@@ -314,6 +314,18 @@ def test_rejected_values_are_logged_by_name(built, version):
         inst.get(["q_theta1"])
     assert "outputs are not finite" in inst.messages[-1][1]
     inst.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_declared_ranges_are_what_the_fmu_accepts(built, version):
+    """Every parameter at its declared min and max is accepted and just outside refused:
+    deadband = 1, bulk_modulus = 0 and rtol = 0 were declared admissible and refused."""
+    _, unzipped = built[version]
+    assert declared_range_violations(unzipped) == []
+    md = fmpy.read_model_description(str(unzipped))
+    v = {x.name: x for x in md.modelVariables}
+    assert float(v["lift.deadband"].max) < 1 and float(v["bulk_modulus"].min) > 0
+    assert float(v["rtol"].min) > 0 and float(v["initial.p_rod_lift"].min) > 0
 
 
 # ----------------------------------------------------------- instances, fresh process
