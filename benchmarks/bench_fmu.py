@@ -20,6 +20,16 @@ visible; the agreement of the FMPy run with the held-input ``simulate`` is print
     python benchmarks/bench_fmu.py                  # full run (builds the FMU, ~20 s)
     python benchmarks/bench_fmu.py --quick          # 2 s of the experiment, 1 run
     python benchmarks/bench_fmu.py --fmu FILE.fmu   # time an FMU built already
+    python benchmarks/bench_fmu.py --machines       # every machine: export, FMPy validation,
+                                                    # CS and ME against redyn.simulate
+
+``--machines`` exports every built-in and every model file of tests/data as an FMI 2.0 FMU
+(both kinds) and reports, per machine, whether it exported and passed FMPy's validation
+(or the refusal), and the largest deviation of the FMU's cylinder lengths from
+``redyn.simulate`` on the file's experiment: co-simulation (10 ms held inputs, rtol 1e-8)
+against simulate of the same held inputs, and model exchange (FMPy's CVode at rtol 1e-6
+and 1e-8, inputs set every 1 ms) against simulate of inputs held every 1 ms (rtol 1e-8); the
+duration is the experiment's (2 s of it with --quick).
 """
 
 from __future__ import annotations
@@ -46,6 +56,8 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 s of the experiment, 1 run (CI)")
     ap.add_argument("--runs", type=int, default=None, help="runs per kind (median)")
+    ap.add_argument("--machines", action="store_true", help="every built-in and tests/data "
+                    "machine: export, validation, CS and ME deviation from redyn.simulate")
     ap.add_argument("--fmu", help="an FMU of the forging manipulator built already (FMI 2 "
                     "or 3, with co-simulation); default: build one in a temporary folder")
     args = ap.parse_args(argv)
@@ -56,6 +68,9 @@ def main(argv=None) -> int:
         return 0
     sys.path.insert(0, str(HERE.parent / "tests"))
     from fmu_runtime import Instance, signals  # noqa: PLC0415
+
+    if args.machines:
+        return machines(args.quick)
 
     import redyn  # noqa: PLC0415
     from redyn.export.fmu import build_fmu  # noqa: PLC0415
@@ -158,6 +173,66 @@ def main(argv=None) -> int:
     if build is not None:
         print(f"building the FMU: {build.generate_seconds:.1f} s generating C, "
               f"{build.compile_seconds:.1f} s compiling")
+    tmp.cleanup()
+    return 0
+
+
+ME_RTOL = (1e-6, 1e-8)      # FMPy's CVode in the --machines report
+BUILT_INS = ("forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader")
+
+
+def machines(quick: bool) -> int:
+    """The ``--machines`` report (module docstring)."""
+    import fmpy  # noqa: PLC0415
+    from fmpy.validation import validate_fmu  # noqa: PLC0415
+    from fmu_compare import errors, experiment_signals, outputs_of  # noqa: PLC0415
+
+    import redyn  # noqa: PLC0415
+    from redyn.errors import RedynError  # noqa: PLC0415
+    from redyn.export.fmu import build_fmu  # noqa: PLC0415
+    from redyn.export.fmu.hold import held  # noqa: PLC0415
+
+    names = list(BUILT_INS) + sorted(str(p.relative_to(HERE.parent)) for p in
+                                     (HERE.parent / "tests" / "data").glob("*.toml"))
+    rows, tmp = [], tempfile.TemporaryDirectory(prefix="bench-fmu-machines-")
+    for name in names:
+        try:
+            model = redyn.load_model(HERE.parent / name if name.endswith(".toml") else name)
+        except RedynError:
+            continue                                      # not a machine (reference data)
+        try:
+            b = build_fmu(model, Path(tmp.name) / f"{model.name}.fmu", 2, "both")
+        except RedynError as exc:
+            rows.append((name, "refused: " + str(exc)[:60] + "...", "", ""))
+            continue
+        valid = "valid" if validate_fmu(str(b.path)) == [] else "INVALID"
+        exp = model.mechanism.experiment
+        duration = min(2.0, exp.duration) if quick else exp.duration
+        cs = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=duration,
+                               output_interval=0.01, start_values={"rtol": 1e-8},
+                               input=experiment_signals(model, 0.01, duration),
+                               output=outputs_of(model))
+        ref = redyn.simulate(model, inputs=held(model, 0.01), rtol=1e-8, output_period=0.01,
+                             duration=duration)
+        cs_err = errors(cs, ref, model)["d"]
+        ref = redyn.simulate(model, inputs=held(model, 1e-3), rtol=1e-8, output_period=1e-3,
+                             duration=duration)
+        me_err = []
+        for tol in ME_RTOL:
+            try:
+                me = fmpy.simulate_fmu(str(b.path), fmi_type="ModelExchange",
+                                       stop_time=duration, output_interval=1e-3,
+                                       relative_tolerance=tol, record_events=False,
+                                       output=outputs_of(model),
+                                       input=experiment_signals(model, 1e-3, duration))
+                me_err.append(f"{errors(me, ref, model)['d']:.2g}")
+            except Exception:      # noqa: BLE001 (FMPy's CVode gave up: reported, not fatal)
+                me_err.append("CVode failed")
+        me_err = ", ".join(me_err)
+        rows.append((name, f"exported, {valid}", f"{cs_err:.2g}", me_err))
+    print(f"Every machine as an FMI 2.0 FMU, {'2 s of ' if quick else ''}its experiment; "
+          "max |d_FMU - d_simulate| [m]:")
+    print(table(rows, ("machine", "FMU", "CS (10 ms held)", "ME (CVode rtol 1e-6, 1e-8)")))
     tmp.cleanup()
     return 0
 

@@ -49,16 +49,20 @@ class FmuBuild:
 
 def export_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
                overwrite: bool = False) -> Path:
-    """Write ``model`` as the FMU ``path`` (a .fmu file) and return its path.
+    """Write ``model`` as the FMU ``path`` (a .fmu file) and return its path; any circuit
+    redyn simulates (docs/fmu.md).
 
     fmi_version: 2 or 3; kind: "both" (co-simulation and model exchange in one file),
     "cs" or "me". Inputs are the valve voltages u_<cylinder> (V); outputs the cylinder
-    lengths d_, velocities ddot_, chamber pressures p_cap_, p_rod_ and joint angles q_;
-    tunable parameters the model file's hydraulic and friction parameters (named as
-    ``HydraulicSystem.parameter_names``), fixed ones the initial state (initial.q_*,
-    initial.p_rod_*; rest, caps from the static balance, as ``redyn.simulate``), and rtol
-    of the co-simulation step. Raises OutputExistsError if ``path`` exists and not
-    ``overwrite``, InputError for a model without hydraulics or bad arguments, and
+    lengths d_, velocities ddot_, chamber pressures p_cap_, p_rod_, joint angles q_ and,
+    for a supply whose pressure is a state, p_supply; tunable parameters every hydraulic
+    parameter of the model file (named as ``HydraulicSystem.parameter_names``), each
+    declared with the range the FMU accepts; fixed ones the initial state of the file's
+    experiment (initial.q_*, initial.p_rod_* and, with given pressures, initial.qdot_*,
+    initial.p_cap_*; initial.p_supply; as ``redyn.simulate``), and rtol of the
+    co-simulation step. Raises OutputExistsError if ``path`` exists and not
+    ``overwrite``, OutputError if it is a folder or lies below a file, InputError for a
+    model without hydraulics (listing every missing part) or bad arguments, and
     RedynError without a working C compiler.
     """
     return build_fmu(model, path, fmi_version, kind, overwrite).path
