@@ -307,9 +307,9 @@ def test_rejected_values_are_logged_by_name(built, version):
     z = inst.states()
     z[0] = 10.0                                          # d_lift = 10 m: unreachable
     inst.set_states(z)
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException) as exc:
         inst.derivatives()
-    assert "not finite" in inst.messages[-1][1]
+    assert exc.value.status == 2 and "not finite" in inst.messages[-1][1]   # discard: retry
     with pytest.raises(FMICallException):
         inst.get(["q_theta1"])
     assert "outputs are not finite" in inst.messages[-1][1]

@@ -151,10 +151,11 @@ fmi2Status fmi2Reset(fmi2Component component) {
 fmi2Status fmi2GetReal(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                        fmi2Real value[]) {
   size_t i;
+  int status;
   INSTANCE(c);
   for (i = 0; i < nvr; ++i) {
     if (vr[i] == RF_VR_TIME) return refuse(c, "no variable has the value reference 0");
-    if (rf_get(CORE, vr[i], &value[i]) != RF_OK) return fmi2Error;
+    if ((status = rf_get(CORE, vr[i], &value[i])) != RF_OK) return status_of(status);
   }
   return fmi2OK;
 }

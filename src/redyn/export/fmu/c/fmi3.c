@@ -159,11 +159,12 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
   size_t i;
+  int status;
   INSTANCE(c);
   if (nValues != nValueReferences) return refuse(c, "fmi3GetFloat64: the variables are "
                                                  "scalars, nValues must be nValueReferences");
   for (i = 0; i < nValueReferences; ++i)
-    if (rf_get(CORE, valueReferences[i], &values[i]) != RF_OK) return fmi3Error;
+    if ((status = rf_get(CORE, valueReferences[i], &values[i])) != RF_OK) return status_of(status);
   return fmi3OK;
 }
 

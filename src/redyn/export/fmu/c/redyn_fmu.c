@@ -194,11 +194,13 @@ static int ensure_outputs(rf_instance* inst) {
 
 static int ensure_derivatives(rf_instance* inst) {
   if (ensure_state(inst) != RF_OK || check_parameters(inst) != RF_OK) return RF_ERROR;
+  /* (returns RF_DISCARD for a state beyond the mechanism's reach) */
   if (!inst->v.have_zdot) {
     if (rf_model_rhs(inst->v.z, inst->v.u, inst->v.p, inst->v.zdot) != 0) {
-      rf_message(inst, RF_ERROR, "the state derivatives (eq. 33) are not finite at t = %.9g s: "
-                 "a singular or unreachable configuration", inst->v.time);
-      return RF_ERROR;
+      /* fmi*Discard: the importer's integrator may retry with a shorter step */
+      rf_message(inst, RF_DISCARD, "the state derivatives (eq. 33) are not finite at t = "
+                 "%.9g s: a singular or unreachable configuration", inst->v.time);
+      return RF_DISCARD;
     }
     inst->v.have_zdot = 1;
   }
@@ -261,7 +263,8 @@ int rf_get(rf_instance* inst, unsigned vr, double* value) {
     if (ensure_state(inst) != RF_OK) return RF_ERROR;
     *value = inst->v.z[vr - RF_VR_Z];
   } else if (IN_RANGE(vr, RF_VR_DZ, RF_N_Z)) {
-    if (ensure_derivatives(inst) != RF_OK) return RF_ERROR;
+    int status = ensure_derivatives(inst);
+    if (status != RF_OK) return status;
     *value = inst->v.zdot[vr - RF_VR_DZ];
   } else {
     rf_message(inst, RF_ERROR, "no variable has the value reference %u", vr);
@@ -374,8 +377,9 @@ int rf_get_states(rf_instance* inst, double* x, size_t n) {
 }
 
 int rf_get_derivatives(rf_instance* inst, double* dx, size_t n) {
-  if (check_size(inst, n, RF_N_Z, "state derivatives") != RF_OK
-      || ensure_derivatives(inst) != RF_OK) return RF_ERROR;
+  int status;
+  if (check_size(inst, n, RF_N_Z, "state derivatives") != RF_OK) return RF_ERROR;
+  if ((status = ensure_derivatives(inst)) != RF_OK) return status;
   memcpy(dx, inst->v.zdot, sizeof inst->v.zdot);
   return RF_OK;
 }
