@@ -9,13 +9,14 @@ affects all alike (rtol 1e-6 everywhere, redyn's default):
 * the same with the inputs held every 1 ms (``redyn.export.fmu.hold.held``), the
   co-simulation's inputs (output every 1 ms);
 * ``fmpy.simulate_fmu(fmu, "CoSimulation", output_interval=1 ms, input=signals)``: 12 000
-  doStep calls, each a fresh start of redyn's BDF with the inputs held, plus FMPy's own
+  doStep calls, redyn's BDF carried from one to the next with the inputs held, plus FMPy's own
   per-step work in Python (input interpolation, setReal, getReal of the recorded outputs);
 * the FMI loop without FMPy's simulate: per step setReal(u), doStep, getReal(outputs),
   each one ctypes call (tests/fmu_runtime.py).
 
-The ratios against the baseline make the FMI call overhead and the integrator restarts
-visible; the agreement of the FMPy run with the held-input ``simulate`` is printed too.
+The ratios against the baseline make the FMI call overhead visible (doStep carries
+redyn's BDF from one step to the next, its history re-based on each new input); the
+agreement of the FMPy run with the held-input ``simulate`` is printed too.
 
     python benchmarks/bench_fmu.py                  # full run (builds the FMU, ~20 s)
     python benchmarks/bench_fmu.py --quick          # 2 s of the experiment, 1 run
@@ -167,8 +168,8 @@ def main(argv=None) -> int:
                  *error(results["FMU: fmpy.simulate_fmu, CoSimulation, 1 ms"])),
                 (f"FMU through FMPy, rtol {TIGHT:g}",
                  *error(results[f"FMU: fmpy.simulate_fmu, 1 ms, rtol {TIGHT:g}"]))]
-    print("Error against the held-input run converged (redyn.simulate, rtol 1e-10); each "
-          "doStep restarts the BDF, so the FMU needs a tighter rtol for the same accuracy:")
+    print("Error against the held-input run converged (redyn.simulate, rtol 1e-10); doStep "
+          "carries the BDF across the steps, each communication point a step's end:")
     print(table(accuracy, ("run", "max |Δd| [m]", "max |Δp| [Pa]")))
     if build is not None:
         print(f"building the FMU: {build.generate_seconds:.1f} s generating C, "

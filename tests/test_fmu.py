@@ -200,6 +200,25 @@ def test_derivatives_and_exact_jacobian(built, forging, version):
     inst.free()
 
 
+@pytest.mark.parametrize("version", VERSIONS)
+def test_do_step_carries_the_integrator(built, forging, version):
+    """doStep goes on with redyn's BDF from one communication point to the next (history
+    re-based on each new input): at the FMU's default rtol (1e-6) and 1 ms steps the run
+    is within 1e-7 m of the converged held-input simulate (restarting the BDF at each
+    step, as before, it was 4e-6 m off)."""
+    _, unzipped = built[version]
+    h, steps = 1e-3, 3000
+    inputs = valve_inputs(forging, None)
+    names = [f"u_{a}" for a in forging.actuator_names]
+    u = lambda t: {n: float(i.evaluate(np.array([t]))[0]) for n, i in zip(names, inputs)}  # noqa: E731
+    got = run_cs(unzipped, u, h, steps, [f"d_{a}" for a in forging.actuator_names])
+    ref = redyn.simulate(forging, inputs=held(forging, h), rtol=1e-10, output_period=h,
+                         duration=steps * h)
+    err = np.abs(got - ref.d).max()
+    print(f"FMI {version}, default rtol, 1 ms steps: max |d - d_converged| = {err:.3g} m")
+    assert err < 1e-7
+
+
 # ------------------------------------------------------------------ tunable parameters
 
 @pytest.mark.parametrize("version", VERSIONS)

@@ -397,3 +397,12 @@ def test_built_in_machines_export_and_co_simulate(name, tmp_path, shared_cache):
     err = errors(_cs(b.path, model, duration), _held_run(model, duration), model)
     print(f"{name}: co-simulation against redyn.simulate (held inputs): {err}")
     assert err["d"] < 1e-6 and err["p_cap"] < 100 and err["p_rod"] < 100, err
+    # At the FMU's default tolerance with 1 ms steps (the BDF carried across them): within
+    # 1 µm of the converged run (issue 27).
+    h = 1e-3
+    res = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=duration,
+                            output_interval=h, input=experiment_signals(model, h, duration),
+                            output=outputs_of(model))
+    converged = redyn.simulate(model, inputs=held(model, h), rtol=1e-10, output_period=h,
+                               duration=duration)
+    assert errors(res, converged, model)["d"] < 1e-6

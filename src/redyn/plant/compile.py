@@ -18,7 +18,8 @@ of ``redyn.native``. Everything numeric that runs the machine comes from it:
   integrated together by CVODES from one compiled library;
 * ``step_functions(prefix)``, ``step_integrator_source``: the held right-hand side, its
   Jacobian and the BDF entry that ``redyn codegen`` writes into the exported file — the
-  functions and the integrator the simulator runs;
+  functions and the integrator the simulator runs; ``carried_step_source``: the same
+  integration carried from one call to the next (the FMU's doStep);
 * ``native_function(f)``: any numeric function of the model compiled and called through
   ctypes (a few µs a call; ``redyn.control.FastModel``);
 * ``sampled_loop(controller)``: ``held_ode``'s BDF, carried across the samples, in a C
@@ -38,8 +39,15 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import SimulationError
-from redyn.native.bdf import NEWTON_TOL, NativeBDF, bdf_source, entry_source, ode_pair
-from redyn.native.cache import compiled, compiler, external
+from redyn.native.bdf import (
+    NEWTON_TOL,
+    NativeBDF,
+    bdf_source,
+    entry_source,
+    held_jump,
+    ode_pair,
+)
+from redyn.native.cache import c_source, compiled, compiler, external
 from redyn.native.constants import lift_constants
 from redyn.native.function import NativeFunction
 from redyn.native.loop import SampledLoop
@@ -265,6 +273,18 @@ class Plant:
         the C of ``step_functions`` (which must precede it in the file)."""
         entry = f"{prefix}_bdf"
         return bdf_source(rhs.numel_in(1)) + entry_source(entry, rhs, jac), entry
+
+    def carried_step_source(self, prefix: str) -> tuple[str, str]:
+        """(C text, entry name): ``step_functions``, the jump of a new held input
+        (``held_jump``), redyn's BDF and its carried entry ``<prefix>_bdf``
+        (``_memory_size``, ``_begin``, ``_advance``): ``held_ode``'s integration carried
+        from one call to the next, as ``sampled_loop``'s; self-contained (libm only)."""
+        rhs, jac = self.step_functions(prefix)
+        jump = held_jump(rhs, self.system.u.numel(), f"{prefix}_held_jump")
+        entry = f"{prefix}_bdf"
+        text = c_source([rhs, jac] + ([jump] if jump is not None else []), f"{prefix}_carried")
+        return (text + bdf_source(rhs.numel_in(1))
+                + entry_source(entry, rhs, jac, carry=True, jump=jump)), entry
 
     # -- for redyn.control ------------------------------------------------------------------
     def native_function(self, f: ca.Function) -> NativeFunction:

@@ -25,6 +25,7 @@ import casadi as ca
 
 from redyn.export.c import c_identifier, export_c, exported_functions
 from redyn.export.fmu.functions import fmu_functions
+from redyn.export.fmu.carry import carried_step
 from redyn.export.fmu.initial import initial_mode
 from redyn.export.fmu.variables import RTOL_RANGE, RULES, Interface, fmu_interface
 from redyn.mechanics.model import Model
@@ -65,7 +66,8 @@ def fmu_sources(model: Model, fmi_version: int, kind: str, exported=None) -> Fmu
         c_path, h_path = export_c(model, tmp, prefix=PREFIX, exported=exported)
         files = {c_path.name: c_path.read_text(), h_path.name: h_path.read_text()}
     base = c_path.stem
-    files["redyn_fmu_model.h"] = _model_header(interface, functions, system)
+    files["redyn_fmu_step.c"], carry_doubles = carried_step(system, f"{identifier}_fmu_step")
+    files["redyn_fmu_model.h"] = _model_header(interface, functions, system, carry_doubles)
     files["redyn_fmu_model.c"] = _model_source(interface, functions, base, h_path.name,
                                                identifier)
     for name in ("redyn_fmu.h", "redyn_fmu.c", f"fmi{fmi_version}.c"):
@@ -77,7 +79,8 @@ def fmu_sources(model: Model, fmi_version: int, kind: str, exported=None) -> Fmu
         digest.update(name.encode() + b"\0" + files[name].encode())
     token = "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
     files = {k: v.replace(_TOKEN, token) for k, v in files.items()}
-    order = (f"fmi{fmi_version}.c", "redyn_fmu.c", "redyn_fmu_model.c", c_path.name)
+    order = (f"fmi{fmi_version}.c", "redyn_fmu.c", "redyn_fmu_model.c", "redyn_fmu_step.c",
+             c_path.name)
     return FmuSources(interface, token, identifier, files, order)
 
 
@@ -95,7 +98,7 @@ def _c_numbers(values) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
-def _model_header(interface: Interface, functions, system) -> str:
+def _model_header(interface: Interface, functions, system, carry_doubles: int) -> str:
     """redyn_fmu_model.h: what the core needs to know of this model."""
     names = system.parameter_names
     n, m, nz = system.model.n, system.n_act, system.n_z
@@ -111,7 +114,7 @@ def _model_header(interface: Interface, functions, system) -> str:
         ("RF_HAS_RTOL", int(rtol)),
         ("RF_N_Z", nz), ("RF_N_U", m), ("RF_N_Y", functions.n_y), ("RF_N_P", len(names)),
         ("RF_N_Q", n), ("RF_N_ACT", m), ("RF_N_JAC", "((RF_N_Z + RF_N_Y) * (RF_N_Z + RF_N_U))"),
-        ("RF_N_MARGINS", functions.margins.numel_out(0)),
+        ("RF_N_MARGINS", functions.margins.numel_out(0)), ("RF_CARRY_DOUBLES", carry_doubles),
         ("RF_GIVEN", int(given)), ("RF_HAS_PS", int(has_ps)),
         ("RF_PS0_GIVEN", int(has_ps and exp is not None
                              and exp.initial_supply_pressure is not None)),
@@ -166,8 +169,13 @@ def _model_header(interface: Interface, functions, system) -> str:
               "                     double z[], double d[], double p_cap_used[], double* residual,",
               "                     double* scale, double* highest, double* rest);",
               "int rf_model_margins(const double p[], double margins[]);",
-              "int rf_model_step(double z[], const double u[], const double p[], double dt,",
-              "                  double rtol, long max_steps);",
+              "/* z advanced from t by h s with u held, by redyn's BDF carried across calls in",
+              " * carry[RF_CARRY_DOUBLES] (restart: begin afresh at (t, z)); 0 or the BDF's",
+              " * failure (1 too many steps, 2 step size below its minimum, 3 not finite, 4",
+              " * invalid input). redyn_fmu_step.c. */",
+              "int rf_model_carried_step(double carry[], int restart, double t, double z[],",
+              "                          const double u[], const double p[], double h, double rtol,",
+              "                          long max_steps);",
               "", "#endif /* REDYN_FMU_MODEL_H */", ""]
     return "\n".join(lines)
 
@@ -224,9 +232,6 @@ def _model_source(interface: Interface, functions, base: str, header: str,
              _variable_tables(interface),
              "int rf_model_rhs(const double z[], const double u[], const double p[], double zdot[]) {",
              f"  return {base}_rhs(0.0, z, u, p, zdot);", "}", "",
-             "int rf_model_step(double z[], const double u[], const double p[], double dt,",
-             "                  double rtol, long max_steps) {",
-             f"  return {base}_step(z, u, p, dt, rtol, max_steps);", "}", "",
              _call(functions.outputs, "rf_model_outputs",
                    "const double z[], const double u[], const double p[], double y[]",
                    ["z", "u", "p"], ["y"]),

@@ -11,7 +11,9 @@
  * chamber pressures and the joint velocities initial.qdot_* given; spools closed; a
  * supply whose pressure is a state (RF_HAS_PS) at initial.p_supply, or, if that is not
  * set, at its pressure with every valve closed. Co-simulation steps integrate eq. 33 with
- * the inputs held by redyn's BDF (rf_model_step, re-entrant); model exchange gives the
+ * the inputs held by redyn's BDF, carried from one step to the next in the instance
+ * (rf_model_carried_step: history re-based on each new input, restarted only where a step
+ * does not start where the last ended); model exchange gives the
  * right-hand side, and directional derivatives from its exact Jacobian.
  */
 #include <float.h>
@@ -169,6 +171,7 @@ static int initial_state(rf_instance* inst) {
   }
   memcpy(inst->v.z, z, sizeof z);
   inst->v.z_ready = 1;
+  inst->v.carry_ok = 0;
   invalidate(inst);
   return RF_OK;
 }
@@ -365,6 +368,7 @@ int rf_set_states(rf_instance* inst, const double* x, size_t n) {
   }
   memcpy(inst->v.z, x, sizeof inst->v.z);
   inst->v.z_ready = 1;
+  inst->v.carry_ok = 0;
   invalidate(inst);
   return RF_OK;
 }
@@ -397,15 +401,20 @@ int rf_do_step(rf_instance* inst, double t, double h) {
     "the step size fell below its minimum",
     "the right-hand side or its Jacobian is not finite (a singular or unreachable "
     "configuration)", "a state, input or parameter is not finite"};
-  int status;
+  int status, restart;
   if (!(h > 0 && isfinite(h) && isfinite(t))) {
     rf_message(inst, RF_ERROR, "doStep needs a finite communication point and a step > 0 s, "
                "got t = %g s, h = %g s", t, h);
     return RF_ERROR;
   }
   if (check_parameters(inst) != RF_OK || ensure_state(inst) != RF_OK) return RF_ERROR;
+  /* The integration goes on from the last step where this one starts where it ended
+   * (to rounding of the communication points); else it begins afresh at (t, z). */
+  restart = !(inst->v.carry_ok && fabs(t - inst->v.time) <= 1e-9 * h);
+  inst->v.carry_ok = 0;
   inst->v.time = t;
-  status = rf_model_step(inst->v.z, inst->v.u, inst->v.p, h, inst->v.rtol, RF_MAX_STEPS);
+  status = rf_model_carried_step(inst->v.carry, restart, t, inst->v.z, inst->v.u, inst->v.p,
+                                 h, inst->v.rtol, RF_MAX_STEPS);
   if (status != 0) {     /* as redyn.simulate: the run so far is kept, with the reason */
     rf_message(inst, RF_DISCARD, "doStep from t = %.9g s over %.6g s: redyn's BDF failed (%s); "
                "the state stays at the last successful time t = %.9g s (its outputs can be "
@@ -415,6 +424,7 @@ int rf_do_step(rf_instance* inst, double t, double h) {
     return RF_DISCARD;
   }
   inst->v.time = t + h;
+  inst->v.carry_ok = 1;
   invalidate(inst);
   return RF_OK;
 }

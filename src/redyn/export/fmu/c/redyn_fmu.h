@@ -46,6 +46,8 @@ typedef struct {
   int p_checked;               /* supply > tank + compensator checked for these p */
   int rtol_set;                /* rtol set explicitly: the importer's tolerance yields */
   int phase;                   /* RF_INSTANTIATED ... RF_TERMINATED */
+  int carry_ok;                /* carry holds the integration up to (time, z): doStep goes on */
+  double carry[RF_CARRY_DOUBLES];   /* redyn's BDF carried across doStep calls */
 } rf_values;
 
 /* log(owner, status, category, message): the FMI layer's bridge to its logger. */

@@ -1,0 +1,106 @@
+"""The co-simulation step of an FMU, carried across communication points.
+
+``carried_step(system, prefix)`` returns the C of ``redyn_fmu_step.c`` and the number of
+doubles its memory needs (``RF_CARRY_DOUBLES`` in redyn_fmu_model.h). The step is the
+plant's own held right-hand side and redyn's BDF (``Plant.carried_step_source``, as the
+closed loop's ``SampledLoop``): from one doStep to the next the integrator keeps its
+order, step size, history and Jacobian, and re-bases the history on the change of the
+right-hand side when the held inputs (or parameters) change, instead of restarting.
+
+    int rf_model_carried_step(double carry[], int restart, double t, double z[],
+                              const double u[], const double p[], double h, double rtol,
+                              long max_steps)
+
+advances z (SI) from t by h seconds with u (V) held; ``restart`` (or a new rtol) begins a
+fresh integration at (t, z). ``carry`` holds the whole integration as plain bytes: an FMU
+state copied, restored or deserialized elsewhere is relocated (its inner pointers made
+relative to where it now lies) before it goes on. Returns 0 or the BDF's failure code.
+"""
+
+from __future__ import annotations
+
+from redyn.native.bdf import NEWTON_TOL, STAT_NAMES, held_jump
+from redyn.plant.compile import Plant, state_scale
+from redyn.plant.system import HydraulicSystem
+
+#: Bytes of bdf.c's bdf_memory and of the entry's fixed fields, bounded generously (the
+#: C asserts at compile time that the memory fits).
+_FIXED_BYTES = 2048
+_BDF_MAX_ORDER = 5
+
+_TAIL = """
+/* ---- the co-simulation step carried across communication points (redyn) ---- */
+#include "redyn_fmu_model.h"
+typedef struct {{
+  void* self;                  /* where these bytes lay when last used (relocation) */
+  double rtol;
+  double atol[{n}];
+  double pu[{n_pu}];           /* p, then the held inputs u */
+  {entry}_memory mem;
+}} rf_carry;
+typedef char rf_carry_fits[sizeof(rf_carry) <= sizeof(double) * RF_CARRY_DOUBLES ? 1 : -1];
+static const double rf_scale[{n}] = {scale};
+
+/* The integration's bytes moved (an FMU state restored): its pointers follow them. */
+static void rf_carry_relocate(rf_carry* c) {{
+  bdf_memory* M = &c->mem.bdf;
+  ptrdiff_t shift = (char*)c - (char*)c->self;
+  M->P.f = {entry}_rhs, M->P.jac = {entry}_jac;
+  if (shift != 0) {{
+#define RF_MOVE(field, type) (M->field = (type)((char*)M->field + shift))
+    RF_MOVE(P.data, void*), RF_MOVE(P.stats, double*), RF_MOVE(atol, const double*);
+    RF_MOVE(D, double*), RF_MOVE(J, double*), RF_MOVE(LU, double*);
+    RF_MOVE(y_predict, double*), RF_MOVE(psi, double*), RF_MOVE(y_new, double*);
+    RF_MOVE(d, double*), RF_MOVE(fv, double*), RF_MOVE(dy, double*);
+    RF_MOVE(scale, double*), RF_MOVE(tmp, double*), RF_MOVE(piv, int*);
+#undef RF_MOVE
+  }}
+  c->mem.args.p = c->pu, c->mem.args.iw = c->mem.iw, c->mem.args.w = c->mem.w;
+  c->self = c;
+}}
+
+int rf_model_carried_step(double carry[], int restart, double t, double z[], const double u[],
+                          const double p[], double h, double rtol, long max_steps) {{
+  rf_carry* c = (rf_carry*)carry;
+  double x[{n}], stats[BDF_N_STATS];
+  int i, code;
+  if (!(h > 0) || !(rtol >= 100 * DBL_EPSILON && rtol < 1)) return BDF_BAD_INPUT;
+  if (!restart && c->rtol != rtol) restart = 1;
+  if (!restart) rf_carry_relocate(c);
+  memcpy(c->pu, p, {n_p} * sizeof(double));
+  memcpy(c->pu + {n_p}, u, {n_u} * sizeof(double));
+  if (restart) {{
+    c->self = c, c->rtol = rtol;
+    for (i = 0; i < {n}; ++i) x[i] = z[i] / rf_scale[i], c->atol[i] = rtol;
+    code = {entry}_begin(&c->mem, t, x, c->pu, rtol, c->atol, 0.0, 0.0, max_steps,
+                         {newton_tol!r});
+    if (code != BDF_OK) return code;
+  }}
+  code = {entry}_advance(&c->mem, t + h, x, stats);
+  if (code != BDF_OK) return code;
+  for (i = 0; i < {n}; ++i) z[i] = x[i] * rf_scale[i];
+  return 0;
+}}
+"""
+
+
+def carried_step(system: HydraulicSystem, prefix: str) -> tuple[str, int]:
+    """(C text of redyn_fmu_step.c, RF_CARRY_DOUBLES) for ``system``."""
+    plant = Plant(system)
+    source, entry = plant.carried_step_source(prefix)
+    n, n_p, n_u = system.n_z, len(system.parameter_names), system.n_act
+    functions = list(plant.step_functions(prefix))
+    jump = held_jump(functions[0], n_u, "jump")
+    functions += [jump] if jump is not None else []
+    sz_w = max(f.sz_w() for f in functions)
+    sz_iw = max(f.sz_iw() for f in functions)
+    work = (2 * _BDF_MAX_ORDER + 4) * n + 2 * n * n + 8 * n
+    doubles = (_FIXED_BYTES // 8 + 4 + 2 * n + 2 * (n_p + n_u) + len(STAT_NAMES) + 2
+               + sz_w + sz_iw + work + n)
+    scale = "{" + ", ".join(repr(float(s)) for s in state_scale(system)) + "}"
+    tail = _TAIL.format(entry=entry, n=n, n_p=n_p, n_u=n_u, n_pu=n_p + n_u, scale=scale,
+                        newton_tol=NEWTON_TOL)
+    header = (f"/* redyn_fmu_step.c: the co-simulation step of '{prefix}', carried across "
+              "communication points. Generated by redyn; do not edit. */\n"
+              "#include <stddef.h>\n#include <string.h>\n#include <float.h>\n")
+    return header + source + tail, doubles
