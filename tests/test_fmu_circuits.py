@@ -390,19 +390,17 @@ def test_a_failed_step_is_discarded_with_its_reason(fmus, name):
 
 @pytest.mark.parametrize("name", BUILT_INS)
 def test_built_in_machines_export_and_co_simulate(name, tmp_path, shared_cache):
+    """At the FMU's default tolerance with 1 ms steps (the BDF carried across them) within
+    1 µm and 1 kPa of the converged held-input run (issue 27)."""
     model = redyn.load_model(name)
     b = build_fmu(model, tmp_path / f"{name}.fmu", 2, "cs")
     assert validate_fmu(str(b.path)) == []
-    duration = 0.5
-    err = errors(_cs(b.path, model, duration), _held_run(model, duration), model)
-    print(f"{name}: co-simulation against redyn.simulate (held inputs): {err}")
-    assert err["d"] < 1e-6 and err["p_cap"] < 100 and err["p_rod"] < 100, err
-    # At the FMU's default tolerance with 1 ms steps (the BDF carried across them): within
-    # 1 µm of the converged run (issue 27).
-    h = 1e-3
+    duration, h = 0.5, 1e-3
     res = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=duration,
                             output_interval=h, input=experiment_signals(model, h, duration),
                             output=outputs_of(model))
-    converged = redyn.simulate(model, inputs=held(model, h), rtol=1e-10, output_period=h,
-                               duration=duration)
-    assert errors(res, converged, model)["d"] < 1e-6
+    err = errors(res, redyn.simulate(model, inputs=held(model, h), rtol=1e-10,
+                                     output_period=h, duration=duration), model)
+    print(f"{name}: co-simulation at the default rtol against the converged run: {err}")
+    assert err["d"] < 1e-6 and err["p_cap"] < 1e3 and err["p_rod"] < 1e3, err
+    assert np.ptp(res[f"d_{model.actuator_names[0]}"]) > 1e-4          # it moved

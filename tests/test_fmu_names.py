@@ -27,7 +27,7 @@ from redyn.native.cache import compiler  # noqa: E402
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
 BOOM = (resources.files("redyn.models") / "luffing_boom.toml").read_text()
-NAMES = ["test - rig 2", 'rig <2> & "the old one"', "../../x", "9 lives__ü"]
+NAMES = ["test - rig 2", 'rig <2> & "the old one"', "../../x"]     # (more: c_identifier)
 
 
 @pytest.mark.parametrize("name", NAMES)
