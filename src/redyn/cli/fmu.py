@@ -31,12 +31,13 @@ def cmd_export_fmu(args) -> int:
           f"{built.platform}, C sources inside")
     print(f"  inputs: {', '.join(v.name for v in i.group('input'))} [V]")
     print(f"  outputs: {', '.join(v.name for v in i.group('output'))}")
-    print(f"  parameters: {len(i.group('parameter'))} tunable (hydraulics, friction), "
+    print(f"  parameters: {len(i.group('parameter'))} tunable (every hydraulic and friction "
+          "parameter of the circuit, each with the range it accepts), "
           f"initial state {', '.join(v.name for v in i.group('initial'))}"
           + (", rtol (doStep)" if i.co_simulation else ""))
     if i.model_exchange:
-        print(f"  states: {len(i.group('state'))} (eq. 33; the exact Jacobian through the "
-              "directional derivatives)")
+        print(f"  states: {len(i.group('state'))} (eq. 33, with any spool and supply states; "
+              "the exact Jacobian through the directional derivatives)")
     return 0
 
 
