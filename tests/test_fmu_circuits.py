@@ -404,3 +404,21 @@ def test_built_in_machines_export_and_co_simulate(name, tmp_path, shared_cache):
     print(f"{name}: co-simulation at the default rtol against the converged run: {err}")
     assert err["d"] < 1e-6 and err["p_cap"] < 1e3 and err["p_rod"] < 1e3, err
     assert np.ptp(res[f"d_{model.actuator_names[0]}"]) > 1e-4          # it moved
+
+
+def test_a_file_without_experiment_starts_at_rest_at_its_reference(tmp_path, shared_cache):
+    """No [experiment]: at rest at the reference configuration, rod pressures a tenth of
+    the supply's highest pressure, caps from the balance, the supply at rest."""
+    text = (DATA / "fmu_crane_pump.toml").read_text()
+    path = tmp_path / "no_experiment.toml"
+    path.write_text(text[:text.index("[experiment]")])
+    model = redyn.load_model(path)
+    b = build_fmu(model, tmp_path / "no_experiment.fmu", 2, "cs")
+    system = HydraulicSystem(model)
+    inst = Instance(_unzip(b, tmp_path / "unzipped"), "cs")
+    inst.initialize()
+    z = inst.get([f"z.{s}" for s in system.state_names()])
+    inst.free()
+    want = system.equilibrium(model.mechanism.q_reference,
+                              0.1 * system._supply(None).highest_pressure())
+    np.testing.assert_allclose(z, want, rtol=1e-12, atol=1e-9)

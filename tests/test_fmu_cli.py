@@ -38,6 +38,8 @@ def test_errors_name_what_is_wrong(forging, tmp_path, monkeypatch):
             export_fmu(forging, tmp_path / "x.fmu", **kwargs)
     with pytest.raises(redyn.InputError, match=r"\.fmu"):
         export_fmu(forging, tmp_path / "x.zip")
+    with pytest.raises(redyn.InputError, match=r"FMI version.*; kind.*; .*x\.zip.*\.fmu"):
+        export_fmu(forging, tmp_path / "x.zip", fmi_version=1, kind="hybrid")   # all at once
     # A model file without hydraulics.
     text = (Path(redyn.__file__).parent / "models" / "forging_manipulator.toml").read_text()
     keep, skip = [], False

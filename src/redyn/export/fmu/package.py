@@ -72,12 +72,15 @@ def build_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
               overwrite: bool = False, announce=None) -> FmuBuild:
     """``export_fmu``, returning what was built (``FmuBuild``); ``announce(text)`` is
     called once the arguments are checked, before the slow part (generating, compiling)."""
-    version = _version(fmi_version)
+    version, path, problems = _version(fmi_version), Path(path), []
+    if version is None:
+        problems.append(f"the FMI version must be 2 or 3, not {fmi_version!r}")
     if kind not in KINDS:
-        raise InputError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
-    path = Path(path)
+        problems.append(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
     if path.suffix.lower() != ".fmu":
-        raise InputError(f"{path}: an FMU's file name ends in .fmu")
+        problems.append(f"{path}: an FMU's file name ends in .fmu (write NAME.fmu)")
+    if problems:                                     # every one in one message
+        raise InputError("; ".join(problems))
     refuse_existing([path], overwrite)
     _check_destination(path)
     cc = _compiler()
@@ -150,13 +153,10 @@ def _check_destination(path: Path) -> None:
             return
 
 
-def _version(fmi_version) -> int:
+def _version(fmi_version) -> int | None:
+    """2 or 3 from "2", "2.0", 3, ...; None for anything else."""
     text = str(fmi_version).strip()
-    if text in ("2", "2.0"):
-        return 2
-    if text in ("3", "3.0"):
-        return 3
-    raise InputError(f"the FMI version must be 2 or 3, not {fmi_version!r}")
+    return 2 if text in ("2", "2.0") else 3 if text in ("3", "3.0") else None
 
 
 def _compiler() -> str:
