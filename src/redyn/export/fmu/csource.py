@@ -252,8 +252,9 @@ def _model_source(interface: Interface, functions, base: str, header: str,
     return "\n".join(parts)
 
 
-def _c_bound(x) -> str:
-    return "DBL_MAX" if x is None else repr(float(x))
+def _c_bound(x, sign: str = "") -> str:
+    """A declared bound as C (None: unbounded, ``sign`` "-" for a lower bound)."""
+    return f"{sign}DBL_MAX" if x is None else repr(float(x))
 
 
 def _variable_tables(interface: Interface) -> str:
@@ -270,7 +271,7 @@ def _variable_tables(interface: Interface) -> str:
         + ", ".join(_c_string(v.name) for v in interface.variables) + "};",
         f"const double rf_p_start[RF_N_P] = {_c_numbers(v.start for v in params)};",
         "const double rf_p_min[RF_N_P] = {" + ", ".join(
-            _c_bound(v.minimum) for v in params) + "};",
+            _c_bound(v.minimum, "-") for v in params) + "};",
         "const double rf_p_max[RF_N_P] = {" + ", ".join(
             _c_bound(v.maximum) for v in params) + "};",
         "const char* const rf_p_need[RF_N_P] = {" + ", ".join(

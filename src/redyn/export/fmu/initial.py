@@ -105,7 +105,8 @@ def margins_function(system: HydraulicSystem, name: str) -> ca.Function:
 def initial_function(system: HydraulicSystem, name: str) -> ca.Function:
     """initial(q, qdot, p_cap, p_rod, p_supply, p) of the module docstring."""
     model = system.model
-    sym, n, m = model.symbolic, model.n, model.n_act
+    # (the system's own mechanics where it has one: G on the masses among p)
+    sym, n, m = getattr(system, "symbolic", model.symbolic), model.n, model.n_act
     q, qdot = ca.SX.sym("q", n), ca.SX.sym("qdot", n)
     p_cap_in, p_rod, p_supply = ca.SX.sym("p_cap", m), ca.SX.sym("p_rod", m), ca.SX.sym("ps")
     d, J, G = (ca.substitute(e, sym.q, q) for e in (sym.d, sym.J, sym.G))

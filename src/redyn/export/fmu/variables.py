@@ -31,6 +31,7 @@ import numpy as np
 from redyn.errors import InputError
 from redyn.export.fmu.functions import CYLINDER_OUTPUTS, SUPPLY_OUTPUT, FmuFunctions
 from redyn.export.fmu.initial import initial_mode, supply_pressures
+from redyn.mechanics import mechanism
 from redyn.mechanics.mechanism import FRACTION, NON_NEGATIVE, SIGNED_FRACTION, UNIT_INTERVAL
 from redyn.plant.compile import state_scale
 from redyn.plant.simulator import MIN_RTOL
@@ -59,17 +60,19 @@ UNIT_DEFINITIONS = {
     "N.s/m": ({"kg": 1, "s": -1}, {}),
     "1/V": ({"kg": -1, "m": -2, "s": 3, "A": 1}, {}),
     "kg/m3": ({"kg": 1, "m": -3}, {}),
+    "kg": ({"kg": 1}, {}),
+    "kg.m2": ({"kg": 1, "m": 2}, {}),
 }
 #: redyn's unit strings (plant.system.UNITS) as FMI unit names; "-": dimensionless.
 _FMI_UNIT = {"m^3": "m3", "m^2": "m2", "m^3/(s Pa)": "m3/(s.Pa)", "N s/m": "N.s/m",
-             "kg/m^3": "kg/m3", "-": None, "m^3/s": "m3/s", "m^3/(s Pa^0.5)": "m3/(s.Pa0.5)"}
+             "kg/m^3": "kg/m3", "kg m^2": "kg.m2", "-": None, "m^3/s": "m3/s", "m^3/(s Pa^0.5)": "m3/(s.Pa0.5)"}
 #: The nearest doubles inside the open bounds 0 and ±1.
 TINY, BELOW_ONE = 5e-324, 1.0 - 2.0 ** -53
 #: Rules of the admissible values (mechanism.admissible): name -> (min, max, text), the
 #: bounds inclusive (None: unbounded), as declared and as the C core checks them.
 RULES = {"positive": (TINY, None, "> 0"), "non_negative": (0.0, None, ">= 0"),
          "unit_interval": (0.0, BELOW_ONE, "in [0, 1)"), "fraction": (TINY, 1.0, "in (0, 1]"),
-         "signed_fraction": (-BELOW_ONE, BELOW_ONE, "in (-1, 1)")}
+         "signed_fraction": (-BELOW_ONE, BELOW_ONE, "in (-1, 1)"), "any": (None, None, "finite")}
 RTOL_RANGE = (MIN_RTOL, BELOW_ONE)
 
 _PARAMETER_TEXT = {
@@ -115,6 +118,10 @@ _PARAMETER_TEXT = {
     "regulator_band": "load sensing: regulator band",
     "unloading_flow": "load sensing: unloading valve flow",
     "compensator_dp_valve": "pressure difference held by the valve's compensator",
+    "mass": "mass", "com": "centre of mass along the cylinder axis, from its own pin",
+    "com_x": "centre of mass, x in the body's frame",
+    "com_y": "centre of mass, y in the body's frame",
+    "inertia": "moment of inertia about the centre of mass",
 }
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
                 "ddot": ("m/s", "velocity of cylinder '{}', positive extending"),
@@ -182,6 +189,8 @@ def rule(name: str, model=None) -> str:
     mechanism.admissible); a dead volume of ``model`` is "positive" where zero would let
     its chamber empty over the working range (plant.strokes.check_dead_volumes)."""
     kind = name.rsplit(".", 1)[-1]
+    if kind in getattr(mechanism, "ANY_VALUE", ()):        # (inertial: a centre of mass)
+        return "any"
     if kind.startswith("dead_volume_") and model is not None:
         try:
             check_dead_volumes(model, {name: 0.0})
@@ -205,6 +214,8 @@ def _parameter_text(name: str) -> str:
         return _PARAMETER_TEXT.get(kind, kind)
     if parts[0] == "fluid" or parts[0] == "supply":
         return f"{parts[0]} section: " + _PARAMETER_TEXT.get(kind, kind)
+    if parts[0] in ("links", "payload") or parts[1] in ("rod", "barrel"):   # inertial
+        return f"{name.rsplit('.', 1)[0]}: " + _PARAMETER_TEXT.get(kind, kind)
     where = f"cylinder '{parts[0]}'"
     if len(parts) >= 3 and parts[1] == "valve":
         where += " valve" + (f" edge {parts[2]}" if len(parts) == 4 else "")
