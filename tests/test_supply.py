@@ -222,13 +222,14 @@ def test_codegen_exports_the_pump_circuit(tmp_path):
         assert np.max(np.abs(out - ref) / (np.abs(ref) + 1e-9 * np.abs(ref).max())) < 1e-12
 
 
-def test_fmu_export_refuses_a_circuit_it_does_not_know(tmp_path):
-    from redyn.errors import InputError
-    from redyn.export.fmu import export_fmu
+def test_fmu_export_carries_a_pump_supply(tmp_path):
+    """The FMU of a pump supply (once refused): p_supply a state and an output, its start
+    tunable (tests/test_fmu_circuits.py runs such FMUs)."""
+    from redyn.export.fmu.csource import fmu_sources
 
     model = crane_with(tmp_path, PUMP, "fmu")
-    with pytest.raises(InputError, match=r"paper.s circuit only, not \[hydraulics\.fluid\]"):
-        export_fmu(model, tmp_path / "crane.fmu")
+    names = [v.name for v in fmu_sources(model, 2, "both").interface.variables]
+    assert {"p_supply", "initial.p_supply", "z.p_supply", "supply.relief_setting"} <= set(names)
 
 
 def test_load_sensing_pump_returns_to_standby_when_the_valve_closes(tmp_path):
