@@ -23,6 +23,8 @@ agreement of the FMPy run with the held-input ``simulate`` is printed too.
     python benchmarks/bench_fmu.py --fmu FILE.fmu   # time an FMU built already
     python benchmarks/bench_fmu.py --machines       # every machine: export, FMPy validation,
                                                     # CS and ME against redyn.simulate
+    python benchmarks/bench_fmu.py --carried        # every built-in: the FMU at its default
+                                                    # rtol, 1 ms steps, against the converged run
 
 ``--machines`` exports every built-in and every model file of tests/data as an FMI 2.0 FMU
 (both kinds) and reports, per machine, whether it exported and passed FMPy's validation
@@ -59,6 +61,8 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=None, help="runs per kind (median)")
     ap.add_argument("--machines", action="store_true", help="every built-in and tests/data "
                     "machine: export, validation, CS and ME deviation from redyn.simulate")
+    ap.add_argument("--carried", action="store_true", help="every built-in: co-simulation at "
+                    "the default rtol with 1 ms steps against the converged held-input run")
     ap.add_argument("--fmu", help="an FMU of the forging manipulator built already (FMI 2 "
                     "or 3, with co-simulation); default: build one in a temporary folder")
     args = ap.parse_args(argv)
@@ -72,6 +76,8 @@ def main(argv=None) -> int:
 
     if args.machines:
         return machines(args.quick)
+    if args.carried:
+        return carried(args.quick)
 
     import redyn  # noqa: PLC0415
     from redyn.export.fmu import build_fmu  # noqa: PLC0415
@@ -234,6 +240,46 @@ def machines(quick: bool) -> int:
     print(f"Every machine as an FMI 2.0 FMU, {'2 s of ' if quick else ''}its experiment; "
           "max |d_FMU - d_simulate| [m]:")
     print(table(rows, ("machine", "FMU", "CS (10 ms held)", "ME (CVode rtol 1e-6, 1e-8)")))
+    tmp.cleanup()
+    return 0
+
+
+def carried(quick: bool) -> int:
+    """The ``--carried`` report: each built-in's FMU (FMI 2.0 CS) at its default rtol,
+    the BDF carried across 1 ms communication steps (bare FMI calls), against
+    ``redyn.simulate`` of the same held inputs at rtol 1e-10 (the experiment's duration,
+    2 s of it with --quick)."""
+    from fmu_runtime import run_cs  # noqa: PLC0415
+
+    import redyn  # noqa: PLC0415
+    from redyn.export.fmu import build_fmu  # noqa: PLC0415
+    from redyn.export.fmu.hold import held  # noqa: PLC0415
+    from redyn.plant.simulate import valve_inputs  # noqa: PLC0415
+
+    rows, tmp = [], tempfile.TemporaryDirectory(prefix="bench-fmu-carried-")
+    for name in BUILT_INS:
+        model = redyn.load_model(name)
+        b = build_fmu(model, Path(tmp.name) / f"{name}.fmu", 2, "cs")
+        with zipfile.ZipFile(b.path) as zf:
+            zf.extractall(Path(tmp.name) / name)
+        duration = min(2.0, model.mechanism.experiment.duration) if quick else \
+            model.mechanism.experiment.duration
+        n = round(duration / STEP)
+        names = [f"u_{a}" for a in model.actuator_names]
+        table_u = {k: i.evaluate(np.arange(n + 1) * STEP)
+                   for k, i in zip(names, valve_inputs(model, None))}
+        start = time.perf_counter()
+        got = run_cs(Path(tmp.name) / name, lambda t: {k: float(v[round(t / STEP)])
+                                                       for k, v in table_u.items()},
+                     STEP, n, [f"d_{a}" for a in model.actuator_names])
+        wall = time.perf_counter() - start
+        ref = redyn.simulate(model, inputs=held(model, STEP), rtol=1e-10, output_period=STEP,
+                             duration=duration)
+        rows.append((name, f"{duration:g} s", f"{np.abs(got - ref.d).max():.2g}",
+                     fmt_time(wall)))
+    print(f"The FMU at its default rtol, {STEP * 1e3:g} ms steps, against the converged "
+          "held-input run:")
+    print(table(rows, ("machine", "run", "max |Δd| [m]", "wall (FMI loop in Python)")))
     tmp.cleanup()
     return 0
 
