@@ -9,17 +9,30 @@ affects all alike (rtol 1e-6 everywhere, redyn's default):
 * the same with the inputs held every 1 ms (``redyn.export.fmu.hold.held``), the
   co-simulation's inputs (output every 1 ms);
 * ``fmpy.simulate_fmu(fmu, "CoSimulation", output_interval=1 ms, input=signals)``: 12 000
-  doStep calls, each a fresh start of redyn's BDF with the inputs held, plus FMPy's own
+  doStep calls, redyn's BDF carried from one to the next with the inputs held, plus FMPy's own
   per-step work in Python (input interpolation, setReal, getReal of the recorded outputs);
 * the FMI loop without FMPy's simulate: per step setReal(u), doStep, getReal(outputs),
   each one ctypes call (tests/fmu_runtime.py).
 
-The ratios against the baseline make the FMI call overhead and the integrator restarts
-visible; the agreement of the FMPy run with the held-input ``simulate`` is printed too.
+The ratios against the baseline make the FMI call overhead visible (doStep carries
+redyn's BDF from one step to the next, its history re-based on each new input); the
+agreement of the FMPy run with the held-input ``simulate`` is printed too.
 
     python benchmarks/bench_fmu.py                  # full run (builds the FMU, ~20 s)
     python benchmarks/bench_fmu.py --quick          # 2 s of the experiment, 1 run
     python benchmarks/bench_fmu.py --fmu FILE.fmu   # time an FMU built already
+    python benchmarks/bench_fmu.py --machines       # every machine: export, FMPy validation,
+                                                    # CS and ME against redyn.simulate
+    python benchmarks/bench_fmu.py --carried        # every built-in: the FMU at its default
+                                                    # rtol, 1 ms steps, against the converged run
+
+``--machines`` exports every built-in and every model file of tests/data as an FMI 2.0 FMU
+(both kinds) and reports, per machine, whether it exported and passed FMPy's validation
+(or the refusal), and the largest deviation of the FMU's cylinder lengths from
+``redyn.simulate`` on the file's experiment: co-simulation (10 ms held inputs, rtol 1e-8)
+against simulate of the same held inputs, and model exchange (FMPy's CVode at rtol 1e-6
+and 1e-8, inputs set every 1 ms) against simulate of inputs held every 1 ms (rtol 1e-8); the
+duration is the experiment's (2 s of it with --quick).
 """
 
 from __future__ import annotations
@@ -46,6 +59,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="2 s of the experiment, 1 run (CI)")
     ap.add_argument("--runs", type=int, default=None, help="runs per kind (median)")
+    ap.add_argument("--machines", action="store_true", help="every built-in and tests/data "
+                    "machine: export, validation, CS and ME deviation from redyn.simulate")
+    ap.add_argument("--carried", action="store_true", help="every built-in: co-simulation at "
+                    "the default rtol with 1 ms steps against the converged held-input run")
     ap.add_argument("--fmu", help="an FMU of the forging manipulator built already (FMI 2 "
                     "or 3, with co-simulation); default: build one in a temporary folder")
     args = ap.parse_args(argv)
@@ -56,6 +73,11 @@ def main(argv=None) -> int:
         return 0
     sys.path.insert(0, str(HERE.parent / "tests"))
     from fmu_runtime import Instance, signals  # noqa: PLC0415
+
+    if args.machines:
+        return machines(args.quick)
+    if args.carried:
+        return carried(args.quick)
 
     import redyn  # noqa: PLC0415
     from redyn.export.fmu import build_fmu  # noqa: PLC0415
@@ -152,12 +174,112 @@ def main(argv=None) -> int:
                  *error(results["FMU: fmpy.simulate_fmu, CoSimulation, 1 ms"])),
                 (f"FMU through FMPy, rtol {TIGHT:g}",
                  *error(results[f"FMU: fmpy.simulate_fmu, 1 ms, rtol {TIGHT:g}"]))]
-    print("Error against the held-input run converged (redyn.simulate, rtol 1e-10); each "
-          "doStep restarts the BDF, so the FMU needs a tighter rtol for the same accuracy:")
+    print("Error against the held-input run converged (redyn.simulate, rtol 1e-10); doStep "
+          "carries the BDF across the steps, each communication point a step's end:")
     print(table(accuracy, ("run", "max |Δd| [m]", "max |Δp| [Pa]")))
     if build is not None:
         print(f"building the FMU: {build.generate_seconds:.1f} s generating C, "
               f"{build.compile_seconds:.1f} s compiling")
+    tmp.cleanup()
+    return 0
+
+
+ME_RTOL = (1e-6, 1e-8)      # FMPy's CVode in the --machines report
+BUILT_INS = ("forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader")
+
+
+def machines(quick: bool) -> int:
+    """The ``--machines`` report (module docstring)."""
+    import fmpy  # noqa: PLC0415
+    from fmpy.validation import validate_fmu  # noqa: PLC0415
+    from fmu_compare import errors, experiment_signals, outputs_of  # noqa: PLC0415
+
+    import redyn  # noqa: PLC0415
+    from redyn.errors import RedynError  # noqa: PLC0415
+    from redyn.export.fmu import build_fmu  # noqa: PLC0415
+    from redyn.export.fmu.hold import held  # noqa: PLC0415
+
+    names = list(BUILT_INS) + sorted(str(p.relative_to(HERE.parent)) for p in
+                                     (HERE.parent / "tests" / "data").glob("*.toml"))
+    rows, tmp = [], tempfile.TemporaryDirectory(prefix="bench-fmu-machines-")
+    for name in names:
+        try:
+            model = redyn.load_model(HERE.parent / name if name.endswith(".toml") else name)
+        except RedynError:
+            continue                                      # not a machine (reference data)
+        try:
+            b = build_fmu(model, Path(tmp.name) / f"{model.name}.fmu", 2, "both")
+        except RedynError as exc:
+            rows.append((name, "refused: " + str(exc)[:60] + "...", "", ""))
+            continue
+        valid = "valid" if validate_fmu(str(b.path)) == [] else "INVALID"
+        exp = model.mechanism.experiment
+        duration = min(2.0, exp.duration) if quick else exp.duration
+        cs = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=duration,
+                               output_interval=0.01, start_values={"rtol": 1e-8},
+                               input=experiment_signals(model, 0.01, duration),
+                               output=outputs_of(model))
+        ref = redyn.simulate(model, inputs=held(model, 0.01), rtol=1e-8, output_period=0.01,
+                             duration=duration)
+        cs_err = errors(cs, ref, model)["d"]
+        ref = redyn.simulate(model, inputs=held(model, 1e-3), rtol=1e-8, output_period=1e-3,
+                             duration=duration)
+        me_err = []
+        for tol in ME_RTOL:
+            try:
+                me = fmpy.simulate_fmu(str(b.path), fmi_type="ModelExchange",
+                                       stop_time=duration, output_interval=1e-3,
+                                       relative_tolerance=tol, record_events=False,
+                                       output=outputs_of(model),
+                                       input=experiment_signals(model, 1e-3, duration))
+                me_err.append(f"{errors(me, ref, model)['d']:.2g}")
+            except Exception:      # noqa: BLE001 (FMPy's CVode gave up: reported, not fatal)
+                me_err.append("CVode failed")
+        me_err = ", ".join(me_err)
+        rows.append((name, f"exported, {valid}", f"{cs_err:.2g}", me_err))
+    print(f"Every machine as an FMI 2.0 FMU, {'2 s of ' if quick else ''}its experiment; "
+          "max |d_FMU - d_simulate| [m]:")
+    print(table(rows, ("machine", "FMU", "CS (10 ms held)", "ME (CVode rtol 1e-6, 1e-8)")))
+    tmp.cleanup()
+    return 0
+
+
+def carried(quick: bool) -> int:
+    """The ``--carried`` report: each built-in's FMU (FMI 2.0 CS) at its default rtol,
+    the BDF carried across 1 ms communication steps (bare FMI calls), against
+    ``redyn.simulate`` of the same held inputs at rtol 1e-10 (the experiment's duration,
+    2 s of it with --quick)."""
+    from fmu_runtime import run_cs  # noqa: PLC0415
+
+    import redyn  # noqa: PLC0415
+    from redyn.export.fmu import build_fmu  # noqa: PLC0415
+    from redyn.export.fmu.hold import held  # noqa: PLC0415
+    from redyn.plant.simulate import valve_inputs  # noqa: PLC0415
+
+    rows, tmp = [], tempfile.TemporaryDirectory(prefix="bench-fmu-carried-")
+    for name in BUILT_INS:
+        model = redyn.load_model(name)
+        b = build_fmu(model, Path(tmp.name) / f"{name}.fmu", 2, "cs")
+        with zipfile.ZipFile(b.path) as zf:
+            zf.extractall(Path(tmp.name) / name)
+        duration = min(2.0, model.mechanism.experiment.duration) if quick else \
+            model.mechanism.experiment.duration
+        n = round(duration / STEP)
+        names = [f"u_{a}" for a in model.actuator_names]
+        table_u = {k: i.evaluate(np.arange(n + 1) * STEP)
+                   for k, i in zip(names, valve_inputs(model, None))}
+        start = time.perf_counter()
+        got = run_cs(Path(tmp.name) / name, lambda t: {k: float(v[round(t / STEP)])
+                                                       for k, v in table_u.items()},
+                     STEP, n, [f"d_{a}" for a in model.actuator_names])
+        wall = time.perf_counter() - start
+        ref = redyn.simulate(model, inputs=held(model, STEP), rtol=1e-10, output_period=STEP,
+                             duration=duration)
+        rows.append((name, f"{duration:g} s", f"{np.abs(got - ref.d).max():.2g}",
+                     fmt_time(wall)))
+    print(f"The FMU at its default rtol, {STEP * 1e3:g} ms steps, against the converged "
+          "held-input run:")
+    print(table(rows, ("machine", "run", "max |Δd| [m]", "wall (FMI loop in Python)")))
     tmp.cleanup()
     return 0
 

@@ -11,7 +11,9 @@
  * chamber pressures and the joint velocities initial.qdot_* given; spools closed; a
  * supply whose pressure is a state (RF_HAS_PS) at initial.p_supply, or, if that is not
  * set, at its pressure with every valve closed. Co-simulation steps integrate eq. 33 with
- * the inputs held by redyn's BDF (rf_model_step, re-entrant); model exchange gives the
+ * the inputs held by redyn's BDF, carried from one step to the next in the instance
+ * (rf_model_carried_step: history re-based on each new input, restarted only where a step
+ * does not start where the last ended); model exchange gives the
  * right-hand side, and directional derivatives from its exact Jacobian.
  */
 #include <float.h>
@@ -51,8 +53,8 @@ void rf_message(rf_instance* inst, int status, const char* fmt, ...) {
   va_start(args, fmt);
   vsnprintf(text, sizeof text, fmt, args);
   va_end(args);
-  inst->log(inst->owner, status, status == RF_ERROR ? "logStatusError" : "logStatusWarning",
-            text);
+  inst->log(inst->owner, status, status == RF_ERROR ? "logStatusError" : status == RF_DISCARD
+            ? "logStatusDiscard" : "logStatusWarning", text);
 }
 
 void rf_init(rf_instance* inst, rf_log_fn log, void* owner, int logging_on) {
@@ -169,6 +171,7 @@ static int initial_state(rf_instance* inst) {
   }
   memcpy(inst->v.z, z, sizeof z);
   inst->v.z_ready = 1;
+  inst->v.carry_ok = 0;
   invalidate(inst);
   return RF_OK;
 }
@@ -194,11 +197,13 @@ static int ensure_outputs(rf_instance* inst) {
 
 static int ensure_derivatives(rf_instance* inst) {
   if (ensure_state(inst) != RF_OK || check_parameters(inst) != RF_OK) return RF_ERROR;
+  /* (returns RF_DISCARD for a state beyond the mechanism's reach) */
   if (!inst->v.have_zdot) {
     if (rf_model_rhs(inst->v.z, inst->v.u, inst->v.p, inst->v.zdot) != 0) {
-      rf_message(inst, RF_ERROR, "the state derivatives (eq. 33) are not finite at t = %.9g s: "
-                 "a singular or unreachable configuration", inst->v.time);
-      return RF_ERROR;
+      /* fmi*Discard: the importer's integrator may retry with a shorter step */
+      rf_message(inst, RF_DISCARD, "the state derivatives (eq. 33) are not finite at t = "
+                 "%.9g s: a singular or unreachable configuration", inst->v.time);
+      return RF_DISCARD;
     }
     inst->v.have_zdot = 1;
   }
@@ -261,7 +266,8 @@ int rf_get(rf_instance* inst, unsigned vr, double* value) {
     if (ensure_state(inst) != RF_OK) return RF_ERROR;
     *value = inst->v.z[vr - RF_VR_Z];
   } else if (IN_RANGE(vr, RF_VR_DZ, RF_N_Z)) {
-    if (ensure_derivatives(inst) != RF_OK) return RF_ERROR;
+    int status = ensure_derivatives(inst);
+    if (status != RF_OK) return status;
     *value = inst->v.zdot[vr - RF_VR_DZ];
   } else {
     rf_message(inst, RF_ERROR, "no variable has the value reference %u", vr);
@@ -362,6 +368,7 @@ int rf_set_states(rf_instance* inst, const double* x, size_t n) {
   }
   memcpy(inst->v.z, x, sizeof inst->v.z);
   inst->v.z_ready = 1;
+  inst->v.carry_ok = 0;
   invalidate(inst);
   return RF_OK;
 }
@@ -374,8 +381,9 @@ int rf_get_states(rf_instance* inst, double* x, size_t n) {
 }
 
 int rf_get_derivatives(rf_instance* inst, double* dx, size_t n) {
-  if (check_size(inst, n, RF_N_Z, "state derivatives") != RF_OK
-      || ensure_derivatives(inst) != RF_OK) return RF_ERROR;
+  int status;
+  if (check_size(inst, n, RF_N_Z, "state derivatives") != RF_OK) return RF_ERROR;
+  if ((status = ensure_derivatives(inst)) != RF_OK) return status;
   memcpy(dx, inst->v.zdot, sizeof inst->v.zdot);
   return RF_OK;
 }
@@ -393,22 +401,30 @@ int rf_do_step(rf_instance* inst, double t, double h) {
     "the step size fell below its minimum",
     "the right-hand side or its Jacobian is not finite (a singular or unreachable "
     "configuration)", "a state, input or parameter is not finite"};
-  int status;
+  int status, restart;
   if (!(h > 0 && isfinite(h) && isfinite(t))) {
     rf_message(inst, RF_ERROR, "doStep needs a finite communication point and a step > 0 s, "
                "got t = %g s, h = %g s", t, h);
     return RF_ERROR;
   }
   if (check_parameters(inst) != RF_OK || ensure_state(inst) != RF_OK) return RF_ERROR;
+  /* The integration goes on from the last step where this one starts where it ended
+   * (to rounding of the communication points); else it begins afresh at (t, z). */
+  restart = !(inst->v.carry_ok && fabs(t - inst->v.time) <= 1e-9 * h);
+  inst->v.carry_ok = 0;
   inst->v.time = t;
-  status = rf_model_step(inst->v.z, inst->v.u, inst->v.p, h, inst->v.rtol, RF_MAX_STEPS);
-  if (status != 0) {
-    rf_message(inst, RF_ERROR, "doStep from t = %.9g s over %.6g s: redyn's BDF failed (%s); "
-               "the state stays at t = %.9g s", t, h,
+  status = rf_model_carried_step(inst->v.carry, restart, t, inst->v.z, inst->v.u, inst->v.p,
+                                 h, inst->v.rtol, RF_MAX_STEPS);
+  if (status != 0) {     /* as redyn.simulate: the run so far is kept, with the reason */
+    rf_message(inst, RF_DISCARD, "doStep from t = %.9g s over %.6g s: redyn's BDF failed (%s); "
+               "the state stays at the last successful time t = %.9g s (its outputs can be "
+               "read; a shorter step, other inputs or parameters may continue)", t, h,
                status >= 1 && status <= 4 ? why[status] : "unknown failure", t);
-    return RF_ERROR;
+    invalidate(inst);
+    return RF_DISCARD;
   }
   inst->v.time = t + h;
+  inst->v.carry_ok = 1;
   invalidate(inst);
   return RF_OK;
 }

@@ -17,6 +17,7 @@
 #define RF_OK 0
 #define RF_WARNING 1
 #define RF_ERROR 2
+#define RF_DISCARD 3         /* a step that could not be completed: the state stays at its start */
 
 /* Where an instance is in the FMI life cycle (the same phases in FMI 2.0 and 3.0). */
 #define RF_INSTANTIATED 0
@@ -45,6 +46,8 @@ typedef struct {
   int p_checked;               /* supply > tank + compensator checked for these p */
   int rtol_set;                /* rtol set explicitly: the importer's tolerance yields */
   int phase;                   /* RF_INSTANTIATED ... RF_TERMINATED */
+  int carry_ok;                /* carry holds the integration up to (time, z): doStep goes on */
+  double carry[RF_CARRY_DOUBLES];   /* redyn's BDF carried across doStep calls */
 } rf_values;
 
 /* log(owner, status, category, message): the FMI layer's bridge to its logger. */
