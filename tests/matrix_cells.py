@@ -551,8 +551,6 @@ _SURFACES = {
                                           "range is a curve: draw it instead of refusing",
 }
 _MATRIX = {
-    **{(m, "synth→identify→validate"): "matrix (not done): identification of "
-       "underactuated machines in joint space" for m in _UNDER},
     ("crane_circuit", "synth→identify→validate"): "matrix (not done): identification "
         "assumes a start in static balance; this file starts unbalanced (initial_pressures)",
 }

@@ -10,6 +10,7 @@ import numpy as np
 
 from redyn.errors import InputError
 from redyn.identification.blocks import MAX_FIT_SAMPLES, Blocks
+from redyn.identification.joint_space import JointRest, length_channels
 from redyn.identification.measurements import (
     as_measurement,
     columns,
@@ -54,12 +55,12 @@ class Problem:
                  options: SystemOptions | None = None, use_pressures: bool = True,
                  parameters: Mapping[str, float] | None = None,
                  max_fit_samples: int | None = MAX_FIT_SAMPLES):
-        if not model.fully_actuated:
-            raise InputError(f"model '{model.name}' has no actuator-space form "
-                             f"({model.symbolic.inverse_reason}); identification needs it")
         measurement = as_measurement(measurement, model)
         self.model, self.measurement = model, measurement
-        self.system = system = HydraulicSystem(model, "actuator", options)
+        # Underactuated machines run in joint space, their lengths an output d(q).
+        self.joint = not model.fully_actuated
+        self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
+                                               options)
         unknown = [n for n in names if n not in system.nominal]
         if unknown:
             raise InputError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
@@ -101,7 +102,7 @@ class Problem:
         start = time.perf_counter()
         plant = Plant(system)
         self.scale = plant.scale
-        self._rest_state = plant.rest_state
+        self._rest_state = JointRest(system) if self.joint else plant.rest_state
         ode = plant.ode(measured_inputs(measurement, model, self.t))
         B = np.zeros((ode.function.numel_in(2), nw))
         for k, i in enumerate(self.index):
@@ -120,8 +121,10 @@ class Problem:
         # Channels: positions, then pressures, each weighted by 1 / its noise.
         names_z = system.state_names()
         channels, measured = [], []
+        self._q_rows = ([names_z.index(c) for c in model.coordinate_names] if self.joint
+                        else [])
         for j, a in enumerate(model.actuator_names):
-            channels.append((f"d_{a}", names_z.index(f"d_{a}")))
+            channels.append((f"d_{a}", -1 if self.joint else names_z.index(f"d_{a}")))
             measured.append(D[:, j])
         if self.use_pressures:
             for j, a in enumerate(model.actuator_names):
@@ -195,22 +198,40 @@ class Problem:
             J = np.full((self.n_residuals, self.n), np.nan)
             self._last = (key, r, J)
             return r, J
-        rows, sc = self._rows, self.scale[self._rows]
         if self.blocks is None:
-            X = np.hstack([xa0[:, None], xf])                  # (na, N)
-            Y = X[rows] * sc[:, None]                          # (channels, N), SI
+            Y, JY = self._outputs(np.hstack([xa0[:, None], xf]))
             R = (Y - self._measured) * self.weights[:, None]
-            Sx = X[nz:].reshape(nw, nz, -1)                    # Sx[w, state, sample]
-            Jc = Sx[:, rows, :] * (sc * self.weights)[None, :, None]  # (nw, channels, N)
+            Jc = JY * self.weights[None, :, None]              # (nw, channels, N)
         else:                                                  # at the block times
             b, W = self.blocks, self._block_weights
-            R = (b.model_means(xf[rows] * sc[:, None]) - self._measured) * W
-            Sx = xf[nz:].reshape(nw, nz, -1)
-            Jc = b.model_means(Sx[:, rows, :] * sc[None, :, None]) * W[None]
+            Y, JY = self._outputs(xf)
+            R = (b.model_means(Y) - self._measured) * W
+            Jc = b.model_means(JY) * W[None]
         r = R.ravel()
         J = Jc.reshape(nw, -1).T
         self._last = (key, r, J)
         return r, J
+
+    def _outputs(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Y (channels, N) SI, ∂Y/∂w (nw, channels, N)) from the augmented scaled state X
+        (na, N): the channels' state rows, or in joint space the lengths d(q)."""
+        nz, nw = self.nz, self.n
+        rows, sc = self._rows, self.scale[self._rows]
+        Sx = X[nz:].reshape(nw, nz, -1)                        # Sx[w, state, sample]
+        if not self.joint:
+            return X[rows] * sc[:, None], Sx[:, rows, :] * sc[None, :, None]
+        Y = np.empty((len(rows), X.shape[1]))
+        JY = np.empty((nw, len(rows), X.shape[1]))
+        st = rows >= 0
+        Y[st] = X[rows[st]] * sc[st, None]
+        JY[:, st] = Sx[:, rows[st], :] * sc[None, st, None]
+        q = self._q_rows
+        Z = np.zeros((nz, X.shape[1]))
+        Z[q] = X[q] * self.scale[q][:, None]
+        D, JD = length_channels(self.model, Z, Sx * self.scale[None, :, None], q)
+        m = len(self.model.actuator_names)
+        Y[:m], JY[:, :m] = D, JD                               # the d channels come first
+        return Y, JY
 
     def _integrate(self, xa0: np.ndarray, P) -> np.ndarray:
         """The augmented state (na, grid) from xa0 (na,) with the ode's parameters P,

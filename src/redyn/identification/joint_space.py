@@ -1,0 +1,96 @@
+"""Identification of underactuated machines (a crane with a hanging load): the record
+measures the cylinders, the model runs in joint coordinates (issue 22).
+
+The state is (q, q̇, pressures); a measured length is an output, d = d(q), whose
+sensitivity is J(q) ∂q/∂w. The run starts at rest at the measured lengths with the
+unactuated coordinates in static balance: q and the cylinder forces f solve d(q) = d₀ and
+G(q) = Jᵀ(q) f (the load hangs still), the cap pressures then from the rod pressures,
+A1 P1 − A2 P2 = f.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from redyn.errors import InputError
+
+
+def rest_configuration(model, d0, q_guess) -> tuple[np.ndarray, np.ndarray]:
+    """(q (n,) rad, f (m,) N) at rest at lengths d0 (m,) m: d(q) = d0, G(q) = Jᵀ f, by
+    Newton from q_guess with the exact J and a finite-difference ∂G/∂q."""
+    n, m = model.n, len(model.actuator_names)
+    q = np.asarray(q_guess, float).copy()
+    d0 = np.asarray(d0, float)
+
+    def residual(q, f):
+        d, J, _ = model.kinematics(q)
+        G = model.joint_space(q, np.zeros(n))[2]
+        return np.concatenate([d - d0, G - J.T @ f]), J
+
+    f = np.linalg.lstsq(model.kinematics(q)[1].T, model.joint_space(q, np.zeros(n))[2],
+                        rcond=None)[0]
+    for _ in range(50):
+        r, J = residual(q, f)
+        if np.max(np.abs(r[:m])) < 1e-12 and np.max(np.abs(r[m:])) < 1e-9 * (
+                1 + np.max(np.abs(f))):
+            return q, f
+        K = np.zeros((m + n, n + m))
+        for j in range(n):
+            h = 1e-7
+            qp, qm = q.copy(), q.copy()
+            qp[j] += h
+            qm[j] -= h
+            K[:, j] = (residual(qp, f)[0] - residual(qm, f)[0]) / (2 * h)
+        K[m:, n:] = -J.T
+        step = np.linalg.lstsq(K, -r, rcond=None)[0]
+        q, f = q + step[:n], f + step[n:]
+    raise InputError(f"no rest configuration of '{model.name}' at the measured lengths "
+                     f"{np.round(d0, 6)} m (the unactuated coordinates find no balance)")
+
+
+class JointRest:
+    """``rest_state(d0, p_rod) -> (z, ∂z/∂d0, ∂z/∂p_rod)`` (SI) of a joint-space system,
+    as ``Plant.rest_state`` gives it for the actuator-space one."""
+
+    def __init__(self, system):
+        self.system, self.model = system, system.model
+        exp = self.model.mechanism.experiment
+        self.q_guess = np.asarray(exp.initial_q if exp else self.model.mechanism.q_reference,
+                                  float)
+        acts = self.model.mechanism.actuators.values()
+        self.A1 = np.array([a.hydraulics.area_cap for a in acts])
+        self.A2 = np.array([a.hydraulics.area_rod for a in acts])
+
+    def _z(self, d0, pr):
+        q, f = rest_configuration(self.model, d0, self.q_guess)
+        self.q_guess = q
+        pc = (f + self.A2 * pr) / self.A1
+        return self.system._pack((q, np.zeros(self.model.n)), pc, pr)
+
+    def __call__(self, d0, pr):
+        d0, pr = np.asarray(d0, float), np.asarray(pr, float)
+        z = self._z(d0, pr)
+        m = len(d0)
+        dz_dd, dz_dp = np.zeros((len(z), m)), np.zeros((len(z), m))
+        for j in range(m):
+            h = 1e-6
+            e = np.zeros(m)
+            e[j] = h
+            dz_dd[:, j] = (self._z(d0 + e, pr) - self._z(d0 - e, pr)) / (2 * h)
+            e[j] = 1e3
+            dz_dp[:, j] = (self._z(d0, pr + e) - self._z(d0, pr - e)) / 2e3
+        self._z(d0, pr)
+        return z, dz_dd, dz_dp
+
+
+def length_channels(model, Z: np.ndarray, S: np.ndarray, q_rows) -> tuple[np.ndarray,
+                                                                          np.ndarray]:
+    """(d (m, N) m, ∂d/∂w (n_w, m, N)) from the SI states Z (n_z, N) and their
+    sensitivities S (n_w, n_z, N): d = d(q), ∂d/∂w = J(q) ∂q/∂w, sample by sample."""
+    N, m = Z.shape[1], len(model.actuator_names)
+    D, JD = np.empty((m, N)), np.empty((S.shape[0], m, N))
+    for k in range(N):
+        d, J, _ = model.kinematics(Z[q_rows, k])
+        D[:, k] = d
+        JD[:, :, k] = S[:, q_rows, k] @ J.T
+    return D, JD
