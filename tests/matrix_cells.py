@@ -550,11 +550,7 @@ _SURFACES = {
     ("counterbalance_boom", "workspace"): "surfaces: a one-coordinate machine's working "
                                           "range is a curve: draw it instead of refusing",
 }
-_MATRIX = {
-    ("crane_circuit", "synth→identify→validate"): "matrix (not done): identification "
-        "assumes a start in static balance; this file starts unbalanced (initial_pressures)",
-}
-PENDING: dict[tuple[str, str], str] = {**_CONTROL, **_FMU, **_SURFACES, **_MATRIX}
+PENDING: dict[tuple[str, str], str] = {**_CONTROL, **_FMU, **_SURFACES}
 
 
 def pending(name: str, capability: str) -> str | None:

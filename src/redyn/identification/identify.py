@@ -403,6 +403,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     if prob.use_pressures:
         for j, a in enumerate(model.actuator_names):
             nuisance[f"{a}.initial_rod_pressure"] += float(prob.pr0_measured[j])
+            if prob.free_cap:
+                nuisance[f"{a}.initial_cap_pressure"] += float(prob.pc0_measured[j])
     return IdentificationResult(
         names=tuple(names), values=values, nominal=prob.nominal, std_errors=std,
         relative_std_errors=rel, correlation=corr, determined=determined,

@@ -89,14 +89,24 @@ class Problem:
         # with pressures, the initial rod pressure.
         exp = model.mechanism.experiment
         pr0 = (Pr[0] if Pr is not None else
+               np.asarray(exp.initial_pressures[1], float)
+               if exp is not None and exp.initial_pressures is not None else
                np.full(m, exp.initial_rod_pressure if exp else 2e6))
         self.d0_measured, self.pr0_measured = D[0].copy(), np.asarray(pr0, float).copy()
-        self.n_nuisance = m * (2 if self.use_pressures else 1)
+        # A file whose experiment starts from given chamber pressures (not the static
+        # balance) is fitted from the record's first cap pressures too.
+        self.free_cap = bool(self.use_pressures and exp is not None
+                             and exp.initial_pressures is not None)
+        self.pc0_measured = Pc[0].copy() if self.free_cap else np.zeros(m)
+        self.n_nuisance = m * (1 + self.use_pressures + self.free_cap)
         self.nuisance_names = [f"{a}.initial_position_offset" for a in model.actuator_names]
         if self.use_pressures:
             self.nuisance_names += [f"{a}.initial_rod_pressure" for a in model.actuator_names]
+        if self.free_cap:
+            self.nuisance_names += [f"{a}.initial_cap_pressure" for a in model.actuator_names]
         self.nuisance_scales = np.array([_POSITION_SCALE] * m
-                                        + ([_PRESSURE_SCALE] * m if self.use_pressures else []))
+                                        + [_PRESSURE_SCALE] * m * (self.use_pressures
+                                                                   + self.free_cap))
         nw = self.n
 
         start = time.perf_counter()
@@ -121,6 +131,7 @@ class Problem:
         # Channels: positions, then pressures, each weighted by 1 / its noise.
         names_z = system.state_names()
         channels, measured = [], []
+        self._cap_rows = [names_z.index(f"p_cap_{a}") for a in model.actuator_names]
         self._q_rows = ([names_z.index(c) for c in model.coordinate_names] if self.joint
                         else [])
         for j, a in enumerate(model.actuator_names):
@@ -151,11 +162,20 @@ class Problem:
         rod pressure measured (+ its nuisance), cap pressure from the static balance."""
         m = self.model.n_act
         d0 = self.d0_measured + nu[:m] * _POSITION_SCALE
-        pr = self.pr0_measured + (nu[m:] * _PRESSURE_SCALE if self.use_pressures else 0.0)
+        pr = self.pr0_measured + (nu[m:2 * m] * _PRESSURE_SCALE if self.use_pressures else 0.0)
         z, dz_dd, dz_dp = (np.array(v) for v in self._rest_state(d0, pr))
+        z = z.ravel()
         blocks = [dz_dd * _POSITION_SCALE] + ([dz_dp * _PRESSURE_SCALE] if self.use_pressures
                                               else [])
-        return z.ravel() / self.scale, np.hstack(blocks) / self.scale[:, None]
+        if self.free_cap:              # the cap pressures as measured, not from the balance
+            rows = self._cap_rows
+            z[rows] = self.pc0_measured + nu[2 * m:] * _PRESSURE_SCALE
+            for b in blocks:
+                b[rows] = 0.0
+            dz_dc = np.zeros((len(z), m))
+            dz_dc[rows, np.arange(m)] = _PRESSURE_SCALE
+            blocks.append(dz_dc)
+        return z / self.scale, np.hstack(blocks) / self.scale[:, None]
 
     @property
     def n(self) -> int:
