@@ -217,7 +217,8 @@ def describe_mjcf(text: str) -> str:
     eyes = sum(n.endswith("_eye") for n in connects)
     dyads = sum(n.endswith("_inner") for n in connects)
     loops = len(connects) - eyes - dyads
-    ties = len(list(root.iter("tendon"))) and len(root.find("tendon"))
+    tendon = root.find("tendon")
+    ties = 0 if tendon is None else len(tendon)
     light = "massless parts written" in text
     return (f"{len(bodies)} bodies ({len(bodies) - cyl} links and dyad bodies, {cyl} "
             f"cylinder barrels and rods), {len(connects)} closed loop(s) as connect "

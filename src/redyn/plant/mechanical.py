@@ -95,7 +95,8 @@ def simulate_forces(model: Model, forces: Mapping[str, object] | None = None,
     qd0 = np.zeros(n) if initial_qdot is None else np.asarray(initial_qdot, float).ravel()
     for label, v in (("initial_q", q0), ("initial_qdot", qd0)):
         if v.shape != (n,) or not np.all(np.isfinite(v)):
-            raise InputError(f"{label} needs {n} finite values ({', '.join(model.coordinate_names)})")
+            raise InputError(f"{label} needs {n} finite values "
+                             f"({', '.join(model.coordinate_names)})")
     fd = model.native_forward_dynamics
 
     def force(t):
