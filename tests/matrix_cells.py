@@ -22,7 +22,6 @@ import functools
 import io
 import os
 import subprocess
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -307,63 +306,6 @@ def mjcf(name, work):
     return f"q̈ = MuJoCo's to 1e-6 ({mj.nbody - 1} bodies, {mj.neq} equalities)"
 
 
-# --------------------------------------------------------------------------- FMU
-@functools.lru_cache(maxsize=None)
-def _fmu(name, version, folder):
-    from redyn.export.fmu.package import export_fmu
-
-    path = export_fmu(model(name), Path(folder) / f"{name}_fmi{version}.fmu", version)
-    unzip = Path(folder) / f"{name}_fmi{version}"
-    with zipfile.ZipFile(path) as z:
-        z.extractall(unzip)
-    return path, unzip
-
-
-def _fmu_cell(name, work, version, kind):
-    """FMPy validates the FMU; held inputs for 0.3 s, its d and p against redyn.simulate."""
-    import fmpy
-
-    m = model(name)
-    path, unzip = _fmu(name, version, str(Path(work).parent / "fmus"))
-    from fmpy.validation import validate_fmu
-    problems = validate_fmu(str(path))
-    assert not problems, problems
-    u = {f"u_{a}": 2.0 * (-1) ** i for i, a in enumerate(m.actuator_names)}
-    ref = redyn.simulate(m, inputs={a: str(v) for a, v in zip(m.actuator_names, u.values())},
-                         duration=0.3, output_period=0.01)
-    t = np.array([0.0, 0.3])
-    from fmu_runtime import signals
-    res = fmpy.simulate_fmu(str(unzip), fmi_type="CoSimulation" if kind == "cs" else
-                            "ModelExchange", stop_time=0.3, output_interval=0.01,
-                            input=signals(t, {k: [v, v] for k, v in u.items()}),
-                            output=[f"d_{a}" for a in m.actuator_names]
-                            + [f"p_cap_{a}" for a in m.actuator_names],
-                            **({"solver": "CVode"} if kind == "me" else {}))
-    tol_d, tol_p = (1e-5, 2e4) if kind == "cs" else (1e-4, 2e5)
-    for i, a in enumerate(m.actuator_names):
-        got = np.interp(ref.t, res["time"], res[f"d_{a}"])
-        assert np.abs(got - ref.d[:, i]).max() < tol_d, f"d_{a} differs"
-        got = np.interp(ref.t, res["time"], res[f"p_cap_{a}"])
-        assert np.abs(got - ref.p_cap[:, i]).max() < tol_p, f"p_cap_{a} differs"
-    return f"FMI {version} {kind.upper()}: FMPy-valid, = simulate"
-
-
-def fmu2_cs(name, work):
-    return _fmu_cell(name, work, 2, "cs")
-
-
-def fmu2_me(name, work):
-    return _fmu_cell(name, work, 2, "me")
-
-
-def fmu3_cs(name, work):
-    return _fmu_cell(name, work, 3, "cs")
-
-
-def fmu3_me(name, work):
-    return _fmu_cell(name, work, 3, "me")
-
-
 # --------------------------------------------------------------------------- identification
 def identify(name, work):
     """synth (no spool, 1.5 s, the first cylinder's Coulomb friction +30 % and viscous
@@ -470,6 +412,8 @@ def animate(name, work):
     return f"{frames} frames"
 
 
+from matrix_fmu import fmu2_cs, fmu2_me, fmu3_cs, fmu3_me  # noqa: E402  (uses model())
+
 CELLS = {
     "simulate": simulate, "closed loop PI": pi, "closed loop model-based": model_based,
     "closed loop Python": python_controller, "trim + linearize": trim_linearize,
@@ -506,81 +450,3 @@ def run_cell(name: str, capability: str, work) -> tuple[str, str]:
         return "refused", str(exc)
     except Exception as exc:       # noqa: BLE001  (a wrong result or a crash: broken)
         return "broken", f"{type(exc).__name__}: {exc}"[:300]
-
-
-# --------------------------------------------------------------------------- as tests
-#: Cells a colleague's branch is fixing today (issue 22): expected to fail until merged.
-#: {(machine or "*", capability): "<branch>: what"}; the integrator removes them.
-_UNDER = ("luffing_boom", "rope_crane")
-_CONTROL = {
-    **{(m, c): "control: closed loops, trim, feedforward of underactuated machines (joint "
-       "space)" for m in _UNDER for c in ("closed loop PI", "closed loop model-based",
-                                          "closed loop Python", "trim + linearize",
-                                          "feedforward")},
-    **{("excavator_arm", c): "control: trim finds no operating point at rest (a robust "
-       "solve)" for c in ("closed loop PI", "closed loop model-based",
-                          "closed loop Python", "trim + linearize")},
-    **{("load_sensing_arm", c): "control: the closed loop drops the file's "
-       "initial_pressures; trim/feedforward refuse a supply with a state"
-       for c in ("closed loop PI", "closed loop model-based", "closed loop Python",
-                 "trim + linearize", "feedforward")},
-    **{("knuckle_crane", c): "control: PI rings; trim/feedforward refuse pump supplies, "
-       "4/3 valves and spools" for c in ("closed loop PI", "closed loop model-based",
-                                         "trim + linearize", "feedforward")},
-    **{("counterbalance_boom", c): "control: trim/feedforward cannot invert a "
-       "counterbalance valve" for c in ("closed loop model-based", "trim + linearize",
-                                        "feedforward")},
-    **{("double_rod_crane", c): "control: PI oscillates; servo valves and spool dynamics "
-       "refused by trim/feedforward" for c in ("closed loop PI", "closed loop model-based",
-                                              "trim + linearize", "feedforward")},
-    **{("crane_circuit", c): "control: PI/model-based oscillate; trim refuses 4/3 valves"
-       for c in ("closed loop PI", "closed loop model-based", "trim + linearize")},
-    ("excavator", "closed loop PI"): "control: the fixed PI leaves 4 mm after 0.9 s "
-                                     "(gains tuned on the forging manipulator)",
-}
-_FMU = {(m, c): "fmu: the FMU export knows the paper's circuit only" for m in
-        ("knuckle_crane", "load_sensing_arm", "double_rod_crane", "rope_crane",
-         "crane_circuit") for c in ("FMU 2 CS", "FMU 2 ME", "FMU 3 CS", "FMU 3 ME")}
-_SURFACES = {
-    **{(m, "design-experiment"): "surfaces: design-experiment ignores initial_pressures "
-       "('has no [experiment]')" for m in ("knuckle_crane", "load_sensing_arm",
-                                          "crane_circuit")},
-    ("excavator", "design-experiment"): "surfaces: no feasible plan past segment 1 at the "
-                                        "default limits",
-    **{(m, "design-experiment"): "surfaces: design of underactuated machines" for m in _UNDER},
-    ("counterbalance_boom", "workspace"): "surfaces: a one-coordinate machine's working "
-                                          "range is a curve: draw it instead of refusing",
-}
-PENDING: dict[tuple[str, str], str] = {**_CONTROL, **_FMU, **_SURFACES}
-
-
-def pending(name: str, capability: str) -> str | None:
-    return PENDING.get((name, capability)) or PENDING.get(("*", capability))
-
-
-def cases(group: str) -> list:
-    """pytest parameters (machine, capability) of a group, the pending ones xfail."""
-    import pytest
-
-    out = []
-    for name in machines():
-        for cap in GROUPS[group]:
-            why = pending(name, cap)
-            marks = [pytest.mark.xfail(strict=False, reason=why)] if why else []
-            out.append(pytest.param(name, cap, marks=marks, id=f"{name}-{cap}"))
-    return out
-
-
-def check(name: str, capability: str, work) -> None:
-    """The cell as a test: ok, or refused only where meaningless (with a message saying
-    why); a wrong result fails with what is wrong."""
-    import pytest
-
-    if capability == "MJCF":
-        pytest.importorskip("mujoco")
-    if capability.startswith("FMU"):
-        pytest.importorskip("fmpy")
-    status, why = run_cell(name, capability, work)
-    if status == "refused":
-        assert meaningless(name, capability, why), f"refused: {why}"
-    assert status != "broken", why

@@ -4,7 +4,7 @@ each cell a check of the result (tests/matrix_cells.py)."""
 from __future__ import annotations
 
 import pytest
-from matrix_cells import cases, check
+from matrix_cases import cases, check
 
 
 @pytest.mark.parametrize(("machine", "capability"), cases("export"))
