@@ -398,7 +398,11 @@ def animate(name, work):
         r = redyn.simulate(m, duration=0.4)
         run = Run(r.t, r.q, None, r.p_cap, r.p_rod, "matrix")
     else:
-        from redyn.plant.mechanical import simulate_forces
+        try:
+            from redyn.plant.mechanical import simulate_forces
+        except ImportError:              # an older redyn: what redyn.simulate says
+            redyn.simulate(m, duration=0.4)
+            raise
         _, _, G_d = m.actuator_space(_d0(m), np.zeros(len(m.actuator_names)))
         r = simulate_forces(m, {a: f"{g} + 300*sin(4*pi*t)" for a, g in
                                 zip(m.actuator_names, G_d)}, duration=0.4)
