@@ -52,14 +52,13 @@ def cmd_simulate(args) -> int:
     from redyn.io.load import load_model
     from redyn.plant.simulate import simulate
 
-    if (args.cylinder_force or args.joint_torque
-            or load_model(args.model).mechanism.supply is None):   # no [hydraulics]
-        from redyn.cli.mechanical import cmd_simulate_mechanism
-        return cmd_simulate_mechanism(args, load_model(args.model))
+    model = load_model(args.model)
+    if args.cylinder_force or args.joint_torque or model.mechanism.supply is None:
+        from redyn.cli.mechanical import cmd_simulate_mechanism   # the mechanism alone
+        return cmd_simulate_mechanism(args, model)
     if args.controller or args.reference:            # a closed loop (cli/control.py)
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
-    model = load_model(args.model)
     inputs = {}
     for spec in args.input or []:
         name, sep, expr = spec.partition("=")
