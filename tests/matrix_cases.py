@@ -4,7 +4,14 @@ xfail (``PENDING``), and ``check``: ok, or refused only where meaningless."""
 
 from __future__ import annotations
 
+import os
+
 from matrix_cells import GROUPS, machines, meaningless, run_cell
+
+#: FMI 3 builds a second FMU per machine (30-90 s of compiling each on two shared cores):
+#: CI runs it on these machines, ``REDYN_MATRIX=full`` (and tests/matrix_table.py) on all.
+FMI3_IN_CI = ("forging_manipulator", "counterbalance_boom")
+FULL = os.environ.get("REDYN_MATRIX") == "full"
 
 #: Cells a colleague's branch is fixing today (issue 22): expected to fail until merged.
 #: {(machine or "*", capability): "<branch>: what"}; the integrator removes them.
@@ -64,6 +71,9 @@ def cases(group: str) -> list:
         for cap in GROUPS[group]:
             why = pending(name, cap)
             marks = [pytest.mark.xfail(strict=False, reason=why)] if why else []
+            if cap.startswith("FMU 3") and name not in FMI3_IN_CI and not FULL:
+                marks.append(pytest.mark.skip(reason="FMI 3 of every machine: "
+                                              "REDYN_MATRIX=full (the CI time budget)"))
             out.append(pytest.param(name, cap, marks=marks, id=f"{name}-{cap}"))
     return out
 
