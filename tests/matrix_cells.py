@@ -22,7 +22,6 @@ import functools
 import io
 import os
 import subprocess
-import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -108,8 +107,11 @@ def simulate(name, work):
     closed (or no force) the machine holds at rest (< 1 mm in 1 s)."""
     m = model(name)
     if not hydraulic(m):
-        from redyn.plant.mechanical import simulate_forces
-
+        try:
+            from redyn.plant.mechanical import simulate_forces
+        except ImportError:              # an older redyn: what redyn.simulate says
+            redyn.simulate(m, duration=1.0)
+            raise
         m_lo, m_hi = _strokes(m)
         _, _, G_d = m.actuator_space(_d0(m), np.zeros(len(m.actuator_names)))
         hold = {a: float(g) for a, g in zip(m.actuator_names, G_d)}
@@ -218,7 +220,8 @@ def trim_linearize(name, work):
         zp, zm = z.copy(), z.copy()
         zp[j] += h
         zm[j] -= h
-        col = (np.ravel(system.rhs(0, zp, op.u, p)) - np.ravel(system.rhs(0, zm, op.u, p))) / (2 * h)
+        col = (np.ravel(system.rhs(0, zp, op.u, p))
+               - np.ravel(system.rhs(0, zm, op.u, p))) / (2 * h)
         scale = np.abs(L.A[:, j]).max() + 1e-12
         assert np.abs(col - L.A[:, j]).max() < 1e-4 * scale, f"A[:, {j}] off"
     return f"trimmed at rest, A ({len(z)}×{len(z)}) = finite differences"
@@ -303,69 +306,13 @@ def mjcf(name, work):
     return f"q̈ = MuJoCo's to 1e-6 ({mj.nbody - 1} bodies, {mj.neq} equalities)"
 
 
-# --------------------------------------------------------------------------- FMU
-@functools.lru_cache(maxsize=None)
-def _fmu(name, version, folder):
-    from redyn.export.fmu.package import export_fmu
-
-    path = export_fmu(model(name), Path(folder) / f"{name}_fmi{version}.fmu", version)
-    unzip = Path(folder) / f"{name}_fmi{version}"
-    with zipfile.ZipFile(path) as z:
-        z.extractall(unzip)
-    return path, unzip
-
-
-def _fmu_cell(name, work, version, kind):
-    """FMPy validates the FMU; held inputs for 0.3 s, its d and p against redyn.simulate."""
-    import fmpy
-
-    m = model(name)
-    path, unzip = _fmu(name, version, str(Path(work).parent / "fmus"))
-    from fmpy.validation import validate_fmu
-    problems = validate_fmu(str(path))
-    assert not problems, problems
-    u = {f"u_{a}": 2.0 * (-1) ** i for i, a in enumerate(m.actuator_names)}
-    ref = redyn.simulate(m, inputs={a: str(v) for a, v in zip(m.actuator_names, u.values())},
-                         duration=0.3, output_period=0.01)
-    t = np.array([0.0, 0.3])
-    from fmu_runtime import signals
-    res = fmpy.simulate_fmu(str(unzip), fmi_type="CoSimulation" if kind == "cs" else
-                            "ModelExchange", stop_time=0.3, output_interval=0.01,
-                            input=signals(t, {k: [v, v] for k, v in u.items()}),
-                            output=[f"d_{a}" for a in m.actuator_names]
-                            + [f"p_cap_{a}" for a in m.actuator_names],
-                            **({"solver": "CVode"} if kind == "me" else {}))
-    tol_d, tol_p = (1e-5, 2e4) if kind == "cs" else (1e-4, 2e5)
-    for i, a in enumerate(m.actuator_names):
-        got = np.interp(ref.t, res["time"], res[f"d_{a}"])
-        assert np.abs(got - ref.d[:, i]).max() < tol_d, f"d_{a} differs"
-        got = np.interp(ref.t, res["time"], res[f"p_cap_{a}"])
-        assert np.abs(got - ref.p_cap[:, i]).max() < tol_p, f"p_cap_{a} differs"
-    return f"FMI {version} {kind.upper()}: FMPy-valid, = simulate"
-
-
-def fmu2_cs(name, work):
-    return _fmu_cell(name, work, 2, "cs")
-
-
-def fmu2_me(name, work):
-    return _fmu_cell(name, work, 2, "me")
-
-
-def fmu3_cs(name, work):
-    return _fmu_cell(name, work, 3, "cs")
-
-
-def fmu3_me(name, work):
-    return _fmu_cell(name, work, 3, "me")
-
-
 # --------------------------------------------------------------------------- identification
 def identify(name, work):
     """synth (no spool, 1.5 s, the first cylinder's Coulomb friction +30 % and viscous
     friction −20 % on the rig) → identify both from the file's values: each within 3σ +
-    2 % of the truth and χ²/dof < 3 → validate: max position error < 15 % of the range
-    (the paper's 12 % is for its 12 s run; 1.5 s moves less)."""
+    2 % of the truth and χ²/dof < 3 → validate: max position error < 12 % of the range
+    (the paper's criterion) or, where 1.5 s moves a cylinder little, < 2 mm (4σ of the
+    rig's position noise)."""
     m = model(name)
     a0 = m.actuator_names[0]
     fit = [f"{a0}.coulomb_friction", f"{a0}.viscous_friction"]
@@ -382,8 +329,10 @@ def identify(name, work):
     assert res.chi2_per_dof < 3.0, f"does not fit the record: χ²/dof {res.chi2_per_dof:.3g}"
     v = redyn.validate(m, meas, parameters=got, settle=0.1, tail=0.1)
     worst = float(np.max(v.max_position_error_percent))
-    assert worst < 15.0, f"validation error {worst:.1f} % of the range"   # 1.5 s: a short range
-    return f"fitted {len(fit)} to the truth, validated to {worst:.1f} %"
+    pos = [x for x in v.metrics if x.signal == "position" and x.reference == "measured"]
+    mm = max(x.max_error for x in pos) * 1e3
+    assert worst < 12.0 or mm < 2.0, f"validation error {worst:.1f} % of the range, {mm:.2f} mm"
+    return f"fitted {len(fit)} to the truth, validated to {worst:.1f} % ({mm:.2f} mm)"
 
 
 def design(name, work):
@@ -449,7 +398,11 @@ def animate(name, work):
         r = redyn.simulate(m, duration=0.4)
         run = Run(r.t, r.q, None, r.p_cap, r.p_rod, "matrix")
     else:
-        from redyn.plant.mechanical import simulate_forces
+        try:
+            from redyn.plant.mechanical import simulate_forces
+        except ImportError:              # an older redyn: what redyn.simulate says
+            redyn.simulate(m, duration=0.4)
+            raise
         _, _, G_d = m.actuator_space(_d0(m), np.zeros(len(m.actuator_names)))
         r = simulate_forces(m, {a: f"{g} + 300*sin(4*pi*t)" for a, g in
                                 zip(m.actuator_names, G_d)}, duration=0.4)
@@ -462,6 +415,8 @@ def animate(name, work):
     assert frames >= 3, f"{frames} frames"
     return f"{frames} frames"
 
+
+from matrix_fmu import fmu2_cs, fmu2_me, fmu3_cs, fmu3_me  # noqa: E402  (uses model())
 
 CELLS = {
     "simulate": simulate, "closed loop PI": pi, "closed loop model-based": model_based,
@@ -499,41 +454,3 @@ def run_cell(name: str, capability: str, work) -> tuple[str, str]:
         return "refused", str(exc)
     except Exception as exc:       # noqa: BLE001  (a wrong result or a crash: broken)
         return "broken", f"{type(exc).__name__}: {exc}"[:300]
-
-
-# --------------------------------------------------------------------------- as tests
-#: Cells a colleague's branch is fixing today (issue 22): expected to fail until merged.
-#: {(machine or "*", capability): "<branch>: what"}; the integrator removes them.
-PENDING: dict[tuple[str, str], str] = {}
-
-
-def pending(name: str, capability: str) -> str | None:
-    return PENDING.get((name, capability)) or PENDING.get(("*", capability))
-
-
-def cases(group: str) -> list:
-    """pytest parameters (machine, capability) of a group, the pending ones xfail."""
-    import pytest
-
-    out = []
-    for name in machines():
-        for cap in GROUPS[group]:
-            why = pending(name, cap)
-            marks = [pytest.mark.xfail(strict=False, reason=why)] if why else []
-            out.append(pytest.param(name, cap, marks=marks, id=f"{name}-{cap}"))
-    return out
-
-
-def check(name: str, capability: str, work) -> None:
-    """The cell as a test: ok, or refused only where meaningless (with a message saying
-    why); a wrong result fails with what is wrong."""
-    import pytest
-
-    if capability == "MJCF":
-        pytest.importorskip("mujoco")
-    if capability.startswith("FMU"):
-        pytest.importorskip("fmpy")
-    status, why = run_cell(name, capability, work)
-    if status == "refused":
-        assert meaningless(name, capability, why), f"refused: {why}"
-    assert status != "broken", why
