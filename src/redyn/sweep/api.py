@@ -107,7 +107,8 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
                                   for p in w.system.parameter_names}) for v in names}
     meta = {"redyn sweep of": model.name, "model file": str(source), "runs": str(len(X)),
             "seed": str(seed), "n": str(n), "duration": f"{duration:g} s",
-            "rtol": f"{job.rtol:g}", "inputs": "; ".join(f"{a} = {e}" for a, e in texts),
+            "rtol": f"{job.rtol:g}", "run time limit": f"{job.wall_limit:g} s",
+            "inputs": "; ".join(f"{a} = {e}" for a, e in texts),
             "parameters": "; ".join(f"{k} = {v}" for k, v in variables.items()) or "-",
             "reference": ref.source if ref is not None else "none"}
     if covariance is not None:
