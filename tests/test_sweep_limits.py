@@ -47,7 +47,8 @@ def test_the_command_line_refuses_sizes_and_values_with_exit_2(tmp_path):
              (["--run-time-limit", "-1"], "--run-time-limit"),
              (["--run-time-limit", "inf"], "--run-time-limit"),
              (["--output-period", "1e-9"], "samples"),
-             (["--duration", "1e9"], "--duration")]
+             (["--duration", "1e9"], "--duration"),
+             (["--rtol", "0"], "--rtol"), (["--rtol", "nan"], "--rtol")]
     for argv, message in cases:
         r = run_cli("sweep", *argv, "--workers", "0", "--out", str(tmp_path / "o"),
                     cwd=tmp_path)

@@ -90,6 +90,7 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
     variables = dict(parameters or {})
     names, X = design(variables, n, seed, covariance)
     _check_sizes(len(X), float(duration), output_period, series, len(model.actuator_names))
+    _check_tolerances(rtol, atol)
     texts = _input_texts(model, inputs)
     source = Path(model.mechanism.source)
     job = Job(str(source), source.read_text(encoding="utf-8"), texts, names, float(duration),
@@ -151,6 +152,16 @@ def _check_sizes(n_runs: int, duration: float, output_period, series: bool, m: i
                          f"{n_runs * samples * m:.3g} positions, more than "
                          f"{MAX_SERIES_VALUES:.0e}: fewer runs, a longer --output-period or "
                          "no --series")
+
+
+def _check_tolerances(rtol, atol) -> None:
+    """rtol and atol as ``simulate`` takes them, checked once rather than in every run."""
+    from redyn.plant.simulator import MIN_RTOL
+
+    for name, v, lo, hi in (("rtol (--rtol)", rtol, MIN_RTOL, 1.0), ("atol", atol, 0.0, math.inf)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not (lo <= v < hi if name.startswith("rtol") else lo < v < hi)):
+            raise InputError(f"{name} must lie in [{lo:.3g}, {hi:g}), got {v!r}")
 
 
 def _input_texts(model, inputs) -> tuple[tuple[str, str], ...]:
