@@ -78,6 +78,7 @@ PLAN_STROKE_MARGIN = 0.01
 PRIOR_PARAMETER, PRIOR_NUISANCE = 1.0, 10.0
 
 MAX_BACKTRACKS = 200
+FIRST_BACKTRACKS = 20          # before planning again with hold_ahead (``plan_levels``)
 
 #: Sizes a design may have, checked before anything is built: segments of the plan,
 #: samples of the record, valve openings per direction, parameter sets.
@@ -226,7 +227,7 @@ def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest
 def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: float,
                 criterion: str, lim: Mapping[str, object], sets: Sequence[np.ndarray] = (),
                 rounds: int = 2, progress: Callable[[float], None] | None = None,
-                hold_ahead: bool = False) -> np.ndarray:
+                hold_ahead: bool = False, max_backtracks: int = MAX_BACKTRACKS) -> np.ndarray:
     """The greedy sequential design: levels (n_segments, m) V. Each segment takes the
     candidate of largest criterion (``_segment_options``, at the nominal values) whose
     segment also keeps within the limits at every parameter vector of ``sets`` (n_p,),
@@ -275,7 +276,7 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
                               "failed (outside the model's range)"]
             backtracks += 1
             stack.pop()
-            if not stack or backtracks > MAX_BACKTRACKS:
+            if not stack or backtracks > max_backtracks:
                 raise InputError(
                     f"no plan stays within the limits beyond segment {deepest[0] - 1} of "
                     f"{n_segments}: at segment {deepest[0]} the candidate closest to the "
@@ -411,7 +412,7 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
     plan_sets = [pm.parameter_vector(v) for v in set_values[1:]]
     try:
         chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim, plan_sets,
-                             progress=progress)
+                             progress=progress, max_backtracks=FIRST_BACKTRACKS)
     except InputError:          # a dead end: again, never ending where holding breaks a limit
         chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim, plan_sets,
                              progress=progress, hold_ahead=True)
