@@ -92,7 +92,7 @@ SIGNATURES = {
         "std_errors, relative_std_errors, set_values, set_relative_std_errors, "
         "worst_relative_std_errors, set_motion, criterion, criterion_value, tolerance, "
         "limits, limit_report, limits_ok, violations, noise, spool, n_integrations, "
-        "wall_seconds",
+        "wall_seconds, model_ref='', circuit='', start='', rejected=0",
     "ExperimentDesign.rows": "",
     "Input": "",
     "Input.describe": "",
@@ -145,7 +145,7 @@ SIGNATURES = {
     "sweep": "model, parameters=None, inputs=None, metrics=None, n=None, seed=0, *, "
              "from_identification=None, reference=None, duration=None, rtol=None, atol=None, "
              "output_period=0.01, series=False, coordinates=None, method=None, scheduler=None, "
-             "workers=None, batch_size=None, progress=None",
+             "workers=None, batch_size=None, run_time_limit=60.0, progress=None",
     "SweepResult": "columns, variables, metrics, actuators, units, t=None, d=None, "
                    "reference=None, metadata=<factory>, stats=<factory>",
     "SweepResult.rows": "",
@@ -155,7 +155,7 @@ SIGNATURES = {
     "Simulator.integrator": "grid, rtol=None, atol=None",
     "Simulator.ode_parameters": "p, t0",
     "Simulator.outputs": "t, Z, U, p",
-    "Simulator.step": "x0s, p, t0, grid, notes=None, rtol=None, atol=None",
+    "Simulator.step": "x0s, p, t0, grid, notes=None, rtol=None, atol=None, deadline=None",
     "SingularConfigurationError": "message, q=None",
     "StepInput": "t_step, before, after",
     "StepInput.describe": "",
