@@ -106,6 +106,12 @@ def test_a_scheduler_without_workers_is_refused_in_bounded_time(tmp_path, quick)
                     "--out", "o", cwd=tmp_path)
         assert time.perf_counter() - start < 20
         assert r.returncode == 2 and "has no worker (waited 2 s)" in r.stderr, r.stderr
+        from distributed import Client
+
+        with Client(cluster.scheduler_address) as client:       # a Client given: bounded too
+            with pytest.raises(redyn.InputError, match="has no worker"):
+                redyn.sweep("forging_manipulator", {"bulk_modulus": [1.2e9]}, duration=0.5,
+                            scheduler=client, reference=False)
 
 
 # -- identification tables ---------------------------------------------------------------------

@@ -202,6 +202,9 @@ def _client(scheduler, workers):
         client = Client(cluster)
         return client, [cluster, client]
     if isinstance(scheduler, Client):
+        from redyn.sweep.scheduler import wait_for_workers
+
+        wait_for_workers(scheduler, scheduler.scheduler.address)     # bounded
         return scheduler, []
     if isinstance(scheduler, str):
         client = connect(scheduler)
