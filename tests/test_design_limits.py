@@ -157,3 +157,47 @@ def test_design_on_the_luffing_boom_writes_its_plan(boom, tmp_path, shared_cache
     design = design_experiment(boom, 1.0, sets=1)
     assert design.limits_ok and np.isfinite(design.criterion_value)
     assert design.d.shape == (101, 1) and np.ptp(design.d) > 1e-3
+
+
+class _Coasting:
+    """A stand-in PlanModel with momentum: per segment the speed changes by 0.1 × level
+    and the position by the new speed; the information grows with the speed upwards.
+    Holding (level 0) keeps coasting, so a greedy plan reaches the band's end too fast to
+    stop: the excavator arm's dead end at segment 31 of 32, in miniature."""
+
+    names, n_nuisance, p_nominal = ["x"], 0, np.zeros(1)
+
+    class model:
+        actuator_names = ["a"]
+
+    def initial(self):
+        return np.array([0.5, 0.0])                           # position, speed
+
+    def segment(self, xa, prev, level, rate, p):
+        v = xa[1] + 0.1 * level[0]
+        d = xa[0] + v * np.linspace(0.25, 1.0, 4)
+        X = np.vstack([d, np.full(4, v)])
+        return X, np.array([[100.0 * max(v, 0.0) + 1e-3]])       # moving up informs
+
+    def fisher(self, X):
+        return np.zeros((1, 1))
+
+    def motion(self, X):
+        return X[:1].T, np.full((X.shape[1], 1), 1e6), np.full((X.shape[1], 1), 1e6)
+
+
+def test_planning_again_never_ending_where_holding_breaks_a_limit():
+    from redyn.identification.design import plan_levels
+
+    lim = {"stroke_bands": np.array([[0.0, 1.6]]), "pressure_floor": 0.0,
+           "pressure_ceiling": 1e7}
+    per = [np.array([0.0, 1.0, -0.3])]                        # it brakes slowly
+    with pytest.raises(InputError, match="breaks one: a length .* above"):
+        plan_levels(_Coasting(), per, 12, 10.0, "D", lim, max_backtracks=20)
+    levels = plan_levels(_Coasting(), per, 12, 10.0, "D", lim, hold_ahead=True)
+    x, v = 0.5, 0.0
+    for level in levels[:, 0]:                                # the plan, replayed
+        v += 0.1 * level
+        x += v
+        assert 0.01 <= x <= 1.59 + 1e-12
+    assert np.any(levels != 0)
