@@ -98,8 +98,8 @@ def register(subparsers) -> None:
     d.add_argument("--criterion", default="D", type=str.upper, choices=CRITERIA,
                    help="D: log det of the information (default), E: its smallest "
                    "eigenvalue, A: sum of the relative variances")
-    _spool_options(d, "default: none, the paper's ideal valve; the bandwidth limit is then "
-                   "--bandwidth")
+    _spool_options(d, "default: none, the valves as the model file describes them; the "
+                   "bandwidth limit is then --bandwidth")
     d.add_argument("--segment", type=float, default=0.5, help="s per level (default 0.5)")
     d.add_argument("--levels", type=int, default=3,
                    help="valve openings per direction among the candidates (default 3)")
