@@ -47,7 +47,8 @@ def test_the_command_line_refuses_sizes_and_values_with_exit_2(tmp_path):
              (["--run-time-limit", "-1"], "--run-time-limit"),
              (["--run-time-limit", "inf"], "--run-time-limit"),
              (["--output-period", "1e-9"], "samples"),
-             (["--duration", "1e9"], "--duration")]
+             (["--duration", "1e9"], "--duration"),
+             (["--rtol", "0"], "--rtol"), (["--rtol", "nan"], "--rtol")]
     for argv, message in cases:
         r = run_cli("sweep", *argv, "--workers", "0", "--out", str(tmp_path / "o"),
                     cwd=tmp_path)
@@ -105,6 +106,12 @@ def test_a_scheduler_without_workers_is_refused_in_bounded_time(tmp_path, quick)
                     "--out", "o", cwd=tmp_path)
         assert time.perf_counter() - start < 20
         assert r.returncode == 2 and "has no worker (waited 2 s)" in r.stderr, r.stderr
+        from distributed import Client
+
+        with Client(cluster.scheduler_address) as client:       # a Client given: bounded too
+            with pytest.raises(redyn.InputError, match="has no worker"):
+                redyn.sweep("forging_manipulator", {"bulk_modulus": [1.2e9]}, duration=0.5,
+                            scheduler=client, reference=False)
 
 
 # -- identification tables ---------------------------------------------------------------------

@@ -90,6 +90,7 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
     variables = dict(parameters or {})
     names, X = design(variables, n, seed, covariance)
     _check_sizes(len(X), float(duration), output_period, series, len(model.actuator_names))
+    _check_tolerances(rtol, atol)
     texts = _input_texts(model, inputs)
     source = Path(model.mechanism.source)
     job = Job(str(source), source.read_text(encoding="utf-8"), texts, names, float(duration),
@@ -108,7 +109,8 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
                                   for p in w.system.parameter_names}, cunits) for v in names}
     meta = {"redyn sweep of": model.name, "model file": str(source), "runs": str(len(X)),
             "seed": str(seed), "n": str(n), "duration": f"{duration:g} s",
-            "rtol": f"{job.rtol:g}", "inputs": "; ".join(f"{a} = {e}" for a, e in texts),
+            "rtol": f"{job.rtol:g}", "run time limit": f"{job.wall_limit:g} s",
+            "inputs": "; ".join(f"{a} = {e}" for a, e in texts),
             "parameters": "; ".join(f"{k} = {v}" for k, v in variables.items()) or "-",
             "reference": ref.source if ref is not None else "none"}
     if covariance is not None:
@@ -151,6 +153,16 @@ def _check_sizes(n_runs: int, duration: float, output_period, series: bool, m: i
                          f"{n_runs * samples * m:.3g} positions, more than "
                          f"{MAX_SERIES_VALUES:.0e}: fewer runs, a longer --output-period or "
                          "no --series")
+
+
+def _check_tolerances(rtol, atol) -> None:
+    """rtol and atol as ``simulate`` takes them, checked once rather than in every run."""
+    from redyn.plant.simulator import MIN_RTOL
+
+    for name, v, lo, hi in (("rtol (--rtol)", rtol, MIN_RTOL, 1.0), ("atol", atol, 0.0, math.inf)):
+        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
+                              or not (lo <= v < hi if name.startswith("rtol") else lo < v < hi)):
+            raise InputError(f"{name} must lie in [{lo:.3g}, {hi:g}), got {v!r}")
 
 
 def _input_texts(model, inputs) -> tuple[tuple[str, str], ...]:
