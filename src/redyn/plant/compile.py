@@ -246,7 +246,8 @@ class Plant:
         native = (external("sens_ode", "sens_ode", key, lambda: [aug, jac]) if self.compile
                   else None)
         opts = {"reltol": rtol, "abstol": rtol, "max_num_steps": max_steps,
-                "disable_internal_warnings": True}       # failures raise, located, above
+                "disable_internal_warnings": True,       # failures raise, located, above
+                "show_eval_warnings": False}             # (no "NaN detected" lines)
         if native is not None:
             T, X, P = ca.MX.sym("t"), ca.MX.sym("x", na), ca.MX.sym("p", n_P)
             dae = {"t": T, "x": X, "p": P, "ode": native(T, X, P)}
