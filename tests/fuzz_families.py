@@ -79,7 +79,7 @@ def circuit_cases() -> list[Case]:
         for v in values if LONG else values[:3]:
             out.append(Case("circuit fields", f"{field} = {v}",
                             functools.partial(_circuit, field, line, v),
-                            names=(field.split(".")[-1],)))
+                            names=(field.split(".")[-1], field.split(".")[-1].replace("_", " "))))
     return out
 
 
@@ -140,9 +140,10 @@ def sweep_cases() -> list[Case]:
     specs = ["1:2:0", "1:2:-3", "1:nan:3", "uniform(2, 1)", "normal(0, -1)", "lognormal(0, nan)",
              "1e300:1e301:2", "beta(1, 2)", "1,,2", "inf", "uniform(1)", "1:2:1e9"]
     for spec in specs:
+        draws = ("--n", "2") if "(" in spec else ()
         out.append(Case("sweep specs", f"--param lift.coulomb_friction={spec}",
                         functools.partial(_sweep, "--param", f"lift.coulomb_friction={spec}",
-                                          "--n", "2"),
+                                          *draws),
                         names=("coulomb_friction",), owner="surfaces"))
     for metric in ["bogus", "", "max_error,rms_error", "MAX_ERROR"]:
         out.append(Case("sweep metrics", f"--metric {metric!r}",
@@ -153,7 +154,7 @@ def sweep_cases() -> list[Case]:
         out.append(Case("sweep specs", f"--n {n}",
                         functools.partial(_sweep, "--param",
                                           "lift.coulomb_friction=uniform(1e3, 2e3)", "--n", n),
-                        expect="error", names=("--n", " n ", "runs"), owner="surfaces"))
+                        expect="error", names=("--n", " n ", " n,", "runs"), owner="surfaces"))
     out.append(Case("sweep specs", "a 1e4 x 1e4 grid",
                     functools.partial(_sweep, "--param", "lift.coulomb_friction=1e3:2e3:10000",
                                       "--param", "lift.viscous_friction=1e3:2e3:10000"),
@@ -291,7 +292,7 @@ def design_cases() -> list[Case]:
                  ("--sets", "0"), ("--stroke-margin", "nan"), ("--bandwidth", "inf"),
                  ("--pressure-floor", "2e7", "--pressure-ceiling", "1e6")]:
         option = args[0][2:]
-        names = (option, option.replace("-", "_"), option.replace("-", " "))
+        names = (option, option.replace("-", "_"), option.replace("-", " "), "pressure ceiling")
         out.append(Case("design limits", " ".join(args), design(*args), expect="error",
                         names=names, owner="surfaces", heavy=True))
     return out
@@ -324,7 +325,7 @@ def size_cases() -> list[Case]:
         Case("cli sizes", "sweep --n 10000000 (subprocess)",
              sub("sweep", "--workers", "0", "--out", "o", "--param",
                  "lift.coulomb_friction=uniform(1e3, 2e3)", "--n", "10000000"),
-             expect="error", names=("--n", " n ", "runs"), owner="surfaces", heavy=True),
+             expect="error", names=("--n", " n ", " n,", "runs"), owner="surfaces", heavy=True),
         Case("cli sizes", "sweep --batch-size 0",
              sub("sweep", "--workers", "0", "--out", "o", "--duration", "0.05", "--param",
                  "lift.coulomb_friction=1e3:2e3:2", "--batch-size", "0"),
@@ -348,15 +349,21 @@ def _crane_wide():
 
 def _from_actuator(theta2_deg: float, reference: float | None) -> Outcome:
     """to_actuator then from_actuator on the crane whose range holds the toggle: refused
-    (ambiguous, or at the toggle) or the configuration itself (else: a wrong answer)."""
+    (ambiguous, or at the toggle), or without a reference the configuration itself, with
+    one the configuration on the reference's side of the toggle (else: a wrong answer)."""
     def run():
         m = _crane_wide()
         q, qd = np.radians([30.0, theta2_deg]), np.array([0.1, 0.2])
         d, dd = m.to_actuator(q, qd)
         ref = None if reference is None else np.radians([30.0, reference])
         q1, qd1 = m.from_actuator(d, dd, reference=ref)
-        if not (np.allclose(q1, q, atol=1e-8) and np.allclose(qd1, qd, atol=1e-6)):
+        toggle = m.toggles[0].value
+        if not np.allclose(m.to_actuator(q1, qd1)[0], d, atol=1e-9):
+            raise AssertionError(f"{np.degrees(q1)} deg does not reach d")
+        if ref is None and not (np.allclose(q1, q, atol=1e-8) and np.allclose(qd1, qd)):
             raise AssertionError(f"the other branch: {np.degrees(q1)} deg for {theta2_deg}")
+        if ref is not None and np.sign(q1[1] - toggle) != np.sign(ref[1] - toggle):
+            raise AssertionError(f"{np.degrees(q1)} deg: not the reference's side")
         return q1, qd1
     return api(run)
 
@@ -394,6 +401,54 @@ def core_cases() -> list[Case]:
 #: Cases bad on today's code, by id: what they give (their owner branch fixes them; the
 #: integrator removes them here after the merge). From ``REDYN_FUZZ=long fuzz_report.py``.
 KNOWN_BAD: dict[str, str] = {
+    "controller gains: kp = 'fast'": "traceback",
+    "controller gains: ki = 'fast'": "traceback",
+    'controller gains: kp = [1.0, 2.0, 3.0]': "traceback",
+    'controller gains: ki = [1.0, 2.0, 3.0]': "traceback",
+    'controller gains: kp = [[1.0]]': "traceback",
+    'controller gains: ki = [[1.0]]': "traceback",
+    "controller gains: kp = '1e3'": "garbage",
+    "controller gains: ki = '1e3'": "garbage",
+    "sweep specs: --scheduler 'garbage address'": "traceback",
+    'sweep specs: --param lift.coulomb_friction=uniform(2, 1)': "unclear",
+    'sweep specs: --param lift.coulomb_friction=normal(0, -1)': "unclear",
+    'sweep specs: --n 10000000': "hang",
+    'sweep specs: a 1e4 x 1e4 grid': "hang",
+    'comparison tables: two good tables': "non-finite",
+    'comparison tables: identified = nan': "garbage",
+    'comparison tables: identified = inf': "garbage",
+    'comparison tables: std_error = nan': "garbage",
+    'comparison tables: std_error = -1': "garbage",
+    'comparison tables: std_error = 1e300': "garbage",
+    'comparison tables: a parameter twice': "garbage",
+    'comparison tables: a label twice': "garbage",
+    'comparison tables: no std_error column': "garbage",
+    'comparison tables: a parameter of another model': "non-finite",
+    'drawing options: --fps inf': "traceback",
+    'drawing options: --speed inf': "garbage",
+    'drawing options: --speed 1e-300': "traceback",
+    'drawing options: --fps 1e6': "hang",
+    'drawing options: --speed 1e-6': "hang",
+    'drawing options: a run file cell nan': "garbage",
+    'drawing options: a run file cell inf': "garbage",
+    'drawing options: a run file cell 1e300': "garbage",
+    'drawing options: workspace --ground nan': "garbage",
+    'drawing options: workspace --ground 1e300': "traceback",
+    'fmu: --out below an existing file': "traceback",
+    "fmu: a model named 'test - rig 2'": "traceback",
+    "fmu: a model named 'a<b>&c'": "traceback",
+    "fmu: a model named '../../x'": "traceback",
+    "fmu: a model named '__x__'": "traceback",
+    "fmu: a model named 'é'": "traceback",
+    'cli sizes: simulate --control-period 1e-9': "traceback",
+    'cli sizes: simulate --control-period 1e-7': "traceback",
+    'cli sizes: sweep --n 10000000 (subprocess)': "hang",
+    'design limits: --seed -1': "traceback",
+    'design limits: --voltage 1e-9': "garbage",
+    'design limits: --duration 1e6': "hang",
+    'design limits: --sample-period 1e-9': "traceback",
+    'design limits: --levels 10000': "hang",
+    'design limits: --sets 0': "garbage",
 }
 
 

@@ -3,6 +3,7 @@
     PYTHONPATH=src python tests/fuzz_report.py            # the CI sample
     REDYN_FUZZ=long PYTHONPATH=src python tests/fuzz_report.py   # every case
     ... fuzz_report.py --list                              # and each bad case
+    ... fuzz_report.py --family toggles --family ...       # only these families
 
 Prints one row per family: how many cases were clean located errors, correct successes,
 and each kind of bad outcome (see ``fuzz_harness``), with the owner branch of the bad
@@ -26,7 +27,8 @@ PER_FAMILY = 3
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
-    cases = sample(families(), PER_FAMILY)
+    chosen = [argv[i + 1] for i, a in enumerate(argv[:-1]) if a == "--family"]
+    cases = [c for c in sample(families(), PER_FAMILY) if not chosen or c.family in chosen]
     counts: dict[str, Counter] = defaultdict(Counter)
     bad, start = [], time.perf_counter()
     for case in cases:

@@ -17,6 +17,7 @@ from redyn.io.files import read_text
 from redyn.io.units import default_scale, split_quantity, to_si
 
 MAX_LENGTH = 1e4                  # m: no machine spans 10 km
+MAX_MAGNITUDE = 1e30              # SI: beyond any quantity of a machine (Pa, N, kg, m^3/(s Pa))
 MAX_MODEL_BYTES = 4 * 1024**2    # a model file is a few kB; 4 MiB leaves room for tables
 
 
@@ -106,22 +107,26 @@ class Reader:
         """A number, "<number> <unit>" or an expression of the parameters, in SI."""
         if isinstance(v, bool) or not isinstance(v, (int, float, str)):
             raise self.error(f"expected a number, found {v!r}", field)
-        if isinstance(v, str):
-            q = split_quantity(v)
-            if q is not None:
-                try:
-                    return to_si(q[0], q[1], dimension)
-                except ValueError as exc:
-                    raise self.error(str(exc), field) from None
+        q = split_quantity(v) if isinstance(v, str) else None
+        if q is not None:
             try:
-                v = float(self.expression(v, field).evaluate(**self.parameters))
-            except ExpressionError as exc:       # "1/0": not finite
+                x = to_si(q[0], q[1], dimension)
+            except ValueError as exc:
                 raise self.error(str(exc), field) from None
-        x = float(v) * default_scale(dimension)
+        else:
+            if isinstance(v, str):
+                try:
+                    v = float(self.expression(v, field).evaluate(**self.parameters))
+                except ExpressionError as exc:       # "1/0": not finite
+                    raise self.error(str(exc), field) from None
+            x = float(v) * default_scale(dimension)
         if not math.isfinite(x):
             raise self.error(f"must be finite, found {v!r}", field)
         if dimension == "length" and abs(x) > MAX_LENGTH:
             raise self.error(f"{x:.6g} m is beyond the {MAX_LENGTH:g} m any machine spans", field)
+        if abs(x) > MAX_MAGNITUDE:      # (its products would overflow in the equations)
+            raise self.error(f"{x:.6g} (SI) is beyond the {MAX_MAGNITUDE:g} any quantity of a "
+                             f"machine reaches, found {v!r}", field)
         return x
 
     def vector(self, v, dimension: str, field: str, size: int = 2) -> np.ndarray:

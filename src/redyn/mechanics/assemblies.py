@@ -7,7 +7,9 @@ within the range, so that branch alone may be the wrong one. ``from_actuator`` o
 machine therefore looks at every assembly (each branch flipped or not: at most
 ``MAX_FLIPS`` flipped at once) and
 
-* with a reference configuration q_r, continues from it: the assembly nearest q_r;
+* with a reference configuration q_r, continues from it: the assembly nearest q_r among
+  those on q_r's side of the toggles (det J of the same sign: it changes sign wherever
+  one branch passes its toggle);
 * without one, returns the only assembly inside the declared range, and raises
   SingularConfigurationError naming the candidates where there are several.
 
@@ -85,7 +87,9 @@ def choose(model, d: np.ndarray, reference: np.ndarray | None) -> np.ndarray:
         raise UnreachableError(f"cylinder lengths d = {d} m cannot be reached by the "
                                "mechanism", None)
     if reference is not None:
-        return min(found, key=lambda q: float(np.linalg.norm(q - reference)))
+        side = _side(model, reference)
+        same = [q for q in found if _side(model, q) == side] or found
+        return min(same, key=lambda q: float(np.linalg.norm(q - reference)))
     within = [q for q in found if inside(model, q)]
     if len(within) > 1:
         shown = " and ".join(_shown(model, q) for q in within)
@@ -95,6 +99,11 @@ def choose(model, d: np.ndarray, reference: np.ndarray | None) -> np.ndarray:
             f"the declared ranges, {shown} ({where}): pass reference= (the configuration to "
             "continue from) to choose", within[0])
     return within[0] if within else found[0]
+
+
+def _side(model, q) -> float:
+    """The sign of det J at q: it changes at every toggle a single branch passes."""
+    return float(np.sign(np.linalg.det(model.kinematics(q)[1])))
 
 
 def _shown(model, q) -> str:
