@@ -234,7 +234,8 @@ def _surface_cases():
     for case in sample(families(), per_family=3):
         marks = ()
         if case.id in KNOWN_BAD:
-            marks = pytest.mark.xfail(strict=False, reason=f"branch {case.owner}: {KNOWN_BAD[case.id]}")
+            marks = pytest.mark.xfail(strict=False,
+                                      reason=f"branch {case.owner}: {KNOWN_BAD[case.id]}")
         out.append(pytest.param(case, id=case.id, marks=marks))
     return out
 

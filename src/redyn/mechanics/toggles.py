@@ -100,7 +100,10 @@ def find_toggles(model) -> tuple[Toggle, ...]:
         series = [(Js[i, c], ("J", i)) for i in range(m)]
         if m == n:
             series.append((dv[0], ("det", 0)))
+        floor = 1e-12 * float(np.max(np.abs(J_ref))) if J_ref.size else 0.0
         for values, tag in series:
+            if tag[0] == "J" and not np.max(np.abs(values)) > floor:
+                continue                    # (rounding noise of an entry that is 0)
             for k in _sign_changes(values):
                 x = _bisect(lambda x, tag=tag: _pick(at(x), tag, c), xs[k], xs[k + 1])
                 Jx = at(x)[0]
@@ -117,7 +120,8 @@ def find_toggles(model) -> tuple[Toggle, ...]:
                     x, value = _golden(lambda x, k=k: at(x)[2][k], xs[j - 1], xs[j + 1])
                     seen = any(t.index == c and abs(t.value - x) <= xs[1] - xs[0] for t in out)
                     if value < TOGGLE_ANGLE and not seen:   # (one toggle seen two ways: once)
-                        out.append(Toggle(coord.name, c, float(x), "dyad", name, lo, hi, _unit(coord)))
+                        out.append(Toggle(coord.name, c, float(x), "dyad", name, lo, hi,
+                                          _unit(coord)))
     return tuple(out)
 
 
