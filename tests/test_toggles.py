@@ -146,3 +146,36 @@ def test_the_command_line_says_it_once_in_its_words(crane, capsys):
     err = capsys.readouterr().err
     assert err.count("redyn: warning:") == 1 and "theta2 = -44.42 deg" in err
     assert "Traceback" not in err and "ToggleWarning" not in err
+
+
+def test_lever_ratio_of_three_cylinders_against_the_svd():
+    import casadi as ca
+
+    from redyn.mechanics.singularity import lever_ratio, lever_ratio_sx
+
+    rng = np.random.default_rng(3)
+    for n in (3, 4):
+        J = ca.SX.sym("J", 3, n)
+        f = ca.Function("ratio", [J], [lever_ratio_sx(J, np.eye(3, n))])
+        for k in range(300):
+            A = rng.normal(size=(3, n)) * rng.uniform(0.01, 10)
+            if k % 2:                    # near a toggle: one row nearly a blend of the others
+                A[2] = 0.7 * A[0] + 0.2 * A[1] + rng.normal(size=n) * 10.0 ** rng.uniform(-12, -2)
+            assert float(f(A)) == pytest.approx(float(lever_ratio(A, np.eye(3, n))),
+                                                abs=1e-12 * np.linalg.norm(A, 2))
+
+
+def test_three_cylinders_at_a_toggle_raise_in_the_compiled_call_too():
+    model = redyn.load_model("excavator")
+    mech = model.mechanism
+    coords = tuple(replace(c, lower=c.lower - 1.2, upper=c.upper + 1.2) for c in mech.coordinates)
+    wide = Model(replace(mech, coordinates=coords))
+    t = next(t for t in wide.toggles if t.kind == "cylinder")
+    q = np.array(mech.q_reference)
+    q[t.index] = t.value
+    qd, f = np.zeros(wide.n), np.full(wide.n_act, 1e4)
+    for _ in range(120):                 # the virtual machine, then the compiled entry
+        with pytest.raises(SingularConfigurationError, match="singular configuration"):
+            wide.forward_dynamics(q, qd, f)
+        assert np.all(np.isfinite(wide.forward_dynamics(q + 0.01, qd, f)))
+    assert wide._fast.get("forward_dynamics") is not None

@@ -74,13 +74,16 @@ def lever_ratio(J, J_ref) -> np.ndarray:
 
 def lever_ratio_sx(J: ca.SX, J_ref: np.ndarray) -> ca.SX | None:
     """``singularity.lever_ratio`` of the symbolic J (m, n) against the number J_ref, in
-    the same closed form for m <= 2 (None for more cylinders: judged in NumPy)."""
+    the same closed form for m <= 2, through the smallest eigenvalue of J Jᵀ for three
+    cylinders (to ~1e-8 of σ_max, ample against SINGULAR), None otherwise (NumPy's)."""
     m, n = J.shape
     scale = float(np.linalg.norm(J_ref, 2)) if J_ref.size else 1.0
     if m == 0 or n == 0:
         return ca.SX(np.inf)
     if m == 1:
         return ca.norm_2(J[0, :].T) / scale
+    if m == 3 and n >= 3:
+        return ca.sqrt(ca.fmax(_smallest_gram_eigenvalue_3(J), 0)) / scale
     if m != 2 or n < 2:
         return None
     minors = [J[0, i] * J[1, j] - J[0, j] * J[1, i] for i in range(n) for j in range(i + 1, n)]
@@ -89,3 +92,31 @@ def lever_ratio_sx(J: ca.SX, J_ref: np.ndarray) -> ca.SX | None:
     spread = ca.sqrt(ca.fmax(frobenius ** 2 - 4 * product ** 2, 0))
     largest = ca.sqrt((frobenius + spread) / 2)
     return ca.if_else(largest > 0, product / largest, 0) / scale
+
+
+def _smallest_gram_eigenvalue_3(J: ca.SX) -> ca.SX:
+    """The smallest eigenvalue λ₃ of G = J Jᵀ for J (3, n), n ≥ 3 (SX), in closed form.
+
+    The trigonometric root of G's characteristic cubic λ³ − e₁λ² + e₂λ − e₃ is refined by
+    λ₃ = e₃ / (e₂ − λ₃(e₁ − λ₃)) (that is λ₃ = λ₁λ₂λ₃ / λ₁λ₂) with e₂ the sum of J's squared
+    2 × 2 minors and e₃ of its squared 3 × 3 minors (Cauchy-Binet): as accurate as the
+    minors near a toggle, where the cubic alone loses half the digits. NaN where G = c I
+    (no spread: the caller's checked path decides)."""
+    n = J.shape[1]
+    G = ca.mtimes(J, J.T)
+    e1 = G[0, 0] + G[1, 1] + G[2, 2]
+    rows = [(0, 1), (0, 2), (1, 2)]
+    cols = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    e2 = ca.sumsqr(ca.vertcat(*[J[a, i] * J[b, j] - J[a, j] * J[b, i]
+                                for a, b in rows for i, j in cols]))
+    e3 = ca.sumsqr(ca.vertcat(*[ca.det(J[:, [i, j, k]]) for i in range(n)
+                                for j in range(i + 1, n) for k in range(j + 1, n)]))
+    q = e1 / 3
+    off = G[0, 1] ** 2 + G[0, 2] ** 2 + G[1, 2] ** 2
+    p = ca.sqrt(((G[0, 0] - q) ** 2 + (G[1, 1] - q) ** 2 + (G[2, 2] - q) ** 2 + 2 * off) / 6)
+    B = (G - q * ca.SX.eye(3)) / p
+    r = ca.fmin(ca.fmax(ca.det(B) / 2, -1), 1)
+    cubic = q + 2 * p * ca.cos(ca.acos(r) / 3 + 2 * np.pi / 3)
+    small = ca.fmax(cubic, 0)
+    refined = e3 / (e2 - small * (e1 - small))
+    return ca.if_else(small < 0.01 * q, refined, cubic)
