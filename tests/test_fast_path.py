@@ -129,7 +129,9 @@ def test_lever_ratio_in_closed_form_equals_numpy():
                 A[1] = A[0] * 2 + (1e-9 if k % 10 else 0.0)      # near and at a toggle
             assert float(f(A)) == pytest.approx(float(lever_ratio(A, J_ref)), rel=1e-7,
                                                 abs=1e-12)
-    assert lever_ratio_sx(ca.SX.sym("J", 3, 3), np.eye(3)) is None     # NumPy's SVD there
+    # three cylinders: the closed form of test_toggles.py; four: NumPy's SVD
+    assert lever_ratio_sx(ca.SX.sym("J", 3, 3), np.eye(3)) is not None
+    assert lever_ratio_sx(ca.SX.sym("J", 4, 4), np.eye(4)) is None
 
 
 def test_threads_give_the_serial_results(forging_pair):
