@@ -61,3 +61,14 @@ def _safe(inp, x):
         return float(inp.evaluate(np.array([x]))[0])
     except redyn.errors.RedynError:
         return np.nan
+
+
+def test_in_a_sweep_the_same_failure_is_failed_with_its_series(model):
+    r = redyn.sweep(model, parameters={"c": [0.5, 5.0]}, inputs={"lift": "-4 + 1/(c - t)"},
+                    duration=1.0, workers=0, series=True, reference=False)
+    assert list(r.status) == ["failed", "ok"]
+    assert "t = 0.5" in r["message"][0] and "input 'lift'" in r["message"][0]
+    kept = ~np.isnan(r.d[0, :, 0])
+    assert r.t[kept][-1] == pytest.approx(0.49) and np.all(np.isfinite(r.d[1]))
+    alone = redyn.simulate(model, inputs={"lift": "-4 + 1/(0.5 - t)"}, duration=0.49)
+    assert np.allclose(r.d[0][kept], alone.d, rtol=1e-6, atol=1e-9)
