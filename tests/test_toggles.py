@@ -179,3 +179,16 @@ def test_three_cylinders_at_a_toggle_raise_in_the_compiled_call_too():
             wide.forward_dynamics(q, qd, f)
         assert np.all(np.isfinite(wide.forward_dynamics(q + 0.01, qd, f)))
     assert wide._fast.get("forward_dynamics") is not None
+
+
+def test_actuator_space_only_on_the_reference_assembly(crane):
+    model, _, _ = crane
+    q = np.radians([30.0, -80.0])              # one configuration inside the range: as before
+    d, dd = model.to_actuator(q, [0.1, 0.2])
+    D_d, _, _ = model.actuator_space(d, dd)
+    M = model.joint_space(q, [0.1, 0.2])[0]
+    Jinv = np.linalg.inv(model.kinematics(q)[1])
+    assert np.allclose(D_d, Jinv.T @ M @ Jinv, rtol=1e-9)
+    d, dd = model.to_actuator(np.radians([30.0, -43.212]), [0.1, 0.2])
+    with pytest.raises(SingularConfigurationError, match="reference="):
+        model.actuator_space(d, dd)                 # reached twice inside the range

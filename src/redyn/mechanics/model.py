@@ -132,8 +132,8 @@ class Model:
         """(q (n,) rad, q̇ (n,) rad/s) for cylinder lengths d (m,) in m and velocities
         ḋ (m,) in m/s; fully actuated machines only, on the branch of the reference
         configuration — or, where a toggle lies inside the declared range (``toggles``),
-        the configuration nearest ``reference`` (n,) rad, the one inside the range without
-        it (``assemblies.py``). Raises UnreachableError or SingularConfigurationError (also
+        the one on the side of the toggles of ``reference`` (n,) rad (continuing from it),
+        and without one the only one inside the range (``assemblies.py``). Raises UnreachableError or SingularConfigurationError (also
         where d is reached twice inside the range and no reference is given)."""
         self._require_actuator_space()
         if reference is None and not self.toggles:
@@ -211,7 +211,7 @@ class Model:
 
     @cached_property
     def _fd_lever(self) -> ca.Function:
-        """(q̈, lever ratio of J) at (q, q̇, f); J itself (row-major) for more than two
+        """(q̈, lever ratio of J) at (q, q̇, f); J itself (row-major) for more than three
         cylinders, whose ratio is NumPy's (``singularity.lever_ratio``)."""
         s = self.symbolic
         lever = lever_ratio_sx(s.J, self._J_reference)
@@ -246,12 +246,22 @@ class Model:
 
     def actuator_space(self, d, ddot):
         """(D_d (m, m) kg, C_d ḋ (m,) N, G_d (m,) N) of D_d d̈ + C_d ḋ + G_d = f (eq. 15)
-        at d (m,) in m, ḋ (m,) in m/s (fully actuated machines)."""
+        at d (m,) in m, ḋ (m,) in m/s (fully actuated machines), on the assembly of the
+        reference configuration; where a toggle lies inside the declared range, d must
+        be reached there alone (else SingularConfigurationError: use ``joint_space``)."""
         self._require_actuator_space()
-        fast = self._fast.get("actuator_space")
-        if fast is not None:
-            return fast(d, ddot)
+        if not self.toggles:
+            fast = self._fast.get("actuator_space")
+            if fast is not None:
+                return fast(d, ddot)
         q, _ = self.from_actuator(d, ddot)
+        if self.toggles and not np.allclose(q, np.array(self._inv(np.asarray(d, float))).ravel(),
+                                            rtol=0, atol=1e-9):
+            raise SingularConfigurationError(
+                f"d = {np.asarray(d, float)} m is reached inside the declared range on the "
+                "other side of a toggle, where the actuator-space form (eq. 15) of the "
+                "reference's assembly does not hold: use joint_space at "
+                f"q = {np.round(q, 6)} rad", q)
         out = [np.array(x) for x in self._act(_as_vector(d, self.n_act, "d"),
                                               _as_vector(ddot, self.n_act, "ddot"))]
         return _finite((out[0], out[1].ravel(), out[2].ravel()), "actuator-space dynamics", q)
