@@ -107,6 +107,8 @@ def _side(model, q) -> float:
 
 
 def _shown(model, q) -> str:
-    parts = [f"{c.name} = {np.degrees(x):.4g} deg" for c, x in
-             zip(model.mechanism.coordinates, q)]
+    from redyn.mechanics.toggles import unit
+
+    parts = [f"{c.name} = {np.degrees(x):.4g} deg" if unit(c) == "deg" else
+             f"{c.name} = {x:.4g} m" for c, x in zip(model.mechanism.coordinates, q)]
     return "(" + ", ".join(parts) + ")"

@@ -61,7 +61,8 @@ class Toggle:
                 "needs a reference there)")
 
 
-def _unit(coord) -> str:
+def unit(coord) -> str:
+    """"deg" for an angle coordinate, "m" for a sliding one (a ``kind`` naming it so)."""
     kind = str(getattr(coord, "kind", "") or "")
     return "m" if kind in ("prismatic", "slider", "sliding", "length") else "deg"
 
@@ -110,7 +111,7 @@ def find_toggles(model) -> tuple[Toggle, ...]:
                 if lever_ratio(Jx, J_ref) < SINGULAR and not _near(lever, x, xs):
                     i = int(np.argmin(np.abs(Jx[:, c]))) if tag[0] == "det" else tag[1]
                     lever[x] = Toggle(coord.name, c, float(x), "cylinder", model.actuator_names[i],
-                                      lo, hi, _unit(coord))
+                                      lo, hi, unit(coord))
         out += lever.values()
         for k, name in enumerate(dyads):
             angle = np.degrees(mv[k])
@@ -121,7 +122,7 @@ def find_toggles(model) -> tuple[Toggle, ...]:
                     seen = any(t.index == c and abs(t.value - x) <= xs[1] - xs[0] for t in out)
                     if value < TOGGLE_ANGLE and not seen:   # (one toggle seen two ways: once)
                         out.append(Toggle(coord.name, c, float(x), "dyad", name, lo, hi,
-                                          _unit(coord)))
+                                          unit(coord)))
     return tuple(out)
 
 
