@@ -61,7 +61,8 @@ class Toggle:
                 "needs a reference there)")
 
 
-def _unit(coord) -> str:
+def unit(coord) -> str:
+    """"deg" for an angle coordinate, "m" for a sliding one (a ``kind`` naming it so)."""
     kind = str(getattr(coord, "kind", "") or "")
     return "m" if kind in ("prismatic", "slider", "sliding", "length") else "deg"
 
@@ -100,14 +101,17 @@ def find_toggles(model) -> tuple[Toggle, ...]:
         series = [(Js[i, c], ("J", i)) for i in range(m)]
         if m == n:
             series.append((dv[0], ("det", 0)))
+        floor = 1e-12 * float(np.max(np.abs(J_ref))) if J_ref.size else 0.0
         for values, tag in series:
+            if tag[0] == "J" and not np.max(np.abs(values)) > floor:
+                continue                    # (rounding noise of an entry that is 0)
             for k in _sign_changes(values):
                 x = _bisect(lambda x, tag=tag: _pick(at(x), tag, c), xs[k], xs[k + 1])
                 Jx = at(x)[0]
                 if lever_ratio(Jx, J_ref) < SINGULAR and not _near(lever, x, xs):
                     i = int(np.argmin(np.abs(Jx[:, c]))) if tag[0] == "det" else tag[1]
                     lever[x] = Toggle(coord.name, c, float(x), "cylinder", model.actuator_names[i],
-                                      lo, hi, _unit(coord))
+                                      lo, hi, unit(coord))
         out += lever.values()
         for k, name in enumerate(dyads):
             angle = np.degrees(mv[k])
@@ -117,7 +121,8 @@ def find_toggles(model) -> tuple[Toggle, ...]:
                     x, value = _golden(lambda x, k=k: at(x)[2][k], xs[j - 1], xs[j + 1])
                     seen = any(t.index == c and abs(t.value - x) <= xs[1] - xs[0] for t in out)
                     if value < TOGGLE_ANGLE and not seen:   # (one toggle seen two ways: once)
-                        out.append(Toggle(coord.name, c, float(x), "dyad", name, lo, hi, _unit(coord)))
+                        out.append(Toggle(coord.name, c, float(x), "dyad", name, lo, hi,
+                                          unit(coord)))
     return tuple(out)
 
 
