@@ -13,49 +13,8 @@ from matrix_cells import GROUPS, machines, meaningless, run_cell
 FMI3_IN_CI = ("forging_manipulator", "counterbalance_boom")
 FULL = os.environ.get("REDYN_MATRIX") == "full"
 
-#: Cells a colleague's branch is fixing today (issue 22): expected to fail until merged.
-#: {(machine or "*", capability): "<branch>: what"}; the integrator removes them.
-_UNDER = ("luffing_boom", "rope_crane")
-_CONTROL = {
-    **{(m, c): "control: closed loops, trim, feedforward of underactuated machines (joint "
-       "space)" for m in _UNDER for c in ("closed loop PI", "closed loop model-based",
-                                          "closed loop Python", "trim + linearize",
-                                          "feedforward")},
-    **{("excavator_arm", c): "control: trim finds no operating point at rest (a robust "
-       "solve)" for c in ("closed loop PI", "closed loop model-based",
-                          "closed loop Python", "trim + linearize")},
-    **{("load_sensing_arm", c): "control: the closed loop drops the file's "
-       "initial_pressures; trim/feedforward refuse a supply with a state"
-       for c in ("closed loop PI", "closed loop model-based", "closed loop Python",
-                 "trim + linearize", "feedforward")},
-    **{("knuckle_crane", c): "control: PI rings; trim/feedforward refuse pump supplies, "
-       "4/3 valves and spools" for c in ("closed loop PI", "closed loop model-based",
-                                         "trim + linearize", "feedforward")},
-    **{("counterbalance_boom", c): "control: trim/feedforward cannot invert a "
-       "counterbalance valve" for c in ("closed loop model-based", "trim + linearize",
-                                        "feedforward")},
-    **{("double_rod_crane", c): "control: PI oscillates; servo valves and spool dynamics "
-       "refused by trim/feedforward" for c in ("closed loop PI", "closed loop model-based",
-                                              "trim + linearize", "feedforward")},
-    **{("crane_circuit", c): "control: PI/model-based oscillate; trim refuses 4/3 valves"
-       for c in ("closed loop PI", "closed loop model-based", "trim + linearize")},
-    ("excavator", "closed loop PI"): "control: the fixed PI leaves 4 mm after 0.9 s "
-                                     "(gains tuned on the forging manipulator)",
-}
-_FMU = {(m, c): "fmu: the FMU export knows the paper's circuit only" for m in
-        ("knuckle_crane", "load_sensing_arm", "double_rod_crane", "rope_crane",
-         "crane_circuit") for c in ("FMU 2 CS", "FMU 2 ME", "FMU 3 CS", "FMU 3 ME")}
-_SURFACES = {
-    **{(m, "design-experiment"): "surfaces: design-experiment ignores initial_pressures "
-       "('has no [experiment]')" for m in ("knuckle_crane", "load_sensing_arm",
-                                          "crane_circuit")},
-    ("excavator", "design-experiment"): "surfaces: no feasible plan past segment 1 at the "
-                                        "default limits",
-    **{(m, "design-experiment"): "surfaces: design of underactuated machines" for m in _UNDER},
-    ("counterbalance_boom", "workspace"): "surfaces: a one-coordinate machine's working "
-                                          "range is a curve: draw it instead of refusing",
-}
-PENDING: dict[tuple[str, str], str] = {**_CONTROL, **_FMU, **_SURFACES}
+#: Cells expected to fail for now: {(machine or "*", capability): "why"} (xfail, not strict).
+PENDING: dict[tuple[str, str], str] = {}
 
 
 def pending(name: str, capability: str) -> str | None:

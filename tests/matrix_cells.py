@@ -220,8 +220,8 @@ def trim_linearize(name, work):
         zp, zm = z.copy(), z.copy()
         zp[j] += h
         zm[j] -= h
-        col = (np.ravel(system.rhs(0, zp, op.u, p))
-               - np.ravel(system.rhs(0, zm, op.u, p))) / (2 * h)
+        col = (np.array(system.rhs(0, zp, op.u, p)).ravel()
+               - np.array(system.rhs(0, zm, op.u, p)).ravel()) / (2 * h)
         scale = np.abs(L.A[:, j]).max() + 1e-12
         assert np.abs(col - L.A[:, j]).max() < 1e-4 * scale, f"A[:, {j}] off"
     return f"trimmed at rest, A ({len(z)}×{len(z)}) = finite differences"
