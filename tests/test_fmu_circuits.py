@@ -407,8 +407,9 @@ def test_built_in_machines_export_and_co_simulate(name, tmp_path, shared_cache):
 
 
 def test_a_file_without_experiment_starts_at_rest_at_its_reference(tmp_path, shared_cache):
-    """No [experiment]: at rest at the reference configuration, rod pressures a tenth of
-    the supply's highest pressure, caps from the balance, the supply at rest."""
+    """No [experiment]: at rest at the reference configuration by the one rule of
+    plant.initial_state (the back pressure 2 MPa, the holding side from the balance), the
+    supply at rest."""
     text = (DATA / "fmu_crane_pump.toml").read_text()
     path = tmp_path / "no_experiment.toml"
     path.write_text(text[:text.index("[experiment]")])
@@ -419,6 +420,7 @@ def test_a_file_without_experiment_starts_at_rest_at_its_reference(tmp_path, sha
     inst.initialize()
     z = inst.get([f"z.{s}" for s in system.state_names()])
     inst.free()
-    want = system.equilibrium(model.mechanism.q_reference,
-                              0.1 * system._supply(None).highest_pressure())
+    from redyn.plant.initial_state import initial_state
+
+    want = initial_state(system, q=model.mechanism.q_reference).z
     np.testing.assert_allclose(z, want, rtol=1e-12, atol=1e-9)

@@ -4,9 +4,11 @@ the tunable parameters p, for every circuit a model file can describe.
 The initial state follows ``HydraulicSystem.experiment_state`` (what ``redyn.simulate``
 starts from), in one of two modes fixed by the model file's ``[experiment]``:
 
-* "balance" (``initial_rod_pressure``, and a file without ``[experiment]``): at rest at q
-  with rod pressures p_rod, the cap pressures from the static balance A1 P1 − A2 P2 = f,
-  Jᵀ f = G (f by least squares for an underactuated machine, whose residual must vanish);
+* "balance" (``initial_rod_pressure``, and a file without ``[experiment]``): at rest at q,
+  the rule of ``plant.initial_state``: the non-holding chamber at the back pressure p_rod,
+  the holding one from the static balance A1 P1 − A2 P2 = f, Jᵀ f = G (f by least squares
+  for an underactuated machine, whose residual must vanish); a cylinder whose cap would
+  fall below P_T + MIN_PRESSURE pulls, and its rod side holds;
 * "given" (``initial_pressures``): both chamber pressures and the joint velocities q̇ given.
 
 Spool states start closed and at rest; a supply whose pressure is a state starts at
@@ -27,6 +29,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from redyn.hydraulics.pump_relief import RELIEF_BAND
+from redyn.plant.initial_state import MIN_PRESSURE
 from redyn.plant.system import HydraulicSystem
 
 MODES = ("balance", "given")
@@ -116,16 +119,25 @@ def initial_function(system: HydraulicSystem, name: str) -> ca.Function:
         residual = ca.norm_2(ca.mtimes(J.T, f) - G)
         areas = [(a.hydraulics.area_cap, a.hydraulics.area_rod)
                  for a in model.mechanism.actuators.values()]
-        p_cap = ca.vertcat(*[(f[i] + a2 * p_rod[i]) / a1 for i, (a1, a2) in enumerate(areas)])
+        # the holding chamber from the balance, the other at p_rod (the back pressure); a
+        # cap below P_T + MIN_PRESSURE pulls: the rod side holds (plant/initial_state.py)
+        low = _par(system)["tank_pressure"] + MIN_PRESSURE
+        caps, rods = [], []
+        for i, (a1, a2) in enumerate(areas):
+            cap = (f[i] + a2 * p_rod[i]) / a1
+            pull = cap < low
+            caps.append(ca.if_else(pull, p_rod[i], cap))
+            rods.append(ca.if_else(pull, (a1 * p_rod[i] - f[i]) / a2, p_rod[i]))
+        p_cap, p_rod_used = ca.vertcat(*caps), ca.vertcat(*rods)
         qdot_used = ca.DM.zeros(n)
     else:
-        p_cap, residual, qdot_used = p_cap_in, ca.SX(0), qdot
+        p_cap, p_rod_used, residual, qdot_used = p_cap_in, p_rod, ca.SX(0), qdot
     scale = ca.fmax(1, ca.norm_2(G))
     if system.coordinates == "actuator":
         ddot = ca.mtimes(J, qdot_used)
-        z = ca.vertcat(*[ca.vertcat(d[i], ddot[i], p_cap[i], p_rod[i]) for i in range(m)])
+        z = ca.vertcat(*[ca.vertcat(d[i], ddot[i], p_cap[i], p_rod_used[i]) for i in range(m)])
     else:
-        z = ca.vertcat(q, qdot_used, *[ca.vertcat(p_cap[i], p_rod[i]) for i in range(m)])
+        z = ca.vertcat(q, qdot_used, *[ca.vertcat(p_cap[i], p_rod_used[i]) for i in range(m)])
     n_tail = system.n_z - z.shape[0]          # spool states (closed, at rest), p_supply
     has_supply = "p_supply" in system.state_names()
     z = ca.vertcat(z, ca.DM.zeros(n_tail - has_supply), *([p_supply] if has_supply else []))

@@ -34,6 +34,7 @@ from redyn.export.fmu.initial import initial_mode, supply_pressures
 from redyn.mechanics import mechanism
 from redyn.mechanics.mechanism import FRACTION, NON_NEGATIVE, SIGNED_FRACTION, UNIT_INTERVAL
 from redyn.plant.compile import state_scale
+from redyn.plant.initial_state import BACK_PRESSURE
 from redyn.plant.simulator import MIN_RTOL
 from redyn.plant.strokes import check_dead_volumes
 from redyn.plant.system import UNITS as PARAMETER_UNITS
@@ -238,7 +239,8 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
         p_cap0, p_rod0 = exp.initial_pressures
         qdot0 = np.zeros(model.n) if exp.initial_velocity is None else exp.initial_velocity
     else:
-        p_rod0 = np.broadcast_to(exp.initial_rod_pressure if exp else 0.1 * highest,
+        p_rod0 = np.broadcast_to(exp.initial_rod_pressure if exp is not None and
+                                 exp.initial_rod_pressure is not None else BACK_PRESSURE,
                                  (model.n_act,))
     coords = {c.name: c for c in mech.coordinates}
     out: list[Variable] = []
@@ -287,8 +289,10 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
     for a, value in zip(system.actuator_names, p_rod0):
         add(f"initial.p_rod_{a}", "initial", "parameter", "fixed", "exact", "Pa",
             f"initial rod-side pressure of '{a}' (absolute)" + (
-                "" if given else "; at rest, the cap side follows from the static balance "
-                "A1 P1 - A2 P2 = f, J^T f = G"), start=float(value), minimum=TINY)
+                "" if given else "; at rest the back pressure: the cap side follows from "
+                "the static balance A1 P1 - A2 P2 = f, J^T f = G, or, where the cylinder "
+                "pulls, the cap is at it and the rod side holds (redyn.plant.initial_state)"),
+            start=float(value), minimum=TINY)
     if has_supply:
         ps0 = exp.initial_supply_pressure if exp else None
         add("initial.p_supply", "initial", "parameter", "fixed", "exact", "Pa",
