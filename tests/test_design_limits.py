@@ -79,24 +79,45 @@ def test_initial_pressures_start_at_rest_with_their_rod_pressures(shared_cache):
 
 
 def test_the_excavator_starts_inside_the_limits_and_finds_a_plan(shared_cache):
-    """The file's start leaves the arm's cap at 0.18 MPa, below the 0.2 MPa floor: no
-    plan was found beyond segment 1. Now the lower chambers start at a back pressure,
-    the balance holds the load, and a plan exists."""
+    """At the file's start (rod sides at 3 MPa) the arm's cap held at 0.18 MPa, below the
+    0.2 MPa floor: no plan beyond segment 1. Now the plan starts as every command does
+    (plant/initial_state.py: the pulling arm's cap at the back pressure, the rod side from
+    the balance), inside the limits, and a plan exists."""
     ex = redyn.load_model("excavator")
     pm = _plan_model(ex)
     lim = resolve_limits(ex, DesignLimits(), pm, None)
-    before = pm.rest_pressures()
-    assert before[0].min() < lim["pressure_floor"]
-    text = plan_start(pm, pm, lim, PLAN_PRESSURE_MARGIN)
     p_cap, p_rod = pm.rest_pressures()
-    assert "back pressure" in text and min(p_cap.min(), p_rod.min()) >= 0.22e6
+    assert min(p_cap.min(), p_rod.min()) >= lim["pressure_floor"] + PLAN_PRESSURE_MARGIN
     A = np.array([[a.hydraulics.area_cap, a.hydraulics.area_rod]
                   for a in ex.mechanism.actuators.values()])
-    np.testing.assert_allclose(A[:, 0] * p_cap - A[:, 1] * p_rod,       # same G_d held
-                               A[:, 0] * before[0] - A[:, 1] * before[1], rtol=1e-9)
+    names = pm.system.state_names()
+    z = pm.system.equilibrium(ex.mechanism.experiment.initial_q, 3e6, pm.p_nominal)
+    file_cap, file_rod = ([z[names.index(f"{c}_{a}")] for a in ex.actuator_names]
+                          for c in ("p_cap", "p_rod"))
+    assert min(file_cap) < lim["pressure_floor"]               # the file's own start
+    np.testing.assert_allclose(A[:, 0] * p_cap - A[:, 1] * p_rod,      # the same load held
+                               A[:, 0] * np.array(file_cap) - A[:, 1] * np.array(file_rod),
+                               rtol=1e-9)
+    assert "static balance" in plan_start(pm, pm, lim, PLAN_PRESSURE_MARGIN)
     design = design_experiment(ex, 1.0, sets=1)
-    assert design.limits_ok and "back pressure" in design.start
-    assert np.isfinite(design.criterion_value)
+    assert design.limits_ok and np.isfinite(design.criterion_value)
+
+
+def test_a_start_below_the_floor_is_raised_to_a_back_pressure(shared_cache):
+    """A pressure floor above the start's lower chambers: each lower chamber starts at a
+    back pressure above the floor, the other from the balance (the load held the same)."""
+    ex = redyn.load_model("excavator")
+    pm = _plan_model(ex)
+    lim = resolve_limits(ex, DesignLimits(pressure_floor=4e6), pm, None)
+    before = pm.rest_pressures()
+    assert min(before[0].min(), before[1].min()) < 4e6
+    text = plan_start(pm, pm, lim, PLAN_PRESSURE_MARGIN)
+    p_cap, p_rod = pm.rest_pressures()
+    assert "back pressure" in text and min(p_cap.min(), p_rod.min()) >= 4.02e6
+    A = np.array([[a.hydraulics.area_cap, a.hydraulics.area_rod]
+                  for a in ex.mechanism.actuators.values()])
+    np.testing.assert_allclose(A[:, 0] * p_cap - A[:, 1] * p_rod,
+                               A[:, 0] * before[0] - A[:, 1] * before[1], rtol=1e-9)
 
 
 def test_the_binding_limit_is_named_with_its_amount(forging, shared_cache):

@@ -43,8 +43,8 @@ def plan_start(pm: PlanModel, planner: PlanModel, lim, margin: float) -> str:
     def words(pc, pr):
         return ", ".join(f"{a} {c / 1e6:.3g}/{r / 1e6:.3g} MPa" for a, c, r in zip(acts, pc, pr))
     if np.all((p_cap >= lo) & (p_rod >= lo) & (p_cap <= hi) & (p_rod <= hi)):
-        return (f"at rest in static balance with the model's rod pressures (cap/rod "
-                f"{words(p_cap, p_rod)})")
+        return (f"at rest in static balance, as every command starts (plant/initial_state"
+                f".py; cap/rod {words(p_cap, p_rod)})")
     back = np.maximum(p_rod, lo + margin)
     before = words(p_cap, p_rod)
     for plan in {id(pm): pm, id(planner): planner}.values():
