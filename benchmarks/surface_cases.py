@@ -125,8 +125,10 @@ def cases(f: dict[str, str], http_port: int, bare: str) -> list[tuple[str, str, 
             ("design-experiment succeeds quietly", "succeed", ["design-experiment"]),
             ("design-experiment a file with initial_pressures", "succeed",
              ["design-experiment", "tests/data/crane_circuit.toml"])]
+    gallery = sorted(str(p) for p in Path("src/redyn/models/gallery").glob("*.toml"))
     for m in ("forging_manipulator", "excavator", "excavator_arm", "wheel_loader",
-              "luffing_boom", "tests/data/crane_circuit.toml", "tests/data/slider_machine.toml"):
+              "loader_crane", "luffing_boom", "tests/data/crane_circuit.toml",
+              "tests/data/slider_machine.toml", *gallery):
         out.append((f"design at its defaults: {m}", "design", ["design-experiment", m]))
     return out
 
