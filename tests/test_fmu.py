@@ -306,7 +306,7 @@ def test_rejected_values_are_logged_by_name(built, version):
                          ({"initial.q_theta1": np.radians(60.0)},
                           ["initial.q_theta1 = 60 deg"]),
                          ({"initial.q_theta1": np.radians(-60.0)},
-                          ["'lift'", "cap pressure of -5.4", "initial.p_rod_lift"])]:
+                          ["'horizontal'", "outside its stroke", "initial.q_theta1 = -60 deg"])]:
         inst = Instance(unzipped, "cs")
         with pytest.raises(FMICallException):
             inst.initialize(start)
