@@ -22,6 +22,7 @@ steady position). A supply with a pressure state and a servo valve are refused b
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
@@ -38,6 +39,7 @@ from redyn.hydraulics import PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
 from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
+from redyn.native.function import NativeFunction
 from redyn.plant.system import HydraulicSystem
 
 
@@ -90,15 +92,50 @@ class FeedforwardResult:
         return path
 
 
+_INVERSE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # system -> compiled
+
+
+def _inverse_dynamics(system: HydraulicSystem):
+    """(f(d, ḋ, d̈, p) -> D_d d̈ + C_d ḋ + G_d, its compiled NativeFunction or None),
+    once per system."""
+    if system not in _INVERSE:
+        s = system.symbolic
+        a = ca.SX.sym("a", system.n_act)
+        f = ca.Function("inverse_dynamics", [s.d_sym, s.ddot_sym, a, system.p],
+                        [ca.mtimes(s.D_d, a) + s.Cd_dd + s.G_d])
+        try:
+            native = NativeFunction(f)
+        except RuntimeError:            # no compiler: CasADi's virtual machine
+            native = None
+        _INVERSE[system] = (f, native)
+    return _INVERSE[system]
+
+
+_STARTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # system -> {key: z}
+
+
+def _trimmed(system: HydraulicSystem, d, dd, p) -> np.ndarray:
+    """``trim(system, d, dd, p).z``, remembered per system for a repeated run (the trim
+    is tens of ms; a refusal is not remembered)."""
+    starts = _STARTS.setdefault(system, {})
+    key = b"".join(np.asarray(a, float).tobytes() for a in (d, dd, p))
+    if key not in starts:
+        if len(starts) > 64:
+            starts.clear()
+        starts[key] = trim(system, d, dd, p).z
+    return starts[key].copy()
+
+
 def _forces(system: HydraulicSystem, p, d, dd, ddd) -> np.ndarray:
     """f (N, m) = D_d d̈ + C_d ḋ + G_d along the samples (eq. 15), with the inertial
-    parameters of p (n_p,)."""
-    s = system.symbolic
-    a = ca.SX.sym("a", system.n_act)
-    f = ca.Function("inverse_dynamics", [s.d_sym, s.ddot_sym, a, system.p],
-                    [ca.mtimes(s.D_d, a) + s.Cd_dd + s.G_d])
-    out = np.array(f.map(len(d))(d.T, dd.T, ddd.T, ca.repmat(ca.DM(p), 1, len(d)))).T
-    return out
+    parameters of p (n_p,): looped in C (compiled once per system), else the virtual
+    machine's map."""
+    f, native = _inverse_dynamics(system)
+    if native is not None:
+        return native.batch(d, dd, ddd, np.broadcast_to(np.asarray(p, float),
+                                                        (len(d), len(p))))
+    mapped = f.map("inverse_dynamics_map", "serial", len(d), [3], [])
+    return np.array(mapped(d.T, dd.T, ddd.T, ca.DM(p))).T
 
 
 def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=None, *,
@@ -143,7 +180,7 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
                              f"[hydraulics.fluid] kind = {mech.supply.fluid.kind!r} is not")
     f = _forces(system, pv, d, dd, ddd)
     try:                         # the steady state at t[0] (at rest: the trimmed hold)
-        z_start = trim(system, d[0], dd[0], pv).z
+        z_start = _trimmed(system, d[0], dd[0], pv)
     except InputError:           # beyond the valve already: rod pressures of 2 MPa
         h = [a.hydraulics for a in mech.actuators.values()]
         z_start = np.ravel([[0, 0, (f[0, i] + x.area_rod * 2e6) / x.area_cap, 2e6]

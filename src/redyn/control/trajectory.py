@@ -17,6 +17,7 @@ import casadi as ca
 import numpy as np
 from scipy.interpolate import make_interp_spline, make_smoothing_spline
 
+from redyn.control.vectorized import vectorized
 from redyn.errors import InputError, SingularConfigurationError
 from redyn.mechanics.model import Model
 from redyn.plant.inputs import TableInput, as_input
@@ -38,8 +39,9 @@ class Trajectory:
         cols = [[], [], [], []]
         for piece in self.pieces:
             if isinstance(piece, ca.Function):
-                out = piece.map(len(t))(t[None, :])
-                vals = [np.array(o).ravel() for o in out]
+                fast = vectorized(piece)            # NumPy on all samples at once
+                vals = fast(t) if fast is not None else [
+                    np.array(o).ravel() for o in piece.map(len(t))(t[None, :])]
             else:
                 vals = [piece(t, nu=k) for k in range(ORDER + 1)]
             for k in range(ORDER + 1):

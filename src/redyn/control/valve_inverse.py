@@ -30,6 +30,7 @@ from scipy.optimize import brentq
 from redyn.errors import InputError
 from redyn.hydraulics.valve import PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
+from redyn.native.march import march as native_march
 
 
 def signed_sqrt(dp, dp_lam):
@@ -89,7 +90,7 @@ def _smin(a: float, b: float, w: float) -> float:
 
 
 def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct, beta, ps,
-                      pt, p0):
+                      pt, p0, compiled: bool = True):
     """(u, P1, P2, flags) along the samples t (N,) for the pressure-compensated valve:
     backward Euler in the chamber pressures, per step the opening s = p(σ) ∈ [0, 1] and
     the rod pressure P2 from the two chamber balances (the force balance giving P1):
@@ -100,7 +101,8 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     D1, D2: the net inflows the cap and the rod chamber need (displacement, leakage and
     compression (V/β)(P − P_prev)/h); one scalar root (Brent) in P2 per branch; the branch
     with s ≥ 0 is taken (the previous one when both are). p0 = (P1, P2) at t[0] (Pa),
-    the steady state there (``trim``)."""
+    the steady state there (``trim``). The march runs in C (``native/march.c``, the same
+    arithmetic step for step) unless ``compiled`` is False or no compiler works."""
     g1, g2 = v.gain_cap, v.gain_rod
     if g1.deadband != g2.deadband or g1.coefficients != g2.coefficients:
         raise InputError("feedforward: the two flow gains of a valve must share their "
@@ -109,6 +111,21 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     x0, c = float(g1.deadband), g1.coefficients
     dl, band, dP = v.dp_laminar, v.saturation_band, v.compensator_dp
     G1, G2 = float(g1.gmax) * k, float(g2.gmax) * k
+    out = native_march(t, F, dd, V1, V2, [A1, A2, ct, beta, ps, pt, G1, G2, dl, band, dP,
+                                          *p0]) if compiled else None
+    P1, P2, S, sign = out if out is not None else _march(t, F, dd, V1, V2, A1, A2, ct, beta,
+                                                          ps, pt, p0, G1, G2, dl, band, dP)
+    S[0], sign[0] = S[1], sign[1]
+    sigma = _sigma(c, S)
+    x_v = np.where(S > 0, sign * (x0 + (1 - x0) * sigma), 0.0)
+    p_in = np.where(sign > 0, P1, P2)
+    flags = {"valve": S > 1, "supply": ps - p_in < dP}
+    return x_v / v.valve_gain, P1, P2, flags
+
+
+def _march(t, F, dd, V1, V2, A1, A2, ct, beta, ps, pt, p0, G1, G2, dl, band, dP):
+    """(P1, P2, S, sign) (N,): the march of ``march_compensated`` in Python (the fallback
+    without a C compiler, and the independent path of ``native/march.c``'s tests)."""
     N = len(t)
     P1, P2, S, sign = np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)
     P1[0], P2[0] = p0
@@ -157,12 +174,7 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
         pick = pick or min(found, key=lambda f: f[3])
         sign[j], P1[j], P2[j], S[j] = pick
         prev = pick[0]
-    S[0], sign[0] = S[1], sign[1]
-    sigma = _sigma(c, S)
-    x_v = np.where(S > 0, sign * (x0 + (1 - x0) * sigma), 0.0)
-    p_in = np.where(sign > 0, P1, P2)
-    flags = {"valve": S > 1, "supply": ps - p_in < dP}
-    return x_v / v.valve_gain, P1, P2, flags
+    return P1, P2, S, sign
 
 
 def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
