@@ -23,7 +23,7 @@ import math
 import time
 import weakref
 from collections.abc import Callable, Mapping
-from dataclasses import replace
+from dataclasses import is_dataclass, replace
 from typing import NamedTuple
 
 import casadi as ca
@@ -107,6 +107,17 @@ class _Loop:
             if len(self.tunings) > 64:
                 self.tunings.clear()
             self.tunings[key] = tune(self.system, z0, u0, p, T, fraction)
+        return self.tunings[key]
+
+    def compiled_loop(self, ctrl, n_law: int):
+        """The plant's SampledLoop with ``ctrl``'s law compiled in, remembered per
+        controller (its gains are parameters: a tuned or repeated run builds nothing)."""
+        if not is_dataclass(ctrl):          # (another kind of law: built each time)
+            return self.plant.sampled_loop(self.controller_function(ctrl, n_law))
+        key = ("loop", type(ctrl).__module__, type(ctrl).__qualname__, repr(replace(ctrl, **{
+            k: None for k in ("kp", "ki", "kd") if hasattr(ctrl, k)})), n_law)
+        if key not in self.tunings:
+            self.tunings[key] = self.plant.sampled_loop(self.controller_function(ctrl, n_law))
         return self.tunings[key]
 
     def controller_function(self, ctrl, n_law: int) -> ca.Function:
@@ -232,8 +243,7 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     if builtin:       # the valve gain and deadband of every valve kind, by the same names
         cp_law = ctrl.parameters(m, {**pars, **valve_numbers(system, p)},
                                  system.actuator_names, T)
-        fn = loop.controller_function(ctrl, len(cp_law))
-        sampled = plant.sampled_loop(fn)
+        sampled = loop.compiled_loop(ctrl, len(cp_law))
         prepared = time.perf_counter()
         xc0 = bumpless(cp_law, m, u0)
         status, X, U, _, stats = sampled.run(x0, p, R[:-1], np.concatenate([quant, cp_law]),

@@ -229,6 +229,8 @@ typedef struct {
  * below it, or above it by less than this fraction of a tile (then within the step-size
  * control's safety factor of 0.9). */
 #define BDF_CARRY_TILE 0.1
+/* carry: Newton iterations on an old Jacobian from which it is re-evaluated (see bdf_advance) */
+#define BDF_CARRY_REFRESH_ITER 4
 
 /* span / k for the whole k = ceil(span / h - slack), at least 1 (so at most span); h
  * itself where span / h is not a usable number. */
@@ -466,6 +468,13 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
     n_equal_steps += 1;
     stats[BDF_STAT_STEPS] += 1, steps_since_output += 1;
     t = t_new;
+    /* carry: a Jacobian kept for a whole run goes stale (e.g. taken where a valve was
+     * saturated): Newton still converges, but slowly, and the step-size control's safety
+     * factor shrinks with its iterations. A step that needed BDF_CARRY_REFRESH_ITER or more
+     * iterations on an old Jacobian gets a new one at its end, as CVODE refreshes its own. */
+    if (M->carry && !current_jac && n_iter >= BDF_CARRY_REFRESH_ITER) {
+      if (bdf_eval_jac(P, t_new, y_new, J)) lu_valid = 0, rate = -1;
+    }
     for (int i = 0; i < n; ++i) {
       D[(order + 2) * n + i] = d[i] - D[(order + 1) * n + i];
       D[(order + 1) * n + i] = d[i];
