@@ -16,7 +16,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 
-from redyn.native.cache import c_source, shared_library
+from redyn.native.cache import c_source, shared_library_parts
 from redyn.native.trig import polar
 
 BDF_SOURCE = Path(__file__).with_name("bdf.c")
@@ -179,6 +179,21 @@ def ode_pair(f: ca.Function, names: tuple[str, str] = ("rhs", "rhs_jac")):
     return fs, jac
 
 
+#: Optimization of the Jacobian's translation unit: it is evaluated a handful of times a
+#: run (njev 1-13 of a 12 s closed loop), so it need not cost the -O2 compile time.
+JACOBIAN_OPTIMIZATION = "-O1"
+
+
+def split_sources(functions: list[ca.Function], jac: ca.Function, name: str, tail: str):
+    """[(C, optimization)] of ``shared_library_parts``: the functions, then ``tail`` (bdf.c
+    and the entries), with a prototype of jac, whose C is a translation unit of its own at
+    ``JACOBIAN_OPTIMIZATION`` (compiled in parallel with the rest)."""
+    proto = (f"\nint {jac.name()}(const casadi_real** arg, casadi_real** res, casadi_int* iw, "
+             "casadi_real* w, int mem);\n")
+    return [(c_source(functions, name) + proto + tail, None),
+            (c_source([jac], f"{name}_jacobian"), JACOBIAN_OPTIMIZATION)]
+
+
 def entry_source(entry: str, rhs: ca.Function, jac: ca.Function, carry: bool = False,
                  jump: ca.Function | None = None) -> str:
     """C text of the entry point ``entry`` integrating ẋ = rhs(t, x, p) with its Jacobian
@@ -232,8 +247,8 @@ class NativeBDF:
         entry = entry_source("redyn_bdf", fs, jac, carry=True)
         bdf = bdf_source(self.n)
         name = f"redyn_bdf_{f.name()}"
-        lib = shared_library(name, f"{fs.serialize()} {bdf} {entry}",
-                             lambda: c_source([fs, jac], name) + bdf + entry)
+        lib = shared_library_parts(name, f"{fs.serialize()} {bdf} {entry}",
+                                   lambda: split_sources([fs], jac, name, bdf + entry))
         if lib is None:
             raise RuntimeError("no working C compiler: the native integrator is unavailable")
         self._lib = ctypes.CDLL(str(lib))

@@ -18,6 +18,7 @@ import hashlib
 import os
 import shutil
 import subprocess
+import sys
 import tempfile
 import threading
 import time
@@ -99,6 +100,7 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
         return lib
     lib.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
+    progress(f"compiling {name}")
     with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
         c_file, tmp_lib = Path(tmp, f"{name}.c"), Path(tmp, lib.name)
         c_file.write_text(source())
@@ -115,6 +117,65 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
     _COMPILE_TIME.total = compile_seconds() + time.perf_counter() - start
     _bound_cache(lib.parent, keep=lib)
     return lib
+
+
+def shared_library_parts(name: str, key_text: str, parts) -> Path | None:
+    """``shared_library`` of several translation units, compiled in parallel (one compiler
+    process each, the machine's cores shared) and linked: ``parts()`` returns [(C text,
+    optimization flag or None for ``OPTIMIZATION``)], e.g. a rarely called Jacobian at -O1
+    beside the right-hand side at -O2 (the same IEEE arithmetic: the results do not
+    change). Cached, atomic and bounded like ``shared_library``; None without a working
+    compiler (warned once)."""
+    cc = compiler()
+    if cc is None:
+        return None
+    key = hashlib.sha256(f"parts\0{key_text}\0{compiler_identity(cc)}\0{COMPILE_FLAGS}\0"
+                         f"{_INLINE_HELPERS}\0{ca.__version__}".encode()).hexdigest()[:16]
+    lib = cache_dir() / f"{name}_{key}.so"
+    if lib.exists():
+        return lib
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    start = time.perf_counter()
+    flags = COMPILE_FLAGS[1:]
+    sources = parts()
+    progress(f"compiling {name} ({len(sources)} parts in parallel)")
+    with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
+        procs, objects = [], []
+        for i, (text, opt) in enumerate(sources):
+            c_file, o_file = Path(tmp, f"{name}_{i}.c"), Path(tmp, f"{name}_{i}.o")
+            c_file.write_text(text)
+            objects.append(str(o_file))
+            procs.append(subprocess.Popen([cc, opt or OPTIMIZATION, *flags, "-c", str(c_file),
+                                           "-o", str(o_file)], stdout=subprocess.PIPE,
+                                          stderr=subprocess.PIPE, text=True))
+        errors = [p.communicate()[1] for p in procs]
+        tmp_lib = Path(tmp, lib.name)
+        failed = [e for p, e in zip(procs, errors) if p.returncode != 0]
+        if not failed:
+            link = subprocess.run([cc, *COMPILE_FLAGS, *objects, "-o", str(tmp_lib), "-lm"],
+                                  capture_output=True, text=True)
+            if link.returncode != 0:
+                failed = [link.stderr]
+        if failed:
+            if cc not in _FAILED:
+                _FAILED.add(cc)
+                warnings.warn(f"compiling with {cc} failed (first: {name}); redyn uses the "
+                              "slower CasADi virtual machine where it cannot compile:\n"
+                              + failed[0][-2000:], RuntimeWarning, stacklevel=3)
+            return None
+        os.replace(tmp_lib, lib)
+    _COMPILE_TIME.total = compile_seconds() + time.perf_counter() - start
+    progress(f"compiled {name} in {time.perf_counter() - start:.1f} s (cached for next time)")
+    _bound_cache(lib.parent, keep=lib)
+    return lib
+
+
+def progress(message: str) -> None:
+    """A progress line on stderr while redyn builds, when stderr is a terminal (a
+    pipe, a log or a test sees nothing)."""
+    stream = sys.stderr
+    if stream is not None and hasattr(stream, "isatty") and stream.isatty():
+        print(f"redyn: {message}", file=stream, flush=True)
 
 
 def _bound_cache(folder: Path, keep: Path, limit: int = CACHE_BYTES) -> None:

@@ -27,9 +27,10 @@ from redyn.native.bdf import (
     entry_source,
     held_jump,
     ode_pair,
+    split_sources,
     stats_dict,
 )
-from redyn.native.cache import c_source, shared_library
+from redyn.native.cache import shared_library_parts
 
 _LOOP = """
 /* redyn: n_periods control periods of length period from t0. At each sample t_k the
@@ -97,8 +98,9 @@ class SampledLoop:
             functions.append(ctrl)
         bdf = bdf_source(n)
         key = " ".join(f.serialize() for f in functions) + bdf + entry + loop
-        lib = shared_library("redyn_loop", key, lambda: c_source(functions, "redyn_loop")
-                             + bdf + entry + loop)
+        others = [f for f in functions if f is not jac]
+        lib = shared_library_parts("redyn_loop", key, lambda: split_sources(
+            others, jac, "redyn_loop", bdf + entry + loop))
         if lib is None:
             raise RuntimeError("no working C compiler: compiled closed loops are unavailable")
         self.n, self.n_pu, self.controller = n, n_pu, ctrl
