@@ -180,8 +180,9 @@ def ode_pair(f: ca.Function, names: tuple[str, str] = ("rhs", "rhs_jac")):
 
 
 #: Optimization of the Jacobian's translation unit: it is evaluated a handful of times a
-#: run (njev 1-13 of a 12 s closed loop), so it need not cost the -O2 compile time.
-JACOBIAN_OPTIMIZATION = "-O1"
+#: run (njev 1-13 of a 12 s closed loop), so it need not cost an optimizer's compile
+#: time (the excavator's: 1.0 s at -O0, 4.8 s at -O1; the same IEEE arithmetic).
+JACOBIAN_OPTIMIZATION = "-O0"
 
 
 def split_sources(functions: list[ca.Function], jac: ca.Function, name: str, tail: str):

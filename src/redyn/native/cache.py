@@ -40,6 +40,10 @@ COMPILE_FLAGS = (OPTIMIZATION, "-shared", "-fPIC", "-fno-math-errno",
 #: NaN. (The closed loop's model-based run: 12 % fewer instructions.)
 _INLINE_HELPERS = (("  return fmax(x, y);", "  return x > y || y != y ? x : y;"),
                    ("  return fmin(x, y);", "  return x < y || y != y ? x : y;"))
+#: Optimization of the partners of an ``external`` entry (its jac_, fwd1_ functions), which
+#: are evaluated far less often than the entry itself: the same IEEE arithmetic, a shorter
+#: compile.
+PARTNER_OPTIMIZATION = "-O0"
 CACHE_BYTES = 2 * 1024**3        # bound of the on-disk cache; the oldest files go first
 _COMPILE_TIME = threading.local()   # wall time spent in the C compiler, per thread
 
@@ -122,7 +126,7 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
 def shared_library_parts(name: str, key_text: str, parts) -> Path | None:
     """``shared_library`` of several translation units, compiled in parallel (one compiler
     process each, the machine's cores shared) and linked: ``parts()`` returns [(C text,
-    optimization flag or None for ``OPTIMIZATION``)], e.g. a rarely called Jacobian at -O1
+    optimization flag or None for ``OPTIMIZATION``)], e.g. a rarely called Jacobian at -O0
     beside the right-hand side at -O2 (the same IEEE arithmetic: the results do not
     change). Cached, atomic and bounded like ``shared_library``; None without a working
     compiler (warned once)."""
@@ -201,8 +205,12 @@ def external(entry: str, library: str, key_text: str, functions) -> ca.Function 
     ``functions()`` (a list; ``entry`` among them, with partners such as its ``jac_``),
     cached under ``key_text``; None without a working compiler. ``functions`` is called
     only when the library must be built."""
-    lib = shared_library(f"redyn_{library}", key_text,
-                         lambda: c_source(functions(), f"redyn_{library}"))
+    def parts():      # each function its own unit, compiled in parallel; the partners
+        fs = functions()           # (Jacobians, forward derivatives) evaluated less often
+        return [(c_source([f], f"redyn_{library}_{i}"), None if f.name() == entry
+                 else PARTNER_OPTIMIZATION) for i, f in enumerate(fs)]
+
+    lib = shared_library_parts(f"redyn_{library}", key_text, parts)
     return None if lib is None else ca.external(entry, str(lib))
 
 
