@@ -1,6 +1,6 @@
-"""First builds (issue 27, point 2): the first ``redyn.simulate(model)`` and the first
-closed loop (``controller="pi"``) of every built-in machine from an empty compile cache,
-each in a fresh process.
+"""First builds (issue 27, point 2): the first ``redyn.simulate(model)``, closed loop
+(``controller="pi"``) and ``identify`` (its sensitivities) of every built-in machine from
+an empty compile cache, each in a fresh process.
 
     .venv/bin/python benchmarks/bench_first_build.py [--quick] [MACHINE ...]
 
@@ -22,6 +22,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import table
 
+WHAT = ("simulate", "closed loop", "identify")
 MACHINES = ("forging_manipulator", "excavator", "excavator_arm", "wheel_loader",
             "luffing_boom", "loader_crane")
 
@@ -30,9 +31,14 @@ import json, resource, sys, time
 import redyn
 name, what = sys.argv[1], sys.argv[2]
 m = redyn.load_model(name)
+if what == "identify":         # (the record's own build before the clock starts)
+    record, _ = redyn.synthesize(name, seed=1, duration=0.5, spool=None)
+    fit = [f"{a}.viscous_friction" for a in m.actuator_names]
 def run():
     if what == "simulate":
         redyn.simulate(m, duration=0.2)
+    elif what == "identify":
+        redyn.identify(name, record, fit=fit, starts=1)
     else:
         redyn.simulate(m, controller="pi", control_period=1e-3, duration=0.2)
 out = []
@@ -65,15 +71,16 @@ def main(argv=None) -> int:
     rows = []
     for name in names:
         with tempfile.TemporaryDirectory(prefix="redyn-first-") as cache:
-            for what in ("simulate", "closed loop"):      # (the loop after simulate's build)
+            for what in WHAT:                # (each after the builds of the ones before)
                 r = first(name, what, cache)
                 (w, c, k), (w2, _, _) = r[0], r[1]
                 note = f" ({r[2][0]})" if len(r) > 2 and r[2] else ""
                 rows.append((name, what, f"{w:.2f} s", f"{c:.2f} s", f"{k:.2f} s",
                              f"{w2 * 1e3:.0f} ms", ("ok" if w <= 5 else "MISSED") + note))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
-    print(f"first builds from an empty cache (closed loop: after simulate's build; load "
-          f"average {load:.2f} on {os.cpu_count()} CPUs):")
+    print(f"first builds from an empty cache (each after the ones above it; identify: a 0.5 s "
+          f"record, every viscous friction, one start; load average {load:.2f} on "
+          f"{os.cpu_count()} CPUs):")
     print(table(rows, ("machine", "first call", "wall", "own CPU", "compilers' CPU",
                        "same call cached", "target 5 s (wall)")))
     return 0
