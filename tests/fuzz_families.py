@@ -121,9 +121,11 @@ def controller_cases() -> list[Case]:
 
 
 # -- sweep specs and metrics (branch surfaces) -----------------------------------------------
-def _sweep(*args) -> Outcome:
-    return cli("sweep", "--workers", "0", "--duration", "0.05", "--out", "o", *args,
-               files=("*.csv",))
+def _sweep(*args, isolated=False) -> Outcome:
+    """A sweep in-process, or (``isolated``: a size that may allocate without bound) in a
+    fresh interpreter under the harness's memory limit."""
+    argv = ("sweep", "--workers", "0", "--duration", "0.05", "--out", "o", *args)
+    return cli_subprocess(*argv) if isolated else cli(*argv, files=("*.csv",))
 
 
 def sweep_cases() -> list[Case]:
@@ -151,14 +153,18 @@ def sweep_cases() -> list[Case]:
                                           "--metric", metric),
                         names=("metric",), owner="surfaces"))
     for n in ["-1", "0", "10000000"]:
+        big = n == "10000000"
         out.append(Case("sweep specs", f"--n {n}",
                         functools.partial(_sweep, "--param",
-                                          "lift.coulomb_friction=uniform(1e3, 2e3)", "--n", n),
-                        expect="error", names=("--n", " n ", " n,", "runs"), owner="surfaces"))
+                                          "lift.coulomb_friction=uniform(1e3, 2e3)", "--n", n,
+                                          isolated=big),
+                        expect="error", names=("--n", " n ", " n,", "runs"), owner="surfaces",
+                        heavy=big))
     out.append(Case("sweep specs", "a 1e4 x 1e4 grid",
                     functools.partial(_sweep, "--param", "lift.coulomb_friction=1e3:2e3:10000",
-                                      "--param", "lift.viscous_friction=1e3:2e3:10000"),
-                    expect="error", names=("grid", "runs"), owner="surfaces"))
+                                      "--param", "lift.viscous_friction=1e3:2e3:10000",
+                                      isolated=True),
+                    expect="error", names=("grid", "runs"), owner="surfaces", heavy=True))
     return out
 
 
@@ -221,7 +227,7 @@ def _run_file() -> Path:
     return path
 
 
-def _animate(*args, edit=None) -> Outcome:
+def _animate(*args, edit=None, isolated=False) -> Outcome:
     folder = _tmp()
     path = folder / "run.csv"
     text = _run_file().read_text()
@@ -233,7 +239,8 @@ def _animate(*args, edit=None) -> Outcome:
         lines[i] = ",".join(parts)
         text = "\n".join(lines) + "\n"
     path.write_text(text)
-    return cli("animate", str(path), "--out", "a.gif", *args, cwd=folder)
+    argv = ("animate", str(path), "--out", "a.gif", *args)
+    return cli_subprocess(*argv, cwd=folder) if isolated else cli(*argv, cwd=folder)
 
 
 def drawing_cases() -> list[Case]:
@@ -242,8 +249,10 @@ def drawing_cases() -> list[Case]:
     for opt, v in [("--fps", "inf"), ("--fps", "0"), ("--fps", "-1"), ("--fps", "nan"),
                    ("--speed", "inf"), ("--speed", "1e-300"), ("--speed", "0"),
                    ("--fps", "1e6"), ("--speed", "1e-6")]:
-        out.append(Case("drawing options", f"{opt} {v}", functools.partial(_animate, opt, v),
-                        expect="error", names=(opt.lstrip("-"),), owner="surfaces"))
+        big = v in ("1e6", "1e-6", "1e-300")      # (10⁵–10⁷ frames: under a memory limit)
+        out.append(Case("drawing options", f"{opt} {v}",
+                        functools.partial(_animate, opt, v, isolated=big), expect="error",
+                        names=(opt.lstrip("-"),), owner="surfaces", heavy=big))
     for cell in ["nan", "inf", "1e300", "x"]:
         out.append(Case("drawing options", f"a run file cell {cell}",
                         functools.partial(_animate, edit=cell), expect="error",

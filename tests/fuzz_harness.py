@@ -2,8 +2,9 @@
 classified.
 
 A ``Case`` runs one hostile input — a command line (in-process, or in a fresh interpreter
-with a memory limit for the sizes that may allocate without bound) or an API call — within
-a time limit and classifies what a user got:
+with a memory limit for every size that may allocate without bound: an in-process case
+cannot be stopped inside C code, and one such sweep grew a test process to 23 GB) or an
+API call — within a time limit and classifies what a user got:
 
 * ``clean``: a located error (exit 2 with one ``redyn: error:`` line, or argparse's usage
   error; a RedynError from the API) naming what the case says it must name;
