@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 import os
 import tempfile
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -171,13 +172,18 @@ def test_model_files(text):
         path = Path(tmp, "machine.toml")
         path.write_text(text, encoding="utf-8")
         try:
-            model = redyn.load_model(str(path))
+            with warnings.catch_warnings(record=True) as caught:   # a toggle in a range
+                warnings.simplefilter("always")                    # the mutation widened
+                model = redyn.load_model(str(path))
         except ModelFileError as exc:
             assert str(path) in str(exc), exc                # located: the file named
             return
         except (redyn.SingularConfigurationError, InputError) as exc:
             assert str(exc)
             return
+        for w in caught:                 # redyn's own warnings name the file and field
+            assert issubclass(w.category, redyn.errors.RedynWarning), w
+            assert str(path) in str(w.message) and "field" in str(w.message), w
         q = model.mechanism.q_reference
         d, J, H = model.kinematics(q)
         assert np.all(np.isfinite(d)) and np.all(np.isfinite(J))
