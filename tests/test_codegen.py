@@ -13,6 +13,7 @@ import ctypes
 import subprocess
 from pathlib import Path
 
+import casadi as ca
 import numpy as np
 import pytest
 from commands import run_command
@@ -27,7 +28,7 @@ from redyn.plant.system import HydraulicSystem
 
 CC = compiler()
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
-MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader"]
+MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader", "loader_crane"]
 RTOL = 1e-12
 N_STATES = 25
 FLAGS = ["-O0", "-std=c99", "-Wall", "-Wno-unused-parameter", "-fPIC"]
@@ -143,6 +144,10 @@ def test_joint_space_functions(exported):
     model, _, lib = exported
     n, m = model.n, model.n_act
     rng = np.random.default_rng(1)
+    system = HydraulicSystem(model)
+    sy = system.symbolic
+    fd_p = ca.Function("fd_p", [sy.q, sy.qdot, sy.f, system.p], [sy.qddot])
+    mass = next(k for k in system.parameter_names if k.endswith(".mass"))
     for q, qd in random_states(model, rng):
         M, Cqd, G = model.joint_space(q, qd)
         d, J, H = model.kinematics(q)
@@ -155,6 +160,14 @@ def test_joint_space_functions(exported):
                   ("H", (q,), [n * n * m], [np.concatenate([h.ravel(order="F") for h in H])]),
                   ("q_to_d", (q,), [m], [d]),
                   ("forward_dynamics", (q, qd, f), [n], [model.forward_dynamics(q, qd, f)])]
+        # the mechanics at p's masses (issue 24): every built-in machine has hydraulics
+        p = system.parameter_vector()
+        heavy = system.parameter_vector({mass: 1.5 * system.nominal[mass]})
+        checks += [("joint_space_p", (q, qd, p), [n * n, n, n], [M.ravel(order="F"), Cqd, G]),
+                   ("forward_dynamics_p", (q, qd, f, p), [n],
+                    [model.forward_dynamics(q, qd, f)]),
+                   ("forward_dynamics_p", (q, qd, f, heavy), [n],
+                    [np.array(fd_p(q, qd, f, heavy)).ravel()])]
         for short, inputs, sizes, expected in checks:
             code, outs = lib(short, *inputs, out_sizes=sizes)
             assert code == 0, short
@@ -192,7 +205,8 @@ def test_state_space_functions(exported):
     system = HydraulicSystem(model)
     nz, m = system.n_z, model.n_act
     p0 = system.parameter_vector()
-    lo, hi = system.nominal["tank_pressure"], system.nominal["supply_pressure"]
+    lo = system.nominal["tank_pressure"]
+    hi = system.nominal.get("supply_pressure", system.nominal.get("supply.relief_setting"))
     rng = np.random.default_rng(3)
     for q, qd in random_states(model, rng):
         z = system.state(q, qd, rng.uniform(lo, hi, m), rng.uniform(lo, hi, m))
@@ -219,8 +233,12 @@ def test_step_integrates_like_simulate(exported):
     fn = getattr(lib.lib, f"{lib.base}_step")
     fn.argtypes = [ctypes.c_void_p] * 3 + [ctypes.c_double, ctypes.c_double, ctypes.c_long]
     exp = model.mechanism.experiment
-    held = {a: float(parse_input(str(exp.inputs[a]), "u").evaluate(np.zeros(1))[0])
-            for a in model.actuator_names}
+    # the inputs at t = 0, or where the experiment first moves (the loader crane's at 3 s)
+    for t0 in (0.0, 0.25 * exp.duration):
+        held = {a: float(parse_input(str(exp.inputs[a]), "u").evaluate(np.full(1, t0))[0])
+                for a in model.actuator_names}
+        if any(abs(v) > 0 for v in held.values()):
+            break
     ref = simulate(model, inputs=held, duration=2.0)
     u = np.array([held[a] for a in model.actuator_names])
     p = system.parameter_vector()

@@ -34,7 +34,7 @@ fmpy = pytest.importorskip("fmpy")
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 from fmu_compare import Shifted, errors, experiment_signals, outputs_of  # noqa: E402
-from fmu_runtime import Instance, run_cs  # noqa: E402
+from fmu_runtime import Instance, declared_range_violations, run_cs  # noqa: E402
 
 import redyn  # noqa: E402
 from redyn.export.fmu import build_fmu  # noqa: E402
@@ -200,6 +200,25 @@ def test_derivatives_and_exact_jacobian(built, forging, version):
     inst.free()
 
 
+@pytest.mark.parametrize("version", VERSIONS)
+def test_do_step_carries_the_integrator(built, forging, version):
+    """doStep goes on with redyn's BDF from one communication point to the next (history
+    re-based on each new input): at the FMU's default rtol (1e-6) and 1 ms steps the run
+    is within 1e-7 m of the converged held-input simulate (restarting the BDF at each
+    step, as before, it was 4e-6 m off)."""
+    _, unzipped = built[version]
+    h, steps = 1e-3, 3000
+    inputs = valve_inputs(forging, None)
+    names = [f"u_{a}" for a in forging.actuator_names]
+    u = lambda t: {n: float(i.evaluate(np.array([t]))[0]) for n, i in zip(names, inputs)}  # noqa: E731
+    got = run_cs(unzipped, u, h, steps, [f"d_{a}" for a in forging.actuator_names])
+    ref = redyn.simulate(forging, inputs=held(forging, h), rtol=1e-10, output_period=h,
+                         duration=steps * h)
+    err = np.abs(got - ref.d).max()
+    print(f"FMI {version}, default rtol, 1 ms steps: max |d - d_converged| = {err:.3g} m")
+    assert err < 1e-7
+
+
 # ------------------------------------------------------------------ tunable parameters
 
 @pytest.mark.parametrize("version", VERSIONS)
@@ -210,7 +229,10 @@ def test_changed_parameters_change_the_result_as_in_simulate(built, forging, ref
     nominal = HydraulicSystem(forging).nominal
     change = {"lift.coulomb_friction": 3 * nominal["lift.coulomb_friction"],
               "bulk_modulus": 0.5 * nominal["bulk_modulus"],
-              "horizontal.leakage": 5e-12}
+              "horizontal.leakage": 5e-12,
+              # inertial parameters are tunable too, the initial rest balanced with them
+              "links.gripper.mass": 1.2 * nominal["links.gripper.mass"],
+              "links.gripper.com_x": nominal["links.gripper.com_x"] - 0.1}
     q0 = exp.initial_q + np.radians([4.0, -3.0])
     start = {**change, "initial.q_theta1": q0[0], "initial.q_theta2": q0[1],
              "initial.p_rod_lift": 3e6, "rtol": RTOL}
@@ -307,13 +329,25 @@ def test_rejected_values_are_logged_by_name(built, version):
     z = inst.states()
     z[0] = 10.0                                          # d_lift = 10 m: unreachable
     inst.set_states(z)
-    with pytest.raises(FMICallException):
+    with pytest.raises(FMICallException) as exc:
         inst.derivatives()
-    assert "not finite" in inst.messages[-1][1]
+    assert exc.value.status == 2 and "not finite" in inst.messages[-1][1]   # discard: retry
     with pytest.raises(FMICallException):
         inst.get(["q_theta1"])
     assert "outputs are not finite" in inst.messages[-1][1]
     inst.free()
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_declared_ranges_are_what_the_fmu_accepts(built, version):
+    """Every parameter at its declared min and max is accepted and just outside refused:
+    deadband = 1, bulk_modulus = 0 and rtol = 0 were declared admissible and refused."""
+    _, unzipped = built[version]
+    assert declared_range_violations(unzipped) == []
+    md = fmpy.read_model_description(str(unzipped))
+    v = {x.name: x for x in md.modelVariables}
+    assert float(v["lift.deadband"].max) < 1 and float(v["bulk_modulus"].min) > 0
+    assert float(v["rtol"].min) > 0 and float(v["initial.p_rod_lift"].min) > 0
 
 
 # ----------------------------------------------------------- instances, fresh process

@@ -13,6 +13,7 @@ PUBLIC = {
     "Measurement", "read_measurement", "write_measurement", "synthesize",
     "kalman_filter", "rts_smoother", "finite_difference_velocity", "VelocityEstimate",
     "identify", "IdentificationResult", "validate", "ValidationResult",
+    "weigh", "WeighResult",
     "design_experiment", "ExperimentDesign", "DesignLimits",
     "RedynError", "ModelFileError", "ExpressionError", "InputError", "MeasurementError",
     "SimulationError", "SingularConfigurationError", "UnreachableError", "OutputExistsError",
@@ -92,7 +93,7 @@ SIGNATURES = {
         "std_errors, relative_std_errors, set_values, set_relative_std_errors, "
         "worst_relative_std_errors, set_motion, criterion, criterion_value, tolerance, "
         "limits, limit_report, limits_ok, violations, noise, spool, n_integrations, "
-        "wall_seconds",
+        "wall_seconds, model_ref='', circuit='', start='', rejected=0",
     "ExperimentDesign.rows": "",
     "Input": "",
     "Input.describe": "",
@@ -138,14 +139,14 @@ SIGNATURES = {
     "SimulationResult":
         "t, u, z, d, ddot, dddot, p_cap, p_rod, q_a, q_b, force, pressure_force, friction, "
         "end_stop, x_v, q, qdot, qddot, actuators, coordinates, state_names, status='ok', "
-        "message='', stats=<factory>, warnings=(), supply=<factory>",
+        "message='', stats=<factory>, warnings=(), supply=<factory>, coordinate_units=()",
     "SimulationResult.columns": "",
     "SimulationResult.series": "",
     "SimulationResult.to_csv": "path, overwrite=False",
     "sweep": "model, parameters=None, inputs=None, metrics=None, n=None, seed=0, *, "
              "from_identification=None, reference=None, duration=None, rtol=None, atol=None, "
              "output_period=0.01, series=False, coordinates=None, method=None, scheduler=None, "
-             "workers=None, batch_size=None, progress=None",
+             "workers=None, batch_size=None, run_time_limit=60.0, progress=None",
     "SweepResult": "columns, variables, metrics, actuators, units, t=None, d=None, "
                    "reference=None, metadata=<factory>, stats=<factory>",
     "SweepResult.rows": "",
@@ -155,7 +156,7 @@ SIGNATURES = {
     "Simulator.integrator": "grid, rtol=None, atol=None",
     "Simulator.ode_parameters": "p, t0",
     "Simulator.outputs": "t, Z, U, p",
-    "Simulator.step": "x0s, p, t0, grid, notes=None, rtol=None, atol=None",
+    "Simulator.step": "x0s, p, t0, grid, notes=None, rtol=None, atol=None, deadline=None",
     "SingularConfigurationError": "message, q=None",
     "StepInput": "t_step, before, after",
     "StepInput.describe": "",
@@ -166,7 +167,8 @@ SIGNATURES = {
         "spool=SpoolDynamics(natural_frequency=50.26548245743669, damping=0.7), "
         "position_noise=0.0005, quantization=0.0001, pressure_noise=50000.0, "
         "sample_period=None, duration=None, *, inputs=None, parameters=None, "
-        "include_velocity=False, rtol=1e-08",
+        "include_velocity=False, rtol=1e-08, payload=None, payload_com=None, "
+        "initial_rod_pressure=None",
     "SystemOptions":
         "coulomb_smoothing=0.001, dp_laminar=100000.0, cavitation_pressure=0.0, spool=None, "
         "valve_overrides=()",
@@ -194,6 +196,17 @@ SIGNATURES = {
         "t, position, velocity, acceleration, position_std, velocity_std, acceleration_std, "
         "method",
     "write_measurement": "path, m, overwrite=False",
+    "Model.actuator_regressor": "d, ddot, dddot",
+    "Model.base_parameters": "count=60, seed=0",
+    "Model.inertial_vector": "parameters=None",
+    "Model.regressor": "q, qdot, qddot",
+    "weigh": "model, record, tare=None, *, com=False, window=0.3, stroke_margin=0.005, "
+             "options=None",
+    "WeighResult":
+        "model_name, body, mass, std_error, com, com_std_error, friction, residual_rms, "
+        "actuators, t_running, mass_running, std_running, samples, total_samples, tared, "
+        "window, source='', notes=<factory>, std_statistical=nan, std_method=nan",
+    "WeighResult.summary": "",
 }
 
 

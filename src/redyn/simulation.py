@@ -54,7 +54,9 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     noise, quantization: {"d" | "ddot" | "p_cap" | "p_rod": standard deviation, step} of
     the measured signals (SI units), seeded by seed. output_period (s): a multiple of
     control_period (the default: 10 ms or the control period, whichever is longer). z0:
-    the initial state (default: trimmed at rest at the reference's start). Returns a ``ClosedLoopResult`` (the series plus d_ref and the tracking error);
+    the initial state (default: the file's, or trimmed at the reference's start; see
+    ``control.closed_loop.simulate_closed_loop``). Returns a ``ClosedLoopResult`` (the
+    series plus d_ref and the tracking error);
     a controller that raises or returns a wrong shape or a non-finite value stops the run
     with a SimulationError naming the time, its ``result`` the run up to there.
     """
@@ -75,10 +77,12 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         ("initial_rod_pressure", initial_rod_pressure is not None),
         ("progress", progress is not None), ("compile=False", not compile),
         ("method", method not in (None, "bdf")),
-        ("coordinates", coordinates not in (None, "actuator"))) if bad]
+        ("coordinates", coordinates is not None
+         and coordinates != ("actuator" if model.fully_actuated else "joint"))) if bad]
     if refused:
         raise InputError(f"a closed loop takes its inputs from the controller and runs "
-                         f"redyn's compiled BDF in actuator coordinates: {', '.join(refused)} "
+                         f"redyn's compiled BDF in the machine's own coordinates (actuator "
+                         f"space when fully actuated, else joint space): {', '.join(refused)} "
                          "cannot be given with a controller (give z0 for the initial state)")
     if control_period is None:
         raise InputError("a controller needs control_period (s), e.g. 1e-3")

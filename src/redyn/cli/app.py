@@ -31,9 +31,10 @@ def _floats(text: str) -> list[float]:
 def cmd_model_show(args) -> int:
     from redyn.cli.describe import describe_model
     from redyn.io.load import load_model
+    from redyn.mechanics.mechanism import from_display
 
     model = load_model(args.model)
-    q = None if args.q is None else np.radians(args.q)
+    q = None if args.q is None else from_display(model.mechanism.coordinates, args.q)
     qdot = None if args.qdot is None else np.asarray(args.qdot)
     for what, v in (("--q", q), ("--qdot", qdot)):
         if v is not None and v.shape != (model.n,):
@@ -43,26 +44,39 @@ def cmd_model_show(args) -> int:
 
 
 def cmd_model_list(args) -> int:
-    from redyn.io.load import builtin_models
+    from redyn.cli.describe import describe_model_list
 
-    print("\n".join(builtin_models()))
+    print(describe_model_list())
     return 0
 
 
 def cmd_simulate(args) -> int:
+    from redyn.cli.control import gains_given
     from redyn.io.load import load_model
     from redyn.plant.simulate import simulate
 
-    if args.controller or args.reference:            # a closed loop (cli/control.py)
+    model = load_model(args.model)
+    if args.cylinder_force or args.joint_torque or model.mechanism.supply is None:
+        from redyn.cli.mechanical import cmd_simulate_mechanism   # no [hydraulics]
+        return cmd_simulate_mechanism(args, model)
+    if args.controller or args.reference or gains_given(args):   # closed (cli/control.py)
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
-    model = load_model(args.model)
     inputs = {}
     for spec in args.input or []:
         name, sep, expr = spec.partition("=")
         if not sep or not name.strip():
             raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
         inputs[name.strip()] = expr      # parsed by simulate, like every input
+    parameters = {}
+    for spec in args.param or []:        # checked by simulate (names, admissible values)
+        name, sep, value = spec.partition("=")
+        try:
+            parameters[name.strip()] = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise RedynError(f"--param needs NAME=NUMBER (SI), got '{spec}'")
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     gif = out / "simulation.gif"
@@ -73,7 +87,9 @@ def cmd_simulate(args) -> int:
     try:
         result = simulate(model, inputs, args.duration, rtol=args.rtol,
                           output_period=args.output_period, coordinates=args.coordinates,
-                          method=args.method, progress=Progress("simulating"))
+                          method=args.method, progress=Progress("simulating"),
+                          parameters=parameters or None,
+                          initial_rod_pressure=args.rod_pressure)
     except SimulationError as exc:
         if exc.result is None or len(exc.result.t) < 2:
             raise
@@ -113,12 +129,13 @@ def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from redyn.cli.control import register as register_control
+    from redyn.cli.control import add_gain_arguments, register as register_control
     from redyn.cli.design import register as register_design
     from redyn.cli.draw import register as register_draw
     from redyn.cli.export import register as register_export
     from redyn.cli.mjcf import register as register_mjcf
     from redyn.cli.sweep import register as register_sweep
+    from redyn.cli.weigh import register as register_weigh
     from redyn.cli.workflow import register as register_workflow
 
     p = argparse.ArgumentParser(prog="redyn", description="Reduced closed-form dynamics of "
@@ -132,11 +149,11 @@ def build_parser() -> argparse.ArgumentParser:
     show = msub.add_parser("show", help="print the machine and its dynamic terms at a state")
     show.add_argument("model", nargs="?", default="forging_manipulator",
                       help="built-in name or model file (default: forging_manipulator)")
-    show.add_argument("--q", type=_floats, help="coordinates in deg, e.g. -10,-80 "
+    show.add_argument("--q", type=_floats, help="coordinates in deg (m for a slider), e.g. -10,-80 "
                       "(default: the reference configuration)")
     show.add_argument("--qdot", type=_floats, help="coordinate rates in rad/s (default 0)")
     show.set_defaults(func=cmd_model_show)
-    lst = msub.add_parser("list", help="list the built-in machines")
+    lst = msub.add_parser("list", help="list the built-in and gallery machines and their files")
     lst.set_defaults(func=cmd_model_list)
     register_draw(sub, msub, _floats)
 
@@ -146,6 +163,17 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--input", action="append", metavar="NAME=EXPR",
                      help="valve input of a cylinder in V: an expression of t, "
                      "step(t0,a,b), ramp(t0,t1,a,b) or table:file.csv[:column]")
+    sim.add_argument("--cylinder-force", action="append", metavar="NAME=EXPR",
+                     help="for a machine without [hydraulics]: the force of a cylinder in "
+                     "N (+ extends), an expression of t (default 0)")
+    sim.add_argument("--joint-torque", action="append", metavar="NAME=EXPR",
+                     help="for a machine without [hydraulics]: a torque on a coordinate "
+                     "in N m, an expression of t (default 0)")
+    sim.add_argument("--param", action="append", metavar="NAME=NUMBER",
+                     help="a parameter's value in SI, e.g. payload.mass=1200 or "
+                     "lift.coulomb_friction=3000 (no recompilation)")
+    sim.add_argument("--rod-pressure", type=float, metavar="PA", help="rod pressures of the "
+                     "initial rest (default: the experiment's; a payload may need more)")
     sim.add_argument("--duration", type=float, help="s (default: the model's experiment)")
     sim.add_argument("--rtol", type=float, default=DEFAULT_RTOL,
                      help=f"relative tolerance (default {DEFAULT_RTOL:g})")
@@ -162,6 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
                      "expression of t (default: hold the initial length)")
     sim.add_argument("--control-period", type=float, default=1e-3,
                      help="with --controller: s (default 0.001)")
+    add_gain_arguments(sim)
     sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     sim.add_argument("--animate", action="store_true",
                      help="also write simulation.gif: the machine moving through the run")
@@ -174,6 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     register_workflow(sub)
     register_control(sub)
     register_design(sub)
+    register_weigh(sub)
     return p
 
 

@@ -44,6 +44,11 @@ def cmd_design(args) -> int:
               f" %) {'certifiable' if row['certifiable_worst_case'] else 'NOT certifiable'}")
     for v in design.violations:
         print(f"  warning: {v}")
+    if design.rejected:
+        print(f"  note: {design.rejected} of {design.n_integrations} candidate segments left "
+              "the model's valid range (a solver failure) and were rejected")
+    print(f"  start: {design.start}")
+    print(f"  circuit: {design.circuit}")
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
 
@@ -93,8 +98,8 @@ def register(subparsers) -> None:
     d.add_argument("--criterion", default="D", type=str.upper, choices=CRITERIA,
                    help="D: log det of the information (default), E: its smallest "
                    "eigenvalue, A: sum of the relative variances")
-    _spool_options(d, "default: none, the paper's ideal valve; the bandwidth limit is then "
-                   "--bandwidth")
+    _spool_options(d, "default: none, the valves as the model file describes them; the "
+                   "bandwidth limit is then --bandwidth")
     d.add_argument("--segment", type=float, default=0.5, help="s per level (default 0.5)")
     d.add_argument("--levels", type=int, default=3,
                    help="valve openings per direction among the candidates (default 3)")

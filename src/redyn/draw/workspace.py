@@ -14,6 +14,7 @@ the best samples. Configurations near a toggle (a dyad's transmission angle belo
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 
 import casadi as ca
@@ -21,6 +22,7 @@ import numpy as np
 from scipy.optimize import minimize
 
 from redyn.errors import InputError
+from redyn.mechanics.mechanism import display
 from redyn.mechanics.singularity import NEAR_TOGGLE, NEAR_TOGGLE_ANGLE, lever_ratio
 
 CELLS = 250             # cells across the envelope's larger side
@@ -137,7 +139,13 @@ def workspace(model, point: str | None = None, ground: float = 0.0,
               cells: int = CELLS) -> Workspace:
     """The working range of ``point`` ("link.point"; default ``default_point``) with ground
     level Z = ``ground`` m in the base frame."""
+    from redyn.io.reader import MAX_LENGTH
+
     mech = model.mechanism
+    if isinstance(ground, bool) or not isinstance(ground, (int, float, np.floating)) or not (
+            math.isfinite(ground) and abs(ground) <= MAX_LENGTH):
+        raise InputError(f"--ground must be a finite height in m within ±{MAX_LENGTH:g}, got "
+                         f"{ground!r}")
     if mech.n < 2:
         raise InputError(f"'{model.name}' has one coordinate: its points move on a curve")
     point = point or default_point(model)
@@ -239,14 +247,15 @@ def workspace_figure(ws: Workspace, model):
 
 
 def workspace_table(ws: Workspace, model) -> str:
-    """The figures as CSV text: name, value, Y, Z (m) and q (deg)."""
-    names = model.coordinate_names
+    """The figures as CSV text: name, value, Y, Z (m) and q (deg; m for a slider)."""
+    coords = model.mechanism.coordinates
     rows = [f"# redyn working range of {ws.point}, ground at Z = {ws.ground:g} m, cells "
             f"{ws.resolution:.4g} m",
-            "figure, value [m], Y [m], Z [m], " + ", ".join(f"{n} [deg]" for n in names)]
+            "figure, value [m], Y [m], Z [m], " + ", ".join(f"{c.name} [{c.display_unit}]"
+                                                             for c in coords)]
     for name, (value, p, q) in ws.figures.items():
         rows.append(f"{name}, {value:.6g}, {p[0]:.6g}, {p[1]:.6g}, "
-                    + ", ".join(f"{v:.6g}" for v in np.degrees(q)))
+                    + ", ".join(f"{v:.6g}" for v in display(coords, q)))
     return "\n".join(rows) + "\n"
 
 

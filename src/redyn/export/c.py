@@ -41,9 +41,12 @@ from redyn.plant.compile import NEWTON_TOL, Plant, state_scale
 
 
 def c_identifier(text: str) -> str:
-    """``text`` as a C identifier (non-alphanumerics become '_')."""
-    out = re.sub(r"\W", "_", str(text), flags=re.ASCII)
-    return out if out and not out[0].isdigit() else f"_{out}"
+    """``text`` as a C identifier that CasADi also accepts in a function name: each run
+    of characters other than ASCII letters and digits becomes one '_', none at either
+    end; "model" if nothing is left, an 'm' before a leading digit ("test - rig 2" ->
+    "test_rig_2", "../../x" -> "x")."""
+    out = re.sub(r"[^A-Za-z0-9]+", "_", str(text)).strip("_")
+    return "model" if not out else f"m{out}" if out[0].isdigit() else out
 
 
 def _base(model: Model, prefix: str) -> str:
@@ -96,6 +99,11 @@ def _system(model: Model):
         return HydraulicSystem(model), ""
     except RedynError as exc:
         return None, str(exc)
+
+
+def _on(expr, sy, s):
+    """expr of the system's mechanics (sy) in the model's symbols q, q̇, f (s)."""
+    return ca.substitute([expr], [sy.q, sy.qdot, sy.f], [s.q, s.qdot, s.f])[0]
 
 
 def exported_functions(model: Model, prefix: str = "redyn"):
@@ -158,12 +166,25 @@ def exported_functions(model: Model, prefix: str = "redyn"):
         t = (Arg("t", (1, 1), "s", "time (the model is autonomous; any value)"), system.t)
         z = (Arg("z", (nz, 1), "SI", "state, see the state table"), system.z)
         u = (Arg("u", (m, 1), "V", "valve input voltages, one per cylinder"), system.u)
-        p = (Arg("p", (npar, 1), "SI", "hydraulic parameters, see the parameter table"),
+        p = (Arg("p", (npar, 1), "SI", "hydraulic and inertial parameters, see the parameter "
+                 "table"),
              system.p)
         zdot = system.rhs(system.t, system.z, system.u, system.p)
         jac = system.jacobian(system.t, system.z, system.u, system.p)
         p0 = ca.DM(system.parameter_vector())
         nominal = lambda e: ca.substitute(e, system.p, p0)  # noqa: E731
+        sy = system.symbolic          # the mechanics on p's masses, coms and inertias
+        out += [
+            _fn(base, "joint_space_p", "M, C qdot and G of eq. 12 at the parameters p (its "
+                "inertial entries: masses, coms, inertias, payload).", [q, qd, p],
+                [(Arg("M", (n, n), "kg m^2", "mass matrix"), _on(sy.M, sy, s)),
+                 (Arg("Cqd", (n, 1), "N m", "C qdot"), _on(sy.Cqd, sy, s)),
+                 (Arg("G", (n, 1), "N m", "G"), _on(sy.G, sy, s))]),
+            _fn(base, "forward_dynamics_p", "qddot = M^-1 (J^T f - C qdot - G) (eq. 12) at the "
+                "parameters p.", [q, qd, f, p],
+                [(Arg("qddot", (n, 1), "rad/s^2", "joint accelerations"),
+                  _on(sy.qddot, sy, s))]),
+        ]
         zd = Arg("zdot", (nz, 1), "SI/s", "state derivative")
         jz = Arg("dzdot_dz", (nz, nz), "SI/(s SI)", "exact Jacobian of zdot w.r.t. z")
         out += [
@@ -243,10 +264,11 @@ def _wrapper(base: str, e: Exported) -> str:
 
 def _tables(model: Model, system) -> list[str]:
     mech = model.mechanism
-    lines = ["Joint coordinates q (rad):"]
+    sliders = any(c.unit == "m" for c in mech.coordinates)
+    lines = [f"Joint coordinates q ({'rad; m for a slider' if sliders else 'rad'}):"]
     for i, c in enumerate(mech.coordinates):
-        lines.append(f"  q[{i}] {c.name}: {c.description} (range [{np.degrees(c.lower):g}, "
-                     f"{np.degrees(c.upper):g}] deg)")
+        lines.append(f"  q[{i}] {c.name} [{c.unit}]: {c.description} (range "
+                     f"[{c.display(c.lower):g}, {c.display(c.upper):g}] {c.display_unit})")
     lines.append("Cylinders (index k of d, f, u, rows of J):")
     for k, (name, act) in enumerate(mech.actuators.items()):
         lines.append(f"  {k} {name}: d in [{act.s_min:g}, {act.s_min + act.stroke:g}] m")

@@ -11,12 +11,14 @@ from typing import Mapping
 
 from redyn.errors import InputError, refuse_existing
 from redyn.identification.identify import IdentificationResult
+from redyn.identification.spool_update import with_spool
 from redyn.io.files import write_text
 from redyn.io.load import as_model
 from redyn.mechanics.model import Model
 from redyn.plant.system import (
     hydraulic_parameters,
 )
+from redyn.mechanics.inertial import inertial_parameters
 
 # -- outputs -------------------------------------------------------------------------------
 _TABLE = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
@@ -31,6 +33,13 @@ def _place(name: str) -> tuple[str, str, str | None]:
     ("actuators.lift", "leakage", None), "lift.valve.PA.area" -> ("actuators.lift.valve",
     "PA", "area"), "fluid.density" -> ("hydraulics.fluid", "density", None)."""
     parts = name.split(".")
+    if parts[-1] in ("com_x", "com_y"):
+        raise InputError(f"'{name}' is an element of a com = [x, y] array, which redyn does "
+                         "not write back: write the identified com into the file by hand")
+    if parts[0] in ("links", "payload"):                  # [links.NAME] mass, [payload] mass
+        return ".".join(parts[:-1]), parts[-1], None
+    if len(parts) == 3 and parts[1] in ("barrel", "rod"):  # barrel = { mass = .. }
+        return f"actuators.{parts[0]}", parts[1], parts[2]
     if parts[0] in ("fluid", "supply"):                   # [hydraulics.fluid], ...supply]
         return f"hydraulics.{parts[0]}", ".".join(parts[1:]), None
     if len(parts) == 1:
@@ -111,14 +120,16 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
                         + km.group(5))
             found.add(name)
     added: dict[int, list[str]] = {}
+    missing = [(name, f"'{key} = {{ ... }}' in table [{table}]" if inline is not None
+                else f"table [{table}]")
+               for name, (table, key, inline) in place.items()
+               if name not in found and (inline is not None or table not in last_line)]
+    if missing:            # every parameter that cannot be written, in one message
+        raise InputError(f"{source or 'the model file'}: cannot find " + "; ".join(
+            f"{what} to write '{name}'" for name, what in missing))
     for name, (table, key, inline) in place.items():
         if name in found:
             continue
-        if inline is not None or table not in last_line:
-            what = (f"'{key} = {{ ... }}' in table [{table}]" if inline is not None
-                    else f"table [{table}]")
-            raise InputError(f"{source or 'the model file'}: cannot find {what} to write "
-                             f"'{name}'")
         note = (notes or {}).get(name)
         added.setdefault(last_line[table], []).append(
             f"{key} = {_format(values[name])}" + (f"  # {note}" if note else "") + "\n")
@@ -130,11 +141,11 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
 
 
 def check_writable(model: Model, names, source: str = "") -> None:
-    """Raise InputError naming the first of the parameters ``names`` that could not be
+    """Raise InputError naming every one of the parameters ``names`` that could not be
     written back into the model file (before a fit, so that it fails early)."""
     model = as_model(model)
     path = Path(model.mechanism.source)
-    nominal = hydraulic_parameters(model.mechanism)
+    nominal = {**hydraulic_parameters(model.mechanism), **inertial_parameters(model.mechanism)}
     updated_model_text(path.read_text(encoding="utf-8"),
                        {n: nominal[n] for n in names if n in nominal}, source or str(path))
 
@@ -173,15 +184,30 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
                         f"std error {result.std_errors[i]:.2g})")
     text = source.read_text(encoding="utf-8")
     header = (f"# Identified by redyn from {result.measurement_source or 'a measurement'}: "
-              f"{len(values)} hydraulic parameters written\n# ({int(result.determined.sum())} "
+              f"{len(values)} parameters written\n# ({int(result.determined.sum())} "
               f"of {len(result.names)} determined by the data, "
               f"{int(result.identifiable.sum())} to ±{100 * result.tolerance:g} %; "
               f"χ²/dof {result.chi2_per_dof:.3f}). Original: {source}\n")
-    new = header + updated_model_text(text, values, str(source), notes)
-    write_text(path, new, overwrite)
-    written = hydraulic_parameters(read_model(path))
+    new = updated_model_text(text, values, str(source), notes)
+    renames = {}
+    if result.spool is not None:        # the written model is the fitted one
+        omega, zeta = result.spool
+        new, renames = with_spool(new, as_model(model or str(source)).actuator_names,
+                                  result.spool, str(source))
+        header += (f"# Every valve with the spool the fit used: second order, "
+                   f"{omega / (2 * math.pi):.6g} Hz, damping {zeta:.6g}.\n")
+    write_text(path, header + new, overwrite)
+    mech = read_model(path)
+    written = {**hydraulic_parameters(mech), **inertial_parameters(mech)}
     for n, v in values.items():
-        got = written[n]
+        got = written[renames.get(n, n)]
         if not math.isclose(got, v, rel_tol=1e-6, abs_tol=0.0):
             raise InputError(f"{path}: '{n}' reads back as {got!r}, not {v!r}")
+    if result.spool is not None:
+        for a, act in mech.actuators.items():
+            v = act.hydraulics.valve
+            if v is None or v.data.get("spool_order") != 2 or not math.isclose(
+                    v.values["spool_bandwidth"] * 2 * math.pi, result.spool[0], rel_tol=1e-8):
+                raise InputError(f"{path}: the valve of '{a}' does not read back with the "
+                                 "spool the fit used")
     return path

@@ -10,6 +10,7 @@ import numpy as np
 
 from redyn.errors import InputError
 from redyn.identification.blocks import MAX_FIT_SAMPLES, Blocks
+from redyn.identification.joint_space import JointRest, length_channels
 from redyn.identification.measurements import (
     as_measurement,
     columns,
@@ -18,6 +19,7 @@ from redyn.identification.measurements import (
 )
 from redyn.identification.parameters import TYPICAL, parameter_kind
 from redyn.io.measurement import Measurement
+from redyn.mechanics.inertial import is_inertial
 from redyn.mechanics.model import Model
 from redyn.plant.compile import Plant
 from redyn.plant.simulate import DEFAULT_RTOL
@@ -54,19 +56,25 @@ class Problem:
                  options: SystemOptions | None = None, use_pressures: bool = True,
                  parameters: Mapping[str, float] | None = None,
                  max_fit_samples: int | None = MAX_FIT_SAMPLES):
-        if not model.fully_actuated:
-            raise InputError(f"model '{model.name}' has no actuator-space form "
-                             f"({model.symbolic.inverse_reason}); identification needs it")
         measurement = as_measurement(measurement, model)
         self.model, self.measurement = model, measurement
-        self.system = system = HydraulicSystem(model, "actuator", options)
+        # Underactuated machines run in joint space, their lengths an output d(q).
+        self.joint = not model.fully_actuated
+        self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
+                                               options)
         unknown = [n for n in names if n not in system.nominal]
         if unknown:
-            raise InputError(f"unknown parameter '{unknown[0]}' (known: "
+            raise InputError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
+                             f"{', '.join(repr(u) for u in unknown)} (known: "
                              f"{', '.join(system.parameter_names)})")
         if len(set(names)) != len(names):
-            raise InputError("a parameter is named twice")
+            twice = sorted({n for n in names if list(names).count(n) > 1})
+            raise InputError(f"named more than once: {', '.join(twice)}")
         self.names = list(names)
+        if self.joint and any(map(is_inertial, self.names)):
+            raise InputError(f"model '{model.name}' is not fully actuated: fitting inertial "
+                             f"parameters ({', '.join(filter(is_inertial, self.names))}) "
+                             "needs the actuator-space rest state; fit the hydraulic ones")
         self.p_base = system.parameter_vector(parameters)
         self.index = [system.parameter_names.index(n) for n in self.names]
         nominal = self.p_base[self.index]
@@ -86,20 +94,30 @@ class Problem:
         # with pressures, the initial rod pressure.
         exp = model.mechanism.experiment
         pr0 = (Pr[0] if Pr is not None else
+               np.asarray(exp.initial_pressures[1], float)
+               if exp is not None and exp.initial_pressures is not None else
                np.full(m, exp.initial_rod_pressure if exp else 2e6))
         self.d0_measured, self.pr0_measured = D[0].copy(), np.asarray(pr0, float).copy()
-        self.n_nuisance = m * (2 if self.use_pressures else 1)
+        # A file whose experiment starts from given chamber pressures (not the static
+        # balance) is fitted from the record's first cap pressures too.
+        self.free_cap = bool(self.use_pressures and exp is not None
+                             and exp.initial_pressures is not None)
+        self.pc0_measured = Pc[0].copy() if self.free_cap else np.zeros(m)
+        self.n_nuisance = m * (1 + self.use_pressures + self.free_cap)
         self.nuisance_names = [f"{a}.initial_position_offset" for a in model.actuator_names]
         if self.use_pressures:
             self.nuisance_names += [f"{a}.initial_rod_pressure" for a in model.actuator_names]
+        if self.free_cap:
+            self.nuisance_names += [f"{a}.initial_cap_pressure" for a in model.actuator_names]
         self.nuisance_scales = np.array([_POSITION_SCALE] * m
-                                        + ([_PRESSURE_SCALE] * m if self.use_pressures else []))
+                                        + [_PRESSURE_SCALE] * m * (self.use_pressures
+                                                                   + self.free_cap))
         nw = self.n
 
         start = time.perf_counter()
         plant = Plant(system)
         self.scale = plant.scale
-        self._rest_state = plant.rest_state
+        self._rest_state = JointRest(system) if self.joint else plant.rest_state
         ode = plant.ode(measured_inputs(measurement, model, self.t))
         B = np.zeros((ode.function.numel_in(2), nw))
         for k, i in enumerate(self.index):
@@ -118,8 +136,11 @@ class Problem:
         # Channels: positions, then pressures, each weighted by 1 / its noise.
         names_z = system.state_names()
         channels, measured = [], []
+        self._cap_rows = [names_z.index(f"p_cap_{a}") for a in model.actuator_names]
+        self._q_rows = ([names_z.index(c) for c in model.coordinate_names] if self.joint
+                        else [])
         for j, a in enumerate(model.actuator_names):
-            channels.append((f"d_{a}", names_z.index(f"d_{a}")))
+            channels.append((f"d_{a}", -1 if self.joint else names_z.index(f"d_{a}")))
             measured.append(D[:, j])
         if self.use_pressures:
             for j, a in enumerate(model.actuator_names):
@@ -141,16 +162,26 @@ class Problem:
         self._buffer = None          # the integrator's FunctionBuffer, made on first use
         self._last_reduced: tuple[bytes, np.ndarray, np.ndarray] | None = None
 
-    def _initial_state(self, nu: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Scaled z0 (n_z,) at rest and ∂z0/∂nu (n_z, n_nuisance): d0 = measured + offset,
-        rod pressure measured (+ its nuisance), cap pressure from the static balance."""
+    def _initial_state(self, nu: np.ndarray, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Scaled z0 (n_z,) at rest and ∂z0/∂[w, nu] (n_z, n): d0 = measured + offset,
+        rod pressure measured (+ its nuisance), cap pressure from the static balance, which
+        depends on the fitted parameters p (n_p,) through the masses."""
         m = self.model.n_act
         d0 = self.d0_measured + nu[:m] * _POSITION_SCALE
-        pr = self.pr0_measured + (nu[m:] * _PRESSURE_SCALE if self.use_pressures else 0.0)
-        z, dz_dd, dz_dp = (np.array(v) for v in self._rest_state(d0, pr))
-        blocks = [dz_dd * _POSITION_SCALE] + ([dz_dp * _PRESSURE_SCALE] if self.use_pressures
-                                              else [])
-        return z.ravel() / self.scale, np.hstack(blocks) / self.scale[:, None]
+        pr = self.pr0_measured + (nu[m:2 * m] * _PRESSURE_SCALE if self.use_pressures else 0.0)
+        z, dz_dd, dz_dpr, dz_dpar = (np.array(v) for v in self._rest_state(d0, pr, p))
+        z = z.ravel()
+        blocks = [dz_dpar[:, self.index] * self.scales, dz_dd * _POSITION_SCALE] + (
+            [dz_dpr * _PRESSURE_SCALE] if self.use_pressures else [])
+        if self.free_cap:              # the cap pressures as measured, not from the balance
+            rows = self._cap_rows
+            z[rows] = self.pc0_measured + nu[2 * m:] * _PRESSURE_SCALE
+            for b in blocks:
+                b[rows] = 0.0
+            dz_dc = np.zeros((len(z), m))
+            dz_dc[rows, np.arange(m)] = _PRESSURE_SCALE
+            blocks.append(dz_dc)
+        return z / self.scale, np.hstack(blocks) / self.scale[:, None]
 
     @property
     def n(self) -> int:
@@ -178,12 +209,11 @@ class Problem:
             return self._last[1], self._last[2]
         self.n_evaluations += 1
         k, nz, nw = len(self.names), self.nz, self.n
-        z0, dz0 = self._initial_state(x[k:])
-        S0 = np.zeros((nz, nw))
-        S0[:, k:] = dz0
+        p = self.parameter_vector(x)
+        z0, S0 = self._initial_state(x[k:], p)
         xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
         try:
-            xf = self._integrate(xa0, self._ode.parameters(self.parameter_vector(x), 0.0))
+            xf = self._integrate(xa0, self._ode.parameters(p, 0.0))
             if not np.all(np.isfinite(xf)):
                 raise RuntimeError("non-finite state")
         except RuntimeError as exc:
@@ -193,22 +223,40 @@ class Problem:
             J = np.full((self.n_residuals, self.n), np.nan)
             self._last = (key, r, J)
             return r, J
-        rows, sc = self._rows, self.scale[self._rows]
         if self.blocks is None:
-            X = np.hstack([xa0[:, None], xf])                  # (na, N)
-            Y = X[rows] * sc[:, None]                          # (channels, N), SI
+            Y, JY = self._outputs(np.hstack([xa0[:, None], xf]))
             R = (Y - self._measured) * self.weights[:, None]
-            Sx = X[nz:].reshape(nw, nz, -1)                    # Sx[w, state, sample]
-            Jc = Sx[:, rows, :] * (sc * self.weights)[None, :, None]  # (nw, channels, N)
+            Jc = JY * self.weights[None, :, None]              # (nw, channels, N)
         else:                                                  # at the block times
             b, W = self.blocks, self._block_weights
-            R = (b.model_means(xf[rows] * sc[:, None]) - self._measured) * W
-            Sx = xf[nz:].reshape(nw, nz, -1)
-            Jc = b.model_means(Sx[:, rows, :] * sc[None, :, None]) * W[None]
+            Y, JY = self._outputs(xf)
+            R = (b.model_means(Y) - self._measured) * W
+            Jc = b.model_means(JY) * W[None]
         r = R.ravel()
         J = Jc.reshape(nw, -1).T
         self._last = (key, r, J)
         return r, J
+
+    def _outputs(self, X: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Y (channels, N) SI, ∂Y/∂w (nw, channels, N)) from the augmented scaled state X
+        (na, N): the channels' state rows, or in joint space the lengths d(q)."""
+        nz, nw = self.nz, self.n
+        rows, sc = self._rows, self.scale[self._rows]
+        Sx = X[nz:].reshape(nw, nz, -1)                        # Sx[w, state, sample]
+        if not self.joint:
+            return X[rows] * sc[:, None], Sx[:, rows, :] * sc[None, :, None]
+        Y = np.empty((len(rows), X.shape[1]))
+        JY = np.empty((nw, len(rows), X.shape[1]))
+        st = rows >= 0
+        Y[st] = X[rows[st]] * sc[st, None]
+        JY[:, st] = Sx[:, rows[st], :] * sc[None, st, None]
+        q = self._q_rows
+        Z = np.zeros((nz, X.shape[1]))
+        Z[q] = X[q] * self.scale[q][:, None]
+        D, JD = length_channels(self.model, Z, Sx * self.scale[None, :, None], q)
+        m = len(self.model.actuator_names)
+        Y[:m], JY[:, :m] = D, JD                               # the d channels come first
+        return Y, JY
 
     def _integrate(self, xa0: np.ndarray, P) -> np.ndarray:
         """The augmented state (na, grid) from xa0 (na,) with the ode's parameters P,

@@ -17,15 +17,62 @@ from typing import Mapping
 import numpy as np
 
 
+ANGLE, LENGTH = "angle", "length"
+
+
 @dataclass(frozen=True)
 class Coordinate:
-    """An independent generalized coordinate (an angle, rad)."""
+    """An independent generalized coordinate: a pin angle (kind "angle", rad) or a
+    slider's displacement (kind "length", m); reference, lower and upper in that unit."""
 
     name: str
-    reference: float          # rad, the configuration where closures are checked
-    lower: float              # rad, lower bound of the working range
-    upper: float              # rad
+    reference: float          # rad (m), the configuration where closures are checked
+    lower: float              # rad (m), lower bound of the working range
+    upper: float              # rad (m)
     description: str = ""
+    kind: str = ANGLE
+
+    @property
+    def unit(self) -> str:
+        """The SI unit of the coordinate: "rad" or "m"."""
+        return "m" if self.kind == LENGTH else "rad"
+
+    @property
+    def display_unit(self) -> str:
+        """The unit it is shown in: "deg" or "m"."""
+        return "m" if self.kind == LENGTH else "deg"
+
+    def display(self, value):
+        """A value (or array) in SI shown in ``display_unit``."""
+        return value if self.kind == LENGTH else np.degrees(value)
+
+
+def display(coordinates, q) -> np.ndarray:
+    """q (n,) (or (N, n)) SI → the display units of the coordinates (deg or m)."""
+    q = np.asarray(q, float)
+    scale = np.array([1.0 if c.kind == LENGTH else 180.0 / np.pi for c in coordinates])
+    return q * scale
+
+
+def from_display(coordinates, values) -> np.ndarray:
+    """Values (n,) in display units (deg for angles, m for sliders) → SI (the inverse of
+    ``display``); values of another shape come back as they are, for the caller to
+    report."""
+    v = np.asarray(values, float)
+    if v.shape != (len(coordinates),):
+        return v
+    return v * np.array([1.0 if c.kind == LENGTH else np.pi / 180.0 for c in coordinates])
+
+
+def shown(coordinates, q, digits: int = 4) -> str:
+    """q (n,) SI as text in display units, "[35. -70. 0.8] (deg, m)"."""
+    return f"{np.round(display(coordinates, q), digits)} ({display_units(coordinates)})"
+
+
+def display_units(coordinates) -> str:
+    """"deg", "m" or "deg, m" (what ``display`` gives), for messages."""
+    units = list(dict.fromkeys(c.display_unit for c in coordinates))
+    return ", ".join(units) if len(units) > 1 else units[0]
 
 
 @dataclass(frozen=True)
@@ -39,6 +86,21 @@ class Body:
 
 
 @dataclass(frozen=True)
+class Slide:
+    """A prismatic joint to the parent: the link's joint point sits at
+    origin + axis · (coeffs · q + offset) in the parent's frame; axis (2,) unit, in the
+    parent's frame (the base frame on the ground); coeffs (n,), offset m."""
+
+    axis: np.ndarray
+    coeffs: np.ndarray
+    offset: float = 0.0
+
+    def at(self, q) -> float:
+        """The joint displacement (m) at q (n,)."""
+        return float(self.coeffs @ np.asarray(q, float) + self.offset)
+
+
+@dataclass(frozen=True)
 class Link:
     """A rigid link of the explicit module, carried by a point of its parent.
 
@@ -48,6 +110,8 @@ class Link:
         coefficients · q + offset, linear in the coordinates (parallelogram links have
         constant angle and only translate).
     points: named points (2,) in the link's frame, m.
+    slide: None for a revolute joint at ``origin``; a ``Slide`` when the link slides on
+        its parent (a telescopic stage: its angle is then the parent's plus a constant).
     """
 
     name: str
@@ -56,6 +120,7 @@ class Link:
     angle: tuple[np.ndarray, float]
     points: Mapping[str, np.ndarray]
     body: Body
+    slide: Slide | None = None
 
 
 @dataclass(frozen=True)
@@ -67,6 +132,18 @@ class CylinderBody:
     mass: float
     com: float
     inertia: float
+
+
+@dataclass(frozen=True)
+class Payload:
+    """A point mass carried rigidly by a body (a link or a dyad body): mass (kg, may be 0)
+    at com (2,) m in that body's frame as the file gives it (``[payload]``: a named point
+    of the body, ``point``, or ``com``)."""
+
+    body: str
+    mass: float
+    com: np.ndarray
+    point: str | None = None
 
 
 @dataclass(frozen=True)
@@ -121,8 +198,11 @@ class Hydraulics:
 # Hydraulic parameters (by the last part of their name) that may be zero; those below lie
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.
 NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure",
-                "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping")
+                "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping",
+                "mass", "inertia")
 UNIT_INTERVAL = ("deadband", "air_fraction")
+#: Parameters of any finite value: centres of mass (inertial parameters, mechanics/inertial.py).
+ANY_VALUE = ("com", "com_x", "com_y")
 FRACTION = ("discharge_coefficient",)
 SIGNED_FRACTION = ("overlap",)
 
@@ -131,6 +211,8 @@ def admissible(kind: str):
     """(test, description) of the values a hydraulic parameter of this kind may take."""
     if kind in NON_NEGATIVE:
         return (lambda v: v >= 0), "≥ 0"
+    if kind in ANY_VALUE:
+        return (lambda v: True), "a number"
     if kind in UNIT_INTERVAL:
         return (lambda v: 0 <= v < 1), "in [0, 1)"
     if kind in FRACTION:
@@ -275,6 +357,7 @@ class Mechanism:
     graph: object | None = None
     # {loop name: the field of the file that closes it} (a pin of [topology])
     loop_fields: Mapping[str, str] = field(default_factory=dict)
+    payload: Payload | None = None            # [payload], mechanics/inertial.py
 
     @property
     def n(self) -> int:

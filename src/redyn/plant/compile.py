@@ -18,7 +18,8 @@ of ``redyn.native``. Everything numeric that runs the machine comes from it:
   integrated together by CVODES from one compiled library;
 * ``step_functions(prefix)``, ``step_integrator_source``: the held right-hand side, its
   Jacobian and the BDF entry that ``redyn codegen`` writes into the exported file — the
-  functions and the integrator the simulator runs;
+  functions and the integrator the simulator runs; ``carried_step_source``: the same
+  integration carried from one call to the next (the FMU's doStep);
 * ``native_function(f)``: any numeric function of the model compiled and called through
   ctypes (a few µs a call; ``redyn.control.FastModel``);
 * ``sampled_loop(controller)``: ``held_ode``'s BDF, carried across the samples, in a C
@@ -38,8 +39,15 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import SimulationError
-from redyn.native.bdf import NEWTON_TOL, NativeBDF, bdf_source, entry_source, ode_pair
-from redyn.native.cache import compiled, compiler, external
+from redyn.native.bdf import (
+    NEWTON_TOL,
+    NativeBDF,
+    bdf_source,
+    entry_source,
+    held_jump,
+    ode_pair,
+)
+from redyn.native.cache import c_source, compiled, compiler, external
 from redyn.native.constants import lift_constants
 from redyn.native.function import NativeFunction
 from redyn.native.loop import SampledLoop
@@ -200,14 +208,15 @@ class Plant:
 
     @property
     def rest_state(self) -> ca.Function:
-        """(z (n_z,), ∂z/∂d (n_z, m), ∂z/∂p_rod (n_z, m)) = rest_state(d (m,) m, p_rod (m,) Pa):
-        at rest at lengths d with rod pressures p_rod, cap pressures from the static balance
-        A1 P1 − A2 P2 = G_d(d); spool states, if any, closed and at rest; a supply with a
-        state at its nominal pressure with the valves closed. Fully actuated machines in
-        actuator coordinates only."""
+        """(z (n_z,), ∂z/∂d (n_z, m), ∂z/∂p_rod (n_z, m), ∂z/∂p (n_z, n_p)) =
+        rest_state(d (m,) m, p_rod (m,) Pa, p (n_p,)): at rest at lengths d with rod
+        pressures p_rod, cap pressures from the static balance A1 P1 − A2 P2 = G_d(d, p)
+        (the masses are parameters); spool states, if any, closed and at rest; a supply
+        with a state at its nominal pressure with the valves closed. Fully actuated
+        machines in actuator coordinates only."""
         def build():
             s, model = self.system, self.system.model
-            m, sym = model.n_act, model.symbolic
+            m, sym = model.n_act, s.symbolic
             d, pr = ca.SX.sym("d", m), ca.SX.sym("p_rod", m)
             gd = ca.substitute(ca.substitute(sym.G_d, sym.d_sym, d), sym.ddot_sym, ca.DM.zeros(m))
             rows = []
@@ -216,7 +225,8 @@ class Plant:
                 rows += [d[i], 0, (gd[i] + h.area_rod * pr[i]) / h.area_cap, pr[i]]
             tail = s._pack(np.zeros((2, m)), np.zeros(m), np.zeros(m))[4 * m:]
             z = ca.vertcat(*rows, ca.DM(tail))
-            return ca.Function("rest_state", [d, pr], [z, ca.jacobian(z, d), ca.jacobian(z, pr)])
+            return ca.Function("rest_state", [d, pr, s.p],
+                               [z, ca.jacobian(z, d), ca.jacobian(z, pr), ca.jacobian(z, s.p)])
         return self._once("rest_state", build)
 
     def sensitivities(self, ode: InputODE, B: np.ndarray, grid: np.ndarray, rtol: float,
@@ -247,7 +257,8 @@ class Plant:
                   else None)
         opts = {"reltol": rtol, "abstol": rtol, "max_num_steps": max_steps,
                 "disable_internal_warnings": True,       # failures raise, located, above
-                "show_eval_warnings": False}             # (no "NaN detected" lines)
+                "show_eval_warnings": False}             # (no "NaN detected" lines: the
+        #                                                  caller counts its failures)
         if native is not None:
             T, X, P = ca.MX.sym("t"), ca.MX.sym("x", na), ca.MX.sym("p", n_P)
             dae = {"t": T, "x": X, "p": P, "ode": native(T, X, P)}
@@ -267,6 +278,18 @@ class Plant:
         the C of ``step_functions`` (which must precede it in the file)."""
         entry = f"{prefix}_bdf"
         return bdf_source(rhs.numel_in(1)) + entry_source(entry, rhs, jac), entry
+
+    def carried_step_source(self, prefix: str) -> tuple[str, str]:
+        """(C text, entry name): ``step_functions``, the jump of a new held input
+        (``held_jump``), redyn's BDF and its carried entry ``<prefix>_bdf``
+        (``_memory_size``, ``_begin``, ``_advance``): ``held_ode``'s integration carried
+        from one call to the next, as ``sampled_loop``'s; self-contained (libm only)."""
+        rhs, jac = self.step_functions(prefix)
+        jump = held_jump(rhs, self.system.u.numel(), f"{prefix}_held_jump")
+        entry = f"{prefix}_bdf"
+        text = c_source([rhs, jac] + ([jump] if jump is not None else []), f"{prefix}_carried")
+        return (text + bdf_source(rhs.numel_in(1))
+                + entry_source(entry, rhs, jac, carry=True, jump=jump)), entry
 
     # -- for redyn.control ------------------------------------------------------------------
     def native_function(self, f: ca.Function) -> NativeFunction:

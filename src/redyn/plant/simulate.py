@@ -22,9 +22,10 @@ from redyn.errors import ExpressionError, InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.plant import reuse
 from redyn.plant.events import column_major, simulation_warnings
+from redyn.plant.initial_state import initial_state
 from redyn.plant.inputs import Input, as_input, evaluate_until
 from redyn.plant.result import DERIVED_SERIES, SimulationResult, supply_series
-from redyn.plant.simulator import MIN_RTOL, Simulator, StepFailure
+from redyn.plant.simulator import MIN_RTOL, WALL_LIMIT_REACHED, Simulator, StepFailure
 from redyn.plant.system import SystemOptions
 
 CHUNK_SECONDS = 15.0   # simulated seconds per integrator call (progress granularity)
@@ -62,20 +63,23 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
              coordinates: str | None = None, options: SystemOptions | None = None,
              compile: bool = True, method: str | None = None,
              progress: Callable[[float], None] | None = None,
-             simulator: Simulator | None = None) -> SimulationResult:
+             simulator: Simulator | None = None,
+             wall_limit: float | None = None) -> SimulationResult:
     """Simulate the machine with its hydraulic drives; defaults are the model's experiment
     (for the forging manipulator: the paper's section V.C validation run).
 
     inputs: cylinder name -> expression of t (str), number (V) or ``Input``.
     duration (s), rtol, atol (on the scaled state: m, 0.1 m/s, MPa; rtol default
     ``DEFAULT_RTOL``, atol default rtol; with a ``simulator`` its own, and those given
-    apply to this run), output_period (s). The initial state is rest at initial_q (rad;
-    default the experiment's) with rod pressures initial_rod_pressure (Pa) and cap
-    pressures from the static force balance, or the full state z0 (default: the
-    experiment's initial state, ``HydraulicSystem.experiment_state``). parameters:
+    apply to this run), output_period (s). The initial state is ``plant.initial_state``'s
+    rule: the full state z0, else the file's initial_pressures, else rest in static
+    balance at initial_q (rad; default the experiment's), the non-holding chambers at
+    initial_rod_pressure (Pa; default the file's, else 2 MPa). parameters:
     overrides by name (see ``HydraulicSystem.parameter_names``). method: "bdf" (redyn's
     native BDF, the default with a C compiler) or "cvodes". progress(fraction) is called
-    for long runs. Returns plain data (every series and the warnings computed); on an
+    for long runs. wall_limit (s): the run stops (failed, with what it computed) once
+    it has integrated this long (checked between the native integrator's calls and
+    every few CVODES outputs). Returns plain data (every series and the warnings computed); on an
     integrator failure raises SimulationError carrying the partial result.
     """
     exp = model.mechanism.experiment
@@ -93,6 +97,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
     if atol is not None:
         _positive("atol", atol)
+    if wall_limit is not None:
+        _positive("the wall-time limit", wall_limit, "s")
 
     tolerances = {}            # this run's, when they differ from the Simulator's own
     built = True               # (a Simulator reused in-process compiled nothing for this run)
@@ -111,22 +117,8 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
             tolerances = {"rtol": r, "atol": a}
     system = simulator.system
     p = system.parameter_vector(parameters)
-    if z0 is None and initial_rod_pressure is None and exp:
-        # rest, given pressures or a full state; at initial_q if given
-        z0 = system.experiment_state(p, initial_q)
-    if z0 is None:
-        q0 = exp.initial_q if initial_q is None and exp else initial_q
-        pr = exp.initial_rod_pressure if initial_rod_pressure is None and exp else initial_rod_pressure
-        if q0 is None or pr is None:
-            raise InputError("give initial_q and initial_rod_pressure (the model has no experiment)")
-        q0 = np.asarray(q0, float)
-        if q0.shape != (model.n,) or not np.all(np.isfinite(q0)):
-            raise InputError(f"initial_q must be {model.n} finite angles in rad "
-                             f"({', '.join(model.coordinate_names)}), got {q0}")
-        z0 = system.equilibrium(q0, pr, p)
-    z0 = np.asarray(z0, float)
-    if z0.shape != (system.n_z,) or not np.all(np.isfinite(z0)):
-        raise InputError(f"z0 must be {system.n_z} finite numbers ({', '.join(system.state_names())})")
+    # the one rule of plant/initial_state.py: z0, the file's pressures, or the balance
+    z0 = initial_state(system, p, q=initial_q, z0=z0, back_pressure=initial_rod_pressure).z
 
     # Samples every output_period, and the end of the run exactly.
     n_out = int(math.floor(duration / output_period * (1 + 1e-12)))
@@ -138,11 +130,16 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     xs = z0 / simulator.scale
     chunks = [xs[None, :]]       # scaled states, one (k, n_z) block per integrator call
     start = time.perf_counter()
+    deadline = None if wall_limit is None else start + wall_limit
     status, message, notes = "ok", "", []
     for k in range(0, len(t) - 1, per_chunk):
         seg = t[k:k + per_chunk + 1]
         try:
-            X = simulator.step(xs, p, seg[0], seg - seg[0], notes, **tolerances)
+            if deadline is not None and time.perf_counter() > deadline:
+                raise StepFailure(np.zeros((0, system.n_z)), seg[0],
+                                  WALL_LIMIT_REACHED)
+            X = simulator.step(xs, p, seg[0], seg - seg[0], notes, deadline=deadline,
+                               **tolerances)
         except KeyboardInterrupt:            # Ctrl-C: keep what was computed
             status, message = "interrupted", f"interrupted at t = {seg[0]:.6g} s"
             break
@@ -151,7 +148,10 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
             status = "failed"
             last = chunks[-1][-1] if len(fail.x) else xs
             t_last = seg[len(fail.x)]
-            message = (f"the integrator failed after t = {fail.t:.6g} s ({fail.why}); state at "
+            message = (f"stopped at t = {fail.t:.6g} s: the run's wall-time limit of "
+                       f"{wall_limit:g} s was reached" if fail.why == WALL_LIMIT_REACHED else
+                       f"the integrator failed after t = {fail.t:.6g} s ({fail.why})")
+            message += ("; state at "
                        f"t = {t_last:.6g} s: " + ", ".join(f"{n} = {v:.6g}" for n, v in zip(
                            system.state_names(), last * simulator.scale)))
             break
@@ -208,6 +208,8 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> Simulati
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
                               state_names=tuple(system.state_names()), status=status,
-                              message=message, stats=stats, supply=supply_series(series))
+                              message=message, stats=stats, supply=supply_series(series),
+                              coordinate_units=tuple(c.unit for c in
+                                                     system.model.mechanism.coordinates))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))

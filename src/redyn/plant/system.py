@@ -43,9 +43,11 @@ from redyn.hydraulics.names import (  # noqa: F401  (the names of p, re-exported
     hydraulic_parameters,
 )
 from redyn.hydraulics.load_sensing import ls_pressure
-from redyn.mechanics.mechanism import admissible
+from redyn.mechanics.inertial import build_arguments, inertial_parameters, is_inertial
+from redyn.mechanics.mechanism import admissible, shown
 from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
+from redyn.mechanics.symbolic import build as build_symbolic
 from redyn.plant.strokes import check_dead_volumes
 
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
@@ -60,14 +62,18 @@ UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s 
          "polytropic_exponent": "-", "pressure": "Pa", "pump_flow": "m^3/s",
          "relief_setting": "Pa", "relief_override": "Pa", "line_volume": "m^3",
          "margin": "Pa", "flow_limit": "m^3/s", "max_pressure": "Pa", "regulator_band": "Pa",
-         "unloading_flow": "m^3/s"}
+         "unloading_flow": "m^3/s",
+         # inertial parameters (mechanics/inertial.py)
+         "mass": "kg", "com": "m", "com_x": "m", "com_y": "m", "inertia": "kg m^2"}
 
 
 def nominal_parameters(model: Model) -> dict[str, float]:
-    """The hydraulic parameters of the model file, by name ("lift.leakage", "bulk_modulus",
-    "lift.counterbalance.setting", "lift.valve.PA.area", "fluid.air_fraction": the dotted
-    path of the field in the file, without [actuators] and [hydraulics])."""
-    return hydraulic_parameters(model.mechanism)
+    """The parameters of the model file, by name: the hydraulic ones ("lift.leakage",
+    "bulk_modulus", "lift.counterbalance.setting", "lift.valve.PA.area",
+    "fluid.air_fraction": the dotted path of the field in the file, without [actuators]
+    and [hydraulics]), then the inertial ones ("links.boom.mass", "lift.rod.com",
+    "payload.mass": ``mechanics.inertial``)."""
+    return {**hydraulic_parameters(model.mechanism), **inertial_parameters(model.mechanism)}
 
 
 @dataclass(frozen=True)
@@ -141,6 +147,10 @@ class HydraulicSystem:
 
         self.p = ca.SX.sym("p", len(self.parameter_names))
         par = {k: self.p[i] for i, k in enumerate(self.parameter_names)}   # symbols by name
+        # The mechanics on the inertial parameters of p (masses, coms, inertias, payload):
+        # the same construction as the model's, with symbols for its numbers.
+        bodies, payload = build_arguments(mech, {k: v for k, v in par.items() if is_inertial(k)})
+        self.symbolic = s = build_symbolic(mech, bodies, payload=payload)
         self.u = ca.SX.sym("u", m)
         self.t = ca.SX.sym("t")
         opt = self.options
@@ -246,7 +256,7 @@ class HydraulicSystem:
                                     ["t", "z", "u", "p"], ["dzdot_dz"])
         self.output_function = ca.Function("outputs", args, ca.cse(list(self.outputs.values())),
                                            ["t", "z", "u", "p"], list(self.outputs))
-        self._statics = ca.Function("statics", [s.q], [s.d, s.J, s.G])   # for equilibrium
+        self._statics = ca.Function("statics", [s.q, self.p], [s.d, s.J, s.G])   # equilibrium
 
     # -- parameters and states -----------------------------------------------------------
     def parameter_vector(self, parameters: Mapping[str, float] | None = None) -> np.ndarray:
@@ -323,16 +333,18 @@ class HydraulicSystem:
         if p_rod is None:
             raise InputError("the rest state needs the rod pressures (the experiment gives "
                              "both chamber pressures: HydraulicSystem.experiment_state)")
-        d, J, G = (np.array(x) for x in self._statics(q))
+        pv = self.parameter_vector() if p is None else p
+        d, J, G = (np.array(x) for x in self._statics(q, pv))
         if not all(np.all(np.isfinite(x)) for x in (d, J, G)):
             raise SingularConfigurationError(
-                f"the initial configuration q = {np.round(np.degrees(q), 4)} deg is "
-                "singular or unreachable: its kinematics is not finite")
+                f"the initial configuration q = {shown(model.mechanism.coordinates, q)} "
+                "is singular or unreachable: its kinematics is not finite")
         d, G = d.ravel(), G.ravel()
         f, *_ = np.linalg.lstsq(J.T, G, rcond=None)
         residual = np.linalg.norm(J.T @ f - G)
         if residual > 1e-6 * max(1.0, np.linalg.norm(G)):
-            raise InputError(f"the initial configuration q = {np.round(np.degrees(q), 4)} deg is "
+            raise InputError(f"the initial configuration q = "
+                             f"{shown(model.mechanism.coordinates, q)} is "
                              f"not a static equilibrium: the cylinders cannot hold the "
                              f"unactuated coordinates (residual {residual:.3g} N m)")
         p_rod = np.broadcast_to(np.asarray(p_rod, float), (model.n_act,))
@@ -370,10 +382,12 @@ class HydraulicSystem:
             z = self.equilibrium(q, exp.initial_rod_pressure, p)
         else:
             qdot = np.zeros(self.model.n) if exp.initial_velocity is None else exp.initial_velocity
-            d = np.ravel(np.array(self._statics(q)[0]))
+            d = np.ravel(np.array(self._statics(q, self.parameter_vector() if p is None
+                                                  else p)[0]))
             if not np.all(np.isfinite(d)):
                 raise SingularConfigurationError(
-                    f"the initial configuration q = {np.round(np.degrees(q), 4)} deg is "
+                    f"the initial configuration q = "
+                    f"{shown(self.model.mechanism.coordinates, q)} is "
                     "singular or unreachable: its kinematics is not finite")
             self._check_lengths(d)
             z = self._pack(self.model.to_actuator(q, qdot) if self.coordinates == "actuator"

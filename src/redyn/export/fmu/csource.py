@@ -25,7 +25,9 @@ import casadi as ca
 
 from redyn.export.c import c_identifier, export_c, exported_functions
 from redyn.export.fmu.functions import fmu_functions
-from redyn.export.fmu.variables import RULES, Interface, fmu_interface
+from redyn.export.fmu.carry import carried_step
+from redyn.export.fmu.initial import initial_mode
+from redyn.export.fmu.variables import RTOL_RANGE, RULES, Interface, fmu_interface
 from redyn.mechanics.model import Model
 from redyn.native.cache import c_source
 from redyn.plant.simulator import MAX_STEPS
@@ -64,7 +66,8 @@ def fmu_sources(model: Model, fmi_version: int, kind: str, exported=None) -> Fmu
         c_path, h_path = export_c(model, tmp, prefix=PREFIX, exported=exported)
         files = {c_path.name: c_path.read_text(), h_path.name: h_path.read_text()}
     base = c_path.stem
-    files["redyn_fmu_model.h"] = _model_header(interface, functions, system)
+    files["redyn_fmu_step.c"], carry_doubles = carried_step(system, f"{identifier}_fmu_step")
+    files["redyn_fmu_model.h"] = _model_header(interface, functions, system, carry_doubles)
     files["redyn_fmu_model.c"] = _model_source(interface, functions, base, h_path.name,
                                                identifier)
     for name in ("redyn_fmu.h", "redyn_fmu.c", f"fmi{fmi_version}.c"):
@@ -76,56 +79,80 @@ def fmu_sources(model: Model, fmi_version: int, kind: str, exported=None) -> Fmu
         digest.update(name.encode() + b"\0" + files[name].encode())
     token = "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
     files = {k: v.replace(_TOKEN, token) for k, v in files.items()}
-    order = (f"fmi{fmi_version}.c", "redyn_fmu.c", "redyn_fmu_model.c", c_path.name)
+    order = (f"fmi{fmi_version}.c", "redyn_fmu.c", "redyn_fmu_model.c", "redyn_fmu_step.c",
+             c_path.name)
     return FmuSources(interface, token, identifier, files, order)
 
 
 def _c_string(text: str) -> str:
-    return '"' + str(text).replace("\\", "\\\\").replace('"', '\\"') + '"'
+    """``text`` as a C string literal: printable ASCII as itself (but \\, ", ? escaped,
+    no trigraph), every other byte of its UTF-8 as an octal escape."""
+    out = []
+    for byte in str(text).encode("utf-8"):
+        ch = chr(byte)
+        out.append("\\" + ch if ch in '\\"?' else ch if 32 <= byte < 127 else f"\\{byte:03o}")
+    return '"' + "".join(out) + '"'
 
 
 def _c_numbers(values) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
-def _model_header(interface: Interface, functions, system) -> str:
+def _model_header(interface: Interface, functions, system, carry_doubles: int) -> str:
     """redyn_fmu_model.h: what the core needs to know of this model."""
     names = system.parameter_names
     n, m, nz = system.model.n, system.n_act, system.n_z
     vr = interface.first
     rtol = interface.co_simulation
+    given = initial_mode(system) == "given"
+    has_ps = any(v.name == "initial.p_supply" for v in interface.variables)
+    exp = system.model.mechanism.experiment
+    absent = len(interface.variables)          # a value reference no variable has
     defines = [
         ("RF_MODEL_NAME", _c_string(interface.model_name)), ("RF_TOKEN", f'"{_TOKEN}"'),
         ("RF_HAS_ME", int(interface.model_exchange)), ("RF_HAS_CS", int(interface.co_simulation)),
         ("RF_HAS_RTOL", int(rtol)),
         ("RF_N_Z", nz), ("RF_N_U", m), ("RF_N_Y", functions.n_y), ("RF_N_P", len(names)),
         ("RF_N_Q", n), ("RF_N_ACT", m), ("RF_N_JAC", "((RF_N_Z + RF_N_Y) * (RF_N_Z + RF_N_U))"),
-        ("RF_P_SUPPLY", names.index("supply_pressure")),
+        ("RF_N_MARGINS", functions.margins.numel_out(0)), ("RF_CARRY_DOUBLES", carry_doubles),
+        ("RF_GIVEN", int(given)), ("RF_HAS_PS", int(has_ps)),
+        ("RF_PS0_GIVEN", int(has_ps and exp is not None
+                             and exp.initial_supply_pressure is not None)),
         ("RF_P_TANK", names.index("tank_pressure")),
-        ("RF_P_COMPENSATOR", names.index("compensator_dp")),
-        *((f"RF_RULE_{r.upper()}", i) for i, r in enumerate(RULES)),
         ("RF_VR_TIME", vr("time")), ("RF_VR_U", vr("input")), ("RF_VR_Y", vr("output")),
         ("RF_VR_P", vr("parameter")), ("RF_VR_Q0", vr("initial")),
-        ("RF_VR_PROD0", vr("initial") + n),
-        ("RF_VR_RTOL", vr("rtol") if rtol else len(interface.variables)),
+        ("RF_VR_QDOT0", vr("initial") + n if given else absent),
+        ("RF_VR_PCAP0", vr("initial") + 2 * n if given else absent),
+        ("RF_VR_PROD0", vr("initial") + (2 * n + m if given else n)),
+        ("RF_VR_PS0", vr("initial") + (2 * n + 2 * m if given else n + m) if has_ps else absent),
+        ("RF_VR_RTOL", vr("rtol") if rtol else absent),
         ("RF_VR_Z", vr("state")), ("RF_VR_DZ", vr("derivative")),
         ("RF_N_VR", len(interface.variables)),
         ("RF_DEFAULT_RTOL", "1e-6"), ("RF_MAX_STEPS", f"{MAX_STEPS}L"),
+        ("RF_MIN_RTOL", repr(float(RTOL_RANGE[0]))), ("RF_MAX_RTOL", repr(float(RTOL_RANGE[1]))),
         ("RF_EQUILIBRIUM_TOL", repr(EQUILIBRIUM_TOL))]
     lines = ["/* redyn_fmu_model.h: the model behind this FMU, for the core (redyn_fmu.c).",
-             f" * Generated by redyn for '{interface.model_name}'; do not edit. SI units. */",
+             f" * Generated by redyn for {_c_comment(interface.model_name)}; do not edit. SI "
+             "units. */",
              "#ifndef REDYN_FMU_MODEL_H", "#define REDYN_FMU_MODEL_H", ""]
     lines += [f"#define {k} {v}" for k, v in defines]
     lines += ["",
-              "/* Names of the variables by value reference; start values and rules. */",
+              "/* Names of the variables by value reference; start values and the admissible",
+              " * range [min, max] of each parameter (as declared), its rule in words. */",
               "extern const char* const rf_names[RF_N_VR];",
-              "extern const double rf_p_start[RF_N_P];",
-              "extern const int rf_p_rule[RF_N_P];",
+              "extern const double rf_p_start[RF_N_P], rf_p_min[RF_N_P], rf_p_max[RF_N_P];",
+              "extern const char* const rf_p_need[RF_N_P];",
               "extern const double rf_q0_start[RF_N_Q];       /* rad */",
+              "extern const double rf_qdot0_start[RF_N_Q];    /* rad/s (RF_GIVEN) */",
+              "extern const double rf_pcap0_start[RF_N_ACT];  /* Pa (RF_GIVEN) */",
               "extern const double rf_prod0_start[RF_N_ACT];  /* Pa */",
+              "extern const double rf_ps0_start;              /* Pa (RF_HAS_PS) */",
               "extern const char* const rf_actuator_names[RF_N_ACT];",
               "extern const double rf_d_min[RF_N_ACT], rf_d_max[RF_N_ACT];   /* m, the strokes */",
               "extern const double rf_z_nominal[RF_N_Z];  /* the states' scales (m, 0.1 m/s, MPa) */",
+              "/* The rules between parameters: margin k > 0 (strict) or >= 0, in words. */",
+              "extern const char* const rf_margin_text[RF_N_MARGINS];",
+              "extern const int rf_margin_strict[RF_N_MARGINS];",
               "",
               "/* The model. Each returns 0 on success, else non-zero (not finite, or a failed",
               " * integration: rf_model_step returns the BDF's status, see <base>.h). */",
@@ -133,14 +160,29 @@ def _model_header(interface: Interface, functions, system) -> str:
               "int rf_model_outputs(const double z[], const double u[], const double p[], double y[]);",
               "/* jac: d[zdot; y]/d[z; u], (RF_N_Z + RF_N_Y) x (RF_N_Z + RF_N_U), column-major */",
               "int rf_model_jacobian(const double z[], const double u[], const double p[], double jac[]);",
-              "/* Rest at q (rad) with rod pressures p_rod (Pa); d (m), p_cap (Pa), the residual",
-              " * |J^T f - G| and max(1, |G|) (N m) of the static balance. */",
-              "int rf_model_rest(const double q[], const double p_rod[], double z[], double d[],",
-              "                  double p_cap[], double* residual, double* scale);",
-              "int rf_model_step(double z[], const double u[], const double p[], double dt,",
-              "                  double rtol, long max_steps);",
+              "/* The initial state (initial.py): from q (rad), qdot (rad/s), p_cap, p_rod, p_s",
+              " * (Pa) and p: z, d (m), the cap pressures used (Pa), the residual |J^T f - G| and",
+              " * max(1, |G|) (N m) of the static balance, the supply's highest pressure and its",
+              " * pressure at rest (Pa). */",
+              "int rf_model_initial(const double q[], const double qdot[], const double p_cap[],",
+              "                     const double p_rod[], const double* p_s, const double p[],",
+              "                     double z[], double d[], double p_cap_used[], double* residual,",
+              "                     double* scale, double* highest, double* rest);",
+              "int rf_model_margins(const double p[], double margins[]);",
+              "/* z advanced from t by h s with u held, by redyn's BDF carried across calls in",
+              " * carry[RF_CARRY_DOUBLES] (restart: begin afresh at (t, z)); 0 or the BDF's",
+              " * failure (1 too many steps, 2 step size below its minimum, 3 not finite, 4",
+              " * invalid input). redyn_fmu_step.c. */",
+              "int rf_model_carried_step(double carry[], int restart, double t, double z[],",
+              "                          const double u[], const double p[], double h, double rtol,",
+              "                          long max_steps);",
               "", "#endif /* REDYN_FMU_MODEL_H */", ""]
     return "\n".join(lines)
+
+
+def _c_comment(text: str) -> str:
+    """``text`` quoted for a C comment (no comment delimiter inside)."""
+    return "'" + str(text).replace("*/", "* /").replace("/*", "/ *") + "'"
 
 
 def _call(f: ca.Function, name: str, params: str, args: list[str], results: list[str],
@@ -167,52 +209,78 @@ def _model_source(interface: Interface, functions, base: str, header: str,
     """redyn_fmu_model.c: the tables and the model functions of redyn_fmu_model.h."""
     system = functions.system
     mech = system.model.mechanism
-    casadi_text = c_source([functions.rest, functions.outputs, functions.jacobian],
-                           f"{identifier}_fmu_functions")
+    casadi_text = c_source([functions.initial, functions.margins, functions.outputs,
+                            functions.jacobian], f"{identifier}_fmu_functions")
     acts = list(mech.actuators.values())
-    parts = [(f"/* redyn_fmu_model.c: '{system.model.name}' for the FMU core. Generated by "
-              "redyn; do not edit. */"),
+    rules = functions.rules or ()
+    texts = [r.text for r in rules] or [""]
+    strict = [int(r.strict) for r in rules] or [1]
+    parts = [(f"/* redyn_fmu_model.c: {_c_comment(system.model.name)} for the FMU core. "
+              "Generated by redyn; do not edit. */"),
              casadi_text,
              "/* ---- the model behind the FMU (redyn) ---- */",
-             '#include "redyn_fmu_model.h"', f'#include "{header}"', "",
+             '#include <float.h>', '#include "redyn_fmu_model.h"', f'#include "{header}"', "",
              "static int rf_all_finite(const double* x, int n) {", "  int i;",
              "  for (i = 0; i < n; ++i) if (!isfinite(x[i])) return 0;", "  return 1;", "}", "",
              (f"const char* const rf_actuator_names[RF_N_ACT] = "
               f"{{{', '.join(_c_string(a) for a in system.actuator_names)}}};"),
              f"const double rf_d_min[RF_N_ACT] = {_c_numbers(a.s_min for a in acts)};",
              f"const double rf_d_max[RF_N_ACT] = {_c_numbers(a.s_min + a.stroke for a in acts)};",
+             "const char* const rf_margin_text[RF_N_MARGINS] = {"
+             + ", ".join(_c_string(t) for t in texts) + "};",
+             "const int rf_margin_strict[RF_N_MARGINS] = {" + ", ".join(map(str, strict)) + "};",
              _variable_tables(interface),
              "int rf_model_rhs(const double z[], const double u[], const double p[], double zdot[]) {",
              f"  return {base}_rhs(0.0, z, u, p, zdot);", "}", "",
-             "int rf_model_step(double z[], const double u[], const double p[], double dt,",
-             "                  double rtol, long max_steps) {",
-             f"  return {base}_step(z, u, p, dt, rtol, max_steps);", "}", "",
              _call(functions.outputs, "rf_model_outputs",
                    "const double z[], const double u[], const double p[], double y[]",
                    ["z", "u", "p"], ["y"]),
              _call(functions.jacobian, "rf_model_jacobian",
                    "const double z[], const double u[], const double p[], double jac[]",
                    ["z", "u", "p"], ["jac"], check=functions.jacobian.numel_out(0)),
-             _call(functions.rest, "rf_model_rest",
-                   "const double q[], const double p_rod[], double z[], double d[],\n"
-                   "                  double p_cap[], double* residual, double* scale",
-                   ["q", "p_rod"], ["z", "d", "p_cap", "residual", "scale"])]
+             _call(functions.margins, "rf_model_margins", "const double p[], double margins[]",
+                   ["p"], ["margins"], check=functions.margins.numel_out(0)),
+             _call(functions.initial, "rf_model_initial",
+                   "const double q[], const double qdot[], const double p_cap[],\n"
+                   "                     const double p_rod[], const double* p_s, "
+                   "const double p[],\n"
+                   "                     double z[], double d[], double p_cap_used[], "
+                   "double* residual,\n"
+                   "                     double* scale, double* highest, double* rest",
+                   ["q", "qdot", "p_cap", "p_rod", "p_s", "p"],
+                   ["z", "d", "p_cap_used", "residual", "scale", "highest", "rest"])]
     return "\n".join(parts)
 
 
+def _c_bound(x, sign: str = "") -> str:
+    """A declared bound as C (None: unbounded, ``sign`` "-" for a lower bound)."""
+    return f"{sign}DBL_MAX" if x is None else repr(float(x))
+
+
 def _variable_tables(interface: Interface) -> str:
-    """The C tables of the variable table: names, start values, rules, nominals."""
-    initial = interface.group("initial")
-    n_q = sum(1 for v in initial if v.name.startswith("initial.q_"))
+    """The C tables of the variable table: names, start values, ranges, nominals."""
+    params = interface.group("parameter")
+    group = lambda prefix: [v.start for v in interface.group("initial")   # noqa: E731
+                            if v.name.startswith(prefix)]
+    q0, prod0 = group("initial.q_"), group("initial.p_rod_")
+    qdot0 = group("initial.qdot_") or [0.0] * len(q0)
+    pcap0 = group("initial.p_cap_") or [0.0] * len(prod0)
+    ps0 = group("initial.p_supply") or [0.0]
     return "\n".join([
         "const char* const rf_names[RF_N_VR] = {"
         + ", ".join(_c_string(v.name) for v in interface.variables) + "};",
-        (f"const double rf_p_start[RF_N_P] = "
-         f"{_c_numbers(v.start for v in interface.group('parameter'))};"),
-        "const int rf_p_rule[RF_N_P] = {" + ", ".join(
-            f"RF_RULE_{r.upper()}" for r in interface.parameter_rules) + "};",
-        f"const double rf_q0_start[RF_N_Q] = {_c_numbers(v.start for v in initial[:n_q])};",
-        f"const double rf_prod0_start[RF_N_ACT] = {_c_numbers(v.start for v in initial[n_q:])};",
+        f"const double rf_p_start[RF_N_P] = {_c_numbers(v.start for v in params)};",
+        "const double rf_p_min[RF_N_P] = {" + ", ".join(
+            _c_bound(v.minimum, "-") for v in params) + "};",
+        "const double rf_p_max[RF_N_P] = {" + ", ".join(
+            _c_bound(v.maximum) for v in params) + "};",
+        "const char* const rf_p_need[RF_N_P] = {" + ", ".join(
+            _c_string(RULES[r][2]) for r in interface.parameter_rules) + "};",
+        f"const double rf_q0_start[RF_N_Q] = {_c_numbers(q0)};",
+        f"const double rf_qdot0_start[RF_N_Q] = {_c_numbers(qdot0)};",
+        f"const double rf_pcap0_start[RF_N_ACT] = {_c_numbers(pcap0)};",
+        f"const double rf_prod0_start[RF_N_ACT] = {_c_numbers(prod0)};",
+        f"const double rf_ps0_start = {ps0[0]!r};",
         (f"const double rf_z_nominal[RF_N_Z] = "
          f"{_c_numbers(v.nominal for v in interface.group('state'))};"),
         ""])

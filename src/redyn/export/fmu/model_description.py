@@ -7,7 +7,9 @@ import xml.etree.ElementTree as ET
 
 from redyn.export.fmu.variables import UNIT_DEFINITIONS, Interface, Variable
 
-LOG_CATEGORIES = {"logStatusError": "errors: a value the model rejects, a failed step",
+LOG_CATEGORIES = {"logStatusError": "errors: a value the model rejects",
+                  "logStatusDiscard": "a co-simulation step that could not be completed "
+                                      "(the state stays at its start)",
                   "logStatusWarning": "warnings: a tolerance the FMU cannot use"}
 
 
@@ -98,7 +100,8 @@ def _units(root: ET.Element, interface: Interface) -> None:
     for name in used:
         exponents, displays = UNIT_DEFINITIONS[name]
         unit = ET.SubElement(units, "Unit", {"name": name})
-        ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
+        if exponents:
+            ET.SubElement(unit, "BaseUnit", {k: str(e) for k, e in exponents.items()})
         for display, factor in displays.items():
             ET.SubElement(unit, "DisplayUnit", {"name": display, "factor": _number(factor)})
 

@@ -17,16 +17,17 @@ typedef struct {
   int model_exchange;          /* else co-simulation */
 } Fmi3Instance;
 
+static fmi3Status status_of(int status) {
+  return status == RF_OK ? fmi3OK : status == RF_WARNING ? fmi3Warning
+         : status == RF_DISCARD ? fmi3Discard : fmi3Error;
+}
+
 static void log_fmi3(void* owner, int status, const char* category, const char* message) {
   const Fmi3Instance* c = (const Fmi3Instance*)owner;
   if (c->log_message != NULL)
     c->log_message(c->environment,
-                   status == RF_ERROR ? fmi3Error : status == RF_WARNING ? fmi3Warning : fmi3OK,
+                   status_of(status),
                    category, message);
-}
-
-static fmi3Status status_of(int status) {
-  return status == RF_OK ? fmi3OK : status == RF_WARNING ? fmi3Warning : fmi3Error;
 }
 
 #define INSTANCE(c) Fmi3Instance* c = (Fmi3Instance*)instance; if (c == NULL) return fmi3Error
@@ -158,11 +159,12 @@ fmi3Status fmi3Reset(fmi3Instance instance) {
 fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueReferences[],
                           size_t nValueReferences, fmi3Float64 values[], size_t nValues) {
   size_t i;
+  int status;
   INSTANCE(c);
   if (nValues != nValueReferences) return refuse(c, "fmi3GetFloat64: the variables are "
                                                  "scalars, nValues must be nValueReferences");
   for (i = 0; i < nValueReferences; ++i)
-    if (rf_get(CORE, valueReferences[i], &values[i]) != RF_OK) return fmi3Error;
+    if ((status = rf_get(CORE, valueReferences[i], &values[i])) != RF_OK) return status_of(status);
   return fmi3OK;
 }
 

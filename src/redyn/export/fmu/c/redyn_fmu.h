@@ -17,6 +17,7 @@
 #define RF_OK 0
 #define RF_WARNING 1
 #define RF_ERROR 2
+#define RF_DISCARD 3         /* a step that could not be completed: the state stays at its start */
 
 /* Where an instance is in the FMI life cycle (the same phases in FMI 2.0 and 3.0). */
 #define RF_INSTANTIATED 0
@@ -30,7 +31,11 @@ typedef struct {
   double u[RF_N_U];            /* V, valve inputs */
   double p[RF_N_P];            /* hydraulic and friction parameters (SI) */
   double q0[RF_N_Q];           /* rad, initial joint coordinates */
+  double qdot0[RF_N_Q];        /* rad/s, initial joint velocities (RF_GIVEN) */
+  double pcap0[RF_N_ACT];      /* Pa, initial cap-side pressures (RF_GIVEN) */
   double prod0[RF_N_ACT];      /* Pa, initial rod-side pressures */
+  double ps0;                  /* Pa, initial supply pressure (RF_HAS_PS) */
+  int ps0_set;                 /* ps0 given (else: the supply's pressure at rest) */
   double rtol;                 /* -, redyn's BDF in doStep */
   double z[RF_N_Z];            /* state of eq. 33 (SI) */
   double zdot[RF_N_Z];         /* cache: dz/dt */
@@ -41,6 +46,8 @@ typedef struct {
   int p_checked;               /* supply > tank + compensator checked for these p */
   int rtol_set;                /* rtol set explicitly: the importer's tolerance yields */
   int phase;                   /* RF_INSTANTIATED ... RF_TERMINATED */
+  int carry_ok;                /* carry holds the integration up to (time, z): doStep goes on */
+  double carry[RF_CARRY_DOUBLES];   /* redyn's BDF carried across doStep calls */
 } rf_values;
 
 /* log(owner, status, category, message): the FMI layer's bridge to its logger. */
