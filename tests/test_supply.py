@@ -74,7 +74,7 @@ def test_pump_supply_line_against_the_hand_written_equation(tmp_path):
         z = np.concatenate([np.radians([30, -70]), [0.1, -0.1], p, [xs, ps]])
         q_r = QP * smooth_ramp(ps - PCR, 1e5) / DPOV
         ref = beta(ps) / VS * (QP - q_r - sum(drawn(0.1 * u[0], xs, p, ps)))
-        ours = float(np.ravel(s.rhs(0, z, u, pv))[-1])
+        ours = float(np.array(s.rhs(0, z, u, pv)).ravel()[-1])
         assert ours == pytest.approx(ref, rel=1e-9, abs=1e-3)
 
 
@@ -105,7 +105,7 @@ def test_oil_volume_balances_over_a_run_of_the_pump_supply(tmp_path):
     r = redyn.simulate(model, duration=1.0, rtol=1e-9, output_period=1e-3)
     s, out = HydraulicSystem(model), _outputs(model, r)
     pv = s.parameter_vector()
-    zdot = np.array([np.ravel(s.rhs(0, z, u, pv)) for z, u in zip(r.z, r.u)])
+    zdot = np.array([np.array(s.rhs(0, z, u, pv)).ravel() for z, u in zip(r.z, r.u)])
     rate = {n: zdot[:, k] for k, n in enumerate(s.state_names())}
     # what enters the line's volumes from the pump, minus relief and the tank returns of
     # the valves' A->T, B->T edges (by hand) ...
@@ -218,7 +218,7 @@ def test_codegen_exports_the_pump_circuit(tmp_path):
                     supply=rng.uniform(5e6, 16e6))
         u, out = rng.uniform(-10, 10, 2), np.zeros(nz)
         assert fn(ctypes.c_double(0.0), ptr(z), ptr(u), ptr(pv), ptr(out)) == 0
-        ref = np.ravel(s.rhs(0, z, u, pv))
+        ref = np.array(s.rhs(0, z, u, pv)).ravel()
         assert np.max(np.abs(out - ref) / (np.abs(ref) + 1e-9 * np.abs(ref).max())) < 1e-12
 
 
@@ -279,7 +279,7 @@ def test_flow_sharing_of_two_sections_at_different_openings_by_hand(tmp_path):
     assert float(hand_ls_drop(ps, pls, p[3])) == ps - pls   # the jib: p_s - p_LS exactly
     assert out["q_supply"] == pytest.approx([q_lift, q_jib], rel=1e-12)
     # the pump at full flow: its target p_LS + 2 MPa lies a regulator band (0.3 MPa) above
-    rate = np.ravel(s.rhs(0, z, u, pv))[-1]
+    rate = np.array(s.rhs(0, z, u, pv)).ravel()[-1]
     assert rate == pytest.approx(beta(ps) / VS * (QMAX - q_lift - q_jib), rel=1e-9)
 
 
