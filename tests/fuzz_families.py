@@ -408,57 +408,9 @@ def core_cases() -> list[Case]:
     return out
 
 
-#: Cases bad on today's code, by id: what they give (their owner branch fixes them; the
-#: integrator removes them here after the merge). From ``REDYN_FUZZ=long fuzz_report.py``.
-KNOWN_BAD: dict[str, str] = {
-    "controller gains: kp = 'fast'": "traceback",
-    "controller gains: ki = 'fast'": "traceback",
-    'controller gains: kp = [1.0, 2.0, 3.0]': "traceback",
-    'controller gains: ki = [1.0, 2.0, 3.0]': "traceback",
-    'controller gains: kp = [[1.0]]': "traceback",
-    'controller gains: ki = [[1.0]]': "traceback",
-    "controller gains: kp = '1e3'": "garbage",
-    "controller gains: ki = '1e3'": "garbage",
-    "sweep specs: --scheduler 'garbage address'": "traceback",
-    'sweep specs: --param lift.coulomb_friction=uniform(2, 1)': "unclear",
-    'sweep specs: --param lift.coulomb_friction=normal(0, -1)': "unclear",
-    'sweep specs: --n 10000000': "hang",
-    'sweep specs: a 1e4 x 1e4 grid': "hang",
-    'comparison tables: two good tables': "non-finite",
-    'comparison tables: identified = nan': "garbage",
-    'comparison tables: identified = inf': "garbage",
-    'comparison tables: std_error = nan': "garbage",
-    'comparison tables: std_error = -1': "garbage",
-    'comparison tables: std_error = 1e300': "garbage",
-    'comparison tables: a parameter twice': "garbage",
-    'comparison tables: a label twice': "garbage",
-    'comparison tables: no std_error column': "garbage",
-    'comparison tables: a parameter of another model': "non-finite",
-    'drawing options: --fps inf': "traceback",
-    'drawing options: --speed inf': "garbage",
-    'drawing options: --speed 1e-300': "traceback",
-    'drawing options: --fps 1e6': "hang",
-    'drawing options: --speed 1e-6': "hang",
-    'drawing options: a run file cell nan': "garbage",
-    'drawing options: a run file cell inf': "garbage",
-    'drawing options: a run file cell 1e300': "garbage",
-    'drawing options: workspace --ground nan': "garbage",
-    'drawing options: workspace --ground 1e300': "traceback",
-    'fmu: --out below an existing file': "traceback",
-    "fmu: a model named 'test - rig 2'": "traceback",
-    "fmu: a model named 'a<b>&c'": "traceback",
-    "fmu: a model named '../../x'": "traceback",
-    "fmu: a model named '__x__'": "traceback",
-    "fmu: a model named 'é'": "traceback",
-    'cli sizes: simulate --control-period 1e-9': "traceback",
-    'cli sizes: simulate --control-period 1e-7': "traceback",
-    'cli sizes: sweep --n 10000000 (subprocess)': "hang",
-    'design limits: --seed -1': "traceback",
-    'design limits: --voltage 1e-9': "garbage",
-    'design limits: --duration 1e6': "hang",
-    'design limits: --sample-period 1e-9': "traceback",
-    'design limits: --levels 10000': "hang",
-}
+#: Cases known to be bad, by id: what they give (xfail, not strict). None: every case of
+#: ``REDYN_FUZZ=long fuzz_report.py`` ends clean or in a correct success.
+KNOWN_BAD: dict[str, str] = {}
 
 
 def families() -> list[Case]:
