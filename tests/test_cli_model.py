@@ -131,7 +131,7 @@ def test_model_list():
     r = run("model", "list")
     assert r.returncode == 0
     assert r.stdout.split() == ["excavator", "excavator_arm", "forging_manipulator",
-                                "luffing_boom", "wheel_loader"]
+                                "luffing_boom", "slewing_excavator", "wheel_loader"]
 
 
 def _assert_one_line_error(r, *words):

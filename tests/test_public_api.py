@@ -113,6 +113,7 @@ SIGNATURES = {
     "Model.kinematics": "q",
     "Model.modules": "q",
     "Model.points": "q",
+    "Model.positions": "q",
     "Model.to_actuator": "q, qdot",
     "Model.transmission_angles": "q",
     "Model.transmission_series": "Q",

@@ -73,12 +73,22 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     for c in mech.coordinates:
         out.append(f"  {c.name:10s} reference {math.degrees(c.reference):9.4f}  range "
                    f"[{math.degrees(c.lower):.1f}, {math.degrees(c.upper):.1f}]  {c.description}")
-    out.append("fixed points (m):")
+    sl = mech.slew
+    if sl is not None:
+        out.append(f"slewing base: the carriage '{sl.carriage}' turns by "
+                   f"{mech.coordinates[sl.coordinate].name} about axis {_fmt(sl.axis, 6)} "
+                   f"through {_fmt(sl.point, 6)} m (base frame), driven by {sl.drive}; mass "
+                   f"{sl.body.mass:.1f} kg, com {_fmt(sl.body.com, 6)} m")
+        out.append(f"front plane: origin {_fmt(sl.origin, 6)} m, axes Y {_fmt(sl.frame[:, 1], 6)}"
+                   f", Z {_fmt(sl.frame[:, 2], 6)}, normal {_fmt(sl.frame[:, 0], 6)} (carriage "
+                   "frame)")
+    out.append("fixed points (m):" if sl is None else
+               "fixed points (m, in the front plane: the carriage's pins):")
     for k, v in mech.points.items():
         out.append(f"  {k:10s} {_fmt(v, 6)}")
     out.append("links (mass kg, inertia kg m^2):")
     for name, link in mech.links.items():
-        carrier = link.parent or "ground"
+        carrier = link.parent or (sl.carriage if sl is not None else "ground")
         out.append(f"  {name:18s} on {carrier:14s} mass {link.body.mass:8.1f}  "
                    f"inertia {link.body.inertia:7.2f}  points {', '.join(link.points) or '-'}")
     for dy in mech.dyads:
@@ -87,6 +97,10 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                        f"inertia {b.body.inertia:7.2f}  points {', '.join(b.points) or '-'}")
     out.append("actuators (m):")
     for name, a in mech.actuators.items():
+        if name not in mech.cylinders:
+            out.append(f"  {name:12s} swing drive: d = {mech.coordinates[a.coordinate].name} "
+                       "(rad), force = torque about the slew axis (N m)")
+            continue
         where = (_fmt(a.barrel_pivot, 6) if a.barrel_link is None else
                  f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
         out.append(f"  {name:12s} barrel at {where}"

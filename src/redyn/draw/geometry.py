@@ -135,7 +135,7 @@ class Geometry:
             exprs += [place.point(name, v) for v in local] + [place.point(name, com)]
             self._bodies.append((name, names, order, start))
         self._cyl_start = len(exprs)
-        for act in mech.actuators.values():
+        for act in mech.cylinders.values():
             pivot = (ca.SX(ca.DM(act.barrel_pivot)) if act.barrel_link is None
                      else place.point(act.barrel_link, act.barrel_pivot))
             exprs += [pivot, place.named_point(*act.rod_eye)]
@@ -164,7 +164,7 @@ class Geometry:
             pins = {f"{name}.{p}": pts[i] for i, p in enumerate(names)}
             bodies.append(BodyShape(name, pins, pts[order], P[s + len(names) + 1]))
         cyls = []
-        for k, act in enumerate(self.mech.actuators.values()):
+        for k, act in enumerate(self.mech.cylinders.values()):
             pivot, eye = P[self._cyl_start + 2 * k], P[self._cyl_start + 2 * k + 1]
             cyls.append(CylinderShape(act.name, pivot, eye, float(np.linalg.norm(eye - pivot)),
                                       act.s_min, act.stroke))

@@ -8,7 +8,7 @@ optional ``[modules]`` partition (docs/model-format.md). The graph is checked
 
 from __future__ import annotations
 
-from redyn.io import sections
+from redyn.io import sections, spatial
 from redyn.io.reader import Reader, Table, local_point
 from redyn.mechanics.assemble import assemble
 from redyn.mechanics.decompose import decompose
@@ -80,11 +80,14 @@ def _redundant(r: Reader, t: Table) -> tuple[tuple[str, str], ...]:
     return tuple((x, f"{t.key('redundant')}[{k}]") for k, x in enumerate(names))
 
 
-def _links(r: Reader, top: Table) -> dict[str, GraphLink]:
+def _links(r: Reader, top: Table, carriage: str | None = None) -> dict[str, GraphLink]:
     ltab, links = top.table("links", default={}), {}
     if not ltab.data:       # a truncated file must not load as an empty machine
         raise r.error("a machine needs at least one link ([links.NAME] tables)", "links")
     for name in ltab.data:
+        if name == carriage:          # read by io.spatial
+            ltab.raw(name)
+            continue
         t = ltab.table(name)
         for legacy in LEGACY_LINK_FIELDS:
             if t.has(legacy):
@@ -94,12 +97,19 @@ def _links(r: Reader, top: Table) -> dict[str, GraphLink]:
                     "revolute and its coordinate as a pin angle ([coordinates.NAME] pin, "
                     "angle)", t.key(legacy))
         pts = t.table("points")
+        for k in pts.data:
+            v = pts.data[k]
+            if isinstance(v, list) and len(v) == 3:
+                raise r.error(f"a link's points lie in its plane, [x, y], found {v!r}: 3-D "
+                              "points belong to the carriage of a slewing base ([slew], "
+                              "[front_plane]); a centre of mass may be [x, y, z]", pts.key(k))
         points = {k: local_point(r, pts.raw(k), pts.key(k)) for k in pts.data}
         pts.done()
-        mass, inertia = sections.body(t)
-        com = local_point(r, t.raw("com"), t.key("com"))
+        mass = t.number("mass", "mass", positive=True)
+        inertia, inertia3 = spatial.planar_inertia(r, t)
+        com, lateral = spatial.planar_com(r, t)
         ref = t.number("reference_angle", "angle") if t.has("reference_angle") else None
-        links[name] = GraphLink(name, points, Body(mass, com, inertia), ref)
+        links[name] = GraphLink(name, points, Body(mass, com, inertia, lateral, inertia3), ref)
         t.done()
     ltab.done()
     return links
@@ -149,16 +159,32 @@ def _modules(r: Reader, top: Table, links, actuators) -> tuple[ForcedModule, ...
 def read_graph_model(r: Reader, top: Table) -> Mechanism:
     """A Mechanism from a file in the joint-graph form (``top``: its top-level table)."""
     name, title, gravity = sections.head(r, top)
+    cdata = top.data.get("coordinates")
+    cnames = list(cdata) if isinstance(cdata, dict) else []
+    slewing = spatial.slew(r, top, top.data.get("links"), cnames)
+    sl, carriage = (slewing[0], slewing[0].carriage) if slewing else (None, None)
+    if sl is not None and top.has("points"):
+        raise r.error("a slewing machine's fixed points are the carriage's points "
+                      f"([links.{carriage}] points, 3-D)", "points")
     ptab = top.table("points", default={})
+    for k, v in ptab.data.items():
+        if isinstance(v, list) and len(v) == 3:
+            raise r.error(f"a fixed point of a planar machine is [Y, Z], found {v!r}: 3-D "
+                          "points belong to a slewing machine ([slew], [front_plane] and its "
+                          "carriage's points)", ptab.key(k))
     ground = {k: ptab.vector(k, "length") for k in ptab.data}
     ptab.done()
-    links = _links(r, top)
+    links = _links(r, top, carriage)
     ttab = top.table("topology")
     if not isinstance(ttab.raw("revolute"), list):
         raise r.error("expected a list of pins [body, point, body, point]", ttab.key("revolute"))
     pins, welds = _joints(r, ttab, "revolute"), _joints(r, ttab, "weld")
     sliders, redundant = _sliders(r, ttab), _redundant(r, ttab)
     ttab.done()
+    used = {}                 # {carriage point the front uses: field}
+    if sl is not None:        # the carriage is the front's frame
+        pins, welds = spatial.on_carriage(r, sl, pins, used), spatial.on_carriage(
+            r, sl, welds, used)
 
     ctab = top.table("coordinates")
     if not ctab.data:
@@ -166,7 +192,16 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     coords, drivers = [], []
     for k, cname in enumerate(ctab.data):
         c = ctab.table(cname)
+        if sl is not None and k == sl.coordinate:      # the slew angle: no pin of the front
+            if c.has("pin"):
+                raise r.error("the slew angle is the coordinate of [slew]: it is no pin "
+                              "angle of the front", c.key("pin"))
+            coords.append(sections.coordinate(r, c, cname))
+            c.done()
+            continue
         a, b = _pin_pair(r, c.raw("pin"), c.key("pin"))
+        if sl is not None:
+            a, b = (GROUND if x == carriage else x for x in (a, b))
         kind = c.string("angle")
         if kind not in (ABSOLUTE, RELATIVE):
             raise r.error(f"expected \"absolute\" or \"relative\", found {kind!r}", c.key("angle"))
@@ -182,22 +217,32 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     sup = sections.supply(r, top)
     atab = top.table("actuators", default={})
     cyl, raw = [], {}
+    swings = []
     for aname in atab.data:
         t = atab.table(aname)
+        if t.has("kind"):
+            swings.append(spatial.swing(r, t, aname))
+            raw[aname] = None
+            continue
         ends = []
         for end in ("base", "eye"):
             e = t.table(end)
-            ends.append((e.string("body"), e.string("point")))
+            ends.append(spatial.end(r, e, sl, used))
             e.done()
         cyl.append(GraphCylinder(aname, ends[0], ends[1], t.path))
         barrel, rod = sections.cylinder_bodies(t)
         raw[aname] = (t, ends, barrel, rod, sections.cylinder_hydraulics(r, t, sup))
-    forced = _modules(r, top, links, raw)
-
+    forced = _modules(r, top, links, {k: v for k, v in raw.items() if v is not None})
+    if sl is not None:
+        sl, drive = spatial.with_drive(r, sl, swings, coords)
+        ground = spatial.front_points(r, sl, slewing[1], used)
+    elif swings:
+        raise r.error("a swing drive turns a slewing base: add [slew] and [front_plane]",
+                      f"actuators.{swings[0]}.kind")
     graph = JointGraph(r.path, ground, links, pins, tuple(cyl), tuple(drivers), welds,
                        sliders, redundant)
     graph.check()
-    for aname, (t, ends, *_) in raw.items():
+    for aname, (t, ends, *_) in ((k, v) for k, v in raw.items() if v is not None):
         if ends[1][0] == GROUND:
             raise r.error("the rod eye must be on a link", t.key("eye"))
     dec = decompose(graph, together(forced))
@@ -205,7 +250,11 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     asm = assemble(graph, dec, len(coords), q_ref, forced)
 
     actuators = {}
-    for aname, (t, (base, eye), barrel, rod, hyd) in raw.items():
+    for aname, entry in raw.items():
+        if entry is None:
+            actuators[aname] = drive
+            continue
+        t, (base, eye), barrel, rod, hyd = entry
         actuators[aname] = Actuator(
             aname, asm.local(*base, graph), eye, barrel, rod,
             t.number("stroke", "length", positive=True),
@@ -217,4 +266,4 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     top.done()
     return Mechanism(name, title, r.path, gravity, tuple(coords), ground, asm.links,
                      actuators, asm.modules, asm.loops, sup, experiment, dict(r.parameters),
-                     asm.dyads, graph, asm.loop_fields)
+                     asm.dyads, graph, asm.loop_fields, sl)

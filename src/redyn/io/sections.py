@@ -101,7 +101,8 @@ def cylinder_bodies(t: Table) -> tuple[CylinderBody, CylinderBody]:
     for part in ("barrel", "rod"):
         b = t.table(part)
         m, i = b.number("mass", "mass", nonneg=True), b.number("inertia", "inertia", nonneg=True)
-        parts.append(CylinderBody(m, b.number("com", "length", nonneg=True), i))
+        axial = b.number("inertia_axial", "inertia", default=0.0, nonneg=True)
+        parts.append(CylinderBody(m, b.number("com", "length", nonneg=True), i, axial))
         b.done()
     return parts[0], parts[1]
 

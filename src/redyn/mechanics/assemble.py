@@ -13,7 +13,7 @@ follow (``partition``).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -29,7 +29,7 @@ from redyn.mechanics.decompose import (
 )
 from redyn.mechanics.dyad import inner_pin_numeric
 from redyn.mechanics.graph import ABSOLUTE, GROUND, JointGraph
-from redyn.mechanics.mechanism import Body, Dyad, DyadBody, Link
+from redyn.mechanics.mechanism import Dyad, DyadBody, Link
 from redyn.mechanics.partition import default_modules, forced_modules
 
 
@@ -79,7 +79,7 @@ class _Builder:
         self.links[name] = Link(name, None if host == GROUND else host, np.array(origin),
                                 (np.asarray(angle[0], float), float(angle[1])),
                                 {k: v - joint for k, v in gl.points.items()},
-                                Body(gl.body.mass, gl.body.com - joint, gl.body.inertia))
+                                replace(gl.body, com=gl.body.com - joint))
 
     def loop(self, a: str, pa: str, b: str, pb: str, field: str) -> None:
         name = f"{a}-{b}"

@@ -11,6 +11,7 @@ from redyn.mechanics.dyad import close_cylinder_on
 from redyn.mechanics.kinematics import X_AXIS, embed
 from redyn.mechanics.modules import BodyMotion, ModuleDynamics, module_dynamics
 from redyn.mechanics.placement import Placement
+from redyn.mechanics.plane import tensor
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)
 
@@ -31,13 +32,21 @@ def cylinder_closure(place: Placement, act) -> CylinderClosure:
     return close_cylinder_on(L, E, base, place.carrier[link].influence_q(embed(E)), mech.n)
 
 
-def dyad_module(place: Placement, dyad, gravity, params) -> ModuleDynamics:
-    """D_k, H_Ck, g_k of the dyad's two bodies on its chain (k)."""
+def dyad_module(place: Placement, dyad, gravity, params, plane=None) -> ModuleDynamics:
+    """D_k, H_Ck, g_k of the dyad's two bodies on its chain (k); on a slewing machine
+    (``plane``: plane.SlewPlane) in 3-D on the carried chain, coordinates [ψ, q_k]."""
     bodies = []
     for body in dyad.bodies:
         mass, inertia = params[body.name]
         carrier = place.carrier[body.name]
-        com = embed(place.point(body.name, body.body.com))
+        com = place.point(body.name, body.body.com)
+        if plane is not None:
+            c, s = place.turn.get(body.name) or (ca.cos(place.angle[body.name]),
+                                                 ca.sin(place.angle[body.name]))
+            bodies.append(plane.body(body.name, mass, tensor(body.body, inertia),
+                                     plane.planar(com, body.body.lateral),
+                                     plane.carried(carrier), c, s))
+            continue
         bodies.append(BodyMotion(body.name, mass, inertia * PLANAR_INERTIA,
-                                 carrier.chain.influence(com, link=carrier.link)))
+                                 carrier.chain.influence(embed(com), link=carrier.link)))
     return module_dynamics(bodies, gravity)

@@ -104,8 +104,9 @@ def inverse_dyads(mech: Mechanism, placement):
     return out, ""
 
 
-def inverse_position_graph(mech: Mechanism, placement, d: ca.SX):
-    """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (m,), or (None, reason)."""
+def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, known_q=None):
+    """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (m,), or (None, reason);
+    ``known_q``: {coordinate index: SX} given otherwise (a slewing base's angle)."""
     dyads, reason = inverse_dyads(mech, placement)
     if dyads is None:
         return None, reason
@@ -117,7 +118,7 @@ def inverse_position_graph(mech: Mechanism, placement, d: ca.SX):
         local[CYLINDER_LINK + name] = {"base": ca.DM([0.0, 0.0]), "eye": ca.vertcat(d[i], 0)}
     angle, origin = {GROUND: ca.SX(0)}, {GROUND: ca.SX.zeros(2)}
     q_ref = mech.q_reference
-    q: dict[int, ca.SX] = {}
+    q: dict[int, ca.SX] = dict(known_q or {})
 
     def world(body, point):
         if body == GROUND:

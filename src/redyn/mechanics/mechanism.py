@@ -6,7 +6,9 @@ state lives in arrays passed to the model, results in result objects.
 
 Planar machines live in the base plane O-YZ (Y horizontal, Z up, gravity −Z, angles
 counter-clockwise from +Y). Points are 2-vectors [Y, Z]; inside the engine they are embedded
-in 3-D as (0, Y, Z) with every revolute axis along +X.
+in 3-D as (0, Y, Z) with every revolute axis along +X. A slewing machine (``Slew``) carries
+that plane on a carriage turning about a slew axis of a 3-D base frame (X, Y, Z up, gravity
+−Z); the plane's (0, Y, Z) frame is then placed in the carriage (mechanics/plane.py).
 """
 
 from __future__ import annotations
@@ -31,11 +33,47 @@ class Coordinate:
 @dataclass(frozen=True)
 class Body:
     """Mass properties of a rigid body: mass (kg), com (2,) in its own frame (m),
-    inertia about the com, about the plane normal (kg m²)."""
+    inertia about the com, about the plane normal (kg m²). Optional, for 3-D: the com's
+    lateral offset along the plane normal (m) and the full tensor (3, 3) about the com in
+    the body's frame (x, y in the plane, z = normal; tensor[2, 2] = inertia, kg m²)."""
 
     mass: float
     com: np.ndarray
     inertia: float
+    lateral: float = 0.0
+    tensor: np.ndarray | None = None
+
+
+@dataclass(frozen=True)
+class RigidBody:
+    """Mass properties of a body in 3-D: mass (kg), com (3,) and inertia tensor (3, 3)
+    about the com, both in the body's frame (m, kg m²)."""
+
+    mass: float
+    com: np.ndarray
+    inertia: np.ndarray
+
+
+@dataclass(frozen=True)
+class Slew:
+    """A slewing base: the carriage turns by the coordinate ``coordinate`` (index into q,
+    rad) about the unit ``axis`` (3,) through ``point`` S (3,) of the base frame (m); its
+    frame U is the base frame turned by that angle about the axis, origin S. The planar
+    front lives in the plane fixed in U with origin ``origin`` (3,) and ``frame`` (3, 3),
+    whose columns are the plane's normal n and its planar axes Y and Z (unit, in U;
+    n = Y × Z). ``points``: the carriage's named points (3,) in U; ``drive``: the name of
+    the actuator that turns it (its d is the slew angle, its force the torque about the
+    axis)."""
+
+    coordinate: int
+    point: np.ndarray
+    axis: np.ndarray
+    carriage: str
+    body: RigidBody
+    points: Mapping[str, np.ndarray]
+    origin: np.ndarray
+    frame: np.ndarray
+    drive: str
 
 
 @dataclass(frozen=True)
@@ -67,6 +105,7 @@ class CylinderBody:
     mass: float
     com: float
     inertia: float
+    inertia_axial: float = 0.0    # kg m², about the cylinder axis (3-D only)
 
 
 @dataclass(frozen=True)
@@ -157,6 +196,20 @@ class Actuator:
     s_min: float                  # m
     hydraulics: Hydraulics | None
     barrel_link: str | None = None
+
+
+@dataclass(frozen=True)
+class SwingDrive:
+    """The drive of a slewing base (``Slew.drive``): an actuator whose coordinate d is the
+    slew angle (rad) and whose force is the torque about the slew axis (N m), + towards
+    +ψ; ``hydraulics``: its motor and valve (None: a torque input)."""
+
+    name: str
+    coordinate: int
+    lower: float                  # rad, the range of the slew angle
+    upper: float                  # rad
+    hydraulics: object | None = None
+    kind: str = "swing"
 
 
 @dataclass(frozen=True)
@@ -275,6 +328,14 @@ class Mechanism:
     graph: object | None = None
     # {loop name: the field of the file that closes it} (a pin of [topology])
     loop_fields: Mapping[str, str] = field(default_factory=dict)
+    # a slewing base carrying the plane (None: a planar machine); ``actuators`` then holds
+    # its SwingDrive among the cylinders, in file order
+    slew: Slew | None = None
+
+    @property
+    def cylinders(self) -> dict:
+        """The actuators that are cylinders, {name: Actuator}, in order."""
+        return {k: a for k, a in self.actuators.items() if isinstance(a, Actuator)}
 
     @property
     def n(self) -> int:

@@ -79,6 +79,7 @@ class Model:
             self._inv = ca.Function("inverse_position", [s.d_sym], [s.q_of_d])
             self._act = ca.Function("actuator_space", [s.d_sym, s.ddot_sym],
                                     [s.D_d, s.Cd_dd, s.G_d])
+        self._positions = None
         _validate(self)
         self._J_reference = self.kinematics(mechanism.q_reference)[1]   # (m, n) m/rad
 
@@ -119,6 +120,18 @@ class Model:
         if not self.symbolic.points:
             return {}
         return {k: np.array(v).ravel() for k, v in zip(self.symbolic.points, self._points(q))}
+
+    def positions(self, q) -> dict[str, np.ndarray]:
+        """3-D base-frame positions (3,) in m of every named point at q (n,) rad: on a
+        slewing machine the plane's points carried by the slew (X, Y, Z up) and the
+        carriage's ("carriage.P"); on a planar machine (0, Y, Z)."""
+        q = _as_vector(q, self.n, "q")
+        if self._positions is None:
+            s = self.symbolic
+            self._positions = ca.Function("positions", [s.q], list(s.positions.values()))
+        values = self._positions(q)
+        values = [values] if not isinstance(values, (list, tuple)) else values
+        return {k: np.array(v).ravel() for k, v in zip(self.symbolic.positions, values)}
 
     def to_actuator(self, q, qdot):
         """(d (m,) in m, ḋ (m,) in m/s) of the cylinders at q (n,) rad, q̇ (n,) rad/s."""
@@ -277,7 +290,8 @@ def _validate(model: Model) -> None:
                                      mech.loop_fields.get(name, f"loops.{name}"))
     d, J, _ = model.kinematics(q)
     for k, (name, act) in enumerate(mech.actuators.items()):
-        lo, hi = act.s_min, act.s_min + act.stroke
+        lo, hi = ((act.s_min, act.s_min + act.stroke) if name in mech.cylinders
+                  else (act.lower, act.upper))
         if not lo - 1e-9 <= d[k] <= hi + 1e-9:
             raise ModelFileError(f"the cylinder cannot close at the reference configuration: "
                                  f"d = {d[k]:.6g} m lies outside its stroke [{lo:.6g}, {hi:.6g}] m",

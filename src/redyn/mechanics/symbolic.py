@@ -22,10 +22,11 @@ from redyn.mechanics.closure import CylinderClosure
 from redyn.mechanics.dyad_terms import cylinder_closure, dyad_module
 from redyn.mechanics.inverse import inverse_position
 from redyn.mechanics.inverse_graph import inverse_position_graph, transmission_angles
-from redyn.mechanics.kinematics import X_AXIS, TreeKinematics, embed
+from redyn.mechanics.kinematics import X_AXIS, BodyChain, TreeKinematics, embed
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.modules import BodyMotion, module_dynamics
 from redyn.mechanics.placement import Placement
+from redyn.mechanics.plane import SlewPlane, tensor
 from redyn.mechanics.reduced import ModuleTerms, merge, solve_spd, to_actuator_space
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)   # inertia about the plane normal, as a tensor
@@ -63,6 +64,8 @@ class SymbolicModel:
     transmission: dict = field(default_factory=dict)
     # the symbolic positions, angles and dyad closures of every body (mechanics/placement.py)
     placement: object | None = None
+    # {name: (3,) in the 3-D base frame} of every point (``points`` carried into 3-D)
+    positions: dict = field(default_factory=dict)
 
 
 def body_parameters(mech: Mechanism) -> dict[str, tuple]:
@@ -71,36 +74,95 @@ def body_parameters(mech: Mechanism) -> dict[str, tuple]:
     out = {name: (link.body.mass, link.body.inertia) for name, link in mech.links.items()}
     for dyad in mech.dyads:
         out.update({b.name: (b.body.mass, b.body.inertia) for b in dyad.bodies})
-    for name, act in mech.actuators.items():
+    if mech.slew is not None:
+        out[mech.slew.carriage] = (mech.slew.body.mass, float(mech.slew.body.inertia[2][2]))
+    for name, act in mech.cylinders.items():
         out[f"{name}.barrel"] = (act.barrel.mass, act.barrel.inertia)
         out[f"{name}.rod"] = (act.rod.mass, act.rod.inertia)
     return out
 
 
-def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params):
+def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params,
+                  plane=None, carriage=False):
+    """The explicit links (J_i = I); on a slewing machine in 3-D, with the carriage."""
     bodies = []
     for name in links:
         link = mech.links[name]
         mass, inertia = params[name]
-        com = embed(tree.point(name, link.body.com))
+        com = tree.point(name, link.body.com)
+        chain = tree.chain(name)
+        if plane is not None:
+            angle = tree.angle[name]
+            bodies.append(plane.body(name, mass, tensor(link.body, inertia),
+                                     plane.planar(com, link.body.lateral),
+                                     plane.carried(BodyChain(chain, len(chain.joints))),
+                                     ca.cos(angle), ca.sin(angle)))
+            continue
         bodies.append(BodyMotion(name, mass, inertia * PLANAR_INERTIA,
-                                 tree.chain(name).influence(com)))
+                                 chain.influence(embed(com))))
+    if carriage:
+        mass, inertia = params[mech.slew.carriage]
+        I_U = ca.SX(ca.DM(mech.slew.body.inertia))
+        I_U[2, 2] = inertia
+        bodies.append(plane.carriage_body(mass, I_U))
     return module_dynamics(bodies, gravity)
 
 
-def _cylinder_module(act, cl: CylinderClosure, gravity, params):
-    """Barrel (rotating with the axis) and rod (also sliding) on the chain (k)."""
+def _cylinder_module(act, cl: CylinderClosure, gravity, params, plane=None):
+    """Barrel (rotating with the axis) and rod (also sliding) on the chain (k); on a
+    slewing machine on the carried chain, coordinates [ψ, q_k]. Returns the module's
+    dynamics and its (J, H, η)."""
     barrel_com = cl.L + act.barrel.com * cl.u
     rod_com = cl.L + (cl.d - act.rod.com) * cl.u
     (m_b, I_b), (m_r, I_r) = params[f"{act.name}.barrel"], params[f"{act.name}.rod"]
-    bodies = [
-        BodyMotion(f"{act.name}.barrel", m_b, I_b * PLANAR_INERTIA,
-                   cl.chain.influence(barrel_com, link=cl.n_base + 1)),
-        BodyMotion(f"{act.name}.rod", m_r, I_r * PLANAR_INERTIA,
-                   cl.chain.influence(rod_com, link=cl.n_base + 2)),
-    ]
-    return module_dynamics(bodies, gravity)
+    if plane is None:
+        bodies = [
+            BodyMotion(f"{act.name}.barrel", m_b, I_b * PLANAR_INERTIA,
+                       cl.chain.influence(barrel_com, link=cl.n_base + 1)),
+            BodyMotion(f"{act.name}.rod", m_r, I_r * PLANAR_INERTIA,
+                       cl.chain.influence(rod_com, link=cl.n_base + 2)),
+        ]
+        return module_dynamics(bodies, gravity), (cl.J, cl.H, cl.eta)
+    bodies = []
+    for k, (part, m, I, com) in enumerate(((act.barrel, m_b, I_b, barrel_com),
+                                           (act.rod, m_r, I_r, rod_com))):
+        bc = plane.carried(BodyChain(cl.chain, cl.n_base + 1 + k, cl.J, cl.H, cl.eta))
+        I3 = ca.diag(ca.vertcat(part.inertia_axial, I, I))
+        bodies.append(plane.body(f"{act.name}.{('barrel', 'rod')[k]}", m, I3,
+                                 plane.point(com), bc, cl.u[1], cl.u[2]))
+    return module_dynamics(bodies, gravity), (bc.J, bc.H, bc.eta)
 
+
+def _swing_row(mech: Mechanism, q: ca.SX):
+    """(d, J row, H) of the swing drive: d = ψ, J = e_ψ, H = 0."""
+    n, k = mech.n, mech.slew.coordinate
+    row = ca.SX.zeros(1, n)
+    row[0, k] = 1
+    return q[k], row, ca.SX.zeros(n, n)
+
+
+def _points(mech: Mechanism, place: Placement) -> dict:
+    """{name: position (2,)} in the plane of the fixed points and every "body.point"."""
+    points = {k: ca.SX(ca.DM(v)) for k, v in mech.points.items()}
+    for lname, link in mech.links.items():
+        for pname in link.points:
+            points[f"{lname}.{pname}"] = place.tree.named_point(lname, pname)
+    for dyad in mech.dyads:
+        for body in dyad.bodies:
+            for pname in body.points:
+                points[f"{body.name}.{pname}"] = place.named_point(body.name, pname)
+    return points
+
+
+def _positions(mech: Mechanism, points: dict, plane) -> dict:
+    """{name: position (3,)} in the 3-D base frame: the plane's points carried by the slew
+    and the carriage's own points ("carriage.P"); a planar machine's (0, Y, Z)."""
+    if plane is None:
+        return {k: embed(v) for k, v in points.items()}
+    out = {f"{mech.slew.carriage}.{k}": plane.carriage_point(v)
+           for k, v in mech.slew.points.items()}
+    out.update({k: plane.planar(v) for k, v in points.items()})
+    return out
 
 
 def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
@@ -122,44 +184,52 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
     place = Placement(mech, q, printable)
     tree = place.tree
-    closures = {name: cylinder_closure(place, act) for name, act in mech.actuators.items()}
+    plane = SlewPlane(mech.slew, q) if mech.slew is not None else None
+    closures = {name: cylinder_closure(place, act) for name, act in mech.cylinders.items()}
     dyads = {dy.name: dy for dy in mech.dyads}
 
-    terms = []
+    terms, carriage = [], plane is not None
     for mod in mech.modules:
         if mod.kind == "links":
-            dyn = _links_module(mech, tree, mod.links, gravity, params)
+            dyn = _links_module(mech, tree, mod.links, gravity, params, plane, carriage)
             terms.append(ModuleTerms(mod.name, dyn, ca.SX.eye(n), None))
+            carriage = False
         elif mod.kind == "dyad":
             dy, cl = dyads[mod.name], place.closures[mod.name]
-            terms.append(ModuleTerms(mod.name, dyad_module(place, dy, gravity, params),
-                                     cl.J, cl.H, cl.eta))
+            maps = ((cl.J, cl.H, cl.eta) if plane is None else
+                    (lambda c: (c.J, c.H, c.eta))(plane.carried(cl.carrier(1))))
+            terms.append(ModuleTerms(mod.name, dyad_module(place, dy, gravity, params, plane),
+                                     *maps))
         else:
-            cl = closures[mod.actuator]
-            dyn = _cylinder_module(mech.actuators[mod.actuator], cl, gravity, params)
-            terms.append(ModuleTerms(mod.name, dyn, cl.J, cl.H, cl.eta))
+            dyn, maps = _cylinder_module(mech.actuators[mod.actuator], closures[mod.actuator],
+                                         gravity, params, plane)
+            terms.append(ModuleTerms(mod.name, dyn, *maps))
+    if carriage:              # no module of explicit links: the carriage alone
+        dyn = _links_module(mech, tree, (), gravity, params, plane, True)
+        terms.append(ModuleTerms(mech.slew.carriage, dyn, ca.SX.eye(n), None))
     M, Cqd, G = merge(terms, qdot, by_body=True)
 
-    # The cylinder lengths are the last module coordinate of each closure.
-    names = list(mech.actuators)
-    d = ca.vertcat(*[closures[a].d for a in names])
-    J = ca.vertcat(*[closures[a].J[-1, :] for a in names])
-    H = [closures[a].H[-1] for a in names]
+    # The cylinder lengths are the last module coordinate of each closure; the swing
+    # drive's is the slew angle.
+    rows = [_swing_row(mech, q) if a not in closures else
+            (closures[a].d, closures[a].J[-1, :], closures[a].H[-1]) for a in mech.actuators]
+    d = ca.vertcat(*[r[0] for r in rows])
+    J = ca.vertcat(*[r[1] for r in rows])
+    H = [r[2] for r in rows]
     qddot = ca.cse(solve_spd(M, ca.mtimes(J.T, f) - Cqd - G))
 
-    points = {k: ca.SX(ca.DM(v)) for k, v in mech.points.items()}
-    for lname, link in mech.links.items():
-        for pname in link.points:
-            points[f"{lname}.{pname}"] = tree.named_point(lname, pname)
-    for dyad in mech.dyads:
-        for body in dyad.bodies:
-            for pname in body.points:
-                points[f"{body.name}.{pname}"] = place.named_point(body.name, pname)
-
+    points = _points(mech, place)
     d_sym, ddot_sym = ca.SX.sym("d", m), ca.SX.sym("ddot", m)
     # machines of links explicit in q only: the law of cosines per coordinate (inverse.py)
-    q_of_d, reason = (inverse_position_graph(mech, place, d_sym) if mech.dyads
-                      else inverse_position(mech, tree, d_sym))
+    if plane is not None:
+        names = list(mech.actuators)
+        k = names.index(mech.slew.drive)
+        d_cyl = ca.vertcat(*[d_sym[i] for i in range(m) if i != k])
+        q_of_d, reason = inverse_position_graph(mech, place, d_cyl,
+                                                {mech.slew.coordinate: d_sym[k]})
+    else:
+        q_of_d, reason = (inverse_position_graph(mech, place, d_sym) if mech.dyads
+                          else inverse_position(mech, tree, d_sym))
     D_d = Cd_dd = G_d = None
     if q_of_d is not None:
         J_d = ca.substitute(J, q, q_of_d)
@@ -169,4 +239,5 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
                                             [sub(h) for h in H], qdot_d)
     return SymbolicModel(q, qdot, f, d, J, H, M, Cqd, G, qddot, tuple(terms), closures, points,
                          d_sym, ddot_sym, q_of_d, reason, D_d, Cd_dd, G_d,
-                         transmission_angles(mech, place), place)
+                         transmission_angles(mech, place), place,
+                         _positions(mech, points, plane))

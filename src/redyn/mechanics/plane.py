@@ -1,0 +1,123 @@
+"""The planar engine's plane placed in 3-D: where its points, axes and bodies are in the
+base frame when a slewing base carries it (issue 26; the plane as data, one engine).
+
+The engine works in the plane's own 3-D frame: a planar point [Y, Z] is (0, Y, Z) and every
+pin's axis is +X, the plane's normal n. A planar machine's plane is the base frame itself
+(``SlewPlane`` is not used: nothing moves it). A slewing machine's plane is fixed in the
+carriage frame U, which turns by ψ about the slew axis k through S:
+
+    p = S + R_k(ψ) (O + F p_plane),        v = R_k(ψ) F v_plane
+
+(F (3, 3): columns n, e_Y, e_Z of the plane in U; O: the plane's origin in U; R_k the
+rotation about k, Rodrigues). Every body's serial chain then starts with the slew joint
+(R, axis k through S, coordinate ψ), followed by its planar joints carried into the base
+frame: the same screw coefficients (Table 2), now in 3-D, so the Hessians pick up the cross
+terms S_ψ × S_n of the slew and pin axes (centrifugal and Coriolis loads of the swing). The
+loop closures stay in the plane, where they do not depend on ψ: a module's coordinates
+gain ψ in front, q_i' = [ψ, q_i], J_i' = [e_ψ; J_i], H_i' = [0; H_i]. A body's inertia
+tensor in the base frame is R_b I_b R_bᵀ with R_b = R_k(ψ) F R_plane(φ), R_plane(φ) the
+body frame in the plane's frame (x = (0, cos φ, sin φ), y = (0, −sin φ, cos φ), z = n).
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+import numpy as np
+
+from redyn.mechanics.kinematics import BodyChain, LinkChain
+from redyn.mechanics.mechanism import Slew
+from redyn.mechanics.modules import BodyMotion
+from redyn.mechanics.screw import REVOLUTE, ScrewJoint
+
+
+def rotation(axis, angle) -> ca.SX:
+    """R (3, 3) turning by ``angle`` (rad, SX) about the unit ``axis`` (3,) (Rodrigues)."""
+    k = np.asarray(axis, float)
+    c, s = ca.cos(angle), ca.sin(angle)
+    K = ca.DM([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return c * ca.DM.eye(3) + s * K + (1 - c) * ca.DM(np.outer(k, k))
+
+
+def plane_frame(c, s) -> ca.SX:
+    """R_plane (3, 3): a body frame turned by φ (cos φ = c, sin φ = s) in the plane, in the
+    plane's frame (columns x, y, z = n)."""
+    return ca.vertcat(ca.horzcat(0, 0, 1), ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0))
+
+
+def tensor(body, inertia) -> ca.SX | np.ndarray:
+    """The inertia tensor (3, 3) of a link or dyad body in its frame: the file's tensor with
+    I_zz = ``inertia`` (the planar moment: a number or an SX parameter), or diag(0, 0, I)."""
+    base = np.zeros((3, 3)) if body.tensor is None else np.array(body.tensor, float)
+    T = ca.SX(ca.DM(base))
+    T[2, 2] = inertia
+    return T
+
+
+class SlewPlane:
+    """The plane of a slewing machine at the symbolic coordinates q (SX (n,)).
+
+    ``R`` (3, 3): R_k(ψ); ``RF`` (3, 3): R_k(ψ) F; ``joint``: the slew joint."""
+
+    def __init__(self, slew: Slew, q: ca.SX):
+        self.slew, self.n = slew, q.shape[0]
+        self.R = rotation(slew.axis, q[slew.coordinate])
+        self.RF = ca.mtimes(self.R, ca.DM(slew.frame))
+        self.S = ca.DM(slew.point)
+        self.O = self.S + ca.mtimes(self.R, ca.DM(slew.origin))
+        self.joint = ScrewJoint(REVOLUTE, ca.SX(ca.DM(slew.axis)), ca.SX(self.S))
+        self.e = np.zeros(self.n)
+        self.e[slew.coordinate] = 1.0
+
+    # -- positions -----------------------------------------------------------------------
+    def point(self, p3) -> ca.SX:
+        """Base-frame position (3,) of a point (3,) of the plane's frame (0, Y, Z)."""
+        return self.O + ca.mtimes(self.RF, p3)
+
+    def planar(self, p2, lateral=0.0) -> ca.SX:
+        """Base-frame position (3,) of the planar point [Y, Z] (2,), ``lateral`` along n."""
+        return self.point(ca.vertcat(lateral, p2[0], p2[1]))
+
+    def carriage_point(self, p3) -> ca.SX:
+        """Base-frame position (3,) of a point (3,) given in the carriage frame U."""
+        return self.S + ca.mtimes(self.R, ca.DM(np.asarray(p3, float)))
+
+    def carry(self, j: ScrewJoint) -> ScrewJoint:
+        """A planar joint (plane frame) in the base frame."""
+        return ScrewJoint(j.kind, ca.mtimes(self.RF, j.axis), self.point(j.point))
+
+    # -- chains --------------------------------------------------------------------------
+    def carried(self, bc: BodyChain) -> BodyChain:
+        """The body's chain in 3-D: the slew joint, then its planar joints carried. An
+        explicit link keeps q as chain coordinates (A gains the row e_ψ); a closed body's
+        coordinates gain ψ in front (J' = [e_ψ; J], H' = [0; H], η' = [0; η])."""
+        joints = (self.joint, *(self.carry(j) for j in bc.chain.joints))
+        if bc.J is None:
+            return BodyChain(LinkChain(joints, np.vstack([self.e, bc.chain.A])), bc.link + 1)
+        nj, nc = bc.chain.A.shape
+        A = np.zeros((nj + 1, nc + 1))
+        A[0, 0], A[1:, 1:] = 1.0, bc.chain.A
+        J = ca.vertcat(ca.SX(ca.DM(self.e)).T, bc.J)
+        H = [ca.SX.zeros(self.n, self.n)] + list(bc.H)
+        eta = bc.eta
+        return BodyChain(LinkChain(joints, A), bc.link + 1, J, H,
+                         lambda qdot: ca.vertcat(0, eta(qdot)))
+
+    def carriage_chain(self) -> BodyChain:
+        """The carriage: link 1 of the chain of the slew joint alone (coordinates q)."""
+        return BodyChain(LinkChain((self.joint,), self.e[None, :]), 1)
+
+    # -- bodies --------------------------------------------------------------------------
+    def body(self, name: str, mass, I_body, com3, bc: BodyChain, c, s) -> BodyMotion:
+        """BodyMotion of a body on ``bc`` (already ``carried``): com3 (3,) its centre of mass
+        in the base frame, I_body (3, 3) its tensor in its frame, turned by φ in the plane
+        (cos φ = c, sin φ = s); influence in the chain's coordinates."""
+        Rb = ca.mtimes(self.RF, plane_frame(c, s))
+        return BodyMotion(name, mass, ca.mtimes([Rb, I_body, Rb.T]),
+                          bc.chain.influence(com3, bc.link))
+
+    def carriage_body(self, mass, inertia_U) -> BodyMotion:
+        """BodyMotion of the carriage (its tensor (3, 3) about its com, in U)."""
+        com = self.carriage_point(self.slew.body.com)
+        bc = self.carriage_chain()
+        return BodyMotion(self.slew.carriage, mass, ca.mtimes([self.R, inertia_U, self.R.T]),
+                          bc.chain.influence(com, 1))
