@@ -92,7 +92,8 @@ def cmd_simulate(args) -> int:
           f"({st['method']}, compile {st['compile_seconds']:.2f} s); wrote {csv_path}, "
           + ", ".join(str(f) for f in figs))
     for i, a in enumerate(result.actuators):
-        print(f"  {a:12s} d {result.d[0, i]:.4f} -> {result.d[-1, i]:.4f} m, "
+        print(f"  {a:12s} d {result.d[0, i]:.4f} -> {result.d[-1, i]:.4f} "
+              f"{result.unit('d', a)}, "
               f"p_cap {result.p_cap[:, i].min() / 1e6:.2f}..{result.p_cap[:, i].max() / 1e6:.2f} MPa, "
               f"p_rod {result.p_rod[:, i].min() / 1e6:.2f}..{result.p_rod[:, i].max() / 1e6:.2f} MPa")
     return 0

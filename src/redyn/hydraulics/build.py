@@ -23,6 +23,7 @@ from redyn.hydraulics.pump_relief import PumpReliefSupply
 from redyn.hydraulics.servo_valve import ServoValve
 from redyn.hydraulics.spool import FirstOrderSpool, SpoolDynamics
 from redyn.hydraulics.supply import ConstantPressureSupply
+from redyn.hydraulics.swing_motor import SwingBrake, SwingMotor
 from redyn.hydraulics.valve import PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
 
@@ -76,11 +77,14 @@ class Drive:
     valve: object
     friction: Friction
     spool: object
+    brake: object = None      # a swing drive's SwingBrake (swing_motor.py), or None
 
 
 def drive(name: str, act, sup, par, oil: Fluid, options) -> Drive:
     """The parts of cylinder ``name`` (an Actuator), with SystemOptions ``options``."""
     h = act.hydraulics
+    if h.cylinder == "motor":
+        return _swing(name, h, sup, par, oil, options)
     guard = ZERO_DEAD_VOLUME_GUARD * min(h.area_cap, h.area_rod)
     cyl = Cylinder(h.area_cap, h.area_rod, act.stroke, act.s_min, par[f"{name}.dead_volume_cap"],
                    par[f"{name}.dead_volume_rod"], par[f"{name}.leakage"], oil.bulk_modulus,
@@ -102,6 +106,20 @@ def drive(name: str, act, sup, par, oil: Fluid, options) -> Drive:
     else:
         friction = Friction(a("coulomb_friction"), a("viscous_friction"), **smoothing)
     return Drive(cyl, valve, friction, options.spool or _spool(name, h, par))
+
+
+def _swing(name, h, sup, par, oil, options) -> Drive:
+    """The parts of a swing drive: motor and gear, its valve, friction and brake."""
+    a = lambda k: par[f"{name}.{k}"]
+    relief = a("relief_setting") if "relief_setting" in h.extra else None
+    motor = SwingMotor(a("displacement"), a("gear_ratio"), a("efficiency"),
+                       a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),
+                       oil.bulk_modulus, relief, options.cavitation_pressure)
+    valve = options.valve_override(name) or _valve(name, h, sup, par, oil, options)
+    friction = Friction(a("coulomb_friction"), a("viscous_friction"),
+                        smoothing_velocity=options.coulomb_smoothing)
+    brake = SwingBrake(a("brake_torque")) if "brake_torque" in h.extra else None
+    return Drive(motor, valve, friction, options.spool or _spool(name, h, par), brake)
 
 
 def _valve(name, h, sup, par, oil, options):

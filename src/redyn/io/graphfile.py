@@ -8,7 +8,7 @@ optional ``[modules]`` partition (docs/model-format.md). The graph is checked
 
 from __future__ import annotations
 
-from redyn.io import sections, spatial
+from redyn.io import sections, spatial, swing_drive
 from redyn.io.reader import Reader, Table, local_point
 from redyn.mechanics.assemble import assemble
 from redyn.mechanics.decompose import decompose
@@ -221,7 +221,7 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     for aname in atab.data:
         t = atab.table(aname)
         if t.has("kind"):
-            swings.append(spatial.swing(r, t, aname))
+            swings.append((aname, swing_drive.swing(r, t, sup)))
             raw[aname] = None
             continue
         ends = []
@@ -238,7 +238,7 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
         ground = spatial.front_points(r, sl, slewing[1], used)
     elif swings:
         raise r.error("a swing drive turns a slewing base: add [slew] and [front_plane]",
-                      f"actuators.{swings[0]}.kind")
+                      f"actuators.{swings[0][0]}.kind")
     graph = JointGraph(r.path, ground, links, pins, tuple(cyl), tuple(drivers), welds,
                        sliders, redundant)
     graph.check()

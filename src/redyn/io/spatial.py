@@ -181,22 +181,12 @@ def end(r: Reader, e: Table, sl: Slew | None, used: dict) -> tuple[str, str]:
     return body, point
 
 
-def swing(r: Reader, t: Table, name: str) -> str:
-    """[actuators.NAME] with kind = "swing": the drive of the slew coordinate."""
-    kind = t.string("kind")
-    if kind != "swing":
-        raise r.error(f"expected \"swing\" (the drive of a slewing base; a cylinder has no "
-                      f"kind), found {kind!r}", t.key("kind"))
-    t.done()
-    return name
-
-
 def with_drive(r: Reader, sl: Slew, swings: list, coords) -> tuple[Slew, SwingDrive]:
-    """The slew with the name of its one swing drive, and that drive."""
+    """The slew with the name of its one swing drive, and that drive; ``swings``: [(name,
+    hydraulics or None)] of the actuators of kind "swing"."""
     from dataclasses import replace
     if len(swings) != 1:
         raise r.error(f"a slewing base needs exactly one swing drive ([actuators.NAME] kind "
                       f"= \"swing\"), found {len(swings)}", "actuators")
-    c = coords[sl.coordinate]
-    return (replace(sl, drive=swings[0]),
-            SwingDrive(swings[0], sl.coordinate, c.lower, c.upper, None))
+    (name, hyd), c = swings[0], coords[sl.coordinate]
+    return replace(sl, drive=name), SwingDrive(name, sl.coordinate, c.lower, c.upper, hyd)

@@ -20,6 +20,8 @@ UNITS: dict[str, dict[str, float]] = {
     "volume": {"m^3": 1.0, "m3": 1.0, "L": 1e-3, "l": 1e-3, "cm^3": 1e-6},
     "leakage": {"m^3/(s Pa)": 1.0, "m^3/(s*Pa)": 1.0, "L/(min bar)": 1e-3 / 60 / 1e5},
     "force": {"N": 1.0, "kN": 1e3},
+    "torque": {"N m": 1.0, "N*m": 1.0, "kN m": 1e3, "kN*m": 1e3},
+    "rotary_damping": {"N m s/rad": 1.0, "N*m*s/rad": 1.0, "kN m s/rad": 1e3},
     "damping": {"N s/m": 1.0, "N*s/m": 1.0, "kN s/m": 1e3},
     "time": {"s": 1.0, "ms": 1e-3},
     "density": {"kg/m^3": 1.0},

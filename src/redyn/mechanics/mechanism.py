@@ -160,9 +160,10 @@ class Hydraulics:
 # Hydraulic parameters (by the last part of their name) that may be zero; those below lie
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.
 NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure",
-                "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping")
+                "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping",
+                "brake_torque")
 UNIT_INTERVAL = ("deadband", "air_fraction")
-FRACTION = ("discharge_coefficient",)
+FRACTION = ("discharge_coefficient", "efficiency")
 SIGNED_FRACTION = ("overlap",)
 
 

@@ -15,6 +15,9 @@ UNITS = {"t": "s", "d": "m", "ddot": "m/s", "dddot": "m/s^2", "p_cap": "Pa", "p_
          "end_stop": "N", "u": "V", "x_v": "-", "q": "rad", "qdot": "rad/s", "qddot": "rad/s^2",
          "p_supply": "Pa", "q_pump": "m^3/s", "q_relief": "m^3/s", "q_supply": "m^3/s",
          "p_ls": "Pa"}
+# A swing drive's d is the slew angle and its force a torque:
+ROTARY_UNITS = {"d": "rad", "ddot": "rad/s", "dddot": "rad/s^2", "force": "N m",
+                "pressure_force": "N m", "friction": "N m", "end_stop": "N m"}
 ACTUATOR_SERIES = ("u", "d", "ddot", "dddot", "p_cap", "p_rod", "q_a", "q_b", "force",
                    "pressure_force", "friction", "end_stop", "x_v")
 JOINT_SERIES = ("q", "qdot", "qddot")
@@ -75,6 +78,11 @@ class SimulationResult:
     stats: Mapping[str, object] = field(default_factory=dict)
     warnings: tuple[str, ...] = ()
     supply: Mapping[str, np.ndarray] = field(default_factory=dict)
+    rotary: tuple[str, ...] = ()      # the actuators that are swing drives (rad, N m)
+
+    def unit(self, key: str, actuator: str) -> str:
+        """The unit of series ``key`` of ``actuator`` ("m" or, for a swing drive, "rad")."""
+        return ROTARY_UNITS.get(key, UNITS[key]) if actuator in self.rotary else UNITS[key]
 
     def series(self) -> dict[str, np.ndarray]:
         """The series computed from the states, by name: d, ddot, ..., q, qdot, qddot."""
@@ -85,7 +93,8 @@ class SimulationResult:
         cols = [("t", "s", self.t)]
         for key in ACTUATOR_SERIES:
             arr = getattr(self, key)
-            cols += [(f"{key}_{a}", UNITS[key], arr[:, i]) for i, a in enumerate(self.actuators)]
+            cols += [(f"{key}_{a}", self.unit(key, a), arr[:, i])
+                     for i, a in enumerate(self.actuators)]
         for key in JOINT_SERIES:
             arr = getattr(self, key)
             cols += [(f"{key}_{c}", UNITS[key], arr[:, i]) for i, c in enumerate(self.coordinates)]

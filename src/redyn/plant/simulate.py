@@ -198,6 +198,8 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> Simulati
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
                               state_names=tuple(system.state_names()), status=status,
-                              message=message, stats=stats, supply=supply_series(series))
+                              message=message, stats=stats, supply=supply_series(series),
+                              rotary=tuple(a for a in system.actuator_names
+                                           if a not in system.model.mechanism.cylinders))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))

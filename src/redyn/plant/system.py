@@ -60,7 +60,8 @@ UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s 
          "polytropic_exponent": "-", "pressure": "Pa", "pump_flow": "m^3/s",
          "relief_setting": "Pa", "relief_override": "Pa", "line_volume": "m^3",
          "margin": "Pa", "flow_limit": "m^3/s", "max_pressure": "Pa", "regulator_band": "Pa",
-         "unloading_flow": "m^3/s"}
+         "unloading_flow": "m^3/s", "displacement": "m^3/rev", "gear_ratio": "-",
+         "efficiency": "-", "brake_torque": "N m", "relief_setting": "Pa"}
 
 
 def nominal_parameters(model: Model) -> dict[str, float]:
@@ -201,6 +202,8 @@ class HydraulicSystem:
                 qa, qb = valve.flows(self.u[i], p1[i], p2[i], p_s, p_t)
             pdots.append(cyl.pressure_rates(d[i], ddot[i], p1[i], p2[i], qa, qb))
             fp, ff = cyl.pressure_force(p1[i], p2[i]), dr.friction.force(ddot[i])
+            if dr.brake is not None:         # a swing drive's holding brake
+                ff = ff + dr.brake.torque_on(ddot[i], x_v)
             fe = cyl.end_stop_force(d[i], ddot[i])
             f.append(fp - ff + fe)
             for key, v in zip(series, (qa, qb, fp, ff, fe, x_v)):
@@ -384,7 +387,8 @@ class HydraulicSystem:
 
     def _check_lengths(self, d) -> None:
         for (name, act), di in zip(self.model.mechanism.actuators.items(), d):
-            if not (act.s_min <= di <= act.s_min + act.stroke):
+            if name in self.model.mechanism.cylinders and not (
+                    act.s_min <= di <= act.s_min + act.stroke):
                 raise InputError(f"inconsistent initial state: cylinder '{name}' length "
                                  f"{di:.6g} m lies outside its stroke")
 

@@ -1,0 +1,60 @@
+"""[actuators.NAME] with kind = "swing": the swing drive of a slewing base, and its
+hydraulic motor, gear, port reliefs, brake and valve when the file has [hydraulics]
+(hydraulics/swing_motor.py, docs/model-format.md)."""
+
+from __future__ import annotations
+
+from redyn.io import circuit
+from redyn.io.reader import Reader, Table
+from redyn.mechanics.mechanism import Hydraulics, admissible
+
+#: The motor's fields: (dimension, required) — the names of its hydraulic parameters.
+MOTOR_FIELDS = {"displacement": ("volume", True), "gear_ratio": ("ratio", True),
+                "efficiency": ("ratio", False), "brake_torque": ("torque", False),
+                "relief_setting": ("pressure", False)}
+VALVE_FIELDS = ("valve_gain", "deadband", "gmax_cap", "gmax_rod")
+
+
+def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
+    """The swing drive's hydraulics (a Hydraulics with cylinder = "motor": ports A and B
+    as the cap and rod chambers, the motor's fields in ``extra``), or None without
+    [hydraulics] (the drive is then a torque input)."""
+    kind = t.string("kind")
+    if kind != "swing":
+        raise r.error(f"expected \"swing\" (the drive of a slewing base; a cylinder has no "
+                      f"kind), found {kind!r}", t.key("kind"))
+    if sup is None:
+        return None
+    extra = {}
+    for k, (dim, required) in MOTOR_FIELDS.items():
+        if not required and not t.has(k):
+            continue
+        extra[k] = t.number(k, dim)
+        ok, need = admissible(k)
+        if not ok(extra[k]):
+            raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
+    extra.setdefault("efficiency", 1.0)
+    valve = circuit.valve(r, t, sup)
+    v = {}
+    fields = {"dead_volume_cap": "volume", "dead_volume_rod": "volume", "leakage": "leakage",
+              "coulomb_friction": "torque", "viscous_friction": "rotary_damping"}
+    if valve is None:
+        fields.update({"valve_gain": "gain", "deadband": "ratio", "gmax_cap": "area",
+                       "gmax_rod": "area"})
+        if sup.compensator_dp is None:
+            raise r.error("missing required field (the paper's valve written on the swing "
+                          "drive needs it)", "hydraulics.compensator_dp")
+    for k, dim in fields.items():
+        v[k] = t.number(k, dim)
+        ok, need = admissible(k)
+        if not ok(v[k]) or (k.startswith("dead_volume") and not v[k] > 0):
+            need = "> 0 (the volume of the lines between valve and motor)" if \
+                k.startswith("dead_volume") else need
+            raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
+    a = extra["gear_ratio"] * extra["displacement"] / (2 * 3.141592653589793)
+    hyd = Hydraulics(a, a, v["dead_volume_cap"], v["dead_volume_rod"], v["leakage"],
+                     v["coulomb_friction"], v["viscous_friction"], v.get("valve_gain"),
+                     v.get("deadband"), v.get("gmax_cap"), v.get("gmax_rod"), valve=valve,
+                     cylinder="motor", extra=extra)
+    t.done()
+    return hyd
