@@ -400,7 +400,7 @@ def _peers(MODEL: str, quick: bool) -> None:
         py_mujoco = t
         row("MuJoCo mj_forward", "Python", t, err_tight,
             f"MJCF as loaded: error {err_loose:.1e}; tight: body_invweight0 x "
-            f"{mjcf.INVWEIGHT_SCALE:g}")
+            f"{mjcf.invweight_scale(model):g}")
         inc, lib = _mujoco_paths()
         if inc is None or cc is None:
             row("MuJoCo mj_forward", "C loop", None, None,
@@ -413,7 +413,7 @@ def _peers(MODEL: str, quick: bool) -> None:
             xml.write_text(mjcf.to_mjcf(model))
             states = work / "mujoco_states.bin"
             _write_states(states, QPOS, QVEL, F[:K])
-            src = {"mj_loop.c": _mujoco_harness(mjcf.INVWEIGHT_SCALE, mj.nq, mj.nv, mj.nu)}
+            src = {"mj_loop.c": _mujoco_harness(mjcf.invweight_scale(model), mj.nq, mj.nv, mj.nu)}
             _, command = _gcc(["mj_loop.c"], [f"-I{inc}", f"-L{lib.parent}",
                                               f"-l:{lib.name}", f"-Wl,-rpath,{lib.parent}"])
             exe, how = _build("mujoco_loop", src, command)

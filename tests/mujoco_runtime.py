@@ -6,21 +6,23 @@ from __future__ import annotations
 
 import numpy as np
 
-from redyn.export.mjcf import INVWEIGHT_SCALE, _Layout, joint_state, layout_for, to_mjcf
+from redyn.export.mjcf import _Layout, invweight_scale, joint_state, layout_for, to_mjcf
 from redyn.io.load import as_model
 
 
 def load_mujoco(model, tight: bool = True, merge_rigid: bool = True):
     """(MjModel, MjData) of ``to_mjcf(model)``; with ``tight``, the constraint regulariser
     is shrunk by scaling ``body_invweight0`` (and the tendons' and dofs' invweight0) by
-    ``INVWEIGHT_SCALE`` — the one setting MJCF cannot express (see the module notes)."""
+    ``invweight_scale(model)`` — the one setting MJCF cannot express (see the module notes)."""
     import mujoco
-    mj = mujoco.MjModel.from_xml_string(to_mjcf(as_model(model), merge_rigid=merge_rigid))
+    model = as_model(model)
+    mj = mujoco.MjModel.from_xml_string(to_mjcf(model, merge_rigid=merge_rigid))
     if tight:
-        mj.body_invweight0[:] *= INVWEIGHT_SCALE
-        mj.dof_invweight0[:] *= INVWEIGHT_SCALE
+        scale = invweight_scale(model)
+        mj.body_invweight0[:] *= scale
+        mj.dof_invweight0[:] *= scale
         if mj.ntendon:
-            mj.tendon_invweight0[:] *= INVWEIGHT_SCALE
+            mj.tendon_invweight0[:] *= scale
     return mj, mujoco.MjData(mj)
 
 

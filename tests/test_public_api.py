@@ -139,8 +139,9 @@ SIGNATURES = {
     "SimulationResult":
         "t, u, z, d, ddot, dddot, p_cap, p_rod, q_a, q_b, force, pressure_force, friction, "
         "end_stop, x_v, q, qdot, qddot, actuators, coordinates, state_names, status='ok', "
-        "message='', stats=<factory>, warnings=(), supply=<factory>",
+        "message='', stats=<factory>, warnings=(), supply=<factory>, rotary=()",
     "SimulationResult.columns": "",
+    "SimulationResult.unit": "key, actuator",
     "SimulationResult.series": "",
     "SimulationResult.to_csv": "path, overwrite=False",
     "sweep": "model, parameters=None, inputs=None, metrics=None, n=None, seed=0, *, "

@@ -63,6 +63,11 @@ class _Body:
     world_angle: float = 0.0
     parent: "_Body | None" = None
     shift: np.ndarray = field(default_factory=lambda: np.zeros(2))  # (2,) m, see above
+    # 3-D (a slewing machine): the full tensor (3, 3) about the com in the body frame, the
+    # body's orientation as a rotation matrix (3, 3) in its parent, the joint's axis (3,)
+    tensor: np.ndarray | None = None
+    rotation: np.ndarray | None = None
+    axis: np.ndarray | None = None
 
 
 @dataclass
@@ -84,6 +89,22 @@ def _rot2(a: float) -> np.ndarray:
 
 def _e3(p2) -> np.ndarray:
     return np.array([0.0, float(p2[0]), float(p2[1])])
+
+
+def _plane_tensor(T) -> np.ndarray | None:
+    """A body tensor (3, 3) in (x, y, z = n) as the MJCF body frame's (n, x, y), or None."""
+    if T is None:
+        return None
+    P = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]])
+    return P @ np.asarray(T, float) @ P.T
+
+
+def _body_3d(b: "_Body", body) -> None:
+    """A link's or dyad body's 3-D data (lateral com, tensor) on its MJCF body."""
+    if body.tensor is not None or body.lateral:
+        b.com = b.com + np.array([body.lateral, 0.0, 0.0])
+        T = body.tensor if body.tensor is not None else np.diag([0.0, 0.0, body.inertia])
+        b.tensor = _plane_tensor(T)
 
 
 def _wrap(a: float) -> float:
@@ -131,11 +152,18 @@ def _joint_expressions(model) -> dict:
             out[body.name] = _angle(model, body.name) - _angle(model, host)
         if dyad.guide is not None:                     # the slider: its place on the line
             out[dyad.bodies[1].name] = _slide(model, dyad)
-    for name, act in mech.actuators.items():
+    for name, act in mech.cylinders.items():
         cl = s.closures[name]
         out[f"{name}_swing"] = cl.theta - _angle(model, act.barrel_link)
         out[f"{name}_stroke"] = cl.d
+    if mech.slew is not None:
+        out[slew_joint(mech)] = s.q[mech.slew.coordinate]
     return out
+
+
+def slew_joint(mech) -> str:
+    """The name of a slewing machine's carriage hinge."""
+    return f"{mech.slew.carriage}_slew"
 
 
 def joint_function(model, names) -> ca.Function:
@@ -202,6 +230,7 @@ def _place_links(model, bodies, roots, merge_rigid: bool) -> None:
                  else parent.world_pos + _rot2(parent.world_angle) @ origin)
         b = _Body(name, _e3(pos2), rel, joint, link.body.mass, _e3(link.body.com),
                   link.body.inertia, world_pos=world, world_angle=alpha, parent=host)
+        _body_3d(b, link.body)
         _add_points(b, name, link.points, np.zeros(2))
         if not link.points:
             b.geoms.append((np.concatenate([np.zeros(3), _e3(link.body.com)]), 0.02))
@@ -240,6 +269,7 @@ def _place_dyads(model, bodies, roots, connects) -> None:
                       body.body.mass, _e3(np.asarray(body.body.com, float) - shift),
                       body.body.inertia, world_pos=world, world_angle=alpha, parent=parent,
                       shift=shift)
+            _body_3d(b, body.body)
             _add_points(b, body.name, body.points, shift)
             (parent.children if parent is not None else roots).append(b)
             bodies[body.name] = b
@@ -251,9 +281,9 @@ def _place_cylinders(model, bodies, roots, connects) -> None:
     """Barrel hinged at its pivot (frame or the body carrying it), rod on a slide."""
     mech = model.mechanism
     pts = model.points(mech.q_reference)
-    names = [f"{a}_{r}" for a in mech.actuators for r in ("swing", "stroke")]
+    names = [f"{a}_{r}" for a in mech.cylinders for r in ("swing", "stroke")]
     ref = np.array(joint_function(model, names)(mech.q_reference, np.zeros(mech.n))[0]).ravel()
-    for k, (aname, act) in enumerate(mech.actuators.items()):
+    for k, (aname, act) in enumerate(mech.cylinders.items()):
         if act.barrel_link is None:
             host, host_angle = None, 0.0
             local = L = np.asarray(act.barrel_pivot, float)
@@ -283,6 +313,9 @@ def _place_cylinders(model, bodies, roots, connects) -> None:
                     world_pos=E, world_angle=theta, parent=barrel)
         rod.sites.append((f"{aname}.rod_eye", np.zeros(3)))
         rod.geoms.append((np.concatenate([_e3([-0.6 * act.s_min, 0.0]), np.zeros(3)]), 0.03))
+        if mech.slew is not None:            # axisymmetric: diag(I, axial, I) in (n, x, y)
+            for body, part in ((barrel, act.barrel), (rod, act.rod)):
+                body.tensor = np.diag([part.inertia, part.inertia_axial, part.inertia])
         barrel.children.append(rod)
         (host.children if host is not None else roots).append(barrel)
         bodies[barrel.name], bodies[rod.name] = barrel, rod
@@ -302,6 +335,8 @@ def _layout(model, merge_rigid: bool = True) -> _Layout:
     for lname, a, b in mech.loops:
         connects.append((f"loop_{lname}", a, b))
 
+    if mech.slew is not None:
+        roots = _carry(model, roots)
     joints: list[_Joint] = []
 
     def walk(b: _Body):
@@ -344,6 +379,29 @@ def _layout(model, merge_rigid: bool = True) -> _Layout:
                      np.linalg.inv(rows), site_world)
     _couple(model, layout, hinges, basis)
     return layout
+
+
+def _carry(model, roots: list) -> list:
+    """A slewing machine's roots: the planar tree (in its plane's frame) on a welded plane
+    body, on the carriage hinged about the slew axis at S (its hinge a link hinge of q row
+    e_ψ, the first joint). The planar checks of ``_layout`` stay in the plane: the tree's
+    bodies keep no parent above the plane, the slew moving every site of a loop alike."""
+    from redyn.mechanics.plane import rotation as _rotation
+    mech, sl = model.mechanism, model.mechanism.slew
+    psi = float(mech.q_reference[sl.coordinate])
+    R = np.array(ca.evalf(_rotation(sl.axis, ca.DM(psi))))
+    row = np.zeros(mech.n)
+    row[sl.coordinate] = 1.0
+    joint = _Joint(slew_joint(mech), "hinge", psi, row, 0.0, actuator=sl.drive, role="link")
+    plane = _Body("front_plane", np.asarray(sl.origin, float), 0.0, None, 0.0, np.zeros(3),
+                  0.0, rotation=np.asarray(sl.frame, float), children=list(roots))
+    carriage = _Body(sl.carriage, np.asarray(sl.point, float), 0.0, joint, sl.body.mass,
+                     np.asarray(sl.body.com, float), 0.0, rotation=R,
+                     tensor=np.asarray(sl.body.inertia, float),
+                     axis=np.asarray(sl.axis, float), children=[plane])
+    for pname, p in sl.points.items():
+        carriage.sites.append((f"{sl.carriage}.{pname}", np.asarray(p, float)))
+    return [carriage]
 
 
 def _couple(model, layout: _Layout, hinges, basis) -> None:
