@@ -27,7 +27,7 @@ from redyn.plant.system import HydraulicSystem
 
 CC = compiler()
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
-MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader"]
+MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader", "slewing_excavator"]
 RTOL = 1e-12
 N_STATES = 25
 FLAGS = ["-O0", "-std=c99", "-Wall", "-Wno-unused-parameter", "-fPIC"]

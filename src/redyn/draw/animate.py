@@ -112,13 +112,25 @@ class Animator:
         self.scenes = [self.geometry.scene(q) for q in self.q]
         ext = np.array([s.extent() for s in self.scenes])
         extent = np.vstack([ext[:, 0].min(axis=0), ext[:, 1].max(axis=0)])
-        self.fig = plt.figure(figsize=(8, 4.5), dpi=DPI)
-        ax = self.fig.add_axes((0.08, 0.11, 0.62, 0.82))
-        bars = self.fig.add_axes((0.78, 0.11, 0.2, 0.82))
+        slewing = model.mechanism.slew is not None
+        self.fig = plt.figure(figsize=(12 if slewing else 8, 4.5), dpi=DPI)
+        if slewing:              # side view, plan view (draw/plan.py), pressures
+            ax = self.fig.add_axes((0.05, 0.11, 0.40, 0.82))
+            top = self.fig.add_axes((0.50, 0.11, 0.30, 0.82))
+            bars = self.fig.add_axes((0.86, 0.11, 0.13, 0.82))
+        else:
+            ax = self.fig.add_axes((0.08, 0.11, 0.62, 0.82))
+            bars = self.fig.add_axes((0.78, 0.11, 0.2, 0.82))
         frame_axes(ax, extent, pad=0.05)
         ax.set_title(model.mechanism.title or model.name, fontsize=9)
         self.machine = MachineArtists(ax, self.geometry, self.scenes[0], labels=False,
                                       animated=True)
+        self.plan = None
+        if slewing:
+            from redyn.draw.plan import PlanArtists, PlanView, frame_plan
+            view = PlanView(model.mechanism)
+            frame_plan(top, view.extent(self.scenes[::max(1, len(self.scenes) // 50)]))
+            self.plan = PlanArtists(top, view, self.scenes[0], animated=True)
         self.stamp = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=8,
                              family="monospace", animated=True)
         self.bars = []
@@ -140,7 +152,8 @@ class Animator:
             bars.text(0.5, 0.5, "no pressures\nin the run", ha="center", transform=bars.transAxes)
             bars.set_xticks([])
         bars.set_ylabel("pressure [MPa]")
-        self._moving = self.machine.artists() + [self.stamp] + [r for b in self.bars for r in b]
+        self._moving = (self.machine.artists() + (self.plan.artists() if self.plan else [])
+                        + [self.stamp] + [r for b in self.bars for r in b])
         self._background = None
 
     def __len__(self) -> int:
@@ -149,6 +162,8 @@ class Animator:
     def update(self, k: int) -> None:
         """Move every artist to frame k (the state at ``times[k]``)."""
         self.machine.update(self.scenes[k])
+        if self.plan is not None:
+            self.plan.update(self.scenes[k])
         self.stamp.set_text(f"t = {self.times[k] - self.times[0]:6.2f} s")
         for j, rects in enumerate(self.bars):
             for i, r in enumerate(rects):

@@ -139,17 +139,29 @@ def draw_scene(geometry: Geometry, scene: Scene, title: str = ""):
     """A new figure of ``scene`` with pin labels, the coordinates' values and any gap."""
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(9, 6.5))
+    slewing = geometry.mech.slew is not None
+    if slewing:          # the side view of the front, and the plan view (draw/plan.py)
+        from redyn.draw.plan import PlanArtists, PlanView, frame_plan
+        fig, (ax, top) = plt.subplots(1, 2, figsize=(14, 6.5),
+                                      gridspec_kw={"width_ratios": [1.3, 1]})
+        plan = PlanView(geometry.mech)
+        PlanArtists(top, plan, scene)
+        frame_plan(top, plan.extent([scene]))
+    else:
+        fig, ax = plt.subplots(figsize=(9, 6.5))
     MachineArtists(ax, geometry, scene, labels=True)
     frame_axes(ax, scene.extent())
+    if slewing:
+        ax.set_xlabel("Y in the front plane [m]")
+        ax.set_ylabel("Z in the front plane [m]")
     ax.text(0.01, 0.99, coordinates_text(geometry.mech, scene.q), transform=ax.transAxes,
             va="top", fontsize=8, family="monospace",
             bbox={"facecolor": "w", "alpha": 0.8, "edgecolor": "0.7"})
     open_loops = [g for g in scene.gaps if g.size > GAP_DRAWN]
     if open_loops:
         title += f"  ({len(open_loops)} loop(s) do not close: gaps in red)"
-    ax.set_title(title, fontsize=10)
-    fig.subplots_adjust(left=0.08, right=0.98, bottom=0.08, top=0.94)
+    ax.set_title(title + ("  (side view)" if slewing else ""), fontsize=10)
+    fig.subplots_adjust(left=0.06 if slewing else 0.08, right=0.98, bottom=0.08, top=0.94)
     return fig
 
 

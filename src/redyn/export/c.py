@@ -247,9 +247,13 @@ def _tables(model: Model, system) -> list[str]:
     for i, c in enumerate(mech.coordinates):
         lines.append(f"  q[{i}] {c.name}: {c.description} (range [{np.degrees(c.lower):g}, "
                      f"{np.degrees(c.upper):g}] deg)")
-    lines.append("Cylinders (index k of d, f, u, rows of J):")
+    lines.append("Actuators (index k of d, f, u, rows of J):")
     for k, (name, act) in enumerate(mech.actuators.items()):
-        lines.append(f"  {k} {name}: d in [{act.s_min:g}, {act.s_min + act.stroke:g}] m")
+        if name in mech.cylinders:
+            lines.append(f"  {k} {name}: d in [{act.s_min:g}, {act.s_min + act.stroke:g}] m")
+        else:
+            lines.append(f"  {k} {name}: swing drive, d = the slew angle "
+                         f"{mech.coordinates[act.coordinate].name} (rad), f = its torque (N m)")
     if system is not None:
         from redyn.plant.system import UNITS
 

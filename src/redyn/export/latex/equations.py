@@ -24,6 +24,7 @@ import re
 import casadi as ca
 import numpy as np
 
+from redyn.errors import InputError
 from redyn.export.latex.algebra import Algebra, Evaluator, Normalizer
 from redyn.export.latex.definitions import Definition, Section
 from redyn.export.latex.dyads import dyad_notation, dyad_section
@@ -100,6 +101,13 @@ class ExplicitEquations:
     # -- building ------------------------------------------------------------------------
     def _build(self) -> None:
         model, mech = self.model, self.model.mechanism
+        if mech.slew is not None:
+            raise InputError(
+                f"the printed equations do not cover slewing machines yet: '{mech.name}' has "
+                f"a slewing base ([slew]: the carriage '{mech.slew.carriage}' and its swing "
+                f"drive '{mech.slew.drive}'), whose 3-D terms (rotation matrices of the slew, "
+                "full inertia tensors) the printer does not write; codegen, MJCF and "
+                "simulate do support it")
         # Body parameters, numbered as the paper does: the links in file order, then the
         # barrel and rod of each cylinder; the engine runs on them.
         numbers = body_parameters(mech)
