@@ -19,7 +19,7 @@ from pathlib import Path
 import numpy as np
 
 from redyn.draw.geometry import Geometry
-from redyn.draw.machine import MachineArtists, frame_axes
+from redyn.draw.machine import BODY_COLORS, MachineArtists, frame_axes
 from redyn.errors import InputError, MeasurementError, OutputError, refuse_existing
 from redyn.io.files import atomic_write, read_text
 
@@ -130,7 +130,7 @@ class Animator:
             from redyn.draw.plan import PlanArtists, PlanView, frame_plan
             view = PlanView(model.mechanism)
             frame_plan(top, view.extent(self.scenes[::max(1, len(self.scenes) // 50)]))
-            self.plan = PlanArtists(top, view, self.scenes[0], animated=True)
+            self.plan = PlanArtists(top, view, self.scenes[0], BODY_COLORS, animated=True)
         self.stamp = ax.text(0.01, 0.99, "", transform=ax.transAxes, va="top", fontsize=8,
                              family="monospace", animated=True)
         self.bars = []

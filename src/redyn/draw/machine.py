@@ -145,7 +145,7 @@ def draw_scene(geometry: Geometry, scene: Scene, title: str = ""):
         fig, (ax, top) = plt.subplots(1, 2, figsize=(14, 6.5),
                                       gridspec_kw={"width_ratios": [1.3, 1]})
         plan = PlanView(geometry.mech)
-        PlanArtists(top, plan, scene)
+        PlanArtists(top, plan, scene, BODY_COLORS)
         frame_plan(top, plan.extent([scene]))
     else:
         fig, ax = plt.subplots(figsize=(9, 6.5))

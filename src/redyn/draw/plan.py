@@ -15,8 +15,7 @@ import math
 
 import numpy as np
 
-from redyn.draw.geometry import Scene
-from redyn.draw.machine import BODY_COLORS, _closed
+from redyn.draw.geometry import Scene, _hull_order
 
 CARRIAGE_COLOR = "#c44e52"
 
@@ -71,9 +70,10 @@ class PlanView:
 
 
 class PlanArtists:
-    """The plan view's artists on ``ax``; ``update(scene)`` moves them."""
+    """The plan view's artists on ``ax`` (bodies in ``colors``, those of the side view);
+    ``update(scene)`` moves them."""
 
-    def __init__(self, ax, plan: PlanView, scene: Scene, animated: bool = False):
+    def __init__(self, ax, plan: PlanView, scene: Scene, colors, animated: bool = False):
         self.ax, self.plan = ax, plan
         kw = {"animated": animated}
         sl = plan.sl
@@ -88,7 +88,7 @@ class PlanArtists:
                                 gid="plan:front_plane", **kw)
         self.bodies = {}
         for k, b in enumerate(scene.bodies):
-            color = BODY_COLORS[k % len(BODY_COLORS)]
+            color = colors[k % len(colors)]
             (self.bodies[b.name],) = ax.plot([], [], color=color, linewidth=5, alpha=0.6,
                                              solid_capstyle="round", gid=f"plan-body:{b.name}",
                                              **kw)
@@ -126,8 +126,11 @@ class PlanArtists:
 
 
 def _hull(P: np.ndarray) -> list[int]:
-    from redyn.draw.geometry import _hull_order
     return _hull_order(P)
+
+
+def _closed(outline: np.ndarray) -> np.ndarray:
+    return np.vstack([outline, outline[:1]])
 
 
 def frame_plan(ax, extent: np.ndarray, pad: float = 0.08) -> None:
