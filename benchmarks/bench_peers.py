@@ -1,5 +1,5 @@
-"""Forward dynamics of the forging manipulator and the excavator: redyn against MuJoCo and
-Pinocchio (one block per machine, same run).
+"""Forward dynamics of the forging manipulator, the excavator and the slewing excavator (3-D):
+redyn against MuJoCo and Pinocchio (one block per machine, same run).
 
 All figures come from the same run, after an agreement check on the same random states
 (cylinder lengths inside both strokes, q̇ of both signs, forces ±300 kN):
@@ -54,7 +54,7 @@ sys.path.insert(1, str(HERE.parent / "tests"))      # oracle.py, sampling.py
 from _timing import fmt_time, median, per_call_ns, table  # noqa: E402
 from sampling import in_stroke  # noqa: E402
 
-MODELS = ("forging_manipulator", "excavator")
+MODELS = ("forging_manipulator", "excavator", "slewing_excavator")
 TARGET = 15.0   # redyn compiled forward dynamics ≥ 15x faster than both peers in C
 REFERENCE = (   # the issue's figures, measured on this machine in C loops
     ("MuJoCo mj_forward, C loop", "about 6.9 us"),
@@ -291,8 +291,10 @@ def _pinocchio_command():
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="~20 s: fewer calls, no long compiles")
+    ap.add_argument("--model", action="append", choices=MODELS,
+                    help="only this machine (repeatable; default: all)")
     args = ap.parse_args(argv)
-    for k, name in enumerate(MODELS):
+    for k, name in enumerate(args.model or MODELS):
         if k:
             print()
         _peers(name, args.quick)

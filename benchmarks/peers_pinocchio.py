@@ -62,9 +62,24 @@ def _e3(p) -> np.ndarray:
     return np.array([0.0, float(p[0]), float(p[1])])
 
 
-def _inertia(mass: float, com3, ixx: float) -> pin.Inertia:
+def _inertia(mass: float, com3, ixx: float, tensor=None) -> pin.Inertia:
+    """A body's inertia in its frame (plane normal X): the full ``tensor`` (3, 3), in that
+    frame, of a slewing machine's body, else the planar lamina's moments."""
+    if tensor is not None:
+        return pin.Inertia(float(mass), np.asarray(com3, float), np.asarray(tensor, float))
     side = 0.5 * ixx + 1e-9   # out of plane: never enters planar motion (X principal)
     return pin.Inertia(float(mass), np.asarray(com3, float), np.diag([ixx, side, side]))
+
+
+_PLANE = np.array([[0, 0, 1.0], [1.0, 0, 0], [0, 1.0, 0]])   # (x, y, z = n) -> (n, x, y)
+
+
+def _body3(body, com3, slewing: bool):
+    """(com (3,), tensor or None) of a link or dyad body in its Pinocchio frame."""
+    if not slewing:
+        return com3, None
+    T = body.tensor if body.tensor is not None else np.diag([0.0, 0.0, body.inertia])
+    return com3 + np.array([body.lateral, 0.0, 0.0]), _PLANE @ np.asarray(T, float) @ _PLANE.T
 
 
 @dataclass
@@ -81,6 +96,7 @@ class PinocchioMachine:
     dyad_hosts: list = field(default_factory=list)   # (dyad body, host) in order
     nonlinear: list = field(default_factory=list)    # (joint id, ref or None): dyads, cylinders
     contact_models: object = None
+    slew: int | None = None        # a slewing machine's slew joint id
     data: pin.Data = field(default=None)
     contact_datas: object = None
     prox: pin.ProximalSettings = None
@@ -113,7 +129,7 @@ class PinocchioMachine:
 
             out = [angle(b) - angle(h) for b, h in self.dyad_hosts]
             for name, _, _ in self.cylinders:
-                act = mech.actuators[name]
+                act = mech.cylinders[name]
                 out += [s.closures[name].theta - angle(act.barrel_link), s.closures[name].d]
             val = ca.vertcat(*out)
             self._values = ca.Function("values", [s.q, s.qdot],
@@ -121,9 +137,13 @@ class PinocchioMachine:
         return (np.array(x).ravel() for x in self._values(q, qdot))
 
     def tau(self, f) -> np.ndarray:
+        """Joint torques (nv,) of the actuator forces f (m,), in the model's order (a swing
+        drive's torque on the slew joint)."""
         tau = np.zeros(self.pm.nv)
-        for k, (_, _, stroke) in enumerate(self.cylinders):
-            tau[self.pm.joints[stroke].idx_v] = f[k]
+        stroke = {name: st for name, _, st in self.cylinders}
+        for k, name in enumerate(self.model.actuator_names):
+            jid = stroke.get(name, self.slew)
+            tau[self.pm.joints[jid].idx_v] = f[k]
         return tau
 
     def coordinates(self, a) -> np.ndarray:
@@ -147,8 +167,9 @@ class PinocchioMachine:
             Jb = pin.getFrameJacobian(pm, data, fb, lwa)[:3]
             aa = pin.getFrameClassicalAcceleration(pm, data, fa, lwa).linear
             ab = pin.getFrameClassicalAcceleration(pm, data, fb, lwa).linear
-            rows.append((Ja - Jb)[1:])          # the plane's Y, Z rows (X is identically 0)
-            bias.append((aa - ab)[1:])
+            rows3 = slice(0, 3) if self.slew is not None else slice(1, 3)
+            rows.append((Ja - Jb)[rows3])       # planar: the Y, Z rows (X is identically 0)
+            bias.append((aa - ab)[rows3])
         J, b = np.vstack(rows), np.concatenate(bias)
         U, S, _ = np.linalg.svd(J, full_matrices=False)
         keep = S > 1e-10 * S[0]
@@ -200,8 +221,9 @@ def build(model) -> PinocchioMachine:
             children.setdefault(h, []).append(("dyad", (body, outer)))
             children.setdefault(body.name, [])
             dyad_hosts.append((body.name, h))
-    for aname, act in mech.actuators.items():
+    for aname, act in mech.cylinders.items():
         children.setdefault(act.barrel_link, []).append(("cylinder", aname))
+    slewing = mech.slew is not None
 
     def local(hname, p):
         """A point (2,) of body ``hname``'s own frame in its Pinocchio frame, 3-D."""
@@ -237,8 +259,9 @@ def build(model) -> PinocchioMachine:
             hinges.append((jid, row, float(off)))
             frame = pin.SE3.Identity()
         host[name] = (jid, frame)
-        pm.appendBodyToJoint(jid, frame.act(_inertia(link.body.mass, _e3(link.body.com),
-                                                     link.body.inertia)), pin.SE3.Identity())
+        com, T = _body3(link.body, _e3(link.body.com), slewing)
+        pm.appendBodyToJoint(jid, frame.act(_inertia(link.body.mass, com, link.body.inertia, T)),
+                             pin.SE3.Identity())
         add_points(name, jid, frame, link.points)
         visit_children(name, jid, frame, row_of(name), link.angle[1])
 
@@ -251,8 +274,9 @@ def build(model) -> PinocchioMachine:
         jid = pm.addJoint(pj, pin.JointModelRX(), at, body.name)
         nonlinear.append(jid)
         host[body.name] = (jid, pin.SE3.Identity())
-        pm.appendBodyToJoint(jid, _inertia(body.body.mass, local(body.name, body.body.com),
-                                           body.body.inertia), pin.SE3.Identity())
+        com, T = _body3(body.body, local(body.name, body.body.com), slewing)
+        pm.appendBodyToJoint(jid, _inertia(body.body.mass, com, body.body.inertia, T),
+                             pin.SE3.Identity())
         add_points(body.name, jid, pin.SE3.Identity(), body.points)
         visit_children(body.name, jid, pin.SE3.Identity(), np.zeros(mech.n), 0.0)
 
@@ -261,11 +285,13 @@ def build(model) -> PinocchioMachine:
         at = pf * pin.SE3(np.eye(3), _e3(act.barrel_pivot) if hname is None
                           else local(hname, act.barrel_pivot))
         swing = pm.addJoint(pj, pin.JointModelRX(), at, f"{aname}_swing")
+        axi = [None if not slewing else np.diag([b.inertia, b.inertia_axial, b.inertia])
+               for b in (act.barrel, act.rod)]
         pm.appendBodyToJoint(swing, _inertia(act.barrel.mass, _e3([act.barrel.com, 0]),
-                                             act.barrel.inertia), pin.SE3.Identity())
+                                             act.barrel.inertia, axi[0]), pin.SE3.Identity())
         stroke = pm.addJoint(swing, pin.JointModelPY(), pin.SE3.Identity(), f"{aname}_stroke")
         pm.appendBodyToJoint(stroke, _inertia(act.rod.mass, _e3([-act.rod.com, 0]),
-                                              act.rod.inertia), pin.SE3.Identity())
+                                              act.rod.inertia, axi[1]), pin.SE3.Identity())
         frames[f"{aname}.rod_eye"] = pm.addFrame(
             pin.Frame(f"{aname}.rod_eye", stroke, pin.SE3.Identity(), pin.FrameType.OP_FRAME))
         cylinders.append((aname, swing, stroke))
@@ -282,14 +308,29 @@ def build(model) -> PinocchioMachine:
 
     dyad_points = {b.name: b.points for dy in mech.dyads for b in dy.bodies}
     cylinders, constraints = [], []
-    visit_children(None, 0, pin.SE3.Identity(), np.zeros(mech.n), 0.0)
+    root, plane, slew = 0, pin.SE3.Identity(), None
+    if slewing:      # the carriage on the slew joint at S; the plane's tree on its plane frame
+        sl = mech.slew
+        axis = np.asarray(sl.axis, float)
+        joint = (pin.JointModelRZ() if np.allclose(axis, [0, 0, 1])
+                 else pin.JointModelRevoluteUnaligned(axis))
+        slew = root = pm.addJoint(0, joint, pin.SE3(np.eye(3), np.asarray(sl.point, float)),
+                                  f"{sl.carriage}_slew")
+        row = np.zeros(mech.n)
+        row[sl.coordinate] = 1.0
+        hinges.append((slew, row, 0.0))
+        pm.appendBodyToJoint(slew, pin.Inertia(sl.body.mass, np.asarray(sl.body.com, float),
+                                               np.asarray(sl.body.inertia, float)),
+                             pin.SE3.Identity())
+        plane = pin.SE3(np.asarray(sl.frame, float), np.asarray(sl.origin, float))
+    visit_children(None, root, plane, np.zeros(mech.n), 0.0)
     # redyn's value order: the dyad bodies (as dyad_hosts), then [swing, stroke] per cylinder
     by_joint = {pm.names[j]: j for j in nonlinear}
     nonlinear = ([by_joint[b] for b, _ in dyad_hosts]
                  + [j for _, sw, st in sorted(cylinders, key=lambda c: list(mech.actuators)
                                               .index(c[0])) for j in (sw, st)])
     cylinders.sort(key=lambda c: list(mech.actuators).index(c[0]))
-    for aname, act in mech.actuators.items():
+    for aname, act in mech.cylinders.items():
         constraints.append((f"{aname}_eye", frames[f"{aname}.rod_eye"],
                             frames[f"{act.rod_eye[0]}.{act.rod_eye[1]}"]))
     for dyad in mech.dyads:
@@ -330,7 +371,7 @@ def build(model) -> PinocchioMachine:
     prox = pin.ProximalSettings(PROX_ACCURACY, PROX_MU, PROX_MAX_ITER)
     machine = PinocchioMachine(model, pm, frames, hinges, cylinders, constraints, basis,
                                dyad_hosts, [(j, None) for j in nonlinear], contact_models,
-                               data, contact_datas, prox)
+                               slew, data, contact_datas, prox)
     # hinge values within π of their value at the reference (slides: as they are)
     ref, _ = machine._joint_values(mech.q_reference, np.zeros(mech.n))
     machine.nonlinear = [(j, None if pm.joints[j].shortname() == "JointModelPY" else float(r))
@@ -355,7 +396,8 @@ def cpp_source(machine: PinocchioMachine) -> str:
     accelerations (one line each), then "ns_per_call X" of ``constraintDynamics`` over N
     calls cycling through the states."""
     pm = machine.pm
-    joint_types = {"JointModelRX": "JointModelRX()", "JointModelPY": "JointModelPY()"}
+    joint_types = {"JointModelRX": "JointModelRX()", "JointModelPY": "JointModelPY()",
+                   "JointModelRZ": "JointModelRZ()"}
     lines = []
     for i in range(1, pm.njoints):
         kind = pm.joints[i].shortname()

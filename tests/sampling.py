@@ -18,10 +18,11 @@ def in_stroke(model, rng: np.random.Generator) -> Iterator[np.ndarray]:
     mech = model.mechanism
     lo = np.array([c.lower for c in mech.coordinates])
     hi = np.array([c.upper for c in mech.coordinates])
-    smin = np.array([a.s_min for a in mech.actuators.values()])
-    smax = smin + np.array([a.stroke for a in mech.actuators.values()])
+    cyl = [k for k, a in enumerate(mech.actuators) if a in mech.cylinders]   # (a swing: any)
+    smin = np.array([a.s_min for a in mech.cylinders.values()])
+    smax = smin + np.array([a.stroke for a in mech.cylinders.values()])
     while True:
         q = rng.uniform(lo, hi)
-        d, _, _ = model.kinematics(q)
+        d = model.kinematics(q)[0][cyl]
         if np.all((d >= smin) & (d <= smax)):
             yield q

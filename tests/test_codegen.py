@@ -235,7 +235,7 @@ def test_step_integrates_like_simulate(exported):
     # both integrate with rtol 1e-6: they agree to 1e-6 relative to the lengths (m)
     scale = max(1.0, np.abs(ref.z[:, position]).max())
     assert np.abs(states[:, position] - ref.z[:, position]).max() < 1e-6 * scale
-    assert np.ptp(ref.z[:, position[0]]) > 1e-3                         # it moved
+    assert max(np.ptp(ref.z[:, i]) for i in position) > 1e-3             # it moved
     bad = z.copy()
     bad[0] = np.nan
     assert fn(bad.ctypes.data, u.ctypes.data, p.ctypes.data, 0.01, 1e-6, 0) == 4

@@ -6,8 +6,9 @@ Measured (pin 4.1.0, 60 states each; error = max |Δq̈| / max |q̈|): forging m
 explicit KKT solve from crba / rnea / frame Jacobians / J̇ v 7.5e-14, pin.constraintDynamics
 (proximal, mu 1e-12, 3 iterations) 5.3e-14; the luffing boom, built by the same code,
 3.2e-15 and 4.3e-15; the excavator (bucket four-bar: one RRR dyad, barrels on the boom and
-the arm) 1.1e-14 and 1.2e-14; the wheel loader (Z-bar) 1.3e-14 and 8.1e-15. Tolerance: 1e-9
-(the requirement).
+the arm) 1.1e-14 and 1.2e-14; the wheel loader (Z-bar) 1.3e-14 and 8.1e-15; the slewing
+excavator (3-D: the carriage on a slew joint, full tensors) 3.8e-15 and 5.2e-15 at 10 states.
+Tolerance: 1e-9 (the requirement).
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def peers():
 
 
 @pytest.fixture(scope="module", params=["forging_manipulator", "luffing_boom", "excavator",
-                                        "wheel_loader"])
+                                        "wheel_loader", "slewing_excavator"])
 def machine(request, peers):
     model = redyn.load_model(request.param)
     return model, peers.build(model)
@@ -65,10 +66,11 @@ def test_tree_and_constraints(machine):
     model, m = machine
     mech = model.mechanism
     total = sum(l.body.mass for l in mech.links.values()) + sum(
-        a.barrel.mass + a.rod.mass for a in mech.actuators.values()) + sum(
-        b.body.mass for dy in mech.dyads for b in dy.bodies)
+        a.barrel.mass + a.rod.mass for a in mech.cylinders.values()) + sum(
+        b.body.mass for dy in mech.dyads for b in dy.bodies) + (
+        mech.slew.body.mass if mech.slew is not None else 0.0)
     assert sum(i.mass for i in m.pm.inertias) == pytest.approx(total, rel=1e-12)
-    assert len(m.contact_models) == len(mech.loops) + mech.n_act + len(mech.dyads)
+    assert len(m.contact_models) == len(mech.loops) + len(mech.cylinders) + len(mech.dyads)
     assert all(cm.type == pin.ContactType.CONTACT_3D for cm in m.contact_models)
     # redyn's state closes every constraint, at position and velocity level
     for q, qd, _ in states(model, 5, seed=1):
@@ -81,10 +83,10 @@ def test_tree_and_constraints(machine):
                   - pin.getFrameVelocity(m.pm, m.data, fb, pin.LOCAL_WORLD_ALIGNED).linear)
             assert np.max(np.abs(gap)) < 1e-12 and np.max(np.abs(dv)) < 1e-12
         np.testing.assert_allclose(m.coordinates(v), qd, atol=1e-14)
-        pts = model.points(q)
+        pts = model.positions(q)                   # (0, Y, Z) for a planar machine
         for name, fid in m.frames.items():
             if name in pts:
-                np.testing.assert_allclose(m.data.oMf[fid].translation, [0, *pts[name]],
+                np.testing.assert_allclose(m.data.oMf[fid].translation, pts[name],
                                            atol=1e-12)
 
 
