@@ -56,17 +56,37 @@ def tensor(body, inertia) -> ca.SX | np.ndarray:
 class SlewPlane:
     """The plane of a slewing machine at the symbolic coordinates q (SX (n,)).
 
-    ``R`` (3, 3): R_k(ψ); ``RF`` (3, 3): R_k(ψ) F; ``joint``: the slew joint."""
+    ``R`` (3, 3): R_k(ψ); ``RF`` (3, 3): R_k(ψ) F; ``joint``: the slew joint.
 
-    def __init__(self, slew: Slew, q: ca.SX):
+    ``carriage_frame``: every vector in the carriage frame U instead (R = I: no sine or
+    cosine of ψ), for the dynamics. Turning the whole machine about the fixed slew axis
+    changes neither |v| nor ωᵀ I ω, so the kinetic energy, M and C q̇ do not depend on ψ
+    and equal their values at ψ = 0; the potential −Σ m g⃗ · R(ψ) p₀ is that of ψ = 0 with
+    g⃗ turned into U, R(ψ)ᵀ g⃗ (``gravity``: g⃗ itself when the axis is vertical)."""
+
+    def __init__(self, slew: Slew, q: ca.SX, carriage_frame: bool = False):
         self.slew, self.n = slew, q.shape[0]
-        self.R = rotation(slew.axis, q[slew.coordinate])
+        self.carriage_frame = carriage_frame
+        self.R = (ca.DM.eye(3) if carriage_frame else rotation(slew.axis, q[slew.coordinate]))
+        self._psi = q[slew.coordinate]
         self.RF = ca.mtimes(self.R, ca.DM(slew.frame))
         self.S = ca.DM(slew.point)
         self.O = self.S + ca.mtimes(self.R, ca.DM(slew.origin))
         self.joint = ScrewJoint(REVOLUTE, ca.SX(ca.DM(slew.axis)), ca.SX(self.S))
         self.e = np.zeros(self.n)
         self.e[slew.coordinate] = 1.0
+
+    def gravity(self, g) -> ca.SX | ca.DM:
+        """g⃗ (3,) in the frame of the vectors: as given, or R(ψ)ᵀ g⃗ in the carriage frame
+        (the same g⃗ when it is parallel to the slew axis)."""
+        g = ca.DM(g) if not isinstance(g, (ca.SX, ca.MX)) else g
+        if not self.carriage_frame:
+            return g
+        if isinstance(g, ca.DM):
+            gv, k = np.array(g).ravel(), np.asarray(self.slew.axis, float)
+            if np.linalg.norm(np.cross(gv, k)) <= 1e-15 * (np.linalg.norm(gv) + 1e-300):
+                return g
+        return ca.mtimes(rotation(self.slew.axis, self._psi).T, g)
 
     # -- positions -----------------------------------------------------------------------
     def point(self, p3) -> ca.SX:

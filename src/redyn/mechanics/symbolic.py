@@ -184,7 +184,10 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
     place = Placement(mech, q, printable)
     tree = place.tree
-    plane = SlewPlane(mech.slew, q) if mech.slew is not None else None
+    # the dynamics of a slewing machine in its carriage frame (no ψ but in gravity)
+    plane = SlewPlane(mech.slew, q, carriage_frame=True) if mech.slew is not None else None
+    if plane is not None:
+        gravity = plane.gravity(gravity)
     closures = {name: cylinder_closure(place, act) for name, act in mech.cylinders.items()}
     dyads = {dy.name: dy for dy in mech.dyads}
 
@@ -240,4 +243,5 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     return SymbolicModel(q, qdot, f, d, J, H, M, Cqd, G, qddot, tuple(terms), closures, points,
                          d_sym, ddot_sym, q_of_d, reason, D_d, Cd_dd, G_d,
                          transmission_angles(mech, place), place,
-                         _positions(mech, points, plane))
+                         _positions(mech, points, None if plane is None else
+                                    SlewPlane(mech.slew, q)))
