@@ -162,8 +162,9 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
         F = drive.with_friction(f[:, i], dd[:, i], pars.get(f"{name}.coulomb_friction", 0.0),
                                 pars[f"{name}.viscous_friction"], v_s)
         x = d[:, i] - act.s_min
-        V1 = pars[f"{name}.dead_volume_cap"] + A1 * x
-        V2 = pars[f"{name}.dead_volume_rod"] + A2 * (act.stroke - x)
+        motor = name not in mech.cylinders        # a swing motor: constant line volumes
+        V1 = pars[f"{name}.dead_volume_cap"] + (0 if motor else A1 * x)
+        V2 = pars[f"{name}.dead_volume_rod"] + (0 if motor else A2 * (act.stroke - x))
         ct = pars[f"{name}.leakage"]
         if isinstance(valve, PressureCompensatedValve):
             beta = circuit.constant_bulk_modulus

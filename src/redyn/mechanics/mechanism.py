@@ -212,6 +212,16 @@ class SwingDrive:
     hydraulics: object | None = None
     kind: str = "swing"
 
+    @property
+    def s_min(self) -> float:
+        """The lower end of d's range (rad): as a cylinder's retracted length."""
+        return self.lower
+
+    @property
+    def stroke(self) -> float:
+        """The width of d's range (rad): as a cylinder's stroke."""
+        return self.upper - self.lower
+
 
 @dataclass(frozen=True)
 class DyadBody:

@@ -71,6 +71,12 @@ def build_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
     """``export_fmu``, returning what was built (``FmuBuild``); ``announce(text)`` is
     called once the arguments are checked, before the slow part (generating, compiling)."""
     version = _version(fmi_version)
+    sl = model.mechanism.slew
+    if sl is not None:
+        raise InputError(f"FMU export does not cover slewing machines yet: '{model.name}' has "
+                         f"a swing drive ('{sl.drive}', a hydraulic motor) whose parameters "
+                         "and outputs (rad, N m) the FMU's variable table does not describe; "
+                         "redyn codegen exports its C functions and integrator")
     if kind not in KINDS:
         raise InputError(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
     path = Path(path)
