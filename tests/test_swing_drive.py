@@ -140,3 +140,27 @@ def test_cli_simulate_runs_the_cycle(tmp_path, cycle):
 ])
 def test_bad_swing_drive(tmp_path, old, new, field, words):
     expect_error(write(tmp_path, mutate(SLEWING, old, new)), field, *words)
+
+
+def test_closed_loop_tracks_a_swing(model):
+    """The built-in PI loop (colleagues' control/) closes on the swing drive too: a swing
+    ramp of 0.3 rad/s tracked within 50 mrad, its reference and error in rad."""
+    r = redyn.simulate(model, controller="pi", reference={"swing": "0.3*t"}, duration=2.0,
+                       control_period=1e-3)
+    e = r.tracking()["swing"]
+    assert e["max"] < 0.05 and e["rms"] < 0.02
+    assert abs(r.q[-1, 0] - 0.6) < 0.05
+    cols = {name: unit for name, unit, _ in r.columns()}
+    assert cols["d_ref_swing"] == "rad" and cols["error_boom"] == "m"
+
+
+def test_feedforward_of_a_swing(model):
+    """The feedforward inverse of the swing motor: a swing towards +ψ opens the valve
+    towards port A (u > 0), finite everywhere; efficiency ≠ 1 is refused."""
+    from redyn.control.feedforward import feedforward
+    ff = feedforward(model, {"swing": "0.3*t"}, duration=2.0)
+    i = list(model.actuator_names).index("swing")
+    assert np.all(np.isfinite(ff.u)) and np.median(ff.u[50:, i]) > 0
+    with pytest.raises(redyn.errors.InputError, match="ideal mechanical efficiency"):
+        feedforward(model, {"swing": "0.3*t"}, duration=2.0,
+                    parameters={"swing.efficiency": 0.9})

@@ -119,8 +119,11 @@ def cmd_simulate_closed_loop(args) -> int:
     st = r.stats
     print(f"simulated {r.t[-1]:g} s in {st['wall_seconds'] * 1e3:.1f} ms ({args.controller}, "
           f"{st['control_period']:g} s period); wrote {csv}, " + ", ".join(str(f) for f in figs))
+    rotary = [a for a in model.actuator_names if a not in model.mechanism.cylinders]
     for a, e in r.tracking().items():
-        print(f"  {a:12s} tracking error max {e['max'] * 1e3:.3f} mm, RMS {e['rms'] * 1e3:.3f} mm")
+        unit, k = ("mrad", 1e3) if a in rotary else ("mm", 1e3)
+        print(f"  {a:12s} tracking error max {e['max'] * k:.3f} {unit}, RMS "
+              f"{e['rms'] * k:.3f} {unit}")
     return 0
 
 

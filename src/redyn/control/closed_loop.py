@@ -287,7 +287,9 @@ def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLo
                               coordinates=tuple(system.model.coordinate_names),
                               state_names=tuple(system.state_names()), status=status,
                               message=message, stats=stats, d_ref=d_ref,
-                              error=d_ref - series["d"], supply=supply_series(series))
+                              error=d_ref - series["d"], supply=supply_series(series),
+                              rotary=tuple(a for a in system.actuator_names
+                                           if a not in system.model.mechanism.cylinders))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))
 

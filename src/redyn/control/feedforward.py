@@ -163,8 +163,12 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
                                 pars[f"{name}.viscous_friction"], v_s)
         x = d[:, i] - act.s_min
         motor = name not in mech.cylinders        # a swing motor: constant line volumes
-        V1 = pars[f"{name}.dead_volume_cap"] + (0 if motor else A1 * x)
-        V2 = pars[f"{name}.dead_volume_rod"] + (0 if motor else A2 * (act.stroke - x))
+        if motor and pars.get(f"{name}.efficiency", 1.0) != 1.0:
+            raise InputError(f"feedforward: the swing motor '{name}' is inverted with an "
+                             "ideal mechanical efficiency only (its torque is then A Δp); "
+                             f"this one has {pars[f'{name}.efficiency']:g}")
+        V1 = pars[f"{name}.dead_volume_cap"] + (0 * x if motor else A1 * x)
+        V2 = pars[f"{name}.dead_volume_rod"] + (0 * x if motor else A2 * (act.stroke - x))
         ct = pars[f"{name}.leakage"]
         if isinstance(valve, PressureCompensatedValve):
             beta = circuit.constant_bulk_modulus

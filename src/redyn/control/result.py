@@ -24,7 +24,8 @@ class ClosedLoopResult(SimulationResult):
         for key in ("d_ref", "error"):
             arr = getattr(self, key)
             if arr is not None:
-                cols += [(f"{key}_{a}", "m", arr[:, i]) for i, a in enumerate(self.actuators)]
+                cols += [(f"{key}_{a}", self.unit("d", a), arr[:, i])
+                         for i, a in enumerate(self.actuators)]
         return cols
 
     def tracking(self) -> dict[str, dict[str, float]]:
