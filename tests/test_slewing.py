@@ -172,3 +172,20 @@ def test_energy_conserved_unforced(model):
     # angular momentum about the slew axis, (M q̇)_ψ, is conserved too (ψ cyclic, τ = 0)
     L = [(model.joint_space(x[:4], x[4:])[0] @ x[4:])[0] for x in sol.y.T]
     assert np.ptp(L) <= 1e-8 * abs(L[0])
+
+
+def test_module_pieces_merge_to_the_model(model):
+    """The 3-D modules' D_i, H_Ci (3-index, from the bodies' screw coefficients), J_i, H_i
+    merged by virtual work (eq. 12) give the compiled M and C q̇ (which sums body by body,
+    H_Ci never formed); every module's coordinates gain ψ (the slew) in front."""
+    for q, qd, _ in _states(5, seed=13):
+        pieces = model.modules(q)
+        M = sum(p.J.T @ p.D @ p.J for p in pieces)
+        C = sum(p.J.T @ (p.D @ np.einsum("kij,i,j->k", p.H, qd, qd)
+                         + np.einsum("kij,i,j->k", p.H_C, p.J @ qd, p.J @ qd)) for p in pieces)
+        M_ref, C_ref, _ = model.joint_space(q, qd)
+        np.testing.assert_allclose(M, M_ref, rtol=1e-12, atol=1e-9 * np.abs(M_ref).max())
+        np.testing.assert_allclose(C, C_ref, rtol=1e-10, atol=1e-10 * np.abs(C_ref).max())
+        for p in pieces:
+            if p.kind != "links":
+                np.testing.assert_array_equal(p.J[0], np.eye(4)[0])     # ψ first
