@@ -13,7 +13,8 @@ constraints on the twists, A ẋ = 0, and on the accelerations, A ẍ = γ, writ
     prismatic barrel b – rod r along u (e_1, e_2 ⟂ u fixed in b), Δ = E − L:
         α_r − α_b = 0
         α_b · (e_a × Δ) + e_a · (a_r + α_r × r_r − a_b − α_b × r_b)
-            = −(ω_b × (ω_b × e_a)) · Δ − 2 (ω_b × e_a) · Δ̇ − e_a · (ω_r × (ω_r × r_r) − ω_b × (ω_b × r_b))
+            = −(ω_b × (ω_b × e_a)) · Δ − 2 (ω_b × e_a) · Δ̇
+              − e_a · (ω_r × (ω_r × r_r) − ω_b × (ω_b × r_b))
 
 (r = the point minus the body's com). The four planar loops make 12 of the 80 equations
 redundant; they are consistent, so least squares gives the unique accelerations. Newton–Euler

@@ -110,7 +110,8 @@ def test_inertia_symmetric_positive_definite_and_power_identity(model):
         M, Cqd, _ = model.joint_space(q, qd)
         np.testing.assert_allclose(M, M.T, rtol=0, atol=1e-9 * np.abs(M).max())
         assert np.linalg.eigvalsh(M).min() > 0
-        Mdot = (model.joint_space(q + h * qd, qd)[0] - model.joint_space(q - h * qd, qd)[0]) / (2 * h)
+        M_plus, M_minus = (model.joint_space(q + s * h * qd, qd)[0] for s in (1, -1))
+        Mdot = (M_plus - M_minus) / (2 * h)
         power = qd @ Cqd - 0.5 * qd @ Mdot @ qd
         assert abs(power) <= 1e-6 * (abs(qd @ Cqd) + 0.5 * abs(qd @ Mdot @ qd) + 1.0)
 

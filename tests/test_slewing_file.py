@@ -49,7 +49,8 @@ BAD = [
      ("carried by the carriage",)),
     ("unknown carriage point", '["carriage", "O", "boom", "O"]', '["carriage", "Q", "boom", "O"]',
      "topology.revolute[0]", ("no point 'Q'",)),
-    ("no swing drive", '[actuators.swing]\nkind = "swing"\n', "", "actuators",
+    ("no swing drive", SLEWING[SLEWING.index("[actuators.swing]"):
+                               SLEWING.index("[actuators.boom]")], "", "actuators",
      ("exactly one swing drive",)),
     ("swing kind", 'kind = "swing"', 'kind = "slew"', "actuators.swing.kind", ('"swing"',)),
     ("slew coordinate with a pin", 'description = "slew angle',

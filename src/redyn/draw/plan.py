@@ -23,7 +23,8 @@ CARRIAGE_COLOR = "#c44e52"
 def _rotation(axis, angle: float) -> np.ndarray:
     k = np.asarray(axis, float)
     K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
-    return math.cos(angle) * np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * np.outer(k, k)
+    c, s = math.cos(angle), math.sin(angle)
+    return c * np.eye(3) + s * K + (1 - c) * np.outer(k, k)
 
 
 class PlanView:

@@ -221,6 +221,9 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     for aname in atab.data:
         t = atab.table(aname)
         if t.has("kind"):
+            if sl is None:
+                raise r.error("a swing drive turns a slewing base: add [slew] and "
+                              "[front_plane]", t.key("kind"))
             swings.append((aname, swing_drive.swing(r, t, sup)))
             raw[aname] = None
             continue
@@ -236,9 +239,6 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     if sl is not None:
         sl, drive = spatial.with_drive(r, sl, swings, coords)
         ground = spatial.front_points(r, sl, slewing[1], used)
-    elif swings:
-        raise r.error("a swing drive turns a slewing base: add [slew] and [front_plane]",
-                      f"actuators.{swings[0][0]}.kind")
     graph = JointGraph(r.path, ground, links, pins, tuple(cyl), tuple(drivers), welds,
                        sliders, redundant)
     graph.check()
