@@ -29,6 +29,11 @@ CasADi instructions of redyn's q̈ and of the baseline's. Compiled harnesses are
 $REDYN_CACHE/bench_peers (default ~/.cache/redyn) by a hash of their source. Errors are
 max |Δq̈| / max(1, max |q̈|) against redyn's q̈.
 
+Measured 2026-12-24 for the slewing excavator (3-D, ``--model slewing_excavator``, redyn's q̈
+of 1897 instructions evaluated in the carriage frame): redyn C 306 ns, MuJoCo C 5.17 us
+(16.9x), Pinocchio C++ 8.18 us (26.8x); on a busier machine 2.70 us, 44.1 us (16.3x),
+62.9 us (23.3x). Agreement: MuJoCo 8e-11 (tight), Pinocchio 4e-15.
+
     python benchmarks/bench_peers.py            # full run (first run compiles Pinocchio C++)
     python benchmarks/bench_peers.py --quick    # ~20 s; peers not installed: 'not installed'
 """
