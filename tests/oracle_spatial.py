@@ -71,9 +71,12 @@ class Pose:
 class SlewingExcavator:
     """The oracle. ``terms(q, qd)`` → (M, Cqd, G, J); ``qddot(q, qd, u)``; ``points(q)``."""
 
-    def __init__(self, path=REFERENCE):
+    def __init__(self, path=REFERENCE, gravity=None):
         ref = tomllib.loads(Path(path).read_text())
         self.ref, self.g = ref, ref["model"]["gravity"]
+        # g⃗ (3,) m/s² in the base frame (default along −Z): another direction stands for
+        # the same machine on a slope
+        self.gvec = np.array([0.0, 0.0, -self.g]) if gravity is None else np.asarray(gravity)
         L = ref["links"]
         self.pts = {k: {p: np.array(v, float) for p, v in L[k]["points"].items()} for k in L}
         self.link = L
@@ -300,7 +303,7 @@ class SlewingExcavator:
             w = x[6 * k + 3:6 * k + 6]
             Iw = p.R @ p.I @ p.R.T
             b[6 * k + 3:6 * k + 6] = np.cross(w, Iw @ w)
-            Fg[6 * k + 2] = -p.m * self.g
+            Fg[6 * k:6 * k + 3] = p.m * self.gvec
         M = R.T @ Mb @ R
         return M, R.T @ (Mb @ x0 + b), -R.T @ Fg, self._J(s)
 

@@ -190,3 +190,59 @@ def test_module_pieces_merge_to_the_model(model):
         for p in pieces:
             if p.kind != "links":
                 np.testing.assert_array_equal(p.J[0], np.eye(4)[0])     # ψ first
+
+
+def _tilted_file(tmp_path, Q):
+    """The slewing excavator turned as a whole by the rotation Q (3, 3): its slew axis Q z
+    (a machine on a slope), every 3-D datum of [slew], [front_plane] and the carriage
+    turned alike (the carriage frame at ψ = 0 is the base frame)."""
+    from importlib import resources
+    text = (resources.files("redyn.models") / "slewing_excavator.toml").read_text()
+
+    def vec(v):
+        return "[" + ", ".join(repr(float(x)) for x in v) + "]"
+
+    def sub(old, new):
+        nonlocal text
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    sl = redyn.load_model("slewing_excavator").mechanism.slew
+    sub("axis = [0.0, 0.0, 1.0]          # the slew axis: vertical", f"axis = {vec(Q[:, 2])}")
+    sub("origin = [0.15, -0.30, 1.90]", f"origin = {vec(Q @ sl.origin)}")
+    sub("axis_y = [1.0, 0.0, 0.0]", f"axis_y = {vec(Q @ sl.frame[:, 1])}")
+    sub("axis_z = [0.0, 0.0, 1.0]", f"axis_z = {vec(Q @ sl.frame[:, 2])}")
+    pts = ", ".join(f"{k} = {vec(Q @ p)}" for k, p in sl.points.items())
+    sub("points = { S = [0.0, 0.0, 0.0], O = [0.15, -0.30, 1.90], A = [0.604, -0.30, 0.617] }",
+        f"points = {{ {pts} }}")
+    sub("com = [-0.85, 0.10, 1.10]", f"com = {vec(Q @ sl.body.com)}")
+    I = Q @ sl.body.inertia @ Q.T
+    sub("inertia = [[12410.0, -900.0, 1800.0], [-900.0, 40000.0, -300.0], [1800.0, -300.0, "
+        "44410.0]]", "inertia = [" + ", ".join(vec(r) for r in (I + I.T) / 2) + "]")
+    path = tmp_path / "tilted.toml"
+    path.write_text(text)
+    return path
+
+
+def test_tilted_slew_axis(model, tmp_path):
+    """A slew axis tilted by 8° (the machine on a slope): M and C q̇ those of the level
+    machine (the same machine turned), G — now depending on ψ — and q̈ those of the oracle
+    with gravity turned into the level machine's frame, ≤ 1e-9."""
+    a = 8 * DEG
+    Q = np.array([[1, 0, 0], [0, np.cos(a), -np.sin(a)], [0, np.sin(a), np.cos(a)]])
+    tilted = redyn.load_model(str(_tilted_file(tmp_path, Q)))
+    oracle = type(slewing_excavator())(gravity=Q.T @ np.array([0, 0, -9.81]))
+    Gs = []
+    for q, qd, u in _states(10, seed=17):
+        M, Cqd, G = tilted.joint_space(q, qd)
+        M0, C0, _ = model.joint_space(q, qd)
+        assert np.linalg.norm(M - M0) <= 1e-12 * np.linalg.norm(M0)
+        assert np.linalg.norm(Cqd - C0) <= 1e-10 * np.linalg.norm(C0)
+        _, _, G_o, _ = oracle.terms(q, qd)
+        assert np.linalg.norm(G - G_o) <= 1e-9 * np.linalg.norm(G_o)
+        qdd_o = oracle.qddot(q, qd, u)
+        qdd = tilted.forward_dynamics(q, qd, u)
+        assert np.linalg.norm(qdd - qdd_o) <= 1e-9 * np.linalg.norm(qdd_o)
+        Gs.append(G[0])
+    assert np.ptp(Gs) > 1e3                    # the slope loads the swing: G_ψ ≠ 0
+    np.testing.assert_allclose(tilted.positions(q)["arm.D"], Q @ model.positions(q)["arm.D"],
+                               atol=1e-12)
