@@ -138,7 +138,7 @@ def test_model_list():
     names = [x.split()[0] for x in lines[1:gallery] if not x.strip().startswith("/")]
     assert names == builtin_models()
     assert {"excavator", "excavator_arm", "forging_manipulator", "loader_crane", "luffing_boom",
-            "wheel_loader"} <= set(names)
+            "slewing_excavator", "wheel_loader"} <= set(names)
     paths = [Path(x.strip()) for x in lines if x.strip().startswith("/")]
     assert [p.stem for p in paths] == names + gallery_models()
     assert all(p.is_file() for p in paths)

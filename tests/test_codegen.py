@@ -28,7 +28,8 @@ from redyn.plant.system import HydraulicSystem
 
 CC = compiler()
 pytestmark = pytest.mark.skipif(CC is None, reason="no C compiler")
-MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader", "loader_crane"]
+MODELS = ["forging_manipulator", "luffing_boom", "excavator", "wheel_loader", "loader_crane",
+          "slewing_excavator"]
 RTOL = 1e-12
 N_STATES = 25
 FLAGS = ["-O0", "-std=c99", "-Wall", "-Wno-unused-parameter", "-fPIC"]
@@ -253,7 +254,7 @@ def test_step_integrates_like_simulate(exported):
     # both integrate with rtol 1e-6: they agree to 1e-6 relative to the lengths (m)
     scale = max(1.0, np.abs(ref.z[:, position]).max())
     assert np.abs(states[:, position] - ref.z[:, position]).max() < 1e-6 * scale
-    assert np.ptp(ref.z[:, position[0]]) > 1e-3                         # it moved
+    assert max(np.ptp(ref.z[:, i]) for i in position) > 1e-3             # it moved
     bad = z.copy()
     bad[0] = np.nan
     assert fn(bad.ctypes.data, u.ctypes.data, p.ctypes.data, 0.01, 1e-6, 0) == 4

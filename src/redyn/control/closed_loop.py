@@ -353,7 +353,9 @@ def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLo
                               message=message, stats=stats, d_ref=d_ref,
                               error=d_ref - series["d"], supply=supply_series(series),
                               coordinate_units=tuple(c.unit for c in
-                                                     system.model.mechanism.coordinates))
+                                                     system.model.mechanism.coordinates),
+                              rotary=tuple(a for a in system.actuator_names
+                                           if a not in system.model.mechanism.cylinders))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))
 

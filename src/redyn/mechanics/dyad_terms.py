@@ -11,6 +11,7 @@ from redyn.mechanics.dyad import close_cylinder_on
 from redyn.mechanics.kinematics import X_AXIS, embed
 from redyn.mechanics.modules import BodyMotion, ModuleDynamics, module_dynamics
 from redyn.mechanics.placement import Placement
+from redyn.mechanics.plane import tensor
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)
 
@@ -31,23 +32,37 @@ def cylinder_closure(place: Placement, act) -> CylinderClosure:
     return close_cylinder_on(L, E, base, place.carrier[link].influence_q(embed(E)), mech.n)
 
 
-def dyad_module(place: Placement, dyad, gravity, params, payload=None) -> ModuleDynamics:
+def _is_zero_payload(mass, inertia) -> bool:
+    """True for a payload that is a numeric 0 (left out of the bodies)."""
+    return isinstance(mass, (int, float)) and mass == 0 and isinstance(inertia, (int, float))
+
+
+def dyad_module(place: Placement, dyad, gravity, params, payload=None,
+                plane=None) -> ModuleDynamics:
     """D_k, H_Ck, g_k of the dyad's two bodies on its chain (k), with the payload
     (body, mass, inertia, com) if it rides on one of them; params: {body: (mass, inertia[,
-    com])}."""
+    com])}. On a slewing machine (``plane``: plane.SlewPlane) in 3-D on the carried chain,
+    coordinates [ψ, q_k] (the payload a point in the plane, no lateral offset)."""
     bodies = []
     for body in dyad.bodies:
         entry = params[body.name]
         mass, inertia = entry[:2]
         carrier = place.carrier[body.name]
-        com = embed(place.point(body.name, entry[2] if len(entry) > 2 else body.body.com))
-        bodies.append(BodyMotion(body.name, mass, inertia * PLANAR_INERTIA,
-                                 carrier.chain.influence(com, link=carrier.link)))
+        com = place.point(body.name, entry[2] if len(entry) > 2 else body.body.com)
+        loads = [(body.name, mass, inertia, com, body.body)]
         if payload is not None and payload[0] == body.name:
             _, pm, pi, pc = payload
-            if not (isinstance(pm, (int, float)) and pm == 0 and isinstance(pi, (int, float))):
-                bodies.append(BodyMotion("payload", pm, pi * PLANAR_INERTIA,
-                                         carrier.chain.influence(
-                                             embed(place.point(body.name, pc)),
-                                             link=carrier.link)))
+            if not _is_zero_payload(pm, pi):
+                loads.append(("payload", pm, pi, place.point(body.name, pc), None))
+        for name, m, inertia_c, c_pl, data in loads:
+            if plane is not None:
+                c, s = place.turn.get(body.name) or (ca.cos(place.angle[body.name]),
+                                                     ca.sin(place.angle[body.name]))
+                lateral = 0.0 if data is None else data.lateral
+                bodies.append(plane.body(name, m, tensor(data, inertia_c),
+                                         plane.planar(c_pl, lateral),
+                                         plane.carried(carrier), c, s))
+                continue
+            bodies.append(BodyMotion(name, m, inertia_c * PLANAR_INERTIA,
+                                     carrier.chain.influence(embed(c_pl), link=carrier.link)))
     return module_dynamics(bodies, gravity)

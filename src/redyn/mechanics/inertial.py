@@ -20,6 +20,14 @@ in it) has four numbers per body, in the order of ``body_names``:
 with c the com in the body's file frame (a cylinder part: c = (com, 0) along its axis
 from its pin, the rod's towards the barrel) and I_O = I_c + m |c|² the inertia about the
 frame's origin; the payload is a body of its own (a point mass: I_O = m |c|²).
+
+A slewing machine (``Mechanism.slew``, mechanics/plane.py) has the same parameters, the
+planar ones: mass, com in the plane and the inertia about the plane's normal of every
+link, dyad body and cylinder part, and the payload (a point in the plane). Its 3-D body
+data stay the model file's numbers: a body's lateral com offset and the other entries of
+its tensor, a cylinder part's inertia_axial, and the carriage's mass, com and tensor. Its
+dynamics are not linear in this π (the 3-D tensor about a frame's origin needs m c cᵀ
+entry by entry), so the regressor refuses slewing machines (``planar_only``).
 """
 
 from __future__ import annotations
@@ -44,9 +52,21 @@ def rigid_bodies(mech: Mechanism) -> list[tuple[str, str]]:
     links, the dyad bodies, then "<cylinder>.barrel" and "<cylinder>.rod"."""
     out = [(name, f"links.{name}") for name in mech.links]
     out += [(b.name, f"links.{b.name}") for dy in mech.dyads for b in dy.bodies]
-    for name in mech.actuators:
+    for name in mech.cylinders:
         out += [(f"{name}.barrel", f"{name}.barrel"), (f"{name}.rod", f"{name}.rod")]
     return out
+
+
+def planar_only(mech: Mechanism, what: str) -> None:
+    """Raise InputError naming ``what`` for a slewing machine (π is planar, see above)."""
+    if mech.slew is not None:
+        from redyn.errors import InputError
+        raise InputError(
+            f"{what} does not cover slewing machines yet: '{mech.name}' turns on a slewing "
+            f"base ('{mech.slew.carriage}'), whose 3-D dynamics are not linear in the planar "
+            "inertial parameters (4 per body: m, m c_x, m c_y, I_O) but in 10 per body (m, "
+            "m c, the full tensor); the inertial parameters themselves (masses, coms in the "
+            "plane, inertias about the normal) work as entries of p")
 
 
 def body_names(mech: Mechanism) -> list[str]:
@@ -76,7 +96,7 @@ def inertial_parameters(mech: Mechanism) -> dict[str, float]:
     for body, prefix in rigid_bodies(mech):
         if body.endswith((".barrel", ".rod")):
             act, part = body.rsplit(".", 1)
-            b = getattr(mech.actuators[act], part)
+            b = getattr(mech.cylinders[act], part)
             out.update({f"{prefix}.mass": b.mass, f"{prefix}.com": b.com,
                         f"{prefix}.inertia": b.inertia})
         else:

@@ -111,9 +111,11 @@ def inverse_dyads(mech: Mechanism, placement):
     return out, ""
 
 
-def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, flip=frozenset()):
+def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, flip=frozenset(),
+                           known_q=None):
     """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (m,), or (None, reason);
-    the dyads of the steps numbered in ``flip`` on the branch other than the reference's."""
+    the dyads of the steps numbered in ``flip`` on the branch other than the reference's;
+    ``known_q``: {coordinate index: SX} given otherwise (a slewing base's angle)."""
     dyads, reason = inverse_dyads(mech, placement)
     if dyads is None:
         return None, reason
@@ -125,7 +127,7 @@ def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, flip=frozenset(
         local[CYLINDER_LINK + name] = {"base": ca.DM([0.0, 0.0]), "eye": ca.vertcat(d[i], 0)}
     angle, origin = {GROUND: ca.SX(0)}, {GROUND: ca.SX.zeros(2)}
     q_ref = mech.q_reference
-    q: dict[int, ca.SX] = {}
+    q: dict[int, ca.SX] = dict(known_q or {})
 
     def world(body, point):
         if body == GROUND:

@@ -15,6 +15,9 @@ UNITS = {"t": "s", "d": "m", "ddot": "m/s", "dddot": "m/s^2", "p_cap": "Pa", "p_
          "end_stop": "N", "u": "V", "x_v": "-", "q": "rad", "qdot": "rad/s", "qddot": "rad/s^2",
          "p_supply": "Pa", "q_pump": "m^3/s", "q_relief": "m^3/s", "q_supply": "m^3/s",
          "p_ls": "Pa"}
+# A swing drive's d is the slew angle and its force a torque:
+ROTARY_UNITS = {"d": "rad", "ddot": "rad/s", "dddot": "rad/s^2", "force": "N m",
+                "pressure_force": "N m", "friction": "N m", "end_stop": "N m"}
 ACTUATOR_SERIES = ("u", "d", "ddot", "dddot", "p_cap", "p_rod", "q_a", "q_b", "force",
                    "pressure_force", "friction", "end_stop", "x_v")
 JOINT_SERIES = ("q", "qdot", "qddot")
@@ -78,6 +81,11 @@ class SimulationResult:
     supply: Mapping[str, np.ndarray] = field(default_factory=dict)
     # the SI unit of each coordinate ("rad", or "m" for a slider); () reads as all "rad"
     coordinate_units: tuple[str, ...] = ()
+    rotary: tuple[str, ...] = ()      # the actuators that are swing drives (rad, N m)
+
+    def unit(self, key: str, actuator: str) -> str:
+        """The unit of series ``key`` of ``actuator`` ("m" or, for a swing drive, "rad")."""
+        return ROTARY_UNITS.get(key, UNITS[key]) if actuator in self.rotary else UNITS[key]
 
     def series(self) -> dict[str, np.ndarray]:
         """The series computed from the states, by name: d, ddot, ..., q, qdot, qddot."""
@@ -88,7 +96,8 @@ class SimulationResult:
         cols = [("t", "s", self.t)]
         for key in ACTUATOR_SERIES:
             arr = getattr(self, key)
-            cols += [(f"{key}_{a}", UNITS[key], arr[:, i]) for i, a in enumerate(self.actuators)]
+            cols += [(f"{key}_{a}", self.unit(key, a), arr[:, i])
+                     for i, a in enumerate(self.actuators)]
         units = self.coordinate_units or ("rad",) * len(self.coordinates)
         for key, rate in zip(JOINT_SERIES, ("", "/s", "/s^2")):
             arr = getattr(self, key)
