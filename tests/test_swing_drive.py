@@ -164,3 +164,28 @@ def test_feedforward_of_a_swing(model):
     with pytest.raises(redyn.errors.InputError, match="ideal mechanical efficiency"):
         feedforward(model, {"swing": "0.3*t"}, duration=2.0,
                     parameters={"swing.efficiency": 0.9})
+
+
+def test_tuning_keeps_the_swing_mode_apart(model):
+    """The built-in loop's tuning on a slewing machine: the lowest oil-column mode is the
+    swing's (1.1 Hz), which sets the swing's crossover only; the cylinders' crossover is a
+    tenth of the lowest mode a cylinder leads (before: the swing's for every channel, the
+    boom 5 mm behind a 10 mm step after 1.5 s)."""
+    from redyn.control.linearize import linearize
+    from redyn.control.trim import trim
+    from redyn.control.tuning import BANDWIDTH_FRACTION, hydraulic_modes, tune
+
+    sysm = HydraulicSystem(model)
+    p = sysm.parameter_vector()
+    op = trim(sysm, model.kinematics(model.mechanism.experiment.initial_q)[0])
+    modes = hydraulic_modes(linearize(sysm, op.z, op.u, p))
+    assert modes[0][1] == "ddot_swing" and len(modes) == 4
+    tu = tune(sysm, op.z, op.u, p, 1e-3)
+    assert tu.swing[0] == pytest.approx(modes[0][0])
+    front = [w for w, s in modes if s != "ddot_swing"]
+    assert tu.hydraulic_mode == pytest.approx(min(front)) and tu.mode_state != "ddot_swing"
+    crossover = tu.kp * tu.velocity_gain
+    i = list(model.actuator_names).index("swing")
+    assert crossover[i] == pytest.approx(BANDWIDTH_FRACTION * modes[0][0])
+    assert np.allclose(np.delete(crossover, i), BANDWIDTH_FRACTION * min(front))
+    assert "swing drive's mode" in tu.describe()

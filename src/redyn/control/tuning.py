@@ -19,6 +19,12 @@ artificial F_c/v_s of damping): ``trim`` at ḋ_i = ±PROBE_VELOCITY, K_v,i = Δ
 T). With a feedforward (``ModelBasedController``) the feedback only corrects the
 inverse model's error: its crossover is a third of that (``FEEDFORWARD_FRACTION``), as
 higher feedback gains there excite the oil columns in motion.
+
+A slewing machine's swing drive (a hydraulic motor turning the carriage, its d the slew
+angle) has its own oil-column mode, far below the front's (1.1 Hz on the slewing excavator
+against the cylinders' several Hz) and coupled to it only weakly (M_ψθ ~ 1 % of M_ψψ):
+the swing's crossover is a tenth of the lowest mode led by the swing's velocity, the
+cylinders' a tenth of the lowest mode led by a cylinder's (one ω_h on planar machines).
 """
 
 from __future__ import annotations
@@ -50,12 +56,17 @@ class Tuning:
     mode_state: str
     velocity_gain: np.ndarray
     fraction: float = BANDWIDTH_FRACTION
+    # a swing drive's own (ω_h, ω_c) rad/s (None: no swing drive; see the module notes)
+    swing: tuple[float, float] | None = None
 
     def describe(self) -> str:
+        swing = ("" if self.swing is None else
+                 f"; the swing drive's mode {self.swing[0] / (2 * np.pi):.3g} Hz, crossover "
+                 f"{self.swing[1] / (2 * np.pi):.3g} Hz (kp, ki in V/rad, V/(rad s))")
         return (f"tuned from the linearized plant: lowest hydraulic mode "
                 f"{self.hydraulic_mode / (2 * np.pi):.3g} Hz ({self.mode_state}), crossover "
-                f"{self.crossover / (2 * np.pi):.3g} Hz = {self.fraction:.3g} of it; kp = "
-                f"{np.round(self.kp, 4).tolist()} V/m, "
+                f"{self.crossover / (2 * np.pi):.3g} Hz = {self.fraction:.3g} of it{swing}; "
+                f"kp = {np.round(self.kp, 4).tolist()} V/m, "
                 f"ki = {np.round(self.ki, 4).tolist()} V/(m s)")
 
 
@@ -63,16 +74,47 @@ def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION)
     """The gains for ``system`` (HydraulicSystem) started at z0 (n_z,) with inputs u0 (m,) V
     on parameters p (n_p,), sampled every ``period`` s, the crossover ``fraction`` of the
     lowest hydraulic mode (see the module docstring)."""
-    w_h, state = hydraulic_mode(linearize(system, z0, u0, p))
+    lin = linearize(system, z0, u0, p)
+    cylinders = system.model.mechanism.cylinders
+    swing = [i for i, a in enumerate(system.actuator_names) if a not in cylinders]
+    modes = hydraulic_modes(lin)
+    if swing:
+        swing_states = _velocity_states(system, [system.actuator_names[i] for i in swing])
+        led = [x for x in modes if x[1] not in swing_states] or modes
+        w_s = ([x for x in modes if x[1] in swing_states] or modes)[0][0]
+    else:
+        led = modes
+    w_h, state = led[0]
     w_c = min(fraction * w_h, 0.1 / period)
+    w = np.full(system.n_act, w_c)
+    extra = None
+    if swing:
+        extra = (w_s, min(fraction * w_s, 0.1 / period))
+        w[swing] = extra[1]
     k_v = velocity_gains(system, z0, u0, p)
-    kp = w_c / k_v
-    return Tuning(kp, kp * w_c / INTEGRAL_RATIO, w_c, w_h, state, k_v, fraction)
+    kp = w / k_v
+    return Tuning(kp, kp * w / INTEGRAL_RATIO, w_c, w_h, state, k_v, fraction, extra)
+
+
+def _velocity_states(system, actuators) -> set[str]:
+    """The velocity state names of the swing drives ``actuators``: ḋ in actuator space,
+    the slew angle's rate in joint space."""
+    mech = system.model.mechanism
+    out = {f"ddot_{a}" for a in actuators}
+    if mech.slew is not None:
+        out.add(f"{mech.coordinates[mech.slew.coordinate].name}_dot")
+    return out
 
 
 def hydraulic_mode(lin) -> tuple[float, str]:
     """(ω_h rad/s, its cylinder's velocity state): the lowest oil-column mode at a
-    linearization, from the springs the chambers put on the mechanism,
+    linearization (``hydraulic_modes``)."""
+    return hydraulic_modes(lin)[0]
+
+
+def hydraulic_modes(lin) -> list[tuple[float, str]]:
+    """[(ω_h rad/s, the velocity state that leads it)] of the m oil-column modes at a
+    linearization, lowest first, from the springs the chambers put on the mechanism,
     K = −(∂accelerations/∂pressures)(∂pressure rates/∂velocities) — M⁻¹Jᵀ K_h J in joint
     space, D_d⁻¹ K_h in actuator space, K_h = diag β (A1²/V1 + A2²/V2) — whose m nonzero
     eigenvalues are ω². Friction, its smoothing and gravity's stiffness do not enter (the
@@ -83,11 +125,13 @@ def hydraulic_mode(lin) -> tuple[float, str]:
     K = -lin.A[np.ix_(vel, pre)] @ lin.A[np.ix_(pre, vel)]
     lam, vec = np.linalg.eig(K)
     order = np.argsort(-lam.real)[:len(pre) // 2]          # the m oil columns
-    k = order[int(np.argmin(lam.real[order]))]
+    order = order[np.argsort(lam.real[order])]
+    k = order[0]
     if not (np.isfinite(lam[k].real) and lam[k].real > 0):
         raise InputError("the built-in controller cannot tune itself: the chambers put no "
                          "stiffness on the mechanism at the start; give the gains (kp, ki)")
-    return float(np.sqrt(lam[k].real)), names[vel[int(np.argmax(np.abs(vec[:, k])))]]
+    return [(float(np.sqrt(lam[j].real)), names[vel[int(np.argmax(np.abs(vec[:, j])))]])
+            for j in order if np.isfinite(lam[j].real) and lam[j].real > 0]
 
 
 def velocity_gains(system, z0, u0, p) -> np.ndarray:
