@@ -55,7 +55,15 @@ _SURFACES = {
     ("counterbalance_boom", "workspace"): "surfaces: a one-coordinate machine's working "
                                           "range is a curve: draw it instead of refusing",
 }
-PENDING: dict[tuple[str, str], str] = {**_CONTROL, **_FMU, **_SURFACES}
+#: The slewing machine (issue 26, branch spatial): refused with a message naming the swing.
+_SLEWING = {
+    ("slewing_excavator", "equations"): "spatial: the printer writes planar terms only (no "
+                                        "rotation of the slew, no full inertia tensors)",
+    **{("slewing_excavator", c): "spatial: the FMU's variable table has no swing drive (its "
+       "motor parameters, rad and N m outputs)" for c in ("FMU 2 CS", "FMU 2 ME", "FMU 3 CS",
+                                                          "FMU 3 ME")},
+}
+PENDING: dict[tuple[str, str], str] = {**_CONTROL, **_FMU, **_SURFACES, **_SLEWING}
 
 
 def pending(name: str, capability: str) -> str | None:

@@ -77,6 +77,23 @@ def _d0(m) -> np.ndarray:
     return m.kinematics(_q0(m))[0]
 
 
+def _first_cylinder(m) -> int:
+    """Index (into d, u, the actuators) of the first cylinder: the cells step, identify and
+    feed forward a cylinder (a slewing machine's swing drive, first in its file, is held by
+    the loop; tests/test_swing_drive.py closes loops and feeds forward on the swing)."""
+    return list(m.actuator_names).index(next(iter(m.mechanism.cylinders)))
+
+
+def _driven(m, duration: float) -> list[int]:
+    """The actuators whose experiment input is not zero somewhere in [0, duration]."""
+    from redyn.plant.inputs import ExpressionInput
+
+    t = np.linspace(0.0, duration, 201)
+    return [i for i, a in enumerate(m.actuator_names)
+            if np.any(ExpressionInput.parse(m.mechanism.experiment.inputs.get(a, "0"))
+                      .evaluate(t) != 0)]
+
+
 def _strokes(m):
     acts = m.mechanism.actuators.values()
     return np.array([a.s_min for a in acts]), np.array([a.s_min + a.stroke for a in acts])
@@ -128,8 +145,7 @@ def simulate(name, work):
     lo, hi = _strokes(m)
     assert np.all(r.d >= lo - 1e-9) and np.all(r.d <= hi + 1e-9), "left its stroke"
     moved = np.ptp(r.d, axis=0)
-    driven = [i for i, a in enumerate(m.actuator_names)
-              if m.mechanism.experiment.inputs.get(a, "0").strip() not in ("0", "0.0")]
+    driven = _driven(m, dur)
     assert all(moved[i] > 2e-3 for i in driven), f"the experiment barely moves: {moved}"
     rest = redyn.simulate(m, inputs={a: "0" for a in m.actuator_names}, duration=1.0)
     drift = np.abs(rest.d - rest.d[0]).max()
@@ -140,11 +156,13 @@ def simulate(name, work):
 # --------------------------------------------------------------------------- closed loops
 def _step_reference(m):
     """A 10 mm smooth step of the first cylinder from 0.1 to 0.6 s, the others held."""
-    d0 = _d0(m)
+    d0, k = _d0(m), _first_cylinder(m)
     ramp = "(3*sat((t-0.1)/0.5, 0, 1)^2 - 2*sat((t-0.1)/0.5, 0, 1)^3)"
     ref = {a: float(v) for a, v in zip(m.actuator_names, d0)}
-    ref[m.actuator_names[0]] = f"{float(d0[0])!r} + 0.01*{ramp}"
-    return ref, d0 + np.r_[0.01, np.zeros(len(d0) - 1)]
+    ref[m.actuator_names[k]] = f"{float(d0[k])!r} + 0.01*{ramp}"
+    step = np.zeros(len(d0))
+    step[k] = 0.01
+    return ref, d0 + step
 
 
 def _closed_loop(name, controller):
@@ -156,7 +174,7 @@ def _closed_loop(name, controller):
     err = np.abs(r.d[-1] - target)
     assert err.max() < 2e-3, f"tracking error at the end {err * 1e3} mm"
     late = r.t > 1.2
-    assert np.ptp(r.d[late, 0]) < 1.5e-3, "still oscillating"
+    assert np.ptp(r.d[late, _first_cylinder(m)]) < 1.5e-3, "still oscillating"
     assert np.all(np.abs(r.u[late]) < 9.5), "valves saturated at steady state"
     return f"10 mm step: final error {err.max() * 1e3:.2f} mm"
 
@@ -195,7 +213,8 @@ def python_controller(name, work):
                 f"the run applied another u at {t} s"
             checked += 1
     assert checked > 50 and len(seen) >= 999, (checked, len(seen))
-    moved = r.d[-1, 0] - r.d[0, 0]
+    k = _first_cylinder(m)
+    moved = r.d[-1, k] - r.d[0, k]
     assert moved > 3e-3, f"moved {moved * 1e3:.2f} mm towards a 10 mm step"
     return f"{len(seen)} calls, consistent with the run; moved {moved * 1e3:.1f} mm"
 
@@ -220,8 +239,8 @@ def trim_linearize(name, work):
         zp, zm = z.copy(), z.copy()
         zp[j] += h
         zm[j] -= h
-        col = (np.ravel(system.rhs(0, zp, op.u, p))
-               - np.ravel(system.rhs(0, zm, op.u, p))) / (2 * h)
+        col = (np.array(system.rhs(0, zp, op.u, p), float).ravel()
+               - np.array(system.rhs(0, zm, op.u, p), float).ravel()) / (2 * h)
         scale = np.abs(L.A[:, j]).max() + 1e-12
         assert np.abs(col - L.A[:, j]).max() < 1e-4 * scale, f"A[:, {j}] off"
     return f"trimmed at rest, A ({len(z)}×{len(z)}) = finite differences"
@@ -246,7 +265,8 @@ def feedforward(name, work):
     z0 = res.initial_state()           # (without spool states: then the file's rest state)
     n_z = redyn.HydraulicSystem(m).n_z
     r = redyn.simulate(m, inputs=inputs, duration=1.0, z0=z0 if len(z0) == n_z else None)
-    moved = r.d[-1, 0] - r.d[0, 0]
+    k = _first_cylinder(m)
+    moved = r.d[-1, k] - r.d[0, k]
     assert abs(moved - 0.01) < 3e-3, f"moved {moved * 1e3:.2f} mm, not 10"
     return f"replayed: {moved * 1e3:.2f} mm of 10"
 
@@ -314,7 +334,7 @@ def identify(name, work):
     (the paper's criterion) or, where 1.5 s moves a cylinder little, < 2 mm (4σ of the
     rig's position noise)."""
     m = model(name)
-    a0 = m.actuator_names[0]
+    a0 = m.actuator_names[_first_cylinder(m)]
     fit = [f"{a0}.coulomb_friction", f"{a0}.viscous_friction"]
     nominal = dict(zip(redyn.HydraulicSystem(m).parameter_names,
                        redyn.HydraulicSystem(m).parameter_vector()))
@@ -328,8 +348,12 @@ def identify(name, work):
         assert abs(got[k] - truth[k]) < 3 * se + 0.02 * truth[k], (k, got[k], truth[k], se)
     assert res.chi2_per_dof < 3.0, f"does not fit the record: χ²/dof {res.chi2_per_dof:.3g}"
     v = redyn.validate(m, meas, parameters=got, settle=0.1, tail=0.1)
-    worst = float(np.max(v.max_position_error_percent))
-    pos = [x for x in v.metrics if x.signal == "position" and x.reference == "measured"]
+    # the cylinders' positions (a slewing machine's swing, held by its brake for 1.5 s,
+    # moves within the rig's noise only: its percent of the range means nothing)
+    cylinders = set(m.mechanism.cylinders)
+    pos = [x for x in v.metrics if x.signal == "position" and x.reference == "measured"
+           and x.actuator in cylinders]
+    worst = float(np.nanmax([x.max_error_percent for x in pos]))
     mm = max(x.max_error for x in pos) * 1e3
     assert worst < 12.0 or mm < 2.0, f"validation error {worst:.1f} % of the range, {mm:.2f} mm"
     return f"fitted {len(fit)} to the truth, validated to {worst:.1f} % ({mm:.2f} mm)"
