@@ -1,0 +1,100 @@
+"""Inertial parameters (mechanics/inertial.py) on a slewing machine: the planar ones as
+entries of p on its 3-D bodies (lateral coms and full tensors kept as the file's numbers),
+the payload in 3-D, the regressor refused by name."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+
+import redyn
+from redyn.errors import InputError
+from redyn.mechanics.inertial import build_arguments, inertial_parameters
+from redyn.mechanics.symbolic import build
+
+FILE = Path(redyn.__file__).parent / "models" / "slewing_excavator.toml"
+
+
+@pytest.fixture(scope="module")
+def model():
+    return redyn.load_model("slewing_excavator")
+
+
+def _variant(tmp_path, name, old, new, extra=""):
+    text = FILE.read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / f"{name}.toml"
+    path.write_text(text.replace(old, new) + extra, encoding="utf-8")
+    return redyn.load_model(str(path))
+
+
+def _state(model, seed=3):
+    rng = np.random.default_rng(seed)
+    c = model.mechanism.coordinates
+    q = np.array([rng.uniform(x.lower, x.upper) for x in c])
+    return q, rng.normal(size=len(c))
+
+
+def _terms(mech, values):
+    bodies, payload = build_arguments(mech, values)
+    s = build(mech, bodies, payload=payload)
+    return ca.Function("t", [s.q, s.qdot], [s.M, s.Cqd, s.G])
+
+
+def test_parameters_are_the_planar_ones(model):
+    names = set(inertial_parameters(model.mechanism))
+    assert {"links.boom.mass", "links.boom.com_x", "links.boom.com_y", "links.boom.inertia",
+            "links.rocker.mass", "boom.rod.com"} <= names
+    assert not any(n.startswith(("links.carriage.", "swing.")) for n in names)
+    assert inertial_parameters(model.mechanism)["links.boom.inertia"] == 5200.0
+
+
+def test_parameters_at_the_file_values_and_changed_equal_the_file(model, tmp_path):
+    """Masses and planar coms as symbols of p: at the file's values the compiled dynamics;
+    a changed boom mass and com equal a model file with those numbers (the boom's lateral
+    com offset and full tensor kept)."""
+    q, qd = _state(model)
+    f0 = _terms(model.mechanism, {})
+    for got, want in zip(f0(q, qd), model.joint_space(q, qd)):
+        assert np.allclose(np.array(got, float).ravel(), np.ravel(want), rtol=1e-12,
+                           atol=1e-9)
+    changed = _variant(tmp_path, "heavier_boom", "mass = 1800.0\ncom = [2.750, 0.420, 0.030]",
+                       "mass = 2300.0\ncom = [2.950, 0.380, 0.030]")
+    f1 = _terms(model.mechanism, {"links.boom.mass": 2300.0, "links.boom.com_x": 2.95,
+                                  "links.boom.com_y": 0.38})
+    moved = False
+    for got, want, before in zip(f1(q, qd), changed.joint_space(q, qd),
+                                 model.joint_space(q, qd)):
+        got = np.array(got, float).ravel()
+        assert np.allclose(got, np.ravel(want), rtol=1e-12, atol=1e-9)
+        moved |= not np.allclose(got, np.ravel(before), rtol=1e-6)
+    assert moved
+
+
+def test_payload_in_3d(model, tmp_path):
+    """A 500 kg payload at the bucket's tip: M and G gain m J_pᵀ J_p and m g ∂z_p/∂q, J_p
+    the central differences of the tip's true 3-D position (slew turned)."""
+    loaded = _variant(tmp_path, "payload", "[experiment]",
+                      '[payload]\nbody = "bucket"\npoint = "tip"\nmass = 500.0\n\n'
+                      "[experiment]")
+    q, qd = _state(model, 5)
+    h = 1e-6
+    Jp = np.column_stack([
+        (loaded.positions(q + h * e)["bucket.tip"] - loaded.positions(q - h * e)["bucket.tip"])
+        / (2 * h) for e in np.eye(len(q))])
+    M1, _, G1 = loaded.joint_space(q, qd)
+    M0, _, G0 = model.joint_space(q, qd)
+    assert np.allclose(np.asarray(M1) - M0, 500.0 * Jp.T @ Jp, rtol=1e-6, atol=1e-5)
+    g = model.mechanism.gravity
+    assert np.allclose(np.ravel(G1) - np.ravel(G0), 500.0 * g * Jp[2], rtol=1e-6, atol=1e-4)
+    # the payload's mass as an entry of p: zero is the unloaded machine
+    f = _terms(loaded.mechanism, {"payload.mass": 0.0})
+    assert np.allclose(np.array(f(q, qd)[0], float), M0, rtol=1e-12, atol=1e-9)
+
+
+def test_regressor_refused_by_name(model):
+    with pytest.raises(InputError, match="slewing base.*not linear in the planar"):
+        model.regressor(*_state(model), np.zeros(model.n))
