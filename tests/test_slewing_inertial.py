@@ -98,3 +98,15 @@ def test_payload_in_3d(model, tmp_path):
 def test_regressor_refused_by_name(model):
     with pytest.raises(InputError, match="slewing base.*not linear in the planar"):
         model.regressor(*_state(model), np.zeros(model.n))
+
+
+def test_fmu_refusal_is_one_of_the_listed_problems(model, tmp_path):
+    """FMU export refuses a slewing machine by its swing drive, in the one message that
+    lists every bad argument (main's rule), before anything is written."""
+    from redyn.export.fmu import export_fmu
+
+    with pytest.raises(InputError) as err:
+        export_fmu(model, tmp_path / "x.fmu", fmi_version=4, kind="both")
+    text = str(err.value)
+    assert "swing drive ('swing'" in text and "FMI version must be 2 or 3" in text
+    assert not list(tmp_path.iterdir())
