@@ -189,3 +189,19 @@ def test_tuning_keeps_the_swing_mode_apart(model):
     assert crossover[i] == pytest.approx(BANDWIDTH_FRACTION * modes[0][0])
     assert np.allclose(np.delete(crossover, i), BANDWIDTH_FRACTION * min(front))
     assert "swing drive's mode" in tu.describe()
+
+
+def test_validation_gives_the_swing_in_rad(model, tmp_path):
+    """validate on a slewing machine: the swing drive's position and velocity metrics, its
+    summary line and its series columns in rad (mrad), the cylinders' in m (mm)."""
+    meas, _ = redyn.synthesize(model, seed=2, spool=None, duration=0.4, sample_period=0.01)
+    v = redyn.validate(model, meas, settle=0.05, tail=0.05)
+    units = {(x.actuator, x.signal): x.unit for x in v.metrics}
+    assert units["swing", "position"] == "rad" and units["swing", "velocity"] == "rad/s"
+    assert units["boom", "position"] == "m" and units["boom", "velocity"] == "m/s"
+    line = next(x for x in v.summary().splitlines() if x.strip().startswith("swing")
+                and "position" in x)
+    assert "mrad" in line
+    header = v.series_to_csv(tmp_path / "s.csv").read_text().splitlines()[0]
+    assert "d_model_swing [rad]" in header and "v_rts_swing [rad/s]" in header
+    assert "d_model_boom [m]" in header

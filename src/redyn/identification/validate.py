@@ -65,8 +65,8 @@ FINE_POINTS = 250_000
 class SignalMetrics:
     """Model minus reference for one signal of one cylinder.
 
-    signal "position" (m), "velocity" (m/s, the model's) or "velocity_smoothed" (the
-    model's sampled positions through the same RTS smoother as the measurement's);
+    signal "position" (m; rad for a swing drive), "velocity" (m/s, the model's) or
+    "velocity_smoothed" (the model's sampled positions through the same RTS smoother as the measurement's);
     reference "measured", "rts_smoother", "kalman_filter" or "measured_velocity". max_error, rms in the signal's unit;
     max_error_percent, nrms_percent: % of the reference's range (max - min), NaN when the
     reference does not move in the window (range 0); lag (s):
@@ -159,13 +159,15 @@ class ValidationResult:
         """The compared time series at the sample times, SI units in the header."""
         path = Path(path)
         names, cols = ["t [s]"], [self.t]
+        units = {m.actuator: m.unit for m in self.metrics if m.signal == "position"}
         for j, a in enumerate(self.actuators):
-            for key, unit, arr in (("d_measured", "m", self.d_measured),
-                                   ("d_model", "m", self.d_model),
-                                   ("v_model", "m/s", self.v_model),
-                                   ("v_kalman", "m/s", self.kalman.velocity),
-                                   ("v_rts", "m/s", self.rts.velocity),
-                                   ("v_difference", "m/s", self.finite_difference)):
+            u = units.get(a, "m")                     # "rad" for a swing drive
+            for key, unit, arr in (("d_measured", u, self.d_measured),
+                                   ("d_model", u, self.d_model),
+                                   ("v_model", f"{u}/s", self.v_model),
+                                   ("v_kalman", f"{u}/s", self.kalman.velocity),
+                                   ("v_rts", f"{u}/s", self.rts.velocity),
+                                   ("v_difference", f"{u}/s", self.finite_difference)):
                 names.append(f"{key}_{a} [{unit}]")
                 cols.append(arr[:, j])
         table = np.column_stack(cols)
@@ -187,7 +189,7 @@ class ValidationResult:
                f"raw model velocity {self.max_raw_velocity_error_percent:.1f} %) of the "
                f"measured range (paper: {PAPER_MAX_ERROR_PERCENT:g} %)"]
         for m in self.metrics:
-            scale, unit = (1e3, "mm") if m.signal == "position" else (1e3, "mm/s")
+            scale, unit = 1e3, f"m{m.unit}"           # mm, mm/s; mrad, mrad/s
             out.append(f"  {m.actuator:12s} {m.signal:17s} vs {m.reference:17s} max "
                        f"{m.max_error * scale:7.3f} {unit:4s} ({m.max_error_percent:5.1f} %), "
                        f"RMS {m.rms * scale:7.3f} ({m.nrms_percent:5.2f} %), lag "
@@ -339,23 +341,25 @@ def validate(model: Model | str, measurement: Measurement | str | Path,
     # separates the model's error from the estimator's (aliasing of fast ringing).
     rts_model = rts_smoother(t, d_model, **kw)
     metrics = []
+    cylinders = model.mechanism.cylinders
     for j, a in enumerate(model.actuator_names):
-        metrics.append(_metrics(a, "position", "measured", "m", t[w], d[w, j], d_model[w, j],
+        u = "m" if a in cylinders else "rad"          # a swing drive's d: the slew angle
+        metrics.append(_metrics(a, "position", "measured", u, t[w], d[w, j], d_model[w, j],
                                 run.t[fine], run.d[fine, j], max_lag))
         for ref_name, ref in (("rts_smoother", rts.velocity), ("kalman_filter", kf.velocity),
                               ("measured_velocity", v_meas)):
             if ref is None:
                 continue
-            metrics.append(_metrics(a, "velocity", ref_name, "m/s", t[w], ref[w, j],
+            metrics.append(_metrics(a, "velocity", ref_name, f"{u}/s", t[w], ref[w, j],
                                     v_model[w, j], run.t[fine], run.ddot[fine, j], max_lag))
-        metrics.append(_metrics(a, "velocity_smoothed", "rts_smoother", "m/s", t[w],
+        metrics.append(_metrics(a, "velocity_smoothed", "rts_smoother", f"{u}/s", t[w],
                                 rts.velocity[w, j], rts_model.velocity[w, j], t[w],
                                 rts_model.velocity[w, j], max_lag))
         # With measured (or the rig's true) velocities: how good are the estimators?
         if v_meas is not None:
             for name, est in (("rts_smoother", rts.velocity), ("kalman_filter", kf.velocity),
                               ("central_differences", fd)):
-                metrics.append(_metrics(a, f"estimate_{name}", "measured_velocity", "m/s",
+                metrics.append(_metrics(a, f"estimate_{name}", "measured_velocity", f"{u}/s",
                                         t[w], v_meas[w, j], est[w, j], t[w], est[w, j],
                                         max_lag))
     worst_d = _worst(m for m in metrics if m.signal == "position")
