@@ -110,3 +110,20 @@ def test_fmu_refusal_is_one_of_the_listed_problems(model, tmp_path):
     text = str(err.value)
     assert "swing drive ('swing'" in text and "FMI version must be 2 or 3" in text
     assert not list(tmp_path.iterdir())
+
+
+def test_other_assemblies_and_from_actuator_with_a_reference(model):
+    """The assemblies of toggles and from_actuator's reference (main's mechanics/
+    assemblies.py) on a slewing machine: the swing drive's d is the slew angle, the
+    bucket four-bar's other branch a second candidate (was a KeyError of the slew's
+    coordinate)."""
+    q = np.array(model.mechanism.experiment.initial_q, float)
+    q[0] = 0.7
+    d = model.kinematics(q)[0]
+    others = model._other_assemblies
+    assert others
+    for f in others:
+        qo = np.array(f(d), float).ravel()
+        assert qo[0] == pytest.approx(0.7)
+    got = model.from_actuator(d, np.zeros(model.n), reference=q)
+    assert np.allclose(got[0], q, atol=1e-9)

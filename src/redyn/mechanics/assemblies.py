@@ -26,7 +26,7 @@ import numpy as np
 from redyn.errors import SingularConfigurationError, UnreachableError
 from redyn.mechanics.decompose import DyadStep
 from redyn.mechanics.inverse import inverse_position
-from redyn.mechanics.inverse_graph import inverse_dyads, inverse_position_graph
+from redyn.mechanics.inverse_graph import inverse_dyads, inverse_position_actuators
 
 #: Most branches flipped at once (2 ** k assemblies for k ≤ 6 branches, fewer beyond).
 MAX_FLIPS = 6
@@ -37,12 +37,12 @@ TOLERANCE = 1e-9
 def other_assemblies(model) -> list[ca.Function]:
     """q(d) of every assembly but the reference's, as CasADi functions of d (m,)."""
     s, mech = model.symbolic, model.mechanism
-    if mech.dyads:
+    if mech.dyads or mech.slew is not None:
         dyads, _ = inverse_dyads(mech, s.placement)
         branches = [k for k, (step, _, _) in enumerate(dyads or ()) if isinstance(step, DyadStep)]
 
         def solve(flip):
-            return inverse_position_graph(mech, s.placement, s.d_sym, frozenset(flip))[0]
+            return inverse_position_actuators(mech, s.placement, s.d_sym, frozenset(flip))[0]
     else:
         branches = list(mech.actuators)
 

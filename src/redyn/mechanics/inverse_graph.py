@@ -111,6 +111,17 @@ def inverse_dyads(mech: Mechanism, placement):
     return out, ""
 
 
+def inverse_position_actuators(mech: Mechanism, placement, d: ca.SX, flip=frozenset()):
+    """``inverse_position_graph`` for the actuators' d (m,) in file order: on a slewing
+    machine the swing drive's d is the slew angle (known), the others the cylinders'."""
+    if mech.slew is None:
+        return inverse_position_graph(mech, placement, d, flip)
+    k = list(mech.actuators).index(mech.slew.drive)
+    d_cyl = ca.vertcat(*[d[i] for i in range(d.shape[0]) if i != k])
+    return inverse_position_graph(mech, placement, d_cyl, flip,
+                                  known_q={mech.slew.coordinate: d[k]})
+
+
 def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, flip=frozenset(),
                            known_q=None):
     """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (m,), or (None, reason);

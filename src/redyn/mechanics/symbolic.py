@@ -28,7 +28,7 @@ from redyn.mechanics.inertial import frame_shift
 from redyn.mechanics.inverse import inverse_position
 from redyn.mechanics.inverse_graph import (
     by_graph,
-    inverse_position_graph,
+    inverse_position_actuators,
     transmission_angles,
 )
 from redyn.mechanics.kinematics import X_AXIS, BodyChain, TreeKinematics, embed
@@ -267,15 +267,9 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     d_sym, ddot_sym = ca.SX.sym("d", m), ca.SX.sym("ddot", m)
     # machines of turning links explicit in q only: the law of cosines per coordinate
     # (inverse.py); a slewing machine's slew angle is its swing drive's d
-    if plane is not None:
-        names = list(mech.actuators)
-        k = names.index(mech.slew.drive)
-        d_cyl = ca.vertcat(*[d_sym[i] for i in range(m) if i != k])
-        q_of_d, reason = inverse_position_graph(
-            mech, place, d_cyl, known_q={mech.slew.coordinate: d_sym[k]})
-    else:
-        q_of_d, reason = (inverse_position_graph(mech, place, d_sym) if by_graph(mech)
-                          else inverse_position(mech, tree, d_sym))
+    q_of_d, reason = (inverse_position_actuators(mech, place, d_sym)
+                      if by_graph(mech) or plane is not None
+                      else inverse_position(mech, tree, d_sym))
     D_d = Cd_dd = G_d = None
     if q_of_d is not None:
         J_d = ca.substitute(J, q, q_of_d)
