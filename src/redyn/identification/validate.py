@@ -66,8 +66,9 @@ class SignalMetrics:
     """Model minus reference for one signal of one cylinder.
 
     signal "position" (m; rad for a swing drive), "velocity" (m/s, the model's) or
-    "velocity_smoothed" (the model's sampled positions through the same RTS smoother as the measurement's);
-    reference "measured", "rts_smoother", "kalman_filter" or "measured_velocity". max_error, rms in the signal's unit;
+    "velocity_smoothed" (the model's sampled positions through the same RTS smoother as
+    the measurement's); reference "measured", "rts_smoother", "kalman_filter" or
+    "measured_velocity". max_error, rms in the signal's unit;
     max_error_percent, nrms_percent: % of the reference's range (max - min), NaN when the
     reference does not move in the window (range 0); lag (s):
     the shift of the model that best matches the reference (positive: the reference
