@@ -127,3 +127,13 @@ def test_other_assemblies_and_from_actuator_with_a_reference(model):
         assert qo[0] == pytest.approx(0.7)
     got = model.from_actuator(d, np.zeros(model.n), reference=q)
     assert np.allclose(got[0], q, atol=1e-9)
+
+
+def test_weighing_refused_by_name_before_reading(tmp_path):
+    """redyn.weigh on a slewing machine: the regressor's refusal, before the record is read
+    (was an AttributeError of the swing drive's areas)."""
+    loaded = _variant(tmp_path, "payload", "[experiment]",
+                      '[payload]\nbody = "bucket"\npoint = "tip"\nmass = 500.0\n\n'
+                      "[experiment]")
+    with pytest.raises(InputError, match="weighing .*slewing base"):
+        redyn.weigh(loaded, tmp_path / "absent.csv")
