@@ -1,5 +1,5 @@
-"""Forward dynamics of the forging manipulator, the excavator and the loader crane: redyn
-against MuJoCo and Pinocchio (one block per machine, same run).
+"""Forward dynamics of the forging manipulator, the excavator, the loader crane and the
+slewing excavator (3-D): redyn against MuJoCo and Pinocchio (one block per machine, same run).
 
 All figures come from the same run, after an agreement check on the same random states
 (cylinder lengths inside both strokes, q̇ of both signs, forces ±300 kN):
@@ -29,6 +29,11 @@ CasADi instructions of redyn's q̈ and of the baseline's. Compiled harnesses are
 $REDYN_CACHE/bench_peers (default ~/.cache/redyn) by a hash of their source. Errors are
 max |Δq̈| / max(1, max |q̈|) against redyn's q̈.
 
+Measured 2026-12-24 for the slewing excavator (3-D, ``--model slewing_excavator``, redyn's q̈
+of 1897 instructions evaluated in the carriage frame): redyn C 306 ns, MuJoCo C 5.17 us
+(16.9x), Pinocchio C++ 8.18 us (26.8x); on a busier machine 2.70 us, 44.1 us (16.3x),
+62.9 us (23.3x). Agreement: MuJoCo 8e-11 (tight), Pinocchio 4e-15.
+
     python benchmarks/bench_peers.py            # full run (first run compiles Pinocchio C++)
     python benchmarks/bench_peers.py --quick    # ~20 s; peers not installed: 'not installed'
 """
@@ -54,7 +59,7 @@ sys.path.insert(1, str(HERE.parent / "tests"))      # oracle.py, sampling.py
 from _timing import fmt_time, median, per_call_ns, table, wall_s  # noqa: E402
 from sampling import in_stroke  # noqa: E402
 
-MODELS = ("forging_manipulator", "excavator", "loader_crane")
+MODELS = ("forging_manipulator", "excavator", "loader_crane", "slewing_excavator")
 BUILD_TARGET = 1.0   # s, redyn.load_model of each machine (file to compiled closed form)
 TARGET = 15.0   # redyn compiled forward dynamics ≥ 15x faster than both peers in C
 REFERENCE = (   # the issue's figures, measured on this machine in C loops
@@ -404,7 +409,7 @@ def _peers(MODEL: str, quick: bool) -> None:
         py_mujoco = t
         row("MuJoCo mj_forward", "Python", t, err_tight,
             f"MJCF as loaded: error {err_loose:.1e}; tight: body_invweight0 x "
-            f"{mjcf.INVWEIGHT_SCALE:g}")
+            f"{mjcf.invweight_scale(model):g}")
         inc, lib = _mujoco_paths()
         if inc is None or cc is None:
             row("MuJoCo mj_forward", "C loop", None, None,
@@ -417,7 +422,7 @@ def _peers(MODEL: str, quick: bool) -> None:
             xml.write_text(mjcf.to_mjcf(model))
             states = work / "mujoco_states.bin"
             _write_states(states, QPOS, QVEL, F[:K])
-            src = {"mj_loop.c": _mujoco_harness(mjcf.INVWEIGHT_SCALE, mj.nq, mj.nv, mj.nu)}
+            src = {"mj_loop.c": _mujoco_harness(mjcf.invweight_scale(model), mj.nq, mj.nv, mj.nu)}
             _, command = _gcc(["mj_loop.c"], [f"-I{inc}", f"-L{lib.parent}",
                                               f"-l:{lib.name}", f"-Wl,-rpath,{lib.parent}"])
             exe, how = _build("mujoco_loop", src, command)

@@ -13,8 +13,16 @@ from matrix_cells import GROUPS, machines, meaningless, run_cell
 FMI3_IN_CI = ("forging_manipulator", "counterbalance_boom")
 FULL = os.environ.get("REDYN_MATRIX") == "full"
 
-#: Cells expected to fail for now: {(machine or "*", capability): "why"} (xfail, not strict).
-PENDING: dict[tuple[str, str], str] = {}
+#: Cells that fail for now (xfail, not strict), with the reason:
+#: {(machine or "*", capability): "why"}. The slewing machine (issue 26) cannot yet be
+#: printed or exported as an FMU; both are refused with a message naming the swing.
+PENDING: dict[tuple[str, str], str] = {
+    ("slewing_excavator", "equations"): "the printer writes planar terms only (no rotation "
+                                        "of the slew, no full inertia tensors)",
+    **{("slewing_excavator", c): "the FMU's variable table has no swing drive (its motor "
+       "parameters, rad and N m outputs)" for c in ("FMU 2 CS", "FMU 2 ME", "FMU 3 CS",
+                                                    "FMU 3 ME")},
+}
 
 
 def pending(name: str, capability: str) -> str | None:

@@ -114,6 +114,7 @@ SIGNATURES = {
     "Model.kinematics": "q",
     "Model.modules": "q",
     "Model.points": "q",
+    "Model.positions": "q",
     "Model.to_actuator": "q, qdot",
     "Model.transmission_angles": "q",
     "Model.transmission_series": "Q",
@@ -139,8 +140,10 @@ SIGNATURES = {
     "SimulationResult":
         "t, u, z, d, ddot, dddot, p_cap, p_rod, q_a, q_b, force, pressure_force, friction, "
         "end_stop, x_v, q, qdot, qddot, actuators, coordinates, state_names, status='ok', "
-        "message='', stats=<factory>, warnings=(), supply=<factory>, coordinate_units=()",
+        "message='', stats=<factory>, warnings=(), supply=<factory>, coordinate_units=(), "
+        "rotary=()",
     "SimulationResult.columns": "",
+    "SimulationResult.unit": "key, actuator",
     "SimulationResult.series": "",
     "SimulationResult.to_csv": "path, overwrite=False",
     "sweep": "model, parameters=None, inputs=None, metrics=None, n=None, seed=0, *, "

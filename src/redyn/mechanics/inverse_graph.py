@@ -111,9 +111,22 @@ def inverse_dyads(mech: Mechanism, placement):
     return out, ""
 
 
-def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, flip=frozenset()):
+def inverse_position_actuators(mech: Mechanism, placement, d: ca.SX, flip=frozenset()):
+    """``inverse_position_graph`` for the actuators' d (m,) in file order: on a slewing
+    machine the swing drive's d is the slew angle (known), the others the cylinders'."""
+    if mech.slew is None:
+        return inverse_position_graph(mech, placement, d, flip)
+    k = list(mech.actuators).index(mech.slew.drive)
+    d_cyl = ca.vertcat(*[d[i] for i in range(d.shape[0]) if i != k])
+    return inverse_position_graph(mech, placement, d_cyl, flip,
+                                  known_q={mech.slew.coordinate: d[k]})
+
+
+def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, flip=frozenset(),
+                           known_q=None):
     """Explicit q(d) (SX (n,)) for the symbolic cylinder lengths d (m,), or (None, reason);
-    the dyads of the steps numbered in ``flip`` on the branch other than the reference's."""
+    the dyads of the steps numbered in ``flip`` on the branch other than the reference's;
+    ``known_q``: {coordinate index: SX} given otherwise (a slewing base's angle)."""
     dyads, reason = inverse_dyads(mech, placement)
     if dyads is None:
         return None, reason
@@ -125,7 +138,7 @@ def inverse_position_graph(mech: Mechanism, placement, d: ca.SX, flip=frozenset(
         local[CYLINDER_LINK + name] = {"base": ca.DM([0.0, 0.0]), "eye": ca.vertcat(d[i], 0)}
     angle, origin = {GROUND: ca.SX(0)}, {GROUND: ca.SX.zeros(2)}
     q_ref = mech.q_reference
-    q: dict[int, ca.SX] = {}
+    q: dict[int, ca.SX] = dict(known_q or {})
 
     def world(body, point):
         if body == GROUND:

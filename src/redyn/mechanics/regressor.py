@@ -29,6 +29,7 @@ from redyn.mechanics.inertial import (
     body_names,
     build_arguments,
     from_standard,
+    planar_only,
     standard_names,
 )
 from redyn.mechanics.mechanism import Mechanism
@@ -71,6 +72,7 @@ class Regressor:
     """Y(q, q̇, q̈) (n, n_π) of one machine, compiled once (CasADi)."""
 
     def __init__(self, mech: Mechanism):
+        planar_only(mech, "the regressor (and weighing on it)")
         self.mechanism = mech
         self.names = standard_names(mech)
         n_pi = len(self.names)
