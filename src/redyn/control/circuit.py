@@ -5,9 +5,10 @@ InputError, what those inverse models do not handle.
 
 Handled: a constant supply (the paper's supply_pressure or [hydraulics.supply] kind =
 "constant"); the oil's density and bulk-modulus law; the valve kinds the inverses know
-(``feedforward``: pressure-compensated and 4/3; ``trim``: pressure-compensated); every
-friction kind. Refused: a supply whose pressure is a state (pump_relief, load_sensing),
-a servo valve in the feedforward, and in ``trim`` spool dynamics or another valve kind.
+(``feedforward``: every valve, counterbalanced or not, and spool dynamics, every supply;
+``trim``: pressure-compensated); every friction kind. Refused (outside the feedforward):
+a supply whose pressure is a state (pump_relief, load_sensing), and in ``trim`` spool
+dynamics or another valve kind.
 """
 
 from __future__ import annotations
@@ -28,12 +29,13 @@ from redyn.hydraulics.valve_4_3 import ProportionalValve43
 @dataclass(frozen=True)
 class ControlDrive:
     """One cylinder's valve (the system's own, overrides included), friction
-    (build.Drive's) and spool order (0: none)."""
+    (build.Drive's), spool order (0: none) and the spool dynamics (None: none)."""
 
     valve: object
     friction: object
     friction_kind: str
     spool_order: int
+    spool: object = None
 
     def with_friction(self, force, v, coulomb: float, viscous: float, smoothing: float):
         """force + the friction force [N] at velocities v [m/s] (arrays of one shape); the
@@ -50,13 +52,15 @@ class ControlDrive:
 @dataclass(frozen=True)
 class ControlCircuit:
     """p_supply, p_tank [Pa]; density [kg/m^3]; bulk_modulus: the BulkModulus law beta_e(p)
-    [Pa]; drives {cylinder: ControlDrive}."""
+    [Pa]; drives {cylinder: ControlDrive}; supply: the system's supply part (for a supply
+    with a pressure state p_supply is its highest_pressure, see control/supply_inverse.py)."""
 
     p_supply: float
     p_tank: float
     density: float
     bulk_modulus: object
     drives: dict
+    supply: object = None
 
     @property
     def constant_bulk_modulus(self) -> float | None:
@@ -72,13 +76,14 @@ class ControlCircuit:
         return np.array(f(p.reshape(1, -1))).reshape(p.shape)
 
 
-def control_circuit(system, p, what: str) -> ControlCircuit:
+def control_circuit(system, p, what: str, pressure_state: bool = False) -> ControlCircuit:
     """The circuit of ``system`` (a HydraulicSystem) on the parameter vector p (n_p,),
     for the command ``what`` ("feedforward", "trim", ...); InputError naming the part
-    when its supply has a pressure state."""
+    when its supply has a pressure state, unless ``pressure_state`` (the caller solves
+    the supply's steady pressure itself)."""
     mech = system.model.mechanism
     sup = mech.supply
-    if sup.source is not None and sup.source.kind != "constant":
+    if not pressure_state and sup.source is not None and sup.source.kind != "constant":
         raise InputError(f"{what} needs a constant supply pressure; this circuit's "
                          f"[hydraulics.supply] kind = {sup.source.kind!r} has a pressure "
                          "state, which its inverse model does not handle")
@@ -89,9 +94,10 @@ def control_circuit(system, p, what: str) -> ControlCircuit:
     for name, act in mech.actuators.items():
         d = build.drive(name, act, sup, par, oil, system.options)
         drives[name] = ControlDrive(d.valve, d.friction, act.hydraulics.friction,
-                                    d.spool.order if d.spool is not None else 0)
-    return ControlCircuit(float(supply.p_supply), float(supply.p_tank), float(oil.density),
-                          oil.bulk_modulus, drives)
+                                    d.spool.order if d.spool is not None else 0, d.spool)
+    p_s = supply.p_supply if supply.n_states == 0 else supply.highest_pressure()
+    return ControlCircuit(float(p_s), float(supply.p_tank), float(oil.density),
+                          oil.bulk_modulus, drives, supply)
 
 
 def refuse_valve(what: str, name: str, valve, kinds) -> None:

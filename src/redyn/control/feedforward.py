@@ -16,8 +16,12 @@ result flags the samples and ``warnings`` names the first time and the extent.
 
 The circuit is the model file's (control/circuit.py): its oil, friction kind and valve
 (pressure-compensated, or 4/3: quasi-static, its compression flows from beta_e(P) of the
-fluid's law); a valve's spool dynamics are not inverted (the command is the spool's
-steady position). A supply with a pressure state and a servo valve are refused by name.
+fluid's law; a servo valve and a valve behind a counterbalance valve by the same edge
+inversion on the valve's own flow law, control/valve_inverse.py); spool dynamics are
+inverted as a lead (``spool_lead``). A supply with a pressure state (pump with relief
+valve, load sensing) is taken quasi-static: p_s at every sample is the steady pressure of
+its own law for the flow the valves draw (control/supply_inverse.py), found by a few
+passes of a fixed point; where the pump cannot deliver, "supply" is flagged.
 """
 
 from __future__ import annotations
@@ -29,10 +33,11 @@ from typing import Mapping
 import casadi as ca
 import numpy as np
 
-from redyn.control.circuit import control_circuit, refuse_valve
+from redyn.control.circuit import control_circuit
+from redyn.control.supply_inverse import drawn_flows, steady_supply_pressure
 from redyn.control.trajectory import Trajectory, check_trajectory, trajectory
 from redyn.control.trim import trim
-from redyn.control.valve_inverse import invert_43, march_compensated
+from redyn.control.valve_inverse import invert_43, invert_edges, march_compensated
 from redyn.errors import InputError
 from redyn.hydraulics import PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
@@ -111,7 +116,11 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     if system is None:
         system = HydraulicSystem(model, "actuator" if model.fully_actuated else None)
     if not model.fully_actuated:
-        raise InputError(f"feedforward needs a fully actuated machine; '{model.name}' is not")
+        raise InputError(
+            f"feedforward needs a fully actuated machine; '{model.name}' is underactuated: a "
+            "reference for the cylinders does not fix its hanging (unactuated) coordinates, "
+            "whose motion and forces on the cylinders depend on how it swings (use a closed "
+            "loop with an anti-sway controller)")
     traj = trajectory(model, reference)
     if t is None:
         exp = model.mechanism.experiment
@@ -127,16 +136,10 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     pv = system.parameter_vector(parameters)
     pars = dict(zip(system.parameter_names, pv))
     mech = model.mechanism
-    circuit = control_circuit(system, pv, "feedforward")
-    valves = {}
-    for name, act in mech.actuators.items():
-        if act.hydraulics.counterbalance is not None:
-            raise InputError(f"feedforward: cylinder '{name}' has a counterbalance valve, "
-                             "which redyn cannot invert yet")
-        valves[name] = circuit.drives[name].valve
-        refuse_valve("feedforward", name, valves[name],
-                     (PressureCompensatedValve, ProportionalValve43))
-        if (isinstance(valves[name], PressureCompensatedValve)
+    circuit = control_circuit(system, pv, "feedforward", pressure_state=True)
+    for name in mech.actuators:
+        valve = circuit.drives[name].valve
+        if (isinstance(valve, PressureCompensatedValve)
                 and circuit.constant_bulk_modulus is None):
             raise InputError(f"feedforward: the pressure-compensated valve of '{name}' is "
                              "inverted with a constant bulk modulus; this circuit's "
@@ -144,49 +147,98 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     f = _forces(system, pv, d, dd, ddd)
     try:                         # the steady state at t[0] (at rest: the trimmed hold)
         z_start = trim(system, d[0], dd[0], pv).z
-    except InputError:           # beyond the valve already: rod pressures of 2 MPa
+    except InputError:           # beyond the valve already (or a supply trim refuses)
         h = [a.hydraulics for a in mech.actuators.values()]
         z_start = np.ravel([[0, 0, (f[0, i] + x.area_rod * 2e6) / x.area_cap, 2e6]
                             for i, x in enumerate(h)])
     N, m = d.shape
-    P1, P2, U = (np.zeros((N, m)) for _ in range(3))
-    QA, QB = np.zeros((N, m)), np.zeros((N, m))
-    limited = {k: np.zeros((N, m), bool) for k in ("valve", "supply", "cavitation")}
-    ps, pt = circuit.p_supply, circuit.p_tank
-    v_s = system.options.coulomb_smoothing
-    floor = system.options.cavitation_pressure
-    for i, (name, act) in enumerate(mech.actuators.items()):
-        h = act.hydraulics
-        A1, A2 = h.area_cap, h.area_rod
-        valve = valves[name]
-        drive = circuit.drives[name]
-        F = drive.with_friction(f[:, i], dd[:, i], pars.get(f"{name}.coulomb_friction", 0.0),
-                                pars[f"{name}.viscous_friction"], v_s)
-        x = d[:, i] - act.s_min
-        V1 = pars[f"{name}.dead_volume_cap"] + A1 * x
-        V2 = pars[f"{name}.dead_volume_rod"] + A2 * (act.stroke - x)
-        ct = pars[f"{name}.leakage"]
-        if isinstance(valve, PressureCompensatedValve):
-            beta = circuit.constant_bulk_modulus
-            u, p1, p2, flags = march_compensated(valve, t, F, dd[:, i], V1, V2, A1, A2, ct,
-                                                 beta, ps, pt, z_start[4 * i + 2:4 * i + 4])
-        else:                # quasi-static: the 4/3 inverse neglects the compression flows
-            p2 = np.full(N, 2e6)
-            p1 = (F + A2 * p2) / A1
-            for _ in range(3):
-                leak = ct * (p1 - p2)
-                u, p1, p2, flags = invert_43(valve, A1 * dd[:, i] + leak, -A2 * dd[:, i] - leak,
-                                             F, A1, A2, ps, pt)
-        dp1, dp2 = np.gradient(p1, t), np.gradient(p2, t)
-        b1, b2 = ((beta, beta) if isinstance(valve, PressureCompensatedValve)
-                  else (circuit.beta(p1), circuit.beta(p2)))
-        qa = A1 * dd[:, i] + ct * (p1 - p2) + V1 / b1 * dp1
-        qb = -A2 * dd[:, i] - ct * (p1 - p2) + V2 / b2 * dp2
-        P1[:, i], P2[:, i], U[:, i], QA[:, i], QB[:, i] = p1, p2, u, qa, qb
-        limited["valve"][:, i], limited["supply"][:, i] = flags["valve"], flags["supply"]
-        limited["cavitation"][:, i] = (p1 < floor + 1e5) | (p2 < floor + 1e5)
+    sup = circuit.supply
+    ps = circuit.p_supply
+    p_ls = None
+    drop = None
+    passes = 1 if sup.n_states == 0 else 4     # the supply's steady pressure: a fixed point
+    for _ in range(passes):
+        out = [_invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_start,
+                                p_ls, drop) for i, (name, act) in enumerate(mech.actuators.items())]
+        if sup.n_states == 0:
+            break
+        q_p, signal = np.zeros(N), np.full(N, circuit.p_tank)
+        for i, name in enumerate(mech.actuators):
+            valve = circuit.drives[name].valve
+            q, g = drawn_flows(valve, out[i]["xv"], out[i]["p1"], out[i]["p2"], ps,
+                               circuit.p_tank, p_ls)
+            q_p, signal = q_p + q, np.maximum(signal, g)
+        p_ls = signal if sup.load_sensing else None
+        ps, short = steady_supply_pressure(sup, q_p, p_ls)
+        drop = ps - p_ls if sup.load_sensing else None
+    P1, P2, U, QA, QB = (np.column_stack([o[k] for o in out])
+                         for k in ("p1", "p2", "u", "qa", "qb"))
+    limited = {k: np.column_stack([o["flags"][k] for o in out])
+               for k in ("valve", "supply", "cavitation")}
+    if sup.n_states:           # the pump cannot deliver what the valves draw
+        limited["supply"] |= short[:, None]
     return FeedforwardResult(t, d, dd, ddd, f, P1, P2, QA, QB, U, limited,
                              tuple(model.actuator_names), _warnings(t, limited, U, mech))
+
+
+def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_start, p_ls,
+                     drop):
+    """One cylinder's inverse at supply pressures ps (N,) Pa: {"u" (V, the spool lead
+    included), "xv" (the steady spool position), "p1", "p2" (Pa), "qa", "qb" (m³/s),
+    "flags"}."""
+    h = act.hydraulics
+    A1, A2 = h.area_cap, h.area_rod
+    drive = circuit.drives[name]
+    valve = drive.valve
+    pt, N = circuit.p_tank, len(t)
+    F = drive.with_friction(f[:, i], dd[:, i], pars.get(f"{name}.coulomb_friction", 0.0),
+                            pars[f"{name}.viscous_friction"], system.options.coulomb_smoothing)
+    x = d[:, i] - act.s_min
+    V1 = pars[f"{name}.dead_volume_cap"] + A1 * x
+    V2 = pars[f"{name}.dead_volume_rod"] + A2 * (act.stroke - x)
+    ct = pars[f"{name}.leakage"]
+    compensated = isinstance(valve, PressureCompensatedValve)
+    if compensated:
+        beta = circuit.constant_bulk_modulus
+        u, p1, p2, flags = march_compensated(valve, t, F, dd[:, i], V1, V2, A1, A2, ct,
+                                             beta, ps, pt, z_start[4 * i + 2:4 * i + 4], drop)
+    else:                # quasi-static: the edge inverses neglect the compression flows
+        p2 = np.full(N, 2e6)
+        p1 = (F + A2 * p2) / A1
+        for _ in range(3):
+            leak = ct * (p1 - p2)
+            qa_, qb_ = A1 * dd[:, i] + leak, -A2 * dd[:, i] - leak
+            if isinstance(valve, ProportionalValve43) and np.ndim(ps) == 0:
+                u, p1, p2, flags = invert_43(valve, qa_, qb_, F, A1, A2, ps, pt)
+            else:
+                u, p1, p2, flags = invert_edges(valve, qa_, qb_, F, A1, A2, ps, pt, p_ls)
+    dp1, dp2 = np.gradient(p1, t), np.gradient(p2, t)
+    b1, b2 = ((beta, beta) if compensated else (circuit.beta(p1), circuit.beta(p2)))
+    qa = A1 * dd[:, i] + ct * (p1 - p2) + V1 / b1 * dp1
+    qb = -A2 * dd[:, i] - ct * (p1 - p2) + V2 / b2 * dp2
+    floor = system.options.cavitation_pressure
+    flags = {"valve": flags["valve"], "supply": flags["supply"],
+             "cavitation": (p1 < floor + 1e5) | (p2 < floor + 1e5)}
+    xv = u * valve.valve_gain
+    u_cmd = spool_lead(drive.spool, t, u)
+    full = 1.0 / abs(valve.valve_gain)
+    flags["valve"] = flags["valve"] | (np.abs(u_cmd) > full)
+    return {"u": np.clip(u_cmd, -full, full), "xv": xv, "p1": p1, "p2": p2, "qa": qa,
+            "qb": qb, "flags": flags}
+
+
+def spool_lead(spool, t, u):
+    """The command (V) whose spool settles on the steady inputs u (N,) V at times t (N,) s:
+    the spool's inverse, a lead from the trajectory's derivatives (np.gradient): first
+    order x' = ω (x_c − x): u_c = u + u'/ω; second order x'' = ω² (x_c − x) − 2ζω x':
+    u_c = u + 2ζ u'/ω + u''/ω²; no spool (None): u."""
+    if spool is None:
+        return u
+    du = np.gradient(u, t)
+    if spool.order == 1:
+        return u + du / spool.bandwidth
+    w, z = spool.natural_frequency, spool.damping
+    return u + 2 * z * du / w + np.gradient(du, t) / w ** 2
 
 
 def _warnings(t, limited, U, mech) -> tuple[str, ...]:

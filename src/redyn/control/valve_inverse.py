@@ -89,7 +89,7 @@ def _smin(a: float, b: float, w: float) -> float:
 
 
 def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct, beta, ps,
-                      pt, p0):
+                      pt, p0, drop=None):
     """(u, P1, P2, flags) along the samples t (N,) for the pressure-compensated valve:
     backward Euler in the chamber pressures, per step the opening s = p(σ) ∈ [0, 1] and
     the rod pressure P2 from the two chamber balances (the force balance giving P1):
@@ -100,14 +100,19 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     D1, D2: the net inflows the cap and the rod chamber need (displacement, leakage and
     compression (V/β)(P − P_prev)/h); one scalar root (Brent) in P2 per branch; the branch
     with s ≥ 0 is taken (the previous one when both are). p0 = (P1, P2) at t[0] (Pa),
-    the steady state there (``trim``)."""
+    the steady state there (``trim``). ps: a number or (N,) Pa (a supply with a pressure
+    state, control/supply_inverse.py); drop: the compensator's ΔP, default the valve's, or
+    (N,) Pa on a load-sensing supply, p_s − p_LS (the valve's ``ls_drop``)."""
     g1, g2 = v.gain_cap, v.gain_rod
     if g1.deadband != g2.deadband or g1.coefficients != g2.coefficients:
         raise InputError("feedforward: the two flow gains of a valve must share their "
                          "deadband and polynomial")
     k = math.sqrt(2 / v.density)
     x0, c = float(g1.deadband), g1.coefficients
-    dl, band, dP = v.dp_laminar, v.saturation_band, v.compensator_dp
+    dl, band = v.dp_laminar, v.saturation_band
+    ps_all = np.broadcast_to(np.asarray(ps, float), (len(t),))
+    dP_all = np.broadcast_to(np.asarray(v.compensator_dp if drop is None else drop, float),
+                             (len(t),))
     G1, G2 = float(g1.gmax) * k, float(g2.gmax) * k
     N = len(t)
     P1, P2, S, sign = np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)
@@ -117,6 +122,7 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
         c1, c2 = V1[j] / (beta * (t[j] - t[j - 1])), V2[j] / (beta * (t[j] - t[j - 1]))
         p1k, p2k = P1[j - 1], P2[j - 1]
         Fj, vj = F[j], dd[j]
+        ps, dP = float(ps_all[j]), max(float(dP_all[j]), band)
 
         def demands(p2):
             p1 = (Fj + A2 * p2) / A1
@@ -161,7 +167,7 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     sigma = _sigma(c, S)
     x_v = np.where(S > 0, sign * (x0 + (1 - x0) * sigma), 0.0)
     p_in = np.where(sign > 0, P1, P2)
-    flags = {"valve": S > 1, "supply": ps - p_in < dP}
+    flags = {"valve": S > 1, "supply": ps_all - p_in < dP_all}
     return x_v / v.valve_gain, P1, P2, flags
 
 
@@ -213,3 +219,47 @@ def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
     flags = {"valve": (np.abs(xv) >= 1) & (np.abs(a - qa) > 1e-3 * scale),
              "supply": (p1 > ps) | (p2 > ps)}
     return xv / v.valve_gain, p1, p2, flags
+
+
+def invert_edges(valve, qa, qb, F, A1, A2, ps, pt, p_ls=None):
+    """(u (N,) V, P1, P2 (N,) Pa, flags) for any valve with ``port_flows`` (servo, 4/3,
+    a valve behind a counterbalance valve: the relief in series with the meter-out edge,
+    inverted as the combined orifice the valve itself computes), passing qa into the cap
+    and qb into the rod chamber (N,) m³/s with A1 P1 − A2 P2 = F (N,) N, at supply
+    pressures ps (N,) Pa: the same two nested bisections as ``invert_43`` (q_a grows with
+    x_v ∈ [−1, 1]; q_b falls as P2 rises, the pilot and the load pressure with it), on the
+    valve's own flow law instead of a table. flags as ``invert_43``'s."""
+    qa, qb, F = (np.asarray(a, float) for a in (qa, qb, F))
+    n = len(qa)
+    ps = np.broadcast_to(np.asarray(ps, float), (n,))
+    pls = np.zeros(n) if p_ls is None else np.asarray(p_ls, float)
+    x, a, b, s, l = (ca.SX.sym(k) for k in ("x", "p1", "p2", "ps", "pls"))
+    q_a, q_b, _ = valve.port_flows(x, a, b, s, pt, l if p_ls is not None else None)
+    fmap = ca.Function("edges", [x, a, b, s, l], [q_a, q_b]).map(n)
+
+    def flows(xv, p1, p2):
+        fa, fb = fmap(xv[None, :], p1[None, :], p2[None, :], ps[None, :], pls[None, :])
+        return np.array(fa).ravel(), np.array(fb).ravel()
+
+    def spool(p1, p2):
+        lo, hi = np.full(n, -1.0), np.full(n, 1.0)
+        for _ in range(30):
+            mid = (lo + hi) / 2
+            fa, _ = flows(mid, p1, p2)
+            lo, hi = np.where(fa < qa, mid, lo), np.where(fa < qa, hi, mid)
+        return (lo + hi) / 2
+
+    lo_p, hi_p = np.full(n, pt - 1e5), ps + 1e5
+    for _ in range(40):
+        p2 = (lo_p + hi_p) / 2
+        p1 = (F + A2 * p2) / A1
+        _, fb = flows(spool(p1, p2), p1, p2)
+        lo_p, hi_p = np.where(fb > qb, p2, lo_p), np.where(fb > qb, hi_p, p2)
+    p2 = (lo_p + hi_p) / 2
+    p1 = (F + A2 * p2) / A1
+    xv = spool(p1, p2)
+    fa, _ = flows(xv, p1, p2)
+    scale = np.maximum(np.abs(qa), 1e-6)
+    flags = {"valve": (np.abs(xv) >= 1 - 1e-6) & (np.abs(fa - qa) > 1e-3 * scale),
+             "supply": (p1 > ps) | (p2 > ps)}
+    return xv / valve.valve_gain, p1, p2, flags
