@@ -137,13 +137,6 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     pars = dict(zip(system.parameter_names, pv))
     mech = model.mechanism
     circuit = control_circuit(system, pv, "feedforward", pressure_state=True)
-    for name in mech.actuators:
-        valve = circuit.drives[name].valve
-        if (isinstance(valve, PressureCompensatedValve)
-                and circuit.constant_bulk_modulus is None):
-            raise InputError(f"feedforward: the pressure-compensated valve of '{name}' is "
-                             "inverted with a constant bulk modulus; this circuit's "
-                             f"[hydraulics.fluid] kind = {mech.supply.fluid.kind!r} is not")
     f = _forces(system, pv, d, dd, ddd)
     try:                         # the steady state at t[0] (at rest: the trimmed hold)
         z_start = trim(system, d[0], dd[0], pv).z
@@ -200,6 +193,10 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
     compensated = isinstance(valve, PressureCompensatedValve)
     if compensated:
         beta = circuit.constant_bulk_modulus
+        if beta is None:         # the fluid's law beta_e(P), at the previous sample
+            p_sym = ca.SX.sym("p")
+            law = ca.Function("beta", [p_sym], [circuit.bulk_modulus(p_sym)])
+            beta = lambda p: float(law(p))       # noqa: E731
         u, p1, p2, flags = march_compensated(valve, t, F, dd[:, i], V1, V2, A1, A2, ct,
                                              beta, ps, pt, z_start[4 * i + 2:4 * i + 4], drop)
     else:                # quasi-static: the edge inverses neglect the compression flows
@@ -213,7 +210,7 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
             else:
                 u, p1, p2, flags = invert_edges(valve, qa_, qb_, F, A1, A2, ps, pt, p_ls)
     dp1, dp2 = np.gradient(p1, t), np.gradient(p2, t)
-    b1, b2 = ((beta, beta) if compensated else (circuit.beta(p1), circuit.beta(p2)))
+    b1, b2 = circuit.beta(p1), circuit.beta(p2)
     qa = A1 * dd[:, i] + ct * (p1 - p2) + V1 / b1 * dp1
     qb = -A2 * dd[:, i] - ct * (p1 - p2) + V2 / b2 * dp2
     floor = system.options.cavitation_pressure

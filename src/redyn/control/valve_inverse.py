@@ -101,7 +101,8 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     compression (V/β)(P − P_prev)/h); one scalar root (Brent) in P2 per branch; the branch
     with s ≥ 0 is taken (the previous one when both are). p0 = (P1, P2) at t[0] (Pa),
     the steady state there (``trim``). ps: a number or (N,) Pa (a supply with a pressure
-    state, control/supply_inverse.py); drop: the compensator's ΔP, default the valve's, or
+    state, control/supply_inverse.py); beta: β_e (Pa), or a function of the pressure (Pa)
+    evaluated at the previous sample's chamber pressures; drop: the compensator's ΔP, default the valve's, or
     (N,) Pa on a load-sensing supply, p_s − p_LS (the valve's ``ls_drop``)."""
     g1, g2 = v.gain_cap, v.gain_rod
     if g1.deadband != g2.deadband or g1.coefficients != g2.coefficients:
@@ -119,8 +120,9 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     P1[0], P2[0] = p0
     lo_p, prev = pt - 1e6, 0.0
     for j in range(1, N):
-        c1, c2 = V1[j] / (beta * (t[j] - t[j - 1])), V2[j] / (beta * (t[j] - t[j - 1]))
         p1k, p2k = P1[j - 1], P2[j - 1]
+        b1, b2 = (beta(p1k), beta(p2k)) if callable(beta) else (beta, beta)
+        c1, c2 = V1[j] / (b1 * (t[j] - t[j - 1])), V2[j] / (b2 * (t[j] - t[j - 1]))
         Fj, vj = F[j], dd[j]
         ps, dP = float(ps_all[j]), max(float(dP_all[j]), band)
 
