@@ -79,12 +79,13 @@ def test_closed_loop_starts_from_the_experiments_chamber_pressures():
                        [8e6, 2e6, 3e6, 4e6])
 
 
-def test_control_refuses_a_supply_with_a_pressure_state_by_name(tmp_path):
+def test_feedforward_inverts_a_supply_with_a_pressure_state(tmp_path):
+    """Refused before (issue 22): the pump with relief valve's steady pressure along the
+    motion (control/supply_inverse.py)."""
     path = crane(tmp_path, "pump", 'kind = "constant"\npressure = "16 MPa"', PUMP)
     r = run_cli("feedforward", str(path), "--duration", "0.2", "--out", "ff", cwd=tmp_path)
-    assert r.returncode != 0
-    assert "[hydraulics.supply] kind = 'pump_relief'" in r.stderr
-    assert "internal error" not in r.stderr
+    assert r.returncode == 0, r.stderr
+    assert (tmp_path / "ff" / "feedforward.csv").exists()
 
 
 def test_design_limits_of_a_pump_supply_use_its_highest_pressure(tmp_path):
