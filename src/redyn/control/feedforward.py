@@ -21,7 +21,9 @@ inversion on the valve's own flow law, control/valve_inverse.py); spool dynamics
 inverted as a lead (``spool_lead``). A supply with a pressure state (pump with relief
 valve, load sensing) is taken quasi-static: p_s at every sample is the steady pressure of
 its own law for the flow the valves draw (control/supply_inverse.py), found by a few
-passes of a fixed point; where the pump cannot deliver, "supply" is flagged.
+passes of a fixed point; where the pump cannot deliver, "supply" is flagged. On an
+underactuated machine (a hanging load) the forces of step 1 come from the constrained
+joint-space motion, the hanging coordinates swinging freely (control/hanging.py).
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ import casadi as ca
 import numpy as np
 
 from redyn.control.circuit import control_circuit
+from redyn.control.hanging import hanging_forces
 from redyn.control.supply_inverse import drawn_flows, steady_supply_pressure
 from redyn.control.trajectory import Trajectory, check_trajectory, trajectory
 from redyn.control.trim import trim
@@ -115,12 +118,6 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     duration, default the model's experiment). See the module docstring."""
     if system is None:
         system = HydraulicSystem(model, "actuator" if model.fully_actuated else None)
-    if not model.fully_actuated:
-        raise InputError(
-            f"feedforward needs a fully actuated machine; '{model.name}' is underactuated: a "
-            "reference for the cylinders does not fix its hanging (unactuated) coordinates, "
-            "whose motion and forces on the cylinders depend on how it swings (use a closed "
-            "loop with an anti-sway controller)")
     traj = trajectory(model, reference)
     if t is None:
         exp = model.mechanism.experiment
@@ -137,8 +134,15 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     pars = dict(zip(system.parameter_names, pv))
     mech = model.mechanism
     circuit = control_circuit(system, pv, "feedforward", pressure_state=True)
-    f = _forces(system, pv, d, dd, ddd)
+    if model.fully_actuated:
+        f = _forces(system, pv, d, dd, ddd)
+    else:                        # the hanging coordinates swing: the constrained motion
+        exp = mech.experiment
+        q0 = np.asarray(exp.initial_q if exp else mech.q_reference, float)
+        f, _ = hanging_forces(system, pv, traj, t, q0)
     try:                         # the steady state at t[0] (at rest: the trimmed hold)
+        if not model.fully_actuated:
+            raise InputError("joint space")
         z_start = trim(system, d[0], dd[0], pv).z
     except InputError:           # beyond the valve already (or a supply trim refuses)
         h = [a.hydraulics for a in mech.actuators.values()]
