@@ -28,6 +28,7 @@ joint-space motion, the hanging coordinates swinging freely (control/hanging.py)
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
@@ -46,6 +47,7 @@ from redyn.hydraulics import PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
 from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
+from redyn.native.function import NativeFunction
 from redyn.plant.system import HydraulicSystem
 
 
@@ -98,15 +100,50 @@ class FeedforwardResult:
         return path
 
 
+_INVERSE: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # system -> compiled
+
+
+def _inverse_dynamics(system: HydraulicSystem):
+    """(f(d, ḋ, d̈, p) -> D_d d̈ + C_d ḋ + G_d, its compiled NativeFunction or None),
+    once per system."""
+    if system not in _INVERSE:
+        s = system.symbolic
+        a = ca.SX.sym("a", system.n_act)
+        f = ca.Function("inverse_dynamics", [s.d_sym, s.ddot_sym, a, system.p],
+                        [ca.mtimes(s.D_d, a) + s.Cd_dd + s.G_d])
+        try:
+            native = NativeFunction(f)
+        except RuntimeError:            # no compiler: CasADi's virtual machine
+            native = None
+        _INVERSE[system] = (f, native)
+    return _INVERSE[system]
+
+
+_STARTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # system -> {key: z}
+
+
+def _trimmed(system: HydraulicSystem, d, dd, p) -> np.ndarray:
+    """``trim(system, d, dd, p).z``, remembered per system for a repeated run (the trim
+    is tens of ms; a refusal is not remembered)."""
+    starts = _STARTS.setdefault(system, {})
+    key = b"".join(np.asarray(a, float).tobytes() for a in (d, dd, p))
+    if key not in starts:
+        if len(starts) > 64:
+            starts.clear()
+        starts[key] = trim(system, d, dd, p).z
+    return starts[key].copy()
+
+
 def _forces(system: HydraulicSystem, p, d, dd, ddd) -> np.ndarray:
     """f (N, m) = D_d d̈ + C_d ḋ + G_d along the samples (eq. 15), with the inertial
-    parameters of p (n_p,)."""
-    s = system.symbolic
-    a = ca.SX.sym("a", system.n_act)
-    f = ca.Function("inverse_dynamics", [s.d_sym, s.ddot_sym, a, system.p],
-                    [ca.mtimes(s.D_d, a) + s.Cd_dd + s.G_d])
-    out = np.array(f.map(len(d))(d.T, dd.T, ddd.T, ca.repmat(ca.DM(p), 1, len(d)))).T
-    return out
+    parameters of p (n_p,): looped in C (compiled once per system), else the virtual
+    machine's map."""
+    f, native = _inverse_dynamics(system)
+    if native is not None:
+        return native.batch(d, dd, ddd, np.broadcast_to(np.asarray(p, float),
+                                                        (len(d), len(p))))
+    mapped = f.map("inverse_dynamics_map", "serial", len(d), [3], [])
+    return np.array(mapped(d.T, dd.T, ddd.T, ca.DM(p))).T
 
 
 def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=None, *,
@@ -143,7 +180,7 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     try:                         # the steady state at t[0] (at rest: the trimmed hold)
         if not model.fully_actuated:
             raise InputError("joint space")
-        z_start = trim(system, d[0], dd[0], pv).z
+        z_start = _trimmed(system, d[0], dd[0], pv)
     except InputError:           # beyond the valve already (or a supply trim refuses)
         h = [a.hydraulics for a in mech.actuators.values()]
         z_start = np.ravel([[0, 0, (f[0, i] + x.area_rod * 2e6) / x.area_cap, 2e6]
@@ -167,7 +204,7 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
             q_p, signal = q_p + q, np.maximum(signal, g)
         p_ls = signal if sup.load_sensing else None
         ps, short = steady_supply_pressure(sup, q_p, p_ls)
-        drop = ps - p_ls if sup.load_sensing else None
+        drop = np.maximum(ps - p_ls, 1e5) if sup.load_sensing else None
     P1, P2, U, QA, QB = (np.column_stack([o[k] for o in out])
                          for k in ("p1", "p2", "u", "qa", "qb"))
     limited = {k: np.column_stack([o["flags"][k] for o in out])

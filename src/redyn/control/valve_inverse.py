@@ -30,6 +30,7 @@ from scipy.optimize import brentq
 from redyn.errors import InputError
 from redyn.hydraulics.valve import PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
+from redyn.native.march import march as native_march
 
 
 def signed_sqrt(dp, dp_lam):
@@ -89,7 +90,7 @@ def _smin(a: float, b: float, w: float) -> float:
 
 
 def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct, beta, ps,
-                      pt, p0, drop=None):
+                      pt, p0, drop=None, compiled: bool = True):
     """(u, P1, P2, flags) along the samples t (N,) for the pressure-compensated valve:
     backward Euler in the chamber pressures, per step the opening s = p(σ) ∈ [0, 1] and
     the rod pressure P2 from the two chamber balances (the force balance giving P1):
@@ -102,19 +103,40 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     with s ≥ 0 is taken (the previous one when both are). p0 = (P1, P2) at t[0] (Pa),
     the steady state there (``trim``). ps: a number or (N,) Pa (a supply with a pressure
     state, control/supply_inverse.py); beta: β_e (Pa), or a function of the pressure (Pa)
-    evaluated at the previous sample's chamber pressures; drop: the compensator's ΔP, default the valve's, or
-    (N,) Pa on a load-sensing supply, p_s − p_LS (the valve's ``ls_drop``)."""
+    evaluated at the previous sample's chamber pressures; drop: the compensator's ΔP,
+    default the valve's, or (N,) Pa on a load-sensing supply, p_s − p_LS (``ls_drop``).
+    The march runs in C (``native/march.c``, the same arithmetic step for step) unless
+    ``compiled`` is False, no compiler works, or ps, beta or drop vary (then in Python)."""
     g1, g2 = v.gain_cap, v.gain_rod
     if g1.deadband != g2.deadband or g1.coefficients != g2.coefficients:
         raise InputError("feedforward: the two flow gains of a valve must share their "
                          "deadband and polynomial")
     k = math.sqrt(2 / v.density)
     x0, c = float(g1.deadband), g1.coefficients
-    dl, band = v.dp_laminar, v.saturation_band
+    dl, band, dP = v.dp_laminar, v.saturation_band, v.compensator_dp
+    varying = np.ndim(ps) > 0 or drop is not None or callable(beta)
     ps_all = np.broadcast_to(np.asarray(ps, float), (len(t),))
-    dP_all = np.broadcast_to(np.asarray(v.compensator_dp if drop is None else drop, float),
-                             (len(t),))
+    dP_all = np.broadcast_to(np.asarray(dP if drop is None else drop, float), (len(t),))
     G1, G2 = float(g1.gmax) * k, float(g2.gmax) * k
+    out = native_march(t, F, dd, V1, V2, [A1, A2, ct, beta, ps, pt, G1, G2, dl, band, dP,
+                                          *p0]) if compiled and not varying else None
+    P1, P2, S, sign = out if out is not None else _march(t, F, dd, V1, V2, A1, A2, ct, beta,
+                                                          ps_all, pt, p0, G1, G2, dl, band,
+                                                          dP_all)
+    S[0], sign[0] = S[1], sign[1]
+    sigma = _sigma(c, S)
+    x_v = np.where(S > 0, sign * (x0 + (1 - x0) * sigma), 0.0)
+    p_in = np.where(sign > 0, P1, P2)
+    flags = {"valve": S > 1, "supply": ps_all - p_in < dP_all}
+    return x_v / v.valve_gain, P1, P2, flags
+
+
+def _march(t, F, dd, V1, V2, A1, A2, ct, beta, ps, pt, p0, G1, G2, dl, band, dP):
+    """(P1, P2, S, sign) (N,): the march of ``march_compensated`` in Python (the fallback
+    without a C compiler, and the independent path of ``native/march.c``'s tests); ps, dP:
+    numbers or (N,) Pa; beta: a number or a function of the pressure (Pa)."""
+    ps_all = np.broadcast_to(np.asarray(ps, float), (len(t),))
+    dP_all = np.broadcast_to(np.asarray(dP, float), (len(t),))
     N = len(t)
     P1, P2, S, sign = np.zeros(N), np.zeros(N), np.zeros(N), np.zeros(N)
     P1[0], P2[0] = p0
@@ -124,7 +146,7 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
         b1, b2 = (beta(p1k), beta(p2k)) if callable(beta) else (beta, beta)
         c1, c2 = V1[j] / (b1 * (t[j] - t[j - 1])), V2[j] / (b2 * (t[j] - t[j - 1]))
         Fj, vj = F[j], dd[j]
-        ps, dP = float(ps_all[j]), max(float(dP_all[j]), band)
+        ps, dP = float(ps_all[j]), float(dP_all[j])
 
         def demands(p2):
             p1 = (Fj + A2 * p2) / A1
@@ -165,12 +187,7 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
         pick = pick or min(found, key=lambda f: f[3])
         sign[j], P1[j], P2[j], S[j] = pick
         prev = pick[0]
-    S[0], sign[0] = S[1], sign[1]
-    sigma = _sigma(c, S)
-    x_v = np.where(S > 0, sign * (x0 + (1 - x0) * sigma), 0.0)
-    p_in = np.where(sign > 0, P1, P2)
-    flags = {"valve": S > 1, "supply": ps_all - p_in < dP_all}
-    return x_v / v.valve_gain, P1, P2, flags
+    return P1, P2, S, sign
 
 
 def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
