@@ -8,7 +8,15 @@ crossover; with hydraulic damping ζ_h the loop is stable only for K < 2 ζ_h ω
 
     ω_c   = BANDWIDTH_FRACTION · ω_h        (ω_h: the lowest hydraulic mode of A at z0)
     k_p,i = ω_c / K_v,i                     (V/m)
-    k_i,i = k_p,i · ω_c / INTEGRAL_RATIO    (V/(m s); the PI zero at half of ω_c)
+    k_i,i = k_p,i · ω_c / INTEGRAL_RATIO    (V/(m s); the PI zero at ω_c / 8)
+
+The zero sits well below the crossover because the plant is an integrator already: the
+integral only removes offsets (leakage, friction, a valve's overlap not exactly
+compensated), while everything it accumulates of the ramp's following error v/(k_p K_v)
+during a move must be paid back by an overshoot of the same area. With the zero at ω_c/2
+the knuckle crane (4/3 valves with 2 % overlap, 4 Hz mode) overshot a 10 mm step by
+2.2 mm, still 2.2 mm off 0.9 s after the move, and the loader crane crept on by 1.6 mm
+in its last 0.3 s; at ω_c/8 both settle (matrix cells "closed loop PI").
 
 ω_h is the lowest oil-column mode at the start (``hydraulic_mode``: the chambers'
 springs on the mechanism, from ``linearize``; a pendulum's sway is not one: the loop is
@@ -34,7 +42,7 @@ from redyn.errors import InputError
 
 BANDWIDTH_FRACTION = 0.1     # ω_c / ω_h
 FEEDFORWARD_FRACTION = BANDWIDTH_FRACTION / 3
-INTEGRAL_RATIO = 2.0         # ω_c / (k_i / k_p)
+INTEGRAL_RATIO = 8.0         # ω_c / (k_i / k_p)
 PROBE_VELOCITY = 0.01        # m/s, the steady motions that measure K_v
 
 
