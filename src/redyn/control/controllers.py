@@ -10,13 +10,14 @@ width ε: the deadband is jumped over, without chattering at v = 0), clipped to 
 valve's full opening ±1/k_v:
 
 * ``PIController``: v = K_p e + K_i ∫e, e = d_ref − d; the integrator stops while the
-  valve is saturated (anti-windup);
+  valve is saturated (anti-windup) and while the reference moves (|ḋ_ref| ≥ HOLD_SPEED:
+  the plant integrates already, the integral only removes a held offset);
 * ``ModelBasedController``: the feedforward of ``feedforward.py`` (the inverse model
   along the reference) plus feedback, v = e(u_ff) + K_p e + K_d (ḋ_ref − ḋ) + K_i ∫e.
 
 Gains are per cylinder (scalars broadcast); units V/m, V s/m, V/(m s). A gain left at
 None is tuned from the linearized plant at the start of the run (``tuning.py``: the
-crossover a tenth below the lowest hydraulic mode); the run's ``stats["tuning"]`` says
+crossover 0.15 of the lowest hydraulic mode); the run's ``stats["tuning"]`` says
 what was chosen.
 """
 
@@ -32,6 +33,7 @@ from redyn.errors import InputError
 #: Order of the measured signals in y (each (m,)) and of the reference row's blocks.
 MEASURED = ("d", "ddot", "p_cap", "p_rod")
 REFERENCE = ("d_ref", "ddot_ref", "u_ff")
+HOLD_SPEED = 1e-3      # m/s: the PI integrates while the reference moves slower than this
 
 
 def check_gain(value, what: str):
@@ -166,9 +168,13 @@ def _law(y, r, xc, cp, m):
     v = (use_ff * effective(r["u_ff"], u_db) + kp * e + kd * (r["ddot_ref"] - y["ddot"])
          + ki * xc)
     u = through_deadband(v, u_db, width, u_max)
-    # anti-windup: integrate unless saturated and the error pushes further out
+    # anti-windup: integrate unless saturated and the error pushes further out; without a
+    # feedforward, only while the reference rests (|ḋ_ref| < HOLD_SPEED): on the integrating
+    # valve-cylinder plant the ramp's following error integrated during a move is paid back
+    # by an overshoot of the same area (the knuckle crane's 2.2 mm, issue 22)
     saturated = ca.logic_and(ca.fabs(u) >= u_max, ca.sign(e) == ca.sign(u))
-    xc_next = xc + ca.if_else(saturated, 0, period * e)
+    gate = use_ff + (1 - use_ff) * (ca.fabs(r["ddot_ref"]) < HOLD_SPEED)
+    xc_next = xc + ca.if_else(saturated, 0, period * e * gate)
     return u, xc_next
 
 
