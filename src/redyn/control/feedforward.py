@@ -246,7 +246,7 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
         for _ in range(3):
             leak = ct * (p1 - p2)
             qa_, qb_ = A1 * dd[:, i] + leak, -A2 * dd[:, i] - leak
-            if isinstance(valve, ProportionalValve43) and np.ndim(ps) == 0:
+            if isinstance(valve, ProportionalValve43):
                 u, p1, p2, flags = invert_43(valve, qa_, qb_, F, A1, A2, ps, pt)
             else:
                 u, p1, p2, flags = invert_edges(valve, qa_, qb_, F, A1, A2, ps, pt, p_ls)

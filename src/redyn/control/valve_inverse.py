@@ -224,7 +224,8 @@ def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
         w = np.clip((qa - a_lo) / np.where(a_hi > a_lo, a_hi - a_lo, 1.0), 0, 1)
         return np.where(hi > lo, xs[lo] + w * (xs[hi] - xs[lo]), xs[hi])
 
-    lo_p, hi_p = np.full(len(qa), pt - 1e5), np.full(len(qa), ps + 1e5)
+    ps = np.broadcast_to(np.asarray(ps, float), qa.shape)       # a number or (N,) Pa
+    lo_p, hi_p = np.full(len(qa), pt - 1e5), ps + 1e5
     for _ in range(48):                         # the rod pressure: q_b falls as P2 rises
         p2 = (lo_p + hi_p) / 2
         p1 = (F + A2 * p2) / A1
