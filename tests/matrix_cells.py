@@ -222,7 +222,9 @@ def python_controller(name, work):
 # --------------------------------------------------------------------------- trim, linearize
 def trim_linearize(name, work):
     """At rest at the initial lengths: ż = 0 (pressure rates < 1 kPa/s); the linearization's
-    A against central differences of the right-hand side."""
+    A against central differences of the right-hand side — or, where the state sits on a
+    kink of the right-hand side (a 4/3 spool held at its overlap edge to make up for the
+    leakage), against the one-sided difference of the side A was taken on."""
     from redyn.control.linearize import linearize
     from redyn.control.trim import trim
     from redyn.plant.system import HydraulicSystem
@@ -234,16 +236,24 @@ def trim_linearize(name, work):
     L = linearize(system, op.z, op.u)
     p = system.parameter_vector()
     z = np.asarray(op.z, float)
+
+    def f(x):
+        return np.array(system.rhs(0, x, op.u, p), float).ravel()
+
+    f0, kinks = f(z), 0
     for j in range(len(z)):
         h = 1e-6 * max(abs(z[j]), 1e-3 if abs(z[j]) < 1 else 1.0)
         zp, zm = z.copy(), z.copy()
         zp[j] += h
         zm[j] -= h
-        col = (np.array(system.rhs(0, zp, op.u, p), float).ravel()
-               - np.array(system.rhs(0, zm, op.u, p), float).ravel()) / (2 * h)
+        fp, fm = f(zp), f(zm)
         scale = np.abs(L.A[:, j]).max() + 1e-12
-        assert np.abs(col - L.A[:, j]).max() < 1e-4 * scale, f"A[:, {j}] off"
-    return f"trimmed at rest, A ({len(z)}×{len(z)}) = finite differences"
+        off = [np.abs(d - L.A[:, j]).max() for d in
+               ((fp - fm) / (2 * h), (fp - f0) / h, (f0 - fm) / h)]
+        assert min(off) < 1e-4 * scale, f"A[:, {j}] off"
+        kinks += off[0] >= 1e-4 * scale
+    return (f"trimmed at rest, A ({len(z)}×{len(z)}) = finite differences"
+            + (f" ({kinks} one-sided, at a kink)" if kinks else ""))
 
 
 # --------------------------------------------------------------------------- feedforward
