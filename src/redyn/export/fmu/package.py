@@ -75,12 +75,6 @@ def build_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
     version, path, problems = _version(fmi_version), Path(path), []
     if version is None:
         problems.append(f"the FMI version must be 2 or 3, not {fmi_version!r}")
-    sl = model.mechanism.slew
-    if sl is not None:
-        problems.append(f"FMU export does not cover slewing machines yet: '{model.name}' has "
-                        f"a swing drive ('{sl.drive}', a hydraulic motor) whose parameters "
-                        "and outputs (rad, N m) the FMU's variable table does not describe; "
-                        "redyn codegen exports its C functions and integrator")
     if kind not in KINDS:
         problems.append(f"kind must be one of {', '.join(KINDS)}, not {kind!r}")
     if path.suffix.lower() != ".fmu":

@@ -63,10 +63,17 @@ UNIT_DEFINITIONS = {
     "kg/m3": ({"kg": 1, "m": -3}, {}),
     "kg": ({"kg": 1}, {}),
     "kg.m2": ({"kg": 1, "m": 2}, {}),
+    # a swing drive's (hydraulics/swing_motor.py): torque, rotary damping, displacement
+    "N.m": ({"kg": 1, "m": 2, "s": -2}, {"kN.m": 1e-3}),
+    "N.m.s/rad": ({"kg": 1, "m": 2, "s": -1, "rad": -1}, {}),
+    "m3/rev": ({"m": 3, "rad": -1, "factor": 1 / (2 * np.pi)}, {"cm3/rev": 1e6}),
 }
 #: redyn's unit strings (plant.system.UNITS) as FMI unit names; "-": dimensionless.
 _FMI_UNIT = {"m^3": "m3", "m^2": "m2", "m^3/(s Pa)": "m3/(s.Pa)", "N s/m": "N.s/m",
-             "kg/m^3": "kg/m3", "kg m^2": "kg.m2", "-": None, "m^3/s": "m3/s", "m^3/(s Pa^0.5)": "m3/(s.Pa0.5)"}
+             "kg/m^3": "kg/m3", "kg m^2": "kg.m2", "-": None, "m^3/s": "m3/s", "m^3/(s Pa^0.5)": "m3/(s.Pa0.5)",
+             "m^3/rev": "m3/rev", "N m": "N.m"}
+#: A swing drive's parameters whose units differ from a cylinder's (torques, not forces).
+_SWING_UNIT = {"coulomb_friction": "N.m", "viscous_friction": "N.m.s/rad"}
 #: The nearest doubles inside the open bounds 0 and ±1.
 TINY, BELOW_ONE = 5e-324, 1.0 - 2.0 ** -53
 #: Rules of the admissible values (mechanism.admissible): name -> (min, max, text), the
@@ -124,10 +131,29 @@ _PARAMETER_TEXT = {
     "com_y": "centre of mass, y in the body's frame",
     "inertia": "moment of inertia about the centre of mass",
 }
+#: A swing drive's parameters (hydraulics/swing_motor.py) where they differ from a cylinder's.
+_SWING_TEXT = {
+    "dead_volume_cap": "volume V_A of the lines between valve and motor port A",
+    "dead_volume_rod": "volume V_B of the lines between valve and motor port B",
+    "leakage": "cross-port leakage coefficient C_t of the motor",
+    "coulomb_friction": "Coulomb friction torque of slew ring and gear",
+    "viscous_friction": "viscous friction coefficient of the slew [N m s/rad]",
+    "displacement": "motor displacement D per motor revolution",
+    "gear_ratio": "gear ratio i, motor revolutions per carriage revolution",
+    "efficiency": "mechanical efficiency eta of motor and gear",
+    "brake_torque": "holding brake: friction torque T_b, applied with the spool centred",
+    "relief_setting": "crossport relief valves: cracking pressure difference p_r",
+}
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
                 "ddot": ("m/s", "velocity of cylinder '{}', positive extending"),
                 "p_cap": ("Pa", "cap-side chamber pressure of cylinder '{}'"),
                 "p_rod": ("Pa", "rod-side chamber pressure of cylinder '{}'")}
+#: A swing drive's: d the slew angle, its ports A (turning towards +psi) and B.
+_SWING_OUTPUT_TEXT = {"d": ("rad", "slew angle of swing drive '{}'"),
+                      "ddot": ("rad/s", "slew velocity of swing drive '{}'"),
+                      "p_cap": ("Pa", "port A pressure of the motor of swing drive '{}' "
+                                "(turning towards + slew)"),
+                      "p_rod": ("Pa", "port B pressure of the motor of swing drive '{}'")}
 _DISPLAY = {"Pa": "MPa", "rad": "deg", "rad/s": "deg/s"}
 
 
@@ -202,13 +228,16 @@ def rule(name: str, model=None) -> str:
             if kind in SIGNED_FRACTION else "positive")
 
 
-def _unit(kind: str) -> str | None:
+def _unit(kind: str, swing: bool = False) -> str | None:
+    """The FMI unit of a parameter of this kind (of a swing drive: torques)."""
+    if swing and kind in _SWING_UNIT:
+        return _SWING_UNIT[kind]
     unit = PARAMETER_UNITS.get(kind)
     unit = _FMI_UNIT.get(unit, unit)
     return unit if unit in UNIT_DEFINITIONS else None
 
 
-def _parameter_text(name: str) -> str:
+def _parameter_text(name: str, swings=()) -> str:
     parts = name.split(".")
     kind = parts[-1]
     if len(parts) == 1:
@@ -217,7 +246,10 @@ def _parameter_text(name: str) -> str:
         return f"{parts[0]} section: " + _PARAMETER_TEXT.get(kind, kind)
     if parts[0] in ("links", "payload") or parts[1] in ("rod", "barrel"):   # inertial
         return f"{name.rsplit('.', 1)[0]}: " + _PARAMETER_TEXT.get(kind, kind)
-    where = f"cylinder '{parts[0]}'"
+    if parts[0] in swings and len(parts) == 2:
+        return f"swing drive '{parts[0]}': " + _SWING_TEXT.get(kind, _PARAMETER_TEXT.get(
+            kind, kind))
+    where = f"{'swing drive' if parts[0] in swings else 'cylinder'} '{parts[0]}'"
     if len(parts) >= 3 and parts[1] == "valve":
         where += " valve" + (f" edge {parts[2]}" if len(parts) == 4 else "")
         if kind == "compensator_dp":
@@ -243,6 +275,7 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
                                  exp.initial_rod_pressure is not None else BACK_PRESSURE,
                                  (model.n_act,))
     coords = {c.name: c for c in mech.coordinates}
+    swings = tuple(a for a in system.actuator_names if a not in mech.cylinders)
     out: list[Variable] = []
 
     def add(name, group, causality, variability, initial, unit, text, **kw):
@@ -252,11 +285,11 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
     add("time", "time", "independent", "continuous", None, "s", "simulation time")
     for a in system.actuator_names:
         add(f"u_{a}", "input", "input", "continuous", None, "V",
-            f"valve input voltage of cylinder '{a}' (held over a co-simulation step)",
-            start=0.0)
+            f"valve input voltage of {'swing drive' if a in swings else 'cylinder'} '{a}' "
+            "(held over a co-simulation step)", start=0.0)
     for a in system.actuator_names:
         for k in CYLINDER_OUTPUTS:
-            unit, text = _OUTPUT_TEXT[k]
+            unit, text = (_SWING_OUTPUT_TEXT if a in swings else _OUTPUT_TEXT)[k]
             add(f"{k}_{a}", "output", "output", "continuous", "calculated", unit,
                 text.format(a))
     for c in model.coordinate_names:
@@ -271,9 +304,10 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
         r = rule(name, model)
         rules.append(r)
         lo, hi, need = RULES[r]
-        add(name, "parameter", "parameter", "tunable", "exact", _unit(name.rsplit(".", 1)[-1]),
-            f"{_parameter_text(name)}; must be {need}", start=float(value), minimum=lo,
-            maximum=hi)
+        kind_, swing = name.rsplit(".", 1)[-1], name.split(".")[0] in swings
+        add(name, "parameter", "parameter", "tunable", "exact", _unit(kind_, swing),
+            f"{_parameter_text(name, swings)}; must be {need}", start=float(value),
+            minimum=lo, maximum=hi)
     for c, value in zip(model.coordinate_names, q0):
         add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", "rad",
             f"initial joint coordinate {c} (redyn.simulate's initial_q)", start=float(value))
@@ -307,12 +341,13 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
     first_state = len(out)
     names, scale = system.state_names(), state_scale(system)
     for i, name in enumerate(names):
-        add(f"z.{name}", "state", "local", "continuous", "calculated", _state_unit(name),
+        add(f"z.{name}", "state", "local", "continuous", "calculated",
+            _state_unit(name, swings),
             f"state z[{i}] of eq. 33 ({system.coordinates} coordinates)",
             nominal=float(scale[i]))
     for i, name in enumerate(names):
         add(f"der(z.{name})", "derivative", "local", "continuous", "calculated",
-            _rate_unit(_state_unit(name)), f"time derivative of z[{i}] (eq. 33)",
+            _rate_unit(_state_unit(name, swings)), f"time derivative of z[{i}] (eq. 33)",
             derivative_of=first_state + i)
     # The Jacobian's rows are [zdot; y], its columns [z; u].
     rows = [v.vr for v in out if v.group == "derivative"] + [v.vr for v in out
@@ -324,8 +359,13 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
                      float(exp.duration) if exp else 10.0)
 
 
-def _state_unit(name: str) -> str:
-    """The FMI unit of a state of HydraulicSystem.state_names."""
+def _state_unit(name: str, swings=()) -> str:
+    """The FMI unit of a state of HydraulicSystem.state_names (a swing drive's d, ḋ: the
+    slew angle in rad, rad/s)."""
+    if name.startswith("d_") and name[2:] in swings:
+        return "rad"
+    if name.startswith("ddot_") and name[5:] in swings:
+        return "rad/s"
     for start, unit in (("ddot_", "m/s"), ("d_", "m"), ("p_cap_", "Pa"), ("p_rod_", "Pa"),
                         ("x_v_", None), ("v_v_", None), ("p_supply", "Pa")):
         if name.startswith(start):
