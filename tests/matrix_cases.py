@@ -15,13 +15,10 @@ FULL = os.environ.get("REDYN_MATRIX") == "full"
 
 #: Cells that fail for now (xfail, not strict), with the reason:
 #: {(machine or "*", capability): "why"}. The slewing machine (issue 26) cannot yet be
-#: printed or exported as an FMU; both are refused with a message naming the swing.
+#: printed; it is refused with a message naming the swing.
 PENDING: dict[tuple[str, str], str] = {
     ("slewing_excavator", "equations"): "the printer writes planar terms only (no rotation "
                                         "of the slew, no full inertia tensors)",
-    **{("slewing_excavator", c): "the FMU's variable table has no swing drive (its motor "
-       "parameters, rad and N m outputs)" for c in ("FMU 2 CS", "FMU 2 ME", "FMU 3 CS",
-                                                    "FMU 3 ME")},
 }
 
 

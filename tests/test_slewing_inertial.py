@@ -100,15 +100,17 @@ def test_regressor_refused_by_name(model):
         model.regressor(*_state(model), np.zeros(model.n))
 
 
-def test_fmu_refusal_is_one_of_the_listed_problems(model, tmp_path):
-    """FMU export refuses a slewing machine by its swing drive, in the one message that
-    lists every bad argument (main's rule), before anything is written."""
+def test_fmu_bad_arguments_listed_before_anything_is_written(model, tmp_path):
+    """FMU export of a slewing machine (tests/test_fmu_slewing.py) refuses bad arguments
+    in the one message that lists every one (main's rule), before anything is written;
+    the swing drive itself is no longer among the problems."""
     from redyn.export.fmu import export_fmu
 
     with pytest.raises(InputError) as err:
-        export_fmu(model, tmp_path / "x.fmu", fmi_version=4, kind="both")
+        export_fmu(model, tmp_path / "x.fmu", fmi_version=4, kind="all")
     text = str(err.value)
-    assert "swing drive ('swing'" in text and "FMI version must be 2 or 3" in text
+    assert "FMI version must be 2 or 3" in text and "kind must be one of" in text
+    assert "swing" not in text
     assert not list(tmp_path.iterdir())
 
 

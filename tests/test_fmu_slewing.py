@@ -1,0 +1,171 @@
+"""The FMU of a slewing machine (issue 26): the built-in slewing_excavator, whose first
+actuator "swing" is a hydraulic motor through a gear (port reliefs, holding brake), its d
+the slew angle [rad], run by FMPy against redyn.simulate.
+
+What is compared with what: co-simulation with the valve inputs sampled every 10 ms and
+held against ``redyn.simulate`` of the same held inputs (both rtol 1e-10): angles and
+lengths within 1e-7 rad / 1e-7 m; model exchange (FMPy's CVode, rtol 1e-8) with the
+inputs held every 1 ms (FMPy's repeated times; its default linear interpolation would
+move the valve's closing by half a step: 2.5e-4 rad, 0.9 MPa in the relief's transient)
+against ``simulate`` of the same held inputs, within 1e-7 and 1 kPa; changed swing-motor
+parameters and initial rod pressures as ``simulate(parameters=, z0=)``. FMI 3.0 of this
+machine: tests/test_matrix_fmu.py with REDYN_MATRIX=full.
+"""
+
+from __future__ import annotations
+
+import zipfile
+
+import numpy as np
+import pytest
+
+fmpy = pytest.importorskip("fmpy")
+
+from fmpy.validation import validate_fmu  # noqa: E402
+from fmu_compare import errors, outputs_of  # noqa: E402
+from fmu_runtime import Instance, declared_range_violations, signals  # noqa: E402
+
+import redyn  # noqa: E402
+from redyn.export.fmu import build_fmu  # noqa: E402
+from redyn.export.fmu.hold import held  # noqa: E402
+from redyn.native.cache import compiler  # noqa: E402
+from redyn.plant.initial_state import initial_state  # noqa: E402
+from redyn.plant.simulate import valve_inputs  # noqa: E402
+from redyn.plant.system import HydraulicSystem  # noqa: E402
+
+pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
+NAME, H_CS, H_ME, RTOL, DURATION = "slewing_excavator", 0.01, 0.001, 1e-10, 0.8
+#: Swing out and brake (the valve closes at 0.5 s: the brake and the reliefs stop it),
+#: boom up, arm in, bucket curl: every drive moves within DURATION.
+INPUTS = {"swing": "8*(1 - step(t - 0.5))", "boom": "6", "arm": "5", "bucket": "-4"}
+
+
+@pytest.fixture(scope="module")
+def slew(tmp_path_factory, shared_cache):
+    """(model, FmuBuild, extracted folder): FMI 2.0, both kinds."""
+    model = redyn.load_model(NAME)
+    folder = tmp_path_factory.mktemp("slew")
+    b = build_fmu(model, folder / f"{NAME}.fmu", 2, "both")
+    with zipfile.ZipFile(b.path) as zf:
+        zf.extractall(folder / "unzipped")
+    return model, b, folder / "unzipped"
+
+
+def _signals(model, h, duration, steps=False):
+    """The inputs sampled every h s, as FMPy takes them; ``steps``: held between samples
+    (each change a repeated time, FMPy's discontinuity; else it interpolates linearly)."""
+    t = np.arange(round(duration / h) + 1) * h
+    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, INPUTS)])
+    if steps:
+        change = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
+        t = np.insert(t, change, t[change])
+        u = np.insert(u, change, u[:, change - 1], axis=1)
+    return signals(t, {f"u_{a}": row for a, row in zip(model.actuator_names, u)})
+
+
+def _held_run(model, h, **kw):
+    return redyn.simulate(model, inputs=held(model, h, INPUTS), rtol=RTOL, output_period=h,
+                          duration=DURATION, **kw)
+
+
+def _cs(path, model, start=None):
+    return fmpy.simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=DURATION,
+                             output_interval=H_CS, input=_signals(model, H_CS, DURATION),
+                             start_values={"rtol": RTOL, **(start or {})},
+                             output=outputs_of(model))
+
+
+def test_validates_with_the_swing_drives_units(slew):
+    model, b, unzipped = slew
+    assert validate_fmu(str(b.path)) == []
+    md = fmpy.read_model_description(str(b.path), validate=True)
+    v = {x.name: x for x in md.modelVariables}
+    system = HydraulicSystem(model)
+    tunable = [x.name for x in md.modelVariables
+               if x.causality == "parameter" and x.variability == "tunable"]
+    assert tunable == system.parameter_names + ["rtol"]
+    assert all(x.description for x in md.modelVariables)
+    units = {"d_swing": "rad", "ddot_swing": "rad/s", "p_cap_swing": "Pa", "p_rod_swing": "Pa",
+             "d_boom": "m", "ddot_boom": "m/s", "q_psi": "rad", "z.d_swing": "rad",
+             "z.ddot_swing": "rad/s", "der(z.ddot_swing)": "rad/s2", "z.d_boom": "m",
+             "swing.coulomb_friction": "N.m", "swing.viscous_friction": "N.m.s/rad",
+             "swing.brake_torque": "N.m", "swing.displacement": "m3/rev",
+             "swing.relief_setting": "Pa", "boom.coulomb_friction": "N",
+             "boom.viscous_friction": "N.s/m"}
+    assert {k: v[k].unit for k in units} == units
+    assert "port A" in v["p_cap_swing"].description
+    assert "swing drive" in v["swing.coulomb_friction"].description
+    # m3/rev: the base unit m3/rad with the factor 1/(2 pi)
+    unit = next(u for u in md.unitDefinitions if u.name == "m3/rev")
+    assert (unit.baseUnit.m, unit.baseUnit.rad) == (3, -1)
+    assert float(unit.baseUnit.factor) == pytest.approx(1 / (2 * np.pi), rel=1e-15)
+
+
+def test_initial_rest_is_simulates_and_the_swing_holds_nothing(slew):
+    """The FMU's initial state is redyn.simulate's (plant.initial_state: the static
+    balance, the arm pulling); the swing's ports both at the back pressure: gravity is
+    along the slew axis, no holding torque."""
+    model, _, unzipped = slew
+    system = HydraulicSystem(model)
+    inst = Instance(unzipped, "cs")
+    inst.initialize()
+    names = system.state_names()
+    z = np.array(inst.get([f"z.{s}" for s in names]))
+    inst.free()
+    rest = initial_state(system)
+    assert rest.rule == "balance" and rest.pulling == ("arm",)
+    np.testing.assert_allclose(z, rest.z, rtol=1e-12, atol=1e-9)
+    back = model.mechanism.experiment.initial_rod_pressure
+    assert z[names.index("p_cap_swing")] == pytest.approx(back, rel=1e-12)
+    assert z[names.index("p_rod_swing")] == pytest.approx(back, rel=1e-12)
+    assert z[names.index("d_swing")] == model.mechanism.experiment.initial_q[0]
+    # at rest: every acceleration zero (the boom, arm, bucket held by their cap pressures)
+    zdot = system.rhs(0, z, np.zeros(model.n_act), system.parameter_vector()).full().ravel()
+    assert np.abs(zdot[1::4][:model.n_act]).max() < 1e-9
+
+
+def test_declared_ranges_are_what_the_fmu_accepts(slew):
+    assert declared_range_violations(slew[2]) == []
+
+
+def test_co_simulation_agrees_with_simulate(slew):
+    model, b, _ = slew
+    ref = _held_run(model, H_CS)
+    err = errors(_cs(b.path, model), ref, model)
+    print(f"{NAME}: co-simulation against redyn.simulate (held inputs): {err}")
+    assert err["d"] < 1e-7 and err["q"] < 1e-7, err
+    assert err["p_cap"] < 100 and err["p_rod"] < 100, err
+    i = model.actuator_names.index("swing")
+    assert np.ptp(ref.d[:, i]) > 0.05                  # the carriage turned (rad)
+    assert np.ptp(ref.d, axis=0).min() > 1e-3
+
+
+def test_model_exchange_agrees_with_simulate(slew):
+    model, b, _ = slew
+    res = fmpy.simulate_fmu(str(b.path), fmi_type="ModelExchange", stop_time=DURATION,
+                            output_interval=H_ME, relative_tolerance=1e-8, record_events=False,
+                            solver="CVode", input=_signals(model, H_ME, DURATION, steps=True),
+                            output=outputs_of(model))
+    err = errors(res, _held_run(model, H_ME), model)
+    print(f"{NAME}: model exchange (CVode) against redyn.simulate (held every 1 ms): {err}")
+    assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err
+
+
+def test_swing_parameters_change_the_run_as_in_simulate(slew):
+    model, b, _ = slew
+    change = {"swing.displacement": 100e-6, "swing.brake_torque": 60e3,
+              "swing.relief_setting": 18e6, "swing.viscous_friction": 2e4}
+    start = {"initial.p_rod_swing": 5e6}
+    system = HydraulicSystem(model)
+    p = system.parameter_vector(change)
+    rods = [start.get(f"initial.p_rod_{a}", model.mechanism.experiment.initial_rod_pressure)
+            for a in model.actuator_names]
+    z0 = initial_state(system, p, back_pressure=np.array(rods)).z
+    ref = _held_run(model, H_CS, parameters=change, z0=z0)
+    err = errors(_cs(b.path, model, {**change, **start}), ref, model)
+    i = model.actuator_names.index("swing")
+    moved = np.abs(ref.d[:, i] - _held_run(model, H_CS).d[:, i]).max()
+    print(f"{NAME}, changed {sorted(change) + sorted(start)}: {err}; moved the slew by "
+          f"{moved:.3g} rad")
+    assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 100, err
+    assert moved > 1e-3
