@@ -169,3 +169,18 @@ def test_swing_parameters_change_the_run_as_in_simulate(slew):
           f"{moved:.3g} rad")
     assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 100, err
     assert moved > 1e-3
+
+
+def test_swing_line_volumes_must_be_positive_by_name():
+    """A swing motor's line volume of zero is refused as such (was: "the cylinder comes
+    within 0 mm of its retracted end"), and declared > 0 in the FMU."""
+    from redyn.errors import InputError
+    from redyn.export.fmu.variables import rule
+
+    model = redyn.load_model(NAME)
+    system = HydraulicSystem(model)
+    for side in ("cap", "rod"):
+        name = f"swing.dead_volume_{side}"
+        assert rule(name, model) == "positive"
+        with pytest.raises(InputError, match=f"'{name}' is zero.*swing drive 'swing'"):
+            system.parameter_vector({name: 0.0})

@@ -88,6 +88,11 @@ def check_dead_volumes(model, values) -> None:
     float, e.g. set through --param or a sweep) that is 0 on a chamber that empties."""
     mech = model.mechanism
     for i, name, side in _zero(mech, values):
+        if name not in mech.cylinders:       # a swing drive: a motor's lines, no stroke
+            raise InputError(f"parameter '{name}.dead_volume_{side}' is zero, but it is the "
+                             f"volume of the lines between valve and motor of swing drive "
+                             f"'{name}' (its port's pressure rate divides by it); give it a "
+                             "positive volume")
         left = _left(model, i, side, mech.actuators[name])
         if left is None or left < EMPTY_MARGIN:
             why = ("the cylinder's reach over the working range could not be evaluated"
