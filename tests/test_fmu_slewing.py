@@ -22,7 +22,7 @@ import pytest
 fmpy = pytest.importorskip("fmpy")
 
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_compare import errors, outputs_of  # noqa: E402
+from fmu_compare import errors, experiment_signals, outputs_of  # noqa: E402
 from fmu_runtime import Instance, declared_range_violations, signals  # noqa: E402
 
 import redyn  # noqa: E402
@@ -138,6 +138,25 @@ def test_co_simulation_agrees_with_simulate(slew):
     i = model.actuator_names.index("swing")
     assert np.ptp(ref.d[:, i]) > 0.05                  # the carriage turned (rad)
     assert np.ptp(ref.d, axis=0).min() > 1e-3
+
+
+def test_the_files_whole_cycle_in_co_simulation(slew):
+    """The model file's 14 s trench-and-swing cycle (swing 90 deg out and back, the port
+    reliefs and the brake stopping it each time), inputs held every 10 ms: within 1e-7
+    of simulate at rtol 1e-10 (measured 2.5e-9 rad; at rtol 1e-8 1.6e-5 rad, the two
+    integrators' tolerance on the relief's transient)."""
+    model, b, _ = slew
+    duration = model.mechanism.experiment.duration
+    ref = redyn.simulate(model, inputs=held(model, H_CS), rtol=RTOL, output_period=H_CS,
+                         duration=duration)
+    res = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=duration,
+                            output_interval=H_CS,
+                            input=experiment_signals(model, H_CS, duration),
+                            start_values={"rtol": RTOL}, output=outputs_of(model))
+    err = errors(res, ref, model)
+    print(f"{NAME}, the file's cycle: co-simulation against simulate (held inputs): {err}")
+    assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err
+    assert np.ptp(ref.d[:, model.actuator_names.index("swing")]) > 1.5     # ~90 deg
 
 
 def test_model_exchange_agrees_with_simulate(slew):
