@@ -4,11 +4,13 @@ d_, ddot_, p_cap_, p_rod_<cylinder> and q_<coordinate> out."""
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 from fmu_runtime import signals
 
 from redyn.plant.inputs import Input
 from redyn.plant.simulate import valve_inputs
+from redyn.plant.system import HydraulicSystem
 
 
 def outputs_of(model) -> list[str]:
@@ -41,6 +43,46 @@ def errors(fmu_result, ref, model) -> dict[str, float]:
     if "p_supply" in ref.supply:
         out["p_supply"] = float(np.abs(fmu_result["p_supply"] - ref.supply["p_supply"]).max())
     return out
+
+
+def check_derivatives(model, inst, seed: int = 7, samples: int = 2) -> None:
+    """Assert that the ME instance ``inst`` (fmu_runtime.Instance, freed here) gives
+    HydraulicSystem.rhs as its derivatives and its exact Jacobian (states and inputs) as
+    its directional derivatives, at random states: chamber pressures in [1, 12] MPa,
+    spools open, any supply pressure, velocities ~ 0.05 (m/s or rad/s)."""
+    system = HydraulicSystem(model)
+    inst.initialize()
+    rng = np.random.default_rng(seed)
+    states = [f"z.{s}" for s in system.state_names()]
+    ders, inputs = [f"der({s})" for s in states], [f"u_{a}" for a in model.actuator_names]
+    p = system.parameter_vector()
+    jac_u = ca.Function("ju", [system.z, system.u, system.p],
+                        [ca.jacobian(system.zdot, system.u)])
+    z0 = system.experiment_state()
+    for _ in range(samples):
+        z = z0.copy()
+        for i, s in enumerate(system.state_names()):
+            if s.startswith(("p_cap", "p_rod")):
+                z[i] = rng.uniform(1e6, 12e6)
+            elif s.startswith(("x_v", "v_v")):
+                z[i] = rng.uniform(-0.5, 0.5)
+            elif s == "p_supply":
+                z[i] = rng.uniform(8e6, 15e6)
+            elif s.endswith("_dot") or s.startswith("ddot"):
+                z[i] = rng.normal(0, 0.05)
+        u = rng.uniform(-6, 6, len(inputs))
+        inst.set_states(z)
+        inst.set(dict(zip(inputs, u)))
+        np.testing.assert_allclose(inst.derivatives(), system.rhs(0, z, u, p).full().ravel(),
+                                   rtol=1e-12, atol=1e-9)
+        J = np.column_stack([inst.directional(ders, [k], [1.0]) for k in states + inputs])
+        nz = system.n_z
+        scale = np.abs(J).max() + 1
+        np.testing.assert_allclose(J[:, :nz], system.jacobian(0, z, u, p).full(),
+                                   rtol=1e-10, atol=1e-12 * scale)
+        np.testing.assert_allclose(J[:, nz:], jac_u(z, u, p).full(), rtol=1e-10,
+                                   atol=1e-12 * scale)
+    inst.free()
 
 
 class Shifted(Input):

@@ -23,7 +23,6 @@ from __future__ import annotations
 import zipfile
 from pathlib import Path
 
-import casadi as ca
 import numpy as np
 import pytest
 
@@ -31,7 +30,12 @@ fmpy = pytest.importorskip("fmpy")
 
 from fmpy.fmi1 import FMICallException  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_compare import errors, experiment_signals, outputs_of  # noqa: E402
+from fmu_compare import (  # noqa: E402
+    check_derivatives,
+    errors,
+    experiment_signals,
+    outputs_of,
+)
 from fmu_runtime import Instance, declared_range_violations, run_cs  # noqa: E402
 
 import redyn  # noqa: E402
@@ -150,42 +154,9 @@ def test_model_exchange_agrees_with_simulate(fmus, name):
 def test_derivatives_are_the_systems(fmus, name):
     """ME derivatives are HydraulicSystem.rhs and the directional derivatives its exact
     Jacobian (states and inputs), at random states with spools open and any supply
-    pressure."""
+    pressure (fmu_compare.check_derivatives)."""
     model, _, unzipped = fmus[name]
-    system = HydraulicSystem(model)
-    inst = Instance(unzipped, "me")
-    inst.initialize()
-    rng = np.random.default_rng(7)
-    states = [f"z.{s}" for s in system.state_names()]
-    ders, inputs = [f"der({s})" for s in states], [f"u_{a}" for a in model.actuator_names]
-    p = system.parameter_vector()
-    jac_u = ca.Function("ju", [system.z, system.u, system.p],
-                        [ca.jacobian(system.zdot, system.u)])
-    z0 = system.experiment_state()
-    for _ in range(2):
-        z = z0.copy()
-        for i, s in enumerate(system.state_names()):
-            if s.startswith(("p_cap", "p_rod")):
-                z[i] = rng.uniform(1e6, 12e6)
-            elif s.startswith(("x_v", "v_v")):
-                z[i] = rng.uniform(-0.5, 0.5)
-            elif s == "p_supply":
-                z[i] = rng.uniform(8e6, 15e6)
-            elif s.endswith("_dot") or s.startswith("ddot"):
-                z[i] = rng.normal(0, 0.05)
-        u = rng.uniform(-6, 6, len(inputs))
-        inst.set_states(z)
-        inst.set(dict(zip(inputs, u)))
-        np.testing.assert_allclose(inst.derivatives(), system.rhs(0, z, u, p).full().ravel(),
-                                   rtol=1e-12, atol=1e-9)
-        J = np.column_stack([inst.directional(ders, [k], [1.0]) for k in states + inputs])
-        nz = system.n_z
-        scale = np.abs(J).max() + 1
-        np.testing.assert_allclose(J[:, :nz], system.jacobian(0, z, u, p).full(),
-                                   rtol=1e-10, atol=1e-12 * scale)
-        np.testing.assert_allclose(J[:, nz:], jac_u(z, u, p).full(), rtol=1e-10,
-                                   atol=1e-12 * scale)
-    inst.free()
+    check_derivatives(model, Instance(unzipped, "me"))
 
 
 # -------------------------------------------- tunable parameters and the initial state

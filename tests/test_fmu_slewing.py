@@ -22,7 +22,7 @@ import pytest
 fmpy = pytest.importorskip("fmpy")
 
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_compare import errors, experiment_signals, outputs_of  # noqa: E402
+from fmu_compare import check_derivatives, errors, experiment_signals, outputs_of  # noqa: E402
 from fmu_runtime import Instance, declared_range_violations, signals  # noqa: E402
 
 import redyn  # noqa: E402
@@ -122,6 +122,14 @@ def test_initial_rest_is_simulates_and_the_swing_holds_nothing(slew):
     # at rest: every acceleration zero (the boom, arm, bucket held by their cap pressures)
     zdot = system.rhs(0, z, np.zeros(model.n_act), system.parameter_vector()).full().ravel()
     assert np.abs(zdot[1::4][:model.n_act]).max() < 1e-9
+
+
+def test_derivatives_are_the_systems(slew):
+    """ME derivatives and directional derivatives: HydraulicSystem.rhs and its exact
+    Jacobian, the swing's brake (a function of the command) included: spools open at
+    random commands of ±6 V, the slew turning at random velocities."""
+    model, _, unzipped = slew
+    check_derivatives(model, Instance(unzipped, "me"), samples=3)
 
 
 def test_declared_ranges_are_what_the_fmu_accepts(slew):
