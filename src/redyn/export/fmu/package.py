@@ -54,7 +54,8 @@ def export_fmu(model: Model, path, fmi_version: int = 2, kind: str = "both",
 
     fmi_version: 2 or 3; kind: "both" (co-simulation and model exchange in one file),
     "cs" or "me". Inputs are the valve voltages u_<cylinder> (V); outputs the cylinder
-    lengths d_, velocities ddot_, chamber pressures p_cap_, p_rod_, joint angles q_ and,
+    lengths d_, velocities ddot_, chamber pressures p_cap_, p_rod_ (of a slewing machine's
+    swing drive: the slew angle in rad, rad/s and its motor's ports A, B), joint angles q_ and,
     for a supply whose pressure is a state, p_supply; tunable parameters every hydraulic
     parameter of the model file (named as ``HydraulicSystem.parameter_names``), each
     declared with the range the FMU accepts; fixed ones the initial state of the file's

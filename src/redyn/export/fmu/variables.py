@@ -6,6 +6,8 @@ Value references, the same in FMI 2.0 and 3.0 (m cylinders, n coordinates, n_z s
     0                 time [s] (declared in FMI 3.0 only; independent)
     u_<cyl>           valve input voltages [V]                      input, continuous
     d_<cyl>, ddot_<cyl>, p_cap_<cyl>, p_rod_<cyl>, q_<coordinate>   output, continuous
+                      (a swing drive's d, ddot: the slew angle [rad, rad/s], p_cap, p_rod
+                      its motor's ports A, B; its friction parameters torques [N m])
     p_supply          the supply pressure [Pa], if it is a state    output, continuous
     <parameter>       every hydraulic parameter of the circuit, named as
                       HydraulicSystem.parameter_names ("lift.leakage")  parameter, tunable
