@@ -106,7 +106,11 @@ def _closed_loop(kp=1000.0, ki=500.0, reference=None, period=1e-3) -> Outcome:
 def controller_cases() -> list[Case]:
     out = [Case("controller gains", "kp = 1000 (the default)", functools.partial(_closed_loop),
                 expect="success")]
-    bad_gains = ["fast", math.nan, -1.0, math.inf, [1.0, 2.0, 3.0], [[1.0]], None, "1e3"]
+    for g in (None,):                          # None: tuned from the linearized plant
+        out += [Case("controller gains", f"{k} = None (self-tuned)",
+                     functools.partial(_closed_loop, **{k: None}), expect="success")
+                for k in ("kp", "ki")]
+    bad_gains = ["fast", math.nan, -1.0, math.inf, [1.0, 2.0, 3.0], [[1.0]], "1e3"]
     for g in bad_gains:
         out.append(Case("controller gains", f"kp = {g!r}", functools.partial(_closed_loop, kp=g),
                         expect="error", names=("kp",), owner="control"))
@@ -171,7 +175,7 @@ def sweep_cases() -> list[Case]:
 # -- comparison tables (branch surfaces) -----------------------------------------------------
 HEADER = "parameter,unit,identified,std_error,relative_std_error_percent,determined,identifiable"
 ROWS = ["lift.leakage,m^3/(s Pa),2e-13,1e-14,5,true,true",
-        "lift.coulomb_friction,N,300,10,3.3,true,true"]
+        "lift.coulomb_friction,N,300,10,3.3333333333333335,true,true"]
 
 
 def _compare(*tables, labels=None) -> Outcome:

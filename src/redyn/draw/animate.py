@@ -23,6 +23,7 @@ from redyn.draw.geometry import Geometry
 from redyn.draw.machine import BODY_COLORS, MachineArtists, frame_axes
 from redyn.errors import InputError, MeasurementError, OutputError, refuse_existing
 from redyn.io.files import atomic_write, read_text
+from redyn.io.reader import MAX_MAGNITUDE
 
 DPI = 80            # pixels per inch of the frames (8 x 4.5 in: 640 x 360 px)
 MAX_FPS = 120.0     # frames per second at most
@@ -74,9 +75,7 @@ def read_run(path, model) -> Run:
         col = {k: data[:, names.index(k)] for k in names}
         acts = model.actuator_names
         has_p = all(f"p_{s}_{a}" in col for a in acts for s in ("cap", "rod"))
-        used = ["t"] + qcols + ([f"p_{s}_{a}" for a in acts for s in ("cap", "rod")]
-                                if has_p else [])
-        _check_finite(path, lines, names, data, used)
+        _check_finite(path, lines, names, data, names)   # every cell, as read_measurement
         p = ([np.column_stack([col[f"p_{s}_{a}"] for a in acts]) for s in ("cap", "rod")]
              if has_p and acts else [None, None])
         run = Run(col["t"], np.column_stack([col[c] for c in qcols]), None, *p, str(path))
@@ -98,13 +97,15 @@ def read_run(path, model) -> Run:
 
 
 def _check_finite(path, lines, names, data, used) -> None:
-    """Every cell of the columns used is a finite number (as ``read_measurement`` asks)."""
+    """Every cell of the columns ``used`` is a finite number within the magnitude any
+    quantity of a machine can have (``io.reader.MAX_MAGNITUDE``, as model files)."""
     for name in used:
         j = names.index(name)
-        bad = np.flatnonzero(~np.isfinite(data[:, j]))
+        bad = np.flatnonzero(~(np.abs(data[:, j]) <= MAX_MAGNITUDE))
         if bad.size:
             raise InputError(f"{path}, data row {bad[0] + 1}, column '{name}': "
-                             f"{float(data[bad[0], j])!r} is not a finite number")
+                             f"{float(data[bad[0], j])!r} is not a finite number of at most "
+                             f"{MAX_MAGNITUDE:g} in SI")
 
 
 def frame_times(t, fps: float = 25.0, speed: float = 1.0) -> np.ndarray:

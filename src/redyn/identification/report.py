@@ -132,7 +132,8 @@ def _comparison(experiments):
     sets = [{r["parameter"] for r in rows} for _, rows in experiments]
     for (label, _), names in zip(experiments[1:], sets[1:]):
         if not names & sets[0]:
-            raise InputError(f"'{label}' and '{labels[0]}' have no parameter in common: "
+            raise InputError(f"'{label}' ({', '.join(sorted(names))}) and '{labels[0]}' "
+                             f"({', '.join(sorted(sets[0]))}) have no parameter in common: "
                              "identifications of different models cannot be compared")
     names = list(dict.fromkeys(r["parameter"] for _, rows in experiments for r in rows))
     by = [{r["parameter"]: r for r in rows} for _, rows in experiments]

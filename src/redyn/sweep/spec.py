@@ -189,7 +189,10 @@ def parse_spec(text: str | float | Grid | Distribution | list | tuple, where: st
         args = [a for a in call.group(2).split(",")]
         if len(args) != 2:
             raise InputError(f"{where}: {call.group(1)}(...) takes two numbers, got '{text}'")
-        return Distribution(call.group(1), *(_number(a, where) for a in args))
+        try:
+            return Distribution(call.group(1), *(_number(a, where) for a in args))
+        except InputError as exc:       # name the parameter as well as the distribution
+            raise InputError(f"{where}: {exc}") from None
     if call:
         raise InputError(f"{where}: unknown distribution '{call.group(1)}' (one of "
                          f"{', '.join(DISTRIBUTIONS)})")
