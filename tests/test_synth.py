@@ -84,3 +84,23 @@ def test_bad_arguments(forging):
         synthesize(forging, duration=0.2)
     with pytest.raises(InputError, match="noise"):
         synthesize(forging, position_noise=-1.0)
+
+
+def test_a_step_between_samples_is_applied_as_the_record_holds_it(boom):
+    """The rig applies what its record says (identify and validate read u linear between
+    the samples): a step at a sample instant is the record's ramp over the period before
+    it, so a run of the record's u reproduces the noise-free rig; a sinusoid is applied
+    as given. (Before: the rig stepped 5 ms after the record's ramp, and the loader
+    crane's identification put the difference into the Coulomb friction.)"""
+    from redyn.plant.inputs import TableInput
+    from redyn.plant.simulate import simulate
+
+    meas, _ = synthesize(boom, spool=None, position_noise=0.0, quantization=0.0,
+                         pressure_noise=None, sample_period=0.01, duration=0.6,
+                         inputs={"lift": "2 + 5*step(t - 0.3)"}, parameters={})
+    assert "applied as recorded" in meas.metadata["input.lift"]
+    replay = simulate(boom, {"lift": TableInput(meas.t, meas.u[:, 0], "the record")}, 0.6,
+                      rtol=1e-8, atol=1e-8, output_period=0.01)
+    moved = np.ptp(meas.d[:, 0])
+    assert moved > 5e-3
+    assert np.abs(replay.d[:, 0] - meas.d[:, 0]).max() < 1e-6

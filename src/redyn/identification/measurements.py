@@ -60,6 +60,30 @@ def measured_inputs(measurement: Measurement, model: Model, t: np.ndarray) -> li
     return out
 
 
+#: Largest difference [V] between an input and the line through its samples for which a
+#: record of it still describes it (a sinusoid sampled at 10-60 ms misses by ~0.1 mV).
+RECORD_TOLERANCE = 1e-3
+#: Points per sample period at which ``as_recorded`` compares an input with its samples.
+_BETWEEN = 8
+
+
+def as_recorded(signal, t: np.ndarray, label: str = "input"):
+    """The input a record sampled at t (s, increasing) says was applied: ``signal`` (an
+    Input) itself where the line through its samples meets it within RECORD_TOLERANCE
+    everywhere between them, else that line (a TableInput of its knots): a step between
+    two samples is a ramp over that sample period in the record, and identify and
+    validate read a record's u linear between its samples."""
+    t = np.asarray(t, float)
+    frac = np.arange(1, _BETWEEN) / _BETWEEN
+    between = (t[:-1, None] + np.diff(t)[:, None] * frac[None, :]).ravel()
+    u = np.asarray(signal.evaluate(t), float)
+    if np.max(np.abs(np.interp(between, t, u) - signal.evaluate(between)),
+              initial=0.0) <= RECORD_TOLERANCE:
+        return signal
+    keep = table_knots(t, u, INPUT_TOLERANCE)
+    return TableInput(t[keep], u[keep], f"{label} as recorded (linear between the samples)")
+
+
 def table_knots(t: np.ndarray, u: np.ndarray, tolerance: float) -> np.ndarray:
     """Indices (sorted, with both ends) of samples of u (n,) at t (n,) s such that the
     line through consecutive ones passes within ``tolerance`` of every sample: segments

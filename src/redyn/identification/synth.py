@@ -27,6 +27,7 @@ import numpy as np
 
 from redyn.errors import InputError
 from redyn.hydraulics import SpoolDynamics
+from redyn.identification.measurements import as_recorded
 from redyn.identification.parameters import DEFAULT_KINDS
 from redyn.identification.sensors import (
     RIG_POSITION_NOISE,
@@ -118,7 +119,9 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
     in the carrying body's frame (default the file's). initial_rod_pressure (Pa): the
     rod pressures of the rest it starts from (default the experiment's; a payload may
     need more to be held). rtol: of the rig's integration (rtol =
-    atol). The run starts at rest in the experiment's initial configuration. The sensor
+    atol). The run starts at rest in the experiment's initial configuration. The rig
+    applies each input as its record holds it (``measurements.as_recorded``: an input
+    that jumps between samples, linear between them, as identify reads it). The sensor
     defaults are the rig's (``sensors.RIG_*``).
 
     Returns (measurement, true values {name: value} of every parameter that differs
@@ -147,12 +150,15 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
             else dict(parameters))
     if payload is not None or payload_com is not None:
         true.update(_payload(model, payload, payload_com))
-    signals = valve_inputs(model, inputs)
+    t = np.linspace(0.0, n * sample_period, n + 1)
+    # The rig applies what its record will say it applied (identify and validate read u
+    # linear between the samples): a step between two samples becomes their ramp.
+    given = valve_inputs(model, inputs)
+    signals = [as_recorded(s, t, f"input '{a}'") for a, s in zip(model.actuator_names, given)]
     result = simulate(model, dict(zip(model.actuator_names, signals)), n * sample_period,
                       rtol=rtol, atol=rtol, output_period=sample_period, parameters=true,
                       options=SystemOptions(spool=spool),
                       initial_rod_pressure=initial_rod_pressure)
-    t = np.linspace(0.0, n * sample_period, n + 1)
     if len(result.t) != len(t) or np.max(np.abs(result.t - t)) > 1e-9:
         raise InputError("internal error: the simulation grid differs from the samples")
 
@@ -182,8 +188,10 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
     }
     if pressure_noise is not None:
         metadata["pressure_noise"] = repr(float(pressure_noise))
-    for a, s in zip(model.actuator_names, signals):
-        metadata[f"input.{a}"] = s.describe().replace("\n", " ")
+    for a, s, applied in zip(model.actuator_names, given, signals):
+        metadata[f"input.{a}"] = (s.describe() + ("" if applied is s else
+                                  " (applied as recorded: linear between the samples)")
+                                  ).replace("\n", " ")
     for k, v in true.items():
         metadata[f"true.{k}"] = repr(float(v))
     m = Measurement(t=t, actuators=tuple(model.actuator_names), u=u, d=d, p_cap=p_cap,
