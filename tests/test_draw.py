@@ -140,6 +140,23 @@ def test_workspace_boundary_encloses_the_samples_and_reaches_the_extremes(models
     assert value == pytest.approx(_optimized_extremes(model, ws.point)[0][0], abs=1e-4)
 
 
+def test_a_one_coordinate_machine_has_its_path_as_working_range():
+    """The counterbalance boom (one pin, tip T 3 m from it, 0-55°): the working range is
+    the arc of radius 3 m, its ends and the data-sheet figures those of the circle (before:
+    refused, "its points move on a curve")."""
+    model = load_model("counterbalance_boom")
+    ws = workspace(model, "boom.T")
+    assert ws.curve and len(ws.boundary) > 50
+    np.testing.assert_allclose(np.linalg.norm(ws.boundary, axis=1), 3.0, atol=1e-9)
+    angles = np.degrees(np.arctan2(ws.boundary[:, 1], ws.boundary[:, 0]))
+    assert angles[0] == pytest.approx(0.0, abs=1e-9) and angles[-1] == pytest.approx(55.0)
+    assert np.all(np.diff(angles) > 0)
+    assert np.linalg.norm(np.diff(ws.boundary, axis=0), axis=1).max() <= ws.resolution
+    assert ws.figures["maximum reach (Y)"][0] == pytest.approx(3.0, abs=1e-6)
+    assert ws.figures["maximum height above ground"][0] == pytest.approx(
+        3.0 * np.sin(np.radians(55.0)), abs=1e-6)
+
+
 def test_workspace_marks_configurations_near_a_toggle(models):
     ws = workspace(models["forging_manipulator"])
     assert len(ws.toggles) > 0

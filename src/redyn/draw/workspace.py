@@ -4,7 +4,9 @@ The point p(q) (base frame [Y, Z], m) is sampled densely on the faces of the box
 ranges (n = 2: the whole box), where the envelope of a planar arm lies away from interior
 singular sets, and coarsely inside; the samples fill a grid of cells of side ``resolution``
 (m, dilated by one cell), whose outer contour is the boundary: it encloses every sample and
-lies within about 1.5 cells of the true envelope. The data-sheet figures (maximum reach,
+lies within about 1.5 cells of the true envelope. A machine of one coordinate moves its
+points on a curve: the working range is that path, sampled finely enough that consecutive
+points lie within one cell, and the boundary is the path itself (open). The data-sheet figures (maximum reach,
 reach at ground level, depth and height) are refined by optimization over the ranges from
 the best samples. Configurations near a toggle (a dyad's transmission angle below
 ``NEAR_TOGGLE_ANGLE``, or the lever ratio of J below ``NEAR_TOGGLE`` of the reference's,
@@ -27,13 +29,16 @@ from redyn.mechanics.singularity import NEAR_TOGGLE, NEAR_TOGGLE_ANGLE, lever_ra
 
 CELLS = 250             # cells across the envelope's larger side
 INTERIOR = 12           # samples per coordinate inside the box
+CURVE_MAX = 5000        # samples of a one-coordinate machine's path
 
 
 @dataclass(frozen=True)
 class Workspace:
     """The envelope of ``point``: ``samples`` (N, 2) m, ``boundary`` (K, 2) m (closed),
     ``resolution`` m, ``figures`` {name: (value m, position (2,) m, q (n,) rad)},
-    ``toggles`` (M, 2) m positions of sampled configurations near a toggle, ``ground`` Z m."""
+    ``toggles`` (M, 2) m positions of sampled configurations near a toggle, ``ground`` Z m;
+    ``curve``: one coordinate, ``boundary`` is then the path of the point (open, in the
+    order of q)."""
 
     point: str
     samples: np.ndarray
@@ -42,6 +47,7 @@ class Workspace:
     figures: dict
     toggles: np.ndarray
     ground: float
+    curve: bool = False
 
 
 def default_point(model) -> str:
@@ -146,8 +152,6 @@ def workspace(model, point: str | None = None, ground: float = 0.0,
             math.isfinite(ground) and abs(ground) <= MAX_LENGTH):
         raise InputError(f"--ground must be a finite height in m within ±{MAX_LENGTH:g}, got "
                          f"{ground!r}")
-    if mech.n < 2:
-        raise InputError(f"'{model.name}' has one coordinate: its points move on a curve")
     point = point or default_point(model)
     f = _point_function(model, point)
     lo = np.array([c.lower for c in mech.coordinates])
@@ -161,13 +165,19 @@ def workspace(model, point: str | None = None, ground: float = 0.0,
     if not h > 0:
         raise InputError(f"'{point}' does not move over the ranges of '{model.name}'")
     arm = np.linalg.norm(Jc.reshape(2, len(coarse), mech.n), axis=0).max(axis=0)   # m/rad
-    n_axis = np.clip(np.ceil(1.5 * arm * (hi - lo) / h), 8, 600).astype(int)
-    Q = _samples(f, lo, hi, n_axis)
+    curve = mech.n == 1
+    if curve:            # the path: consecutive samples within one cell (at most ~CURVE_MAX)
+        n_path = int(np.clip(np.ceil(2.0 * arm[0] * (hi[0] - lo[0]) / h), 50, CURVE_MAX))
+        Q = np.linspace(lo[0], hi[0], n_path)[:, None]
+    else:
+        n_axis = np.clip(np.ceil(1.5 * arm * (hi - lo) / h), 8, 600).astype(int)
+        Q = _samples(f, lo, hi, n_axis)
     P = np.array(f.map(len(Q))(Q.T)[0]).T
-    boundary = _boundary(P, h)
+    boundary = P.copy() if curve else _boundary(P, h)
     figures = _figures(f, lo, hi, Q, P, ground, h)
     return Workspace(point, P, boundary, h, figures, _toggles(model, Q[::max(1, len(Q) // 20000)],
-                                                              P[::max(1, len(Q) // 20000)]), ground)
+                                                              P[::max(1, len(Q) // 20000)]),
+                     ground, curve)
 
 
 def _figures(f, lo, hi, Q, P, ground, h) -> dict:
@@ -226,9 +236,10 @@ def workspace_figure(ws: Workspace, model):
         ax.plot(*np.vstack([c.pivot, c.eye]).T, color="0.6", linewidth=3)
     step = max(1, len(ws.samples) // 20000)
     ax.plot(*ws.samples[::step].T, ".", color="C0", markersize=1, alpha=0.3, label="samples")
-    ax.fill(*ws.boundary.T, facecolor="C0", alpha=0.08)
+    if not ws.curve:
+        ax.fill(*ws.boundary.T, facecolor="C0", alpha=0.08)
     ax.plot(*ws.boundary.T, color="C0", linewidth=1.5, gid="boundary",
-            label=f"working range of {ws.point}")
+            label=f"{'path' if ws.curve else 'working range'} of {ws.point}")
     if len(ws.toggles):
         ax.plot(*ws.toggles.T, "x", color="red", markersize=4, gid="toggles",
                 label=f"near a toggle (transmission < {NEAR_TOGGLE_ANGLE:g}\u00b0 or weak J)")
@@ -260,5 +271,8 @@ def workspace_table(ws: Workspace, model) -> str:
 
 
 def boundary_table(ws: Workspace) -> str:
-    """The boundary polyline as CSV text (Y, Z in m)."""
-    return "Y [m], Z [m]\n" + "\n".join(f"{y:.6g}, {z:.6g}" for y, z in ws.boundary) + "\n"
+    """The boundary polyline as CSV text (Y, Z in m): closed, or a one-coordinate
+    machine's path (said in a closing comment line)."""
+    return ("Y [m], Z [m]\n" + "\n".join(f"{y:.6g}, {z:.6g}" for y, z in ws.boundary) + "\n"
+            + ("# the path of the point (one coordinate), in the order of q\n" if ws.curve
+               else ""))
