@@ -10,6 +10,13 @@ crossover; with hydraulic damping ζ_h the loop is stable only for K < 2 ζ_h ω
     k_p,i = ω_c / K_v,i                     (V/m)
     k_i,i = k_p,i · ω_c / INTEGRAL_RATIO    (V/(m s); the PI zero at half of ω_c)
 
+BANDWIDTH_FRACTION is 0.15 (0.1 before issue 22: the knuckle crane, 4 Hz mode, and the
+loader crane, 2.2 Hz, were still 2.2 mm off or creeping 1.6 mm 0.9 s after a 10 mm
+move), kept at 0.1 (SWAY_FRACTION) in joint coordinates, where a faster loop pumps a
+hanging load's swing (the luffing boom: 4 mm off). The PI integrates only while the
+reference rests (controllers.py, HOLD_SPEED): on the integrating valve-cylinder plant
+the ramp's following error integrated during a move comes back as an overshoot.
+
 ω_h is the lowest oil-column mode at the start (``hydraulic_mode``: the chambers'
 springs on the mechanism, from ``linearize``; a pendulum's sway is not one: the loop is
 kept below the hydraulics, not below the load's swing). K_v,i comes from operating
@@ -38,8 +45,9 @@ from redyn.control.linearize import linearize
 from redyn.control.trim import trim
 from redyn.errors import InputError
 
-BANDWIDTH_FRACTION = 0.1     # ω_c / ω_h
-FEEDFORWARD_FRACTION = BANDWIDTH_FRACTION / 3
+BANDWIDTH_FRACTION = 0.15    # ω_c / ω_h
+SWAY_FRACTION = 0.1          # ... on a machine with a hanging load (joint coordinates)
+FEEDFORWARD_FRACTION = 0.1 / 3
 INTEGRAL_RATIO = 2.0         # ω_c / (k_i / k_p)
 PROBE_VELOCITY = 0.01        # m/s, the steady motions that measure K_v
 
@@ -85,6 +93,8 @@ def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION)
     else:
         led = modes
     w_h, state = led[0]
+    if system.coordinates == "joint":       # a faster loop pumps the hanging load's swing
+        fraction = min(fraction, SWAY_FRACTION)
     w_c = min(fraction * w_h, 0.1 / period)
     w = np.full(system.n_act, w_c)
     extra = None
