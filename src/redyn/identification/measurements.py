@@ -61,8 +61,9 @@ def measured_inputs(measurement: Measurement, model: Model, t: np.ndarray) -> li
 
 
 #: Largest difference [V] between an input and the line through its samples for which a
-#: record of it still describes it (a sinusoid sampled at 10-60 ms misses by ~0.1 mV).
-RECORD_TOLERANCE = 1e-3
+#: record of it still describes it: 0.1 % of a ±10 V valve input (the experiments'
+#: sinusoids sampled at 10-60 ms miss by 0.1-1 mV; a step by volts).
+RECORD_TOLERANCE = 1e-2
 #: Points per sample period at which ``as_recorded`` compares an input with its samples.
 _BETWEEN = 8
 
