@@ -23,7 +23,9 @@ def runs():
 
 def test_evaluations_per_period_on_the_saturating_motion(runs):
     r, _ = runs
-    assert np.max(np.abs(r.u[:, 0])) == pytest.approx(10.0)       # (the valve saturates)
+    # (the valve near saturation: 9.6 V of 10; it saturated before the PI held its integral
+    # while the reference moves, control/controllers.py HOLD_SPEED)
+    assert np.max(np.abs(r.u[:, 0])) > 9.0
     assert r.stats["nfev"] / 12000 < 2.4          # 3.21 before the refresh
     assert r.stats["njev"] >= 2                   # (the Jacobian was refreshed)
 
