@@ -90,6 +90,16 @@ def c_source(functions: list[ca.Function], name: str, header: bool = False) -> s
 _FAILED: set[str] = set()
 
 
+def _cached(name: str, key_text: str, cc: str) -> Path:
+    """The cache path of library ``name`` (its folder made): keyed by ``key_text``, the
+    compiler, its flags, the inlined helpers and CasADi's version."""
+    key = hashlib.sha256(f"{key_text}\0{compiler_identity(cc)}\0{COMPILE_FLAGS}\0"
+                         f"{_INLINE_HELPERS}\0{ca.__version__}".encode()).hexdigest()[:16]
+    lib = cache_dir() / f"{name}_{key}.so"
+    lib.parent.mkdir(parents=True, exist_ok=True)
+    return lib
+
+
 def shared_library(name: str, key_text: str, source) -> Path | None:
     """Path of the cached library ``name`` for ``key_text``, building it from
     ``source()`` (C text) on a miss; None when no C compiler works (with a warning when
@@ -97,12 +107,9 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
     cc = compiler()
     if cc is None:
         return None
-    key = hashlib.sha256(f"{key_text}\0{compiler_identity(cc)}\0{COMPILE_FLAGS}\0"
-                         f"{_INLINE_HELPERS}\0{ca.__version__}".encode()).hexdigest()[:16]
-    lib = cache_dir() / f"{name}_{key}.so"
+    lib = _cached(name, key_text, cc)
     if lib.exists():
         return lib
-    lib.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     progress(f"compiling {name}")
     with tempfile.TemporaryDirectory(dir=lib.parent, prefix=".build-") as tmp:
@@ -133,12 +140,9 @@ def shared_library_parts(name: str, key_text: str, parts) -> Path | None:
     cc = compiler()
     if cc is None:
         return None
-    key = hashlib.sha256(f"parts\0{key_text}\0{compiler_identity(cc)}\0{COMPILE_FLAGS}\0"
-                         f"{_INLINE_HELPERS}\0{ca.__version__}".encode()).hexdigest()[:16]
-    lib = cache_dir() / f"{name}_{key}.so"
+    lib = _cached(name, f"parts\0{key_text}", cc)
     if lib.exists():
         return lib
-    lib.parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     flags = COMPILE_FLAGS[1:]
     sources = parts()
