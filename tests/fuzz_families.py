@@ -4,9 +4,9 @@ comparison tables, drawing options, command-line sizes, and the toggles and mid-
 failures of the simulator. ``families()`` lists every case (``fuzz_harness.Case``); the
 first cases of each family are the quick ones the CI sample takes.
 
-``owner`` names the branch whose surface a case is on (``surfaces``: sweeps, design,
-comparison tables, drawings; ``fmu``; ``control``): a case bad on today's code is an
-xfail there until that branch is merged.
+``owner`` names the part of redyn whose surface a case is on (``surfaces``: sweeps, design,
+comparison tables, drawings; ``fmu``; ``control``; ``core``); a case known to be bad is
+listed in ``KNOWN_BAD`` (an xfail; none today).
 """
 
 from __future__ import annotations

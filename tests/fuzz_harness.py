@@ -59,9 +59,9 @@ class Outcome:
 @dataclass(frozen=True)
 class Case:
     """One hostile input. expect: "error" (must be refused), "success", "either"; names:
-    any of these must appear in a refusal (lower case); owner: the branch that makes it
-    good where it is bad on today's code (an xfail until merged); heavy: a fresh
-    interpreter, left out of the CI sample."""
+    any of these must appear in a refusal (lower case); owner: the part of redyn whose
+    surface it is (reported by ``fuzz_report``); heavy: a fresh interpreter, left out of
+    the CI sample."""
 
     family: str
     label: str

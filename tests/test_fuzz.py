@@ -235,7 +235,7 @@ def test_every_nasty_cell_is_refused_with_its_place(tmp_path, cell):
 
 
 def _surface_cases():
-    """The sampled cases, those bad on today's code of another branch as its xfails."""
+    """The sampled cases; those in ``KNOWN_BAD`` (none today) as xfails."""
     out = []
     for case in sample(families(), per_family=3):
         marks = ()
