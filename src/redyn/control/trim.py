@@ -294,21 +294,32 @@ def _continuation(fun, w0, tol, valid):
     w = _newton(fun, w0, np.zeros_like(r0), tol, valid)
     if w is not None:
         return w, "Newton from the static balance"
-    lam, step, w, steps = 0.0, 0.05, w0, 0
-    while lam < 1 and steps < 200:
-        steps += 1
-        target = min(1.0, lam + step)
-        nxt = _newton(fun, w, (1 - target) * r0, tol if target == 1 else
-                      max(tol, 1e-6 * np.max(np.abs(r0))), valid)
-        if nxt is None:
-            step /= 4
-            if step < 1e-5:
-                return None, None
-            continue
-        w, lam, step = nxt, target, min(2 * step, 0.5)
-    if lam < 1:
+    w, steps = _adaptive_steps(
+        lambda target, w: _newton(fun, w, (1 - target) * r0, tol if target == 1 else
+                                  max(tol, 1e-6 * np.max(np.abs(r0))), valid),
+        w0, 0.05, 1e-5)
+    if w is None:
         return None, None
     return w, f"continuation from the static balance ({steps} steps)"
+
+
+def _adaptive_steps(solve, w, step: float, min_step: float):
+    """(w at 1, steps) by adaptive steps of a parameter from 0 to 1, ``solve(target, w)``
+    the solution at ``target`` from w or None (then the step is quartered, down to
+    ``min_step``; after a success it doubles, at most to 0.5); (None, steps) when it
+    stalls or takes more than 200 steps."""
+    s, steps = 0.0, 0
+    while s < 1 and steps < 200:
+        steps += 1
+        target = min(1.0, s + step)
+        nxt = solve(target, w)
+        if nxt is None:
+            step /= 4
+            if step < min_step:
+                return None, steps
+            continue
+        w, s, step = nxt, target, min(2 * step, 0.5)
+    return (w if s >= 1 else None), steps
 
 
 def _newton(fun, w, offset, tol, valid):
@@ -328,24 +339,17 @@ def _newton(fun, w, offset, tol, valid):
 
 def _along_velocity(res, d, ddot, p, w, tol):
     """Continuation in ḋ from the point at rest (w) to ḋ; (w, path) or (None, None)."""
-    s, step, steps = 0.0, 0.1, 0
-    while s < 1 and steps < 200:
-        steps += 1
-        target = min(1.0, s + step)
+    def solve(target, w):
         c = np.ravel(np.column_stack([d, target * ddot]))
 
-        def fun(x, c=c):
+        def fun(x):
             r, J = res.f(x, c, p)
             return np.array(r).ravel(), np.array(J)
 
-        nxt = _newton(fun, w, 0.0, tol, res.valid)
-        if nxt is None:
-            step /= 4
-            if step < 1e-6:
-                return None, None
-            continue
-        w, s, step = nxt, target, min(2 * step, 0.5)
-    return (w, f"continuation in ḋ from rest ({steps} steps)") if s >= 1 else (None, None)
+        return _newton(fun, w, 0.0, tol, res.valid)
+
+    w, steps = _adaptive_steps(solve, w, 0.1, 1e-6)
+    return (w, f"continuation in ḋ from rest ({steps} steps)") if w is not None else (None, None)
 
 
 def _state(system, res, w, d, ddot) -> np.ndarray:

@@ -225,8 +225,17 @@ def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
         return np.where(hi > lo, xs[lo] + w * (xs[hi] - xs[lo]), xs[hi])
 
     ps = np.broadcast_to(np.asarray(ps, float), qa.shape)       # a number or (N,) Pa
+    xv, p1, p2, flags = _rod_pressure(flows, spool, qa, qb, F, A1, A2, ps, pt, 48, 1.0)
+    return xv / v.valve_gain, p1, p2, flags
+
+
+def _rod_pressure(flows, spool, qa, qb, F, A1, A2, ps, pt, steps: int, full: float):
+    """(x_v, P1, P2 (N,), flags) of the outer bisection both edge inverses share: the rod
+    pressure P2 in [P_T − 0.1 MPa, P_s + 0.1 MPa] (``steps`` halvings) where q_b falls as
+    P2 rises, P1 from the balance A1 P1 − A2 P2 = F, the spool ``spool(p1, p2)`` passing
+    qa; flags: the valve beyond |x_v| ≥ ``full`` without passing qa, a chamber above P_s."""
     lo_p, hi_p = np.full(len(qa), pt - 1e5), ps + 1e5
-    for _ in range(48):                         # the rod pressure: q_b falls as P2 rises
+    for _ in range(steps):
         p2 = (lo_p + hi_p) / 2
         p1 = (F + A2 * p2) / A1
         _, b = flows(spool(p1, p2), p1, p2)
@@ -234,11 +243,11 @@ def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
     p2 = (lo_p + hi_p) / 2
     p1 = (F + A2 * p2) / A1
     xv = spool(p1, p2)
-    a, b = flows(xv, p1, p2)
+    a, _ = flows(xv, p1, p2)
     scale = np.maximum(np.abs(qa), 1e-6)
-    flags = {"valve": (np.abs(xv) >= 1) & (np.abs(a - qa) > 1e-3 * scale),
+    flags = {"valve": (np.abs(xv) >= full) & (np.abs(a - qa) > 1e-3 * scale),
              "supply": (p1 > ps) | (p2 > ps)}
-    return xv / v.valve_gain, p1, p2, flags
+    return xv, p1, p2, flags
 
 
 def invert_edges(valve, qa, qb, F, A1, A2, ps, pt, p_ls=None):
@@ -269,17 +278,5 @@ def invert_edges(valve, qa, qb, F, A1, A2, ps, pt, p_ls=None):
             lo, hi = np.where(fa < qa, mid, lo), np.where(fa < qa, hi, mid)
         return (lo + hi) / 2
 
-    lo_p, hi_p = np.full(n, pt - 1e5), ps + 1e5
-    for _ in range(40):
-        p2 = (lo_p + hi_p) / 2
-        p1 = (F + A2 * p2) / A1
-        _, fb = flows(spool(p1, p2), p1, p2)
-        lo_p, hi_p = np.where(fb > qb, p2, lo_p), np.where(fb > qb, hi_p, p2)
-    p2 = (lo_p + hi_p) / 2
-    p1 = (F + A2 * p2) / A1
-    xv = spool(p1, p2)
-    fa, _ = flows(xv, p1, p2)
-    scale = np.maximum(np.abs(qa), 1e-6)
-    flags = {"valve": (np.abs(xv) >= 1 - 1e-6) & (np.abs(fa - qa) > 1e-3 * scale),
-             "supply": (p1 > ps) | (p2 > ps)}
+    xv, p1, p2, flags = _rod_pressure(flows, spool, qa, qb, F, A1, A2, ps, pt, 40, 1 - 1e-6)
     return xv / valve.valve_gain, p1, p2, flags
