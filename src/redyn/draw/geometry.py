@@ -192,3 +192,16 @@ class Geometry:
         gaps = tuple(Gap(name, a, b, P[self._loop_start + 2 * k], P[self._loop_start + 2 * k + 1])
                      for k, (name, a, b) in enumerate(self.mech.loops))
         return Scene(q, fixed, tuple(bodies), tuple(cyls), gaps)
+
+
+def frame_axes(ax, extent: np.ndarray, pad: float = 0.12, axes=("Y", "Z")) -> None:
+    """Equal scale, limits around extent [[a_min, b_min], [a_max, b_max]] m, labels of
+    the base-frame ``axes`` (the side view: Y, Z)."""
+    lo, hi = extent
+    span = max(float(np.max(hi - lo)), 1e-3)
+    ax.set_xlim(lo[0] - pad * span, hi[0] + pad * span)
+    ax.set_ylim(lo[1] - pad * span, hi[1] + pad * span)
+    ax.set_aspect("equal")
+    ax.set_xlabel(f"{axes[0]} [m]")
+    ax.set_ylabel(f"{axes[1]} [m]")
+    ax.grid(True, alpha=0.3)

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from redyn.draw.geometry import Geometry, Scene
+from redyn.draw.geometry import Geometry, Scene, frame_axes
 from redyn.errors import InputError
 
 GAP_DRAWN = 1e-6        # m: a loop whose points are further apart is drawn as a red gap
@@ -116,18 +116,6 @@ def pin_positions(fig) -> dict:
             x, y = line.get_data()
             out[gid[4:]] = np.array([x[0], y[0]], float)
     return out
-
-
-def frame_axes(ax, extent: np.ndarray, pad: float = 0.12) -> None:
-    """Equal scale, limits around extent [[Y_min, Z_min], [Y_max, Z_max]] m, labels."""
-    lo, hi = extent
-    span = max(float(np.max(hi - lo)), 1e-3)
-    ax.set_xlim(lo[0] - pad * span, hi[0] + pad * span)
-    ax.set_ylim(lo[1] - pad * span, hi[1] + pad * span)
-    ax.set_aspect("equal")
-    ax.set_xlabel("Y [m]")
-    ax.set_ylabel("Z [m]")
-    ax.grid(True, alpha=0.3)
 
 
 def coordinates_text(mech, q) -> str:

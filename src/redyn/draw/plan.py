@@ -15,7 +15,7 @@ import math
 
 import numpy as np
 
-from redyn.draw.geometry import Scene, _hull_order
+from redyn.draw.geometry import Scene, _hull_order, frame_axes
 
 CARRIAGE_COLOR = "#c44e52"
 
@@ -136,15 +136,8 @@ def _closed(outline: np.ndarray) -> np.ndarray:
 
 def frame_plan(ax, extent: np.ndarray, pad: float = 0.08) -> None:
     """Equal scale, limits around extent, X-Y labels: the view from above."""
-    lo, hi = extent
-    span = max(float(np.max(hi - lo)), 1e-3)
-    ax.set_xlim(lo[0] - pad * span, hi[0] + pad * span)
-    ax.set_ylim(lo[1] - pad * span, hi[1] + pad * span)
-    ax.set_aspect("equal")
-    ax.set_xlabel("X [m]")
-    ax.set_ylabel("Y [m]")
+    frame_axes(ax, extent, pad, axes=("X", "Y"))
     ax.set_title("plan view (from above)", fontsize=9)
-    ax.grid(True, alpha=0.3)
 
 
 def plan_pin_positions(fig) -> dict:
