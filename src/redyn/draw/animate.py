@@ -19,8 +19,7 @@ from pathlib import Path
 
 import numpy as np
 
-from redyn.draw.geometry import Geometry
-from redyn.draw.geometry import frame_axes
+from redyn.draw.geometry import Geometry, frame_axes
 from redyn.draw.machine import BODY_COLORS, MachineArtists
 from redyn.errors import InputError, MeasurementError, OutputError, refuse_existing
 from redyn.io.files import atomic_write, read_text
