@@ -14,12 +14,8 @@ FMI3_IN_CI = ("forging_manipulator", "counterbalance_boom")
 FULL = os.environ.get("REDYN_MATRIX") == "full"
 
 #: Cells that fail for now (xfail, not strict), with the reason:
-#: {(machine or "*", capability): "why"}. The slewing machine (issue 26) cannot yet be
-#: printed; it is refused with a message naming the swing.
-PENDING: dict[tuple[str, str], str] = {
-    ("slewing_excavator", "equations"): "the printer writes planar terms only (no rotation "
-                                        "of the slew, no full inertia tensors)",
-}
+#: {(machine or "*", capability): "why"}. None at present.
+PENDING: dict[tuple[str, str], str] = {}
 
 
 def pending(name: str, capability: str) -> str | None:

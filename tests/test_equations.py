@@ -38,7 +38,7 @@ from redyn.expr import parse
 from redyn.mechanics.symbolic import body_parameters, build
 
 MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader",
-          "loader_crane"]
+          "loader_crane", "slewing_excavator"]
 TOL = 1e-9
 N_STATES = 12
 HEAVY_MATHTEXT = ("loader_crane",)
@@ -169,8 +169,9 @@ def test_latex_document_has_one_section_per_module(setup):
             assert entry in tex
         if mod.kind in ("cylinder", "dyad"):
             assert f"J_{{{i},11}}" in tex and f"H_{{{i},1" in tex
-    for k in range(1, model.n_act + 1):
-        assert f"d_{{{k}}} &= \\sqrt{{" in tex
+    for k, name in enumerate(model.mechanism.actuators, start=1):
+        swing = model.mechanism.slew is not None and name == model.mechanism.slew.drive
+        assert (f"d_{{{k}}} &= \\psi" if swing else f"d_{{{k}}} &= \\sqrt{{") in tex
     for entry in ("M_{11}", "(C\\dot q)_{1}", "G_{1}"):
         assert entry in tex
     # Balanced structure (a cheap stand-in for compiling when there is no TeX).

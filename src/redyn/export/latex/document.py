@@ -22,6 +22,9 @@ from redyn.io.files import output_name, save_figure, write_text
 from redyn.mechanics.model import Model
 
 
+ZEROS_PER_LINE = 12     # zero entries listed on one line of the document
+
+
 def _family(d: Definition) -> str:
     """D2_11 → 'D2': the entries of one matrix are printed together."""
     return d.id.split("_")[0] if d.id[0] not in "dv" else d.id
@@ -37,8 +40,8 @@ def _align(eq: ExplicitEquations, definitions: list[Definition]) -> str:
         lines = split_lines(eq.pieces(d), Style("latex"))
         rows.append(f"  {d.latex} &= {lines[0]}")
         rows += [f"  &\\quad {x}" for x in lines[1:]]
-    if zeros:
-        rows.append(f"  {' = '.join(zeros)} &= 0")
+    for k in range(0, len(zeros), ZEROS_PER_LINE):     # zero entries, a few a line
+        rows.append(f"  {' = '.join(zeros[k:k + ZEROS_PER_LINE])} &= 0")
     return "\\begin{align*}\n" + " \\\\\n".join(rows) + "\n\\end{align*}"
 
 
@@ -97,6 +100,8 @@ def equations_latex(model: Model, eq: ExplicitEquations | None = None) -> str:
             "of each cylinder; $m_j$ mass, $I_j$ moment of inertia about the centre of mass):\n",
             r"\begin{tabular}{llrl}", r"symbol & body & value & unit \\ \hline", *rows,
             r"\end{tabular}", ""]
+    if eq.sections[0].intro:        # a slewing base: the slew's rotation and frames
+        out.append(eq.sections[0].intro)
     out.append("Cylinder $k$ has pin-to-pin length $d_k$ and axis angle $\\vartheta_k$ "
                "(from $+Y$), functions of $q$ through the position of its rod eye (and of "
                "its barrel pivot, if that sits on a link):")

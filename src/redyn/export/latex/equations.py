@@ -24,12 +24,12 @@ import re
 import casadi as ca
 import numpy as np
 
-from redyn.errors import InputError
 from redyn.export.latex.algebra import Algebra, Evaluator, Normalizer
 from redyn.export.latex.definitions import Definition, Section
 from redyn.export.latex.dyads import dyad_notation, dyad_section
 from redyn.export.latex.intermediates import name_intermediates
 from redyn.export.latex.printer import LATEX_DIGITS, Piece, Printer, Style, latex_name, tex_escape
+from redyn.export.latex.slew import carriage_section, carried_coordinates, swing_notation
 from redyn.mechanics.model import Model
 from redyn.mechanics.modules import ModuleDynamics
 from redyn.mechanics.reduced import ModuleTerms, merge
@@ -101,13 +101,6 @@ class ExplicitEquations:
     # -- building ------------------------------------------------------------------------
     def _build(self) -> None:
         model, mech = self.model, self.model.mechanism
-        if mech.slew is not None:
-            raise InputError(
-                f"the printed equations do not cover slewing machines yet: '{mech.name}' has "
-                f"a slewing base ([slew]: the carriage '{mech.slew.carriage}' and its swing "
-                f"drive '{mech.slew.drive}'), whose 3-D terms (rotation matrices of the slew, "
-                "full inertia tensors) the printer does not write; codegen, MJCF and "
-                "simulate do support it")
         # Body parameters, numbered as the paper does: the links in file order, then the
         # barrel and rod of each cylinder; the engine runs on them.
         numbers = body_parameters(mech)
@@ -130,9 +123,14 @@ class ExplicitEquations:
         notation = Section("Notation and kinematics", "", kind="notation")
         self.sections.append(notation)
         dyad_notation(self, notation, s)     # first: the cylinders' d_k may read in E_j
+        if mech.slew is not None:
+            swing_notation(self, notation, s)   # the swing drive's d_k = ψ, the slew
+        # d_k, ϑ_k of each cylinder, k its place among the actuators (as d of the model)
         self.cylinders = {}
-        closures = [s.closures[name] for name in mech.actuators]
-        for k, (name, cl) in enumerate(zip(mech.actuators, closures), start=1):
+        numbered = [(k, name) for k, name in enumerate(mech.actuators, start=1)
+                    if name in mech.cylinders]
+        closures = [s.closures[name] for _, name in numbered]
+        for (k, name), cl in zip(numbered, closures):
             d_def, th_def = self.norm(cl.d), self.norm(cl.theta)
             N = self.norm(cl.d.dep(0)) if cl.d.is_op(ca.OP_SQRT) else None
             notation.definitions += [Definition(f"d_{k}", f"d_{{{k}}}", d_def),
@@ -146,17 +144,24 @@ class ExplicitEquations:
             ca.vertcat(*[cl.d for cl in closures]), ca.vertcat(*[cl.theta for cl in closures])])
         # The module dynamics read in their own coordinates: the axis u = (0, cos ϑ, sin ϑ).
         self._own = self.norm.fork()
-        for k, cl in enumerate(closures, start=1):
+        for k, cl in zip(self.cylinders.values(), closures):
             vartheta = self.alg.atom_poly(f"vartheta_{k}")
             self._own.name(cl.u[1], self.alg.trig("c", vartheta))
             self._own.name(cl.u[2], self.alg.trig("s", vartheta))
 
         printed = []
-        for i, (mod, term) in enumerate(zip(mech.modules, s.modules), start=1):
-            sec, coords_i = self._module_section(i, mod)
+        for i, term in enumerate(s.modules, start=1):
+            if i > len(mech.modules):      # a slewing front without explicit links: the
+                mod = None                 # engine's module of the carriage alone, in q
+                sec, coords_i = carriage_section(self, i)
+            else:
+                mod = mech.modules[i - 1]
+                sec, coords_i = self._module_section(i, mod)
+            if mech.slew is not None and mod is not None:   # chains start with the slew
+                sec.intro, coords_i = carried_coordinates(self, i, mod, sec.intro, coords_i)
             self.sections.append(sec)
             printed.append((coords_i, self._module_equations(sec, i, term,
-                                                             share=mod.kind == "dyad")))
+                                                             share=mod is not None and mod.kind == "dyad")))
         self._merged(printed, s.qdot)
 
     def _module_section(self, i: int, mod) -> tuple[Section, list]:
@@ -315,8 +320,11 @@ class ExplicitEquations:
             vals[_ident(c)] = float(q[i])
             vals[f"{_ident(c)}_dot"] = float(qdot[i])
         d, theta = (np.array(x).ravel() for x in self._cylinder_values(q))
-        for k in self.cylinders.values():
-            vals[f"d_{k}"], vals[f"vartheta_{k}"] = float(d[k - 1]), float(theta[k - 1])
+        for c, k in enumerate(self.cylinders.values()):
+            vals[f"d_{k}"], vals[f"vartheta_{k}"] = float(d[c]), float(theta[c])
+        if model.mechanism.slew is not None:      # the swing drive's d_k = ψ
+            k, a = self.swing
+            vals[f"d_{k}"] = float(q[a])
         phi, pins, steps = (np.array(x).ravel() for x in self._dyad_values(q))
         for r in self.dyad_bodies.values():
             vals[f"varphi_{r}"] = float(phi[r - 1])

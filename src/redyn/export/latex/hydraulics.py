@@ -233,6 +233,9 @@ def hydraulics_section(model) -> list[str]:
             "4/3": "4/3 proportional, four metering edges",
             "servo": "servo valve, rated flow at rated pressure drop"}[h.valve.kind]
         spool = (h.valve.data.get("spool_order", 0) if h.valve is not None else 0)
+        if h.cylinder == "motor":
+            out.append(_swing_motor(name, h, valve, spool, v))
+            continue
         out.append(f"Cylinder \\texttt{{{tex_escape(name)}}}: "
                    f"{h.cylinder.replace('_', '-')}, $A_1 = {num(h.area_cap)}$, "
                    f"$A_2 = {num(h.area_rod)}$; valve {valve}"
@@ -241,3 +244,25 @@ def hydraulics_section(model) -> list[str]:
     if rows:
         out += [r"\begin{align*}", " \\\\\n".join(rows), r"\end{align*}"]
     return out
+
+
+def _swing_motor(name: str, h, valve: str, spool: int, v: dict) -> str:
+    """The sentence of a swing drive (hydraulics/swing_motor.py): the motor read as a
+    cylinder of equal areas a = i D/(2π) whose d is the slew angle, constant line volumes."""
+    e = h.extra
+    text = (f"Swing drive \\texttt{{{tex_escape(name)}}}: hydraulic motor of displacement "
+            f"$D = {num(e['displacement'])}$ m$^3$/rev through a gear $i = "
+            f"{num(e['gear_ratio'])}$, read as the equations above with $d = \\psi$ (rad), "
+            f"$A_1 = A_2 = a = i D/(2\\pi) = {num(h.area_cap)}$ m$^3$/rad and constant line "
+            f"volumes $V_1 = V_{{01}}$, $V_2 = V_{{02}}$; its torque about the slew axis is "
+            f"$f = \\eta\\, a (P_1 - P_2) - F_f(\\dot\\psi)$, $\\eta = "
+            f"{num(e['efficiency'])}$")
+    if "relief_setting" in e:
+        text += (f"; crossport reliefs at ${num(e['relief_setting'])}$ Pa pass oil from the "
+                 "high port to the low one above their setting")
+    if "brake_torque" in e:
+        text += (f"; a holding brake of ${num(e['brake_torque'])}$ N m opposes the motion "
+                 "while the valve is centred")
+    return (text + f"; valve {valve}" + (f", spool of order {spool}" if spool else "") + "; "
+            + _orifice_law(h, v, name) + ".")
+

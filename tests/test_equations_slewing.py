@@ -1,0 +1,109 @@
+"""The printed equations of the slewing excavator (issue 26) against the independent spatial
+oracle (tests/oracle_spatial.py: absolute coordinates, Newton–Euler per body, Lagrange
+multipliers; it imports nothing of redyn).
+
+The plain-text form of every printed formula is parsed back by redyn's safe expression
+parser and evaluated in order, each definition from the values of those before it (as
+tests/test_equations.py does against the library); the printed M, C q̇, G, the actuator
+lengths d and the rows of J (d_1 = ψ for the swing drive, the cylinder modules' last J row
+for the cylinders) must equal the oracle's to 1e-9 relative at 25 random states with swing
+rates up to 3 rad/s, and at a pure swing, whose centrifugal loads on the front the printed
+C q̇ must carry. tests/test_equations.py runs its planar checks (document, mathtext, the
+printer's own evaluation against the library, the files) on the slewing machine too.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from oracle_spatial import slewing_excavator
+from test_slewing import _states
+
+import redyn
+from redyn.export.latex import equations_latex, explicit_equations
+from redyn.expr import parse
+
+TOL = 1e-9
+
+
+@pytest.fixture(scope="module")
+def printed():
+    """(model, equations, parsed [(id, expression)] in the document's order)."""
+    model = redyn.load_model("slewing_excavator")
+    eq = explicit_equations(model)
+    names = eq.names()
+    return model, eq, [(d.id, parse(eq.text(d), names=names, where=d.id))
+                       for d in eq.definitions()]
+
+
+def _values(eq, parsed, q, qd) -> dict:
+    """Every printed quantity at (q, q̇), from its parsed text (q, q̇, the parameters and
+    the named kinematics ϑ_k, φ_r from the pins as inputs, as in test_equations)."""
+    values = dict(eq.base_values(q, qd))
+    for id, expr in parsed:
+        values[id] = float(expr.evaluate(**{k: values.get(k, 0.0) for k in expr.names}))
+    return values
+
+
+def _terms(model, v) -> tuple:
+    """(M (n, n), C q̇ (n,), G (n,), d (m,), J (m, n)) assembled from the printed values."""
+    n, mech = model.n, model.mechanism
+    M = np.array([[v[f"M_{min(a, b) + 1}{max(a, b) + 1}"] for b in range(n)] for a in range(n)])
+    Cqd = np.array([v[f"Cqd_{a + 1}"] for a in range(n)])
+    G = np.array([v[f"G_{a + 1}"] for a in range(n)])
+    d = np.array([v[f"d_{k + 1}"] for k in range(model.n_act)])
+    J = np.zeros((model.n_act, n))
+    J[list(mech.actuators).index(mech.slew.drive), mech.slew.coordinate] = 1.0
+    modules = model.modules(np.zeros(n))
+    for i, mod in enumerate(mech.modules, start=1):
+        if mod.kind == "cylinder":
+            last = modules[i - 1].D.shape[0]
+            J[list(mech.actuators).index(mod.actuator)] = [v.get(f"J{i}_{last}{j + 1}", 0.0)
+                                                           for j in range(n)]
+    return M, Cqd, G, d, J
+
+
+def _close(x, ref, what, q):
+    err = np.linalg.norm(np.asarray(x) - ref) / np.linalg.norm(ref)
+    assert err <= TOL, f"{what}: relative error {err:.3g} at q = {q}"
+    return err
+
+
+def test_printed_formulas_are_the_spatial_oracle(printed):
+    model, eq, parsed = printed
+    oracle, worst = slewing_excavator(), 0.0
+    for q, qd, _ in _states():
+        M, Cqd, G, d, J = _terms(model, _values(eq, parsed, q, qd))
+        M_o, C_o, G_o, J_o = oracle.terms(q, qd)
+        for x, ref, what in ((M, M_o, "M"), (Cqd, C_o, "C qdot"), (G, G_o, "G"),
+                             (J, J_o, "J"), (d, oracle.lengths(q), "d")):
+            worst = max(worst, _close(x, ref, what, q))
+    assert worst > 0
+
+
+def test_pure_swing_loads_the_front(printed):
+    """At a pure swing (q̇ = [ψ̇, 0, 0, 0]) the front feels the centrifugal loads
+    −½ ∂M_ψψ/∂θ ψ̇² (the oracle's); the swing inertia M_ψψ varies with the front's pose."""
+    model, eq, parsed = printed
+    oracle = slewing_excavator()
+    q = np.radians([30.0, 20.0, -80.0, -50.0])
+    qd = np.array([2.5, 0.0, 0.0, 0.0])
+    M, Cqd, *_ = _terms(model, _values(eq, parsed, q, qd))
+    _, C_o, *_ = oracle.terms(q, qd)
+    _close(Cqd, C_o, "C qdot", q)
+    assert np.min(np.abs(Cqd[1:])) > 1e-3 * np.abs(Cqd).max()   # every front joint loaded
+    q_other = q + np.radians([0, 25, 40, 30])
+    M_other, *_ = _terms(model, _values(eq, parsed, q_other, qd))
+    _close(M_other, oracle.terms(q_other, qd)[0], "M", q_other)
+    assert abs(M_other[0, 0] - M[0, 0]) > 0.05 * M[0, 0]     # the swing inertia M_ψψ(θ)
+    text = {d.id: eq.text(d) for d in eq.definitions()}
+    assert "theta1" in text["D1_11"] and "psi" not in text["D1_11"]
+
+
+def test_document_states_the_slew(printed):
+    model, eq, _ = printed
+    tex = equations_latex(model, eq)
+    assert r"R_k(\psi) = \cos \psi\, I" in tex and "$d_{1} = \\psi$" in tex
+    assert r"the module coordinates are $[\psi, q_{2}]$" in tex
+    assert r"Swing drive \texttt{swing}: hydraulic motor" in tex
+    assert "Cylinder \\texttt{swing}" not in tex
