@@ -58,37 +58,56 @@ def tensor(body, inertia) -> ca.SX | np.ndarray:
 class SlewPlane:
     """The plane of a slewing machine at the symbolic coordinates q (SX (n,)).
 
-    ``R`` (3, 3): R_k(ψ); ``RF`` (3, 3): R_k(ψ) F; ``joint``: the slew joint.
+    ``R`` (3, 3): R_k(ψ); ``RF`` (3, 3): R_k(ψ) F; ``joint``: the slew joint; ``T`` (3, 3):
+    the map of a vector of the carriage frame U into the frame of the vectors.
 
-    ``carriage_frame``: every vector in the carriage frame U instead (R = I: no sine or
-    cosine of ψ), for the dynamics. Turning the whole machine about the fixed slew axis
-    changes neither |v| nor ωᵀ I ω, so the kinetic energy, M and C q̇ do not depend on ψ
-    and equal their values at ψ = 0; the potential −Σ m g⃗ · R(ψ) p₀ is that of ψ = 0 with
-    g⃗ turned into U, R(ψ)ᵀ g⃗ (``gravity``: g⃗ itself when the axis is vertical)."""
+    ``carriage_frame``: every vector in the plane's own frame at its origin O (columns n,
+    e_Y, e_Z of F, fixed in U) instead, for the dynamics: a point of the front is its
+    planar (lateral, Y, Z) itself, R = RF = I, no sine or cosine of ψ. Turning the whole
+    machine about the fixed slew axis changes neither |v| nor ωᵀ I ω, and a frame fixed
+    in U changes neither, so the kinetic energy, M and C q̇ do not depend on ψ and equal
+    their values at ψ = 0; the potential −Σ m g⃗ · R(ψ) p₀ is that of ψ = 0 with g⃗ turned
+    into the plane's frame, Fᵀ R(ψ)ᵀ g⃗ (``gravity``: Fᵀ g⃗ when the axis is vertical).
+    The plane's frame keeps the front's planar numbers exact and its vectors sparse
+    (the slew axis Fᵀ k, the pins' axis (1, 0, 0)): fewer operations than in U."""
 
     def __init__(self, slew: Slew, q: ca.SX, carriage_frame: bool = False):
         self.slew, self.n = slew, q.shape[0]
         self.carriage_frame = carriage_frame
-        self.R = (ca.DM.eye(3) if carriage_frame else rotation(slew.axis, q[slew.coordinate]))
         self._psi = q[slew.coordinate]
-        self.RF = ca.mtimes(self.R, ca.DM(slew.frame))
-        self.S = ca.DM(slew.point)
-        self.O = self.S + ca.mtimes(self.R, ca.DM(slew.origin))
-        self.joint = ScrewJoint(REVOLUTE, ca.SX(ca.DM(slew.axis)), ca.SX(self.S))
+        F = ca.DM(slew.frame)
+        if carriage_frame:          # the plane's frame at O: U-vectors x ↦ Fᵀ (x − O_U)
+            self.R = self.RF = ca.DM.eye(3)
+            self.T = F.T
+            self.S = -ca.mtimes(F.T, ca.DM(slew.origin))
+            self.O = ca.DM.zeros(3)
+        else:                       # the base frame
+            self.R = rotation(slew.axis, self._psi)
+            self.RF = ca.mtimes(self.R, F)
+            self.T = self.R
+            self.S = ca.DM(slew.point)
+            self.O = self.S + ca.mtimes(self.R, ca.DM(slew.origin))
+        axis = ca.mtimes(self.T, ca.DM(slew.axis)) if carriage_frame else ca.DM(slew.axis)
+        self.joint = ScrewJoint(REVOLUTE, ca.SX(axis), ca.SX(self.S))
         self.e = np.zeros(self.n)
         self.e[slew.coordinate] = 1.0
 
     def gravity(self, g) -> ca.SX | ca.DM:
-        """g⃗ (3,) in the frame of the vectors: as given, or R(ψ)ᵀ g⃗ in the carriage frame
-        (the same g⃗ when it is parallel to the slew axis)."""
+        """g⃗ (3,) in the frame of the vectors: as given, or Fᵀ R(ψ)ᵀ g⃗ in the plane's frame
+        (Fᵀ g⃗ when g⃗ is parallel to the slew axis)."""
         g = ca.DM(g) if not isinstance(g, (ca.SX, ca.MX)) else g
         if not self.carriage_frame:
             return g
+        k = np.asarray(self.slew.axis, float)
         if isinstance(g, ca.DM):
-            gv, k = np.array(g).ravel(), np.asarray(self.slew.axis, float)
-            if np.linalg.norm(np.cross(gv, k)) <= 1e-15 * (np.linalg.norm(gv) + 1e-300):
-                return g
-        return ca.mtimes(rotation(self.slew.axis, self._psi).T, g)
+            gv = np.array(g).ravel()
+            parallel = np.linalg.norm(np.cross(gv, k)) <= 1e-15 * (np.linalg.norm(gv) + 1e-300)
+        else:       # a symbolic g⃗ along Z (the printed equations' g): is k along Z?
+            parallel = (isinstance(g, ca.SX) and g[0].is_zero() and g[1].is_zero()
+                        and np.linalg.norm(k[:2]) <= 1e-15)
+        if parallel:
+            return ca.mtimes(self.T, g)
+        return ca.mtimes(self.T, ca.mtimes(rotation(self.slew.axis, self._psi).T, g))
 
     # -- positions -----------------------------------------------------------------------
     def point(self, p3) -> ca.SX:
@@ -100,11 +119,15 @@ class SlewPlane:
         return self.point(ca.vertcat(lateral, p2[0], p2[1]))
 
     def carriage_point(self, p3) -> ca.SX:
-        """Base-frame position (3,) of a point (3,) given in the carriage frame U."""
+        """Position (3,) of a point (3,) given in the carriage frame U (relative to S)."""
+        if self.carriage_frame:
+            return ca.mtimes(self.T, ca.DM(np.asarray(p3, float) - self.slew.origin))
         return self.S + ca.mtimes(self.R, ca.DM(np.asarray(p3, float)))
 
     def carry(self, j: ScrewJoint) -> ScrewJoint:
-        """A planar joint (plane frame) in the base frame."""
+        """A planar joint (plane frame) in the frame of the vectors."""
+        if self.carriage_frame:
+            return j
         return ScrewJoint(j.kind, ca.mtimes(self.RF, j.axis), self.point(j.point))
 
     # -- chains --------------------------------------------------------------------------
@@ -131,15 +154,33 @@ class SlewPlane:
     # -- bodies --------------------------------------------------------------------------
     def body(self, name: str, mass, I_body, com3, bc: BodyChain, c, s) -> BodyMotion:
         """BodyMotion of a body on ``bc`` (already ``carried``): com3 (3,) its centre of mass
-        in the base frame, I_body (3, 3) its tensor in its frame, turned by φ in the plane
-        (cos φ = c, sin φ = s); influence in the chain's coordinates."""
-        Rb = ca.mtimes(self.RF, plane_frame(c, s))
-        return BodyMotion(name, mass, ca.mtimes([Rb, I_body, Rb.T]),
-                          bc.chain.influence(com3, bc.link))
+        in the frame of the vectors, I_body (3, 3) its tensor in its frame, turned by φ in
+        the plane (cos φ = c, sin φ = s); influence in the chain's coordinates."""
+        I = in_plane(ca.SX(I_body), c, s)
+        if not self.carriage_frame:
+            I = ca.mtimes([self.RF, I, self.RF.T])
+        return BodyMotion(name, mass, I, bc.chain.influence(com3, bc.link))
 
     def carriage_body(self, mass, inertia_U) -> BodyMotion:
         """BodyMotion of the carriage (its tensor (3, 3) about its com, in U)."""
         com = self.carriage_point(self.slew.body.com)
         bc = self.carriage_chain()
-        return BodyMotion(self.slew.carriage, mass, ca.mtimes([self.R, inertia_U, self.R.T]),
+        return BodyMotion(self.slew.carriage, mass, ca.mtimes([self.T, inertia_U, self.T.T]),
                           bc.chain.influence(com, 1))
+
+
+def in_plane(I, c, s) -> ca.SX:
+    """R_plane I R_planeᵀ (3, 3) in the plane's frame (n, Y, Z) of a body tensor I (3, 3)
+    turned by φ in the plane (cos φ = c, sin φ = s), in the double angle: with
+    A = (I_xx + I_yy)/2, B = (I_xx − I_yy)/2, c₂ = c² − s², s₂ = 2cs the in-plane block is
+    [A + B c₂ − I_xy s₂, B s₂ + I_xy c₂; ·, A − B c₂ + I_xy s₂] (the same numbers as the
+    product, in fewer operations)."""
+    c2, s2 = c * c - s * s, 2 * c * s
+    A, B = 0.5 * (I[0, 0] + I[1, 1]), 0.5 * (I[0, 0] - I[1, 1])
+    YY = A + B * c2 - I[0, 1] * s2
+    YZ = B * s2 + I[0, 1] * c2
+    ZZ = 2 * A - YY
+    nY = c * I[0, 2] - s * I[1, 2]
+    nZ = s * I[0, 2] + c * I[1, 2]
+    return ca.vertcat(ca.horzcat(I[2, 2], nY, nZ), ca.horzcat(nY, YY, YZ),
+                      ca.horzcat(nZ, YZ, ZZ))
