@@ -36,10 +36,11 @@ def printed():
                        for d in eq.definitions()]
 
 
-def _values(eq, parsed, q, qd) -> dict:
+def _values(eq, parsed, q, qd, parameters=None) -> dict:
     """Every printed quantity at (q, q̇), from its parsed text (q, q̇, the parameters and
-    the named kinematics ϑ_k, φ_r from the pins as inputs, as in test_equations)."""
-    values = dict(eq.base_values(q, qd))
+    the named kinematics ϑ_k, φ_r from the pins as inputs, as in test_equations);
+    ``parameters`` overrides the parameters' values."""
+    values = {**eq.base_values(q, qd), **(parameters or {})}
     for id, expr in parsed:
         values[id] = float(expr.evaluate(**{k: values.get(k, 0.0) for k in expr.names}))
     return values
@@ -98,6 +99,39 @@ def test_pure_swing_loads_the_front(printed):
     assert abs(M_other[0, 0] - M[0, 0]) > 0.05 * M[0, 0]     # the swing inertia M_ψψ(θ)
     text = {d.id: eq.text(d) for d in eq.definitions()}
     assert "theta1" in text["D1_11"] and "psi" not in text["D1_11"]
+    assert "Ixy_1*sin(2.0*theta1)" in text["D1_11"]       # the boom's tensor about the axis
+    assert not any("psi" in text[f"G_{a}"] for a in range(1, 5))   # vertical axis: no ψ
+
+
+ENTRY = {"Ixx": (0, 0), "Iyy": (1, 1), "Ixy": (0, 1), "Ixz": (0, 2), "Iyz": (1, 2),
+         "I": (2, 2)}
+
+
+def test_printed_tensor_parameters_are_the_oracle_s(printed):
+    """The full tensors print as parameters I_j,ab (and I_j = I_j,zz): with every tensor
+    entry of the front's links and the carriage changed (by up to 20 %, still a rigid
+    body's), the printed M, C q̇ at those values are the oracle's with those tensors."""
+    model, eq, parsed = printed
+    oracle = slewing_excavator()
+    rng = np.random.default_rng(8)
+    new, seen = {}, set()
+    for id, (value, _, body) in eq.parameters.items():
+        head = id.split("_")[0]
+        if head in ENTRY and body in oracle.link:
+            new[id] = value * rng.uniform(0.9, 1.1) if head != "I" else value * 1.2
+            a, b = ENTRY[head]
+            T = oracle.link[body]["inertia"] = [list(r) for r in oracle.link[body]["inertia"]]
+            T[a][b] = T[b][a] = new[id]
+            seen.add(head)
+    assert seen == set(ENTRY)
+    assert {"Ixz_1", "Iyz_1"} <= set(eq.names())
+    for q, qd, _ in _states(5, seed=3):
+        M, Cqd, *_ = _terms(model, _values(eq, parsed, q, qd, new))
+        M_o, C_o, *_ = oracle.terms(q, qd)
+        _close(M, M_o, "M", q)
+        _close(Cqd, C_o, "C qdot", q)
+        M_file, *_ = _terms(model, _values(eq, parsed, q, qd))
+        assert np.abs(M_file - M).max() > 1e-3 * np.abs(M).max()     # the change shows
 
 
 def test_document_states_the_slew(printed):

@@ -47,7 +47,10 @@ def plane_frame(c, s) -> ca.SX:
 def tensor(body, inertia) -> ca.SX | np.ndarray:
     """The inertia tensor (3, 3) of a link or dyad body in its frame: the file's tensor with
     I_zz = ``inertia`` (the planar moment: a number or an SX parameter), or diag(0, 0, I)
-    (also for ``body`` None: a point mass such as the payload)."""
+    (also for ``body`` None: a point mass such as the payload); ``inertia`` a (3, 3) SX:
+    that tensor itself (the printed equations' symbols)."""
+    if isinstance(inertia, ca.SX) and inertia.shape == (3, 3):
+        return inertia
     base = (np.zeros((3, 3)) if body is None or body.tensor is None
             else np.array(body.tensor, float))
     T = ca.SX(ca.DM(base))

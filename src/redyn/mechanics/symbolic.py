@@ -137,7 +137,10 @@ def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params,
     if carriage:
         mass, inertia = params[mech.slew.carriage][:2]
         I_U = ca.SX(ca.DM(mech.slew.body.inertia))
-        I_U[2, 2] = inertia
+        if isinstance(inertia, ca.SX) and inertia.shape == (3, 3):
+            I_U = inertia              # a symbolic tensor (the printed equations)
+        else:
+            I_U[2, 2] = inertia
         bodies.append(plane.carriage_body(mass, I_U))
     return module_dynamics(bodies, gravity)
 
@@ -206,7 +209,9 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
 
     bodies: {body name: (mass kg, inertia kg m²[, com])} overriding
     ``body_parameters(mech)``, numbers or SX symbols (com: (2,) m in the engine's frame of
-    a link or dyad body, a distance m along the axis for a cylinder part); gravity: g
+    a link or dyad body, a distance m along the axis for a cylinder part; on a slewing
+    machine the inertia of a link, dyad body or the carriage may be a (3, 3) SX tensor in
+    its frame, replacing the file's); gravity: g
     (m/s², number or SX), default ``mech.gravity``; printable: dyad bodies turned by their
     angles (``Placement``), for printing; payload: (body, mass kg, inertia kg m² about its
     com, com (2,) m in the engine's frame), default the file's ``[payload]``.

@@ -29,7 +29,12 @@ from redyn.export.latex.definitions import Definition, Section
 from redyn.export.latex.dyads import dyad_notation, dyad_section
 from redyn.export.latex.intermediates import name_intermediates
 from redyn.export.latex.printer import LATEX_DIGITS, Piece, Printer, Style, latex_name, tex_escape
-from redyn.export.latex.slew import carriage_section, carried_coordinates, swing_notation
+from redyn.export.latex.slew import (
+    carriage_section,
+    carried_coordinates,
+    swing_notation,
+    tensor_symbols,
+)
 from redyn.mechanics.model import Model
 from redyn.mechanics.modules import ModuleDynamics
 from redyn.mechanics.reduced import ModuleTerms, merge
@@ -106,6 +111,8 @@ class ExplicitEquations:
         numbers = body_parameters(mech)
         bodies = {name: (ca.SX.sym(f"m_{j}"), ca.SX.sym(f"I_{j}"))
                   for j, name in enumerate(numbers, start=1)}
+        # a slewing machine's full tensors: I_j,ab symbols beside I_j = I_j,zz
+        tensors = tensor_symbols(mech, bodies) if mech.slew is not None else {}
         g = ca.SX.sym("g")
         s = build(mech, bodies, g, printable=True)     # dyad bodies turned by their φ_r
         coords = model.coordinate_names
@@ -116,7 +123,10 @@ class ExplicitEquations:
         for j, (name, (mass, inertia)) in enumerate(numbers.items(), start=1):
             m_j, I_j = bodies[name]
             self._parameter(m_j, f"m_{j}", f"m_{{{j}}}", mass, "kg", name)
-            self._parameter(I_j, f"I_{j}", f"I_{{{j}}}", inertia, "kg m^2", name)
+            self._parameter(I_j if I_j.numel() == 1 else I_j[2, 2], f"I_{j}", f"I_{{{j}}}",
+                            inertia, "kg m^2", name)
+            for sx, id, latex, value in tensors.get(name, ()):
+                self._parameter(sx, id, latex, value, "kg m^2", name)
         self._parameter(g, "g", "g", mech.gravity, "m/s^2", "gravity")
 
         # Cylinder lengths and angles: named quantities d_k, ϑ_k with their definitions.
@@ -376,7 +386,7 @@ class ExplicitEquations:
         return self._print(definition, self.printer.poly, style)
 
 
-_RESERVED = re.compile(r"(e|pi|t|g|(m|I|d|vartheta|varphi|Ey|Ez|Ay|Az|By|Bz|c|h|lambda|cosalpha|sinalpha|rho)_\d+|(D|HC|J|H|qd|eta|beta|M|Cqd|G)\d*_\d+)$")
+_RESERVED = re.compile(r"(e|pi|t|g|(m|I|Ixx|Iyy|Ixy|Ixz|Iyz|d|vartheta|varphi|Ey|Ez|Ay|Az|By|Bz|c|h|lambda|cosalpha|sinalpha|rho)_\d+|(D|HC|J|H|qd|eta|beta|M|Cqd|G)\d*_\d+)$")
 
 
 def _ident(name: str) -> str:

@@ -54,10 +54,42 @@ def swing_notation(self, notation: Section, s) -> None:
         f"written in $U$, where $M$ and $C\\dot q$ do not depend on ${psi}$, with gravity "
         f"$-g$ along the base frame's $Z$, {gravity}. The swing drive "
         f"{tex_escape(sl.drive)} acts by its torque about $k$ on $d_{{{k}}} = {psi}$ "
-        f"($J = e_{{{psi}}}$, $H = 0$). The 3-D inertia enters as numbers: the products and "
-        f"in-plane moments of each body's tensor (kg m$^2$, body frame with $z = n$) and "
-        f"the lateral centres of mass; $I_j$ is the moment about $n$ (the planar one) and, "
-        f"for the carriage, about its own $z$ axis.")
+        f"($J = e_{{{psi}}}$, $H = 0$). A body with a full inertia tensor (kg m$^2$, about "
+        f"its centre of mass in its frame: $x$, $y$ in the plane, $z = n$; the carriage's "
+        f"in $U$) has the parameters $I_{{j,ab}}$, its entries that are not zero in the "
+        f"file, and $I_j = I_{{j,zz}}$; a cylinder's barrel and rod have "
+        f"$\\mathrm{{diag}}(I_{{axial}}, I_j, I_j)$. The lateral centres of mass and the "
+        f"axial moments enter as numbers.")
+
+
+_ENTRIES = ((0, 0, "xx"), (1, 1, "yy"), (0, 1, "xy"), (0, 2, "xz"), (1, 2, "yz"))
+
+
+def tensor_symbols(mech, bodies: dict) -> dict:
+    """The full tensors of a slewing machine's links, dyad bodies and carriage as symbols:
+    ``bodies`` ({name: (m_j, I_j)}, numbered) gets (m_j, T_j) with T_j (3, 3) SX, I_j at
+    zz and a symbol I_j,ab for each entry not zero in the file; returns {name: [(SX, id,
+    LaTeX, value kg m²)]} of those symbols."""
+    import casadi as ca
+
+    files = {name: link.body.tensor for name, link in mech.links.items()}
+    files.update({b.name: b.body.tensor for dyad in mech.dyads for b in dyad.bodies})
+    files[mech.slew.carriage] = mech.slew.body.inertia
+    out = {}
+    for j, (name, (m_j, I_j)) in enumerate(bodies.items(), start=1):
+        T = files.get(name)
+        if T is None:
+            continue
+        T = np.asarray(T, float)
+        S, out[name] = ca.SX.zeros(3, 3), []
+        S[2, 2] = I_j
+        for a, b, ab in _ENTRIES:
+            if T[a, b] != 0:
+                x = ca.SX.sym(f"I{ab}_{j}")
+                S[a, b] = S[b, a] = x
+                out[name].append((x, f"I{ab}_{j}", f"I_{{{j},{ab}}}", float(T[a, b])))
+        bodies[name] = (m_j, S)
+    return out
 
 
 def carried_coordinates(self, i: int, mod, intro: str, coords_i: list) -> tuple[str, list]:
