@@ -230,7 +230,7 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
     place = Placement(mech, q, printable)
     tree = place.tree
-    # the dynamics of a slewing machine in its carriage frame (no ψ but in gravity)
+    # the dynamics of a slewing machine in its front plane's frame at O (no ψ but in gravity)
     plane = SlewPlane(mech.slew, q, carriage_frame=True) if mech.slew is not None else None
     if plane is not None:
         gravity = plane.gravity(gravity)
