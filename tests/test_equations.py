@@ -41,7 +41,8 @@ MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "
           "loader_crane", "slewing_excavator"]
 TOL = 1e-9
 N_STATES = 12
-HEAVY_MATHTEXT = ("loader_crane",)
+HEAVY_MATHTEXT = ("loader_crane", "slewing_excavator")   # the latter: a sample, in
+#                                                       test_equations_slewing.py
 
 
 @pytest.fixture(scope="module", params=MODELS)

@@ -20,7 +20,8 @@ from oracle_spatial import slewing_excavator
 from test_slewing import _states
 
 import redyn
-from redyn.export.latex import equations_latex, explicit_equations
+from redyn.export.latex import Style, equations_latex, explicit_equations
+from redyn.export.latex import split_lines as _lines
 from redyn.expr import parse
 
 TOL = 1e-9
@@ -141,3 +142,24 @@ def test_document_states_the_slew(printed):
     assert r"the module coordinates are $[\psi, q_{2}]$" in tex
     assert r"Swing drive \texttt{swing}: hydraulic motor" in tex
     assert "Cylinder \\texttt{swing}" not in tex
+
+
+def test_new_terms_are_valid_mathtext(printed):
+    """The formulas with the slewing machine's own terms parse with matplotlib's mathtext:
+    the swing inertia and couplings in the tensor parameters (row ψ of D_1), the swing
+    drive's d_1 = ψ, a carried cylinder module's D_2 and the merged row ψ (the whole
+    document's 160 000 characters are the planar printer's, checked in test_equations)."""
+    from matplotlib.mathtext import MathTextParser
+
+    _, eq, _ = printed
+    parser = MathTextParser("path")
+    chosen = {"d_1", "D1_11", "D1_12", "D1_13", "D2_11", "M_11", "M_12", "Cqd_1", "G_1"}
+    found = set()
+    for d in eq.definitions():
+        if d.id in chosen:
+            found.add(d.id)
+            for line in _lines(eq.pieces(d, "mathtext"), Style("mathtext"), 170):
+                parser.parse(f"${d.latex} = {line}$")
+    assert found == chosen
+    for id in eq.parameters:
+        parser.parse(f"${eq.alg.atoms[id].latex}$")
