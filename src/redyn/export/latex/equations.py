@@ -24,17 +24,13 @@ import re
 import casadi as ca
 import numpy as np
 
+from redyn.errors import InputError
 from redyn.export.latex.algebra import Algebra, Evaluator, Normalizer
 from redyn.export.latex.definitions import Definition, Section
 from redyn.export.latex.dyads import dyad_notation, dyad_section
 from redyn.export.latex.intermediates import name_intermediates
 from redyn.export.latex.printer import LATEX_DIGITS, Piece, Printer, Style, latex_name, tex_escape
-from redyn.export.latex.slew import (
-    carriage_section,
-    carried_coordinates,
-    swing_notation,
-    tensor_symbols,
-)
+from redyn.export.latex.slew import carried_coordinates, swing_notation, tensor_symbols
 from redyn.mechanics.model import Model
 from redyn.mechanics.modules import ModuleDynamics
 from redyn.mechanics.reduced import ModuleTerms, merge
@@ -160,18 +156,19 @@ class ExplicitEquations:
             self._own.name(cl.u[2], self.alg.trig("s", vartheta))
 
         printed = []
-        for i, term in enumerate(s.modules, start=1):
-            if i > len(mech.modules):      # a slewing front without explicit links: the
-                mod = None                 # engine's module of the carriage alone, in q
-                sec, coords_i = carriage_section(self, i)
-            else:
-                mod = mech.modules[i - 1]
-                sec, coords_i = self._module_section(i, mod)
-            if mech.slew is not None and mod is not None:   # chains start with the slew
+        if len(s.modules) != len(mech.modules):
+            raise InputError(
+                f"the printed equations of '{mech.name}' need a module of explicit links: "
+                f"its front has none, and the engine's module of the carriage "
+                f"'{mech.slew.carriage}' alone is not printed; codegen, MJCF and simulate "
+                "do support it")
+        for i, (mod, term) in enumerate(zip(mech.modules, s.modules), start=1):
+            sec, coords_i = self._module_section(i, mod)
+            if mech.slew is not None:      # the chains start with the slew joint
                 sec.intro, coords_i = carried_coordinates(self, i, mod, sec.intro, coords_i)
             self.sections.append(sec)
             printed.append((coords_i, self._module_equations(sec, i, term,
-                                                             share=mod is not None and mod.kind == "dyad")))
+                                                             share=mod.kind == "dyad")))
         self._merged(printed, s.qdot)
 
     def _module_section(self, i: int, mod) -> tuple[Section, list]:

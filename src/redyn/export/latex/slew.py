@@ -105,14 +105,3 @@ def carried_coordinates(self, i: int, mod, intro: str, coords_i: list) -> tuple[
             f"coordinates are $[{psi}, q_{{{i}}}]$, $J_{{{i}}}$ gains the first row "
             f"$e_{{{psi}}}$ and $H_{{{i}}}$ a first entry $0$."), [None] + coords_i
 
-
-def carriage_section(self, i: int) -> tuple[Section, list]:
-    """The section of the engine's module of the carriage alone (a slewing front whose
-    links are all closed by cylinders or dyads): explicit in q, J_i = I, H_i = 0."""
-    sl = self.model.mechanism.slew
-    psi = latex_name(self.model.coordinate_names[sl.coordinate])
-    text = (f"The carriage ({tex_escape(sl.carriage)}) turning about the slew axis $k$ by "
-            f"${psi}$, its tensor $R_k I_U R_k^T$: explicit in $q$, $q_{{{i}}} = q$, "
-            f"$J_{{{i}}} = I$, $H_{{{i}}} = 0$.")
-    return (Section(f"Module {sl.carriage}: the carriage", text, kind="module"),
-            [latex_name(c) for c in self.model.coordinate_names])
