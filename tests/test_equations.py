@@ -179,6 +179,9 @@ def test_latex_document_has_one_section_per_module(setup):
     assert tex.count("{") == tex.count("}")
     assert tex.count("\\left") == tex.count("\\right")
     assert tex.count("\\begin{align*}") == tex.count("\\end{align*}")
+    # No screen-long rows: formulas break into lines, zero entries come a dozen a line.
+    rows = [line for line in tex.splitlines() if line.startswith("  ")]
+    assert max(map(len, rows)) <= 300, max(rows, key=len)[:120]
     # Numbers are rounded to 6 significant digits in the printout.
     body = tex[tex.index(r"\section{Module"):]
     for number in re.findall(r"(?<![\w{])\d+\.\d+", body):
