@@ -32,8 +32,8 @@ import numpy as np
 from redyn.control.circuit import valve_numbers
 from redyn.control.controllers import CONTROLLERS, MEASURED, REFERENCE
 from redyn.control.feedforward import feedforward
+from redyn.control.prepared import reference_key, remembered, sampled_reference
 from redyn.control.result import ClosedLoopResult
-from redyn.control.trajectory import check_trajectory, trajectory
 from redyn.control.trim import trim
 from redyn.control.tuning import BANDWIDTH_FRACTION, FEEDFORWARD_FRACTION, tune
 from redyn.errors import InputError, SimulationError
@@ -92,22 +92,16 @@ class _Loop:
         key = ("start", np.asarray(d0, float).tobytes(), np.asarray(dd0, float).tobytes(),
                np.asarray(p, float).tobytes(),
                file_state.z.tobytes() if isinstance(file_state, InitialState) else str(file_state))
-        if key not in self.tunings:
-            if len(self.tunings) > 64:
-                self.tunings.clear()
-            self.tunings[key] = _start(self.system, file_state, d0, dd0, p)
-        z0, u0, how = self.tunings[key]
+        z0, u0, how = remembered(self.tunings, key, self.system,
+                                 lambda: _start(self.system, file_state, d0, dd0, p))
         return z0.copy(), None if u0 is None else u0.copy(), how
 
     def tuning(self, z0, u0, p, T: float, fraction: float):
         """``tune`` at the start, remembered for a repeated run from the same start."""
         key = (np.asarray(z0, float).tobytes(), np.asarray(u0, float).tobytes(),
                np.asarray(p, float).tobytes(), T, fraction)
-        if key not in self.tunings:
-            if len(self.tunings) > 64:
-                self.tunings.clear()
-            self.tunings[key] = tune(self.system, z0, u0, p, T, fraction)
-        return self.tunings[key]
+        return remembered(self.tunings, key, self.system,
+                          lambda: tune(self.system, z0, u0, p, T, fraction))
 
     def compiled_loop(self, ctrl, n_law: int):
         """The plant's SampledLoop with ``ctrl``'s law compiled in, remembered per
@@ -184,7 +178,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         plant = reuse.plant(model, None, options)
     system, m = plant.system, model.n_act
     loop = _LOOPS.get(plant) or _LOOPS.setdefault(plant, _Loop(plant))
-    p = system.parameter_vector(parameters)
+    p = (remembered(loop.tunings, ("nominal",), model, system.parameter_vector).copy()
+         if parameters is None else system.parameter_vector(parameters))
     pars = dict(zip(system.parameter_names, p))
     ctrl = CONTROLLERS[controller]() if isinstance(controller, str) and controller in CONTROLLERS \
         else controller
@@ -203,7 +198,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     file_state = given
     if file_state is None and exp is not None:
         try:
-            file_state = initial_state(system, p)
+            file_state = remembered(loop.tunings, ("file state", p.tobytes()), model,
+                                    lambda: initial_state(system, p))
         except InputError as exc:
             if reference is None:
                 raise
@@ -211,21 +207,23 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     if reference is None:
         reference = {a: float(v) for a, v in zip(model.actuator_names,
                                                  _lengths(system, file_state.z, p))}
-    traj = trajectory(model, reference)
-    d_ref, dd_ref, _, _ = traj.evaluate(t_k)
-    check_trajectory(model, t_k, d_ref, every=max(1, round(0.01 / T)))
+    ref_key = reference_key(reference)       # (a repeated run prepares nothing: prepared.py)
+    traj, d_ref, dd_ref = remembered(loop.tunings, ref_key and ("reference", ref_key, N, T),
+                                     model, lambda: sampled_reference(model, reference, t_k, T))
     u_ff = np.zeros((N + 1, m))
-    ff = None
     if (ctrl.uses_feedforward if builtin else with_feedforward):
-        ff = feedforward(model, traj, t_k[:-1] + T / 2, parameters=parameters, system=system)
-        u_ff[:-1] = ff.u
-        u_ff[-1] = ff.u[-1]
+        u_ff[:-1] = remembered(
+            loop.tunings, ref_key and ("feedforward", ref_key, N, T, p.tobytes()), model,
+            lambda: feedforward(model, traj, t_k[:-1] + T / 2, parameters=parameters,
+                                system=system).u)
+        u_ff[-1] = u_ff[-2]
     if given is not None:
         z0, u0, how = given.z, None, given.how
     else:
         z0, u0, how = loop.start(file_state, d_ref[0], dd_ref[0], p)
     if builtin and u0 is None:          # (the integrators start at the trimmed input)
-        u0 = trim_or_closed(system, z0, p)
+        u0 = remembered(loop.tunings, ("trim", z0.tobytes(), p.tobytes()), model,
+                        lambda: trim_or_closed(system, z0, p)).copy()
     tuning = None
     if builtin and ctrl.needs_tuning:
         tuning = loop.tuning(z0, u0, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
@@ -236,12 +234,15 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     rng = np.random.default_rng(seed)
     noise_std = _per_signal(noise, m, "noise")
     quant = _per_signal(quantization, m, "quantization")
-    R = np.column_stack([d_ref, dd_ref, u_ff, rng.standard_normal((N + 1, 4 * m)) * noise_std])
+    R = np.column_stack([d_ref, dd_ref, u_ff, rng.standard_normal((N + 1, 4 * m)) * noise_std
+                         if np.any(noise_std) else np.zeros((N + 1, 4 * m))])
     x0 = z0 / plant.scale
     atol = rtol if atol is None else atol
     start = time.perf_counter()
     if builtin:       # the valve gain and deadband of every valve kind, by the same names
-        cp_law = ctrl.parameters(m, {**pars, **valve_numbers(system, p)},
+        numbers = remembered(loop.tunings, ("valve numbers", p.tobytes()), model,
+                             lambda: valve_numbers(system, p))
+        cp_law = ctrl.parameters(m, {**pars, **numbers},
                                  system.actuator_names, T)
         sampled = loop.compiled_loop(ctrl, len(cp_law))
         prepared = time.perf_counter()
