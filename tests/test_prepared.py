@@ -92,3 +92,10 @@ def test_a_table_is_read_again_and_a_bad_reference_still_refused(forging, tmp_pa
     for _ in range(2):                       # (a refusal is not remembered as a success)
         with pytest.raises(InputError, match="leaves its stroke"):
             simulate_closed_loop(forging, PI, 1e-3, {"lift": "1.30 - 0.2*t"}, duration=3.0)
+
+
+def test_what_make_shares_stays_writeable():
+    shared = np.zeros(3)
+    kept = remembered({}, ("k",), None, lambda: (shared, 1.0))
+    shared[0] = 1.0                          # its owner can still write it
+    assert kept[0][0] == 0.0 and not kept[0].flags.writeable

@@ -48,10 +48,12 @@ def reference_key(reference) -> tuple | None:
 
 
 def frozen(x):
-    """x with every NumPy array in it (a tuple's items) made read-only."""
+    """x with every NumPy array in it (a tuple's items) a read-only copy (an array that
+    make() shares with its other users stays theirs, writeable)."""
     if isinstance(x, tuple):
         return tuple(frozen(v) for v in x)
     if isinstance(x, np.ndarray):
+        x = x.copy()
         x.setflags(write=False)
     return x
 
