@@ -245,23 +245,24 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         cp_law = ctrl.parameters(m, {**pars, **numbers},
                                  system.actuator_names, T)
         sampled = loop.compiled_loop(ctrl, len(cp_law))
-        prepared = time.perf_counter()
+        prepared, prepared_cpu = time.perf_counter(), time.process_time()
         xc0 = bumpless(cp_law, m, u0)
         status, X, U, _, stats = sampled.run(x0, p, R[:-1], np.concatenate([quant, cp_law]),
                                              xc0, 0.0, T, rtol, atol, MAX_STEPS)
         message = "" if status == "ok" else (
             f"{status} at t = {len(X) * T:.6g} s (period {len(X)} from 0)")
     else:
-        prepared = time.perf_counter()
+        prepared, prepared_cpu = time.perf_counter(), time.process_time()
         status, X, U, stats, message = _python_loop(loop, plant.sampled_loop(), ctrl, x0, p, R,
                                                     noise_std, quant, T, N, rtol, atol)
-    wall = time.perf_counter() - prepared
+    wall, cpu = time.perf_counter() - prepared, time.process_time() - prepared_cpu
     k_done = len(X)
     Z = np.vstack([z0, X * plant.scale])
     U = _held(U, k_done, m)
-    idx = np.unique(np.r_[np.arange(0, k_done + 1, every), k_done])
+    idx = np.arange(0, k_done + 1, every)        # (and the last period done)
+    idx = idx if idx[-1] == k_done else np.r_[idx, k_done]
     stats = {"method": "bdf", "rtol": rtol, "atol": atol, "fallbacks": (),
-             "wall_seconds": wall, "prepare_seconds": prepared - start,
+             "wall_seconds": wall, "cpu_seconds": cpu, "prepare_seconds": prepared - start,
              "control_period": T, "controller": getattr(ctrl, "name", "python"),
              "compiled_controller": builtin, "initial_state": how,
              "tuning": tuning.describe() if tuning is not None else "", **stats}
