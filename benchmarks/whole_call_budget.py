@@ -2,7 +2,7 @@
 (self-tuned, fixed kp 1000 V/m, ki 500 V/(m s)) on ``bench_whole_call``'s references, 12 s
 at 1 kHz.
 
-    .venv/bin/python benchmarks/whole_call_budget.py [--quick]
+    .venv/bin/python benchmarks/whole_call_budget.py [--quick] [--gains]
 
 First the budget of the call: its CPU time, the C loop's (the kernel) and the rest (the
 preparation and the result's series), the integrator's counters (f evaluations, steps,
@@ -15,6 +15,8 @@ episodes (entries into a valve's limit). Last, why the self-tuned PI saturates: 
 cylinder moving alone at the reference's peak speed out and back (trimmed), the damping
 ratio of its oil-column mode and the growth rate of the loop closed by the tuned kp
 there (linearized; > 0: the loop is unstable in that motion and ends in a limit cycle).
+--gains: the forging manipulator's trade-off between the PI's gains (the tuned ratio
+ki/kp), the integrator's work and the tracking of ``redyn control-demo``'s reference.
 """
 
 from __future__ import annotations
@@ -133,8 +135,37 @@ def in_motion(model, ref):
     return rows
 
 
+def trade_off() -> list[tuple]:
+    """Rows (kp lift, kp horizontal, f evals/period, valve at limit, max/RMS error per
+    cylinder) of PIs on the forging manipulator's demonstration, 12 s."""
+    from redyn.control.demo import DEMANDING
+    model = redyn.load_model("forging_manipulator")
+    tuned = redyn.simulate(model, controller="pi", control_period=1e-3, reference=DEMANDING,
+                           duration=0.01).stats["tuning"]
+    kp, ki = ([float(x) for x in tuned.split(f"{k} = [")[1].split("]")[0].split(",")]
+              for k in ("kp", "ki"))
+    ratio = ki[0] / kp[0]
+    rows = []
+    for gains in (kp, (1600.0, kp[1]), (1000.0, kp[1]), (1000.0, 1000.0), (800.0, 800.0),
+                  (600.0, 600.0)):
+        c = PIController(kp=list(gains), ki=[g * ratio for g in gains])
+        r = redyn.simulate(model, controller=c, control_period=1e-3, reference=DEMANDING,
+                           duration=12.0)
+        errors = [f"{e['max'] * 1e3:.2f} / {e['rms'] * 1e3:.2f}" for e in r.tracking().values()]
+        rows.append((f"{gains[0]:.0f}", f"{gains[1]:.0f}", f"{r.stats['nfev'] / 12e3:.2f}",
+                     f"{100 * saturated(model, r):.0f} %", *errors))
+    return rows
+
+
 def main(argv=None) -> int:
-    quick = "--quick" in (sys.argv[1:] if argv is None else argv)
+    argv = sys.argv[1:] if argv is None else argv
+    quick = "--quick" in argv
+    if "--gains" in argv:
+        print("PI gains on the forging manipulator's demonstration (ki/kp as tuned), 12 s:")
+        print(table(trade_off(), ("kp lift (V/m)", "kp horizontal (V/m)", "f evals/period",
+                                  "valve at limit", "lift max / RMS (mm)",
+                                  "horizontal max / RMS (mm)")))
+        return 0
     duration, repeat = (4.0, 2) if quick else (12.0, 3)
     rows, kinds_rows, kinds = [], [], ()
     for name in ("forging_manipulator", "excavator"):
