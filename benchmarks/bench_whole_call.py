@@ -94,14 +94,23 @@ def timed(model, ctrl, ref, duration, repeat):
     return statistics.median(cpu), statistics.median(wall), statistics.median(loop), r
 
 
-def saturated(model, r) -> float:
-    """The fraction of r's samples with some valve input at its full opening."""
+def full_opening(model) -> np.ndarray:
+    """u_max (m,) V: each valve's input at its full opening (nominal parameters)."""
     from redyn.control.circuit import valve_numbers
     from redyn.plant.system import HydraulicSystem
     system = HydraulicSystem(model)
     nums = valve_numbers(system, system.parameter_vector())
-    u_max = np.array([1 / nums[f"{a}.valve_gain"] for a in model.actuator_names])
-    return float(np.mean(np.any(np.abs(r.u) >= u_max * (1 - 1e-9), axis=1)))
+    return np.array([1 / nums[f"{a}.valve_gain"] for a in model.actuator_names])
+
+
+def at_limit(model, u) -> np.ndarray:
+    """(N, m) bool: the inputs u (N, m) V at their valve's full opening."""
+    return np.abs(u) >= full_opening(model) * (1 - 1e-9)
+
+
+def saturated(model, r) -> float:
+    """The fraction of r's samples with some valve input at its full opening."""
+    return float(np.mean(np.any(at_limit(model, r.u), axis=1)))
 
 
 def main(argv=None) -> int:

@@ -30,11 +30,11 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).parent))
 from _timing import table
+from bench_whole_call import at_limit as valve_at_limit
 from bench_whole_call import reference, saturated
 
 import redyn
 from redyn.control import PIController
-from redyn.control.circuit import valve_numbers
 from redyn.control.closed_loop import MAX_STEPS
 from redyn.plant import reuse
 
@@ -80,11 +80,8 @@ def budget(model, ctrl, ref, duration, repeat):
     full = simulate(output_period=1e-3)
     nfev, info = replay(model, full)
     assert info["nfev"] == full.stats["nfev"], "the replay is not the C loop's integration"
-    system = reuse.plant(model, None, None).system
-    nums = valve_numbers(system, system.parameter_vector())
-    u_max = np.array([1 / nums[f"{a}.valve_gain"] for a in model.actuator_names])
     u = full.u[:-1]
-    at_limit = np.abs(u) >= u_max * (1 - 1e-9)
+    at_limit = valve_at_limit(model, u)
     pressures = [k for k, n in enumerate(full.state_names) if n.startswith("p_")]
     low = full.z[1:, pressures].min(axis=1) < CAVITATING      # (at the period's end)
     still = np.r_[False, np.all(np.diff(u, axis=0) == 0, axis=1)]
@@ -98,6 +95,12 @@ def budget(model, ctrl, ref, duration, repeat):
     return head, (episodes, *cells), tuple(kinds)
 
 
+def tuned(r, gain: str) -> list[float]:
+    """The self-tuned gain ("kp" or "ki", one per cylinder) of a run, from its
+    stats["tuning"]."""
+    return [float(x) for x in r.stats["tuning"].split(f"{gain} = [")[1].split("]")[0].split(",")]
+
+
 def in_motion(model, ref):
     """Rows (cylinder, ḋ m/s, mode Hz, damping ratio, kp V/m, closed-loop growth 1/s) of
     the tuned PI's loop linearized about steady motions at ± the reference's peak speed."""
@@ -106,8 +109,7 @@ def in_motion(model, ref):
     from redyn.control.trim import trim
     r = redyn.simulate(model, controller="pi", control_period=1e-3, reference=ref,
                        duration=0.01)
-    kp = np.array([float(x) for x in r.stats["tuning"].split("kp = [")[1].split("]")[0]
-                   .split(",")])
+    kp = np.array(tuned(r, "kp"))
     system = reuse.plant(model, None, None).system
     p, names, m = system.parameter_vector(), system.state_names(), model.n_act
     if system.coordinates != "actuator":
@@ -140,10 +142,9 @@ def trade_off() -> list[tuple]:
     cylinder) of PIs on the forging manipulator's demonstration, 12 s."""
     from redyn.control.demo import DEMANDING
     model = redyn.load_model("forging_manipulator")
-    tuned = redyn.simulate(model, controller="pi", control_period=1e-3, reference=DEMANDING,
-                           duration=0.01).stats["tuning"]
-    kp, ki = ([float(x) for x in tuned.split(f"{k} = [")[1].split("]")[0].split(",")]
-              for k in ("kp", "ki"))
+    r = redyn.simulate(model, controller="pi", control_period=1e-3, reference=DEMANDING,
+                       duration=0.01)
+    kp, ki = tuned(r, "kp"), tuned(r, "ki")
     ratio = ki[0] / kp[0]
     rows = []
     for gains in (kp, (1600.0, kp[1]), (1000.0, kp[1]), (1000.0, 1000.0), (800.0, 800.0),
