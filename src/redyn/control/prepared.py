@@ -5,7 +5,8 @@ A closed loop's whole call was ~1.5x its C loop on the forging manipulator (12 s
 evaluating it on the samples and checking it against the strokes and singular
 configurations (8 ms), the feedforward march (model-based, 40 ms), the valve numbers
 (3 ms), the file's initial state (2 ms), the nominal parameters (1.6 ms). Each depends
-only on the model, the reference, the samples and the parameter vector, so a run with the same ones reuses them:
+only on the model, the reference, the samples and the parameter vector, so a run with
+the same ones reuses them:
 
 * ``reference_key``: a key of a reference made of numbers and expressions (a table reads
   a file, which may change between runs: never remembered);
