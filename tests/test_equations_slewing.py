@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from oracle_spatial import slewing_excavator
+from oracle_spatial import SlewingExcavator, slewing_excavator
 from test_slewing import _states
 
 import redyn
@@ -113,7 +113,7 @@ def test_printed_tensor_parameters_are_the_oracle_s(printed):
     entry of the front's links and the carriage changed (by up to 20 %, still a rigid
     body's), the printed M, C q̇ at those values are the oracle's with those tensors."""
     model, eq, parsed = printed
-    oracle = slewing_excavator()
+    oracle = SlewingExcavator()          # its own: slewing_excavator() is shared (cached)
     rng = np.random.default_rng(8)
     new, seen = {}, set()
     for id, (value, _, body) in eq.parameters.items():
