@@ -1,6 +1,6 @@
-"""Inertial parameters (mechanics/inertial.py) on a slewing machine: the planar ones as
-entries of p on its 3-D bodies (lateral coms and full tensors kept as the file's numbers),
-the payload in 3-D, the regressor refused by name."""
+"""Inertial parameters (mechanics/inertial.py, inertial_spatial.py) on a slewing machine:
+the planar ones and the 3-D ones (lateral coms, full tensors, the carriage, inertia_axial)
+as entries of p, the payload in 3-D (the regressor: tests/test_slewing_regressor.py)."""
 
 from __future__ import annotations
 
@@ -44,12 +44,16 @@ def _terms(mech, values):
     return ca.Function("t", [s.q, s.qdot], [s.M, s.Cqd, s.G])
 
 
-def test_parameters_are_the_planar_ones(model):
-    names = set(inertial_parameters(model.mechanism))
+def test_parameters_include_the_3d_fields(model):
+    values = inertial_parameters(model.mechanism)
     assert {"links.boom.mass", "links.boom.com_x", "links.boom.com_y", "links.boom.inertia",
-            "links.rocker.mass", "boom.rod.com"} <= names
-    assert not any(n.startswith(("links.carriage.", "swing.")) for n in names)
-    assert inertial_parameters(model.mechanism)["links.boom.inertia"] == 5200.0
+            "links.rocker.mass", "boom.rod.com", "links.boom.com_z", "links.boom.inertia_xy",
+            "links.carriage.mass", "links.carriage.inertia_xz", "boom.rod.inertia_axial"
+            } <= set(values)
+    assert not any(n.startswith("swing.") for n in values)
+    assert values["links.boom.inertia"] == 5200.0 and values["links.boom.com_z"] == 0.03
+    assert values["links.carriage.inertia_xy"] == -900.0
+    assert values["links.carriage.com_y"] == 0.10 and values["arm.barrel.inertia_axial"] == 1.4
 
 
 def test_parameters_at_the_file_values_and_changed_equal_the_file(model, tmp_path):
@@ -95,11 +99,6 @@ def test_payload_in_3d(model, tmp_path):
     assert np.allclose(np.array(f(q, qd)[0], float), M0, rtol=1e-12, atol=1e-9)
 
 
-def test_regressor_refused_by_name(model):
-    with pytest.raises(InputError, match="slewing base.*not linear in the planar"):
-        model.regressor(*_state(model), np.zeros(model.n))
-
-
 def test_fmu_bad_arguments_listed_before_anything_is_written(model, tmp_path):
     """FMU export of a slewing machine (tests/test_fmu_slewing.py) refuses bad arguments
     in the one message that lists every one (main's rule), before anything is written;
@@ -129,13 +128,3 @@ def test_other_assemblies_and_from_actuator_with_a_reference(model):
         assert qo[0] == pytest.approx(0.7)
     got = model.from_actuator(d, np.zeros(model.n), reference=q)
     assert np.allclose(got[0], q, atol=1e-9)
-
-
-def test_weighing_refused_by_name_before_reading(tmp_path):
-    """redyn.weigh on a slewing machine: the regressor's refusal, before the record is read
-    (was an AttributeError of the swing drive's areas)."""
-    loaded = _variant(tmp_path, "payload", "[experiment]",
-                      '[payload]\nbody = "bucket"\npoint = "tip"\nmass = 500.0\n\n'
-                      "[experiment]")
-    with pytest.raises(InputError, match="weighing .*slewing base"):
-        redyn.weigh(loaded, tmp_path / "absent.csv")

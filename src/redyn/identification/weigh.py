@@ -35,7 +35,7 @@ from scipy.signal import savgol_coeffs, savgol_filter
 from redyn.errors import InputError, MeasurementError
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement, read_measurement
-from redyn.mechanics.inertial import PAYLOAD, inertial_parameters, planar_only
+from redyn.mechanics.inertial import PAYLOAD, inertial_parameters
 from redyn.mechanics.model import Model
 from redyn.plant.system import SystemOptions
 
@@ -233,7 +233,6 @@ def weigh(model: Model | str, record: Measurement | str | Path,
     com too (else it is the file's); window (s): of the derivative filter."""
     model = as_model(model)
     mech = model.mechanism
-    planar_only(mech, "weighing (on the regressor)")
     if mech.payload is None:
         raise InputError(f"model '{model.name}' declares no [payload]: say which body "
                          "carries it (docs/model-format.md)")

@@ -11,7 +11,7 @@ from redyn.mechanics.dyad import close_cylinder_on
 from redyn.mechanics.kinematics import X_AXIS, embed
 from redyn.mechanics.modules import BodyMotion, ModuleDynamics, module_dynamics
 from redyn.mechanics.placement import Placement
-from redyn.mechanics.plane import tensor
+from redyn.mechanics.plane import split_com, tensor
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)
 
@@ -48,17 +48,19 @@ def dyad_module(place: Placement, dyad, gravity, params, payload=None,
         entry = params[body.name]
         mass, inertia = entry[:2]
         carrier = place.carrier[body.name]
-        com = place.point(body.name, entry[2] if len(entry) > 2 else body.body.com)
-        loads = [(body.name, mass, inertia, com, body.body)]
+        c_pl, lateral = split_com(entry[2] if len(entry) > 2 else body.body.com,
+                                  body.body.lateral)
+        com = place.point(body.name, c_pl)
+        loads = [(body.name, mass, inertia, com, body.body, lateral)]
         if payload is not None and payload[0] == body.name:
             _, pm, pi, pc = payload
             if not _is_zero_payload(pm, pi):
-                loads.append(("payload", pm, pi, place.point(body.name, pc), None))
-        for name, m, inertia_c, c_pl, data in loads:
+                c_p, lat_p = split_com(pc, 0.0)
+                loads.append(("payload", pm, pi, place.point(body.name, c_p), None, lat_p))
+        for name, m, inertia_c, c_pl, data, lateral in loads:
             if plane is not None:
                 c, s = place.turn.get(body.name) or (ca.cos(place.angle[body.name]),
                                                      ca.sin(place.angle[body.name]))
-                lateral = 0.0 if data is None else data.lateral
                 bodies.append(plane.body(name, m, tensor(data, inertia_c),
                                          plane.planar(c_pl, lateral),
                                          plane.carried(carrier), c, s))

@@ -21,13 +21,10 @@ with c the com in the body's file frame (a cylinder part: c = (com, 0) along its
 from its pin, the rod's towards the barrel) and I_O = I_c + m |c|² the inertia about the
 frame's origin; the payload is a body of its own (a point mass: I_O = m |c|²).
 
-A slewing machine (``Mechanism.slew``, mechanics/plane.py) has the same parameters, the
-planar ones: mass, com in the plane and the inertia about the plane's normal of every
-link, dyad body and cylinder part, and the payload (a point in the plane). Its 3-D body
-data stay the model file's numbers: a body's lateral com offset and the other entries of
-its tensor, a cylinder part's inertia_axial, and the carriage's mass, com and tensor. Its
-dynamics are not linear in this π (the 3-D tensor about a frame's origin needs m c cᵀ
-entry by entry), so the regressor refuses slewing machines (``planar_only``).
+A slewing machine (``Mechanism.slew``, mechanics/plane.py) has every 3-D field too (the
+lateral com offsets, the full tensors, the carriage, a cylinder part's inertia_axial) and
+the spatial parametrization of ten numbers per body: mechanics/inertial_spatial.py, which
+the functions here hand a slewing machine to.
 """
 
 from __future__ import annotations
@@ -36,6 +33,8 @@ from typing import Mapping
 
 import numpy as np
 
+from redyn.mechanics import inertial_spatial as spatial
+from redyn.mechanics.inertial_bodies import body_of, frame_shift, rigid_bodies  # noqa: F401
 from redyn.mechanics.mechanism import Mechanism
 
 PAYLOAD = "payload"
@@ -43,55 +42,25 @@ LINK_FIELDS = ("mass", "com_x", "com_y", "inertia")
 PART_FIELDS = ("mass", "com", "inertia")
 PAYLOAD_FIELDS = ("mass", "com_x", "com_y")
 STANDARD = ("m", "mc_x", "mc_y", "I_O")
-UNITS = {"mass": "kg", "com": "m", "com_x": "m", "com_y": "m", "inertia": "kg m^2",
+UNITS = {"com_z": "m", "inertia_axial": "kg m^2", "mc_z": "kg m",
+         **{f"inertia_{k}": "kg m^2" for k in ("xx", "yy", "xy", "xz", "yz")},
+         **{f"I_{k}": "kg m^2" for k in ("xx", "yy", "zz", "xy", "xz", "yz")},
+         "mass": "kg", "com": "m", "com_x": "m", "com_y": "m", "inertia": "kg m^2",
          "m": "kg", "mc_x": "kg m", "mc_y": "kg m", "I_O": "kg m^2"}
-
-
-def rigid_bodies(mech: Mechanism) -> list[tuple[str, str]]:
-    """(engine body name, parameter prefix) of every body with mass properties: the
-    links, the dyad bodies, then "<cylinder>.barrel" and "<cylinder>.rod"."""
-    out = [(name, f"links.{name}") for name in mech.links]
-    out += [(b.name, f"links.{b.name}") for dy in mech.dyads for b in dy.bodies]
-    for name in mech.cylinders:
-        out += [(f"{name}.barrel", f"{name}.barrel"), (f"{name}.rod", f"{name}.rod")]
-    return out
-
-
-def planar_only(mech: Mechanism, what: str) -> None:
-    """Raise InputError naming ``what`` for a slewing machine (π is planar, see above)."""
-    if mech.slew is not None:
-        from redyn.errors import InputError
-        raise InputError(
-            f"{what} does not cover slewing machines yet: '{mech.name}' turns on a slewing "
-            f"base ('{mech.slew.carriage}'), whose 3-D dynamics are not linear in the planar "
-            "inertial parameters (4 per body: m, m c_x, m c_y, I_O) but in 10 per body (m, "
-            "m c, the full tensor); the inertial parameters themselves (masses, coms in the "
-            "plane, inertias about the normal) work as entries of p")
 
 
 def body_names(mech: Mechanism) -> list[str]:
     """The bodies of π in order (parameter prefixes), the payload last if declared."""
+    if mech.slew is not None:
+        return spatial.body_names(mech)
     return [p for _, p in rigid_bodies(mech)] + ([PAYLOAD] if mech.payload else [])
-
-
-def frame_shift(mech: Mechanism, body: str) -> np.ndarray:
-    """(2,) m: the file frame's com minus the engine's (explicit links are moved to their
-    joint, mechanics/assemble.py; dyad bodies keep the file's frame)."""
-    graph = getattr(mech, "graph", None)
-    if body in mech.links and graph is not None and body in graph.links:
-        return np.asarray(graph.links[body].body.com, float) - mech.links[body].body.com
-    return np.zeros(2)
-
-
-def _body(mech: Mechanism, name: str):
-    if name in mech.links:
-        return mech.links[name].body
-    return next(b.body for dy in mech.dyads for b in dy.bodies if b.name == name)
 
 
 def inertial_parameters(mech: Mechanism) -> dict[str, float]:
     """The inertial parameters by name with the model file's values (SI), in the order
     of the bodies (``rigid_bodies``), the payload's last."""
+    if mech.slew is not None:
+        return spatial.inertial_parameters(mech)
     out: dict[str, float] = {}
     for body, prefix in rigid_bodies(mech):
         if body.endswith((".barrel", ".rod")):
@@ -100,7 +69,7 @@ def inertial_parameters(mech: Mechanism) -> dict[str, float]:
             out.update({f"{prefix}.mass": b.mass, f"{prefix}.com": b.com,
                         f"{prefix}.inertia": b.inertia})
         else:
-            b = _body(mech, body)
+            b = body_of(mech, body)
             c = np.asarray(b.com, float) + frame_shift(mech, body)
             out.update({f"{prefix}.mass": b.mass, f"{prefix}.com_x": c[0],
                         f"{prefix}.com_y": c[1], f"{prefix}.inertia": b.inertia})
@@ -112,10 +81,10 @@ def inertial_parameters(mech: Mechanism) -> dict[str, float]:
 
 
 def is_inertial(name: str) -> bool:
-    """True for the name of an inertial parameter (of any machine)."""
+    """True for the name of an inertial parameter (of any machine, planar or slewing)."""
     head, _, kind = name.rpartition(".")
-    return (name.startswith(("links.", "payload.")) and kind in LINK_FIELDS) or (
-        head.endswith((".barrel", ".rod")) and kind in PART_FIELDS)
+    return (name.startswith(("links.", "payload.")) and kind in spatial.LINK_FIELDS) or (
+        head.endswith((".barrel", ".rod")) and kind in spatial.PART_FIELDS)
 
 
 def build_arguments(mech: Mechanism, values: Mapping[str, object]):
@@ -123,6 +92,8 @@ def build_arguments(mech: Mechanism, values: Mapping[str, object]):
     com (2,)) or None) for ``symbolic.build`` from inertial parameters by name (numbers or CasADi
     symbols; missing names keep the file's values). A link's com is turned to the
     engine's frame; a cylinder part's com is its distance along the axis."""
+    if mech.slew is not None:
+        return spatial.build_arguments(mech, values)
     v = {**inertial_parameters(mech), **values}
     bodies = {}
     for body, prefix in rigid_bodies(mech):
@@ -142,11 +113,15 @@ def build_arguments(mech: Mechanism, values: Mapping[str, object]):
 
 def standard_names(mech: Mechanism) -> list[str]:
     """Names of π: "links.boom.m", "links.boom.mc_x", "links.boom.mc_y", "links.boom.I_O", ..."""
+    if mech.slew is not None:
+        return spatial.standard_names(mech)
     return [f"{b}.{k}" for b in body_names(mech) for k in STANDARD]
 
 
 def standard_parameters(mech: Mechanism, values: Mapping[str, float] | None = None) -> np.ndarray:
     """π (4 per body) from inertial parameters by name (default: the file's values)."""
+    if mech.slew is not None:
+        return spatial.standard_parameters(mech, values)
     v = {**inertial_parameters(mech), **(values or {})}
     out = []
     for prefix in body_names(mech):

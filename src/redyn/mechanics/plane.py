@@ -44,15 +44,33 @@ def plane_frame(c, s) -> ca.SX:
     return ca.vertcat(ca.horzcat(0, 0, 1), ca.horzcat(c, -s, 0), ca.horzcat(s, c, 0))
 
 
+def is_tensor(x) -> bool:
+    """True for a 3 × 3 tensor (an array, DM or SX), False for a number or a symbol."""
+    return tuple(getattr(x, "shape", ())) == (3, 3)
+
+
 def tensor(body, inertia) -> ca.SX | np.ndarray:
-    """The inertia tensor (3, 3) of a link or dyad body in its frame: the file's tensor with
-    I_zz = ``inertia`` (the planar moment: a number or an SX parameter), or diag(0, 0, I)
-    (also for ``body`` None: a point mass such as the payload)."""
+    """The inertia tensor (3, 3) of a link or dyad body in its frame: ``inertia`` itself
+    when it is a tensor (the run-time 3-D parameters, mechanics/inertial_spatial.py), else
+    the file's tensor with I_zz = ``inertia`` (the planar moment: a number or an SX
+    parameter), or diag(0, 0, I) (also for ``body`` None: a point mass such as the
+    payload)."""
+    if is_tensor(inertia):
+        return ca.SX(inertia) if isinstance(inertia, (ca.SX, ca.DM)) else ca.SX(ca.DM(inertia))
     base = (np.zeros((3, 3)) if body is None or body.tensor is None
             else np.array(body.tensor, float))
     T = ca.SX(ca.DM(base))
     T[2, 2] = inertia
     return T
+
+
+def split_com(com, lateral) -> tuple:
+    """(planar com [x, y], lateral offset along n) of a com given as [x, y] (the offset
+    ``lateral``) or [x, y, z] (z the offset; numbers or SX)."""
+    n = com.shape[0] if isinstance(com, (ca.SX, ca.DM)) else len(com)
+    if n == 3:
+        return (com[0], com[1]), com[2]
+    return com, lateral
 
 
 class SlewPlane:
@@ -137,9 +155,11 @@ class SlewPlane:
         return BodyMotion(name, mass, ca.mtimes([Rb, I_body, Rb.T]),
                           bc.chain.influence(com3, bc.link))
 
-    def carriage_body(self, mass, inertia_U) -> BodyMotion:
-        """BodyMotion of the carriage (its tensor (3, 3) about its com, in U)."""
-        com = self.carriage_point(self.slew.body.com)
+    def carriage_body(self, mass, inertia_U, com_U=None) -> BodyMotion:
+        """BodyMotion of the carriage (its tensor (3, 3) about its com, in U; its com (3,)
+        in U, default the file's)."""
+        com = (self.carriage_point(self.slew.body.com) if com_U is None
+               else self.S + ca.mtimes(self.R, ca.vertcat(*[com_U[k] for k in range(3)])))
         bc = self.carriage_chain()
         return BodyMotion(self.slew.carriage, mass, ca.mtimes([self.R, inertia_U, self.R.T]),
                           bc.chain.influence(com, 1))

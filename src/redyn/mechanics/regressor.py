@@ -4,7 +4,9 @@ In joint space (eq. 12) and in the cylinder coordinates (eq. 15),
 
     τ = M q̈ + C q̇ + G = Y(q, q̇, q̈) π,          f = J⁻ᵀ τ = Y_d(d, ḋ, d̈) π,
 
-with π the standard parameters of ``mechanics.inertial`` (per body m, m c_x, m c_y, I_O).
+with π the standard parameters of ``mechanics.inertial`` (per body m, m c_x, m c_y, I_O;
+on a slewing machine the spatial ten of ``mechanics.inertial_spatial``: m, m c (3), the
+tensor about the frame's origin (6)).
 Nothing else enters the rigid-body torques: the forces without inertial parameters (the
 cylinders' pressures and friction) stand on the other side, τ = Jᵀ f.
 
@@ -29,9 +31,9 @@ from redyn.mechanics.inertial import (
     body_names,
     build_arguments,
     from_standard,
-    planar_only,
     standard_names,
 )
+from redyn.mechanics import inertial_spatial as spatial
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.symbolic import build
 
@@ -72,12 +74,12 @@ class Regressor:
     """Y(q, q̇, q̈) (n, n_π) of one machine, compiled once (CasADi)."""
 
     def __init__(self, mech: Mechanism):
-        planar_only(mech, "the regressor (and weighing on it)")
         self.mechanism = mech
         self.names = standard_names(mech)
         n_pi = len(self.names)
         pi = ca.SX.sym("pi", n_pi)
-        bodies, payload = build_arguments(mech, from_standard(mech, pi))
+        bodies, payload = (build_arguments(mech, from_standard(mech, pi)) if mech.slew is None
+                           else spatial.standard_bodies(mech, pi))
         s = build(mech, bodies, payload=payload)
         qddot = ca.SX.sym("qddot", mech.n)
         tau = ca.mtimes(s.M, qddot) + s.Cqd + s.G
@@ -102,7 +104,10 @@ class Regressor:
 
 
 def _unit_parameters(mech: Mechanism) -> np.ndarray:
-    """π with every mass 1 kg, com at the frame origin, I_O 1 kg m²: all terms finite."""
+    """π with every mass 1 kg, com at the frame origin, I_O 1 kg m² (a slewing machine's
+    tensor the identity): all terms finite."""
+    if mech.slew is not None:
+        return spatial.unit_parameters(mech)
     return np.tile([1.0, 0.0, 0.0, 1.0], len(body_names(mech)))
 
 

@@ -35,7 +35,7 @@ from redyn.mechanics.kinematics import X_AXIS, BodyChain, TreeKinematics, embed
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.modules import BodyMotion, module_dynamics
 from redyn.mechanics.placement import Placement
-from redyn.mechanics.plane import SlewPlane, tensor
+from redyn.mechanics.plane import SlewPlane, is_tensor, split_com, tensor
 from redyn.mechanics.reduced import ModuleTerms, merge, solve_spd, to_actuator_space
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)   # inertia about the plane normal, as a tensor
@@ -116,17 +116,18 @@ def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params,
     for name in links:
         link = mech.links[name]
         mass, inertia = params[name][:2]
-        com = tree.point(name, _com(params, name, link.body.com))
+        c_pl, lateral = split_com(_com(params, name, link.body.com), link.body.lateral)
+        com = tree.point(name, c_pl)
         chain = tree.chain(name)
-        loads = [(name, mass, inertia, com, link.body)]
+        loads = [(name, mass, inertia, com, link.body, lateral)]
         carried = _payload_on(name, payload)
         if carried is not None:
-            loads.append(("payload", carried[0], carried[1], tree.point(name, carried[2]),
-                          None))
-        for body, m, inertia_c, c_pl, data in loads:
+            c_p, lat_p = split_com(carried[2], 0.0)
+            loads.append(("payload", carried[0], carried[1], tree.point(name, c_p), None,
+                          lat_p))
+        for body, m, inertia_c, c_pl, data, lateral in loads:
             if plane is not None:
                 angle = tree.angle[name]
-                lateral = 0.0 if data is None else data.lateral
                 bodies.append(plane.body(body, m, tensor(data, inertia_c),
                                          plane.planar(c_pl, lateral),
                                          plane.carried(BodyChain(chain, len(chain.joints))),
@@ -135,10 +136,14 @@ def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params,
             bodies.append(BodyMotion(body, m, inertia_c * PLANAR_INERTIA,
                                      chain.influence(embed(c_pl))))
     if carriage:
-        mass, inertia = params[mech.slew.carriage][:2]
-        I_U = ca.SX(ca.DM(mech.slew.body.inertia))
-        I_U[2, 2] = inertia
-        bodies.append(plane.carriage_body(mass, I_U))
+        entry = params[mech.slew.carriage]
+        mass, inertia = entry[:2]
+        if is_tensor(inertia):
+            I_U = tensor(None, inertia)
+        else:
+            I_U = ca.SX(ca.DM(mech.slew.body.inertia))
+            I_U[2, 2] = inertia
+        bodies.append(plane.carriage_body(mass, I_U, entry[2] if len(entry) > 2 else None))
     return module_dynamics(bodies, gravity)
 
 
@@ -158,14 +163,28 @@ def _cylinder_module(act, cl: CylinderClosure, gravity, params, plane=None):
                        cl.chain.influence(rod_com, link=cl.n_base + 2)),
         ]
         return module_dynamics(bodies, gravity), (cl.J, cl.H, cl.eta)
-    bodies = []
-    for k, (part, m, I, com) in enumerate(((act.barrel, m_b, I_b, barrel_com),
-                                           (act.rod, m_r, I_r, rod_com))):
+    bodies, u = [], cl.u
+    perp = ca.vertcat(0, -u[2], u[1])            # the axis turned +90° in the plane
+    for k, (name, part) in enumerate(((barrel, act.barrel), (rod, act.rod))):
+        m, I = params[name][:2]
+        a, b, c = _part_com(_com(params, name, part.com))
+        # the barrel's frame: origin at its pin, x along u; the rod's: origin at the eye,
+        # x towards the barrel (turned by π in the plane); z = n for both
+        sign, origin = (1, cl.L) if k == 0 else (-1, cl.L + cl.d * u)
+        com = origin + sign * (a * u + b * perp) + c * X_AXIS
+        I3 = tensor(None, I) if is_tensor(I) else ca.diag(ca.vertcat(part.inertia_axial, I, I))
         bc = plane.carried(BodyChain(cl.chain, cl.n_base + 1 + k, cl.J, cl.H, cl.eta))
-        I3 = ca.diag(ca.vertcat(part.inertia_axial, I, I))
-        bodies.append(plane.body((barrel, rod)[k], m, I3, plane.point(com), bc,
-                                 cl.u[1], cl.u[2]))
+        bodies.append(plane.body(name, m, I3, plane.point(com), bc, sign * u[1], sign * u[2]))
     return module_dynamics(bodies, gravity), (bc.J, bc.H, bc.eta)
+
+
+def _part_com(com) -> tuple:
+    """(along the axis, across it in the plane, along n) of a cylinder part's com: a
+    distance along the axis, or three (the spatial regressor's general com)."""
+    if isinstance(com, (ca.SX, ca.DM)) and com.shape[0] == 3 or (
+            isinstance(com, (tuple, list, np.ndarray)) and len(com) == 3):
+        return com[0], com[1], com[2]
+    return com, 0, 0
 
 
 def _swing_row(mech: Mechanism, q: ca.SX):
