@@ -128,3 +128,37 @@ def test_other_assemblies_and_from_actuator_with_a_reference(model):
         assert qo[0] == pytest.approx(0.7)
     got = model.from_actuator(d, np.zeros(model.n), reference=q)
     assert np.allclose(got[0], q, atol=1e-9)
+
+
+def test_3d_fields_as_parameters_equal_the_file(model, tmp_path):
+    """The lateral com, tensor entries, the carriage's com and tensor and a rod's axial
+    inertia as symbols of p: changed, they equal a model file with those numbers."""
+    text = FILE.read_text(encoding="utf-8")
+    edits = [("com = [2.750, 0.420, 0.030]", "com = [2.750, 0.420, 0.080]"),
+             ("[[360.0, 150.0, -12.0], [150.0, 4960.0, 5.0]",
+              "[[360.0, 120.0, -12.0], [120.0, 4960.0, 5.0]"),
+             ("com = [-0.85, 0.10, 1.10]", "com = [-0.95, 0.10, 1.10]"),
+             ("[[12410.0, -900.0, 1800.0], [-900.0, 40000.0, -300.0], [1800.0, -300.0, 44410.0]]",
+              "[[12410.0, -900.0, 1500.0], [-900.0, 40000.0, -300.0], [1500.0, -300.0, 45000.0]]"),
+             ("com = 0.850, inertia = 28.5, inertia_axial = 0.12",
+              "com = 0.850, inertia = 28.5, inertia_axial = 0.5")]
+    for old, new in edits:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    path = tmp_path / "moved.toml"
+    path.write_text(text, encoding="utf-8")
+    changed = redyn.load_model(str(path))
+    f = _terms(model.mechanism, {"links.boom.com_z": 0.08, "links.boom.inertia_xy": 120.0,
+                                 "links.carriage.com_x": -0.95,
+                                 "links.carriage.inertia_xz": 1500.0,
+                                 "links.carriage.inertia": 45000.0,
+                                 "boom.rod.inertia_axial": 0.5})
+    q, qd = _state(model, 7)
+    qd[0] = 2.5                                     # a fast swing: the cross terms count
+    moved = False
+    for got, want, before in zip(f(q, qd), changed.joint_space(q, qd),
+                                 model.joint_space(q, qd)):
+        got = np.array(got, float).ravel()
+        assert np.allclose(got, np.ravel(want), rtol=1e-12, atol=1e-9)
+        moved |= not np.allclose(got, np.ravel(before), rtol=1e-6)
+    assert moved
