@@ -26,10 +26,12 @@ TYPICAL = {"dead_volume_cap": 1e-3, "dead_volume_rod": 1e-3, "leakage": 1e-13,
            "relief_setting": 1e7, "relief_override": 1e6, "line_volume": 1e-3, "margin": 2e6,
            "flow_limit": 1e-3, "max_pressure": 2e7, "regulator_band": 2e5,
            # inertial parameters (mechanics/inertial.py): a payload of a tonne, a metre
-           "mass": 1e3, "inertia": 1e2, "com": 1.0, "com_x": 1.0, "com_y": 1.0}
+           "mass": 1e3, "inertia": 1e2, "com": 1.0, "com_x": 1.0, "com_y": 1.0,
+           "com_z": 1.0, "inertia_axial": 1.0,
+           **{f"inertia_{k}": 1e2 for k in ("xx", "yy", "xy", "xz", "yz")}}
 
 #: Inertial kinds that are signed positions: bounds nominal ± COM_RANGE (m).
-COM_KINDS = ("com", "com_x", "com_y")
+COM_KINDS = ("com", "com_x", "com_y", "com_z")
 COM_RANGE = 0.5
 
 
@@ -65,6 +67,9 @@ def default_bounds(name: str, nominal: float) -> tuple[float, float]:
         lo, hi = nominal - 0.1, nominal + 0.1
     elif kind in COM_KINDS:
         lo, hi = nominal - COM_RANGE, nominal + COM_RANGE
+    elif kind in ("inertia_xy", "inertia_xz", "inertia_yz"):     # signed tensor entries
+        lo, hi = nominal - 3.0 * max(abs(nominal), typical), nominal + 3.0 * max(
+            abs(nominal), typical)
     elif nominal == 0:
         lo, hi = 0.0, 10.0 * typical
     else:

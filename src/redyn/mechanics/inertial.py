@@ -80,6 +80,13 @@ def inertial_parameters(mech: Mechanism) -> dict[str, float]:
     return {k: float(v) for k, v in out.items()}
 
 
+def check_values(mech: Mechanism, values: Mapping[str, float]) -> None:
+    """InputError for inertial values no rigid body has (a slewing machine's tensors:
+    ``inertial_spatial.check_tensors``; the planar moments are checked one by one)."""
+    if mech.slew is not None:
+        spatial.check_tensors(mech, values)
+
+
 def is_inertial(name: str) -> bool:
     """True for the name of an inertial parameter (of any machine, planar or slewing)."""
     head, _, kind = name.rpartition(".")

@@ -191,6 +191,26 @@ def standard_bodies(mech: Mechanism, pi):
     return out, payload
 
 
+def check_tensors(mech: Mechanism, values: Mapping[str, float]) -> None:
+    """InputError naming the parameters of a body whose tensor about its com is not
+    positive definite or violates the triangle inequality (no rigid body has it)."""
+    from redyn.errors import InputError
+    v = {**inertial_parameters(mech), **values}
+    for body, prefix in bodies(mech):
+        if body.endswith((".barrel", ".rod")):
+            I, axial = v[f"{prefix}.inertia"], v[f"{prefix}.inertia_axial"]
+            T, names = np.diag([axial, I, I]), f"{prefix}.inertia, {prefix}.inertia_axial"
+        else:
+            T = np.array(ca.DM(_named_tensor(v, prefix)))
+            names = f"{prefix}.inertia, {prefix}.inertia_xx, ... {prefix}.inertia_yz"
+        moments = np.linalg.eigvalsh(T)
+        if moments[0] < 0 or moments[0] + moments[1] < moments[2] * (1 - 1e-9):
+            raise InputError(f"the inertia tensor of '{prefix}' ({names}) has principal "
+                             f"moments {', '.join(f'{x:.6g}' for x in moments)} kg m^2: "
+                             "not positive semidefinite or not obeying the triangle "
+                             "inequality, which no rigid body has")
+
+
 def unit_parameters(mech: Mechanism) -> np.ndarray:
     """π with every mass 1 kg, com at the frame origin, I = 1 (identity): all finite."""
     return np.tile([1.0, 0, 0, 0, 1, 1, 1, 0, 0, 0], len(body_names(mech)))

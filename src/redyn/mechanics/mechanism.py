@@ -238,10 +238,11 @@ class Hydraulics:
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.
 NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure",
                 "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping",
-                "mass", "inertia", "brake_torque")
+                "mass", "inertia", "brake_torque", "inertia_xx", "inertia_yy", "inertia_axial")
 UNIT_INTERVAL = ("deadband", "air_fraction")
-#: Parameters of any finite value: centres of mass (inertial parameters, mechanics/inertial.py).
-ANY_VALUE = ("com", "com_x", "com_y")
+#: Parameters of any finite value: centres of mass and a tensor's off-diagonal entries
+#: (inertial parameters, mechanics/inertial.py and inertial_spatial.py).
+ANY_VALUE = ("com", "com_x", "com_y", "com_z", "inertia_xy", "inertia_xz", "inertia_yz")
 FRACTION = ("discharge_coefficient", "efficiency")
 SIGNED_FRACTION = ("overlap",)
 

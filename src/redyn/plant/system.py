@@ -44,6 +44,7 @@ from redyn.hydraulics.names import (  # noqa: F401  (the names of p, re-exported
 )
 from redyn.hydraulics.load_sensing import ls_pressure
 from redyn.mechanics.inertial import build_arguments, inertial_parameters, is_inertial
+from redyn.mechanics.inertial import check_values as check_inertial
 from redyn.mechanics.mechanism import admissible, shown
 from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
@@ -65,7 +66,9 @@ UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s 
          "unloading_flow": "m^3/s", "displacement": "m^3/rev", "gear_ratio": "-",
          "efficiency": "-", "brake_torque": "N m", "relief_setting": "Pa",
          # inertial parameters (mechanics/inertial.py)
-         "mass": "kg", "com": "m", "com_x": "m", "com_y": "m", "inertia": "kg m^2"}
+         "mass": "kg", "com": "m", "com_x": "m", "com_y": "m", "inertia": "kg m^2",
+         "com_z": "m", "inertia_axial": "kg m^2",
+         **{f"inertia_{k}": "kg m^2" for k in ("xx", "yy", "xy", "xz", "yz")}}
 
 
 def nominal_parameters(model: Model) -> dict[str, float]:
@@ -274,6 +277,7 @@ class HydraulicSystem:
             if not (np.isfinite(v) and ok(v)):
                 raise InputError(f"parameter '{k}' must be finite and {need}, got {v!r}")
         rules.check_values(self.model.mechanism, values)
+        check_inertial(self.model.mechanism, values)
         check_dead_volumes(self.model, values)
         return np.array([values[k] for k in self.parameter_names])
 

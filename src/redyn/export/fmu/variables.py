@@ -132,6 +132,10 @@ _PARAMETER_TEXT = {
     "com_x": "centre of mass, x in the body's frame",
     "com_y": "centre of mass, y in the body's frame",
     "inertia": "moment of inertia about the centre of mass",
+    "com_z": "centre of mass, z in the body's frame (lateral, along the plane normal)",
+    "inertia_axial": "moment of inertia about the cylinder axis",
+    **{f"inertia_{k}": f"inertia tensor entry {k} about the centre of mass, body frame"
+       for k in ("xx", "yy", "xy", "xz", "yz")},
 }
 #: A swing drive's parameters (hydraulics/swing_motor.py) where they differ from a cylinder's.
 _SWING_TEXT = {
