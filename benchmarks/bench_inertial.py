@@ -5,7 +5,8 @@ over payloads without recompiling.
    integrators call), compiled to C and called in a C loop over a batch of states: the
    masses, coms and inertias entries of p (today) against the same system with them as
    numbers, the form before issue 24 (the system built with its mechanics on the file's
-   numbers), in the same run. Target: ratio ≤ 1.3. Also the operation counts of both,
+   numbers), in the same run. The slewing excavator with every 3-D field (lateral coms,
+   full tensors, the carriage) among the parameters. Target: ratio ≤ 1.3. Also the operation counts of both,
    and (full run) the whole simulation of the excavator's cycle in both forms.
 2. 100 runs of the excavator's digging cycle with 100 payloads (``simulate(...,
    parameters={"payload.mass": m}, simulator=sim)``, one compiled library) against 100
@@ -14,6 +15,7 @@ over payloads without recompiling.
 
     python benchmarks/bench_inertial.py            # full run
     python benchmarks/bench_inertial.py --quick    # 20 payloads of 0.5 s (CI)
+    python benchmarks/bench_inertial.py --quick --machines slewing_excavator
 """
 
 from __future__ import annotations
@@ -126,12 +128,15 @@ def simulation_costs(runs: int):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short run (CI)")
+    ap.add_argument("--machines", nargs="+", metavar="MODEL",
+                    default=["forging_manipulator", "excavator", "slewing_excavator"],
+                    help="the machines of part 1 (default: all three)")
     args = ap.parse_args(argv)
     batch, rounds = (1000, 3) if args.quick else (20000, 15)
     runs, duration = (20, 0.5) if args.quick else (100, 12.0)
 
     rows, ratios = [], []
-    for name in ("forging_manipulator", "excavator"):
+    for name in args.machines:
         t, ops = rhs_costs(name, batch, rounds)
         rows.append((f"{name}: rhs + Jacobian, masses as parameters", fmt_time(t["parameters"]),
                      "%d / %d" % ops["parameters"]))

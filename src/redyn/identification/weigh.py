@@ -35,7 +35,9 @@ from scipy.signal import savgol_coeffs, savgol_filter
 from redyn.errors import InputError, MeasurementError
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement, read_measurement
+from redyn.hydraulics.swing_motor import SwingBrake
 from redyn.mechanics.inertial import PAYLOAD, inertial_parameters
+from redyn.mechanics.inertial_spatial import STANDARD as STANDARD_3D
 from redyn.mechanics.model import Model
 from redyn.plant.system import SystemOptions
 
@@ -46,6 +48,7 @@ TARE_PRIOR = 0.1              # relative standard deviation of the empty machine
 COM_DETERMINED = 0.05         # m: a com standard error below this is reported
 RUNNING_WINDOW = 1.0          # s, the windows of the running estimate
 TRANSIENT = 4.0               # × the median force rate: a transient, left out
+GAUSS_NEWTON = 12            # iterations of a slewing machine's payload com
 METHOD_WINDOWS = (0.7, 1.4)    # the filter windows (× window) of the method's error
 LAG_WINDOWS = 4               # the Newey–West bandwidth, in filter windows
 
@@ -106,7 +109,8 @@ class WeighResult:
 class _Record:
     """The filtered samples of one record: Y_d (N, m, n_π), pressure force (N, m),
     ḋ (N, m), sample times (N,); velocity_noise (m,) m/s: the filtered ḋ's noise (from
-    the positions' scatter about their smoothed values)."""
+    the positions' scatter about their smoothed values); rows (N, m): the equations used
+    (a swing drive's not while its brake holds, nor in its own transients)."""
 
     t: np.ndarray
     Y: np.ndarray
@@ -114,6 +118,7 @@ class _Record:
     ddot: np.ndarray
     total: int
     velocity_noise: np.ndarray
+    rows: np.ndarray
 
 
 def _record(model: Model, m: Measurement, window: float, margin: float) -> _Record:
@@ -138,8 +143,7 @@ def _record(model: Model, m: Measurement, window: float, margin: float) -> _Reco
     d = savgol_filter(m.d, k, 3, axis=0)
     dd = savgol_filter(m.d, k, 3, deriv=1, delta=h, axis=0)
     ddd = savgol_filter(m.d, k, 3, deriv=2, delta=h, axis=0)
-    A1 = np.array([a.hydraulics.area_cap for a in mech.actuators.values()])
-    A2 = np.array([a.hydraulics.area_rod for a in mech.actuators.values()])
+    A1, A2 = _areas(mech)
     force = savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, axis=0)
     # White position noise σ leaves d − d_smooth with variance σ² (1 − c0) (a projection
     # with central weight c0) and ḋ with σ |c_1|, c_1 the derivative's weights.
@@ -152,9 +156,15 @@ def _record(model: Model, m: Measurement, window: float, margin: float) -> _Reco
     # Transients (valve steps, the oil column ringing) that the filter cannot follow:
     # a force rate beyond TRANSIENT × its median on any cylinder, widened by a window.
     rate = np.abs(savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, deriv=1, delta=h, axis=0))
-    fast = np.any(rate > TRANSIENT * np.median(rate, axis=0), axis=1)
-    fast = np.convolve(fast.astype(float), np.ones(k), mode="same") > 0
-    keep &= ~fast
+    swing = np.array([a.kind == "swing" for a in mech.actuators.values()], bool)
+    rows = np.ones_like(rate, bool)
+    fast = np.any((rate > TRANSIENT * np.median(rate, axis=0))[:, ~swing], axis=1)
+    keep &= ~_widen(fast, k)
+    for i in np.flatnonzero(swing):     # a swing drive: its own row only while released
+        released = ~_widen(_brake_holds(mech, model.actuator_names[i], m.u[:, i]), k)
+        busy = rate[:, i] > TRANSIENT * np.median(rate[released, i]) if np.any(released) \
+            else np.ones(len(t), bool)
+        rows[:, i] = released & ~_widen(busy & released, k)
     keep[: k // 2] = keep[len(t) - k // 2:] = False
     idx = np.flatnonzero(keep)
     if len(idx) < 2 * k:
@@ -169,7 +179,34 @@ def _record(model: Model, m: Measurement, window: float, margin: float) -> _Reco
     Yq = model._regressor.batch(Q, QD, QDD)                        # (N, n, n_π)
     Js = np.array([model.kinematics(q)[1] for q in Q])            # (N, m, n)
     Yd = np.linalg.solve(np.transpose(Js, (0, 2, 1)), Yq)         # J⁻ᵀ Y
-    return _Record(t[idx], Yd, force[idx], dd[idx], len(t), sigma_v)
+    return _Record(t[idx], Yd, force[idx], dd[idx], len(t), sigma_v, rows[idx])
+
+
+def _widen(flags, k: int) -> np.ndarray:
+    """The flags (N,) widened by a filter window of k samples."""
+    return np.convolve(np.asarray(flags, float), np.ones(k), mode="same") > 0
+
+
+def _areas(mech) -> tuple[np.ndarray, np.ndarray]:
+    """(A1, A2) (m,) with the force A1 P1 − A2 P2 of each drive: a cylinder's areas, a
+    swing drive's η a (its torque η a (p_A − p_B), hydraulics/swing_motor.py)."""
+    out = []
+    for a in mech.actuators.values():
+        h = a.hydraulics
+        eta = float((h.extra or {}).get("efficiency", 1.0)) if a.kind == "swing" else 1.0
+        out.append((eta * h.area_cap, eta * h.area_rod))
+    return tuple(np.array(x) for x in zip(*out))
+
+
+def _brake_holds(mech, name: str, u) -> np.ndarray:
+    """(N,) True where the swing drive's holding brake is applied (its spool within the
+    brake's release of centre, hydraulics/swing_motor.py): the pressures do not show the
+    torque it carries, so the drive's equation is left out there."""
+    h = mech.actuators[name].hydraulics
+    if not (h.extra or {}).get("brake_torque") or h.valve_gain is None:
+        return np.zeros(len(u), bool)
+    brake = SwingBrake(h.extra["brake_torque"])
+    return np.array([float(brake.applied(h.valve_gain * x)) > 1e-3 for x in u])
 
 
 def _friction_columns(rec: _Record, eps: float) -> np.ndarray:
@@ -186,8 +223,9 @@ def _friction_columns(rec: _Record, eps: float) -> np.ndarray:
     return X
 
 
-def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True):
-    """Weighted least squares of b (N, m) ≈ A (N, m, p) θ with priors (NaN std: none):
+def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True, rows=None):
+    """Weighted least squares of b (N, m) ≈ A (N, m, p) θ with priors (NaN std: none),
+    on the equations ``rows`` (N, m) bool (default all):
     per cylinder weighted by 1 / its residuals' robust scale (MAD), each sample by
     Tukey's bisquare of its residual (c = 4.685 scales: transients the filter cannot
     follow weigh nothing), iterated. Returns (θ, covariance (p, p) Newey–West,
@@ -197,17 +235,19 @@ def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True):
     has = np.isfinite(prior_std)
     P = np.diag(np.where(has, 1.0 / np.where(has, prior_std, 1.0) ** 2, 0.0))
     mean = np.where(np.isfinite(prior_mean), prior_mean, 0.0)
-    W = np.ones((N, m))
+    used = np.ones((N, m), bool) if rows is None else np.asarray(rows, bool)
+    W = used.astype(float)
     floor = 1e-9 * max(1.0, float(np.max(np.abs(b))))
     for it in range(8 if robust else 2):
         Aw = A * W[:, :, None]
         H = np.einsum("kip,kiq->pq", Aw, Aw) + P
         theta = np.linalg.solve(H, np.einsum("kip,ki->p", Aw, b * W) + P @ mean)
         r = b - np.einsum("kip,p->ki", A, theta)
-        scale = np.maximum(1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0), floor)
+        scale = np.array([_mad(r[used[:, i], i]) for i in range(m)])
+        scale = np.maximum(scale, floor)
         u = r / (4.685 * scale)
         bisquare = np.where(np.abs(u) < 1, (1 - u ** 2) ** 2, 0.0) if robust else 1.0
-        W = np.sqrt(bisquare) / scale[None, :]
+        W = np.sqrt(bisquare) / scale[None, :] * used
     rms = np.sqrt(np.sum((r * W) ** 2, axis=0) / np.maximum(np.sum(W > 0, axis=0), 1)) * scale
     g = np.einsum("kip,ki->kp", A * W[:, :, None], r * W)            # scores (N, p)
     S = g.T @ g
@@ -219,9 +259,37 @@ def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True):
     return theta, cov, r, rms, Hi, W
 
 
+def _mad(x) -> float:
+    """1.4826 × the median absolute deviation of x (0 for none)."""
+    return 1.4826 * float(np.median(np.abs(x - np.median(x)))) if len(x) else 0.0
+
+
 def _payload_indices(model: Model) -> list[int]:
+    """The payload's entries of π: m, m c_x, m c_y, I_O (a slewing machine's ten)."""
     names = model.inertial_names
-    return [names.index(f"{PAYLOAD}.{k}") for k in ("m", "mc_x", "mc_y", "I_O")]
+    kinds = STANDARD_3D if model.mechanism.slew is not None else ("m", "mc_x", "mc_y", "I_O")
+    return [names.index(f"{PAYLOAD}.{k}") for k in kinds]
+
+
+def _point_mass_gradient(c) -> list[np.ndarray]:
+    """∂/∂c_x and ∂/∂c_y of ``_point_mass`` at c (3,)."""
+    out = []
+    for j in range(2):
+        e = np.eye(3)[j]
+        T = 2 * c[j] * np.eye(3) - np.outer(e, c) - np.outer(c, e)
+        out.append(np.concatenate([[0.0], e, [T[0, 0], T[1, 1], T[2, 2], T[0, 1], T[0, 2],
+                                              T[1, 2]]]))
+    return out
+
+
+def _point_mass(c) -> np.ndarray:
+    """The payload's entries of π per kg for a point mass at c: [1, c_x, c_y, |c|²], or
+    with c (3,) (a slewing machine) [1, c, the tensor |c|² 1 − c cᵀ about the origin]."""
+    c = np.asarray(c, float)
+    if len(c) == 2:
+        return np.array([1.0, c[0], c[1], c @ c])
+    T = c @ c * np.eye(3) - np.outer(c, c)
+    return np.concatenate([[1.0], c, [T[0, 0], T[1, 1], T[2, 2], T[0, 1], T[0, 2], T[1, 2]]])
 
 
 def weigh(model: Model | str, record: Measurement | str | Path,
@@ -279,7 +347,8 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     lag = LAG_WINDOWS * max(1, int(round(window / h)))
     values = inertial_parameters(mech)
     pi0 = model.inertial_vector({**values, "payload.mass": 0.0})
-    c0 = np.array([values["payload.com_x"], values["payload.com_y"]])
+    spatial = mech.slew is not None
+    c0 = np.array([values[f"payload.com_{x}"] for x in ("xyz" if spatial else "xy")])
     fric0 = _nominal_friction(model)
     fric_std = FRICTION_PRIOR * np.maximum(np.abs(fric0), [1e2, 1e3] * m_act)
     ip = _payload_indices(model)
@@ -295,7 +364,7 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
         b = tr.force - tr.Y @ pi0
         scale = TARE_PRIOR * np.maximum(np.abs(beta0), 1e-3 * np.max(np.abs(beta0)))
         theta, cov, *_ = _solve(A, b, np.concatenate([np.zeros(bp.rank), fric0]),
-                                np.concatenate([scale, fric_std]), lag)
+                                np.concatenate([scale, fric_std]), lag, rows=tr.rows)
         r = bp.rank
         correction_beta, tare_cov = theta[:r], cov[:r, :r]
         tare_Yb = bp.independent
@@ -309,17 +378,27 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     if correction_beta is not None:
         known = known + rec.Y[:, :, tare_Yb] @ correction_beta
     b = rec.force - known
-    if com:
-        Ap = rec.Y[:, :, ip]                                     # m, mc_x, mc_y, I_O
-    else:
-        phi = np.array([1.0, c0[0], c0[1], c0 @ c0])
-        Ap = (rec.Y[:, :, ip] @ phi)[:, :, None]
     F = _friction_columns(rec, eps)
-    A = np.concatenate([Ap, F], axis=2)
-    k = Ap.shape[2]
-    theta, cov, res, rms, Hi, w = _solve(
-        A, b, np.concatenate([np.full(k, np.nan), fric0]),
-        np.concatenate([np.full(k, np.nan), fric_std]), lag)
+    Yp, c_lin = rec.Y[:, :, ip], np.zeros(2)
+    for _ in range(GAUSS_NEWTON if com and spatial else 1):
+        if com and spatial:         # m and m δc in the plane about c_lin: Gauss–Newton
+            c = np.append(c0[:2] + c_lin, c0[2])
+            Ap = np.stack([Yp @ _point_mass(c)] + [Yp @ g for g in _point_mass_gradient(c)],
+                          axis=2)
+        elif com:
+            Ap = Yp                                              # m, mc_x, mc_y, I_O
+        else:
+            Ap = (Yp @ _point_mass(c0))[:, :, None]
+        A = np.concatenate([Ap, F], axis=2)
+        k = Ap.shape[2]
+        theta, cov, res, rms, Hi, w = _solve(
+            A, b, np.concatenate([np.full(k, np.nan), fric0]),
+            np.concatenate([np.full(k, np.nan), fric_std]), lag, rows=rec.rows)
+        if com and spatial:
+            step = np.clip(theta[1:3] / max(abs(theta[0]), 1e-6), -0.5, 0.5)
+            c_lin = c_lin + step
+            if np.max(np.abs(step)) < 1e-7:
+                break
     if tare_cov is not None:            # the tare's error enters through "known"
         G = Hi @ np.einsum("kip,kiq->pq", A * (w ** 2)[:, :, None], rec.Y[:, :, tare_Yb])
         cov = cov + G @ tare_cov @ G.T
@@ -329,7 +408,7 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
         m_safe = mass if abs(mass) > 1e-6 else 1e-6       # no payload: no com to find
         grad = np.array([[-theta[1] / m_safe ** 2, 1 / m_safe, 0],
                          [-theta[2] / m_safe ** 2, 0, 1 / m_safe]])
-        c = theta[1:3] / m_safe
+        c = theta[1:3] / m_safe + (c0[:2] + c_lin - step if spatial else 0.0)
         cstd = np.sqrt(np.diag(grad @ cov[:3, :3] @ grad.T))
         if np.all(cstd < COM_DETERMINED):
             com_est, com_std = c, cstd
@@ -341,8 +420,8 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     for i, a in enumerate(model.actuator_names):
         friction[f"{a}.coulomb_friction"] = float(theta[k + 2 * i])
         friction[f"{a}.viscous_friction"] = float(theta[k + 2 * i + 1])
-    c_run = c0 if com_est is None else com_est          # the running estimate: com held
-    column = rec.Y[:, :, ip] @ np.array([1.0, c_run[0], c_run[1], c_run @ c_run])
+    c_run = c0 if com_est is None else np.concatenate([com_est, c0[2:]])   # com held
+    column = Yp @ _point_mass(c_run)
     t_run, m_run, s_run = _running(rec, column, b - F @ theta[k:], w, lag, h)
     std = max(std, _batch_std(m_run, s_run))
     return WeighResult(model.name, mech.payload.body, mass, std, com_est, com_std, friction,
