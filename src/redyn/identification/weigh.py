@@ -156,7 +156,7 @@ def _record(model: Model, m: Measurement, window: float, margin: float) -> _Reco
     # Transients (valve steps, the oil column ringing) that the filter cannot follow:
     # a force rate beyond TRANSIENT × its median on any cylinder, widened by a window.
     rate = np.abs(savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, deriv=1, delta=h, axis=0))
-    swing = np.array([a.kind == "swing" for a in mech.actuators.values()], bool)
+    swing = np.array([getattr(a, "kind", "") == "swing" for a in mech.actuators.values()], bool)
     rows = np.ones_like(rate, bool)
     fast = np.any((rate > TRANSIENT * np.median(rate, axis=0))[:, ~swing], axis=1)
     keep &= ~_widen(fast, k)
@@ -193,7 +193,7 @@ def _areas(mech) -> tuple[np.ndarray, np.ndarray]:
     out = []
     for a in mech.actuators.values():
         h = a.hydraulics
-        eta = float((h.extra or {}).get("efficiency", 1.0)) if a.kind == "swing" else 1.0
+        eta = float((h.extra or {}).get("efficiency", 1.0)) if getattr(a, "kind", "") == "swing" else 1.0
         out.append((eta * h.area_cap, eta * h.area_rod))
     return tuple(np.array(x) for x in zip(*out))
 
