@@ -81,9 +81,8 @@ def test_parameters_at_the_file_values_and_changed_equal_the_file(model, tmp_pat
 def test_payload_in_3d(model, tmp_path):
     """A 500 kg payload at the bucket's tip: M and G gain m J_pᵀ J_p and m g ∂z_p/∂q, J_p
     the central differences of the tip's true 3-D position (slew turned)."""
-    loaded = _variant(tmp_path, "payload", "[experiment]",
-                      '[payload]\nbody = "bucket"\npoint = "tip"\nmass = 500.0\n\n'
-                      "[experiment]")
+    loaded = _variant(tmp_path, "payload", 'com = [0.700, 0.350]\nmass = 0.0',
+                      'point = "tip"\nmass = 500.0')
     q, qd = _state(model, 5)
     h = 1e-6
     Jp = np.column_stack([
@@ -162,3 +161,33 @@ def test_3d_fields_as_parameters_equal_the_file(model, tmp_path):
         assert np.allclose(got, np.ravel(want), rtol=1e-12, atol=1e-9)
         moved |= not np.allclose(got, np.ravel(before), rtol=1e-6)
     assert moved
+
+
+def test_sweep_codegen_and_fmu_take_the_3d_parameters(model, tmp_path):
+    """A sweep over the carriage's moment about the slew axis in one library (the swing
+    lags or leads the middle run by over 0.01 rad, its motor's peak pressure grows with
+    the inertia); the exported C
+    names the 3-D entries of its p; the FMU's rules and texts know their kinds."""
+    from redyn.export.c import export_c
+    from redyn.export.fmu.variables import _parameter_text, rule
+    s = redyn.sweep(model, parameters={"links.carriage.inertia": "30000:50000:3"},
+                    duration=4.0, workers=0)
+    assert list(s["status"]) == ["ok"] * 3
+    error = np.array(s["max_error_swing"], float)        # against the middle run
+    assert error[1] == 0 and np.all(error[[0, 2]] > 1e-2), error
+    assert np.all(np.diff(np.array(s["peak_p_cap_swing"], float)) > 0)
+    c_path, h_path = export_c(model, tmp_path)
+    text = c_path.read_text() + h_path.read_text()
+    for name in ("links.boom.com_z", "links.carriage.inertia_xy", "boom.rod.inertia_axial",
+                 "payload.com_z"):
+        assert f'"{name}"' in text, name
+    assert rule("links.boom.inertia_xy") == "any" and rule("links.boom.com_z") == "any"
+    assert rule("links.boom.inertia_xx") == "non_negative"
+    assert "tensor entry xz" in _parameter_text("links.carriage.inertia_xz")
+
+
+def test_a_tensor_no_body_has_is_refused_by_name(model):
+    with pytest.raises(InputError, match="links.carriage.*triangle"):
+        redyn.simulate(model, duration=0.1, parameters={"links.carriage.inertia": 60000.0})
+    with pytest.raises(InputError, match="links.boom.inertia_xx.*≥ 0"):
+        redyn.simulate(model, duration=0.1, parameters={"links.boom.inertia_xx": -1.0})
