@@ -56,3 +56,24 @@ def test_a_payload_identified_with_the_friction(excavator, record, tmp_path):
     with pytest.raises(InputError, match="com"):
         from redyn.identification.model_update import updated_model_text
         updated_model_text(path.read_text(), {"payload.com_x": 0.5})
+
+
+def test_3d_inertial_parameters_of_a_slewing_machine_have_exact_sensitivities():
+    """The carriage's moment about the slew axis, the boom's lateral com and a tensor entry
+    as fitted parameters of a swing record: the exact Jacobian (the plant's sensitivities)
+    against central differences."""
+    model = redyn.load_model("slewing_excavator")
+    m, _ = synthesize(model, seed=1, duration=4.0, spool=None, initial_rod_pressure=8e6,
+                      parameters={"links.carriage.inertia": 40000.0})
+    names = ["links.carriage.inertia", "links.boom.com_z", "links.boom.inertia_xx"]
+    prob = Problem(model, m, names, rtol=1e-10)
+    x = np.concatenate([[0.9, 1.05, 1.1], np.zeros(prob.n_nuisance)])
+    _, J = prob.evaluate(x)
+    for k in range(len(names)):
+        h = 1e-2
+        xp, xm = x.copy(), x.copy()
+        xp[k] += h
+        xm[k] -= h
+        fd = (prob.residuals(xp) - prob.residuals(xm)) / (2 * h)
+        assert np.linalg.norm(J[:, k]) > 0, names[k]
+        assert np.linalg.norm(fd - J[:, k]) < 2e-3 * np.linalg.norm(J[:, k]), names[k]
