@@ -11,6 +11,7 @@ import pytest
 import redyn
 from redyn.errors import InputError
 from redyn.identification import weigh as weighing
+from redyn.identification import weigh_record as samples
 from redyn.identification.synth import perturbed_parameters, synthesize
 from redyn.io.measurement import write_measurement
 
@@ -75,17 +76,17 @@ def test_the_swing_drive_is_weighed_while_its_brake_is_released(model, records, 
     """The swing motor's torque η a (p_A − p_B) is an equation while the swing is commanded
     (the brake released) and only then; its friction is fitted from it."""
     record = records[1, 1000.0]
-    rec = weighing._record(model, record, weighing.DEFAULT_WINDOW,
-                           weighing.DEFAULT_STROKE_MARGIN)
+    rec = samples.record(model, record, weighing.DEFAULT_WINDOW,
+                         weighing.DEFAULT_STROKE_MARGIN)
     swing = rec.rows[:, 0]
     assert 0.05 * len(swing) < swing.sum() < 0.6 * len(swing)
     assert rec.rows[:, 1:].all()
     t_on = rec.t[swing]                      # commanded over 3-5 s and 9-11 s
     assert np.all(((t_on > 3.0) & (t_on < 5.0)) | ((t_on > 9.0) & (t_on < 11.0)))
-    held = weighing._brake_holds(model.mechanism, "swing", record.u[:, 0])
+    held = samples.brake_holds(model.mechanism, "swing", record.u[:, 0])
     assert held[record.t < 2.9].all() and not held[(record.t > 3.2) & (record.t < 4.8)].any()
     # the swing's torque balances the spatial dynamics (the front's motion included)
-    A1, A2 = weighing._areas(model.mechanism)
+    A1, A2 = samples.areas(model.mechanism)
     hyd = model.mechanism.actuators["swing"].hydraulics
     assert A1[0] == pytest.approx(hyd.extra["gear_ratio"] * hyd.extra["displacement"]
                                   / (2 * np.pi))

@@ -22,6 +22,12 @@ m, m c_x, m c_y, I_O (linear), the com reported where its standard error is belo
 ``COM_DETERMINED`` (m). A tare record (the machine empty, the same kind of motion) fits
 corrections of the empty machine's base parameters (prior ±10 %) and its friction first;
 the payload is then weighed against the corrected machine, the tare's uncertainty added.
+
+A slewing machine (docs/inertial.md): π has ten entries per body and the payload's are
+φ(c) = [1, c, |c|² 1 − c cᵀ] at its com c (3,); the swing drive's equation is its torque
+η a (p_A − p_B), used only while its holding brake is released (the brake's torque does
+not show in the pressures) and outside its own transients; ``com=True`` fits m and m δc
+in the plane by Gauss–Newton about the file's com.
 """
 
 from __future__ import annotations
@@ -30,15 +36,15 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
 
 from redyn.errors import InputError, MeasurementError
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement, read_measurement
-from redyn.hydraulics.swing_motor import SwingBrake
 from redyn.mechanics.inertial import PAYLOAD, inertial_parameters
 from redyn.mechanics.inertial_spatial import STANDARD as STANDARD_3D
 from redyn.mechanics.model import Model
+from redyn.identification.weigh_record import Record, friction_columns
+from redyn.identification.weigh_record import record as filtered_record
 from redyn.plant.system import SystemOptions
 
 DEFAULT_WINDOW = 0.3          # s, the Savitzky–Golay window
@@ -47,7 +53,6 @@ FRICTION_PRIOR = 0.5          # relative standard deviation of the file's fricti
 TARE_PRIOR = 0.1              # relative standard deviation of the empty machine's β
 COM_DETERMINED = 0.05         # m: a com standard error below this is reported
 RUNNING_WINDOW = 1.0          # s, the windows of the running estimate
-TRANSIENT = 4.0               # × the median force rate: a transient, left out
 GAUSS_NEWTON = 12            # iterations of a slewing machine's payload com
 METHOD_WINDOWS = (0.7, 1.4)    # the filter windows (× window) of the method's error
 LAG_WINDOWS = 4               # the Newey–West bandwidth, in filter windows
@@ -103,124 +108,6 @@ class WeighResult:
             out.append(f"  {k:34s} {v:12.5g}")
         out += [f"  note: {n}" for n in self.notes]
         return "\n".join(out)
-
-
-@dataclass(frozen=True)
-class _Record:
-    """The filtered samples of one record: Y_d (N, m, n_π), pressure force (N, m),
-    ḋ (N, m), sample times (N,); velocity_noise (m,) m/s: the filtered ḋ's noise (from
-    the positions' scatter about their smoothed values); rows (N, m): the equations used
-    (a swing drive's not while its brake holds, nor in its own transients)."""
-
-    t: np.ndarray
-    Y: np.ndarray
-    force: np.ndarray
-    ddot: np.ndarray
-    total: int
-    velocity_noise: np.ndarray
-    rows: np.ndarray
-
-
-def _record(model: Model, m: Measurement, window: float, margin: float) -> _Record:
-    if m.p_cap is None:
-        raise MeasurementError(f"weighing needs the chamber pressures (p_cap_*, p_rod_* "
-                               f"columns); {m.source or 'the record'} has none")
-    if tuple(m.actuators) != tuple(model.actuator_names):
-        raise MeasurementError(f"the record's cylinders {list(m.actuators)} are not the "
-                               f"model's {model.actuator_names}")
-    if not model.fully_actuated:
-        raise InputError(f"weighing needs a fully actuated machine; '{model.name}' is not")
-    t = m.t
-    h = float(np.median(np.diff(t)))
-    if np.max(np.abs(np.diff(t) - h)) > 1e-6 * max(h, 1e-9) + 1e-9:
-        raise MeasurementError(f"weighing needs uniformly sampled records; "
-                               f"{m.source or 'the record'} is not")
-    k = max(5, int(round(window / h)) | 1)           # odd, at least 5 samples
-    if len(t) < 3 * k:
-        raise MeasurementError(f"{m.source or 'the record'} holds {len(t)} samples; "
-                               f"weighing with a {window:g} s window needs at least {3 * k}")
-    mech = model.mechanism
-    d = savgol_filter(m.d, k, 3, axis=0)
-    dd = savgol_filter(m.d, k, 3, deriv=1, delta=h, axis=0)
-    ddd = savgol_filter(m.d, k, 3, deriv=2, delta=h, axis=0)
-    A1, A2 = _areas(mech)
-    force = savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, axis=0)
-    # White position noise σ leaves d − d_smooth with variance σ² (1 − c0) (a projection
-    # with central weight c0) and ḋ with σ |c_1|, c_1 the derivative's weights.
-    c0 = savgol_coeffs(k, 3)[k // 2]
-    sigma_d = np.sqrt(np.mean((m.d - d)[k:-k] ** 2, axis=0) / (1 - c0))
-    sigma_v = sigma_d * np.linalg.norm(savgol_coeffs(k, 3, deriv=1, delta=h))
-    lo = np.array([a.s_min for a in mech.actuators.values()])
-    hi = lo + np.array([a.stroke for a in mech.actuators.values()])
-    keep = np.all((d > lo + margin) & (d < hi - margin), axis=1)
-    # Transients (valve steps, the oil column ringing) that the filter cannot follow:
-    # a force rate beyond TRANSIENT × its median on any cylinder, widened by a window.
-    rate = np.abs(savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, deriv=1, delta=h, axis=0))
-    swing = np.array([getattr(a, "kind", "") == "swing" for a in mech.actuators.values()], bool)
-    rows = np.ones_like(rate, bool)
-    fast = np.any((rate > TRANSIENT * np.median(rate, axis=0))[:, ~swing], axis=1)
-    keep &= ~_widen(fast, k)
-    for i in np.flatnonzero(swing):     # a swing drive: its own row only while released
-        released = ~_widen(_brake_holds(mech, model.actuator_names[i], m.u[:, i]), k)
-        busy = rate[:, i] > TRANSIENT * np.median(rate[released, i]) if np.any(released) \
-            else np.ones(len(t), bool)
-        rows[:, i] = released & ~_widen(busy & released, k)
-    keep[: k // 2] = keep[len(t) - k // 2:] = False
-    idx = np.flatnonzero(keep)
-    if len(idx) < 2 * k:
-        raise MeasurementError(f"{m.source or 'the record'}: only {len(idx)} samples lie "
-                               f"{margin * 1e3:g} mm or more from the end stops")
-    Q, QD = zip(*(model.from_actuator(d[i], dd[i]) for i in idx))
-    Q, QD = np.array(Q), np.array(QD)
-    QDD = np.empty_like(Q)
-    for j, i in enumerate(idx):
-        _, J, H = model.kinematics(Q[j])
-        QDD[j] = np.linalg.solve(J, ddd[i] - np.einsum("kab,a,b->k", H, QD[j], QD[j]))
-    Yq = model._regressor.batch(Q, QD, QDD)                        # (N, n, n_π)
-    Js = np.array([model.kinematics(q)[1] for q in Q])            # (N, m, n)
-    Yd = np.linalg.solve(np.transpose(Js, (0, 2, 1)), Yq)         # J⁻ᵀ Y
-    return _Record(t[idx], Yd, force[idx], dd[idx], len(t), sigma_v, rows[idx])
-
-
-def _widen(flags, k: int) -> np.ndarray:
-    """The flags (N,) widened by a filter window of k samples."""
-    return np.convolve(np.asarray(flags, float), np.ones(k), mode="same") > 0
-
-
-def _areas(mech) -> tuple[np.ndarray, np.ndarray]:
-    """(A1, A2) (m,) with the force A1 P1 − A2 P2 of each drive: a cylinder's areas, a
-    swing drive's η a (its torque η a (p_A − p_B), hydraulics/swing_motor.py)."""
-    out = []
-    for a in mech.actuators.values():
-        h = a.hydraulics
-        eta = float((h.extra or {}).get("efficiency", 1.0)) if getattr(a, "kind", "") == "swing" else 1.0
-        out.append((eta * h.area_cap, eta * h.area_rod))
-    return tuple(np.array(x) for x in zip(*out))
-
-
-def _brake_holds(mech, name: str, u) -> np.ndarray:
-    """(N,) True where the swing drive's holding brake is applied (its spool within the
-    brake's release of centre, hydraulics/swing_motor.py): the pressures do not show the
-    torque it carries, so the drive's equation is left out there."""
-    h = mech.actuators[name].hydraulics
-    if not (h.extra or {}).get("brake_torque") or h.valve_gain is None:
-        return np.zeros(len(u), bool)
-    brake = SwingBrake(h.extra["brake_torque"])
-    return np.array([float(brake.applied(h.valve_gain * x)) > 1e-3 for x in u])
-
-
-def _friction_columns(rec: _Record, eps: float) -> np.ndarray:
-    """(N, m, 2m): per cylinder its tanh(ḋ/ε') and ḋ in its own row. ε' = √(ε² +
-    (1.25 σ_v)²): the smoothed sign's expectation over the filtered velocity's noise σ_v
-    (E sign(v + n) = erf(v / √2σ_v) ≈ tanh(v / 1.25σ_v)), so that the noise at rest
-    does not draw random Coulomb forces (which would bias the fit)."""
-    N, m = rec.ddot.shape
-    X = np.zeros((N, m, 2 * m))
-    for i in range(m):
-        scale = np.hypot(eps, 1.2533 * rec.velocity_noise[i])
-        X[:, i, 2 * i] = np.tanh(rec.ddot[:, i] / scale)
-        X[:, i, 2 * i + 1] = rec.ddot[:, i]
-    return X
 
 
 def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True, rows=None):
@@ -342,7 +229,7 @@ def weigh(model: Model | str, record: Measurement | str | Path,
 def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float,
            eps: float) -> WeighResult:
     mech, m_act = model.mechanism, model.n_act
-    rec = _record(model, records[0], window, stroke_margin)
+    rec = filtered_record(model, records[0], window, stroke_margin)
     h = float(np.median(np.diff(records[0].t)))
     lag = LAG_WINDOWS * max(1, int(round(window / h)))
     values = inertial_parameters(mech)
@@ -356,11 +243,11 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
 
     tare_cov, tare_Yb = None, None
     if records[1] is not None:
-        tr = _record(model, records[1], window, stroke_margin)
+        tr = filtered_record(model, records[1], window, stroke_margin)
         bp = model.base_parameters()
         Yb = tr.Y[:, :, bp.independent]
         beta0 = bp.values(pi0)
-        A = np.concatenate([Yb, _friction_columns(tr, eps)], axis=2)
+        A = np.concatenate([Yb, friction_columns(tr, eps)], axis=2)
         b = tr.force - tr.Y @ pi0
         scale = TARE_PRIOR * np.maximum(np.abs(beta0), 1e-3 * np.max(np.abs(beta0)))
         theta, cov, *_ = _solve(A, b, np.concatenate([np.zeros(bp.rank), fric0]),
@@ -378,7 +265,7 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     if correction_beta is not None:
         known = known + rec.Y[:, :, tare_Yb] @ correction_beta
     b = rec.force - known
-    F = _friction_columns(rec, eps)
+    F = friction_columns(rec, eps)
     Yp, c_lin = rec.Y[:, :, ip], np.zeros(2)
     for _ in range(GAUSS_NEWTON if com and spatial else 1):
         if com and spatial:         # m and m δc in the plane about c_lin: Gauss–Newton
@@ -430,7 +317,7 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
                        str(records[0].source or ""), tuple(notes))
 
 
-def _running(rec: _Record, column, b, W, lag: int, h: float):
+def _running(rec: Record, column, b, W, lag: int, h: float):
     """The payload's mass over windows of RUNNING_WINDOW s of the cycle (half
     overlapping), its com, the friction and the samples' weights W (N, m) held from the
     whole record's fit: (t, m, σ) (windows,) each; NaN where a window holds fewer than
