@@ -108,10 +108,11 @@ def payload_sweep(runs: int, duration: float):
     return sum(plain), sum(swept), grew, peak
 
 
-def simulation_costs(runs: int):
-    """The excavator's 12 s digging cycle simulated with masses as parameters and with the
-    system built on numbers (a library of its own), interleaved: (median s, median s)."""
-    model = redyn.load_model("excavator")
+def simulation_costs(runs: int, name: str = "excavator"):
+    """The machine's experiment (the excavator's 12 s digging cycle, the slewing
+    excavator's 14 s trench-and-swing cycle) simulated with masses as parameters and with
+    the system built on numbers (a library of its own), interleaved: (median s, median s)."""
+    model = redyn.load_model(name)
     sims = {k: Simulator(s, valve_inputs(model, None), 1e-6, None) for k, s in
             (("parameters", HydraulicSystem(model)), ("numbers", _numbers_system(model)))}
     ref = {k: simulate(model, simulator=sim) for k, sim in sims.items()}   # warm, compiled
@@ -144,12 +145,13 @@ def main(argv=None) -> int:
                      fmt_time(t["numbers"]), "%d / %d" % ops["numbers"]))
         ratios.append((f"{name}: parameters / numbers", t["parameters"] / t["numbers"]))
     print(table(rows, ("what", "per state (C loop)", "instructions: rhs / Jacobian")))
-    if not args.quick:                      # compiles a second library once
-        t_par, t_num = simulation_costs(15)
-        print(table([("excavator digging cycle, 12 s: masses as parameters", fmt_time(t_par)),
+    for name in ([] if args.quick else          # compiles a second library once
+                 [m for m in ("excavator", "slewing_excavator") if m in args.machines]):
+        t_par, t_num = simulation_costs(15, name)
+        print(table([(f"{name} experiment: masses as parameters", fmt_time(t_par)),
                      ("the same, masses as numbers (before)", fmt_time(t_num))],
                     ("simulate(model, simulator=sim), median", "wall")))
-        ratios.append(("excavator simulate: parameters / numbers", t_par / t_num))
+        ratios.append((f"{name} simulate: parameters / numbers", t_par / t_num))
     print()
     t_plain, t_swept, grew, peak = payload_sweep(runs, duration)
     print(table([(f"{runs} plain runs of the digging cycle ({duration:g} s)", fmt_time(t_plain)),
