@@ -84,6 +84,13 @@ def test_validates_with_the_swing_drives_units(slew):
     tunable = [x.name for x in md.modelVariables
                if x.causality == "parameter" and x.variability == "tunable"]
     assert tunable == system.parameter_names + ["rtol"]
+    # the 3-D inertial fields (mechanics/inertial_spatial.py) tunable, with units and texts
+    spatial = ["links.boom.com_z", "links.carriage.inertia_xy", "boom.rod.inertia_axial",
+               "payload.com_z"]
+    assert set(spatial) <= set(tunable)
+    assert v["links.boom.com_z"].unit == "m"
+    assert v["links.carriage.inertia_xy"].unit == v["links.boom.inertia"].unit is not None
+    assert "tensor entry xy" in v["links.carriage.inertia_xy"].description
     assert all(x.description for x in md.modelVariables)
     units = {"d_swing": "rad", "ddot_swing": "rad/s", "p_cap_swing": "Pa", "p_rod_swing": "Pa",
              "d_boom": "m", "ddot_boom": "m/s", "q_psi": "rad", "z.d_swing": "rad",
