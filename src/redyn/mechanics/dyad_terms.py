@@ -42,7 +42,8 @@ def dyad_module(place: Placement, dyad, gravity, params, payload=None,
     """D_k, H_Ck, g_k of the dyad's two bodies on its chain (k), with the payload
     (body, mass, inertia, com) if it rides on one of them; params: {body: (mass, inertia[,
     com])}. On a slewing machine (``plane``: plane.SlewPlane) in 3-D on the carried chain,
-    coordinates [ψ, q_k] (the payload a point in the plane, no lateral offset)."""
+    coordinates [ψ, q_k]: a body's (and the payload's) com may be (3,) with its lateral
+    offset, its inertia a tensor (3, 3) (mechanics/inertial_spatial.py)."""
     bodies = []
     for body in dyad.bodies:
         entry = params[body.name]

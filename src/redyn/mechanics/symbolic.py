@@ -111,7 +111,7 @@ def _payload_on(name: str, payload):
 def _links_module(mech: Mechanism, tree: TreeKinematics, links, gravity, params,
                   payload=None, plane=None, carriage=False):
     """The explicit links (J_i = I) with the payload on one of them; on a slewing machine
-    in 3-D, with the carriage (the payload a point in the plane, no lateral offset)."""
+    in 3-D, with the carriage (coms (3,) and tensors (3, 3) where ``params`` give them)."""
     bodies = []
     for name in links:
         link = mech.links[name]
@@ -225,7 +225,10 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
 
     bodies: {body name: (mass kg, inertia kg m²[, com])} overriding
     ``body_parameters(mech)``, numbers or SX symbols (com: (2,) m in the engine's frame of
-    a link or dyad body, a distance m along the axis for a cylinder part); gravity: g
+    a link or dyad body, a distance m along the axis for a cylinder part; on a slewing
+    machine also a tensor (3, 3) about the com for the inertia, a com (3,) with the lateral
+    offset, the carriage's in U, a part's (along, across, n): mechanics/inertial_spatial.py);
+    gravity: g
     (m/s², number or SX), default ``mech.gravity``; printable: dyad bodies turned by their
     angles (``Placement``), for printing; payload: (body, mass kg, inertia kg m² about its
     com, com (2,) m in the engine's frame), default the file's ``[payload]``.
