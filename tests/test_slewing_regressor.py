@@ -38,7 +38,9 @@ def _rel(a, b):
 
 def test_names_and_order(model):
     names = model.inertial_names
-    assert len(names) == 10 * 12                  # carriage, 5 front bodies, 3 × 2 parts
+    assert len(names) == 10 * 13       # carriage, 5 front bodies, 3 × 2 parts, payload
+    assert names[-10:] == [f"payload.{k}" for k in (
+        "m", "mc_x", "mc_y", "mc_z", "I_xx", "I_yy", "I_zz", "I_xy", "I_xz", "I_yz")]
     assert names[:10] == [f"links.carriage.{k}" for k in (
         "m", "mc_x", "mc_y", "mc_z", "I_xx", "I_yy", "I_zz", "I_xy", "I_xz", "I_yz")]
     pi = model.inertial_vector()
@@ -117,7 +119,7 @@ def test_linear_in_pi(model, states):
     rng = np.random.default_rng(2)
     q, qd, qdd = (x[3] for x in states)
     Y = model.regressor(q, qd, qdd)
-    pi = model.inertial_vector() * rng.uniform(0.5, 1.5, Y.shape[1])
+    pi = model.inertial_vector({"payload.mass": 800.0}) * rng.uniform(0.5, 1.5, Y.shape[1])
     assert _rel(R.torques(q, qd, qdd, pi), Y @ pi) <= TOL
     for j in rng.choice(Y.shape[1], 6, replace=False):
         e = np.zeros(Y.shape[1])
@@ -159,3 +161,8 @@ def test_base_parameters(model, states):
     live = [names[j] for j in carriage if np.linalg.norm(Y[:, :, j]) > 0]
     assert live == ["links.carriage.I_zz"]
     assert 20 < bp.rank < len(names)
+    # the payload rides in the bucket's frame: its ten columns are the bucket's, so a
+    # dynamic fit of the whole machine cannot tell a payload from a heavier bucket
+    payload = [names.index(f"payload.{k}") for k in ("m", "mc_x", "I_yz")]
+    bucket = [names.index(f"links.bucket.{k}") for k in ("m", "mc_x", "I_yz")]
+    assert np.allclose(Y[:, :, payload], Y[:, :, bucket], rtol=1e-12, atol=1e-12)
