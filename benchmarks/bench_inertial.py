@@ -5,7 +5,8 @@ over payloads without recompiling.
    integrators call), compiled to C and called in a C loop over a batch of states: the
    masses, coms and inertias entries of p (today) against the same system with them as
    numbers, the form before issue 24 (the system built with its mechanics on the file's
-   numbers), in the same run. Target: ratio ≤ 1.3. Also the operation counts of both,
+   numbers), in the same run. The slewing excavator with every 3-D field (lateral coms,
+   full tensors, the carriage) among the parameters. Target: ratio ≤ 1.3. Also the operation counts of both,
    and (full run) the whole simulation of the excavator's cycle in both forms.
 2. 100 runs of the excavator's digging cycle with 100 payloads (``simulate(...,
    parameters={"payload.mass": m}, simulator=sim)``, one compiled library) against 100
@@ -14,6 +15,7 @@ over payloads without recompiling.
 
     python benchmarks/bench_inertial.py            # full run
     python benchmarks/bench_inertial.py --quick    # 20 payloads of 0.5 s (CI)
+    python benchmarks/bench_inertial.py --quick --machines slewing_excavator
 """
 
 from __future__ import annotations
@@ -106,10 +108,11 @@ def payload_sweep(runs: int, duration: float):
     return sum(plain), sum(swept), grew, peak
 
 
-def simulation_costs(runs: int):
-    """The excavator's 12 s digging cycle simulated with masses as parameters and with the
-    system built on numbers (a library of its own), interleaved: (median s, median s)."""
-    model = redyn.load_model("excavator")
+def simulation_costs(runs: int, name: str = "excavator"):
+    """The machine's experiment (the excavator's 12 s digging cycle, the slewing
+    excavator's 14 s trench-and-swing cycle) simulated with masses as parameters and with
+    the system built on numbers (a library of its own), interleaved: (median s, median s)."""
+    model = redyn.load_model(name)
     sims = {k: Simulator(s, valve_inputs(model, None), 1e-6, None) for k, s in
             (("parameters", HydraulicSystem(model)), ("numbers", _numbers_system(model)))}
     ref = {k: simulate(model, simulator=sim) for k, sim in sims.items()}   # warm, compiled
@@ -126,12 +129,15 @@ def simulation_costs(runs: int):
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short run (CI)")
+    ap.add_argument("--machines", nargs="+", metavar="MODEL",
+                    default=["forging_manipulator", "excavator", "slewing_excavator"],
+                    help="the machines of part 1 (default: all three)")
     args = ap.parse_args(argv)
     batch, rounds = (1000, 3) if args.quick else (20000, 15)
     runs, duration = (20, 0.5) if args.quick else (100, 12.0)
 
     rows, ratios = [], []
-    for name in ("forging_manipulator", "excavator"):
+    for name in args.machines:
         t, ops = rhs_costs(name, batch, rounds)
         rows.append((f"{name}: rhs + Jacobian, masses as parameters", fmt_time(t["parameters"]),
                      "%d / %d" % ops["parameters"]))
@@ -139,12 +145,13 @@ def main(argv=None) -> int:
                      fmt_time(t["numbers"]), "%d / %d" % ops["numbers"]))
         ratios.append((f"{name}: parameters / numbers", t["parameters"] / t["numbers"]))
     print(table(rows, ("what", "per state (C loop)", "instructions: rhs / Jacobian")))
-    if not args.quick:                      # compiles a second library once
-        t_par, t_num = simulation_costs(15)
-        print(table([("excavator digging cycle, 12 s: masses as parameters", fmt_time(t_par)),
+    for name in ([] if args.quick else          # compiles a second library once
+                 [m for m in ("excavator", "slewing_excavator") if m in args.machines]):
+        t_par, t_num = simulation_costs(15, name)
+        print(table([(f"{name} experiment: masses as parameters", fmt_time(t_par)),
                      ("the same, masses as numbers (before)", fmt_time(t_num))],
                     ("simulate(model, simulator=sim), median", "wall")))
-        ratios.append(("excavator simulate: parameters / numbers", t_par / t_num))
+        ratios.append((f"{name} simulate: parameters / numbers", t_par / t_num))
     print()
     t_plain, t_swept, grew, peak = payload_sweep(runs, duration)
     print(table([(f"{runs} plain runs of the digging cycle ({duration:g} s)", fmt_time(t_plain)),
