@@ -11,8 +11,9 @@ generated C is compared byte by byte as well (an engine change for 3-D must leav
 
 Measured 2026-12-24 (2 cores shared by 8 agents), this tree (branch eq3d) against 66695ff:
 slewing excavator 1796 against 1897 instructions, 1.062x, 1.080x and 1.097x in three runs
-(q̈ agree to 3.4e-16); the excavator and the forging manipulator byte-identical C, 0.95x to
-1.03x (the noise of this machine).
+(q̈ agree to 3.4e-16); after merging main (its 3-D body arguments), 1807 against main's 1892,
+1.048x and 1.050x. The excavator and the forging manipulator: byte-identical C, 0.88x to
+1.03x — the noise of this machine, larger than the slewing gain.
 
     python benchmarks/bench_fd_revisions.py --model slewing_excavator --against main
 """

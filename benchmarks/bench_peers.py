@@ -33,7 +33,8 @@ Measured 2026-12-24 for the slewing excavator (3-D, ``--model slewing_excavator`
 of 1897 instructions evaluated in the carriage frame): redyn C 306 ns, MuJoCo C 5.17 us
 (16.9x), Pinocchio C++ 8.18 us (26.8x); on a busier machine 2.70 us, 44.1 us (16.3x),
 62.9 us (23.3x). Agreement: MuJoCo 8e-11 (tight), Pinocchio 4e-15. Since the dynamics
-are formed in the front plane's own frame (mechanics/plane.py, 1796 instructions), medians
+are formed in the front plane's own frame (mechanics/plane.py, 1796 instructions; 1807
+with main's 3-D body arguments, main itself 1892), medians
 of 4 full runs each on a shared machine, alternating with the 1897-instruction code:
 MuJoCo 16.5x (was 15.2x), Pinocchio 22.0x (was 20.4x); --quick, 3 runs each: 17.8x (was
 14.3x). benchmarks/bench_fd_revisions.py times both closed forms in one binary: 1.06-1.10x.
