@@ -70,7 +70,10 @@ def test_3d_inertial_parameters_of_a_slewing_machine_have_exact_sensitivities():
     x = np.concatenate([[0.9, 1.05, 1.1], np.zeros(prob.n_nuisance)])
     _, J = prob.evaluate(x)
     for k in range(len(names)):
-        h = 1e-2
+        # h = 3e-2: at 1e-2 the differences carry the integrator's noise (1-2.5e-3, growing
+        # as h shrinks, with the exact J unchanged to 7 digits); here truncation and noise
+        # stay below 1e-3
+        h = 3e-2
         xp, xm = x.copy(), x.copy()
         xp[k] += h
         xm[k] -= h
