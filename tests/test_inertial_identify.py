@@ -53,6 +53,8 @@ def test_a_payload_identified_with_the_friction(excavator, record, tmp_path):
     path = write_model(fit, tmp_path / "identified.toml", excavator)
     back = redyn.load_model(path)
     assert back.mechanism.payload.mass == pytest.approx(fit.parameters["payload.mass"], rel=1e-6)
-    with pytest.raises(InputError, match="com"):
-        from redyn.identification.model_update import updated_model_text
-        updated_model_text(path.read_text(), {"payload.com_x": 0.5})
+    from redyn.identification.model_update import updated_model_text
+    moved = updated_model_text(path.read_text(), {"payload.com_x": 0.5})   # [0.5, 0.350]
+    assert "com = [0.5, 0.350]" in moved
+    with pytest.raises(InputError, match="cannot find"):
+        updated_model_text("[model]\n", {"payload.com_x": 0.5})

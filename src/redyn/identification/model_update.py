@@ -11,6 +11,12 @@ from typing import Mapping
 
 from redyn.errors import InputError, refuse_existing
 from redyn.identification.identify import IdentificationResult
+from redyn.identification.inline_values import (
+    ELEMENTS,
+    edit_element,
+    element_path,
+    whole_com,
+)
 from redyn.identification.spool_update import with_spool
 from redyn.io.files import write_text
 from redyn.io.load import as_model
@@ -25,19 +31,19 @@ _TABLE = re.compile(r"^\s*\[\s*([^\[\]]+?)\s*\]\s*(#.*)?$")
 
 
 def _format(value: float) -> str:
-    return repr(float(f"{value:.7g}"))
+    """The shortest text that reads back as exactly ``value`` (the written model is the
+    fitted one, to the last bit)."""
+    return repr(float(value))
 
 
 def _place(name: str) -> tuple[str, str, str | None]:
     """(table, key, inline field or None) of a parameter in the file: "lift.leakage" ->
     ("actuators.lift", "leakage", None), "lift.valve.PA.area" -> ("actuators.lift.valve",
-    "PA", "area"), "fluid.density" -> ("hydraulics.fluid", "density", None)."""
+    "PA", "area"), "fluid.density" -> ("hydraulics.fluid", "density", None); an element of
+    an array (``inline_values.ELEMENTS``): "links.arm.com_y" -> ("links.arm", "com", "[1]")."""
     parts = name.split(".")
-    if parts[-1] in ("com_x", "com_y"):
-        raise InputError(f"'{name}' is an element of a com = [x, y] array, which redyn does "
-                         "not write back: write the identified com into the file by hand")
     if parts[0] in ("links", "payload"):                  # [links.NAME] mass, [payload] mass
-        return ".".join(parts[:-1]), parts[-1], None
+        return ".".join(parts[:-1]), *ELEMENTS.get(parts[-1], (parts[-1], None))
     if len(parts) == 3 and parts[1] in ("barrel", "rod"):  # barrel = { mass = .. }
         return f"actuators.{parts[0]}", parts[1], parts[2]
     if parts[0] in ("fluid", "supply"):                   # [hydraulics.fluid], ...supply]
@@ -70,21 +76,44 @@ def _edit_inline(line: str, field: str, value: str) -> str | None:
     return m.group(1) + body + m.group(3)
 
 
+def _new_value(name: str, table: str, key: str, element: str | None, old: str,
+               values: Mapping[str, float], current: Mapping[str, float]) -> str | None:
+    """The text replacing ``old`` (a field's value) to write ``name``: the number, or the
+    array with one element changed (a com coordinate, a 3-D tensor's I_zz), or a com
+    written as { r, angle } rewritten as [x, y]; None if it cannot be written there."""
+    new = _format(values[name])
+    if element is not None:                          # com = [x, y] or [x, y, z]
+        if old.lstrip().startswith("["):
+            return edit_element(old, element_path(element), new)
+        return whole_com(table, values, current, _format)
+    if key == "inertia" and old.lstrip().startswith("[["):   # a tensor: I_zz
+        return edit_element(old, (2, 2), new)
+    return new
+
+
 def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
-                       notes: Mapping[str, str] | None = None) -> str:
+                       notes: Mapping[str, str] | None = None,
+                       current: Mapping[str, float] | None = None) -> str:
     """The model file ``text`` with ``values`` ({"lift.leakage": SI value, "bulk_modulus":
     ..., "lift.valve.PA.area": ...}) written into their fields: [actuators.<name>] and its
     [valve] (an edge's field inside its inline table ``PA = { area = ..., ... }``) and
     [counterbalance], [hydraulics] and its [fluid], [supply]. Each changed line keeps its
     comment and the rest of the line; ``notes`` adds a comment per name. A field left at
     its default is added to its table (or inline table). Raises InputError naming the
-    parameter when its table (or the edge's inline table) is not in the file."""
+    parameter when its table (or the edge's inline table) is not in the file.
+
+    Inertial parameters (mechanics/inertial.py) are written as the file states them: a
+    mass, an inertia about the com (a 3-D tensor's I_zz), a com coordinate as its element
+    of ``com = [x, y]`` (a payload placed at a point is given com = [x, y] instead: with
+    ``current``, the inertial parameters' present values, for the coordinate not written)."""
+    now = current or {}
     lines = text.splitlines(keepends=True)
     place = {name: _place(name) for name in values}
     headers = {re.sub(r"\s+", "", m.group(1)).replace('"', "") for m in map(_TABLE.match, lines)
                if m}
     for name, (table, key, inline) in list(place.items()):
-        if inline is not None and f"{table}.{key}" in headers:     # [actuators.lift.valve.PA]
+        if (inline is not None and not inline.startswith("[")
+                and f"{table}.{key}" in headers):                # [actuators.lift.valve.PA]
             place[name] = (f"{table}.{key}", inline, None)
     found, current, last_line = set(), "", {}
     for i, line in enumerate(lines):
@@ -98,13 +127,32 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
         for name, (table, key, inline) in place.items():
             if table != current:
                 continue
+            element = inline if inline is not None and inline.startswith("[") else None
+            if element is not None:
+                inline = None
             km = re.match(rf"^([ \t]*{re.escape(key)}[ \t]*=[ \t]*)" + _VALUE +
                           r"([ \t]*)(#[^\r\n]*)?(\r?\n?)$", lines[i])
+            if not km and element is not None and table == "payload":   # point = "N"
+                km = re.match(r"^([ \t]*)point[ \t]*=[ \t]*" + _VALUE +
+                              r"([ \t]*)(#[^\r\n]*)?(\r?\n?)$", lines[i])
+                if km:
+                    note = (notes or {}).get(name)
+                    lines[i] = (f"{km.group(1)}com = {whole_com(table, values, now, _format)}"
+                                f"  # was point = {km.group(2)}" + (f"; {name[8:]} {note}"
+                                                                   if note else "") + km.group(5))
+                    found.add(name)
+                    continue
             if not km:
                 continue
-            new_value, comment = _format(values[name]), km.group(4) or ""
+            new_value = (_format(values[name]) if inline is not None else
+                         _new_value(name, table, key, element, km.group(2), values, now))
+            if new_value is None:
+                continue
+            comment = km.group(4) or ""
             note = (notes or {}).get(name)
             if note:
+                if element is not None:
+                    note = f"{name.rsplit('.', 1)[1]} {note}"
                 comment = (comment + "  " if comment else "# ") + note
             if inline is not None:
                 edited = _edit_inline(km.group(1) + km.group(2), inline, new_value)
@@ -123,7 +171,8 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
     missing = [(name, f"'{key} = {{ ... }}' in table [{table}]" if inline is not None
                 else f"table [{table}]")
                for name, (table, key, inline) in place.items()
-               if name not in found and (inline is not None or table not in last_line)]
+               if name not in found and ((inline is not None and not inline.startswith("["))
+                                         or table not in last_line)]
     if missing:            # every parameter that cannot be written, in one message
         raise InputError(f"{source or 'the model file'}: cannot find " + "; ".join(
             f"{what} to write '{name}'" for name, what in missing))
@@ -131,8 +180,11 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
         if name in found:
             continue
         note = (notes or {}).get(name)
-        added.setdefault(last_line[table], []).append(
-            f"{key} = {_format(values[name])}" + (f"  # {note}" if note else "") + "\n")
+        text_value = (whole_com(table, values, now, _format) if inline is not None
+                      else _format(values[name]))
+        line = f"{key} = {text_value}" + (f"  # {note}" if note else "") + "\n"
+        if line not in added.get(last_line[table], []):
+            added.setdefault(last_line[table], []).append(line)
     for i in sorted(added, reverse=True):
         if not lines[i].endswith("\n"):
             lines[i] += "\n"
@@ -147,7 +199,8 @@ def check_writable(model: Model, names, source: str = "") -> None:
     path = Path(model.mechanism.source)
     nominal = {**hydraulic_parameters(model.mechanism), **inertial_parameters(model.mechanism)}
     updated_model_text(path.read_text(encoding="utf-8"),
-                       {n: nominal[n] for n in names if n in nominal}, source or str(path))
+                       {n: nominal[n] for n in names if n in nominal}, source or str(path),
+                       current=inertial_parameters(model.mechanism))
 
 
 def write_model(result: IdentificationResult, path, model: Model | str | None = None,
@@ -188,7 +241,8 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
               f"of {len(result.names)} determined by the data, "
               f"{int(result.identifiable.sum())} to ±{100 * result.tolerance:g} %; "
               f"χ²/dof {result.chi2_per_dof:.3f}). Original: {source}\n")
-    new = updated_model_text(text, values, str(source), notes)
+    new = updated_model_text(text, values, str(source), notes,
+                             current=inertial_parameters(as_model(model or str(source)).mechanism))
     renames = {}
     if result.spool is not None:        # the written model is the fitted one
         omega, zeta = result.spool
@@ -201,7 +255,8 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
     written = {**hydraulic_parameters(mech), **inertial_parameters(mech)}
     for n, v in values.items():
         got = written[renames.get(n, n)]
-        if not math.isclose(got, v, rel_tol=1e-6, abs_tol=0.0):
+        if not math.isclose(got, v, rel_tol=1e-12, abs_tol=1e-15 * (n.endswith("com")
+                                                                   or "com_" in n)):
             raise InputError(f"{path}: '{n}' reads back as {got!r}, not {v!r}")
     if result.spool is not None:
         for a, act in mech.actuators.items():
