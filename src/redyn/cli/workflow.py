@@ -156,6 +156,8 @@ def cmd_identify(args) -> int:
         print(f"  {row['parameter']:32s} {row['nominal']:11.5g} -> {row['identified']:11.5g}"
               f" ± {row['std_error']:.2g} ({row['relative_std_error_percent']:.1f} %) "
               f"{flag}{truth}")
+    for name, combination in result.combinations.items():
+        print(f"  {name} = {combination}")
     for w in result.warnings:
         print(f"  warning: {w}")
     print("wrote " + ", ".join(str(f) for f in files))
@@ -229,7 +231,8 @@ def register(subparsers) -> None:
     i.add_argument("--model", help="built-in name or model file (default: the one named in "
                    "the data's metadata, else forging_manipulator)")
     i.add_argument("--param", action="extend", nargs="+", metavar="NAME",
-                   help="parameters to identify, e.g. lift.leakage (default: dead volumes, "
+                   help="parameters to identify, e.g. lift.leakage, links.arm.com_x, or "
+                   "'base' for the inertial base parameters (default: dead volumes, "
                    "leakage, Coulomb and viscous friction of every cylinder)")
     i.add_argument("--starts", type=int, default=3, help="multi-start count (default 3)")
     i.add_argument("--seed", type=int, default=0, help="seed of the random starts")

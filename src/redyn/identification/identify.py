@@ -41,6 +41,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.identification.base_fit import is_base
 from redyn.identification.blocks import MAX_FIT_SAMPLES
 from redyn.identification.measurements import true_parameters
 from redyn.identification.parameters import default_bounds, default_parameters, parameter_kind
@@ -97,6 +98,10 @@ class IdentificationResult:
     the prediction of ``redyn design-experiment``, beside the achieved std_errors.
     block_size: samples averaged into each residual (1: every sample is one; see
     ``max_fit_samples``), so that n_residuals counts block means and residual_rms is theirs.
+    combinations: with base parameters fitted ("base.1", ...), each one's combination of
+    the standard parameters ("links.boom.m + 0.42·links.arm.m"); base_point: the named
+    inertial parameters at the fitted β, the nearest-to-prior point (base_fit.py) that
+    write_model writes.
     """
 
     names: tuple[str, ...]
@@ -135,6 +140,8 @@ class IdentificationResult:
     truth: Mapping[str, float] = field(default_factory=dict)
     predicted_std_errors: np.ndarray | None = None
     block_size: int = 1
+    combinations: Mapping[str, str] = field(default_factory=dict)
+    base_point: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def parameters(self) -> dict[str, float]:
@@ -170,6 +177,8 @@ class IdentificationResult:
                    "lower": float(self.lower[i]), "upper": float(self.upper[i]),
                    "determined": bool(self.determined[i]),
                    "identifiable": bool(self.identifiable[i])}
+            if self.combinations:
+                row["combination"] = self.combinations.get(n, "")
             if self.predicted_std_errors is not None:
                 pred = float(self.predicted_std_errors[i])
                 row["predicted_std_error"] = pred
@@ -187,6 +196,37 @@ class IdentificationResult:
 
 
 # -- identification -----------------------------------------------------------------------
+def _base_point(bmap, beta, determined, warnings: list) -> dict[str, float]:
+    """The named inertial parameters to write for fitted base parameters: the
+    nearest-to-prior point of β, each β the data do not determine at its prior value;
+    {} (with a warning) when that point has a mass ≤ 0 or an inertia < 0."""
+    if bmap is None:
+        return {}
+    beta = np.where(determined, beta, bmap.beta0)
+    try:
+        point = bmap.named(beta)
+    except InputError as exc:
+        point, bad = {}, [str(exc)]
+    else:
+        bad = [f"{n} = {v:.4g}" for n, v in point.items()
+               if (n.endswith(".mass") and v <= 0) or (n.endswith(".inertia") and v < 0)]
+    if bad:
+        warnings.append("the fitted base parameters have no physically consistent nearest "
+                        f"point ({'; '.join(bad)}): no model file can be written from them")
+        return {}
+    return point
+
+def _truth(true: Mapping[str, float], names, bmap) -> dict[str, float]:
+    """The true values of ``names`` of a synthetic record; base parameters from its true
+    inertial parameters (the file's for the others)."""
+    out = {n: v for n, v in true.items() if n in names}
+    if bmap is not None and true:
+        from redyn.mechanics.inertial import is_inertial
+        beta = bmap.beta({n: v for n, v in true.items() if is_inertial(n)})
+        out.update(zip(bmap.names, map(float, beta)))
+    return out
+
+
 def _random_starts(base, lb, ub, k, starts, seed):
     """The nominal point, then seeded points log-uniform in [½, 2] × nominal (inside the
     bounds) for the parameters; nuisance unknowns start at zero."""
@@ -237,7 +277,10 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     model: a Model, built-in name or model file; measurement: a Measurement or the path
     of a measurement file (its actuators must be the model's cylinders). fit: the names
     of the parameters to fit, as in ``HydraulicSystem.parameter_names`` (default
-    :func:`default_parameters`: V01, V02, C_t, F_c, β per cylinder). bounds: {name:
+    :func:`default_parameters`: V01, V02, C_t, F_c, β per cylinder); "base" among them
+    fits the inertial base parameters (``Model.base_parameters``, named "base.1", ...,
+    their combinations in the result's ``combinations``; base_fit.py), bounds β₀ ± 0.3
+    of their size. bounds: {name:
     (lower, upper)} in SI, overriding :func:`default_bounds`. starts: number of starts — the nominal values,
     then seeded random points (``seed``); the best fit wins. progress(fraction) is
     called as the work advances.
@@ -277,21 +320,22 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         raise InputError("tolerance must lie in (0, 1) and max_relative_error be positive")
     prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, parameters,
                    max_fit_samples)
-    measurement = prob.measurement
+    measurement, names, bmap = prob.measurement, prob.names, prob.base
     k = len(names)
     lo, hi = np.empty(k), np.empty(k)
     for i, n in enumerate(names):
-        lo[i], hi[i] = default_bounds(n, prob.nominal[i])
+        lo[i], hi[i] = (bmap.bounds(bmap.names.index(n)) if is_base(n)
+                        else default_bounds(n, prob.nominal[i]))
         if bounds and n in bounds:
             lo[i], hi[i] = map(float, bounds[n])
-        start_value = prob.p_base[prob.index[i]]
+        start_value = prob.start[i]
         if not (lo[i] < hi[i]) or not lo[i] <= start_value <= hi[i]:
             raise InputError(f"bounds of '{n}' must satisfy lower < upper around the "
                              f"start value {start_value:g}; got [{lo[i]:g}, {hi[i]:g}]")
     big = 50.0   # nuisance bounds: ±50 mm, ±5 MPa in scaled units
     lb = np.concatenate([lo / prob.scales, np.full(prob.n_nuisance, -big)])
     ub = np.concatenate([hi / prob.scales, np.full(prob.n_nuisance, big)])
-    base = np.concatenate([prob.p_base[prob.index] / prob.scales, np.zeros(prob.n_nuisance)])
+    base = np.concatenate([prob.start / prob.scales, np.zeros(prob.n_nuisance)])
     start_points = _random_starts(base, lb, ub, k, starts, seed)
 
     current = {"start": 0, "nfev": 0}
@@ -400,6 +444,7 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         warnings.append(f"the optimizer stopped without converging: {best['message']}")
 
     nuisance = dict(zip(prob.nuisance_names, map(float, nuis)))
+    warnings = list(warnings)
     if prob.use_pressures:
         for j, a in enumerate(model.actuator_names):
             nuisance[f"{a}.initial_rod_pressure"] += float(prob.pr0_measured[j])
@@ -410,7 +455,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         relative_std_errors=rel, correlation=corr, determined=determined,
         identifiable=identifiable, tolerance=float(tolerance),
         max_relative_error=float(max_relative_error), lower=lo, upper=hi,
-        units=tuple(UNITS.get(parameter_kind(n), "") for n in names),
+        units=tuple(bmap.units[bmap.names.index(n)] if is_base(n) else
+                    UNITS.get(parameter_kind(n), "") for n in names),
         residual_rms=prob.channel_rms(r), noise=dict(prob.noise),
         noise_source=prob.noise_source, cost=0.5 * float(r @ r), chi2_per_dof=chi2,
         model_adequate=adequate,
@@ -422,6 +468,9 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         measurement_source=str(measurement.source or ""),
         spool=None if prob.system.options.spool is None else (
             prob.system.options.spool.natural_frequency, prob.system.options.spool.damping),
-        truth={n: v for n, v in true_parameters(measurement).items() if n in names},
+        truth=_truth(true_parameters(measurement), names, bmap),
         predicted_std_errors=predicted,
+        combinations={} if bmap is None else dict(zip(bmap.names, bmap.labels)),
+        base_point=_base_point(bmap, values[prob._base_cols], determined[prob._base_cols],
+                               warnings),
         block_size=1 if prob.blocks is None else prob.blocks.size)

@@ -1,5 +1,10 @@
 """Writing identified values back into a copy of the model file (the input is never
 overwritten).
+
+With base parameters fitted (``identify(fit=["base", ...])``) the file gets the named
+inertial parameters of the point nearest to the prior (base_fit.py) whose β are the
+fitted ones where the data determine them and the prior's elsewhere (the result's
+``base_point``), whatever ``which`` says: a combination cannot be written in part.
 """
 
 from __future__ import annotations
@@ -10,6 +15,7 @@ from pathlib import Path
 from typing import Mapping
 
 from redyn.errors import InputError, refuse_existing
+from redyn.identification.base_fit import is_base
 from redyn.identification.identify import IdentificationResult
 from redyn.identification.inline_values import (
     ELEMENTS,
@@ -198,6 +204,9 @@ def check_writable(model: Model, names, source: str = "") -> None:
     model = as_model(model)
     path = Path(model.mechanism.source)
     nominal = {**hydraulic_parameters(model.mechanism), **inertial_parameters(model.mechanism)}
+    if "base" in names:          # base parameters write every body's (not the payload's)
+        names = [*names, *(n for n in inertial_parameters(model.mechanism)
+                           if not n.startswith("payload."))]
     updated_model_text(path.read_text(encoding="utf-8"),
                        {n: nominal[n] for n in names if n in nominal}, source or str(path),
                        current=inertial_parameters(model.mechanism))
@@ -227,8 +236,16 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
                "identifiable": result.identified_parameters, "all": result.parameters}
     if which not in choices:
         raise InputError(f"which must be one of {', '.join(choices)}, got {which!r}")
-    values = choices[which]
+    values = {n: v for n, v in choices[which].items() if not is_base(n)}
     notes = {}
+    if result.combinations:     # base parameters: the nearest-to-prior point, every β
+        if not result.base_point:
+            raise InputError(f"{path}: not written: the fitted base parameters have no "
+                             "physically consistent set of masses, coms and inertias (see "
+                             "the warnings); fit on a richer record or hold more of them")
+        values.update(result.base_point)
+        notes.update(dict.fromkeys(result.base_point, "from the fitted base parameters "
+                                   "(the nearest-to-prior point, identification/base_fit.py)"))
     for i, n in enumerate(result.names):
         if n in values:
             quality = ("identifiable" if result.identifiable[i] else "determined"

@@ -79,6 +79,13 @@ def report_markdown(result: IdentificationResult) -> str:
         if result.truth:
             line += f" {_fmt(row['true'])} | {_fmt(row['error_vs_true_percent'], 2)} % |"
         out.append(line)
+    if result.combinations:
+        out += ["", "## Base parameters", "",
+                "Each base parameter is the combination of the standard parameters (per "
+                "body m, m c_x, m c_y, I_O about the frame origin; docs/model-format.md) "
+                "that the dynamics determine. The written model file holds the named "
+                "parameters of the point nearest to the prior with these values.", ""]
+        out += [f"- {n} = {c}" for n, c in result.combinations.items()]
     out += ["", "## Warnings", ""]
     out += [f"- {w}" for w in result.warnings] or ["- none"]
     out += ["", "## Correlation", "", "| | " + " | ".join(

@@ -6,9 +6,11 @@ from __future__ import annotations
 import time
 from typing import Mapping, Sequence
 
+import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.identification.base_fit import BASE, BaseMap, is_base
 from redyn.identification.blocks import MAX_FIT_SAMPLES, Blocks
 from redyn.identification.joint_space import JointRest, length_channels
 from redyn.identification.measurements import (
@@ -62,7 +64,8 @@ class Problem:
         self.joint = not model.fully_actuated
         self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
                                                options)
-        unknown = [n for n in names if n not in system.nominal]
+        names, self.base = _with_base(model, system, names, parameters)
+        unknown = [n for n in names if n not in system.nominal and not is_base(n)]
         if unknown:
             raise InputError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
                              f"{', '.join(repr(u) for u in unknown)} (known: "
@@ -71,16 +74,26 @@ class Problem:
             twice = sorted({n for n in names if list(names).count(n) > 1})
             raise InputError(f"named more than once: {', '.join(twice)}")
         self.names = list(names)
-        if self.joint and any(map(is_inertial, self.names)):
+        if self.joint and (self.base is not None or any(map(is_inertial, self.names))):
             raise InputError(f"model '{model.name}' is not fully actuated: fitting inertial "
                              f"parameters ({', '.join(filter(is_inertial, self.names))}) "
                              "needs the actuator-space rest state; fit the hydraulic ones")
         self.p_base = system.parameter_vector(parameters)
-        self.index = [system.parameter_names.index(n) for n in self.names]
-        nominal = self.p_base[self.index]
-        self.nominal = np.array([system.nominal[n] for n in self.names])
-        self.scales = np.array([abs(v) if v != 0 else TYPICAL.get(parameter_kind(n), 1.0)
-                                for n, v in zip(self.names, nominal)])
+        # Each unknown's index into p (a base parameter: -1, its named ones move together).
+        self.index = [-1 if is_base(n) else system.parameter_names.index(n)
+                      for n in self.names]
+        self._base_cols = [k for k, n in enumerate(self.names) if is_base(n)]
+        if self.base is not None:
+            self._targets = [system.parameter_names.index(n) for n in self.base.targets]
+            file_beta = self.base.beta({n: system.nominal[n] for n in self.base.targets})
+        #: The start values (SI): the file's or ``parameters``' values, β of them.
+        self.start = np.array([self.base.beta0[int(n[5:]) - 1] if is_base(n) else
+                               self.p_base[i] for n, i in zip(self.names, self.index)])
+        self.nominal = np.array([file_beta[int(n[5:]) - 1] if is_base(n) else
+                                 system.nominal[n] for n in self.names])
+        self.scales = np.array([self.base.scales[int(n[5:]) - 1] if is_base(n) else
+                                abs(v) if v != 0 else TYPICAL.get(parameter_kind(n), 1.0)
+                                for n, v in zip(self.names, self.start)])
 
         m, nz = model.n_act, system.n_z
         t = np.asarray(measurement.t, float)
@@ -121,7 +134,11 @@ class Problem:
         ode = plant.ode(measured_inputs(measurement, model, self.t))
         B = np.zeros((ode.function.numel_in(2), nw))
         for k, i in enumerate(self.index):
-            B[i, k] = self.scales[k]
+            if i >= 0:
+                B[i, k] = self.scales[k]
+        if self.base is not None:      # ∂P/∂w a function of P: the base parameters' columns
+            B = self._dP_dw(B)
+        self._B = B
         self._ode = ode
         if max_fit_samples is not None and not (isinstance(max_fit_samples, int)
                                                 and max_fit_samples >= 10):
@@ -171,7 +188,7 @@ class Problem:
         pr = self.pr0_measured + (nu[m:2 * m] * _PRESSURE_SCALE if self.use_pressures else 0.0)
         z, dz_dd, dz_dpr, dz_dpar = (np.array(v) for v in self._rest_state(d0, pr, p))
         z = z.ravel()
-        blocks = [dz_dpar[:, self.index] * self.scales, dz_dd * _POSITION_SCALE] + (
+        blocks = [dz_dpar @ self.dp_dx(p), dz_dd * _POSITION_SCALE] + (
             [dz_dpr * _PRESSURE_SCALE] if self.use_pressures else [])
         if self.free_cap:              # the cap pressures as measured, not from the balance
             rows = self._cap_rows
@@ -182,6 +199,33 @@ class Problem:
             dz_dc[rows, np.arange(m)] = _PRESSURE_SCALE
             blocks.append(dz_dc)
         return z / self.scale, np.hstack(blocks) / self.scale[:, None]
+
+    def _dP_dw(self, constant: np.ndarray):
+        """B(P) for ``Plant.sensitivities``: ``constant``'s columns, the base parameters'
+        ∂named/∂β · scale at the named values in P."""
+        cols, rows, jac, sc = self._base_cols, self._targets, self.base.jacobian, self.scales
+
+        def B(pp):
+            out = ca.SX(ca.DM(constant))
+            block = ca.mtimes(jac(pp[rows]), ca.diag(ca.DM(sc[cols])))
+            for a, i in enumerate(rows):
+                for b, k in enumerate(cols):
+                    out[i, k] = block[a, b]
+            return out
+        return B
+
+    def dp_dx(self, p: np.ndarray) -> np.ndarray:
+        """∂p/∂x (n_p, k) at p: the scales on the fitted entries, and for base parameters
+        ∂named/∂β · scale (it depends on p)."""
+        n_p, k = len(p), len(self.names)
+        D = np.zeros((n_p, k))
+        for c, i in enumerate(self.index):
+            if i >= 0:
+                D[i, c] = self.scales[c]
+        if self.base is not None:
+            D[np.ix_(self._targets, self._base_cols)] = (
+                self.base.jacobian(p[self._targets]) * self.scales[self._base_cols])
+        return D
 
     @property
     def n(self) -> int:
@@ -196,7 +240,13 @@ class Problem:
     def parameter_vector(self, x) -> np.ndarray:
         """The full parameter vector p of the system at normalized x."""
         p = self.p_base.copy()
-        p[self.index] = self.split(x)[0]
+        values = self.split(x)[0]
+        for v, i in zip(values, self.index):
+            if i >= 0:
+                p[i] = v
+        if self.base is not None:
+            named = self.base.named(values[self._base_cols])
+            p[self._targets] = [named[n] for n in self.base.targets]
         return p
 
     def evaluate(self, x) -> tuple[np.ndarray, np.ndarray]:
@@ -209,14 +259,14 @@ class Problem:
             return self._last[1], self._last[2]
         self.n_evaluations += 1
         k, nz, nw = len(self.names), self.nz, self.n
-        p = self.parameter_vector(x)
-        z0, S0 = self._initial_state(x[k:], p)
-        xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
         try:
+            p = self.parameter_vector(x)   # base parameters: a mass may turn negative
+            z0, S0 = self._initial_state(x[k:], p)
+            xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
             xf = self._integrate(xa0, self._ode.parameters(p, 0.0))
             if not np.all(np.isfinite(xf)):
                 raise RuntimeError("non-finite state")
-        except RuntimeError as exc:
+        except (RuntimeError, InputError) as exc:
             lines = str(exc).strip().splitlines()
             self.failure = lines[-1][:200] if lines else type(exc).__name__
             r = np.full(self.n_residuals, np.nan)
@@ -323,3 +373,26 @@ def _thin_qr(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         J = np.vstack([R for _, R in parts])
     q, R = np.linalg.qr(J)
     return R, q.T @ r
+
+
+def _with_base(model: Model, system: HydraulicSystem, names: Sequence[str],
+               parameters: Mapping[str, float] | None):
+    """(names with "base" expanded to "base.1" ... "base.r", the BaseMap or None): the
+    base parameters around the start values (base_fit.py); a named inertial parameter
+    cannot be fitted beside them (β already moves it)."""
+    names = list(names)
+    if not any(map(is_base, names)):
+        return names, None
+    bad = [n for n in names if is_base(n) and n != BASE] + [BASE] * (names.count(BASE) > 1)
+    if bad:
+        raise InputError(f"fit 'base' for all base parameters, not {', '.join(bad)}")
+    inertial = [n for n in names if is_inertial(n)]
+    if inertial:
+        raise InputError(f"'base' fits every inertial combination the data can determine; "
+                         f"drop the named inertial parameters {', '.join(inertial)} from the "
+                         "fit (hold them with parameters={...})")
+    p = system.parameter_vector(parameters)
+    prior = {n: float(p[i]) for i, n in enumerate(system.parameter_names) if is_inertial(n)}
+    base = BaseMap.of(model, prior)
+    k = names.index(BASE)
+    return names[:k] + list(base.names) + names[k + 1:], base

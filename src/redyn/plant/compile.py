@@ -234,16 +234,20 @@ class Plant:
         """CVODES integrating the scaled state x and its sensitivities S = ∂x/∂w together:
         S' = g_x S + g_P B with B = ∂P/∂w (n_P, n_w) for the ode's parameter vector P,
         over grid (s, from 0, excluded). Input x0 = [x (n_z,), vec(S) (n_z n_w,)], p = P.
+        B may also be a function of P (SX (n_P,) -> SX (n_P, n_w)): unknowns w that P
+        depends on nonlinearly (identification's base parameters), ∂P/∂w at the current P.
         Every entry is under CVODES's error control; the Newton matrix is the
         block-diagonal I − γ g_x (as CVODES's own simultaneous corrector), so this
         integrator must not itself be differentiated."""
-        nz, nw, f = self.system.n_z, B.shape[1], ode.function
+        nz, f = self.system.n_z, ode.function
         n_P = f.numel_in(2)
         tt, xx, pp = ca.SX.sym("t"), ca.SX.sym("x", nz), ca.SX.sym("p", n_P)
+        dP_dw = B(pp) if callable(B) else ca.DM(B)
+        nw = dP_dw.shape[1]
         g = f(tt, xx, pp)
         S = ca.SX.sym("S", nz, nw)
         gx = ca.jacobian(g, xx)
-        Sdot = ca.mtimes(gx, S) + ca.mtimes(ca.jacobian(g, pp), ca.DM(B))
+        Sdot = ca.mtimes(gx, S) + ca.mtimes(ca.jacobian(g, pp), dP_dw)
         xa = ca.vertcat(xx, ca.vec(S))
         na = xa.shape[0]
         aug = ca.Function("sens_ode", [tt, xa, pp], [ca.vertcat(g, ca.vec(Sdot))],

@@ -1,0 +1,114 @@
+"""Base parameters fitted directly (issue 24 point 4): ``identify(fit=["base", ...])`` on a
+synthetic forging manipulator whose masses and inertias differ from the file; the exact
+Jacobian in β against central differences; the map β -> named parameters (the
+nearest-to-prior point) reproduces β exactly; the written file reproduces the fitted β and
+the torques at random states."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import redyn
+from redyn.errors import InputError
+from redyn.identification.base_fit import BaseMap
+from redyn.identification.identify import Problem, identify
+from redyn.identification.model_update import write_model
+from redyn.identification.report import report_markdown
+from redyn.identification.synth import perturbed_parameters, synthesize
+from redyn.mechanics.inertial import inertial_parameters, standard_parameters
+from redyn.mechanics.regressor import random_states
+
+FRICTION = [f"{a}.{k}" for a in ("lift", "horizontal")
+            for k in ("coulomb_friction", "viscous_friction")]
+
+
+@pytest.fixture(scope="module")
+def forging():
+    return redyn.load_model("forging_manipulator")
+
+
+@pytest.fixture(scope="module")
+def record(forging):
+    rng = np.random.default_rng(5)
+    truth = perturbed_parameters(forging, 1, 0.3, names=FRICTION)
+    for n, v in inertial_parameters(forging.mechanism).items():
+        if n.rsplit(".", 1)[1] in ("mass", "inertia") and v > 0:
+            truth[n] = v * rng.uniform(0.85, 1.15)
+    return synthesize(forging, seed=1, duration=4.0, spool=None, parameters=truth)
+
+
+@pytest.fixture(scope="module")
+def fit(forging, record):
+    return identify(forging, record[0], fit=["base", *FRICTION], starts=1)
+
+
+def test_the_map_reproduces_beta_exactly(forging):
+    prior = inertial_parameters(forging.mechanism)
+    bm = BaseMap.of(forging, prior)
+    assert bm.rank == 14 and len(bm.names) == 14
+    assert np.allclose(bm.beta(bm.named(bm.beta0)), bm.beta0, rtol=1e-13, atol=0)
+    beta = bm.beta0 + 0.1 * bm.scales * np.random.default_rng(1).standard_normal(bm.rank)
+    got = bm.beta(bm.named(beta))
+    assert np.max(np.abs(got - beta) / bm.scales) < 1e-12
+    # ∂named/∂β against central differences of the map itself
+    J = bm.jacobian(np.array([bm.named(beta)[n] for n in bm.targets]))
+    for i in range(bm.rank):
+        h = 1e-4 * bm.scales[i]
+        e = np.zeros(bm.rank)
+        e[i] = h
+        fd = (np.array(list(bm.named(beta + e).values()))
+              - np.array(list(bm.named(beta - e).values()))) / (2 * h)
+        assert np.allclose(fd, J[:, i], rtol=1e-5, atol=1e-8 * np.abs(J).max()), bm.names[i]
+
+
+def test_jacobian_in_base_parameters_is_the_exact_sensitivity(forging, record):
+    prob = Problem(forging, record[0], ["base", *FRICTION], rtol=1e-10)
+    k = len(prob.names)
+    x = np.concatenate([prob.start / prob.scales, np.zeros(prob.n_nuisance)])
+    x[:k] *= 1 + 0.05 * np.random.default_rng(0).standard_normal(k)
+    r, J = prob.evaluate(x)
+    biggest = np.linalg.norm(J[:, :k], axis=0).max()
+    for c in (1, 3, 8, 10, k - 1):                      # strong and weak columns
+        h = 1e-3
+        xp, xm = x.copy(), x.copy()
+        xp[c] += h
+        xm[c] -= h
+        fd = (prob.residuals(xp) - prob.residuals(xm)) / (2 * h)
+        assert np.linalg.norm(fd - J[:, c]) < 2e-3 * np.linalg.norm(J[:, c]) + 1e-5 * biggest, \
+            prob.names[c]
+
+
+def test_base_parameters_identified_with_the_friction(fit, record):
+    assert fit.names[:14] == tuple(f"base.{i}" for i in range(1, 15))
+    assert fit.combinations["base.2"].startswith("links.suspension_FD.mc_x + ")
+    assert "·" in fit.combinations["base.2"]
+    assert fit.units[fit.names.index("base.1")] == "kg m^2"
+    z = (fit.values - np.array([fit.truth[n] for n in fit.names])) / fit.std_errors
+    assert fit.determined[:14].any()                     # the record fixes some β
+    assert np.all(np.abs(z[fit.determined]) <= 2.0), dict(zip(fit.names, z))
+    text = report_markdown(fit)
+    assert "## Base parameters" in text and f"- base.2 = {fit.combinations['base.2']}" in text
+    assert all(row["combination"] for row in fit.rows()[:14])
+
+
+def test_the_written_file_reproduces_the_fitted_base_parameters(forging, fit, tmp_path):
+    path = write_model(fit, tmp_path / "base.toml", forging)
+    back = redyn.load_model(str(path))
+    bm = BaseMap.of(forging, inertial_parameters(forging.mechanism))
+    beta_fit = np.where(fit.determined[:14], fit.values[:14], bm.beta0)   # the others: prior
+    pi_back = standard_parameters(back.mechanism)
+    assert np.max(np.abs(bm.B @ pi_back - beta_fit) / bm.scales) < 1e-12
+    base = forging.base_parameters()
+    for q, qd, qdd in zip(*random_states(forging.mechanism, 5, seed=7)):
+        Y = forging.regressor(q, qd, qdd)
+        tau_base = Y[:, base.independent] @ beta_fit       # τ = Y_base β
+        tau_file = back.regressor(q, qd, qdd) @ pi_back
+        assert np.max(np.abs(tau_file - tau_base)) <= 1e-8 * np.max(np.abs(tau_base))
+
+
+def test_bad_base_requests(forging, record):
+    with pytest.raises(InputError, match="not base.3"):
+        Problem(forging, record[0], ["base.3"])
+    with pytest.raises(InputError, match="links.gripper.mass"):
+        Problem(forging, record[0], ["base", "links.gripper.mass"])
