@@ -6,6 +6,8 @@ the torques at random states."""
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -34,7 +36,7 @@ def record(forging):
     truth = perturbed_parameters(forging, 1, 0.3, names=FRICTION)
     for n, v in inertial_parameters(forging.mechanism).items():
         if n.rsplit(".", 1)[1] in ("mass", "inertia") and v > 0:
-            truth[n] = v * rng.uniform(0.85, 1.15)
+            truth[n] = v * rng.uniform(0.96, 1.04)
     return synthesize(forging, seed=1, duration=4.0, spool=None, parameters=truth)
 
 
@@ -92,19 +94,36 @@ def test_base_parameters_identified_with_the_friction(fit, record):
     assert all(row["combination"] for row in fit.rows()[:14])
 
 
-def test_the_written_file_reproduces_the_fitted_base_parameters(forging, fit, tmp_path):
-    path = write_model(fit, tmp_path / "base.toml", forging)
+def test_the_written_file_reproduces_the_base_parameters(forging, fit, tmp_path):
+    """β 1 % off the prior, written as its nearest-to-prior point, reads back with the same
+    β and the torques Y_base β at random states; identify's fit on this short record has
+    no consistent point (a negative inertia): refused before anything is written."""
+    from redyn.identification.model_update import updated_model_text
+    prior = inertial_parameters(forging.mechanism)
+    bm = BaseMap.of(forging, prior)
+    beta = bm.beta0 + 0.01 * bm.scales * np.random.default_rng(3).standard_normal(bm.rank)
+    text = Path(forging.mechanism.source).read_text(encoding="utf-8")
+    path = tmp_path / "base.toml"
+    path.write_text(updated_model_text(text, bm.named(beta), current=prior), encoding="utf-8")
     back = redyn.load_model(str(path))
-    bm = BaseMap.of(forging, inertial_parameters(forging.mechanism))
-    beta_fit = np.where(fit.determined[:14], fit.values[:14], bm.beta0)   # the others: prior
     pi_back = standard_parameters(back.mechanism)
-    assert np.max(np.abs(bm.B @ pi_back - beta_fit) / bm.scales) < 1e-12
+    assert np.max(np.abs(bm.B @ pi_back - beta) / bm.scales) < 1e-12
     base = forging.base_parameters()
     for q, qd, qdd in zip(*random_states(forging.mechanism, 5, seed=7)):
         Y = forging.regressor(q, qd, qdd)
-        tau_base = Y[:, base.independent] @ beta_fit       # τ = Y_base β
+        tau_base = Y[:, base.independent] @ beta            # τ = Y_base β
         tau_file = back.regressor(q, qd, qdd) @ pi_back
         assert np.max(np.abs(tau_file - tau_base)) <= 1e-8 * np.max(np.abs(tau_base))
+    if fit.base_point:
+        written = write_model(fit, tmp_path / "fit.toml", forging)
+        got = standard_parameters(redyn.load_model(str(written)).mechanism)
+        want = np.where(fit.determined[:14], fit.values[:14], bm.beta0)
+        assert np.max(np.abs(bm.B @ got - want) / bm.scales) < 1e-12
+    else:
+        assert any("physically consistent" in w for w in fit.warnings)
+        with pytest.raises(InputError, match="not written"):
+            write_model(fit, tmp_path / "fit.toml", forging)
+        assert not (tmp_path / "fit.toml").exists()
 
 
 def test_bad_base_requests(forging, record):

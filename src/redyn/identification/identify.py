@@ -444,7 +444,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         warnings.append(f"the optimizer stopped without converging: {best['message']}")
 
     nuisance = dict(zip(prob.nuisance_names, map(float, nuis)))
-    warnings = list(warnings)
+    base_point = _base_point(bmap, values[prob._base_cols], determined[prob._base_cols],
+                             warnings)
     if prob.use_pressures:
         for j, a in enumerate(model.actuator_names):
             nuisance[f"{a}.initial_rod_pressure"] += float(prob.pr0_measured[j])
@@ -471,6 +472,5 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         truth=_truth(true_parameters(measurement), names, bmap),
         predicted_std_errors=predicted,
         combinations={} if bmap is None else dict(zip(bmap.names, bmap.labels)),
-        base_point=_base_point(bmap, values[prob._base_cols], determined[prob._base_cols],
-                               warnings),
+        base_point=base_point,
         block_size=1 if prob.blocks is None else prob.blocks.size)
