@@ -96,8 +96,8 @@ def test_base_parameters_identified_with_the_friction(fit, record):
 
 def test_the_written_file_reproduces_the_base_parameters(forging, fit, tmp_path):
     """β 1 % off the prior, written as its nearest-to-prior point, reads back with the same
-    β and the torques Y_base β at random states; identify's fit on this short record has
-    no consistent point (a negative inertia): refused before anything is written."""
+    β and the torques Y_base β at random states; so does identify's fit, written as the
+    consistent point (masses > 0, inertias ≥ 0) nearest to the prior."""
     from redyn.identification.model_update import updated_model_text
     prior = inertial_parameters(forging.mechanism)
     bm = BaseMap.of(forging, prior)
@@ -114,16 +114,20 @@ def test_the_written_file_reproduces_the_base_parameters(forging, fit, tmp_path)
         tau_base = Y[:, base.independent] @ beta            # τ = Y_base β
         tau_file = back.regressor(q, qd, qdd) @ pi_back
         assert np.max(np.abs(tau_file - tau_base)) <= 1e-8 * np.max(np.abs(tau_base))
-    if fit.base_point:
-        written = write_model(fit, tmp_path / "fit.toml", forging)
-        got = standard_parameters(redyn.load_model(str(written)).mechanism)
-        want = np.where(fit.determined[:14], fit.values[:14], bm.beta0)
-        assert np.max(np.abs(bm.B @ got - want) / bm.scales) < 1e-12
-    else:
-        assert any("physically consistent" in w for w in fit.warnings)
-        with pytest.raises(InputError, match="not written"):
-            write_model(fit, tmp_path / "fit.toml", forging)
-        assert not (tmp_path / "fit.toml").exists()
+    # identify's fit, written as the consistent point nearest to the prior: every β
+    # as fitted (a point 1 % off may already need a negative inertia, this one must not).
+    written = redyn.load_model(str(write_model(fit, tmp_path / "fit.toml", forging)))
+    got = inertial_parameters(written.mechanism)
+    assert all(v > 0 for n, v in got.items() if n.endswith(".mass") and n != "payload.mass")
+    assert all(v >= 0 for n, v in got.items() if n.endswith(".inertia"))
+    pi_w = standard_parameters(written.mechanism)
+    assert np.max(np.abs(bm.B @ pi_w - fit.values[:14]) / bm.scales) < 1e-12
+    for q, qd, qdd in zip(*random_states(forging.mechanism, 5, seed=8)):
+        Y = forging.regressor(q, qd, qdd)
+        tau_base = Y[:, base.independent] @ fit.values[:14]
+        assert np.max(np.abs(written.regressor(q, qd, qdd) @ pi_w - tau_base)) <= (
+            1e-8 * np.max(np.abs(tau_base)))
+    assert "consistent point" in (tmp_path / "fit.toml").read_text()
 
 
 def test_bad_base_requests(forging, record):

@@ -35,7 +35,7 @@ from redyn.mechanics.inertial import body_names, standard_parameters, UNITS, PAY
 BASE = "base"
 #: Bounds of a base parameter: β₀ ± BOUND × its scale (further, the nearest point soon
 #: has a negative mass or inertia).
-BOUND = 0.3
+BOUND = 0.5
 
 
 def is_base(name: str) -> bool:
@@ -132,14 +132,17 @@ class BaseMap:
         return float(self.beta0[i] - s), float(self.beta0[i] + s)
 
     def named(self, beta) -> dict[str, float]:
-        """The named values of ``targets`` at π(β), the nearest-to-prior point."""
-        pi = self.pi0 + self.P @ (np.asarray(beta, float) - self.beta0)
+        """The named values of ``targets`` at π(β) (the affine map of the fit; a body's
+        mass may come out negative, its I_c too: the dynamics, linear in π, stay right)."""
+        return self.named_of(self.pi0 + self.P @ (np.asarray(beta, float) - self.beta0))
+
+    def named_of(self, pi) -> dict[str, float]:
+        """The named values of ``targets`` of the standard parameters π (n_π,)."""
         out = {}
         for prefix, j in self.bodies:
             m, mx, my, io = pi[j:j + 4]
-            if not m > 0:
-                raise InputError(f"base parameters {np.asarray(beta)!r} give '{prefix}' a "
-                                 f"mass of {m:.4g} kg")
+            if m == 0:
+                raise InputError(f"base parameters that give '{prefix}' no mass")
             if prefix.startswith("links."):
                 out.update({f"{prefix}.mass": m, f"{prefix}.com_x": mx / m,
                             f"{prefix}.com_y": my / m,
@@ -172,3 +175,93 @@ class BaseMap:
                 G[row + r_, col] = v
             row += size
         return ca.mtimes(G, ca.DM(self.P)) if symbolic else G @ self.P
+
+
+def _sizes(bm: BaseMap, prior: Mapping[str, float]) -> np.ndarray:
+    """(n_t,) the size of each target: m; L for a com; max(I_c, m L²) for an inertia."""
+    out = []
+    for prefix, _ in bm.bodies:
+        m = prior[f"{prefix}.mass"]
+        c = ([prior[f"{prefix}.com_x"], prior[f"{prefix}.com_y"]] if prefix.startswith("links.")
+             else [prior[f"{prefix}.com"]])
+        ic = prior[f"{prefix}.inertia"]
+        L = max(math.hypot(*c), math.sqrt(max(ic, 0.0) / m), 0.1)
+        out += [m] + [L] * len(c) + [max(ic, m * L * L)]
+    return np.array(out)
+
+
+def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float]) -> dict[str, float]:
+    """The named inertial parameters (``targets``) nearest to ``prior`` (each relative to
+    its size, ``_sizes``) whose base parameters are ``beta``, with every mass > 0, inertia
+    about the com ≥ 0 and cylinder-part com ≥ 0 (what a model file may hold): SLSQP, then
+    one step along the affine map in π (B P = I) puts B π on β to round-off. The model
+    file written from fitted base parameters (model_update.write_model). Raises InputError
+    when no such point exists."""
+    from scipy.optimize import minimize  # late: a slow import
+
+    beta = np.asarray(beta, float)
+    names = list(bm.targets)
+    n0 = np.array([prior[n] for n in names])
+    size = _sizes(bm, prior)
+    idx = {n: i for i, n in enumerate(names)}
+    lo = np.full(len(names), -np.inf)
+    for n, i in idx.items():
+        kind = n.rsplit(".", 1)[1]
+        if kind == "mass":
+            lo[i] = 1e-3 * n0[i]
+        elif kind == "inertia" or (kind == "com" and not n.startswith("links.")):
+            lo[i] = 0.0
+
+    def pi_of(u):
+        return standard_parameters(bm.mech, {**prior, **dict(zip(names, n0 + u * size))})
+
+    def constraint(u):
+        return (bm.B @ pi_of(u) - beta) / bm.scales
+
+    def constraint_jac(u):
+        n = n0 + u * size
+        return (bm.B @ _dpi_dnamed(bm, n) * size) / bm.scales[:, None]
+
+    u0 = np.clip(np.zeros(len(names)), (lo - n0) / size, np.inf)
+    res = minimize(lambda u: 0.5 * float(u @ u), u0, jac=lambda u: u, method="SLSQP",
+                   bounds=list(zip((lo - n0) / size, [None] * len(names))),
+                   constraints=[{"type": "eq", "fun": constraint, "jac": constraint_jac}],
+                   options={"maxiter": 200, "ftol": 1e-14})
+    n = n0 + res.x * size
+    if not res.success or np.max(np.abs(constraint(res.x))) > 1e-6 or np.any(n < lo):
+        raise InputError("the fitted base parameters have no physically consistent set of "
+                         "masses (> 0), coms and inertias (≥ 0) near the prior "
+                         f"({res.message}); write those the data determine "
+                         "(which='determined') or fit on a richer record")
+    pi = pi_of(res.x)
+    point = bm.named_of(pi + bm.P @ (beta - bm.B @ pi))     # B π = β to round-off
+    bad = [f"{k} = {v:.4g}" for k, v in point.items() if v < lo[idx[k]]]
+    if bad:
+        raise InputError(f"the consistent point of the base parameters has {', '.join(bad)}")
+    return point
+
+
+def _dpi_dnamed(bm: BaseMap, n) -> np.ndarray:
+    """T = ∂π/∂targets (n_π, n_t) at the named values n (n_t,)."""
+    T = np.zeros((len(bm.pi0), len(n)))
+    row = 0
+    for prefix, j in bm.bodies:
+        if prefix.startswith("links."):
+            m, cx, cy = n[row:row + 3]
+            T[j:j + 4, row:row + 4] = [[1, 0, 0, 0], [cx, m, 0, 0], [cy, 0, m, 0],
+                                       [cx * cx + cy * cy, 2 * m * cx, 2 * m * cy, 1]]
+            row += 4
+        else:
+            m, c = n[row:row + 2]
+            T[j:j + 4, row:row + 3] = [[1, 0, 0], [c, m, 0], [0, 0, 0], [c * c, 2 * m * c, 1]]
+            row += 3
+    return T
+
+
+def base_truth(true: Mapping[str, float], bm: BaseMap | None) -> dict[str, float]:
+    """β of a synthetic record's true inertial parameters (the file's for the others)."""
+    if bm is None or not true:
+        return {}
+    from redyn.mechanics.inertial import is_inertial
+    beta = bm.beta({n: v for n, v in true.items() if is_inertial(n)})
+    return dict(zip(bm.names, map(float, beta)))

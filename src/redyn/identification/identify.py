@@ -41,7 +41,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from redyn.errors import InputError
-from redyn.identification.base_fit import is_base
+from redyn.identification.base_fit import base_truth, is_base
 from redyn.identification.blocks import MAX_FIT_SAMPLES
 from redyn.identification.measurements import true_parameters
 from redyn.identification.parameters import default_bounds, default_parameters, parameter_kind
@@ -99,9 +99,9 @@ class IdentificationResult:
     block_size: samples averaged into each residual (1: every sample is one; see
     ``max_fit_samples``), so that n_residuals counts block means and residual_rms is theirs.
     combinations: with base parameters fitted ("base.1", ...), each one's combination of
-    the standard parameters ("links.boom.m + 0.42·links.arm.m"); base_point: the named
-    inertial parameters at the fitted β, the nearest-to-prior point (base_fit.py) that
-    write_model writes.
+    the standard parameters ("links.boom.m + 0.42·links.arm.m"); base_prior: the named
+    inertial parameters they were fitted around (the start), from which write_model finds
+    the consistent point nearest to them (base_fit.py).
     """
 
     names: tuple[str, ...]
@@ -141,7 +141,7 @@ class IdentificationResult:
     predicted_std_errors: np.ndarray | None = None
     block_size: int = 1
     combinations: Mapping[str, str] = field(default_factory=dict)
-    base_point: Mapping[str, float] = field(default_factory=dict)
+    base_prior: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def parameters(self) -> dict[str, float]:
@@ -196,35 +196,10 @@ class IdentificationResult:
 
 
 # -- identification -----------------------------------------------------------------------
-def _base_point(bmap, beta, determined, warnings: list) -> dict[str, float]:
-    """The named inertial parameters to write for fitted base parameters: the
-    nearest-to-prior point of β, each β the data do not determine at its prior value;
-    {} (with a warning) when that point has a mass ≤ 0 or an inertia < 0."""
-    if bmap is None:
-        return {}
-    beta = np.where(determined, beta, bmap.beta0)
-    try:
-        point = bmap.named(beta)
-    except InputError as exc:
-        point, bad = {}, [str(exc)]
-    else:
-        bad = [f"{n} = {v:.4g}" for n, v in point.items()
-               if (n.endswith(".mass") and v <= 0) or (n.endswith(".inertia") and v < 0)]
-    if bad:
-        warnings.append("the fitted base parameters have no physically consistent nearest "
-                        f"point ({'; '.join(bad)}): no model file can be written from them")
-        return {}
-    return point
-
 def _truth(true: Mapping[str, float], names, bmap) -> dict[str, float]:
-    """The true values of ``names`` of a synthetic record; base parameters from its true
-    inertial parameters (the file's for the others)."""
-    out = {n: v for n, v in true.items() if n in names}
-    if bmap is not None and true:
-        from redyn.mechanics.inertial import is_inertial
-        beta = bmap.beta({n: v for n, v in true.items() if is_inertial(n)})
-        out.update(zip(bmap.names, map(float, beta)))
-    return out
+    """The true values of ``names`` of a synthetic record (base parameters from its true
+    inertial parameters)."""
+    return {**{n: v for n, v in true.items() if n in names}, **base_truth(true, bmap)}
 
 
 def _random_starts(base, lb, ub, k, starts, seed):
@@ -279,7 +254,7 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     of the parameters to fit, as in ``HydraulicSystem.parameter_names`` (default
     :func:`default_parameters`: V01, V02, C_t, F_c, β per cylinder); "base" among them
     fits the inertial base parameters (``Model.base_parameters``, named "base.1", ...,
-    their combinations in the result's ``combinations``; base_fit.py), bounds β₀ ± 0.3
+    their combinations in the result's ``combinations``; base_fit.py), bounds β₀ ± 0.5
     of their size. bounds: {name:
     (lower, upper)} in SI, overriding :func:`default_bounds`. starts: number of starts — the nominal values,
     then seeded random points (``seed``); the best fit wins. progress(fraction) is
@@ -444,8 +419,6 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         warnings.append(f"the optimizer stopped without converging: {best['message']}")
 
     nuisance = dict(zip(prob.nuisance_names, map(float, nuis)))
-    base_point = _base_point(bmap, values[prob._base_cols], determined[prob._base_cols],
-                             warnings)
     if prob.use_pressures:
         for j, a in enumerate(model.actuator_names):
             nuisance[f"{a}.initial_rod_pressure"] += float(prob.pr0_measured[j])
@@ -472,5 +445,5 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         truth=_truth(true_parameters(measurement), names, bmap),
         predicted_std_errors=predicted,
         combinations={} if bmap is None else dict(zip(bmap.names, bmap.labels)),
-        base_point=base_point,
+        base_prior={} if bmap is None else prob.base_prior,
         block_size=1 if prob.blocks is None else prob.blocks.size)

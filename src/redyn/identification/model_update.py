@@ -1,10 +1,10 @@
 """Writing identified values back into a copy of the model file (the input is never
 overwritten).
 
-With base parameters fitted (``identify(fit=["base", ...])``) the file gets the named
-inertial parameters of the point nearest to the prior (base_fit.py) whose β are the
-fitted ones where the data determine them and the prior's elsewhere (the result's
-``base_point``), whatever ``which`` says: a combination cannot be written in part.
+With base parameters fitted (``identify(fit=["base", ...])``) the file gets every body's
+named inertial parameters: the point nearest to the prior with masses > 0 and inertias
+≥ 0 whose base parameters are the fitted ones (those ``which`` selects; the prior's for
+the others) — any such point has the same dynamics (base_fit.consistent_point).
 """
 
 from __future__ import annotations
@@ -14,8 +14,10 @@ import re
 from pathlib import Path
 from typing import Mapping
 
+import numpy as np
+
 from redyn.errors import InputError, refuse_existing
-from redyn.identification.base_fit import is_base
+from redyn.identification.base_fit import BaseMap, consistent_point, is_base
 from redyn.identification.identify import IdentificationResult
 from redyn.identification.inline_values import (
     ELEMENTS,
@@ -212,6 +214,16 @@ def check_writable(model: Model, names, source: str = "") -> None:
                        current=inertial_parameters(model.mechanism))
 
 
+def _base_values(result: IdentificationResult, chosen: Mapping[str, float],
+                 model) -> dict[str, float]:
+    """The named inertial parameters to write for fitted base parameters: those of
+    ``chosen`` at their fitted values, the others at the prior's, written as the point
+    nearest to the prior with masses > 0 and inertias ≥ 0 (base_fit.consistent_point)."""
+    bm = BaseMap.of(as_model(model), result.base_prior)
+    beta = np.array([chosen.get(n, b) for n, b in zip(bm.names, bm.beta0)])
+    return consistent_point(bm, beta, result.base_prior)
+
+
 def write_model(result: IdentificationResult, path, model: Model | str | None = None,
                 overwrite: bool = False, which: str = "all") -> Path:
     """Write a copy of the model file with the identified values; return its path.
@@ -238,14 +250,12 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
         raise InputError(f"which must be one of {', '.join(choices)}, got {which!r}")
     values = {n: v for n, v in choices[which].items() if not is_base(n)}
     notes = {}
-    if result.combinations:     # base parameters: the nearest-to-prior point, every β
-        if not result.base_point:
-            raise InputError(f"{path}: not written: the fitted base parameters have no "
-                             "physically consistent set of masses, coms and inertias (see "
-                             "the warnings); fit on a richer record or hold more of them")
-        values.update(result.base_point)
-        notes.update(dict.fromkeys(result.base_point, "from the fitted base parameters "
-                                   "(the nearest-to-prior point, identification/base_fit.py)"))
+    if result.combinations:     # base parameters: the consistent point nearest the prior
+        values.update(_base_values(result, choices[which], model or str(source)))
+        notes.update(dict.fromkeys(
+            [n for n in values if n not in result.names],
+            "from the fitted base parameters (the consistent point nearest to the prior, "
+            "identification/base_fit.py)"))
     for i, n in enumerate(result.names):
         if n in values:
             quality = ("identifiable" if result.identifiable[i] else "determined"

@@ -64,7 +64,7 @@ class Problem:
         self.joint = not model.fully_actuated
         self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
                                                options)
-        names, self.base = _with_base(model, system, names, parameters)
+        names, self.base, self.base_prior = _with_base(model, system, names, parameters)
         unknown = [n for n in names if n not in system.nominal and not is_base(n)]
         if unknown:
             raise InputError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
@@ -377,12 +377,13 @@ def _thin_qr(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def _with_base(model: Model, system: HydraulicSystem, names: Sequence[str],
                parameters: Mapping[str, float] | None):
-    """(names with "base" expanded to "base.1" ... "base.r", the BaseMap or None): the
+    """(names with "base" expanded to "base.1" ... "base.r", the BaseMap or None, the
+    named inertial values it is built around): the
     base parameters around the start values (base_fit.py); a named inertial parameter
     cannot be fitted beside them (β already moves it)."""
     names = list(names)
     if not any(map(is_base, names)):
-        return names, None
+        return names, None, {}
     bad = [n for n in names if is_base(n) and n != BASE] + [BASE] * (names.count(BASE) > 1)
     if bad:
         raise InputError(f"fit 'base' for all base parameters, not {', '.join(bad)}")
@@ -395,4 +396,4 @@ def _with_base(model: Model, system: HydraulicSystem, names: Sequence[str],
     prior = {n: float(p[i]) for i, n in enumerate(system.parameter_names) if is_inertial(n)}
     base = BaseMap.of(model, prior)
     k = names.index(BASE)
-    return names[:k] + list(base.names) + names[k + 1:], base
+    return names[:k] + list(base.names) + names[k + 1:], base, prior
