@@ -36,7 +36,7 @@ def record(forging):
     truth = perturbed_parameters(forging, 1, 0.3, names=FRICTION)
     for n, v in inertial_parameters(forging.mechanism).items():
         if n.rsplit(".", 1)[1] in ("mass", "inertia") and v > 0:
-            truth[n] = v * rng.uniform(0.96, 1.04)
+            truth[n] = v * rng.uniform(0.85, 1.15)
     return synthesize(forging, seed=1, duration=4.0, spool=None, parameters=truth)
 
 

@@ -211,6 +211,8 @@ def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float]) -> dict[str,
             lo[i] = 1e-3 * n0[i]
         elif kind == "inertia" or (kind == "com" and not n.startswith("links.")):
             lo[i] = 0.0
+    # SLSQP keeps a margin from the bounds at zero, that the last step (~1e-14) cannot cross.
+    margin = np.where(lo == 0.0, 1e-9 * size, 0.0)
 
     def pi_of(u):
         return standard_parameters(bm.mech, {**prior, **dict(zip(names, n0 + u * size))})
@@ -222,9 +224,9 @@ def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float]) -> dict[str,
         n = n0 + u * size
         return (bm.B @ _dpi_dnamed(bm, n) * size) / bm.scales[:, None]
 
-    u0 = np.clip(np.zeros(len(names)), (lo - n0) / size, np.inf)
+    u0 = np.clip(np.zeros(len(names)), (lo + margin - n0) / size, np.inf)
     res = minimize(lambda u: 0.5 * float(u @ u), u0, jac=lambda u: u, method="SLSQP",
-                   bounds=list(zip((lo - n0) / size, [None] * len(names))),
+                   bounds=list(zip((lo + margin - n0) / size, [None] * len(names))),
                    constraints=[{"type": "eq", "fun": constraint, "jac": constraint_jac}],
                    options={"maxiter": 200, "ftol": 1e-14})
     n = n0 + res.x * size
