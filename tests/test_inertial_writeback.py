@@ -101,3 +101,35 @@ def test_a_slewing_machine_keeps_its_lateral_com_and_tensor(tmp_path):
 def test_a_com_that_cannot_be_written_is_named(excavator):
     with pytest.raises(InputError, match="links.nothing.com_x"):
         updated_model_text("[model]\nname = 'x'\n", {"links.nothing.com_x": 0.5})
+
+
+def test_cli_identify_fits_and_writes_centres_of_mass(excavator, tmp_path):
+    """synth -> ``redyn identify --param links.bucket.com_x links.arm.com_y ...`` (was: a
+    refusal before the fit): the coms found within 2σ of the rig's, the written file holds
+    exactly the identified values."""
+    from commands import run_cli
+
+    from redyn.identification.synth import perturbed_parameters, synthesize
+    from redyn.io.measurement import write_measurement
+
+    friction = [f"{a}.coulomb_friction" for a in ("boom", "arm", "bucket")]
+    truth = {**perturbed_parameters(excavator, 2, 0.3, names=friction),
+             "links.bucket.com_x": 0.65 + 0.08, "links.arm.com_y": 0.12 - 0.05}
+    m, _ = synthesize(excavator, seed=2, duration=2.0, spool=None, parameters=truth)
+    write_measurement(tmp_path / "m.csv", m)
+    fitted = ["links.bucket.com_x", "links.arm.com_y", *friction]
+    r = run_cli("identify", "m.csv", "--model", "excavator", "--param", *fitted,
+                "--starts", "1", "--out", "fit", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = (tmp_path / "fit" / "identification.csv").read_text().splitlines()
+    cols = lines[0].split(",")
+    rows = {c[0]: dict(zip(cols, c)) for c in (line.split(",") for line in lines[1:])}
+    for n in ("links.bucket.com_x", "links.arm.com_y"):
+        row = rows[n]
+        assert row["determined"] == "true", row
+        assert abs(float(row["identified"]) - truth[n]) <= 2 * float(row["std_error"]), row
+    back = redyn.load_model(str(tmp_path / "fit" / "excavator_identified.toml"))
+    got = inertial_parameters(back.mechanism)
+    for n in ("links.bucket.com_x", "links.arm.com_y"):
+        assert got[n] == float(rows[n]["identified"])
+    assert "com_x identified" in (tmp_path / "fit" / "excavator_identified.toml").read_text()
