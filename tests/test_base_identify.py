@@ -135,3 +135,21 @@ def test_bad_base_requests(forging, record):
         Problem(forging, record[0], ["base.3"])
     with pytest.raises(InputError, match="links.gripper.mass"):
         Problem(forging, record[0], ["base", "links.gripper.mass"])
+
+
+def test_cli_identify_base(record, tmp_path):
+    from commands import run_cli
+
+    from redyn.io.measurement import write_measurement
+
+    write_measurement(tmp_path / "m.csv", record[0])
+    r = run_cli("identify", "m.csv", "--model", "forging_manipulator", "--param", "base",
+                *FRICTION, "--starts", "1", "--out", "fit", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "base.2 = links.suspension_FD.mc_x + " in r.stdout
+    assert "## Base parameters" in (tmp_path / "fit" / "identification.md").read_text()
+    redyn.load_model(str(tmp_path / "fit" / "forging_manipulator_identified.toml"))
+    bad = run_cli("identify", "m.csv", "--model", "forging_manipulator", "--param", "base",
+                  "links.gripper.mass", "--out", "bad", cwd=tmp_path)
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
+    assert "links.gripper.mass" in bad.stderr and not list(tmp_path.glob("bad/*"))
