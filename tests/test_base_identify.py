@@ -23,6 +23,7 @@ from redyn.mechanics.regressor import random_states
 
 FRICTION = [f"{a}.{k}" for a in ("lift", "horizontal")
             for k in ("coulomb_friction", "viscous_friction")]
+R = 12      # the forging manipulator's base parameters (of 44 standard ones)
 
 
 @pytest.fixture(scope="module")
@@ -45,10 +46,21 @@ def fit(forging, record):
     return identify(forging, record[0], fit=["base", *FRICTION], starts=1)
 
 
+def test_a_translating_body_s_first_moments_are_in_no_base_parameter(forging):
+    """The gripper stays level (a parallelogram): its m c_x, m c_y enter no torque, their
+    regressor columns are round-off (~1e-15 of the largest) — zero, not independent (was:
+    two base parameters that no record determines, rank 14)."""
+    bp = forging.base_parameters()
+    names = forging.inertial_names
+    gripper = {names.index("links.gripper.mc_x"), names.index("links.gripper.mc_y")}
+    assert bp.rank == R and not gripper & set(bp.independent.tolist())
+    assert not np.any(bp.K[:, [list(bp.dependent).index(g) for g in gripper]])
+
+
 def test_the_map_reproduces_beta_exactly(forging):
     prior = inertial_parameters(forging.mechanism)
     bm = BaseMap.of(forging, prior)
-    assert bm.rank == 14 and len(bm.names) == 14
+    assert bm.rank == R and len(bm.names) == R
     assert np.allclose(bm.beta(bm.named(bm.beta0)), bm.beta0, rtol=1e-13, atol=0)
     beta = bm.beta0 + 0.1 * bm.scales * np.random.default_rng(1).standard_normal(bm.rank)
     got = bm.beta(bm.named(beta))
@@ -82,16 +94,16 @@ def test_jacobian_in_base_parameters_is_the_exact_sensitivity(forging, record):
 
 
 def test_base_parameters_identified_with_the_friction(fit, record):
-    assert fit.names[:14] == tuple(f"base.{i}" for i in range(1, 15))
+    assert fit.names[:R] == tuple(f"base.{i}" for i in range(1, R + 1))
     assert fit.combinations["base.2"].startswith("links.suspension_FD.mc_x + ")
     assert "·" in fit.combinations["base.2"]
     assert fit.units[fit.names.index("base.1")] == "kg m^2"
     z = (fit.values - np.array([fit.truth[n] for n in fit.names])) / fit.std_errors
-    assert fit.determined[:14].any()                     # the record fixes some β
+    assert fit.determined[:R].any()                     # the record fixes some β
     assert np.all(np.abs(z[fit.determined]) <= 2.0), dict(zip(fit.names, z))
     text = report_markdown(fit)
     assert "## Base parameters" in text and f"- base.2 = {fit.combinations['base.2']}" in text
-    assert all(row["combination"] for row in fit.rows()[:14])
+    assert all(row["combination"] for row in fit.rows()[:R])
 
 
 def test_the_written_file_reproduces_the_base_parameters(forging, fit, tmp_path):
@@ -121,10 +133,10 @@ def test_the_written_file_reproduces_the_base_parameters(forging, fit, tmp_path)
     assert all(v > 0 for n, v in got.items() if n.endswith(".mass") and n != "payload.mass")
     assert all(v >= 0 for n, v in got.items() if n.endswith(".inertia"))
     pi_w = standard_parameters(written.mechanism)
-    assert np.max(np.abs(bm.B @ pi_w - fit.values[:14]) / bm.scales) < 1e-12
+    assert np.max(np.abs(bm.B @ pi_w - fit.values[:R]) / bm.scales) < 1e-12
     for q, qd, qdd in zip(*random_states(forging.mechanism, 5, seed=8)):
         Y = forging.regressor(q, qd, qdd)
-        tau_base = Y[:, base.independent] @ fit.values[:14]
+        tau_base = Y[:, base.independent] @ fit.values[:R]
         assert np.max(np.abs(written.regressor(q, qd, qdd) @ pi_w - tau_base)) <= (
             1e-8 * np.max(np.abs(tau_base)))
     assert "consistent point" in (tmp_path / "fit.toml").read_text()

@@ -174,7 +174,8 @@ def test_base_parameters_reproduce_the_torques(name):
     tau = W @ pi
     assert np.max(np.abs(W[:, bp.independent] @ beta - tau)) <= 1e-10 * np.max(np.abs(tau))
     # rank: what the stacked regressor spans, and the base columns are independent
-    scaled = W / np.where(np.linalg.norm(W, axis=0) > 0, np.linalg.norm(W, axis=0), 1)
+    norms = np.linalg.norm(W, axis=0)        # columns at round-off are zero columns
+    scaled = W / np.where(norms > 1e-10 * norms.max(), norms, 1)
     assert bp.rank == np.linalg.matrix_rank(scaled, tol=1e-8 * np.linalg.norm(scaled, 2))
     assert np.linalg.matrix_rank(W[:, bp.independent] / np.linalg.norm(
         W[:, bp.independent], axis=0)) == bp.rank

@@ -402,8 +402,8 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
     if ramp > segment + 1e-12:
         raise InputError(f"the segment ({segment:g} s) is shorter than the ramp the spool "
                          f"bandwidth needs ({ramp:g} s)")
-    k = len(names)
-    values = pm.p_nominal[pm.index]
+    names, k = pm.names, len(pm.names)             # "base" expanded (unknowns.py)
+    values = pm.start
     set_values = np.vstack([values[None, :],
                             latin_hypercube(values, sets, perturbation, seed)])
     check_voltage(pm, lim["voltage"], limits)

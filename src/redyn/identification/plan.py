@@ -29,7 +29,6 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError
-from redyn.identification.parameters import TYPICAL, parameter_kind
 from redyn.identification.plan_joint import JointChannels
 from redyn.identification.sensors import (
     MIN_POSITION_NOISE,
@@ -38,6 +37,7 @@ from redyn.identification.sensors import (
     RIG_PRESSURE_NOISE,
     RIG_QUANTIZATION,
 )
+from redyn.identification.unknowns import Unknowns
 from redyn.mechanics.inertial import is_inertial
 from redyn.mechanics.model import Model
 from redyn.plant.compile import InputODE, Plant
@@ -120,23 +120,18 @@ class PlanModel:
         self.joint = not model.fully_actuated          # channels d(q), p (plan_joint.py)
         self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
                                                options)
-        unknown = [n for n in fit if n not in system.nominal]
-        if unknown:
-            raise InputError(f"unknown parameter '{unknown[0]}' (known: "
-                             f"{', '.join(system.parameter_names)})")
         if len(set(fit)) != len(fit) or not fit:
             raise InputError("fit must name at least one parameter, each once")
-        if self.joint and any(map(is_inertial, fit)):
+        self.p_nominal = system.parameter_vector(parameters)
+        # The unknowns as identify's (unknowns.py): "base" for the inertial base parameters.
+        self.unknowns = u = Unknowns(model, system, fit, self.p_nominal)
+        if self.joint and (u.base is not None or any(map(is_inertial, fit))):
             raise InputError(f"model '{model.name}' is not fully actuated: a design for the "
                              f"inertial parameters ({', '.join(filter(is_inertial, fit))}) "
                              "needs the actuator-space rest state; design for the hydraulic "
                              "ones")
-        self.names = list(fit)
-        self.p_nominal = system.parameter_vector(parameters)
-        self.index = [system.parameter_names.index(n) for n in self.names]
-        nominal = self.p_nominal[self.index]
-        self.scales = np.array([abs(v) if v != 0 else TYPICAL.get(parameter_kind(n), 1.0)
-                                for n, v in zip(self.names, nominal)])
+        self.names, self.index, self.scales = u.names, u.index, u.scales
+        self.start = u.start            # (k,) SI: the unknowns at the nominal point
         self.use_pressures = use_pressures
         self.noise = noise_model(model, noise, use_pressures)
         self.n_nuisance = m * (2 if use_pressures else 1)
@@ -159,9 +154,7 @@ class PlanModel:
         self.scale = plant.scale
         self._ode = self._segment_ode()
         n_P = self._ode.function.numel_in(2)
-        B = np.zeros((n_P, self.n_w))
-        for k, i in enumerate(self.index):
-            B[i, k] = self.scales[k]
+        B = u.sensitivity_matrix(n_P, self.n_w)
         grid = np.arange(1, self.samples + 1) * self.sample_period
         self._F = plant.sensitivities(self._ode, B, grid, rtol, PLAN_MAX_STEPS)
         self.n_integrations = 0
@@ -236,7 +229,7 @@ class PlanModel:
         z, dz_dd, dz_dp, dz_dpar = self._rest()
         nz = self.system.n_z
         S0 = np.zeros((nz, self.n_w))
-        S0[:, :k] = dz_dpar[:, self.index] * self.scales / self.scale[:, None]
+        S0[:, :k] = dz_dpar @ self.unknowns.dp_dx(self.p_nominal) / self.scale[:, None]
         S0[:, k:k + m] = dz_dd * POSITION_SCALE / self.scale[:, None]
         if self.use_pressures:
             S0[:, k + m:] = dz_dp * PRESSURE_SCALE / self.scale[:, None]
@@ -291,6 +284,4 @@ class PlanModel:
 
     def parameter_vector(self, values: np.ndarray) -> np.ndarray:
         """p (n_p,) with the fitted parameters at ``values`` (k,) SI, others nominal."""
-        p = self.p_nominal.copy()
-        p[self.index] = values
-        return p
+        return self.unknowns.parameter_vector(self.p_nominal, values)

@@ -6,11 +6,9 @@ from __future__ import annotations
 import time
 from typing import Mapping, Sequence
 
-import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError
-from redyn.identification.base_fit import BASE, BaseMap, is_base
 from redyn.identification.blocks import MAX_FIT_SAMPLES, Blocks
 from redyn.identification.joint_space import JointRest, length_channels
 from redyn.identification.measurements import (
@@ -19,7 +17,7 @@ from redyn.identification.measurements import (
     measured_inputs,
     noise_levels,
 )
-from redyn.identification.parameters import TYPICAL, parameter_kind
+from redyn.identification.unknowns import Unknowns
 from redyn.io.measurement import Measurement
 from redyn.mechanics.inertial import is_inertial
 from redyn.mechanics.model import Model
@@ -64,36 +62,17 @@ class Problem:
         self.joint = not model.fully_actuated
         self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
                                                options)
-        names, self.base, self.base_prior = _with_base(model, system, names, parameters)
-        unknown = [n for n in names if n not in system.nominal and not is_base(n)]
-        if unknown:
-            raise InputError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
-                             f"{', '.join(repr(u) for u in unknown)} (known: "
-                             f"{', '.join(system.parameter_names)})")
-        if len(set(names)) != len(names):
-            twice = sorted({n for n in names if list(names).count(n) > 1})
-            raise InputError(f"named more than once: {', '.join(twice)}")
-        self.names = list(names)
+        self.p_base = system.parameter_vector(parameters)
+        #: The fitted unknowns (unknowns.py): names ("base" expanded), index into p,
+        #: start values (SI), scales; base: the BaseMap of "base" or None.
+        self.unknowns = u = Unknowns(model, system, names, self.p_base)
+        self.names, self.index, self.start, self.scales = u.names, u.index, u.start, u.scales
+        self.base, self.base_prior, self._base_cols = u.base, u.prior, u.base_cols
         if self.joint and (self.base is not None or any(map(is_inertial, self.names))):
             raise InputError(f"model '{model.name}' is not fully actuated: fitting inertial "
-                             f"parameters ({', '.join(filter(is_inertial, self.names))}) "
-                             "needs the actuator-space rest state; fit the hydraulic ones")
-        self.p_base = system.parameter_vector(parameters)
-        # Each unknown's index into p (a base parameter: -1, its named ones move together).
-        self.index = [-1 if is_base(n) else system.parameter_names.index(n)
-                      for n in self.names]
-        self._base_cols = [k for k, n in enumerate(self.names) if is_base(n)]
-        if self.base is not None:
-            self._targets = [system.parameter_names.index(n) for n in self.base.targets]
-            file_beta = self.base.beta({n: system.nominal[n] for n in self.base.targets})
-        #: The start values (SI): the file's or ``parameters``' values, β of them.
-        self.start = np.array([self.base.beta0[int(n[5:]) - 1] if is_base(n) else
-                               self.p_base[i] for n, i in zip(self.names, self.index)])
-        self.nominal = np.array([file_beta[int(n[5:]) - 1] if is_base(n) else
-                                 system.nominal[n] for n in self.names])
-        self.scales = np.array([self.base.scales[int(n[5:]) - 1] if is_base(n) else
-                                abs(v) if v != 0 else TYPICAL.get(parameter_kind(n), 1.0)
-                                for n, v in zip(self.names, self.start)])
+                             f"parameters ({', '.join(filter(is_inertial, self.names)) or 'base'}"
+                             ") needs the actuator-space rest state; fit the hydraulic ones")
+        self.nominal = u.nominal(system.nominal)
 
         m, nz = model.n_act, system.n_z
         t = np.asarray(measurement.t, float)
@@ -132,13 +111,7 @@ class Problem:
         self.scale = plant.scale
         self._rest_state = JointRest(system) if self.joint else plant.rest_state
         ode = plant.ode(measured_inputs(measurement, model, self.t))
-        B = np.zeros((ode.function.numel_in(2), nw))
-        for k, i in enumerate(self.index):
-            if i >= 0:
-                B[i, k] = self.scales[k]
-        if self.base is not None:      # ∂P/∂w a function of P: the base parameters' columns
-            B = self._dP_dw(B)
-        self._B = B
+        B = u.sensitivity_matrix(ode.function.numel_in(2), nw)
         self._ode = ode
         if max_fit_samples is not None and not (isinstance(max_fit_samples, int)
                                                 and max_fit_samples >= 10):
@@ -200,32 +173,9 @@ class Problem:
             blocks.append(dz_dc)
         return z / self.scale, np.hstack(blocks) / self.scale[:, None]
 
-    def _dP_dw(self, constant: np.ndarray):
-        """B(P) for ``Plant.sensitivities``: ``constant``'s columns, the base parameters'
-        ∂named/∂β · scale at the named values in P."""
-        cols, rows, jac, sc = self._base_cols, self._targets, self.base.jacobian, self.scales
-
-        def B(pp):
-            out = ca.SX(ca.DM(constant))
-            block = ca.mtimes(jac(pp[rows]), ca.diag(ca.DM(sc[cols])))
-            for a, i in enumerate(rows):
-                for b, k in enumerate(cols):
-                    out[i, k] = block[a, b]
-            return out
-        return B
-
     def dp_dx(self, p: np.ndarray) -> np.ndarray:
-        """∂p/∂x (n_p, k) at p: the scales on the fitted entries, and for base parameters
-        ∂named/∂β · scale (it depends on p)."""
-        n_p, k = len(p), len(self.names)
-        D = np.zeros((n_p, k))
-        for c, i in enumerate(self.index):
-            if i >= 0:
-                D[i, c] = self.scales[c]
-        if self.base is not None:
-            D[np.ix_(self._targets, self._base_cols)] = (
-                self.base.jacobian(p[self._targets]) * self.scales[self._base_cols])
-        return D
+        """∂p/∂x (n_p, k) at p (``Unknowns.dp_dx``)."""
+        return self.unknowns.dp_dx(p)
 
     @property
     def n(self) -> int:
@@ -239,15 +189,7 @@ class Problem:
 
     def parameter_vector(self, x) -> np.ndarray:
         """The full parameter vector p of the system at normalized x."""
-        p = self.p_base.copy()
-        values = self.split(x)[0]
-        for v, i in zip(values, self.index):
-            if i >= 0:
-                p[i] = v
-        if self.base is not None:
-            named = self.base.named(values[self._base_cols])
-            p[self._targets] = [named[n] for n in self.base.targets]
-        return p
+        return self.unknowns.parameter_vector(self.p_base, self.split(x)[0])
 
     def evaluate(self, x) -> tuple[np.ndarray, np.ndarray]:
         """Normalized residuals (n_residuals,) and their Jacobian (n_residuals, n) at x;
@@ -374,26 +316,3 @@ def _thin_qr(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     q, R = np.linalg.qr(J)
     return R, q.T @ r
 
-
-def _with_base(model: Model, system: HydraulicSystem, names: Sequence[str],
-               parameters: Mapping[str, float] | None):
-    """(names with "base" expanded to "base.1" ... "base.r", the BaseMap or None, the
-    named inertial values it is built around): the
-    base parameters around the start values (base_fit.py); a named inertial parameter
-    cannot be fitted beside them (β already moves it)."""
-    names = list(names)
-    if not any(map(is_base, names)):
-        return names, None, {}
-    bad = [n for n in names if is_base(n) and n != BASE] + [BASE] * (names.count(BASE) > 1)
-    if bad:
-        raise InputError(f"fit 'base' for all base parameters, not {', '.join(bad)}")
-    inertial = [n for n in names if is_inertial(n)]
-    if inertial:
-        raise InputError(f"'base' fits every inertial combination the data can determine; "
-                         f"drop the named inertial parameters {', '.join(inertial)} from the "
-                         "fit (hold them with parameters={...})")
-    p = system.parameter_vector(parameters)
-    prior = {n: float(p[i]) for i, n in enumerate(system.parameter_names) if is_inertial(n)}
-    base = BaseMap.of(model, prior)
-    k = names.index(BASE)
-    return names[:k] + list(base.names) + names[k + 1:], base, prior

@@ -125,7 +125,9 @@ def base_parameters(regressor: Regressor, count: int = 60, seed: int = 0,
     Y = regressor.batch(*random_states(regressor.mechanism, count, seed))
     W = Y.reshape(-1, Y.shape[2])
     norms = np.linalg.norm(W, axis=0)
-    live = norms > 0
+    # A column at round-off (a translating body's m c: the forging manipulator's gripper)
+    # is zero: scaled to unit norm it would pass for an independent one.
+    live = norms > 1e-10 * norms.max()
     scale = np.where(live, norms, 1.0)
     _, R, perm = scipy.linalg.qr(W / scale, mode="economic", pivoting=True)
     diag = np.abs(np.diag(R))
