@@ -165,3 +165,32 @@ def test_cli_identify_base(record, tmp_path):
                   "links.gripper.mass", "--out", "bad", cwd=tmp_path)
     assert bad.returncode == 2 and "Traceback" not in bad.stderr
     assert "links.gripper.mass" in bad.stderr and not list(tmp_path.glob("bad/*"))
+
+
+def test_the_plan_for_base_parameters_has_identifys_information(forging):
+    """design-experiment's PlanModel takes "base" too: its Fisher information on a short
+    multilevel plan equals JᵀJ of identify's Problem on a noise-free record of it."""
+    from redyn.identification.design import run_plan
+    from redyn.identification.excitation import Excitation
+    from redyn.identification.plan import PlanModel
+    from redyn.plant.inputs import TableInput
+
+    fit = ["base", "lift.coulomb_friction"]
+    noise = {"position": 0.5e-3, "quantization": 0.1e-3, "pressure": 0.05e6}
+    exc = Excitation(tuple(forging.actuator_names),
+                     [[3.0, -2.0], [-4.0, 3.0], [2.0, 4.0], [-3.0, -3.0]], 0.5, 0.1, 0.01)
+    pm = PlanModel(forging, fit, options=None, parameters=None, noise=noise,
+                   use_pressures=True, sample_period=0.01, samples=50, rtol=1e-7)
+    assert pm.names == [*(f"base.{i}" for i in range(1, R + 1)), "lift.coulomb_friction"]
+    _, F = run_plan(pm, exc, pm.p_nominal)
+    t = exc.times()
+    u = exc.evaluate(t)
+    tables = {a: TableInput(t, u[:, j], "the plan") for j, a in enumerate(forging.actuator_names)}
+    m, _ = synthesize(forging, inputs=tables, sample_period=0.01, duration=exc.duration,
+                      parameters={}, position_noise=0.0, quantization=0.0,
+                      pressure_noise=0.0, spool=None)
+    prob = Problem(forging, m, fit, noise, 1e-7)
+    _, J = prob.evaluate(np.concatenate([prob.start / prob.scales, np.zeros(prob.n_nuisance)]))
+    G = J.T @ J
+    scale = np.sqrt(np.outer(np.diag(F), np.diag(F)))
+    assert np.max(np.abs(G - F) / scale) < 2e-3
