@@ -140,6 +140,8 @@ def test_the_written_file_reproduces_the_base_parameters(forging, fit, tmp_path)
         assert np.max(np.abs(written.regressor(q, qd, qdd) @ pi_w - tau_base)) <= (
             1e-8 * np.max(np.abs(tau_base)))
     assert "consistent point" in (tmp_path / "fit.toml").read_text()
+    from redyn.identification.model_update import base_point
+    assert all(got[n] == v for n, v in base_point(fit, forging).items())   # the Python API
 
 
 def test_bad_base_requests(forging, record):

@@ -75,7 +75,8 @@ SIGNATURES = {
         "noise, noise_source, cost, chi2_per_dof, model_adequate, n_residuals, status, "
         "message, warnings, n_evaluations, n_jacobians, wall_seconds, compile_seconds, "
         "starts, nuisance, model_name, model_source, measurement_source, spool=None, "
-        "truth=<factory>, predicted_std_errors=None, block_size=1",
+        "truth=<factory>, predicted_std_errors=None, block_size=1, combinations=<factory>, "
+        "base_prior=<factory>",
     "IdentificationResult.rows": "",
     "identify":
         "model, measurement, fit=None, bounds=None, starts=3, progress=None, *, seed=0, "

@@ -214,11 +214,14 @@ def check_writable(model: Model, names, source: str = "") -> None:
                        current=inertial_parameters(model.mechanism))
 
 
-def _base_values(result: IdentificationResult, chosen: Mapping[str, float],
-                 model) -> dict[str, float]:
-    """The named inertial parameters to write for fitted base parameters: those of
-    ``chosen`` at their fitted values, the others at the prior's, written as the point
-    nearest to the prior with masses > 0 and inertias ≥ 0 (base_fit.consistent_point)."""
+def base_point(result: IdentificationResult, model, which: str = "all") -> dict[str, float]:
+    """The named inertial parameters of fitted base parameters (a result of
+    ``identify(fit=["base", ...])``), as ``write_model`` writes them and as
+    ``simulate(parameters=...)`` takes them: the point nearest to the prior with masses
+    > 0 and inertias ≥ 0 (base_fit.consistent_point) whose β are the fitted ones (those
+    ``which`` selects: "all", "determined", "identifiable"; the prior's for the others)."""
+    chosen = {"determined": result.determined_parameters,
+              "identifiable": result.identified_parameters, "all": result.parameters}[which]
     bm = BaseMap.of(as_model(model), result.base_prior)
     beta = np.array([chosen.get(n, b) for n, b in zip(bm.names, bm.beta0)])
     return consistent_point(bm, beta, result.base_prior)
@@ -251,7 +254,7 @@ def write_model(result: IdentificationResult, path, model: Model | str | None = 
     values = {n: v for n, v in choices[which].items() if not is_base(n)}
     notes = {}
     if result.combinations:     # base parameters: the consistent point nearest the prior
-        values.update(_base_values(result, choices[which], model or str(source)))
+        values.update(base_point(result, model or str(source), which))
         notes.update(dict.fromkeys(
             [n for n in values if n not in result.names],
             "from the fitted base parameters (the consistent point nearest to the prior, "
