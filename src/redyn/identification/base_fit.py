@@ -96,13 +96,10 @@ class BaseMap:
             L = max(math.hypot(cx, cy), math.sqrt(max(ic, 0.0) / m), 0.1)
             # T = ∂π/∂named at the prior, D the named parameters' sizes: W = T D Tᵀ, so that
             # a com that moves carries I_O with it (I_c stays, to first order).
-            if prefix.startswith("links."):
-                T = np.array([[1, 0, 0, 0], [cx, m, 0, 0], [cy, 0, m, 0],
-                              [cx * cx + cy * cy, 2 * m * cx, 2 * m * cy, 1]])
-                D = np.array([m, L, L, max(ic, m * L * L)]) ** 2
-            else:
-                T = np.array([[1, 0, 0], [cx, m, 0], [0, 0, 0], [cx * cx, 2 * m * cx, 1]])
-                D = np.array([m, L, max(ic, m * L * L)]) ** 2
+            link = prefix.startswith("links.")
+            T = _body_T(link, m, cx, cy)
+            D = np.array([m, L, L, max(ic, m * L * L)] if link
+                         else [m, L, max(ic, m * L * L)]) ** 2
             W[4 * j:4 * j + 4, 4 * j:4 * j + 4] = (T * D) @ T.T
             bodies.append((prefix, 4 * j))
             targets += [f"{prefix}.{f}" for f in _body_fields(prefix)]
@@ -243,20 +240,24 @@ def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float]) -> dict[str,
     return point
 
 
+def _body_T(link: bool, m, cx, cy=0.0) -> np.ndarray:
+    """∂π_body/∂named (4, 4) of a link (m, c_x, c_y, I_c), (4, 3) of a cylinder part
+    (m, c, I_c; its m c_y is 0)."""
+    if link:
+        return np.array([[1, 0, 0, 0], [cx, m, 0, 0], [cy, 0, m, 0],
+                         [cx * cx + cy * cy, 2 * m * cx, 2 * m * cy, 1]], float)
+    return np.array([[1, 0, 0], [cx, m, 0], [0, 0, 0], [cx * cx, 2 * m * cx, 1]], float)
+
+
 def _dpi_dnamed(bm: BaseMap, n) -> np.ndarray:
     """T = ∂π/∂targets (n_π, n_t) at the named values n (n_t,)."""
     T = np.zeros((len(bm.pi0), len(n)))
     row = 0
     for prefix, j in bm.bodies:
-        if prefix.startswith("links."):
-            m, cx, cy = n[row:row + 3]
-            T[j:j + 4, row:row + 4] = [[1, 0, 0, 0], [cx, m, 0, 0], [cy, 0, m, 0],
-                                       [cx * cx + cy * cy, 2 * m * cx, 2 * m * cy, 1]]
-            row += 4
-        else:
-            m, c = n[row:row + 2]
-            T[j:j + 4, row:row + 3] = [[1, 0, 0], [c, m, 0], [0, 0, 0], [c * c, 2 * m * c, 1]]
-            row += 3
+        link = prefix.startswith("links.")
+        size = 4 if link else 3
+        T[j:j + 4, row:row + size] = _body_T(link, *n[row:row + size - 1])
+        row += size
     return T
 
 
