@@ -196,3 +196,25 @@ def test_the_plan_for_base_parameters_has_identifys_information(forging):
     G = J.T @ J
     scale = np.sqrt(np.outer(np.diag(F), np.diag(F)))
     assert np.max(np.abs(G - F) / scale) < 2e-3
+
+
+def test_base_parameters_no_body_can_have_are_not_written(forging, fit, tmp_path, capsys):
+    """β beyond what masses > 0 and inertias ≥ 0 allow: write_model refuses before
+    writing anything; the command writes the identifiable ones instead and says so."""
+    import dataclasses
+
+    from redyn.cli.workflow import _write_identified
+
+    values = fit.values.copy()
+    values[1] *= 3.0                     # base.2, a first moment combination, far off
+    values[3] *= 0.05                    # base.4, an inertia combination, near nothing
+    wild = dataclasses.replace(fit, values=values)
+    with pytest.raises(InputError, match="physically consistent"):
+        write_model(wild, tmp_path / "wild.toml", forging)
+    assert not (tmp_path / "wild.toml").exists()
+    path = _write_identified(wild, tmp_path / "wild.toml", forging, False)
+    assert "wrote the identifiable values instead" in capsys.readouterr().out
+    back = standard_parameters(redyn.load_model(str(path)).mechanism)
+    bm = BaseMap.of(forging, fit.base_prior)
+    want = np.where(fit.identifiable[:R], values[:R], bm.beta0)
+    assert np.max(np.abs(bm.B @ back - want) / bm.scales) < 1e-12

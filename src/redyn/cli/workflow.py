@@ -129,7 +129,7 @@ def deviation(value: float, reference: float) -> str:
 # -- identify ------------------------------------------------------------------------------
 def cmd_identify(args) -> int:
     from redyn.identification.identify import identify
-    from redyn.identification.model_update import check_writable, write_model
+    from redyn.identification.model_update import check_writable
     from redyn.identification.report import report_paths, write_report
 
     model, measurement = _model_and_measurement(args.data, args.model)
@@ -144,7 +144,7 @@ def cmd_identify(args) -> int:
                       seed=args.seed, tolerance=args.tolerance, options=_spool(args),
                       progress=Progress("identifying"))
     files = write_report(result, out, overwrite=args.force)
-    files.append(write_model(result, model_path, model, overwrite=args.force))
+    files.append(_write_identified(result, model_path, model, args.force))
     print(f"{result.status}: cost {result.cost:.6g} (chi2/dof {result.chi2_per_dof:.3f}), "
           f"{result.n_evaluations} simulations with sensitivities, "
           f"{result.wall_seconds:.1f} s")
@@ -162,6 +162,23 @@ def cmd_identify(args) -> int:
         print(f"  warning: {w}")
     print("wrote " + ", ".join(str(f) for f in files))
     return 0
+
+
+def _write_identified(result, path, model, force):
+    """The identified model file: every fitted value; for base parameters without a
+    physically consistent point (base_fit.consistent_point), the identifiable ones, said."""
+    from redyn.errors import InputError
+    from redyn.identification.model_update import write_model
+
+    try:
+        return write_model(result, path, model, overwrite=force)
+    except InputError as exc:
+        if not result.combinations or "physically consistent" not in str(exc):
+            raise
+        kept = [n for n, ok in zip(result.names, result.identifiable) if ok]
+        print(f"  warning: {exc}; wrote the identifiable values instead "
+              f"({', '.join(kept) or 'none'}), the other base parameters at the prior")
+        return write_model(result, path, model, overwrite=force, which="identifiable")
 
 
 # -- validate ------------------------------------------------------------------------------

@@ -230,8 +230,8 @@ def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float]) -> dict[str,
     if not res.success or np.max(np.abs(constraint(res.x))) > 1e-6 or np.any(n < lo):
         raise InputError("the fitted base parameters have no physically consistent set of "
                          "masses (> 0), coms and inertias (≥ 0) near the prior "
-                         f"({res.message}); write those the data determine "
-                         "(which='determined') or fit on a richer record")
+                         f"({res.message}): write fewer of them (which='identifiable') "
+                         "or fit on a richer record")
     pi = pi_of(res.x)
     point = bm.named_of(pi + bm.P @ (beta - bm.B @ pi))     # B π = β to round-off
     bad = [f"{k} = {v:.4g}" for k, v in point.items() if v < lo[idx[k]]]
