@@ -133,3 +133,29 @@ def test_cli_identify_fits_and_writes_centres_of_mass(excavator, tmp_path):
     for n in ("links.bucket.com_x", "links.arm.com_y"):
         assert got[n] == float(rows[n]["identified"])
     assert "com_x identified" in (tmp_path / "fit" / "excavator_identified.toml").read_text()
+
+
+def test_a_slewing_machine_s_3d_parameters_are_written(tmp_path):
+    """Every 3-D inertial parameter of a slewing machine (mechanics/inertial_spatial.py):
+    a lateral com, tensor entries (symmetric: both places), the carriage's, a part's
+    inertia_axial; a body given only its planar moment gets its whole tensor. The written
+    file has them all exactly, the others unchanged."""
+    text = (MODELS / "slewing_excavator.toml").read_text(encoding="utf-8")
+    tensor = "inertia = [[1.64, -0.05, 0.0], [-0.05, 4.16, 0.0], [0.0, 0.0, 2.8]]"
+    assert tensor in text
+    path = tmp_path / "planar_coupler.toml"
+    path.write_text(text.replace(tensor, "inertia = 2.8"), encoding="utf-8")
+    model = redyn.load_model(str(path))
+    cur = inertial_parameters(model.mechanism)
+    assert cur["links.coupler.inertia_xx"] == 0.0
+    carriage = f"links.{model.mechanism.slew.carriage}"
+    values = {"links.boom.com_z": 0.045, "links.boom.inertia_xy": 160.0,
+              "links.boom.inertia_xx": 365.0, f"{carriage}.inertia_yz": -310.0,
+              f"{carriage}.com_y": 0.12, "links.coupler.inertia_xx": 1.5,
+              "links.coupler.inertia_yy": 4.0, "boom.barrel.inertia_axial": 1.25}
+    back = _written(model, values, tmp_path, "slewing3d")
+    got = inertial_parameters(back.mechanism)
+    for n, v in cur.items():
+        assert got[n] == values.get(n, v), n
+    with pytest.raises(InputError, match="payload.com_z"):
+        updated_model_text("[payload]\ncom = [0.5, 0.1]\n", {"payload.com_z": 0.1})

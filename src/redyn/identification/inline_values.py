@@ -12,8 +12,12 @@ from typing import Mapping
 
 from redyn.errors import InputError
 
-#: Parameter kind -> (field, element) of the file: the com's coordinates.
-ELEMENTS = {"com_x": ("com", "[0]"), "com_y": ("com", "[1]")}
+#: Parameter kind -> (field, element) of the file: the com's coordinates, a slewing
+#: machine's tensor entries (about the com; "inertia" itself is I_zz, [2][2]).
+ELEMENTS = {"com_x": ("com", "[0]"), "com_y": ("com", "[1]"), "com_z": ("com", "[2]"),
+            **{f"inertia_{k}": ("inertia", f"[{i}][{j}]") for k, (i, j) in
+               {"xx": (0, 0), "yy": (1, 1), "xy": (0, 1), "xz": (0, 2), "yz": (1, 2)}.items()}}
+_TENSOR = (("xx", "xy", "xz"), ("xy", "yy", "yz"), ("xz", "yz", "zz"))
 
 
 def element_path(element: str) -> tuple[int, ...]:
@@ -76,13 +80,30 @@ def edit_element(text: str, path: tuple[int, ...], value: str) -> str | None:
     return text[:a] + value + text[b:]
 
 
+def _value(name: str, values: Mapping[str, float], current: Mapping[str, float], fmt):
+    if name in values:
+        return fmt(values[name])
+    if name in current:
+        return fmt(current[name])
+    raise InputError(f"writing '{name.rsplit('.', 1)[0]}' as an array needs '{name}' too")
+
+
+def whole_tensor(table: str, values: Mapping[str, float], current: Mapping[str, float],
+                 fmt) -> str:
+    """"[[Ixx, Ixy, Ixz], [Ixy, Iyy, Iyz], [Ixz, Iyz, Izz]]" of ``table`` (a body whose
+    file gives only the planar moment gets its full tensor written)."""
+    rows = [", ".join(_value(f"{table}.inertia" if k == "zz" else f"{table}.inertia_{k}",
+                             values, current, fmt) for k in row) for row in _TENSOR]
+    return "[" + ", ".join(f"[{r}]" for r in rows) + "]"
+
+
 def whole_com(table: str, values: Mapping[str, float], current: Mapping[str, float],
               fmt) -> str:
-    """"[x, y]" of the com of ``table`` ("links.arm", "payload"): the values being written,
-    else the current ones (a com given as { r, angle } or as a payload's point is
-    rewritten as the array)."""
+    """"[x, y]" (or "[x, y, z]" with a lateral offset being written) of the com of
+    ``table`` ("links.arm", "payload"): the values being written, else the current ones
+    (a com given as { r, angle } or as a payload's point is rewritten as the array)."""
     out = []
-    for kind in ("com_x", "com_y"):
+    for kind in ("com_x", "com_y") + (("com_z",) if f"{table}.com_z" in values else ()):
         name = f"{table}.{kind}"
         if name in values:
             out.append(fmt(values[name]))

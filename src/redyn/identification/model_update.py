@@ -24,6 +24,7 @@ from redyn.identification.inline_values import (
     edit_element,
     element_path,
     whole_com,
+    whole_tensor,
 )
 from redyn.identification.spool_update import with_spool
 from redyn.io.files import write_text
@@ -90,11 +91,17 @@ def _new_value(name: str, table: str, key: str, element: str | None, old: str,
     array with one element changed (a com coordinate, a 3-D tensor's I_zz), or a com
     written as { r, angle } rewritten as [x, y]; None if it cannot be written there."""
     new = _format(values[name])
+    array = old.lstrip().startswith("[")
+    if element is not None and key == "inertia":     # a tensor entry, both if off-diagonal
+        i, j = element_path(element)
+        if not array:
+            return whole_tensor(table, values, current, _format)
+        edited = edit_element(old, (i, j), new)
+        return edited if edited is None or i == j else edit_element(edited, (j, i), new)
     if element is not None:                          # com = [x, y] or [x, y, z]
-        if old.lstrip().startswith("["):
-            return edit_element(old, element_path(element), new)
-        return whole_com(table, values, current, _format)
-    if key == "inertia" and old.lstrip().startswith("[["):   # a tensor: I_zz
+        edited = edit_element(old, element_path(element), new) if array else None
+        return edited if edited is not None else whole_com(table, values, current, _format)
+    if key == "inertia" and array:                   # a tensor: I_zz
         return edit_element(old, (2, 2), new)
     return new
 
@@ -115,6 +122,10 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
     of ``com = [x, y]`` (a payload placed at a point is given com = [x, y] instead: with
     ``current``, the inertial parameters' present values, for the coordinate not written)."""
     now = current or {}
+    if "payload.com_z" in values:
+        raise InputError("'payload.com_z': the payload's com is [x, y] in the model file (a "
+                         "point in the carrying body's plane); its lateral offset cannot be "
+                         "written")
     lines = text.splitlines(keepends=True)
     place = {name: _place(name) for name in values}
     headers = {re.sub(r"\s+", "", m.group(1)).replace('"', "") for m in map(_TABLE.match, lines)
@@ -188,8 +199,9 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
         if name in found:
             continue
         note = (notes or {}).get(name)
-        text_value = (whole_com(table, values, now, _format) if inline is not None
-                      else _format(values[name]))
+        text_value = (_format(values[name]) if inline is None else
+                      whole_tensor(table, values, now, _format) if key == "inertia" else
+                      whole_com(table, values, now, _format))
         line = f"{key} = {text_value}" + (f"  # {note}" if note else "") + "\n"
         if line not in added.get(last_line[table], []):
             added.setdefault(last_line[table], []).append(line)
