@@ -82,6 +82,13 @@ class BaseMap:
     def of(cls, model, prior: Mapping[str, float]) -> "BaseMap":
         """The map of ``model`` around the named inertial values ``prior``."""
         mech = model.mechanism
+        if mech.slew is not None:
+            raise InputError(
+                f"fitting base parameters of a slewing machine ('{model.name}') is not "
+                "supported yet: its π has ten entries per body (mechanics/"
+                "inertial_spatial.py) and a consistent point needs positive definite "
+                "tensors; fit named inertial parameters (links.NAME.mass, .com_z, "
+                ".inertia_xx, ...) instead")
         bp = model.base_parameters()
         pi_names = model.inertial_names
         B = bp.matrix(len(pi_names))
