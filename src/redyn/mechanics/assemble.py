@@ -34,6 +34,7 @@ from redyn.mechanics.dyad import inner_pin_numeric
 from redyn.mechanics.graph import ABSOLUTE, GROUND, JointGraph
 from redyn.mechanics.mechanism import Dyad, DyadBody, Link, Slide
 from redyn.mechanics.partition import default_modules, forced_modules
+from redyn.mechanics.stage import PRISMATIC_STAGE, REVOLUTE_STAGE, Stage
 
 
 @dataclass(frozen=True)
@@ -98,16 +99,14 @@ class _Builder:
         return self.links[body].angle
 
     # -- the steps ---------------------------------------------------------------------
-    def driver(self, s: DriverStep) -> None:
+    def driver(self, s: DriverStep) -> Stage | None:
         graph = self.graph
         pin, drv = graph.pins[s.pin], next(
             d for d in graph.drivers if d.pin == s.pin and not d.slides)
         host_point, _, link_point = pin.other(s.host)
-        if not self.explicit(s.host):
-            raise graph.error(f"the pin of this coordinate is on '{s.host}', which a dyad "
-                              "places: a coordinate must be the angle of a pin on the frame "
-                              "or on a link explicit in q", drv.field)
         sign = 1.0 if s.link == drv.bodies[1] else -1.0
+        if not self.explicit(s.host):
+            return self.stage_on(s.host, s.link, drv, sign)
         if drv.kind == ABSOLUTE and sign < 0:
             raise graph.error(f"an absolute coordinate is the angle of the pin's second body, "
                               f"but '{s.link}' is the one it drives: write the pin as "
@@ -119,16 +118,14 @@ class _Builder:
             coeffs, offset = coeffs + self.angle(s.host)[0], self.angle(s.host)[1]
         self.add(s.link, s.host, host_point, link_point, (coeffs, offset))
 
-    def slide(self, s: SlideStep) -> None:
+    def slide(self, s: SlideStep) -> Stage | None:
         """A telescopic stage: its point runs on the guide's line G1 → G2, its x axis along
         it, displaced by the coordinate from G2."""
         graph = self.graph
         sl, drv = graph.sliders[s.slider], next(d for d in graph.drivers
                                                 if d.slides and d.pin == s.slider)
         if not self.explicit(s.host):
-            raise graph.error(f"the guide of this slider is '{s.host}', which a dyad places: "
-                              "a slider coordinate must run on the frame or on a link "
-                              "explicit in q", drv.field)
+            return self.stage_on(s.host, s.link, drv, 1.0)
         g1, g2 = (graph.local(s.host, p) for p in sl.line)
         axis = (g2 - g1) / float(np.linalg.norm(g2 - g1))
         coeffs, offset = self.angle(s.host)
@@ -136,6 +133,31 @@ class _Builder:
         unit[s.coordinate] = 1.0
         self.add(s.link, s.host, sl.line[1], sl.point,
                  (coeffs, offset + float(np.arctan2(axis[1], axis[0]))), Slide(axis, unit))
+
+    def stage_on(self, host: str, link: str, drv, sign: float) -> Stage:
+        """``link`` driven by ``drv`` on ``host``, a body a dyad (or a stage) places: a
+        Stage (mechanics/stage.py), its frame the file's."""
+        graph = self.graph
+        gl = graph.links[link]
+        body = (DyadBody(link, gl.points, gl.body, gl.reference_angle),)
+        if drv.slides:
+            sl = graph.sliders[drv.pin]
+            return Stage(f"{link}_slide", body, host, PRISMATIC_STAGE, sl.line[1], sl.point,
+                         drv.coordinate, drv.field, sl.line)
+        if drv.kind == ABSOLUTE:
+            raise graph.error(f"the pin of this coordinate is on '{host}', which a dyad "
+                              "places: an absolute angle there is not supported (its joint "
+                              "angle would be non-linear in q); make it relative, the angle "
+                              f"of '{link}' to '{host}'", f"{drv.field[:-len('.pin')]}.angle"
+                              if drv.field.endswith(".pin") else drv.field)
+        if sign < 0:
+            raise graph.error(f"this coordinate turns '{link}' on '{host}', which a dyad "
+                              f"places: write the pin as [\"{host}\", \"{link}\"] (the "
+                              "angle of the body it drives relative to its host)", drv.field)
+        pin = graph.pins[drv.pin]
+        host_point, _, own = pin.other(host)
+        return Stage(f"{link}_pin", body, host, REVOLUTE_STAGE, host_point, own, drv.coordinate,
+                     drv.field)
 
     def weld(self, s: WeldStep) -> None:
         w = self.graph.welds[s.weld]
@@ -232,10 +254,11 @@ def assemble(graph: JointGraph, dec: Decomposition, n: int, q0, forced=None) -> 
     home = {link: m.name for m in forced or () for link in m.links}
     dyads, closing = [], []
     for s in dec.steps:
-        if isinstance(s, DriverStep):
-            bld.driver(s)
-        elif isinstance(s, SlideStep):
-            bld.slide(s)
+        if isinstance(s, (DriverStep, SlideStep)):
+            stage = bld.driver(s) if isinstance(s, DriverStep) else bld.slide(s)
+            if stage is not None:
+                dyads.append(stage)
+                closing.append((stage.name, "stage", (stage.bodies[0].name,)))
         elif isinstance(s, WeldStep):
             bld.weld(s)
         elif isinstance(s, RedundantStep):

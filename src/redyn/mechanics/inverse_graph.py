@@ -217,7 +217,7 @@ def _place(s, sigma, pins, local, angle, origin, world, graph) -> None:
 def transmission_angles(mech: Mechanism, placement) -> dict[str, ca.SX]:
     """{name: transmission angle (rad, SX in q)} of every dyad, forward and inverse."""
     out = {"/".join(b.name for b in dy.bodies): placement.transmission[dy.name]
-           for dy in mech.dyads}
+           for dy in mech.dyads if dy.name in placement.transmission}
     if by_graph(mech):
         dyads, _ = inverse_dyads(mech, placement)
         for s, _, mu in dyads or ():

@@ -344,9 +344,9 @@ class Dyad:
 @dataclass(frozen=True)
 class Module:
     """A module of the reduced system: "links" (explicit in q, J_i = I, H_i = 0),
-    "cylinder" (an R-P chain closed on the links at the rod eye, q_i = [θ, d]) or "dyad"
+    "cylinder" (an R-P chain closed on the links at the rod eye, q_i = [θ, d]), "dyad"
     (the two bodies of an RRR or RRP dyad, q_i = [prefix, own joints], closed at its far
-    pin)."""
+    pin) or "stage" (mechanics/stage.py: q_i = [its host's q_k, its coordinate])."""
 
     name: str
     kind: str
@@ -395,7 +395,9 @@ class Mechanism:
     """A whole machine: coordinates, fixed points, links, actuators, modules, loops.
 
     ``links`` are the bodies explicit in q (angles linear in q: driving, welded and
-    parallelogram links), ``dyads`` the RRR and RRP dyads placed on them in closing order;
+    parallelogram links), ``dyads`` the RRR and RRP dyads placed on them in closing order,
+    with the stages (``stage.Stage``: a body driven by a coordinate on a dyad body) among
+    them;
     a cylinder's rod eye or barrel may be on either. ``loops``: the points that coincide
     where a parallelogram or a redundant link closes (checked across the working range).
     """

@@ -41,7 +41,7 @@ def default_modules(explicit: list[str], closing: list[tuple[str, str, tuple]]) 
     cylinder in closing order."""
     out = [Module("links", "links", tuple(explicit))] if explicit else []
     for name, kind, members in closing:
-        out.append(Module(name, "dyad", members) if kind == "dyad"
+        out.append(Module(name, kind, members) if kind in ("dyad", "stage")
                    else Module(name, "cylinder", actuator=name))
     return tuple(out)
 
@@ -59,6 +59,9 @@ def forced_modules(source: str, forced, explicit: set, dyads: dict) -> tuple:
             out.append(Module(m.name, "links", m.links))
             continue
         bodies = dyads[placed[0]]
+        if len(bodies) == 1 and set(m.links) == set(bodies):    # a stage (stage.py)
+            out.append(Module(m.name, "stage", bodies))
+            continue
         if set(m.links) != set(bodies):
             if set(bodies) <= set(m.links):
                 why = (f"{bodies[0]} and {bodies[1]} form a dyad, whose module holds its two "

@@ -25,9 +25,10 @@ from redyn.mechanics.dyad import (
     slide_pin,
     transmission_angle,
 )
-from redyn.mechanics.kinematics import BodyChain, TreeKinematics, as_local, embed, rot
+from redyn.mechanics.kinematics import X_AXIS, BodyChain, TreeKinematics, as_local, embed, rot
 from redyn.mechanics.mechanism import Mechanism
-from redyn.mechanics.screw import Influence
+from redyn.mechanics.screw import PRISMATIC, REVOLUTE, Influence, ScrewJoint
+from redyn.mechanics.stage import Stage, compose
 
 
 class Placement:
@@ -59,7 +60,10 @@ class Placement:
         # {dyad name: its closed form's steps (outer pins, c, cos α, sin α; or P0, t, h, s)}
         self.parts: dict[str, dict] = {}
         for dyad in mech.dyads:
-            (self._place_rrp if dyad.guide else self._place_rrr)(dyad)
+            if isinstance(dyad, Stage):
+                self._place_stage(dyad)
+            else:
+                (self._place_rrp if dyad.guide else self._place_rrr)(dyad)
 
     def named_point(self, body: str, point: str) -> ca.SX:
         """Base-frame position (2,) of a named point of a body, or of a fixed point."""
@@ -125,6 +129,26 @@ class Placement:
         self.closures[dyad.name], self.sigma[dyad.name] = cl, sigma
         self.carrier[b1.name], self.carrier[b2.name] = cl.carrier(1), cl.carrier(2)
         self.transmission[dyad.name] = transmission_angle(E - A, B - E)
+
+    def _place_stage(self, st: Stage) -> None:
+        """A stage on a dyad body: its host's chain and one joint of its own (stage.py)."""
+        host, body = st.host, st.bodies[0]
+        own = np.asarray(body.points[st.own_point], float)
+        qc = self.q[st.coordinate]
+        if st.joint == "P":
+            G1, G2 = (self.named_point(host, p) for p in st.line)
+            t = (G2 - G1) / ca.norm_2(G2 - G1)
+            S = G2 + qc * t
+            self._set(body, t, (1.0, 0.0), S, own)
+            joint = ScrewJoint(PRISMATIC, embed(t), embed(S))
+        else:
+            A = self.named_point(host, st.host_point)
+            c, s = self.turn.get(host) or (ca.cos(self.angle[host]), ca.sin(self.angle[host]))
+            ang = qc + st.offset
+            e = ca.vertcat(c * ca.cos(ang) - s * ca.sin(ang), s * ca.cos(ang) + c * ca.sin(ang))
+            self._set(body, e, (1.0, 0.0), A, own)
+            joint = ScrewJoint(REVOLUTE, X_AXIS, embed(A))
+        self.carrier[body.name] = compose(self.carrier[host], joint, st.coordinate, self.mech.n)
 
     def _place_rrp(self, dyad) -> None:
         """Rod (first body) pinned at A to h1 and at E to the slider (second body), whose

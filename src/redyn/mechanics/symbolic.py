@@ -239,10 +239,12 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
                                 carriage)
             terms.append(ModuleTerms(mod.name, dyn, ca.SX.eye(n), None))
             carriage = False
-        elif mod.kind == "dyad":
-            dy, cl = dyads[mod.name], place.closures[mod.name]
-            maps = ((cl.J, cl.H, cl.eta) if plane is None else
-                    (lambda c: (c.J, c.H, c.eta))(plane.carried(cl.carrier(1))))
+        elif mod.kind in ("dyad", "stage"):
+            dy = dyads[mod.name]
+            carrier = (place.carrier[dy.bodies[0].name] if mod.kind == "stage"
+                       else place.closures[mod.name].carrier(1))
+            maps = (carrier if plane is None else plane.carried(carrier))
+            maps = (maps.J, maps.H, maps.eta)
             terms.append(ModuleTerms(mod.name, dyad_module(place, dy, gravity, params,
                                                            payload, plane), *maps))
         else:
