@@ -33,6 +33,7 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.mechanics.stage import Stage, is_dyad
 
 _ROW_TOL = 1e-12
 
@@ -151,6 +152,9 @@ def _joint_expressions(model) -> dict:
         out[name] = (tree.displacement(name) if link.slide is not None
                      else _angle(model, name) - _angle(model, link.parent))
     for dyad in mech.dyads:
+        if isinstance(dyad, Stage):                    # its own joint: q[c] (+ offset)
+            out[dyad.bodies[0].name] = s.q[dyad.coordinate] + dyad.offset
+            continue
         for body, (host, _, _) in zip(dyad.bodies, dyad.outer):
             out[body.name] = _angle(model, body.name) - _angle(model, host)
         if dyad.guide is not None:                     # the slider: its place on the line
@@ -259,10 +263,13 @@ def _place_dyads(model, bodies, roots, connects) -> None:
     angles = np.array(ca.Function("a", [model.symbolic.q], [ca.vertcat(
         *[_angle(model, b) for b in names])])(mech.q_reference)).ravel() if names else []
     angle = dict(zip(names, angles))
-    slides = [dy.bodies[1].name for dy in mech.dyads if dy.guide is not None]
+    slides = [dy.bodies[1].name for dy in mech.dyads if is_dyad(dy) and dy.guide is not None]
     s_ref = dict(zip(slides, np.array(joint_function(model, slides)(
         mech.q_reference, np.zeros(mech.n))[0]).ravel())) if slides else {}
     for dyad in mech.dyads:
+        if isinstance(dyad, Stage):
+            _place_stage(model, dyad, bodies, pts, angle)
+            continue
         for body, (host, _, own) in zip(dyad.bodies, dyad.outer):
             shift = np.asarray(body.points[own], float)
             world, alpha = pts[f"{body.name}.{own}"], float(angle[body.name])
@@ -284,6 +291,32 @@ def _place_dyads(model, bodies, roots, connects) -> None:
             bodies[body.name] = b
         (b1, b2), (e1, e2) = dyad.bodies, dyad.inner
         connects.append((f"{dyad.name}_inner", f"{b1.name}.{e1}", f"{b2.name}.{e2}"))
+
+
+def _place_stage(model, st, bodies, pts, angle) -> None:
+    """A stage (mechanics/stage.py) on its dyad body: a slide along its x axis (value
+    q[c], m) or a hinge at its pin (value q[c] + offset, rad), a link joint of row e_c; its
+    frame the file's moved to its point on the line (or its pin)."""
+    mech = model.mechanism
+    body = st.bodies[0]
+    shift = np.asarray(body.points[st.own_point], float)
+    world, alpha = pts[f"{body.name}.{st.own_point}"], float(angle[body.name])
+    parent = bodies[st.host]
+    pos2 = _rot2(-parent.world_angle) @ (world - parent.world_pos)
+    rel = alpha - parent.world_angle
+    row = np.zeros(mech.n)
+    row[st.coordinate] = 1.0
+    value = float(mech.q_reference[st.coordinate]) + st.offset
+    joint = _Joint(body.name, "slide" if st.joint == "P" else "hinge",
+                   value if st.joint == "P" else value + _wrap(rel - value), row,
+                   st.offset, role="link")
+    b = _Body(body.name, _e3(pos2), rel, joint, body.body.mass,
+              _e3(np.asarray(body.body.com, float) - shift), body.body.inertia,
+              world_pos=world, world_angle=alpha, parent=parent, shift=shift)
+    _body_3d(b, body.body)
+    _add_points(b, body.name, body.points, shift)
+    parent.children.append(b)
+    bodies[body.name] = b
 
 
 def _place_cylinders(model, bodies, roots, connects) -> None:

@@ -7,7 +7,8 @@ from __future__ import annotations
 import casadi as ca
 
 from redyn.export.latex.definitions import Definition, Section
-from redyn.export.latex.printer import tex_escape
+from redyn.export.latex.printer import latex_name, tex_escape
+from redyn.mechanics.stage import Stage
 
 
 def dyad_notation(self, notation, s) -> None:
@@ -29,6 +30,16 @@ def dyad_notation(self, notation, s) -> None:
         steps.append((id, sx))
 
     for j, dyad in enumerate(self.model.mechanism.dyads, start=1):
+        if isinstance(dyad, Stage):          # no closure of its own: its angle only
+            body = dyad.bodies[0]
+            r = len(self.dyad_bodies) + 1
+            phi = place.angle[body.name]
+            notation.definitions.append(
+                Definition(f"varphi_{r}", f"\\varphi_{{{r}}}", self.norm(phi)))
+            self._sym(f"varphi_{r}", f"\\varphi_{{{r}}}", phi, angle=True)
+            self.dyad_bodies[body.name] = r
+            angles.append(phi)
+            continue
         parts = place.parts[dyad.name]
         if dyad.guide is None:
             step(f"c_{j}", f"c_{{{j}}}", parts["c"])
@@ -67,6 +78,8 @@ def dyad_section(self, i: int, mod):
     the slider."""
     mech = self.model.mechanism
     dyad = next(d for d in mech.dyads if d.name == mod.name)
+    if isinstance(dyad, Stage):
+        return _stage_section(self, i, dyad)
     (b1, b2), ((h1, pa, _), (h2, pb, _)), (e1, _) = dyad.bodies, dyad.outer, dyad.inner
     r1, r2 = self.dyad_bodies[b1.name], self.dyad_bodies[b2.name]
     self._dyad_coords = getattr(self, "_dyad_coords", {})
@@ -84,9 +97,8 @@ def dyad_section(self, i: int, mod):
         pre = self._dyad_coords[base]
         pre_text = f"the chain of dyad body {tex_escape(base)}, "
     coords_i = pre + own
-    first, second = (b2, b1) if rrp else (b1, b2)
-    self._dyad_coords[first.name] = pre + own[:1]
-    self._dyad_coords[second.name] = coords_i
+    # both bodies' carriers run on the whole of q_i (kinematics.BodyChain: J_k, H_k)
+    self._dyad_coords[b1.name] = self._dyad_coords[b2.name] = coords_i
     named = [c for c in coords_i if c is not None] or own
     closure = ("by $J_{own} = G_{own}^{-1}(J_E^{(1)} - G_{pre} P)$ (DESIGN 3b, "
                "eq. 22-26); the entries are written in $q$ and the $\\varphi_{r}$.")
@@ -118,4 +130,28 @@ def dyad_section(self, i: int, mod):
                  f"angles. The closure at {tex_escape(pb)} gives $J_{{{i}}}$, $H_{{{i}}}$ "
                  + closure)
     return Section(f"Module {mod.name}: dyad {b1.name}, {b2.name}", intro,
+                   kind="module"), coords_i
+
+
+def _stage_section(self, i: int, st: Stage):
+    """A stage module (mechanics/stage.py): q_i = [its host's chain coordinates, its own
+    coordinate], J_i = [J_host; e_c], H_i = [H_host; 0]."""
+    body, host = st.bodies[0], st.host
+    r = self.dyad_bodies[body.name]
+    c = latex_name(self.model.coordinate_names[st.coordinate])
+    self._dyad_coords = getattr(self, "_dyad_coords", {})
+    coords_i = self._dyad_coords[host] + [c]
+    self._dyad_coords[body.name] = coords_i
+    named = ", ".join(x for x in coords_i if x is not None)
+    joint = (f"the prismatic joint along the line {tex_escape(st.line[0])}$\\to$"
+             f"{tex_escape(st.line[1])} of {tex_escape(host)} (a pure translation's twist, "
+             f"${c}$ in m from {tex_escape(st.line[1])})" if st.joint == "P" else
+             f"the revolute joint at {tex_escape(st.host_point)} on {tex_escape(host)} "
+             f"(${c}$ in rad, relative to {tex_escape(host)})")
+    intro = (f"The stage {tex_escape(body.name)} (body $\\varphi_{{{r}}}$) rides on "
+             f"{tex_escape(host)}, a body a dyad places: its chain is that of "
+             f"{tex_escape(host)} followed by {joint}. The module coordinates are "
+             f"$q_{{{i}}} = [{named}]^T$, so $J_{{{i}}} = [J_{{host}}; e^T]$ and "
+             f"$H_{{{i}}} = [H_{{host}}; 0]$ (no closure of its own).")
+    return Section(f"Module {st.name}: stage {body.name} on {host}", intro,
                    kind="module"), coords_i

@@ -156,7 +156,8 @@ class ExplicitEquations:
             sec, coords_i = self._module_section(i, mod)
             self.sections.append(sec)
             printed.append((coords_i, self._module_equations(sec, i, term,
-                                                             share=mod.kind == "dyad")))
+                                                             share=mod.kind in ("dyad",
+                                                                                "stage"))))
         self._merged(printed, s.qdot)
 
     def _module_section(self, i: int, mod) -> tuple[Section, list]:
@@ -178,7 +179,7 @@ class ExplicitEquations:
                          "joint $m$ before it).")
             return Section(f"Module {mod.name}: links " + ", ".join(mod.links), text,
                            kind="module"), [latex_name(c) for c in coords]
-        if mod.kind == "dyad":
+        if mod.kind in ("dyad", "stage"):
             return dyad_section(self, i, mod)
         act, k = mech.actuators[mod.actuator], self.cylinders[mod.actuator]
         closure = (f"the closure at the rod eye gives $\\dot q_{{{i}}} = J_{{{i}}} "
@@ -190,6 +191,16 @@ class ExplicitEquations:
                      f"barrel pivot, in its own coordinates "
                      f"$q_{{{i}}} = [\\vartheta_{{{k}}}, d_{{{k}}}]^T$ (angle of the "
                      f"cylinder axis and pin-to-pin length); " + closure)
+        elif act.barrel_link not in mech.links:        # on a dyad body or a stage
+            rel = f"\\bar{{\\vartheta}}_{{{k}}}"
+            coords_i = self._dyad_coords[act.barrel_link] + [rel, f"d_{{{k}}}"]
+            named = ", ".join(x for x in coords_i if x is not None)
+            intro = (f"The barrel of cylinder {tex_escape(mod.actuator)} is pinned to "
+                     f"{tex_escape(act.barrel_link)}, a body a dyad places, so its chain is "
+                     f"that body's followed by the R-P pair at the barrel pivot; the module "
+                     f"coordinates are $q_{{{i}}} = [{named}]^T$, with ${rel}$ the axis "
+                     f"angle relative to {tex_escape(act.barrel_link)} and $d_{{{k}}}$ the "
+                     "pin-to-pin length; " + closure)
         else:
             rel = f"\\bar{{\\vartheta}}_{{{k}}}"
             coords_i = [None] * model.n + [rel, f"d_{{{k}}}"]
