@@ -1,0 +1,174 @@
+"""Coordinates downstream of dyads (mechanics/stage.py): a slider whose guide is a body a
+dyad places, and a relative pin on such a body, against the independent sliding oracle
+(tests/oracle_slider.py: natural coordinates, pins and sliders as constraints, the
+closures solved numerically; imports nothing of redyn).
+
+Machine: tests/data/dyad_crane.toml — the loader crane's front with the bell crank's
+angle as the coordinate, so that coupler and outer boom form an RRR dyad and the
+telescopic extension slides on the dyad-placed outer boom, driven directly by its cylinder.
+Its variant ``jib`` (built here by editing the file) pins the extension on the outer boom's
+mouth instead: a revolute coordinate on a dyad body. Both refused before this change
+("the guide of this slider is 'outer', which a dyad places").
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import oracle_planar as op
+import oracle_slider as osl
+import pytest
+from oracle_compare import worst_errors
+from scipy.integrate import solve_ivp
+
+import redyn
+from redyn import ModelFileError
+
+CRANE = Path(__file__).resolve().parent / "data" / "dyad_crane.toml"
+N_STATES = 25
+
+
+def _jib_text() -> str:
+    """dyad_crane with the extension pinned at the outer boom's mouth T (coordinate s: its
+    angle relative to the outer boom) and its cylinder through an offset eye."""
+    text = CRANE.read_text()
+    for old, new in (
+            ('[coordinates.s]\ndescription = "extension beyond the outer boom\'s mouth T, '
+             'along C -> T (0 = fully retracted)"\nslider = ["outer", "extension"]\n'
+             'reference = 0.8                 # m\nrange = [0.0, 1.5]              # m, '
+             'the extension\'s stroke',
+             '[coordinates.s]\npin = ["outer", "extension"]\nangle = "relative"\n'
+             'reference = 5.0\nrange = [-25.0, 30.0]'),
+            ('prismatic = [\n  { guide = ["outer", "C", "T"], slider = ["extension", "P"], '
+             'length = 2.0 },\n]', ''),
+            ('  ["coupler", "N", "outer", "N"],\n]',
+             '  ["coupler", "N", "outer", "N"],\n  ["outer", "T", "extension", "P"],\n]'),
+            ('W = [-0.250, 0.080]', 'W = [0.400, 0.600]'),
+            ('along = "s"                     # drives the slider directly: d = s + 1.95 m\n',
+             ''),
+            ('s_min = 1.950\nstroke = "3.450 - 1.950"', 's_min = 2.2\nstroke = 1.2'),
+            ('theta2 = -24.5, s = 0.8 }', 'theta2 = -24.5, s = 5.0 }')):
+        assert old in text, old
+        text = text.replace(old, new)
+    return text
+
+
+@pytest.fixture(scope="module")
+def jib_path(tmp_path_factory) -> Path:
+    path = tmp_path_factory.mktemp("jib") / "dyad_jib.toml"
+    path.write_text(_jib_text())
+    return path
+
+
+@pytest.fixture(scope="module", params=["slider", "jib"])
+def pair(request, jib_path):
+    path = CRANE if request.param == "slider" else jib_path
+    return redyn.load_model(path), osl.SlidingOracle(op.from_redyn(path))
+
+
+def _states(mech, n, seed):
+    rng = np.random.default_rng(seed)
+    lo = np.array([c.lower for c in mech.coordinates])
+    hi = np.array([c.upper for c in mech.coordinates])
+    for _ in range(n):
+        yield (rng.uniform(lo, hi), rng.uniform(-0.4, 0.4, mech.n),
+               rng.uniform(-5e4, 5e4, mech.n_act))
+
+
+def test_the_stage_is_a_module_on_the_dyad_body(pair):
+    model, _ = pair
+    mods = {m.name: m for m in model.mechanism.modules}
+    stage = next(m for m in mods.values() if m.kind == "stage")
+    assert stage.links == ("extension",)
+    assert mods["outer_coupler"].kind == "dyad"
+    assert "outer" not in model.mechanism.links and "extension" not in model.mechanism.links
+    # its chain: the outer boom's in the dyad's (main's R, the own R at C), then its own
+    chain = model.symbolic.placement.carrier["extension"]
+    kind = "P" if stage.name.endswith("_slide") else "R"
+    assert [j.kind for j in chain.joints] == ["R", "R", kind]
+
+
+def test_against_the_oracle_at_random_states(pair):
+    """q̈, M, C q̇, G, d, J, q̇ᵀHq̇ and the actuator-space D_d, C_d ḋ, G_d at 25 states."""
+    model, o = pair
+    worst = worst_errors(model, o, _states(model.mechanism, N_STATES, 11))
+    assert max(worst.values()) <= 1e-9, worst
+
+
+def test_module_hessians_against_differences_of_their_jacobians(pair):
+    model, _ = pair
+    h = 1e-5
+    for q, _, _ in _states(model.mechanism, 3, 12):
+        for k, piece in enumerate(model.modules(q)):
+            T = np.stack([(model.modules(q + h * e)[k].J - model.modules(q - h * e)[k].J)
+                          / (2 * h) for e in np.eye(model.n)], axis=-1)
+            sym = 0.5 * (T + T.transpose(0, 2, 1))
+            scale = max(np.abs(piece.H).max(), np.abs(piece.J).max())
+            assert np.abs(piece.H - sym).max() <= 1e-7 * scale, piece.name
+
+
+def test_oracle_energy_conserved_along_unforced_frictionless_motion(pair):
+    model, o = pair
+    q0, qd0 = model.mechanism.q_reference, np.array([0.05, -0.08, 0.3])
+
+    def rhs(t, y):     # cylinders free (f = 0), no friction; gravity on
+        return np.concatenate([y[3:], model.forward_dynamics(y[:3], y[3:], np.zeros(3))])
+
+    sol = solve_ivp(rhs, (0, 0.6), np.concatenate([q0, qd0]), method="DOP853", rtol=1e-12,
+                    atol=1e-13, t_eval=np.linspace(0, 0.6, 5))
+    assert sol.success
+    E = [o.energy(y[:3], y[3:]) for y in sol.y.T]
+    assert max(abs(e - E[0]) for e in E) <= 1e-8 * max(abs(E[0]), 1.0), E
+    assert np.ptp(sol.y[2]) > 0.02          # the stage did move on its host
+
+
+def test_round_trip_d_to_q(pair):
+    model, _ = pair
+    for q, qd, _ in _states(model.mechanism, 5, 13):
+        d, dd = model.to_actuator(q, qd)
+        q2, qd2 = model.from_actuator(d, dd)
+        assert np.allclose(q2, q, rtol=0, atol=1e-11) and np.allclose(qd2, qd, atol=1e-10)
+
+
+def test_cylinder_along_the_slider_on_the_dyad_body():
+    model = redyn.load_model(CRANE)
+    q = model.mechanism.q_reference
+    d, J, H = model.kinematics(q)
+    assert abs(d[2] - (q[2] + 1.95)) < 1e-12
+    assert np.allclose(J[2], [0, 0, 1], atol=1e-12) and np.abs(H[2]).max() < 1e-12
+
+
+# ------------------------------------------------------------------------------ errors
+def test_absolute_pin_angle_on_a_dyad_body_is_refused(tmp_path, jib_path):
+    text = jib_path.read_text().replace('pin = ["outer", "extension"]\nangle = "relative"',
+                                        'pin = ["outer", "extension"]\nangle = "absolute"')
+    path = tmp_path / "absolute.toml"
+    path.write_text(text)
+    with pytest.raises(ModelFileError) as exc:
+        redyn.load_model(path)
+    assert exc.value.field == "coordinates.s.angle" and "relative" in exc.value.reason
+
+
+def test_reversed_pin_on_a_dyad_body_is_refused(tmp_path, jib_path):
+    text = jib_path.read_text().replace('pin = ["outer", "extension"]',
+                                        'pin = ["extension", "outer"]')
+    path = tmp_path / "reversed.toml"
+    path.write_text(text)
+    with pytest.raises(ModelFileError) as exc:
+        redyn.load_model(path)
+    assert exc.value.field == "coordinates.s.pin" and '["outer", "extension"]' in exc.value.reason
+
+
+def test_weld_on_a_stage_is_refused(tmp_path):
+    """A body welded to a stage (or a dyad body) is refused naming the weld: merge its
+    mass properties into the stage instead."""
+    text = CRANE.read_text().replace(
+        '[links.rocker]', '[links.hook]\npoints = { P = [0.0, 0.0] }\nmass = 10.0\n'
+        'com = [0.0, 0.0]\ninertia = 0.0\n\n[links.rocker]').replace('prismatic = [', 'weld = [["extension", "P", "hook", "P"]]\nprismatic = [')
+    path = tmp_path / "weld.toml"
+    path.write_text(text)
+    with pytest.raises(ModelFileError) as exc:
+        redyn.load_model(path)
+    assert str(path) in str(exc.value)
+    assert exc.value.field.startswith("topology.weld") and "extension" in exc.value.reason
