@@ -129,9 +129,10 @@ def test_slider_coordinate_names_a_slider(tmp_path):
     assert e.field == "coordinates.s.angle"
 
 
-def test_slider_on_a_dyad_body_is_refused_by_name(tmp_path):
-    """A guide placed by a dyad (here the four-bar's coupler) is not supported: a clear
-    error naming the coordinate, not a wrong model."""
+def test_slider_on_a_dyad_body_matches_the_oracle(tmp_path):
+    """A guide placed by a dyad (here the four-bar's coupler), refused until the stages of
+    mechanics/stage.py ("which a dyad places"): a probe sliding on the coupler, with no
+    cylinder of its own, against the sliding oracle in joint space."""
     text = (DATA / "slider_fourbar.toml").read_text()
     text = text.replace('[links.coupler]', '''[coordinates.u]
 slider = ["coupler", "probe"]
@@ -141,14 +142,24 @@ range = [0.0, 0.2]
 [links.probe]
 points = { X = [0.0, 0.0] }
 mass = 5.0
-com = [0.0, 0.0]
+com = [0.03, 0.01]
 inertia = 0.01
 
 [links.coupler]''', 1)
-    e = _error(tmp_path, 'prismatic = [{ guide = ["boom", "O", "T"], slider = ["extension", '
-               '"D"] }]', 'prismatic = [{ guide = ["boom", "O", "T"], slider = ["extension", '
-               '"D"] }, { guide = ["coupler", "M", "N"], slider = ["probe", "X"] }]', text)
-    assert e.field == "coordinates.u.slider" and "which a dyad places" in e.reason
+    old = 'prismatic = [{ guide = ["boom", "O", "T"], slider = ["extension", "D"] }]'
+    assert old in text
+    text = text.replace(old, 'prismatic = [{ guide = ["boom", "O", "T"], slider = '
+                        '["extension", "D"] }, { guide = ["coupler", "M", "N"], slider = '
+                        '["probe", "X"] }]')
+    path = tmp_path / "probe.toml"
+    path.write_text(text)
+    model, o = redyn.load_model(path), osl.SlidingOracle(op.from_redyn(path))
+    assert [m.kind for m in model.mechanism.modules].count("stage") == 1
+    for q, qd, f in _states(model.mechanism, 4, 7):
+        M, Cqd, G = model.joint_space(q, qd)
+        for a, b in ((M, o.M(q)), (Cqd, o.Cqdot(q, qd)), (G, o.G(q)),
+                     (model.forward_dynamics(q, qd, f), o.qddot(q, qd, f))):
+            assert np.linalg.norm(a - b) <= 1e-9 * np.linalg.norm(b)
 
 
 def test_cli_prints_and_reads_slider_coordinates_in_metres(tmp_path):

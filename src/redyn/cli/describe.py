@@ -6,6 +6,7 @@ import numpy as np
 
 from redyn.mechanics.mechanism import display, display_units
 from redyn.mechanics.model import Model
+from redyn.mechanics.stage import Stage, is_dyad
 
 
 def _fmt(a, digits: int = 8) -> str:
@@ -24,6 +25,8 @@ def _path(mech, body: str) -> list[str]:
         return _path(mech, parent or "ground") + [
             f"= {body}" if mech.links[body].slide is not None else body]
     dy = dyads[body]
+    if isinstance(dy, Stage):         # its host's chain, then its own joint
+        return _path(mech, dy.host) + [f"= {body}" if dy.joint == "P" else body]
     # the chain (k): RRR from the first body's host, RRP from the slider's guide
     k = 1 if dy.guide is not None else 0
     first = _path(mech, dy.outer[k][0]) + [dy.bodies[k].name]
@@ -65,6 +68,15 @@ def describe_decomposition(model: Model) -> list[str]:
                 out.append(f"  {k}. {mod.name}: RRP dyad {b1} (rod) + {b2} (slider on "
                            f"{g} {'-'.join(dy.guide)}), q_i = [q_pre, s_{b2}, phi_{b1}]")
                 out.append(f"       chain {_chain(mech, b1)}, closes at {h1}.{p1}")
+        elif mod.kind == "stage":
+            st = next(d for d in mech.dyads if d.name == mod.name)
+            c, body = model.coordinate_names[st.coordinate], st.bodies[0].name
+            joint = (f"slides on {st.host} {'-'.join(st.line)} (prismatic joint, coordinate "
+                     f"{c} in m)" if st.joint == "P" else
+                     f"turns on {st.host}.{st.host_point} (revolute joint, coordinate {c})")
+            out.append(f"  {k}. {mod.name}: stage {body} on the dyad body {st.host}, q_i = "
+                       f"[q_{st.host}, {c}]")
+            out.append(f"       chain {_chain(mech, body)}; {body} {joint}")
         else:
             act = mech.actuators[mod.actuator]
             base = act.barrel_link or "ground"
@@ -106,7 +118,8 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                    f"inertia {link.body.inertia:7.2f}  points {', '.join(link.points) or '-'}")
     for dy in mech.dyads:
         for b in dy.bodies:
-            out.append(f"  {b.name:18s} dyad {dy.name:12s} mass {b.body.mass:8.1f}  "
+            out.append(f"  {b.name:18s} {'stage' if isinstance(dy, Stage) else 'dyad '} "
+                       f"{dy.name:11s} mass {b.body.mass:8.1f}  "
                        f"inertia {b.body.inertia:7.2f}  points {', '.join(b.points) or '-'}")
     out.append("actuators (m):")
     for name, a in mech.actuators.items():
@@ -126,8 +139,11 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     out.append("modules:")
     for mod in mech.modules:
         on_link = mod.kind == "cylinder" and mech.actuators[mod.actuator].barrel_link
-        rrp = mod.kind == "dyad" and any(d.guide for d in mech.dyads if d.name == mod.name)
+        rrp = mod.kind == "dyad" and any(is_dyad(d) and d.guide for d in mech.dyads
+                                         if d.name == mod.name)
         what = (", ".join(mod.links) if mod.kind == "links" else
+                f"stage {mod.links[0]} on a dyad body, q_i = [q_host, its coordinate]"
+                if mod.kind == "stage" else
                 f"RRP dyad {' + '.join(mod.links)}, q_i = [q_pre, s, phi]" if rrp else
                 f"RRR dyad {' + '.join(mod.links)}, q_i = [q_pre, phi_1, phi_2]"
                 if mod.kind == "dyad" else
