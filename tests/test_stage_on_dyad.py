@@ -172,3 +172,16 @@ def test_weld_on_a_stage_is_refused(tmp_path):
         redyn.load_model(path)
     assert str(path) in str(exc.value)
     assert exc.value.field.startswith("topology.weld") and "extension" in exc.value.reason
+
+
+def test_the_drawing_shows_the_stage_sliding_out_of_its_guide():
+    from redyn.draw.geometry import Geometry, stage_outlines
+
+    model = redyn.load_model(CRANE)
+    box = stage_outlines(model.mechanism)["extension"]       # 2 m back from P, its frame
+    assert np.allclose([p[0] for p in box], [0, 0, -2, -2]) and max(p[1] for p in box) > 0
+    geo = Geometry.of_model(model)
+    q = model.mechanism.q_reference
+    a, b = geo.positions(q), geo.positions(q + [0, 0, 0.5])
+    moved = np.linalg.norm(b - a, axis=1)
+    assert np.isclose(moved.max(), 0.5) and np.count_nonzero(moved > 0.499) >= 4

@@ -17,6 +17,7 @@ import numpy as np
 
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.placement import Placement
+from redyn.mechanics.stage import stages
 
 
 @dataclass(frozen=True)
@@ -117,21 +118,29 @@ def _hull_order(local: np.ndarray) -> list[int]:
 
 
 def stage_outlines(mech: Mechanism) -> dict[str, list]:
-    """{sliding link: the corners (2,) of its box in its engine frame}: a telescopic stage
-    of known ``length`` ([topology] prismatic) drawn from its point back along its line,
-    so that it is seen sliding in its guide (its frame's origin is its point on the line,
-    its x axis along it)."""
+    """{sliding link or stage: the corners (2,) of its box in its engine frame}: a
+    telescopic stage of known ``length`` ([topology] prismatic) drawn from its point back
+    along its line, so that it is seen sliding in its guide (its x axis along the line; a
+    link's frame origin is its point, a stage on a dyad body (mechanics/stage.py) keeps
+    the file's frame)."""
     graph, out = mech.graph, {}
     if graph is None:
         return out
+    on_dyads = {st.bodies[0].name: st for st in stages(mech) if st.joint == "P"}
     for drv in graph.drivers:
         sl = graph.sliders[drv.pin] if drv.slides else None
         link = mech.links.get(sl.body) if sl is not None else None
-        if link is None or link.slide is None or sl.length is None:
+        if sl is None or sl.length is None:
+            continue
+        if link is not None and link.slide is not None:
+            at = np.zeros(2)
+        elif sl.body in on_dyads:           # a stage on a dyad body keeps the file's frame
+            at = np.asarray(on_dyads[sl.body].bodies[0].points[sl.point], float)
+        else:
             continue
         h = 0.04 * sl.length
-        out[sl.body] = [np.array(p) for p in ((0.0, h), (0.0, -h), (-sl.length, -h),
-                                              (-sl.length, h))]
+        out[sl.body] = [at + np.array(p) for p in ((0.0, h), (0.0, -h), (-sl.length, -h),
+                                                   (-sl.length, h))]
     return out
 
 
