@@ -185,3 +185,48 @@ def test_the_drawing_shows_the_stage_sliding_out_of_its_guide():
     a, b = geo.positions(q), geo.positions(q + [0, 0, 0.5])
     moved = np.linalg.norm(b - a, axis=1)
     assert np.isclose(moved.max(), 0.5) and np.count_nonzero(moved > 0.499) >= 4
+
+
+def test_a_payload_on_the_stage_equals_its_mass_merged_by_hand(tmp_path):
+    """The file merges the 1 t tip payload into the extension by hand (the parallel-axis
+    sums); [payload] on the stage itself gives the same M, C q̇, G."""
+    text = CRANE.read_text()
+    block = text[text.index("[links.extension]"):text.index("[links.rocker]")]
+    text = text.replace(block, '[links.extension]\npoints = { P = [0.0, 0.0], W = [-0.250, '
+                        '0.080] }\nmass = 300.0\ncom = [-0.950, 0.0]\ninertia = 105.0\n\n'
+                        '[payload]\nbody = "extension"\npoint = "P"\nmass = 1000.0\n\n')
+    path = tmp_path / "payload.toml"
+    path.write_text(text)
+    carried, merged = redyn.load_model(path), redyn.load_model(CRANE)
+    for q, qd, _ in _states(merged.mechanism, 3, 14):
+        for a, b in zip(carried.joint_space(q, qd), merged.joint_space(q, qd)):
+            assert np.allclose(a, b, rtol=1e-12, atol=1e-9 * np.abs(b).max())
+
+
+def test_a_second_stage_on_the_stage(tmp_path):
+    """A fly section sliding in the extension (a stage on a stage on the dyad body), no
+    cylinder of its own: joint space against the oracle; its chain adds a second P."""
+    text = CRANE.read_text().replace('[links.rocker]', '''[coordinates.s2]
+slider = ["extension", "fly"]
+reference = 0.3
+range = [0.0, 0.6]
+
+[links.fly]
+points = { Q = [0.0, 0.0] }
+mass = 80.0
+com = [-0.4, 0.02]
+inertia = 6.0
+
+[links.rocker]''', 1).replace('prismatic = [', 'prismatic = [\n  { guide = ["extension", '
+                              '"W", "P"], slider = ["fly", "Q"] },').replace(
+        's = 0.8 }', 's = 0.8, s2 = 0.3 }')
+    path = tmp_path / "fly.toml"
+    path.write_text(text)
+    model, o = redyn.load_model(path), osl.SlidingOracle(op.from_redyn(path))
+    chain = model.symbolic.placement.carrier["fly"]
+    assert [j.kind for j in chain.joints] == ["R", "R", "P", "P"]
+    for q, qd, f in _states(model.mechanism, 4, 15):
+        M, Cqd, G = model.joint_space(q, qd)
+        for a, b in ((M, o.M(q)), (Cqd, o.Cqdot(q, qd)), (G, o.G(q)),
+                     (model.forward_dynamics(q, qd, f), o.qddot(q, qd, f))):
+            assert np.linalg.norm(a - b) <= 1e-9 * np.linalg.norm(b)
