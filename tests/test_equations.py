@@ -83,7 +83,7 @@ def compare_with_library(model, values, q, qdot, what):
                     check(values[f"HC{i}_{c + 1}{sym(a, b)}"], mp.H_C, f"H_C{i}[{c},{a},{b}]",
                           (c, a, b))
             check(values[f"g{i}_{a + 1}"], mp.g, f"g{i}[{a}]", a)
-        if mp.kind in ("cylinder", "dyad"):
+        if mp.kind in ("cylinder", "dyad", "stage"):
             for a in range(ni):
                 for j in range(model.n):
                     check(values[f"J{i}_{a + 1}{j + 1}"], mp.J, f"J{i}[{a},{j}]", (a, j))

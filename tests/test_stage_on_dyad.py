@@ -230,3 +230,25 @@ inertia = 6.0
         for a, b in ((M, o.M(q)), (Cqd, o.Cqdot(q, qd)), (G, o.G(q)),
                      (model.forward_dynamics(q, qd, f), o.qddot(q, qd, f))):
             assert np.linalg.norm(a - b) <= 1e-9 * np.linalg.norm(b)
+
+
+def test_printed_equations_evaluate_to_the_library():
+    """The printed stage module (q_i = [the outer boom's chain, s]) and every other term,
+    evaluated by the printer and parsed back from the plain text (redyn.expr)."""
+    from test_equations import compare_with_library
+
+    from redyn.export.latex import explicit_equations
+    from redyn.expr import parse
+
+    model = redyn.load_model(CRANE)
+    eq = explicit_equations(model)
+    assert any(s.title.startswith("Module extension_slide: stage extension on outer")
+               for s in eq.sections)
+    names = eq.names()
+    parsed = [(d.id, parse(eq.text(d), names=names, where=d.id)) for d in eq.definitions()]
+    for q, qd, _ in _states(model.mechanism, 2, 16):
+        compare_with_library(model, eq.evaluate(q, qd), q, qd, "printer terms")
+        values = dict(eq.base_values(q, qd))
+        for id, expr in parsed:
+            values[id] = float(expr.evaluate(**{k: values.get(k, 0.0) for k in expr.names}))
+        compare_with_library(model, values, q, qd, "parsed text")
