@@ -252,3 +252,36 @@ def test_printed_equations_evaluate_to_the_library():
         for id, expr in parsed:
             values[id] = float(expr.evaluate(**{k: values.get(k, 0.0) for k in expr.names}))
         compare_with_library(model, values, q, qd, "parsed text")
+
+
+MODULES = """
+[modules.boom]
+links = ["main", "rocker"]
+[modules.knuckle]
+links = ["outer", "coupler"]
+[modules.tele]
+links = ["extension"]
+[modules.c1]
+actuator = "main"
+[modules.c2]
+actuator = "outer"
+[modules.c3]
+actuator = "extension"
+"""
+
+
+def test_forced_modules_name_the_stage_alone(tmp_path):
+    path = tmp_path / "forced.toml"
+    path.write_text(CRANE.read_text() + MODULES)
+    forced, ref = redyn.load_model(path), redyn.load_model(CRANE)
+    assert ("tele", "stage", ("extension",)) in [(m.name, m.kind, m.links)
+                                                 for m in forced.mechanism.modules]
+    q, qd = ref.mechanism.q_reference, np.array([0.1, -0.2, 0.3])
+    for a, b in zip(forced.joint_space(q, qd), ref.joint_space(q, qd)):
+        assert np.allclose(a, b, rtol=1e-12, atol=1e-9)
+    bad = MODULES.replace('links = ["main", "rocker"]', 'links = ["main", "rocker", '
+                          '"extension"]').replace('[modules.tele]\nlinks = ["extension"]\n', '')
+    path.write_text(CRANE.read_text() + bad)
+    with pytest.raises(ModelFileError) as exc:
+        redyn.load_model(path)
+    assert exc.value.field == "modules.boom.links" and "stage" in exc.value.reason

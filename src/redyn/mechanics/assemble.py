@@ -257,6 +257,7 @@ def assemble(graph: JointGraph, dec: Decomposition, n: int, q0, forced=None) -> 
         if isinstance(s, (DriverStep, SlideStep)):
             stage = bld.driver(s) if isinstance(s, DriverStep) else bld.slide(s)
             if stage is not None:
+                stage = replace(stage, name=home.get(stage.bodies[0].name, stage.name))
                 dyads.append(stage)
                 closing.append((stage.name, "stage", (stage.bodies[0].name,)))
         elif isinstance(s, WeldStep):

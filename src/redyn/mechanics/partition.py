@@ -59,7 +59,10 @@ def forced_modules(source: str, forced, explicit: set, dyads: dict) -> tuple:
             out.append(Module(m.name, "links", m.links))
             continue
         bodies = dyads[placed[0]]
-        if len(bodies) == 1 and set(m.links) == set(bodies):    # a stage (stage.py)
+        if len(bodies) == 1:                                     # a stage (stage.py)
+            if set(m.links) != set(bodies):
+                raise ModelFileError(f"{bodies[0]} is a stage on a body a dyad places: its "
+                                     "module holds it alone", source, f"{m.field}.links")
             out.append(Module(m.name, "stage", bodies))
             continue
         if set(m.links) != set(bodies):
