@@ -285,3 +285,26 @@ def test_forced_modules_name_the_stage_alone(tmp_path):
     with pytest.raises(ModelFileError) as exc:
         redyn.load_model(path)
     assert exc.value.field == "modules.boom.links" and "stage" in exc.value.reason
+
+
+@pytest.mark.parametrize("variant", ["slider", "jib"])
+def test_mujoco_of_the_export_has_redyns_accelerations(variant, jib_path):
+    """MJCF: the stage a slide (or hinge) joint on the outer boom's body; MuJoCo's q̈ from
+    the exported tree with its equality constraints equals redyn's at two states."""
+    pytest.importorskip("mujoco")
+    import mujoco
+    import mujoco_runtime as mr
+
+    from redyn.export.mjcf import to_mjcf
+
+    m = redyn.load_model(CRANE if variant == "slider" else jib_path)
+    xml = to_mjcf(m)
+    kind = "slide" if variant == "slider" else "hinge"
+    assert f'name="extension" type="{kind}"' in xml or f'type="{kind}" name="extension"' in xml
+    mj, data = mr.load_mujoco(m)
+    for q, qd, f in _states(m.mechanism, 2, 17):
+        mr.set_state(m, mj, data, q, qd, f)
+        mujoco.mj_forward(mj, data)
+        qdd = mr.coordinate_accelerations(m, mj, mr.exact_constrained_qacc(mj, data))
+        ref = m.forward_dynamics(q, qd, f)
+        assert np.allclose(qdd, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max()), (qdd, ref)
