@@ -9,7 +9,9 @@ angles turn out linear (``parallel``: parallelograms). Their frames are moved to
 joint (a link's points and centre of mass are stored relative to its joint, as the
 engine's link chains expect); positions in the base frame do not change. Where such a
 body closes a loop, the two coinciding points become a loop, checked across the working
-range. The other dyads become ``Dyad``s whose bodies keep the file's frames; the modules
+range. The other dyads become ``Dyad``s whose bodies keep the file's frames. A body driven
+by a coordinate on a body a dyad places (a slider on it, or a relative pin) becomes a
+``stage.Stage`` among the dyads, in closing order, in a module of its own. The modules
 follow (``partition``).
 """
 
