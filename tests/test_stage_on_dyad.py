@@ -308,3 +308,39 @@ def test_mujoco_of_the_export_has_redyns_accelerations(variant, jib_path):
         qdd = mr.coordinate_accelerations(m, mj, mr.exact_constrained_qacc(mj, data))
         ref = m.forward_dynamics(q, qd, f)
         assert np.allclose(qdd, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max()), (qdd, ref)
+
+
+def test_a_dyad_on_the_stage_and_its_host(tmp_path):
+    """A lever pinned on the extension and a tie pinned on the outer boom, joined to each
+    other: an RRR dyad whose chain (k) starts on the stage (its prefix the composed chain of
+    stage.py), against the oracle in joint space."""
+    text = CRANE.read_text().replace('[links.rocker]', '''[links.lever]
+points = { X = [0.0, 0.0], Z = [0.806225774829855, 0.0] }
+mass = 12.0
+com = [0.4, 0.02]
+inertia = 0.7
+reference_angle = 85.0
+
+[links.tie]
+points = { Y = [0.0, 0.0], Z = [0.721110255092798, 0.0] }
+mass = 8.0
+com = [0.36, 0.0]
+inertia = 0.35
+
+[links.rocker]''', 1).replace('points = { P = [0.0, 0.0], W = [-0.250, 0.080] }',
+                              'points = { P = [0.0, 0.0], W = [-0.250, 0.080], '
+                              'X = [-0.5, 0.3] }').replace(
+        'H = [1.300, 0.080] }', 'H = [1.300, 0.080], Y = [3.0, 0.4] }').replace(
+        '  ["coupler", "N", "outer", "N"],\n]',
+        '  ["coupler", "N", "outer", "N"],\n  ["extension", "X", "lever", "X"],\n'
+        '  ["outer", "Y", "tie", "Y"],\n  ["lever", "Z", "tie", "Z"],\n]').replace(
+        'range = [0.0, 1.5]              # m', 'range = [0.2, 1.2]              # m')
+    path = tmp_path / "lever.toml"
+    path.write_text(text)
+    model, o = redyn.load_model(path), osl.SlidingOracle(op.from_redyn(path))
+    kinds = [m.kind for m in model.mechanism.modules]
+    assert kinds.count("dyad") == 2 and kinds.index("stage") < len(kinds) - 1
+    lever = model.symbolic.placement.carrier["lever"]
+    assert [j.kind for j in lever.joints] == ["R", "R", "P", "R"]
+    worst = worst_errors(model, o, _states(model.mechanism, 6, 18))
+    assert max(worst.values()) <= 1e-9, worst
