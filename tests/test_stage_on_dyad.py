@@ -344,3 +344,18 @@ inertia = 0.35
     assert [j.kind for j in lever.joints] == ["R", "R", "P", "R"]
     worst = worst_errors(model, o, _states(model.mechanism, 6, 18))
     assert max(worst.values()) <= 1e-9, worst
+
+
+def test_cli_shows_the_stage_and_refuses_an_absolute_angle_with_exit_2(tmp_path, jib_path):
+    from commands import run_cli
+
+    r = run_cli("model", "show", str(CRANE), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "extension_slide: stage extension on the dyad body outer, q_i = [q_outer, s]" in r.stdout
+    assert "chain ground - main - outer = extension; extension slides on outer C-T" in r.stdout
+    bad = tmp_path / "absolute.toml"
+    bad.write_text(jib_path.read_text().replace('angle = "relative"\nreference = 5.0',
+                                                'angle = "absolute"\nreference = 5.0'))
+    r = run_cli("model", "show", str(bad), cwd=tmp_path)
+    assert r.returncode == 2 and "Traceback" not in r.stderr
+    assert str(bad) in r.stderr and "coordinates.s.angle" in r.stderr
