@@ -359,3 +359,34 @@ def test_cli_shows_the_stage_and_refuses_an_absolute_angle_with_exit_2(tmp_path,
     r = run_cli("model", "show", str(bad), cwd=tmp_path)
     assert r.returncode == 2 and "Traceback" not in r.stderr
     assert str(bad) in r.stderr and "coordinates.s.angle" in r.stderr
+
+
+def test_a_stage_on_a_dyad_body_of_a_slewing_machine(tmp_path):
+    """In 3-D: a probe sliding on the slewing excavator's coupler (its carrier carried by
+    the slew, plane.SlewPlane); MuJoCo's q̈ of the export equals redyn's."""
+    pytest.importorskip("mujoco")
+    import mujoco
+    import mujoco_runtime as mr
+
+    src = (Path(redyn.__file__).parent / "models" / "slewing_excavator.toml").read_text()
+    for old, new in (('[links.coupler]', '[coordinates.u]\nslider = ["coupler", "probe"]\n'
+                      'reference = 0.3\nrange = [0.1, 0.6]\n\n[links.probe]\npoints = { X = '
+                      '[0.0, 0.0] }\nmass = 25.0\ncom = [0.05, 0.02]\ninertia = 0.4\n\n'
+                      '[links.coupler]'),
+                     ('  ["coupler", "N", "bucket", "N"],\n]', '  ["coupler", "N", "bucket", '
+                      '"N"],\n]\nprismatic = [{ guide = ["coupler", "M", "N"], slider = '
+                      '["probe", "X"] }]'),
+                     ('theta3 = -50.0 }', 'theta3 = -50.0, u = 0.3 }')):
+        assert old in src
+        src = src.replace(old, new, 1)
+    path = tmp_path / "slewing_probe.toml"
+    path.write_text(src)
+    m = redyn.load_model(path)
+    assert ("probe_slide", "stage") in [(x.name, x.kind) for x in m.mechanism.modules]
+    mj, data = mr.load_mujoco(m)
+    for q, qd, f in _states(m.mechanism, 2, 19):
+        mr.set_state(m, mj, data, q, qd, f / 5)
+        mujoco.mj_forward(mj, data)
+        qdd = mr.coordinate_accelerations(m, mj, mr.exact_constrained_qacc(mj, data))
+        ref = m.forward_dynamics(q, qd, f / 5)
+        assert np.allclose(qdd, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max()), (qdd, ref)
