@@ -280,13 +280,38 @@ def test_a_welded_body_moves_with_its_host(tmp_path):
     assert m.joint_space(q, [0.1, 0.2, 0.3])[0][2, 2] > ref.joint_space(q, [0.1, 0.2, 0.3])[0][2, 2]
 
 
+def test_a_body_welded_to_a_dyad_body_is_its_mass_merged_by_hand(tmp_path):
+    """Welded onto the four-bar's rocker (a dyad body; refused until mechanics/stage.py),
+    the tool rides on the rocker's chain: the same dynamics as the rocker with the tool's
+    mass properties merged into it by hand (parallel axes), in the rocker's frame."""
+    text = BASE.replace("[links.rocker]", TOOL + "[links.rocker]")
+    text = text.replace('  ["coupler", "N", "bucket", "N"],\n]',
+                        '  ["coupler", "N", "bucket", "N"],\n]\nweld = [["rocker", "M", "tool", "T"]]')
+    m, _ = _load(tmp_path, text)
+    assert "tool" not in m.mechanism.links and ("tool_weld", "stage") in [
+        (x.name, x.kind) for x in m.mechanism.modules]
+    mr, cr, Ir, mt, It = 40.0, np.array([0.3715, 0.0]), 1.9, 10.0, 0.5
+    ct = np.array([0.743 + 0.1, 0.0])                       # M + the tool's com, rocker frame
+    mass = mr + mt
+    com = (mr * cr + mt * ct) / mass
+    inertia = Ir + mr * (cr - com) @ (cr - com) + It + mt * (ct - com) @ (ct - com)
+    old = "mass = 40.0\ncom = [0.3715, 0.0]\ninertia = 1.9"
+    assert old in BASE
+    ref, _ = _load(tmp_path, BASE.replace(old, f"mass = {float(mass)!r}\ncom = "
+                                          f"[{float(com[0])!r}, 0.0]\ninertia = "
+                                          f"{float(inertia)!r}"), "merged.toml")
+    for q in (ref.mechanism.q_reference, ref.mechanism.q_reference + np.radians([5, -8, 12])):
+        for x, y in zip(m.joint_space(q, [0.2, -0.1, 0.3]), ref.joint_space(q, [0.2, -0.1, 0.3])):
+            assert np.allclose(x, y, rtol=1e-12, atol=1e-9 * np.abs(y).max())
+    assert np.allclose(m.points(q)["tool.T"], m.points(q)["rocker.M"], atol=1e-14)
+
+
 @pytest.mark.parametrize("weld,field,words", [
-    ('weld = [["rocker", "M", "tool", "T"]]', "topology.weld[0]", ["placed by a dyad"]),
     ('weld = [["bucket", "tip", "tool", "T"], ["arm", "D", "tool", "T"]]', "coordinates",
      ["mobility 0", "3 x 2 welds"]),
     ('weld = [["bucket", "tip", "tool", "X"]]', "topology.weld[0]", ["no point 'X'"]),
     ('weld = [["tool", "T", "tool", "T"]]', "topology.weld[0]", ["itself"]),
-], ids=["onto-a-dyad-body", "welded-twice", "unknown-point", "onto-itself"])
+], ids=["welded-twice", "unknown-point", "onto-itself"])
 def test_malformed_welds(tmp_path, weld, field, words):
     text = BASE.replace("[links.rocker]", TOOL + "[links.rocker]")
     text = text.replace('  ["coupler", "N", "bucket", "N"],\n]', f'  ["coupler", "N", "bucket", "N"],\n]\n{weld}')

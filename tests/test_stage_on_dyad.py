@@ -160,19 +160,48 @@ def test_reversed_pin_on_a_dyad_body_is_refused(tmp_path, jib_path):
     assert exc.value.field == "coordinates.s.pin" and '["outer", "extension"]' in exc.value.reason
 
 
-def test_weld_on_a_stage_is_refused(tmp_path):
-    """A body welded to a stage (or a dyad body) is refused naming the weld: merge its
-    mass properties into the stage instead."""
-    text = CRANE.read_text().replace(
-        '[links.rocker]', '[links.hook]\npoints = { P = [0.0, 0.0] }\nmass = 10.0\n'
-        'com = [0.0, 0.0]\ninertia = 0.0\n\n[links.rocker]').replace('prismatic = [', 'weld = [["extension", "P", "hook", "P"]]\nprismatic = [')
-    path = tmp_path / "weld.toml"
-    path.write_text(text)
-    with pytest.raises(ModelFileError) as exc:
-        redyn.load_model(path)
-    assert str(path) in str(exc.value)
-    assert exc.value.field.startswith("topology.weld") and "extension" in exc.value.reason
+def _welded_payload_text() -> str:
+    """dyad_crane with the extension's own mass properties and the 1 t payload a link
+    welded at its tip P (as models/loader_crane.toml writes it)."""
+    text = CRANE.read_text()
+    block = text[text.index("[links.extension]"):text.index("[links.rocker]")]
+    return text.replace(block, '[links.extension]\npoints = { P = [0.0, 0.0], W = [-0.250, '
+                        '0.080] }\nmass = 300.0\ncom = [-0.950, 0.0]\ninertia = 105.0\n\n'
+                        '[links.payload]\npoints = { P = [0.0, 0.0] }\nmass = 1000.0\n'
+                        'com = [0.0, 0.0]\ninertia = 0.0\n\n').replace(
+        'prismatic = [', 'weld = [["extension", "P", "payload", "P"]]\nprismatic = [')
 
+
+def test_a_body_welded_to_the_stage_equals_its_mass_merged_by_hand(tmp_path):
+    """Welded onto a stage (refused before: "placed by a dyad: a body can be welded only to
+    the frame or to a link explicit in q"), the payload rides on the stage's chain: the
+    same M, C q̇, G as the file's hand-merged extension; MuJoCo's q̈ of the export (the
+    payload a body without a joint) and the printed equations agree."""
+    pytest.importorskip("mujoco")
+    import mujoco
+    import mujoco_runtime as mr
+    from test_equations import compare_with_library
+
+    from redyn.export.latex import explicit_equations
+
+    path = tmp_path / "weld.toml"
+    path.write_text(_welded_payload_text())
+    welded, merged = redyn.load_model(path), redyn.load_model(CRANE)
+    assert ("payload_weld", "stage", ("payload",)) in [
+        (m.name, m.kind, m.links) for m in welded.mechanism.modules]
+    assert welded.symbolic.placement.carrier["payload"] is \
+        welded.symbolic.placement.carrier["extension"]
+    mj, data = mr.load_mujoco(welded)
+    eq = explicit_equations(welded)
+    for q, qd, f in _states(merged.mechanism, 2, 20):
+        for a, b in zip(welded.joint_space(q, qd), merged.joint_space(q, qd)):
+            assert np.allclose(a, b, rtol=1e-12, atol=1e-9 * np.abs(b).max())
+        mr.set_state(welded, mj, data, q, qd, f)
+        mujoco.mj_forward(mj, data)
+        qdd = mr.coordinate_accelerations(welded, mj, mr.exact_constrained_qacc(mj, data))
+        ref = welded.forward_dynamics(q, qd, f)
+        assert np.allclose(qdd, ref, rtol=1e-6, atol=1e-6 * np.abs(ref).max()), (qdd, ref)
+        compare_with_library(welded, eq.evaluate(q, qd), q, qd, "printer terms")
 
 def test_the_drawing_shows_the_stage_sliding_out_of_its_guide():
     from redyn.draw.geometry import Geometry, stage_outlines
@@ -351,7 +380,8 @@ def test_cli_shows_the_stage_and_refuses_an_absolute_angle_with_exit_2(tmp_path,
 
     r = run_cli("model", "show", str(CRANE), cwd=tmp_path)
     assert r.returncode == 0, r.stderr
-    assert "extension_slide: stage extension on the dyad body outer, q_i = [q_outer, s]" in r.stdout
+    assert ("extension_slide: stage extension on outer (placed by a dyad), q_i = "
+            "[q_outer, s]") in r.stdout
     assert "chain ground - main - outer = extension; extension slides on outer C-T" in r.stdout
     bad = tmp_path / "absolute.toml"
     bad.write_text(jib_path.read_text().replace('angle = "relative"\nreference = 5.0',

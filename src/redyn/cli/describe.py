@@ -70,11 +70,17 @@ def describe_decomposition(model: Model) -> list[str]:
                 out.append(f"       chain {_chain(mech, b1)}, closes at {h1}.{p1}")
         elif mod.kind == "stage":
             st = next(d for d in mech.dyads if d.name == mod.name)
-            c, body = model.coordinate_names[st.coordinate], st.bodies[0].name
+            body = st.bodies[0].name
+            if st.joint == "W":
+                out.append(f"  {k}. {mod.name}: {body} welded at {st.host}.{st.host_point} (a "
+                           f"body a dyad places, or a stage), q_i = [q_{st.host}]")
+                out.append(f"       chain {_chain(mech, body)}")
+                continue
+            c = model.coordinate_names[st.coordinate]
             joint = (f"slides on {st.host} {'-'.join(st.line)} (prismatic joint, coordinate "
                      f"{c} in m)" if st.joint == "P" else
                      f"turns on {st.host}.{st.host_point} (revolute joint, coordinate {c})")
-            out.append(f"  {k}. {mod.name}: stage {body} on the dyad body {st.host}, q_i = "
+            out.append(f"  {k}. {mod.name}: stage {body} on {st.host} (placed by a dyad), q_i = "
                        f"[q_{st.host}, {c}]")
             out.append(f"       chain {_chain(mech, body)}; {body} {joint}")
         else:

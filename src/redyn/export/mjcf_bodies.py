@@ -81,8 +81,8 @@ def _add_points(b: _Body, name: str, points, shift) -> None:
 
 def place_stage(model, st, bodies, pts, angle) -> None:
     """A stage (mechanics/stage.py) on its dyad body: a slide along its x axis (value
-    q[c], m) or a hinge at its pin (value q[c] + offset, rad), a link joint of row e_c; its
-    frame the file's moved to its point on the line (or its pin)."""
+    q[c], m) or a hinge at its pin (value q[c] + offset, rad), a link joint of row e_c, or
+    no joint (welded); its frame the file's moved to its point on the line (or its pin)."""
     mech = model.mechanism
     body = st.bodies[0]
     shift = np.asarray(body.points[st.own_point], float)
@@ -90,12 +90,14 @@ def place_stage(model, st, bodies, pts, angle) -> None:
     parent = bodies[st.host]
     pos2 = _rot2(-parent.world_angle) @ (world - parent.world_pos)
     rel = alpha - parent.world_angle
-    row = np.zeros(mech.n)
-    row[st.coordinate] = 1.0
-    value = float(mech.q_reference[st.coordinate]) + st.offset
-    joint = _Joint(body.name, "slide" if st.joint == "P" else "hinge",
-                   value if st.joint == "P" else value + _wrap(rel - value), row,
-                   st.offset, role="link")
+    joint = None                                 # welded ("W"): rigid on its host
+    if st.joint != "W":
+        row = np.zeros(mech.n)
+        row[st.coordinate] = 1.0
+        value = float(mech.q_reference[st.coordinate]) + st.offset
+        joint = _Joint(body.name, "slide" if st.joint == "P" else "hinge",
+                       value if st.joint == "P" else value + _wrap(rel - value), row,
+                       st.offset, role="link")
     b = _Body(body.name, _e3(pos2), rel, joint, body.body.mass,
               _e3(np.asarray(body.body.com, float) - shift), body.body.inertia,
               world_pos=world, world_angle=alpha, parent=parent, shift=shift)

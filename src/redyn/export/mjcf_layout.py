@@ -100,7 +100,8 @@ def _joint_expressions(model) -> dict:
                      else _angle(model, name) - _angle(model, link.parent))
     for dyad in mech.dyads:
         if isinstance(dyad, Stage):                    # its own joint: q[c] (+ offset)
-            out[dyad.bodies[0].name] = s.q[dyad.coordinate] + dyad.offset
+            if dyad.joint != "W":
+                out[dyad.bodies[0].name] = s.q[dyad.coordinate] + dyad.offset
             continue
         for body, (host, _, _) in zip(dyad.bodies, dyad.outer):
             out[body.name] = _angle(model, body.name) - _angle(model, host)

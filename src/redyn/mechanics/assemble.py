@@ -10,8 +10,8 @@ joint (a link's points and centre of mass are stored relative to its joint, as t
 engine's link chains expect); positions in the base frame do not change. Where such a
 body closes a loop, the two coinciding points become a loop, checked across the working
 range. The other dyads become ``Dyad``s whose bodies keep the file's frames. A body driven
-by a coordinate on a body a dyad places (a slider on it, or a relative pin) becomes a
-``stage.Stage`` among the dyads, in closing order, in a module of its own. The modules
+by a coordinate on a body a dyad places (a slider on it, or a relative pin), or welded to
+one, becomes a ``stage.Stage`` among the dyads, in closing order, in a module of its own. The modules
 follow (``partition``).
 """
 
@@ -36,7 +36,7 @@ from redyn.mechanics.dyad import inner_pin_numeric
 from redyn.mechanics.graph import ABSOLUTE, GROUND, JointGraph
 from redyn.mechanics.mechanism import Dyad, DyadBody, Link, Slide
 from redyn.mechanics.partition import default_modules, forced_modules
-from redyn.mechanics.stage import PRISMATIC_STAGE, REVOLUTE_STAGE, Stage
+from redyn.mechanics.stage import PRISMATIC_STAGE, REVOLUTE_STAGE, WELDED_STAGE, Stage
 
 
 @dataclass(frozen=True)
@@ -161,13 +161,15 @@ class _Builder:
         return Stage(f"{link}_pin", body, host, REVOLUTE_STAGE, host_point, own, drv.coordinate,
                      drv.field)
 
-    def weld(self, s: WeldStep) -> None:
+    def weld(self, s: WeldStep) -> Stage | None:
+        """A welded link: its point at the host's, its frame turned as the host's; on a body
+        a dyad places, a Stage without a joint of its own (WELDED_STAGE)."""
         w = self.graph.welds[s.weld]
-        if not self.explicit(s.host):
-            raise self.graph.error(f"'{s.host}' is placed by a dyad: a body can be welded only "
-                                   "to the frame or to a link explicit in q (merge its mass "
-                                   f"properties into {s.host} instead)", w.field)
         host_point, _, own = w.other(s.host)
+        if not self.explicit(s.host):
+            gl = self.graph.links[s.link]
+            return Stage(f"{s.link}_weld", (DyadBody(s.link, gl.points, gl.body),), s.host,
+                         WELDED_STAGE, host_point, own, -1, w.field)
         self.add(s.link, s.host, host_point, own, self.angle(s.host))
 
     def redundant(self, s: RedundantStep) -> None:
@@ -256,14 +258,13 @@ def assemble(graph: JointGraph, dec: Decomposition, n: int, q0, forced=None) -> 
     home = {link: m.name for m in forced or () for link in m.links}
     dyads, closing = [], []
     for s in dec.steps:
-        if isinstance(s, (DriverStep, SlideStep)):
-            stage = bld.driver(s) if isinstance(s, DriverStep) else bld.slide(s)
+        if isinstance(s, (DriverStep, SlideStep, WeldStep)):
+            stage = (bld.driver(s) if isinstance(s, DriverStep) else
+                     bld.slide(s) if isinstance(s, SlideStep) else bld.weld(s))
             if stage is not None:
                 stage = replace(stage, name=home.get(stage.bodies[0].name, stage.name))
                 dyads.append(stage)
                 closing.append((stage.name, "stage", (stage.bodies[0].name,)))
-        elif isinstance(s, WeldStep):
-            bld.weld(s)
         elif isinstance(s, RedundantStep):
             bld.redundant(s)
         elif isinstance(s, DyadStep):

@@ -134,7 +134,7 @@ class Placement:
         """A stage on a dyad body: its host's chain and one joint of its own (stage.py)."""
         host, body = st.host, st.bodies[0]
         own = np.asarray(body.points[st.own_point], float)
-        qc = self.q[st.coordinate]
+        qc = self.q[st.coordinate] if st.coordinate >= 0 else None
         if st.joint == "P":
             G1, G2 = (self.named_point(host, p) for p in st.line)
             t = (G2 - G1) / ca.norm_2(G2 - G1)
@@ -144,6 +144,10 @@ class Placement:
         else:
             A = self.named_point(host, st.host_point)
             c, s = self.turn.get(host) or (ca.cos(self.angle[host]), ca.sin(self.angle[host]))
+            if st.joint == "W":           # turned as its host, on its host's chain
+                self._set(body, ca.vertcat(c, s), (1.0, 0.0), A, own)
+                self.carrier[body.name] = self.carrier[host]
+                return
             ang = qc + st.offset
             e = ca.vertcat(c * ca.cos(ang) - s * ca.sin(ang), s * ca.cos(ang) + c * ca.sin(ang))
             self._set(body, e, (1.0, 0.0), A, own)

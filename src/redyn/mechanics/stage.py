@@ -13,7 +13,9 @@ is then, with no differentiation,
 
 and the stage's influence coefficients are those of the longer chain (screw theory, Table
 2), lifted by J_s, H_s like any dyad body's (``kinematics.BodyChain``). Its module holds it
-alone (with a payload riding on it): D_s, H_Cs, g_s in q_s, merged by virtual work.
+alone (with a payload riding on it): D_s, H_Cs, g_s in q_s, merged by virtual work. A
+body welded to a dyad body (or a stage) is a stage without a joint: it rides on its host's
+chain, J_s = J_k, H_s = H_k.
 """
 
 from __future__ import annotations
@@ -27,7 +29,7 @@ from redyn.mechanics.kinematics import BodyChain, LinkChain
 from redyn.mechanics.mechanism import Dyad, DyadBody
 from redyn.mechanics.screw import ScrewJoint, quadratic
 
-PRISMATIC_STAGE, REVOLUTE_STAGE = "P", "R"
+PRISMATIC_STAGE, REVOLUTE_STAGE, WELDED_STAGE = "P", "R", "W"
 
 
 @dataclass(frozen=True)
@@ -38,8 +40,11 @@ class Stage:
     point of the host), displaced by q[coordinate] (m) from the second, its x axis along
     the line; joint "R": it turns about its point ``own_point`` pinned at the host's point
     ``host_point``, at the host's angle + q[coordinate] + ``offset`` (rad: a relative pin
-    angle). ``bodies``: (the stage,) as a DyadBody, in the file's frame; ``field``: the
-    file's field of its coordinate."""
+    angle); joint "W": welded, its point ``own_point`` at the host's ``host_point``, its
+    frame turned as the host's, no coordinate (``coordinate`` −1): it rides on the host's
+    chain itself (a payload welded at the tip of a stage). ``bodies``: (the stage,) as a
+    DyadBody, in the file's frame; ``field``: the file's field of its coordinate (of the
+    weld)."""
 
     name: str
     bodies: tuple[DyadBody]
@@ -54,7 +59,7 @@ class Stage:
 
     @property
     def kind(self) -> str:
-        """"P" (a slider) or "R" (a pin)."""
+        """"P" (a slider), "R" (a pin) or "W" (welded)."""
         return self.joint
 
 

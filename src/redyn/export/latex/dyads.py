@@ -138,8 +138,18 @@ def _stage_section(self, i: int, st: Stage):
     coordinate], J_i = [J_host; e_c], H_i = [H_host; 0]."""
     body, host = st.bodies[0], st.host
     r = self.dyad_bodies[body.name]
-    c = latex_name(self.model.coordinate_names[st.coordinate])
     self._dyad_coords = getattr(self, "_dyad_coords", {})
+    if st.joint == "W":
+        coords_i = self._dyad_coords[host]
+        self._dyad_coords[body.name] = coords_i
+        named = ", ".join(x for x in coords_i if x is not None)
+        intro = (f"The body {tex_escape(body.name)} (body $\\varphi_{{{r}}}$) is welded to "
+                 f"{tex_escape(host)}, a body a dyad places: it rides on that body's chain, "
+                 f"$q_{{{i}}} = [{named}]^T$, $J_{{{i}}} = J_{{host}}$, "
+                 f"$H_{{{i}}} = H_{{host}}$.")
+        return Section(f"Module {st.name}: {body.name} welded to {host}", intro,
+                       kind="module"), coords_i
+    c = latex_name(self.model.coordinate_names[st.coordinate])
     coords_i = self._dyad_coords[host] + [c]
     self._dyad_coords[body.name] = coords_i
     named = ", ".join(x for x in coords_i if x is not None)
