@@ -8,7 +8,10 @@ angle as the coordinate, so that coupler and outer boom form an RRR dyad and the
 telescopic extension slides on the dyad-placed outer boom, driven directly by its cylinder.
 Its variant ``jib`` (built here by editing the file) pins the extension on the outer boom's
 mouth instead: a revolute coordinate on a dyad body. Both refused before this change
-("the guide of this slider is 'outer', which a dyad places").
+("the guide of this slider is 'outer', which a dyad places"). Further variants: the payload
+welded (or a [payload]) on the stage against the hand-merged extension, a second stage on
+the stage, an RRR dyad between the stage and its host, forced [modules], and a probe sliding
+on the slewing excavator's coupler (3-D) against MuJoCo.
 """
 
 from __future__ import annotations
