@@ -255,10 +255,10 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     :func:`default_parameters`: V01, V02, C_t, F_c, β per cylinder); "base" among them
     fits the inertial base parameters (``Model.base_parameters``, named "base.1", ...,
     their combinations in the result's ``combinations``; base_fit.py), bounds β₀ ± 0.5
-    of their size. bounds: {name:
-    (lower, upper)} in SI, overriding :func:`default_bounds`. starts: number of starts — the nominal values,
-    then seeded random points (``seed``); the best fit wins. progress(fraction) is
-    called as the work advances.
+    of their size. bounds: {name: (lower, upper)} in SI, overriding
+    :func:`default_bounds`. starts: number of starts — the nominal values, then seeded
+    random points (``seed``); the best fit wins. progress(fraction) is called as the work
+    advances.
 
     noise: sensor noise {"position": m, "pressure": Pa, "quantization": m} overriding
     the file's metadata (else estimated). use_pressures: fit measured pressures too.
