@@ -41,6 +41,7 @@ from typing import Callable, Mapping, Sequence
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.identification.base_fit import base_truth, is_base
 from redyn.identification.blocks import MAX_FIT_SAMPLES
 from redyn.identification.measurements import true_parameters
 from redyn.identification.parameters import default_bounds, default_parameters, parameter_kind
@@ -97,6 +98,10 @@ class IdentificationResult:
     the prediction of ``redyn design-experiment``, beside the achieved std_errors.
     block_size: samples averaged into each residual (1: every sample is one; see
     ``max_fit_samples``), so that n_residuals counts block means and residual_rms is theirs.
+    combinations: with base parameters fitted ("base.1", ...), each one's combination of
+    the standard parameters ("links.boom.m + 0.42·links.arm.m"); base_prior: the named
+    inertial parameters they were fitted around (the start), from which write_model finds
+    the consistent point nearest to them (base_fit.py).
     """
 
     names: tuple[str, ...]
@@ -135,6 +140,8 @@ class IdentificationResult:
     truth: Mapping[str, float] = field(default_factory=dict)
     predicted_std_errors: np.ndarray | None = None
     block_size: int = 1
+    combinations: Mapping[str, str] = field(default_factory=dict)
+    base_prior: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def parameters(self) -> dict[str, float]:
@@ -170,6 +177,8 @@ class IdentificationResult:
                    "lower": float(self.lower[i]), "upper": float(self.upper[i]),
                    "determined": bool(self.determined[i]),
                    "identifiable": bool(self.identifiable[i])}
+            if self.combinations:
+                row["combination"] = self.combinations.get(n, "")
             if self.predicted_std_errors is not None:
                 pred = float(self.predicted_std_errors[i])
                 row["predicted_std_error"] = pred
@@ -187,6 +196,12 @@ class IdentificationResult:
 
 
 # -- identification -----------------------------------------------------------------------
+def _truth(true: Mapping[str, float], names, bmap) -> dict[str, float]:
+    """The true values of ``names`` of a synthetic record (base parameters from its true
+    inertial parameters)."""
+    return {**{n: v for n, v in true.items() if n in names}, **base_truth(true, bmap)}
+
+
 def _random_starts(base, lb, ub, k, starts, seed):
     """The nominal point, then seeded points log-uniform in [½, 2] × nominal (inside the
     bounds) for the parameters; nuisance unknowns start at zero."""
@@ -237,10 +252,13 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     model: a Model, built-in name or model file; measurement: a Measurement or the path
     of a measurement file (its actuators must be the model's cylinders). fit: the names
     of the parameters to fit, as in ``HydraulicSystem.parameter_names`` (default
-    :func:`default_parameters`: V01, V02, C_t, F_c, β per cylinder). bounds: {name:
-    (lower, upper)} in SI, overriding :func:`default_bounds`. starts: number of starts — the nominal values,
-    then seeded random points (``seed``); the best fit wins. progress(fraction) is
-    called as the work advances.
+    :func:`default_parameters`: V01, V02, C_t, F_c, β per cylinder); "base" among them
+    fits the inertial base parameters (``Model.base_parameters``, named "base.1", ...,
+    their combinations in the result's ``combinations``; base_fit.py), bounds β₀ ± 0.5
+    of their size. bounds: {name: (lower, upper)} in SI, overriding
+    :func:`default_bounds`. starts: number of starts — the nominal values, then seeded
+    random points (``seed``); the best fit wins. progress(fraction) is called as the work
+    advances.
 
     noise: sensor noise {"position": m, "pressure": Pa, "quantization": m} overriding
     the file's metadata (else estimated). use_pressures: fit measured pressures too.
@@ -277,21 +295,22 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         raise InputError("tolerance must lie in (0, 1) and max_relative_error be positive")
     prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, parameters,
                    max_fit_samples)
-    measurement = prob.measurement
+    measurement, names, bmap = prob.measurement, prob.names, prob.base
     k = len(names)
     lo, hi = np.empty(k), np.empty(k)
     for i, n in enumerate(names):
-        lo[i], hi[i] = default_bounds(n, prob.nominal[i])
+        lo[i], hi[i] = (bmap.bounds(bmap.names.index(n)) if is_base(n)
+                        else default_bounds(n, prob.nominal[i]))
         if bounds and n in bounds:
             lo[i], hi[i] = map(float, bounds[n])
-        start_value = prob.p_base[prob.index[i]]
+        start_value = prob.start[i]
         if not (lo[i] < hi[i]) or not lo[i] <= start_value <= hi[i]:
             raise InputError(f"bounds of '{n}' must satisfy lower < upper around the "
                              f"start value {start_value:g}; got [{lo[i]:g}, {hi[i]:g}]")
     big = 50.0   # nuisance bounds: ±50 mm, ±5 MPa in scaled units
     lb = np.concatenate([lo / prob.scales, np.full(prob.n_nuisance, -big)])
     ub = np.concatenate([hi / prob.scales, np.full(prob.n_nuisance, big)])
-    base = np.concatenate([prob.p_base[prob.index] / prob.scales, np.zeros(prob.n_nuisance)])
+    base = np.concatenate([prob.start / prob.scales, np.zeros(prob.n_nuisance)])
     start_points = _random_starts(base, lb, ub, k, starts, seed)
 
     current = {"start": 0, "nfev": 0}
@@ -410,7 +429,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         relative_std_errors=rel, correlation=corr, determined=determined,
         identifiable=identifiable, tolerance=float(tolerance),
         max_relative_error=float(max_relative_error), lower=lo, upper=hi,
-        units=tuple(UNITS.get(parameter_kind(n), "") for n in names),
+        units=tuple(bmap.units[bmap.names.index(n)] if is_base(n) else
+                    UNITS.get(parameter_kind(n), "") for n in names),
         residual_rms=prob.channel_rms(r), noise=dict(prob.noise),
         noise_source=prob.noise_source, cost=0.5 * float(r @ r), chi2_per_dof=chi2,
         model_adequate=adequate,
@@ -422,6 +442,8 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
         measurement_source=str(measurement.source or ""),
         spool=None if prob.system.options.spool is None else (
             prob.system.options.spool.natural_frequency, prob.system.options.spool.damping),
-        truth={n: v for n, v in true_parameters(measurement).items() if n in names},
+        truth=_truth(true_parameters(measurement), names, bmap),
         predicted_std_errors=predicted,
+        combinations={} if bmap is None else dict(zip(bmap.names, bmap.labels)),
+        base_prior={} if bmap is None else prob.base_prior,
         block_size=1 if prob.blocks is None else prob.blocks.size)
