@@ -365,9 +365,11 @@ def _peers(MODEL: str, quick: bool) -> None:
 
     cc, _ = _gcc([])
     orc = None
+    from lagrangian_baseline import NoBaseline, baseline  # noqa: PLC0415
     try:
-        from lagrangian_baseline import baseline  # noqa: PLC0415
         orc = baseline(model)
+    except NoBaseline as exc:
+        notes.append(f"oracle baseline skipped: {exc}")
     except Exception as exc:  # noqa: BLE001  (reference file missing, ...)
         notes.append(f"oracle baseline unavailable: {exc}")
     if cc is None:

@@ -71,8 +71,21 @@ def closed_loop_lagrangian(model) -> oracle.PlanarMachine:
                                 mech.gravity)
 
 
+class NoBaseline(Exception):
+    """``model`` has no whole-system Lagrangian baseline here; the message says why."""
+
+
 def baseline(model):
     """The unsimplified whole-system Lagrangian of ``model``: tests/oracle.py's own for the
-    forging manipulator (one-point links), ``closed_loop_lagrangian`` otherwise."""
+    forging manipulator (one-point links), ``closed_loop_lagrangian`` otherwise. A slewing
+    machine has none (``NoBaseline``): this Lagrangian is planar (bodies' [y, z] and one
+    angle each), and its spatial oracle (tests/oracle_spatial.py, NumPy) generates no C."""
+    if getattr(model.mechanism, "slew", None) is not None:
+        raise NoBaseline(
+            f"'{model.name}' slews (coordinate "
+            f"'{model.coordinate_names[model.mechanism.slew.coordinate]}'): the "
+            "whole-system Lagrangian baseline is planar (one plane, one angle per body), "
+            "and the spatial oracle tests/oracle_spatial.py (NumPy, the accuracy check) "
+            "generates no C to time")
     return oracle.forging() if model.name == "forging_manipulator" else \
         closed_loop_lagrangian(model)

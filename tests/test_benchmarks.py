@@ -84,3 +84,16 @@ def test_bench_inertial_quick(capsys):
         assert label in out
     line = next(x for x in out.splitlines() if x.startswith("compile-cache files added"))
     assert line.split()[-1] == "0"
+
+
+def test_lagrangian_baseline_skips_slewing_machine_with_reason():
+    """The planar Lagrangian baseline has no slewing machine (it used to fail deep inside
+    with "'SwingDrive' object has no attribute 'barrel_link'"): a NoBaseline naming the
+    machine and why, which bench_peers prints as "oracle baseline skipped"."""
+    import redyn  # noqa: PLC0415
+
+    lb = _load("lagrangian_baseline")
+    model = redyn.load_model("slewing_excavator")
+    with pytest.raises(lb.NoBaseline, match=r"'slewing_excavator' slews .*'psi'.* planar"):
+        lb.baseline(model)
+    assert "oracle baseline skipped" in (BENCHMARKS / "bench_peers.py").read_text()
