@@ -207,3 +207,13 @@ def in_plane(I, c, s) -> ca.SX:
     nZ = s * I[0, 2] + c * I[1, 2]
     return ca.vertcat(ca.horzcat(I[2, 2], nY, nZ), ca.horzcat(nY, YY, YZ),
                       ca.horzcat(nZ, YZ, ZZ))
+
+
+def half_turn(I) -> ca.SX:
+    """R_π I R_πᵀ (3, 3) of a body tensor I (3, 3) in a frame turned by π about its z = n
+    (R_π = diag(−1, −1, 1)): the entries xz, yz change sign. in_plane(I, −c, −s) equals
+    in_plane(half_turn(I), c, s)."""
+    J = ca.SX(I)
+    for a, b in ((0, 2), (1, 2), (2, 0), (2, 1)):
+        J[a, b] = -J[a, b]
+    return J

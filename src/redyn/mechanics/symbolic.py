@@ -35,7 +35,7 @@ from redyn.mechanics.kinematics import X_AXIS, BodyChain, TreeKinematics, embed
 from redyn.mechanics.mechanism import Mechanism
 from redyn.mechanics.modules import BodyMotion, module_dynamics
 from redyn.mechanics.placement import Placement
-from redyn.mechanics.plane import SlewPlane, is_tensor, split_com, tensor
+from redyn.mechanics.plane import SlewPlane, half_turn, is_tensor, split_com, tensor
 from redyn.mechanics.reduced import ModuleTerms, merge, solve_spd, to_actuator_space
 
 PLANAR_INERTIA = ca.mtimes(X_AXIS, X_AXIS.T)   # inertia about the plane normal, as a tensor
@@ -174,7 +174,14 @@ def _cylinder_module(act, cl: CylinderClosure, gravity, params, plane=None):
         com = origin + sign * (a * u + b * perp) + c * X_AXIS
         I3 = tensor(None, I) if is_tensor(I) else ca.diag(ca.vertcat(part.inertia_axial, I, I))
         bc = plane.carried(BodyChain(cl.chain, cl.n_base + 1 + k, cl.J, cl.H, cl.eta))
-        bodies.append(plane.body(name, m, I3, plane.point(com), bc, sign * u[1], sign * u[2]))
+        bodies.append((name, m, I3, plane.point(com), bc))
+    # Barrel and rod turn together (ω, α the same: the rod's joint slides), so their
+    # rotational terms are those of one tensor, I_b + R_π I_r R_πᵀ in the barrel's frame
+    # (the rod's frame is turned by π); the rod keeps its mass and com (half the angular
+    # terms of the module, the same numbers in another sum).
+    (n_b, m_b, I_b, c_b, bc_b), (n_r, m_r, I_r, c_r, bc) = bodies
+    bodies = [plane.body(n_b, m_b, I_b + half_turn(I_r), c_b, bc_b, u[1], u[2]),
+              plane.body(n_r, m_r, ca.SX.zeros(3, 3), c_r, bc, -u[1], -u[2])]
     return module_dynamics(bodies, gravity), (bc.J, bc.H, bc.eta)
 
 
