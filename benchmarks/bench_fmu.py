@@ -4,15 +4,21 @@
 Timed, medians of N runs, the kinds interleaved so that a drift of the machine's speed
 affects all alike (rtol 1e-6 everywhere, redyn's default):
 
-* ``redyn.simulate(model, simulator=sim)``: the experiment with its continuous inputs,
-  one BDF run in C over the whole 12 s (output every 10 ms): the baseline;
+* ``redyn.simulate(model, simulator=sim, output_period=1 ms)``: the experiment with its
+  continuous inputs, one BDF run in C over the whole 12 s, output every 1 ms: the baseline;
 * the same with the inputs held every 1 ms (``redyn.export.fmu.hold.held``), the
   co-simulation's inputs (output every 1 ms);
 * ``fmpy.simulate_fmu(fmu, "CoSimulation", output_interval=1 ms, input=signals)``: 12 000
   doStep calls, redyn's BDF carried from one to the next with the inputs held, plus FMPy's own
   per-step work in Python (input interpolation, setReal, getReal of the recorded outputs);
 * the FMI loop without FMPy's simulate: per step setReal(u), doStep, getReal(outputs),
-  each one ctypes call (tests/fmu_runtime.py).
+  each one ctypes call (tests/fmu_runtime.py);
+* the same FMI loop in C (``fmi_harness.c``, one ctypes call for the whole run): what a
+  controller integrator's C master sees, the honest co-simulation figure; and the time
+  spent inside doStep alone, measured in that loop;
+* FMPy's simulate_fmu of the same FMU recompiled with a do-nothing doStep
+  (``fmi_harness.null_step_copy``): FMPy's own Python per step, the floor of any FMU it
+  runs.
 
 The ratios against the baseline make the FMI call overhead visible (doStep carries
 redyn's BDF from one step to the next, its history re-based on each new input); the
@@ -53,6 +59,9 @@ from _timing import fmt_time, median, table  # noqa: E402
 MODEL = "forging_manipulator"
 STEP = 1e-3        # s, the communication step
 TIGHT = 1e-8       # the FMU's rtol in the second FMPy run
+BASE = "redyn.simulate (continuous inputs, output every 1 ms)"
+C_MASTER = "FMU: FMI calls from C (fmi_harness.c)"
+NULL_STEP = "FMPy alone: simulate_fmu, do-nothing doStep"
 
 
 def main(argv=None) -> int:
@@ -73,6 +82,7 @@ def main(argv=None) -> int:
         return 0
     sys.path.insert(0, str(HERE.parent / "tests"))
     from fmu_runtime import Instance, signals  # noqa: PLC0415
+    from fmi_harness import Harness, null_step_copy  # noqa: PLC0415
 
     if args.machines:
         return machines(args.quick)
@@ -111,7 +121,8 @@ def main(argv=None) -> int:
     outs = [f"{k}_{a}" for a in model.actuator_names for k in ("d", "p_cap", "p_rod")]
 
     def run_simulate():
-        return simulate(model, duration=duration, rtol=rtol, simulator=sim_cont)
+        return simulate(model, duration=duration, rtol=rtol, output_period=STEP,
+                        simulator=sim_cont)
 
     def run_held():
         return simulate(model, duration=duration, rtol=rtol, output_period=STEP,
@@ -120,6 +131,21 @@ def main(argv=None) -> int:
     def run_fmpy(tol=rtol):
         return fmpy.simulate_fmu(str(unzipped), fmi_type="CoSimulation", stop_time=duration,
                                  output_interval=STEP, input=sig, start_values={"rtol": tol},
+                                 output=outs)
+
+    harness = Harness(tmp.name)
+    null_fmu = null_step_copy(unzipped, Path(tmp.name) / "null-step")
+    master = harness.master(unzipped, names, outs)
+    inside = []                  # (loop, inside doStep) seconds timed in C, per run
+
+    def run_c():
+        y, loop_seconds, step_seconds = master.run(u_table[:n], STEP, rtol)
+        inside.append((loop_seconds, step_seconds))
+        return y.view([(k, float) for k in outs]).ravel()
+
+    def run_fmpy_null():
+        return fmpy.simulate_fmu(str(null_fmu), fmi_type="CoSimulation", stop_time=duration,
+                                 output_interval=STEP, input=sig, start_values={"rtol": rtol},
                                  output=outs)
 
     def run_loop():
@@ -133,10 +159,12 @@ def main(argv=None) -> int:
         inst.free()
         return np.array(rows)
 
-    kinds = {"redyn.simulate (continuous inputs)": run_simulate,
+    kinds = {BASE: run_simulate,
              "redyn.simulate, inputs held every 1 ms": run_held,
              "FMU: fmpy.simulate_fmu, CoSimulation, 1 ms": run_fmpy,
-             "FMU: FMI calls only (setReal, doStep, getReal)": run_loop,
+             "FMU: FMI calls from Python (ctypes, per step)": run_loop,
+             C_MASTER: run_c,
+             NULL_STEP: run_fmpy_null,
              f"FMU: fmpy.simulate_fmu, 1 ms, rtol {TIGHT:g}": lambda: run_fmpy(TIGHT)}
     results = {k: f() for k, f in kinds.items()}          # warm-up, and kept for the check
     times = {k: [] for k in kinds}
@@ -146,15 +174,21 @@ def main(argv=None) -> int:
             f()
             times[k].append(time.perf_counter() - start)
 
-    base = median(times["redyn.simulate (continuous inputs)"])
-    rows = [(k, fmt_time(median(v)), f"{median(v) / base:.1f}") for k, v in times.items()]
+    base = median(times[BASE])
+    rows = [(k, fmt_time(median(v)), f"{median(v) / base:.2f}") for k, v in times.items()]
+    loop_alone, step_alone = (median([r[i] for r in inside[1:]]) for i in (0, 1))
+    rows[5:5] = [(f"  {what} (timed in C)", fmt_time(v), f"{v / base:.2f}") for what, v in
+                 (("its loop alone", loop_alone), ("of which inside doStep", step_alone))]
     print(f"The paper's experiment, {duration:g} s of the forging manipulator, rtol {rtol:g}; "
           f"FMU communication step {STEP * 1e3:g} ms ({n} steps), median of {runs}:")
     print(table(rows, ("run", "wall", "ratio to redyn.simulate")))
-    per_step = (median(times["FMU: fmpy.simulate_fmu, CoSimulation, 1 ms"])
-                - median(times["FMU: FMI calls only (setReal, doStep, getReal)"])) / n
-    print(f"FMPy's simulate loop adds {fmt_time(per_step).strip()} per communication step "
-          "over the bare FMI calls")
+    fmpy_floor = median(times[NULL_STEP])
+    print(f"Per communication step: the C master {fmt_time(loop_alone / n).strip()}"
+          f" (doStep {fmt_time(step_alone / n).strip()}), redyn.simulate "
+          f"{fmt_time(base / n).strip()}; FMPy's own Python {fmt_time(fmpy_floor / n).strip()} "
+          f"(its do-nothing doStep run alone is {fmpy_floor / base:.1f}x redyn.simulate"
+          + (": FMPy cannot come within 2x, whatever the FMU does)" if fmpy_floor > 2 * base
+             else ")"))
     # Accuracy: against the held-input run converged (rtol 1e-10; the FMU agrees with it
     # to 1e-10 m at that tolerance), each run's largest error over the run.
     truth = simulate(model, inputs=held(model, STEP), duration=duration, rtol=1e-10,
@@ -172,6 +206,7 @@ def main(argv=None) -> int:
                  *error(results["redyn.simulate, inputs held every 1 ms"])),
                 (f"FMU through FMPy, rtol {rtol:g}",
                  *error(results["FMU: fmpy.simulate_fmu, CoSimulation, 1 ms"])),
+                (f"FMU through the C master, rtol {rtol:g}", *error(results[C_MASTER])),
                 (f"FMU through FMPy, rtol {TIGHT:g}",
                  *error(results[f"FMU: fmpy.simulate_fmu, 1 ms, rtol {TIGHT:g}"]))]
     print("Error against the held-input run converged (redyn.simulate, rtol 1e-10); doStep "
