@@ -27,6 +27,8 @@ from pathlib import Path
 
 import casadi as ca
 
+from redyn.native.split import pieces_for, split_source
+
 #: Optimization of every compiled library: -O2, or $REDYN_OPT (the test suite uses -O1,
 #: which compiles the largest machines' code about twice as fast; results are the same
 #: IEEE arithmetic, and the benchmarks run at the default).
@@ -44,6 +46,10 @@ _INLINE_HELPERS = (("  return fmax(x, y);", "  return x > y || y != y ? x : y;")
 #: are evaluated far less often than the entry itself: the same IEEE arithmetic, a shorter
 #: compile.
 PARTNER_OPTIMIZATION = "-O0"
+#: Optimization of the pieces of an entry too long for one unit (``split.split_source``):
+#: straight-line code, where -O2's scheduling costs twice -O1's compile time for no faster
+#: code (the excavator's sensitivities: 2.2 s against 4.3 s, the same evaluation time).
+SPLIT_OPTIMIZATION = os.environ.get("REDYN_OPT", "-O1")
 CACHE_BYTES = 2 * 1024**3        # bound of the on-disk cache; the oldest files go first
 _COMPILE_TIME = threading.local()   # wall time spent in the C compiler, per thread
 
@@ -210,9 +216,15 @@ def external(entry: str, library: str, key_text: str, functions) -> ca.Function 
     cached under ``key_text``; None without a working compiler. ``functions`` is called
     only when the library must be built."""
     def parts():      # each function its own unit, compiled in parallel; the partners
-        fs = functions()           # (Jacobians, forward derivatives) evaluated less often
-        return [(c_source([f], f"redyn_{library}_{i}"), None if f.name() == entry
-                 else PARTNER_OPTIMIZATION) for i, f in enumerate(fs)]
+        out = []                   # (Jacobians, forward derivatives) evaluated less often;
+        for i, f in enumerate(functions()):      # a long entry cut into pieces (split.py)
+            text = c_source([f], f"redyn_{library}_{i}")
+            if f.name() != entry:
+                out.append((text, PARTNER_OPTIMIZATION))
+                continue
+            pieces = split_source(text, pieces_for(text), f"redyn_{library}_{i}")
+            out += [(t, None if len(pieces) == 1 else SPLIT_OPTIMIZATION) for t in pieces]
+        return out
 
     lib = shared_library_parts(f"redyn_{library}", key_text, parts)
     return None if lib is None else ca.external(entry, str(lib))
