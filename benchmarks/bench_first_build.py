@@ -24,7 +24,7 @@ from _timing import table
 
 WHAT = ("simulate", "closed loop", "identify")
 MACHINES = ("forging_manipulator", "excavator", "excavator_arm", "wheel_loader",
-            "luffing_boom", "loader_crane")
+            "luffing_boom", "loader_crane", "slewing_excavator")
 
 _CHILD = r"""
 import json, resource, sys, time

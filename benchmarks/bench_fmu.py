@@ -30,7 +30,8 @@ agreement of the FMPy run with the held-input ``simulate`` is printed too.
     python benchmarks/bench_fmu.py --machines       # every machine: export, FMPy validation,
                                                     # CS and ME against redyn.simulate
     python benchmarks/bench_fmu.py --carried        # every built-in: the FMU at its default
-                                                    # rtol, 1 ms steps, against the converged run
+                                                    # rtol, 1 ms steps (C master), against
+                                                    # redyn.simulate and the converged run
 
 ``--machines`` exports every built-in and every model file of tests/data as an FMI 2.0 FMU
 (both kinds) and reports, per machine, whether it exported and passed FMPy's validation
@@ -281,40 +282,60 @@ def machines(quick: bool) -> int:
 
 def carried(quick: bool) -> int:
     """The ``--carried`` report: each built-in's FMU (FMI 2.0 CS) at its default rtol,
-    the BDF carried across 1 ms communication steps (bare FMI calls), against
-    ``redyn.simulate`` of the same held inputs at rtol 1e-10 (the experiment's duration,
-    2 s of it with --quick)."""
-    from fmu_runtime import run_cs  # noqa: PLC0415
+    the BDF carried across 1 ms communication steps, run by the C master (fmi_harness.c),
+    against ``redyn.simulate`` of the same held inputs at the default rtol and converged
+    (rtol 1e-10); the wall times of the C master and of ``redyn.simulate`` (continuous
+    inputs, output every 1 ms) in the same run (the experiment's duration, 2 s of it with
+    --quick)."""
+    from fmi_harness import Harness  # noqa: PLC0415
 
     import redyn  # noqa: PLC0415
+    from redyn.errors import RedynError  # noqa: PLC0415
     from redyn.export.fmu import build_fmu  # noqa: PLC0415
     from redyn.export.fmu.hold import held  # noqa: PLC0415
-    from redyn.plant.simulate import valve_inputs  # noqa: PLC0415
+    from redyn.plant.simulate import DEFAULT_RTOL, Simulator, simulate, valve_inputs  # noqa: PLC0415
+    from redyn.plant.system import HydraulicSystem  # noqa: PLC0415
 
     rows, tmp = [], tempfile.TemporaryDirectory(prefix="bench-fmu-carried-")
-    for name in BUILT_INS:
+    harness = Harness(tmp.name)
+    for name in redyn.builtin_models():
         model = redyn.load_model(name)
-        b = build_fmu(model, Path(tmp.name) / f"{name}.fmu", 2, "cs")
+        try:
+            b = build_fmu(model, Path(tmp.name) / f"{name}.fmu", 2, "cs")
+        except RedynError as exc:
+            rows.append((name, "refused: " + str(exc)[:50], "", "", "", "", "", ""))
+            continue
         with zipfile.ZipFile(b.path) as zf:
             zf.extractall(Path(tmp.name) / name)
         duration = min(2.0, model.mechanism.experiment.duration) if quick else \
             model.mechanism.experiment.duration
         n = round(duration / STEP)
-        names = [f"u_{a}" for a in model.actuator_names]
-        table_u = {k: i.evaluate(np.arange(n + 1) * STEP)
-                   for k, i in zip(names, valve_inputs(model, None))}
-        start = time.perf_counter()
-        got = run_cs(Path(tmp.name) / name, lambda t: {k: float(v[round(t / STEP)])
-                                                       for k, v in table_u.items()},
-                     STEP, n, [f"d_{a}" for a in model.actuator_names])
-        wall = time.perf_counter() - start
-        ref = redyn.simulate(model, inputs=held(model, STEP), rtol=1e-10, output_period=STEP,
-                             duration=duration)
-        rows.append((name, f"{duration:g} s", f"{np.abs(got - ref.d).max():.2g}",
-                     fmt_time(wall)))
-    print(f"The FMU at its default rtol, {STEP * 1e3:g} ms steps, against the converged "
-          "held-input run:")
-    print(table(rows, ("machine", "run", "max |Δd| [m]", "wall (FMI loop in Python)")))
+        inputs = valve_inputs(model, None)
+        u_table = np.column_stack([i.evaluate(np.arange(n) * STEP) for i in inputs])
+        master = harness.master(Path(tmp.name) / name,
+                                [f"u_{a}" for a in model.actuator_names],
+                                [f"d_{a}" for a in model.actuator_names])
+        sim = Simulator(HydraulicSystem(model), inputs, DEFAULT_RTOL, None)
+        walls = {"c": [], "sim": []}
+        simulate(model, duration=duration, output_period=STEP, simulator=sim)   # (warm-up)
+        for _ in range(1 if quick else 3):
+            got, loop_seconds, _ = master.run(u_table, STEP, DEFAULT_RTOL)
+            walls["c"].append(loop_seconds)
+            start = time.perf_counter()
+            simulate(model, duration=duration, output_period=STEP, simulator=sim)
+            walls["sim"].append(time.perf_counter() - start)
+        ref = {tol: simulate(model, inputs=held(model, STEP), rtol=tol, output_period=STEP,
+                             duration=duration).d for tol in (1e-10, DEFAULT_RTOL)}
+        c, base = median(walls["c"]), median(walls["sim"])
+        rows.append((name, f"{duration:g} s", f"{np.abs(got - ref[DEFAULT_RTOL]).max():.2g}",
+                     f"{np.abs(got - ref[1e-10]).max():.2g}",
+                     f"{np.abs(ref[DEFAULT_RTOL] - ref[1e-10]).max():.2g}",
+                     fmt_time(c), fmt_time(base), f"{c / base:.2f}"))
+    print(f"Each built-in's FMU at its default rtol {DEFAULT_RTOL:g}, {STEP * 1e3:g} ms steps "
+          "by the C master, against redyn.simulate of the same held inputs:")
+    print(table(rows, ("machine", "run", "max |d_FMU - d_simulate| [m]",
+                       "FMU vs converged [m]", "simulate vs converged [m]", "C master wall",
+                       "redyn.simulate wall", "ratio")))
     tmp.cleanup()
     return 0
 

@@ -491,6 +491,29 @@ def test_bench_fmu_quick(built, capsys):
     spec.loader.exec_module(bench)
     assert bench.main(["--quick", "--fmu", str(built[2][0].path)]) == 0
     out = capsys.readouterr().out
-    for label in ("redyn.simulate (continuous inputs)", "FMU: fmpy.simulate_fmu",
-                  "ratio to redyn.simulate", "max |Δd| [m]", "FMU through FMPy, rtol 1e-08"):
+    for label in ("redyn.simulate (continuous inputs", "FMU: fmpy.simulate_fmu",
+                  "ratio to redyn.simulate", "max |Δd| [m]", "FMU through FMPy, rtol 1e-08",
+                  "FMU: FMI calls from C", "of which inside doStep", "do-nothing doStep"):
         assert label in out
+
+
+def test_c_master_runs_the_fmu_as_the_python_fmi_loop(built, forging, tmp_path):
+    """benchmarks/fmi_harness.c (the bench's FMI loop in C) makes the same calls as
+    fmu_runtime.run_cs: the same outputs bit for bit; its do-nothing doStep copy never
+    moves the state."""
+    sys.path.insert(0, str(TESTS.parent / "benchmarks"))
+    from fmi_harness import Harness, null_step_copy  # noqa: PLC0415
+
+    unzipped, h, n = built[2][1], 1e-3, 150
+    names = [f"u_{a}" for a in forging.actuator_names]
+    outs = [f"{k}_{a}" for a in forging.actuator_names for k in ("d", "p_rod")]
+    u = np.column_stack([i.evaluate(np.arange(n) * h) for i in valve_inputs(forging, None)])
+    harness = Harness(tmp_path)
+    y, loop, inside = harness.master(unzipped, names, outs).run(u, h, 1e-6)
+    ref = run_cs(unzipped, lambda t: dict(zip(names, u[round(t / h)])), h, n, outs, rtol=1e-6)
+    np.testing.assert_array_equal(y, ref)
+    assert 0 < inside < loop
+    assert np.ptp(y[:, 0]) > 1e-4                     # the run moved the lift cylinder
+    still, _, _ = harness.master(null_step_copy(unzipped, tmp_path / "null"), names,
+                                 outs).run(u, h, 1e-6)
+    np.testing.assert_array_equal(still, np.repeat(y[:1], n + 1, axis=0))
