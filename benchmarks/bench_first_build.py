@@ -32,7 +32,9 @@ import redyn
 name, what = sys.argv[1], sys.argv[2]
 m = redyn.load_model(name)
 if what == "identify":         # (the record's own build before the clock starts)
-    record, _ = redyn.synthesize(name, seed=1, duration=0.5, spool=None)
+    # 0.5 s, or the 11 samples a record needs at least (the forging manipulator's 57 ms)
+    duration = max(0.5, 10.5 * m.mechanism.experiment.sample_period)
+    record, _ = redyn.synthesize(name, seed=1, duration=duration, spool=None)
     fit = [f"{a}.viscous_friction" for a in m.actuator_names]
 def run():
     if what == "simulate":
@@ -79,8 +81,8 @@ def main(argv=None) -> int:
                              f"{w2 * 1e3:.0f} ms", ("ok" if w <= 5 else "MISSED") + note))
     load = os.getloadavg()[0] if hasattr(os, "getloadavg") else float("nan")
     print(f"first builds from an empty cache (each after the ones above it; identify: a 0.5 s "
-          f"record, every viscous friction, one start; load average {load:.2f} on "
-          f"{os.cpu_count()} CPUs):")
+          f"record (0.6 s for the forging manipulator), every viscous friction, one start; "
+          f"load average {load:.2f} on {os.cpu_count()} CPUs):")
     print(table(rows, ("machine", "first call", "wall", "own CPU", "compilers' CPU",
                        "same call cached", "target 5 s (wall)")))
     return 0
