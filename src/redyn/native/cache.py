@@ -47,8 +47,9 @@ _INLINE_HELPERS = (("  return fmax(x, y);", "  return x > y || y != y ? x : y;")
 #: compile.
 PARTNER_OPTIMIZATION = "-O0"
 #: Optimization of the pieces of an entry too long for one unit (``split.split_source``):
-#: straight-line code, where -O2's scheduling costs twice -O1's compile time for no faster
-#: code (the excavator's sensitivities: 2.2 s against 4.3 s, the same evaluation time).
+#: straight-line code, where -O2 costs twice -O1's compile time for no faster code. The
+#: excavator's sensitivities in 6 pieces: 1.8 s of compiler CPU against 4.3 s whole at
+#: -O2, an evaluation 3.6 µs against 3.5 µs, the same doubles.
 SPLIT_OPTIMIZATION = os.environ.get("REDYN_OPT", "-O1")
 CACHE_BYTES = 2 * 1024**3        # bound of the on-disk cache; the oldest files go first
 _COMPILE_TIME = threading.local()   # wall time spent in the C compiler, per thread

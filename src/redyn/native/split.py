@@ -6,7 +6,8 @@ core. ``split_source(text, pieces)`` cuts the largest ``casadi_f<k>`` of a
 ``native.cache.c_source`` text, a straight-line sequence of assignments to locals
 ``a<k>``, into ``pieces`` consecutive runs of statements, each a function of its own
 translation unit: the locals live across a cut (found by a backward liveness scan) are
-stored into a scratch array at the end of one run and loaded at the start of the next.
+stored into a scratch array at the end of one run and read from it where the next runs
+use them.
 Every operation is the same, in the same order, on the same IEEE doubles: the results are
 bit-identical to the unsplit function's.
 
@@ -23,8 +24,8 @@ import re
 #: Statements of a function below which it is not split (compiles in well under a second).
 MIN_STATEMENTS = 4000
 #: Statements per piece aimed at by ``pieces_for``.
-STATEMENTS_PER_PIECE = 5000
-MAX_PIECES = 8
+STATEMENTS_PER_PIECE = 2500
+MAX_PIECES = 12
 
 _HEAD = re.compile(r"^static int (casadi_f\d+)\(const casadi_real\*\* arg, casadi_real\*\* res, "
                    r"casadi_int\* iw, casadi_real\* w, int mem\) \{\n", re.M)
@@ -118,21 +119,28 @@ def split_source(text: str, pieces: int, name: str) -> list[str]:
     part_texts, calls = [], []
     for k in range(pieces):
         lo, hi = bounds[k], bounds[k + 1]
-        names = set()
-        for reads, write in uses[lo:hi]:
-            names |= reads
+        # A value from an earlier piece is read from s where it is used, not loaded into
+        # a local: the register allocator (most of -O1's time on such code) then sees only
+        # this piece's own values live, not the ~1000 the whole function keeps.
+        pending, lines = set(live_at.get(lo, ())), []
+        for line, (reads, write) in zip(statements[lo:hi], uses[lo:hi]):
+            if reads & pending:
+                w = _WRITE.match(line)
+                cut = w.end() if w else 0
+                line = line[:cut] + _LOCAL.sub(
+                    lambda m: f"s[{slots[m.group(0)]}]" if m.group(0) in pending
+                    else m.group(0), line[cut:])
             if write is not None:
-                names.add(write)
-        inputs = sorted(live_at.get(lo, ()))
-        outputs = sorted(live_at.get(hi, ()))
-        names |= set(inputs) | set(outputs)
+                pending.discard(write)
+            lines.append(line)
+        outputs = sorted(set(live_at.get(hi, ())) - pending)    # (the rest are in s still)
+        names = {v for line in lines for v in _LOCAL.findall(line)} | set(outputs)
         part = f"{name}_part{k}"
         body = [f"REDYN_PART int {part}{_SIGNATURE} {{"]
         ordered = sorted(names, key=lambda v: int(v[1:]))
         for j in range(0, len(ordered), 12):
             body.append("  casadi_real " + ", ".join(ordered[j:j + 12]) + ";")
-        body += [f"  {v}=s[{slots[v]}];" for v in inputs]
-        body += statements[lo:hi]
+        body += lines
         body += [f"  s[{slots[v]}]={v};" for v in outputs]
         body += ["  return 0;", "}", ""]
         # (the helpers of the preamble renamed per part: each unit has its own copies)
