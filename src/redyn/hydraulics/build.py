@@ -118,7 +118,8 @@ def _swing(name, h, sup, par, oil, options) -> Drive:
     valve = options.valve_override(name) or _valve(name, h, sup, par, oil, options)
     friction = Friction(a("coulomb_friction"), a("viscous_friction"),
                         smoothing_velocity=options.coulomb_smoothing)
-    brake = SwingBrake(a("brake_torque")) if "brake_torque" in h.extra else None
+    brake = SwingBrake(a("brake_torque"), a("brake_release"),
+                       engage_speed=a("brake_engage_speed")) if "brake_torque" in h.extra else None
     return Drive(motor, valve, friction, options.spool or _spool(name, h, par), brake)
 
 

@@ -17,12 +17,17 @@ q_r = g_r ramp(|p_A − p_B| − p_r) sign(p_A − p_B) from the high port to th
 their setting p_r (g_r = RELIEF_GAIN, m^3/(s Pa) over the setting, C1 ramp over 1 bar), so a
 closing valve decelerates the carriage at τ ≈ η a p_r instead of spiking the pressure.
 
-The holding brake (spring-applied, released by the pilot whenever the swing is commanded):
-a friction torque T_b s(x_v) tanh(ψ̇/ω_b) opposing the motion, with
-s = 1 − smooth_step(|x_v| − x_r, w): fully applied with the spool within x_r of centre,
-released beyond x_r + w. It is a function of the command, not a state: it holds the
-carriage still (a slewing base on level ground carries no static slew load) and brings it
-to rest after the valve has closed.
+The holding brake (spring-applied, released by the pilot whenever the swing is commanded)
+is a hybrid element with three states (``plant/brake.py`` switches them as events):
+
+* released (|x_v| > x_r, the command outside its release threshold): no torque;
+* slipping (applied, the carriage still turning): the friction torque
+  T_b s(x_v) tanh(ψ̇/ω_b) opposing the motion, with s = 1 − smooth_step(|x_v| − x_r, w)
+  (1 inside the threshold, 0 beyond x_r + w);
+* engaged (applied and |ψ̇| came to within ω_e of zero, while the torque needed to hold
+  the carriage is at most T_b): the swing locked, ψ̇ = 0, ψ constant, the brake torque the
+  reaction that holds it. It slips when that reaction would exceed T_b and is released
+  when the command leaves the threshold.
 """
 
 from __future__ import annotations
@@ -104,19 +109,22 @@ class SwingMotor:
 
 @dataclass(frozen=True)
 class SwingBrake:
-    """The holding brake (module docstring): torque T_b [N m], applied with the spool
-    within ``release`` of centre (fraction of its travel), released over ``band``; ω_b
-    [rad/s] the velocity scale of its tanh."""
+    """The holding brake (module docstring): rated holding torque T_b [N m] (also its
+    sliding torque), applied with the spool within ``release`` x_r of centre (fraction of
+    its travel), released over ``band`` w; ω_b [rad/s] the velocity scale of its sliding
+    tanh; ``engage_speed`` ω_e [rad/s] the slew speed below which it locks."""
 
     torque: Expr
-    release: float = 0.05
+    release: Expr = 0.05
     band: float = 0.03
     velocity: float = 0.01
+    engage_speed: Expr = 2.0e-3
 
     def applied(self, x_v: Expr) -> Expr:
         """s(x_v) in [0, 1]: 1 with the spool centred, 0 with the swing commanded."""
         return 1 - smooth_step(ca.fabs(x_v) - self.release, self.band)
 
     def torque_on(self, ddot: Expr, x_v: Expr) -> Expr:
-        """The brake's friction torque [N m] opposing ψ̇ (subtracted like friction)."""
+        """The sliding brake's friction torque [N m] opposing ψ̇ (subtracted like
+        friction); engaged, the lock's reaction replaces it (``plant/brake.py``)."""
         return self.torque * self.applied(x_v) * ca.tanh(ddot / self.velocity)

@@ -11,7 +11,11 @@ from redyn.mechanics.mechanism import Hydraulics, admissible
 #: The motor's fields: (dimension, required) — the names of its hydraulic parameters.
 MOTOR_FIELDS = {"displacement": ("volume", True), "gear_ratio": ("ratio", True),
                 "efficiency": ("ratio", False), "brake_torque": ("torque", False),
-                "relief_setting": ("pressure", False)}
+                "relief_setting": ("pressure", False),
+                "brake_release": ("ratio", False), "brake_engage_speed": ("angular_velocity", False)}
+#: The brake's fields beyond its torque, and their defaults (hydraulics/swing_motor.py):
+#: the release threshold x_r (fraction of the spool's travel), the engage speed ω_e [rad/s].
+BRAKE_DEFAULTS = {"brake_release": 0.05, "brake_engage_speed": 2.0e-3}
 VALVE_FIELDS = ("valve_gain", "deadband", "gmax_cap", "gmax_rod")
 
 
@@ -34,6 +38,7 @@ def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
         if not ok(extra[k]):
             raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
     extra.setdefault("efficiency", 1.0)
+    _brake(r, t, extra)
     valve = circuit.valve(r, t, sup)
     v = {}
     fields = {"dead_volume_cap": "volume", "dead_volume_rod": "volume", "leakage": "leakage",
@@ -58,3 +63,17 @@ def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
                      cylinder="motor", extra=extra)
     t.done()
     return hyd
+
+
+def _brake(r: Reader, t: Table, extra: dict) -> None:
+    """The brake's fields (with their defaults) and its state "brake_locked" (0: released
+    or slipping, 1: engaged; ``plant/brake.py`` switches it) when the drive has a brake."""
+    if "brake_torque" not in extra:
+        for k in BRAKE_DEFAULTS:
+            if k in extra:
+                raise r.error("needs brake_torque (the brake's rated holding torque)",
+                              t.key(k))
+        return
+    for k, v in BRAKE_DEFAULTS.items():
+        extra.setdefault(k, v)
+    extra["brake_locked"] = 0.0

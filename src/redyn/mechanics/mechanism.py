@@ -238,11 +238,11 @@ class Hydraulics:
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.
 NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure",
                 "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping",
-                "mass", "inertia", "brake_torque")
+                "mass", "inertia", "brake_torque", "brake_locked")
 UNIT_INTERVAL = ("deadband", "air_fraction")
 #: Parameters of any finite value: centres of mass (inertial parameters, mechanics/inertial.py).
 ANY_VALUE = ("com", "com_x", "com_y")
-FRACTION = ("discharge_coefficient", "efficiency")
+FRACTION = ("discharge_coefficient", "efficiency", "brake_release")
 SIGNED_FRACTION = ("overlap",)
 
 

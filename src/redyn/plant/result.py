@@ -82,6 +82,10 @@ class SimulationResult:
     # the SI unit of each coordinate ("rad", or "m" for a slider); () reads as all "rad"
     coordinate_units: tuple[str, ...] = ()
     rotary: tuple[str, ...] = ()      # the actuators that are swing drives (rad, N m)
+    # a swing brake's (plant/brake_events.py): "state" (N,) codes into "states" (released,
+    # engaged, slipping), "torque" (N,) N m its torque on the swing, "needed" (N,) N m the
+    # torque that would hold it, "events" ((t s, state, why), ...), "drive"; else empty
+    brake: Mapping[str, object] = field(default_factory=dict)
 
     def unit(self, key: str, actuator: str) -> str:
         """The unit of series ``key`` of ``actuator`` ("m" or, for a swing drive, "rad")."""
@@ -109,6 +113,11 @@ class SimulationResult:
                          for i, a in enumerate(self.actuators)]
             else:
                 cols.append((key, UNITS[key], arr))
+        if self.brake:
+            a = self.brake["drive"]
+            cols += [(f"brake_state_{a}", "-", self.brake["state"]),
+                     (f"brake_torque_{a}", "N m", self.brake["torque"]),
+                     (f"brake_needed_{a}", "N m", self.brake["needed"])]
         return cols
 
     def to_csv(self, path, overwrite: bool = False) -> Path:

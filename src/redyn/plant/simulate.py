@@ -21,6 +21,7 @@ import numpy as np
 from redyn.errors import ExpressionError, InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.plant import reuse
+from redyn.plant.brake_events import BRAKE_STATES, BrakeRun
 from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.initial_state import initial_state
 from redyn.plant.inputs import Input, as_input, evaluate_until
@@ -132,14 +133,19 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     start = time.perf_counter()
     deadline = None if wall_limit is None else start + wall_limit
     status, message, notes = "ok", "", []
+    brake = BrakeRun(simulator, p) if system.brake_drive is not None else None
+
+    def integrate(x0s, pv, t0, grid):
+        return simulator.step(x0s, pv, t0, grid, notes, deadline=deadline, **tolerances)
+
     for k in range(0, len(t) - 1, per_chunk):
         seg = t[k:k + per_chunk + 1]
         try:
             if deadline is not None and time.perf_counter() > deadline:
                 raise StepFailure(np.zeros((0, system.n_z)), seg[0],
                                   WALL_LIMIT_REACHED)
-            X = simulator.step(xs, p, seg[0], seg - seg[0], notes, deadline=deadline,
-                               **tolerances)
+            X = (brake.step(xs, seg, integrate) if brake is not None
+                 else integrate(xs, p, seg[0], seg - seg[0]))
         except KeyboardInterrupt:            # Ctrl-C: keep what was computed
             status, message = "interrupted", f"interrupted at t = {seg[0]:.6g} s"
             break
@@ -167,7 +173,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         "fallbacks": tuple(notes),
         "wall_seconds": time.perf_counter() - start,
         "compile_seconds": simulator.compile_seconds if built else 0.0,
-        "prepare_seconds": simulator.prepare_seconds if built else 0.0})
+        "prepare_seconds": simulator.prepare_seconds if built else 0.0}, brake)
     if result.status != "ok":
         raise SimulationError(result.message, t=float(result.t[-1]), state=result.z[-1],
                               result=result)
@@ -180,12 +186,14 @@ def _positive(what: str, x, unit: str = "") -> None:
         raise InputError(f"{what} must be a positive number{unit}, got {x!r}")
 
 
-def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> SimulationResult:
+def _result(system, sim: Simulator, t, Z, p, status, message, stats,
+            brake: BrakeRun | None = None) -> SimulationResult:
     """The run as plain data: its series (``Simulator.outputs``) and warnings computed
     now. Samples from the first one whose inputs or series are not finite on (an input
     expression out of its domain, a state beyond the mechanism's reach) are cut off, and
     the run counts as failed from there: one failure, one outcome (SimulationError with
-    the partial result and the reason), whichever the integrator met first."""
+    the partial result and the reason), whichever the integrator met first. With a swing
+    brake (``brake``), each stretch of samples with its state."""
     U, reason = evaluate_until(sim.inputs, t)
     if reason:
         if len(U) == 0:                      # not finite at the start: nothing was run
@@ -195,15 +203,25 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> Simulati
         status = "failed"
         message = f"the run stops at t = {t[-1]:.6g} s: {reason}" + (
             f" (then {message})" if message else "")
+    outputs = sim.outputs if brake is None else _by_lock(sim, brake, p)
     try:
-        series = sim.outputs(t, Z, U, p)
+        series = outputs(t, Z, U, p)
     except SimulationError as exc:
         k = int(np.searchsorted(t, exc.t))
         if k == 0:
             raise
         t, Z, U = t[:k], Z[:k], U[:k]
         status, message = "failed", "; ".join(x for x in (message, str(exc)) if x)
-        series = sim.outputs(t, Z, U, p)
+        series = outputs(t, Z, U, p)
+    brake_series = {}
+    if brake is not None:
+        i = system.brake_drive
+        brake_series = {"state": brake.states(series["x_v"][:, i]),
+                        "torque": np.ravel(series["brake_torque"]),
+                        "needed": np.ravel(series["brake_needed"]),
+                        "events": tuple((e.t, e.state, e.why) for e in brake.events
+                                        if e.t <= t[-1]),
+                        "drive": system.actuator_names[i], "states": BRAKE_STATES}
     result = SimulationResult(t=t, u=U, z=Z, **{k: series[k] for k in DERIVED_SERIES},
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
@@ -212,6 +230,18 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats) -> Simulati
                               coordinate_units=tuple(c.unit for c in
                                                      system.model.mechanism.coordinates),
                               rotary=tuple(a for a in system.actuator_names
-                                           if a not in system.model.mechanism.cylinders))
+                                           if a not in system.model.mechanism.cylinders),
+                              brake=brake_series)
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))
+
+
+def _by_lock(sim: Simulator, brake: BrakeRun, p):
+    """outputs(t, Z, U, p) evaluating each stretch of samples with the brake's state."""
+    def outputs(t, Z, U, _p):
+        locks = np.asarray(brake.locks[:len(t)], bool)
+        edges = np.flatnonzero(np.diff(locks)) + 1
+        parts = [sim.outputs(t[a:b], Z[a:b], U[a:b], brake.p[bool(locks[a])])
+                 for a, b in zip(np.r_[0, edges], np.r_[edges, len(t)])]
+        return {k: np.vstack([x[k] for x in parts]) for k in parts[0]}
+    return outputs

@@ -48,6 +48,7 @@ from redyn.mechanics.mechanism import admissible, shown
 from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
 from redyn.mechanics.symbolic import build as build_symbolic
+from redyn.plant import brake as swing_brake
 from redyn.plant.strokes import check_dead_volumes
 
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
@@ -64,6 +65,7 @@ UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s 
          "margin": "Pa", "flow_limit": "m^3/s", "max_pressure": "Pa", "regulator_band": "Pa",
          "unloading_flow": "m^3/s", "displacement": "m^3/rev", "gear_ratio": "-",
          "efficiency": "-", "brake_torque": "N m", "relief_setting": "Pa",
+         "brake_release": "-", "brake_engage_speed": "rad/s", "brake_locked": "-",
          # inertial parameters (mechanics/inertial.py)
          "mass": "kg", "com": "m", "com_x": "m", "com_y": "m", "inertia": "kg m^2"}
 
@@ -198,6 +200,7 @@ class HydraulicSystem:
             p_ls = ls_pressure([_needs(dr.valve, "load_pressure")(
                 x_vs[i], p1[i], p2[i], p_t) for i, dr in enumerate(drives)], p_t)
 
+        ib, sliding = swing_brake.brake_drive(drives), 0     # the drive with a holding brake
         f, pdots, drawn, series = [], [], [], {k: [] for k in (
             "q_a", "q_b", "pressure_force", "friction", "end_stop", "x_v")}
         for i, dr in enumerate(drives):
@@ -212,13 +215,17 @@ class HydraulicSystem:
                 qa, qb = valve.flows(self.u[i], p1[i], p2[i], p_s, p_t)
             pdots.append(cyl.pressure_rates(d[i], ddot[i], p1[i], p2[i], qa, qb))
             fp, ff = cyl.pressure_force(p1[i], p2[i]), dr.friction.force(ddot[i])
-            if dr.brake is not None:         # a swing drive's holding brake
-                ff = ff + dr.brake.torque_on(ddot[i], x_v)
+            if i == ib:                      # a swing drive's holding brake, sliding
+                sliding = dr.brake.torque_on(ddot[i], x_v)
+                ff = ff + sliding
             fe = cyl.end_stop_force(d[i], ddot[i])
             f.append(fp - ff + fe)
             for key, v in zip(series, (qa, qb, fp, ff, fe, x_v)):
                 series[key].append(v)
         f = ca.vertcat(*f)
+        lam = ca.SX.sym("lam")               # the engaged brake's reaction (brake.py)
+        if ib is not None:
+            f = f + lam * ca.DM.eye(m)[:, ib]
         supply_rates, supply_series = [], {}
         if supply.n_states:
             q_drawn = ca.vertcat(*drawn)
@@ -242,17 +249,27 @@ class HydraulicSystem:
                                   s.f, f)
             dddot = ca.mtimes(J, qddot) + qHq
             rates = [qdot, qddot] + [ca.vertcat(*pd) for pd in pdots]
-        # Common subexpressions left by the substitutions above (q = q(d), q̇ = J⁻¹ḋ) are
-        # merged once here: about half the operations of the actuator-space form.
-        self.zdot = ca.cse(ca.vertcat(*rates, *spool_rates, *supply_rates))
+        zdot = ca.vertcat(*rates, *spool_rates, *supply_rates)
 
         # Every series of a run, each (k,) per sample; "J" is J = ∂d/∂q (m, n) in m/rad,
         # column-major (m n,), for the toggle warnings (plant/events.py). A supply with a
-        # state adds p_supply, q_pump, q_relief (1,), q_supply (m,) drawn per valve, p_ls.
-        self.outputs = {"d": d, "ddot": ddot, "dddot": dddot, "p_cap": p1, "p_rod": p2,
-                        "force": f, "q": q, "qdot": qdot, "qddot": qddot,
-                        **{k: ca.vertcat(*v) for k, v in series.items()}, "J": ca.vec(J),
-                        **supply_series}
+        # state adds p_supply, q_pump, q_relief (1,), q_supply (m,) drawn per valve, p_ls;
+        # a swing brake its BRAKE_OUTPUTS (brake.py).
+        outputs = {"d": d, "ddot": ddot, "dddot": dddot, "p_cap": p1, "p_rod": p2,
+                   "force": f, "q": q, "qdot": qdot, "qddot": qddot,
+                   **{k: ca.vertcat(*v) for k, v in series.items()}, "J": ca.vec(J),
+                   **supply_series}
+        self.brake_drive = ib
+        if ib is not None:
+            k = mech.slew.coordinate
+            rows = (4 * ib, 4 * ib + 1) if coordinates == "actuator" else (k, n + k)
+            zdot, outputs = swing_brake.lock(zdot, outputs, lam, dddot[ib],
+                                             par[f"{self.actuator_names[ib]}.brake_locked"],
+                                             rows, sliding)
+        # Common subexpressions left by the substitutions above (q = q(d), q̇ = J⁻¹ḋ) are
+        # merged once here: about half the operations of the actuator-space form.
+        self.zdot = ca.cse(zdot)
+        self.outputs = outputs
         args = [self.t, self.z, self.u, self.p]
         self.rhs = ca.Function("rhs", args, [self.zdot], ["t", "z", "u", "p"], ["zdot"])
         self.jacobian = ca.Function("jac_rhs", args, [ca.cse(ca.jacobian(self.zdot, self.z))],
@@ -271,6 +288,8 @@ class HydraulicSystem:
                 raise InputError(f"unknown parameter '{k}' (known: {', '.join(values)})")
             values[k] = float(v)
             ok, need = admissible(k.rsplit(".", 1)[-1])
+            if k.endswith(".brake_locked"):
+                ok, need = (lambda x: x in (0, 1)), "0 (released) or 1 (engaged)"
             if not (np.isfinite(v) and ok(v)):
                 raise InputError(f"parameter '{k}' must be finite and {need}, got {v!r}")
         rules.check_values(self.model.mechanism, values)

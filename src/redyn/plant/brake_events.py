@@ -1,0 +1,189 @@
+"""The swing brake's switches during a run: the events between the integrator's calls.
+
+The brake's discrete state is b = ``<drive>.brake_locked`` of p (``brake.py``); a run with
+a brake integrates with b fixed and checks at each output sample whether the brake
+switches (``SwingBrake`` in ``hydraulics/swing_motor.py``, x_v the swing's spool, x_r its
+release threshold, ψ̇ the slew speed, λ* the torque needed to hold, T_b the rated one):
+
+* not engaged → engaged when |x_v| ≤ x_r, |λ*| ≤ T_b and |ψ̇| ≤ ω_e or ψ̇ changed sign
+  since the previous sample; the lock's impulse (``brake_impulse``) brings ψ̇ to zero;
+* engaged → released when |x_v| > x_r (the command left the threshold);
+* engaged → slipping when |λ*| > T_b (then the sliding torque T_b tanh(ψ̇/ω_b) acts).
+
+A switch found at a sample is located between it and the previous one by bisection to
+``EVENT_TOLERANCE`` (each half integrated again from the bracket's start); the run goes
+on from the switch with the new b. The brake's state per sample is coded by
+``BRAKE_STATES``: engaged while b = 1, else released with |x_v| > x_r, else slipping.
+Switches between two samples that undo each other before the next sample are not seen.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from redyn.errors import ExpressionError, InputError, SimulationError
+from redyn.plant.simulator import StepFailure
+
+BRAKE_STATES = ("released", "engaged", "slipping")
+#: The width [s] to which a switch of the brake is located.
+EVENT_TOLERANCE = 1e-7
+#: The most output samples integrated in one call with a brake (a switch integrates the
+#: rest of the call again).
+PIECE = 25
+
+
+@dataclass(frozen=True)
+class BrakeEvent:
+    """A switch of the swing brake at time t [s] to state ``state`` (BRAKE_STATES), and why."""
+
+    t: float
+    state: str
+    why: str
+
+
+class BrakeRun:
+    """The brake's discrete state through one run of ``sim`` (a Simulator) with the
+    parameter vector p: ``step`` integrates like ``Simulator.step`` and switches the
+    brake; ``locks`` (one bool per sample returned, and the initial one) and ``events``
+    record it."""
+
+    def __init__(self, sim, p: np.ndarray):
+        system = sim.system
+        self.sim, self.i = sim, system.brake_drive
+        self.name = system.actuator_names[self.i]
+        names = system.parameter_names
+        at = lambda k: names.index(f"{self.name}.{k}")
+        self.k_lock = at("brake_locked")
+        self.holding, self.release = float(p[at("brake_torque")]), float(p[at("brake_release")])
+        self.engage_speed = float(p[at("brake_engage_speed")])
+        self.p = [p.copy(), p.copy()]
+        self.p[0][self.k_lock], self.p[1][self.k_lock] = 0.0, 1.0
+        self.locked = bool(p[self.k_lock])
+        self.locks: list[bool] = []
+        self.events: list[BrakeEvent] = []
+        names = system.state_names()
+        self.v_row = names.index(f"ddot_{self.name}" if system.coordinates == "actuator"
+                                 else f"{system.model.coordinate_names[system.model.mechanism.slew.coordinate]}_dot")
+
+    # -- the brake's signals and its switching rule ------------------------------------
+    def signals(self, t: np.ndarray, Xs: np.ndarray, locked: bool) -> dict | None:
+        """x_v, ψ̇, λ*, g (N,) and the impulse (N, n_z) at the scaled states Xs (N, n_z),
+        or None where they cannot be evaluated (the run's outcome then decides)."""
+        t = np.atleast_1d(np.asarray(t, float))
+        try:
+            U = np.column_stack([inp.evaluate(t) for inp in self.sim.inputs])
+            s = self.sim.outputs(t, np.atleast_2d(Xs) * self.sim.scale, U, self.p[locked])
+        except (ExpressionError, InputError, SimulationError, ValueError):
+            return None
+        i = self.i
+        return {"x_v": s["x_v"][:, i], "speed": s["ddot"][:, i],
+                "needed": np.ravel(s["brake_needed"]), "gain": np.ravel(s["brake_gain"]),
+                "impulse": np.atleast_2d(s["brake_impulse"])}
+
+    def switch(self, sig: dict, k: int, locked: bool, reference: float) -> str | None:
+        """Why the brake switches at sample k of ``sig`` from ``locked`` (None: it does
+        not); reference: ψ̇ at the previous sample (a sign change engages)."""
+        x_v, w, need = sig["x_v"][k], sig["speed"][k], sig["needed"][k]
+        inside, holds = abs(x_v) <= self.release, abs(need) <= self.holding
+        if locked:
+            if not inside:
+                return "released: the swing command left the release threshold"
+            if not holds:
+                return (f"slipping: holding needs {abs(need) / 1e3:.4g} kN m, more than the "
+                        f"rated {self.holding / 1e3:.4g} kN m")
+            return None
+        if inside and holds and (abs(w) <= self.engage_speed or w * reference < 0):
+            return "engaged: the swing came to rest with the command inside the threshold"
+        return None
+
+    # -- integrating with switches -------------------------------------------------------
+    def step(self, xs: np.ndarray, seg: np.ndarray, integrate) -> np.ndarray:
+        """Scaled states at seg[1:] from xs at seg[0], switching the brake;
+        integrate(x0s, p, t0, grid) is ``Simulator.step`` (grid from t0, 0 excluded)."""
+        out: list = []
+        t0, x0 = float(seg[0]), xs
+        if not self.locks:                    # the run's start: engaged at rest
+            self.locks.append(self.locked)
+            sig = self.signals(t0, x0, self.locked)
+            if sig is not None:
+                why = self.switch(sig, 0, self.locked, sig["speed"][0])
+                if why:
+                    x0 = self._apply(t0, x0, sig, 0, why)
+                    self.locks[0] = self.locked
+        ts = np.asarray(seg[1:], float)
+        try:
+            while len(ts):
+                piece = ts[:PIECE]
+                X = np.atleast_2d(integrate(x0, self.p[self.locked], t0, piece - t0))
+                hit, sig = self._first(t0, x0, piece, X)
+                if hit is None:
+                    out += list(X)
+                    self.locks += [self.locked] * len(X)
+                    t0, x0, ts = float(piece[-1]), X[-1], ts[len(piece):]
+                    continue
+                out += list(X[:hit])
+                self.locks += [self.locked] * hit
+                a, xa = (float(piece[hit - 1]), X[hit - 1]) if hit else (t0, x0)
+                tau, xb, sig, why = self._locate(a, xa, float(piece[hit]), X[hit], integrate)
+                xb = self._apply(tau, xb, sig, 0, why)
+                if piece[hit] - tau <= EVENT_TOLERANCE * 1e-3:
+                    out.append(xb)
+                    self.locks.append(self.locked)
+                    hit += 1
+                t0, x0, ts = tau, xb, ts[hit:]
+        except StepFailure as fail:
+            done = np.reshape(out, (-1, len(xs)))
+            self.locks += [self.locked] * len(fail.x)
+            raise StepFailure(np.vstack([done, np.reshape(fail.x, (-1, len(xs)))]), fail.t,
+                              fail.why) from None
+        return np.reshape(out, (-1, len(xs)))
+
+    def _first(self, t0, x0, piece, X):
+        """(index of the first sample of X at which the brake switches, its signals) or
+        (None, None)."""
+        sig = self.signals(np.r_[t0, piece], np.vstack([x0, X]), self.locked)
+        if sig is None:
+            return None, None
+        for k in range(1, len(piece) + 1):
+            if self.switch(sig, k, self.locked, sig["speed"][k - 1]):
+                return k - 1, sig
+        return None, None
+
+    def _locate(self, a, xa, b, xb, integrate):
+        """(τ, scaled state at τ, its signals, why): the switch between a (none) and b."""
+        ref = self.signals(a, xa, self.locked)["speed"][0]
+        sig = self.signals(b, xb, self.locked)
+        why = self.switch(sig, 0, self.locked, ref)
+        while b - a > EVENT_TOLERANCE:
+            mid = 0.5 * (a + b)
+            xm = np.atleast_2d(integrate(xa, self.p[self.locked], a, np.array([mid - a])))[-1]
+            sm = self.signals(mid, xm, self.locked)
+            wm = self.switch(sm, 0, self.locked, ref) if sm is not None else None
+            if wm:
+                b, xb, sig, why = mid, xm, sm, wm
+            else:
+                a, xa = mid, xm
+                ref = sm["speed"][0] if sm is not None else ref
+        return b, xb, sig, why
+
+    def _apply(self, t: float, xs: np.ndarray, sig: dict, k: int, why: str) -> np.ndarray:
+        """Switch the brake at t (the scaled state xs): engaging, the lock's impulse."""
+        xs = np.array(xs, float)
+        if not self.locked:
+            sc = self.sim.scale
+            z = xs * sc
+            z = z - sig["speed"][k] / sig["gain"][k] * sig["impulse"][k]
+            z[self.v_row] = 0.0
+            xs = z / sc
+        self.locked = not self.locked
+        state = why.split(":")[0]
+        self.events.append(BrakeEvent(float(t), state, why))
+        return xs
+
+    def states(self, x_v: np.ndarray) -> np.ndarray:
+        """The brake's state code (N,) per sample (BRAKE_STATES), from the locks and the
+        swing's spool x_v (N,)."""
+        locks = np.asarray(self.locks[:len(x_v)], bool)
+        return np.where(locks, 1, np.where(np.abs(x_v) > self.release, 0, 2))
