@@ -5,8 +5,9 @@ a brake integrates with b fixed and checks at each output sample whether the bra
 switches (``SwingBrake`` in ``hydraulics/swing_motor.py``, x_v the swing's spool, x_r its
 release threshold, ψ̇ the slew speed, λ* the torque needed to hold, T_b the rated one):
 
-* not engaged → engaged when |x_v| ≤ x_r, |λ*| ≤ T_b and |ψ̇| ≤ ω_e or ψ̇ changed sign
-  since the previous sample; the lock's impulse (``brake_impulse``) brings ψ̇ to zero;
+* not engaged → engaged when |x_v| ≤ x_r and |ψ̇| ≤ ω_e or ψ̇ changed sign since the
+  previous sample, if after the lock's impulse (``brake_impulse``: ψ̇ to zero) the torque
+  needed to hold is at most ``ENGAGE_MARGIN`` T_b (a margin against slipping at once);
 * engaged → released when |x_v| > x_r (the command left the threshold);
 * engaged → slipping when |λ*| > T_b (then the sliding torque T_b tanh(ψ̇/ω_b) acts).
 
@@ -32,6 +33,8 @@ EVENT_TOLERANCE = 1e-7
 #: The most output samples integrated in one call with a brake (a switch integrates the
 #: rest of the call again).
 PIECE = 25
+#: The share of the rated torque T_b under which the brake engages (it slips above T_b).
+ENGAGE_MARGIN = 0.995
 
 
 @dataclass(frozen=True)
@@ -82,20 +85,24 @@ class BrakeRun:
                 "needed": np.ravel(s["brake_needed"]), "gain": np.ravel(s["brake_gain"]),
                 "impulse": np.atleast_2d(s["brake_impulse"])}
 
-    def switch(self, sig: dict, k: int, locked: bool, reference: float) -> str | None:
-        """Why the brake switches at sample k of ``sig`` from ``locked`` (None: it does
-        not); reference: ψ̇ at the previous sample (a sign change engages)."""
+    def switch(self, sig: dict, k: int, locked: bool, reference: float, t: float,
+               xs: np.ndarray) -> str | None:
+        """Why the brake switches at sample k (time t, scaled state xs) of ``sig`` from
+        ``locked`` (None: it does not); reference: ψ̇ at the previous sample (a sign
+        change engages)."""
         x_v, w, need = sig["x_v"][k], sig["speed"][k], sig["needed"][k]
-        inside, holds = abs(x_v) <= self.release, abs(need) <= self.holding
+        inside = abs(x_v) <= self.release
         if locked:
             if not inside:
                 return "released: the swing command left the release threshold"
-            if not holds:
-                return (f"slipping: holding needs {abs(need) / 1e3:.4g} kN m, more than the "
-                        f"rated {self.holding / 1e3:.4g} kN m")
+            if abs(need) > self.holding:
+                return (f"slipping: holding needs {abs(need) / 1e3:.5g} kN m, more than the "
+                        f"rated {self.holding / 1e3:.5g} kN m")
             return None
-        if inside and holds and (abs(w) <= self.engage_speed or w * reference < 0):
-            return "engaged: the swing came to rest with the command inside the threshold"
+        if inside and (abs(w) <= self.engage_speed or w * reference < 0):
+            held = self.signals(t, self._impulse(xs, sig, k), True)
+            if held is not None and abs(held["needed"][0]) <= ENGAGE_MARGIN * self.holding:
+                return "engaged: the swing came to rest with the command inside the threshold"
         return None
 
     # -- integrating with switches -------------------------------------------------------
@@ -108,7 +115,7 @@ class BrakeRun:
             self.locks.append(self.locked)
             sig = self.signals(t0, x0, self.locked)
             if sig is not None:
-                why = self.switch(sig, 0, self.locked, sig["speed"][0])
+                why = self.switch(sig, 0, self.locked, sig["speed"][0], t0, x0)
                 if why:
                     x0 = self._apply(t0, x0, sig, 0, why)
                     self.locks[0] = self.locked
@@ -147,7 +154,7 @@ class BrakeRun:
         if sig is None:
             return None, None
         for k in range(1, len(piece) + 1):
-            if self.switch(sig, k, self.locked, sig["speed"][k - 1]):
+            if self.switch(sig, k, self.locked, sig["speed"][k - 1], piece[k - 1], X[k - 1]):
                 return k - 1, sig
         return None, None
 
@@ -155,12 +162,12 @@ class BrakeRun:
         """(τ, scaled state at τ, its signals, why): the switch between a (none) and b."""
         ref = self.signals(a, xa, self.locked)["speed"][0]
         sig = self.signals(b, xb, self.locked)
-        why = self.switch(sig, 0, self.locked, ref)
+        why = self.switch(sig, 0, self.locked, ref, b, xb)
         while b - a > EVENT_TOLERANCE:
             mid = 0.5 * (a + b)
             xm = np.atleast_2d(integrate(xa, self.p[self.locked], a, np.array([mid - a])))[-1]
             sm = self.signals(mid, xm, self.locked)
-            wm = self.switch(sm, 0, self.locked, ref) if sm is not None else None
+            wm = self.switch(sm, 0, self.locked, ref, mid, xm) if sm is not None else None
             if wm:
                 b, xb, sig, why = mid, xm, sm, wm
             else:
@@ -170,17 +177,18 @@ class BrakeRun:
 
     def _apply(self, t: float, xs: np.ndarray, sig: dict, k: int, why: str) -> np.ndarray:
         """Switch the brake at t (the scaled state xs): engaging, the lock's impulse."""
-        xs = np.array(xs, float)
-        if not self.locked:
-            sc = self.sim.scale
-            z = xs * sc
-            z = z - sig["speed"][k] / sig["gain"][k] * sig["impulse"][k]
-            z[self.v_row] = 0.0
-            xs = z / sc
+        xs = self._impulse(xs, sig, k) if not self.locked else np.array(xs, float)
         self.locked = not self.locked
         state = why.split(":")[0]
         self.events.append(BrakeEvent(float(t), state, why))
         return xs
+
+    def _impulse(self, xs: np.ndarray, sig: dict, k: int) -> np.ndarray:
+        """The scaled state after the lock's impulse: ψ̇ to zero, as momentum requires."""
+        z = np.array(xs, float) * self.sim.scale
+        z = z - sig["speed"][k] / sig["gain"][k] * sig["impulse"][k]
+        z[self.v_row] = 0.0
+        return z / self.sim.scale
 
     def states(self, x_v: np.ndarray) -> np.ndarray:
         """The brake's state code (N,) per sample (BRAKE_STATES), from the locks and the
