@@ -38,6 +38,9 @@ NAME, H_CS, H_ME, RTOL, DURATION = "slewing_excavator", 0.01, 0.001, 1e-10, 0.8
 #: Swing out and brake (the valve closes at 0.5 s: the brake and the reliefs stop it),
 #: boom up, arm in, bucket curl: every drive moves within DURATION.
 INPUTS = {"swing": "8*(1 - step(t - 0.5))", "boom": "6", "arm": "5", "bucket": "-4"}
+#: The swing brake's state fixed at 0 (released or sliding; plant/brake_events.switched):
+#: the FMU does not switch it, simulate would lock the swing once it rests.
+SLIDING = {"swing.brake_locked": 0.0}
 
 
 @pytest.fixture(scope="module")
@@ -150,13 +153,14 @@ def test_co_simulation_agrees_with_simulate(slew):
 
 def test_the_files_whole_cycle_in_co_simulation(slew):
     """The model file's 14 s trench-and-swing cycle (swing 90 deg out and back, the port
-    reliefs and the brake stopping it each time), inputs held every 10 ms: within 1e-7
+    reliefs and the brake stopping it each time; the brake held in its state 0, released or
+    sliding, as the FMU does not switch it), inputs held every 10 ms: within 1e-7
     of simulate at rtol 1e-10 (measured 2.5e-9 rad; at rtol 1e-8 1.6e-5 rad, the two
     integrators' tolerance on the relief's transient)."""
     model, b, _ = slew
     duration = model.mechanism.experiment.duration
     ref = redyn.simulate(model, inputs=held(model, H_CS), rtol=RTOL, output_period=H_CS,
-                         duration=duration)
+                         duration=duration, parameters=SLIDING)
     res = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=duration,
                             output_interval=H_CS,
                             input=experiment_signals(model, H_CS, duration),

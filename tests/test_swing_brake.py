@@ -124,7 +124,7 @@ def test_lock_is_a_plastic_impact(model):
         z = s.state(q, qd, 12e6, 10e6)
         run = BrakeRun(sim, p)
         sig = run.signals(0.0, z / sim.scale, False)
-        after = run._apply(0.0, z / sim.scale, sig, 0, "engaged: test") * sim.scale
+        after = run.apply(0.0, z / sim.scale, sig, 0, "engaged: test") * sim.scale
         q2, qd2 = s.model.from_actuator(after[0:16:4], after[1:16:4]) if \
             coordinates == "actuator" else (after[:4], after[4:8])
         assert np.allclose(q2, q, atol=1e-12) and qd2[0] == pytest.approx(0, abs=1e-15)
@@ -188,3 +188,37 @@ def test_brake_fields_and_state_parameter(tmp_path, model):
     assert par["swing.brake_engage_speed"] == pytest.approx(np.radians(0.5))
     with pytest.raises(InputError, match="brake_locked.*0 \\(released\\) or 1"):
         redyn.simulate(model, duration=0.1, parameters={"swing.brake_locked": 0.5})
+
+
+def test_a_given_state_holds_for_the_run(model):
+    """parameters={"swing.brake_locked": ...} fixes the brake's state (as in the FMU,
+    which does not switch it): 1 locks the swing even when commanded, 0 is the released
+    or sliding brake throughout (the model of before), with no switch either way."""
+    inputs = {"swing": "8", "boom": "6"}
+    locked = redyn.simulate(model, inputs, duration=0.3, parameters={"swing.brake_locked": 1})
+    assert locked.brake == {} and np.all(locked.q[:, 0] == locked.q[0, 0])
+    free = redyn.simulate(model, {"swing": "0", "boom": "6"}, duration=0.3,
+                          parameters={"swing.brake_locked": 0})
+    assert free.brake == {} and free.q[-1, 0] != free.q[0, 0]     # the sliding brake creeps
+
+
+def test_closed_loop_switches_the_brake(model):
+    """The built-in PI loop on the slewing excavator (control/brake_loop.py): the brake
+    engages once the swing's command falls inside the threshold with the swing at rest,
+    is released when the ramp of the reference pulls the command out, both at control
+    samples; the swing is locked in between."""
+    d0 = model.kinematics(model.mechanism.experiment.initial_q)[0]
+    ref = {"swing": "0.3*(t - 0.5)*step(t - 0.5)", "boom": f"{d0[1]} + 0.05*t",
+           "arm": f"{d0[2]}", "bucket": f"{d0[3]}"}
+    T = 1e-3
+    r = redyn.simulate(model, controller="pi", reference=ref, duration=0.8, control_period=T,
+                       output_period=T)
+    ev = r.brake["events"]
+    assert [e[1] for e in ev][:2] == ["engaged", "released"], ev
+    for t, _, _ in ev:
+        assert abs(t / T - round(t / T)) < 1e-6
+    on = (r.t >= ev[0][0]) & (r.t < ev[1][0])
+    assert on.sum() > 3 and np.all(r.brake["state"][on] == 1)
+    assert np.all(r.q[on, 0] == r.q[on, 0][0]) and np.all(r.qdot[on, 0] == 0)
+    assert np.abs(r.brake["torque"][on]).max() > 0
+    assert r.q[-1, 0] > r.q[on, 0][0] + 1e-3                      # released, it follows

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from redyn.control.brake_loop import run_braked
 from redyn.control.circuit import valve_numbers
 from redyn.control.controllers import CONTROLLERS, MEASURED, REFERENCE
 from redyn.control.feedforward import feedforward
@@ -40,6 +41,7 @@ from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.native.bdf import STATUS
 from redyn.plant import reuse
+from redyn.plant.brake_events import BrakeRun, switched
 from redyn.plant.compile import Plant
 from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.initial_state import InitialState, initial_state
@@ -246,12 +248,15 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         sampled = loop.compiled_loop(ctrl, len(cp_law))
         prepared = time.perf_counter()
         xc0 = bumpless(cp_law, m, u0)
-        status, X, U, _, stats = sampled.run(x0, p, R[:-1], np.concatenate([quant, cp_law]),
-                                             xc0, 0.0, T, rtol, atol, MAX_STEPS)
+        args = (x0, p, R[:-1], np.concatenate([quant, cp_law]), xc0, 0.0, T, rtol, atol,
+                MAX_STEPS)
+        brake = BrakeRun(plant, p) if switched(system, parameters) else None
+        status, X, U, _, stats = sampled.run(*args) if brake is None else run_braked(
+            sampled, brake, *args[:5], T, rtol, atol, MAX_STEPS, u0)
         message = "" if status == "ok" else (
             f"{status} at t = {len(X) * T:.6g} s (period {len(X)} from 0)")
     else:
-        prepared = time.perf_counter()
+        prepared, brake = time.perf_counter(), None
         status, X, U, stats, message = _python_loop(loop, plant.sampled_loop(), ctrl, x0, p, R,
                                                     noise_std, quant, T, N, rtol, atol)
     wall = time.perf_counter() - prepared
@@ -264,7 +269,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
              "control_period": T, "controller": getattr(ctrl, "name", "python"),
              "compiled_controller": builtin, "initial_state": how,
              "tuning": tuning.describe() if tuning is not None else "", **stats}
-    result = _result(plant, t_k[idx], Z[idx], U[idx], p, d_ref[idx], status, message, stats)
+    result = _result(plant, t_k[idx], Z[idx], U[idx], p, d_ref[idx], status, message, stats,
+                     brake, idx)
     if status != "ok":
         raise SimulationError(f"the closed loop stopped: {message}", t=float(t_k[k_done]),
                               state=Z[-1], result=result)
@@ -353,9 +359,11 @@ def _where(t: float, k: int) -> str:
     return f"at t = {t:.6g} s (period {k} from 0)"
 
 
-def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLoopResult:
-    system = plant.system
-    series = plant.series(t, Z, U, p)
+def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats, brake=None,
+            idx=None) -> ClosedLoopResult:
+    system, locks = plant.system, None if brake is None else np.asarray(brake.locks)[idx]
+    series = plant.series(t, Z, U, p) if brake is None else brake.series(
+        plant.series, t, Z, U, locks)
     result = ClosedLoopResult(t=t, u=U, z=Z, **{k: series[k] for k in DERIVED_SERIES},
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
@@ -365,7 +373,8 @@ def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLo
                               coordinate_units=tuple(c.unit for c in
                                                      system.model.mechanism.coordinates),
                               rotary=tuple(a for a in system.actuator_names
-                                           if a not in system.model.mechanism.cylinders))
+                                           if a not in system.model.mechanism.cylinders),
+                              brake={} if brake is None else brake.result(series, t, locks))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))
 

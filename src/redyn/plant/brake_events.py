@@ -37,6 +37,15 @@ PIECE = 25
 ENGAGE_MARGIN = 0.995
 
 
+def switched(system, parameters) -> bool:
+    """Whether a run of ``system`` switches its brake: it has one and its state
+    ``<drive>.brake_locked`` is not among the ``parameters`` given (given, the brake stays
+    in that state for the whole run, as in the FMU, which does not switch it)."""
+    if system.brake_drive is None:
+        return False
+    return f"{system.actuator_names[system.brake_drive]}.brake_locked" not in (parameters or {})
+
+
 @dataclass(frozen=True)
 class BrakeEvent:
     """A switch of the swing brake at time t [s] to state ``state`` (BRAKE_STATES), and why."""
@@ -47,14 +56,16 @@ class BrakeEvent:
 
 
 class BrakeRun:
-    """The brake's discrete state through one run of ``sim`` (a Simulator) with the
-    parameter vector p: ``step`` integrates like ``Simulator.step`` and switches the
-    brake; ``locks`` (one bool per sample returned, and the initial one) and ``events``
-    record it."""
+    """The brake's discrete state through one run of ``sim`` (a Simulator, or a Plant with
+    the run's inputs given to ``signals``) with the parameter vector p: ``step``
+    integrates like ``Simulator.step`` and switches the brake; ``locks`` (one bool per
+    sample returned, and the initial one) and ``events`` record it."""
 
     def __init__(self, sim, p: np.ndarray):
         system = sim.system
         self.sim, self.i = sim, system.brake_drive
+        self.scale = sim.scale
+        self.outputs = sim.series if hasattr(sim, "series") else sim.outputs   # Plant, Simulator
         self.name = system.actuator_names[self.i]
         names = system.parameter_names
         at = lambda k: names.index(f"{self.name}.{k}")
@@ -71,13 +82,17 @@ class BrakeRun:
                                  else f"{system.model.coordinate_names[system.model.mechanism.slew.coordinate]}_dot")
 
     # -- the brake's signals and its switching rule ------------------------------------
-    def signals(self, t: np.ndarray, Xs: np.ndarray, locked: bool) -> dict | None:
-        """x_v, ψ̇, λ*, g (N,) and the impulse (N, n_z) at the scaled states Xs (N, n_z),
-        or None where they cannot be evaluated (the run's outcome then decides)."""
+    def signals(self, t: np.ndarray, Xs: np.ndarray, locked: bool,
+                U: np.ndarray | None = None) -> dict | None:
+        """x_v, ψ̇, λ*, g (N,) and the impulse (N, n_z) at the scaled states Xs (N, n_z)
+        with the inputs U (N, m) V (default: the Simulator's at t), or None where they
+        cannot be evaluated (the run's outcome then decides)."""
         t = np.atleast_1d(np.asarray(t, float))
         try:
-            U = np.column_stack([inp.evaluate(t) for inp in self.sim.inputs])
-            s = self.sim.outputs(t, np.atleast_2d(Xs) * self.sim.scale, U, self.p[locked])
+            if U is None:
+                U = np.column_stack([inp.evaluate(t) for inp in self.sim.inputs])
+            s = self.outputs(t, np.atleast_2d(Xs) * self.scale, np.atleast_2d(U),
+                             self.p[locked])
         except (ExpressionError, InputError, SimulationError, ValueError):
             return None
         i = self.i
@@ -86,7 +101,7 @@ class BrakeRun:
                 "impulse": np.atleast_2d(s["brake_impulse"])}
 
     def switch(self, sig: dict, k: int, locked: bool, reference: float, t: float,
-               xs: np.ndarray) -> str | None:
+               xs: np.ndarray, u: np.ndarray | None = None) -> str | None:
         """Why the brake switches at sample k (time t, scaled state xs) of ``sig`` from
         ``locked`` (None: it does not); reference: ψ̇ at the previous sample (a sign
         change engages)."""
@@ -100,7 +115,7 @@ class BrakeRun:
                         f"rated {self.holding / 1e3:.5g} kN m")
             return None
         if inside and (abs(w) <= self.engage_speed or w * reference < 0):
-            held = self.signals(t, self._impulse(xs, sig, k), True)
+            held = self.signals(t, self._impulse(xs, sig, k), True, u)
             if held is not None and abs(held["needed"][0]) <= ENGAGE_MARGIN * self.holding:
                 return "engaged: the swing came to rest with the command inside the threshold"
         return None
@@ -117,7 +132,7 @@ class BrakeRun:
             if sig is not None:
                 why = self.switch(sig, 0, self.locked, sig["speed"][0], t0, x0)
                 if why:
-                    x0 = self._apply(t0, x0, sig, 0, why)
+                    x0 = self.apply(t0, x0, sig, 0, why)
                     self.locks[0] = self.locked
         ts = np.asarray(seg[1:], float)
         try:
@@ -134,7 +149,7 @@ class BrakeRun:
                 self.locks += [self.locked] * hit
                 a, xa = (float(piece[hit - 1]), X[hit - 1]) if hit else (t0, x0)
                 tau, xb, sig, why = self._locate(a, xa, float(piece[hit]), X[hit], integrate)
-                xb = self._apply(tau, xb, sig, 0, why)
+                xb = self.apply(tau, xb, sig, 0, why)
                 if piece[hit] - tau <= EVENT_TOLERANCE * 1e-3:
                     out.append(xb)
                     self.locks.append(self.locked)
@@ -175,7 +190,7 @@ class BrakeRun:
                 ref = sm["speed"][0] if sm is not None else ref
         return b, xb, sig, why
 
-    def _apply(self, t: float, xs: np.ndarray, sig: dict, k: int, why: str) -> np.ndarray:
+    def apply(self, t: float, xs: np.ndarray, sig: dict, k: int, why: str) -> np.ndarray:
         """Switch the brake at t (the scaled state xs): engaging, the lock's impulse."""
         xs = self._impulse(xs, sig, k) if not self.locked else np.array(xs, float)
         self.locked = not self.locked
@@ -185,13 +200,32 @@ class BrakeRun:
 
     def _impulse(self, xs: np.ndarray, sig: dict, k: int) -> np.ndarray:
         """The scaled state after the lock's impulse: ψ̇ to zero, as momentum requires."""
-        z = np.array(xs, float) * self.sim.scale
+        z = np.array(xs, float) * self.scale
         z = z - sig["speed"][k] / sig["gain"][k] * sig["impulse"][k]
         z[self.v_row] = 0.0
-        return z / self.sim.scale
+        return z / self.scale
 
-    def states(self, x_v: np.ndarray) -> np.ndarray:
-        """The brake's state code (N,) per sample (BRAKE_STATES), from the locks and the
-        swing's spool x_v (N,)."""
-        locks = np.asarray(self.locks[:len(x_v)], bool)
+    def states(self, x_v: np.ndarray, locks=None) -> np.ndarray:
+        """The brake's state code (N,) per sample (BRAKE_STATES), from the locks (default
+        the run's, per sample) and the swing's spool x_v (N,)."""
+        locks = np.asarray(self.locks[:len(x_v)] if locks is None else locks, bool)
         return np.where(locks, 1, np.where(np.abs(x_v) > self.release, 0, 2))
+
+    def series(self, outputs, t, Z, U, locks=None) -> dict[str, np.ndarray]:
+        """outputs(t, Z, U, p) (``Simulator.outputs``, ``Plant.series``) evaluated on each
+        stretch of samples with the brake's state there (locks: per sample, default the
+        run's)."""
+        locks = np.asarray(self.locks[:len(t)] if locks is None else locks, bool)
+        edges = np.flatnonzero(np.diff(locks)) + 1
+        parts = [outputs(t[a:b], Z[a:b], U[a:b], self.p[bool(locks[a])])
+                 for a, b in zip(np.r_[0, edges], np.r_[edges, len(t)])]
+        return {k: np.vstack([x[k] for x in parts]) for k in parts[0]}
+
+    def result(self, series: dict, t: np.ndarray, locks=None) -> dict:
+        """The ``SimulationResult.brake`` of the run up to t[-1] from its ``series``."""
+        return {"state": self.states(series["x_v"][:, self.i], locks),
+                "torque": np.ravel(series["brake_torque"]),
+                "needed": np.ravel(series["brake_needed"]),
+                "events": tuple((e.t, e.state, e.why) for e in self.events
+                                if e.t <= t[-1] + 1e-12),
+                "drive": self.name, "states": BRAKE_STATES}

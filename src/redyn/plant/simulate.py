@@ -21,7 +21,7 @@ import numpy as np
 from redyn.errors import ExpressionError, InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.plant import reuse
-from redyn.plant.brake_events import BRAKE_STATES, BrakeRun
+from redyn.plant.brake_events import BrakeRun, switched
 from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.initial_state import initial_state
 from redyn.plant.inputs import Input, as_input, evaluate_until
@@ -133,7 +133,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     start = time.perf_counter()
     deadline = None if wall_limit is None else start + wall_limit
     status, message, notes = "ok", "", []
-    brake = BrakeRun(simulator, p) if system.brake_drive is not None else None
+    brake = BrakeRun(simulator, p) if switched(system, parameters) else None
 
     def integrate(x0s, pv, t0, grid):
         return simulator.step(x0s, pv, t0, grid, notes, deadline=deadline, **tolerances)
@@ -203,7 +203,8 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats,
         status = "failed"
         message = f"the run stops at t = {t[-1]:.6g} s: {reason}" + (
             f" (then {message})" if message else "")
-    outputs = sim.outputs if brake is None else _by_lock(sim, brake, p)
+    outputs = sim.outputs if brake is None else (
+        lambda *args: brake.series(sim.outputs, *args[:3]))
     try:
         series = outputs(t, Z, U, p)
     except SimulationError as exc:
@@ -213,15 +214,7 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats,
         t, Z, U = t[:k], Z[:k], U[:k]
         status, message = "failed", "; ".join(x for x in (message, str(exc)) if x)
         series = outputs(t, Z, U, p)
-    brake_series = {}
-    if brake is not None:
-        i = system.brake_drive
-        brake_series = {"state": brake.states(series["x_v"][:, i]),
-                        "torque": np.ravel(series["brake_torque"]),
-                        "needed": np.ravel(series["brake_needed"]),
-                        "events": tuple((e.t, e.state, e.why) for e in brake.events
-                                        if e.t <= t[-1]),
-                        "drive": system.actuator_names[i], "states": BRAKE_STATES}
+    brake_series = {} if brake is None else brake.result(series, t)
     result = SimulationResult(t=t, u=U, z=Z, **{k: series[k] for k in DERIVED_SERIES},
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
@@ -235,13 +228,3 @@ def _result(system, sim: Simulator, t, Z, p, status, message, stats,
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))
 
-
-def _by_lock(sim: Simulator, brake: BrakeRun, p):
-    """outputs(t, Z, U, p) evaluating each stretch of samples with the brake's state."""
-    def outputs(t, Z, U, _p):
-        locks = np.asarray(brake.locks[:len(t)], bool)
-        edges = np.flatnonzero(np.diff(locks)) + 1
-        parts = [sim.outputs(t[a:b], Z[a:b], U[a:b], brake.p[bool(locks[a])])
-                 for a, b in zip(np.r_[0, edges], np.r_[edges, len(t)])]
-        return {k: np.vstack([x[k] for x in parts]) for k in parts[0]}
-    return outputs

@@ -143,7 +143,11 @@ _SWING_TEXT = {
     "displacement": "motor displacement D per motor revolution",
     "gear_ratio": "gear ratio i, motor revolutions per carriage revolution",
     "efficiency": "mechanical efficiency eta of motor and gear",
-    "brake_torque": "holding brake: friction torque T_b, applied with the spool centred",
+    "brake_torque": "holding brake: rated holding torque T_b (sliding torque when applied)",
+    "brake_release": "holding brake: release threshold x_r, fraction of the spool travel",
+    "brake_engage_speed": "holding brake: slew speed below which it engages (simulate)",
+    "brake_locked": "holding brake state: 0 released/sliding, 1 engaged (swing locked); "
+                    "the FMU does not switch it, a master may",
     "relief_setting": "crossport relief valves: cracking pressure difference p_r",
 }
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
