@@ -222,3 +222,18 @@ def test_closed_loop_switches_the_brake(model):
     assert np.all(r.q[on, 0] == r.q[on, 0][0]) and np.all(r.qdot[on, 0] == 0)
     assert np.abs(r.brake["torque"][on]).max() > 0
     assert r.q[-1, 0] > r.q[on, 0][0] + 1e-3                      # released, it follows
+
+
+def test_python_controller_loop_switches_the_brake(model):
+    """A Python controller (closed_loop._python_loop, brake_loop.held_switch): the swing's
+    command 0 holds it engaged from the start, exactly, while the boom moves; a command of
+    3 V from 0.2 s releases it at the first control sample after."""
+    def law(t, y):
+        return np.array([3.0 if t >= 0.2 else 0.0, 5.0, 0.0, 0.0])
+    r = redyn.simulate(model, controller=law, duration=0.4, control_period=1e-3,
+                       output_period=1e-3)
+    ev = r.brake["events"]
+    assert [(round(t, 9), s) for t, s, _ in ev] == [(0.0, "engaged"), (0.201, "released")]
+    on = r.t <= 0.2
+    assert np.all(r.q[on, 0] == r.q[0, 0]) and np.ptp(r.q[on, 1]) > 1e-4
+    assert r.q[-1, 0] != r.q[0, 0]

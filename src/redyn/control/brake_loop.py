@@ -82,3 +82,26 @@ def _first_switch(brake: BrakeRun, x, X, U, k: int, T: float) -> int | None:
                         U[j][None, :]):
             return j
     return None
+
+
+def held_switch(brake: BrakeRun, stepper, t: float, u) -> None:
+    """A Python controller's loop (``closed_loop._python_loop``), at the end t (s) of a
+    period with the input u (m,) V held over it (at the start: zeros): the brake's rule
+    on the stepper's state; a switch sets the brake's state in the stepper's p, applies
+    the lock's impulse to its state and restarts it there."""
+    u = np.asarray(u, float)[None, :]
+    xs = stepper.x.copy()
+    sig = brake.signals(t, xs, brake.locked, u)
+    ref = getattr(brake, "last_speed", None)
+    brake.locks.append(brake.locked)
+    if sig is None:
+        return
+    brake.last_speed = sig["speed"][0]
+    why = brake.switch(sig, 0, brake.locked, sig["speed"][0] if ref is None else ref, t,
+                       xs, u)
+    if why:
+        x = brake.apply(t, xs, sig, 0, why)
+        brake.locks[-1] = brake.locked
+        stepper.p[brake.k_lock] = float(brake.locked)
+        stepper.x[:] = x
+        stepper.begin(t, x)

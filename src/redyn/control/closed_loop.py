@@ -29,7 +29,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
-from redyn.control.brake_loop import run_braked
+from redyn.control.brake_loop import held_switch, run_braked
 from redyn.control.circuit import valve_numbers
 from redyn.control.controllers import CONTROLLERS, MEASURED, REFERENCE
 from redyn.control.feedforward import feedforward
@@ -256,9 +256,10 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         message = "" if status == "ok" else (
             f"{status} at t = {len(X) * T:.6g} s (period {len(X)} from 0)")
     else:
-        prepared, brake = time.perf_counter(), None
+        prepared = time.perf_counter()
+        brake = BrakeRun(plant, p) if switched(system, parameters) else None
         status, X, U, stats, message = _python_loop(loop, plant.sampled_loop(), ctrl, x0, p, R,
-                                                    noise_std, quant, T, N, rtol, atol)
+                                                    noise_std, quant, T, N, rtol, atol, brake)
     wall = time.perf_counter() - prepared
     k_done = len(X)
     Z = np.vstack([z0, X * plant.scale])
@@ -290,9 +291,10 @@ def check_periods(T: float, duration: float) -> None:
 
 
 def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quant, T, N,
-                 rtol, atol):
+                 rtol, atol, brake=None):
     """The sampled loop with a Python controller: per period one lean compiled call for
-    the measured signals and one of the carried compiled BDF."""
+    the measured signals and one of the carried compiled BDF (and the swing brake's rule,
+    ``brake_loop.held_switch``)."""
     m, n_p = loop.m, len(p)
     stepper = sampled.stepper(rtol, atol, MAX_STEPS)
     stepper.p[:n_p] = p
@@ -306,6 +308,8 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
     shape, f64, isfinite, u_held = (m,), np.float64, math.isfinite, stepper.p[n_p:]
     stepper.x[:] = x0
     code = stepper.begin(0.0, x0)
+    if brake is not None and not code:
+        held_switch(brake, stepper, 0.0, np.zeros(m))
     if code:
         return _failed(X, U, 0, stepper, f"the integrator could not start "
                        f"({STATUS.get(code, code)})")
@@ -346,6 +350,8 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
         if code:
             return _failed(X, U, k, stepper, f"the integrator failed ({STATUS.get(code, code)}) "
                            f"in the period from t = {t:.6g} s", held=1)
+        if brake is not None:
+            held_switch(brake, stepper, (k + 1) * T, u)
         X[k] = stepper.x
     return "ok", X, U, stepper.info(), ""
 
