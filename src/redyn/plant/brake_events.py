@@ -32,7 +32,7 @@ BRAKE_STATES = ("released", "engaged", "slipping")
 EVENT_TOLERANCE = 1e-7
 #: The most output samples integrated in one call with a brake (a switch integrates the
 #: rest of the call again).
-PIECE = 25
+PIECE = 100
 #: The share of the rated torque T_b under which the brake engages (it slips above T_b).
 ENGAGE_MARGIN = 0.995
 
@@ -85,12 +85,14 @@ class BrakeRun:
     def signals(self, t: np.ndarray, Xs: np.ndarray, locked: bool,
                 U: np.ndarray | None = None) -> dict | None:
         """x_v, ψ̇, λ*, g (N,) and the impulse (N, n_z) at the scaled states Xs (N, n_z)
-        with the inputs U (N, m) V (default: the Simulator's at t), or None where they
-        cannot be evaluated (the run's outcome then decides)."""
+        with the inputs U (N, m) V (default: the Simulator's swing input at t, the others
+        0: the accelerations, hence these, do not depend on the other valves' inputs), or
+        None where they cannot be evaluated (the run's outcome then decides)."""
         t = np.atleast_1d(np.asarray(t, float))
         try:
-            if U is None:
-                U = np.column_stack([inp.evaluate(t) for inp in self.sim.inputs])
+            if U is None:        # (the signals depend on the swing's input alone)
+                U = np.zeros((len(t), self.sim.system.n_act))
+                U[:, self.i] = self.sim.inputs[self.i].evaluate(t)
             s = self.outputs(t, np.atleast_2d(Xs) * self.scale, np.atleast_2d(U),
                              self.p[locked])
         except (ExpressionError, InputError, SimulationError, ValueError):
