@@ -66,9 +66,10 @@ def _signals(model, h, duration, steps=False):
     return signals(t, {f"u_{a}": row for a, row in zip(model.actuator_names, u)})
 
 
-def _held_run(model, h, **kw):
+def _held_run(model, h, parameters=None, **kw):
     return redyn.simulate(model, inputs=held(model, h, INPUTS), rtol=RTOL, output_period=h,
-                          duration=DURATION, **kw)
+                          duration=DURATION, parameters={**SLIDING, **(parameters or {})},
+                          **kw)
 
 
 def _cs(path, model, start=None):

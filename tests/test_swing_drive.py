@@ -123,6 +123,7 @@ def test_cli_simulate_runs_the_cycle(tmp_path, cycle):
     done = run_cli("simulate", "slewing_excavator", "--out", "out", cwd=tmp_path)
     assert done.returncode == 0, done.stderr
     assert "swing" in done.stdout and " rad," in done.stdout
+    assert "swing brake: engaged at 0 s, released at 3 s, engaged at 6.6" in done.stdout
     header = (tmp_path / "out" / "simulation.csv").read_text().splitlines()[1]
     assert "d_swing [rad]" in header and "q_psi [rad]" in header
 

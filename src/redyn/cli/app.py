@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from redyn.cli.common import Progress, check_free
+from redyn.cli.common import Progress, brake_line, check_free
 from redyn.errors import RedynError, RedynWarning, SimulationError
 from redyn.io.files import output_folder
 from redyn.plant.simulate import DEFAULT_RTOL
@@ -113,6 +113,8 @@ def cmd_simulate(args) -> int:
               f"{result.unit('d', a)}, "
               f"p_cap {result.p_cap[:, i].min() / 1e6:.2f}..{result.p_cap[:, i].max() / 1e6:.2f} MPa, "
               f"p_rod {result.p_rod[:, i].min() / 1e6:.2f}..{result.p_rod[:, i].max() / 1e6:.2f} MPa")
+    if brake_line(result):
+        print(brake_line(result))
     return 0
 
 

@@ -33,3 +33,13 @@ def check_free(paths, force: bool) -> None:
     for folder in dict.fromkeys(Path(p).parent for p in paths):
         output_folder(folder)
     refuse_existing(paths, force)
+
+
+def brake_line(result) -> str | None:
+    """The swing brake's switches of a run, one line ("  swing brake: engaged at 0 s,
+    released at 3 s, ..."), or None without a switched brake."""
+    b = result.brake
+    if not b:
+        return None
+    events = ", ".join(f"{state} at {t:.4g} s" for t, state, _ in b["events"]) or "no switch"
+    return f"  {b['drive']} brake: {events}"

@@ -16,7 +16,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from redyn.cli.common import check_free
+from redyn.cli.common import brake_line, check_free
 from redyn.errors import RedynError
 
 
@@ -180,6 +180,8 @@ def cmd_simulate_closed_loop(args) -> int:
         unit, k = ("mrad", 1e3) if a in rotary else ("mm", 1e3)
         print(f"  {a:12s} tracking error max {e['max'] * k:.3f} {unit}, RMS "
               f"{e['rms'] * k:.3f} {unit}")
+    if brake_line(r):
+        print(brake_line(r))
     return 0
 
 
