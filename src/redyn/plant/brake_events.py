@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import casadi as ca
 import numpy as np
 
 from redyn.errors import ExpressionError, InputError, SimulationError
@@ -66,6 +67,7 @@ class BrakeRun:
         self.sim, self.i = sim, system.brake_drive
         self.scale = sim.scale
         self.outputs = sim.series if hasattr(sim, "series") else sim.outputs   # Plant, Simulator
+        self._native = _signal_function(getattr(sim, "plant", sim))
         self.name = system.actuator_names[self.i]
         names = system.parameter_names
         at = lambda k: names.index(f"{self.name}.{k}")
@@ -93,9 +95,14 @@ class BrakeRun:
             if U is None:        # (the signals depend on the swing's input alone)
                 U = np.zeros((len(t), self.sim.system.n_act))
                 U[:, self.i] = self.sim.inputs[self.i].evaluate(t)
-            s = self.outputs(t, np.atleast_2d(Xs) * self.scale, np.atleast_2d(U),
-                             self.p[locked])
-        except (ExpressionError, InputError, SimulationError, ValueError):
+            Z, U = np.atleast_2d(Xs) * self.scale, np.atleast_2d(U)
+            if self._native is not None:
+                P = np.broadcast_to(self.p[locked], (len(t), len(self.p[locked])))
+                y = self._native.batch(t[:, None], Z, U, P)
+                return {"x_v": y[:, 0], "speed": y[:, 1], "needed": y[:, 2],
+                        "gain": y[:, 3], "impulse": y[:, 4:]}
+            s = self.outputs(t, Z, U, self.p[locked])
+        except (ExpressionError, InputError, SimulationError, ValueError, RuntimeError):
             return None
         i = self.i
         return {"x_v": s["x_v"][:, i], "speed": s["ddot"][:, i],
@@ -231,3 +238,20 @@ class BrakeRun:
                 "events": tuple((e.t, e.state, e.why) for e in self.events
                                 if e.t <= t[-1] + 1e-12),
                 "drive": self.name, "states": BRAKE_STATES}
+
+
+def _signal_function(plant):
+    """x_v, ψ̇, λ*, g and the impulse of the brake's drive, (t, z, u, p) -> (4 + n_z,),
+    compiled (``Plant.native_function``), or None without a compiler (then the plant's
+    outputs serve)."""
+    s = plant.system
+    if not plant.native:
+        return None
+    i, out = s.brake_drive, s.outputs
+    f = ca.Function("redyn_brake_signals", [s.t, s.z, s.u, s.p], [ca.vertcat(
+        out["x_v"][i], out["ddot"][i], out["brake_needed"], out["brake_gain"],
+        out["brake_impulse"])])
+    try:
+        return plant.native_function(f)
+    except RuntimeError:          # the compiler failed (it warned)
+        return None
