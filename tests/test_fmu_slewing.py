@@ -203,6 +203,20 @@ def test_swing_parameters_change_the_run_as_in_simulate(slew):
     assert moved > 1e-3
 
 
+def test_the_brake_state_is_a_tunable_parameter(slew):
+    """The FMU does not switch the swing brake (plant/brake_events.py; docs/fmu.md): its
+    state swing.brake_locked is a tunable parameter; set to 1 the swing stays locked while
+    commanded, as ``simulate`` with the same state fixed (the motor's pressures building up
+    against the lock)."""
+    model, b, _ = slew
+    locked = {"swing.brake_locked": 1.0}
+    ref = _held_run(model, H_CS, parameters=locked)
+    err = errors(_cs(b.path, model, locked), ref, model)
+    i = model.actuator_names.index("swing")
+    assert np.all(ref.d[:, i] == ref.d[0, i]) and np.ptp(ref.p_cap[:, i]) > 1e6
+    assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err
+
+
 def test_swing_line_volumes_must_be_positive_by_name():
     """A swing motor's line volume of zero is refused as such (was: "the cylinder comes
     within 0 mm of its retracted end"), and declared > 0 in the FMU."""
