@@ -183,21 +183,44 @@ class BrakeRun:
         return None, None
 
     def _locate(self, a, xa, b, xb, integrate):
-        """(τ, scaled state at τ, its signals, why): the switch between a (none) and b."""
-        ref = self.signals(a, xa, self.locked)["speed"][0]
+        """(τ, scaled state at τ, its signals, why): the switch between a (none) and b,
+        by the Illinois variant of regula falsi on ``_margin`` with the switching rule
+        deciding each side (a bisection where a step did not halve the bracket)."""
+        sa = self.signals(a, xa, self.locked)
+        ref = sa["speed"][0]
+        direction = 1.0 if ref >= 0 else -1.0
         sig = self.signals(b, xb, self.locked)
         why = self.switch(sig, 0, self.locked, ref, b, xb)
+        fa, fb = min(self._margin(sa, direction), -1e-12), max(self._margin(sig, direction), 1e-12)
+        side, halve = 0, False
         while b - a > EVENT_TOLERANCE:
-            mid = 0.5 * (a + b)
-            xm = np.atleast_2d(integrate(xa, self.p[self.locked], a, np.array([mid - a])))[-1]
-            sm = self.signals(mid, xm, self.locked)
-            wm = self.switch(sm, 0, self.locked, ref, mid, xm) if sm is not None else None
+            width, mid = b - a, 0.5 * (a + b)
+            trial = mid if halve or not np.isfinite(fa / (fa - fb)) else a + width * fa / (fa - fb)
+            trial = min(max(trial, a + 0.1 * EVENT_TOLERANCE), b - 0.1 * EVENT_TOLERANCE)
+            xm = np.atleast_2d(integrate(xa, self.p[self.locked], a, np.array([trial - a])))[-1]
+            sm = self.signals(trial, xm, self.locked)
+            wm = self.switch(sm, 0, self.locked, ref, trial, xm) if sm is not None else None
+            fm = self._margin(sm, direction) if sm is not None else 0.0
             if wm:
-                b, xb, sig, why = mid, xm, sm, wm
+                b, xb, sig, why, fb = trial, xm, sm, wm, max(fm, 1e-12)
+                fa, side = (fa / 2 if side == 1 else fa), 1
             else:
-                a, xa = mid, xm
+                a, xa, fa = trial, xm, min(fm, -1e-12)
+                fb, side = (fb / 2 if side == -1 else fb), -1
                 ref = sm["speed"][0] if sm is not None else ref
+            halve = b - a > 0.5 * width
         return b, xb, sig, why
+
+    def _margin(self, sig: dict, direction: float) -> float:
+        """The brake's distance to its switch at a point of a bracket (``_locate``): < 0
+        before, ≥ 0 after, continuous where the signals are; direction: the sign of ψ̇ at
+        the bracket's start (engaging, ψ̇ comes down to ω_e or through zero)."""
+        x_v, w, need = abs(sig["x_v"][0]), sig["speed"][0], abs(sig["needed"][0])
+        if self.locked:
+            return max((x_v - self.release) / self.release,
+                       (need - self.holding) / max(self.holding, 1.0))
+        return min((self.release - x_v) / self.release,
+                   (self.engage_speed - w * direction) / self.engage_speed)
 
     def apply(self, t: float, xs: np.ndarray, sig: dict, k: int, why: str) -> np.ndarray:
         """Switch the brake at t (the scaled state xs): engaging, the lock's impulse."""
