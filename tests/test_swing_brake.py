@@ -237,3 +237,27 @@ def test_python_controller_loop_switches_the_brake(model):
     on = r.t <= 0.2
     assert np.all(r.q[on, 0] == r.q[0, 0]) and np.ptp(r.q[on, 1]) > 1e-4
     assert r.q[-1, 0] != r.q[0, 0]
+
+
+def test_locked_power_balance(model, held):
+    """While engaged, the brake does no work: the front's kinetic energy changes by the
+    work of the drives and gravity, ΔT = ∫ q̇ᵀ (Jᵀ f − G) dt (the power identity
+    q̇ᵀ(Ṁ/2 − C) q̇ = 0), with f the drives' torques and forces with or without the
+    brake's reaction alike (ψ̇ = 0), from the model's M, G and J."""
+    r = held
+    T, P, P_free = [], [], []
+    for k in range(len(r.t)):
+        q, qd = r.q[k], r.qdot[k]
+        M, _, G = model.joint_space(q, qd)
+        J = model.kinematics(q)[1]
+        T.append(0.5 * qd @ M @ qd)
+        P.append(qd @ (J.T @ r.force[k] - G))
+        free = r.force[k].copy()
+        free[0] -= r.brake["torque"][k]
+        P_free.append(qd @ (J.T @ free - G))
+    T, P = np.array(T), np.array(P)
+    assert np.array_equal(P, np.array(P_free))
+    dt = np.diff(r.t)
+    work = np.concatenate([[0.0], np.cumsum(0.5 * (P[1:] + P[:-1]) * dt)])
+    scale = np.cumsum(np.r_[0.0, 0.5 * np.abs(P[1:] + P[:-1]) * dt])[-1]
+    assert np.abs(T - T[0] - work).max() < 2e-3 * scale and T.max() > 0
