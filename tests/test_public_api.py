@@ -141,7 +141,7 @@ SIGNATURES = {
         "t, u, z, d, ddot, dddot, p_cap, p_rod, q_a, q_b, force, pressure_force, friction, "
         "end_stop, x_v, q, qdot, qddot, actuators, coordinates, state_names, status='ok', "
         "message='', stats=<factory>, warnings=(), supply=<factory>, coordinate_units=(), "
-        "rotary=()",
+        "rotary=(), brake=<factory>",
     "SimulationResult.columns": "",
     "SimulationResult.unit": "key, actuator",
     "SimulationResult.series": "",
