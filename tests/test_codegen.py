@@ -240,7 +240,9 @@ def test_step_integrates_like_simulate(exported):
                 for a in model.actuator_names}
         if any(abs(v) > 0 for v in held.values()):
             break
-    ref = simulate(model, inputs=held, duration=2.0)
+    # (a swing brake's state fixed at 0, as the exported model has it: it does not switch)
+    fixed = {k: 0.0 for k in system.parameter_names if k.endswith(".brake_locked")}
+    ref = simulate(model, inputs=held, duration=2.0, parameters=fixed)
     u = np.array([held[a] for a in model.actuator_names])
     p = system.parameter_vector()
     z = ref.z[0].copy()
