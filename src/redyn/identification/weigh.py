@@ -22,6 +22,12 @@ m, m c_x, m c_y, I_O (linear), the com reported where its standard error is belo
 ``COM_DETERMINED`` (m). A tare record (the machine empty, the same kind of motion) fits
 corrections of the empty machine's base parameters (prior ±10 %) and its friction first;
 the payload is then weighed against the corrected machine, the tare's uncertainty added.
+
+A slewing machine (docs/inertial.md): π has ten entries per body and the payload's are
+φ(c) = [1, c, |c|² 1 − c cᵀ] at its com c (3,); the swing drive's equation is its torque
+η a (p_A − p_B), used only while its holding brake is released (the brake's torque does
+not show in the pressures) and outside its own transients; ``com=True`` fits m and m δc
+in the plane by Gauss–Newton about the file's com.
 """
 
 from __future__ import annotations
@@ -30,13 +36,15 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
 
 from redyn.errors import InputError, MeasurementError
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement, read_measurement
-from redyn.mechanics.inertial import PAYLOAD, inertial_parameters, planar_only
+from redyn.mechanics.inertial import PAYLOAD, inertial_parameters
+from redyn.mechanics.inertial_spatial import STANDARD as STANDARD_3D
 from redyn.mechanics.model import Model
+from redyn.identification.weigh_record import Record, friction_columns
+from redyn.identification.weigh_record import record as filtered_record
 from redyn.plant.system import SystemOptions
 
 DEFAULT_WINDOW = 0.3          # s, the Savitzky–Golay window
@@ -45,7 +53,7 @@ FRICTION_PRIOR = 0.5          # relative standard deviation of the file's fricti
 TARE_PRIOR = 0.1              # relative standard deviation of the empty machine's β
 COM_DETERMINED = 0.05         # m: a com standard error below this is reported
 RUNNING_WINDOW = 1.0          # s, the windows of the running estimate
-TRANSIENT = 4.0               # × the median force rate: a transient, left out
+GAUSS_NEWTON = 12            # iterations of a slewing machine's payload com
 METHOD_WINDOWS = (0.7, 1.4)    # the filter windows (× window) of the method's error
 LAG_WINDOWS = 4               # the Newey–West bandwidth, in filter windows
 
@@ -102,92 +110,9 @@ class WeighResult:
         return "\n".join(out)
 
 
-@dataclass(frozen=True)
-class _Record:
-    """The filtered samples of one record: Y_d (N, m, n_π), pressure force (N, m),
-    ḋ (N, m), sample times (N,); velocity_noise (m,) m/s: the filtered ḋ's noise (from
-    the positions' scatter about their smoothed values)."""
-
-    t: np.ndarray
-    Y: np.ndarray
-    force: np.ndarray
-    ddot: np.ndarray
-    total: int
-    velocity_noise: np.ndarray
-
-
-def _record(model: Model, m: Measurement, window: float, margin: float) -> _Record:
-    if m.p_cap is None:
-        raise MeasurementError(f"weighing needs the chamber pressures (p_cap_*, p_rod_* "
-                               f"columns); {m.source or 'the record'} has none")
-    if tuple(m.actuators) != tuple(model.actuator_names):
-        raise MeasurementError(f"the record's cylinders {list(m.actuators)} are not the "
-                               f"model's {model.actuator_names}")
-    if not model.fully_actuated:
-        raise InputError(f"weighing needs a fully actuated machine; '{model.name}' is not")
-    t = m.t
-    h = float(np.median(np.diff(t)))
-    if np.max(np.abs(np.diff(t) - h)) > 1e-6 * max(h, 1e-9) + 1e-9:
-        raise MeasurementError(f"weighing needs uniformly sampled records; "
-                               f"{m.source or 'the record'} is not")
-    k = max(5, int(round(window / h)) | 1)           # odd, at least 5 samples
-    if len(t) < 3 * k:
-        raise MeasurementError(f"{m.source or 'the record'} holds {len(t)} samples; "
-                               f"weighing with a {window:g} s window needs at least {3 * k}")
-    mech = model.mechanism
-    d = savgol_filter(m.d, k, 3, axis=0)
-    dd = savgol_filter(m.d, k, 3, deriv=1, delta=h, axis=0)
-    ddd = savgol_filter(m.d, k, 3, deriv=2, delta=h, axis=0)
-    A1 = np.array([a.hydraulics.area_cap for a in mech.actuators.values()])
-    A2 = np.array([a.hydraulics.area_rod for a in mech.actuators.values()])
-    force = savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, axis=0)
-    # White position noise σ leaves d − d_smooth with variance σ² (1 − c0) (a projection
-    # with central weight c0) and ḋ with σ |c_1|, c_1 the derivative's weights.
-    c0 = savgol_coeffs(k, 3)[k // 2]
-    sigma_d = np.sqrt(np.mean((m.d - d)[k:-k] ** 2, axis=0) / (1 - c0))
-    sigma_v = sigma_d * np.linalg.norm(savgol_coeffs(k, 3, deriv=1, delta=h))
-    lo = np.array([a.s_min for a in mech.actuators.values()])
-    hi = lo + np.array([a.stroke for a in mech.actuators.values()])
-    keep = np.all((d > lo + margin) & (d < hi - margin), axis=1)
-    # Transients (valve steps, the oil column ringing) that the filter cannot follow:
-    # a force rate beyond TRANSIENT × its median on any cylinder, widened by a window.
-    rate = np.abs(savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, deriv=1, delta=h, axis=0))
-    fast = np.any(rate > TRANSIENT * np.median(rate, axis=0), axis=1)
-    fast = np.convolve(fast.astype(float), np.ones(k), mode="same") > 0
-    keep &= ~fast
-    keep[: k // 2] = keep[len(t) - k // 2:] = False
-    idx = np.flatnonzero(keep)
-    if len(idx) < 2 * k:
-        raise MeasurementError(f"{m.source or 'the record'}: only {len(idx)} samples lie "
-                               f"{margin * 1e3:g} mm or more from the end stops")
-    Q, QD = zip(*(model.from_actuator(d[i], dd[i]) for i in idx))
-    Q, QD = np.array(Q), np.array(QD)
-    QDD = np.empty_like(Q)
-    for j, i in enumerate(idx):
-        _, J, H = model.kinematics(Q[j])
-        QDD[j] = np.linalg.solve(J, ddd[i] - np.einsum("kab,a,b->k", H, QD[j], QD[j]))
-    Yq = model._regressor.batch(Q, QD, QDD)                        # (N, n, n_π)
-    Js = np.array([model.kinematics(q)[1] for q in Q])            # (N, m, n)
-    Yd = np.linalg.solve(np.transpose(Js, (0, 2, 1)), Yq)         # J⁻ᵀ Y
-    return _Record(t[idx], Yd, force[idx], dd[idx], len(t), sigma_v)
-
-
-def _friction_columns(rec: _Record, eps: float) -> np.ndarray:
-    """(N, m, 2m): per cylinder its tanh(ḋ/ε') and ḋ in its own row. ε' = √(ε² +
-    (1.25 σ_v)²): the smoothed sign's expectation over the filtered velocity's noise σ_v
-    (E sign(v + n) = erf(v / √2σ_v) ≈ tanh(v / 1.25σ_v)), so that the noise at rest
-    does not draw random Coulomb forces (which would bias the fit)."""
-    N, m = rec.ddot.shape
-    X = np.zeros((N, m, 2 * m))
-    for i in range(m):
-        scale = np.hypot(eps, 1.2533 * rec.velocity_noise[i])
-        X[:, i, 2 * i] = np.tanh(rec.ddot[:, i] / scale)
-        X[:, i, 2 * i + 1] = rec.ddot[:, i]
-    return X
-
-
-def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True):
-    """Weighted least squares of b (N, m) ≈ A (N, m, p) θ with priors (NaN std: none):
+def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True, rows=None):
+    """Weighted least squares of b (N, m) ≈ A (N, m, p) θ with priors (NaN std: none),
+    on the equations ``rows`` (N, m) bool (default all):
     per cylinder weighted by 1 / its residuals' robust scale (MAD), each sample by
     Tukey's bisquare of its residual (c = 4.685 scales: transients the filter cannot
     follow weigh nothing), iterated. Returns (θ, covariance (p, p) Newey–West,
@@ -197,17 +122,19 @@ def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True):
     has = np.isfinite(prior_std)
     P = np.diag(np.where(has, 1.0 / np.where(has, prior_std, 1.0) ** 2, 0.0))
     mean = np.where(np.isfinite(prior_mean), prior_mean, 0.0)
-    W = np.ones((N, m))
+    used = np.ones((N, m), bool) if rows is None else np.asarray(rows, bool)
+    W = used.astype(float)
     floor = 1e-9 * max(1.0, float(np.max(np.abs(b))))
     for it in range(8 if robust else 2):
         Aw = A * W[:, :, None]
         H = np.einsum("kip,kiq->pq", Aw, Aw) + P
         theta = np.linalg.solve(H, np.einsum("kip,ki->p", Aw, b * W) + P @ mean)
         r = b - np.einsum("kip,p->ki", A, theta)
-        scale = np.maximum(1.4826 * np.median(np.abs(r - np.median(r, axis=0)), axis=0), floor)
+        scale = np.array([_mad(r[used[:, i], i]) for i in range(m)])
+        scale = np.maximum(scale, floor)
         u = r / (4.685 * scale)
         bisquare = np.where(np.abs(u) < 1, (1 - u ** 2) ** 2, 0.0) if robust else 1.0
-        W = np.sqrt(bisquare) / scale[None, :]
+        W = np.sqrt(bisquare) / scale[None, :] * used
     rms = np.sqrt(np.sum((r * W) ** 2, axis=0) / np.maximum(np.sum(W > 0, axis=0), 1)) * scale
     g = np.einsum("kip,ki->kp", A * W[:, :, None], r * W)            # scores (N, p)
     S = g.T @ g
@@ -219,9 +146,37 @@ def _solve(A, b, prior_mean, prior_std, lag: int, robust: bool = True):
     return theta, cov, r, rms, Hi, W
 
 
+def _mad(x) -> float:
+    """1.4826 × the median absolute deviation of x (0 for none)."""
+    return 1.4826 * float(np.median(np.abs(x - np.median(x)))) if len(x) else 0.0
+
+
 def _payload_indices(model: Model) -> list[int]:
+    """The payload's entries of π: m, m c_x, m c_y, I_O (a slewing machine's ten)."""
     names = model.inertial_names
-    return [names.index(f"{PAYLOAD}.{k}") for k in ("m", "mc_x", "mc_y", "I_O")]
+    kinds = STANDARD_3D if model.mechanism.slew is not None else ("m", "mc_x", "mc_y", "I_O")
+    return [names.index(f"{PAYLOAD}.{k}") for k in kinds]
+
+
+def _point_mass_gradient(c) -> list[np.ndarray]:
+    """∂/∂c_x and ∂/∂c_y of ``_point_mass`` at c (3,)."""
+    out = []
+    for j in range(2):
+        e = np.eye(3)[j]
+        T = 2 * c[j] * np.eye(3) - np.outer(e, c) - np.outer(c, e)
+        out.append(np.concatenate([[0.0], e, [T[0, 0], T[1, 1], T[2, 2], T[0, 1], T[0, 2],
+                                              T[1, 2]]]))
+    return out
+
+
+def _point_mass(c) -> np.ndarray:
+    """The payload's entries of π per kg for a point mass at c: [1, c_x, c_y, |c|²], or
+    with c (3,) (a slewing machine) [1, c, the tensor |c|² 1 − c cᵀ about the origin]."""
+    c = np.asarray(c, float)
+    if len(c) == 2:
+        return np.array([1.0, c[0], c[1], c @ c])
+    T = c @ c * np.eye(3) - np.outer(c, c)
+    return np.concatenate([[1.0], c, [T[0, 0], T[1, 1], T[2, 2], T[0, 1], T[0, 2], T[1, 2]]])
 
 
 def weigh(model: Model | str, record: Measurement | str | Path,
@@ -233,7 +188,6 @@ def weigh(model: Model | str, record: Measurement | str | Path,
     com too (else it is the file's); window (s): of the derivative filter."""
     model = as_model(model)
     mech = model.mechanism
-    planar_only(mech, "weighing (on the regressor)")
     if mech.payload is None:
         raise InputError(f"model '{model.name}' declares no [payload]: say which body "
                          "carries it (docs/model-format.md)")
@@ -275,12 +229,13 @@ def weigh(model: Model | str, record: Measurement | str | Path,
 def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float,
            eps: float) -> WeighResult:
     mech, m_act = model.mechanism, model.n_act
-    rec = _record(model, records[0], window, stroke_margin)
+    rec = filtered_record(model, records[0], window, stroke_margin)
     h = float(np.median(np.diff(records[0].t)))
     lag = LAG_WINDOWS * max(1, int(round(window / h)))
     values = inertial_parameters(mech)
     pi0 = model.inertial_vector({**values, "payload.mass": 0.0})
-    c0 = np.array([values["payload.com_x"], values["payload.com_y"]])
+    spatial = mech.slew is not None
+    c0 = np.array([values[f"payload.com_{x}"] for x in ("xyz" if spatial else "xy")])
     fric0 = _nominal_friction(model)
     fric_std = FRICTION_PRIOR * np.maximum(np.abs(fric0), [1e2, 1e3] * m_act)
     ip = _payload_indices(model)
@@ -288,15 +243,15 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
 
     tare_cov, tare_Yb = None, None
     if records[1] is not None:
-        tr = _record(model, records[1], window, stroke_margin)
+        tr = filtered_record(model, records[1], window, stroke_margin)
         bp = model.base_parameters()
         Yb = tr.Y[:, :, bp.independent]
         beta0 = bp.values(pi0)
-        A = np.concatenate([Yb, _friction_columns(tr, eps)], axis=2)
+        A = np.concatenate([Yb, friction_columns(tr, eps)], axis=2)
         b = tr.force - tr.Y @ pi0
         scale = TARE_PRIOR * np.maximum(np.abs(beta0), 1e-3 * np.max(np.abs(beta0)))
         theta, cov, *_ = _solve(A, b, np.concatenate([np.zeros(bp.rank), fric0]),
-                                np.concatenate([scale, fric_std]), lag)
+                                np.concatenate([scale, fric_std]), lag, rows=tr.rows)
         r = bp.rank
         correction_beta, tare_cov = theta[:r], cov[:r, :r]
         tare_Yb = bp.independent
@@ -310,17 +265,27 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     if correction_beta is not None:
         known = known + rec.Y[:, :, tare_Yb] @ correction_beta
     b = rec.force - known
-    if com:
-        Ap = rec.Y[:, :, ip]                                     # m, mc_x, mc_y, I_O
-    else:
-        phi = np.array([1.0, c0[0], c0[1], c0 @ c0])
-        Ap = (rec.Y[:, :, ip] @ phi)[:, :, None]
-    F = _friction_columns(rec, eps)
-    A = np.concatenate([Ap, F], axis=2)
-    k = Ap.shape[2]
-    theta, cov, res, rms, Hi, w = _solve(
-        A, b, np.concatenate([np.full(k, np.nan), fric0]),
-        np.concatenate([np.full(k, np.nan), fric_std]), lag)
+    F = friction_columns(rec, eps)
+    Yp, c_lin = rec.Y[:, :, ip], np.zeros(2)
+    for _ in range(GAUSS_NEWTON if com and spatial else 1):
+        if com and spatial:         # m and m δc in the plane about c_lin: Gauss–Newton
+            c = np.append(c0[:2] + c_lin, c0[2])
+            Ap = np.stack([Yp @ _point_mass(c)] + [Yp @ g for g in _point_mass_gradient(c)],
+                          axis=2)
+        elif com:
+            Ap = Yp                                              # m, mc_x, mc_y, I_O
+        else:
+            Ap = (Yp @ _point_mass(c0))[:, :, None]
+        A = np.concatenate([Ap, F], axis=2)
+        k = Ap.shape[2]
+        theta, cov, res, rms, Hi, w = _solve(
+            A, b, np.concatenate([np.full(k, np.nan), fric0]),
+            np.concatenate([np.full(k, np.nan), fric_std]), lag, rows=rec.rows)
+        if com and spatial:
+            step = np.clip(theta[1:3] / max(abs(theta[0]), 1e-6), -0.5, 0.5)
+            c_lin = c_lin + step
+            if np.max(np.abs(step)) < 1e-7:
+                break
     if tare_cov is not None:            # the tare's error enters through "known"
         G = Hi @ np.einsum("kip,kiq->pq", A * (w ** 2)[:, :, None], rec.Y[:, :, tare_Yb])
         cov = cov + G @ tare_cov @ G.T
@@ -330,7 +295,7 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
         m_safe = mass if abs(mass) > 1e-6 else 1e-6       # no payload: no com to find
         grad = np.array([[-theta[1] / m_safe ** 2, 1 / m_safe, 0],
                          [-theta[2] / m_safe ** 2, 0, 1 / m_safe]])
-        c = theta[1:3] / m_safe
+        c = theta[1:3] / m_safe + (c0[:2] + c_lin - step if spatial else 0.0)
         cstd = np.sqrt(np.diag(grad @ cov[:3, :3] @ grad.T))
         if np.all(cstd < COM_DETERMINED):
             com_est, com_std = c, cstd
@@ -342,8 +307,8 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     for i, a in enumerate(model.actuator_names):
         friction[f"{a}.coulomb_friction"] = float(theta[k + 2 * i])
         friction[f"{a}.viscous_friction"] = float(theta[k + 2 * i + 1])
-    c_run = c0 if com_est is None else com_est          # the running estimate: com held
-    column = rec.Y[:, :, ip] @ np.array([1.0, c_run[0], c_run[1], c_run @ c_run])
+    c_run = c0 if com_est is None else np.concatenate([com_est, c0[2:]])   # com held
+    column = Yp @ _point_mass(c_run)
     t_run, m_run, s_run = _running(rec, column, b - F @ theta[k:], w, lag, h)
     std = max(std, _batch_std(m_run, s_run))
     return WeighResult(model.name, mech.payload.body, mass, std, com_est, com_std, friction,
@@ -352,7 +317,7 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
                        str(records[0].source or ""), tuple(notes))
 
 
-def _running(rec: _Record, column, b, W, lag: int, h: float):
+def _running(rec: Record, column, b, W, lag: int, h: float):
     """The payload's mass over windows of RUNNING_WINDOW s of the cycle (half
     overlapping), its com, the friction and the samples' weights W (N, m) held from the
     whole record's fit: (t, m, σ) (windows,) each; NaN where a window holds fewer than
