@@ -4,6 +4,9 @@ plant/brake_events.py) against the same run with its state fixed at 0 (the slidi
 no events: the model before the brake had a state), in the same process, interleaved,
 median of N runs with a reused Simulator (the integration loop, ``stats["wall_seconds"]``).
 
+Measured 2026-12-24 (2 shared cores, -O1): switched 62.2 ms, fixed 35.1 ms, ratio 1.77;
+the runs differ by 4.1e-4 rad of slew (the sliding brake's creep, locked away).
+
     python benchmarks/bench_brake.py            # 7 runs each
     python benchmarks/bench_brake.py --quick    # 2 runs each
 """
