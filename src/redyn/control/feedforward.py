@@ -229,6 +229,10 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
                             pars[f"{name}.viscous_friction"], system.options.coulomb_smoothing)
     x = d[:, i] - act.s_min
     motor = name not in system.model.mechanism.cylinders   # a swing motor: constant volumes
+    if h.cylinder == "rack":
+        raise InputError(f"feedforward: the swing drive '{name}' is a cylinder through rack "
+                         "and pinion, whose inverse redyn does not have yet (its chambers' "
+                         "volumes change with the slew); use a closed loop")
     if motor and pars.get(f"{name}.efficiency", 1.0) != 1.0:
         raise InputError(f"feedforward: the swing motor '{name}' is inverted with an ideal "
                          "mechanical efficiency only (its torque is then A Δp); this one has "

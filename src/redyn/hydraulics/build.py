@@ -20,6 +20,7 @@ from redyn.hydraulics.names import COUNTERBALANCE_PARAMETERS
 from redyn.hydraulics.opening import LinearOpening, PolynomialEdge, ScaledOpening
 from redyn.hydraulics.opening_table import TableOpening
 from redyn.hydraulics.pump_relief import PumpReliefSupply
+from redyn.hydraulics.rack import RackDrive
 from redyn.hydraulics.servo_valve import ServoValve
 from redyn.hydraulics.spool import FirstOrderSpool, SpoolDynamics
 from redyn.hydraulics.supply import ConstantPressureSupply
@@ -83,7 +84,7 @@ class Drive:
 def drive(name: str, act, sup, par, oil: Fluid, options) -> Drive:
     """The parts of cylinder ``name`` (an Actuator), with SystemOptions ``options``."""
     h = act.hydraulics
-    if h.cylinder == "motor":
+    if h.cylinder in ("motor", "rack"):
         return _swing(name, h, sup, par, oil, options)
     guard = ZERO_DEAD_VOLUME_GUARD * min(h.area_cap, h.area_rod)
     cyl = Cylinder(h.area_cap, h.area_rod, act.stroke, act.s_min, par[f"{name}.dead_volume_cap"],
@@ -112,9 +113,17 @@ def _swing(name, h, sup, par, oil, options) -> Drive:
     """The parts of a swing drive: motor and gear, its valve, friction and brake."""
     a = lambda k: par[f"{name}.{k}"]
     relief = a("relief_setting") if "relief_setting" in h.extra else None
-    motor = SwingMotor(a("displacement"), a("gear_ratio"), a("efficiency"),
-                       a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),
-                       oil.bulk_modulus, relief, options.cavitation_pressure)
+    if h.cylinder == "rack":                 # a cylinder through rack and pinion
+        guard = ZERO_DEAD_VOLUME_GUARD * min(h.area_cap, h.area_rod)
+        motor = RackDrive(Cylinder(h.area_cap, h.area_rod, a("rack_stroke"), 0.0,
+                                   a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),
+                                   oil.bulk_modulus, options.cavitation_pressure,
+                                   volume_floor=guard), a("pinion_radius"), a("rack_offset"),
+                          relief)
+    else:
+        motor = SwingMotor(a("displacement"), a("gear_ratio"), a("efficiency"),
+                           a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),
+                           oil.bulk_modulus, relief, options.cavitation_pressure)
     valve = options.valve_override(name) or _valve(name, h, sup, par, oil, options)
     friction = Friction(a("coulomb_friction"), a("viscous_friction"),
                         smoothing_velocity=options.coulomb_smoothing)

@@ -210,4 +210,13 @@ def with_drive(r: Reader, sl: Slew, swings: list, coords) -> tuple[Slew, SwingDr
         raise r.error(f"a slewing base needs exactly one swing drive ([actuators.NAME] kind "
                       f"= \"swing\"), found {len(swings)}", "actuators")
     (name, hyd), c = swings[0], coords[sl.coordinate]
+    if hyd is not None and hyd.cylinder == "rack":       # x = r ψ + x_0 within the stroke
+        e = hyd.extra
+        x = [e["pinion_radius"] * v + e["rack_offset"] for v in (c.lower, c.upper)]
+        if min(x) < 0 or max(x) > e["rack_stroke"]:
+            raise r.error(f"the slew range [{c.display(c.lower):.4g}, "
+                          f"{c.display(c.upper):.4g}] {c.display_unit} takes the rack's "
+                          f"cylinder to {min(x):.4g}..{max(x):.4g} m of travel, outside its "
+                          f"stroke [0, {e['rack_stroke']:.4g}] m (pinion_radius, rack_offset)",
+                          f"actuators.{name}.rack_stroke")
     return replace(sl, drive=name), SwingDrive(name, sl.coordinate, c.lower, c.upper, hyd)

@@ -17,6 +17,12 @@ MOTOR_FIELDS = {"displacement": ("volume", True), "gear_ratio": ("ratio", True),
 #: the release threshold x_r (fraction of the spool's travel), the engage speed ω_e [rad/s].
 BRAKE_DEFAULTS = {"brake_release": 0.05, "brake_engage_speed": 2.0e-3}
 VALVE_FIELDS = ("valve_gain", "deadband", "gmax_cap", "gmax_rod")
+#: A cylinder-and-rack slew's fields (kind = "rack", hydraulics/rack.py): the pinion's
+#: radius r, the cylinder's stroke and its piston's travel from the retracted end at ψ = 0.
+RACK_FIELDS = {"pinion_radius": ("length", True), "rack_stroke": ("length", True),
+               "rack_offset": ("length", True), "relief_setting": ("pressure", False),
+               "brake_torque": ("torque", False),
+               "brake_release": ("ratio", False), "brake_engage_speed": ("angular_velocity", False)}
 
 
 def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
@@ -24,20 +30,22 @@ def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
     as the cap and rod chambers, the motor's fields in ``extra``), or None without
     [hydraulics] (the drive is then a torque input)."""
     kind = t.string("kind")
-    if kind != "swing":
-        raise r.error(f"expected \"swing\" (the drive of a slewing base; a cylinder has no "
-                      f"kind), found {kind!r}", t.key("kind"))
+    if kind not in ("swing", "rack"):
+        raise r.error(f"expected \"swing\" (the drive of a slewing base: a motor) or "
+                      f"\"rack\" (a cylinder through rack and pinion; a cylinder between "
+                      f"two pins has no kind), found {kind!r}", t.key("kind"))
     if sup is None:
         return None
     extra = {}
-    for k, (dim, required) in MOTOR_FIELDS.items():
+    for k, (dim, required) in (MOTOR_FIELDS if kind == "swing" else RACK_FIELDS).items():
         if not required and not t.has(k):
             continue
         extra[k] = t.number(k, dim)
         ok, need = admissible(k)
         if not ok(extra[k]):
             raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
-    extra.setdefault("efficiency", 1.0)
+    if kind == "swing":
+        extra.setdefault("efficiency", 1.0)
     _brake(r, t, extra)
     valve = circuit.valve(r, t, sup)
     v = {}
@@ -56,11 +64,20 @@ def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
             need = "> 0 (the volume of the lines between valve and motor)" if \
                 k.startswith("dead_volume") else need
             raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
-    a = extra["gear_ratio"] * extra["displacement"] / (2 * 3.141592653589793)
-    hyd = Hydraulics(a, a, v["dead_volume_cap"], v["dead_volume_rod"], v["leakage"],
+    if kind == "swing":
+        a1 = a2 = extra["gear_ratio"] * extra["displacement"] / (2 * 3.141592653589793)
+    else:
+        a1, a2 = t.number("area_cap", "area", positive=True), t.number("area_rod", "area",
+                                                                       positive=True)
+        if a2 > a1:
+            raise r.error(f"must be at most area_cap = {a1:g} m^2", t.key("area_rod"))
+        if not extra["rack_offset"] <= extra["rack_stroke"]:
+            raise r.error(f"must lie within the stroke, rack_stroke = "
+                          f"{extra['rack_stroke']:g} m", t.key("rack_offset"))
+    hyd = Hydraulics(a1, a2, v["dead_volume_cap"], v["dead_volume_rod"], v["leakage"],
                      v["coulomb_friction"], v["viscous_friction"], v.get("valve_gain"),
                      v.get("deadband"), v.get("gmax_cap"), v.get("gmax_rod"), valve=valve,
-                     cylinder="motor", extra=extra)
+                     cylinder="motor" if kind == "swing" else "rack", extra=extra)
     t.done()
     return hyd
 

@@ -1,0 +1,129 @@
+"""A swing driven by a cylinder through rack and pinion (issue 26 point 3;
+hydraulics/rack.py, kind = "rack"): x = r ψ + x_0 with J = r and H = 0 by finite
+differences, the oil balance of a cylinder that follows the valve, the blocked cylinder's
+oil-column mode at ω = √(r² k_h / M_ψψ), the test machine's cycle with its brake, and
+the file's checks."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import casadi as ca
+import numpy as np
+import pytest
+from test_modelfile import expect_error, mutate, write
+
+import redyn
+from redyn.errors import InputError
+from redyn.hydraulics.chamber import Cylinder
+from redyn.hydraulics.rack import RackDrive
+from redyn.plant.system import HydraulicSystem
+
+FILE = Path(__file__).parent / "data" / "slewing_rack.toml"
+A1, A2, R, X0, STROKE = 0.01227184630, 0.008423782471, 0.25, 0.55, 1.1
+
+
+def _num(x):
+    return float(ca.evalf(ca.SX(x)))
+
+
+def _rack(**kw):
+    cyl = Cylinder(A1, A2, STROKE, 0.0, 1e-3, 1e-3, kw.pop("leakage", 0.0), 1e9)
+    return RackDrive(cyl, R, X0, **kw)
+
+
+@pytest.fixture(scope="module")
+def model():
+    return redyn.load_model(str(FILE))
+
+
+def test_rack_kinematics_by_finite_differences():
+    """J = ∂x/∂ψ = r and H = ∂²x/∂ψ² = 0, central differences of x(ψ) at several ψ;
+    the torque r (A1 P1 − A2 P2) and the power identity τ ψ̇ = (A1 P1 − A2 P2) ẋ."""
+    rack, h = _rack(), 1e-4
+    for psi in (-1.5, -0.3, 0.0, 0.7, 1.9):
+        x = [_num(rack.length(psi + k * h)) for k in (-1, 0, 1)]
+        assert (x[2] - x[0]) / (2 * h) == pytest.approx(R, rel=1e-9)
+        assert abs(x[2] - 2 * x[1] + x[0]) / h**2 < 1e-6
+    tau = _num(rack.pressure_force(20e6, 5e6))
+    w = 0.4
+    assert tau == pytest.approx(R * (A1 * 20e6 - A2 * 5e6))
+    assert tau * w == pytest.approx((A1 * 20e6 - A2 * 5e6) * R * w)
+
+
+def test_oil_balance_of_a_following_cylinder():
+    """A cylinder fed exactly its displacement A1 ẋ, A2 ẋ keeps its pressures; leakage
+    passes from the high chamber to the low one; a relief opens above its setting."""
+    rack, w = _rack(), 0.6
+    rates = rack.pressure_rates(0.2, w, 10e6, 5e6, A1 * R * w, -A2 * R * w)
+    assert [_num(r) for r in rates] == pytest.approx([0.0, 0.0], abs=1e-6)
+    leaky = _rack(leakage=1e-12)
+    p1, p2 = (_num(r) for r in leaky.pressure_rates(0.0, 0.0, 10e6, 5e6, 0.0, 0.0))
+    v1, v2 = 1e-3 + A1 * X0, 1e-3 + A2 * (STROKE - X0)
+    assert p1 == pytest.approx(-1e9 / v1 * 5e-6) and p2 == pytest.approx(1e9 / v2 * 5e-6)
+    relief = _rack(relief_setting=20e6)
+    p1, _ = (_num(r) for r in relief.pressure_rates(0.0, 0.0, 22e6, 0.0, 0.0, 0.0))
+    assert p1 < 0
+
+
+def test_blocked_rack_is_a_torsional_spring(model):
+    """Valves closed, brake (its state fixed released), friction and leakage off: the
+    carriage oscillates at ω = √(r² k_h / M_ψψ), k_h = β (A1²/V1 + A2²/V2) at x_0."""
+    sysm = HydraulicSystem(model)
+    q0 = model.mechanism.experiment.initial_q
+    _, _, G_d = model.actuator_space(model.kinematics(q0)[0], np.zeros(4))
+    acts = list(model.mechanism.actuators.values())
+    p_rod = np.full(4, 15e6)
+    p_cap = np.array([(g + a.hydraulics.area_rod * pr) / a.hydraulics.area_cap
+                      for g, a, pr in zip(G_d, acts, p_rod)])
+    z0 = sysm.state(q0, np.array([0.03, 0.0, 0.0, 0.0]), p_cap, p_rod)
+    off = {"swing.brake_torque": 0.0, "swing.coulomb_friction": 0.0, "swing.brake_locked": 0,
+           "swing.viscous_friction": 0.0, "swing.leakage": 0.0}
+    r = redyn.simulate(model, inputs={k: 0.0 for k in model.actuator_names}, duration=4.0,
+                       z0=z0, parameters=off, output_period=0.002, rtol=1e-8)
+    w = r.qdot[:, 0]
+    crossings = r.t[1:][(w[:-1] > 0) & (w[1:] <= 0)]
+    period = float(np.mean(np.diff(crossings)))
+    V1, V2 = 1e-3 + A1 * X0, 1e-3 + A2 * (STROKE - X0)
+    k = R**2 * 1e9 * (A1**2 / V1 + A2**2 / V2)
+    M = model.joint_space(q0, np.zeros(4))[0][0, 0]
+    assert len(crossings) >= 2
+    assert period == pytest.approx(2 * math.pi * math.sqrt(M / k), rel=0.02)
+
+
+def test_cycle_of_the_rack_machine(model):
+    """The test machine's trench-and-swing cycle: the swing turns about 110° and part of
+    the way back (the cylinder's unequal areas: the motor's symmetric commands do not
+    bring it back to 0), its brake
+    switches as on the motor-driven one, every series finite, the swing's series in rad
+    and N m."""
+    r = redyn.simulate(model)
+    psi = np.degrees(r.q[:, 0])
+    assert 90 < psi.max() < 120 and 20 < psi[-1] < psi.max() - 30
+    assert [e[1] for e in r.brake["events"]] == ["engaged", "released", "engaged",
+                                                   "released", "engaged"]
+    assert np.all(np.isfinite(r.z))
+    cols = {name: unit for name, unit, _ in r.columns()}
+    assert cols["d_swing"] == "rad" and cols["force_swing"] == "N m"
+    x = R * r.q[:, 0] + X0                                    # within the stroke
+    assert x.min() > 0 and x.max() < STROKE
+
+
+def test_feedforward_refuses_the_rack(model):
+    from redyn.control.feedforward import feedforward
+    with pytest.raises(InputError, match="rack and pinion"):
+        feedforward(model, {"swing": "0.3*t"}, duration=0.5)
+
+
+@pytest.mark.parametrize("old,new,field,words", [
+    ("rack_offset = 0.55", "rack_offset = 1.5", "actuators.swing.rack_offset", ("stroke",)),
+    ("range = [-120.0, 120.0]", "range = [-170.0, 170.0]", "actuators.swing.rack_stroke",
+     ("outside its", "stroke")),
+    ("area_rod = 0.008423782471", "area_rod = 0.02", "actuators.swing.area_rod",
+     ("at most area_cap",)),
+    ("pinion_radius = 0.25\n", "", "actuators.swing.pinion_radius", ("missing",)),
+    ('kind = "rack"', 'kind = "winch"', "actuators.swing.kind", ("rack",)),
+])
+def test_bad_rack_fields(tmp_path, old, new, field, words):
+    expect_error(write(tmp_path, mutate(FILE.read_text(), old, new)), field, *words)
