@@ -1,6 +1,7 @@
 """[actuators.NAME] with kind = "swing": the swing drive of a slewing base, and its
 hydraulic motor, gear, port reliefs, brake and valve when the file has [hydraulics]
-(hydraulics/swing_motor.py, docs/model-format.md)."""
+(hydraulics/swing_motor.py, docs/model-format.md); kind = "rack": a cylinder through rack
+and pinion instead of the motor (hydraulics/rack.py)."""
 
 from __future__ import annotations
 
@@ -27,8 +28,9 @@ RACK_FIELDS = {"pinion_radius": ("length", True), "rack_stroke": ("length", True
 
 def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
     """The swing drive's hydraulics (a Hydraulics with cylinder = "motor": ports A and B
-    as the cap and rod chambers, the motor's fields in ``extra``), or None without
-    [hydraulics] (the drive is then a torque input)."""
+    as the cap and rod chambers, the motor's fields in ``extra``; kind = "rack": cylinder
+    = "rack", its areas, the rack's fields in ``extra``), or None without [hydraulics]
+    (the drive is then a torque input)."""
     kind = t.string("kind")
     if kind not in ("swing", "rack"):
         raise r.error(f"expected \"swing\" (the drive of a slewing base: a motor) or "
