@@ -17,7 +17,7 @@ from redyn.identification.measurements import (
     measured_inputs,
     noise_levels,
 )
-from redyn.identification.parameters import TYPICAL, parameter_kind
+from redyn.identification.unknowns import Unknowns
 from redyn.io.measurement import Measurement
 from redyn.mechanics.inertial import is_inertial
 from redyn.mechanics.model import Model
@@ -62,25 +62,17 @@ class Problem:
         self.joint = not model.fully_actuated
         self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
                                                options)
-        unknown = [n for n in names if n not in system.nominal]
-        if unknown:
-            raise InputError(f"unknown parameter{'s' if len(unknown) > 1 else ''} "
-                             f"{', '.join(repr(u) for u in unknown)} (known: "
-                             f"{', '.join(system.parameter_names)})")
-        if len(set(names)) != len(names):
-            twice = sorted({n for n in names if list(names).count(n) > 1})
-            raise InputError(f"named more than once: {', '.join(twice)}")
-        self.names = list(names)
-        if self.joint and any(map(is_inertial, self.names)):
-            raise InputError(f"model '{model.name}' is not fully actuated: fitting inertial "
-                             f"parameters ({', '.join(filter(is_inertial, self.names))}) "
-                             "needs the actuator-space rest state; fit the hydraulic ones")
         self.p_base = system.parameter_vector(parameters)
-        self.index = [system.parameter_names.index(n) for n in self.names]
-        nominal = self.p_base[self.index]
-        self.nominal = np.array([system.nominal[n] for n in self.names])
-        self.scales = np.array([abs(v) if v != 0 else TYPICAL.get(parameter_kind(n), 1.0)
-                                for n, v in zip(self.names, nominal)])
+        #: The fitted unknowns (unknowns.py): names ("base" expanded), index into p,
+        #: start values (SI), scales; base: the BaseMap of "base" or None.
+        self.unknowns = u = Unknowns(model, system, names, self.p_base)
+        self.names, self.index, self.start, self.scales = u.names, u.index, u.start, u.scales
+        self.base, self.base_prior, self._base_cols = u.base, u.prior, u.base_cols
+        if self.joint and (self.base is not None or any(map(is_inertial, self.names))):
+            raise InputError(f"model '{model.name}' is not fully actuated: fitting inertial "
+                             f"parameters ({', '.join(filter(is_inertial, self.names)) or 'base'}"
+                             ") needs the actuator-space rest state; fit the hydraulic ones")
+        self.nominal = u.nominal(system.nominal)
 
         m, nz = model.n_act, system.n_z
         t = np.asarray(measurement.t, float)
@@ -119,9 +111,7 @@ class Problem:
         self.scale = plant.scale
         self._rest_state = JointRest(system) if self.joint else plant.rest_state
         ode = plant.ode(measured_inputs(measurement, model, self.t))
-        B = np.zeros((ode.function.numel_in(2), nw))
-        for k, i in enumerate(self.index):
-            B[i, k] = self.scales[k]
+        B = u.sensitivity_matrix(ode.function.numel_in(2), nw)
         self._ode = ode
         if max_fit_samples is not None and not (isinstance(max_fit_samples, int)
                                                 and max_fit_samples >= 10):
@@ -171,7 +161,7 @@ class Problem:
         pr = self.pr0_measured + (nu[m:2 * m] * _PRESSURE_SCALE if self.use_pressures else 0.0)
         z, dz_dd, dz_dpr, dz_dpar = (np.array(v) for v in self._rest_state(d0, pr, p))
         z = z.ravel()
-        blocks = [dz_dpar[:, self.index] * self.scales, dz_dd * _POSITION_SCALE] + (
+        blocks = [dz_dpar @ self.dp_dx(p), dz_dd * _POSITION_SCALE] + (
             [dz_dpr * _PRESSURE_SCALE] if self.use_pressures else [])
         if self.free_cap:              # the cap pressures as measured, not from the balance
             rows = self._cap_rows
@@ -182,6 +172,10 @@ class Problem:
             dz_dc[rows, np.arange(m)] = _PRESSURE_SCALE
             blocks.append(dz_dc)
         return z / self.scale, np.hstack(blocks) / self.scale[:, None]
+
+    def dp_dx(self, p: np.ndarray) -> np.ndarray:
+        """∂p/∂x (n_p, k) at p (``Unknowns.dp_dx``)."""
+        return self.unknowns.dp_dx(p)
 
     @property
     def n(self) -> int:
@@ -195,9 +189,7 @@ class Problem:
 
     def parameter_vector(self, x) -> np.ndarray:
         """The full parameter vector p of the system at normalized x."""
-        p = self.p_base.copy()
-        p[self.index] = self.split(x)[0]
-        return p
+        return self.unknowns.parameter_vector(self.p_base, self.split(x)[0])
 
     def evaluate(self, x) -> tuple[np.ndarray, np.ndarray]:
         """Normalized residuals (n_residuals,) and their Jacobian (n_residuals, n) at x;
@@ -209,14 +201,14 @@ class Problem:
             return self._last[1], self._last[2]
         self.n_evaluations += 1
         k, nz, nw = len(self.names), self.nz, self.n
-        p = self.parameter_vector(x)
-        z0, S0 = self._initial_state(x[k:], p)
-        xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
         try:
+            p = self.parameter_vector(x)   # base parameters: a mass may turn negative
+            z0, S0 = self._initial_state(x[k:], p)
+            xa0 = np.concatenate([z0.ravel(), S0.ravel(order="F")])
             xf = self._integrate(xa0, self._ode.parameters(p, 0.0))
             if not np.all(np.isfinite(xf)):
                 raise RuntimeError("non-finite state")
-        except RuntimeError as exc:
+        except (RuntimeError, InputError) as exc:
             lines = str(exc).strip().splitlines()
             self.failure = lines[-1][:200] if lines else type(exc).__name__
             r = np.full(self.n_residuals, np.nan)
@@ -323,3 +315,4 @@ def _thin_qr(J: np.ndarray, r: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         J = np.vstack([R for _, R in parts])
     q, R = np.linalg.qr(J)
     return R, q.T @ r
+
