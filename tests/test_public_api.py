@@ -75,7 +75,8 @@ SIGNATURES = {
         "noise, noise_source, cost, chi2_per_dof, model_adequate, n_residuals, status, "
         "message, warnings, n_evaluations, n_jacobians, wall_seconds, compile_seconds, "
         "starts, nuisance, model_name, model_source, measurement_source, spool=None, "
-        "truth=<factory>, predicted_std_errors=None, block_size=1",
+        "truth=<factory>, predicted_std_errors=None, block_size=1, combinations=<factory>, "
+        "base_prior=<factory>",
     "IdentificationResult.rows": "",
     "identify":
         "model, measurement, fit=None, bounds=None, starts=3, progress=None, *, seed=0, "
@@ -141,7 +142,7 @@ SIGNATURES = {
         "t, u, z, d, ddot, dddot, p_cap, p_rod, q_a, q_b, force, pressure_force, friction, "
         "end_stop, x_v, q, qdot, qddot, actuators, coordinates, state_names, status='ok', "
         "message='', stats=<factory>, warnings=(), supply=<factory>, coordinate_units=(), "
-        "rotary=()",
+        "rotary=(), brake=<factory>",
     "SimulationResult.columns": "",
     "SimulationResult.unit": "key, actuator",
     "SimulationResult.series": "",

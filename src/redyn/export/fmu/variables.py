@@ -132,6 +132,10 @@ _PARAMETER_TEXT = {
     "com_x": "centre of mass, x in the body's frame",
     "com_y": "centre of mass, y in the body's frame",
     "inertia": "moment of inertia about the centre of mass",
+    "com_z": "centre of mass, z in the body's frame (lateral, along the plane normal)",
+    "inertia_axial": "moment of inertia about the cylinder axis",
+    **{f"inertia_{k}": f"inertia tensor entry {k} about the centre of mass, body frame"
+       for k in ("xx", "yy", "xy", "xz", "yz")},
 }
 #: A swing drive's parameters (hydraulics/swing_motor.py) where they differ from a cylinder's.
 _SWING_TEXT = {
@@ -143,7 +147,11 @@ _SWING_TEXT = {
     "displacement": "motor displacement D per motor revolution",
     "gear_ratio": "gear ratio i, motor revolutions per carriage revolution",
     "efficiency": "mechanical efficiency eta of motor and gear",
-    "brake_torque": "holding brake: friction torque T_b, applied with the spool centred",
+    "brake_torque": "holding brake: rated holding torque T_b (sliding torque when applied)",
+    "brake_release": "holding brake: release threshold x_r, fraction of the spool travel",
+    "brake_engage_speed": "holding brake: slew speed below which it engages (simulate)",
+    "brake_locked": "holding brake state: 0 released/sliding, 1 engaged (swing locked); "
+                    "the FMU does not switch it, a master may",
     "relief_setting": "crossport relief valves: cracking pressure difference p_r",
 }
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
