@@ -38,6 +38,9 @@ NAME, H_CS, H_ME, RTOL, DURATION = "slewing_excavator", 0.01, 0.001, 1e-10, 0.8
 #: Swing out and brake (the valve closes at 0.5 s: the brake and the reliefs stop it),
 #: boom up, arm in, bucket curl: every drive moves within DURATION.
 INPUTS = {"swing": "8*(1 - step(t - 0.5))", "boom": "6", "arm": "5", "bucket": "-4"}
+#: The swing brake's state fixed at 0 (released or sliding; plant/brake_events.switched):
+#: the FMU does not switch it, simulate would lock the swing once it rests.
+SLIDING = {"swing.brake_locked": 0.0}
 
 
 @pytest.fixture(scope="module")
@@ -63,9 +66,10 @@ def _signals(model, h, duration, steps=False):
     return signals(t, {f"u_{a}": row for a, row in zip(model.actuator_names, u)})
 
 
-def _held_run(model, h, **kw):
+def _held_run(model, h, parameters=None, **kw):
     return redyn.simulate(model, inputs=held(model, h, INPUTS), rtol=RTOL, output_period=h,
-                          duration=DURATION, **kw)
+                          duration=DURATION, parameters={**SLIDING, **(parameters or {})},
+                          **kw)
 
 
 def _cs(path, model, start=None):
@@ -157,13 +161,14 @@ def test_co_simulation_agrees_with_simulate(slew):
 
 def test_the_files_whole_cycle_in_co_simulation(slew):
     """The model file's 14 s trench-and-swing cycle (swing 90 deg out and back, the port
-    reliefs and the brake stopping it each time), inputs held every 10 ms: within 1e-7
+    reliefs and the brake stopping it each time; the brake held in its state 0, released or
+    sliding, as the FMU does not switch it), inputs held every 10 ms: within 1e-7
     of simulate at rtol 1e-10 (measured 2.5e-9 rad; at rtol 1e-8 1.6e-5 rad, the two
     integrators' tolerance on the relief's transient)."""
     model, b, _ = slew
     duration = model.mechanism.experiment.duration
     ref = redyn.simulate(model, inputs=held(model, H_CS), rtol=RTOL, output_period=H_CS,
-                         duration=duration)
+                         duration=duration, parameters=SLIDING)
     res = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=duration,
                             output_interval=H_CS,
                             input=experiment_signals(model, H_CS, duration),
@@ -203,6 +208,20 @@ def test_swing_parameters_change_the_run_as_in_simulate(slew):
           f"{moved:.3g} rad")
     assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 100, err
     assert moved > 1e-3
+
+
+def test_the_brake_state_is_a_tunable_parameter(slew):
+    """The FMU does not switch the swing brake (plant/brake_events.py; docs/fmu.md): its
+    state swing.brake_locked is a tunable parameter; set to 1 the swing stays locked while
+    commanded, as ``simulate`` with the same state fixed (the motor's pressures building up
+    against the lock)."""
+    model, b, _ = slew
+    locked = {"swing.brake_locked": 1.0}
+    ref = _held_run(model, H_CS, parameters=locked)
+    err = errors(_cs(b.path, model, locked), ref, model)
+    i = model.actuator_names.index("swing")
+    assert np.all(ref.d[:, i] == ref.d[0, i]) and np.ptp(ref.p_cap[:, i]) > 1e6
+    assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err
 
 
 def test_swing_line_volumes_must_be_positive_by_name():
