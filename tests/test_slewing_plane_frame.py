@@ -117,3 +117,28 @@ def test_cylinder_parts_share_their_rotational_terms(monkeypatch):
         for a, b in zip(shared(q, qd), apart(q, qd)):
             a, b = np.array(a), np.array(b)
             assert np.linalg.norm(a - b) <= 1e-12 * np.linalg.norm(b)
+
+
+def test_carriage_has_no_velocity_terms():
+    """The carriage turns about the fixed slew axis with a constant inertia about it, so
+    its velocity products Gᵀ m a + Gωᵀ (I α + ω × I ω) — which the model skips
+    (``velocity_terms=False``) — cancel exactly: evaluated anyway, they are round-off at
+    fast swings, with the file's full carriage tensor (xz entry) and com off the axis."""
+    from dataclasses import replace
+
+    from redyn.mechanics.modules import ModuleDynamics
+    model = redyn.load_model("slewing_excavator")
+    links = next(t for t in model.symbolic.modules if t.name == "links")
+    carriage = next(b for b in links.dynamics.bodies if b.name == "carriage")
+    assert not carriage.velocity_terms
+    alive = replace(carriage, velocity_terms=True)
+    qd = ca.SX.sym("qd", 4)
+    one = ModuleDynamics(ca.SX.eye(4), [], ca.SX.zeros(4), (alive,))
+    f = ca.Function("c", [model.symbolic.q, qd], [one.bias(qd)])
+    rng = np.random.default_rng(5)
+    scale = carriage.mass * 9.0 + 1e4          # m r² ψ̇² and I ψ̇² at ψ̇ ~ 3 rad/s
+    for _ in range(5):
+        out = np.array(f(rng.normal(size=4), 3 * rng.normal(size=4))).ravel()
+        assert np.abs(out).max() <= 1e-12 * scale
+    skipped = ModuleDynamics(ca.SX.eye(4), [], ca.SX.zeros(4), (carriage,))
+    assert skipped.bias(qd).is_zero()

@@ -27,12 +27,16 @@ from redyn.mechanics.screw import Influence, quadratic
 @dataclass(frozen=True)
 class BodyMotion:
     """A body of a module: mass (kg), inertia (3, 3) about its com in the base frame
-    (kg m²) and the influence coefficients of its com w.r.t. the module coordinates."""
+    (kg m²) and the influence coefficients of its com w.r.t. the module coordinates.
+    velocity_terms False: the body adds nothing to q̇_iᵀ H_Ci q̇_i — it turns about a
+    fixed axis with a constant inertia about it (a slewing carriage: T = ½ I_k ψ̇², so
+    Ṁ q̇ − ∂T/∂q = 0), and ``bias`` skips the terms that would cancel exactly."""
 
     name: str
     mass: float
     inertia: ca.SX
     influence: Influence
+    velocity_terms: bool = True
 
 
 @dataclass(frozen=True)
@@ -57,6 +61,8 @@ class ModuleDynamics:
             return quadratic(self.H_C, qdot_i)
         out = ca.SX.zeros(self.D.shape[0])
         for b in self.bodies:
+            if not b.velocity_terms:
+                continue
             G, Gw, I = b.influence.G, b.influence.Gw, b.inertia
             w = ca.mtimes(Gw, qdot_i)
             a, aw = b.influence.products(qdot_i)
@@ -80,6 +86,8 @@ def module_dynamics(bodies: Sequence[BodyMotion], gravity) -> ModuleDynamics:
         G, Gw, I = b.influence.G, b.influence.Gw, b.inertia
         D += b.mass * ca.mtimes(G.T, G) + ca.mtimes([Gw.T, I, Gw])
         g -= b.mass * ca.mtimes(G.T, ca.SX(gravity))
+        if not b.velocity_terms:
+            continue
         # Linear and angular parts of the quadratic velocity terms, component by component.
         IGw = ca.mtimes(I, Gw)
         for c in range(3):

@@ -185,11 +185,13 @@ class SlewPlane:
 
     def carriage_body(self, mass, inertia_U, com_U=None) -> BodyMotion:
         """BodyMotion of the carriage (its tensor (3, 3) about its com, in U; its com (3,)
-        in U, default the file's)."""
+        in U, default the file's), without velocity terms: it turns about the fixed slew
+        axis, its inertia about the axis constant, so its ψ̇² terms cancel exactly (for a
+        tilted axis too)."""
         com = self.carriage_point(self.slew.body.com if com_U is None else com_U)
         bc = self.carriage_chain()
         return BodyMotion(self.slew.carriage, mass, ca.mtimes([self.T, inertia_U, self.T.T]),
-                          bc.chain.influence(com, 1))
+                          bc.chain.influence(com, 1), velocity_terms=False)
 
 
 def in_plane(I, c, s) -> ca.SX:

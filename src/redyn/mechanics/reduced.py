@@ -81,8 +81,9 @@ def _module_by_body(m: ModuleTerms, qdot: ca.SX):
             a, aw = a + ca.mtimes(inf.G, eta), aw + ca.mtimes(inf.Gw, eta)
         w = ca.mtimes(Gwq, qdot)
         M += b.mass * ca.mtimes(Gq.T, Gq) + ca.mtimes([Gwq.T, I, Gwq])
-        Cqd += b.mass * ca.mtimes(Gq.T, a) + ca.mtimes(Gwq.T, ca.mtimes(I, aw)
-                                                      + ca.cross(w, ca.mtimes(I, w)))
+        if b.velocity_terms:
+            Cqd += b.mass * ca.mtimes(Gq.T, a) + ca.mtimes(Gwq.T, ca.mtimes(I, aw)
+                                                          + ca.cross(w, ca.mtimes(I, w)))
         G -= b.mass * ca.mtimes(Gq.T, m.dynamics.gravity)
     return M, Cqd, G
 
