@@ -14,6 +14,11 @@ slewing excavator 1796 against 1897 instructions, 1.062x, 1.080x and 1.097x in t
 (q̈ agree to 3.4e-16); after merging main (its 3-D body arguments), 1807 against main's 1892,
 1.048x and 1.050x. The excavator and the forging manipulator: byte-identical C, 0.88x to
 1.03x — the noise of this machine, larger than the slewing gain.
+Branch fd3d (cylinder parts sharing one tensor, the carriage without velocity terms):
+1716 against main's 1807 instructions (flops 1589 against 1666), 1.004x (1.008x with the
+tensors shared only, 1728), q̈ within 5.6e-17; a tree with C byte-identical to main's read
+0.954x in that hour, so differences under ~5 % are within this harness's bias (the
+placement of A and B) and the load.
 
     python benchmarks/bench_fd_revisions.py --model slewing_excavator --against main
 """

@@ -38,6 +38,13 @@ with main's 3-D body arguments, main itself 1892), medians
 of 4 full runs each on a shared machine, alternating with the 1897-instruction code:
 MuJoCo 16.5x (was 15.2x), Pinocchio 22.0x (was 20.4x); --quick, 3 runs each: 17.8x (was
 14.3x). benchmarks/bench_fd_revisions.py times both closed forms in one binary: 1.06-1.10x.
+Branch fd3d (1716 instructions: cylinder parts sharing one tensor, the carriage without
+velocity terms) against main (1807), 5 full runs each, alternating: MuJoCo median 16.2x
+(runs 12.9-19.8x) against 16.5x (14.8-18.7x), Pinocchio 21.6x against 22.2x — the 5 % of
+instructions is inside the run-to-run scatter of this shared machine (redyn's own C call
+410 ns to 1.4 us between runs). --quick, planar machines (C byte-identical to main's):
+excavator 25.7x, forging manipulator 46.9x, loader crane 22.1x over MuJoCo. The slewing
+machine has no Lagrangian baseline row ("oracle baseline skipped", lagrangian_baseline.py).
 
     python benchmarks/bench_peers.py            # full run (first run compiles Pinocchio C++)
     python benchmarks/bench_peers.py --quick    # ~20 s; peers not installed: 'not installed'
