@@ -191,8 +191,14 @@ class _Coasting:
     class model:
         actuator_names = ["a"]
 
+    class system:
+        n_z = 2
+
     def initial(self):
         return np.array([0.5, 0.0])                           # position, speed
+
+    def states(self, x, prev, level, rate, p):                # the screen, no information
+        return self.segment(x, prev, level, rate, p)[0]
 
     def segment(self, xa, prev, level, rate, p):
         v = xa[1] + 0.1 * level[0]

@@ -15,16 +15,26 @@ class Progress:
 
     def __init__(self, label: str):
         self.label, self.start, self.shown = label, time.perf_counter(), False
+        self.fraction, self.text = 0.0, ""
 
     def __call__(self, fraction: float) -> None:
+        self.fraction = fraction
         if not self.shown and time.perf_counter() - self.start < 1.0:
             return
         self.shown = True
         bar = "#" * int(30 * fraction)
-        print(f"\r{self.label} [{bar:30s}] {100 * fraction:5.1f}%", end="", file=sys.stderr,
-              flush=True)
+        line = f"{self.label} [{bar:30s}] {100 * fraction:5.1f}%"
+        if self.text:        # padded: a shorter note overwrites a longer one
+            line = f"{line} {self.text}"[:110].ljust(110)
+        print(f"\r{line}", end="", file=sys.stderr, flush=True)
         if fraction >= 1:
             print(file=sys.stderr)
+
+    def note(self, text: str) -> None:
+        """Show ``text`` (the stage, how far) after the bar from now on."""
+        self.text = text
+        if self.fraction < 1:
+            self(self.fraction)
 
 
 def check_free(paths, force: bool) -> None:

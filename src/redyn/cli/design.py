@@ -31,13 +31,15 @@ def cmd_design(args) -> int:
                     bandwidth=args.bandwidth)
     print(f"designing a {args.duration:g} s experiment for {model.name} (compiling on first "
           "use)...", file=sys.stderr)
+    progress = Progress("designing")
     design = design_experiment(model, args.duration, args.sample_period, fit=args.param,
                                criterion=args.criterion, options=_spool(args), limits=limits,
                                segment=args.segment, levels=args.levels, sets=args.sets,
-                               seed=args.seed, progress=Progress("designing"))
+                               seed=args.seed, progress=progress, status=progress.note)
     files = write_design(design, out, overwrite=args.force)
     print(f"criterion {design.criterion} = {design.criterion_value:.6g}; "
-          f"{design.n_integrations} segment integrations, {design.wall_seconds:.1f} s")
+          f"{design.n_integrations} segment integrations with sensitivities and "
+          f"{design.n_screened} without, {design.wall_seconds:.1f} s")
     for row in design.rows():
         print(f"  {row['parameter']:32s} predicted ±{row['predicted_relative_percent']:.2f} % "
               f"(worst of {len(design.set_values)} sets ±{row['worst_case_relative_percent']:.2f}"
@@ -45,7 +47,8 @@ def cmd_design(args) -> int:
     for v in design.violations:
         print(f"  warning: {v}")
     if design.rejected:
-        print(f"  note: {design.rejected} of {design.n_integrations} candidate segments left "
+        print(f"  note: {design.rejected} of {design.n_integrations + design.n_screened} "
+              "candidate segments left "
               "the model's valid range (a solver failure) and were rejected")
     print(f"  start: {design.start}")
     print(f"  circuit: {design.circuit}")

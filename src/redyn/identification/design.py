@@ -44,6 +44,17 @@ from redyn.identification.design_criteria import (  # noqa: F401  (re-exported)
     marginal_information,
     standard_errors,
 )
+from redyn.identification.design_size import (  # noqa: F401  (re-exported)
+    CRITERIA,
+    MAX_COMBINATIONS,
+    MAX_LEVELS,
+    MAX_SAMPLES,
+    MAX_SEGMENTS,
+    MAX_SETS,
+    ROUNDS,
+    check_arguments,
+    check_work,
+)
 from redyn.identification.design_limits import (
     DesignLimits,
     check_limits,
@@ -66,8 +77,6 @@ from redyn.mechanics.model import Model
 from redyn.plant.simulate import DEFAULT_RTOL
 from redyn.plant.system import UNITS, SystemOptions
 
-CRITERIA = ("D", "E", "A")
-
 #: Extra distance the planner keeps from the pressure limits [Pa] and the stroke ends [m]
 #: on the nominal plan, for the parameter sets it does not simulate while planning.
 PLAN_PRESSURE_MARGIN = 0.02e6
@@ -79,14 +88,6 @@ PRIOR_PARAMETER, PRIOR_NUISANCE = 1.0, 10.0
 
 MAX_BACKTRACKS = 200
 FIRST_BACKTRACKS = 20          # before planning again with hold_ahead (``plan_levels``)
-
-#: Sizes a design may have, checked before anything is built: segments of the plan,
-#: samples of the record, valve openings per direction, parameter sets.
-MAX_SEGMENTS = 400
-MAX_COMBINATIONS = 2000        # level combinations tried when coordinate search finds none
-MAX_SAMPLES = 200_000
-MAX_LEVELS = 10
-MAX_SETS = 50
 
 #: The planner integrates at this tolerance (its criterion then agrees to 1e-3 with 1e-6's);
 #: the design is evaluated at ``rtol`` (default DEFAULT_RTOL, as identify).
@@ -108,7 +109,8 @@ class ExperimentDesign:
     voltage (m,) V, bandwidth Hz); limit_report: one dict per set (d_min, d_max (m,) m,
     p_min, p_max Pa, u_max V, ok); limits_ok: every set within every limit; violations:
     one line each. noise: the weights per channel; spool (ω rad/s, ζ) or None;
-    n_integrations (segment integrations); wall_seconds. model_ref: the built-in name or
+    n_integrations (segment integrations with sensitivities), n_screened (without: the
+    candidates and sets checked against the limits); wall_seconds. model_ref: the built-in name or
     the model file (what a command is given); circuit: the valves, spools and supply the
     design used, in words; start: the rest state the plan starts from, in words;
     rejected: candidate segments whose integration failed (outside the model's range).
@@ -146,6 +148,7 @@ class ExperimentDesign:
     circuit: str = ""
     start: str = ""
     rejected: int = 0
+    n_screened: int = 0
 
     def rows(self) -> list[dict[str, object]]:
         """One dict per parameter: the columns of the predicted-errors CSV."""
@@ -182,28 +185,41 @@ def _prior(pm: PlanModel) -> np.ndarray:
                                    np.full(pm.n_nuisance, PRIOR_NUISANCE**-2.0)]))
 
 
-def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest):
+def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest,
+                     status=None, grid=True):
     """The evaluated feasible levels of one segment, best first: (criterion, level,
     augmented end state, information); ``closest`` [amount, text] is lowered to the
-    infeasible candidate that came closest to the limits (``violation``). Coordinate search: from the previous levels, each
-    cylinder's level in turn is set to its best candidate with the others held, for
-    ``rounds`` sweeps; every combination of the grid only when that finds none feasible."""
+    infeasible candidate that came closest to the limits (``violation``). Coordinate
+    search: from the previous levels, each cylinder's level in turn is set to its best
+    candidate with the others held, for ``rounds`` sweeps; with ``grid``, every combination
+    of the grid (up to ``MAX_COMBINATIONS``) when that finds none feasible. Each candidate is
+    screened on its states alone (``PlanModel.states``); only those within the limits are
+    integrated with their sensitivities."""
     k, p, seen = len(pm.names), pm.p_nominal, {}
+
+    def breaks_limit(X, level):
+        motion = pm.motion(X)
+        if within(motion, lim, PLAN_PRESSURE_MARGIN, PLAN_STROKE_MARGIN):
+            return False
+        amount, text = violation(motion, lim, PLAN_PRESSURE_MARGIN, PLAN_STROKE_MARGIN,
+                                 pm.model.actuator_names)
+        if amount < closest[0]:
+            closest[:] = [amount, f"{text} at levels "
+                          + ", ".join(f"{v:.3g}" for v in level) + " V"]
+        return True
 
     def try_level(level):
         key = tuple(level)
         if key not in seen:
+            seen[key] = None
+            X = pm.states(xa, prev, level, rate, p)
+            if X is None or breaks_limit(X, level):
+                return None
             out = pm.segment(xa, prev, level, rate, p)
-            ok = out is not None and within(pm.motion(out[0]), lim, PLAN_PRESSURE_MARGIN,
-                                             PLAN_STROKE_MARGIN)
-            if out is not None and not ok:
-                amount, text = violation(pm.motion(out[0]), lim, PLAN_PRESSURE_MARGIN,
-                                         PLAN_STROKE_MARGIN, pm.model.actuator_names)
-                if amount < closest[0]:
-                    closest[:] = [amount, f"{text} at levels "
-                                  + ", ".join(f"{v:.3g}" for v in level) + " V"]
-            seen[key] = ((criterion_value(F + out[1], k, criterion), level.copy(),
-                          out[0][:, -1].copy(), F + out[1]) if ok else None)
+            if out is None or breaks_limit(out[0], level):
+                return None
+            seen[key] = (criterion_value(F + out[1], k, criterion), level.copy(),
+                         out[0][:, -1].copy(), F + out[1])
         return seen[key]
 
     current = prev.copy()
@@ -218,7 +234,10 @@ def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest
                     best = opt
             if best is not None:
                 current = best[1].copy()
-    if not any(seen.values()):
+    if grid and not any(seen.values()):
+        if status is not None:
+            status(f"no candidate of the coordinate search within the limits: trying "
+                   f"up to {MAX_COMBINATIONS} combinations")
         for combo in itertools.islice(itertools.product(*per), MAX_COMBINATIONS):
             try_level(np.array(combo))
     return sorted((o for o in seen.values() if o is not None), key=lambda o: -o[0])
@@ -226,15 +245,17 @@ def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest
 
 def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: float,
                 criterion: str, lim: Mapping[str, object], sets: Sequence[np.ndarray] = (),
-                rounds: int = 2, progress: Callable[[float], None] | None = None,
-                hold_ahead: bool = False, max_backtracks: int = MAX_BACKTRACKS) -> np.ndarray:
+                rounds: int = ROUNDS, progress: Callable[[float], None] | None = None,
+                hold_ahead: bool = False, max_backtracks: int = MAX_BACKTRACKS,
+                status: Callable[[str], None] | None = None) -> np.ndarray:
     """The greedy sequential design: levels (n_segments, m) V. Each segment takes the
     candidate of largest criterion (``_segment_options``, at the nominal values) whose
     segment also keeps within the limits at every parameter vector of ``sets`` (n_p,),
     simulated alongside (and with ``hold_ahead``, from whose end the machine can also hold
     its valves closed for a segment within the limits: no drift into a stroke end the
     next segment cannot leave); where a segment has none it backtracks to the previous
-    segment's next best."""
+    segment's next best. The sets and the hold are checked on states alone
+    (``PlanModel.states``). status(text) names the segment being planned."""
     stack: list[list] = []      # per planned segment: [options, chosen index, set states]
     xa, prev = pm.initial(), np.zeros(len(per))
     F = _prior(pm) + pm.fisher(xa[:, None])          # the sample at t = 0 counts too
@@ -244,25 +265,38 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
         """The sets' states after ``option``'s segment, or None if one breaks a limit."""
         out = []
         for x, p in zip(states, sets):
-            seg = pm.segment(x, prev, option[1], rate, p)
-            if seg is None or not within(pm.motion(seg[0]), lim, PLAN_PRESSURE_MARGIN,
-                                          PLAN_STROKE_MARGIN):
+            X = pm.states(x, prev, option[1], rate, p)
+            if X is None or not within(pm.motion(X), lim, PLAN_PRESSURE_MARGIN,
+                                       PLAN_STROKE_MARGIN):
                 return None
-            out.append(seg[0][:, -1].copy())
+            out.append(X[:, -1].copy())
         if hold_ahead and len(stack) < n_segments:
-            seg = pm.segment(option[2], option[1], np.zeros(len(per)), rate, pm.p_nominal)
-            if seg is None or not within(pm.motion(seg[0]), lim, PLAN_PRESSURE_MARGIN,
-                                         PLAN_STROKE_MARGIN):
+            X = pm.states(option[2], option[1], np.zeros(len(per)), rate, pm.p_nominal)
+            if X is None or not within(pm.motion(X), lim, PLAN_PRESSURE_MARGIN,
+                                       PLAN_STROKE_MARGIN):
                 return None
         return out
 
+    gridded: set[int] = set()     # segments whose whole grid was tried (once: a dead end
+    #                               is met again and again while backtracking)
+
+    def options_of(xa, F, prev):
+        depth = len(stack)
+        if status is not None:
+            status(f"segment {depth + 1} of {n_segments}"
+                   + (f", {backtracks} backtracks" if backtracks else ""))
+        options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds,
+                                   closest, status, grid=depth not in gridded)
+        if not options:
+            gridded.add(depth)
+        return options
+
     closest = [math.inf, ""]      # per segment: the infeasible candidate nearest the limits
     deepest = [0, ""]             # the furthest segment reached and its closest candidate
-    options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest)
-    stack.append([options, -1, None])
+    stack.append([options_of(xa, F, prev), -1, None])
     while True:
         top = stack[-1]
-        base = stack[-2][2] if len(stack) > 1 else [pm.initial()] * len(sets)
+        base = stack[-2][2] if len(stack) > 1 else [pm.initial()[:pm.system.n_z]] * len(sets)
         prev = stack[-2][0][stack[-2][1]][1] if len(stack) > 1 else np.zeros(len(per))
         top[1] += 1
         while top[1] < len(top[0]):
@@ -291,8 +325,12 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
         chosen = top[0][top[1]]
         prev, xa, F = chosen[1], chosen[2], chosen[3]
         closest[:] = [math.inf, ""]
-        options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest)
-        stack.append([options, -1, None])
+        stack.append([options_of(xa, F, prev), -1, None])
+
+
+def _stage(status: Callable[[str], None] | None, stage: str):
+    """status prefixed by the stage's name (None without status)."""
+    return None if status is None else (lambda text: status(f"{stage} {text}"))
 
 
 def run_plan(pm: PlanModel, excitation: Excitation, p: np.ndarray):
@@ -323,44 +361,6 @@ def latin_hypercube(nominal: np.ndarray, n: int, perturbation: float, seed: int)
     return nominal * (1 - perturbation + 2 * perturbation * u)
 
 
-def _check_arguments(duration, sample_period, segment, criterion, levels, sets,
-                     perturbation, limits, seed=0) -> int:
-    """The number of segments; InputError naming the argument (and its option) at fault;
-    every size within its limit before anything is built."""
-    for name, v in (("the duration (--duration)", duration),
-                    ("the segment length (--segment)", segment),
-                    ("the sample period (--sample-period)", sample_period)):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                math.isfinite(v) and v > 0):
-            raise InputError(f"{name} must be a positive number of seconds, got {v!r}")
-    if duration / sample_period > MAX_SAMPLES:
-        raise InputError(f"{duration:g} s sampled every {sample_period:g} s is "
-                         f"{duration / sample_period:.3g} samples (--duration, "
-                         f"--sample-period); a design records at most {MAX_SAMPLES}")
-    if duration / segment > MAX_SEGMENTS + 0.5:
-        raise InputError(f"{duration:g} s in segments of {segment:g} s is "
-                         f"{duration / segment:.0f} segments (--duration, --segment); a "
-                         f"design plans at most {MAX_SEGMENTS}")
-    n_seg = round(duration / segment)
-    if n_seg < 1 or abs(n_seg * segment - duration) > 1e-9 * duration:
-        raise InputError(f"the duration ({duration:g} s) must be a whole multiple of the "
-                         f"segment length ({segment:g} s)")
-    whole_samples(segment, sample_period, "the segment length")
-    if criterion not in CRITERIA:
-        raise InputError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
-    for name, v, lo, hi in (("levels (--levels)", levels, 1, MAX_LEVELS),
-                            ("sets (--sets)", sets, 0, MAX_SETS),
-                            ("the seed (--seed)", seed, 0, 2**63 - 1)):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
-            raise InputError(f"{name} must be a whole number in [{lo}, {hi}], got {v!r}")
-    if isinstance(perturbation, bool) or not isinstance(perturbation, (int, float)) or not (
-            0 <= perturbation < 1):
-        raise InputError(f"the perturbation must lie in [0, 1), got {perturbation!r}")
-    if not isinstance(limits, DesignLimits):
-        raise InputError(f"limits must be a redyn.DesignLimits, got {limits!r}")
-    return int(n_seg)
-
-
 def design_experiment(model: Model | str, duration: float = 16.0, sample_period: float = 0.01,
                       fit: Sequence[str] | None = None, criterion: str = "D", *,
                       parameters: Mapping[str, float] | None = None,
@@ -369,7 +369,8 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
                       noise: Mapping[str, float] | None = None, use_pressures: bool = True,
                       sets: int = 4, perturbation: float = 0.3, seed: int = 0,
                       rtol: float = DEFAULT_RTOL, initial_q=None, initial_rod_pressure=None,
-                      progress: Callable[[float], None] | None = None) -> ExperimentDesign:
+                      progress: Callable[[float], None] | None = None,
+                      status: Callable[[str], None] | None = None) -> ExperimentDesign:
     """Design valve inputs (duration s, sampled every sample_period s) that determine the
     parameters ``fit`` (default V01, V02, C_t, F_c, β of every cylinder) of ``model``.
 
@@ -379,20 +380,24 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
     level; levels: openings per direction; noise, use_pressures: as ``identify``; sets:
     parameter sets sampled in ±perturbation (seed) for the worst case; rtol: of the
     integration; initial_q (rad), initial_rod_pressure (Pa): the rest state at t = 0
-    (default the experiment's); progress(fraction) as the work advances.
+    (default the experiment's); progress(fraction) as the work advances, status(text)
+    at each stage (compiling, the segment being planned, checking the sets).
     """
     wall = time.perf_counter()
     limits = DesignLimits() if limits is None else limits
     criterion = criterion.upper() if isinstance(criterion, str) else criterion
-    n_seg = _check_arguments(duration, sample_period, segment, criterion, levels, sets,
+    n_seg = check_arguments(duration, sample_period, segment, criterion, levels, sets,
                              perturbation, limits, seed)
     model = as_model(model)
     names = list(fit) if fit else default_parameters(model)
     samples = whole_samples(segment, sample_period, "the segment length")
+    if status is not None:
+        status("compiling the sensitivities (once per model and parameters)")
     pm = PlanModel(model, names, options=options, parameters=parameters, noise=noise,
                    use_pressures=use_pressures, sample_period=sample_period,
                    samples=samples, rtol=rtol, initial_q=initial_q,
-                   initial_rod_pressure=initial_rod_pressure)
+                   initial_rod_pressure=initial_rod_pressure,
+                   limit=check_work(n_seg, model.n_act, levels, len(names)))
     planner = pm if rtol >= PLAN_RTOL else PlanModel(
         model, names, options=options, parameters=parameters, noise=noise,
         use_pressures=use_pressures, sample_period=sample_period, samples=samples,
@@ -412,14 +417,18 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
     plan_sets = [pm.parameter_vector(v) for v in set_values[1:]]
     try:
         chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim, plan_sets,
-                             progress=progress, max_backtracks=FIRST_BACKTRACKS)
+                             progress=progress, max_backtracks=FIRST_BACKTRACKS,
+                             status=_stage(status, "planning"))
     except InputError:          # a dead end: again, never ending where holding breaks a limit
         chosen = plan_levels(planner, per, n_seg, 1.0 / ramp, criterion, lim, plan_sets,
-                             progress=progress, hold_ahead=True)
+                             progress=progress, hold_ahead=True,
+                             status=_stage(status, "planning again (holding ahead)"))
     exc = Excitation(tuple(model.actuator_names), chosen, segment, ramp, sample_period)
     t, u = exc.times(), exc.evaluate(exc.times())
     motions, rel, reports, violations = [], [], [], []
     for i, v in enumerate(set_values):
+        if status is not None:
+            status(f"checking the plan at parameter set {i + 1} of {len(set_values)}")
         motion, F = run_plan(pm, exc, pm.parameter_vector(v))
         std = standard_errors(F, k) * pm.scales
         if i == 0:
@@ -453,6 +462,7 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
         tolerance=TOLERANCE, limits=lim, limit_report=tuple(reports),
         limits_ok=not violations, violations=tuple(violations), noise=dict(pm.noise),
         spool=spool, n_integrations=pm.n_integrations + (planner.n_integrations if planner is not pm else 0),
+        n_screened=planner.n_screened,
         wall_seconds=time.perf_counter() - wall, model_ref=model_reference(model),
         circuit=circuit_description(model, options), start=start,
         rejected=pm.n_failed + (planner.n_failed if planner is not pm else 0))

@@ -23,7 +23,7 @@ pressure (0.1 MPa); positions and pressures at every sample divided by their noi
 from __future__ import annotations
 
 import math
-from typing import Mapping, Sequence
+from typing import Callable, Mapping, Sequence
 
 import casadi as ca
 import numpy as np
@@ -109,13 +109,15 @@ class PlanModel:
     values (the design's nominal point); noise, use_pressures: as ``identify``;
     sample_period, samples (per segment) fix the output grid; rtol: of the integration
     (rtol = atol on the scaled state); initial_q (rad), initial_rod_pressure (Pa): the
-    rest state the plan starts from (default the model's experiment).
+    rest state the plan starts from (default the model's experiment); limit(n_z, n_w):
+    called before anything is compiled, raises to refuse a size (``design_size.py``).
     """
 
     def __init__(self, model: Model, fit: Sequence[str], *, options: SystemOptions | None,
                  parameters: Mapping[str, float] | None, noise: Mapping[str, float] | None,
                  use_pressures: bool, sample_period: float, samples: int, rtol: float,
-                 initial_q=None, initial_rod_pressure=None):
+                 initial_q=None, initial_rod_pressure=None,
+                 limit: Callable[[int, int], None] | None = None):
         self.model, m = model, model.n_act
         self.joint = not model.fully_actuated          # channels d(q), p (plan_joint.py)
         self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
@@ -142,6 +144,8 @@ class PlanModel:
         self.n_nuisance = m * (2 if use_pressures else 1)
         self.n_w = len(self.names) + self.n_nuisance
         self.samples, self.sample_period = int(samples), float(sample_period)
+        if limit is not None:
+            limit(system.n_z, self.n_w)
 
         q0 = start_of(model, initial_q, initial_rod_pressure)[0]
         z_eq = initial_state(system, self.p_nominal, q=q0,
@@ -164,8 +168,10 @@ class PlanModel:
             B[i, k] = self.scales[k]
         grid = np.arange(1, self.samples + 1) * self.sample_period
         self._F = plant.sensitivities(self._ode, B, grid, rtol, PLAN_MAX_STEPS)
+        self._grid, self._rtol = grid, rtol
         self.n_integrations = 0
         self.n_failed = 0              # segments whose integration failed (not finite)
+        self.n_screened = 0            # segments integrated without sensitivities (states)
 
         # Channels (as Problem): positions, then cap and rod pressure per cylinder.
         channels = [f"d_{a}" for a in model.actuator_names]
@@ -261,6 +267,25 @@ class PlanModel:
             self.n_failed += 1
             return None
         return X, self.fisher(X)
+
+    def states(self, x: np.ndarray, start: np.ndarray, level: np.ndarray, rate: float,
+               p: np.ndarray) -> np.ndarray | None:
+        """One segment as :meth:`segment`, from the scaled state x (n_z,) without the
+        sensitivities: the scaled states (n_z, samples), or None where the integration
+        fails. What the limits are checked on (``motion``), some 4× cheaper than
+        ``segment`` with twenty parameters: the planner screens its candidates with it."""
+        self.n_screened += 1
+        F = self.plant.cvodes(self._ode.function, self._grid, self._rtol, self._rtol,
+                              PLAN_MAX_STEPS)
+        try:
+            X = np.array(F(x0=x[:self.system.n_z], p=np.concatenate([p, [0.0], start, level,
+                                                                      [rate]]))["xf"])
+        except RuntimeError:
+            X = None
+        if X is None or not np.all(np.isfinite(X)):
+            self.n_failed += 1
+            return None
+        return X
 
     def jacobian(self, X: np.ndarray) -> np.ndarray:
         """The weighted Jacobian (n_samples · channels, n_w) of augmented states X (n_a,
