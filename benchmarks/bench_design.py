@@ -5,7 +5,9 @@ simulation of the designed plan measured in the same run (the designer's unit of
     .venv/bin/python benchmarks/bench_design.py [--quick] [--repeat R]
 
 Target (issue 16): the design takes ≤ 60 s on this machine (sensitivities from compiled
-code). The libraries are compiled (and cached) before the clock starts; the ratio design /
+code). A second row designs for the slewing excavator's twenty parameters (four drives,
+the swing motor among them; 4 s, 2 s with --quick; issue 26), in its own baseline
+simulations. The libraries are compiled (and cached) before the clock starts; the ratio design /
 one plan simulation says how many simulations' worth the search costs, independent of the
 machine's load.
 """
@@ -62,6 +64,25 @@ def main(argv=None) -> int:
     print(f"segment integrations: {design.n_integrations} "
           f"({design.n_integrations / max(1, len(design.excitation.levels)):.0f} per segment)")
     print(f"design / baseline: {t_design / t_base:.1f}")
+
+    slewing = redyn.load_model("slewing_excavator")
+    s_duration = 2.0 if args.quick else 4.0
+    s_pm = PlanModel(slewing, default_parameters(slewing), options=None, parameters=None,
+                     noise=None, use_pressures=True, sample_period=0.01, samples=50,
+                     rtol=PLAN_RTOL)
+    s_designs = []
+    s_time = median(wall_s(lambda: s_designs.append(
+        design_experiment(slewing, s_duration, 0.01)), 1))
+    s_base = median(wall_s(lambda: run_plan(s_pm, s_designs[-1].excitation,
+                                            s_pm.p_nominal), 3))
+    d = s_designs[-1]
+    print(table([(f"baseline: one sensitivity simulation of the slewing {s_duration:g} s plan",
+                  fmt_time(s_base), "1"),
+                 (f"design_experiment slewing_excavator, {s_duration:g} s, "
+                  f"{len(d.names)} parameters", fmt_time(s_time), f"{s_time / s_base:.0f}")],
+                ("what", "wall", "in baseline simulations")))
+    print(f"slewing: {d.n_integrations} integrations with sensitivities, {d.n_screened} "
+          "without (screens)")
     if not args.quick:
         verdict = "met" if t_design <= TARGET_SECONDS else "MISSED"
         print(f"target: design <= {TARGET_SECONDS:g} s: {verdict} ({t_design:.1f} s)")

@@ -186,25 +186,27 @@ def _prior(pm: PlanModel) -> np.ndarray:
 
 
 def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest,
-                     status=None, grid=True):
+                     status=None, grid=True, hold=False, sets=None):
     """The evaluated feasible levels of one segment, best first: (criterion, level,
     augmented end state, information); ``closest`` [amount, text] is lowered to the
     infeasible candidate that came closest to the limits (``violation``). Coordinate
     search: from the previous levels, each cylinder's level in turn is set to its best
     candidate with the others held, for ``rounds`` sweeps; with ``grid``, every combination
     of the grid (up to ``MAX_COMBINATIONS``) when that finds none feasible. Each candidate is
-    screened on its states alone (``PlanModel.states``); only those within the limits are
-    integrated with their sensitivities."""
+    screened on its states alone (``PlanModel.states``), with ``hold`` also on holding its
+    valves closed for a segment after it, and with ``sets`` [(state (n_z,), p (n_p,))] at
+    each of those too (an option then ends with the sets' end states); only those within the
+    limits are integrated with their sensitivities."""
     k, p, seen = len(pm.names), pm.p_nominal, {}
 
-    def breaks_limit(X, level):
+    def breaks_limit(X, level, after=""):
         motion = pm.motion(X)
         if within(motion, lim, PLAN_PRESSURE_MARGIN, PLAN_STROKE_MARGIN):
             return False
         amount, text = violation(motion, lim, PLAN_PRESSURE_MARGIN, PLAN_STROKE_MARGIN,
                                  pm.model.actuator_names)
         if amount < closest[0]:
-            closest[:] = [amount, f"{text} at levels "
+            closest[:] = [amount, f"{text}{after} at levels "
                           + ", ".join(f"{v:.3g}" for v in level) + " V"]
         return True
 
@@ -215,11 +217,26 @@ def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest
             X = pm.states(xa, prev, level, rate, p)
             if X is None or breaks_limit(X, level):
                 return None
+            if hold:
+                X = pm.states(X[:, -1], level, np.zeros_like(level), rate, p)
+                if X is None or breaks_limit(X, level, " holding the valves closed after"):
+                    return None
+            ends = []
+            for i, (x, p_set) in enumerate(sets or ()):
+                X = pm.states(x, prev, level, rate, p_set)
+                if X is None or breaks_limit(X, level, f" at parameter set {i + 1}"):
+                    return None
+                ends.append(X[:, -1].copy())
+                if hold:          # then holding is an option of the next segment at every set
+                    X = pm.states(ends[-1], level, np.zeros_like(level), rate, p_set)
+                    if X is None or breaks_limit(X, level, " holding the valves closed "
+                                                 f"after, at parameter set {i + 1}"):
+                        return None
             out = pm.segment(xa, prev, level, rate, p)
             if out is None or breaks_limit(out[0], level):
                 return None
             seen[key] = (criterion_value(F + out[1], k, criterion), level.copy(),
-                         out[0][:, -1].copy(), F + out[1])
+                         out[0][:, -1].copy(), F + out[1]) + ((ends,) if sets else ())
         return seen[key]
 
     current = prev.copy()
@@ -255,7 +272,9 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
     its valves closed for a segment within the limits: no drift into a stroke end the
     next segment cannot leave); where a segment has none it backtracks to the previous
     segment's next best. The sets and the hold are checked on states alone
-    (``PlanModel.states``). status(text) names the segment being planned."""
+    (``PlanModel.states``); with ``hold_ahead`` on every candidate of the coordinate search
+    (``_segment_options``), so that it searches among robust levels only. status(text)
+    names the segment being planned."""
     stack: list[list] = []      # per planned segment: [options, chosen index, set states]
     xa, prev = pm.initial(), np.zeros(len(per))
     F = _prior(pm) + pm.fisher(xa[:, None])          # the sample at t = 0 counts too
@@ -263,6 +282,8 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
 
     def robust(option, states):
         """The sets' states after ``option``'s segment, or None if one breaks a limit."""
+        if len(option) > 4:              # screened with the option
+            return option[4]
         out = []
         for x, p in zip(states, sets):
             X = pm.states(x, prev, option[1], rate, p)
@@ -270,30 +291,27 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
                                        PLAN_STROKE_MARGIN):
                 return None
             out.append(X[:, -1].copy())
-        if hold_ahead and len(stack) < n_segments:
-            X = pm.states(option[2], option[1], np.zeros(len(per)), rate, pm.p_nominal)
-            if X is None or not within(pm.motion(X), lim, PLAN_PRESSURE_MARGIN,
-                                       PLAN_STROKE_MARGIN):
-                return None
         return out
 
     gridded: set[int] = set()     # segments whose whole grid was tried (once: a dead end
     #                               is met again and again while backtracking)
 
-    def options_of(xa, F, prev):
+    def options_of(xa, F, prev, states):
         depth = len(stack)
         if status is not None:
             status(f"segment {depth + 1} of {n_segments}"
                    + (f", {backtracks} backtracks" if backtracks else ""))
         options = _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds,
-                                   closest, status, grid=depth not in gridded)
+                                   closest, status, grid=depth not in gridded,
+                                   hold=hold_ahead and depth + 1 < n_segments,
+                                   sets=list(zip(states, sets)) if hold_ahead and sets else None)
         if not options:
             gridded.add(depth)
         return options
 
     closest = [math.inf, ""]      # per segment: the infeasible candidate nearest the limits
     deepest = [0, ""]             # the furthest segment reached and its closest candidate
-    stack.append([options_of(xa, F, prev), -1, None])
+    stack.append([options_of(xa, F, prev, [xa[:pm.system.n_z]] * len(sets)), -1, None])
     while True:
         top = stack[-1]
         base = stack[-2][2] if len(stack) > 1 else [pm.initial()[:pm.system.n_z]] * len(sets)
@@ -325,7 +343,7 @@ def plan_levels(pm: PlanModel, per: list[np.ndarray], n_segments: int, rate: flo
         chosen = top[0][top[1]]
         prev, xa, F = chosen[1], chosen[2], chosen[3]
         closest[:] = [math.inf, ""]
-        stack.append([options_of(xa, F, prev), -1, None])
+        stack.append([options_of(xa, F, prev, top[2]), -1, None])
 
 
 def _stage(status: Callable[[str], None] | None, stage: str):
