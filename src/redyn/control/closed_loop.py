@@ -29,17 +29,19 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from redyn.control.brake_loop import held_switch, run_braked
 from redyn.control.circuit import valve_numbers
 from redyn.control.controllers import CONTROLLERS, MEASURED, REFERENCE
 from redyn.control.feedforward import feedforward
+from redyn.control.prepared import reference_key, remembered, sampled_reference
 from redyn.control.result import ClosedLoopResult
-from redyn.control.trajectory import check_trajectory, trajectory
 from redyn.control.trim import trim
 from redyn.control.tuning import BANDWIDTH_FRACTION, FEEDFORWARD_FRACTION, tune
 from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.native.bdf import STATUS
 from redyn.plant import reuse
+from redyn.plant.brake_events import BrakeRun, switched
 from redyn.plant.compile import Plant
 from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.initial_state import InitialState, initial_state
@@ -92,22 +94,16 @@ class _Loop:
         key = ("start", np.asarray(d0, float).tobytes(), np.asarray(dd0, float).tobytes(),
                np.asarray(p, float).tobytes(),
                file_state.z.tobytes() if isinstance(file_state, InitialState) else str(file_state))
-        if key not in self.tunings:
-            if len(self.tunings) > 64:
-                self.tunings.clear()
-            self.tunings[key] = _start(self.system, file_state, d0, dd0, p)
-        z0, u0, how = self.tunings[key]
+        z0, u0, how = remembered(self.tunings, key, self.system,
+                                 lambda: _start(self.system, file_state, d0, dd0, p))
         return z0.copy(), None if u0 is None else u0.copy(), how
 
     def tuning(self, z0, u0, p, T: float, fraction: float):
         """``tune`` at the start, remembered for a repeated run from the same start."""
         key = (np.asarray(z0, float).tobytes(), np.asarray(u0, float).tobytes(),
                np.asarray(p, float).tobytes(), T, fraction)
-        if key not in self.tunings:
-            if len(self.tunings) > 64:
-                self.tunings.clear()
-            self.tunings[key] = tune(self.system, z0, u0, p, T, fraction)
-        return self.tunings[key]
+        return remembered(self.tunings, key, self.system,
+                          lambda: tune(self.system, z0, u0, p, T, fraction))
 
     def compiled_loop(self, ctrl, n_law: int):
         """The plant's SampledLoop with ``ctrl``'s law compiled in, remembered per
@@ -184,7 +180,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         plant = reuse.plant(model, None, options)
     system, m = plant.system, model.n_act
     loop = _LOOPS.get(plant) or _LOOPS.setdefault(plant, _Loop(plant))
-    p = system.parameter_vector(parameters)
+    p = (remembered(loop.tunings, ("nominal",), model, system.parameter_vector).copy()
+         if parameters is None else system.parameter_vector(parameters))
     pars = dict(zip(system.parameter_names, p))
     ctrl = CONTROLLERS[controller]() if isinstance(controller, str) and controller in CONTROLLERS \
         else controller
@@ -203,7 +200,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     file_state = given
     if file_state is None and exp is not None:
         try:
-            file_state = initial_state(system, p)
+            file_state = remembered(loop.tunings, ("file state", p.tobytes()), model,
+                                    lambda: initial_state(system, p))
         except InputError as exc:
             if reference is None:
                 raise
@@ -211,21 +209,23 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     if reference is None:
         reference = {a: float(v) for a, v in zip(model.actuator_names,
                                                  _lengths(system, file_state.z, p))}
-    traj = trajectory(model, reference)
-    d_ref, dd_ref, _, _ = traj.evaluate(t_k)
-    check_trajectory(model, t_k, d_ref, every=max(1, round(0.01 / T)))
+    ref_key = reference_key(reference)       # (a repeated run prepares nothing: prepared.py)
+    traj, d_ref, dd_ref = remembered(loop.tunings, ref_key and ("reference", ref_key, N, T),
+                                     model, lambda: sampled_reference(model, reference, t_k, T))
     u_ff = np.zeros((N + 1, m))
-    ff = None
     if (ctrl.uses_feedforward if builtin else with_feedforward):
-        ff = feedforward(model, traj, t_k[:-1] + T / 2, parameters=parameters, system=system)
-        u_ff[:-1] = ff.u
-        u_ff[-1] = ff.u[-1]
+        u_ff[:-1] = remembered(
+            loop.tunings, ref_key and ("feedforward", ref_key, N, T, p.tobytes()), model,
+            lambda: feedforward(model, traj, t_k[:-1] + T / 2, parameters=parameters,
+                                system=system).u)
+        u_ff[-1] = u_ff[-2]
     if given is not None:
         z0, u0, how = given.z, None, given.how
     else:
         z0, u0, how = loop.start(file_state, d_ref[0], dd_ref[0], p)
     if builtin and u0 is None:          # (the integrators start at the trimmed input)
-        u0 = trim_or_closed(system, z0, p)
+        u0 = remembered(loop.tunings, ("trim", z0.tobytes(), p.tobytes()), model,
+                        lambda: trim_or_closed(system, z0, p)).copy()
     tuning = None
     if builtin and ctrl.needs_tuning:
         tuning = loop.tuning(z0, u0, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
@@ -236,35 +236,44 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     rng = np.random.default_rng(seed)
     noise_std = _per_signal(noise, m, "noise")
     quant = _per_signal(quantization, m, "quantization")
-    R = np.column_stack([d_ref, dd_ref, u_ff, rng.standard_normal((N + 1, 4 * m)) * noise_std])
+    R = np.column_stack([d_ref, dd_ref, u_ff, rng.standard_normal((N + 1, 4 * m)) * noise_std
+                         if np.any(noise_std) else np.zeros((N + 1, 4 * m))])
     x0 = z0 / plant.scale
     atol = rtol if atol is None else atol
     start = time.perf_counter()
     if builtin:       # the valve gain and deadband of every valve kind, by the same names
-        cp_law = ctrl.parameters(m, {**pars, **valve_numbers(system, p)},
+        numbers = remembered(loop.tunings, ("valve numbers", p.tobytes()), model,
+                             lambda: valve_numbers(system, p))
+        cp_law = ctrl.parameters(m, {**pars, **numbers},
                                  system.actuator_names, T)
         sampled = loop.compiled_loop(ctrl, len(cp_law))
-        prepared = time.perf_counter()
+        prepared, prepared_cpu = time.perf_counter(), time.process_time()
         xc0 = bumpless(cp_law, m, u0)
-        status, X, U, _, stats = sampled.run(x0, p, R[:-1], np.concatenate([quant, cp_law]),
-                                             xc0, 0.0, T, rtol, atol, MAX_STEPS)
+        args = (x0, p, R[:-1], np.concatenate([quant, cp_law]), xc0, 0.0, T, rtol, atol,
+                MAX_STEPS)
+        brake = BrakeRun(plant, p) if switched(system, parameters) else None
+        status, X, U, _, stats = sampled.run(*args) if brake is None else run_braked(
+            sampled, brake, *args[:5], T, rtol, atol, MAX_STEPS, u0)
         message = "" if status == "ok" else (
             f"{status} at t = {len(X) * T:.6g} s (period {len(X)} from 0)")
     else:
-        prepared = time.perf_counter()
+        prepared, prepared_cpu = time.perf_counter(), time.process_time()
+        brake = BrakeRun(plant, p) if switched(system, parameters) else None
         status, X, U, stats, message = _python_loop(loop, plant.sampled_loop(), ctrl, x0, p, R,
-                                                    noise_std, quant, T, N, rtol, atol)
-    wall = time.perf_counter() - prepared
+                                                    noise_std, quant, T, N, rtol, atol, brake)
+    wall, cpu = time.perf_counter() - prepared, time.process_time() - prepared_cpu
     k_done = len(X)
     Z = np.vstack([z0, X * plant.scale])
     U = _held(U, k_done, m)
-    idx = np.unique(np.r_[np.arange(0, k_done + 1, every), k_done])
+    idx = np.arange(0, k_done + 1, every)        # (and the last period done)
+    idx = idx if idx[-1] == k_done else np.r_[idx, k_done]
     stats = {"method": "bdf", "rtol": rtol, "atol": atol, "fallbacks": (),
-             "wall_seconds": wall, "prepare_seconds": prepared - start,
+             "wall_seconds": wall, "cpu_seconds": cpu, "prepare_seconds": prepared - start,
              "control_period": T, "controller": getattr(ctrl, "name", "python"),
              "compiled_controller": builtin, "initial_state": how,
              "tuning": tuning.describe() if tuning is not None else "", **stats}
-    result = _result(plant, t_k[idx], Z[idx], U[idx], p, d_ref[idx], status, message, stats)
+    result = _result(plant, t_k[idx], Z[idx], U[idx], p, d_ref[idx], status, message, stats,
+                     brake, idx)
     if status != "ok":
         raise SimulationError(f"the closed loop stopped: {message}", t=float(t_k[k_done]),
                               state=Z[-1], result=result)
@@ -284,9 +293,10 @@ def check_periods(T: float, duration: float) -> None:
 
 
 def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quant, T, N,
-                 rtol, atol):
+                 rtol, atol, brake=None):
     """The sampled loop with a Python controller: per period one lean compiled call for
-    the measured signals and one of the carried compiled BDF."""
+    the measured signals and one of the carried compiled BDF (and the swing brake's rule,
+    ``brake_loop.held_switch``)."""
     m, n_p = loop.m, len(p)
     stepper = sampled.stepper(rtol, atol, MAX_STEPS)
     stepper.p[:n_p] = p
@@ -300,6 +310,8 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
     shape, f64, isfinite, u_held = (m,), np.float64, math.isfinite, stepper.p[n_p:]
     stepper.x[:] = x0
     code = stepper.begin(0.0, x0)
+    if brake is not None and not code:
+        held_switch(brake, stepper, 0.0, np.zeros(m))
     if code:
         return _failed(X, U, 0, stepper, f"the integrator could not start "
                        f"({STATUS.get(code, code)})")
@@ -340,6 +352,8 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
         if code:
             return _failed(X, U, k, stepper, f"the integrator failed ({STATUS.get(code, code)}) "
                            f"in the period from t = {t:.6g} s", held=1)
+        if brake is not None:
+            held_switch(brake, stepper, (k + 1) * T, u)
         X[k] = stepper.x
     return "ok", X, U, stepper.info(), ""
 
@@ -353,9 +367,11 @@ def _where(t: float, k: int) -> str:
     return f"at t = {t:.6g} s (period {k} from 0)"
 
 
-def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLoopResult:
-    system = plant.system
-    series = plant.series(t, Z, U, p)
+def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats, brake=None,
+            idx=None) -> ClosedLoopResult:
+    system, locks = plant.system, None if brake is None else np.asarray(brake.locks)[idx]
+    series = plant.series(t, Z, U, p) if brake is None else brake.series(
+        plant.series, t, Z, U, locks)
     result = ClosedLoopResult(t=t, u=U, z=Z, **{k: series[k] for k in DERIVED_SERIES},
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
@@ -365,7 +381,8 @@ def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLo
                               coordinate_units=tuple(c.unit for c in
                                                      system.model.mechanism.coordinates),
                               rotary=tuple(a for a in system.actuator_names
-                                           if a not in system.model.mechanism.cylinders))
+                                           if a not in system.model.mechanism.cylinders),
+                              brake={} if brake is None else brake.result(series, t, locks))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))
 
