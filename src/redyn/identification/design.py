@@ -415,7 +415,7 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
                    use_pressures=use_pressures, sample_period=sample_period,
                    samples=samples, rtol=rtol, initial_q=initial_q,
                    initial_rod_pressure=initial_rod_pressure,
-                   limit=check_work(n_seg, model.n_act, levels, len(names)))
+                   limit=check_work(n_seg, model.n_act, levels))
     planner = pm if rtol >= PLAN_RTOL else PlanModel(
         model, names, options=options, parameters=parameters, noise=noise,
         use_pressures=use_pressures, sample_period=sample_period, samples=samples,

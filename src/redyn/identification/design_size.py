@@ -84,7 +84,7 @@ def plan_work(n_segments: int, n_cylinders: int, levels: int, n_z: int, n_w: int
     return float(n_segments * ROUNDS * n_cylinders * (2 * levels + 1) * n_z * (1 + n_w))
 
 
-def check_work(n_segments: int, n_cylinders: int, levels: int, n_fit: int):
+def check_work(n_segments: int, n_cylinders: int, levels: int):
     """A check ``(n_z, n_w) -> None`` for ``PlanModel(limit=...)``: InputError before
     anything is compiled when ``plan_work`` exceeds ``MAX_PLAN_WORK``, naming the work
     and the options that reduce it."""
@@ -95,8 +95,8 @@ def check_work(n_segments: int, n_cylinders: int, levels: int, n_fit: int):
                 f"the design is too large to plan: {n_segments} segments × "
                 f"{ROUNDS * n_cylinders * (2 * levels + 1)} candidates per segment "
                 f"({n_cylinders} cylinders, --levels {levels}) × {n_z * (1 + n_w)} "
-                f"sensitivity states ({n_z} states, {n_fit} parameters and "
-                f"{n_w - n_fit} initial unknowns) is {work:.3g}, above the limit "
+                f"sensitivity states ({n_z} states, {n_w} unknowns: the parameters, per "
+                f"cylinder an initial offset and rod pressure) is {work:.3g}, above the limit "
                 f"{MAX_PLAN_WORK:.3g} (about ten minutes); shorten it (--duration, longer "
                 "--segment), use fewer --levels or fit fewer parameters (--param)")
     return check
