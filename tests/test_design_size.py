@@ -68,3 +68,54 @@ def test_the_defaults_are_within_the_work_limit():
     assert plan_work(32, 4, 3, 16, 28) == 32 * 2 * 28 * 16 * 29 < MAX_PLAN_WORK
     assert plan_work(4 * 32 + 32, 4, 3, 16, 28) > MAX_PLAN_WORK
     assert PLAN_RTOL == 1e-5
+
+
+class _Wall:
+    """A stand-in PlanModel whose first segment may do anything and whose second breaks
+    the stroke limit whatever the levels: a dead end met on every backtrack."""
+
+    names, n_nuisance, p_nominal = ["x"], 0, np.zeros(1)
+
+    class model:
+        actuator_names = ["a", "b", "c"]
+
+    class system:
+        n_z = 2
+
+    def __init__(self):
+        self.n_screened = 0
+
+    def initial(self):
+        return np.array([0.5, 0.0])                     # position, segments done
+
+    def states(self, x, prev, level, rate, p):
+        self.n_screened += 1
+        d = 0.5 if x[1] < 1 else 5.0                    # the band ends at 1.6
+        return np.array([[d, d], [x[1] + 1, x[1] + 1]])
+
+    def segment(self, xa, prev, level, rate, p):
+        return self.states(xa, prev, level, rate, p), np.array([[1.0 + level @ level]])
+
+    def fisher(self, X):
+        return np.zeros((1, 1))
+
+    def motion(self, X):
+        m = len(self.model.actuator_names)
+        d = np.repeat(X[:1].T, m, axis=1)
+        return d, np.full_like(d, 1e6), np.full_like(d, 1e6)
+
+
+def test_a_dead_end_tries_the_whole_grid_once_not_on_every_backtrack():
+    """The old planner integrated up to MAX_COMBINATIONS candidates every time it came
+    back to a dead segment (20 backtracks × 2000 sensitivity integrations on the slewing
+    excavator); now once per segment and pass."""
+    from redyn.identification.design import plan_levels
+
+    lim = {"stroke_bands": np.array([[0.0, 1.6]] * 3), "pressure_floor": 0.0,
+           "pressure_ceiling": 1e7}
+    per = [np.linspace(-1.0, 1.0, 5)] * 3               # a grid of 125
+    pm = _Wall()
+    with pytest.raises(InputError, match="beyond segment 1 of 2"):
+        plan_levels(pm, per, 2, 10.0, "D", lim, max_backtracks=20)
+    # the first segment's search and grid-free revisits, and one whole grid of 125
+    assert 125 < pm.n_screened < 2 * 125 + 21 * 30, pm.n_screened

@@ -251,6 +251,8 @@ def _segment_options(pm, per, xa, F, prev, rate, criterion, lim, rounds, closest
                     best = opt
             if best is not None:
                 current = best[1].copy()
+    if hold and not any(seen.values()):     # holding, which the previous segment checked
+        try_level(np.zeros(len(per)))
     if grid and not any(seen.values()):
         if status is not None:
             status(f"no candidate of the coordinate search within the limits: trying "
