@@ -96,12 +96,14 @@ class _Loop:
                                  lambda: _start(self.system, file_state, d0, dd0, p))
         return z0.copy(), None if u0 is None else u0.copy(), how
 
-    def tuning(self, z0, u0, p, T: float, fraction: float):
-        """``tune`` at the start, remembered for a repeated run from the same start."""
+    def tuning(self, z0, u0, p, T: float, fraction: float, velocity_range):
+        """``tune`` at the start for the reference's velocity range (2, m), remembered for
+        a repeated run from the same start and range."""
+        velocity_range = np.asarray(velocity_range, float)
         key = (np.asarray(z0, float).tobytes(), np.asarray(u0, float).tobytes(),
-               np.asarray(p, float).tobytes(), T, fraction)
+               np.asarray(p, float).tobytes(), T, fraction, velocity_range.tobytes())
         return remembered(self.tunings, key, self.system,
-                          lambda: tune(self.system, z0, u0, p, T, fraction))
+                          lambda: tune(self.system, z0, u0, p, T, fraction, velocity_range))
 
     def compiled_loop(self, ctrl, n_law: int):
         """The plant's SampledLoop with ``ctrl``'s law compiled in, remembered per
@@ -227,7 +229,7 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     tuning = None
     if builtin and ctrl.needs_tuning:
         tuning = loop.tuning(z0, u0, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
-                             else BANDWIDTH_FRACTION)
+                             else BANDWIDTH_FRACTION, (dd_ref.min(axis=0), dd_ref.max(axis=0)))
         ctrl = replace(ctrl, **{k: v for k, v in (("kp", tuning.kp), ("ki", tuning.ki))
                                if getattr(ctrl, k) is None})
 

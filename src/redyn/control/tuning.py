@@ -27,6 +27,15 @@ T). With a feedforward (``ModelBasedController``) the feedback only corrects the
 inverse model's error: its crossover is a third of that (``FEEDFORWARD_FRACTION``), as
 higher feedback gains there excite the oil columns in motion.
 
+In motion the PI is a proportional loop, and the oil column's damping there is what
+bounds its gain, not the mode at rest (issue 27: on the forging manipulator retracting,
+damping 0.015-0.06 and a valve gain 2-3x the probe's, the loop tuned at rest grew at
++5..+10 1/s and limit-cycled between the valve limits). Given the reference's velocity
+range, each k_p,i is capped at its critical gain in the steady motions the reference
+visits (``motion_margin.check_motions``: its fastest speed each way and half of it)
+divided by GAIN_MARGIN; a capped cylinder's crossover is k_p,i K_v,i, and its k_i keeps
+the PI zero at half of that crossover.
+
 A slewing machine's swing drive (a hydraulic motor turning the carriage, its d the slew
 angle) has its own oil-column mode, far below the front's (1.1 Hz on the slewing excavator
 against the cylinders' several Hz) and coupled to it only weakly (M_ψθ ~ 1 % of M_ψψ):
@@ -42,6 +51,7 @@ import numpy as np
 
 from redyn.control.circuit import valve_numbers
 from redyn.control.linearize import linearize
+from redyn.control.motion_margin import check_motions
 from redyn.control.trim import trim
 from redyn.errors import InputError
 
@@ -50,6 +60,7 @@ SWAY_FRACTION = 0.1          # ... on a machine with a hanging load (joint coord
 FEEDFORWARD_FRACTION = 0.1 / 3
 INTEGRAL_RATIO = 2.0         # ω_c / (k_i / k_p)
 PROBE_VELOCITY = 0.01        # m/s, the steady motions that measure K_v
+GAIN_MARGIN = 2.0            # critical gain in the reference's motions / k_p (6 dB)
 
 
 @dataclass(frozen=True)
@@ -66,22 +77,52 @@ class Tuning:
     fraction: float = BANDWIDTH_FRACTION
     # a swing drive's own (ω_h, ω_c) rad/s (None: no swing drive; see the module notes)
     swing: tuple[float, float] | None = None
+    # the steady motions checked (motion_margin.MotionCheck; () without a velocity range)
+    motions: tuple = ()
+
+    def margins(self) -> np.ndarray:
+        """(m,) each cylinder's least critical gain in the checked motions over its kp
+        (inf: no checked motion bounds it)."""
+        out = np.full(len(self.kp), np.inf)
+        for c in self.motions:
+            out[c.i] = min(out[c.i], c.critical_kp / self.kp[c.i])
+        return out
+
+    def growth_in_motion(self) -> float:
+        """The largest real part (1/s) of the oil columns' eigenvalues of the loop closed by
+        kp over the checked motions (-inf: none checked)."""
+        return max((c.oscillatory_growth(self.kp) for c in self.motions), default=-np.inf)
 
     def describe(self) -> str:
         swing = ("" if self.swing is None else
                  f"; the swing drive's mode {self.swing[0] / (2 * np.pi):.3g} Hz, crossover "
                  f"{self.swing[1] / (2 * np.pi):.3g} Hz (kp, ki in V/rad, V/(rad s))")
+        capped = [c for c in self.motions if np.isfinite(c.critical_kp)]
+        motion = ""
+        if self.motions:
+            worst = {}
+            for c in capped:
+                if c.actuator not in worst or c.critical_kp < worst[c.actuator].critical_kp:
+                    worst[c.actuator] = c
+            bounds = ", ".join(f"{a} {c.critical_kp:.4g} V/m at {c.velocity * 1e3:+.3g} mm/s"
+                               for a, c in worst.items())
+            motion = (f"; in the reference's motions ({len(self.motions)} checked) the "
+                      f"critical kp {bounds or 'not reached'}, gain margin >= "
+                      f"{min(self.margins().min(), 1e9):.3g}")
         return (f"tuned from the linearized plant: lowest hydraulic mode "
                 f"{self.hydraulic_mode / (2 * np.pi):.3g} Hz ({self.mode_state}), crossover "
                 f"{self.crossover / (2 * np.pi):.3g} Hz = {self.fraction:.3g} of it{swing}; "
                 f"kp = {np.round(self.kp, 4).tolist()} V/m, "
-                f"ki = {np.round(self.ki, 4).tolist()} V/(m s)")
+                f"ki = {np.round(self.ki, 4).tolist()} V/(m s){motion}")
 
 
-def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION) -> Tuning:
+def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION,
+         velocity_range=None) -> Tuning:
     """The gains for ``system`` (HydraulicSystem) started at z0 (n_z,) with inputs u0 (m,) V
     on parameters p (n_p,), sampled every ``period`` s, the crossover ``fraction`` of the
-    lowest hydraulic mode (see the module docstring)."""
+    lowest hydraulic mode; velocity_range (2, m): the reference's least and largest ḋ_ref
+    (m/s), whose steady motions cap kp (None: not checked; joint coordinates: trim holds
+    still only, not checked). See the module docstring."""
     lin = linearize(system, z0, u0, p)
     cylinders = system.model.mechanism.cylinders
     swing = [i for i, a in enumerate(system.actuator_names) if a not in cylinders]
@@ -103,7 +144,15 @@ def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION)
         w[swing] = extra[1]
     k_v = velocity_gains(system, z0, u0, p)
     kp = w / k_v
-    return Tuning(kp, kp * w / INTEGRAL_RATIO, w_c, w_h, state, k_v, fraction, extra)
+    motions = ()
+    if velocity_range is not None and system.coordinates == "actuator":
+        d0 = np.asarray(system.output_function(0, z0, u0, p)[0]).ravel()
+        motions = tuple(check_motions(system, d0, p, kp, velocity_range, GAIN_MARGIN))
+        for c in motions:
+            kp[c.i] = min(kp[c.i], c.critical_kp / GAIN_MARGIN)
+        w = kp * k_v                   # (the capped cylinders' crossovers)
+    return Tuning(kp, kp * w / INTEGRAL_RATIO, w_c, w_h, state, k_v, fraction, extra,
+                  motions)
 
 
 def _velocity_states(system, actuators) -> set[str]:
