@@ -12,9 +12,10 @@ same carried integrator, one period per call (its counters must equal the C loop
 period with a valve at its full opening, with a chamber below 1 bar (the oil column
 cavitating), with no input change at all, and the rest; the number of saturation
 episodes (entries into a valve's limit). Last, why the self-tuned PI saturates: per
-cylinder moving alone at the reference's peak speed out and back (trimmed), the damping
-ratio of its oil-column mode and the growth rate of the loop closed by the tuned kp
-there (linearized; > 0: the loop is unstable in that motion and ends in a limit cycle).
+cylinder moving alone at the reference's peak speed out and back and half of it
+(trimmed), the damping ratio of its oil-column mode, the critical kp and the growth rate
+of the loop closed by the tuned kp there (linearized; > 0: the loop is unstable in that
+motion and ends in a limit cycle).
 --gains: the forging manipulator's trade-off between the PI's gains (the tuned ratio
 ki/kp), the integrator's work and the tracking of ``redyn control-demo``'s reference.
 """
@@ -102,38 +103,32 @@ def tuned(r, gain: str) -> list[float]:
 
 
 def in_motion(model, ref):
-    """Rows (cylinder, ḋ m/s, mode Hz, damping ratio, kp V/m, closed-loop growth 1/s) of
-    the tuned PI's loop linearized about steady motions at ± the reference's peak speed."""
-    from redyn.control.linearize import linearize
+    """Rows (cylinder, ḋ m/s, mode Hz, damping ratio, tuned kp V/m, critical kp V/m, the
+    oil columns' growth 1/s) of the tuned PI's loop linearized about the steady motions
+    its tuning checks (``motion_margin.check_motions``: the reference's fastest speed each
+    way and half of it; growth < 0: stable in that motion)."""
+    from redyn.control.motion_margin import check_motions
     from redyn.control.trajectory import trajectory
-    from redyn.control.trim import trim
+    from redyn.control.tuning import GAIN_MARGIN
     r = redyn.simulate(model, controller="pi", control_period=1e-3, reference=ref,
-                       duration=0.01)
+                       duration=12.0, output_period=12.0)
     kp = np.array(tuned(r, "kp"))
     system = reuse.plant(model, None, None).system
-    p, names, m = system.parameter_vector(), system.state_names(), model.n_act
     if system.coordinates != "actuator":
         return []
-    d0 = r.d[0]
     t = np.linspace(0, 12, 1201)
-    speed = np.abs(trajectory(model, ref).evaluate(t)[1]).max(axis=0)
-    Cd = np.zeros((m, system.n_z))
-    for i, a in enumerate(model.actuator_names):
-        Cd[i, names.index(f"d_{a}")] = 1.0
+    v = trajectory(model, ref).evaluate(t)[1]
     rows = []
-    for i, a in enumerate(model.actuator_names):
-        for v in (speed[i], -speed[i]):
-            ddot = np.zeros(m)
-            ddot[i] = v
-            op = trim(system, d0, ddot, p)
-            L = linearize(system, op.z, op.u, p)
-            ev = np.linalg.eigvals(L.A)
-            osc = ev[np.abs(ev.imag) > 1.0]
-            k = int(np.argmin(-osc.real / np.abs(osc))) if len(osc) else None
-            grow = np.linalg.eigvals(L.A - L.B @ np.diag(kp) @ Cd).real.max()
-            rows.append((a, f"{v:+.3f}", f"{abs(osc[k]) / (2 * np.pi):.2f}" if k is not None
-                         else "-", f"{-osc[k].real / abs(osc[k]):.3f}" if k is not None
-                         else "-", f"{kp[i]:.0f}", f"{grow:+.2f}"))
+    for c in check_motions(system, r.d[0], system.parameter_vector(), kp,
+                           (v.min(axis=0), v.max(axis=0)), 4 * GAIN_MARGIN):
+        ev = np.linalg.eigvals(c.A)
+        osc = ev[np.abs(ev.imag) > 1.0]
+        k = int(np.argmin(-osc.real / np.abs(osc))) if len(osc) else None
+        rows.append((c.actuator, f"{c.velocity:+.4f}",
+                     f"{abs(osc[k]) / (2 * np.pi):.2f}" if k is not None else "-",
+                     f"{-osc[k].real / abs(osc[k]):.3f}" if k is not None else "-",
+                     f"{kp[c.i]:.0f}", f"{c.critical_kp:.0f}",
+                     f"{c.oscillatory_growth(kp):+.2f}"))
     return rows
 
 
@@ -185,11 +180,12 @@ def main(argv=None) -> int:
           "evaluations per period; replayed, the counters equal to the C loop's):")
     print(table(kinds_rows, ("machine", "controller", "saturation episodes", *kinds)))
     print("\nthe self-tuned PI's loop linearized in steady motion (each cylinder alone at "
-          "± the reference's peak speed, the others at rest):")
+          "the reference's peak speed each way and half of it, the others at rest):")
     motion = [(name, *row) for name in ("forging_manipulator", "excavator")
               for row in in_motion(redyn.load_model(name), reference(redyn.load_model(name)))]
     print(table(motion, ("machine", "cylinder", "ḋ (m/s)", "lightest mode (Hz)",
-                         "its damping ratio", "tuned kp (V/m)", "closed-loop growth (1/s)")))
+                         "its damping ratio", "tuned kp (V/m)", "critical kp (V/m)",
+                         "oil columns' growth (1/s)")))
     return 0
 
 

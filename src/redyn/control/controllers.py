@@ -10,8 +10,12 @@ width ε: the deadband is jumped over, without chattering at v = 0), clipped to 
 valve's full opening ±1/k_v:
 
 * ``PIController``: v = K_p e + K_i ∫e, e = d_ref − d; the integrator stops while the
-  valve is saturated (anti-windup) and while the reference moves (|ḋ_ref| ≥ HOLD_SPEED:
-  the plant integrates already, the integral only removes a held offset);
+  valve is saturated (anti-windup), while the reference moves (|ḋ_ref| ≥ HOLD_SPEED:
+  the plant integrates already, the integral only removes a held offset) and while the
+  proportional part is beyond INTEGRATE_BAND of the valve's full opening (|K_p e| >
+  0.02 u_max: the loop is still closing a move's following error, whose integral would
+  come back as an overshoot — issue 27: the gains stable in motion leave errors of
+  several mm at a move's end);
 * ``ModelBasedController``: the feedforward of ``feedforward.py`` (the inverse model
   along the reference) plus feedback, v = e(u_ff) + K_p e + K_d (ḋ_ref − ḋ) + K_i ∫e.
 
@@ -34,6 +38,7 @@ from redyn.errors import InputError
 MEASURED = ("d", "ddot", "p_cap", "p_rod")
 REFERENCE = ("d_ref", "ddot_ref", "u_ff")
 HOLD_SPEED = 1e-3      # m/s: the PI integrates while the reference moves slower than this
+INTEGRATE_BAND = 0.02  # ... and while |kp e| is below this fraction of the full opening
 
 
 def check_gain(value, what: str):
@@ -171,9 +176,12 @@ def _law(y, r, xc, cp, m):
     # anti-windup: integrate unless saturated and the error pushes further out; without a
     # feedforward, only while the reference rests (|ḋ_ref| < HOLD_SPEED): on the integrating
     # valve-cylinder plant the ramp's following error integrated during a move is paid back
-    # by an overshoot of the same area (the knuckle crane's 2.2 mm, issue 22)
+    # by an overshoot of the same area (the knuckle crane's 2.2 mm, issue 22); nor while
+    # kp e is beyond the band (the end of a move's following error, issue 27)
     saturated = ca.logic_and(ca.fabs(u) >= u_max, ca.sign(e) == ca.sign(u))
-    gate = use_ff + (1 - use_ff) * (ca.fabs(r["ddot_ref"]) < HOLD_SPEED)
+    resting = ca.logic_and(ca.fabs(r["ddot_ref"]) < HOLD_SPEED,
+                           ca.fabs(kp * e) < INTEGRATE_BAND * u_max)
+    gate = use_ff + (1 - use_ff) * resting
     xc_next = xc + ca.if_else(saturated, 0, period * e * gate)
     return u, xc_next
 

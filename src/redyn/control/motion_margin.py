@@ -52,6 +52,15 @@ class MotionCheck:
     B: np.ndarray
     Cd: np.ndarray
 
+    def velocity_gain(self) -> float:
+        """The valve's incremental velocity gain ∂ḋ_i/∂u_i (m/s per V) in this steady
+        motion: the linearization's steady state with the lengths held, every other
+        state's rate zero (A_rr δz_r = −B_r δu, r: the states but the lengths)."""
+        r = np.flatnonzero(~self.Cd.any(axis=0))
+        dz = np.linalg.solve(self.A[np.ix_(r, r)], -self.B[r, self.i])
+        rates = self.Cd @ self.A[:, r] @ dz            # ḋ = (A δz)_d
+        return float(rates[self.i])
+
     def growth(self, kp) -> float:
         """The largest real part (1/s) of the loop's eigenvalues with gains kp (m,) V/m
         (< 0: stable in this motion)."""
