@@ -238,10 +238,11 @@ class Hydraulics:
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.
 NON_NEGATIVE = ("leakage", "coulomb_friction", "viscous_friction", "tank_pressure",
                 "dead_volume_cap", "dead_volume_rod", "static_friction", "spool_damping",
-                "mass", "inertia", "brake_torque")
+                "mass", "inertia", "brake_torque", "inertia_xx", "inertia_yy", "inertia_axial")
 UNIT_INTERVAL = ("deadband", "air_fraction")
-#: Parameters of any finite value: centres of mass (inertial parameters, mechanics/inertial.py).
-ANY_VALUE = ("com", "com_x", "com_y")
+#: Parameters of any finite value: centres of mass and a tensor's off-diagonal entries
+#: (inertial parameters, mechanics/inertial.py and inertial_spatial.py).
+ANY_VALUE = ("com", "com_x", "com_y", "com_z", "inertia_xy", "inertia_xz", "inertia_yz")
 FRACTION = ("discharge_coefficient", "efficiency")
 SIGNED_FRACTION = ("overlap",)
 
@@ -344,9 +345,9 @@ class Dyad:
 @dataclass(frozen=True)
 class Module:
     """A module of the reduced system: "links" (explicit in q, J_i = I, H_i = 0),
-    "cylinder" (an R-P chain closed on the links at the rod eye, q_i = [θ, d]) or "dyad"
+    "cylinder" (an R-P chain closed on the links at the rod eye, q_i = [θ, d]), "dyad"
     (the two bodies of an RRR or RRP dyad, q_i = [prefix, own joints], closed at its far
-    pin)."""
+    pin) or "stage" (mechanics/stage.py: q_i = [its host's q_k, its coordinate])."""
 
     name: str
     kind: str
@@ -395,7 +396,9 @@ class Mechanism:
     """A whole machine: coordinates, fixed points, links, actuators, modules, loops.
 
     ``links`` are the bodies explicit in q (angles linear in q: driving, welded and
-    parallelogram links), ``dyads`` the RRR and RRP dyads placed on them in closing order;
+    parallelogram links), ``dyads`` the RRR and RRP dyads placed on them in closing order,
+    with the stages (``stage.Stage``: a body driven by a coordinate on a dyad body) among
+    them;
     a cylinder's rod eye or barrel may be on either. ``loops``: the points that coincide
     where a parallelogram or a redundant link closes (checked across the working range).
     """
