@@ -103,7 +103,8 @@ def tuned(r, gain: str) -> list[float]:
 
 
 def in_motion(model, ref):
-    """Rows (cylinder, ḋ m/s, mode Hz, damping ratio, tuned kp V/m, critical kp V/m, the
+    """Rows (cylinder, ḋ m/s, mode Hz, damping ratio, the valve's incremental velocity gain
+    mm/(V s), tuned kp V/m, critical kp V/m, the
     oil columns' growth 1/s) of the tuned PI's loop linearized about the steady motions
     its tuning checks (``motion_margin.check_motions``: the reference's fastest speed each
     way and half of it; growth < 0: stable in that motion)."""
@@ -127,7 +128,7 @@ def in_motion(model, ref):
         rows.append((c.actuator, f"{c.velocity:+.4f}",
                      f"{abs(osc[k]) / (2 * np.pi):.2f}" if k is not None else "-",
                      f"{-osc[k].real / abs(osc[k]):.3f}" if k is not None else "-",
-                     f"{kp[c.i]:.0f}", f"{c.critical_kp:.0f}",
+                     f"{c.velocity_gain() * 1e3:.2f}", f"{kp[c.i]:.0f}", f"{c.critical_kp:.0f}",
                      f"{c.oscillatory_growth(kp):+.2f}"))
     return rows
 
@@ -184,7 +185,8 @@ def main(argv=None) -> int:
     motion = [(name, *row) for name in ("forging_manipulator", "excavator")
               for row in in_motion(redyn.load_model(name), reference(redyn.load_model(name)))]
     print(table(motion, ("machine", "cylinder", "ḋ (m/s)", "lightest mode (Hz)",
-                         "its damping ratio", "tuned kp (V/m)", "critical kp (V/m)",
+                         "its damping ratio", "K_v (mm/s per V)", "tuned kp (V/m)",
+                         "critical kp (V/m)",
                          "oil columns' growth (1/s)")))
     return 0
 

@@ -166,22 +166,25 @@ def _step_reference(m):
     return ref, d0 + step
 
 
-def _closed_loop(name, controller):
+def _closed_loop(name, controller, duration=1.5):
     m = model(name)
     ref, target = _step_reference(m)
     r = redyn.simulate(m, controller=controller, control_period=1e-3, reference=ref,
-                       duration=1.5)
+                       duration=duration)
     _finite(r.d, r.u)
     err = np.abs(r.d[-1] - target)
     assert err.max() < 2e-3, f"tracking error at the end {err * 1e3} mm"
-    late = r.t > 1.2
+    late = r.t > duration - 0.3
     assert np.ptp(r.d[late, _first_cylinder(m)]) < 1.5e-3, "still oscillating"
     assert np.all(np.abs(r.u[late]) < 9.5), "valves saturated at steady state"
     return f"10 mm step: final error {err.max() * 1e3:.2f} mm"
 
 
 def pi(name, work):
-    return _closed_loop(name, "pi")
+    """The self-tuned PI's gains are half the critical gain in the step's motion (issue
+    27): the excavator's boom (critical 134 V/m extending at 30 mm/s) is within 2 mm of
+    the step only 6 s after it, hence 8 s."""
+    return _closed_loop(name, "pi", duration=8.0)
 
 
 def model_based(name, work):

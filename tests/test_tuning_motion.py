@@ -87,3 +87,23 @@ def test_tuning_states_the_motion_check(run):
     """stats["tuning"] says the gains were checked in the reference's motions."""
     assert "in the reference's motions" in run.stats["tuning"]
     assert "gain margin >= " in run.stats["tuning"]
+
+
+def test_motion_checks_gain_and_critical_gain(forging, run):
+    """A checked motion's incremental velocity gain is the slope of trimmed steady motions
+    (central difference at ±5 %), and its critical gain is where the loop's largest real
+    part crosses zero: stable just below, unstable just above."""
+    from redyn.control.motion_margin import check_motions
+    system = reuse.plant(forging, None, None).system
+    p = system.parameter_vector()
+    kp = _tuned_kp(run)
+    v = RETRACTING["lift"]
+    (c,) = check_motions(system, run.d[0], p, kp, ([v * 1.5, 0.0], [0.0, 0.0]), 8.0)[:1]
+    assert c.actuator == "lift" and c.velocity == pytest.approx(v * 1.5)
+    u = [trim(system, run.d[0], [c.velocity * f, 0.0], p).u[0] for f in (0.95, 1.05)]
+    assert c.velocity_gain() == pytest.approx(0.1 * c.velocity / (u[1] - u[0]), rel=0.02)
+    k = kp.copy()
+    k[0] = 0.98 * c.critical_kp
+    assert c.growth(k) < 1e-3
+    k[0] = 1.02 * c.critical_kp
+    assert c.growth(k) > 1e-3 and c.oscillatory_growth(k) > 0

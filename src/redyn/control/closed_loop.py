@@ -97,11 +97,13 @@ class _Loop:
         return z0.copy(), None if u0 is None else u0.copy(), how
 
     def tuning(self, z0, u0, p, T: float, fraction: float, velocity_range):
-        """``tune`` at the start for the reference's velocity range (2, m), remembered for
-        a repeated run from the same start and range."""
-        velocity_range = np.asarray(velocity_range, float)
+        """``tune`` at the start for the reference's velocity range (2, m; None: not
+        checked), remembered for a repeated run from the same start and range."""
+        if velocity_range is not None:
+            velocity_range = np.asarray(velocity_range, float)
         key = (np.asarray(z0, float).tobytes(), np.asarray(u0, float).tobytes(),
-               np.asarray(p, float).tobytes(), T, fraction, velocity_range.tobytes())
+               np.asarray(p, float).tobytes(), T, fraction,
+               None if velocity_range is None else velocity_range.tobytes())
         return remembered(self.tunings, key, self.system,
                           lambda: tune(self.system, z0, u0, p, T, fraction, velocity_range))
 
@@ -228,8 +230,11 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
                         lambda: trim_or_closed(system, z0, p)).copy()
     tuning = None
     if builtin and ctrl.needs_tuning:
+        # (the PI's gains checked in the reference's motions; the feedforward's feedback,
+        # a third of the PI's crossover, is not: it does not ring there, issue 27)
         tuning = loop.tuning(z0, u0, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
-                             else BANDWIDTH_FRACTION, (dd_ref.min(axis=0), dd_ref.max(axis=0)))
+                             else BANDWIDTH_FRACTION, None if ctrl.uses_feedforward
+                             else (dd_ref.min(axis=0), dd_ref.max(axis=0)))
         ctrl = replace(ctrl, **{k: v for k, v in (("kp", tuning.kp), ("ki", tuning.ki))
                                if getattr(ctrl, k) is None})
 
