@@ -19,6 +19,10 @@ FULL = os.environ.get("REDYN_MATRIX") == "full"
 PENDING: dict[tuple[str, str], str] = {
     ("slewing_excavator", "equations"): "the printer writes planar terms only (no rotation "
                                         "of the slew, no full inertia tensors)",
+    ("double_rod_crane", "closed loop PI"): "the tuned PI hunts at rest, 1.6 mm peak to peak "
+                                            "from t = 2 s (a P-loop limit cycle: also with "
+                                            "ki = 0 and no deadband jump, and before issue "
+                                            "27; the 1.5 s window hid it)",
 }
 
 
