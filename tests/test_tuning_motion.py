@@ -107,3 +107,24 @@ def test_motion_checks_gain_and_critical_gain(forging, run):
     assert c.growth(k) < 1e-3
     k[0] = 1.02 * c.critical_kp
     assert c.growth(k) > 1e-3 and c.oscillatory_growth(k) > 0
+
+
+def test_tune_caps_only_with_a_velocity_range(forging, run):
+    """tune() without a velocity range is the tuning at rest (the forging manipulator's
+    2423 / 1366 V/m); with the demonstration's range each kp is at most half its least
+    critical gain, the capped one exactly, and the loop's oil columns decay in every
+    checked motion at the tuned gains."""
+    from redyn.control.tuning import tune
+    system = reuse.plant(forging, None, None).system
+    p = system.parameter_vector()
+    z0, u0 = run.z[0], run.u[0]
+    rest = tune(system, z0, u0, p, 1e-3)
+    assert rest.motions == () and rest.kp == pytest.approx([2423.1, 1365.6], abs=1.0)
+    speeds = np.array([[RETRACTING["lift"], 0.0], [0.0, -RETRACTING["horizontal"]]])
+    speeds[0, 1] = RETRACTING["horizontal"]
+    t = tune(system, z0, u0, p, 1e-3, velocity_range=speeds)
+    assert len(t.motions) == 6            # lift retracting, horizontal both ways, x (1, 1/2)
+    assert np.all(t.margins() >= GAIN_MARGIN * (1 - 1e-6))
+    assert np.all(t.kp <= rest.kp) and t.kp[0] < rest.kp[0] / 4
+    assert t.growth_in_motion() < 0
+    assert np.allclose(t.ki, t.kp ** 2 * t.velocity_gain / 2)      # the PI zero at ω_c/2

@@ -24,7 +24,7 @@ is not a growth).
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -48,9 +48,9 @@ class MotionCheck:
     actuator: str
     velocity: float
     critical_kp: float
-    A: np.ndarray
-    B: np.ndarray
-    Cd: np.ndarray
+    A: np.ndarray = field(repr=False)
+    B: np.ndarray = field(repr=False)
+    Cd: np.ndarray = field(repr=False)
 
     def velocity_gain(self) -> float:
         """The valve's incremental velocity gain ∂ḋ_i/∂u_i (m/s per V) in this steady

@@ -108,7 +108,8 @@ class Tuning:
                                for a, c in worst.items())
             motion = (f"; in the reference's motions ({len(self.motions)} checked) the "
                       f"critical kp {bounds or 'not reached'}, gain margin >= "
-                      f"{min(self.margins().min(), 1e9):.3g}")
+                      f"{min(self.margins().min(), 1e9):.3g}, the oil columns' growth "
+                      f"<= {self.growth_in_motion():+.3g} 1/s")
         return (f"tuned from the linearized plant: lowest hydraulic mode "
                 f"{self.hydraulic_mode / (2 * np.pi):.3g} Hz ({self.mode_state}), crossover "
                 f"{self.crossover / (2 * np.pi):.3g} Hz = {self.fraction:.3g} of it{swing}; "
