@@ -14,11 +14,8 @@ FMI3_IN_CI = ("forging_manipulator", "counterbalance_boom")
 FULL = os.environ.get("REDYN_MATRIX") == "full"
 
 #: Cells that fail for now (xfail, not strict), with the reason:
-#: {(machine or "*", capability): "why"}. The slewing machine (issue 26) cannot yet be
-#: printed; it is refused with a message naming the swing.
+#: {(machine or "*", capability): "why"}.
 PENDING: dict[tuple[str, str], str] = {
-    ("slewing_excavator", "equations"): "the printer writes planar terms only (no rotation "
-                                        "of the slew, no full inertia tensors)",
     ("double_rod_crane", "closed loop PI"): "the tuned PI hunts at rest, 1.6 mm peak to peak "
                                             "from t = 2 s (a P-loop limit cycle: also with "
                                             "ki = 0 and no deadband jump, and before issue "
