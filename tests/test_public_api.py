@@ -86,7 +86,7 @@ SIGNATURES = {
         "model, duration=16.0, sample_period=0.01, fit=None, criterion='D', *, "
         "parameters=None, options=None, limits=None, segment=0.5, levels=3, noise=None, "
         "use_pressures=True, sets=4, perturbation=0.3, seed=0, rtol=1e-06, initial_q=None, "
-        "initial_rod_pressure=None, progress=None",
+        "initial_rod_pressure=None, progress=None, status=None",
     "DesignLimits": "stroke_margin=0.03, pressure_floor=200000.0, pressure_ceiling=None, "
                     "voltage=None, bandwidth=None",
     "ExperimentDesign":
@@ -94,7 +94,7 @@ SIGNATURES = {
         "std_errors, relative_std_errors, set_values, set_relative_std_errors, "
         "worst_relative_std_errors, set_motion, criterion, criterion_value, tolerance, "
         "limits, limit_report, limits_ok, violations, noise, spool, n_integrations, "
-        "wall_seconds, model_ref='', circuit='', start='', rejected=0",
+        "wall_seconds, model_ref='', circuit='', start='', rejected=0, n_screened=0",
     "ExperimentDesign.rows": "",
     "Input": "",
     "Input.describe": "",
