@@ -6,7 +6,7 @@ simulation of the designed plan measured in the same run (the designer's unit of
 
 Target (issue 16): the design takes ≤ 60 s on this machine (sensitivities from compiled
 code). A second row designs for the slewing excavator's twenty parameters (four drives,
-the swing motor among them; 4 s, 2 s with --quick; issue 26), in its own baseline
+the swing motor among them; 4 s, not with --quick; issue 26), in its own baseline
 simulations. The libraries are compiled (and cached) before the clock starts; the ratio design /
 one plan simulation says how many simulations' worth the search costs, independent of the
 machine's load.
@@ -65,8 +65,11 @@ def main(argv=None) -> int:
           f"({design.n_integrations / max(1, len(design.excitation.levels)):.0f} per segment)")
     print(f"design / baseline: {t_design / t_base:.1f}")
 
+    if args.quick:        # ~20 s more on a loaded machine: not in the suite's quick run
+        print("slewing excavator row: without --quick")
+        return 0
     slewing = redyn.load_model("slewing_excavator")
-    s_duration = 2.0 if args.quick else 4.0
+    s_duration = 4.0
     s_pm = PlanModel(slewing, default_parameters(slewing), options=None, parameters=None,
                      noise=None, use_pressures=True, sample_period=0.01, samples=50,
                      rtol=PLAN_RTOL)
@@ -83,9 +86,8 @@ def main(argv=None) -> int:
                 ("what", "wall", "in baseline simulations")))
     print(f"slewing: {d.n_integrations} integrations with sensitivities, {d.n_screened} "
           "without (screens)")
-    if not args.quick:
-        verdict = "met" if t_design <= TARGET_SECONDS else "MISSED"
-        print(f"target: design <= {TARGET_SECONDS:g} s: {verdict} ({t_design:.1f} s)")
+    verdict = "met" if t_design <= TARGET_SECONDS else "MISSED"
+    print(f"target: design <= {TARGET_SECONDS:g} s: {verdict} ({t_design:.1f} s)")
     return 0
 
 
