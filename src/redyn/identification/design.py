@@ -309,7 +309,8 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
             np.isfinite(std_nominal)) else -math.inf,
         tolerance=TOLERANCE, limits=lim, limit_report=tuple(reports),
         limits_ok=not violations, violations=tuple(violations), noise=dict(pm.noise),
-        spool=spool, n_integrations=pm.n_integrations + (planner.n_integrations if planner is not pm else 0),
+        spool=spool, n_integrations=pm.n_integrations + (
+            planner.n_integrations if planner is not pm else 0),
         n_screened=planner.n_screened,
         wall_seconds=time.perf_counter() - wall, model_ref=model_reference(model),
         circuit=circuit_description(model, options), start=start,
