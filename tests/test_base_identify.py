@@ -218,8 +218,3 @@ def test_base_parameters_no_body_can_have_are_not_written(forging, fit, tmp_path
     bm = BaseMap.of(forging, fit.base_prior)
     want = np.where(fit.identifiable[:R], values[:R], bm.beta0)
     assert np.max(np.abs(bm.B @ back - want) / bm.scales) < 1e-12
-
-
-def test_a_slewing_machine_s_base_parameters_are_refused_by_name():
-    with pytest.raises(InputError, match="slewing machine .'slewing_excavator'"):
-        BaseMap.of(redyn.load_model("slewing_excavator"), {})

@@ -16,7 +16,9 @@ So B π(β) = β exactly, and an unidentifiable direction of π keeps its prior 
 the body that carries it), a cylinder part's m c_y (its com lies on its axis) and every
 body of zero mass. The named parameters follow from π (com = m c / m, I_c = I_O − m |c|²),
 and ∂named/∂β = (∂named/∂π) P, a function of the named values (exact sensitivities).
-Writing a model file from β writes this point (model_update.py).
+Writing a model file from β writes this point (model_update.py). A slewing machine's π
+has ten entries per body (mechanics/inertial_spatial.py), its consistent point rigid
+bodies' tensors (positive definite pseudo-inertia): base_fit_spatial.py.
 """
 
 from __future__ import annotations
@@ -29,7 +31,14 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError
-from redyn.mechanics.inertial import body_names, standard_parameters, UNITS, PAYLOAD
+from redyn.identification import base_fit_spatial as spatial
+from redyn.mechanics.inertial import (
+    PAYLOAD,
+    UNITS,
+    body_names,
+    inertial_parameters,
+    standard_parameters,
+)
 
 #: The unknown standing for every base parameter in identify's fit list.
 BASE = "base"
@@ -64,7 +73,9 @@ class BaseMap:
 
     names ("base.1", ...), labels (each β as its combination of π), units; B (r, n_π);
     P (n_π, r); pi0, beta0: the prior; scales (r,): |β₀|, or the combination's size when β₀
-    is (nearly) zero; bodies: (prefix, first π index) of the bodies that move."""
+    is (nearly) zero; bodies: (prefix, first π index) of the bodies that move; held: the
+    labels of the base parameters no named parameter moves (a slewing machine's cylinder
+    parts' off-axis entries), not fitted and numbered out of ``names``."""
 
     names: tuple[str, ...]
     labels: tuple[str, ...]
@@ -77,24 +88,28 @@ class BaseMap:
     targets: tuple[str, ...]
     bodies: tuple[tuple[str, int], ...]
     mech: object
+    held: tuple[str, ...] = ()
 
     @classmethod
     def of(cls, model, prior: Mapping[str, float]) -> "BaseMap":
         """The map of ``model`` around the named inertial values ``prior``."""
         mech = model.mechanism
-        if mech.slew is not None:
-            raise InputError(
-                f"fitting base parameters of a slewing machine ('{model.name}') is not "
-                "supported yet: its π has ten entries per body (mechanics/"
-                "inertial_spatial.py) and a consistent point needs positive definite "
-                "tensors; fit named inertial parameters (links.NAME.mass, .com_z, "
-                ".inertia_xx, ...) instead")
         bp = model.base_parameters()
         pi_names = model.inertial_names
         B = bp.matrix(len(pi_names))
         pi0 = standard_parameters(mech, prior)
         W, bodies, targets = np.zeros((len(pi0), len(pi0))), [], []
-        for j, prefix in enumerate(body_names(mech)):
+        if mech.slew is not None:         # ten per body (base_fit_spatial.py)
+            values = {**inertial_parameters(mech), **prior}
+            for j, prefix in enumerate(body_names(mech)):
+                if prefix == PAYLOAD or values[f"{prefix}.mass"] <= 0:
+                    continue
+                link = prefix.startswith("links.")
+                n = np.array([values[f"{prefix}.{f}"] for f in spatial.fields(prefix)])
+                W[10 * j:10 * j + 10, 10 * j:10 * j + 10] = spatial.weight(n, link)
+                bodies.append((prefix, 10 * j))
+                targets += [f"{prefix}.{f}" for f in spatial.fields(prefix)]
+        for j, prefix in enumerate(body_names(mech) if mech.slew is None else ()):
             m, mx, my, io = pi0[4 * j:4 * j + 4]
             if prefix == PAYLOAD or m <= 0:
                 continue
@@ -111,17 +126,25 @@ class BaseMap:
             bodies.append((prefix, 4 * j))
             targets += [f"{prefix}.{f}" for f in _body_fields(prefix)]
         A = B @ W @ B.T
-        if np.linalg.matrix_rank(A) < bp.rank:
+        # A slewing machine's cylinder part is a body of four named numbers (its com on
+        # its axis, its tensor diag(axial, I, I)): the β of only its other entries (m c_y,
+        # I_xy, ...; zero in every model file) are not parameters of the file, held.
+        free = np.flatnonzero(np.diag(A) > 1e-20 * np.diag(A).max())
+        held = tuple(_label(pi_names, B[i], bp.independent[i])
+                     for i in range(bp.rank) if i not in set(free))
+        B, A = B[free], A[np.ix_(free, free)]
+        d = np.sqrt(np.diag(A))                         # each β relative to its own size
+        if np.linalg.matrix_rank(A / np.outer(d, d)) < len(free):
             raise InputError(f"model '{model.name}': some base parameters combine only held "
                              "entries (the payload, massless bodies) and cannot be fitted")
         P = W @ B.T @ np.linalg.inv(A)
         beta0 = B @ pi0
         size = np.sqrt(np.diag(A))
         scales = np.where(np.abs(beta0) > 0.1 * size, np.abs(beta0), size)
-        labels = tuple(_label(pi_names, B[i], bp.independent[i]) for i in range(bp.rank))
-        units = tuple(UNITS[pi_names[i].rsplit(".", 1)[1]] for i in bp.independent)
-        return cls(tuple(f"{BASE}.{i + 1}" for i in range(bp.rank)), labels, units, B, P,
-                   pi0, beta0, scales, tuple(targets), tuple(bodies), mech)
+        labels = tuple(_label(pi_names, B[k], bp.independent[i]) for k, i in enumerate(free))
+        units = tuple(UNITS[pi_names[bp.independent[i]].rsplit(".", 1)[1]] for i in free)
+        return cls(tuple(f"{BASE}.{k + 1}" for k in range(len(free))), labels, units, B, P,
+                   pi0, beta0, scales, tuple(targets), tuple(bodies), mech, held)
 
     @property
     def rank(self) -> int:
@@ -143,6 +166,13 @@ class BaseMap:
     def named_of(self, pi) -> dict[str, float]:
         """The named values of ``targets`` of the standard parameters π (n_π,)."""
         out = {}
+        if self.mech.slew is not None:
+            for prefix, j in self.bodies:
+                if pi[j] == 0:
+                    raise InputError(f"base parameters that give '{prefix}' no mass")
+                n = spatial.named_of(prefix.startswith("links."), pi[j:j + 10])
+                out.update({f"{prefix}.{f}": v for f, v in zip(spatial.fields(prefix), n)})
+            return {k: float(v) for k, v in out.items()}
         for prefix, j in self.bodies:
             m, mx, my, io = pi[j:j + 4]
             if m == 0:
@@ -164,6 +194,12 @@ class BaseMap:
             (len(self.targets), len(self.pi0)))
         row = 0
         for prefix, j in self.bodies:
+            if self.mech.slew is not None:
+                k = len(spatial.fields(prefix))
+                G[row:row + k, j:j + 10] = spatial.dnamed_dpi(prefix.startswith("links."),
+                                                              named[row:row + k])
+                row += k
+                continue
             if prefix.startswith("links."):
                 m, cx, cy = named[row], named[row + 1], named[row + 2]
                 entries = [(0, j, 1.0), (1, j, -cx / m), (1, j + 1, 1 / m), (2, j, -cy / m),
@@ -201,6 +237,8 @@ def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float]) -> dict[str,
     one step along the affine map in π (B P = I) puts B π on β to round-off. The model
     file written from fitted base parameters (model_update.write_model). Raises InputError
     when no such point exists."""
+    if bm.mech.slew is not None:     # positive definite tensors (base_fit_spatial.py)
+        return spatial.consistent_point(bm, beta, prior)
     from scipy.optimize import minimize  # late: a slow import
 
     beta = np.asarray(beta, float)
