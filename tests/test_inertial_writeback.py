@@ -157,5 +157,6 @@ def test_a_slewing_machine_s_3d_parameters_are_written(tmp_path):
     got = inertial_parameters(back.mechanism)
     for n, v in cur.items():
         assert got[n] == values.get(n, v), n
-    with pytest.raises(InputError, match="payload.com_z"):
-        updated_model_text("[payload]\ncom = [0.5, 0.1]\n", {"payload.com_z": 0.1})
+    # the payload's lateral com: com = [x, y, z] (tests/test_payload_lateral.py)
+    assert updated_model_text("[payload]\ncom = [0.5, 0.1]\n", {"payload.com_z": 0.1}, current={
+        "payload.com_x": 0.5, "payload.com_y": 0.1}) == "[payload]\ncom = [0.5, 0.1, 0.1]\n"

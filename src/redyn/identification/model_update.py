@@ -119,13 +119,10 @@ def updated_model_text(text: str, values: Mapping[str, float], source: str = "",
 
     Inertial parameters (mechanics/inertial.py) are written as the file states them: a
     mass, an inertia about the com (a 3-D tensor's I_zz), a com coordinate as its element
-    of ``com = [x, y]`` (a payload placed at a point is given com = [x, y] instead: with
+    of ``com = [x, y]`` or ``[x, y, z]`` (a slewing machine's "payload.com_z" its z; a
+    payload placed at a point is given com = [x, y(, z)] instead: with
     ``current``, the inertial parameters' present values, for the coordinate not written)."""
     now = current or {}
-    if "payload.com_z" in values:
-        raise InputError("'payload.com_z': the payload's com is [x, y] in the model file (a "
-                         "point in the carrying body's plane); its lateral offset cannot be "
-                         "written")
     lines = text.splitlines(keepends=True)
     place = {name: _place(name) for name in values}
     headers = {re.sub(r"\s+", "", m.group(1)).replace('"', "") for m in map(_TABLE.match, lines)

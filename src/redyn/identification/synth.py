@@ -72,7 +72,8 @@ def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
 
 
 def _payload(model: Model, mass, com) -> dict[str, float]:
-    """{payload.mass, payload.com_x, payload.com_y} of the rig's payload (checked)."""
+    """{payload.mass, payload.com_x, payload.com_y (, payload.com_z: a slewing machine's
+    lateral offset)} of the rig's payload (checked)."""
     if model.mechanism.payload is None:
         raise InputError(f"model '{model.name}' declares no [payload]: say which body "
                          "carries it (docs/model-format.md)")
@@ -83,10 +84,12 @@ def _payload(model: Model, mass, com) -> dict[str, float]:
             raise InputError(f"the payload must be a mass ≥ 0 kg, got {mass!r}")
         out["payload.mass"] = float(mass)
     if com is not None:
+        sizes = (2,) if model.mechanism.slew is None else (2, 3)     # [x, y(, z)]
         c = np.asarray(com, float)
-        if c.shape != (2,) or not np.all(np.isfinite(c)):
-            raise InputError(f"the payload's com must be two finite numbers (m), got {com!r}")
-        out.update({"payload.com_x": float(c[0]), "payload.com_y": float(c[1])})
+        if c.ndim != 1 or c.shape[0] not in sizes or not np.all(np.isfinite(c)):
+            raise InputError(f"the payload's com must be {' or '.join(map(str, sizes))} finite "
+                             f"numbers (m), got {com!r}")
+        out.update({f"payload.com_{k}": float(v) for k, v in zip("xyz", c)})
     return out
 
 
@@ -116,7 +119,7 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
     include_velocity: also record the true (noise-free) cylinder velocities as v_
     columns, for testing velocity estimators. payload: the mass (kg) the machine carries
     (its ``[payload]``; recorded as true.payload.mass), payload_com: its place (x, y) m
-    in the carrying body's frame (default the file's). initial_rod_pressure (Pa): the
+    in the carrying body's frame (x, y, z on a slewing machine, z lateral) (default the file's). initial_rod_pressure (Pa): the
     rod pressures of the rest it starts from (default the experiment's; a payload may
     need more to be held). rtol: of the rig's integration (rtol =
     atol). The run starts at rest in the experiment's initial configuration. The rig

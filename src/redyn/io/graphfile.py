@@ -179,7 +179,7 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
     ground = {k: ptab.vector(k, "length") for k in ptab.data}
     ptab.done()
     links = _links(r, top, carriage)
-    payload = read_payload(r, top, links)
+    payload = read_payload(r, top, links, slewing=sl is not None)
     ttab = top.table("topology")
     if not isinstance(ttab.raw("revolute"), list):
         raise r.error("expected a list of pins [body, point, body, point]", ttab.key("revolute"))

@@ -93,7 +93,7 @@ def inertial_parameters(mech: Mechanism) -> dict[str, float]:
     if mech.payload is not None:
         pl = mech.payload
         out.update({"payload.mass": pl.mass, "payload.com_x": pl.com[0],
-                    "payload.com_y": pl.com[1], "payload.com_z": 0.0})
+                    "payload.com_y": pl.com[1], "payload.com_z": pl.lateral})
     return {k: float(v) for k, v in out.items()}
 
 

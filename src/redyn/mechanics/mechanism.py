@@ -177,12 +177,14 @@ class CylinderBody:
 class Payload:
     """A point mass carried rigidly by a body (a link or a dyad body): mass (kg, may be 0)
     at com (2,) m in that body's frame as the file gives it (``[payload]``: a named point
-    of the body, ``point``, or ``com``)."""
+    of the body, ``point``, or ``com``); lateral: m along the front plane's normal (a
+    slewing machine's ``com = [x, y, z]``, as a link's; 0 on planar machines)."""
 
     body: str
     mass: float
     com: np.ndarray
     point: str | None = None
+    lateral: float = 0.0
 
 
 @dataclass(frozen=True)

@@ -243,7 +243,9 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     params.update(bodies or {})
     if payload is None and mech.payload is not None:
         pl = mech.payload
-        payload = (pl.body, pl.mass, 0.0, np.asarray(pl.com, float) - frame_shift(mech, pl.body))
+        com = np.asarray(pl.com, float) - frame_shift(mech, pl.body)
+        payload = (pl.body, pl.mass, 0.0,
+                   com if mech.slew is None else (*com, pl.lateral))   # 3-D: its lateral z
     gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
     place = Placement(mech, q, printable)
     tree = place.tree
