@@ -38,10 +38,11 @@ from redyn.expr import parse
 from redyn.mechanics.symbolic import body_parameters, build
 
 MODELS = ["forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader",
-          "loader_crane"]
+          "loader_crane", "slewing_excavator"]
 TOL = 1e-9
 N_STATES = 12
-HEAVY_MATHTEXT = ("loader_crane",)
+HEAVY_MATHTEXT = ("loader_crane", "slewing_excavator")   # the latter: a sample, in
+#                                                       test_equations_slewing.py
 
 
 @pytest.fixture(scope="module", params=MODELS)
@@ -169,14 +170,18 @@ def test_latex_document_has_one_section_per_module(setup):
             assert entry in tex
         if mod.kind in ("cylinder", "dyad"):
             assert f"J_{{{i},11}}" in tex and f"H_{{{i},1" in tex
-    for k in range(1, model.n_act + 1):
-        assert f"d_{{{k}}} &= \\sqrt{{" in tex
+    for k, name in enumerate(model.mechanism.actuators, start=1):
+        swing = model.mechanism.slew is not None and name == model.mechanism.slew.drive
+        assert (f"d_{{{k}}} &= \\psi" if swing else f"d_{{{k}}} &= \\sqrt{{") in tex
     for entry in ("M_{11}", "(C\\dot q)_{1}", "G_{1}"):
         assert entry in tex
     # Balanced structure (a cheap stand-in for compiling when there is no TeX).
     assert tex.count("{") == tex.count("}")
     assert tex.count("\\left") == tex.count("\\right")
     assert tex.count("\\begin{align*}") == tex.count("\\end{align*}")
+    # No screen-long rows: formulas break into lines, zero entries come a dozen a line.
+    rows = [line for line in tex.splitlines() if line.startswith("  ")]
+    assert max(map(len, rows)) <= 300, max(rows, key=len)[:120]
     # Numbers are rounded to 6 significant digits in the printout.
     body = tex[tex.index(r"\section{Module"):]
     for number in re.findall(r"(?<![\w{])\d+\.\d+", body):

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import casadi as ca
 import numpy as np
 
+from redyn.control.brake_loop import held_switch, run_braked
 from redyn.control.circuit import valve_numbers
 from redyn.control.controllers import CONTROLLERS, MEASURED, REFERENCE
 from redyn.control.feedforward import feedforward
@@ -40,6 +41,7 @@ from redyn.errors import InputError, SimulationError
 from redyn.mechanics.model import Model
 from redyn.native.bdf import STATUS
 from redyn.plant import reuse
+from redyn.plant.brake_events import BrakeRun, switched
 from redyn.plant.compile import Plant
 from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.initial_state import InitialState, initial_state
@@ -247,14 +249,18 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         sampled = loop.compiled_loop(ctrl, len(cp_law))
         prepared, prepared_cpu = time.perf_counter(), time.process_time()
         xc0 = bumpless(cp_law, m, u0)
-        status, X, U, _, stats = sampled.run(x0, p, R[:-1], np.concatenate([quant, cp_law]),
-                                             xc0, 0.0, T, rtol, atol, MAX_STEPS)
+        args = (x0, p, R[:-1], np.concatenate([quant, cp_law]), xc0, 0.0, T, rtol, atol,
+                MAX_STEPS)
+        brake = BrakeRun(plant, p) if switched(system, parameters) else None
+        status, X, U, _, stats = sampled.run(*args) if brake is None else run_braked(
+            sampled, brake, *args[:5], T, rtol, atol, MAX_STEPS, u0)
         message = "" if status == "ok" else (
             f"{status} at t = {len(X) * T:.6g} s (period {len(X)} from 0)")
     else:
         prepared, prepared_cpu = time.perf_counter(), time.process_time()
+        brake = BrakeRun(plant, p) if switched(system, parameters) else None
         status, X, U, stats, message = _python_loop(loop, plant.sampled_loop(), ctrl, x0, p, R,
-                                                    noise_std, quant, T, N, rtol, atol)
+                                                    noise_std, quant, T, N, rtol, atol, brake)
     wall, cpu = time.perf_counter() - prepared, time.process_time() - prepared_cpu
     k_done = len(X)
     Z = np.vstack([z0, X * plant.scale])
@@ -266,7 +272,8 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
              "control_period": T, "controller": getattr(ctrl, "name", "python"),
              "compiled_controller": builtin, "initial_state": how,
              "tuning": tuning.describe() if tuning is not None else "", **stats}
-    result = _result(plant, t_k[idx], Z[idx], U[idx], p, d_ref[idx], status, message, stats)
+    result = _result(plant, t_k[idx], Z[idx], U[idx], p, d_ref[idx], status, message, stats,
+                     brake, idx)
     if status != "ok":
         raise SimulationError(f"the closed loop stopped: {message}", t=float(t_k[k_done]),
                               state=Z[-1], result=result)
@@ -286,9 +293,10 @@ def check_periods(T: float, duration: float) -> None:
 
 
 def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quant, T, N,
-                 rtol, atol):
+                 rtol, atol, brake=None):
     """The sampled loop with a Python controller: per period one lean compiled call for
-    the measured signals and one of the carried compiled BDF."""
+    the measured signals and one of the carried compiled BDF (and the swing brake's rule,
+    ``brake_loop.held_switch``)."""
     m, n_p = loop.m, len(p)
     stepper = sampled.stepper(rtol, atol, MAX_STEPS)
     stepper.p[:n_p] = p
@@ -302,6 +310,8 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
     shape, f64, isfinite, u_held = (m,), np.float64, math.isfinite, stepper.p[n_p:]
     stepper.x[:] = x0
     code = stepper.begin(0.0, x0)
+    if brake is not None and not code:
+        held_switch(brake, stepper, 0.0, np.zeros(m))
     if code:
         return _failed(X, U, 0, stepper, f"the integrator could not start "
                        f"({STATUS.get(code, code)})")
@@ -342,6 +352,8 @@ def _python_loop(loop: _Loop, sampled, ctrl: Callable, x0, p, R, noise_std, quan
         if code:
             return _failed(X, U, k, stepper, f"the integrator failed ({STATUS.get(code, code)}) "
                            f"in the period from t = {t:.6g} s", held=1)
+        if brake is not None:
+            held_switch(brake, stepper, (k + 1) * T, u)
         X[k] = stepper.x
     return "ok", X, U, stepper.info(), ""
 
@@ -355,9 +367,11 @@ def _where(t: float, k: int) -> str:
     return f"at t = {t:.6g} s (period {k} from 0)"
 
 
-def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLoopResult:
-    system = plant.system
-    series = plant.series(t, Z, U, p)
+def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats, brake=None,
+            idx=None) -> ClosedLoopResult:
+    system, locks = plant.system, None if brake is None else np.asarray(brake.locks)[idx]
+    series = plant.series(t, Z, U, p) if brake is None else brake.series(
+        plant.series, t, Z, U, locks)
     result = ClosedLoopResult(t=t, u=U, z=Z, **{k: series[k] for k in DERIVED_SERIES},
                               actuators=tuple(system.actuator_names),
                               coordinates=tuple(system.model.coordinate_names),
@@ -367,7 +381,8 @@ def _result(plant: Plant, t, Z, U, p, d_ref, status, message, stats) -> ClosedLo
                               coordinate_units=tuple(c.unit for c in
                                                      system.model.mechanism.coordinates),
                               rotary=tuple(a for a in system.actuator_names
-                                           if a not in system.model.mechanism.cylinders))
+                                           if a not in system.model.mechanism.cylinders),
+                              brake={} if brake is None else brake.result(series, t, locks))
     J = column_major(series["J"], system.n_act, system.model.n)
     return replace(result, warnings=simulation_warnings(result, system, J))
 
