@@ -27,7 +27,8 @@ A slewing machine (docs/inertial.md): π has ten entries per body and the payloa
 φ(c) = [1, c, |c|² 1 − c cᵀ] at its com c (3,); the swing drive's equation is its torque
 η a (p_A − p_B), used only while its holding brake is released (the brake's torque does
 not show in the pressures) and outside its own transients; ``com=True`` fits m and m δc
-in the plane by Gauss–Newton about the file's com.
+by Gauss–Newton about the file's com: δc in 3-D (the lateral com_z too, reported where
+its standard error is below ``COM_DETERMINED``), else in the plane with z held.
 """
 
 from __future__ import annotations
@@ -64,7 +65,9 @@ class WeighResult:
 
     mass (kg) and std_error (kg, 1σ: the statistical error, tare included, and the
     method's, std_statistical and std_method); com (2,) m in the carrying body's
-    frame with com_std_error, or None where not estimated or not determined; friction
+    frame with com_std_error, or None where not estimated or not determined; com_z,
+    com_z_std_error (m): a slewing machine's lateral com likewise (None: held at the
+    file's); friction
     {"<cylinder>.coulomb_friction": N, "<cylinder>.viscous_friction": N s/m} fitted;
     residual_rms (m,) N per cylinder; t_running, mass_running, std_running (W,): the
     estimate over 1 s windows of the cycle (friction held at the whole record's; NaN in
@@ -92,6 +95,8 @@ class WeighResult:
     notes: tuple[str, ...] = field(default_factory=tuple)
     std_statistical: float = float("nan")    # kg: of the least squares (Newey–West, batches)
     std_method: float = float("nan")         # kg: the spread over the filter windows
+    com_z: float | None = None               # m: a slewing machine's lateral com, if found
+    com_z_std_error: float | None = None
 
     def summary(self) -> str:
         """A few lines for the terminal."""
@@ -104,6 +109,8 @@ class WeighResult:
         if self.com is not None:
             out.append(f"  com ({self.com[0]:.3f}, {self.com[1]:.3f}) m ± "
                        f"({self.com_std_error[0]:.3f}, {self.com_std_error[1]:.3f}) m")
+        if self.com_z is not None:
+            out.append(f"  com_z (lateral) {self.com_z:.3f} m ± {self.com_z_std_error:.3f} m")
         for k, v in self.friction.items():
             out.append(f"  {k:34s} {v:12.5g}")
         out += [f"  note: {n}" for n in self.notes]
@@ -158,10 +165,10 @@ def _payload_indices(model: Model) -> list[int]:
     return [names.index(f"{PAYLOAD}.{k}") for k in kinds]
 
 
-def _point_mass_gradient(c) -> list[np.ndarray]:
-    """∂/∂c_x and ∂/∂c_y of ``_point_mass`` at c (3,)."""
+def _point_mass_gradient(c, dims: int = 2) -> list[np.ndarray]:
+    """∂/∂c_x, ∂/∂c_y (and ∂/∂c_z: dims = 3) of ``_point_mass`` at c (3,)."""
     out = []
-    for j in range(2):
+    for j in range(dims):
         e = np.eye(3)[j]
         T = 2 * c[j] * np.eye(3) - np.outer(e, c) - np.outer(c, e)
         out.append(np.concatenate([[0.0], e, [T[0, 0], T[1, 1], T[2, 2], T[0, 1], T[0, 2],
@@ -198,8 +205,18 @@ def weigh(model: Model | str, record: Measurement | str | Path,
     records = [r if r is None or isinstance(r, Measurement)
                else read_measurement(r, model.actuator_names) for r in (record, tare)]
     try:
-        result = _weigh(model, records, com, window, stroke_margin, eps)
-        others = [_weigh(model, records, com, f * window, stroke_margin, eps)
+        result, lateral = None, com and mech.slew is not None
+        if lateral:                 # the lateral com_z too, where the record determines it
+            try:
+                result = _weigh(model, records, com, window, stroke_margin, eps, True)
+            except np.linalg.LinAlgError:
+                pass
+        if result is None or result.com_z is None:   # z undetermined: x, y with z held
+            carried = () if result is None else tuple(
+                n for n in result.notes if "lateral" in n)
+            result = _weigh(model, records, com, window, stroke_margin, eps, False, carried)
+            lateral = False
+        others = [_weigh(model, records, com, f * window, stroke_margin, eps, lateral)
                   for f in METHOD_WINDOWS]
     except np.linalg.LinAlgError:
         raise MeasurementError(f"{records[0].source or 'the record'}: the samples left "
@@ -223,11 +240,21 @@ def weigh(model: Model | str, record: Measurement | str | Path,
             out = replace(out, com=None, com_std_error=None, notes=out.notes + (
                 f"the record does not determine the payload's com (σ = {std[0]:.3g}, "
                 f"{std[1]:.3g} m with the method's spread)",))
+    if result.com_z is not None:
+        spread = max(abs(x.com_z - result.com_z) if x.com_z is not None else np.inf
+                     for x in others)
+        std = float(np.hypot(result.com_z_std_error, spread))
+        out = (replace(out, com_z_std_error=std) if std < COM_DETERMINED else replace(
+            out, com_z=None, com_z_std_error=None, notes=out.notes + (
+                f"the record does not determine the payload's lateral com (σ_z = {std:.3g} m "
+                "with the method's spread); held at the file's",)))
     return out
 
 
 def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float,
-           eps: float) -> WeighResult:
+           eps: float, lateral: bool = False, notes: tuple = ()) -> WeighResult:
+    """One weighing; lateral: a slewing machine's com_z fitted too (com=True); notes:
+    carried over (a first attempt's)."""
     mech, m_act = model.mechanism, model.n_act
     rec = filtered_record(model, records[0], window, stroke_margin)
     h = float(np.median(np.diff(records[0].t)))
@@ -239,7 +266,8 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     fric0 = _nominal_friction(model)
     fric_std = FRICTION_PRIOR * np.maximum(np.abs(fric0), [1e2, 1e3] * m_act)
     ip = _payload_indices(model)
-    notes = []
+    notes = list(notes)
+    dims = 3 if lateral else 2          # the com's coordinates fitted (Gauss–Newton)
 
     tare_cov, tare_Yb = None, None
     if records[1] is not None:
@@ -266,12 +294,12 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
         known = known + rec.Y[:, :, tare_Yb] @ correction_beta
     b = rec.force - known
     F = friction_columns(rec, eps)
-    Yp, c_lin = rec.Y[:, :, ip], np.zeros(2)
+    Yp, c_lin = rec.Y[:, :, ip], np.zeros(3)
     for _ in range(GAUSS_NEWTON if com and spatial else 1):
-        if com and spatial:         # m and m δc in the plane about c_lin: Gauss–Newton
-            c = np.append(c0[:2] + c_lin, c0[2])
-            Ap = np.stack([Yp @ _point_mass(c)] + [Yp @ g for g in _point_mass_gradient(c)],
-                          axis=2)
+        if com and spatial:         # m and m δc about c0 + c_lin: Gauss–Newton
+            c = c0 + c_lin
+            Ap = np.stack([Yp @ _point_mass(c)] + [Yp @ g for g in _point_mass_gradient(
+                c, dims)], axis=2)
         elif com:
             Ap = Yp                                              # m, mc_x, mc_y, I_O
         else:
@@ -282,7 +310,8 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
             A, b, np.concatenate([np.full(k, np.nan), fric0]),
             np.concatenate([np.full(k, np.nan), fric_std]), lag, rows=rec.rows)
         if com and spatial:
-            step = np.clip(theta[1:3] / max(abs(theta[0]), 1e-6), -0.5, 0.5)
+            step = np.zeros(3)
+            step[:dims] = np.clip(theta[1:1 + dims] / max(abs(theta[0]), 1e-6), -0.5, 0.5)
             c_lin = c_lin + step
             if np.max(np.abs(step)) < 1e-7:
                 break
@@ -290,13 +319,20 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
         G = Hi @ np.einsum("kip,kiq->pq", A * (w ** 2)[:, :, None], rec.Y[:, :, tare_Yb])
         cov = cov + G @ tare_cov @ G.T
     mass, std = float(theta[0]), float(np.sqrt(cov[0, 0]))
-    com_est = com_std = None
+    com_est = com_std = com_z = com_z_std = None
     if com:
         m_safe = mass if abs(mass) > 1e-6 else 1e-6       # no payload: no com to find
-        grad = np.array([[-theta[1] / m_safe ** 2, 1 / m_safe, 0],
-                         [-theta[2] / m_safe ** 2, 0, 1 / m_safe]])
-        c = theta[1:3] / m_safe + (c0[:2] + c_lin - step if spatial else 0.0)
-        cstd = np.sqrt(np.diag(grad @ cov[:3, :3] @ grad.T))
+        grad = np.hstack([-theta[1:1 + dims, None] / m_safe ** 2, np.eye(dims) / m_safe])
+        c = theta[1:1 + dims] / m_safe + ((c0 + c_lin - step)[:dims] if spatial else 0.0)
+        cstd = np.sqrt(np.diag(grad @ cov[:1 + dims, :1 + dims] @ grad.T))
+        if lateral and cstd[2] < COM_DETERMINED:
+            com_z, com_z_std = float(c[2]), float(cstd[2])
+        elif lateral:
+            notes.append(f"the record does not determine the payload's lateral com (σ_z = "
+                         f"{cstd[2]:.3g} m): an offset along the plane normal is seen only "
+                         "by the swing drive's torque under slew acceleration and by the "
+                         "front's under fast swings; held at the file's")
+        c, cstd = c[:2], cstd[:2]
         if np.all(cstd < COM_DETERMINED):
             com_est, com_std = c, cstd
         else:
@@ -307,14 +343,17 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
     for i, a in enumerate(model.actuator_names):
         friction[f"{a}.coulomb_friction"] = float(theta[k + 2 * i])
         friction[f"{a}.viscous_friction"] = float(theta[k + 2 * i + 1])
-    c_run = c0 if com_est is None else np.concatenate([com_est, c0[2:]])   # com held
+    c_run = c0.copy() if com_est is None else np.concatenate([com_est, c0[2:]])  # com held
+    if com_z is not None:
+        c_run[2] = com_z
     column = Yp @ _point_mass(c_run)
     t_run, m_run, s_run = _running(rec, column, b - F @ theta[k:], w, lag, h)
     std = max(std, _batch_std(m_run, s_run))
     return WeighResult(model.name, mech.payload.body, mass, std, com_est, com_std, friction,
                        rms, tuple(model.actuator_names), t_run, m_run, s_run, len(rec.t),
                        rec.total, records[1] is not None, window,
-                       str(records[0].source or ""), tuple(notes))
+                       str(records[0].source or ""), tuple(notes), com_z=com_z,
+                       com_z_std_error=com_z_std)
 
 
 def _running(rec: Record, column, b, W, lag: int, h: float):

@@ -26,6 +26,8 @@ def table_rows(result: WeighResult) -> list[tuple[str, float, float, str]]:
     if result.com is not None:
         rows += [("payload.com_x", result.com[0], result.com_std_error[0], "m"),
                  ("payload.com_y", result.com[1], result.com_std_error[1], "m")]
+    if result.com_z is not None:
+        rows.append(("payload.com_z", result.com_z, result.com_z_std_error, "m"))
     rows += [(k, v, np.nan, "N" if k.endswith("coulomb_friction") else "N s/m")
              for k, v in result.friction.items()]
     rows += [(f"residual_rms_{a}", r, np.nan, "N")
