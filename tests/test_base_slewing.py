@@ -133,3 +133,34 @@ def test_base_parameters_no_rigid_bodies_have_are_refused(bm, prior):
     beta[i] -= 0.01 * bm.scales[i]
     with pytest.raises(InputError, match="no physically consistent set"):
         consistent_point(bm, beta, prior)
+
+
+@pytest.fixture(scope="module")
+def fit(model, prior):
+    """identify(fit=["base"]) on 4 s of the slewing excavator's experiment, masses ±10 %
+    off the file's (a quiet rig: 20 µm, 10 kPa, so that a short record determines some)."""
+    from redyn.identification.identify import identify
+    from redyn.identification.synth import synthesize
+    rng = np.random.default_rng(5)
+    truth = {n: v * rng.uniform(0.9, 1.1) for n, v in prior.items()
+             if n.endswith(".mass") and not n.startswith("payload.")}
+    record, _ = synthesize(model, seed=1, duration=4.0, spool=None, parameters=truth,
+                           position_noise=2e-5, quantization=0.0, pressure_noise=1e4)
+    return identify(model, record, fit=["base"], starts=1)
+
+
+def test_synth_identify_base_round_trip(model, bm, fit, tmp_path):
+    """The determined β within 2σ of the truth's; the file written from them (the
+    consistent point) has those β exactly and rigid bodies (was: infeasible with the
+    prior's β for the undetermined, which no rigid bodies have here)."""
+    from redyn.identification.model_update import write_model
+    assert fit.names == bm.names and fit.combinations["base.1"] == bm.labels[0]
+    z = (fit.values - np.array([fit.truth[n] for n in fit.names])) / fit.std_errors
+    assert fit.determined.sum() >= 3, fit.warnings
+    assert np.all(np.abs(z[fit.determined]) <= 2.0), dict(zip(fit.names, z))
+    path = write_model(fit, tmp_path / "fit.toml", model, which="determined")
+    back = redyn.load_model(str(path))
+    check_tensors(back.mechanism, inertial_parameters(back.mechanism))
+    got = bm.B @ standard_parameters(back.mechanism)
+    assert np.max(np.abs(got - fit.values)[fit.determined] / bm.scales[fit.determined]) < 1e-12
+    assert "consistent point" in path.read_text(encoding="utf-8")

@@ -230,7 +230,8 @@ def _sizes(bm: BaseMap, prior: Mapping[str, float]) -> np.ndarray:
     return np.array(out)
 
 
-def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float]) -> dict[str, float]:
+def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float],
+                     chosen=None) -> dict[str, float]:
     """The named inertial parameters (``targets``) nearest to ``prior`` (each relative to
     its size, ``_sizes``) whose base parameters are ``beta``, with every mass > 0, inertia
     about the com ≥ 0 and cylinder-part com ≥ 0 (what a model file may hold): SLSQP, then
@@ -238,7 +239,7 @@ def consistent_point(bm: BaseMap, beta, prior: Mapping[str, float]) -> dict[str,
     file written from fitted base parameters (model_update.write_model). Raises InputError
     when no such point exists."""
     if bm.mech.slew is not None:     # positive definite tensors (base_fit_spatial.py)
-        return spatial.consistent_point(bm, beta, prior)
+        return spatial.consistent_point(bm, beta, prior, chosen)
     from scipy.optimize import minimize  # late: a slow import
 
     beta = np.asarray(beta, float)

@@ -152,10 +152,12 @@ def dnamed_dpi(link: bool, n):
     return G(n) if isinstance(n, (ca.SX, ca.MX)) else np.array(G(ca.DM(np.asarray(n, float))))
 
 
-def consistent_point(bm, beta, prior: Mapping[str, float]) -> dict[str, float]:
+def consistent_point(bm, beta, prior: Mapping[str, float], chosen=None) -> dict[str, float]:
     """The named inertial parameters nearest to ``prior`` whose base parameters are
-    ``beta``, with rigid bodies' tensors (the module docstring). InputError if none."""
+    ``beta`` (those of the mask ``chosen`` (r,), default all; the others free), with
+    rigid bodies' tensors (the module docstring). InputError if none."""
     beta = np.asarray(beta, float)
+    rows = np.flatnonzero(np.ones(bm.rank, bool) if chosen is None else np.asarray(chosen))
     blocks = []                  # (link, first target, first π index, start u, sizes, n0)
     row = 0
     for prefix, j in bm.bodies:
@@ -184,7 +186,7 @@ def consistent_point(bm, beta, prior: Mapping[str, float]) -> dict[str, float]:
     size_all = np.concatenate([b[4] for b in blocks])
     dev = (named - ca.DM(n0_all)) / ca.DM(size_all)
     obj = 0.5 * ca.dot(dev, dev)
-    con = (ca.mtimes(ca.DM(bm.B), pi) - ca.DM(beta)) / ca.DM(bm.scales)
+    con = ((ca.mtimes(ca.DM(bm.B[rows]), pi) - ca.DM(beta[rows])) / ca.DM(bm.scales[rows]))
     x0 = np.maximum(np.concatenate([b[3] for b in blocks]) / usc, np.where(
         np.isfinite(lo), lo, -np.inf))
     solver = ca.nlpsol("consistent", "ipopt", {"x": u, "f": obj, "g": con},
@@ -200,7 +202,9 @@ def consistent_point(bm, beta, prior: Mapping[str, float]) -> dict[str, float]:
                          f", |B π − β| {gap:.2g} of the scales): write fewer of them "
                          "(which='identifiable') or fit on a richer record")
     p = np.array(ca.Function("pi", [u], [pi])(x)).ravel()
-    point = bm.named_of(p + bm.P @ (beta - bm.B @ p))          # B π = β to round-off
+    target = bm.B @ p
+    target[rows] = beta[rows]
+    point = bm.named_of(p + bm.P @ (target - bm.B @ p))        # B π = β to round-off
     from redyn.mechanics.inertial_spatial import check_tensors
     check_tensors(bm.mech, point)
     bad = [f"{k} = {v:.4g}" for k, v in point.items()

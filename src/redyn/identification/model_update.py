@@ -228,11 +228,19 @@ def base_point(result: IdentificationResult, model, which: str = "all") -> dict[
     ``identify(fit=["base", ...])``), as ``write_model`` writes them and as
     ``simulate(parameters=...)`` takes them: the point nearest to the prior with masses
     > 0 and inertias ≥ 0 (base_fit.consistent_point) whose β are the fitted ones (those
-    ``which`` selects: "all", "determined", "identifiable"; the prior's for the others)."""
+    ``which`` selects: "all", "determined", "identifiable"; the prior's for the others,
+    on a slewing machine those nearest to the prior that rigid bodies allow)."""
     chosen = {"determined": result.determined_parameters,
               "identifiable": result.identified_parameters, "all": result.parameters}[which]
     bm = BaseMap.of(as_model(model), result.base_prior)
     beta = np.array([chosen.get(n, b) for n, b in zip(bm.names, bm.beta0)])
+    if bm.mech.slew is not None:
+        # A slewing machine's β mix less freely (a cylinder's axial moments are the small
+        # difference of two large combinations): fitted β with the prior's for the others
+        # may have no rigid bodies; only the chosen ones are held, the others the
+        # consistent point's nearest to the prior (the data do not fix them).
+        return consistent_point(bm, beta, result.base_prior,
+                                [n in chosen for n in bm.names])
     return consistent_point(bm, beta, result.base_prior)
 
 
