@@ -41,8 +41,11 @@ def test_the_lateral_offset_is_read_and_in_the_dynamics(lateral):
     """The file's z is "payload.com_z"; the compiled M q̈ + C q̇ + G of that file equal
     Y π of it and Y π of the plain file with payload.com_z = 0.25 m at run time, and differ
     from z = 0 (in the swing torque: the lateral com is seen by the slew)."""
+    from redyn.plant.system import nominal_parameters
     got = inertial_parameters(lateral.mechanism)
     assert got["payload.com_z"] == 0.25 and got["payload.com_x"] == 0.7
+    # the plant's nominal p: simulate's default and the FMU's start values
+    assert nominal_parameters(lateral)["payload.com_z"] == 0.25
     plain = redyn.load_model("slewing_excavator")
     run_time = plain.inertial_vector({"payload.mass": 1500.0, "payload.com_z": 0.25})
     flat = plain.inertial_vector({"payload.mass": 1500.0})
