@@ -44,7 +44,8 @@ def register(subparsers) -> None:
     w.add_argument("--tare", metavar="TARE_RECORD", help="a record of the machine without "
                    "payload: calibrates the empty machine first")
     w.add_argument("--com", action="store_true", help="estimate the payload's com too, "
-                   "reported where the record determines it")
+                   "reported where the record determines it (a slewing machine's lateral "
+                   "com_z as well)")
     w.add_argument("--window", type=float, default=DEFAULT_WINDOW,
                    help=f"s, the derivative filter's window (default {DEFAULT_WINDOW:g})")
     w.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
