@@ -27,12 +27,18 @@ def truth(model):
     return perturbed_parameters(model, 1, 0.2)
 
 
-def test_a_quiet_record_determines_the_lateral_com(model, truth):
-    """20 µm, 5 kPa: measured com_z 0.219 ± 0.038 m for 0.25 m, the mass 2003.8 ± 12.1 kg."""
+@pytest.fixture(scope="module")
+def quiet(model, truth):
     record, true = synthesize(model, seed=5, parameters=truth, payload=2000.0,
                               payload_com=TRUE_COM, position_noise=2e-5,
                               pressure_noise=5e3, **RIG)
     assert true["payload.com_z"] == 0.25
+    return record
+
+
+def test_a_quiet_record_determines_the_lateral_com(model, quiet):
+    """20 µm, 5 kPa: measured com_z 0.219 ± 0.038 m for 0.25 m, the mass 2003.8 ± 12.1 kg."""
+    record = quiet
     r = weighing.weigh(model, record, com=True)
     assert abs(r.mass - 2000.0) <= 2 * r.std_error
     assert r.com_z is not None and r.com_z_std_error < weighing.COM_DETERMINED
@@ -41,6 +47,18 @@ def test_a_quiet_record_determines_the_lateral_com(model, truth):
     assert "com_z (lateral)" in r.summary()
     rows = {row[0]: row for row in table_rows(r)}
     assert rows["payload.com_z"][1:3] == (r.com_z, r.com_z_std_error)
+
+
+def test_cli_weigh_com_reports_the_lateral_com(quiet, tmp_path):
+    from commands import run_cli
+
+    from redyn.io.measurement import write_measurement
+    write_measurement(tmp_path / "load.csv", quiet)
+    done = run_cli("weigh", "load.csv", "--model", "slewing_excavator", "--com", "--out", "w",
+                   cwd=tmp_path)
+    assert done.returncode == 0, done.stderr
+    assert "com_z (lateral)" in done.stdout
+    assert "payload.com_z" in (tmp_path / "w" / "weigh.csv").read_text()
 
 
 def test_a_rig_s_record_says_why_not(model, truth):
