@@ -29,16 +29,19 @@ def dyad_notation(self, notation, s) -> None:
         self._sym(id, latex, sx)
         steps.append((id, sx))
 
+    def body_angle(body) -> None:
+        """φ_r of a dyad body or stage, numbered in placing order."""
+        r = len(self.dyad_bodies) + 1
+        phi = place.angle[body.name]
+        notation.definitions.append(
+            Definition(f"varphi_{r}", f"\\varphi_{{{r}}}", self.norm(phi)))
+        self._sym(f"varphi_{r}", f"\\varphi_{{{r}}}", phi, angle=True)
+        self.dyad_bodies[body.name] = r
+        angles.append(phi)
+
     for j, dyad in enumerate(self.model.mechanism.dyads, start=1):
         if isinstance(dyad, Stage):          # no closure of its own: its angle only
-            body = dyad.bodies[0]
-            r = len(self.dyad_bodies) + 1
-            phi = place.angle[body.name]
-            notation.definitions.append(
-                Definition(f"varphi_{r}", f"\\varphi_{{{r}}}", self.norm(phi)))
-            self._sym(f"varphi_{r}", f"\\varphi_{{{r}}}", phi, angle=True)
-            self.dyad_bodies[body.name] = r
-            angles.append(phi)
+            body_angle(dyad.bodies[0])
             continue
         parts = place.parts[dyad.name]
         if dyad.guide is None:
@@ -58,13 +61,7 @@ def dyad_notation(self, notation, s) -> None:
             self._sym(f"E{axis}_{j}", f"E_{{{j},{axis}}}", E[c])
         pins += [E[0], E[1]]
         for body in dyad.bodies:
-            r = len(self.dyad_bodies) + 1
-            phi = place.angle[body.name]
-            notation.definitions.append(
-                Definition(f"varphi_{r}", f"\\varphi_{{{r}}}", self.norm(phi)))
-            self._sym(f"varphi_{r}", f"\\varphi_{{{r}}}", phi, angle=True)
-            self.dyad_bodies[body.name] = r
-            angles.append(phi)
+            body_angle(body)
     self._steps = [id for id, _ in steps]
     self._dyad_values = ca.Function("dyads", [s.q], [
         ca.vertcat(*angles), ca.vertcat(*pins), ca.vertcat(*[x for _, x in steps])])
