@@ -92,13 +92,23 @@ def test_blocked_rack_is_a_torsional_spring(model):
     assert period == pytest.approx(2 * math.pi * math.sqrt(M / k), rel=0.02)
 
 
-def test_cycle_of_the_rack_machine(model):
+@pytest.fixture(scope="module")
+def cycle(model):
+    return redyn.simulate(model)
+
+
+def _override(q: float, g: float = 1.0e-9, band: float = 1.0e5) -> float:
+    """Δp [Pa] over its setting of a relief passing q [m^3/s] by its law q = g ramp(Δp),
+    ramp rounded over band (x²/(2 band) below it, x − band/2 above), inverted by hand."""
+    y = max(q, 0.0) / g
+    return y + band / 2 if y >= band / 2 else math.sqrt(2 * band * y)
+
+
+def test_cycle_of_the_rack_machine(cycle):
     """The test machine's trench-and-swing cycle: the swing turns about 110° and part of
-    the way back (the cylinder's unequal areas: the motor's symmetric commands do not
-    bring it back to 0), its brake
-    switches as on the motor-driven one, every series finite, the swing's series in rad
-    and N m."""
-    r = redyn.simulate(model)
+    the way back, its brake switches as on the motor-driven one, every series finite, the
+    swing's series in rad and N m."""
+    r = cycle
     psi = np.degrees(r.q[:, 0])
     assert 90 < psi.max() < 120 and 20 < psi[-1] < psi.max() - 30
     assert [e[1] for e in r.brake["events"]] == ["engaged", "released", "engaged",
@@ -108,6 +118,38 @@ def test_cycle_of_the_rack_machine(model):
     assert cols["d_swing"] == "rad" and cols["force_swing"] == "N m"
     x = R * r.q[:, 0] + X0                                    # within the stroke
     assert x.min() > 0 and x.max() < STROKE
+
+
+def test_port_reliefs_bound_the_pressures(cycle):
+    """Each chamber stays below p_t + p_r + the override of its relief at the most oil the
+    chamber is ever given (valve flow plus displacement, q_a − A1 ẋ, q_b + A2 ẋ: at a
+    pressure peak all of it leaves through the relief), the override from the relief law
+    inverted by hand; crossport reliefs let both chambers reach 41 MPa (the trapped area
+    difference, hydraulics/rack.py)."""
+    r, pt, pr = cycle, 3e5, 25e6
+    xdot = R * r.qdot[:, 0]
+    for p, inflow in ((r.p_cap[:, 0], r.q_a[:, 0] - A1 * xdot),
+                      (r.p_rod[:, 0], r.q_b[:, 0] + A2 * xdot)):
+        bound = pt + pr + _override(float(inflow.max()))
+        assert p.max() <= bound + 1e4, (p.max(), bound)
+        assert bound < 34e6                  # the override is the relief's, not a spike
+    # held by the brake at the end, both chambers below the setting (nothing trapped)
+    assert max(r.p_cap[-1, 0], r.p_rod[-1, 0]) < pt + pr
+
+
+def test_partial_return_is_the_unequal_areas(cycle, tmp_path):
+    """The cycle's equal and opposite 2-s swing commands return the carriage only part of
+    the way: accelerating at the reliefs' pressure the cap side (A1) drives harder than the
+    rod side (A2), the angles turned during the commands in the ratio A1/A2 (±10 %); the
+    same machine with area_rod = area_cap comes back to within 5° of 0."""
+    r = cycle
+    psi = np.degrees(r.q[:, 0])
+    at = lambda t: psi[np.argmin(np.abs(r.t - t))]            # noqa: E731
+    ratio = (at(5.0) - at(3.0)) / (at(9.0) - at(11.0))
+    assert ratio == pytest.approx(A1 / A2, rel=0.10)
+    text = mutate(FILE.read_text(), "area_rod = 0.008423782471", f"area_rod = {A1}")
+    sym = redyn.simulate(redyn.load_model(str(write(tmp_path, text))))
+    assert abs(np.degrees(sym.q[-1, 0])) < 5.0 and np.degrees(sym.q[:, 0]).max() > 90
 
 
 def test_feedforward_refuses_the_rack(model):

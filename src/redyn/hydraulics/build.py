@@ -119,7 +119,7 @@ def _swing(name, h, sup, par, oil, options) -> Drive:
                                    a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),
                                    oil.bulk_modulus, options.cavitation_pressure,
                                    volume_floor=guard), a("pinion_radius"), a("rack_offset"),
-                          relief)
+                          relief, par["tank_pressure"])
     else:
         motor = SwingMotor(a("displacement"), a("gear_ratio"), a("efficiency"),
                            a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),
