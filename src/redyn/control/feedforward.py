@@ -227,18 +227,18 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
     pt, N = circuit.p_tank, len(t)
     F = drive.with_friction(f[:, i], dd[:, i], pars.get(f"{name}.coulomb_friction", 0.0),
                             pars[f"{name}.viscous_friction"], system.options.coulomb_smoothing)
-    x = d[:, i] - act.s_min
-    motor = name not in system.model.mechanism.cylinders   # a swing motor: constant volumes
-    if h.cylinder == "rack":
-        raise InputError(f"feedforward: the swing drive '{name}' is a cylinder through rack "
-                         "and pinion, whose inverse redyn does not have yet (its chambers' "
-                         "volumes change with the slew); use a closed loop")
+    x, xdot, stroke = d[:, i] - act.s_min, dd[:, i], act.stroke
+    motor = h.cylinder == "motor"                     # a swing motor: constant volumes
+    if h.cylinder == "rack":     # x = r ψ + x_0 (hydraulics/rack.py): the planar cylinder's
+        r = pars[f"{name}.pinion_radius"]             # inverse on the constant J = r
+        x, xdot, F = r * d[:, i] + pars[f"{name}.rack_offset"], r * dd[:, i], F / r
+        stroke = pars[f"{name}.rack_stroke"]
     if motor and pars.get(f"{name}.efficiency", 1.0) != 1.0:
         raise InputError(f"feedforward: the swing motor '{name}' is inverted with an ideal "
                          "mechanical efficiency only (its torque is then A Δp); this one has "
                          f"{pars[f'{name}.efficiency']:g}")
     V1 = pars[f"{name}.dead_volume_cap"] + (0 * x if motor else A1 * x)
-    V2 = pars[f"{name}.dead_volume_rod"] + (0 * x if motor else A2 * (act.stroke - x))
+    V2 = pars[f"{name}.dead_volume_rod"] + (0 * x if motor else A2 * (stroke - x))
     ct = pars[f"{name}.leakage"]
     compensated = isinstance(valve, PressureCompensatedValve)
     if compensated:
@@ -247,22 +247,22 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
             p_sym = ca.SX.sym("p")
             law = ca.Function("beta", [p_sym], [circuit.bulk_modulus(p_sym)])
             beta = lambda p: float(law(p))       # noqa: E731
-        u, p1, p2, flags = march_compensated(valve, t, F, dd[:, i], V1, V2, A1, A2, ct,
+        u, p1, p2, flags = march_compensated(valve, t, F, xdot, V1, V2, A1, A2, ct,
                                              beta, ps, pt, z_start[4 * i + 2:4 * i + 4], drop)
     else:                # quasi-static: the edge inverses neglect the compression flows
         p2 = np.full(N, 2e6)
         p1 = (F + A2 * p2) / A1
         for _ in range(3):
             leak = ct * (p1 - p2)
-            qa_, qb_ = A1 * dd[:, i] + leak, -A2 * dd[:, i] - leak
+            qa_, qb_ = A1 * xdot + leak, -A2 * xdot - leak
             if isinstance(valve, ProportionalValve43):
                 u, p1, p2, flags = invert_43(valve, qa_, qb_, F, A1, A2, ps, pt)
             else:
                 u, p1, p2, flags = invert_edges(valve, qa_, qb_, F, A1, A2, ps, pt, p_ls)
     dp1, dp2 = np.gradient(p1, t), np.gradient(p2, t)
     b1, b2 = circuit.beta(p1), circuit.beta(p2)
-    qa = A1 * dd[:, i] + ct * (p1 - p2) + V1 / b1 * dp1
-    qb = -A2 * dd[:, i] - ct * (p1 - p2) + V2 / b2 * dp2
+    qa = A1 * xdot + ct * (p1 - p2) + V1 / b1 * dp1
+    qb = -A2 * xdot - ct * (p1 - p2) + V2 / b2 * dp2
     floor = system.options.cavitation_pressure
     flags = {"valve": flags["valve"], "supply": flags["supply"],
              "cavitation": (p1 < floor + 1e5) | (p2 < floor + 1e5)}
