@@ -195,3 +195,49 @@ def test_feedforward_through_the_rack(model):
 ])
 def test_bad_rack_fields(tmp_path, old, new, field, words):
     expect_error(write(tmp_path, mutate(FILE.read_text(), old, new)), field, *words)
+
+
+def test_identify_and_validate_from_a_swing_record(model):
+    """synth of the cycle's first swing (5.5 s: the slew out and its relief-braked stop) on
+    a rig whose swing friction is off the file's (Coulomb +30 %, viscous −30 %) → identify
+    both from the file's values: each within 3σ + 3 % of the truth → validate: the swing's
+    angle within 2 % of its range."""
+    fit = ["swing.coulomb_friction", "swing.viscous_friction"]
+    truth = {fit[0]: 1.3 * 2.0e3, fit[1]: 0.7 * 1.0e4}
+    meas, _ = redyn.synthesize(model, seed=3, spool=None, duration=5.5, sample_period=0.02,
+                               parameters=truth)
+    assert np.ptp(meas.d[:, 0]) > 1.0                         # the record swings (rad)
+    res = redyn.identify(model, meas, fit=fit, starts=1, max_evaluations=20)
+    got = dict(zip(res.names, res.values))
+    for k, se in zip(res.names, res.std_errors):
+        assert abs(got[k] - truth[k]) < 3 * se + 0.03 * truth[k], (k, got[k], truth[k], se)
+    v = redyn.validate(model, meas, parameters=got, settle=0.1, tail=0.1)
+    swing = next(x for x in v.metrics if x.actuator == "swing" and x.signal == "position"
+                 and x.reference == "measured")
+    assert swing.unit == "rad" and swing.max_error_percent < 2.0
+
+
+def test_plan_view_shows_the_swing(model):
+    """`model draw` of the rack machine: a side and a plan view, the plan's pins the
+    model's 3-D positions (x, y); the bucket tip's bearing about the slew axis (through
+    the origin) turns by ψ: atan2 of the tip at ψ = 60° against at 0."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from redyn.draw import draw_machine
+    from redyn.draw.plan import plan_pin_positions
+
+    tips = []
+    for psi in (0.0, 60.0):
+        q = np.radians([psi, 20.0, -80.0, -50.0])
+        fig = draw_machine(model, q)
+        assert len(fig.axes) == 2
+        plan, xyz = plan_pin_positions(fig), model.positions(q)
+        for k, p in plan.items():
+            if k in xyz:
+                np.testing.assert_allclose(p, xyz[k][:2], atol=1e-12, err_msg=k)
+        tips.append(plan["bucket.tip"])
+        plt.close(fig)
+    turn = np.degrees(np.arctan2(tips[1][1], tips[1][0]) - np.arctan2(tips[0][1], tips[0][0]))
+    assert turn == pytest.approx(60.0, abs=1e-9)
