@@ -241,3 +241,20 @@ def test_plan_view_shows_the_swing(model):
         plt.close(fig)
     turn = np.degrees(np.arctan2(tips[1][1], tips[1][0]) - np.arctan2(tips[0][1], tips[0][0]))
     assert turn == pytest.approx(60.0, abs=1e-9)
+
+
+def test_fmu_describes_the_rack(model):
+    """The FMU's variables of the rack drive say what they are: its reliefs discharge to
+    the tank, its chambers and leakage are the cylinder's, its pinion and stroke listed
+    (the motor's texts were port A/B and crossport reliefs)."""
+    from redyn.export.fmu.functions import fmu_functions
+    from redyn.export.fmu.variables import fmu_interface
+
+    sysm = HydraulicSystem(model)
+    text = {v.name: v.description for v in
+            fmu_interface(fmu_functions(sysm, "rack_fmu"), "cs").variables}
+    assert "to tank" in text["swing.relief_setting"]
+    assert "crossport" not in text["swing.relief_setting"]
+    assert "rack cylinder" in text["swing.leakage"] and "rack cylinder" in text["p_cap_swing"]
+    assert "pinion radius" in text["swing.pinion_radius"]
+    assert "motor port A" not in text["swing.dead_volume_cap"]

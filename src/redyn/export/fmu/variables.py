@@ -154,6 +154,19 @@ _SWING_TEXT = {
                     "the FMU does not switch it, a master may",
     "relief_setting": "crossport relief valves: cracking pressure difference p_r",
 }
+#: A cylinder-and-rack swing drive's (kind = "rack", hydraulics/rack.py) where they differ
+#: from the motor's: its chambers are the cylinder's, its reliefs discharge to the tank.
+_RACK_TEXT = {
+    "dead_volume_cap": "dead volume of the rack cylinder's cap chamber (and its line)",
+    "dead_volume_rod": "dead volume of the rack cylinder's rod chamber (and its line)",
+    "leakage": "internal leakage coefficient of the rack cylinder",
+    "coulomb_friction": "Coulomb friction torque of slew ring, gear and cylinder",
+    "relief_setting": "port relief valves (each chamber to tank): cracking pressure p_r "
+                      "above the tank",
+    "pinion_radius": "pinion radius r: the cylinder's length x = r psi + x_0",
+    "rack_stroke": "stroke of the rack cylinder",
+    "rack_offset": "travel x_0 of the rack cylinder's piston at psi = 0",
+}
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
                 "ddot": ("m/s", "velocity of cylinder '{}', positive extending"),
                 "p_cap": ("Pa", "cap-side chamber pressure of cylinder '{}'"),
@@ -164,6 +177,10 @@ _SWING_OUTPUT_TEXT = {"d": ("rad", "slew angle of swing drive '{}'"),
                       "p_cap": ("Pa", "port A pressure of the motor of swing drive '{}' "
                                 "(turning towards + slew)"),
                       "p_rod": ("Pa", "port B pressure of the motor of swing drive '{}'")}
+_RACK_OUTPUT_TEXT = {"p_cap": ("Pa", "cap-chamber pressure of the rack cylinder of swing "
+                                 "drive '{}' (extending: turning towards + slew)"),
+                     "p_rod": ("Pa", "rod-chamber pressure of the rack cylinder of swing "
+                                 "drive '{}'")}
 _DISPLAY = {"Pa": "MPa", "rad": "deg", "rad/s": "deg/s"}
 
 
@@ -247,7 +264,7 @@ def _unit(kind: str, swing: bool = False) -> str | None:
     return unit if unit in UNIT_DEFINITIONS else None
 
 
-def _parameter_text(name: str, swings=()) -> str:
+def _parameter_text(name: str, swings=(), racks=()) -> str:
     parts = name.split(".")
     kind = parts[-1]
     if len(parts) == 1:
@@ -257,8 +274,9 @@ def _parameter_text(name: str, swings=()) -> str:
     if parts[0] in ("links", "payload") or parts[1] in ("rod", "barrel"):   # inertial
         return f"{name.rsplit('.', 1)[0]}: " + _PARAMETER_TEXT.get(kind, kind)
     if parts[0] in swings and len(parts) == 2:
-        return f"swing drive '{parts[0]}': " + _SWING_TEXT.get(kind, _PARAMETER_TEXT.get(
-            kind, kind))
+        text = (_RACK_TEXT.get(kind) if parts[0] in racks else None) or _SWING_TEXT.get(
+            kind, _PARAMETER_TEXT.get(kind, kind))
+        return f"swing drive '{parts[0]}': " + text
     where = f"{'swing drive' if parts[0] in swings else 'cylinder'} '{parts[0]}'"
     if len(parts) >= 3 and parts[1] == "valve":
         where += " valve" + (f" edge {parts[2]}" if len(parts) == 4 else "")
@@ -286,6 +304,8 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
                                  (model.n_act,))
     coords = {c.name: c for c in mech.coordinates}
     swings = tuple(a for a in system.actuator_names if a not in mech.cylinders)
+    racks = tuple(a for a in swings if getattr(mech.actuators[a].hydraulics, "cylinder",
+                                                None) == "rack")
     out: list[Variable] = []
 
     def add(name, group, causality, variability, initial, unit, text, **kw):
@@ -299,7 +319,8 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
             "(held over a co-simulation step)", start=0.0)
     for a in system.actuator_names:
         for k in CYLINDER_OUTPUTS:
-            unit, text = (_SWING_OUTPUT_TEXT if a in swings else _OUTPUT_TEXT)[k]
+            texts = _SWING_OUTPUT_TEXT if a in swings else _OUTPUT_TEXT
+            unit, text = (_RACK_OUTPUT_TEXT if a in racks else {}).get(k, texts[k])
             add(f"{k}_{a}", "output", "output", "continuous", "calculated", unit,
                 text.format(a))
     for c in model.coordinate_names:
@@ -316,7 +337,7 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
         lo, hi, need = RULES[r]
         kind_, swing = name.rsplit(".", 1)[-1], name.split(".")[0] in swings
         add(name, "parameter", "parameter", "tunable", "exact", _unit(kind_, swing),
-            f"{_parameter_text(name, swings)}; must be {need}", start=float(value),
+            f"{_parameter_text(name, swings, racks)}; must be {need}", start=float(value),
             minimum=lo, maximum=hi)
     for c, value in zip(model.coordinate_names, q0):
         add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", "rad",
