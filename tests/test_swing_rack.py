@@ -1,8 +1,10 @@
 """A swing driven by a cylinder through rack and pinion (issue 26 point 3;
 hydraulics/rack.py, kind = "rack"): x = r ψ + x_0 with J = r and H = 0 by finite
 differences, the oil balance of a cylinder that follows the valve, the blocked cylinder's
-oil-column mode at ω = √(r² k_h / M_ψψ), the test machine's cycle with its brake, and
-the file's checks."""
+oil-column mode at ω = √(r² k_h / M_ψψ), the test machine's cycle with its brake, its
+port reliefs bounding the pressures, why it returns part of the way, feedforward through
+the rack, identify/validate from a swing record, the plan view, the FMU's texts, and the
+file's checks."""
 
 from __future__ import annotations
 

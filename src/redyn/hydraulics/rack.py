@@ -10,15 +10,15 @@ The drive's coordinate is the slew angle ψ [rad], as for the swing motor
 chambers, leakage, cavitation floor and end stops over its stroke), seen at the slew:
 
     τ = r (A1 P1 − A2 P2) + r F_endstop(x, ẋ)                               [N m]
-    P1', P2' = the cylinder's rates at (x, ẋ), the valve's flows less q_r     [Pa/s]
+    P1', P2' = the cylinder's rates at (x, ẋ), the valve's flows less q_r1, q_r2  [Pa/s]
 
-(q_r1, q_r2 the port reliefs' flows) with optional port relief valves, one on each chamber
-to the tank, as on a cylinder's service ports:
+with q_r1, q_r2 the flows of optional port relief valves, one on each chamber to the tank,
+as on a cylinder's service ports:
 
     q_ri = g_r ramp(P_i − p_t − p_r)       [m^3/s], g_r = RELIEF_GAIN, the motor's law
 
-so a chamber stays below p_t + p_r + q_i / g_r (cracking pressure plus the override at the
-flow q_i it passes), the missing oil of the other chamber drawn in through its
+so a chamber stays below p_t + p_r + q_i / g_r + band/2 (cracking pressure plus the
+override at the flow q_i it passes), the missing oil of the other chamber drawn in through its
 anti-cavitation floor. Crossport reliefs (chamber to chamber, the motor's) do not bound
 the pressures of an unequal-area cylinder: braking a retraction, the cap chamber pushes
 A1 ẋ through the relief into a rod chamber that takes A2 ẋ < A1 ẋ, and the difference
