@@ -64,9 +64,13 @@ def test_oil_balance_of_a_following_cylinder():
     p1, p2 = (_num(r) for r in leaky.pressure_rates(0.0, 0.0, 10e6, 5e6, 0.0, 0.0))
     v1, v2 = 1e-3 + A1 * X0, 1e-3 + A2 * (STROKE - X0)
     assert p1 == pytest.approx(-1e9 / v1 * 5e-6) and p2 == pytest.approx(1e9 / v2 * 5e-6)
-    relief = _rack(relief_setting=20e6)
+    relief = _rack(relief_setting=20e6, tank_pressure=3e5)
     p1, _ = (_num(r) for r in relief.pressure_rates(0.0, 0.0, 22e6, 0.0, 0.0, 0.0))
     assert p1 < 0
+    # port reliefs discharge to the tank: the other chamber gets none of it, and each
+    # relieves 1 L/s per MPa above p_t + p_r (beyond the 0.1 MPa rounding)
+    p1, p2 = (_num(r) for r in relief.pressure_rates(0.0, 0.0, 1e6, 22.3e6, 0.0, 0.0))
+    assert p1 == 0.0 and p2 == pytest.approx(-1e9 / v2 * 1e-9 * (2e6 - 0.05e6))
 
 
 def test_blocked_rack_is_a_torsional_spring(model):
