@@ -209,7 +209,8 @@ SIGNATURES = {
     "WeighResult":
         "model_name, body, mass, std_error, com, com_std_error, friction, residual_rms, "
         "actuators, t_running, mass_running, std_running, samples, total_samples, tared, "
-        "window, source='', notes=<factory>, std_statistical=nan, std_method=nan, com_z=None, com_z_std_error=None",
+        "window, source='', notes=<factory>, std_statistical=nan, std_method=nan, "
+        "com_z=None, com_z_std_error=None",
     "WeighResult.summary": "",
 }
 
