@@ -16,10 +16,6 @@ FULL = os.environ.get("REDYN_MATRIX") == "full"
 #: Cells that fail for now (xfail, not strict), with the reason:
 #: {(machine or "*", capability): "why"}.
 PENDING: dict[tuple[str, str], str] = {
-    ("double_rod_crane", "closed loop PI"): "the tuned PI hunts at rest, 1.6 mm peak to peak "
-                                            "from t = 2 s (a P-loop limit cycle: also with "
-                                            "ki = 0 and no deadband jump, and before issue "
-                                            "27; the 1.5 s window hid it)",
 }
 
 

@@ -98,7 +98,8 @@ def test_motion_checks_gain_and_critical_gain(forging, run):
     p = system.parameter_vector()
     kp = _tuned_kp(run)
     v = RETRACTING["lift"]
-    (c,) = check_motions(system, run.d[0], p, kp, ([v * 1.5, 0.0], [0.0, 0.0]), 8.0)[:1]
+    (c,) = [c for c in check_motions(system, run.d[0], p, kp, ([v * 1.5, 0.0], [0.0, 0.0]),
+                                     8.0) if not c.at_rest][:1]       # (not the rest creeps)
     assert c.actuator == "lift" and c.velocity == pytest.approx(v * 1.5)
     u = [trim(system, run.d[0], [c.velocity * f, 0.0], p).u[0] for f in (0.95, 1.05)]
     assert c.velocity_gain() == pytest.approx(0.1 * c.velocity / (u[1] - u[0]), rel=0.02)
@@ -123,7 +124,8 @@ def test_tune_caps_only_with_a_velocity_range(forging, run):
     speeds = np.array([[RETRACTING["lift"], 0.0], [0.0, -RETRACTING["horizontal"]]])
     speeds[0, 1] = RETRACTING["horizontal"]
     t = tune(system, z0, u0, p, 1e-3, velocity_range=speeds)
-    assert len(t.motions) == 6            # lift retracting, horizontal both ways, x (1, 1/2)
+    assert len(t.motions) == 8            # the 2 rest points; lift retracting, horizontal
+    assert sum(c.at_rest for c in t.motions) == 2    # both ways, x (1, 1/2)
     assert np.all(t.margins() >= GAIN_MARGIN * (1 - 1e-6))
     assert np.all(t.kp <= rest.kp) and t.kp[0] < rest.kp[0] / 4
     assert t.growth_in_motion() < 0

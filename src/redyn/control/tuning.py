@@ -51,7 +51,7 @@ import numpy as np
 
 from redyn.control.circuit import valve_numbers
 from redyn.control.linearize import linearize
-from redyn.control.motion_margin import check_motions
+from redyn.control.motion_margin import cap_gains, check_motions
 from redyn.control.trim import trim
 from redyn.errors import InputError
 
@@ -85,7 +85,9 @@ class Tuning:
         (inf: no checked motion bounds it)."""
         out = np.full(len(self.kp), np.inf)
         for c in self.motions:
-            out[c.i] = min(out[c.i], c.critical_kp / self.kp[c.i])
+            crit = c.criticals if c.criticals is not None else np.where(
+                np.arange(len(self.kp)) == c.i, c.critical_kp, np.inf)
+            out = np.minimum(out, crit / self.kp)
         return out
 
     def growth_in_motion(self) -> float:
@@ -148,9 +150,9 @@ def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION,
     motions = ()
     if velocity_range is not None and system.coordinates == "actuator":
         d0 = np.asarray(system.output_function(0, z0, u0, p)[0]).ravel()
-        motions = tuple(check_motions(system, d0, p, kp, velocity_range, GAIN_MARGIN))
-        for c in motions:
-            kp[c.i] = min(kp[c.i], c.critical_kp / GAIN_MARGIN)
+        kp, motions = cap_gains(check_motions(system, d0, p, kp, velocity_range,
+                                              GAIN_MARGIN), kp, GAIN_MARGIN)
+        motions = tuple(motions)
         w = kp * k_v                   # (the capped cylinders' crossovers)
     return Tuning(kp, kp * w / INTEGRAL_RATIO, w_c, w_h, state, k_v, fraction, extra,
                   motions)
