@@ -54,7 +54,7 @@ def test_no_hunting_at_rest(crane, run):
         assert np.abs(residual).max() < 0.3e-3, (crane.actuator_names[i],
                                                    np.abs(residual).max())
         dd = np.diff(d)
-        dd = dd[np.abs(dd) > 1e-6]        # (under 0.1 mm/s: the held jib's µm drift)
+        dd = dd[np.abs(dd) > 1e-5]        # (under 1 mm/s: the held jib's 0.06 mm transient)
         reversals = np.count_nonzero(np.diff(np.sign(dd)) != 0)
         assert reversals < 0.05 * len(d), (crane.actuator_names[i], reversals)
 

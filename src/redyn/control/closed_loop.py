@@ -115,7 +115,8 @@ class _Loop:
         if not is_dataclass(ctrl):          # (another kind of law: built each time)
             return self.plant.sampled_loop(self.controller_function(ctrl, n_law))
         key = ("loop", type(ctrl).__module__, type(ctrl).__qualname__, repr(replace(ctrl, **{
-            k: None for k in ("kp", "ki", "kd") if hasattr(ctrl, k)})), n_law)
+            k: None for k in ("kp", "ki", "kd", "kp_extending", "kp_retracting")
+            if hasattr(ctrl, k)})), n_law)
         if key not in self.tunings:
             self.tunings[key] = self.plant.sampled_loop(self.controller_function(ctrl, n_law))
         return self.tunings[key]
@@ -237,8 +238,12 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
         tuning = loop.tuning(z0, u0, p, T, FEEDFORWARD_FRACTION if ctrl.uses_feedforward
                              else BANDWIDTH_FRACTION, None if ctrl.uses_feedforward
                              else (dd_ref.min(axis=0), dd_ref.max(axis=0)))
-        ctrl = replace(ctrl, **{k: v for k, v in (("kp", tuning.kp), ("ki", tuning.ki))
-                               if getattr(ctrl, k) is None})
+        tuned = [("kp", tuning.kp), ("ki", tuning.ki)]
+        if ctrl.kp is None and tuning.kp_extending is not None:
+            tuned += [("kp_extending", tuning.kp_extending),
+                      ("kp_retracting", tuning.kp_retracting)]
+        ctrl = replace(ctrl, **{k: v for k, v in tuned
+                               if hasattr(ctrl, k) and getattr(ctrl, k) is None})
 
     rng = np.random.default_rng(seed)
     noise_std = _per_signal(noise, m, "noise")

@@ -9,7 +9,10 @@ u_db = x0/k_v (V), and map back with u = v + u_db s(v/ε) (s a saturated linear 
 width ε: the deadband is jumped over, without chattering at v = 0), clipped to the
 valve's full opening ±1/k_v:
 
-* ``PIController``: v = K_p e + K_i ∫e, e = d_ref − d; the integrator stops while the
+* ``PIController``: v = K_p e + K_i ∫e, e = d_ref − d, K_p by the direction of the
+  reference's motion (kp_extending while ḋ_ref >= HOLD_SPEED, kp_retracting while
+  ḋ_ref <= −HOLD_SPEED, kp at rest: an asymmetric cylinder's loop allows ~2.7x the gain
+  extending, issue 22); the integrator stops while the
   valve is saturated (anti-windup), while the reference moves (|ḋ_ref| ≥ HOLD_SPEED:
   the plant integrates already, the integral only removes a held offset) and while the
   proportional part is beyond INTEGRATE_BAND of the valve's full opening (|K_p e| >
@@ -71,7 +74,7 @@ class _Gains:
 
     def __post_init__(self):
         wrong = []                     # (every bad value in one message)
-        for k in ("kp", "ki", "kd"):
+        for k in ("kp", "ki", "kd", "kp_extending", "kp_retracting"):
             if hasattr(self, k):
                 try:
                     check_gain(getattr(self, k), k)
@@ -111,6 +114,10 @@ class PIController(_Gains):
     ki: object = None
     deadband_compensation: bool = True
     width: float = 0.05
+    # kp (V/m) while the reference extends / retracts the cylinder (|ḋ_ref| >= HOLD_SPEED;
+    # None: kp; a tuned kp sets both, each capped on its own motions, tuning.py)
+    kp_extending: object = None
+    kp_retracting: object = None
     uses_feedforward: bool = field(default=False, init=False)
 
     @property
@@ -121,7 +128,8 @@ class PIController(_Gains):
         return m                      # the integrals of the errors (m s)
 
     def parameters(self, m: int, pars: dict, names, period: float) -> np.ndarray:
-        """cp: [kp (m), ki (m), kd (m), u_db (m), u_max (m), width, period]."""
+        """cp: [kp (m), ki (m), kd (m), u_db (m), u_max (m), width, period, use_ff,
+        kp extending (m), kp retracting (m)]."""
         return _parameters(self, m, pars, names, period, kd=0.0, use_ff=0.0)
 
     def law(self, t, y, r, xc, cp):
@@ -162,16 +170,23 @@ def _parameters(c, m, pars, names, period, kd, use_ff) -> np.ndarray:
     k_v = np.array([pars[f"{a}.valve_gain"] for a in names])
     x0 = np.array([pars[f"{a}.deadband"] for a in names])
     u_db = x0 / k_v if c.deadband_compensation else np.zeros(m)
-    return np.concatenate([kp, ki, kd, u_db, 1 / k_v, [c.width, period, use_ff]])
+    by_direction = [kp if getattr(c, k, None) is None else _gains(getattr(c, k), m, k, names)
+                    for k in ("kp_extending", "kp_retracting")]
+    return np.concatenate([kp, ki, kd, u_db, 1 / k_v, [c.width, period, use_ff],
+                           *by_direction])
 
 
 def _law(y, r, xc, cp, m):
     """(u (m,), xc' (m,)) of the PID-with-feedforward law; cp as ``_parameters``."""
     kp, ki, kd, u_db, u_max = (cp[k * m:(k + 1) * m] for k in range(5))
     width, period, use_ff = cp[5 * m], cp[5 * m + 1], cp[5 * m + 2]
+    kp_ext, kp_ret = cp[5 * m + 3:6 * m + 3], cp[6 * m + 3:7 * m + 3]
     e = r["d_ref"] - y["d"]
-    v = (use_ff * effective(r["u_ff"], u_db) + kp * e + kd * (r["ddot_ref"] - y["ddot"])
-         + ki * xc)
+    # the gain by the reference's direction of motion (at rest: kp)
+    k_move = ca.if_else(r["ddot_ref"] >= HOLD_SPEED, kp_ext,
+                        ca.if_else(r["ddot_ref"] <= -HOLD_SPEED, kp_ret, kp))
+    v = (use_ff * effective(r["u_ff"], u_db) + k_move * e
+         + kd * (r["ddot_ref"] - y["ddot"]) + ki * xc)
     u = through_deadband(v, u_db, width, u_max)
     # anti-windup: integrate unless saturated and the error pushes further out; without a
     # feedforward, only while the reference rests (|ḋ_ref| < HOLD_SPEED): on the integrating

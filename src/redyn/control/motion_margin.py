@@ -167,6 +167,12 @@ def cap_gains(motions, kp, margin: float) -> tuple[np.ndarray, list[MotionCheck]
     return kp, motions
 
 
+def critical_gain(c: MotionCheck, kp, j: int, upper: float) -> float:
+    """Cylinder j's critical k_p,j (V/m) in the motion c, the others at kp (m,) V/m,
+    searched up to upper x kp_j (inf: stable up to there)."""
+    return _critical(c.A, c.B, c.Cd, np.asarray(kp, float), j, upper)
+
+
 def _with_criticals(c: MotionCheck, kp, upper, others: bool) -> MotionCheck:
     crit = np.array([_critical(c.A, c.B, c.Cd, kp, j, upper) if j == c.i or others
                      else np.inf for j in range(len(kp))])

@@ -51,7 +51,7 @@ import numpy as np
 
 from redyn.control.circuit import valve_numbers
 from redyn.control.linearize import linearize
-from redyn.control.motion_margin import cap_gains, check_motions
+from redyn.control.motion_margin import cap_gains, check_motions, critical_gain
 from redyn.control.trim import trim
 from redyn.errors import InputError
 
@@ -79,6 +79,18 @@ class Tuning:
     swing: tuple[float, float] | None = None
     # the steady motions checked (motion_margin.MotionCheck; () without a velocity range)
     motions: tuple = ()
+    # (m,) V/m: kp while the reference extends / retracts each cylinder, capped on that
+    # direction's own motions (None: kp in both; see the module notes)
+    kp_extending: np.ndarray | None = None
+    kp_retracting: np.ndarray | None = None
+
+    def gains_in(self, c) -> np.ndarray:
+        """(m,) the gains the PI applies in the checked motion c: the moving cylinder's by
+        its direction, the others' at rest."""
+        k = np.array(self.kp, float)
+        if not c.at_rest and self.kp_extending is not None:
+            k[c.i] = (self.kp_extending if c.velocity > 0 else self.kp_retracting)[c.i]
+        return k
 
     def margins(self) -> np.ndarray:
         """(m,) each cylinder's least critical gain in the checked motions over its kp
@@ -93,7 +105,8 @@ class Tuning:
     def growth_in_motion(self) -> float:
         """The largest real part (1/s) of the oil columns' eigenvalues of the loop closed by
         kp over the checked motions (-inf: none checked)."""
-        return max((c.oscillatory_growth(self.kp) for c in self.motions), default=-np.inf)
+        return max((c.oscillatory_growth(self.gains_in(c)) for c in self.motions),
+                   default=-np.inf)
 
     def describe(self) -> str:
         swing = ("" if self.swing is None else
@@ -108,7 +121,11 @@ class Tuning:
                     worst[c.actuator] = c
             bounds = ", ".join(f"{a} {c.critical_kp:.4g} V/m at {c.velocity * 1e3:+.3g} mm/s"
                                for a, c in worst.items())
-            motion = (f"; in the reference's motions ({len(self.motions)} checked) the "
+            by_direction = ("" if self.kp_extending is None else
+                            f", kp extending {np.round(self.kp_extending, 4).tolist()}, "
+                            f"retracting {np.round(self.kp_retracting, 4).tolist()} V/m")
+            motion = (f"{by_direction}; in the reference's motions and at rest "
+                      f"({len(self.motions)} checked) the "
                       f"critical kp {bounds or 'not reached'}, gain margin >= "
                       f"{min(self.margins().min(), 1e9):.3g}, the oil columns' growth "
                       f"<= {self.growth_in_motion():+.3g} 1/s")
@@ -153,9 +170,27 @@ def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION,
         kp, motions = cap_gains(check_motions(system, d0, p, kp, velocity_range,
                                               GAIN_MARGIN), kp, GAIN_MARGIN)
         motions = tuple(motions)
+        by_direction = [_by_direction(motions, kp, w / k_v, sign) for sign in (1, -1)]
         w = kp * k_v                   # (the capped cylinders' crossovers)
+    else:
+        by_direction = [None, None]
     return Tuning(kp, kp * w / INTEGRAL_RATIO, w_c, w_h, state, k_v, fraction, extra,
-                  motions)
+                  motions, *by_direction)
+
+
+def _by_direction(motions, kp, kp_mode, sign: int) -> np.ndarray:
+    """(m,) V/m each cylinder's gain in its motions of one direction (sign +1: extending):
+    the gain from the mode, capped at the least critical gain in those motions (the
+    others at rest; searched up to GAIN_MARGIN x the mode's gain) / GAIN_MARGIN; kp where
+    the reference does not move it that way."""
+    out = np.array(kp, float)
+    for i in range(len(out)):
+        upper = GAIN_MARGIN * max(kp_mode[i] / kp[i], 1.0)
+        crit = [critical_gain(c, kp, i, upper) for c in motions
+                if c.i == i and not c.at_rest and np.sign(c.velocity) == sign]
+        if crit:
+            out[i] = max(kp[i], min(kp_mode[i], min(crit) / GAIN_MARGIN))
+    return out
 
 
 def _velocity_states(system, actuators) -> set[str]:
