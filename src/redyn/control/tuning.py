@@ -34,7 +34,16 @@ damping 0.015-0.06 and a valve gain 2-3x the probe's, the loop tuned at rest gre
 range, each k_p,i is capped at its critical gain in the steady motions the reference
 visits (``motion_margin.check_motions``: its fastest speed each way and half of it)
 divided by GAIN_MARGIN; a capped cylinder's crossover is k_p,i K_v,i, and its k_i keeps
-the PI zero at half of that crossover.
+the PI zero at half of that crossover. The rest point is one of those checks (the mean of
+creeps at ±4 mm/s, the friction sliding: motion_margin's notes; the double-rod crane's PI
+hunted at rest, 9 Hz, with the linearization at standstill stable), and the caps are
+applied in turn until none changes (a cylinder's critical gain depends on the others').
+
+The PI's gain follows the reference's direction of motion (issue 22: extending, an
+asymmetric cylinder's loop allows ~2.7x the retracting gain): ``kp_extending`` /
+``kp_retracting`` are each the gain from the mode capped at the critical gain in that
+direction's own checked motions (the other cylinders at their rest gains) / GAIN_MARGIN,
+never below kp; kp (and k_i, which integrates at rest only) is the rest gain above.
 
 A slewing machine's swing drive (a hydraulic motor turning the carriage, its d the slew
 angle) has its own oil-column mode, far below the front's (1.1 Hz on the slewing excavator
