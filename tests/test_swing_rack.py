@@ -1,8 +1,10 @@
 """A swing driven by a cylinder through rack and pinion (issue 26 point 3;
 hydraulics/rack.py, kind = "rack"): x = r ψ + x_0 with J = r and H = 0 by finite
 differences, the oil balance of a cylinder that follows the valve, the blocked cylinder's
-oil-column mode at ω = √(r² k_h / M_ψψ), the test machine's cycle with its brake, and
-the file's checks."""
+oil-column mode at ω = √(r² k_h / M_ψψ), the test machine's cycle with its brake, its
+port reliefs bounding the pressures, why it returns part of the way, feedforward through
+the rack, identify/validate from a swing record, the plan view, the FMU's texts, and the
+file's checks."""
 
 from __future__ import annotations
 
@@ -62,9 +64,13 @@ def test_oil_balance_of_a_following_cylinder():
     p1, p2 = (_num(r) for r in leaky.pressure_rates(0.0, 0.0, 10e6, 5e6, 0.0, 0.0))
     v1, v2 = 1e-3 + A1 * X0, 1e-3 + A2 * (STROKE - X0)
     assert p1 == pytest.approx(-1e9 / v1 * 5e-6) and p2 == pytest.approx(1e9 / v2 * 5e-6)
-    relief = _rack(relief_setting=20e6)
+    relief = _rack(relief_setting=20e6, tank_pressure=3e5)
     p1, _ = (_num(r) for r in relief.pressure_rates(0.0, 0.0, 22e6, 0.0, 0.0, 0.0))
     assert p1 < 0
+    # port reliefs discharge to the tank: the other chamber gets none of it, and each
+    # relieves 1 L/s per MPa above p_t + p_r (beyond the 0.1 MPa rounding)
+    p1, p2 = (_num(r) for r in relief.pressure_rates(0.0, 0.0, 1e6, 22.3e6, 0.0, 0.0))
+    assert p1 == 0.0 and p2 == pytest.approx(-1e9 / v2 * 1e-9 * (2e6 - 0.05e6))
 
 
 def test_blocked_rack_is_a_torsional_spring(model):
@@ -92,13 +98,23 @@ def test_blocked_rack_is_a_torsional_spring(model):
     assert period == pytest.approx(2 * math.pi * math.sqrt(M / k), rel=0.02)
 
 
-def test_cycle_of_the_rack_machine(model):
+@pytest.fixture(scope="module")
+def cycle(model):
+    return redyn.simulate(model)
+
+
+def _override(q: float, g: float = 1.0e-9, band: float = 1.0e5) -> float:
+    """Δp [Pa] over its setting of a relief passing q [m^3/s] by its law q = g ramp(Δp),
+    ramp rounded over band (x²/(2 band) below it, x − band/2 above), inverted by hand."""
+    y = max(q, 0.0) / g
+    return y + band / 2 if y >= band / 2 else math.sqrt(2 * band * y)
+
+
+def test_cycle_of_the_rack_machine(cycle):
     """The test machine's trench-and-swing cycle: the swing turns about 110° and part of
-    the way back (the cylinder's unequal areas: the motor's symmetric commands do not
-    bring it back to 0), its brake
-    switches as on the motor-driven one, every series finite, the swing's series in rad
-    and N m."""
-    r = redyn.simulate(model)
+    the way back, its brake switches as on the motor-driven one, every series finite, the
+    swing's series in rad and N m."""
+    r = cycle
     psi = np.degrees(r.q[:, 0])
     assert 90 < psi.max() < 120 and 20 < psi[-1] < psi.max() - 30
     assert [e[1] for e in r.brake["events"]] == ["engaged", "released", "engaged",
@@ -110,10 +126,68 @@ def test_cycle_of_the_rack_machine(model):
     assert x.min() > 0 and x.max() < STROKE
 
 
-def test_feedforward_refuses_the_rack(model):
+def test_port_reliefs_bound_the_pressures(cycle):
+    """Each chamber stays below p_t + p_r + the override of its relief at the most oil the
+    chamber is ever given (valve flow plus displacement, q_a − A1 ẋ, q_b + A2 ẋ: at a
+    pressure peak all of it leaves through the relief), the override from the relief law
+    inverted by hand; crossport reliefs let both chambers reach 41 MPa (the trapped area
+    difference, hydraulics/rack.py)."""
+    r, pt, pr = cycle, 3e5, 25e6
+    xdot = R * r.qdot[:, 0]
+    for p, inflow in ((r.p_cap[:, 0], r.q_a[:, 0] - A1 * xdot),
+                      (r.p_rod[:, 0], r.q_b[:, 0] + A2 * xdot)):
+        bound = pt + pr + _override(float(inflow.max()))
+        assert p.max() <= bound + 1e4, (p.max(), bound)
+        assert bound < 34e6                  # the override is the relief's, not a spike
+    # held by the brake at the end, both chambers below the setting (nothing trapped)
+    assert max(r.p_cap[-1, 0], r.p_rod[-1, 0]) < pt + pr
+
+
+def test_partial_return_is_the_unequal_areas(cycle, tmp_path):
+    """The cycle's equal and opposite 2-s swing commands return the carriage only part of
+    the way: accelerating at the reliefs' pressure the cap side (A1) drives harder than the
+    rod side (A2), the angles turned during the commands in the ratio A1/A2 (±10 %); the
+    same machine with area_rod = area_cap comes back to within 5° of 0."""
+    r = cycle
+    psi = np.degrees(r.q[:, 0])
+    at = lambda t: psi[np.argmin(np.abs(r.t - t))]            # noqa: E731
+    ratio = (at(5.0) - at(3.0)) / (at(9.0) - at(11.0))
+    assert ratio == pytest.approx(A1 / A2, rel=0.10)
+    text = mutate(FILE.read_text(), "area_rod = 0.008423782471", f"area_rod = {A1}")
+    sym = redyn.simulate(redyn.load_model(str(write(tmp_path, text))))
+    assert abs(np.degrees(sym.q[-1, 0])) < 5.0 and np.degrees(sym.q[:, 0]).max() > 90
+
+
+def test_feedforward_through_the_rack(model):
+    """The valve inverse of the rack cylinder (the planar one at x = r ψ + x_0, ẋ = r ψ̇,
+    F = τ / r): a slew accelerated to 0.12 rad/s in 1 s (a C2 start) and held there, the
+    front held, replayed open loop, follows its reference (angle and speed to 1 %, the cap
+    pressure to 0.2 MPa); the oil it meters into the cap is the cylinder's,
+    ∫ q_a dt = A1 r Δψ + (V1/β) ΔP1 (± 2 %: leakage)."""
     from redyn.control.feedforward import feedforward
-    with pytest.raises(InputError, match="rack and pinion"):
-        feedforward(model, {"swing": "0.3*t"}, duration=0.5)
+    from redyn.plant.inputs import TableInput
+
+    q0 = np.asarray(model.mechanism.experiment.initial_q, float)
+    d0 = model.kinematics(q0)[0]
+    s = "sat((t-0.1)/1.0, 0, 1)"
+    ref = {a: float(v) for a, v in zip(model.actuator_names, d0)}
+    ref["swing"] = (f"{float(d0[0])!r} + 0.12*({s}^6 - 3*{s}^5 + 2.5*{s}^4)"
+                    " + 0.12*(t - 1.1)*step(t - 1.1)")
+    t = np.arange(0, 2.0 + 1e-9, 2e-3)
+    res = feedforward(model, ref, t)
+    U = np.asarray(res.u)
+    assert np.all(np.isfinite(U)) and np.abs(U[:, 0]).max() > 1.0
+    dpsi, dp1 = res.d[-1, 0] - res.d[0, 0], res.p_cap[-1, 0] - res.p_cap[0, 0]
+    V1 = 1e-3 + A1 * (R * 0.5 * (res.d[0, 0] + res.d[-1, 0]) + X0)
+    assert np.trapezoid(res.q_a[:, 0], t) == pytest.approx(A1 * R * dpsi + V1 / 1e9 * dp1,
+                                                           rel=0.02)
+    inputs = {a: TableInput(t, U[:, i], f"u_{a}") for i, a in enumerate(model.actuator_names)}
+    r = redyn.simulate(model, inputs=inputs, duration=2.0, z0=res.initial_state())
+    assert r.q[-1, 0] - r.q[0, 0] == pytest.approx(dpsi, rel=0.01)
+    assert r.qdot[-1, 0] == pytest.approx(0.12, rel=0.01)
+    k = [int(np.argmin(np.abs(t - x))) for x in r.t]
+    assert np.abs(r.p_cap[:, 0] - res.p_cap[k, 0]).max() < 2e5
+    assert not [w for w in res.warnings if "exceeds" in w or "saturates" in w]
 
 
 @pytest.mark.parametrize("old,new,field,words", [
@@ -127,3 +201,66 @@ def test_feedforward_refuses_the_rack(model):
 ])
 def test_bad_rack_fields(tmp_path, old, new, field, words):
     expect_error(write(tmp_path, mutate(FILE.read_text(), old, new)), field, *words)
+
+
+def test_identify_and_validate_from_a_swing_record(model):
+    """synth of the cycle's first swing (5.5 s: the slew out and its relief-braked stop) on
+    a rig whose swing friction is off the file's (Coulomb +30 %, viscous −30 %) → identify
+    both from the file's values: each within 3σ + 3 % of the truth → validate: the swing's
+    angle within 2 % of its range."""
+    fit = ["swing.coulomb_friction", "swing.viscous_friction"]
+    truth = {fit[0]: 1.3 * 2.0e3, fit[1]: 0.7 * 1.0e4}
+    meas, _ = redyn.synthesize(model, seed=3, spool=None, duration=5.5, sample_period=0.02,
+                               parameters=truth)
+    assert np.ptp(meas.d[:, 0]) > 1.0                         # the record swings (rad)
+    res = redyn.identify(model, meas, fit=fit, starts=1, max_evaluations=20)
+    got = dict(zip(res.names, res.values))
+    for k, se in zip(res.names, res.std_errors):
+        assert abs(got[k] - truth[k]) < 3 * se + 0.03 * truth[k], (k, got[k], truth[k], se)
+    v = redyn.validate(model, meas, parameters=got, settle=0.1, tail=0.1)
+    swing = next(x for x in v.metrics if x.actuator == "swing" and x.signal == "position"
+                 and x.reference == "measured")
+    assert swing.unit == "rad" and swing.max_error_percent < 2.0
+
+
+def test_plan_view_shows_the_swing(model):
+    """`model draw` of the rack machine: a side and a plan view, the plan's pins the
+    model's 3-D positions (x, y); the bucket tip's bearing about the slew axis (through
+    the origin) turns by ψ: atan2 of the tip at ψ = 60° against at 0."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from redyn.draw import draw_machine
+    from redyn.draw.plan import plan_pin_positions
+
+    tips = []
+    for psi in (0.0, 60.0):
+        q = np.radians([psi, 20.0, -80.0, -50.0])
+        fig = draw_machine(model, q)
+        assert len(fig.axes) == 2
+        plan, xyz = plan_pin_positions(fig), model.positions(q)
+        for k, p in plan.items():
+            if k in xyz:
+                np.testing.assert_allclose(p, xyz[k][:2], atol=1e-12, err_msg=k)
+        tips.append(plan["bucket.tip"])
+        plt.close(fig)
+    turn = np.degrees(np.arctan2(tips[1][1], tips[1][0]) - np.arctan2(tips[0][1], tips[0][0]))
+    assert turn == pytest.approx(60.0, abs=1e-9)
+
+
+def test_fmu_describes_the_rack(model):
+    """The FMU's variables of the rack drive say what they are: its reliefs discharge to
+    the tank, its chambers and leakage are the cylinder's, its pinion and stroke listed
+    (the motor's texts were port A/B and crossport reliefs)."""
+    from redyn.export.fmu.functions import fmu_functions
+    from redyn.export.fmu.variables import fmu_interface
+
+    sysm = HydraulicSystem(model)
+    text = {v.name: v.description for v in
+            fmu_interface(fmu_functions(sysm, "rack_fmu"), "cs").variables}
+    assert "to tank" in text["swing.relief_setting"]
+    assert "crossport" not in text["swing.relief_setting"]
+    assert "rack cylinder" in text["swing.leakage"] and "rack cylinder" in text["p_cap_swing"]
+    assert "pinion radius" in text["swing.pinion_radius"]
+    assert "motor port A" not in text["swing.dead_volume_cap"]
