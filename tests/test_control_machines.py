@@ -45,12 +45,13 @@ def _step(model, d0):
 
 @pytest.mark.parametrize("name,duration", [
     ("forging_manipulator", 6.0), ("excavator", 10.0), ("excavator_arm", 6.0),
-    ("wheel_loader", 4.0), ("luffing_boom", 3.0), (str(DATA / "crane_circuit.toml"), 5.0)],
+    ("wheel_loader", 5.0), ("luffing_boom", 3.0), (str(DATA / "crane_circuit.toml"), 5.0)],
     ids=lambda x: Path(str(x)).stem if isinstance(x, str) else str(x))
 def test_tuned_pi_step_settles_on_every_machine(name, duration):
     """Fails on the old fixed gains (kp 1000, ki 500): the excavator's boom rang at
     ±25-30 mm with saturated valves. (Durations since issue 27: the gains stable in the
-    step's motion, half the critical gain there, settle in 2-8 s, not 0.6-2.8 s.)"""
+    step's motion, half the critical gain there, settle in 2-8 s, not 0.6-2.8 s; the
+    wheel loader 5 s since its rest point is checked too: settling 2.45 -> 3.05 s.)"""
     model = redyn.load_model(name)
     system, p, d0 = _start(model)
     r = simulate_closed_loop(model, "pi", 1e-3, _step(model, d0), duration=duration)
