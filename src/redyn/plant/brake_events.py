@@ -47,6 +47,16 @@ def switched(system, parameters) -> bool:
     return f"{system.actuator_names[system.brake_drive]}.brake_locked" not in (parameters or {})
 
 
+def speed_row(system) -> int:
+    """The index in z of the slew speed ψ̇ of ``system``'s braked drive (the impulse sets it
+    to zero)."""
+    name = system.actuator_names[system.brake_drive]
+    model = system.model
+    return system.state_names().index(
+        f"ddot_{name}" if system.coordinates == "actuator"
+        else f"{model.coordinate_names[model.mechanism.slew.coordinate]}_dot")
+
+
 @dataclass(frozen=True)
 class BrakeEvent:
     """A switch of the swing brake at time t [s] to state ``state`` (BRAKE_STATES), and why."""
@@ -79,9 +89,7 @@ class BrakeRun:
         self.locked = bool(p[self.k_lock])
         self.locks: list[bool] = []
         self.events: list[BrakeEvent] = []
-        names = system.state_names()
-        self.v_row = names.index(f"ddot_{self.name}" if system.coordinates == "actuator"
-                                 else f"{system.model.coordinate_names[system.model.mechanism.slew.coordinate]}_dot")
+        self.v_row = speed_row(system)
 
     # -- the brake's signals and its switching rule ------------------------------------
     def signals(self, t: np.ndarray, Xs: np.ndarray, locked: bool,

@@ -8,7 +8,9 @@ m cylinders, n_z states, n_u = m inputs, n_y outputs:
     initial(q, qdot, p_cap, p_rod, p_supply, p), margins(p): see ``initial.py``;
     outputs(z, u, p) -> y (n_y,): per cylinder d (m), ḋ (m/s), P1, P2 (Pa), then q (rad),
         then p_supply (Pa) for a supply whose pressure is a state;
-    jacobian(z, u, p) -> ∂[ż; y]/∂[z; u] (n_z + n_y, n_z + n_u), dense, exact.
+    jacobian(z, u, p) -> ∂[ż; y]/∂[z; u] (n_z + n_y, n_z + n_u), dense, exact;
+    brake(z, u, p) -> (4 + n_z,): the swing brake's signals x_v, ψ̇, λ*, g and the lock's
+        impulse ∂ż/∂λ (``plant/brake.py``), for a system with a brake (else None).
 """
 
 from __future__ import annotations
@@ -40,6 +42,7 @@ class FmuFunctions:
     outputs: ca.Function
     jacobian: ca.Function
     dependencies: tuple[tuple[int, ...], ...]
+    brake: ca.Function | None = None
 
     @property
     def n_y(self) -> int:
@@ -63,5 +66,17 @@ def fmu_functions(system: HydraulicSystem, prefix: str) -> FmuFunctions:
                            ["z", "u", "p"], ["jac"])
     return FmuFunctions(s, initial_function(s, f"{prefix}_initial"),
                         margins_function(s, f"{prefix}_margins"), tuple(margins(s)), outputs,
-                        jacobian, dependencies)
+                        jacobian, dependencies, _brake_function(s, f"{prefix}_brake"))
+
+
+def _brake_function(s: HydraulicSystem, name: str) -> ca.Function | None:
+    """The swing brake's signals (z, u, p) -> (4 + n_z,) as ``brake_events.BrakeRun``
+    evaluates them, or None without a brake."""
+    i, out = s.brake_drive, s.outputs
+    if i is None:
+        return None
+    signals = ca.vertcat(out["x_v"][i], out["ddot"][i], out["brake_needed"],
+                         out["brake_gain"], out["brake_impulse"])
+    return ca.Function(name, [s.z, s.u, s.p], [ca.densify(ca.substitute(signals, s.t, ca.DM(0)))],
+                       ["z", "u", "p"], ["signals"])
 

@@ -238,6 +238,7 @@ int rf_propose_tolerance(rf_instance* inst, double tolerance) {
 
 int rf_exit_initialization(rf_instance* inst) {
   if (check_parameters(inst) != RF_OK || ensure_state(inst) != RF_OK) return RF_ERROR;
+  rf_brake_start(inst);            /* the swing brake engaged at rest (redyn_brake.c) */
   inst->v.phase = RF_RUNNING;
   return RF_OK;
 }
@@ -303,6 +304,7 @@ int rf_set(rf_instance* inst, unsigned vr, double value) {
       return refuse(inst, vr, value, rf_p_need[k], inst->v.p[k]);
     inst->v.p[k] = value;
     inst->v.p_checked = 0;
+    if (RF_BRAKE && k == RF_P_BRAKE_LOCKED) inst->v.brake_fixed = 1;  /* the master's state */
     if (inst->v.phase < RF_RUNNING) inst->v.z_ready = 0;   /* the initial state follows p */
   } else if (IN_RANGE(vr, RF_VR_Q0, RF_N_Q)) {
     if (fixed_after_initialization(inst, vr)) return RF_ERROR;
@@ -410,11 +412,10 @@ int rf_do_step(rf_instance* inst, double t, double h) {
   if (check_parameters(inst) != RF_OK || ensure_state(inst) != RF_OK) return RF_ERROR;
   /* The integration goes on from the last step where this one starts where it ended
    * (to rounding of the communication points); else it begins afresh at (t, z). */
-  restart = !(inst->v.carry_ok && fabs(t - inst->v.time) <= 1e-9 * h);
-  inst->v.carry_ok = 0;
+  restart = !(inst->v.carry_ok && fabs(t - inst->v.time) <= 1e-9 * h) || inst->v.brake_restart;
+  inst->v.carry_ok = inst->v.brake_restart = 0;
   inst->v.time = t;
-  status = rf_model_carried_step(inst->v.carry, restart, t, inst->v.z, inst->v.u, inst->v.p,
-                                 h, inst->v.rtol, RF_MAX_STEPS);
+  status = rf_brake_step(inst, t, h, restart);    /* the swing brake switched within */
   if (status != 0) {     /* as redyn.simulate: the run so far is kept, with the reason */
     rf_message(inst, RF_DISCARD, "doStep from t = %.9g s over %.6g s: redyn's BDF failed (%s); "
                "the state stays at the last successful time t = %.9g s (its outputs can be "

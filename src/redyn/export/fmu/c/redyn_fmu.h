@@ -48,6 +48,11 @@ typedef struct {
   int phase;                   /* RF_INSTANTIATED ... RF_TERMINATED */
   int carry_ok;                /* carry holds the integration up to (time, z): doStep goes on */
   double carry[RF_CARRY_DOUBLES];   /* redyn's BDF carried across doStep calls */
+  int brake_fixed;             /* the master set the brake's state: doStep does not switch it */
+  int brake_started;           /* the rule was checked at the run's start */
+  int brake_restart;           /* a switch at the last step's end: the next begins afresh */
+  int brake_switches;          /* the brake's switches so far */
+  double brake_last;           /* s, the time of the last switch */
 } rf_values;
 
 /* log(owner, status, category, message): the FMI layer's bridge to its logger. */
@@ -80,6 +85,12 @@ int rf_get_nominals(rf_instance* inst, double* x, size_t n);
 
 /* Co-simulation: advance by h seconds with the inputs held (redyn's BDF). */
 int rf_do_step(rf_instance* inst, double t, double h);
+
+/* doStep's integration with the swing brake switched (redyn_brake.c; without a brake,
+ * or with its state set by the master, the carried step alone). */
+int rf_brake_step(rf_instance* inst, double t, double h, int restart);
+/* The brake's rule at the run's start (the end of initialization): engaged at rest. */
+void rf_brake_start(rf_instance* inst);
 
 /* Directional (adjoint = 0) or adjoint (adjoint = 1) derivatives of the unknowns
  * (derivatives, outputs) with respect to the knowns (states, inputs):
