@@ -14,6 +14,7 @@ machine: tests/test_matrix_fmu.py with REDYN_MATRIX=full.
 
 from __future__ import annotations
 
+import re
 import zipfile
 
 import numpy as np
@@ -39,7 +40,7 @@ NAME, H_CS, H_ME, RTOL, DURATION = "slewing_excavator", 0.01, 0.001, 1e-10, 0.8
 #: boom up, arm in, bucket curl: every drive moves within DURATION.
 INPUTS = {"swing": "8*(1 - step(t - 0.5))", "boom": "6", "arm": "5", "bucket": "-4"}
 #: The swing brake's state fixed at 0 (released or sliding; plant/brake_events.switched):
-#: the FMU does not switch it, simulate would lock the swing once it rests.
+#: set by the master, the FMU does not switch it, as simulate with it given.
 SLIDING = {"swing.brake_locked": 0.0}
 
 
@@ -75,7 +76,7 @@ def _held_run(model, h, parameters=None, **kw):
 def _cs(path, model, start=None):
     return fmpy.simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=DURATION,
                              output_interval=H_CS, input=_signals(model, H_CS, DURATION),
-                             start_values={"rtol": RTOL, **(start or {})},
+                             start_values={"rtol": RTOL, **SLIDING, **(start or {})},
                              output=outputs_of(model))
 
 
@@ -96,6 +97,13 @@ def test_validates_with_the_swing_drives_units(slew):
     assert v["links.carriage.inertia_xy"].unit == v["links.boom.inertia"].unit is not None
     assert "tensor entry xy" in v["links.carriage.inertia_xy"].description
     assert all(x.description for x in md.modelVariables)
+    # the brake's state: a discrete output the FMU switches; FMI 2.0 model exchange's
+    # event indicators for it
+    brake = v["swing.brake_state"]
+    assert (brake.causality, brake.variability, brake.initial) == ("output", "discrete",
+                                                                   "calculated")
+    assert md.numberOfEventIndicators == 3
+    assert "stays fixed" in v["swing.brake_locked"].description
     units = {"d_swing": "rad", "ddot_swing": "rad/s", "p_cap_swing": "Pa", "p_rod_swing": "Pa",
              "d_boom": "m", "ddot_boom": "m/s", "q_psi": "rad", "z.d_swing": "rad",
              "z.ddot_swing": "rad/s", "der(z.ddot_swing)": "rad/s2", "z.d_boom": "m",
@@ -138,9 +146,12 @@ def test_initial_rest_is_simulates_and_the_swing_holds_nothing(slew):
 def test_derivatives_are_the_systems(slew):
     """ME derivatives and directional derivatives: HydraulicSystem.rhs and its exact
     Jacobian, the swing's brake (a function of the command) included: spools open at
-    random commands of ±6 V, the slew turning at random velocities."""
+    random commands of ±6 V, the slew turning at random velocities (the brake's state set,
+    as the nominal parameters have it: else the FMU engages it at rest)."""
     model, _, unzipped = slew
-    check_derivatives(model, Instance(unzipped, "me"), samples=3)
+    inst = Instance(unzipped, "me")
+    inst.set(SLIDING)
+    check_derivatives(model, inst, samples=3)
 
 
 def test_declared_ranges_are_what_the_fmu_accepts(slew):
@@ -159,24 +170,82 @@ def test_co_simulation_agrees_with_simulate(slew):
     assert np.ptp(ref.d, axis=0).min() > 1e-3
 
 
-def test_the_files_whole_cycle_in_co_simulation(slew):
-    """The model file's 14 s trench-and-swing cycle (swing 90 deg out and back, the port
-    reliefs and the brake stopping it each time; the brake held in its state 0, released or
-    sliding, as the FMU does not switch it), inputs held every 10 ms: within 1e-7
-    of simulate at rtol 1e-10 (measured 2.5e-9 rad; at rtol 1e-8 1.6e-5 rad, the two
-    integrators' tolerance on the relief's transient)."""
+def _brake_log():
+    """(logger for fmpy.simulate_fmu, the list of (t, state) of the FMU's brake switches
+    it collects from the category logEvents)."""
+    found = []
+
+    def logger(component, instance, status, category, message):
+        text = message.decode() if isinstance(message, bytes) else str(message)
+        m = re.match(r"swing brake (\w+) at t = (\S+) s", text)
+        if m:
+            found.append((float(m.group(2)), m.group(1)))
+    return logger, found
+
+
+def _cycle_cs(b, model, h, inputs, start=None):
+    """Co-simulation of ``inputs`` (signals) at rtol 1e-10, with the brake's state and
+    the switches the FMU logged."""
+    logger, found = _brake_log()
+    res = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=inputs["time"][-1],
+                            output_interval=h, input=inputs,
+                            start_values={"rtol": RTOL, **(start or {})},
+                            output=outputs_of(model) + ["swing.brake_state"],
+                            debug_logging=True, logger=logger)
+    return res, found
+
+
+def test_the_files_whole_cycle_switches_the_brake_in_co_simulation(slew):
+    """The model file's 14 s trench-and-swing cycle (swing 90 deg out and back), inputs
+    held every 10 ms: the FMU switches the brake by simulate's rule (redyn_brake.c), so
+    it is simulate's run with the brake switching: the same five switches (engaged at
+    rest, released, engaged after each swing), each located to 1e-7 s by both, so their
+    times within 2e-7 s (measured 7.6e-8 s); the brake's state per sample the same (but
+    at the four samples where the swing's command changes); the
+    slew angle within 1e-7 rad of simulate at rtol 1e-10 (measured 7.5e-10 rad: the two
+    BDFs, restarted at each switch). Before, the FMU kept the brake released: 0.41 mrad."""
     model, b, _ = slew
     duration = model.mechanism.experiment.duration
     ref = redyn.simulate(model, inputs=held(model, H_CS), rtol=RTOL, output_period=H_CS,
-                         duration=duration, parameters=SLIDING)
-    res = fmpy.simulate_fmu(str(b.path), fmi_type="CoSimulation", stop_time=duration,
-                            output_interval=H_CS,
-                            input=experiment_signals(model, H_CS, duration),
-                            start_values={"rtol": RTOL}, output=outputs_of(model))
+                         duration=duration)
+    inputs = experiment_signals(model, H_CS, duration)
+    res, found = _cycle_cs(b, model, H_CS, inputs)
     err = errors(res, ref, model)
-    print(f"{NAME}, the file's cycle: co-simulation against simulate (held inputs): {err}")
+    events = [(t, state) for t, state, _ in ref.brake["events"]]
+    print(f"{NAME}, the file's cycle with the brake switching: {err}; simulate's switches "
+          f"{events}, the FMU's {found}")
+    assert [s for _, s in found] == [s for _, s in events] == [
+        "engaged", "released", "engaged", "released", "engaged"]
+    np.testing.assert_allclose([t for t, _ in found], [t for t, _ in events], rtol=0,
+                               atol=2e-7)
+    # the state per sample, but where the swing's command changes: at that communication
+    # point the FMU still holds the step's input (it switches within the next step),
+    # simulate's sample has the new one
+    change = np.r_[False, np.diff(inputs["u_swing"]) != 0]
+    assert change.sum() == 4
+    np.testing.assert_array_equal(res["swing.brake_state"][~change], ref.brake["state"][~change])
     assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err
     assert np.ptp(ref.d[:, model.actuator_names.index("swing")]) > 1.5     # ~90 deg
+
+
+def test_a_held_swing_stays_locked_under_front_motion(slew):
+    """The swing valve closed, boom, arm and bucket moving (their inertial and
+    centrifugal coupling loading the carriage): the FMU engages the brake at rest and
+    keeps it engaged; the slew angle does not move at all, as in simulate."""
+    model, b, _ = slew
+    front = {"swing": "0", "boom": "6", "arm": "5", "bucket": "-4"}
+    t = np.arange(round(DURATION / H_CS) + 1) * H_CS
+    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, front)])
+    res, found = _cycle_cs(b, model, H_CS,
+                           signals(t, {f"u_{a}": r for a, r in zip(model.actuator_names, u)}))
+    ref = redyn.simulate(model, inputs=held(model, H_CS, front), rtol=RTOL,
+                         output_period=H_CS, duration=DURATION)
+    i = model.actuator_names.index("swing")
+    assert found == [(0.0, "engaged")] and np.all(res["swing.brake_state"] == 1)
+    assert np.all(res[f"d_{model.actuator_names[i]}"] == model.mechanism.experiment.initial_q[0])
+    assert np.ptp(res["d_boom"]) > 1e-2                                    # the front moved
+    err = errors(res, ref, model)
+    assert err["d"] < 1e-7 and err["p_cap"] < 100, err
 
 
 def test_model_exchange_agrees_with_simulate(slew):
@@ -184,7 +253,7 @@ def test_model_exchange_agrees_with_simulate(slew):
     res = fmpy.simulate_fmu(str(b.path), fmi_type="ModelExchange", stop_time=DURATION,
                             output_interval=H_ME, relative_tolerance=1e-8, record_events=False,
                             solver="CVode", input=_signals(model, H_ME, DURATION, steps=True),
-                            output=outputs_of(model))
+                            start_values=SLIDING, output=outputs_of(model))
     err = errors(res, _held_run(model, H_ME), model)
     print(f"{NAME}: model exchange (CVode) against redyn.simulate (held every 1 ms): {err}")
     assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err

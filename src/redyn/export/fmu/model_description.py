@@ -10,7 +10,8 @@ from redyn.export.fmu.variables import UNIT_DEFINITIONS, Interface, Variable
 LOG_CATEGORIES = {"logStatusError": "errors: a value the model rejects",
                   "logStatusDiscard": "a co-simulation step that could not be completed "
                                       "(the state stays at its start)",
-                  "logStatusWarning": "warnings: a tolerance the FMU cannot use"}
+                  "logStatusWarning": "warnings: a tolerance the FMU cannot use",
+                  "logEvents": "the swing brake's switches (time, new state)"}
 
 
 def _number(x: float) -> str:
@@ -35,7 +36,7 @@ def model_description(interface: Interface, fmi_version: int, token: str,
         "description": f"{interface.description}: reduced dynamic model and electro-hydraulic "
                        "drives (eq. 33), exported by redyn",
         "generationTool": f"redyn {__version__}", "variableNamingConvention": "structured",
-        **({} if three else {"numberOfEventIndicators": "0"})})
+        **({} if three else {"numberOfEventIndicators": str(event_indicators(interface))})})
     state = _flags(canGetAndSetFMUState=True, canSerializeFMUState=True) if three else \
         _flags(canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     if interface.model_exchange:
@@ -137,6 +138,13 @@ def _variable2(parent: ET.Element, v: Variable, index: dict[int, int]) -> None:
     ET.SubElement(scalar, "Real", _attributes(v, index, False))
 
 
+def event_indicators(interface: Interface) -> int:
+    """The event indicators of model exchange in FMI 2.0 (redyn_brake.c): 3 with a swing
+    brake (its spool's threshold, the slew speed or the torque needed, the engaging
+    torque), else 0."""
+    return 3 if interface.group("brake") and interface.model_exchange else 0
+
+
 def _variable3(parent: ET.Element, v: Variable, index: dict[int, int]) -> None:
     ET.SubElement(parent, "Float64", {**_common(v, True), **_attributes(v, index, True)})
 
@@ -156,11 +164,14 @@ def _structure(root: ET.Element, interface: Interface, index: dict[int, int],
         ET.SubElement(parent, tag, attrs)
 
     outputs, derivatives = interface.group("output"), interface.group("derivative")
-    initial = sorted([v.vr for v in outputs] + [v.vr for v in interface.group("state")]
+    brake = [v.vr for v in interface.group("brake")]   # discrete: no continuous dependency
+    initial = sorted(brake + [v.vr for v in outputs] + [v.vr for v in interface.group("state")]
                      + [v.vr for v in derivatives], key=lambda vr: index[vr])
     if three:
         for v in outputs:
             unknown(structure, "Output", v.vr)
+        for vr in brake:
+            ET.SubElement(structure, "Output", {key: ref(vr), "dependencies": ""})
         for v in derivatives:
             unknown(structure, "ContinuousStateDerivative", v.vr)
         for vr in initial:
@@ -171,6 +182,9 @@ def _structure(root: ET.Element, interface: Interface, index: dict[int, int],
         group = ET.SubElement(structure, tag)
         for vr in items:
             unknown(group, "Unknown", vr)
+        if tag == "Outputs":
+            for vr in brake:
+                ET.SubElement(group, "Unknown", {key: ref(vr), "dependencies": ""})
     group = ET.SubElement(structure, "InitialUnknowns")
     for vr in initial:
         unknown(group, "Unknown", vr, with_dependencies=False)

@@ -17,6 +17,8 @@ Value references, the same in FMI 2.0 and 3.0 (m cylinders, n coordinates, n_z s
     rtol [-]          redyn's BDF in doStep (co-simulation only)       parameter, tunable
     z.<state>         the state of eq. 33 (HydraulicSystem.state_names) local, calculated
     der(z.<state>)    its derivative                                    local, calculated
+    <drive>.brake_state  the swing brake's state 0 released, 1 engaged, 2 slipping
+                      (a machine with a holding brake)                output, discrete
 
 Every parameter's declared min and max are exactly the values the FMU accepts when it is
 set (an open bound is the nearest double inside it: 5e-324 for "> 0", 1 - 2^-53 for
@@ -151,7 +153,8 @@ _SWING_TEXT = {
     "brake_release": "holding brake: release threshold x_r, fraction of the spool travel",
     "brake_engage_speed": "holding brake: slew speed below which it engages (simulate)",
     "brake_locked": "holding brake state: 0 released/sliding, 1 engaged (swing locked); "
-                    "the FMU does not switch it, a master may",
+                    "switched by the FMU (read it, or brake_state); set by the master, it "
+                    "stays fixed for the run",
     "relief_setting": "crossport relief valves: cracking pressure difference p_r",
 }
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
@@ -174,7 +177,7 @@ class Variable:
 
     name: str
     vr: int
-    group: str            # time, input, output, parameter, initial, rtol, state, derivative
+    group: str            # time, input, output, parameter, initial, rtol, state, derivative, brake
     causality: str
     variability: str
     initial: str | None
@@ -359,6 +362,13 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
         add(f"der(z.{name})", "derivative", "local", "continuous", "calculated",
             _rate_unit(_state_unit(name, swings)), f"time derivative of z[{i}] (eq. 33)",
             derivative_of=first_state + i)
+    if system.brake_drive is not None:
+        drive = system.actuator_names[system.brake_drive]
+        add(f"{drive}.brake_state", "brake", "output", "discrete", "calculated", None,
+            f"swing drive '{drive}': its holding brake's state, switched by the FMU as by "
+            "redyn.simulate: 0 released, 1 engaged (the swing locked), 2 slipping (the "
+            f"spool centred, the sliding torque acting); fixed where {drive}.brake_locked "
+            "is set", start=None)
     # The Jacobian's rows are [zdot; y], its columns [z; u].
     rows = [v.vr for v in out if v.group == "derivative"] + [v.vr for v in out
                                                               if v.group == "output"]

@@ -255,14 +255,16 @@ fmi2Status fmi2EnterEventMode(fmi2Component component) {
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component component, fmi2EventInfo* info) {
+  int changed = 0, status;
   INSTANCE(c);
-  info->newDiscreteStatesNeeded = fmi2False;   /* eq. 33 has no events */
+  status = rf_brake_event(CORE, &changed);       /* the swing brake's rule (redyn_brake.c) */
+  info->newDiscreteStatesNeeded = changed ? fmi2True : fmi2False;
   info->terminateSimulation = fmi2False;
   info->nominalsOfContinuousStatesChanged = fmi2False;
-  info->valuesOfContinuousStatesChanged = fmi2False;
+  info->valuesOfContinuousStatesChanged = changed ? fmi2True : fmi2False;
   info->nextEventTimeDefined = fmi2False;
   info->nextEventTime = 0;
-  return fmi2OK;
+  return status_of(status);
 }
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component component) {
@@ -300,8 +302,9 @@ fmi2Status fmi2GetDerivatives(fmi2Component component, fmi2Real derivatives[], s
 fmi2Status fmi2GetEventIndicators(fmi2Component component, fmi2Real eventIndicators[],
                                   size_t ni) {
   INSTANCE(c);
-  (void)eventIndicators;
-  return ni == 0 ? fmi2OK : refuse(c, "the FMU has no event indicators");
+  if (ni != RF_N_EVENTS) return refuse(c, "fmi2GetEventIndicators: not the FMU's "
+                                       "numberOfEventIndicators");
+  return ni == 0 ? fmi2OK : status_of(rf_brake_indicators(CORE, eventIndicators));
 }
 
 fmi2Status fmi2GetContinuousStates(fmi2Component component, fmi2Real x[], size_t nx) {

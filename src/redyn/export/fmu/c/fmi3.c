@@ -61,6 +61,7 @@ static Fmi3Instance* instantiate(fmi3String name, fmi3String token, int model_ex
   c->log_message = logMessage;
   c->model_exchange = model_exchange;
   rf_init(CORE, log_fmi3, c, loggingOn);
+  CORE->v.brake_fixed = model_exchange;   /* FMI 3.0 model exchange: no brake events (yet) */
   return c;
 }
 
@@ -151,6 +152,7 @@ fmi3Status fmi3Terminate(fmi3Instance instance) {
 fmi3Status fmi3Reset(fmi3Instance instance) {
   INSTANCE(c);
   rf_reset(CORE);
+  CORE->v.brake_fixed = c->model_exchange;
   return fmi3OK;
 }
 

@@ -122,8 +122,60 @@ int rf_brake_step(rf_instance* inst, double t, double h, int restart) {
   memcpy(z, zb, sizeof zb);
   return 0;
 }
+/* The brake's state as BRAKE_STATES codes it: 1 engaged, else 0 released with the spool
+ * beyond its threshold, else 2 slipping. */
+double rf_brake_state(rf_instance* inst) {
+  double s[N_SIG];
+  if (inst->v.p[RF_P_BRAKE_LOCKED] != 0) return 1;
+  if (signals(inst, inst->v.z, 0, s) != 0) return NAN;
+  return fabs(s[0]) > inst->v.p[RF_P_BRAKE_RELEASE] ? 0 : 2;
+}
+
+/* Model exchange: the rule's continuous crossings (RF_N_EVENTS = 3), each changing sign
+ * where a condition of the rule does. Not engaged: x_r - |x_v|, omega_e - |speed|,
+ * margin T_b - |needed after the impulse|; engaged: x_r - |x_v|, T_b - |needed|, 1. */
+int rf_brake_indicators(rf_instance* inst, double e[]) {
+  double s[N_SIG], held[N_SIG], zi[RF_N_Z];
+  const double* p = inst->v.p;
+  int locked = p[RF_P_BRAKE_LOCKED] != 0;
+  e[0] = e[1] = e[2] = 1.0;
+  if (inst->v.brake_fixed) return RF_OK;
+  if (signals(inst, inst->v.z, locked, s) != 0) {
+    rf_message(inst, RF_ERROR, "the swing brake's event indicators are not finite at t = "
+               "%.9g s: a singular or unreachable configuration", inst->v.time);
+    return RF_ERROR;
+  }
+  e[0] = p[RF_P_BRAKE_RELEASE] - fabs(s[0]);
+  if (locked) {
+    e[1] = p[RF_P_BRAKE_TORQUE] - fabs(s[2]);
+    return RF_OK;
+  }
+  e[1] = p[RF_P_BRAKE_SPEED] - fabs(s[1]);
+  impulse(inst->v.z, s, zi);
+  e[2] = signals(inst, zi, 1, held) == 0 ? RF_ENGAGE_MARGIN * p[RF_P_BRAKE_TORQUE] - fabs(held[2])
+                                         : -1.0;
+  return RF_OK;
+}
+
+/* Model exchange, event mode: the rule at the state now (the continuous crossings stand
+ * for the sampled sign change); *changed: the brake switched (engaging also moved z). */
+int rf_brake_event(rf_instance* inst, int* changed) {
+  double w;
+  int what;
+  *changed = 0;
+  if (inst->v.brake_fixed) return RF_OK;
+  if ((what = rule(inst, inst->v.z, 0.0, &w)) > 0) {
+    apply(inst, inst->v.time, inst->v.z, what);
+    inst->v.have_zdot = inst->v.have_y = inst->v.have_jac = 0;
+    *changed = 1;
+  }
+  return RF_OK;
+}
 #else
 void rf_brake_start(rf_instance* inst) { (void)inst; }
+double rf_brake_state(rf_instance* inst) { (void)inst; return 0; }
+int rf_brake_indicators(rf_instance* inst, double e[]) { (void)inst, (void)e; return RF_OK; }
+int rf_brake_event(rf_instance* inst, int* changed) { (void)inst; *changed = 0; return RF_OK; }
 
 int rf_brake_step(rf_instance* inst, double t, double h, int restart) {
   return rf_model_carried_step(inst->v.carry, restart, t, inst->v.z, inst->v.u, inst->v.p, h,

@@ -54,7 +54,7 @@ void rf_message(rf_instance* inst, int status, const char* fmt, ...) {
   vsnprintf(text, sizeof text, fmt, args);
   va_end(args);
   inst->log(inst->owner, status, status == RF_ERROR ? "logStatusError" : status == RF_DISCARD
-            ? "logStatusDiscard" : "logStatusWarning", text);
+            ? "logStatusDiscard" : status == RF_OK ? "logEvents" : "logStatusWarning", text);
 }
 
 void rf_init(rf_instance* inst, rf_log_fn log, void* owner, int logging_on) {
@@ -260,6 +260,15 @@ int rf_get(rf_instance* inst, unsigned vr, double* value) {
     } else *value = inst->v.ps0;
   }
   else if (RF_HAS_RTOL && vr == RF_VR_RTOL) *value = inst->v.rtol;
+  else if (RF_BRAKE && vr == RF_VR_BRAKE) {
+    if (ensure_state(inst) != RF_OK) return RF_ERROR;
+    *value = rf_brake_state(inst);
+    if (!isfinite(*value)) {
+      rf_message(inst, RF_ERROR, "the swing brake's state cannot be evaluated at t = %.9g s",
+                 inst->v.time);
+      return RF_ERROR;
+    }
+  }
   else if (IN_RANGE(vr, RF_VR_Y, RF_N_Y)) {
     if (ensure_outputs(inst) != RF_OK) return RF_ERROR;
     *value = inst->v.y[vr - RF_VR_Y];

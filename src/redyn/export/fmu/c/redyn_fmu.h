@@ -91,6 +91,11 @@ int rf_do_step(rf_instance* inst, double t, double h);
 int rf_brake_step(rf_instance* inst, double t, double h, int restart);
 /* The brake's rule at the run's start (the end of initialization): engaged at rest. */
 void rf_brake_start(rf_instance* inst);
+/* Its state (0 released, 1 engaged, 2 slipping); model exchange: the RF_N_EVENTS event
+ * indicators and the discrete update at an event (*changed: it switched, z may jump). */
+double rf_brake_state(rf_instance* inst);
+int rf_brake_indicators(rf_instance* inst, double e[]);
+int rf_brake_event(rf_instance* inst, int* changed);
 
 /* Directional (adjoint = 0) or adjoint (adjoint = 1) derivatives of the unknowns
  * (derivatives, outputs) with respect to the knowns (states, inputs):
