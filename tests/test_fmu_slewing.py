@@ -228,6 +228,39 @@ def test_the_files_whole_cycle_switches_the_brake_in_co_simulation(slew):
     assert np.ptp(ref.d[:, model.actuator_names.index("swing")]) > 1.5     # ~90 deg
 
 
+def test_the_files_whole_cycle_switches_the_brake_in_model_exchange(slew):
+    """The same cycle through FMPy's CVode (rtol 1e-8), the inputs held every 1 ms: the
+    FMU's event indicators (x_r - |x_v|, omega_e - |slew speed|, the holding torques'
+    margins) and its discrete update switch the brake as simulate does. CVode locates a
+    crossing to its own tolerance, simulate to 1e-7 s: the switch times within 1e-6 s
+    (measured 3e-7 s), the slew angle within 1e-7 rad (measured 2.4e-8 rad: CVode's
+    rtol 1e-8 on the swing's motion)."""
+    model, b, _ = slew
+    duration = model.mechanism.experiment.duration
+    t = np.arange(round(duration / H_ME) + 1) * H_ME
+    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, None)])
+    change = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
+    t, u = np.insert(t, change, t[change]), np.insert(u, change, u[:, change - 1], axis=1)
+    logger, found = _brake_log()
+    res = fmpy.simulate_fmu(str(b.path), fmi_type="ModelExchange", stop_time=duration,
+                            output_interval=H_ME, relative_tolerance=1e-8, solver="CVode",
+                            record_events=False, debug_logging=True, logger=logger,
+                            input=signals(t, {f"u_{a}": r for a, r in
+                                              zip(model.actuator_names, u)}),
+                            output=outputs_of(model) + ["swing.brake_state"])
+    ref = redyn.simulate(model, inputs=held(model, H_ME), rtol=RTOL, output_period=H_ME,
+                         duration=duration)
+    err = errors(res, ref, model)
+    events = [(t, state) for t, state, _ in ref.brake["events"]]
+    print(f"{NAME}, the file's cycle in model exchange: {err}; simulate's switches {events}, "
+          f"the FMU's {found}")
+    assert [s for _, s in found] == [s for _, s in events] and len(found) == 5
+    np.testing.assert_allclose([t for t, _ in found], [t for t, _ in events], rtol=0,
+                               atol=1e-6)
+    assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err
+    assert np.all(res["swing.brake_state"][res["time"] > events[-1][0] + H_ME] == 1)
+
+
 def test_a_held_swing_stays_locked_under_front_motion(slew):
     """The swing valve closed, boom, arm and bucket moving (their inertial and
     centrifugal coupling loading the carriage): the FMU engages the brake at rest and
