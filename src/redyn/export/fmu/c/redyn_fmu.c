@@ -14,7 +14,8 @@
  * the inputs held by redyn's BDF, carried from one step to the next in the instance
  * (rf_model_carried_step: history re-based on each new input, restarted only where a step
  * does not start where the last ended); model exchange gives the
- * right-hand side, and directional derivatives from its exact Jacobian.
+ * right-hand side, and directional derivatives from its exact Jacobian. A swing brake
+ * is switched by redyn_brake.c (within doStep; model exchange's event indicators).
  */
 #include <float.h>
 #include <math.h>
