@@ -7,6 +7,7 @@ its lock is a plastic impact (the front's momenta kept, ½ ψ̇²/g of kinetic e
 
 from __future__ import annotations
 
+import re
 from importlib import resources
 
 import numpy as np
@@ -211,7 +212,7 @@ def test_closed_loop_switches_the_brake(model):
     ref = {"swing": "0.3*(t - 0.5)*step(t - 0.5)", "boom": f"{d0[1]} + 0.05*t",
            "arm": f"{d0[2]}", "bucket": f"{d0[3]}"}
     T = 1e-3
-    r = redyn.simulate(model, controller="pi", reference=ref, duration=0.8, control_period=T,
+    r = redyn.simulate(model, controller="pi", reference=ref, duration=1.2, control_period=T,
                        output_period=T)
     ev = r.brake["events"]
     assert [e[1] for e in ev][:2] == ["engaged", "released"], ev
@@ -222,6 +223,8 @@ def test_closed_loop_switches_the_brake(model):
     assert np.all(r.q[on, 0] == r.q[on, 0][0]) and np.all(r.qdot[on, 0] == 0)
     assert np.abs(r.brake["torque"][on]).max() > 0
     assert r.q[-1, 0] > r.q[on, 0][0] + 1e-3                      # released, it follows
+    # the swing's tuning bound in its own units (it was printed as V/m at mm/s)
+    assert re.search(r"swing [\d.e+-]+ V/rad at [+-][\d.]+ mrad/s", r.stats["tuning"])
 
 
 def test_python_controller_loop_switches_the_brake(model):

@@ -92,6 +92,8 @@ class Tuning:
     # direction's own motions (None: kp in both; see the module notes)
     kp_extending: np.ndarray | None = None
     kp_retracting: np.ndarray | None = None
+    # the rotary drives among the actuators (a swing motor: its kp in V/rad, ḋ in rad/s)
+    rotary: tuple[str, ...] = ()
 
     def gains_in(self, c) -> np.ndarray:
         """(m,) the gains the PI applies in the checked motion c: the moving cylinder's by
@@ -128,8 +130,10 @@ class Tuning:
             for c in capped:
                 if c.actuator not in worst or c.critical_kp < worst[c.actuator].critical_kp:
                     worst[c.actuator] = c
-            bounds = ", ".join(f"{a} {c.critical_kp:.4g} V/m at {c.velocity * 1e3:+.3g} mm/s"
-                               for a, c in worst.items())
+            bounds = ", ".join(
+                f"{a} {c.critical_kp:.4g} V/{'rad' if a in self.rotary else 'm'} at "
+                f"{c.velocity * 1e3:+.3g} {'mrad' if a in self.rotary else 'mm'}/s"
+                for a, c in worst.items())
             by_direction = ("" if self.kp_extending is None else
                             f", kp extending {np.round(self.kp_extending, 4).tolist()}, "
                             f"retracting {np.round(self.kp_retracting, 4).tolist()} V/m")
@@ -184,7 +188,7 @@ def tune(system, z0, u0, p, period: float, fraction: float = BANDWIDTH_FRACTION,
     else:
         by_direction = [None, None]
     return Tuning(kp, kp * w / INTEGRAL_RATIO, w_c, w_h, state, k_v, fraction, extra,
-                  motions, *by_direction)
+                  motions, *by_direction, tuple(system.actuator_names[i] for i in swing))
 
 
 def _by_direction(motions, kp, kp_mode, sign: int) -> np.ndarray:
