@@ -133,7 +133,7 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
             return None
         os.replace(tmp_lib, lib)   # atomic: concurrent runs never see half a library
     _COMPILE_TIME.total = compile_seconds() + time.perf_counter() - start
-    _bound_cache(lib.parent, keep=lib)
+    bound_cache(lib.parent, keep=lib)
     return lib
 
 
@@ -181,7 +181,7 @@ def shared_library_parts(name: str, key_text: str, parts) -> Path | None:
         os.replace(tmp_lib, lib)
     _COMPILE_TIME.total = compile_seconds() + time.perf_counter() - start
     progress(f"compiled {name} in {time.perf_counter() - start:.1f} s (cached for next time)")
-    _bound_cache(lib.parent, keep=lib)
+    bound_cache(lib.parent, keep=lib)
     return lib
 
 
@@ -193,7 +193,7 @@ def progress(message: str) -> None:
         print(f"redyn: {message}", file=stream, flush=True)
 
 
-def _bound_cache(folder: Path, keep: Path, limit: int = CACHE_BYTES) -> None:
+def bound_cache(folder: Path, keep: Path, limit: int = CACHE_BYTES) -> None:
     """Remove the least recently modified libraries until the cache fits in ``limit``."""
     try:
         files = [(p.stat(), p) for p in folder.glob("*.so")]

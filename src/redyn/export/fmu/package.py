@@ -9,6 +9,7 @@ any platform with a C99 compiler. Nothing of redyn, CasADi or Python is needed t
 
 from __future__ import annotations
 
+import hashlib
 import os
 import platform
 import shutil
@@ -27,10 +28,13 @@ from redyn.export.fmu.model_description import build_description, model_descript
 from redyn.export.fmu.variables import Interface
 from redyn.io.files import atomic_write, output_folder
 from redyn.mechanics.model import Model
-from redyn.native.cache import OPTIMIZATION, compiler
+from redyn.native.cache import (OPTIMIZATION, bound_cache, cache_dir, compiler,
+                                compiler_identity)
 
 KINDS = ("both", "cs", "me")
 #: Flags of the binary: redyn's own (native.cache), C99, only the FMI functions exported.
+#: Bound of the cache of compiled FMU binaries ($REDYN_CACHE/fmu), oldest first out.
+FMU_CACHE_BYTES = 512 * 1024**2
 CFLAGS = (OPTIMIZATION, "-fno-math-errno", "-fPIC", "-shared", "-std=c99", "-fvisibility=hidden")
 
 
@@ -186,6 +190,17 @@ def _platform(version: int) -> tuple[str, str]:
 
 
 def _compile(cc: str, src: Path, files, binary: Path) -> None:
+    """Compile the FMU's binary from its sources, or copy it from ``$REDYN_CACHE/fmu``
+    where the same sources (every file of sources/), compiler and flags built it before:
+    the identical binary, without the compile (a repeated export, the test suite's cells)."""
+    key = hashlib.sha256("\0".join([compiler_identity(cc), *CFLAGS, *files]).encode())
+    for f in sorted(src.rglob("*")):
+        if f.is_file():
+            key.update(f"\0{f.relative_to(src).as_posix()}\0".encode() + f.read_bytes())
+    cached = cache_dir() / "fmu" / f"{binary.stem}_{key.hexdigest()[:20]}{binary.suffix}"
+    if cached.is_file():
+        shutil.copyfile(cached, binary)
+        return
     command = [cc, *CFLAGS, f"-I{src}", *(str(src / f) for f in files), "-o", str(binary),
                "-lm"]
     try:
@@ -195,6 +210,15 @@ def _compile(cc: str, src: Path, files, binary: Path) -> None:
     if proc.returncode != 0:
         raise RedynError(f"compiling the FMU's binary with {cc} failed:\n"
                          + proc.stderr.strip()[-3000:])
+    try:                       # a unique name renamed into place: concurrent exports agree
+        cached.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=cached.parent, prefix=".build-")
+        os.close(fd)
+        shutil.copyfile(binary, tmp)
+        os.replace(tmp, cached)
+        bound_cache(cached.parent, keep=cached, limit=FMU_CACHE_BYTES)
+    except OSError:            # a cache that cannot be written costs the next compile only
+        pass
 
 
 def _zip(root: Path, path: Path) -> None:
