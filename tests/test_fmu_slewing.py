@@ -14,6 +14,7 @@ machine: tests/test_matrix_fmu.py with REDYN_MATRIX=full.
 
 from __future__ import annotations
 
+import os
 import re
 import zipfile
 
@@ -175,7 +176,8 @@ def _brake_log():
     it collects from the category logEvents)."""
     found = []
 
-    def logger(component, instance, status, category, message):
+    def logger(*args):     # FMI 2.0: (component, instance, status, category, message);
+        message = args[-1]  # FMI 3.0: (environment, status, category, message)
         text = message.decode() if isinstance(message, bytes) else str(message)
         m = re.match(r"swing brake (\w+) at t = (\S+) s", text)
         if m:
@@ -228,6 +230,36 @@ def test_the_files_whole_cycle_switches_the_brake_in_co_simulation(slew):
     assert np.ptp(ref.d[:, model.actuator_names.index("swing")]) > 1.5     # ~90 deg
 
 
+def _cycle_me(path, model):
+    """The file's cycle through FMPy's CVode (rtol 1e-8), the inputs held every 1 ms:
+    (the slew's errors against simulate with the brake switching, simulate's switches,
+    the FMU's, the run)."""
+    duration = model.mechanism.experiment.duration
+    t = np.arange(round(duration / H_ME) + 1) * H_ME
+    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, None)])
+    change = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
+    t, u = np.insert(t, change, t[change]), np.insert(u, change, u[:, change - 1], axis=1)
+    logger, found = _brake_log()
+    res = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", stop_time=duration,
+                            output_interval=H_ME, relative_tolerance=1e-8, solver="CVode",
+                            record_events=False, debug_logging=True, logger=logger,
+                            input=signals(t, {f"u_{a}": r for a, r in
+                                              zip(model.actuator_names, u)}),
+                            output=outputs_of(model) + ["swing.brake_state"])
+    ref = redyn.simulate(model, inputs=held(model, H_ME), rtol=RTOL, output_period=H_ME,
+                         duration=duration)
+    events = [(t, state) for t, state, _ in ref.brake["events"]]
+    return errors(res, ref, model), events, found, res
+
+
+def _check_cycle_me(err, events, found, res):
+    assert [s for _, s in found] == [s for _, s in events] and len(found) == 5
+    np.testing.assert_allclose([t for t, _ in found], [t for t, _ in events], rtol=0,
+                               atol=1e-6)
+    assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err
+    assert np.all(res["swing.brake_state"][res["time"] > events[-1][0] + H_ME] == 1)
+
+
 def test_the_files_whole_cycle_switches_the_brake_in_model_exchange(slew):
     """The same cycle through FMPy's CVode (rtol 1e-8), the inputs held every 1 ms: the
     FMU's event indicators (x_r - |x_v|, omega_e - |slew speed|, the holding torques'
@@ -236,29 +268,54 @@ def test_the_files_whole_cycle_switches_the_brake_in_model_exchange(slew):
     (measured 3e-7 s), the slew angle within 1e-7 rad (measured 2.4e-8 rad: CVode's
     rtol 1e-8 on the swing's motion)."""
     model, b, _ = slew
-    duration = model.mechanism.experiment.duration
-    t = np.arange(round(duration / H_ME) + 1) * H_ME
-    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, None)])
-    change = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
-    t, u = np.insert(t, change, t[change]), np.insert(u, change, u[:, change - 1], axis=1)
-    logger, found = _brake_log()
-    res = fmpy.simulate_fmu(str(b.path), fmi_type="ModelExchange", stop_time=duration,
-                            output_interval=H_ME, relative_tolerance=1e-8, solver="CVode",
-                            record_events=False, debug_logging=True, logger=logger,
-                            input=signals(t, {f"u_{a}": r for a, r in
-                                              zip(model.actuator_names, u)}),
-                            output=outputs_of(model) + ["swing.brake_state"])
-    ref = redyn.simulate(model, inputs=held(model, H_ME), rtol=RTOL, output_period=H_ME,
-                         duration=duration)
-    err = errors(res, ref, model)
-    events = [(t, state) for t, state, _ in ref.brake["events"]]
+    err, events, found, res = _cycle_me(b.path, model)
     print(f"{NAME}, the file's cycle in model exchange: {err}; simulate's switches {events}, "
           f"the FMU's {found}")
-    assert [s for _, s in found] == [s for _, s in events] and len(found) == 5
-    np.testing.assert_allclose([t for t, _ in found], [t for t, _ in events], rtol=0,
-                               atol=1e-6)
-    assert err["d"] < 1e-7 and err["q"] < 1e-7 and err["p_cap"] < 1e3, err
-    assert np.all(res["swing.brake_state"][res["time"] > events[-1][0] + H_ME] == 1)
+    _check_cycle_me(err, events, found, res)
+
+
+@pytest.fixture(scope="module")
+def slew3(tmp_path_factory, shared_cache):
+    """(model, FmuBuild): FMI 3.0, model exchange."""
+    model = redyn.load_model(NAME)
+    return model, build_fmu(model, tmp_path_factory.mktemp("slew3") / f"{NAME}.fmu", 3, "me")
+
+
+#: FMI 3.0 builds a second FMU of this machine (tests/matrix_cases.py, the CI budget).
+FMI3 = pytest.mark.skipif(os.environ.get("REDYN_MATRIX") != "full",
+                          reason="FMI 3 of the slewing machine: REDYN_MATRIX=full")
+
+
+@FMI3
+def test_fmi3_declares_the_brakes_event_indicators(slew3):
+    """FMI 3.0 model exchange: the three indicators as Float64 local variables referred
+    to by <EventIndicator> in <ModelStructure>; FMPy validates the model description.
+    Before, FMI 3.0 declared none (and kept the brake fixed)."""
+    import xml.etree.ElementTree as ET
+
+    _, b = slew3
+    assert validate_fmu(str(b.path)) == []
+    with zipfile.ZipFile(b.path) as zf:
+        root = ET.fromstring(zf.read("modelDescription.xml"))
+    names = {v.get("valueReference"): v for v in root.find("ModelVariables")}
+    refs = [e.get("valueReference") for e in root.find("ModelStructure").iter("EventIndicator")]
+    assert [names[r].get("name") for r in refs] == [f"swing.brake_indicator_{k}"
+                                                    for k in (1, 2, 3)]
+    assert all(names[r].tag == "Float64" and names[r].get("causality") == "local"
+               and names[r].get("initial") == "calculated" for r in refs)
+    assert fmpy.read_model_description(str(b.path)).numberOfEventIndicators == 3
+
+
+@FMI3
+def test_fmi3_model_exchange_switches_the_brake_in_the_files_cycle(slew3):
+    """The FMI 2.0 model-exchange check in FMI 3.0 (fmi3GetEventIndicators,
+    fmi3UpdateDiscreteStates): the same five switches within 1e-6 s, the slew within
+    1e-7 rad. Before, FMI 3.0 model exchange kept the brake released (no switch)."""
+    model, b = slew3
+    err, events, found, res = _cycle_me(b.path, model)
+    print(f"{NAME}, FMI 3.0, the file's cycle in model exchange: {err}; simulate's switches "
+          f"{events}, the FMU's {found}")
+    _check_cycle_me(err, events, found, res)
 
 
 def test_a_held_swing_stays_locked_under_front_motion(slew):

@@ -139,9 +139,9 @@ def _variable2(parent: ET.Element, v: Variable, index: dict[int, int]) -> None:
 
 
 def event_indicators(interface: Interface) -> int:
-    """The event indicators of model exchange in FMI 2.0 (redyn_brake.c): 3 with a swing
-    brake (its spool's threshold, the slew speed or the torque needed, the engaging
-    torque), else 0."""
+    """The event indicators of model exchange (redyn_brake.c): 3 with a swing brake (its
+    spool's threshold, the slew speed or the torque needed, the engaging torque), else 0;
+    FMI 3.0 declares them as the variables of the group "indicator"."""
     return 3 if interface.group("brake") and interface.model_exchange else 0
 
 
@@ -176,6 +176,8 @@ def _structure(root: ET.Element, interface: Interface, index: dict[int, int],
             unknown(structure, "ContinuousStateDerivative", v.vr)
         for vr in initial:
             unknown(structure, "InitialUnknown", vr, with_dependencies=False)
+        for v in interface.group("indicator"):   # depend on all (no dependencies given)
+            ET.SubElement(structure, "EventIndicator", {key: ref(v.vr)})
         return
     for tag, items in (("Outputs", [v.vr for v in outputs]),
                        ("Derivatives", [v.vr for v in derivatives])):

@@ -19,6 +19,8 @@ Value references, the same in FMI 2.0 and 3.0 (m cylinders, n coordinates, n_z s
     der(z.<state>)    its derivative                                    local, calculated
     <drive>.brake_state  the swing brake's state 0 released, 1 engaged, 2 slipping
                       (a machine with a holding brake)                output, discrete
+    <drive>.brake_indicator_<k>  k = 1..3: the brake's event indicators (FMI 3.0
+                      model exchange, referred to by <EventIndicator>)  local, calculated
 
 Every parameter's declared min and max are exactly the values the FMU accepts when it is
 set (an open bound is the nearest double inside it: 5e-324 for "> 0", 1 - 2^-53 for
@@ -187,6 +189,15 @@ _RACK_OUTPUT_TEXT = {"p_cap": ("Pa", "cap-chamber pressure of the rack cylinder 
 _DISPLAY = {"Pa": "MPa", "rad": "deg", "rad/s": "deg/s"}
 
 
+#: The swing brake's event indicators (redyn_brake.c, rf_brake_indicators), each
+#: changing sign where a condition of simulate's rule does.
+EVENT_INDICATOR_TEXT = (
+    "x_r - |x_v|, the spool inside the release threshold (fraction of travel)",
+    "released: brake_engage_speed - |slew speed| (rad/s); engaged: T_b - |torque needed| "
+    "(N m)",
+    "released: 0.995 T_b - |torque needed after the lock's impulse| (N m); engaged: 1")
+
+
 @dataclass(frozen=True)
 class Variable:
     """One scalar FMI variable (Real / Float64). ``unit``: a key of UNIT_DEFINITIONS or
@@ -194,7 +205,8 @@ class Variable:
 
     name: str
     vr: int
-    group: str            # time, input, output, parameter, initial, rtol, state, derivative, brake
+    group: str            # time, input, output, parameter, initial, rtol, state, derivative,
+    #                       brake, indicator
     causality: str
     variability: str
     initial: str | None
@@ -288,8 +300,10 @@ def _parameter_text(name: str, swings=(), racks=()) -> str:
     return f"{where}: " + _PARAMETER_TEXT.get(kind, kind)
 
 
-def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
-    """The variables of the FMU of ``functions.system`` for ``kind`` ("cs", "me", "both")."""
+def fmu_interface(functions: FmuFunctions, kind: str, fmi_version: int = 2) -> Interface:
+    """The variables of the FMU of ``functions.system`` for ``kind`` ("cs", "me", "both")
+    and FMI ``fmi_version`` (3 with model exchange and a swing brake: the three event
+    indicators as variables, FMI 3.0's <EventIndicator> refers to them)."""
     system = functions.system
     model, mech = system.model, system.model.mechanism
     exp = mech.experiment
@@ -390,6 +404,11 @@ def fmu_interface(functions: FmuFunctions, kind: str) -> Interface:
             "redyn.simulate: 0 released, 1 engaged (the swing locked), 2 slipping (the "
             f"spool centred, the sliding torque acting); fixed where {drive}.brake_locked "
             "is set", start=None)
+        if fmi_version == 3 and kind in ("me", "both"):
+            for k, text in enumerate(EVENT_INDICATOR_TEXT, 1):
+                add(f"{drive}.brake_indicator_{k}", "indicator", "local", "continuous",
+                    "calculated", None, f"swing drive '{drive}': model exchange's event "
+                    f"indicator {k} of its brake's rule: {text}")
     # The Jacobian's rows are [zdot; y], its columns [z; u].
     rows = [v.vr for v in out if v.group == "derivative"] + [v.vr for v in out
                                                               if v.group == "output"]

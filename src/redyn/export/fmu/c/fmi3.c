@@ -1,6 +1,6 @@
 /* fmi3.c: the FMI 3.0 interface of a redyn FMU (model exchange and co-simulation) over
  * the version-independent core redyn_fmu.c. Every function of fmi3Functions.h is
- * defined; the FMU has Float64 scalars only, no events, clocks or structural
+ * defined; the FMU has Float64 scalars only, no clocks or structural
  * parameters, so what concerns those returns fmi3Error with a message (or succeeds
  * trivially for zero values). Nothing is global: instances run side by side.
  */
@@ -61,7 +61,6 @@ static Fmi3Instance* instantiate(fmi3String name, fmi3String token, int model_ex
   c->log_message = logMessage;
   c->model_exchange = model_exchange;
   rf_init(CORE, log_fmi3, c, loggingOn);
-  CORE->v.brake_fixed = model_exchange;   /* FMI 3.0 model exchange: no brake events (yet) */
   return c;
 }
 
@@ -152,7 +151,6 @@ fmi3Status fmi3Terminate(fmi3Instance instance) {
 fmi3Status fmi3Reset(fmi3Instance instance) {
   INSTANCE(c);
   rf_reset(CORE);
-  CORE->v.brake_fixed = c->model_exchange;
   return fmi3OK;
 }
 
@@ -388,14 +386,16 @@ fmi3Status fmi3UpdateDiscreteStates(fmi3Instance instance, fmi3Boolean* discrete
                                     fmi3Boolean* valuesOfContinuousStatesChanged,
                                     fmi3Boolean* nextEventTimeDefined,
                                     fmi3Float64* nextEventTime) {
+  int changed = 0, status;
   INSTANCE(c);
-  *discreteStatesNeedUpdate = fmi3False;      /* eq. 33 has no events */
+  status = rf_brake_event(CORE, &changed);       /* the swing brake's rule (redyn_brake.c) */
+  *discreteStatesNeedUpdate = changed ? fmi3True : fmi3False;
   *terminateSimulation = fmi3False;
   *nominalsOfContinuousStatesChanged = fmi3False;
-  *valuesOfContinuousStatesChanged = fmi3False;
+  *valuesOfContinuousStatesChanged = changed ? fmi3True : fmi3False;
   *nextEventTimeDefined = fmi3False;
   *nextEventTime = 0;
-  return fmi3OK;
+  return status_of(status);
 }
 
 /* ------------------------------------------------------------------ model exchange */
@@ -437,8 +437,9 @@ fmi3Status fmi3GetContinuousStateDerivatives(fmi3Instance instance, fmi3Float64 
 fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndicators[],
                                   size_t nEventIndicators) {
   INSTANCE(c);
-  (void)eventIndicators;
-  return nEventIndicators == 0 ? fmi3OK : refuse(c, "the FMU has no event indicators");
+  if (nEventIndicators != RF_N_EVENTS)
+    return refuse(c, "fmi3GetEventIndicators: not the FMU's number of event indicators");
+  return nEventIndicators == 0 ? fmi3OK : status_of(rf_brake_indicators(CORE, eventIndicators));
 }
 
 fmi3Status fmi3GetContinuousStates(fmi3Instance instance, fmi3Float64 continuousStates[],
@@ -455,7 +456,7 @@ fmi3Status fmi3GetNominalsOfContinuousStates(fmi3Instance instance, fmi3Float64 
 
 fmi3Status fmi3GetNumberOfEventIndicators(fmi3Instance instance, size_t* nEventIndicators) {
   INSTANCE(c);
-  *nEventIndicators = 0;
+  *nEventIndicators = RF_N_EVENTS;
   return fmi3OK;
 }
 

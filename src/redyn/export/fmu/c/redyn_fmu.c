@@ -270,6 +270,11 @@ int rf_get(rf_instance* inst, unsigned vr, double* value) {
       return RF_ERROR;
     }
   }
+  else if (RF_BRAKE && IN_RANGE(vr, RF_VR_EVENTS, RF_N_EVENT_VARS)) {
+    double e[3];   /* FMI 3.0's event indicator variables */
+    if (ensure_state(inst) != RF_OK || rf_brake_indicators(inst, e) != RF_OK) return RF_ERROR;
+    *value = e[vr - RF_VR_EVENTS];
+  }
   else if (IN_RANGE(vr, RF_VR_Y, RF_N_Y)) {
     if (ensure_outputs(inst) != RF_OK) return RF_ERROR;
     *value = inst->v.y[vr - RF_VR_Y];
