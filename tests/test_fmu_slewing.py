@@ -9,11 +9,13 @@ inputs held every 1 ms (FMPy's repeated times; its default linear interpolation 
 move the valve's closing by half a step: 2.5e-4 rad, 0.9 MPa in the relief's transient)
 against ``simulate`` of the same held inputs, within 1e-7 and 1 kPa; changed swing-motor
 parameters and initial rod pressures as ``simulate(parameters=, z0=)``. FMI 3.0 of this
-machine: tests/test_matrix_fmu.py with REDYN_MATRIX=full.
+machine: tests/test_matrix_fmu.py and the brake's model exchange here, with
+REDYN_MATRIX=full.
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
 import re
 import zipfile
@@ -304,6 +306,24 @@ def test_fmi3_declares_the_brakes_event_indicators(slew3):
     assert all(names[r].tag == "Float64" and names[r].get("causality") == "local"
                and names[r].get("initial") == "calculated" for r in refs)
     assert fmpy.read_model_description(str(b.path)).numberOfEventIndicators == 3
+    # the variables are fmi3GetEventIndicators; at rest engaged: x_r - 0, T_b - |λ*|, 1
+    # (λ*, the torque holding the swing at rest about its vertical axis, ~0)
+    folder = b.path.parent / "unzipped"
+    with zipfile.ZipFile(b.path) as zf:
+        zf.extractall(folder)
+    inst = Instance(folder, "me")
+    try:
+        inst.initialize()
+        e = np.zeros(3)
+        inst.fmu.getEventIndicators(e.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), 3)
+        got = inst.get([f"swing.brake_indicator_{k}" for k in (1, 2, 3)])
+        p = inst.get(["swing.brake_release", "swing.brake_torque"])
+        assert inst.get(["swing.brake_state"])[0] == 1
+    finally:
+        inst.free()
+    np.testing.assert_array_equal(got, e)
+    assert e[0] == p[0] and 0 < e[1] <= p[1] and e[2] == 1, (e, p)
+    np.testing.assert_allclose(e[1], p[1], rtol=1e-6)
 
 
 @FMI3
