@@ -65,9 +65,14 @@ def test_the_map_reproduces_beta_exactly(forging):
     beta = bm.beta0 + 0.1 * bm.scales * np.random.default_rng(1).standard_normal(bm.rank)
     got = bm.beta(bm.named(beta))
     assert np.max(np.abs(got - beta) / bm.scales) < 1e-12
-    # ∂named/∂β against central differences of the map itself
+    check_map_jacobian(bm, beta, range(bm.rank))
+
+
+def check_map_jacobian(bm, beta, columns) -> None:
+    """∂named/∂β of the map ``bm`` at ``beta`` against central differences of the map
+    itself, column by column (also used by test_base_slewing.py)."""
     J = bm.jacobian(np.array([bm.named(beta)[n] for n in bm.targets]))
-    for i in range(bm.rank):
+    for i in columns:
         h = 1e-4 * bm.scales[i]
         e = np.zeros(bm.rank)
         e[i] = h

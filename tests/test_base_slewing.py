@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from test_base_identify import check_map_jacobian
 
 import redyn
 from redyn.errors import InputError
@@ -70,15 +71,7 @@ def test_the_map_reproduces_beta_exactly(bm):
     assert np.max(np.abs(bm.beta(bm.named(bm.beta0)) - bm.beta0) / bm.scales) < 1e-13
     beta = bm.beta0 + 0.1 * bm.scales * np.random.default_rng(1).standard_normal(bm.rank)
     assert np.max(np.abs(bm.beta(bm.named(beta)) - beta) / bm.scales) < 1e-12
-    named = bm.named(beta)
-    J = bm.jacobian(np.array([named[n] for n in bm.targets]))
-    for i in (0, 5, 17, 30, bm.rank - 1):
-        h = 1e-4 * bm.scales[i]
-        e = np.zeros(bm.rank)
-        e[i] = h
-        fd = (np.array(list(bm.named(beta + e).values()))
-              - np.array(list(bm.named(beta - e).values()))) / (2 * h)
-        assert np.allclose(fd, J[:, i], rtol=1e-5, atol=1e-8 * np.abs(J).max()), bm.names[i]
+    check_map_jacobian(bm, beta, (0, 5, 17, 30, bm.rank - 1))
 
 
 def test_the_symbolic_jacobian_is_the_numeric_one(bm):
