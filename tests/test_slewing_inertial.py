@@ -69,13 +69,7 @@ def test_parameters_at_the_file_values_and_changed_equal_the_file(model, tmp_pat
                        "mass = 2300.0\ncom = [2.950, 0.380, 0.030]")
     f1 = _terms(model.mechanism, {"links.boom.mass": 2300.0, "links.boom.com_x": 2.95,
                                   "links.boom.com_y": 0.38})
-    moved = False
-    for got, want, before in zip(f1(q, qd), changed.joint_space(q, qd),
-                                 model.joint_space(q, qd)):
-        got = np.array(got, float).ravel()
-        assert np.allclose(got, np.ravel(want), rtol=1e-12, atol=1e-9)
-        moved |= not np.allclose(got, np.ravel(before), rtol=1e-6)
-    assert moved
+    _same_as_edited_file(f1(q, qd), changed, model, q, qd)
 
 
 def test_payload_in_3d(model, tmp_path):
@@ -154,13 +148,7 @@ def test_3d_fields_as_parameters_equal_the_file(model, tmp_path):
                                  "boom.rod.inertia_axial": 0.5})
     q, qd = _state(model, 7)
     qd[0] = 2.5                                     # a fast swing: the cross terms count
-    moved = False
-    for got, want, before in zip(f(q, qd), changed.joint_space(q, qd),
-                                 model.joint_space(q, qd)):
-        got = np.array(got, float).ravel()
-        assert np.allclose(got, np.ravel(want), rtol=1e-12, atol=1e-9)
-        moved |= not np.allclose(got, np.ravel(before), rtol=1e-6)
-    assert moved
+    _same_as_edited_file(f(q, qd), changed, model, q, qd)
 
 
 def test_sweep_codegen_and_fmu_take_the_3d_parameters(model, tmp_path):
@@ -191,3 +179,14 @@ def test_a_tensor_no_body_has_is_refused_by_name(model):
         redyn.simulate(model, duration=0.1, parameters={"links.carriage.inertia": 60000.0})
     with pytest.raises(InputError, match="links.boom.inertia_xx.*≥ 0"):
         redyn.simulate(model, duration=0.1, parameters={"links.boom.inertia_xx": -1.0})
+
+
+def _same_as_edited_file(terms, changed, model, q, qd) -> None:
+    """The joint-space terms on the run-time parameters equal the edited file's model's
+    (M, C q̇, G), and differ from the unchanged model's in at least one."""
+    moved = False
+    for got, want, before in zip(terms, changed.joint_space(q, qd), model.joint_space(q, qd)):
+        got = np.array(got, float).ravel()
+        assert np.allclose(got, np.ravel(want), rtol=1e-12, atol=1e-9)
+        moved |= not np.allclose(got, np.ravel(before), rtol=1e-6)
+    assert moved
