@@ -7,7 +7,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.signal import savgol_coeffs, savgol_filter
 
 from redyn.errors import InputError, MeasurementError
 from redyn.hydraulics.swing_motor import SwingBrake
@@ -53,6 +52,9 @@ def record(model: Model, m: Measurement, window: float, margin: float) -> Record
     if len(t) < 3 * k:
         raise MeasurementError(f"{m.source or 'the record'} holds {len(t)} samples; "
                                f"weighing with a {window:g} s window needs at least {3 * k}")
+    # scipy.signal costs ~3 s to import: here, not at `import redyn` (weigh is public)
+    from scipy.signal import savgol_coeffs, savgol_filter
+
     mech = model.mechanism
     d = savgol_filter(m.d, k, 3, axis=0)
     dd = savgol_filter(m.d, k, 3, deriv=1, delta=h, axis=0)
