@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from redyn.cli.common import Progress, brake_line, check_free
+from redyn.cli.common import Progress, brake_line, check_free, name_expressions
 from redyn.errors import RedynError, RedynWarning, SimulationError
 from redyn.io.files import output_folder
 from redyn.plant.simulate import DEFAULT_RTOL
@@ -62,12 +62,7 @@ def cmd_simulate(args) -> int:
     if args.controller or args.reference or gains_given(args):   # closed (cli/control.py)
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
-    inputs = {}
-    for spec in args.input or []:
-        name, sep, expr = spec.partition("=")
-        if not sep or not name.strip():
-            raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
-        inputs[name.strip()] = expr      # parsed by simulate, like every input
+    inputs = name_expressions(args.input, "--input")   # parsed by simulate
     parameters = {}
     for spec in args.param or []:        # checked by simulate (names, admissible values)
         name, sep, value = spec.partition("=")

@@ -6,7 +6,7 @@ import sys
 import time
 from pathlib import Path
 
-from redyn.errors import refuse_existing
+from redyn.errors import RedynError, refuse_existing
 from redyn.io.files import output_folder
 
 
@@ -43,6 +43,18 @@ def check_free(paths, force: bool) -> None:
     for folder in dict.fromkeys(Path(p).parent for p in paths):
         output_folder(folder)
     refuse_existing(paths, force)
+
+
+def name_expressions(specs, option: str) -> dict[str, str]:
+    """``NAME=EXPR`` options (``--input``, ``--reference``, ...) as {name: expression};
+    the expressions are parsed later, by the library (redyn/expr.py)."""
+    out = {}
+    for spec in specs or []:
+        name, sep, expr = spec.partition("=")
+        if not sep or not name.strip():
+            raise RedynError(f"{option} needs NAME=EXPR, got '{spec}'")
+        out[name.strip()] = expr
+    return out
 
 
 def brake_line(result) -> str | None:

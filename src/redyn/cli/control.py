@@ -16,18 +16,8 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from redyn.cli.common import brake_line, check_free
+from redyn.cli.common import brake_line, check_free, name_expressions
 from redyn.errors import RedynError
-
-
-def _specs(items, flag: str) -> dict[str, str]:
-    out = {}
-    for spec in items or []:
-        name, sep, expr = spec.partition("=")
-        if not sep or not name.strip():
-            raise RedynError(f"{flag} needs NAME=EXPR, got '{spec}'")
-        out[name.strip()] = expr
-    return out
 
 
 GAINS = (("kp", "V/m"), ("ki", "V/(m s)"), ("kd", "V s/m"))
@@ -81,7 +71,7 @@ def cmd_feedforward(args) -> int:
     out = Path(args.out)
     csv = out / "feedforward.csv"
     check_free([csv, out / "feedforward.png", out / "feedforward.svg"], args.force)
-    ff = feedforward(model, _specs(args.trajectory, "--trajectory"), duration=args.duration,
+    ff = feedforward(model, name_expressions(args.trajectory, "--trajectory"), duration=args.duration,
                      sample_period=args.sample_period)
     output_folder(out)
     ff.to_csv(csv, overwrite=args.force)
@@ -154,7 +144,7 @@ def cmd_simulate_closed_loop(args) -> int:
         r = simulate(model, duration=args.duration, rtol=args.rtol,
                      output_period=args.output_period, controller=controller,
                      control_period=args.control_period,
-                     reference=_specs(args.reference, "--reference") or None)
+                     reference=name_expressions(args.reference, "--reference") or None)
     except SimulationError as exc:
         if exc.result is None or len(exc.result.t) < 2:
             raise

@@ -6,19 +6,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from redyn.cli.common import check_free
+from redyn.cli.common import check_free, name_expressions
 from redyn.errors import RedynError
 from redyn.io.files import output_folder
-
-
-def _pairs(specs, option: str) -> dict[str, str]:
-    out = {}
-    for spec in specs or []:
-        name, sep, expr = spec.partition("=")
-        if not sep or not name.strip():
-            raise RedynError(f"{option} needs NAME=EXPR, got '{spec}'")
-        out[name.strip()] = expr
-    return out
 
 
 def cmd_simulate_mechanism(args, model) -> int:
@@ -31,8 +21,8 @@ def cmd_simulate_mechanism(args, model) -> int:
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     check_free([csv_path], args.force)
-    r = simulate_forces(model, _pairs(args.cylinder_force, "--cylinder-force"),
-                        args.duration, torques=_pairs(args.joint_torque, "--joint-torque"),
+    r = simulate_forces(model, name_expressions(args.cylinder_force, "--cylinder-force"),
+                        args.duration, torques=name_expressions(args.joint_torque, "--joint-torque"),
                         output_period=args.output_period)
     output_folder(out)
     r.to_csv(csv_path, overwrite=args.force)

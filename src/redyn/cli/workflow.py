@@ -15,7 +15,7 @@ import math
 import sys
 from pathlib import Path
 
-from redyn.cli.common import Progress, check_free
+from redyn.cli.common import Progress, check_free, name_expressions
 from redyn.identification.sensors import RIG_POSITION_NOISE, RIG_PRESSURE_NOISE, RIG_QUANTIZATION
 from redyn.io.files import output_name
 
@@ -71,7 +71,6 @@ def _synth_inputs(args, model) -> dict | None:
     """The valve inputs of --inputs FILE (a column u_<cylinder> per cylinder, as
     ``redyn design-experiment`` writes) and --input NAME=SPEC (these win), else None.
     With --inputs, --duration and --sample-period default to the table's length and step."""
-    from redyn.errors import RedynError
     from redyn.identification.excitation import read_input_table
 
     inputs = dict(read_input_table(args.inputs, model.actuator_names)) if args.inputs else {}
@@ -80,11 +79,7 @@ def _synth_inputs(args, model) -> dict | None:
         args.duration = float(t[-1]) if args.duration is None else args.duration
         args.sample_period = (float(t[1] - t[0]) if args.sample_period is None
                               else args.sample_period)
-    for spec in args.input or []:
-        name, sep, expr = spec.partition("=")
-        if not sep or not name.strip():
-            raise RedynError(f"--input needs NAME=EXPR, got '{spec}'")
-        inputs[name.strip()] = expr      # parsed by synthesize, like every input
+    inputs.update(name_expressions(args.input, "--input"))   # parsed by synthesize
     return inputs or None
 
 
