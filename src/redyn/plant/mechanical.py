@@ -65,6 +65,11 @@ def _signals(given: Mapping[str, object] | None, names, what: str):
     return [as_input(given.get(n, 0.0), f"{what} '{n}'") for n in names]
 
 
+def _at(signals, t: float) -> np.ndarray:
+    """The values of the Input ``signals`` at the time t (s)."""
+    return np.array([float(np.asarray(s.evaluate(np.array([t])))[0]) for s in signals])
+
+
 def simulate_forces(model: Model, forces: Mapping[str, object] | None = None,
                     duration: float | None = None, *,
                     torques: Mapping[str, object] | None = None, initial_q=None,
@@ -100,11 +105,10 @@ def simulate_forces(model: Model, forces: Mapping[str, object] | None = None,
     fd = model.native_forward_dynamics
 
     def force(t):
-        return np.array([float(np.asarray(s.evaluate(np.array([t])))[0]) for s in F])
+        return _at(F, t)
 
     def torque(t):
-        return (np.zeros(n) if T is None else
-                np.array([float(np.asarray(s.evaluate(np.array([t])))[0]) for s in T]))
+        return np.zeros(n) if T is None else _at(T, t)
 
     last = [0.0]
 
@@ -130,8 +134,7 @@ def simulate_forces(model: Model, forces: Mapping[str, object] | None = None,
     Q, QD = sol.y[:n].T, sol.y[n:].T
     D, DD = np.empty((len(sol.t), len(names))), np.empty((len(sol.t), len(names)))
     for k, (q, qd) in enumerate(zip(Q, QD)):
-        d, J, _ = model.kinematics(q)
-        D[k], DD[k] = d, J @ qd
+        D[k], DD[k] = model.to_actuator(q, qd)
     return MechanicalResult(sol.t, Q, QD, D, DD, np.array([force(t) for t in sol.t]),
                             np.array([torque(t) for t in sol.t]), tuple(names),
                             tuple(model.coordinate_names), _warnings(model, sol.t, Q, D))
