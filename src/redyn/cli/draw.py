@@ -5,8 +5,6 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import numpy as np
-
 from redyn.cli.common import check_free
 from redyn.errors import InputError
 
@@ -49,7 +47,6 @@ def cmd_workspace(args) -> int:
     from redyn.draw.workspace import boundary_table, workspace, workspace_figure, workspace_table
     from redyn.io.files import write_text
     from redyn.io.load import load_model
-    from redyn.mechanics.mechanism import from_display
 
     path = _figure_path(args.out)
     table, outline = path.with_suffix(".csv"), path.with_name(f"{path.stem}_boundary.csv")

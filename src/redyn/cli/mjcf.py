@@ -15,8 +15,7 @@ from redyn.cli.fmu import register as register_fmu
 
 def cmd_export_mjcf(args) -> int:
     from redyn.export.mjcf import describe_mjcf, to_mjcf
-    from redyn.io.files import write_text
-    from redyn.io.files import output_name
+    from redyn.io.files import output_name, write_text
     from redyn.io.load import load_model
 
     model = load_model(args.model)
