@@ -86,11 +86,7 @@ def drive(name: str, act, sup, par, oil: Fluid, options) -> Drive:
     h = act.hydraulics
     if h.cylinder in ("motor", "rack"):
         return _swing(name, h, sup, par, oil, options)
-    guard = ZERO_DEAD_VOLUME_GUARD * min(h.area_cap, h.area_rod)
-    cyl = Cylinder(h.area_cap, h.area_rod, act.stroke, act.s_min, par[f"{name}.dead_volume_cap"],
-                   par[f"{name}.dead_volume_rod"], par[f"{name}.leakage"], oil.bulk_modulus,
-                   cavitation_pressure=options.cavitation_pressure, volume_floor=guard,
-                   double_rod=h.cylinder == "double_rod")
+    cyl = _cylinder(name, h, act.stroke, act.s_min, par, oil, options)
     valve = options.valve_override(name) or _valve(name, h, sup, par, oil, options)
     cb = h.counterbalance
     if cb is not None:      # in the circuit of the file, whichever valve drives it
@@ -109,17 +105,23 @@ def drive(name: str, act, sup, par, oil: Fluid, options) -> Drive:
     return Drive(cyl, valve, friction, options.spool or _spool(name, h, par))
 
 
+def _cylinder(name, h, stroke, s_min, par, oil: Fluid, options) -> Cylinder:
+    """The chambers of cylinder ``name`` (Hydraulics h) over ``stroke`` from ``s_min`` [m],
+    with the zero-dead-volume guard: a cylinder's, and a rack drive's."""
+    guard = ZERO_DEAD_VOLUME_GUARD * min(h.area_cap, h.area_rod)
+    return Cylinder(h.area_cap, h.area_rod, stroke, s_min, par[f"{name}.dead_volume_cap"],
+                    par[f"{name}.dead_volume_rod"], par[f"{name}.leakage"], oil.bulk_modulus,
+                    cavitation_pressure=options.cavitation_pressure, volume_floor=guard,
+                    double_rod=h.cylinder == "double_rod")
+
+
 def _swing(name, h, sup, par, oil, options) -> Drive:
     """The parts of a swing drive: motor and gear, its valve, friction and brake."""
     a = lambda k: par[f"{name}.{k}"]
     relief = a("relief_setting") if "relief_setting" in h.extra else None
     if h.cylinder == "rack":                 # a cylinder through rack and pinion
-        guard = ZERO_DEAD_VOLUME_GUARD * min(h.area_cap, h.area_rod)
-        motor = RackDrive(Cylinder(h.area_cap, h.area_rod, a("rack_stroke"), 0.0,
-                                   a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),
-                                   oil.bulk_modulus, options.cavitation_pressure,
-                                   volume_floor=guard), a("pinion_radius"), a("rack_offset"),
-                          relief, par["tank_pressure"])
+        motor = RackDrive(_cylinder(name, h, a("rack_stroke"), 0.0, par, oil, options),
+                          a("pinion_radius"), a("rack_offset"), relief, par["tank_pressure"])
     else:
         motor = SwingMotor(a("displacement"), a("gear_ratio"), a("efficiency"),
                            a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),
