@@ -27,7 +27,7 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError, SingularConfigurationError, UnreachableError
-from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE, lever_ratio_sx
+from redyn.mechanics.singularity import SINGULAR, TOGGLE_ANGLE, lever_ratio, lever_ratio_sx
 
 #: Calls of one function (per model) in CasADi's virtual machine before it is compiled.
 WARM_CALLS = 100
@@ -204,7 +204,6 @@ def _forward_dynamics(model):
             _bad_input(code, (q, qdot, f), whats)
         r = c.y[1]
         if numeric_ratio:
-            from redyn.mechanics.singularity import lever_ratio
             r = [lever_ratio(r.reshape(m, n), model._J_reference)]
         if not r[0] >= SINGULAR:
             model._check_regular(model.kinematics(c.x[0].copy())[1], c.x[0].copy())
@@ -249,7 +248,6 @@ def _regular(model, name, extra, what_extra, shapes, with_q=True):
             _not_finite("kinematics", q)
         r = c.y[1]
         if numeric_ratio:
-            from redyn.mechanics.singularity import lever_ratio
             r = [lever_ratio(r.reshape(m, n), model._J_reference)]
         if r[0] < SINGULAR:
             raise SingularConfigurationError(
