@@ -5,25 +5,28 @@ and pinion instead of the motor (hydraulics/rack.py)."""
 
 from __future__ import annotations
 
+from redyn.hydraulics.swing_motor import SwingBrake
 from redyn.io import circuit
 from redyn.io.reader import Reader, Table
 from redyn.mechanics.mechanism import Hydraulics, admissible
 
+#: The fields of every swing drive beyond its motor's or rack's: (dimension, required).
+DRIVE_FIELDS = {"relief_setting": ("pressure", False), "brake_torque": ("torque", False),
+                "brake_release": ("ratio", False),
+                "brake_engage_speed": ("angular_velocity", False)}
 #: The motor's fields: (dimension, required) — the names of its hydraulic parameters.
 MOTOR_FIELDS = {"displacement": ("volume", True), "gear_ratio": ("ratio", True),
-                "efficiency": ("ratio", False), "brake_torque": ("torque", False),
-                "relief_setting": ("pressure", False),
-                "brake_release": ("ratio", False), "brake_engage_speed": ("angular_velocity", False)}
-#: The brake's fields beyond its torque, and their defaults (hydraulics/swing_motor.py):
-#: the release threshold x_r (fraction of the spool's travel), the engage speed ω_e [rad/s].
-BRAKE_DEFAULTS = {"brake_release": 0.05, "brake_engage_speed": 2.0e-3}
+                "efficiency": ("ratio", False), **DRIVE_FIELDS}
+#: The brake's fields beyond its torque, and their defaults, SwingBrake's
+#: (hydraulics/swing_motor.py): the release threshold x_r (fraction of the spool's
+#: travel), the engage speed ω_e [rad/s].
+BRAKE_DEFAULTS = {"brake_release": SwingBrake.release,
+                  "brake_engage_speed": SwingBrake.engage_speed}
 VALVE_FIELDS = ("valve_gain", "deadband", "gmax_cap", "gmax_rod")
 #: A cylinder-and-rack slew's fields (kind = "rack", hydraulics/rack.py): the pinion's
 #: radius r, the cylinder's stroke and its piston's travel from the retracted end at ψ = 0.
 RACK_FIELDS = {"pinion_radius": ("length", True), "rack_stroke": ("length", True),
-               "rack_offset": ("length", True), "relief_setting": ("pressure", False),
-               "brake_torque": ("torque", False),
-               "brake_release": ("ratio", False), "brake_engage_speed": ("angular_velocity", False)}
+               "rack_offset": ("length", True), **DRIVE_FIELDS}
 
 
 def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
