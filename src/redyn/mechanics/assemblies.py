@@ -107,8 +107,6 @@ def _side(model, q) -> float:
 
 
 def _shown(model, q) -> str:
-    from redyn.mechanics.toggles import unit
-
-    parts = [f"{c.name} = {np.degrees(x):.4g} deg" if unit(c) == "deg" else
-             f"{c.name} = {x:.4g} m" for c, x in zip(model.mechanism.coordinates, q)]
+    parts = [f"{c.name} = {c.display(x):.4g} {c.display_unit}"
+             for c, x in zip(model.mechanism.coordinates, q)]
     return "(" + ", ".join(parts) + ")"

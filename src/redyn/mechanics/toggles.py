@@ -61,12 +61,6 @@ class Toggle:
                 "needs a reference there)")
 
 
-def unit(coord) -> str:
-    """"deg" for an angle coordinate, "m" for a sliding one (a ``kind`` naming it so)."""
-    kind = str(getattr(coord, "kind", "") or "")
-    return "m" if kind in ("prismatic", "slider", "sliding", "length") else "deg"
-
-
 def find_toggles(model) -> tuple[Toggle, ...]:
     """The toggles inside each coordinate's declared range (see the module docstring)."""
     s, mech = model.symbolic, model.mechanism
@@ -111,7 +105,7 @@ def find_toggles(model) -> tuple[Toggle, ...]:
                 if lever_ratio(Jx, J_ref) < SINGULAR and not _near(lever, x, xs):
                     i = int(np.argmin(np.abs(Jx[:, c]))) if tag[0] == "det" else tag[1]
                     lever[x] = Toggle(coord.name, c, float(x), "cylinder", model.actuator_names[i],
-                                      lo, hi, unit(coord))
+                                      lo, hi, coord.display_unit)
         out += lever.values()
         for k, name in enumerate(dyads):
             angle = np.degrees(mv[k])
@@ -122,7 +116,7 @@ def find_toggles(model) -> tuple[Toggle, ...]:
                     seen = any(t.index == c and abs(t.value - x) <= xs[1] - xs[0] for t in out)
                     if value < TOGGLE_ANGLE and not seen:   # (one toggle seen two ways: once)
                         out.append(Toggle(coord.name, c, float(x), "dyad", name, lo, hi,
-                                          unit(coord)))
+                                          coord.display_unit))
     return tuple(out)
 
 
