@@ -48,15 +48,6 @@ RELIEF_GAIN = 1.0e-9
 RELIEF_BAND = 1.0e5
 
 
-def relief_flow(setting: Expr | None, p1: Expr, p2: Expr) -> Expr:
-    """q_r [m^3/s] through crossport reliefs set at p_r = setting (None: none) from port
-    or chamber 1 to 2 (negative: 2 to 1), RELIEF_GAIN per Pa over the setting."""
-    if setting is None:
-        return 0
-    dp = p1 - p2
-    return RELIEF_GAIN * smooth_ramp(ca.fabs(dp) - setting, RELIEF_BAND) * ca.sign(dp)
-
-
 @dataclass(frozen=True)
 class SwingMotor:
     """Motor, gear and port reliefs of a swing drive (module docstring); the same interface
@@ -84,7 +75,11 @@ class SwingMotor:
 
     def relief_flow(self, p1: Expr, p2: Expr) -> Expr:
         """q_r [m^3/s] through the port reliefs from A to B (negative: B to A)."""
-        return relief_flow(self.relief_setting, p1, p2)
+        if self.relief_setting is None:
+            return 0
+        dp = p1 - p2
+        over = smooth_ramp(ca.fabs(dp) - self.relief_setting, RELIEF_BAND)
+        return RELIEF_GAIN * over * ca.sign(dp)
 
     def pressure_rates(self, d: Expr, ddot: Expr, p1: Expr, p2: Expr, q_a: Expr,
                        q_b: Expr) -> tuple[Expr, Expr]:
