@@ -22,8 +22,6 @@ from redyn.errors import InputError
 from redyn.hydraulics import build
 from redyn.hydraulics.bulk_modulus import ConstantBulkModulus
 from redyn.hydraulics.valve_numbers import valve_numbers as hydraulic_valve_numbers
-from redyn.hydraulics.valve import PressureCompensatedValve
-from redyn.hydraulics.valve_4_3 import ProportionalValve43
 
 
 @dataclass(frozen=True)
@@ -98,19 +96,6 @@ def control_circuit(system, p, what: str, pressure_state: bool = False) -> Contr
     p_s = supply.p_supply if supply.n_states == 0 else supply.highest_pressure()
     return ControlCircuit(float(p_s), float(supply.p_tank), float(oil.density),
                           oil.bulk_modulus, drives, supply)
-
-
-def refuse_valve(what: str, name: str, valve, kinds) -> None:
-    """InputError naming the cylinder's valve when it is not one of the classes ``kinds``."""
-    if not isinstance(valve, kinds):
-        kind = {"ServoValve": "servo", "ProportionalValve43": "4/3",
-                "CounterbalancedValve": "with a counterbalance valve"}.get(
-                    type(valve).__name__, type(valve).__name__)
-        raise InputError(f"{what} cannot invert the valve of '{name}' ({kind}; it handles "
-                         f"{' and '.join(_KIND[k] for k in kinds)} valves)")
-
-
-_KIND = {PressureCompensatedValve: "pressure-compensated", ProportionalValve43: "4/3"}
 
 
 def valve_numbers(system, p) -> dict[str, float]:
