@@ -1,14 +1,8 @@
-"""The circuit as the control layer's inverse models see it (``trim``, ``feedforward``, the
-built-in controllers): the parts the model file chose, built on the numbers of p exactly as
-``HydraulicSystem`` builds them (hydraulics/build.py), and, refused by name with an
-InputError, what those inverse models do not handle.
-
-Handled: a constant supply (the paper's supply_pressure or [hydraulics.supply] kind =
-"constant"); the oil's density and bulk-modulus law; the valve kinds the inverses know
-(``feedforward``: every valve, counterbalanced or not, and spool dynamics, every supply;
-``trim``: pressure-compensated); every friction kind. Refused (outside the feedforward):
-a supply whose pressure is a state (pump_relief, load_sensing), and in ``trim`` spool
-dynamics or another valve kind.
+"""The circuit as the control layer's inverse models see it (``feedforward``, the built-in
+controllers): the parts the model file chose, built on the numbers of p exactly as
+``HydraulicSystem`` builds them (hydraulics/build.py): the supply (constant or with a
+pressure state), the oil's density and bulk-modulus law, every valve kind with its spool
+dynamics, every friction kind.
 """
 
 from __future__ import annotations
@@ -18,7 +12,6 @@ from dataclasses import dataclass
 import casadi as ca
 import numpy as np
 
-from redyn.errors import InputError
 from redyn.hydraulics import build
 from redyn.hydraulics.bulk_modulus import ConstantBulkModulus
 from redyn.hydraulics.valve_numbers import valve_numbers as hydraulic_valve_numbers
@@ -74,17 +67,12 @@ class ControlCircuit:
         return np.array(f(p.reshape(1, -1))).reshape(p.shape)
 
 
-def control_circuit(system, p, what: str, pressure_state: bool = False) -> ControlCircuit:
-    """The circuit of ``system`` (a HydraulicSystem) on the parameter vector p (n_p,),
-    for the command ``what`` ("feedforward", "trim", ...); InputError naming the part
-    when its supply has a pressure state, unless ``pressure_state`` (the caller solves
-    the supply's steady pressure itself)."""
+def control_circuit(system, p) -> ControlCircuit:
+    """The circuit of ``system`` (a HydraulicSystem) on the parameter vector p (n_p,); a
+    supply with a pressure state is kept as ``supply`` (its caller, the feedforward, solves
+    the steady supply pressure itself: control/supply_inverse.py)."""
     mech = system.model.mechanism
     sup = mech.supply
-    if not pressure_state and sup.source is not None and sup.source.kind != "constant":
-        raise InputError(f"{what} needs a constant supply pressure; this circuit's "
-                         f"[hydraulics.supply] kind = {sup.source.kind!r} has a pressure "
-                         "state, which its inverse model does not handle")
     par = dict(zip(system.parameter_names, np.asarray(p, float)))
     oil = build.fluid(sup, par)
     supply = build.supply(sup, par, system.options)

@@ -170,7 +170,7 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     pv = system.parameter_vector(parameters)
     pars = dict(zip(system.parameter_names, pv))
     mech = model.mechanism
-    circuit = control_circuit(system, pv, "feedforward", pressure_state=True)
+    circuit = control_circuit(system, pv)
     if model.fully_actuated:
         f = _forces(system, pv, d, dd, ddd)
     else:                        # the hanging coordinates swing: the constrained motion
