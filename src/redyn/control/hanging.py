@@ -34,14 +34,15 @@ def _function(system):
     K = ca.blockcat([[s.M, -s.J.T], [s.J, ca.SX.zeros(m, m)]])
     rhs = ca.vertcat(-s.Cqd - s.G, a - hq)
     sol = ca.solve(K, rhs)
-    return ca.Function("constrained", [s.q, qd, system.p, a],
-                       [sol[:n], sol[n:], s.d, ca.mtimes(s.J, qd)]), n, m
+    motion = ca.Function("constraint_motion", [s.q, qd, system.p], [s.d, ca.mtimes(s.J, qd)])
+    solve = ca.Function("constrained", [s.q, qd, system.p, a], [sol[:n], sol[n:]])
+    return motion, solve, n, m
 
 
 def hanging_forces(system, p, traj, t, q0) -> tuple[np.ndarray, np.ndarray]:
     """(f (N, m) N, q (N, n) rad or m) along the Trajectory traj at the times t (N,) s,
     starting at rest from q0 (n,) (its actuated coordinates moved onto d_ref(t[0]))."""
-    fn, n, m = _function(system)
+    motion, solve, n, m = _function(system)
     p = ca.DM(p)
     t = np.asarray(t, float)
     mid = (t[1:] + t[:-1]) / 2
@@ -59,9 +60,9 @@ def hanging_forces(system, p, traj, t, q0) -> tuple[np.ndarray, np.ndarray]:
                          "the machine's initial coordinates")
 
     def acc(qq, vv, dr, vr, ar):
-        qdd, f, d, dv = fn(qq, vv, p, ar)       # first pass: d, ḋ of this state
+        d, dv = motion(qq, vv, p)               # d, ḋ of this state
         a = ar + 2 * OMEGA * (vr - np.array(dv).ravel()) + OMEGA ** 2 * (dr - np.array(d).ravel())
-        qdd, f, _, _ = fn(qq, vv, p, a)
+        qdd, f = solve(qq, vv, p, a)
         return np.array(qdd).ravel(), np.array(f).ravel()
 
     N = len(t)
