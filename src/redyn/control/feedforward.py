@@ -38,6 +38,7 @@ import numpy as np
 
 from redyn.control.circuit import control_circuit
 from redyn.control.hanging import hanging_forces
+from redyn.control.prepared import remembered
 from redyn.control.supply_inverse import drawn_flows, steady_supply_pressure
 from redyn.control.trajectory import Trajectory, check_trajectory, trajectory
 from redyn.control.trim import trim
@@ -124,14 +125,12 @@ _STARTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # system -> {
 
 def _trimmed(system: HydraulicSystem, d, dd, p) -> np.ndarray:
     """``trim(system, d, dd, p).z``, remembered per system for a repeated run (the trim
-    is tens of ms; a refusal is not remembered)."""
-    starts = _STARTS.setdefault(system, {})
+    is tens of ms; a refusal is not remembered: ``prepared.remembered``)."""
     key = b"".join(np.asarray(a, float).tobytes() for a in (d, dd, p))
-    if key not in starts:
-        if len(starts) > 64:
-            starts.clear()
-        starts[key] = trim(system, d, dd, p).z
-    return starts[key].copy()
+    # (owner None: the cache is already the system's; the system itself in its values
+    # would keep the weak key alive)
+    return remembered(_STARTS.setdefault(system, {}), key, None,
+                      lambda: trim(system, d, dd, p).z).copy()
 
 
 def _forces(system: HydraulicSystem, p, d, dd, ddd) -> np.ndarray:
