@@ -176,11 +176,13 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
         exp = mech.experiment
         q0 = np.asarray(exp.initial_q if exp else mech.q_reference, float)
         f, _ = hanging_forces(system, pv, traj, t, q0)
-    try:                         # the steady state at t[0] (at rest: the trimmed hold)
-        if not model.fully_actuated:
-            raise InputError("joint space")
-        z_start = _trimmed(system, d[0], dd[0], pv)
-    except InputError:           # beyond the valve already (or a supply trim refuses)
+    z_start = None               # the steady state at t[0] (at rest: the trimmed hold)
+    if model.fully_actuated:
+        try:
+            z_start = _trimmed(system, d[0], dd[0], pv)
+        except InputError:       # beyond the valve already (or a supply trim refuses)
+            pass
+    if z_start is None:          # (or joint space): rod pressures of 2 MPa
         h = [a.hydraulics for a in mech.actuators.values()]
         z_start = np.ravel([[0, 0, (f[0, i] + x.area_rod * 2e6) / x.area_cap, 2e6]
                             for i, x in enumerate(h)])
