@@ -117,9 +117,8 @@ class _Loop:
         key = ("loop", type(ctrl).__module__, type(ctrl).__qualname__, repr(replace(ctrl, **{
             k: None for k in ("kp", "ki", "kd", "kp_extending", "kp_retracting")
             if hasattr(ctrl, k)})), n_law)
-        if key not in self.tunings:
-            self.tunings[key] = self.plant.sampled_loop(self.controller_function(ctrl, n_law))
-        return self.tunings[key]
+        return remembered(self.tunings, key, self.system,
+                          lambda: self.plant.sampled_loop(self.controller_function(ctrl, n_law)))
 
     def controller_function(self, ctrl, n_law: int) -> ca.Function:
         """ctrl(t, x, r, xc, cp) with cp = [quantization (4m), the law's parameters]."""
