@@ -38,6 +38,7 @@ import numpy as np
 
 from redyn.control.circuit import control_circuit
 from redyn.control.hanging import hanging_forces
+from redyn.control.prepared import remembered
 from redyn.control.supply_inverse import drawn_flows, steady_supply_pressure
 from redyn.control.trajectory import Trajectory, check_trajectory, trajectory
 from redyn.control.trim import trim
@@ -124,14 +125,12 @@ _STARTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # system -> {
 
 def _trimmed(system: HydraulicSystem, d, dd, p) -> np.ndarray:
     """``trim(system, d, dd, p).z``, remembered per system for a repeated run (the trim
-    is tens of ms; a refusal is not remembered)."""
-    starts = _STARTS.setdefault(system, {})
+    is tens of ms; a refusal is not remembered: ``prepared.remembered``)."""
     key = b"".join(np.asarray(a, float).tobytes() for a in (d, dd, p))
-    if key not in starts:
-        if len(starts) > 64:
-            starts.clear()
-        starts[key] = trim(system, d, dd, p).z
-    return starts[key].copy()
+    # (owner None: the cache is already the system's; the system itself in its values
+    # would keep the weak key alive)
+    return remembered(_STARTS.setdefault(system, {}), key, None,
+                      lambda: trim(system, d, dd, p).z).copy()
 
 
 def _forces(system: HydraulicSystem, p, d, dd, ddd) -> np.ndarray:
@@ -170,18 +169,20 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     pv = system.parameter_vector(parameters)
     pars = dict(zip(system.parameter_names, pv))
     mech = model.mechanism
-    circuit = control_circuit(system, pv, "feedforward", pressure_state=True)
+    circuit = control_circuit(system, pv)
     if model.fully_actuated:
         f = _forces(system, pv, d, dd, ddd)
     else:                        # the hanging coordinates swing: the constrained motion
         exp = mech.experiment
         q0 = np.asarray(exp.initial_q if exp else mech.q_reference, float)
         f, _ = hanging_forces(system, pv, traj, t, q0)
-    try:                         # the steady state at t[0] (at rest: the trimmed hold)
-        if not model.fully_actuated:
-            raise InputError("joint space")
-        z_start = _trimmed(system, d[0], dd[0], pv)
-    except InputError:           # beyond the valve already (or a supply trim refuses)
+    z_start = None               # the steady state at t[0] (at rest: the trimmed hold)
+    if model.fully_actuated:
+        try:
+            z_start = _trimmed(system, d[0], dd[0], pv)
+        except InputError:       # beyond the valve already (or a supply trim refuses)
+            pass
+    if z_start is None:          # (or joint space): rod pressures of 2 MPa
         h = [a.hydraulics for a in mech.actuators.values()]
         z_start = np.ravel([[0, 0, (f[0, i] + x.area_rod * 2e6) / x.area_cap, 2e6]
                             for i, x in enumerate(h)])
