@@ -107,6 +107,16 @@ def _cached(name: str, key_text: str, cc: str) -> Path:
     return lib
 
 
+def _warn_failed(cc: str, name: str, stderr: str) -> None:
+    """The warning that compiling ``name`` with ``cc`` failed: once per compiler, not once
+    per library; stacklevel: the caller of ``shared_library``/``shared_library_parts``."""
+    if cc not in _FAILED:
+        _FAILED.add(cc)
+        warnings.warn(f"compiling with {cc} failed (first: {name}); redyn uses the "
+                      "slower CasADi virtual machine where it cannot compile:\n"
+                      + stderr[-2000:], RuntimeWarning, stacklevel=4)
+
+
 def shared_library(name: str, key_text: str, source) -> Path | None:
     """Path of the cached library ``name`` for ``key_text``, building it from
     ``source()`` (C text) on a miss; None when no C compiler works (with a warning when
@@ -125,11 +135,7 @@ def shared_library(name: str, key_text: str, source) -> Path | None:
         proc = subprocess.run([cc, *COMPILE_FLAGS, str(c_file), "-o", str(tmp_lib), "-lm"],
                               capture_output=True, text=True)
         if proc.returncode != 0:
-            if cc not in _FAILED:        # one warning per compiler, not one per library
-                _FAILED.add(cc)
-                warnings.warn(f"compiling with {cc} failed (first: {name}); redyn uses the "
-                              "slower CasADi virtual machine where it cannot compile:\n"
-                              + proc.stderr[-2000:], RuntimeWarning, stacklevel=3)
+            _warn_failed(cc, name, proc.stderr)
             return None
         os.replace(tmp_lib, lib)   # atomic: concurrent runs never see half a library
     _COMPILE_TIME.total = compile_seconds() + time.perf_counter() - start
@@ -172,11 +178,7 @@ def shared_library_parts(name: str, key_text: str, parts) -> Path | None:
             if link.returncode != 0:
                 failed = [link.stderr]
         if failed:
-            if cc not in _FAILED:
-                _FAILED.add(cc)
-                warnings.warn(f"compiling with {cc} failed (first: {name}); redyn uses the "
-                              "slower CasADi virtual machine where it cannot compile:\n"
-                              + failed[0][-2000:], RuntimeWarning, stacklevel=3)
+            _warn_failed(cc, name, failed[0])
             return None
         os.replace(tmp_lib, lib)
     _COMPILE_TIME.total = compile_seconds() + time.perf_counter() - start
