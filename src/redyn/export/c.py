@@ -31,7 +31,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 
 from redyn.errors import RedynError, refuse_existing
 from redyn.io.files import write_text
