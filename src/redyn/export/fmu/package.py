@@ -26,7 +26,7 @@ from redyn.export.c import exported_functions
 from redyn.export.fmu.csource import FMI_HEADERS, PREFIX, fmu_sources
 from redyn.export.fmu.model_description import build_description, model_description
 from redyn.export.fmu.variables import Interface
-from redyn.io.files import atomic_write, output_folder
+from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
 from redyn.native.cache import (OPTIMIZATION, bound_cache, cache_dir, compiler,
                                 compiler_identity)
@@ -223,7 +223,6 @@ def _compile(cc: str, src: Path, files, binary: Path) -> None:
 
 def _zip(root: Path, path: Path) -> None:
     """Zip ``root`` into ``path`` atomically (a temporary file renamed into place)."""
-    output_folder(path.parent)
     with atomic_write(path, overwrite=True, mode="wb") as fh:
         with zipfile.ZipFile(fh, "w", zipfile.ZIP_DEFLATED) as zf:
             for file in sorted(p for p in root.rglob("*") if p.is_file()):
