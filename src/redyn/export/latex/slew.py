@@ -14,6 +14,7 @@ and column ψ of M, the centrifugal and Coriolis terms of C q̇).
 
 from __future__ import annotations
 
+import casadi as ca
 import numpy as np
 
 from redyn.export.latex.definitions import Definition, Section
@@ -70,8 +71,6 @@ def tensor_symbols(mech, bodies: dict) -> dict:
     ``bodies`` ({name: (m_j, I_j)}, numbered) gets (m_j, T_j) with T_j (3, 3) SX, I_j at
     zz and a symbol I_j,ab for each entry not zero in the file; returns {name: [(SX, id,
     LaTeX, value kg m²)]} of those symbols."""
-    import casadi as ca
-
     files = {name: link.body.tensor for name, link in mech.links.items()}
     files.update({b.name: b.body.tensor for dyad in mech.dyads for b in dyad.bodies})
     files[mech.slew.carriage] = mech.slew.body.inertia
