@@ -37,8 +37,13 @@ import numpy as np
 from redyn.errors import InputError
 from redyn.export.fmu.functions import CYLINDER_OUTPUTS, SUPPLY_OUTPUT, FmuFunctions
 from redyn.export.fmu.initial import initial_mode, supply_pressures
-from redyn.mechanics import mechanism
-from redyn.mechanics.mechanism import FRACTION, NON_NEGATIVE, SIGNED_FRACTION, UNIT_INTERVAL
+from redyn.mechanics.mechanism import (
+    ANY_VALUE,
+    FRACTION,
+    NON_NEGATIVE,
+    SIGNED_FRACTION,
+    UNIT_INTERVAL,
+)
 from redyn.plant.compile import state_scale
 from redyn.plant.initial_state import BACK_PRESSURE
 from redyn.plant.simulator import MIN_RTOL
@@ -258,7 +263,7 @@ def rule(name: str, model=None) -> str:
     mechanism.admissible); a dead volume of ``model`` is "positive" where zero would let
     its chamber empty over the working range (plant.strokes.check_dead_volumes)."""
     kind = name.rsplit(".", 1)[-1]
-    if kind in getattr(mechanism, "ANY_VALUE", ()):        # (inertial: a centre of mass)
+    if kind in ANY_VALUE:                                  # (inertial: a centre of mass)
         return "any"
     if kind.startswith("dead_volume_") and model is not None:
         try:
