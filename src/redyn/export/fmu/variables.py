@@ -313,8 +313,6 @@ def fmu_interface(functions: FmuFunctions, kind: str, fmi_version: int = 2) -> I
     model, mech = system.model, system.model.mechanism
     exp = mech.experiment
     nominal = system.parameter_vector()
-    highest, rest = (float(x) for x in ca.Function("hr", [system.p], list(
-        supply_pressures(system)))(nominal))
     q0 = exp.initial_q if exp else mech.q_reference
     given = initial_mode(system) == "given"
     if given:
@@ -382,10 +380,12 @@ def fmu_interface(functions: FmuFunctions, kind: str, fmi_version: int = 2) -> I
             start=float(value), minimum=TINY)
     if has_supply:
         ps0 = exp.initial_supply_pressure if exp else None
+        if ps0 is None:           # the supply's pressure at rest at the nominal parameters
+            ps0 = float(ca.Function("rest", [system.p], [supply_pressures(system)[1]])(nominal))
         add("initial.p_supply", "initial", "parameter", "fixed", "exact", "Pa",
             "initial supply pressure (absolute); if not set, the supply's pressure with every "
             "valve closed for the parameters of the run",
-            start=float(rest if ps0 is None else ps0), minimum=TINY)
+            start=float(ps0), minimum=TINY)
     if kind in ("cs", "both"):
         add("rtol", "rtol", "parameter", "tunable", "exact", None,
             "relative (= absolute) tolerance of redyn's BDF in doStep, on the state scaled "
