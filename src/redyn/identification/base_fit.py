@@ -139,8 +139,7 @@ class BaseMap:
                              "entries (the payload, massless bodies) and cannot be fitted")
         P = W @ B.T @ np.linalg.inv(A)
         beta0 = B @ pi0
-        size = np.sqrt(np.diag(A))
-        scales = np.where(np.abs(beta0) > 0.1 * size, np.abs(beta0), size)
+        scales = np.where(np.abs(beta0) > 0.1 * d, np.abs(beta0), d)
         labels = tuple(_label(pi_names, B[k], bp.independent[i]) for k, i in enumerate(free))
         units = tuple(UNITS[pi_names[bp.independent[i]].rsplit(".", 1)[1]] for i in free)
         return cls(tuple(f"{BASE}.{k + 1}" for k in range(len(free))), labels, units, B, P,
