@@ -37,6 +37,7 @@ from redyn.mechanics.inertial import (
     UNITS,
     body_names,
     inertial_parameters,
+    is_inertial,
     standard_parameters,
 )
 
@@ -310,6 +311,5 @@ def base_truth(true: Mapping[str, float], bm: BaseMap | None) -> dict[str, float
     """β of a synthetic record's true inertial parameters (the file's for the others)."""
     if bm is None or not true:
         return {}
-    from redyn.mechanics.inertial import is_inertial
     beta = bm.beta({n: v for n, v in true.items() if is_inertial(n)})
     return dict(zip(bm.names, map(float, beta)))

@@ -29,7 +29,7 @@ import casadi as ca
 import numpy as np
 
 from redyn.errors import InputError
-from redyn.mechanics.inertial_spatial import ENTRIES, LINK_FIELDS, PART_FIELDS
+from redyn.mechanics.inertial_spatial import ENTRIES, LINK_FIELDS, PART_FIELDS, check_tensors
 
 #: The lower bound of a Cholesky diagonal (√(kg m²)) relative to its size: a margin from
 #: a singular pseudo-inertia that the last round-off step cannot cross.
@@ -205,7 +205,6 @@ def consistent_point(bm, beta, prior: Mapping[str, float], chosen=None) -> dict[
     target = bm.B @ p
     target[rows] = beta[rows]
     point = bm.named_of(p + bm.P @ (target - bm.B @ p))        # B π = β to round-off
-    from redyn.mechanics.inertial_spatial import check_tensors
     check_tensors(bm.mech, point)
     bad = [f"{k} = {v:.4g}" for k, v in point.items()
            if (k.endswith(".mass") and v <= 0) or (k.endswith(".com") and v < 0)]

@@ -4,11 +4,12 @@
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
 
-from redyn.errors import refuse_existing
+from redyn.errors import InputError, refuse_existing
 from redyn.identification.identify import IdentificationResult
 from redyn.identification.report_table import read_report  # noqa: F401  (re-exported)
 from redyn.io.files import write_text
@@ -125,9 +126,6 @@ def write_report(result: IdentificationResult, directory, overwrite: bool = Fals
 
 # -- comparing experiments ---------------------------------------------------------------
 def _comparison(experiments):
-    import re
-
-    from redyn.errors import InputError
     labels = [label for label, _ in experiments]
     bad = [lb for lb in labels if not re.fullmatch(r"[A-Za-z0-9_.+-]+", lb)]
     if bad:
