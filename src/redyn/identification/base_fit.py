@@ -116,13 +116,11 @@ class BaseMap:
                 continue
             cx, cy = mx / m, my / m
             ic = io - m * (cx * cx + cy * cy)
-            L = max(math.hypot(cx, cy), math.sqrt(max(ic, 0.0) / m), 0.1)
             # T = ∂π/∂named at the prior, D the named parameters' sizes: W = T D Tᵀ, so that
             # a com that moves carries I_O with it (I_c stays, to first order).
             link = prefix.startswith("links.")
             T = _body_T(link, m, cx, cy)
-            D = np.array([m, L, L, max(ic, m * L * L)] if link
-                         else [m, L, max(ic, m * L * L)]) ** 2
+            D = _body_sizes(m, (cx, cy) if link else (cx,), ic) ** 2
             W[4 * j:4 * j + 4, 4 * j:4 * j + 4] = (T * D) @ T.T
             bodies.append((prefix, 4 * j))
             targets += [f"{prefix}.{f}" for f in _body_fields(prefix)]
@@ -217,16 +215,20 @@ class BaseMap:
         return ca.mtimes(G, ca.DM(self.P)) if symbolic else G @ self.P
 
 
+def _body_sizes(m, c, ic) -> np.ndarray:
+    """The sizes of one body's named values (m, c (1 or 2), I_c): m; L for a com;
+    max(I_c, m L²) for the inertia, L = max(|c|, √(I_c / m), 0.1 m)."""
+    L = max(math.hypot(*c), math.sqrt(max(ic, 0.0) / m), 0.1)
+    return np.array([m] + [L] * len(c) + [max(ic, m * L * L)])
+
+
 def _sizes(bm: BaseMap, prior: Mapping[str, float]) -> np.ndarray:
-    """(n_t,) the size of each target: m; L for a com; max(I_c, m L²) for an inertia."""
+    """(n_t,) the size of each target (``_body_sizes``) at the named values ``prior``."""
     out = []
     for prefix, _ in bm.bodies:
-        m = prior[f"{prefix}.mass"]
         c = ([prior[f"{prefix}.com_x"], prior[f"{prefix}.com_y"]] if prefix.startswith("links.")
              else [prior[f"{prefix}.com"]])
-        ic = prior[f"{prefix}.inertia"]
-        L = max(math.hypot(*c), math.sqrt(max(ic, 0.0) / m), 0.1)
-        out += [m] + [L] * len(c) + [max(ic, m * L * L)]
+        out += list(_body_sizes(prior[f"{prefix}.mass"], c, prior[f"{prefix}.inertia"]))
     return np.array(out)
 
 
