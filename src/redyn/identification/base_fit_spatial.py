@@ -74,7 +74,8 @@ def _named_of(link: bool, p) -> ca.SX:
 
 @lru_cache(maxsize=None)
 def _functions(link: bool):
-    """(π of named, named of π, ∂named/∂π at named, named of the Cholesky variables u)."""
+    """(π of named, named of π, ∂named/∂π at named, named of the Cholesky variables u,
+    T = ∂π/∂named at named)."""
     k = len(LINK_FIELDS if link else PART_FIELDS)
     n, p = ca.SX.sym("n", k), ca.SX.sym("p", 10)
     pi_of = ca.Function("pi_of", [n], [_pi_of(link, n)])
@@ -92,7 +93,8 @@ def _functions(link: bool):
                            Ic[0, 2], Ic[1, 2])
     else:             # m, com, s1, s2
         named = ca.vertcat(u[0], u[1], u[2] ** 2 + u[3] ** 2, 2 * u[2] ** 2)
-    return pi_of, named_of, G, ca.Function("named_of_u", [u], [named])
+    T = ca.Function("T", [n], [ca.jacobian(pi_of(n), n)])
+    return pi_of, named_of, G, ca.Function("named_of_u", [u], [named]), T
 
 
 def _numbers(f, x) -> np.ndarray:
@@ -132,9 +134,7 @@ def sizes(n: np.ndarray, link: bool) -> np.ndarray:
 
 def weight(n: np.ndarray, link: bool) -> np.ndarray:
     """W = T D Tᵀ (10, 10) of one body at its named values n (base_fit.BaseMap)."""
-    pi_of = _functions(link)[0]
-    x = ca.SX.sym("x", len(n))
-    T = np.array(ca.Function("T", [x], [ca.jacobian(pi_of(x), x)])(ca.DM(n)))
+    T = np.array(_functions(link)[4](ca.DM(n)))
     return (T * sizes(n, link) ** 2) @ T.T
 
 
