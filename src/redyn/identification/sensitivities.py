@@ -161,7 +161,7 @@ class Problem:
         pr = self.pr0_measured + (nu[m:2 * m] * _PRESSURE_SCALE if self.use_pressures else 0.0)
         z, dz_dd, dz_dpr, dz_dpar = (np.array(v) for v in self._rest_state(d0, pr, p))
         z = z.ravel()
-        blocks = [dz_dpar @ self.dp_dx(p), dz_dd * _POSITION_SCALE] + (
+        blocks = [dz_dpar @ self.unknowns.dp_dx(p), dz_dd * _POSITION_SCALE] + (
             [dz_dpr * _PRESSURE_SCALE] if self.use_pressures else [])
         if self.free_cap:              # the cap pressures as measured, not from the balance
             rows = self._cap_rows
@@ -172,10 +172,6 @@ class Problem:
             dz_dc[rows, np.arange(m)] = _PRESSURE_SCALE
             blocks.append(dz_dc)
         return z / self.scale, np.hstack(blocks) / self.scale[:, None]
-
-    def dp_dx(self, p: np.ndarray) -> np.ndarray:
-        """∂p/∂x (n_p, k) at p (``Unknowns.dp_dx``)."""
-        return self.unknowns.dp_dx(p)
 
     @property
     def n(self) -> int:
