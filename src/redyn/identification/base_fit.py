@@ -37,6 +37,7 @@ from redyn.mechanics.inertial import (
     UNITS,
     body_names,
     inertial_parameters,
+    is_inertial,
     standard_parameters,
 )
 
@@ -115,13 +116,11 @@ class BaseMap:
                 continue
             cx, cy = mx / m, my / m
             ic = io - m * (cx * cx + cy * cy)
-            L = max(math.hypot(cx, cy), math.sqrt(max(ic, 0.0) / m), 0.1)
             # T = ∂π/∂named at the prior, D the named parameters' sizes: W = T D Tᵀ, so that
             # a com that moves carries I_O with it (I_c stays, to first order).
             link = prefix.startswith("links.")
             T = _body_T(link, m, cx, cy)
-            D = np.array([m, L, L, max(ic, m * L * L)] if link
-                         else [m, L, max(ic, m * L * L)]) ** 2
+            D = _body_sizes(m, (cx, cy) if link else (cx,), ic) ** 2
             W[4 * j:4 * j + 4, 4 * j:4 * j + 4] = (T * D) @ T.T
             bodies.append((prefix, 4 * j))
             targets += [f"{prefix}.{f}" for f in _body_fields(prefix)]
@@ -139,8 +138,7 @@ class BaseMap:
                              "entries (the payload, massless bodies) and cannot be fitted")
         P = W @ B.T @ np.linalg.inv(A)
         beta0 = B @ pi0
-        size = np.sqrt(np.diag(A))
-        scales = np.where(np.abs(beta0) > 0.1 * size, np.abs(beta0), size)
+        scales = np.where(np.abs(beta0) > 0.1 * d, np.abs(beta0), d)
         labels = tuple(_label(pi_names, B[k], bp.independent[i]) for k, i in enumerate(free))
         units = tuple(UNITS[pi_names[bp.independent[i]].rsplit(".", 1)[1]] for i in free)
         return cls(tuple(f"{BASE}.{k + 1}" for k in range(len(free))), labels, units, B, P,
@@ -217,16 +215,20 @@ class BaseMap:
         return ca.mtimes(G, ca.DM(self.P)) if symbolic else G @ self.P
 
 
+def _body_sizes(m, c, ic) -> np.ndarray:
+    """The sizes of one body's named values (m, c (1 or 2), I_c): m; L for a com;
+    max(I_c, m L²) for the inertia, L = max(|c|, √(I_c / m), 0.1 m)."""
+    L = max(math.hypot(*c), math.sqrt(max(ic, 0.0) / m), 0.1)
+    return np.array([m] + [L] * len(c) + [max(ic, m * L * L)])
+
+
 def _sizes(bm: BaseMap, prior: Mapping[str, float]) -> np.ndarray:
-    """(n_t,) the size of each target: m; L for a com; max(I_c, m L²) for an inertia."""
+    """(n_t,) the size of each target (``_body_sizes``) at the named values ``prior``."""
     out = []
     for prefix, _ in bm.bodies:
-        m = prior[f"{prefix}.mass"]
         c = ([prior[f"{prefix}.com_x"], prior[f"{prefix}.com_y"]] if prefix.startswith("links.")
              else [prior[f"{prefix}.com"]])
-        ic = prior[f"{prefix}.inertia"]
-        L = max(math.hypot(*c), math.sqrt(max(ic, 0.0) / m), 0.1)
-        out += [m] + [L] * len(c) + [max(ic, m * L * L)]
+        out += list(_body_sizes(prior[f"{prefix}.mass"], c, prior[f"{prefix}.inertia"]))
     return np.array(out)
 
 
@@ -311,6 +313,5 @@ def base_truth(true: Mapping[str, float], bm: BaseMap | None) -> dict[str, float
     """β of a synthetic record's true inertial parameters (the file's for the others)."""
     if bm is None or not true:
         return {}
-    from redyn.mechanics.inertial import is_inertial
     beta = bm.beta({n: v for n, v in true.items() if is_inertial(n)})
     return dict(zip(bm.names, map(float, beta)))
