@@ -82,8 +82,10 @@ def rhs_costs(name: str, batch: int, rounds: int):
 
 
 def _cache_files() -> int:
+    """The compiled model libraries in the cache (its top level; not the FMU binaries of
+    $REDYN_CACHE/fmu, which an export beside the benchmark may add)."""
     root = Path(os.environ.get("REDYN_CACHE", Path.home() / ".cache" / "redyn"))
-    return sum(1 for _ in root.rglob("*")) if root.exists() else 0
+    return sum(1 for _ in root.glob("*.so")) if root.exists() else 0
 
 
 def payload_sweep(runs: int, duration: float):
