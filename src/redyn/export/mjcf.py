@@ -267,16 +267,22 @@ def describe_mjcf(text: str) -> str:
     dyad bodies, cylinder barrels and rods) and the loops closed by connect equalities."""
     root = ET.fromstring(text)
     bodies = [b.get("name") for b in root.iter("body")]
-    cyl = sum(n.endswith(("_barrel", "_rod")) for n in bodies)
+    cylinders = [m.get("name") for m in root.iter("motor")
+                 if m.get("joint") == f"{m.get('name')}_stroke"]
+    parts = {f"{a}_{p}" for a in cylinders for p in ("barrel", "rod")}
+    cyl = sum(n in parts for n in bodies)      # by the motors' names: a link may be a tie_rod
+    payload = int(any(b.find("joint") is None and b.get("name").startswith("payload")
+                      and b.find("inertial") is not None for b in root.iter("body")))
     connects = [c.get("name") for c in root.iter("connect")]
-    eyes = sum(n.endswith("_eye") for n in connects)
-    dyads = sum(n.endswith("_inner") for n in connects)
-    loops = len(connects) - eyes - dyads
+    eyes = sum(n in {f"{a}_eye" for a in cylinders} for n in connects)
+    loops = sum(n.startswith("loop_") for n in connects)
+    dyads = len(connects) - eyes - loops
     tendon = root.find("tendon")
     ties = 0 if tendon is None else len(tendon)
     light = "massless parts written" in text
-    return (f"{len(bodies)} bodies ({len(bodies) - cyl} links and dyad bodies, {cyl} "
-            f"cylinder barrels and rods), {len(connects)} closed loop(s) as connect "
+    return (f"{len(bodies)} bodies ({len(bodies) - cyl - payload} links and dyad bodies, "
+            f"{cyl} cylinder barrels and rods" + (", the payload" if payload else "") + "), "
+            f"{len(connects)} closed loop(s) as connect "
             f"equalities ({loops} parallelogram or redundant link, {dyads} dyad, {eyes} "
             f"cylinder rod eye)" + (f", {ties} rigid couplings as tendons" if ties else "")
             + (f"; massless parts given {MASSLESS_MASS:g} kg" if light else ""))

@@ -281,6 +281,22 @@ def _place_cylinders(model, bodies, roots, connects) -> None:
 
 
 # ----------------------------------------------------------------------------- layout
+def _place_payload(model, bodies) -> None:
+    """The ``[payload]``: a point mass on a body of its own without a joint (MuJoCo welds
+    it to its carrier), at its point in the carrier's frame; none when absent."""
+    pl = model.mechanism.payload
+    if pl is None:
+        return
+    host = bodies[pl.body]
+    p2 = np.asarray(pl.com, float) - host.shift
+    name = next(n for n in ("payload", "payload_mass", "payload_point") if n not in bodies)
+    b = _Body(name, _e3(p2) + np.array([pl.lateral, 0.0, 0.0]), 0.0, None, float(pl.mass),
+              np.zeros(3), 0.0, world_pos=host.world_pos + _rot2(host.world_angle) @ p2,
+              world_angle=host.world_angle, parent=host)
+    host.children.append(b)
+    bodies[name] = b
+
+
 def _layout(model, merge_rigid: bool = True) -> _Layout:
     mech = model.mechanism
     pts = model.points(mech.q_reference)
@@ -290,6 +306,7 @@ def _layout(model, merge_rigid: bool = True) -> _Layout:
     _place_links(model, bodies, roots, merge_rigid)
     _place_dyads(model, bodies, roots, connects)
     _place_cylinders(model, bodies, roots, connects)
+    _place_payload(model, bodies)
     for lname, a, b in mech.loops:
         connects.append((f"loop_{lname}", a, b))
 
