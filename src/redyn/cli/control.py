@@ -3,7 +3,8 @@ commands over redyn.control.
 
     redyn feedforward [MODEL] --trajectory lift="1.30 - 0.02*(1-cos(pi*t/2))" ...
                       [--duration S] [--sample-period S] --out DIR [--force]
-    redyn control-demo [MODEL] [--duration S] [--control-period S] --out DIR [--force]
+    redyn control-demo [MODEL] [--reference NAME=EXPR ...] [--duration S] [--control-period S]
+                       --out DIR [--force]
     redyn simulate [MODEL] --controller pi|model-based [--reference NAME=EXPR ...]
                    [--control-period S] [--kp K[,K...]] [--ki K[,K...]] [--kd K[,K...]]
                    [--duration S] [--rtol R] --out DIR [--force]
@@ -101,7 +102,9 @@ def cmd_control_demo(args) -> int:
     model = load_model(args.model)
     out = Path(args.out)
     check_free([out / "tracking.csv", out / "tracking.md", out / "tracking.png"], args.force)
-    cmp = compare_controllers(model, duration=args.duration, control_period=args.control_period)
+    cmp = compare_controllers(model, reference=name_expressions(args.reference, "--reference")
+                              or None, duration=args.duration,
+                              control_period=args.control_period)
     paths = write_comparison(cmp, out, overwrite=args.force)
     print(cmp.markdown())
     print("wrote " + ", ".join(str(p) for p in paths))
@@ -202,6 +205,10 @@ def register(sub) -> None:
     demo = sub.add_parser("control-demo", help="model-based control against PI alone on a "
                           "demanding motion: tracking errors, table and figure")
     demo.add_argument("model", nargs="?", default="forging_manipulator")
+    demo.add_argument("--reference", action="append", metavar="NAME=EXPR",
+                      help="desired length of a cylinder in m, an expression of t (default: "
+                      "the paper's motion on the forging manipulator; on another machine "
+                      "each cylinder strokes 40 mm from the experiment's start and back)")
     demo.add_argument("--duration", type=float, default=12.0, help="s (default 12)")
     demo.add_argument("--control-period", type=float, default=1e-3, help="s (default 0.001)")
     demo.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")

@@ -29,6 +29,38 @@ DEMANDING = {"lift": "1.30213126 - 0.02*(1-cos(pi*t/2))",
              "horizontal": "1.48235376 + 0.03*(1-cos(pi*t/1.5))"}
 
 
+
+
+def demanding_reference(model: Model) -> dict[str, str]:
+    """The demo's motion (m, expressions of t) for ``model``: ``DEMANDING`` on the paper's
+    machine (its cylinders, from its experiment's start); on any other, every cylinder
+    from the experiment's start (the reference configuration without one) strokes
+    2a = 40 mm (a quarter of its room, if less) towards the end with more room and back,
+    a (1 − cos(πt/T)) with T = 2 s, 1.5 s, 2 s, ... (peak 31 mm/s); other drives (a slew)
+    are held."""
+    mech = model.mechanism
+    exp = mech.experiment
+    q0 = np.asarray(exp.initial_q if exp is not None else mech.q_reference, float)
+    d0 = np.asarray(model.kinematics(q0)[0], float)
+    names = list(model.actuator_names)
+    start = {a: f"{float(d0[names.index(a)]):.8f}" for a in DEMANDING if a in names}
+    if set(names) == set(DEMANDING) and all(DEMANDING[a].startswith(v)
+                                            for a, v in start.items()):
+        return dict(DEMANDING)
+    ref: dict[str, str] = {}
+    for k, (name, act) in enumerate(mech.actuators.items()):
+        d = float(d0[names.index(name)])
+        if name not in mech.cylinders:
+            ref[name] = repr(d)
+            continue
+        up, down = act.s_min + act.stroke - d, d - act.s_min
+        a = min(0.02, max(up, down) / 8.0)
+        sign = "+" if up >= down else "-"
+        period = (2.0, 1.5)[len(ref) % 2]
+        ref[name] = f"{d!r} {sign} {a:.6g}*(1-cos(pi*t/{period}))"
+    return ref
+
+
 @dataclass(frozen=True, eq=False)
 class Comparison:
     """runs: {controller name: ClosedLoopResult}; rows: (controller, cylinder, max |e| mm,
@@ -46,12 +78,14 @@ class Comparison:
 
 def compare_controllers(model: Model, reference=None, duration: float = 12.0,
                         control_period: float = 1e-3, controllers=None) -> Comparison:
-    """PI alone against model-based control on ``reference`` (default ``DEMANDING``)."""
+    """PI alone against model-based control on ``reference`` ({cylinder: expression of t,
+    m}; default ``demanding_reference(model)``)."""
     plant = Plant(HydraulicSystem(model))
     controllers = controllers or {"pi": PIController(), "model-based": ModelBasedController()}
     runs, rows = {}, []
     for name, c in controllers.items():
-        r = simulate_closed_loop(model, c, control_period, reference or DEMANDING,
+        r = simulate_closed_loop(model, c, control_period,
+                                 reference or demanding_reference(model),
                                  duration=duration, plant=plant)
         runs[name] = r
         for a, e in r.tracking().items():

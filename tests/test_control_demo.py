@@ -1,0 +1,53 @@
+"""``redyn control-demo`` on a machine other than the paper's (it asked every machine for
+the forging manipulator's cylinders 'lift' and 'horizontal' and exited 2): its default
+motion strokes each cylinder from the experiment's start, ``--reference`` replaces it, and
+on the paper's machine the motion is still ``DEMANDING``."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from commands import run_cli
+
+import redyn
+from redyn.control.demo import DEMANDING, demanding_reference
+from redyn.plant.inputs import ExpressionInput
+
+PALLETIZER = Path(__file__).parent / "data" / "palletizer.toml"
+
+
+def test_the_paper_machine_keeps_its_motion():
+    assert demanding_reference(redyn.load_model("forging_manipulator")) == DEMANDING
+
+
+def test_another_machine_strokes_each_cylinder_from_its_start_inside_the_stroke():
+    m = redyn.load_model(PALLETIZER)
+    ref = demanding_reference(m)
+    assert set(ref) == {"lift", "tilt"}
+    d0 = m.kinematics(m.mechanism.experiment.initial_q)[0]
+    t = np.linspace(0, 6, 601)
+    for k, (name, act) in enumerate(m.mechanism.actuators.items()):
+        d = ExpressionInput.parse(ref[name]).evaluate(t)
+        assert abs(d[0] - d0[k]) < 1e-12
+        assert 0.039 < np.ptp(d) <= 0.04 + 1e-12
+        assert d.min() > act.s_min and d.max() < act.s_min + act.stroke
+
+
+def test_control_demo_runs_on_a_users_machine(tmp_path):
+    r = run_cli("control-demo", str(PALLETIZER), "--duration", "1.5", "--out", "demo",
+                cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    rows = [line.split("|")[1:-1] for line in r.stdout.splitlines()
+            if line.startswith("| pi") or line.startswith("| model-based")]
+    assert [(c.strip(), a.strip()) for c, a, *_ in rows] == [
+        ("pi", "lift"), ("pi", "tilt"), ("model-based", "lift"), ("model-based", "tilt")]
+    err = {(c.strip(), a.strip()): float(mx) for c, a, mx, _ in rows}
+    for a in ("lift", "tilt"):          # the paper's claim, on this machine too
+        assert err[("model-based", a)] < err[("pi", a)] < 20.0
+    assert (tmp_path / "demo" / "tracking.csv").exists()
+    bad = run_cli("control-demo", str(PALLETIZER), "--reference", "lft=1.06", "--duration",
+                  "0.5", "--out", "demo2", cwd=tmp_path)
+    assert bad.returncode == 2 and "the cylinders of 'palletizer' are lift, tilt" in bad.stderr
+    assert "Traceback" not in bad.stderr
