@@ -1,10 +1,12 @@
 """The synthetic rig: seeded perturbation, sensor model, metadata, file round trip."""
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
+import redyn
 from redyn.errors import InputError, MeasurementError
 from redyn.identification.measurements import true_parameters
 from redyn.identification.synth import PERTURBED, perturbed_parameters, synthesize
@@ -104,3 +106,19 @@ def test_a_step_between_samples_is_applied_as_the_record_holds_it(boom):
     moved = np.ptp(meas.d[:, 0])
     assert moved > 5e-3
     assert np.abs(replay.d[:, 0] - meas.d[:, 0]).max() < 1e-6
+
+
+def test_no_spool_keeps_the_files_spools_and_says_so():
+    """``spool=None`` (``redyn synth --no-spool``) records with the model file's valves: a
+    file whose [valve] tables give spool dynamics keeps them (the rig equals ``simulate``
+    of the file), and the header says "the model file's", not "none"."""
+    path = Path(__file__).parent / "data" / "palletizer.toml"
+    m = redyn.load_model(path)
+    meas, _ = redyn.synthesize(m, spool=None, perturbation=0.0, position_noise=0.0,
+                               quantization=0.0, pressure_noise=None, duration=1.0)
+    assert meas.metadata["spool_natural_frequency"] == "the model file's"
+    assert meas.metadata["spool_damping"] == "the model file's"
+    r = redyn.simulate(m, duration=1.0)
+    assert np.abs(np.interp(meas.t, r.t, r.d[:, 0]) - meas.d[:, 0]).max() < 2e-6
+    ideal, _ = redyn.synthesize("forging_manipulator", spool=None, duration=1.0)
+    assert ideal.metadata["spool_natural_frequency"] == "none"

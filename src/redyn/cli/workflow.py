@@ -232,8 +232,9 @@ def register(subparsers) -> None:
                    "initial rest (default: the experiment's; a payload may need more)")
     s.add_argument("--true-velocity", action="store_true", help="also record the rig's true "
                    "cylinder velocities (v_ columns), to judge the velocity estimators")
-    _spool_options(s, "default 8")
-    s.add_argument("--no-spool", action="store_true", help="an ideal valve, as the model's")
+    _spool_options(s, "for every valve, replacing the file's; default 8")
+    s.add_argument("--no-spool", action="store_true", help="the model file's valves (ideal unless "
+                   "its [valve] tables give spool dynamics)")
     s.add_argument("--force", action="store_true", help="replace an existing file")
     s.set_defaults(func=cmd_synth)
 
@@ -250,7 +251,8 @@ def register(subparsers) -> None:
     i.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     i.add_argument("--tolerance", type=float, default=0.05,
                    help="relative precision (2 sigma) for 'identifiable' (default 0.05)")
-    _spool_options(i, "default: none, the paper's ideal valve")
+    _spool_options(i, "replaces every valve's; default: the model file's valves, "
+                       "ideal unless its [valve] tables give spool dynamics")
     i.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     i.add_argument("--force", action="store_true", help="replace existing output files")
     i.set_defaults(func=cmd_identify)
@@ -265,7 +267,8 @@ def register(subparsers) -> None:
                    help="s of start-up transient left out of the metrics (default 1)")
     v.add_argument("--tail", type=float, default=0.5,
                    help="s at the end left out of the metrics (default 0.5)")
-    _spool_options(v, "default: none, the paper's ideal valve")
+    _spool_options(v, "replaces every valve's; default: the model file's valves, "
+                       "ideal unless its [valve] tables give spool dynamics")
     v.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     v.add_argument("--force", action="store_true", help="replace existing output files")
     v.set_defaults(func=cmd_validate)

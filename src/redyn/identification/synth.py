@@ -110,7 +110,8 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
 
     seed: drives the parameter perturbation and the sensor noise. perturbation: relative
     half-width of the random factors (0.3: ±30 %). spool: the rig's spool dynamics
-    (None: the model's ideal valve). position_noise (m, standard deviation),
+    (one for every valve, replacing the file's; None: the model file's valves, ideal
+    unless its ``[valve]`` tables give spool dynamics). position_noise (m, standard deviation),
     quantization (m, step; 0 for none), pressure_noise (Pa; None: no pressure columns).
     sample_period (s) and duration (s) default to the model's experiment (0.057 s, 12 s
     for the forging manipulator); samples are at k·sample_period. inputs: valve inputs as
@@ -176,6 +177,11 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
         p_rod = result.p_rod + rng.normal(0.0, 1.0, result.p_rod.shape) * pressure_noise
     u = np.column_stack([s.evaluate(t) for s in signals])
 
+    # spool None: the file's valves, ideal unless a [valve] table gives spool dynamics
+    own = ("the model file's" if any(
+        a.hydraulics is not None and a.hydraulics.valve is not None
+        and a.hydraulics.valve.data.get("spool_order", 0)
+        for a in model.mechanism.actuators.values()) else "none")
     metadata = {
         "source": "synthetic",
         "generator": "redyn.identification.synth",
@@ -183,8 +189,8 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
         "model_file": str(model.mechanism.source),
         "seed": str(seed),
         "perturbation": repr(float(perturbation)),
-        "spool_natural_frequency": "none" if spool is None else repr(spool.natural_frequency),
-        "spool_damping": "none" if spool is None else repr(spool.damping),
+        "spool_natural_frequency": own if spool is None else repr(spool.natural_frequency),
+        "spool_damping": own if spool is None else repr(spool.damping),
         "sample_period": repr(float(sample_period)),
         "position_noise": repr(float(position_noise)),
         "quantization": repr(float(quantization)),
