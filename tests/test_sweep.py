@@ -131,6 +131,34 @@ def test_covariance_draws_reproduce_the_identification(tmp_path):
     np.testing.assert_array_equal(design({}, n=n, seed=3, covariance=cov)[1], X)
 
 
+def test_covariance_draws_parameters_of_very_different_scales(tmp_path):
+    """An identification of two cylinders (tests/data/palletizer.toml, its designed
+    record): leakages (1e-13 m³/(s Pa)), dead volumes (5e-5 m³) and frictions (σ ~ 100 N)
+    together. The square root of the covariance is taken of the correlations, so each
+    keeps its own spread (one eigh in SI units drowned the leakages' variances, 1e-30,
+    in the rounding of the frictions': every draw fell outside the leakage's bounds and
+    ``redyn sweep --from-identification`` refused, "the covariance is too wide")."""
+    names = tuple(f"{c}.{p}" for c in ("lift", "tilt") for p in (
+        "dead_volume_cap", "dead_volume_rod", "leakage", "coulomb_friction",
+        "viscous_friction"))
+    values = np.array([5.03e-05, 6.37e-05, 7.92e-14, 379.9, 2656.6,
+                       4.36e-05, 6.05e-05, 9.33e-14, 306.4, 2161.1])
+    sd = np.array([1.57e-06, 6.29e-07, 2.25e-15, 3.32, 86.0,
+                   2.22e-06, 7.19e-07, 7.51e-16, 2.38, 123.0])
+    corr = np.eye(10)
+    for (i, j), c in {(1, 2): 0.37, (3, 4): -0.45, (5, 6): -0.80, (5, 7): 0.37,
+                      (6, 7): -0.39, (8, 9): -0.58, (3, 8): -0.27}.items():
+        corr[i, j] = corr[j, i] = c
+    assert np.all(np.linalg.eigvalsh(corr) > 0)
+    cov = Covariance.from_identification(_identification(tmp_path, names, values, sd, corr))
+    n = 4000
+    _, X = design({}, n=n, seed=1, covariance=cov)
+    assert np.all((X >= cov.lower) & (X <= cov.upper))
+    assert np.all(np.abs(X.mean(axis=0) - values) < 4 * sd / np.sqrt(n))
+    assert np.allclose(X.std(axis=0), sd, rtol=0.05)
+    assert np.allclose(np.corrcoef(X.T), corr, atol=0.06)
+
+
 def _serial(model, names, row):
     """The same run by ``redyn.simulate``, as the sweep defines it."""
     v = dict(zip(names, map(float, row)))

@@ -91,8 +91,12 @@ class Covariance:
 
     def draw(self, rng: np.random.Generator, n: int) -> np.ndarray:
         """n draws (n, k), inside the bounds."""
-        w, V = np.linalg.eigh(self.cov)            # a square root that allows rank < k
-        root = V * np.sqrt(np.clip(w, 0.0, None))
+        # a square root that allows rank < k, of the correlations: in SI units a leakage's
+        # variance (~1e-30) lies below the rounding of a friction's (~1e4) in one eigh
+        sd = np.sqrt(np.clip(np.diag(self.cov), 0.0, None))
+        unit = np.where(sd > 0, sd, 1.0)
+        w, V = np.linalg.eigh(self.cov / np.outer(unit, unit))
+        root = sd[:, None] * (V * np.sqrt(np.clip(w, 0.0, None)))
         out, have = np.empty((n, len(self.names))), 0
         for _ in range(1000):
             x = self.mean + rng.standard_normal((n, len(self.names))) @ root.T
