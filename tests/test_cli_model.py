@@ -188,3 +188,28 @@ def test_nonexistent_model(tmp_path, name):
 
 def test_wrong_number_of_coordinates():
     _assert_one_line_error(run("model", "show", "--q=1"), "--q", "2")
+
+
+def test_show_gives_each_cylinders_lengths_over_the_working_range(tmp_path):
+    """``redyn model show`` says where the coordinates' range takes a cylinder beyond its
+    stroke (nothing at load does: the paper's machine itself works past its strokes' ends,
+    on the end stops), by how much, and what to change; inside it, only the span."""
+    text = (Path(__file__).parent / "data" / "palletizer.toml").read_text()
+    short = tmp_path / "short.toml"
+    short.write_text(text.replace("s_min = 0.8\nstroke = 0.45", "s_min = 0.95\nstroke = 0.2", 1))
+    r = run_cli("model", "show", str(short), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    lift = lines[next(i for i, s in enumerate(lines) if s.strip().startswith("lift ")) + 1]
+    m = re.search(r"d runs ([\d.]+)\.\.([\d.]+): ([\d.]+) mm below s_min and ([\d.]+) mm "
+                  r"beyond s_min \+ stroke", lift)
+    assert m, lift
+    import redyn
+    from redyn.plant.strokes import reach
+    lo, hi = (float(v[0]) for v in reach(redyn.load_model(short)))
+    assert abs(float(m.group(1)) - lo) < 1e-3 and abs(float(m.group(2)) - hi) < 1e-3
+    assert abs(float(m.group(3)) - (0.95 - lo) * 1e3) < 0.1
+    assert abs(float(m.group(4)) - (hi - 1.15) * 1e3) < 0.1
+    assert "narrow the coordinates' range or lengthen the stroke" in lift
+    tilt = lines[next(i for i, s in enumerate(lines) if s.strip().startswith("tilt ")) + 1]
+    assert "over the coordinates' range d runs" in tilt and "beyond" not in tilt

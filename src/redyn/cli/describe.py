@@ -7,6 +7,7 @@ import numpy as np
 from redyn.mechanics.mechanism import display, display_units
 from redyn.mechanics.model import Model
 from redyn.mechanics.stage import Stage, is_dyad
+from redyn.plant.strokes import reach
 
 
 def _fmt(a, digits: int = 8) -> str:
@@ -93,6 +94,23 @@ def describe_decomposition(model: Model) -> list[str]:
     return out
 
 
+def _reach_line(k: int, a, span) -> str | None:
+    """The cylinder's lengths over the coordinates' working range (``plant/strokes.reach``,
+    sampled), and by how much they leave its stroke, if they do; None without a reach."""
+    if span is None:
+        return None
+    lo, hi = float(span[0][k]), float(span[1][k])
+    end = a.s_min + a.stroke
+    text = f"  {'':12s} over the coordinates' range d runs {lo:.4g}..{hi:.4g}"
+    beyond = [f"{(a.s_min - lo) * 1e3:.1f} mm below s_min" if lo < a.s_min - 1e-6 else "",
+              f"{(hi - end) * 1e3:.1f} mm beyond s_min + stroke" if hi > end + 1e-6 else ""]
+    beyond = [b for b in beyond if b]
+    if beyond:
+        text += (f": {' and '.join(beyond)} (the end stops hold it there; narrow the "
+                 "coordinates' range or lengthen the stroke to work there)")
+    return text
+
+
 def describe_model(model: Model, q=None, qdot=None) -> str:
     """The machine (points, links, modules, actuators) and its terms at (q, q̇) (rad, rad/s)."""
     mech = model.mechanism
@@ -128,6 +146,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                        f"{dy.name:11s} mass {b.body.mass:8.1f}  "
                        f"inertia {b.body.inertia:7.2f}  points {', '.join(b.points) or '-'}")
     out.append("actuators (m):")
+    span = reach(model)
     for name, a in mech.actuators.items():
         if name not in mech.cylinders:
             out.append(f"  {name:12s} swing drive: d = {mech.coordinates[a.coordinate].name} "
@@ -137,6 +156,9 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                  f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
         out.append(f"  {name:12s} barrel at {where}"
                    f"  rod eye {'.'.join(a.rod_eye)}  d in [{a.s_min:.4g}, {a.s_min + a.stroke:.4g}]")
+        line = _reach_line(list(mech.actuators).index(name), a, span)
+        if line:
+            out.append(line)
         cb = a.hydraulics.counterbalance if a.hydraulics else None
         if cb is not None:
             out.append(f"  {'':12s} counterbalance valve on the {cb.side} side: setting "
