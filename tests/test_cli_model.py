@@ -9,6 +9,7 @@ field, and never a traceback.
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -213,3 +214,16 @@ def test_show_gives_each_cylinders_lengths_over_the_working_range(tmp_path):
     assert "narrow the coordinates' range or lengthen the stroke" in lift
     tilt = lines[next(i for i, s in enumerate(lines) if s.strip().startswith("tilt ")) + 1]
     assert "over the coordinates' range d runs" in tilt and "beyond" not in tilt
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    """``redyn model show ... | head`` (the reader gone before redyn writes): exit 141, as
+    a tool the pipe stopped, without the "internal error ... a bug in redyn" it printed."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(Path(__file__).parents[1] / "src"), os.environ.get("PYTHONPATH", "")])}
+    p = subprocess.Popen([sys.executable, "-m", "redyn", "model", "show", "luffing_boom"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path, env=env)
+    p.stdout.close()                       # nobody reads: the first write fails (EPIPE)
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 141, err
+    assert "internal error" not in err and "Traceback" not in err and "Exception" not in err

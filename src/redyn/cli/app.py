@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 import warnings
 from pathlib import Path
@@ -238,9 +239,18 @@ def _redyn_warnings():
         yield
 
 
+def _quiet_stdout() -> None:
+    """Point stdout at os.devnull: the interpreter's flush at exit must not raise
+    BrokenPipeError again (the Python documentation's advice, signal module, SIGPIPE)."""
+    with contextlib.suppress(OSError, ValueError):
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+
+
 def main(argv=None) -> int:
     """Run one command; 0 on success, 2 on an error of the input (one line on stderr,
-    naming the file, field or time), 1 on a bug of redyn, 130 when interrupted."""
+    naming the file, field or time), 1 on a bug of redyn, 130 when interrupted, 141
+    (quietly) when the reader of its output has gone (a pipe into ``head``)."""
     for stream in (sys.stdout, sys.stderr):     # an ASCII locale must not fail on "θ"
         with contextlib.suppress(AttributeError, ValueError):
             stream.reconfigure(errors="backslashreplace")
@@ -257,6 +267,9 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("redyn: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:        # stdout's reader left (redyn model show ... | head)
+        _quiet_stdout()
+        return 141                 # 128 + SIGPIPE, as a tool the closed pipe stopped
     except Exception as exc:       # noqa: BLE001  (anything else is redyn's fault)
         if args.traceback:
             raise
