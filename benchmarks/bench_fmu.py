@@ -38,13 +38,18 @@ agreement of the FMPy run with the held-input ``simulate`` is printed too.
 (or the refusal), and the largest deviation of the FMU's cylinder lengths from
 ``redyn.simulate`` on the file's experiment: co-simulation (10 ms held inputs, rtol 1e-8)
 against simulate of the same held inputs, and model exchange (FMPy's CVode at rtol 1e-6
-and 1e-8, inputs set every 1 ms) against simulate of inputs held every 1 ms (rtol 1e-8); the
-duration is the experiment's (2 s of it with --quick).
+and 1e-8, the inputs held every 1 ms, each jump an input event: tests/fmu_compare.py
+held_signals) against simulate of the same held inputs (rtol 1e-8); the duration is the
+experiment's (2 s of it with --quick). Given FMPy the inputs sampled as a continuous signal
+instead, it sets each new value inside a CVode step already past it, without
+re-initializing CVode: late by that overshoot, and at rtol 1e-8 CVode gives up on the
+machines with step inputs or a load-sensing pump (docs/fmu-model-exchange.md).
 """
 
 from __future__ import annotations
 
 import argparse
+import re
 import sys
 import tempfile
 import time
@@ -228,7 +233,7 @@ def machines(quick: bool) -> int:
     """The ``--machines`` report (module docstring)."""
     import fmpy  # noqa: PLC0415
     from fmpy.validation import validate_fmu  # noqa: PLC0415
-    from fmu_compare import errors, experiment_signals, outputs_of  # noqa: PLC0415
+    from fmu_compare import errors, experiment_signals, held_signals, outputs_of  # noqa: PLC0415
 
     import redyn  # noqa: PLC0415
     from redyn.errors import RedynError  # noqa: PLC0415
@@ -267,10 +272,11 @@ def machines(quick: bool) -> int:
                                        stop_time=duration, output_interval=1e-3,
                                        relative_tolerance=tol, record_events=False,
                                        output=outputs_of(model),
-                                       input=experiment_signals(model, 1e-3, duration))
+                                       input=held_signals(model, 1e-3, duration))
                 me_err.append(f"{errors(me, ref, model)['d']:.2g}")
-            except Exception:      # noqa: BLE001 (FMPy's CVode gave up: reported, not fatal)
-                me_err.append("CVode failed")
+            except Exception as exc:  # noqa: BLE001 (FMPy's CVode gave up: reported, not fatal)
+                where = re.search(r"At t = ([0-9.eE+-]+)", str(exc))
+                me_err.append("CVode failed" + (f" at {float(where[1]):.5g} s" if where else ""))
         me_err = ", ".join(me_err)
         rows.append((name, f"exported, {valid}", f"{cs_err:.2g}", me_err))
     print(f"Every machine as an FMI 2.0 FMU, {'2 s of ' if quick else ''}its experiment; "

@@ -29,6 +29,25 @@ def experiment_signals(model, h: float, duration: float) -> np.ndarray:
                        for a, inp in zip(model.actuator_names, valve_inputs(model, None))})
 
 
+def held_signals(model, h: float, duration: float) -> np.ndarray:
+    """The experiment's valve inputs held every h s (``redyn.export.fmu.hold.held``) as
+    FMPy takes a staircase: each jump at t_k = k h a repeated time stamp, the value before
+    and the value after. FMPy makes every repeated stamp an input event (fmi2EnterEventMode,
+    the new value set, CVode re-initialized), which model exchange needs: FMPy sets the
+    continuous inputs of ``experiment_signals`` only at its output points, without telling
+    CVode, whose step has already gone past the point (CV_NORMAL), so that the jump lands
+    inside a step whose history knows the old derivative (docs/fmu-model-exchange.md)."""
+    t = np.arange(round(duration / h) + 1) * h
+    u = np.column_stack([inp.evaluate(t) for inp in valve_inputs(model, None)])
+    jumps = np.flatnonzero(np.any(np.diff(u, axis=0) != 0, axis=1)) + 1
+    rows = np.sort(np.concatenate([np.arange(len(t)), jumps]), kind="stable")
+    before = np.zeros(len(rows), bool)
+    before[np.searchsorted(rows, jumps, side="left")] = True       # the first of a pair
+    values = u[np.where(before, rows - 1, rows)]
+    return signals(t[rows], {f"u_{a}": values[:, i]
+                             for i, a in enumerate(model.actuator_names)})
+
+
 def errors(fmu_result, ref, model) -> dict[str, float]:
     """Largest |FMU - redyn.simulate| of positions (m), velocities, pressures (Pa), angles
     (and the supply pressure, Pa)."""

@@ -12,10 +12,11 @@ excavator arm, the excavator, the wheel loader).
 
 What is compared with what: co-simulation with the valve inputs sampled every 10 ms and
 held against ``redyn.simulate`` of the same held inputs (both rtol 1e-8): positions
-within 1e-6 m, pressures within 100 Pa. Model exchange (FMPy's CVode at rtol 1e-6; at
-1e-8 it fails on the load-sensing regulator) with inputs set every 1 ms against
-``redyn.simulate`` of inputs held every 1 ms: positions within 2e-5 m. The derivatives
-and directional derivatives against ``HydraulicSystem.rhs`` and its Jacobian.
+within 1e-6 m, pressures within 100 Pa. Model exchange (FMPy's CVode at rtol 1e-8) with
+the inputs held every 1 ms, given to FMPy as a staircase whose jumps are input events
+(fmu_compare.held_signals), against ``redyn.simulate`` of the same held inputs: positions
+within 1e-7 m, pressures within 100 Pa. The derivatives and directional derivatives
+against ``HydraulicSystem.rhs`` and its Jacobian.
 """
 
 from __future__ import annotations
@@ -34,6 +35,7 @@ from fmu_compare import (  # noqa: E402
     check_derivatives,
     errors,
     experiment_signals,
+    held_signals,
     outputs_of,
 )
 from fmu_runtime import Instance, declared_range_violations, run_cs  # noqa: E402
@@ -139,15 +141,21 @@ def test_co_simulation_agrees_with_simulate(fmus, name):
 
 @pytest.mark.parametrize("name", CIRCUITS)
 def test_model_exchange_agrees_with_simulate(fmus, name):
+    """FMPy's CVode at rtol 1e-8, the held inputs' jumps input events. Given the same
+    inputs sampled as a continuous signal (experiment_signals), FMPy sets each new value
+    inside a CVode step already past it, with no re-initialization: on fmu_crane_ls,
+    whose load-sensing regulator turns a 1 ms input change into a jump of p_supply' of
+    6e8 Pa/s, CVode gave up at t = 0.0231 s (error test failed at h = 6e-10 s)."""
     model, b, _ = fmus[name]
     duration = 0.5
     res = fmpy.simulate_fmu(str(b.path), fmi_type="ModelExchange", stop_time=duration,
-                            output_interval=H_ME, relative_tolerance=1e-6, record_events=False,
-                            input=experiment_signals(model, H_ME, duration),
+                            output_interval=H_ME, relative_tolerance=RTOL, record_events=False,
+                            input=held_signals(model, H_ME, duration),
                             output=outputs_of(model))
     err = errors(res, _held_run(model, duration, h=H_ME), model)
     print(f"{name}: model exchange against redyn.simulate (inputs held every 1 ms): {err}")
-    assert err["d"] < 2e-5, err
+    assert err["d"] < 1e-7 and err["p_cap"] < 100 and err["p_rod"] < 100, err
+    assert err.get("p_supply", 0) < 100, err
 
 
 @pytest.mark.parametrize("name", CIRCUITS)
