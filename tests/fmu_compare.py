@@ -22,30 +22,27 @@ def outputs_of(model) -> list[str]:
             + (["p_supply"] if source is not None and source.kind != "constant" else []))
 
 
-def experiment_signals(model, h: float, duration: float) -> np.ndarray:
-    """The experiment's valve inputs sampled every h s, as FMPy takes them."""
+def experiment_signals(model, h: float, duration: float, inputs=None) -> np.ndarray:
+    """The valve inputs (``inputs`` as ``redyn.simulate`` takes them, default the
+    experiment's) sampled every h s, as FMPy takes them (it interpolates linearly)."""
     t = np.arange(round(duration / h) + 1) * h
     return signals(t, {f"u_{a}": inp.evaluate(t)
-                       for a, inp in zip(model.actuator_names, valve_inputs(model, None))})
+                       for a, inp in zip(model.actuator_names, valve_inputs(model, inputs))})
 
 
-def held_signals(model, h: float, duration: float) -> np.ndarray:
-    """The experiment's valve inputs held every h s (``redyn.export.fmu.hold.held``) as
-    FMPy takes a staircase: each jump at t_k = k h a repeated time stamp, the value before
-    and the value after. FMPy makes every repeated stamp an input event (fmi2EnterEventMode,
-    the new value set, CVode re-initialized), which model exchange needs: FMPy sets the
-    continuous inputs of ``experiment_signals`` only at its output points, without telling
-    CVode, whose step has already gone past the point (CV_NORMAL), so that the jump lands
+def held_signals(model, h: float, duration: float, inputs=None) -> np.ndarray:
+    """The same inputs held every h s (``redyn.export.fmu.hold.held``) as FMPy takes a
+    staircase: each change at t_k = k h a repeated time stamp, the value before and the
+    value after. FMPy makes each repeated stamp an input event (event mode, the new value
+    set, CVode re-initialized), which model exchange needs: the inputs of
+    ``experiment_signals`` FMPy sets only at its output points and without telling CVode,
+    whose step has already gone past the point (CV_NORMAL), so that each new value lands
     inside a step whose history knows the old derivative (docs/fmu-model-exchange.md)."""
     t = np.arange(round(duration / h) + 1) * h
-    u = np.column_stack([inp.evaluate(t) for inp in valve_inputs(model, None)])
-    jumps = np.flatnonzero(np.any(np.diff(u, axis=0) != 0, axis=1)) + 1
-    rows = np.sort(np.concatenate([np.arange(len(t)), jumps]), kind="stable")
-    before = np.zeros(len(rows), bool)
-    before[np.searchsorted(rows, jumps, side="left")] = True       # the first of a pair
-    values = u[np.where(before, rows - 1, rows)]
-    return signals(t[rows], {f"u_{a}": values[:, i]
-                             for i, a in enumerate(model.actuator_names)})
+    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, inputs)])
+    change = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
+    t, u = np.insert(t, change, t[change]), np.insert(u, change, u[:, change - 1], axis=1)
+    return signals(t, {f"u_{a}": row for a, row in zip(model.actuator_names, u)})
 
 
 def errors(fmu_result, ref, model) -> dict[str, float]:

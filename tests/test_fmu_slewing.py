@@ -26,7 +26,13 @@ import pytest
 fmpy = pytest.importorskip("fmpy")
 
 from fmpy.validation import validate_fmu  # noqa: E402
-from fmu_compare import check_derivatives, errors, experiment_signals, outputs_of  # noqa: E402
+from fmu_compare import (  # noqa: E402
+    check_derivatives,
+    errors,
+    experiment_signals,
+    held_signals,
+    outputs_of,
+)
 from fmu_runtime import Instance, declared_range_violations, signals  # noqa: E402
 
 import redyn  # noqa: E402
@@ -58,18 +64,6 @@ def slew(tmp_path_factory, shared_cache):
     return model, b, folder / "unzipped"
 
 
-def _signals(model, h, duration, steps=False):
-    """The inputs sampled every h s, as FMPy takes them; ``steps``: held between samples
-    (each change a repeated time, FMPy's discontinuity; else it interpolates linearly)."""
-    t = np.arange(round(duration / h) + 1) * h
-    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, INPUTS)])
-    if steps:
-        change = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
-        t = np.insert(t, change, t[change])
-        u = np.insert(u, change, u[:, change - 1], axis=1)
-    return signals(t, {f"u_{a}": row for a, row in zip(model.actuator_names, u)})
-
-
 def _held_run(model, h, parameters=None, **kw):
     return redyn.simulate(model, inputs=held(model, h, INPUTS), rtol=RTOL, output_period=h,
                           duration=DURATION, parameters={**SLIDING, **(parameters or {})},
@@ -78,7 +72,8 @@ def _held_run(model, h, parameters=None, **kw):
 
 def _cs(path, model, start=None):
     return fmpy.simulate_fmu(str(path), fmi_type="CoSimulation", stop_time=DURATION,
-                             output_interval=H_CS, input=_signals(model, H_CS, DURATION),
+                             output_interval=H_CS,
+                             input=experiment_signals(model, H_CS, DURATION, INPUTS),
                              start_values={"rtol": RTOL, **SLIDING, **(start or {})},
                              output=outputs_of(model))
 
@@ -237,16 +232,11 @@ def _cycle_me(path, model):
     (the slew's errors against simulate with the brake switching, simulate's switches,
     the FMU's, the run)."""
     duration = model.mechanism.experiment.duration
-    t = np.arange(round(duration / H_ME) + 1) * H_ME
-    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, None)])
-    change = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
-    t, u = np.insert(t, change, t[change]), np.insert(u, change, u[:, change - 1], axis=1)
     logger, found = _brake_log()
     res = fmpy.simulate_fmu(str(path), fmi_type="ModelExchange", stop_time=duration,
                             output_interval=H_ME, relative_tolerance=1e-8, solver="CVode",
                             record_events=False, debug_logging=True, logger=logger,
-                            input=signals(t, {f"u_{a}": r for a, r in
-                                              zip(model.actuator_names, u)}),
+                            input=held_signals(model, H_ME, duration),
                             output=outputs_of(model) + ["swing.brake_state"])
     ref = redyn.simulate(model, inputs=held(model, H_ME), rtol=RTOL, output_period=H_ME,
                          duration=duration)
@@ -362,7 +352,7 @@ def test_model_exchange_agrees_with_simulate(slew):
     model, b, _ = slew
     res = fmpy.simulate_fmu(str(b.path), fmi_type="ModelExchange", stop_time=DURATION,
                             output_interval=H_ME, relative_tolerance=1e-8, record_events=False,
-                            solver="CVode", input=_signals(model, H_ME, DURATION, steps=True),
+                            solver="CVode", input=held_signals(model, H_ME, DURATION, INPUTS),
                             start_values=SLIDING, output=outputs_of(model))
     err = errors(res, _held_run(model, H_ME), model)
     print(f"{NAME}: model exchange (CVode) against redyn.simulate (held every 1 ms): {err}")
