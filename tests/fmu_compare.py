@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 from fmu_runtime import signals
 
+from redyn.export.fmu.hold import staircase
 from redyn.plant.inputs import Input
 from redyn.plant.simulate import valve_inputs
 from redyn.plant.system import HydraulicSystem
@@ -31,18 +32,14 @@ def experiment_signals(model, h: float, duration: float, inputs=None) -> np.ndar
 
 
 def held_signals(model, h: float, duration: float, inputs=None) -> np.ndarray:
-    """The same inputs held every h s (``redyn.export.fmu.hold.held``) as FMPy takes a
-    staircase: each change at t_k = k h a repeated time stamp, the value before and the
-    value after. FMPy makes each repeated stamp an input event (event mode, the new value
-    set, CVode re-initialized), which model exchange needs: the inputs of
+    """The same inputs held every h s as FMPy takes them: ``redyn.export.fmu.hold.staircase``,
+    each jump a repeated time, which FMPy makes an input event (event mode, the new value
+    set, CVode re-initialized). Model exchange needs it: the inputs of
     ``experiment_signals`` FMPy sets only at its output points and without telling CVode,
     whose step has already gone past the point (CV_NORMAL), so that each new value lands
     inside a step whose history knows the old derivative (docs/fmu-model-exchange.md)."""
-    t = np.arange(round(duration / h) + 1) * h
-    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, inputs)])
-    change = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
-    t, u = np.insert(t, change, t[change]), np.insert(u, change, u[:, change - 1], axis=1)
-    return signals(t, {f"u_{a}": row for a, row in zip(model.actuator_names, u)})
+    t, u = staircase(model, h, duration, inputs)
+    return signals(t, {f"u_{a}": u[:, i] for i, a in enumerate(model.actuator_names)})
 
 
 def errors(fmu_result, ref, model) -> dict[str, float]:

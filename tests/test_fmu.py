@@ -38,7 +38,8 @@ from fmu_runtime import Instance, declared_range_violations, run_cs  # noqa: E40
 
 import redyn  # noqa: E402
 from redyn.export.fmu import build_fmu  # noqa: E402
-from redyn.export.fmu.hold import HeldInput, held  # noqa: E402
+from redyn.errors import InputError  # noqa: E402
+from redyn.export.fmu.hold import HeldInput, held, staircase  # noqa: E402
 from redyn.native.cache import compiler  # noqa: E402
 from redyn.plant.simulate import valve_inputs  # noqa: E402
 from redyn.plant.system import HydraulicSystem  # noqa: E402
@@ -146,6 +147,29 @@ def test_model_exchange_agrees_with_simulate(built, forging, references, version
     err = errors(res, references["continuous"], forging)
     print(f"FMI {version} model exchange against redyn.simulate (continuous inputs): {err}")
     assert err["d"] < 1e-5
+
+
+def test_staircase_is_the_held_inputs_with_each_jump_repeated(forging):
+    """staircase() against HeldInput.evaluate: the table read as a zero-order hold (the
+    last row at or before t) is the held input inside every step; a time repeats exactly
+    where the held value jumps, first the value before it, then the value after."""
+    excavator, h = redyn.load_model("excavator"), 1e-3
+    for model, duration in ((excavator, 3.002), (forging, 0.05)):
+        t, u = staircase(model, h, duration)
+        mid = (np.arange(round(duration / h) + 1) + 0.5) * h        # the last: after it
+        expect = np.column_stack([i.evaluate(mid) for i in held(model, h).values()])
+        np.testing.assert_array_equal(u[np.searchsorted(t, mid, side="right") - 1], expect)
+        repeated = np.flatnonzero(np.diff(t) == 0)
+        jumps = np.flatnonzero(np.any(np.diff(expect, axis=0) != 0, axis=1)) + 1
+        np.testing.assert_array_equal(t[repeated], jumps * h)
+        np.testing.assert_array_equal(u[repeated], expect[jumps - 1])
+        np.testing.assert_array_equal(u[repeated + 1], expect[jumps])
+    assert list(staircase(excavator, h, 3.002)[0][2999:3003]) == [2.999, 3.0, 3.0, 3.001]
+    assert len(staircase(forging, h, 0.05)[0]) == 2 * 50 + 1        # a jump at every sample
+    for period, duration, word in ((1e-3, 0.0, "duration"), (1e-3, float("nan"), "duration"),
+                                   (-1e-3, 1.0, "hold period")):
+        with pytest.raises(InputError, match=word):
+            staircase(excavator, period, duration)
 
 
 @pytest.mark.parametrize("version", VERSIONS)

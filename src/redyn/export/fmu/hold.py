@@ -4,7 +4,8 @@ A co-simulation master sets the inputs at each communication point t_k = k h and
 holds them over [t_k, t_k + h) (zero-order hold). ``redyn.simulate`` driven by
 ``held(model, h)`` integrates the same held inputs, so that the two agree to integration
 accuracy; against the continuous inputs they differ by O(h) (about 2e-6 m at h = 1 ms on
-the paper's experiment).
+the paper's experiment). ``staircase`` writes the same held inputs as a table whose jumps
+are repeated times, the form in which a model-exchange importer (FMPy) learns of them.
 """
 
 from __future__ import annotations
@@ -54,3 +55,22 @@ def held(model: Model, period: float, inputs=None) -> dict[str, HeldInput]:
     signals = valve_inputs(model, inputs)
     return {name: HeldInput(signal, float(period))
             for name, signal in zip(model.actuator_names, signals)}
+
+
+def staircase(model: Model, period: float, duration: float,
+              inputs=None) -> tuple[np.ndarray, np.ndarray]:
+    """``held(model, period, inputs)`` over [0, duration] as a table whose every jump is a
+    repeated time, the value before and then the value after: times (m,) [s], values
+    (m, n_a) [V], one column per cylinder. This is how FMPy (and a Modelica
+    CombiTimeTable) takes a discontinuous input: each repeated time an input event, at
+    which a model-exchange importer re-initializes its integrator
+    (docs/fmu-model-exchange.md)."""
+    signals = list(held(model, period, inputs).values())
+    if not (isinstance(duration, (int, float)) and np.isfinite(duration) and duration > 0):
+        raise InputError(f"the duration must be a positive number of seconds, got "
+                         f"{duration!r}")
+    t = np.arange(round(duration / period) + 1) * float(period)
+    u = np.array([s.inner.evaluate(t) for s in signals])
+    jumps = np.flatnonzero(np.any(np.diff(u, axis=1) != 0, axis=0)) + 1
+    return (np.insert(t, jumps, t[jumps]),
+            np.insert(u, jumps, u[:, jumps - 1], axis=1).T)
