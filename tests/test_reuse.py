@@ -41,4 +41,4 @@ def test_what_keys_the_reuse(forging):
 def test_the_simulators_of_a_plant_are_bounded(forging):
     for k in range(reuse.MAX_SIMULATORS + 4):
         reuse.simulator(forging, valve_inputs(forging, {"lift": f"-3 - {k}/100"}), 1e-6, None)
-    assert len(reuse._SIMULATORS[reuse.plant(forging)]) == reuse.MAX_SIMULATORS
+    assert len(reuse.simulators(reuse.plant(forging))) == reuse.MAX_SIMULATORS

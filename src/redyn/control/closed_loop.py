@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import math
 import time
-import weakref
 from collections.abc import Callable, Mapping
 from dataclasses import is_dataclass, replace
 from typing import NamedTuple
@@ -54,7 +53,9 @@ MAX_STEPS = 100000
 MAX_PERIODS = 1_000_000
 #: s, the shortest control period (a µs: faster than any valve)
 MIN_CONTROL_PERIOD = 1e-6
-_LOOPS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # Plant -> _Loop
+#: Plant.attached[_LOOP]: the plant's ``_Loop``, held by the plant itself (a _Loop refers
+#: to its plant: as the value of a global dict keyed weakly by the plant it kept it alive)
+_LOOP = "closed_loop"
 
 
 class Measured(NamedTuple):
@@ -75,7 +76,7 @@ class Measured(NamedTuple):
 
 
 class _Loop:
-    """The compiled pieces of one system's closed loops (cached per Plant)."""
+    """The compiled pieces of one system's closed loops (cached on its Plant: ``_LOOP``)."""
 
     def __init__(self, plant: Plant):
         s = plant.system
@@ -183,7 +184,7 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     if plant is None:            # (reused in-process: a repeated run compiles nothing)
         plant = reuse.plant(model, None, options)
     system, m = plant.system, model.n_act
-    loop = _LOOPS.get(plant) or _LOOPS.setdefault(plant, _Loop(plant))
+    loop = plant.attached.get(_LOOP) or plant.attached.setdefault(_LOOP, _Loop(plant))
     p = (remembered(loop.tunings, ("nominal",), model, system.parameter_vector).copy()
          if parameters is None else system.parameter_vector(parameters))
     pars = dict(zip(system.parameter_names, p))

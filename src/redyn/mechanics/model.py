@@ -80,6 +80,10 @@ class Model:
             self._act = ca.Function("actuator_space", [s.d_sym, s.ddot_sym],
                                     [s.D_d, s.Cd_dd, s.G_d])
         self._positions = None
+        #: what later layers compute once per model (``plant.reuse``'s plants), held by the
+        #: model itself so that it goes with the model (a global dict keyed weakly by the
+        #: model would keep it alive: its values refer back to the model)
+        self.attached: dict = {}
         _validate(self)
         self._J_reference = self.kinematics(mechanism.q_reference)[1]   # (m, n) m/rad
 

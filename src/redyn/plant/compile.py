@@ -90,6 +90,9 @@ class Plant:
         self.system, self.compile = system, compile
         self.scale = state_scale(system)
         self._forms: dict = {}
+        #: what later layers compute once per plant (``reuse``'s simulators, a closed loop's
+        #: pieces), held by the plant itself: gone with it (``Model.attached``)
+        self.attached: dict = {}
         self._lock = threading.Lock()
         self._local = threading.local()
 

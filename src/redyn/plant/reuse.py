@@ -6,8 +6,11 @@ Building a ``HydraulicSystem`` (the symbolic eq. 33) and a ``Simulator`` (the
 right-hand side with its inputs, the integrator's library loaded) takes about 0.1 s; a
 run of the paper's experiment about 20 ms. ``plant(model, ...)`` keeps the Plant of each
 (model, coordinates, options, compile), ``simulator(...)`` the Simulator of each (inputs,
-rtol, atol, method) on it; both are held weakly by the model (gone with it) and the
-simulators of one plant are bounded (``MAX_SIMULATORS``, least recently used out).
+rtol, atol, method) on it; the plants are held by their model (``Model.attached``), the
+simulators by their plant (``Plant.attached``), so both go with the model — not in a
+global dict keyed weakly by the model, whose values (a plant refers to its system, which
+refers to the model) would keep every model alive. The simulators of one plant are
+bounded (``MAX_SIMULATORS``, least recently used out).
 Inputs that cannot be hashed (or tables, equal only to themselves) get a new Simulator
 on the reused Plant, which still keeps their compiled forms. Thread-safe.
 """
@@ -15,7 +18,6 @@ on the reused Plant, which still keeps their compiled forms. Thread-safe.
 from __future__ import annotations
 
 import threading
-import weakref
 from collections import OrderedDict
 
 from redyn.plant.compile import Plant
@@ -23,8 +25,8 @@ from redyn.plant.simulator import Simulator
 from redyn.plant.system import HydraulicSystem
 
 MAX_SIMULATORS = 16
-_PLANTS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()   # Model -> {key: Plant}
-_SIMULATORS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()  # Plant -> OrderedDict
+_PLANTS = "reuse.plants"            # Model.attached[_PLANTS]: {key: Plant}
+_SIMULATORS = "reuse.simulators"    # Plant.attached[_SIMULATORS]: OrderedDict {key: Simulator}
 _LOCK = threading.RLock()
 
 
@@ -32,7 +34,7 @@ def plant(model, coordinates: str | None = None, options=None, compile: bool = T
     """The Plant of ``HydraulicSystem(model, coordinates, options)``, built once."""
     key = (coordinates, options, bool(compile))
     with _LOCK:
-        plants = _PLANTS.setdefault(model, {})
+        plants = model.attached.setdefault(_PLANTS, {})
         if key not in plants:
             plants[key] = Plant(HydraulicSystem(model, coordinates, options), compile)
         return plants[key]
@@ -50,7 +52,7 @@ def simulator(model, inputs: list, rtol: float, atol: float | None,
     except TypeError:
         return Simulator(p, inputs, rtol, atol, compile, method=method), True
     with _LOCK:
-        cache = _SIMULATORS.setdefault(p, OrderedDict())
+        cache = simulators(p)
         sim = cache.get(key)
         if sim is not None:
             cache.move_to_end(key)
@@ -61,3 +63,10 @@ def simulator(model, inputs: list, rtol: float, atol: float | None,
         while len(cache) > MAX_SIMULATORS:
             cache.popitem(last=False)
     return sim, True
+
+
+def simulators(plant: Plant) -> OrderedDict:
+    """The Simulators kept on ``plant`` ({(inputs, rtol, atol, method): Simulator}, least
+    recently used first; at most ``MAX_SIMULATORS``)."""
+    with _LOCK:
+        return plant.attached.setdefault(_SIMULATORS, OrderedDict())
