@@ -52,6 +52,8 @@ PARTNER_OPTIMIZATION = "-O0"
 #: -O2, an evaluation 3.6 µs against 3.5 µs, the same doubles.
 SPLIT_OPTIMIZATION = os.environ.get("REDYN_OPT", "-O1")
 CACHE_BYTES = 2 * 1024**3        # bound of the on-disk cache; the oldest files go first
+#: The suffix of a shared library by ``sys.platform`` (else ".so"): the one table of it.
+LIBRARY_SUFFIXES = {"darwin": ".dylib", "win32": ".dll", "cygwin": ".dll"}
 _COMPILE_TIME = threading.local()   # wall time spent in the C compiler, per thread
 
 
@@ -62,6 +64,13 @@ def compile_seconds() -> float:
 
 def cache_dir() -> Path:
     return Path(os.environ.get("REDYN_CACHE", Path.home() / ".cache" / "redyn"))
+
+
+def library_suffix() -> str:
+    """The suffix of the shared libraries of this platform (".so"; ".dylib" on macOS, ".dll"
+    on Windows): what the caches name their libraries (this one's and the FMU binaries'
+    ``$REDYN_CACHE/fmu``) and what ``bound_cache`` bounds."""
+    return LIBRARY_SUFFIXES.get(sys.platform, ".so")
 
 
 def compiler() -> str | None:
@@ -102,7 +111,7 @@ def _cached(name: str, key_text: str, cc: str) -> Path:
     compiler, its flags, the inlined helpers and CasADi's version."""
     key = hashlib.sha256(f"{key_text}\0{compiler_identity(cc)}\0{COMPILE_FLAGS}\0"
                          f"{_INLINE_HELPERS}\0{ca.__version__}".encode()).hexdigest()[:16]
-    lib = cache_dir() / f"{name}_{key}.so"
+    lib = cache_dir() / f"{name}_{key}{library_suffix()}"
     lib.parent.mkdir(parents=True, exist_ok=True)
     return lib
 
@@ -195,10 +204,12 @@ def progress(message: str) -> None:
         print(f"redyn: {message}", file=stream, flush=True)
 
 
-def bound_cache(folder: Path, keep: Path, limit: int = CACHE_BYTES) -> None:
-    """Remove the least recently modified libraries until the cache fits in ``limit``."""
+def bound_cache(folder: Path, keep: Path, limit: int | None = None) -> None:
+    """Remove the least recently modified libraries (``library_suffix``) of ``folder`` until
+    they fit in ``limit`` bytes (default ``CACHE_BYTES``); ``keep`` is never removed."""
+    limit = CACHE_BYTES if limit is None else limit
     try:
-        files = [(p.stat(), p) for p in folder.glob("*.so")]
+        files = [(p.stat(), p) for p in folder.glob(f"*{library_suffix()}")]
     except OSError:
         return
     total = sum(st.st_size for st, _ in files)

@@ -29,7 +29,7 @@ from redyn.export.fmu.variables import Interface
 from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
 from redyn.native.cache import (OPTIMIZATION, bound_cache, cache_dir, compiler,
-                                compiler_identity)
+                                compiler_identity, library_suffix)
 
 KINDS = ("both", "cs", "me")
 #: Flags of the binary: redyn's own (native.cache), C99, only the FMI functions exported.
@@ -182,7 +182,7 @@ def _platform(version: int) -> tuple[str, str]:
     arch = {"amd64": "x86_64", "x64": "x86_64", "arm64": "aarch64"}.get(machine, machine)
     system = {"linux": "linux", "darwin": "darwin", "win32": "windows"}.get(
         sys.platform, sys.platform)
-    suffix = {"linux": ".so", "darwin": ".dylib", "windows": ".dll"}.get(system, ".so")
+    suffix = library_suffix()          # (the cache of binaries is bounded by it too)
     if version == 3:
         return f"{arch}-{system}", suffix
     bits = "64" if sys.maxsize > 2**32 else "32"
