@@ -47,8 +47,8 @@ def test_the_command_line_refuses_sizes_and_values_with_exit_2(tmp_path):
              (["--run-time-limit", "-1"], "--run-time-limit"),
              (["--run-time-limit", "inf"], "--run-time-limit"),
              (["--output-period", "1e-9"], "samples"),
-             (["--duration", "1e9"], "--duration"),
-             (["--rtol", "0"], "--rtol"), (["--rtol", "nan"], "--rtol")]
+             (["--duration", "1e9"], "a duration of 1e+09 s"),     # simulate's wording
+             (["--rtol", "0"], "rtol must lie in"), (["--rtol", "nan"], "rtol must lie in")]
     for argv, message in cases:
         r = run_cli("sweep", *argv, "--workers", "0", "--out", str(tmp_path / "o"),
                     cwd=tmp_path)
@@ -71,6 +71,55 @@ def test_addresses_are_refused_before_the_model_is_read(tmp_path):
         assert "missing.toml" not in r.stderr and "Traceback" not in r.stderr
     with pytest.raises(redyn.InputError, match="not a scheduler address"):
         redyn.sweep("forging_manipulator", scheduler="garbage address")
+
+
+def test_an_address_is_connected_once_and_the_client_closed_after_one_pass(monkeypatch):
+    """sweep(scheduler=address) connects, runs its body once on that Client (it used to
+    call itself again with the Client) and closes it, after a refusal too."""
+    from redyn.sweep import api, engine
+
+    calls = {"connect": [], "run": [], "closed": 0, "sweep": 0}
+
+    class Client:                       # (the runs go to this process: workers=0)
+        def close(self):
+            calls["closed"] += 1
+
+    client, real_run, real_sweep = Client(), engine.run, api.sweep
+
+    def run(job, X, acts, scheduler, workers, batch_size, progress):
+        calls["run"].append(scheduler)
+        return real_run(job, X, acts, None, 0, batch_size, progress)
+
+    def counted(*args, **kwargs):
+        calls["sweep"] += 1
+        return real_sweep(*args, **kwargs)
+
+    monkeypatch.setattr(engine, "connect", lambda a: calls["connect"].append(a) or client)
+    monkeypatch.setattr(engine, "run", run)
+    monkeypatch.setattr(api, "sweep", counted)
+    address = "tcp://127.0.0.1:8786"
+    r = counted("forging_manipulator", {"bulk_modulus": [1.2e9, 1.4e9]}, duration=0.2,
+                reference=False, scheduler=address)
+    assert list(r.status) == ["ok", "ok"]
+    assert calls == {"connect": [address], "run": [client], "closed": 1, "sweep": 1}
+    with pytest.raises(redyn.InputError, match="a duration of 1e"):
+        counted("forging_manipulator", duration=1e9, scheduler=address)
+    assert calls["closed"] == 2 and calls["sweep"] == 2
+
+
+@pytest.mark.parametrize("kwargs", [
+    {"duration": 0.0}, {"duration": float("nan")}, {"duration": "1"},
+    {"duration": 2e5, "output_period": 10.0}, {"duration": 12.0, "output_period": 1e-9},
+    {"output_period": -1.0}, {"rtol": 0.0}, {"rtol": True}, {"rtol": float("nan")},
+    {"atol": -1.0}, {"atol": float("inf")}])
+def test_a_sweeps_run_sizes_are_refused_in_simulates_words(forging, kwargs):
+    """One check of a run's duration, samples and tolerances (``simulate.check_run``):
+    the same message from sweep as from simulate (sweep had its own wording)."""
+    with pytest.raises(redyn.InputError) as want:
+        redyn.simulate(forging, **kwargs)
+    with pytest.raises(redyn.InputError) as got:
+        redyn.sweep(forging, workers=0, reference=False, **kwargs)
+    assert str(got.value) == str(want.value)
 
 
 @pytest.fixture

@@ -85,19 +85,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     """
     exp = model.mechanism.experiment
     duration = duration if duration is not None else (exp.duration if exp else None)
-    _positive("the duration", duration, "s")
-    _positive("the output period", output_period, "s")
-    if duration / output_period > MAX_SAMPLES:
-        raise InputError(f"a duration of {duration:g} s sampled every {output_period:g} s is "
-                         f"{duration / output_period:.3g} samples, more than {MAX_SAMPLES:.0e}:"
-                         " give a longer output period or a shorter duration")
-    if duration > MAX_DURATION:
-        raise InputError(f"the duration {duration:.6g} s is longer than the {MAX_DURATION:g} s "
-                         "one run may have; split it into runs from each other's last state")
-    if rtol is not None and not (isinstance(rtol, numbers.Real) and MIN_RTOL <= rtol < 1):
-        raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
-    if atol is not None:
-        _positive("atol", atol)
+    check_run(duration, output_period, rtol, atol)
     if wall_limit is not None:
         _positive("the wall-time limit", wall_limit, "s")
 
@@ -178,6 +166,26 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
         raise SimulationError(result.message, t=float(result.t[-1]), state=result.z[-1],
                               result=result)
     return result
+
+
+def check_run(duration, output_period, rtol=None, atol=None) -> None:
+    """InputError, before anything is built, unless the duration and output period (s) are
+    positive numbers, the run at most ``MAX_DURATION`` and ``MAX_SAMPLES`` samples, and
+    rtol (None: the default) in [``MIN_RTOL``, 1), atol (None: rtol) positive: the checks
+    of ``simulate`` (and of ``sweep``, for every run at once)."""
+    _positive("the duration", duration, "s")
+    _positive("the output period", output_period, "s")
+    if duration / output_period > MAX_SAMPLES:
+        raise InputError(f"a duration of {duration:g} s sampled every {output_period:g} s is "
+                         f"{duration / output_period:.3g} samples, more than {MAX_SAMPLES:.0e}:"
+                         " give a longer output period or a shorter duration")
+    if duration > MAX_DURATION:
+        raise InputError(f"the duration {duration:.6g} s is longer than the {MAX_DURATION:g} s "
+                         "one run may have; split it into runs from each other's last state")
+    if rtol is not None and not (isinstance(rtol, numbers.Real) and MIN_RTOL <= rtol < 1):
+        raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
+    if atol is not None:
+        _positive("atol", atol)
 
 
 def _positive(what: str, x, unit: str = "") -> None:

@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-import math
 import time
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Callable, Mapping
@@ -57,7 +57,7 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
     checked before the model is built.
     """
     from redyn.io.load import as_model
-    from redyn.plant.simulate import DEFAULT_RTOL
+    from redyn.plant.simulate import DEFAULT_RTOL, check_run
     from redyn.plant.system import UNITS
     from redyn.sweep import engine
 
@@ -66,60 +66,49 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
             or not 0 < run_time_limit <= MAX_RUN_TIME_LIMIT:
         raise InputError(f"run_time_limit (--run-time-limit) must be a number of seconds in "
                          f"(0, {MAX_RUN_TIME_LIMIT:g}], got {run_time_limit!r}")
-    if isinstance(scheduler, str):            # before the model is built: bounded waits
-        from redyn.sweep.engine import connect
-        client = connect(scheduler)
-        try:
-            return sweep(model, parameters, inputs, metrics, n, seed,
-                         from_identification=from_identification, reference=reference,
-                         duration=duration, rtol=rtol, atol=atol, output_period=output_period,
-                         series=series, coordinates=coordinates, method=method,
-                         scheduler=client, workers=workers, batch_size=batch_size,
-                         run_time_limit=run_time_limit, progress=progress)
-        finally:
-            client.close()
-    model = as_model(model)
-    exp = model.mechanism.experiment
-    duration = duration if duration is not None else (exp.duration if exp else None)
-    if duration is None:
-        raise InputError(f"give the duration (s): '{model.name}' has no experiment")
-    if not isinstance(series, bool):
-        raise InputError(f"series must be True or False, got {series!r}")
-    metrics = check_metrics(metrics)
-    covariance = _covariance(from_identification)
-    variables = dict(parameters or {})
-    names, X = design(variables, n, seed, covariance)
-    _check_sizes(len(X), float(duration), output_period, series, len(model.actuator_names))
-    _check_tolerances(rtol, atol)
-    texts = _input_texts(model, inputs)
-    source = Path(model.mechanism.source)
-    job = Job(str(source), source.read_text(encoding="utf-8"), texts, names, float(duration),
-              DEFAULT_RTOL if rtol is None else float(rtol), atol, float(output_period),
-              method, coordinates, metrics, None, series, float(run_time_limit))
-    w = worker_for(job)            # here too: checks the names, compiles once on this machine
-    _check_names(names, w, texts)
+    with _connected(scheduler) as scheduler:   # before the model is built: bounded waits
+        model = as_model(model)
+        exp = model.mechanism.experiment
+        duration = duration if duration is not None else (exp.duration if exp else None)
+        if duration is None:
+            raise InputError(f"give the duration (s): '{model.name}' has no experiment")
+        if not isinstance(series, bool):
+            raise InputError(f"series must be True or False, got {series!r}")
+        metrics = check_metrics(metrics)
+        covariance = _covariance(from_identification)
+        variables = dict(parameters or {})
+        names, X = design(variables, n, seed, covariance)
+        check_run(duration, output_period, rtol, atol)        # simulate's checks, once for all
+        _check_series(len(X), float(duration), output_period, series, len(model.actuator_names))
+        texts = _input_texts(model, inputs)
+        source = Path(model.mechanism.source)
+        job = Job(str(source), source.read_text(encoding="utf-8"), texts, names, float(duration),
+                  DEFAULT_RTOL if rtol is None else float(rtol), atol, float(output_period),
+                  method, coordinates, metrics, None, series, float(run_time_limit))
+        w = worker_for(job)            # here too: checks the names, compiles once on this machine
+        _check_names(names, w, texts)
 
-    ref = _reference(reference, job, w, variables, covariance)
-    job = replace(job, reference=ref)
-    acts = tuple(model.actuator_names)
-    records, stats = engine.run(job, X, acts, scheduler, workers, batch_size, progress)
-    stats = {**stats, "runs": len(X), "total_seconds": time.perf_counter() - start}
-    cunits = {c.name: c.unit for c in model.mechanism.coordinates}
-    units = {v: variable_unit(v, {p: UNITS.get(p.rsplit(".", 1)[-1], "")
-                                  for p in w.system.parameter_names}, cunits) for v in names}
-    meta = {"redyn sweep of": model.name, "model file": str(source), "runs": str(len(X)),
-            "seed": str(seed), "n": str(n), "duration": f"{duration:g} s",
-            "rtol": f"{job.rtol:g}", "run time limit": f"{job.wall_limit:g} s",
-            "inputs": "; ".join(f"{a} = {e}" for a, e in texts),
-            "parameters": "; ".join(f"{k} = {v}" for k, v in variables.items()) or "-",
-            "reference": ref.source if ref is not None else "none"}
-    if covariance is not None:
-        meta["drawn from"] = covariance.source + (f" ({covariance.note})"
-                                                  if covariance.note else "")
-    t = np.arange(job.n_samples) * output_period       # the runs' output grid (s)
-    t[-1] = duration
-    return assemble(records, names, metric_columns(metrics, acts), acts, units, t,
-                    None if ref is None else (ref.t, ref.d), meta, stats)
+        ref = _reference(reference, job, w, variables, covariance)
+        job = replace(job, reference=ref)
+        acts = tuple(model.actuator_names)
+        records, stats = engine.run(job, X, acts, scheduler, workers, batch_size, progress)
+        stats = {**stats, "runs": len(X), "total_seconds": time.perf_counter() - start}
+        cunits = {c.name: c.unit for c in model.mechanism.coordinates}
+        units = {v: variable_unit(v, {p: UNITS.get(p.rsplit(".", 1)[-1], "")
+                                      for p in w.system.parameter_names}, cunits) for v in names}
+        meta = {"redyn sweep of": model.name, "model file": str(source), "runs": str(len(X)),
+                "seed": str(seed), "n": str(n), "duration": f"{duration:g} s",
+                "rtol": f"{job.rtol:g}", "run time limit": f"{job.wall_limit:g} s",
+                "inputs": "; ".join(f"{a} = {e}" for a, e in texts),
+                "parameters": "; ".join(f"{k} = {v}" for k, v in variables.items()) or "-",
+                "reference": ref.source if ref is not None else "none"}
+        if covariance is not None:
+            meta["drawn from"] = covariance.source + (f" ({covariance.note})"
+                                                      if covariance.note else "")
+        t = np.arange(job.n_samples) * output_period       # the runs' output grid (s)
+        t[-1] = duration
+        return assemble(records, names, metric_columns(metrics, acts), acts, units, t,
+                        None if ref is None else (ref.t, ref.d), meta, stats)
 
 
 def _covariance(source) -> Covariance | None:
@@ -131,23 +120,11 @@ def _covariance(source) -> Covariance | None:
 MAX_SERIES_VALUES = 5e7      # positions kept with series=True (runs x samples x cylinders)
 
 
-def _check_sizes(n_runs: int, duration: float, output_period, series: bool, m: int) -> None:
-    """The runs' duration and samples, and the series kept, within the limits (before any
-    run)."""
-    from redyn.plant.simulate import MAX_DURATION, MAX_SAMPLES
-
-    for what, v in (("duration (--duration)", duration),
-                    ("output_period (--output-period)", output_period)):
-        if isinstance(v, bool) or not isinstance(v, (int, float)) or not (
-                math.isfinite(v) and v > 0):
-            raise InputError(f"{what} must be a positive number of seconds, got {v!r}")
-    if duration > MAX_DURATION:
-        raise InputError(f"duration (--duration) {duration:g} s: a run is at most "
-                         f"{MAX_DURATION:g} s")
+def _check_series(n_runs: int, duration: float, output_period: float, series: bool,
+                  m: int) -> None:
+    """The positions kept with ``series`` within ``MAX_SERIES_VALUES`` (before any run; the
+    duration and output period checked by ``simulate``'s ``check_run``)."""
     samples = duration / output_period
-    if samples > MAX_SAMPLES:
-        raise InputError(f"{duration:g} s every {output_period:g} s is {samples:.3g} samples "
-                         f"a run, more than {MAX_SAMPLES:.0e}: a longer --output-period")
     if series and n_runs * samples * m > MAX_SERIES_VALUES:
         raise InputError(f"keeping the series of {n_runs} runs of {samples:.3g} samples is "
                          f"{n_runs * samples * m:.3g} positions, more than "
@@ -155,14 +132,20 @@ def _check_sizes(n_runs: int, duration: float, output_period, series: bool, m: i
                          "no --series")
 
 
-def _check_tolerances(rtol, atol) -> None:
-    """rtol and atol as ``simulate`` takes them, checked once rather than in every run."""
-    from redyn.plant.simulator import MIN_RTOL
+@contextmanager
+def _connected(scheduler):
+    """The scheduler to run on: for an address (str), a Client connected to it (every
+    wait bounded, ``engine.connect``) and closed afterwards; else ``scheduler`` itself."""
+    if not isinstance(scheduler, str):
+        yield scheduler
+        return
+    from redyn.sweep.engine import connect
 
-    for name, v, lo, hi in (("rtol (--rtol)", rtol, MIN_RTOL, 1.0), ("atol", atol, 0.0, math.inf)):
-        if v is not None and (isinstance(v, bool) or not isinstance(v, (int, float))
-                              or not (lo <= v < hi if name.startswith("rtol") else lo < v < hi)):
-            raise InputError(f"{name} must lie in [{lo:.3g}, {hi:g}), got {v!r}")
+    client = connect(scheduler)
+    try:
+        yield client
+    finally:
+        client.close()
 
 
 def _input_texts(model, inputs) -> tuple[tuple[str, str], ...]:
