@@ -16,6 +16,7 @@ import numpy as np
 
 import redyn
 from redyn.control import feedforward, linearize, simulate_closed_loop, trim
+from redyn.control.linearize import WARM_CALLS
 from redyn.plant import reuse
 from redyn.plant.compile import Plant
 from redyn.plant.system import HydraulicSystem
@@ -25,7 +26,7 @@ MODEL = "luffing_boom"           # one cylinder: the cheapest built-in machine
 
 def _everything(model, plant=None):
     """Run what caches per model, system or plant: closed loops (compiled and Python
-    controllers), an open-loop run, a feedforward, a trim, a linearization."""
+    controllers), an open-loop run, a feedforward, a trim, linearizations."""
     simulate_closed_loop(model, "pi", 1e-3, duration=0.02, plant=plant)
     simulate_closed_loop(model, lambda t, y: y.u_ff, 1e-3, duration=0.02, plant=plant,
                          with_feedforward=True)
@@ -34,8 +35,10 @@ def _everything(model, plant=None):
         d0 = model.to_actuator(model.mechanism.q_reference, np.zeros(model.n))[0]
         feedforward(model, {a: float(d) for a, d in zip(model.actuator_names, d0)},
                     duration=0.02)
-        op = trim(reuse.plant(model).system, d0)
-        linearize(reuse.plant(model).system, op.z, op.u)
+        system = reuse.plant(model).system
+        op = trim(system, d0)
+        for _ in range(WARM_CALLS + 2):                 # (its compiled path too)
+            linearize(system, op.z, op.u)
 
 
 def _freed(ref: weakref.ref) -> bool:
