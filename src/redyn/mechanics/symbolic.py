@@ -226,6 +226,15 @@ def _positions(mech: Mechanism, points: dict, plane) -> dict:
     return out
 
 
+def file_payload(mech: Mechanism, mass=None) -> tuple:
+    """``build``'s payload argument for the file's ``[payload]``: (body, mass (the file's,
+    or ``mass``: a number or an SX symbol), 0, com in the engine's frame)."""
+    pl = mech.payload
+    com = np.asarray(pl.com, float) - frame_shift(mech, pl.body)
+    return (pl.body, pl.mass if mass is None else mass, 0.0,
+            com if mech.slew is None else (*com, pl.lateral))   # 3-D: its lateral z
+
+
 def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
           gravity=None, printable: bool = False, payload=None) -> SymbolicModel:
     """Run the reduced system dynamic method on symbols for the machine ``mech``.
@@ -249,10 +258,7 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
                          f"its bodies are {list(params)}")
     params.update(bodies or {})
     if payload is None and mech.payload is not None:
-        pl = mech.payload
-        com = np.asarray(pl.com, float) - frame_shift(mech, pl.body)
-        payload = (pl.body, pl.mass, 0.0,
-                   com if mech.slew is None else (*com, pl.lateral))   # 3-D: its lateral z
+        payload = file_payload(mech)
     gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
     place = Placement(mech, q, printable)
     tree = place.tree

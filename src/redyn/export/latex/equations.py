@@ -35,7 +35,7 @@ from redyn.mechanics.model import Model
 from redyn.mechanics.modules import ModuleDynamics
 from redyn.mechanics.reduced import ModuleTerms, merge
 from redyn.mechanics.screw import quadratic
-from redyn.mechanics.symbolic import body_parameters, build
+from redyn.mechanics.symbolic import body_parameters, build, file_payload
 
 
 def _shared(groups: list[list]) -> list[list]:
@@ -110,7 +110,12 @@ class ExplicitEquations:
         # a slewing machine's full tensors: I_j,ab symbols beside I_j = I_j,zz
         tensors = tensor_symbols(mech, bodies) if mech.slew is not None else {}
         g = ca.SX.sym("g")
-        s = build(mech, bodies, g, printable=True)     # dyad bodies turned by their φ_r
+        # a payload with a mass: its symbol m_P (a massless one adds nothing to print)
+        pl = mech.payload
+        m_P = ca.SX.sym("m_P") if pl is not None and pl.mass != 0 else None
+        payload = file_payload(mech, m_P) if m_P is not None else None
+        s = build(mech, bodies, g, printable=True,     # dyad bodies turned by their φ_r
+                  payload=payload)
         coords = model.coordinate_names
         for i, c in enumerate(coords):
             self._sym(_ident(c), latex_name(c), s.q[i], angle=True)
@@ -123,6 +128,10 @@ class ExplicitEquations:
                             inertia, "kg m^2", name)
             for sx, id, latex, value in tensors.get(name, ()):
                 self._parameter(sx, id, latex, value, "kg m^2", name)
+        if m_P is not None:
+            where = pl.point or ", ".join(f"{v:g}" for v in pl.com)
+            self._parameter(m_P, "m_P", "m_{P}", pl.mass, "kg",
+                            f"payload on {pl.body} at {where}")
         self._parameter(g, "g", "g", mech.gravity, "m/s^2", "gravity")
 
         # Cylinder lengths and angles: named quantities d_k, ϑ_k with their definitions.
