@@ -194,7 +194,8 @@ def test_wrong_number_of_coordinates():
 def test_show_gives_each_cylinders_lengths_over_the_working_range(tmp_path):
     """``redyn model show`` says where the coordinates' range takes a cylinder beyond its
     stroke (nothing at load does: the paper's machine itself works past its strokes' ends,
-    on the end stops), by how much, and what to change; inside it, only the span."""
+    on the end stops), by how much, and what to change; inside it, only the span; and the
+    payload the machine carries."""
     text = (Path(__file__).parent / "data" / "palletizer.toml").read_text()
     short = tmp_path / "short.toml"
     short.write_text(text.replace("s_min = 0.8\nstroke = 0.45", "s_min = 0.95\nstroke = 0.2", 1))
@@ -214,6 +215,7 @@ def test_show_gives_each_cylinders_lengths_over_the_working_range(tmp_path):
     assert "narrow the coordinates' range or lengthen the stroke" in lift
     tilt = lines[next(i for i, s in enumerate(lines) if s.strip().startswith("tilt ")) + 1]
     assert "over the coordinates' range d runs" in tilt and "beyond" not in tilt
+    assert "payload: 200 kg on upper at point T [1.8 0. ] m" in r.stdout   # it said nothing
 
 
 def test_a_closed_pipe_ends_quietly(tmp_path):

@@ -145,6 +145,11 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
             out.append(f"  {b.name:18s} {'stage' if isinstance(dy, Stage) else 'dyad '} "
                        f"{dy.name:11s} mass {b.body.mass:8.1f}  "
                        f"inertia {b.body.inertia:7.2f}  points {', '.join(b.points) or '-'}")
+    pl = mech.payload
+    if pl is not None:
+        where = f"point {pl.point} " if pl.point else ""
+        out.append(f"payload: {pl.mass:g} kg on {pl.body} at {where}{_fmt(pl.com, 6)} m "
+                   "(its frame; the run-time parameter payload.mass)")
     out.append("actuators (m):")
     span = reach(model)
     for name, a in mech.actuators.items():
