@@ -1,18 +1,22 @@
 """``redyn control-demo`` on a machine other than the paper's (it asked every machine for
 the forging manipulator's cylinders 'lift' and 'horizontal' and exited 2): its default
 motion strokes each cylinder from the experiment's start, ``--reference`` replaces it, and
-on the paper's machine the motion is still ``DEMANDING``."""
+on the paper's machine the motion is still ``DEMANDING``. And two messages a new user met:
+a reference named after a coordinate, a unit of the wrong kind ("expected a area")."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
 import numpy as np
-
+import pytest
 from commands import run_cli
 
 import redyn
 from redyn.control.demo import DEMANDING, demanding_reference
+from redyn.control.trajectory import trajectory
+from redyn.errors import InputError
+from redyn.io.units import to_si
 from redyn.plant.inputs import ExpressionInput
 
 PALLETIZER = Path(__file__).parent / "data" / "palletizer.toml"
@@ -51,3 +55,17 @@ def test_control_demo_runs_on_a_users_machine(tmp_path):
                   "0.5", "--out", "demo2", cwd=tmp_path)
     assert bad.returncode == 2 and "the cylinders of 'palletizer' are lift, tilt" in bad.stderr
     assert "Traceback" not in bad.stderr
+
+
+def test_a_reference_named_after_a_coordinate_says_what_a_reference_is():
+    m = redyn.load_model(PALLETIZER)
+    with pytest.raises(InputError, match=r"'theta1' is a coordinate: a reference is a "
+                       r"cylinder's length in m"):
+        trajectory(m, {"theta1": "1.3"})
+
+
+def test_a_unit_of_the_wrong_kind_reads_as_english():
+    with pytest.raises(ValueError, match=r"unit 'mm' is a length, expected an area \("):
+        to_si(5.0, "mm", "area")
+    with pytest.raises(ValueError, match=r"unit 'MPa' is a pressure, expected a length \("):
+        to_si(5.0, "MPa", "length")

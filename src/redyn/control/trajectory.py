@@ -59,8 +59,12 @@ def trajectory(model: Model, reference: Mapping[str, object] | Trajectory,
         raise InputError("the reference must map cylinder names to expressions of t")
     for name in reference:
         if name not in model.actuator_names:
-            raise InputError(f"unknown cylinder '{name}' in the reference: the cylinders of "
-                             f"'{model.name}' are {', '.join(model.actuator_names)}")
+            coordinate = name in model.coordinate_names
+            raise InputError(
+                f"unknown cylinder '{name}' in the reference: the cylinders of "
+                f"'{model.name}' are {', '.join(model.actuator_names)}"
+                + (f" ('{name}' is a coordinate: a reference is a cylinder's length in m, "
+                   "as an expression of t)" if coordinate else ""))
     d_ref = model.kinematics(model.mechanism.q_reference)[0]
     pieces, text = [], []
     t = ca.SX.sym("t")

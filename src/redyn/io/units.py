@@ -65,7 +65,8 @@ def to_si(value: float, unit: str, dimension: str) -> float:
     found = next((d for d, t in UNITS.items() if unit in t), None)
     allowed = ", ".join(u for u in table if u) or "no unit"
     raise ValueError(f"unit '{unit}' is a{'n' if found and found[0] in 'aeiou' else ''} "
-                     f"{found or 'unknown unit'}, expected a {dimension} ({allowed})")
+                     f"{found or 'unknown unit'}, expected a{'n' if dimension[0] in 'aeiou' else ''} "
+                     f"{dimension} ({allowed})")
 
 
 _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)",
