@@ -56,6 +56,22 @@ def test_every_pin_is_drawn_where_the_model_puts_it(models, name):
             np.testing.assert_allclose(drawn[k], p, atol=1e-12, err_msg=k)
 
 
+def test_a_payload_with_a_mass_is_drawn_where_it_rides():
+    """tests/data/palletizer.toml carries 200 kg at upper.T: a square there, moving with the
+    arm (it was not drawn); the excavator's massless [payload] draws nothing."""
+    from pathlib import Path
+    model = load_model(Path(__file__).parent / "data" / "palletizer.toml")
+    for q in _configurations(model, 2):
+        fig = draw_machine(model, q)
+        (square,) = [ln for ln in fig.axes[0].lines if ln.get_gid() == "payload"]
+        at = np.array([square.get_xdata()[0], square.get_ydata()[0]])
+        plt.close(fig)
+        np.testing.assert_allclose(at, model.points(q)["upper.T"], atol=1e-12)
+    fig = draw_machine(load_model("excavator"), load_model("excavator").mechanism.q_reference)
+    assert not [ln for ln in fig.axes[0].lines if ln.get_gid() == "payload"]
+    plt.close(fig)
+
+
 def test_a_loop_that_does_not_close_is_drawn_with_its_gap():
     # A file's loops close by construction (redyn closes parallelograms exactly), so the
     # open loop is made by hand: link_BF's B 0.1 m off.

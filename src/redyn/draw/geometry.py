@@ -73,6 +73,7 @@ class Scene:
     bodies: tuple           # BodyShape
     cylinders: tuple        # CylinderShape
     gaps: tuple             # Gap, every declared loop (size ~0 when it closes)
+    payload: np.ndarray | None = None   # (2,) m, the [payload]'s place, None without one
 
     def pins(self) -> dict:
         """{name: (2,) m} of every fixed point and "body.point", as ``model.points``."""
@@ -172,6 +173,8 @@ class Geometry:
         self._loop_start = len(exprs)
         for _, a, b in mech.loops:
             exprs += [place.named_point(*a.split(".", 1)), place.named_point(*b.split(".", 1))]
+        if mech.payload is not None:       # the last row
+            exprs.append(place.point(mech.payload.body, np.asarray(mech.payload.com, float)))
         self._f = ca.Function("drawing", [place.q], [ca.horzcat(*exprs).T])
 
     @classmethod
@@ -200,7 +203,8 @@ class Geometry:
                                       act.s_min, act.stroke))
         gaps = tuple(Gap(name, a, b, P[self._loop_start + 2 * k], P[self._loop_start + 2 * k + 1])
                      for k, (name, a, b) in enumerate(self.mech.loops))
-        return Scene(q, fixed, tuple(bodies), tuple(cyls), gaps)
+        return Scene(q, fixed, tuple(bodies), tuple(cyls), gaps,
+                     P[-1] if self.mech.payload is not None else None)
 
 
 def frame_axes(ax, extent: np.ndarray, pad: float = 0.12, axes=("Y", "Z")) -> None:

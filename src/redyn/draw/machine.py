@@ -60,13 +60,19 @@ class MachineArtists:
             if labels:
                 self.names[name] = ax.annotate(name, (0, 0), xytext=(4, 4), fontsize=7,
                                                textcoords="offset points", **kw)
+        self.payload = None
+        pl = geometry.mech.payload
+        if scene.payload is not None and pl.mass > 0:     # the [payload]: a square
+            (self.payload,) = ax.plot([], [], marker="s", markersize=9, color="#7a4a00",
+                                      linestyle="none", gid="payload",
+                                      label=f"payload {pl.mass:g} kg", **kw)
         for g in scene.gaps:
             line, = ax.plot([], [], color="red", linewidth=2, marker="o", markersize=6,
                             gid=f"gap:{g.loop}", **kw)
             text = ax.text(0, 0, "", color="red", fontsize=8, **kw)
             self.gaps[g.loop] = (line, text)
         self._mine = set(self.bodies.values()) | set(self.coms.values()) | set(
-            self.pins.values()) | set(self.names.values()) | {
+            self.pins.values()) | set(self.names.values()) | {self.payload} - {None} | {
             a for t in (*self.cyls.values(), *self.gaps.values()) for a in t if a is not None}
         self.update(scene)
 
@@ -75,6 +81,8 @@ class MachineArtists:
         return [a for a in self.ax.get_children() if a in self._mine]
 
     def update(self, scene: Scene) -> None:
+        if self.payload is not None:
+            self.payload.set_data([scene.payload[0]], [scene.payload[1]])
         for b in scene.bodies:
             self.bodies[b.name].set_xy(_closed(b.outline))
             self.coms[b.name].set_data([b.com[0]], [b.com[1]])
