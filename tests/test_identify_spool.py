@@ -6,6 +6,7 @@ fit's SystemOptions and values)."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,6 +17,7 @@ from redyn.hydraulics import SpoolDynamics
 from redyn.identification.model_update import write_model
 from redyn.identification.spool_update import with_spool
 from redyn.io.measurement import write_measurement
+from redyn.plant.system import SystemOptions
 
 SPOOL = SpoolDynamics(2 * math.pi * 8.0, 0.7)
 
@@ -103,3 +105,19 @@ def test_refusals_name_every_parameter_in_the_way():
     with pytest.raises(redyn.InputError) as exc:
         Problem(forging, m, ["lift.leakag", "lift.leakage", "horizontal.frction"])
     assert "'lift.leakag'" in str(exc.value) and "'horizontal.frction'" in str(exc.value)
+
+
+def test_an_inadequate_fit_names_the_spool_of_the_records_header(tmp_path):
+    """A new user's machine (tests/data/palletizer.toml, 15 Hz spools in its file) fitted
+    to the rig's record (8 Hz spools, said in the header): the fit misses the data and now
+    says what to try, with the number; with that spool the hint is gone."""
+    path = Path(__file__).parent / "data" / "palletizer.toml"
+    m, _ = redyn.synthesize(path, seed=2, duration=3.0)
+    fit = ["lift.coulomb_friction", "tilt.coulomb_friction"]
+    r = redyn.identify(path, m, fit=fit, starts=1)
+    assert any("misses the data" in w for w in r.warnings), r.warnings
+    hint = [w for w in r.warnings if "header says its valves had" in w]
+    assert hint and "--spool-frequency 8`" in hint[0] and "model file's valves" in hint[0]
+    spool = SystemOptions(spool=SpoolDynamics(2 * math.pi * 8.0, 0.7))
+    r8 = redyn.identify(path, m, fit=fit, starts=1, options=spool)
+    assert not [w for w in r8.warnings if "header says its valves had" in w], r8.warnings

@@ -237,6 +237,27 @@ def _covariance(r: np.ndarray, J: np.ndarray,
     return cov, std, s2
 
 
+def _spool_hint(measurement: Measurement, options: SystemOptions | None) -> str | None:
+    """What to try when the record's header names a valve spool (``redyn synth``:
+    spool_natural_frequency, rad/s) that the fit did not model, else None."""
+    meta = getattr(measurement, "metadata", {}) or {}
+    try:
+        w, zeta = float(meta["spool_natural_frequency"]), float(meta.get("spool_damping", 0.7))
+    except (KeyError, ValueError):
+        return None
+    fitted = options.spool if options is not None else None
+    wf = getattr(fitted, "natural_frequency", None)
+    if not w > 0 or (wf is not None and abs(wf - w) <= 1e-6 * w):
+        return None
+    f = w / (2 * math.pi)
+    used = ("the model file's valves" if wf is None else
+            f"a spool of {wf / (2 * math.pi):.4g} Hz")
+    return (f"the record's header says its valves had a second-order spool of {f:.4g} Hz "
+            f"(damping {zeta:g}), and this fit used {used}: fit with the record's, "
+            f"`redyn identify --spool-frequency {f:.4g}` (options=SystemOptions(spool="
+            f"SpoolDynamics(2*pi*{f:.4g}, {zeta:g})))")
+
+
 def identify(model: Model | str, measurement: Measurement | str | Path,
              fit: Sequence[str] | None = None,
              bounds: Mapping[str, tuple[float, float]] | None = None, starts: int = 3,
@@ -411,6 +432,9 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
                         f"{chi2:.3f}, expected 1 ± {math.sqrt(2 / dof):.3f}): unmodelled "
                         "dynamics; the estimates carry systematic errors that their "
                         "standard errors do not bound, so none is certified as identifiable")
+        hint = _spool_hint(measurement, options)
+        if hint:
+            warnings.append(hint)
     elif adequate is None:
         warnings.append("the noise levels were estimated from the data, so the fit's "
                         "adequacy (χ² test) cannot be checked")
