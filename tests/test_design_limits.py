@@ -16,12 +16,14 @@ from commands import run_cli, run_command
 
 import redyn
 from redyn.errors import InputError
+from redyn.hydraulics import SpoolDynamics
 from redyn.identification.design import PLAN_PRESSURE_MARGIN, design_experiment
 from redyn.identification.design_context import plan_start
 from redyn.identification.design_limits import DesignLimits, resolve_limits
 from redyn.identification.design_output import design_paths
 from redyn.identification.parameters import default_parameters
 from redyn.identification.plan import PlanModel
+from redyn.plant.system import SystemOptions
 
 DATA = Path(__file__).parent / "data"
 
@@ -228,3 +230,18 @@ def test_planning_again_never_ending_where_holding_breaks_a_limit():
         x += v
         assert 0.01 <= x <= 1.59 + 1e-12
     assert np.any(levels != 0)
+
+
+def test_the_ramps_follow_the_model_files_spools(shared_cache):
+    """Level changes ramp over one period of the spool modelled: the options' spool, else
+    the slowest of the file's valve spools (tests/data/palletizer.toml: 15 Hz; the design
+    said 8 Hz, the rig's, of a machine that has its own), else 8 Hz."""
+    pal = redyn.load_model(DATA / "palletizer.toml")
+    assert resolve_limits(pal, DesignLimits(), _plan_model(pal), None)["bandwidth"] == 15.0
+    ten = SystemOptions(spool=SpoolDynamics(2 * np.pi * 10.0, 0.7))
+    assert resolve_limits(pal, DesignLimits(), _plan_model(pal), ten)["bandwidth"] == \
+        pytest.approx(10.0)
+    assert resolve_limits(pal, DesignLimits(bandwidth=5.0), _plan_model(pal),
+                          None)["bandwidth"] == 5.0
+    fm = redyn.load_model("forging_manipulator")
+    assert resolve_limits(fm, DesignLimits(), _plan_model(fm), None)["bandwidth"] == 8.0

@@ -119,7 +119,8 @@ def register(subparsers) -> None:
     d.add_argument("--voltage", type=float,
                    help="V, |u| limit (default: the full spool opening, 1/valve_gain)")
     d.add_argument("--bandwidth", type=float, help="Hz of the valve spool (default: "
-                   "--spool-frequency, else 8)")
+                   "--spool-frequency, else the slowest spool of the model file's valves, "
+                   "else 8)")
     d.add_argument("--out", required=True, help="output folder")
     d.add_argument("--force", action="store_true", help="replace existing output files")
     d.set_defaults(func=cmd_design)

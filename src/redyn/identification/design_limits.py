@@ -31,7 +31,8 @@ class DesignLimits:
     pressure_floor [Pa absolute] every chamber stays above (cavitation); pressure_ceiling
     [Pa] below (None: the supply pressure); voltage [V]: |u| ≤ it (None: per cylinder the
     full spool opening 1/valve_gain); bandwidth [Hz] of the spool (None: its natural
-    frequency when modelled, else ``DEFAULT_BANDWIDTH``): each level change ramps over at
+    frequency when modelled — the options' spool, else the slowest of the model file's
+    valve spools — else ``DEFAULT_BANDWIDTH``): each level change ramps over at
     least 1/bandwidth."""
 
     stroke_margin: float = 0.03
@@ -74,9 +75,12 @@ def resolve_limits(model: Model, limits: DesignLimits, pm: PlanModel,
     full = np.array([1.0 / pars[valve_gain_name(mech, a)] for a in model.actuator_names])
     voltage = full if limits.voltage is None else np.full(len(acts), float(limits.voltage))
     spool = options.spool if options is not None else None
+    own = [pars[f"{n}.valve.spool_bandwidth"] for n, a in mech.actuators.items()
+           if a.hydraulics is not None and a.hydraulics.valve is not None
+           and a.hydraulics.valve.data.get("spool_order", 0)]   # the file's spools, Hz
     bandwidth = (limits.bandwidth if limits.bandwidth is not None else
                  spool.natural_frequency / (2 * math.pi) if spool is not None else
-                 DEFAULT_BANDWIDTH)
+                 min(own) if own else DEFAULT_BANDWIDTH)
     return {"stroke_bands": bands, "pressure_floor": float(limits.pressure_floor),
             "pressure_ceiling": float(ceiling), "voltage": voltage,
             "bandwidth": float(bandwidth)}
