@@ -25,6 +25,7 @@ from redyn.hydraulics.servo_valve import ServoValve
 from redyn.hydraulics.spool import FirstOrderSpool, SpoolDynamics
 from redyn.hydraulics.supply import ConstantPressureSupply
 from redyn.hydraulics.swing_motor import SwingBrake, SwingMotor
+from redyn.hydraulics.twin_cylinders import TwinCylinderDrive
 from redyn.hydraulics.valve import PressureCompensatedValve
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
 
@@ -84,7 +85,7 @@ class Drive:
 def drive(name: str, act, sup, par, oil: Fluid, options) -> Drive:
     """The parts of cylinder ``name`` (an Actuator), with SystemOptions ``options``."""
     h = act.hydraulics
-    if h.cylinder in ("motor", "rack"):
+    if h.cylinder in ("motor", "rack", "twin"):
         return _swing(name, h, sup, par, oil, options)
     cyl = _cylinder(name, h, act.stroke, act.s_min, par, oil, options)
     valve = options.valve_override(name) or _valve(name, h, sup, par, oil, options)
@@ -122,6 +123,10 @@ def _swing(name, h, sup, par, oil, options) -> Drive:
     if h.cylinder == "rack":                 # a cylinder through rack and pinion
         motor = RackDrive(_cylinder(name, h, a("rack_stroke"), 0.0, par, oil, options),
                           a("pinion_radius"), a("rack_offset"), relief, par["tank_pressure"])
+    elif h.cylinder == "twin":               # two cylinders on a crank, cross-connected
+        pair = h.cranks
+        motor = TwinCylinderDrive(_cylinder(name, h, pair.stroke, pair.s_min, par, oil,
+                                            options), pair.cranks, relief, par["tank_pressure"])
     else:
         motor = SwingMotor(a("displacement"), a("gear_ratio"), a("efficiency"),
                            a("dead_volume_cap"), a("dead_volume_rod"), a("leakage"),

@@ -122,8 +122,8 @@ class Cylinder:
         """Net inflow q [m^3/s] with its outflow part faded out towards the cavitation floor."""
         return stretchable(q, p, self.cavitation_pressure, self.cavitation_band)
 
-    def pressure_force(self, p1: Expr, p2: Expr) -> Expr:
-        """A1 P1 - A2 P2 [N], extending the cylinder when positive (eq. 31)."""
+    def pressure_force(self, p1: Expr, p2: Expr, d: Expr | None = None) -> Expr:
+        """A1 P1 - A2 P2 [N], extending the cylinder when positive (eq. 31); d unused."""
         return self.area_cap * p1 - self.area_rod * p2
 
     def end_stop_force(self, d: Expr, ddot: Expr) -> Expr:

@@ -75,8 +75,8 @@ class RackDrive:
         return (port_relief_flow(self.relief_setting, p1, self.tank_pressure),
                 port_relief_flow(self.relief_setting, p2, self.tank_pressure))
 
-    def pressure_force(self, p1: Expr, p2: Expr) -> Expr:
-        """τ = r (A1 P1 − A2 P2) [N m] at the slew axis, towards +ψ when positive."""
+    def pressure_force(self, p1: Expr, p2: Expr, d: Expr | None = None) -> Expr:
+        """τ = r (A1 P1 − A2 P2) [N m] at the slew axis, towards +ψ when positive; d unused."""
         return self.radius * self.cylinder.pressure_force(p1, p2)
 
     def end_stop_force(self, d: Expr, ddot: Expr) -> Expr:

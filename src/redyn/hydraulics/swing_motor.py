@@ -91,8 +91,8 @@ class SwingMotor:
         return (self.bulk_modulus(p1) / self.dead_volume_cap * stretchable(q1, p1, fl, band),
                 self.bulk_modulus(p2) / self.dead_volume_rod * stretchable(q2, p2, fl, band))
 
-    def pressure_force(self, p1: Expr, p2: Expr) -> Expr:
-        """τ = η a (p_A − p_B) [N m] at the slew axis, towards +ψ when positive."""
+    def pressure_force(self, p1: Expr, p2: Expr, d: Expr | None = None) -> Expr:
+        """τ = η a (p_A − p_B) [N m] at the slew axis, towards +ψ when positive; d unused."""
         return self.efficiency * self.swallow * (p1 - p2)
 
     def end_stop_force(self, d: Expr, ddot: Expr) -> Expr:

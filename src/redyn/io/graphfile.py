@@ -236,7 +236,7 @@ def read_graph_model(r: Reader, top: Table) -> Mechanism:
             if sl is None:
                 raise r.error("a swing drive turns a slewing base: add [slew] and "
                               "[front_plane]", t.key("kind"))
-            swings.append((aname, swing_drive.swing(r, t, sup)))
+            swings.append((aname, swing_drive.swing(r, t, sup, sl)))
             raw[aname] = None
             continue
         ends = []

@@ -219,4 +219,39 @@ def with_drive(r: Reader, sl: Slew, swings: list, coords) -> tuple[Slew, SwingDr
                           f"cylinder to {min(x):.4g}..{max(x):.4g} m of travel, outside its "
                           f"stroke [0, {e['rack_stroke']:.4g}] m (pinion_radius, rack_offset)",
                           f"actuators.{name}.rack_stroke")
+    if hyd is not None and hyd.cylinder == "twin":
+        twin_range(r, name, hyd, c)
     return replace(sl, drive=name), SwingDrive(name, sl.coordinate, c.lower, c.upper, hyd)
+
+
+#: Samples of the slew range on which a two-cylinder slew's port levers are checked.
+TWIN_SAMPLES = 721
+
+
+def twin_range(r: Reader, name: str, hyd, c) -> None:
+    """A two-cylinder slew over the coordinate ``c``'s range: each piston within its stroke
+    (d_k's extremes, at the ends or a dead centre, ``Crank.extremes``), and both ports
+    turning the slew the right way, a_A > 0 and a_B > 0 at every sample (a_A ≤ 0: port A no
+    longer turns +ψ there, the pair's dead centre); a ModelFileError otherwise."""
+    pair, key = hyd.cranks, f"actuators.{name}"
+    lo, hi = c.lower, c.upper
+    for k, crank in enumerate(pair.cranks, 1):
+        d_min, d_max = crank.extremes(lo, hi)
+        if d_min < pair.s_min or d_max > pair.s_min + pair.stroke:
+            raise r.error(f"over the slew range [{c.display(lo):.4g}, {c.display(hi):.4g}] "
+                          f"{c.display_unit} cylinder {k} runs {d_min:.4g}..{d_max:.4g} m, "
+                          f"outside its lengths [{pair.s_min:.4g}, "
+                          f"{pair.s_min + pair.stroke:.4g}] m (s_min, stroke)",
+                          f"{key}.cylinder_{k}")
+    psis = np.linspace(lo, hi, TWIN_SAMPLES)
+    a_As, a_Bs = pair.swallows(psis, hyd.area_cap, hyd.area_rod)
+    bad = np.flatnonzero((a_As <= 0) | (a_Bs <= 0))
+    if len(bad):
+        psi, a_A, a_B = psis[bad[0]], a_As[bad[0]], a_Bs[bad[0]]
+        port = "A (cap 1 + rod 2)" if a_A <= 0 else "B (rod 1 + cap 2)"
+        raise r.error(f"at the slew angle {c.display(psi):.4g} {c.display_unit} port "
+                      f"{port} no longer turns the slew its way (a_A = {a_A:.4g}, a_B = "
+                      f"{a_B:.4g} m^3/rad): the pair's dead centre lies inside the range "
+                      f"[{c.display(lo):.4g}, {c.display(hi):.4g}] {c.display_unit}; "
+                      f"narrow it or move the pins (cylinder 1 must turn +psi "
+                      f"extending)", f"{key}.cylinder_1")

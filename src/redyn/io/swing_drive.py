@@ -1,13 +1,16 @@
 """[actuators.NAME] with kind = "swing": the swing drive of a slewing base, and its
 hydraulic motor, gear, port reliefs, brake and valve when the file has [hydraulics]
 (hydraulics/swing_motor.py, docs/model-format.md); kind = "rack": a cylinder through rack
-and pinion instead of the motor (hydraulics/rack.py)."""
+and pinion instead of the motor (hydraulics/rack.py); kind = "cylinders": two cylinders
+pushing a crank on the slew post, cross-connected to one valve (hydraulics/twin_cylinders.py,
+mechanics/crank.py)."""
 
 from __future__ import annotations
 
 from redyn.hydraulics.swing_motor import SwingBrake
 from redyn.io import circuit
 from redyn.io.reader import Reader, Table
+from redyn.mechanics.crank import Crank, CrankPair
 from redyn.mechanics.mechanism import Hydraulics, admissible
 
 #: The fields of every swing drive beyond its motor's or rack's: (dimension, required).
@@ -27,22 +30,28 @@ VALVE_FIELDS = ("valve_gain", "deadband", "gmax_cap", "gmax_rod")
 #: radius r, the cylinder's stroke and its piston's travel from the retracted end at ψ = 0.
 RACK_FIELDS = {"pinion_radius": ("length", True), "rack_stroke": ("length", True),
                "rack_offset": ("length", True), **DRIVE_FIELDS}
+#: A two-cylinder slew's (kind = "cylinders"): the drive's fields; its geometry (each
+#: cylinder's base and pin, the pair's s_min and stroke) is read by ``crank_pair``.
+TWIN_FIELDS = dict(DRIVE_FIELDS)
+KINDS = {"swing": MOTOR_FIELDS, "rack": RACK_FIELDS, "cylinders": TWIN_FIELDS}
 
 
-def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
+def swing(r: Reader, t: Table, sup, sl=None) -> Hydraulics | None:
     """The swing drive's hydraulics (a Hydraulics with cylinder = "motor": ports A and B
     as the cap and rod chambers, the motor's fields in ``extra``; kind = "rack": cylinder
-    = "rack", its areas, the rack's fields in ``extra``), or None without [hydraulics]
-    (the drive is then a torque input)."""
+    = "rack", its areas, the rack's fields in ``extra``; kind = "cylinders": cylinder =
+    "twin", ports A and B the joined volumes, the pair's geometry in ``cranks``), or None
+    without [hydraulics] (the drive is then a torque input). ``sl``: the Slew."""
     kind = t.string("kind")
-    if kind not in ("swing", "rack"):
-        raise r.error(f"expected \"swing\" (the drive of a slewing base: a motor) or "
-                      f"\"rack\" (a cylinder through rack and pinion; a cylinder between "
-                      f"two pins has no kind), found {kind!r}", t.key("kind"))
+    if kind not in KINDS:
+        raise r.error(f"expected \"swing\" (the drive of a slewing base: a motor), "
+                      f"\"rack\" (a cylinder through rack and pinion) or \"cylinders\" "
+                      f"(two cylinders on a crank; a cylinder between two pins has no "
+                      f"kind), found {kind!r}", t.key("kind"))
     if sup is None:
         return None
     extra = {}
-    for k, (dim, required) in (MOTOR_FIELDS if kind == "swing" else RACK_FIELDS).items():
+    for k, (dim, required) in KINDS[kind].items():
         if not required and not t.has(k):
             continue
         extra[k] = t.number(k, dim)
@@ -69,6 +78,7 @@ def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
             need = "> 0 (the volume of the lines between valve and motor)" if \
                 k.startswith("dead_volume") else need
             raise r.error(f"must be {need}, found {t.data[k]!r}", t.key(k))
+    cranks = crank_pair(r, t, sl) if kind == "cylinders" else None
     if kind == "swing":
         a1 = a2 = extra["gear_ratio"] * extra["displacement"] / (2 * 3.141592653589793)
     else:
@@ -76,15 +86,31 @@ def swing(r: Reader, t: Table, sup) -> Hydraulics | None:
                                                                        positive=True)
         if a2 > a1:
             raise r.error(f"must be at most area_cap = {a1:g} m^2", t.key("area_rod"))
-        if not extra["rack_offset"] <= extra["rack_stroke"]:
+        if kind == "rack" and not extra["rack_offset"] <= extra["rack_stroke"]:
             raise r.error(f"must lie within the stroke, rack_stroke = "
                           f"{extra['rack_stroke']:g} m", t.key("rack_offset"))
     hyd = Hydraulics(a1, a2, v["dead_volume_cap"], v["dead_volume_rod"], v["leakage"],
                      v["coulomb_friction"], v["viscous_friction"], v.get("valve_gain"),
                      v.get("deadband"), v.get("gmax_cap"), v.get("gmax_rod"), valve=valve,
-                     cylinder="motor" if kind == "swing" else "rack", extra=extra)
+                     cylinder={"swing": "motor", "rack": "rack", "cylinders": "twin"}[kind],
+                     extra=extra, cranks=cranks)
     t.done()
     return hyd
+
+
+def crank_pair(r: Reader, t: Table, sl) -> CrankPair:
+    """The two cylinders of kind = "cylinders": ``cylinder_1``, ``cylinder_2`` = { base =
+    [x, y, z] (base frame), pin = [x, y, z] (carriage frame) } in m, cylinder 1's cap and
+    cylinder 2's rod on port A; ``s_min``, ``stroke`` (m) of both, as a cylinder's."""
+    s_min = t.number("s_min", "length", positive=True)
+    stroke = t.number("stroke", "length", positive=True)
+    cranks = []
+    for k in ("cylinder_1", "cylinder_2"):
+        c = t.table(k)
+        base, pin = c.vector("base", "length", 3), c.vector("pin", "length", 3)
+        c.done()
+        cranks.append(Crank(base, pin, sl.axis, sl.point))
+    return CrankPair(tuple(cranks), s_min, stroke)
 
 
 def _brake(r: Reader, t: Table, extra: dict) -> None:

@@ -234,6 +234,7 @@ class Hydraulics:
     cylinder: str = "single_rod"             # or "double_rod"
     friction: str = "coulomb_viscous"        # or "stribeck", "viscous"
     extra: Mapping[str, float] = field(default_factory=dict)   # static_friction, ...
+    cranks: object = None    # a two-cylinder slew's CrankPair (mechanics/crank.py), or None
 
 
 # Hydraulic parameters (by the last part of their name) that may be zero; those below lie

@@ -217,7 +217,7 @@ class HydraulicSystem:
             else:
                 qa, qb = valve.flows(self.u[i], p1[i], p2[i], p_s, p_t)
             pdots.append(cyl.pressure_rates(d[i], ddot[i], p1[i], p2[i], qa, qb))
-            fp, ff = cyl.pressure_force(p1[i], p2[i]), dr.friction.force(ddot[i])
+            fp, ff = cyl.pressure_force(p1[i], p2[i], d[i]), dr.friction.force(ddot[i])
             if i == ib:                      # a swing drive's holding brake, sliding
                 sliding = dr.brake.torque_on(ddot[i], x_v)
                 ff = ff + sliding
