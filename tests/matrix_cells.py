@@ -34,7 +34,8 @@ DATA = Path(__file__).parent / "data"
 TEST_DATA = {"crane_circuit": DATA / "crane_circuit.toml",
              "slider_machine": DATA / "slider_machine.toml",
              "dyad_crane": DATA / "dyad_crane.toml",
-             "slewing_rack": DATA / "slewing_rack.toml"}
+             "slewing_rack": DATA / "slewing_rack.toml",
+             "slewing_twin": DATA / "slewing_twin.toml"}
 # To measure an older redyn (without the gallery) on the same machines: the gallery's
 # folder, its files then loaded by path.
 GALLERY_DIR = os.environ.get("REDYN_MATRIX_GALLERY")

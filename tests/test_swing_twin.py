@@ -220,3 +220,34 @@ def test_pair_dead_centre_inside_the_range_is_refused(tmp_path):
     text = mutate(text, "s_min = 0.95", "s_min = 0.8")
     e = expect_error(write(tmp_path, text), "actuators.swing.cylinder_1", "dead centre")
     assert "port A" in str(e) or "port B" in str(e)
+
+
+@pytest.mark.parametrize("machine", ["slewing_twin", "slewing_rack"])
+def test_rest_state_on_a_slope_holds_the_swing(tmp_path, machine):
+    """The file's initial state (plant/initial_state.py) and HydraulicSystem.equilibrium on
+    a 10° slope: the swing's port pressures give the gravity torque G_ψ through the drive's
+    levers (``Hydraulics.levers``: a rack's r A1, r A2; the pair's a_A(ψ), a_B(ψ)) — with
+    the piston areas alone (before) a rack held G_ψ / r and the pair the wrong ratio."""
+    path = Path(__file__).parent / "data" / f"{machine}.toml"
+    text = mutate(path.read_text(), "axis = [0.0, 0.0, 1.0]          # the slew axis: vertical",
+                  "axis = [0.0, 0.17364817766693, 0.98480775301221]")
+    if machine == "slewing_twin":
+        text = mutate(mutate(text, "s_min = 0.95", "s_min = 0.85"),
+                      'stroke = "1.5616 - 0.95"', "stroke = 0.85")
+    m = redyn.load_model(str(write(tmp_path, text)))
+    system = HydraulicSystem(m)
+    q0 = np.asarray(m.mechanism.experiment.initial_q, float)
+    G = m.joint_space(q0, np.zeros(m.mechanism.n))[2][0]
+    h = m.mechanism.actuators["swing"].hydraulics
+    names = system.state_names()
+    for z in (redyn.plant.initial_state.initial_state(system).z,
+              system.equilibrium(q0, np.full(4, 10e6))):
+        z = dict(zip(names, np.asarray(z, float)))
+        pA, pB = z["p_cap_swing"], z["p_rod_swing"]
+        if machine == "slewing_rack":
+            tau = 0.25 * (h.area_cap * pA - h.area_rod * pB)
+        else:
+            j1, j2 = (Crank(c.base, c.pin, m.mechanism.slew.axis, c.point).kinematics(
+                float(q0[0]))[1] for c in CRANKS)
+            tau = j1 * (A1 * pA - A2 * pB) + j2 * (A1 * pB - A2 * pA)
+        assert abs(G) > 5e3 and tau == pytest.approx(G, rel=1e-6)

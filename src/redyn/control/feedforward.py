@@ -241,6 +241,12 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
     V1 = pars[f"{name}.dead_volume_cap"] + (0 * x if motor else A1 * x)
     V2 = pars[f"{name}.dead_volume_rod"] + (0 * x if motor else A2 * (stroke - x))
     ct = pars[f"{name}.leakage"]
+    if h.cylinder == "twin":     # two cylinders on a crank (hydraulics/twin_cylinders.py):
+        # ports A, B as a cylinder whose areas are the levers a_A(ψ), a_B(ψ) (m³/rad), its
+        # chambers the joined volumes, F the torque, both cylinders leaking A -> B
+        A1, A2, V1, V2 = h.cranks.ports(d[:, i], A1, A2, pars[f"{name}.dead_volume_cap"],
+                                        pars[f"{name}.dead_volume_rod"])
+        x, xdot, ct = d[:, i], dd[:, i], 2 * ct
     compensated = isinstance(valve, PressureCompensatedValve)
     if compensated:
         beta = circuit.constant_bulk_modulus

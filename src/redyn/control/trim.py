@@ -201,7 +201,8 @@ def _start(system, res, d, ddot, p, back, q_guess) -> np.ndarray:
                        (exp.initial_q if exp is not None else model.mechanism.q_reference), float)
         f = static_forces(model, q, strict=False, system=system, p=p)   # (hanging angles: trim)
         mech = (q, np.zeros(model.n))
-    p_cap, p_rod, _, bad = balance_pressures(model, f, back, hi, system._supply(p).p_tank)
+    p_cap, p_rod, _, bad = balance_pressures(model, f, back, hi, system._supply(p).p_tank,
+                                             d)
     if bad:
         raise InputError(f"trim: no operating point at d = {np.round(d, 6)} m: the load "
                          f"cannot be held within (0, {hi / 1e6:.4g} MPa]: " + "; ".join(bad)
@@ -215,18 +216,19 @@ def _start(system, res, d, ddot, p, back, q_guess) -> np.ndarray:
     u = np.zeros(m)
     p_t = system._supply(p).p_tank
     for i, (a, act) in enumerate(model.mechanism.actuators.items()):
-        _hold(system, z, u, p, i, a, k_v, names, f[i], act.hydraulics, p_t, hi)
+        _hold(system, z, u, p, i, a, k_v, names, f[i], act.hydraulics.levers(d[i]), p_t,
+              hi)
     _spools(z, u, k_v, names, system.actuator_names)
     return np.r_[z[res.free] / res.scale[res.free], u]
 
 
-def _hold(system, z, u, p, i, name, k_v, names, f, h, p_t, hi) -> None:
+def _hold(system, z, u, p, i, name, k_v, names, f, levers, p_t, hi) -> None:
     """Cylinder i's pressures and input in z, u (in place) with Ṗ1 = Ṗ2 = 0 along its
     force balance A1 P1 − A2 P2 = f: the pressure level by a bracketed root of Ṗ2, the
     input at each level by a bisection on Ṗ1 (``_balance_input``). Kept as they are when
     no level in (P_T, P_hi] balances both."""
     k1, k2 = names.index(f"p_cap_{name}"), names.index(f"p_rod_{name}")
-    a1, a2 = h.area_cap, h.area_rod
+    a1, a2 = levers                  # Hydraulics.levers: f = a1 P1 − a2 P2 at d
 
     def at(p2):
         z[k2], z[k1] = p2, (f + a2 * p2) / a1

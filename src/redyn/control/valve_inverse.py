@@ -114,7 +114,8 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     k = math.sqrt(2 / v.density)
     x0, c = float(g1.deadband), g1.coefficients
     dl, band, dP = v.dp_laminar, v.saturation_band, v.compensator_dp
-    varying = np.ndim(ps) > 0 or drop is not None or callable(beta)
+    varying = (np.ndim(ps) > 0 or drop is not None or callable(beta) or np.ndim(A1) > 0
+               or np.ndim(A2) > 0)
     ps_all = np.broadcast_to(np.asarray(ps, float), (len(t),))
     dP_all = np.broadcast_to(np.asarray(dP if drop is None else drop, float), (len(t),))
     G1, G2 = float(g1.gmax) * k, float(g2.gmax) * k
@@ -134,7 +135,10 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
 def _march(t, F, dd, V1, V2, A1, A2, ct, beta, ps, pt, p0, G1, G2, dl, band, dP):
     """(P1, P2, S, sign) (N,): the march of ``march_compensated`` in Python (the fallback
     without a C compiler, and the independent path of ``native/march.c``'s tests); ps, dP:
-    numbers or (N,) Pa; beta: a number or a function of the pressure (Pa)."""
+    numbers or (N,) Pa; beta: a number or a function of the pressure (Pa); A1, A2: numbers
+    or (N,) m² (a two-cylinder slew's port levers a_A(ψ), a_B(ψ) in m³/rad, F then in N m)."""
+    A1_all = np.broadcast_to(np.asarray(A1, float), (len(t),))
+    A2_all = np.broadcast_to(np.asarray(A2, float), (len(t),))
     ps_all = np.broadcast_to(np.asarray(ps, float), (len(t),))
     dP_all = np.broadcast_to(np.asarray(dP, float), (len(t),))
     N = len(t)
@@ -147,6 +151,7 @@ def _march(t, F, dd, V1, V2, A1, A2, ct, beta, ps, pt, p0, G1, G2, dl, band, dP)
         c1, c2 = V1[j] / (b1 * (t[j] - t[j - 1])), V2[j] / (b2 * (t[j] - t[j - 1]))
         Fj, vj = F[j], dd[j]
         ps, dP = float(ps_all[j]), float(dP_all[j])
+        A1, A2 = float(A1_all[j]), float(A2_all[j])
 
         def demands(p2):
             p1 = (Fj + A2 * p2) / A1

@@ -57,14 +57,13 @@ class JointRest:
         exp = self.model.mechanism.experiment
         self.q_guess = np.asarray(exp.initial_q if exp else self.model.mechanism.q_reference,
                                   float)
-        acts = self.model.mechanism.actuators.values()
-        self.A1 = np.array([a.hydraulics.area_cap for a in acts])
-        self.A2 = np.array([a.hydraulics.area_rod for a in acts])
+        self.hydraulics = [a.hydraulics for a in self.model.mechanism.actuators.values()]
 
     def _z(self, d0, pr):
         q, f = rest_configuration(self.model, d0, self.q_guess)
         self.q_guess = q
-        pc = (f + self.A2 * pr) / self.A1
+        A1, A2 = np.array([h.levers(float(x)) for h, x in zip(self.hydraulics, d0)]).T
+        pc = (f + A2 * pr) / A1               # Hydraulics.levers: f = a1 P1 − a2 P2 at d0
         return self.system._pack((q, np.zeros(self.model.n)), pc, pr)
 
     def __call__(self, d0, pr, p=None):

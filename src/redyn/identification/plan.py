@@ -151,8 +151,8 @@ class PlanModel:
                    np.array([z_eq[names_z.index(f"d_{a}")] for a in model.actuator_names]))
         self.pr0 = np.array([z_eq[names_z.index(f"p_rod_{a}")] for a in model.actuator_names])
         self._initial: tuple[bytes, np.ndarray] | None = None
-        self._areas = np.array([[a.hydraulics.area_cap, a.hydraulics.area_rod]
-                                for a in model.mechanism.actuators.values()])
+        self._areas = np.array([a.hydraulics.levers(float(x)) for a, x in   # f = a1 P1 − a2 P2
+                                zip(model.mechanism.actuators.values(), self.d0)])
 
         self.plant = plant = Plant(system)
         self.scale = plant.scale

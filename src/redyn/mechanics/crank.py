@@ -102,8 +102,24 @@ class CrankPair:
     s_min: float
     stroke: float
 
-    def swallows(self, psi, area_cap: float, area_rod: float) -> tuple[np.ndarray, np.ndarray]:
-        """(a_A, a_B) (N,) [m^3/rad] at ψ (N,) [rad]: A1 J_1 − A2 J_2 and A2 J_1 − A1 J_2,
+    def swallows(self, psi, area_cap: float, area_rod: float) -> tuple:
+        """(a_A, a_B) [m^3/rad] at ψ [rad] (a number, (N,) or SX: the same shape): A1 J_1 − A2 J_2 and A2 J_1 − A1 J_2,
         the levers of ports A (cap 1 + rod 2) and B (rod 1 + cap 2) on the slew."""
-        j1, j2 = (c.evaluate(psi)[1] for c in self.cranks)
+        if isinstance(psi, (ca.SX, ca.MX)):
+            j1, j2 = (c.kinematics(psi)[1] for c in self.cranks)
+        else:
+            j1, j2 = (c.evaluate(psi)[1] for c in self.cranks)
+            if np.ndim(psi) == 0:
+                j1, j2 = float(j1[0]), float(j2[0])
         return area_cap * j1 - area_rod * j2, area_rod * j1 - area_cap * j2
+
+    def ports(self, psi, area_cap: float, area_rod: float, dead_cap: float,
+              dead_rod: float) -> tuple[np.ndarray, ...]:
+        """(a_A, a_B [m^3/rad], V_A, V_B [m^3]) (N,) at ψ (N,) [rad] inside the strokes:
+        the port levers and the joined volumes cap 1 + rod 2, rod 1 + cap 2 (V1 = V01 + A1 x,
+        V2 = V02 + A2 (stroke − x), x = d − s_min), for the valve inverse."""
+        (d1, j1, _), (d2, j2, _) = (c.evaluate(psi) for c in self.cranks)
+        x1, x2 = d1 - self.s_min, d2 - self.s_min
+        v_a = dead_cap + area_cap * x1 + dead_rod + area_rod * (self.stroke - x2)
+        v_b = dead_rod + area_rod * (self.stroke - x1) + dead_cap + area_cap * x2
+        return (area_cap * j1 - area_rod * j2, area_rod * j1 - area_cap * j2, v_a, v_b)

@@ -221,8 +221,8 @@ class Plant:
             gd = ca.substitute(ca.substitute(sym.G_d, sym.d_sym, d), sym.ddot_sym, ca.DM.zeros(m))
             rows = []
             for i, act in enumerate(model.mechanism.actuators.values()):
-                h = act.hydraulics
-                rows += [d[i], 0, (gd[i] + h.area_rod * pr[i]) / h.area_cap, pr[i]]
+                a1, a2 = act.hydraulics.levers(d[i])       # f = a1 P1 − a2 P2 at d
+                rows += [d[i], 0, (gd[i] + a2 * pr[i]) / a1, pr[i]]
             tail = s._pack(np.zeros((2, m)), np.zeros(m), np.zeros(m))[4 * m:]
             z = ca.vertcat(*rows, ca.DM(tail))
             return ca.Function("rest_state", [d, pr, s.p],

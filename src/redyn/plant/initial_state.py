@@ -101,7 +101,8 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
         raise InputError(f"inconsistent initial state: {'; '.join(wrong)}, must lie in "
                          f"(0, P_s = {hi / 1e6:.4g} MPa] (experiment.initial_rod_pressure)")
     p_cap, p_rod, pulling, bad = balance_pressures(model, f, back, hi,
-                                                   system._supply(p).p_tank)
+                                                   system._supply(p).p_tank,
+                                                   model.kinematics(q)[0])
     if bad:
         raise InputError(f"inconsistent initial state: the machine cannot be held at rest at q = "
                          f"{np.round(np.degrees(q), 4)} deg within (0, {hi / 1e6:.4g} MPa]: "
@@ -110,15 +111,19 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
     return p_cap, p_rod, pulling
 
 
-def balance_pressures(model, f, back_pressure: float, hi: float, p_tank: float = 0.0):
+def balance_pressures(model, f, back_pressure: float, hi: float, p_tank: float = 0.0,
+                      d=None):
     """(p_cap (m,), p_rod (m,) Pa, pulling (names), bad (one text per cylinder that cannot
-    be held)) with A1 P1 − A2 P2 = f (m,) N, the non-holding side at back_pressure (Pa),
-    both within (0, hi]; a cap below p_tank + MIN_PRESSURE (Pa) makes the rod side hold."""
+    be held)) with a1 P1 − a2 P2 = f (m,) N, the non-holding side at back_pressure (Pa),
+    both within (0, hi]; a cap below p_tank + MIN_PRESSURE (Pa) makes the rod side hold.
+    (a1, a2) = ``Hydraulics.levers`` at the actuator coordinates d (m,) (a cylinder's
+    areas; a rack's or a two-cylinder slew's levers need d)."""
     m = model.n_act
     back = np.broadcast_to(np.asarray(back_pressure, float), (m,))
     p_cap, p_rod, pulling, bad = np.empty(m), np.empty(m), [], []
     for i, (name, act) in enumerate(model.mechanism.actuators.items()):
-        a1, a2 = act.hydraulics.area_cap, act.hydraulics.area_rod
+        h = act.hydraulics
+        a1, a2 = (h.area_cap, h.area_rod) if d is None else h.levers(float(d[i]))
         p_rod[i] = back[i]
         p_cap[i] = (f[i] + a2 * back[i]) / a1
         if p_cap[i] < p_tank + MIN_PRESSURE:    # the rod side holds: cap at the back pressure

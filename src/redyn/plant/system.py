@@ -381,7 +381,8 @@ class HydraulicSystem:
             if not (np.isfinite(p_rod[i]) and 0 < p_rod[i] <= hi):
                 raise InputError(f"inconsistent initial state: the rod pressure of '{name}', "
                                  f"{p_rod[i] / 1e6:.4g} MPa, must lie in (0, P_s = {hi / 1e6:.4g} MPa]")
-            p_cap[i] = (f[i] + h.area_rod * p_rod[i]) / h.area_cap
+            a1, a2 = h.levers(float(d[i]))              # f = a1 P1 − a2 P2 at d
+            p_cap[i] = (f[i] + a2 * p_rod[i]) / a1
             if not 0 < p_cap[i] <= hi:
                 raise InputError(f"inconsistent initial state: holding cylinder '{name}' at rest "
                                  f"needs a cap pressure of {p_cap[i] / 1e6:.4g} MPa, outside "

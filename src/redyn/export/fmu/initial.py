@@ -117,8 +117,8 @@ def initial_function(system: HydraulicSystem, name: str) -> ca.Function:
         # Jᵀ f = G: exactly for a square J, else by least squares (J Jᵀ) f = J G.
         f = ca.solve(J.T, G) if m == n else ca.solve(ca.mtimes(J, J.T), ca.mtimes(J, G))
         residual = ca.norm_2(ca.mtimes(J.T, f) - G)
-        areas = [(a.hydraulics.area_cap, a.hydraulics.area_rod)
-                 for a in model.mechanism.actuators.values()]
+        areas = [a.hydraulics.levers(d[i])            # f = a1 P1 − a2 P2 at d (SX)
+                 for i, a in enumerate(model.mechanism.actuators.values())]
         # the holding chamber from the balance, the other at p_rod (the back pressure); a
         # cap below P_T + MIN_PRESSURE pulls: the rod side holds (plant/initial_state.py)
         low = _par(system)["tank_pressure"] + MIN_PRESSURE
