@@ -177,6 +177,16 @@ _RACK_TEXT = {
     "rack_stroke": "stroke of the rack cylinder",
     "rack_offset": "travel x_0 of the rack cylinder's piston at psi = 0",
 }
+#: A two-cylinder swing drive's (kind = "cylinders", hydraulics/twin_cylinders.py): its
+#: ports are the joined chambers of the cross-connected pair.
+_TWIN_TEXT = {
+    "dead_volume_cap": "dead volume of each cylinder's cap chamber (and its line)",
+    "dead_volume_rod": "dead volume of each cylinder's rod chamber (and its line)",
+    "leakage": "internal leakage coefficient of each cylinder (cap to rod)",
+    "coulomb_friction": "Coulomb friction torque of slew ring and cylinders",
+    "relief_setting": "port relief valves (each port to tank): cracking pressure p_r "
+                      "above the tank",
+}
 _OUTPUT_TEXT = {"d": ("m", "length (pin to pin) of cylinder '{}'"),
                 "ddot": ("m/s", "velocity of cylinder '{}', positive extending"),
                 "p_cap": ("Pa", "cap-side chamber pressure of cylinder '{}'"),
@@ -191,6 +201,12 @@ _RACK_OUTPUT_TEXT = {"p_cap": ("Pa", "cap-chamber pressure of the rack cylinder 
                                  "drive '{}' (extending: turning towards + slew)"),
                      "p_rod": ("Pa", "rod-chamber pressure of the rack cylinder of swing "
                                  "drive '{}'")}
+_TWIN_OUTPUT_TEXT = {"p_cap": ("Pa", "port A pressure of swing drive '{}': cylinder 1's cap "
+                                 "and cylinder 2's rod (turning towards + slew)"),
+                     "p_rod": ("Pa", "port B pressure of swing drive '{}': cylinder 1's rod "
+                                 "and cylinder 2's cap")}
+#: The texts of a swing drive by its Hydraulics.cylinder, where they differ from the motor's.
+_KIND_TEXT = {"rack": (_RACK_TEXT, _RACK_OUTPUT_TEXT), "twin": (_TWIN_TEXT, _TWIN_OUTPUT_TEXT)}
 _DISPLAY = {"Pa": "MPa", "rad": "deg", "rad/s": "deg/s"}
 
 
@@ -284,7 +300,7 @@ def _unit(kind: str, swing: bool = False) -> str | None:
     return unit if unit in UNIT_DEFINITIONS else None
 
 
-def _parameter_text(name: str, swings=(), racks=()) -> str:
+def _parameter_text(name: str, swings=(), kinds=None) -> str:
     parts = name.split(".")
     kind = parts[-1]
     if len(parts) == 1:
@@ -294,8 +310,8 @@ def _parameter_text(name: str, swings=(), racks=()) -> str:
     if parts[0] in ("links", "payload") or parts[1] in ("rod", "barrel"):   # inertial
         return f"{name.rsplit('.', 1)[0]}: " + _PARAMETER_TEXT.get(kind, kind)
     if parts[0] in swings and len(parts) == 2:
-        text = (_RACK_TEXT.get(kind) if parts[0] in racks else None) or _SWING_TEXT.get(
-            kind, _PARAMETER_TEXT.get(kind, kind))
+        own = _KIND_TEXT.get((kinds or {}).get(parts[0]), ({}, {}))[0]
+        text = own.get(kind) or _SWING_TEXT.get(kind, _PARAMETER_TEXT.get(kind, kind))
         return f"swing drive '{parts[0]}': " + text
     where = f"{'swing drive' if parts[0] in swings else 'cylinder'} '{parts[0]}'"
     if len(parts) >= 3 and parts[1] == "valve":
@@ -324,8 +340,7 @@ def fmu_interface(functions: FmuFunctions, kind: str, fmi_version: int = 2) -> I
                                  (model.n_act,))
     coords = {c.name: c for c in mech.coordinates}
     swings = tuple(a for a in system.actuator_names if a not in mech.cylinders)
-    racks = tuple(a for a in swings if getattr(mech.actuators[a].hydraulics, "cylinder",
-                                                None) == "rack")
+    kinds = {a: getattr(mech.actuators[a].hydraulics, "cylinder", None) for a in swings}
     out: list[Variable] = []
 
     def add(name, group, causality, variability, initial, unit, text, **kw):
@@ -340,7 +355,8 @@ def fmu_interface(functions: FmuFunctions, kind: str, fmi_version: int = 2) -> I
     for a in system.actuator_names:
         for k in CYLINDER_OUTPUTS:
             texts = _SWING_OUTPUT_TEXT if a in swings else _OUTPUT_TEXT
-            unit, text = (_RACK_OUTPUT_TEXT if a in racks else {}).get(k, texts[k])
+            own = _KIND_TEXT.get(kinds.get(a), ({}, {}))[1]
+            unit, text = own.get(k, texts[k])
             add(f"{k}_{a}", "output", "output", "continuous", "calculated", unit,
                 text.format(a))
     for c in model.coordinate_names:
@@ -357,7 +373,7 @@ def fmu_interface(functions: FmuFunctions, kind: str, fmi_version: int = 2) -> I
         lo, hi, need = RULES[r]
         kind_, swing = name.rsplit(".", 1)[-1], name.split(".")[0] in swings
         add(name, "parameter", "parameter", "tunable", "exact", _unit(kind_, swing),
-            f"{_parameter_text(name, swings, racks)}; must be {need}", start=float(value),
+            f"{_parameter_text(name, swings, kinds)}; must be {need}", start=float(value),
             minimum=lo, maximum=hi)
     for c, value in zip(model.coordinate_names, q0):
         add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", "rad",

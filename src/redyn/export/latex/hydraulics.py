@@ -236,6 +236,9 @@ def hydraulics_section(model) -> list[str]:
         if h.cylinder == "motor":
             out.append(_swing_motor(name, h, valve, spool, v))
             continue
+        if h.cylinder == "twin":
+            out.append(_twin(name, h, valve, spool, v))
+            continue
         out.append(f"Cylinder \\texttt{{{tex_escape(name)}}}: "
                    f"{h.cylinder.replace('_', '-')}, $A_1 = {num(h.area_cap)}$, "
                    f"$A_2 = {num(h.area_rod)}$; valve {valve}"
@@ -244,6 +247,21 @@ def hydraulics_section(model) -> list[str]:
     if rows:
         out += [r"\begin{align*}", " \\\\\n".join(rows), r"\end{align*}"]
     return out
+
+
+def _twin(name: str, h, valve: str, spool: int, v: dict) -> str:
+    """The sentence of a two-cylinder swing drive (hydraulics/twin_cylinders.py)."""
+    pair = h.cranks
+    return (f"Swing drive \\texttt{{{tex_escape(name)}}}: two cylinders ($A_1 = "
+            f"{num(h.area_cap)}$, $A_2 = {num(h.area_rod)}$, $s_{{\\min}} = {num(pair.s_min)}$, "
+            f"stroke ${num(pair.stroke)}$ m) on a crank of the slew post, cross-connected: "
+            "port 1 joins the cap of the first and the rod of the second, port 2 the others; "
+            "read as the equations above with $d = \\psi$ (rad), the areas the port levers "
+            "$a_1 = A_1 J_1 - A_2 J_2$, $a_2 = A_2 J_1 - A_1 J_2$ (m$^3$/rad, $J_k = "
+            "\\partial d_k/\\partial\\psi$ of each cylinder's length $d_k(\\psi)$) and "
+            "$V_1$, $V_2$ the joined chamber volumes; its torque is $J_1 F_1 + J_2 F_2 = a_1 P_1 "
+            f"- a_2 P_2$; valve {valve}" + (f", spool of order {spool}" if spool else "")
+            + "; " + _orifice_law(h, v, name) + ".")
 
 
 def _swing_motor(name: str, h, valve: str, spool: int, v: dict) -> str:
