@@ -284,3 +284,20 @@ def test_feedforward_through_the_pair(model):
     k = [int(np.argmin(np.abs(t - x))) for x in r.t]
     assert np.abs(r.p_cap[:, 0] - res.p_cap[k, 0]).max() < 2e5
     assert not [w for w in res.warnings if "exceeds" in w or "saturates" in w]
+
+
+def test_extended_cylinder_stops_the_slew(model):
+    """Swung hard to +ψ (the valve open towards +ψ throughout), the carriage is turned back
+    where cylinder 1 reaches its extended end (+78°, d_1 = s_min + stroke): the piston's end
+    stop acts on the slew through J_1 (−τ_es, the only torque against +ψ there). The stop's
+    defaults (k = 1e9 N/m, c = 1e7 N s/m, chamber.py) are tuned for a linear load; the slew's
+    inertia seen at the piston, M_ψψ / J_1² ≈ 2e7 kg, bounces off it: it enters 8-9° (13 mm of
+    piston) and no more than 20 mm."""
+    r = redyn.simulate(model, inputs={"swing": "10*step(t - 0.1)", "boom": 0.0, "arm": 0.0,
+                                      "bucket": 0.0}, duration=2.8, output_period=0.01)
+    psi, w = np.degrees(r.q[:, 0]), r.qdot[:, 0]
+    d1 = CRANKS[0].evaluate(r.q[:, 0])[0]
+    top = int(np.argmax(psi))
+    assert 78.0 < psi[top] < 90.0 and d1.max() < S_MIN + STROKE + 20e-3
+    assert w[top + 5] < 0 and np.all(r.end_stop[top - 2:top + 3, 0] < -1e5)
+    assert np.all(r.end_stop[psi < 77.0, 0] == 0.0)
