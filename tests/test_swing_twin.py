@@ -301,3 +301,25 @@ def test_extended_cylinder_stops_the_slew(model):
     assert 78.0 < psi[top] < 90.0 and d1.max() < S_MIN + STROKE + 20e-3
     assert w[top + 5] < 0 and np.all(r.end_stop[top - 2:top + 3, 0] < -1e5)
     assert np.all(r.end_stop[psi < 77.0, 0] == 0.0)
+
+
+def test_weighing_takes_the_drive_levers_per_sample(model):
+    """The weighing's drive forces (identification/weigh_record.areas) at the samples d:
+    the pair's port levers at each ψ (they change with it), a rack's r A1, r A2 — with the
+    piston areas alone (before) both swing torques were wrong."""
+    from redyn.identification import weigh_record
+
+    psi = np.radians([-60.0, 0.0, 45.0])
+    d = np.column_stack([psi, np.tile(model.kinematics(
+        np.asarray(model.mechanism.experiment.initial_q, float))[0][1:], (3, 1))])
+    A1s, A2s = weigh_record.areas(model.mechanism, d)
+    for k, x in enumerate(psi):
+        a_A, a_B = (_num(v) for v in _pair().swallows(float(x)))
+        assert (A1s[k, 0], A2s[k, 0]) == pytest.approx((a_A, a_B), rel=1e-12)
+    boom = model.mechanism.actuators["boom"].hydraulics
+    assert np.all(A1s[:, 1] == boom.area_cap) and np.all(A2s[:, 1] == boom.area_rod)
+    rack = redyn.load_model(str(Path(__file__).parent / "data" / "slewing_rack.toml"))
+    h = rack.mechanism.actuators["swing"].hydraulics
+    A1r, A2r = weigh_record.areas(rack.mechanism, d)
+    assert A1r[0, 0] == pytest.approx(0.25 * h.area_cap) and A2r[2, 0] == pytest.approx(
+        0.25 * h.area_rod)

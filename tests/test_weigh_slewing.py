@@ -86,9 +86,9 @@ def test_the_swing_drive_is_weighed_while_its_brake_is_released(model, records, 
     held = samples.brake_holds(model.mechanism, "swing", record.u[:, 0])
     assert held[record.t < 2.9].all() and not held[(record.t > 3.2) & (record.t < 4.8)].any()
     # the swing's torque balances the spatial dynamics (the front's motion included)
-    A1, A2 = samples.areas(model.mechanism)
+    A1, A2 = samples.areas(model.mechanism, record.d)
     hyd = model.mechanism.actuators["swing"].hydraulics
-    assert A1[0] == pytest.approx(hyd.extra["gear_ratio"] * hyd.extra["displacement"]
+    assert A1[0, 0] == pytest.approx(hyd.extra["gear_ratio"] * hyd.extra["displacement"]
                                   / (2 * np.pi))
 
 

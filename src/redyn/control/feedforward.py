@@ -184,8 +184,9 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
             pass
     if z_start is None:          # (or joint space): rod pressures of 2 MPa
         h = [a.hydraulics for a in mech.actuators.values()]
-        z_start = np.ravel([[0, 0, (f[0, i] + x.area_rod * 2e6) / x.area_cap, 2e6]
-                            for i, x in enumerate(h)])
+        lv = [x.levers(float(d[0, i])) for i, x in enumerate(h)]     # f = a1 P1 − a2 P2
+        z_start = np.ravel([[0, 0, (f[0, i] + a2 * 2e6) / a1, 2e6]
+                            for i, (a1, a2) in enumerate(lv)])
     N, m = d.shape
     sup = circuit.supply
     ps = circuit.p_supply

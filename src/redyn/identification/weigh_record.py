@@ -59,7 +59,7 @@ def record(model: Model, m: Measurement, window: float, margin: float) -> Record
     d = savgol_filter(m.d, k, 3, axis=0)
     dd = savgol_filter(m.d, k, 3, deriv=1, delta=h, axis=0)
     ddd = savgol_filter(m.d, k, 3, deriv=2, delta=h, axis=0)
-    A1, A2 = areas(mech)
+    A1, A2 = areas(mech, d)
     force = savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, axis=0)
     # White position noise σ leaves d − d_smooth with variance σ² (1 − c0) (a projection
     # with central weight c0) and ḋ with σ |c_1|, c_1 the derivative's weights.
@@ -103,15 +103,18 @@ def _widen(flags, k: int) -> np.ndarray:
     return np.convolve(np.asarray(flags, float), np.ones(k), mode="same") > 0
 
 
-def areas(mech) -> tuple[np.ndarray, np.ndarray]:
-    """(A1, A2) (m,) with the force A1 P1 − A2 P2 of each drive: a cylinder's areas, a
-    swing drive's η a (its torque η a (p_A − p_B), hydraulics/swing_motor.py)."""
-    out = []
-    for a in mech.actuators.values():
+def areas(mech, d) -> tuple[np.ndarray, np.ndarray]:
+    """(A1, A2) (N, m) with the force A1 P1 − A2 P2 of each drive at the samples d (N, m):
+    ``Hydraulics.levers`` (a cylinder's areas; a rack's r A1, r A2; a two-cylinder slew's
+    port levers at ψ), a swing motor's times η (its torque η a (p_A − p_B))."""
+    d = np.asarray(d, float)
+    out = np.empty((2,) + d.shape)
+    for i, a in enumerate(mech.actuators.values()):
         h = a.hydraulics
         eta = float((h.extra or {}).get("efficiency", 1.0)) if getattr(a, "kind", "") == "swing" else 1.0
-        out.append((eta * h.area_cap, eta * h.area_rod))
-    return tuple(np.array(x) for x in zip(*out))
+        a1, a2 = h.levers(d[:, i])
+        out[0, :, i], out[1, :, i] = eta * np.asarray(a1), eta * np.asarray(a2)
+    return out[0], out[1]
 
 
 def brake_holds(mech, name: str, u) -> np.ndarray:

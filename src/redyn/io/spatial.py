@@ -235,6 +235,10 @@ def twin_range(r: Reader, name: str, hyd, c) -> None:
     longer turns +ψ there, the pair's dead centre); a ModelFileError otherwise."""
     pair, key = hyd.cranks, f"actuators.{name}"
     lo, hi = c.lower, c.upper
+    if not (np.isfinite(lo) and np.isfinite(hi)):
+        raise r.error(f"a two-cylinder slew needs the slew coordinate's range (its pistons "
+                      f"must stay within their strokes), found [{lo}, {hi}]",
+                      f"coordinates.{c.name}.range")
     for k, crank in enumerate(pair.cranks, 1):
         d_min, d_max = crank.extremes(lo, hi)
         if d_min < pair.s_min or d_max > pair.s_min + pair.stroke:
