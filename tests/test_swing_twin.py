@@ -323,3 +323,33 @@ def test_weighing_takes_the_drive_levers_per_sample(model):
     A1r, A2r = weigh_record.areas(rack.mechanism, d)
     assert A1r[0, 0] == pytest.approx(0.25 * h.area_cap) and A2r[2, 0] == pytest.approx(
         0.25 * h.area_rod)
+
+
+def test_a_cylinder_passing_its_dead_centre_is_reported(tmp_path):
+    """A thin-rod pair over ±80° (its port levers stay positive): each cylinder passes its
+    own dead centre (J_k = 0 at ∓76.5°, atan(L/r) from the axis) while the other drives —
+    accepted, and ``redyn model show`` reports both angles."""
+    from redyn.cli.describe import describe_model
+
+    text = mutate(FILE.read_text(), "area_rod = 0.005890486225", "area_rod = 0.002")
+    text = mutate(text, "range = [-75.0, 75.0]", "range = [-80.0, 80.0]")
+    text = mutate(mutate(text, "s_min = 0.95", "s_min = 0.90"), 'stroke = "1.5616 - 0.95"',
+                  "stroke = 0.7")
+    shown = describe_model(redyn.load_model(str(write(tmp_path, text))))
+    at = math.degrees(math.atan2(1.25, 0.30))
+    assert f"dead centre at {-at:.4g} deg" in shown and f"dead centre at {at:.4g} deg" in shown
+    assert "dead centre" not in describe_model(redyn.load_model(str(FILE)))
+
+
+def test_fmu_describes_the_pair(model):
+    """The FMU's variables of the pair say what they are: ports A and B join cylinder 1's
+    cap with cylinder 2's rod and the other two; reliefs to the tank; each cylinder's
+    leakage (the motor's texts were port A/B of a motor and crossport reliefs)."""
+    from redyn.export.fmu.functions import fmu_functions
+    from redyn.export.fmu.variables import fmu_interface
+
+    text = {v.name: v.description for v in
+            fmu_interface(fmu_functions(HydraulicSystem(model), "twin_fmu"), "cs").variables}
+    assert "cylinder 1's cap and cylinder 2's rod" in text["p_cap_swing"]
+    assert "to tank" in text["swing.relief_setting"] and "each cylinder" in text["swing.leakage"]
+    assert "motor" not in text["p_rod_swing"]

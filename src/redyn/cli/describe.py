@@ -132,6 +132,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
         if name not in mech.cylinders:
             out.append(f"  {name:12s} swing drive: d = {mech.coordinates[a.coordinate].name} "
                        "(rad), force = torque about the slew axis (N m)")
+            out += _twin_lines(a, mech.coordinates[a.coordinate])
             continue
         where = (_fmt(a.barrel_pivot, 6) if a.barrel_link is None else
                  f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
@@ -202,3 +203,21 @@ def describe_model_list() -> str:
                 title = tomllib.load(fh).get("model", {}).get("title", "")
             out += [f"  {name:22s} {title}", f"  {'':22s} {path}"]
     return "\n".join(out)
+
+
+def _twin_lines(a, c) -> list[str]:
+    """A two-cylinder slew's cylinders: base, pin, lengths over the slew range and any dead
+    centre (J_k = 0) inside it, where the other cylinder alone turns the slew."""
+    h = a.hydraulics
+    if h is None or h.cylinder != "twin":
+        return []
+    pair, out = h.cranks, []
+    for k, crank in enumerate(pair.cranks, 1):
+        lo, hi = crank.extremes(a.lower, a.upper)
+        dead = ", ".join(f"{c.display(x):.4g}" for x in crank.toggles(a.lower, a.upper))
+        out.append(f"  {'':12s} cylinder {k}: base {_fmt(crank.base, 6)} (base frame), pin "
+                   f"{_fmt(crank.pin, 6)} (carriage), {lo:.4g}..{hi:.4g} m of [{pair.s_min:.4g}, "
+                   f"{pair.s_min + pair.stroke:.4g}]"
+                   + (f"; dead centre at {dead} {c.display_unit} (the other cylinder drives)"
+                      if dead else ""))
+    return out
