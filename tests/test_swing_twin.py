@@ -353,3 +353,43 @@ def test_fmu_describes_the_pair(model):
     assert "cylinder 1's cap and cylinder 2's rod" in text["p_cap_swing"]
     assert "to tank" in text["swing.relief_setting"] and "each cylinder" in text["swing.leakage"]
     assert "motor" not in text["p_rod_swing"]
+
+
+def _equivalent_rack(tmp_path):
+    """slewing_rack with the pair's small-angle drive: a pinion of the crank radius 0.30 m, a
+    symmetric cylinder of area A1 + A2 (the pair's port lever at ψ = 0 is (A1 + A2) r, flat
+    to first order: H_k(0) = 0), chamber volumes those of the joined ports at ψ = 0, twice
+    the leakage (two cylinders leak A → B)."""
+    rack = (Path(__file__).parent / "data" / "slewing_rack.toml").read_text()
+    a, x0 = A1 + A2, 0.2
+    v_port = 2 * V0 + A1 * (1.25 - S_MIN) + A2 * (STROKE - (1.25 - S_MIN))
+    for old, new in (("pinion_radius = 0.25", "pinion_radius = 0.30"),
+                     ("rack_stroke = 1.1", "rack_stroke = 0.4"),
+                     ("rack_offset = 0.55", f"rack_offset = {x0}"),
+                     ("area_cap = 0.01227184630", f"area_cap = {a!r}"),
+                     ("area_rod = 0.008423782471", f"area_rod = {a!r}"),
+                     ("range = [-120.0, 120.0]", "range = [-35.0, 35.0]"),
+                     ('dead_volume_cap = "1.0 L"', f"dead_volume_cap = {v_port - a * x0!r}"),
+                     ('dead_volume_rod = "1.0 L"', f"dead_volume_rod = {v_port - a * x0!r}"),
+                     ("leakage = 1.0e-13\ncoulomb_friction = \"2.0 kN m\"",
+                      "leakage = 2.0e-13\ncoulomb_friction = \"2.0 kN m\"")):
+        rack = mutate(rack, old, new)
+    return redyn.load_model(str(write(tmp_path, rack, "rack.toml")))
+
+
+def test_small_swings_match_the_equivalent_rack(model, tmp_path):
+    """A 0.5-s, 3-V swing pulse (about 5°) and its stop by the brake, with the front's
+    valves closed: the pair and its small-angle rack (``_equivalent_rack``) turn the same
+    way, ψ(t) within 0.6 % of the swing and the port pressures within 0.25 MPa — the whole
+    chain (crank kinematics, joined volumes, torque, system assembly) against the rack's
+    constant lever."""
+    inputs = {"swing": "3*step(t - 0.1)*(1 - step(t - 0.6))", "boom": 0.0, "arm": 0.0,
+              "bucket": 0.0}
+    runs = [redyn.simulate(m, inputs=inputs, duration=1.5, output_period=0.01)
+            for m in (model, _equivalent_rack(tmp_path))]
+    twin, rack = runs
+    swing = np.abs(rack.q[:, 0]).max()
+    assert np.radians(2.0) < swing < np.radians(10.0)
+    assert np.abs(twin.q[:, 0] - rack.q[:, 0]).max() < 0.006 * swing        # 0.24 %
+    for p in ("p_cap", "p_rod"):
+        assert np.abs(getattr(twin, p)[:, 0] - getattr(rack, p)[:, 0]).max() < 2.5e5, p  # 0.16 MPa
