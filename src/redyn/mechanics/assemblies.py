@@ -26,7 +26,11 @@ import numpy as np
 from redyn.errors import SingularConfigurationError, UnreachableError
 from redyn.mechanics.decompose import DyadStep
 from redyn.mechanics.inverse import inverse_position
-from redyn.mechanics.inverse_graph import inverse_dyads, inverse_position_actuators
+from redyn.mechanics.inverse_graph import (
+    inverse_dyads,
+    inverse_position_actuators,
+    solves_by_graph,
+)
 
 #: Most branches flipped at once (2 ** k assemblies for k ≤ 6 branches, fewer beyond).
 MAX_FLIPS = 6
@@ -37,7 +41,7 @@ TOLERANCE = 1e-9
 def other_assemblies(model) -> list[ca.Function]:
     """q(d) of every assembly but the reference's, as CasADi functions of d (m,)."""
     s, mech = model.symbolic, model.mechanism
-    if mech.dyads or mech.slew is not None:
+    if solves_by_graph(mech):          # the rule of symbolic.build: the same q(d)
         dyads, _ = inverse_dyads(mech, s.placement)
         branches = [k for k, (step, _, _) in enumerate(dyads or ()) if isinstance(step, DyadStep)]
 

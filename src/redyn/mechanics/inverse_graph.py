@@ -43,6 +43,14 @@ def by_graph(mech: Mechanism) -> bool:
     return bool(mech.dyads) or any(link.slide is not None for link in mech.links.values())
 
 
+def solves_by_graph(mech: Mechanism) -> bool:
+    """Whether the actuators' q(d) is ``inverse_position_actuators``' (the joint graph's
+    decomposition, flipped dyad by dyad for the other assemblies) rather than
+    ``inverse.inverse_position``'s: ``by_graph``, or a slewing machine (its swing drive's
+    d is the slew angle). The one rule of ``symbolic.build`` and ``assemblies.py``."""
+    return by_graph(mech) or mech.slew is not None
+
+
 def _wrap(x):
     return ca.atan2(ca.sin(x), ca.cos(x))
 

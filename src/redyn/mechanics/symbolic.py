@@ -27,8 +27,8 @@ from redyn.mechanics.dyad_terms import cylinder_closure, dyad_module
 from redyn.mechanics.inertial import frame_shift
 from redyn.mechanics.inverse import inverse_position
 from redyn.mechanics.inverse_graph import (
-    by_graph,
     inverse_position_actuators,
+    solves_by_graph,
     transmission_angles,
 )
 from redyn.mechanics.kinematics import X_AXIS, BodyChain, TreeKinematics, embed
@@ -299,9 +299,10 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     points = _points(mech, place)
     d_sym, ddot_sym = ca.SX.sym("d", m), ca.SX.sym("ddot", m)
     # machines of turning links explicit in q only: the law of cosines per coordinate
-    # (inverse.py); a slewing machine's slew angle is its swing drive's d
+    # (inverse.py); the others the joint graph's (solves_by_graph, also the rule of the
+    # other assemblies, assemblies.py); a slewing machine's slew angle is its swing drive's d
     q_of_d, reason = (inverse_position_actuators(mech, place, d_sym)
-                      if by_graph(mech) or plane is not None
+                      if solves_by_graph(mech)
                       else inverse_position(mech, tree, d_sym))
     D_d = Cd_dd = G_d = None
     if q_of_d is not None:
