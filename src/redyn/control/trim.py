@@ -40,6 +40,7 @@ from redyn.control.circuit import valve_numbers
 from redyn.errors import InputError
 from redyn.plant.compile import state_scale
 from redyn.plant.initial_state import BACK_PRESSURE, balance_pressures, static_forces
+from redyn.plant.rest import cylinder_forces
 from redyn.plant.system import HydraulicSystem
 
 _LOCAL = threading.local()
@@ -201,7 +202,9 @@ def _start(system, res, d, ddot, p, back, q_guess) -> np.ndarray:
                        (exp.initial_q if exp is not None else model.mechanism.q_reference), float)
         f = static_forces(model, q, strict=False, system=system, p=p)   # (hanging angles: trim)
         mech = (q, np.zeros(model.n))
-    p_cap, p_rod, _, bad = balance_pressures(model, f, back, hi, system._supply(p).p_tank)
+    values = system.values(p)
+    p_cap, p_rod, _, bad = balance_pressures(model, f, back, hi, system._supply(p).p_tank,
+                                             values)
     if bad:
         raise InputError(f"trim: no operating point at d = {np.round(d, 6)} m: the load "
                          f"cannot be held within (0, {hi / 1e6:.4g} MPa]: " + "; ".join(bad)
@@ -214,8 +217,9 @@ def _start(system, res, d, ddot, p, back, q_guess) -> np.ndarray:
     k_v = np.array([nums[f"{a}.valve_gain"] for a in system.actuator_names])
     u = np.zeros(m)
     p_t = system._supply(p).p_tank
+    F = cylinder_forces(model.mechanism, f, values)        # (a rack's cylinder: f / r)
     for i, (a, act) in enumerate(model.mechanism.actuators.items()):
-        _hold(system, z, u, p, i, a, k_v, names, f[i], act.hydraulics, p_t, hi)
+        _hold(system, z, u, p, i, a, k_v, names, F[i], act.hydraulics, p_t, hi)
     _spools(z, u, k_v, names, system.actuator_names)
     return np.r_[z[res.free] / res.scale[res.free], u]
 

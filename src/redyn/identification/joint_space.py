@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.plant.rest import cylinder_forces
 
 
 def rest_configuration(model, d0, q_guess) -> tuple[np.ndarray, np.ndarray]:
@@ -64,7 +65,8 @@ class JointRest:
     def _z(self, d0, pr):
         q, f = rest_configuration(self.model, d0, self.q_guess)
         self.q_guess = q
-        pc = (f + self.A2 * pr) / self.A1
+        F = np.array(cylinder_forces(self.model.mechanism, f), float)   # (a rack's f / r)
+        pc = (F + self.A2 * pr) / self.A1
         return self.system._pack((q, np.zeros(self.model.n)), pc, pr)
 
     def __call__(self, d0, pr, p=None):

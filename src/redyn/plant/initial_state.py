@@ -7,17 +7,19 @@ In order of precedence:
 2. the model file's ``initial_pressures`` (both chambers of every cylinder, with its
    ``initial_velocity`` and ``initial_supply_pressure``): ``HydraulicSystem.experiment_state``;
 3. otherwise rest in static balance at q (the experiment's ``initial`` angles, or q given):
-   the cylinder forces f (m,) N from Jᵀ f = G (f = G_d in actuator space), and per
-   cylinder the *holding* chamber's pressure from A1 P1 − A2 P2 = f with the other chamber
-   at the back pressure — the file's ``initial_rod_pressure`` (or the caller's), else
-   ``BACK_PRESSURE`` (2 MPa, the paper's rod pressure). A cylinder whose cap pressure would
-   come out below the tank pressure plus ``MIN_PRESSURE`` (0.1 MPa, the cavitation
-   warning's margin; below the tank the valve could not hold it) pulls: its cap is set
-   to the back pressure and the rod pressure taken from the balance instead. Both
-   chambers must lie in (0, p_hi], p_hi the supply's highest pressure; every cylinder
-   that cannot be held is named in one InputError. Spools start centred, a supply with a
-   state at its pressure with every valve closed (or the file's
-   ``initial_supply_pressure``).
+   the actuator forces f (m,) from Jᵀ f = G (f = G_d in actuator space), the force F of
+   each cylinder holding them (F = f, a rack's f / r) — ``rest.py``, the equilibrium's
+   balance too — and per cylinder the *holding* chamber's pressure from A1 P1 − A2 P2 = F
+   with the other chamber at the back pressure — the file's ``initial_rod_pressure`` (or
+   the caller's), else ``BACK_PRESSURE`` (2 MPa, the paper's rod pressure). A cylinder
+   whose cap pressure would come out below the tank pressure plus ``MIN_PRESSURE`` (0.1
+   MPa, the cavitation warning's margin; below the tank the valve could not hold it)
+   pulls: its cap is set to the back pressure and the rod pressure taken from the balance
+   instead. Both chambers must lie in (0, p_hi], p_hi the supply's highest pressure; every
+   cylinder that cannot be held is named in one InputError, a cylinder outside its stroke
+   in another (a swing motor has none; a rack's cylinder is checked at x = r ψ + x_0).
+   Spools start centred, a supply with a state at its pressure with every valve closed
+   (or the file's ``initial_supply_pressure``).
 
 ``describe`` says in words which rule gave a state (closed-loop results state it).
 """
@@ -28,7 +30,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from redyn.errors import InputError, SingularConfigurationError
+from redyn.errors import InputError
+from redyn.plant.rest import check_lengths, cylinder_forces, is_rack, static_forces_at
 from redyn.plant.system import HydraulicSystem
 
 #: Pa, the non-holding chamber's pressure at rest when the file states none.
@@ -101,7 +104,7 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
         raise InputError(f"inconsistent initial state: {'; '.join(wrong)}, must lie in "
                          f"(0, P_s = {hi / 1e6:.4g} MPa] (experiment.initial_rod_pressure)")
     p_cap, p_rod, pulling, bad = balance_pressures(model, f, back, hi,
-                                                   system._supply(p).p_tank)
+                                                   system._supply(p).p_tank, system.values(p))
     if bad:
         raise InputError(f"inconsistent initial state: the machine cannot be held at rest at q = "
                          f"{np.round(np.degrees(q), 4)} deg within (0, {hi / 1e6:.4g} MPa]: "
@@ -110,62 +113,53 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
     return p_cap, p_rod, pulling
 
 
-def balance_pressures(model, f, back_pressure: float, hi: float, p_tank: float = 0.0):
+def balance_pressures(model, f, back_pressure: float, hi: float, p_tank: float = 0.0,
+                      values=None):
     """(p_cap (m,), p_rod (m,) Pa, pulling (names), bad (one text per cylinder that cannot
-    be held)) with A1 P1 − A2 P2 = f (m,) N, the non-holding side at back_pressure (Pa),
-    both within (0, hi]; a cap below p_tank + MIN_PRESSURE (Pa) makes the rod side hold."""
+    be held)) with A1 P1 − A2 P2 = F, F the cylinder force holding the actuator force f
+    (m,) (``rest.cylinder_forces``: f itself, a rack's f / r; ``values`` the parameters,
+    None the file's), the non-holding side at back_pressure (Pa), both within (0, hi]; a
+    cap below p_tank + MIN_PRESSURE (Pa) makes the rod side hold."""
     m = model.n_act
     back = np.broadcast_to(np.asarray(back_pressure, float), (m,))
+    F = cylinder_forces(model.mechanism, np.asarray(f, float), values)
     p_cap, p_rod, pulling, bad = np.empty(m), np.empty(m), [], []
     for i, (name, act) in enumerate(model.mechanism.actuators.items()):
         a1, a2 = act.hydraulics.area_cap, act.hydraulics.area_rod
         p_rod[i] = back[i]
-        p_cap[i] = (f[i] + a2 * back[i]) / a1
+        p_cap[i] = (F[i] + a2 * back[i]) / a1
         if p_cap[i] < p_tank + MIN_PRESSURE:    # the rod side holds: cap at the back pressure
             pulling.append(name)
             p_cap[i] = back[i]
-            p_rod[i] = (a1 * back[i] - f[i]) / a2
+            p_rod[i] = (a1 * back[i] - F[i]) / a2
         if not (0 < p_cap[i] <= hi and 0 < p_rod[i] <= hi):
-            bad.append(f"'{name}' needs {f[i] / 1e3:.4g} kN: cap {p_cap[i] / 1e6:.4g} MPa, "
+            unit = "kN" if name in model.mechanism.cylinders or is_rack(act) else "kN m"
+            bad.append(f"'{name}' needs {F[i] / 1e3:.4g} {unit}: cap {p_cap[i] / 1e6:.4g} MPa, "
                        f"rod {p_rod[i] / 1e6:.4g} MPa")
     return p_cap, p_rod, tuple(pulling), bad
 
 
 def rest_state(system: HydraulicSystem, q, back_pressure: float, p=None):
-    """(z (n_z,), pulling) at rest at q with ``rest_pressures``' chamber pressures."""
+    """(z (n_z,), pulling) at rest at q with ``rest_pressures``' chamber pressures, its
+    cylinders inside their strokes (``rest.check_lengths``)."""
     p_cap, p_rod, pulling = rest_pressures(system, q, back_pressure, p)
     q = np.asarray(q, float)
     qdot = np.zeros(system.model.n)
-    if system.coordinates == "actuator":
-        d, dd = system.model.to_actuator(q, qdot)
-        for (name, act), di in zip(system.model.mechanism.actuators.items(), d):
-            if not (act.s_min <= di <= act.s_min + act.stroke):
-                raise InputError(f"inconsistent initial state: cylinder '{name}' length "
-                                 f"{di:.6g} m lies outside its stroke")
-        return system._pack((d, dd), p_cap, p_rod, p=p), pulling
-    return system._pack((q, qdot), p_cap, p_rod, p=p), pulling
+    d, dd = system.model.to_actuator(q, qdot)
+    check_lengths(system.model.mechanism, d, system.values(p))
+    mechanics = (d, dd) if system.coordinates == "actuator" else (q, qdot)
+    return system._pack(mechanics, p_cap, p_rod, p=p), pulling
 
 
 def static_forces(model, q, strict: bool = True, system: HydraulicSystem | None = None,
                   p=None) -> np.ndarray:
-    """f (m,) N with Jᵀ f = G at q (n,) rad (least squares), G on the masses of the
-    parameter vector p of ``system`` where given (else the file's); strict: InputError when
-    the cylinders cannot hold the unactuated coordinates there."""
+    """f (m,) N (a swing drive's N m) with Jᵀ f = G at q (n,) rad (least squares,
+    ``rest.static_forces_at``), G on the masses of the parameter vector p of ``system``
+    where given (else the file's); strict: InputError when the cylinders cannot hold the
+    unactuated coordinates there."""
+    q = np.asarray(q, float)
     if system is not None:
-        pv = system.parameter_vector() if p is None else np.asarray(p, float)
-        _, J, G = (np.array(x, float) for x in system._statics(q, pv))
-        G = G.ravel()
-    else:
-        d, J, _ = model.kinematics(q)
-        _, _, G = model.joint_space(q, np.zeros(model.n))
-        J, G = np.asarray(J, float), np.asarray(G, float)
-    if not (np.all(np.isfinite(J)) and np.all(np.isfinite(G))):
-        raise SingularConfigurationError(f"q = {np.round(np.degrees(q), 4)} deg is singular "
-                                         "or unreachable: its kinematics is not finite", q)
-    f, *_ = np.linalg.lstsq(J.T, G, rcond=None)
-    residual = np.linalg.norm(J.T @ f - G)
-    if strict and residual > 1e-6 * max(1.0, np.linalg.norm(G)):
-        raise InputError(f"q = {np.round(np.degrees(q), 4)} deg is not a static equilibrium: "
-                         f"the cylinders cannot hold the unactuated coordinates (residual "
-                         f"{residual:.3g} N m); give angles where they hang at rest")
-    return f
+        return system.static_forces(q, p, strict)[1]
+    d, J, _ = model.kinematics(q)
+    _, _, G = model.joint_space(q, np.zeros(model.n))
+    return static_forces_at(model.mechanism, q, d, J, G, strict)

@@ -50,6 +50,7 @@ from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
 from redyn.mechanics.symbolic import build as build_symbolic
 from redyn.plant import brake as swing_brake
+from redyn.plant.rest import check_lengths, cylinder_forces, static_forces_at
 from redyn.plant.strokes import check_dead_volumes
 
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
@@ -349,6 +350,20 @@ class HydraulicSystem:
             z = np.append(z, ps)
         return z
 
+    def values(self, p: np.ndarray | None = None) -> dict[str, float]:
+        """{parameter name: value} of the parameter vector p (n_p,; default nominal)."""
+        return dict(zip(self.parameter_names, self.parameter_vector() if p is None else p))
+
+    def static_forces(self, q, p: np.ndarray | None = None, strict: bool = True):
+        """(d (m,), f (m,)) at rest at q (n,) rad: the lengths and the actuator forces of
+        Jᵀ f = G on the masses of p (``rest.static_forces_at``; N, a swing drive's N m)."""
+        q = np.asarray(q, float)
+        pv = self.parameter_vector() if p is None else np.asarray(p, float)
+        d, J, G = (np.array(x, float) for x in self._statics(q, pv))
+        f = static_forces_at(self.model.mechanism, q, d, J, G, strict,
+                             "the initial configuration")
+        return d.ravel(), f
+
     def equilibrium(self, q, p_rod, p: np.ndarray | None = None) -> np.ndarray:
         """z (n_z,) at rest at q (n,) rad with rod pressures p_rod (Pa) and cap pressures
         from the static force balance A1 P1 − A2 P2 = f, Jᵀ f = G, for the parameter
@@ -360,33 +375,22 @@ class HydraulicSystem:
             raise InputError("the rest state needs the rod pressures (the experiment gives "
                              "both chamber pressures: HydraulicSystem.experiment_state)")
         pv = self.parameter_vector() if p is None else p
-        d, J, G = (np.array(x) for x in self._statics(q, pv))
-        if not all(np.all(np.isfinite(x)) for x in (d, J, G)):
-            raise SingularConfigurationError(
-                f"the initial configuration q = {shown(model.mechanism.coordinates, q)} "
-                "is singular or unreachable: its kinematics is not finite")
-        d, G = d.ravel(), G.ravel()
-        f, *_ = np.linalg.lstsq(J.T, G, rcond=None)
-        residual = np.linalg.norm(J.T @ f - G)
-        if residual > 1e-6 * max(1.0, np.linalg.norm(G)):
-            raise InputError(f"the initial configuration q = "
-                             f"{shown(model.mechanism.coordinates, q)} is "
-                             f"not a static equilibrium: the cylinders cannot hold the "
-                             f"unactuated coordinates (residual {residual:.3g} N m)")
+        d, f = self.static_forces(q, pv)
         p_rod = np.broadcast_to(np.asarray(p_rod, float), (model.n_act,))
         p_cap = np.empty(model.n_act)
         hi = self._supply(p).highest_pressure()
+        F = cylinder_forces(model.mechanism, f, self.values(pv))
         for i, (name, act) in enumerate(model.mechanism.actuators.items()):
             h = act.hydraulics
             if not (np.isfinite(p_rod[i]) and 0 < p_rod[i] <= hi):
                 raise InputError(f"inconsistent initial state: the rod pressure of '{name}', "
                                  f"{p_rod[i] / 1e6:.4g} MPa, must lie in (0, P_s = {hi / 1e6:.4g} MPa]")
-            p_cap[i] = (f[i] + h.area_rod * p_rod[i]) / h.area_cap
+            p_cap[i] = (F[i] + h.area_rod * p_rod[i]) / h.area_cap
             if not 0 < p_cap[i] <= hi:
                 raise InputError(f"inconsistent initial state: holding cylinder '{name}' at rest "
                                  f"needs a cap pressure of {p_cap[i] / 1e6:.4g} MPa, outside "
                                  f"(0, P_s = {hi / 1e6:.4g} MPa]")
-        self._check_lengths(d)
+        check_lengths(model.mechanism, d, self.values(pv))
         rest = np.zeros(model.n_act if self.coordinates == "actuator" else model.n)
         return self._pack((d, rest) if self.coordinates == "actuator" else (q, rest),
                           p_cap, p_rod, p=p)
@@ -415,19 +419,12 @@ class HydraulicSystem:
                     f"the initial configuration q = "
                     f"{shown(self.model.mechanism.coordinates, q)} is "
                     "singular or unreachable: its kinematics is not finite")
-            self._check_lengths(d)
+            check_lengths(self.model.mechanism, d, self.values(p))
             z = self._pack(self.model.to_actuator(q, qdot) if self.coordinates == "actuator"
                            else (q, qdot), *exp.initial_pressures, p=p)
         if exp.initial_supply_pressure is not None:
             z[-1] = exp.initial_supply_pressure
         return z
-
-    def _check_lengths(self, d) -> None:
-        for (name, act), di in zip(self.model.mechanism.actuators.items(), d):
-            if name in self.model.mechanism.cylinders and not (
-                    act.s_min <= di <= act.s_min + act.stroke):
-                raise InputError(f"inconsistent initial state: cylinder '{name}' length "
-                                 f"{di:.6g} m lies outside its stroke")
 
 
 def _needs(valve, method: str):

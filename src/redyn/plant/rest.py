@@ -1,0 +1,94 @@
+"""The machine held at rest at q, one implementation for every rest state
+(``HydraulicSystem.equilibrium``, ``experiment_state``, ``initial_state``'s static balance,
+``trim``, the identification's ``rest_state``):
+
+* the actuator forces f (m,) of the static balance Jᵀ f = G (least squares): a cylinder's
+  force (N), a swing drive's torque about the slew axis (N m);
+* the force F = A1 P1 − A2 P2 (N) of the cylinder that holds it: F = f for a cylinder,
+  F = f / r for the cylinder of a rack-and-pinion swing (x = r ψ + x_0, τ = r F:
+  hydraulics/rack.py) and F = f for a swing motor (its "areas" are its displacement per
+  radian, A Δp the torque);
+* the strokes: every cylinder's length d inside [s_min, s_min + stroke], a rack's cylinder
+  at x = r ψ + x_0 inside [0, rack_stroke]; a swing motor has no stroke (its d is the slew
+  angle, which turns freely).
+
+``values`` maps parameter names to numbers (or CasADi expressions: ``cylinder_forces`` is
+symbolic too) — the rack's ``NAME.pinion_radius``, ``NAME.rack_offset``,
+``NAME.rack_stroke`` are run-time parameters; None takes the model file's.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from redyn.errors import InputError, SingularConfigurationError
+from redyn.mechanics.mechanism import shown
+
+RACK = "rack"
+
+
+def static_forces_at(mech, q, d, J, G, strict: bool = True,
+                     what: str = "the configuration") -> np.ndarray:
+    """f (m,) with Jᵀ f = G (least squares) at q (n,) rad, from d (m,), J (m, n), G (n,)
+    evaluated there. SingularConfigurationError where they are not finite; strict:
+    InputError where the actuators cannot hold the unactuated coordinates (residual above
+    1e-6 |G|). ``what`` names q in the messages."""
+    d, J, G = (np.asarray(x, float) for x in (d, J, G))
+    G = G.ravel()
+    if not all(np.all(np.isfinite(x)) for x in (d, J, G)):
+        raise SingularConfigurationError(f"{what} q = {shown(mech.coordinates, q)} is "
+                                         "singular or unreachable: its kinematics is not "
+                                         "finite", q)
+    f, *_ = np.linalg.lstsq(J.T, G, rcond=None)
+    residual = np.linalg.norm(J.T @ f - G)
+    if strict and residual > 1e-6 * max(1.0, np.linalg.norm(G)):
+        raise InputError(f"{what} q = {shown(mech.coordinates, q)} is not a static "
+                         "equilibrium: the cylinders cannot hold the unactuated coordinates "
+                         f"(residual {residual:.3g} N m); give a configuration where they "
+                         "hang at rest")
+    return f
+
+
+def rack_numbers(name: str, act, values=None) -> tuple:
+    """(r, x_0, stroke) of a rack swing drive ``name`` (m), from ``values`` where given."""
+    extra = act.hydraulics.extra
+
+    def get(k):
+        key = f"{name}.{k}"
+        return values[key] if values is not None and key in values else extra[k]
+    return get("pinion_radius"), get("rack_offset"), get("rack_stroke")
+
+
+def is_rack(act) -> bool:
+    """Whether an actuator is the cylinder-and-rack swing drive (hydraulics/rack.py)."""
+    return getattr(act.hydraulics, "cylinder", None) == RACK
+
+
+def cylinder_forces(mech, f, values=None) -> list:
+    """[F_i] (m,) N: the force A1 P1 − A2 P2 holding each actuator's f_i (module
+    docstring); NumPy numbers or CasADi expressions as f and values are."""
+    out = []
+    for (name, act), fi in zip(mech.actuators.items(), f):
+        out.append(fi / rack_numbers(name, act, values)[0] if is_rack(act) else fi)
+    return out
+
+
+def check_lengths(mech, d, values=None, what: str = "inconsistent initial state") -> None:
+    """InputError naming the first cylinder outside its stroke at lengths d (m,) (a swing
+    drive's entry the slew angle ψ, rad: a rack's cylinder checked at x = r ψ + x_0, a
+    motor not at all)."""
+    for (name, act), di in zip(mech.actuators.items(), np.asarray(d, float).ravel()):
+        if name in mech.cylinders:
+            lo, hi = act.s_min, act.s_min + act.stroke
+            if not lo <= di <= hi:
+                raise InputError(f"{what}: cylinder '{name}' length {di:.6g} m lies outside "
+                                 f"its stroke [{lo:.6g}, {hi:.6g}] m")
+        elif is_rack(act):
+            r, x0, stroke = (float(v) for v in rack_numbers(name, act, values))
+            x = r * di + x0
+            if not 0 <= x <= stroke:
+                raise InputError(f"{what}: the rack cylinder of swing drive '{name}' lies "
+                                 f"outside its stroke [0, {stroke:.6g}] m: its travel x = "
+                                 f"r psi + x_0 = {x:.6g} m at psi = {math.degrees(di):.4g} deg")
