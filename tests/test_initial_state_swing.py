@@ -120,3 +120,16 @@ def test_the_identifications_rest_state_holds_the_rack_too(tilted):
     z = np.array(rest(d, [1.4e7, 3e6, 3e6, 3e6], tilted.parameter_vector())[0]).ravel()
     assert A1 * z[2] - A2 * z[3] == pytest.approx(tau / R, rel=1e-9)
     assert np.abs(_accelerations(tilted, z)).max() < 1e-9
+
+
+def test_the_fmus_initial_state_holds_the_rack_too(tilted):
+    """The FMU's initial(q, ...) (export/fmu/initial.py, symbolic): the same balance."""
+    from redyn.export.fmu.initial import initial_function
+
+    q = _q(tilted, 0.6)
+    tau = tilted.model.joint_space(q, np.zeros(4))[2][0]
+    f = initial_function(tilted, "initial")
+    z = np.array(f(q, np.zeros(4), np.zeros(4), [3e6] * 4, 0.0,
+                   tilted.parameter_vector())[0]).ravel()
+    assert z[2] == 3e6 and A1 * z[2] - A2 * z[3] == pytest.approx(tau / R, rel=1e-9)
+    assert np.abs(_accelerations(tilted, z)).max() < 1e-9

@@ -30,6 +30,7 @@ import casadi as ca
 
 from redyn.hydraulics.pump_relief import RELIEF_BAND
 from redyn.plant.initial_state import MIN_PRESSURE
+from redyn.plant.rest import cylinder_forces
 from redyn.plant.system import HydraulicSystem
 
 MODES = ("balance", "given")
@@ -121,13 +122,15 @@ def initial_function(system: HydraulicSystem, name: str) -> ca.Function:
                  for a in model.mechanism.actuators.values()]
         # the holding chamber from the balance, the other at p_rod (the back pressure); a
         # cap below P_T + MIN_PRESSURE pulls: the rod side holds (plant/initial_state.py)
+        # (F the cylinder's force holding f: a rack's f / r, plant/rest.py)
         low = _par(system)["tank_pressure"] + MIN_PRESSURE
+        F = cylinder_forces(model.mechanism, [f[i] for i in range(m)], _par(system))
         caps, rods = [], []
         for i, (a1, a2) in enumerate(areas):
-            cap = (f[i] + a2 * p_rod[i]) / a1
+            cap = (F[i] + a2 * p_rod[i]) / a1
             pull = cap < low
             caps.append(ca.if_else(pull, p_rod[i], cap))
-            rods.append(ca.if_else(pull, (a1 * p_rod[i] - f[i]) / a2, p_rod[i]))
+            rods.append(ca.if_else(pull, (a1 * p_rod[i] - F[i]) / a2, p_rod[i]))
         p_cap, p_rod_used = ca.vertcat(*caps), ca.vertcat(*rods)
         qdot_used = ca.DM.zeros(n)
     else:
