@@ -393,3 +393,15 @@ def test_small_swings_match_the_equivalent_rack(model, tmp_path):
     assert np.abs(twin.q[:, 0] - rack.q[:, 0]).max() < 0.006 * swing        # 0.24 %
     for p in ("p_cap", "p_rod"):
         assert np.abs(getattr(twin, p)[:, 0] - getattr(rack, p)[:, 0]).max() < 2.5e5, p  # 0.16 MPa
+
+
+def test_rest_outside_the_strokes_is_refused(model):
+    """A rest state asked at ψ = 77° (inside the cylinders' reach, outside the file's range)
+    passes; at 80°, beyond cylinder 1's extended end (78°), it is refused naming it."""
+    sysm = HydraulicSystem(model)
+    q = np.asarray(model.mechanism.experiment.initial_q, float).copy()
+    q[0] = np.radians(77.0)
+    assert np.all(np.isfinite(sysm.equilibrium(q, np.full(4, 10e6))))
+    q[0] = np.radians(80.0)
+    with pytest.raises(redyn.errors.InputError, match="cylinder 1 of swing drive 'swing'"):
+        sysm.equilibrium(q, np.full(4, 10e6))

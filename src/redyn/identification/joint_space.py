@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.plant.rest import cylinder_forces, holding_areas
 
 
 def rest_configuration(model, d0, q_guess) -> tuple[np.ndarray, np.ndarray]:
@@ -57,13 +58,14 @@ class JointRest:
         exp = self.model.mechanism.experiment
         self.q_guess = np.asarray(exp.initial_q if exp else self.model.mechanism.q_reference,
                                   float)
-        self.hydraulics = [a.hydraulics for a in self.model.mechanism.actuators.values()]
+        self.actuators = list(self.model.mechanism.actuators.values())
 
     def _z(self, d0, pr):
         q, f = rest_configuration(self.model, d0, self.q_guess)
         self.q_guess = q
-        A1, A2 = np.array([h.levers(float(x)) for h, x in zip(self.hydraulics, d0)]).T
-        pc = (f + A2 * pr) / A1               # Hydraulics.levers: f = a1 P1 − a2 P2 at d0
+        F = np.array(cylinder_forces(self.model.mechanism, f), float)   # (a rack's f / r)
+        A1, A2 = np.array([holding_areas(a, float(x)) for a, x in zip(self.actuators, d0)]).T
+        pc = (F + A2 * pr) / A1
         return self.system._pack((q, np.zeros(self.model.n)), pc, pr)
 
     def __call__(self, d0, pr, p=None):
