@@ -202,6 +202,8 @@ def test_trim_holds_the_swing_on_a_slope(tmp_path):
     ("range = [-75.0, 75.0]", "range = [-80.0, 75.0]", "actuators.swing.cylinder_2",
      ("outside its lengths",)),
     ('kind = "cylinders"', 'kind = "winch"', "actuators.swing.kind", ("cylinders",)),
+    ('pin = [0.0, 0.30, 0.50] }', 'pin = "Q2" }', "actuators.swing.cylinder_2.pin",
+     ("no point 'Q2'", "carriage")),
     ("cylinder_2 = {", "cylinder_3 = {", "actuators.swing.cylinder_2", ("missing",)),
     ("pin = [0.0, 0.30, 0.50] }", "pin = [0.0, 0.30] }", "actuators.swing.cylinder_2.pin",
      ("3 numbers",)),
@@ -210,6 +212,16 @@ def test_file_errors(tmp_path, old, new, field, words):
     """The file's checks: a range that takes a piston out of its stroke, a wrong kind, a
     missing cylinder, a pin that is not a 3-D point: a ModelFileError naming the field."""
     expect_error(write(tmp_path, mutate(FILE.read_text(), old, new)), field, *words)
+
+
+def test_a_pin_may_name_a_carriage_point(tmp_path, model):
+    """pin = "Q2", a point of [links.carriage], is that point: the same machine."""
+    text = mutate(FILE.read_text(), "A = [0.604, -0.30, 0.617] }",
+                  "A = [0.604, -0.30, 0.617], Q2 = [0.0, 0.30, 0.50] }")
+    text = mutate(text, 'pin = [0.0, 0.30, 0.50] }', 'pin = "Q2" }')
+    m = redyn.load_model(str(write(tmp_path, text)))
+    a, b = (x.mechanism.actuators["swing"].hydraulics.cranks.cranks[1] for x in (m, model))
+    assert np.array_equal(a.pin, b.pin) and np.array_equal(a.base, b.base)
 
 
 def test_pair_dead_centre_inside_the_range_is_refused(tmp_path):

@@ -100,14 +100,23 @@ def swing(r: Reader, t: Table, sup, sl=None) -> Hydraulics | None:
 
 def crank_pair(r: Reader, t: Table, sl) -> CrankPair:
     """The two cylinders of kind = "cylinders": ``cylinder_1``, ``cylinder_2`` = { base =
-    [x, y, z] (base frame), pin = [x, y, z] (carriage frame) } in m, cylinder 1's cap and
+    [x, y, z] (base frame), pin = [x, y, z] (carriage frame) or the name of a point of the
+    carriage } in m, cylinder 1's cap and
     cylinder 2's rod on port A; ``s_min``, ``stroke`` (m) of both, as a cylinder's."""
     s_min = t.number("s_min", "length", positive=True)
     stroke = t.number("stroke", "length", positive=True)
     cranks = []
     for k in ("cylinder_1", "cylinder_2"):
         c = t.table(k)
-        base, pin = c.vector("base", "length", 3), c.vector("pin", "length", 3)
+        base = c.vector("base", "length", 3)
+        if isinstance(c.raw("pin"), str):        # a named point of the carriage
+            name = c.string("pin")
+            if name not in sl.points:
+                raise r.error(f"no point {name!r} on the carriage '{sl.carriage}' (it has "
+                              f"{', '.join(sl.points) or 'none'})", c.key("pin"))
+            pin = sl.points[name]
+        else:
+            pin = c.vector("pin", "length", 3)
         c.done()
         cranks.append(Crank(base, pin, sl.axis, sl.point))
     return CrankPair(tuple(cranks), s_min, stroke)
