@@ -38,6 +38,7 @@ import numpy as np
 
 from redyn.control.circuit import control_circuit
 from redyn.control.hanging import hanging_forces
+from redyn.control.march_43 import cross_centre, march_43
 from redyn.control.prepared import remembered
 from redyn.control.supply_inverse import drawn_flows, steady_supply_pressure
 from redyn.control.trajectory import Trajectory, check_trajectory, trajectory
@@ -267,6 +268,11 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
                 u, p1, p2, flags = invert_43(valve, qa_, qb_, F, A1, A2, ps, pt)
             else:
                 u, p1, p2, flags = invert_edges(valve, qa_, qb_, F, A1, A2, ps, pt, p_ls)
+        if isinstance(valve, ProportionalValve43):   # near rest the pressures are a state
+            u, p1, p2, flags = march_43(valve, t, F, xdot, V1, V2, A1, A2, ct,
+                                        _beta_of(circuit), ps, pt,
+                                        z_start[4 * i + 2:4 * i + 4], (u, p1, p2, flags))
+            u = cross_centre(valve, drive.spool, t, u)
     dp1, dp2 = np.gradient(p1, t), np.gradient(p2, t)
     b1, b2 = circuit.beta(p1), circuit.beta(p2)
     qa = A1 * xdot + ct * (p1 - p2) + V1 / b1 * dp1
@@ -280,6 +286,17 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
     flags["valve"] = flags["valve"] | (np.abs(u_cmd) > full)
     return {"u": np.clip(u_cmd, -full, full), "xv": xv, "p1": p1, "p2": p2, "qa": qa,
             "qb": qb, "flags": flags}
+
+
+def _beta_of(circuit):
+    """β_e(P) (Pa) of one pressure (Pa): the circuit's constant, else its law compiled
+    once."""
+    beta = circuit.constant_bulk_modulus
+    if beta is not None:
+        return lambda p: beta
+    p_sym = ca.SX.sym("p")
+    law = ca.Function("beta", [p_sym], [circuit.bulk_modulus(p_sym)])
+    return lambda p: float(law(p))
 
 
 def spool_lead(spool, t, u):
