@@ -15,9 +15,11 @@ chamber above P_s − ΔP: the compensator saturates), or a chamber would cavita
 result flags the samples and ``warnings`` names the first time and the extent.
 
 The circuit is the model file's (control/circuit.py): its oil, friction kind and valve
-(pressure-compensated, or 4/3: quasi-static, its compression flows from beta_e(P) of the
-fluid's law; a servo valve and a valve behind a counterbalance valve by the same edge
-inversion on the valve's own flow law, control/valve_inverse.py); spool dynamics are
+(pressure-compensated, or 4/3: quasi-static where the valve's flows dwarf the compression
+flows, else, as near rest, a march in the pressures from the trimmed start that crosses a
+closed centre in one spool period, control/march_43.py; the compression flows from
+beta_e(P) of the fluid's law; a servo valve and a valve behind a counterbalance valve by
+the same edge inversion on the valve's own flow law, control/valve_inverse.py); spool dynamics are
 inverted as a lead (``spool_lead``). A supply with a pressure state (pump with relief
 valve, load sensing) is taken quasi-static: p_s at every sample is the steady pressure of
 its own law for the flow the valves draw (control/supply_inverse.py), found by a few
@@ -194,9 +196,10 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     p_ls = None
     drop = None
     passes = 1 if sup.n_states == 0 else 4     # the supply's steady pressure: a fixed point
-    for _ in range(passes):
+    for k in range(passes):      # (a 4/3 valve's march on the last pass only: the supply's
         out = [_invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_start,
-                                p_ls, drop) for i, (name, act) in enumerate(mech.actuators.items())]
+                                p_ls, drop, k == passes - 1)   # fixed point on the others)
+               for i, (name, act) in enumerate(mech.actuators.items())]
         if sup.n_states == 0:
             break
         q_p, signal = np.zeros(N), np.full(N, circuit.p_tank)
@@ -219,10 +222,10 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
 
 
 def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_start, p_ls,
-                     drop):
-    """One cylinder's inverse at supply pressures ps (N,) Pa: {"u" (V, the spool lead
-    included), "xv" (the steady spool position), "p1", "p2" (Pa), "qa", "qb" (m³/s),
-    "flags"}."""
+                     drop, march=True):
+    """One cylinder's inverse at supply pressures ps (N,) Pa (``march``: a 4/3 valve's
+    march, else its quasi-static inverse only): {"u" (V, the spool lead included), "xv"
+    (the steady spool position), "p1", "p2" (Pa), "qa", "qb" (m³/s), "flags"}."""
     h = act.hydraulics
     A1, A2 = h.area_cap, h.area_rod
     drive = circuit.drives[name]
@@ -268,7 +271,7 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
                 u, p1, p2, flags = invert_43(valve, qa_, qb_, F, A1, A2, ps, pt)
             else:
                 u, p1, p2, flags = invert_edges(valve, qa_, qb_, F, A1, A2, ps, pt, p_ls)
-        if isinstance(valve, ProportionalValve43):   # near rest the pressures are a state
+        if march and isinstance(valve, ProportionalValve43):   # the pressures a state
             u, p1, p2, flags = march_43(valve, t, F, xdot, V1, V2, A1, A2, ct,
                                         _beta_of(circuit), ps, pt,
                                         z_start[4 * i + 2:4 * i + 4], (u, p1, p2, flags))

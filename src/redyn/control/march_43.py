@@ -27,7 +27,7 @@ import math
 import numpy as np
 from scipy.optimize import brentq
 
-from redyn.control.valve_inverse import _ss, _table_43
+from redyn.control.valve_inverse import _ss, table_43
 from redyn.hydraulics.opening import opening_point
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
 
@@ -81,7 +81,7 @@ def _step(v, F, xdot, A1, A2, ct, c1, c2, p1k, p2k, ps, pt, fixed=None):
     sign (Brent, first in ±0.1 MPa of the previous one); x_v(P2) passes D1 exactly (the
     edges tabulated: q_a is piecewise linear and non-decreasing in x_v). ``fixed``: that
     rod pressure, only x_v sought. Beyond the valve: fully open without passing D1."""
-    xs, tab = _table_43(v)
+    xs, tab = table_43(v)
     k, dl = math.sqrt(2 / v.density), v.dp_laminar
 
     def residual(p2):

@@ -198,7 +198,7 @@ def _march(t, F, dd, V1, V2, A1, A2, ct, beta, ps, pt, p0, G1, G2, dl, band, dP)
 _TABLES: dict = {}                  # id(valve) -> (valve, x_v grid, {edge: C_d A(x_v)})
 
 
-def _table_43(v: ProportionalValve43):
+def table_43(v: ProportionalValve43):
     """(xs (4001,), {edge: C_d A_k(xs) m²}) of the valve's four edges, once per valve."""
     hit = _TABLES.get(id(v))
     if hit is None or hit[0] is not v:
@@ -220,7 +220,7 @@ def edges_43(v: ProportionalValve43, ps, pt):
     at 4001 spool positions (linear interpolation); the spool passing q_a by bisection on
     the table (q_a grows with x_v), then linear interpolation between the two that
     bracket it."""
-    xs, tab = _table_43(v)
+    xs, tab = table_43(v)
     k, dl = np.sqrt(2 / v.density), v.dp_laminar
 
     def flows(xv, p1, p2):
