@@ -37,17 +37,23 @@ class Instance:
     """One instance of the FMU extracted at ``unzipdir``: co-simulation ("cs") or model
     exchange ("me")."""
 
-    def __init__(self, unzipdir, kind: str = "cs", name: str = "instance"):
+    def __init__(self, unzipdir, kind: str = "cs", name: str = "instance",
+                 token: str | None = None, messages: list | None = None):
+        """``token``: instantiate with this guid (FMI 3.0 token) instead of the FMU's;
+        ``messages``: the list the log goes to (kept when instantiation fails)."""
         from fmpy import calloc, free
 
         md = read_model_description(unzipdir)
-        self.md, self.kind, self.messages = md, kind, []
+        self.md, self.kind = md, kind
+        self.messages = [] if messages is None else messages
         self.three = md.fmiVersion.startswith("3")
         self.vrs = {v.name: v.valueReference for v in md.modelVariables}
-        interface = md.coSimulation if kind == "cs" else md.modelExchange
+        # (a kind the FMU lacks: its binary is asked for that kind, and refuses it)
+        interface = (md.coSimulation if kind == "cs" else md.modelExchange) \
+            or md.coSimulation or md.modelExchange
         cls = {(False, "cs"): FMU2Slave, (False, "me"): FMU2Model,
                (True, "cs"): FMU3Slave, (True, "me"): FMU3Model}[(self.three, kind)]
-        self.fmu = cls(guid=md.guid, unzipDirectory=str(unzipdir),
+        self.fmu = cls(guid=token or md.guid, unzipDirectory=str(unzipdir),
                        modelIdentifier=interface.modelIdentifier, instanceName=name)
         if self.three:
             def log3(env, status, category, message):

@@ -18,6 +18,7 @@ Skipped without FMPy (the ``test`` extra) or a C compiler.
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 import subprocess
 import sys
@@ -38,6 +39,8 @@ from fmu_runtime import Instance, declared_range_violations, run_cs  # noqa: E40
 
 import redyn  # noqa: E402
 from redyn.export.fmu import build_fmu  # noqa: E402
+from redyn.export.fmu.csource import (  # noqa: E402
+    C_DIR, CORE_HEADERS, CORE_SOURCES, LAYER_HEADERS, LAYER_SOURCES)
 from redyn.export.fmu.hold import HeldInput, held  # noqa: E402
 from redyn.native.cache import compiler  # noqa: E402
 from redyn.plant.simulate import valve_inputs  # noqa: E402
@@ -110,6 +113,17 @@ def test_fmpy_validates_the_fmu(built, forging, version):
     # FMI 2.0 lists the sources in modelDescription.xml, 3.0 in buildDescription.xml.
     sources = md.buildConfigurations[0].sourceFileSets[0].sourceFiles
     assert sources[0] == f"fmi{version}.c" and all(f"sources/{s}" in files for s in sources)
+    # Every C file of the FMU is compiled (and listed), the static ones are every file of c/
+    # this version uses, and each file of c/ is used by a version.
+    shipped = {n.removeprefix("sources/") for n in files if n.startswith("sources/")}
+    assert {n for n in shipped if n.endswith(".c")} == set(sources)
+    assert static_c_files(version) <= shipped
+    assert static_c_files(2) | static_c_files(3) == {p.name for p in C_DIR.iterdir()}
+
+
+def static_c_files(version: int) -> set[str]:
+    """The files of export/fmu/c/ that an FMI ``version`` FMU ships."""
+    return {*CORE_HEADERS, *CORE_SOURCES, *LAYER_HEADERS[version], *LAYER_SOURCES[version]}
 
 
 # --------------------------------------------------------------------- against simulate
@@ -348,6 +362,43 @@ def test_declared_ranges_are_what_the_fmu_accepts(built, version):
     v = {x.name: x for x in md.modelVariables}
     assert float(v["lift.deadband"].max) < 1 and float(v["bulk_modulus"].min) > 0
     assert float(v["rtol"].min) > 0 and float(v["initial.p_rod_lift"].min) > 0
+
+
+@pytest.mark.parametrize("version", VERSIONS)
+def test_what_the_fmu_does_not_offer_is_refused_by_name(built, version):
+    """Another FMU's token refuses the instantiation (NULL, the reason logged); variables of
+    another type, clocks and configuration mode are fmi*Error with a message naming the
+    function; the same calls for zero variables are fmi*OK."""
+    _, unzipped = built[version]
+    messages = []
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        Instance(unzipped, "cs", token="{00000000-0000-0000-0000-000000000000}",
+                 messages=messages)
+    assert messages[-1][0] == "error"
+    assert "does not match this FMU's modelDescription.xml" in messages[-1][1]
+    inst = Instance(unzipped, "cs")
+    vr, fmu = [inst.vrs["u_lift"]], inst.fmu
+    if version == 2:
+        calls = [(lambda: fmu.getInteger(vr), "fmi2GetInteger: the FMU has Real variables only"),
+                 (lambda: fmu.setBoolean(vr, [True]), "fmi2SetBoolean: the FMU has Real"),
+                 (fmu.cancelStep, "no step to cancel")]
+        assert fmu.getInteger([]) == [] and fmu.getString([]) == []
+    else:
+        refs = (ctypes.c_uint32 * 1)(*vr)
+        calls = [(lambda: fmu.getFloat32(vr), "fmi3GetFloat32: the FMU has Float64 variables "
+                  "only"),
+                 (lambda: fmu.setInt64(vr, [1]), "fmi3SetInt64: the FMU has Float64"),
+                 (lambda: fmu.getClock(vr), "fmi3GetClock: the FMU has no clocks"),
+                 (lambda: fmu.getIntervalDecimal(refs, (ctypes.c_double * 1)(),
+                                                 (ctypes.c_int * 1)()),
+                  "fmi3GetIntervalDecimal: the FMU has no clocks"),
+                 (fmu.enterConfigurationMode, "no structural parameters")]
+        assert fmu.getInt32([]) == [] and fmu.getClock([]) == []
+    for call, words in calls:
+        with pytest.raises(FMICallException) as exc:
+            call()
+        assert exc.value.status == 3 and words in inst.messages[-1][1], inst.messages[-1]
+    inst.free()
 
 
 # ----------------------------------------------------------- instances, fresh process

@@ -8,6 +8,7 @@ Skipped without FMPy (the ``test`` extra) or a C compiler.
 
 from __future__ import annotations
 
+import zipfile
 from pathlib import Path
 
 import pytest
@@ -17,6 +18,7 @@ fmpy = pytest.importorskip("fmpy")
 from commands import run_command  # noqa: E402
 from fmpy.validation import validate_fmu  # noqa: E402
 from fmu_compare import errors, experiment_signals, outputs_of  # noqa: E402
+from fmu_runtime import Instance  # noqa: E402
 
 import redyn  # noqa: E402
 from redyn.export.fmu import export_fmu  # noqa: E402
@@ -71,7 +73,8 @@ def test_errors_name_what_is_wrong(forging, tmp_path, monkeypatch):
 
 def test_cli_export_fmu(tmp_path, capsys, shared_cache):
     """The command on the luffing boom (joint coordinates, underactuated): FMI 3.0
-    co-simulation only; it runs like redyn.simulate; it refuses to overwrite."""
+    co-simulation only (model exchange refused); it runs like redyn.simulate; it refuses
+    to overwrite."""
     from redyn.cli import main
 
     boom = redyn.load_model("luffing_boom")
@@ -84,6 +87,12 @@ def test_cli_export_fmu(tmp_path, capsys, shared_cache):
     assert validate_fmu(str(out)) == []
     md = fmpy.read_model_description(str(out))
     assert md.modelExchange is None and md.coSimulation is not None
+    zipfile.ZipFile(out).extractall(tmp_path / "unzipped")     # its binary refuses the other
+    messages = []                                              # kind, saying why
+    with pytest.raises(Exception, match="Failed to instantiate"):
+        Instance(tmp_path / "unzipped", "me", messages=messages)
+    assert messages == [("error", "this FMU was exported for co-simulation only "
+                                  "(redyn export fmu --kind cs)")]
     duration, h = 4.0, 0.01
     res = fmpy.simulate_fmu(str(out), stop_time=duration, output_interval=h,
                             input=experiment_signals(boom, h, duration),

@@ -6,9 +6,10 @@
     <base>.c, <base>.h        ``redyn codegen`` (export.c): eq. 33, its Jacobian, the BDF step
     redyn_fmu_model.h, .c     generated here: sizes, value references, parameter rules,
                               start values, and rest/outputs/jacobian (``functions.py``)
-    redyn_fmu.h, redyn_fmu.c  the FMI-version-independent core (static, c/)
-    redyn_brake.c             the swing brake switched within doStep (static, c/)
-    fmi2.c or fmi3.c          the FMI layer (static, c/), with the standard's headers
+    redyn_fmu.h, redyn_*.c    the FMI-version-independent core (static, c/, ``CORE_*``),
+                              one concept a file (redyn_fmu.c lists them)
+    fmi2.c or fmi3*.c         the FMI layer (static, c/, ``LAYER_*``), with the standard's
+                              headers
 
 Everything depends on libm only. The token (FMI 2.0 guid, 3.0 instantiationToken) is a
 hash of the sources and the variable table, so a changed model gets a new one.
@@ -43,6 +44,13 @@ HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
 PREFIX = "redyn"               # of every C name of the model (export_c's prefix)
 EQUILIBRIUM_TOL = 1e-6         # residual |Jᵀ f − G| / max(1, |G|), as HydraulicSystem.equilibrium
 _TOKEN = "@REDYN_FMU_TOKEN@"
+#: The files of c/: the core's and each FMI version's layer over it (the .c files in build
+#: order); every file of c/ is in one of them (tests/test_fmu.py).
+CORE_HEADERS = ("redyn_fmu.h", "redyn_core.h")
+CORE_SOURCES = ("redyn_fmu.c", "redyn_initial.c", "redyn_values.c", "redyn_exchange.c",
+                "redyn_step.c", "redyn_brake.c", "redyn_state.c")
+LAYER_HEADERS = {2: (), 3: ("fmi3_instance.h",)}
+LAYER_SOURCES = {2: ("fmi2.c",), 3: ("fmi3.c", "fmi3_absent.c")}
 
 
 @dataclass(frozen=True)
@@ -74,7 +82,8 @@ def fmu_sources(model: Model, fmi_version: int, kind: str, exported=None) -> Fmu
     files["redyn_fmu_model.h"] = _model_header(interface, functions, system, carry_doubles)
     files["redyn_fmu_model.c"] = _model_source(interface, functions, base, h_path.name,
                                                identifier)
-    for name in ("redyn_fmu.h", "redyn_fmu.c", "redyn_brake.c", f"fmi{fmi_version}.c"):
+    layer = LAYER_SOURCES[fmi_version]
+    for name in (*CORE_HEADERS, *LAYER_HEADERS[fmi_version], *layer, *CORE_SOURCES):
         files[name] = (C_DIR / name).read_text()
     for name in HEADERS[fmi_version]:
         files[name] = (FMI_HEADERS / name).read_text()
@@ -83,8 +92,7 @@ def fmu_sources(model: Model, fmi_version: int, kind: str, exported=None) -> Fmu
         digest.update(name.encode() + b"\0" + files[name].encode())
     token = "{" + str(uuid.UUID(digest.hexdigest()[:32])) + "}"
     files = {k: v.replace(_TOKEN, token) for k, v in files.items()}
-    order = (f"fmi{fmi_version}.c", "redyn_fmu.c", "redyn_brake.c", "redyn_fmu_model.c",
-             "redyn_fmu_step.c", c_path.name)
+    order = (*layer, *CORE_SOURCES, "redyn_fmu_model.c", "redyn_fmu_step.c", c_path.name)
     return FmuSources(interface, token, identifier, files, order)
 
 

@@ -63,18 +63,14 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
                               const fmi2CallbackFunctions* functions, fmi2Boolean visible,
                               fmi2Boolean loggingOn) {
   Fmi2Instance* c;
-  const char* problem = NULL;
+  const char* problem;
   (void)fmuResourceLocation;
   (void)visible;
   if (functions == NULL || functions->allocateMemory == NULL || functions->freeMemory == NULL)
     return NULL;
   if (instanceName == NULL) instanceName = RF_MODEL_NAME;
-  if (fmuGUID == NULL || strcmp(fmuGUID, RF_TOKEN) != 0)
-    problem = "the GUID does not match this FMU's modelDescription.xml (" RF_TOKEN ")";
-  else if (fmuType == fmi2ModelExchange && !RF_HAS_ME)
-    problem = "this FMU was exported for co-simulation only (redyn export fmu --kind cs)";
-  else if (fmuType == fmi2CoSimulation && !RF_HAS_CS)
-    problem = "this FMU was exported for model exchange only (redyn export fmu --kind me)";
+  problem = rf_instantiation_problem(fmuGUID, fmuType == fmi2ModelExchange, "the GUID does "
+                                     "not match this FMU's modelDescription.xml (" RF_TOKEN ")");
   if (problem != NULL) {
     if (functions->logger != NULL)
       functions->logger(functions->componentEnvironment, instanceName, fmi2Error,

@@ -1,21 +1,14 @@
 /* fmi3.c: the FMI 3.0 interface of a redyn FMU (model exchange and co-simulation) over
- * the version-independent core redyn_fmu.c. Every function of fmi3Functions.h is
- * defined; the FMU has Float64 scalars only, no clocks or structural
- * parameters, so what concerns those returns fmi3Error with a message (or succeeds
- * trivially for zero values). Nothing is global: instances run side by side.
+ * the version-independent core redyn_fmu.c: instantiation, the life cycle, Float64
+ * values, FMU states, partial derivatives, model exchange (with the swing brake's event
+ * indicators and discrete update) and doStep. What the FMU does not offer (other types,
+ * clocks, structural parameters, scheduled execution, output derivatives) is in
+ * fmi3_absent.c. Nothing is global: instances run side by side.
  */
 #include <stdlib.h>
 #include <string.h>
 
-#include "fmi3Functions.h"
-#include "redyn_fmu.h"
-
-typedef struct {
-  rf_instance core;
-  fmi3InstanceEnvironment environment;
-  fmi3LogMessageCallback log_message;
-  int model_exchange;          /* else co-simulation */
-} Fmi3Instance;
+#include "fmi3_instance.h"
 
 static fmi3Status status_of(int status) {
   return status == RF_OK ? fmi3OK : status == RF_WARNING ? fmi3Warning
@@ -30,10 +23,7 @@ static void log_fmi3(void* owner, int status, const char* category, const char* 
                    category, message);
 }
 
-#define INSTANCE(c) Fmi3Instance* c = (Fmi3Instance*)instance; if (c == NULL) return fmi3Error
-#define CORE (&c->core)
-
-static fmi3Status refuse(Fmi3Instance* c, const char* what) {
+fmi3Status rf3_refuse(Fmi3Instance* c, const char* what) {
   rf_message(CORE, RF_ERROR, "%s", what);
   return fmi3Error;
 }
@@ -42,15 +32,10 @@ static Fmi3Instance* instantiate(fmi3String name, fmi3String token, int model_ex
                                  fmi3Boolean loggingOn, fmi3InstanceEnvironment environment,
                                  fmi3LogMessageCallback logMessage) {
   Fmi3Instance* c;
-  const char* problem = NULL;
+  const char* problem = rf_instantiation_problem(token, model_exchange, "the instantiation "
+                                                 "token does not match this FMU's "
+                                                 "modelDescription.xml (" RF_TOKEN ")");
   (void)name;
-  if (token == NULL || strcmp(token, RF_TOKEN) != 0)
-    problem = "the instantiation token does not match this FMU's modelDescription.xml ("
-              RF_TOKEN ")";
-  else if (model_exchange && !RF_HAS_ME)
-    problem = "this FMU was exported for co-simulation only (redyn export fmu --kind cs)";
-  else if (!model_exchange && !RF_HAS_CS)
-    problem = "this FMU was exported for model exchange only (redyn export fmu --kind me)";
   if (problem != NULL) {
     if (logMessage != NULL) logMessage(environment, fmi3Error, "logStatusError", problem);
     return NULL;
@@ -101,23 +86,6 @@ fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3String ins
                      logMessage);
 }
 
-fmi3Instance fmi3InstantiateScheduledExecution(fmi3String instanceName,
-                                               fmi3String instantiationToken,
-                                               fmi3String resourcePath, fmi3Boolean visible,
-                                               fmi3Boolean loggingOn,
-                                               fmi3InstanceEnvironment instanceEnvironment,
-                                               fmi3LogMessageCallback logMessage,
-                                               fmi3ClockUpdateCallback clockUpdate,
-                                               fmi3LockPreemptionCallback lockPreemption,
-                                               fmi3UnlockPreemptionCallback unlockPreemption) {
-  (void)instanceName; (void)instantiationToken; (void)resourcePath; (void)visible;
-  (void)loggingOn; (void)clockUpdate; (void)lockPreemption; (void)unlockPreemption;
-  if (logMessage != NULL)
-    logMessage(instanceEnvironment, fmi3Error, "logStatusError",
-               "this FMU offers model exchange and co-simulation, not scheduled execution");
-  return NULL;
-}
-
 void fmi3FreeInstance(fmi3Instance instance) {
   free(instance);
 }
@@ -161,7 +129,7 @@ fmi3Status fmi3GetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
   size_t i;
   int status;
   INSTANCE(c);
-  if (nValues != nValueReferences) return refuse(c, "fmi3GetFloat64: the variables are "
+  if (nValues != nValueReferences) return rf3_refuse(c, "fmi3GetFloat64: the variables are "
                                                  "scalars, nValues must be nValueReferences");
   for (i = 0; i < nValueReferences; ++i)
     if ((status = rf_get(CORE, valueReferences[i], &values[i])) != RF_OK) return status_of(status);
@@ -172,82 +140,11 @@ fmi3Status fmi3SetFloat64(fmi3Instance instance, const fmi3ValueReference valueR
                           size_t nValueReferences, const fmi3Float64 values[], size_t nValues) {
   size_t i;
   INSTANCE(c);
-  if (nValues != nValueReferences) return refuse(c, "fmi3SetFloat64: the variables are "
+  if (nValues != nValueReferences) return rf3_refuse(c, "fmi3SetFloat64: the variables are "
                                                  "scalars, nValues must be nValueReferences");
   for (i = 0; i < nValueReferences; ++i)
     if (rf_set(CORE, valueReferences[i], values[i]) != RF_OK) return fmi3Error;
   return fmi3OK;
-}
-
-/* Variables of the other types: there are none. */
-#define NO_VARIABLES(function, type, qualifier)                                               \
-  fmi3Status function(fmi3Instance instance, const fmi3ValueReference valueReferences[],      \
-                      size_t nValueReferences, qualifier type values[], size_t nValues) {     \
-    INSTANCE(c);                                                                              \
-    (void)valueReferences; (void)values; (void)nValues;                                       \
-    return nValueReferences == 0 ? fmi3OK : refuse(c, #function ": the FMU has Float64 "      \
-                                                   "variables only");                         \
-  }
-NO_VARIABLES(fmi3GetFloat32, fmi3Float32, )
-NO_VARIABLES(fmi3GetInt8, fmi3Int8, )
-NO_VARIABLES(fmi3GetUInt8, fmi3UInt8, )
-NO_VARIABLES(fmi3GetInt16, fmi3Int16, )
-NO_VARIABLES(fmi3GetUInt16, fmi3UInt16, )
-NO_VARIABLES(fmi3GetInt32, fmi3Int32, )
-NO_VARIABLES(fmi3GetUInt32, fmi3UInt32, )
-NO_VARIABLES(fmi3GetInt64, fmi3Int64, )
-NO_VARIABLES(fmi3GetUInt64, fmi3UInt64, )
-NO_VARIABLES(fmi3GetBoolean, fmi3Boolean, )
-NO_VARIABLES(fmi3GetString, fmi3String, )
-NO_VARIABLES(fmi3SetFloat32, fmi3Float32, const)
-NO_VARIABLES(fmi3SetInt8, fmi3Int8, const)
-NO_VARIABLES(fmi3SetUInt8, fmi3UInt8, const)
-NO_VARIABLES(fmi3SetInt16, fmi3Int16, const)
-NO_VARIABLES(fmi3SetUInt16, fmi3UInt16, const)
-NO_VARIABLES(fmi3SetInt32, fmi3Int32, const)
-NO_VARIABLES(fmi3SetUInt32, fmi3UInt32, const)
-NO_VARIABLES(fmi3SetInt64, fmi3Int64, const)
-NO_VARIABLES(fmi3SetUInt64, fmi3UInt64, const)
-NO_VARIABLES(fmi3SetBoolean, fmi3Boolean, const)
-NO_VARIABLES(fmi3SetString, fmi3String, const)
-
-/* Binary variables and clocks: none either. */
-#define NONE_OF(what) INSTANCE(c); return nValueReferences == 0 ? fmi3OK : refuse(c, what)
-fmi3Status fmi3GetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                         size_t nValueReferences, size_t valueSizes[], fmi3Binary values[],
-                         size_t nValues) { NONE_OF("fmi3GetBinary: no Binary variables"); }
-fmi3Status fmi3SetBinary(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                         size_t nValueReferences, const size_t valueSizes[],
-                         const fmi3Binary values[], size_t nValues) {
-  NONE_OF("fmi3SetBinary: no Binary variables");
-}
-fmi3Status fmi3GetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                        size_t nValueReferences, fmi3Clock values[]) {
-  NONE_OF("fmi3GetClock: the FMU has no clocks");
-}
-fmi3Status fmi3SetClock(fmi3Instance instance, const fmi3ValueReference valueReferences[],
-                        size_t nValueReferences, const fmi3Clock values[]) {
-  NONE_OF("fmi3SetClock: the FMU has no clocks");
-}
-
-fmi3Status fmi3GetNumberOfVariableDependencies(fmi3Instance instance,
-                                               fmi3ValueReference valueReference,
-                                               size_t* nDependencies) {
-  INSTANCE(c);
-  (void)valueReference; (void)nDependencies;
-  return refuse(c, "no per-element dependencies: see ModelStructure in modelDescription.xml");
-}
-
-fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference dependent,
-                                       size_t elementIndicesOfDependent[],
-                                       fmi3ValueReference independents[],
-                                       size_t elementIndicesOfIndependents[],
-                                       fmi3DependencyKind dependencyKinds[],
-                                       size_t nDependencies) {
-  INSTANCE(c);
-  (void)dependent; (void)elementIndicesOfDependent; (void)independents;
-  (void)elementIndicesOfIndependents; (void)dependencyKinds; (void)nDependencies;
-  return refuse(c, "no per-element dependencies: see ModelStructure in modelDescription.xml");
 }
 
 /* ------------------------------------------------------------------ FMU states */
@@ -255,14 +152,14 @@ fmi3Status fmi3GetVariableDependencies(fmi3Instance instance, fmi3ValueReference
 fmi3Status fmi3GetFMUState(fmi3Instance instance, fmi3FMUState* FMUState) {
   INSTANCE(c);
   if (*FMUState == NULL) *FMUState = malloc(sizeof(rf_values));
-  if (*FMUState == NULL) return refuse(c, "out of memory for an FMU state");
+  if (*FMUState == NULL) return rf3_refuse(c, "out of memory for an FMU state");
   memcpy(*FMUState, &c->core.v, sizeof(rf_values));
   return fmi3OK;
 }
 
 fmi3Status fmi3SetFMUState(fmi3Instance instance, fmi3FMUState FMUState) {
   INSTANCE(c);
-  if (FMUState == NULL) return refuse(c, "fmi3SetFMUState: no FMU state given");
+  if (FMUState == NULL) return rf3_refuse(c, "fmi3SetFMUState: no FMU state given");
   memcpy(&c->core.v, FMUState, sizeof(rf_values));
   return fmi3OK;
 }
@@ -288,7 +185,7 @@ fmi3Status fmi3SerializeFMUState(fmi3Instance instance, fmi3FMUState FMUState,
                                  fmi3Byte serializedState[], size_t size) {
   INSTANCE(c);
   if (FMUState == NULL || size < rf_serialized_size())
-    return refuse(c, "fmi3SerializeFMUState: no FMU state, or too small a buffer");
+    return rf3_refuse(c, "fmi3SerializeFMUState: no FMU state, or too small a buffer");
   rf_serialize((const rf_values*)FMUState, (unsigned char*)serializedState);
   return fmi3OK;
 }
@@ -300,7 +197,7 @@ fmi3Status fmi3DeserializeFMUState(fmi3Instance instance, const fmi3Byte seriali
   if (rf_deserialize(CORE, (const unsigned char*)serializedState, size, &state) != RF_OK)
     return fmi3Error;
   *FMUState = malloc(sizeof(rf_values));
-  if (*FMUState == NULL) return refuse(c, "out of memory for an FMU state");
+  if (*FMUState == NULL) return rf3_refuse(c, "out of memory for an FMU state");
   memcpy(*FMUState, &state, sizeof state);
   return fmi3OK;
 }
@@ -313,7 +210,7 @@ fmi3Status fmi3GetDirectionalDerivative(fmi3Instance instance, const fmi3ValueRe
                                         fmi3Float64 sensitivity[], size_t nSensitivity) {
   INSTANCE(c);
   if (nSeed != nKnowns || nSensitivity != nUnknowns)
-    return refuse(c, "fmi3GetDirectionalDerivative: nSeed must be nKnowns and nSensitivity "
+    return rf3_refuse(c, "fmi3GetDirectionalDerivative: nSeed must be nKnowns and nSensitivity "
                   "nUnknowns");
   return status_of(rf_derivative(CORE, unknowns, nUnknowns, knowns, nKnowns, seed,
                                  sensitivity, 0));
@@ -325,55 +222,11 @@ fmi3Status fmi3GetAdjointDerivative(fmi3Instance instance, const fmi3ValueRefere
                                     fmi3Float64 sensitivity[], size_t nSensitivity) {
   INSTANCE(c);
   if (nSeed != nUnknowns || nSensitivity != nKnowns)
-    return refuse(c, "fmi3GetAdjointDerivative: nSeed must be nUnknowns and nSensitivity "
+    return rf3_refuse(c, "fmi3GetAdjointDerivative: nSeed must be nUnknowns and nSensitivity "
                   "nKnowns");
   return status_of(rf_derivative(CORE, unknowns, nUnknowns, knowns, nKnowns, seed,
                                  sensitivity, 1));
 }
-
-/* ------------------------------------------------------------------ configuration, clocks */
-
-fmi3Status fmi3EnterConfigurationMode(fmi3Instance instance) {
-  INSTANCE(c);
-  return refuse(c, "the FMU has no structural parameters (no configuration mode)");
-}
-
-fmi3Status fmi3ExitConfigurationMode(fmi3Instance instance) {
-  INSTANCE(c);
-  return refuse(c, "the FMU has no structural parameters (no configuration mode)");
-}
-
-#define NO_CLOCKS(call) { INSTANCE(c); return refuse(c, #call ": the FMU has no clocks"); }
-fmi3Status fmi3GetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
-                                  size_t n, fmi3Float64 intervals[],
-                                  fmi3IntervalQualifier qualifiers[])
-  NO_CLOCKS(fmi3GetIntervalDecimal)
-fmi3Status fmi3GetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
-                                   size_t n, fmi3UInt64 counters[], fmi3UInt64 resolutions[],
-                                   fmi3IntervalQualifier qualifiers[])
-  NO_CLOCKS(fmi3GetIntervalFraction)
-fmi3Status fmi3GetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
-                               fmi3Float64 shifts[])
-  NO_CLOCKS(fmi3GetShiftDecimal)
-fmi3Status fmi3GetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
-                                fmi3UInt64 counters[], fmi3UInt64 resolutions[])
-  NO_CLOCKS(fmi3GetShiftFraction)
-fmi3Status fmi3SetIntervalDecimal(fmi3Instance instance, const fmi3ValueReference vr[],
-                                  size_t n, const fmi3Float64 intervals[])
-  NO_CLOCKS(fmi3SetIntervalDecimal)
-fmi3Status fmi3SetIntervalFraction(fmi3Instance instance, const fmi3ValueReference vr[],
-                                   size_t n, const fmi3UInt64 counters[],
-                                   const fmi3UInt64 resolutions[])
-  NO_CLOCKS(fmi3SetIntervalFraction)
-fmi3Status fmi3SetShiftDecimal(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
-                               const fmi3Float64 shifts[])
-  NO_CLOCKS(fmi3SetShiftDecimal)
-fmi3Status fmi3SetShiftFraction(fmi3Instance instance, const fmi3ValueReference vr[], size_t n,
-                                const fmi3UInt64 counters[], const fmi3UInt64 resolutions[])
-  NO_CLOCKS(fmi3SetShiftFraction)
-fmi3Status fmi3ActivateModelPartition(fmi3Instance instance, fmi3ValueReference clockReference,
-                                      fmi3Float64 activationTime)
-  NO_CLOCKS(fmi3ActivateModelPartition)
 
 fmi3Status fmi3EvaluateDiscreteStates(fmi3Instance instance) {
   INSTANCE(c);
@@ -424,7 +277,7 @@ fmi3Status fmi3SetTime(fmi3Instance instance, fmi3Float64 time) {
 fmi3Status fmi3SetContinuousStates(fmi3Instance instance, const fmi3Float64 continuousStates[],
                                    size_t nContinuousStates) {
   INSTANCE(c);
-  if (!c->model_exchange) return refuse(c, "fmi3SetContinuousStates is for model exchange");
+  if (!c->model_exchange) return rf3_refuse(c, "fmi3SetContinuousStates is for model exchange");
   return status_of(rf_set_states(CORE, continuousStates, nContinuousStates));
 }
 
@@ -438,7 +291,7 @@ fmi3Status fmi3GetEventIndicators(fmi3Instance instance, fmi3Float64 eventIndica
                                   size_t nEventIndicators) {
   INSTANCE(c);
   if (nEventIndicators != RF_N_EVENTS)
-    return refuse(c, "fmi3GetEventIndicators: not the FMU's number of event indicators");
+    return rf3_refuse(c, "fmi3GetEventIndicators: not the FMU's number of event indicators");
   return nEventIndicators == 0 ? fmi3OK : status_of(rf_brake_indicators(CORE, eventIndicators));
 }
 
@@ -473,15 +326,6 @@ fmi3Status fmi3EnterStepMode(fmi3Instance instance) {
   return fmi3OK;
 }
 
-fmi3Status fmi3GetOutputDerivatives(fmi3Instance instance,
-                                    const fmi3ValueReference valueReferences[],
-                                    size_t nValueReferences, const fmi3Int32 orders[],
-                                    fmi3Float64 values[], size_t nValues) {
-  INSTANCE(c);
-  (void)valueReferences; (void)nValueReferences; (void)orders; (void)values; (void)nValues;
-  return refuse(c, "the FMU provides no output derivatives (maxOutputDerivativeOrder = 0)");
-}
-
 fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoint,
                       fmi3Float64 communicationStepSize,
                       fmi3Boolean noSetFMUStatePriorToCurrentPoint,
@@ -490,7 +334,7 @@ fmi3Status fmi3DoStep(fmi3Instance instance, fmi3Float64 currentCommunicationPoi
   int status;
   INSTANCE(c);
   (void)noSetFMUStatePriorToCurrentPoint;
-  if (c->model_exchange) return refuse(c, "fmi3DoStep is for co-simulation instances");
+  if (c->model_exchange) return rf3_refuse(c, "fmi3DoStep is for co-simulation instances");
   status = rf_do_step(CORE, currentCommunicationPoint, communicationStepSize);
   *eventHandlingNeeded = fmi3False;
   *terminateSimulation = fmi3False;

@@ -15,7 +15,7 @@
 #include <math.h>
 #include <string.h>
 
-#include "redyn_fmu.h"
+#include "redyn_core.h"
 
 #if RF_BRAKE
 #define N_SIG (4 + RF_N_Z)      /* x_v, speed (rad/s), needed (N m), gain, impulse (RF_N_Z) */
@@ -72,7 +72,7 @@ void rf_brake_start(rf_instance* inst) {
   inst->v.brake_started = 1;
   if ((what = rule(inst, inst->v.z, 0.0, &w)) > 0) {
     apply(inst, inst->v.time, inst->v.z, what);
-    inst->v.have_zdot = inst->v.have_y = inst->v.have_jac = 0;
+    rf_invalidate(inst);
     inst->v.carry_ok = 0;
   }
 }
@@ -166,7 +166,7 @@ int rf_brake_event(rf_instance* inst, int* changed) {
   if (inst->v.brake_fixed) return RF_OK;
   if ((what = rule(inst, inst->v.z, 0.0, &w)) > 0) {
     apply(inst, inst->v.time, inst->v.z, what);
-    inst->v.have_zdot = inst->v.have_y = inst->v.have_jac = 0;
+    rf_invalidate(inst);
     *changed = 1;
   }
   return RF_OK;

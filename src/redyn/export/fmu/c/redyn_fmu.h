@@ -1,4 +1,5 @@
-/* redyn_fmu.h: the FMI-version-independent core of a redyn FMU (redyn_fmu.c).
+/* redyn_fmu.h: the FMI-version-independent core of a redyn FMU (redyn_fmu.c and the
+ * files it lists, one concept each), as the FMI layers see it.
  *
  * One instance holds every value of the FMU in plain arrays (no pointer into the
  * model, no global state): several instances run side by side in one process. The
@@ -65,6 +66,10 @@ typedef struct {
   int logging_on;
 } rf_instance;
 
+/* Why an FMU may not be instantiated with this token for this kind (model exchange or
+ * co-simulation): token_mismatch where the token is not the FMU's, else NULL or a message. */
+const char* rf_instantiation_problem(const char* token, int model_exchange,
+                                     const char* token_mismatch);
 void rf_init(rf_instance* inst, rf_log_fn log, void* owner, int logging_on);
 void rf_reset(rf_instance* inst);
 void rf_message(rf_instance* inst, int status, const char* fmt, ...);
@@ -73,17 +78,18 @@ void rf_message(rf_instance* inst, int status, const char* fmt, ...);
 int rf_propose_tolerance(rf_instance* inst, double tolerance);
 int rf_exit_initialization(rf_instance* inst);
 
+/* Get and set by value reference (redyn_values.c). */
 int rf_get(rf_instance* inst, unsigned vr, double* value);
 int rf_set(rf_instance* inst, unsigned vr, double value);
 
-/* Model exchange */
+/* Model exchange (redyn_exchange.c) */
 int rf_set_time(rf_instance* inst, double time);
 int rf_set_states(rf_instance* inst, const double* x, size_t n);
 int rf_get_states(rf_instance* inst, double* x, size_t n);
 int rf_get_derivatives(rf_instance* inst, double* dx, size_t n);
 int rf_get_nominals(rf_instance* inst, double* x, size_t n);
 
-/* Co-simulation: advance by h seconds with the inputs held (redyn's BDF). */
+/* Co-simulation: advance by h seconds with the inputs held (redyn's BDF; redyn_step.c). */
 int rf_do_step(rf_instance* inst, double t, double h);
 
 /* doStep's integration with the swing brake switched (redyn_brake.c; without a brake,
@@ -99,12 +105,12 @@ int rf_brake_event(rf_instance* inst, int* changed);
 
 /* Directional (adjoint = 0) or adjoint (adjoint = 1) derivatives of the unknowns
  * (derivatives, outputs) with respect to the knowns (states, inputs):
- * out = J seed (n_unknown), or out = J^T seed (n_known). */
+ * out = J seed (n_unknown), or out = J^T seed (n_known) (redyn_exchange.c). */
 int rf_derivative(rf_instance* inst, const unsigned* unknowns, size_t n_unknown,
                   const unsigned* knowns, size_t n_known, const double* seed, double* out,
                   int adjoint);
 
-/* FMU states as bytes: a tag (the FMU's token) and the rf_values. */
+/* FMU states as bytes: a tag (the FMU's token) and the rf_values (redyn_state.c). */
 size_t rf_serialized_size(void);
 void rf_serialize(const rf_values* state, unsigned char* bytes);
 int rf_deserialize(rf_instance* inst, const unsigned char* bytes, size_t size, rf_values* state);
