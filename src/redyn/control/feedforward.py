@@ -184,8 +184,9 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
             pass
     if z_start is None:          # (or joint space): rod pressures of 2 MPa
         h = [a.hydraulics for a in mech.actuators.values()]
-        z_start = np.ravel([[0, 0, (f[0, i] + x.area_rod * 2e6) / x.area_cap, 2e6]
-                            for i, x in enumerate(h)])
+        lv = [x.levers(float(d[0, i])) for i, x in enumerate(h)]     # f = a1 P1 − a2 P2
+        z_start = np.ravel([[0, 0, (f[0, i] + a2 * 2e6) / a1, 2e6]
+                            for i, (a1, a2) in enumerate(lv)])
     N, m = d.shape
     sup = circuit.supply
     ps = circuit.p_supply
@@ -241,6 +242,12 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
     V1 = pars[f"{name}.dead_volume_cap"] + (0 * x if motor else A1 * x)
     V2 = pars[f"{name}.dead_volume_rod"] + (0 * x if motor else A2 * (stroke - x))
     ct = pars[f"{name}.leakage"]
+    if h.cylinder == "twin":     # two cylinders on a crank (hydraulics/twin_cylinders.py):
+        # ports A, B as a cylinder whose areas are the levers a_A(ψ), a_B(ψ) (m³/rad), its
+        # chambers the joined volumes, F the torque, both cylinders leaking A -> B
+        A1, A2, V1, V2 = h.cranks.ports(d[:, i], A1, A2, pars[f"{name}.dead_volume_cap"],
+                                        pars[f"{name}.dead_volume_rod"])
+        x, xdot, ct = d[:, i], dd[:, i], 2 * ct
     compensated = isinstance(valve, PressureCompensatedValve)
     if compensated:
         beta = circuit.constant_bulk_modulus

@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from redyn.errors import InputError
+from redyn.plant.rest import cylinder_forces, holding_areas
 
 
 def rest_configuration(model, d0, q_guess) -> tuple[np.ndarray, np.ndarray]:
@@ -57,14 +58,14 @@ class JointRest:
         exp = self.model.mechanism.experiment
         self.q_guess = np.asarray(exp.initial_q if exp else self.model.mechanism.q_reference,
                                   float)
-        acts = self.model.mechanism.actuators.values()
-        self.A1 = np.array([a.hydraulics.area_cap for a in acts])
-        self.A2 = np.array([a.hydraulics.area_rod for a in acts])
+        self.actuators = list(self.model.mechanism.actuators.values())
 
     def _z(self, d0, pr):
         q, f = rest_configuration(self.model, d0, self.q_guess)
         self.q_guess = q
-        pc = (f + self.A2 * pr) / self.A1
+        F = np.array(cylinder_forces(self.model.mechanism, f), float)   # (a rack's f / r)
+        A1, A2 = np.array([holding_areas(a, float(x)) for a, x in zip(self.actuators, d0)]).T
+        pc = (F + A2 * pr) / A1
         return self.system._pack((q, np.zeros(self.model.n)), pc, pr)
 
     def __call__(self, d0, pr, p=None):

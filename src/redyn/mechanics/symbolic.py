@@ -27,8 +27,8 @@ from redyn.mechanics.dyad_terms import cylinder_closure, dyad_module
 from redyn.mechanics.inertial import frame_shift
 from redyn.mechanics.inverse import inverse_position
 from redyn.mechanics.inverse_graph import (
-    by_graph,
     inverse_position_actuators,
+    solves_by_graph,
     transmission_angles,
 )
 from redyn.mechanics.kinematics import X_AXIS, BodyChain, TreeKinematics, embed
@@ -226,6 +226,15 @@ def _positions(mech: Mechanism, points: dict, plane) -> dict:
     return out
 
 
+def file_payload(mech: Mechanism, mass=None) -> tuple:
+    """``build``'s payload argument for the file's ``[payload]``: (body, mass (the file's,
+    or ``mass``: a number or an SX symbol), 0, com in the engine's frame)."""
+    pl = mech.payload
+    com = np.asarray(pl.com, float) - frame_shift(mech, pl.body)
+    return (pl.body, pl.mass if mass is None else mass, 0.0,
+            com if mech.slew is None else (*com, pl.lateral))   # 3-D: its lateral z
+
+
 def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
           gravity=None, printable: bool = False, payload=None) -> SymbolicModel:
     """Run the reduced system dynamic method on symbols for the machine ``mech``.
@@ -249,10 +258,7 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
                          f"its bodies are {list(params)}")
     params.update(bodies or {})
     if payload is None and mech.payload is not None:
-        pl = mech.payload
-        com = np.asarray(pl.com, float) - frame_shift(mech, pl.body)
-        payload = (pl.body, pl.mass, 0.0,
-                   com if mech.slew is None else (*com, pl.lateral))   # 3-D: its lateral z
+        payload = file_payload(mech)
     gravity = ca.DM([0.0, 0.0, -mech.gravity]) if gravity is None else ca.vertcat(0, 0, -gravity)
     place = Placement(mech, q, printable)
     tree = place.tree
@@ -299,9 +305,10 @@ def build(mech: Mechanism, bodies: Mapping[str, tuple] | None = None,
     points = _points(mech, place)
     d_sym, ddot_sym = ca.SX.sym("d", m), ca.SX.sym("ddot", m)
     # machines of turning links explicit in q only: the law of cosines per coordinate
-    # (inverse.py); a slewing machine's slew angle is its swing drive's d
+    # (inverse.py); the others the joint graph's (solves_by_graph, also the rule of the
+    # other assemblies, assemblies.py); a slewing machine's slew angle is its swing drive's d
     q_of_d, reason = (inverse_position_actuators(mech, place, d_sym)
-                      if by_graph(mech) or plane is not None
+                      if solves_by_graph(mech)
                       else inverse_position(mech, tree, d_sym))
     D_d = Cd_dd = G_d = None
     if q_of_d is not None:
