@@ -84,6 +84,22 @@ def test_dead_centres_are_the_extremes_of_d():
     assert c.extremes(-1.5, 1.5) == pytest.approx((d.min(), d.max()), abs=1e-6)
 
 
+def test_crank_builds_its_function_once(monkeypatch):
+    """A crank's (d, J, H) is built into a CasADi Function once, not at every numeric call
+    (the strokes' checks and ``extremes`` call it at every rest state and file load)."""
+    built, real = [], ca.Function
+
+    def counting(*args, **kw):
+        built.append(args[0])
+        return real(*args, **kw)
+    monkeypatch.setattr(ca, "Function", counting)
+    c = _tilted()
+    d = [c.kinematics(psi)[0] for psi in (-0.4, 0.0, 0.3)]
+    assert c.evaluate([-0.4, 0.0, 0.3])[0] == pytest.approx(d, rel=1e-14)
+    c.extremes(-1.0, 1.0)
+    assert built.count("crank") == 1
+
+
 def test_port_levers_torque_and_power():
     """a_A = ∂V_A/∂ψ and a_B = −∂V_B/∂ψ by differences of the joined volumes (cap 1 + rod 2,
     rod 1 + cap 2); τ = J_1 F_1 + J_2 F_2 = a_A P_A − a_B P_B, so τ ψ̇ is the oil's power

@@ -22,6 +22,7 @@ Everything works on CasADi SX or numbers (ψ a float: floats back).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import casadi as ca
 import numpy as np
@@ -59,12 +60,17 @@ class Crank:
         return d, J, H
 
     def evaluate(self, psi) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """(d, J, H) (N,) each at the slew angles ψ (N,) [rad], one compiled map."""
+        """(d, J, H) (N,) each at the slew angles ψ (N,) [rad], one map of ``_function``."""
         psi = np.atleast_1d(np.asarray(psi, float))
-        x = ca.SX.sym("psi")
-        f = ca.Function("crank", [x], [ca.vertcat(*self.kinematics(x))])
-        out = np.array(f.map(len(psi))(psi.reshape(1, -1)))
+        out = np.array(self._function.map(len(psi))(psi.reshape(1, -1)))
         return out[0], out[1], out[2]
+
+    @cached_property
+    def _function(self) -> ca.Function:
+        """(d, J, H) (3,) of ψ [rad], built once per crank: the strokes' checks and the
+        valve inverse evaluate it at every rest state and run (a build costs ~1.5 ms)."""
+        x = ca.SX.sym("psi")
+        return ca.Function("crank", [x], [ca.vertcat(*self.kinematics(x))])
 
     def dead_centres(self) -> tuple[float, float]:
         """(ψ_min, ψ_max) [rad, in (−π, π]]: the two dead centres, where the line passes
