@@ -37,7 +37,7 @@ from dataclasses import dataclass
 from redyn.hydraulics.base import Expr
 from redyn.hydraulics.chamber import Cylinder
 from redyn.hydraulics.rack import port_relief_flow
-from redyn.mechanics.crank import Crank
+from redyn.mechanics.crank import Crank, port_levers
 
 
 @dataclass(frozen=True)
@@ -59,8 +59,7 @@ class TwinCylinderDrive:
     def swallows(self, d: Expr) -> tuple[Expr, Expr]:
         """(a_A, a_B) [m^3/rad]: ∂V_A/∂ψ and −∂V_B/∂ψ at ψ = d."""
         _, (j1, j2), _ = self.kinematics(d)
-        a1, a2 = self.cylinder.area_cap, self.cylinder.area_rod
-        return a1 * j1 - a2 * j2, a2 * j1 - a1 * j2
+        return port_levers(j1, j2, self.cylinder.area_cap, self.cylinder.area_rod)
 
     def volumes(self, d: Expr) -> tuple[Expr, Expr]:
         """(V_A, V_B) [m^3]: cap 1 + rod 2, rod 1 + cap 2 at ψ = d."""

@@ -109,15 +109,16 @@ class CrankPair:
     stroke: float
 
     def swallows(self, psi, area_cap: float, area_rod: float) -> tuple:
-        """(a_A, a_B) [m^3/rad] at ψ [rad] (a number, (N,) or SX: the same shape): A1 J_1 − A2 J_2 and A2 J_1 − A1 J_2,
-        the levers of ports A (cap 1 + rod 2) and B (rod 1 + cap 2) on the slew."""
+        """(a_A, a_B) [m^3/rad] at ψ [rad] (a number, (N,) or SX: the same shape): A1 J_1 −
+        A2 J_2 and A2 J_1 − A1 J_2, the levers of ports A (cap 1 + rod 2) and B (rod 1 +
+        cap 2) on the slew (``port_levers``)."""
         if isinstance(psi, (ca.SX, ca.MX)):
             j1, j2 = (c.kinematics(psi)[1] for c in self.cranks)
         else:
             j1, j2 = (c.evaluate(psi)[1] for c in self.cranks)
             if np.ndim(psi) == 0:
                 j1, j2 = float(j1[0]), float(j2[0])
-        return area_cap * j1 - area_rod * j2, area_rod * j1 - area_cap * j2
+        return port_levers(j1, j2, area_cap, area_rod)
 
     def ports(self, psi, area_cap: float, area_rod: float, dead_cap: float,
               dead_rod: float) -> tuple[np.ndarray, ...]:
@@ -128,4 +129,11 @@ class CrankPair:
         x1, x2 = d1 - self.s_min, d2 - self.s_min
         v_a = dead_cap + area_cap * x1 + dead_rod + area_rod * (self.stroke - x2)
         v_b = dead_rod + area_rod * (self.stroke - x1) + dead_cap + area_cap * x2
-        return (area_cap * j1 - area_rod * j2, area_rod * j1 - area_cap * j2, v_a, v_b)
+        return (*port_levers(j1, j2, area_cap, area_rod), v_a, v_b)
+
+
+def port_levers(j1, j2, area_cap, area_rod) -> tuple:
+    """(a_A, a_B) = (A1 J_1 − A2 J_2, A2 J_1 − A1 J_2) [m^3/rad]: the levers of ports A (cap
+    1 + rod 2) and B (rod 1 + cap 2) from the cranks' J_1, J_2 [m/rad] (numbers, arrays or
+    SX) and the cylinders' areas A1, A2 [m^2]."""
+    return area_cap * j1 - area_rod * j2, area_rod * j1 - area_cap * j2
