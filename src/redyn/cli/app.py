@@ -9,13 +9,14 @@ from __future__ import annotations
 
 import argparse
 import contextlib
+import os
 import sys
 import warnings
 from pathlib import Path
 
 import numpy as np
 
-from redyn.cli.common import Progress, brake_line, check_free, name_expressions
+from redyn.cli.common import Progress, add_once, brake_line, check_free, name_expressions
 from redyn.errors import RedynError, RedynWarning, SimulationError
 from redyn.io.files import output_folder
 from redyn.plant.simulate import DEFAULT_RTOL
@@ -59,7 +60,8 @@ def cmd_simulate(args) -> int:
     if args.cylinder_force or args.joint_torque or model.mechanism.supply is None:
         from redyn.cli.mechanical import cmd_simulate_mechanism   # no [hydraulics]
         return cmd_simulate_mechanism(args, model)
-    if args.controller or args.reference or gains_given(args):   # closed (cli/control.py)
+    if (args.controller or args.reference or gains_given(args)    # closed (cli/control.py)
+            or args.control_period is not None):
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
     inputs = name_expressions(args.input, "--input")   # parsed by simulate
@@ -67,11 +69,12 @@ def cmd_simulate(args) -> int:
     for spec in args.param or []:        # checked by simulate (names, admissible values)
         name, sep, value = spec.partition("=")
         try:
-            parameters[name.strip()] = float(value)
+            number = float(value)
         except ValueError:
             sep = ""
         if not sep or not name.strip():
             raise RedynError(f"--param needs NAME=NUMBER (SI), got '{spec}'")
+        add_once(parameters, name.strip(), number, "--param")
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     gif = out / "simulation.gif"
@@ -127,7 +130,8 @@ def _write_simulation(result, model, out: Path, csv_path: Path, force: bool) -> 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from redyn.cli.control import add_gain_arguments, register as register_control
+    from redyn.cli.control import DEFAULT_CONTROL_PERIOD, add_gain_arguments
+    from redyn.cli.control import register as register_control
     from redyn.cli.design import register as register_design
     from redyn.cli.draw import register as register_draw
     from redyn.cli.export import register as register_export
@@ -186,8 +190,8 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--reference", action="append", metavar="NAME=EXPR",
                      help="with --controller: desired length of a cylinder in m, an "
                      "expression of t (default: hold the initial length)")
-    sim.add_argument("--control-period", type=float, default=1e-3,
-                     help="with --controller: s (default 0.001)")
+    sim.add_argument("--control-period", type=float,
+                     help=f"with --controller: s (default {DEFAULT_CONTROL_PERIOD:g})")
     add_gain_arguments(sim)
     sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     sim.add_argument("--animate", action="store_true",
@@ -257,6 +261,11 @@ def main(argv=None) -> int:
     except KeyboardInterrupt:
         print("redyn: interrupted", file=sys.stderr)
         return 130
+    except BrokenPipeError:        # `redyn ... | head`: the reader left; nothing to report
+        with contextlib.suppress(AttributeError, ValueError, OSError):
+            devnull = os.open(os.devnull, os.O_WRONLY)   # no second error at exit's flush
+            os.dup2(devnull, sys.stdout.fileno())
+        return 141                 # 128 + SIGPIPE, as the shell's own tools
     except Exception as exc:       # noqa: BLE001  (anything else is redyn's fault)
         if args.traceback:
             raise

@@ -53,8 +53,17 @@ def name_expressions(specs, option: str) -> dict[str, str]:
         name, sep, expr = spec.partition("=")
         if not sep or not name.strip():
             raise RedynError(f"{option} needs NAME=EXPR, got '{spec}'")
-        out[name.strip()] = expr
+        add_once(out, name.strip(), expr, option)
     return out
+
+
+def add_once(out: dict, name: str, value, option: str) -> None:
+    """``out[name] = value`` for a repeatable ``NAME=...`` option, refusing a name given
+    twice (the later would silently replace the earlier)."""
+    if name in out:
+        raise RedynError(f"{option} {name} is given twice ('{out[name]}' and '{value}'); "
+                         "give each name once")
+    out[name] = value
 
 
 def brake_line(result) -> str | None:

@@ -21,6 +21,8 @@ from redyn.errors import RedynError
 
 
 GAINS = (("kp", "V/m"), ("ki", "V/(m s)"), ("kd", "V s/m"))
+#: s, the control period of ``--controller`` and ``control-demo`` when none is given.
+DEFAULT_CONTROL_PERIOD = 1e-3
 
 
 def add_gain_arguments(parser) -> None:
@@ -119,7 +121,8 @@ def cmd_simulate_closed_loop(args) -> int:
 
     if not args.controller:
         given = ["--reference"] * bool(args.reference) + [
-            f"--{k}" for k, _ in GAINS if getattr(args, k, None) is not None]
+            f"--{k}" for k, _ in GAINS if getattr(args, k, None) is not None] + [
+            "--control-period"] * (args.control_period is not None)
         raise RedynError(f"{', '.join(given)} need{'s' if len(given) == 1 else ''} "
                          "--controller (pi or model-based)")
     for flag, given in (("--input", args.input), ("--animate", args.animate),
@@ -128,6 +131,8 @@ def cmd_simulate_closed_loop(args) -> int:
         if given:
             raise RedynError(f"{flag} cannot be given with --controller (the controller "
                              "gives the inputs; redyn's BDF in actuator coordinates)")
+    if args.control_period is None:
+        args.control_period = DEFAULT_CONTROL_PERIOD
     model = load_model(args.model)
     exp = model.mechanism.experiment
     duration = args.duration if args.duration is not None else (exp.duration if exp else None)
@@ -203,7 +208,8 @@ def register(sub) -> None:
                           "demanding motion: tracking errors, table and figure")
     demo.add_argument("model", nargs="?", default="forging_manipulator")
     demo.add_argument("--duration", type=float, default=12.0, help="s (default 12)")
-    demo.add_argument("--control-period", type=float, default=1e-3, help="s (default 0.001)")
+    demo.add_argument("--control-period", type=float, default=DEFAULT_CONTROL_PERIOD,
+                      help=f"s (default {DEFAULT_CONTROL_PERIOD:g})")
     demo.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     demo.add_argument("--force", action="store_true", help="replace existing output files")
     demo.set_defaults(func=cmd_control_demo)

@@ -18,6 +18,16 @@ def cmd_simulate_mechanism(args, model) -> int:
         raise RedynError(f"model '{model.name}' has no [hydraulics]: it has no valves, so "
                          "no --input, --controller or --reference; drive it with "
                          "--cylinder-force NAME=EXPR (N) and --joint-torque NAME=EXPR (N m)")
+    # Options of the hydraulic run that the mechanism's would silently ignore.
+    ignored = [flag for flag, given in (
+        ("--param", args.param), ("--rod-pressure", args.rod_pressure is not None),
+        ("--method", args.method), ("--coordinates", args.coordinates),
+        ("--control-period", args.control_period is not None), ("--animate", args.animate),
+        *((f"--{k}", getattr(args, k, None) is not None) for k in ("kp", "ki", "kd"))) if given]
+    if ignored:
+        raise RedynError(f"{', '.join(ignored)} cannot be given with --cylinder-force or "
+                         "--joint-torque (the mechanism alone is simulated, without "
+                         "hydraulics: those options would have no effect)")
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     check_free([csv_path], args.force)

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from redyn.cli.common import Progress, check_free
+from redyn.cli.common import Progress, add_once, check_free
 from redyn.errors import RedynError
 
 
@@ -17,7 +17,7 @@ def _pairs(specs, option: str) -> dict[str, str]:
         name, sep, value = spec.partition("=")
         if not sep or not name.strip() or not value.strip():
             raise RedynError(f"{option} needs NAME=VALUE, got '{spec}'")
-        out[name.strip()] = value.strip()
+        add_once(out, name.strip(), value.strip(), option)
     return out
 
 

@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from redyn.cli.common import Progress, check_free, name_expressions
+from redyn.errors import RedynError
 from redyn.identification.sensors import RIG_POSITION_NOISE, RIG_PRESSURE_NOISE, RIG_QUANTIZATION
 from redyn.io.files import output_name
 
@@ -47,13 +48,30 @@ def _model_and_measurement(data_path: str, model_arg: str | None):
     return model, measurement
 
 
+#: The spool's damping ratio when --spool-frequency is given without --spool-damping.
+DEFAULT_SPOOL_DAMPING = 0.7
+
+
 def _spool_dynamics(args, default=None):
-    """The valve spool of --spool-frequency (Hz) and --spool-damping, else ``default``."""
-    if args.spool_frequency is None:
-        return default
+    """The valve spool of --spool-frequency (Hz) and --spool-damping, else ``default``
+    (with --spool-damping alone: the default's frequency at that damping). A damping
+    with no spool to damp is refused, not ignored."""
     from redyn.hydraulics import SpoolDynamics
 
-    return SpoolDynamics(2 * math.pi * args.spool_frequency, args.spool_damping)
+    damping, hz = args.spool_damping, args.spool_frequency
+    if hz is not None and not (math.isfinite(hz) and hz > 0):
+        raise RedynError(f"--spool-frequency must be a positive number of Hz, got {hz:g}")
+    if damping is not None and not (math.isfinite(damping) and damping >= 0):
+        raise RedynError(f"--spool-damping must be a finite number >= 0, got {damping:g}")
+    if hz is None:
+        if damping is None:
+            return default
+        if default is None:
+            raise RedynError(f"--spool-damping {damping:g} needs --spool-frequency: "
+                             "without it the valves have no spool dynamics to damp")
+        return SpoolDynamics(default.natural_frequency, damping)
+    return SpoolDynamics(2 * math.pi * hz,
+                         DEFAULT_SPOOL_DAMPING if damping is None else damping)
 
 
 def _spool(args):
@@ -92,6 +110,9 @@ def cmd_synth(args) -> int:
     out = Path(args.out)
     check_free([out], args.force)
     model = load_model(args.model)
+    if args.no_spool and (args.spool_frequency is not None or args.spool_damping is not None):
+        raise RedynError("--no-spool cannot be given with --spool-frequency or "
+                         "--spool-damping (an ideal valve has no spool)")
     spool = None if args.no_spool else _spool_dynamics(args, DEFAULT_SPOOL)
     print(f"synthesizing a run of {model.name} (seed {args.seed}; compiling on first use)...",
           file=sys.stderr)
@@ -197,8 +218,8 @@ def cmd_validate(args) -> int:
 def _spool_options(p, default_help: str) -> None:
     p.add_argument("--spool-frequency", type=float, metavar="HZ",
                    help=f"valve spool natural frequency in Hz ({default_help})")
-    p.add_argument("--spool-damping", type=float, default=0.7,
-                   help="valve spool damping ratio (default 0.7)")
+    p.add_argument("--spool-damping", type=float,
+                   help=f"valve spool damping ratio (default {DEFAULT_SPOOL_DAMPING:g})")
 
 
 def register(subparsers) -> None:
