@@ -88,14 +88,18 @@ def check_trajectory(model: Model, t: np.ndarray, d: np.ndarray,
     mechanism is singular or cannot reach it (checked at every ``every``-th sample)."""
     if not np.all(np.isfinite(d)):
         k = int(np.argmin(np.all(np.isfinite(d), axis=1)))
-        raise InputError(f"the reference is not finite at t = {t[k]:.6g} s")
+        names = [a for a, x in zip(model.actuator_names, d[k]) if not np.isfinite(x)]
+        raise InputError(f"the reference of '{names[0]}' is not finite at t = {t[k]:.6g} s")
     for i, (name, act) in enumerate(model.mechanism.actuators.items()):
         lo, hi = act.s_min, act.s_min + act.stroke
         bad = (d[:, i] < lo) | (d[:, i] > hi)
         if bad.any():
             k = int(np.argmax(bad))
-            raise InputError(f"the reference of '{name}' leaves its stroke [{lo:.6g}, {hi:.6g}] m "
-                             f"at t = {t[k]:.6g} s (d = {d[k, i]:.6g} m)")
+            # a swing drive's d is the slew angle (rad): its range is the coordinate's
+            what, unit = (("stroke", "m") if name in model.mechanism.cylinders
+                          else ("slew range", "rad"))
+            raise InputError(f"the reference of '{name}' leaves its {what} [{lo:.6g}, "
+                             f"{hi:.6g}] {unit} at t = {t[k]:.6g} s (d = {d[k, i]:.6g} {unit})")
     if not model.fully_actuated:      # (no actuator-space inverse: the strokes only)
         return
     idx = np.unique(np.r_[np.arange(0, len(t), max(1, every)), len(t) - 1])

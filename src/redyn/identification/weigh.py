@@ -57,6 +57,7 @@ RUNNING_WINDOW = 1.0          # s, the windows of the running estimate
 GAUSS_NEWTON = 12            # iterations of a slewing machine's payload com
 METHOD_WINDOWS = (0.7, 1.4)    # the filter windows (× window) of the method's error
 LAG_WINDOWS = 4               # the Newey–West bandwidth, in filter windows
+NEGATIVE_SIGMAS = 3.0         # a mass below -3σ is noted: the record does not fit
 
 
 @dataclass(frozen=True)
@@ -202,6 +203,10 @@ def weigh(model: Model | str, record: Measurement | str | Path,
         if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
             raise InputError(f"{label} must be a non-negative number, got {v!r}")
     eps = (options or SystemOptions()).coulomb_smoothing
+    for label, r in (("record", record), ("tare", tare)):
+        if not (r is None and label == "tare" or isinstance(r, (Measurement, str, Path))):
+            raise InputError(f"{label} must be a Measurement or the path of a measurement "
+                             f"file, got {type(r).__name__}")
     records = [r if r is None or isinstance(r, Measurement)
                else read_measurement(r, model.actuator_names) for r in (record, tare)]
     try:
@@ -230,6 +235,11 @@ def weigh(model: Model | str, record: Measurement | str | Path,
     method = max(abs(x.mass - result.mass) for x in others)
     out = replace(result, std_error=float(np.hypot(result.std_error, method)),
                   std_statistical=result.std_error, std_method=method)
+    if out.mass < -NEGATIVE_SIGMAS * out.std_error:     # no payload weighs less than none
+        out = replace(out, notes=out.notes + (
+            f"the payload comes out negative, {out.mass:.4g} kg, beyond {NEGATIVE_SIGMAS:g}σ: "
+            "the record does not fit the model's empty machine (another machine or model "
+            "file? a tare record needed? pressures in another unit or not absolute?)",))
     if result.com is not None:          # the com's method error likewise
         spread = np.max([np.abs(x.com - result.com) if x.com is not None
                          else np.full(2, np.inf) for x in others], axis=0)

@@ -286,10 +286,16 @@ class HydraulicSystem:
         """p (n_p,) from the model's nominal values with ``parameters`` overriding them by
         name (checked)."""
         values = dict(self.nominal)
+        if parameters is not None and not isinstance(parameters, Mapping):
+            raise InputError(f"parameters must be a mapping {{name: number}}, got "
+                             f"{type(parameters).__name__}")
         for k, v in (parameters or {}).items():
             if k not in values:
                 raise InputError(f"unknown parameter '{k}' (known: {', '.join(values)})")
-            values[k] = float(v)
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (numbers.Real, np.ndarray)) \
+                    or np.ndim(v) != 0:
+                raise InputError(f"parameter '{k}' must be a number (SI), got {v!r}")
+            values[k] = v = float(v)
             ok, need = admissible(k.rsplit(".", 1)[-1])
             if k.endswith(".brake_locked"):
                 ok, need = (lambda x: x in (0, 1)), "0 (released) or 1 (engaged)"
