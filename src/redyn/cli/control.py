@@ -140,6 +140,7 @@ def cmd_simulate_closed_loop(args) -> int:
         from redyn.control.closed_loop import check_periods
         check_periods(args.control_period, duration)         # before any file or allocation
     controller = controller_from_args(args)
+    reference = name_expressions(args.reference, "--reference") or None   # before any folder
     out = Path(args.out)
     csv = out / "simulation.csv"
     check_free([csv, out / "simulation.png", out / "simulation.svg"], args.force)
@@ -149,7 +150,7 @@ def cmd_simulate_closed_loop(args) -> int:
         r = simulate(model, duration=args.duration, rtol=args.rtol,
                      output_period=args.output_period, controller=controller,
                      control_period=args.control_period,
-                     reference=name_expressions(args.reference, "--reference") or None)
+                     reference=reference)
     except SimulationError as exc:
         if exc.result is None or len(exc.result.t) < 2:
             raise

@@ -28,11 +28,12 @@ def cmd_simulate_mechanism(args, model) -> int:
         raise RedynError(f"{', '.join(ignored)} cannot be given with --cylinder-force or "
                          "--joint-torque (the mechanism alone is simulated, without "
                          "hydraulics: those options would have no effect)")
+    forces = name_expressions(args.cylinder_force, "--cylinder-force")   # before any folder
+    torques = name_expressions(args.joint_torque, "--joint-torque")
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     check_free([csv_path], args.force)
-    r = simulate_forces(model, name_expressions(args.cylinder_force, "--cylinder-force"),
-                        args.duration, torques=name_expressions(args.joint_torque, "--joint-torque"),
+    r = simulate_forces(model, forces, args.duration, torques=torques,
                         output_period=args.output_period)
     output_folder(out)
     r.to_csv(csv_path, overwrite=args.force)

@@ -56,7 +56,7 @@ def _sweep(args, client) -> int:
     from redyn.sweep.figures import envelope_figure, heatmap_figure, histogram_figure
 
     model = load_model(args.model)
-    params = _pairs(args.param, "--param")
+    params, inputs = _pairs(args.param, "--param"), _pairs(args.input, "--input")
     if args.heatmap:                           # before any run
         _check_heatmap(args.heatmap, args.metric, model, params)
     out = Path(args.out)
@@ -69,7 +69,7 @@ def _sweep(args, client) -> int:
              "this process" if args.workers == 0 else "a local Dask cluster")
     print(f"sweeping {model.name} on {where} (compiling its equations on first use; "
           "cached)...", file=sys.stderr)
-    result = sweep(model, params, _pairs(args.input, "--input"),
+    result = sweep(model, params, inputs,
                    metrics=args.metric, n=args.n, seed=args.seed,
                    from_identification=args.from_identification,
                    reference=False if args.reference == "none" else args.reference,

@@ -1,0 +1,219 @@
+"""Bad input on the third round's surfaces (task "fuzz"): each test fails on the code
+before its fix. What a user gave must never be lost silently: a ``NAME=...`` option given
+twice, an option the chosen run does not use, a damping with no spool to damp; the API's
+``parameters`` must be numbers; an error names the option, the cylinder and the unit; a
+closed pipe is no internal error; a weighing that comes out impossible says so."""
+
+from __future__ import annotations
+
+import io
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+import redyn
+from redyn.errors import InputError, RedynError
+
+from commands import run_cli
+
+
+def _refused(r, *names):
+    """Exit 2, one located line naming every one of ``names``, no traceback."""
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    assert "Traceback" not in r.stderr and "internal error" not in r.stderr, r.stderr
+    for name in names:
+        assert name in r.stderr, (name, r.stderr)
+
+
+@pytest.fixture(scope="module")
+def record_csv(tmp_path_factory):
+    """A minimal valid measurement of the forging manipulator (positions only, at rest):
+    enough to reach the options' checks of identify and validate."""
+    path = tmp_path_factory.mktemp("rec") / "rest.csv"
+    rows = "\n".join(f"{0.01 * k:.2f}, -3.8, -2.3, 1.3021, 1.4824" for k in range(20))
+    path.write_text("# model: forging_manipulator\n"
+                    "t [s], u_lift [V], u_horizontal [V], d_lift [m], d_horizontal [m]\n"
+                    + rows + "\n")
+    return path
+
+
+# -- a NAME=... option given twice: the later replaced the earlier without a word ----------
+@pytest.mark.parametrize("argv, name", [
+    (("simulate", "--input", "lift=-4", "--input", "lift=4"), "--input lift"),
+    (("simulate", "--param", "lift.leakage=1e-13", "--param", "lift.leakage=5e-13"),
+     "--param lift.leakage"),
+    (("simulate", "--controller", "pi", "--reference", "lift=1.30",
+      "--reference", "lift=1.31"), "--reference lift"),
+    (("simulate", "--cylinder-force", "lift=1e5", "--cylinder-force", "lift=2e5"),
+     "--cylinder-force lift"),
+    (("sweep", "--param", "lift.leakage=1e-13,2e-13", "--param", "lift.leakage=3e-13",
+      "--workers", "0"), "--param lift.leakage"),
+    (("sweep", "--input", "lift=-4", "--input", "lift=-3", "--workers", "0"), "--input lift"),
+])
+def test_a_name_given_twice_is_refused(tmp_path, argv, name):
+    r = run_cli(*argv, "--duration", "0.2", "--out", "o", cwd=tmp_path)
+    _refused(r, name, "twice")
+    assert not (tmp_path / "o").exists()
+
+
+# -- options the chosen run would ignore ----------------------------------------------------
+def test_control_period_without_a_controller_is_refused(tmp_path):
+    """Was: an open-loop run, the --control-period silently unused."""
+    r = run_cli("simulate", "--control-period", "0.01", "--duration", "0.2", "--out", "o",
+                cwd=tmp_path)
+    _refused(r, "--control-period", "--controller")
+
+
+@pytest.mark.parametrize("extra, flag", [
+    (("--param", "lift.leakage=1e-12"), "--param"),
+    (("--rod-pressure", "3e6"), "--rod-pressure"),
+    (("--control-period", "0.01"), "--control-period"),
+    (("--kp", "100"), "--kp"),
+])
+def test_hydraulic_options_with_cylinder_forces_are_refused(tmp_path, extra, flag):
+    """The mechanism alone is simulated under --cylinder-force: these options were dropped."""
+    r = run_cli("simulate", "--cylinder-force", "lift=1e5", *extra, "--duration", "0.2",
+                "--out", "o", cwd=tmp_path)
+    _refused(r, flag, "--cylinder-force")
+
+
+@pytest.mark.parametrize("command", ["identify", "validate"])
+def test_spool_damping_without_a_spool_is_refused(tmp_path, record_csv, command):
+    """Was: --spool-damping -1 (or any) accepted and ignored, the ideal valve used."""
+    r = run_cli(command, str(record_csv), "--spool-damping", "0.5", "--out", "o",
+                cwd=tmp_path)
+    _refused(r, "--spool-damping", "--spool-frequency")
+
+
+def test_spool_options_name_the_option_and_its_unit(tmp_path, record_csv):
+    """Was: "field 'natural_frequency': must be positive, got -6.28..." (rad/s, no option)."""
+    r = run_cli("identify", str(record_csv), "--spool-frequency", "-1", "--out", "o",
+                cwd=tmp_path)
+    _refused(r, "--spool-frequency", "Hz", "got -1")
+    r = run_cli("identify", str(record_csv), "--spool-frequency", "8", "--spool-damping",
+                "-1", "--out", "o", cwd=tmp_path)
+    _refused(r, "--spool-damping", "got -1")
+
+
+def test_synth_no_spool_with_spool_options_is_refused(tmp_path):
+    r = run_cli("synth", "--no-spool", "--spool-frequency", "5", "--out", "r.csv",
+                cwd=tmp_path)
+    _refused(r, "--no-spool", "--spool-frequency")
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_synth_spool_damping_alone_damps_the_default_spool():
+    """synth's spool is the rig's 8 Hz one by default: --spool-damping alone now sets its
+    damping (was: silently the default 0.7)."""
+    from types import SimpleNamespace
+
+    from redyn.cli.workflow import _spool_dynamics
+    from redyn.identification.synth import DEFAULT_SPOOL
+
+    s = _spool_dynamics(SimpleNamespace(spool_frequency=None, spool_damping=0.9), DEFAULT_SPOOL)
+    assert s.damping == 0.9 and s.natural_frequency == DEFAULT_SPOOL.natural_frequency
+    s = _spool_dynamics(SimpleNamespace(spool_frequency=None, spool_damping=None), DEFAULT_SPOOL)
+    assert s == DEFAULT_SPOOL
+    s = _spool_dynamics(SimpleNamespace(spool_frequency=5.0, spool_damping=None))
+    assert s.damping == 0.7 and s.natural_frequency == pytest.approx(2 * np.pi * 5.0)
+
+
+# -- a closed pipe (redyn ... | head) ------------------------------------------------------
+class _ClosedPipe(io.StringIO):
+    def write(self, text):
+        raise BrokenPipeError(32, "Broken pipe")
+
+
+def test_a_closed_pipe_is_no_internal_error(monkeypatch, capsys):
+    """Was: "redyn: internal error: BrokenPipeError ... this is a bug in redyn", exit 1."""
+    from redyn.cli.app import main
+
+    monkeypatch.setattr("sys.stdout", _ClosedPipe())
+    code = main(["model", "list"])
+    assert code == 141
+    assert "internal error" not in capsys.readouterr().err
+
+
+# -- parameters given to the API must be numbers -------------------------------------------
+@pytest.fixture(scope="module")
+def system():
+    return redyn.HydraulicSystem(redyn.load_model("forging_manipulator"))
+
+
+@pytest.mark.parametrize("value", ["1e-13", None, True, np.array([1e-13])])
+def test_a_parameter_that_is_not_a_number_is_refused(system, value):
+    """Was: TypeError from NumPy (a str), from float() (None), or True taken as 1.0."""
+    with pytest.raises(InputError, match=r"parameter 'lift\.leakage' must be a number"):
+        system.parameter_vector({"lift.leakage": value})
+
+
+def test_parameters_must_be_a_mapping(system):
+    """Was: AttributeError: 'list' object has no attribute 'items'."""
+    with pytest.raises(InputError, match="mapping"):
+        system.parameter_vector([("lift.leakage", 1e-13)])
+
+
+def test_numbers_of_every_kind_are_still_taken(system):
+    names = system.parameter_names
+    i, j = names.index("lift.leakage"), names.index("lift.coulomb_friction")
+    for v in (2e-13, np.float64(2e-13), np.float32(2e-13), np.array(2e-13)):
+        assert system.parameter_vector({"lift.leakage": v})[i] == pytest.approx(2e-13, rel=1e-6)
+    assert system.parameter_vector({"lift.coulomb_friction": 3000})[j] == 3000.0
+
+
+# -- a reference: name the cylinder, and a swing's range in rad ----------------------------
+def test_a_non_finite_reference_names_its_cylinder():
+    from redyn.control.trajectory import check_trajectory
+
+    model = redyn.load_model("forging_manipulator")
+    t = np.linspace(0.0, 1.0, 11)
+    d = np.tile(model.kinematics(model.mechanism.q_reference)[0], (11, 1))
+    d[4:, 1] = np.nan
+    with pytest.raises(InputError, match=r"reference of 'horizontal' is not finite at t = 0\.4 s"):
+        check_trajectory(model, t, d)
+
+
+def test_a_swing_reference_out_of_range_is_in_rad():
+    """Was: "the reference of 'swing' leaves its stroke [-3.14159, 3.14159] m"."""
+    from redyn.control.trajectory import check_trajectory
+
+    model = redyn.load_model("slewing_excavator")
+    t = np.linspace(0.0, 1.0, 11)
+    d = np.tile(model.kinematics(model.mechanism.q_reference)[0], (11, 1))
+    i = model.actuator_names.index("swing")
+    d[:, i] = 10.0
+    with pytest.raises(InputError) as err:
+        check_trajectory(model, t, d)
+    msg = str(err.value)
+    assert "'swing'" in msg and "rad" in msg and " m " not in msg and "stroke" not in msg
+
+
+# -- weigh ---------------------------------------------------------------------------------
+def test_weigh_a_record_of_the_wrong_type(excavator_model):
+    """Was: TypeError: expected str, bytes or os.PathLike object, not Model."""
+    with pytest.raises(InputError, match="record must be a Measurement"):
+        redyn.weigh(excavator_model, excavator_model)
+    with pytest.raises(InputError, match="tare must be a Measurement"):
+        redyn.weigh(excavator_model, "whatever.csv", tare=3.0)
+
+
+@pytest.fixture(scope="module")
+def excavator_model():
+    return redyn.load_model("excavator")
+
+
+def test_weigh_a_negative_payload_is_noted(excavator_model):
+    """Pressures that no machine shows (every chamber at -1 MPa) weighed to -2.9 t without a
+    word; now a note says the record does not fit. A plausible record gets no such note."""
+    from redyn.identification.synth import synthesize
+
+    record, _ = synthesize(excavator_model, seed=3, duration=6.0, payload=800.0)
+    good = redyn.weigh(excavator_model, record)
+    assert not any("negative" in n for n in good.notes)
+    bad = replace(record, p_cap=np.full_like(record.p_cap, -1e6),
+                  p_rod=np.full_like(record.p_rod, -1e6))
+    r = redyn.weigh(excavator_model, bad)
+    assert r.mass < -3 * r.std_error
+    assert any("negative" in n and "does not fit" in n for n in r.notes), r.notes
+    assert "negative" in r.summary()
