@@ -217,3 +217,15 @@ def test_weigh_a_negative_payload_is_noted(excavator_model):
     assert r.mass < -3 * r.std_error
     assert any("negative" in n and "does not fit" in n for n in r.notes), r.notes
     assert "negative" in r.summary()
+
+
+# -- feedforward's sampling ------------------------------------------------------------------
+@pytest.mark.parametrize("extra, shown", [
+    (("--sample-period", "0"), "--sample-period"),        # was ZeroDivisionError
+    (("--sample-period", "nan"), "--sample-period"),      # was ValueError (NaN to integer)
+    (("--duration", "inf"), "--duration"),                # was OverflowError
+    (("--duration", "1e9"), "2e+06"),                     # 1e12 samples: was a MemoryError
+])
+def test_feedforward_sampling_is_checked(tmp_path, extra, shown):
+    r = run_cli("feedforward", "--trajectory", "lift=1.3", *extra, "--out", "o", cwd=tmp_path)
+    _refused(r, shown)

@@ -49,6 +49,7 @@ from redyn.hydraulics.valve_4_3 import ProportionalValve43
 from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
 from redyn.native.function import NativeFunction
+from redyn.plant.simulate import MAX_SAMPLES
 from redyn.plant.system import HydraulicSystem
 
 
@@ -152,20 +153,28 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
     """The feedforward valve inputs along ``reference`` ({cylinder: expression of t |
     number | Input}, or a Trajectory) at times t (s; default every sample_period over
     duration, default the model's experiment). See the module docstring."""
-    if system is None:
-        system = HydraulicSystem(model, "actuator" if model.fully_actuated else None)
     traj = trajectory(model, reference)
     if t is None:
         exp = model.mechanism.experiment
         T = duration if duration is not None else (exp.duration if exp else None)
-        if T is None or not T > 0:
-            raise InputError("give the times t or a positive duration")
+        if T is None or not T > 0 or not np.isfinite(T):
+            raise InputError(f"give the times t or a positive duration (--duration), got {T}")
+        if isinstance(sample_period, bool) or not isinstance(sample_period, (int, float)) \
+                or not (np.isfinite(sample_period) and sample_period > 0):
+            raise InputError("the sample period (--sample-period) must be a positive number "
+                             f"of seconds, got {sample_period!r}")
+        if T / sample_period > MAX_SAMPLES:
+            raise InputError(f"{T:g} s sampled every {sample_period:g} s is "
+                             f"{T / sample_period:.3g} samples (--duration, --sample-period), "
+                             f"more than {MAX_SAMPLES:.0e}")
         t = np.linspace(0, T, int(round(T / sample_period)) + 1)
     t = np.asarray(t, float)
     if t.ndim != 1 or len(t) < 3 or np.any(np.diff(t) <= 0):
         raise InputError("feedforward needs at least 3 increasing times")
     d, dd, ddd, _ = traj.evaluate(t)
     check_trajectory(model, t, d, every=max(1, len(t) // 1000))
+    if system is None:             # (the inputs checked first: building it takes seconds)
+        system = HydraulicSystem(model, "actuator" if model.fully_actuated else None)
     pv = system.parameter_vector(parameters)
     pars = dict(zip(system.parameter_names, pv))
     mech = model.mechanism
