@@ -229,3 +229,24 @@ def test_weigh_a_negative_payload_is_noted(excavator_model):
 def test_feedforward_sampling_is_checked(tmp_path, extra, shown):
     r = run_cli("feedforward", "--trajectory", "lift=1.3", *extra, "--out", "o", cwd=tmp_path)
     _refused(r, shown)
+
+
+# -- identify --param base: random starts about a negative nominal ---------------------------
+def test_random_starts_about_negative_nominals():
+    """A base parameter's nominal may be negative (the excavator's are): ``identify
+    --param base`` with starts > 1 failed there with "ValueError: high - low < 0"."""
+    from redyn.identification.identify import _random_starts
+
+    base = np.array([2.0, -3.0, 0.0, -1.0, 0.5, 7.0])       # 4 parameters, 2 nuisance
+    lb = np.array([0.0, -10.0, -1.0, -1.5, -50.0, -50.0])
+    ub = np.array([10.0, 10.0, 1.0, 0.0, 50.0, 50.0])
+    points = _random_starts(base, lb, ub, 4, 50, seed=3)
+    assert len(points) == 50 and np.array_equal(points[0], base)
+    x = np.array(points[1:])
+    assert np.all(x[:, :4] >= lb[:4]) and np.all(x[:, :4] <= ub[:4])
+    assert np.all((x[:, 0] >= 1.0) & (x[:, 0] <= 4.0))              # [½, 2] × 2
+    assert np.all((x[:, 1] >= -6.0) & (x[:, 1] <= -1.5))            # [2, ½] × -3
+    assert np.all(x[:, 2] == 0.0)
+    assert np.all((x[:, 3] >= -1.5) & (x[:, 3] <= -0.5))            # clipped by lb
+    assert np.all(x[:, 4:] == base[4:])                             # nuisance: as given
+    assert np.ptp(x[:, 1]) > 1.0 and np.all(np.log(-x[:, 1]) < np.log(6.0))

@@ -204,17 +204,21 @@ def _truth(true: Mapping[str, float], names, bmap) -> dict[str, float]:
 
 def _random_starts(base, lb, ub, k, starts, seed):
     """The nominal point, then seeded points log-uniform in [½, 2] × nominal (inside the
-    bounds) for the parameters; nuisance unknowns start at zero."""
+    bounds; of the magnitude for a negative nominal, as a base parameter's may be) for the
+    parameters; nuisance unknowns start at zero."""
     rng = np.random.default_rng(seed)
     points = [base]
+    half, double = 0.5 * base[:k], 2.0 * base[:k]
+    lo_s = np.maximum(lb[:k], np.minimum(half, double))    # lo_s <= nominal <= hi_s
+    hi_s = np.minimum(ub[:k], np.maximum(half, double))
+    pos, neg = lo_s > 0, hi_s < 0
     for _ in range(starts - 1):
         x = base.copy()
-        lo_s = np.maximum(lb[:k], 0.5 * base[:k])
-        hi_s = np.minimum(ub[:k], 2.0 * base[:k])
-        pos = lo_s > 0
-        x[:k] = np.where(pos, np.exp(rng.uniform(np.log(np.where(pos, lo_s, 1.0)),
-                                                 np.log(np.where(pos, hi_s, 1.0)))),
-                         rng.uniform(lo_s, hi_s))
+        mag_lo = np.where(pos, lo_s, np.where(neg, -hi_s, 1.0))
+        mag_hi = np.where(pos, hi_s, np.where(neg, -lo_s, 1.0))
+        log_uniform = np.exp(rng.uniform(np.log(mag_lo), np.log(mag_hi)))
+        x[:k] = np.where(pos, log_uniform, np.where(neg, -log_uniform,
+                                                    rng.uniform(lo_s, hi_s)))
         points.append(x)
     return points
 
