@@ -250,3 +250,41 @@ def test_random_starts_about_negative_nominals():
     assert np.all((x[:, 3] >= -1.5) & (x[:, 3] <= -0.5))            # clipped by lb
     assert np.all(x[:, 4:] == base[4:])                             # nuisance: as given
     assert np.ptp(x[:, 1]) > 1.0 and np.all(np.log(-x[:, 1]) < np.log(6.0))
+
+
+# -- an identification of base parameters, read back --------------------------------------
+BASE_TABLE = (
+    "parameter,unit,nominal,identified,std_error,relative_std_error_percent,change_percent,"
+    "lower,upper,determined,identifiable,combination\n"
+    "base.1,kg m^2,24.0,12.0,3.0,25.0,-50.0,12.0,36.0,true,false,lift.barrel.I_O + lift.rod.I_O\n"
+    "base.2,kg m,2694.5,2700.0,27.0,1.0,0.2,1347.0,4041.0,true,true,"
+    "links.gripper.m + 0.7·horizontal.rod.m\n")
+
+
+def test_a_base_identification_table_reads_back(tmp_path):
+    """identify --param base writes a 'combination' column; reading the table back (sweep
+    --from-identification, compare-identifications) failed on it: "cannot read
+    'lift.barrel.I_O + lift.rod.I_O' as a number"."""
+    from redyn.identification.report_table import read_report
+
+    path = tmp_path / "identification.csv"
+    path.write_text(BASE_TABLE, encoding="utf-8")
+    rows = read_report(path)
+    assert [r["parameter"] for r in rows] == ["base.1", "base.2"]
+    assert rows[1]["combination"] == "links.gripper.m + 0.7·horizontal.rod.m"
+    assert rows[1]["identified"] == 2700.0 and rows[0]["determined"] is True
+
+
+def test_a_sweep_of_base_parameters_says_why_not():
+    """Drawn from such a table, a sweep named base.N an unknown parameter (with the list
+    of 70 names); now it says that a combination cannot be set by name."""
+    from types import SimpleNamespace
+
+    from redyn.sweep.api import _check_names
+
+    model = redyn.load_model("forging_manipulator")
+    w = SimpleNamespace(model=model, system=SimpleNamespace(parameter_names=("lift.leakage",)))
+    with pytest.raises(InputError, match=r"'base\.2' is a base parameter.*combination"):
+        _check_names(["lift.leakage", "base.2"], w, ())
+    with pytest.raises(InputError, match="unknown parameter 'nosuch'"):
+        _check_names(["nosuch"], w, ())

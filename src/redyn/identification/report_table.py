@@ -22,7 +22,7 @@ from redyn.io.files import read_text
 
 REQUIRED = ("parameter", "identified", "std_error", "relative_std_error_percent",
             "determined", "identifiable")
-TEXT = ("parameter", "unit")
+TEXT = ("parameter", "unit", "combination")     # combination: a base parameter's (--param base)
 BOOLEAN = ("determined", "identifiable", "certifiable_worst_case")
 #: Columns where identify writes NaN for "does not apply" (no nominal, no truth, ...).
 NOT_APPLICABLE = ("change_percent", "error_vs_true_percent", "predicted_relative_percent",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import time
 from contextlib import contextmanager
 from dataclasses import replace
@@ -183,6 +185,11 @@ def _check_names(names, w, texts) -> None:
                              f"{', '.join(coords)}")
         if not (name in w.system.parameter_names or name.startswith(Q0_PREFIX)
                 or name == ROD_PRESSURE or name in used):
+            if re.fullmatch(r"base\.\d+", name):       # drawn from `identify --param base`
+                raise InputError(
+                    f"'{name}' is a base parameter (a combination of inertial parameters, "
+                    "from identify --param base): a sweep sets parameters by name and cannot "
+                    "vary a combination; draw from an identification of named parameters")
             raise InputError(
                 f"unknown parameter '{name}': neither a parameter of '{w.model.name}' "
                 f"({', '.join(w.system.parameter_names)}), q0.<coordinate> (rad), "
