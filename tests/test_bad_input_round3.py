@@ -288,3 +288,18 @@ def test_a_sweep_of_base_parameters_says_why_not():
         _check_names(["lift.leakage", "base.2"], w, ())
     with pytest.raises(InputError, match="unknown parameter 'nosuch'"):
         _check_names(["nosuch"], w, ())
+
+
+# -- model show at a state beyond the file's ranges ------------------------------------------
+def test_model_show_notes_a_state_outside_the_ranges(tmp_path):
+    """`redyn model show --q 30,-80` printed d = 1.669 m for a lift cylinder whose stroke
+    ends at 1.502 m without a word; a slewing machine's psi = 400 deg likewise."""
+    r = run_cli("model", "show", "--q", "30,-80", cwd=tmp_path)
+    assert r.returncode == 0
+    assert "note: theta1 = 30 deg lies outside its range [-40, 20] deg" in r.stdout
+    assert "note: lift at d = 1.66883 m lies outside its stroke [0.902, 1.502] m" in r.stdout
+    r = run_cli("model", "show", "slewing_excavator", "--q", "400,20,-80,-50", cwd=tmp_path)
+    assert "psi = 400 deg lies outside its range" in r.stdout
+    assert "swing at d = 6.98132 rad lies outside its slew range" in r.stdout
+    for name in ("forging_manipulator", "slewing_excavator"):        # at the reference: none
+        assert "note:" not in run_cli("model", "show", name, cwd=tmp_path).stdout

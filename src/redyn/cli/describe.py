@@ -171,6 +171,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                f"{_fmt(qdot, 6)} {rates}:")
     d, J, H = model.kinematics(q)
     M, Cqd, G = model.joint_space(q, qdot)
+    out += _outside(mech, q, d)
     for label, val in (("d (m)", d), ("J = dd/dq (m/rad)", J), ("H (m/rad^2), per cylinder", H),
                        ("M (kg m^2)", M), ("C qdot (N m)", Cqd), ("G (N m)", G)):
         out.append(f"{label}:\n{_fmt(val)}")
@@ -183,6 +184,24 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     else:
         out.append(f"actuator space: not available ({model.symbolic.inverse_reason})")
     return "\n".join(out)
+
+
+def _outside(mech, q, d) -> list[str]:
+    """Notes for a state beyond the file's ranges: a coordinate outside its range (where
+    the loops were checked), a cylinder outside its stroke, a swing outside its range."""
+    out = []
+    for c, x in zip(mech.coordinates, q):
+        if not c.lower - 1e-12 <= x <= c.upper + 1e-12:
+            u = c.display_unit
+            out.append(f"note: {c.name} = {c.display(x):.6g} {u} lies outside its range "
+                       f"[{c.display(c.lower):.6g}, {c.display(c.upper):.6g}] {u}")
+    for (name, act), x in zip(mech.actuators.items(), d):
+        lo, hi = act.s_min, act.s_min + act.stroke
+        if not lo - 1e-12 <= x <= hi + 1e-12:
+            what, u = ("stroke", "m") if name in mech.cylinders else ("slew range", "rad")
+            out.append(f"note: {name} at d = {x:.6g} {u} lies outside its {what} "
+                       f"[{lo:.6g}, {hi:.6g}] {u}")
+    return out
 
 
 def describe_model_list() -> str:
