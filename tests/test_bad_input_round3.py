@@ -303,3 +303,29 @@ def test_model_show_notes_a_state_outside_the_ranges(tmp_path):
     assert "swing at d = 6.98132 rad lies outside its slew range" in r.stdout
     for name in ("forging_manipulator", "slewing_excavator"):        # at the reference: none
         assert "note:" not in run_cli("model", "show", name, cwd=tmp_path).stdout
+
+
+# -- seeds and sizes of synth and identify -------------------------------------------------
+@pytest.mark.parametrize("argv, shown", [
+    (("synth", "--seed", "-1", "--out", "r.csv"), "--seed"),             # was ValueError
+    (("synth", "--sample-period", "1e-9", "--out", "r.csv"), "2e+06"),   # was 89 GiB
+    (("synth", "--duration", "1e9", "--out", "r.csv"), "--duration"),    # was 131 GiB
+])
+def test_synth_seed_and_size_are_checked(tmp_path, argv, shown):
+    r = run_cli(*argv, cwd=tmp_path)
+    _refused(r, shown)
+    assert not (tmp_path / "r.csv").exists()
+
+
+def test_identify_seed_is_checked(tmp_path, record_csv):
+    """Was: "internal error: ValueError: expected non-negative integer"."""
+    r = run_cli("identify", str(record_csv), "--seed", "-1", "--out", "o", cwd=tmp_path)
+    _refused(r, "--seed", "got -1")
+
+
+@pytest.mark.parametrize("seed", [-1, 1.5, True, "1"])
+def test_the_seed_of_the_api(seed):
+    from redyn.identification.synth import perturbed_parameters
+
+    with pytest.raises(InputError, match="seed"):
+        perturbed_parameters(redyn.load_model("forging_manipulator"), seed, 0.3)

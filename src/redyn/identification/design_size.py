@@ -19,6 +19,7 @@ import numpy as np
 from redyn.errors import InputError
 from redyn.identification.design_limits import DesignLimits
 from redyn.identification.excitation import whole_samples
+from redyn.identification.seeds import check_seed
 
 CRITERIA = ("D", "E", "A")
 
@@ -65,9 +66,9 @@ def check_arguments(duration, sample_period, segment, criterion, levels, sets,
     whole_samples(segment, sample_period, "the segment length")
     if criterion not in CRITERIA:
         raise InputError(f"criterion must be one of {', '.join(CRITERIA)}, got {criterion!r}")
+    check_seed(seed)
     for name, v, lo, hi in (("levels (--levels)", levels, 1, MAX_LEVELS),
-                            ("sets (--sets)", sets, 0, MAX_SETS),
-                            ("the seed (--seed)", seed, 0, 2**63 - 1)):
+                            ("sets (--sets)", sets, 0, MAX_SETS)):
         if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or not lo <= v <= hi:
             raise InputError(f"{name} must be a whole number in [{lo}, {hi}], got {v!r}")
     if isinstance(perturbation, bool) or not isinstance(perturbation, (int, float)) or not (

@@ -45,6 +45,7 @@ from redyn.identification.base_fit import base_truth, is_base
 from redyn.identification.blocks import MAX_FIT_SAMPLES
 from redyn.identification.measurements import true_parameters
 from redyn.identification.parameters import default_bounds, default_parameters, parameter_kind
+from redyn.identification.seeds import check_seed
 from redyn.identification.sensitivities import Problem
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement
@@ -295,6 +296,7 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     names = list(fit) if fit else default_parameters(model)
     if not isinstance(starts, int) or starts < 1:
         raise InputError(f"starts must be a positive integer, got {starts!r}")
+    check_seed(seed)
     if not 0 < tolerance < 1 or not 0 < max_relative_error:
         raise InputError("tolerance must lie in (0, 1) and max_relative_error be positive")
     prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, parameters,

@@ -29,6 +29,7 @@ from redyn.errors import InputError
 from redyn.hydraulics import SpoolDynamics
 from redyn.identification.measurements import as_recorded
 from redyn.identification.parameters import DEFAULT_KINDS
+from redyn.identification.seeds import check_seed
 from redyn.identification.sensors import (
     RIG_POSITION_NOISE,
     RIG_PRESSURE_NOISE,
@@ -37,7 +38,7 @@ from redyn.identification.sensors import (
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
-from redyn.plant.simulate import simulate, valve_inputs
+from redyn.plant.simulate import MAX_SAMPLES, simulate, valve_inputs
 from redyn.plant.system import SystemOptions, nominal_parameters
 
 #: Per cylinder, the parameters the paper identifies (V01, V02, C_t, F_c, β).
@@ -66,7 +67,7 @@ def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
     unknown = [n for n in names if n not in nominal]
     if unknown:
         raise InputError(f"unknown parameter '{unknown[0]}' (known: {', '.join(nominal)})")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     factors = rng.uniform(1 - perturbation, 1 + perturbation, len(names))
     return {n: float(nominal[n] * f) for n, f in zip(names, factors)}
 
@@ -144,6 +145,11 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
                      ("pressure noise", 0.0 if pressure_noise is None else pressure_noise)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise InputError(f"the {label} must be a non-negative number, got {v!r}")
+    check_seed(seed)
+    if duration / sample_period > MAX_SAMPLES:
+        raise InputError(f"a duration of {duration:g} s sampled every {sample_period:g} s "
+                         f"is {duration / sample_period:.3g} samples (--duration, "
+                         f"--sample-period), more than {MAX_SAMPLES:.0e}")
     n = int(math.floor(duration / sample_period + 1e-9))
     if n < 10:
         raise InputError(f"a duration of {duration:g} s holds only {n + 1} samples of "
