@@ -103,6 +103,14 @@ def test_synth_no_spool_with_spool_options_is_refused(tmp_path):
     assert not (tmp_path / "r.csv").exists()
 
 
+def test_synth_no_pressures_with_pressure_noise_is_refused(tmp_path):
+    """Was: a record without pressures, the --pressure-noise silently unused."""
+    r = run_cli("synth", "--no-pressures", "--pressure-noise", "1e5", "--out", "r.csv",
+                cwd=tmp_path)
+    _refused(r, "--no-pressures", "--pressure-noise")
+    assert not (tmp_path / "r.csv").exists()
+
+
 def test_synth_spool_damping_alone_damps_the_default_spool():
     """synth's spool is the rig's 8 Hz one by default: --spool-damping alone now sets its
     damping (was: silently the default 0.7)."""
