@@ -8,6 +8,7 @@ import casadi as ca
 import numpy as np
 from fmu_runtime import signals
 
+from redyn.export.fmu.hold import staircase
 from redyn.plant.inputs import Input
 from redyn.plant.simulate import valve_inputs
 from redyn.plant.system import HydraulicSystem
@@ -22,11 +23,23 @@ def outputs_of(model) -> list[str]:
             + (["p_supply"] if source is not None and source.kind != "constant" else []))
 
 
-def experiment_signals(model, h: float, duration: float) -> np.ndarray:
-    """The experiment's valve inputs sampled every h s, as FMPy takes them."""
+def experiment_signals(model, h: float, duration: float, inputs=None) -> np.ndarray:
+    """The valve inputs (``inputs`` as ``redyn.simulate`` takes them, default the
+    experiment's) sampled every h s, as FMPy takes them (it interpolates linearly)."""
     t = np.arange(round(duration / h) + 1) * h
     return signals(t, {f"u_{a}": inp.evaluate(t)
-                       for a, inp in zip(model.actuator_names, valve_inputs(model, None))})
+                       for a, inp in zip(model.actuator_names, valve_inputs(model, inputs))})
+
+
+def held_signals(model, h: float, duration: float, inputs=None) -> np.ndarray:
+    """The same inputs held every h s as FMPy takes them: ``redyn.export.fmu.hold.staircase``,
+    each jump a repeated time, which FMPy makes an input event (event mode, the new value
+    set, CVode re-initialized). Model exchange needs it: the inputs of
+    ``experiment_signals`` FMPy sets only at its output points and without telling CVode,
+    whose step has already gone past the point (CV_NORMAL), so that each new value lands
+    inside a step whose history knows the old derivative (docs/fmu-model-exchange.md)."""
+    t, u = staircase(model, h, duration, inputs)
+    return signals(t, {f"u_{a}": u[:, i] for i, a in enumerate(model.actuator_names)})
 
 
 def errors(fmu_result, ref, model) -> dict[str, float]:
