@@ -337,3 +337,13 @@ def test_the_seed_of_the_api(seed):
 
     with pytest.raises(InputError, match="seed"):
         perturbed_parameters(redyn.load_model("forging_manipulator"), seed, 0.3)
+
+
+def test_mjcf_export_reports_the_swing_motor_as_a_torque(tmp_path):
+    """Was: "4 cylinder(s) ... one motor per cylinder, ctrl = force in N" for the slewing
+    excavator, whose fourth motor is the swing drive's (its ctrl the slew torque, N m)."""
+    r = run_cli("export", "mjcf", "slewing_excavator", "--out", "m.xml", cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    assert "3 cylinder(s)" in r.stdout and "swing's motor: ctrl = torque in N m" in r.stdout
+    r = run_cli("export", "mjcf", "forging_manipulator", "--out", "f.xml", cwd=tmp_path)
+    assert "2 cylinder(s)" in r.stdout and "torque" not in r.stdout

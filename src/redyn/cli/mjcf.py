@@ -26,9 +26,11 @@ def cmd_export_mjcf(args) -> int:
     text = to_mjcf(model)
     write_text(path, text, args.force)
     mech = model.mechanism
+    swings = [a for a in mech.actuators if a not in mech.cylinders]   # a swing drive: torque
     print(f"wrote {path}: MuJoCo MJCF of {mech.name}: {describe_mjcf(text)}; "
-          f"{mech.n_act} cylinder(s); qpos0 = the reference configuration, one motor per "
-          "cylinder, ctrl = force in N")
+          f"{len(mech.cylinders)} cylinder(s); qpos0 = the reference configuration, one "
+          "motor per cylinder, ctrl = force in N"
+          + "".join(f"; the swing drive {a}'s motor: ctrl = torque in N m" for a in swings))
     return 0
 
 
