@@ -347,3 +347,22 @@ def test_mjcf_export_reports_the_swing_motor_as_a_torque(tmp_path):
     assert "3 cylinder(s)" in r.stdout and "swing's motor: ctrl = torque in N m" in r.stdout
     r = run_cli("export", "mjcf", "forging_manipulator", "--out", "f.xml", cwd=tmp_path)
     assert "2 cylinder(s)" in r.stdout and "torque" not in r.stdout
+
+
+def test_the_covariance_of_a_singular_fit_warns_nothing():
+    """A parameter the data do not see (the slewing excavator's payload.com_z with no
+    payload) made J's singular value exactly 0: "RuntimeWarning: divide by zero" reached
+    the user of identify. Its standard error is inf, the others' as before."""
+    import warnings
+
+    from redyn.identification.identify import _covariance
+
+    rng = np.random.default_rng(0)
+    J = np.c_[rng.normal(size=(50, 2)), np.zeros(50)]      # the third unknown unseen
+    r = rng.normal(size=50)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        cov, std, s2 = _covariance(r, J)
+    assert np.isinf(std[2]) and np.all(np.isfinite(std[:2]))
+    ref = np.sqrt(np.diag(np.linalg.inv(J[:, :2].T @ J[:, :2])) * (r @ r) / 47)
+    assert np.allclose(std[:2], ref, rtol=1e-10)                # an independent path

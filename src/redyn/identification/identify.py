@@ -233,7 +233,8 @@ def _covariance(r: np.ndarray, J: np.ndarray,
     s2 = float(r @ r) / dof if s2 is None else float(s2)
     _, sv, Vt = np.linalg.svd(J, full_matrices=False)
     singular = sv <= sv[0] * 1e-10 if sv.size else np.zeros(0, bool)
-    inv2 = np.where(singular, 0.0, 1.0 / np.maximum(sv, 1e-300)**2)
+    inv2 = np.zeros_like(sv)          # (no 1/0 evaluated: NumPy's warning reached the user)
+    inv2[~singular] = 1.0 / sv[~singular]**2
     cov = (Vt.T * inv2) @ Vt * s2
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     if singular.any():
