@@ -366,3 +366,54 @@ def test_the_covariance_of_a_singular_fit_warns_nothing():
     assert np.isinf(std[2]) and np.all(np.isfinite(std[:2]))
     ref = np.sqrt(np.diag(np.linalg.inv(J[:, :2].T @ J[:, :2])) * (r @ r) / 47)
     assert np.allclose(std[:2], ref, rtol=1e-10)                # an independent path
+
+
+# -- tables of references and forces: their values in their own units ---------------------
+def _table(tmp_path, name, header, values):
+    path = tmp_path / name
+    path.write_text(f"t [s], {header}\n" + "".join(
+        f"{0.1 * k:.1f}, {v}\n" for k, v in enumerate(values)), encoding="utf-8")
+    return path
+
+
+def test_a_reference_table_is_in_m(tmp_path):
+    """A reference is a length: its table was read as a valve input, so 'd [m]' (as the
+    help says: a length in m) was refused with "unit 'm' not supported; use V or mV" and a
+    column in mV was taken as 1e-3 m per mV."""
+    from redyn.control.trajectory import trajectory
+
+    model = redyn.load_model("forging_manipulator")
+    d_ref = model.kinematics(model.mechanism.q_reference)[0]
+    cm = _table(tmp_path, "cm.csv", "d [cm]", [130.2] * 4 + [130.4] * 4)
+    m = _table(tmp_path, "m.csv", "d [m]", [1.302] * 4 + [1.304] * 4)
+    for path in (cm, m):
+        d = trajectory(model, {"lift": f"table:{path}"}).evaluate(np.array([0.0, 0.7]))[0]
+        assert d[:, 0] == pytest.approx([1.302, 1.304], abs=1e-9)
+        assert d[:, 1] == pytest.approx([d_ref[1]] * 2)
+    volts = _table(tmp_path, "v.csv", "u [V]", [1.3] * 8)
+    with pytest.raises(InputError, match=r"reference 'lift'.*unit 'V' not supported; use m"):
+        trajectory(model, {"lift": f"table:{volts}"})
+    with pytest.raises(InputError, match=r"input 'lift'.*unit 'm' not supported; use V"):
+        redyn.plant.inputs.as_input(f"table:{m}", "input 'lift'")     # an input stays in V
+
+
+def test_a_swing_reference_table_is_an_angle(tmp_path):
+    from redyn.control.trajectory import trajectory
+
+    model = redyn.load_model("slewing_excavator")
+    deg = _table(tmp_path, "deg.csv", "psi [deg]", [30.0] * 4 + [40.0] * 4)
+    d = trajectory(model, {"swing": f"table:{deg}"}).evaluate(np.array([0.0, 0.7]))[0]
+    assert d[:, model.actuator_names.index("swing")] == pytest.approx(np.radians([30, 40]))
+
+
+def test_a_cylinder_force_table_is_in_n(tmp_path):
+    """--cylinder-force lift=table:F.csv with 'F [kN]' was refused ("use V or mV"); one in
+    'V' was taken as newtons."""
+    from redyn.plant.mechanical import _signals
+
+    kn = _table(tmp_path, "kn.csv", "F [kN]", [100.0, 110.0])
+    (f,) = _signals({"lift": f"table:{kn}"}, ["lift"], "cylinder", ["force"])
+    assert f.evaluate(np.array([0.0, 0.1])) == pytest.approx([1e5, 1.1e5])
+    volts = _table(tmp_path, "v.csv", "F [V]", [100.0, 110.0])
+    with pytest.raises(InputError, match=r"cylinder 'lift'.*unit 'V' not supported; use N"):
+        _signals({"lift": f"table:{volts}"}, ["lift"], "cylinder", ["force"])

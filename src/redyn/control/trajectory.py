@@ -65,7 +65,8 @@ def trajectory(model: Model, reference: Mapping[str, object] | Trajectory,
     pieces, text = [], []
     t = ca.SX.sym("t")
     for i, name in enumerate(model.actuator_names):
-        v = as_input(reference.get(name, float(d_ref[i])), f"reference '{name}'")
+        v = as_input(reference.get(name, float(d_ref[i])), f"reference '{name}'",
+                     "length" if name in model.mechanism.cylinders else "angle")   # m / rad
         text.append(v.describe())
         if isinstance(v, TableInput):
             if len(v.t) < 6:

@@ -23,7 +23,7 @@ from redyn.errors import ExpressionError, InputError
 from redyn.expr import Expression, evaluate_constant, parse
 from redyn.io.files import read_text
 from redyn.io.measurement import UNITS
-from redyn.io.units import strict_float
+from redyn.io.units import UNITS as MODEL_UNITS, strict_float
 
 
 class Input(ABC):
@@ -163,6 +163,11 @@ _TIME_NAMES = ("t", "time")
 # The units of measurement files, or none (then s and V).
 _TIME_UNITS = {None: 1.0, **UNITS["time"]}
 _VALUE_UNITS = {None: 1.0, **UNITS["voltage"]}
+#: What a table's value column may hold, and its units: a valve input (V, the measurement
+#: files'), a reference length (m) or angle (a swing's, rad), a cylinder force (N) or a
+#: joint torque (N m) (the model files', io/units.py).
+QUANTITIES = {"voltage": UNITS["voltage"],
+              **{k: MODEL_UNITS[k] for k in ("length", "angle", "force", "torque")}}
 
 
 @dataclass(frozen=True, eq=False)
@@ -196,12 +201,14 @@ class TableInput(Input):
         object.__setattr__(self, "u", u)
 
     @classmethod
-    def from_csv(cls, path: str | os.PathLike, column: str | None = None) -> TableInput:
+    def from_csv(cls, path: str | os.PathLike, column: str | None = None,
+                 quantity: str = "voltage") -> TableInput:
         """Read a table from a CSV file with a header line.
 
         The time column is named ``t`` or ``time`` (unit s or ms, as in ``t [s]``); the
         value column is ``column`` (its name, with or without the unit) or else the only
-        other one (unit V or mV). Commas, semicolons or tabs separate cells; blank lines
+        other one (unit V or mV; of ``quantity``, one of ``QUANTITIES``, its units in
+        io/units.py, converted to SI). Commas, semicolons or tabs separate cells; blank lines
         and lines starting with ``#`` are skipped. Raises InputError naming the file,
         line and column of a defect.
         """
@@ -224,7 +231,8 @@ class TableInput(Input):
         header = [cell.strip() for cell in header]
         time_index, value_index = _table_columns(path, header_line, header, column)
         scales = [_unit_scale(path, header_line, header, i, units)
-                  for i, units in ((time_index, _TIME_UNITS), (value_index, _VALUE_UNITS))]
+                  for i, units in ((time_index, _TIME_UNITS),
+                                   (value_index, {None: 1.0, **QUANTITIES[quantity]}))]
 
         times, values = [], []
         previous_line = header_line
@@ -346,7 +354,7 @@ def _constants(args: list[str], labels: tuple[str, ...], form: str,
             for arg, label in zip(args, labels)]
 
 
-def as_input(value, where: str) -> Input:
+def as_input(value, where: str, quantity: str = "voltage") -> Input:
     """``value`` as an Input: an Input itself, a number (a constant) or an expression text
     (``parse_input``); anything else, a bool among them, is an InputError naming ``where``
     (e.g. "input 'lift'")."""
@@ -355,31 +363,31 @@ def as_input(value, where: str) -> Input:
     if isinstance(value, (int, float)):
         value = repr(float(value))
     if isinstance(value, str):
-        value = parse_input(value, where=where)
+        value = parse_input(value, where=where, quantity=quantity)
     if not isinstance(value, Input):
         raise InputError(f"{where} must be an expression, a number or an Input")
     return value
 
 
-def parse_input(spec: str, where: str) -> Input:
+def parse_input(spec: str, where: str, quantity: str = "voltage") -> Input:
     """An input from its command-line ``spec``; ``where`` names it in messages.
 
     The forms: an expression of t; ``step(t0, before, after)`` (a call of the
     expression function ``step`` with one argument stays an expression);
     ``ramp(t0, t1, a, b)``; ``table:path.csv`` or ``table:path.csv:column`` (a path
     that exists as a file is taken whole, else the part after its last ':' is the
-    column). Arguments of step and ramp are constant expressions (``2*pi``). Raises
-    InputError or ExpressionError.
+    column; its values of ``quantity``, V by default). Arguments of step and ramp are
+    constant expressions (``2*pi``). Raises InputError or ExpressionError.
     """
     if not isinstance(spec, str) or not spec.strip():
         raise InputError(f"{where}: empty input; expected {_SPEC_FORMS}")
     try:
-        return _parse_spec(spec.strip(), where)
+        return _parse_spec(spec.strip(), where, quantity)
     except InputError as err:
         raise InputError(f"{where}: {err}") from None
 
 
-def _parse_spec(text: str, where: str) -> Input:
+def _parse_spec(text: str, where: str, quantity: str = "voltage") -> Input:
     """parse_input for a stripped, non-empty spec; InputErrors without ``where``."""
     if text.startswith("table:"):
         target = text.removeprefix("table:")
@@ -389,7 +397,7 @@ def _parse_spec(text: str, where: str) -> Input:
         if not path:
             raise InputError(f"'{text}' names no file; expected table:file.csv "
                              "or table:file.csv:column")
-        return TableInput.from_csv(path, column or None)
+        return TableInput.from_csv(path, column or None, quantity)
     if re.match(r"ramp\s*\(", text):
         args = _call_arguments(text, "ramp")
         if args is None or len(args) != 4:

@@ -17,6 +17,7 @@ import numpy as np
 
 from redyn.errors import InputError, SimulationError
 from redyn.io.files import atomic_write
+from redyn.mechanics.mechanism import LENGTH
 from redyn.mechanics.model import Model
 from redyn.plant.inputs import as_input
 
@@ -56,13 +57,13 @@ class MechanicalResult:
         return path
 
 
-def _signals(given: Mapping[str, object] | None, names, what: str):
+def _signals(given: Mapping[str, object] | None, names, what: str, quantities):
     given = dict(given or {})
     unknown = sorted(set(given) - set(names))
     if unknown:
         raise InputError(f"unknown {what} {', '.join(repr(u) for u in unknown)}: the "
                          f"{what}s are {', '.join(names)}")
-    return [as_input(given.get(n, 0.0), f"{what} '{n}'") for n in names]
+    return [as_input(given.get(n, 0.0), f"{what} '{n}'", k) for n, k in zip(names, quantities)]
 
 
 def _at(signals, t: float) -> np.ndarray:
@@ -93,8 +94,11 @@ def simulate_forces(model: Model, forces: Mapping[str, object] | None = None,
     if not (math.isfinite(output_period) and 0 < output_period <= duration):
         raise InputError(f"the output period must lie in (0, duration], got {output_period!r}")
     n, names = model.n, model.actuator_names
-    F = _signals(forces, names, "cylinder")
-    T = _signals(torques, model.coordinate_names, "coordinate") if torques else None
+    F = _signals(forces, names, "cylinder",                          # N (a swing's N m)
+                 ["force" if a in model.mechanism.cylinders else "torque" for a in names])
+    T = (_signals(torques, model.coordinate_names, "coordinate",     # N m, a slider's N
+                  ["force" if c.kind == LENGTH else "torque" for c in model.mechanism.coordinates])
+         if torques else None)
     q0 = np.array(initial_q if initial_q is not None else
                   (exp.initial_q if exp else model.mechanism.q_reference), float).ravel()
     qd0 = np.zeros(n) if initial_qdot is None else np.asarray(initial_qdot, float).ravel()
