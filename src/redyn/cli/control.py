@@ -199,8 +199,8 @@ def register(sub) -> None:
     ff.add_argument("model", nargs="?", default="forging_manipulator")
     ff.add_argument("--trajectory", action="append", metavar="NAME=EXPR",
                     help="desired length of a cylinder in m: an expression of t or "
-                    "table:file.csv[:column] (its values in m, cm or mm; default: hold the reference "
-                    "length)")
+                    "table:file.csv[:column] (its values in m, cm or mm; default: hold the "
+                    "reference length)")
     ff.add_argument("--duration", type=float, help="s (default: the model's experiment)")
     ff.add_argument("--sample-period", type=float, default=1e-3, help="s (default 0.001)")
     ff.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
