@@ -417,3 +417,35 @@ def test_a_cylinder_force_table_is_in_n(tmp_path):
     volts = _table(tmp_path, "v.csv", "F [V]", [100.0, 110.0])
     with pytest.raises(InputError, match=r"cylinder 'lift'.*unit 'V' not supported; use N"):
         _signals({"lift": f"table:{volts}"}, ["lift"], "cylinder", ["force"])
+
+
+# -- the API's arguments of the wrong kind -------------------------------------------------
+def test_api_arguments_of_the_wrong_kind(tmp_path, record_csv):
+    """Each was a TypeError, AttributeError or ValueError from deep inside."""
+    from redyn.errors import MeasurementError, ModelFileError
+    from redyn.identification.synth import _payload
+
+    fm = redyn.load_model("forging_manipulator")
+    with pytest.raises(InputError, match="options must be a redyn.SystemOptions"):
+        redyn.design_experiment(fm, 16, 0.01, options="spool")
+    with pytest.raises(InputError, match="options must be a redyn.SystemOptions"):
+        redyn.HydraulicSystem(fm, options="spool")
+    with pytest.raises(InputError, match="fit is the list"):
+        redyn.design_experiment(fm, 16, 0.01, fit="lift.leakage")
+    for call in (lambda: redyn.identify(fm, 3, fit=["lift.leakage"]),
+                 lambda: redyn.validate(fm, 3)):
+        with pytest.raises(MeasurementError, match="a measurement is a Measurement or the path"):
+            call()
+    with pytest.raises(InputError, match="inputs must be a mapping"):
+        redyn.simulate(fm, inputs=[1, 2], duration=0.1)
+    with pytest.raises(InputError, match="com must be 2 finite numbers.*'x'"):
+        _payload(redyn.load_model("excavator"), 100.0, "x")
+    with pytest.raises(ModelFileError, match="no model named"):       # was ".: a folder"
+        redyn.load_model("")
+
+
+def test_a_design_names_the_parameter_given_twice():
+    """Was: "fit must name at least one parameter, each once" (which?)."""
+    with pytest.raises(InputError, match=r"more than once \(--param\): lift\.leakage"):
+        redyn.design_experiment(redyn.load_model("forging_manipulator"), 16, 0.01,
+                                fit=["lift.leakage", "lift.coulomb_friction", "lift.leakage"])

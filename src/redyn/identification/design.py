@@ -236,6 +236,10 @@ def design_experiment(model: Model | str, duration: float = 16.0, sample_period:
     criterion = criterion.upper() if isinstance(criterion, str) else criterion
     n_seg = check_arguments(duration, sample_period, segment, criterion, levels, sets,
                              perturbation, limits, seed)
+    if options is not None and not isinstance(options, SystemOptions):
+        raise InputError(f"options must be a redyn.SystemOptions, got {options!r}")
+    if isinstance(fit, str):
+        raise InputError(f"fit is the list of parameter names to determine, got {fit!r}")
     model = as_model(model)
     names = list(fit) if fit else default_parameters(model)
     samples = whole_samples(segment, sample_period, "the segment length")

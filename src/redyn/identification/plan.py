@@ -122,8 +122,11 @@ class PlanModel:
         self.joint = not model.fully_actuated          # channels d(q), p (plan_joint.py)
         self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
                                                options)
-        if len(set(fit)) != len(fit) or not fit:
-            raise InputError("fit must name at least one parameter, each once")
+        if isinstance(fit, str) or not fit:
+            raise InputError(f"fit must be a list naming at least one parameter, got {fit!r}")
+        twice = sorted({n for n in fit if list(fit).count(n) > 1})
+        if twice:
+            raise InputError(f"named more than once (--param): {', '.join(twice)}")
         self.p_nominal = system.parameter_vector(parameters)
         # The unknowns as identify's (unknowns.py): "base" for the inertial base parameters.
         self.unknowns = u = Unknowns(model, system, fit, self.p_nominal)

@@ -86,7 +86,10 @@ def _payload(model: Model, mass, com) -> dict[str, float]:
         out["payload.mass"] = float(mass)
     if com is not None:
         sizes = (2,) if model.mechanism.slew is None else (2, 3)     # [x, y(, z)]
-        c = np.asarray(com, float)
+        try:
+            c = np.asarray(com, float)
+        except (TypeError, ValueError):
+            c = np.full(0, np.nan)                   # refused below, naming what was given
         if c.ndim != 1 or c.shape[0] not in sizes or not np.all(np.isfinite(c)):
             raise InputError(f"the payload's com must be {' or '.join(map(str, sizes))} finite "
                              f"numbers (m), got {com!r}")

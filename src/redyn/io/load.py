@@ -31,6 +31,9 @@ def gallery_models() -> list[str]:
 def model_path(name_or_path: str | Path) -> str:
     """The file of a built-in or gallery model name, or the path itself."""
     name = str(name_or_path)
+    if not name.strip():                 # (Path("") is ".": "it is a folder" said nothing)
+        raise ModelFileError(f"no model named: give a built-in name (built-in: "
+                             f"{', '.join(builtin_models())}) or a model file")
     if name in builtin_models():
         return str(resources.files("redyn.models") / f"{name}.toml")
     if name in gallery_models():

@@ -39,6 +39,7 @@ and p_rod_* per actuator, v_*), and :func:`read_measurement` reads it back exact
 from __future__ import annotations
 
 import math
+import os
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -142,6 +143,9 @@ def read_measurement(path, actuators: Sequence[str] | None = None,
     Raises :class:`~redyn.errors.MeasurementError` naming the file and the line or
     column of the first defect.
     """
+    if not isinstance(path, (str, os.PathLike)):
+        raise MeasurementError(f"a measurement is a Measurement or the path of its file, "
+                               f"got {type(path).__name__}")
     path = Path(path)
     lines = _read_lines(path)
     metadata, header_no = _preamble(path, lines)

@@ -42,6 +42,9 @@ def valve_inputs(model: Model, inputs: Mapping[str, object] | None) -> list[Inpu
     """One Input per cylinder, in the model's order: the given ones (cylinder name ->
     expression of t, number in V, or Input), else the model's experiment, else 0 V."""
     exp = model.mechanism.experiment
+    if inputs is not None and not isinstance(inputs, Mapping):
+        raise InputError(f"inputs must be a mapping {{cylinder: expression, number or "
+                         f"Input}}, got {type(inputs).__name__}")
     given = dict(inputs or {})
     for name in given:
         if name not in model.actuator_names:

@@ -136,6 +136,8 @@ class HydraulicSystem:
 
     def __init__(self, model: Model, coordinates: str | None = None,
                  options: SystemOptions | None = None):
+        if options is not None and not isinstance(options, SystemOptions):
+            raise InputError(f"options must be a redyn.SystemOptions, got {options!r}")
         self.model, self.options = model, options or SystemOptions()
         mech, s = model.mechanism, model.symbolic
         if coordinates is None:
