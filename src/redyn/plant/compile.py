@@ -52,7 +52,7 @@ from redyn.native.constants import lift_constants
 from redyn.native.function import NativeFunction
 from redyn.native.loop import SampledLoop
 from redyn.plant.inputs import Input
-from redyn.plant.rest import cylinder_forces
+from redyn.plant.rest import cylinder_forces, holding_areas
 from redyn.plant.system import HydraulicSystem
 
 __all__ = ["NEWTON_TOL", "InputODE", "Plant", "SampledLoop", "state_scale"]
@@ -228,8 +228,8 @@ class Plant:
             F = cylinder_forces(model.mechanism, [gd[i] for i in range(m)], values)
             rows = []
             for i, act in enumerate(model.mechanism.actuators.values()):
-                h = act.hydraulics
-                rows += [d[i], 0, (F[i] + h.area_rod * pr[i]) / h.area_cap, pr[i]]
+                a1, a2 = holding_areas(act, d[i])     # F = a1 P1 − a2 P2 at d
+                rows += [d[i], 0, (F[i] + a2 * pr[i]) / a1, pr[i]]
             tail = s._pack(np.zeros((2, m)), np.zeros(m), np.zeros(m))[4 * m:]
             z = ca.vertcat(*rows, ca.DM(tail))
             return ca.Function("rest_state", [d, pr, s.p],

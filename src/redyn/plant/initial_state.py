@@ -31,7 +31,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from redyn.errors import InputError
-from redyn.plant.rest import check_lengths, cylinder_forces, is_rack, static_forces_at
+from redyn.plant.rest import (check_lengths, cylinder_forces, holding_areas, is_rack,
+                              static_forces_at)
 from redyn.plant.system import HydraulicSystem
 
 #: Pa, the non-holding chamber's pressure at rest when the file states none.
@@ -104,7 +105,8 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
         raise InputError(f"inconsistent initial state: {'; '.join(wrong)}, must lie in "
                          f"(0, P_s = {hi / 1e6:.4g} MPa] (experiment.initial_rod_pressure)")
     p_cap, p_rod, pulling, bad = balance_pressures(model, f, back, hi,
-                                                   system._supply(p).p_tank, system.values(p))
+                                                   system._supply(p).p_tank, system.values(p),
+                                                   model.kinematics(q)[0])
     if bad:
         raise InputError(f"inconsistent initial state: the machine cannot be held at rest at q = "
                          f"{np.round(np.degrees(q), 4)} deg within (0, {hi / 1e6:.4g} MPa]: "
@@ -114,18 +116,21 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
 
 
 def balance_pressures(model, f, back_pressure: float, hi: float, p_tank: float = 0.0,
-                      values=None):
+                      values=None, d=None):
     """(p_cap (m,), p_rod (m,) Pa, pulling (names), bad (one text per cylinder that cannot
     be held)) with A1 P1 − A2 P2 = F, F the cylinder force holding the actuator force f
     (m,) (``rest.cylinder_forces``: f itself, a rack's f / r; ``values`` the parameters,
     None the file's), the non-holding side at back_pressure (Pa), both within (0, hi]; a
-    cap below p_tank + MIN_PRESSURE (Pa) makes the rod side hold."""
+    cap below p_tank + MIN_PRESSURE (Pa) makes the rod side hold. (A1, A2):
+    ``rest.holding_areas`` at the actuator coordinates d (m,), needed by a two-cylinder
+    slew (its port levers change with ψ)."""
     m = model.n_act
     back = np.broadcast_to(np.asarray(back_pressure, float), (m,))
     F = cylinder_forces(model.mechanism, np.asarray(f, float), values)
     p_cap, p_rod, pulling, bad = np.empty(m), np.empty(m), [], []
     for i, (name, act) in enumerate(model.mechanism.actuators.items()):
-        a1, a2 = act.hydraulics.area_cap, act.hydraulics.area_rod
+        h = act.hydraulics
+        a1, a2 = (h.area_cap, h.area_rod) if d is None else holding_areas(act, float(d[i]))
         p_rod[i] = back[i]
         p_cap[i] = (F[i] + a2 * back[i]) / a1
         if p_cap[i] < p_tank + MIN_PRESSURE:    # the rod side holds: cap at the back pressure

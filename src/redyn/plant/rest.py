@@ -66,6 +66,15 @@ def is_rack(act) -> bool:
     return getattr(act.hydraulics, "cylinder", None) == RACK
 
 
+def holding_areas(act, d) -> tuple:
+    """(A1, A2) the force F of ``cylinder_forces`` acts through, F = A1 P1 − A2 P2: a
+    cylinder's (a rack's cylinder's, a motor's displacement per radian) areas; a two-cylinder
+    slew's port levers a_A(ψ), a_B(ψ) (m³/rad, its F the torque: ``Hydraulics.levers``) at
+    its d = ψ (rad; a number or SX)."""
+    h = act.hydraulics
+    return h.levers(d) if h.cylinder == "twin" else (h.area_cap, h.area_rod)
+
+
 def cylinder_forces(mech, f, values=None) -> list:
     """[F_i] (m,) N: the force A1 P1 − A2 P2 holding each actuator's f_i (module
     docstring); NumPy numbers or CasADi expressions as f and values are."""
@@ -78,7 +87,7 @@ def cylinder_forces(mech, f, values=None) -> list:
 def check_lengths(mech, d, values=None, what: str = "inconsistent initial state") -> None:
     """InputError naming the first cylinder outside its stroke at lengths d (m,) (a swing
     drive's entry the slew angle ψ, rad: a rack's cylinder checked at x = r ψ + x_0, a
-    motor not at all)."""
+    two-cylinder slew's at d_k(ψ), a motor not at all)."""
     for (name, act), di in zip(mech.actuators.items(), np.asarray(d, float).ravel()):
         if name in mech.cylinders:
             lo, hi = act.s_min, act.s_min + act.stroke
@@ -92,3 +101,12 @@ def check_lengths(mech, d, values=None, what: str = "inconsistent initial state"
                 raise InputError(f"{what}: the rack cylinder of swing drive '{name}' lies "
                                  f"outside its stroke [0, {stroke:.6g}] m: its travel x = "
                                  f"r psi + x_0 = {x:.6g} m at psi = {math.degrees(di):.4g} deg")
+        elif getattr(act.hydraulics, "cylinder", None) == "twin":
+            pair = act.hydraulics.cranks
+            lo, hi = pair.s_min, pair.s_min + pair.stroke
+            for k, crank in enumerate(pair.cranks, 1):
+                dk = crank.kinematics(float(di))[0]
+                if not lo <= dk <= hi:
+                    raise InputError(f"{what}: cylinder {k} of swing drive '{name}' is "
+                                     f"{dk:.6g} m long at psi = {math.degrees(di):.4g} deg, "
+                                     f"outside its stroke [{lo:.6g}, {hi:.6g}] m")

@@ -50,7 +50,7 @@ from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
 from redyn.mechanics.symbolic import build as build_symbolic
 from redyn.plant import brake as swing_brake
-from redyn.plant.rest import check_lengths, cylinder_forces, static_forces_at
+from redyn.plant.rest import check_lengths, cylinder_forces, holding_areas, static_forces_at
 from redyn.plant.strokes import check_dead_volumes
 
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
@@ -220,7 +220,7 @@ class HydraulicSystem:
             else:
                 qa, qb = valve.flows(self.u[i], p1[i], p2[i], p_s, p_t)
             pdots.append(cyl.pressure_rates(d[i], ddot[i], p1[i], p2[i], qa, qb))
-            fp, ff = cyl.pressure_force(p1[i], p2[i]), dr.friction.force(ddot[i])
+            fp, ff = cyl.pressure_force(p1[i], p2[i], d[i]), dr.friction.force(ddot[i])
             if i == ib:                      # a swing drive's holding brake, sliding
                 sliding = dr.brake.torque_on(ddot[i], x_v)
                 ff = ff + sliding
@@ -393,7 +393,8 @@ class HydraulicSystem:
             if not (np.isfinite(p_rod[i]) and 0 < p_rod[i] <= hi):
                 raise InputError(f"inconsistent initial state: the rod pressure of '{name}', "
                                  f"{p_rod[i] / 1e6:.4g} MPa, must lie in (0, P_s = {hi / 1e6:.4g} MPa]")
-            p_cap[i] = (F[i] + h.area_rod * p_rod[i]) / h.area_cap
+            a1, a2 = holding_areas(act, float(d[i]))    # F = a1 P1 − a2 P2 at d
+            p_cap[i] = (F[i] + a2 * p_rod[i]) / a1
             if not 0 < p_cap[i] <= hi:
                 raise InputError(f"inconsistent initial state: holding cylinder '{name}' at rest "
                                  f"needs a cap pressure of {p_cap[i] / 1e6:.4g} MPa, outside "

@@ -30,7 +30,7 @@ import casadi as ca
 
 from redyn.hydraulics.pump_relief import RELIEF_BAND
 from redyn.plant.initial_state import MIN_PRESSURE
-from redyn.plant.rest import cylinder_forces
+from redyn.plant.rest import cylinder_forces, holding_areas
 from redyn.plant.system import HydraulicSystem
 
 MODES = ("balance", "given")
@@ -118,8 +118,8 @@ def initial_function(system: HydraulicSystem, name: str) -> ca.Function:
         # Jᵀ f = G: exactly for a square J, else by least squares (J Jᵀ) f = J G.
         f = ca.solve(J.T, G) if m == n else ca.solve(ca.mtimes(J, J.T), ca.mtimes(J, G))
         residual = ca.norm_2(ca.mtimes(J.T, f) - G)
-        areas = [(a.hydraulics.area_cap, a.hydraulics.area_rod)
-                 for a in model.mechanism.actuators.values()]
+        areas = [holding_areas(a, d[i])               # F = a1 P1 − a2 P2 at d (SX)
+                 for i, a in enumerate(model.mechanism.actuators.values())]
         # the holding chamber from the balance, the other at p_rod (the back pressure); a
         # cap below P_T + MIN_PRESSURE pulls: the rod side holds (plant/initial_state.py)
         # (F the cylinder's force holding f: a rack's f / r, plant/rest.py)
