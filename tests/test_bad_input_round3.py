@@ -449,3 +449,15 @@ def test_a_design_names_the_parameter_given_twice():
     with pytest.raises(InputError, match=r"more than once \(--param\): lift\.leakage"):
         redyn.design_experiment(redyn.load_model("forging_manipulator"), 16, 0.01,
                                 fit=["lift.leakage", "lift.coulomb_friction", "lift.leakage"])
+
+
+def test_sweep_api_arguments_of_the_wrong_kind():
+    """inputs=["-4"] was read as the pair ('-', '4') ("unknown input '-'"); metrics=3 a
+    TypeError."""
+    from redyn.sweep.api import sweep
+
+    fm = redyn.load_model("forging_manipulator")
+    with pytest.raises(InputError, match="inputs must be a mapping"):
+        sweep(fm, {"lift.leakage": "1e-13,2e-13"}, ["-4"], duration=0.2, workers=0)
+    with pytest.raises(InputError, match="metrics must be a metric group"):
+        sweep(fm, {"lift.leakage": "1e-13,2e-13"}, metrics=3, duration=0.2, workers=0)

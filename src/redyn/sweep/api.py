@@ -153,6 +153,9 @@ def _connected(scheduler):
 def _input_texts(model, inputs) -> tuple[tuple[str, str], ...]:
     """(cylinder, expression text) per cylinder: given, else the experiment's, else 0 V."""
     exp = model.mechanism.experiment
+    if inputs is not None and not isinstance(inputs, Mapping):   # (a list read as pairs)
+        raise InputError(f"inputs must be a mapping {{cylinder: expression}}, got "
+                         f"{type(inputs).__name__}")
     given = dict(inputs or {})
     unknown = [k for k in given if k not in model.actuator_names]
     if unknown:

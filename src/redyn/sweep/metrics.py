@@ -47,7 +47,11 @@ def check_metrics(metrics) -> tuple[str, ...]:
     """The metric groups asked for (None: all), checked."""
     if metrics is None:
         return METRICS
-    metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)
+    try:
+        metrics = (metrics,) if isinstance(metrics, str) else tuple(metrics)
+    except TypeError:
+        raise InputError(f"metrics must be a metric group or a list of them ("
+                         f"{', '.join(METRICS)}), got {metrics!r}") from None
     bad = [m for m in metrics if m not in METRICS]
     if bad:
         raise InputError(f"unknown metric {', '.join(map(repr, bad))}; the metrics are "
