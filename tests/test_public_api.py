@@ -69,6 +69,8 @@ SIGNATURES = {
     "HydraulicSystem.experiment_state": "p=None, q=None",
     "HydraulicSystem.state": "q, qdot, p_cap, p_rod, spool=None, supply=None",
     "HydraulicSystem.state_names": "",
+    "HydraulicSystem.static_forces": "q, p=None, strict=True",
+    "HydraulicSystem.values": "p=None",
     "IdentificationResult":
         "names, values, nominal, std_errors, relative_std_errors, correlation, determined, "
         "identifiable, tolerance, max_relative_error, lower, upper, units, residual_rms, "
@@ -122,7 +124,7 @@ SIGNATURES = {
     "ModelFileError": "message, path=None, field=None",
     "ModulePieces": "name, kind, D, H_C, g, J, H",
     "OutputExistsError": "paths",
-    "parse_input": "spec, where",
+    "parse_input": "spec, where, quantity='voltage'",
     "RampInput": "t_start, t_end, start, end",
     "RampInput.describe": "",
     "RampInput.evaluate": "t",
@@ -180,7 +182,7 @@ SIGNATURES = {
     "TableInput": "t, u, source",
     "TableInput.describe": "",
     "TableInput.evaluate": "t",
-    "TableInput.from_csv": "path, column=None",
+    "TableInput.from_csv": "path, column=None, quantity='voltage'",
     "TableInput.to_casadi": "t",
     "validate":
         "model, measurement, parameters=None, *, noise=None, rtol=1e-06, options=None, "
