@@ -36,7 +36,7 @@ TWIN_FIELDS = dict(DRIVE_FIELDS)
 KINDS = {"swing": MOTOR_FIELDS, "rack": RACK_FIELDS, "cylinders": TWIN_FIELDS}
 
 
-def swing(r: Reader, t: Table, sup, sl=None) -> Hydraulics | None:
+def swing(r: Reader, t: Table, sup, sl) -> Hydraulics | None:
     """The swing drive's hydraulics (a Hydraulics with cylinder = "motor": ports A and B
     as the cap and rod chambers, the motor's fields in ``extra``; kind = "rack": cylinder
     = "rack", its areas, the rack's fields in ``extra``; kind = "cylinders": cylinder =
