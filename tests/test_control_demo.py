@@ -69,3 +69,9 @@ def test_a_unit_of_the_wrong_kind_reads_as_english():
         to_si(5.0, "mm", "area")
     with pytest.raises(ValueError, match=r"unit 'MPa' is a pressure, expected a length \("):
         to_si(5.0, "MPa", "length")
+
+
+def test_an_unknown_unit_reads_as_english():
+    with pytest.raises(ValueError, match=r"unit 'furlong' is an unknown unit, expected an "
+                       r"angle \(deg, rad\)"):
+        to_si(5.0, "furlong", "angle")

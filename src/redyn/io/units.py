@@ -64,9 +64,13 @@ def to_si(value: float, unit: str, dimension: str) -> float:
         return value * table[unit]
     found = next((d for d, t in UNITS.items() if unit in t), None)
     allowed = ", ".join(u for u in table if u) or "no unit"
-    an = "n" if dimension[0] in "aeiou" else ""
-    raise ValueError(f"unit '{unit}' is a{'n' if found and found[0] in 'aeiou' else ''} "
-                     f"{found or 'unknown unit'}, expected a{an} {dimension} ({allowed})")
+    raise ValueError(f"unit '{unit}' is {_a(found or 'unknown unit')}, expected "
+                     f"{_a(dimension)} ({allowed})")
+
+
+def _a(word: str) -> str:
+    """'a word' or 'an word', by its first letter."""
+    return f"a{'n' if word[0] in 'aeiou' else ''} {word}"
 
 
 _NUMBER = re.compile(r"[+-]?(?:\d+(?:\.\d*)?|\.\d+)(?:[eE][+-]?\d+)?|[+-]?(?:nan|inf|infinity)",
