@@ -29,8 +29,6 @@ DEMANDING = {"lift": "1.30213126 - 0.02*(1-cos(pi*t/2))",
              "horizontal": "1.48235376 + 0.03*(1-cos(pi*t/1.5))"}
 
 
-
-
 def demanding_reference(model: Model) -> dict[str, str]:
     """The demo's motion (m, expressions of t) for ``model``: ``DEMANDING`` on the paper's
     machine (its cylinders, from its experiment's start); on any other, every cylinder
@@ -48,8 +46,7 @@ def demanding_reference(model: Model) -> dict[str, str]:
                                             for a, v in start.items()):
         return dict(DEMANDING)
     ref: dict[str, str] = {}
-    for k, (name, act) in enumerate(mech.actuators.items()):
-        d = float(d0[names.index(name)])
+    for name, act, d in zip(names, mech.actuators.values(), d0.tolist()):
         if name not in mech.cylinders:
             ref[name] = repr(d)
             continue
@@ -82,11 +79,11 @@ def compare_controllers(model: Model, reference=None, duration: float = 12.0,
     m}; default ``demanding_reference(model)``)."""
     plant = Plant(HydraulicSystem(model))
     controllers = controllers or {"pi": PIController(), "model-based": ModelBasedController()}
+    reference = reference or demanding_reference(model)
     runs, rows = {}, []
     for name, c in controllers.items():
-        r = simulate_closed_loop(model, c, control_period,
-                                 reference or demanding_reference(model),
-                                 duration=duration, plant=plant)
+        r = simulate_closed_loop(model, c, control_period, reference, duration=duration,
+                                 plant=plant)
         runs[name] = r
         for a, e in r.tracking().items():
             rows.append((name, a, e["max"] * 1e3, e["rms"] * 1e3))
