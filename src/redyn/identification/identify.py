@@ -240,13 +240,13 @@ def _covariance(r: np.ndarray, J: np.ndarray,
 def _spool_hint(measurement: Measurement, options: SystemOptions | None) -> str | None:
     """What to try when the record's header names a valve spool (``redyn synth``:
     spool_natural_frequency, rad/s) that the fit did not model, else None."""
-    meta = getattr(measurement, "metadata", {}) or {}
+    meta = measurement.metadata
     try:
         w, zeta = float(meta["spool_natural_frequency"]), float(meta.get("spool_damping", 0.7))
     except (KeyError, ValueError):
         return None
-    fitted = options.spool if options is not None else None
-    wf = getattr(fitted, "natural_frequency", None)
+    fitted = options.spool if options is not None else None       # SpoolDynamics or None
+    wf = fitted.natural_frequency if fitted is not None else None
     if not w > 0 or (wf is not None and abs(wf - w) <= 1e-6 * w):
         return None
     f = w / (2 * math.pi)
