@@ -152,7 +152,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                    "(its frame; the run-time parameter payload.mass)")
     out.append("actuators (m):")
     span = reach(model)
-    for name, a in mech.actuators.items():
+    for k, (name, a) in enumerate(mech.actuators.items()):
         if name not in mech.cylinders:
             out.append(f"  {name:12s} swing drive: d = {mech.coordinates[a.coordinate].name} "
                        "(rad), force = torque about the slew axis (N m)")
@@ -162,7 +162,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                  f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
         out.append(f"  {name:12s} barrel at {where}"
                    f"  rod eye {'.'.join(a.rod_eye)}  d in [{a.s_min:.4g}, {a.s_min + a.stroke:.4g}]")
-        line = _reach_line(list(mech.actuators).index(name), a, span)
+        line = _reach_line(k, a, span)
         if line:
             out.append(line)
         cb = a.hydraulics.counterbalance if a.hydraulics else None
