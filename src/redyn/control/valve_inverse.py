@@ -106,7 +106,8 @@ def march_compensated(v: PressureCompensatedValve, t, F, dd, V1, V2, A1, A2, ct,
     evaluated at the previous sample's chamber pressures; drop: the compensator's ΔP,
     default the valve's, or (N,) Pa on a load-sensing supply, p_s − p_LS (``ls_drop``).
     The march runs in C (``native/march.c``, the same arithmetic step for step) unless
-    ``compiled`` is False, no compiler works, or ps, beta or drop vary (then in Python)."""
+    ``compiled`` is False, no compiler works, or ps, beta, drop or the areas A1, A2 vary
+    (then in Python)."""
     g1, g2 = v.gain_cap, v.gain_rod
     if g1.deadband != g2.deadband or g1.coefficients != g2.coefficients:
         raise InputError("feedforward: the two flow gains of a valve must share their "
