@@ -34,8 +34,8 @@ def demanding_reference(model: Model) -> dict[str, str]:
     machine (its cylinders, from its experiment's start); on any other, every cylinder
     from the experiment's start (the reference configuration without one) strokes
     2a = 40 mm (a quarter of its room, if less) towards the end with more room and back,
-    a (1 − cos(πt/T)) with T = 2 s, 1.5 s, 2 s, ... (peak 31 mm/s); other drives (a slew)
-    are held."""
+    a (1 − cos(πt/T)) with T = 2 s, 1.5 s, 2 s, ... by the drive's place among all drives
+    (peaks πa/T: 31 and 42 mm/s); other drives (a slew) are held, and take their turn of T."""
     mech = model.mechanism
     exp = mech.experiment
     q0 = np.asarray(exp.initial_q if exp is not None else mech.q_reference, float)
