@@ -49,6 +49,7 @@ from redyn.hydraulics.valve_4_3 import ProportionalValve43
 from redyn.io.files import atomic_write
 from redyn.mechanics.model import Model
 from redyn.native.function import NativeFunction
+from redyn.plant.rest import levers
 from redyn.plant.system import HydraulicSystem
 
 
@@ -183,8 +184,8 @@ def feedforward(model: Model, reference: Mapping[str, object] | Trajectory, t=No
         except InputError:       # beyond the valve already (or a supply trim refuses)
             pass
     if z_start is None:          # (or joint space): rod pressures of 2 MPa
-        h = [a.hydraulics for a in mech.actuators.values()]
-        lv = [x.levers(float(d[0, i])) for i, x in enumerate(h)]     # f = a1 P1 − a2 P2
+        lv = [levers(a, x, float(d[0, i]), pars)                      # f = a1 P1 − a2 P2
+              for i, (a, x) in enumerate(mech.actuators.items())]
         z_start = np.ravel([[0, 0, (f[0, i] + a2 * 2e6) / a1, 2e6]
                             for i, (a1, a2) in enumerate(lv)])
     N, m = d.shape

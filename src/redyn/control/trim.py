@@ -40,7 +40,7 @@ from redyn.control.circuit import valve_numbers
 from redyn.errors import InputError
 from redyn.plant.compile import state_scale
 from redyn.plant.initial_state import BACK_PRESSURE, balance_pressures, static_forces
-from redyn.plant.rest import cylinder_forces, holding_areas
+from redyn.plant.rest import levers
 from redyn.plant.system import HydraulicSystem
 
 _LOCAL = threading.local()
@@ -217,21 +217,20 @@ def _start(system, res, d, ddot, p, back, q_guess) -> np.ndarray:
     k_v = np.array([nums[f"{a}.valve_gain"] for a in system.actuator_names])
     u = np.zeros(m)
     p_t = system._supply(p).p_tank
-    F = cylinder_forces(model.mechanism, f, values)        # (a rack's cylinder: f / r)
     for i, (a, act) in enumerate(model.mechanism.actuators.items()):
-        _hold(system, z, u, p, i, a, k_v, names, F[i], holding_areas(act, float(d[i])), p_t,
-              hi)
+        _hold(system, z, u, p, i, a, k_v, names, f[i], levers(a, act, float(d[i]), values),
+              p_t, hi)
     _spools(z, u, k_v, names, system.actuator_names)
     return np.r_[z[res.free] / res.scale[res.free], u]
 
 
-def _hold(system, z, u, p, i, name, k_v, names, f, levers, p_t, hi) -> None:
+def _hold(system, z, u, p, i, name, k_v, names, f, lever, p_t, hi) -> None:
     """Cylinder i's pressures and input in z, u (in place) with Ṗ1 = Ṗ2 = 0 along its
     force balance A1 P1 − A2 P2 = f: the pressure level by a bracketed root of Ṗ2, the
     input at each level by a bisection on Ṗ1 (``_balance_input``). Kept as they are when
     no level in (P_T, P_hi] balances both."""
     k1, k2 = names.index(f"p_cap_{name}"), names.index(f"p_rod_{name}")
-    a1, a2 = levers                  # rest.holding_areas: f = a1 P1 − a2 P2 at d
+    a1, a2 = lever                   # rest.levers: f = a1 P1 − a2 P2 at d
 
     def at(p2):
         z[k2], z[k1] = p2, (f + a2 * p2) / a1

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 from redyn.errors import InputError
-from redyn.plant.rest import cylinder_forces, holding_areas
+from redyn.plant.rest import LEVER_FIELDS, levers
 
 
 def rest_configuration(model, d0, q_guess) -> tuple[np.ndarray, np.ndarray]:
@@ -58,32 +58,45 @@ class JointRest:
         exp = self.model.mechanism.experiment
         self.q_guess = np.asarray(exp.initial_q if exp else self.model.mechanism.q_reference,
                                   float)
-        self.actuators = list(self.model.mechanism.actuators.values())
+        self.actuators = dict(self.model.mechanism.actuators)
+        names = system.parameter_names
+        #: the parameters the drives' levers read (rest.levers: a rack's radius, ...)
+        self._lever_rows = [k for k, x in enumerate(names) if x.partition(".")[0] in
+                            self.actuators and x.partition(".")[2] in LEVER_FIELDS]
 
-    def _z(self, d0, pr):
+    def _z(self, d0, pr, values=None):
         q, f = rest_configuration(self.model, d0, self.q_guess)
         self.q_guess = q
-        F = np.array(cylinder_forces(self.model.mechanism, f), float)   # (a rack's f / r)
-        A1, A2 = np.array([holding_areas(a, float(x)) for a, x in zip(self.actuators, d0)]).T
-        pc = (F + A2 * pr) / A1
+        A1, A2 = np.array([levers(a, act, float(x), values)      # f = a1 P1 − a2 P2
+                           for (a, act), x in zip(self.actuators.items(), d0)], float).T
+        pc = (f + A2 * pr) / A1
         return self.system._pack((q, np.zeros(self.model.n)), pc, pr)
 
     def __call__(self, d0, pr, p=None):
-        """(z, ∂z/∂d0, ∂z/∂p_rod, ∂z/∂p): the last zero, on the file's masses (the
-        identification refuses inertial parameters in joint space)."""
+        """(z, ∂z/∂d0, ∂z/∂p_rod, ∂z/∂p) on the file's masses (the identification refuses
+        inertial parameters in joint space), the drives' levers of p (∂z/∂p: theirs only)."""
         d0, pr = np.asarray(d0, float), np.asarray(pr, float)
-        z = self._z(d0, pr)
+        names = self.system.parameter_names
+        pv = self.system.parameter_vector() if p is None else np.asarray(p, float).ravel()
+        values = dict(zip(names, pv))
+        z = self._z(d0, pr, values)
+        dz_dw = np.zeros((len(z), len(names)))
+        for k in self._lever_rows:
+            h = 1e-7 * max(1.0, abs(pv[k]))
+            up, down = dict(values), dict(values)
+            up[names[k]], down[names[k]] = pv[k] + h, pv[k] - h
+            dz_dw[:, k] = (self._z(d0, pr, up) - self._z(d0, pr, down)) / (2 * h)
         m = len(d0)
         dz_dd, dz_dp = np.zeros((len(z), m)), np.zeros((len(z), m))
         for j in range(m):
             h = 1e-6
             e = np.zeros(m)
             e[j] = h
-            dz_dd[:, j] = (self._z(d0 + e, pr) - self._z(d0 - e, pr)) / (2 * h)
+            dz_dd[:, j] = (self._z(d0 + e, pr, values) - self._z(d0 - e, pr, values)) / (2 * h)
             e[j] = 1e3
-            dz_dp[:, j] = (self._z(d0, pr + e) - self._z(d0, pr - e)) / 2e3
-        self._z(d0, pr)
-        return z, dz_dd, dz_dp, np.zeros((len(z), len(self.system.parameter_names)))
+            dz_dp[:, j] = (self._z(d0, pr + e, values) - self._z(d0, pr - e, values)) / 2e3
+        self._z(d0, pr, values)
+        return z, dz_dd, dz_dp, dz_dw
 
 
 def length_channels(model, Z: np.ndarray, S: np.ndarray, q_rows) -> tuple[np.ndarray,

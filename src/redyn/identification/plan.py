@@ -42,6 +42,7 @@ from redyn.mechanics.inertial import is_inertial
 from redyn.mechanics.model import Model
 from redyn.plant.compile import InputODE, Plant
 from redyn.plant.initial_state import initial_state
+from redyn.plant.rest import levers
 from redyn.plant.system import HydraulicSystem, SystemOptions
 
 # Nuisance scales as in sensitivities.Problem: initial position offset [m], rod pressure [Pa].
@@ -151,8 +152,9 @@ class PlanModel:
                    np.array([z_eq[names_z.index(f"d_{a}")] for a in model.actuator_names]))
         self.pr0 = np.array([z_eq[names_z.index(f"p_rod_{a}")] for a in model.actuator_names])
         self._initial: tuple[bytes, np.ndarray] | None = None
-        self._areas = np.array([a.hydraulics.levers(float(x)) for a, x in   # f = a1 P1 − a2 P2
-                                zip(model.mechanism.actuators.values(), self.d0)])
+        values = system.values(self.p_nominal)          # f = a1 P1 − a2 P2 (rest.levers)
+        self._areas = np.array([levers(a, act, float(x), values) for (a, act), x in
+                                zip(model.mechanism.actuators.items(), self.d0)])
 
         self.plant = plant = Plant(system)
         self.scale = plant.scale

@@ -12,6 +12,7 @@ from redyn.errors import InputError, MeasurementError
 from redyn.hydraulics.swing_motor import SwingBrake
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
+from redyn.plant.rest import levers
 
 TRANSIENT = 4.0               # × the median force rate: a transient, left out
 
@@ -103,17 +104,16 @@ def _widen(flags, k: int) -> np.ndarray:
     return np.convolve(np.asarray(flags, float), np.ones(k), mode="same") > 0
 
 
-def areas(mech, d) -> tuple[np.ndarray, np.ndarray]:
+def areas(mech, d, values=None) -> tuple[np.ndarray, np.ndarray]:
     """(A1, A2) (N, m) with the force A1 P1 − A2 P2 of each drive at the samples d (N, m):
-    ``Hydraulics.levers`` (a cylinder's areas; a rack's r A1, r A2; a two-cylinder slew's
-    port levers at ψ), a swing motor's times η (its torque η a (p_A − p_B))."""
+    the drive's levers (``plant.rest.levers``: a cylinder's areas; a rack's r A1, r A2; a
+    swing motor's η a; a two-cylinder slew's port levers at ψ), ``values`` the parameters
+    (a rack's radius, ...; None: the model file's)."""
     d = np.asarray(d, float)
     out = np.empty((2,) + d.shape)
-    for i, a in enumerate(mech.actuators.values()):
-        h = a.hydraulics
-        eta = float((h.extra or {}).get("efficiency", 1.0)) if getattr(a, "kind", "") == "swing" else 1.0
-        a1, a2 = h.levers(d[:, i])
-        out[0, :, i], out[1, :, i] = eta * np.asarray(a1), eta * np.asarray(a2)
+    for i, (name, a) in enumerate(mech.actuators.items()):
+        a1, a2 = levers(name, a, d[:, i], values)
+        out[0, :, i], out[1, :, i] = a1, a2
     return out[0], out[1]
 
 

@@ -236,17 +236,6 @@ class Hydraulics:
     extra: Mapping[str, float] = field(default_factory=dict)   # static_friction, ...
     cranks: object = None    # a two-cylinder slew's CrankPair (mechanics/crank.py), or None
 
-    def levers(self, d):
-        """(a1, a2): the drive's force is a1 P1 − a2 P2 (N, or N m on a swing drive) at its
-        coordinate d (m or rad; a number or SX): a cylinder's or a motor's areas (A1, A2),
-        a rack's r (A1, A2), a two-cylinder slew's port levers (a_A(ψ), a_B(ψ))."""
-        if self.cylinder == "twin":
-            return self.cranks.swallows(d, self.area_cap, self.area_rod)
-        if self.cylinder == "rack":
-            r = self.extra["pinion_radius"]
-            return r * self.area_cap, r * self.area_rod
-        return self.area_cap, self.area_rod
-
 
 # Hydraulic parameters (by the last part of their name) that may be zero; those below lie
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.

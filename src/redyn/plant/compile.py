@@ -52,7 +52,7 @@ from redyn.native.constants import lift_constants
 from redyn.native.function import NativeFunction
 from redyn.native.loop import SampledLoop
 from redyn.plant.inputs import Input
-from redyn.plant.rest import cylinder_forces, holding_areas
+from redyn.plant.rest import levers
 from redyn.plant.system import HydraulicSystem
 
 __all__ = ["NEWTON_TOL", "InputODE", "Plant", "SampledLoop", "state_scale"]
@@ -214,9 +214,9 @@ class Plant:
     def rest_state(self) -> ca.Function:
         """(z (n_z,), ∂z/∂d (n_z, m), ∂z/∂p_rod (n_z, m), ∂z/∂p (n_z, n_p)) =
         rest_state(d (m,) m, p_rod (m,) Pa, p (n_p,)): at rest at lengths d with rod
-        pressures p_rod, cap pressures from the static balance A1 P1 − A2 P2 = F, F the
-        cylinder force holding G_d(d, p) (``rest.cylinder_forces``; the masses are
-        parameters); spool states, if any, closed and at rest; a supply
+        pressures p_rod, cap pressures from the static balance a1 P1 − a2 P2 = G_d(d, p)
+        through the drive's levers (``rest.levers``: a rack's r (A1, A2) of p, ...; the
+        masses are parameters); spool states, if any, closed and at rest; a supply
         with a state at its nominal pressure with the valves closed. Fully actuated
         machines in actuator coordinates only."""
         def build():
@@ -225,11 +225,10 @@ class Plant:
             d, pr = ca.SX.sym("d", m), ca.SX.sym("p_rod", m)
             gd = ca.substitute(ca.substitute(sym.G_d, sym.d_sym, d), sym.ddot_sym, ca.DM.zeros(m))
             values = {k: s.p[i] for i, k in enumerate(s.parameter_names)}
-            F = cylinder_forces(model.mechanism, [gd[i] for i in range(m)], values)
             rows = []
-            for i, act in enumerate(model.mechanism.actuators.values()):
-                a1, a2 = holding_areas(act, d[i])     # F = a1 P1 − a2 P2 at d
-                rows += [d[i], 0, (F[i] + a2 * pr[i]) / a1, pr[i]]
+            for i, (name, act) in enumerate(model.mechanism.actuators.items()):
+                a1, a2 = levers(name, act, d[i], values)     # G_d = a1 P1 − a2 P2 at d
+                rows += [d[i], 0, (gd[i] + a2 * pr[i]) / a1, pr[i]]
             tail = s._pack(np.zeros((2, m)), np.zeros(m), np.zeros(m))[4 * m:]
             z = ca.vertcat(*rows, ca.DM(tail))
             return ca.Function("rest_state", [d, pr, s.p],

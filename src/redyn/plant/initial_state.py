@@ -31,8 +31,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from redyn.errors import InputError
-from redyn.plant.rest import (check_lengths, cylinder_forces, holding_areas, is_rack,
-                              static_forces_at)
+from redyn.plant.rest import check_lengths, levers, static_forces_at
 from redyn.plant.system import HydraulicSystem
 
 #: Pa, the non-holding chamber's pressure at rest when the file states none.
@@ -115,31 +114,29 @@ def rest_pressures(system: HydraulicSystem, q, back_pressure: float, p=None):
     return p_cap, p_rod, pulling
 
 
-def balance_pressures(model, f, back_pressure: float, hi: float, p_tank: float = 0.0,
-                      values=None, d=None):
-    """(p_cap (m,), p_rod (m,) Pa, pulling (names), bad (one text per cylinder that cannot
-    be held)) with A1 P1 − A2 P2 = F, F the cylinder force holding the actuator force f
-    (m,) (``rest.cylinder_forces``: f itself, a rack's f / r; ``values`` the parameters,
-    None the file's), the non-holding side at back_pressure (Pa), both within (0, hi]; a
-    cap below p_tank + MIN_PRESSURE (Pa) makes the rod side hold. (A1, A2):
-    ``rest.holding_areas`` at the actuator coordinates d (m,), needed by a two-cylinder
-    slew (its port levers change with ψ)."""
+def balance_pressures(model, f, back_pressure: float, hi: float, p_tank: float, values,
+                      d):
+    """(p_cap (m,), p_rod (m,) Pa, pulling (names), bad (one text per drive that cannot be
+    held)) with a1 P1 − a2 P2 = f, the actuator forces f (m,) (N, a swing drive's N m)
+    through the drive's levers (a1, a2) at its coordinates d (m,) (``rest.levers``: a
+    cylinder's areas, a rack's r (A1, A2), ...; ``values`` the parameters, None the
+    file's), the non-holding side at back_pressure (Pa), both within (0, hi]; a cap below
+    p_tank + MIN_PRESSURE (Pa) makes the rod side hold."""
     m = model.n_act
     back = np.broadcast_to(np.asarray(back_pressure, float), (m,))
-    F = cylinder_forces(model.mechanism, np.asarray(f, float), values)
+    f = np.asarray(f, float)
     p_cap, p_rod, pulling, bad = np.empty(m), np.empty(m), [], []
     for i, (name, act) in enumerate(model.mechanism.actuators.items()):
-        h = act.hydraulics
-        a1, a2 = (h.area_cap, h.area_rod) if d is None else holding_areas(act, float(d[i]))
+        a1, a2 = levers(name, act, float(d[i]), values)
         p_rod[i] = back[i]
-        p_cap[i] = (F[i] + a2 * back[i]) / a1
+        p_cap[i] = (f[i] + a2 * back[i]) / a1
         if p_cap[i] < p_tank + MIN_PRESSURE:    # the rod side holds: cap at the back pressure
             pulling.append(name)
             p_cap[i] = back[i]
-            p_rod[i] = (a1 * back[i] - F[i]) / a2
+            p_rod[i] = (a1 * back[i] - f[i]) / a2
         if not (0 < p_cap[i] <= hi and 0 < p_rod[i] <= hi):
-            unit = "kN" if name in model.mechanism.cylinders or is_rack(act) else "kN m"
-            bad.append(f"'{name}' needs {F[i] / 1e3:.4g} {unit}: cap {p_cap[i] / 1e6:.4g} MPa, "
+            unit = "kN" if name in model.mechanism.cylinders else "kN m"
+            bad.append(f"'{name}' needs {f[i] / 1e3:.4g} {unit}: cap {p_cap[i] / 1e6:.4g} MPa, "
                        f"rod {p_rod[i] / 1e6:.4g} MPa")
     return p_cap, p_rod, tuple(pulling), bad
 

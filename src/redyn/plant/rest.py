@@ -1,20 +1,23 @@
 """The machine held at rest at q, one implementation for every rest state
 (``HydraulicSystem.equilibrium``, ``experiment_state``, ``initial_state``'s static balance,
-``trim``, the identification's ``rest_state``):
+``trim``, the identification's ``rest_state``, the FMU's ``initial``):
 
 * the actuator forces f (m,) of the static balance Jᵀ f = G (least squares): a cylinder's
   force (N), a swing drive's torque about the slew axis (N m);
-* the force F = A1 P1 − A2 P2 (N) of the cylinder that holds it: F = f for a cylinder,
-  F = f / r for the cylinder of a rack-and-pinion swing (x = r ψ + x_0, τ = r F:
-  hydraulics/rack.py) and F = f for a swing motor (its "areas" are its displacement per
-  radian, A Δp the torque);
+* the drive's levers (a1, a2), its force or torque per chamber pressure, f = a1 P1 − a2 P2
+  (``levers``, the one place for every drive kind, also used by the weighing and the
+  feedforward): a cylinder's areas (A1, A2) [m²]; a rack-and-pinion swing's r (A1, A2)
+  (x = r ψ + x_0, τ = r (A1 P1 − A2 P2): hydraulics/rack.py) and a swing motor's η a,
+  a = i D / (2π) (τ = η a (p_A − p_B): hydraulics/swing_motor.py) [m³/rad]; a two-cylinder
+  slew's port levers a_A(ψ), a_B(ψ) [m³/rad] (hydraulics/twin_cylinders.py);
 * the strokes: every cylinder's length d inside [s_min, s_min + stroke], a rack's cylinder
-  at x = r ψ + x_0 inside [0, rack_stroke]; a swing motor has no stroke (its d is the slew
-  angle, which turns freely).
+  at x = r ψ + x_0 inside [0, rack_stroke], a two-cylinder slew's at d_k(ψ); a swing motor
+  has no stroke (its d is the slew angle, which turns freely).
 
-``values`` maps parameter names to numbers (or CasADi expressions: ``cylinder_forces`` is
-symbolic too) — the rack's ``NAME.pinion_radius``, ``NAME.rack_offset``,
-``NAME.rack_stroke`` are run-time parameters; None takes the model file's.
+``values`` maps parameter names to numbers (or CasADi expressions: ``levers`` is symbolic
+too) — the rack's ``NAME.pinion_radius``, ``NAME.rack_offset``, ``NAME.rack_stroke``, the
+motor's ``NAME.displacement``, ``NAME.gear_ratio``, ``NAME.efficiency`` are run-time
+parameters; None takes the model file's.
 """
 
 from __future__ import annotations
@@ -27,6 +30,8 @@ from redyn.errors import InputError, SingularConfigurationError
 from redyn.mechanics.mechanism import shown
 
 RACK = "rack"
+#: The run-time parameters (by field) a drive's levers read: a rack's, a swing motor's.
+LEVER_FIELDS = ("pinion_radius", "efficiency", "gear_ratio", "displacement")
 
 
 def static_forces_at(mech, q, d, J, G, strict: bool = True,
@@ -51,14 +56,16 @@ def static_forces_at(mech, q, d, J, G, strict: bool = True,
     return f
 
 
+def _number(name: str, act, key: str, values=None):
+    """The drive ``name``'s parameter ``key`` from ``values`` where given, else the file's."""
+    full = f"{name}.{key}"
+    return values[full] if values is not None and full in values else act.hydraulics.extra[key]
+
+
 def rack_numbers(name: str, act, values=None) -> tuple:
     """(r, x_0, stroke) of a rack swing drive ``name`` (m), from ``values`` where given."""
-    extra = act.hydraulics.extra
-
-    def get(k):
-        key = f"{name}.{k}"
-        return values[key] if values is not None and key in values else extra[k]
-    return get("pinion_radius"), get("rack_offset"), get("rack_stroke")
+    return tuple(_number(name, act, k, values)
+                 for k in ("pinion_radius", "rack_offset", "rack_stroke"))
 
 
 def is_rack(act) -> bool:
@@ -66,22 +73,23 @@ def is_rack(act) -> bool:
     return getattr(act.hydraulics, "cylinder", None) == RACK
 
 
-def holding_areas(act, d) -> tuple:
-    """(A1, A2) the force F of ``cylinder_forces`` acts through, F = A1 P1 − A2 P2: a
-    cylinder's (a rack's cylinder's, a motor's displacement per radian) areas; a two-cylinder
-    slew's port levers a_A(ψ), a_B(ψ) (m³/rad, its F the torque: ``Hydraulics.levers``) at
-    its d = ψ (rad; a number or SX)."""
+def levers(name: str, act, d, values=None) -> tuple:
+    """(a1, a2): drive ``name``'s force f = a1 P1 − a2 P2 (N, a swing drive's N m) at its
+    coordinate d (m, a swing drive's ψ in rad; a number, (N,) or SX: the same shape), the
+    module docstring's: areas (m²) of a cylinder, r (A1, A2) of a rack, η i D / (2π) of a
+    motor, a_A(ψ), a_B(ψ) of a two-cylinder slew (m³/rad); r, η, i, D from ``values``."""
     h = act.hydraulics
-    return h.levers(d) if h.cylinder == "twin" else (h.area_cap, h.area_rod)
-
-
-def cylinder_forces(mech, f, values=None) -> list:
-    """[F_i] (m,) N: the force A1 P1 − A2 P2 holding each actuator's f_i (module
-    docstring); NumPy numbers or CasADi expressions as f and values are."""
-    out = []
-    for (name, act), fi in zip(mech.actuators.items(), f):
-        out.append(fi / rack_numbers(name, act, values)[0] if is_rack(act) else fi)
-    return out
+    kind = getattr(h, "cylinder", None)
+    if kind == "twin":
+        return h.cranks.swallows(d, h.area_cap, h.area_rod)
+    if kind == RACK:
+        r = _number(name, act, "pinion_radius", values)
+        return r * h.area_cap, r * h.area_rod
+    if kind == "motor":
+        a = (_number(name, act, "efficiency", values) * _number(name, act, "gear_ratio", values)
+             * _number(name, act, "displacement", values) / (2 * math.pi))
+        return a, a
+    return h.area_cap, h.area_rod
 
 
 def check_lengths(mech, d, values=None, what: str = "inconsistent initial state") -> None:

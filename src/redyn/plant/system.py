@@ -50,7 +50,7 @@ from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
 from redyn.mechanics.symbolic import build as build_symbolic
 from redyn.plant import brake as swing_brake
-from redyn.plant.rest import check_lengths, cylinder_forces, holding_areas, static_forces_at
+from redyn.plant.rest import check_lengths, levers, static_forces_at
 from redyn.plant.strokes import check_dead_volumes
 
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
@@ -379,19 +379,19 @@ class HydraulicSystem:
         p_rod = np.broadcast_to(np.asarray(p_rod, float), (model.n_act,))
         p_cap = np.empty(model.n_act)
         hi = self._supply(p).highest_pressure()
-        F = cylinder_forces(model.mechanism, f, self.values(pv))
+        values = self.values(pv)
         for i, (name, act) in enumerate(model.mechanism.actuators.items()):
             h = act.hydraulics
             if not (np.isfinite(p_rod[i]) and 0 < p_rod[i] <= hi):
                 raise InputError(f"inconsistent initial state: the rod pressure of '{name}', "
                                  f"{p_rod[i] / 1e6:.4g} MPa, must lie in (0, P_s = {hi / 1e6:.4g} MPa]")
-            a1, a2 = holding_areas(act, float(d[i]))    # F = a1 P1 − a2 P2 at d
-            p_cap[i] = (F[i] + a2 * p_rod[i]) / a1
+            a1, a2 = levers(name, act, float(d[i]), values)    # f = a1 P1 − a2 P2 at d
+            p_cap[i] = (f[i] + a2 * p_rod[i]) / a1
             if not 0 < p_cap[i] <= hi:
                 raise InputError(f"inconsistent initial state: holding cylinder '{name}' at rest "
                                  f"needs a cap pressure of {p_cap[i] / 1e6:.4g} MPa, outside "
                                  f"(0, P_s = {hi / 1e6:.4g} MPa]")
-        check_lengths(model.mechanism, d, self.values(pv))
+        check_lengths(model.mechanism, d, values)
         rest = np.zeros(model.n_act if self.coordinates == "actuator" else model.n)
         return self._pack((d, rest) if self.coordinates == "actuator" else (q, rest),
                           p_cap, p_rod, p=p)

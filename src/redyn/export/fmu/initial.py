@@ -30,7 +30,7 @@ import casadi as ca
 
 from redyn.hydraulics.pump_relief import RELIEF_BAND
 from redyn.plant.initial_state import MIN_PRESSURE
-from redyn.plant.rest import cylinder_forces, holding_areas
+from redyn.plant.rest import levers
 from redyn.plant.system import HydraulicSystem
 
 MODES = ("balance", "given")
@@ -118,13 +118,14 @@ def initial_function(system: HydraulicSystem, name: str) -> ca.Function:
         # Jᵀ f = G: exactly for a square J, else by least squares (J Jᵀ) f = J G.
         f = ca.solve(J.T, G) if m == n else ca.solve(ca.mtimes(J, J.T), ca.mtimes(J, G))
         residual = ca.norm_2(ca.mtimes(J.T, f) - G)
-        areas = [holding_areas(a, d[i])               # F = a1 P1 − a2 P2 at d (SX)
-                 for i, a in enumerate(model.mechanism.actuators.values())]
+        par = _par(system)
+        areas = [levers(name, a, d[i], par)           # f = a1 P1 − a2 P2 at d (SX)
+                 for i, (name, a) in enumerate(model.mechanism.actuators.items())]
         # the holding chamber from the balance, the other at p_rod (the back pressure); a
         # cap below P_T + MIN_PRESSURE pulls: the rod side holds (plant/initial_state.py)
-        # (F the cylinder's force holding f: a rack's f / r, plant/rest.py)
-        low = _par(system)["tank_pressure"] + MIN_PRESSURE
-        F = cylinder_forces(model.mechanism, [f[i] for i in range(m)], _par(system))
+        # (the drive's levers, plant/rest.py: a rack's r (A1, A2), ...)
+        low = par["tank_pressure"] + MIN_PRESSURE
+        F = [f[i] for i in range(m)]
         caps, rods = [], []
         for i, (a1, a2) in enumerate(areas):
             cap = (F[i] + a2 * p_rod[i]) / a1
