@@ -45,7 +45,7 @@ from redyn.plant.compile import Plant
 from redyn.plant.events import column_major, simulation_warnings
 from redyn.plant.initial_state import InitialState, initial_state
 from redyn.plant.result import DERIVED_SERIES, supply_series
-from redyn.plant.simulator import MIN_RTOL
+from redyn.plant.simulate import check_tolerances, positive
 from redyn.plant.system import SystemOptions
 
 MAX_STEPS = 100000
@@ -163,10 +163,10 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     atol: the integrator's, on the scaled state. Returns a ``ClosedLoopResult`` (a
     SimulationResult with d_ref and the tracking error).
     """
-    T = _positive("the control period", control_period)
+    T = positive("the control period", control_period, "s")     # simulate's checks
     exp = model.mechanism.experiment
-    duration = _positive("the duration", duration if duration is not None else
-                         (exp.duration if exp else None))
+    duration = positive("the duration", duration if duration is not None else
+                        (exp.duration if exp else None), "s")
     check_periods(T, duration)
     N = round(duration / T)
     if abs(N * T - duration) > 1e-9 * duration:
@@ -176,11 +176,7 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     if output_period is not None and abs(every * T - output_period) > 1e-9 * output_period:
         raise InputError(f"the output period {output_period:g} s must be a multiple of the "
                          f"control period {T:g} s")
-    if not (isinstance(rtol, (int, float)) and not isinstance(rtol, bool)
-            and MIN_RTOL <= rtol < 1):
-        raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
-    if atol is not None:
-        _positive("atol", atol, "")
+    check_tolerances(rtol, atol)
     if plant is None:            # (reused in-process: a repeated run compiles nothing)
         plant = reuse.plant(model, None, options)
     system, m = plant.system, model.n_act
@@ -478,8 +474,3 @@ def _per_signal(values: Mapping[str, float] | None, m: int, what: str) -> np.nda
         out[i * m:(i + 1) * m] = v
     return out
 
-
-def _positive(what: str, x, unit: str = " of seconds") -> float:
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not (math.isfinite(x) and x > 0):
-        raise InputError(f"{what} must be a positive number{unit}, got {x!r}")
-    return float(x)

@@ -87,7 +87,7 @@ def simulate(model: Model, inputs: Mapping[str, object] | None = None,
     duration = duration if duration is not None else (exp.duration if exp else None)
     check_run(duration, output_period, rtol, atol)
     if wall_limit is not None:
-        _positive("the wall-time limit", wall_limit, "s")
+        positive("the wall-time limit", wall_limit, "s")
 
     tolerances = {}            # this run's, when they differ from the Simulator's own
     built = True               # (a Simulator reused in-process compiled nothing for this run)
@@ -172,9 +172,10 @@ def check_run(duration, output_period, rtol=None, atol=None) -> None:
     """InputError, before anything is built, unless the duration and output period (s) are
     positive numbers, the run at most ``MAX_DURATION`` and ``MAX_SAMPLES`` samples, and
     rtol (None: the default) in [``MIN_RTOL``, 1), atol (None: rtol) positive: the checks
-    of ``simulate`` (and of ``sweep``, for every run at once)."""
-    _positive("the duration", duration, "s")
-    _positive("the output period", output_period, "s")
+    of ``simulate`` (and of ``sweep``, for every run at once; the closed loop's are
+    ``positive`` and ``check_tolerances``)."""
+    positive("the duration", duration, "s")
+    positive("the output period", output_period, "s")
     if duration / output_period > MAX_SAMPLES:
         raise InputError(f"a duration of {duration:g} s sampled every {output_period:g} s is "
                          f"{duration / output_period:.3g} samples, more than {MAX_SAMPLES:.0e}:"
@@ -182,16 +183,25 @@ def check_run(duration, output_period, rtol=None, atol=None) -> None:
     if duration > MAX_DURATION:
         raise InputError(f"the duration {duration:.6g} s is longer than the {MAX_DURATION:g} s "
                          "one run may have; split it into runs from each other's last state")
+    check_tolerances(rtol, atol)
+
+
+def check_tolerances(rtol=None, atol=None) -> None:
+    """InputError unless rtol (None: the default) lies in [``MIN_RTOL``, 1) and atol (None:
+    rtol) is positive (the integrator's, on the scaled state)."""
     if rtol is not None and not (isinstance(rtol, numbers.Real) and MIN_RTOL <= rtol < 1):
         raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
     if atol is not None:
-        _positive("atol", atol)
+        positive("atol", atol)
 
 
-def _positive(what: str, x, unit: str = "") -> None:
+def positive(what: str, x, unit: str = "") -> float:
+    """float(x), or InputError naming ``what`` unless x is a finite positive number (unit
+    "s": "of seconds" in the message)."""
     if isinstance(x, bool) or not isinstance(x, numbers.Real) or not (math.isfinite(x) and x > 0):
         unit = " of seconds" if unit == "s" else ""
         raise InputError(f"{what} must be a positive number{unit}, got {x!r}")
+    return float(x)
 
 
 def _result(system, sim: Simulator, t, Z, p, status, message, stats,
