@@ -92,29 +92,56 @@ def levers(name: str, act, d, values=None) -> tuple:
     return h.area_cap, h.area_rod
 
 
+def strokes(mech, d, values=None) -> list[tuple]:
+    """[(name, k, x, lo, hi)]: the length x (m) of every cylinder and its stroke [lo, hi]
+    (m) at the actuator coordinates d (m,) (a swing drive's ψ, rad; numbers or SX): a
+    cylinder's d (k = 0); a rack's cylinder at its travel x = r ψ + x_0 in [0, rack_stroke]
+    (k = 0, r, x_0 and the stroke from ``values``); a two-cylinder slew's cylinders k = 1, 2
+    at d_k(ψ); a swing motor none (its slew turns freely)."""
+    out = []
+    for i, (name, act) in enumerate(mech.actuators.items()):
+        di = d[i]
+        if name in mech.cylinders:
+            out.append((name, 0, di, act.s_min, act.s_min + act.stroke))
+        elif is_rack(act):
+            r, x0, stroke = rack_numbers(name, act, values)
+            out.append((name, 0, r * di + x0, 0.0, stroke))
+        elif getattr(act.hydraulics, "cylinder", None) == "twin":
+            pair = act.hydraulics.cranks
+            for k, crank in enumerate(pair.cranks, 1):
+                out.append((name, k, crank.kinematics(di)[0], pair.s_min,
+                            pair.s_min + pair.stroke))
+    return out
+
+
+def stroke_label(mech, name: str, k: int) -> str:
+    """The words naming ``strokes``' cylinder (name, k) before its length: "cylinder 'boom'
+    length", "the rack cylinder of swing drive 'swing' at its travel x = r psi + x_0 =",
+    "cylinder 1 of swing drive 'swing' length"."""
+    if name in mech.cylinders:
+        return f"cylinder '{name}' length"
+    if k == 0:
+        return f"the rack cylinder of swing drive '{name}' at its travel x = r psi + x_0 ="
+    return f"cylinder {k} of swing drive '{name}' length"
+
+
 def check_lengths(mech, d, values=None, what: str = "inconsistent initial state") -> None:
     """InputError naming the first cylinder outside its stroke at lengths d (m,) (a swing
     drive's entry the slew angle ψ, rad: a rack's cylinder checked at x = r ψ + x_0, a
-    two-cylinder slew's at d_k(ψ), a motor not at all)."""
-    for (name, act), di in zip(mech.actuators.items(), np.asarray(d, float).ravel()):
+    two-cylinder slew's at d_k(ψ), a motor not at all: ``strokes``)."""
+    d = [float(x) for x in np.asarray(d, float).ravel()]
+    angle = dict(zip(mech.actuators, d))
+    for name, k, x, lo, hi in strokes(mech, d, values):
+        x, lo, hi = float(x), float(lo), float(hi)
+        if lo <= x <= hi:
+            continue
+        psi = math.degrees(angle[name])
         if name in mech.cylinders:
-            lo, hi = act.s_min, act.s_min + act.stroke
-            if not lo <= di <= hi:
-                raise InputError(f"{what}: cylinder '{name}' length {di:.6g} m lies outside "
-                                 f"its stroke [{lo:.6g}, {hi:.6g}] m")
-        elif is_rack(act):
-            r, x0, stroke = (float(v) for v in rack_numbers(name, act, values))
-            x = r * di + x0
-            if not 0 <= x <= stroke:
-                raise InputError(f"{what}: the rack cylinder of swing drive '{name}' lies "
-                                 f"outside its stroke [0, {stroke:.6g}] m: its travel x = "
-                                 f"r psi + x_0 = {x:.6g} m at psi = {math.degrees(di):.4g} deg")
-        elif getattr(act.hydraulics, "cylinder", None) == "twin":
-            pair = act.hydraulics.cranks
-            lo, hi = pair.s_min, pair.s_min + pair.stroke
-            for k, crank in enumerate(pair.cranks, 1):
-                dk = crank.kinematics(float(di))[0]
-                if not lo <= dk <= hi:
-                    raise InputError(f"{what}: cylinder {k} of swing drive '{name}' is "
-                                     f"{dk:.6g} m long at psi = {math.degrees(di):.4g} deg, "
-                                     f"outside its stroke [{lo:.6g}, {hi:.6g}] m")
+            raise InputError(f"{what}: cylinder '{name}' length {x:.6g} m lies outside "
+                             f"its stroke [{lo:.6g}, {hi:.6g}] m")
+        if k == 0:
+            raise InputError(f"{what}: the rack cylinder of swing drive '{name}' lies "
+                             f"outside its stroke [0, {hi:.6g}] m: its travel x = "
+                             f"r psi + x_0 = {x:.6g} m at psi = {psi:.4g} deg")
+        raise InputError(f"{what}: cylinder {k} of swing drive '{name}' is {x:.6g} m long "
+                         f"at psi = {psi:.4g} deg, outside its stroke [{lo:.6g}, {hi:.6g}] m")

@@ -23,12 +23,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import casadi as ca
-import numpy as np
 
 from redyn.export.c import c_identifier, export_c, exported_functions
 from redyn.export.fmu.functions import fmu_functions
 from redyn.export.fmu.carry import carried_step
-from redyn.export.fmu.initial import initial_mode
+from redyn.export.fmu.initial import initial_mode, stroke_texts
 from redyn.export.fmu.model_description import event_indicators
 from redyn.export.fmu.variables import RTOL_RANGE, RULES, Interface, fmu_interface
 from redyn.mechanics.model import Model
@@ -102,12 +101,6 @@ def _c_numbers(values) -> str:
     return "{" + ", ".join(repr(float(v)) for v in values) + "}"
 
 
-def _c_bounds(values) -> str:
-    """A C array of bounds, ±inf written as ±HUGE_VAL (math.h)."""
-    return "{" + ", ".join("HUGE_VAL" if v == np.inf else "-HUGE_VAL" if v == -np.inf
-                           else repr(float(v)) for v in values) + "}"
-
-
 def _model_header(interface: Interface, functions, system, carry_doubles: int) -> str:
     """redyn_fmu_model.h: what the core needs to know of this model."""
     names = system.parameter_names
@@ -125,6 +118,7 @@ def _model_header(interface: Interface, functions, system, carry_doubles: int) -
         ("RF_N_Z", nz), ("RF_N_U", m), ("RF_N_Y", functions.n_y), ("RF_N_P", len(names)),
         ("RF_N_Q", n), ("RF_N_ACT", m), ("RF_N_JAC", "((RF_N_Z + RF_N_Y) * (RF_N_Z + RF_N_U))"),
         ("RF_N_MARGINS", functions.margins.numel_out(0)), ("RF_CARRY_DOUBLES", carry_doubles),
+        ("RF_N_STROKES", functions.initial.numel_out(7) // 3),
         ("RF_GIVEN", int(given)), ("RF_HAS_PS", int(has_ps)),
         ("RF_PS0_GIVEN", int(has_ps and exp is not None
                              and exp.initial_supply_pressure is not None)),
@@ -162,7 +156,9 @@ def _model_header(interface: Interface, functions, system, carry_doubles: int) -
               "extern const double rf_prod0_start[RF_N_ACT];  /* Pa */",
               "extern const double rf_ps0_start;              /* Pa (RF_HAS_PS) */",
               "extern const char* const rf_actuator_names[RF_N_ACT];",
-              "extern const double rf_d_min[RF_N_ACT], rf_d_max[RF_N_ACT];   /* m, the strokes */",
+              "/* The cylinders whose strokes the initial state must respect (a rack's, a",
+              " * two-cylinder slew's too, plant/rest.py strokes): the words naming each. */",
+              "extern const char* const rf_stroke_text[RF_N_STROKES];",
               "extern const double rf_z_nominal[RF_N_Z];  /* the states' scales (m, 0.1 m/s, MPa) */",
               "/* The rules between parameters: margin k > 0 (strict) or >= 0, in words. */",
               "extern const char* const rf_margin_text[RF_N_MARGINS];",
@@ -177,11 +173,13 @@ def _model_header(interface: Interface, functions, system, carry_doubles: int) -
               "/* The initial state (initial.py): from q (rad), qdot (rad/s), p_cap, p_rod, p_s",
               " * (Pa) and p: z, d (m), the cap pressures used (Pa), the residual |J^T f - G| and",
               " * max(1, |G|) (N m) of the static balance, the supply's highest pressure and its",
-              " * pressure at rest (Pa). */",
+              " * pressure at rest (Pa), strokes[3 RF_N_STROKES]: the cylinders' lengths x, then",
+              " * their strokes' lower and upper ends (m). */",
               "int rf_model_initial(const double q[], const double qdot[], const double p_cap[],",
               "                     const double p_rod[], const double* p_s, const double p[],",
               "                     double z[], double d[], double p_cap_used[], double* residual,",
-              "                     double* scale, double* highest, double* rest);",
+              "                     double* scale, double* highest, double* rest,",
+              "                     double strokes[]);",
               "int rf_model_margins(const double p[], double margins[]);",
               "/* The swing brake's signals (RF_BRAKE): x_v, slew speed (rad/s), torque needed",
               " * to hold and its gain (N m, rad/s2 per N m), the lock's impulse (RF_N_Z). */",
@@ -241,7 +239,6 @@ def _model_source(interface: Interface, functions, base: str, header: str,
                   identifier: str) -> str:
     """redyn_fmu_model.c: the tables and the model functions of redyn_fmu_model.h."""
     system = functions.system
-    mech = system.model.mechanism
     casadi_text = c_source([functions.initial, functions.margins, functions.outputs,
                             functions.jacobian] + ([functions.brake] if functions.brake else []),
                            f"{identifier}_fmu_functions")
@@ -251,8 +248,6 @@ def _model_source(interface: Interface, functions, base: str, header: str,
              if functions.brake else
              "int rf_model_brake(const double z[], const double u[], const double p[], "
              "double s[]) {\n  (void)z, (void)u, (void)p, (void)s;\n  return 1;\n}\n")
-    strokes = [(a.s_min, a.s_min + a.stroke) if name in mech.cylinders else (-np.inf, np.inf)
-               for name, a in mech.actuators.items()]
     rules = functions.rules or ()
     texts = [r.text for r in rules] or [""]
     strict = [int(r.strict) for r in rules] or [1]
@@ -266,9 +261,9 @@ def _model_source(interface: Interface, functions, base: str, header: str,
              "  for (i = 0; i < n; ++i) if (!isfinite(x[i])) return 0;", "  return 1;", "}", "",
              (f"const char* const rf_actuator_names[RF_N_ACT] = "
               f"{{{', '.join(_c_string(a) for a in system.actuator_names)}}};"),
-             # a swing drive (its d the slew angle) turns without a stroke, as simulate's
-             f"const double rf_d_min[RF_N_ACT] = {_c_bounds(lo for lo, _ in strokes)};",
-             f"const double rf_d_max[RF_N_ACT] = {_c_bounds(hi for _, hi in strokes)};",
+             # (a swing motor's slew turns without a stroke, as simulate's)
+             "const char* const rf_stroke_text[RF_N_STROKES] = {"
+             + ", ".join(_c_string(t) for t in stroke_texts(system)) + "};",
              "const char* const rf_margin_text[RF_N_MARGINS] = {"
              + ", ".join(_c_string(t) for t in texts) + "};",
              "const int rf_margin_strict[RF_N_MARGINS] = {" + ", ".join(map(str, strict)) + "};",
@@ -289,9 +284,11 @@ def _model_source(interface: Interface, functions, base: str, header: str,
                    "const double p[],\n"
                    "                     double z[], double d[], double p_cap_used[], "
                    "double* residual,\n"
-                   "                     double* scale, double* highest, double* rest",
+                   "                     double* scale, double* highest, double* rest,\n"
+                   "                     double strokes[]",
                    ["q", "qdot", "p_cap", "p_rod", "p_s", "p"],
-                   ["z", "d", "p_cap_used", "residual", "scale", "highest", "rest"]),
+                   ["z", "d", "p_cap_used", "residual", "scale", "highest", "rest",
+                    "strokes"]),
              brake]
     return "\n".join(parts)
 

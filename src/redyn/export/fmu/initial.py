@@ -17,7 +17,10 @@ With n coordinates, m cylinders, n_p parameters:
 
     initial(q (n,) rad, qdot (n,) rad/s, p_cap (m,) Pa, p_rod (m,) Pa, p_supply Pa, p (n_p,))
         -> z (n_z,), d (m,) m, p_cap (m,) Pa (used), residual, scale (N m),
-           highest Pa (the supply's highest pressure), rest Pa (its pressure at rest)
+           highest Pa (the supply's highest pressure), rest Pa (its pressure at rest),
+           strokes (3 k,) m: the k cylinders' lengths x, then their strokes' lo, hi
+           (``plant.rest.strokes``: a rack's cylinder at x = r ψ + x_0, a two-cylinder
+           slew's two at d_k(ψ); k >= 1: 0 in (-inf, inf) on a machine with none)
     margins(p) -> (k,): the rules between parameters (``hydraulics.rules.check_values``),
         each satisfied when its margin is > 0 (``strict``) or >= 0.
 """
@@ -30,7 +33,7 @@ import casadi as ca
 
 from redyn.hydraulics.pump_relief import RELIEF_BAND
 from redyn.plant.initial_state import MIN_PRESSURE
-from redyn.plant.rest import levers
+from redyn.plant.rest import levers, stroke_label, strokes
 from redyn.plant.system import HydraulicSystem
 
 MODES = ("balance", "given")
@@ -146,7 +149,21 @@ def initial_function(system: HydraulicSystem, name: str) -> ca.Function:
     has_supply = "p_supply" in system.state_names()
     z = ca.vertcat(z, ca.DM.zeros(n_tail - has_supply), *([p_supply] if has_supply else []))
     highest, rest = supply_pressures(system)
+    checked = strokes(model.mechanism, [d[i] for i in range(m)], _par(system)) or [
+        (None, 0, 0.0, -ca.inf, ca.inf)]
+    stroke = ca.vertcat(*[ca.vertcat(*[c[j] for c in checked]) for j in (2, 3, 4)])
     return ca.Function(name, [q, qdot, p_cap_in, p_rod, p_supply, system.p],
-                       [ca.densify(x) for x in (z, d, p_cap, residual, scale, highest, rest)],
+                       [ca.densify(x) for x in (z, d, p_cap, residual, scale, highest, rest,
+                                                stroke)],
                        ["q", "qdot", "p_cap", "p_rod", "p_supply", "p"],
-                       ["z", "d", "p_cap_used", "residual", "scale", "highest", "rest"])
+                       ["z", "d", "p_cap_used", "residual", "scale", "highest", "rest",
+                        "strokes"])
+
+
+def stroke_texts(system: HydraulicSystem) -> list[str]:
+    """The words naming each of ``initial``'s strokes (``plant.rest.stroke_label``), in its
+    order; one empty text on a machine with none."""
+    mech = system.model.mechanism
+    d = [0.0] * system.model.n_act
+    return [stroke_label(mech, name, k) for name, k, *_ in
+            strokes(mech, d, system.values())] or [""]
