@@ -56,14 +56,16 @@ static int check_pressure(rf_instance* inst, unsigned vr, double value, double l
 /* The initial state of the initial.* parameters (HydraulicSystem.experiment_state). */
 static int initial_state(rf_instance* inst) {
   double z[RF_N_Z], d[RF_N_ACT], p_cap[RF_N_ACT], residual = 0, scale = 1, hi = 0, rest = 0;
+  double strokes[3 * RF_N_STROKES];   /* lengths x, then the strokes' lo, hi (m) */
+  const double *x = strokes, *lo = strokes + RF_N_STROKES, *up = strokes + 2 * RF_N_STROKES;
   char where[512];
   int i, status;
   describe_q0(inst, where, sizeof where);
   status = rf_model_initial(inst->v.q0, inst->v.qdot0, inst->v.pcap0, inst->v.prod0,
                             &inst->v.ps0, inst->v.p, z, d, p_cap, &residual, &scale, &hi,
-                            &rest);
+                            &rest, strokes);
   if (status != 0 || !rf_all_finite(z, RF_N_Z) || !rf_all_finite(d, RF_N_ACT)
-      || !isfinite(residual)) {
+      || !rf_all_finite(x, RF_N_STROKES) || !isfinite(residual)) {
     rf_message(inst, RF_ERROR, "the initial configuration (%s) is singular or unreachable: "
                "its kinematics is not finite", where);
     return RF_ERROR;
@@ -87,13 +89,15 @@ static int initial_state(rf_instance* inst) {
                  hi / 1e6, rf_names[RF_VR_PROD0 + i]);
       return RF_ERROR;
     }
-    if (!(d[i] >= rf_d_min[i] && d[i] <= rf_d_max[i])) {
-      rf_message(inst, RF_ERROR, "inconsistent initial state: cylinder '%s' length %.6g m "
-                 "(%s) lies outside its stroke [%.6g, %.6g] m", rf_actuator_names[i], d[i],
-                 where, rf_d_min[i], rf_d_max[i]);
+  }
+  /* every cylinder inside its stroke: a rack's at x = r psi + x_0, a two-cylinder slew's
+     at d_k(psi) (plant/rest.py check_lengths); a swing motor has none */
+  for (i = 0; i < RF_N_STROKES; ++i)
+    if (!(x[i] >= lo[i] && x[i] <= up[i])) {
+      rf_message(inst, RF_ERROR, "inconsistent initial state: %s %.6g m (%s) lies outside "
+                 "its stroke [%.6g, %.6g] m", rf_stroke_text[i], x[i], where, lo[i], up[i]);
       return RF_ERROR;
     }
-  }
   if (RF_HAS_PS) {
     if (!inst->v.ps0_set) z[RF_N_Z - 1] = rest;    /* the pressure with the valves closed */
     else if (check_pressure(inst, RF_VR_PS0, inst->v.ps0, inst->v.p[RF_P_TANK] * (1 - 1e-15),
