@@ -238,7 +238,7 @@ def test_pair_dead_centre_inside_the_range_is_refused(tmp_path):
 def test_rest_state_on_a_slope_holds_the_swing(tmp_path, machine):
     """The file's initial state (plant/initial_state.py) and HydraulicSystem.equilibrium on
     a 10° slope: the swing's port pressures give the gravity torque G_ψ through the drive's
-    levers (``Hydraulics.levers``: a rack's r A1, r A2; the pair's a_A(ψ), a_B(ψ)) — with
+    levers (``plant.rest.levers``: a rack's r A1, r A2; the pair's a_A(ψ), a_B(ψ)) — with
     the piston areas alone (before) a rack held G_ψ / r and the pair the wrong ratio."""
     path = Path(__file__).parent / "data" / f"{machine}.toml"
     text = mutate(path.read_text(), "axis = [0.0, 0.0, 1.0]          # the slew axis: vertical",

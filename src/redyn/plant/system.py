@@ -381,7 +381,6 @@ class HydraulicSystem:
         hi = self._supply(p).highest_pressure()
         values = self.values(pv)
         for i, (name, act) in enumerate(model.mechanism.actuators.items()):
-            h = act.hydraulics
             if not (np.isfinite(p_rod[i]) and 0 < p_rod[i] <= hi):
                 raise InputError(f"inconsistent initial state: the rod pressure of '{name}', "
                                  f"{p_rod[i] / 1e6:.4g} MPa, must lie in (0, P_s = {hi / 1e6:.4g} MPa]")
