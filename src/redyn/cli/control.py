@@ -22,6 +22,8 @@ from redyn.errors import RedynError
 
 
 GAINS = (("kp", "V/m"), ("ki", "V/(m s)"), ("kd", "V s/m"))
+#: s, the control period of ``--controller`` and ``control-demo`` when none is given.
+DEFAULT_CONTROL_PERIOD = 1e-3
 
 
 def add_gain_arguments(parser) -> None:
@@ -122,7 +124,8 @@ def cmd_simulate_closed_loop(args) -> int:
 
     if not args.controller:
         given = ["--reference"] * bool(args.reference) + [
-            f"--{k}" for k, _ in GAINS if getattr(args, k, None) is not None]
+            f"--{k}" for k, _ in GAINS if getattr(args, k, None) is not None] + [
+            "--control-period"] * (args.control_period is not None)
         raise RedynError(f"{', '.join(given)} need{'s' if len(given) == 1 else ''} "
                          "--controller (pi or model-based)")
     for flag, given in (("--input", args.input), ("--animate", args.animate),
@@ -131,6 +134,8 @@ def cmd_simulate_closed_loop(args) -> int:
         if given:
             raise RedynError(f"{flag} cannot be given with --controller (the controller "
                              "gives the inputs; redyn's BDF in actuator coordinates)")
+    if args.control_period is None:
+        args.control_period = DEFAULT_CONTROL_PERIOD
     model = load_model(args.model)
     exp = model.mechanism.experiment
     duration = args.duration if args.duration is not None else (exp.duration if exp else None)
@@ -138,6 +143,7 @@ def cmd_simulate_closed_loop(args) -> int:
         from redyn.control.closed_loop import check_periods
         check_periods(args.control_period, duration)         # before any file or allocation
     controller = controller_from_args(args)
+    reference = name_expressions(args.reference, "--reference") or None   # before any folder
     out = Path(args.out)
     csv = out / "simulation.csv"
     check_free([csv, out / "simulation.png", out / "simulation.svg"], args.force)
@@ -147,7 +153,7 @@ def cmd_simulate_closed_loop(args) -> int:
         r = simulate(model, duration=args.duration, rtol=args.rtol,
                      output_period=args.output_period, controller=controller,
                      control_period=args.control_period,
-                     reference=name_expressions(args.reference, "--reference") or None)
+                     reference=reference)
     except SimulationError as exc:
         if exc.result is None or len(exc.result.t) < 2:
             raise
@@ -196,7 +202,8 @@ def register(sub) -> None:
     ff.add_argument("model", nargs="?", default="forging_manipulator")
     ff.add_argument("--trajectory", action="append", metavar="NAME=EXPR",
                     help="desired length of a cylinder in m: an expression of t or "
-                    "table:file.csv[:column] (default: hold the reference length)")
+                    "table:file.csv[:column] (its values in m, cm or mm; default: hold the "
+                    "reference length)")
     ff.add_argument("--duration", type=float, help="s (default: the model's experiment)")
     ff.add_argument("--sample-period", type=float, default=1e-3, help="s (default 0.001)")
     ff.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
@@ -210,7 +217,8 @@ def register(sub) -> None:
                       "the paper's motion on the forging manipulator; on another machine "
                       "each cylinder strokes 40 mm from the experiment's start and back)")
     demo.add_argument("--duration", type=float, default=12.0, help="s (default 12)")
-    demo.add_argument("--control-period", type=float, default=1e-3, help="s (default 0.001)")
+    demo.add_argument("--control-period", type=float, default=DEFAULT_CONTROL_PERIOD,
+                      help=f"s (default {DEFAULT_CONTROL_PERIOD:g})")
     demo.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
     demo.add_argument("--force", action="store_true", help="replace existing output files")
     demo.set_defaults(func=cmd_control_demo)

@@ -152,7 +152,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                    "(its frame; the run-time parameter payload.mass)")
     out.append("actuators (m):")
     span = reach(model)
-    for name, a in mech.actuators.items():
+    for k, (name, a) in enumerate(mech.actuators.items()):
         if name not in mech.cylinders:
             out.append(f"  {name:12s} swing drive: d = {mech.coordinates[a.coordinate].name} "
                        "(rad), force = torque about the slew axis (N m)")
@@ -162,7 +162,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                  f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
         out.append(f"  {name:12s} barrel at {where}"
                    f"  rod eye {'.'.join(a.rod_eye)}  d in [{a.s_min:.4g}, {a.s_min + a.stroke:.4g}]")
-        line = _reach_line(list(mech.actuators).index(name), a, span)
+        line = _reach_line(k, a, span)
         if line:
             out.append(line)
         cb = a.hydraulics.counterbalance if a.hydraulics else None
@@ -199,6 +199,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                f"{_fmt(qdot, 6)} {rates}:")
     d, J, H = model.kinematics(q)
     M, Cqd, G = model.joint_space(q, qdot)
+    out += _outside(mech, q, d)
     for label, val in (("d (m)", d), ("J = dd/dq (m/rad)", J), ("H (m/rad^2), per cylinder", H),
                        ("M (kg m^2)", M), ("C qdot (N m)", Cqd), ("G (N m)", G)):
         out.append(f"{label}:\n{_fmt(val)}")
@@ -211,6 +212,24 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     else:
         out.append(f"actuator space: not available ({model.symbolic.inverse_reason})")
     return "\n".join(out)
+
+
+def _outside(mech, q, d) -> list[str]:
+    """Notes for a state beyond the file's ranges: a coordinate outside its range (where
+    the loops were checked), a cylinder outside its stroke, a swing outside its range."""
+    out = []
+    for c, x in zip(mech.coordinates, q):
+        if not c.lower - 1e-12 <= x <= c.upper + 1e-12:
+            u = c.display_unit
+            out.append(f"note: {c.name} = {c.display(x):.6g} {u} lies outside its range "
+                       f"[{c.display(c.lower):.6g}, {c.display(c.upper):.6g}] {u}")
+    for (name, act), x in zip(mech.actuators.items(), d):
+        lo, hi = act.s_min, act.s_min + act.stroke
+        if not lo - 1e-12 <= x <= hi + 1e-12:
+            what, u = ("stroke", "m") if name in mech.cylinders else ("slew range", "rad")
+            out.append(f"note: {name} at d = {x:.6g} {u} lies outside its {what} "
+                       f"[{lo:.6g}, {hi:.6g}] {u}")
+    return out
 
 
 def describe_model_list() -> str:

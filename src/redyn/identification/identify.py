@@ -45,6 +45,7 @@ from redyn.identification.base_fit import base_truth, is_base
 from redyn.identification.blocks import MAX_FIT_SAMPLES
 from redyn.identification.measurements import true_parameters
 from redyn.identification.parameters import default_bounds, default_parameters, parameter_kind
+from redyn.identification.seeds import check_seed
 from redyn.identification.sensitivities import Problem
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement
@@ -204,17 +205,21 @@ def _truth(true: Mapping[str, float], names, bmap) -> dict[str, float]:
 
 def _random_starts(base, lb, ub, k, starts, seed):
     """The nominal point, then seeded points log-uniform in [½, 2] × nominal (inside the
-    bounds) for the parameters; nuisance unknowns start at zero."""
+    bounds; of the magnitude for a negative nominal, as a base parameter's may be) for the
+    parameters; nuisance unknowns start at zero."""
     rng = np.random.default_rng(seed)
     points = [base]
+    half, double = 0.5 * base[:k], 2.0 * base[:k]
+    lo_s = np.maximum(lb[:k], np.minimum(half, double))    # lo_s <= nominal <= hi_s
+    hi_s = np.minimum(ub[:k], np.maximum(half, double))
+    pos, neg = lo_s > 0, hi_s < 0
     for _ in range(starts - 1):
         x = base.copy()
-        lo_s = np.maximum(lb[:k], 0.5 * base[:k])
-        hi_s = np.minimum(ub[:k], 2.0 * base[:k])
-        pos = lo_s > 0
-        x[:k] = np.where(pos, np.exp(rng.uniform(np.log(np.where(pos, lo_s, 1.0)),
-                                                 np.log(np.where(pos, hi_s, 1.0)))),
-                         rng.uniform(lo_s, hi_s))
+        mag_lo = np.where(pos, lo_s, np.where(neg, -hi_s, 1.0))
+        mag_hi = np.where(pos, hi_s, np.where(neg, -lo_s, 1.0))
+        log_uniform = np.exp(rng.uniform(np.log(mag_lo), np.log(mag_hi)))
+        x[:k] = np.where(pos, log_uniform, np.where(neg, -log_uniform,
+                                                    rng.uniform(lo_s, hi_s)))
         points.append(x)
     return points
 
@@ -228,7 +233,8 @@ def _covariance(r: np.ndarray, J: np.ndarray,
     s2 = float(r @ r) / dof if s2 is None else float(s2)
     _, sv, Vt = np.linalg.svd(J, full_matrices=False)
     singular = sv <= sv[0] * 1e-10 if sv.size else np.zeros(0, bool)
-    inv2 = np.where(singular, 0.0, 1.0 / np.maximum(sv, 1e-300)**2)
+    inv2 = np.zeros_like(sv)          # (no 1/0 evaluated: NumPy's warning reached the user)
+    inv2[~singular] = 1.0 / sv[~singular]**2
     cov = (Vt.T * inv2) @ Vt * s2
     std = np.sqrt(np.maximum(np.diag(cov), 0.0))
     if singular.any():
@@ -240,13 +246,13 @@ def _covariance(r: np.ndarray, J: np.ndarray,
 def _spool_hint(measurement: Measurement, options: SystemOptions | None) -> str | None:
     """What to try when the record's header names a valve spool (``redyn synth``:
     spool_natural_frequency, rad/s) that the fit did not model, else None."""
-    meta = getattr(measurement, "metadata", {}) or {}
+    meta = measurement.metadata
     try:
         w, zeta = float(meta["spool_natural_frequency"]), float(meta.get("spool_damping", 0.7))
     except (KeyError, ValueError):
         return None
-    fitted = options.spool if options is not None else None
-    wf = getattr(fitted, "natural_frequency", None)
+    fitted = options.spool if options is not None else None       # SpoolDynamics or None
+    wf = fitted.natural_frequency if fitted is not None else None
     if not w > 0 or (wf is not None and abs(wf - w) <= 1e-6 * w):
         return None
     f = w / (2 * math.pi)
@@ -312,6 +318,7 @@ def identify(model: Model | str, measurement: Measurement | str | Path,
     names = list(fit) if fit else default_parameters(model)
     if not isinstance(starts, int) or starts < 1:
         raise InputError(f"starts must be a positive integer, got {starts!r}")
+    check_seed(seed)
     if not 0 < tolerance < 1 or not 0 < max_relative_error:
         raise InputError("tolerance must lie in (0, 1) and max_relative_error be positive")
     prob = Problem(model, measurement, names, noise, rtol, options, use_pressures, parameters,
