@@ -50,7 +50,7 @@ from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
 from redyn.mechanics.symbolic import build as build_symbolic
 from redyn.plant import brake as swing_brake
-from redyn.plant.rest import check_lengths, cylinder_forces, holding_areas, static_forces_at
+from redyn.plant.rest import check_lengths, levers, static_forces_at
 from redyn.plant.strokes import check_dead_volumes
 
 UNITS = {"dead_volume_cap": "m^3", "dead_volume_rod": "m^3", "leakage": "m^3/(s Pa)",
@@ -136,6 +136,8 @@ class HydraulicSystem:
 
     def __init__(self, model: Model, coordinates: str | None = None,
                  options: SystemOptions | None = None):
+        if options is not None and not isinstance(options, SystemOptions):
+            raise InputError(f"options must be a redyn.SystemOptions, got {options!r}")
         self.model, self.options = model, options or SystemOptions()
         mech, s = model.mechanism, model.symbolic
         if coordinates is None:
@@ -287,10 +289,16 @@ class HydraulicSystem:
         """p (n_p,) from the model's nominal values with ``parameters`` overriding them by
         name (checked)."""
         values = dict(self.nominal)
+        if parameters is not None and not isinstance(parameters, Mapping):
+            raise InputError(f"parameters must be a mapping {{name: number}}, got "
+                             f"{type(parameters).__name__}")
         for k, v in (parameters or {}).items():
             if k not in values:
                 raise InputError(f"unknown parameter '{k}' (known: {', '.join(values)})")
-            values[k] = float(v)
+            if isinstance(v, (bool, np.bool_)) or not isinstance(v, (numbers.Real, np.ndarray)) \
+                    or np.ndim(v) != 0:
+                raise InputError(f"parameter '{k}' must be a number (SI), got {v!r}")
+            values[k] = v = float(v)
             ok, need = admissible(k.rsplit(".", 1)[-1])
             if k.endswith(".brake_locked"):
                 ok, need = (lambda x: x in (0, 1)), "0 (released) or 1 (engaged)"
@@ -379,19 +387,18 @@ class HydraulicSystem:
         p_rod = np.broadcast_to(np.asarray(p_rod, float), (model.n_act,))
         p_cap = np.empty(model.n_act)
         hi = self._supply(p).highest_pressure()
-        F = cylinder_forces(model.mechanism, f, self.values(pv))
+        values = self.values(pv)
         for i, (name, act) in enumerate(model.mechanism.actuators.items()):
-            h = act.hydraulics
             if not (np.isfinite(p_rod[i]) and 0 < p_rod[i] <= hi):
                 raise InputError(f"inconsistent initial state: the rod pressure of '{name}', "
                                  f"{p_rod[i] / 1e6:.4g} MPa, must lie in (0, P_s = {hi / 1e6:.4g} MPa]")
-            a1, a2 = holding_areas(act, float(d[i]))    # F = a1 P1 − a2 P2 at d
-            p_cap[i] = (F[i] + a2 * p_rod[i]) / a1
+            a1, a2 = levers(name, act, float(d[i]), values)    # f = a1 P1 − a2 P2 at d
+            p_cap[i] = (f[i] + a2 * p_rod[i]) / a1
             if not 0 < p_cap[i] <= hi:
                 raise InputError(f"inconsistent initial state: holding cylinder '{name}' at rest "
                                  f"needs a cap pressure of {p_cap[i] / 1e6:.4g} MPa, outside "
                                  f"(0, P_s = {hi / 1e6:.4g} MPa]")
-        check_lengths(model.mechanism, d, self.values(pv))
+        check_lengths(model.mechanism, d, values)
         rest = np.zeros(model.n_act if self.coordinates == "actuator" else model.n)
         return self._pack((d, rest) if self.coordinates == "actuator" else (q, rest),
                           p_cap, p_rod, p=p)
