@@ -127,3 +127,17 @@ def test_cross_centre_spreads_the_jump_over_one_spool_period():
     assert np.allclose(u[far], x[far] / 0.1)            # outside the period: untouched
     assert np.abs(np.diff(u)).max() < 0.6 / (1 / 15 / 1e-3) * 2.0   # V per sample
     assert np.array_equal(cross_centre(v, None, t, x / 0.1), x / 0.1)   # no spool: as is
+
+
+def test_a_move_beyond_the_valve_is_still_flagged():
+    """60 mm in 0.4 s (0.28 m/s, far beyond the 5 mm² edges): flagged where the march's
+    spool is fully open without passing the demand, not from the start at rest."""
+    m = redyn.load_model(FILE)
+    s = "sat(t/0.4, 0, 1)"
+    ref = {"lift": f"{D0['lift']!r} + 0.06*(10*{s}^3 - 15*{s}^4 + 6*{s}^5)",
+           "tilt": D0["tilt"]}
+    ff = feedforward(m, ref, np.arange(0, 0.3 + 1e-9, 1e-3))
+    valve = ff.limited["valve"][:, 0]
+    assert valve.mean() > 0.3 and not valve[:20].any()
+    assert any(w.startswith("lift: the demanded flow exceeds the fully open valve")
+               for w in ff.warnings)
