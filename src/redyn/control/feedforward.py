@@ -40,7 +40,7 @@ import numpy as np
 
 from redyn.control.circuit import control_circuit
 from redyn.control.hanging import hanging_forces
-from redyn.control.march_43 import cross_centre, march_43
+from redyn.control.march_43 import cross_centre, march_43, spool_period
 from redyn.control.prepared import remembered
 from redyn.control.supply_inverse import drawn_flows, steady_supply_pressure
 from redyn.control.trajectory import Trajectory, check_trajectory, trajectory
@@ -283,8 +283,8 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
                 u, p1, p2, flags = invert_edges(valve, qa_, qb_, F, A1, A2, ps, pt, p_ls)
         if march and isinstance(valve, ProportionalValve43):   # the pressures a state
             u, p1, p2, flags = march_43(valve, t, F, xdot, V1, V2, A1, A2, ct,
-                                        _beta_of(circuit), ps, pt,
-                                        z_start[4 * i + 2:4 * i + 4], (u, p1, p2, flags))
+                                        _beta_of(circuit), ps, pt, (u, p1, p2, flags),
+                                        spool_period(drive.spool))
             u = cross_centre(valve, drive.spool, t, u)
     dp1, dp2 = np.gradient(p1, t), np.gradient(p2, t)
     b1, b2 = circuit.beta(p1), circuit.beta(p2)

@@ -7,17 +7,22 @@ C_t (P1 − P2), its pressures are those of that tiny flow, and where the displa
 A ḋ overtakes the leakage (ḋ ~ C_t ΔP / A, a tenth of a mm/s) the flows change sign, the
 valve is shut in between, and the quasi-static pressures (anything balances a shut valve)
 jump to the tank and on to the moving state within a sample. ``march_43`` keeps the
-quasi-static solution where its compression flows are small against the valve's flows and
-elsewhere steps backward Euler in (P1, P2) from the previous sample, as the compensated
+quasi-static solution where its compression flows are small against the fully open valve's
+and elsewhere (where it jumps, and on until the march meets it again) steps backward Euler in (P1, P2) from the previous sample, as the compensated
 march does (``valve_inverse.march_compensated``): per step the rod pressure P2 such that
 one spool position x_v passes both net demands
 
     D1 = A1 ḋ + C_t (P1 − P2) + V1/(β h) (P1 − P1_prev),
-    D2 = −A2 ḋ − C_t (P1 − P2) + V2/(β h) (P2 − P2_prev),    A1 P1 − A2 P2 = F.
+    D2 = −A2 ḋ − C_t (P1 − P2) + V2/(β h) (P2 − P2_prev),    A1 P1 − A2 P2 = F;
+
+where no spool position passes them (a step of the force, where the reference's
+acceleration jumps, needs a step of the pressures: a compression flow beyond any valve)
+the quasi-static sample is kept, and flagged as it flags.
 
 ``cross_centre`` then lets the steady input cross the closed centre (where it jumps from
 one edge's opening point to the other's, a step the spool's lead would differentiate
-twice) in one period of the spool, a min-jerk step of the centre part of x_v.
+twice) in one period of the spool before the jump, a min-jerk step of the centre part
+of x_v.
 """
 
 from __future__ import annotations
@@ -31,48 +36,69 @@ from redyn.control.valve_inverse import _ss, table_43
 from redyn.hydraulics.opening import opening_point
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
 
-#: A quasi-static sample is kept where its compression flows are below this share of the
-#: valve's flow (the quasi-static inverse's own approximation) after the previous sample.
+#: A quasi-static sample is kept where its compression flows after the previous sample are
+#: below this share of the fully open valve's flow at P_s − P_T (the valve delivers them
+#: with a small correction: the quasi-static inverse's own approximation).
 QUASI_STATIC_SHARE = 0.02
 
 
-def march_43(v: ProportionalValve43, t, F, xdot, V1, V2, A1, A2, ct, beta, ps, pt, p0,
-             quasi_static):
+def march_43(v: ProportionalValve43, t, F, xdot, V1, V2, A1, A2, ct, beta, ps, pt,
+             quasi_static, width: float = 0.0):
     """(u (N,) V, P1, P2 (N,) Pa, flags) of the 4/3 valve along the samples
     t (N,) s: forces F (N,) N, velocities xdot (N,) m/s, volumes V1, V2 (N,) m³, areas
     A1, A2 m² (numbers or (N,)), leakage ct (m³/(s Pa)), beta: β_e(P) (Pa) of a pressure
-    (Pa), ps: supply pressure(s) (Pa), p0 = (P1, P2) at t[0] (the trimmed rest state),
-    quasi_static = (u, P1, P2, flags) of ``invert_43``; flags as its, "valve" and
-    "supply" of a marched sample its own step's. See the module docstring."""
+    (Pa), ps: supply pressure(s) (Pa), quasi_static = (u, P1, P2, flags) of
+    ``invert_43``; flags as its, "valve" and "supply" of a marched sample its own step's;
+    width (s): the march starts at least this long before a crossing of the centre (the
+    spool's period, over which ``cross_centre`` spreads it). See the module docstring."""
     N = len(t)
     A1, A2, ps = (np.broadcast_to(np.asarray(a, float), (N,)) for a in (A1, A2, ps))
     u_q, p1_q, p2_q = (np.asarray(a, float) for a in quasi_static[:3])
     u, P1, P2 = u_q.copy(), p1_q.copy(), p2_q.copy()
     valve, supply = (np.array(quasi_static[3][k], bool) for k in ("valve", "supply"))
     marched = np.zeros(N, bool)
-    P2[0] = p0[1]
-    P1[0] = (F[0] + A2[0] * P2[0]) / A1[0]
-    marched[0] = True
+    xs, tab = table_43(v)
+    k, edge = math.sqrt(2 / v.density), max(tab["PA"][-1], tab["PB"][-1])
+    full = QUASI_STATIC_SHARE * k * edge * np.sqrt(np.maximum(ps - pt, v.dp_laminar))
+    h = np.diff(t)
+    jumps = np.zeros(N, bool)                    # the quasi-static step's compression flows
+    jumps[1:] = np.maximum(V1[1:] / (beta_array(beta, p1_q[:-1]) * h) * np.abs(np.diff(p1_q)),
+                           V2[1:] / (beta_array(beta, p2_q[:-1]) * h) * np.abs(np.diff(p2_q))
+                           ) > full[1:]
+    start = np.zeros(N, bool)    # where x_v changes side, from where the jump began, and
+    for c in np.flatnonzero(np.sign(u_q[1:]) != np.sign(u_q[:-1])) + 1:   # at least a
+        early = max(1, int(np.searchsorted(t, t[c] - width)))  # spool period before it
+        while c > early or (c > 1 and jumps[c - 1]):
+            c -= 1
+        start[c] = True
+    if start[1]:                 # from t[0]: the march's own steady state there (the
+        step = _step(v, F[0], xdot[0], A1[0], A2[0], ct, 0.0, 0.0, 0.0, 0.0, ps[0], pt)
+        if not step[3]:          # leakage-fed pressures of a shut valve are that sensitive)
+            u[0], P1[0], P2[0] = step[:3]
+            marched[0] = True
+    engaged = False
     for j in range(1, N):
-        h = t[j] - t[j - 1]
-        c1, c2 = V1[j] / (beta(P1[j - 1]) * h), V2[j] / (beta(P2[j - 1]) * h)
-        leak = ct * (p1_q[j] - p2_q[j])
-        q1, q2 = A1[j] * xdot[j] + leak, -A2[j] * xdot[j] - leak
-        e1, e2 = c1 * (p1_q[j] - P1[j - 1]), c2 * (p2_q[j] - P2[j - 1])
-        if (abs(e1) <= QUASI_STATIC_SHARE * abs(q1)
-                and abs(e2) <= QUASI_STATIC_SHARE * abs(q2)):
-            continue                         # the quasi-static sample, as it was
-        u[j], P1[j], P2[j], valve[j] = _step(v, F[j], xdot[j], A1[j], A2[j], ct, c1, c2,
-                                             P1[j - 1], P2[j - 1], ps[j], pt)
+        c1, c2 = V1[j] / (beta(P1[j - 1]) * h[j - 1]), V2[j] / (beta(P2[j - 1]) * h[j - 1])
+        if engaged and not start[j] and max(abs(c1 * (p1_q[j] - P1[j - 1])),
+                                           abs(c2 * (p2_q[j] - P2[j - 1]))) <= full[j] / 20:
+            engaged = False          # met the quasi-static solution again (to 0.1 %)
+        engaged = engaged or start[j]
+        if not engaged:
+            continue
+        step = _step(v, F[j], xdot[j], A1[j], A2[j], ct, c1, c2, P1[j - 1], P2[j - 1],
+                     ps[j], pt)
+        if step[3]:              # beyond the valve (a step of the force: the reference's
+            engaged = False      # acceleration jumps): the quasi-static sample, as before
+            continue
+        u[j], P1[j], P2[j] = step[:3]
         marched[j] = True
-    # x_v at t[0] for the flows at (P1, P2) there with the compression of the first step
-    # (its forward difference, as np.gradient's end): the lead sees no step at the start
-    c1, c2 = (V[0] / (beta(P[0]) * (t[1] - t[0])) for V, P in ((V1, P1), (V2, P2)))
-    u[0], _, _, valve[0] = _step(v, F[0], xdot[0], A1[0], A2[0], ct, c1, c2,
-                                 2 * P1[0] - P1[1], 2 * P2[0] - P2[1], ps[0], pt,
-                                 fixed=P2[0])
     supply = np.where(marched, (P1 > ps) | (P2 > ps), supply)
     return u, P1, P2, {"valve": valve, "supply": supply}
+
+
+def beta_array(beta, p):
+    """β_e (Pa) at each of the pressures p (N,) Pa of the scalar law ``beta``."""
+    return np.array([beta(x) for x in p])
 
 
 def _step(v, F, xdot, A1, A2, ct, c1, c2, p1k, p2k, ps, pt, fixed=None):
@@ -110,26 +136,41 @@ def _step(v, F, xdot, A1, A2, ct, c1, c2, p1k, p2k, ps, pt, fixed=None):
     return x / v.valve_gain, p1, float(fixed), beyond
 
 
+def spool_period(spool) -> float:
+    """2π/ω (s) of the spool (its bandwidth, first order; natural frequency, second);
+    0 without one."""
+    if spool is None:
+        return 0.0
+    return 2 * np.pi / (spool.bandwidth if spool.order == 1 else spool.natural_frequency)
+
+
 def cross_centre(v: ProportionalValve43, spool, t, u):
     """The steady inputs u (N,) V with each jump across the closed centre (from −x_B to
     +x_A of x_v = k_v u, the edges P->B and P->A opening points) spread over one period
-    of the spool (2π/ω; no spool: u as it is) as a min-jerk step centred on the jump (not
-    before t[0]); the opening beyond the centre is kept."""
+    of the spool (2π/ω; no spool: u as it is) as a min-jerk step that ends at the jump
+    (so the spool is at the edge when the growing flow needs it), or starts at t[0] if
+    that is later; the opening beyond the centre is kept. A shut
+    valve (x_v at or inside the edges: no flow wanted) waits at the edge of the side it
+    opens to next."""
     xa = float(opening_point(v.opening_PA))
     xb = float(opening_point(v.opening_PB))
     if spool is None or xa + xb <= 0:
         return u
-    omega = spool.bandwidth if spool.order == 1 else spool.natural_frequency
-    width = 2 * np.pi / omega
+    width = spool_period(spool)
     x = np.asarray(u, float) * v.valve_gain
     side = np.sign(x)
-    for j in range(1, len(side)):            # x_v = 0 exactly: the previous side
+    shut = (x >= -xb - 1e-9) & (x <= xa + 1e-9)     # passing nothing (no leakage to feed):
+    side[shut] = 0                                   # on the side of the next open sample
+    for j in range(len(side) - 2, -1, -1):
+        side[j] = side[j] or side[j + 1]
+    for j in range(1, len(side)):
         side[j] = side[j] or side[j - 1]
     centre = np.where(side > 0, xa, np.where(side < 0, -xb, 0.0))
+    x = np.where(shut, centre, x)
     jumps = np.flatnonzero(np.diff(centre) != 0) + 1
     smooth = np.full(len(t), centre[0])
-    for j in jumps:
-        tc = max((t[j] + t[j - 1]) / 2, t[0] + width / 2)
-        s = np.clip((t - tc) / width + 0.5, 0, 1)
+    for j in jumps:              # ahead of the jump (the flows before it are the small
+        tc = (t[j] + t[j - 1]) / 2             # ones that change sign), after t[0]
+        s = np.clip((t - max(tc - width, t[0])) / width, 0, 1)
         smooth = smooth + (centre[j] - centre[j - 1]) * s ** 3 * (10 - 15 * s + 6 * s ** 2)
     return (x - centre + smooth) / v.valve_gain
