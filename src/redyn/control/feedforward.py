@@ -15,9 +15,9 @@ chamber above P_s − ΔP: the compensator saturates), or a chamber would cavita
 result flags the samples and ``warnings`` names the first time and the extent.
 
 The circuit is the model file's (control/circuit.py): its oil, friction kind and valve
-(pressure-compensated, or 4/3: quasi-static where the valve's flows dwarf the compression
-flows, else, as near rest, a march in the pressures from the trimmed start that crosses a
-closed centre in one spool period, control/march_43.py; the compression flows from
+(pressure-compensated, or 4/3: quasi-static, but where the valve crosses a closed centre
+a march in the pressures with the compression flows, the crossing spread over one spool
+period, control/march_43.py; the compression flows from
 beta_e(P) of the fluid's law; a servo valve and a valve behind a counterbalance valve by
 the same edge inversion on the valve's own flow law, control/valve_inverse.py); spool dynamics are
 inverted as a lead (``spool_lead``). A supply with a pressure state (pump with relief

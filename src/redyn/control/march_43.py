@@ -7,9 +7,11 @@ C_t (P1 − P2), its pressures are those of that tiny flow, and where the displa
 A ḋ overtakes the leakage (ḋ ~ C_t ΔP / A, a tenth of a mm/s) the flows change sign, the
 valve is shut in between, and the quasi-static pressures (anything balances a shut valve)
 jump to the tank and on to the moving state within a sample. ``march_43`` keeps the
-quasi-static solution where its compression flows are small against the fully open valve's
-and elsewhere (where it jumps, and on until the march meets it again) steps backward Euler in (P1, P2) from the previous sample, as the compensated
-march does (``valve_inverse.march_compensated``): per step the rod pressure P2 such that
+quasi-static solution except around such a crossing: from a spool period before it (or
+from where the quasi-static pressures start to jump, if earlier) until the march meets the
+quasi-static solution again (its compression flows below 0.1 % of the fully open valve's),
+it steps backward Euler in (P1, P2) from the previous sample, as the compensated march
+does (``valve_inverse.march_compensated``): per step the rod pressure P2 such that
 one spool position x_v passes both net demands
 
     D1 = A1 ḋ + C_t (P1 − P2) + V1/(β h) (P1 − P1_prev),
@@ -36,9 +38,8 @@ from redyn.control.valve_inverse import _ss, table_43
 from redyn.hydraulics.opening import opening_point
 from redyn.hydraulics.valve_4_3 import ProportionalValve43
 
-#: A quasi-static sample is kept where its compression flows after the previous sample are
-#: below this share of the fully open valve's flow at P_s − P_T (the valve delivers them
-#: with a small correction: the quasi-static inverse's own approximation).
+#: The quasi-static pressures "jump" where their compression flows exceed this share of
+#: the fully open valve's flow at P_s − P_T (the march meets them again at 1/20 of it).
 QUASI_STATIC_SHARE = 0.02
 
 
