@@ -68,7 +68,10 @@ def march_43(v: ProportionalValve43, t, F, xdot, V1, V2, A1, A2, ct, beta, ps, p
                            ) > full[1:]
     start = np.zeros(N, bool)    # where x_v changes side, from where the jump began, and
     for c in np.flatnonzero(np.sign(u_q[1:]) != np.sign(u_q[:-1])) + 1:   # at least a
-        early = max(1, int(np.searchsorted(t, t[c] - width)))  # spool period before it
+        near = slice(max(c - 2, 0), c + 2)                  # spool period before it; only
+        if min(p1_q[near].min(), p2_q[near].min()) > pt + 1e6:   # where the shut valve's
+            continue                     # pressures fell to the tank (none balanced it)
+        early = max(1, int(np.searchsorted(t, t[c] - width)))
         while c > early or (c > 1 and jumps[c - 1]):
             c -= 1
         start[c] = True
