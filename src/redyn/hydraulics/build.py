@@ -186,7 +186,7 @@ def _opening(edge: str, data, v, cd, rho):
 
 def _spool(name, h, par):
     """The spool dynamics of the cylinder's [valve] table, or None."""
-    order = h.valve.data.get("spool_order", 0) if h.valve is not None else 0
+    order = h.spool_order
     if not order:
         return None
     omega = 2 * math.pi * par[f"{name}.valve.spool_bandwidth"]

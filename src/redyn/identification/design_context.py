@@ -77,7 +77,7 @@ def circuit_description(model: Model, options: SystemOptions | None) -> str:
         h = act.hydraulics
         valve = ("the paper's valve (eq. 32)" if h.valve is None else
                  f"{h.valve.kind} valve")
-        order = 0 if h.valve is None else int(h.valve.data.get("spool_order", 0))
+        order = h.spool_order
         if options is not None and options.spool is not None:
             spool = (f"spool {options.spool.natural_frequency / (2 * math.pi):.3g} Hz, "
                      f"damping {options.spool.damping:.3g}")

@@ -76,8 +76,7 @@ def resolve_limits(model: Model, limits: DesignLimits, pm: PlanModel,
     voltage = full if limits.voltage is None else np.full(len(acts), float(limits.voltage))
     spool = options.spool if options is not None else None
     own = [pars[f"{n}.valve.spool_bandwidth"] for n, a in mech.actuators.items()
-           if a.hydraulics is not None and a.hydraulics.valve is not None
-           and a.hydraulics.valve.data.get("spool_order", 0)]   # the file's spools, Hz
+           if a.hydraulics is not None and a.hydraulics.spool_order]   # the file's spools, Hz
     bandwidth = (limits.bandwidth if limits.bandwidth is not None else
                  spool.natural_frequency / (2 * math.pi) if spool is not None else
                  min(own) if own else DEFAULT_BANDWIDTH)

@@ -188,8 +188,7 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
 
     # spool None: the file's valves, ideal unless a [valve] table gives spool dynamics
     own = ("the model file's" if any(
-        a.hydraulics is not None and a.hydraulics.valve is not None
-        and a.hydraulics.valve.data.get("spool_order", 0)
+        a.hydraulics is not None and a.hydraulics.spool_order
         for a in model.mechanism.actuators.values()) else "none")
     metadata = {
         "source": "synthetic",

@@ -236,6 +236,11 @@ class Hydraulics:
     extra: Mapping[str, float] = field(default_factory=dict)   # static_friction, ...
     cranks: object = None    # a two-cylinder slew's CrankPair (mechanics/crank.py), or None
 
+    @property
+    def spool_order(self) -> int:
+        """The order (0, 1, 2) of the spool dynamics the file's [valve] table gives; 0: none."""
+        return int(self.valve.data.get("spool_order", 0)) if self.valve is not None else 0
+
 
 # Hydraulic parameters (by the last part of their name) that may be zero; those below lie
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.

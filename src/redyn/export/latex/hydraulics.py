@@ -67,7 +67,7 @@ def formulas(model) -> list[Formula]:
 def _spool(name, h, v) -> Formula | None:
     """The spool's law, x_v' (first order) or x_v'' (second order), of x = x_v, y = x_v'
     and the input u [V]; None without spool dynamics."""
-    order = h.valve.data.get("spool_order", 0) if h.valve is not None else 0
+    order = h.spool_order
     if not order:
         return None
     w, kv = 2 * math.pi * v[f"{name}.valve.spool_bandwidth"], v[f"{name}.valve.valve_gain"]
@@ -232,7 +232,7 @@ def hydraulics_section(model) -> list[str]:
             "pressure_compensated": "pressure-compensated (paper eq.~27--29)",
             "4/3": "4/3 proportional, four metering edges",
             "servo": "servo valve, rated flow at rated pressure drop"}[h.valve.kind]
-        spool = (h.valve.data.get("spool_order", 0) if h.valve is not None else 0)
+        spool = h.spool_order
         if h.cylinder == "motor":
             out.append(_swing_motor(name, h, valve, spool, v))
             continue
