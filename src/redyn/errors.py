@@ -29,7 +29,15 @@ class ExpressionError(RedynError, ValueError):
 
 
 class InputError(RedynError, ValueError):
-    """A simulation input (valve signal, duration, initial state, table) is invalid."""
+    """A simulation input (valve signal, duration, initial state, table) is invalid.
+
+    ``argument``: the Python argument at fault (``"output_period"``), or None; the
+    command line names its option (``--output-period``) from it (cli/common.py).
+    """
+
+    def __init__(self, message: str = "", argument: str | None = None):
+        self.argument = argument
+        super().__init__(message)
 
 
 class SingularConfigurationError(RedynError, ArithmeticError):

@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from redyn.cli.common import Progress, add_once, brake_line, check_free, name_expressions
+from redyn.cli.common import (Progress, add_once, brake_line, check_free, name_expressions,
+                              named_option)
 from redyn.errors import RedynError, RedynWarning, SimulationError
 from redyn.io.files import output_folder
 from redyn.plant.simulate import DEFAULT_RTOL
@@ -258,14 +259,15 @@ def main(argv=None) -> int:
         with contextlib.suppress(AttributeError, ValueError):
             stream.reconfigure(errors="backslashreplace")
     parser = build_parser()
-    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    args = parser.parse_args(argv)
     try:
         with _redyn_warnings():
             return args.func(args)
     except RedynError as exc:
         if args.traceback:
             raise
-        print(f"redyn: error: {exc}", file=sys.stderr)
+        print(f"redyn: error: {named_option(parser, argv, exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("redyn: interrupted", file=sys.stderr)

@@ -66,6 +66,32 @@ def add_once(out: dict, name: str, value, option: str) -> None:
     out[name] = value
 
 
+def named_option(parser, argv, exc) -> str:
+    """The message of ``exc`` with the command-line option of its Python argument
+    (``InputError.argument``: "output_period") named in front ("--output-period: the
+    output period must be ..."), found among the options of the subcommand ``argv`` ran
+    (argparse's dest); the message unchanged where there is none."""
+    argument = getattr(exc, "argument", None)
+    if argument is None:
+        return str(exc)
+    for action in _command_parser(parser, argv)._actions:
+        if action.dest == argument and action.option_strings:
+            return f"{action.option_strings[-1]}: {exc}"
+    return str(exc)
+
+
+def _command_parser(parser, argv):
+    """The (sub)parser of the subcommand named in argv (the innermost, "model show")."""
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for word in argv:
+                if word in action.choices:
+                    return _command_parser(action.choices[word], argv[argv.index(word) + 1:])
+    return parser
+
+
 def brake_line(result) -> str | None:
     """The swing brake's switches of a run, one line ("  swing brake: engaged at 0 s,
     released at 3 s, ..."), or None without a switched brake."""

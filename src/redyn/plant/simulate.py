@@ -177,15 +177,16 @@ def check_run(duration, output_period, rtol=None, atol=None) -> None:
     rtol (None: the default) in [``MIN_RTOL``, 1), atol (None: rtol) positive: the checks
     of ``simulate`` (and of ``sweep``, for every run at once; the closed loop's are
     ``positive`` and ``check_tolerances``)."""
-    positive("the duration", duration, "s")
-    positive("the output period", output_period, "s")
+    positive("the duration", duration, "s", argument="duration")
+    positive("the output period", output_period, "s", argument="output_period")
     if duration / output_period > MAX_SAMPLES:
         raise InputError(f"a duration of {duration:g} s sampled every {output_period:g} s is "
                          f"{duration / output_period:.3g} samples, more than {MAX_SAMPLES:.0e}:"
                          " give a longer output period or a shorter duration")
     if duration > MAX_DURATION:
         raise InputError(f"the duration {duration:.6g} s is longer than the {MAX_DURATION:g} s "
-                         "one run may have; split it into runs from each other's last state")
+                         "one run may have; split it into runs from each other's last state",
+                         argument="duration")
     check_tolerances(rtol, atol)
 
 
@@ -193,17 +194,19 @@ def check_tolerances(rtol=None, atol=None) -> None:
     """InputError unless rtol (None: the default) lies in [``MIN_RTOL``, 1) and atol (None:
     rtol) is positive (the integrator's, on the scaled state)."""
     if rtol is not None and not (isinstance(rtol, numbers.Real) and MIN_RTOL <= rtol < 1):
-        raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}")
+        raise InputError(f"rtol must lie in [{MIN_RTOL:.3g}, 1), got {rtol!r}", argument="rtol")
     if atol is not None:
-        positive("atol", atol)
+        positive("atol", atol, argument="atol")
 
 
-def positive(what: str, x, unit: str = "") -> float:
+def positive(what: str, x, unit: str = "", argument: str | None = None) -> float:
     """float(x), or InputError naming ``what`` unless x is a finite positive number (unit
-    "s": "of seconds" in the message)."""
+    "s": "of seconds" in the message; ``argument``: the Python argument, which the CLI
+    names by its option)."""
     if isinstance(x, bool) or not isinstance(x, numbers.Real) or not (math.isfinite(x) and x > 0):
         unit = " of seconds" if unit == "s" else ""
-        raise InputError(f"{what} must be a positive number{unit}, got {x!r}")
+        raise InputError(f"{what} must be a positive number{unit}, got {x!r}",
+                         argument=argument)
     return float(x)
 
 
