@@ -192,23 +192,28 @@ def standard_bodies(mech: Mechanism, pi):
 
 
 def check_tensors(mech: Mechanism, values: Mapping[str, float]) -> None:
-    """InputError naming the parameters of a body whose tensor about its com is not
-    positive definite or violates the triangle inequality (no rigid body has it)."""
+    """InputError naming the parameters of a body whose tensor about its com violates
+    the triangle inequality or is not positive definite (a link's, as its model file
+    requires: io/spatial.py ``tensor``) or semidefinite (a cylinder part's, which may be
+    massless) — no rigid body has it."""
     from redyn.errors import InputError
     v = {**inertial_parameters(mech), **values}
     for body, prefix in bodies(mech):
-        if body.endswith((".barrel", ".rod")):
+        part = body.endswith((".barrel", ".rod"))
+        if part:
             I, axial = v[f"{prefix}.inertia"], v[f"{prefix}.inertia_axial"]
             T, names = np.diag([axial, I, I]), f"{prefix}.inertia, {prefix}.inertia_axial"
         else:
             T = np.array(ca.DM(_named_tensor(v, prefix)))
             names = f"{prefix}.inertia, {prefix}.inertia_xx, ... {prefix}.inertia_yz"
         moments = np.linalg.eigvalsh(T)
-        if moments[0] < 0 or moments[0] + moments[1] < moments[2] * (1 - 1e-9):
+        definite = moments[0] >= 0 if part else moments[0] > 1e-9 * (np.max(np.abs(T)) or 1.0)
+        if not definite or moments[0] + moments[1] < moments[2] * (1 - 1e-9):
+            need = "positive semidefinite" if part else "positive definite (as the file's)"
             raise InputError(f"the inertia tensor of '{prefix}' ({names}) has principal "
                              f"moments {', '.join(f'{x:.6g}' for x in moments)} kg m^2: "
-                             "not positive semidefinite or not obeying the triangle "
-                             "inequality, which no rigid body has")
+                             f"not {need} or not obeying the triangle inequality, which "
+                             "no rigid body has")
 
 
 def unit_parameters(mech: Mechanism) -> np.ndarray:

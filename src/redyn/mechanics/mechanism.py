@@ -271,6 +271,16 @@ def admissible(kind: str):
     return (lambda v: v > 0), "> 0"
 
 
+def admissible_parameter(name: str):
+    """(test, description) of a run-time parameter ``name``'s values: its kind's
+    (``admissible``), a link's mass > 0 as the model file requires (a cylinder part's and
+    the payload's may be 0)."""
+    kind = name.rsplit(".", 1)[-1]
+    if kind == "mass" and name.startswith("links."):
+        return (lambda v: v > 0), "> 0 (a link has mass, as its model file says)"
+    return admissible(kind)
+
+
 @dataclass(frozen=True)
 class Actuator:
     """A hydraulic cylinder between its barrel pivot and a rod eye on a link.

@@ -45,7 +45,7 @@ from redyn.hydraulics.names import (  # noqa: F401  (the names of p, re-exported
 from redyn.hydraulics.load_sensing import ls_pressure
 from redyn.mechanics.inertial import build_arguments, inertial_parameters, is_inertial
 from redyn.mechanics.inertial import check_values as check_inertial
-from redyn.mechanics.mechanism import admissible, shown
+from redyn.mechanics.mechanism import admissible_parameter, shown
 from redyn.mechanics.model import Model
 from redyn.mechanics.screw import quadratic
 from redyn.mechanics.symbolic import build as build_symbolic
@@ -299,7 +299,7 @@ class HydraulicSystem:
                     or np.ndim(v) != 0:
                 raise InputError(f"parameter '{k}' must be a number (SI), got {v!r}")
             values[k] = v = float(v)
-            ok, need = admissible(k.rsplit(".", 1)[-1])
+            ok, need = admissible_parameter(k)
             if k.endswith(".brake_locked"):
                 ok, need = (lambda x: x in (0, 1)), "0 (released) or 1 (engaged)"
             if not (np.isfinite(v) and ok(v)):
