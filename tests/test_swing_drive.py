@@ -157,14 +157,16 @@ def test_closed_loop_tracks_a_swing(model):
 
 def test_feedforward_of_a_swing(model):
     """The feedforward inverse of the swing motor: a swing towards +ψ opens the valve
-    towards port A (u > 0), finite everywhere; efficiency ≠ 1 is refused."""
+    towards port A (u > 0), finite everywhere; efficiency η ≠ 1 (refused before) needs
+    the torque's pressure difference / η (tests/test_feedforward_motor_efficiency.py)."""
     from redyn.control.feedforward import feedforward
     ff = feedforward(model, {"swing": "0.3*t"}, duration=2.0)
     i = list(model.actuator_names).index("swing")
     assert np.all(np.isfinite(ff.u)) and np.median(ff.u[50:, i]) > 0
-    with pytest.raises(redyn.errors.InputError, match="ideal mechanical efficiency"):
-        feedforward(model, {"swing": "0.3*t"}, duration=2.0,
-                    parameters={"swing.efficiency": 0.9})
+    lossy = feedforward(model, {"swing": "0.3*t"}, duration=2.0,
+                        parameters={"swing.efficiency": 0.9})
+    dp, dp_lossy = (np.mean((f.p_cap - f.p_rod)[50:, i]) for f in (ff, lossy))
+    assert np.isfinite(lossy.u).all() and dp_lossy == pytest.approx(dp / 0.9, rel=0.02)
 
 
 def test_tuning_keeps_the_swing_mode_apart(model):

@@ -9,6 +9,7 @@
    inverted, or the 4/3 valve's edges). The compressibility terms V/β Ṗ need the pressures
    themselves: a few passes, each with Ṗ from the previous one (np.gradient on the grid),
    converge to the inverse of the full eq. 33 (the remaining error is the grid's).
+   A swing motor (τ = η a Δp, flows a ψ̇) is the ideal motor a on τ / η.
 
 Where the demand exceeds the valve (beyond full opening) or the supply (the meter-in
 chamber above P_s − ΔP: the compensator saturates), or a chamber would cavitate, the
@@ -245,10 +246,11 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
         r = pars[f"{name}.pinion_radius"]             # inverse on the constant J = r
         x, xdot, F = r * d[:, i] + pars[f"{name}.rack_offset"], r * dd[:, i], F / r
         stroke = pars[f"{name}.rack_stroke"]
-    if motor and pars.get(f"{name}.efficiency", 1.0) != 1.0:
-        raise InputError(f"feedforward: the swing motor '{name}' is inverted with an ideal "
-                         "mechanical efficiency only (its torque is then A Δp); this one has "
-                         f"{pars[f'{name}.efficiency']:g}")
+    if motor:    # τ = η a Δp, the motor's flows a ψ̇ (hydraulics/swing_motor.py; η is
+        # mechanical only, C_t the volumetric losses): an ideal motor a on the torque τ / η
+        eta = pars[f"{name}.efficiency"]
+        A1 = A2 = levers(name, act, d[0, i], pars)[0] / eta    # a = i D / 2π (run time)
+        F = F / eta
     V1 = pars[f"{name}.dead_volume_cap"] + (0 * x if motor else A1 * x)
     V2 = pars[f"{name}.dead_volume_rod"] + (0 * x if motor else A2 * (stroke - x))
     ct = pars[f"{name}.leakage"]
