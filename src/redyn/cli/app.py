@@ -16,8 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from redyn.cli.common import (Progress, add_once, brake_line, check_free, name_expressions,
-                              named_option)
+from redyn.cli.common import (Progress, brake_line, check_free, name_expressions,
+                              name_numbers, named_option)
 from redyn.errors import RedynError, RedynWarning, SimulationError
 from redyn.io.files import output_folder
 from redyn.plant.simulate import DEFAULT_RTOL
@@ -66,16 +66,7 @@ def cmd_simulate(args) -> int:
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
     inputs = name_expressions(args.input, "--input")   # parsed by simulate
-    parameters = {}
-    for spec in args.param or []:        # checked by simulate (names, admissible values)
-        name, sep, value = spec.partition("=")
-        try:
-            number = float(value)
-        except ValueError:
-            sep = ""
-        if not sep or not name.strip():
-            raise RedynError(f"--param needs NAME=NUMBER (SI), got '{spec}'")
-        add_once(parameters, name.strip(), number, "--param")
+    parameters = name_numbers(args.param)   # checked by simulate (names, admissible values)
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     gif = out / "simulation.gif"

@@ -57,6 +57,22 @@ def name_expressions(specs, option: str) -> dict[str, str]:
     return out
 
 
+def name_numbers(specs, option: str = "--param") -> dict[str, float]:
+    """``NAME=NUMBER`` options (``--param``, SI) as {name: number}; names and values are
+    checked later, by the library (``HydraulicSystem.parameter_vector``)."""
+    out = {}
+    for spec in specs or []:
+        name, sep, value = spec.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise RedynError(f"{option} needs NAME=NUMBER (SI), got '{spec}'")
+        add_once(out, name.strip(), number, option)
+    return out
+
+
 def add_once(out: dict, name: str, value, option: str) -> None:
     """``out[name] = value`` for a repeatable ``NAME=...`` option, refusing a name given
     twice (the later would silently replace the earlier)."""

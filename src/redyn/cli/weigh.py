@@ -1,4 +1,5 @@
-"""``redyn weigh RECORD [--model MODEL] [--tare TARE_RECORD] [--com] [--out DIR]``: the
+"""``redyn weigh RECORD [--model MODEL] [--tare TARE_RECORD] [--com] [--param NAME=NUMBER]
+[--out DIR]``: the
 payload's mass from a record of cylinder positions and chamber pressures
 (:mod:`redyn.identification.weigh`), with its report."""
 
@@ -7,7 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from redyn.cli.common import check_free
+from redyn.cli.common import check_free, name_numbers
 
 DEFAULT_OUT = "redyn-out"
 
@@ -18,13 +19,15 @@ def cmd_weigh(args) -> int:
     from redyn.identification.weigh_report import output_paths, write_outputs
     from redyn.io.measurement import read_measurement
 
+    parameters = name_numbers(args.param)     # checked by weigh, as simulate checks them
     model, record = _model_and_measurement(args.data, args.model)
     tare = read_measurement(args.tare, model.actuator_names) if args.tare else None
     out = Path(args.out)
     check_free(output_paths(out), args.force)
     print(f"weighing the payload of {model.name} in {args.data} (compiling on first "
           "use)...", file=sys.stderr)
-    result = weigh(model, record, tare, com=args.com, window=args.window)
+    result = weigh(model, record, tare, com=args.com, window=args.window,
+                   parameters=parameters or None)
     truth = record.metadata.get("true.payload.mass")
     files = write_outputs(result, out, overwrite=args.force,
                           truth=None if truth is None else float(truth))
@@ -48,6 +51,9 @@ def register(subparsers) -> None:
                    "com_z as well)")
     w.add_argument("--window", type=float, default=DEFAULT_WINDOW,
                    help=f"s, the derivative filter's window (default {DEFAULT_WINDOW:g})")
+    w.add_argument("--param", action="append", metavar="NAME=NUMBER",
+                   help="a parameter's value in SI replacing the model file's, as for "
+                   "simulate: e.g. swing.pinion_radius=0.31, links.bucket.mass=850 (repeatable)")
     w.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     w.add_argument("--force", action="store_true", help="replace existing output files")
     w.set_defaults(func=cmd_weigh)

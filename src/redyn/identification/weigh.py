@@ -35,6 +35,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Mapping
 
 import numpy as np
 
@@ -190,10 +191,14 @@ def _point_mass(c) -> np.ndarray:
 def weigh(model: Model | str, record: Measurement | str | Path,
           tare: Measurement | str | Path | None = None, *, com: bool = False,
           window: float = DEFAULT_WINDOW, stroke_margin: float = DEFAULT_STROKE_MARGIN,
-          options: SystemOptions | None = None) -> WeighResult:
+          options: SystemOptions | None = None,
+          parameters: Mapping[str, float] | None = None) -> WeighResult:
     """Weigh the payload of ``model`` (its ``[payload]``) in ``record``; see the module
     docstring. tare: a record of the machine without payload; com: estimate the payload's
-    com too (else it is the file's); window (s): of the derivative filter."""
+    com too (else it is the file's); window (s): of the derivative filter; parameters:
+    {name: value} overriding the model file's, as for ``simulate`` (checked as there): a
+    rack's radius, a swing motor's η, i, D (the drives' levers), the empty machine's
+    inertial parameters, the friction's prior, the payload's com (its mass is weighed)."""
     model = as_model(model)
     mech = model.mechanism
     if mech.payload is None:
@@ -203,6 +208,7 @@ def weigh(model: Model | str, record: Measurement | str | Path,
         if isinstance(v, bool) or not (isinstance(v, (int, float)) and np.isfinite(v) and v >= 0):
             raise InputError(f"{label} must be a non-negative number, got {v!r}")
     eps = (options or SystemOptions()).coulomb_smoothing
+    values = _run_time_values(model, parameters, options)
     for label, r in (("record", record), ("tare", tare)):
         if not (r is None and label == "tare" or isinstance(r, (Measurement, str, Path))):
             raise InputError(f"{label} must be a Measurement or the path of a measurement "
@@ -213,15 +219,16 @@ def weigh(model: Model | str, record: Measurement | str | Path,
         result, lateral = None, com and mech.slew is not None
         if lateral:                 # the lateral com_z too, where the record determines it
             try:
-                result = _weigh(model, records, com, window, stroke_margin, eps, True)
+                result = _weigh(model, records, com, window, stroke_margin, eps, values, True)
             except np.linalg.LinAlgError:
                 pass
         if result is None or result.com_z is None:   # z undetermined: x, y with z held
             carried = () if result is None else tuple(
                 n for n in result.notes if "lateral" in n)
-            result = _weigh(model, records, com, window, stroke_margin, eps, False, carried)
+            result = _weigh(model, records, com, window, stroke_margin, eps, values, False,
+                            carried)
             lateral = False
-        others = [_weigh(model, records, com, f * window, stroke_margin, eps, lateral)
+        others = [_weigh(model, records, com, f * window, stroke_margin, eps, values, lateral)
                   for f in METHOD_WINDOWS]
     except np.linalg.LinAlgError:
         raise MeasurementError(f"{records[0].source or 'the record'}: the samples left "
@@ -261,19 +268,33 @@ def weigh(model: Model | str, record: Measurement | str | Path,
     return out
 
 
+def _run_time_values(model: Model, parameters, options) -> dict | None:
+    """The parameters by name, the model file's with ``parameters`` over them, checked
+    as ``simulate`` checks them (``HydraulicSystem.parameter_vector``); None: none given."""
+    if parameters is None:
+        return None
+    from redyn.plant.system import HydraulicSystem
+
+    system = HydraulicSystem(model, options=options)
+    return dict(zip(system.parameter_names, system.parameter_vector(parameters)))
+
+
 def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float,
-           eps: float, lateral: bool = False, notes: tuple = ()) -> WeighResult:
-    """One weighing; lateral: a slewing machine's com_z fitted too (com=True); notes:
-    carried over (a first attempt's)."""
+           eps: float, given: dict | None = None, lateral: bool = False,
+           notes: tuple = ()) -> WeighResult:
+    """One weighing; given: the run-time parameters (``_run_time_values``; None: the
+    file's); lateral: a slewing machine's com_z fitted too (com=True); notes: carried
+    over (a first attempt's)."""
     mech, m_act = model.mechanism, model.n_act
-    rec = filtered_record(model, records[0], window, stroke_margin)
+    rec = filtered_record(model, records[0], window, stroke_margin, given)
     h = float(np.median(np.diff(records[0].t)))
     lag = LAG_WINDOWS * max(1, int(round(window / h)))
     values = inertial_parameters(mech)
+    values = {k: (given or {}).get(k, v) for k, v in values.items()}
     pi0 = model.inertial_vector({**values, "payload.mass": 0.0})
     spatial = mech.slew is not None
     c0 = np.array([values[f"payload.com_{x}"] for x in ("xyz" if spatial else "xy")])
-    fric0 = _nominal_friction(model)
+    fric0 = _nominal_friction(model, given)
     fric_std = FRICTION_PRIOR * np.maximum(np.abs(fric0), [1e2, 1e3] * m_act)
     ip = _payload_indices(model)
     notes = list(notes)
@@ -281,7 +302,7 @@ def _weigh(model: Model, records, com: bool, window: float, stroke_margin: float
 
     tare_cov, tare_Yb = None, None
     if records[1] is not None:
-        tr = filtered_record(model, records[1], window, stroke_margin)
+        tr = filtered_record(model, records[1], window, stroke_margin, given)
         bp = model.base_parameters()
         Yb = tr.Y[:, :, bp.independent]
         beta0 = bp.values(pi0)
@@ -405,10 +426,12 @@ def _batch_std(mass, std) -> float:
     return float(np.sqrt(np.sum(w * (m - mean) ** 2) / ((len(m) - 1) * np.sum(w))))
 
 
-def _nominal_friction(model: Model) -> np.ndarray:
-    """[F_c, β] per cylinder from the file (0 where its law has none)."""
-    out = []
-    for a in model.mechanism.actuators.values():
+def _nominal_friction(model: Model, given: dict | None = None) -> np.ndarray:
+    """[F_c, β] per cylinder from ``given`` (the run-time parameters) where there, else
+    the file (0 where its law has none)."""
+    given, out = given or {}, []
+    for name, a in model.mechanism.actuators.items():
         h = a.hydraulics
-        out += [h.coulomb_friction or 0.0, h.viscous_friction]
+        out += [given.get(f"{name}.coulomb_friction", h.coulomb_friction or 0.0),
+                given.get(f"{name}.viscous_friction", h.viscous_friction)]
     return np.array(out, float)

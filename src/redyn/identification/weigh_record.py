@@ -33,9 +33,11 @@ class Record:
     rows: np.ndarray
 
 
-def record(model: Model, m: Measurement, window: float, margin: float) -> Record:
+def record(model: Model, m: Measurement, window: float, margin: float,
+           values=None) -> Record:
     """The filtered samples of ``m`` (``Record``); window (s) of the filter, margin (m)
-    from the end stops."""
+    from the end stops; values: the run-time parameters by name (the drives' levers:
+    ``areas``; None: the file's)."""
     if m.p_cap is None:
         raise MeasurementError(f"weighing needs the chamber pressures (p_cap_*, p_rod_* "
                                f"columns); {m.source or 'the record'} has none")
@@ -60,7 +62,7 @@ def record(model: Model, m: Measurement, window: float, margin: float) -> Record
     d = savgol_filter(m.d, k, 3, axis=0)
     dd = savgol_filter(m.d, k, 3, deriv=1, delta=h, axis=0)
     ddd = savgol_filter(m.d, k, 3, deriv=2, delta=h, axis=0)
-    A1, A2 = areas(mech, d)
+    A1, A2 = areas(mech, d, values)
     force = savgol_filter(m.p_cap * A1 - m.p_rod * A2, k, 3, axis=0)
     # White position noise σ leaves d − d_smooth with variance σ² (1 − c0) (a projection
     # with central weight c0) and ḋ with σ |c_1|, c_1 the derivative's weights.
