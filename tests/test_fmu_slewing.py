@@ -33,14 +33,13 @@ from fmu_compare import (  # noqa: E402
     held_signals,
     outputs_of,
 )
-from fmu_runtime import Instance, declared_range_violations, signals  # noqa: E402
+from fmu_runtime import Instance, declared_range_violations  # noqa: E402
 
 import redyn  # noqa: E402
 from redyn.export.fmu import build_fmu  # noqa: E402
 from redyn.export.fmu.hold import held  # noqa: E402
 from redyn.native.cache import compiler  # noqa: E402
 from redyn.plant.initial_state import initial_state  # noqa: E402
-from redyn.plant.simulate import valve_inputs  # noqa: E402
 from redyn.plant.system import HydraulicSystem  # noqa: E402
 
 pytestmark = pytest.mark.skipif(compiler() is None, reason="no C compiler")
@@ -334,10 +333,7 @@ def test_a_held_swing_stays_locked_under_front_motion(slew):
     keeps it engaged; the slew angle does not move at all, as in simulate."""
     model, b, _ = slew
     front = {"swing": "0", "boom": "6", "arm": "5", "bucket": "-4"}
-    t = np.arange(round(DURATION / H_CS) + 1) * H_CS
-    u = np.array([inp.evaluate(t) for inp in valve_inputs(model, front)])
-    res, found = _cycle_cs(b, model, H_CS,
-                           signals(t, {f"u_{a}": r for a, r in zip(model.actuator_names, u)}))
+    res, found = _cycle_cs(b, model, H_CS, experiment_signals(model, H_CS, DURATION, front))
     ref = redyn.simulate(model, inputs=held(model, H_CS, front), rtol=RTOL,
                          output_period=H_CS, duration=DURATION)
     i = model.actuator_names.index("swing")
