@@ -274,7 +274,8 @@ def describe_mjcf(text: str) -> str:
     payload = int(any(b.find("joint") is None and b.get("name").startswith("payload")
                       and b.find("inertial") is not None for b in root.iter("body")))
     connects = [c.get("name") for c in root.iter("connect")]
-    eyes = sum(n in {f"{a}_eye" for a in cylinders} for n in connects)
+    eye_names = {f"{a}_eye" for a in cylinders}
+    eyes = sum(n in eye_names for n in connects)
     loops = sum(n.startswith("loop_") for n in connects)
     dyads = len(connects) - eyes - loops
     tendon = root.find("tendon")
