@@ -31,4 +31,12 @@ int rf_ensure_outputs(rf_instance* inst);
 int rf_ensure_derivatives(rf_instance* inst);
 int rf_ensure_jacobian(rf_instance* inst);
 
+/* The swing brake (redyn_brake.c): doStep's integration with it switched (without a brake,
+ * or with its state set by the master, the carried step alone); its rule at the run's
+ * start (the end of initialization): engaged at rest; its state (0 released, 1 engaged,
+ * 2 slipping). */
+int rf_brake_step(rf_instance* inst, double t, double h, int restart);
+void rf_brake_start(rf_instance* inst);
+double rf_brake_state(rf_instance* inst);
+
 #endif /* REDYN_CORE_H */

@@ -92,14 +92,8 @@ int rf_get_nominals(rf_instance* inst, double* x, size_t n);
 /* Co-simulation: advance by h seconds with the inputs held (redyn's BDF; redyn_step.c). */
 int rf_do_step(rf_instance* inst, double t, double h);
 
-/* doStep's integration with the swing brake switched (redyn_brake.c; without a brake,
- * or with its state set by the master, the carried step alone). */
-int rf_brake_step(rf_instance* inst, double t, double h, int restart);
-/* The brake's rule at the run's start (the end of initialization): engaged at rest. */
-void rf_brake_start(rf_instance* inst);
-/* Its state (0 released, 1 engaged, 2 slipping); model exchange: the RF_N_EVENTS event
- * indicators and the discrete update at an event (*changed: it switched, z may jump). */
-double rf_brake_state(rf_instance* inst);
+/* The swing brake in model exchange (redyn_brake.c): the RF_N_EVENTS event indicators
+ * and the discrete update at an event (*changed: it switched, z may jump). */
 int rf_brake_indicators(rf_instance* inst, double e[]);
 int rf_brake_event(rf_instance* inst, int* changed);
 
