@@ -123,8 +123,9 @@ def initial_function(system: HydraulicSystem, name: str) -> ca.Function:
         # the holding chamber from the balance, the other at p_rod (the back pressure); a
         # cap below P_T + MIN_PRESSURE pulls: the rod side holds (plant/initial_state.py)
         # (F the cylinder's force holding f: a rack's f / r, plant/rest.py)
-        low = _par(system)["tank_pressure"] + MIN_PRESSURE
-        F = cylinder_forces(model.mechanism, [f[i] for i in range(m)], _par(system))
+        par = _par(system)
+        low = par["tank_pressure"] + MIN_PRESSURE
+        F = cylinder_forces(model.mechanism, [f[i] for i in range(m)], par)
         caps, rods = [], []
         for i, (a1, a2) in enumerate(areas):
             cap = (F[i] + a2 * p_rod[i]) / a1
