@@ -233,24 +233,26 @@ def hydraulics_section(model) -> list[str]:
             "4/3": "4/3 proportional, four metering edges",
             "servo": "servo valve, rated flow at rated pressure drop"}[h.valve.kind]
         spool = (h.valve.data.get("spool_order", 0) if h.valve is not None else 0)
+        # every drive's sentence ends with its valve and orifice law
+        tail = (f"; valve {valve}" + (f", spool of order {spool}" if spool else "") + "; "
+                + _orifice_law(h, v, name) + ".")
         if h.cylinder == "motor":
-            out.append(_swing_motor(name, h, valve, spool, v))
+            out.append(_swing_motor(name, h) + tail)
             continue
         if h.cylinder == "twin":
-            out.append(_twin(name, h, valve, spool, v))
+            out.append(_twin(name, h) + tail)
             continue
         out.append(f"Cylinder \\texttt{{{tex_escape(name)}}}: "
                    f"{h.cylinder.replace('_', '-')}, $A_1 = {num(h.area_cap)}$, "
-                   f"$A_2 = {num(h.area_rod)}$; valve {valve}"
-                   + (f", spool of order {spool}" if spool else "") + "; "
-                   + _orifice_law(h, v, name) + ".")
+                   f"$A_2 = {num(h.area_rod)}$" + tail)
     if rows:
         out += [r"\begin{align*}", " \\\\\n".join(rows), r"\end{align*}"]
     return out
 
 
-def _twin(name: str, h, valve: str, spool: int, v: dict) -> str:
-    """The sentence of a two-cylinder swing drive (hydraulics/twin_cylinders.py)."""
+def _twin(name: str, h) -> str:
+    """The sentence of a two-cylinder swing drive (hydraulics/twin_cylinders.py), up to
+    its valve."""
     pair = h.cranks
     return (f"Swing drive \\texttt{{{tex_escape(name)}}}: two cylinders ($A_1 = "
             f"{num(h.area_cap)}$, $A_2 = {num(h.area_rod)}$, $s_{{\\min}} = {num(pair.s_min)}$, "
@@ -260,13 +262,13 @@ def _twin(name: str, h, valve: str, spool: int, v: dict) -> str:
             "$a_1 = A_1 J_1 - A_2 J_2$, $a_2 = A_2 J_1 - A_1 J_2$ (m$^3$/rad, $J_k = "
             "\\partial d_k/\\partial\\psi$ of each cylinder's length $d_k(\\psi)$) and "
             "$V_1$, $V_2$ the joined chamber volumes; its torque is $J_1 F_1 + J_2 F_2 = a_1 P_1 "
-            f"- a_2 P_2$; valve {valve}" + (f", spool of order {spool}" if spool else "")
-            + "; " + _orifice_law(h, v, name) + ".")
+            "- a_2 P_2$")
 
 
-def _swing_motor(name: str, h, valve: str, spool: int, v: dict) -> str:
-    """The sentence of a swing drive (hydraulics/swing_motor.py): the motor read as a
-    cylinder of equal areas a = i D/(2π) whose d is the slew angle, constant line volumes."""
+def _swing_motor(name: str, h) -> str:
+    """The sentence of a swing drive (hydraulics/swing_motor.py), up to its valve: the motor
+    read as a cylinder of equal areas a = i D/(2π) whose d is the slew angle, constant line
+    volumes."""
     e = h.extra
     text = (f"Swing drive \\texttt{{{tex_escape(name)}}}: hydraulic motor of displacement "
             f"$D = {num(e['displacement'])}$ m$^3$/rev through a gear $i = "
@@ -281,6 +283,5 @@ def _swing_motor(name: str, h, valve: str, spool: int, v: dict) -> str:
     if "brake_torque" in e:
         text += (f"; a holding brake of ${num(e['brake_torque'])}$ N m opposes the motion "
                  "while the valve is centred")
-    return (text + f"; valve {valve}" + (f", spool of order {spool}" if spool else "") + "; "
-            + _orifice_law(h, v, name) + ".")
+    return text
 
