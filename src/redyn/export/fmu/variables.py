@@ -300,7 +300,10 @@ def _unit(kind: str, swing: bool = False) -> str | None:
     return unit if unit in UNIT_DEFINITIONS else None
 
 
-def _parameter_text(name: str, swings=(), kinds=None) -> str:
+def _parameter_text(name: str, kinds=None) -> str:
+    """The description of parameter ``name``; ``kinds``: {swing drive: its
+    Hydraulics.cylinder} ("motor", "rack", "twin"), the actuators that are not cylinders."""
+    kinds = kinds or {}
     parts = name.split(".")
     kind = parts[-1]
     if len(parts) == 1:
@@ -309,11 +312,11 @@ def _parameter_text(name: str, swings=(), kinds=None) -> str:
         return f"{parts[0]} section: " + _PARAMETER_TEXT.get(kind, kind)
     if parts[0] in ("links", "payload") or parts[1] in ("rod", "barrel"):   # inertial
         return f"{name.rsplit('.', 1)[0]}: " + _PARAMETER_TEXT.get(kind, kind)
-    if parts[0] in swings and len(parts) == 2:
-        own = _KIND_TEXT.get((kinds or {}).get(parts[0]), ({}, {}))[0]
+    if parts[0] in kinds and len(parts) == 2:
+        own = _KIND_TEXT.get(kinds[parts[0]], ({}, {}))[0]
         text = own.get(kind) or _SWING_TEXT.get(kind, _PARAMETER_TEXT.get(kind, kind))
         return f"swing drive '{parts[0]}': " + text
-    where = f"{'swing drive' if parts[0] in swings else 'cylinder'} '{parts[0]}'"
+    where = f"{'swing drive' if parts[0] in kinds else 'cylinder'} '{parts[0]}'"
     if len(parts) >= 3 and parts[1] == "valve":
         where += " valve" + (f" edge {parts[2]}" if len(parts) == 4 else "")
         if kind == "compensator_dp":
@@ -373,7 +376,7 @@ def fmu_interface(functions: FmuFunctions, kind: str, fmi_version: int = 2) -> I
         lo, hi, need = RULES[r]
         kind_, swing = name.rsplit(".", 1)[-1], name.split(".")[0] in swings
         add(name, "parameter", "parameter", "tunable", "exact", _unit(kind_, swing),
-            f"{_parameter_text(name, swings, kinds)}; must be {need}", start=float(value),
+            f"{_parameter_text(name, kinds)}; must be {need}", start=float(value),
             minimum=lo, maximum=hi)
     for c, value in zip(model.coordinate_names, q0):
         add(f"initial.q_{c}", "initial", "parameter", "fixed", "exact", "rad",
