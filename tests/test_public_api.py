@@ -122,6 +122,7 @@ SIGNATURES = {
     "Model.transmission_angles": "q",
     "Model.transmission_series": "Q",
     "ModelFileError": "message, path=None, field=None",
+    "InputError": "message='', argument=None",
     "ModulePieces": "name, kind, D, H_C, g, J, H",
     "OutputExistsError": "paths",
     "parse_input": "spec, where, quantity='voltage'",
@@ -207,7 +208,7 @@ SIGNATURES = {
     "Model.inertial_vector": "parameters=None",
     "Model.regressor": "q, qdot, qddot",
     "weigh": "model, record, tare=None, *, com=False, window=0.3, stroke_margin=0.005, "
-             "options=None",
+             "options=None, parameters=None",
     "WeighResult":
         "model_name, body, mass, std_error, com, com_std_error, friction, residual_rms, "
         "actuators, t_running, mass_running, std_running, samples, total_samples, tared, "
