@@ -77,3 +77,9 @@ def test_a_slewing_machines_carriage_mass_and_tensor(slewing):
         redyn.simulate(slewing, parameters={**ROD, "links.carriage.inertia_xx": 1.0,
                                             "links.carriage.inertia_yy": 1.0,
                                             "links.carriage.inertia": 1e4}, duration=0.1)
+
+
+def test_the_fmus_rule_refuses_a_massless_link():
+    from redyn.export.fmu.variables import rule
+    assert rule("links.boom.mass") == "positive"
+    assert rule("boom.rod.mass") == rule("payload.mass") == "non_negative"

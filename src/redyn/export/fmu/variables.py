@@ -281,6 +281,8 @@ def rule(name: str, model=None) -> str:
     kind = name.rsplit(".", 1)[-1]
     if kind in ANY_VALUE:                                  # (inertial: a centre of mass)
         return "any"
+    if kind == "mass" and name.startswith("links."):      # mechanism.admissible_parameter
+        return "positive"
     if kind.startswith("dead_volume_") and model is not None:
         try:
             check_dead_volumes(model, {name: 0.0})
