@@ -62,7 +62,8 @@ def test_massless_cylinder_parts_and_payload_stay_allowed(planar):
 
 
 def test_a_slewing_machines_carriage_mass_and_tensor(slewing):
-    for bad, words in [({"links.carriage.mass": 0.0}, r"'links.carriage.mass' must be (finite and )?> 0"),
+    for bad, words in [({"links.carriage.mass": 0.0},
+                        r"'links.carriage.mass' must be (finite and )?> 0"),
                        ({"links.boom.mass": -1.0}, r"'links.boom.mass' must be (finite and )?> 0"),
                        ({**ROD, "links.carriage.inertia_yy": 1e4,
                          "links.carriage.inertia": 1e4},
