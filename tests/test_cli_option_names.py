@@ -20,6 +20,7 @@ from redyn.errors import InputError
      "--duration"),
     (["simulate", "--output-period", "0"], "--output-period"),
     (["simulate", "--rtol", "1e-30"], "--rtol"),
+    (["simulate", "--controller", "pi", "--control-period", "-0.01"], "--control-period"),
 ])
 def test_cli_names_the_option(argv, option, tmp_path, capsys):
     out = tmp_path / "o"

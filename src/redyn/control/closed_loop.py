@@ -163,10 +163,11 @@ def simulate_closed_loop(model: Model, controller, control_period: float,
     atol: the integrator's, on the scaled state. Returns a ``ClosedLoopResult`` (a
     SimulationResult with d_ref and the tracking error).
     """
-    T = positive("the control period", control_period, "s")     # simulate's checks
+    T = positive("the control period", control_period, "s",     # simulate's checks
+                 argument="control_period")
     exp = model.mechanism.experiment
     duration = positive("the duration", duration if duration is not None else
-                        (exp.duration if exp else None), "s")
+                        (exp.duration if exp else None), "s", argument="duration")
     check_periods(T, duration)
     N = round(duration / T)
     if abs(N * T - duration) > 1e-9 * duration:
