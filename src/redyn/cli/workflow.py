@@ -113,18 +113,13 @@ def cmd_synth(args) -> int:
     if args.no_spool and (args.spool_frequency is not None or args.spool_damping is not None):
         raise RedynError("--no-spool cannot be given with --spool-frequency or "
                          "--spool-damping (an ideal valve has no spool)")
-    if args.no_pressures and args.pressure_noise is not None:
-        raise RedynError("--no-pressures cannot be given with --pressure-noise (a record "
-                         "without pressures has no pressure sensors)")
     spool = None if args.no_spool else _spool_dynamics(args, DEFAULT_SPOOL)
     print(f"synthesizing a run of {model.name} (seed {args.seed}; compiling on first use)...",
           file=sys.stderr)
     inputs = _synth_inputs(args, model)
     m, true = synthesize(model, seed=args.seed, perturbation=args.perturbation, spool=spool,
                          position_noise=args.position_noise, quantization=args.quantization,
-                         pressure_noise=None if args.no_pressures else (
-                             RIG_PRESSURE_NOISE if args.pressure_noise is None
-                             else args.pressure_noise),
+                         pressure_noise=None if args.no_pressures else args.pressure_noise,
                          sample_period=args.sample_period, duration=args.duration,
                          include_velocity=args.true_velocity, inputs=inputs,
                          payload=args.payload, initial_rod_pressure=args.rod_pressure)
@@ -249,9 +244,10 @@ def register(subparsers) -> None:
                    help=f"m (default {RIG_POSITION_NOISE:g})")
     s.add_argument("--quantization", type=float, default=RIG_QUANTIZATION,
                    help=f"m (default {RIG_QUANTIZATION:g})")
-    s.add_argument("--pressure-noise", type=float,
-                   help=f"Pa (default {RIG_PRESSURE_NOISE:g})")
-    s.add_argument("--no-pressures", action="store_true", help="record positions only")
+    pressures = s.add_mutually_exclusive_group()     # a record without pressures has no
+    pressures.add_argument("--pressure-noise", type=float, default=RIG_PRESSURE_NOISE,
+                           help=f"Pa (default {RIG_PRESSURE_NOISE:g})")   # pressure sensors
+    pressures.add_argument("--no-pressures", action="store_true", help="record positions only")
     s.add_argument("--payload", type=float, metavar="KG", help="the payload the machine "
                    "carries, at its [payload] place (e.g. soil in the bucket; default none)")
     s.add_argument("--rod-pressure", type=float, metavar="PA", help="rod pressures of the "
