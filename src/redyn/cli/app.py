@@ -16,7 +16,8 @@ from pathlib import Path
 
 import numpy as np
 
-from redyn.cli.common import Progress, add_once, brake_line, check_free, name_expressions
+from redyn.cli.common import (Progress, brake_line, check_free, name_expressions,
+                              name_numbers, named_option)
 from redyn.errors import RedynError, RedynWarning, SimulationError
 from redyn.io.files import output_folder
 from redyn.plant.simulate import DEFAULT_RTOL
@@ -65,16 +66,7 @@ def cmd_simulate(args) -> int:
         from redyn.cli.control import cmd_simulate_closed_loop
         return cmd_simulate_closed_loop(args)
     inputs = name_expressions(args.input, "--input")   # parsed by simulate
-    parameters = {}
-    for spec in args.param or []:        # checked by simulate (names, admissible values)
-        name, sep, value = spec.partition("=")
-        try:
-            number = float(value)
-        except ValueError:
-            sep = ""
-        if not sep or not name.strip():
-            raise RedynError(f"--param needs NAME=NUMBER (SI), got '{spec}'")
-        add_once(parameters, name.strip(), number, "--param")
+    parameters = name_numbers(args.param)   # checked by simulate (names, admissible values)
     out = Path(args.out)
     csv_path = out / "simulation.csv"
     gif = out / "simulation.gif"
@@ -258,14 +250,15 @@ def main(argv=None) -> int:
         with contextlib.suppress(AttributeError, ValueError):
             stream.reconfigure(errors="backslashreplace")
     parser = build_parser()
-    args = parser.parse_args(_join_negative_values(sys.argv[1:] if argv is None else list(argv)))
+    argv = _join_negative_values(sys.argv[1:] if argv is None else list(argv))
+    args = parser.parse_args(argv)
     try:
         with _redyn_warnings():
             return args.func(args)
     except RedynError as exc:
         if args.traceback:
             raise
-        print(f"redyn: error: {exc}", file=sys.stderr)
+        print(f"redyn: error: {named_option(parser, argv, exc)}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
         print("redyn: interrupted", file=sys.stderr)

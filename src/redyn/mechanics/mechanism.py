@@ -236,6 +236,11 @@ class Hydraulics:
     extra: Mapping[str, float] = field(default_factory=dict)   # static_friction, ...
     cranks: object = None    # a two-cylinder slew's CrankPair (mechanics/crank.py), or None
 
+    @property
+    def spool_order(self) -> int:
+        """The order (0, 1, 2) of the spool dynamics the file's [valve] table gives; 0: none."""
+        return int(self.valve.data.get("spool_order", 0)) if self.valve is not None else 0
+
 
 # Hydraulic parameters (by the last part of their name) that may be zero; those below lie
 # in [0, 1), (0, 1] and (-1, 1); all others are > 0.
@@ -264,6 +269,16 @@ def admissible(kind: str):
     if kind in SIGNED_FRACTION:
         return (lambda v: -1 < v < 1), "in (-1, 1)"
     return (lambda v: v > 0), "> 0"
+
+
+def admissible_parameter(name: str):
+    """(test, description) of a run-time parameter ``name``'s values: its kind's
+    (``admissible``), a link's mass > 0 as the model file requires (a cylinder part's and
+    the payload's may be 0)."""
+    kind = name.rsplit(".", 1)[-1]
+    if kind == "mass" and name.startswith("links."):
+        return (lambda v: v > 0), "> 0 (a link has mass, as its model file says)"
+    return admissible(kind)
 
 
 @dataclass(frozen=True)
