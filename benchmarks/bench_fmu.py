@@ -29,6 +29,8 @@ agreement of the FMPy run with the held-input ``simulate`` is printed too.
     python benchmarks/bench_fmu.py --fmu FILE.fmu   # time an FMU built already
     python benchmarks/bench_fmu.py --machines       # every machine: export, FMPy validation,
                                                     # CS and ME against redyn.simulate
+    python benchmarks/bench_fmu.py --machines --only slewing_rack --only slewing_twin
+                                                    # the machines whose name contains these
     python benchmarks/bench_fmu.py --carried        # every built-in: the FMU at its default
                                                     # rtol, 1 ms steps (C master), against
                                                     # redyn.simulate and the converged run
@@ -76,6 +78,9 @@ def main(argv=None) -> int:
     ap.add_argument("--runs", type=int, default=None, help="runs per kind (median)")
     ap.add_argument("--machines", action="store_true", help="every built-in and tests/data "
                     "machine: export, validation, CS and ME deviation from redyn.simulate")
+    ap.add_argument("--only", action="append", default=None, metavar="NAME",
+                    help="with --machines: only the machines whose name contains NAME "
+                    "(repeatable)")
     ap.add_argument("--carried", action="store_true", help="every built-in: co-simulation at "
                     "the default rtol with 1 ms steps against the converged held-input run")
     ap.add_argument("--fmu", help="an FMU of the forging manipulator built already (FMI 2 "
@@ -91,7 +96,7 @@ def main(argv=None) -> int:
     from fmi_harness import Harness, null_step_copy  # noqa: PLC0415
 
     if args.machines:
-        return machines(args.quick)
+        return machines(args.quick, args.only)
     if args.carried:
         return carried(args.quick)
 
@@ -229,8 +234,9 @@ ME_RTOL = (1e-6, 1e-8)      # FMPy's CVode in the --machines report
 BUILT_INS = ("forging_manipulator", "luffing_boom", "excavator_arm", "excavator", "wheel_loader")
 
 
-def machines(quick: bool) -> int:
-    """The ``--machines`` report (module docstring)."""
+def machines(quick: bool, only: list[str] | None = None) -> int:
+    """The ``--machines`` report (module docstring); only: the machines whose name
+    contains one of these (None: all)."""
     import fmpy  # noqa: PLC0415
     from fmpy.validation import validate_fmu  # noqa: PLC0415
     from fmu_compare import errors, experiment_signals, held_signals, outputs_of  # noqa: PLC0415
@@ -242,6 +248,7 @@ def machines(quick: bool) -> int:
 
     names = list(BUILT_INS) + sorted(str(p.relative_to(HERE.parent)) for p in
                                      (HERE.parent / "tests" / "data").glob("*.toml"))
+    names = [n for n in names if only is None or any(o in n for o in only)]
     rows, tmp = [], tempfile.TemporaryDirectory(prefix="bench-fmu-machines-")
     for name in names:
         try:
