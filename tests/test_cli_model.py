@@ -9,6 +9,7 @@ field, and never a traceback.
 
 from __future__ import annotations
 
+import os
 import re
 import subprocess
 import sys
@@ -188,3 +189,43 @@ def test_nonexistent_model(tmp_path, name):
 
 def test_wrong_number_of_coordinates():
     _assert_one_line_error(run("model", "show", "--q=1"), "--q", "2")
+
+
+def test_show_gives_each_cylinders_lengths_over_the_working_range(tmp_path):
+    """``redyn model show`` says where the coordinates' range takes a cylinder beyond its
+    stroke (nothing at load does: the paper's machine itself works past its strokes' ends,
+    on the end stops), by how much, and what to change; inside it, only the span; and the
+    payload the machine carries."""
+    text = (Path(__file__).parent / "data" / "palletizer.toml").read_text()
+    short = tmp_path / "short.toml"
+    short.write_text(text.replace("s_min = 0.8\nstroke = 0.45", "s_min = 0.95\nstroke = 0.2", 1))
+    r = run_cli("model", "show", str(short), cwd=tmp_path)
+    assert r.returncode == 0, r.stderr
+    lines = r.stdout.splitlines()
+    lift = lines[next(i for i, s in enumerate(lines) if s.strip().startswith("lift ")) + 1]
+    m = re.search(r"d runs ([\d.]+)\.\.([\d.]+): ([\d.]+) mm below s_min and ([\d.]+) mm "
+                  r"beyond s_min \+ stroke", lift)
+    assert m, lift
+    import redyn
+    from redyn.plant.strokes import reach
+    lo, hi = (float(v[0]) for v in reach(redyn.load_model(short)))
+    assert abs(float(m.group(1)) - lo) < 1e-3 and abs(float(m.group(2)) - hi) < 1e-3
+    assert abs(float(m.group(3)) - (0.95 - lo) * 1e3) < 0.1
+    assert abs(float(m.group(4)) - (hi - 1.15) * 1e3) < 0.1
+    assert "narrow the coordinates' range or lengthen the stroke" in lift
+    tilt = lines[next(i for i, s in enumerate(lines) if s.strip().startswith("tilt ")) + 1]
+    assert "over the coordinates' range d runs" in tilt and "beyond" not in tilt
+    assert "payload: 200 kg on upper at point T [1.8 0. ] m" in r.stdout   # it said nothing
+
+
+def test_a_closed_pipe_ends_quietly(tmp_path):
+    """``redyn model show ... | head`` (the reader gone before redyn writes): exit 141, as
+    a tool the pipe stopped, without the "internal error ... a bug in redyn" it printed."""
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(Path(__file__).parents[1] / "src"), os.environ.get("PYTHONPATH", "")])}
+    p = subprocess.Popen([sys.executable, "-m", "redyn", "model", "show", "luffing_boom"],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path, env=env)
+    p.stdout.close()                       # nobody reads: the first write fails (EPIPE)
+    err = p.stderr.read().decode()
+    assert p.wait(timeout=120) == 141, err
+    assert "internal error" not in err and "Traceback" not in err and "Exception" not in err

@@ -84,6 +84,22 @@ def test_dead_centres_are_the_extremes_of_d():
     assert c.extremes(-1.5, 1.5) == pytest.approx((d.min(), d.max()), abs=1e-6)
 
 
+def test_crank_builds_its_function_once(monkeypatch):
+    """A crank's (d, J, H) is built into a CasADi Function once, not at every numeric call
+    (the strokes' checks and ``extremes`` call it at every rest state and file load)."""
+    built, real = [], ca.Function
+
+    def counting(*args, **kw):
+        built.append(args[0])
+        return real(*args, **kw)
+    monkeypatch.setattr(ca, "Function", counting)
+    c = _tilted()
+    d = [c.kinematics(psi)[0] for psi in (-0.4, 0.0, 0.3)]
+    assert c.evaluate([-0.4, 0.0, 0.3])[0] == pytest.approx(d, rel=1e-14)
+    c.extremes(-1.0, 1.0)
+    assert built.count("crank") == 1
+
+
 def test_port_levers_torque_and_power():
     """a_A = ∂V_A/∂ψ and a_B = −∂V_B/∂ψ by differences of the joined volumes (cap 1 + rod 2,
     rod 1 + cap 2); τ = J_1 F_1 + J_2 F_2 = a_A P_A − a_B P_B, so τ ψ̇ is the oil's power
@@ -238,7 +254,7 @@ def test_pair_dead_centre_inside_the_range_is_refused(tmp_path):
 def test_rest_state_on_a_slope_holds_the_swing(tmp_path, machine):
     """The file's initial state (plant/initial_state.py) and HydraulicSystem.equilibrium on
     a 10° slope: the swing's port pressures give the gravity torque G_ψ through the drive's
-    levers (``Hydraulics.levers``: a rack's r A1, r A2; the pair's a_A(ψ), a_B(ψ)) — with
+    levers (``plant.rest.levers``: a rack's r A1, r A2; the pair's a_A(ψ), a_B(ψ)) — with
     the piston areas alone (before) a rack held G_ψ / r and the pair the wrong ratio."""
     path = Path(__file__).parent / "data" / f"{machine}.toml"
     text = mutate(path.read_text(), "axis = [0.0, 0.0, 1.0]          # the slew axis: vertical",

@@ -7,6 +7,7 @@ import numpy as np
 from redyn.mechanics.mechanism import display, display_units
 from redyn.mechanics.model import Model
 from redyn.mechanics.stage import Stage, is_dyad
+from redyn.plant.strokes import reach
 
 
 def _fmt(a, digits: int = 8) -> str:
@@ -93,6 +94,23 @@ def describe_decomposition(model: Model) -> list[str]:
     return out
 
 
+def _reach_line(k: int, a, span) -> str | None:
+    """The cylinder's lengths over the coordinates' working range (``plant/strokes.reach``,
+    sampled), and by how much they leave its stroke, if they do; None without a reach."""
+    if span is None:
+        return None
+    lo, hi = float(span[0][k]), float(span[1][k])
+    end = a.s_min + a.stroke
+    text = f"  {'':12s} over the coordinates' range d runs {lo:.4g}..{hi:.4g}"
+    beyond = [f"{(a.s_min - lo) * 1e3:.1f} mm below s_min" if lo < a.s_min - 1e-6 else "",
+              f"{(hi - end) * 1e3:.1f} mm beyond s_min + stroke" if hi > end + 1e-6 else ""]
+    beyond = [b for b in beyond if b]
+    if beyond:
+        text += (f": {' and '.join(beyond)} (the end stops hold it there; narrow the "
+                 "coordinates' range or lengthen the stroke to work there)")
+    return text
+
+
 def describe_model(model: Model, q=None, qdot=None) -> str:
     """The machine (points, links, modules, actuators) and its terms at (q, q̇) (rad, rad/s)."""
     mech = model.mechanism
@@ -127,8 +145,14 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
             out.append(f"  {b.name:18s} {'stage' if isinstance(dy, Stage) else 'dyad '} "
                        f"{dy.name:11s} mass {b.body.mass:8.1f}  "
                        f"inertia {b.body.inertia:7.2f}  points {', '.join(b.points) or '-'}")
+    pl = mech.payload
+    if pl is not None:
+        where = f"point {pl.point} " if pl.point else ""
+        out.append(f"payload: {pl.mass:g} kg on {pl.body} at {where}{_fmt(pl.com, 6)} m "
+                   "(its frame; the run-time parameter payload.mass)")
     out.append("actuators (m):")
-    for name, a in mech.actuators.items():
+    span = reach(model)
+    for k, (name, a) in enumerate(mech.actuators.items()):
         if name not in mech.cylinders:
             out.append(f"  {name:12s} swing drive: d = {mech.coordinates[a.coordinate].name} "
                        "(rad), force = torque about the slew axis (N m)")
@@ -138,6 +162,9 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                  f"{_fmt(a.barrel_pivot, 6)} on {a.barrel_link}")
         out.append(f"  {name:12s} barrel at {where}"
                    f"  rod eye {'.'.join(a.rod_eye)}  d in [{a.s_min:.4g}, {a.s_min + a.stroke:.4g}]")
+        line = _reach_line(k, a, span)
+        if line:
+            out.append(line)
         cb = a.hydraulics.counterbalance if a.hydraulics else None
         if cb is not None:
             out.append(f"  {'':12s} counterbalance valve on the {cb.side} side: setting "
@@ -172,6 +199,7 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
                f"{_fmt(qdot, 6)} {rates}:")
     d, J, H = model.kinematics(q)
     M, Cqd, G = model.joint_space(q, qdot)
+    out += _outside(mech, q, d)
     for label, val in (("d (m)", d), ("J = dd/dq (m/rad)", J), ("H (m/rad^2), per cylinder", H),
                        ("M (kg m^2)", M), ("C qdot (N m)", Cqd), ("G (N m)", G)):
         out.append(f"{label}:\n{_fmt(val)}")
@@ -184,6 +212,24 @@ def describe_model(model: Model, q=None, qdot=None) -> str:
     else:
         out.append(f"actuator space: not available ({model.symbolic.inverse_reason})")
     return "\n".join(out)
+
+
+def _outside(mech, q, d) -> list[str]:
+    """Notes for a state beyond the file's ranges: a coordinate outside its range (where
+    the loops were checked), a cylinder outside its stroke, a swing outside its range."""
+    out = []
+    for c, x in zip(mech.coordinates, q):
+        if not c.lower - 1e-12 <= x <= c.upper + 1e-12:
+            u = c.display_unit
+            out.append(f"note: {c.name} = {c.display(x):.6g} {u} lies outside its range "
+                       f"[{c.display(c.lower):.6g}, {c.display(c.upper):.6g}] {u}")
+    for (name, act), x in zip(mech.actuators.items(), d):
+        lo, hi = act.s_min, act.s_min + act.stroke
+        if not lo - 1e-12 <= x <= hi + 1e-12:
+            what, u = ("stroke", "m") if name in mech.cylinders else ("slew range", "rad")
+            out.append(f"note: {name} at d = {x:.6g} {u} lies outside its {what} "
+                       f"[{lo:.6g}, {hi:.6g}] {u}")
+    return out
 
 
 def describe_model_list() -> str:

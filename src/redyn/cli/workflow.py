@@ -16,6 +16,7 @@ import sys
 from pathlib import Path
 
 from redyn.cli.common import Progress, check_free, name_expressions
+from redyn.errors import RedynError
 from redyn.identification.sensors import RIG_POSITION_NOISE, RIG_PRESSURE_NOISE, RIG_QUANTIZATION
 from redyn.io.files import output_name
 
@@ -47,13 +48,30 @@ def _model_and_measurement(data_path: str, model_arg: str | None):
     return model, measurement
 
 
+#: The spool's damping ratio when --spool-frequency is given without --spool-damping.
+DEFAULT_SPOOL_DAMPING = 0.7
+
+
 def _spool_dynamics(args, default=None):
-    """The valve spool of --spool-frequency (Hz) and --spool-damping, else ``default``."""
-    if args.spool_frequency is None:
-        return default
+    """The valve spool of --spool-frequency (Hz) and --spool-damping, else ``default``
+    (with --spool-damping alone: the default's frequency at that damping). A damping
+    with no spool to damp is refused, not ignored."""
     from redyn.hydraulics import SpoolDynamics
 
-    return SpoolDynamics(2 * math.pi * args.spool_frequency, args.spool_damping)
+    damping, hz = args.spool_damping, args.spool_frequency
+    if hz is not None and not (math.isfinite(hz) and hz > 0):
+        raise RedynError(f"--spool-frequency must be a positive number of Hz, got {hz:g}")
+    if damping is not None and not (math.isfinite(damping) and damping >= 0):
+        raise RedynError(f"--spool-damping must be a finite number >= 0, got {damping:g}")
+    if hz is None:
+        if damping is None:
+            return default
+        if default is None:
+            raise RedynError(f"--spool-damping {damping:g} needs --spool-frequency: "
+                             "without it the valves have no spool dynamics to damp")
+        return SpoolDynamics(default.natural_frequency, damping)
+    return SpoolDynamics(2 * math.pi * hz,
+                         DEFAULT_SPOOL_DAMPING if damping is None else damping)
 
 
 def _spool(args):
@@ -92,13 +110,21 @@ def cmd_synth(args) -> int:
     out = Path(args.out)
     check_free([out], args.force)
     model = load_model(args.model)
+    if args.no_spool and (args.spool_frequency is not None or args.spool_damping is not None):
+        raise RedynError("--no-spool cannot be given with --spool-frequency or "
+                         "--spool-damping (an ideal valve has no spool)")
+    if args.no_pressures and args.pressure_noise is not None:
+        raise RedynError("--no-pressures cannot be given with --pressure-noise (a record "
+                         "without pressures has no pressure sensors)")
     spool = None if args.no_spool else _spool_dynamics(args, DEFAULT_SPOOL)
     print(f"synthesizing a run of {model.name} (seed {args.seed}; compiling on first use)...",
           file=sys.stderr)
     inputs = _synth_inputs(args, model)
     m, true = synthesize(model, seed=args.seed, perturbation=args.perturbation, spool=spool,
                          position_noise=args.position_noise, quantization=args.quantization,
-                         pressure_noise=None if args.no_pressures else args.pressure_noise,
+                         pressure_noise=None if args.no_pressures else (
+                             RIG_PRESSURE_NOISE if args.pressure_noise is None
+                             else args.pressure_noise),
                          sample_period=args.sample_period, duration=args.duration,
                          include_velocity=args.true_velocity, inputs=inputs,
                          payload=args.payload, initial_rod_pressure=args.rod_pressure)
@@ -197,8 +223,8 @@ def cmd_validate(args) -> int:
 def _spool_options(p, default_help: str) -> None:
     p.add_argument("--spool-frequency", type=float, metavar="HZ",
                    help=f"valve spool natural frequency in Hz ({default_help})")
-    p.add_argument("--spool-damping", type=float, default=0.7,
-                   help="valve spool damping ratio (default 0.7)")
+    p.add_argument("--spool-damping", type=float,
+                   help=f"valve spool damping ratio (default {DEFAULT_SPOOL_DAMPING:g})")
 
 
 def register(subparsers) -> None:
@@ -223,7 +249,7 @@ def register(subparsers) -> None:
                    help=f"m (default {RIG_POSITION_NOISE:g})")
     s.add_argument("--quantization", type=float, default=RIG_QUANTIZATION,
                    help=f"m (default {RIG_QUANTIZATION:g})")
-    s.add_argument("--pressure-noise", type=float, default=RIG_PRESSURE_NOISE,
+    s.add_argument("--pressure-noise", type=float,
                    help=f"Pa (default {RIG_PRESSURE_NOISE:g})")
     s.add_argument("--no-pressures", action="store_true", help="record positions only")
     s.add_argument("--payload", type=float, metavar="KG", help="the payload the machine "
@@ -232,8 +258,9 @@ def register(subparsers) -> None:
                    "initial rest (default: the experiment's; a payload may need more)")
     s.add_argument("--true-velocity", action="store_true", help="also record the rig's true "
                    "cylinder velocities (v_ columns), to judge the velocity estimators")
-    _spool_options(s, "default 8")
-    s.add_argument("--no-spool", action="store_true", help="an ideal valve, as the model's")
+    _spool_options(s, "for every valve, replacing the file's; default 8")
+    s.add_argument("--no-spool", action="store_true", help="the model file's valves (ideal unless "
+                   "its [valve] tables give spool dynamics)")
     s.add_argument("--force", action="store_true", help="replace an existing file")
     s.set_defaults(func=cmd_synth)
 
@@ -250,7 +277,8 @@ def register(subparsers) -> None:
     i.add_argument("--seed", type=int, default=0, help="seed of the random starts")
     i.add_argument("--tolerance", type=float, default=0.05,
                    help="relative precision (2 sigma) for 'identifiable' (default 0.05)")
-    _spool_options(i, "default: none, the paper's ideal valve")
+    _spool_options(i, "replaces every valve's; default: the model file's valves, "
+                       "ideal unless its [valve] tables give spool dynamics")
     i.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     i.add_argument("--force", action="store_true", help="replace existing output files")
     i.set_defaults(func=cmd_identify)
@@ -265,7 +293,8 @@ def register(subparsers) -> None:
                    help="s of start-up transient left out of the metrics (default 1)")
     v.add_argument("--tail", type=float, default=0.5,
                    help="s at the end left out of the metrics (default 0.5)")
-    _spool_options(v, "default: none, the paper's ideal valve")
+    _spool_options(v, "replaces every valve's; default: the model file's valves, "
+                       "ideal unless its [valve] tables give spool dynamics")
     v.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     v.add_argument("--force", action="store_true", help="replace existing output files")
     v.set_defaults(func=cmd_validate)

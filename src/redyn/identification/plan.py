@@ -42,6 +42,7 @@ from redyn.mechanics.inertial import is_inertial
 from redyn.mechanics.model import Model
 from redyn.plant.compile import InputODE, Plant
 from redyn.plant.initial_state import initial_state
+from redyn.plant.rest import levers
 from redyn.plant.system import HydraulicSystem, SystemOptions
 
 # Nuisance scales as in sensitivities.Problem: initial position offset [m], rod pressure [Pa].
@@ -122,8 +123,11 @@ class PlanModel:
         self.joint = not model.fully_actuated          # channels d(q), p (plan_joint.py)
         self.system = system = HydraulicSystem(model, "joint" if self.joint else "actuator",
                                                options)
-        if len(set(fit)) != len(fit) or not fit:
-            raise InputError("fit must name at least one parameter, each once")
+        if isinstance(fit, str) or not fit:
+            raise InputError(f"fit must be a list naming at least one parameter, got {fit!r}")
+        twice = sorted({n for n in fit if list(fit).count(n) > 1})
+        if twice:
+            raise InputError(f"named more than once (--param): {', '.join(twice)}")
         self.p_nominal = system.parameter_vector(parameters)
         # The unknowns as identify's (unknowns.py): "base" for the inertial base parameters.
         self.unknowns = u = Unknowns(model, system, fit, self.p_nominal)
@@ -151,8 +155,9 @@ class PlanModel:
                    np.array([z_eq[names_z.index(f"d_{a}")] for a in model.actuator_names]))
         self.pr0 = np.array([z_eq[names_z.index(f"p_rod_{a}")] for a in model.actuator_names])
         self._initial: tuple[bytes, np.ndarray] | None = None
-        self._areas = np.array([a.hydraulics.levers(float(x)) for a, x in   # f = a1 P1 − a2 P2
-                                zip(model.mechanism.actuators.values(), self.d0)])
+        values = system.values(self.p_nominal)          # f = a1 P1 − a2 P2 (rest.levers)
+        self._areas = np.array([levers(a, act, float(x), values) for (a, act), x in
+                                zip(model.mechanism.actuators.items(), self.d0)])
 
         self.plant = plant = Plant(system)
         self.scale = plant.scale

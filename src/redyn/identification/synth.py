@@ -29,6 +29,7 @@ from redyn.errors import InputError
 from redyn.hydraulics import SpoolDynamics
 from redyn.identification.measurements import as_recorded
 from redyn.identification.parameters import DEFAULT_KINDS
+from redyn.identification.seeds import check_seed
 from redyn.identification.sensors import (
     RIG_POSITION_NOISE,
     RIG_PRESSURE_NOISE,
@@ -37,7 +38,7 @@ from redyn.identification.sensors import (
 from redyn.io.load import as_model
 from redyn.io.measurement import Measurement
 from redyn.mechanics.model import Model
-from redyn.plant.simulate import simulate, valve_inputs
+from redyn.plant.simulate import MAX_SAMPLES, simulate, valve_inputs
 from redyn.plant.system import SystemOptions, nominal_parameters
 
 #: Per cylinder, the parameters the paper identifies (V01, V02, C_t, F_c, β).
@@ -66,7 +67,7 @@ def perturbed_parameters(model: Model, seed: int = 1, perturbation: float = 0.3,
     unknown = [n for n in names if n not in nominal]
     if unknown:
         raise InputError(f"unknown parameter '{unknown[0]}' (known: {', '.join(nominal)})")
-    rng = np.random.default_rng(seed)
+    rng = np.random.default_rng(check_seed(seed))
     factors = rng.uniform(1 - perturbation, 1 + perturbation, len(names))
     return {n: float(nominal[n] * f) for n, f in zip(names, factors)}
 
@@ -85,7 +86,10 @@ def _payload(model: Model, mass, com) -> dict[str, float]:
         out["payload.mass"] = float(mass)
     if com is not None:
         sizes = (2,) if model.mechanism.slew is None else (2, 3)     # [x, y(, z)]
-        c = np.asarray(com, float)
+        try:
+            c = np.asarray(com, float)
+        except (TypeError, ValueError):
+            c = np.full(0, np.nan)                   # refused below, naming what was given
         if c.ndim != 1 or c.shape[0] not in sizes or not np.all(np.isfinite(c)):
             raise InputError(f"the payload's com must be {' or '.join(map(str, sizes))} finite "
                              f"numbers (m), got {com!r}")
@@ -110,7 +114,8 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
 
     seed: drives the parameter perturbation and the sensor noise. perturbation: relative
     half-width of the random factors (0.3: ±30 %). spool: the rig's spool dynamics
-    (None: the model's ideal valve). position_noise (m, standard deviation),
+    (one for every valve, replacing the file's; None: the model file's valves, ideal
+    unless its ``[valve]`` tables give spool dynamics). position_noise (m, standard deviation),
     quantization (m, step; 0 for none), pressure_noise (Pa; None: no pressure columns).
     sample_period (s) and duration (s) default to the model's experiment (0.057 s, 12 s
     for the forging manipulator); samples are at k·sample_period. inputs: valve inputs as
@@ -144,6 +149,11 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
                      ("pressure noise", 0.0 if pressure_noise is None else pressure_noise)):
         if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
             raise InputError(f"the {label} must be a non-negative number, got {v!r}")
+    check_seed(seed)
+    if duration / sample_period > MAX_SAMPLES:
+        raise InputError(f"a duration of {duration:g} s sampled every {sample_period:g} s "
+                         f"is {duration / sample_period:.3g} samples (--duration, "
+                         f"--sample-period), more than {MAX_SAMPLES:.0e}")
     n = int(math.floor(duration / sample_period + 1e-9))
     if n < 10:
         raise InputError(f"a duration of {duration:g} s holds only {n + 1} samples of "
@@ -176,6 +186,11 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
         p_rod = result.p_rod + rng.normal(0.0, 1.0, result.p_rod.shape) * pressure_noise
     u = np.column_stack([s.evaluate(t) for s in signals])
 
+    # spool None: the file's valves, ideal unless a [valve] table gives spool dynamics
+    own = ("the model file's" if any(
+        a.hydraulics is not None and a.hydraulics.valve is not None
+        and a.hydraulics.valve.data.get("spool_order", 0)
+        for a in model.mechanism.actuators.values()) else "none")
     metadata = {
         "source": "synthetic",
         "generator": "redyn.identification.synth",
@@ -183,8 +198,8 @@ def synthesize(model: Model | str = "forging_manipulator", seed: int = 1,
         "model_file": str(model.mechanism.source),
         "seed": str(seed),
         "perturbation": repr(float(perturbation)),
-        "spool_natural_frequency": "none" if spool is None else repr(spool.natural_frequency),
-        "spool_damping": "none" if spool is None else repr(spool.damping),
+        "spool_natural_frequency": own if spool is None else repr(spool.natural_frequency),
+        "spool_damping": own if spool is None else repr(spool.damping),
         "sample_period": repr(float(sample_period)),
         "position_noise": repr(float(position_noise)),
         "quantization": repr(float(quantization)),
