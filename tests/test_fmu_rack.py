@@ -90,3 +90,19 @@ def test_carried_bdf_keeps_the_slew_in_relief_at_rtol_1e_8(rack):
     assert np.ptp(ref.d[:, i]) > 0.3 and ref.p_rod[:, i].max() > 28e6   # turned, in relief
     assert err < 1e-7
 
+
+def test_the_brake_releases_where_the_held_command_leaves_the_threshold(rack):
+    """The command jumps at 0.3 s (a communication point): the FMU releases the brake
+    there, as simulate does (before: at 0.3 + 7.6e-8 s, at the end of the bisection of the
+    step the old input still held at its start), and the two agree to 1e-9 rad at rtol
+    1e-10."""
+    model = rack[0]
+    inputs = {"swing": "-8*step(t - 0.3)", **STILL}
+    ref = _simulate(model, inputs, 1.0, 1e-10)
+    d, found = _co_simulate(rack, inputs, 1.0, 1e-10)
+    events = [(t, state) for t, state, _ in ref.brake["events"]]
+    print(f"slewing_rack, release at 0.3 s: simulate {events}, FMU {found}")
+    assert [s for _, s in found] == [s for _, s in events] == ["engaged", "released"]
+    np.testing.assert_allclose([t for t, _ in found], [0.0, 0.3], rtol=0, atol=1e-12)
+    err = np.abs(d - ref.d[:, model.actuator_names.index("swing")]).max()
+    assert err < 1e-9, err

@@ -6,10 +6,14 @@
  * the speed changed sign since the step's start, if after the lock's plastic impulse
  * (speed to zero, z += -speed/g dz/dlambda) the torque needed to hold is at most
  * RF_ENGAGE_MARGIN T_b; engaged -> released when |x_v| > x_r, -> slipping when the torque
- * needed exceeds T_b. A switch found at the step's end is located by bisection to
- * RF_BRAKE_TOL s, each trial integrated afresh from the bracket's start; the step goes on
- * from the switch with the new state (the parameter brake_locked) and the BDF restarted
- * there. A master that sets brake_locked itself fixes the state for the run (as
+ * needed exceeds T_b. The rule is checked at the step's start too, with the step's input:
+ * simulate's sample t_k sees the held input's new value, so a command that leaves the
+ * threshold at a communication point switches there (checked at the step's end alone,
+ * with the old input, the release came at t_k + 7.6e-8 s, the bisection's last bracket:
+ * 1.1e-8 rad on tests/data/slewing_rack.toml's cycle at any rtol). A switch found at the
+ * step's end is located by bisection to RF_BRAKE_TOL s, each trial integrated afresh from
+ * the bracket's start; the step goes on from the switch with the new state (the parameter
+ * brake_locked) and the BDF restarted there. A master that sets brake_locked itself fixes the state for the run (as
  * simulate(parameters={"<drive>.brake_locked": b}) does).
  */
 #include <math.h>
@@ -87,7 +91,12 @@ int rf_brake_step(rf_instance* inst, double t, double h, int restart) {
                                                          inst->v.p, h, inst->v.rtol, RF_MAX_STEPS);
   if (!inst->v.brake_started) rf_brake_start(inst), restart = 1;
   memcpy(za, z, sizeof za);
-  if (rule(inst, za, 0.0, &ref) < 0) ref = za[RF_BRAKE_V_ROW];
+  if ((what = rule(inst, za, 0.0, &ref)) > 0) {   /* at t, by the step's input */
+    apply(inst, a, za, what);
+    restart = 1;
+    what = rule(inst, za, 0.0, &ref);
+  }
+  if (what < 0) ref = za[RF_BRAKE_V_ROW];
   for (k = 0; k <= MAX_SWITCHES; ++k) {
     memcpy(zb, za, sizeof zb);
     code = rf_model_carried_step(inst->v.carry, restart, a, zb, inst->v.u, inst->v.p, end - a,
