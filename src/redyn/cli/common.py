@@ -57,6 +57,22 @@ def name_expressions(specs, option: str) -> dict[str, str]:
     return out
 
 
+def name_numbers(specs, option: str = "--param") -> dict[str, float]:
+    """``NAME=NUMBER`` options (``--param``, SI) as {name: number}; names and values are
+    checked later, by the library (``HydraulicSystem.parameter_vector``)."""
+    out = {}
+    for spec in specs or []:
+        name, sep, value = spec.partition("=")
+        try:
+            number = float(value)
+        except ValueError:
+            sep = ""
+        if not sep or not name.strip():
+            raise RedynError(f"{option} needs NAME=NUMBER (SI), got '{spec}'")
+        add_once(out, name.strip(), number, option)
+    return out
+
+
 def add_once(out: dict, name: str, value, option: str) -> None:
     """``out[name] = value`` for a repeatable ``NAME=...`` option, refusing a name given
     twice (the later would silently replace the earlier)."""
@@ -64,6 +80,32 @@ def add_once(out: dict, name: str, value, option: str) -> None:
         raise RedynError(f"{option} {name} is given twice ('{out[name]}' and '{value}'); "
                          "give each name once")
     out[name] = value
+
+
+def named_option(parser, argv, exc) -> str:
+    """The message of ``exc`` with the command-line option of its Python argument
+    (``InputError.argument``: "output_period") named in front ("--output-period: the
+    output period must be ..."), found among the options of the subcommand ``argv`` ran
+    (argparse's dest); the message unchanged where there is none."""
+    argument = getattr(exc, "argument", None)
+    if argument is None:
+        return str(exc)
+    for action in _command_parser(parser, argv)._actions:
+        if action.dest == argument and action.option_strings:
+            return f"{action.option_strings[-1]}: {exc}"
+    return str(exc)
+
+
+def _command_parser(parser, argv):
+    """The (sub)parser of the subcommand named in argv (the innermost, "model show")."""
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for word in argv:
+                if word in action.choices:
+                    return _command_parser(action.choices[word], argv[argv.index(word) + 1:])
+    return parser
 
 
 def brake_line(result) -> str | None:
