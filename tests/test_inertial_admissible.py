@@ -1,8 +1,9 @@
 """Run-time inertial parameters refused as the model file refuses them
-(mechanics/inertial.py ``check_values``): a link's mass ≤ 0, a slewing link's tensor not
-positive definite (a thin rod's diag(0, I, I) obeys the triangle inequality, and was
-accepted as merely semidefinite). Before, ``parameters={"links.carriage.mass": 0}`` ran
-(mass is ≥ 0 by its kind, NON_NEGATIVE, which holds for cylinder parts and the payload)."""
+(mechanics/mechanism.py ``admissible_parameter``, mechanics/inertial.py ``check_values``):
+a link's mass ≤ 0, a slewing link's tensor not positive definite (a thin rod's
+diag(0, I, I) obeys the triangle inequality, and was accepted as merely semidefinite).
+Before, ``parameters={"links.carriage.mass": 0}`` ran (mass is ≥ 0 by its kind,
+NON_NEGATIVE, which holds for cylinder parts and the payload)."""
 
 from __future__ import annotations
 

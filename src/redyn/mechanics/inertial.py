@@ -81,17 +81,9 @@ def inertial_parameters(mech: Mechanism) -> dict[str, float]:
 
 
 def check_values(mech: Mechanism, values: Mapping[str, float]) -> None:
-    """InputError for inertial values the model file refuses: a link's mass ≤ 0 (the
-    file's ``mass`` is > 0; a cylinder part and the payload may be massless), a slewing
-    machine's tensors (``inertial_spatial.check_tensors``: a link's positive definite);
-    the planar moments (≥ 0) are checked one by one."""
-    from redyn.errors import InputError
-    v = {**inertial_parameters(mech), **values}
-    pairs = spatial.bodies(mech) if mech.slew is not None else rigid_bodies(mech)
-    for body, prefix in pairs:
-        if not body.endswith((".barrel", ".rod")) and not v[f"{prefix}.mass"] > 0:
-            raise InputError(f"parameter '{prefix}.mass' must be > 0 (a link has mass, as "
-                             f"its model file says), got {v[f'{prefix}.mass']!r}")
+    """InputError for inertial values the model file refuses: a slewing machine's tensors
+    (``inertial_spatial.check_tensors``: a link's positive definite); a link's mass > 0
+    and the planar moments ≥ 0 are checked one by one (``mechanism.admissible_parameter``)."""
     if mech.slew is not None:
         spatial.check_tensors(mech, values)
 
