@@ -266,11 +266,9 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
         x, xdot, ct = d[:, i], dd[:, i], 2 * ct
     compensated = isinstance(valve, PressureCompensatedValve)
     if compensated:
-        beta = circuit.constant_bulk_modulus
+        beta = circuit.constant_bulk_modulus     # a number: the march in C
         if beta is None:         # the fluid's law beta_e(P), at the previous sample
-            p_sym = ca.SX.sym("p")
-            law = ca.Function("beta", [p_sym], [circuit.bulk_modulus(p_sym)])
-            beta = lambda p: float(law(p))       # noqa: E731
+            beta = _beta_of(circuit)
         u, p1, p2, flags = march_compensated(valve, t, F, xdot, V1, V2, A1, A2, ct,
                                              beta, ps, pt, z_start[4 * i + 2:4 * i + 4], drop)
     else:                # quasi-static: the edge inverses neglect the compression flows
