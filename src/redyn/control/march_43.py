@@ -58,7 +58,7 @@ def march_43(v: ProportionalValve43, t, F, xdot, V1, V2, A1, A2, ct, beta, ps, p
     u, P1, P2 = u_q.copy(), p1_q.copy(), p2_q.copy()
     valve, supply = (np.array(quasi_static[3][k], bool) for k in ("valve", "supply"))
     marched = np.zeros(N, bool)
-    xs, tab = table_43(v)
+    _, tab = table_43(v)
     k, edge = math.sqrt(2 / v.density), max(tab["PA"][-1], tab["PB"][-1])
     full = QUASI_STATIC_SHARE * k * edge * np.sqrt(np.maximum(ps - pt, v.dp_laminar))
     h = np.diff(t)
