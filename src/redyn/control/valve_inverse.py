@@ -215,14 +215,17 @@ def table_43(v: ProportionalValve43):
     return hit[1], hit[2]
 
 
-def edges_43(v: ProportionalValve43, ps, pt):
-    """(flows(x_v, P1, P2) -> (q_a, q_b) m³/s, spool(P1, P2, q_a) -> x_v) of the 4/3 valve
-    at supply pressure(s) ps and tank pt (Pa), on arrays of one shape: the edges tabulated
-    at 4001 spool positions (linear interpolation); the spool passing q_a by bisection on
-    the table (q_a grows with x_v), then linear interpolation between the two that
-    bracket it."""
+def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
+    """(u (N,) V, P1, P2 (N,) Pa, flags) for the 4/3 valve passing the flows qa into the cap
+    and qb into the rod chamber (N,) m³/s with A1 P1 − A2 P2 = F (N,) N: for each rod
+    pressure the meter-in flow q_a fixes x_v (bisection on the edges' openings tabulated at
+    4001 points, ``table_43``, then linear interpolation between the two that bracket it);
+    P2 by bisection, so that q_b is passed. flags: "valve" where the demand exceeds the
+    fully open valve (u is then ±1/k_v), "supply" where a chamber would need more than P_s.
+    (p_guess: unused, for the interface of the compensated march.)"""
     xs, tab = table_43(v)
     k, dl = np.sqrt(2 / v.density), v.dp_laminar
+    qa, qb, F = (np.asarray(a, float) for a in (qa, qb, F))
 
     def flows(xv, p1, p2):
         area = {e: np.interp(xv, xs, tab[e]) for e in tab}
@@ -230,8 +233,8 @@ def edges_43(v: ProportionalValve43, ps, pt):
         b = k * (area["PB"] * signed_sqrt(ps - p2, dl) - area["BT"] * signed_sqrt(p2 - pt, dl))
         return a, b
 
-    def spool(p1, p2, qa):
-        lo, hi = np.zeros(np.shape(qa), int), np.full(np.shape(qa), len(xs) - 1)
+    def spool(p1, p2):
+        lo, hi = np.zeros(len(qa), int), np.full(len(qa), len(xs) - 1)
         for _ in range(13):                     # q_a grows with x_v: bisection on the table
             mid = (lo + hi) // 2
             a, _ = flows(xs[mid], p1, p2)
@@ -241,22 +244,8 @@ def edges_43(v: ProportionalValve43, ps, pt):
         w = np.clip((qa - a_lo) / np.where(a_hi > a_lo, a_hi - a_lo, 1.0), 0, 1)
         return np.where(hi > lo, xs[lo] + w * (xs[hi] - xs[lo]), xs[hi])
 
-    return flows, spool
-
-
-def invert_43(v: ProportionalValve43, qa, qb, F, A1, A2, ps, pt, p_guess=None):
-    """(u (N,) V, P1, P2 (N,) Pa, flags) for the 4/3 valve passing the flows qa into the cap
-    and qb into the rod chamber (N,) m³/s with A1 P1 − A2 P2 = F (N,) N: for each rod
-    pressure the meter-in flow q_a fixes x_v (bisection on the edges' openings tabulated at
-    4001 points, then linear interpolation between the two that bracket it); P2 by
-    bisection, so that q_b is passed. flags: "valve" where the demand exceeds the fully
-    open valve (u is then ±1/k_v), "supply" where a chamber would need more than P_s.
-    (p_guess: unused, for the interface of the compensated march.)"""
-    qa, qb, F = (np.asarray(a, float) for a in (qa, qb, F))
-    flows, spool = edges_43(v, ps, pt)
     ps = np.broadcast_to(np.asarray(ps, float), qa.shape)       # a number or (N,) Pa
-    xv, p1, p2, flags = _rod_pressure(flows, lambda p1, p2: spool(p1, p2, qa), qa, qb, F,
-                                      A1, A2, ps, pt, 48, 1.0)
+    xv, p1, p2, flags = _rod_pressure(flows, spool, qa, qb, F, A1, A2, ps, pt, 48, 1.0)
     return xv / v.valve_gain, p1, p2, flags
 
 
