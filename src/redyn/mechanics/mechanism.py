@@ -274,10 +274,12 @@ def admissible(kind: str):
 def admissible_parameter(name: str):
     """(test, description) of a run-time parameter ``name``'s values: its kind's
     (``admissible``), a link's mass > 0 as the model file requires (a cylinder part's and
-    the payload's may be 0)."""
+    the payload's may be 0), a swing brake's state 0 or 1 (plant/brake.py)."""
     kind = name.rsplit(".", 1)[-1]
     if kind == "mass" and name.startswith("links."):
         return (lambda v: v > 0), "> 0 (a link has mass, as its model file says)"
+    if kind == "brake_locked":
+        return (lambda v: v in (0, 1)), "0 (released) or 1 (engaged)"
     return admissible(kind)
 
 

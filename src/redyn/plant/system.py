@@ -300,8 +300,6 @@ class HydraulicSystem:
                 raise InputError(f"parameter '{k}' must be a number (SI), got {v!r}")
             values[k] = v = float(v)
             ok, need = admissible_parameter(k)
-            if k.endswith(".brake_locked"):
-                ok, need = (lambda x: x in (0, 1)), "0 (released) or 1 (engaged)"
             if not (np.isfinite(v) and ok(v)):
                 raise InputError(f"parameter '{k}' must be finite and {need}, got {v!r}")
         rules.check_values(self.model.mechanism, values)
