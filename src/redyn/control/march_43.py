@@ -105,12 +105,12 @@ def beta_array(beta, p):
     return np.array([beta(x) for x in p])
 
 
-def _step(v, F, xdot, A1, A2, ct, c1, c2, p1k, p2k, ps, pt, fixed=None):
+def _step(v, F, xdot, A1, A2, ct, c1, c2, p1k, p2k, ps, pt):
     """(u V, P1, P2 Pa, beyond the valve) of one backward-Euler step: the rod pressure in
     [P_T − 0.1 MPa, P_s + 0.1 MPa] where q_b(x_v(P2)) − D2(P2) (falling in P2) changes
-    sign (Brent, first in ±0.1 MPa of the previous one); x_v(P2) passes D1 exactly (the
-    edges tabulated: q_a is piecewise linear and non-decreasing in x_v). ``fixed``: that
-    rod pressure, only x_v sought. Beyond the valve: fully open without passing D1."""
+    sign (Brent, first in ±0.1 MPa of the previous one; no sign change: the nearer end);
+    x_v(P2) passes D1 exactly (the edges tabulated: q_a is piecewise linear and
+    non-decreasing in x_v). Beyond the valve: fully open without passing D1."""
     xs, tab = table_43(v)
     k, dl = math.sqrt(2 / v.density), v.dp_laminar
 
@@ -125,19 +125,18 @@ def _step(v, F, xdot, A1, A2, ct, c1, c2, p1k, p2k, ps, pt, fixed=None):
                   - float(np.interp(x, xs, tab["BT"])) * _ss(p2 - pt, dl))
         return qb - d2, x, p1, not qa[0] <= d1 <= qa[-1]
 
-    if fixed is None:
-        f = lambda p2: residual(p2)[0]               # noqa: E731
-        lo, hi = pt - 1e5, ps + 1e5
-        near = (max(lo, p2k - 1e5), min(hi, p2k + 1e5))
-        if f(near[0]) >= 0 >= f(near[1]):
-            lo, hi = near
-        r_lo, r_hi = f(lo), f(hi)
-        if r_lo < 0 or r_hi > 0:                    # no root: the nearer end
-            fixed = lo if r_lo < 0 else hi
-        else:
-            fixed = brentq(f, lo, hi, xtol=1.0, rtol=1e-12)
-    _, x, p1, beyond = residual(fixed)
-    return x / v.valve_gain, p1, float(fixed), beyond
+    f = lambda p2: residual(p2)[0]                   # noqa: E731
+    lo, hi = pt - 1e5, ps + 1e5
+    near = (max(lo, p2k - 1e5), min(hi, p2k + 1e5))
+    if f(near[0]) >= 0 >= f(near[1]):
+        lo, hi = near
+    r_lo, r_hi = f(lo), f(hi)
+    if r_lo < 0 or r_hi > 0:                        # no root: the nearer end
+        p2 = lo if r_lo < 0 else hi
+    else:
+        p2 = brentq(f, lo, hi, xtol=1.0, rtol=1e-12)
+    _, x, p1, beyond = residual(p2)
+    return x / v.valve_gain, p1, float(p2), beyond
 
 
 def spool_period(spool) -> float:
