@@ -7,7 +7,9 @@ C_t (P1 − P2), its pressures are those of that tiny flow, and where the displa
 A ḋ overtakes the leakage (ḋ ~ C_t ΔP / A, a tenth of a mm/s) the flows change sign, the
 valve is shut in between, and the quasi-static pressures (anything balances a shut valve)
 jump to the tank and on to the moving state within a sample. ``march_43`` keeps the
-quasi-static solution except around such a crossing: from a spool period before it (or
+quasi-static solution except around such a crossing (or a reversal of the motion under
+load, where the pressures stay far above the tank but still jump between the two
+sides' quasi-static states in a sample: ``_starts``): from a spool period before it (or
 from where the quasi-static pressures start to jump, if earlier) until the march meets the
 quasi-static solution again (its compression flows below 0.1 % of the fully open valve's),
 it steps backward Euler in (P1, P2) from the previous sample, as the compensated march
@@ -66,15 +68,7 @@ def march_43(v: ProportionalValve43, t, F, xdot, V1, V2, A1, A2, ct, beta, ps, p
     jumps[1:] = np.maximum(V1[1:] / (beta_array(beta, p1_q[:-1]) * h) * np.abs(np.diff(p1_q)),
                            V2[1:] / (beta_array(beta, p2_q[:-1]) * h) * np.abs(np.diff(p2_q))
                            ) > full[1:]
-    start = np.zeros(N, bool)    # where x_v changes side, from where the jump began, and
-    for c in np.flatnonzero(np.sign(u_q[1:]) != np.sign(u_q[:-1])) + 1:   # at least a
-        near = slice(max(c - 2, 0), c + 2)                  # spool period before it; only
-        if min(p1_q[near].min(), p2_q[near].min()) > pt + 1e6:   # where the shut valve's
-            continue                     # pressures fell to the tank (none balanced it)
-        early = max(1, int(np.searchsorted(t, t[c] - width)))
-        while c > early or (c > 1 and jumps[c - 1]):
-            c -= 1
-        start[c] = True
+    start = _starts(t, xdot, u_q, p1_q, p2_q, pt, jumps, width)
     if start[1]:                 # from t[0]: the march's own steady state there (the
         step = _step(v, F[0], xdot[0], A1[0], A2[0], ct, 0.0, 0.0, 0.0, 0.0, ps[0], pt)
         if not step[3]:          # leakage-fed pressures of a shut valve are that sensitive)
@@ -98,6 +92,31 @@ def march_43(v: ProportionalValve43, t, F, xdot, V1, V2, A1, A2, ct, beta, ps, p
         marched[j] = True
     supply = np.where(marched, (P1 > ps) | (P2 > ps), supply)
     return u, P1, P2, {"valve": valve, "supply": supply}
+
+
+def _starts(t, xdot, u_q, p1_q, p2_q, pt, jumps, width):
+    """(N,) bool: where the march begins, at each crossing of the centre (x_v changes
+    side) the valve is shut at: the quasi-static pressures within two samples of it fall
+    to the tank (from rest: the leakage no longer balances), or the motion reverses
+    (ḋ changes sign within a spool period before it: the net flows change sign, the
+    valve passes nothing in between) and the quasi-static pressures jump there (a
+    sample's step needs more compression flow than QUASI_STATIC_SHARE of the open valve's:
+    no spool position reaches them). A crossing at a stop (a step of the force, ḋ not
+    reversing) is left quasi-static. The march begins a spool period (width, s) before
+    the crossing, or where the jump began, if earlier."""
+    N = len(t)
+    start = np.zeros(N, bool)
+    for c in np.flatnonzero(np.sign(u_q[1:]) != np.sign(u_q[:-1])) + 1:
+        near = slice(max(c - 2, 0), c + 2)
+        early = max(1, int(np.searchsorted(t, t[c] - width)))
+        around = xdot[early - 1:near.stop]
+        reverses = (around < 0).any() and (around > 0).any() and jumps[near].any()
+        if min(p1_q[near].min(), p2_q[near].min()) > pt + 1e6 and not reverses:
+            continue             # a crossing the pressures follow: quasi-static holds
+        while c > early or (c > 1 and jumps[c - 1]):
+            c -= 1
+        start[c] = True
+    return start
 
 
 def beta_array(beta, p):
