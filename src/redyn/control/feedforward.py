@@ -285,7 +285,7 @@ def _invert_cylinder(system, circuit, pars, i, name, act, t, d, f, dd, ps, z_sta
             u, p1, p2, flags = march_43(valve, t, F, xdot, V1, V2, A1, A2, ct,
                                         _beta_of(circuit), ps, pt, (u, p1, p2, flags),
                                         spool_period(drive.spool))
-            u = cross_centre(valve, drive.spool, t, u)
+            u = cross_centre(valve, drive.spool, t, u, xdot)
     dp1, dp2 = np.gradient(p1, t), np.gradient(p2, t)
     b1, b2 = circuit.beta(p1), circuit.beta(p2)
     qa = A1 * xdot + ct * (p1 - p2) + V1 / b1 * dp1

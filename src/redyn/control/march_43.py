@@ -166,14 +166,16 @@ def spool_period(spool) -> float:
     return 2 * np.pi / (spool.bandwidth if spool.order == 1 else spool.natural_frequency)
 
 
-def cross_centre(v: ProportionalValve43, spool, t, u):
+def cross_centre(v: ProportionalValve43, spool, t, u, xdot=None):
     """The steady inputs u (N,) V with each jump across the closed centre (from −x_B to
     +x_A of x_v = k_v u, the edges P->B and P->A opening points) spread over one period
     of the spool (2π/ω; no spool: u as it is) as a min-jerk step that ends at the jump
     (so the spool is at the edge when the growing flow needs it), or starts at t[0] if
     that is later; the opening beyond the centre is kept. A shut
     valve (x_v at or inside the edges: no flow wanted) waits at the edge of the side it
-    opens to next."""
+    opens to next. Where the motion reverses there (xdot (N,) m/s changes sign within
+    half a period of it: the flows before and after are alike) the step is centred on
+    the jump instead, so that what it withholds before it gives back after."""
     xa = float(opening_point(v.opening_PA))
     xb = float(opening_point(v.opening_PB))
     if spool is None or xa + xb <= 0:
@@ -193,6 +195,10 @@ def cross_centre(v: ProportionalValve43, spool, t, u):
     smooth = np.full(len(t), centre[0])
     for j in jumps:              # ahead of the jump (the flows before it are the small
         tc = (t[j] + t[j - 1]) / 2             # ones that change sign), after t[0]
+        if xdot is not None:
+            w = xdot[(t >= tc - width / 2) & (t <= tc + width / 2)]
+            if (w < 0).any() and (w > 0).any():
+                tc += width / 2
         s = np.clip((t - max(tc - width, t[0])) / width, 0, 1)
         smooth = smooth + (centre[j] - centre[j - 1]) * s ** 3 * (10 - 15 * s + 6 * s ** 2)
     return (x - centre + smooth) / v.valve_gain
