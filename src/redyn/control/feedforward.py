@@ -17,8 +17,8 @@ result flags the samples and ``warnings`` names the first time and the extent.
 
 The circuit is the model file's (control/circuit.py): its oil, friction kind and valve
 (pressure-compensated, or 4/3: quasi-static, but where the valve crosses a closed centre
-a march in the pressures with the compression flows, the crossing spread over one spool
-period, control/march_43.py; the compression flows from
+from rest or at a reversal of the motion a march in the pressures with the compression
+flows, the crossing spread over one spool period, control/march_43.py; the compression flows from
 beta_e(P) of the fluid's law; a servo valve and a valve behind a counterbalance valve by
 the same edge inversion on the valve's own flow law, control/valve_inverse.py); spool dynamics are
 inverted as a lead (``spool_lead``). A supply with a pressure state (pump with relief

@@ -197,8 +197,8 @@ def cross_centre(v: ProportionalValve43, spool, t, u, xdot=None):
         tc = (t[j] + t[j - 1]) / 2             # ones that change sign), after t[0]
         if xdot is not None:
             w = xdot[(t >= tc - width / 2) & (t <= tc + width / 2)]
-            if (w < 0).any() and (w > 0).any():
-                tc += width / 2
+            if (w < 0).any() and (w > 0).any():        # (ending by t[-1])
+                tc = min(tc + width / 2, t[-1])
         s = np.clip((t - max(tc - width, t[0])) / width, 0, 1)
         smooth = smooth + (centre[j] - centre[j - 1]) * s ** 3 * (10 - 15 * s + 6 * s ** 2)
     return (x - centre + smooth) / v.valve_gain
