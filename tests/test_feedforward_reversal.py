@@ -99,3 +99,23 @@ def test_cross_centre_centres_the_step_on_a_reversal():
     assert np.allclose(centre[mid], -centre[mid][::-1], atol=1e-9)   # odd about 0.2005 s
     ended = cross_centre(v, spool, t, x / 0.1)
     assert np.allclose(ended[t > 0.201] - c[t > 0.201], 0.3)
+
+
+def test_the_end_of_a_march_hands_over_smoothly():
+    """Where the march meets the quasi-static solution again its last input is a few mV
+    off (on the control-demo's 6 s, 3.9 mV for the lift at 4.83 s: a 0.21 V blip of the
+    command through the spool's lead); that step fades out over a spool period."""
+    from redyn.control.feedforward import spool_lead
+    from redyn.control.march_43 import _hand_over
+    from redyn.hydraulics.spool import SpoolDynamics
+
+    t = np.arange(0, 0.3 + 1e-9, 1e-3)
+    u_q = -2 - 0.5 * t                                # the quasi-static inputs
+    marched = t < 0.1
+    u = np.where(marched, u_q + 0.004, u_q)           # the march 4 mV off at its end
+    out = _hand_over(t, u, u_q, marched, 0.1)
+    assert np.array_equal(out[marched], u[marched]) and np.allclose(out[t > 0.2], u_q[t > 0.2])
+    spool = SpoolDynamics(2 * np.pi * 15, 0.7)
+    blip = lambda x: np.abs(np.diff(spool_lead(spool, t, x) - spool_lead(spool, t, u_q)))  # noqa: E731
+    assert blip(u)[5:-5].max() > 0.1                  # the step, led: a blip
+    assert blip(out)[5:-5].max() < 0.01               # faded: none

@@ -90,8 +90,25 @@ def march_43(v: ProportionalValve43, t, F, xdot, V1, V2, A1, A2, ct, beta, ps, p
             continue
         u[j], P1[j], P2[j] = step[:3]
         marched[j] = True
+    u = _hand_over(t, u, u_q, marched, width)
     supply = np.where(marched, (P1 > ps) | (P2 > ps), supply)
     return u, P1, P2, {"valve": valve, "supply": supply}
+
+
+def _hand_over(t, u, u_q, marched, width):
+    """u (N,) V with the step where a march ends (its last input against the quasi-static
+    one: the compression flows it still had, under 0.1 % of the open valve's, a few mV
+    that the spool's lead would differentiate twice) faded out over a spool period
+    (width, s) by a min-jerk, on the quasi-static samples that follow."""
+    u = u.copy()
+    for e in np.flatnonzero(marched[:-1] & ~marched[1:]) + 1:
+        if width <= 0:
+            break
+        after = np.flatnonzero(marched[e:])
+        stop = e + (int(after[0]) if len(after) else len(t) - e)
+        s = np.clip((t[e:stop] - t[e - 1]) / width, 0, 1)
+        u[e:stop] += (u[e - 1] - u_q[e - 1]) * (1 - s ** 3 * (10 - 15 * s + 6 * s ** 2))
+    return u
 
 
 def _starts(t, xdot, u_q, p1_q, p2_q, pt, jumps, width):
