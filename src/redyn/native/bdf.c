@@ -19,7 +19,7 @@
  * equal and end on its output time, every step size chosen tiles the call's span (span/k)
  * and a step already of that size leaves the history and the LU as they are; the Newton
  * iteration judges its first iterate by the last rate of convergence measured on the same LU
- * (as CVODES does), at most BDF_CARRY_TRUST steps in a row, else SciPy's rule.
+ * (as CVODES does), else SciPy's rule.
  *
  * No allocation: the caller passes a workspace of BDF_WORK_SIZE(n) doubles and n ints.
  * Matrices are dense, column-major (as CasADi writes them); the LU is lu.c's, which must
@@ -212,7 +212,6 @@ typedef struct {
   int carry;            /* 1: history kept across output times (see bdf_advance) */
   double t, h_abs;      /* where the last step ended, and the next step size */
   double rate;          /* carry: the Newton iteration's last rate of convergence */
-  int trusted;          /* carry: steps in a row whose one iterate that rate accepted */
   int order, n_equal_steps, lu_valid;
   double *D, *J, *LU, *y_predict, *psi, *y_new, *d, *fv, *dy, *scale, *tmp;
   int* piv;
@@ -232,13 +231,6 @@ typedef struct {
 #define BDF_CARRY_TILE 0.1
 /* carry: Newton iterations on an old Jacobian from which it is re-evaluated (see bdf_advance) */
 #define BDF_CARRY_REFRESH_ITER 4
-/* carry: steps in a row whose first iterate the last measured rate of convergence may accept
- * unmeasured; the next one measures the rate again. A rate never re-measured goes stale (a
- * valve or relief opening changes the Newton system while J and c stay): on
- * tests/data/slewing_rack.toml's cycle at rtol 1e-8 the accepted first iterates left
- * 1.8e-5 rad in the slew angle (1.3e-8 with the rate reset on each new LU alone, 1.1e-9
- * with this as well; tests/test_fmu_rack.py) */
-#define BDF_CARRY_TRUST 4
 
 /* span / k for the whole k = ceil(span / h - slack), at least 1 (so at most span); h
  * itself where span / h is not a usable number. */
@@ -275,7 +267,6 @@ static int bdf_setup(bdf_memory* M, int n, bdf_function f, bdf_function jac, voi
   M->newton_tol = opt->newton_tol > 0 ? opt->newton_tol
                   : fmax(10 * DBL_EPSILON / M->rtol, fmin(0.03, sqrt(M->rtol)));
   M->t = 0, M->h_abs = 0, M->order = 1, M->n_equal_steps = 0, M->lu_valid = 0, M->rate = -1;
-  M->trusted = 0;
   if (n <= 0 || !(opt->rtol > 0)) return BDF_BAD_INPUT;
 #ifdef BDF_N
   if (n != BDF_N) return BDF_BAD_INPUT;     /* (the loops run over BDF_N states) */
@@ -371,7 +362,6 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
   double t = M->t, h_abs = M->h_abs;
   int order = M->order, n_equal_steps = M->n_equal_steps, lu_valid = M->lu_valid;
   double rate = M->carry ? M->rate : -1;
-  int trusted = M->trusted;
   int code = BDF_OK;
 
   *n_done = 0;
@@ -439,7 +429,13 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
           for (int i = 0; i < n; ++i) LU[i + i * n] += 1;
           stats[BDF_STAT_NLU] += 1;
           lu_valid = bdf_lu_factor(n, LU, piv);
-          rate = -1;     /* carry: a rate measured on the old LU does not judge this one */
+          /* carry: a rate measured on the old LU does not judge this one (a rate kept across
+           * new LUs went stale: on tests/data/slewing_rack.toml's cycle at rtol 1e-8, with a
+           * port relief open, the first iterates it accepted left 1.8e-5 rad in the slew
+           * angle; tests/test_fmu_rack.py). Re-measuring on the same LU as well (every few
+           * steps) fails at rest: the predictor exact to round-off, the second iterate's
+           * rate is noise >= 1 and the step collapses (excavator_arm's PI at t = 0.039 s). */
+          rate = -1;
         }
         if (lu_valid)
           converged = bdf_newton(P, t_new, y_predict, c, psi, LU, piv, scale, M->newton_tol,
@@ -476,10 +472,6 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
       }
     }
     if (!accepted) break;
-    /* carry: a step whose first iterate the remembered rate accepted measured none; after
-     * BDF_CARRY_TRUST of them in a row the next step measures the rate again */
-    if (M->carry && n_iter == 1 && rate > 0 && ++trusted >= BDF_CARRY_TRUST) rate = -1;
-    if (n_iter > 1) trusted = 0;
     n_equal_steps += 1;
     stats[BDF_STAT_STEPS] += 1, steps_since_output += 1;
     t = t_new;
@@ -544,7 +536,6 @@ static int bdf_advance(bdf_memory* M, long n_out, const double* t_out, double* y
   }
   M->t = t, M->h_abs = h_abs;
   M->order = order, M->n_equal_steps = n_equal_steps, M->lu_valid = lu_valid, M->rate = rate;
-  M->trusted = trusted;
   return code;
 }
 
