@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from redyn.cli.common import (Progress, brake_line, check_free, name_expressions,
-                              name_numbers, named_option)
+                              name_numbers, named_option, out_option)
 from redyn.errors import RedynError, RedynWarning, SimulationError
 from redyn.io.files import output_folder
 from redyn.plant.simulate import DEFAULT_RTOL
@@ -185,7 +185,7 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_argument("--control-period", type=float,
                      help=f"with --controller: s (default {DEFAULT_CONTROL_PERIOD:g})")
     add_gain_arguments(sim)
-    sim.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
+    sim.add_argument("--out", type=out_option, default="redyn-out", help="output folder (default redyn-out)")
     sim.add_argument("--animate", action="store_true",
                      help="also write simulation.gif: the machine moving through the run")
     sim.add_argument("--force", action="store_true", help="replace existing output files")

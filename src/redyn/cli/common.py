@@ -37,6 +37,17 @@ class Progress:
             self(self.fraction)
 
 
+def out_option(text: str) -> str:
+    """The argparse ``type`` of every ``--out`` option: the path as given, refusing an
+    empty (or blank) one, which ``Path('')`` would silently turn into the current folder
+    or a command into its default name."""
+    if not text.strip():
+        import argparse
+
+        raise argparse.ArgumentTypeError("needs a file or folder name, got an empty string")
+    return text
+
+
 def check_free(paths, force: bool) -> None:
     """Before any long work: the folders of ``paths`` exist or can be made, and no path
     exists unless --force was given."""

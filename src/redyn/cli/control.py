@@ -17,7 +17,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from redyn.cli.common import brake_line, check_free, name_expressions
+from redyn.cli.common import brake_line, check_free, name_expressions, out_option
 from redyn.errors import RedynError
 
 
@@ -206,7 +206,7 @@ def register(sub) -> None:
                     "reference length)")
     ff.add_argument("--duration", type=float, help="s (default: the model's experiment)")
     ff.add_argument("--sample-period", type=float, default=1e-3, help="s (default 0.001)")
-    ff.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
+    ff.add_argument("--out", type=out_option, default="redyn-out", help="output folder (default redyn-out)")
     ff.add_argument("--force", action="store_true", help="replace existing output files")
     ff.set_defaults(func=cmd_feedforward)
     demo = sub.add_parser("control-demo", help="model-based control against PI alone on a "
@@ -219,6 +219,6 @@ def register(sub) -> None:
     demo.add_argument("--duration", type=float, default=12.0, help="s (default 12)")
     demo.add_argument("--control-period", type=float, default=DEFAULT_CONTROL_PERIOD,
                       help=f"s (default {DEFAULT_CONTROL_PERIOD:g})")
-    demo.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
+    demo.add_argument("--out", type=out_option, default="redyn-out", help="output folder (default redyn-out)")
     demo.add_argument("--force", action="store_true", help="replace existing output files")
     demo.set_defaults(func=cmd_control_demo)

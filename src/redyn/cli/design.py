@@ -13,7 +13,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from redyn.cli.common import Progress, check_free
+from redyn.cli.common import Progress, check_free, out_option
 from redyn.errors import RedynError
 
 
@@ -121,7 +121,7 @@ def register(subparsers) -> None:
     d.add_argument("--bandwidth", type=float, help="Hz of the valve spool (default: "
                    "--spool-frequency, else the slowest spool of the model file's valves, "
                    "else 8)")
-    d.add_argument("--out", required=True, help="output folder")
+    d.add_argument("--out", type=out_option, required=True, help="output folder")
     d.add_argument("--force", action="store_true", help="replace existing output files")
     d.set_defaults(func=cmd_design)
 
@@ -129,6 +129,6 @@ def register(subparsers) -> None:
                               "identifications determine, parameter by parameter")
     c.add_argument("identifications", nargs="+", metavar="LABEL=CSV",
                    help="a label and the identification.csv that `redyn identify` wrote")
-    c.add_argument("--out", required=True, help="output folder (experiments.md, .csv)")
+    c.add_argument("--out", type=out_option, required=True, help="output folder (experiments.md, .csv)")
     c.add_argument("--force", action="store_true", help="replace existing output files")
     c.set_defaults(func=cmd_compare)

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from redyn.cli.common import check_free
+from redyn.cli.common import check_free, out_option
 from redyn.errors import InputError
 
 FIGURE_SUFFIXES = (".png", ".svg")
@@ -82,7 +82,7 @@ def register(sub, model_sub, floats) -> None:
     dr.add_argument("model", nargs="?", default="forging_manipulator")
     dr.add_argument("--q", type=floats,
                     help="coordinates in deg, m for a slider (default: the reference)")
-    dr.add_argument("--out", required=True, help="FILE.png or FILE.svg")
+    dr.add_argument("--out", type=out_option, required=True, help="FILE.png or FILE.svg")
     dr.add_argument("--force", action="store_true", help="replace an existing file")
     dr.set_defaults(func=cmd_draw)
 
@@ -92,7 +92,7 @@ def register(sub, model_sub, floats) -> None:
     ws.add_argument("--point", help="link.point (default: the tool point, e.g. bucket.tip)")
     ws.add_argument("--ground", type=float, default=0.0,
                     help="ground level Z in m, base frame (default 0: the base origin)")
-    ws.add_argument("--out", required=True, help="FILE.png or FILE.svg (and FILE.csv, "
+    ws.add_argument("--out", type=out_option, required=True, help="FILE.png or FILE.svg (and FILE.csv, "
                     "FILE_boundary.csv beside it)")
     ws.add_argument("--force", action="store_true", help="replace existing files")
     ws.set_defaults(func=cmd_workspace)
@@ -101,7 +101,7 @@ def register(sub, model_sub, floats) -> None:
     an.add_argument("run", help="simulation.csv of 'redyn simulate', or a measured run")
     an.add_argument("--model", default="forging_manipulator",
                     help="built-in name or model file (default forging_manipulator)")
-    an.add_argument("--out", required=True, help="FILE.gif (or FILE.mp4 where ffmpeg exists)")
+    an.add_argument("--out", type=out_option, required=True, help="FILE.gif (or FILE.mp4 where ffmpeg exists)")
     an.add_argument("--fps", type=float, default=25.0, help="frames per second (default 25)")
     an.add_argument("--speed", type=float, default=1.0,
                     help="run seconds per second of animation (default 1)")

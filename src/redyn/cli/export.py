@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import sys
 
+from redyn.cli.common import out_option
+
 DEFAULT_MODEL = "forging_manipulator"
 
 
@@ -59,7 +61,7 @@ def register(subparsers) -> None:
                                "C code (header + source, libm only)")
     cg.add_argument("model", nargs="?", default=DEFAULT_MODEL,
                     help=f"built-in name or model file (default: {DEFAULT_MODEL})")
-    cg.add_argument("--out", required=True, metavar="DIR", help="output folder")
+    cg.add_argument("--out", type=out_option, required=True, metavar="DIR", help="output folder")
     cg.add_argument("--prefix", default="redyn",
                     help="prefix of the file and function names (default: redyn)")
     cg.add_argument("--force", action="store_true", help="replace existing output files")
@@ -71,7 +73,7 @@ def register(subparsers) -> None:
                     help=f"built-in name or model file (default: {DEFAULT_MODEL})")
     eq.add_argument("--latex", action="store_true",
                     help="LaTeX output (the only format, and the default)")
-    eq.add_argument("--out", metavar="DIR",
+    eq.add_argument("--out", type=out_option, metavar="DIR",
                     help="output folder (default: print the LaTeX document on stdout)")
     eq.add_argument("--force", action="store_true", help="replace existing output files")
     eq.set_defaults(func=cmd_equations)

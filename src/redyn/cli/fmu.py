@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from redyn.cli.common import out_option
 from redyn.io.files import output_name
 
 DEFAULT_MODEL = "forging_manipulator"
@@ -48,7 +49,7 @@ def register(export_subparsers) -> None:
         "BDF and/or model exchange, binary and C sources inside")
     fm.add_argument("model", nargs="?", default=DEFAULT_MODEL,
                     help=f"built-in name or model file (default: {DEFAULT_MODEL})")
-    fm.add_argument("--out", metavar="FILE.fmu", help="output file (default: MODEL_NAME.fmu)")
+    fm.add_argument("--out", type=out_option, metavar="FILE.fmu", help="output file (default: MODEL_NAME.fmu)")
     fm.add_argument("--fmi", choices=("2", "3"), default="2", help="FMI version (default 2)")
     fm.add_argument("--kind", choices=("both", "cs", "me"), default="both",
                     help="co-simulation (cs), model exchange (me) or both (default)")

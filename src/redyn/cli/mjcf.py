@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from redyn.cli.common import out_option
 from redyn.cli.fmu import register as register_fmu
 
 
@@ -42,7 +43,7 @@ def register(subparsers) -> None:
                          "loops and rod eyes closed by connect equalities")
     mj.add_argument("model", nargs="?", default="forging_manipulator",
                     help="built-in name or model file (default: forging_manipulator)")
-    mj.add_argument("--out", help="output file (default: MODEL_NAME.xml; '-' writes to stdout)")
+    mj.add_argument("--out", type=out_option, help="output file (default: MODEL_NAME.xml; '-' writes to stdout)")
     mj.add_argument("--force", action="store_true", help="replace an existing file")
     mj.set_defaults(func=cmd_export_mjcf)
     register_fmu(esub)

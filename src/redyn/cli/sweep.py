@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from redyn.cli.common import Progress, add_once, check_free
+from redyn.cli.common import Progress, add_once, check_free, out_option
 from redyn.errors import RedynError
 
 
@@ -149,6 +149,6 @@ def register(subparsers) -> None:
     s.add_argument("--run-time-limit", type=float, default=DEFAULT_RUN_TIME_LIMIT,
                    metavar="S", help="s of wall time one run may take; a run past it stops "
                    f"as failed (default {DEFAULT_RUN_TIME_LIMIT:g})")
-    s.add_argument("--out", default="redyn-out", help="output folder (default redyn-out)")
+    s.add_argument("--out", type=out_option, default="redyn-out", help="output folder (default redyn-out)")
     s.add_argument("--force", action="store_true", help="replace existing output files")
     s.set_defaults(func=cmd_sweep)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from redyn.cli.common import check_free, name_numbers
+from redyn.cli.common import check_free, name_numbers, out_option
 
 DEFAULT_OUT = "redyn-out"
 
@@ -54,6 +54,6 @@ def register(subparsers) -> None:
     w.add_argument("--param", action="append", metavar="NAME=NUMBER",
                    help="a parameter's value in SI replacing the model file's, as for "
                    "simulate: e.g. swing.pinion_radius=0.31, links.bucket.mass=850 (repeatable)")
-    w.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    w.add_argument("--out", type=out_option, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     w.add_argument("--force", action="store_true", help="replace existing output files")
     w.set_defaults(func=cmd_weigh)

@@ -15,7 +15,7 @@ import math
 import sys
 from pathlib import Path
 
-from redyn.cli.common import Progress, check_free, name_expressions
+from redyn.cli.common import Progress, check_free, name_expressions, out_option
 from redyn.errors import RedynError
 from redyn.identification.sensors import RIG_POSITION_NOISE, RIG_PRESSURE_NOISE, RIG_QUANTIZATION
 from redyn.io.files import output_name
@@ -229,7 +229,7 @@ def register(subparsers) -> None:
                               "quantized sensors")
     s.add_argument("model", nargs="?", default="forging_manipulator",
                    help="built-in name or model file (default: forging_manipulator)")
-    s.add_argument("--out", required=True, metavar="FILE", help="measurement CSV to write")
+    s.add_argument("--out", type=out_option, required=True, metavar="FILE", help="measurement CSV to write")
     s.add_argument("--seed", type=int, default=1, help="random seed (default 1)")
     s.add_argument("--perturbation", type=float, default=0.3,
                    help="relative perturbation of V01, V02, C_t, F_c, beta (default 0.3)")
@@ -275,7 +275,7 @@ def register(subparsers) -> None:
                    help="relative precision (2 sigma) for 'identifiable' (default 0.05)")
     _spool_options(i, "replaces every valve's; default: the model file's valves, "
                        "ideal unless its [valve] tables give spool dynamics")
-    i.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    i.add_argument("--out", type=out_option, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     i.add_argument("--force", action="store_true", help="replace existing output files")
     i.set_defaults(func=cmd_identify)
 
@@ -291,6 +291,6 @@ def register(subparsers) -> None:
                    help="s at the end left out of the metrics (default 0.5)")
     _spool_options(v, "replaces every valve's; default: the model file's valves, "
                        "ideal unless its [valve] tables give spool dynamics")
-    v.add_argument("--out", default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
+    v.add_argument("--out", type=out_option, default=DEFAULT_OUT, help=f"output folder (default {DEFAULT_OUT})")
     v.add_argument("--force", action="store_true", help="replace existing output files")
     v.set_defaults(func=cmd_validate)
