@@ -89,6 +89,8 @@ from redyn.export.mjcf_layout import (  # noqa: F401  (re-exported for tests/muj
 from redyn.io.files import write_text
 from redyn.io.load import as_model
 
+PAYLOAD_NOTE = " the [payload] is the body "   # + its name: how describe_mjcf knows it
+MASSLESS_NOTE = " massless parts written with "
 TIMESTEP = 1e-4
 SOLREF = (2 * TIMESTEP, 1.0)
 SOLIMP = (0.9999, 0.9999, 0.001, 0.5, 2.0)
@@ -225,9 +227,11 @@ def to_mjcf(model, *, merge_rigid: bool = True) -> str:
     ET.SubElement(default, "site", {"group": "2"})
     ET.SubElement(default, "equality", {"solref": _v(SOLREF), "solimp": _v(SOLIMP)})
     light = [b.name for b in _walk(lay.roots) if b.mass < MASSLESS_MASS and not _is_frame(b)]
+    if lay.payload is not None:
+        root.append(ET.Comment(f"{PAYLOAD_NOTE}{lay.payload} "))
     if light:
         root.append(ET.Comment(
-            f" massless parts written with {MASSLESS_MASS:g} kg and {MASSLESS_INERTIA:g} kg m^2 "
+            f"{MASSLESS_NOTE}{MASSLESS_MASS:g} kg and {MASSLESS_INERTIA:g} kg m^2 "
             f"(MuJoCo refuses moving bodies below mjMINVAL): {', '.join(light)} "))
     world = ET.SubElement(root, "worldbody")
     ET.SubElement(world, "light", {"pos": "5 0 5", "dir": "-1 0 -1"})
@@ -264,15 +268,18 @@ def _walk(bodies):
 
 def describe_mjcf(text: str) -> str:
     """What an MJCF text of ``to_mjcf`` holds, counted in the XML itself: bodies (links,
-    dyad bodies, cylinder barrels and rods) and the loops closed by connect equalities."""
-    root = ET.fromstring(text)
+    dyad bodies, cylinder barrels and rods) and the loops closed by connect equalities;
+    the payload's body and the massless parts by the notes ``to_mjcf`` writes (exact: a
+    link may be called ``payload_frame``)."""
+    root = ET.fromstring(text, ET.XMLParser(target=ET.TreeBuilder(insert_comments=True)))
+    notes = [c.text or "" for c in root if c.tag is ET.Comment]
     bodies = [b.get("name") for b in root.iter("body")]
     cylinders = [m.get("name") for m in root.iter("motor")
                  if m.get("joint") == f"{m.get('name')}_stroke"]
     parts = {f"{a}_{p}" for a in cylinders for p in ("barrel", "rod")}
     cyl = sum(n in parts for n in bodies)      # by the motors' names: a link may be a tie_rod
-    payload = int(any(b.find("joint") is None and b.get("name").startswith("payload")
-                      and b.find("inertial") is not None for b in root.iter("body")))
+    marked = {n[len(PAYLOAD_NOTE):].strip() for n in notes if n.startswith(PAYLOAD_NOTE)}
+    payload = sum(n in marked for n in bodies)
     connects = [c.get("name") for c in root.iter("connect")]
     eye_names = {f"{a}_eye" for a in cylinders}
     eyes = sum(n in eye_names for n in connects)
@@ -280,7 +287,7 @@ def describe_mjcf(text: str) -> str:
     dyads = len(connects) - eyes - loops
     tendon = root.find("tendon")
     ties = 0 if tendon is None else len(tendon)
-    light = "massless parts written" in text
+    light = any(n.startswith(MASSLESS_NOTE) for n in notes)
     return (f"{len(bodies)} bodies ({len(bodies) - cyl - payload} links and dyad bodies, "
             f"{cyl} cylinder barrels and rods" + (", the payload" if payload else "") + "), "
             f"{len(connects)} closed loop(s) as connect "

@@ -58,6 +58,7 @@ class _Layout:
     basis: list                      # n joint names whose rows give q
     basis_inverse: np.ndarray        # (n, n): q = B⁻¹ (φ_B − c_B)
     site_world: dict                 # site name -> (2,) at the reference
+    payload: str | None = None       # the [payload]'s body name (unique by construction)
 
 
 def _row(link) -> np.ndarray:
@@ -281,20 +282,28 @@ def _place_cylinders(model, bodies, roots, connects) -> None:
 
 
 # ----------------------------------------------------------------------------- layout
-def _place_payload(model, bodies) -> None:
+def _place_payload(model, bodies) -> str | None:
     """The ``[payload]``: a point mass on a body of its own without a joint (MuJoCo welds
-    it to its carrier), at its point in the carrier's frame; none when absent."""
-    pl = model.mechanism.payload
+    it to its carrier), at its point in the carrier's frame; its body's name ("payload",
+    else the first free "payload_2", "payload_3", ...), None when absent."""
+    mech = model.mechanism
+    pl = mech.payload
     if pl is None:
-        return
+        return None
     host = bodies[pl.body]
     p2 = np.asarray(pl.com, float) - host.shift
-    name = next(n for n in ("payload", "payload_mass", "payload_point") if n not in bodies)
+    taken = set(bodies) | ({"front_plane", mech.slew.carriage} if mech.slew else set())
+    name = "payload"
+    k = 1
+    while name in taken:
+        k += 1
+        name = f"payload_{k}"
     b = _Body(name, _e3(p2) + np.array([pl.lateral, 0.0, 0.0]), 0.0, None, float(pl.mass),
               np.zeros(3), 0.0, world_pos=host.world_pos + _rot2(host.world_angle) @ p2,
               world_angle=host.world_angle, parent=host)
     host.children.append(b)
     bodies[name] = b
+    return name
 
 
 def _layout(model, merge_rigid: bool = True) -> _Layout:
@@ -306,7 +315,7 @@ def _layout(model, merge_rigid: bool = True) -> _Layout:
     _place_links(model, bodies, roots, merge_rigid)
     _place_dyads(model, bodies, roots, connects)
     _place_cylinders(model, bodies, roots, connects)
-    _place_payload(model, bodies)
+    payload = _place_payload(model, bodies)
     for lname, a, b in mech.loops:
         connects.append((f"loop_{lname}", a, b))
 
@@ -351,7 +360,7 @@ def _layout(model, merge_rigid: bool = True) -> _Layout:
     if len(basis) < mech.n:
         raise ValueError("the link hinges do not determine every coordinate")
     layout = _Layout(roots, bodies, joints, connects, [], [j.name for j in basis],
-                     np.linalg.inv(rows), site_world)
+                     np.linalg.inv(rows), site_world, payload)
     _couple(model, layout, hinges, basis)
     return layout
 
