@@ -21,6 +21,7 @@ from redyn.sweep.spec import (
     MAX_RUN_TIME_LIMIT,
     Covariance,
     centers,
+    check_distributions,
     design,
 )
 from redyn.sweep.table import SweepResult, assemble, variable_unit
@@ -89,6 +90,7 @@ def sweep(model, parameters: Mapping[str, object] | None = None,
                   method, coordinates, metrics, None, series, float(run_time_limit))
         w = worker_for(job)            # here too: checks the names, compiles once on this machine
         _check_names(names, w, texts)
+        check_distributions(variables, w.system.parameter_names)    # before any run
 
         ref = _reference(reference, job, w, variables, covariance)
         job = replace(job, reference=ref)

@@ -14,6 +14,7 @@ from __future__ import annotations
 import itertools
 import math
 import re
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Mapping
@@ -29,6 +30,10 @@ DISTRIBUTIONS = ("uniform", "normal", "lognormal")
 MAX_RUNS = 100_000
 DEFAULT_RUN_TIME_LIMIT = 60.0      # s of wall time one run may take (an option of sweep)
 MAX_RUN_TIME_LIMIT = 86400.0       # s: a day
+_BIG = sys.float_info.max
+#: A normal's (lognormal's) draws checked against a parameter's range up to this many
+#: standard deviations (of the logarithm) from the mean (median): beyond, 2e-9 of draws.
+TAIL_SIGMAS = 6.0
 _CALL = re.compile(r"^\s*([A-Za-z_]\w*)\s*\((.*)\)\s*$", re.S)
 
 
@@ -72,6 +77,28 @@ class Distribution:
     def center(self) -> float:
         """The middle (uniform), mean (normal) or median (lognormal)."""
         return 0.5 * (self.a + self.b) if self.kind == "uniform" else self.a
+
+    @property
+    def support(self) -> tuple[float, float]:
+        """(lowest, highest) value a draw may take: [a, b] (uniform), every number
+        (normal, as ±the largest float), (0, ∞) (lognormal, from the smallest float)."""
+        if self.kind == "uniform":
+            return self.a, self.b
+        return (-_BIG if self.kind == "normal" else sys.float_info.min), _BIG
+
+    @property
+    def bulk(self) -> tuple[float, float]:
+        """(low, high) holding all draws but ~2e-9 of them: the support (uniform), mean ±
+        6 sd (normal), median · exp(±6 sd of the log) (lognormal)."""
+        if self.kind == "uniform":
+            return self.a, self.b
+        if self.kind == "normal":
+            return self.a - TAIL_SIGMAS * self.b, self.a + TAIL_SIGMAS * self.b
+        return (self.a * math.exp(-TAIL_SIGMAS * self.b),
+                self.a * math.exp(min(TAIL_SIGMAS * self.b, 700.0)))
+
+    def __str__(self) -> str:
+        return f"{self.kind}({self.a:g}, {self.b:g})"
 
 
 @dataclass(frozen=True)
@@ -265,6 +292,39 @@ def design(variables: Mapping[str, object], n: int | None = None, seed: int = 0,
     points = np.array(combos, float).reshape(len(combos), len(grids))
     rows = np.hstack([np.repeat(points, n_draws, axis=0), np.tile(D, (len(points), 1))])
     return tuple(grids) + tuple(names), rows
+
+
+def check_distributions(variables: Mapping[str, object], parameter_names) -> None:
+    """Before any run: each distribution of a parameter of ``parameter_names`` draws values
+    the parameter admits (``mechanism.admissible_parameter``): all of a uniform's, a
+    normal's and lognormal's up to ``TAIL_SIGMAS`` (``Distribution.bulk``; the rare draw
+    beyond is one run's refusal). The admissible values are an interval (or 0 and 1), so
+    the ends and middle decide. A grid's values are left to the runs (each one reports
+    its own refusal), as are variables of the inputs and initial values."""
+    from redyn.mechanics.mechanism import admissible_parameter
+
+    known = set(parameter_names)
+    for name, v in variables.items():
+        d = parse_spec(v, f"parameter '{name}'")
+        if not isinstance(d, Distribution) or name not in known:
+            continue
+        ok, need = admissible_parameter(name)
+        lo, hi = d.bulk
+        if ok(lo) and ok(hi) and ok(0.5 * lo + 0.5 * hi):
+            continue
+        if d.kind == "uniform":
+            raise InputError(f"parameter '{name}': {d} draws values outside what the "
+                             f"parameter admits ({need}); give a range inside it")
+        fits = ok(sys.float_info.min) and ok(_BIG)     # what lognormal draws, it admits
+        hint = (f"lognormal({d.a:g}, {d.b / d.a:.3g}) (median, sd of the logarithm: about "
+                "the same spread, never ≤ 0)" if fits and d.kind == "normal" and d.a > 0
+                else "uniform(low, high) with both ends inside it")
+        spread = "sd" if d.kind == "normal" else "sd of the log"
+        whole = "any number" if d.kind == "normal" else "all of (0, ∞)"
+        raise InputError(f"parameter '{name}' must be {need}, but {d} is unbounded "
+                         f"({whole}) and within {TAIL_SIGMAS:g} {spread} of its centre "
+                         f"already reaches {lo:.4g} .. {hi:.4g}: some runs would "
+                         f"draw values it refuses; use {hint}")
 
 
 def centers(variables: Mapping[str, object], covariance: Covariance | None = None
