@@ -110,6 +110,16 @@ def _named_tensor(v: Mapping, prefix: str) -> ca.SX:
                     for k in ENTRIES})
 
 
+def link_tensors(mech: Mechanism, values: Mapping[str, object]) -> list[tuple[str, ca.SX]]:
+    """(parameter prefix, inertia tensor (3, 3) about the com, kg m^2) of each link of a
+    slewing machine (the carriage first; a cylinder part's diagonal tensor left out), from
+    inertial parameters by name (numbers or CasADi symbols; missing names keep the file's
+    values)."""
+    v = {**inertial_parameters(mech), **values}
+    return [(prefix, _named_tensor(v, prefix)) for body, prefix in bodies(mech)
+            if not body.endswith((".barrel", ".rod"))]
+
+
 def build_arguments(mech: Mechanism, values: Mapping[str, object]):
     """({engine body: (mass, tensor (3, 3) about the com, com)}, payload (body, mass, 0,
     com (3,)) or None) for ``symbolic.build`` from inertial parameters by name (numbers or

@@ -21,8 +21,9 @@ With n coordinates, m cylinders, n_p parameters:
            strokes (3 k,) m: the k cylinders' lengths x, then their strokes' lo, hi
            (``plant.rest.strokes``: a rack's cylinder at x = r ψ + x_0, a two-cylinder
            slew's two at d_k(ψ); k >= 1: 0 in (-inf, inf) on a machine with none)
-    margins(p) -> (k,): the rules between parameters (``hydraulics.rules.check_values``),
-        each satisfied when its margin is > 0 (``strict``) or >= 0.
+    margins(p) -> (k,): the rules between parameters (``hydraulics.rules.check_values``;
+        a slewing link's inertia tensor positive definite, ``inertial_spatial.check_tensors``,
+        by Sylvester's criterion), each satisfied when its margin is > 0 (``strict``) or >= 0.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from dataclasses import dataclass
 import casadi as ca
 
 from redyn.hydraulics.pump_relief import RELIEF_BAND
+from redyn.mechanics.inertial_spatial import link_tensors
 from redyn.plant.initial_state import MIN_PRESSURE
 from redyn.plant.rest import levers, stroke_label, strokes
 from redyn.plant.system import HydraulicSystem
@@ -99,6 +101,26 @@ def margins(system: HydraulicSystem) -> list[Margin]:
             out.append(Margin(par[f"{a}.static_friction"] - par[f"{a}.coulomb_friction"],
                               False, f"{a}.static_friction must be at least "
                               f"{a}.coulomb_friction"))
+    return out + tensor_margins(system)
+
+
+def tensor_margins(system: HydraulicSystem) -> list[Margin]:
+    """A slewing machine's links' inertia tensors about their com positive definite, as
+    ``inertial_spatial.check_tensors`` requires, by Sylvester's criterion: the leading
+    minors T_xx (kg m^2), T_xx T_yy - T_xy^2 (kg^2 m^4) and det T (kg^3 m^6) of each > 0;
+    none on a planar machine (a link's one inertia > 0 is its own parameter's rule)."""
+    mech = system.model.mechanism
+    if mech.slew is None:
+        return []
+    out = []
+    for prefix, T in link_tensors(mech, _par(system)):
+        names = f"{prefix}.inertia, {prefix}.inertia_xx, ... {prefix}.inertia_yz"
+        minors = (T[0, 0], T[0, 0] * T[1, 1] - T[0, 1] * T[1, 0], ca.det(T))
+        for k, (minor, unit) in enumerate(zip(minors, ("kg m^2", "kg^2 m^4", "kg^3 m^6")), 1):
+            out.append(Margin(ca.SX(minor), True,
+                              f"the inertia tensor of '{prefix}' ({names}) must be positive "
+                              f"definite, as no rigid body's is otherwise: its leading minor "
+                              f"{k} of 3 must be > 0 [{unit}]"))
     return out
 
 
