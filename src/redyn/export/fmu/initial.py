@@ -39,6 +39,9 @@ from redyn.plant.rest import levers, stroke_label, strokes
 from redyn.plant.system import HydraulicSystem
 
 MODES = ("balance", "given")
+#: The triangle inequality's tolerance, relative to tr(T) (check_tensors': 1e-9 of the
+#: largest moment), so that a body on its edge (a thin plate: I_z = I_x + I_y) starts.
+TRIANGLE_TOL = 1e-9
 
 
 @dataclass(frozen=True)
@@ -105,10 +108,13 @@ def margins(system: HydraulicSystem) -> list[Margin]:
 
 
 def tensor_margins(system: HydraulicSystem) -> list[Margin]:
-    """A slewing machine's links' inertia tensors about their com positive definite, as
-    ``inertial_spatial.check_tensors`` requires, by Sylvester's criterion: the leading
-    minors T_xx (kg m^2), T_xx T_yy - T_xy^2 (kg^2 m^4) and det T (kg^3 m^6) of each > 0;
-    none on a planar machine (a link's one inertia > 0 is its own parameter's rule)."""
+    """A slewing machine's links' inertia tensors T about their com as
+    ``inertial_spatial.check_tensors`` requires: positive definite by Sylvester's
+    criterion, the leading minors T_xx (kg m^2), T_xx T_yy - T_xy^2 (kg^2 m^4) and det T
+    (kg^3 m^6) > 0; and obeying the triangle inequality of the principal moments (each at
+    most the sum of the other two: S = tr(T)/2 1 - T positive semidefinite, its seven
+    principal minors >= 0, S widened by TRIANGLE_TOL tr(T) as check_tensors' tolerance).
+    None on a planar machine (a link's one inertia > 0 is its own parameter's rule)."""
     mech = system.model.mechanism
     if mech.slew is None:
         return []
@@ -121,6 +127,17 @@ def tensor_margins(system: HydraulicSystem) -> list[Margin]:
                               f"the inertia tensor of '{prefix}' ({names}) must be positive "
                               f"definite, as no rigid body's is otherwise: its leading minor "
                               f"{k} of 3 must be > 0 [{unit}]"))
+        trace = T[0, 0] + T[1, 1] + T[2, 2]
+        S = (0.5 + TRIANGLE_TOL) * trace * ca.SX.eye(3) - T
+        for rows in ((0,), (1,), (2,), (0, 1), (0, 2), (1, 2), (0, 1, 2)):
+            block = S[list(rows), list(rows)]
+            minor = block if len(rows) == 1 else ca.det(block)
+            out.append(Margin(ca.SX(minor), False,
+                              f"the inertia tensor of '{prefix}' ({names}) must obey the "
+                              "triangle inequality (each principal moment at most the sum "
+                              "of the other two), as no rigid body's fails it: the principal "
+                              f"minor {''.join('xyz'[r] for r in rows)} of tr(T)/2 - T must "
+                              "be >= 0"))
     return out
 
 
