@@ -116,6 +116,7 @@ def test_the_end_of_a_march_hands_over_smoothly():
     out = _hand_over(t, u, u_q, marched, 0.1)
     assert np.array_equal(out[marched], u[marched]) and np.allclose(out[t > 0.2], u_q[t > 0.2])
     spool = SpoolDynamics(2 * np.pi * 15, 0.7)
-    blip = lambda x: np.abs(np.diff(spool_lead(spool, t, x) - spool_lead(spool, t, u_q)))  # noqa: E731
-    assert blip(u)[5:-5].max() > 0.1                  # the step, led: a blip
-    assert blip(out)[5:-5].max() < 0.01               # faded: none
+    lead = [np.abs(np.diff(spool_lead(spool, t, x) - spool_lead(spool, t, u_q)))[5:-5]
+            for x in (u, out)]
+    assert lead[0].max() > 0.1                        # the step, led: a blip
+    assert lead[1].max() < 0.01                       # faded: none
