@@ -14,6 +14,7 @@ from pathlib import Path
 import casadi as ca
 import numpy as np
 import pytest
+from swing_moves import assert_replays, swing_feedforward
 from test_modelfile import expect_error, mutate, write
 
 import redyn
@@ -164,30 +165,12 @@ def test_feedforward_through_the_rack(model):
     front held, replayed open loop, follows its reference (angle and speed to 1 %, the cap
     pressure to 0.2 MPa); the oil it meters into the cap is the cylinder's,
     ∫ q_a dt = A1 r Δψ + (V1/β) ΔP1 (± 2 %: leakage)."""
-    from redyn.control.feedforward import feedforward
-    from redyn.plant.inputs import TableInput
-
-    q0 = np.asarray(model.mechanism.experiment.initial_q, float)
-    d0 = model.kinematics(q0)[0]
-    s = "sat((t-0.1)/1.0, 0, 1)"
-    ref = {a: float(v) for a, v in zip(model.actuator_names, d0)}
-    ref["swing"] = (f"{float(d0[0])!r} + 0.12*({s}^6 - 3*{s}^5 + 2.5*{s}^4)"
-                    " + 0.12*(t - 1.1)*step(t - 1.1)")
-    t = np.arange(0, 2.0 + 1e-9, 2e-3)
-    res = feedforward(model, ref, t)
-    U = np.asarray(res.u)
-    assert np.all(np.isfinite(U)) and np.abs(U[:, 0]).max() > 1.0
+    t, res = swing_feedforward(model)
     dpsi, dp1 = res.d[-1, 0] - res.d[0, 0], res.p_cap[-1, 0] - res.p_cap[0, 0]
     V1 = 1e-3 + A1 * (R * 0.5 * (res.d[0, 0] + res.d[-1, 0]) + X0)
     assert np.trapezoid(res.q_a[:, 0], t) == pytest.approx(A1 * R * dpsi + V1 / 1e9 * dp1,
                                                            rel=0.02)
-    inputs = {a: TableInput(t, U[:, i], f"u_{a}") for i, a in enumerate(model.actuator_names)}
-    r = redyn.simulate(model, inputs=inputs, duration=2.0, z0=res.initial_state())
-    assert r.q[-1, 0] - r.q[0, 0] == pytest.approx(dpsi, rel=0.01)
-    assert r.qdot[-1, 0] == pytest.approx(0.12, rel=0.01)
-    k = [int(np.argmin(np.abs(t - x))) for x in r.t]
-    assert np.abs(r.p_cap[:, 0] - res.p_cap[k, 0]).max() < 2e5
-    assert not [w for w in res.warnings if "exceeds" in w or "saturates" in w]
+    assert_replays(model, t, res)
 
 
 @pytest.mark.parametrize("old,new,field,words", [
