@@ -28,8 +28,20 @@ def run(forging):
 
 
 def _tuned_kp(r) -> np.ndarray:
+    """The proportional gains (V/m) the run's self-tuned PI states in its stats."""
     text = r.stats["tuning"]
     return np.array([float(x) for x in text.split("kp = [")[1].split("]")[0].split(",")])
+
+
+def closed_loop_eigenvalues(system, op, p, kp) -> np.ndarray:
+    """Eigenvalues (1/s) of the plant linearized at the operating point op with the loop
+    u = kp (d_ref − d) closed on every cylinder length (kp (m,) V/m)."""
+    names, m = system.state_names(), len(kp)
+    Cd = np.zeros((m, system.n_z))
+    for i, a in enumerate(system.actuator_names):
+        Cd[i, names.index(f"d_{a}")] = 1.0
+    lin = linearize(system, op.z, op.u, p)
+    return np.linalg.eigvals(lin.A - lin.B @ np.diag(kp) @ Cd)
 
 
 def test_tuned_loop_is_stable_at_the_fastest_retracting_speed(forging, run):
@@ -39,17 +51,13 @@ def test_tuned_loop_is_stable_at_the_fastest_retracting_speed(forging, run):
     plane, and stays so with kp raised by most of the gain margin."""
     kp = _tuned_kp(run)
     system = reuse.plant(forging, None, None).system
-    p, names, m = system.parameter_vector(), system.state_names(), forging.n_act
-    Cd = np.zeros((m, system.n_z))
-    for i, a in enumerate(forging.actuator_names):
-        Cd[i, names.index(f"d_{a}")] = 1.0
+    p, m = system.parameter_vector(), forging.n_act
     for i, a in enumerate(forging.actuator_names):
         ddot = np.zeros(m)
         ddot[i] = RETRACTING[a]
         op = trim(system, run.d[0], ddot, p)
-        lin = linearize(system, op.z, op.u, p)
         for factor in (1.0, 0.9 * GAIN_MARGIN):
-            ev = np.linalg.eigvals(lin.A - lin.B @ np.diag(kp * factor) @ Cd)
+            ev = closed_loop_eigenvalues(system, op, p, kp * factor)
             oil = ev[np.abs(ev.imag) > 1.0]            # the oil columns' modes
             assert len(oil) >= 1
             assert oil.real.max() < -0.1, (a, factor, oil.real.max())

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 import redyn
-from redyn.control.linearize import linearize
 from redyn.control.motion_margin import SLOWEST_MOTION
 from redyn.control.trim import trim
 from redyn.plant import reuse
 
 sys.path.insert(0, str(Path(__file__).parent))
 from matrix_cells import _first_cylinder, _step_reference, model  # noqa: E402
+from test_tuning_motion import _tuned_kp, closed_loop_eigenvalues  # noqa: E402
 
 DURATION = 5.0
 
@@ -34,11 +34,6 @@ def run(crane):
     ref, _ = _step_reference(crane)
     return redyn.simulate(crane, controller="pi", control_period=1e-3, reference=ref,
                           duration=DURATION)
-
-
-def _tuned_kp(r) -> np.ndarray:
-    text = r.stats["tuning"]
-    return np.array([float(x) for x in text.split("kp = [")[1].split("]")[0].split(",")])
 
 
 def test_no_hunting_at_rest(crane, run):
@@ -65,16 +60,12 @@ def test_loop_is_stable_creeping_through_rest(crane, run):
     every oil-column eigenvalue in the left half plane (the old kp: +3.2..+3.6 1/s)."""
     kp = _tuned_kp(run)
     system = reuse.plant(crane, None, None).system
-    p, names, m = system.parameter_vector(), system.state_names(), crane.n_act
-    Cd = np.zeros((m, system.n_z))
-    for i, a in enumerate(crane.actuator_names):
-        Cd[i, names.index(f"d_{a}")] = 1.0
+    p, m = system.parameter_vector(), crane.n_act
     for i in range(m):
         for v in (SLOWEST_MOTION, -SLOWEST_MOTION, 0.01, -0.01):
             ddot = np.zeros(m)
             ddot[i] = v
             op = trim(system, run.d[0], ddot, p)
-            lin = linearize(system, op.z, op.u, p)
-            ev = np.linalg.eigvals(lin.A - lin.B @ np.diag(kp) @ Cd)
+            ev = closed_loop_eigenvalues(system, op, p, kp)
             oil = ev[np.abs(ev.imag) > 1.0]
             assert oil.real.max() < 0, (crane.actuator_names[i], v, oil.real.max())
