@@ -68,9 +68,15 @@ def rack_numbers(name: str, act, values=None) -> tuple:
                  for k in ("pinion_radius", "rack_offset", "rack_stroke"))
 
 
+def _kind(act) -> str | None:
+    """The drive's kind (Hydraulics.cylinder: "single_rod", "double_rod", "motor", RACK,
+    "twin"), None without [hydraulics]."""
+    return getattr(act.hydraulics, "cylinder", None)
+
+
 def is_rack(act) -> bool:
     """Whether an actuator is the cylinder-and-rack swing drive (hydraulics/rack.py)."""
-    return getattr(act.hydraulics, "cylinder", None) == RACK
+    return _kind(act) == RACK
 
 
 def levers(name: str, act, d, values=None) -> tuple:
@@ -78,8 +84,7 @@ def levers(name: str, act, d, values=None) -> tuple:
     coordinate d (m, a swing drive's ψ in rad; a number, (N,) or SX: the same shape), the
     module docstring's: areas (m²) of a cylinder, r (A1, A2) of a rack, η i D / (2π) of a
     motor, a_A(ψ), a_B(ψ) of a two-cylinder slew (m³/rad); r, η, i, D from ``values``."""
-    h = act.hydraulics
-    kind = getattr(h, "cylinder", None)
+    h, kind = act.hydraulics, _kind(act)
     if kind == "twin":
         return h.cranks.swallows(d, h.area_cap, h.area_rod)
     if kind == RACK:
@@ -106,7 +111,7 @@ def strokes(mech, d, values=None) -> list[tuple]:
         elif is_rack(act):
             r, x0, stroke = rack_numbers(name, act, values)
             out.append((name, 0, r * di + x0, 0.0, stroke))
-        elif getattr(act.hydraulics, "cylinder", None) == "twin":
+        elif _kind(act) == "twin":
             pair = act.hydraulics.cranks
             for k, crank in enumerate(pair.cranks, 1):
                 out.append((name, k, crank.kinematics(di)[0], pair.s_min,
